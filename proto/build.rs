@@ -1,0 +1,34 @@
+//! Generates the rovis.v1 types, gRPC stubs, descriptor set (for reflection) and the
+//! proto3-canonical JSON mapping (pbjson) from the .proto files listed below.
+
+use std::{env, error::Error, fs, path::PathBuf};
+
+/// Every contract file, listed explicitly so a new file is a deliberate change.
+const PROTOS: &[&str] = &[
+    "proto/rovis/v1/common.proto",
+    "proto/rovis/v1/camera.proto",
+    "proto/rovis/v1/simulation.proto",
+];
+
+fn main() -> Result<(), Box<dyn Error>> {
+    for proto in PROTOS {
+        println!("cargo:rerun-if-changed={proto}");
+    }
+    let out_dir = PathBuf::from(env::var("OUT_DIR")?);
+    let descriptor_path = out_dir.join("rovis_descriptor.bin");
+    let build_server = env::var_os("CARGO_FEATURE_SERVER").is_some();
+
+    tonic_prost_build::configure()
+        .build_server(build_server)
+        .build_client(true)
+        .file_descriptor_set_path(&descriptor_path)
+        .compile_well_known_types(true)
+        .extern_path(".google.protobuf", "::pbjson_types")
+        .compile_protos(PROTOS, &["proto"])?;
+
+    let descriptor_set = fs::read(&descriptor_path)?;
+    pbjson_build::Builder::new()
+        .register_descriptors(&descriptor_set)?
+        .build(&[".rovis"])?;
+    Ok(())
+}

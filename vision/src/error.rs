@@ -1,0 +1,30 @@
+//! The vision crate's error type.
+
+/// Everything a vision function can refuse or fail at. Variants are precise so that the service
+/// can map each to the right status code without parsing messages.
+#[derive(Debug, thiserror::Error)]
+pub enum VisionError {
+    /// A parameter is outside the range the algorithm accepts.
+    #[error("{name} = {value} is out of range: {allowed}")]
+    ParameterOutOfRange {
+        name: &'static str,
+        value: f64,
+        allowed: &'static str,
+    },
+    /// An image does not have the layout a function needs.
+    #[error("unsupported image: {reason}")]
+    UnsupportedImage { reason: String },
+    /// OpenCV raised an exception (a bug or resource exhaustion, not bad input).
+    #[error("opencv: {0}")]
+    OpenCv(#[from] opencv::Error),
+}
+
+impl VisionError {
+    pub(crate) fn out_of_range(name: &'static str, value: f64, allowed: &'static str) -> Self {
+        Self::ParameterOutOfRange {
+            name,
+            value,
+            allowed,
+        }
+    }
+}

@@ -1,0 +1,12 @@
+//! ROVIS image science: pure, synchronous, deterministic functions over images and geometry.
+//!
+//! Nothing here knows about async runtimes, protobuf, files or sockets: functions take OpenCV
+//! `Mat`s and plain parameters and return plain Rust types, so every algorithm can be tested and
+//! benchmarked on its own and called from any thread of the service's CPU pool.
+
+pub mod camera_model;
+pub mod encoding;
+pub mod error;
+pub mod sim;
+
+pub use error::VisionError;

@@ -1,0 +1,383 @@
+//! A synthetic Bumblebee-like stereo camera looking into a FRIEND-like fridge.
+//!
+//! It exists so that the whole service works and can be tested with no hardware: the scene has
+//! uniformly coloured bottles and a meal-tray handle with exactly known 3D feature points, the
+//! camera has an exact calibration, and illumination (illuminance and colour temperature) is a
+//! parameter, so the ROVIS claim "robust from 15 lx to 570 lx" can be checked against ground truth.
+//! Frames are deterministic for a given seed and frame index.
+
+mod raster;
+mod scene;
+mod sensor;
+
+use nalgebra::{Point2, Rotation3, Vector3};
+use opencv::core::{CV_8UC3, Mat, Rect};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+pub use sensor::{FULL_SCALE_LUX, illuminant_gains};
+
+use self::raster::EyePose;
+use self::scene::Scene;
+use self::sensor::Sensor;
+use crate::VisionError;
+use crate::camera_model::{CameraCalibration, PinholeIntrinsics};
+
+/// Linear reflectance of a surface per channel, 0..1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reflectance {
+    pub blue: f64,
+    pub green: f64,
+    pub red: f64,
+}
+
+impl Reflectance {
+    pub const fn new(blue: f64, green: f64, red: f64) -> Self {
+        Self { blue, green, red }
+    }
+}
+
+/// The kinds of objects in the scene (and that ROVIS recognises).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObjectClass {
+    Bottle,
+    Glass,
+    Handle,
+}
+
+/// The light falling on the scene.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Illumination {
+    pub illuminance_lux: f64,
+    pub color_temperature_k: f64,
+}
+
+impl Illumination {
+    /// Office light, the bright end of the ROVIS paper's experiment.
+    pub const OFFICE: Self = Self { illuminance_lux: 570.0, color_temperature_k: 4000.0 };
+    /// Candle light, the dark end of the ROVIS paper's experiment.
+    pub const CANDLE: Self = Self { illuminance_lux: 15.0, color_temperature_k: 1900.0 };
+
+    /// Checks the ranges the sensor model is meant for.
+    pub fn validated(self) -> Result<Self, VisionError> {
+        if !(1.0..=100_000.0).contains(&self.illuminance_lux) {
+            return Err(VisionError::out_of_range("illuminance_lux", self.illuminance_lux, "1 to 100000 lux"));
+        }
+        if !(1000.0..=20_000.0).contains(&self.color_temperature_k) {
+            return Err(VisionError::out_of_range("color_temperature_k", self.color_temperature_k, "1000 to 20000 K"));
+        }
+        Ok(self)
+    }
+}
+
+/// Orientation of a pan-tilt head: positive pan turns right, positive tilt looks down.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PanTilt {
+    pub pan_deg: f64,
+    pub tilt_deg: f64,
+}
+
+/// How far a pan-tilt head can turn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PanTiltLimits {
+    pub min_pan_deg: f64,
+    pub max_pan_deg: f64,
+    pub min_tilt_deg: f64,
+    pub max_tilt_deg: f64,
+}
+
+impl PanTiltLimits {
+    /// The simulated head: like the pan-tilt unit of FRIEND's Bumblebee camera.
+    pub const SIMULATED_HEAD: Self = Self { min_pan_deg: -60.0, max_pan_deg: 60.0, min_tilt_deg: -30.0, max_tilt_deg: 45.0 };
+
+    /// Refuses poses outside the head's range (NaN included).
+    pub fn check(&self, pose: PanTilt) -> Result<PanTilt, VisionError> {
+        if !(self.min_pan_deg..=self.max_pan_deg).contains(&pose.pan_deg) {
+            return Err(VisionError::out_of_range("pan_deg", pose.pan_deg, "the head's pan range (see limits)"));
+        }
+        if !(self.min_tilt_deg..=self.max_tilt_deg).contains(&pose.tilt_deg) {
+            return Err(VisionError::out_of_range("tilt_deg", pose.tilt_deg, "the head's tilt range (see limits)"));
+        }
+        Ok(pose)
+    }
+}
+
+/// Optics and resolution of the simulated stereo camera.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StereoRig {
+    pub width: u32,
+    pub height: u32,
+    pub focal_px: f64,
+    pub baseline_m: f64,
+    /// Samples per pixel along each axis; 2 gives 4 samples per pixel.
+    pub supersampling: u32,
+}
+
+impl Default for StereoRig {
+    /// A Point Grey Bumblebee2-like camera: 1024x768 per eye, 12 cm baseline, about 65° field of view.
+    fn default() -> Self {
+        Self { width: 1024, height: 768, focal_px: 800.0, baseline_m: 0.12, supersampling: 2 }
+    }
+}
+
+impl StereoRig {
+    fn validated(self) -> Result<Self, VisionError> {
+        if !(16..=8192).contains(&self.width) || !(16..=8192).contains(&self.height) {
+            return Err(VisionError::out_of_range("width/height", f64::from(self.width.max(self.height)), "16 to 8192 pixels"));
+        }
+        if !(self.focal_px > 1.0 && self.focal_px < 100_000.0) {
+            return Err(VisionError::out_of_range("focal_px", self.focal_px, "1 to 100000 pixels"));
+        }
+        if !(self.baseline_m > 0.001 && self.baseline_m < 10.0) {
+            return Err(VisionError::out_of_range("baseline_m", self.baseline_m, "0.001 to 10 metres"));
+        }
+        if !(1..=4).contains(&self.supersampling) {
+            return Err(VisionError::out_of_range("supersampling", f64::from(self.supersampling), "1 to 4"));
+        }
+        Ok(self)
+    }
+
+    fn eye(&self) -> PinholeIntrinsics {
+        PinholeIntrinsics {
+            width: self.width,
+            height: self.height,
+            fx: self.focal_px,
+            fy: self.focal_px,
+            cx: (f64::from(self.width) - 1.0) / 2.0,
+            cy: (f64::from(self.height) - 1.0) / 2.0,
+            distortion: Vec::new(),
+        }
+    }
+}
+
+/// Both eyes of one synthetic capture, 8-bit BGR.
+#[derive(Debug)]
+pub struct StereoPair {
+    pub left: Mat,
+    pub right: Mat,
+}
+
+/// A named point of an object with its projections.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroundTruthPoint {
+    pub name: &'static str,
+    /// In the left eye's optical frame, metres.
+    pub position_m: Vector3<f64>,
+    pub left_px: Option<Point2<f64>>,
+    pub right_px: Option<Point2<f64>>,
+}
+
+/// What is exactly known about one object of the scene, as the left eye sees it now.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroundTruthObject {
+    pub name: &'static str,
+    pub class: ObjectClass,
+    /// A bottle's top-neck point (centre of its top), a handle's middle; left eye frame, metres.
+    pub position_m: Vector3<f64>,
+    pub height_m: f64,
+    pub width_m: f64,
+    pub points: Vec<GroundTruthPoint>,
+    /// Bounding box of the projected silhouette in the left image, clipped to it; `None` when
+    /// the object is out of view. Occlusion is not taken into account (the scene has none at
+    /// the default pose).
+    pub left_bbox: Option<Rect>,
+    /// OpenCV hue (0..179) of the object's colour under neutral light.
+    pub hue: u8,
+}
+
+/// The clean (noise-free) reflectance images of both eyes for one head pose; re-rendered only
+/// when the head moves, so a frame at a fixed pose costs just the sensor simulation.
+#[derive(Debug)]
+struct RenderCache {
+    pan_tilt: PanTilt,
+    left: Mat,
+    right: Mat,
+}
+
+/// The synthetic stereo camera with its pan-tilt head and scene.
+#[derive(Debug)]
+pub struct SyntheticStereoCamera {
+    rig: StereoRig,
+    calibration: CameraCalibration,
+    scene: Scene,
+    sensor: Sensor,
+    illumination: Illumination,
+    pan_tilt: PanTilt,
+    limits: PanTiltLimits,
+    seed: u64,
+    cache: Option<RenderCache>,
+}
+
+impl SyntheticStereoCamera {
+    pub fn new(rig: StereoRig, illumination: Illumination, pan_tilt: PanTilt, seed: u64) -> Result<Self, VisionError> {
+        let rig = rig.validated()?;
+        let limits = PanTiltLimits::SIMULATED_HEAD;
+        Ok(Self {
+            calibration: CameraCalibration::ideal_stereo(rig.eye(), rig.baseline_m, "synthetic (exact)"),
+            rig,
+            scene: scene::friend_fridge(),
+            sensor: Sensor::new(),
+            illumination: illumination.validated()?,
+            pan_tilt: limits.check(pan_tilt)?,
+            limits,
+            seed,
+            cache: None,
+        })
+    }
+
+    /// The exact calibration of the simulated rig (no distortion, already rectified).
+    pub fn calibration(&self) -> &CameraCalibration {
+        &self.calibration
+    }
+
+    pub fn rig(&self) -> StereoRig {
+        self.rig
+    }
+
+    pub fn illumination(&self) -> Illumination {
+        self.illumination
+    }
+
+    pub fn set_illumination(&mut self, illumination: Illumination) -> Result<(), VisionError> {
+        self.illumination = illumination.validated()?;
+        Ok(())
+    }
+
+    pub fn pan_tilt(&self) -> PanTilt {
+        self.pan_tilt
+    }
+
+    pub fn pan_tilt_limits(&self) -> PanTiltLimits {
+        self.limits
+    }
+
+    pub fn set_pan_tilt(&mut self, pose: PanTilt) -> Result<(), VisionError> {
+        self.pan_tilt = self.limits.check(pose)?;
+        Ok(())
+    }
+
+    /// Renders frame `frame_index`: the noise of each frame (and eye) is seeded from the camera's
+    /// seed and the index, so the same index always gives the same pixels.
+    pub fn render(&mut self, frame_index: u64) -> Result<StereoPair, VisionError> {
+        self.refresh_cache()?;
+        let Some(cache) = self.cache.as_ref() else {
+            return Err(VisionError::UnsupportedImage { reason: "render cache missing".into() });
+        };
+        let gains = illuminant_gains(self.illumination.color_temperature_k) * (self.illumination.illuminance_lux / FULL_SCALE_LUX);
+        let frame_seed = self.seed ^ frame_index.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let sensor = &self.sensor;
+        let (left, right) = std::thread::scope(|scope| {
+            let right = scope.spawn(|| sensor.expose(&cache.right, gains, frame_seed ^ 0x5555));
+            let left = sensor.expose(&cache.left, gains, frame_seed);
+            (left, right.join())
+        });
+        let right = right.map_err(|_| VisionError::UnsupportedImage { reason: "right-eye exposure panicked".into() })?;
+        Ok(StereoPair { left: left?, right: right? })
+    }
+
+    fn refresh_cache(&mut self) -> Result<(), VisionError> {
+        if self.cache.as_ref().is_some_and(|cache| cache.pan_tilt == self.pan_tilt) {
+            return Ok(());
+        }
+        let (left_pose, right_pose) = self.eye_poses();
+        let eye = self.rig.eye();
+        let (scene, supersampling) = (&self.scene, self.rig.supersampling);
+        let (left, right) = std::thread::scope(|scope| {
+            let right = scope.spawn(|| raster::render_reflectance(scene, &eye, &right_pose, supersampling));
+            let left = raster::render_reflectance(scene, &eye, &left_pose, supersampling);
+            (left, right.join())
+        });
+        let right = right.map_err(|_| VisionError::UnsupportedImage { reason: "right-eye render panicked".into() })?;
+        self.cache = Some(RenderCache { pan_tilt: self.pan_tilt, left: left?, right: right? });
+        Ok(())
+    }
+
+    /// Poses of both eyes in the head frame. The head turns about the left eye's optical centre:
+    /// camera-to-head rotation is pan about y, then tilt (downwards positive) about x.
+    fn eye_poses(&self) -> (EyePose, EyePose) {
+        let camera_to_head = Rotation3::from_axis_angle(&Vector3::y_axis(), self.pan_tilt.pan_deg.to_radians())
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), -self.pan_tilt.tilt_deg.to_radians());
+        let head_to_camera = camera_to_head.inverse().into_inner();
+        let left = EyePose { rotation: head_to_camera, centre: Vector3::zeros() };
+        let right = EyePose { rotation: head_to_camera, centre: camera_to_head * Vector3::new(self.rig.baseline_m, 0.0, 0.0) };
+        (left, right)
+    }
+
+    /// The exact geometry of every object as the left eye sees it at the current head pose.
+    pub fn ground_truth(&self) -> Result<Vec<GroundTruthObject>, VisionError> {
+        let (left_pose, _) = self.eye_poses();
+        self.scene
+            .objects
+            .iter()
+            .map(|object| {
+                let points: Vec<GroundTruthPoint> = object
+                    .points
+                    .iter()
+                    .map(|(name, head_point)| {
+                        let position_m = left_pose.to_eye(head_point);
+                        GroundTruthPoint {
+                            name,
+                            position_m,
+                            left_px: self.calibration.left.project(&position_m),
+                            right_px: self.calibration.project_right(&position_m),
+                        }
+                    })
+                    .collect();
+                Ok(GroundTruthObject {
+                    name: object.name,
+                    class: object.class,
+                    position_m: points.first().map_or_else(Vector3::zeros, |point| point.position_m),
+                    height_m: object.height_m,
+                    width_m: object.width_m,
+                    left_bbox: self.bounding_box(&object.primitive.rings(), &left_pose),
+                    hue: hue_of(reflectance_of(&object.primitive))?,
+                    points,
+                })
+            })
+            .collect()
+    }
+
+    fn bounding_box(&self, rings: &[Vec<Vector3<f64>>], pose: &EyePose) -> Option<Rect> {
+        let projected: Vec<Point2<f64>> =
+            rings.iter().flatten().filter_map(|point| self.calibration.left.project(&pose.to_eye(point))).collect();
+        let (mut min_x, mut min_y, mut max_x, mut max_y) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for point in &projected {
+            min_x = min_x.min(point.x);
+            min_y = min_y.min(point.y);
+            max_x = max_x.max(point.x);
+            max_y = max_y.max(point.y);
+        }
+        let (width, height) = (f64::from(self.rig.width), f64::from(self.rig.height));
+        let left = (min_x + 0.5).floor().max(0.0);
+        let top = (min_y + 0.5).floor().max(0.0);
+        let right = (max_x + 0.5).ceil().min(width);
+        let bottom = (max_y + 0.5).ceil().min(height);
+        if projected.is_empty() || right <= left || bottom <= top {
+            return None;
+        }
+        Some(Rect::new(left as i32, top as i32, (right - left) as i32, (bottom - top) as i32))
+    }
+}
+
+fn reflectance_of(primitive: &scene::Primitive) -> Reflectance {
+    match primitive {
+        scene::Primitive::Face { reflectance, .. } | scene::Primitive::Revolution { reflectance, .. } => *reflectance,
+    }
+}
+
+/// OpenCV's hue of a reflectance seen under neutral light, through the same gamma as the sensor.
+fn hue_of(reflectance: Reflectance) -> Result<u8, VisionError> {
+    let encode = |linear: f64| (linear.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round();
+    let pixel = Mat::new_rows_cols_with_default(
+        1,
+        1,
+        CV_8UC3,
+        opencv::core::Scalar::new(encode(reflectance.blue), encode(reflectance.green), encode(reflectance.red), 0.0),
+    )?;
+    let mut hsv = Mat::default();
+    imgproc::cvt_color(&pixel, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
+    Ok(hsv.data_bytes()?[0])
+}
+
+#[cfg(test)]
+mod tests;

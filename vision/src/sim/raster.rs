@@ -1,0 +1,175 @@
+//! Rasterises the scene's primitives for one eye into a linear reflectance image, supersampled
+//! and then area-averaged so that edges are anti-aliased and subpixel geometry is real.
+
+use nalgebra::{Matrix3, Vector3};
+use opencv::core::{CV_32FC3, Mat, Point, Scalar, Size, Vector};
+use opencv::imgproc;
+
+use super::Reflectance;
+use super::scene::{Primitive, Scene};
+use crate::VisionError;
+use crate::camera_model::PinholeIntrinsics;
+
+/// Points closer than this to an eye are clipped away (metres).
+const NEAR_PLANE_M: f64 = 0.02;
+/// Fractional bits of polygon vertices handed to OpenCV's fill (its maximum is 16).
+const SUBPIXEL_BITS: i32 = 8;
+/// Diffuse shading of flat faces: light from above and in front, plus ambient light.
+const AMBIENT: f64 = 0.55;
+const DIFFUSE: f64 = 0.45;
+/// Solids of revolution are drawn uniformly coloured, as ROVIS's objects are assumed to be.
+const REVOLUTION_SHADE: f64 = 0.92;
+
+/// Where an eye is: points p of the head frame are `rotation * (p - centre)` in the eye's frame.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct EyePose {
+    pub rotation: Matrix3<f64>,
+    pub centre: Vector3<f64>,
+}
+
+impl EyePose {
+    pub(crate) fn to_eye(&self, point: &Vector3<f64>) -> Vector3<f64> {
+        self.rotation * (point - self.centre)
+    }
+}
+
+/// Renders `scene` as seen by an eye, returning linear reflectance (CV_32FC3, B G R) at the
+/// eye's resolution, each pixel the mean of `supersampling`² samples.
+pub(crate) fn render_reflectance(
+    scene: &Scene,
+    eye: &PinholeIntrinsics,
+    pose: &EyePose,
+    supersampling: u32,
+) -> Result<Mat, VisionError> {
+    let scale = supersampling.max(1) as i32;
+    let (width, height) = (eye.width as i32, eye.height as i32);
+    let mut canvas = Mat::new_rows_cols_with_default(height * scale, width * scale, CV_32FC3, color(scene.background, 1.0))?;
+    let rasteriser = Rasteriser { eye, pose, scale: f64::from(scale) };
+    for layer in &scene.layers {
+        let mut ordered: Vec<&Primitive> = layer.iter().collect();
+        let distance = |primitive: &Primitive| pose.to_eye(&primitive.centroid()).norm();
+        ordered.sort_by(|a, b| distance(b).total_cmp(&distance(a)));
+        for primitive in ordered {
+            rasteriser.draw(&mut canvas, primitive)?;
+        }
+    }
+    if scale == 1 {
+        return Ok(canvas);
+    }
+    let mut averaged = Mat::default();
+    imgproc::resize(&canvas, &mut averaged, Size::new(width, height), 0.0, 0.0, imgproc::INTER_AREA)?;
+    Ok(averaged)
+}
+
+fn color(reflectance: Reflectance, shade: f64) -> Scalar {
+    Scalar::new(reflectance.blue * shade, reflectance.green * shade, reflectance.red * shade, 0.0)
+}
+
+struct Rasteriser<'a> {
+    eye: &'a PinholeIntrinsics,
+    pose: &'a EyePose,
+    scale: f64,
+}
+
+impl Rasteriser<'_> {
+    fn draw(&self, canvas: &mut Mat, primitive: &Primitive) -> Result<(), VisionError> {
+        match primitive {
+            Primitive::Face { corners, normal, reflectance } => {
+                let in_eye: Vec<Vector3<f64>> = corners.iter().map(|corner| self.pose.to_eye(corner)).collect();
+                let Some(first) = in_eye.first() else {
+                    return Ok(());
+                };
+                let normal_in_eye = self.pose.rotation * normal;
+                if normal_in_eye.dot(&-first) <= 0.0 {
+                    return Ok(());
+                }
+                let clipped = clip_to_near_plane(&in_eye);
+                if clipped.len() < 3 {
+                    return Ok(());
+                }
+                let light = Vector3::new(0.0, -1.0, -0.6).normalize();
+                let shade = AMBIENT + DIFFUSE * normal.dot(&light).max(0.0);
+                let polygon: Option<Vector<Point>> = clipped.iter().map(|point| self.to_fixed_point(point)).collect();
+                if let Some(polygon) = polygon {
+                    imgproc::fill_convex_poly(canvas, &polygon, color(*reflectance, shade), imgproc::LINE_8, SUBPIXEL_BITS)?;
+                }
+            }
+            Primitive::Revolution { reflectance, .. } => {
+                let rings = primitive.rings();
+                let projected: Option<Vec<Vec<Point>>> = rings
+                    .iter()
+                    .map(|ring| {
+                        ring.iter()
+                            .map(|point| {
+                                let in_eye = self.pose.to_eye(point);
+                                if in_eye.z < NEAR_PLANE_M { None } else { self.to_fixed_point(&in_eye) }
+                            })
+                            .collect()
+                    })
+                    .collect();
+                // A solid that reaches behind the eye is not drawn: the scene never puts one there.
+                let Some(projected) = projected else {
+                    return Ok(());
+                };
+                for pair in projected.windows(2) {
+                    let points: Vector<Point> = pair[0].iter().chain(pair[1].iter()).copied().collect();
+                    let mut hull = Vector::<Point>::new();
+                    imgproc::convex_hull(&points, &mut hull, false, true)?;
+                    imgproc::fill_convex_poly(canvas, &hull, color(*reflectance, REVOLUTION_SHADE), imgproc::LINE_8, SUBPIXEL_BITS)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Projects a point of the eye's frame to fixed-point coordinates of the supersampled canvas.
+    /// Sample k of the fine grid sits at output coordinate (k + 0.5) / s - 0.5, so that pixel
+    /// centres of the averaged image land on whole numbers.
+    fn to_fixed_point(&self, point: &Vector3<f64>) -> Option<Point> {
+        let pixel = self.eye.project(point)?;
+        let fixed = |coordinate: f64| ((coordinate + 0.5) * self.scale - 0.5) * f64::from(1 << SUBPIXEL_BITS);
+        let (x, y) = (fixed(pixel.x), fixed(pixel.y));
+        let limit = f64::from(i32::MAX / 4);
+        if x.abs() > limit || y.abs() > limit {
+            return None;
+        }
+        Some(Point::new(x.round() as i32, y.round() as i32))
+    }
+}
+
+/// Sutherland–Hodgman clipping of a convex polygon against the plane z = NEAR_PLANE_M.
+fn clip_to_near_plane(polygon: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+    let mut clipped = Vec::with_capacity(polygon.len() + 2);
+    for (index, current) in polygon.iter().enumerate() {
+        let next = &polygon[(index + 1) % polygon.len()];
+        let current_inside = current.z >= NEAR_PLANE_M;
+        let next_inside = next.z >= NEAR_PLANE_M;
+        if current_inside {
+            clipped.push(*current);
+        }
+        if current_inside != next_inside {
+            let t = (NEAR_PLANE_M - current.z) / (next.z - current.z);
+            clipped.push(current + (next - current) * t);
+        }
+    }
+    clipped
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn near_plane_clipping_keeps_the_front_part() {
+        let square = [
+            Vector3::new(-1.0, 0.0, -1.0),
+            Vector3::new(1.0, 0.0, -1.0),
+            Vector3::new(1.0, 0.0, 1.0),
+            Vector3::new(-1.0, 0.0, 1.0),
+        ];
+        let clipped = clip_to_near_plane(&square);
+        assert_eq!(clipped.len(), 4);
+        assert!(clipped.iter().all(|point| point.z >= NEAR_PLANE_M - 1e-12));
+        assert!(clip_to_near_plane(&square.map(|p| p - Vector3::new(0.0, 0.0, 5.0))).is_empty());
+    }
+}

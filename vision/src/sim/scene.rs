@@ -1,0 +1,231 @@
+//! The FRIEND-like fridge scene: geometry of the fridge, two bottles and a meal tray with a handle.
+//!
+//! Coordinates are metres in the head frame: the frame of the left eye when the pan-tilt head is
+//! at pan 0, tilt 0 (x right, y down, z forward). The head turns about the left eye's centre.
+
+use nalgebra::Vector3;
+
+use super::{ObjectClass, Reflectance};
+
+/// Number of points on each ring of a solid of revolution: enough that the polygonal silhouette
+/// of a 4 cm bottle at 1 m deviates from the true circle by far less than a pixel.
+const RING_POINTS: usize = 48;
+
+/// Something drawn into the image.
+#[derive(Debug, Clone)]
+pub(crate) enum Primitive {
+    /// A planar convex polygon, drawn only when its front side (`normal`) faces the camera.
+    Face {
+        corners: Vec<Vector3<f64>>,
+        normal: Vector3<f64>,
+        reflectance: Reflectance,
+    },
+    /// A solid of revolution: rings of `profile` (distance along `axis` from `base`, radius).
+    /// Its silhouette is the union of the convex hulls of consecutive rings' projections, which
+    /// is exact for the piecewise-conical surface the profile describes.
+    Revolution {
+        base: Vector3<f64>,
+        axis: Vector3<f64>,
+        profile: Vec<(f64, f64)>,
+        reflectance: Reflectance,
+    },
+}
+
+impl Primitive {
+    /// A point inside the primitive, for painter's ordering within a layer.
+    pub(crate) fn centroid(&self) -> Vector3<f64> {
+        match self {
+            Primitive::Face { corners, .. } => corners.iter().sum::<Vector3<f64>>() / corners.len().max(1) as f64,
+            Primitive::Revolution { base, axis, profile, .. } => {
+                let length = profile.last().map_or(0.0, |(distance, _)| *distance);
+                base + axis * (length / 2.0)
+            }
+        }
+    }
+
+    /// Points on the rings of a solid of revolution, ring by ring (empty for faces).
+    pub(crate) fn rings(&self) -> Vec<Vec<Vector3<f64>>> {
+        let Primitive::Revolution { base, axis, profile, .. } = self else {
+            return Vec::new();
+        };
+        let helper = if axis.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let u = axis.cross(&helper).normalize();
+        let w = axis.cross(&u);
+        profile
+            .iter()
+            .map(|(distance, radius)| {
+                let centre = base + axis * *distance;
+                (0..RING_POINTS)
+                    .map(|k| {
+                        let angle = std::f64::consts::TAU * k as f64 / RING_POINTS as f64;
+                        centre + (u * angle.cos() + w * angle.sin()) * *radius
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+/// An object whose ground truth the scene knows.
+#[derive(Debug, Clone)]
+pub(crate) struct SceneObject {
+    pub name: &'static str,
+    pub class: ObjectClass,
+    pub primitive: Primitive,
+    /// Named feature points in the head frame.
+    pub points: Vec<(&'static str, Vector3<f64>)>,
+    pub height_m: f64,
+    pub width_m: f64,
+}
+
+/// The scene as layers drawn in order; within a layer, far primitives are drawn first.
+#[derive(Debug, Clone)]
+pub(crate) struct Scene {
+    pub background: Reflectance,
+    pub layers: Vec<Vec<Primitive>>,
+    pub objects: Vec<SceneObject>,
+}
+
+/// Height of the glass shelf's top surface below the camera (y is down).
+const SHELF_Y: f64 = 0.20;
+/// Floor of the lower compartment.
+const FLOOR_Y: f64 = 0.50;
+/// The fridge opening's plane and the back wall.
+const FRONT_Z: f64 = 0.55;
+const BACK_Z: f64 = 1.40;
+const HALF_WIDTH: f64 = 0.36;
+const CEILING_Y: f64 = -0.40;
+
+/// The six faces of the axis-aligned box [min, max]. `inward` flips the normals so that the
+/// inside of a cavity is what gets drawn.
+fn box_faces(min: Vector3<f64>, max: Vector3<f64>, reflectance: Reflectance, inward: bool) -> Vec<Primitive> {
+    let sign = if inward { -1.0 } else { 1.0 };
+    let corner = |x: bool, y: bool, z: bool| {
+        Vector3::new(if x { max.x } else { min.x }, if y { max.y } else { min.y }, if z { max.z } else { min.z })
+    };
+    let face = |corners: [Vector3<f64>; 4], normal: Vector3<f64>| Primitive::Face {
+        corners: corners.to_vec(),
+        normal: normal * sign,
+        reflectance,
+    };
+    vec![
+        face([corner(false, false, false), corner(true, false, false), corner(true, true, false), corner(false, true, false)], -Vector3::z()),
+        face([corner(false, false, true), corner(true, false, true), corner(true, true, true), corner(false, true, true)], Vector3::z()),
+        face([corner(false, false, false), corner(false, true, false), corner(false, true, true), corner(false, false, true)], -Vector3::x()),
+        face([corner(true, false, false), corner(true, true, false), corner(true, true, true), corner(true, false, true)], Vector3::x()),
+        face([corner(false, false, false), corner(true, false, false), corner(true, false, true), corner(false, false, true)], -Vector3::y()),
+        face([corner(false, true, false), corner(true, true, false), corner(true, true, true), corner(false, true, true)], Vector3::y()),
+    ]
+}
+
+/// A bottle standing on the shelf: body, shoulder, neck. Returns the object with its
+/// top-neck point (centre of the top opening), bottom point (centre of the base) and height.
+fn bottle(name: &'static str, x: f64, z: f64, height: f64, body_radius: f64, reflectance: Reflectance) -> SceneObject {
+    let neck_radius = 0.012;
+    let profile = vec![
+        (0.0, body_radius * 0.94),
+        (0.006, body_radius),
+        (height * 0.60, body_radius),
+        (height * 0.70, body_radius * 0.80),
+        (height * 0.78, neck_radius * 1.25),
+        (height * 0.82, neck_radius),
+        (height, neck_radius),
+    ];
+    let base = Vector3::new(x, SHELF_Y, z);
+    let up = -Vector3::y();
+    SceneObject {
+        name,
+        class: ObjectClass::Bottle,
+        primitive: Primitive::Revolution {
+            base,
+            axis: up,
+            profile,
+            reflectance,
+        },
+        points: vec![("top_neck", base + up * height), ("bottom", base)],
+        height_m: height,
+        width_m: 2.0 * body_radius,
+    }
+}
+
+/// A meal-tray handle: a horizontal bar along x standing above the tray's front edge.
+fn handle(name: &'static str, middle: Vector3<f64>, length: f64, reflectance: Reflectance) -> SceneObject {
+    let radius = 0.011;
+    let left_end = middle - Vector3::x() * (length / 2.0);
+    SceneObject {
+        name,
+        class: ObjectClass::Handle,
+        primitive: Primitive::Revolution {
+            base: left_end,
+            axis: Vector3::x(),
+            profile: vec![(0.0, radius), (length, radius)],
+            reflectance,
+        },
+        points: vec![("middle", middle), ("left_end", left_end), ("right_end", left_end + Vector3::x() * length)],
+        height_m: 0.0,
+        width_m: length,
+    }
+}
+
+/// The FRIEND fridge: white cavity with a shelf, a green and a red bottle on the shelf, and a
+/// grey meal tray with a blue handle on the floor of the lower compartment.
+pub(crate) fn friend_fridge() -> Scene {
+    let white = Reflectance::new(0.72, 0.74, 0.74);
+    let shelf_white = Reflectance::new(0.80, 0.82, 0.82);
+    let room_wall = Reflectance::new(0.30, 0.36, 0.42);
+    let tray_grey = Reflectance::new(0.42, 0.42, 0.40);
+
+    let green_bottle = bottle("green_bottle", -0.13, 1.00, 0.26, 0.036, Reflectance::new(0.08, 0.42, 0.10));
+    let red_bottle = bottle("red_bottle", 0.11, 1.06, 0.23, 0.034, Reflectance::new(0.05, 0.08, 0.55));
+    let tray_front_z = 0.75;
+    let tray_top_y = FLOOR_Y - 0.04;
+    let tray_handle = handle(
+        "tray_handle",
+        Vector3::new(0.0, tray_top_y - 0.035, tray_front_z + 0.015),
+        0.20,
+        Reflectance::new(0.55, 0.22, 0.04),
+    );
+
+    let outer_body = box_faces(
+        Vector3::new(-0.45, -0.55, FRONT_Z),
+        Vector3::new(0.45, 0.90, FRONT_Z + 0.95),
+        white,
+        false,
+    );
+    let cavity = box_faces(
+        Vector3::new(-HALF_WIDTH, CEILING_Y, FRONT_Z),
+        Vector3::new(HALF_WIDTH, FLOOR_Y, BACK_Z),
+        white,
+        true,
+    )
+    .into_iter()
+    // The cavity's front face is the opening itself: nothing to draw.
+    .filter(|face| !matches!(face, Primitive::Face { normal, .. } if normal.z > 0.5))
+    .collect();
+    let tray = box_faces(
+        Vector3::new(-0.17, tray_top_y, tray_front_z),
+        Vector3::new(0.17, FLOOR_Y, tray_front_z + 0.26),
+        tray_grey,
+        false,
+    );
+    let shelf = box_faces(
+        Vector3::new(-HALF_WIDTH, SHELF_Y, FRONT_Z + 0.04),
+        Vector3::new(HALF_WIDTH, SHELF_Y + 0.012, BACK_Z),
+        shelf_white,
+        false,
+    );
+
+    let objects = vec![green_bottle, red_bottle, tray_handle];
+    let layers = vec![
+        outer_body,
+        cavity,
+        tray.into_iter().chain([objects[2].primitive.clone()]).collect(),
+        shelf,
+        vec![objects[0].primitive.clone(), objects[1].primitive.clone()],
+    ];
+    Scene {
+        background: room_wall,
+        layers,
+        objects,
+    }
+}
