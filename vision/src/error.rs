@@ -9,7 +9,7 @@ pub enum VisionError {
     ParameterOutOfRange {
         name: &'static str,
         value: f64,
-        allowed: &'static str,
+        allowed: String,
     },
     /// An image does not have the layout a function needs.
     #[error("unsupported image: {reason}")]
@@ -20,11 +20,11 @@ pub enum VisionError {
 }
 
 impl VisionError {
-    pub(crate) fn out_of_range(name: &'static str, value: f64, allowed: &'static str) -> Self {
+    pub(crate) fn out_of_range(name: &'static str, value: f64, allowed: impl Into<String>) -> Self {
         Self::ParameterOutOfRange {
             name,
             value,
-            allowed,
+            allowed: allowed.into(),
         }
     }
 }

@@ -93,10 +93,18 @@ impl PanTiltLimits {
     /// Refuses poses outside the head's range (NaN included).
     pub fn check(&self, pose: PanTilt) -> Result<PanTilt, VisionError> {
         if !(self.min_pan_deg..=self.max_pan_deg).contains(&pose.pan_deg) {
-            return Err(VisionError::out_of_range("pan_deg", pose.pan_deg, "the head's pan range (see limits)"));
+            return Err(VisionError::out_of_range(
+                "pan_deg",
+                pose.pan_deg,
+                format!("the head pans from {} to {} degrees", self.min_pan_deg, self.max_pan_deg),
+            ));
         }
         if !(self.min_tilt_deg..=self.max_tilt_deg).contains(&pose.tilt_deg) {
-            return Err(VisionError::out_of_range("tilt_deg", pose.tilt_deg, "the head's tilt range (see limits)"));
+            return Err(VisionError::out_of_range(
+                "tilt_deg",
+                pose.tilt_deg,
+                format!("the head tilts from {} to {} degrees", self.min_tilt_deg, self.max_tilt_deg),
+            ));
         }
         Ok(pose)
     }

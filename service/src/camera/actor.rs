@@ -1,0 +1,239 @@
+//! The camera actor: a thread that owns one driver, paces captures, publishes frames, keeps
+//! health, reopens a failed device with exponential backoff, and contains driver panics.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, mpsc};
+use std::time::{Duration, Instant, SystemTime};
+
+use tokio::sync::watch;
+use tracing::{info, warn};
+
+use super::{ActorTiming, CameraHandle, CameraHealth, CameraMetrics, CameraState, Command, Frame, Shared, lock};
+use super::driver::{CameraDriver, DriverFactory};
+use crate::config::CameraConfig;
+use crate::error::ServiceError;
+
+/// Longest the actor sleeps without looking at the stop flag.
+const STOP_POLL: Duration = Duration::from_millis(50);
+
+pub(super) fn spawn(
+    config: &CameraConfig,
+    mut factory: DriverFactory,
+    timing: ActorTiming,
+    metrics: CameraMetrics,
+    stop: Arc<AtomicBool>,
+) -> Result<(CameraHandle, std::thread::JoinHandle<()>), ServiceError> {
+    let driver = factory().map_err(|error| ServiceError::Internal(format!("camera '{}': {error}", config.id)))?;
+    let shared = Arc::new(Shared {
+        health: Mutex::new(CameraHealth::default()),
+        description: Mutex::new(driver.describe()),
+        pan_tilt: Mutex::new(driver.pan_tilt()),
+    });
+    let (frames_sender, frames) = watch::channel(None);
+    let (commands_sender, commands) = mpsc::channel();
+    let id: Arc<str> = Arc::from(config.id.as_str());
+    let handle = CameraHandle { id: id.clone(), frame_rate_hz: config.frame_rate_hz, frames, shared: shared.clone(), commands: commands_sender };
+    let actor = Actor {
+        id,
+        driver,
+        factory,
+        timing,
+        metrics,
+        shared,
+        frames: frames_sender,
+        commands,
+        stop,
+        sequence: 0,
+        is_open: false,
+    };
+    let thread = std::thread::Builder::new()
+        .name(format!("camera-{}", config.id))
+        .spawn(move || actor.run())
+        .map_err(|error| ServiceError::Internal(format!("cannot start camera thread: {error}")))?;
+    Ok((handle, thread))
+}
+
+struct Actor {
+    id: Arc<str>,
+    driver: Box<dyn CameraDriver>,
+    factory: DriverFactory,
+    timing: ActorTiming,
+    metrics: CameraMetrics,
+    shared: Arc<Shared>,
+    frames: watch::Sender<Option<Arc<Frame>>>,
+    commands: mpsc::Receiver<Command>,
+    stop: Arc<AtomicBool>,
+    sequence: u64,
+    is_open: bool,
+}
+
+impl Actor {
+    fn run(mut self) {
+        let mut backoff = self.timing.reconnect_initial;
+        let mut next_tick = Instant::now();
+        loop {
+            if !self.is_open {
+                match self.guarded(|driver| driver.open()) {
+                    Ok(()) => {
+                        self.is_open = true;
+                        backoff = self.timing.reconnect_initial;
+                        *lock(&self.shared.description) = self.driver.describe();
+                        info!(camera = %self.id, "camera opened");
+                    }
+                    Err(reason) => {
+                        self.record_failure(reason, true);
+                        if !self.wait_serving_commands(Instant::now() + backoff) {
+                            break;
+                        }
+                        backoff = (backoff * 2).min(self.timing.reconnect_max);
+                        next_tick = Instant::now();
+                        continue;
+                    }
+                }
+            }
+            let started = SystemTime::now();
+            match self.guarded(|driver| driver.capture()) {
+                Ok(capture) => self.publish(capture, started),
+                Err(reason) => {
+                    self.metrics.frames_dropped.inc();
+                    lock(&self.shared.health).frames_dropped += 1;
+                    self.record_failure(reason, false);
+                    let _ = self.guarded(|driver| {
+                        driver.close();
+                        Ok(())
+                    });
+                    self.is_open = false;
+                    continue;
+                }
+            }
+            next_tick += self.timing.frame_period;
+            let now = Instant::now();
+            if next_tick < now {
+                // The capture overran: the ticks it covered produced no frame.
+                let behind = (now - next_tick).as_secs_f64() / self.timing.frame_period.as_secs_f64();
+                let missed = behind.floor() as u64 + 1;
+                self.metrics.frames_dropped.inc_by(missed);
+                lock(&self.shared.health).frames_dropped += missed;
+                next_tick += self.timing.frame_period * missed as u32;
+            }
+            if !self.wait_serving_commands(next_tick) {
+                break;
+            }
+        }
+        self.driver.close();
+        lock(&self.shared.health).state = CameraState::Stopped;
+        info!(camera = %self.id, "camera stopped");
+    }
+
+    fn publish(&mut self, capture: super::Capture, started: SystemTime) {
+        self.sequence += 1;
+        let frame = Frame {
+            sequence: self.sequence,
+            captured_at: capture.captured_at.unwrap_or(started),
+            eyes: capture.eyes,
+            metadata: capture.metadata,
+        };
+        let captured_at = frame.captured_at;
+        self.frames.send_replace(Some(Arc::new(frame)));
+        self.metrics.frames_captured.inc();
+        let mut health = lock(&self.shared.health);
+        if health.state != CameraState::Streaming {
+            info!(camera = %self.id, sequence = self.sequence, "camera streaming");
+        }
+        health.state = CameraState::Streaming;
+        health.frames_captured += 1;
+        health.reconnect_attempts = 0;
+        health.last_frame_time = Some(captured_at);
+        health.last_sequence = self.sequence;
+    }
+
+    fn record_failure(&mut self, reason: String, reopening: bool) {
+        let mut health = lock(&self.shared.health);
+        if reopening {
+            health.reconnect_attempts += 1;
+            self.metrics.reconnects.inc();
+        }
+        warn!(camera = %self.id, attempt = health.reconnect_attempts, error = %reason, "camera failed");
+        health.last_error = Some(reason);
+        // A camera that never delivered stays "starting" through its first failures only
+        // if it has no error to show; once it has failed, operators should see it reconnecting.
+        health.state = CameraState::Reconnecting;
+    }
+
+    /// Runs a driver call, turning a panic into an error and replacing the driver, whose state
+    /// after a panic cannot be trusted.
+    fn guarded<T>(&mut self, call: impl FnOnce(&mut dyn CameraDriver) -> Result<T, String>) -> Result<T, String> {
+        match catch_unwind(AssertUnwindSafe(|| call(self.driver.as_mut()))) {
+            Ok(result) => result,
+            Err(payload) => {
+                let message = payload
+                    .downcast_ref::<&str>()
+                    .map(|text| (*text).to_owned())
+                    .or_else(|| payload.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown panic".into());
+                self.is_open = false;
+                match catch_unwind(AssertUnwindSafe(|| (self.factory)())) {
+                    Ok(Ok(driver)) => self.driver = driver,
+                    Ok(Err(error)) => warn!(camera = %self.id, %error, "cannot recreate driver after panic"),
+                    Err(_) => warn!(camera = %self.id, "driver factory panicked"),
+                }
+                Err(format!("driver panicked: {message}"))
+            }
+        }
+    }
+
+    /// Answers commands until `deadline`; false when the actor should stop.
+    fn wait_serving_commands(&mut self, deadline: Instant) -> bool {
+        loop {
+            if self.stop.load(Ordering::SeqCst) {
+                return false;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return true;
+            }
+            match self.commands.recv_timeout((deadline - now).min(STOP_POLL)) {
+                Ok(command) => self.handle(command),
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                // Every handle is gone: nobody can ask for frames any more.
+                Err(mpsc::RecvTimeoutError::Disconnected) => return false,
+            }
+        }
+    }
+
+    fn handle(&mut self, command: Command) {
+        let effective_from = self.sequence + 1;
+        match command {
+            Command::SetPanTilt(pose, reply) => {
+                let result = self.guarded_control(|driver| driver.set_pan_tilt(pose));
+                *lock(&self.shared.pan_tilt) = self.driver.pan_tilt();
+                let _ = reply.send(result.map(|()| effective_from));
+            }
+            Command::SetIllumination(illumination, reply) => {
+                let result = self.guarded_control(|driver| driver.set_illumination(illumination));
+                let _ = reply.send(result.map(|()| effective_from));
+            }
+            Command::SceneTruth(reply) => {
+                let result = self.guarded_control(|driver| driver.scene_truth());
+                let _ = reply.send(result);
+            }
+        }
+    }
+
+    fn guarded_control<T>(
+        &mut self,
+        call: impl FnOnce(&mut dyn CameraDriver) -> Result<T, super::ControlError>,
+    ) -> Result<T, super::ControlError> {
+        let mut outcome = None;
+        let result = self.guarded(|driver| {
+            outcome = Some(call(driver));
+            Ok(())
+        });
+        match (result, outcome) {
+            (Ok(()), Some(outcome)) => outcome,
+            (Err(reason), _) => Err(super::ControlError::Failed(reason)),
+            (Ok(()), None) => Err(super::ControlError::Failed("the driver gave no answer".into())),
+        }
+    }
+}

@@ -1,0 +1,261 @@
+//! The one place where protobuf messages and domain types meet. Inbound conversions validate
+//! and name the offending field; outbound ones never fail.
+
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use nalgebra::{Dim, Matrix, RawStorage};
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::camera_model::{CameraCalibration, PinholeIntrinsics};
+use rovis_vision::encoding::ImageFormat;
+use rovis_vision::sim::{GroundTruthObject, Illumination, ObjectClass, PanTilt, PanTiltLimits};
+
+use crate::camera::{CameraDescription, CameraHandle, CameraHealth, CameraState, CaptureMetadata, Eye, SceneTruth};
+use crate::error::ServiceError;
+
+/// Which eyes a frame request wants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EyeSelection {
+    /// Every eye the camera has.
+    All,
+    One(Eye),
+}
+
+pub fn eye_selection(value: i32, field: &str) -> Result<EyeSelection, ServiceError> {
+    match pb::Eye::try_from(value) {
+        Ok(pb::Eye::Unspecified) => Ok(EyeSelection::All),
+        Ok(pb::Eye::Left) => Ok(EyeSelection::One(Eye::Left)),
+        Ok(pb::Eye::Right) => Ok(EyeSelection::One(Eye::Right)),
+        Err(_) => Err(ServiceError::invalid(field, format!("unknown eye {value}; use EYE_LEFT, EYE_RIGHT or EYE_UNSPECIFIED"))),
+    }
+}
+
+/// JPEG quality when the request leaves it at 0.
+const DEFAULT_JPEG_QUALITY: u8 = 90;
+
+pub fn image_format(encoding: i32, jpeg_quality: u32) -> Result<ImageFormat, ServiceError> {
+    let quality = match jpeg_quality {
+        0 => DEFAULT_JPEG_QUALITY,
+        1..=100 => jpeg_quality as u8,
+        _ => return Err(ServiceError::invalid("jpeg_quality", format!("{jpeg_quality} is not in 1..100 (0 means {DEFAULT_JPEG_QUALITY})"))),
+    };
+    match pb::ImageEncoding::try_from(encoding) {
+        Ok(pb::ImageEncoding::Unspecified | pb::ImageEncoding::Png) => Ok(ImageFormat::Png),
+        Ok(pb::ImageEncoding::Jpeg) => Ok(ImageFormat::Jpeg { quality }),
+        Ok(pb::ImageEncoding::RawBgr8) => Ok(ImageFormat::Raw),
+        Ok(pb::ImageEncoding::RawGray8) => {
+            Err(ServiceError::invalid("encoding", "cameras deliver colour; use PNG, JPEG or RAW_BGR8"))
+        }
+        Err(_) => Err(ServiceError::invalid("encoding", format!("unknown encoding {encoding}; use PNG, JPEG or RAW_BGR8"))),
+    }
+}
+
+pub fn image_encoding(format: ImageFormat) -> pb::ImageEncoding {
+    match format {
+        ImageFormat::Png => pb::ImageEncoding::Png,
+        ImageFormat::Jpeg { .. } => pb::ImageEncoding::Jpeg,
+        ImageFormat::Raw => pb::ImageEncoding::RawBgr8,
+    }
+}
+
+pub fn eye(eye: Eye) -> pb::Eye {
+    match eye {
+        Eye::Left => pb::Eye::Left,
+        Eye::Right => pb::Eye::Right,
+    }
+}
+
+pub fn timestamp(time: SystemTime) -> pbjson_types::Timestamp {
+    let since_epoch = time.duration_since(UNIX_EPOCH).unwrap_or_default();
+    pbjson_types::Timestamp { seconds: since_epoch.as_secs() as i64, nanos: since_epoch.subsec_nanos() as i32 }
+}
+
+fn camera_state(state: CameraState) -> pb::CameraState {
+    match state {
+        CameraState::Starting => pb::CameraState::Starting,
+        CameraState::Streaming => pb::CameraState::Streaming,
+        CameraState::Reconnecting => pb::CameraState::Reconnecting,
+        CameraState::Stopped => pb::CameraState::Stopped,
+    }
+}
+
+pub fn camera_health(health: &CameraHealth) -> pb::CameraHealth {
+    pb::CameraHealth {
+        state: camera_state(health.state) as i32,
+        last_error: health.last_error.clone().unwrap_or_default(),
+        frames_captured: health.frames_captured,
+        frames_dropped: health.frames_dropped,
+        reconnect_attempts: health.reconnect_attempts,
+        last_frame_time: health.last_frame_time.map(timestamp),
+        last_sequence: health.last_sequence,
+    }
+}
+
+pub fn pan_tilt_limits(limits: PanTiltLimits) -> pb::PanTiltLimits {
+    pb::PanTiltLimits {
+        min_pan_deg: limits.min_pan_deg,
+        max_pan_deg: limits.max_pan_deg,
+        min_tilt_deg: limits.min_tilt_deg,
+        max_tilt_deg: limits.max_tilt_deg,
+    }
+}
+
+pub fn camera_info(camera: &CameraHandle) -> pb::CameraInfo {
+    let description: CameraDescription = camera.description();
+    let eyes = [Eye::Left, Eye::Right].into_iter().take(description.eyes).map(|value| eye(value) as i32).collect();
+    pb::CameraInfo {
+        id: camera.id().to_owned(),
+        driver: description.driver.to_owned(),
+        description: description.description,
+        width: description.width,
+        height: description.height,
+        eyes,
+        frame_rate_hz: camera.frame_rate_hz(),
+        has_pan_tilt: description.pan_tilt.is_some(),
+        pan_tilt_limits: description.pan_tilt.map(pan_tilt_limits),
+        has_calibration: description.calibration.is_some(),
+        health: Some(camera_health(&camera.health())),
+    }
+}
+
+pub fn pan_tilt(pose: PanTilt) -> pb::PanTiltPose {
+    pb::PanTiltPose { pan_deg: pose.pan_deg, tilt_deg: pose.tilt_deg }
+}
+
+pub fn pan_tilt_from(pose: Option<&pb::PanTiltPose>) -> Result<PanTilt, ServiceError> {
+    let pose = pose.ok_or_else(|| ServiceError::invalid("pose", "is required: {panDeg, tiltDeg}"))?;
+    for (field, value) in [("pose.pan_deg", pose.pan_deg), ("pose.tilt_deg", pose.tilt_deg)] {
+        if !value.is_finite() {
+            return Err(ServiceError::invalid(field, "must be a finite number of degrees"));
+        }
+    }
+    Ok(PanTilt { pan_deg: pose.pan_deg, tilt_deg: pose.tilt_deg })
+}
+
+pub fn illumination(value: Illumination) -> pb::Illumination {
+    pb::Illumination { illuminance_lux: value.illuminance_lux, color_temperature_k: value.color_temperature_k }
+}
+
+pub fn illumination_from(value: Option<&pb::Illumination>) -> Result<Illumination, ServiceError> {
+    let value = value.ok_or_else(|| ServiceError::invalid("illumination", "is required: {illuminanceLux, colorTemperatureK}"))?;
+    Illumination { illuminance_lux: value.illuminance_lux, color_temperature_k: value.color_temperature_k }
+        .validated()
+        .map_err(|error| ServiceError::from_vision(error, "illumination"))
+}
+
+pub fn capture_metadata(metadata: &CaptureMetadata) -> pb::CaptureMetadata {
+    pb::CaptureMetadata {
+        exposure_us: metadata.exposure_us,
+        gain_db: metadata.gain_db,
+        illuminance_lux: metadata.illumination.map_or(0.0, |value| value.illuminance_lux),
+        color_temperature_k: metadata.illumination.map_or(0.0, |value| value.color_temperature_k),
+        pan_tilt: metadata.pan_tilt.map(pan_tilt),
+        source: metadata.source.clone().unwrap_or_default(),
+    }
+}
+
+/// Row-major values of a matrix, as OpenCV and the proto store them (nalgebra is column-major).
+fn row_major<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(matrix: &Matrix<f64, R, C, S>) -> Vec<f64> {
+    let (rows, columns) = matrix.shape();
+    (0..rows).flat_map(|row| (0..columns).map(move |column| matrix[(row, column)])).collect()
+}
+
+fn intrinsics(eye: &PinholeIntrinsics) -> pb::CameraIntrinsics {
+    pb::CameraIntrinsics {
+        width: eye.width,
+        height: eye.height,
+        camera_matrix: row_major(&eye.camera_matrix()),
+        distortion: eye.distortion.clone(),
+    }
+}
+
+pub fn calibration(calibration: &CameraCalibration) -> pb::CameraCalibration {
+    let mut message = pb::CameraCalibration {
+        left: Some(intrinsics(&calibration.left)),
+        rms_reprojection_error_px: calibration.rms_reprojection_error_px,
+        source: calibration.source.clone(),
+        ..Default::default()
+    };
+    if let Some(stereo) = &calibration.stereo {
+        message.right = Some(intrinsics(&stereo.right));
+        message.rotation = row_major(&stereo.rotation);
+        message.translation = stereo.translation.iter().copied().collect();
+        message.rectification_left = row_major(&stereo.rectification_left);
+        message.rectification_right = row_major(&stereo.rectification_right);
+        message.projection_left = row_major(&stereo.projection_left);
+        message.projection_right = row_major(&stereo.projection_right);
+        message.disparity_to_depth = row_major(&stereo.disparity_to_depth);
+    }
+    message
+}
+
+fn object_class(class: ObjectClass) -> pb::ObjectClass {
+    match class {
+        ObjectClass::Bottle => pb::ObjectClass::Bottle,
+        ObjectClass::Glass => pb::ObjectClass::Glass,
+        ObjectClass::Handle => pb::ObjectClass::Handle,
+    }
+}
+
+fn point3(point: &nalgebra::Vector3<f64>) -> pb::Point3 {
+    pb::Point3 { x: point.x, y: point.y, z: point.z }
+}
+
+fn point2(point: &nalgebra::Point2<f64>) -> pb::Point2 {
+    pb::Point2 { x: point.x, y: point.y }
+}
+
+fn ground_truth_object(object: &GroundTruthObject) -> pb::GroundTruthObject {
+    pb::GroundTruthObject {
+        name: object.name.to_owned(),
+        object_class: object_class(object.class) as i32,
+        position_m: Some(point3(&object.position_m)),
+        height_m: object.height_m,
+        width_m: object.width_m,
+        points: object
+            .points
+            .iter()
+            .map(|point| pb::GroundTruthPoint {
+                name: point.name.to_owned(),
+                position_m: Some(point3(&point.position_m)),
+                left_px: point.left_px.as_ref().map(point2),
+                right_px: point.right_px.as_ref().map(point2),
+            })
+            .collect(),
+        left_bbox: object.left_bbox.map(|rect| pb::Rect {
+            x: rect.x.max(0) as u32,
+            y: rect.y.max(0) as u32,
+            width: rect.width.max(0) as u32,
+            height: rect.height.max(0) as u32,
+        }),
+        hue: u32::from(object.hue),
+    }
+}
+
+pub fn ground_truth(truth: &SceneTruth) -> pb::GetGroundTruthResponse {
+    pb::GetGroundTruthResponse {
+        objects: truth.objects.iter().map(ground_truth_object).collect(),
+        pan_tilt: Some(pan_tilt(truth.pan_tilt)),
+        illumination: Some(illumination(truth.illumination)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matrices_go_out_row_major() {
+        let eye = PinholeIntrinsics { width: 10, height: 8, fx: 5.0, fy: 6.0, cx: 4.5, cy: 3.5, distortion: vec![] };
+        assert_eq!(intrinsics(&eye).camera_matrix, vec![5.0, 0.0, 4.5, 0.0, 6.0, 3.5, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn bad_enum_values_and_qualities_name_the_field() {
+        let ServiceError::InvalidArgument { violations } = eye_selection(7, "eye").unwrap_err() else { panic!() };
+        assert_eq!(violations[0].field, "eye");
+        let ServiceError::InvalidArgument { violations } = image_format(1, 101).unwrap_err() else { panic!() };
+        assert_eq!(violations[0].field, "jpeg_quality");
+        assert_eq!(image_format(0, 0).unwrap(), ImageFormat::Png);
+        assert_eq!(image_format(2, 0).unwrap(), ImageFormat::Jpeg { quality: 90 });
+    }
+}

@@ -1,0 +1,246 @@
+//! The service's errors and their one mapping to gRPC and HTTP status codes.
+//!
+//! Every error is classified once into an [`ErrorCode`]; `grpc_code` and `http_status` are
+//! derived from that class, so the two protocols can never disagree. The matches have no
+//! catch-all arm on purpose: a new variant is a compile error until it is classified.
+
+use axum::response::{IntoResponse, Response};
+use http::StatusCode;
+use serde::Serialize;
+use tonic_types::{ErrorDetails, StatusExt};
+
+use rovis_vision::VisionError;
+
+/// A problem with one field of a request, reported as a `google.rpc.BadRequest` field violation.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct FieldViolation {
+    /// The field's path in the request, proto field names joined by dots ("pose.pan_deg").
+    pub field: String,
+    pub description: String,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    #[error("unknown camera '{id}'; known cameras: {}", known.join(", "))]
+    UnknownCamera { id: String, known: Vec<String> },
+    #[error("{}", describe(violations))]
+    InvalidArgument { violations: Vec<FieldViolation> },
+    #[error("camera '{id}' is unavailable: {reason}")]
+    CameraUnavailable { id: String, reason: String },
+    #[error("camera '{id}' has no calibration; calibrate it or configure a calibration file")]
+    NoCalibration { id: String },
+    #[error("camera '{id}' has no pan-tilt head")]
+    NoPanTilt { id: String },
+    #[error("camera '{id}' is not a synthetic camera; only synthetic cameras have {what}")]
+    NotSynthetic { id: String, what: &'static str },
+    #[error("no route {method} {path}; the README lists the HTTP API")]
+    NoRoute { method: String, path: String },
+    #[error("the server is at its limit of {limit} concurrent requests; retry with backoff")]
+    Overloaded { limit: u32 },
+    #[error("the request's deadline passed: {0}")]
+    DeadlineExceeded(String),
+    #[error("missing or wrong bearer token; send 'authorization: Bearer <token>'")]
+    Unauthenticated,
+    /// A bug or a broken dependency: clients get a generic message, the log gets this one.
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+fn describe(violations: &[FieldViolation]) -> String {
+    violations
+        .iter()
+        .map(|violation| format!("{}: {}", violation.field, violation.description))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// The classes errors fall into; each has exactly one gRPC code and one HTTP status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorCode {
+    InvalidArgument,
+    NotFound,
+    FailedPrecondition,
+    Unavailable,
+    ResourceExhausted,
+    DeadlineExceeded,
+    Unauthenticated,
+    Internal,
+}
+
+impl ErrorCode {
+    pub fn grpc_code(self) -> tonic::Code {
+        match self {
+            ErrorCode::InvalidArgument => tonic::Code::InvalidArgument,
+            ErrorCode::NotFound => tonic::Code::NotFound,
+            ErrorCode::FailedPrecondition => tonic::Code::FailedPrecondition,
+            ErrorCode::Unavailable => tonic::Code::Unavailable,
+            ErrorCode::ResourceExhausted => tonic::Code::ResourceExhausted,
+            ErrorCode::DeadlineExceeded => tonic::Code::DeadlineExceeded,
+            ErrorCode::Unauthenticated => tonic::Code::Unauthenticated,
+            ErrorCode::Internal => tonic::Code::Internal,
+        }
+    }
+
+    /// The canonical gRPC name ("INVALID_ARGUMENT"), used in HTTP error bodies too.
+    pub fn name(self) -> &'static str {
+        match self {
+            ErrorCode::InvalidArgument => "INVALID_ARGUMENT",
+            ErrorCode::NotFound => "NOT_FOUND",
+            ErrorCode::FailedPrecondition => "FAILED_PRECONDITION",
+            ErrorCode::Unavailable => "UNAVAILABLE",
+            ErrorCode::ResourceExhausted => "RESOURCE_EXHAUSTED",
+            ErrorCode::DeadlineExceeded => "DEADLINE_EXCEEDED",
+            ErrorCode::Unauthenticated => "UNAUTHENTICATED",
+            ErrorCode::Internal => "INTERNAL",
+        }
+    }
+
+    pub fn http_status(self) -> StatusCode {
+        match self {
+            ErrorCode::InvalidArgument => StatusCode::BAD_REQUEST,
+            ErrorCode::NotFound => StatusCode::NOT_FOUND,
+            ErrorCode::FailedPrecondition => StatusCode::CONFLICT,
+            ErrorCode::Unavailable => StatusCode::SERVICE_UNAVAILABLE,
+            ErrorCode::ResourceExhausted => StatusCode::SERVICE_UNAVAILABLE,
+            ErrorCode::DeadlineExceeded => StatusCode::GATEWAY_TIMEOUT,
+            ErrorCode::Unauthenticated => StatusCode::UNAUTHORIZED,
+            ErrorCode::Internal => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+}
+
+/// The generic text clients see for internal errors; the real one is only logged.
+const INTERNAL_MESSAGE: &str = "internal error; the server log has the details";
+
+impl ServiceError {
+    pub fn invalid(field: impl Into<String>, description: impl Into<String>) -> Self {
+        Self::InvalidArgument { violations: vec![FieldViolation { field: field.into(), description: description.into() }] }
+    }
+
+    pub fn code(&self) -> ErrorCode {
+        match self {
+            ServiceError::UnknownCamera { .. } => ErrorCode::NotFound,
+            ServiceError::InvalidArgument { .. } => ErrorCode::InvalidArgument,
+            ServiceError::CameraUnavailable { .. } => ErrorCode::Unavailable,
+            ServiceError::NoCalibration { .. } => ErrorCode::FailedPrecondition,
+            ServiceError::NoPanTilt { .. } => ErrorCode::FailedPrecondition,
+            ServiceError::NotSynthetic { .. } => ErrorCode::FailedPrecondition,
+            ServiceError::NoRoute { .. } => ErrorCode::NotFound,
+            ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,
+            ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
+            ServiceError::Unauthenticated => ErrorCode::Unauthenticated,
+            ServiceError::Internal(_) => ErrorCode::Internal,
+        }
+    }
+
+    /// The message a client may see.
+    fn public_message(&self) -> String {
+        match self.code() {
+            ErrorCode::Internal => {
+                tracing::error!(error = %self, "internal error");
+                INTERNAL_MESSAGE.to_owned()
+            }
+            _ => self.to_string(),
+        }
+    }
+
+    fn violations(&self) -> &[FieldViolation] {
+        match self {
+            ServiceError::InvalidArgument { violations } => violations,
+            _ => &[],
+        }
+    }
+
+    /// The gRPC status, with `google.rpc.BadRequest` details for invalid arguments.
+    pub fn to_status(&self) -> tonic::Status {
+        let code = self.code().grpc_code();
+        let message = self.public_message();
+        let violations = self.violations();
+        if violations.is_empty() {
+            return tonic::Status::new(code, message);
+        }
+        let mut details = ErrorDetails::new();
+        for violation in violations {
+            details.add_bad_request_violation(violation.field.clone(), violation.description.clone());
+        }
+        tonic::Status::with_error_details(code, message, details)
+    }
+
+    /// A vision-layer refusal of a parameter, attributed to the request field that carried it.
+    pub fn from_vision(error: VisionError, field_prefix: &str) -> Self {
+        match error {
+            VisionError::ParameterOutOfRange { name, value, allowed } => {
+                let field = if field_prefix.is_empty() { name.to_owned() } else { format!("{field_prefix}.{name}") };
+                Self::invalid(field, format!("{value} is out of range: {allowed}"))
+            }
+            VisionError::UnsupportedImage { reason } => Self::invalid(field_prefix, reason),
+            VisionError::OpenCv(error) => Self::Internal(format!("opencv: {error}")),
+        }
+    }
+}
+
+impl From<ServiceError> for tonic::Status {
+    fn from(error: ServiceError) -> Self {
+        error.to_status()
+    }
+}
+
+/// The JSON error body of the HTTP API: the same code names as gRPC, and the field violations.
+#[derive(Debug, Serialize)]
+struct ErrorBody<'a> {
+    code: String,
+    message: String,
+    #[serde(skip_serializing_if = "<[_]>::is_empty")]
+    violations: &'a [FieldViolation],
+}
+
+impl IntoResponse for ServiceError {
+    fn into_response(self) -> Response {
+        let code = self.code();
+        let body = ErrorBody {
+            code: code.name().to_owned(),
+            message: self.public_message(),
+            violations: self.violations(),
+        };
+        (code.http_status(), axum::Json(body)).into_response()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn invalid_arguments_carry_field_violations() {
+        let status = ServiceError::invalid("pose.pan_deg", "must be within -60..60").to_status();
+        assert_eq!(status.code(), tonic::Code::InvalidArgument);
+        let bad_request = status.get_details_bad_request().unwrap();
+        assert_eq!(bad_request.field_violations[0].field, "pose.pan_deg");
+    }
+
+    #[test]
+    fn internal_errors_hide_their_cause() {
+        let status = ServiceError::Internal("segfault in libfoo at 0xdead".into()).to_status();
+        assert_eq!(status.code(), tonic::Code::Internal);
+        assert!(!status.message().contains("libfoo"));
+    }
+
+    #[test]
+    fn both_protocols_agree_on_every_class() {
+        let classes = [
+            (ErrorCode::InvalidArgument, 400),
+            (ErrorCode::NotFound, 404),
+            (ErrorCode::FailedPrecondition, 409),
+            (ErrorCode::Unavailable, 503),
+            (ErrorCode::ResourceExhausted, 503),
+            (ErrorCode::DeadlineExceeded, 504),
+            (ErrorCode::Unauthenticated, 401),
+            (ErrorCode::Internal, 500),
+        ];
+        for (class, http) in classes {
+            assert_eq!(class.http_status().as_u16(), http, "{class:?}");
+            assert_eq!(format!("{:?}", class), format!("{:?}", class.grpc_code()));
+            assert_eq!(class.name().replace('_', "").to_lowercase(), format!("{class:?}").to_lowercase());
+        }
+    }
+}

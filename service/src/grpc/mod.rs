@@ -1,0 +1,79 @@
+//! gRPC adapters: translate protobuf requests, call the service, translate back.
+
+mod camera;
+
+pub use camera::CameraGrpc as CameraGrpcService;
+mod simulation;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use rovis_proto::rovis::v1 as pb;
+use tonic::metadata::MetadataMap;
+use tonic::service::Routes;
+
+use crate::error::ServiceError;
+use crate::state::AppState;
+
+/// Every gRPC service rovisd serves: CameraService, SimulationService (when debug endpoints
+/// are on), grpc.health.v1, and reflection (v1 and v1alpha, for grpcurl and grpcio tools).
+pub fn routes(state: Arc<AppState>) -> Result<(Routes, tonic_health::server::HealthReporter), ServiceError> {
+    let limit = state.config.server.max_message_bytes as usize;
+    let (health_reporter, health_service) = tonic_health::server::health_reporter();
+    let reflection_error = |error: tonic_reflection::server::Error| ServiceError::Internal(format!("reflection: {error}"));
+    let reflection_v1 = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(rovis_proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()
+        .map_err(reflection_error)?;
+    let reflection_v1alpha = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(rovis_proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1alpha()
+        .map_err(reflection_error)?;
+    let camera = pb::camera_service_server::CameraServiceServer::new(camera::CameraGrpc::new(state.clone()))
+        .max_decoding_message_size(limit)
+        .max_encoding_message_size(limit);
+    let mut builder = Routes::builder();
+    builder.add_service(health_service).add_service(reflection_v1).add_service(reflection_v1alpha).add_service(camera);
+    if state.config.server.debug_endpoints {
+        let simulation = pb::simulation_service_server::SimulationServiceServer::new(simulation::SimulationGrpc::new(state.clone()))
+            .max_decoding_message_size(limit)
+            .max_encoding_message_size(limit);
+        builder.add_service(simulation);
+    }
+    Ok((builder.routes(), health_reporter))
+}
+
+/// The deadline a client sent in `grpc-timeout` ("<digits><unit>", unit H M S m u n).
+pub fn client_deadline(metadata: &MetadataMap) -> Option<Duration> {
+    let value = metadata.get("grpc-timeout")?.to_str().ok()?;
+    let (digits, unit) = value.split_at(value.len().checked_sub(1)?);
+    let amount: u64 = digits.parse().ok()?;
+    Some(match unit {
+        "H" => Duration::from_secs(amount.saturating_mul(3600)),
+        "M" => Duration::from_secs(amount.saturating_mul(60)),
+        "S" => Duration::from_secs(amount),
+        "m" => Duration::from_millis(amount),
+        "u" => Duration::from_micros(amount),
+        "n" => Duration::from_nanos(amount),
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_grpc_timeouts() {
+        let mut metadata = MetadataMap::new();
+        assert_eq!(client_deadline(&metadata), None);
+        metadata.insert("grpc-timeout", "250m".parse().unwrap());
+        assert_eq!(client_deadline(&metadata), Some(Duration::from_millis(250)));
+        metadata.insert("grpc-timeout", "2S".parse().unwrap());
+        assert_eq!(client_deadline(&metadata), Some(Duration::from_secs(2)));
+        metadata.insert("grpc-timeout", "x".parse().unwrap());
+        assert_eq!(client_deadline(&metadata), None);
+    }
+}

@@ -1,0 +1,53 @@
+//! Extractors that turn malformed HTTP input into the service's own INVALID_ARGUMENT errors,
+//! naming the field (JSON path or query parameter) that is wrong.
+
+use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::request::Parts;
+use bytes::Bytes;
+use serde::de::DeserializeOwned;
+
+use crate::error::ServiceError;
+
+/// A JSON body in the proto3 JSON mapping; unknown fields and wrong types are refused with the
+/// path of the offending field.
+#[derive(Debug)]
+pub struct ProtoJson<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ProtoJson<T> {
+    type Rejection = ServiceError;
+
+    async fn from_request(request: Request, state: &S) -> Result<Self, Self::Rejection> {
+        let body = Bytes::from_request(request, state)
+            .await
+            .map_err(|rejection| ServiceError::invalid("body", rejection.body_text()))?;
+        let mut deserializer = serde_json::Deserializer::from_slice(&body);
+        let value = serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
+            let path = error.path().to_string();
+            let field = if path == "." { "body".to_owned() } else { path };
+            ServiceError::invalid(field, error.inner().to_string())
+        })?;
+        deserializer.end().map_err(|error| ServiceError::invalid("body", error.to_string()))?;
+        Ok(Self(value))
+    }
+}
+
+/// Query parameters; an unknown or malformed one is refused by name.
+#[derive(Debug)]
+pub struct Query<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for Query<T> {
+    type Rejection = ServiceError;
+
+    async fn from_request_parts(parts: &mut Parts, _state: &S) -> Result<Self, Self::Rejection> {
+        let query = parts.uri.query().unwrap_or_default();
+        let deserializer = serde_urlencoded_deserializer(query);
+        serde_path_to_error::deserialize(deserializer).map(Self).map_err(|error| {
+            let path = error.path().to_string();
+            ServiceError::invalid(if path == "." { "query".to_owned() } else { path }, error.inner().to_string())
+        })
+    }
+}
+
+fn serde_urlencoded_deserializer(query: &str) -> serde_urlencoded::Deserializer<'_> {
+    serde_urlencoded::Deserializer::new(form_urlencoded::parse(query.as_bytes()))
+}

@@ -1,0 +1,25 @@
+//! rovisd, the ROVIS robot-vision server, as a library: `serve` runs it on listeners the caller
+//! bound, which is how the end-to-end tests start it on ephemeral ports.
+//!
+//! Layout: `config` (typed, layered settings), `camera` (actors and drivers), `cpu` (the
+//! bounded pool all CPU work runs on), `frames`/`camera_ops`/`simulation` (operations shared
+//! by both protocols), `convert` (the only proto <-> domain conversions), `error` (the one
+//! error-to-status table), `gate` (auth, load shedding, metrics), `grpc` and `http` (adapters).
+
+pub mod camera;
+mod camera_ops;
+pub mod config;
+mod convert;
+pub mod cpu;
+pub mod error;
+mod frames;
+pub mod gate;
+mod grpc;
+mod http;
+pub mod metrics;
+pub mod server;
+mod simulation;
+pub mod state;
+pub mod telemetry;
+
+pub use server::{Listeners, serve, serve_with_drivers};

@@ -1,0 +1,149 @@
+//! Assembles and runs rovisd: cameras, CPU pool, gRPC and HTTP servers on listeners the caller
+//! bound, until the shutdown future completes.
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context;
+use tokio::net::TcpListener;
+use tokio::sync::watch;
+use tokio_stream::wrappers::TcpListenerStream;
+use tracing::info;
+
+use crate::camera::{CameraRegistry, DriverFactory};
+use crate::config::{CameraConfig, Config};
+use crate::cpu::CpuPool;
+use crate::gate::{Gate, GrpcGateLayer};
+use crate::metrics::Metrics;
+use crate::state::AppState;
+
+/// How long in-flight requests get to finish after shutdown starts.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(10);
+
+/// The two bound listeners. Tests bind `127.0.0.1:0` and read the ports before serving.
+#[derive(Debug)]
+pub struct Listeners {
+    pub grpc: TcpListener,
+    pub http: TcpListener,
+}
+
+impl Listeners {
+    /// Binds both configured addresses (port 0 picks free ports).
+    pub async fn bind(config: &Config) -> anyhow::Result<Self> {
+        let grpc = TcpListener::bind(config.server.grpc_addr)
+            .await
+            .with_context(|| format!("cannot listen on server.grpc_addr {}", config.server.grpc_addr))?;
+        let http = TcpListener::bind(config.server.http_addr)
+            .await
+            .with_context(|| format!("cannot listen on server.http_addr {}", config.server.http_addr))?;
+        Ok(Self { grpc, http })
+    }
+
+    pub fn addresses(&self) -> anyhow::Result<(SocketAddr, SocketAddr)> {
+        Ok((self.grpc.local_addr()?, self.http.local_addr()?))
+    }
+}
+
+/// Serves until `shutdown` completes, then stops accepting, lets requests finish (streams end
+/// at once), and stops the cameras.
+pub async fn serve(config: Config, listeners: Listeners, shutdown: impl Future<Output = ()> + Send + 'static) -> anyhow::Result<()> {
+    serve_with_drivers(config, listeners, shutdown, None).await
+}
+
+/// `serve`, with camera drivers supplied by the caller instead of built from the config:
+/// the seam for tests that need a device which fails on cue.
+pub async fn serve_with_drivers(
+    config: Config,
+    listeners: Listeners,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+    drivers: Option<Vec<(CameraConfig, DriverFactory)>>,
+) -> anyhow::Result<()> {
+    // ring rather than aws-lc-rs: it builds without cmake and a C toolchain setup on Debian.
+    #[allow(deprecated)]
+    let _ = rustls::crypto::ring::default_provider().install_default();
+    let metrics = Metrics::new().context("cannot register metrics")?;
+    let token = config.auth_token()?;
+    let cameras = match drivers {
+        Some(drivers) => CameraRegistry::start_with_drivers(drivers, &metrics),
+        None => CameraRegistry::start(&config.cameras, &metrics),
+    }
+    .map_err(|error| anyhow::anyhow!("{error}"))?;
+    let (stop_sender, shutting_down) = watch::channel(false);
+    let gate = Arc::new(Gate::new(token, config.server.max_concurrent_requests, metrics.clone()));
+    let state = Arc::new(AppState {
+        cpu: CpuPool::new(config.server.cpu_workers, metrics.cpu_jobs_queued.clone(), metrics.cpu_jobs_active.clone()),
+        cameras,
+        metrics,
+        gate: gate.clone(),
+        shutting_down: shutting_down.clone(),
+        config,
+    });
+    let (grpc_addr, http_addr) = listeners.addresses()?;
+    let tls = &state.config.tls;
+    let scheme = if tls.cert_path.is_some() { "https" } else { "http" };
+    info!(grpc = %grpc_addr, http = %http_addr, tls = tls.cert_path.is_some(), "rovisd listening");
+    // Also on stdout, one line, for scripts and tests that start the binary with port 0.
+    println!("rovisd listening grpc={scheme}://{grpc_addr} http={scheme}://{http_addr}");
+
+    tokio::spawn(async move {
+        shutdown.await;
+        info!("shutting down");
+        let _ = stop_sender.send(true);
+    });
+    let stopped = |mut receiver: watch::Receiver<bool>| async move {
+        let _ = receiver.wait_for(|stopping| *stopping).await;
+    };
+
+    let grpc = run_grpc(state.clone(), listeners.grpc, stopped(shutting_down.clone()));
+    let http = run_http(state.clone(), listeners.http, stopped(shutting_down.clone()));
+    let (grpc_result, http_result) = tokio::join!(grpc, http);
+    let registry_state = state.clone();
+    tokio::task::spawn_blocking(move || registry_state.cameras.shutdown()).await.context("camera shutdown")?;
+    grpc_result.context("gRPC server")?;
+    http_result.context("HTTP server")?;
+    info!("rovisd stopped");
+    Ok(())
+}
+
+async fn run_grpc(state: Arc<AppState>, listener: TcpListener, stopped: impl Future<Output = ()> + Send) -> anyhow::Result<()> {
+    let (routes, health) = crate::grpc::routes(state.clone()).map_err(|error| anyhow::anyhow!("{error}"))?;
+    health.set_service_status("", tonic_health::ServingStatus::Serving).await;
+    health
+        .set_serving::<rovis_proto::rovis::v1::camera_service_server::CameraServiceServer<crate::grpc::CameraGrpcService>>()
+        .await;
+    let mut builder = tonic::transport::Server::builder().timeout(Duration::from_millis(state.config.server.request_timeout_ms));
+    if let (Some(cert), Some(key)) = (&state.config.tls.cert_path, &state.config.tls.key_path) {
+        let identity = tonic::transport::Identity::from_pem(
+            std::fs::read(cert).with_context(|| format!("tls.cert_path {}", cert.display()))?,
+            std::fs::read(key).with_context(|| format!("tls.key_path {}", key.display()))?,
+        );
+        builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(identity)).context("TLS for gRPC")?;
+    }
+    builder
+        .layer(GrpcGateLayer::new(state.gate.clone()))
+        .add_routes(routes)
+        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), stopped)
+        .await
+        .context("serving gRPC")
+}
+
+async fn run_http(state: Arc<AppState>, listener: TcpListener, stopped: impl Future<Output = ()> + Send + 'static) -> anyhow::Result<()> {
+    let router = crate::http::router(state.clone());
+    let (Some(cert), Some(key)) = (&state.config.tls.cert_path, &state.config.tls.key_path) else {
+        return axum::serve(listener, router).with_graceful_shutdown(stopped).await.context("serving HTTP");
+    };
+    let tls = axum_server::tls_rustls::RustlsConfig::from_pem_file(cert, key).await.context("TLS for HTTP (tls.cert_path, tls.key_path)")?;
+    let handle = axum_server::Handle::new();
+    let shutdown_handle = handle.clone();
+    tokio::spawn(async move {
+        stopped.await;
+        shutdown_handle.graceful_shutdown(Some(SHUTDOWN_GRACE));
+    });
+    axum_server::from_tcp_rustls(listener.into_std()?, tls)
+        .handle(handle)
+        .serve(router.into_make_service())
+        .await
+        .context("serving HTTPS")
+}

@@ -1,0 +1,31 @@
+//! What every handler shares.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use tokio::sync::watch;
+
+use crate::camera::CameraRegistry;
+use crate::config::Config;
+use crate::cpu::CpuPool;
+use crate::gate::Gate;
+use crate::metrics::Metrics;
+
+#[derive(Debug)]
+pub struct AppState {
+    pub config: Config,
+    pub cameras: CameraRegistry,
+    pub cpu: CpuPool,
+    pub metrics: Metrics,
+    pub gate: Arc<Gate>,
+    /// Turns true when the server starts shutting down; long-lived streams end on it.
+    pub shutting_down: watch::Receiver<bool>,
+}
+
+impl AppState {
+    /// How long a frame request may wait: the configured wait, shortened by a client deadline.
+    pub fn frame_wait(&self, client_deadline: Option<Duration>) -> Duration {
+        let configured = Duration::from_millis(self.config.server.frame_wait_ms);
+        client_deadline.map_or(configured, |deadline| configured.min(deadline))
+    }
+}
