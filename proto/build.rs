@@ -27,8 +27,11 @@ fn main() -> Result<(), Box<dyn Error>> {
         .compile_protos(PROTOS, &["proto"])?;
 
     let descriptor_set = fs::read(&descriptor_path)?;
+    // Emit fields with default values too (allowed by the proto3 JSON mapping): HMI and curl
+    // users should see `"panDeg": 0.0`, not wonder where the field went.
     pbjson_build::Builder::new()
         .register_descriptors(&descriptor_set)?
+        .emit_fields()
         .build(&[".rovis"])?;
     Ok(())
 }

@@ -11,6 +11,9 @@ use crate::cpu::CpuPool;
 use crate::gate::Gate;
 use crate::metrics::Metrics;
 
+/// Share of a client's deadline a wait may use; the rest carries the answer back.
+const DEADLINE_SHARE: f64 = 0.8;
+
 #[derive(Debug)]
 pub struct AppState {
     pub config: Config,
@@ -23,9 +26,11 @@ pub struct AppState {
 }
 
 impl AppState {
-    /// How long a frame request may wait: the configured wait, shortened by a client deadline.
+    /// How long a frame request may wait: the configured wait, shortened to most of a client's
+    /// deadline so that the client hears why (UNAVAILABLE and the camera's state) rather than
+    /// only that its deadline passed.
     pub fn frame_wait(&self, client_deadline: Option<Duration>) -> Duration {
         let configured = Duration::from_millis(self.config.server.frame_wait_ms);
-        client_deadline.map_or(configured, |deadline| configured.min(deadline))
+        client_deadline.map_or(configured, |deadline| configured.min(deadline.mul_f64(DEADLINE_SHARE)))
     }
 }

@@ -312,7 +312,8 @@ impl CameraRegistry {
     }
 }
 
-fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceError> {
+/// The driver a camera's config asks for.
+pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceError> {
     let description = config.description.clone();
     let factory: DriverFactory = match config.driver() {
         Some(DriverConfig::Synthetic(synthetic)) => {

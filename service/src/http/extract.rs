@@ -22,9 +22,7 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ProtoJson<T> {
             .map_err(|rejection| ServiceError::invalid("body", rejection.body_text()))?;
         let mut deserializer = serde_json::Deserializer::from_slice(&body);
         let value = serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
-            let path = error.path().to_string();
-            let field = if path == "." { "body".to_owned() } else { path };
-            ServiceError::invalid(field, error.inner().to_string())
+            ServiceError::invalid(field_or(error.path(), "body"), error.inner().to_string())
         })?;
         deserializer.end().map_err(|error| ServiceError::invalid("body", error.to_string()))?;
         Ok(Self(value))
@@ -42,10 +40,16 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for Query<T> {
         let query = parts.uri.query().unwrap_or_default();
         let deserializer = serde_urlencoded_deserializer(query);
         serde_path_to_error::deserialize(deserializer).map(Self).map_err(|error| {
-            let path = error.path().to_string();
-            ServiceError::invalid(if path == "." { "query".to_owned() } else { path }, error.inner().to_string())
+            ServiceError::invalid(field_or(error.path(), "query"), error.inner().to_string())
         })
     }
+}
+
+/// The path of the offending field, or `whole` when the error is not inside one
+/// (serde_path_to_error writes "." for the root and "?" for an unknown position).
+fn field_or(path: &serde_path_to_error::Path, whole: &str) -> String {
+    let path = path.to_string();
+    if path == "." || path.contains('?') { whole.to_owned() } else { path }
 }
 
 fn serde_urlencoded_deserializer(query: &str) -> serde_urlencoded::Deserializer<'_> {

@@ -1,0 +1,150 @@
+//! The end-to-end test sandbox: starts rovisd's `serve` on listeners bound to 127.0.0.1:0,
+//! waits on readiness (never on time), and hands out clients for gRPC and HTTP.
+
+use std::future::Future;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use rovis_client::{ClientOptions, RovisClient};
+use rovis_service::camera::DriverFactory;
+use rovis_service::config::{CameraConfig, Config};
+use rovis_service::{Listeners, serve_with_drivers};
+use tokio::sync::oneshot;
+use tokio::task::JoinHandle;
+
+/// Upper bound for anything the tests wait for; reached only when something is broken.
+pub const PATIENCE: Duration = Duration::from_secs(60);
+
+/// A running rovisd.
+#[derive(Debug)]
+pub struct TestServer {
+    pub grpc_url: String,
+    pub http_url: String,
+    stop: Option<oneshot::Sender<()>>,
+    task: Option<JoinHandle<anyhow::Result<()>>>,
+}
+
+/// A synthetic camera config for tests: the real Bumblebee-like camera at 20 frames per second.
+pub fn synthetic_camera(id: &str) -> CameraConfig {
+    CameraConfig { frame_rate_hz: 20.0, ..CameraConfig::synthetic(id) }
+}
+
+/// Config with the given cameras and ephemeral ports.
+pub fn config_with(cameras: Vec<CameraConfig>) -> Config {
+    let mut config = Config { cameras, ..Config::default() };
+    config.server.grpc_addr = "127.0.0.1:0".parse().expect("literal address");
+    config.server.http_addr = "127.0.0.1:0".parse().expect("literal address");
+    config.log.filter = "warn".into();
+    config
+}
+
+impl TestServer {
+    pub async fn start(config: Config) -> Self {
+        Self::start_with_drivers(config, None).await
+    }
+
+    /// Starts the server with caller-made drivers (for injected faults).
+    pub async fn start_with_drivers(config: Config, drivers: Option<Vec<(CameraConfig, DriverFactory)>>) -> Self {
+        let _ = rovis_service::telemetry::init(&config.log);
+        let listeners = Listeners::bind(&config).await.expect("bind ephemeral ports");
+        let (grpc, http) = listeners.addresses().expect("bound addresses");
+        let scheme = if config.tls.cert_path.is_some() { "https" } else { "http" };
+        let (stop, stopped) = oneshot::channel::<()>();
+        let shutdown = async move {
+            let _ = stopped.await;
+        };
+        let task = tokio::spawn(serve_with_drivers(config, listeners, shutdown, drivers));
+        Self {
+            grpc_url: format!("{scheme}://{grpc}"),
+            http_url: format!("{scheme}://{http}"),
+            stop: Some(stop),
+            task: Some(task),
+        }
+    }
+
+    pub async fn client(&self) -> RovisClient {
+        self.client_with(ClientOptions::new(&self.grpc_url)).await
+    }
+
+    pub async fn client_with(&self, options: ClientOptions) -> RovisClient {
+        RovisClient::connect(options).await.expect("connect to the test server")
+    }
+
+    pub fn http(&self, path: &str) -> String {
+        format!("{}{path}", self.http_url)
+    }
+
+    /// Waits until /readyz answers 200 (every camera delivered a frame).
+    pub async fn wait_ready(&self) {
+        let http = reqwest::Client::new();
+        wait_until("readiness", || async {
+            http.get(self.http("/readyz")).send().await.is_ok_and(|response| response.status() == 200)
+        })
+        .await;
+    }
+
+    /// Shuts down gracefully and checks that serve returned without error.
+    pub async fn stop(mut self) {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+        if let Some(task) = self.task.take() {
+            let result = tokio::time::timeout(PATIENCE, task).await.expect("server stops in time").expect("server task");
+            result.expect("serve returns Ok after shutdown");
+        }
+    }
+}
+
+impl Drop for TestServer {
+    fn drop(&mut self) {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+    }
+}
+
+/// Polls `condition` until it holds, failing the test after [`PATIENCE`].
+pub async fn wait_until<F, Fut>(what: &str, mut condition: F)
+where
+    F: FnMut() -> Fut,
+    Fut: Future<Output = bool>,
+{
+    let started = Instant::now();
+    while !condition().await {
+        assert!(started.elapsed() < PATIENCE, "gave up waiting for {what}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// Decodes PNG or JPEG bytes with OpenCV.
+pub fn decode(bytes: &[u8]) -> opencv::core::Mat {
+    opencv::imgcodecs::imdecode(&opencv::core::Vector::<u8>::from_slice(bytes), opencv::imgcodecs::IMREAD_COLOR).expect("decodable image")
+}
+
+/// Mean of all channels of an image.
+pub fn mean_brightness(image: &opencv::core::Mat) -> f64 {
+    let mean = opencv::core::mean(image, &opencv::core::no_array()).expect("mean");
+    (mean[0] + mean[1] + mean[2]) / 3.0
+}
+
+/// The workspace's shared test data (OpenCV's sample images).
+pub fn shared_data() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/opencv-samples")
+}
+
+/// A path of one of the workspace's built binaries, building it first if needed.
+pub fn binary(name: &str) -> PathBuf {
+    static BUILT: std::sync::Once = std::sync::Once::new();
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    BUILT.call_once(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = std::process::Command::new(cargo)
+            .current_dir(&root)
+            .args(["build", "--quiet", "-p", "rovis-service", "-p", "rovis-client", "--bins"])
+            .status()
+            .expect("run cargo build for the binaries");
+        assert!(status.success(), "building rovisd and rovis failed");
+    });
+    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root.join("target"));
+    target.join("debug").join(name)
+}
