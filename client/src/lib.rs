@@ -45,7 +45,12 @@ pub struct ClientOptions {
 
 impl ClientOptions {
     pub fn new(server: impl Into<String>) -> Self {
-        Self { server: server.into(), token: None, ca_certificate: None, timeout: Duration::from_secs(30) }
+        Self {
+            server: server.into(),
+            token: None,
+            ca_certificate: None,
+            timeout: Duration::from_secs(30),
+        }
     }
 }
 
@@ -60,10 +65,16 @@ pub struct FieldViolation {
 pub enum ClientError {
     #[error("invalid server address '{server}': {reason}")]
     InvalidServer { server: String, reason: String },
-    #[error("cannot connect to {server}: {reason}. Is rovisd running there? (set --server or ROVIS_SERVER)")]
+    #[error(
+        "cannot connect to {server}: {reason}. Is rovisd running there? (set --server or ROVIS_SERVER)"
+    )]
     Connect { server: String, reason: String },
     #[error("{}", describe_status(*code, message, violations))]
-    Status { code: tonic::Code, message: String, violations: Vec<FieldViolation> },
+    Status {
+        code: tonic::Code,
+        message: String,
+        violations: Vec<FieldViolation>,
+    },
     #[error("{0}")]
     Local(String),
 }
@@ -74,8 +85,15 @@ fn describe_status(code: tonic::Code, message: &str, violations: &[FieldViolatio
     if code == tonic::Code::Unavailable && message.contains("transport") {
         text.push_str(" (is rovisd running?)");
     }
-    if !violations.is_empty() && !violations.iter().all(|violation| message.contains(&violation.description)) {
-        let details: Vec<String> = violations.iter().map(|violation| format!("{}: {}", violation.field, violation.description)).collect();
+    if !violations.is_empty()
+        && !violations
+            .iter()
+            .all(|violation| message.contains(&violation.description))
+    {
+        let details: Vec<String> = violations
+            .iter()
+            .map(|violation| format!("{}: {}", violation.field, violation.description))
+            .collect();
         text.push_str(&format!(" [{}]", details.join("; ")));
     }
     text
@@ -101,11 +119,18 @@ impl From<tonic::Status> for ClientError {
                 bad_request
                     .field_violations
                     .into_iter()
-                    .map(|violation| FieldViolation { field: violation.field, description: violation.description })
+                    .map(|violation| FieldViolation {
+                        field: violation.field,
+                        description: violation.description,
+                    })
                     .collect()
             })
             .unwrap_or_default();
-        Self::Status { code: status.code(), message: status.message().to_owned(), violations }
+        Self::Status {
+            code: status.code(),
+            message: status.message().to_owned(),
+            violations,
+        }
     }
 }
 
@@ -129,14 +154,21 @@ pub struct RovisClient {
 
 impl fmt::Debug for RovisClient {
     fn fmt(&self, formatter: &mut fmt::Formatter<'_>) -> fmt::Result {
-        formatter.debug_struct("RovisClient").field("timeout", &self.timeout).field("token", &self.token.is_some()).finish()
+        formatter
+            .debug_struct("RovisClient")
+            .field("timeout", &self.timeout)
+            .field("token", &self.token.is_some())
+            .finish()
     }
 }
 
 impl RovisClient {
     /// Connects (and fails fast if the server cannot be reached).
     pub async fn connect(options: ClientOptions) -> Result<Self, ClientError> {
-        let invalid = |reason: String| ClientError::InvalidServer { server: options.server.clone(), reason };
+        let invalid = |reason: String| ClientError::InvalidServer {
+            server: options.server.clone(),
+            reason,
+        };
         let mut endpoint = Endpoint::from_shared(options.server.clone())
             .map_err(|error| invalid(error.to_string()))?
             .connect_timeout(Duration::from_secs(5))
@@ -144,35 +176,55 @@ impl RovisClient {
         if options.server.starts_with("https://") {
             let mut tls = ClientTlsConfig::new().with_webpki_roots();
             if let Some(path) = &options.ca_certificate {
-                let pem = std::fs::read(path).map_err(|error| ClientError::Local(format!("cannot read CA certificate {}: {error}", path.display())))?;
+                let pem = std::fs::read(path).map_err(|error| {
+                    ClientError::Local(format!(
+                        "cannot read CA certificate {}: {error}",
+                        path.display()
+                    ))
+                })?;
                 tls = tls.ca_certificate(Certificate::from_pem(pem));
             }
-            endpoint = endpoint.tls_config(tls).map_err(|error| invalid(error.to_string()))?;
+            endpoint = endpoint
+                .tls_config(tls)
+                .map_err(|error| invalid(error.to_string()))?;
         }
         let channel = endpoint
             .connect()
             .await
-            .map_err(|error| ClientError::Connect { server: options.server.clone(), reason: source_chain(&error) })?;
+            .map_err(|error| ClientError::Connect {
+                server: options.server.clone(),
+                reason: source_chain(&error),
+            })?;
         let token = options
             .token
             .as_deref()
             .map(|token| format!("Bearer {token}").parse())
             .transpose()
-            .map_err(|_| ClientError::Local("the token has characters that cannot go in a header".into()))?;
-        Ok(Self { channel, token, timeout: options.timeout })
+            .map_err(|_| {
+                ClientError::Local("the token has characters that cannot go in a header".into())
+            })?;
+        Ok(Self {
+            channel,
+            token,
+            timeout: options.timeout,
+        })
     }
 
     fn request<T>(&self, message: T) -> Request<T> {
         let mut request = Request::new(message);
         request.set_timeout(self.timeout);
         if let Some(token) = &self.token {
-            request.metadata_mut().insert("authorization", token.clone());
+            request
+                .metadata_mut()
+                .insert("authorization", token.clone());
         }
         request
     }
 
     fn cameras(&self) -> CameraServiceClient<Channel> {
-        CameraServiceClient::new(self.channel.clone()).max_decoding_message_size(MAX_MESSAGE_BYTES).max_encoding_message_size(MAX_MESSAGE_BYTES)
+        CameraServiceClient::new(self.channel.clone())
+            .max_decoding_message_size(MAX_MESSAGE_BYTES)
+            .max_encoding_message_size(MAX_MESSAGE_BYTES)
     }
 
     fn simulation(&self) -> SimulationServiceClient<Channel> {
@@ -180,52 +232,124 @@ impl RovisClient {
     }
 
     /// grpc.health.v1 status of the whole server ("" service).
-    pub async fn health(&self) -> Result<tonic_health::pb::health_check_response::ServingStatus, ClientError> {
+    pub async fn health(
+        &self,
+    ) -> Result<tonic_health::pb::health_check_response::ServingStatus, ClientError> {
         let mut client = tonic_health::pb::health_client::HealthClient::new(self.channel.clone());
-        let response = client.check(self.request(tonic_health::pb::HealthCheckRequest { service: String::new() })).await?;
+        let response = client
+            .check(self.request(tonic_health::pb::HealthCheckRequest {
+                service: String::new(),
+            }))
+            .await?;
         Ok(response.into_inner().status())
     }
 
     pub async fn list_cameras(&self) -> Result<pb::ListCamerasResponse, ClientError> {
-        Ok(self.cameras().list_cameras(self.request(pb::ListCamerasRequest {})).await?.into_inner())
+        Ok(self
+            .cameras()
+            .list_cameras(self.request(pb::ListCamerasRequest {}))
+            .await?
+            .into_inner())
     }
 
     pub async fn get_frame(&self, request: pb::GetFrameRequest) -> Result<pb::Frame, ClientError> {
-        let response = self.cameras().get_frame(self.request(request)).await?.into_inner();
-        response.frame.ok_or_else(|| ClientError::Local("the server sent no frame".into()))
+        let response = self
+            .cameras()
+            .get_frame(self.request(request))
+            .await?
+            .into_inner();
+        response
+            .frame
+            .ok_or_else(|| ClientError::Local("the server sent no frame".into()))
     }
 
     /// Frames as the server sends them; the stream has no overall deadline.
-    pub async fn stream_frames(&self, request: pb::StreamFramesRequest) -> Result<tonic::Streaming<pb::StreamFramesResponse>, ClientError> {
+    pub async fn stream_frames(
+        &self,
+        request: pb::StreamFramesRequest,
+    ) -> Result<tonic::Streaming<pb::StreamFramesResponse>, ClientError> {
         let mut request = self.request(request);
         request.metadata_mut().remove("grpc-timeout");
         Ok(self.cameras().stream_frames(request).await?.into_inner())
     }
 
-    pub async fn get_calibration(&self, camera_id: &str) -> Result<pb::CameraCalibration, ClientError> {
-        let response = self.cameras().get_calibration(self.request(pb::GetCalibrationRequest { camera_id: camera_id.into() })).await?;
-        response.into_inner().calibration.ok_or_else(|| ClientError::Local("the server sent no calibration".into()))
+    pub async fn get_calibration(
+        &self,
+        camera_id: &str,
+    ) -> Result<pb::CameraCalibration, ClientError> {
+        let response = self
+            .cameras()
+            .get_calibration(self.request(pb::GetCalibrationRequest {
+                camera_id: camera_id.into(),
+            }))
+            .await?;
+        response
+            .into_inner()
+            .calibration
+            .ok_or_else(|| ClientError::Local("the server sent no calibration".into()))
     }
 
-    pub async fn get_pan_tilt(&self, camera_id: &str) -> Result<pb::GetPanTiltResponse, ClientError> {
-        Ok(self.cameras().get_pan_tilt(self.request(pb::GetPanTiltRequest { camera_id: camera_id.into() })).await?.into_inner())
+    pub async fn get_pan_tilt(
+        &self,
+        camera_id: &str,
+    ) -> Result<pb::GetPanTiltResponse, ClientError> {
+        Ok(self
+            .cameras()
+            .get_pan_tilt(self.request(pb::GetPanTiltRequest {
+                camera_id: camera_id.into(),
+            }))
+            .await?
+            .into_inner())
     }
 
-    pub async fn set_pan_tilt(&self, camera_id: &str, pan_deg: f64, tilt_deg: f64) -> Result<pb::SetPanTiltResponse, ClientError> {
-        let request = pb::SetPanTiltRequest { camera_id: camera_id.into(), pose: Some(pb::PanTiltPose { pan_deg, tilt_deg }) };
-        Ok(self.cameras().set_pan_tilt(self.request(request)).await?.into_inner())
+    pub async fn set_pan_tilt(
+        &self,
+        camera_id: &str,
+        pan_deg: f64,
+        tilt_deg: f64,
+    ) -> Result<pb::SetPanTiltResponse, ClientError> {
+        let request = pb::SetPanTiltRequest {
+            camera_id: camera_id.into(),
+            pose: Some(pb::PanTiltPose { pan_deg, tilt_deg }),
+        };
+        Ok(self
+            .cameras()
+            .set_pan_tilt(self.request(request))
+            .await?
+            .into_inner())
     }
 
-    pub async fn set_illumination(&self, camera_id: &str, illuminance_lux: f64, color_temperature_k: f64) -> Result<pb::SetIlluminationResponse, ClientError> {
+    pub async fn set_illumination(
+        &self,
+        camera_id: &str,
+        illuminance_lux: f64,
+        color_temperature_k: f64,
+    ) -> Result<pb::SetIlluminationResponse, ClientError> {
         let request = pb::SetIlluminationRequest {
             camera_id: camera_id.into(),
-            illumination: Some(pb::Illumination { illuminance_lux, color_temperature_k }),
+            illumination: Some(pb::Illumination {
+                illuminance_lux,
+                color_temperature_k,
+            }),
         };
-        Ok(self.simulation().set_illumination(self.request(request)).await?.into_inner())
+        Ok(self
+            .simulation()
+            .set_illumination(self.request(request))
+            .await?
+            .into_inner())
     }
 
-    pub async fn ground_truth(&self, camera_id: &str) -> Result<pb::GetGroundTruthResponse, ClientError> {
-        Ok(self.simulation().get_ground_truth(self.request(pb::GetGroundTruthRequest { camera_id: camera_id.into() })).await?.into_inner())
+    pub async fn ground_truth(
+        &self,
+        camera_id: &str,
+    ) -> Result<pb::GetGroundTruthResponse, ClientError> {
+        Ok(self
+            .simulation()
+            .get_ground_truth(self.request(pb::GetGroundTruthRequest {
+                camera_id: camera_id.into(),
+            }))
+            .await?
+            .into_inner())
     }
 }
 
@@ -250,8 +374,14 @@ mod tests {
         let error = ClientError::Status {
             code: tonic::Code::InvalidArgument,
             message: "invalid request".into(),
-            violations: vec![FieldViolation { field: "pose.pan_deg".into(), description: "out of range".into() }],
+            violations: vec![FieldViolation {
+                field: "pose.pan_deg".into(),
+                description: "out of range".into(),
+            }],
         };
-        assert_eq!(error.to_string(), "INVALID_ARGUMENT: invalid request [pose.pan_deg: out of range]");
+        assert_eq!(
+            error.to_string(),
+            "INVALID_ARGUMENT: invalid request [pose.pan_deg: out of range]"
+        );
     }
 }

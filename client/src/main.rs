@@ -118,7 +118,10 @@ impl EyeArgument {
 
 fn main() -> ExitCode {
     let arguments = Arguments::parse();
-    let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
+    let runtime = match tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+    {
         Ok(runtime) => runtime,
         Err(error) => {
             eprintln!("rovis: error: cannot start the async runtime: {error}");
@@ -163,7 +166,12 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                 print_cameras(&cameras.cameras);
             }
         }
-        Command::Frame { camera, eye, output, quality } => {
+        Command::Frame {
+            camera,
+            eye,
+            output,
+            quality,
+        } => {
             let encoding = encoding_for(&output)?;
             let request = pb::GetFrameRequest {
                 camera_id: camera,
@@ -179,11 +187,23 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                 print_json(&frame)?;
             } else {
                 for (path, image) in &written {
-                    println!("{} ({}x{}, frame {})", path.display(), image.width, image.height, frame.sequence);
+                    println!(
+                        "{} ({}x{}, frame {})",
+                        path.display(),
+                        image.width,
+                        image.height,
+                        frame.sequence
+                    );
                 }
             }
         }
-        Command::Stream { camera, eye, count, rate, output } => stream(&client, camera, eye, count, rate, &output, json).await?,
+        Command::Stream {
+            camera,
+            eye,
+            count,
+            rate,
+            output,
+        } => stream(&client, camera, eye, count, rate, &output, json).await?,
         Command::PanTilt { camera, pan, tilt } => match (pan, tilt) {
             (None, None) => {
                 let response = client.get_pan_tilt(&camera).await?;
@@ -194,18 +214,32 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                     let limits = response.limits.unwrap_or_default();
                     println!(
                         "pan {:.2}° tilt {:.2}° (pan {}..{}°, tilt {}..{}°)",
-                        pose.pan_deg, pose.tilt_deg, limits.min_pan_deg, limits.max_pan_deg, limits.min_tilt_deg, limits.max_tilt_deg
+                        pose.pan_deg,
+                        pose.tilt_deg,
+                        limits.min_pan_deg,
+                        limits.max_pan_deg,
+                        limits.min_tilt_deg,
+                        limits.max_tilt_deg
                     );
                 }
             }
             (pan, tilt) => {
                 let current = client.get_pan_tilt(&camera).await?.pose.unwrap_or_default();
-                let response = client.set_pan_tilt(&camera, pan.unwrap_or(current.pan_deg), tilt.unwrap_or(current.tilt_deg)).await?;
+                let response = client
+                    .set_pan_tilt(
+                        &camera,
+                        pan.unwrap_or(current.pan_deg),
+                        tilt.unwrap_or(current.tilt_deg),
+                    )
+                    .await?;
                 if json {
                     print_json(&response)?;
                 } else {
                     let pose = response.pose.unwrap_or_default();
-                    println!("pan {:.2}° tilt {:.2}°, from frame {}", pose.pan_deg, pose.tilt_deg, response.effective_from_sequence);
+                    println!(
+                        "pan {:.2}° tilt {:.2}°, from frame {}",
+                        pose.pan_deg, pose.tilt_deg, response.effective_from_sequence
+                    );
                 }
             }
         },
@@ -217,7 +251,11 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                 print_calibration(&calibration);
             }
         }
-        Command::Illumination { camera, lux, kelvin } => {
+        Command::Illumination {
+            camera,
+            lux,
+            kelvin,
+        } => {
             let response = client.set_illumination(&camera, lux, kelvin).await?;
             if json {
                 print_json(&response)?;
@@ -225,7 +263,9 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                 let illumination = response.illumination.unwrap_or_default();
                 println!(
                     "{} lx at {} K, from frame {}",
-                    illumination.illuminance_lux, illumination.color_temperature_k, response.effective_from_sequence
+                    illumination.illuminance_lux,
+                    illumination.color_temperature_k,
+                    response.effective_from_sequence
                 );
             }
         }
@@ -256,10 +296,18 @@ fn strip_image_data(frame: &mut pb::Frame) {
 }
 
 fn encoding_for(path: &Path) -> anyhow::Result<pb::ImageEncoding> {
-    match path.extension().and_then(|extension| extension.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match path
+        .extension()
+        .and_then(|extension| extension.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("png") => Ok(pb::ImageEncoding::Png),
         Some("jpg" | "jpeg") => Ok(pb::ImageEncoding::Jpeg),
-        _ => bail!("{}: the file name must end in .png, .jpg or .jpeg", path.display()),
+        _ => bail!(
+            "{}: the file name must end in .png, .jpg or .jpeg",
+            path.display()
+        ),
     }
 }
 
@@ -271,12 +319,23 @@ fn eye_name(eye: i32) -> &'static str {
 }
 
 /// Writes each eye's image; with `per_eye_names`, FILE-left.EXT and FILE-right.EXT.
-fn write_frame<'a>(frame: &'a pb::Frame, output: &Path, per_eye_names: bool) -> anyhow::Result<Vec<(PathBuf, &'a pb::Image)>> {
+fn write_frame<'a>(
+    frame: &'a pb::Frame,
+    output: &Path,
+    per_eye_names: bool,
+) -> anyhow::Result<Vec<(PathBuf, &'a pb::Image)>> {
     let mut written = Vec::new();
     for eye_image in &frame.images {
-        let Some(image) = &eye_image.image else { continue };
-        let path = if per_eye_names { with_suffix(output, eye_name(eye_image.eye)) } else { output.to_owned() };
-        std::fs::write(&path, &image.data).with_context(|| format!("cannot write {}", path.display()))?;
+        let Some(image) = &eye_image.image else {
+            continue;
+        };
+        let path = if per_eye_names {
+            with_suffix(output, eye_name(eye_image.eye))
+        } else {
+            output.to_owned()
+        };
+        std::fs::write(&path, &image.data)
+            .with_context(|| format!("cannot write {}", path.display()))?;
         written.push((path, image));
     }
     if written.is_empty() {
@@ -286,16 +345,31 @@ fn write_frame<'a>(frame: &'a pb::Frame, output: &Path, per_eye_names: bool) -> 
 }
 
 fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
-    let stem = path.file_stem().and_then(|stem| stem.to_str()).unwrap_or("frame");
-    let extension = path.extension().and_then(|extension| extension.to_str()).unwrap_or("png");
+    let stem = path
+        .file_stem()
+        .and_then(|stem| stem.to_str())
+        .unwrap_or("frame");
+    let extension = path
+        .extension()
+        .and_then(|extension| extension.to_str())
+        .unwrap_or("png");
     path.with_file_name(format!("{stem}-{suffix}.{extension}"))
 }
 
-async fn stream(client: &RovisClient, camera: String, eye: EyeArgument, count: u32, rate: f64, output: &Path, json: bool) -> anyhow::Result<()> {
+async fn stream(
+    client: &RovisClient,
+    camera: String,
+    eye: EyeArgument,
+    count: u32,
+    rate: f64,
+    output: &Path,
+    json: bool,
+) -> anyhow::Result<()> {
     if count == 0 {
         bail!("--count must be at least 1");
     }
-    std::fs::create_dir_all(output).with_context(|| format!("cannot create {}", output.display()))?;
+    std::fs::create_dir_all(output)
+        .with_context(|| format!("cannot create {}", output.display()))?;
     let request = pb::StreamFramesRequest {
         camera_id: camera,
         eye: eye.proto() as i32,
@@ -305,13 +379,21 @@ async fn stream(client: &RovisClient, camera: String, eye: EyeArgument, count: u
         max_frames: count,
     };
     let mut frames = client.stream_frames(request).await?;
-    let progress = if json { ProgressBar::hidden() } else { ProgressBar::new(u64::from(count)) };
+    let progress = if json {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(u64::from(count))
+    };
     progress.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let mut sequences = Vec::new();
     while let Some(item) = frames.next().await {
-        let frame = item.map_err(rovis_client::ClientError::from)?.frame.context("the server sent an empty stream message")?;
+        let frame = item
+            .map_err(rovis_client::ClientError::from)?
+            .frame
+            .context("the server sent an empty stream message")?;
         let file = output.join(format!("frame-{:08}.png", frame.sequence));
         write_frame(&frame, &file, eye == EyeArgument::Both)?;
         sequences.push(frame.sequence);
@@ -327,16 +409,26 @@ async fn stream(client: &RovisClient, camera: String, eye: EyeArgument, count: u
 }
 
 fn print_cameras(cameras: &[pb::CameraInfo]) {
-    println!("{:<14} {:<10} {:>9} {:<6} {:>6} {:<9} {:<6} {:<13} {:>9} {:>7}", "ID", "DRIVER", "SIZE", "EYES", "FPS", "PAN-TILT", "CALIB", "STATE", "FRAMES", "DROPPED");
+    println!(
+        "{:<14} {:<10} {:>9} {:<6} {:>6} {:<9} {:<6} {:<13} {:>9} {:>7}",
+        "ID", "DRIVER", "SIZE", "EYES", "FPS", "PAN-TILT", "CALIB", "STATE", "FRAMES", "DROPPED"
+    );
     for camera in cameras {
         let health = camera.health.clone().unwrap_or_default();
-        let state = pb::CameraState::try_from(health.state).map_or("?", |state| state.as_str_name()).trim_start_matches("CAMERA_STATE_").to_lowercase();
+        let state = pb::CameraState::try_from(health.state)
+            .map_or("?", |state| state.as_str_name())
+            .trim_start_matches("CAMERA_STATE_")
+            .to_lowercase();
         println!(
             "{:<14} {:<10} {:>9} {:<6} {:>6.1} {:<9} {:<6} {:<13} {:>9} {:>7}",
             camera.id,
             camera.driver,
             format!("{}x{}", camera.width, camera.height),
-            if camera.eyes.len() > 1 { "stereo" } else { "mono" },
+            if camera.eyes.len() > 1 {
+                "stereo"
+            } else {
+                "mono"
+            },
             camera.frame_rate_hz,
             if camera.has_pan_tilt { "yes" } else { "no" },
             if camera.has_calibration { "yes" } else { "no" },
@@ -351,35 +443,58 @@ fn print_cameras(cameras: &[pb::CameraInfo]) {
 }
 
 fn print_calibration(calibration: &pb::CameraCalibration) {
-    println!("source: {} (RMS reprojection error {:.3} px)", calibration.source, calibration.rms_reprojection_error_px);
+    println!(
+        "source: {} (RMS reprojection error {:.3} px)",
+        calibration.source, calibration.rms_reprojection_error_px
+    );
     for (name, eye) in [("left", &calibration.left), ("right", &calibration.right)] {
         if let Some(eye) = eye {
             let k = &eye.camera_matrix;
             if k.len() == 9 {
-                println!("{name}: {}x{} fx {:.2} fy {:.2} cx {:.2} cy {:.2} distortion {:?}", eye.width, eye.height, k[0], k[4], k[2], k[5], eye.distortion);
+                println!(
+                    "{name}: {}x{} fx {:.2} fy {:.2} cx {:.2} cy {:.2} distortion {:?}",
+                    eye.width, eye.height, k[0], k[4], k[2], k[5], eye.distortion
+                );
             }
         }
     }
     if calibration.translation.len() == 3 {
         let t = &calibration.translation;
         let baseline = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
-        println!("baseline {:.4} m, T = [{:.4}, {:.4}, {:.4}] m", baseline, t[0], t[1], t[2]);
+        println!(
+            "baseline {:.4} m, T = [{:.4}, {:.4}, {:.4}] m",
+            baseline, t[0], t[1], t[2]
+        );
     }
 }
 
 fn print_ground_truth(truth: &pb::GetGroundTruthResponse) {
-    let illumination = truth.illumination.clone().unwrap_or_default();
-    let pose = truth.pan_tilt.clone().unwrap_or_default();
-    println!("{} lx, {} K; head pan {}° tilt {}°", illumination.illuminance_lux, illumination.color_temperature_k, pose.pan_deg, pose.tilt_deg);
-    println!("{:<14} {:<8} {:>24} {:>9} {:>9} {:>4}", "OBJECT", "CLASS", "POSITION (mm, left eye)", "HEIGHT", "WIDTH", "HUE");
+    let illumination = truth.illumination.unwrap_or_default();
+    let pose = truth.pan_tilt.unwrap_or_default();
+    println!(
+        "{} lx, {} K; head pan {}° tilt {}°",
+        illumination.illuminance_lux, illumination.color_temperature_k, pose.pan_deg, pose.tilt_deg
+    );
+    println!(
+        "{:<14} {:<8} {:>24} {:>9} {:>9} {:>4}",
+        "OBJECT", "CLASS", "POSITION (mm, left eye)", "HEIGHT", "WIDTH", "HUE"
+    );
     for object in &truth.objects {
-        let class = pb::ObjectClass::try_from(object.object_class).map_or("?", |class| class.as_str_name()).trim_start_matches("OBJECT_CLASS_").to_lowercase();
-        let position = object.position_m.clone().unwrap_or_default();
+        let class = pb::ObjectClass::try_from(object.object_class)
+            .map_or("?", |class| class.as_str_name())
+            .trim_start_matches("OBJECT_CLASS_")
+            .to_lowercase();
+        let position = object.position_m.unwrap_or_default();
         println!(
             "{:<14} {:<8} {:>24} {:>7.1}mm {:>7.1}mm {:>4}",
             object.name,
             class,
-            format!("{:.1}, {:.1}, {:.1}", position.x * 1000.0, position.y * 1000.0, position.z * 1000.0),
+            format!(
+                "{:.1}, {:.1}, {:.1}",
+                position.x * 1000.0,
+                position.y * 1000.0,
+                position.z * 1000.0
+            ),
             object.height_m * 1000.0,
             object.width_m * 1000.0,
             object.hue

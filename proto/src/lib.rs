@@ -22,7 +22,8 @@ pub mod rovis {
 }
 
 /// The encoded `FileDescriptorSet` of every rovis.v1 file and its imports, for gRPC reflection.
-pub const FILE_DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/rovis_descriptor.bin"));
+pub const FILE_DESCRIPTOR_SET: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/rovis_descriptor.bin"));
 
 pub use pbjson_types::Timestamp;
 

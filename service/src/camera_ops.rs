@@ -8,26 +8,51 @@ use crate::error::ServiceError;
 use crate::state::AppState;
 
 pub fn list(state: &AppState) -> pb::ListCamerasResponse {
-    pb::ListCamerasResponse { cameras: state.cameras.all().map(convert::camera_info).collect() }
+    pb::ListCamerasResponse {
+        cameras: state.cameras.all().map(convert::camera_info).collect(),
+    }
 }
 
-pub fn calibration(state: &AppState, camera_id: &str) -> Result<pb::GetCalibrationResponse, ServiceError> {
+pub fn calibration(
+    state: &AppState,
+    camera_id: &str,
+) -> Result<pb::GetCalibrationResponse, ServiceError> {
     let camera = state.cameras.get(camera_id)?;
-    let calibration = camera.description().calibration.ok_or_else(|| ServiceError::NoCalibration { id: camera.id().to_owned() })?;
-    Ok(pb::GetCalibrationResponse { calibration: Some(convert::calibration(&calibration)) })
+    let calibration =
+        camera
+            .description()
+            .calibration
+            .ok_or_else(|| ServiceError::NoCalibration {
+                id: camera.id().to_owned(),
+            })?;
+    Ok(pb::GetCalibrationResponse {
+        calibration: Some(convert::calibration(&calibration)),
+    })
 }
 
-pub fn get_pan_tilt(state: &AppState, camera_id: &str) -> Result<pb::GetPanTiltResponse, ServiceError> {
+pub fn get_pan_tilt(
+    state: &AppState,
+    camera_id: &str,
+) -> Result<pb::GetPanTiltResponse, ServiceError> {
     let camera = state.cameras.get(camera_id)?;
     let pose = camera.pan_tilt()?;
-    Ok(pb::GetPanTiltResponse { pose: Some(convert::pan_tilt(pose)), limits: camera.description().pan_tilt.map(convert::pan_tilt_limits) })
+    Ok(pb::GetPanTiltResponse {
+        pose: Some(convert::pan_tilt(pose)),
+        limits: camera.description().pan_tilt.map(convert::pan_tilt_limits),
+    })
 }
 
 /// Turns a camera's head. A camera without a head is refused before the pose is looked at.
-pub async fn set_pan_tilt(state: &AppState, request: &pb::SetPanTiltRequest) -> Result<pb::SetPanTiltResponse, ServiceError> {
+pub async fn set_pan_tilt(
+    state: &AppState,
+    request: &pb::SetPanTiltRequest,
+) -> Result<pb::SetPanTiltResponse, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?;
     camera.pan_tilt()?;
     let pose = convert::pan_tilt_from(request.pose.as_ref())?;
     let effective_from_sequence = camera.set_pan_tilt(pose).await?;
-    Ok(pb::SetPanTiltResponse { pose: Some(convert::pan_tilt(camera.pan_tilt()?)), effective_from_sequence })
+    Ok(pb::SetPanTiltResponse {
+        pose: Some(convert::pan_tilt(camera.pan_tilt()?)),
+        effective_from_sequence,
+    })
 }

@@ -104,7 +104,10 @@ pub struct LogConfig {
 
 impl Default for LogConfig {
     fn default() -> Self {
-        Self { format: LogFormat::Text, filter: "info".into() }
+        Self {
+            format: LogFormat::Text,
+            filter: "info".into(),
+        }
     }
 }
 
@@ -153,7 +156,8 @@ impl CameraConfig {
     pub fn synthetic(id: &str) -> Self {
         Self {
             id: id.into(),
-            description: "synthetic Bumblebee-like stereo camera looking into a FRIEND fridge".into(),
+            description: "synthetic Bumblebee-like stereo camera looking into a FRIEND fridge"
+                .into(),
             frame_rate_hz: default_frame_rate_hz(),
             reconnect_initial_ms: default_reconnect_initial_ms(),
             reconnect_max_ms: default_reconnect_max_ms(),
@@ -237,9 +241,15 @@ pub struct OpencvCameraConfig {
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("cannot read config file {path}: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("config file {path} is not valid TOML: {source}")]
-    Parse { path: PathBuf, source: toml::de::Error },
+    Parse {
+        path: PathBuf,
+        source: toml::de::Error,
+    },
     #[error("environment variable {name}: {reason}")]
     Environment { name: String, reason: String },
     #[error("invalid configuration (defaults + file + ROVIS_* environment): {0}")]
@@ -249,7 +259,10 @@ pub enum ConfigError {
 }
 
 fn invalid(key: impl Into<String>, reason: impl Into<String>) -> ConfigError {
-    ConfigError::Invalid { key: key.into(), reason: reason.into() }
+    ConfigError::Invalid {
+        key: key.into(),
+        reason: reason.into(),
+    }
 }
 
 /// Values from the command line, applied last.
@@ -273,23 +286,40 @@ impl Config {
         environment: &BTreeMap<String, String>,
         overrides: &Overrides,
     ) -> Result<Self, ConfigError> {
-        let mut merged = toml::Value::try_from(Config::default()).map_err(|error| invalid("defaults", error.to_string()))?;
+        let mut merged = toml::Value::try_from(Config::default())
+            .map_err(|error| invalid("defaults", error.to_string()))?;
         if let Some(path) = file {
-            let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.into(), source })?;
+            let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+                path: path.into(),
+                source,
+            })?;
             let from_file: toml::Value =
-                toml::from_str(&text).map_err(|source| ConfigError::Parse { path: path.into(), source })?;
+                toml::from_str(&text).map_err(|source| ConfigError::Parse {
+                    path: path.into(),
+                    source,
+                })?;
             merge(&mut merged, from_file);
         }
         for (name, raw) in environment {
-            let Some(path) = name.strip_prefix(ENV_PREFIX).filter(|rest| rest.contains(ENV_SEPARATOR)) else {
+            let Some(path) = name
+                .strip_prefix(ENV_PREFIX)
+                .filter(|rest| rest.contains(ENV_SEPARATOR))
+            else {
                 continue;
             };
             let keys: Vec<String> = path.split(ENV_SEPARATOR).map(str::to_lowercase).collect();
             if keys.iter().any(String::is_empty) {
-                return Err(ConfigError::Environment { name: name.clone(), reason: "empty section or key".into() });
+                return Err(ConfigError::Environment {
+                    name: name.clone(),
+                    reason: "empty section or key".into(),
+                });
             }
-            set_path(&mut merged, &keys, parse_env_value(raw))
-                .map_err(|reason| ConfigError::Environment { name: name.clone(), reason })?;
+            set_path(&mut merged, &keys, parse_env_value(raw)).map_err(|reason| {
+                ConfigError::Environment {
+                    name: name.clone(),
+                    reason,
+                }
+            })?;
         }
         let mut config: Config = merged.try_into().map_err(ConfigError::Schema)?;
         if let Some(address) = overrides.grpc_addr {
@@ -309,49 +339,91 @@ impl Config {
     pub fn validate(&self) -> Result<(), ConfigError> {
         let server = &self.server;
         if server.max_concurrent_requests == 0 {
-            return Err(invalid("server.max_concurrent_requests", "must be at least 1"));
+            return Err(invalid(
+                "server.max_concurrent_requests",
+                "must be at least 1",
+            ));
         }
         if server.max_message_bytes < MIN_MAX_MESSAGE_BYTES {
             return Err(invalid(
                 "server.max_message_bytes",
-                format!("{} is too small for a 14 MP frame; use at least {MIN_MAX_MESSAGE_BYTES}", server.max_message_bytes),
+                format!(
+                    "{} is too small for a 14 MP frame; use at least {MIN_MAX_MESSAGE_BYTES}",
+                    server.max_message_bytes
+                ),
             ));
         }
         if server.request_timeout_ms == 0 || server.frame_wait_ms == 0 {
-            return Err(invalid("server.request_timeout_ms / frame_wait_ms", "must be positive"));
+            return Err(invalid(
+                "server.request_timeout_ms / frame_wait_ms",
+                "must be positive",
+            ));
         }
         if server.grpc_addr == server.http_addr && server.grpc_addr.port() != 0 {
-            return Err(invalid("server.http_addr", "must differ from server.grpc_addr"));
+            return Err(invalid(
+                "server.http_addr",
+                "must differ from server.grpc_addr",
+            ));
         }
         if let Some(token) = &self.auth.token
             && token.trim().is_empty()
         {
-            return Err(invalid("auth.token", "is empty; remove it to turn authentication off"));
+            return Err(invalid(
+                "auth.token",
+                "is empty; remove it to turn authentication off",
+            ));
         }
         if self.auth.token.is_some() && self.auth.token_file.is_some() {
-            return Err(invalid("auth.token_file", "give either auth.token or auth.token_file, not both"));
+            return Err(invalid(
+                "auth.token_file",
+                "give either auth.token or auth.token_file, not both",
+            ));
         }
         match (&self.tls.cert_path, &self.tls.key_path) {
-            (Some(_), None) => return Err(invalid("tls.key_path", "is required with tls.cert_path")),
-            (None, Some(_)) => return Err(invalid("tls.cert_path", "is required with tls.key_path")),
+            (Some(_), None) => {
+                return Err(invalid("tls.key_path", "is required with tls.cert_path"));
+            }
+            (None, Some(_)) => {
+                return Err(invalid("tls.cert_path", "is required with tls.key_path"));
+            }
             _ => {}
         }
         let mut seen = std::collections::BTreeSet::new();
         for (index, camera) in self.cameras.iter().enumerate() {
             let key = |field: &str| format!("cameras[{index}].{field}");
             if camera.id.is_empty()
-                || !camera.id.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_')
+                || !camera
+                    .id
+                    .chars()
+                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_')
             {
-                return Err(invalid(key("id"), format!("'{}' must be lowercase letters, digits, '-' or '_'", camera.id)));
+                return Err(invalid(
+                    key("id"),
+                    format!(
+                        "'{}' must be lowercase letters, digits, '-' or '_'",
+                        camera.id
+                    ),
+                ));
             }
             if !seen.insert(camera.id.as_str()) {
-                return Err(invalid(key("id"), format!("'{}' is used by two cameras", camera.id)));
+                return Err(invalid(
+                    key("id"),
+                    format!("'{}' is used by two cameras", camera.id),
+                ));
             }
             if !(camera.frame_rate_hz > 0.0 && camera.frame_rate_hz <= 240.0) {
-                return Err(invalid(key("frame_rate_hz"), format!("{} must be in (0, 240]", camera.frame_rate_hz)));
+                return Err(invalid(
+                    key("frame_rate_hz"),
+                    format!("{} must be in (0, 240]", camera.frame_rate_hz),
+                ));
             }
-            if camera.reconnect_initial_ms == 0 || camera.reconnect_max_ms < camera.reconnect_initial_ms {
-                return Err(invalid(key("reconnect_max_ms"), "needs 0 < reconnect_initial_ms <= reconnect_max_ms"));
+            if camera.reconnect_initial_ms == 0
+                || camera.reconnect_max_ms < camera.reconnect_initial_ms
+            {
+                return Err(invalid(
+                    key("reconnect_max_ms"),
+                    "needs 0 < reconnect_initial_ms <= reconnect_max_ms",
+                ));
             }
             match camera.driver() {
                 None => {
@@ -365,15 +437,25 @@ impl Config {
                         illuminance_lux: synthetic.illuminance_lux,
                         color_temperature_k: synthetic.color_temperature_k,
                     };
-                    illumination.validated().map_err(|error| invalid(key("synthetic"), error.to_string()))?;
-                    if !(16..=8192).contains(&synthetic.width) || !(16..=8192).contains(&synthetic.height) {
-                        return Err(invalid(key("synthetic.width/height"), "must be 16..8192 pixels"));
+                    illumination
+                        .validated()
+                        .map_err(|error| invalid(key("synthetic"), error.to_string()))?;
+                    if !(16..=8192).contains(&synthetic.width)
+                        || !(16..=8192).contains(&synthetic.height)
+                    {
+                        return Err(invalid(
+                            key("synthetic.width/height"),
+                            "must be 16..8192 pixels",
+                        ));
                     }
                     if !(1..=4).contains(&synthetic.supersampling) {
                         return Err(invalid(key("synthetic.supersampling"), "must be 1..4"));
                     }
                     rovis_vision::sim::PanTiltLimits::SIMULATED_HEAD
-                        .check(rovis_vision::sim::PanTilt { pan_deg: synthetic.pan_deg, tilt_deg: synthetic.tilt_deg })
+                        .check(rovis_vision::sim::PanTilt {
+                            pan_deg: synthetic.pan_deg,
+                            tilt_deg: synthetic.tilt_deg,
+                        })
                         .map_err(|error| invalid(key("synthetic"), error.to_string()))?;
                 }
                 Some(DriverConfig::Files(files)) => {
@@ -394,10 +476,16 @@ impl Config {
     /// The bearer token in force, read from `auth.token_file` when given.
     pub fn auth_token(&self) -> Result<Option<String>, ConfigError> {
         if let Some(path) = &self.auth.token_file {
-            let token = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.clone(), source })?;
+            let token = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+                path: path.clone(),
+                source,
+            })?;
             let token = token.trim_end().to_owned();
             if token.is_empty() {
-                return Err(invalid("auth.token_file", format!("{} is empty", path.display())));
+                return Err(invalid(
+                    "auth.token_file",
+                    format!("{} is empty", path.display()),
+                ));
             }
             return Ok(Some(token));
         }
@@ -440,7 +528,9 @@ fn set_path(root: &mut toml::Value, keys: &[String], value: toml::Value) -> Resu
         let toml::Value::Table(table) = current else {
             return Err(format!("'{key}' is not inside a table"));
         };
-        current = table.entry(key.clone()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        current = table
+            .entry(key.clone())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
     }
     let toml::Value::Table(table) = current else {
         return Err(format!("cannot set '{last}': its parent is not a table"));
@@ -454,7 +544,10 @@ mod tests {
     use super::*;
 
     fn environment(pairs: &[(&str, &str)]) -> BTreeMap<String, String> {
-        pairs.iter().map(|(name, value)| (name.to_string(), value.to_string())).collect()
+        pairs
+            .iter()
+            .map(|(name, value)| (name.to_string(), value.to_string()))
+            .collect()
     }
 
     fn write(text: &str) -> tempfile::NamedTempFile {
@@ -468,7 +561,10 @@ mod tests {
         let config = Config::load(None, &BTreeMap::new(), &Overrides::default()).unwrap();
         assert_eq!(config.cameras.len(), 1);
         assert_eq!(config.cameras[0].id, "bumblebee");
-        assert!(matches!(config.cameras[0].driver(), Some(DriverConfig::Synthetic(_))));
+        assert!(matches!(
+            config.cameras[0].driver(),
+            Some(DriverConfig::Synthetic(_))
+        ));
         assert_eq!(config.server.grpc_addr.to_string(), "127.0.0.1:50051");
         assert_eq!(config.server.http_addr.to_string(), "127.0.0.1:8080");
     }
@@ -492,42 +588,102 @@ mod tests {
             ("ROVIS_SERVER", "http://ignored-client-variable"),
             ("PATH", "/usr/bin"),
         ]);
-        let overrides = Overrides { grpc_addr: Some("127.0.0.1:0".parse().unwrap()), ..Default::default() };
+        let overrides = Overrides {
+            grpc_addr: Some("127.0.0.1:0".parse().unwrap()),
+            ..Default::default()
+        };
         let config = Config::load(Some(file.path()), &env, &overrides).unwrap();
-        assert_eq!(config.server.grpc_addr.to_string(), "127.0.0.1:0", "flag beats file");
-        assert_eq!(config.server.http_addr.to_string(), "0.0.0.0:9000", "environment beats default");
-        assert_eq!(config.server.max_concurrent_requests, 16, "environment beats file");
-        assert_eq!(config.cameras.len(), 1, "a file's cameras replace the default camera");
-        assert!(matches!(config.cameras[0].driver(), Some(DriverConfig::Files(_))));
+        assert_eq!(
+            config.server.grpc_addr.to_string(),
+            "127.0.0.1:0",
+            "flag beats file"
+        );
+        assert_eq!(
+            config.server.http_addr.to_string(),
+            "0.0.0.0:9000",
+            "environment beats default"
+        );
+        assert_eq!(
+            config.server.max_concurrent_requests, 16,
+            "environment beats file"
+        );
+        assert_eq!(
+            config.cameras.len(),
+            1,
+            "a file's cameras replace the default camera"
+        );
+        assert!(matches!(
+            config.cameras[0].driver(),
+            Some(DriverConfig::Files(_))
+        ));
     }
 
     #[test]
     fn unknown_keys_and_bad_values_are_named() {
         let typo = write("[server]\ngrpc_adr = \"127.0.0.1:1\"\n");
-        let error = Config::load(Some(typo.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
+        let error =
+            Config::load(Some(typo.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
         assert!(error.to_string().contains("grpc_adr"), "{error}");
 
         let env = environment(&[("ROVIS_SERVER__MAX_CONCURRENT_REQUESTS", "0")]);
         let error = Config::load(None, &env, &Overrides::default()).unwrap_err();
-        assert!(error.to_string().contains("server.max_concurrent_requests"), "{error}");
+        assert!(
+            error.to_string().contains("server.max_concurrent_requests"),
+            "{error}"
+        );
 
         let two_drivers = write(
             "[[cameras]]\nid = \"x\"\n[cameras.files]\npath = \"/tmp\"\n[cameras.opencv]\nsource = \"0\"\n",
         );
-        let error = Config::load(Some(two_drivers.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
+        let error = Config::load(
+            Some(two_drivers.path()),
+            &BTreeMap::new(),
+            &Overrides::default(),
+        )
+        .unwrap_err();
         assert!(error.to_string().contains("exactly one driver"), "{error}");
 
         let dark = write("[[cameras]]\nid = \"sim\"\n[cameras.synthetic]\nilluminance_lux = 0.0\n");
-        let error = Config::load(Some(dark.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
+        let error =
+            Config::load(Some(dark.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
         assert!(error.to_string().contains("illuminance_lux"), "{error}");
 
-        let duplicate = write("[[cameras]]\nid = \"a\"\n[cameras.synthetic]\n[[cameras]]\nid = \"a\"\n[cameras.synthetic]\n");
-        let error = Config::load(Some(duplicate.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
+        let duplicate = write(
+            "[[cameras]]\nid = \"a\"\n[cameras.synthetic]\n[[cameras]]\nid = \"a\"\n[cameras.synthetic]\n",
+        );
+        let error = Config::load(
+            Some(duplicate.path()),
+            &BTreeMap::new(),
+            &Overrides::default(),
+        )
+        .unwrap_err();
         assert!(error.to_string().contains("used by two cameras"), "{error}");
 
         let small = environment(&[("ROVIS_SERVER__MAX_MESSAGE_BYTES", "1000")]);
         let error = Config::load(None, &small, &Overrides::default()).unwrap_err();
         assert!(error.to_string().contains("14 MP"), "{error}");
+    }
+
+    #[test]
+    fn the_kubernetes_config_map_holds_a_valid_config() {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/kubernetes/configmap.yaml");
+        let yaml = std::fs::read_to_string(path).unwrap();
+        let embedded: String = yaml
+            .lines()
+            .skip_while(|line| !line.trim_start().starts_with("rovis.toml: |"))
+            .skip(1)
+            .map(|line| format!("{}\n", line.strip_prefix("    ").unwrap_or(line)))
+            .collect();
+        let file = write(&embedded);
+        let config =
+            Config::load(Some(file.path()), &BTreeMap::new(), &Overrides::default()).unwrap();
+        assert!(!config.server.debug_endpoints);
+        assert_eq!(
+            config.server.http_addr.to_string(),
+            "0.0.0.0:8080",
+            "probes reach it from outside the pod"
+        );
     }
 
     #[test]

@@ -9,7 +9,9 @@ use rovis_vision::camera_model::{CameraCalibration, PinholeIntrinsics};
 use rovis_vision::encoding::ImageFormat;
 use rovis_vision::sim::{GroundTruthObject, Illumination, ObjectClass, PanTilt, PanTiltLimits};
 
-use crate::camera::{CameraDescription, CameraHandle, CameraHealth, CameraState, CaptureMetadata, Eye, SceneTruth};
+use crate::camera::{
+    CameraDescription, CameraHandle, CameraHealth, CameraState, CaptureMetadata, Eye, SceneTruth,
+};
 use crate::error::ServiceError;
 
 /// Which eyes a frame request wants.
@@ -25,7 +27,10 @@ pub fn eye_selection(value: i32, field: &str) -> Result<EyeSelection, ServiceErr
         Ok(pb::Eye::Unspecified) => Ok(EyeSelection::All),
         Ok(pb::Eye::Left) => Ok(EyeSelection::One(Eye::Left)),
         Ok(pb::Eye::Right) => Ok(EyeSelection::One(Eye::Right)),
-        Err(_) => Err(ServiceError::invalid(field, format!("unknown eye {value}; use EYE_LEFT, EYE_RIGHT or EYE_UNSPECIFIED"))),
+        Err(_) => Err(ServiceError::invalid(
+            field,
+            format!("unknown eye {value}; use EYE_LEFT, EYE_RIGHT or EYE_UNSPECIFIED"),
+        )),
     }
 }
 
@@ -36,16 +41,25 @@ pub fn image_format(encoding: i32, jpeg_quality: u32) -> Result<ImageFormat, Ser
     let quality = match jpeg_quality {
         0 => DEFAULT_JPEG_QUALITY,
         1..=100 => jpeg_quality as u8,
-        _ => return Err(ServiceError::invalid("jpeg_quality", format!("{jpeg_quality} is not in 1..100 (0 means {DEFAULT_JPEG_QUALITY})"))),
+        _ => {
+            return Err(ServiceError::invalid(
+                "jpeg_quality",
+                format!("{jpeg_quality} is not in 1..100 (0 means {DEFAULT_JPEG_QUALITY})"),
+            ));
+        }
     };
     match pb::ImageEncoding::try_from(encoding) {
         Ok(pb::ImageEncoding::Unspecified | pb::ImageEncoding::Png) => Ok(ImageFormat::Png),
         Ok(pb::ImageEncoding::Jpeg) => Ok(ImageFormat::Jpeg { quality }),
         Ok(pb::ImageEncoding::RawBgr8) => Ok(ImageFormat::Raw),
-        Ok(pb::ImageEncoding::RawGray8) => {
-            Err(ServiceError::invalid("encoding", "cameras deliver colour; use PNG, JPEG or RAW_BGR8"))
-        }
-        Err(_) => Err(ServiceError::invalid("encoding", format!("unknown encoding {encoding}; use PNG, JPEG or RAW_BGR8"))),
+        Ok(pb::ImageEncoding::RawGray8) => Err(ServiceError::invalid(
+            "encoding",
+            "cameras deliver colour; use PNG, JPEG or RAW_BGR8",
+        )),
+        Err(_) => Err(ServiceError::invalid(
+            "encoding",
+            format!("unknown encoding {encoding}; use PNG, JPEG or RAW_BGR8"),
+        )),
     }
 }
 
@@ -66,7 +80,10 @@ pub fn eye(eye: Eye) -> pb::Eye {
 
 pub fn timestamp(time: SystemTime) -> pbjson_types::Timestamp {
     let since_epoch = time.duration_since(UNIX_EPOCH).unwrap_or_default();
-    pbjson_types::Timestamp { seconds: since_epoch.as_secs() as i64, nanos: since_epoch.subsec_nanos() as i32 }
+    pbjson_types::Timestamp {
+        seconds: since_epoch.as_secs() as i64,
+        nanos: since_epoch.subsec_nanos() as i32,
+    }
 }
 
 fn camera_state(state: CameraState) -> pb::CameraState {
@@ -101,7 +118,11 @@ pub fn pan_tilt_limits(limits: PanTiltLimits) -> pb::PanTiltLimits {
 
 pub fn camera_info(camera: &CameraHandle) -> pb::CameraInfo {
     let description: CameraDescription = camera.description();
-    let eyes = [Eye::Left, Eye::Right].into_iter().take(description.eyes).map(|value| eye(value) as i32).collect();
+    let eyes = [Eye::Left, Eye::Right]
+        .into_iter()
+        .take(description.eyes)
+        .map(|value| eye(value) as i32)
+        .collect();
     pb::CameraInfo {
         id: camera.id().to_owned(),
         driver: description.driver.to_owned(),
@@ -118,36 +139,64 @@ pub fn camera_info(camera: &CameraHandle) -> pb::CameraInfo {
 }
 
 pub fn pan_tilt(pose: PanTilt) -> pb::PanTiltPose {
-    pb::PanTiltPose { pan_deg: pose.pan_deg, tilt_deg: pose.tilt_deg }
+    pb::PanTiltPose {
+        pan_deg: pose.pan_deg,
+        tilt_deg: pose.tilt_deg,
+    }
 }
 
 pub fn pan_tilt_from(pose: Option<&pb::PanTiltPose>) -> Result<PanTilt, ServiceError> {
-    let pose = pose.ok_or_else(|| ServiceError::invalid("pose", "is required: {panDeg, tiltDeg}"))?;
-    for (field, value) in [("pose.pan_deg", pose.pan_deg), ("pose.tilt_deg", pose.tilt_deg)] {
+    let pose =
+        pose.ok_or_else(|| ServiceError::invalid("pose", "is required: {panDeg, tiltDeg}"))?;
+    for (field, value) in [
+        ("pose.pan_deg", pose.pan_deg),
+        ("pose.tilt_deg", pose.tilt_deg),
+    ] {
         if !value.is_finite() {
-            return Err(ServiceError::invalid(field, "must be a finite number of degrees"));
+            return Err(ServiceError::invalid(
+                field,
+                "must be a finite number of degrees",
+            ));
         }
     }
-    Ok(PanTilt { pan_deg: pose.pan_deg, tilt_deg: pose.tilt_deg })
+    Ok(PanTilt {
+        pan_deg: pose.pan_deg,
+        tilt_deg: pose.tilt_deg,
+    })
 }
 
 pub fn illumination(value: Illumination) -> pb::Illumination {
-    pb::Illumination { illuminance_lux: value.illuminance_lux, color_temperature_k: value.color_temperature_k }
+    pb::Illumination {
+        illuminance_lux: value.illuminance_lux,
+        color_temperature_k: value.color_temperature_k,
+    }
 }
 
 pub fn illumination_from(value: Option<&pb::Illumination>) -> Result<Illumination, ServiceError> {
-    let value = value.ok_or_else(|| ServiceError::invalid("illumination", "is required: {illuminanceLux, colorTemperatureK}"))?;
-    Illumination { illuminance_lux: value.illuminance_lux, color_temperature_k: value.color_temperature_k }
-        .validated()
-        .map_err(|error| ServiceError::from_vision(error, "illumination"))
+    let value = value.ok_or_else(|| {
+        ServiceError::invalid(
+            "illumination",
+            "is required: {illuminanceLux, colorTemperatureK}",
+        )
+    })?;
+    Illumination {
+        illuminance_lux: value.illuminance_lux,
+        color_temperature_k: value.color_temperature_k,
+    }
+    .validated()
+    .map_err(|error| ServiceError::from_vision(error, "illumination"))
 }
 
 pub fn capture_metadata(metadata: &CaptureMetadata) -> pb::CaptureMetadata {
     pb::CaptureMetadata {
         exposure_us: metadata.exposure_us,
         gain_db: metadata.gain_db,
-        illuminance_lux: metadata.illumination.map_or(0.0, |value| value.illuminance_lux),
-        color_temperature_k: metadata.illumination.map_or(0.0, |value| value.color_temperature_k),
+        illuminance_lux: metadata
+            .illumination
+            .map_or(0.0, |value| value.illuminance_lux),
+        color_temperature_k: metadata
+            .illumination
+            .map_or(0.0, |value| value.color_temperature_k),
         pan_tilt: metadata.pan_tilt.map(pan_tilt),
         source: metadata.source.clone().unwrap_or_default(),
     }
@@ -156,7 +205,9 @@ pub fn capture_metadata(metadata: &CaptureMetadata) -> pb::CaptureMetadata {
 /// Row-major values of a matrix, as OpenCV and the proto store them (nalgebra is column-major).
 fn row_major<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(matrix: &Matrix<f64, R, C, S>) -> Vec<f64> {
     let (rows, columns) = matrix.shape();
-    (0..rows).flat_map(|row| (0..columns).map(move |column| matrix[(row, column)])).collect()
+    (0..rows)
+        .flat_map(|row| (0..columns).map(move |column| matrix[(row, column)]))
+        .collect()
 }
 
 fn intrinsics(eye: &PinholeIntrinsics) -> pb::CameraIntrinsics {
@@ -197,11 +248,18 @@ fn object_class(class: ObjectClass) -> pb::ObjectClass {
 }
 
 fn point3(point: &nalgebra::Vector3<f64>) -> pb::Point3 {
-    pb::Point3 { x: point.x, y: point.y, z: point.z }
+    pb::Point3 {
+        x: point.x,
+        y: point.y,
+        z: point.z,
+    }
 }
 
 fn point2(point: &nalgebra::Point2<f64>) -> pb::Point2 {
-    pb::Point2 { x: point.x, y: point.y }
+    pb::Point2 {
+        x: point.x,
+        y: point.y,
+    }
 }
 
 fn ground_truth_object(object: &GroundTruthObject) -> pb::GroundTruthObject {
@@ -245,17 +303,36 @@ mod tests {
 
     #[test]
     fn matrices_go_out_row_major() {
-        let eye = PinholeIntrinsics { width: 10, height: 8, fx: 5.0, fy: 6.0, cx: 4.5, cy: 3.5, distortion: vec![] };
-        assert_eq!(intrinsics(&eye).camera_matrix, vec![5.0, 0.0, 4.5, 0.0, 6.0, 3.5, 0.0, 0.0, 1.0]);
+        let eye = PinholeIntrinsics {
+            width: 10,
+            height: 8,
+            fx: 5.0,
+            fy: 6.0,
+            cx: 4.5,
+            cy: 3.5,
+            distortion: vec![],
+        };
+        assert_eq!(
+            intrinsics(&eye).camera_matrix,
+            vec![5.0, 0.0, 4.5, 0.0, 6.0, 3.5, 0.0, 0.0, 1.0]
+        );
     }
 
     #[test]
     fn bad_enum_values_and_qualities_name_the_field() {
-        let ServiceError::InvalidArgument { violations } = eye_selection(7, "eye").unwrap_err() else { panic!() };
+        let ServiceError::InvalidArgument { violations } = eye_selection(7, "eye").unwrap_err()
+        else {
+            panic!()
+        };
         assert_eq!(violations[0].field, "eye");
-        let ServiceError::InvalidArgument { violations } = image_format(1, 101).unwrap_err() else { panic!() };
+        let ServiceError::InvalidArgument { violations } = image_format(1, 101).unwrap_err() else {
+            panic!()
+        };
         assert_eq!(violations[0].field, "jpeg_quality");
         assert_eq!(image_format(0, 0).unwrap(), ImageFormat::Png);
-        assert_eq!(image_format(2, 0).unwrap(), ImageFormat::Jpeg { quality: 90 });
+        assert_eq!(
+            image_format(2, 0).unwrap(),
+            ImageFormat::Jpeg { quality: 90 }
+        );
     }
 }

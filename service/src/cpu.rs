@@ -41,13 +41,25 @@ impl CpuPool {
             0 => std::thread::available_parallelism().map_or(2, std::num::NonZeroUsize::get),
             count => count as usize,
         };
-        Self { permits: Arc::new(Semaphore::new(workers)), queued, active }
+        Self {
+            permits: Arc::new(Semaphore::new(workers)),
+            queued,
+            active,
+        }
     }
 
     /// Runs `job` off the async threads. A panic in the job becomes an internal error.
-    pub async fn run<T: Send + 'static>(&self, job: impl FnOnce() -> T + Send + 'static) -> Result<T, ServiceError> {
+    pub async fn run<T: Send + 'static>(
+        &self,
+        job: impl FnOnce() -> T + Send + 'static,
+    ) -> Result<T, ServiceError> {
         let waiting = GaugeGuard::new(&self.queued);
-        let permit = self.permits.clone().acquire_owned().await.map_err(|_| ServiceError::Internal("cpu pool closed".into()))?;
+        let permit = self
+            .permits
+            .clone()
+            .acquire_owned()
+            .await
+            .map_err(|_| ServiceError::Internal("cpu pool closed".into()))?;
         drop(waiting);
         let span = Span::current();
         let active = self.active.clone();
@@ -70,7 +82,11 @@ mod tests {
 
     #[tokio::test]
     async fn runs_jobs_and_contains_panics() {
-        let pool = CpuPool::new(1, IntGauge::new("q", "q").unwrap(), IntGauge::new("a", "a").unwrap());
+        let pool = CpuPool::new(
+            1,
+            IntGauge::new("q", "q").unwrap(),
+            IntGauge::new("a", "a").unwrap(),
+        );
         assert_eq!(pool.run(|| 2 + 2).await.unwrap(), 4);
         let error = pool.run(|| -> u32 { panic!("boom") }).await.unwrap_err();
         assert!(matches!(error, ServiceError::Internal(_)));

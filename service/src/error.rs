@@ -114,7 +114,12 @@ const INTERNAL_MESSAGE: &str = "internal error; the server log has the details";
 
 impl ServiceError {
     pub fn invalid(field: impl Into<String>, description: impl Into<String>) -> Self {
-        Self::InvalidArgument { violations: vec![FieldViolation { field: field.into(), description: description.into() }] }
+        Self::InvalidArgument {
+            violations: vec![FieldViolation {
+                field: field.into(),
+                description: description.into(),
+            }],
+        }
     }
 
     pub fn code(&self) -> ErrorCode {
@@ -161,7 +166,8 @@ impl ServiceError {
         }
         let mut details = ErrorDetails::new();
         for violation in violations {
-            details.add_bad_request_violation(violation.field.clone(), violation.description.clone());
+            details
+                .add_bad_request_violation(violation.field.clone(), violation.description.clone());
         }
         tonic::Status::with_error_details(code, message, details)
     }
@@ -169,8 +175,16 @@ impl ServiceError {
     /// A vision-layer refusal of a parameter, attributed to the request field that carried it.
     pub fn from_vision(error: VisionError, field_prefix: &str) -> Self {
         match error {
-            VisionError::ParameterOutOfRange { name, value, allowed } => {
-                let field = if field_prefix.is_empty() { name.to_owned() } else { format!("{field_prefix}.{name}") };
+            VisionError::ParameterOutOfRange {
+                name,
+                value,
+                allowed,
+            } => {
+                let field = if field_prefix.is_empty() {
+                    name.to_owned()
+                } else {
+                    format!("{field_prefix}.{name}")
+                };
                 Self::invalid(field, format!("{value} is out of range: {allowed}"))
             }
             VisionError::UnsupportedImage { reason } => Self::invalid(field_prefix, reason),
@@ -240,7 +254,10 @@ mod tests {
         for (class, http) in classes {
             assert_eq!(class.http_status().as_u16(), http, "{class:?}");
             assert_eq!(format!("{:?}", class), format!("{:?}", class.grpc_code()));
-            assert_eq!(class.name().replace('_', "").to_lowercase(), format!("{class:?}").to_lowercase());
+            assert_eq!(
+                class.name().replace('_', "").to_lowercase(),
+                format!("{class:?}").to_lowercase()
+            );
         }
     }
 }

@@ -29,14 +29,21 @@ pub fn eyes_for(camera: &CameraHandle, selection: EyeSelection) -> Result<Vec<Ey
         EyeSelection::All => Ok(vec![Eye::Left]),
         EyeSelection::One(Eye::Right) if available < 2 => Err(ServiceError::invalid(
             "eye",
-            format!("camera '{}' is a mono camera; it has only EYE_LEFT", camera.id()),
+            format!(
+                "camera '{}' is a mono camera; it has only EYE_LEFT",
+                camera.id()
+            ),
         )),
         EyeSelection::One(eye) => Ok(vec![eye]),
     }
 }
 
 /// The newest frame after `request.after_sequence`, encoded.
-pub async fn encoded_frame(state: &AppState, request: &FrameRequest, wait: Duration) -> Result<pb::Frame, ServiceError> {
+pub async fn encoded_frame(
+    state: &AppState,
+    request: &FrameRequest,
+    wait: Duration,
+) -> Result<pb::Frame, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?;
     let eyes = eyes_for(camera, request.eyes)?;
     let frame = camera.frame_after(request.after_sequence, wait).await?;
@@ -58,9 +65,13 @@ pub async fn encode(
             eyes.iter()
                 .map(|eye| {
                     let mat = job_frame.eye(*eye).ok_or_else(|| {
-                        ServiceError::Internal(format!("frame {} lacks eye {eye:?}", job_frame.sequence))
+                        ServiceError::Internal(format!(
+                            "frame {} lacks eye {eye:?}",
+                            job_frame.sequence
+                        ))
                     })?;
-                    let data = encoding::encode(mat, format).map_err(|error| ServiceError::from_vision(error, "encoding"))?;
+                    let data = encoding::encode(mat, format)
+                        .map_err(|error| ServiceError::from_vision(error, "encoding"))?;
                     Ok(pb::EyeImage {
                         eye: convert::eye(*eye) as i32,
                         image: Some(pb::Image {

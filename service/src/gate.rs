@@ -29,7 +29,12 @@ pub struct Gate {
 
 impl Gate {
     pub fn new(token: Option<String>, limit: u32, metrics: Metrics) -> Self {
-        Self { token, limit, permits: Arc::new(Semaphore::new(limit as usize)), metrics }
+        Self {
+            token,
+            limit,
+            permits: Arc::new(Semaphore::new(limit as usize)),
+            metrics,
+        }
     }
 
     /// Accepts `authorization: Bearer <token>` when a token is configured; compares in
@@ -90,7 +95,10 @@ impl<S> tower::Layer<S> for GrpcGateLayer {
     type Service = GrpcGate<S>;
 
     fn layer(&self, inner: S) -> Self::Service {
-        GrpcGate { inner, gate: self.gate.clone() }
+        GrpcGate {
+            inner,
+            gate: self.gate.clone(),
+        }
     }
 }
 
@@ -102,7 +110,10 @@ pub struct GrpcGate<S> {
 
 impl<S, RequestBody> tower::Service<http::Request<RequestBody>> for GrpcGate<S>
 where
-    S: tower::Service<http::Request<RequestBody>, Response = http::Response<tonic::body::Body>> + Clone + Send + 'static,
+    S: tower::Service<http::Request<RequestBody>, Response = http::Response<tonic::body::Body>>
+        + Clone
+        + Send
+        + 'static,
     S::Future: Send + 'static,
     RequestBody: Send + 'static,
 {

@@ -43,7 +43,11 @@ struct Arguments {
 fn main() -> ExitCode {
     let arguments = Arguments::parse();
     let environment: BTreeMap<String, String> = std::env::vars().collect();
-    let overrides = Overrides { grpc_addr: arguments.grpc_addr, http_addr: arguments.http_addr, log_format: arguments.log_format };
+    let overrides = Overrides {
+        grpc_addr: arguments.grpc_addr,
+        http_addr: arguments.http_addr,
+        log_format: arguments.log_format,
+    };
     let config = match Config::load(arguments.config.as_deref(), &environment, &overrides) {
         Ok(config) => config,
         Err(error) => {
@@ -67,7 +71,11 @@ fn main() -> ExitCode {
         eprintln!("rovisd: {error}");
         return ExitCode::from(2);
     }
-    let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().thread_name("rovisd-async").build() {
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .thread_name("rovisd-async")
+        .build()
+    {
         Ok(runtime) => runtime,
         Err(error) => {
             eprintln!("rovisd: cannot start the async runtime: {error}");
@@ -92,13 +100,14 @@ async fn shutdown_signal() {
     let interrupt = tokio::signal::ctrl_c();
     #[cfg(unix)]
     {
-        let mut terminate = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(signal) => signal,
-            Err(_) => {
-                let _ = interrupt.await;
-                return;
-            }
-        };
+        let mut terminate =
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(signal) => signal,
+                Err(_) => {
+                    let _ = interrupt.await;
+                    return;
+                }
+            };
         tokio::select! {
             _ = interrupt => {}
             _ = terminate.recv() => {}

@@ -34,10 +34,20 @@ impl Listeners {
     pub async fn bind(config: &Config) -> anyhow::Result<Self> {
         let grpc = TcpListener::bind(config.server.grpc_addr)
             .await
-            .with_context(|| format!("cannot listen on server.grpc_addr {}", config.server.grpc_addr))?;
+            .with_context(|| {
+                format!(
+                    "cannot listen on server.grpc_addr {}",
+                    config.server.grpc_addr
+                )
+            })?;
         let http = TcpListener::bind(config.server.http_addr)
             .await
-            .with_context(|| format!("cannot listen on server.http_addr {}", config.server.http_addr))?;
+            .with_context(|| {
+                format!(
+                    "cannot listen on server.http_addr {}",
+                    config.server.http_addr
+                )
+            })?;
         Ok(Self { grpc, http })
     }
 
@@ -48,7 +58,11 @@ impl Listeners {
 
 /// Serves until `shutdown` completes, then stops accepting, lets requests finish (streams end
 /// at once), and stops the cameras.
-pub async fn serve(config: Config, listeners: Listeners, shutdown: impl Future<Output = ()> + Send + 'static) -> anyhow::Result<()> {
+pub async fn serve(
+    config: Config,
+    listeners: Listeners,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
     serve_with_drivers(config, listeners, shutdown, None).await
 }
 
@@ -71,9 +85,17 @@ pub async fn serve_with_drivers(
     }
     .map_err(|error| anyhow::anyhow!("{error}"))?;
     let (stop_sender, shutting_down) = watch::channel(false);
-    let gate = Arc::new(Gate::new(token, config.server.max_concurrent_requests, metrics.clone()));
+    let gate = Arc::new(Gate::new(
+        token,
+        config.server.max_concurrent_requests,
+        metrics.clone(),
+    ));
     let state = Arc::new(AppState {
-        cpu: CpuPool::new(config.server.cpu_workers, metrics.cpu_jobs_queued.clone(), metrics.cpu_jobs_active.clone()),
+        cpu: CpuPool::new(
+            config.server.cpu_workers,
+            metrics.cpu_jobs_queued.clone(),
+            metrics.cpu_jobs_active.clone(),
+        ),
         cameras,
         metrics,
         gate: gate.clone(),
@@ -82,7 +104,11 @@ pub async fn serve_with_drivers(
     });
     let (grpc_addr, http_addr) = listeners.addresses()?;
     let tls = &state.config.tls;
-    let scheme = if tls.cert_path.is_some() { "https" } else { "http" };
+    let scheme = if tls.cert_path.is_some() {
+        "https"
+    } else {
+        "http"
+    };
     info!(grpc = %grpc_addr, http = %http_addr, tls = tls.cert_path.is_some(), "rovisd listening");
     // Also on stdout, one line, for scripts and tests that start the binary with port 0.
     println!("rovisd listening grpc={scheme}://{grpc_addr} http={scheme}://{http_addr}");
@@ -96,30 +122,53 @@ pub async fn serve_with_drivers(
         let _ = receiver.wait_for(|stopping| *stopping).await;
     };
 
-    let grpc = run_grpc(state.clone(), listeners.grpc, stopped(shutting_down.clone()));
-    let http = run_http(state.clone(), listeners.http, stopped(shutting_down.clone()));
+    let grpc = run_grpc(
+        state.clone(),
+        listeners.grpc,
+        stopped(shutting_down.clone()),
+    );
+    let http = run_http(
+        state.clone(),
+        listeners.http,
+        stopped(shutting_down.clone()),
+    );
     let (grpc_result, http_result) = tokio::join!(grpc, http);
     let registry_state = state.clone();
-    tokio::task::spawn_blocking(move || registry_state.cameras.shutdown()).await.context("camera shutdown")?;
+    tokio::task::spawn_blocking(move || registry_state.cameras.shutdown())
+        .await
+        .context("camera shutdown")?;
     grpc_result.context("gRPC server")?;
     http_result.context("HTTP server")?;
     info!("rovisd stopped");
     Ok(())
 }
 
-async fn run_grpc(state: Arc<AppState>, listener: TcpListener, stopped: impl Future<Output = ()> + Send) -> anyhow::Result<()> {
-    let (routes, health) = crate::grpc::routes(state.clone()).map_err(|error| anyhow::anyhow!("{error}"))?;
-    health.set_service_status("", tonic_health::ServingStatus::Serving).await;
+async fn run_grpc(
+    state: Arc<AppState>,
+    listener: TcpListener,
+    stopped: impl Future<Output = ()> + Send,
+) -> anyhow::Result<()> {
+    let (routes, health) =
+        crate::grpc::routes(state.clone()).map_err(|error| anyhow::anyhow!("{error}"))?;
     health
-        .set_serving::<rovis_proto::rovis::v1::camera_service_server::CameraServiceServer<crate::grpc::CameraGrpcService>>()
+        .set_service_status("", tonic_health::ServingStatus::Serving)
         .await;
-    let mut builder = tonic::transport::Server::builder().timeout(Duration::from_millis(state.config.server.request_timeout_ms));
+    health
+        .set_serving::<rovis_proto::rovis::v1::camera_service_server::CameraServiceServer<
+            crate::grpc::CameraGrpcService,
+        >>()
+        .await;
+    let mut builder = tonic::transport::Server::builder().timeout(Duration::from_millis(
+        state.config.server.request_timeout_ms,
+    ));
     if let (Some(cert), Some(key)) = (&state.config.tls.cert_path, &state.config.tls.key_path) {
         let identity = tonic::transport::Identity::from_pem(
             std::fs::read(cert).with_context(|| format!("tls.cert_path {}", cert.display()))?,
             std::fs::read(key).with_context(|| format!("tls.key_path {}", key.display()))?,
         );
-        builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(identity)).context("TLS for gRPC")?;
+        builder = builder
+            .tls_config(tonic::transport::ServerTlsConfig::new().identity(identity))
+            .context("TLS for gRPC")?;
     }
     builder
         .layer(GrpcGateLayer::new(state.gate.clone()))
@@ -129,12 +178,21 @@ async fn run_grpc(state: Arc<AppState>, listener: TcpListener, stopped: impl Fut
         .context("serving gRPC")
 }
 
-async fn run_http(state: Arc<AppState>, listener: TcpListener, stopped: impl Future<Output = ()> + Send + 'static) -> anyhow::Result<()> {
+async fn run_http(
+    state: Arc<AppState>,
+    listener: TcpListener,
+    stopped: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
     let router = crate::http::router(state.clone());
     let (Some(cert), Some(key)) = (&state.config.tls.cert_path, &state.config.tls.key_path) else {
-        return axum::serve(listener, router).with_graceful_shutdown(stopped).await.context("serving HTTP");
+        return axum::serve(listener, router)
+            .with_graceful_shutdown(stopped)
+            .await
+            .context("serving HTTP");
     };
-    let tls = axum_server::tls_rustls::RustlsConfig::from_pem_file(cert, key).await.context("TLS for HTTP (tls.cert_path, tls.key_path)")?;
+    let tls = axum_server::tls_rustls::RustlsConfig::from_pem_file(cert, key)
+        .await
+        .context("TLS for HTTP (tls.cert_path, tls.key_path)")?;
     let handle = axum_server::Handle::new();
     let shutdown_handle = handle.clone();
     tokio::spawn(async move {

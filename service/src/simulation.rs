@@ -7,15 +7,24 @@ use crate::error::ServiceError;
 use crate::state::AppState;
 
 /// Validates and applies a new illumination to a synthetic camera.
-pub async fn set_illumination(state: &AppState, request: &pb::SetIlluminationRequest) -> Result<pb::SetIlluminationResponse, ServiceError> {
+pub async fn set_illumination(
+    state: &AppState,
+    request: &pb::SetIlluminationRequest,
+) -> Result<pb::SetIlluminationResponse, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?;
     let illumination = convert::illumination_from(request.illumination.as_ref())?;
     let effective_from_sequence = camera.set_illumination(illumination).await?;
-    Ok(pb::SetIlluminationResponse { illumination: Some(convert::illumination(illumination)), effective_from_sequence })
+    Ok(pb::SetIlluminationResponse {
+        illumination: Some(convert::illumination(illumination)),
+        effective_from_sequence,
+    })
 }
 
 /// The ground truth of a synthetic camera's scene at its current head pose.
-pub async fn ground_truth(state: &AppState, camera_id: &str) -> Result<pb::GetGroundTruthResponse, ServiceError> {
+pub async fn ground_truth(
+    state: &AppState,
+    camera_id: &str,
+) -> Result<pb::GetGroundTruthResponse, ServiceError> {
     let camera = state.cameras.get(camera_id)?;
     Ok(convert::ground_truth(&camera.scene_truth().await?))
 }

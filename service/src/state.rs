@@ -31,6 +31,8 @@ impl AppState {
     /// only that its deadline passed.
     pub fn frame_wait(&self, client_deadline: Option<Duration>) -> Duration {
         let configured = Duration::from_millis(self.config.server.frame_wait_ms);
-        client_deadline.map_or(configured, |deadline| configured.min(deadline.mul_f64(DEADLINE_SHARE)))
+        client_deadline.map_or(configured, |deadline| {
+            configured.min(deadline.mul_f64(DEADLINE_SHARE))
+        })
     }
 }

@@ -1,6 +1,9 @@
 //! The end-to-end test sandbox: starts rovisd's `serve` on listeners bound to 127.0.0.1:0,
 //! waits on readiness (never on time), and hands out clients for gRPC and HTTP.
 
+// A test harness: failing loudly at the broken step is its job.
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
 use std::future::Future;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -26,12 +29,18 @@ pub struct TestServer {
 
 /// A synthetic camera config for tests: the real Bumblebee-like camera at 20 frames per second.
 pub fn synthetic_camera(id: &str) -> CameraConfig {
-    CameraConfig { frame_rate_hz: 20.0, ..CameraConfig::synthetic(id) }
+    CameraConfig {
+        frame_rate_hz: 20.0,
+        ..CameraConfig::synthetic(id)
+    }
 }
 
 /// Config with the given cameras and ephemeral ports.
 pub fn config_with(cameras: Vec<CameraConfig>) -> Config {
-    let mut config = Config { cameras, ..Config::default() };
+    let mut config = Config {
+        cameras,
+        ..Config::default()
+    };
     config.server.grpc_addr = "127.0.0.1:0".parse().expect("literal address");
     config.server.http_addr = "127.0.0.1:0".parse().expect("literal address");
     config.log.filter = "warn".into();
@@ -44,11 +53,20 @@ impl TestServer {
     }
 
     /// Starts the server with caller-made drivers (for injected faults).
-    pub async fn start_with_drivers(config: Config, drivers: Option<Vec<(CameraConfig, DriverFactory)>>) -> Self {
+    pub async fn start_with_drivers(
+        config: Config,
+        drivers: Option<Vec<(CameraConfig, DriverFactory)>>,
+    ) -> Self {
         let _ = rovis_service::telemetry::init(&config.log);
-        let listeners = Listeners::bind(&config).await.expect("bind ephemeral ports");
+        let listeners = Listeners::bind(&config)
+            .await
+            .expect("bind ephemeral ports");
         let (grpc, http) = listeners.addresses().expect("bound addresses");
-        let scheme = if config.tls.cert_path.is_some() { "https" } else { "http" };
+        let scheme = if config.tls.cert_path.is_some() {
+            "https"
+        } else {
+            "http"
+        };
         let (stop, stopped) = oneshot::channel::<()>();
         let shutdown = async move {
             let _ = stopped.await;
@@ -67,7 +85,9 @@ impl TestServer {
     }
 
     pub async fn client_with(&self, options: ClientOptions) -> RovisClient {
-        RovisClient::connect(options).await.expect("connect to the test server")
+        RovisClient::connect(options)
+            .await
+            .expect("connect to the test server")
     }
 
     pub fn http(&self, path: &str) -> String {
@@ -78,7 +98,10 @@ impl TestServer {
     pub async fn wait_ready(&self) {
         let http = reqwest::Client::new();
         wait_until("readiness", || async {
-            http.get(self.http("/readyz")).send().await.is_ok_and(|response| response.status() == 200)
+            http.get(self.http("/readyz"))
+                .send()
+                .await
+                .is_ok_and(|response| response.status() == 200)
         })
         .await;
     }
@@ -89,7 +112,10 @@ impl TestServer {
             let _ = stop.send(());
         }
         if let Some(task) = self.task.take() {
-            let result = tokio::time::timeout(PATIENCE, task).await.expect("server stops in time").expect("server task");
+            let result = tokio::time::timeout(PATIENCE, task)
+                .await
+                .expect("server stops in time")
+                .expect("server task");
             result.expect("serve returns Ok after shutdown");
         }
     }
@@ -118,7 +144,11 @@ where
 
 /// Decodes PNG or JPEG bytes with OpenCV.
 pub fn decode(bytes: &[u8]) -> opencv::core::Mat {
-    opencv::imgcodecs::imdecode(&opencv::core::Vector::<u8>::from_slice(bytes), opencv::imgcodecs::IMREAD_COLOR).expect("decodable image")
+    opencv::imgcodecs::imdecode(
+        &opencv::core::Vector::<u8>::from_slice(bytes),
+        opencv::imgcodecs::IMREAD_COLOR,
+    )
+    .expect("decodable image")
 }
 
 /// Mean of all channels of an image.
@@ -140,11 +170,21 @@ pub fn binary(name: &str) -> PathBuf {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let status = std::process::Command::new(cargo)
             .current_dir(&root)
-            .args(["build", "--quiet", "-p", "rovis-service", "-p", "rovis-client", "--bins"])
+            .args([
+                "build",
+                "--quiet",
+                "-p",
+                "rovis-service",
+                "-p",
+                "rovis-client",
+                "--bins",
+            ])
             .status()
             .expect("run cargo build for the binaries");
         assert!(status.success(), "building rovisd and rovis failed");
     });
-    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| root.join("target"));
+    let target = std::env::var("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| root.join("target"));
     target.join("debug").join(name)
 }

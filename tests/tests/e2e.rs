@@ -1,5 +1,8 @@
 //! End-to-end tests: rovisd on real sockets, driven through the typed client, the CLI and raw HTTP.
 
+// Test code: a failed step should stop the test right there.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod e2e {
     mod bad_input;
     mod binaries;

@@ -7,14 +7,27 @@ use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let arguments: Vec<String> = std::env::args().skip(1).collect();
-    let number = |index: usize, default: f64| arguments.get(index).and_then(|value| value.parse().ok()).unwrap_or(default);
-    let illumination = Illumination { illuminance_lux: number(0, 570.0), color_temperature_k: number(1, 4000.0) };
-    let pose = PanTilt { pan_deg: number(2, 0.0), tilt_deg: number(3, 15.0) };
+    let number = |index: usize, default: f64| {
+        arguments
+            .get(index)
+            .and_then(|value| value.parse().ok())
+            .unwrap_or(default)
+    };
+    let illumination = Illumination {
+        illuminance_lux: number(0, 570.0),
+        color_temperature_k: number(1, 4000.0),
+    };
+    let pose = PanTilt {
+        pan_deg: number(2, 0.0),
+        tilt_deg: number(3, 15.0),
+    };
     let out_dir = arguments.get(4).cloned().unwrap_or_else(|| ".".into());
     let mut camera = SyntheticStereoCamera::new(StereoRig::default(), illumination, pose, 1)?;
     let frame = camera.render(1)?;
-    imgcodecs::imwrite(&format!("{out_dir}/left.png"), &frame.left, &Vector::new())?;
-    imgcodecs::imwrite(&format!("{out_dir}/right.png"), &frame.right, &Vector::new())?;
+    let jpeg = Vector::from_slice(&[imgcodecs::IMWRITE_JPEG_QUALITY, 85]);
+    imgcodecs::imwrite(format!("{out_dir}/left.jpg"), &frame.left, &jpeg)?;
+    imgcodecs::imwrite(format!("{out_dir}/left.png"), &frame.left, &Vector::new())?;
+    imgcodecs::imwrite(format!("{out_dir}/right.png"), &frame.right, &Vector::new())?;
     for object in camera.ground_truth()? {
         println!("{object:?}");
     }

@@ -35,7 +35,13 @@ impl PinholeIntrinsics {
     /// OpenCV's distortion model applied to normalised image coordinates.
     fn distort(&self, x: f64, y: f64) -> (f64, f64) {
         let coefficient = |index: usize| self.distortion.get(index).copied().unwrap_or(0.0);
-        let (k1, k2, p1, p2, k3) = (coefficient(0), coefficient(1), coefficient(2), coefficient(3), coefficient(4));
+        let (k1, k2, p1, p2, k3) = (
+            coefficient(0),
+            coefficient(1),
+            coefficient(2),
+            coefficient(3),
+            coefficient(4),
+        );
         let r2 = x * x + y * y;
         let radial = 1.0 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
         (
@@ -76,7 +82,11 @@ impl CameraCalibration {
     /// distortion, parallel optical axes, and the right eye sits `baseline_m` to the right.
     /// Rectification is then the identity, and P1, P2, Q take the closed form that
     /// `cv::stereoRectify` produces for such a rig with `CALIB_ZERO_DISPARITY`.
-    pub fn ideal_stereo(eye: PinholeIntrinsics, baseline_m: f64, source: impl Into<String>) -> Self {
+    pub fn ideal_stereo(
+        eye: PinholeIntrinsics,
+        baseline_m: f64,
+        source: impl Into<String>,
+    ) -> Self {
         let k = eye.camera_matrix();
         let translation = Vector3::new(-baseline_m, 0.0, 0.0);
         let mut projection_left = Matrix3x4::zeros();
@@ -84,10 +94,22 @@ impl CameraCalibration {
         let mut projection_right = projection_left;
         projection_right[(0, 3)] = eye.fx * translation.x;
         let disparity_to_depth = Matrix4::new(
-            1.0, 0.0, 0.0, -eye.cx, //
-            0.0, 1.0, 0.0, -eye.cy, //
-            0.0, 0.0, 0.0, eye.fx, //
-            0.0, 0.0, -1.0 / translation.x, 0.0,
+            1.0,
+            0.0,
+            0.0,
+            -eye.cx, //
+            0.0,
+            1.0,
+            0.0,
+            -eye.cy, //
+            0.0,
+            0.0,
+            0.0,
+            eye.fx, //
+            0.0,
+            0.0,
+            -1.0 / translation.x,
+            0.0,
         );
         Self {
             left: eye.clone(),
@@ -109,7 +131,9 @@ impl CameraCalibration {
     /// Projects a point of the left eye's frame into the right eye, if this is a stereo camera.
     pub fn project_right(&self, point_in_left: &Vector3<f64>) -> Option<Point2<f64>> {
         let stereo = self.stereo.as_ref()?;
-        stereo.right.project(&(stereo.rotation * point_in_left + stereo.translation))
+        stereo
+            .right
+            .project(&(stereo.rotation * point_in_left + stereo.translation))
     }
 }
 
@@ -133,7 +157,12 @@ mod tests {
     }
 
     fn to_mat(values: &[f64], rows: i32) -> Mat {
-        Mat::from_slice(values).unwrap().reshape(1, rows).unwrap().try_clone().unwrap()
+        Mat::from_slice(values)
+            .unwrap()
+            .reshape(1, rows)
+            .unwrap()
+            .try_clone()
+            .unwrap()
     }
 
     fn to_vec(mat: &Mat) -> Vec<f64> {
@@ -145,10 +174,19 @@ mod tests {
         let calibration = CameraCalibration::ideal_stereo(bumblebee_eye(), 0.12, "test");
         let stereo = calibration.stereo.as_ref().unwrap();
         let k = to_mat(calibration.left.camera_matrix().transpose().as_slice(), 3);
-        let no_distortion = Mat::zeros(1, 5, opencv::core::CV_64F).unwrap().to_mat().unwrap();
+        let no_distortion = Mat::zeros(1, 5, opencv::core::CV_64F)
+            .unwrap()
+            .to_mat()
+            .unwrap();
         let r = to_mat(Matrix3::<f64>::identity().as_slice(), 3);
         let t = to_mat(stereo.translation.as_slice(), 3);
-        let (mut r1, mut r2, mut p1, mut p2, mut q) = (Mat::default(), Mat::default(), Mat::default(), Mat::default(), Mat::default());
+        let (mut r1, mut r2, mut p1, mut p2, mut q) = (
+            Mat::default(),
+            Mat::default(),
+            Mat::default(),
+            Mat::default(),
+            Mat::default(),
+        );
         opencv::calib3d::stereo_rectify(
             &k,
             &no_distortion,
@@ -172,14 +210,23 @@ mod tests {
         let close = |ours: &[f64], theirs: &[f64]| {
             assert_eq!(ours.len(), theirs.len());
             for (a, b) in ours.iter().zip(theirs) {
-                assert!((a - b).abs() < 1e-6 * (1.0 + b.abs()), "ours {ours:?}\nopencv {theirs:?}");
+                assert!(
+                    (a - b).abs() < 1e-6 * (1.0 + b.abs()),
+                    "ours {ours:?}\nopencv {theirs:?}"
+                );
             }
         };
         // nalgebra is column-major; OpenCV row-major: compare the transposes' storage.
         close(stereo.projection_left.transpose().as_slice(), &to_vec(&p1));
         close(stereo.projection_right.transpose().as_slice(), &to_vec(&p2));
-        close(stereo.disparity_to_depth.transpose().as_slice(), &to_vec(&q));
-        close(stereo.rectification_left.transpose().as_slice(), &to_vec(&r1));
+        close(
+            stereo.disparity_to_depth.transpose().as_slice(),
+            &to_vec(&q),
+        );
+        close(
+            stereo.rectification_left.transpose().as_slice(),
+            &to_vec(&r1),
+        );
     }
 
     #[test]
@@ -195,6 +242,11 @@ mod tests {
         let homogeneous = q * nalgebra::Vector4::new(left.x, left.y, disparity, 1.0);
         let reconstructed = homogeneous.xyz() / homogeneous.w;
         assert!((reconstructed - point).norm() < 1e-9, "{reconstructed}");
-        assert!(calibration.left.project(&Vector3::new(0.0, 0.0, -1.0)).is_none());
+        assert!(
+            calibration
+                .left
+                .project(&Vector3::new(0.0, 0.0, -1.0))
+                .is_none()
+        );
     }
 }

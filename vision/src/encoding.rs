@@ -11,14 +11,19 @@ use crate::VisionError;
 pub enum ImageFormat {
     Png,
     /// Lossy; quality 1..=100.
-    Jpeg { quality: u8 },
+    Jpeg {
+        quality: u8,
+    },
     /// Raw rows of B,G,R bytes (or grey bytes for a 1-channel image), no padding.
     Raw,
 }
 
 /// Encodes an 8-bit BGR or grey image. Raw output copies the pixels row by row so that a
 /// non-continuous `Mat` (a ROI view) still comes out without padding.
-pub fn encode(image: &(impl MatTraitConst + ToInputArray), format: ImageFormat) -> Result<Vec<u8>, VisionError> {
+pub fn encode(
+    image: &(impl MatTraitConst + ToInputArray),
+    format: ImageFormat,
+) -> Result<Vec<u8>, VisionError> {
     if image.depth() != opencv::core::CV_8U || !(image.channels() == 1 || image.channels() == 3) {
         return Err(VisionError::UnsupportedImage {
             reason: format!(
@@ -34,12 +39,19 @@ pub fn encode(image: &(impl MatTraitConst + ToInputArray), format: ImageFormat) 
         ImageFormat::Jpeg { quality } => encode_with(
             image,
             ".jpg",
-            &[imgcodecs::IMWRITE_JPEG_QUALITY, i32::from(quality.clamp(1, 100))],
+            &[
+                imgcodecs::IMWRITE_JPEG_QUALITY,
+                i32::from(quality.clamp(1, 100)),
+            ],
         ),
     }
 }
 
-fn encode_with(image: &impl ToInputArray, extension: &str, params: &[i32]) -> Result<Vec<u8>, VisionError> {
+fn encode_with(
+    image: &impl ToInputArray,
+    extension: &str,
+    params: &[i32],
+) -> Result<Vec<u8>, VisionError> {
     let mut buffer = Vector::<u8>::new();
     imgcodecs::imencode(extension, image, &mut buffer, &Vector::from_slice(params))?;
     Ok(buffer.to_vec())
@@ -71,10 +83,14 @@ mod tests {
 
     #[test]
     fn png_round_trips_exactly_and_raw_has_no_padding() {
-        let mut image = Mat::new_rows_cols_with_default(4, 5, CV_8UC3, Scalar::new(10.0, 20.0, 30.0, 0.0)).unwrap();
-        *image.at_2d_mut::<opencv::core::Vec3b>(1, 2).unwrap() = opencv::core::Vec3b::from([1, 2, 3]);
+        let mut image =
+            Mat::new_rows_cols_with_default(4, 5, CV_8UC3, Scalar::new(10.0, 20.0, 30.0, 0.0))
+                .unwrap();
+        *image.at_2d_mut::<opencv::core::Vec3b>(1, 2).unwrap() =
+            opencv::core::Vec3b::from([1, 2, 3]);
         let png = encode(&image, ImageFormat::Png).unwrap();
-        let decoded = imgcodecs::imdecode(&Vector::from_slice(&png), imgcodecs::IMREAD_COLOR).unwrap();
+        let decoded =
+            imgcodecs::imdecode(&Vector::from_slice(&png), imgcodecs::IMREAD_COLOR).unwrap();
         assert_eq!(decoded.data_bytes().unwrap(), image.data_bytes().unwrap());
 
         let view = Mat::roi(&image, Rect::new(1, 1, 3, 2)).unwrap();
@@ -85,7 +101,11 @@ mod tests {
 
     #[test]
     fn rejects_float_images() {
-        let image = Mat::new_rows_cols_with_default(2, 2, opencv::core::CV_32FC3, Scalar::all(0.0)).unwrap();
-        assert!(matches!(encode(&image, ImageFormat::Png), Err(VisionError::UnsupportedImage { .. })));
+        let image = Mat::new_rows_cols_with_default(2, 2, opencv::core::CV_32FC3, Scalar::all(0.0))
+            .unwrap();
+        assert!(matches!(
+            encode(&image, ImageFormat::Png),
+            Err(VisionError::UnsupportedImage { .. })
+        ));
     }
 }

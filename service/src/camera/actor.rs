@@ -9,8 +9,11 @@ use std::time::{Duration, Instant, SystemTime};
 use tokio::sync::watch;
 use tracing::{info, warn};
 
-use super::{ActorTiming, CameraHandle, CameraHealth, CameraMetrics, CameraState, Command, Frame, Shared, lock};
 use super::driver::{CameraDriver, DriverFactory};
+use super::{
+    ActorTiming, CameraHandle, CameraHealth, CameraMetrics, CameraState, Command, Frame, Shared,
+    lock,
+};
 use crate::config::CameraConfig;
 use crate::error::ServiceError;
 
@@ -24,7 +27,8 @@ pub(super) fn spawn(
     metrics: CameraMetrics,
     stop: Arc<AtomicBool>,
 ) -> Result<(CameraHandle, std::thread::JoinHandle<()>), ServiceError> {
-    let driver = factory().map_err(|error| ServiceError::Internal(format!("camera '{}': {error}", config.id)))?;
+    let driver = factory()
+        .map_err(|error| ServiceError::Internal(format!("camera '{}': {error}", config.id)))?;
     let shared = Arc::new(Shared {
         health: Mutex::new(CameraHealth::default()),
         description: Mutex::new(driver.describe()),
@@ -33,7 +37,13 @@ pub(super) fn spawn(
     let (frames_sender, frames) = watch::channel(None);
     let (commands_sender, commands) = mpsc::channel();
     let id: Arc<str> = Arc::from(config.id.as_str());
-    let handle = CameraHandle { id: id.clone(), frame_rate_hz: config.frame_rate_hz, frames, shared: shared.clone(), commands: commands_sender };
+    let handle = CameraHandle {
+        id: id.clone(),
+        frame_rate_hz: config.frame_rate_hz,
+        frames,
+        shared: shared.clone(),
+        commands: commands_sender,
+    };
     let actor = Actor {
         id,
         driver,
@@ -111,7 +121,8 @@ impl Actor {
             let now = Instant::now();
             if next_tick < now {
                 // The capture overran: the ticks it covered produced no frame.
-                let behind = (now - next_tick).as_secs_f64() / self.timing.frame_period.as_secs_f64();
+                let behind =
+                    (now - next_tick).as_secs_f64() / self.timing.frame_period.as_secs_f64();
                 let missed = behind.floor() as u64 + 1;
                 self.metrics.frames_dropped.inc_by(missed);
                 lock(&self.shared.health).frames_dropped += missed;
@@ -163,7 +174,10 @@ impl Actor {
 
     /// Runs a driver call, turning a panic into an error and replacing the driver, whose state
     /// after a panic cannot be trusted.
-    fn guarded<T>(&mut self, call: impl FnOnce(&mut dyn CameraDriver) -> Result<T, String>) -> Result<T, String> {
+    fn guarded<T>(
+        &mut self,
+        call: impl FnOnce(&mut dyn CameraDriver) -> Result<T, String>,
+    ) -> Result<T, String> {
         match catch_unwind(AssertUnwindSafe(|| call(self.driver.as_mut()))) {
             Ok(result) => result,
             Err(payload) => {
@@ -175,7 +189,9 @@ impl Actor {
                 self.is_open = false;
                 match catch_unwind(AssertUnwindSafe(|| (self.factory)())) {
                     Ok(Ok(driver)) => self.driver = driver,
-                    Ok(Err(error)) => warn!(camera = %self.id, %error, "cannot recreate driver after panic"),
+                    Ok(Err(error)) => {
+                        warn!(camera = %self.id, %error, "cannot recreate driver after panic")
+                    }
                     Err(_) => warn!(camera = %self.id, "driver factory panicked"),
                 }
                 Err(format!("driver panicked: {message}"))
@@ -233,7 +249,9 @@ impl Actor {
         match (result, outcome) {
             (Ok(()), Some(outcome)) => outcome,
             (Err(reason), _) => Err(super::ControlError::Failed(reason)),
-            (Ok(()), None) => Err(super::ControlError::Failed("the driver gave no answer".into())),
+            (Ok(()), None) => Err(super::ControlError::Failed(
+                "the driver gave no answer".into(),
+            )),
         }
     }
 }

@@ -24,28 +24,40 @@ pub struct FilesDriver {
 
 impl FilesDriver {
     pub fn new(folder: &Path, description: &str) -> Self {
-        Self { folder: folder.to_owned(), description: description.to_owned(), frames: Vec::new(), next: 0, size: (0, 0) }
+        Self {
+            folder: folder.to_owned(),
+            description: description.to_owned(),
+            frames: Vec::new(),
+            next: 0,
+            size: (0, 0),
+        }
     }
 }
 
 /// Lists the frames in a folder: `left*`/`right*` pairs with the same rest of the name make a
 /// stereo recording; otherwise every image is a mono frame.
 fn list_frames(folder: &Path) -> Result<Vec<Vec<PathBuf>>, String> {
-    let entries = std::fs::read_dir(folder).map_err(|error| format!("cannot read folder {}: {error}", folder.display()))?;
+    let entries = std::fs::read_dir(folder)
+        .map_err(|error| format!("cannot read folder {}: {error}", folder.display()))?;
     let mut images: Vec<PathBuf> = entries
         .filter_map(Result::ok)
         .map(|entry| entry.path())
         .filter(|path| {
             path.extension()
                 .and_then(|extension| extension.to_str())
-                .is_some_and(|extension| IMAGE_EXTENSIONS.contains(&extension.to_ascii_lowercase().as_str()))
+                .is_some_and(|extension| {
+                    IMAGE_EXTENSIONS.contains(&extension.to_ascii_lowercase().as_str())
+                })
         })
         .collect();
     images.sort();
     let mut lefts = BTreeMap::new();
     let mut rights = BTreeMap::new();
     for path in &images {
-        let name = path.file_name().and_then(|name| name.to_str()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .and_then(|name| name.to_str())
+            .unwrap_or_default();
         if let Some(rest) = name.strip_prefix("left") {
             lefts.insert(rest.to_owned(), path.clone());
         } else if let Some(rest) = name.strip_prefix("right") {
@@ -54,18 +66,33 @@ fn list_frames(folder: &Path) -> Result<Vec<Vec<PathBuf>>, String> {
     }
     let pairs: Vec<Vec<PathBuf>> = lefts
         .iter()
-        .filter_map(|(rest, left)| rights.get(rest).map(|right| vec![left.clone(), right.clone()]))
+        .filter_map(|(rest, left)| {
+            rights
+                .get(rest)
+                .map(|right| vec![left.clone(), right.clone()])
+        })
         .collect();
-    let frames = if pairs.is_empty() { images.into_iter().map(|path| vec![path]).collect() } else { pairs };
+    let frames = if pairs.is_empty() {
+        images.into_iter().map(|path| vec![path]).collect()
+    } else {
+        pairs
+    };
     if frames.is_empty() {
-        return Err(format!("folder {} holds no images ({})", folder.display(), IMAGE_EXTENSIONS.join(", ")));
+        return Err(format!(
+            "folder {} holds no images ({})",
+            folder.display(),
+            IMAGE_EXTENSIONS.join(", ")
+        ));
     }
     Ok(frames)
 }
 
 fn read_image(path: &Path) -> Result<Mat, String> {
-    let name = path.to_str().ok_or_else(|| format!("{} is not a UTF-8 path", path.display()))?;
-    let image = imgcodecs::imread(name, imgcodecs::IMREAD_COLOR).map_err(|error| format!("cannot read {name}: {error}"))?;
+    let name = path
+        .to_str()
+        .ok_or_else(|| format!("{} is not a UTF-8 path", path.display()))?;
+    let image = imgcodecs::imread(name, imgcodecs::IMREAD_COLOR)
+        .map_err(|error| format!("cannot read {name}: {error}"))?;
     if image.empty() {
         return Err(format!("cannot read {name}: missing or not an image"));
     }
@@ -76,7 +103,11 @@ impl CameraDriver for FilesDriver {
     fn describe(&self) -> CameraDescription {
         CameraDescription {
             driver: "files",
-            description: if self.description.is_empty() { format!("replay of {}", self.folder.display()) } else { self.description.clone() },
+            description: if self.description.is_empty() {
+                format!("replay of {}", self.folder.display())
+            } else {
+                self.description.clone()
+            },
             width: self.size.0,
             height: self.size.1,
             eyes: self.frames.first().map_or(1, Vec::len),
@@ -94,9 +125,16 @@ impl CameraDriver for FilesDriver {
     }
 
     fn capture(&mut self) -> Result<Capture, String> {
-        let paths = self.frames.get(self.next).ok_or("no frames listed; the folder was not opened")?.clone();
+        let paths = self
+            .frames
+            .get(self.next)
+            .ok_or("no frames listed; the folder was not opened")?
+            .clone();
         self.next = (self.next + 1) % self.frames.len();
-        let eyes = paths.iter().map(|path| read_image(path)).collect::<Result<Vec<_>, _>>()?;
+        let eyes = paths
+            .iter()
+            .map(|path| read_image(path))
+            .collect::<Result<Vec<_>, _>>()?;
         for (path, image) in paths.iter().zip(&eyes) {
             if (image.cols() as u32, image.rows() as u32) != self.size {
                 return Err(format!(
@@ -109,8 +147,19 @@ impl CameraDriver for FilesDriver {
                 ));
             }
         }
-        let source = paths.iter().filter_map(|path| path.file_name()?.to_str()).collect::<Vec<_>>().join(",");
-        Ok(Capture { eyes, metadata: CaptureMetadata { source: Some(source), ..CaptureMetadata::default() }, captured_at: None })
+        let source = paths
+            .iter()
+            .filter_map(|path| path.file_name()?.to_str())
+            .collect::<Vec<_>>()
+            .join(",");
+        Ok(Capture {
+            eyes,
+            metadata: CaptureMetadata {
+                source: Some(source),
+                ..CaptureMetadata::default()
+            },
+            captured_at: None,
+        })
     }
 
     fn close(&mut self) {
@@ -125,7 +174,14 @@ mod tests {
     #[test]
     fn pairs_left_and_right_by_suffix_and_ignores_unpaired() {
         let folder = tempfile::tempdir().unwrap();
-        for name in ["left01.png", "right01.png", "left02.png", "right02.png", "left03.png", "notes.txt"] {
+        for name in [
+            "left01.png",
+            "right01.png",
+            "left02.png",
+            "right02.png",
+            "left03.png",
+            "notes.txt",
+        ] {
             std::fs::write(folder.path().join(name), b"x").unwrap();
         }
         let frames = list_frames(folder.path()).unwrap();

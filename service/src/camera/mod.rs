@@ -19,7 +19,10 @@ use tokio::sync::{oneshot, watch};
 
 use rovis_vision::sim::{Illumination, PanTilt};
 
-pub use self::driver::{CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, DriverFactory, SceneTruth};
+pub use self::driver::{
+    CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, DriverFactory,
+    SceneTruth,
+};
 use crate::config::{CameraConfig, DriverConfig};
 use crate::error::ServiceError;
 use crate::metrics::Metrics;
@@ -156,7 +159,9 @@ impl CameraHandle {
 
     /// The head's current pose, or FAILED_PRECONDITION for a camera without a head.
     pub fn pan_tilt(&self) -> Result<PanTilt, ServiceError> {
-        (*lock(&self.shared.pan_tilt)).ok_or_else(|| ServiceError::NoPanTilt { id: self.id.to_string() })
+        (*lock(&self.shared.pan_tilt)).ok_or_else(|| ServiceError::NoPanTilt {
+            id: self.id.to_string(),
+        })
     }
 
     /// A receiver of the newest frame, for streaming.
@@ -166,22 +171,35 @@ impl CameraHandle {
 
     /// The newest frame with a sequence above `after_sequence`, waiting at most `wait` for it.
     /// A camera that is reconnecting answers at once with its last error rather than a stale frame.
-    pub async fn frame_after(&self, after_sequence: u64, wait: Duration) -> Result<Arc<Frame>, ServiceError> {
+    pub async fn frame_after(
+        &self,
+        after_sequence: u64,
+        wait: Duration,
+    ) -> Result<Arc<Frame>, ServiceError> {
         let health = self.health();
         if health.state == CameraState::Reconnecting || health.state == CameraState::Stopped {
             return Err(self.unavailable(&health));
         }
         let mut frames = self.frames.clone();
-        let wanted = |frame: &Option<Arc<Frame>>| frame.as_ref().is_some_and(|frame| frame.sequence > after_sequence);
+        let wanted = |frame: &Option<Arc<Frame>>| {
+            frame
+                .as_ref()
+                .is_some_and(|frame| frame.sequence > after_sequence)
+        };
         match tokio::time::timeout(wait, frames.wait_for(wanted)).await {
-            Ok(Ok(frame)) => frame.clone().ok_or_else(|| ServiceError::Internal("watch yielded no frame".into())),
+            Ok(Ok(frame)) => frame
+                .clone()
+                .ok_or_else(|| ServiceError::Internal("watch yielded no frame".into())),
             Ok(Err(_closed)) => Err(self.unavailable(&self.health())),
             Err(_elapsed) => {
                 let health = self.health();
                 if health.state == CameraState::Streaming {
                     Err(ServiceError::CameraUnavailable {
                         id: self.id.to_string(),
-                        reason: format!("no frame after sequence {after_sequence} within {} ms", wait.as_millis()),
+                        reason: format!(
+                            "no frame after sequence {after_sequence} within {} ms",
+                            wait.as_millis()
+                        ),
                     })
                 } else {
                     Err(self.unavailable(&health))
@@ -194,10 +212,15 @@ impl CameraHandle {
         let reason = match (&health.state, &health.last_error) {
             (CameraState::Starting, None) => "it has not delivered a frame yet".to_owned(),
             (CameraState::Stopped, _) => "the server is shutting down".to_owned(),
-            (_, Some(error)) => format!("{error} (reconnect attempt {})", health.reconnect_attempts),
+            (_, Some(error)) => {
+                format!("{error} (reconnect attempt {})", health.reconnect_attempts)
+            }
             (_, None) => "the device is not delivering frames".to_owned(),
         };
-        ServiceError::CameraUnavailable { id: self.id.to_string(), reason }
+        ServiceError::CameraUnavailable {
+            id: self.id.to_string(),
+            reason,
+        }
     }
 
     async fn command<T>(
@@ -205,48 +228,78 @@ impl CameraHandle {
         make: impl FnOnce(oneshot::Sender<Result<T, ControlError>>) -> Command,
     ) -> Result<Result<T, ControlError>, ServiceError> {
         let (reply, answer) = oneshot::channel();
-        self.commands.send(make(reply)).map_err(|_| self.unavailable(&self.health()))?;
+        self.commands
+            .send(make(reply))
+            .map_err(|_| self.unavailable(&self.health()))?;
         match tokio::time::timeout(CONTROL_TIMEOUT, answer).await {
             Ok(Ok(result)) => Ok(result),
             Ok(Err(_dropped)) => Err(self.unavailable(&self.health())),
             Err(_elapsed) => Err(ServiceError::CameraUnavailable {
                 id: self.id.to_string(),
-                reason: format!("its thread did not answer within {} s", CONTROL_TIMEOUT.as_secs()),
+                reason: format!(
+                    "its thread did not answer within {} s",
+                    CONTROL_TIMEOUT.as_secs()
+                ),
             }),
         }
     }
 
     /// Turns the head; answers the first frame sequence captured with the new pose.
     pub async fn set_pan_tilt(&self, pose: PanTilt) -> Result<u64, ServiceError> {
-        self.command(|reply| Command::SetPanTilt(pose, reply)).await?.map_err(|error| match error {
-            ControlError::NotSupported => ServiceError::NoPanTilt { id: self.id.to_string() },
-            ControlError::Rejected(error) => ServiceError::from_vision(error, "pose"),
-            ControlError::Failed(reason) => ServiceError::CameraUnavailable { id: self.id.to_string(), reason },
-        })
+        self.command(|reply| Command::SetPanTilt(pose, reply))
+            .await?
+            .map_err(|error| match error {
+                ControlError::NotSupported => ServiceError::NoPanTilt {
+                    id: self.id.to_string(),
+                },
+                ControlError::Rejected(error) => ServiceError::from_vision(error, "pose"),
+                ControlError::Failed(reason) => ServiceError::CameraUnavailable {
+                    id: self.id.to_string(),
+                    reason,
+                },
+            })
     }
 
     /// Changes a synthetic camera's illumination; answers the first sequence that shows it.
     pub async fn set_illumination(&self, illumination: Illumination) -> Result<u64, ServiceError> {
-        self.command(|reply| Command::SetIllumination(illumination, reply)).await?.map_err(|error| match error {
-            ControlError::NotSupported => ServiceError::NotSynthetic { id: self.id.to_string(), what: "an adjustable illumination" },
-            ControlError::Rejected(error) => ServiceError::from_vision(error, "illumination"),
-            ControlError::Failed(reason) => ServiceError::CameraUnavailable { id: self.id.to_string(), reason },
-        })
+        self.command(|reply| Command::SetIllumination(illumination, reply))
+            .await?
+            .map_err(|error| match error {
+                ControlError::NotSupported => ServiceError::NotSynthetic {
+                    id: self.id.to_string(),
+                    what: "an adjustable illumination",
+                },
+                ControlError::Rejected(error) => ServiceError::from_vision(error, "illumination"),
+                ControlError::Failed(reason) => ServiceError::CameraUnavailable {
+                    id: self.id.to_string(),
+                    reason,
+                },
+            })
     }
 
     pub async fn scene_truth(&self) -> Result<SceneTruth, ServiceError> {
-        self.command(Command::SceneTruth).await?.map_err(|error| match error {
-            ControlError::NotSupported => ServiceError::NotSynthetic { id: self.id.to_string(), what: "ground truth" },
-            ControlError::Rejected(error) => ServiceError::from_vision(error, ""),
-            ControlError::Failed(reason) => ServiceError::CameraUnavailable { id: self.id.to_string(), reason },
-        })
+        self.command(Command::SceneTruth)
+            .await?
+            .map_err(|error| match error {
+                ControlError::NotSupported => ServiceError::NotSynthetic {
+                    id: self.id.to_string(),
+                    what: "ground truth",
+                },
+                ControlError::Rejected(error) => ServiceError::from_vision(error, ""),
+                ControlError::Failed(reason) => ServiceError::CameraUnavailable {
+                    id: self.id.to_string(),
+                    reason,
+                },
+            })
     }
 }
 
 /// Poisoning only means another thread panicked while holding the lock; the data (plain
 /// counters and descriptions) is still meaningful, so use it.
 fn lock<T>(mutex: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    mutex.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    mutex
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// Every configured camera, by id.
@@ -269,7 +322,10 @@ impl CameraRegistry {
     }
 
     /// Starts actors over the given drivers: the seam tests use to inject a failing device.
-    pub fn start_with_drivers(drivers: Vec<(CameraConfig, DriverFactory)>, metrics: &Metrics) -> Result<Self, ServiceError> {
+    pub fn start_with_drivers(
+        drivers: Vec<(CameraConfig, DriverFactory)>,
+        metrics: &Metrics,
+    ) -> Result<Self, ServiceError> {
         let mut cameras = BTreeMap::new();
         let mut threads = Vec::new();
         let stop = Arc::new(AtomicBool::new(false));
@@ -279,18 +335,31 @@ impl CameraRegistry {
                 reconnect_initial: Duration::from_millis(config.reconnect_initial_ms),
                 reconnect_max: Duration::from_millis(config.reconnect_max_ms),
             };
-            let (handle, thread) = actor::spawn(&config, factory, timing, metrics.camera(&config.id), stop.clone())?;
+            let (handle, thread) = actor::spawn(
+                &config,
+                factory,
+                timing,
+                metrics.camera(&config.id),
+                stop.clone(),
+            )?;
             cameras.insert(config.id.clone(), handle);
             threads.push(thread);
         }
-        Ok(Self { cameras, threads: Mutex::new(threads), stop })
+        Ok(Self {
+            cameras,
+            threads: Mutex::new(threads),
+            stop,
+        })
     }
 
     /// The camera called `id`, or NOT_FOUND naming the cameras there are.
     pub fn get(&self, id: &str) -> Result<&CameraHandle, ServiceError> {
         self.cameras
             .get(id)
-            .ok_or_else(|| ServiceError::UnknownCamera { id: id.to_owned(), known: self.cameras.keys().cloned().collect() })
+            .ok_or_else(|| ServiceError::UnknownCamera {
+                id: id.to_owned(),
+                known: self.cameras.keys().cloned().collect(),
+            })
     }
 
     pub fn all(&self) -> impl Iterator<Item = &CameraHandle> {
@@ -299,7 +368,9 @@ impl CameraRegistry {
 
     /// Ready when every camera has delivered at least one frame.
     pub fn all_delivered(&self) -> bool {
-        self.cameras.values().all(|camera| camera.health().frames_captured > 0)
+        self.cameras
+            .values()
+            .all(|camera| camera.health().frames_captured > 0)
     }
 
     /// Stops every actor and waits for their threads (each finishes its current capture).
@@ -318,17 +389,34 @@ pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceErr
     let factory: DriverFactory = match config.driver() {
         Some(DriverConfig::Synthetic(synthetic)) => {
             let synthetic = synthetic.clone();
-            Box::new(move || Ok(Box::new(synthetic::SyntheticDriver::new(&synthetic, &description)?) as Box<dyn CameraDriver>))
+            Box::new(move || {
+                Ok(
+                    Box::new(synthetic::SyntheticDriver::new(&synthetic, &description)?)
+                        as Box<dyn CameraDriver>,
+                )
+            })
         }
         Some(DriverConfig::Files(files)) => {
             let path = files.path.clone();
-            Box::new(move || Ok(Box::new(files::FilesDriver::new(&path, &description)) as Box<dyn CameraDriver>))
+            Box::new(move || {
+                Ok(Box::new(files::FilesDriver::new(&path, &description)) as Box<dyn CameraDriver>)
+            })
         }
         Some(DriverConfig::Opencv(opencv)) => {
             let opencv = opencv.clone();
-            Box::new(move || Ok(Box::new(opencv_capture::OpencvDriver::new(&opencv, &description)) as Box<dyn CameraDriver>))
+            Box::new(move || {
+                Ok(
+                    Box::new(opencv_capture::OpencvDriver::new(&opencv, &description))
+                        as Box<dyn CameraDriver>,
+                )
+            })
         }
-        None => return Err(ServiceError::Internal(format!("camera '{}' has no driver (config not validated)", config.id))),
+        None => {
+            return Err(ServiceError::Internal(format!(
+                "camera '{}' has no driver (config not validated)",
+                config.id
+            )));
+        }
     };
     Ok(factory)
 }

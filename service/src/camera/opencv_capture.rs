@@ -17,13 +17,22 @@ pub struct OpencvDriver {
 
 impl std::fmt::Debug for OpencvDriver {
     fn fmt(&self, formatter: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        formatter.debug_struct("OpencvDriver").field("source", &self.config.source).field("open", &self.capture.is_some()).finish()
+        formatter
+            .debug_struct("OpencvDriver")
+            .field("source", &self.config.source)
+            .field("open", &self.capture.is_some())
+            .finish()
     }
 }
 
 impl OpencvDriver {
     pub fn new(config: &OpencvCameraConfig, description: &str) -> Self {
-        Self { config: config.clone(), description: description.to_owned(), capture: None, size: (0, 0) }
+        Self {
+            config: config.clone(),
+            description: description.to_owned(),
+            capture: None,
+            size: (0, 0),
+        }
     }
 
     fn open_source(&self) -> opencv::Result<VideoCapture> {
@@ -39,7 +48,11 @@ impl CameraDriver for OpencvDriver {
     fn describe(&self) -> CameraDescription {
         CameraDescription {
             driver: "opencv",
-            description: if self.description.is_empty() { format!("VideoCapture({})", self.config.source) } else { self.description.clone() },
+            description: if self.description.is_empty() {
+                format!("VideoCapture({})", self.config.source)
+            } else {
+                self.description.clone()
+            },
             width: self.size.0,
             height: self.size.1,
             eyes: 1,
@@ -50,9 +63,13 @@ impl CameraDriver for OpencvDriver {
 
     fn open(&mut self) -> Result<(), String> {
         let source = &self.config.source;
-        let mut capture = self.open_source().map_err(|error| format!("cannot open '{source}': {error}"))?;
+        let mut capture = self
+            .open_source()
+            .map_err(|error| format!("cannot open '{source}': {error}"))?;
         if !capture.is_opened().unwrap_or(false) {
-            return Err(format!("cannot open '{source}': no such device, file or stream"));
+            return Err(format!(
+                "cannot open '{source}': no such device, file or stream"
+            ));
         }
         if let Some(width) = self.config.width {
             let _ = capture.set(videoio::CAP_PROP_FRAME_WIDTH, f64::from(width));
@@ -70,13 +87,19 @@ impl CameraDriver for OpencvDriver {
     fn capture(&mut self) -> Result<Capture, String> {
         let capture = self.capture.as_mut().ok_or("device not open")?;
         let mut frame = Mat::default();
-        let got_frame = capture.read(&mut frame).map_err(|error| format!("read failed: {error}"))?;
+        let got_frame = capture
+            .read(&mut frame)
+            .map_err(|error| format!("read failed: {error}"))?;
         if !got_frame || frame.empty() {
-            return Err(format!("'{}' delivered no frame (unplugged, or end of stream)", self.config.source));
+            return Err(format!(
+                "'{}' delivered no frame (unplugged, or end of stream)",
+                self.config.source
+            ));
         }
         if frame.channels() == 1 {
             let mut bgr = Mat::default();
-            opencv::imgproc::cvt_color(&frame, &mut bgr, opencv::imgproc::COLOR_GRAY2BGR, 0).map_err(|error| error.to_string())?;
+            opencv::imgproc::cvt_color(&frame, &mut bgr, opencv::imgproc::COLOR_GRAY2BGR, 0)
+                .map_err(|error| error.to_string())?;
             frame = bgr;
         }
         let exposure = capture.get(videoio::CAP_PROP_EXPOSURE).unwrap_or(0.0);

@@ -2,7 +2,9 @@
 
 use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
 
-use super::driver::{CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, SceneTruth};
+use super::driver::{
+    CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, SceneTruth,
+};
 use crate::config::SyntheticCameraConfig;
 
 /// The fixed exposure the sensor model assumes (reported in frame metadata).
@@ -17,11 +19,27 @@ pub struct SyntheticDriver {
 
 impl SyntheticDriver {
     pub fn new(config: &SyntheticCameraConfig, description: &str) -> Result<Self, String> {
-        let rig = StereoRig { width: config.width, height: config.height, supersampling: config.supersampling, ..StereoRig::default() };
-        let illumination = Illumination { illuminance_lux: config.illuminance_lux, color_temperature_k: config.color_temperature_k };
-        let pose = PanTilt { pan_deg: config.pan_deg, tilt_deg: config.tilt_deg };
-        let camera = SyntheticStereoCamera::new(rig, illumination, pose, config.seed).map_err(|error| error.to_string())?;
-        Ok(Self { camera, description: description.to_owned(), frame_index: 0 })
+        let rig = StereoRig {
+            width: config.width,
+            height: config.height,
+            supersampling: config.supersampling,
+            ..StereoRig::default()
+        };
+        let illumination = Illumination {
+            illuminance_lux: config.illuminance_lux,
+            color_temperature_k: config.color_temperature_k,
+        };
+        let pose = PanTilt {
+            pan_deg: config.pan_deg,
+            tilt_deg: config.tilt_deg,
+        };
+        let camera = SyntheticStereoCamera::new(rig, illumination, pose, config.seed)
+            .map_err(|error| error.to_string())?;
+        Ok(Self {
+            camera,
+            description: description.to_owned(),
+            frame_index: 0,
+        })
     }
 }
 
@@ -45,7 +63,10 @@ impl CameraDriver for SyntheticDriver {
 
     fn capture(&mut self) -> Result<Capture, String> {
         self.frame_index += 1;
-        let pair = self.camera.render(self.frame_index).map_err(|error| error.to_string())?;
+        let pair = self
+            .camera
+            .render(self.frame_index)
+            .map_err(|error| error.to_string())?;
         Ok(Capture {
             eyes: vec![pair.left, pair.right],
             metadata: CaptureMetadata {

@@ -17,10 +17,14 @@ use crate::state::AppState;
 
 /// Every gRPC service rovisd serves: CameraService, SimulationService (when debug endpoints
 /// are on), grpc.health.v1, and reflection (v1 and v1alpha, for grpcurl and grpcio tools).
-pub fn routes(state: Arc<AppState>) -> Result<(Routes, tonic_health::server::HealthReporter), ServiceError> {
+pub fn routes(
+    state: Arc<AppState>,
+) -> Result<(Routes, tonic_health::server::HealthReporter), ServiceError> {
     let limit = state.config.server.max_message_bytes as usize;
     let (health_reporter, health_service) = tonic_health::server::health_reporter();
-    let reflection_error = |error: tonic_reflection::server::Error| ServiceError::Internal(format!("reflection: {error}"));
+    let reflection_error = |error: tonic_reflection::server::Error| {
+        ServiceError::Internal(format!("reflection: {error}"))
+    };
     let reflection_v1 = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(rovis_proto::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
@@ -31,15 +35,22 @@ pub fn routes(state: Arc<AppState>) -> Result<(Routes, tonic_health::server::Hea
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1alpha()
         .map_err(reflection_error)?;
-    let camera = pb::camera_service_server::CameraServiceServer::new(camera::CameraGrpc::new(state.clone()))
-        .max_decoding_message_size(limit)
-        .max_encoding_message_size(limit);
-    let mut builder = Routes::builder();
-    builder.add_service(health_service).add_service(reflection_v1).add_service(reflection_v1alpha).add_service(camera);
-    if state.config.server.debug_endpoints {
-        let simulation = pb::simulation_service_server::SimulationServiceServer::new(simulation::SimulationGrpc::new(state.clone()))
+    let camera =
+        pb::camera_service_server::CameraServiceServer::new(camera::CameraGrpc::new(state.clone()))
             .max_decoding_message_size(limit)
             .max_encoding_message_size(limit);
+    let mut builder = Routes::builder();
+    builder
+        .add_service(health_service)
+        .add_service(reflection_v1)
+        .add_service(reflection_v1alpha)
+        .add_service(camera);
+    if state.config.server.debug_endpoints {
+        let simulation = pb::simulation_service_server::SimulationServiceServer::new(
+            simulation::SimulationGrpc::new(state.clone()),
+        )
+        .max_decoding_message_size(limit)
+        .max_encoding_message_size(limit);
         builder.add_service(simulation);
     }
     Ok((builder.routes(), health_reporter))

@@ -23,12 +23,22 @@ impl SimulationGrpc {
 #[tonic::async_trait]
 impl SimulationService for SimulationGrpc {
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
-    async fn set_illumination(&self, request: Request<pb::SetIlluminationRequest>) -> Result<Response<pb::SetIlluminationResponse>, Status> {
-        Ok(Response::new(crate::simulation::set_illumination(&self.state, request.get_ref()).await?))
+    async fn set_illumination(
+        &self,
+        request: Request<pb::SetIlluminationRequest>,
+    ) -> Result<Response<pb::SetIlluminationResponse>, Status> {
+        Ok(Response::new(
+            crate::simulation::set_illumination(&self.state, request.get_ref()).await?,
+        ))
     }
 
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
-    async fn get_ground_truth(&self, request: Request<pb::GetGroundTruthRequest>) -> Result<Response<pb::GetGroundTruthResponse>, Status> {
-        Ok(Response::new(crate::simulation::ground_truth(&self.state, &request.get_ref().camera_id).await?))
+    async fn get_ground_truth(
+        &self,
+        request: Request<pb::GetGroundTruthRequest>,
+    ) -> Result<Response<pb::GetGroundTruthResponse>, Status> {
+        Ok(Response::new(
+            crate::simulation::ground_truth(&self.state, &request.get_ref().camera_id).await?,
+        ))
     }
 }

@@ -21,7 +21,10 @@ pub async fn list(State(state): State<Arc<AppState>>) -> Json<pb::ListCamerasRes
     Json(camera_ops::list(&state))
 }
 
-pub async fn one(State(state): State<Arc<AppState>>, Path(id): Path<String>) -> Result<Json<pb::CameraInfo>, ServiceError> {
+pub async fn one(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+) -> Result<Json<pb::CameraInfo>, ServiceError> {
     Ok(Json(convert::camera_info(state.cameras.get(&id)?)))
 }
 
@@ -44,16 +47,29 @@ pub struct FrameQuery {
     after_sequence: u64,
 }
 
-pub async fn frame_png(state: State<Arc<AppState>>, id: Path<String>, query: Query<FrameQuery>) -> Result<Response, ServiceError> {
+pub async fn frame_png(
+    state: State<Arc<AppState>>,
+    id: Path<String>,
+    query: Query<FrameQuery>,
+) -> Result<Response, ServiceError> {
     frame(state, id, query, false).await
 }
 
-pub async fn frame_jpg(state: State<Arc<AppState>>, id: Path<String>, query: Query<FrameQuery>) -> Result<Response, ServiceError> {
+pub async fn frame_jpg(
+    state: State<Arc<AppState>>,
+    id: Path<String>,
+    query: Query<FrameQuery>,
+) -> Result<Response, ServiceError> {
     frame(state, id, query, true).await
 }
 
 /// One eye's newest frame as an image file; sequence and capture time in headers.
-async fn frame(State(state): State<Arc<AppState>>, Path(id): Path<String>, Query(query): Query<FrameQuery>, jpeg: bool) -> Result<Response, ServiceError> {
+async fn frame(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+    Query(query): Query<FrameQuery>,
+    jpeg: bool,
+) -> Result<Response, ServiceError> {
     let eye = match query.eye {
         None | Some(EyeParameter::Left) => Eye::Left,
         Some(EyeParameter::Right) => Eye::Right,
@@ -61,33 +77,58 @@ async fn frame(State(state): State<Arc<AppState>>, Path(id): Path<String>, Query
     let format = if jpeg {
         convert::image_format(pb::ImageEncoding::Jpeg as i32, query.quality.unwrap_or(0))?
     } else if query.quality.is_some() {
-        return Err(ServiceError::invalid("quality", "applies to frame.jpg only"));
+        return Err(ServiceError::invalid(
+            "quality",
+            "applies to frame.jpg only",
+        ));
     } else {
         ImageFormat::Png
     };
-    let request = FrameRequest { camera_id: id, eyes: EyeSelection::One(eye), format, after_sequence: query.after_sequence };
+    let request = FrameRequest {
+        camera_id: id,
+        eyes: EyeSelection::One(eye),
+        format,
+        after_sequence: query.after_sequence,
+    };
     let frame = frames::encoded_frame(&state, &request, state.frame_wait(None)).await?;
     let sequence = frame.sequence.to_string();
-    let capture_time = frame.capture_time.map(|time| format!("{}.{:09}", time.seconds, time.nanos)).unwrap_or_default();
-    let image = frame.images.into_iter().next().and_then(|eye_image| eye_image.image).ok_or_else(|| ServiceError::Internal("encoded frame has no image".into()))?;
+    let capture_time = frame
+        .capture_time
+        .map(|time| format!("{}.{:09}", time.seconds, time.nanos))
+        .unwrap_or_default();
+    let image = frame
+        .images
+        .into_iter()
+        .next()
+        .and_then(|eye_image| eye_image.image)
+        .ok_or_else(|| ServiceError::Internal("encoded frame has no image".into()))?;
     let content_type = if jpeg { "image/jpeg" } else { "image/png" };
     Ok((
         [
             (http::header::CONTENT_TYPE, content_type.to_owned()),
             (http::header::CACHE_CONTROL, "no-store".to_owned()),
             (http::HeaderName::from_static("x-rovis-sequence"), sequence),
-            (http::HeaderName::from_static("x-rovis-capture-time"), capture_time),
+            (
+                http::HeaderName::from_static("x-rovis-capture-time"),
+                capture_time,
+            ),
         ],
         image.data,
     )
         .into_response())
 }
 
-pub async fn calibration(State(state): State<Arc<AppState>>, Path(id): Path<String>) -> Result<Json<pb::GetCalibrationResponse>, ServiceError> {
+pub async fn calibration(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+) -> Result<Json<pb::GetCalibrationResponse>, ServiceError> {
     Ok(Json(camera_ops::calibration(&state, &id)?))
 }
 
-pub async fn get_pan_tilt(State(state): State<Arc<AppState>>, Path(id): Path<String>) -> Result<Json<pb::GetPanTiltResponse>, ServiceError> {
+pub async fn get_pan_tilt(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+) -> Result<Json<pb::GetPanTiltResponse>, ServiceError> {
     Ok(Json(camera_ops::get_pan_tilt(&state, &id)?))
 }
 
@@ -97,6 +138,9 @@ pub async fn set_pan_tilt(
     Path(id): Path<String>,
     ProtoJson(pose): ProtoJson<pb::PanTiltPose>,
 ) -> Result<Json<pb::SetPanTiltResponse>, ServiceError> {
-    let request = pb::SetPanTiltRequest { camera_id: id, pose: Some(pose) };
+    let request = pb::SetPanTiltRequest {
+        camera_id: id,
+        pose: Some(pose),
+    };
     Ok(Json(camera_ops::set_pan_tilt(&state, &request).await?))
 }

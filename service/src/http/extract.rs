@@ -24,7 +24,9 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ProtoJson<T> {
         let value = serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
             ServiceError::invalid(field_or(error.path(), "body"), error.inner().to_string())
         })?;
-        deserializer.end().map_err(|error| ServiceError::invalid("body", error.to_string()))?;
+        deserializer
+            .end()
+            .map_err(|error| ServiceError::invalid("body", error.to_string()))?;
         Ok(Self(value))
     }
 }
@@ -39,9 +41,11 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for Query<T> {
     async fn from_request_parts(parts: &mut Parts, _state: &S) -> Result<Self, Self::Rejection> {
         let query = parts.uri.query().unwrap_or_default();
         let deserializer = serde_urlencoded_deserializer(query);
-        serde_path_to_error::deserialize(deserializer).map(Self).map_err(|error| {
-            ServiceError::invalid(field_or(error.path(), "query"), error.inner().to_string())
-        })
+        serde_path_to_error::deserialize(deserializer)
+            .map(Self)
+            .map_err(|error| {
+                ServiceError::invalid(field_or(error.path(), "query"), error.inner().to_string())
+            })
     }
 }
 
@@ -49,7 +53,11 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for Query<T> {
 /// (serde_path_to_error writes "." for the root and "?" for an unknown position).
 fn field_or(path: &serde_path_to_error::Path, whole: &str) -> String {
     let path = path.to_string();
-    if path == "." || path.contains('?') { whole.to_owned() } else { path }
+    if path == "." || path.contains('?') {
+        whole.to_owned()
+    } else {
+        path
+    }
 }
 
 fn serde_urlencoded_deserializer(query: &str) -> serde_urlencoded::Deserializer<'_> {

@@ -34,52 +34,91 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/v1/cameras/{id}/frame.png", get(cameras::frame_png))
         .route("/v1/cameras/{id}/frame.jpg", get(cameras::frame_jpg))
         .route("/v1/cameras/{id}/calibration", get(cameras::calibration))
-        .route("/v1/cameras/{id}/pan-tilt", get(cameras::get_pan_tilt).put(cameras::set_pan_tilt));
+        .route(
+            "/v1/cameras/{id}/pan-tilt",
+            get(cameras::get_pan_tilt).put(cameras::set_pan_tilt),
+        );
     if state.config.server.debug_endpoints {
         router = router
-            .route("/v1/debug/cameras/{id}/ground-truth", get(operations::ground_truth))
-            .route("/v1/debug/cameras/{id}/illumination", put(operations::set_illumination));
+            .route(
+                "/v1/debug/cameras/{id}/ground-truth",
+                get(operations::ground_truth),
+            )
+            .route(
+                "/v1/debug/cameras/{id}/illumination",
+                put(operations::set_illumination),
+            );
     }
     router
         .route_layer(middleware::from_fn_with_state(state.clone(), gate))
         .fallback(not_found)
-        .layer(DefaultBodyLimit::max(state.config.server.max_message_bytes as usize))
+        .layer(DefaultBodyLimit::max(
+            state.config.server.max_message_bytes as usize,
+        ))
         .with_state(state)
 }
 
 async fn not_found(request: Request) -> Response {
-    ServiceError::NoRoute { method: request.method().to_string(), path: request.uri().path().to_owned() }.into_response()
+    ServiceError::NoRoute {
+        method: request.method().to_string(),
+        path: request.uri().path().to_owned(),
+    }
+    .into_response()
 }
 
 /// Request id, span, authentication, load shedding, timeout and metrics for every route.
 async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) -> Response {
-    let route = request.extensions().get::<MatchedPath>().map_or_else(|| "unmatched".to_owned(), |path| path.as_str().to_owned());
+    let route = request
+        .extensions()
+        .get::<MatchedPath>()
+        .map_or_else(|| "unmatched".to_owned(), |path| path.as_str().to_owned());
     let id = request_id(request.headers());
-    let span = tracing::info_span!("http", method = %request.method(), route = %route, request_id = %id);
+    let span =
+        tracing::info_span!("http", method = %request.method(), route = %route, request_id = %id);
     async move {
         let started = Instant::now();
         let open = OPEN_ROUTES.contains(&route.as_str());
-        let admitted = if open { Ok(None) } else { state.gate.authorize(request.headers()).and_then(|()| state.gate.admit("http").map(Some)) };
+        let admitted = if open {
+            Ok(None)
+        } else {
+            state
+                .gate
+                .authorize(request.headers())
+                .and_then(|()| state.gate.admit("http").map(Some))
+        };
         let mut response = match admitted {
             Ok(_permit) => {
                 let timeout = Duration::from_millis(state.config.server.request_timeout_ms);
                 match tokio::time::timeout(timeout, next.run(request)).await {
                     Ok(response) => response,
-                    Err(_) => ServiceError::DeadlineExceeded(format!("the request took longer than {} ms", timeout.as_millis())).into_response(),
+                    Err(_) => ServiceError::DeadlineExceeded(format!(
+                        "the request took longer than {} ms",
+                        timeout.as_millis()
+                    ))
+                    .into_response(),
                 }
             }
             Err(error) => {
                 let unauthenticated = matches!(error, ServiceError::Unauthenticated);
                 let mut response = error.into_response();
                 if unauthenticated {
-                    response.headers_mut().insert(http::header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+                    response.headers_mut().insert(
+                        http::header::WWW_AUTHENTICATE,
+                        HeaderValue::from_static("Bearer"),
+                    );
                 } else {
-                    response.headers_mut().insert(http::header::RETRY_AFTER, HeaderValue::from_static("1"));
+                    response
+                        .headers_mut()
+                        .insert(http::header::RETRY_AFTER, HeaderValue::from_static("1"));
                 }
                 response
             }
         };
-        state.metrics.observe_http(&route, response.status().as_u16(), started.elapsed().as_secs_f64());
+        state.metrics.observe_http(
+            &route,
+            response.status().as_u16(),
+            started.elapsed().as_secs_f64(),
+        );
         if let Ok(value) = HeaderValue::from_str(&id) {
             response.headers_mut().insert(REQUEST_ID_HEADER, value);
         }

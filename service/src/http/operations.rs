@@ -57,17 +57,34 @@ pub async fn readyz(State(state): State<Arc<AppState>>) -> Response {
         })
         .collect();
     let ready = state.cameras.all_delivered();
-    let status = if ready { StatusCode::OK } else { StatusCode::SERVICE_UNAVAILABLE };
+    let status = if ready {
+        StatusCode::OK
+    } else {
+        StatusCode::SERVICE_UNAVAILABLE
+    };
     (status, Json(Readiness { ready, cameras })).into_response()
 }
 
 /// Prometheus text exposition.
 pub async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, ServiceError> {
-    let text = state.metrics.render().map_err(|error| ServiceError::Internal(format!("metrics: {error}")))?;
-    Ok(([(http::header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], text).into_response())
+    let text = state
+        .metrics
+        .render()
+        .map_err(|error| ServiceError::Internal(format!("metrics: {error}")))?;
+    Ok((
+        [(
+            http::header::CONTENT_TYPE,
+            "text/plain; version=0.0.4; charset=utf-8",
+        )],
+        text,
+    )
+        .into_response())
 }
 
-pub async fn ground_truth(State(state): State<Arc<AppState>>, Path(id): Path<String>) -> Result<Json<pb::GetGroundTruthResponse>, ServiceError> {
+pub async fn ground_truth(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+) -> Result<Json<pb::GetGroundTruthResponse>, ServiceError> {
     Ok(Json(crate::simulation::ground_truth(&state, &id).await?))
 }
 
@@ -77,6 +94,11 @@ pub async fn set_illumination(
     Path(id): Path<String>,
     ProtoJson(illumination): ProtoJson<pb::Illumination>,
 ) -> Result<Json<pb::SetIlluminationResponse>, ServiceError> {
-    let request = pb::SetIlluminationRequest { camera_id: id, illumination: Some(illumination) };
-    Ok(Json(crate::simulation::set_illumination(&state, &request).await?))
+    let request = pb::SetIlluminationRequest {
+        camera_id: id,
+        illumination: Some(illumination),
+    };
+    Ok(Json(
+        crate::simulation::set_illumination(&state, &request).await?,
+    ))
 }

@@ -10,12 +10,21 @@ fn mono_camera(folder: &std::path::Path) -> CameraConfig {
     for name in ["a.jpg", "b.jpg"] {
         std::fs::copy(shared_data().join("left01.jpg"), folder.join(name)).unwrap();
     }
-    CameraConfig { files: Some(FilesCameraConfig { path: folder.to_owned() }), synthetic: None, ..synthetic_camera("recorded") }
+    CameraConfig {
+        files: Some(FilesCameraConfig {
+            path: folder.to_owned(),
+        }),
+        synthetic: None,
+        ..synthetic_camera("recorded")
+    }
 }
 
 fn violations(error: &ClientError) -> Vec<String> {
     match error {
-        ClientError::Status { violations, .. } => violations.iter().map(|violation| violation.field.clone()).collect(),
+        ClientError::Status { violations, .. } => violations
+            .iter()
+            .map(|violation| violation.field.clone())
+            .collect(),
         other => panic!("not a status: {other}"),
     }
 }
@@ -23,51 +32,132 @@ fn violations(error: &ClientError) -> Vec<String> {
 #[tokio::test]
 async fn grpc_refuses_bad_requests_with_codes_and_field_violations() {
     let folder = tempfile::tempdir().unwrap();
-    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee"), mono_camera(folder.path())])).await;
+    let server = TestServer::start(config_with(vec![
+        synthetic_camera("bumblebee"),
+        mono_camera(folder.path()),
+    ]))
+    .await;
     let client = server.client().await;
     server.wait_ready().await;
 
-    let unknown = client.get_frame(pb::GetFrameRequest { camera_id: "fridge-cam".into(), ..Default::default() }).await.unwrap_err();
+    let unknown = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "fridge-cam".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
     assert_eq!(unknown.code(), Some(tonic::Code::NotFound));
-    assert!(unknown.to_string().contains("bumblebee") && unknown.to_string().contains("recorded"), "names the known cameras: {unknown}");
+    assert!(
+        unknown.to_string().contains("bumblebee") && unknown.to_string().contains("recorded"),
+        "names the known cameras: {unknown}"
+    );
 
-    let bad_eye = client.get_frame(pb::GetFrameRequest { camera_id: "bumblebee".into(), eye: 9, ..Default::default() }).await.unwrap_err();
-    assert_eq!((bad_eye.code(), violations(&bad_eye)), (Some(tonic::Code::InvalidArgument), vec!["eye".to_owned()]));
+    let bad_eye = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "bumblebee".into(),
+            eye: 9,
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(
+        (bad_eye.code(), violations(&bad_eye)),
+        (Some(tonic::Code::InvalidArgument), vec!["eye".to_owned()])
+    );
 
     let bad_quality = client
-        .get_frame(pb::GetFrameRequest { camera_id: "bumblebee".into(), encoding: pb::ImageEncoding::Jpeg as i32, jpeg_quality: 500, ..Default::default() })
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "bumblebee".into(),
+            encoding: pb::ImageEncoding::Jpeg as i32,
+            jpeg_quality: 500,
+            ..Default::default()
+        })
         .await
         .unwrap_err();
     assert_eq!(violations(&bad_quality), vec!["jpeg_quality".to_owned()]);
 
-    let grey = client.get_frame(pb::GetFrameRequest { camera_id: "bumblebee".into(), encoding: pb::ImageEncoding::RawGray8 as i32, ..Default::default() }).await.unwrap_err();
+    let grey = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "bumblebee".into(),
+            encoding: pb::ImageEncoding::RawGray8 as i32,
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
     assert_eq!(violations(&grey), vec!["encoding".to_owned()]);
 
-    let right_of_mono = client.get_frame(pb::GetFrameRequest { camera_id: "recorded".into(), eye: pb::Eye::Right as i32, ..Default::default() }).await.unwrap_err();
+    let right_of_mono = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "recorded".into(),
+            eye: pb::Eye::Right as i32,
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
     assert_eq!(violations(&right_of_mono), vec!["eye".to_owned()]);
-    assert!(right_of_mono.to_string().contains("mono"), "{right_of_mono}");
+    assert!(
+        right_of_mono.to_string().contains("mono"),
+        "{right_of_mono}"
+    );
 
     for error in [
         client.get_pan_tilt("recorded").await.unwrap_err(),
         client.get_calibration("recorded").await.unwrap_err(),
-        client.set_illumination("recorded", 100.0, 5000.0).await.unwrap_err(),
+        client
+            .set_illumination("recorded", 100.0, 5000.0)
+            .await
+            .unwrap_err(),
         client.ground_truth("recorded").await.unwrap_err(),
     ] {
-        assert_eq!(error.code(), Some(tonic::Code::FailedPrecondition), "{error}");
+        assert_eq!(
+            error.code(),
+            Some(tonic::Code::FailedPrecondition),
+            "{error}"
+        );
     }
 
-    let too_far = client.set_pan_tilt("bumblebee", 100.0, 15.0).await.unwrap_err();
+    let too_far = client
+        .set_pan_tilt("bumblebee", 100.0, 15.0)
+        .await
+        .unwrap_err();
     assert_eq!(violations(&too_far), vec!["pose.pan_deg".to_owned()]);
-    assert!(too_far.to_string().contains("-60 to 60"), "says what is allowed: {too_far}");
-    let not_a_number = client.set_pan_tilt("bumblebee", f64::NAN, 15.0).await.unwrap_err();
+    assert!(
+        too_far.to_string().contains("-60 to 60"),
+        "says what is allowed: {too_far}"
+    );
+    let not_a_number = client
+        .set_pan_tilt("bumblebee", f64::NAN, 15.0)
+        .await
+        .unwrap_err();
     assert_eq!(violations(&not_a_number), vec!["pose.pan_deg".to_owned()]);
-    assert_eq!(client.get_pan_tilt("bumblebee").await.unwrap().pose.unwrap().pan_deg, 0.0, "refused moves change nothing");
+    assert_eq!(
+        client
+            .get_pan_tilt("bumblebee")
+            .await
+            .unwrap()
+            .pose
+            .unwrap()
+            .pan_deg,
+        0.0,
+        "refused moves change nothing"
+    );
 
-    let dark = client.set_illumination("bumblebee", 0.0, 5000.0).await.unwrap_err();
-    assert_eq!(violations(&dark), vec!["illumination.illuminance_lux".to_owned()]);
+    let dark = client
+        .set_illumination("bumblebee", 0.0, 5000.0)
+        .await
+        .unwrap_err();
+    assert_eq!(
+        violations(&dark),
+        vec!["illumination.illuminance_lux".to_owned()]
+    );
 
     let negative_rate = client
-        .stream_frames(pb::StreamFramesRequest { camera_id: "bumblebee".into(), max_rate_hz: -1.0, ..Default::default() })
+        .stream_frames(pb::StreamFramesRequest {
+            camera_id: "bumblebee".into(),
+            max_rate_hz: -1.0,
+            ..Default::default()
+        })
         .await
         .unwrap_err();
     assert_eq!(violations(&negative_rate), vec!["max_rate_hz".to_owned()]);
@@ -78,17 +168,31 @@ async fn grpc_refuses_bad_requests_with_codes_and_field_violations() {
 async fn oversized_requests_are_refused_by_the_message_limit() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     // A raw stub without the typed client's own limit, to get the oversized message onto the wire.
-    let channel = tonic::transport::Endpoint::from_shared(server.grpc_url.clone()).unwrap().connect().await.unwrap();
+    let channel = tonic::transport::Endpoint::from_shared(server.grpc_url.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
     let mut raw = pb::camera_service_client::CameraServiceClient::new(channel);
-    let huge = pb::GetFrameRequest { camera_id: "x".repeat(65 * 1024 * 1024), ..Default::default() };
+    let huge = pb::GetFrameRequest {
+        camera_id: "x".repeat(65 * 1024 * 1024),
+        ..Default::default()
+    };
     let status = raw.get_frame(huge).await.unwrap_err();
     assert!(
-        matches!(status.code(), tonic::Code::OutOfRange | tonic::Code::ResourceExhausted),
+        matches!(
+            status.code(),
+            tonic::Code::OutOfRange | tonic::Code::ResourceExhausted
+        ),
         "{:?}: {}",
         status.code(),
         status.message()
     );
-    assert!(status.message().contains("too large"), "{}", status.message());
+    assert!(
+        status.message().contains("too large"),
+        "{}",
+        status.message()
+    );
     // And the server is fine afterwards.
     server.client().await.list_cameras().await.unwrap();
     server.stop().await;
@@ -99,12 +203,23 @@ async fn http_refuses_bad_json_unknown_fields_wrong_types_and_unknown_routes() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let http = reqwest::Client::new();
     let put = |body: &'static str| {
-        http.put(server.http("/v1/cameras/bumblebee/pan-tilt")).header("content-type", "application/json").body(body).send()
+        http.put(server.http("/v1/cameras/bumblebee/pan-tilt"))
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
     };
     let check = |response: reqwest::Response, status: u16, field: &'static str| async move {
         assert_eq!(response.status(), status);
         let body: serde_json::Value = response.json().await.unwrap();
-        assert_eq!(body["code"], if status == 400 { "INVALID_ARGUMENT" } else { "NOT_FOUND" }, "{body}");
+        assert_eq!(
+            body["code"],
+            if status == 400 {
+                "INVALID_ARGUMENT"
+            } else {
+                "NOT_FOUND"
+            },
+            "{body}"
+        );
         if !field.is_empty() {
             assert_eq!(body["violations"][0]["field"], field, "{body}");
         }
@@ -114,12 +229,56 @@ async fn http_refuses_bad_json_unknown_fields_wrong_types_and_unknown_routes() {
     let unknown = check(put(r#"{"panDeg": 1, "yaw": 2}"#).await.unwrap(), 400, "").await;
     assert!(unknown.to_string().contains("yaw"), "{unknown}");
     check(put(r#"{"panDeg": "left"}"#).await.unwrap(), 400, "panDeg").await;
-    check(put(r#"{"panDeg": 500, "tiltDeg": 0}"#).await.unwrap(), 400, "pose.pan_deg").await;
-    check(http.get(server.http("/v1/cameras/bumblebee/frame.png?colour=red")).send().await.unwrap(), 400, "").await;
-    check(http.get(server.http("/v1/cameras/bumblebee/frame.jpg?quality=500")).send().await.unwrap(), 400, "jpeg_quality").await;
-    check(http.get(server.http("/v1/cameras/nope/frame.png")).send().await.unwrap(), 404, "").await;
-    check(http.get(server.http("/v2/everything")).send().await.unwrap(), 404, "").await;
-    let pose: serde_json::Value = http.get(server.http("/v1/cameras/bumblebee/pan-tilt")).send().await.unwrap().json().await.unwrap();
+    check(
+        put(r#"{"panDeg": 500, "tiltDeg": 0}"#).await.unwrap(),
+        400,
+        "pose.pan_deg",
+    )
+    .await;
+    check(
+        http.get(server.http("/v1/cameras/bumblebee/frame.png?colour=red"))
+            .send()
+            .await
+            .unwrap(),
+        400,
+        "",
+    )
+    .await;
+    check(
+        http.get(server.http("/v1/cameras/bumblebee/frame.jpg?quality=500"))
+            .send()
+            .await
+            .unwrap(),
+        400,
+        "jpeg_quality",
+    )
+    .await;
+    check(
+        http.get(server.http("/v1/cameras/nope/frame.png"))
+            .send()
+            .await
+            .unwrap(),
+        404,
+        "",
+    )
+    .await;
+    check(
+        http.get(server.http("/v2/everything"))
+            .send()
+            .await
+            .unwrap(),
+        404,
+        "",
+    )
+    .await;
+    let pose: serde_json::Value = http
+        .get(server.http("/v1/cameras/bumblebee/pan-tilt"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     assert_eq!(pose["pose"]["panDeg"], 0.0, "nothing changed");
     server.stop().await;
 }

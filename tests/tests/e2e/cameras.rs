@@ -10,26 +10,53 @@ async fn lists_bumblebee_with_its_properties() {
     let cameras = server.client().await.list_cameras().await.unwrap().cameras;
     assert_eq!(cameras.len(), 1);
     let camera = &cameras[0];
-    assert_eq!((camera.id.as_str(), camera.driver.as_str(), camera.width, camera.height), ("bumblebee", "synthetic", 1024, 768));
-    assert_eq!(camera.eyes, vec![pb::Eye::Left as i32, pb::Eye::Right as i32]);
+    assert_eq!(
+        (
+            camera.id.as_str(),
+            camera.driver.as_str(),
+            camera.width,
+            camera.height
+        ),
+        ("bumblebee", "synthetic", 1024, 768)
+    );
+    assert_eq!(
+        camera.eyes,
+        vec![pb::Eye::Left as i32, pb::Eye::Right as i32]
+    );
     assert!(camera.has_pan_tilt && camera.has_calibration);
     assert_eq!(camera.frame_rate_hz, 20.0);
     let health = camera.health.clone().unwrap();
     assert_eq!(health.state, pb::CameraState::Streaming as i32);
     assert!(health.frames_captured >= 1);
 
-    let json: serde_json::Value = reqwest::get(server.http("/v1/cameras")).await.unwrap().json().await.unwrap();
+    let json: serde_json::Value = reqwest::get(server.http("/v1/cameras"))
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     assert_eq!(json["cameras"][0]["id"], "bumblebee");
-    assert_eq!(json["cameras"][0]["eyes"][1], "EYE_RIGHT", "proto3 JSON names");
+    assert_eq!(
+        json["cameras"][0]["eyes"][1], "EYE_RIGHT",
+        "proto3 JSON names"
+    );
     server.stop().await;
 }
 
 #[tokio::test]
 async fn serves_the_exact_stereo_calibration() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
-    let calibration = server.client().await.get_calibration("bumblebee").await.unwrap();
+    let calibration = server
+        .client()
+        .await
+        .get_calibration("bumblebee")
+        .await
+        .unwrap();
     let left = calibration.left.unwrap();
-    assert_eq!(left.camera_matrix, vec![800.0, 0.0, 511.5, 0.0, 800.0, 383.5, 0.0, 0.0, 1.0]);
+    assert_eq!(
+        left.camera_matrix,
+        vec![800.0, 0.0, 511.5, 0.0, 800.0, 383.5, 0.0, 0.0, 1.0]
+    );
     assert_eq!(calibration.translation, vec![-0.12, 0.0, 0.0]);
     assert_eq!(calibration.projection_right[3], -800.0 * 0.12);
     assert_eq!(calibration.disparity_to_depth.len(), 16);
@@ -50,18 +77,42 @@ async fn pan_tilt_moves_the_view_from_the_announced_frame() {
     let moved = client.set_pan_tilt("bumblebee", 10.0, 15.0).await.unwrap();
     assert_eq!(moved.pose.unwrap().pan_deg, 10.0);
     let frame = client
-        .get_frame(pb::GetFrameRequest { camera_id: "bumblebee".into(), eye: pb::Eye::Left as i32, after_sequence: moved.effective_from_sequence - 1, ..Default::default() })
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "bumblebee".into(),
+            eye: pb::Eye::Left as i32,
+            after_sequence: moved.effective_from_sequence - 1,
+            ..Default::default()
+        })
         .await
         .unwrap();
-    assert_eq!(frame.metadata.unwrap().pan_tilt.unwrap().pan_deg, 10.0, "the frame shows the new pose");
+    assert_eq!(
+        frame.metadata.unwrap().pan_tilt.unwrap().pan_deg,
+        10.0,
+        "the frame shows the new pose"
+    );
     let after = client.ground_truth("bumblebee").await.unwrap();
-    let x = |truth: &pb::GetGroundTruthResponse| truth.objects[0].points[0].left_px.clone().unwrap().x;
-    assert!(x(&after) < x(&before) - 100.0, "panning right moves objects left in the image");
+    let x = |truth: &pb::GetGroundTruthResponse| truth.objects[0].points[0].left_px.unwrap().x;
+    assert!(
+        x(&after) < x(&before) - 100.0,
+        "panning right moves objects left in the image"
+    );
 
     let http = reqwest::Client::new();
-    let response = http.put(server.http("/v1/cameras/bumblebee/pan-tilt")).json(&serde_json::json!({"panDeg": -5, "tiltDeg": 20})).send().await.unwrap();
+    let response = http
+        .put(server.http("/v1/cameras/bumblebee/pan-tilt"))
+        .json(&serde_json::json!({"panDeg": -5, "tiltDeg": 20}))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(response.status(), 200);
-    let pose = http.get(server.http("/v1/cameras/bumblebee/pan-tilt")).send().await.unwrap().json::<serde_json::Value>().await.unwrap();
+    let pose = http
+        .get(server.http("/v1/cameras/bumblebee/pan-tilt"))
+        .send()
+        .await
+        .unwrap()
+        .json::<serde_json::Value>()
+        .await
+        .unwrap();
     assert_eq!(pose["pose"]["panDeg"], -5.0);
     server.stop().await;
 }
@@ -69,16 +120,60 @@ async fn pan_tilt_moves_the_view_from_the_announced_frame() {
 #[tokio::test]
 async fn ground_truth_is_served_over_grpc_and_http() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
-    let truth = server.client().await.ground_truth("bumblebee").await.unwrap();
-    let bottles: Vec<_> = truth.objects.iter().filter(|object| object.object_class == pb::ObjectClass::Bottle as i32).collect();
+    let truth = server
+        .client()
+        .await
+        .ground_truth("bumblebee")
+        .await
+        .unwrap();
+    let bottles: Vec<_> = truth
+        .objects
+        .iter()
+        .filter(|object| object.object_class == pb::ObjectClass::Bottle as i32)
+        .collect();
     assert_eq!(bottles.len(), 2);
-    assert!(truth.objects.iter().any(|object| object.object_class == pb::ObjectClass::Handle as i32));
+    assert!(
+        truth
+            .objects
+            .iter()
+            .any(|object| object.object_class == pb::ObjectClass::Handle as i32)
+    );
     for bottle in bottles {
-        let position = bottle.position_m.clone().unwrap();
-        assert!((0.8..1.2).contains(&position.z), "about a metre away: {position:?}");
+        let position = bottle.position_m.unwrap();
+        assert!(
+            (0.8..1.2).contains(&position.z),
+            "about a metre away: {position:?}"
+        );
         assert!(bottle.height_m > 0.2);
     }
-    let json: serde_json::Value = reqwest::get(server.http("/v1/debug/cameras/bumblebee/ground-truth")).await.unwrap().json().await.unwrap();
+    let json: serde_json::Value =
+        reqwest::get(server.http("/v1/debug/cameras/bumblebee/ground-truth"))
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
     assert_eq!(json["objects"][0]["objectClass"], "OBJECT_CLASS_BOTTLE");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn debug_endpoints_can_be_switched_off() {
+    let mut config = config_with(vec![synthetic_camera("bumblebee")]);
+    config.server.debug_endpoints = false;
+    let server = TestServer::start(config).await;
+    let client = server.client().await;
+    let error = client.ground_truth("bumblebee").await.unwrap_err();
+    assert_eq!(error.code(), Some(tonic::Code::Unimplemented), "{error}");
+    let error = client
+        .set_illumination("bumblebee", 15.0, 2800.0)
+        .await
+        .unwrap_err();
+    assert_eq!(error.code(), Some(tonic::Code::Unimplemented), "{error}");
+    let response = reqwest::get(server.http("/v1/debug/cameras/bumblebee/ground-truth"))
+        .await
+        .unwrap();
+    assert_eq!(response.status(), 404);
+    client.list_cameras().await.unwrap();
     server.stop().await;
 }

@@ -8,7 +8,9 @@ use opencv::core::{CV_8UC3, Mat, Scalar};
 use rovis_client::ClientOptions;
 use rovis_e2e::{TestServer, config_with, shared_data, synthetic_camera, wait_until};
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::camera::{CameraDescription, CameraDriver, Capture, CaptureMetadata, DriverFactory};
+use rovis_service::camera::{
+    CameraDescription, CameraDriver, Capture, CaptureMetadata, DriverFactory,
+};
 use rovis_service::config::{CameraConfig, FilesCameraConfig, OpencvCameraConfig};
 
 /// A device that panics on its third capture, then cannot be opened twice, then works:
@@ -20,13 +22,25 @@ struct FlakyDriver {
 
 impl CameraDriver for FlakyDriver {
     fn describe(&self) -> CameraDescription {
-        CameraDescription { driver: "flaky", description: "fault injection".into(), width: 32, height: 24, eyes: 1, pan_tilt: None, calibration: None }
+        CameraDescription {
+            driver: "flaky",
+            description: "fault injection".into(),
+            width: 32,
+            height: 24,
+            eyes: 1,
+            pan_tilt: None,
+            calibration: None,
+        }
     }
 
     fn open(&mut self) -> Result<(), String> {
         let attempt = self.opens.fetch_add(1, Ordering::SeqCst);
         // Attempt 0 is the first open; attempts 1 and 2 follow the panic and fail.
-        if (1..=2).contains(&attempt) { Err(format!("usb device gone (open attempt {attempt})")) } else { Ok(()) }
+        if (1..=2).contains(&attempt) {
+            Err(format!("usb device gone (open attempt {attempt})"))
+        } else {
+            Ok(())
+        }
     }
 
     fn capture(&mut self) -> Result<Capture, String> {
@@ -34,8 +48,14 @@ impl CameraDriver for FlakyDriver {
         if count == 3 {
             panic!("driver bug on capture {count}");
         }
-        let image = Mat::new_rows_cols_with_default(24, 32, CV_8UC3, Scalar::all(f64::from(count % 255))).map_err(|error| error.to_string())?;
-        Ok(Capture { eyes: vec![image], metadata: CaptureMetadata::default(), captured_at: None })
+        let image =
+            Mat::new_rows_cols_with_default(24, 32, CV_8UC3, Scalar::all(f64::from(count % 255)))
+                .map_err(|error| error.to_string())?;
+        Ok(Capture {
+            eyes: vec![image],
+            metadata: CaptureMetadata::default(),
+            captured_at: None,
+        })
     }
 }
 
@@ -47,27 +67,64 @@ async fn a_panicking_driver_is_contained_and_the_camera_recovers() {
     let (captures, opens) = (Arc::new(AtomicU32::new(0)), Arc::new(AtomicU32::new(0)));
     let factory_counters = (captures.clone(), opens.clone());
     let factory: DriverFactory = Box::new(move || {
-        Ok(Box::new(FlakyDriver { captures: factory_counters.0.clone(), opens: factory_counters.1.clone() }) as Box<dyn CameraDriver>)
+        Ok(Box::new(FlakyDriver {
+            captures: factory_counters.0.clone(),
+            opens: factory_counters.1.clone(),
+        }) as Box<dyn CameraDriver>)
     });
     let healthy = synthetic_camera("bumblebee");
     let healthy_factory = rovis_service::camera::driver_factory(&healthy).unwrap();
     let config = config_with(vec![flaky.clone(), healthy.clone()]);
-    let server = TestServer::start_with_drivers(config, Some(vec![(flaky, factory), (healthy, healthy_factory)])).await;
+    let server = TestServer::start_with_drivers(
+        config,
+        Some(vec![(flaky, factory), (healthy, healthy_factory)]),
+    )
+    .await;
     let client = server.client().await;
-    wait_until("the flaky camera to get past its faults", || async { captures.load(Ordering::SeqCst) >= 8 }).await;
+    wait_until("the flaky camera to get past its faults", || async {
+        captures.load(Ordering::SeqCst) >= 8
+    })
+    .await;
     let cameras = client.list_cameras().await.unwrap().cameras;
     let flaky = cameras.iter().find(|camera| camera.id == "flaky").unwrap();
     let health = flaky.health.clone().unwrap();
-    assert_eq!(health.state, pb::CameraState::Streaming as i32, "{health:?}");
-    assert!(health.last_error.contains("usb device gone"), "the last failure stays visible: {health:?}");
+    assert_eq!(
+        health.state,
+        pb::CameraState::Streaming as i32,
+        "{health:?}"
+    );
+    assert!(
+        health.last_error.contains("usb device gone"),
+        "the last failure stays visible: {health:?}"
+    );
     assert!(health.frames_dropped >= 1, "{health:?}");
     assert!(opens.load(Ordering::SeqCst) >= 4);
-    let frame = client.get_frame(pb::GetFrameRequest { camera_id: "flaky".into(), ..Default::default() }).await.unwrap();
+    let frame = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "flaky".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap();
     assert!(frame.sequence >= 3);
     // The other camera never noticed.
-    client.get_frame(pb::GetFrameRequest { camera_id: "bumblebee".into(), ..Default::default() }).await.unwrap();
-    let metrics = reqwest::get(server.http("/metrics")).await.unwrap().text().await.unwrap();
-    assert!(metrics.contains(r#"rovis_camera_reconnects_total{camera="flaky"} 2"#), "{metrics}");
+    client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "bumblebee".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    let metrics = reqwest::get(server.http("/metrics"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        metrics.contains(r#"rovis_camera_reconnects_total{camera="flaky"} 2"#),
+        "{metrics}"
+    );
     server.stop().await;
 }
 
@@ -82,37 +139,84 @@ async fn a_recording_that_vanishes_is_unavailable_and_recovers_when_it_returns()
         }
     };
     restore();
-    let mut camera = CameraConfig { files: Some(FilesCameraConfig { path: folder.clone() }), synthetic: None, ..synthetic_camera("recorded") };
+    let mut camera = CameraConfig {
+        files: Some(FilesCameraConfig {
+            path: folder.clone(),
+        }),
+        synthetic: None,
+        ..synthetic_camera("recorded")
+    };
     camera.reconnect_initial_ms = 20;
     camera.reconnect_max_ms = 100;
     let server = TestServer::start(config_with(vec![camera])).await;
     let client = server.client().await;
     server.wait_ready().await;
-    let pair = client.get_frame(pb::GetFrameRequest { camera_id: "recorded".into(), ..Default::default() }).await.unwrap();
-    assert_eq!(pair.images.len(), 2, "left/right files make a stereo camera");
+    let pair = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "recorded".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    assert_eq!(
+        pair.images.len(),
+        2,
+        "left/right files make a stereo camera"
+    );
     assert!(pair.metadata.unwrap().source.contains("left0"));
 
     std::fs::remove_dir_all(&folder).unwrap();
     let state = |client: rovis_client::RovisClient| async move {
-        client.list_cameras().await.unwrap().cameras[0].health.clone().unwrap()
+        client.list_cameras().await.unwrap().cameras[0]
+            .health
+            .clone()
+            .unwrap()
     };
-    wait_until("the camera to notice", || async { state(client.clone()).await.state == pb::CameraState::Reconnecting as i32 }).await;
+    wait_until("the camera to notice", || async {
+        state(client.clone()).await.state == pb::CameraState::Reconnecting as i32
+    })
+    .await;
     let started = Instant::now();
-    let error = client.get_frame(pb::GetFrameRequest { camera_id: "recorded".into(), ..Default::default() }).await.unwrap_err();
+    let error = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "recorded".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
     assert_eq!(error.code(), Some(tonic::Code::Unavailable), "{error}");
-    assert!(error.to_string().contains("run1"), "says what is wrong: {error}");
-    assert!(started.elapsed() < Duration::from_secs(5), "answers at once, no hang");
+    assert!(
+        error.to_string().contains("run1"),
+        "says what is wrong: {error}"
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "answers at once, no hang"
+    );
 
     restore();
-    wait_until("the camera to recover", || async { state(client.clone()).await.state == pb::CameraState::Streaming as i32 }).await;
-    client.get_frame(pb::GetFrameRequest { camera_id: "recorded".into(), ..Default::default() }).await.unwrap();
+    wait_until("the camera to recover", || async {
+        state(client.clone()).await.state == pb::CameraState::Streaming as i32
+    })
+    .await;
+    client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "recorded".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap();
     server.stop().await;
 }
 
 #[tokio::test]
 async fn a_camera_that_never_opens_answers_unavailable_and_deadlines_are_honoured() {
     let broken = CameraConfig {
-        opencv: Some(OpencvCameraConfig { source: "rtsp-camera-that-does-not-exist.invalid/stream".into(), width: None, height: None }),
+        opencv: Some(OpencvCameraConfig {
+            source: "rtsp-camera-that-does-not-exist.invalid/stream".into(),
+            width: None,
+            height: None,
+        }),
         synthetic: None,
         ..synthetic_camera("gripper")
     };
@@ -120,18 +224,37 @@ async fn a_camera_that_never_opens_answers_unavailable_and_deadlines_are_honoure
     config.server.frame_wait_ms = 30_000;
     let server = TestServer::start(config).await;
     let client = server.client().await;
-    let error = client.get_frame(pb::GetFrameRequest { camera_id: "gripper".into(), ..Default::default() }).await.unwrap_err();
+    let error = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "gripper".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
     assert_eq!(error.code(), Some(tonic::Code::Unavailable), "{error}");
 
     // A frame that will never come, asked for with a 500 ms deadline, ends well inside the
     // server's 30 s wait: the server answers UNAVAILABLE before the client's deadline.
-    let impatient = server.client_with(ClientOptions { timeout: Duration::from_millis(500), ..ClientOptions::new(&server.grpc_url) }).await;
+    let impatient = server
+        .client_with(ClientOptions {
+            timeout: Duration::from_millis(500),
+            ..ClientOptions::new(&server.grpc_url)
+        })
+        .await;
     let started = Instant::now();
     let error = impatient
-        .get_frame(pb::GetFrameRequest { camera_id: "bumblebee".into(), after_sequence: u64::MAX - 1, ..Default::default() })
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "bumblebee".into(),
+            after_sequence: u64::MAX - 1,
+            ..Default::default()
+        })
         .await
         .unwrap_err();
     assert_eq!(error.code(), Some(tonic::Code::Unavailable), "{error}");
-    assert!(started.elapsed() < Duration::from_secs(10), "took {:?}", started.elapsed());
+    assert!(
+        started.elapsed() < Duration::from_secs(10),
+        "took {:?}",
+        started.elapsed()
+    );
     server.stop().await;
 }

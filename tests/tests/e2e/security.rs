@@ -14,11 +14,32 @@ async fn a_configured_token_is_required_except_for_health() {
 
     let anonymous = server.client().await;
     let refused = anonymous.list_cameras().await.unwrap_err();
-    assert_eq!(refused.code(), Some(tonic::Code::Unauthenticated), "{refused}");
-    let wrong = server.client_with(ClientOptions { token: Some("guess".into()), ..ClientOptions::new(&server.grpc_url) }).await;
-    assert_eq!(wrong.list_cameras().await.unwrap_err().code(), Some(tonic::Code::Unauthenticated));
-    assert_eq!(anonymous.health().await.unwrap(), tonic_health::pb::health_check_response::ServingStatus::Serving, "health stays open");
-    let authorised = server.client_with(ClientOptions { token: Some("s3cret-token".into()), ..ClientOptions::new(&server.grpc_url) }).await;
+    assert_eq!(
+        refused.code(),
+        Some(tonic::Code::Unauthenticated),
+        "{refused}"
+    );
+    let wrong = server
+        .client_with(ClientOptions {
+            token: Some("guess".into()),
+            ..ClientOptions::new(&server.grpc_url)
+        })
+        .await;
+    assert_eq!(
+        wrong.list_cameras().await.unwrap_err().code(),
+        Some(tonic::Code::Unauthenticated)
+    );
+    assert_eq!(
+        anonymous.health().await.unwrap(),
+        tonic_health::pb::health_check_response::ServingStatus::Serving,
+        "health stays open"
+    );
+    let authorised = server
+        .client_with(ClientOptions {
+            token: Some("s3cret-token".into()),
+            ..ClientOptions::new(&server.grpc_url)
+        })
+        .await;
     assert_eq!(authorised.list_cameras().await.unwrap().cameras.len(), 1);
 
     let http = reqwest::Client::new();
@@ -27,10 +48,39 @@ async fn a_configured_token_is_required_except_for_health() {
     assert_eq!(response.headers()["www-authenticate"], "Bearer");
     let body: serde_json::Value = response.json().await.unwrap();
     assert_eq!(body["code"], "UNAUTHENTICATED");
-    assert_eq!(http.get(server.http("/v1/cameras")).bearer_auth("s3cret-token").send().await.unwrap().status(), 200);
-    assert_eq!(http.get(server.http("/healthz")).send().await.unwrap().status(), 200);
-    assert_ne!(http.get(server.http("/readyz")).send().await.unwrap().status(), 401);
-    assert_eq!(http.get(server.http("/metrics")).send().await.unwrap().status(), 401);
+    assert_eq!(
+        http.get(server.http("/v1/cameras"))
+            .bearer_auth("s3cret-token")
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        200
+    );
+    assert_eq!(
+        http.get(server.http("/healthz"))
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        200
+    );
+    assert_ne!(
+        http.get(server.http("/readyz"))
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        401
+    );
+    assert_eq!(
+        http.get(server.http("/metrics"))
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        401
+    );
     server.stop().await;
 }
 
@@ -46,7 +96,13 @@ async fn requests_over_the_concurrency_limit_are_shed_not_queued() {
     let holder = {
         let client = client.clone();
         tokio::spawn(async move {
-            client.get_frame(pb::GetFrameRequest { camera_id: "bumblebee".into(), after_sequence: u64::MAX - 1, ..Default::default() }).await
+            client
+                .get_frame(pb::GetFrameRequest {
+                    camera_id: "bumblebee".into(),
+                    after_sequence: u64::MAX - 1,
+                    ..Default::default()
+                })
+                .await
         })
     };
     let shed = std::sync::Arc::new(std::sync::Mutex::new(None));
@@ -63,18 +119,46 @@ async fn requests_over_the_concurrency_limit_are_shed_not_queued() {
         }
     })
     .await;
-    assert!(shed.lock().unwrap().as_deref().unwrap().contains("limit of 1"), "says why");
+    assert!(
+        shed.lock()
+            .unwrap()
+            .as_deref()
+            .unwrap()
+            .contains("limit of 1"),
+        "says why"
+    );
     let response = reqwest::get(server.http("/v1/cameras")).await.unwrap();
     assert_eq!(response.status(), 503);
     assert_eq!(response.headers()["retry-after"], "1");
-    assert_eq!(client.health().await.unwrap(), tonic_health::pb::health_check_response::ServingStatus::Serving, "health is never shed");
-    assert_eq!(reqwest::get(server.http("/healthz")).await.unwrap().status(), 200);
+    assert_eq!(
+        client.health().await.unwrap(),
+        tonic_health::pb::health_check_response::ServingStatus::Serving,
+        "health is never shed"
+    );
+    assert_eq!(
+        reqwest::get(server.http("/healthz"))
+            .await
+            .unwrap()
+            .status(),
+        200
+    );
 
     // Cancelling the holder frees the slot: the server drops work whose caller went away.
     holder.abort();
-    wait_until("the slot to free up", || async { client.list_cameras().await.is_ok() }).await;
-    let metrics = reqwest::get(server.http("/metrics")).await.unwrap().text().await.unwrap();
-    assert!(metrics.contains(r#"rovis_requests_shed_total{protocol="grpc"}"#), "{metrics}");
+    wait_until("the slot to free up", || async {
+        client.list_cameras().await.is_ok()
+    })
+    .await;
+    let metrics = reqwest::get(server.http("/metrics"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        metrics.contains(r#"rovis_requests_shed_total{protocol="grpc"}"#),
+        "{metrics}"
+    );
     server.stop().await;
 }
 
@@ -82,7 +166,10 @@ async fn requests_over_the_concurrency_limit_are_shed_not_queued() {
 async fn tls_protects_both_listeners() {
     let certified = rcgen::generate_simple_self_signed(vec!["localhost".to_owned()]).unwrap();
     let folder = tempfile::tempdir().unwrap();
-    let (cert_path, key_path) = (folder.path().join("server.crt"), folder.path().join("server.key"));
+    let (cert_path, key_path) = (
+        folder.path().join("server.crt"),
+        folder.path().join("server.key"),
+    );
     std::fs::write(&cert_path, certified.cert.pem()).unwrap();
     std::fs::write(&key_path, certified.signing_key.serialize_pem()).unwrap();
     let mut config = config_with(vec![synthetic_camera("bumblebee")]);
@@ -93,18 +180,34 @@ async fn tls_protects_both_listeners() {
     let http_port = server.http_url.rsplit(':').next().unwrap().to_owned();
 
     let client = server
-        .client_with(ClientOptions { ca_certificate: Some(cert_path.clone()), ..ClientOptions::new(format!("https://localhost:{grpc_port}")) })
+        .client_with(ClientOptions {
+            ca_certificate: Some(cert_path.clone()),
+            ..ClientOptions::new(format!("https://localhost:{grpc_port}"))
+        })
         .await;
-    assert_eq!(client.list_cameras().await.unwrap().cameras[0].id, "bumblebee");
+    assert_eq!(
+        client.list_cameras().await.unwrap().cameras[0].id,
+        "bumblebee"
+    );
 
     let https = reqwest::Client::builder()
-        .add_root_certificate(reqwest::Certificate::from_pem(certified.cert.pem().as_bytes()).unwrap())
+        .add_root_certificate(
+            reqwest::Certificate::from_pem(certified.cert.pem().as_bytes()).unwrap(),
+        )
         .timeout(Duration::from_secs(30))
         .build()
         .unwrap();
-    let response = https.get(format!("https://localhost:{http_port}/healthz")).send().await.unwrap();
+    let response = https
+        .get(format!("https://localhost:{http_port}/healthz"))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(response.status(), 200);
     // Plain HTTP to the TLS port does not get through.
-    assert!(reqwest::get(format!("http://127.0.0.1:{http_port}/v1/cameras")).await.map_or(true, |response| !response.status().is_success()));
+    assert!(
+        reqwest::get(format!("http://127.0.0.1:{http_port}/v1/cameras"))
+            .await
+            .map_or(true, |response| !response.status().is_success())
+    );
     server.stop().await;
 }

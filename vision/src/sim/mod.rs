@@ -8,7 +8,7 @@
 
 mod raster;
 mod scene;
-mod sensor;
+pub mod sensor;
 
 use nalgebra::{Point2, Rotation3, Vector3};
 use opencv::core::{CV_8UC3, Mat, Rect};
@@ -19,7 +19,7 @@ pub use sensor::{FULL_SCALE_LUX, illuminant_gains};
 
 use self::raster::EyePose;
 use self::scene::Scene;
-use self::sensor::Sensor;
+pub use self::sensor::Sensor;
 use crate::VisionError;
 use crate::camera_model::{CameraCalibration, PinholeIntrinsics};
 
@@ -54,17 +54,31 @@ pub struct Illumination {
 
 impl Illumination {
     /// Office light, the bright end of the ROVIS paper's experiment.
-    pub const OFFICE: Self = Self { illuminance_lux: 570.0, color_temperature_k: 4000.0 };
+    pub const OFFICE: Self = Self {
+        illuminance_lux: 570.0,
+        color_temperature_k: 4000.0,
+    };
     /// Candle light, the dark end of the ROVIS paper's experiment.
-    pub const CANDLE: Self = Self { illuminance_lux: 15.0, color_temperature_k: 1900.0 };
+    pub const CANDLE: Self = Self {
+        illuminance_lux: 15.0,
+        color_temperature_k: 1900.0,
+    };
 
     /// Checks the ranges the sensor model is meant for.
     pub fn validated(self) -> Result<Self, VisionError> {
         if !(1.0..=100_000.0).contains(&self.illuminance_lux) {
-            return Err(VisionError::out_of_range("illuminance_lux", self.illuminance_lux, "1 to 100000 lux"));
+            return Err(VisionError::out_of_range(
+                "illuminance_lux",
+                self.illuminance_lux,
+                "1 to 100000 lux",
+            ));
         }
         if !(1000.0..=20_000.0).contains(&self.color_temperature_k) {
-            return Err(VisionError::out_of_range("color_temperature_k", self.color_temperature_k, "1000 to 20000 K"));
+            return Err(VisionError::out_of_range(
+                "color_temperature_k",
+                self.color_temperature_k,
+                "1000 to 20000 K",
+            ));
         }
         Ok(self)
     }
@@ -88,7 +102,12 @@ pub struct PanTiltLimits {
 
 impl PanTiltLimits {
     /// The simulated head: like the pan-tilt unit of FRIEND's Bumblebee camera.
-    pub const SIMULATED_HEAD: Self = Self { min_pan_deg: -60.0, max_pan_deg: 60.0, min_tilt_deg: -30.0, max_tilt_deg: 45.0 };
+    pub const SIMULATED_HEAD: Self = Self {
+        min_pan_deg: -60.0,
+        max_pan_deg: 60.0,
+        min_tilt_deg: -30.0,
+        max_tilt_deg: 45.0,
+    };
 
     /// Refuses poses outside the head's range (NaN included).
     pub fn check(&self, pose: PanTilt) -> Result<PanTilt, VisionError> {
@@ -96,14 +115,20 @@ impl PanTiltLimits {
             return Err(VisionError::out_of_range(
                 "pan_deg",
                 pose.pan_deg,
-                format!("the head pans from {} to {} degrees", self.min_pan_deg, self.max_pan_deg),
+                format!(
+                    "the head pans from {} to {} degrees",
+                    self.min_pan_deg, self.max_pan_deg
+                ),
             ));
         }
         if !(self.min_tilt_deg..=self.max_tilt_deg).contains(&pose.tilt_deg) {
             return Err(VisionError::out_of_range(
                 "tilt_deg",
                 pose.tilt_deg,
-                format!("the head tilts from {} to {} degrees", self.min_tilt_deg, self.max_tilt_deg),
+                format!(
+                    "the head tilts from {} to {} degrees",
+                    self.min_tilt_deg, self.max_tilt_deg
+                ),
             ));
         }
         Ok(pose)
@@ -124,23 +149,45 @@ pub struct StereoRig {
 impl Default for StereoRig {
     /// A Point Grey Bumblebee2-like camera: 1024x768 per eye, 12 cm baseline, about 65° field of view.
     fn default() -> Self {
-        Self { width: 1024, height: 768, focal_px: 800.0, baseline_m: 0.12, supersampling: 2 }
+        Self {
+            width: 1024,
+            height: 768,
+            focal_px: 800.0,
+            baseline_m: 0.12,
+            supersampling: 2,
+        }
     }
 }
 
 impl StereoRig {
     fn validated(self) -> Result<Self, VisionError> {
         if !(16..=8192).contains(&self.width) || !(16..=8192).contains(&self.height) {
-            return Err(VisionError::out_of_range("width/height", f64::from(self.width.max(self.height)), "16 to 8192 pixels"));
+            return Err(VisionError::out_of_range(
+                "width/height",
+                f64::from(self.width.max(self.height)),
+                "16 to 8192 pixels",
+            ));
         }
         if !(self.focal_px > 1.0 && self.focal_px < 100_000.0) {
-            return Err(VisionError::out_of_range("focal_px", self.focal_px, "1 to 100000 pixels"));
+            return Err(VisionError::out_of_range(
+                "focal_px",
+                self.focal_px,
+                "1 to 100000 pixels",
+            ));
         }
         if !(self.baseline_m > 0.001 && self.baseline_m < 10.0) {
-            return Err(VisionError::out_of_range("baseline_m", self.baseline_m, "0.001 to 10 metres"));
+            return Err(VisionError::out_of_range(
+                "baseline_m",
+                self.baseline_m,
+                "0.001 to 10 metres",
+            ));
         }
         if !(1..=4).contains(&self.supersampling) {
-            return Err(VisionError::out_of_range("supersampling", f64::from(self.supersampling), "1 to 4"));
+            return Err(VisionError::out_of_range(
+                "supersampling",
+                f64::from(self.supersampling),
+                "1 to 4",
+            ));
         }
         Ok(self)
     }
@@ -217,11 +264,20 @@ pub struct SyntheticStereoCamera {
 }
 
 impl SyntheticStereoCamera {
-    pub fn new(rig: StereoRig, illumination: Illumination, pan_tilt: PanTilt, seed: u64) -> Result<Self, VisionError> {
+    pub fn new(
+        rig: StereoRig,
+        illumination: Illumination,
+        pan_tilt: PanTilt,
+        seed: u64,
+    ) -> Result<Self, VisionError> {
         let rig = rig.validated()?;
         let limits = PanTiltLimits::SIMULATED_HEAD;
         Ok(Self {
-            calibration: CameraCalibration::ideal_stereo(rig.eye(), rig.baseline_m, "synthetic (exact)"),
+            calibration: CameraCalibration::ideal_stereo(
+                rig.eye(),
+                rig.baseline_m,
+                "synthetic (exact)",
+            ),
             rig,
             scene: scene::friend_fridge(),
             sensor: Sensor::new(),
@@ -269,9 +325,12 @@ impl SyntheticStereoCamera {
     pub fn render(&mut self, frame_index: u64) -> Result<StereoPair, VisionError> {
         self.refresh_cache()?;
         let Some(cache) = self.cache.as_ref() else {
-            return Err(VisionError::UnsupportedImage { reason: "render cache missing".into() });
+            return Err(VisionError::UnsupportedImage {
+                reason: "render cache missing".into(),
+            });
         };
-        let gains = illuminant_gains(self.illumination.color_temperature_k) * (self.illumination.illuminance_lux / FULL_SCALE_LUX);
+        let gains = illuminant_gains(self.illumination.color_temperature_k)
+            * (self.illumination.illuminance_lux / FULL_SCALE_LUX);
         let frame_seed = self.seed ^ frame_index.wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let sensor = &self.sensor;
         let (left, right) = std::thread::scope(|scope| {
@@ -279,35 +338,61 @@ impl SyntheticStereoCamera {
             let left = sensor.expose(&cache.left, gains, frame_seed);
             (left, right.join())
         });
-        let right = right.map_err(|_| VisionError::UnsupportedImage { reason: "right-eye exposure panicked".into() })?;
-        Ok(StereoPair { left: left?, right: right? })
+        let right = right.map_err(|_| VisionError::UnsupportedImage {
+            reason: "right-eye exposure panicked".into(),
+        })?;
+        Ok(StereoPair {
+            left: left?,
+            right: right?,
+        })
     }
 
     fn refresh_cache(&mut self) -> Result<(), VisionError> {
-        if self.cache.as_ref().is_some_and(|cache| cache.pan_tilt == self.pan_tilt) {
+        if self
+            .cache
+            .as_ref()
+            .is_some_and(|cache| cache.pan_tilt == self.pan_tilt)
+        {
             return Ok(());
         }
         let (left_pose, right_pose) = self.eye_poses();
         let eye = self.rig.eye();
         let (scene, supersampling) = (&self.scene, self.rig.supersampling);
         let (left, right) = std::thread::scope(|scope| {
-            let right = scope.spawn(|| raster::render_reflectance(scene, &eye, &right_pose, supersampling));
+            let right =
+                scope.spawn(|| raster::render_reflectance(scene, &eye, &right_pose, supersampling));
             let left = raster::render_reflectance(scene, &eye, &left_pose, supersampling);
             (left, right.join())
         });
-        let right = right.map_err(|_| VisionError::UnsupportedImage { reason: "right-eye render panicked".into() })?;
-        self.cache = Some(RenderCache { pan_tilt: self.pan_tilt, left: left?, right: right? });
+        let right = right.map_err(|_| VisionError::UnsupportedImage {
+            reason: "right-eye render panicked".into(),
+        })?;
+        self.cache = Some(RenderCache {
+            pan_tilt: self.pan_tilt,
+            left: left?,
+            right: right?,
+        });
         Ok(())
     }
 
     /// Poses of both eyes in the head frame. The head turns about the left eye's optical centre:
     /// camera-to-head rotation is pan about y, then tilt (downwards positive) about x.
     fn eye_poses(&self) -> (EyePose, EyePose) {
-        let camera_to_head = Rotation3::from_axis_angle(&Vector3::y_axis(), self.pan_tilt.pan_deg.to_radians())
-            * Rotation3::from_axis_angle(&Vector3::x_axis(), -self.pan_tilt.tilt_deg.to_radians());
+        let camera_to_head =
+            Rotation3::from_axis_angle(&Vector3::y_axis(), self.pan_tilt.pan_deg.to_radians())
+                * Rotation3::from_axis_angle(
+                    &Vector3::x_axis(),
+                    -self.pan_tilt.tilt_deg.to_radians(),
+                );
         let head_to_camera = camera_to_head.inverse().into_inner();
-        let left = EyePose { rotation: head_to_camera, centre: Vector3::zeros() };
-        let right = EyePose { rotation: head_to_camera, centre: camera_to_head * Vector3::new(self.rig.baseline_m, 0.0, 0.0) };
+        let left = EyePose {
+            rotation: head_to_camera,
+            centre: Vector3::zeros(),
+        };
+        let right = EyePose {
+            rotation: head_to_camera,
+            centre: camera_to_head * Vector3::new(self.rig.baseline_m, 0.0, 0.0),
+        };
         (left, right)
     }
 
@@ -334,7 +419,9 @@ impl SyntheticStereoCamera {
                 Ok(GroundTruthObject {
                     name: object.name,
                     class: object.class,
-                    position_m: points.first().map_or_else(Vector3::zeros, |point| point.position_m),
+                    position_m: points
+                        .first()
+                        .map_or_else(Vector3::zeros, |point| point.position_m),
                     height_m: object.height_m,
                     width_m: object.width_m,
                     left_bbox: self.bounding_box(&object.primitive.rings(), &left_pose),
@@ -346,8 +433,11 @@ impl SyntheticStereoCamera {
     }
 
     fn bounding_box(&self, rings: &[Vec<Vector3<f64>>], pose: &EyePose) -> Option<Rect> {
-        let projected: Vec<Point2<f64>> =
-            rings.iter().flatten().filter_map(|point| self.calibration.left.project(&pose.to_eye(point))).collect();
+        let projected: Vec<Point2<f64>> = rings
+            .iter()
+            .flatten()
+            .filter_map(|point| self.calibration.left.project(&pose.to_eye(point)))
+            .collect();
         let (mut min_x, mut min_y, mut max_x, mut max_y) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
         for point in &projected {
             min_x = min_x.min(point.x);
@@ -363,13 +453,19 @@ impl SyntheticStereoCamera {
         if projected.is_empty() || right <= left || bottom <= top {
             return None;
         }
-        Some(Rect::new(left as i32, top as i32, (right - left) as i32, (bottom - top) as i32))
+        Some(Rect::new(
+            left as i32,
+            top as i32,
+            (right - left) as i32,
+            (bottom - top) as i32,
+        ))
     }
 }
 
 fn reflectance_of(primitive: &scene::Primitive) -> Reflectance {
     match primitive {
-        scene::Primitive::Face { reflectance, .. } | scene::Primitive::Revolution { reflectance, .. } => *reflectance,
+        scene::Primitive::Face { reflectance, .. }
+        | scene::Primitive::Revolution { reflectance, .. } => *reflectance,
     }
 }
 
@@ -380,7 +476,12 @@ fn hue_of(reflectance: Reflectance) -> Result<u8, VisionError> {
         1,
         1,
         CV_8UC3,
-        opencv::core::Scalar::new(encode(reflectance.blue), encode(reflectance.green), encode(reflectance.red), 0.0),
+        opencv::core::Scalar::new(
+            encode(reflectance.blue),
+            encode(reflectance.green),
+            encode(reflectance.red),
+            0.0,
+        ),
     )?;
     let mut hsv = Mat::default();
     imgproc::cvt_color(&pixel, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;

@@ -28,7 +28,7 @@ pub(crate) struct EyePose {
 }
 
 impl EyePose {
-    pub(crate) fn to_eye(&self, point: &Vector3<f64>) -> Vector3<f64> {
+    pub(crate) fn to_eye(self, point: &Vector3<f64>) -> Vector3<f64> {
         self.rotation * (point - self.centre)
     }
 }
@@ -43,8 +43,17 @@ pub(crate) fn render_reflectance(
 ) -> Result<Mat, VisionError> {
     let scale = supersampling.max(1) as i32;
     let (width, height) = (eye.width as i32, eye.height as i32);
-    let mut canvas = Mat::new_rows_cols_with_default(height * scale, width * scale, CV_32FC3, color(scene.background, 1.0))?;
-    let rasteriser = Rasteriser { eye, pose, scale: f64::from(scale) };
+    let mut canvas = Mat::new_rows_cols_with_default(
+        height * scale,
+        width * scale,
+        CV_32FC3,
+        color(scene.background, 1.0),
+    )?;
+    let rasteriser = Rasteriser {
+        eye,
+        pose,
+        scale: f64::from(scale),
+    };
     for layer in &scene.layers {
         let mut ordered: Vec<&Primitive> = layer.iter().collect();
         let distance = |primitive: &Primitive| pose.to_eye(&primitive.centroid()).norm();
@@ -57,12 +66,24 @@ pub(crate) fn render_reflectance(
         return Ok(canvas);
     }
     let mut averaged = Mat::default();
-    imgproc::resize(&canvas, &mut averaged, Size::new(width, height), 0.0, 0.0, imgproc::INTER_AREA)?;
+    imgproc::resize(
+        &canvas,
+        &mut averaged,
+        Size::new(width, height),
+        0.0,
+        0.0,
+        imgproc::INTER_AREA,
+    )?;
     Ok(averaged)
 }
 
 fn color(reflectance: Reflectance, shade: f64) -> Scalar {
-    Scalar::new(reflectance.blue * shade, reflectance.green * shade, reflectance.red * shade, 0.0)
+    Scalar::new(
+        reflectance.blue * shade,
+        reflectance.green * shade,
+        reflectance.red * shade,
+        0.0,
+    )
 }
 
 struct Rasteriser<'a> {
@@ -74,8 +95,15 @@ struct Rasteriser<'a> {
 impl Rasteriser<'_> {
     fn draw(&self, canvas: &mut Mat, primitive: &Primitive) -> Result<(), VisionError> {
         match primitive {
-            Primitive::Face { corners, normal, reflectance } => {
-                let in_eye: Vec<Vector3<f64>> = corners.iter().map(|corner| self.pose.to_eye(corner)).collect();
+            Primitive::Face {
+                corners,
+                normal,
+                reflectance,
+            } => {
+                let in_eye: Vec<Vector3<f64>> = corners
+                    .iter()
+                    .map(|corner| self.pose.to_eye(corner))
+                    .collect();
                 let Some(first) = in_eye.first() else {
                     return Ok(());
                 };
@@ -89,9 +117,18 @@ impl Rasteriser<'_> {
                 }
                 let light = Vector3::new(0.0, -1.0, -0.6).normalize();
                 let shade = AMBIENT + DIFFUSE * normal.dot(&light).max(0.0);
-                let polygon: Option<Vector<Point>> = clipped.iter().map(|point| self.to_fixed_point(point)).collect();
+                let polygon: Option<Vector<Point>> = clipped
+                    .iter()
+                    .map(|point| self.to_fixed_point(point))
+                    .collect();
                 if let Some(polygon) = polygon {
-                    imgproc::fill_convex_poly(canvas, &polygon, color(*reflectance, shade), imgproc::LINE_8, SUBPIXEL_BITS)?;
+                    imgproc::fill_convex_poly(
+                        canvas,
+                        &polygon,
+                        color(*reflectance, shade),
+                        imgproc::LINE_8,
+                        SUBPIXEL_BITS,
+                    )?;
                 }
             }
             Primitive::Revolution { reflectance, .. } => {
@@ -102,7 +139,11 @@ impl Rasteriser<'_> {
                         ring.iter()
                             .map(|point| {
                                 let in_eye = self.pose.to_eye(point);
-                                if in_eye.z < NEAR_PLANE_M { None } else { self.to_fixed_point(&in_eye) }
+                                if in_eye.z < NEAR_PLANE_M {
+                                    None
+                                } else {
+                                    self.to_fixed_point(&in_eye)
+                                }
                             })
                             .collect()
                     })
@@ -112,10 +153,17 @@ impl Rasteriser<'_> {
                     return Ok(());
                 };
                 for pair in projected.windows(2) {
-                    let points: Vector<Point> = pair[0].iter().chain(pair[1].iter()).copied().collect();
+                    let points: Vector<Point> =
+                        pair[0].iter().chain(pair[1].iter()).copied().collect();
                     let mut hull = Vector::<Point>::new();
                     imgproc::convex_hull(&points, &mut hull, false, true)?;
-                    imgproc::fill_convex_poly(canvas, &hull, color(*reflectance, REVOLUTION_SHADE), imgproc::LINE_8, SUBPIXEL_BITS)?;
+                    imgproc::fill_convex_poly(
+                        canvas,
+                        &hull,
+                        color(*reflectance, REVOLUTION_SHADE),
+                        imgproc::LINE_8,
+                        SUBPIXEL_BITS,
+                    )?;
                 }
             }
         }
@@ -127,7 +175,9 @@ impl Rasteriser<'_> {
     /// centres of the averaged image land on whole numbers.
     fn to_fixed_point(&self, point: &Vector3<f64>) -> Option<Point> {
         let pixel = self.eye.project(point)?;
-        let fixed = |coordinate: f64| ((coordinate + 0.5) * self.scale - 0.5) * f64::from(1 << SUBPIXEL_BITS);
+        let fixed = |coordinate: f64| {
+            ((coordinate + 0.5) * self.scale - 0.5) * f64::from(1 << SUBPIXEL_BITS)
+        };
         let (x, y) = (fixed(pixel.x), fixed(pixel.y));
         let limit = f64::from(i32::MAX / 4);
         if x.abs() > limit || y.abs() > limit {

@@ -35,8 +35,15 @@ impl Primitive {
     /// A point inside the primitive, for painter's ordering within a layer.
     pub(crate) fn centroid(&self) -> Vector3<f64> {
         match self {
-            Primitive::Face { corners, .. } => corners.iter().sum::<Vector3<f64>>() / corners.len().max(1) as f64,
-            Primitive::Revolution { base, axis, profile, .. } => {
+            Primitive::Face { corners, .. } => {
+                corners.iter().sum::<Vector3<f64>>() / corners.len().max(1) as f64
+            }
+            Primitive::Revolution {
+                base,
+                axis,
+                profile,
+                ..
+            } => {
                 let length = profile.last().map_or(0.0, |(distance, _)| *distance);
                 base + axis * (length / 2.0)
             }
@@ -45,10 +52,20 @@ impl Primitive {
 
     /// Points on the rings of a solid of revolution, ring by ring (empty for faces).
     pub(crate) fn rings(&self) -> Vec<Vec<Vector3<f64>>> {
-        let Primitive::Revolution { base, axis, profile, .. } = self else {
+        let Primitive::Revolution {
+            base,
+            axis,
+            profile,
+            ..
+        } = self
+        else {
             return Vec::new();
         };
-        let helper = if axis.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let helper = if axis.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
         let u = axis.cross(&helper).normalize();
         let w = axis.cross(&u);
         profile
@@ -98,10 +115,19 @@ const CEILING_Y: f64 = -0.40;
 
 /// The six faces of the axis-aligned box [min, max]. `inward` flips the normals so that the
 /// inside of a cavity is what gets drawn.
-fn box_faces(min: Vector3<f64>, max: Vector3<f64>, reflectance: Reflectance, inward: bool) -> Vec<Primitive> {
+fn box_faces(
+    min: Vector3<f64>,
+    max: Vector3<f64>,
+    reflectance: Reflectance,
+    inward: bool,
+) -> Vec<Primitive> {
     let sign = if inward { -1.0 } else { 1.0 };
     let corner = |x: bool, y: bool, z: bool| {
-        Vector3::new(if x { max.x } else { min.x }, if y { max.y } else { min.y }, if z { max.z } else { min.z })
+        Vector3::new(
+            if x { max.x } else { min.x },
+            if y { max.y } else { min.y },
+            if z { max.z } else { min.z },
+        )
     };
     let face = |corners: [Vector3<f64>; 4], normal: Vector3<f64>| Primitive::Face {
         corners: corners.to_vec(),
@@ -109,18 +135,73 @@ fn box_faces(min: Vector3<f64>, max: Vector3<f64>, reflectance: Reflectance, inw
         reflectance,
     };
     vec![
-        face([corner(false, false, false), corner(true, false, false), corner(true, true, false), corner(false, true, false)], -Vector3::z()),
-        face([corner(false, false, true), corner(true, false, true), corner(true, true, true), corner(false, true, true)], Vector3::z()),
-        face([corner(false, false, false), corner(false, true, false), corner(false, true, true), corner(false, false, true)], -Vector3::x()),
-        face([corner(true, false, false), corner(true, true, false), corner(true, true, true), corner(true, false, true)], Vector3::x()),
-        face([corner(false, false, false), corner(true, false, false), corner(true, false, true), corner(false, false, true)], -Vector3::y()),
-        face([corner(false, true, false), corner(true, true, false), corner(true, true, true), corner(false, true, true)], Vector3::y()),
+        face(
+            [
+                corner(false, false, false),
+                corner(true, false, false),
+                corner(true, true, false),
+                corner(false, true, false),
+            ],
+            -Vector3::z(),
+        ),
+        face(
+            [
+                corner(false, false, true),
+                corner(true, false, true),
+                corner(true, true, true),
+                corner(false, true, true),
+            ],
+            Vector3::z(),
+        ),
+        face(
+            [
+                corner(false, false, false),
+                corner(false, true, false),
+                corner(false, true, true),
+                corner(false, false, true),
+            ],
+            -Vector3::x(),
+        ),
+        face(
+            [
+                corner(true, false, false),
+                corner(true, true, false),
+                corner(true, true, true),
+                corner(true, false, true),
+            ],
+            Vector3::x(),
+        ),
+        face(
+            [
+                corner(false, false, false),
+                corner(true, false, false),
+                corner(true, false, true),
+                corner(false, false, true),
+            ],
+            -Vector3::y(),
+        ),
+        face(
+            [
+                corner(false, true, false),
+                corner(true, true, false),
+                corner(true, true, true),
+                corner(false, true, true),
+            ],
+            Vector3::y(),
+        ),
     ]
 }
 
 /// A bottle standing on the shelf: body, shoulder, neck. Returns the object with its
 /// top-neck point (centre of the top opening), bottom point (centre of the base) and height.
-fn bottle(name: &'static str, x: f64, z: f64, height: f64, body_radius: f64, reflectance: Reflectance) -> SceneObject {
+fn bottle(
+    name: &'static str,
+    x: f64,
+    z: f64,
+    height: f64,
+    body_radius: f64,
+    reflectance: Reflectance,
+) -> SceneObject {
     let neck_radius = 0.012;
     let profile = vec![
         (0.0, body_radius * 0.94),
@@ -149,7 +230,12 @@ fn bottle(name: &'static str, x: f64, z: f64, height: f64, body_radius: f64, ref
 }
 
 /// A meal-tray handle: a horizontal bar along x standing above the tray's front edge.
-fn handle(name: &'static str, middle: Vector3<f64>, length: f64, reflectance: Reflectance) -> SceneObject {
+fn handle(
+    name: &'static str,
+    middle: Vector3<f64>,
+    length: f64,
+    reflectance: Reflectance,
+) -> SceneObject {
     let radius = 0.011;
     let left_end = middle - Vector3::x() * (length / 2.0);
     SceneObject {
@@ -161,7 +247,11 @@ fn handle(name: &'static str, middle: Vector3<f64>, length: f64, reflectance: Re
             profile: vec![(0.0, radius), (length, radius)],
             reflectance,
         },
-        points: vec![("middle", middle), ("left_end", left_end), ("right_end", left_end + Vector3::x() * length)],
+        points: vec![
+            ("middle", middle),
+            ("left_end", left_end),
+            ("right_end", left_end + Vector3::x() * length),
+        ],
         height_m: 0.0,
         width_m: length,
     }
@@ -175,8 +265,22 @@ pub(crate) fn friend_fridge() -> Scene {
     let room_wall = Reflectance::new(0.30, 0.36, 0.42);
     let tray_grey = Reflectance::new(0.42, 0.42, 0.40);
 
-    let green_bottle = bottle("green_bottle", -0.13, 1.00, 0.26, 0.036, Reflectance::new(0.08, 0.42, 0.10));
-    let red_bottle = bottle("red_bottle", 0.11, 1.06, 0.23, 0.034, Reflectance::new(0.05, 0.08, 0.55));
+    let green_bottle = bottle(
+        "green_bottle",
+        -0.13,
+        1.00,
+        0.26,
+        0.036,
+        Reflectance::new(0.08, 0.42, 0.10),
+    );
+    let red_bottle = bottle(
+        "red_bottle",
+        0.11,
+        1.06,
+        0.23,
+        0.034,
+        Reflectance::new(0.05, 0.08, 0.55),
+    );
     let tray_front_z = 0.75;
     let tray_top_y = FLOOR_Y - 0.04;
     let tray_handle = handle(
@@ -219,7 +323,9 @@ pub(crate) fn friend_fridge() -> Scene {
     let layers = vec![
         outer_body,
         cavity,
-        tray.into_iter().chain([objects[2].primitive.clone()]).collect(),
+        tray.into_iter()
+            .chain([objects[2].primitive.clone()])
+            .collect(),
         shelf,
         vec![objects[0].primitive.clone(), objects[1].primitive.clone()],
     ];

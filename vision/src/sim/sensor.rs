@@ -13,11 +13,11 @@ use crate::VisionError;
 /// Illuminance at which a perfectly white surface just reaches full scale with the fixed exposure.
 pub const FULL_SCALE_LUX: f64 = 800.0;
 /// Electrons at full scale: a small industrial sensor pixel.
-const FULL_WELL_ELECTRONS: f32 = 12_000.0;
+pub const FULL_WELL_ELECTRONS: f32 = 12_000.0;
 /// Read noise of the sensor, in electrons.
-const READ_NOISE_ELECTRONS: f32 = 8.0;
+pub const READ_NOISE_ELECTRONS: f32 = 8.0;
 /// Display gamma of the camera's output (an sRGB-like power law).
-const GAMMA: f64 = 2.2;
+pub const GAMMA: f64 = 2.2;
 /// Entries in the gamma table: fine enough that quantisation of the linear signal stays below
 /// one output level even in the steep dark end of the curve.
 const GAMMA_TABLE_SIZE: usize = 1 << 14;
@@ -32,7 +32,9 @@ const PLANCK_C2_UM_K: f64 = 14_388.0;
 /// daylight white balance and normalised to equal luminance, from Planck's law at each filter's
 /// wavelength. At 2800 K this gives the orange cast of a light bulb under a daylight balance.
 pub fn illuminant_gains(kelvin: f64) -> Vector3<f64> {
-    let planck = |wavelength: f64, temperature: f64| 1.0 / ((PLANCK_C2_UM_K / (wavelength * temperature)).exp() - 1.0);
+    let planck = |wavelength: f64, temperature: f64| {
+        1.0 / ((PLANCK_C2_UM_K / (wavelength * temperature)).exp() - 1.0)
+    };
     let relative = |channel: usize| {
         let wavelength = CHANNEL_WAVELENGTHS_UM[channel];
         planck(wavelength, kelvin) / planck(wavelength, WHITE_BALANCE_K)
@@ -42,14 +44,21 @@ pub fn illuminant_gains(kelvin: f64) -> Vector3<f64> {
     gains / luminance
 }
 
-/// Turns scene reflectance into sensor output.
+/// Turns scene reflectance into sensor output. Public for benchmarks and experiments that
+/// want the camera's noise model on images of their own.
 #[derive(Debug, Clone)]
-pub(crate) struct Sensor {
+pub struct Sensor {
     gamma_table: Vec<u8>,
 }
 
+impl Default for Sensor {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl Sensor {
-    pub(crate) fn new() -> Self {
+    pub fn new() -> Self {
         let gamma_table = (0..GAMMA_TABLE_SIZE)
             .map(|index| {
                 let linear = index as f64 / (GAMMA_TABLE_SIZE - 1) as f64;
@@ -61,12 +70,23 @@ impl Sensor {
 
     /// Exposes `reflectance` (linear, CV_32FC3) under light of the given per-channel `gains`
     /// (already scaled by illuminance over full scale), adding seeded shot and read noise.
-    pub(crate) fn expose(&self, reflectance: &Mat, gains: Vector3<f64>, seed: u64) -> Result<Mat, VisionError> {
-        let mut output = Mat::new_rows_cols_with_default(reflectance.rows(), reflectance.cols(), CV_8UC3, Scalar::all(0.0))?;
+    pub fn expose(
+        &self,
+        reflectance: &Mat,
+        gains: Vector3<f64>,
+        seed: u64,
+    ) -> Result<Mat, VisionError> {
+        let mut output = Mat::new_rows_cols_with_default(
+            reflectance.rows(),
+            reflectance.cols(),
+            CV_8UC3,
+            Scalar::all(0.0),
+        )?;
         let input = reflectance.data_typed::<Vec3f>()?;
         let pixels = output.data_typed_mut::<Vec3b>()?;
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let electrons_per_unit = [gains.x as f32, gains.y as f32, gains.z as f32].map(|gain| gain * FULL_WELL_ELECTRONS);
+        let electrons_per_unit =
+            [gains.x as f32, gains.y as f32, gains.z as f32].map(|gain| gain * FULL_WELL_ELECTRONS);
         let read_variance = READ_NOISE_ELECTRONS * READ_NOISE_ELECTRONS;
         let table_scale = (GAMMA_TABLE_SIZE - 1) as f32 / FULL_WELL_ELECTRONS;
         for (source, target) in input.iter().zip(pixels.iter_mut()) {
@@ -74,7 +94,8 @@ impl Sensor {
                 let electrons = source[channel] * electrons_per_unit[channel];
                 let normal: f32 = StandardNormal.sample(&mut rng);
                 let noisy = electrons + (electrons + read_variance).sqrt() * normal;
-                let index = (noisy * table_scale).clamp(0.0, (GAMMA_TABLE_SIZE - 1) as f32) as usize;
+                let index =
+                    (noisy * table_scale).clamp(0.0, (GAMMA_TABLE_SIZE - 1) as f32) as usize;
                 target[channel] = self.gamma_table[index];
             }
         }
@@ -99,19 +120,35 @@ mod tests {
     #[test]
     fn exposure_is_dark_and_noisy_when_dim_and_clips_when_bright() {
         let sensor = Sensor::new();
-        let grey = Mat::new_rows_cols_with_default(64, 64, opencv::core::CV_32FC3, Scalar::all(0.7)).unwrap();
+        let grey =
+            Mat::new_rows_cols_with_default(64, 64, opencv::core::CV_32FC3, Scalar::all(0.7))
+                .unwrap();
         let statistics = |lux: f64| {
-            let image = sensor.expose(&grey, Vector3::repeat(lux / FULL_SCALE_LUX), 7).unwrap();
-            let values: Vec<f64> = image.data_bytes().unwrap().iter().map(|v| f64::from(*v)).collect();
+            let image = sensor
+                .expose(&grey, Vector3::repeat(lux / FULL_SCALE_LUX), 7)
+                .unwrap();
+            let values: Vec<f64> = image
+                .data_bytes()
+                .unwrap()
+                .iter()
+                .map(|v| f64::from(*v))
+                .collect();
             let mean = values.iter().sum::<f64>() / values.len() as f64;
-            let variance = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64;
+            let variance =
+                values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64;
             (mean, variance.sqrt() / mean)
         };
         let (dim_mean, dim_relative_noise) = statistics(15.0);
         let (office_mean, office_relative_noise) = statistics(570.0);
         let (bright_mean, _) = statistics(2000.0);
-        assert!(dim_mean < 50.0 && office_mean > 150.0, "{dim_mean} {office_mean}");
-        assert!(dim_relative_noise > 2.0 * office_relative_noise, "{dim_relative_noise} {office_relative_noise}");
+        assert!(
+            dim_mean < 50.0 && office_mean > 150.0,
+            "{dim_mean} {office_mean}"
+        );
+        assert!(
+            dim_relative_noise > 2.0 * office_relative_noise,
+            "{dim_relative_noise} {office_relative_noise}"
+        );
         assert_eq!(bright_mean, 255.0);
         // Seeded: the same seed gives the same pixels.
         let first = sensor.expose(&grey, Vector3::repeat(0.5), 3).unwrap();

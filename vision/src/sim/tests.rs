@@ -5,14 +5,32 @@ use opencv::prelude::*;
 use super::*;
 
 fn camera(illumination: Illumination) -> SyntheticStereoCamera {
-    SyntheticStereoCamera::new(StereoRig::default(), illumination, PanTilt { pan_deg: 0.0, tilt_deg: 15.0 }, 42).unwrap()
+    SyntheticStereoCamera::new(
+        StereoRig::default(),
+        illumination,
+        PanTilt {
+            pan_deg: 0.0,
+            tilt_deg: 15.0,
+        },
+        42,
+    )
+    .unwrap()
 }
 
-const NEUTRAL_OFFICE: Illumination = Illumination { illuminance_lux: 570.0, color_temperature_k: 6500.0 };
+const NEUTRAL_OFFICE: Illumination = Illumination {
+    illuminance_lux: 570.0,
+    color_temperature_k: 6500.0,
+};
 
 fn mean_hsv(image: &Mat, rect: Rect) -> [f64; 3] {
     let mut hsv = Mat::default();
-    imgproc::cvt_color(&Mat::roi(image, rect).unwrap(), &mut hsv, imgproc::COLOR_BGR2HSV, 0).unwrap();
+    imgproc::cvt_color(
+        &Mat::roi(image, rect).unwrap(),
+        &mut hsv,
+        imgproc::COLOR_BGR2HSV,
+        0,
+    )
+    .unwrap();
     let mean = opencv::core::mean(&hsv, &opencv::core::no_array()).unwrap();
     [mean[0], mean[1], mean[2]]
 }
@@ -24,20 +42,48 @@ fn hue_distance(a: f64, b: f64) -> f64 {
 }
 
 fn patch_around(point: Point2<f64>, half: i32) -> Rect {
-    Rect::new(point.x.round() as i32 - half, point.y.round() as i32 - half, 2 * half + 1, 2 * half + 1)
+    Rect::new(
+        point.x.round() as i32 - half,
+        point.y.round() as i32 - half,
+        2 * half + 1,
+        2 * half + 1,
+    )
 }
 
 #[test]
 fn every_object_is_in_view_with_consistent_ground_truth() {
     let camera = camera(NEUTRAL_OFFICE);
     let truth = camera.ground_truth().unwrap();
-    assert_eq!(truth.iter().filter(|object| object.class == ObjectClass::Bottle).count(), 2);
-    assert_eq!(truth.iter().filter(|object| object.class == ObjectClass::Handle).count(), 1);
+    assert_eq!(
+        truth
+            .iter()
+            .filter(|object| object.class == ObjectClass::Bottle)
+            .count(),
+        2
+    );
+    assert_eq!(
+        truth
+            .iter()
+            .filter(|object| object.class == ObjectClass::Handle)
+            .count(),
+        1
+    );
     for object in &truth {
-        let bbox = object.left_bbox.unwrap_or_else(|| panic!("{} out of view", object.name));
-        assert!(bbox.x > 0 && bbox.y > 0 && bbox.x + bbox.width < 1024 && bbox.y + bbox.height < 768, "{} {bbox:?}", object.name);
+        let bbox = object
+            .left_bbox
+            .unwrap_or_else(|| panic!("{} out of view", object.name));
+        assert!(
+            bbox.x > 0 && bbox.y > 0 && bbox.x + bbox.width < 1024 && bbox.y + bbox.height < 768,
+            "{} {bbox:?}",
+            object.name
+        );
         // About a metre away, as in FRIEND.
-        assert!((0.7..1.4).contains(&object.position_m.norm()), "{} at {}", object.name, object.position_m);
+        assert!(
+            (0.7..1.4).contains(&object.position_m.norm()),
+            "{} at {}",
+            object.name,
+            object.position_m
+        );
         for point in &object.points {
             let (left, right) = (point.left_px.unwrap(), point.right_px.unwrap());
             assert!((left.y - right.y).abs() < 1e-9, "rectified rows");
@@ -49,55 +95,103 @@ fn every_object_is_in_view_with_consistent_ground_truth() {
             let bottom = &object.points[1];
             assert_eq!((top.name, bottom.name), ("top_neck", "bottom"));
             assert!((top.position_m - bottom.position_m).norm() - object.height_m < 1e-9);
-            assert!(top.left_px.unwrap().y < bottom.left_px.unwrap().y, "the top is higher in the image");
+            assert!(
+                top.left_px.unwrap().y < bottom.left_px.unwrap().y,
+                "the top is higher in the image"
+            );
         }
     }
     let hues: Vec<u8> = truth.iter().map(|object| object.hue).collect();
-    assert!(hues.windows(2).all(|pair| hue_distance(f64::from(pair[0]), f64::from(pair[1])) > 20.0), "distinct colours {hues:?}");
+    assert!(
+        hues.windows(2)
+            .all(|pair| hue_distance(f64::from(pair[0]), f64::from(pair[1])) > 20.0),
+        "distinct colours {hues:?}"
+    );
 }
 
 #[test]
 fn objects_show_their_colour_where_ground_truth_puts_them() {
     let mut camera = camera(NEUTRAL_OFFICE);
     let frame = camera.render(1).unwrap();
-    assert_eq!((frame.left.cols(), frame.left.rows(), frame.left.typ()), (1024, 768, opencv::core::CV_8UC3));
+    assert_eq!(
+        (frame.left.cols(), frame.left.rows(), frame.left.typ()),
+        (1024, 768, opencv::core::CV_8UC3)
+    );
     for object in camera.ground_truth().unwrap() {
         let bbox = object.left_bbox.unwrap();
-        let centre = Point2::new(f64::from(bbox.x) + f64::from(bbox.width) / 2.0, f64::from(bbox.y) + f64::from(bbox.height) * 0.6);
+        let centre = Point2::new(
+            f64::from(bbox.x) + f64::from(bbox.width) / 2.0,
+            f64::from(bbox.y) + f64::from(bbox.height) * 0.6,
+        );
         let [hue, saturation, _] = mean_hsv(&frame.left, patch_around(centre, 3));
-        assert!(hue_distance(hue, f64::from(object.hue)) < 4.0, "{}: hue {hue} vs {}", object.name, object.hue);
-        assert!(saturation > 100.0, "{} is chromatic: {saturation}", object.name);
+        assert!(
+            hue_distance(hue, f64::from(object.hue)) < 4.0,
+            "{}: hue {hue} vs {}",
+            object.name,
+            object.hue
+        );
+        assert!(
+            saturation > 100.0,
+            "{} is chromatic: {saturation}",
+            object.name
+        );
         // The same object appears in the right eye, shifted by its disparity.
         let point = &object.points[0];
         let right_px = point.right_px.unwrap();
         let below_top = Point2::new(right_px.x, right_px.y + 4.0);
         let [right_hue, ..] = mean_hsv(&frame.right, patch_around(below_top, 1));
-        assert!(hue_distance(right_hue, f64::from(object.hue)) < 6.0, "{} right eye hue {right_hue}", object.name);
+        assert!(
+            hue_distance(right_hue, f64::from(object.hue)) < 6.0,
+            "{} right eye hue {right_hue}",
+            object.name
+        );
     }
 }
 
 #[test]
 fn dim_light_is_dark_and_noisy_and_frames_are_seeded() {
     let mut office = camera(NEUTRAL_OFFICE);
-    let mut candle = camera(Illumination { illuminance_lux: 15.0, color_temperature_k: 6500.0 });
+    let mut candle = camera(Illumination {
+        illuminance_lux: 15.0,
+        color_temperature_k: 6500.0,
+    });
     let bright = office.render(5).unwrap().left;
     let dark = candle.render(5).unwrap().left;
     let mean = |image: &Mat| opencv::core::mean(image, &opencv::core::no_array()).unwrap()[1];
-    assert!(mean(&dark) < 0.35 * mean(&bright), "{} vs {}", mean(&dark), mean(&bright));
+    assert!(
+        mean(&dark) < 0.35 * mean(&bright),
+        "{} vs {}",
+        mean(&dark),
+        mean(&bright)
+    );
 
     let again = candle.render(5).unwrap().left;
-    assert_eq!(dark.data_bytes().unwrap(), again.data_bytes().unwrap(), "same index, same pixels");
+    assert_eq!(
+        dark.data_bytes().unwrap(),
+        again.data_bytes().unwrap(),
+        "same index, same pixels"
+    );
     let next = candle.render(6).unwrap().left;
-    assert_ne!(dark.data_bytes().unwrap(), next.data_bytes().unwrap(), "noise differs between frames");
+    assert_ne!(
+        dark.data_bytes().unwrap(),
+        next.data_bytes().unwrap(),
+        "noise differs between frames"
+    );
 }
 
 #[test]
 fn warm_light_shifts_white_towards_orange() {
-    let mut bulb = camera(Illumination { illuminance_lux: 570.0, color_temperature_k: 2800.0 });
+    let mut bulb = camera(Illumination {
+        illuminance_lux: 570.0,
+        color_temperature_k: 2800.0,
+    });
     let frame = bulb.render(1).unwrap().left;
     // The back wall above the bottles is white.
     let wall = mean_hsv(&frame, Rect::new(500, 150, 20, 10));
-    assert!(wall[1] > 60.0, "white turns chromatic under a bulb: {wall:?}");
+    assert!(
+        wall[1] > 60.0,
+        "white turns chromatic under a bulb: {wall:?}"
+    );
     assert!((5.0..25.0).contains(&wall[0]), "orange hue: {wall:?}");
 }
 
@@ -105,22 +199,60 @@ fn warm_light_shifts_white_towards_orange() {
 fn panning_moves_the_view_and_limits_are_enforced() {
     let mut camera = camera(NEUTRAL_OFFICE);
     let before = camera.ground_truth().unwrap()[0].points[0].left_px.unwrap();
-    camera.set_pan_tilt(PanTilt { pan_deg: 10.0, tilt_deg: 15.0 }).unwrap();
+    camera
+        .set_pan_tilt(PanTilt {
+            pan_deg: 10.0,
+            tilt_deg: 15.0,
+        })
+        .unwrap();
     let after = camera.ground_truth().unwrap()[0].points[0].left_px.unwrap();
-    assert!(after.x < before.x - 100.0, "turning right moves objects left: {before} -> {after}");
+    assert!(
+        after.x < before.x - 100.0,
+        "turning right moves objects left: {before} -> {after}"
+    );
     let frame = camera.render(1).unwrap();
     assert_eq!(frame.left.cols(), 1024);
 
-    let refused = camera.set_pan_tilt(PanTilt { pan_deg: 90.0, tilt_deg: 0.0 });
-    assert!(matches!(refused, Err(VisionError::ParameterOutOfRange { name: "pan_deg", .. })));
-    assert!(camera.set_pan_tilt(PanTilt { pan_deg: f64::NAN, tilt_deg: 0.0 }).is_err());
-    assert_eq!(camera.pan_tilt().pan_deg, 10.0, "a refused move changes nothing");
-    assert!(camera.set_illumination(Illumination { illuminance_lux: 0.0, color_temperature_k: 5000.0 }).is_err());
+    let refused = camera.set_pan_tilt(PanTilt {
+        pan_deg: 90.0,
+        tilt_deg: 0.0,
+    });
+    assert!(matches!(
+        refused,
+        Err(VisionError::ParameterOutOfRange {
+            name: "pan_deg",
+            ..
+        })
+    ));
+    assert!(
+        camera
+            .set_pan_tilt(PanTilt {
+                pan_deg: f64::NAN,
+                tilt_deg: 0.0
+            })
+            .is_err()
+    );
+    assert_eq!(
+        camera.pan_tilt().pan_deg,
+        10.0,
+        "a refused move changes nothing"
+    );
+    assert!(
+        camera
+            .set_illumination(Illumination {
+                illuminance_lux: 0.0,
+                color_temperature_k: 5000.0
+            })
+            .is_err()
+    );
 }
 
 #[test]
 fn edges_are_anti_aliased() {
-    let mut camera = camera(Illumination { illuminance_lux: 570.0, color_temperature_k: 6500.0 });
+    let mut camera = camera(Illumination {
+        illuminance_lux: 570.0,
+        color_temperature_k: 6500.0,
+    });
     let frame = camera.render(1).unwrap().left;
     let truth = camera.ground_truth().unwrap();
     let bottle = &truth[0];
@@ -136,5 +268,8 @@ fn edges_are_anti_aliased() {
             intermediate += 1;
         }
     }
-    assert!(intermediate >= 1, "no mixed pixel at the bottle's left edge");
+    assert!(
+        intermediate >= 1,
+        "no mixed pixel at the bottle's left edge"
+    );
 }

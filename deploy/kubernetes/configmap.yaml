@@ -1,0 +1,21 @@
+apiVersion: v1
+kind: ConfigMap
+metadata:
+  name: rovisd-config
+  labels: { app.kubernetes.io/name: rovisd }
+data:
+  rovis.toml: |
+    [server]
+    grpc_addr = "0.0.0.0:50051"
+    http_addr = "0.0.0.0:8080"
+    max_concurrent_requests = 64
+    debug_endpoints = false
+
+    [log]
+    format = "json"
+
+    [[cameras]]
+    id = "bumblebee"
+    frame_rate_hz = 10
+    [cameras.synthetic]
+    illuminance_lux = 570

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# ROVIS developer entry point. On a fresh Debian machine with a Rust toolchain:
+#   ./dev.sh run     start rovisd on the embedded default (a synthetic stereo camera)
+#   ./dev.sh test    run the whole test suite (format, lints, unit, end-to-end, benchmark smoke)
+#   ./dev.sh bench   run the criterion benchmarks and print the comparison summary
+# Each installs the Debian packages it needs when they are missing.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+# Debian packages the build needs: OpenCV 4.6 headers and libraries, libclang for the opencv
+# crate's binding generator, protoc for the contract.
+PACKAGES=(libopencv-dev clang libclang-dev protobuf-compiler pkg-config)
+
+install_packages() {
+  local missing=()
+  for package in "${PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")
+  done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  echo "dev.sh: installing ${missing[*]}" >&2
+  local sudo=""
+  if [ "$(id -u)" -ne 0 ]; then
+    command -v sudo >/dev/null || { echo "dev.sh: need root or sudo to install ${missing[*]}" >&2; exit 1; }
+    sudo="sudo"
+  fi
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+}
+
+require_cargo_tool() {
+  cargo "$1" --version >/dev/null 2>&1 || {
+    echo "dev.sh: 'cargo $1' is missing; install it with: rustup component add $2" >&2
+    exit 1
+  }
+}
+
+command="${1:-}"
+shift || true
+case "$command" in
+  run)
+    install_packages
+    exec cargo run --quiet -p rovis-service --bin rovisd -- "$@"
+    ;;
+  test)
+    install_packages
+    require_cargo_tool fmt rustfmt
+    require_cargo_tool clippy clippy
+    echo "== cargo fmt --check" >&2
+    cargo fmt --all -- --check
+    echo "== cargo clippy" >&2
+    cargo clippy --workspace --all-targets --quiet -- -D warnings
+    echo "== cargo test" >&2
+    cargo test --workspace --all-targets "$@"
+    cargo test --workspace --doc
+    ;;
+  bench)
+    install_packages
+    cargo bench -p rovis-vision "$@"
+    ;;
+  *)
+    sed -n '2,6p' "$0" | sed 's/^# \{0,1\}//'
+    exit 2
+    ;;
+esac
