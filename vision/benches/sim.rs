@@ -141,30 +141,33 @@ fn benchmarks(criterion: &mut Criterion) {
 
     let mut frame_group = criterion.benchmark_group("stereo_frame");
     frame_group.throughput(Throughput::Elements(2 * pixels));
-    let mut steady = camera();
-    let mut index = 0;
+    let (mut steady, mut moving, mut index) = (camera(), camera(), 0);
     frame_group.bench_function(BenchmarkId::new("rovis_fixed_pose", &size), |bencher| {
-        bencher.iter(|| {
-            index += 1;
-            black_box(steady.render(index).expect("render"))
-        })
+        bencher.iter(|| render_fixed(&mut steady, &mut index))
     });
-    let mut moving = camera();
     frame_group.bench_function(BenchmarkId::new("rovis_moving_head", &size), |bencher| {
-        bencher.iter(|| {
-            index += 1;
-            // A new pose every frame: the scene is re-rasterised, not just re-exposed.
-            let pan = if index % 2 == 0 { 1.0 } else { -1.0 };
-            moving
-                .set_pan_tilt(PanTilt {
-                    pan_deg: pan,
-                    tilt_deg: 15.0,
-                })
-                .expect("pose");
-            black_box(moving.render(index).expect("render"))
-        })
+        bencher.iter(|| render_moving(&mut moving, &mut index))
     });
     frame_group.finish();
+}
+
+/// The camera actor's steady state: the head is still, only the sensor runs.
+fn render_fixed(camera: &mut SyntheticStereoCamera, index: &mut u64) {
+    *index += 1;
+    black_box(camera.render(*index).expect("render"));
+}
+
+/// A new pose every frame: the scene is re-rasterised, not just re-exposed.
+fn render_moving(camera: &mut SyntheticStereoCamera, index: &mut u64) {
+    *index += 1;
+    let pan_deg = if index.is_multiple_of(2) { 1.0 } else { -1.0 };
+    camera
+        .set_pan_tilt(PanTilt {
+            pan_deg,
+            tilt_deg: 15.0,
+        })
+        .expect("pose");
+    black_box(camera.render(*index).expect("render"));
 }
 
 /// Median wall time of `runs` calls.
@@ -198,24 +201,9 @@ fn summary() {
         naive.as_secs_f64() * 1e3,
         naive.as_secs_f64() / ours.as_secs_f64()
     );
-    let mut steady = camera();
-    let mut moving = camera();
-    let mut index = 0;
-    let fixed = median(21, || {
-        index += 1;
-        black_box(steady.render(index).expect("render"));
-    });
-    let moved = median(21, || {
-        index += 1;
-        let pan = if index % 2 == 0 { 1.0 } else { -1.0 };
-        moving
-            .set_pan_tilt(PanTilt {
-                pan_deg: pan,
-                tilt_deg: 15.0,
-            })
-            .expect("pose");
-        black_box(moving.render(index).expect("render"));
-    });
+    let (mut steady, mut moving, mut index) = (camera(), camera(), 0);
+    let fixed = median(21, || render_fixed(&mut steady, &mut index));
+    let moved = median(21, || render_moving(&mut moving, &mut index));
     println!(
         "summary: stereo frame 1024x768: fixed pose {:.1} ms ({:.0} fps), moving head {:.1} ms ({:.0} fps); the camera needs 10 fps",
         fixed.as_secs_f64() * 1e3,

@@ -246,51 +246,42 @@ impl CameraHandle {
 
     /// Turns the head; answers the first frame sequence captured with the new pose.
     pub async fn set_pan_tilt(&self, pose: PanTilt) -> Result<u64, ServiceError> {
-        self.command(|reply| Command::SetPanTilt(pose, reply))
-            .await?
-            .map_err(|error| match error {
-                ControlError::NotSupported => ServiceError::NoPanTilt {
-                    id: self.id.to_string(),
-                },
-                ControlError::Rejected(error) => ServiceError::from_vision(error, "pose"),
-                ControlError::Failed(reason) => ServiceError::CameraUnavailable {
-                    id: self.id.to_string(),
-                    reason,
-                },
-            })
+        let result = self
+            .command(|reply| Command::SetPanTilt(pose, reply))
+            .await?;
+        result.map_err(|error| self.control_error(error, None, "pose"))
     }
 
     /// Changes a synthetic camera's illumination; answers the first sequence that shows it.
     pub async fn set_illumination(&self, illumination: Illumination) -> Result<u64, ServiceError> {
-        self.command(|reply| Command::SetIllumination(illumination, reply))
-            .await?
-            .map_err(|error| match error {
-                ControlError::NotSupported => ServiceError::NotSynthetic {
-                    id: self.id.to_string(),
-                    what: "an adjustable illumination",
-                },
-                ControlError::Rejected(error) => ServiceError::from_vision(error, "illumination"),
-                ControlError::Failed(reason) => ServiceError::CameraUnavailable {
-                    id: self.id.to_string(),
-                    reason,
-                },
-            })
+        let result = self
+            .command(|reply| Command::SetIllumination(illumination, reply))
+            .await?;
+        result.map_err(|error| {
+            self.control_error(error, Some("an adjustable illumination"), "illumination")
+        })
     }
 
     pub async fn scene_truth(&self) -> Result<SceneTruth, ServiceError> {
-        self.command(Command::SceneTruth)
-            .await?
-            .map_err(|error| match error {
-                ControlError::NotSupported => ServiceError::NotSynthetic {
-                    id: self.id.to_string(),
-                    what: "ground truth",
-                },
-                ControlError::Rejected(error) => ServiceError::from_vision(error, ""),
-                ControlError::Failed(reason) => ServiceError::CameraUnavailable {
-                    id: self.id.to_string(),
-                    reason,
-                },
-            })
+        let result = self.command(Command::SceneTruth).await?;
+        result.map_err(|error| self.control_error(error, Some("ground truth"), ""))
+    }
+
+    /// Maps a driver's refusal: unsupported controls are a precondition (no head, or
+    /// `synthetic_only` for simulation controls), rejected values point at `field_prefix`.
+    fn control_error(
+        &self,
+        error: ControlError,
+        synthetic_only: Option<&'static str>,
+        field_prefix: &str,
+    ) -> ServiceError {
+        let id = self.id.to_string();
+        match (error, synthetic_only) {
+            (ControlError::NotSupported, None) => ServiceError::NoPanTilt { id },
+            (ControlError::NotSupported, Some(what)) => ServiceError::NotSynthetic { id, what },
+            (ControlError::Rejected(error), _) => ServiceError::from_vision(error, field_prefix),
+            (ControlError::Failed(reason), _) => ServiceError::CameraUnavailable { id, reason },
+        }
     }
 }
 

@@ -235,42 +235,23 @@ async fn http_refuses_bad_json_unknown_fields_wrong_types_and_unknown_routes() {
         "pose.pan_deg",
     )
     .await;
-    check(
-        http.get(server.http("/v1/cameras/bumblebee/frame.png?colour=red"))
-            .send()
-            .await
-            .unwrap(),
-        400,
-        "",
-    )
-    .await;
-    check(
-        http.get(server.http("/v1/cameras/bumblebee/frame.jpg?quality=500"))
-            .send()
-            .await
-            .unwrap(),
-        400,
-        "jpeg_quality",
-    )
-    .await;
-    check(
-        http.get(server.http("/v1/cameras/nope/frame.png"))
-            .send()
-            .await
-            .unwrap(),
-        404,
-        "",
-    )
-    .await;
-    check(
-        http.get(server.http("/v2/everything"))
-            .send()
-            .await
-            .unwrap(),
-        404,
-        "",
-    )
-    .await;
+    for (path, status, field) in [
+        ("/v1/cameras/bumblebee/frame.png?colour=red", 400, ""),
+        (
+            "/v1/cameras/bumblebee/frame.jpg?quality=500",
+            400,
+            "jpeg_quality",
+        ),
+        ("/v1/cameras/nope/frame.png", 404, ""),
+        ("/v2/everything", 404, ""),
+    ] {
+        check(
+            http.get(server.http(path)).send().await.unwrap(),
+            status,
+            field,
+        )
+        .await;
+    }
     let pose: serde_json::Value = http
         .get(server.http("/v1/cameras/bumblebee/pan-tilt"))
         .send()
