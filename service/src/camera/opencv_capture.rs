@@ -35,6 +35,13 @@ impl OpencvDriver {
         }
     }
 
+    fn read_into(&mut self, frame: &mut Mat) -> Result<bool, String> {
+        let capture = self.capture.as_mut().ok_or("device not open")?;
+        capture
+            .read(frame)
+            .map_err(|error| format!("read failed: {error}"))
+    }
+
     fn open_source(&self) -> opencv::Result<VideoCapture> {
         // A bare number is a device index, as in OpenCV's own tools.
         match self.config.source.trim().parse::<i32>() {
@@ -85,17 +92,22 @@ impl CameraDriver for OpencvDriver {
     }
 
     fn capture(&mut self) -> Result<Capture, String> {
-        let capture = self.capture.as_mut().ok_or("device not open")?;
         let mut frame = Mat::default();
-        let got_frame = capture
-            .read(&mut frame)
-            .map_err(|error| format!("read failed: {error}"))?;
+        let mut got_frame = self.read_into(&mut frame)?;
+        // A recorded video file loops, like the files driver: reopen it at its end (seeking
+        // back is not supported by every backend).
+        if !got_frame && std::path::Path::new(&self.config.source).is_file() {
+            self.close();
+            self.open()?;
+            got_frame = self.read_into(&mut frame)?;
+        }
         if !got_frame || frame.empty() {
             return Err(format!(
                 "'{}' delivered no frame (unplugged, or end of stream)",
                 self.config.source
             ));
         }
+        let capture = self.capture.as_mut().ok_or("device not open")?;
         if frame.channels() == 1 {
             let mut bgr = Mat::default();
             opencv::imgproc::cvt_color(&frame, &mut bgr, opencv::imgproc::COLOR_GRAY2BGR, 0)

@@ -258,3 +258,86 @@ async fn a_camera_that_never_opens_answers_unavailable_and_deadlines_are_honoure
     );
     server.stop().await;
 }
+
+#[tokio::test]
+async fn an_opencv_video_source_streams_and_loops() {
+    use opencv::prelude::*;
+    use opencv::videoio::{VideoWriter, VideoWriterTrait};
+    let folder = tempfile::tempdir().unwrap();
+    let video = folder.path().join("cell.avi");
+    {
+        let fourcc = VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
+        let mut writer = VideoWriter::new(
+            video.to_str().unwrap(),
+            fourcc,
+            10.0,
+            opencv::core::Size::new(160, 120),
+            true,
+        )
+        .unwrap();
+        assert!(
+            writer.is_opened().unwrap(),
+            "OpenCV's built-in MJPEG writer"
+        );
+        for shade in [40.0, 120.0, 200.0] {
+            let image =
+                Mat::new_rows_cols_with_default(120, 160, CV_8UC3, Scalar::all(shade)).unwrap();
+            writer.write(&image).unwrap();
+        }
+        writer.release().unwrap();
+    }
+    let mut camera = CameraConfig {
+        opencv: Some(OpencvCameraConfig {
+            source: video.to_str().unwrap().to_owned(),
+            width: None,
+            height: None,
+        }),
+        synthetic: None,
+        ..synthetic_camera("video")
+    };
+    camera.frame_rate_hz = 30.0;
+    let server = TestServer::start(config_with(vec![camera])).await;
+    let client = server.client().await;
+    server.wait_ready().await;
+    let info = client.list_cameras().await.unwrap().cameras.remove(0);
+    assert_eq!(
+        (
+            info.driver.as_str(),
+            info.width,
+            info.height,
+            info.eyes.len()
+        ),
+        ("opencv", 160, 120, 1)
+    );
+    let first = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "video".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    // Three frames in the file; frame 7 exists only if the video loops.
+    let later = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "video".into(),
+            after_sequence: first.sequence + 6,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    assert!(later.sequence > first.sequence + 6);
+    let health = client
+        .list_cameras()
+        .await
+        .unwrap()
+        .cameras
+        .remove(0)
+        .health
+        .unwrap();
+    assert_eq!(
+        health.reconnect_attempts, 0,
+        "looping is not a failure: {health:?}"
+    );
+    assert!(health.last_error.is_empty(), "{health:?}");
+    server.stop().await;
+}
