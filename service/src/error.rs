@@ -187,6 +187,14 @@ impl ServiceError {
                 };
                 Self::invalid(field, format!("{value} is out of range: {allowed}"))
             }
+            error @ VisionError::RoiOutOfBounds { .. } => {
+                let field = if field_prefix.is_empty() {
+                    "roi".to_owned()
+                } else {
+                    format!("{field_prefix}.roi")
+                };
+                Self::invalid(field, error.to_string())
+            }
             VisionError::UnsupportedImage { reason } => Self::invalid(field_prefix, reason),
             VisionError::OpenCv(error) => Self::Internal(format!("opencv: {error}")),
         }

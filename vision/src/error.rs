@@ -11,6 +11,18 @@ pub enum VisionError {
         value: f64,
         allowed: String,
     },
+    /// A region of interest that is empty or reaches outside the image.
+    #[error(
+        "roi {x},{y} {width}x{height} is not inside the {image_width}x{image_height} image (and must not be empty)"
+    )]
+    RoiOutOfBounds {
+        x: i32,
+        y: i32,
+        width: i32,
+        height: i32,
+        image_width: i32,
+        image_height: i32,
+    },
     /// An image does not have the layout a function needs.
     #[error("unsupported image: {reason}")]
     UnsupportedImage { reason: String },

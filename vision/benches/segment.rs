@@ -1,0 +1,132 @@
+//! The uncertainty sweep: the fast exact sweep against the obvious 180-mask OpenCV loop, and
+//! against one cvtColor of the same ROI, on a 1024x768 synthetic frame (the whole image as ROI).
+//! Prints the ratios; the counts of both sweeps are checked to be identical before timing.
+
+#![allow(
+    clippy::expect_used,
+    reason = "a benchmark stops at the first broken step"
+)]
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group};
+use opencv::core::{Mat, Rect};
+use opencv::imgproc;
+use rovis_vision::segment::naive::sweep_opencv_loop;
+use rovis_vision::segment::{ChromaThresholds, DEFAULT_WIDTH, HueStatistics, hue_plane};
+use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
+
+const ROI: Rect = Rect {
+    x: 0,
+    y: 0,
+    width: 1024,
+    height: 768,
+};
+
+fn frame() -> Mat {
+    let mut camera = SyntheticStereoCamera::new(
+        StereoRig::default(),
+        Illumination::OFFICE,
+        PanTilt {
+            pan_deg: 0.0,
+            tilt_deg: 15.0,
+        },
+        9,
+    )
+    .expect("camera");
+    camera.render(1).expect("render").left
+}
+
+/// What ROVIS does per request: colour conversion, mask, one pass, the whole curve.
+fn fast_sweep(frame: &Mat) -> Vec<(u32, u32)> {
+    let statistics =
+        HueStatistics::from_image(frame, ROI, ChromaThresholds::default(), DEFAULT_WIDTH)
+            .expect("statistics");
+    statistics
+        .curve(DEFAULT_WIDTH)
+        .expect("curve")
+        .points
+        .iter()
+        .map(|point| (point.segmented, point.interior))
+        .collect()
+}
+
+/// The obvious way: the same conversion, then 180 masks thresholded, eroded and counted.
+fn opencv_loop(frame: &Mat) -> Vec<(u32, u32)> {
+    let plane = hue_plane(frame, ROI, ChromaThresholds::default()).expect("plane");
+    sweep_opencv_loop(&plane, DEFAULT_WIDTH).expect("loop")
+}
+
+fn colour_conversion(frame: &Mat) -> Mat {
+    let mut hsv = Mat::default();
+    imgproc::cvt_color(
+        &Mat::roi(frame, ROI).expect("roi"),
+        &mut hsv,
+        imgproc::COLOR_BGR2HSV,
+        0,
+    )
+    .expect("cvtColor");
+    hsv
+}
+
+fn benchmarks(criterion: &mut Criterion) {
+    let frame = frame();
+    assert_eq!(fast_sweep(&frame), opencv_loop(&frame), "identical counts");
+    let size = format!("{}x{}", ROI.width, ROI.height);
+    let mut group = criterion.benchmark_group("uncertainty_sweep_w20");
+    group.throughput(Throughput::Elements((ROI.width * ROI.height) as u64));
+    group.bench_function(BenchmarkId::new("rovis", &size), |bencher| {
+        bencher.iter(|| black_box(fast_sweep(&frame)))
+    });
+    group.bench_function(BenchmarkId::new("naive_opencv", &size), |bencher| {
+        bencher.iter(|| black_box(opencv_loop(&frame)))
+    });
+    group.bench_function(BenchmarkId::new("cvtcolor_only", &size), |bencher| {
+        bencher.iter(|| black_box(colour_conversion(&frame)))
+    });
+    group.finish();
+}
+
+fn median(runs: usize, mut work: impl FnMut()) -> Duration {
+    let mut times: Vec<Duration> = (0..runs)
+        .map(|_| {
+            let started = Instant::now();
+            work();
+            started.elapsed()
+        })
+        .collect();
+    times.sort();
+    times[runs / 2]
+}
+
+fn summary() {
+    let frame = frame();
+    let fast = median(31, || {
+        black_box(fast_sweep(&frame));
+    });
+    let naive = median(7, || {
+        black_box(opencv_loop(&frame));
+    });
+    let conversion = median(31, || {
+        black_box(colour_conversion(&frame));
+    });
+    println!(
+        "summary: sweep 1024x768 w=20: rovis {:.2} ms, naive OpenCV 180-mask loop {:.1} ms (ratio {:.0}x), cvtColor alone {:.2} ms (sweep = {:.1}x cvtColor)",
+        fast.as_secs_f64() * 1e3,
+        naive.as_secs_f64() * 1e3,
+        naive.as_secs_f64() / fast.as_secs_f64(),
+        conversion.as_secs_f64() * 1e3,
+        fast.as_secs_f64() / conversion.as_secs_f64()
+    );
+}
+
+criterion_group!(benches, benchmarks);
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+    if std::env::args().any(|argument| argument == "--bench") {
+        summary();
+    }
+}

@@ -1,0 +1,46 @@
+//! ROVIS closed-loop hue segmentation (Grigorescu, Ristić-Durrant, Gräser 2009).
+//!
+//! Objects of uniform but unknown colour are found by sweeping the hue threshold interval
+//! [i, i+w] over the hue circle and measuring, for each increment i, how "object-like" the
+//! segmented region is with the uncertainty I = -log2(p8), p8 = interior / segmented, where a
+//! segmented pixel is interior when all 8 neighbours are segmented too. Minima of I(i) are
+//! object intervals. The definitions, exactly:
+//!
+//! - hue: OpenCV `COLOR_BGR2HSV` on 8-bit BGR, 0..179, circular; a pixel is chromatic when
+//!   S >= s_min and V >= v_min; achromatic pixels are never segmented;
+//! - at increment i and width w a chromatic pixel is segmented when (h - i) mod 180 <= w;
+//! - neighbours outside the ROI count as not segmented;
+//! - increments with no segmented or no interior pixel have no uncertainty: they hold no object.
+
+mod hue;
+mod minima;
+pub mod naive;
+mod sweep;
+
+pub use hue::{ChromaThresholds, HuePlane, check_roi, hue_plane};
+pub use minima::{MinimaParams, UncertaintyMinimum, find_minima, hue_distance};
+pub use sweep::{CurvePoint, HueStatistics, UncertaintyCurve, check_width};
+
+#[cfg(test)]
+mod tests;
+
+/// Number of hue steps on OpenCV's 8-bit hue circle.
+pub const HUE_STEPS: usize = 180;
+/// The interval width of the ROVIS paper's experiments.
+pub const DEFAULT_WIDTH: u8 = 20;
+/// Widest interval allowed: 179 already covers the whole circle.
+pub const MAX_WIDTH: u8 = 179;
+
+/// p8 and I for counts, eq. (2) of the ROVIS paper; `None` where the paper's I(0) = 0 would
+/// make an empty or interior-less region look perfect.
+pub fn uncertainty(segmented: u32, interior: u32) -> Option<f64> {
+    if segmented == 0 || interior == 0 {
+        return None;
+    }
+    Some(-(f64::from(interior) / f64::from(segmented)).log2())
+}
+
+/// The OpenCV hue increments of an interval [start, start+width], wrapping past 179.
+pub fn interval_contains(start: u8, width: u8, hue: u8) -> bool {
+    (i32::from(hue) - i32::from(start)).rem_euclid(HUE_STEPS as i32) <= i32::from(width)
+}

@@ -1,0 +1,484 @@
+//! The fast, exact uncertainty sweep: every increment and every width up to a maximum from
+//! one pass over the ROI.
+//!
+//! A pixel is interior at increment i exactly when the 9 hues of its 3x3 neighbourhood (all
+//! chromatic, all inside the ROI) lie in the interval [i, i+w]. Sort those hues around the
+//! circle; each gap between circularly consecutive hues leaves a covering arc that starts at
+//! the hue after the gap (a) and has length L = 180 - gap. The interval contains the
+//! neighbourhood via that arc exactly for i in [a - (w - L), a], and the ranges of different
+//! arcs are disjoint. So a histogram H[L][a] over all pixels' arcs gives every interior count:
+//! interior(i, w) = sum over L <= w, d in 0..=w-L of H[L][i + d].
+//!
+//! For widths below 90 only the shortest arc can fit (two arcs of length <= w < 90 would need
+//! gaps summing to more than 180), and it is found from the 3x3 minimum and maximum of hue,
+//! taken once as is and once with hue shifted by 90 for neighbourhoods that straddle 0. Wider
+//! intervals enumerate each pixel's arcs directly.
+
+use opencv::core::{BORDER_CONSTANT, CV_8UC3, Mat, Point, Rect, Scalar, Size};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::{ChromaThresholds, HUE_STEPS, HuePlane, MAX_WIDTH, check_roi, hue_plane, uncertainty};
+use crate::VisionError;
+
+/// Below this maximum width the min/max shortcut is exact (see the module docs).
+const SHORTCUT_WIDTH_LIMIT: u8 = 90;
+
+/// Counts at one increment of a sweep.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurvePoint {
+    pub increment: u8,
+    pub segmented: u32,
+    pub interior: u32,
+    /// I = -log2(interior / segmented); `None` when the increment holds no object.
+    pub uncertainty: Option<f64>,
+}
+
+/// I(i) for all 180 increments at one width.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UncertaintyCurve {
+    pub width: u8,
+    pub points: Vec<CurvePoint>,
+}
+
+/// The histograms from which every (increment, width) count follows.
+#[derive(Debug, Clone)]
+pub struct HueStatistics {
+    max_width: u8,
+    /// Chromatic pixels per hue.
+    hue_histogram: [u32; HUE_STEPS],
+    /// Prefix sums of `hue_histogram` over two turns, for circular window sums.
+    hue_prefix: Vec<u32>,
+    /// Per arc length L (0..=max_width): prefix sums over two turns of the arc-start histogram.
+    arc_prefix: Vec<Vec<u32>>,
+}
+
+fn prefix_over_two_turns(histogram: &[u32; HUE_STEPS]) -> Vec<u32> {
+    let mut prefix = Vec::with_capacity(2 * HUE_STEPS + 1);
+    prefix.push(0);
+    let mut total = 0u32;
+    for index in 0..2 * HUE_STEPS {
+        total += histogram[index % HUE_STEPS];
+        prefix.push(total);
+    }
+    prefix
+}
+
+/// Sum of `histogram[start..start + length]` (circular) from its two-turn prefix sums.
+fn circular_window(prefix: &[u32], start: usize, length: usize) -> u32 {
+    prefix[start + length] - prefix[start]
+}
+
+impl HueStatistics {
+    /// Colour conversion of the ROI and one pass over it: counts for every increment and every
+    /// width up to `max_width`. The way requests use it.
+    pub fn from_image(
+        image: &Mat,
+        roi: Rect,
+        thresholds: ChromaThresholds,
+        max_width: u8,
+    ) -> Result<Self, VisionError> {
+        check_width(max_width)?;
+        if max_width >= SHORTCUT_WIDTH_LIMIT {
+            return Self::from_plane(&hue_plane(image, roi, thresholds)?, max_width);
+        }
+        if image.typ() != CV_8UC3 {
+            return Err(VisionError::UnsupportedImage {
+                reason: format!("expected 8-bit BGR (CV_8UC3), got type {}", image.typ()),
+            });
+        }
+        check_roi(roi, image.cols(), image.rows())?;
+        let mut hsv = Mat::default();
+        imgproc::cvt_color(&Mat::roi(image, roi)?, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
+        let columns = roi.width as usize;
+        let mut counter = ArcCounter::new(columns, max_width);
+        let (mut hue, mut valid) = (vec![0u8; columns], vec![0u8; columns]);
+        for row in hsv.data_bytes()?.chunks_exact(3 * columns) {
+            for ((pixel, hue), valid) in row
+                .chunks_exact(3)
+                .zip(hue.iter_mut())
+                .zip(valid.iter_mut())
+            {
+                *hue = pixel[0];
+                *valid = u8::from(pixel[1] >= thresholds.s_min && pixel[2] >= thresholds.v_min);
+            }
+            counter.push_row(&hue, &valid);
+        }
+        Ok(counter.finish())
+    }
+
+    /// The same from a hue plane (any width; widths from 90 on enumerate every arc).
+    pub fn from_plane(plane: &HuePlane, max_width: u8) -> Result<Self, VisionError> {
+        check_width(max_width)?;
+        let columns = plane.hue.cols().max(0) as usize;
+        let hue = plane.hue.data_bytes()?;
+        let chromatic = plane.chromatic.data_bytes()?;
+        if max_width < SHORTCUT_WIDTH_LIMIT {
+            let mut counter = ArcCounter::new(columns, max_width);
+            let mut valid = vec![0u8; columns];
+            for (hue_row, mask_row) in hue
+                .chunks_exact(columns.max(1))
+                .zip(chromatic.chunks_exact(columns.max(1)))
+            {
+                for (valid, mask) in valid.iter_mut().zip(mask_row) {
+                    *valid = u8::from(*mask != 0);
+                }
+                counter.push_row(hue_row, &valid);
+            }
+            return Ok(counter.finish());
+        }
+        let mut hue_histogram = [0u32; HUE_STEPS];
+        for (value, mask) in hue.iter().zip(chromatic) {
+            if *mask != 0 {
+                hue_histogram[usize::from(*value) % HUE_STEPS] += 1;
+            }
+        }
+        let mut arcs = vec![[0u32; HUE_STEPS]; usize::from(max_width) + 1];
+        count_all_arcs(plane, max_width, &mut arcs)?;
+        Ok(Self::from_histograms(max_width, hue_histogram, &arcs))
+    }
+
+    fn from_histograms(
+        max_width: u8,
+        hue_histogram: [u32; HUE_STEPS],
+        arcs: &[[u32; HUE_STEPS]],
+    ) -> Self {
+        Self {
+            max_width,
+            hue_prefix: prefix_over_two_turns(&hue_histogram),
+            hue_histogram,
+            arc_prefix: arcs.iter().map(prefix_over_two_turns).collect(),
+        }
+    }
+
+    pub fn max_width(&self) -> u8 {
+        self.max_width
+    }
+
+    /// Chromatic pixels per hue.
+    pub fn hue_histogram(&self) -> &[u32; HUE_STEPS] {
+        &self.hue_histogram
+    }
+
+    /// Segmented pixels at increment `increment` and width `width`.
+    pub fn segmented(&self, increment: u8, width: u8) -> u32 {
+        circular_window(
+            &self.hue_prefix,
+            usize::from(increment) % HUE_STEPS,
+            usize::from(width) + 1,
+        )
+    }
+
+    /// Interior pixels at increment `increment` and width `width` (`width <= max_width`).
+    pub fn interior(&self, increment: u8, width: u8) -> u32 {
+        let start = usize::from(increment) % HUE_STEPS;
+        (0..=usize::from(width.min(self.max_width)))
+            .map(|length| {
+                circular_window(
+                    &self.arc_prefix[length],
+                    start,
+                    usize::from(width) - length + 1,
+                )
+            })
+            .sum()
+    }
+
+    /// The uncertainty curve at `width` (1..=max_width).
+    pub fn curve(&self, width: u8) -> Result<UncertaintyCurve, VisionError> {
+        check_width(width)?;
+        if width > self.max_width {
+            return Err(VisionError::out_of_range(
+                "width",
+                f64::from(width),
+                format!("1 to {} for these statistics", self.max_width),
+            ));
+        }
+        let points = (0..HUE_STEPS as u8)
+            .map(|increment| {
+                let segmented = self.segmented(increment, width);
+                let interior = self.interior(increment, width);
+                CurvePoint {
+                    increment,
+                    segmented,
+                    interior,
+                    uncertainty: uncertainty(segmented, interior),
+                }
+            })
+            .collect();
+        Ok(UncertaintyCurve { width, points })
+    }
+}
+
+/// Refuses widths outside 1..=179.
+pub fn check_width(width: u8) -> Result<(), VisionError> {
+    if (1..=MAX_WIDTH).contains(&width) {
+        Ok(())
+    } else {
+        Err(VisionError::out_of_range(
+            "width",
+            f64::from(width),
+            format!("1 to {MAX_WIDTH} hue steps"),
+        ))
+    }
+}
+
+/// Hue shifted by half a turn, so that neighbourhoods straddling 0 become contiguous.
+/// Branch-free so that the row loop vectorises.
+fn shift_half_turn(hue: u8) -> u8 {
+    let wraps = u8::from(hue >= 90);
+    hue.wrapping_add(90).wrapping_sub(wraps.wrapping_mul(180))
+}
+
+/// `output[k] = combine(input[k], input[k + 1], input[k + 2])`, written over equal-length
+/// slices so that the compiler drops bounds checks and vectorises.
+fn three_way(output: &mut [u8], input: &[u8], combine: impl Fn(u8, u8) -> u8) {
+    let length = output.len();
+    let (left, middle, right) = (
+        &input[..length],
+        &input[1..length + 1],
+        &input[2..length + 2],
+    );
+    for (((out, a), b), c) in output.iter_mut().zip(left).zip(middle).zip(right) {
+        *out = combine(combine(*a, *b), *c);
+    }
+}
+
+/// Row-wise horizontal 3-neighbourhood of one image row: min and max of hue and shifted hue,
+/// and whether all three pixels are chromatic (0 at the ROI's left and right edges).
+#[derive(Debug, Clone)]
+struct RowWindow {
+    minimum: Vec<u8>,
+    maximum: Vec<u8>,
+    shifted_minimum: Vec<u8>,
+    shifted_maximum: Vec<u8>,
+    valid: Vec<u8>,
+}
+
+impl RowWindow {
+    fn new(columns: usize) -> Self {
+        Self {
+            minimum: vec![0; columns],
+            maximum: vec![0; columns],
+            shifted_minimum: vec![0; columns],
+            shifted_maximum: vec![0; columns],
+            valid: vec![0; columns],
+        }
+    }
+}
+
+/// The widths-below-90 sweep as a stream of rows, with three rows of state: the 3x3 minimum
+/// and maximum of hue (plain and shifted) are taken separably, and each pixel whose whole
+/// neighbourhood is chromatic and inside the ROI adds its shortest covering arc.
+#[derive(Debug)]
+struct ArcCounter {
+    columns: usize,
+    max_width: u8,
+    shifted: Vec<u8>,
+    windows: [RowWindow; 3],
+    /// The 3x3 results of the middle row.
+    vertical: RowWindow,
+    rows_seen: usize,
+    /// Four lanes, summed at the end.
+    hue_histogram: [[u32; 256]; 4],
+    /// Arc histograms H[L][a], in four lanes like the hue histogram.
+    arcs: [Vec<[u32; HUE_STEPS]>; 4],
+}
+
+impl ArcCounter {
+    fn new(columns: usize, max_width: u8) -> Self {
+        Self {
+            columns,
+            max_width,
+            shifted: vec![0; columns],
+            windows: [
+                RowWindow::new(columns),
+                RowWindow::new(columns),
+                RowWindow::new(columns),
+            ],
+            vertical: RowWindow::new(columns),
+            rows_seen: 0,
+            hue_histogram: [[0; 256]; 4],
+            arcs: std::array::from_fn(|_| vec![[0; HUE_STEPS]; usize::from(max_width) + 1]),
+        }
+    }
+
+    /// Adds one row: `hue` in 0..179, `valid` 1 for chromatic pixels, 0 otherwise.
+    fn push_row(&mut self, hue: &[u8], valid: &[u8]) {
+        let columns = self.columns;
+        // The oldest window becomes the newest row's.
+        self.windows.rotate_left(1);
+        self.rows_seen += 1;
+        let window = &mut self.windows[2];
+        window.valid.fill(0);
+        let any_chromatic = valid.iter().fold(0, |any, ok| any | ok) != 0;
+        if any_chromatic {
+            // Four interleaved histograms: runs of equal hue would otherwise serialise on one counter.
+            for (lane, (value, ok)) in hue.iter().zip(valid).enumerate() {
+                if *ok != 0 {
+                    self.hue_histogram[lane & 3][usize::from(*value)] += 1;
+                }
+            }
+            for (shifted, value) in self.shifted.iter_mut().zip(hue) {
+                *shifted = shift_half_turn(*value);
+            }
+        }
+        if any_chromatic && columns >= 3 {
+            let inner = 1..columns - 1;
+            three_way(&mut window.minimum[inner.clone()], hue, u8::min);
+            three_way(&mut window.maximum[inner.clone()], hue, u8::max);
+            three_way(
+                &mut window.shifted_minimum[inner.clone()],
+                &self.shifted,
+                u8::min,
+            );
+            three_way(
+                &mut window.shifted_maximum[inner.clone()],
+                &self.shifted,
+                u8::max,
+            );
+            three_way(&mut window.valid[inner], valid, |a, b| a & b);
+        }
+        if self.rows_seen >= 3 {
+            self.count_middle_row();
+        }
+    }
+
+    /// Counts the arcs of the middle one of the three rows held.
+    fn count_middle_row(&mut self) {
+        let [above, middle, below] = &self.windows;
+        let columns = self.columns;
+        let vertical =
+            |output: &mut Vec<u8>, pick: fn(&RowWindow) -> &Vec<u8>, combine: fn(u8, u8) -> u8| {
+                let (a, b, c) = (
+                    &pick(above)[..columns],
+                    &pick(middle)[..columns],
+                    &pick(below)[..columns],
+                );
+                for (((out, a), b), c) in output[..columns].iter_mut().zip(a).zip(b).zip(c) {
+                    *out = combine(combine(*a, *b), *c);
+                }
+            };
+        let buffers = &mut self.vertical;
+        vertical(&mut buffers.valid, |window| &window.valid, |a, b| a & b);
+        if buffers.valid.iter().fold(0, |any, ok| any | ok) == 0 {
+            return;
+        }
+        vertical(&mut buffers.minimum, |window| &window.minimum, u8::min);
+        vertical(&mut buffers.maximum, |window| &window.maximum, u8::max);
+        vertical(
+            &mut buffers.shifted_minimum,
+            |window| &window.shifted_minimum,
+            u8::min,
+        );
+        vertical(
+            &mut buffers.shifted_maximum,
+            |window| &window.shifted_maximum,
+            u8::max,
+        );
+        let max_width = self.max_width;
+        // Eligible pixels are usually few: skip eight at a time.
+        for (chunk_index, chunk) in buffers.valid[..columns].chunks(8).enumerate() {
+            if chunk.iter().fold(0, |any, ok| any | ok) == 0 {
+                continue;
+            }
+            for (offset, ok) in chunk.iter().enumerate() {
+                if *ok == 0 {
+                    continue;
+                }
+                let column = chunk_index * 8 + offset;
+                let arcs = &mut self.arcs[offset & 3];
+                let (minimum, maximum) = (buffers.minimum[column], buffers.maximum[column]);
+                let length = maximum - minimum;
+                if length <= max_width {
+                    arcs[usize::from(length)][usize::from(minimum)] += 1;
+                    continue;
+                }
+                let (shifted_minimum, shifted_maximum) = (
+                    buffers.shifted_minimum[column],
+                    buffers.shifted_maximum[column],
+                );
+                let shifted_length = shifted_maximum - shifted_minimum;
+                if shifted_length <= max_width {
+                    let start = (usize::from(shifted_minimum) + 90) % HUE_STEPS;
+                    arcs[usize::from(shifted_length)][start] += 1;
+                }
+            }
+        }
+    }
+
+    fn finish(self) -> HueStatistics {
+        let mut hue_histogram = [0u32; HUE_STEPS];
+        for lane in &self.hue_histogram {
+            for (value, count) in lane.iter().enumerate() {
+                hue_histogram[value % HUE_STEPS] += count;
+            }
+        }
+        let [mut arcs, others @ ..] = self.arcs;
+        for lane in others {
+            for (total, counts) in arcs.iter_mut().zip(lane) {
+                for (total, count) in total.iter_mut().zip(counts) {
+                    *total += count;
+                }
+            }
+        }
+        HueStatistics::from_histograms(self.max_width, hue_histogram, &arcs)
+    }
+}
+
+/// 3x3 erosion with everything outside the image counting as 0.
+fn erode_with_empty_border(mask: &Mat) -> Result<Mat, VisionError> {
+    let kernel =
+        imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(3, 3), Point::new(-1, -1))?;
+    let mut eroded = Mat::default();
+    imgproc::erode(
+        mask,
+        &mut eroded,
+        &kernel,
+        Point::new(-1, -1),
+        1,
+        BORDER_CONSTANT,
+        Scalar::all(0.0),
+    )?;
+    Ok(eroded)
+}
+
+/// Any width: every covering arc of each eligible pixel's neighbourhood.
+fn count_all_arcs(
+    plane: &HuePlane,
+    max_width: u8,
+    arcs: &mut [[u32; HUE_STEPS]],
+) -> Result<(), VisionError> {
+    let (rows, columns) = (plane.hue.rows() as usize, plane.hue.cols() as usize);
+    let hue = plane.hue.data_bytes()?;
+    // A pixel can be interior only if it and its 8 neighbours are chromatic and in the ROI.
+    let eligible = erode_with_empty_border(&plane.chromatic)?;
+    let eligible = eligible.data_bytes()?;
+    let mut hues = [0u8; 9];
+    for row in 1..rows.saturating_sub(1) {
+        for column in 1..columns.saturating_sub(1) {
+            if eligible[row * columns + column] == 0 {
+                continue;
+            }
+            let mut count = 0;
+            for neighbour_row in row - 1..=row + 1 {
+                for neighbour_column in column - 1..=column + 1 {
+                    hues[count] = hue[neighbour_row * columns + neighbour_column];
+                    count += 1;
+                }
+            }
+            hues.sort_unstable();
+            let mut distinct = hues.to_vec();
+            distinct.dedup();
+            for (index, start) in distinct.iter().enumerate() {
+                // The arc starting at `start` runs forward to the hue before it, circularly.
+                let end = distinct[(index + distinct.len() - 1) % distinct.len()];
+                let length =
+                    (i32::from(end) - i32::from(*start)).rem_euclid(HUE_STEPS as i32) as usize;
+                if length <= usize::from(max_width) {
+                    arcs[length][usize::from(*start)] += 1;
+                }
+            }
+        }
+    }
+    Ok(())
+}
