@@ -20,7 +20,8 @@ use opencv::prelude::*;
 use rand::{Rng, SeedableRng};
 use rovis_vision::sim::sensor::{FULL_WELL_ELECTRONS, GAMMA, READ_NOISE_ELECTRONS, Sensor};
 use rovis_vision::sim::{
-    FULL_SCALE_LUX, Illumination, PanTilt, StereoRig, SyntheticStereoCamera, illuminant_gains,
+    FULL_SCALE_LUX, Illumination, PanTilt, StereoRig, SyntheticStereoCamera, auto_white_balance,
+    illuminant_gains,
 };
 
 const WIDTH: i32 = 1024;
@@ -57,6 +58,10 @@ fn reflectance() -> Mat {
 fn gains() -> Vector3<f64> {
     illuminant_gains(Illumination::OFFICE.color_temperature_k)
         * (Illumination::OFFICE.illuminance_lux / FULL_SCALE_LUX)
+}
+
+fn white_balance() -> Vector3<f64> {
+    auto_white_balance(Illumination::OFFICE.color_temperature_k)
 }
 
 /// The straightforward OpenCV sensor model: one whole-image operation per step.
@@ -106,8 +111,20 @@ fn naive_opencv_expose(
     core::multiply(&sigma, &noise, &mut scaled_noise, 1.0, -1)?;
     let mut noisy = Mat::default();
     core::scale_add(&scaled_noise, 1.0, &electrons, &mut noisy)?;
+    let balance = white_balance();
     let mut normalised = Mat::default();
-    noisy.convert_to(&mut normalised, CV_32FC3, 1.0 / full_well, 0.0)?;
+    core::multiply(
+        &noisy,
+        &Scalar::new(
+            balance.x / full_well,
+            balance.y / full_well,
+            balance.z / full_well,
+            0.0,
+        ),
+        &mut normalised,
+        1.0,
+        -1,
+    )?;
     let mut clipped = Mat::default();
     core::min(&normalised, &Scalar::all(1.0), &mut clipped)?;
     let mut positive = Mat::default();
@@ -130,7 +147,11 @@ fn benchmarks(criterion: &mut Criterion) {
     sensor_group.bench_function(BenchmarkId::new("rovis", &size), |bencher| {
         bencher.iter(|| {
             seed += 1;
-            black_box(sensor.expose(&image, gains, seed).expect("expose"))
+            black_box(
+                sensor
+                    .expose(&image, gains, white_balance(), seed)
+                    .expect("expose"),
+            )
         })
     });
     let mut rng = core::RNG::new(5).expect("rng");
@@ -190,7 +211,11 @@ fn summary() {
     let mut seed = 0;
     let ours = median(31, || {
         seed += 1;
-        black_box(sensor.expose(&image, gains, seed).expect("expose"));
+        black_box(
+            sensor
+                .expose(&image, gains, white_balance(), seed)
+                .expect("expose"),
+        );
     });
     let naive = median(31, || {
         black_box(naive_opencv_expose(&image, gains, &mut rng).expect("naive"));

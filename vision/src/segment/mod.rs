@@ -12,13 +12,19 @@
 //! - neighbours outside the ROI count as not segmented;
 //! - increments with no segmented or no interior pixel have no uncertainty: they hold no object.
 
+mod features;
 mod hue;
 mod minima;
 pub mod naive;
+mod objects;
 mod sweep;
 
+pub use features::{FeaturePoint, feature_points};
 pub use hue::{ChromaThresholds, HuePlane, check_roi, hue_plane};
 pub use minima::{MinimaParams, UncertaintyMinimum, find_minima, hue_distance};
+pub use objects::{
+    DEFAULT_MIN_OBJECT_AREA_PX, SegmentedObject, interval_mask, objects_in_interval,
+};
 pub use sweep::{CurvePoint, HueStatistics, UncertaintyCurve, check_width};
 
 #[cfg(test)]

@@ -15,7 +15,7 @@ use opencv::core::{CV_8UC3, Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-pub use sensor::{FULL_SCALE_LUX, illuminant_gains};
+pub use sensor::{FULL_SCALE_LUX, auto_white_balance, illuminant_gains};
 
 use self::raster::EyePose;
 use self::scene::Scene;
@@ -331,11 +331,13 @@ impl SyntheticStereoCamera {
         };
         let gains = illuminant_gains(self.illumination.color_temperature_k)
             * (self.illumination.illuminance_lux / FULL_SCALE_LUX);
+        let white_balance = auto_white_balance(self.illumination.color_temperature_k);
         let frame_seed = self.seed ^ frame_index.wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let sensor = &self.sensor;
         let (left, right) = std::thread::scope(|scope| {
-            let right = scope.spawn(|| sensor.expose(&cache.right, gains, frame_seed ^ 0x5555));
-            let left = sensor.expose(&cache.left, gains, frame_seed);
+            let right = scope
+                .spawn(|| sensor.expose(&cache.right, gains, white_balance, frame_seed ^ 0x5555));
+            let left = sensor.expose(&cache.left, gains, white_balance, frame_seed);
             (left, right.join())
         });
         let right = right.map_err(|_| VisionError::UnsupportedImage {

@@ -44,6 +44,19 @@ pub fn illuminant_gains(kelvin: f64) -> Vector3<f64> {
     gains / luminance
 }
 
+/// How much of the illuminant's colour cast the camera's auto white balance removes, in log
+/// space: real AWB leaves some warmth under a light bulb, and so does this one.
+const AUTO_WHITE_BALANCE_STRENGTH: f64 = 0.8;
+
+/// Digital gains (B, G, R; green fixed at 1) of the camera's auto white balance under light
+/// of colour temperature `kelvin`: the inverse of the illuminant's cast, to
+/// [`AUTO_WHITE_BALANCE_STRENGTH`]. White stays nearly neutral, so white fridge walls stay
+/// achromatic under a bulb, as they do for a real camera.
+pub fn auto_white_balance(kelvin: f64) -> Vector3<f64> {
+    let cast = illuminant_gains(kelvin);
+    cast.map(|gain| (gain / cast.y).powf(-AUTO_WHITE_BALANCE_STRENGTH))
+}
+
 /// Turns scene reflectance into sensor output. Public for benchmarks and experiments that
 /// want the camera's noise model on images of their own.
 #[derive(Debug, Clone)]
@@ -69,11 +82,14 @@ impl Sensor {
     }
 
     /// Exposes `reflectance` (linear, CV_32FC3) under light of the given per-channel `gains`
-    /// (already scaled by illuminance over full scale), adding seeded shot and read noise.
+    /// (already scaled by illuminance over full scale), adding seeded shot and read noise, then
+    /// applies the digital `white_balance` gains (after the noise, as a camera does, so a
+    /// channel that is weak under the light comes out noisier).
     pub fn expose(
         &self,
         reflectance: &Mat,
         gains: Vector3<f64>,
+        white_balance: Vector3<f64>,
         seed: u64,
     ) -> Result<Mat, VisionError> {
         let mut output = Mat::new_rows_cols_with_default(
@@ -88,14 +104,19 @@ impl Sensor {
         let electrons_per_unit =
             [gains.x as f32, gains.y as f32, gains.z as f32].map(|gain| gain * FULL_WELL_ELECTRONS);
         let read_variance = READ_NOISE_ELECTRONS * READ_NOISE_ELECTRONS;
-        let table_scale = (GAMMA_TABLE_SIZE - 1) as f32 / FULL_WELL_ELECTRONS;
+        let table_scale = [
+            white_balance.x as f32,
+            white_balance.y as f32,
+            white_balance.z as f32,
+        ]
+        .map(|gain| gain * (GAMMA_TABLE_SIZE - 1) as f32 / FULL_WELL_ELECTRONS);
         for (source, target) in input.iter().zip(pixels.iter_mut()) {
             for channel in 0..3 {
                 let electrons = source[channel] * electrons_per_unit[channel];
                 let normal: f32 = StandardNormal.sample(&mut rng);
                 let noisy = electrons + (electrons + read_variance).sqrt() * normal;
-                let index =
-                    (noisy * table_scale).clamp(0.0, (GAMMA_TABLE_SIZE - 1) as f32) as usize;
+                let index = (noisy * table_scale[channel]).clamp(0.0, (GAMMA_TABLE_SIZE - 1) as f32)
+                    as usize;
                 target[channel] = self.gamma_table[index];
             }
         }
@@ -125,7 +146,12 @@ mod tests {
                 .unwrap();
         let statistics = |lux: f64| {
             let image = sensor
-                .expose(&grey, Vector3::repeat(lux / FULL_SCALE_LUX), 7)
+                .expose(
+                    &grey,
+                    Vector3::repeat(lux / FULL_SCALE_LUX),
+                    Vector3::repeat(1.0),
+                    7,
+                )
                 .unwrap();
             let values: Vec<f64> = image
                 .data_bytes()
@@ -151,8 +177,12 @@ mod tests {
         );
         assert_eq!(bright_mean, 255.0);
         // Seeded: the same seed gives the same pixels.
-        let first = sensor.expose(&grey, Vector3::repeat(0.5), 3).unwrap();
-        let second = sensor.expose(&grey, Vector3::repeat(0.5), 3).unwrap();
+        let first = sensor
+            .expose(&grey, Vector3::repeat(0.5), Vector3::repeat(1.0), 3)
+            .unwrap();
+        let second = sensor
+            .expose(&grey, Vector3::repeat(0.5), Vector3::repeat(1.0), 3)
+            .unwrap();
         assert_eq!(first.data_bytes().unwrap(), second.data_bytes().unwrap());
     }
 }

@@ -188,11 +188,21 @@ fn warm_light_shifts_white_towards_orange() {
     let frame = bulb.render(1).unwrap().left;
     // The back wall above the bottles is white.
     let wall = mean_hsv(&frame, Rect::new(500, 150, 20, 10));
+    // Auto white balance leaves a slight warmth: orange-ish, but far from saturated.
+    assert!((5.0..35.0).contains(&wall[0]), "orange hue: {wall:?}");
     assert!(
-        wall[1] > 60.0,
-        "white turns chromatic under a bulb: {wall:?}"
+        wall[1] > 8.0 && wall[1] < 50.0,
+        "a warm cast, not a colour: {wall:?}"
     );
-    assert!((5.0..25.0).contains(&wall[0]), "orange hue: {wall:?}");
+    let mut daylight = camera(NEUTRAL_OFFICE);
+    let neutral = mean_hsv(
+        &daylight.render(1).unwrap().left,
+        Rect::new(500, 150, 20, 10),
+    );
+    assert!(
+        neutral[1] < wall[1],
+        "daylight white is more neutral: {neutral:?} vs {wall:?}"
+    );
 }
 
 #[test]

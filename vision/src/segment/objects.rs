@@ -1,0 +1,121 @@
+//! From a hue interval to objects: the interval's mask, its connected components, and each
+//! component's size, place and shape (log-scaled Hu moments).
+
+use nalgebra::Point2;
+use opencv::core::{self, CV_32S, Mat, Rect, Scalar};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::{HuePlane, interval_contains};
+use crate::VisionError;
+
+/// Components smaller than this are noise: a few hundred pixels is the smallest object (a
+/// meal-tray handle at 1 m covers about 4000 at 1024x768).
+pub const DEFAULT_MIN_OBJECT_AREA_PX: u32 = 150;
+
+/// One connected region of an interval's mask.
+#[derive(Debug, Clone)]
+pub struct SegmentedObject {
+    /// The hue interval [start, start + width].
+    pub start: u8,
+    pub width: u8,
+    pub area_px: u32,
+    /// In image coordinates.
+    pub bbox: Rect,
+    /// Centre of mass in image coordinates (pixel centres on whole numbers).
+    pub centroid: Point2<f64>,
+    /// Hu's seven invariants, log-scaled as -sign(h) log10 |h| so that they are of similar size
+    /// and can be compared with a Euclidean distance.
+    pub hu_moments: [f64; 7],
+    /// 255 on the object, 0 elsewhere; the size of `bbox`.
+    pub mask: Mat,
+}
+
+/// 255 where the plane's pixel is chromatic and its hue lies in [start, start + width].
+pub fn interval_mask(plane: &HuePlane, start: u8, width: u8) -> Result<Mat, VisionError> {
+    let table: Vec<u8> = (0..=255u16)
+        .map(|hue| {
+            if hue < 180 && interval_contains(start, width, hue as u8) {
+                255
+            } else {
+                0
+            }
+        })
+        .collect();
+    let mut in_interval = Mat::default();
+    core::lut(&plane.hue, &Mat::from_slice(&table)?, &mut in_interval)?;
+    let mut mask = Mat::default();
+    core::bitwise_and(&in_interval, &plane.chromatic, &mut mask, &core::no_array())?;
+    Ok(mask)
+}
+
+/// The 8-connected components of the interval's mask with at least `min_area_px` pixels,
+/// largest first.
+pub fn objects_in_interval(
+    plane: &HuePlane,
+    start: u8,
+    width: u8,
+    min_area_px: u32,
+) -> Result<Vec<SegmentedObject>, VisionError> {
+    let mask = interval_mask(plane, start, width)?;
+    let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
+    let count = imgproc::connected_components_with_stats(
+        &mask,
+        &mut labels,
+        &mut stats,
+        &mut centroids,
+        8,
+        CV_32S,
+    )?;
+    let mut objects = Vec::new();
+    for label in 1..count {
+        let area = *stats.at_2d::<i32>(label, imgproc::CC_STAT_AREA)?;
+        if area < min_area_px as i32 {
+            continue;
+        }
+        let local = Rect::new(
+            *stats.at_2d::<i32>(label, imgproc::CC_STAT_LEFT)?,
+            *stats.at_2d::<i32>(label, imgproc::CC_STAT_TOP)?,
+            *stats.at_2d::<i32>(label, imgproc::CC_STAT_WIDTH)?,
+            *stats.at_2d::<i32>(label, imgproc::CC_STAT_HEIGHT)?,
+        );
+        let mut component = Mat::default();
+        core::compare(
+            &Mat::roi(&labels, local)?,
+            &Scalar::all(f64::from(label)),
+            &mut component,
+            core::CMP_EQ,
+        )?;
+        let moments = imgproc::moments(&component, true)?;
+        let mut hu = [0.0; 7];
+        imgproc::hu_moments(moments, &mut hu)?;
+        objects.push(SegmentedObject {
+            start,
+            width,
+            area_px: area as u32,
+            bbox: Rect::new(
+                local.x + plane.roi.x,
+                local.y + plane.roi.y,
+                local.width,
+                local.height,
+            ),
+            centroid: Point2::new(
+                *centroids.at_2d::<f64>(label, 0)? + f64::from(plane.roi.x),
+                *centroids.at_2d::<f64>(label, 1)? + f64::from(plane.roi.y),
+            ),
+            hu_moments: hu.map(log_scale),
+            mask: component,
+        });
+    }
+    objects.sort_by_key(|object| std::cmp::Reverse(object.area_px));
+    Ok(objects)
+}
+
+/// -sign(h) log10 |h|, with 0 for h = 0 (a degenerate shape).
+fn log_scale(value: f64) -> f64 {
+    if value == 0.0 {
+        0.0
+    } else {
+        -value.signum() * value.abs().log10()
+    }
+}
