@@ -2,12 +2,13 @@
 //! and what stereo reconstruction triangulates.
 //!
 //! A bottle seen from slightly above shows the far half of its top opening and the near half
-//! of its base as elliptic ends of the silhouette. The top-neck point is the centre of the
-//! top, so it sits half an ellipse below the silhouette's top: the ellipse's height follows
-//! from the area the rounded end is missing against a square end (for a half ellipse of
-//! semi-axes a and b that is (2 - pi/2) a b), which needs no calibration.
+//! of its base as elliptic ends of the silhouette (or the near half of the top, when the top
+//! is above the camera). The top-neck point is the centre of the top, so it sits half an
+//! ellipse inside the silhouette's end: a half ellipse is fitted to the row widths of each end,
+//! which needs no calibration.
 
 use nalgebra::Point2;
+use opencv::core::Mat;
 use opencv::prelude::*;
 
 use super::SegmentedObject;
@@ -20,9 +21,6 @@ pub struct FeaturePoint {
     pub name: &'static str,
     pub position: Point2<f64>,
 }
-
-/// Area a half ellipse lacks against its bounding half rectangle, per a*b.
-const HALF_ELLIPSE_DEFICIT: f64 = 2.0 - std::f64::consts::FRAC_PI_2;
 
 /// Extent of the mask in one row.
 #[derive(Debug, Clone, Copy)]
@@ -60,10 +58,11 @@ pub fn feature_points(
     class: ObjectClass,
 ) -> Result<Vec<FeaturePoint>, VisionError> {
     let origin = Point2::new(f64::from(object.bbox.x), f64::from(object.bbox.y));
-    let spans = row_spans(&object.mask)?;
+    let mask = &object.mask;
+    let spans = row_spans(mask)?;
     let points = match class {
         ObjectClass::Bottle | ObjectClass::Glass => bottle_points(&spans),
-        ObjectClass::Handle => handle_points(&object.mask)?,
+        ObjectClass::Handle => handle_points(mask)?,
     };
     let points = points.unwrap_or_else(|| {
         vec![FeaturePoint {
@@ -80,40 +79,71 @@ pub fn feature_points(
         .collect())
 }
 
-/// Centre of an elliptic end of a vertical silhouette: `rows` runs from the end inwards.
-/// Returns (x, distance of the ellipse centre from the silhouette's end edge).
+/// Widths further than this from the model count this much at most: one stray or missing
+/// row (noise, anti-aliasing) must not drag the fit.
+const OUTLIER_WIDTH_PX: f64 = 4.0;
+
+/// Fits a half ellipse to the end of a vertical silhouette. `rows` runs from the end inwards.
+/// Returns (x of the end's axis, distance of the ellipse centre from the outer edge of the
+/// first row). The ellipse has semi-axes a (across, at most half the width further in, less
+/// where the end is chamfered) and b (along); its start may sit up to half a row inside the
+/// first row, which carries the partial coverage of anti-aliased edges.
 fn elliptic_end(rows: &[RowSpan]) -> Option<(f64, f64)> {
-    if rows.len() < 4 {
+    if rows.len() < 6 {
         return None;
     }
-    // The full width of this end: the median over the rows beyond the rounded part.
-    let look = rows.len().min(24);
+    let look = rows.len().min(32);
     let mut widths: Vec<f64> = rows[look / 3..look]
         .iter()
         .map(|span| span.width())
         .collect();
     widths.sort_by(f64::total_cmp);
     let full = widths[widths.len() / 2];
-    let semi_major = full / 2.0;
-    // An ellipse seen from any elevation is no deeper than it is wide; a row within a pixel of
-    // the full width ends the rounded part (noise nibbles single pixels off the edges).
-    let deepest = (semi_major.ceil() as usize + 1).min(look);
-    let mut deficit = 0.0;
-    for span in &rows[..deepest] {
-        let missing = full - span.width();
-        if missing <= 1.0 {
-            break;
-        }
-        deficit += missing;
-    }
-    let semi_minor = deficit / (HALF_ELLIPSE_DEFICIT * semi_major);
-    let below = (semi_minor.ceil() as usize + 1).min(rows.len() - 1);
-    let x = rows[below..(below + 4).min(rows.len())]
+    let depth_limit = (full / 2.0).ceil() as usize + 3;
+    let observed: Vec<f64> = rows[..depth_limit.min(rows.len())]
         .iter()
-        .map(|span| span.middle())
-        .sum::<f64>()
-        / (below + 4).min(rows.len()).saturating_sub(below).max(1) as f64;
-    Some((x, semi_minor))
+        .map(|span| span.width())
+        .collect();
+    let mut best = (f64::INFINITY, 0.0, 0.0);
+    for across_step in 0..=10 {
+        let semi_across = full / 2.0 * (0.88 + 0.012 * f64::from(across_step));
+        for along_step in 1..=(full * 5.0) as i32 {
+            let semi_along = 0.1 * f64::from(along_step);
+            for start_step in -5..=5 {
+                let start = 0.1 * f64::from(start_step);
+                let error: f64 = observed
+                    .iter()
+                    .enumerate()
+                    .map(|(index, width)| {
+                        let distance = index as f64 + 0.5 - start;
+                        let model = if distance <= 0.0 {
+                            0.0
+                        } else if distance >= semi_along {
+                            // Past the rounded end the side may keep widening (a chamfer).
+                            if *width > 2.0 * semi_across {
+                                *width
+                            } else {
+                                2.0 * semi_across
+                            }
+                        } else {
+                            let u = (semi_along - distance) / semi_along;
+                            2.0 * semi_across * (1.0 - u * u).sqrt()
+                        };
+                        (width - model).abs().min(OUTLIER_WIDTH_PX).powi(2)
+                    })
+                    .sum();
+                if error < best.0 {
+                    best = (error, start + semi_along, semi_along);
+                }
+            }
+        }
+    }
+    let (_, centre, semi_along) = best;
+    let from = (semi_along.ceil() as usize + 1).min(rows.len() - 1);
+    let to = (from + 4).min(rows.len());
+    let x =
+        rows[from..to].iter().map(|span| span.middle()).sum::<f64>() / (to - from).max(1) as f64;
+    Some((x, centre))
 }
 
 fn bottle_points(spans: &[Option<RowSpan>]) -> Option<Vec<FeaturePoint>> {
@@ -146,8 +176,22 @@ fn handle_points(mask: &Mat) -> Result<Option<Vec<FeaturePoint>>, VisionError> {
         let (first, last) = (*filled.first()?, *filled.last()?);
         Some((first + last) as f64 / 2.0)
     };
+    let column_height = |column: usize| {
+        (0..rows)
+            .filter(|row| data[row * columns + column] != 0)
+            .count()
+    };
+    let mut heights: Vec<usize> = (0..columns)
+        .map(column_height)
+        .filter(|height| *height > 0)
+        .collect();
+    heights.sort_unstable();
+    let typical = heights.get(heights.len() / 2).copied().unwrap_or(0);
+    // A column belongs to the bar when it holds most of the bar's height and so does a
+    // neighbour: noise pixels stuck to an end do not.
+    let tall = |column: usize| column < columns && column_height(column) * 5 >= typical * 3;
     let occupied: Vec<usize> = (0..columns)
-        .filter(|column| column_middle(*column).is_some())
+        .filter(|column| tall(*column) && ((*column > 0 && tall(column - 1)) || tall(column + 1)))
         .collect();
     let (Some(&left), Some(&right)) = (occupied.first(), occupied.last()) else {
         return Ok(None);
@@ -156,8 +200,11 @@ fn handle_points(mask: &Mat) -> Result<Option<Vec<FeaturePoint>>, VisionError> {
         let values: Vec<f64> = range.filter_map(column_middle).collect();
         values.iter().sum::<f64>() / values.len().max(1) as f64
     };
-    let left_y = average(left..(left + 3).min(right + 1));
-    let right_y = average(right.saturating_sub(2).max(left)..right + 1);
+    // The bar is straight: its centre line, taken over its middle half where noise at the
+    // ends cannot reach, gives the ends' height better than the ends' own columns.
+    let quarter = (right - left) / 4;
+    let centre_line = average(left + quarter..right + 1 - quarter);
+    let (left_y, right_y) = (centre_line, centre_line);
     // The ends are where the silhouette's extreme pixel edges are, half a pixel out.
     let left_end = Point2::new(left as f64 - 0.5, left_y);
     let right_end = Point2::new(right as f64 + 0.5, right_y);

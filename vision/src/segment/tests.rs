@@ -282,8 +282,8 @@ fn minima_are_found_separated_and_ordered() {
     assert_eq!(hue_distance(175, 5), 10);
 }
 
-/// What the feature points achieve today (see the comment at its use).
-const FEATURE_TOLERANCE_PX: f64 = 5.0;
+/// Feature points must land within this of the ground truth's projection (issue 3).
+const FEATURE_TOLERANCE_PX: f64 = 2.0;
 
 /// The paper's experiment in miniature: at each light level, every object's best interval
 /// segments it, and its feature points land on the ground truth's projections.
@@ -293,6 +293,8 @@ fn feature_points_match_ground_truth_from_candle_to_office_light() {
         (15.0, 2800.0),
         (15.0, 6500.0),
         (100.0, 2800.0),
+        (100.0, 6500.0),
+        (200.0, 2800.0),
         (200.0, 6500.0),
         (570.0, 2800.0),
         (570.0, 6500.0),
@@ -359,9 +361,6 @@ fn feature_points_match_ground_truth_from_candle_to_office_light() {
                     .unwrap_or_else(|| panic!("{} lacks {}", object.name, expected.name));
                 let error = (point.position - expected.left_px.unwrap()).norm();
                 worst = worst.max(error);
-                // The issue's target is 2 px; the bottle ends are still biased by 2-4 px (the
-                // elliptic-end estimate over-counts the base's chamfer and noisy edge rows),
-                // so this guards the present state until that is fixed.
                 if error >= FEATURE_TOLERANCE_PX {
                     failures.push(format!(
                         "{} {} at {lux} lx {kelvin} K: {:?} vs truth {:?} ({error:.2} px)",
