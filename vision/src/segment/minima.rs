@@ -8,10 +8,15 @@ pub struct MinimaParams {
     /// Fewer segmented pixels than this is noise, not an object (a 4 cm bottle at 1 m covers
     /// several thousand pixels at 1024x768; a few hundred still make a small object).
     pub min_area_px: u32,
-    /// How far I must rise (in bits) on both sides before reaching a lower minimum: shallow
-    /// dents in the curve are noise.
+    /// How far I must rise (in bits) on both sides before reaching a lower minimum. Kept tiny:
+    /// the curve integrates over thousands of pixels and is smooth, while an object whose hue
+    /// neighbours another's sits on a shoulder of the curve with a prominence of a few
+    /// thousandths of a bit.
     pub min_prominence: f64,
-    /// Minima closer than this (hue steps) are one object; the lower one is kept.
+    /// Minima closer than this (hue steps) are one dent of the curve; the lower one is kept.
+    /// Small on purpose: objects of similar but different hue (a light and a dark green) make
+    /// nearby minima, and suppressing one would lose its objects; the same region found by two
+    /// intervals is merged later, by place.
     pub min_hue_separation: u8,
 }
 

@@ -12,19 +12,25 @@
 //! - neighbours outside the ROI count as not segmented;
 //! - increments with no segmented or no interior pixel have no uncertainty: they hold no object.
 
+mod classify;
 mod features;
 mod hue;
 mod minima;
 pub mod naive;
 mod objects;
+mod pipeline;
 mod sweep;
 
+pub use classify::{
+    Classification, DEFAULT_NOISE_DISTANCE, ShapeClassifier, ShapeFeatures, synthetic_references,
+};
 pub use features::{FeaturePoint, feature_points};
 pub use hue::{ChromaThresholds, HuePlane, check_roi, hue_plane};
 pub use minima::{MinimaParams, UncertaintyMinimum, find_minima, hue_distance};
 pub use objects::{
     DEFAULT_MIN_OBJECT_AREA_PX, SegmentedObject, interval_mask, objects_in_interval,
 };
+pub use pipeline::{Candidate, SegmentParams, Segmentation, ThresholdMode, segment};
 pub use sweep::{CurvePoint, HueStatistics, UncertaintyCurve, check_width};
 
 #[cfg(test)]
@@ -44,6 +50,20 @@ pub fn uncertainty(segmented: u32, interior: u32) -> Option<f64> {
         return None;
     }
     Some(-(f64::from(interior) / f64::from(segmented)).log2())
+}
+
+/// `rect` grown by `margin` on every side, clipped to a `width` x `height` image.
+pub fn expand_within(
+    rect: opencv::core::Rect,
+    margin: i32,
+    width: i32,
+    height: i32,
+) -> opencv::core::Rect {
+    let x = (rect.x - margin).max(0);
+    let y = (rect.y - margin).max(0);
+    let right = (rect.x + rect.width + margin).min(width);
+    let bottom = (rect.y + rect.height + margin).min(height);
+    opencv::core::Rect::new(x, y, (right - x).max(0), (bottom - y).max(0))
 }
 
 /// The OpenCV hue increments of an interval [start, start+width], wrapping past 179.

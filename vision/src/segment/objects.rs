@@ -27,7 +27,10 @@ pub struct SegmentedObject {
     /// Hu's seven invariants, log-scaled as -sign(h) log10 |h| so that they are of similar size
     /// and can be compared with a Euclidean distance.
     pub hu_moments: [f64; 7],
-    /// 255 on the object, 0 elsewhere; the size of `bbox`.
+    /// Pixels inside the outline, holes (noise, highlights) filled.
+    pub silhouette_area_px: u32,
+    /// The object's silhouette: 255 inside its outer contour (holes filled), 0 elsewhere; the
+    /// size of `bbox`. Shape features use it, since holes are noise, not shape.
     pub mask: Mat,
 }
 
@@ -86,7 +89,8 @@ pub fn objects_in_interval(
             &mut component,
             core::CMP_EQ,
         )?;
-        let moments = imgproc::moments(&component, true)?;
+        let silhouette = fill_holes(&component)?;
+        let moments = imgproc::moments(&silhouette, true)?;
         let mut hu = [0.0; 7];
         imgproc::hu_moments(moments, &mut hu)?;
         objects.push(SegmentedObject {
@@ -104,11 +108,38 @@ pub fn objects_in_interval(
                 *centroids.at_2d::<f64>(label, 1)? + f64::from(plane.roi.y),
             ),
             hu_moments: hu.map(log_scale),
-            mask: component,
+            silhouette_area_px: core::count_non_zero(&silhouette)? as u32,
+            mask: silhouette,
         });
     }
     objects.sort_by_key(|object| std::cmp::Reverse(object.area_px));
     Ok(objects)
+}
+
+/// The component with its holes filled: everything inside its outer contours.
+fn fill_holes(component: &Mat) -> Result<Mat, VisionError> {
+    let mut contours = opencv::core::Vector::<opencv::core::Vector<opencv::core::Point>>::new();
+    imgproc::find_contours(
+        component,
+        &mut contours,
+        imgproc::RETR_EXTERNAL,
+        imgproc::CHAIN_APPROX_NONE,
+        opencv::core::Point::new(0, 0),
+    )?;
+    let mut filled =
+        Mat::zeros(component.rows(), component.cols(), opencv::core::CV_8U)?.to_mat()?;
+    imgproc::draw_contours(
+        &mut filled,
+        &contours,
+        -1,
+        Scalar::all(255.0),
+        imgproc::FILLED,
+        imgproc::LINE_8,
+        &core::no_array(),
+        i32::MAX,
+        opencv::core::Point::new(0, 0),
+    )?;
+    Ok(filled)
 }
 
 /// -sign(h) log10 |h|, with 0 for h = 0 (a degenerate shape).

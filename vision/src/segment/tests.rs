@@ -376,3 +376,132 @@ fn feature_points_match_ground_truth_from_candle_to_office_light() {
     eprintln!("worst feature point error: {worst:.2} px");
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+#[test]
+fn every_object_is_recognised_at_every_light_level() {
+    let classifier = ShapeClassifier::new(synthetic_references().unwrap(), DEFAULT_NOISE_DISTANCE);
+    assert_eq!(classifier.references().len(), 3);
+    for (lux, kelvin) in [
+        (15.0, 2800.0),
+        (15.0, 6500.0),
+        (100.0, 2800.0),
+        (200.0, 6500.0),
+        (570.0, 2800.0),
+        (570.0, 6500.0),
+    ] {
+        let (frame, truth) = synthetic_frame(Illumination {
+            illuminance_lux: lux,
+            color_temperature_k: kelvin,
+        });
+        for object in &truth {
+            let bbox = object.left_bbox.unwrap();
+            let roi = expand_within(bbox, 25, frame.cols(), frame.rows());
+            let segmentation = segment(&frame, roi, &SegmentParams::default()).unwrap();
+            let recognised: Vec<_> = segmentation
+                .candidates
+                .iter()
+                .map(|candidate| {
+                    (
+                        candidate,
+                        classifier.classify(&ShapeFeatures::of(&candidate.object)),
+                    )
+                })
+                .filter(|(_, verdict)| verdict.class.is_some())
+                .collect();
+            let (candidate, verdict) = recognised.first().unwrap_or_else(|| {
+                panic!("{} at {lux} lx {kelvin} K: nothing recognised", object.name)
+            });
+            assert_eq!(
+                verdict.class,
+                Some(object.class),
+                "{} at {lux} lx {kelvin} K: {verdict:?}",
+                object.name
+            );
+            assert!(
+                verdict.confidence > 0.2,
+                "{} at {lux} lx {kelvin} K: {verdict:?}",
+                object.name
+            );
+            assert!((candidate.object.bbox & bbox).area() as f64 > 0.8 * bbox.area() as f64);
+        }
+    }
+}
+
+#[test]
+fn bare_wall_gives_no_object() {
+    let (frame, _) = synthetic_frame(Illumination {
+        illuminance_lux: 570.0,
+        color_temperature_k: 2800.0,
+    });
+    let segmentation = segment(
+        &frame,
+        Rect::new(470, 40, 60, 50),
+        &SegmentParams::default(),
+    )
+    .unwrap();
+    assert!(
+        segmentation.candidates.is_empty(),
+        "{:?}",
+        segmentation
+            .candidates
+            .iter()
+            .map(|c| c.object.bbox)
+            .collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn detect_blob_shapes_come_out_as_separate_objects_with_their_boxes() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data/opencv-samples/detect_blob.png");
+    let image =
+        opencv::imgcodecs::imread(path.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
+    let roi = Rect::new(0, 0, image.cols(), image.rows());
+    let segmentation = segment(&image, roi, &SegmentParams::default()).unwrap();
+    let boxes: Vec<Rect> = segmentation
+        .candidates
+        .iter()
+        .map(|candidate| candidate.object.bbox)
+        .collect();
+    // Read off the picture: the dark blue ellipse at left, about x 83..141, y 265..462.
+    let ellipse = boxes
+        .iter()
+        .find(|bbox| {
+            (bbox.x - 83).abs() <= 4
+                && (bbox.y - 265).abs() <= 4
+                && (bbox.width - 58).abs() <= 6
+                && (bbox.height - 197).abs() <= 6
+        })
+        .unwrap_or_else(|| panic!("no ellipse among {boxes:?}"));
+    // The long green ellipse in the middle (x 166..375, y 272..302) and the green bar below it
+    // (x 238..443, y 381..420) are objects of their own, not merged with neighbours.
+    for (x, y, width, height) in [(166, 272, 209, 30), (238, 381, 205, 39)] {
+        assert!(
+            boxes.iter().any(|bbox| (bbox.x - x).abs() <= 4
+                && (bbox.y - y).abs() <= 4
+                && (bbox.width - width).abs() <= 6
+                && (bbox.height - height).abs() <= 6),
+            "no box near ({x}, {y}, {width}, {height}) among {boxes:?}"
+        );
+    }
+    let green = segmentation
+        .candidates
+        .iter()
+        .filter(|candidate| interval_contains(candidate.object.start, candidate.object.width, 60))
+        .count();
+    assert!(
+        green >= 10,
+        "the green shapes are separate objects: {green}"
+    );
+    assert!(!interval_contains(
+        segmentation
+            .candidates
+            .iter()
+            .find(|c| c.object.bbox == *ellipse)
+            .unwrap()
+            .object
+            .start,
+        20,
+        60
+    ));
+}
