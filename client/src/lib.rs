@@ -19,6 +19,7 @@ use std::time::Duration;
 use rovis_proto::rovis::v1 as pb;
 use rovis_proto::rovis::v1::camera_service_client::CameraServiceClient;
 use rovis_proto::rovis::v1::simulation_service_client::SimulationServiceClient;
+use rovis_proto::rovis::v1::vision_service_client::VisionServiceClient;
 use tonic::Request;
 use tonic::metadata::MetadataValue;
 use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
@@ -229,6 +230,24 @@ impl RovisClient {
 
     fn simulation(&self) -> SimulationServiceClient<Channel> {
         SimulationServiceClient::new(self.channel.clone())
+    }
+
+    fn vision(&self) -> VisionServiceClient<Channel> {
+        VisionServiceClient::new(self.channel.clone())
+            .max_decoding_message_size(MAX_MESSAGE_BYTES)
+            .max_encoding_message_size(MAX_MESSAGE_BYTES)
+    }
+
+    /// ROVIS segmentation and recognition in a region of interest.
+    pub async fn segment_and_recognize(
+        &self,
+        request: pb::SegmentAndRecognizeRequest,
+    ) -> Result<pb::SegmentAndRecognizeResponse, ClientError> {
+        Ok(self
+            .vision()
+            .segment_and_recognize(self.request(request))
+            .await?
+            .into_inner())
     }
 
     /// grpc.health.v1 status of the whole server ("" service).

@@ -97,6 +97,70 @@ enum Command {
     },
     /// Show the exact 3D ground truth of a synthetic camera's scene.
     GroundTruth { camera: String },
+    /// Find and recognise uniformly coloured objects in a region of interest (ROVIS closed loop).
+    Segment {
+        /// Segment this camera's newest frame...
+        #[arg(long, required_unless_present = "image", conflicts_with = "image")]
+        camera: Option<String>,
+        /// ...of this eye.
+        #[arg(long, value_enum, default_value_t = EyeArgument::Left)]
+        eye: EyeArgument,
+        /// Or segment an image file (PNG or JPEG).
+        #[arg(long, value_name = "FILE")]
+        image: Option<PathBuf>,
+        /// Region of interest in image pixels.
+        #[arg(long, value_name = "X,Y,W,H", value_parser = parse_rect)]
+        roi: pb::Rect,
+        /// Interval width in hue steps (1..179).
+        #[arg(long, default_value_t = 20)]
+        width: u32,
+        /// Open loop: segment with this fixed hue interval instead.
+        #[arg(long, value_name = "LO,HI", value_parser = parse_interval)]
+        open_loop: Option<pb::HueInterval>,
+        /// Minimum saturation of a chromatic pixel (0 disables).
+        #[arg(long)]
+        s_min: Option<u32>,
+        /// Minimum value (brightness) of a chromatic pixel (0 disables).
+        #[arg(long)]
+        v_min: Option<u32>,
+        /// Also print the uncertainty curve I(i).
+        #[arg(long)]
+        curve: bool,
+        /// Write a PNG of the ROI with the results drawn on it.
+        #[arg(long, value_name = "FILE")]
+        overlay: Option<PathBuf>,
+    },
+}
+
+fn parse_numbers(text: &str, count: usize, what: &str) -> Result<Vec<u32>, String> {
+    let numbers: Result<Vec<u32>, _> = text
+        .split(',')
+        .map(|part| part.trim().parse::<u32>())
+        .collect();
+    match numbers {
+        Ok(numbers) if numbers.len() == count => Ok(numbers),
+        _ => Err(format!(
+            "expected {what} as {count} comma-separated whole numbers"
+        )),
+    }
+}
+
+fn parse_rect(text: &str) -> Result<pb::Rect, String> {
+    let numbers = parse_numbers(text, 4, "X,Y,W,H")?;
+    Ok(pb::Rect {
+        x: numbers[0],
+        y: numbers[1],
+        width: numbers[2],
+        height: numbers[3],
+    })
+}
+
+fn parse_interval(text: &str) -> Result<pb::HueInterval, String> {
+    let numbers = parse_numbers(text, 2, "LO,HI")?;
+    Ok(pb::HueInterval {
+        lo: numbers[0],
+        hi: numbers[1],
+    })
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -267,6 +331,62 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                     illumination.color_temperature_k,
                     response.effective_from_sequence
                 );
+            }
+        }
+        Command::Segment {
+            camera,
+            eye,
+            image,
+            roi,
+            width,
+            open_loop,
+            s_min,
+            v_min,
+            curve,
+            overlay,
+        } => {
+            if eye == EyeArgument::Both {
+                bail!("--eye both does not apply to segment; choose left or right");
+            }
+            let source = match (camera, image) {
+                (Some(camera_id), _) => pb::frame_source::Source::Camera(pb::CameraRef {
+                    camera_id,
+                    eye: eye.proto() as i32,
+                }),
+                (None, Some(path)) => {
+                    let data = std::fs::read(&path)
+                        .with_context(|| format!("cannot read {}", path.display()))?;
+                    pb::frame_source::Source::Image(pb::Image {
+                        encoding: encoding_for(&path)? as i32,
+                        width: 0,
+                        height: 0,
+                        data,
+                    })
+                }
+                (None, None) => bail!("give --camera CAMERA or --image FILE"),
+            };
+            let request = pb::SegmentAndRecognizeRequest {
+                source: Some(pb::FrameSource {
+                    source: Some(source),
+                }),
+                roi: Some(roi),
+                width,
+                open_loop,
+                s_min,
+                v_min,
+                return_curve: curve,
+                return_overlay: overlay.is_some(),
+            };
+            let mut response = client.segment_and_recognize(request).await?;
+            if let (Some(path), Some(picture)) = (&overlay, response.overlay.as_mut()) {
+                std::fs::write(path, &picture.data)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+                picture.data.clear();
+            }
+            if json {
+                print_json(&response)?;
+            } else {
+                print_segmentation(&response, overlay.as_deref());
             }
         }
         Command::GroundTruth { camera } => {
@@ -499,5 +619,73 @@ fn print_ground_truth(truth: &pb::GetGroundTruthResponse) {
             object.width_m * 1000.0,
             object.hue
         );
+    }
+}
+
+fn print_segmentation(response: &pb::SegmentAndRecognizeResponse, overlay: Option<&Path>) {
+    let roi = response.roi.unwrap_or_default();
+    println!(
+        "ROI {},{} {}x{} of a {}x{} image, interval width {}{}",
+        roi.x,
+        roi.y,
+        roi.width,
+        roi.height,
+        response.image_width,
+        response.image_height,
+        response.width,
+        if response.frame_sequence > 0 {
+            format!(", frame {}", response.frame_sequence)
+        } else {
+            String::new()
+        }
+    );
+    if response.objects.is_empty() {
+        println!("no objects");
+    }
+    println!(
+        "{:<8} {:>5} {:>9} {:>7} {:>7} {:>20}  FEATURE POINTS",
+        "CLASS", "CONF", "HUE", "I", "AREA", "BOX"
+    );
+    for object in &response.objects {
+        let interval = object.hue_interval.unwrap_or_default();
+        let bbox = object.bbox.unwrap_or_default();
+        let points: Vec<String> = object
+            .feature_points
+            .iter()
+            .map(|point| format!("{} ({:.1}, {:.1})", point.name, point.u, point.v))
+            .collect();
+        println!(
+            "{:<8} {:>4.0}% {:>9} {:>7} {:>7} {:>20}  {}",
+            object.class_name,
+            object.confidence * 100.0,
+            format!("{}..{}", interval.lo, interval.hi),
+            object
+                .uncertainty
+                .map_or("-".to_owned(), |value| format!("{value:.3}")),
+            object.area_px,
+            format!("{},{} {}x{}", bbox.x, bbox.y, bbox.width, bbox.height),
+            points.join(", ")
+        );
+    }
+    if !response.curve.is_empty() {
+        println!("uncertainty I(i) (bits; '-' = no object):");
+        for row in response.curve.chunks(12) {
+            let cells: Vec<String> = row
+                .iter()
+                .map(|point| {
+                    format!(
+                        "{:>3}:{:>6}",
+                        point.increment,
+                        point
+                            .uncertainty
+                            .map_or("-".to_owned(), |value| format!("{value:.2}"))
+                    )
+                })
+                .collect();
+            println!("  {}", cells.join(" "));
+        }
+    }
+    if let Some(path) = overlay {
+        println!("overlay written to {}", path.display());
     }
 }

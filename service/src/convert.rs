@@ -297,6 +297,68 @@ pub fn ground_truth(truth: &SceneTruth) -> pb::GetGroundTruthResponse {
     }
 }
 
+pub fn rect(rect: opencv::core::Rect) -> pb::Rect {
+    pb::Rect {
+        x: rect.x.max(0) as u32,
+        y: rect.y.max(0) as u32,
+        width: rect.width.max(0) as u32,
+        height: rect.height.max(0) as u32,
+    }
+}
+
+/// A request's rectangle; values beyond i32 become out-of-image rectangles that validation refuses.
+pub fn rect_from(rect: pb::Rect) -> opencv::core::Rect {
+    let clamp = |value: u32| value.min(i32::MAX as u32) as i32;
+    opencv::core::Rect::new(
+        clamp(rect.x),
+        clamp(rect.y),
+        clamp(rect.width),
+        clamp(rect.height),
+    )
+}
+
+pub fn curve_point(point: &rovis_vision::segment::CurvePoint) -> pb::CurvePoint {
+    pb::CurvePoint {
+        increment: u32::from(point.increment),
+        segmented: point.segmented,
+        interior: point.interior,
+        uncertainty: point.uncertainty,
+    }
+}
+
+pub fn recognized_object(
+    candidate: &rovis_vision::segment::Candidate,
+    class_name: &str,
+    class: pb::ObjectClass,
+    confidence: f64,
+    points: &[rovis_vision::segment::FeaturePoint],
+) -> pb::RecognizedObject {
+    let object = &candidate.object;
+    pb::RecognizedObject {
+        class_name: class_name.to_owned(),
+        object_class: class as i32,
+        confidence,
+        hue_interval: Some(pb::HueInterval {
+            lo: u32::from(object.start),
+            hi: (u32::from(object.start) + u32::from(object.width))
+                % rovis_vision::segment::HUE_STEPS as u32,
+        }),
+        uncertainty: candidate.uncertainty,
+        area_px: object.area_px,
+        bbox: Some(rect(object.bbox)),
+        feature_points: points
+            .iter()
+            .map(|point| pb::FeaturePoint {
+                name: point.name.to_owned(),
+                u: point.position.x,
+                v: point.position.y,
+            })
+            .collect(),
+        centroid: Some(point2(&object.centroid)),
+        hu_moments: object.hu_moments.to_vec(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

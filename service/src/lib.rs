@@ -17,8 +17,10 @@ pub mod gate;
 mod grpc;
 mod http;
 pub mod metrics;
+mod segmentation;
 pub mod server;
 mod simulation;
+mod sources;
 pub mod state;
 pub mod telemetry;
 

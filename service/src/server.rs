@@ -84,6 +84,14 @@ pub async fn serve_with_drivers(
         None => CameraRegistry::start(&config.cameras, &metrics),
     }
     .map_err(|error| anyhow::anyhow!("{error}"))?;
+    let references = tokio::task::spawn_blocking(rovis_vision::segment::synthetic_references)
+        .await
+        .context("building the shape references")?
+        .map_err(|error| anyhow::anyhow!("cannot build the shape references: {error}"))?;
+    let classifier = Arc::new(rovis_vision::segment::ShapeClassifier::new(
+        references,
+        rovis_vision::segment::DEFAULT_NOISE_DISTANCE,
+    ));
     let (stop_sender, shutting_down) = watch::channel(false);
     let gate = Arc::new(Gate::new(
         token,
@@ -99,6 +107,7 @@ pub async fn serve_with_drivers(
         cameras,
         metrics,
         gate: gate.clone(),
+        classifier,
         shutting_down: shutting_down.clone(),
         config,
     });

@@ -21,6 +21,8 @@ pub struct AppState {
     pub cpu: CpuPool,
     pub metrics: Metrics,
     pub gate: Arc<Gate>,
+    /// Shape classes known to the recogniser (built-in references from the synthetic scene).
+    pub classifier: Arc<rovis_vision::segment::ShapeClassifier>,
     /// Turns true when the server starts shutting down; long-lived streams end on it.
     pub shutting_down: watch::Receiver<bool>,
 }

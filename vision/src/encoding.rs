@@ -75,6 +75,113 @@ fn raw_bytes(image: &impl MatTraitConst) -> Result<Vec<u8>, VisionError> {
     Ok(bytes)
 }
 
+/// Largest image accepted for decoding: a 14 MP frame fits with room, a decompression bomb
+/// (a small PNG claiming gigapixels) is refused before any pixel is allocated.
+pub const MAX_DECODED_PIXELS: u64 = 50_000_000;
+
+/// Layout of raw uploaded pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RawLayout {
+    Bgr8,
+    Gray8,
+}
+
+/// Decodes a PNG or JPEG file into 8-bit BGR (grey images are expanded), checking the size the
+/// file claims before decoding.
+pub fn decode(bytes: &[u8]) -> Result<Mat, VisionError> {
+    let invalid = |reason: String| VisionError::UnsupportedImage { reason };
+    let (width, height) = encoded_dimensions(bytes)
+        .ok_or_else(|| invalid("not a PNG or JPEG file (or its header is damaged)".into()))?;
+    check_pixels(width, height)?;
+    let image = imgcodecs::imdecode(&Vector::from_slice(bytes), imgcodecs::IMREAD_COLOR)
+        .map_err(|error| invalid(format!("cannot decode the image: {error}")))?;
+    if image.empty() {
+        return Err(invalid(
+            "the image decodes to nothing (truncated or corrupt file)".into(),
+        ));
+    }
+    Ok(image)
+}
+
+/// Wraps raw pixels (rows without padding) as 8-bit BGR, after checking their length.
+pub fn from_raw(
+    bytes: &[u8],
+    width: u32,
+    height: u32,
+    layout: RawLayout,
+) -> Result<Mat, VisionError> {
+    check_pixels(width, height)?;
+    let channels = match layout {
+        RawLayout::Bgr8 => 3,
+        RawLayout::Gray8 => 1,
+    };
+    let expected = u64::from(width) * u64::from(height) * channels;
+    if bytes.len() as u64 != expected {
+        return Err(VisionError::UnsupportedImage {
+            reason: format!(
+                "{width}x{height} with {channels} channel(s) needs {expected} bytes, got {}",
+                bytes.len()
+            ),
+        });
+    }
+    let flat = Mat::from_slice(bytes)?;
+    let shaped = flat.reshape(channels as i32, height as i32)?;
+    let mut image = Mat::default();
+    match layout {
+        RawLayout::Bgr8 => shaped.copy_to(&mut image)?,
+        RawLayout::Gray8 => {
+            opencv::imgproc::cvt_color(&shaped, &mut image, opencv::imgproc::COLOR_GRAY2BGR, 0)?
+        }
+    }
+    Ok(image)
+}
+
+fn check_pixels(width: u32, height: u32) -> Result<(), VisionError> {
+    let pixels = u64::from(width) * u64::from(height);
+    if width == 0 || height == 0 || pixels > MAX_DECODED_PIXELS {
+        return Err(VisionError::UnsupportedImage {
+            reason: format!(
+                "the image is {width}x{height}; allowed are 1 to {MAX_DECODED_PIXELS} pixels"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Width and height from a PNG's IHDR chunk or a JPEG's frame header.
+fn encoded_dimensions(bytes: &[u8]) -> Option<(u32, u32)> {
+    const PNG_SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
+    let be16 = |at: usize| -> Option<u32> {
+        Some(u32::from(u16::from_be_bytes([
+            *bytes.get(at)?,
+            *bytes.get(at + 1)?,
+        ])))
+    };
+    let be32 = |at: usize| -> Option<u32> {
+        Some(u32::from_be_bytes(bytes.get(at..at + 4)?.try_into().ok()?))
+    };
+    if bytes.starts_with(PNG_SIGNATURE) && bytes.get(12..16) == Some(b"IHDR") {
+        return Some((be32(16)?, be32(20)?));
+    }
+    if !bytes.starts_with(&[0xFF, 0xD8]) {
+        return None;
+    }
+    let mut at = 2;
+    while at + 4 <= bytes.len() {
+        if bytes[at] != 0xFF {
+            return None;
+        }
+        let marker = bytes[at + 1];
+        let length = be16(at + 2)? as usize;
+        // Start-of-frame markers C0..CF, except DHT (C4), JPG (C8) and DAC (CC).
+        if (0xC0..=0xCF).contains(&marker) && ![0xC4, 0xC8, 0xCC].contains(&marker) {
+            return Some((be16(at + 7)?, be16(at + 5)?));
+        }
+        at += 2 + length;
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use opencv::core::{CV_8UC3, Mat, Rect, Scalar};
@@ -97,6 +204,37 @@ mod tests {
         let raw = encode(&view, ImageFormat::Raw).unwrap();
         assert_eq!(raw.len(), 3 * 2 * 3);
         assert_eq!(&raw[3..6], &[1, 2, 3]);
+    }
+
+    #[test]
+    fn decodes_files_and_refuses_bombs_garbage_and_wrong_raw_sizes() {
+        let image =
+            Mat::new_rows_cols_with_default(30, 40, CV_8UC3, Scalar::new(1.0, 2.0, 3.0, 0.0))
+                .unwrap();
+        for format in [ImageFormat::Png, ImageFormat::Jpeg { quality: 90 }] {
+            let decoded = decode(&encode(&image, format).unwrap()).unwrap();
+            assert_eq!(
+                (decoded.cols(), decoded.rows(), decoded.typ()),
+                (40, 30, CV_8UC3)
+            );
+        }
+        let mut bomb = encode(&image, ImageFormat::Png).unwrap();
+        bomb[16..20].copy_from_slice(&100_000u32.to_be_bytes());
+        bomb[20..24].copy_from_slice(&100_000u32.to_be_bytes());
+        let error = decode(&bomb).unwrap_err().to_string();
+        assert!(error.contains("100000x100000"), "{error}");
+        assert!(decode(b"definitely not an image").is_err());
+        let mut truncated = encode(&image, ImageFormat::Png).unwrap();
+        truncated.truncate(60);
+        assert!(decode(&truncated).is_err());
+        assert!(decode(&[]).is_err());
+        let raw = from_raw(&[7u8; 4 * 3 * 3], 4, 3, RawLayout::Bgr8).unwrap();
+        assert_eq!((raw.cols(), raw.rows()), (4, 3));
+        let error = from_raw(&[7u8; 10], 4, 3, RawLayout::Gray8)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("needs 12 bytes"), "{error}");
+        assert!(from_raw(&[], 0, 3, RawLayout::Gray8).is_err());
     }
 
     #[test]

@@ -7,6 +7,7 @@
 pub mod camera_model;
 pub mod encoding;
 pub mod error;
+pub mod overlay;
 pub mod segment;
 pub mod sim;
 

@@ -4,6 +4,7 @@ mod camera;
 
 pub use camera::CameraGrpc as CameraGrpcService;
 mod simulation;
+mod vision;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -39,12 +40,17 @@ pub fn routes(
         pb::camera_service_server::CameraServiceServer::new(camera::CameraGrpc::new(state.clone()))
             .max_decoding_message_size(limit)
             .max_encoding_message_size(limit);
+    let vision =
+        pb::vision_service_server::VisionServiceServer::new(vision::VisionGrpc::new(state.clone()))
+            .max_decoding_message_size(limit)
+            .max_encoding_message_size(limit);
     let mut builder = Routes::builder();
     builder
         .add_service(health_service)
         .add_service(reflection_v1)
         .add_service(reflection_v1alpha)
-        .add_service(camera);
+        .add_service(camera)
+        .add_service(vision);
     if state.config.server.debug_endpoints {
         let simulation = pb::simulation_service_server::SimulationServiceServer::new(
             simulation::SimulationGrpc::new(state.clone()),

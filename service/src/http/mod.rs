@@ -13,7 +13,7 @@ use axum::Router;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, put};
+use axum::routing::{get, post, put};
 use http::HeaderValue;
 use tracing::Instrument;
 
@@ -37,7 +37,8 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route(
             "/v1/cameras/{id}/pan-tilt",
             get(cameras::get_pan_tilt).put(cameras::set_pan_tilt),
-        );
+        )
+        .route("/v1/segment", post(operations::segment));
     if state.config.server.debug_endpoints {
         router = router
             .route(

@@ -102,3 +102,14 @@ pub async fn set_illumination(
         crate::simulation::set_illumination(&state, &request).await?,
     ))
 }
+
+/// Body: a SegmentAndRecognizeRequest in proto3 JSON, e.g.
+/// `{"source": {"camera": {"cameraId": "bumblebee"}}, "roi": {"x": 360, "y": 100, "width": 100, "height": 260}}`.
+pub async fn segment(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::SegmentAndRecognizeRequest>,
+) -> Result<Json<pb::SegmentAndRecognizeResponse>, ServiceError> {
+    Ok(Json(
+        crate::segmentation::segment_and_recognize(&state, &request).await?,
+    ))
+}

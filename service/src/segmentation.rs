@@ -1,0 +1,192 @@
+//! SegmentAndRecognize, shared by the gRPC and HTTP handlers: validate, resolve the image, run
+//! the ROVIS pipeline on the CPU pool, answer in protobuf terms.
+
+use std::sync::Arc;
+
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::encoding::{self, ImageFormat};
+use rovis_vision::overlay::{OverlayItem, draw_overlay};
+use rovis_vision::segment::{
+    ChromaThresholds, DEFAULT_WIDTH, MAX_WIDTH, SegmentParams, ShapeClassifier, ShapeFeatures,
+    ThresholdMode, feature_points, segment,
+};
+use rovis_vision::sim::ObjectClass;
+
+use crate::convert;
+use crate::error::ServiceError;
+use crate::sources::{self, SourceImage};
+use crate::state::AppState;
+
+/// Checks the request's parameters (before any image work) and turns them into pipeline terms.
+fn params(request: &pb::SegmentAndRecognizeRequest) -> Result<SegmentParams, ServiceError> {
+    let width = match request.width {
+        0 => DEFAULT_WIDTH,
+        width if width <= u32::from(MAX_WIDTH) => width as u8,
+        width => {
+            return Err(ServiceError::invalid(
+                "width",
+                format!("{width} is not in 1..{MAX_WIDTH} (0 means {DEFAULT_WIDTH})"),
+            ));
+        }
+    };
+    let threshold = |value: Option<u32>, field: &str, default: u8| match value {
+        None => Ok(default),
+        Some(value) if value <= 255 => Ok(value as u8),
+        Some(value) => Err(ServiceError::invalid(
+            field,
+            format!("{value} is not in 0..255"),
+        )),
+    };
+    let defaults = ChromaThresholds::default();
+    let chroma = ChromaThresholds {
+        s_min: threshold(request.s_min, "s_min", defaults.s_min)?,
+        v_min: threshold(request.v_min, "v_min", defaults.v_min)?,
+    };
+    let mode = match &request.open_loop {
+        None => ThresholdMode::ClosedLoop,
+        Some(interval) => {
+            if interval.lo > 179 || interval.hi > 179 {
+                return Err(ServiceError::invalid(
+                    "open_loop",
+                    "lo and hi are hues in 0..179",
+                ));
+            }
+            let span = (interval.hi + 180 - interval.lo) % 180;
+            if span == 0 {
+                return Err(ServiceError::invalid(
+                    "open_loop",
+                    "hi must differ from lo (the interval is [lo, hi], wrapping past 179)",
+                ));
+            }
+            ThresholdMode::OpenLoop {
+                start: interval.lo as u8,
+                width: span as u8,
+            }
+        }
+    };
+    Ok(SegmentParams {
+        width,
+        chroma,
+        mode,
+        ..SegmentParams::default()
+    })
+}
+
+fn class_name(class: Option<ObjectClass>) -> (&'static str, pb::ObjectClass) {
+    match class {
+        Some(ObjectClass::Bottle) => ("bottle", pb::ObjectClass::Bottle),
+        Some(ObjectClass::Glass) => ("glass", pb::ObjectClass::Glass),
+        Some(ObjectClass::Handle) => ("handle", pb::ObjectClass::Handle),
+        None => ("noise", pb::ObjectClass::Noise),
+    }
+}
+
+pub async fn segment_and_recognize(
+    state: &AppState,
+    request: &pb::SegmentAndRecognizeRequest,
+) -> Result<pb::SegmentAndRecognizeResponse, ServiceError> {
+    let params = params(request)?;
+    let roi = request.roi.ok_or_else(|| {
+        ServiceError::invalid("roi", "is required: {x, y, width, height} in image pixels")
+    })?;
+    let source = sources::resolve(state, request.source.as_ref()).await?;
+    let classifier = state.classifier.clone();
+    let (return_curve, return_overlay) = (request.return_curve, request.return_overlay);
+    let source = Arc::new(source);
+    let job_source = source.clone();
+    let mut response = state
+        .cpu
+        .run(move || {
+            run(
+                &job_source,
+                convert::rect_from(roi),
+                &params,
+                &classifier,
+                return_curve,
+                return_overlay,
+            )
+        })
+        .await??;
+    if let Some(frame) = source.frame() {
+        response.frame_sequence = frame.sequence;
+        response.capture_time = Some(convert::timestamp(frame.captured_at));
+    }
+    Ok(response)
+}
+
+fn run(
+    source: &SourceImage,
+    roi: opencv::core::Rect,
+    params: &SegmentParams,
+    classifier: &ShapeClassifier,
+    return_curve: bool,
+    return_overlay: bool,
+) -> Result<pb::SegmentAndRecognizeResponse, ServiceError> {
+    let image = source.mat()?;
+    let segmentation =
+        segment(image, roi, params).map_err(|error| ServiceError::from_vision(error, ""))?;
+    let mut objects = Vec::new();
+    let mut overlay_items = Vec::new();
+    for candidate in &segmentation.candidates {
+        let verdict = classifier.classify(&ShapeFeatures::of(&candidate.object));
+        let points = match verdict.class {
+            Some(class) => feature_points(&candidate.object, class)
+                .map_err(|error| ServiceError::from_vision(error, ""))?,
+            None => Vec::new(),
+        };
+        let (name, class) = class_name(verdict.class);
+        overlay_items.push(OverlayItem {
+            bbox: candidate.object.bbox,
+            label: format!("{name} {:.0}%", verdict.confidence * 100.0),
+            points: points.iter().map(|point| point.position).collect(),
+            recognised: verdict.class.is_some(),
+        });
+        objects.push(convert::recognized_object(
+            candidate,
+            name,
+            class,
+            verdict.confidence,
+            &points,
+        ));
+    }
+    // Recognised first, most confident first; noise after.
+    objects.sort_by(|a, b| {
+        (a.object_class == pb::ObjectClass::Noise as i32)
+            .cmp(&(b.object_class == pb::ObjectClass::Noise as i32))
+            .then(b.confidence.total_cmp(&a.confidence))
+    });
+    let overlay = if return_overlay {
+        let picture = draw_overlay(image, roi, &overlay_items)
+            .map_err(|error| ServiceError::from_vision(error, ""))?;
+        let data = encoding::encode(&picture, ImageFormat::Png)
+            .map_err(|error| ServiceError::from_vision(error, ""))?;
+        Some(pb::Image {
+            encoding: pb::ImageEncoding::Png as i32,
+            width: roi.width as u32,
+            height: roi.height as u32,
+            data,
+        })
+    } else {
+        None
+    };
+    Ok(pb::SegmentAndRecognizeResponse {
+        objects,
+        curve: if return_curve {
+            segmentation
+                .curve
+                .points
+                .iter()
+                .map(convert::curve_point)
+                .collect()
+        } else {
+            Vec::new()
+        },
+        roi: Some(convert::rect(roi)),
+        width: u32::from(segmentation.curve.width),
+        image_width: opencv::prelude::MatTraitConst::cols(image) as u32,
+        image_height: opencv::prelude::MatTraitConst::rows(image) as u32,
+        frame_sequence: 0,
+        capture_time: None,
+        overlay,
+    })
+}

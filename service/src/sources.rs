@@ -1,0 +1,113 @@
+//! Where a vision request's image comes from: a camera eye's newest frame or an upload.
+
+use std::sync::Arc;
+
+use opencv::core::Mat;
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::encoding::{self, RawLayout};
+
+use crate::camera::{Eye, Frame};
+use crate::convert::{self, EyeSelection};
+use crate::error::ServiceError;
+use crate::frames::eyes_for;
+use crate::state::AppState;
+
+/// The image a vision job works on.
+#[derive(Debug)]
+pub enum SourceImage {
+    Camera { frame: Arc<Frame>, eye: Eye },
+    Uploaded(Mat),
+}
+
+impl SourceImage {
+    pub fn mat(&self) -> Result<&Mat, ServiceError> {
+        match self {
+            SourceImage::Camera { frame, eye } => frame.eye(*eye).ok_or_else(|| {
+                ServiceError::Internal(format!("frame {} lacks eye {eye:?}", frame.sequence))
+            }),
+            SourceImage::Uploaded(image) => Ok(image),
+        }
+    }
+
+    pub fn frame(&self) -> Option<&Frame> {
+        match self {
+            SourceImage::Camera { frame, .. } => Some(frame),
+            SourceImage::Uploaded(_) => None,
+        }
+    }
+}
+
+/// Resolves `source` (field `source` of the request): waits for a camera frame, or decodes the
+/// upload on the CPU pool.
+pub async fn resolve(
+    state: &AppState,
+    source: Option<&pb::FrameSource>,
+) -> Result<SourceImage, ServiceError> {
+    let source = source
+        .and_then(|source| source.source.as_ref())
+        .ok_or_else(|| {
+            ServiceError::invalid(
+                "source",
+                "is required: a camera {cameraId, eye} or an uploaded image",
+            )
+        })?;
+    match source {
+        pb::frame_source::Source::Camera(camera_ref) => {
+            let camera = state.cameras.get(&camera_ref.camera_id)?;
+            let eye = match convert::eye_selection(camera_ref.eye, "source.camera.eye")? {
+                EyeSelection::All => Eye::Left,
+                EyeSelection::One(eye) => eye,
+            };
+            eyes_for(camera, EyeSelection::One(eye)).map_err(|_| {
+                ServiceError::invalid(
+                    "source.camera.eye",
+                    format!(
+                        "camera '{}' is a mono camera; it has only EYE_LEFT",
+                        camera.id()
+                    ),
+                )
+            })?;
+            let frame = camera.frame_after(0, state.frame_wait(None)).await?;
+            Ok(SourceImage::Camera { frame, eye })
+        }
+        pb::frame_source::Source::Image(image) => {
+            let image = image.clone();
+            let decoded = state.cpu.run(move || decode_upload(&image)).await??;
+            Ok(SourceImage::Uploaded(decoded))
+        }
+    }
+}
+
+fn decode_upload(image: &pb::Image) -> Result<Mat, ServiceError> {
+    let field = "source.image";
+    let raw = |layout| encoding::from_raw(&image.data, image.width, image.height, layout);
+    let decoded = match pb::ImageEncoding::try_from(image.encoding) {
+        Ok(pb::ImageEncoding::Png | pb::ImageEncoding::Jpeg | pb::ImageEncoding::Unspecified) => {
+            encoding::decode(&image.data)
+        }
+        Ok(pb::ImageEncoding::RawBgr8) => raw(RawLayout::Bgr8),
+        Ok(pb::ImageEncoding::RawGray8) => raw(RawLayout::Gray8),
+        Err(_) => {
+            return Err(ServiceError::invalid(
+                format!("{field}.encoding"),
+                format!("unknown encoding {}", image.encoding),
+            ));
+        }
+    };
+    let decoded = decoded.map_err(|error| ServiceError::from_vision(error, field))?;
+    let (width, height) = (
+        opencv::prelude::MatTraitConst::cols(&decoded) as u32,
+        opencv::prelude::MatTraitConst::rows(&decoded) as u32,
+    );
+    let claimed = (image.width, image.height);
+    if claimed != (0, 0) && claimed != (width, height) {
+        return Err(ServiceError::invalid(
+            format!("{field}.width"),
+            format!(
+                "the file is {width}x{height} but the request says {}x{}",
+                claimed.0, claimed.1
+            ),
+        ));
+    }
+    Ok(decoded)
+}
