@@ -11,4 +11,5 @@ mod e2e {
     mod frames;
     mod health;
     mod security;
+    mod segmentation;
 }

@@ -176,6 +176,14 @@ proptest! {
 }
 
 fn synthetic_frame(illumination: Illumination) -> (Mat, Vec<crate::sim::GroundTruthObject>) {
+    synthetic_frame_seeded(illumination, 3)
+}
+
+/// A frame of the synthetic camera with sensor noise seeded by `seed`.
+fn synthetic_frame_seeded(
+    illumination: Illumination,
+    seed: u64,
+) -> (Mat, Vec<crate::sim::GroundTruthObject>) {
     let mut camera = SyntheticStereoCamera::new(
         StereoRig::default(),
         illumination,
@@ -183,7 +191,7 @@ fn synthetic_frame(illumination: Illumination) -> (Mat, Vec<crate::sim::GroundTr
             pan_deg: 0.0,
             tilt_deg: 15.0,
         },
-        3,
+        seed,
     )
     .unwrap();
     (
@@ -301,11 +309,18 @@ fn feature_points_match_ground_truth_from_candle_to_office_light() {
     ];
     let mut worst: f64 = 0.0;
     let mut failures = Vec::new();
-    for (lux, kelvin) in lights {
-        let (frame, truth) = synthetic_frame(Illumination {
-            illuminance_lux: lux,
-            color_temperature_k: kelvin,
-        });
+    // Several noise seeds per light: dim frames differ a lot from one to the next.
+    for ((lux, kelvin), seed) in lights
+        .iter()
+        .flat_map(|light| (1..=4u64).map(move |seed| (*light, seed)))
+    {
+        let (frame, truth) = synthetic_frame_seeded(
+            Illumination {
+                illuminance_lux: lux,
+                color_temperature_k: kelvin,
+            },
+            seed,
+        );
         for object in &truth {
             let bbox = object.left_bbox.unwrap();
             let roi = Rect::new(bbox.x - 20, bbox.y - 20, bbox.width + 40, bbox.height + 40);
