@@ -24,6 +24,28 @@ const ROI: Rect = Rect {
     height: 768,
 };
 
+/// A real photo where nearly every pixel is chromatic (the sweep's worst case): OpenCV's
+/// fruits.jpg scaled to the same size.
+fn fruits() -> Mat {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../shared/data/opencv-samples/fruits.jpg"
+    );
+    let photo =
+        opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_COLOR).expect("fruits.jpg");
+    let mut scaled = Mat::default();
+    imgproc::resize(
+        &photo,
+        &mut scaled,
+        opencv::core::Size::new(ROI.width, ROI.height),
+        0.0,
+        0.0,
+        imgproc::INTER_LINEAR,
+    )
+    .expect("resize");
+    scaled
+}
+
 fn frame() -> Mat {
     let mut camera = SyntheticStereoCamera::new(
         StereoRig::default(),
@@ -73,6 +95,11 @@ fn colour_conversion(frame: &Mat) -> Mat {
 fn benchmarks(criterion: &mut Criterion) {
     let frame = frame();
     assert_eq!(fast_sweep(&frame), opencv_loop(&frame), "identical counts");
+    assert_eq!(
+        fast_sweep(&fruits()),
+        opencv_loop(&fruits()),
+        "identical counts on a photo"
+    );
     let size = format!("{}x{}", ROI.width, ROI.height);
     let mut group = criterion.benchmark_group("uncertainty_sweep_w20");
     group.throughput(Throughput::Elements((ROI.width * ROI.height) as u64));
@@ -101,24 +128,28 @@ fn median(runs: usize, mut work: impl FnMut()) -> Duration {
 }
 
 fn summary() {
-    let frame = frame();
-    let fast = median(31, || {
-        black_box(fast_sweep(&frame));
-    });
-    let naive = median(7, || {
-        black_box(opencv_loop(&frame));
-    });
-    let conversion = median(31, || {
-        black_box(colour_conversion(&frame));
-    });
-    println!(
-        "summary: sweep 1024x768 w=20: rovis {:.2} ms, naive OpenCV 180-mask loop {:.1} ms (ratio {:.0}x), cvtColor alone {:.2} ms (sweep = {:.1}x cvtColor)",
-        fast.as_secs_f64() * 1e3,
-        naive.as_secs_f64() * 1e3,
-        naive.as_secs_f64() / fast.as_secs_f64(),
-        conversion.as_secs_f64() * 1e3,
-        fast.as_secs_f64() / conversion.as_secs_f64()
-    );
+    for (name, image) in [
+        ("synthetic FRIEND frame", frame()),
+        ("fruits.jpg, nearly all chromatic", fruits()),
+    ] {
+        let fast = median(31, || {
+            black_box(fast_sweep(&image));
+        });
+        let naive = median(7, || {
+            black_box(opencv_loop(&image));
+        });
+        let conversion = median(31, || {
+            black_box(colour_conversion(&image));
+        });
+        println!(
+            "summary: sweep 1024x768 w=20 on {name}: rovis {:.2} ms, naive OpenCV 180-mask loop {:.1} ms (ratio {:.0}x), cvtColor alone {:.2} ms (sweep = {:.1}x cvtColor)",
+            fast.as_secs_f64() * 1e3,
+            naive.as_secs_f64() * 1e3,
+            naive.as_secs_f64() / fast.as_secs_f64(),
+            conversion.as_secs_f64() * 1e3,
+            fast.as_secs_f64() / conversion.as_secs_f64()
+        );
+    }
 }
 
 criterion_group!(benches, benchmarks);
