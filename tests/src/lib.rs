@@ -90,6 +90,15 @@ impl TestServer {
             .expect("connect to the test server")
     }
 
+    /// A plain channel, for stubs the typed client does not wrap (reflection, raw limits).
+    pub async fn channel(&self) -> tonic::transport::Channel {
+        tonic::transport::Endpoint::from_shared(self.grpc_url.clone())
+            .expect("test server URL")
+            .connect()
+            .await
+            .expect("connect to the test server")
+    }
+
     pub fn http(&self, path: &str) -> String {
         format!("{}{path}", self.http_url)
     }

@@ -8,8 +8,10 @@
 )]
 
 use std::hint::black_box;
-use std::time::{Duration, Instant};
 
+mod common;
+
+use common::median;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group};
 use opencv::core::{Mat, Rect};
 use opencv::imgproc;
@@ -115,18 +117,6 @@ fn benchmarks(criterion: &mut Criterion) {
     group.finish();
 }
 
-fn median(runs: usize, mut work: impl FnMut()) -> Duration {
-    let mut times: Vec<Duration> = (0..runs)
-        .map(|_| {
-            let started = Instant::now();
-            work();
-            started.elapsed()
-        })
-        .collect();
-    times.sort();
-    times[runs / 2]
-}
-
 fn summary() {
     for (name, image) in [
         ("synthetic FRIEND frame", frame()),
@@ -155,9 +145,5 @@ fn summary() {
 criterion_group!(benches, benchmarks);
 
 fn main() {
-    benches();
-    Criterion::default().configure_from_args().final_summary();
-    if std::env::args().any(|argument| argument == "--bench") {
-        summary();
-    }
+    common::run(benches, summary);
 }

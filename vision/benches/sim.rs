@@ -11,8 +11,10 @@
 )]
 
 use std::hint::black_box;
-use std::time::{Duration, Instant};
 
+mod common;
+
+use common::median;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group};
 use nalgebra::Vector3;
 use opencv::core::{self, CV_8UC3, CV_32FC3, Mat, Scalar};
@@ -191,19 +193,6 @@ fn render_moving(camera: &mut SyntheticStereoCamera, index: &mut u64) {
     black_box(camera.render(*index).expect("render"));
 }
 
-/// Median wall time of `runs` calls.
-fn median(runs: usize, mut work: impl FnMut()) -> Duration {
-    let mut times: Vec<Duration> = (0..runs)
-        .map(|_| {
-            let started = Instant::now();
-            work();
-            started.elapsed()
-        })
-        .collect();
-    times.sort();
-    times[runs / 2]
-}
-
 /// One line per comparison, for the README and reviewers.
 fn summary() {
     let (image, gains, sensor) = (reflectance(), gains(), Sensor::new());
@@ -241,10 +230,5 @@ fn summary() {
 criterion_group!(benches, benchmarks);
 
 fn main() {
-    benches();
-    Criterion::default().configure_from_args().final_summary();
-    // `cargo test --benches` runs each benchmark once as a smoke test; the summary is for `cargo bench`.
-    if std::env::args().any(|argument| argument == "--bench") {
-        summary();
-    }
+    common::run(benches, summary);
 }

@@ -168,11 +168,7 @@ async fn grpc_refuses_bad_requests_with_codes_and_field_violations() {
 async fn oversized_requests_are_refused_by_the_message_limit() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     // A raw stub without the typed client's own limit, to get the oversized message onto the wire.
-    let channel = tonic::transport::Endpoint::from_shared(server.grpc_url.clone())
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let channel = server.channel().await;
     let mut raw = pb::camera_service_client::CameraServiceClient::new(channel);
     let huge = pb::GetFrameRequest {
         camera_id: "x".repeat(65 * 1024 * 1024),

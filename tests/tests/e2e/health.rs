@@ -77,11 +77,7 @@ async fn not_ready_while_a_camera_has_never_delivered() {
 #[tokio::test]
 async fn reflection_lists_and_describes_every_service() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
-    let channel = tonic::transport::Endpoint::from_shared(server.grpc_url.clone())
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
+    let channel = server.channel().await;
     let mut reflection = ServerReflectionClient::new(channel);
     let ask = |message| ServerReflectionRequest {
         host: String::new(),

@@ -1,0 +1,29 @@
+//! What the benchmark files share: the median timer behind their `summary:` lines, and a main
+//! that runs criterion and then the summary.
+
+use std::time::{Duration, Instant};
+
+/// Median wall time of `runs` calls.
+pub fn median(runs: usize, mut work: impl FnMut()) -> Duration {
+    let mut times: Vec<Duration> = (0..runs)
+        .map(|_| {
+            let started = Instant::now();
+            work();
+            started.elapsed()
+        })
+        .collect();
+    times.sort();
+    times[runs / 2]
+}
+
+/// Runs the criterion groups, then — under `cargo bench` only, not the one-shot smoke run of
+/// `cargo test --benches` — the file's summary of ratios.
+pub fn run(benches: fn(), summary: fn()) {
+    benches();
+    criterion::Criterion::default()
+        .configure_from_args()
+        .final_summary();
+    if std::env::args().any(|argument| argument == "--bench") {
+        summary();
+    }
+}
