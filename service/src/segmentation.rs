@@ -190,3 +190,42 @@ fn run(
         overlay,
     })
 }
+
+/// The uncertainty curve with its minima as an SVG (the paper's Fig. 5), for the same request.
+pub async fn uncertainty_plot(
+    state: &AppState,
+    request: &pb::SegmentAndRecognizeRequest,
+) -> Result<String, ServiceError> {
+    let params = params(request)?;
+    let roi = request
+        .roi
+        .ok_or_else(|| ServiceError::invalid("roi", "is required: x,y,w,h in image pixels"))?;
+    let source = sources::resolve(state, request.source.as_ref()).await?;
+    let title = match source.frame() {
+        Some(frame) => format!(
+            "I(i) over ROI {},{} {}x{}, frame {}",
+            roi.x, roi.y, roi.width, roi.height, frame.sequence
+        ),
+        None => format!(
+            "I(i) over ROI {},{} {}x{}",
+            roi.x, roi.y, roi.width, roi.height
+        ),
+    };
+    state
+        .cpu
+        .run(move || {
+            let image = source.mat()?;
+            let vision_error = |error| ServiceError::from_vision(error, "");
+            let statistics = rovis_vision::segment::HueStatistics::from_image(
+                image,
+                convert::rect_from(roi),
+                params.chroma,
+                params.width,
+            )
+            .map_err(vision_error)?;
+            let curve = statistics.curve(params.width).map_err(vision_error)?;
+            let minima = rovis_vision::segment::find_minima(&curve, &params.minima);
+            Ok(rovis_vision::plot::uncertainty_svg(&curve, &minima, &title))
+        })
+        .await?
+}

@@ -8,6 +8,7 @@ pub mod camera_model;
 pub mod encoding;
 pub mod error;
 pub mod overlay;
+pub mod plot;
 pub mod segment;
 pub mod sim;
 

@@ -41,6 +41,8 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/v1/segment", post(operations::segment));
     if state.config.server.debug_endpoints {
         router = router
+            .route("/v1/debug/segment.svg", get(operations::segment_svg))
+            .route("/v1/debug/segment.png", get(operations::segment_png))
             .route(
                 "/v1/debug/cameras/{id}/ground-truth",
                 get(operations::ground_truth),

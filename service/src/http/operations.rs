@@ -9,7 +9,7 @@ use http::StatusCode;
 use rovis_proto::rovis::v1 as pb;
 use serde::Serialize;
 
-use super::extract::ProtoJson;
+use super::extract::{ProtoJson, Query};
 use crate::camera::CameraState;
 use crate::error::ServiceError;
 use crate::state::AppState;
@@ -112,4 +112,82 @@ pub async fn segment(
     Ok(Json(
         crate::segmentation::segment_and_recognize(&state, &request).await?,
     ))
+}
+
+/// Query of the debug segmentation pictures: `camera`, `eye`, `roi=x,y,w,h`, `width`.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentQuery {
+    camera: String,
+    #[serde(default)]
+    eye: Option<String>,
+    roi: String,
+    #[serde(default)]
+    width: u32,
+}
+
+impl SegmentQuery {
+    fn request(
+        &self,
+        return_overlay: bool,
+    ) -> Result<pb::SegmentAndRecognizeRequest, ServiceError> {
+        let numbers: Vec<u32> = self
+            .roi
+            .split(',')
+            .map(|part| part.trim().parse())
+            .collect::<Result<_, _>>()
+            .map_err(|_| ServiceError::invalid("roi", "expected x,y,w,h"))?;
+        let [x, y, width, height] = numbers[..] else {
+            return Err(ServiceError::invalid("roi", "expected x,y,w,h"));
+        };
+        let eye = match self.eye.as_deref() {
+            None | Some("left") => pb::Eye::Left,
+            Some("right") => pb::Eye::Right,
+            Some(other) => {
+                return Err(ServiceError::invalid(
+                    "eye",
+                    format!("'{other}' is not left or right"),
+                ));
+            }
+        };
+        Ok(pb::SegmentAndRecognizeRequest {
+            source: Some(pb::FrameSource {
+                source: Some(pb::frame_source::Source::Camera(pb::CameraRef {
+                    camera_id: self.camera.clone(),
+                    eye: eye as i32,
+                })),
+            }),
+            roi: Some(pb::Rect {
+                x,
+                y,
+                width,
+                height,
+            }),
+            width: self.width,
+            return_overlay,
+            ..Default::default()
+        })
+    }
+}
+
+/// I(i) with its minima, as the paper's Fig. 5.
+pub async fn segment_svg(
+    State(state): State<Arc<AppState>>,
+    Query(query): Query<SegmentQuery>,
+) -> Result<Response, ServiceError> {
+    let svg = crate::segmentation::uncertainty_plot(&state, &query.request(false)?).await?;
+    Ok(([(http::header::CONTENT_TYPE, "image/svg+xml")], svg).into_response())
+}
+
+/// The ROI with boxes, classes and feature points drawn on it.
+pub async fn segment_png(
+    State(state): State<Arc<AppState>>,
+    Query(query): Query<SegmentQuery>,
+) -> Result<Response, ServiceError> {
+    let response =
+        crate::segmentation::segment_and_recognize(&state, &query.request(true)?).await?;
+    let overlay = response
+        .overlay
+        .ok_or_else(|| ServiceError::Internal("no overlay drawn".into()))?;
+    Ok(([(http::header::CONTENT_TYPE, "image/png")], overlay.data).into_response())
 }

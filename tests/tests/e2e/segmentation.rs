@@ -324,3 +324,36 @@ async fn bad_segmentation_requests_are_refused_precisely() {
     assert_eq!(body["violations"][0]["field"], "roi.x", "{body}");
     server.stop().await;
 }
+
+#[tokio::test]
+async fn the_debug_pictures_show_the_curve_and_the_overlay() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    server.wait_ready().await;
+    let svg =
+        reqwest::get(server.http("/v1/debug/segment.svg?camera=bumblebee&roi=300,80,420,560"))
+            .await
+            .unwrap();
+    assert_eq!(svg.status(), 200);
+    assert_eq!(svg.headers()["content-type"], "image/svg+xml");
+    let text = svg.text().await.unwrap();
+    // Three objects of three colours: three minima marked on the curve.
+    assert!(text.matches(r#"class="minimum""#).count() >= 3, "{text}");
+    let png =
+        reqwest::get(server.http("/v1/debug/segment.png?camera=bumblebee&roi=300,80,420,560"))
+            .await
+            .unwrap();
+    assert_eq!(png.status(), 200);
+    let picture = rovis_e2e::decode(&png.bytes().await.unwrap());
+    assert_eq!(
+        (
+            opencv::prelude::MatTraitConst::cols(&picture),
+            opencv::prelude::MatTraitConst::rows(&picture)
+        ),
+        (420, 560)
+    );
+    let bad = reqwest::get(server.http("/v1/debug/segment.svg?camera=bumblebee&roi=1,2"))
+        .await
+        .unwrap();
+    assert_eq!(bad.status(), 400);
+    server.stop().await;
+}
