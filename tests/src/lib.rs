@@ -99,6 +99,26 @@ impl TestServer {
             .expect("connect to the test server")
     }
 
+    /// GET `path` over HTTP and the body as text.
+    pub async fn get_text(&self, path: &str) -> String {
+        reqwest::get(self.http(path))
+            .await
+            .expect("HTTP GET")
+            .text()
+            .await
+            .expect("HTTP body")
+    }
+
+    /// GET `path` over HTTP and the body as JSON.
+    pub async fn get_json(&self, path: &str) -> serde_json::Value {
+        reqwest::get(self.http(path))
+            .await
+            .expect("HTTP GET")
+            .json()
+            .await
+            .expect("JSON body")
+    }
+
     pub fn http(&self, path: &str) -> String {
         format!("{}{path}", self.http_url)
     }

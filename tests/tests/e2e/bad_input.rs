@@ -248,14 +248,7 @@ async fn http_refuses_bad_json_unknown_fields_wrong_types_and_unknown_routes() {
         )
         .await;
     }
-    let pose: serde_json::Value = http
-        .get(server.http("/v1/cameras/bumblebee/pan-tilt"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let pose: serde_json::Value = server.get_json("/v1/cameras/bumblebee/pan-tilt").await;
     assert_eq!(pose["pose"]["panDeg"], 0.0, "nothing changed");
     server.stop().await;
 }

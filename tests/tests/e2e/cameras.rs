@@ -29,12 +29,7 @@ async fn lists_bumblebee_with_its_properties() {
     assert_eq!(health.state, pb::CameraState::Streaming as i32);
     assert!(health.frames_captured >= 1);
 
-    let json: serde_json::Value = reqwest::get(server.http("/v1/cameras"))
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let json: serde_json::Value = server.get_json("/v1/cameras").await;
     assert_eq!(json["cameras"][0]["id"], "bumblebee");
     assert_eq!(
         json["cameras"][0]["eyes"][1], "EYE_RIGHT",
@@ -146,13 +141,9 @@ async fn ground_truth_is_served_over_grpc_and_http() {
         );
         assert!(bottle.height_m > 0.2);
     }
-    let json: serde_json::Value =
-        reqwest::get(server.http("/v1/debug/cameras/bumblebee/ground-truth"))
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+    let json: serde_json::Value = server
+        .get_json("/v1/debug/cameras/bumblebee/ground-truth")
+        .await;
     assert_eq!(json["objects"][0]["objectClass"], "OBJECT_CLASS_BOTTLE");
     server.stop().await;
 }

@@ -115,12 +115,7 @@ async fn a_panicking_driver_is_contained_and_the_camera_recovers() {
         })
         .await
         .unwrap();
-    let metrics = reqwest::get(server.http("/metrics"))
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let metrics = server.get_text("/metrics").await;
     assert!(
         metrics.contains(r#"rovis_camera_reconnects_total{camera="flaky"} 2"#),
         "{metrics}"

@@ -21,14 +21,7 @@ async fn health_is_serving_over_grpc_and_http_and_readiness_follows_cameras() {
     let healthz = http.get(server.http("/healthz")).send().await.unwrap();
     assert_eq!(healthz.status(), 200);
     server.wait_ready().await;
-    let ready: serde_json::Value = http
-        .get(server.http("/readyz"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let ready: serde_json::Value = server.get_json("/readyz").await;
     assert_eq!(ready["ready"], true);
     assert_eq!(ready["cameras"][0]["state"], "streaming");
     server.stop().await;
@@ -48,14 +41,7 @@ async fn not_ready_while_a_camera_has_never_delivered() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee"), broken])).await;
     let http = reqwest::Client::new();
     rovis_e2e::wait_until("the broken camera to report its error", || async {
-        let body: serde_json::Value = http
-            .get(server.http("/readyz"))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let body: serde_json::Value = server.get_json("/readyz").await;
         body["cameras"]
             .as_array()
             .unwrap()
@@ -146,12 +132,7 @@ async fn metrics_count_the_calls_per_method() {
         .await;
     assert!(unknown.is_err());
     server.wait_ready().await;
-    let text = reqwest::get(server.http("/metrics"))
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = server.get_text("/metrics").await;
     let value = |needle: &str| -> f64 {
         text.lines()
             .find(|line| line.starts_with(needle))

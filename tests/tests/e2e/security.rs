@@ -149,12 +149,7 @@ async fn requests_over_the_concurrency_limit_are_shed_not_queued() {
         client.list_cameras().await.is_ok()
     })
     .await;
-    let metrics = reqwest::get(server.http("/metrics"))
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let metrics = server.get_text("/metrics").await;
     assert!(
         metrics.contains(r#"rovis_requests_shed_total{protocol="grpc"}"#),
         "{metrics}"
