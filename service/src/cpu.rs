@@ -65,8 +65,12 @@ impl CpuPool {
         let active = self.active.clone();
         let result = tokio::task::spawn_blocking(move || {
             let _entered = span.enter();
-            let _running = GaugeGuard::new(&active);
-            let outcome = catch_unwind(AssertUnwindSafe(job));
+            let outcome = {
+                let _running = GaugeGuard::new(&active);
+                catch_unwind(AssertUnwindSafe(job))
+            };
+            // The job counts as finished before its slot is handed on, so the gauge never shows
+            // more active jobs than there are workers.
             drop(permit);
             outcome
         })
