@@ -250,6 +250,18 @@ impl RovisClient {
             .into_inner())
     }
 
+    /// A region of interest from a click on the image.
+    pub async fn define_roi(
+        &self,
+        request: pb::DefineRoiRequest,
+    ) -> Result<pb::DefineRoiResponse, ClientError> {
+        Ok(self
+            .vision()
+            .define_roi(self.request(request))
+            .await?
+            .into_inner())
+    }
+
     /// grpc.health.v1 status of the whole server ("" service).
     pub async fn health(
         &self,

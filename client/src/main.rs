@@ -97,6 +97,24 @@ enum Command {
     },
     /// Show the exact 3D ground truth of a synthetic camera's scene.
     GroundTruth { camera: String },
+    /// The region of interest around the object under a click on the image ("I want this drink").
+    Roi {
+        /// Where the user clicked, in image pixels.
+        #[arg(long, value_name = "U,V", value_parser = parse_point)]
+        click: pb::Point2,
+        /// Use this camera's newest frame...
+        #[arg(long, required_unless_present = "image", conflicts_with = "image")]
+        camera: Option<String>,
+        /// ...of this eye.
+        #[arg(long, value_enum, default_value_t = EyeArgument::Left)]
+        eye: EyeArgument,
+        /// Or an image file (PNG or JPEG).
+        #[arg(long, value_name = "FILE")]
+        image: Option<PathBuf>,
+        /// Margin around the object in pixels.
+        #[arg(long, default_value_t = 25)]
+        margin: u32,
+    },
     /// Find and recognise uniformly coloured objects in a region of interest (ROVIS closed loop).
     Segment {
         /// Segment this camera's newest frame...
@@ -152,6 +170,48 @@ fn parse_rect(text: &str) -> Result<pb::Rect, String> {
         y: numbers[1],
         width: numbers[2],
         height: numbers[3],
+    })
+}
+
+fn parse_point(text: &str) -> Result<pb::Point2, String> {
+    let parts: Vec<&str> = text.split(',').collect();
+    let [x, y] = parts[..] else {
+        return Err("expected U,V".into());
+    };
+    match (x.trim().parse::<f64>(), y.trim().parse::<f64>()) {
+        (Ok(x), Ok(y)) if x.is_finite() && y.is_finite() => Ok(pb::Point2 { x, y }),
+        _ => Err("expected U,V as two numbers".into()),
+    }
+}
+
+/// The request's image: a camera eye's newest frame or a file.
+fn frame_source(
+    camera: Option<String>,
+    eye: EyeArgument,
+    image: Option<PathBuf>,
+) -> anyhow::Result<pb::FrameSource> {
+    if eye == EyeArgument::Both {
+        bail!("--eye both does not apply here; choose left or right");
+    }
+    let source = match (camera, image) {
+        (Some(camera_id), _) => pb::frame_source::Source::Camera(pb::CameraRef {
+            camera_id,
+            eye: eye.proto() as i32,
+        }),
+        (None, Some(path)) => {
+            let data =
+                std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+            pb::frame_source::Source::Image(pb::Image {
+                encoding: encoding_for(&path)? as i32,
+                width: 0,
+                height: 0,
+                data,
+            })
+        }
+        (None, None) => bail!("give --camera CAMERA or --image FILE"),
+    };
+    Ok(pb::FrameSource {
+        source: Some(source),
     })
 }
 
@@ -333,6 +393,43 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                 );
             }
         }
+        Command::Roi {
+            click,
+            camera,
+            eye,
+            image,
+            margin,
+        } => {
+            let request = pb::DefineRoiRequest {
+                source: Some(frame_source(camera, eye, image)?),
+                click: Some(click),
+                margin_px: margin,
+                ..Default::default()
+            };
+            let response = client.define_roi(request).await?;
+            if json {
+                print_json(&response)?;
+            } else {
+                let (roi, object, interval) = (
+                    response.roi.unwrap_or_default(),
+                    response.object_bbox.unwrap_or_default(),
+                    response.hue_interval.unwrap_or_default(),
+                );
+                println!(
+                    "ROI {},{},{},{} (object {},{} {}x{}, hue {}..{})",
+                    roi.x,
+                    roi.y,
+                    roi.width,
+                    roi.height,
+                    object.x,
+                    object.y,
+                    object.width,
+                    object.height,
+                    interval.lo,
+                    interval.hi
+                );
+            }
+        }
         Command::Segment {
             camera,
             eye,
@@ -345,30 +442,8 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
             curve,
             overlay,
         } => {
-            if eye == EyeArgument::Both {
-                bail!("--eye both does not apply to segment; choose left or right");
-            }
-            let source = match (camera, image) {
-                (Some(camera_id), _) => pb::frame_source::Source::Camera(pb::CameraRef {
-                    camera_id,
-                    eye: eye.proto() as i32,
-                }),
-                (None, Some(path)) => {
-                    let data = std::fs::read(&path)
-                        .with_context(|| format!("cannot read {}", path.display()))?;
-                    pb::frame_source::Source::Image(pb::Image {
-                        encoding: encoding_for(&path)? as i32,
-                        width: 0,
-                        height: 0,
-                        data,
-                    })
-                }
-                (None, None) => bail!("give --camera CAMERA or --image FILE"),
-            };
             let request = pb::SegmentAndRecognizeRequest {
-                source: Some(pb::FrameSource {
-                    source: Some(source),
-                }),
+                source: Some(frame_source(camera, eye, image)?),
                 roi: Some(roi),
                 width,
                 open_loop,

@@ -33,6 +33,10 @@ pub enum ServiceError {
     NoPanTilt { id: String },
     #[error("camera '{id}' is not a synthetic camera; only synthetic cameras have {what}")]
     NotSynthetic { id: String, what: &'static str },
+    #[error(
+        "nothing object-like at ({u:.1}, {v:.1}): the pixel is grey or dark, or its region runs off the image; click on the object itself"
+    )]
+    NothingAtClick { u: f64, v: f64 },
     #[error("no route {method} {path}; the README lists the HTTP API")]
     NoRoute { method: String, path: String },
     #[error("the server is at its limit of {limit} concurrent requests; retry with backoff")]
@@ -131,6 +135,7 @@ impl ServiceError {
             ServiceError::NoPanTilt { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NotSynthetic { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NoRoute { .. } => ErrorCode::NotFound,
+            ServiceError::NothingAtClick { .. } => ErrorCode::NotFound,
             ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
             ServiceError::Unauthenticated => ErrorCode::Unauthenticated,
@@ -187,6 +192,7 @@ impl ServiceError {
                 };
                 Self::invalid(field, format!("{value} is out of range: {allowed}"))
             }
+            error @ VisionError::ClickOutside { .. } => Self::invalid("click", error.to_string()),
             error @ VisionError::RoiOutOfBounds { .. } => {
                 let field = if field_prefix.is_empty() {
                     "roi".to_owned()

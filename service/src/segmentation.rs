@@ -19,30 +19,8 @@ use crate::state::AppState;
 
 /// Checks the request's parameters (before any image work) and turns them into pipeline terms.
 fn params(request: &pb::SegmentAndRecognizeRequest) -> Result<SegmentParams, ServiceError> {
-    let width = match request.width {
-        0 => DEFAULT_WIDTH,
-        width if width <= u32::from(MAX_WIDTH) => width as u8,
-        width => {
-            return Err(ServiceError::invalid(
-                "width",
-                format!("{width} is not in 1..{MAX_WIDTH} (0 means {DEFAULT_WIDTH})"),
-            ));
-        }
-    };
-    let threshold = |value: Option<u32>, field: &str, default: u8| match value {
-        None => Ok(default),
-        Some(value) if value <= 255 => Ok(value as u8),
-        Some(value) => Err(ServiceError::invalid(
-            field,
-            format!("{value} is not in 0..255"),
-        )),
-    };
-    let defaults = ChromaThresholds::default();
-    let chroma = ChromaThresholds {
-        s_min: threshold(request.s_min, "s_min", defaults.s_min)?,
-        v_min: threshold(request.v_min, "v_min", defaults.v_min)?,
-    };
-    let mode = match &request.open_loop {
+    let mut params = search_params(request.width, request.s_min, request.v_min)?;
+    params.mode = match &request.open_loop {
         None => ThresholdMode::ClosedLoop,
         Some(interval) => {
             if interval.lo > 179 || interval.hi > 179 {
@@ -64,10 +42,41 @@ fn params(request: &pb::SegmentAndRecognizeRequest) -> Result<SegmentParams, Ser
             }
         }
     };
+    Ok(params)
+}
+
+/// Width and chroma thresholds, shared by every vision request.
+fn search_params(
+    width: u32,
+    s_min: Option<u32>,
+    v_min: Option<u32>,
+) -> Result<SegmentParams, ServiceError> {
+    let width = match width {
+        0 => DEFAULT_WIDTH,
+        width if width <= u32::from(MAX_WIDTH) => width as u8,
+        width => {
+            return Err(ServiceError::invalid(
+                "width",
+                format!("{width} is not in 1..{MAX_WIDTH} (0 means {DEFAULT_WIDTH})"),
+            ));
+        }
+    };
+    let threshold = |value: Option<u32>, field: &str, default: u8| match value {
+        None => Ok(default),
+        Some(value) if value <= 255 => Ok(value as u8),
+        Some(value) => Err(ServiceError::invalid(
+            field,
+            format!("{value} is not in 0..255"),
+        )),
+    };
+    let defaults = ChromaThresholds::default();
+    let chroma = ChromaThresholds {
+        s_min: threshold(s_min, "s_min", defaults.s_min)?,
+        v_min: threshold(v_min, "v_min", defaults.v_min)?,
+    };
     Ok(SegmentParams {
         width,
         chroma,
-        mode,
         ..SegmentParams::default()
     })
 }
@@ -228,4 +237,56 @@ pub async fn uncertainty_plot(
             Ok(rovis_vision::plot::uncertainty_svg(&curve, &minima, &title))
         })
         .await?
+}
+
+/// DefineRoi: the ROI around the object under an HMI click.
+pub async fn define_roi(
+    state: &AppState,
+    request: &pb::DefineRoiRequest,
+) -> Result<pb::DefineRoiResponse, ServiceError> {
+    let params = search_params(request.width, request.s_min, request.v_min)?;
+    let click = request
+        .click
+        .ok_or_else(|| ServiceError::invalid("click", "is required: {x, y} in image pixels"))?;
+    let margin = match request.margin_px {
+        0 => rovis_vision::segment::DEFAULT_ROI_MARGIN_PX,
+        margin if margin <= 1000 => margin as i32,
+        margin => {
+            return Err(ServiceError::invalid(
+                "margin_px",
+                format!("{margin} is not in 0..1000"),
+            ));
+        }
+    };
+    let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
+    let job_source = source.clone();
+    let (found, width, height) = state
+        .cpu
+        .run(move || {
+            let image = job_source.mat()?;
+            let found =
+                rovis_vision::segment::roi_from_click(image, click.x, click.y, &params, margin)
+                    .map_err(|error| ServiceError::from_vision(error, ""))?;
+            Ok::<_, ServiceError>((
+                found,
+                opencv::prelude::MatTraitConst::cols(image) as u32,
+                opencv::prelude::MatTraitConst::rows(image) as u32,
+            ))
+        })
+        .await??;
+    let found = found.ok_or(ServiceError::NothingAtClick {
+        u: click.x,
+        v: click.y,
+    })?;
+    Ok(pb::DefineRoiResponse {
+        roi: Some(convert::rect(found.roi)),
+        object_bbox: Some(convert::rect(found.object_bbox)),
+        hue_interval: Some(pb::HueInterval {
+            lo: u32::from(found.start),
+            hi: (u32::from(found.start) + u32::from(found.width)) % 180,
+        }),
+        image_width: width,
+        image_height: height,
+        frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
+    })
 }

@@ -23,6 +23,14 @@ pub enum VisionError {
         image_width: i32,
         image_height: i32,
     },
+    /// A clicked point that is not on the image.
+    #[error("the click ({u}, {v}) is outside the {image_width}x{image_height} image")]
+    ClickOutside {
+        u: f64,
+        v: f64,
+        image_width: i32,
+        image_height: i32,
+    },
     /// An image does not have the layout a function needs.
     #[error("unsupported image: {reason}")]
     UnsupportedImage { reason: String },

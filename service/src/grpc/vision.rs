@@ -31,4 +31,14 @@ impl VisionService for VisionGrpc {
             crate::segmentation::segment_and_recognize(&self.state, request.get_ref()).await?,
         ))
     }
+
+    #[instrument(skip_all)]
+    async fn define_roi(
+        &self,
+        request: Request<pb::DefineRoiRequest>,
+    ) -> Result<Response<pb::DefineRoiResponse>, Status> {
+        Ok(Response::new(
+            crate::segmentation::define_roi(&self.state, request.get_ref()).await?,
+        ))
+    }
 }

@@ -38,7 +38,8 @@ pub fn router(state: Arc<AppState>) -> Router {
             "/v1/cameras/{id}/pan-tilt",
             get(cameras::get_pan_tilt).put(cameras::set_pan_tilt),
         )
-        .route("/v1/segment", post(operations::segment));
+        .route("/v1/segment", post(operations::segment))
+        .route("/v1/roi", post(operations::define_roi));
     if state.config.server.debug_endpoints {
         router = router
             .route("/v1/debug/segment.svg", get(operations::segment_svg))

@@ -191,3 +191,14 @@ pub async fn segment_png(
         .ok_or_else(|| ServiceError::Internal("no overlay drawn".into()))?;
     Ok(([(http::header::CONTENT_TYPE, "image/png")], overlay.data).into_response())
 }
+
+/// Body: a DefineRoiRequest in proto3 JSON, e.g.
+/// `{"source": {"camera": {"cameraId": "bumblebee"}}, "click": {"x": 405, "y": 260}}`.
+pub async fn define_roi(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::DefineRoiRequest>,
+) -> Result<Json<pb::DefineRoiResponse>, ServiceError> {
+    Ok(Json(
+        crate::segmentation::define_roi(&state, &request).await?,
+    ))
+}

@@ -358,3 +358,111 @@ async fn the_debug_pictures_show_the_curve_and_the_overlay() {
     assert_eq!(bad.status(), 400);
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_click_defines_the_roi_of_the_object_under_it() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    server.wait_ready().await;
+    let truth = client.ground_truth("bumblebee").await.unwrap();
+    let bottle = truth
+        .objects
+        .iter()
+        .find(|object| object.name == "red_bottle")
+        .unwrap();
+    let bbox = bottle.left_bbox.unwrap();
+    let click = format!(
+        "{},{}",
+        bbox.x + bbox.width / 2,
+        bbox.y + bbox.height * 2 / 3
+    );
+    let output = Command::new(binary("rovis"))
+        .arg("--server")
+        .arg(&server.grpc_url)
+        .args(["--json", "roi", "--camera", "bumblebee", "--click", &click])
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let response: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let roi = &response["roi"];
+    let (x, y, width, height) = (
+        roi["x"].as_u64().unwrap() as u32,
+        roi["y"].as_u64().unwrap() as u32,
+        roi["width"].as_u64().unwrap() as u32,
+        roi["height"].as_u64().unwrap() as u32,
+    );
+    assert!(
+        x <= bbox.x
+            && y <= bbox.y
+            && x + width >= bbox.x + bbox.width
+            && y + height >= bbox.y + bbox.height,
+        "{response} vs {bbox:?}"
+    );
+    assert!(
+        width < bbox.width + 80 && height < bbox.height + 80,
+        "sized to the object: {response}"
+    );
+
+    // The ROI it gave segments to a bottle.
+    let roi_text = format!("{x},{y},{width},{height}");
+    let segmented = Command::new(binary("rovis"))
+        .arg("--server")
+        .arg(&server.grpc_url)
+        .args([
+            "--json",
+            "segment",
+            "--camera",
+            "bumblebee",
+            "--roi",
+            &roi_text,
+        ])
+        .output()
+        .unwrap();
+    let segmented: serde_json::Value = serde_json::from_slice(&segmented.stdout).unwrap();
+    assert_eq!(segmented["objects"][0]["className"], "bottle");
+
+    let camera = || {
+        Some(pb::FrameSource {
+            source: Some(pb::frame_source::Source::Camera(pb::CameraRef {
+                camera_id: "bumblebee".into(),
+                eye: 0,
+            })),
+        })
+    };
+    let wall = client
+        .define_roi(pb::DefineRoiRequest {
+            source: camera(),
+            click: Some(pb::Point2 { x: 512.0, y: 60.0 }),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(wall.code(), Some(tonic::Code::NotFound), "{wall}");
+    assert!(
+        wall.to_string().contains("click on the object"),
+        "says what to do: {wall}"
+    );
+    let outside = client
+        .define_roi(pb::DefineRoiRequest {
+            source: camera(),
+            click: Some(pb::Point2 { x: 5000.0, y: 60.0 }),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(outside.code(), Some(tonic::Code::InvalidArgument));
+    assert!(outside.to_string().contains("1024x768"), "{outside}");
+    let http = reqwest::Client::new();
+    let response = http
+        .post(server.http("/v1/roi"))
+        .json(&serde_json::json!({"source": {"camera": {"cameraId": "bumblebee"}}, "click": {"x": f64::from(bbox.x + bbox.width / 2), "y": f64::from(bbox.y + bbox.height / 2)}}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), 200);
+    server.stop().await;
+}

@@ -19,6 +19,7 @@ mod minima;
 pub mod naive;
 mod objects;
 mod pipeline;
+mod roi;
 mod sweep;
 
 pub use classify::{
@@ -31,6 +32,7 @@ pub use objects::{
     DEFAULT_MIN_OBJECT_AREA_PX, SegmentedObject, interval_mask, objects_in_interval,
 };
 pub use pipeline::{Candidate, SegmentParams, Segmentation, ThresholdMode, segment};
+pub use roi::{ClickRoi, DEFAULT_ROI_MARGIN_PX, roi_from_click};
 pub use sweep::{CurvePoint, HueStatistics, UncertaintyCurve, check_width};
 
 #[cfg(test)]

@@ -123,7 +123,7 @@ pub fn segment(
 }
 
 /// The closed loop's width, then half and a quarter of it (at least 3 hue steps).
-fn refinement_widths(width: u8) -> Vec<u8> {
+pub(super) fn refinement_widths(width: u8) -> Vec<u8> {
     let mut widths = vec![width];
     for narrower in [width / 2, width / 4] {
         if narrower >= 3 && !widths.contains(&narrower) {

@@ -520,3 +520,48 @@ fn detect_blob_shapes_come_out_as_separate_objects_with_their_boxes() {
         60
     ));
 }
+
+#[test]
+fn a_click_on_an_object_bounds_it_and_a_click_on_the_wall_finds_nothing() {
+    for (lux, kelvin) in [(15.0, 2800.0), (570.0, 6500.0)] {
+        let (frame, truth) = synthetic_frame(Illumination {
+            illuminance_lux: lux,
+            color_temperature_k: kelvin,
+        });
+        for object in &truth {
+            let bbox = object.left_bbox.unwrap();
+            // Click on the body: a bottle at two thirds down its box, the handle at its middle.
+            let (u, v) = (
+                f64::from(bbox.x + bbox.width / 2),
+                f64::from(bbox.y + bbox.height * 2 / 3),
+            );
+            let found = roi_from_click(
+                &frame,
+                u,
+                v,
+                &SegmentParams::default(),
+                DEFAULT_ROI_MARGIN_PX,
+            )
+            .unwrap()
+            .unwrap_or_else(|| panic!("{} at {lux} lx: nothing under the click", object.name));
+            assert!(
+                (found.object_bbox & bbox).area() as f64 > 0.8 * bbox.area() as f64,
+                "{}: {found:?} vs {bbox:?}",
+                object.name
+            );
+            assert_eq!(found.roi & bbox, bbox, "the ROI holds the whole object");
+        }
+        let wall = roi_from_click(
+            &frame,
+            512.0,
+            60.0,
+            &SegmentParams::default(),
+            DEFAULT_ROI_MARGIN_PX,
+        )
+        .unwrap();
+        assert_eq!(wall, None, "the white wall is not an object at {lux} lx");
+    }
+    let (frame, _) = synthetic_frame(Illumination::OFFICE);
+    let error = roi_from_click(&frame, 2000.0, 10.0, &SegmentParams::default(), 25).unwrap_err();
+    assert!(error.to_string().contains("1024x768"), "{error}");
+}
