@@ -102,30 +102,16 @@ enum Command {
         /// Where the user clicked, in image pixels.
         #[arg(long, value_name = "U,V", value_parser = parse_point)]
         click: pb::Point2,
-        /// Use this camera's newest frame...
-        #[arg(long, required_unless_present = "image", conflicts_with = "image")]
-        camera: Option<String>,
-        /// ...of this eye.
-        #[arg(long, value_enum, default_value_t = EyeArgument::Left)]
-        eye: EyeArgument,
-        /// Or an image file (PNG or JPEG).
-        #[arg(long, value_name = "FILE")]
-        image: Option<PathBuf>,
+        #[command(flatten)]
+        source: SourceArguments,
         /// Margin around the object in pixels.
         #[arg(long, default_value_t = 25)]
         margin: u32,
     },
     /// Find and recognise uniformly coloured objects in a region of interest (ROVIS closed loop).
     Segment {
-        /// Segment this camera's newest frame...
-        #[arg(long, required_unless_present = "image", conflicts_with = "image")]
-        camera: Option<String>,
-        /// ...of this eye.
-        #[arg(long, value_enum, default_value_t = EyeArgument::Left)]
-        eye: EyeArgument,
-        /// Or segment an image file (PNG or JPEG).
-        #[arg(long, value_name = "FILE")]
-        image: Option<PathBuf>,
+        #[command(flatten)]
+        source: SourceArguments,
         /// Region of interest in image pixels.
         #[arg(long, value_name = "X,Y,W,H", value_parser = parse_rect)]
         roi: pb::Rect,
@@ -186,9 +172,7 @@ fn parse_point(text: &str) -> Result<pb::Point2, String> {
 
 /// The request's image: a camera eye's newest frame or a file.
 fn frame_source(
-    camera: Option<String>,
-    eye: EyeArgument,
-    image: Option<PathBuf>,
+    SourceArguments { camera, eye, image }: SourceArguments,
 ) -> anyhow::Result<pb::FrameSource> {
     if eye == EyeArgument::Both {
         bail!("--eye both does not apply here; choose left or right");
@@ -221,6 +205,20 @@ fn parse_interval(text: &str) -> Result<pb::HueInterval, String> {
         lo: numbers[0],
         hi: numbers[1],
     })
+}
+
+/// The image a vision command works on: a camera eye's newest frame or a file.
+#[derive(Debug, clap::Args)]
+struct SourceArguments {
+    /// Use this camera's newest frame...
+    #[arg(long, required_unless_present = "image", conflicts_with = "image")]
+    camera: Option<String>,
+    /// ...of this eye.
+    #[arg(long, value_enum, default_value_t = EyeArgument::Left)]
+    eye: EyeArgument,
+    /// Or an image file (PNG or JPEG).
+    #[arg(long, value_name = "FILE")]
+    image: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -395,13 +393,11 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
         }
         Command::Roi {
             click,
-            camera,
-            eye,
-            image,
+            source,
             margin,
         } => {
             let request = pb::DefineRoiRequest {
-                source: Some(frame_source(camera, eye, image)?),
+                source: Some(frame_source(source)?),
                 click: Some(click),
                 margin_px: margin,
                 ..Default::default()
@@ -431,9 +427,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
             }
         }
         Command::Segment {
-            camera,
-            eye,
-            image,
+            source,
             roi,
             width,
             open_loop,
@@ -443,7 +437,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
             overlay,
         } => {
             let request = pb::SegmentAndRecognizeRequest {
-                source: Some(frame_source(camera, eye, image)?),
+                source: Some(frame_source(source)?),
                 roi: Some(roi),
                 width,
                 open_loop,

@@ -317,6 +317,15 @@ pub fn rect_from(rect: pb::Rect) -> opencv::core::Rect {
     )
 }
 
+/// The interval [start, start + width] as the wire's {lo, hi}, hi wrapping past 179.
+pub fn hue_interval(start: u8, width: u8) -> pb::HueInterval {
+    let steps = rovis_vision::segment::HUE_STEPS as u32;
+    pb::HueInterval {
+        lo: u32::from(start),
+        hi: (u32::from(start) + u32::from(width)) % steps,
+    }
+}
+
 pub fn curve_point(point: &rovis_vision::segment::CurvePoint) -> pb::CurvePoint {
     pb::CurvePoint {
         increment: u32::from(point.increment),
@@ -338,11 +347,7 @@ pub fn recognized_object(
         class_name: class_name.to_owned(),
         object_class: class as i32,
         confidence,
-        hue_interval: Some(pb::HueInterval {
-            lo: u32::from(object.start),
-            hi: (u32::from(object.start) + u32::from(object.width))
-                % rovis_vision::segment::HUE_STEPS as u32,
-        }),
+        hue_interval: Some(hue_interval(object.start, object.width)),
         uncertainty: candidate.uncertainty,
         area_px: object.area_px,
         bbox: Some(rect(object.bbox)),

@@ -281,10 +281,7 @@ pub async fn define_roi(
     Ok(pb::DefineRoiResponse {
         roi: Some(convert::rect(found.roi)),
         object_bbox: Some(convert::rect(found.object_bbox)),
-        hue_interval: Some(pb::HueInterval {
-            lo: u32::from(found.start),
-            hi: (u32::from(found.start) + u32::from(found.width)) % 180,
-        }),
+        hue_interval: Some(convert::hue_interval(found.start, found.width)),
         image_width: width,
         image_height: height,
         frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
