@@ -13,6 +13,7 @@
 //! - increments with no segmented or no interior pixel have no uncertainty: they hold no object.
 
 mod classify;
+mod descent;
 mod features;
 mod hue;
 mod minima;
@@ -21,10 +22,12 @@ mod objects;
 mod pipeline;
 mod roi;
 mod sweep;
+mod track;
 
 pub use classify::{
     Classification, DEFAULT_NOISE_DISTANCE, ShapeClassifier, ShapeFeatures, synthetic_references,
 };
+pub use descent::{DescentLimits, LocalOptimum, descend};
 pub use features::{FeaturePoint, feature_points};
 pub use hue::{ChromaThresholds, HuePlane, check_roi, hue_plane};
 pub use minima::{MinimaParams, UncertaintyMinimum, find_minima, hue_distance};
@@ -33,6 +36,7 @@ pub use objects::{
 };
 pub use pipeline::{Candidate, SegmentParams, Segmentation, ThresholdMode, segment};
 pub use roi::{ClickRoi, DEFAULT_ROI_MARGIN_PX, roi_from_click};
+pub use track::{TrackStep, TrackedCandidate, Tracker, TrackerParams};
 pub use sweep::{CurvePoint, HueStatistics, UncertaintyCurve, check_width};
 
 #[cfg(test)]

@@ -4,8 +4,9 @@
 use opencv::core::{Mat, Rect};
 
 use super::{
-    ChromaThresholds, DEFAULT_MIN_OBJECT_AREA_PX, DEFAULT_WIDTH, HueStatistics, MinimaParams,
-    SegmentedObject, UncertaintyCurve, find_minima, hue_plane, objects_in_interval, uncertainty,
+    ChromaThresholds, DEFAULT_MIN_OBJECT_AREA_PX, DEFAULT_WIDTH, DescentLimits, HuePlane,
+    HueStatistics, MinimaParams, SegmentedObject, UncertaintyCurve, descend, find_minima,
+    hue_plane, objects_in_interval, uncertainty,
 };
 use crate::VisionError;
 
@@ -26,6 +27,10 @@ pub struct SegmentParams {
     pub minima: MinimaParams,
     pub min_object_area_px: u32,
     pub mode: ThresholdMode,
+    /// Closed loop: after finding each minimum at the fixed width, search start and width
+    /// together (widths from a quarter to twice the width) for the interval of lowest I, so an
+    /// object whose hues spread wider or narrower than the width is segmented whole.
+    pub refine_width: bool,
 }
 
 impl Default for SegmentParams {
@@ -36,6 +41,7 @@ impl Default for SegmentParams {
             minima: MinimaParams::default(),
             min_object_area_px: DEFAULT_MIN_OBJECT_AREA_PX,
             mode: ThresholdMode::ClosedLoop,
+            refine_width: false,
         }
     }
 }
@@ -64,42 +70,49 @@ pub fn segment(
     roi: Rect,
     params: &SegmentParams,
 ) -> Result<Segmentation, VisionError> {
+    let statistics = HueStatistics::from_image(image, roi, params.chroma, statistics_width(params))?;
+    let plane = hue_plane(image, roi, params.chroma)?;
+    segment_measured(&statistics, &plane, roi, params)
+}
+
+/// The widest interval the statistics must cover for these parameters.
+pub(super) fn statistics_width(params: &SegmentParams) -> u8 {
+    match params.mode {
+        ThresholdMode::ClosedLoop if params.refine_width => refinement_limit(params.width),
+        ThresholdMode::ClosedLoop => params.width,
+        ThresholdMode::OpenLoop { width, .. } => width,
+    }
+}
+
+/// [`segment`] on statistics and a hue plane already computed (with at least
+/// [`statistics_width`]), so that a tracker can fall back to it without measuring twice.
+pub(super) fn segment_measured(
+    statistics: &HueStatistics,
+    plane: &HuePlane,
+    roi: Rect,
+    params: &SegmentParams,
+) -> Result<Segmentation, VisionError> {
     let curve_width = match params.mode {
         ThresholdMode::ClosedLoop => params.width,
         ThresholdMode::OpenLoop { width, .. } => width,
     };
-    let statistics = HueStatistics::from_image(image, roi, params.chroma, curve_width)?;
     let curve = statistics.curve(curve_width)?;
-    let plane = hue_plane(image, roi, params.chroma)?;
-    let intervals: Vec<(u8, u8, Option<f64>)> =
-        match params.mode {
-            ThresholdMode::ClosedLoop => {
-                // Beyond the paper's fixed width: objects whose hues lie closer than the width make
-                // one minimum together, or a shoulder instead of a minimum; narrower intervals
-                // (cheap from the same statistics) separate them.
-                let mut intervals = Vec::new();
-                for width in refinement_widths(params.width) {
-                    let curve = statistics.curve(width)?;
-                    intervals.extend(find_minima(&curve, &params.minima).into_iter().map(
-                        |minimum| (minimum.increment, minimum.width, Some(minimum.uncertainty)),
-                    ));
-                }
-                intervals
-            }
-            ThresholdMode::OpenLoop { start, width } => {
-                vec![(
-                    start,
-                    width,
-                    uncertainty(
-                        statistics.segmented(start, width),
-                        statistics.interior(start, width),
-                    ),
-                )]
-            }
-        };
+    let intervals: Vec<(u8, u8, Option<f64>)> = match params.mode {
+        ThresholdMode::ClosedLoop => closed_loop_intervals(statistics, params)?,
+        ThresholdMode::OpenLoop { start, width } => {
+            vec![(
+                start,
+                width,
+                uncertainty(
+                    statistics.segmented(start, width),
+                    statistics.interior(start, width),
+                ),
+            )]
+        }
+    };
     let mut candidates: Vec<Candidate> = Vec::new();
     for (start, width, interval_uncertainty) in intervals {
-        for object in objects_in_interval(&plane, start, width, params.min_object_area_px)? {
+        for object in objects_in_interval(plane, start, width, params.min_object_area_px)? {
             if touches_border(object.bbox, roi) {
                 continue;
             }
@@ -122,6 +135,55 @@ pub fn segment(
     })
 }
 
+/// The closed loop's object intervals: the minima at the width and at narrower widths, each
+/// optionally refined in width by a local search.
+fn closed_loop_intervals(
+    statistics: &HueStatistics,
+    params: &SegmentParams,
+) -> Result<Vec<(u8, u8, Option<f64>)>, VisionError> {
+    // Beyond the paper's fixed width: objects whose hues lie closer than the width make one
+    // minimum together, or a shoulder instead of a minimum; narrower intervals (cheap from the
+    // same statistics) separate them.
+    let mut intervals = Vec::new();
+    for width in refinement_widths(params.width) {
+        let curve = statistics.curve(width)?;
+        for minimum in find_minima(&curve, &params.minima) {
+            let refined = params
+                .refine_width
+                .then(|| {
+                    let limits = DescentLimits {
+                        widths: (minimum.width / 4).max(MIN_REFINED_WIDTH)
+                            ..=refinement_limit(params.width),
+                        min_area_px: params.minima.min_area_px,
+                        max_iterations: MAX_REFINEMENT_MOVES,
+                    };
+                    descend(statistics, minimum.increment, minimum.width, &limits)
+                })
+                .flatten();
+            intervals.push(match refined {
+                Some(optimum) => (optimum.start, optimum.width, Some(optimum.uncertainty)),
+                None => (minimum.increment, minimum.width, Some(minimum.uncertainty)),
+            });
+        }
+    }
+    Ok(intervals)
+}
+
+/// Narrowest interval a width refinement may reach.
+const MIN_REFINED_WIDTH: u8 = 3;
+/// A refinement's local search stops after this many moves (a full turn of the hue circle).
+const MAX_REFINEMENT_MOVES: u32 = 180;
+
+/// The widest interval a width refinement may reach: twice the width, within the statistics'
+/// cheap range below 90 (a width of 90 or more is kept as it is).
+pub(super) fn refinement_limit(width: u8) -> u8 {
+    if width >= 90 {
+        width
+    } else {
+        width.saturating_mul(2).min(89)
+    }
+}
+
 /// The closed loop's width, then half and a quarter of it (at least 3 hue steps).
 pub(super) fn refinement_widths(width: u8) -> Vec<u8> {
     let mut widths = vec![width];
@@ -133,7 +195,7 @@ pub(super) fn refinement_widths(width: u8) -> Vec<u8> {
     widths
 }
 
-fn touches_border(bbox: Rect, roi: Rect) -> bool {
+pub(super) fn touches_border(bbox: Rect, roi: Rect) -> bool {
     bbox.x <= roi.x
         || bbox.y <= roi.y
         || bbox.x + bbox.width >= roi.x + roi.width
@@ -141,7 +203,7 @@ fn touches_border(bbox: Rect, roi: Rect) -> bool {
 }
 
 /// Intersection over the smaller box.
-fn overlap(a: Rect, b: Rect) -> f64 {
+pub(super) fn overlap(a: Rect, b: Rect) -> f64 {
     let intersection = (a & b).area() as f64;
     intersection / a.area().min(b.area()).max(1) as f64
 }

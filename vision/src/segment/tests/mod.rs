@@ -565,3 +565,5 @@ fn a_click_on_an_object_bounds_it_and_a_click_on_the_wall_finds_nothing() {
     let error = roi_from_click(&frame, 2000.0, 10.0, &SegmentParams::default(), 25).unwrap_err();
     assert!(error.to_string().contains("1024x768"), "{error}");
 }
+
+mod tracking;

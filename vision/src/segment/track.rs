@@ -1,0 +1,239 @@
+//! The closed loop over time: each object found in a camera stream keeps an id and an interval
+//! that follows its hue as the illumination drifts.
+//!
+//! Per frame, each track's interval is warm-started from the last frame's optimum and moved by
+//! a local search on I ([`descend`]); the object is the component of the new interval that
+//! overlaps the track's last box. When a track loses its lock (its interval holds no object,
+//! or no component overlaps), on the first frame, and every `resweep_every` frames (so that new
+//! objects are picked up), the full sweep runs and its objects are matched to the tracks that
+//! were not found, by box overlap; whatever stays unmatched gets a new id.
+
+use opencv::core::{Mat, Rect};
+
+use super::pipeline::{overlap, refinement_limit, segment_measured, statistics_width};
+use super::{
+    Candidate, DescentLimits, HueStatistics, SegmentParams, ThresholdMode, descend, hue_distance,
+    hue_plane, objects_in_interval,
+};
+use crate::VisionError;
+
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackerParams {
+    /// The segmentation of the full sweeps (closed loop; an open-loop mode is refused).
+    pub segment: SegmentParams,
+    /// Frames a track may go unseen before its id is retired.
+    pub max_misses: u32,
+    /// Full sweep every this many frames even when every track holds (0: only when needed).
+    pub resweep_every: u32,
+    /// Moves the local search may make per frame.
+    pub max_iterations: u32,
+}
+
+impl Default for TrackerParams {
+    fn default() -> Self {
+        Self {
+            segment: SegmentParams::default(),
+            max_misses: 5,
+            resweep_every: 30,
+            max_iterations: 30,
+        }
+    }
+}
+
+/// One object in one frame.
+#[derive(Debug, Clone)]
+pub struct TrackedCandidate {
+    /// Stable across frames while the object stays in view.
+    pub id: u32,
+    pub candidate: Candidate,
+    /// Local-search moves this frame (0 for an object acquired by a full sweep).
+    pub iterations: u32,
+    /// True when the warm-started local search held the object; false when this frame's full
+    /// sweep (re)acquired it.
+    pub locked: bool,
+}
+
+/// What one frame gave.
+#[derive(Debug, Clone)]
+pub struct TrackStep {
+    pub objects: Vec<TrackedCandidate>,
+    /// Whether this frame ran the full sweep.
+    pub full_sweep: bool,
+    /// Ids retired this frame (unseen for more than `max_misses` frames).
+    pub retired: Vec<u32>,
+}
+
+#[derive(Debug, Clone)]
+struct Track {
+    id: u32,
+    start: u8,
+    width: u8,
+    bbox: Rect,
+    misses: u32,
+}
+
+/// Tracker state for one ROI of one stream.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    roi: Rect,
+    params: TrackerParams,
+    tracks: Vec<Track>,
+    next_id: u32,
+    frames: u64,
+}
+
+impl Tracker {
+    /// A tracker for `roi`; the segmentation's mode is forced to closed loop (open loop has
+    /// nothing to follow).
+    pub fn new(roi: Rect, mut params: TrackerParams) -> Self {
+        params.segment.mode = ThresholdMode::ClosedLoop;
+        Self {
+            roi,
+            params,
+            tracks: Vec::new(),
+            next_id: 1,
+            frames: 0,
+        }
+    }
+
+    pub fn roi(&self) -> Rect {
+        self.roi
+    }
+
+    /// Follows the objects into the next frame.
+    pub fn step(&mut self, image: &Mat) -> Result<TrackStep, VisionError> {
+        let segment = &self.params.segment;
+        let statistics =
+            HueStatistics::from_image(image, self.roi, segment.chroma, statistics_width(segment))?;
+        let plane = hue_plane(image, self.roi, segment.chroma)?;
+        let mut objects = Vec::new();
+        let mut lost_lock = false;
+        for track in &mut self.tracks {
+            let limits = DescentLimits {
+                // Without refinement each track keeps the width it was found at.
+                widths: if segment.refine_width {
+                    (segment.width / 4).max(3)..=refinement_limit(segment.width)
+                } else {
+                    track.width..=track.width
+                },
+                min_area_px: segment.minima.min_area_px,
+                max_iterations: self.params.max_iterations,
+            };
+            let held = match descend(&statistics, track.start, track.width, &limits) {
+                Some(optimum) => {
+                    let found = objects_in_interval(
+                        &plane,
+                        optimum.start,
+                        optimum.width,
+                        segment.min_object_area_px,
+                    )?
+                    .into_iter()
+                    .filter(|object| !super::pipeline::touches_border(object.bbox, self.roi))
+                    .max_by_key(|object| (object.bbox & track.bbox).area())
+                    .filter(|object| (object.bbox & track.bbox).area() > 0);
+                    found.map(|object| (optimum, object))
+                }
+                None => None,
+            };
+            match held {
+                Some((optimum, object)) => {
+                    track.start = optimum.start;
+                    track.width = optimum.width;
+                    track.bbox = object.bbox;
+                    track.misses = 0;
+                    objects.push(TrackedCandidate {
+                        id: track.id,
+                        candidate: Candidate {
+                            object,
+                            uncertainty: Some(optimum.uncertainty),
+                        },
+                        iterations: optimum.iterations,
+                        locked: true,
+                    });
+                }
+                None => {
+                    track.misses += 1;
+                    lost_lock = true;
+                }
+            }
+        }
+        let due = self.params.resweep_every > 0
+            && self.frames % u64::from(self.params.resweep_every) == 0;
+        let full_sweep = self.tracks.is_empty() || lost_lock || due;
+        if full_sweep {
+            let sweep = segment_measured(&statistics, &plane, self.roi, segment)?;
+            self.acquire(sweep.candidates, &mut objects);
+        }
+        let max_misses = self.params.max_misses;
+        let mut retired = Vec::new();
+        self.tracks.retain(|track| {
+            let keep = track.misses <= max_misses;
+            if !keep {
+                retired.push(track.id);
+            }
+            keep
+        });
+        self.frames += 1;
+        objects.sort_by_key(|object| object.id);
+        Ok(TrackStep {
+            objects,
+            full_sweep,
+            retired,
+        })
+    }
+
+    /// Matches a full sweep's objects to the tracks not seen this frame; new ids for the rest.
+    fn acquire(&mut self, candidates: Vec<Candidate>, objects: &mut Vec<TrackedCandidate>) {
+        let separation = self.params.segment.minima.min_hue_separation;
+        for candidate in candidates {
+            let object = &candidate.object;
+            if objects
+                .iter()
+                .any(|seen| overlap(seen.candidate.object.bbox, object.bbox) > 0.5)
+            {
+                continue;
+            }
+            let centre = |start: u8, width: u8| ((u16::from(start) + u16::from(width) / 2) % 180) as u8;
+            let matched = self
+                .tracks
+                .iter_mut()
+                .filter(|track| track.misses > 0)
+                .filter(|track| {
+                    hue_distance(
+                        centre(track.start, track.width),
+                        centre(object.start, object.width),
+                    ) <= separation.saturating_mul(2)
+                })
+                .max_by_key(|track| (track.bbox & object.bbox).area())
+                .filter(|track| (track.bbox & object.bbox).area() > 0);
+            let id = match matched {
+                Some(track) => {
+                    track.start = object.start;
+                    track.width = object.width;
+                    track.bbox = object.bbox;
+                    track.misses = 0;
+                    track.id
+                }
+                None => {
+                    let id = self.next_id;
+                    self.next_id += 1;
+                    self.tracks.push(Track {
+                        id,
+                        start: object.start,
+                        width: object.width,
+                        bbox: object.bbox,
+                        misses: 0,
+                    });
+                    id
+                }
+            };
+            objects.push(TrackedCandidate {
+                id,
+                candidate,
+                iterations: 0,
+                locked: false,
+            });
+        }
+    }
+}
