@@ -262,6 +262,54 @@ impl RovisClient {
             .into_inner())
     }
 
+    /// The closed loop over a camera stream: one message per processed frame; no overall
+    /// deadline.
+    pub async fn track_segmentation(
+        &self,
+        request: pb::TrackSegmentationRequest,
+    ) -> Result<tonic::Streaming<pb::TrackSegmentationResponse>, ClientError> {
+        let mut request = self.request(request);
+        request.metadata_mut().remove("grpc-timeout");
+        Ok(self
+            .vision()
+            .track_segmentation(request)
+            .await?
+            .into_inner())
+    }
+
+    /// Adds (and persists) a reference example of an object class.
+    pub async fn teach_object_class(
+        &self,
+        request: pb::TeachObjectClassRequest,
+    ) -> Result<pb::TeachObjectClassResponse, ClientError> {
+        Ok(self
+            .vision()
+            .teach_object_class(self.request(request))
+            .await?
+            .into_inner())
+    }
+
+    pub async fn list_object_examples(
+        &self,
+    ) -> Result<pb::ListObjectExamplesResponse, ClientError> {
+        Ok(self
+            .vision()
+            .list_object_examples(self.request(pb::ListObjectExamplesRequest {}))
+            .await?
+            .into_inner())
+    }
+
+    pub async fn forget_object_example(
+        &self,
+        id: u64,
+    ) -> Result<pb::ForgetObjectExampleResponse, ClientError> {
+        Ok(self
+            .vision()
+            .forget_object_example(self.request(pb::ForgetObjectExampleRequest { id }))
+            .await?
+            .into_inner())
+    }
+
     /// grpc.health.v1 status of the whole server ("" service).
     pub async fn health(
         &self,

@@ -14,6 +14,9 @@ data:
     [log]
     format = "json"
 
+    [storage]
+    data_dir = "/var/lib/rovis"
+
     [[cameras]]
     id = "bumblebee"
     frame_rate_hz = 10

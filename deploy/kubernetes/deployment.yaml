@@ -45,6 +45,11 @@ spec:
             limits: { cpu: "2", memory: 2Gi }
           volumeMounts:
             - { name: config, mountPath: /etc/rovis }
+            - { name: data, mountPath: /var/lib/rovis }
       volumes:
         - name: config
           configMap: { name: rovisd-config }
+        # Taught examples live here. emptyDir keeps them for the pod's life only; use a
+        # PersistentVolumeClaim to keep them across rescheduling.
+        - name: data
+          emptyDir: {}

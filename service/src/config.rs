@@ -21,6 +21,7 @@ pub struct Config {
     pub auth: AuthConfig,
     pub tls: TlsConfig,
     pub log: LogConfig,
+    pub storage: StorageConfig,
     /// With no config file, one synthetic stereo camera named `bumblebee`.
     pub cameras: Vec<CameraConfig>,
 }
@@ -32,6 +33,7 @@ impl Default for Config {
             auth: AuthConfig::default(),
             tls: TlsConfig::default(),
             log: LogConfig::default(),
+            storage: StorageConfig::default(),
             cameras: vec![CameraConfig::synthetic("bumblebee")],
         }
     }
@@ -107,6 +109,23 @@ impl Default for LogConfig {
         Self {
             format: LogFormat::Text,
             filter: "info".into(),
+        }
+    }
+}
+
+/// Where what users create (taught object examples, ...) is kept.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StorageConfig {
+    /// Directory of the SQLite database `rovis.sqlite`, created when missing; a relative path
+    /// is relative to the working directory.
+    pub data_dir: PathBuf,
+}
+
+impl Default for StorageConfig {
+    fn default() -> Self {
+        Self {
+            data_dir: PathBuf::from("rovis-data"),
         }
     }
 }
@@ -271,6 +290,7 @@ pub struct Overrides {
     pub grpc_addr: Option<SocketAddr>,
     pub http_addr: Option<SocketAddr>,
     pub log_format: Option<LogFormat>,
+    pub data_dir: Option<PathBuf>,
 }
 
 /// The prefix of environment variables that override config keys.
@@ -331,6 +351,9 @@ impl Config {
         if let Some(format) = overrides.log_format {
             config.log.format = format;
         }
+        if let Some(data_dir) = &overrides.data_dir {
+            config.storage.data_dir = data_dir.clone();
+        }
         config.validate()?;
         Ok(config)
     }
@@ -363,6 +386,12 @@ impl Config {
             return Err(invalid(
                 "server.http_addr",
                 "must differ from server.grpc_addr",
+            ));
+        }
+        if self.storage.data_dir.as_os_str().is_empty() {
+            return Err(invalid(
+                "storage.data_dir",
+                "is empty; give a directory for the database",
             ));
         }
         if let Some(token) = &self.auth.token

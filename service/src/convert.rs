@@ -361,6 +361,59 @@ pub fn recognized_object(
             .collect(),
         centroid: Some(point2(&object.centroid)),
         hu_moments: object.hu_moments.to_vec(),
+        mask: None,
+    }
+}
+
+/// A class verdict in contract terms; `None` is noise.
+pub fn class_name(class: Option<ObjectClass>) -> (&'static str, pb::ObjectClass) {
+    match class {
+        Some(class) => (class.name(), object_class(class)),
+        None => ("noise", pb::ObjectClass::Noise),
+    }
+}
+
+/// A class that examples can be taught for (not noise: noise is what matches no class).
+pub fn teachable_class(value: i32, field: &str) -> Result<ObjectClass, ServiceError> {
+    match pb::ObjectClass::try_from(value) {
+        Ok(pb::ObjectClass::Bottle) => Ok(ObjectClass::Bottle),
+        Ok(pb::ObjectClass::Glass) => Ok(ObjectClass::Glass),
+        Ok(pb::ObjectClass::Handle) => Ok(ObjectClass::Handle),
+        Ok(pb::ObjectClass::Noise) => Err(ServiceError::invalid(
+            field,
+            "noise is what matches no class and cannot be taught; teach OBJECT_CLASS_BOTTLE, _GLASS or _HANDLE",
+        )),
+        Ok(pb::ObjectClass::Unspecified) => Err(ServiceError::invalid(
+            field,
+            "is required: OBJECT_CLASS_BOTTLE, OBJECT_CLASS_GLASS or OBJECT_CLASS_HANDLE",
+        )),
+        Err(_) => Err(ServiceError::invalid(
+            field,
+            format!("unknown class {value}; use OBJECT_CLASS_BOTTLE, _GLASS or _HANDLE"),
+        )),
+    }
+}
+
+/// A reference example: built in (`stored` is `None`) or taught.
+pub fn object_example(
+    class: ObjectClass,
+    features: &rovis_vision::segment::ShapeFeatures,
+    stored: Option<&crate::store::StoredExample>,
+) -> pb::ObjectExample {
+    let (name, object_class) = class_name(Some(class));
+    pb::ObjectExample {
+        id: stored.map_or(0, |example| example.id),
+        class_name: name.to_owned(),
+        object_class: object_class as i32,
+        hu_moments: features.hu.to_vec(),
+        elongation: features.elongation,
+        fill: features.fill,
+        built_in: stored.is_none(),
+        note: stored.map_or_else(
+            || "built in: the synthetic FRIEND scene under office light".to_owned(),
+            |example| example.note.clone(),
+        ),
+        created_at: stored.map(|example| timestamp(example.created_at)),
     }
 }
 

@@ -37,6 +37,10 @@ pub enum ServiceError {
         "nothing object-like at ({u:.1}, {v:.1}): the pixel is grey or dark, or its region runs off the image; click on the object itself"
     )]
     NothingAtClick { u: f64, v: f64 },
+    #[error("nothing to teach: {reason}")]
+    NothingToTeach { reason: String },
+    #[error("no taught object example has id {id}; ListObjectExamples shows them")]
+    UnknownExample { id: u64 },
     #[error("no route {method} {path}; the README lists the HTTP API")]
     NoRoute { method: String, path: String },
     #[error("the server is at its limit of {limit} concurrent requests; retry with backoff")]
@@ -136,6 +140,8 @@ impl ServiceError {
             ServiceError::NotSynthetic { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NoRoute { .. } => ErrorCode::NotFound,
             ServiceError::NothingAtClick { .. } => ErrorCode::NotFound,
+            ServiceError::NothingToTeach { .. } => ErrorCode::NotFound,
+            ServiceError::UnknownExample { .. } => ErrorCode::NotFound,
             ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
             ServiceError::Unauthenticated => ErrorCode::Unauthenticated,
@@ -175,6 +181,11 @@ impl ServiceError {
                 .add_bad_request_violation(violation.field.clone(), violation.description.clone());
         }
         tonic::Status::with_error_details(code, message, details)
+    }
+
+    /// A database failure: the client learns only that it happened; the log has the cause.
+    pub fn from_store(error: crate::store::StoreError) -> Self {
+        Self::Internal(error.to_string())
     }
 
     /// A vision-layer refusal of a parameter, attributed to the request field that carried it.

@@ -4,6 +4,9 @@
 use std::sync::Arc;
 use std::time::Duration;
 
+use tokio::sync::{mpsc, watch};
+use tokio::time::Instant;
+
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::{self, ImageFormat};
 
@@ -92,4 +95,87 @@ pub async fn encode(
         images,
         metadata: Some(convert::capture_metadata(&frame.metadata)),
     })
+}
+
+/// `max_rate_hz` of a stream request as the least time between two messages.
+pub fn min_interval(max_rate_hz: f64) -> Result<Duration, ServiceError> {
+    if !(max_rate_hz.is_finite() && max_rate_hz >= 0.0) {
+        return Err(ServiceError::invalid(
+            "max_rate_hz",
+            "must be 0 (the camera's rate) or a positive number of frames per second",
+        ));
+    }
+    Ok(if max_rate_hz > 0.0 {
+        Duration::from_secs_f64(1.0 / max_rate_hz)
+    } else {
+        Duration::ZERO
+    })
+}
+
+/// The frames a server stream sends: each newer than the last one handed out, no sooner than
+/// the rate allows. Frames that arrive while the consumer is busy are skipped: a slow client
+/// gets the newest frame, never a queue of old ones.
+#[derive(Debug)]
+pub struct FrameFeed {
+    camera: CameraHandle,
+    frames: watch::Receiver<Option<Arc<Frame>>>,
+    shutting_down: watch::Receiver<bool>,
+    min_interval: Duration,
+    last_sequence: u64,
+    last_sent: Option<Instant>,
+}
+
+impl FrameFeed {
+    pub fn new(state: &AppState, camera: CameraHandle, min_interval: Duration) -> Self {
+        Self {
+            frames: camera.subscribe(),
+            camera,
+            shutting_down: state.shutting_down.clone(),
+            min_interval,
+            last_sequence: 0,
+            last_sent: None,
+        }
+    }
+
+    pub fn camera(&self) -> &CameraHandle {
+        &self.camera
+    }
+
+    /// The next frame; `None` when the stream should end quietly (the client went away, or
+    /// the server is stopping), an error when the camera stopped.
+    pub async fn next<T>(
+        &mut self,
+        client: &mpsc::Sender<T>,
+    ) -> Option<Result<Arc<Frame>, ServiceError>> {
+        if let Some(previous) = self.last_sent {
+            tokio::select! {
+                () = tokio::time::sleep_until(previous + self.min_interval) => {}
+                () = client.closed() => return None,
+                _ = self.shutting_down.wait_for(|stopping| *stopping) => return None,
+            }
+        }
+        let last_sequence = self.last_sequence;
+        let newer = |frame: &Option<Arc<Frame>>| {
+            frame
+                .as_ref()
+                .is_some_and(|frame| frame.sequence > last_sequence)
+        };
+        let frame = tokio::select! {
+            result = self.frames.wait_for(newer) => match result {
+                Ok(frame) => frame.clone(),
+                Err(_) => None,
+            },
+            () = client.closed() => return None,
+            _ = self.shutting_down.wait_for(|stopping| *stopping) => return None,
+        };
+        let Some(frame) = frame else {
+            return Some(Err(ServiceError::CameraUnavailable {
+                id: self.camera.id().to_owned(),
+                reason: "the camera stopped".into(),
+            }));
+        };
+        self.last_sequence = frame.sequence;
+        self.last_sent = Some(Instant::now());
+        Some(Ok(frame))
+    }
 }

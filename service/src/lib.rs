@@ -3,7 +3,8 @@
 //!
 //! Layout: `config` (typed, layered settings), `camera` (actors and drivers), `cpu` (the
 //! bounded pool all CPU work runs on), `frames`/`camera_ops`/`simulation` (operations shared
-//! by both protocols), `convert` (the only proto <-> domain conversions), `error` (the one
+//! by both protocols), `segmentation`/`tracking`/`teaching` (the vision operations),
+//! `store` (the SQLite database) and `object_classes` (the recogniser's references), `convert` (the only proto <-> domain conversions), `error` (the one
 //! error-to-status table), `gate` (auth, load shedding, metrics), `grpc` and `http` (adapters).
 
 pub mod camera;
@@ -17,11 +18,15 @@ pub mod gate;
 mod grpc;
 mod http;
 pub mod metrics;
+mod object_classes;
 mod segmentation;
 pub mod server;
 mod simulation;
 mod sources;
 pub mod state;
+pub mod store;
+mod teaching;
 pub mod telemetry;
+mod tracking;
 
 pub use server::{Listeners, serve, serve_with_drivers};

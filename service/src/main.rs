@@ -35,6 +35,9 @@ struct Arguments {
     /// Log format on stderr.
     #[arg(long, value_enum)]
     log_format: Option<LogFormat>,
+    /// Directory of the database of taught examples (default ./rovis-data).
+    #[arg(long, value_name = "DIR")]
+    data_dir: Option<PathBuf>,
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
     print_config: bool,
@@ -47,6 +50,7 @@ fn main() -> ExitCode {
         grpc_addr: arguments.grpc_addr,
         http_addr: arguments.http_addr,
         log_format: arguments.log_format,
+        data_dir: arguments.data_dir,
     };
     let config = match Config::load(arguments.config.as_deref(), &environment, &overrides) {
         Ok(config) => config,

@@ -7,10 +7,9 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::{self, ImageFormat};
 use rovis_vision::overlay::{OverlayItem, draw_overlay};
 use rovis_vision::segment::{
-    ChromaThresholds, DEFAULT_WIDTH, MAX_WIDTH, SegmentParams, ShapeClassifier, ShapeFeatures,
-    ThresholdMode, feature_points, segment,
+    Candidate, ChromaThresholds, DEFAULT_WIDTH, MAX_WIDTH, SegmentParams, ShapeClassifier,
+    ShapeFeatures, ThresholdMode, feature_points, segment,
 };
-use rovis_vision::sim::ObjectClass;
 
 use crate::convert;
 use crate::error::ServiceError;
@@ -20,6 +19,7 @@ use crate::state::AppState;
 /// Checks the request's parameters (before any image work) and turns them into pipeline terms.
 fn params(request: &pb::SegmentAndRecognizeRequest) -> Result<SegmentParams, ServiceError> {
     let mut params = search_params(request.width, request.s_min, request.v_min)?;
+    params.refine_width = request.refine_width;
     params.mode = match &request.open_loop {
         None => ThresholdMode::ClosedLoop,
         Some(interval) => {
@@ -46,7 +46,7 @@ fn params(request: &pb::SegmentAndRecognizeRequest) -> Result<SegmentParams, Ser
 }
 
 /// Width and chroma thresholds, shared by every vision request.
-fn search_params(
+pub(crate) fn search_params(
     width: u32,
     s_min: Option<u32>,
     v_min: Option<u32>,
@@ -81,15 +81,6 @@ fn search_params(
     })
 }
 
-fn class_name(class: Option<ObjectClass>) -> (&'static str, pb::ObjectClass) {
-    match class {
-        Some(ObjectClass::Bottle) => ("bottle", pb::ObjectClass::Bottle),
-        Some(ObjectClass::Glass) => ("glass", pb::ObjectClass::Glass),
-        Some(ObjectClass::Handle) => ("handle", pb::ObjectClass::Handle),
-        None => ("noise", pb::ObjectClass::Noise),
-    }
-}
-
 pub async fn segment_and_recognize(
     state: &AppState,
     request: &pb::SegmentAndRecognizeRequest,
@@ -99,8 +90,12 @@ pub async fn segment_and_recognize(
         ServiceError::invalid("roi", "is required: {x, y, width, height} in image pixels")
     })?;
     let source = sources::resolve(state, request.source.as_ref()).await?;
-    let classifier = state.classifier.clone();
-    let (return_curve, return_overlay) = (request.return_curve, request.return_overlay);
+    let classifier = state.classes.classifier();
+    let returns = Returns {
+        curve: request.return_curve,
+        overlay: request.return_overlay,
+        masks: request.return_masks,
+    };
     let source = Arc::new(source);
     let job_source = source.clone();
     let mut response = state
@@ -111,8 +106,7 @@ pub async fn segment_and_recognize(
                 convert::rect_from(roi),
                 &params,
                 &classifier,
-                return_curve,
-                return_overlay,
+                returns,
             )
         })
         .await??;
@@ -123,13 +117,72 @@ pub async fn segment_and_recognize(
     Ok(response)
 }
 
+/// What a response carries besides the objects.
+#[derive(Debug, Clone, Copy)]
+struct Returns {
+    curve: bool,
+    overlay: bool,
+    masks: bool,
+}
+
+/// One candidate classified, with its feature points, as the contract's object and as what the
+/// overlay draws.
+pub(crate) fn recognize(
+    candidate: &Candidate,
+    classifier: &ShapeClassifier,
+    with_mask: bool,
+) -> Result<(pb::RecognizedObject, OverlayItem), ServiceError> {
+    let verdict = classifier.classify(&ShapeFeatures::of(&candidate.object));
+    let points = match verdict.class {
+        Some(class) => feature_points(&candidate.object, class)
+            .map_err(|error| ServiceError::from_vision(error, ""))?,
+        None => Vec::new(),
+    };
+    let (name, class) = convert::class_name(verdict.class);
+    let overlay_item = OverlayItem {
+        bbox: candidate.object.bbox,
+        label: format!("{name} {:.0}%", verdict.confidence * 100.0),
+        points: points.iter().map(|point| point.position).collect(),
+        recognised: verdict.class.is_some(),
+    };
+    let mut object =
+        convert::recognized_object(candidate, name, class, verdict.confidence, &points);
+    if with_mask {
+        object.mask = Some(png(&candidate.object.mask)?);
+    }
+    Ok((object, overlay_item))
+}
+
+/// An 8-bit image as a PNG message.
+fn png(image: &opencv::core::Mat) -> Result<pb::Image, ServiceError> {
+    let data = encoding::encode(image, ImageFormat::Png)
+        .map_err(|error| ServiceError::from_vision(error, ""))?;
+    Ok(pb::Image {
+        encoding: pb::ImageEncoding::Png as i32,
+        width: opencv::prelude::MatTraitConst::cols(image) as u32,
+        height: opencv::prelude::MatTraitConst::rows(image) as u32,
+        data,
+    })
+}
+
+/// Recognised first, most confident first; noise after.
+pub(crate) fn recognised_first(
+    a: &pb::RecognizedObject,
+    b: &pb::RecognizedObject,
+) -> std::cmp::Ordering {
+    let noise =
+        |object: &pb::RecognizedObject| object.object_class == pb::ObjectClass::Noise as i32;
+    noise(a)
+        .cmp(&noise(b))
+        .then(b.confidence.total_cmp(&a.confidence))
+}
+
 fn run(
     source: &SourceImage,
     roi: opencv::core::Rect,
     params: &SegmentParams,
     classifier: &ShapeClassifier,
-    return_curve: bool,
-    return_overlay: bool,
+    returns: Returns,
 ) -> Result<pb::SegmentAndRecognizeResponse, ServiceError> {
     let image = source.mat()?;
     let segmentation =
@@ -137,50 +190,21 @@ fn run(
     let mut objects = Vec::new();
     let mut overlay_items = Vec::new();
     for candidate in &segmentation.candidates {
-        let verdict = classifier.classify(&ShapeFeatures::of(&candidate.object));
-        let points = match verdict.class {
-            Some(class) => feature_points(&candidate.object, class)
-                .map_err(|error| ServiceError::from_vision(error, ""))?,
-            None => Vec::new(),
-        };
-        let (name, class) = class_name(verdict.class);
-        overlay_items.push(OverlayItem {
-            bbox: candidate.object.bbox,
-            label: format!("{name} {:.0}%", verdict.confidence * 100.0),
-            points: points.iter().map(|point| point.position).collect(),
-            recognised: verdict.class.is_some(),
-        });
-        objects.push(convert::recognized_object(
-            candidate,
-            name,
-            class,
-            verdict.confidence,
-            &points,
-        ));
+        let (object, item) = recognize(candidate, classifier, returns.masks)?;
+        objects.push(object);
+        overlay_items.push(item);
     }
-    // Recognised first, most confident first; noise after.
-    objects.sort_by(|a, b| {
-        (a.object_class == pb::ObjectClass::Noise as i32)
-            .cmp(&(b.object_class == pb::ObjectClass::Noise as i32))
-            .then(b.confidence.total_cmp(&a.confidence))
-    });
-    let overlay = if return_overlay {
+    objects.sort_by(recognised_first);
+    let overlay = if returns.overlay {
         let picture = draw_overlay(image, roi, &overlay_items)
             .map_err(|error| ServiceError::from_vision(error, ""))?;
-        let data = encoding::encode(&picture, ImageFormat::Png)
-            .map_err(|error| ServiceError::from_vision(error, ""))?;
-        Some(pb::Image {
-            encoding: pb::ImageEncoding::Png as i32,
-            width: roi.width as u32,
-            height: roi.height as u32,
-            data,
-        })
+        Some(png(&picture)?)
     } else {
         None
     };
     Ok(pb::SegmentAndRecognizeResponse {
         objects,
-        curve: if return_curve {
+        curve: if returns.curve {
             segmentation
                 .curve
                 .points

@@ -17,7 +17,9 @@ use crate::config::{CameraConfig, Config};
 use crate::cpu::CpuPool;
 use crate::gate::{Gate, GrpcGateLayer};
 use crate::metrics::Metrics;
+use crate::object_classes::ObjectClasses;
 use crate::state::AppState;
+use crate::store::Store;
 
 /// How long in-flight requests get to finish after shutdown starts.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(10);
@@ -79,19 +81,25 @@ pub async fn serve_with_drivers(
     let _ = rustls::crypto::ring::default_provider().install_default();
     let metrics = Metrics::new().context("cannot register metrics")?;
     let token = config.auth_token()?;
+    let data_dir = config.storage.data_dir.clone();
+    let classes = tokio::task::spawn_blocking(move || {
+        let references = rovis_vision::segment::synthetic_references()
+            .map_err(|error| anyhow::anyhow!("cannot build the shape references: {error}"))?;
+        let store = Arc::new(Store::open(&data_dir)?);
+        info!(database = %data_dir.join(crate::store::DATABASE_FILE).display(), "database open");
+        Ok::<_, anyhow::Error>(ObjectClasses::load(
+            references,
+            rovis_vision::segment::DEFAULT_NOISE_DISTANCE,
+            store,
+        )?)
+    })
+    .await
+    .context("loading the object classes")??;
     let cameras = match drivers {
         Some(drivers) => CameraRegistry::start_with_drivers(drivers, &metrics),
         None => CameraRegistry::start(&config.cameras, &metrics),
     }
     .map_err(|error| anyhow::anyhow!("{error}"))?;
-    let references = tokio::task::spawn_blocking(rovis_vision::segment::synthetic_references)
-        .await
-        .context("building the shape references")?
-        .map_err(|error| anyhow::anyhow!("cannot build the shape references: {error}"))?;
-    let classifier = Arc::new(rovis_vision::segment::ShapeClassifier::new(
-        references,
-        rovis_vision::segment::DEFAULT_NOISE_DISTANCE,
-    ));
     let (stop_sender, shutting_down) = watch::channel(false);
     let gate = Arc::new(Gate::new(
         token,
@@ -107,7 +115,7 @@ pub async fn serve_with_drivers(
         cameras,
         metrics,
         gate: gate.clone(),
-        classifier,
+        classes,
         shutting_down: shutting_down.clone(),
         config,
     });

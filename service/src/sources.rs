@@ -6,7 +6,7 @@ use opencv::core::Mat;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::{self, RawLayout};
 
-use crate::camera::{Eye, Frame};
+use crate::camera::{CameraHandle, Eye, Frame};
 use crate::convert::{self, EyeSelection};
 use crate::error::ServiceError;
 use crate::frames::eyes_for;
@@ -37,6 +37,30 @@ impl SourceImage {
     }
 }
 
+/// The camera and the one eye a request names (`field` is the eye's field path); the
+/// unspecified eye means the left one.
+pub fn camera_eye<'a>(
+    state: &'a AppState,
+    camera_ref: &pb::CameraRef,
+    field: &str,
+) -> Result<(&'a CameraHandle, Eye), ServiceError> {
+    let camera = state.cameras.get(&camera_ref.camera_id)?;
+    let eye = match convert::eye_selection(camera_ref.eye, field)? {
+        EyeSelection::All => Eye::Left,
+        EyeSelection::One(eye) => eye,
+    };
+    eyes_for(camera, EyeSelection::One(eye)).map_err(|_| {
+        ServiceError::invalid(
+            field,
+            format!(
+                "camera '{}' is a mono camera; it has only EYE_LEFT",
+                camera.id()
+            ),
+        )
+    })?;
+    Ok((camera, eye))
+}
+
 /// Resolves `source` (field `source` of the request): waits for a camera frame, or decodes the
 /// upload on the CPU pool.
 pub async fn resolve(
@@ -53,20 +77,7 @@ pub async fn resolve(
         })?;
     match source {
         pb::frame_source::Source::Camera(camera_ref) => {
-            let camera = state.cameras.get(&camera_ref.camera_id)?;
-            let eye = match convert::eye_selection(camera_ref.eye, "source.camera.eye")? {
-                EyeSelection::All => Eye::Left,
-                EyeSelection::One(eye) => eye,
-            };
-            eyes_for(camera, EyeSelection::One(eye)).map_err(|_| {
-                ServiceError::invalid(
-                    "source.camera.eye",
-                    format!(
-                        "camera '{}' is a mono camera; it has only EYE_LEFT",
-                        camera.id()
-                    ),
-                )
-            })?;
+            let (camera, eye) = camera_eye(state, camera_ref, "source.camera.eye")?;
             let frame = camera.frame_after(0, state.frame_wait(None)).await?;
             Ok(SourceImage::Camera { frame, eye })
         }

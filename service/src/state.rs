@@ -10,6 +10,7 @@ use crate::config::Config;
 use crate::cpu::CpuPool;
 use crate::gate::Gate;
 use crate::metrics::Metrics;
+use crate::object_classes::ObjectClasses;
 
 /// Share of a client's deadline a wait may use; the rest carries the answer back.
 const DEADLINE_SHARE: f64 = 0.8;
@@ -21,8 +22,8 @@ pub struct AppState {
     pub cpu: CpuPool,
     pub metrics: Metrics,
     pub gate: Arc<Gate>,
-    /// Shape classes known to the recogniser (built-in references from the synthetic scene).
-    pub classifier: Arc<rovis_vision::segment::ShapeClassifier>,
+    /// Shape classes known to the recogniser: built-in references and taught examples.
+    pub classes: ObjectClasses,
     /// Turns true when the server starts shutting down; long-lived streams end on it.
     pub shutting_down: watch::Receiver<bool>,
 }

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use rovis_client::{ClientOptions, RovisClient};
 use rovis_service::camera::DriverFactory;
-use rovis_service::config::{CameraConfig, Config};
+use rovis_service::config::{CameraConfig, Config, StorageConfig};
 use rovis_service::{Listeners, serve_with_drivers};
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
@@ -25,6 +25,8 @@ pub struct TestServer {
     pub http_url: String,
     stop: Option<oneshot::Sender<()>>,
     task: Option<JoinHandle<anyhow::Result<()>>>,
+    /// The database directory when the test did not choose one; removed with the server.
+    _data: Option<tempfile::TempDir>,
 }
 
 /// A synthetic camera config for tests: the real Bumblebee-like camera at 20 frames per second.
@@ -53,10 +55,17 @@ impl TestServer {
     }
 
     /// Starts the server with caller-made drivers (for injected faults).
+    /// A config that keeps the default data directory gets a fresh temporary one, so tests never
+    /// share a database or write into the working directory.
     pub async fn start_with_drivers(
-        config: Config,
+        mut config: Config,
         drivers: Option<Vec<(CameraConfig, DriverFactory)>>,
     ) -> Self {
+        let data = (config.storage.data_dir == StorageConfig::default().data_dir).then(|| {
+            let directory = tempfile::tempdir().expect("temporary data directory");
+            config.storage.data_dir = directory.path().to_owned();
+            directory
+        });
         let _ = rovis_service::telemetry::init(&config.log);
         let listeners = Listeners::bind(&config)
             .await
@@ -77,6 +86,7 @@ impl TestServer {
             http_url: format!("{scheme}://{http}"),
             stop: Some(stop),
             task: Some(task),
+            _data: data,
         }
     }
 
@@ -216,4 +226,70 @@ pub fn binary(name: &str) -> PathBuf {
         .map(PathBuf::from)
         .unwrap_or_else(|_| root.join("target"));
     target.join("debug").join(name)
+}
+
+/// The status code, first field violation (if any) and message of a failed call; panics on
+/// any other kind of error.
+pub fn refusal(error: rovis_client::ClientError) -> (tonic::Code, Option<String>, String) {
+    match error {
+        rovis_client::ClientError::Status {
+            code,
+            violations,
+            message,
+        } => (
+            code,
+            violations.first().map(|violation| violation.field.clone()),
+            message,
+        ),
+        other => panic!("expected a status from the server, got: {other}"),
+    }
+}
+
+/// A camera source for vision requests.
+pub fn camera_source(camera_id: &str) -> rovis_proto::rovis::v1::FrameSource {
+    use rovis_proto::rovis::v1 as pb;
+    pb::FrameSource {
+        source: Some(pb::frame_source::Source::Camera(pb::CameraRef {
+            camera_id: camera_id.into(),
+            eye: pb::Eye::Left as i32,
+        })),
+    }
+}
+
+/// The smallest rectangle holding every object of the synthetic scene, with a margin.
+pub fn scene_roi(
+    truth: &rovis_proto::rovis::v1::GetGroundTruthResponse,
+    margin: u32,
+) -> rovis_proto::rovis::v1::Rect {
+    let boxes: Vec<_> = truth
+        .objects
+        .iter()
+        .filter_map(|object| object.left_bbox)
+        .collect();
+    let left = boxes
+        .iter()
+        .map(|bbox| bbox.x)
+        .min()
+        .expect("objects in view");
+    let top = boxes
+        .iter()
+        .map(|bbox| bbox.y)
+        .min()
+        .expect("objects in view");
+    let right = boxes
+        .iter()
+        .map(|bbox| bbox.x + bbox.width)
+        .max()
+        .expect("objects in view");
+    let bottom = boxes
+        .iter()
+        .map(|bbox| bbox.y + bbox.height)
+        .max()
+        .expect("objects in view");
+    rovis_proto::rovis::v1::Rect {
+        x: left.saturating_sub(margin),
+        y: top.saturating_sub(margin),
+        width: right - left + 2 * margin,
+        height: bottom - top + 2 * margin,
+    }
 }

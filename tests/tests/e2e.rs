@@ -12,4 +12,6 @@ mod e2e {
     mod health;
     mod security;
     mod segmentation;
+    mod teaching;
+    mod tracking;
 }

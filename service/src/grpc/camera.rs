@@ -1,18 +1,15 @@
 //! CameraService over gRPC.
 
 use std::sync::Arc;
-use std::time::Duration;
 
 use rovis_proto::rovis::v1 as pb;
 use rovis_proto::rovis::v1::camera_service_server::CameraService;
 use tokio::sync::mpsc;
-use tokio::time::Instant;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status};
 use tracing::instrument;
 
 use super::client_deadline;
-use crate::error::ServiceError;
 use crate::frames::{self, FrameRequest};
 use crate::state::AppState;
 use crate::{camera_ops, convert};
@@ -66,67 +63,25 @@ impl CameraService for CameraGrpc {
         let camera = self.state.cameras.get(&message.camera_id)?.clone();
         let eyes = frames::eyes_for(&camera, convert::eye_selection(message.eye, "eye")?)?;
         let format = convert::image_format(message.encoding, message.jpeg_quality)?;
-        if !(message.max_rate_hz.is_finite() && message.max_rate_hz >= 0.0) {
-            return Err(ServiceError::invalid(
-                "max_rate_hz",
-                "must be 0 (the camera's rate) or a positive number of frames per second",
-            )
-            .into());
-        }
-        let min_interval = if message.max_rate_hz > 0.0 {
-            Duration::from_secs_f64(1.0 / message.max_rate_hz)
-        } else {
-            Duration::ZERO
-        };
+        let min_interval = frames::min_interval(message.max_rate_hz)?;
         let max_frames = message.max_frames;
         // Capacity 1: a slow reader holds the producer back, which then sends the newest frame
         // rather than a queue of old ones.
         let (sender, receiver) = mpsc::channel(1);
         let state = self.state.clone();
         tokio::spawn(async move {
-            let mut frames_watch = camera.subscribe();
-            let mut shutting_down = state.shutting_down.clone();
-            let mut last_sequence = 0;
-            let mut last_sent: Option<Instant> = None;
+            let mut feed = frames::FrameFeed::new(&state, camera, min_interval);
             let mut sent = 0u32;
-            loop {
-                if let Some(previous) = last_sent {
-                    tokio::select! {
-                        () = tokio::time::sleep_until(previous + min_interval) => {}
-                        () = sender.closed() => return,
-                        _ = shutting_down.wait_for(|stopping| *stopping) => return,
+            while let Some(next) = feed.next(&sender).await {
+                let item = match next {
+                    Ok(frame) => {
+                        frames::encode(&state, feed.camera().id(), frame, eyes.clone(), format)
+                            .await
+                            .map(|frame| pb::StreamFramesResponse { frame: Some(frame) })
+                            .map_err(Status::from)
                     }
-                }
-                let newer = |frame: &Option<Arc<crate::camera::Frame>>| {
-                    frame
-                        .as_ref()
-                        .is_some_and(|frame| frame.sequence > last_sequence)
+                    Err(error) => Err(error.into()),
                 };
-                let frame = tokio::select! {
-                    result = frames_watch.wait_for(newer) => match result {
-                        Ok(frame) => frame.clone(),
-                        Err(_) => None,
-                    },
-                    () = sender.closed() => return,
-                    _ = shutting_down.wait_for(|stopping| *stopping) => return,
-                };
-                let Some(frame) = frame else {
-                    let _ = sender
-                        .send(Err(ServiceError::CameraUnavailable {
-                            id: camera.id().to_owned(),
-                            reason: "the camera stopped".into(),
-                        }
-                        .into()))
-                        .await;
-                    return;
-                };
-                last_sequence = frame.sequence;
-                last_sent = Some(Instant::now());
-                let encoded =
-                    frames::encode(&state, camera.id(), frame, eyes.clone(), format).await;
-                let item = encoded
-                    .map(|frame| pb::StreamFramesResponse { frame: Some(frame) })
-                    .map_err(Status::from);
                 let failed = item.is_err();
                 if sender.send(item).await.is_err() || failed {
                     return;

@@ -4,6 +4,7 @@ use std::sync::Arc;
 
 use rovis_proto::rovis::v1 as pb;
 use rovis_proto::rovis::v1::vision_service_server::VisionService;
+use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status};
 use tracing::instrument;
 
@@ -29,6 +30,45 @@ impl VisionService for VisionGrpc {
     ) -> Result<Response<pb::SegmentAndRecognizeResponse>, Status> {
         Ok(Response::new(
             crate::segmentation::segment_and_recognize(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    type TrackSegmentationStream = ReceiverStream<Result<pb::TrackSegmentationResponse, Status>>;
+
+    #[instrument(skip_all)]
+    async fn track_segmentation(
+        &self,
+        request: Request<pb::TrackSegmentationRequest>,
+    ) -> Result<Response<Self::TrackSegmentationStream>, Status> {
+        let receiver = crate::tracking::start(self.state.clone(), request.get_ref())?;
+        Ok(Response::new(ReceiverStream::new(receiver)))
+    }
+
+    #[instrument(skip_all)]
+    async fn teach_object_class(
+        &self,
+        request: Request<pb::TeachObjectClassRequest>,
+    ) -> Result<Response<pb::TeachObjectClassResponse>, Status> {
+        Ok(Response::new(
+            crate::teaching::teach(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all)]
+    async fn list_object_examples(
+        &self,
+        _request: Request<pb::ListObjectExamplesRequest>,
+    ) -> Result<Response<pb::ListObjectExamplesResponse>, Status> {
+        Ok(Response::new(crate::teaching::list(&self.state)))
+    }
+
+    #[instrument(skip_all)]
+    async fn forget_object_example(
+        &self,
+        request: Request<pb::ForgetObjectExampleRequest>,
+    ) -> Result<Response<pb::ForgetObjectExampleResponse>, Status> {
+        Ok(Response::new(
+            crate::teaching::forget(&self.state, request.get_ref()).await?,
         ))
     }
 

@@ -3,6 +3,7 @@
 //! gRPC users see the same names; errors use the same table as gRPC.
 
 mod cameras;
+mod examples;
 mod extract;
 mod operations;
 
@@ -13,7 +14,7 @@ use axum::Router;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post, put};
+use axum::routing::{delete, get, post, put};
 use http::HeaderValue;
 use tracing::Instrument;
 
@@ -39,7 +40,12 @@ pub fn router(state: Arc<AppState>) -> Router {
             get(cameras::get_pan_tilt).put(cameras::set_pan_tilt),
         )
         .route("/v1/segment", post(operations::segment))
-        .route("/v1/roi", post(operations::define_roi));
+        .route("/v1/roi", post(operations::define_roi))
+        .route(
+            "/v1/object-examples",
+            get(examples::list).post(examples::teach),
+        )
+        .route("/v1/object-examples/{id}", delete(examples::forget));
     if state.config.server.debug_endpoints {
         router = router
             .route("/v1/debug/segment.svg", get(operations::segment_svg))

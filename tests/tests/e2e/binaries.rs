@@ -37,7 +37,10 @@ fn rovisd_help_explains_and_bad_config_names_the_key() {
 
 #[test]
 fn rovisd_and_the_cli_work_together_and_shut_down_on_sigterm() {
+    let data = tempfile::tempdir().unwrap();
     let mut server = Command::new(binary("rovisd"))
+        .arg("--data-dir")
+        .arg(data.path())
         .args([
             "--grpc-addr",
             "127.0.0.1:0",

@@ -36,8 +36,8 @@ pub use objects::{
 };
 pub use pipeline::{Candidate, SegmentParams, Segmentation, ThresholdMode, segment};
 pub use roi::{ClickRoi, DEFAULT_ROI_MARGIN_PX, roi_from_click};
-pub use track::{TrackStep, TrackedCandidate, Tracker, TrackerParams};
 pub use sweep::{CurvePoint, HueStatistics, UncertaintyCurve, check_width};
+pub use track::{TrackStep, TrackedCandidate, Tracker, TrackerParams};
 
 #[cfg(test)]
 mod tests;

@@ -70,7 +70,8 @@ pub fn segment(
     roi: Rect,
     params: &SegmentParams,
 ) -> Result<Segmentation, VisionError> {
-    let statistics = HueStatistics::from_image(image, roi, params.chroma, statistics_width(params))?;
+    let statistics =
+        HueStatistics::from_image(image, roi, params.chroma, statistics_width(params))?;
     let plane = hue_plane(image, roi, params.chroma)?;
     segment_measured(&statistics, &plane, roi, params)
 }

@@ -17,7 +17,6 @@ use super::{
 };
 use crate::VisionError;
 
-
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerParams {
     /// The segmentation of the full sweeps (closed loop; an open-loop mode is refused).
@@ -101,6 +100,11 @@ impl Tracker {
         self.roi
     }
 
+    /// The closed loop's interval width.
+    pub fn width(&self) -> u8 {
+        self.params.segment.width
+    }
+
     /// Follows the objects into the next frame.
     pub fn step(&mut self, image: &Mat) -> Result<TrackStep, VisionError> {
         let segment = &self.params.segment;
@@ -159,7 +163,9 @@ impl Tracker {
             }
         }
         let due = self.params.resweep_every > 0
-            && self.frames % u64::from(self.params.resweep_every) == 0;
+            && self
+                .frames
+                .is_multiple_of(u64::from(self.params.resweep_every));
         let full_sweep = self.tracks.is_empty() || lost_lock || due;
         if full_sweep {
             let sweep = segment_measured(&statistics, &plane, self.roi, segment)?;
@@ -194,7 +200,8 @@ impl Tracker {
             {
                 continue;
             }
-            let centre = |start: u8, width: u8| ((u16::from(start) + u16::from(width) / 2) % 180) as u8;
+            let centre =
+                |start: u8, width: u8| ((u16::from(start) + u16::from(width) / 2) % 180) as u8;
             let matched = self
                 .tracks
                 .iter_mut()

@@ -45,6 +45,23 @@ pub enum ObjectClass {
     Handle,
 }
 
+impl ObjectClass {
+    pub const ALL: [Self; 3] = [Self::Bottle, Self::Glass, Self::Handle];
+
+    /// The lowercase name used in messages, storage and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Bottle => "bottle",
+            Self::Glass => "glass",
+            Self::Handle => "handle",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|class| class.name() == name)
+    }
+}
+
 /// The light falling on the scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Illumination {

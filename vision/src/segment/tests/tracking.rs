@@ -11,14 +11,15 @@ use crate::sim::Illumination;
 /// A grey image with a saturated patch whose hue runs from `hue_left` to `hue_right` across
 /// its columns.
 fn hue_ramp(patch: Rect, hue_left: f64, hue_right: f64) -> Mat {
-    let mut hsv = Mat::new_rows_cols_with_default(120, 160, CV_8UC3, Scalar::new(0.0, 0.0, 128.0, 0.0))
-        .unwrap();
+    let mut hsv =
+        Mat::new_rows_cols_with_default(120, 160, CV_8UC3, Scalar::new(0.0, 0.0, 128.0, 0.0))
+            .unwrap();
     for column in 0..patch.width {
         let fraction = f64::from(column) / f64::from((patch.width - 1).max(1));
         let hue = (hue_left + fraction * (hue_right - hue_left)).round() as u8;
         for row in 0..patch.height {
-            *hsv.at_2d_mut::<Vec3b>(patch.y + row, patch.x + column).unwrap() =
-                Vec3b::from([hue, 200, 200]);
+            *hsv.at_2d_mut::<Vec3b>(patch.y + row, patch.x + column)
+                .unwrap() = Vec3b::from([hue, 200, 200]);
         }
     }
     let mut bgr = Mat::default();
@@ -79,7 +80,10 @@ fn width_refinement_segments_an_object_whose_hues_spread_wider_than_the_width() 
     let fixed = f64::from(largest(false));
     let refined = f64::from(largest(true));
     assert!(fixed < 0.8 * area, "fixed width found {fixed} of {area}");
-    assert!(refined > 0.95 * area, "refined width found {refined} of {area}");
+    assert!(
+        refined > 0.95 * area,
+        "refined width found {refined} of {area}"
+    );
 }
 
 /// The ROI that holds all three objects of the synthetic scene.
@@ -162,10 +166,20 @@ fn an_object_that_leaves_is_retired_and_one_that_appears_is_acquired() {
     // ids are retired.
     let mut grey = Mat::default();
     scene.copy_to(&mut grey).unwrap();
-    imgproc::rectangle(&mut grey, roi, Scalar::all(128.0), imgproc::FILLED, imgproc::LINE_8, 0)
-        .unwrap();
+    imgproc::rectangle(
+        &mut grey,
+        roi,
+        Scalar::all(128.0),
+        imgproc::FILLED,
+        imgproc::LINE_8,
+        0,
+    )
+    .unwrap();
     let covered = tracker.step(&grey).unwrap();
-    assert!(covered.full_sweep && covered.objects.is_empty(), "{covered:?}");
+    assert!(
+        covered.full_sweep && covered.objects.is_empty(),
+        "{covered:?}"
+    );
     assert!(covered.retired.is_empty());
     let still = tracker.step(&grey).unwrap();
     let mut retired = still.retired.clone();
@@ -175,5 +189,9 @@ fn an_object_that_leaves_is_retired_and_one_that_appears_is_acquired() {
     let back = tracker.step(&scene).unwrap();
     assert!(back.full_sweep);
     assert_eq!(back.objects.len(), ids.len());
-    assert!(back.objects.iter().all(|object| !ids.contains(&object.id) && !object.locked));
+    assert!(
+        back.objects
+            .iter()
+            .all(|object| !ids.contains(&object.id) && !object.locked)
+    );
 }

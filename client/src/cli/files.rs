@@ -1,0 +1,133 @@
+//! Frames to and from image files, and the frame stream with its progress bar.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use futures::StreamExt;
+use indicatif::{ProgressBar, ProgressStyle};
+use rovis_client::{RovisClient, proto as pb};
+
+use super::parse::EyeArgument;
+use super::print::print_json;
+
+/// Frames in JSON output leave out the pixels, which went to files.
+pub fn strip_image_data(frame: &mut pb::Frame) {
+    for eye_image in &mut frame.images {
+        if let Some(image) = &mut eye_image.image {
+            image.data.clear();
+        }
+    }
+}
+
+pub fn encoding_for(path: &Path) -> anyhow::Result<pb::ImageEncoding> {
+    match path
+        .extension()
+        .and_then(|extension| extension.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("png") => Ok(pb::ImageEncoding::Png),
+        Some("jpg" | "jpeg") => Ok(pb::ImageEncoding::Jpeg),
+        _ => bail!(
+            "{}: the file name must end in .png, .jpg or .jpeg",
+            path.display()
+        ),
+    }
+}
+
+fn eye_name(eye: i32) -> &'static str {
+    match pb::Eye::try_from(eye) {
+        Ok(pb::Eye::Right) => "right",
+        _ => "left",
+    }
+}
+
+/// Writes each eye's image; with `per_eye_names`, FILE-left.EXT and FILE-right.EXT.
+pub fn write_frame<'a>(
+    frame: &'a pb::Frame,
+    output: &Path,
+    per_eye_names: bool,
+) -> anyhow::Result<Vec<(PathBuf, &'a pb::Image)>> {
+    let mut written = Vec::new();
+    for eye_image in &frame.images {
+        let Some(image) = &eye_image.image else {
+            continue;
+        };
+        let path = if per_eye_names {
+            with_suffix(output, eye_name(eye_image.eye))
+        } else {
+            output.to_owned()
+        };
+        std::fs::write(&path, &image.data)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        written.push((path, image));
+    }
+    if written.is_empty() {
+        bail!("the server sent a frame without images");
+    }
+    Ok(written)
+}
+
+fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .and_then(|stem| stem.to_str())
+        .unwrap_or("frame");
+    let extension = path
+        .extension()
+        .and_then(|extension| extension.to_str())
+        .unwrap_or("png");
+    path.with_file_name(format!("{stem}-{suffix}.{extension}"))
+}
+
+pub async fn stream(
+    client: &RovisClient,
+    camera: String,
+    eye: EyeArgument,
+    count: u32,
+    rate: f64,
+    output: &Path,
+    json: bool,
+) -> anyhow::Result<()> {
+    if count == 0 {
+        bail!("--count must be at least 1");
+    }
+    std::fs::create_dir_all(output)
+        .with_context(|| format!("cannot create {}", output.display()))?;
+    let request = pb::StreamFramesRequest {
+        camera_id: camera,
+        eye: eye.proto() as i32,
+        encoding: pb::ImageEncoding::Png as i32,
+        jpeg_quality: 0,
+        max_rate_hz: rate,
+        max_frames: count,
+    };
+    let mut frames = client.stream_frames(request).await?;
+    let progress = if json {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(u64::from(count))
+    };
+    progress.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut sequences = Vec::new();
+    while let Some(item) = frames.next().await {
+        let frame = item
+            .map_err(rovis_client::ClientError::from)?
+            .frame
+            .context("the server sent an empty stream message")?;
+        let file = output.join(format!("frame-{:08}.png", frame.sequence));
+        write_frame(&frame, &file, eye == EyeArgument::Both)?;
+        sequences.push(frame.sequence);
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    if json {
+        print_json(&serde_json::json!({ "frames": sequences.len(), "sequences": sequences }))?;
+    } else {
+        println!("saved {} frames to {}", sequences.len(), output.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,6 @@
+//! The pieces of the `rovis` command: argument parsing, files, printing.
+
+pub mod files;
+pub mod parse;
+pub mod print;
+pub mod vision;

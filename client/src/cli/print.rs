@@ -1,0 +1,216 @@
+//! Human-readable output (the default) and proto3 JSON (`--json`).
+
+use std::path::Path;
+
+use rovis_client::proto as pb;
+use serde::Serialize;
+
+pub fn print_json(value: &impl Serialize) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string_pretty(value)?);
+    Ok(())
+}
+
+pub fn print_cameras(cameras: &[pb::CameraInfo]) {
+    println!(
+        "{:<14} {:<10} {:>9} {:<6} {:>6} {:<9} {:<6} {:<13} {:>9} {:>7}",
+        "ID", "DRIVER", "SIZE", "EYES", "FPS", "PAN-TILT", "CALIB", "STATE", "FRAMES", "DROPPED"
+    );
+    for camera in cameras {
+        let health = camera.health.clone().unwrap_or_default();
+        let state = pb::CameraState::try_from(health.state)
+            .map_or("?", |state| state.as_str_name())
+            .trim_start_matches("CAMERA_STATE_")
+            .to_lowercase();
+        println!(
+            "{:<14} {:<10} {:>9} {:<6} {:>6.1} {:<9} {:<6} {:<13} {:>9} {:>7}",
+            camera.id,
+            camera.driver,
+            format!("{}x{}", camera.width, camera.height),
+            if camera.eyes.len() > 1 {
+                "stereo"
+            } else {
+                "mono"
+            },
+            camera.frame_rate_hz,
+            if camera.has_pan_tilt { "yes" } else { "no" },
+            if camera.has_calibration { "yes" } else { "no" },
+            state,
+            health.frames_captured,
+            health.frames_dropped
+        );
+        if !health.last_error.is_empty() {
+            println!("  last error: {}", health.last_error);
+        }
+    }
+}
+
+pub fn print_calibration(calibration: &pb::CameraCalibration) {
+    println!(
+        "source: {} (RMS reprojection error {:.3} px)",
+        calibration.source, calibration.rms_reprojection_error_px
+    );
+    for (name, eye) in [("left", &calibration.left), ("right", &calibration.right)] {
+        if let Some(eye) = eye {
+            let k = &eye.camera_matrix;
+            if k.len() == 9 {
+                println!(
+                    "{name}: {}x{} fx {:.2} fy {:.2} cx {:.2} cy {:.2} distortion {:?}",
+                    eye.width, eye.height, k[0], k[4], k[2], k[5], eye.distortion
+                );
+            }
+        }
+    }
+    if calibration.translation.len() == 3 {
+        let t = &calibration.translation;
+        let baseline = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+        println!(
+            "baseline {:.4} m, T = [{:.4}, {:.4}, {:.4}] m",
+            baseline, t[0], t[1], t[2]
+        );
+    }
+}
+
+pub fn print_ground_truth(truth: &pb::GetGroundTruthResponse) {
+    let illumination = truth.illumination.unwrap_or_default();
+    let pose = truth.pan_tilt.unwrap_or_default();
+    println!(
+        "{} lx, {} K; head pan {}° tilt {}°",
+        illumination.illuminance_lux, illumination.color_temperature_k, pose.pan_deg, pose.tilt_deg
+    );
+    println!(
+        "{:<14} {:<8} {:>24} {:>9} {:>9} {:>4}",
+        "OBJECT", "CLASS", "POSITION (mm, left eye)", "HEIGHT", "WIDTH", "HUE"
+    );
+    for object in &truth.objects {
+        let class = pb::ObjectClass::try_from(object.object_class)
+            .map_or("?", |class| class.as_str_name())
+            .trim_start_matches("OBJECT_CLASS_")
+            .to_lowercase();
+        let position = object.position_m.unwrap_or_default();
+        println!(
+            "{:<14} {:<8} {:>24} {:>7.1}mm {:>7.1}mm {:>4}",
+            object.name,
+            class,
+            format!(
+                "{:.1}, {:.1}, {:.1}",
+                position.x * 1000.0,
+                position.y * 1000.0,
+                position.z * 1000.0
+            ),
+            object.height_m * 1000.0,
+            object.width_m * 1000.0,
+            object.hue
+        );
+    }
+}
+
+pub fn print_segmentation(response: &pb::SegmentAndRecognizeResponse, overlay: Option<&Path>) {
+    let roi = response.roi.unwrap_or_default();
+    println!(
+        "ROI {},{} {}x{} of a {}x{} image, interval width {}{}",
+        roi.x,
+        roi.y,
+        roi.width,
+        roi.height,
+        response.image_width,
+        response.image_height,
+        response.width,
+        if response.frame_sequence > 0 {
+            format!(", frame {}", response.frame_sequence)
+        } else {
+            String::new()
+        }
+    );
+    if response.objects.is_empty() {
+        println!("no objects");
+    }
+    println!(
+        "{:<8} {:>5} {:>9} {:>7} {:>7} {:>20}  FEATURE POINTS",
+        "CLASS", "CONF", "HUE", "I", "AREA", "BOX"
+    );
+    for object in &response.objects {
+        let interval = object.hue_interval.unwrap_or_default();
+        let bbox = object.bbox.unwrap_or_default();
+        let points: Vec<String> = object
+            .feature_points
+            .iter()
+            .map(|point| format!("{} ({:.1}, {:.1})", point.name, point.u, point.v))
+            .collect();
+        println!(
+            "{:<8} {:>4.0}% {:>9} {:>7} {:>7} {:>20}  {}",
+            object.class_name,
+            object.confidence * 100.0,
+            format!("{}..{}", interval.lo, interval.hi),
+            object
+                .uncertainty
+                .map_or("-".to_owned(), |value| format!("{value:.3}")),
+            object.area_px,
+            format!("{},{} {}x{}", bbox.x, bbox.y, bbox.width, bbox.height),
+            points.join(", ")
+        );
+    }
+    if !response.curve.is_empty() {
+        println!("uncertainty I(i) (bits; '-' = no object):");
+        for row in response.curve.chunks(12) {
+            let cells: Vec<String> = row
+                .iter()
+                .map(|point| {
+                    format!(
+                        "{:>3}:{:>6}",
+                        point.increment,
+                        point
+                            .uncertainty
+                            .map_or("-".to_owned(), |value| format!("{value:.2}"))
+                    )
+                })
+                .collect();
+            println!("  {}", cells.join(" "));
+        }
+    }
+    if let Some(path) = overlay {
+        println!("overlay written to {}", path.display());
+    }
+}
+
+pub fn print_taught(response: &pb::TeachObjectClassResponse) {
+    let example = response.example.clone().unwrap_or_default();
+    let object = response.object.clone().unwrap_or_default();
+    let bbox = object.bbox.unwrap_or_default();
+    println!(
+        "taught example {} of {} from the object at {},{} {}x{} (it was recognised as {} {:.0}%); {} example(s) of {} now",
+        example.id,
+        example.class_name,
+        bbox.x,
+        bbox.y,
+        bbox.width,
+        bbox.height,
+        object.class_name,
+        object.confidence * 100.0,
+        response.examples_of_class,
+        example.class_name
+    );
+}
+
+pub fn print_examples(examples: &[pb::ObjectExample]) {
+    println!(
+        "{:>5} {:<8} {:>7} {:>7} {:>6} {:>6}  NOTE",
+        "ID", "CLASS", "HU1", "HU2", "ELONG", "FILL"
+    );
+    for example in examples {
+        let hu = |index: usize| example.hu_moments.get(index).copied().unwrap_or(f64::NAN);
+        println!(
+            "{:>5} {:<8} {:>7.3} {:>7.3} {:>6.2} {:>6.2}  {}",
+            if example.built_in {
+                "-".to_owned()
+            } else {
+                example.id.to_string()
+            },
+            example.class_name,
+            hu(0),
+            hu(1),
+            example.elongation,
+            example.fill,
+            example.note
+        );
+    }
+}

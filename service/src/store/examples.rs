@@ -1,0 +1,185 @@
+//! Taught reference examples of the shape classifier's object classes.
+
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use rovis_vision::segment::ShapeFeatures;
+use rovis_vision::sim::ObjectClass;
+use rusqlite::{Connection, OptionalExtension, Row, params};
+
+use super::StoreError;
+
+/// One row of `object_example`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredExample {
+    pub id: u64,
+    pub class: ObjectClass,
+    pub features: ShapeFeatures,
+    pub note: String,
+    pub created_at: SystemTime,
+}
+
+const COLUMNS: &str = "id, class, hu1, hu2, hu3, hu4, elongation, fill, note, created_at_ms";
+
+fn from_row(row: &Row<'_>) -> rusqlite::Result<StoredExample> {
+    let key: String = row.get(1)?;
+    let class = ObjectClass::from_name(&key).ok_or_else(|| {
+        rusqlite::Error::FromSqlConversionFailure(
+            1,
+            rusqlite::types::Type::Text,
+            format!("unknown object class '{key}'").into(),
+        )
+    })?;
+    let created_at_ms: i64 = row.get(9)?;
+    Ok(StoredExample {
+        id: row.get::<_, i64>(0)? as u64,
+        class,
+        features: ShapeFeatures {
+            hu: [row.get(2)?, row.get(3)?, row.get(4)?, row.get(5)?],
+            elongation: row.get(6)?,
+            fill: row.get(7)?,
+        },
+        note: row.get(8)?,
+        created_at: UNIX_EPOCH + Duration::from_millis(created_at_ms.max(0) as u64),
+    })
+}
+
+/// Inserts an example and returns it as stored.
+pub fn add(
+    connection: &mut Connection,
+    class: ObjectClass,
+    features: &ShapeFeatures,
+    note: &str,
+) -> Result<StoredExample, StoreError> {
+    let created_at_ms = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |since| since.as_millis() as i64);
+    let transaction = connection.transaction()?;
+    transaction.execute(
+        "INSERT INTO object_example (class, hu1, hu2, hu3, hu4, elongation, fill, note, created_at_ms)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+        params![
+            class.name(),
+            features.hu[0],
+            features.hu[1],
+            features.hu[2],
+            features.hu[3],
+            features.elongation,
+            features.fill,
+            note,
+            created_at_ms
+        ],
+    )?;
+    let id = transaction.last_insert_rowid();
+    let stored = transaction.query_row(
+        &format!("SELECT {COLUMNS} FROM object_example WHERE id = ?1"),
+        [id],
+        from_row,
+    )?;
+    transaction.commit()?;
+    Ok(stored)
+}
+
+/// Every taught example, oldest first.
+pub fn all(connection: &Connection) -> Result<Vec<StoredExample>, StoreError> {
+    let mut statement =
+        connection.prepare(&format!("SELECT {COLUMNS} FROM object_example ORDER BY id"))?;
+    let rows = statement.query_map([], from_row)?;
+    Ok(rows.collect::<Result<_, _>>()?)
+}
+
+/// Deletes an example; `None` when there is no such id.
+pub fn remove(connection: &mut Connection, id: u64) -> Result<Option<StoredExample>, StoreError> {
+    let transaction = connection.transaction()?;
+    let found = transaction
+        .query_row(
+            &format!("SELECT {COLUMNS} FROM object_example WHERE id = ?1"),
+            [id as i64],
+            from_row,
+        )
+        .optional()?;
+    if found.is_some() {
+        transaction.execute("DELETE FROM object_example WHERE id = ?1", [id as i64])?;
+    }
+    transaction.commit()?;
+    Ok(found)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::Store;
+
+    fn features(seed: f64) -> ShapeFeatures {
+        ShapeFeatures {
+            hu: [seed, seed + 1.0, seed + 2.0, seed + 3.0],
+            elongation: -seed,
+            fill: 0.5,
+        }
+    }
+
+    #[test]
+    fn examples_survive_reopening_and_can_be_removed() {
+        let directory = tempfile::tempdir().unwrap();
+        let (first, second) = {
+            let store = Store::open(directory.path()).unwrap();
+            store
+                .with(|connection| {
+                    let first = add(connection, ObjectClass::Glass, &features(0.25), "a glass")?;
+                    let second = add(connection, ObjectClass::Bottle, &features(1.5), "")?;
+                    Ok((first, second))
+                })
+                .unwrap()
+        };
+        assert_ne!(first.id, second.id);
+        let store = Store::open(directory.path()).unwrap();
+        let kept = store.with(|connection| all(connection)).unwrap();
+        assert_eq!(kept, vec![first.clone(), second.clone()]);
+        let removed = store
+            .with(|connection| remove(connection, first.id))
+            .unwrap();
+        assert_eq!(removed, Some(first.clone()));
+        assert_eq!(
+            store
+                .with(|connection| remove(connection, first.id))
+                .unwrap(),
+            None
+        );
+        assert_eq!(
+            store.with(|connection| all(connection)).unwrap(),
+            vec![second]
+        );
+    }
+
+    #[test]
+    fn a_database_from_a_newer_rovisd_is_refused_not_changed() {
+        let directory = tempfile::tempdir().unwrap();
+        drop(Store::open(directory.path()).unwrap());
+        let path = directory.path().join(crate::store::DATABASE_FILE);
+        Connection::open(&path)
+            .unwrap()
+            .pragma_update(None, "user_version", 99)
+            .unwrap();
+        let error = Store::open(directory.path()).unwrap_err();
+        assert!(
+            matches!(error, StoreError::TooNew { found: 99, .. }),
+            "{error}"
+        );
+        let version: i64 = Connection::open(&path)
+            .unwrap()
+            .pragma_query_value(None, "user_version", |row| row.get(0))
+            .unwrap();
+        assert_eq!(version, 99);
+    }
+
+    #[test]
+    fn a_file_that_is_not_a_database_is_an_error_naming_it() {
+        let directory = tempfile::tempdir().unwrap();
+        std::fs::write(
+            directory.path().join(crate::store::DATABASE_FILE),
+            b"not sqlite at all, just text",
+        )
+        .unwrap();
+        let error = Store::open(directory.path()).unwrap_err().to_string();
+        assert!(error.contains("rovis.sqlite"), "{error}");
+    }
+}

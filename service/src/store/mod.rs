@@ -1,0 +1,146 @@
+//! The embedded SQLite database for what users create (taught object examples; templates and
+//! containers later). One file, `rovis.sqlite`, in the configured data directory, in WAL mode so
+//! that a crash mid-write leaves the last committed state; every write is one transaction.
+//!
+//! The connection is blocking: async callers go through [`Store::run`], which moves the work
+//! to tokio's blocking pool.
+
+pub mod examples;
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use rusqlite::Connection;
+
+pub use examples::StoredExample;
+
+/// The database's file name inside the data directory.
+pub const DATABASE_FILE: &str = "rovis.sqlite";
+
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("cannot create the data directory {path}: {source}")]
+    CreateDir {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("database {path}: {source}")]
+    Open {
+        path: PathBuf,
+        source: rusqlite::Error,
+    },
+    #[error(
+        "database {path} has schema version {found}, newer than this rovisd's {supported}; upgrade rovisd"
+    )]
+    TooNew {
+        path: PathBuf,
+        found: i64,
+        supported: i64,
+    },
+    #[error("database: {0}")]
+    Sql(#[from] rusqlite::Error),
+    #[error("database task did not finish: {0}")]
+    Task(String),
+}
+
+/// Schema steps in order; the database's `user_version` counts those applied. Append only.
+const MIGRATIONS: &[&str] = &["CREATE TABLE object_example (
+        id INTEGER PRIMARY KEY AUTOINCREMENT,
+        class TEXT NOT NULL CHECK (class IN ('bottle', 'glass', 'handle')),
+        hu1 REAL NOT NULL, hu2 REAL NOT NULL, hu3 REAL NOT NULL, hu4 REAL NOT NULL,
+        elongation REAL NOT NULL,
+        fill REAL NOT NULL,
+        note TEXT NOT NULL,
+        created_at_ms INTEGER NOT NULL
+    );"];
+
+#[derive(Debug)]
+pub struct Store {
+    connection: Mutex<Connection>,
+    /// `None` for an in-memory database.
+    path: Option<PathBuf>,
+}
+
+impl Store {
+    /// Opens (creating when needed) the database in `data_dir` and brings its schema up to date.
+    pub fn open(data_dir: &Path) -> Result<Self, StoreError> {
+        std::fs::create_dir_all(data_dir).map_err(|source| StoreError::CreateDir {
+            path: data_dir.into(),
+            source,
+        })?;
+        let path = data_dir.join(DATABASE_FILE);
+        let opened = Connection::open(&path).and_then(|connection| {
+            connection.pragma_update(None, "journal_mode", "WAL")?;
+            connection.pragma_update(None, "synchronous", "FULL")?;
+            connection.busy_timeout(std::time::Duration::from_secs(5))?;
+            Ok(connection)
+        });
+        let mut connection = opened.map_err(|source| StoreError::Open {
+            path: path.clone(),
+            source,
+        })?;
+        migrate(&mut connection, &path)?;
+        Ok(Self {
+            connection: Mutex::new(connection),
+            path: Some(path),
+        })
+    }
+
+    /// A database that lives as long as the process (nothing is kept).
+    pub fn in_memory() -> Result<Self, StoreError> {
+        let mut connection = Connection::open_in_memory()?;
+        migrate(&mut connection, Path::new(":memory:"))?;
+        Ok(Self {
+            connection: Mutex::new(connection),
+            path: None,
+        })
+    }
+
+    pub fn path(&self) -> Option<&Path> {
+        self.path.as_deref()
+    }
+
+    /// Runs `work` with the connection on the blocking pool.
+    pub async fn run<T: Send + 'static>(
+        self: &Arc<Self>,
+        work: impl FnOnce(&mut Connection) -> Result<T, StoreError> + Send + 'static,
+    ) -> Result<T, StoreError> {
+        let store = self.clone();
+        tokio::task::spawn_blocking(move || store.with(work))
+            .await
+            .map_err(|error| StoreError::Task(error.to_string()))?
+    }
+
+    /// Runs `work` with the connection on this thread.
+    pub fn with<T>(
+        &self,
+        work: impl FnOnce(&mut Connection) -> Result<T, StoreError>,
+    ) -> Result<T, StoreError> {
+        // A panic while holding the lock cannot leave a half-done transaction behind (SQLite
+        // rolls it back when the transaction is dropped), so the connection stays usable.
+        let mut connection = self
+            .connection
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        work(&mut connection)
+    }
+}
+
+fn migrate(connection: &mut Connection, path: &Path) -> Result<(), StoreError> {
+    let version: i64 = connection.pragma_query_value(None, "user_version", |row| row.get(0))?;
+    let supported = MIGRATIONS.len() as i64;
+    if version > supported {
+        return Err(StoreError::TooNew {
+            path: path.into(),
+            found: version,
+            supported,
+        });
+    }
+    for (index, step) in MIGRATIONS.iter().enumerate().skip(version as usize) {
+        let transaction = connection.transaction()?;
+        transaction.execute_batch(step)?;
+        transaction.pragma_update(None, "user_version", index as i64 + 1)?;
+        transaction.commit()?;
+    }
+    Ok(())
+}
