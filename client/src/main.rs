@@ -13,7 +13,7 @@ mod cli;
 use cli::files::{encoding_for, stream, strip_image_data, write_frame};
 use cli::parse::{
     ClassArgument, EyeArgument, SourceArguments, ThresholdArguments, frame_source, parse_interval,
-    parse_point, parse_rect,
+    parse_point, parse_point3, parse_rect,
 };
 use cli::print::{print_calibration, print_cameras, print_ground_truth, print_json};
 
@@ -106,11 +106,20 @@ enum Command {
     /// The region of interest around the object under a click on the image ("I want this drink").
     Roi {
         /// Where the user clicked, in image pixels.
-        #[arg(long, value_name = "U,V", value_parser = parse_point)]
-        click: pb::Point2,
+        #[arg(long, value_name = "U,V", value_parser = parse_point, required_unless_present = "box_center")]
+        click: Option<pb::Point2>,
+        /// Or a container's box: its centre in the left eye's frame (metres; x right, y down, z forward).
+        #[arg(long, value_name = "X,Y,Z", value_parser = parse_point3, conflicts_with = "click", requires = "box_size", allow_hyphen_values = true)]
+        box_center: Option<pb::Point3>,
+        /// The box's edge lengths along its axes, in metres.
+        #[arg(long, value_name = "W,H,D", value_parser = parse_point3, requires = "box_center")]
+        box_size: Option<pb::Point3>,
+        /// The box's orientation as a Rodrigues vector in radians (default: aligned with the camera).
+        #[arg(long, value_name = "RX,RY,RZ", value_parser = parse_point3, requires = "box_center", allow_hyphen_values = true)]
+        box_rotation: Option<pb::Point3>,
         #[command(flatten)]
         source: SourceArguments,
-        /// Margin around the object in pixels.
+        /// Margin around the object (or box) in pixels.
         #[arg(long, default_value_t = 25)]
         margin: u32,
     },
@@ -345,37 +354,28 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
         }
         Command::Roi {
             click,
+            box_center,
+            box_size,
+            box_rotation,
             source,
             margin,
         } => {
             let request = pb::DefineRoiRequest {
                 source: Some(frame_source(source)?),
-                click: Some(click),
+                click,
                 margin_px: margin,
+                container: box_center.map(|center| pb::ContainerBox {
+                    center_m: Some(center),
+                    rotation: box_rotation,
+                    size_m: box_size,
+                }),
                 ..Default::default()
             };
             let response = client.define_roi(request).await?;
             if json {
                 print_json(&response)?;
             } else {
-                let (roi, object, interval) = (
-                    response.roi.unwrap_or_default(),
-                    response.object_bbox.unwrap_or_default(),
-                    response.hue_interval.unwrap_or_default(),
-                );
-                println!(
-                    "ROI {},{},{},{} (object {},{} {}x{}, hue {}..{})",
-                    roi.x,
-                    roi.y,
-                    roi.width,
-                    roi.height,
-                    object.x,
-                    object.y,
-                    object.width,
-                    object.height,
-                    interval.lo,
-                    interval.hi
-                );
+                cli::print::print_roi(&response);
             }
         }
         Command::Segment {

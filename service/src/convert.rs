@@ -365,6 +365,37 @@ pub fn recognized_object(
     }
 }
 
+/// A container box from a request (field `container`), checked for presence; the values are
+/// checked by the projection.
+pub fn box_pose(
+    message: &pb::ContainerBox,
+) -> Result<rovis_vision::container_box::BoxPose, ServiceError> {
+    let vector = |point: Option<pb::Point3>, name: &str, hint: &str| {
+        point
+            .map(|point| nalgebra::Vector3::new(point.x, point.y, point.z))
+            .ok_or_else(|| {
+                ServiceError::invalid(format!("container.{name}"), format!("is required: {hint}"))
+            })
+    };
+    Ok(rovis_vision::container_box::BoxPose {
+        center_m: vector(
+            message.center_m,
+            "center_m",
+            "{x, y, z} in metres in the left eye's frame",
+        )?,
+        rotation: message
+            .rotation
+            .map_or_else(nalgebra::Vector3::zeros, |point| {
+                nalgebra::Vector3::new(point.x, point.y, point.z)
+            }),
+        size_m: vector(message.size_m, "size_m", "{x, y, z} edge lengths in metres")?,
+    })
+}
+
+pub fn pixel(point: &nalgebra::Point2<f64>) -> pb::Point2 {
+    point2(point)
+}
+
 /// A class verdict in contract terms; `None` is noise.
 pub fn class_name(class: Option<ObjectClass>) -> (&'static str, pb::ObjectClass) {
     match class {

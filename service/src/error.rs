@@ -37,6 +37,10 @@ pub enum ServiceError {
         "nothing object-like at ({u:.1}, {v:.1}): the pixel is grey or dark, or its region runs off the image; click on the object itself"
     )]
     NothingAtClick { u: f64, v: f64 },
+    #[error(
+        "the container's box is not in view of camera '{camera}'; turn the pan-tilt head towards it or check the box's pose"
+    )]
+    ContainerOutOfView { camera: String },
     #[error("nothing to teach: {reason}")]
     NothingToTeach { reason: String },
     #[error("no taught object example has id {id}; ListObjectExamples shows them")]
@@ -141,6 +145,7 @@ impl ServiceError {
             ServiceError::NoRoute { .. } => ErrorCode::NotFound,
             ServiceError::NothingAtClick { .. } => ErrorCode::NotFound,
             ServiceError::NothingToTeach { .. } => ErrorCode::NotFound,
+            ServiceError::ContainerOutOfView { .. } => ErrorCode::NotFound,
             ServiceError::UnknownExample { .. } => ErrorCode::NotFound,
             ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,

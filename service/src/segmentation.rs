@@ -263,15 +263,11 @@ pub async fn uncertainty_plot(
         .await?
 }
 
-/// DefineRoi: the ROI around the object under an HMI click.
+/// DefineRoi: the ROI around the object under an HMI click, or of a container's box.
 pub async fn define_roi(
     state: &AppState,
     request: &pb::DefineRoiRequest,
 ) -> Result<pb::DefineRoiResponse, ServiceError> {
-    let params = search_params(request.width, request.s_min, request.v_min)?;
-    let click = request
-        .click
-        .ok_or_else(|| ServiceError::invalid("click", "is required: {x, y} in image pixels"))?;
     let margin = match request.margin_px {
         0 => rovis_vision::segment::DEFAULT_ROI_MARGIN_PX,
         margin if margin <= 1000 => margin as i32,
@@ -282,6 +278,27 @@ pub async fn define_roi(
             ));
         }
     };
+    match (&request.click, &request.container) {
+        (Some(_), Some(_)) => Err(ServiceError::invalid(
+            "container",
+            "give either click or container, not both",
+        )),
+        (None, None) => Err(ServiceError::invalid(
+            "click",
+            "is required: {x, y} in image pixels (or give a container box)",
+        )),
+        (Some(click), None) => roi_from_click(state, request, *click, margin).await,
+        (None, Some(container)) => roi_from_container(state, request, container, margin),
+    }
+}
+
+async fn roi_from_click(
+    state: &AppState,
+    request: &pb::DefineRoiRequest,
+    click: pb::Point2,
+    margin: i32,
+) -> Result<pb::DefineRoiResponse, ServiceError> {
+    let params = search_params(request.width, request.s_min, request.v_min)?;
     let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
     let job_source = source.clone();
     let (found, width, height) = state
@@ -309,5 +326,75 @@ pub async fn define_roi(
         image_width: width,
         image_height: height,
         frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
+        ..Default::default()
+    })
+}
+
+/// Projects the box into the requested eye of the source camera: geometry only, no frame.
+fn roi_from_container(
+    state: &AppState,
+    request: &pb::DefineRoiRequest,
+    container: &pb::ContainerBox,
+    margin: i32,
+) -> Result<pb::DefineRoiResponse, ServiceError> {
+    let mut pose = convert::box_pose(container)?;
+    let camera_ref = match request
+        .source
+        .as_ref()
+        .and_then(|source| source.source.as_ref())
+    {
+        Some(pb::frame_source::Source::Camera(camera_ref)) => camera_ref,
+        _ => {
+            return Err(ServiceError::invalid(
+                "source",
+                "a container ROI needs a camera source {cameraId, eye}: the projection uses its calibration",
+            ));
+        }
+    };
+    let (camera, eye) = sources::camera_eye(state, camera_ref, "source.camera.eye")?;
+    let calibration =
+        camera
+            .description()
+            .calibration
+            .ok_or_else(|| ServiceError::NoCalibration {
+                id: camera.id().to_owned(),
+            })?;
+    let intrinsics = match (eye, &calibration.stereo) {
+        (crate::camera::Eye::Right, Some(stereo)) => {
+            // The box is given in the left eye's frame; move it into the right eye's.
+            let rotation = nalgebra::Rotation3::from_matrix_unchecked(stereo.rotation);
+            let orientation =
+                rotation * rovis_vision::container_box::rotation_from_rodrigues(&pose.rotation);
+            pose.center_m = stereo.rotation * pose.center_m + stereo.translation;
+            pose.rotation = orientation.scaled_axis();
+            &stereo.right
+        }
+        _ => &calibration.left,
+    };
+    let projected = rovis_vision::container_box::project_box(intrinsics, &pose)
+        .map_err(|error| ServiceError::from_vision(error, "container"))?;
+    let roi = projected
+        .roi
+        .ok_or_else(|| ServiceError::ContainerOutOfView {
+            camera: camera.id().to_owned(),
+        })?;
+    let roi = rovis_vision::segment::expand_within(
+        roi,
+        margin,
+        intrinsics.width as i32,
+        intrinsics.height as i32,
+    );
+    let corners: Option<Vec<pb::Point2>> = projected
+        .corners
+        .iter()
+        .map(|corner| corner.as_ref().map(convert::pixel))
+        .collect();
+    Ok(pb::DefineRoiResponse {
+        roi: Some(convert::rect(roi)),
+        image_width: intrinsics.width,
+        image_height: intrinsics.height,
+        box_corners: corners.unwrap_or_default(),
+        clipped: projected.clipped,
+        ..Default::default()
     })
 }

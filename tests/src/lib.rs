@@ -293,3 +293,18 @@ pub fn scene_roi(
         height: bottom - top + 2 * margin,
     }
 }
+
+/// A mono camera `recorded` replaying two real photos (no calibration, no head) from `folder`.
+pub fn mono_camera(folder: &std::path::Path) -> CameraConfig {
+    for name in ["a.jpg", "b.jpg"] {
+        std::fs::copy(shared_data().join("left01.jpg"), folder.join(name))
+            .expect("copy a sample photo");
+    }
+    CameraConfig {
+        files: Some(rovis_service::config::FilesCameraConfig {
+            path: folder.to_owned(),
+        }),
+        synthetic: None,
+        ..synthetic_camera("recorded")
+    }
+}

@@ -7,6 +7,7 @@ mod e2e {
     mod bad_input;
     mod binaries;
     mod cameras;
+    mod container_roi;
     mod faults;
     mod frames;
     mod health;

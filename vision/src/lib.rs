@@ -5,6 +5,7 @@
 //! benchmarked on its own and called from any thread of the service's CPU pool.
 
 pub mod camera_model;
+pub mod container_box;
 pub mod encoding;
 pub mod error;
 pub mod overlay;

@@ -43,6 +43,21 @@ pub fn parse_point(text: &str) -> Result<pb::Point2, String> {
     }
 }
 
+pub fn parse_point3(text: &str) -> Result<pb::Point3, String> {
+    let values: Result<Vec<f64>, _> = text
+        .split(',')
+        .map(|part| part.trim().parse::<f64>())
+        .collect();
+    match values.as_deref() {
+        Ok([x, y, z]) if [x, y, z].iter().all(|value| value.is_finite()) => Ok(pb::Point3 {
+            x: *x,
+            y: *y,
+            z: *z,
+        }),
+        _ => Err("expected X,Y,Z as three numbers".into()),
+    }
+}
+
 /// The request's image: a camera eye's newest frame or a file.
 pub fn frame_source(
     SourceArguments { camera, eye, image }: SourceArguments,

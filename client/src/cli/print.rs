@@ -214,3 +214,19 @@ pub fn print_examples(examples: &[pb::ObjectExample]) {
         );
     }
 }
+
+pub fn print_roi(response: &pb::DefineRoiResponse) {
+    let roi = response.roi.unwrap_or_default();
+    let detail = match (response.object_bbox, response.hue_interval) {
+        (Some(object), Some(interval)) => format!(
+            "object {},{} {}x{}, hue {}..{}",
+            object.x, object.y, object.width, object.height, interval.lo, interval.hi
+        ),
+        _ if response.clipped => "container box, cut by the image border".to_owned(),
+        _ => "container box".to_owned(),
+    };
+    println!(
+        "ROI {},{},{},{} ({detail})",
+        roi.x, roi.y, roi.width, roi.height
+    );
+}

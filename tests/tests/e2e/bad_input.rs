@@ -1,23 +1,8 @@
 //! Bad input gets a precise error with the right code, and changes nothing.
 
 use rovis_client::ClientError;
-use rovis_e2e::{TestServer, config_with, shared_data, synthetic_camera};
+use rovis_e2e::{TestServer, config_with, mono_camera, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::config::{CameraConfig, FilesCameraConfig};
-
-/// A mono camera replaying two real photos.
-fn mono_camera(folder: &std::path::Path) -> CameraConfig {
-    for name in ["a.jpg", "b.jpg"] {
-        std::fs::copy(shared_data().join("left01.jpg"), folder.join(name)).unwrap();
-    }
-    CameraConfig {
-        files: Some(FilesCameraConfig {
-            path: folder.to_owned(),
-        }),
-        synthetic: None,
-        ..synthetic_camera("recorded")
-    }
-}
 
 fn violations(error: &ClientError) -> Vec<String> {
     match error {
