@@ -33,6 +33,7 @@ pub use hue::{ChromaThresholds, HuePlane, check_roi, hue_plane};
 pub use minima::{MinimaParams, UncertaintyMinimum, find_minima, hue_distance};
 pub use objects::{
     DEFAULT_MIN_OBJECT_AREA_PX, SegmentedObject, interval_mask, objects_in_interval,
+    objects_in_mask,
 };
 pub use pipeline::{Candidate, SegmentParams, Segmentation, ThresholdMode, segment};
 pub use roi::{ClickRoi, DEFAULT_ROI_MARGIN_PX, roi_from_click};

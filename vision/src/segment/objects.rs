@@ -61,6 +61,22 @@ pub fn objects_in_interval(
     min_area_px: u32,
 ) -> Result<Vec<SegmentedObject>, VisionError> {
     let mask = interval_mask(plane, start, width)?;
+    let mut objects = objects_in_mask(&mask, min_area_px)?;
+    for object in &mut objects {
+        object.start = start;
+        object.width = width;
+        object.bbox.x += plane.roi.x;
+        object.bbox.y += plane.roi.y;
+        object.centroid.x += f64::from(plane.roi.x);
+        object.centroid.y += f64::from(plane.roi.y);
+    }
+    Ok(objects)
+}
+
+/// The 8-connected components of any 8-bit mask (non-zero is foreground) with at least
+/// `min_area_px` pixels, largest first, in the mask's coordinates; the interval is left at
+/// [0, 0]. For shapes that come from elsewhere than a hue interval (a threshold, a drawing).
+pub fn objects_in_mask(mask: &Mat, min_area_px: u32) -> Result<Vec<SegmentedObject>, VisionError> {
     let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
     let count = imgproc::connected_components_with_stats(
         &mask,
@@ -94,18 +110,13 @@ pub fn objects_in_interval(
         let mut hu = [0.0; 7];
         imgproc::hu_moments(moments, &mut hu)?;
         objects.push(SegmentedObject {
-            start,
-            width,
+            start: 0,
+            width: 0,
             area_px: area as u32,
-            bbox: Rect::new(
-                local.x + plane.roi.x,
-                local.y + plane.roi.y,
-                local.width,
-                local.height,
-            ),
+            bbox: local,
             centroid: Point2::new(
-                *centroids.at_2d::<f64>(label, 0)? + f64::from(plane.roi.x),
-                *centroids.at_2d::<f64>(label, 1)? + f64::from(plane.roi.y),
+                *centroids.at_2d::<f64>(label, 0)?,
+                *centroids.at_2d::<f64>(label, 1)?,
             ),
             hu_moments: hu.map(log_scale),
             silhouette_area_px: core::count_non_zero(&silhouette)? as u32,

@@ -566,4 +566,5 @@ fn a_click_on_an_object_bounds_it_and_a_click_on_the_wall_finds_nothing() {
     assert!(error.to_string().contains("1024x768"), "{error}");
 }
 
+mod shapes;
 mod tracking;
