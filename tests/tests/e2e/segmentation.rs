@@ -16,6 +16,28 @@ fn roi_around(bbox: &pb::Rect, margin: u32) -> String {
     )
 }
 
+/// Sets the synthetic camera's light and waits for a frame that shows it.
+async fn set_light(
+    client: &rovis_client::RovisClient,
+    lux: f64,
+    kelvin: f64,
+) -> pb::SetIlluminationResponse {
+    let changed = client
+        .set_illumination("bumblebee", lux, kelvin)
+        .await
+        .unwrap();
+    client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "bumblebee".into(),
+            eye: pb::Eye::Left as i32,
+            after_sequence: changed.effective_from_sequence - 1,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    changed
+}
+
 /// The paper's claim, end to end: from candle light to office light, in warm and daylight
 /// colour, every object is found and classified and its feature points land within 2 px.
 // Multi-threaded: the CLI runs as a blocking child process while this runtime serves it.
@@ -43,20 +65,7 @@ async fn the_cli_recognises_every_object_from_15_to_570_lux() {
         (570, 2800),
         (570, 6500),
     ] {
-        let changed = client
-            .set_illumination("bumblebee", f64::from(lux), f64::from(kelvin))
-            .await
-            .unwrap();
-        // Wait for a frame that shows the new light before segmenting.
-        client
-            .get_frame(pb::GetFrameRequest {
-                camera_id: "bumblebee".into(),
-                eye: pb::Eye::Left as i32,
-                after_sequence: changed.effective_from_sequence - 1,
-                ..Default::default()
-            })
-            .await
-            .unwrap();
+        let changed = set_light(&client, f64::from(lux), f64::from(kelvin)).await;
         for object in &truth.objects {
             let roi = roi_around(object.left_bbox.as_ref().unwrap(), 25);
             let output = rovis(&["--json", "segment", "--camera", "bumblebee", "--roi", &roi]);
@@ -464,5 +473,82 @@ async fn a_click_defines_the_roi_of_the_object_under_it() {
         .await
         .unwrap();
     assert_eq!(response.status(), 200);
+    server.stop().await;
+}
+
+/// The paper's baseline through the CLI: the intervals the closed loop chose at 200 lx, fixed,
+/// lose objects in candle light under a light bulb; the closed loop still finds them all.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn open_loop_with_the_200_lux_intervals_loses_objects_in_candle_light() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    server.wait_ready().await;
+    let truth = client.ground_truth("bumblebee").await.unwrap();
+    let segment = |roi: &str, open_loop: Option<&str>| {
+        let mut command = Command::new(binary("rovis"));
+        command.arg("--server").arg(&server.grpc_url).args([
+            "--json",
+            "segment",
+            "--camera",
+            "bumblebee",
+            "--roi",
+            roi,
+        ]);
+        if let Some(interval) = open_loop {
+            command.args(["--open-loop", interval]);
+        }
+        let output = command.output().unwrap();
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&output.stdout).unwrap()
+    };
+    let recognised = |response: &serde_json::Value, object: &pb::GroundTruthObject| {
+        let class = if object.object_class == pb::ObjectClass::Handle as i32 {
+            "handle"
+        } else {
+            "bottle"
+        };
+        response["objects"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|found| found["className"] == class)
+    };
+    set_light(&client, 200.0, 2800.0).await;
+    let rois: Vec<String> = truth
+        .objects
+        .iter()
+        .map(|object| roi_around(object.left_bbox.as_ref().unwrap(), 25))
+        .collect();
+    let intervals: Vec<String> = rois
+        .iter()
+        .map(|roi| {
+            let interval = &segment(roi, None)["objects"][0]["hueInterval"];
+            format!("{},{}", interval["lo"], interval["hi"])
+        })
+        .collect();
+    for (roi, (object, interval)) in rois.iter().zip(truth.objects.iter().zip(&intervals)) {
+        assert!(
+            recognised(&segment(roi, Some(interval)), object),
+            "open loop must work where it was tuned: {}",
+            object.name
+        );
+    }
+    set_light(&client, 15.0, 2800.0).await;
+    let mut lost = Vec::new();
+    for (roi, (object, interval)) in rois.iter().zip(truth.objects.iter().zip(&intervals)) {
+        assert!(
+            recognised(&segment(roi, None), object),
+            "closed loop lost {} in candle light",
+            object.name
+        );
+        if !recognised(&segment(roi, Some(interval)), object) {
+            lost.push(object.name.clone());
+        }
+    }
+    assert!(!lost.is_empty(), "open loop lost nothing at 15 lx");
     server.stop().await;
 }

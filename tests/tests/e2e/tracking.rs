@@ -30,7 +30,7 @@ fn track_request(roi: pb::Rect, frames: u32) -> pb::TrackSegmentationRequest {
     }
 }
 
-/// Office light drops to candle light in the middle of the stream: every object stays
+/// Office light drops to candle light at once in the middle of the stream: every object stays
 /// recognised, under the id it got on the first frame.
 #[tokio::test]
 async fn ids_and_classes_hold_while_the_light_drops_to_candle_light() {
@@ -46,6 +46,7 @@ async fn ids_and_classes_hold_while_the_light_drops_to_candle_light() {
     let mut ids: BTreeMap<String, u32> = BTreeMap::new();
     let mut last_sequence = 0;
     let mut messages = 0;
+    let mut sweeps = 0;
     while let Some(update) = updates.next().await {
         let update = update.unwrap();
         messages += 1;
@@ -53,11 +54,10 @@ async fn ids_and_classes_hold_while_the_light_drops_to_candle_light() {
         last_sequence = update.frame_sequence;
         assert!(update.capture_time.is_some());
         assert_eq!(update.roi, Some(roi));
-        assert_eq!(
-            update.full_sweep,
-            messages == 1,
-            "message {messages}: {update:?}"
-        );
+        if messages == 1 {
+            assert!(update.full_sweep);
+        }
+        sweeps += u32::from(update.full_sweep);
         for object in &truth.objects {
             let bbox = object.left_bbox.unwrap();
             let tracked = update
@@ -89,6 +89,9 @@ async fn ids_and_classes_hold_while_the_light_drops_to_candle_light() {
         }
     }
     assert_eq!(messages, 8);
+    // The first frame, and at most the frame where the light dropped: the hue jumps further
+    // than a local search goes, and the sweep re-acquires the objects under their ids.
+    assert!(sweeps <= 2, "{sweeps} full sweeps");
     assert_eq!(ids.len(), truth.objects.len());
     let distinct: std::collections::BTreeSet<_> = ids.values().collect();
     assert_eq!(distinct.len(), ids.len(), "{ids:?}");

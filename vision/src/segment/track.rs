@@ -6,7 +6,8 @@
 //! overlaps the track's last box. When a track loses its lock (its interval holds no object,
 //! or no component overlaps), on the first frame, and every `resweep_every` frames (so that new
 //! objects are picked up), the full sweep runs and its objects are matched to the tracks that
-//! were not found, by box overlap; whatever stays unmatched gets a new id.
+//! were not found, by box overlap (not by hue: a sudden change of light moves the hue); whatever
+//! stays unmatched gets a new id.
 
 use opencv::core::{Mat, Rect};
 
@@ -191,7 +192,6 @@ impl Tracker {
 
     /// Matches a full sweep's objects to the tracks not seen this frame; new ids for the rest.
     fn acquire(&mut self, candidates: Vec<Candidate>, objects: &mut Vec<TrackedCandidate>) {
-        let separation = self.params.segment.minima.min_hue_separation;
         for candidate in candidates {
             let object = &candidate.object;
             if objects
@@ -200,20 +200,23 @@ impl Tracker {
             {
                 continue;
             }
+            // Objects do not jump across the image between frames, but their hue may, when
+            // the light changes at once: the place decides, the hue only breaks ties.
             let centre =
                 |start: u8, width: u8| ((u16::from(start) + u16::from(width) / 2) % 180) as u8;
             let matched = self
                 .tracks
                 .iter_mut()
-                .filter(|track| track.misses > 0)
-                .filter(|track| {
-                    hue_distance(
-                        centre(track.start, track.width),
-                        centre(object.start, object.width),
-                    ) <= separation.saturating_mul(2)
-                })
-                .max_by_key(|track| (track.bbox & object.bbox).area())
-                .filter(|track| (track.bbox & object.bbox).area() > 0);
+                .filter(|track| track.misses > 0 && overlap(track.bbox, object.bbox) > 0.5)
+                .min_by_key(|track| {
+                    (
+                        std::cmp::Reverse((track.bbox & object.bbox).area()),
+                        hue_distance(
+                            centre(track.start, track.width),
+                            centre(object.start, object.width),
+                        ),
+                    )
+                });
             let id = match matched {
                 Some(track) => {
                     track.start = object.start;

@@ -1,5 +1,6 @@
-//! The camera's sensor: scene light to 8-bit pixels with a fixed exposure, shot and read noise,
-//! clipping and gamma encoding, so that dim scenes come out dark and noisy and bright ones clip.
+//! The camera's sensor: scene light to 8-bit pixels with a fixed exposure, a dark signal, shot
+//! and read noise, clipping and gamma encoding, so that dim scenes come out dark, noisy and
+//! tinted, and bright ones clip.
 
 use nalgebra::Vector3;
 use opencv::core::{CV_8UC3, Mat, Scalar, Vec3b, Vec3f};
@@ -16,6 +17,12 @@ pub const FULL_SCALE_LUX: f64 = 800.0;
 pub const FULL_WELL_ELECTRONS: f32 = 12_000.0;
 /// Read noise of the sensor, in electrons.
 pub const READ_NOISE_ELECTRONS: f32 = 8.0;
+/// Signal without light (B, G, R), in electrons: what is left of dark current and the black
+/// level after the camera's clamp, a few output levels of a 10-bit converter, uneven across the
+/// colour channels. Invisible in office light, it tints dim scenes, and the white balance's
+/// blue gain under a light bulb amplifies it: the hue of a dim object drifts, which is why a
+/// fixed threshold interval fails in candle light while the closed loop follows the drift.
+pub const DARK_SIGNAL_ELECTRONS: [f32; 3] = [30.0, 15.0, 8.0];
 /// Display gamma of the camera's output (an sRGB-like power law).
 pub const GAMMA: f64 = 2.2;
 /// Entries in the gamma table: fine enough that quantisation of the linear signal stays below
@@ -112,7 +119,8 @@ impl Sensor {
         .map(|gain| gain * (GAMMA_TABLE_SIZE - 1) as f32 / FULL_WELL_ELECTRONS);
         for (source, target) in input.iter().zip(pixels.iter_mut()) {
             for channel in 0..3 {
-                let electrons = source[channel] * electrons_per_unit[channel];
+                let electrons =
+                    source[channel] * electrons_per_unit[channel] + DARK_SIGNAL_ELECTRONS[channel];
                 let normal: f32 = StandardNormal.sample(&mut rng);
                 let noisy = electrons + (electrons + read_variance).sqrt() * normal;
                 let index = (noisy * table_scale[channel]).clamp(0.0, (GAMMA_TABLE_SIZE - 1) as f32)

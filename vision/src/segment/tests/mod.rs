@@ -568,3 +568,74 @@ fn a_click_on_an_object_bounds_it_and_a_click_on_the_wall_finds_nothing() {
 
 mod shapes;
 mod tracking;
+
+/// The paper's baseline: an interval fixed where it worked (200 lx) loses objects in candle
+/// light, where the closed loop still finds every one.
+#[test]
+fn open_loop_with_the_200_lux_interval_loses_objects_in_candle_light() {
+    let classifier = ShapeClassifier::new(synthetic_references().unwrap(), DEFAULT_NOISE_DISTANCE);
+    // Whether the object is found and recognised in its ROI with `mode`.
+    let recognised = |frame: &Mat, object: &crate::sim::GroundTruthObject, mode: ThresholdMode| {
+        let bbox = object.left_bbox.unwrap();
+        let roi = expand_within(bbox, 25, frame.cols(), frame.rows());
+        let params = SegmentParams {
+            mode,
+            ..SegmentParams::default()
+        };
+        segment(frame, roi, &params)
+            .unwrap()
+            .candidates
+            .iter()
+            .any(|candidate| {
+                (candidate.object.bbox & bbox).area() * 10 > bbox.area() * 8
+                    && classifier
+                        .classify(&ShapeFeatures::of(&candidate.object))
+                        .class
+                        == Some(object.class)
+            })
+    };
+    for kelvin in [2800.0, 6500.0] {
+        let light = |lux: f64| Illumination {
+            illuminance_lux: lux,
+            color_temperature_k: kelvin,
+        };
+        let (tuned, truth) = synthetic_frame(light(200.0));
+        let fixed: Vec<ThresholdMode> = truth
+            .iter()
+            .map(|object| {
+                let roi = expand_within(object.left_bbox.unwrap(), 25, tuned.cols(), tuned.rows());
+                let found = segment(&tuned, roi, &SegmentParams::default()).unwrap();
+                let object = &found.candidates[0].object;
+                ThresholdMode::OpenLoop {
+                    start: object.start,
+                    width: object.width,
+                }
+            })
+            .collect();
+        for lux in [15.0, 200.0, 570.0] {
+            let (frame, truth) = synthetic_frame(light(lux));
+            let mut lost = Vec::new();
+            for (object, open_loop) in truth.iter().zip(&fixed) {
+                assert!(
+                    recognised(&frame, object, ThresholdMode::ClosedLoop),
+                    "closed loop lost {} at {lux} lx {kelvin} K",
+                    object.name
+                );
+                if !recognised(&frame, object, *open_loop) {
+                    lost.push(object.name);
+                }
+            }
+            if lux < 20.0 {
+                assert!(
+                    !lost.is_empty(),
+                    "open loop lost nothing at {lux} lx {kelvin} K"
+                );
+            } else {
+                assert!(
+                    lost.is_empty(),
+                    "open loop lost {lost:?} at {lux} lx {kelvin} K"
+                );
+            }
+        }
+    }
+}
