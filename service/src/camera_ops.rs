@@ -13,18 +13,23 @@ pub fn list(state: &AppState) -> pb::ListCamerasResponse {
     }
 }
 
+/// A camera's calibration, or FAILED_PRECONDITION naming the camera.
+pub fn calibration_of(
+    camera: &crate::camera::CameraHandle,
+) -> Result<rovis_vision::camera_model::CameraCalibration, ServiceError> {
+    camera
+        .description()
+        .calibration
+        .ok_or_else(|| ServiceError::NoCalibration {
+            id: camera.id().to_owned(),
+        })
+}
+
 pub fn calibration(
     state: &AppState,
     camera_id: &str,
 ) -> Result<pb::GetCalibrationResponse, ServiceError> {
-    let camera = state.cameras.get(camera_id)?;
-    let calibration =
-        camera
-            .description()
-            .calibration
-            .ok_or_else(|| ServiceError::NoCalibration {
-                id: camera.id().to_owned(),
-            })?;
+    let calibration = calibration_of(state.cameras.get(camera_id)?)?;
     Ok(pb::GetCalibrationResponse {
         calibration: Some(convert::calibration(&calibration)),
     })

@@ -352,13 +352,7 @@ fn roi_from_container(
         }
     };
     let (camera, eye) = sources::camera_eye(state, camera_ref, "source.camera.eye")?;
-    let calibration =
-        camera
-            .description()
-            .calibration
-            .ok_or_else(|| ServiceError::NoCalibration {
-                id: camera.id().to_owned(),
-            })?;
+    let calibration = crate::camera_ops::calibration_of(camera)?;
     let intrinsics = match (eye, &calibration.stereo) {
         (crate::camera::Eye::Right, Some(stereo)) => {
             // The box is given in the left eye's frame; move it into the right eye's.

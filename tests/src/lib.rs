@@ -129,6 +129,34 @@ impl TestServer {
             .expect("JSON body")
     }
 
+    /// Runs the `rovis` CLI against this server and returns what it printed; fails the test
+    /// (with its stderr) unless it succeeded.
+    pub fn rovis<S: AsRef<std::ffi::OsStr>>(&self, arguments: &[S]) -> String {
+        let output = std::process::Command::new(binary("rovis"))
+            .arg("--server")
+            .arg(&self.grpc_url)
+            .args(arguments)
+            .output()
+            .expect("run rovis");
+        assert!(
+            output.status.success(),
+            "rovis failed: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        String::from_utf8(output.stdout).expect("UTF-8 output")
+    }
+
+    /// `rovis --json ARGUMENTS`, parsed.
+    pub fn rovis_json<S: AsRef<std::ffi::OsStr>>(&self, arguments: &[S]) -> serde_json::Value {
+        let mut all: Vec<std::ffi::OsString> = vec!["--json".into()];
+        all.extend(
+            arguments
+                .iter()
+                .map(|argument| argument.as_ref().to_owned()),
+        );
+        serde_json::from_str(&self.rovis(&all)).expect("JSON output")
+    }
+
     pub fn http(&self, path: &str) -> String {
         format!("{}{path}", self.http_url)
     }

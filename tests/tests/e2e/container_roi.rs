@@ -1,11 +1,7 @@
 //! DefineRoi from a container's 3D box: projected with the camera's calibration into either
 //! eye, checked against the synthetic scene's ground truth.
 
-use std::process::Command;
-
-use rovis_e2e::{
-    TestServer, binary, camera_source, config_with, mono_camera, refusal, synthetic_camera,
-};
+use rovis_e2e::{TestServer, camera_source, config_with, mono_camera, refusal, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 
 /// A box standing around the green bottle, from its ground-truth axis (the camera looks down
@@ -121,27 +117,17 @@ async fn a_container_box_gives_the_roi_the_object_is_found_in_in_both_eyes() {
     let center = container.center_m.unwrap();
     let size = container.size_m.unwrap();
     let rotation = container.rotation.unwrap();
-    let output = Command::new(binary("rovis"))
-        .arg("--server")
-        .arg(&server.grpc_url)
-        .args(["roi", "--camera", "bumblebee", "--margin", "10"])
-        .arg(format!(
-            "--box-center={},{},{}",
-            center.x, center.y, center.z
-        ))
-        .arg(format!("--box-size={},{},{}", size.x, size.y, size.z))
-        .arg(format!(
+    let text = server.rovis(&[
+        "roi".to_owned(),
+        "--camera=bumblebee".to_owned(),
+        "--margin=10".to_owned(),
+        format!("--box-center={},{},{}", center.x, center.y, center.z),
+        format!("--box-size={},{},{}", size.x, size.y, size.z),
+        format!(
             "--box-rotation={},{},{}",
             rotation.x, rotation.y, rotation.z
-        ))
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+        ),
+    ]);
     assert!(
         text.contains(&format!(
             "ROI {},{},{},{} (container box)",

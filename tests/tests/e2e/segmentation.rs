@@ -47,14 +47,6 @@ async fn the_cli_recognises_every_object_from_15_to_570_lux() {
     let client = server.client().await;
     server.wait_ready().await;
     let truth = client.ground_truth("bumblebee").await.unwrap();
-    let rovis = |arguments: &[&str]| {
-        Command::new(binary("rovis"))
-            .arg("--server")
-            .arg(&server.grpc_url)
-            .args(arguments)
-            .output()
-            .unwrap()
-    };
     for (lux, kelvin) in [
         (15, 2800),
         (15, 6500),
@@ -68,13 +60,7 @@ async fn the_cli_recognises_every_object_from_15_to_570_lux() {
         let changed = set_light(&client, f64::from(lux), f64::from(kelvin)).await;
         for object in &truth.objects {
             let roi = roi_around(object.left_bbox.as_ref().unwrap(), 25);
-            let output = rovis(&["--json", "segment", "--camera", "bumblebee", "--roi", &roi]);
-            assert!(
-                output.status.success(),
-                "{}",
-                String::from_utf8_lossy(&output.stderr)
-            );
-            let response: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+            let response = server.rovis_json(&["segment", "--camera", "bumblebee", "--roi", &roi]);
             let found = &response["objects"][0];
             let expected_class = match pb::ObjectClass::try_from(object.object_class).unwrap() {
                 pb::ObjectClass::Bottle => "bottle",
@@ -385,18 +371,7 @@ async fn a_click_defines_the_roi_of_the_object_under_it() {
         bbox.x + bbox.width / 2,
         bbox.y + bbox.height * 2 / 3
     );
-    let output = Command::new(binary("rovis"))
-        .arg("--server")
-        .arg(&server.grpc_url)
-        .args(["--json", "roi", "--camera", "bumblebee", "--click", &click])
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let response: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let response = server.rovis_json(&["roi", "--camera", "bumblebee", "--click", &click]);
     let roi = &response["roi"];
     let (x, y, width, height) = (
         roi["x"].as_u64().unwrap() as u32,
@@ -418,20 +393,7 @@ async fn a_click_defines_the_roi_of_the_object_under_it() {
 
     // The ROI it gave segments to a bottle.
     let roi_text = format!("{x},{y},{width},{height}");
-    let segmented = Command::new(binary("rovis"))
-        .arg("--server")
-        .arg(&server.grpc_url)
-        .args([
-            "--json",
-            "segment",
-            "--camera",
-            "bumblebee",
-            "--roi",
-            &roi_text,
-        ])
-        .output()
-        .unwrap();
-    let segmented: serde_json::Value = serde_json::from_slice(&segmented.stdout).unwrap();
+    let segmented = server.rovis_json(&["segment", "--camera", "bumblebee", "--roi", &roi_text]);
     assert_eq!(segmented["objects"][0]["className"], "bottle");
 
     let camera = || {
@@ -485,25 +447,11 @@ async fn open_loop_with_the_200_lux_intervals_loses_objects_in_candle_light() {
     server.wait_ready().await;
     let truth = client.ground_truth("bumblebee").await.unwrap();
     let segment = |roi: &str, open_loop: Option<&str>| {
-        let mut command = Command::new(binary("rovis"));
-        command.arg("--server").arg(&server.grpc_url).args([
-            "--json",
-            "segment",
-            "--camera",
-            "bumblebee",
-            "--roi",
-            roi,
-        ]);
+        let mut arguments = vec!["segment", "--camera", "bumblebee", "--roi", roi];
         if let Some(interval) = open_loop {
-            command.args(["--open-loop", interval]);
+            arguments.extend(["--open-loop", interval]);
         }
-        let output = command.output().unwrap();
-        assert!(
-            output.status.success(),
-            "{}",
-            String::from_utf8_lossy(&output.stderr)
-        );
-        serde_json::from_slice::<serde_json::Value>(&output.stdout).unwrap()
+        server.rovis_json(&arguments)
     };
     let recognised = |response: &serde_json::Value, object: &pb::GroundTruthObject| {
         let class = if object.object_class == pb::ObjectClass::Handle as i32 {

@@ -1,12 +1,10 @@
 //! TeachObjectClass: a user's own class examples, kept in the SQLite database across
 //! restarts, used by every later recognition, and removable.
 
-use std::process::Command;
-
 use opencv::core::{Mat, Point, Scalar, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
-use rovis_e2e::{TestServer, binary, config_with, refusal, synthetic_camera};
+use rovis_e2e::{TestServer, config_with, refusal, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 
 /// A drinking glass as a camera sees it from the side: a saturated tumbler, wider at the top,
@@ -88,27 +86,17 @@ async fn a_taught_glass_is_recognised_after_a_restart_until_it_is_forgotten() {
     // Teach through the CLI, from an image file.
     let file = data.path().join("tumbler.png");
     std::fs::write(&file, glass_png(1.0, 0)).unwrap();
-    let output = Command::new(binary("rovis"))
-        .arg("--server")
-        .arg(&server.grpc_url)
-        .args([
-            "--json",
-            "teach",
-            "--class",
-            "glass",
-            "--roi",
-            "0,0,400,400",
-        ])
-        .args(["--note", "tumbler on the tray", "--image"])
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let taught: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let taught = server.rovis_json(&[
+        "teach".as_ref(),
+        "--class".as_ref(),
+        "glass".as_ref(),
+        "--roi".as_ref(),
+        "0,0,400,400".as_ref(),
+        "--note".as_ref(),
+        "tumbler on the tray".as_ref(),
+        "--image".as_ref(),
+        file.as_os_str(),
+    ]);
     assert_eq!(taught["example"]["className"], "glass");
     assert_eq!(taught["example"]["note"], "tumbler on the tray");
     assert_eq!(taught["examplesOfClass"], 1);

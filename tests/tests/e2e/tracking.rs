@@ -1,10 +1,9 @@
 //! TrackSegmentation: the closed loop over a live camera stream, through gRPC and the CLI.
 
 use std::collections::BTreeMap;
-use std::process::Command;
 
 use futures::StreamExt;
-use rovis_e2e::{TestServer, binary, config_with, refusal, scene_roi, synthetic_camera};
+use rovis_e2e::{TestServer, config_with, refusal, scene_roi, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 
 fn area_of_overlap(a: &pb::Rect, b: &pb::Rect) -> u32 {
@@ -104,20 +103,17 @@ async fn the_cli_prints_a_json_line_per_frame() {
     server.wait_ready().await;
     let truth = client.ground_truth("bumblebee").await.unwrap();
     let roi = scene_roi(&truth, 30);
-    let output = Command::new(binary("rovis"))
-        .arg("--server")
-        .arg(&server.grpc_url)
-        .args(["--json", "track", "bumblebee", "--frames", "3", "--roi"])
-        .arg(format!("{},{},{},{}", roi.x, roi.y, roi.width, roi.height))
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let lines: Vec<serde_json::Value> = String::from_utf8(output.stdout)
-        .unwrap()
+    let roi = format!("{},{},{},{}", roi.x, roi.y, roi.width, roi.height);
+    let printed = server.rovis(&[
+        "--json",
+        "track",
+        "bumblebee",
+        "--frames",
+        "3",
+        "--roi",
+        &roi,
+    ]);
+    let lines: Vec<serde_json::Value> = printed
         .lines()
         .map(|line| serde_json::from_str(line).unwrap())
         .collect();
@@ -138,14 +134,7 @@ async fn the_cli_prints_a_json_line_per_frame() {
         );
     }
     // Human-readable: one line per frame, the first one a sweep.
-    let output = Command::new(binary("rovis"))
-        .arg("--server")
-        .arg(&server.grpc_url)
-        .args(["track", "bumblebee", "--frames", "2", "--roi"])
-        .arg(format!("{},{},{},{}", roi.x, roi.y, roi.width, roi.height))
-        .output()
-        .unwrap();
-    let text = String::from_utf8(output.stdout).unwrap();
+    let text = server.rovis(&["track", "bumblebee", "--frames", "2", "--roi", &roi]);
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 2, "{text}");
     assert!(
