@@ -17,14 +17,18 @@ use cli::parse::{
 };
 use cli::print::{print_calibration, print_cameras, print_ground_truth, print_json};
 
-/// Talk to a rovisd robot-vision server: cameras, frames, pan-tilt heads, simulation.
+/// Talk to a rovisd robot-vision server: cameras, frames, pan-tilt heads, ROVIS segmentation,
+/// tracking and teaching, simulation.
 #[derive(Debug, Parser)]
 #[command(
     name = "rovis",
     version,
-    about,
     after_help = "Examples:\n  rovis cameras\n  rovis frame bumblebee --eye left -o left.png\n  rovis frame bumblebee --eye both -o pair.png   \
 (writes pair-left.png and pair-right.png)\n  rovis pan-tilt bumblebee --pan 10 --tilt 15\n  rovis illumination bumblebee --lux 15 --kelvin 2800\n  \
+rovis roi --camera bumblebee --click 598,270\n  \
+rovis segment --camera bumblebee --roi 543,119,105,235 --overlay bottle.png\n  \
+rovis track bumblebee --roi 345,86,309,539 --frames 20\n  \
+rovis teach --image tumbler.png --roi 0,0,400,400 --class glass\n  \
 rovis --json cameras | jq .\n\nErrors print one line on stderr and exit with status 1."
 )]
 struct Arguments {
@@ -103,7 +107,8 @@ enum Command {
     },
     /// Show the exact 3D ground truth of a synthetic camera's scene.
     GroundTruth { camera: String },
-    /// The region of interest around the object under a click on the image ("I want this drink").
+    /// The region of interest around the object under a click on the image ("I want this
+    /// drink"), or of a container's 3D box projected into the image.
     Roi {
         /// Where the user clicked, in image pixels.
         #[arg(long, value_name = "U,V", value_parser = parse_point, required_unless_present = "box_center")]
