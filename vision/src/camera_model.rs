@@ -3,7 +3,8 @@
 
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Point2, Vector3};
 
-/// One eye's pinhole model with OpenCV's radial-tangential distortion (k1, k2, p1, p2, k3).
+/// One eye's pinhole model with OpenCV's radial-tangential distortion (k1, k2, p1, p2, k3, and
+/// the rational model's k4, k5, k6).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PinholeIntrinsics {
     pub width: u32,
@@ -12,7 +13,7 @@ pub struct PinholeIntrinsics {
     pub fy: f64,
     pub cx: f64,
     pub cy: f64,
-    /// OpenCV order; empty means no distortion.
+    /// OpenCV order (k1 k2 p1 p2 [k3 [k4 k5 k6]]); empty means no distortion.
     pub distortion: Vec<f64>,
 }
 
@@ -42,8 +43,11 @@ impl PinholeIntrinsics {
             coefficient(3),
             coefficient(4),
         );
+        let (k4, k5, k6) = (coefficient(5), coefficient(6), coefficient(7));
         let r2 = x * x + y * y;
-        let radial = 1.0 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
+        // OpenCV's rational model divides; with k4..k6 zero this is the plain polynomial.
+        let radial = (1.0 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2)
+            / (1.0 + k4 * r2 + k5 * r2 * r2 + k6 * r2 * r2 * r2);
         (
             x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
             y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,

@@ -4,6 +4,7 @@
 //! `Mat`s and plain parameters and return plain Rust types, so every algorithm can be tested and
 //! benchmarked on its own and called from any thread of the service's CPU pool.
 
+pub mod calibration_files;
 pub mod camera_model;
 pub mod container_box;
 pub mod encoding;
