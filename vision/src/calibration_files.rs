@@ -36,10 +36,6 @@ impl From<opencv::Error> for CalibrationFileError {
     }
 }
 
-/// Largest distortion vector understood: k1, k2, p1, p2, k3, k4, k5, k6 (OpenCV's rational
-/// model). The thin-prism and tilted models are refused.
-const MAX_DISTORTION: usize = 8;
-
 /// `intrinsics.yml` and, for a stereo camera, `extrinsics.yml`.
 pub fn to_opencv_yaml(
     calibration: &CameraCalibration,
@@ -408,16 +404,7 @@ fn distortion(key: &str, matrix: Option<DMatrix<f64>>) -> Result<Vec<f64>, Calib
         return Err(fault(key, "must be a row or a column of coefficients"));
     }
     let values: Vec<f64> = matrix.iter().copied().collect();
-    if values.len() > MAX_DISTORTION || !matches!(values.len(), 0 | 4 | 5 | 8) {
-        return Err(fault(
-            key,
-            format!(
-                "has {} coefficients; 4, 5 or 8 (k1 k2 p1 p2 [k3 [k4 k5 k6]]) are supported",
-                values.len()
-            ),
-        ));
-    }
-    Ok(values)
+    crate::camera_model::supported_distortion(&values).map_err(|reason| fault(key, reason))
 }
 
 fn required_vector(

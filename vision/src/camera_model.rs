@@ -17,6 +17,20 @@ pub struct PinholeIntrinsics {
     pub distortion: Vec<f64>,
 }
 
+/// The distortion models projection understands: k1 k2 p1 p2 [k3 [k4 k5 k6]] (OpenCV's
+/// plumb-bob and rational models). OpenCV also writes 12 or 14 coefficients (thin prism, tilt);
+/// those are accepted while the extra terms are zero, and cut to 8.
+pub fn supported_distortion(values: &[f64]) -> Result<Vec<f64>, String> {
+    match values.len() {
+        0 | 4 | 5 | 8 => Ok(values.to_vec()),
+        12 | 14 if values[8..].iter().all(|value| *value == 0.0) => Ok(values[..8].to_vec()),
+        12 | 14 => Err("the thin-prism and tilted-sensor terms (coefficients 9 and on) are not supported; they must be 0".into()),
+        count => Err(format!(
+            "has {count} coefficients; 4, 5, 8 (k1 k2 p1 p2 [k3 [k4 k5 k6]]), or 12/14 with the extra terms 0 are supported"
+        )),
+    }
+}
+
 impl PinholeIntrinsics {
     /// The 3x3 camera matrix K.
     pub fn camera_matrix(&self) -> Matrix3<f64> {

@@ -13,5 +13,6 @@ pub mod overlay;
 pub mod plot;
 pub mod segment;
 pub mod sim;
+pub mod stereo_calibration;
 
 pub use error::VisionError;
