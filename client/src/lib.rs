@@ -352,20 +352,22 @@ impl RovisClient {
         Ok(self.cameras().stream_frames(request).await?.into_inner())
     }
 
+    /// The camera's calibration in protobuf terms and as OpenCV YAML files.
     pub async fn get_calibration(
         &self,
         camera_id: &str,
-    ) -> Result<pb::CameraCalibration, ClientError> {
+    ) -> Result<pb::GetCalibrationResponse, ClientError> {
         let response = self
             .cameras()
             .get_calibration(self.request(pb::GetCalibrationRequest {
                 camera_id: camera_id.into(),
             }))
-            .await?;
-        response
-            .into_inner()
-            .calibration
-            .ok_or_else(|| ClientError::Local("the server sent no calibration".into()))
+            .await?
+            .into_inner();
+        if response.calibration.is_none() {
+            return Err(ClientError::Local("the server sent no calibration".into()));
+        }
+        Ok(response)
     }
 
     pub async fn get_pan_tilt(

@@ -94,7 +94,14 @@ enum Command {
         tilt: Option<f64>,
     },
     /// Show a camera's calibration (intrinsics, extrinsics, rectification).
-    Calibration { camera: String },
+    Calibration {
+        camera: String,
+        /// Also write the calibration as OpenCV YAML into DIR: intrinsics.yml and, for a stereo
+        /// camera, extrinsics.yml (the files OpenCV's stereo_calib sample writes; rovisd reads
+        /// them back with a camera's `calibration` key).
+        #[arg(short, long, value_name = "DIR")]
+        output: Option<PathBuf>,
+    },
     /// Set the illumination of a synthetic camera (debug endpoints must be on).
     Illumination {
         camera: String,
@@ -331,12 +338,21 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                 }
             }
         },
-        Command::Calibration { camera } => {
-            let calibration = client.get_calibration(&camera).await?;
+        Command::Calibration { camera, output } => {
+            let response = client.get_calibration(&camera).await?;
+            let written = match &output {
+                Some(directory) => cli::files::write_calibration(&response, directory)?,
+                None => Vec::new(),
+            };
             if json {
-                print_json(&calibration)?;
+                print_json(&response)?;
             } else {
-                print_calibration(&calibration);
+                if let Some(calibration) = &response.calibration {
+                    print_calibration(calibration);
+                }
+                for path in &written {
+                    println!("wrote {}", path.display());
+                }
             }
         }
         Command::Illumination {

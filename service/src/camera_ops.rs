@@ -30,8 +30,13 @@ pub fn calibration(
     camera_id: &str,
 ) -> Result<pb::GetCalibrationResponse, ServiceError> {
     let calibration = calibration_of(state.cameras.get(camera_id)?)?;
+    let (intrinsics_yml, extrinsics_yml) =
+        rovis_vision::calibration_files::to_opencv_yaml(&calibration)
+            .map_err(|error| ServiceError::Internal(format!("writing the calibration: {error}")))?;
     Ok(pb::GetCalibrationResponse {
         calibration: Some(convert::calibration(&calibration)),
+        intrinsics_yml,
+        extrinsics_yml: extrinsics_yml.unwrap_or_default(),
     })
 }
 

@@ -152,6 +152,11 @@ pub struct CameraConfig {
     pub reconnect_initial_ms: u64,
     #[serde(default = "default_reconnect_max_ms")]
     pub reconnect_max_ms: u64,
+    /// Calibration of a `files` or `opencv` camera: a folder with OpenCV's intrinsics.yml (and
+    /// extrinsics.yml for a stereo camera) or ROS camera_info left.yaml (and right.yaml), or one
+    /// YAML file with every key. Synthetic cameras know theirs exactly.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<PathBuf>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub synthetic: Option<SyntheticCameraConfig>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -180,6 +185,7 @@ impl CameraConfig {
             frame_rate_hz: default_frame_rate_hz(),
             reconnect_initial_ms: default_reconnect_initial_ms(),
             reconnect_max_ms: default_reconnect_max_ms(),
+            calibration: None,
             synthetic: Some(SyntheticCameraConfig::default()),
             files: None,
             opencv: None,
@@ -462,6 +468,12 @@ impl Config {
                     ));
                 }
                 Some(DriverConfig::Synthetic(synthetic)) => {
+                    if camera.calibration.is_some() {
+                        return Err(invalid(
+                            key("calibration"),
+                            "a synthetic camera knows its calibration exactly; remove the key",
+                        ));
+                    }
                     let illumination = rovis_vision::sim::Illumination {
                         illuminance_lux: synthetic.illuminance_lux,
                         color_temperature_k: synthetic.color_temperature_k,
@@ -497,6 +509,10 @@ impl Config {
                         return Err(invalid(key("opencv.source"), "is empty"));
                     }
                 }
+            }
+            if let Some(path) = &camera.calibration {
+                crate::calibration_source::load(path)
+                    .map_err(|reason| invalid(key("calibration"), reason))?;
             }
         }
         Ok(())

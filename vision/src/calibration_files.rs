@@ -256,6 +256,43 @@ pub fn from_ros_camera_info(
     })
 }
 
+/// A calibration from the files of a folder or a single file, by name: `intrinsics.yml` (with
+/// `extrinsics.yml` for a stereo camera) in OpenCV's form; `left.yaml` (with `right.yaml`) in
+/// ROS camera_info form; or one file of either form with every key. Names may end in `.yml`
+/// or `.yaml`. `files` are (file name, text) pairs; other names are ignored.
+pub fn from_named_texts(
+    files: &[(String, String)],
+    image_size: Option<(u32, u32)>,
+    source: &str,
+) -> Result<CameraCalibration, CalibrationFileError> {
+    let find = |stem: &str| {
+        files
+            .iter()
+            .find(|(name, _)| name == &format!("{stem}.yml") || name == &format!("{stem}.yaml"))
+            .map(|(_, text)| text.as_str())
+    };
+    if let Some(intrinsics) = find("intrinsics") {
+        let mut texts = vec![intrinsics];
+        texts.extend(find("extrinsics"));
+        return from_opencv_yaml(&texts, image_size, source);
+    }
+    if let Some(left) = find("left") {
+        return from_ros_camera_info(left, find("right"), source);
+    }
+    let yaml: Vec<&(String, String)> = files
+        .iter()
+        .filter(|(name, _)| name.ends_with(".yml") || name.ends_with(".yaml"))
+        .collect();
+    match yaml.as_slice() {
+        [(_, text)] if is_ros_camera_info(text) => from_ros_camera_info(text, None, source),
+        [(_, text)] => from_opencv_yaml(&[text], image_size, source),
+        _ => Err(fault(
+            "file",
+            "expected intrinsics.yml (+ extrinsics.yml), left.yaml (+ right.yaml), or a single YAML file",
+        )),
+    }
+}
+
 /// Whether a text is ROS camera_info (it has `camera_matrix`) rather than OpenCV's form.
 pub fn is_ros_camera_info(text: &str) -> bool {
     text.lines()
@@ -404,6 +441,10 @@ fn distortion(key: &str, matrix: Option<DMatrix<f64>>) -> Result<Vec<f64>, Calib
         return Err(fault(key, "must be a row or a column of coefficients"));
     }
     let values: Vec<f64> = matrix.iter().copied().collect();
+    // All zeros is how OpenCV writes "no distortion"; keep it as none.
+    if values.iter().all(|value| *value == 0.0) {
+        return Ok(Vec::new());
+    }
     crate::camera_model::supported_distortion(&values).map_err(|reason| fault(key, reason))
 }
 

@@ -131,3 +131,25 @@ pub async fn stream(
     }
     Ok(())
 }
+
+/// Writes a calibration's OpenCV YAML files into `directory` (created when missing).
+pub fn write_calibration(
+    response: &pb::GetCalibrationResponse,
+    directory: &Path,
+) -> anyhow::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(directory)
+        .with_context(|| format!("cannot create {}", directory.display()))?;
+    let mut written = Vec::new();
+    for (name, text) in [
+        ("intrinsics.yml", &response.intrinsics_yml),
+        ("extrinsics.yml", &response.extrinsics_yml),
+    ] {
+        if text.is_empty() {
+            continue;
+        }
+        let path = directory.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
+}

@@ -1,5 +1,6 @@
 //! Replays recorded images from a folder, in name order, looping: offline work with real data.
 
+use rovis_vision::camera_model::CameraCalibration;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -16,6 +17,8 @@ const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff", 
 pub struct FilesDriver {
     folder: PathBuf,
     description: String,
+    /// From the camera's `calibration` key, when configured.
+    calibration: Option<CameraCalibration>,
     /// Each frame: one path per eye.
     frames: Vec<Vec<PathBuf>>,
     next: usize,
@@ -23,8 +26,9 @@ pub struct FilesDriver {
 }
 
 impl FilesDriver {
-    pub fn new(folder: &Path, description: &str) -> Self {
+    pub fn new(folder: &Path, description: &str, calibration: Option<CameraCalibration>) -> Self {
         Self {
+            calibration,
             folder: folder.to_owned(),
             description: description.to_owned(),
             frames: Vec::new(),
@@ -112,7 +116,7 @@ impl CameraDriver for FilesDriver {
             height: self.size.1,
             eyes: self.frames.first().map_or(1, Vec::len),
             pan_tilt: None,
-            calibration: None,
+            calibration: self.calibration.clone(),
         }
     }
 

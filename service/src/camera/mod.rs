@@ -377,6 +377,12 @@ impl CameraRegistry {
 /// The driver a camera's config asks for.
 pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceError> {
     let description = config.description.clone();
+    let calibration = match &config.calibration {
+        Some(path) => Some(crate::calibration_source::load(path).map_err(|reason| {
+            ServiceError::Internal(format!("camera '{}': calibration {reason}", config.id))
+        })?),
+        None => None,
+    };
     let factory: DriverFactory = match config.driver() {
         Some(DriverConfig::Synthetic(synthetic)) => {
             let synthetic = synthetic.clone();
@@ -390,16 +396,21 @@ pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceErr
         Some(DriverConfig::Files(files)) => {
             let path = files.path.clone();
             Box::new(move || {
-                Ok(Box::new(files::FilesDriver::new(&path, &description)) as Box<dyn CameraDriver>)
+                Ok(Box::new(files::FilesDriver::new(
+                    &path,
+                    &description,
+                    calibration.clone(),
+                )) as Box<dyn CameraDriver>)
             })
         }
         Some(DriverConfig::Opencv(opencv)) => {
             let opencv = opencv.clone();
             Box::new(move || {
-                Ok(
-                    Box::new(opencv_capture::OpencvDriver::new(&opencv, &description))
-                        as Box<dyn CameraDriver>,
-                )
+                Ok(Box::new(opencv_capture::OpencvDriver::new(
+                    &opencv,
+                    &description,
+                    calibration.clone(),
+                )) as Box<dyn CameraDriver>)
             })
         }
         None => {

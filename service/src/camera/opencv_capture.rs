@@ -4,6 +4,7 @@
 use opencv::core::Mat;
 use opencv::prelude::*;
 use opencv::videoio::{self, VideoCapture};
+use rovis_vision::camera_model::CameraCalibration;
 
 use super::driver::{CameraDescription, CameraDriver, Capture, CaptureMetadata};
 use crate::config::OpencvCameraConfig;
@@ -11,6 +12,8 @@ use crate::config::OpencvCameraConfig;
 pub struct OpencvDriver {
     config: OpencvCameraConfig,
     description: String,
+    /// From the camera's `calibration` key, when configured.
+    calibration: Option<CameraCalibration>,
     capture: Option<VideoCapture>,
     size: (u32, u32),
 }
@@ -26,8 +29,13 @@ impl std::fmt::Debug for OpencvDriver {
 }
 
 impl OpencvDriver {
-    pub fn new(config: &OpencvCameraConfig, description: &str) -> Self {
+    pub fn new(
+        config: &OpencvCameraConfig,
+        description: &str,
+        calibration: Option<CameraCalibration>,
+    ) -> Self {
         Self {
+            calibration,
             config: config.clone(),
             description: description.to_owned(),
             capture: None,
@@ -64,7 +72,7 @@ impl CameraDriver for OpencvDriver {
             height: self.size.1,
             eyes: 1,
             pan_tilt: None,
-            calibration: None,
+            calibration: self.calibration.clone(),
         }
     }
 

@@ -41,12 +41,22 @@ async fn lists_bumblebee_with_its_properties() {
 #[tokio::test]
 async fn serves_the_exact_stereo_calibration() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
-    let calibration = server
+    let response = server
         .client()
         .await
         .get_calibration("bumblebee")
         .await
         .unwrap();
+    // The same as OpenCV YAML, which reads back to the same numbers.
+    let from_yaml = rovis_vision::calibration_files::from_opencv_yaml(
+        &[&response.intrinsics_yml, &response.extrinsics_yml],
+        None,
+        "yaml",
+    )
+    .unwrap();
+    assert_eq!((from_yaml.left.width, from_yaml.left.height), (1024, 768));
+    assert_eq!(from_yaml.stereo.unwrap().translation.x, -0.12);
+    let calibration = response.calibration.unwrap();
     let left = calibration.left.unwrap();
     assert_eq!(
         left.camera_matrix,
@@ -167,4 +177,101 @@ async fn debug_endpoints_can_be_switched_off() {
     assert_eq!(response.status(), 404);
     client.list_cameras().await.unwrap();
     server.stop().await;
+}
+
+/// The CLI writes a camera's calibration as OpenCV YAML; a recorded stereo camera configured
+/// with that folder serves the same calibration; a broken file stops the config by name.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_recorded_camera_serves_the_calibration_the_cli_wrote() {
+    let work = tempfile::tempdir().unwrap();
+    let calibration_dir = work.path().join("calibration");
+    let frames_dir = work.path().join("frames");
+    std::fs::create_dir_all(&frames_dir).unwrap();
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    let printed = server.rovis(&[
+        "calibration".as_ref(),
+        "bumblebee".as_ref(),
+        "-o".as_ref(),
+        calibration_dir.as_os_str(),
+    ]);
+    assert!(printed.contains("extrinsics.yml"), "{printed}");
+    let intrinsics = std::fs::read_to_string(calibration_dir.join("intrinsics.yml")).unwrap();
+    assert!(
+        intrinsics.starts_with("%YAML:1.0\n---\nimage_width: 1024\n"),
+        "{intrinsics}"
+    );
+    let original = client
+        .get_calibration("bumblebee")
+        .await
+        .unwrap()
+        .calibration
+        .unwrap();
+    let pair = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "bumblebee".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    for image in &pair.images {
+        let name = if image.eye == pb::Eye::Right as i32 {
+            "right-1.png"
+        } else {
+            "left-1.png"
+        };
+        std::fs::write(frames_dir.join(name), &image.image.as_ref().unwrap().data).unwrap();
+    }
+    server.stop().await;
+
+    let recorded = |calibration: &std::path::Path| rovis_service::config::CameraConfig {
+        files: Some(rovis_service::config::FilesCameraConfig {
+            path: frames_dir.clone(),
+        }),
+        synthetic: None,
+        calibration: Some(calibration.to_owned()),
+        ..synthetic_camera("recorded")
+    };
+    let server = TestServer::start(config_with(vec![recorded(&calibration_dir)])).await;
+    let served = server
+        .client()
+        .await
+        .get_calibration("recorded")
+        .await
+        .unwrap()
+        .calibration
+        .unwrap();
+    assert_eq!(served.left, original.left);
+    assert_eq!(served.right, original.right);
+    assert_eq!(served.translation, original.translation);
+    assert_eq!(served.projection_right, original.projection_right);
+    assert_eq!(served.disparity_to_depth, original.disparity_to_depth);
+    server.stop().await;
+
+    // A file without Q is refused when the config is loaded, naming the camera's key and Q.
+    let broken = work.path().join("broken");
+    std::fs::create_dir_all(&broken).unwrap();
+    std::fs::write(broken.join("intrinsics.yml"), &intrinsics).unwrap();
+    let extrinsics = std::fs::read_to_string(calibration_dir.join("extrinsics.yml")).unwrap();
+    std::fs::write(
+        broken.join("extrinsics.yml"),
+        extrinsics.replace("\nQ:", "\nQQ:"),
+    )
+    .unwrap();
+    let error = config_with(vec![recorded(&broken)])
+        .validate()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("cameras[0].calibration") && error.contains("Q: is missing"),
+        "{error}"
+    );
+    // And a synthetic camera may not be given one.
+    let mut synthetic = synthetic_camera("bumblebee");
+    synthetic.calibration = Some(calibration_dir.clone());
+    let error = config_with(vec![synthetic])
+        .validate()
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("exactly"), "{error}");
 }
