@@ -352,6 +352,17 @@ impl RovisClient {
         Ok(self.cameras().stream_frames(request).await?.into_inner())
     }
 
+    /// Stereo calibration from chessboard pairs: a verdict per pair, then the result; no
+    /// overall deadline (capturing takes as long as the pairs take).
+    pub async fn calibrate(
+        &self,
+        request: pb::CalibrateRequest,
+    ) -> Result<tonic::Streaming<pb::CalibrateResponse>, ClientError> {
+        let mut request = self.request(request);
+        request.metadata_mut().remove("grpc-timeout");
+        Ok(self.cameras().calibrate(request).await?.into_inner())
+    }
+
     /// The camera's calibration in protobuf terms and as OpenCV YAML files.
     pub async fn get_calibration(
         &self,

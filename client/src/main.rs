@@ -102,6 +102,38 @@ enum Command {
         #[arg(short, long, value_name = "DIR")]
         output: Option<PathBuf>,
     },
+    /// Stereo calibration from chessboard pairs: a folder (left*/right* pairs, or an OpenCV image
+    /// list such as stereo_calib.xml) or N pairs captured from a stereo camera, with a progress
+    /// bar; prints the RMS, epipolar and rectified-row errors.
+    Calibrate {
+        /// Inner corners per row and column, like 9x6.
+        #[arg(long, value_name = "COLUMNSxROWS", value_parser = cli::calibrate::parse_pattern)]
+        pattern: (u32, u32),
+        /// Side of a square in metres.
+        #[arg(long, value_name = "METRES")]
+        square: f64,
+        /// Folder of left*/right* image pairs...
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["list", "camera"])]
+        images: Option<PathBuf>,
+        /// ...or an OpenCV image list (XML) naming left and right images in turn...
+        #[arg(long, value_name = "FILE", conflicts_with = "camera")]
+        list: Option<PathBuf>,
+        /// ...or capture pairs from this stereo camera (and store the result as its calibration).
+        #[arg(long, requires = "pairs")]
+        camera: Option<String>,
+        /// Pairs to capture from --camera.
+        #[arg(long, default_value_t = 0)]
+        pairs: u32,
+        /// Pause between captured pairs (time to move the board), in milliseconds.
+        #[arg(long, default_value_t = 500)]
+        interval_ms: u32,
+        /// Store the result of uploaded pairs as this camera's calibration.
+        #[arg(long, value_name = "CAMERA", conflicts_with = "camera")]
+        store: Option<String>,
+        /// Write the result as OpenCV YAML (intrinsics.yml, extrinsics.yml) into DIR.
+        #[arg(short, long, value_name = "DIR")]
+        output: Option<PathBuf>,
+    },
     /// Set the illumination of a synthetic camera (debug endpoints must be on).
     Illumination {
         camera: String,
@@ -354,6 +386,30 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                     println!("wrote {}", path.display());
                 }
             }
+        }
+        Command::Calibrate {
+            pattern,
+            square,
+            images,
+            list,
+            camera,
+            pairs,
+            interval_ms,
+            store,
+            output,
+        } => {
+            let arguments = cli::calibrate::CalibrateArguments {
+                pattern,
+                square_m: square,
+                images,
+                list,
+                camera,
+                pairs,
+                interval_ms,
+                store,
+                output,
+            };
+            cli::calibrate::calibrate(&client, arguments, json).await?;
         }
         Command::Illumination {
             camera,

@@ -41,6 +41,12 @@ pub enum ServiceError {
         "the container's box is not in view of camera '{camera}'; turn the pan-tilt head towards it or check the box's pose"
     )]
     ContainerOutOfView { camera: String },
+    #[error("camera '{id}' is synthetic: its calibration is exact and cannot be replaced")]
+    ExactCalibration { id: String },
+    #[error(
+        "only {usable} of {total} pairs show the whole chessboard in both views; at least 3 are needed (check --pattern: it counts inner corners)"
+    )]
+    TooFewPairs { usable: usize, total: usize },
     #[error("nothing to teach: {reason}")]
     NothingToTeach { reason: String },
     #[error("no taught object example has id {id}; ListObjectExamples shows them")]
@@ -145,6 +151,8 @@ impl ServiceError {
             ServiceError::NoRoute { .. } => ErrorCode::NotFound,
             ServiceError::NothingAtClick { .. } => ErrorCode::NotFound,
             ServiceError::NothingToTeach { .. } => ErrorCode::NotFound,
+            ServiceError::ExactCalibration { .. } => ErrorCode::FailedPrecondition,
+            ServiceError::TooFewPairs { .. } => ErrorCode::FailedPrecondition,
             ServiceError::ContainerOutOfView { .. } => ErrorCode::NotFound,
             ServiceError::UnknownExample { .. } => ErrorCode::NotFound,
             ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,

@@ -7,6 +7,7 @@
 //! `store` (the SQLite database) and `object_classes` (the recogniser's references), `convert` (the only proto <-> domain conversions), `error` (the one
 //! error-to-status table), `gate` (auth, load shedding, metrics), `grpc` and `http` (adapters).
 
+mod calibrating;
 pub mod calibration_source;
 pub mod camera;
 mod camera_ops;

@@ -82,16 +82,17 @@ pub async fn serve_with_drivers(
     let metrics = Metrics::new().context("cannot register metrics")?;
     let token = config.auth_token()?;
     let data_dir = config.storage.data_dir.clone();
-    let classes = tokio::task::spawn_blocking(move || {
+    let (store, classes) = tokio::task::spawn_blocking(move || {
         let references = rovis_vision::segment::synthetic_references()
             .map_err(|error| anyhow::anyhow!("cannot build the shape references: {error}"))?;
         let store = Arc::new(Store::open(&data_dir)?);
         info!(database = %data_dir.join(crate::store::DATABASE_FILE).display(), "database open");
-        Ok::<_, anyhow::Error>(ObjectClasses::load(
+        let classes = ObjectClasses::load(
             references,
             rovis_vision::segment::DEFAULT_NOISE_DISTANCE,
-            store,
-        )?)
+            store.clone(),
+        )?;
+        Ok::<_, anyhow::Error>((store, classes))
     })
     .await
     .context("loading the object classes")??;
@@ -116,9 +117,11 @@ pub async fn serve_with_drivers(
         metrics,
         gate: gate.clone(),
         classes,
+        store,
         shutting_down: shutting_down.clone(),
         config,
     });
+    crate::calibrating::apply_stored(&state).context("reading the stored calibrations")?;
     let (grpc_addr, http_addr) = listeners.addresses()?;
     let tls = &state.config.tls;
     let scheme = if tls.cert_path.is_some() {

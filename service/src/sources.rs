@@ -83,14 +83,17 @@ pub async fn resolve(
         }
         pb::frame_source::Source::Image(image) => {
             let image = image.clone();
-            let decoded = state.cpu.run(move || decode_upload(&image)).await??;
+            let decoded = state
+                .cpu
+                .run(move || decode_image(&image, "source.image"))
+                .await??;
             Ok(SourceImage::Uploaded(decoded))
         }
     }
 }
 
-fn decode_upload(image: &pb::Image) -> Result<Mat, ServiceError> {
-    let field = "source.image";
+/// Decodes an uploaded image; `field` is its path in the request, for error messages.
+pub fn decode_image(image: &pb::Image, field: &str) -> Result<Mat, ServiceError> {
     let raw = |layout| encoding::from_raw(&image.data, image.width, image.height, layout);
     let decoded = match pb::ImageEncoding::try_from(image.encoding) {
         Ok(pb::ImageEncoding::Png | pb::ImageEncoding::Jpeg | pb::ImageEncoding::Unspecified) => {

@@ -6,6 +6,7 @@
 mod e2e {
     mod bad_input;
     mod binaries;
+    mod calibration;
     mod cameras;
     mod container_roi;
     mod faults;

@@ -33,6 +33,7 @@ pub(super) fn spawn(
         health: Mutex::new(CameraHealth::default()),
         description: Mutex::new(driver.describe()),
         pan_tilt: Mutex::new(driver.pan_tilt()),
+        calibration: Mutex::new(None),
     });
     let (frames_sender, frames) = watch::channel(None);
     let (commands_sender, commands) = mpsc::channel();

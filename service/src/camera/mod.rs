@@ -17,6 +17,7 @@ use opencv::core::Mat;
 use prometheus::IntCounter;
 use tokio::sync::{oneshot, watch};
 
+use rovis_vision::camera_model::CameraCalibration;
 use rovis_vision::sim::{Illumination, PanTilt};
 
 pub use self::driver::{
@@ -100,6 +101,9 @@ struct Shared {
     description: Mutex<CameraDescription>,
     /// Where the head points, for cameras with one.
     pan_tilt: Mutex<Option<PanTilt>>,
+    /// A calibration made by the Calibrate RPC (or kept from one), which wins over the
+    /// driver's (the configured file).
+    calibration: Mutex<Option<CameraCalibration>>,
 }
 
 /// Requests to the actor, answered on its thread between captures.
@@ -150,7 +154,16 @@ impl CameraHandle {
     }
 
     pub fn description(&self) -> CameraDescription {
-        lock(&self.shared.description).clone()
+        let mut description = lock(&self.shared.description).clone();
+        if let Some(calibration) = lock(&self.shared.calibration).clone() {
+            description.calibration = Some(calibration);
+        }
+        description
+    }
+
+    /// Replaces the camera's calibration (with one from the Calibrate RPC) until restart.
+    pub fn set_calibration(&self, calibration: CameraCalibration) {
+        *lock(&self.shared.calibration) = Some(calibration);
     }
 
     pub fn health(&self) -> CameraHealth {

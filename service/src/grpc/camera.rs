@@ -95,6 +95,17 @@ impl CameraService for CameraGrpc {
         Ok(Response::new(ReceiverStream::new(receiver)))
     }
 
+    type CalibrateStream = ReceiverStream<Result<pb::CalibrateResponse, Status>>;
+
+    #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
+    async fn calibrate(
+        &self,
+        request: Request<pb::CalibrateRequest>,
+    ) -> Result<Response<Self::CalibrateStream>, Status> {
+        let receiver = crate::calibrating::start(self.state.clone(), request.into_inner()).await?;
+        Ok(Response::new(ReceiverStream::new(receiver)))
+    }
+
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
     async fn get_calibration(
         &self,

@@ -1,10 +1,11 @@
-//! The embedded SQLite database for what users create (taught object examples; templates and
-//! containers later). One file, `rovis.sqlite`, in the configured data directory, in WAL mode so
+//! The embedded SQLite database for what users create (taught object examples, camera
+//! calibrations; templates and containers later). One file, `rovis.sqlite`, in the configured data directory, in WAL mode so
 //! that a crash mid-write leaves the last committed state; every write is one transaction.
 //!
 //! The connection is blocking: async callers go through [`Store::run`], which moves the work
 //! to tokio's blocking pool.
 
+pub mod calibrations;
 pub mod examples;
 
 use std::path::{Path, PathBuf};
@@ -44,7 +45,8 @@ pub enum StoreError {
 }
 
 /// Schema steps in order; the database's `user_version` counts those applied. Append only.
-const MIGRATIONS: &[&str] = &["CREATE TABLE object_example (
+const MIGRATIONS: &[&str] = &[
+    "CREATE TABLE object_example (
         id INTEGER PRIMARY KEY AUTOINCREMENT,
         class TEXT NOT NULL CHECK (class IN ('bottle', 'glass', 'handle')),
         hu1 REAL NOT NULL, hu2 REAL NOT NULL, hu3 REAL NOT NULL, hu4 REAL NOT NULL,
@@ -52,7 +54,15 @@ const MIGRATIONS: &[&str] = &["CREATE TABLE object_example (
         fill REAL NOT NULL,
         note TEXT NOT NULL,
         created_at_ms INTEGER NOT NULL
-    );"];
+    );",
+    "CREATE TABLE camera_calibration (
+        camera_id TEXT PRIMARY KEY,
+        intrinsics_yml TEXT NOT NULL,
+        extrinsics_yml TEXT NOT NULL,
+        rms_px REAL NOT NULL,
+        created_at_ms INTEGER NOT NULL
+    );",
+];
 
 #[derive(Debug)]
 pub struct Store {
