@@ -11,6 +11,7 @@ pub mod encoding;
 pub mod error;
 pub mod overlay;
 pub mod plot;
+pub mod reconstruct;
 pub mod segment;
 pub mod sim;
 pub mod stereo_calibration;
