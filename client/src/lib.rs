@@ -250,6 +250,18 @@ impl RovisClient {
             .into_inner())
     }
 
+    /// 3D objects from a stereo pair.
+    pub async fn reconstruct(
+        &self,
+        request: pb::ReconstructRequest,
+    ) -> Result<pb::ReconstructResponse, ClientError> {
+        Ok(self
+            .vision()
+            .reconstruct(self.request(request))
+            .await?
+            .into_inner())
+    }
+
     /// A region of interest from a click on the image.
     pub async fn define_roi(
         &self,

@@ -193,6 +193,34 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         masks: Option<PathBuf>,
     },
+    /// Recognised objects in 3D from a stereo pair: a stereo camera's newest pair, or two image
+    /// files with their calibration. Positions in the left camera's frame, millimetres.
+    Reconstruct {
+        /// A stereo camera...
+        #[arg(long, required_unless_present = "left", conflicts_with_all = ["left", "right", "calibration"])]
+        camera: Option<String>,
+        /// ...or a left image file...
+        #[arg(long, value_name = "FILE", requires_all = ["right", "calibration"])]
+        left: Option<PathBuf>,
+        /// ...its right image...
+        #[arg(long, value_name = "FILE")]
+        right: Option<PathBuf>,
+        /// ...and their calibration: a folder with intrinsics.yml + extrinsics.yml (or ROS
+        /// left.yaml + right.yaml), or one YAML file.
+        #[arg(long, value_name = "PATH")]
+        calibration: Option<PathBuf>,
+        /// Region of interest in the left image...
+        #[arg(long, value_name = "X,Y,W,H", value_parser = parse_rect, required_unless_present = "click")]
+        roi: Option<pb::Rect>,
+        /// ...or the ROI around the object under this click.
+        #[arg(long, value_name = "U,V", value_parser = parse_point, conflicts_with = "roi")]
+        click: Option<pb::Point2>,
+        #[command(flatten)]
+        thresholds: ThresholdArguments,
+        /// Open loop: segment with this fixed hue interval instead.
+        #[arg(long, value_name = "LO,HI", value_parser = parse_interval)]
+        open_loop: Option<pb::HueInterval>,
+    },
     /// Follow the objects in a camera's ROI frame by frame (the closed loop over time): one line
     /// per frame with each object's stable id, interval, I and local-search moves.
     Track {
@@ -479,6 +507,43 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
             };
             let response = client.segment_and_recognize(request).await?;
             cli::vision::segment(response, overlay.as_deref(), masks.as_deref(), json)?;
+        }
+        Command::Reconstruct {
+            camera,
+            left,
+            right,
+            calibration,
+            roi,
+            click,
+            thresholds,
+            open_loop,
+        } => {
+            let source = match (camera, left, right, calibration) {
+                (Some(camera), ..) => pb::reconstruct_request::Source::CameraId(camera),
+                (None, Some(left), Some(right), Some(calibration)) => {
+                    pb::reconstruct_request::Source::Uploaded(cli::files::uploaded_pair(
+                        &left,
+                        &right,
+                        &calibration,
+                    )?)
+                }
+                _ => bail!("give --camera CAM, or --left FILE --right FILE --calibration PATH"),
+            };
+            let request = pb::ReconstructRequest {
+                source: Some(source),
+                roi,
+                click,
+                width: thresholds.width,
+                open_loop,
+                s_min: thresholds.s_min,
+                v_min: thresholds.v_min,
+            };
+            let response = client.reconstruct(request).await?;
+            if json {
+                print_json(&response)?;
+            } else {
+                cli::print::print_reconstruction(&response);
+            }
         }
         Command::Track {
             camera,

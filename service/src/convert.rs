@@ -396,6 +396,47 @@ pub fn pixel(point: &nalgebra::Point2<f64>) -> pb::Point2 {
     point2(point)
 }
 
+pub fn reconstructed_object(
+    object: &rovis_vision::reconstruct::ReconstructedObject,
+) -> pb::ReconstructedObject {
+    let (name, class) = class_name(Some(object.class));
+    let left = &object.left.object;
+    pb::ReconstructedObject {
+        class_name: name.to_owned(),
+        object_class: class as i32,
+        confidence: object.confidence,
+        hue_interval: Some(hue_interval(left.start, left.width)),
+        left_bbox: Some(rect(left.bbox)),
+        right_bbox: Some(rect(object.right_bbox)),
+        feature_points: object
+            .points
+            .iter()
+            .map(|point| pb::StereoFeaturePoint {
+                name: point.name.to_owned(),
+                left: Some(point2(&point.left)),
+                right: Some(point2(&point.right)),
+                position_m: Some(point3(&point.position_m)),
+                reprojection_error_px: point.reprojection_error_px,
+            })
+            .collect(),
+        position_m: Some(point3(&object.position_m)),
+        height_m: object.height_m.unwrap_or(0.0),
+        width_m: object.width_m.unwrap_or(0.0),
+        reprojection_error_px: object.reprojection_error_px,
+        depth_sigma_m: object.depth_sigma_m,
+    }
+}
+
+pub fn unmatched_object(
+    object: &rovis_vision::reconstruct::UnmatchedObject,
+) -> pb::UnmatchedObject {
+    pb::UnmatchedObject {
+        class_name: object.class.name().to_owned(),
+        left_bbox: Some(rect(object.left.object.bbox)),
+        reason: object.reason.clone(),
+    }
+}
+
 /// A class verdict in contract terms; `None` is noise.
 pub fn class_name(class: Option<ObjectClass>) -> (&'static str, pb::ObjectClass) {
     match class {

@@ -21,6 +21,7 @@ mod grpc;
 mod http;
 pub mod metrics;
 mod object_classes;
+mod reconstruction;
 mod segmentation;
 pub mod server;
 mod simulation;

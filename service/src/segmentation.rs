@@ -18,9 +18,25 @@ use crate::state::AppState;
 
 /// Checks the request's parameters (before any image work) and turns them into pipeline terms.
 fn params(request: &pb::SegmentAndRecognizeRequest) -> Result<SegmentParams, ServiceError> {
-    let mut params = search_params(request.width, request.s_min, request.v_min)?;
+    let mut params = mode_params(
+        request.width,
+        request.s_min,
+        request.v_min,
+        request.open_loop.as_ref(),
+    )?;
     params.refine_width = request.refine_width;
-    params.mode = match &request.open_loop {
+    Ok(params)
+}
+
+/// Width, chroma thresholds and the closed or open loop of a request.
+pub(crate) fn mode_params(
+    width: u32,
+    s_min: Option<u32>,
+    v_min: Option<u32>,
+    open_loop: Option<&pb::HueInterval>,
+) -> Result<SegmentParams, ServiceError> {
+    let mut params = search_params(width, s_min, v_min)?;
+    params.mode = match open_loop {
         None => ThresholdMode::ClosedLoop,
         Some(interval) => {
             if interval.lo > 179 || interval.hi > 179 {

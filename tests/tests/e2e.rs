@@ -12,6 +12,7 @@ mod e2e {
     mod faults;
     mod frames;
     mod health;
+    mod reconstruction;
     mod security;
     mod segmentation;
     mod teaching;

@@ -29,6 +29,8 @@ const NEAREST_M: f64 = 0.3;
 const SEARCH_MARGIN_PX: i32 = 20;
 /// Hue steps by which an object's interval may differ between the views.
 const MAX_HUE_SHIFT: u8 = 12;
+/// Less disparity than this is a point at infinity (or the same image twice), not an object.
+const MIN_DISPARITY_PX: f64 = 1.0;
 /// Smallest assumed localisation error of a feature point, in pixels.
 const MIN_POINT_SIGMA_PX: f64 = 0.25;
 
@@ -149,7 +151,7 @@ pub fn reconstruct(
                 (0.75..=1.33).contains(&ratio)
                     && (a.y - b.y).abs() <= ROW_TOLERANCE_PX
                     && ((a.y + a.height) - (b.y + b.height)).abs() <= ROW_TOLERANCE_PX
-                    && other.object.centroid.x < candidate.object.centroid.x
+                    && other.object.centroid.x < candidate.object.centroid.x - MIN_DISPARITY_PX
             })
             .min_by_key(|other| {
                 let (a, b) = (other.object.bbox, bbox);
@@ -217,6 +219,21 @@ pub fn reconstruct(
                     .map(|(a, b)| (a - b).norm()),
             ),
         };
+        let in_front = points.iter().all(|point| {
+            point.left.x - point.right.x >= MIN_DISPARITY_PX
+                && point.position_m.iter().all(|value| value.is_finite())
+                && point.position_m.z > 0.0
+        });
+        if !in_front {
+            unmatched.push(UnmatchedObject {
+                class,
+                left: candidate,
+                reason: format!(
+                    "its match in the right image has less than {MIN_DISPARITY_PX} px disparity: no depth"
+                ),
+            });
+            continue;
+        }
         let Some(position_m) = position_m.or_else(|| points.first().map(|point| point.position_m))
         else {
             unmatched.push(UnmatchedObject {

@@ -153,3 +153,57 @@ pub fn write_calibration(
     }
     Ok(written)
 }
+
+/// A stereo pair of image files with its calibration files (a folder's *.yml/*.yaml, or one file).
+pub fn uploaded_pair(
+    left: &Path,
+    right: &Path,
+    calibration: &Path,
+) -> anyhow::Result<pb::UploadedStereoPair> {
+    let image = |path: &Path| -> anyhow::Result<pb::Image> {
+        Ok(pb::Image {
+            encoding: encoding_for(path)? as i32,
+            width: 0,
+            height: 0,
+            data: std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?,
+        })
+    };
+    let paths: Vec<PathBuf> = if calibration.is_dir() {
+        let mut paths: Vec<PathBuf> = std::fs::read_dir(calibration)
+            .with_context(|| format!("cannot read {}", calibration.display()))?
+            .filter_map(|entry| entry.ok().map(|entry| entry.path()))
+            .filter(|path| {
+                path.extension()
+                    .is_some_and(|extension| extension == "yml" || extension == "yaml")
+            })
+            .collect();
+        paths.sort();
+        paths
+    } else {
+        vec![calibration.to_owned()]
+    };
+    if paths.is_empty() {
+        bail!(
+            "{} holds no .yml or .yaml calibration file",
+            calibration.display()
+        );
+    }
+    let files = paths
+        .iter()
+        .map(|path| {
+            Ok(pb::CalibrationFile {
+                name: path
+                    .file_name()
+                    .map(|name| name.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                text: std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read {}", path.display()))?,
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(pb::UploadedStereoPair {
+        left: Some(image(left)?),
+        right: Some(image(right)?),
+        calibration: files,
+    })
+}

@@ -230,3 +230,47 @@ pub fn print_roi(response: &pb::DefineRoiResponse) {
         roi.x, roi.y, roi.width, roi.height
     );
 }
+
+pub fn print_reconstruction(response: &pb::ReconstructResponse) {
+    let millimetres = |point: &Option<pb::Point3>| {
+        let point = point.unwrap_or_default();
+        format!(
+            "{:.1}, {:.1}, {:.1}",
+            point.x * 1e3,
+            point.y * 1e3,
+            point.z * 1e3
+        )
+    };
+    println!(
+        "{:<8} {:>5} {:>28} {:>10} {:>8} {:>8}",
+        "CLASS", "CONF", "POSITION (mm, left eye)", "SIZE", "σZ", "REPROJ"
+    );
+    for object in &response.objects {
+        let size = if object.height_m > 0.0 {
+            format!("h {:.1}mm", object.height_m * 1e3)
+        } else if object.width_m > 0.0 {
+            format!("w {:.1}mm", object.width_m * 1e3)
+        } else {
+            "-".to_owned()
+        };
+        println!(
+            "{:<8} {:>4.0}% {:>28} {:>10} {:>6.1}mm {:>6.2}px",
+            object.class_name,
+            object.confidence * 100.0,
+            millimetres(&object.position_m),
+            size,
+            object.depth_sigma_m * 1e3,
+            object.reprojection_error_px
+        );
+    }
+    if response.objects.is_empty() {
+        println!("no objects");
+    }
+    for object in &response.unmatched {
+        let bbox = object.left_bbox.unwrap_or_default();
+        println!(
+            "unmatched {} at {},{} {}x{}: {}",
+            object.class_name, bbox.x, bbox.y, bbox.width, bbox.height, object.reason
+        );
+    }
+}

@@ -33,6 +33,16 @@ impl VisionService for VisionGrpc {
         ))
     }
 
+    #[instrument(skip_all)]
+    async fn reconstruct(
+        &self,
+        request: Request<pb::ReconstructRequest>,
+    ) -> Result<Response<pb::ReconstructResponse>, Status> {
+        Ok(Response::new(
+            crate::reconstruction::reconstruct(&self.state, request.get_ref()).await?,
+        ))
+    }
+
     type TrackSegmentationStream = ReceiverStream<Result<pb::TrackSegmentationResponse, Status>>;
 
     #[instrument(skip_all)]

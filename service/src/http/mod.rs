@@ -41,6 +41,7 @@ pub fn router(state: Arc<AppState>) -> Router {
         )
         .route("/v1/segment", post(operations::segment))
         .route("/v1/roi", post(operations::define_roi))
+        .route("/v1/reconstruct", post(operations::reconstruct))
         .route(
             "/v1/object-examples",
             get(examples::list).post(examples::teach),

@@ -192,6 +192,17 @@ pub async fn segment_png(
     Ok(([(http::header::CONTENT_TYPE, "image/png")], overlay.data).into_response())
 }
 
+/// Body: a ReconstructRequest in proto3 JSON, e.g.
+/// `{"cameraId": "bumblebee", "roi": {"x": 345, "y": 86, "width": 309, "height": 539}}`.
+pub async fn reconstruct(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::ReconstructRequest>,
+) -> Result<Json<pb::ReconstructResponse>, ServiceError> {
+    Ok(Json(
+        crate::reconstruction::reconstruct(&state, &request).await?,
+    ))
+}
+
 /// Body: a DefineRoiRequest in proto3 JSON, e.g.
 /// `{"source": {"camera": {"cameraId": "bumblebee"}}, "click": {"x": 405, "y": 260}}`.
 pub async fn define_roi(
