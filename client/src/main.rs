@@ -15,7 +15,7 @@ use cli::parse::{
     ClassArgument, EyeArgument, SourceArguments, ThresholdArguments, frame_source, parse_interval,
     parse_point, parse_point3, parse_rect,
 };
-use cli::print::{print_calibration, print_cameras, print_ground_truth, print_json};
+use cli::print::{print_calibration, print_cameras, print_ground_truth, print_json, show};
 
 /// Talk to a rovisd robot-vision server: cameras, frames, pan-tilt heads, ROVIS segmentation,
 /// tracking and teaching, simulation.
@@ -315,11 +315,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
         }
         Command::Cameras => {
             let cameras = client.list_cameras().await?;
-            if json {
-                print_json(&cameras)?;
-            } else {
-                print_cameras(&cameras.cameras);
-            }
+            show(json, &cameras, |cameras| print_cameras(&cameras.cameras))?;
         }
         Command::Frame {
             camera,
@@ -477,11 +473,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                 ..Default::default()
             };
             let response = client.define_roi(request).await?;
-            if json {
-                print_json(&response)?;
-            } else {
-                cli::print::print_roi(&response);
-            }
+            show(json, &response, cli::print::print_roi)?;
         }
         Command::Segment {
             source,
@@ -539,11 +531,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                 v_min: thresholds.v_min,
             };
             let response = client.reconstruct(request).await?;
-            if json {
-                print_json(&response)?;
-            } else {
-                cli::print::print_reconstruction(&response);
-            }
+            show(json, &response, cli::print::print_reconstruction)?;
         }
         Command::Track {
             camera,
@@ -593,19 +581,13 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                 note,
             };
             let response = client.teach_object_class(request).await?;
-            if json {
-                print_json(&response)?;
-            } else {
-                cli::print::print_taught(&response);
-            }
+            show(json, &response, cli::print::print_taught)?;
         }
         Command::Examples => {
             let response = client.list_object_examples().await?;
-            if json {
-                print_json(&response)?;
-            } else {
-                cli::print::print_examples(&response.examples);
-            }
+            show(json, &response, |response| {
+                cli::print::print_examples(&response.examples)
+            })?;
         }
         Command::ForgetExample { id } => {
             let response = client.forget_object_example(id).await?;
@@ -617,11 +599,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
         }
         Command::GroundTruth { camera } => {
             let truth = client.ground_truth(&camera).await?;
-            if json {
-                print_json(&truth)?;
-            } else {
-                print_ground_truth(&truth);
-            }
+            show(json, &truth, print_ground_truth)?;
         }
     }
     Ok(())

@@ -336,3 +336,51 @@ pub fn mono_camera(folder: &std::path::Path) -> CameraConfig {
         ..synthetic_camera("recorded")
     }
 }
+
+/// Saves the camera's newest stereo pair as `left-1.png` and `right-1.png` in `folder` (names a
+/// files camera pairs) and returns their paths.
+pub async fn save_pair(
+    client: &RovisClient,
+    camera_id: &str,
+    folder: &std::path::Path,
+) -> (PathBuf, PathBuf) {
+    use rovis_proto::rovis::v1 as pb;
+    let frame = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: camera_id.into(),
+            ..Default::default()
+        })
+        .await
+        .expect("a stereo frame");
+    let (left, right) = (folder.join("left-1.png"), folder.join("right-1.png"));
+    for image in &frame.images {
+        let path = if image.eye == pb::Eye::Right as i32 {
+            &right
+        } else {
+            &left
+        };
+        std::fs::write(path, &image.image.as_ref().expect("image").data).expect("write a frame");
+    }
+    (left, right)
+}
+
+/// The synthetic scene's object called `name`.
+pub fn object_named<'a>(
+    truth: &'a rovis_proto::rovis::v1::GetGroundTruthResponse,
+    name: &str,
+) -> &'a rovis_proto::rovis::v1::GroundTruthObject {
+    truth
+        .objects
+        .iter()
+        .find(|object| object.name == name)
+        .unwrap_or_else(|| panic!("no object {name} in the scene"))
+}
+
+/// "U,V" of a click well inside a box: centred, two thirds down (a bottle's body).
+pub fn click_inside(bbox: &rovis_proto::rovis::v1::Rect) -> String {
+    format!(
+        "{},{}",
+        bbox.x + bbox.width / 2,
+        bbox.y + bbox.height * 2 / 3
+    )
+}

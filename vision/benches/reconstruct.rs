@@ -25,7 +25,6 @@ use rovis_vision::segment::{
     ChromaThresholds, DEFAULT_NOISE_DISTANCE, DEFAULT_WIDTH, HueStatistics, SegmentParams,
     ShapeClassifier, expand_within, synthetic_references,
 };
-use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
 
 struct Scene {
     left: Mat,
@@ -36,16 +35,7 @@ struct Scene {
 }
 
 fn scene() -> Scene {
-    let mut camera = SyntheticStereoCamera::new(
-        StereoRig::default(),
-        Illumination::OFFICE,
-        PanTilt {
-            pan_deg: 0.0,
-            tilt_deg: 15.0,
-        },
-        6,
-    )
-    .expect("camera");
+    let mut camera = common::office_camera(6);
     let pair = camera.render(1).expect("render");
     let union = camera
         .ground_truth()

@@ -17,7 +17,6 @@ use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use rovis_vision::segment::naive::sweep_opencv_loop;
 use rovis_vision::segment::{ChromaThresholds, DEFAULT_WIDTH, HueStatistics, hue_plane};
-use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
 
 const ROI: Rect = Rect {
     x: 0,
@@ -49,16 +48,7 @@ fn fruits() -> Mat {
 }
 
 fn frame() -> Mat {
-    let mut camera = SyntheticStereoCamera::new(
-        StereoRig::default(),
-        Illumination::OFFICE,
-        PanTilt {
-            pan_deg: 0.0,
-            tilt_deg: 15.0,
-        },
-        9,
-    )
-    .expect("camera");
+    let mut camera = common::office_camera(9);
     camera.render(1).expect("render").left
 }
 

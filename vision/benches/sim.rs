@@ -22,7 +22,7 @@ use opencv::prelude::*;
 use rand::{Rng, SeedableRng};
 use rovis_vision::sim::sensor::{FULL_WELL_ELECTRONS, GAMMA, READ_NOISE_ELECTRONS, Sensor};
 use rovis_vision::sim::{
-    FULL_SCALE_LUX, Illumination, PanTilt, StereoRig, SyntheticStereoCamera, auto_white_balance,
+    FULL_SCALE_LUX, Illumination, PanTilt, SyntheticStereoCamera, auto_white_balance,
     illuminant_gains,
 };
 
@@ -30,16 +30,7 @@ const WIDTH: i32 = 1024;
 const HEIGHT: i32 = 768;
 
 fn camera() -> SyntheticStereoCamera {
-    SyntheticStereoCamera::new(
-        StereoRig::default(),
-        Illumination::OFFICE,
-        PanTilt {
-            pan_deg: 0.0,
-            tilt_deg: 15.0,
-        },
-        7,
-    )
-    .expect("camera")
+    common::office_camera(7)
 }
 
 /// A random reflectance image (seeded), standing in for a rendered scene.

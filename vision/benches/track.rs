@@ -21,20 +21,10 @@ use rovis_vision::segment::{
     ChromaThresholds, DEFAULT_WIDTH, SegmentParams, Tracker, TrackerParams, expand_within,
     hue_plane, segment,
 };
-use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
 
 /// A frame and the ROI holding all three objects.
 fn scene() -> (Mat, Rect) {
-    let mut camera = SyntheticStereoCamera::new(
-        StereoRig::default(),
-        Illumination::OFFICE,
-        PanTilt {
-            pan_deg: 0.0,
-            tilt_deg: 15.0,
-        },
-        4,
-    )
-    .expect("camera");
+    let mut camera = common::office_camera(4);
     let frame = camera.render(1).expect("render").left;
     let union = camera
         .ground_truth()

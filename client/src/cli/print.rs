@@ -5,6 +5,16 @@ use std::path::Path;
 use rovis_client::proto as pb;
 use serde::Serialize;
 
+/// With `--json` the value as proto3 JSON, else as `human` writes it for people.
+pub fn show<T: Serialize>(json: bool, value: &T, human: impl FnOnce(&T)) -> anyhow::Result<()> {
+    if json {
+        print_json(value)
+    } else {
+        human(value);
+        Ok(())
+    }
+}
+
 pub fn print_json(value: &impl Serialize) -> anyhow::Result<()> {
     println!("{}", serde_json::to_string_pretty(value)?);
     Ok(())

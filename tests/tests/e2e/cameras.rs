@@ -1,6 +1,6 @@
 //! Camera list, calibration, pan-tilt and ground truth.
 
-use rovis_e2e::{TestServer, config_with, synthetic_camera};
+use rovis_e2e::{TestServer, config_with, save_pair, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 
 #[tokio::test]
@@ -207,21 +207,7 @@ async fn a_recorded_camera_serves_the_calibration_the_cli_wrote() {
         .unwrap()
         .calibration
         .unwrap();
-    let pair = client
-        .get_frame(pb::GetFrameRequest {
-            camera_id: "bumblebee".into(),
-            ..Default::default()
-        })
-        .await
-        .unwrap();
-    for image in &pair.images {
-        let name = if image.eye == pb::Eye::Right as i32 {
-            "right-1.png"
-        } else {
-            "left-1.png"
-        };
-        std::fs::write(frames_dir.join(name), &image.image.as_ref().unwrap().data).unwrap();
-    }
+    save_pair(&client, "bumblebee", &frames_dir).await;
     server.stop().await;
 
     let recorded = |calibration: &std::path::Path| rovis_service::config::CameraConfig {

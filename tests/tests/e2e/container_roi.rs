@@ -1,7 +1,9 @@
 //! DefineRoi from a container's 3D box: projected with the camera's calibration into either
 //! eye, checked against the synthetic scene's ground truth.
 
-use rovis_e2e::{TestServer, camera_source, config_with, mono_camera, refusal, synthetic_camera};
+use rovis_e2e::{
+    TestServer, camera_source, config_with, mono_camera, object_named, refusal, synthetic_camera,
+};
 use rovis_proto::rovis::v1 as pb;
 
 /// A box standing around the green bottle, from its ground-truth axis (the camera looks down
@@ -9,11 +11,7 @@ use rovis_proto::rovis::v1 as pb;
 fn box_around_green_bottle(
     truth: &pb::GetGroundTruthResponse,
 ) -> (pb::ContainerBox, &pb::GroundTruthObject) {
-    let bottle = truth
-        .objects
-        .iter()
-        .find(|object| object.name == "green_bottle")
-        .unwrap();
+    let bottle = object_named(truth, "green_bottle");
     let point = |name: &str| {
         let position = bottle
             .points

@@ -1,7 +1,10 @@
 //! Reconstruct: the synthetic camera's objects in 3D through the CLI and HTTP, from the camera
 //! and from an uploaded pair with its calibration files, against the ground truth.
 
-use rovis_e2e::{TestServer, config_with, mono_camera, refusal, scene_roi, synthetic_camera};
+use rovis_e2e::{
+    TestServer, click_inside, config_with, mono_camera, object_named, refusal, save_pair,
+    scene_roi, synthetic_camera,
+};
 use rovis_proto::rovis::v1 as pb;
 
 /// Live frames carry fresh noise; the unit test holds 6 mm on fixed seeds.
@@ -78,36 +81,9 @@ async fn the_scene_is_reconstructed_from_the_camera_and_from_uploaded_files() {
         "-o".as_ref(),
         calibration.as_os_str(),
     ]);
-    let pair = client
-        .get_frame(pb::GetFrameRequest {
-            camera_id: "bumblebee".into(),
-            ..Default::default()
-        })
-        .await
-        .unwrap();
-    let (left, right) = (
-        folder.path().join("left.png"),
-        folder.path().join("right.png"),
-    );
-    for image in &pair.images {
-        let path = if image.eye == pb::Eye::Right as i32 {
-            &right
-        } else {
-            &left
-        };
-        std::fs::write(path, &image.image.as_ref().unwrap().data).unwrap();
-    }
-    let bottle = truth
-        .objects
-        .iter()
-        .find(|object| object.name == "green_bottle")
-        .unwrap();
-    let bbox = bottle.left_bbox.unwrap();
-    let click = format!(
-        "{},{}",
-        bbox.x + bbox.width / 2,
-        bbox.y + bbox.height * 2 / 3
-    );
+    let (left, right) = save_pair(&client, "bumblebee", folder.path()).await;
+    let bottle = object_named(&truth, "green_bottle");
+    let click = click_inside(&bottle.left_bbox.unwrap());
     let answer = server.rovis_json(&[
         "reconstruct".as_ref(),
         "--left".as_ref(),

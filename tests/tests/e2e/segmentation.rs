@@ -3,7 +3,9 @@
 
 use std::process::Command;
 
-use rovis_e2e::{TestServer, binary, config_with, shared_data, synthetic_camera};
+use rovis_e2e::{
+    TestServer, binary, click_inside, config_with, object_named, shared_data, synthetic_camera,
+};
 use rovis_proto::rovis::v1 as pb;
 
 fn roi_around(bbox: &pb::Rect, margin: u32) -> String {
@@ -360,17 +362,9 @@ async fn a_click_defines_the_roi_of_the_object_under_it() {
     let client = server.client().await;
     server.wait_ready().await;
     let truth = client.ground_truth("bumblebee").await.unwrap();
-    let bottle = truth
-        .objects
-        .iter()
-        .find(|object| object.name == "red_bottle")
-        .unwrap();
+    let bottle = object_named(&truth, "red_bottle");
     let bbox = bottle.left_bbox.unwrap();
-    let click = format!(
-        "{},{}",
-        bbox.x + bbox.width / 2,
-        bbox.y + bbox.height * 2 / 3
-    );
+    let click = click_inside(&bbox);
     let response = server.rovis_json(&["roi", "--camera", "bumblebee", "--click", &click]);
     let roi = &response["roi"];
     let (x, y, width, height) = (

@@ -1,5 +1,5 @@
-//! What the benchmark files share: the median timer behind their `summary:` lines, and a main
-//! that runs criterion and then the summary.
+//! What the benchmark files share: the synthetic camera they measure on, the median timer
+//! behind their `summary:` lines, and a main that runs criterion and then the summary.
 
 use std::time::{Duration, Instant};
 
@@ -26,4 +26,20 @@ pub fn run(benches: fn(), summary: fn()) {
     if std::env::args().any(|argument| argument == "--bench") {
         summary();
     }
+}
+
+/// The synthetic FRIEND camera under office light, head at rest, sensor noise seeded by `seed`.
+#[allow(dead_code, reason = "not every benchmark file renders the scene")]
+pub fn office_camera(seed: u64) -> rovis_vision::sim::SyntheticStereoCamera {
+    use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
+    SyntheticStereoCamera::new(
+        StereoRig::default(),
+        Illumination::OFFICE,
+        PanTilt {
+            pan_deg: 0.0,
+            tilt_deg: 15.0,
+        },
+        seed,
+    )
+    .expect("camera")
 }
