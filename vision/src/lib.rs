@@ -15,5 +15,6 @@ pub mod reconstruct;
 pub mod segment;
 pub mod sim;
 pub mod stereo_calibration;
+pub mod stereo_match;
 
 pub use error::VisionError;
