@@ -9,6 +9,7 @@ pub mod camera_model;
 pub mod container_box;
 pub mod encoding;
 pub mod error;
+pub mod evaluation;
 pub mod overlay;
 pub mod plot;
 pub mod reconstruct;
