@@ -233,6 +233,12 @@ fn summarise(samples: &[Sample], method: Method) -> Summary {
     }
 }
 
+/// One plotted level: illuminance, mean position error of the objects found (`None`: none
+/// found), and whether any object was lost.
+type PlotPoint = (f64, Option<f64>, bool);
+/// One line of Fig. 8: a method at a colour temperature.
+type Series = (Method, f64, Vec<PlotPoint>);
+
 impl Experiment {
     /// Table I as Markdown: per method, max / mean / standard deviation of the errors in
     /// metres, and the detection rate.
@@ -274,40 +280,38 @@ impl Experiment {
         let mut temperatures: Vec<f64> = self.samples.iter().map(|sample| sample.kelvin).collect();
         temperatures.sort_by(f64::total_cmp);
         temperatures.dedup();
-        let series: Vec<(Method, f64, Vec<(f64, Option<f64>, bool)>)> =
-            [Method::OpenLoop, Method::ClosedLoop]
-                .into_iter()
-                .flat_map(|method| temperatures.iter().map(move |kelvin| (method, *kelvin)))
-                .map(|(method, kelvin)| {
-                    let points = levels
-                        .iter()
-                        .map(|lux| {
-                            let here: Vec<&Sample> = self
-                                .samples
-                                .iter()
-                                .filter(|sample| {
-                                    sample.method == method
-                                        && sample.kelvin == kelvin
-                                        && sample.lux == *lux
-                                })
-                                .collect();
-                            let found: Vec<f64> = here
-                                .iter()
-                                .filter_map(|sample| sample.errors)
-                                .map(|errors| {
-                                    (errors[0].powi(2) + errors[1].powi(2) + errors[2].powi(2))
-                                        .sqrt()
-                                })
-                                .collect();
-                            let lost = found.len() < here.len();
-                            let mean = (!found.is_empty())
-                                .then(|| found.iter().sum::<f64>() / found.len() as f64);
-                            (*lux, mean, lost)
-                        })
-                        .collect();
-                    (method, kelvin, points)
-                })
-                .collect();
+        let series: Vec<Series> = [Method::OpenLoop, Method::ClosedLoop]
+            .into_iter()
+            .flat_map(|method| temperatures.iter().map(move |kelvin| (method, *kelvin)))
+            .map(|(method, kelvin)| {
+                let points = levels
+                    .iter()
+                    .map(|lux| {
+                        let here: Vec<&Sample> = self
+                            .samples
+                            .iter()
+                            .filter(|sample| {
+                                sample.method == method
+                                    && sample.kelvin == kelvin
+                                    && sample.lux == *lux
+                            })
+                            .collect();
+                        let found: Vec<f64> = here
+                            .iter()
+                            .filter_map(|sample| sample.errors)
+                            .map(|errors| {
+                                (errors[0].powi(2) + errors[1].powi(2) + errors[2].powi(2)).sqrt()
+                            })
+                            .collect();
+                        let lost = found.len() < here.len();
+                        let mean = (!found.is_empty())
+                            .then(|| found.iter().sum::<f64>() / found.len() as f64);
+                        (*lux, mean, lost)
+                    })
+                    .collect();
+                (method, kelvin, points)
+            })
+            .collect();
         let top = series
             .iter()
             .flat_map(|(_, _, points)| points.iter().filter_map(|point| point.1))
