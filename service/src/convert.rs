@@ -396,6 +396,13 @@ pub fn pixel(point: &nalgebra::Point2<f64>) -> pb::Point2 {
     point2(point)
 }
 
+fn pixel_uv(point: &nalgebra::Point2<f64>) -> pb::Pixel {
+    pb::Pixel {
+        u: point.x,
+        v: point.y,
+    }
+}
+
 pub fn reconstructed_object(
     object: &rovis_vision::reconstruct::ReconstructedObject,
 ) -> pb::ReconstructedObject {
@@ -413,8 +420,8 @@ pub fn reconstructed_object(
             .iter()
             .map(|point| pb::StereoFeaturePoint {
                 name: point.name.to_owned(),
-                left: Some(point2(&point.left)),
-                right: Some(point2(&point.right)),
+                left: Some(pixel_uv(&point.left)),
+                right: Some(pixel_uv(&point.right)),
                 position_m: Some(point3(&point.position_m)),
                 reprojection_error_px: point.reprojection_error_px,
             })

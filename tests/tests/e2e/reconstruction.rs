@@ -54,7 +54,8 @@ async fn the_scene_is_reconstructed_from_the_camera_and_from_uploaded_files() {
         };
         assert!(size < TOLERANCE_M, "{}: size {size} m off", object.name);
         for point in found["featurePoints"].as_array().unwrap() {
-            assert!(point["right"]["x"].as_f64().unwrap() < point["left"]["x"].as_f64().unwrap());
+            assert!(point["right"]["u"].as_f64().unwrap() < point["left"]["u"].as_f64().unwrap());
+            assert!(point["positionM"]["z"].as_f64().unwrap() > 0.5);
         }
     }
     // The same over HTTP.
