@@ -7,6 +7,7 @@
 pub mod calibration_files;
 pub mod camera_model;
 pub mod container_box;
+mod corners;
 pub mod encoding;
 pub mod error;
 pub mod evaluation;

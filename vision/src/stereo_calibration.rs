@@ -6,7 +6,6 @@
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3};
 use opencv::calib3d;
 use opencv::core::{Mat, Point2f, Point3f, Rect, Size, TermCriteria, TermCriteria_Type, Vector};
-use opencv::imgproc;
 use opencv::prelude::*;
 
 use crate::VisionError;
@@ -73,13 +72,7 @@ pub fn find_corners(
     pattern: &ChessboardPattern,
 ) -> Result<Option<Vector<Point2f>>, VisionError> {
     pattern.check()?;
-    let grey = if image.channels() == 1 {
-        image.try_clone()?
-    } else {
-        let mut grey = Mat::default();
-        imgproc::cvt_color(image, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
-        grey
-    };
+    let grey = crate::corners::grey(image)?;
     let mut corners = Vector::<Point2f>::new();
     let found = calib3d::find_chessboard_corners(
         &grey,
@@ -90,17 +83,7 @@ pub fn find_corners(
     if !found {
         return Ok(None);
     }
-    imgproc::corner_sub_pix(
-        &grey,
-        &mut corners,
-        Size::new(11, 11),
-        Size::new(-1, -1),
-        TermCriteria::new(
-            TermCriteria_Type::COUNT as i32 + TermCriteria_Type::EPS as i32,
-            30,
-            0.01,
-        )?,
-    )?;
+    crate::corners::refine_to_subpixel(&grey, &mut corners, 11)?;
     Ok(Some(corners))
 }
 

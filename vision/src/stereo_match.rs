@@ -9,11 +9,12 @@
 //! one again (left-right consistency).
 
 use nalgebra::Point2;
-use opencv::core::{Mat, Point2f, Rect, Size, TermCriteria, TermCriteria_Type, Vector};
+use opencv::core::{Mat, Point2f, Rect, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 
 use crate::VisionError;
+use crate::corners::{grey, refine_to_subpixel};
 
 /// One corner matched across the pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,15 +52,6 @@ impl Default for MatchParams {
             max_round_trip_px: 1.0,
         }
     }
-}
-
-fn grey(image: &Mat) -> Result<Mat, VisionError> {
-    if image.channels() == 1 {
-        return Ok(image.try_clone()?);
-    }
-    let mut grey = Mat::default();
-    imgproc::cvt_color(image, &mut grey, imgproc::COLOR_BGR2GRAY, 0)?;
-    Ok(grey)
 }
 
 /// The correlation of `template` along the strip, best first: (offset of the best, its score,
@@ -137,17 +129,7 @@ pub fn match_corners(
     if corners.is_empty() {
         return Ok(Vec::new());
     }
-    imgproc::corner_sub_pix(
-        &left,
-        &mut corners,
-        Size::new(5, 5),
-        Size::new(-1, -1),
-        TermCriteria::new(
-            TermCriteria_Type::COUNT as i32 + TermCriteria_Type::EPS as i32,
-            30,
-            0.01,
-        )?,
-    )?;
+    refine_to_subpixel(&left, &mut corners, 5)?;
     let h = params.half_patch;
     let side = 2 * h + 1;
     let (width, height) = (left.cols(), left.rows());
