@@ -43,6 +43,23 @@ fn main() -> ExitCode {
     };
     let table = experiment.table_markdown();
     println!("{table}");
+    // Where the closed loop is worst in depth, for whoever improves it.
+    let mut worst: Vec<_> = experiment
+        .samples
+        .iter()
+        .filter(|sample| sample.method == rovis_vision::evaluation::Method::ClosedLoop)
+        .filter_map(|sample| sample.errors.map(|errors| (errors[2], sample)))
+        .collect();
+    worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+    for (depth_error, sample) in worst.iter().take(3) {
+        println!(
+            "closed loop |Ze| {:.1} mm: {} at {} lx, {} K",
+            depth_error * 1e3,
+            sample.object,
+            sample.lux,
+            sample.kelvin
+        );
+    }
     let written = std::fs::create_dir_all(&out)
         .and_then(|()| std::fs::write(out.join("table1.md"), &table))
         .and_then(|()| std::fs::write(out.join("fig8.svg"), experiment.plot_svg()));

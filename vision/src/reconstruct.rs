@@ -189,6 +189,15 @@ pub fn reconstruct(
                 ),
             });
         }
+        if matches!(class, ObjectClass::Bottle | ObjectClass::Glass) {
+            refine_by_axis_disparity(
+                &candidate.object,
+                &partner.object,
+                &mut points,
+                &projections,
+                stereo,
+            )?;
+        }
         if class == ObjectClass::Handle {
             correct_bar_ends(
                 &mut points,
@@ -273,6 +282,69 @@ pub fn reconstruct(
         });
     }
     Ok(Reconstruction { objects, unmatched })
+}
+
+/// A bottle is a solid of revolution standing straight: row by row, the middle of its
+/// silhouette is its axis' projection in either view, so the disparity of the middles over the
+/// body's rows (a straight line in the row, since the axis is straight) pins the depth far better
+/// than the two feature points alone. Each point keeps its left position and gets the fitted
+/// disparity at its row; then it is triangulated again.
+fn refine_by_axis_disparity(
+    left: &crate::segment::SegmentedObject,
+    right: &crate::segment::SegmentedObject,
+    points: &mut [ReconstructedPoint],
+    projections: &(Matrix3x4<f64>, Matrix3x4<f64>),
+    stereo: &StereoExtrinsics,
+) -> Result<(), VisionError> {
+    let middle =
+        |object: &crate::segment::SegmentedObject, y: i32| -> Result<Option<f64>, VisionError> {
+            let row = y - object.bbox.y;
+            if row < 0 || row >= object.bbox.height {
+                return Ok(None);
+            }
+            let columns = object.bbox.width as usize;
+            let data = object.mask.data_bytes()?;
+            let line = &data[row as usize * columns..(row as usize + 1) * columns];
+            let first = line.iter().position(|value| *value != 0);
+            let last = line.iter().rposition(|value| *value != 0);
+            Ok(first
+                .zip(last)
+                .map(|(first, last)| f64::from(object.bbox.x) + (first + last) as f64 / 2.0))
+        };
+    let (top, height) = (left.bbox.y, left.bbox.height);
+    let mut samples = Vec::new();
+    // The body: below the neck and shoulders, above the rounded bottom edge.
+    for y in top + height * 2 / 5..top + height * 19 / 20 {
+        if let (Some(l), Some(r)) = (middle(left, y)?, middle(right, y)?) {
+            samples.push((f64::from(y), l - r));
+        }
+    }
+    if samples.len() < 10 {
+        return Ok(());
+    }
+    // Least squares d = a + b y.
+    let count = samples.len() as f64;
+    let (sum_y, sum_d) = samples
+        .iter()
+        .fold((0.0, 0.0), |(y, d), sample| (y + sample.0, d + sample.1));
+    let (mean_y, mean_d) = (sum_y / count, sum_d / count);
+    let (covariance, variance) = samples.iter().fold((0.0, 0.0), |(c, v), (y, d)| {
+        (c + (y - mean_y) * (d - mean_d), v + (y - mean_y).powi(2))
+    });
+    let slope = if variance > f64::EPSILON {
+        covariance / variance
+    } else {
+        0.0
+    };
+    for point in points.iter_mut() {
+        let disparity = mean_d + slope * (point.left.y - mean_y);
+        let right = Point2::new(point.left.x - disparity, point.right.y);
+        let position = triangulate(projections, point.left, right);
+        point.right = right;
+        point.reprojection_error_px = reprojection_rms(projections, &position, point.left, right);
+        point.position_m = stereo.rectification_left.transpose() * position;
+    }
+    Ok(())
 }
 
 /// A handle is a bar of round section: the silhouette's ends are not its axis' ends but the
