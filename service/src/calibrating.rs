@@ -5,7 +5,6 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use opencv::core::Mat;
 use opencv::prelude::*;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::calibration_files;
@@ -15,11 +14,11 @@ use rovis_vision::stereo_calibration::{
 use tokio::sync::mpsc;
 use tonic::Status;
 
-use crate::camera::{CameraHandle, Eye};
+use crate::camera::CameraHandle;
 use crate::config::DriverConfig;
 use crate::convert;
 use crate::error::ServiceError;
-use crate::sources::decode_image;
+use crate::sources::{StereoImages, decode_pair};
 use crate::state::AppState;
 use crate::store::calibrations::{self, StoredCalibration};
 
@@ -30,7 +29,7 @@ const DEFAULT_CAPTURE_INTERVAL_MS: u32 = 500;
 
 /// Where the pairs come from, once validated.
 enum Pairs {
-    Uploaded(Vec<(String, Mat, Mat)>),
+    Uploaded(Vec<(String, StereoImages)>),
     Captured {
         camera: CameraHandle,
         count: usize,
@@ -92,36 +91,24 @@ fn target_camera(state: &AppState, camera_id: &str) -> Result<Option<CameraHandl
 async fn uploaded(
     state: &AppState,
     pairs: Vec<pb::StereoImagePair>,
-) -> Result<Vec<(String, Mat, Mat)>, ServiceError> {
+) -> Result<Vec<(String, StereoImages)>, ServiceError> {
     state
         .cpu
         .run(move || {
             let mut decoded = Vec::with_capacity(pairs.len());
             let mut size: Option<(i32, i32)> = None;
             for (index, pair) in pairs.iter().enumerate() {
-                let field = |eye: &str| format!("pairs[{index}].{eye}");
-                let image = |eye: &str, image: &Option<pb::Image>| {
-                    let image = image
-                        .as_ref()
-                        .ok_or_else(|| ServiceError::invalid(field(eye), "is required"))?;
-                    decode_image(image, &field(eye))
-                };
-                let left = image("left", &pair.left)?;
-                let right = image("right", &pair.right)?;
-                let (left_size, right_size) = ((left.cols(), left.rows()), (right.cols(), right.rows()));
-                if left_size != right_size {
-                    return Err(ServiceError::invalid(
-                        field("right"),
-                        format!(
-                            "is {}x{} but the left image is {}x{}",
-                            right_size.0, right_size.1, left_size.0, left_size.1
-                        ),
-                    ));
-                }
+                let images = decode_pair(
+                    pair.left.as_ref(),
+                    pair.right.as_ref(),
+                    &format!("pairs[{index}]"),
+                )?;
+                let left = images.left()?;
+                let left_size = (left.cols(), left.rows());
                 match size {
                     Some(first) if first != left_size => {
                         return Err(ServiceError::invalid(
-                            field("left"),
+                            format!("pairs[{index}].left"),
                             format!(
                                 "is {}x{} but the first pair is {}x{}; all pairs come from one camera",
                                 left_size.0, left_size.1, first.0, first.1
@@ -135,7 +122,7 @@ async fn uploaded(
                 } else {
                     pair.name.clone()
                 };
-                decoded.push((name, left, right));
+                decoded.push((name, images));
             }
             Ok(decoded)
         })
@@ -218,6 +205,58 @@ pub async fn start(
 
 type Sender = mpsc::Sender<Result<pb::CalibrateResponse, Status>>;
 
+/// The pairs one at a time: the next upload, or the camera's next frame after a pause.
+enum PairFeed {
+    Uploaded(std::vec::IntoIter<(String, StereoImages)>),
+    Captured {
+        camera: CameraHandle,
+        interval: Duration,
+        last_sequence: u64,
+    },
+}
+
+impl PairFeed {
+    fn new(pairs: Pairs) -> Self {
+        match pairs {
+            Pairs::Uploaded(pairs) => PairFeed::Uploaded(pairs.into_iter()),
+            Pairs::Captured {
+                camera, interval, ..
+            } => PairFeed::Captured {
+                camera,
+                interval,
+                last_sequence: 0,
+            },
+        }
+    }
+
+    async fn next(
+        &mut self,
+        state: &AppState,
+        index: usize,
+    ) -> Result<Option<(String, StereoImages)>, ServiceError> {
+        match self {
+            PairFeed::Uploaded(pairs) => Ok(pairs.next()),
+            PairFeed::Captured {
+                camera,
+                interval,
+                last_sequence,
+            } => {
+                if index > 0 {
+                    tokio::time::sleep(*interval).await;
+                }
+                let frame = camera
+                    .frame_after(*last_sequence, state.frame_wait(None))
+                    .await?;
+                *last_sequence = frame.sequence;
+                Ok(Some((
+                    format!("frame {}", frame.sequence),
+                    StereoImages::Frame(frame),
+                )))
+            }
+        }
+    }
+}
+
 /// Examines every pair (sending a verdict each), calibrates, stores.
 async fn run(
     state: &Arc<AppState>,
@@ -232,47 +271,17 @@ async fn run(
     };
     let mut accepted: Vec<(String, PairCorners)> = Vec::new();
     let mut size = (0u32, 0u32);
-    let (mut uploaded, mut capture, interval) = match pairs {
-        Pairs::Uploaded(pairs) => (Some(pairs.into_iter()), None, Duration::ZERO),
-        Pairs::Captured {
-            camera, interval, ..
-        } => (None, Some((camera, 0u64)), interval),
-    };
+    let mut feed = PairFeed::new(pairs);
     for index in 0..total {
-        let (name, left, right) = match (&mut uploaded, &mut capture) {
-            (Some(pairs), _) => match pairs.next() {
-                Some(pair) => pair,
-                None => break,
-            },
-            (None, Some((camera, last_sequence))) => {
-                if index > 0 {
-                    tokio::time::sleep(interval).await;
-                }
-                let frame = camera
-                    .frame_after(*last_sequence, state.frame_wait(None))
-                    .await?;
-                *last_sequence = frame.sequence;
-                let eye = |eye: Eye| {
-                    frame.eye(eye).cloned().ok_or_else(|| {
-                        ServiceError::Internal(format!(
-                            "frame {} lacks eye {eye:?}",
-                            frame.sequence
-                        ))
-                    })
-                };
-                (
-                    format!("frame {}", frame.sequence),
-                    eye(Eye::Left)?,
-                    eye(Eye::Right)?,
-                )
-            }
-            (None, None) => break,
+        let Some((name, images)) = feed.next(state, index).await? else {
+            break;
         };
+        let left = images.left()?;
         size = (left.cols() as u32, left.rows() as u32);
         let verdict = state
             .cpu
             .run(move || {
-                examine_pair(&left, &right, &pattern)
+                examine_pair(images.left()?, images.right()?, &pattern)
                     .map_err(|error| ServiceError::from_vision(error, "pattern"))
             })
             .await??;

@@ -255,7 +255,7 @@ fn point3(point: &nalgebra::Vector3<f64>) -> pb::Point3 {
     }
 }
 
-fn point2(point: &nalgebra::Point2<f64>) -> pb::Point2 {
+pub fn point2(point: &nalgebra::Point2<f64>) -> pb::Point2 {
     pb::Point2 {
         x: point.x,
         y: point.y,
@@ -390,10 +390,6 @@ pub fn box_pose(
             }),
         size_m: vector(message.size_m, "size_m", "{x, y, z} edge lengths in metres")?,
     })
-}
-
-pub fn pixel(point: &nalgebra::Point2<f64>) -> pb::Point2 {
-    point2(point)
 }
 
 fn pixel_uv(point: &nalgebra::Point2<f64>) -> pb::Pixel {

@@ -53,6 +53,21 @@ pub async fn encoded_frame(
     encode(state, camera.id(), frame, eyes, request.format).await
 }
 
+/// An image encoded as `format`, as the contract's message. CPU work: call it on the pool.
+pub fn image_message(
+    image: &opencv::core::Mat,
+    format: ImageFormat,
+) -> Result<pb::Image, ServiceError> {
+    let data = encoding::encode(image, format)
+        .map_err(|error| ServiceError::from_vision(error, "encoding"))?;
+    Ok(pb::Image {
+        encoding: convert::image_encoding(format) as i32,
+        width: opencv::prelude::MatTraitConst::cols(image) as u32,
+        height: opencv::prelude::MatTraitConst::rows(image) as u32,
+        data,
+    })
+}
+
 /// Encodes the chosen eyes of a frame on the CPU pool.
 pub async fn encode(
     state: &AppState,
@@ -67,22 +82,9 @@ pub async fn encode(
         .run(move || {
             eyes.iter()
                 .map(|eye| {
-                    let mat = job_frame.eye(*eye).ok_or_else(|| {
-                        ServiceError::Internal(format!(
-                            "frame {} lacks eye {eye:?}",
-                            job_frame.sequence
-                        ))
-                    })?;
-                    let data = encoding::encode(mat, format)
-                        .map_err(|error| ServiceError::from_vision(error, "encoding"))?;
                     Ok(pb::EyeImage {
                         eye: convert::eye(*eye) as i32,
-                        image: Some(pb::Image {
-                            encoding: convert::image_encoding(format) as i32,
-                            width: opencv::prelude::MatTraitConst::cols(mat) as u32,
-                            height: opencv::prelude::MatTraitConst::rows(mat) as u32,
-                            data,
-                        }),
+                        image: Some(image_message(job_frame.eye(*eye)?, format)?),
                     })
                 })
                 .collect::<Result<Vec<_>, ServiceError>>()

@@ -3,26 +3,22 @@
 
 use std::sync::Arc;
 
-use opencv::core::Mat;
 use opencv::prelude::*;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::calibration_files::from_named_texts;
 use rovis_vision::camera_model::CameraCalibration;
 use rovis_vision::reconstruct::reconstruct as reconstruct_pair;
 
-use crate::camera::Eye;
 use crate::convert;
 use crate::error::ServiceError;
 use crate::segmentation::mode_params;
-use crate::sources::decode_image;
+use crate::sources::{StereoImages, decode_pair};
 use crate::state::AppState;
 
 /// A pair ready for reconstruction.
 struct Pair {
-    left: Mat,
-    right: Mat,
+    images: StereoImages,
     calibration: CameraCalibration,
-    frame: Option<(u64, std::time::SystemTime)>,
 }
 
 async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair, ServiceError> {
@@ -39,16 +35,9 @@ async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair
             }
             let calibration = crate::camera_ops::calibration_of(camera)?;
             let frame = camera.frame_after(0, state.frame_wait(None)).await?;
-            let eye = |eye: Eye| {
-                frame.eye(eye).cloned().ok_or_else(|| {
-                    ServiceError::Internal(format!("frame {} lacks eye {eye:?}", frame.sequence))
-                })
-            };
             Ok(Pair {
-                left: eye(Eye::Left)?,
-                right: eye(Eye::Right)?,
+                images: StereoImages::Frame(frame),
                 calibration,
-                frame: Some((frame.sequence, frame.captured_at)),
             })
         }
         Some(pb::reconstruct_request::Source::Uploaded(uploaded)) => {
@@ -56,26 +45,12 @@ async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair
             state
                 .cpu
                 .run(move || {
-                    let image = |image: &Option<pb::Image>, field: &str| {
-                        let image = image
-                            .as_ref()
-                            .ok_or_else(|| ServiceError::invalid(field, "is required"))?;
-                        decode_image(image, field)
-                    };
-                    let left = image(&uploaded.left, "uploaded.left")?;
-                    let right = image(&uploaded.right, "uploaded.right")?;
-                    if (left.cols(), left.rows()) != (right.cols(), right.rows()) {
-                        return Err(ServiceError::invalid(
-                            "uploaded.right",
-                            format!(
-                                "is {}x{} but the left image is {}x{}",
-                                right.cols(),
-                                right.rows(),
-                                left.cols(),
-                                left.rows()
-                            ),
-                        ));
-                    }
+                    let images = decode_pair(
+                        uploaded.left.as_ref(),
+                        uploaded.right.as_ref(),
+                        "uploaded",
+                    )?;
+                    let left = images.left()?;
                     if uploaded.calibration.is_empty() {
                         return Err(ServiceError::invalid(
                             "uploaded.calibration",
@@ -107,10 +82,8 @@ async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair
                         ));
                     }
                     Ok(Pair {
-                        left,
-                        right,
+                        images,
                         calibration,
-                        frame: None,
                     })
                 })
                 .await?
@@ -150,7 +123,7 @@ pub async fn reconstruct(
                 (Some(roi), _) => convert::rect_from(roi),
                 (None, Some(click)) => {
                     rovis_vision::segment::roi_from_click(
-                        &job_pair.left,
+                        job_pair.images.left()?,
                         click.x,
                         click.y,
                         &params,
@@ -168,8 +141,8 @@ pub async fn reconstruct(
                 }
             };
             let result = reconstruct_pair(
-                &job_pair.left,
-                &job_pair.right,
+                job_pair.images.left()?,
+                job_pair.images.right()?,
                 &job_pair.calibration,
                 roi,
                 &params,
@@ -193,9 +166,9 @@ pub async fn reconstruct(
             })
         })
         .await??;
-    if let Some((sequence, captured_at)) = pair.frame {
-        response.frame_sequence = sequence;
-        response.capture_time = Some(convert::timestamp(captured_at));
+    if let Some(frame) = pair.images.frame() {
+        response.frame_sequence = frame.sequence;
+        response.capture_time = Some(convert::timestamp(frame.captured_at));
     }
     Ok(response)
 }

@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::encoding::{self, ImageFormat};
+use rovis_vision::encoding::ImageFormat;
 use rovis_vision::overlay::{OverlayItem, draw_overlay};
 use rovis_vision::segment::{
     Candidate, ChromaThresholds, DEFAULT_WIDTH, MAX_WIDTH, SegmentParams, ShapeClassifier,
@@ -13,6 +13,7 @@ use rovis_vision::segment::{
 
 use crate::convert;
 use crate::error::ServiceError;
+use crate::frames::image_message;
 use crate::sources::{self, SourceImage};
 use crate::state::AppState;
 
@@ -164,28 +165,13 @@ pub(crate) fn recognize(
     let mut object =
         convert::recognized_object(candidate, name, class, verdict.confidence, &points);
     if with_mask {
-        object.mask = Some(png(&candidate.object.mask)?);
+        object.mask = Some(image_message(&candidate.object.mask, ImageFormat::Png)?);
     }
     Ok((object, overlay_item))
 }
 
-/// An 8-bit image as a PNG message.
-fn png(image: &opencv::core::Mat) -> Result<pb::Image, ServiceError> {
-    let data = encoding::encode(image, ImageFormat::Png)
-        .map_err(|error| ServiceError::from_vision(error, ""))?;
-    Ok(pb::Image {
-        encoding: pb::ImageEncoding::Png as i32,
-        width: opencv::prelude::MatTraitConst::cols(image) as u32,
-        height: opencv::prelude::MatTraitConst::rows(image) as u32,
-        data,
-    })
-}
-
 /// Recognised first, most confident first; noise after.
-pub(crate) fn recognised_first(
-    a: &pb::RecognizedObject,
-    b: &pb::RecognizedObject,
-) -> std::cmp::Ordering {
+fn recognised_first(a: &pb::RecognizedObject, b: &pb::RecognizedObject) -> std::cmp::Ordering {
     let noise =
         |object: &pb::RecognizedObject| object.object_class == pb::ObjectClass::Noise as i32;
     noise(a)
@@ -214,7 +200,7 @@ fn run(
     let overlay = if returns.overlay {
         let picture = draw_overlay(image, roi, &overlay_items)
             .map_err(|error| ServiceError::from_vision(error, ""))?;
-        Some(png(&picture)?)
+        Some(image_message(&picture, ImageFormat::Png)?)
     } else {
         None
     };
@@ -397,7 +383,7 @@ fn roi_from_container(
     let corners: Option<Vec<pb::Point2>> = projected
         .corners
         .iter()
-        .map(|corner| corner.as_ref().map(convert::pixel))
+        .map(|corner| corner.as_ref().map(convert::point2))
         .collect();
     Ok(pb::DefineRoiResponse {
         roi: Some(convert::rect(roi)),

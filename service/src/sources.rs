@@ -22,9 +22,7 @@ pub enum SourceImage {
 impl SourceImage {
     pub fn mat(&self) -> Result<&Mat, ServiceError> {
         match self {
-            SourceImage::Camera { frame, eye } => frame.eye(*eye).ok_or_else(|| {
-                ServiceError::Internal(format!("frame {} lacks eye {eye:?}", frame.sequence))
-            }),
+            SourceImage::Camera { frame, eye } => frame.eye(*eye),
             SourceImage::Uploaded(image) => Ok(image),
         }
     }
@@ -124,4 +122,67 @@ pub fn decode_image(image: &pb::Image, field: &str) -> Result<Mat, ServiceError>
         ));
     }
     Ok(decoded)
+}
+
+/// The two views of a stereo job: a camera's frame (shared, not copied) or two decoded uploads.
+#[derive(Debug)]
+pub enum StereoImages {
+    Frame(Arc<Frame>),
+    Uploaded { left: Mat, right: Mat },
+}
+
+impl StereoImages {
+    pub fn left(&self) -> Result<&Mat, ServiceError> {
+        match self {
+            StereoImages::Frame(frame) => frame.eye(Eye::Left),
+            StereoImages::Uploaded { left, .. } => Ok(left),
+        }
+    }
+
+    pub fn right(&self) -> Result<&Mat, ServiceError> {
+        match self {
+            StereoImages::Frame(frame) => frame.eye(Eye::Right),
+            StereoImages::Uploaded { right, .. } => Ok(right),
+        }
+    }
+
+    pub fn frame(&self) -> Option<&Frame> {
+        match self {
+            StereoImages::Frame(frame) => Some(frame),
+            StereoImages::Uploaded { .. } => None,
+        }
+    }
+}
+
+/// Decodes an uploaded pair (fields `{prefix}.left` and `{prefix}.right`); the two views must
+/// be the same size. CPU work: call it on the pool.
+pub fn decode_pair(
+    left: Option<&pb::Image>,
+    right: Option<&pb::Image>,
+    prefix: &str,
+) -> Result<StereoImages, ServiceError> {
+    let image = |image: Option<&pb::Image>, eye: &str| {
+        let field = format!("{prefix}.{eye}");
+        let image = image.ok_or_else(|| ServiceError::invalid(&field, "is required"))?;
+        decode_image(image, &field)
+    };
+    let left = image(left, "left")?;
+    let right = image(right, "right")?;
+    let size = |image: &Mat| {
+        (
+            opencv::prelude::MatTraitConst::cols(image),
+            opencv::prelude::MatTraitConst::rows(image),
+        )
+    };
+    let (left_size, right_size) = (size(&left), size(&right));
+    if left_size != right_size {
+        return Err(ServiceError::invalid(
+            format!("{prefix}.right"),
+            format!(
+                "is {}x{} but the left image is {}x{}",
+                right_size.0, right_size.1, left_size.0, left_size.1
+            ),
+        ));
+    }
+    Ok(StereoImages::Uploaded { left, right })
 }

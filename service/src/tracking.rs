@@ -91,9 +91,7 @@ async fn step(
     let mut response = state
         .cpu
         .run(move || {
-            let image = job_frame.eye(eye).ok_or_else(|| {
-                ServiceError::Internal(format!("frame {} lacks eye {eye:?}", job_frame.sequence))
-            })?;
+            let image = job_frame.eye(eye)?;
             let started = Instant::now();
             let mut tracker = tracker
                 .lock()

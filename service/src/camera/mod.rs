@@ -55,8 +55,12 @@ pub struct Frame {
 }
 
 impl Frame {
-    pub fn eye(&self, eye: Eye) -> Option<&Mat> {
-        self.eyes.get(eye.index())
+    /// The eye's image; a frame without it is a driver bug (INTERNAL), since requests are
+    /// checked against the camera's eyes before they wait for a frame.
+    pub fn eye(&self, eye: Eye) -> Result<&Mat, ServiceError> {
+        self.eyes.get(eye.index()).ok_or_else(|| {
+            ServiceError::Internal(format!("frame {} lacks eye {eye:?}", self.sequence))
+        })
     }
 }
 
