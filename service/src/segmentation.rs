@@ -339,7 +339,7 @@ fn roi_from_container(
     container: &pb::ContainerBox,
     margin: i32,
 ) -> Result<pb::DefineRoiResponse, ServiceError> {
-    let mut pose = convert::box_pose(container)?;
+    let pose = convert::box_pose(container)?;
     let camera_ref = match request
         .source
         .as_ref()
@@ -355,17 +355,10 @@ fn roi_from_container(
     };
     let (camera, eye) = sources::camera_eye(state, camera_ref, "source.camera.eye")?;
     let calibration = crate::camera_ops::calibration_of(camera)?;
-    let intrinsics = match (eye, &calibration.stereo) {
-        (crate::camera::Eye::Right, Some(stereo)) => {
-            // The box is given in the left eye's frame; move it into the right eye's.
-            let rotation = nalgebra::Rotation3::from_matrix_unchecked(stereo.rotation);
-            let orientation =
-                rotation * rovis_vision::container_box::rotation_from_rodrigues(&pose.rotation);
-            pose.center_m = stereo.rotation * pose.center_m + stereo.translation;
-            pose.rotation = orientation.scaled_axis();
-            &stereo.right
-        }
-        _ => &calibration.left,
+    // The box is given in the left eye's frame.
+    let (intrinsics, pose) = match (eye, &calibration.stereo) {
+        (crate::camera::Eye::Right, Some(stereo)) => (&stereo.right, pose.in_right_eye(stereo)),
+        _ => (&calibration.left, pose),
     };
     let projected = rovis_vision::container_box::project_box(intrinsics, &pose)
         .map_err(|error| ServiceError::from_vision(error, "container"))?;

@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4, Vector3};
 use opencv::core::{FileStorage, FileStorage_MEMORY, FileStorage_READ, FileStorage_WRITE, Mat};
 use opencv::prelude::*;
 
-use crate::camera_model::{CameraCalibration, PinholeIntrinsics, StereoExtrinsics};
+use crate::camera_model::{CameraCalibration, PinholeIntrinsics, StereoExtrinsics, to_opencv};
 
 /// A calibration text that cannot be used, with the key at fault.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -44,21 +44,21 @@ pub fn to_opencv_yaml(
     let left = &calibration.left;
     intrinsics.write_i32("image_width", left.width as i32)?;
     intrinsics.write_i32("image_height", left.height as i32)?;
-    intrinsics.write_mat("M1", &mat(&fixed(&left.camera_matrix()))?)?;
+    intrinsics.write_mat("M1", &to_opencv(&left.camera_matrix())?)?;
     intrinsics.write_mat("D1", &row(&left.distortion)?)?;
     let Some(stereo) = &calibration.stereo else {
         return Ok((intrinsics.release_and_get_string()?, None));
     };
-    intrinsics.write_mat("M2", &mat(&fixed(&stereo.right.camera_matrix()))?)?;
+    intrinsics.write_mat("M2", &to_opencv(&stereo.right.camera_matrix())?)?;
     intrinsics.write_mat("D2", &row(&stereo.right.distortion)?)?;
     let mut extrinsics = writer()?;
-    extrinsics.write_mat("R", &mat(&fixed(&stereo.rotation))?)?;
-    extrinsics.write_mat("T", &mat(&fixed(&stereo.translation))?)?;
-    extrinsics.write_mat("R1", &mat(&fixed(&stereo.rectification_left))?)?;
-    extrinsics.write_mat("R2", &mat(&fixed(&stereo.rectification_right))?)?;
-    extrinsics.write_mat("P1", &mat(&fixed(&stereo.projection_left))?)?;
-    extrinsics.write_mat("P2", &mat(&fixed(&stereo.projection_right))?)?;
-    extrinsics.write_mat("Q", &mat(&fixed(&stereo.disparity_to_depth))?)?;
+    extrinsics.write_mat("R", &to_opencv(&stereo.rotation)?)?;
+    extrinsics.write_mat("T", &to_opencv(&stereo.translation)?)?;
+    extrinsics.write_mat("R1", &to_opencv(&stereo.rectification_left)?)?;
+    extrinsics.write_mat("R2", &to_opencv(&stereo.rectification_right)?)?;
+    extrinsics.write_mat("P1", &to_opencv(&stereo.projection_left)?)?;
+    extrinsics.write_mat("P2", &to_opencv(&stereo.projection_right)?)?;
+    extrinsics.write_mat("Q", &to_opencv(&stereo.disparity_to_depth)?)?;
     Ok((
         intrinsics.release_and_get_string()?,
         Some(extrinsics.release_and_get_string()?),
@@ -483,23 +483,10 @@ fn to_dmatrix(key: &str, value: &Mat) -> Result<DMatrix<f64>, CalibrationFileErr
     Ok(DMatrix::from_row_slice(rows, columns, values))
 }
 
-fn fixed<const R: usize, const C: usize>(matrix: &nalgebra::SMatrix<f64, R, C>) -> DMatrix<f64> {
-    DMatrix::from_iterator(R, C, matrix.iter().copied())
-}
-
 fn fixed_from<const R: usize, const C: usize>(
     matrix: &DMatrix<f64>,
 ) -> nalgebra::SMatrix<f64, R, C> {
     nalgebra::SMatrix::<f64, R, C>::from_iterator(matrix.iter().copied())
-}
-
-/// A row-major OpenCV matrix of doubles.
-fn mat(matrix: &DMatrix<f64>) -> Result<Mat, CalibrationFileError> {
-    let rows: Vec<Vec<f64>> = matrix
-        .row_iter()
-        .map(|row| row.iter().copied().collect())
-        .collect();
-    Ok(Mat::from_slice_2d(&rows)?)
 }
 
 /// Distortion coefficients as OpenCV writes them: one row (five zeros for none).
@@ -704,20 +691,15 @@ Q: !!opencv-matrix
                 .collect::<Vec<_>>()
                 .join(", ")
         };
-        let row_major = |matrix: &DMatrix<f64>| {
-            matrix
-                .row_iter()
-                .flat_map(|row| row.iter().copied().collect::<Vec<_>>())
-                .collect::<Vec<_>>()
-        };
+        // Transposed, nalgebra's column-major storage reads row by row.
         format!(
             "image_width: {}\nimage_height: {}\ncamera_name: narrow_stereo/left\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [{}]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [{}]\nrectification_matrix:\n  rows: 3\n  cols: 3\n  data: [{}]\nprojection_matrix:\n  rows: 3\n  cols: 4\n  data: [{}]\n",
             eye.width,
             eye.height,
-            list(row_major(&fixed(&eye.camera_matrix()))),
+            list(eye.camera_matrix().transpose().as_slice().to_vec()),
             list(eye.distortion.clone()),
-            list(row_major(&fixed(rectification))),
-            list(row_major(&fixed(projection))),
+            list(rectification.transpose().as_slice().to_vec()),
+            list(projection.transpose().as_slice().to_vec()),
         )
     }
 

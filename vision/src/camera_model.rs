@@ -17,6 +17,17 @@ pub struct PinholeIntrinsics {
     pub distortion: Vec<f64>,
 }
 
+/// A nalgebra matrix as OpenCV's row-major matrix of doubles (nalgebra stores columns).
+pub fn to_opencv<const R: usize, const C: usize>(
+    matrix: &nalgebra::SMatrix<f64, R, C>,
+) -> Result<opencv::core::Mat, opencv::Error> {
+    let rows: Vec<Vec<f64>> = matrix
+        .row_iter()
+        .map(|row| row.iter().copied().collect())
+        .collect();
+    opencv::core::Mat::from_slice_2d(&rows)
+}
+
 /// The distortion models projection understands: k1 k2 p1 p2 [k3 [k4 k5 k6]] (OpenCV's
 /// plumb-bob and rational models). OpenCV also writes 12 or 14 coefficients (thin prism, tilt);
 /// those are accepted while the extra terms are zero, and cut to 8.

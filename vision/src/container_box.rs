@@ -73,6 +73,16 @@ impl BoxPose {
         Ok(())
     }
 
+    /// The same box in the right eye's frame of a stereo rig, given in the left eye's.
+    pub fn in_right_eye(&self, stereo: &crate::camera_model::StereoExtrinsics) -> Self {
+        let rotation = Rotation3::from_matrix_unchecked(stereo.rotation);
+        Self {
+            center_m: stereo.rotation * self.center_m + stereo.translation,
+            rotation: (rotation * rotation_from_rodrigues(&self.rotation)).scaled_axis(),
+            size_m: self.size_m,
+        }
+    }
+
     /// The corners in the eye's frame, in [`ProjectedBox::corners`] order.
     pub fn corners(&self) -> [Vector3<f64>; 8] {
         let rotation = rotation_from_rodrigues(&self.rotation);

@@ -14,10 +14,10 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use crate::VisionError;
-use crate::camera_model::{CameraCalibration, StereoExtrinsics};
+use crate::camera_model::{CameraCalibration, StereoExtrinsics, to_opencv};
 use crate::segment::{
-    Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, ThresholdMode, expand_within,
-    feature_points, hue_distance, segment,
+    Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, expand_within, feature_points,
+    hue_distance, segment,
 };
 use crate::sim::ObjectClass;
 
@@ -128,12 +128,8 @@ pub fn reconstruct(
             bbox.height + 2 * ROW_TOLERANCE_PX,
         );
         let search = expand_within(band, SEARCH_MARGIN_PX, right.cols(), right.rows());
-        let right_params = match params.mode {
-            ThresholdMode::ClosedLoop => *params,
-            // Open loop looks for the same fixed interval in both views.
-            ThresholdMode::OpenLoop { .. } => *params,
-        };
-        let partner = segment(&right, search, &right_params)?
+        // The same parameters in both views: open loop looks for the same fixed interval.
+        let partner = segment(&right, search, params)?
             .candidates
             .into_iter()
             .filter(|other| {
@@ -433,25 +429,12 @@ fn rectified(
                  rectification: nalgebra::Matrix3<f64>,
                  projection: Matrix3x4<f64>|
      -> Result<Mat, VisionError> {
-        let to_mat = |rows: usize, columns: usize, values: Vec<f64>| -> Result<Mat, VisionError> {
-            let rows: Vec<Vec<f64>> = values
-                .chunks(columns)
-                .take(rows)
-                .map(<[f64]>::to_vec)
-                .collect();
-            Ok(Mat::from_slice_2d(&rows)?)
-        };
-        let row_major = |values: &[f64], rows: usize, columns: usize| {
-            (0..rows)
-                .flat_map(|row| (0..columns).map(move |column| values[column * rows + row]))
-                .collect::<Vec<_>>()
-        };
         let (mut map_x, mut map_y) = (Mat::default(), Mat::default());
         calib3d::init_undistort_rectify_map(
-            &to_mat(3, 3, row_major(camera.as_slice(), 3, 3))?,
+            &to_opencv(&camera)?,
             &Mat::from_slice(distortion)?,
-            &to_mat(3, 3, row_major(rectification.as_slice(), 3, 3))?,
-            &to_mat(3, 4, row_major(projection.as_slice(), 3, 4))?,
+            &to_opencv(&rectification)?,
+            &to_opencv(&projection)?,
             size,
             opencv::core::CV_32FC1,
             &mut map_x,
