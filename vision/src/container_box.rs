@@ -45,7 +45,8 @@ pub struct ProjectedBox {
 }
 
 impl BoxPose {
-    fn check(&self) -> Result<(), VisionError> {
+    /// Refuses non-finite values and sides outside (0, [`MAX_BOX_SIZE_M`]].
+    pub fn check(&self) -> Result<(), VisionError> {
         let finite = |vector: &Vector3<f64>| vector.iter().all(|value| value.is_finite());
         if !finite(&self.center_m) {
             return Err(VisionError::out_of_range(
@@ -108,8 +109,8 @@ pub fn rotation_from_rodrigues(vector: &Vector3<f64>) -> Rotation3<f64> {
     Rotation3::new(*vector)
 }
 
-/// The twelve edges as corner index pairs.
-const EDGES: [(usize, usize); 12] = [
+/// The twelve edges as pairs of [`ProjectedBox::corners`] indices.
+pub const EDGES: [(usize, usize); 12] = [
     (0, 1),
     (1, 2),
     (2, 3),

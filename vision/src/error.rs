@@ -34,6 +34,11 @@ pub enum VisionError {
     /// An image does not have the layout a function needs.
     #[error("unsupported image: {reason}")]
     UnsupportedImage { reason: String },
+    /// A container's model image has too little texture to be recognised.
+    #[error(
+        "the model image has {found} SIFT features, at least {minimum} are needed: use a larger or more textured image"
+    )]
+    TooFewModelFeatures { found: usize, minimum: usize },
     /// OpenCV raised an exception (a bug or resource exhaustion, not bad input).
     #[error("opencv: {0}")]
     OpenCv(#[from] opencv::Error),

@@ -6,6 +6,8 @@
 
 pub mod calibration_files;
 pub mod camera_model;
+pub mod centering;
+pub mod container;
 pub mod container_box;
 mod corners;
 pub mod encoding;
@@ -20,3 +22,21 @@ pub mod stereo_calibration;
 pub mod stereo_match;
 
 pub use error::VisionError;
+
+/// Loading OpenCV's sample images (../shared/data/opencv-samples) in unit tests.
+#[cfg(test)]
+pub(crate) mod test_images {
+    use opencv::core::Mat;
+    use opencv::prelude::*;
+
+    /// The sample `name` read with imread `flags`; panics (failing the test) when it is missing.
+    pub(crate) fn opencv_sample(name: &str, flags: i32) -> Mat {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../shared/data/opencv-samples")
+            .join(name);
+        let image = opencv::imgcodecs::imread(&path.to_string_lossy().into_owned(), flags)
+            .unwrap_or_else(|error| panic!("{}: {error}", path.display()));
+        assert!(!image.empty(), "{} is missing", path.display());
+        image
+    }
+}

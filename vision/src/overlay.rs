@@ -56,3 +56,57 @@ pub fn draw_overlay(image: &Mat, roi: Rect, items: &[OverlayItem]) -> Result<Mat
     }
     Ok(canvas)
 }
+
+/// What to draw of a container found in a frame.
+#[derive(Debug, Clone)]
+pub struct ContainerOverlay<'a> {
+    /// The marker's outline in the frame.
+    pub marker: [Point2<f64>; 4],
+    /// The inliers' frame positions.
+    pub inliers: &'a [Point2<f64>],
+    /// The box's corners (see [`crate::container_box::ProjectedBox::corners`]), when posed.
+    pub box_corners: Option<&'a [Option<Point2<f64>>; 8]>,
+    pub label: String,
+}
+
+const MARKER: Scalar = Scalar::new(40.0, 220.0, 40.0, 0.0);
+const BOX: Scalar = Scalar::new(0.0, 210.0, 255.0, 0.0);
+
+/// A copy of `image` with the marker's outline, its inliers and the container's box drawn.
+pub fn draw_container(image: &Mat, found: &ContainerOverlay<'_>) -> Result<Mat, VisionError> {
+    let mut canvas = image.try_clone()?;
+    let fixed = |point: &Point2<f64>| {
+        Point::new(
+            (point.x * 16.0).round() as i32,
+            (point.y * 16.0).round() as i32,
+        )
+    };
+    for point in found.inliers {
+        imgproc::circle(&mut canvas, fixed(point), 2 * 16, POINT, 1, imgproc::LINE_AA, 4)?;
+    }
+    if let Some(corners) = found.box_corners {
+        for (from, to) in crate::container_box::EDGES {
+            if let (Some(from), Some(to)) = (&corners[from], &corners[to]) {
+                imgproc::line(&mut canvas, fixed(from), fixed(to), BOX, 2, imgproc::LINE_AA, 4)?;
+            }
+        }
+    }
+    for index in 0..4 {
+        let (from, to) = (&found.marker[index], &found.marker[(index + 1) % 4]);
+        imgproc::line(&mut canvas, fixed(from), fixed(to), MARKER, 2, imgproc::LINE_AA, 4)?;
+    }
+    let top = found.marker.iter().map(|point| point.y).fold(f64::MAX, f64::min);
+    let left = found.marker.iter().map(|point| point.x).fold(f64::MAX, f64::min);
+    imgproc::put_text(
+        &mut canvas,
+        &found.label,
+        Point::new(left.max(0.0) as i32, (top - 6.0).max(14.0) as i32),
+        imgproc::FONT_HERSHEY_SIMPLEX,
+        0.5,
+        MARKER,
+        1,
+        imgproc::LINE_AA,
+        false,
+    )?;
+    Ok(canvas)
+}

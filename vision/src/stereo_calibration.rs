@@ -378,14 +378,7 @@ mod tests {
     use super::*;
 
     fn sample(name: &str) -> Mat {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../shared/data/opencv-samples")
-            .join(name);
-        let image =
-            opencv::imgcodecs::imread(path.to_str().unwrap(), opencv::imgcodecs::IMREAD_GRAYSCALE)
-                .unwrap();
-        assert!(!image.empty(), "{name} is missing");
-        image
+        crate::test_images::opencv_sample(name, opencv::imgcodecs::IMREAD_GRAYSCALE)
     }
 
     const PATTERN: ChessboardPattern = ChessboardPattern {

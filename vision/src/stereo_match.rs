@@ -185,14 +185,7 @@ pub fn match_corners(
 mod tests {
     use super::*;
 
-    fn sample(name: &str, flags: i32) -> Mat {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../shared/data/opencv-samples")
-            .join(name);
-        let image = opencv::imgcodecs::imread(path.to_str().unwrap(), flags).unwrap();
-        assert!(!image.empty(), "{name} is missing");
-        image
-    }
+    use crate::test_images::opencv_sample as sample;
 
     /// Middlebury's aloe pair against its ground-truth disparity: at least 95 % of the matched
     /// corners (where the truth is known) within 1 px.

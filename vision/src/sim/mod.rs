@@ -6,6 +6,7 @@
 //! parameter, so the ROVIS claim "robust from 15 lx to 570 lx" can be checked against ground truth.
 //! Frames are deterministic for a given seed and frame index.
 
+mod label;
 mod raster;
 mod scene;
 pub mod sensor;
@@ -15,6 +16,7 @@ use opencv::core::{CV_8UC3, Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+pub use label::{fridge_geometry, fridge_label};
 pub use sensor::{FULL_SCALE_LUX, auto_white_balance, illuminant_gains};
 
 use self::raster::EyePose;
@@ -22,6 +24,8 @@ use self::scene::Scene;
 pub use self::sensor::Sensor;
 use crate::VisionError;
 use crate::camera_model::{CameraCalibration, PinholeIntrinsics};
+use crate::container::MarkerPose;
+use crate::container_box::BoxPose;
 
 /// Linear reflectance of a surface per channel, 0..1.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -108,6 +112,16 @@ pub struct PanTilt {
     pub tilt_deg: f64,
 }
 
+impl PanTilt {
+    /// The head's rotation: eye frame to head frame (the eye's frame at pan 0, tilt 0). Pan
+    /// turns about the head's vertical axis, then tilt (downwards positive) about the panned
+    /// horizontal axis, both through the left eye's optical centre.
+    pub fn camera_to_head(self) -> Rotation3<f64> {
+        Rotation3::from_axis_angle(&Vector3::y_axis(), self.pan_deg.to_radians())
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), -self.tilt_deg.to_radians())
+    }
+}
+
 /// How far a pan-tilt head can turn.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PanTiltLimits {
@@ -125,6 +139,14 @@ impl PanTiltLimits {
         min_tilt_deg: -30.0,
         max_tilt_deg: 45.0,
     };
+
+    /// The nearest pose within the range.
+    pub fn clamp(&self, pose: PanTilt) -> PanTilt {
+        PanTilt {
+            pan_deg: pose.pan_deg.clamp(self.min_pan_deg, self.max_pan_deg),
+            tilt_deg: pose.tilt_deg.clamp(self.min_tilt_deg, self.max_tilt_deg),
+        }
+    }
 
     /// Refuses poses outside the head's range (NaN included).
     pub fn check(&self, pose: PanTilt) -> Result<PanTilt, VisionError> {
@@ -257,6 +279,19 @@ pub struct GroundTruthObject {
     pub hue: u8,
 }
 
+/// What is exactly known about a container of the scene, as the left eye sees it now.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContainerTruth {
+    pub name: &'static str,
+    /// The marker's pose in the left eye's optical frame.
+    pub marker: MarkerPose,
+    /// The marker image's corners in the left image (top-left, top-right, bottom-right,
+    /// bottom-left), `None` behind the camera.
+    pub marker_corners_px: [Option<Point2<f64>>; 4],
+    /// The container's box in the left eye's optical frame.
+    pub box_pose: BoxPose,
+}
+
 /// The clean (noise-free) reflectance images of both eyes for one head pose; re-rendered only
 /// when the head moves, so a frame at a fixed pose costs just the sensor simulation.
 #[derive(Debug)]
@@ -296,7 +331,7 @@ impl SyntheticStereoCamera {
                 "synthetic (exact)",
             ),
             rig,
-            scene: scene::friend_fridge(),
+            scene: scene::friend_fridge()?,
             sensor: Sensor::new(),
             illumination: illumination.validated()?,
             pan_tilt: limits.check(pan_tilt)?,
@@ -394,15 +429,9 @@ impl SyntheticStereoCamera {
         Ok(())
     }
 
-    /// Poses of both eyes in the head frame. The head turns about the left eye's optical centre:
-    /// camera-to-head rotation is pan about y, then tilt (downwards positive) about x.
+    /// Poses of both eyes in the head frame ([`PanTilt::camera_to_head`]).
     fn eye_poses(&self) -> (EyePose, EyePose) {
-        let camera_to_head =
-            Rotation3::from_axis_angle(&Vector3::y_axis(), self.pan_tilt.pan_deg.to_radians())
-                * Rotation3::from_axis_angle(
-                    &Vector3::x_axis(),
-                    -self.pan_tilt.tilt_deg.to_radians(),
-                );
+        let camera_to_head = self.pan_tilt.camera_to_head();
         let head_to_camera = camera_to_head.inverse().into_inner();
         let left = EyePose {
             rotation: head_to_camera,
@@ -444,9 +473,41 @@ impl SyntheticStereoCamera {
                     height_m: object.height_m,
                     width_m: object.width_m,
                     left_bbox: self.bounding_box(&object.primitive.rings(), &left_pose),
-                    hue: hue_of(reflectance_of(&object.primitive))?,
+                    hue: hue_of(reflectance_of(&object.primitive)?)?,
                     points,
                 })
+            })
+            .collect()
+    }
+
+    /// The exact pose of every container's marker and box as the left eye sees it now.
+    pub fn container_truth(&self) -> Vec<ContainerTruth> {
+        let (left_pose, _) = self.eye_poses();
+        self.scene
+            .markers
+            .iter()
+            .map(|marker| {
+                let [top_left, top_right, _, bottom_left] = marker.corners;
+                let x_axis = (top_right - top_left).normalize();
+                let y_axis = (bottom_left - top_left).normalize();
+                let in_head = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(
+                    &[x_axis, y_axis, x_axis.cross(&y_axis)],
+                ));
+                let centre = marker.corners.iter().sum::<Vector3<f64>>() / 4.0;
+                let pose = MarkerPose {
+                    rotation: Rotation3::from_matrix_unchecked(left_pose.rotation) * in_head,
+                    translation: left_pose.to_eye(&centre),
+                    reprojection_rms_px: 0.0,
+                    points: 4,
+                };
+                ContainerTruth {
+                    name: marker.container,
+                    marker_corners_px: marker
+                        .corners
+                        .map(|corner| self.calibration.left.project(&left_pose.to_eye(&corner))),
+                    box_pose: marker.geometry.box_in_eye(&pose),
+                    marker: pose,
+                }
             })
             .collect()
     }
@@ -481,11 +542,16 @@ impl SyntheticStereoCamera {
     }
 }
 
-fn reflectance_of(primitive: &scene::Primitive) -> Reflectance {
-    match primitive {
+/// A primitive's colour; a texture's mean.
+fn reflectance_of(primitive: &scene::Primitive) -> Result<Reflectance, VisionError> {
+    Ok(match primitive {
         scene::Primitive::Face { reflectance, .. }
         | scene::Primitive::Revolution { reflectance, .. } => *reflectance,
-    }
+        scene::Primitive::Texture { image, .. } => {
+            let mean = opencv::core::mean(image.as_ref(), &opencv::core::no_array())?;
+            Reflectance::new(mean[0], mean[1], mean[2])
+        }
+    })
 }
 
 /// OpenCV's hue of a reflectance seen under neutral light, through the same gamma as the sensor.

@@ -2,7 +2,11 @@
 //! and then area-averaged so that edges are anti-aliased and subpixel geometry is real.
 
 use nalgebra::{Matrix3, Vector3};
-use opencv::core::{CV_32FC3, Mat, Point, Scalar, Size, Vector};
+use opencv::core::{
+    BORDER_CONSTANT, CV_8UC1, CV_32FC3, DECOMP_LU, Mat, Point, Point2f, Rect, Scalar, Size,
+    Vector,
+};
+use opencv::prelude::*;
 use opencv::imgproc;
 
 use super::Reflectance;
@@ -115,8 +119,7 @@ impl Rasteriser<'_> {
                 if clipped.len() < 3 {
                     return Ok(());
                 }
-                let light = Vector3::new(0.0, -1.0, -0.6).normalize();
-                let shade = AMBIENT + DIFFUSE * normal.dot(&light).max(0.0);
+                let shade = face_shade(normal);
                 let polygon: Option<Vector<Point>> = clipped
                     .iter()
                     .map(|point| self.to_fixed_point(point))
@@ -131,6 +134,11 @@ impl Rasteriser<'_> {
                     )?;
                 }
             }
+            Primitive::Texture {
+                corners,
+                normal,
+                image,
+            } => self.draw_texture(canvas, corners, normal, image)?,
             Primitive::Revolution { reflectance, .. } => {
                 let rings = primitive.rings();
                 let projected: Option<Vec<Vec<Point>>> = rings
@@ -170,6 +178,93 @@ impl Rasteriser<'_> {
         Ok(())
     }
 
+    /// Warps a texture onto the canvas through the homography its corners' projections define
+    /// (exact for a plane seen through a distortion-free pinhole), inside their quad only.
+    fn draw_texture(
+        &self,
+        canvas: &mut Mat,
+        corners: &[Vector3<f64>; 4],
+        normal: &Vector3<f64>,
+        image: &Mat,
+    ) -> Result<(), VisionError> {
+        let in_eye = corners.map(|corner| self.pose.to_eye(&corner));
+        if (self.pose.rotation * normal).dot(&-in_eye[0]) <= 0.0
+            || in_eye.iter().any(|point| point.z < NEAR_PLANE_M)
+        {
+            return Ok(());
+        }
+        let mut projected = [Point2f::default(); 4];
+        for (target, point) in projected.iter_mut().zip(&in_eye) {
+            let Some(pixel) = self.eye.project(point) else {
+                return Ok(());
+            };
+            let fine = |coordinate: f64| ((coordinate + 0.5) * self.scale - 0.5) as f32;
+            *target = Point2f::new(fine(pixel.x), fine(pixel.y));
+        }
+        let (right, bottom) = (image.cols() as f32 - 0.5, image.rows() as f32 - 0.5);
+        let source = [
+            Point2f::new(-0.5, -0.5),
+            Point2f::new(right, -0.5),
+            Point2f::new(right, bottom),
+            Point2f::new(-0.5, bottom),
+        ];
+        let bounds = Rect::new(0, 0, canvas.cols(), canvas.rows());
+        let (mut min_x, mut min_y, mut max_x, mut max_y) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+        for point in &projected {
+            min_x = min_x.min(point.x);
+            min_y = min_y.min(point.y);
+            max_x = max_x.max(point.x);
+            max_y = max_y.max(point.y);
+        }
+        let limit = (bounds.width.max(bounds.height) * 4) as f32;
+        if min_x < -limit || min_y < -limit || max_x > limit || max_y > limit {
+            return Ok(());
+        }
+        let quad = Rect::new(
+            min_x.floor() as i32,
+            min_y.floor() as i32,
+            (max_x.ceil() - min_x.floor()) as i32 + 1,
+            (max_y.ceil() - min_y.floor()) as i32 + 1,
+        ) & bounds;
+        if quad.width <= 0 || quad.height <= 0 {
+            return Ok(());
+        }
+        let shifted = projected.map(|point| {
+            Point2f::new(point.x - quad.x as f32, point.y - quad.y as f32)
+        });
+        let homography = imgproc::get_perspective_transform_slice(source, shifted, DECOMP_LU)?;
+        let mut shaded = Mat::default();
+        image.convert_to(&mut shaded, CV_32FC3, face_shade(normal), 0.0)?;
+        let mut patch = Mat::default();
+        imgproc::warp_perspective(
+            &shaded,
+            &mut patch,
+            &homography,
+            quad.size(),
+            imgproc::INTER_LINEAR,
+            BORDER_CONSTANT,
+            Scalar::default(),
+        )?;
+        let mut mask = Mat::zeros(quad.height, quad.width, CV_8UC1)?.to_mat()?;
+        let outline: Vector<Point> = shifted
+            .iter()
+            .map(|point| {
+                let fixed = |value: f32| (f64::from(value) * f64::from(1 << SUBPIXEL_BITS)).round() as i32;
+                Point::new(fixed(point.x), fixed(point.y))
+            })
+            .collect();
+        imgproc::fill_convex_poly(
+            &mut mask,
+            &outline,
+            Scalar::all(255.0),
+            imgproc::LINE_8,
+            SUBPIXEL_BITS,
+        )?;
+        let mut target = Mat::roi_mut(canvas, quad)?;
+        patch.copy_to_masked(&mut target, &mask)?;
+        Ok(())
+    }
+
     /// Projects a point of the eye's frame to fixed-point coordinates of the supersampled canvas.
     /// Sample k of the fine grid sits at output coordinate (k + 0.5) / s - 0.5, so that pixel
     /// centres of the averaged image land on whole numbers.
@@ -185,6 +280,12 @@ impl Rasteriser<'_> {
         }
         Some(Point::new(x.round() as i32, y.round() as i32))
     }
+}
+
+/// Diffuse shading of a flat surface by its normal: light from above and in front.
+fn face_shade(normal: &Vector3<f64>) -> f64 {
+    let light = Vector3::new(0.0, -1.0, -0.6).normalize();
+    AMBIENT + DIFFUSE * normal.dot(&light).max(0.0)
 }
 
 /// Sutherland–Hodgman clipping of a convex polygon against the plane z = NEAR_PLANE_M.

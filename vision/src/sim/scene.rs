@@ -5,7 +5,13 @@
 
 use nalgebra::Vector3;
 
-use super::{ObjectClass, Reflectance};
+use std::sync::Arc;
+
+use opencv::core::Mat;
+
+use super::{ObjectClass, Reflectance, label};
+use crate::VisionError;
+use crate::container::ContainerGeometry;
 
 /// Number of points on each ring of a solid of revolution: enough that the polygonal silhouette
 /// of a 4 cm bottle at 1 m deviates from the true circle by far less than a pixel.
@@ -19,6 +25,14 @@ pub(crate) enum Primitive {
         corners: Vec<Vector3<f64>>,
         normal: Vector3<f64>,
         reflectance: Reflectance,
+    },
+    /// A planar image (linear reflectance, CV_32FC3) stretched over four corners: the image's
+    /// top-left, top-right, bottom-right and bottom-left. Drawn only when its front faces the
+    /// camera and it lies wholly in front of the eye.
+    Texture {
+        corners: [Vector3<f64>; 4],
+        normal: Vector3<f64>,
+        image: Arc<Mat>,
     },
     /// A solid of revolution: rings of `profile` (distance along `axis` from `base`, radius).
     /// Its silhouette is the union of the convex hulls of consecutive rings' projections, which
@@ -38,6 +52,7 @@ impl Primitive {
             Primitive::Face { corners, .. } => {
                 corners.iter().sum::<Vector3<f64>>() / corners.len().max(1) as f64
             }
+            Primitive::Texture { corners, .. } => corners.iter().sum::<Vector3<f64>>() / 4.0,
             Primitive::Revolution {
                 base,
                 axis,
@@ -95,23 +110,36 @@ pub(crate) struct SceneObject {
     pub width_m: f64,
 }
 
+/// A container's marker: where the model image hangs in the scene.
+#[derive(Debug, Clone)]
+pub(crate) struct SceneMarker {
+    pub container: &'static str,
+    /// The image's corners in the head frame, in [`Primitive::Texture`] order.
+    pub corners: [Vector3<f64>; 4],
+    pub geometry: ContainerGeometry,
+}
+
 /// The scene as layers drawn in order; within a layer, far primitives are drawn first.
 #[derive(Debug, Clone)]
 pub(crate) struct Scene {
     pub background: Reflectance,
     pub layers: Vec<Vec<Primitive>>,
     pub objects: Vec<SceneObject>,
+    pub markers: Vec<SceneMarker>,
 }
 
 /// Height of the glass shelf's top surface below the camera (y is down).
-const SHELF_Y: f64 = 0.20;
+pub(crate) const SHELF_Y: f64 = 0.20;
 /// Floor of the lower compartment.
-const FLOOR_Y: f64 = 0.50;
+pub(crate) const FLOOR_Y: f64 = 0.50;
 /// The fridge opening's plane and the back wall.
-const FRONT_Z: f64 = 0.55;
-const BACK_Z: f64 = 1.40;
-const HALF_WIDTH: f64 = 0.36;
-const CEILING_Y: f64 = -0.40;
+pub(crate) const FRONT_Z: f64 = 0.55;
+pub(crate) const BACK_Z: f64 = 1.40;
+pub(crate) const HALF_WIDTH: f64 = 0.36;
+pub(crate) const CEILING_Y: f64 = -0.40;
+
+/// The centre of the fridge's label on the back wall, just in front of the wall.
+pub(crate) const LABEL_CENTER: Vector3<f64> = Vector3::new(0.0, -0.25, BACK_Z - 0.002);
 
 /// The six faces of the axis-aligned box [min, max]. `inward` flips the normals so that the
 /// inside of a cavity is what gets drawn.
@@ -259,7 +287,7 @@ fn handle(
 
 /// The FRIEND fridge: white cavity with a shelf, a green and a red bottle on the shelf, and a
 /// grey meal tray with a blue handle on the floor of the lower compartment.
-pub(crate) fn friend_fridge() -> Scene {
+pub(crate) fn friend_fridge() -> Result<Scene, VisionError> {
     let white = Reflectance::new(0.72, 0.74, 0.74);
     let shelf_white = Reflectance::new(0.80, 0.82, 0.82);
     let room_wall = Reflectance::new(0.30, 0.36, 0.42);
@@ -319,19 +347,35 @@ pub(crate) fn friend_fridge() -> Scene {
         false,
     );
 
+    let (half_w, half_h) = (label::LABEL_WIDTH_M / 2.0, label::LABEL_HEIGHT_M / 2.0);
+    let label_corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+        .map(|(x, y)| LABEL_CENTER + Vector3::new(x * half_w, y * half_h, 0.0));
+    let label = Primitive::Texture {
+        corners: label_corners,
+        normal: -Vector3::z(),
+        image: Arc::new(label::reflectance_texture(&label::fridge_label()?)?),
+    };
+    let markers = vec![SceneMarker {
+        container: "fridge",
+        corners: label_corners,
+        geometry: label::fridge_geometry(),
+    }];
+
     let objects = vec![green_bottle, red_bottle, tray_handle];
     let layers = vec![
         outer_body,
         cavity,
+        vec![label],
         tray.into_iter()
             .chain([objects[2].primitive.clone()])
             .collect(),
         shelf,
         vec![objects[0].primitive.clone(), objects[1].primitive.clone()],
     ];
-    Scene {
+    Ok(Scene {
         background: room_wall,
         layers,
         objects,
-    }
+        markers,
+    })
 }

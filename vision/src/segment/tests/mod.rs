@@ -467,10 +467,8 @@ fn bare_wall_gives_no_object() {
 
 #[test]
 fn detect_blob_shapes_come_out_as_separate_objects_with_their_boxes() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/opencv-samples/detect_blob.png");
     let image =
-        opencv::imgcodecs::imread(path.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
+        crate::test_images::opencv_sample("detect_blob.png", opencv::imgcodecs::IMREAD_COLOR);
     let roi = Rect::new(0, 0, image.cols(), image.rows());
     let segmentation = segment(&image, roi, &SegmentParams::default()).unwrap();
     let boxes: Vec<Rect> = segmentation

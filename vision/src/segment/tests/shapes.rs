@@ -7,14 +7,7 @@ use opencv::prelude::*;
 
 use crate::segment::*;
 
-fn picture(name: &str, flags: i32) -> Mat {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/opencv-samples")
-        .join(name);
-    let image = opencv::imgcodecs::imread(path.to_str().unwrap(), flags).unwrap();
-    assert!(!image.empty(), "{} is missing", path.display());
-    image
-}
+use crate::test_images::opencv_sample as picture;
 
 /// Dark shapes on a light ground, by Otsu's threshold.
 fn dark_shapes(grey: &Mat) -> Vec<SegmentedObject> {

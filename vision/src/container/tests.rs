@@ -1,0 +1,178 @@
+//! Marker detection on OpenCV's box sample and on the synthetic fridge, homography checks, and
+//! the marker's pose and container box against the simulation's ground truth.
+
+use nalgebra::{Matrix3, Point2};
+use opencv::core::{CV_8UC3, Mat, Rect, Scalar};
+use opencv::imgcodecs::IMREAD_COLOR;
+
+use super::marker::check_homography;
+use super::*;
+use crate::VisionError;
+use crate::container_box::project_box;
+use crate::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera, fridge_geometry};
+use crate::test_images::opencv_sample;
+
+/// Where box.png lies in box_in_scene.png: the four corners of the book cover, checked by eye
+/// on an overlay of the detection (top-left, top-right, bottom-right, bottom-left).
+const BOX_CORNERS_IN_SCENE: [(f64, f64); 4] =
+    [(119.0, 161.0), (284.0, 175.0), (268.0, 298.0), (89.0, 272.0)];
+
+#[test]
+fn the_box_is_found_in_the_cluttered_scene_where_it_lies() {
+    let model = MarkerModel::new(&opencv_sample("box.png", IMREAD_COLOR)).unwrap();
+    let scene = opencv_sample("box_in_scene.png", IMREAD_COLOR);
+    let found = model.detect(&scene, None).unwrap().unwrap();
+    assert!(found.inliers.len() >= 40, "{} inliers", found.inliers.len());
+    assert!(found.homography_rms_px < 1.5, "{}", found.homography_rms_px);
+    for (corner, (x, y)) in found.corners.iter().zip(BOX_CORNERS_IN_SCENE) {
+        let off = (corner - Point2::new(x, y)).norm();
+        assert!(off < 4.0, "corner {corner:?} is {off:.1} px from ({x}, {y})");
+    }
+    // Also when only a region around the box is searched; a region without it finds nothing.
+    let near = model
+        .detect(&scene, Some(Rect::new(60, 120, 260, 220)))
+        .unwrap()
+        .unwrap();
+    assert!((near.corners[0] - found.corners[0]).norm() < 2.0);
+    assert!(
+        model
+            .detect(&scene, Some(Rect::new(300, 0, 212, 150)))
+            .unwrap()
+            .is_err()
+    );
+    assert!(matches!(
+        model.detect(&scene, Some(Rect::new(400, 300, 200, 200))),
+        Err(VisionError::RoiOutOfBounds { .. })
+    ));
+}
+
+#[test]
+fn a_wrong_model_image_is_not_detected() {
+    let model = MarkerModel::new(&opencv_sample("pic1.png", IMREAD_COLOR)).unwrap();
+    let scene = opencv_sample("box_in_scene.png", IMREAD_COLOR);
+    let rejection = model.detect(&scene, None).unwrap().unwrap_err();
+    assert!(
+        matches!(
+            rejection,
+            Rejection::TooFewMatches { .. } | Rejection::TooFewInliers { .. }
+        ),
+        "{rejection}"
+    );
+}
+
+#[test]
+fn a_model_without_texture_is_refused_with_the_count() {
+    let mut plain = Mat::new_rows_cols_with_default(300, 400, CV_8UC3, Scalar::all(128.0)).unwrap();
+    opencv::imgproc::rectangle(
+        &mut plain,
+        Rect::new(100, 100, 200, 100),
+        Scalar::all(20.0),
+        -1,
+        opencv::imgproc::LINE_8,
+        0,
+    )
+    .unwrap();
+    match MarkerModel::new(&plain) {
+        Err(VisionError::TooFewModelFeatures { found, minimum }) => {
+            assert!(found < minimum);
+            assert_eq!(minimum, MIN_MODEL_FEATURES);
+        }
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+}
+
+#[test]
+fn homographies_no_view_of_a_plane_produces_are_refused() {
+    let corners = [
+        Point2::new(-0.5, -0.5),
+        Point2::new(199.5, -0.5),
+        Point2::new(199.5, 99.5),
+        Point2::new(-0.5, 99.5),
+    ];
+    // A perspective view: fine.
+    let view = Matrix3::new(0.9, 0.1, 50.0, -0.05, 0.8, 40.0, 0.0004, 0.0002, 1.0);
+    assert!(check_homography(&view, &corners).is_ok());
+    // A mirror image (x flipped).
+    let mirror = Matrix3::new(-1.0, 0.0, 300.0, 0.0, 1.0, 10.0, 0.0, 0.0, 1.0);
+    assert_eq!(check_homography(&mirror, &corners), Err(Rejection::Mirrored));
+    // A corner beyond the horizon.
+    let horizon = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -0.01, 0.0, 1.0);
+    assert!(matches!(
+        check_homography(&horizon, &corners),
+        Err(Rejection::Degenerate(_))
+    ));
+    // A few pixels across.
+    let tiny = Matrix3::new(0.05, 0.0, 10.0, 0.0, 0.05, 10.0, 0.0, 0.0, 1.0);
+    assert!(matches!(
+        check_homography(&tiny, &corners),
+        Err(Rejection::Degenerate(_))
+    ));
+}
+
+/// The label on the synthetic fridge is found, posed and its container's box projected where the
+/// simulation's ground truth says, from several head poses and in dim, warm light.
+#[test]
+fn the_fridge_label_pose_and_box_match_the_ground_truth() {
+    let model = MarkerModel::new(&crate::sim::fridge_label().unwrap()).unwrap();
+    let geometry = fridge_geometry();
+    let cases = [
+        (0.0, 0.0, Illumination::OFFICE),
+        (18.0, -10.0, Illumination::OFFICE),
+        (-15.0, 12.0, Illumination::OFFICE),
+        (
+            8.0,
+            5.0,
+            Illumination {
+                illuminance_lux: 40.0,
+                color_temperature_k: 2800.0,
+            },
+        ),
+    ];
+    for (pan_deg, tilt_deg, illumination) in cases {
+        let pose = PanTilt { pan_deg, tilt_deg };
+        let mut camera =
+            SyntheticStereoCamera::new(StereoRig::default(), illumination, pose, 3).unwrap();
+        let frame = camera.render(1).unwrap();
+        let truth = camera.container_truth().remove(0);
+        let eye = &camera.calibration().left;
+        let context = format!("pan {pan_deg}, tilt {tilt_deg}, {illumination:?}");
+
+        let found = model.detect(&frame.left, None).unwrap().unwrap();
+        for (corner, true_corner) in found.corners.iter().zip(truth.marker_corners_px) {
+            let off = (corner - true_corner.unwrap()).norm();
+            assert!(off < 1.0, "{context}: marker corner {off:.2} px off");
+        }
+        let measured = geometry.marker_pose(&model, &found, eye).unwrap();
+        let position_error = (measured.translation - truth.marker.translation).norm();
+        let angle_error = measured.rotation.angle_to(&truth.marker.rotation).to_degrees();
+        assert!(
+            position_error < 0.006,
+            "{context}: marker {position_error:.4} m off"
+        );
+        assert!(
+            angle_error < 0.5,
+            "{context}: marker turned {angle_error:.2}°"
+        );
+        assert!(measured.reprojection_rms_px < 0.5, "{context}");
+
+        // The box's back face hangs on the marker's wall; its front face is 0.85 m nearer the
+        // camera, where the marker's angular error (measured 0.05-0.2°) moves it most.
+        let estimated = project_box(eye, &geometry.box_in_eye(&measured)).unwrap();
+        let expected = project_box(eye, &truth.box_pose).unwrap();
+        for (index, (corner, true_corner)) in
+            estimated.corners.iter().zip(&expected.corners).enumerate()
+        {
+            let off = (corner.unwrap() - true_corner.unwrap()).norm();
+            let allowed = if index < 4 { 8.0 } else { 1.0 };
+            assert!(off < allowed, "{context}: box corner {index} {off:.1} px off");
+        }
+        let (roi, true_roi) = (estimated.roi.unwrap(), expected.roi.unwrap());
+        let sides = |rect: Rect| [rect.x, rect.y, rect.x + rect.width, rect.y + rect.height];
+        for (side, true_side) in sides(roi).into_iter().zip(sides(true_roi)) {
+            assert!(
+                (side - true_side).abs() <= 4,
+                "{context}: roi {roi:?}, truth {true_roi:?}"
+            );
+        }
+    }
+}
