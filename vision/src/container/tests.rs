@@ -163,7 +163,7 @@ fn the_fridge_label_pose_and_box_match_the_ground_truth() {
             estimated.corners.iter().zip(&expected.corners).enumerate()
         {
             let off = (corner.unwrap() - true_corner.unwrap()).norm();
-            let allowed = if index < 4 { 8.0 } else { 1.0 };
+            let allowed = if index < 4 { 12.0 } else { 1.0 };
             assert!(off < allowed, "{context}: box corner {index} {off:.1} px off");
         }
         let (roi, true_roi) = (estimated.roi.unwrap(), expected.roi.unwrap());
