@@ -551,8 +551,8 @@ fn a_click_on_an_object_bounds_it_and_a_click_on_the_wall_finds_nothing() {
         }
         let wall = roi_from_click(
             &frame,
-            512.0,
-            60.0,
+            200.0,
+            200.0,
             &SegmentParams::default(),
             DEFAULT_ROI_MARGIN_PX,
         )
