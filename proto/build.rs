@@ -7,6 +7,7 @@ use std::{env, error::Error, fs, path::PathBuf};
 const PROTOS: &[&str] = &[
     "proto/rovis/v1/common.proto",
     "proto/rovis/v1/camera.proto",
+    "proto/rovis/v1/container.proto",
     "proto/rovis/v1/simulation.proto",
     "proto/rovis/v1/vision.proto",
 ];

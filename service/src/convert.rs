@@ -289,8 +289,43 @@ fn ground_truth_object(object: &GroundTruthObject) -> pb::GroundTruthObject {
     }
 }
 
+fn ground_truth_container(
+    truth: &rovis_vision::sim::ContainerTruth,
+    eye: &PinholeIntrinsics,
+) -> pb::GroundTruthContainer {
+    let projected = rovis_vision::container_box::project_box(eye, &truth.box_pose).ok();
+    pb::GroundTruthContainer {
+        name: truth.name.to_owned(),
+        marker_corners: truth
+            .marker_corners_px
+            .iter()
+            .flatten()
+            .map(point2)
+            .collect(),
+        marker_position_m: Some(point3(&truth.marker.translation)),
+        marker_rotation: Some(point3(&truth.marker.rotation.scaled_axis())),
+        r#box: Some(container_box(&truth.box_pose)),
+        box_corners: projected
+            .as_ref()
+            .and_then(|projected| {
+                projected
+                    .corners
+                    .iter()
+                    .map(|corner| corner.as_ref().map(point2))
+                    .collect()
+            })
+            .unwrap_or_default(),
+        roi: projected.and_then(|projected| projected.roi).map(rect),
+    }
+}
+
 pub fn ground_truth(truth: &SceneTruth) -> pb::GetGroundTruthResponse {
     pb::GetGroundTruthResponse {
+        containers: truth
+            .containers
+            .iter()
+            .map(|container| ground_truth_container(container, &truth.left_eye))
+            .collect(),
         objects: truth.objects.iter().map(ground_truth_object).collect(),
         pan_tilt: Some(pan_tilt(truth.pan_tilt)),
         illumination: Some(illumination(truth.illumination)),
@@ -365,24 +400,21 @@ pub fn recognized_object(
     }
 }
 
-/// A container box from a request (field `container`), checked for presence; the values are
-/// checked by the projection.
+/// A container box from a request (at `field`), checked for presence; the values are checked
+/// by the projection or the geometry's validation.
 pub fn box_pose(
     message: &pb::ContainerBox,
+    field: &str,
 ) -> Result<rovis_vision::container_box::BoxPose, ServiceError> {
     let vector = |point: Option<pb::Point3>, name: &str, hint: &str| {
         point
             .map(|point| nalgebra::Vector3::new(point.x, point.y, point.z))
             .ok_or_else(|| {
-                ServiceError::invalid(format!("container.{name}"), format!("is required: {hint}"))
+                ServiceError::invalid(format!("{field}.{name}"), format!("is required: {hint}"))
             })
     };
     Ok(rovis_vision::container_box::BoxPose {
-        center_m: vector(
-            message.center_m,
-            "center_m",
-            "{x, y, z} in metres in the left eye's frame",
-        )?,
+        center_m: vector(message.center_m, "center_m", "{x, y, z} in metres")?,
         rotation: message
             .rotation
             .map_or_else(nalgebra::Vector3::zeros, |point| {
@@ -390,6 +422,64 @@ pub fn box_pose(
             }),
         size_m: vector(message.size_m, "size_m", "{x, y, z} edge lengths in metres")?,
     })
+}
+
+pub fn container_box(pose: &rovis_vision::container_box::BoxPose) -> pb::ContainerBox {
+    pb::ContainerBox {
+        center_m: Some(point3(&pose.center_m)),
+        rotation: Some(point3(&pose.rotation)),
+        size_m: Some(point3(&pose.size_m)),
+    }
+}
+
+pub fn container(entry: &crate::containers::ContainerEntry) -> pb::Container {
+    use crate::containers::Origin;
+    let origin = match entry.origin {
+        Origin::BuiltIn => pb::ContainerOrigin::BuiltIn,
+        Origin::Config => pb::ContainerOrigin::Config,
+        Origin::Stored => pb::ContainerOrigin::Stored,
+    };
+    pb::Container {
+        name: entry.name.clone(),
+        description: entry.description.clone(),
+        marker_width_m: entry.geometry.marker_width_m,
+        marker_height_m: entry.geometry.marker_height_m,
+        r#box: Some(container_box(&entry.geometry.box_in_marker)),
+        model_width: entry.model.width(),
+        model_height: entry.model.height(),
+        model_features: entry.model.feature_count() as u32,
+        origin: origin as i32,
+        created_at_ms: entry.created_at_ms,
+    }
+}
+
+/// A marker found in a frame, with its pose and the container's box when they were measured.
+pub fn container_detection(
+    container: &str,
+    detection: &rovis_vision::container::Detection,
+    posed: Option<(
+        &rovis_vision::container::MarkerPose,
+        &rovis_vision::container_box::BoxPose,
+    )>,
+) -> pb::ContainerDetection {
+    let mut message = pb::ContainerDetection {
+        container: container.to_owned(),
+        marker_corners: detection.corners.iter().map(point2).collect(),
+        marker_center: Some(point2(&detection.center)),
+        matches: detection.matches as u32,
+        inliers: detection.inliers.len() as u32,
+        refined_points: detection.refined.len() as u32,
+        homography_rms_px: detection.homography_rms_px,
+        ..Default::default()
+    };
+    if let Some((pose, box_pose)) = posed {
+        message.posed = true;
+        message.marker_position_m = Some(point3(&pose.translation));
+        message.marker_rotation = Some(point3(&pose.rotation.scaled_axis()));
+        message.reprojection_rms_px = pose.reprojection_rms_px;
+        message.r#box = Some(container_box(box_pose));
+    }
+    message
 }
 
 fn pixel_uv(point: &nalgebra::Point2<f64>) -> pb::Pixel {

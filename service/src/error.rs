@@ -51,6 +51,20 @@ pub enum ServiceError {
     NothingToTeach { reason: String },
     #[error("no taught object example has id {id}; ListObjectExamples shows them")]
     UnknownExample { id: u64 },
+    #[error("unknown container '{name}'; known containers: {}", if known.is_empty() { "none (CreateContainer adds one)".to_owned() } else { known.join(", ") })]
+    UnknownContainer { name: String, known: Vec<String> },
+    #[error(
+        "container '{container}' is not seen by camera '{camera}': {reason}; turn the head towards it (CenterContainer) or check the light"
+    )]
+    ContainerNotSeen {
+        container: String,
+        camera: String,
+        reason: String,
+    },
+    #[error("a container named '{name}' exists already; delete it first or choose another name")]
+    ContainerExists { name: String },
+    #[error("container '{name}' is {origin}; it cannot be deleted through the API")]
+    ContainerReadOnly { name: String, origin: &'static str },
     #[error("no route {method} {path}; the README lists the HTTP API")]
     NoRoute { method: String, path: String },
     #[error("the server is at its limit of {limit} concurrent requests; retry with backoff")]
@@ -77,6 +91,7 @@ fn describe(violations: &[FieldViolation]) -> String {
 pub enum ErrorCode {
     InvalidArgument,
     NotFound,
+    AlreadyExists,
     FailedPrecondition,
     Unavailable,
     ResourceExhausted,
@@ -90,6 +105,7 @@ impl ErrorCode {
         match self {
             ErrorCode::InvalidArgument => tonic::Code::InvalidArgument,
             ErrorCode::NotFound => tonic::Code::NotFound,
+            ErrorCode::AlreadyExists => tonic::Code::AlreadyExists,
             ErrorCode::FailedPrecondition => tonic::Code::FailedPrecondition,
             ErrorCode::Unavailable => tonic::Code::Unavailable,
             ErrorCode::ResourceExhausted => tonic::Code::ResourceExhausted,
@@ -104,6 +120,7 @@ impl ErrorCode {
         match self {
             ErrorCode::InvalidArgument => "INVALID_ARGUMENT",
             ErrorCode::NotFound => "NOT_FOUND",
+            ErrorCode::AlreadyExists => "ALREADY_EXISTS",
             ErrorCode::FailedPrecondition => "FAILED_PRECONDITION",
             ErrorCode::Unavailable => "UNAVAILABLE",
             ErrorCode::ResourceExhausted => "RESOURCE_EXHAUSTED",
@@ -117,6 +134,7 @@ impl ErrorCode {
         match self {
             ErrorCode::InvalidArgument => StatusCode::BAD_REQUEST,
             ErrorCode::NotFound => StatusCode::NOT_FOUND,
+            ErrorCode::AlreadyExists => StatusCode::CONFLICT,
             ErrorCode::FailedPrecondition => StatusCode::CONFLICT,
             ErrorCode::Unavailable => StatusCode::SERVICE_UNAVAILABLE,
             ErrorCode::ResourceExhausted => StatusCode::SERVICE_UNAVAILABLE,
@@ -155,6 +173,10 @@ impl ServiceError {
             ServiceError::TooFewPairs { .. } => ErrorCode::FailedPrecondition,
             ServiceError::ContainerOutOfView { .. } => ErrorCode::NotFound,
             ServiceError::UnknownExample { .. } => ErrorCode::NotFound,
+            ServiceError::UnknownContainer { .. } => ErrorCode::NotFound,
+            ServiceError::ContainerNotSeen { .. } => ErrorCode::NotFound,
+            ServiceError::ContainerExists { .. } => ErrorCode::AlreadyExists,
+            ServiceError::ContainerReadOnly { .. } => ErrorCode::FailedPrecondition,
             ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
             ServiceError::Unauthenticated => ErrorCode::Unauthenticated,
@@ -226,6 +248,9 @@ impl ServiceError {
                 Self::invalid(field, error.to_string())
             }
             VisionError::UnsupportedImage { reason } => Self::invalid(field_prefix, reason),
+            error @ VisionError::TooFewModelFeatures { .. } => {
+                Self::invalid(field_prefix, error.to_string())
+            }
             VisionError::OpenCv(error) => Self::Internal(format!("opencv: {error}")),
         }
     }
@@ -282,6 +307,7 @@ mod tests {
         let classes = [
             (ErrorCode::InvalidArgument, 400),
             (ErrorCode::NotFound, 404),
+            (ErrorCode::AlreadyExists, 409),
             (ErrorCode::FailedPrecondition, 409),
             (ErrorCode::Unavailable, 503),
             (ErrorCode::ResourceExhausted, 503),

@@ -4,14 +4,19 @@
 //! Layout: `config` (typed, layered settings), `camera` (actors and drivers), `cpu` (the
 //! bounded pool all CPU work runs on), `frames`/`camera_ops`/`simulation` (operations shared
 //! by both protocols), `segmentation`/`tracking`/`teaching` (the vision operations),
-//! `store` (the SQLite database) and `object_classes` (the recogniser's references), `convert` (the only proto <-> domain conversions), `error` (the one
+//! `containers`/`container_ops`/`centering` (the World Model's containers, their detection and
+//! the pan-tilt feedback), `store` (the SQLite database) and `object_classes` (the recogniser's
+//! references), `convert` (the only proto <-> domain conversions), `error` (the one
 //! error-to-status table), `gate` (auth, load shedding, metrics), `grpc` and `http` (adapters).
 
 mod calibrating;
 pub mod calibration_source;
 pub mod camera;
 mod camera_ops;
+mod centering;
 pub mod config;
+mod container_ops;
+mod containers;
 mod convert;
 pub mod cpu;
 pub mod error;

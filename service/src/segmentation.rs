@@ -280,17 +280,21 @@ pub async fn define_roi(
             ));
         }
     };
-    match (&request.click, &request.container) {
-        (Some(_), Some(_)) => Err(ServiceError::invalid(
-            "container",
-            "give either click or container, not both",
-        )),
-        (None, None) => Err(ServiceError::invalid(
+    let name = Some(request.container_name.as_str()).filter(|name| !name.is_empty());
+    match (&request.click, &request.container, name) {
+        (Some(click), None, None) => roi_from_click(state, request, *click, margin).await,
+        (None, Some(container), None) => roi_from_container(state, request, container, margin),
+        (None, None, Some(name)) => {
+            crate::container_ops::roi_from_container_name(state, request, name, margin).await
+        }
+        (None, None, None) => Err(ServiceError::invalid(
             "click",
-            "is required: {x, y} in image pixels (or give a container box)",
+            "is required: {x, y} in image pixels (or give a container box or a container_name)",
         )),
-        (Some(click), None) => roi_from_click(state, request, *click, margin).await,
-        (None, Some(container)) => roi_from_container(state, request, container, margin),
+        _ => Err(ServiceError::invalid(
+            "container_name",
+            "give exactly one of click, container and container_name",
+        )),
     }
 }
 
@@ -339,7 +343,7 @@ fn roi_from_container(
     container: &pb::ContainerBox,
     margin: i32,
 ) -> Result<pb::DefineRoiResponse, ServiceError> {
-    let pose = convert::box_pose(container)?;
+    let pose = convert::box_pose(container, "container")?;
     let camera_ref = match request
         .source
         .as_ref()

@@ -14,6 +14,7 @@ use tracing::info;
 
 use crate::camera::{CameraRegistry, DriverFactory};
 use crate::config::{CameraConfig, Config};
+use crate::containers::Containers;
 use crate::cpu::CpuPool;
 use crate::gate::{Gate, GrpcGateLayer};
 use crate::metrics::Metrics;
@@ -82,7 +83,8 @@ pub async fn serve_with_drivers(
     let metrics = Metrics::new().context("cannot register metrics")?;
     let token = config.auth_token()?;
     let data_dir = config.storage.data_dir.clone();
-    let (store, classes) = tokio::task::spawn_blocking(move || {
+    let world_config = config.clone();
+    let (store, classes, containers) = tokio::task::spawn_blocking(move || {
         let references = rovis_vision::segment::synthetic_references()
             .map_err(|error| anyhow::anyhow!("cannot build the shape references: {error}"))?;
         let store = Arc::new(Store::open(&data_dir)?);
@@ -92,10 +94,12 @@ pub async fn serve_with_drivers(
             rovis_vision::segment::DEFAULT_NOISE_DISTANCE,
             store.clone(),
         )?;
-        Ok::<_, anyhow::Error>((store, classes))
+        let containers = Containers::load(&world_config, store.clone())
+            .map_err(|error| anyhow::anyhow!("cannot load the containers: {error}"))?;
+        Ok::<_, anyhow::Error>((store, classes, containers))
     })
     .await
-    .context("loading the object classes")??;
+    .context("loading the World Model")??;
     let cameras = match drivers {
         Some(drivers) => CameraRegistry::start_with_drivers(drivers, &metrics),
         None => CameraRegistry::start(&config.cameras, &metrics),
@@ -117,6 +121,7 @@ pub async fn serve_with_drivers(
         metrics,
         gate: gate.clone(),
         classes,
+        containers,
         store,
         shutting_down: shutting_down.clone(),
         config,

@@ -24,6 +24,8 @@ pub struct AppState {
     pub gate: Arc<Gate>,
     /// Shape classes known to the recogniser: built-in references and taught examples.
     pub classes: ObjectClasses,
+    /// Containers of the World Model, with their models' features.
+    pub containers: crate::containers::Containers,
     /// The database of what users create.
     pub store: Arc<crate::store::Store>,
     /// Turns true when the server starts shutting down; long-lived streams end on it.

@@ -26,7 +26,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (fridge_label()?, camera.render(1)?.left)
         }
     };
-    let output = arguments.get(2).cloned().unwrap_or_else(|| "marker.png".into());
+    let output = arguments
+        .get(2)
+        .cloned()
+        .unwrap_or_else(|| "marker.png".into());
     let model = MarkerModel::new(&model)?;
     println!("model: {} features", model.feature_count());
     let started = std::time::Instant::now();

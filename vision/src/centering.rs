@@ -129,11 +129,7 @@ pub fn search_pattern(
             .map(|index| min + (max - min) * index as f64 / intervals as f64)
             .collect()
     };
-    let pans = axis(
-        limits.min_pan_deg,
-        limits.max_pan_deg,
-        field_of_view_deg.0,
-    );
+    let pans = axis(limits.min_pan_deg, limits.max_pan_deg, field_of_view_deg.0);
     let tilts = axis(
         limits.min_tilt_deg,
         limits.max_tilt_deg,
@@ -149,9 +145,8 @@ pub fn search_pattern(
         })
         .filter(|pose| !same_pose(*pose, start))
         .collect();
-    let distance = |pose: &PanTilt| {
-        (pose.pan_deg - start.pan_deg).hypot(pose.tilt_deg - start.tilt_deg)
-    };
+    let distance =
+        |pose: &PanTilt| (pose.pan_deg - start.pan_deg).hypot(pose.tilt_deg - start.tilt_deg);
     poses.sort_by(|a, b| distance(a).total_cmp(&distance(b)));
     poses
 }

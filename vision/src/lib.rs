@@ -34,7 +34,7 @@ pub(crate) mod test_images {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../shared/data/opencv-samples")
             .join(name);
-        let image = opencv::imgcodecs::imread(&path.to_string_lossy().into_owned(), flags)
+        let image = opencv::imgcodecs::imread(&*path.to_string_lossy(), flags)
             .unwrap_or_else(|error| panic!("{}: {error}", path.display()));
         assert!(!image.empty(), "{} is missing", path.display());
         image

@@ -82,21 +82,53 @@ pub fn draw_container(image: &Mat, found: &ContainerOverlay<'_>) -> Result<Mat, 
         )
     };
     for point in found.inliers {
-        imgproc::circle(&mut canvas, fixed(point), 2 * 16, POINT, 1, imgproc::LINE_AA, 4)?;
+        imgproc::circle(
+            &mut canvas,
+            fixed(point),
+            2 * 16,
+            POINT,
+            1,
+            imgproc::LINE_AA,
+            4,
+        )?;
     }
     if let Some(corners) = found.box_corners {
         for (from, to) in crate::container_box::EDGES {
             if let (Some(from), Some(to)) = (&corners[from], &corners[to]) {
-                imgproc::line(&mut canvas, fixed(from), fixed(to), BOX, 2, imgproc::LINE_AA, 4)?;
+                imgproc::line(
+                    &mut canvas,
+                    fixed(from),
+                    fixed(to),
+                    BOX,
+                    2,
+                    imgproc::LINE_AA,
+                    4,
+                )?;
             }
         }
     }
     for index in 0..4 {
         let (from, to) = (&found.marker[index], &found.marker[(index + 1) % 4]);
-        imgproc::line(&mut canvas, fixed(from), fixed(to), MARKER, 2, imgproc::LINE_AA, 4)?;
+        imgproc::line(
+            &mut canvas,
+            fixed(from),
+            fixed(to),
+            MARKER,
+            2,
+            imgproc::LINE_AA,
+            4,
+        )?;
     }
-    let top = found.marker.iter().map(|point| point.y).fold(f64::MAX, f64::min);
-    let left = found.marker.iter().map(|point| point.x).fold(f64::MAX, f64::min);
+    let top = found
+        .marker
+        .iter()
+        .map(|point| point.y)
+        .fold(f64::MAX, f64::min);
+    let left = found
+        .marker
+        .iter()
+        .map(|point| point.x)
+        .fold(f64::MAX, f64::min);
     imgproc::put_text(
         &mut canvas,
         &found.label,

@@ -60,6 +60,9 @@ pub enum ControlError {
 #[derive(Debug, Clone)]
 pub struct SceneTruth {
     pub objects: Vec<GroundTruthObject>,
+    pub containers: Vec<rovis_vision::sim::ContainerTruth>,
+    /// The left eye's model, to project the containers' boxes with.
+    pub left_eye: rovis_vision::camera_model::PinholeIntrinsics,
     pub pan_tilt: PanTilt,
     pub illumination: Illumination,
 }

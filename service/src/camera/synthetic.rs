@@ -95,6 +95,8 @@ impl CameraDriver for SyntheticDriver {
     fn scene_truth(&self) -> Result<SceneTruth, ControlError> {
         Ok(SceneTruth {
             objects: self.camera.ground_truth()?,
+            containers: self.camera.container_truth(),
+            left_eye: self.camera.calibration().left.clone(),
             pan_tilt: self.camera.pan_tilt(),
             illumination: self.camera.illumination(),
         })

@@ -1,6 +1,7 @@
 //! gRPC adapters: translate protobuf requests, call the service, translate back.
 
 mod camera;
+mod container;
 
 pub use camera::CameraGrpc as CameraGrpcService;
 mod simulation;
@@ -16,7 +17,7 @@ use tonic::service::Routes;
 use crate::error::ServiceError;
 use crate::state::AppState;
 
-/// Every gRPC service rovisd serves: CameraService, SimulationService (when debug endpoints
+/// Every gRPC service rovisd serves: CameraService, VisionService, ContainerService, SimulationService (when debug endpoints
 /// are on), grpc.health.v1, and reflection (v1 and v1alpha, for grpcurl and grpcio tools).
 pub fn routes(
     state: Arc<AppState>,
@@ -44,12 +45,18 @@ pub fn routes(
         pb::vision_service_server::VisionServiceServer::new(vision::VisionGrpc::new(state.clone()))
             .max_decoding_message_size(limit)
             .max_encoding_message_size(limit);
+    let containers = pb::container_service_server::ContainerServiceServer::new(
+        container::ContainerGrpc::new(state.clone()),
+    )
+    .max_decoding_message_size(limit)
+    .max_encoding_message_size(limit);
     let mut builder = Routes::builder();
     builder
         .add_service(health_service)
         .add_service(reflection_v1)
         .add_service(reflection_v1alpha)
         .add_service(camera)
+        .add_service(containers)
         .add_service(vision);
     if state.config.server.debug_endpoints {
         let simulation = pb::simulation_service_server::SimulationServiceServer::new(

@@ -3,6 +3,7 @@
 //! gRPC users see the same names; errors use the same table as gRPC.
 
 mod cameras;
+mod containers;
 mod examples;
 mod extract;
 mod operations;
@@ -46,7 +47,20 @@ pub fn router(state: Arc<AppState>) -> Router {
             "/v1/object-examples",
             get(examples::list).post(examples::teach),
         )
-        .route("/v1/object-examples/{id}", delete(examples::forget));
+        .route("/v1/object-examples/{id}", delete(examples::forget))
+        .route(
+            "/v1/containers",
+            get(containers::list).post(containers::create),
+        )
+        .route(
+            "/v1/containers/{name}",
+            get(containers::one).delete(containers::delete),
+        )
+        .route(
+            "/v1/containers/{name}/model.png",
+            get(containers::model_png),
+        )
+        .route("/v1/containers/{name}/detect", post(containers::detect));
     if state.config.server.debug_endpoints {
         router = router
             .route("/v1/debug/segment.svg", get(operations::segment_svg))

@@ -1,11 +1,12 @@
 //! The embedded SQLite database for what users create (taught object examples, camera
-//! calibrations; templates and containers later). One file, `rovis.sqlite`, in the configured data directory, in WAL mode so
+//! calibrations, containers; templates later). One file, `rovis.sqlite`, in the configured data directory, in WAL mode so
 //! that a crash mid-write leaves the last committed state; every write is one transaction.
 //!
 //! The connection is blocking: async callers go through [`Store::run`], which moves the work
 //! to tokio's blocking pool.
 
 pub mod calibrations;
+pub mod containers;
 pub mod examples;
 
 use std::path::{Path, PathBuf};
@@ -60,6 +61,17 @@ const MIGRATIONS: &[&str] = &[
         intrinsics_yml TEXT NOT NULL,
         extrinsics_yml TEXT NOT NULL,
         rms_px REAL NOT NULL,
+        created_at_ms INTEGER NOT NULL
+    );",
+    "CREATE TABLE container (
+        name TEXT PRIMARY KEY,
+        description TEXT NOT NULL,
+        model_png BLOB NOT NULL,
+        marker_width_m REAL NOT NULL,
+        marker_height_m REAL NOT NULL,
+        box_cx REAL NOT NULL, box_cy REAL NOT NULL, box_cz REAL NOT NULL,
+        box_rx REAL NOT NULL, box_ry REAL NOT NULL, box_rz REAL NOT NULL,
+        box_sx REAL NOT NULL, box_sy REAL NOT NULL, box_sz REAL NOT NULL,
         created_at_ms INTEGER NOT NULL
     );",
 ];

@@ -63,6 +63,9 @@ pub enum Rejection {
     Degenerate(String),
 }
 
+/// Point pairs (model pixel, frame pixel).
+pub type Correspondences = Vec<(Point2<f64>, Point2<f64>)>;
+
 /// A marker found in a frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {
@@ -76,12 +79,12 @@ pub struct Detection {
     /// Matches that passed the ratio test and the cross-check.
     pub matches: usize,
     /// The RANSAC inliers as (model pixel, frame pixel).
-    pub inliers: Vec<(Point2<f64>, Point2<f64>)>,
+    pub inliers: Correspondences,
     /// RMS distance of the inliers from the homography's prediction, frame pixels.
     pub homography_rms_px: f64,
     /// Correspondences (model pixel, frame pixel) from the correlation refinement
     /// ([`super::refine`]), which also refitted `homography`; empty when it could not run.
-    pub refined: Vec<(Point2<f64>, Point2<f64>)>,
+    pub refined: Correspondences,
 }
 
 impl MarkerModel {
@@ -197,7 +200,7 @@ impl MarkerModel {
         } else {
             homography
         };
-        let inliers: Vec<(Point2<f64>, Point2<f64>)> = mask
+        let inliers: Correspondences = mask
             .data_bytes()?
             .iter()
             .zip(&pairs)
@@ -253,7 +256,9 @@ impl MarkerModel {
     /// The model's grey image blurred to the resolution it has in the frame, so that warping it
     /// down to frame scale does not alias.
     fn blurred_for(&self, corners: &[Point2<f64>; 4]) -> Result<Mat, VisionError> {
-        let frame_width = (corners[1] - corners[0]).norm().max((corners[2] - corners[3]).norm());
+        let frame_width = (corners[1] - corners[0])
+            .norm()
+            .max((corners[2] - corners[3]).norm());
         let scale = f64::from(self.width) / frame_width.max(1.0);
         if scale <= 1.0 {
             return Ok(self.grey.clone());

@@ -13,7 +13,7 @@ use opencv::core::{BORDER_CONSTANT, Mat, Point, Point2f, Rect, Scalar, Size, Vec
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::marker::apply;
+use super::marker::{Correspondences, apply};
 use crate::VisionError;
 
 /// Grid of patch centres over the model's interior.
@@ -36,7 +36,7 @@ pub(crate) fn refine(
     model_grey: &Mat,
     frame_grey: &Mat,
     homography: &Matrix3<f64>,
-) -> Result<Option<(Matrix3<f64>, Vec<(Point2<f64>, Point2<f64>)>)>, VisionError> {
+) -> Result<Option<(Matrix3<f64>, Correspondences)>, VisionError> {
     let (width, height) = (f64::from(model_grey.cols()), f64::from(model_grey.rows()));
     let grid: Vec<Point2<f64>> = (0..GRID_ROWS)
         .flat_map(|row| {
@@ -159,9 +159,8 @@ fn locate(
     {
         return Ok(None);
     }
-    let score = |x: i32, y: i32| -> Result<f64, VisionError> {
-        Ok(f64::from(*scores.at_2d::<f32>(y, x)?))
-    };
+    let score =
+        |x: i32, y: i32| -> Result<f64, VisionError> { Ok(f64::from(*scores.at_2d::<f32>(y, x)?)) };
     // A parabola through the peak and its neighbours, per axis.
     let vertex = |before: f64, peak: f64, after: f64| {
         let curvature = before - 2.0 * peak + after;

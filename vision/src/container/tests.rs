@@ -14,8 +14,12 @@ use crate::test_images::opencv_sample;
 
 /// Where box.png lies in box_in_scene.png: the four corners of the book cover, checked by eye
 /// on an overlay of the detection (top-left, top-right, bottom-right, bottom-left).
-const BOX_CORNERS_IN_SCENE: [(f64, f64); 4] =
-    [(119.0, 161.0), (284.0, 175.0), (268.0, 298.0), (89.0, 272.0)];
+const BOX_CORNERS_IN_SCENE: [(f64, f64); 4] = [
+    (119.0, 161.0),
+    (284.0, 175.0),
+    (268.0, 298.0),
+    (89.0, 272.0),
+];
 
 #[test]
 fn the_box_is_found_in_the_cluttered_scene_where_it_lies() {
@@ -26,7 +30,10 @@ fn the_box_is_found_in_the_cluttered_scene_where_it_lies() {
     assert!(found.homography_rms_px < 1.5, "{}", found.homography_rms_px);
     for (corner, (x, y)) in found.corners.iter().zip(BOX_CORNERS_IN_SCENE) {
         let off = (corner - Point2::new(x, y)).norm();
-        assert!(off < 4.0, "corner {corner:?} is {off:.1} px from ({x}, {y})");
+        assert!(
+            off < 4.0,
+            "corner {corner:?} is {off:.1} px from ({x}, {y})"
+        );
     }
     // Also when only a region around the box is searched; a region without it finds nothing.
     let near = model
@@ -94,7 +101,10 @@ fn homographies_no_view_of_a_plane_produces_are_refused() {
     assert!(check_homography(&view, &corners).is_ok());
     // A mirror image (x flipped).
     let mirror = Matrix3::new(-1.0, 0.0, 300.0, 0.0, 1.0, 10.0, 0.0, 0.0, 1.0);
-    assert_eq!(check_homography(&mirror, &corners), Err(Rejection::Mirrored));
+    assert_eq!(
+        check_homography(&mirror, &corners),
+        Err(Rejection::Mirrored)
+    );
     // A corner beyond the horizon.
     let horizon = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -0.01, 0.0, 1.0);
     assert!(matches!(
@@ -144,7 +154,10 @@ fn the_fridge_label_pose_and_box_match_the_ground_truth() {
         }
         let measured = geometry.marker_pose(&model, &found, eye).unwrap();
         let position_error = (measured.translation - truth.marker.translation).norm();
-        let angle_error = measured.rotation.angle_to(&truth.marker.rotation).to_degrees();
+        let angle_error = measured
+            .rotation
+            .angle_to(&truth.marker.rotation)
+            .to_degrees();
         assert!(
             position_error < 0.006,
             "{context}: marker {position_error:.4} m off"
@@ -164,7 +177,10 @@ fn the_fridge_label_pose_and_box_match_the_ground_truth() {
         {
             let off = (corner.unwrap() - true_corner.unwrap()).norm();
             let allowed = if index < 4 { 12.0 } else { 1.0 };
-            assert!(off < allowed, "{context}: box corner {index} {off:.1} px off");
+            assert!(
+                off < allowed,
+                "{context}: box corner {index} {off:.1} px off"
+            );
         }
         let (roi, true_roi) = (estimated.roi.unwrap(), expected.roi.unwrap());
         let sides = |rect: Rect| [rect.x, rect.y, rect.x + rect.width, rect.y + rect.height];

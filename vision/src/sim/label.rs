@@ -75,8 +75,7 @@ pub fn fridge_label() -> Result<Mat, VisionError> {
                         centre.y + random.random_range(-size..=size),
                     )
                 };
-                let triangle: Vector<Point> =
-                    (0..3).map(|_| corner(&mut random)).collect();
+                let triangle: Vector<Point> = (0..3).map(|_| corner(&mut random)).collect();
                 imgproc::fill_convex_poly(&mut label, &triangle, colour, imgproc::LINE_AA, 0)?;
             }
         }

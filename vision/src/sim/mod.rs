@@ -490,9 +490,11 @@ impl SyntheticStereoCamera {
                 let [top_left, top_right, _, bottom_left] = marker.corners;
                 let x_axis = (top_right - top_left).normalize();
                 let y_axis = (bottom_left - top_left).normalize();
-                let in_head = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(
-                    &[x_axis, y_axis, x_axis.cross(&y_axis)],
-                ));
+                let in_head = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[
+                    x_axis,
+                    y_axis,
+                    x_axis.cross(&y_axis),
+                ]));
                 let centre = marker.corners.iter().sum::<Vector3<f64>>() / 4.0;
                 let pose = MarkerPose {
                     rotation: Rotation3::from_matrix_unchecked(left_pose.rotation) * in_head,

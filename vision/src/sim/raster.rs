@@ -3,11 +3,10 @@
 
 use nalgebra::{Matrix3, Vector3};
 use opencv::core::{
-    BORDER_CONSTANT, CV_8UC1, CV_32FC3, DECOMP_LU, Mat, Point, Point2f, Rect, Scalar, Size,
-    Vector,
+    BORDER_CONSTANT, CV_8UC1, CV_32FC3, DECOMP_LU, Mat, Point, Point2f, Rect, Scalar, Size, Vector,
 };
-use opencv::prelude::*;
 use opencv::imgproc;
+use opencv::prelude::*;
 
 use super::Reflectance;
 use super::scene::{Primitive, Scene};
@@ -229,9 +228,8 @@ impl Rasteriser<'_> {
         if quad.width <= 0 || quad.height <= 0 {
             return Ok(());
         }
-        let shifted = projected.map(|point| {
-            Point2f::new(point.x - quad.x as f32, point.y - quad.y as f32)
-        });
+        let shifted =
+            projected.map(|point| Point2f::new(point.x - quad.x as f32, point.y - quad.y as f32));
         let homography = imgproc::get_perspective_transform_slice(source, shifted, DECOMP_LU)?;
         let mut shaded = Mat::default();
         image.convert_to(&mut shaded, CV_32FC3, face_shade(normal), 0.0)?;
@@ -249,7 +247,8 @@ impl Rasteriser<'_> {
         let outline: Vector<Point> = shifted
             .iter()
             .map(|point| {
-                let fixed = |value: f32| (f64::from(value) * f64::from(1 << SUBPIXEL_BITS)).round() as i32;
+                let fixed =
+                    |value: f32| (f64::from(value) * f64::from(1 << SUBPIXEL_BITS)).round() as i32;
                 Point::new(fixed(point.x), fixed(point.y))
             })
             .collect();

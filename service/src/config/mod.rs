@@ -2,6 +2,10 @@
 //! then `ROVIS_SECTION__KEY` environment variables, then command-line flags. Unknown keys are
 //! rejected and every value is validated at load, with messages that name the key.
 
+mod containers;
+
+pub use containers::ContainerConfig;
+
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -24,6 +28,8 @@ pub struct Config {
     pub storage: StorageConfig,
     /// With no config file, one synthetic stereo camera named `bumblebee`.
     pub cameras: Vec<CameraConfig>,
+    /// Containers of the World Model besides those created through the API.
+    pub containers: Vec<ContainerConfig>,
 }
 
 impl Default for Config {
@@ -35,6 +41,7 @@ impl Default for Config {
             log: LogConfig::default(),
             storage: StorageConfig::default(),
             cameras: vec![CameraConfig::synthetic("bumblebee")],
+            containers: Vec::new(),
         }
     }
 }
@@ -283,6 +290,15 @@ pub enum ConfigError {
     Invalid { key: String, reason: String },
 }
 
+/// Names users give (camera ids, containers): 1..64 lowercase letters, digits, '-' and '_', so
+/// they are safe in URLs, file names and logs.
+pub fn is_safe_name(name: &str) -> bool {
+    (1..=64).contains(&name.len())
+        && name
+            .chars()
+            .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_')
+}
+
 fn invalid(key: impl Into<String>, reason: impl Into<String>) -> ConfigError {
     ConfigError::Invalid {
         key: key.into(),
@@ -426,16 +442,11 @@ impl Config {
         let mut seen = std::collections::BTreeSet::new();
         for (index, camera) in self.cameras.iter().enumerate() {
             let key = |field: &str| format!("cameras[{index}].{field}");
-            if camera.id.is_empty()
-                || !camera
-                    .id
-                    .chars()
-                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_')
-            {
+            if !is_safe_name(&camera.id) {
                 return Err(invalid(
                     key("id"),
                     format!(
-                        "'{}' must be lowercase letters, digits, '-' or '_'",
+                        "'{}' must be 1..64 lowercase letters, digits, '-' or '_'",
                         camera.id
                     ),
                 ));
@@ -513,6 +524,16 @@ impl Config {
             if let Some(path) = &camera.calibration {
                 crate::calibration_source::load(path)
                     .map_err(|reason| invalid(key("calibration"), reason))?;
+            }
+        }
+        let mut names = std::collections::BTreeSet::new();
+        for (index, container) in self.containers.iter().enumerate() {
+            container.validate(index)?;
+            if !names.insert(container.name.as_str()) {
+                return Err(invalid(
+                    format!("containers[{index}].name"),
+                    format!("'{}' is used by two containers", container.name),
+                ));
             }
         }
         Ok(())

@@ -1,0 +1,385 @@
+//! ContainerService's unary calls, shared by the gRPC and HTTP handlers, and the one detection
+//! path (`locate`) that DetectContainer, DefineRoi and CenterContainer all use.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use opencv::core::{Mat, Rect};
+use opencv::prelude::*;
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::camera_model::PinholeIntrinsics;
+use rovis_vision::container::{Detection, MarkerPose, Rejection};
+use rovis_vision::container_box::{BoxPose, ProjectedBox, project_box};
+use rovis_vision::encoding::ImageFormat;
+use rovis_vision::overlay::{ContainerOverlay, draw_container};
+
+use crate::camera::Eye;
+use crate::containers::{ContainerEntry, Origin};
+use crate::convert;
+use crate::error::ServiceError;
+use crate::frames::image_message;
+use crate::sources::{self, SourceImage};
+use crate::state::AppState;
+
+/// Longest description kept, in characters.
+const MAX_DESCRIPTION_CHARS: usize = 200;
+
+/// A container found in one image, posed when the eye was calibrated.
+#[derive(Debug)]
+pub struct Located {
+    pub detection: Detection,
+    pub posed: Option<Posed>,
+}
+
+#[derive(Debug)]
+pub struct Posed {
+    pub marker: MarkerPose,
+    /// The container's box in the eye's optical frame.
+    pub box_pose: BoxPose,
+    pub projected: ProjectedBox,
+}
+
+/// Detects `entry` in `image` (inside `region` when given) and, with the eye's calibration,
+/// measures its pose and projects its box. CPU work: call it on the pool.
+pub fn locate(
+    entry: &ContainerEntry,
+    image: &Mat,
+    region: Option<Rect>,
+    intrinsics: Option<&PinholeIntrinsics>,
+) -> Result<Result<Located, Rejection>, ServiceError> {
+    let vision_error = |error| ServiceError::from_vision(error, "search_region");
+    let detection = match entry.model.detect(image, region).map_err(vision_error)? {
+        Ok(detection) => detection,
+        Err(rejection) => return Ok(Err(rejection)),
+    };
+    let posed = match intrinsics {
+        None => None,
+        Some(intrinsics) => {
+            let marker = entry
+                .geometry
+                .marker_pose(&entry.model, &detection, intrinsics)
+                .map_err(vision_error)?;
+            let box_pose = entry.geometry.box_in_eye(&marker);
+            let projected = project_box(intrinsics, &box_pose).map_err(vision_error)?;
+            Some(Posed {
+                marker,
+                box_pose,
+                projected,
+            })
+        }
+    };
+    Ok(Ok(Located { detection, posed }))
+}
+
+/// The eye's model from a camera's calibration (the right eye's needs a stereo calibration).
+pub fn eye_intrinsics(
+    calibration: &rovis_vision::camera_model::CameraCalibration,
+    eye: Eye,
+) -> &PinholeIntrinsics {
+    match (eye, &calibration.stereo) {
+        (Eye::Right, Some(stereo)) => &stereo.right,
+        _ => &calibration.left,
+    }
+}
+
+/// The calibration of a camera source's eye, or why there is none: uploads have no camera and
+/// a camera may be uncalibrated.
+fn source_intrinsics(
+    state: &AppState,
+    request_source: Option<&pb::FrameSource>,
+    source: &SourceImage,
+) -> Result<PinholeIntrinsics, String> {
+    let (Some(pb::frame_source::Source::Camera(camera_ref)), SourceImage::Camera { eye, .. }) = (
+        request_source.and_then(|source| source.source.as_ref()),
+        source,
+    ) else {
+        return Err("an uploaded image has no calibration: marker outline only".into());
+    };
+    let camera = state
+        .cameras
+        .get(&camera_ref.camera_id)
+        .map_err(|error| error.to_string())?;
+    match camera.description().calibration {
+        Some(calibration) => Ok(eye_intrinsics(&calibration, *eye).clone()),
+        None => Err(format!(
+            "camera '{}' has no calibration: marker outline only (calibrate it for pose and box)",
+            camera.id()
+        )),
+    }
+}
+
+pub async fn create(
+    state: &AppState,
+    request: &pb::CreateContainerRequest,
+) -> Result<pb::CreateContainerResponse, ServiceError> {
+    if !crate::config::is_safe_name(&request.name) {
+        return Err(ServiceError::invalid(
+            "name",
+            format!(
+                "'{}' must be 1..64 lowercase letters, digits, '-' or '_'",
+                request.name
+            ),
+        ));
+    }
+    if request.description.chars().count() > MAX_DESCRIPTION_CHARS {
+        return Err(ServiceError::invalid(
+            "description",
+            format!("is longer than {MAX_DESCRIPTION_CHARS} characters"),
+        ));
+    }
+    let box_in_marker = convert::box_pose(
+        request.r#box.as_ref().ok_or_else(|| {
+            ServiceError::invalid(
+                "box",
+                "is required: {centerM, sizeM[, rotation]} in the marker's frame",
+            )
+        })?,
+        "box",
+    )?;
+    let geometry = rovis_vision::container::ContainerGeometry {
+        marker_width_m: request.marker_width_m,
+        marker_height_m: request.marker_height_m,
+        box_in_marker,
+    }
+    .validated()
+    .map_err(|error| ServiceError::from_vision(error, ""))?;
+    // Refused before a frame is waited for.
+    if state.containers.get(&request.name).is_ok() {
+        return Err(ServiceError::ContainerExists {
+            name: request.name.clone(),
+        });
+    }
+    let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
+    let region = request.region.map(convert::rect_from);
+    let (name, description) = (request.name.clone(), request.description.clone());
+    let entry = state
+        .cpu
+        .run(move || {
+            let image = source.mat()?;
+            let model = match region {
+                Some(region) => {
+                    rovis_vision::segment::check_roi(region, image.cols(), image.rows())
+                        .map_err(|error| ServiceError::invalid("region", error.to_string()))?;
+                    Mat::roi(image, region)
+                        .and_then(|view| view.try_clone())
+                        .map_err(|error| ServiceError::Internal(error.to_string()))?
+                }
+                None => image
+                    .try_clone()
+                    .map_err(|error| ServiceError::Internal(error.to_string()))?,
+            };
+            ContainerEntry::new(name, description, Origin::Stored, geometry, &model, 0)
+                .map_err(|error| ServiceError::from_vision(error, "source"))
+        })
+        .await??;
+    let entry = state.containers.add(entry).await?;
+    tracing::info!(
+        container = %entry.name,
+        features = entry.model.feature_count(),
+        "container created"
+    );
+    Ok(pb::CreateContainerResponse {
+        container: Some(entry.message()),
+    })
+}
+
+pub fn list(state: &AppState) -> pb::ListContainersResponse {
+    pb::ListContainersResponse {
+        containers: state
+            .containers
+            .all()
+            .iter()
+            .map(|entry| entry.message())
+            .collect(),
+    }
+}
+
+pub fn get(state: &AppState, name: &str) -> Result<pb::GetContainerResponse, ServiceError> {
+    let entry = state.containers.get(name)?;
+    Ok(pb::GetContainerResponse {
+        container: Some(entry.message()),
+        model: Some(pb::Image {
+            encoding: pb::ImageEncoding::Png as i32,
+            width: entry.model.width(),
+            height: entry.model.height(),
+            data: entry.model_png.clone(),
+        }),
+    })
+}
+
+pub async fn delete(
+    state: &AppState,
+    name: &str,
+) -> Result<pb::DeleteContainerResponse, ServiceError> {
+    let removed = state.containers.remove(name).await?;
+    tracing::info!(container = %removed.name, "container deleted");
+    Ok(pb::DeleteContainerResponse {
+        deleted: Some(removed.message()),
+    })
+}
+
+pub async fn detect(
+    state: &AppState,
+    request: &pb::DetectContainerRequest,
+) -> Result<pb::DetectContainerResponse, ServiceError> {
+    let entry = state.containers.get(&request.container)?;
+    let region = request.search_region.map(convert::rect_from);
+    let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
+    let intrinsics = source_intrinsics(state, request.source.as_ref(), &source);
+    let return_overlay = request.return_overlay;
+    let job_source = source.clone();
+    let mut response = state
+        .cpu
+        .run(move || {
+            let started = Instant::now();
+            let image = job_source.mat()?;
+            let located = locate(&entry, image, region, intrinsics.as_ref().ok())?;
+            let mut response = pb::DetectContainerResponse {
+                image_width: image.cols() as u32,
+                image_height: image.rows() as u32,
+                ..Default::default()
+            };
+            match located {
+                Err(rejection) => response.reason = rejection.to_string(),
+                Ok(located) => {
+                    response.found = true;
+                    describe(&entry.name, &located, &mut response);
+                    if let Err(note) = &intrinsics {
+                        response.pose_note = note.clone();
+                    }
+                    if return_overlay {
+                        response.overlay = Some(overlay(image, &entry.name, &located)?);
+                    }
+                }
+            }
+            response.processing_ms = started.elapsed().as_secs_f64() * 1e3;
+            Ok::<_, ServiceError>(response)
+        })
+        .await??;
+    response.frame_sequence = source.frame().map_or(0, |frame| frame.sequence);
+    Ok(response)
+}
+
+/// DefineRoi from a container of the World Model: detected in the source camera eye's newest
+/// frame, posed with its calibration, its box projected and bounded.
+pub async fn roi_from_container_name(
+    state: &AppState,
+    request: &pb::DefineRoiRequest,
+    name: &str,
+    margin: i32,
+) -> Result<pb::DefineRoiResponse, ServiceError> {
+    let entry = state.containers.get(name)?;
+    let camera_ref = match request
+        .source
+        .as_ref()
+        .and_then(|source| source.source.as_ref())
+    {
+        Some(pb::frame_source::Source::Camera(camera_ref)) => camera_ref,
+        _ => {
+            return Err(ServiceError::invalid(
+                "source",
+                "a container ROI needs a camera source {cameraId, eye}: the pose uses its calibration",
+            ));
+        }
+    };
+    let (camera, eye) = sources::camera_eye(state, camera_ref, "source.camera.eye")?;
+    let calibration = crate::camera_ops::calibration_of(camera)?;
+    let intrinsics = eye_intrinsics(&calibration, eye).clone();
+    let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
+    let job_source = source.clone();
+    let job_entry = entry.clone();
+    let job_intrinsics = intrinsics.clone();
+    let located = state
+        .cpu
+        .run(move || locate(&job_entry, job_source.mat()?, None, Some(&job_intrinsics)))
+        .await??
+        .map_err(|rejection| ServiceError::ContainerNotSeen {
+            container: entry.name.clone(),
+            camera: camera.id().to_owned(),
+            reason: rejection.to_string(),
+        })?;
+    let posed = located
+        .posed
+        .as_ref()
+        .ok_or_else(|| ServiceError::Internal("a calibrated detection has no pose".into()))?;
+    let roi = posed
+        .projected
+        .roi
+        .ok_or_else(|| ServiceError::ContainerOutOfView {
+            camera: camera.id().to_owned(),
+        })?;
+    let roi = rovis_vision::segment::expand_within(
+        roi,
+        margin,
+        intrinsics.width as i32,
+        intrinsics.height as i32,
+    );
+    Ok(pb::DefineRoiResponse {
+        roi: Some(convert::rect(roi)),
+        image_width: intrinsics.width,
+        image_height: intrinsics.height,
+        frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
+        box_corners: box_corners(&posed.projected),
+        clipped: posed.projected.clipped,
+        container_detection: Some(convert::container_detection(
+            &entry.name,
+            &located.detection,
+            Some((&posed.marker, &posed.box_pose)),
+        )),
+        ..Default::default()
+    })
+}
+
+fn describe(container: &str, located: &Located, response: &mut pb::DetectContainerResponse) {
+    response.detection = Some(convert::container_detection(
+        container,
+        &located.detection,
+        located
+            .posed
+            .as_ref()
+            .map(|posed| (&posed.marker, &posed.box_pose)),
+    ));
+    if let Some(posed) = &located.posed {
+        response.box_corners = box_corners(&posed.projected);
+        response.roi = posed.projected.roi.map(convert::rect);
+        response.clipped = posed.projected.clipped;
+    }
+}
+
+/// The projected corners, or none when one is behind the camera.
+pub fn box_corners(projected: &ProjectedBox) -> Vec<pb::Point2> {
+    projected
+        .corners
+        .iter()
+        .map(|corner| corner.as_ref().map(convert::point2))
+        .collect::<Option<Vec<_>>>()
+        .unwrap_or_default()
+}
+
+fn overlay(image: &Mat, container: &str, located: &Located) -> Result<pb::Image, ServiceError> {
+    let inliers: Vec<_> = located
+        .detection
+        .inliers
+        .iter()
+        .map(|(_, frame)| *frame)
+        .collect();
+    let label = match &located.posed {
+        Some(posed) => format!(
+            "{container}: {} inliers, {:.2} m away",
+            inliers.len(),
+            posed.marker.translation.norm()
+        ),
+        None => format!("{container}: {} inliers", inliers.len()),
+    };
+    let picture = draw_container(
+        image,
+        &ContainerOverlay {
+            marker: located.detection.corners,
+            inliers: &inliers,
+            box_corners: located.posed.as_ref().map(|posed| &posed.projected.corners),
+            label,
+        },
+    )
+    .map_err(|error| ServiceError::from_vision(error, ""))?;
+    image_message(&picture, ImageFormat::Png)
+}

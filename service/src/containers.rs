@@ -1,0 +1,270 @@
+//! The World Model's containers: the synthetic fridge (built in while a synthetic camera is
+//! configured), those of the config file's `[[containers]]`, and those created through the API
+//! (kept in the store). Each entry holds its model's SIFT features, computed once when it is
+//! loaded or created, so a detection costs only the frame's side.
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, RwLock};
+
+use opencv::core::Mat;
+use opencv::imgcodecs;
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::container::{ContainerGeometry, MarkerModel};
+use rovis_vision::encoding::{self, ImageFormat};
+
+use crate::config::Config;
+use crate::error::ServiceError;
+use crate::store::containers::StoredContainer;
+use crate::store::{self, Store};
+
+/// Where an entry comes from; only stored ones can be deleted through the API.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Origin {
+    BuiltIn,
+    Config,
+    Stored,
+}
+
+impl Origin {
+    pub fn describe(self) -> &'static str {
+        match self {
+            Origin::BuiltIn => "built into rovisd",
+            Origin::Config => "defined in the config file",
+            Origin::Stored => "stored",
+        }
+    }
+}
+
+/// A container ready for detection.
+#[derive(Debug)]
+pub struct ContainerEntry {
+    pub name: String,
+    pub description: String,
+    pub origin: Origin,
+    pub geometry: ContainerGeometry,
+    pub model: MarkerModel,
+    pub model_png: Vec<u8>,
+    pub created_at_ms: i64,
+}
+
+impl ContainerEntry {
+    /// Computes the model's features (CPU work: seconds for a very large model image).
+    pub fn new(
+        name: String,
+        description: String,
+        origin: Origin,
+        geometry: ContainerGeometry,
+        model_image: &Mat,
+        created_at_ms: i64,
+    ) -> Result<Self, rovis_vision::VisionError> {
+        let model = MarkerModel::new(model_image)?;
+        let model_png = encoding::encode(model_image, ImageFormat::Png)?;
+        Ok(Self {
+            name,
+            description,
+            origin,
+            geometry: geometry.validated()?,
+            model,
+            model_png,
+            created_at_ms,
+        })
+    }
+
+    /// The entry as the contract's message.
+    pub fn message(&self) -> pb::Container {
+        crate::convert::container(self)
+    }
+}
+
+#[derive(Debug)]
+pub struct Containers {
+    store: Arc<Store>,
+    entries: RwLock<BTreeMap<String, Arc<ContainerEntry>>>,
+    /// Orders concurrent creations and deletions (store write, then map update).
+    writes: tokio::sync::Mutex<()>,
+}
+
+impl Containers {
+    /// Loads every container (blocking; at startup). A configured model that cannot be read or
+    /// has too little texture stops the server with the key to fix; a stored one that no longer
+    /// decodes is skipped with an error in the log.
+    pub fn load(config: &Config, store: Arc<Store>) -> Result<Self, String> {
+        let mut entries = BTreeMap::new();
+        if config
+            .cameras
+            .iter()
+            .any(|camera| camera.synthetic.is_some())
+        {
+            let label = rovis_vision::sim::fridge_label().map_err(|error| error.to_string())?;
+            let fridge = ContainerEntry::new(
+                "fridge".into(),
+                "the FRIEND fridge of the synthetic cameras: a label on its back wall, the box its cavity".into(),
+                Origin::BuiltIn,
+                rovis_vision::sim::fridge_geometry(),
+                &label,
+                0,
+            )
+            .map_err(|error| error.to_string())?;
+            entries.insert(fridge.name.clone(), Arc::new(fridge));
+        }
+        for (index, container) in config.containers.iter().enumerate() {
+            let key = format!("containers[{index}].model");
+            let path = container.model.to_string_lossy().into_owned();
+            let image = imgcodecs::imread(&path, imgcodecs::IMREAD_COLOR)
+                .ok()
+                .filter(|image| !opencv::prelude::MatTraitConst::empty(image))
+                .ok_or_else(|| format!("{key}: {path} is not a readable PNG or JPEG image"))?;
+            let entry = ContainerEntry::new(
+                container.name.clone(),
+                container.description.clone(),
+                Origin::Config,
+                container.geometry(),
+                &image,
+                0,
+            )
+            .map_err(|error| format!("{key}: {error}"))?;
+            if entries.contains_key(&entry.name) {
+                return Err(format!(
+                    "containers[{index}].name: '{}' is built into rovisd; choose another name",
+                    entry.name
+                ));
+            }
+            entries.insert(entry.name.clone(), Arc::new(entry));
+        }
+        let stored = store
+            .with(|connection| store::containers::all(connection))
+            .map_err(|error| error.to_string())?;
+        for row in stored {
+            if entries.contains_key(&row.name) {
+                tracing::warn!(
+                    container = %row.name,
+                    "a stored container has the name of a configured one; the configured one wins"
+                );
+                continue;
+            }
+            match from_stored(&row) {
+                Ok(entry) => {
+                    entries.insert(entry.name.clone(), Arc::new(entry));
+                }
+                Err(error) => {
+                    tracing::error!(container = %row.name, %error, "stored container skipped");
+                }
+            }
+        }
+        Ok(Self {
+            store,
+            entries: RwLock::new(entries),
+            writes: tokio::sync::Mutex::new(()),
+        })
+    }
+
+    pub fn get(&self, name: &str) -> Result<Arc<ContainerEntry>, ServiceError> {
+        let entries = self.read();
+        entries
+            .get(name)
+            .cloned()
+            .ok_or_else(|| ServiceError::UnknownContainer {
+                name: name.to_owned(),
+                known: entries.keys().cloned().collect(),
+            })
+    }
+
+    pub fn all(&self) -> Vec<Arc<ContainerEntry>> {
+        self.read().values().cloned().collect()
+    }
+
+    /// Stores a new container and makes it available; ALREADY_EXISTS when the name is taken.
+    pub async fn add(&self, entry: ContainerEntry) -> Result<Arc<ContainerEntry>, ServiceError> {
+        let _write = self.writes.lock().await;
+        if self.read().contains_key(&entry.name) {
+            return Err(ServiceError::ContainerExists { name: entry.name });
+        }
+        let row = to_stored(&entry);
+        let stored = self
+            .store
+            .run(move |connection| store::containers::add(connection, &row))
+            .await
+            .map_err(ServiceError::from_store)?
+            .ok_or_else(|| ServiceError::ContainerExists {
+                name: entry.name.clone(),
+            })?;
+        let entry = Arc::new(ContainerEntry {
+            created_at_ms: stored.created_at_ms,
+            ..entry
+        });
+        self.write().insert(entry.name.clone(), entry.clone());
+        Ok(entry)
+    }
+
+    /// Deletes a stored container; built-in and configured ones are refused.
+    pub async fn remove(&self, name: &str) -> Result<Arc<ContainerEntry>, ServiceError> {
+        let _write = self.writes.lock().await;
+        let entry = self.get(name)?;
+        if entry.origin != Origin::Stored {
+            return Err(ServiceError::ContainerReadOnly {
+                name: name.to_owned(),
+                origin: entry.origin.describe(),
+            });
+        }
+        let key = name.to_owned();
+        self.store
+            .run(move |connection| store::containers::remove(connection, &key))
+            .await
+            .map_err(ServiceError::from_store)?;
+        self.write().remove(name);
+        Ok(entry)
+    }
+
+    fn read(&self) -> std::sync::RwLockReadGuard<'_, BTreeMap<String, Arc<ContainerEntry>>> {
+        self.entries
+            .read()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    fn write(&self) -> std::sync::RwLockWriteGuard<'_, BTreeMap<String, Arc<ContainerEntry>>> {
+        self.entries
+            .write()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
+fn to_stored(entry: &ContainerEntry) -> StoredContainer {
+    let local = &entry.geometry.box_in_marker;
+    StoredContainer {
+        name: entry.name.clone(),
+        description: entry.description.clone(),
+        model_png: entry.model_png.clone(),
+        marker_width_m: entry.geometry.marker_width_m,
+        marker_height_m: entry.geometry.marker_height_m,
+        box_center_m: local.center_m.into(),
+        box_rotation: local.rotation.into(),
+        box_size_m: local.size_m.into(),
+        created_at_ms: entry.created_at_ms,
+    }
+}
+
+fn from_stored(row: &StoredContainer) -> Result<ContainerEntry, String> {
+    let image = imgcodecs::imdecode(
+        &opencv::core::Vector::<u8>::from_slice(&row.model_png),
+        imgcodecs::IMREAD_COLOR,
+    )
+    .map_err(|error| format!("model image: {error}"))?;
+    let geometry = ContainerGeometry {
+        marker_width_m: row.marker_width_m,
+        marker_height_m: row.marker_height_m,
+        box_in_marker: rovis_vision::container_box::BoxPose {
+            center_m: row.box_center_m.into(),
+            rotation: row.box_rotation.into(),
+            size_m: row.box_size_m.into(),
+        },
+    };
+    ContainerEntry::new(
+        row.name.clone(),
+        row.description.clone(),
+        Origin::Stored,
+        geometry,
+        &image,
+        row.created_at_ms,
+    )
+    .map_err(|error| error.to_string())
+}

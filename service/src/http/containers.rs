@@ -1,0 +1,74 @@
+//! The World Model's containers over HTTP: list, create (POST a CreateContainerRequest), get,
+//! the model image as PNG, delete, and detection in a frame.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::extract::{Path, State};
+use axum::response::{IntoResponse, Response};
+use rovis_proto::rovis::v1 as pb;
+
+use super::extract::ProtoJson;
+use crate::container_ops;
+use crate::error::ServiceError;
+use crate::state::AppState;
+
+pub async fn list(State(state): State<Arc<AppState>>) -> Json<pb::ListContainersResponse> {
+    Json(container_ops::list(&state))
+}
+
+/// Body: a CreateContainerRequest in proto3 JSON, e.g. `{"name": "shelf", "source": {"camera":
+/// {"cameraId": "bumblebee"}}, "region": {...}, "markerWidthM": 0.3, "markerHeightM": 0.2,
+/// "box": {"centerM": {...}, "sizeM": {...}}}`.
+pub async fn create(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::CreateContainerRequest>,
+) -> Result<Json<pb::CreateContainerResponse>, ServiceError> {
+    Ok(Json(container_ops::create(&state, &request).await?))
+}
+
+/// The container without its model image (that is `model.png`).
+pub async fn one(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+) -> Result<Json<pb::Container>, ServiceError> {
+    Ok(Json(state.containers.get(&name)?.message()))
+}
+
+pub async fn model_png(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+) -> Result<Response, ServiceError> {
+    let entry = state.containers.get(&name)?;
+    Ok((
+        [(http::header::CONTENT_TYPE, "image/png")],
+        entry.model_png.clone(),
+    )
+        .into_response())
+}
+
+pub async fn delete(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+) -> Result<Json<pb::DeleteContainerResponse>, ServiceError> {
+    Ok(Json(container_ops::delete(&state, &name).await?))
+}
+
+/// Body: a DetectContainerRequest without `container` (the path names it).
+pub async fn detect(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+    ProtoJson(mut request): ProtoJson<pb::DetectContainerRequest>,
+) -> Result<Json<pb::DetectContainerResponse>, ServiceError> {
+    if !request.container.is_empty() && request.container != name {
+        return Err(ServiceError::invalid(
+            "container",
+            format!(
+                "'{}' differs from the path's '{name}'; leave it out",
+                request.container
+            ),
+        ));
+    }
+    request.container = name;
+    Ok(Json(container_ops::detect(&state, &request).await?))
+}
