@@ -18,7 +18,7 @@ use cli::parse::{
 use cli::print::{print_calibration, print_cameras, print_ground_truth, print_json, show};
 
 /// Talk to a rovisd robot-vision server: cameras, frames, pan-tilt heads, ROVIS segmentation,
-/// tracking and teaching, simulation.
+/// tracking and teaching, containers and centring them, simulation.
 #[derive(Debug, Parser)]
 #[command(
     name = "rovis",
@@ -29,6 +29,9 @@ rovis roi --camera bumblebee --click 598,270\n  \
 rovis segment --camera bumblebee --roi 543,119,105,235 --overlay bottle.png\n  \
 rovis track bumblebee --roi 345,86,309,539 --frames 20\n  \
 rovis teach --image tumbler.png --roi 0,0,400,400 --class glass\n  \
+rovis roi --camera bumblebee --container fridge\n  \
+rovis center bumblebee fridge\n  \
+rovis container create shelf --image label.png --size-m 0.3,0.2 --box-center 0,0.3,-0.4 --box-size 0.7,0.9,0.8\n  \
 rovis --json cameras | jq .\n\nErrors print one line on stderr and exit with status 1."
 )]
 struct Arguments {
@@ -150,8 +153,11 @@ enum Command {
     /// drink"), or of a container's 3D box projected into the image.
     Roi {
         /// Where the user clicked, in image pixels.
-        #[arg(long, value_name = "U,V", value_parser = parse_point, required_unless_present = "box_center")]
+        #[arg(long, value_name = "U,V", value_parser = parse_point, required_unless_present_any = ["box_center", "container"])]
         click: Option<pb::Point2>,
+        /// Or a container of the World Model (see `rovis container list`), detected in the frame.
+        #[arg(long, value_name = "NAME", conflicts_with_all = ["click", "box_center"])]
+        container: Option<String>,
         /// Or a container's box: its centre in the left eye's frame (metres; x right, y down, z forward).
         #[arg(long, value_name = "X,Y,Z", value_parser = parse_point3, conflicts_with = "click", requires = "box_size", allow_hyphen_values = true)]
         box_center: Option<pb::Point3>,
@@ -267,6 +273,23 @@ enum Command {
     },
     /// List the recogniser's reference examples, built in and taught.
     Examples,
+    /// The World Model's containers: a model image fixed on each, found with SIFT.
+    Container {
+        #[command(subcommand)]
+        command: cli::containers::ContainerCommand,
+    },
+    /// Turn a camera's pan-tilt head until a container is in the middle of the view, one line
+    /// per step; when it is not in view the head searches its range (nearest poses first).
+    Center {
+        camera: String,
+        container: String,
+        /// How close to the image centre, in pixels.
+        #[arg(long, default_value_t = 10.0)]
+        tolerance: f64,
+        /// Most frames to look at (turns and search poses).
+        #[arg(long, default_value_t = 20)]
+        max_steps: u32,
+    },
     /// Remove a taught example by its id (see `rovis examples`).
     ForgetExample { id: u64 },
 }
@@ -455,6 +478,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
         }
         Command::Roi {
             click,
+            container: container_name,
             box_center,
             box_size,
             box_rotation,
@@ -470,6 +494,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
                     rotation: box_rotation,
                     size_m: box_size,
                 }),
+                container_name: container_name.unwrap_or_default(),
                 ..Default::default()
             };
             let response = client.define_roi(request).await?;
@@ -596,6 +621,21 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
             } else {
                 println!("forgot example {id}");
             }
+        }
+        Command::Container { command } => cli::containers::run(&client, command, json).await?,
+        Command::Center {
+            camera,
+            container,
+            tolerance,
+            max_steps,
+        } => {
+            let request = pb::CenterContainerRequest {
+                camera_id: camera,
+                container,
+                tolerance_px: tolerance,
+                max_steps,
+            };
+            cli::containers::center(&client, request, json).await?;
         }
         Command::GroundTruth { camera } => {
             let truth = client.ground_truth(&camera).await?;

@@ -32,30 +32,43 @@ pub fn parse_rect(text: &str) -> Result<pb::Rect, String> {
     })
 }
 
-pub fn parse_point(text: &str) -> Result<pb::Point2, String> {
-    let parts: Vec<&str> = text.split(',').collect();
-    let [x, y] = parts[..] else {
-        return Err("expected U,V".into());
-    };
-    match (x.trim().parse::<f64>(), y.trim().parse::<f64>()) {
-        (Ok(x), Ok(y)) if x.is_finite() && y.is_finite() => Ok(pb::Point2 { x, y }),
-        _ => Err("expected U,V as two numbers".into()),
-    }
-}
-
-pub fn parse_point3(text: &str) -> Result<pb::Point3, String> {
+/// `count` comma-separated finite numbers.
+fn parse_floats(text: &str, count: usize, what: &str) -> Result<Vec<f64>, String> {
     let values: Result<Vec<f64>, _> = text
         .split(',')
         .map(|part| part.trim().parse::<f64>())
         .collect();
-    match values.as_deref() {
-        Ok([x, y, z]) if [x, y, z].iter().all(|value| value.is_finite()) => Ok(pb::Point3 {
-            x: *x,
-            y: *y,
-            z: *z,
-        }),
-        _ => Err("expected X,Y,Z as three numbers".into()),
+    match values {
+        Ok(values) if values.len() == count && values.iter().all(|value| value.is_finite()) => {
+            Ok(values)
+        }
+        _ => Err(format!(
+            "expected {what} as {count} comma-separated numbers"
+        )),
     }
+}
+
+pub fn parse_point(text: &str) -> Result<pb::Point2, String> {
+    let values = parse_floats(text, 2, "U,V")?;
+    Ok(pb::Point2 {
+        x: values[0],
+        y: values[1],
+    })
+}
+
+pub fn parse_point3(text: &str) -> Result<pb::Point3, String> {
+    let values = parse_floats(text, 3, "X,Y,Z")?;
+    Ok(pb::Point3 {
+        x: values[0],
+        y: values[1],
+        z: values[2],
+    })
+}
+
+/// A width and height in metres.
+pub fn parse_size2(text: &str) -> Result<(f64, f64), String> {
+    let values = parse_floats(text, 2, "W,H")?;
+    Ok((values[0], values[1]))
 }
 
 /// The request's image: a camera eye's newest frame or a file.

@@ -232,8 +232,24 @@ pub fn print_roi(response: &pb::DefineRoiResponse) {
             "object {},{} {}x{}, hue {}..{}",
             object.x, object.y, object.width, object.height, interval.lo, interval.hi
         ),
-        _ if response.clipped => "container box, cut by the image border".to_owned(),
-        _ => "container box".to_owned(),
+        _ => {
+            let source = match &response.container_detection {
+                Some(detection) => format!(
+                    "container '{}' detected with {} inliers, {:.2} m away",
+                    detection.container,
+                    detection.inliers,
+                    detection
+                        .marker_position_m
+                        .map_or(0.0, |p| (p.x * p.x + p.y * p.y + p.z * p.z).sqrt())
+                ),
+                None => "container box".to_owned(),
+            };
+            if response.clipped {
+                format!("{source}, cut by the image border")
+            } else {
+                source
+            }
+        }
     };
     println!(
         "ROI {},{},{},{} ({detail})",
