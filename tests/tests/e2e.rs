@@ -9,6 +9,7 @@ mod e2e {
     mod calibration;
     mod cameras;
     mod container_roi;
+    mod containers;
     mod faults;
     mod frames;
     mod health;

@@ -17,10 +17,10 @@ use super::marker::{Correspondences, apply};
 use crate::VisionError;
 
 /// Grid of patch centres over the model's interior.
-const GRID_COLUMNS: usize = 8;
-const GRID_ROWS: usize = 6;
+const GRID_COLUMNS: usize = 12;
+const GRID_ROWS: usize = 9;
 /// Patch side in frame pixels, and how far (frame pixels) a patch may move.
-const PATCH_PX: i32 = 21;
+const PATCH_PX: i32 = 25;
 const SEARCH_PX: i32 = 3;
 /// Patches flatter than this (grey-level standard deviation) say nothing about position.
 const MIN_TEXTURE: f64 = 8.0;
