@@ -571,10 +571,7 @@ async fn containers_over_http() {
     let http = reqwest::Client::new();
     let listed = server.get_json("/v1/containers").await;
     assert_eq!(listed["containers"][0]["name"], "fridge");
-    assert_eq!(
-        listed["containers"][0]["modelFeatures"].as_u64().unwrap() >= 40,
-        true
-    );
+    assert!(listed["containers"][0]["modelFeatures"].as_u64().unwrap() >= 40);
     let model = http
         .get(server.http("/v1/containers/fridge/model.png"))
         .send()
