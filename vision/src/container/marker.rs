@@ -28,6 +28,11 @@ const RANSAC_THRESHOLD_PX: f64 = 4.0;
 /// a pose could be measured from.
 const MIN_QUAD_AREA_PX2: f64 = 400.0;
 const MIN_QUAD_SIDE_PX: f64 = 8.0;
+/// Frames (or search regions) larger than this are searched at half resolution first, which
+/// is about four times cheaper (SIFT's first octave doubles the image); the full resolution is
+/// tried when that finds nothing. Position accuracy comes from the correlation refinement at
+/// full resolution either way.
+const COARSE_ABOVE_PX: i32 = 640;
 /// Most features kept per image: bounds the cost of a highly textured frame.
 const MAX_FEATURES: i32 = 4000;
 
@@ -151,8 +156,36 @@ impl MarkerModel {
             None => Rect::new(0, 0, image.cols(), image.rows()),
         };
         let frame_grey = grey(image)?;
-        let view = Mat::roi(&frame_grey, region)?.try_clone()?;
-        let (mut frame_points, frame_descriptors) = features(&view)?;
+        if region.width.max(region.height) > COARSE_ABOVE_PX {
+            let coarse = self.detect_in(&frame_grey, region, true)?;
+            if coarse.is_ok() {
+                return Ok(coarse);
+            }
+        }
+        self.detect_in(&frame_grey, region, false)
+    }
+
+    /// One detection attempt, on the region at full resolution or (`half`) halved.
+    fn detect_in(
+        &self,
+        frame_grey: &Mat,
+        region: Rect,
+        half: bool,
+    ) -> Result<Result<Detection, Rejection>, VisionError> {
+        let view = Mat::roi(frame_grey, region)?.try_clone()?;
+        let (mut frame_points, frame_descriptors) = if half {
+            let mut halved = Mat::default();
+            opencv::imgproc::pyr_down_def(&view, &mut halved)?;
+            let (points, descriptors) = features(&halved)?;
+            // Pixel centres: half-resolution pixel i covers full-resolution pixels 2i, 2i+1.
+            let points = points
+                .into_iter()
+                .map(|point| Point2::new(2.0 * point.x + 0.5, 2.0 * point.y + 0.5))
+                .collect::<Vec<_>>();
+            (points, descriptors)
+        } else {
+            features(&view)?
+        };
         for point in &mut frame_points {
             point.x += f64::from(region.x);
             point.y += f64::from(region.y);
@@ -219,7 +252,7 @@ impl MarkerModel {
             Err(rejection) => return Ok(Err(rejection)),
         };
         let (homography, corners, refined) =
-            match refine::refine(&self.blurred_for(&corners)?, &frame_grey, &homography)? {
+            match refine::refine(&self.blurred_for(&corners)?, frame_grey, &homography)? {
                 Some((refined_homography, pairs)) => {
                     match check_homography(&refined_homography, &self.corners()) {
                         Ok(refined_corners) => (refined_homography, refined_corners, pairs),
