@@ -269,21 +269,11 @@ pub async fn roi_from_container_name(
     margin: i32,
 ) -> Result<pb::DefineRoiResponse, ServiceError> {
     let entry = state.containers.get(name)?;
-    let camera_ref = match request
-        .source
-        .as_ref()
-        .and_then(|source| source.source.as_ref())
-    {
-        Some(pb::frame_source::Source::Camera(camera_ref)) => camera_ref,
-        _ => {
-            return Err(ServiceError::invalid(
-                "source",
-                "a container ROI needs a camera source {cameraId, eye}: the pose uses its calibration",
-            ));
-        }
-    };
-    let (camera, eye) = sources::camera_eye(state, camera_ref, "source.camera.eye")?;
-    let calibration = crate::camera_ops::calibration_of(camera)?;
+    let (camera, eye, calibration) = sources::calibrated_camera(
+        state,
+        request.source.as_ref(),
+        "the pose uses its calibration",
+    )?;
     let intrinsics = eye_intrinsics(&calibration, eye).clone();
     let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
     let job_source = source.clone();
@@ -302,11 +292,29 @@ pub async fn roi_from_container_name(
         .posed
         .as_ref()
         .ok_or_else(|| ServiceError::Internal("a calibrated detection has no pose".into()))?;
-    let roi = posed
-        .projected
+    Ok(pb::DefineRoiResponse {
+        frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
+        container_detection: Some(convert::container_detection(
+            &entry.name,
+            &located.detection,
+            Some((&posed.marker, &posed.box_pose)),
+        )),
+        ..box_roi(camera.id(), &posed.projected, &intrinsics, margin)?
+    })
+}
+
+/// DefineRoi's answer for a projected box: its bound with `margin` within the image, its
+/// corners and whether it was cut; NOT_FOUND when no part of it is in view.
+pub fn box_roi(
+    camera_id: &str,
+    projected: &ProjectedBox,
+    intrinsics: &PinholeIntrinsics,
+    margin: i32,
+) -> Result<pb::DefineRoiResponse, ServiceError> {
+    let roi = projected
         .roi
         .ok_or_else(|| ServiceError::ContainerOutOfView {
-            camera: camera.id().to_owned(),
+            camera: camera_id.to_owned(),
         })?;
     let roi = rovis_vision::segment::expand_within(
         roi,
@@ -318,14 +326,8 @@ pub async fn roi_from_container_name(
         roi: Some(convert::rect(roi)),
         image_width: intrinsics.width,
         image_height: intrinsics.height,
-        frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
-        box_corners: box_corners(&posed.projected),
-        clipped: posed.projected.clipped,
-        container_detection: Some(convert::container_detection(
-            &entry.name,
-            &located.detection,
-            Some((&posed.marker, &posed.box_pose)),
-        )),
+        box_corners: box_corners(projected),
+        clipped: projected.clipped,
         ..Default::default()
     })
 }

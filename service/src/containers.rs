@@ -268,3 +268,70 @@ fn from_stored(row: &StoredContainer) -> Result<ContainerEntry, String> {
     )
     .map_err(|error| error.to_string())
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+    use crate::config::Overrides;
+
+    fn sample(name: &str) -> String {
+        format!(
+            "{}/../../shared/data/opencv-samples/{name}",
+            env!("CARGO_MANIFEST_DIR")
+        )
+    }
+
+    /// A config file with no cameras and one `[[containers]]` entry using `model`.
+    fn config_with_container(model: &str, name: &str) -> Result<Config, String> {
+        let directory = tempfile::tempdir().map_err(|error| error.to_string())?;
+        let path = directory.path().join("rovis.toml");
+        std::fs::write(
+            &path,
+            format!(
+                r#"
+                cameras = []
+                [[containers]]
+                name = "{name}"
+                model = "{model}"
+                marker_size_m = [0.12, 0.17]
+                box_center_m = [0.0, 0.0, 0.03]
+                box_size_m = [0.12, 0.17, 0.06]
+                "#
+            ),
+        )
+        .map_err(|error| error.to_string())?;
+        Config::load(Some(&path), &BTreeMap::new(), &Overrides::default())
+            .map_err(|error| error.to_string())
+    }
+
+    #[test]
+    fn configured_containers_load_with_their_features_and_no_fridge_without_a_synthetic_camera() {
+        let config = config_with_container(&sample("box.png"), "cereal").unwrap();
+        let store = Arc::new(Store::in_memory().unwrap());
+        let containers = Containers::load(&config, store).unwrap();
+        let names: Vec<String> = containers
+            .all()
+            .iter()
+            .map(|entry| entry.name.clone())
+            .collect();
+        assert_eq!(names, ["cereal"]);
+        let cereal = containers.get("cereal").unwrap();
+        assert_eq!(cereal.origin, Origin::Config);
+        assert!(cereal.model.feature_count() >= rovis_vision::container::MIN_MODEL_FEATURES);
+        assert_eq!(cereal.geometry.marker_height_m, 0.17);
+    }
+
+    #[test]
+    fn bad_configured_containers_are_named_by_key() {
+        let error = config_with_container("/nowhere/label.png", "cereal").unwrap_err();
+        assert!(error.contains("containers[0].model"), "{error}");
+        let error = config_with_container(&sample("box.png"), "../cereal").unwrap_err();
+        assert!(error.contains("containers[0].name"), "{error}");
+        // A file that exists but is not an image is caught when the server loads it.
+        let config = config_with_container(&sample("stereo_calib.xml"), "cereal").unwrap();
+        let error = Containers::load(&config, Arc::new(Store::in_memory().unwrap())).unwrap_err();
+        assert!(error.contains("containers[0].model"), "{error}");
+    }
+}

@@ -292,7 +292,11 @@ pub async fn define_roi(
             "is required: {x, y} in image pixels (or give a container box or a container_name)",
         )),
         _ => Err(ServiceError::invalid(
-            "container_name",
+            if name.is_some() {
+                "container_name"
+            } else {
+                "container"
+            },
             "give exactly one of click, container and container_name",
         )),
     }
@@ -344,21 +348,11 @@ fn roi_from_container(
     margin: i32,
 ) -> Result<pb::DefineRoiResponse, ServiceError> {
     let pose = convert::box_pose(container, "container")?;
-    let camera_ref = match request
-        .source
-        .as_ref()
-        .and_then(|source| source.source.as_ref())
-    {
-        Some(pb::frame_source::Source::Camera(camera_ref)) => camera_ref,
-        _ => {
-            return Err(ServiceError::invalid(
-                "source",
-                "a container ROI needs a camera source {cameraId, eye}: the projection uses its calibration",
-            ));
-        }
-    };
-    let (camera, eye) = sources::camera_eye(state, camera_ref, "source.camera.eye")?;
-    let calibration = crate::camera_ops::calibration_of(camera)?;
+    let (camera, eye, calibration) = sources::calibrated_camera(
+        state,
+        request.source.as_ref(),
+        "the projection uses its calibration",
+    )?;
     // The box is given in the left eye's frame.
     let (intrinsics, pose) = match (eye, &calibration.stereo) {
         (crate::camera::Eye::Right, Some(stereo)) => (&stereo.right, pose.in_right_eye(stereo)),
@@ -366,28 +360,5 @@ fn roi_from_container(
     };
     let projected = rovis_vision::container_box::project_box(intrinsics, &pose)
         .map_err(|error| ServiceError::from_vision(error, "container"))?;
-    let roi = projected
-        .roi
-        .ok_or_else(|| ServiceError::ContainerOutOfView {
-            camera: camera.id().to_owned(),
-        })?;
-    let roi = rovis_vision::segment::expand_within(
-        roi,
-        margin,
-        intrinsics.width as i32,
-        intrinsics.height as i32,
-    );
-    let corners: Option<Vec<pb::Point2>> = projected
-        .corners
-        .iter()
-        .map(|corner| corner.as_ref().map(convert::point2))
-        .collect();
-    Ok(pb::DefineRoiResponse {
-        roi: Some(convert::rect(roi)),
-        image_width: intrinsics.width,
-        image_height: intrinsics.height,
-        box_corners: corners.unwrap_or_default(),
-        clipped: projected.clipped,
-        ..Default::default()
-    })
+    crate::container_ops::box_roi(camera.id(), &projected, intrinsics, margin)
 }

@@ -4,6 +4,7 @@ use std::sync::Arc;
 
 use opencv::core::Mat;
 use rovis_proto::rovis::v1 as pb;
+use rovis_vision::camera_model::CameraCalibration;
 use rovis_vision::encoding::{self, RawLayout};
 
 use crate::camera::{CameraHandle, Eye, Frame};
@@ -33,6 +34,27 @@ impl SourceImage {
             SourceImage::Uploaded(_) => None,
         }
     }
+}
+
+/// The camera, eye and calibration of a request whose work needs the calibration (container
+/// ROIs): INVALID_ARGUMENT for an upload (`why` says what the calibration is for),
+/// FAILED_PRECONDITION for an uncalibrated camera.
+pub fn calibrated_camera<'a>(
+    state: &'a AppState,
+    source: Option<&pb::FrameSource>,
+    why: &str,
+) -> Result<(&'a CameraHandle, Eye, CameraCalibration), ServiceError> {
+    let Some(pb::frame_source::Source::Camera(camera_ref)) =
+        source.and_then(|source| source.source.as_ref())
+    else {
+        return Err(ServiceError::invalid(
+            "source",
+            format!("a container ROI needs a camera source {{cameraId, eye}}: {why}"),
+        ));
+    };
+    let (camera, eye) = camera_eye(state, camera_ref, "source.camera.eye")?;
+    let calibration = crate::camera_ops::calibration_of(camera)?;
+    Ok((camera, eye, calibration))
 }
 
 /// The camera and the one eye a request names (`field` is the eye's field path); the

@@ -360,6 +360,13 @@ async fn a_container_made_from_a_real_image_is_found_listed_kept_and_deleted() {
     assert_eq!(code, tonic::Code::NotFound);
 }
 
+/// The field an INVALID_ARGUMENT refusal names; fails the test on any other answer.
+fn invalid_field<T: std::fmt::Debug>(result: Result<T, rovis_client::ClientError>) -> String {
+    let (code, field, message) = refusal(result.unwrap_err());
+    assert_eq!(code, tonic::Code::InvalidArgument, "{message}");
+    field.unwrap_or_default()
+}
+
 fn create_request(name: &str, source: pb::FrameSource) -> pb::CreateContainerRequest {
     pb::CreateContainerRequest {
         name: name.into(),
@@ -455,25 +462,13 @@ async fn bad_container_requests_are_refused_precisely_and_change_nothing() {
             .unwrap_err(),
     );
     assert_eq!(code, tonic::Code::NotFound);
-    let (code, field, _) = code_of(
-        client
-            .center_container(center("fridge", -1.0, 0))
-            .await
-            .unwrap_err(),
+    assert_eq!(
+        invalid_field(client.center_container(center("fridge", -1.0, 0)).await),
+        "tolerance_px"
     );
     assert_eq!(
-        (code, field.as_deref()),
-        (tonic::Code::InvalidArgument, Some("tolerance_px"))
-    );
-    let (code, field, _) = code_of(
-        client
-            .center_container(center("fridge", 0.0, 500))
-            .await
-            .unwrap_err(),
-    );
-    assert_eq!(
-        (code, field.as_deref()),
-        (tonic::Code::InvalidArgument, Some("max_steps"))
+        invalid_field(client.center_container(center("fridge", 0.0, 500)).await),
+        "max_steps"
     );
 
     // An ROI from a container needs a camera, and only one way of giving the ROI.
@@ -482,10 +477,9 @@ async fn bad_container_requests_are_refused_precisely_and_change_nothing() {
         container_name: "fridge".into(),
         ..Default::default()
     };
-    let (code, field, _) = code_of(client.define_roi(from_upload).await.unwrap_err());
     assert_eq!(
-        (code, field.as_deref()),
-        (tonic::Code::InvalidArgument, Some("source"))
+        invalid_field(client.define_roi(from_upload).await),
+        "source"
     );
     let both = pb::DefineRoiRequest {
         source: Some(camera_source("bumblebee")),
@@ -493,24 +487,21 @@ async fn bad_container_requests_are_refused_precisely_and_change_nothing() {
         click: Some(pb::Point2 { x: 10.0, y: 10.0 }),
         ..Default::default()
     };
-    let (code, field, _) = code_of(client.define_roi(both).await.unwrap_err());
     assert_eq!(
-        (code, field.as_deref()),
-        (tonic::Code::InvalidArgument, Some("container_name"))
+        invalid_field(client.define_roi(both).await),
+        "container_name"
     );
 
     // Creation: unsafe names, a model without texture, a region outside the image, a missing
     // box, a taken name; then the built-in container cannot be deleted.
     for name in ["../etc", "Fridge", "", "a b"] {
-        let (code, field, _) = code_of(
-            client
-                .create_container(create_request(name, uploaded("box.png")))
-                .await
-                .unwrap_err(),
-        );
         assert_eq!(
-            (code, field.as_deref()),
-            (tonic::Code::InvalidArgument, Some("name"))
+            invalid_field(
+                client
+                    .create_container(create_request(name, uploaded("box.png")))
+                    .await
+            ),
+            "name"
         );
     }
     let plain = create_request("plain", plain_image());
@@ -527,28 +518,22 @@ async fn bad_container_requests_are_refused_precisely_and_change_nothing() {
         }),
         ..create_request("outside", uploaded("box.png"))
     };
-    let (code, field, _) = code_of(client.create_container(outside).await.unwrap_err());
     assert_eq!(
-        (code, field.as_deref()),
-        (tonic::Code::InvalidArgument, Some("region"))
+        invalid_field(client.create_container(outside).await),
+        "region"
     );
     let no_box = pb::CreateContainerRequest {
         r#box: None,
         ..create_request("nobox", uploaded("box.png"))
     };
-    let (code, field, _) = code_of(client.create_container(no_box).await.unwrap_err());
-    assert_eq!(
-        (code, field.as_deref()),
-        (tonic::Code::InvalidArgument, Some("box"))
-    );
+    assert_eq!(invalid_field(client.create_container(no_box).await), "box");
     let flat_marker = pb::CreateContainerRequest {
         marker_width_m: 0.0,
         ..create_request("flat", uploaded("box.png"))
     };
-    let (code, field, _) = code_of(client.create_container(flat_marker).await.unwrap_err());
     assert_eq!(
-        (code, field.as_deref()),
-        (tonic::Code::InvalidArgument, Some("marker_width_m"))
+        invalid_field(client.create_container(flat_marker).await),
+        "marker_width_m"
     );
     let (code, _, _) = code_of(
         client

@@ -401,7 +401,7 @@ async fn a_click_defines_the_roi_of_the_object_under_it() {
     let wall = client
         .define_roi(pb::DefineRoiRequest {
             source: camera(),
-            click: Some(pb::Point2 { x: 512.0, y: 60.0 }),
+            click: Some(pb::Point2 { x: 200.0, y: 200.0 }),
             ..Default::default()
         })
         .await

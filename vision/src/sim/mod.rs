@@ -231,7 +231,8 @@ impl StereoRig {
         Ok(self)
     }
 
-    fn eye(&self) -> PinholeIntrinsics {
+    /// One eye's exact pinhole model (both eyes are alike).
+    pub fn eye(&self) -> PinholeIntrinsics {
         PinholeIntrinsics {
             width: self.width,
             height: self.height,
