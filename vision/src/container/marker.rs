@@ -50,7 +50,7 @@ pub struct MarkerModel {
 /// Why a marker was not accepted in a frame.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Rejection {
-    #[error("only {found} features in the search region, {needed} needed")]
+    #[error("only {found} SIFT features where the marker was searched, {needed} needed")]
     TooFewFeatures { found: usize, needed: usize },
     #[error(
         "only {found} distinctive matches (ratio test and cross-check), {needed} needed: the marker is not in view, too small or too blurred"
