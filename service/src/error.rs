@@ -248,7 +248,9 @@ impl ServiceError {
                 Self::invalid(field, error.to_string())
             }
             VisionError::UnsupportedImage { reason } => Self::invalid(field_prefix, reason),
-            error @ VisionError::TooFewModelFeatures { .. } => {
+            error @ (VisionError::TooFewModelFeatures { .. }
+            | VisionError::TemplateTooLarge { .. }
+            | VisionError::SearchOutsideImage { .. }) => {
                 Self::invalid(field_prefix, error.to_string())
             }
             VisionError::OpenCv(error) => Self::Internal(format!("opencv: {error}")),

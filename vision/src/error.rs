@@ -34,6 +34,28 @@ pub enum VisionError {
     /// An image does not have the layout a function needs.
     #[error("unsupported image: {reason}")]
     UnsupportedImage { reason: String },
+    /// A template that does not fit in the image it is searched in.
+    #[error(
+        "the {template_width}x{template_height} template does not fit in the {image_width}x{image_height} image (and must not be empty)"
+    )]
+    TemplateTooLarge {
+        template_width: i32,
+        template_height: i32,
+        image_width: i32,
+        image_height: i32,
+    },
+    /// A template's search neighbourhood that does not hold the template inside the image.
+    #[error(
+        "the search region {x},{y} {width}x{height} does not hold the template inside the {image_width}x{image_height} image; check the expected place"
+    )]
+    SearchOutsideImage {
+        x: i32,
+        y: i32,
+        width: i32,
+        height: i32,
+        image_width: i32,
+        image_height: i32,
+    },
     /// A container's model image has too little texture to be recognised.
     #[error(
         "the model image has {found} SIFT features, at least {minimum} are needed: use a larger or more textured image"

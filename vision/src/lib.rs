@@ -13,6 +13,7 @@ mod corners;
 pub mod encoding;
 pub mod error;
 pub mod evaluation;
+pub mod inspect;
 pub mod overlay;
 pub mod plot;
 pub mod reconstruct;
@@ -20,6 +21,7 @@ pub mod segment;
 pub mod sim;
 pub mod stereo_calibration;
 pub mod stereo_match;
+mod subpixel;
 
 pub use error::VisionError;
 

@@ -162,14 +162,7 @@ fn locate(
     let score =
         |x: i32, y: i32| -> Result<f64, VisionError> { Ok(f64::from(*scores.at_2d::<f32>(y, x)?)) };
     // A parabola through the peak and its neighbours, per axis.
-    let vertex = |before: f64, peak: f64, after: f64| {
-        let curvature = before - 2.0 * peak + after;
-        if curvature < 0.0 {
-            (0.5 * (before - after) / curvature).clamp(-0.5, 0.5)
-        } else {
-            0.0
-        }
-    };
+    let vertex = crate::subpixel::parabola_vertex;
     let dx = vertex(score(at.x - 1, at.y)?, best, score(at.x + 1, at.y)?);
     let dy = vertex(score(at.x, at.y - 1)?, best, score(at.x, at.y + 1)?);
     // Score (SEARCH_PX, SEARCH_PX) means the patch sits exactly where predicted.

@@ -6,12 +6,11 @@
 //! label is seen small and at an angle) and some text on a light card with a dark border.
 
 use nalgebra::Vector3;
-use opencv::core::{CV_8UC3, CV_32FC3, Mat, Point, Scalar, Vector};
+use opencv::core::{CV_8UC3, CV_32FC3, Mat, Point, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
-use rand::{Rng, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
 
+use super::texture::draw_random_shapes;
 use crate::VisionError;
 use crate::container::ContainerGeometry;
 use crate::container_box::BoxPose;
@@ -32,54 +31,7 @@ pub fn fridge_label() -> Result<Mat, VisionError> {
         CV_8UC3,
         Scalar::new(222.0, 230.0, 236.0, 0.0),
     )?;
-    let mut random = Xoshiro256PlusPlus::seed_from_u64(SEED);
-    for _ in 0..SHAPES {
-        let colour = Scalar::new(
-            f64::from(random.random_range(0..=230u8)),
-            f64::from(random.random_range(0..=230u8)),
-            f64::from(random.random_range(0..=230u8)),
-            0.0,
-        );
-        let centre = Point::new(
-            random.random_range(20..LABEL_WIDTH_PX - 20),
-            random.random_range(20..LABEL_HEIGHT_PX - 20),
-        );
-        let size = random.random_range(10..70);
-        match random.random_range(0..3) {
-            0 => imgproc::circle(
-                &mut label,
-                centre,
-                size / 2,
-                colour,
-                imgproc::FILLED,
-                imgproc::LINE_AA,
-                0,
-            )?,
-            1 => {
-                let aspect = random.random_range(0.4..2.5);
-                let (half_w, half_h) = (size / 2, ((f64::from(size) * aspect) / 2.0) as i32);
-                imgproc::rectangle_points(
-                    &mut label,
-                    Point::new(centre.x - half_w, centre.y - half_h),
-                    Point::new(centre.x + half_w, centre.y + half_h),
-                    colour,
-                    imgproc::FILLED,
-                    imgproc::LINE_8,
-                    0,
-                )?;
-            }
-            _ => {
-                let corner = |random: &mut Xoshiro256PlusPlus| {
-                    Point::new(
-                        centre.x + random.random_range(-size..=size),
-                        centre.y + random.random_range(-size..=size),
-                    )
-                };
-                let triangle: Vector<Point> = (0..3).map(|_| corner(&mut random)).collect();
-                imgproc::fill_convex_poly(&mut label, &triangle, colour, imgproc::LINE_AA, 0)?;
-            }
-        }
-    }
+    draw_random_shapes(&mut label, SHAPES, 10..70, SEED)?;
     for (text, origin, scale) in [
         ("FRIEND", Point::new(40, 120), 3.2),
         ("ROVIS 7", Point::new(300, 330), 2.0),

@@ -10,6 +10,7 @@ mod label;
 mod raster;
 mod scene;
 pub mod sensor;
+mod texture;
 
 use nalgebra::{Point2, Rotation3, Vector3};
 use opencv::core::{CV_8UC3, Mat, Rect};
@@ -18,6 +19,7 @@ use opencv::prelude::*;
 
 pub use label::{fridge_geometry, fridge_label};
 pub use sensor::{FULL_SCALE_LUX, auto_white_balance, illuminant_gains};
+pub use texture::draw_random_shapes;
 
 use self::raster::EyePose;
 use self::scene::Scene;
