@@ -6,6 +6,7 @@
 //! parameter, so the ROVIS claim "robust from 15 lx to 570 lx" can be checked against ground truth.
 //! Frames are deterministic for a given seed and frame index.
 
+pub mod headlamp;
 mod label;
 mod raster;
 mod scene;
