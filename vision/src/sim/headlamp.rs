@@ -529,7 +529,7 @@ fn expose(
     let normal = Normal::new(0.0, noise_sigma).map_err(|error| VisionError::UnsupportedImage {
         reason: format!("noise: {error}"),
     })?;
-    let mut random = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x6e6f_6973_65);
+    let mut random = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x006e_6f69_7365);
     let size = Size::new(lit.cols(), lit.rows());
     let bytes = lit.data_bytes_mut()?;
     // A table of noise values reused with a random offset per row keeps 14 MP fast.
