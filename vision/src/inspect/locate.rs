@@ -206,17 +206,24 @@ pub fn locate(
             best = (index, at, score);
         }
     }
-    let (angle_index, mut at, _) = best;
-    // Finer levels: ±REFINE_PX around twice the coarser peak.
+    let (mut angle_index, mut at, _) = best;
+    // Finer levels: ±REFINE_PX around twice the coarser peak, and the neighbouring angles, which
+    // the finer detail may prefer (a nearly symmetric template tells its angle only there).
     for level in (0..levels).rev() {
         let guess = Point::new(at.x * 2, at.y * 2);
-        at = refine(
-            &windows[level],
-            &templates[angle_index][level],
-            guess,
-            params.method,
-        )?
-        .at;
+        let mut best_here: Option<(usize, Point, f32)> = None;
+        let first = angle_index.saturating_sub(1);
+        let last = (angle_index + 1).min(angles.len() - 1);
+        for (index, pyramid) in templates.iter().enumerate().take(last + 1).skip(first) {
+            let refined = refine(&windows[level], &pyramid[level], guess, params.method)?;
+            if best_here.is_none_or(|(_, _, score)| refined.score > score) {
+                best_here = Some((index, refined.at, refined.score));
+            }
+        }
+        if let Some((index, refined_at, _)) = best_here {
+            angle_index = index;
+            at = refined_at;
+        }
     }
     // Full resolution: the neighbouring angles too, for the angle's parabola.
     let at_angle = |index: usize| refine(&windows[0], &templates[index][0], at, params.method);

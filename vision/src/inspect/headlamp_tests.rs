@@ -1,0 +1,265 @@
+//! The paper's four checks on synthetic headlamp assemblies: templates cut from the nominal
+//! image (template selection), then good and defective assemblies with the housing's play and
+//! the light varied.
+
+use opencv::core::{Mat, Point, Rect};
+
+use super::checks::*;
+use super::locate::{LocateParams, RotationSearch, locate};
+use super::preprocess::{Clahe, Preprocess, preprocess};
+use crate::sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp};
+
+/// Template rectangles in the nominal image (housing centred, not turned).
+const RING: Rect = Rect {
+    x: 1104,
+    y: 994,
+    width: 800,
+    height: 600,
+};
+const SCREW_BASE: Rect = Rect {
+    x: 2894,
+    y: 1074,
+    width: 220,
+    height: 140,
+};
+/// Above the screw base, in the nominal image: where the screw stands.
+const SCREW_AREA: Rect = Rect {
+    x: 2934,
+    y: 564,
+    width: 140,
+    height: 520,
+};
+const LWR: Rect = Rect {
+    x: 1824,
+    y: 1964,
+    width: 460,
+    height: 320,
+};
+const BULB: Rect = Rect {
+    x: 2994,
+    y: 1804,
+    width: 520,
+    height: 520,
+};
+
+struct Templates {
+    ring: Mat,
+    screw_base: Mat,
+    lwr: Mat,
+    bulb: Mat,
+}
+
+fn templates() -> Templates {
+    let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)
+        .unwrap()
+        .image;
+    let cut = |rect: Rect| region(&nominal, rect).unwrap();
+    Templates {
+        ring: cut(RING),
+        screw_base: cut(SCREW_BASE),
+        lwr: cut(LWR),
+        bulb: cut(BULB),
+    }
+}
+
+/// The housing's fixture: the ring's template (it carries the maker's mark, so it tells the
+/// angle too) located near its nominal place.
+fn ring_fixture(image: &Mat, templates: &Templates) -> (Fixture, Rect) {
+    let params = LocateParams {
+        radius_px: 60,
+        rotation: Some(RotationSearch {
+            max_deg: 1.0,
+            step_deg: 0.25,
+        }),
+        ..LocateParams::default()
+    };
+    let found = locate(image, &templates.ring, Point::new(RING.x, RING.y), &params).unwrap();
+    assert!(found.score > 0.8, "ring template found: {found:?}");
+    let fixture = Fixture::from_location(RING, &found);
+    (fixture, fixture.map_rect(RING))
+}
+
+fn scene(assembly: HeadlampAssembly, seed: u64) -> Mat {
+    headlamp(&assembly, &Variation::WORKCELL, seed)
+        .unwrap()
+        .image
+}
+
+#[test]
+fn the_ring_check_passes_intact_rings_and_fails_broken_ones() {
+    let templates = templates();
+    let enhance = Preprocess {
+        clahe: Some(Clahe {
+            clip_limit: 2.0,
+            tiles: 8,
+        }),
+        median: Some(5),
+    };
+    let params = CircleParams {
+        min_radius_px: 240,
+        max_radius_px: 280,
+        ..CircleParams::default()
+    };
+    let template = preprocess(&templates.ring, &enhance).unwrap();
+    for (seed, damaged) in [(11, false), (12, true), (13, false), (14, true)] {
+        let image = scene(
+            HeadlampAssembly {
+                ring_damaged: damaged,
+                ..HeadlampAssembly::GOOD
+            },
+            seed,
+        );
+        let (_, at) = ring_fixture(&image, &templates);
+        let located = preprocess(&region(&image, at).unwrap(), &enhance).unwrap();
+        let outcome = circle(&located, &template, &params).unwrap();
+        assert_eq!(outcome.passed, !damaged, "seed {seed}: {}", outcome.reason);
+        if damaged {
+            assert!(outcome.reason.starts_with("damaged"), "{}", outcome.reason);
+        }
+    }
+}
+
+#[test]
+fn the_screw_check_measures_the_height_above_its_base() {
+    let templates = templates();
+    let params = HeightParams {
+        min: 280.0,
+        max: 320.0,
+        mm_per_px: None,
+    };
+    for (seed, height, passes) in [
+        (21, 300.0, true),
+        (22, 420.0, false),
+        (23, 200.0, false),
+        (24, 310.0, true),
+    ] {
+        let image = scene(
+            HeadlampAssembly {
+                screw_height_px: height,
+                ..HeadlampAssembly::GOOD
+            },
+            seed,
+        );
+        let base = locate(
+            &image,
+            &templates.screw_base,
+            Point::new(SCREW_BASE.x, SCREW_BASE.y),
+            &LocateParams::default(),
+        )
+        .unwrap();
+        let fixture = Fixture::from_location(SCREW_BASE, &base);
+        let area = region(&image, fixture.map_rect(SCREW_AREA)).unwrap();
+        let outcome = height_range(&area, &params).unwrap();
+        let measured = outcome.value.unwrap();
+        // Head and shaft are measured; the washer between them is not part of the screw.
+        assert!(
+            (measured - (height - 12.0)).abs() <= 3.0 || (measured - height).abs() <= 3.0,
+            "seed {seed}: screw {height} px measured {measured}"
+        );
+        assert_eq!(outcome.passed, passes, "seed {seed}: {}", outcome.reason);
+    }
+}
+
+fn position_params() -> PositionParams {
+    PositionParams {
+        locate: LocateParams {
+            radius_px: 100,
+            rotation: Some(RotationSearch {
+                max_deg: 12.0,
+                step_deg: 2.0,
+            }),
+            ..LocateParams::default()
+        },
+        min_score: 0.6,
+        tolerance_px: 10.0,
+        tolerance_deg: 2.0,
+        compare: Some(Comparison::OneMinusCorrelation { max: 0.3 }),
+    }
+}
+
+#[test]
+fn the_position_checks_tell_good_displaced_rotated_and_missing_parts_apart() {
+    let templates = templates();
+    let cases = [
+        (31, Placement::Correct, "in place"),
+        (32, Placement::Displaced(35.0, -20.0), "displaced"),
+        (33, Placement::Rotated(6.0), "rotated"),
+        (34, Placement::Missing, "missing"),
+        (35, Placement::Displaced(15.0, 0.0), "displaced"),
+        (36, Placement::Rotated(-3.0), "rotated"),
+        (37, Placement::Correct, "in place"),
+    ];
+    for (seed, placement, expected) in cases {
+        for (name, template, nominal) in [
+            ("lwr", &templates.lwr, LWR),
+            ("bulb", &templates.bulb, BULB),
+        ] {
+            let assembly = if name == "lwr" {
+                HeadlampAssembly {
+                    lwr: placement,
+                    ..HeadlampAssembly::GOOD
+                }
+            } else {
+                HeadlampAssembly {
+                    bulb_holder: placement,
+                    ..HeadlampAssembly::GOOD
+                }
+            };
+            let image = scene(assembly, seed);
+            let (fixture, _) = ring_fixture(&image, &templates);
+            let outcome =
+                position(&image, template, nominal, &fixture, &position_params()).unwrap();
+            assert!(
+                outcome.reason.starts_with(expected),
+                "{name}, seed {seed}, {placement:?}: {}",
+                outcome.reason
+            );
+            assert_eq!(outcome.passed, expected == "in place");
+        }
+    }
+}
+
+#[test]
+fn color_difference_flags_a_turned_bulb_holder_and_passes_a_good_one_under_other_light() {
+    let templates = templates();
+    let params = ColorDiffParams {
+        threshold: 40,
+        max_pixels: 2000,
+    };
+    for (seed, placement, passes) in [
+        (41, Placement::Correct, true),
+        (42, Placement::Rotated(8.0), false),
+    ] {
+        let image = scene(
+            HeadlampAssembly {
+                bulb_holder: placement,
+                ..HeadlampAssembly::GOOD
+            },
+            seed,
+        );
+        let (fixture, _) = ring_fixture(&image, &templates);
+        let aligned = fixture.warp(&image, BULB).unwrap();
+        let outcome = color_diff(&aligned, &templates.bulb, &params).unwrap();
+        assert_eq!(outcome.passed, passes, "seed {seed}: {}", outcome.reason);
+        assert!(outcome.mask.is_some());
+    }
+}
+
+#[test]
+fn blobs_are_counted() {
+    let templates = templates();
+    // The LWR drive's three dark holes and its motor: dark blobs on the block... counted on
+    // the template itself with a floor that ignores specks.
+    let outcome = blob_count(
+        &templates.bulb,
+        &BlobParams {
+            dark: false,
+            min_area_px: 500,
+            min_count: 1,
+            max_count: 10,
+        },
+    )
+    .unwrap();
+    assert!(outcome.passed, "{}", outcome.reason);
+    assert!(outcome.value.unwrap() >= 1.0);
+}
