@@ -263,3 +263,287 @@ fn blobs_are_counted() {
     assert!(outcome.passed, "{}", outcome.reason);
     assert!(outcome.value.unwrap() >= 1.0);
 }
+
+// --- the paper's four tasks as data ---------------------------------------------------------
+
+use std::collections::HashMap;
+
+use super::task::{Step, StepKind, Task, Template, run};
+
+fn template_set() -> HashMap<String, Template> {
+    let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)
+        .unwrap()
+        .image;
+    [
+        ("ring", RING),
+        ("screw_base", SCREW_BASE),
+        ("lwr", LWR),
+        ("bulb", BULB),
+    ]
+    .into_iter()
+    .map(|(name, rect)| {
+        (
+            name.to_owned(),
+            Template {
+                image: region(&nominal, rect).unwrap(),
+                source_rect: rect,
+            },
+        )
+    })
+    .collect()
+}
+
+fn locate_ring() -> Step {
+    Step {
+        name: "ring".into(),
+        kind: StepKind::Locate {
+            template: "ring".into(),
+            fixture: None,
+            params: LocateParams {
+                radius_px: 60,
+                rotation: Some(RotationSearch {
+                    max_deg: 1.0,
+                    step_deg: 0.25,
+                }),
+                ..LocateParams::default()
+            },
+            min_score: 0.6,
+        },
+    }
+}
+
+fn paper_tasks() -> Vec<Task> {
+    let housing = Task {
+        name: "housing".into(),
+        steps: vec![
+            locate_ring(),
+            Step {
+                name: "ring_intact".into(),
+                kind: StepKind::Circle {
+                    locate: "ring".into(),
+                    preprocess: Preprocess {
+                        clahe: Some(Clahe {
+                            clip_limit: 2.0,
+                            tiles: 8,
+                        }),
+                        median: Some(5),
+                    },
+                    params: CircleParams {
+                        min_radius_px: 240,
+                        max_radius_px: 280,
+                        ..CircleParams::default()
+                    },
+                },
+            },
+        ],
+    };
+    let screw = Task {
+        name: "screw".into(),
+        steps: vec![
+            Step {
+                name: "base".into(),
+                kind: StepKind::Locate {
+                    template: "screw_base".into(),
+                    fixture: None,
+                    params: LocateParams::default(),
+                    min_score: 0.6,
+                },
+            },
+            Step {
+                name: "height".into(),
+                kind: StepKind::HeightRange {
+                    fixture: "base".into(),
+                    region: SCREW_AREA,
+                    params: HeightParams {
+                        min: 270.0,
+                        max: 320.0,
+                        mm_per_px: None,
+                    },
+                },
+            },
+        ],
+    };
+    // The parts are fixtured by the housing: the ring's place and the turn of the line from the
+    // ring to the screw base (1600 px apart), which the nearly symmetric ring alone tells poorly.
+    let part = |name: &str, template: &str| Task {
+        name: name.into(),
+        steps: vec![
+            locate_ring(),
+            Step {
+                name: "base".into(),
+                kind: StepKind::Locate {
+                    template: "screw_base".into(),
+                    fixture: Some("ring".into()),
+                    params: LocateParams::default(),
+                    min_score: 0.6,
+                },
+            },
+            Step {
+                name: "housing".into(),
+                kind: StepKind::Fixture {
+                    first: "ring".into(),
+                    second: "base".into(),
+                },
+            },
+            Step {
+                name: format!("{template}_position"),
+                kind: StepKind::Position {
+                    template: template.into(),
+                    fixture: Some("housing".into()),
+                    params: position_params(),
+                },
+            },
+        ],
+    };
+    vec![
+        housing,
+        screw,
+        part("lwr_drive", "lwr"),
+        part("bulb_holder", "bulb"),
+    ]
+}
+
+#[test]
+fn the_four_tasks_pass_good_assemblies_and_reject_each_defect_with_its_reason() {
+    let templates = template_set();
+    let tasks = paper_tasks();
+    for task in &tasks {
+        assert!(
+            task.violations(|name| templates.contains_key(name))
+                .is_empty()
+        );
+    }
+    let good = HeadlampAssembly::GOOD;
+    let cases: Vec<(HeadlampAssembly, Option<(&str, &str)>)> = vec![
+        (good, None),
+        (
+            HeadlampAssembly {
+                ring_damaged: true,
+                ..good
+            },
+            Some(("housing", "damaged")),
+        ),
+        (
+            HeadlampAssembly {
+                screw_height_px: 380.0,
+                ..good
+            },
+            Some(("screw", "height")),
+        ),
+        (
+            HeadlampAssembly {
+                lwr: Placement::Displaced(-25.0, 30.0),
+                ..good
+            },
+            Some(("lwr_drive", "displaced")),
+        ),
+        (
+            HeadlampAssembly {
+                lwr: Placement::Rotated(-5.0),
+                ..good
+            },
+            Some(("lwr_drive", "rotated")),
+        ),
+        (
+            HeadlampAssembly {
+                bulb_holder: Placement::Missing,
+                ..good
+            },
+            Some(("bulb_holder", "missing")),
+        ),
+        (good, None),
+    ];
+    for (seed, (assembly, defect)) in cases.iter().enumerate() {
+        let image = scene(*assembly, 100 + seed as u64);
+        for task in &tasks {
+            let result = run(task, &image, &templates).unwrap();
+            let expect_fail = defect.is_some_and(|(name, _)| name == task.name);
+            let reasons: Vec<String> = result
+                .steps
+                .iter()
+                .map(|step| format!("{}: {}", step.name, step.reason))
+                .collect();
+            assert_eq!(
+                result.passed, !expect_fail,
+                "{assembly:?} / {}: {reasons:?}",
+                task.name
+            );
+            if let Some((_, reason)) = defect.filter(|_| expect_fail) {
+                let failed = result.steps.iter().find(|step| !step.passed).unwrap();
+                assert!(
+                    failed.reason.contains(reason),
+                    "{}: {}",
+                    task.name,
+                    failed.reason
+                );
+            }
+            assert!(result.steps.iter().all(|step| step.millis >= 0.0));
+        }
+    }
+}
+
+#[test]
+fn task_documents_are_checked_for_every_broken_reference_at_once() {
+    let templates = template_set();
+    let broken = Task {
+        name: "broken".into(),
+        steps: vec![
+            Step {
+                name: "height".into(),
+                kind: StepKind::HeightRange {
+                    fixture: "base".into(),
+                    region: SCREW_AREA,
+                    params: HeightParams {
+                        min: 1.0,
+                        max: 2.0,
+                        mm_per_px: None,
+                    },
+                },
+            },
+            Step {
+                name: "height".into(),
+                kind: StepKind::Position {
+                    template: "headlight".into(),
+                    fixture: Some("height".into()),
+                    params: position_params(),
+                },
+            },
+        ],
+    };
+    let violations = broken.violations(|name| templates.contains_key(name));
+    let paths: Vec<&str> = violations
+        .iter()
+        .map(|violation| violation.path.as_str())
+        .collect();
+    assert_eq!(
+        paths,
+        [
+            "steps[0].fixture",
+            "steps[1].name",
+            "steps[1].fixture",
+            "steps[1].template"
+        ],
+        "{violations:?}"
+    );
+    assert!(violations[2].message.contains("must be a locate step"));
+    let empty = Task {
+        name: "empty".into(),
+        steps: Vec::new(),
+    };
+    assert_eq!(empty.violations(|_| true)[0].path, "steps");
+
+    // A step whose fixture failed does not run and says why.
+    let image = scene(HeadlampAssembly::GOOD, 150);
+    let mut lost = paper_tasks().remove(1);
+    if let StepKind::Locate { min_score, .. } = &mut lost.steps[0].kind {
+        *min_score = 1.1;
+    }
+    let result = run(&lost, &image, &templates).unwrap();
+    assert!(!result.passed);
+    assert!(result.steps[0].reason.starts_with("not found"));
+    assert!(
+        result.steps[1].reason.starts_with("not run: step 'base'"),
+        "{}",
+        result.steps[1].reason
+    );
+}
