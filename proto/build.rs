@@ -8,6 +8,7 @@ const PROTOS: &[&str] = &[
     "proto/rovis/v1/common.proto",
     "proto/rovis/v1/camera.proto",
     "proto/rovis/v1/container.proto",
+    "proto/rovis/v1/inspection.proto",
     "proto/rovis/v1/simulation.proto",
     "proto/rovis/v1/vision.proto",
 ];

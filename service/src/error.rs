@@ -65,6 +65,14 @@ pub enum ServiceError {
     ContainerExists { name: String },
     #[error("container '{name}' is {origin}; it cannot be deleted through the API")]
     ContainerReadOnly { name: String, origin: &'static str },
+    #[error("unknown template '{name}'; known templates: {}", if known.is_empty() { "none (CreateTemplate adds one)".to_owned() } else { known.join(", ") })]
+    UnknownTemplate { name: String, known: Vec<String> },
+    #[error("a template named '{name}' exists already; delete it first or choose another name")]
+    TemplateExists { name: String },
+    #[error("template '{name}' is used by task '{task}'; change or delete the task first")]
+    TemplateInUse { name: String, task: String },
+    #[error("{}", if *version == 0 { format!("unknown task '{name}'; ListTasks shows the tasks") } else { format!("task '{name}' has no version {version}") })]
+    UnknownTask { name: String, version: u32 },
     #[error("no route {method} {path}; the README lists the HTTP API")]
     NoRoute { method: String, path: String },
     #[error("the server is at its limit of {limit} concurrent requests; retry with backoff")]
@@ -174,6 +182,10 @@ impl ServiceError {
             ServiceError::ContainerOutOfView { .. } => ErrorCode::NotFound,
             ServiceError::UnknownExample { .. } => ErrorCode::NotFound,
             ServiceError::UnknownContainer { .. } => ErrorCode::NotFound,
+            ServiceError::UnknownTemplate { .. } => ErrorCode::NotFound,
+            ServiceError::UnknownTask { .. } => ErrorCode::NotFound,
+            ServiceError::TemplateExists { .. } => ErrorCode::AlreadyExists,
+            ServiceError::TemplateInUse { .. } => ErrorCode::FailedPrecondition,
             ServiceError::ContainerNotSeen { .. } => ErrorCode::NotFound,
             ServiceError::ContainerExists { .. } => ErrorCode::AlreadyExists,
             ServiceError::ContainerReadOnly { .. } => ErrorCode::FailedPrecondition,

@@ -5,7 +5,7 @@
 //! bounded pool all CPU work runs on), `frames`/`camera_ops`/`simulation` (operations shared
 //! by both protocols), `segmentation`/`tracking`/`teaching` (the vision operations),
 //! `containers`/`container_ops`/`centering` (the World Model's containers, their detection and
-//! the pan-tilt feedback), `store` (the SQLite database) and `object_classes` (the recogniser's
+//! the pan-tilt feedback), `inspection` (templates, task documents, Inspect), `store` (the SQLite database) and `object_classes` (the recogniser's
 //! references), `convert` (the only proto <-> domain conversions), `error` (the one
 //! error-to-status table), `gate` (auth, load shedding, metrics), `grpc` and `http` (adapters).
 
@@ -24,6 +24,7 @@ mod frames;
 pub mod gate;
 mod grpc;
 mod http;
+mod inspection;
 pub mod metrics;
 mod object_classes;
 mod reconstruction;

@@ -84,7 +84,7 @@ pub async fn serve_with_drivers(
     let token = config.auth_token()?;
     let data_dir = config.storage.data_dir.clone();
     let world_config = config.clone();
-    let (store, classes, containers) = tokio::task::spawn_blocking(move || {
+    let (store, classes, containers, inspection) = tokio::task::spawn_blocking(move || {
         let references = rovis_vision::segment::synthetic_references()
             .map_err(|error| anyhow::anyhow!("cannot build the shape references: {error}"))?;
         let store = Arc::new(Store::open(&data_dir)?);
@@ -96,7 +96,8 @@ pub async fn serve_with_drivers(
         )?;
         let containers = Containers::load(&world_config, store.clone())
             .map_err(|error| anyhow::anyhow!("cannot load the containers: {error}"))?;
-        Ok::<_, anyhow::Error>((store, classes, containers))
+        let inspection = crate::inspection::Inspection::load(store.clone())?;
+        Ok::<_, anyhow::Error>((store, classes, containers, inspection))
     })
     .await
     .context("loading the World Model")??;
@@ -122,6 +123,7 @@ pub async fn serve_with_drivers(
         gate: gate.clone(),
         classes,
         containers,
+        inspection,
         store,
         shutting_down: shutting_down.clone(),
         config,

@@ -26,6 +26,8 @@ pub struct AppState {
     pub classes: ObjectClasses,
     /// Containers of the World Model, with their models' features.
     pub containers: crate::containers::Containers,
+    /// Inspection templates (decoded) over the store's tasks.
+    pub inspection: crate::inspection::Inspection,
     /// The database of what users create.
     pub store: Arc<crate::store::Store>,
     /// Turns true when the server starts shutting down; long-lived streams end on it.

@@ -142,3 +142,60 @@ pub fn draw_container(image: &Mat, found: &ContainerOverlay<'_>) -> Result<Mat, 
     )?;
     Ok(canvas)
 }
+
+/// One step's verdict to draw.
+#[derive(Debug, Clone)]
+pub struct VerdictBox {
+    pub region: Rect,
+    pub label: String,
+    pub passed: bool,
+}
+
+const PASSED: Scalar = Scalar::new(40.0, 200.0, 40.0, 0.0);
+const FAILED: Scalar = Scalar::new(40.0, 40.0, 230.0, 0.0);
+
+/// `image` scaled down to at most `max_width` pixels across, with each step's region drawn in
+/// green (passed) or red (failed) and labelled.
+pub fn draw_verdicts(
+    image: &Mat,
+    verdicts: &[VerdictBox],
+    max_width: i32,
+) -> Result<Mat, VisionError> {
+    let scale = (f64::from(max_width) / f64::from(image.cols().max(1))).min(1.0);
+    let mut canvas = Mat::default();
+    if scale < 1.0 {
+        imgproc::resize(
+            image,
+            &mut canvas,
+            opencv::core::Size::new(0, 0),
+            scale,
+            scale,
+            imgproc::INTER_AREA,
+        )?;
+    } else {
+        canvas = image.try_clone()?;
+    }
+    let scaled = |value: i32| (f64::from(value) * scale).round() as i32;
+    for verdict in verdicts {
+        let colour = if verdict.passed { PASSED } else { FAILED };
+        let rect = Rect::new(
+            scaled(verdict.region.x),
+            scaled(verdict.region.y),
+            scaled(verdict.region.width).max(1),
+            scaled(verdict.region.height).max(1),
+        );
+        imgproc::rectangle(&mut canvas, rect, colour, 2, imgproc::LINE_AA, 0)?;
+        imgproc::put_text(
+            &mut canvas,
+            &verdict.label,
+            Point::new(rect.x, (rect.y - 6).max(14)),
+            imgproc::FONT_HERSHEY_SIMPLEX,
+            0.5,
+            colour,
+            1,
+            imgproc::LINE_AA,
+            false,
+        )?;
+    }
+    Ok(canvas)
+}

@@ -2,6 +2,7 @@
 
 mod camera;
 mod container;
+mod inspection;
 
 pub use camera::CameraGrpc as CameraGrpcService;
 mod simulation;
@@ -17,7 +18,7 @@ use tonic::service::Routes;
 use crate::error::ServiceError;
 use crate::state::AppState;
 
-/// Every gRPC service rovisd serves: CameraService, VisionService, ContainerService, SimulationService (when debug endpoints
+/// Every gRPC service rovisd serves: CameraService, VisionService, ContainerService, InspectionService, SimulationService (when debug endpoints
 /// are on), grpc.health.v1, and reflection (v1 and v1alpha, for grpcurl and grpcio tools).
 pub fn routes(
     state: Arc<AppState>,
@@ -50,6 +51,11 @@ pub fn routes(
     )
     .max_decoding_message_size(limit)
     .max_encoding_message_size(limit);
+    let inspections = pb::inspection_service_server::InspectionServiceServer::new(
+        inspection::InspectionGrpc::new(state.clone()),
+    )
+    .max_decoding_message_size(limit)
+    .max_encoding_message_size(limit);
     let mut builder = Routes::builder();
     builder
         .add_service(health_service)
@@ -57,6 +63,7 @@ pub fn routes(
         .add_service(reflection_v1alpha)
         .add_service(camera)
         .add_service(containers)
+        .add_service(inspections)
         .add_service(vision);
     if state.config.server.debug_endpoints {
         let simulation = pb::simulation_service_server::SimulationServiceServer::new(

@@ -6,6 +6,7 @@ mod cameras;
 mod containers;
 mod examples;
 mod extract;
+mod inspection;
 mod operations;
 
 use std::sync::Arc;
@@ -60,7 +61,27 @@ pub fn router(state: Arc<AppState>) -> Router {
             "/v1/containers/{name}/model.png",
             get(containers::model_png),
         )
-        .route("/v1/containers/{name}/detect", post(containers::detect));
+        .route("/v1/containers/{name}/detect", post(containers::detect))
+        .route(
+            "/v1/templates",
+            get(inspection::list_templates).post(inspection::create_template),
+        )
+        .route(
+            "/v1/templates/{name}",
+            get(inspection::template).delete(inspection::delete_template),
+        )
+        .route(
+            "/v1/templates/{name}/image.png",
+            get(inspection::template_png),
+        )
+        .route("/v1/tasks", get(inspection::list_tasks))
+        .route(
+            "/v1/tasks/{name}",
+            get(inspection::task)
+                .put(inspection::put_task)
+                .delete(inspection::delete_task),
+        )
+        .route("/v1/inspect/{task}", post(inspection::inspect));
     if state.config.server.debug_endpoints {
         router = router
             .route("/v1/debug/segment.svg", get(operations::segment_svg))

@@ -1,5 +1,5 @@
 //! The embedded SQLite database for what users create (taught object examples, camera
-//! calibrations, containers; templates later). One file, `rovis.sqlite`, in the configured data directory, in WAL mode so
+//! calibrations, containers, inspection templates and tasks). One file, `rovis.sqlite`, in the configured data directory, in WAL mode so
 //! that a crash mid-write leaves the last committed state; every write is one transaction.
 //!
 //! The connection is blocking: async callers go through [`Store::run`], which moves the work
@@ -8,6 +8,7 @@
 pub mod calibrations;
 pub mod containers;
 pub mod examples;
+pub mod inspection;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -73,6 +74,22 @@ const MIGRATIONS: &[&str] = &[
         box_rx REAL NOT NULL, box_ry REAL NOT NULL, box_rz REAL NOT NULL,
         box_sx REAL NOT NULL, box_sy REAL NOT NULL, box_sz REAL NOT NULL,
         created_at_ms INTEGER NOT NULL
+    );",
+    "CREATE TABLE inspection_template (
+        name TEXT PRIMARY KEY,
+        description TEXT NOT NULL,
+        image_png BLOB NOT NULL,
+        x INTEGER NOT NULL, y INTEGER NOT NULL, width INTEGER NOT NULL, height INTEGER NOT NULL,
+        source_width INTEGER NOT NULL, source_height INTEGER NOT NULL,
+        sha256 TEXT NOT NULL,
+        created_at_ms INTEGER NOT NULL
+    );
+    CREATE TABLE inspection_task (
+        name TEXT NOT NULL,
+        version INTEGER NOT NULL,
+        document TEXT NOT NULL,
+        created_at_ms INTEGER NOT NULL,
+        PRIMARY KEY (name, version)
     );",
 ];
 

@@ -7,6 +7,7 @@
 //! clear cause rather than a cascade of misleading ones. The document form (TOML or JSON) and
 //! its parsing live with the service; this is the typed, validated model and its runner.
 
+use std::borrow::Borrow;
 use std::collections::HashMap;
 use std::time::Instant;
 
@@ -223,10 +224,10 @@ type Located<'a> = (Fixture, Rect, &'a Template);
 
 /// Runs `task` on `image`. A step that cannot measure (its region leaves the image, its
 /// template is unknown) fails with the reason; only OpenCV failures end the run with an error.
-pub fn run(
+pub fn run<T: Borrow<Template>>(
     task: &Task,
     image: &Mat,
-    templates: &HashMap<String, Template>,
+    templates: &HashMap<String, T>,
 ) -> Result<TaskResult, VisionError> {
     let mut fixtures: HashMap<&str, Option<Located<'_>>> = HashMap::new();
     let mut steps = Vec::with_capacity(task.steps.len());
@@ -294,15 +295,16 @@ fn outcome(passed: bool, value: Option<f64>, reason: String) -> CheckOutcome {
 }
 
 /// One step: its outcome, where it looked, and (for a successful locate) what later steps use.
-fn run_step<'a>(
+fn run_step<'a, T: Borrow<Template>>(
     step: &Step,
     image: &Mat,
-    templates: &'a HashMap<String, Template>,
+    templates: &'a HashMap<String, T>,
     needed: Vec<Located<'a>>,
 ) -> Result<(CheckOutcome, Option<Rect>, Option<Located<'a>>), VisionError> {
     let template_of = |name: &str| {
         templates
             .get(name)
+            .map(Borrow::borrow)
             .ok_or_else(|| VisionError::UnsupportedImage {
                 reason: format!("no template '{name}'"),
             })

@@ -1,0 +1,112 @@
+//! InspectionService over gRPC: templates, task documents and inspections.
+
+use std::sync::Arc;
+
+use rovis_proto::rovis::v1 as pb;
+use rovis_proto::rovis::v1::inspection_service_server::InspectionService;
+use tonic::{Request, Response, Status};
+use tracing::instrument;
+
+use crate::inspection;
+use crate::state::AppState;
+
+#[derive(Debug, Clone)]
+pub struct InspectionGrpc {
+    state: Arc<AppState>,
+}
+
+impl InspectionGrpc {
+    pub fn new(state: Arc<AppState>) -> Self {
+        Self { state }
+    }
+}
+
+#[tonic::async_trait]
+impl InspectionService for InspectionGrpc {
+    #[instrument(skip_all, fields(template = %request.get_ref().name))]
+    async fn create_template(
+        &self,
+        request: Request<pb::CreateTemplateRequest>,
+    ) -> Result<Response<pb::CreateTemplateResponse>, Status> {
+        Ok(Response::new(
+            inspection::create_template(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all)]
+    async fn list_templates(
+        &self,
+        _request: Request<pb::ListTemplatesRequest>,
+    ) -> Result<Response<pb::ListTemplatesResponse>, Status> {
+        Ok(Response::new(inspection::list_templates(&self.state)))
+    }
+
+    #[instrument(skip_all, fields(template = %request.get_ref().name))]
+    async fn get_template(
+        &self,
+        request: Request<pb::GetTemplateRequest>,
+    ) -> Result<Response<pb::GetTemplateResponse>, Status> {
+        Ok(Response::new(inspection::get_template(
+            &self.state,
+            &request.get_ref().name,
+        )?))
+    }
+
+    #[instrument(skip_all, fields(template = %request.get_ref().name))]
+    async fn delete_template(
+        &self,
+        request: Request<pb::DeleteTemplateRequest>,
+    ) -> Result<Response<pb::DeleteTemplateResponse>, Status> {
+        Ok(Response::new(
+            inspection::delete_template(&self.state, &request.get_ref().name).await?,
+        ))
+    }
+
+    #[instrument(skip_all)]
+    async fn put_task(
+        &self,
+        request: Request<pb::PutTaskRequest>,
+    ) -> Result<Response<pb::PutTaskResponse>, Status> {
+        Ok(Response::new(
+            inspection::put_task(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all, fields(task = %request.get_ref().name))]
+    async fn get_task(
+        &self,
+        request: Request<pb::GetTaskRequest>,
+    ) -> Result<Response<pb::GetTaskResponse>, Status> {
+        Ok(Response::new(
+            inspection::get_task(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all)]
+    async fn list_tasks(
+        &self,
+        _request: Request<pb::ListTasksRequest>,
+    ) -> Result<Response<pb::ListTasksResponse>, Status> {
+        Ok(Response::new(inspection::list_tasks(&self.state).await?))
+    }
+
+    #[instrument(skip_all, fields(task = %request.get_ref().name))]
+    async fn delete_task(
+        &self,
+        request: Request<pb::DeleteTaskRequest>,
+    ) -> Result<Response<pb::DeleteTaskResponse>, Status> {
+        Ok(Response::new(
+            inspection::delete_task(&self.state, &request.get_ref().name).await?,
+        ))
+    }
+
+    #[instrument(skip_all, fields(task = %request.get_ref().task))]
+    async fn inspect(
+        &self,
+        request: Request<pb::InspectRequest>,
+    ) -> Result<Response<pb::InspectResponse>, Status> {
+        Ok(Response::new(
+            inspection::inspect(&self.state, request.get_ref()).await?,
+        ))
+    }
+}

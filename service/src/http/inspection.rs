@@ -1,0 +1,142 @@
+//! Inspection over HTTP: templates (list, create, one, its PNG, delete), tasks (list, put a
+//! document, get, delete) and inspections.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::extract::{Path, Query, State};
+use axum::response::{IntoResponse, Response};
+use rovis_proto::rovis::v1 as pb;
+use serde::Deserialize;
+
+use super::extract::ProtoJson;
+use crate::error::ServiceError;
+use crate::inspection;
+use crate::inspection::document::TaskDocument;
+use crate::state::AppState;
+
+pub async fn list_templates(State(state): State<Arc<AppState>>) -> Json<pb::ListTemplatesResponse> {
+    Json(inspection::list_templates(&state))
+}
+
+/// Body: a CreateTemplateRequest, e.g. `{"name": "ring", "source": {"camera": {"cameraId":
+/// "workcell"}}, "rect": {"x": 1104, "y": 994, "width": 800, "height": 600}}`.
+pub async fn create_template(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::CreateTemplateRequest>,
+) -> Result<Json<pb::CreateTemplateResponse>, ServiceError> {
+    Ok(Json(inspection::create_template(&state, &request).await?))
+}
+
+pub async fn template(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+) -> Result<Json<pb::InspectionTemplate>, ServiceError> {
+    let mut answer = inspection::get_template(&state, &name)?;
+    Ok(Json(answer.template.take().unwrap_or_default()))
+}
+
+pub async fn template_png(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+) -> Result<Response, ServiceError> {
+    let answer = inspection::get_template(&state, &name)?;
+    let data = answer.image.map(|image| image.data).unwrap_or_default();
+    Ok(([(http::header::CONTENT_TYPE, "image/png")], data).into_response())
+}
+
+pub async fn delete_template(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+) -> Result<Json<pb::DeleteTemplateResponse>, ServiceError> {
+    Ok(Json(inspection::delete_template(&state, &name).await?))
+}
+
+pub async fn list_tasks(
+    State(state): State<Arc<AppState>>,
+) -> Result<Json<pb::ListTasksResponse>, ServiceError> {
+    Ok(Json(inspection::list_tasks(&state).await?))
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VersionQuery {
+    #[serde(default)]
+    version: u32,
+}
+
+pub async fn task(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+    Query(query): Query<VersionQuery>,
+) -> Result<Json<pb::GetTaskResponse>, ServiceError> {
+    let request = pb::GetTaskRequest {
+        name,
+        version: query.version,
+    };
+    Ok(Json(inspection::get_task(&state, &request).await?))
+}
+
+/// Body: the task document itself, TOML (`content-type: application/toml` or text) or JSON
+/// (`application/json`); its `name` must be the path's.
+pub async fn put_task(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+    headers: http::HeaderMap,
+    body: String,
+) -> Result<Json<pb::PutTaskResponse>, ServiceError> {
+    let json = headers
+        .get(http::header::CONTENT_TYPE)
+        .and_then(|value| value.to_str().ok())
+        .is_some_and(|value| value.starts_with("application/json"));
+    // Checked before anything is stored.
+    let document = if json {
+        TaskDocument::from_json(&body)?
+    } else {
+        TaskDocument::from_toml(&body)?
+    };
+    if document.name != name {
+        return Err(ServiceError::invalid(
+            "name",
+            format!(
+                "the document's name '{}' differs from the path's '{name}'",
+                document.name
+            ),
+        ));
+    }
+    let request = pb::PutTaskRequest {
+        document: body,
+        format: if json {
+            pb::TaskFormat::Json
+        } else {
+            pb::TaskFormat::Toml
+        } as i32,
+    };
+    Ok(Json(inspection::put_task(&state, &request).await?))
+}
+
+pub async fn delete_task(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+) -> Result<Json<pb::DeleteTaskResponse>, ServiceError> {
+    Ok(Json(inspection::delete_task(&state, &name).await?))
+}
+
+/// Body: an InspectRequest without `task` (the path names it).
+pub async fn inspect(
+    State(state): State<Arc<AppState>>,
+    Path(task): Path<String>,
+    ProtoJson(mut request): ProtoJson<pb::InspectRequest>,
+) -> Result<Json<pb::InspectResponse>, ServiceError> {
+    if !request.task.is_empty() && request.task != task {
+        return Err(ServiceError::invalid(
+            "task",
+            format!(
+                "'{}' differs from the path's '{task}'; leave it out",
+                request.task
+            ),
+        ));
+    }
+    request.task = task;
+    Ok(Json(inspection::inspect(&state, &request).await?))
+}

@@ -1,0 +1,435 @@
+//! InspectionService's calls, shared by the gRPC and HTTP handlers.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use opencv::prelude::*;
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::encoding::ImageFormat;
+use rovis_vision::overlay::{VerdictBox, draw_verdicts};
+use sha2::{Digest, Sha256};
+
+use super::document::{TaskDocument, with_overrides};
+use super::{Inspection, TemplateEntry, decode};
+use crate::convert;
+use crate::error::ServiceError;
+use crate::frames::image_message;
+use crate::sources;
+use crate::state::AppState;
+use crate::store::inspection::{StoredTask, StoredTemplate};
+
+/// Longest template description, characters.
+const MAX_DESCRIPTION_CHARS: usize = 200;
+/// Largest task document, bytes.
+const MAX_DOCUMENT_BYTES: usize = 256 * 1024;
+/// Overlays are drawn on the image scaled to at most this width.
+const OVERLAY_WIDTH_PX: i32 = 2304;
+
+fn check_name(name: &str, field: &str) -> Result<(), ServiceError> {
+    if crate::config::is_safe_name(name) {
+        Ok(())
+    } else {
+        Err(ServiceError::invalid(
+            field,
+            format!("'{name}' must be 1..64 lowercase letters, digits, '-' or '_'"),
+        ))
+    }
+}
+
+fn template_message(stored: &StoredTemplate) -> pb::InspectionTemplate {
+    let [x, y, width, height] = stored.rect;
+    pb::InspectionTemplate {
+        name: stored.name.clone(),
+        description: stored.description.clone(),
+        rect: Some(convert::rect(opencv::core::Rect::new(x, y, width, height))),
+        source_width: stored.source_size[0] as u32,
+        source_height: stored.source_size[1] as u32,
+        created_at_ms: stored.created_at_ms,
+        sha256: stored.sha256.clone(),
+    }
+}
+
+impl Inspection {
+    fn template(&self, name: &str) -> Result<Arc<TemplateEntry>, ServiceError> {
+        let snapshot = self.snapshot();
+        snapshot.get(name).cloned().ok_or_else(|| {
+            let mut known: Vec<String> = snapshot.keys().cloned().collect();
+            known.sort();
+            ServiceError::UnknownTemplate {
+                name: name.to_owned(),
+                known,
+            }
+        })
+    }
+}
+
+pub async fn create_template(
+    state: &AppState,
+    request: &pb::CreateTemplateRequest,
+) -> Result<pb::CreateTemplateResponse, ServiceError> {
+    check_name(&request.name, "name")?;
+    if request.description.chars().count() > MAX_DESCRIPTION_CHARS {
+        return Err(ServiceError::invalid(
+            "description",
+            format!("is longer than {MAX_DESCRIPTION_CHARS} characters"),
+        ));
+    }
+    let rect = request.rect.map(convert::rect_from).ok_or_else(|| {
+        ServiceError::invalid("rect", "is required: {x, y, width, height} in image pixels")
+    })?;
+    let inspection = &state.inspection;
+    if inspection.snapshot().contains_key(&request.name) {
+        return Err(ServiceError::TemplateExists {
+            name: request.name.clone(),
+        });
+    }
+    let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
+    let (name, description) = (request.name.clone(), request.description.clone());
+    let row = state
+        .cpu
+        .run(move || {
+            let image = source.mat()?;
+            rovis_vision::segment::check_roi(rect, image.cols(), image.rows())
+                .map_err(|error| ServiceError::invalid("rect", error.to_string()))?;
+            let cut = Mat::roi(image, rect)
+                .and_then(|view| view.try_clone())
+                .map_err(|error| ServiceError::Internal(error.to_string()))?;
+            let pixels = cut
+                .data_bytes()
+                .map_err(|error| ServiceError::Internal(error.to_string()))?;
+            let sha256 = Sha256::digest(pixels)
+                .iter()
+                .map(|byte| format!("{byte:02x}"))
+                .collect::<String>();
+            let image_png = rovis_vision::encoding::encode(&cut, ImageFormat::Png)
+                .map_err(|error| ServiceError::from_vision(error, "source"))?;
+            Ok::<_, ServiceError>(StoredTemplate {
+                name,
+                description,
+                image_png,
+                rect: [rect.x, rect.y, rect.width, rect.height],
+                source_size: [image.cols(), image.rows()],
+                sha256,
+                created_at_ms: 0,
+            })
+        })
+        .await??;
+    let _write = inspection.writes.lock().await;
+    let stored = inspection
+        .store
+        .run(move |connection| crate::store::inspection::add_template(connection, &row))
+        .await
+        .map_err(ServiceError::from_store)?
+        .ok_or_else(|| ServiceError::TemplateExists {
+            name: request.name.clone(),
+        })?;
+    let entry = decode(&stored)
+        .ok_or_else(|| ServiceError::Internal("a template just encoded does not decode".into()))?;
+    inspection.swap(|templates| {
+        templates.insert(stored.name.clone(), Arc::new(entry));
+    });
+    tracing::info!(template = %stored.name, "inspection template created");
+    Ok(pb::CreateTemplateResponse {
+        template: Some(template_message(&stored)),
+    })
+}
+
+pub fn list_templates(state: &AppState) -> pb::ListTemplatesResponse {
+    pb::ListTemplatesResponse {
+        templates: state
+            .inspection
+            .listed()
+            .values()
+            .map(|entry| template_message(&entry.stored))
+            .collect(),
+    }
+}
+
+pub fn get_template(state: &AppState, name: &str) -> Result<pb::GetTemplateResponse, ServiceError> {
+    let entry = state.inspection.template(name)?;
+    Ok(pb::GetTemplateResponse {
+        template: Some(template_message(&entry.stored)),
+        image: Some(pb::Image {
+            encoding: pb::ImageEncoding::Png as i32,
+            width: entry.template.image.cols() as u32,
+            height: entry.template.image.rows() as u32,
+            data: entry.stored.image_png.clone(),
+        }),
+    })
+}
+
+/// The task documents (latest versions) that name `template`.
+async fn tasks_using(state: &AppState, template: &str) -> Result<Vec<String>, ServiceError> {
+    let tasks = state
+        .inspection
+        .store
+        .run(|connection| crate::store::inspection::latest_tasks(connection))
+        .await
+        .map_err(ServiceError::from_store)?;
+    Ok(tasks
+        .into_iter()
+        .filter(|task| {
+            TaskDocument::from_toml(&task.document).is_ok_and(|document| {
+                document
+                    .steps
+                    .iter()
+                    .any(|step| step.template() == Some(template))
+            })
+        })
+        .map(|task| task.name)
+        .collect())
+}
+
+pub async fn delete_template(
+    state: &AppState,
+    name: &str,
+) -> Result<pb::DeleteTemplateResponse, ServiceError> {
+    let inspection = &state.inspection;
+    let _write = inspection.writes.lock().await;
+    inspection.template(name)?;
+    let users = tasks_using(state, name).await?;
+    if let Some(task) = users.first() {
+        return Err(ServiceError::TemplateInUse {
+            name: name.to_owned(),
+            task: task.clone(),
+        });
+    }
+    let key = name.to_owned();
+    let removed = inspection
+        .store
+        .run(move |connection| crate::store::inspection::remove_template(connection, &key))
+        .await
+        .map_err(ServiceError::from_store)?
+        .ok_or_else(|| ServiceError::UnknownTemplate {
+            name: name.to_owned(),
+            known: Vec::new(),
+        })?;
+    inspection.swap(|templates| {
+        templates.remove(name);
+    });
+    tracing::info!(template = %name, "inspection template deleted");
+    Ok(pb::DeleteTemplateResponse {
+        deleted: Some(template_message(&removed)),
+    })
+}
+
+fn task_info(stored: &StoredTask, document: &TaskDocument) -> pb::TaskInfo {
+    pb::TaskInfo {
+        name: stored.name.clone(),
+        version: stored.version,
+        description: document.description.clone(),
+        steps: document
+            .steps
+            .iter()
+            .map(|step| pb::TaskStepInfo {
+                name: step.name().to_owned(),
+                kind: step.kind().to_owned(),
+            })
+            .collect(),
+        created_at_ms: stored.created_at_ms,
+    }
+}
+
+/// A stored document, parsed (it was valid when stored).
+fn parse_stored(stored: &StoredTask) -> Result<TaskDocument, ServiceError> {
+    TaskDocument::from_toml(&stored.document).map_err(|error| {
+        ServiceError::Internal(format!(
+            "stored task '{}' does not parse: {error}",
+            stored.name
+        ))
+    })
+}
+
+pub async fn put_task(
+    state: &AppState,
+    request: &pb::PutTaskRequest,
+) -> Result<pb::PutTaskResponse, ServiceError> {
+    if request.document.len() > MAX_DOCUMENT_BYTES {
+        return Err(ServiceError::invalid(
+            "document",
+            format!("is larger than {MAX_DOCUMENT_BYTES} bytes"),
+        ));
+    }
+    let document = match pb::TaskFormat::try_from(request.format) {
+        Ok(pb::TaskFormat::Unspecified | pb::TaskFormat::Toml) => {
+            TaskDocument::from_toml(&request.document)?
+        }
+        Ok(pb::TaskFormat::Json) => TaskDocument::from_json(&request.document)?,
+        Err(_) => {
+            return Err(ServiceError::invalid(
+                "format",
+                format!("{} is not a TaskFormat", request.format),
+            ));
+        }
+    };
+    let templates = state.inspection.snapshot();
+    document.to_task(|name| templates.contains_key(name))?;
+    let canonical = document.to_toml()?;
+    let name = document.name.clone();
+    let (stored, changed) = state
+        .inspection
+        .store
+        .run(move |connection| crate::store::inspection::put_task(connection, &name, &canonical))
+        .await
+        .map_err(ServiceError::from_store)?;
+    if changed {
+        tracing::info!(task = %stored.name, version = stored.version, "inspection task stored");
+    }
+    Ok(pb::PutTaskResponse {
+        task: Some(task_info(&stored, &document)),
+        changed,
+    })
+}
+
+async fn stored_task(
+    state: &AppState,
+    name: &str,
+    version: u32,
+) -> Result<(StoredTask, Vec<u32>), ServiceError> {
+    let key = name.to_owned();
+    state
+        .inspection
+        .store
+        .run(move |connection| crate::store::inspection::task(connection, &key, version))
+        .await
+        .map_err(ServiceError::from_store)?
+        .ok_or_else(|| ServiceError::UnknownTask {
+            name: name.to_owned(),
+            version,
+        })
+}
+
+pub async fn get_task(
+    state: &AppState,
+    request: &pb::GetTaskRequest,
+) -> Result<pb::GetTaskResponse, ServiceError> {
+    let (stored, versions) = stored_task(state, &request.name, request.version).await?;
+    let document = parse_stored(&stored)?;
+    Ok(pb::GetTaskResponse {
+        task: Some(task_info(&stored, &document)),
+        document: stored.document,
+        versions,
+    })
+}
+
+pub async fn list_tasks(state: &AppState) -> Result<pb::ListTasksResponse, ServiceError> {
+    let tasks = state
+        .inspection
+        .store
+        .run(|connection| crate::store::inspection::latest_tasks(connection))
+        .await
+        .map_err(ServiceError::from_store)?;
+    let tasks = tasks
+        .iter()
+        .map(|stored| Ok(task_info(stored, &parse_stored(stored)?)))
+        .collect::<Result<_, ServiceError>>()?;
+    Ok(pb::ListTasksResponse { tasks })
+}
+
+pub async fn delete_task(
+    state: &AppState,
+    name: &str,
+) -> Result<pb::DeleteTaskResponse, ServiceError> {
+    let key = name.to_owned();
+    let removed = state
+        .inspection
+        .store
+        .run(move |connection| crate::store::inspection::remove_task(connection, &key))
+        .await
+        .map_err(ServiceError::from_store)?
+        .ok_or_else(|| ServiceError::UnknownTask {
+            name: name.to_owned(),
+            version: 0,
+        })?;
+    tracing::info!(task = %name, "inspection task deleted");
+    Ok(pb::DeleteTaskResponse {
+        deleted: Some(task_info(&removed, &parse_stored(&removed)?)),
+    })
+}
+
+pub async fn inspect(
+    state: &AppState,
+    request: &pb::InspectRequest,
+) -> Result<pb::InspectResponse, ServiceError> {
+    let started = Instant::now();
+    let (stored, _) = stored_task(state, &request.task, request.version).await?;
+    let overrides: Vec<(String, String, String)> = request
+        .overrides
+        .iter()
+        .map(|change| {
+            (
+                change.step.clone(),
+                change.parameter.clone(),
+                change.value.clone(),
+            )
+        })
+        .collect();
+    let document = with_overrides(&parse_stored(&stored)?, &overrides)?;
+    let templates = state.inspection.snapshot();
+    let task = document.to_task(|name| templates.contains_key(name))?;
+    let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
+    let job_source = source.clone();
+    let return_overlay = request.return_overlay;
+    let (steps, passed, overlay) = state
+        .cpu
+        .run(move || {
+            let image = job_source.mat()?;
+            let lookup: HashMap<String, &rovis_vision::inspect::Template> = templates
+                .iter()
+                .map(|(name, entry)| (name.clone(), &entry.template))
+                .collect();
+            let result = rovis_vision::inspect::run(&task, image, &lookup)
+                .map_err(|error| ServiceError::from_vision(error, "source"))?;
+            let overlay = if return_overlay {
+                let verdicts: Vec<VerdictBox> = result
+                    .steps
+                    .iter()
+                    .filter_map(|step| {
+                        step.region.map(|region| VerdictBox {
+                            region,
+                            label: format!(
+                                "{} {}",
+                                step.name,
+                                if step.passed { "ok" } else { "FAIL" }
+                            ),
+                            passed: step.passed,
+                        })
+                    })
+                    .collect();
+                let picture = draw_verdicts(image, &verdicts, OVERLAY_WIDTH_PX)
+                    .map_err(|error| ServiceError::from_vision(error, ""))?;
+                Some(image_message(&picture, ImageFormat::Png)?)
+            } else {
+                None
+            };
+            let steps: Vec<pb::InspectionStepResult> = result
+                .steps
+                .iter()
+                .map(|step| pb::InspectionStepResult {
+                    name: step.name.clone(),
+                    kind: step.kind.to_owned(),
+                    passed: step.passed,
+                    value: step.value.filter(|value| value.is_finite()),
+                    reason: step.reason.clone(),
+                    millis: step.millis,
+                    region: step.region.map(|region| {
+                        convert::rect(
+                            region & opencv::core::Rect::new(0, 0, image.cols(), image.rows()),
+                        )
+                    }),
+                })
+                .collect();
+            Ok::<_, ServiceError>((steps, result.passed, overlay))
+        })
+        .await??;
+    Ok(pb::InspectResponse {
+        task: stored.name.clone(),
+        version: stored.version,
+        passed,
+        steps,
+        overlay,
+        millis: started.elapsed().as_secs_f64() * 1e3,
+        frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
+    })
+}
