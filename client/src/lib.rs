@@ -19,6 +19,7 @@ use std::time::Duration;
 use rovis_proto::rovis::v1 as pb;
 use rovis_proto::rovis::v1::camera_service_client::CameraServiceClient;
 use rovis_proto::rovis::v1::container_service_client::ContainerServiceClient;
+use rovis_proto::rovis::v1::inspection_service_client::InspectionServiceClient;
 use rovis_proto::rovis::v1::simulation_service_client::SimulationServiceClient;
 use rovis_proto::rovis::v1::vision_service_client::VisionServiceClient;
 use tonic::Request;
@@ -308,6 +309,106 @@ impl RovisClient {
         Ok(self
             .containers()
             .center_container(request)
+            .await?
+            .into_inner())
+    }
+
+    fn inspections(&self) -> InspectionServiceClient<Channel> {
+        InspectionServiceClient::new(self.channel.clone())
+            .max_decoding_message_size(MAX_MESSAGE_BYTES)
+            .max_encoding_message_size(MAX_MESSAGE_BYTES)
+    }
+
+    /// Template selection: stores a rectangle of a frame as an inspection template.
+    pub async fn create_template(
+        &self,
+        request: pb::CreateTemplateRequest,
+    ) -> Result<pb::CreateTemplateResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .create_template(self.request(request))
+            .await?
+            .into_inner())
+    }
+
+    pub async fn list_templates(&self) -> Result<pb::ListTemplatesResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .list_templates(self.request(pb::ListTemplatesRequest {}))
+            .await?
+            .into_inner())
+    }
+
+    pub async fn get_template(&self, name: &str) -> Result<pb::GetTemplateResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .get_template(self.request(pb::GetTemplateRequest { name: name.into() }))
+            .await?
+            .into_inner())
+    }
+
+    pub async fn delete_template(
+        &self,
+        name: &str,
+    ) -> Result<pb::DeleteTemplateResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .delete_template(self.request(pb::DeleteTemplateRequest { name: name.into() }))
+            .await?
+            .into_inner())
+    }
+
+    /// Stores a task document (TOML or JSON) as the task's next version.
+    pub async fn put_task(
+        &self,
+        request: pb::PutTaskRequest,
+    ) -> Result<pb::PutTaskResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .put_task(self.request(request))
+            .await?
+            .into_inner())
+    }
+
+    pub async fn get_task(
+        &self,
+        name: &str,
+        version: u32,
+    ) -> Result<pb::GetTaskResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .get_task(self.request(pb::GetTaskRequest {
+                name: name.into(),
+                version,
+            }))
+            .await?
+            .into_inner())
+    }
+
+    pub async fn list_tasks(&self) -> Result<pb::ListTasksResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .list_tasks(self.request(pb::ListTasksRequest {}))
+            .await?
+            .into_inner())
+    }
+
+    pub async fn delete_task(&self, name: &str) -> Result<pb::DeleteTaskResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .delete_task(self.request(pb::DeleteTaskRequest { name: name.into() }))
+            .await?
+            .into_inner())
+    }
+
+    /// Runs an inspection task on a frame or an uploaded image.
+    pub async fn inspect(
+        &self,
+        request: pb::InspectRequest,
+    ) -> Result<pb::InspectResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .inspect(self.request(request))
             .await?
             .into_inner())
     }

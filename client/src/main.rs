@@ -32,7 +32,10 @@ rovis teach --image tumbler.png --roi 0,0,400,400 --class glass\n  \
 rovis roi --camera bumblebee --container fridge\n  \
 rovis center bumblebee fridge\n  \
 rovis container create shelf --image label.png --size-m 0.3,0.2 --box-center 0,0.3,-0.4 --box-size 0.7,0.9,0.8\n  \
-rovis --json cameras | jq .\n\nErrors print one line on stderr and exit with status 1."
+rovis template create ring --image nominal.png --roi 1104,994,800,600\n  \
+rovis task apply deploy/tasks/housing.toml\n  \
+rovis inspect housing --image assembly.jpg --set ring_intact.tolerance_px=4 --overlay verdict.png\n  \
+rovis --json cameras | jq .\n\nErrors print one line on stderr and exit with status 1; a failed inspection exits with 2."
 )]
 struct Arguments {
     /// Server address.
@@ -278,6 +281,33 @@ enum Command {
         #[command(subcommand)]
         command: cli::containers::ContainerCommand,
     },
+    /// Inspection templates (template selection): rectangles of frames the checks look for.
+    Template {
+        #[command(subcommand)]
+        command: cli::inspection::TemplateCommand,
+    },
+    /// Inspection tasks: documents of steps (TOML or JSON), kept with their versions.
+    Task {
+        #[command(subcommand)]
+        command: cli::inspection::TaskCommand,
+    },
+    /// Run an inspection task on a camera's frame or an image file (offline testing): a line per
+    /// step with its verdict, measured value, time and reason. Exits with status 2 when the
+    /// inspection fails (1 is kept for errors).
+    Inspect {
+        task: String,
+        #[command(flatten)]
+        source: SourceArguments,
+        /// Override a step's parameter for this run, like `ring_intact.tolerance_px=4`.
+        #[arg(long = "set", value_name = "STEP.PARAM=VALUE", value_parser = cli::inspection::parse_override)]
+        overrides: Vec<pb::ParameterOverride>,
+        /// The task version (default: the latest).
+        #[arg(long, default_value_t = 0)]
+        version: u32,
+        /// Write a PNG of the image with every step's region and verdict drawn.
+        #[arg(long, value_name = "FILE")]
+        overlay: Option<PathBuf>,
+    },
     /// Turn a camera's pan-tilt head until a container is in the middle of the view, one line
     /// per step; when it is not in view the head searches its range (nearest poses first).
     Center {
@@ -308,7 +338,8 @@ fn main() -> ExitCode {
         }
     };
     match runtime.block_on(run(arguments)) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(Outcome::Done) => ExitCode::SUCCESS,
+        Ok(Outcome::Failed) => ExitCode::from(2),
         Err(error) => {
             eprintln!("rovis: error: {error:#}");
             ExitCode::FAILURE
@@ -334,7 +365,13 @@ fn quiet_on_closed_pipe() {
     }));
 }
 
-async fn run(arguments: Arguments) -> anyhow::Result<()> {
+/// How a command that ran ended: done, or (inspections) done with a failing verdict.
+enum Outcome {
+    Done,
+    Failed,
+}
+
+async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
     if !(arguments.timeout.is_finite() && arguments.timeout > 0.0) {
         bail!("--timeout must be a positive number of seconds");
     }
@@ -642,6 +679,26 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
             }
         }
         Command::Container { command } => cli::containers::run(&client, command, json).await?,
+        Command::Template { command } => cli::inspection::template(&client, command, json).await?,
+        Command::Task { command } => cli::inspection::task(&client, command, json).await?,
+        Command::Inspect {
+            task,
+            source,
+            overrides,
+            version,
+            overlay,
+        } => {
+            let request = pb::InspectRequest {
+                task,
+                version,
+                source: Some(frame_source(source)?),
+                overrides,
+                return_overlay: overlay.is_some(),
+            };
+            if !cli::inspection::inspect(&client, request, overlay.as_deref(), json).await? {
+                return Ok(Outcome::Failed);
+            }
+        }
         Command::Center {
             camera,
             container,
@@ -661,5 +718,5 @@ async fn run(arguments: Arguments) -> anyhow::Result<()> {
             show(json, &truth, print_ground_truth)?;
         }
     }
-    Ok(())
+    Ok(Outcome::Done)
 }

@@ -13,6 +13,7 @@ mod e2e {
     mod faults;
     mod frames;
     mod health;
+    mod inspection;
     mod reconstruction;
     mod security;
     mod segmentation;

@@ -3,6 +3,7 @@
 pub mod calibrate;
 pub mod containers;
 pub mod files;
+pub mod inspection;
 pub mod parse;
 pub mod print;
 pub mod vision;

@@ -1,0 +1,262 @@
+//! `rovis template ...`, `rovis task ...` and `rovis inspect`: the paper's template selection
+//! and offline testing modes.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::Subcommand;
+use rovis_client::{RovisClient, proto as pb};
+
+use super::parse::{SourceArguments, frame_source, parse_rect};
+use super::print::show;
+
+#[derive(Debug, Subcommand)]
+pub enum TemplateCommand {
+    /// Template selection: store a rectangle of a camera's frame or an image file as a
+    /// template; the rectangle is also where inspections expect it.
+    Create {
+        name: String,
+        #[command(flatten)]
+        source: SourceArguments,
+        #[arg(long, value_name = "X,Y,W,H", value_parser = parse_rect)]
+        roi: pb::Rect,
+        #[arg(long, default_value = "")]
+        description: String,
+    },
+    List,
+    /// Show a template; -o writes its image.
+    Show {
+        name: String,
+        #[arg(short, long, value_name = "FILE.png")]
+        output: Option<PathBuf>,
+    },
+    /// Delete a template no task uses.
+    Delete {
+        name: String,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum TaskCommand {
+    /// Store a task document (.toml, or .json) as the task's next version; every problem of
+    /// the document is listed with the path of its field.
+    Apply {
+        file: PathBuf,
+    },
+    List,
+    /// Print a task's document (the latest version, or --version N).
+    Show {
+        name: String,
+        #[arg(long, default_value_t = 0)]
+        version: u32,
+    },
+    /// Delete a task with all its versions.
+    Delete {
+        name: String,
+    },
+}
+
+pub async fn template(
+    client: &RovisClient,
+    command: TemplateCommand,
+    json: bool,
+) -> anyhow::Result<()> {
+    match command {
+        TemplateCommand::Create {
+            name,
+            source,
+            roi,
+            description,
+        } => {
+            let request = pb::CreateTemplateRequest {
+                name,
+                description,
+                source: Some(frame_source(source)?),
+                rect: Some(roi),
+            };
+            let response = client.create_template(request).await?;
+            show(json, &response, |response| {
+                print_templates(response.template.as_slice())
+            })?;
+        }
+        TemplateCommand::List => {
+            let response = client.list_templates().await?;
+            show(json, &response, |response| {
+                print_templates(&response.templates)
+            })?;
+        }
+        TemplateCommand::Show { name, output } => {
+            let mut response = client.get_template(&name).await?;
+            if let (Some(path), Some(image)) = (&output, response.image.as_mut()) {
+                std::fs::write(path, &image.data)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            if let Some(image) = response.image.as_mut() {
+                image.data.clear();
+            }
+            show(json, &response, |response| {
+                print_templates(response.template.as_slice());
+                if let Some(path) = &output {
+                    println!("wrote {}", path.display());
+                }
+            })?;
+        }
+        TemplateCommand::Delete { name } => {
+            let response = client.delete_template(&name).await?;
+            show(json, &response, |_| println!("deleted template '{name}'"))?;
+        }
+    }
+    Ok(())
+}
+
+fn print_templates(templates: &[pb::InspectionTemplate]) {
+    println!(
+        "{:<16} {:>22} {:>11}  {:<12} DESCRIPTION",
+        "NAME", "RECT (x,y w×h)", "SOURCE", "SHA-256"
+    );
+    for template in templates {
+        let rect = template.rect.unwrap_or_default();
+        println!(
+            "{:<16} {:>22} {:>11}  {:<12} {}",
+            template.name,
+            format!("{},{} {}x{}", rect.x, rect.y, rect.width, rect.height),
+            format!("{}x{}", template.source_width, template.source_height),
+            template.sha256.get(..12).unwrap_or(""),
+            template.description
+        );
+    }
+}
+
+pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> anyhow::Result<()> {
+    match command {
+        TaskCommand::Apply { file } => {
+            let document = std::fs::read_to_string(&file)
+                .with_context(|| format!("cannot read {}", file.display()))?;
+            let format = match file.extension().and_then(|extension| extension.to_str()) {
+                Some("json") => pb::TaskFormat::Json,
+                _ => pb::TaskFormat::Toml,
+            };
+            let response = client
+                .put_task(pb::PutTaskRequest {
+                    document,
+                    format: format as i32,
+                })
+                .await?;
+            show(json, &response, |response| {
+                if let Some(task) = &response.task {
+                    println!(
+                        "task '{}' version {}{} ({} steps)",
+                        task.name,
+                        task.version,
+                        if response.changed { "" } else { " (unchanged)" },
+                        task.steps.len()
+                    );
+                }
+            })?;
+        }
+        TaskCommand::List => {
+            let response = client.list_tasks().await?;
+            show(json, &response, |response| {
+                println!("{:<16} {:>7}  STEPS", "NAME", "VERSION");
+                for task in &response.tasks {
+                    let steps: Vec<String> = task
+                        .steps
+                        .iter()
+                        .map(|step| format!("{} ({})", step.name, step.kind))
+                        .collect();
+                    println!(
+                        "{:<16} {:>7}  {}",
+                        task.name,
+                        task.version,
+                        steps.join(", ")
+                    );
+                }
+            })?;
+        }
+        TaskCommand::Show { name, version } => {
+            let response = client.get_task(&name, version).await?;
+            show(json, &response, |response| {
+                let task = response.task.clone().unwrap_or_default();
+                println!(
+                    "# task '{}' version {} (versions {:?})",
+                    task.name, task.version, response.versions
+                );
+                print!("{}", response.document);
+            })?;
+        }
+        TaskCommand::Delete { name } => {
+            let response = client.delete_task(&name).await?;
+            show(json, &response, |_| println!("deleted task '{name}'"))?;
+        }
+    }
+    Ok(())
+}
+
+/// `STEP.PARAM=VALUE`.
+pub fn parse_override(text: &str) -> Result<pb::ParameterOverride, String> {
+    let (target, value) = text
+        .split_once('=')
+        .ok_or("expected STEP.PARAM=VALUE, like ring_intact.tolerance_px=4")?;
+    let (step, parameter) = target
+        .split_once('.')
+        .ok_or("expected STEP.PARAM=VALUE, like ring_intact.tolerance_px=4")?;
+    if step.is_empty() || parameter.is_empty() || value.is_empty() {
+        return Err("expected STEP.PARAM=VALUE with all three parts".into());
+    }
+    Ok(pb::ParameterOverride {
+        step: step.trim().to_owned(),
+        parameter: parameter.trim().to_owned(),
+        value: value.trim().to_owned(),
+    })
+}
+
+/// Prints the verdict (a line per step, or the JSON answer) and writes the overlay; returns
+/// whether the inspection passed.
+pub async fn inspect(
+    client: &RovisClient,
+    request: pb::InspectRequest,
+    overlay: Option<&std::path::Path>,
+    json: bool,
+) -> anyhow::Result<bool> {
+    let mut response = client.inspect(request).await?;
+    if let (Some(path), Some(picture)) = (overlay, response.overlay.as_mut()) {
+        std::fs::write(path, &picture.data)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        picture.data.clear();
+    }
+    show(json, &response, |response| {
+        println!(
+            "{} {} (task '{}' v{}, {:.0} ms)",
+            if response.passed { "PASS" } else { "FAIL" },
+            response
+                .steps
+                .iter()
+                .filter(|step| !step.passed)
+                .map(|step| step.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            response.task,
+            response.version,
+            response.millis
+        );
+        for step in &response.steps {
+            println!(
+                "  {} {:<18} {:<13} {:>10} {:>7.1} ms  {}",
+                if step.passed { "ok  " } else { "FAIL" },
+                step.name,
+                step.kind,
+                step.value
+                    .map_or("-".to_owned(), |value| format!("{value:.3}")),
+                step.millis,
+                step.reason
+            );
+        }
+        if let Some(path) = overlay {
+            println!("overlay written to {}", path.display());
+        }
+    })?;
+    if response.steps.is_empty() {
+        bail!("the task has no steps");
+    }
+    Ok(response.passed)
+}

@@ -1,0 +1,326 @@
+//! Assembly inspection through the CLI on synthetic headlamp assemblies: templates cut from the
+//! nominal image (template selection), the paper's four tasks applied from deploy/tasks, and
+//! offline testing of good and defective assemblies (uploaded images), with overrides, the
+//! overlay, versions and refusals.
+
+use std::path::{Path, PathBuf};
+
+use opencv::core::Vector;
+use opencv::imgcodecs;
+use rovis_e2e::{TestServer, config_with, refusal, synthetic_camera};
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp};
+use serde_json::Value;
+
+/// The templates of deploy/tasks and where they are cut from the nominal image.
+const TEMPLATES: [(&str, &str); 4] = [
+    ("ring", "1104,994,800,600"),
+    ("screw_base", "2894,1074,220,140"),
+    ("lwr", "1824,1964,460,320"),
+    ("bulb", "2994,1804,520,520"),
+];
+const TASKS: [&str; 4] = ["housing", "screw", "lwr_drive", "bulb_holder"];
+
+fn deploy_tasks() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/tasks")
+}
+
+fn write_scene(assembly: &HeadlampAssembly, variation: &Variation, seed: u64, path: &Path) {
+    let scene = headlamp(assembly, variation, seed).unwrap();
+    let parameters = if path.extension().is_some_and(|extension| extension == "jpg") {
+        Vector::from_slice(&[imgcodecs::IMWRITE_JPEG_QUALITY, 95])
+    } else {
+        Vector::from_slice(&[imgcodecs::IMWRITE_PNG_COMPRESSION, 1])
+    };
+    assert!(imgcodecs::imwrite(&*path.to_string_lossy(), &scene.image, &parameters).unwrap());
+}
+
+/// Runs the CLI; returns its exit status and output.
+fn rovis(server: &TestServer, arguments: &[&str]) -> (i32, String, String) {
+    let output = std::process::Command::new(rovis_e2e::binary("rovis"))
+        .arg("--server")
+        .arg(&server.grpc_url)
+        .args(arguments)
+        .output()
+        .unwrap();
+    (
+        output.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&output.stdout).into_owned(),
+        String::from_utf8_lossy(&output.stderr).into_owned(),
+    )
+}
+
+/// Templates from the nominal image and the four tasks, through the CLI.
+fn set_up(server: &TestServer, folder: &Path) {
+    let nominal = folder.join("nominal.png");
+    write_scene(&HeadlampAssembly::GOOD, &Variation::NONE, 1, &nominal);
+    for (name, roi) in TEMPLATES {
+        server.rovis(&[
+            "template",
+            "create",
+            name,
+            "--image",
+            nominal.to_str().unwrap(),
+            "--roi",
+            roi,
+        ]);
+    }
+    for task in TASKS {
+        let file = deploy_tasks().join(format!("{task}.toml"));
+        let applied = server.rovis(&["task", "apply", file.to_str().unwrap()]);
+        assert!(applied.contains("version 1"), "{applied}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_reason() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let folder = tempfile::tempdir().unwrap();
+    set_up(&server, folder.path());
+
+    let good = HeadlampAssembly::GOOD;
+    let cases: Vec<(&str, HeadlampAssembly, Option<(&str, &str)>)> = vec![
+        ("good", good, None),
+        (
+            "ring",
+            HeadlampAssembly {
+                ring_damaged: true,
+                ..good
+            },
+            Some(("housing", "damaged")),
+        ),
+        (
+            "screw",
+            HeadlampAssembly {
+                screw_height_px: 380.0,
+                ..good
+            },
+            Some(("screw", "outside 270..320")),
+        ),
+        (
+            "lwr-displaced",
+            HeadlampAssembly {
+                lwr: Placement::Displaced(30.0, 20.0),
+                ..good
+            },
+            Some(("lwr_drive", "displaced")),
+        ),
+        (
+            "lwr-rotated",
+            HeadlampAssembly {
+                lwr: Placement::Rotated(7.0),
+                ..good
+            },
+            Some(("lwr_drive", "rotated")),
+        ),
+        (
+            "bulb-missing",
+            HeadlampAssembly {
+                bulb_holder: Placement::Missing,
+                ..good
+            },
+            Some(("bulb_holder", "missing")),
+        ),
+    ];
+    for (seed, (label, assembly, defect)) in cases.iter().enumerate() {
+        let image = folder.path().join(format!("{label}.jpg"));
+        write_scene(assembly, &Variation::WORKCELL, 300 + seed as u64, &image);
+        for task in TASKS {
+            let (status, stdout, stderr) = rovis(
+                &server,
+                &[
+                    "--json",
+                    "inspect",
+                    task,
+                    "--image",
+                    image.to_str().unwrap(),
+                ],
+            );
+            let answer: Value = serde_json::from_str(&stdout)
+                .unwrap_or_else(|_| panic!("{label}/{task}: status {status}, {stdout} {stderr}"));
+            let expect_fail = defect.is_some_and(|(name, _)| name == task);
+            assert_eq!(answer["passed"], !expect_fail, "{label}/{task}: {answer}");
+            assert_eq!(status, if expect_fail { 2 } else { 0 }, "{label}/{task}");
+            let steps = answer["steps"].as_array().unwrap();
+            assert!(steps.iter().all(|step| step["millis"].as_f64().is_some()));
+            if let Some((_, reason)) = defect.filter(|_| expect_fail) {
+                let failed = steps.iter().find(|step| step["passed"] == false).unwrap();
+                assert!(
+                    failed["reason"].as_str().unwrap().contains(reason),
+                    "{label}/{task}: {failed}"
+                );
+            }
+        }
+    }
+
+    // Offline testing with a parameter changed: the tall screw passes a wider range, and the
+    // overlay shows the verdicts.
+    let tall = folder.path().join("screw.jpg");
+    let overlay = folder.path().join("verdict.png");
+    let (status, stdout, _) = rovis(
+        &server,
+        &[
+            "inspect",
+            "screw",
+            "--image",
+            tall.to_str().unwrap(),
+            "--set",
+            "height.max=400",
+            "--overlay",
+            overlay.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(status, 0, "{stdout}");
+    assert!(stdout.starts_with("PASS"), "{stdout}");
+    let picture = rovis_e2e::decode(&std::fs::read(&overlay).unwrap());
+    assert_eq!(opencv::prelude::MatTraitConst::cols(&picture), 2304);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn task_documents_are_versioned_validated_and_guard_their_templates() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let folder = tempfile::tempdir().unwrap();
+    set_up(&server, folder.path());
+    let client = server.client().await;
+
+    // A changed document is version 2; the same document again changes nothing.
+    let screw = std::fs::read_to_string(deploy_tasks().join("screw.toml")).unwrap();
+    let changed = screw.replace("max = 320", "max = 330");
+    let put = |document: String| pb::PutTaskRequest {
+        document,
+        format: pb::TaskFormat::Toml as i32,
+    };
+    let second = client.put_task(put(changed.clone())).await.unwrap();
+    assert_eq!((second.task.unwrap().version, second.changed), (2, true));
+    let again = client.put_task(put(changed)).await.unwrap();
+    assert_eq!((again.task.unwrap().version, again.changed), (2, false));
+    let shown = client.get_task("screw", 1).await.unwrap();
+    assert!(shown.document.contains("max = 320"));
+    assert_eq!(shown.versions, [1, 2]);
+
+    // Every problem of a bad document at once, by path; nothing stored.
+    let broken = screw
+        .replace("template = \"screw_base\"", "template = \"screw_bolt\"")
+        .replace("min = 270", "min = 999")
+        .replace("fixture = \"base\"", "fixture = \"nowhere\"");
+    let error = client.put_task(put(broken.clone())).await.unwrap_err();
+    let rovis_client::ClientError::Status {
+        code, violations, ..
+    } = error
+    else {
+        panic!("expected a status");
+    };
+    assert_eq!(code, tonic::Code::InvalidArgument);
+    let paths: Vec<&str> = violations
+        .iter()
+        .map(|violation| violation.field.as_str())
+        .collect();
+    assert_eq!(
+        paths,
+        ["steps[1].max", "steps[0].template", "steps[1].fixture"],
+        "{violations:?}"
+    );
+    let file = folder.path().join("broken.toml");
+    std::fs::write(&file, broken).unwrap();
+    let (status, _, stderr) = rovis(&server, &["task", "apply", file.to_str().unwrap()]);
+    assert_eq!(status, 1);
+    assert!(stderr.contains("steps[0].template"), "{stderr}");
+    assert_eq!(
+        client.get_task("screw", 0).await.unwrap().versions,
+        [1, 2],
+        "nothing stored"
+    );
+
+    // A template a task uses cannot go; unknown names are NOT_FOUND; bad names refused.
+    let (code, _, message) = refusal(client.delete_template("ring").await.unwrap_err());
+    assert_eq!(code, tonic::Code::FailedPrecondition, "{message}");
+    assert!(message.contains("used by task"), "{message}");
+    let inspect = |task: &str| pb::InspectRequest {
+        task: task.into(),
+        source: Some(rovis_e2e::camera_source("bumblebee")),
+        ..Default::default()
+    };
+    let (code, _, _) = refusal(client.inspect(inspect("headlight")).await.unwrap_err());
+    assert_eq!(code, tonic::Code::NotFound);
+    let bad_override = pb::InspectRequest {
+        overrides: vec![pb::ParameterOverride {
+            step: "nope".into(),
+            parameter: "max".into(),
+            value: "1".into(),
+        }],
+        ..inspect("screw")
+    };
+    let (code, field, _) = refusal(client.inspect(bad_override).await.unwrap_err());
+    assert_eq!(
+        (code, field.as_deref()),
+        (tonic::Code::InvalidArgument, Some("overrides[0]"))
+    );
+    let outside = pb::CreateTemplateRequest {
+        name: "outside".into(),
+        source: Some(rovis_e2e::camera_source("bumblebee")),
+        rect: Some(pb::Rect {
+            x: 1000,
+            y: 700,
+            width: 100,
+            height: 100,
+        }),
+        ..Default::default()
+    };
+    let (code, field, _) = refusal(client.create_template(outside).await.unwrap_err());
+    assert_eq!(
+        (code, field.as_deref()),
+        (tonic::Code::InvalidArgument, Some("rect"))
+    );
+    let taken = pb::CreateTemplateRequest {
+        name: "ring".into(),
+        source: Some(rovis_e2e::camera_source("bumblebee")),
+        rect: Some(pb::Rect {
+            x: 0,
+            y: 0,
+            width: 100,
+            height: 100,
+        }),
+        ..Default::default()
+    };
+    let (code, _, _) = refusal(client.create_template(taken).await.unwrap_err());
+    assert_eq!(code, tonic::Code::AlreadyExists);
+
+    // HTTP: tasks as JSON documents, listed; the task's name must match the path.
+    let http = reqwest::Client::new();
+    let json = serde_json::json!({
+        "name": "bulb_count",
+        "steps": [{"kind": "blob_count", "name": "blobs", "region": [2994, 1804, 520, 520],
+                   "min_area_px": 500, "min_count": 1, "max_count": 20}]
+    });
+    let stored = http
+        .put(server.http("/v1/tasks/bulb_count"))
+        .json(&json)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(stored.status(), 200, "{:?}", stored.text().await);
+    let mismatch = http
+        .put(server.http("/v1/tasks/other"))
+        .json(&json)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(mismatch.status(), 400);
+    let listed = server.get_json("/v1/tasks").await;
+    let names: Vec<&str> = listed["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|task| task["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        ["bulb_count", "bulb_holder", "housing", "lwr_drive", "screw"]
+    );
+    let templates = server.get_json("/v1/templates").await;
+    assert_eq!(templates["templates"].as_array().unwrap().len(), 4);
+    assert_eq!(
+        templates["templates"][0]["sha256"].as_str().unwrap().len(),
+        64
+    );
+}
