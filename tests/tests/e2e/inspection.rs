@@ -21,6 +21,9 @@ const TEMPLATES: [(&str, &str); 4] = [
 ];
 const TASKS: [&str; 4] = ["housing", "screw", "lwr_drive", "bulb_holder"];
 
+/// The task that must fail, and a word of its reason.
+type Defect = (&'static str, &'static str);
+
 fn deploy_tasks() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/tasks")
 }
@@ -79,7 +82,7 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
     set_up(&server, folder.path());
 
     let good = HeadlampAssembly::GOOD;
-    let cases: Vec<(&str, HeadlampAssembly, Option<(&str, &str)>)> = vec![
+    let cases: Vec<(&str, HeadlampAssembly, Option<Defect>)> = vec![
         ("good", good, None),
         (
             "ring",
