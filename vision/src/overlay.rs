@@ -184,15 +184,15 @@ pub fn draw_verdicts(
             scaled(verdict.region.width).max(1),
             scaled(verdict.region.height).max(1),
         );
-        imgproc::rectangle(&mut canvas, rect, colour, 2, imgproc::LINE_AA, 0)?;
+        imgproc::rectangle(&mut canvas, rect, colour, 3, imgproc::LINE_AA, 0)?;
         imgproc::put_text(
             &mut canvas,
             &verdict.label,
-            Point::new(rect.x, (rect.y - 6).max(14)),
+            Point::new(rect.x, (rect.y - 10).max(24)),
             imgproc::FONT_HERSHEY_SIMPLEX,
-            0.5,
+            0.9,
             colour,
-            1,
+            2,
             imgproc::LINE_AA,
             false,
         )?;

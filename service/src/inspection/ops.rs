@@ -385,6 +385,8 @@ pub async fn inspect(
                 let verdicts: Vec<VerdictBox> = result
                     .steps
                     .iter()
+                    // A fixture's region is its first template's, already drawn.
+                    .filter(|step| step.kind != "fixture")
                     .filter_map(|step| {
                         step.region.map(|region| VerdictBox {
                             region,
