@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .is_some_and(|argument| argument == "full");
     let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)?;
     imgcodecs::imwrite(
-        &format!("{out_dir}/nominal.png"),
+        format!("{out_dir}/nominal.png"),
         &nominal.image,
         &Vector::from_slice(&[imgcodecs::IMWRITE_PNG_COMPRESSION, 1]),
     )?;
