@@ -3,11 +3,12 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use clap::Subcommand;
 use futures::StreamExt;
 use rovis_client::{RovisClient, proto as pb};
 
+use super::files::save_image;
 use super::parse::{SourceArguments, frame_source, parse_point3, parse_rect, parse_size2};
 use super::print::show;
 
@@ -113,13 +114,7 @@ pub async fn run(
         }
         ContainerCommand::Show { name, output } => {
             let mut response = client.get_container(&name).await?;
-            if let (Some(path), Some(model)) = (&output, response.model.as_mut()) {
-                std::fs::write(path, &model.data)
-                    .with_context(|| format!("cannot write {}", path.display()))?;
-            }
-            if let Some(model) = response.model.as_mut() {
-                model.data.clear();
-            }
+            save_image(response.model.as_mut(), output.as_deref())?;
             show(json, &response, |response| {
                 print_containers(response.container.as_slice());
                 if let Some(path) = &output {
@@ -144,11 +139,7 @@ pub async fn run(
                 return_overlay: overlay.is_some(),
             };
             let mut response = client.detect_container(request).await?;
-            if let (Some(path), Some(picture)) = (&overlay, response.overlay.as_mut()) {
-                std::fs::write(path, &picture.data)
-                    .with_context(|| format!("cannot write {}", path.display()))?;
-                picture.data.clear();
-            }
+            save_image(response.overlay.as_mut(), overlay.as_deref())?;
             show(json, &response, print_detection)?;
             if !response.found {
                 bail!("container not found: {}", response.reason);

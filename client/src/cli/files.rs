@@ -19,6 +19,20 @@ pub fn strip_image_data(frame: &mut pb::Frame) {
     }
 }
 
+/// Writes an answer's image to `path` (when both are there) and drops its bytes from the
+/// answer, which is printed next and should not carry megabytes of base64.
+pub fn save_image(image: Option<&mut pb::Image>, path: Option<&Path>) -> anyhow::Result<()> {
+    let Some(image) = image else {
+        return Ok(());
+    };
+    if let Some(path) = path {
+        std::fs::write(path, &image.data)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    image.data.clear();
+    Ok(())
+}
+
 pub fn encoding_for(path: &Path) -> anyhow::Result<pb::ImageEncoding> {
     match path
         .extension()

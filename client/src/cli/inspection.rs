@@ -7,6 +7,7 @@ use anyhow::{Context, bail};
 use clap::Subcommand;
 use rovis_client::{RovisClient, proto as pb};
 
+use super::files::save_image;
 use super::parse::{SourceArguments, frame_source, parse_rect};
 use super::print::show;
 
@@ -87,13 +88,7 @@ pub async fn template(
         }
         TemplateCommand::Show { name, output } => {
             let mut response = client.get_template(&name).await?;
-            if let (Some(path), Some(image)) = (&output, response.image.as_mut()) {
-                std::fs::write(path, &image.data)
-                    .with_context(|| format!("cannot write {}", path.display()))?;
-            }
-            if let Some(image) = response.image.as_mut() {
-                image.data.clear();
-            }
+            save_image(response.image.as_mut(), output.as_deref())?;
             show(json, &response, |response| {
                 print_templates(response.template.as_slice());
                 if let Some(path) = &output {
@@ -219,11 +214,7 @@ pub async fn inspect(
     json: bool,
 ) -> anyhow::Result<bool> {
     let mut response = client.inspect(request).await?;
-    if let (Some(path), Some(picture)) = (overlay, response.overlay.as_mut()) {
-        std::fs::write(path, &picture.data)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        picture.data.clear();
-    }
+    save_image(response.overlay.as_mut(), overlay)?;
     show(json, &response, |response| {
         println!(
             "{} {} (task '{}' v{}, {:.0} ms)",

@@ -17,11 +17,7 @@ pub fn segment(
     masks: Option<&Path>,
     json: bool,
 ) -> anyhow::Result<()> {
-    if let (Some(path), Some(picture)) = (overlay, response.overlay.as_mut()) {
-        std::fs::write(path, &picture.data)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        picture.data.clear();
-    }
+    super::files::save_image(response.overlay.as_mut(), overlay)?;
     let mut written = 0;
     if let Some(directory) = masks {
         std::fs::create_dir_all(directory)

@@ -3,7 +3,7 @@
 
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use rusqlite::{Connection, OptionalExtension, Row, params};
+use rusqlite::{Connection, Row, params};
 
 use super::StoreError;
 
@@ -99,19 +99,13 @@ pub fn remove(
     connection: &mut Connection,
     name: &str,
 ) -> Result<Option<StoredContainer>, StoreError> {
-    let transaction = connection.transaction()?;
-    let removed = transaction
-        .query_row(
-            &format!("SELECT {COLUMNS} FROM container WHERE name = ?1"),
-            [name],
-            from_row,
-        )
-        .optional()?;
-    if removed.is_some() {
-        transaction.execute("DELETE FROM container WHERE name = ?1", [name])?;
-        transaction.commit()?;
-    }
-    Ok(removed)
+    super::take(
+        connection,
+        &format!("SELECT {COLUMNS} FROM container WHERE name = ?1"),
+        "DELETE FROM container WHERE name = ?1",
+        name,
+        from_row,
+    )
 }
 
 #[cfg(test)]

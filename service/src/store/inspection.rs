@@ -97,20 +97,18 @@ pub fn remove_template(
     connection: &mut Connection,
     name: &str,
 ) -> Result<Option<StoredTemplate>, StoreError> {
-    let transaction = connection.transaction()?;
-    let removed = transaction
-        .query_row(
-            &format!("SELECT {TEMPLATE_COLUMNS} FROM inspection_template WHERE name = ?1"),
-            [name],
-            template_from,
-        )
-        .optional()?;
-    if removed.is_some() {
-        transaction.execute("DELETE FROM inspection_template WHERE name = ?1", [name])?;
-        transaction.commit()?;
-    }
-    Ok(removed)
+    super::take(
+        connection,
+        &format!("SELECT {TEMPLATE_COLUMNS} FROM inspection_template WHERE name = ?1"),
+        "DELETE FROM inspection_template WHERE name = ?1",
+        name,
+        template_from,
+    )
 }
+
+/// The latest version of one task.
+const LATEST_TASK: &str = "SELECT name, version, document, created_at_ms FROM inspection_task
+     WHERE name = ?1 ORDER BY version DESC LIMIT 1";
 
 fn task_from(row: &Row<'_>) -> rusqlite::Result<StoredTask> {
     Ok(StoredTask {
@@ -130,12 +128,7 @@ pub fn put_task(
 ) -> Result<(StoredTask, bool), StoreError> {
     let transaction = connection.transaction()?;
     let latest = transaction
-        .query_row(
-            "SELECT name, version, document, created_at_ms FROM inspection_task
-             WHERE name = ?1 ORDER BY version DESC LIMIT 1",
-            [name],
-            task_from,
-        )
+        .query_row(LATEST_TASK, [name], task_from)
         .optional()?;
     if let Some(latest) = latest.as_ref().filter(|latest| latest.document == document) {
         return Ok((latest.clone(), false));
@@ -197,20 +190,13 @@ pub fn remove_task(
     connection: &mut Connection,
     name: &str,
 ) -> Result<Option<StoredTask>, StoreError> {
-    let transaction = connection.transaction()?;
-    let latest = transaction
-        .query_row(
-            "SELECT name, version, document, created_at_ms FROM inspection_task
-             WHERE name = ?1 ORDER BY version DESC LIMIT 1",
-            [name],
-            task_from,
-        )
-        .optional()?;
-    if latest.is_some() {
-        transaction.execute("DELETE FROM inspection_task WHERE name = ?1", [name])?;
-        transaction.commit()?;
-    }
-    Ok(latest)
+    super::take(
+        connection,
+        LATEST_TASK,
+        "DELETE FROM inspection_task WHERE name = ?1",
+        name,
+        task_from,
+    )
 }
 
 #[cfg(test)]

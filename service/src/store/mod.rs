@@ -165,6 +165,25 @@ impl Store {
     }
 }
 
+/// Deletes the rows `select` finds for `key` (by `delete`), in one transaction; returns the
+/// first of them as it was, or `None` when there was none (and nothing changed).
+pub(crate) fn take<T>(
+    connection: &mut Connection,
+    select: &str,
+    delete: &str,
+    key: &str,
+    from_row: impl FnOnce(&rusqlite::Row<'_>) -> rusqlite::Result<T>,
+) -> Result<Option<T>, StoreError> {
+    use rusqlite::OptionalExtension;
+    let transaction = connection.transaction()?;
+    let taken = transaction.query_row(select, [key], from_row).optional()?;
+    if taken.is_some() {
+        transaction.execute(delete, [key])?;
+        transaction.commit()?;
+    }
+    Ok(taken)
+}
+
 fn migrate(connection: &mut Connection, path: &Path) -> Result<(), StoreError> {
     let version: i64 = connection.pragma_query_value(None, "user_version", |row| row.get(0))?;
     let supported = MIGRATIONS.len() as i64;

@@ -9,12 +9,13 @@
 //! correspondences a few hundredths of a pixel apart, and the homography is refitted to them.
 
 use nalgebra::{Matrix3, Point2};
-use opencv::core::{BORDER_CONSTANT, Mat, Point, Point2f, Rect, Scalar, Size, Vector, no_array};
+use opencv::core::{BORDER_CONSTANT, Mat, Point2f, Rect, Scalar, Size, Vector, no_array};
 use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::marker::{Correspondences, apply};
 use crate::VisionError;
+use crate::inspect::locate::{MatchMethod, peak};
 
 /// Grid of patch centres over the model's interior.
 const GRID_COLUMNS: usize = 12;
@@ -134,24 +135,8 @@ fn locate(
         return Ok(None);
     }
     let view = Mat::roi(frame_grey, window)?;
-    let mut scores = Mat::default();
-    imgproc::match_template(
-        &view,
-        &patch,
-        &mut scores,
-        imgproc::TM_CCOEFF_NORMED,
-        &no_array(),
-    )?;
-    let (mut best, mut at) = (0.0, Point::default());
-    opencv::core::min_max_loc(
-        &scores,
-        None,
-        Some(&mut best),
-        None,
-        Some(&mut at),
-        &no_array(),
-    )?;
-    if (best as f32) < MIN_CORRELATION
+    let (at, best, scores) = peak(&view, &patch, MatchMethod::CcoeffNormed)?;
+    if best < MIN_CORRELATION
         || at.x == 0
         || at.y == 0
         || at.x == scores.cols() - 1
@@ -163,6 +148,7 @@ fn locate(
         |x: i32, y: i32| -> Result<f64, VisionError> { Ok(f64::from(*scores.at_2d::<f32>(y, x)?)) };
     // A parabola through the peak and its neighbours, per axis.
     let vertex = crate::subpixel::parabola_vertex;
+    let best = f64::from(best);
     let dx = vertex(score(at.x - 1, at.y)?, best, score(at.x + 1, at.y)?);
     let dy = vertex(score(at.x, at.y - 1)?, best, score(at.x, at.y + 1)?);
     // Score (SEARCH_PX, SEARCH_PX) means the patch sits exactly where predicted.

@@ -307,7 +307,7 @@ fn turned_core(template: &Mat, angle_deg: f64, core: Rect) -> Result<Mat, Vision
 }
 
 /// The best position of `template` anywhere in `image`, with all the scores.
-fn peak(
+pub(crate) fn peak(
     image: &(impl MatTraitConst + opencv::core::ToInputArray),
     template: &Mat,
     method: MatchMethod,
