@@ -680,7 +680,11 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
         }
         Command::Container { command } => cli::containers::run(&client, command, json).await?,
         Command::Template { command } => cli::inspection::template(&client, command, json).await?,
-        Command::Task { command } => cli::inspection::task(&client, command, json).await?,
+        Command::Task { command } => {
+            if !cli::inspection::task(&client, command, json).await? {
+                return Ok(Outcome::Failed);
+            }
+        }
         Command::Inspect {
             task,
             source,

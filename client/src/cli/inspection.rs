@@ -55,6 +55,16 @@ pub enum TaskCommand {
     Delete {
         name: String,
     },
+    /// Verification against graded images: inspect every image of DIR that the labels file
+    /// (DIR/labels.csv: `FILE,pass` or `FILE,fail` per line) lists, with a progress bar, and
+    /// print the confusion matrix and the images judged wrong. Exits with 2 when any is.
+    Verify {
+        name: String,
+        #[arg(long, value_name = "DIR")]
+        images: PathBuf,
+        #[arg(long, value_name = "FILE")]
+        labels: Option<PathBuf>,
+    },
 }
 
 pub async fn template(
@@ -122,7 +132,8 @@ fn print_templates(templates: &[pb::InspectionTemplate]) {
     }
 }
 
-pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> anyhow::Result<()> {
+/// Runs a task command; `false` when a verification judged some image wrong.
+pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> anyhow::Result<bool> {
     match command {
         TaskCommand::Apply { file } => {
             let document = std::fs::read_to_string(&file)
@@ -183,8 +194,13 @@ pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> any
             let response = client.delete_task(&name).await?;
             show(json, &response, |_| println!("deleted task '{name}'"))?;
         }
+        TaskCommand::Verify {
+            name,
+            images,
+            labels,
+        } => return verify(client, name, &images, labels, json).await,
     }
-    Ok(())
+    Ok(true)
 }
 
 /// `STEP.PARAM=VALUE`.
@@ -250,4 +266,144 @@ pub async fn inspect(
         bail!("the task has no steps");
     }
     Ok(response.passed)
+}
+
+/// One graded image of a verification set.
+#[derive(Debug)]
+struct Graded {
+    file: String,
+    should_pass: bool,
+}
+
+/// `labels.csv`: `FILE,pass` or `FILE,fail` per line; `#` starts a comment.
+fn read_labels(path: &std::path::Path) -> anyhow::Result<Vec<Graded>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read the labels file {}", path.display()))?;
+    let mut graded = Vec::new();
+    for (number, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let Some((file, label)) = line.split_once(',') else {
+            bail!(
+                "{}:{}: expected FILE,pass or FILE,fail",
+                path.display(),
+                number + 1
+            );
+        };
+        let should_pass = match label.trim().to_ascii_lowercase().as_str() {
+            "pass" | "good" | "ok" => true,
+            "fail" | "bad" | "defect" => false,
+            other => bail!(
+                "{}:{}: '{other}' is not pass or fail",
+                path.display(),
+                number + 1
+            ),
+        };
+        graded.push(Graded {
+            file: file.trim().to_owned(),
+            should_pass,
+        });
+    }
+    if graded.is_empty() {
+        bail!("{} lists no images", path.display());
+    }
+    Ok(graded)
+}
+
+/// Verification against graded images: inspects every image the labels file lists and prints
+/// the confusion matrix and the images judged wrong; returns whether all were judged right.
+pub async fn verify(
+    client: &RovisClient,
+    task: String,
+    images: &std::path::Path,
+    labels: Option<PathBuf>,
+    json: bool,
+) -> anyhow::Result<bool> {
+    let labels = labels.unwrap_or_else(|| images.join("labels.csv"));
+    let graded = read_labels(&labels)?;
+    let progress = if json {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(graded.len() as u64)
+    };
+    progress.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} images {msg} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    // [label pass/fail][judged pass/fail]
+    let mut matrix = [[0u32; 2]; 2];
+    let mut wrong = Vec::new();
+    for image in &graded {
+        progress.set_message(image.file.clone());
+        let path = images.join(&image.file);
+        let source = frame_source(SourceArguments::image(path))?;
+        let answer = client
+            .inspect(pb::InspectRequest {
+                task: task.clone(),
+                source: Some(source),
+                ..Default::default()
+            })
+            .await?;
+        matrix[usize::from(!image.should_pass)][usize::from(!answer.passed)] += 1;
+        if answer.passed != image.should_pass {
+            let reasons: Vec<String> = answer
+                .steps
+                .iter()
+                .filter(|step| !step.passed)
+                .map(|step| format!("{}: {}", step.name, step.reason))
+                .collect();
+            wrong.push(serde_json::json!({
+                "image": image.file,
+                "label": if image.should_pass { "pass" } else { "fail" },
+                "judged": if answer.passed { "pass" } else { "fail" },
+                "reasons": reasons,
+            }));
+        }
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    let total = graded.len() as u32;
+    let right = matrix[0][0] + matrix[1][1];
+    let accuracy = f64::from(right) / f64::from(total);
+    if json {
+        super::print::print_json(&serde_json::json!({
+            "task": task,
+            "images": total,
+            "accuracy": accuracy,
+            "passGood": matrix[0][0],
+            "failGood": matrix[0][1],
+            "passDefective": matrix[1][0],
+            "failDefective": matrix[1][1],
+            "wrong": wrong,
+        }))?;
+    } else {
+        println!(
+            "task '{task}' on {total} graded images: accuracy {:.1} %",
+            accuracy * 100.0
+        );
+        println!("{:<18} {:>12} {:>12}", "", "judged pass", "judged fail");
+        println!(
+            "{:<18} {:>12} {:>12}",
+            "labelled pass", matrix[0][0], matrix[0][1]
+        );
+        println!(
+            "{:<18} {:>12} {:>12}",
+            "labelled fail", matrix[1][0], matrix[1][1]
+        );
+        if wrong.is_empty() {
+            println!("no image judged wrong");
+        }
+        for entry in &wrong {
+            println!(
+                "wrong: {} (labelled {}, judged {}) {}",
+                entry["image"].as_str().unwrap_or(""),
+                entry["label"].as_str().unwrap_or(""),
+                entry["judged"].as_str().unwrap_or(""),
+                entry["reasons"]
+            );
+        }
+    }
+    Ok(wrong.is_empty())
 }

@@ -72,6 +72,17 @@ pub fn parse_size2(text: &str) -> Result<(f64, f64), String> {
 }
 
 /// The request's image: a camera eye's newest frame or a file.
+impl SourceArguments {
+    /// An image file as the source.
+    pub fn image(path: PathBuf) -> Self {
+        Self {
+            camera: None,
+            eye: EyeArgument::Left,
+            image: Some(path),
+        }
+    }
+}
+
 pub fn frame_source(
     SourceArguments { camera, eye, image }: SourceArguments,
 ) -> anyhow::Result<pb::FrameSource> {

@@ -327,3 +327,89 @@ async fn task_documents_are_versioned_validated_and_guard_their_templates() {
         64
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn task_verify_judges_a_graded_set_of_forty_assemblies_without_a_mistake() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let folder = tempfile::tempdir().unwrap();
+    set_up(&server, folder.path());
+    let graded = folder.path().join("graded");
+    std::fs::create_dir_all(&graded).unwrap();
+    // 20 good and 20 defective LWR drives: displaced 15–60 px in any direction, turned 3–10°
+    // either way, or missing; the housing's play and the light differ in every image.
+    let mut labels = String::from("# image, label\n");
+    for index in 0..40u32 {
+        let step = f64::from(index);
+        let lwr = match index % 8 {
+            0 | 2 | 4 | 6 => Placement::Correct,
+            1 | 7 => {
+                let (length, angle) = (15.0 + (step * 7.3) % 45.0, step * 0.9);
+                Placement::Displaced(length * angle.cos(), length * angle.sin())
+            }
+            3 => Placement::Rotated(if index % 16 == 3 {
+                3.0 + step % 7.0
+            } else {
+                -(3.0 + step % 7.0)
+            }),
+            _ => Placement::Missing,
+        };
+        let name = format!("assembly-{index:02}.jpg");
+        let assembly = HeadlampAssembly {
+            lwr,
+            ..HeadlampAssembly::GOOD
+        };
+        write_scene(
+            &assembly,
+            &Variation::WORKCELL,
+            500 + u64::from(index),
+            &graded.join(&name),
+        );
+        let label = if lwr == Placement::Correct {
+            "pass"
+        } else {
+            "fail"
+        };
+        labels.push_str(&format!("{name},{label}\n"));
+    }
+    std::fs::write(graded.join("labels.csv"), &labels).unwrap();
+    let report = server.rovis_json(&[
+        "task",
+        "verify",
+        "lwr_drive",
+        "--images",
+        graded.to_str().unwrap(),
+    ]);
+    assert_eq!(report["images"], 40);
+    assert_eq!(report["accuracy"], 1.0, "{report}");
+    assert_eq!(
+        (
+            report["passGood"].as_u64(),
+            report["failDefective"].as_u64()
+        ),
+        (Some(20), Some(20))
+    );
+    assert!(report["wrong"].as_array().unwrap().is_empty());
+
+    // A mislabelled image is reported with why the task judged it so, and the CLI fails.
+    let flipped = graded.join("flipped.csv");
+    std::fs::write(&flipped, "assembly-00.jpg,pass\nassembly-01.jpg,pass\n").unwrap();
+    let (status, stdout, _) = rovis(
+        &server,
+        &[
+            "task",
+            "verify",
+            "lwr_drive",
+            "--images",
+            graded.to_str().unwrap(),
+            "--labels",
+            flipped.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(status, 2, "{stdout}");
+    assert!(stdout.contains("accuracy 50.0 %"), "{stdout}");
+    assert!(
+        stdout.contains("wrong: assembly-01.jpg (labelled pass, judged fail)"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("displaced"), "{stdout}");
+}
