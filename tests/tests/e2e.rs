@@ -10,6 +10,7 @@ mod e2e {
     mod cameras;
     mod container_roi;
     mod containers;
+    mod crash;
     mod faults;
     mod frames;
     mod health;
