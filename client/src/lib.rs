@@ -401,6 +401,20 @@ impl RovisClient {
             .into_inner())
     }
 
+    /// Online monitoring: an inspection result per inspected camera frame; no overall deadline.
+    pub async fn monitor_inspections(
+        &self,
+        request: pb::MonitorInspectionsRequest,
+    ) -> Result<tonic::Streaming<pb::InspectResponse>, ClientError> {
+        let mut request = self.request(request);
+        request.metadata_mut().remove("grpc-timeout");
+        Ok(self
+            .inspections()
+            .monitor_inspections(request)
+            .await?
+            .into_inner())
+    }
+
     /// Runs an inspection task on a frame or an uploaded image.
     pub async fn inspect(
         &self,

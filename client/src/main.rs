@@ -308,6 +308,23 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         overlay: Option<PathBuf>,
     },
+    /// Online monitoring: inspect a camera's frames as they come, a line per inspected frame
+    /// (frames that arrive during an inspection are skipped).
+    Monitor {
+        task: String,
+        #[arg(long)]
+        camera: String,
+        #[arg(long, value_enum, default_value_t = EyeArgument::Left)]
+        eye: EyeArgument,
+        /// Upper bound on inspections per second (0: as fast as they run).
+        #[arg(long, default_value_t = 0.0)]
+        rate: f64,
+        /// Results to wait for (0: until interrupted).
+        #[arg(long, default_value_t = 0)]
+        count: u32,
+        #[arg(long = "set", value_name = "STEP.PARAM=VALUE", value_parser = cli::inspection::parse_override)]
+        overrides: Vec<pb::ParameterOverride>,
+    },
     /// Turn a camera's pan-tilt head until a container is in the middle of the view, one line
     /// per step; when it is not in view the head searches its range (nearest poses first).
     Center {
@@ -679,6 +696,30 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
             }
         }
         Command::Container { command } => cli::containers::run(&client, command, json).await?,
+        Command::Monitor {
+            task,
+            camera,
+            eye,
+            rate,
+            count,
+            overrides,
+        } => {
+            if eye == EyeArgument::Both {
+                bail!("--eye both does not apply here; choose left or right");
+            }
+            let request = pb::MonitorInspectionsRequest {
+                task,
+                version: 0,
+                camera: Some(pb::CameraRef {
+                    camera_id: camera,
+                    eye: eye.proto() as i32,
+                }),
+                max_rate_hz: rate,
+                max_results: count,
+                overrides,
+            };
+            cli::inspection::monitor(&client, request, json).await?;
+        }
         Command::Template { command } => cli::inspection::template(&client, command, json).await?,
         Command::Task { command } => {
             if !cli::inspection::task(&client, command, json).await? {

@@ -407,3 +407,34 @@ pub async fn verify(
     }
     Ok(wrong.is_empty())
 }
+
+/// Prints each monitored inspection as it comes: a line per frame, or a JSON object per line.
+pub async fn monitor(
+    client: &RovisClient,
+    request: pb::MonitorInspectionsRequest,
+    json: bool,
+) -> anyhow::Result<()> {
+    use futures::StreamExt;
+    let mut results = client.monitor_inspections(request).await?;
+    while let Some(result) = results.next().await {
+        let result = result.map_err(rovis_client::ClientError::from)?;
+        if json {
+            println!("{}", serde_json::to_string(&result)?);
+        } else {
+            let failed: Vec<String> = result
+                .steps
+                .iter()
+                .filter(|step| !step.passed)
+                .map(|step| format!("{}: {}", step.name, step.reason))
+                .collect();
+            println!(
+                "frame {:>6} {} {:>6.0} ms  {}",
+                result.frame_sequence,
+                if result.passed { "PASS" } else { "FAIL" },
+                result.millis,
+                failed.join("; ")
+            );
+        }
+    }
+    Ok(())
+}

@@ -100,6 +100,20 @@ impl InspectionService for InspectionGrpc {
         ))
     }
 
+    type MonitorInspectionsStream =
+        tokio_stream::wrappers::ReceiverStream<Result<pb::InspectResponse, Status>>;
+
+    #[instrument(skip_all, fields(task = %request.get_ref().task))]
+    async fn monitor_inspections(
+        &self,
+        request: Request<pb::MonitorInspectionsRequest>,
+    ) -> Result<Response<Self::MonitorInspectionsStream>, Status> {
+        let receiver = inspection::monitor(self.state.clone(), request.get_ref()).await?;
+        Ok(Response::new(tokio_stream::wrappers::ReceiverStream::new(
+            receiver,
+        )))
+    }
+
     #[instrument(skip_all, fields(task = %request.get_ref().task))]
     async fn inspect(
         &self,

@@ -17,7 +17,7 @@ use crate::store::{self, Store, StoreError};
 
 pub use ops::{
     create_template, delete_task, delete_template, get_task, get_template, inspect, list_tasks,
-    list_templates, put_task,
+    list_templates, monitor, put_task,
 };
 
 /// A template as inspections use it, with what the API shows of it.

@@ -348,14 +348,23 @@ pub async fn delete_task(
     })
 }
 
-pub async fn inspect(
+/// A task ready to run: the stored version, the typed task with overrides applied, and the
+/// templates it was checked against.
+#[derive(Debug)]
+struct Prepared {
+    stored: StoredTask,
+    task: rovis_vision::inspect::Task,
+    templates: super::Snapshot,
+}
+
+async fn prepare(
     state: &AppState,
-    request: &pb::InspectRequest,
-) -> Result<pb::InspectResponse, ServiceError> {
-    let started = Instant::now();
-    let (stored, _) = stored_task(state, &request.task, request.version).await?;
-    let overrides: Vec<(String, String, String)> = request
-        .overrides
+    name: &str,
+    version: u32,
+    overrides: &[pb::ParameterOverride],
+) -> Result<Prepared, ServiceError> {
+    let (stored, _) = stored_task(state, name, version).await?;
+    let overrides: Vec<(String, String, String)> = overrides
         .iter()
         .map(|change| {
             (
@@ -368,18 +377,88 @@ pub async fn inspect(
     let document = with_overrides(&parse_stored(&stored)?, &overrides)?;
     let templates = state.inspection.snapshot();
     let task = document.to_task(|name| templates.contains_key(name))?;
+    Ok(Prepared {
+        stored,
+        task,
+        templates,
+    })
+}
+
+pub async fn inspect(
+    state: &AppState,
+    request: &pb::InspectRequest,
+) -> Result<pb::InspectResponse, ServiceError> {
+    let prepared =
+        Arc::new(prepare(state, &request.task, request.version, &request.overrides).await?);
     let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
+    run_inspection(state, prepared, source, request.return_overlay).await
+}
+
+/// MonitorInspections: validates the request, then inspects the camera's frames in a task of
+/// its own until the client goes, `max_results` are sent or the camera fails.
+pub async fn monitor(
+    state: Arc<AppState>,
+    request: &pb::MonitorInspectionsRequest,
+) -> Result<tokio::sync::mpsc::Receiver<Result<pb::InspectResponse, tonic::Status>>, ServiceError> {
+    let camera_ref = request
+        .camera
+        .as_ref()
+        .ok_or_else(|| ServiceError::invalid("camera", "is required: {cameraId, eye}"))?;
+    let (camera, eye) = sources::camera_eye(&state, camera_ref, "camera.eye")?;
+    let camera = camera.clone();
+    let min_interval = crate::frames::min_interval(request.max_rate_hz)?;
+    let prepared =
+        Arc::new(prepare(&state, &request.task, request.version, &request.overrides).await?);
+    let max_results = request.max_results;
+    let (sender, receiver) = tokio::sync::mpsc::channel(1);
+    tokio::spawn(async move {
+        let mut feed = crate::frames::FrameFeed::new(&state, camera, min_interval);
+        let mut sent = 0u32;
+        while let Some(next) = feed.next(&sender).await {
+            let item = match next {
+                Ok(frame) => {
+                    let source = Arc::new(sources::SourceImage::Camera { frame, eye });
+                    run_inspection(&state, prepared.clone(), source, false).await
+                }
+                Err(error) => Err(error),
+            };
+            let failed = item.is_err();
+            if sender
+                .send(item.map_err(tonic::Status::from))
+                .await
+                .is_err()
+                || failed
+            {
+                return;
+            }
+            sent += 1;
+            if max_results > 0 && sent >= max_results {
+                return;
+            }
+        }
+    });
+    Ok(receiver)
+}
+
+async fn run_inspection(
+    state: &AppState,
+    prepared: Arc<Prepared>,
+    source: Arc<sources::SourceImage>,
+    return_overlay: bool,
+) -> Result<pb::InspectResponse, ServiceError> {
+    let started = Instant::now();
     let job_source = source.clone();
-    let return_overlay = request.return_overlay;
+    let job = prepared.clone();
     let (steps, passed, overlay) = state
         .cpu
         .run(move || {
             let image = job_source.mat()?;
-            let lookup: HashMap<String, &rovis_vision::inspect::Template> = templates
+            let lookup: HashMap<String, &rovis_vision::inspect::Template> = job
+                .templates
                 .iter()
                 .map(|(name, entry)| (name.clone(), &entry.template))
                 .collect();
-            let result = rovis_vision::inspect::run(&task, image, &lookup)
+            let result = rovis_vision::inspect::run(&job.task, image, &lookup)
                 .map_err(|error| ServiceError::from_vision(error, "source"))?;
             let overlay = if return_overlay {
                 let verdicts: Vec<VerdictBox> = result
@@ -426,8 +505,8 @@ pub async fn inspect(
         })
         .await??;
     Ok(pb::InspectResponse {
-        task: stored.name.clone(),
-        version: stored.version,
+        task: prepared.stored.name.clone(),
+        version: prepared.stored.version,
         passed,
         steps,
         overlay,

@@ -413,3 +413,74 @@ async fn task_verify_judges_a_graded_set_of_forty_assemblies_without_a_mistake()
     );
     assert!(stdout.contains("displaced"), "{stdout}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rovis_monitor_inspects_a_line_cameras_frames_as_they_come() {
+    // A camera replaying a good and a broken housing in turn, once a second.
+    let frames = tempfile::tempdir().unwrap();
+    write_scene(
+        &HeadlampAssembly::GOOD,
+        &Variation::WORKCELL,
+        701,
+        &frames.path().join("a-good.jpg"),
+    );
+    let broken = HeadlampAssembly {
+        ring_damaged: true,
+        ..HeadlampAssembly::GOOD
+    };
+    write_scene(
+        &broken,
+        &Variation::WORKCELL,
+        702,
+        &frames.path().join("b-broken.jpg"),
+    );
+    let line = rovis_service::config::CameraConfig {
+        frame_rate_hz: 1.0,
+        files: Some(rovis_service::config::FilesCameraConfig {
+            path: frames.path().to_owned(),
+        }),
+        synthetic: None,
+        ..synthetic_camera("line")
+    };
+    let server = TestServer::start(config_with(vec![line])).await;
+    let folder = tempfile::tempdir().unwrap();
+    set_up(&server, folder.path());
+    let (status, stdout, stderr) = rovis(
+        &server,
+        &[
+            "--json", "monitor", "housing", "--camera", "line", "--count", "4",
+        ],
+    );
+    assert_eq!(status, 0, "{stderr}");
+    let results: Vec<Value> = stdout
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap())
+        .collect();
+    assert_eq!(results.len(), 4, "{stdout}");
+    let sequences: Vec<u64> = results
+        .iter()
+        .map(|result| result["frameSequence"].as_str().unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        sequences.windows(2).all(|pair| pair[0] < pair[1]),
+        "{sequences:?}"
+    );
+    let verdicts: Vec<bool> = results
+        .iter()
+        .map(|result| result["passed"].as_bool().unwrap())
+        .collect();
+    assert!(
+        verdicts.contains(&true) && verdicts.contains(&false),
+        "{verdicts:?}"
+    );
+    for result in results.iter().filter(|result| result["passed"] == false) {
+        assert!(result.to_string().contains("damaged"), "{result}");
+    }
+    // Refused before the stream starts: an unknown task, a camera that is not there.
+    let (status, _, stderr) = rovis(&server, &["monitor", "headlight", "--camera", "line"]);
+    assert_eq!(status, 1);
+    assert!(stderr.contains("unknown task"), "{stderr}");
+    let (status, _, stderr) = rovis(&server, &["monitor", "housing", "--camera", "nowhere"]);
+    assert_eq!(status, 1);
+    assert!(stderr.contains("unknown camera"), "{stderr}");
+}
