@@ -22,6 +22,8 @@ pub struct Metrics {
     frames_dropped: IntCounterVec,
     reconnects: IntCounterVec,
     shed: IntCounterVec,
+    inspections: IntCounterVec,
+    inspection_latency: HistogramVec,
     pub cpu_jobs_queued: IntGauge,
     pub cpu_jobs_active: IntGauge,
 }
@@ -90,6 +92,16 @@ impl Metrics {
                 "Requests refused at the concurrency limit",
                 &["protocol"],
             )?,
+            inspections: counter(
+                "rovis_inspections_total",
+                "Inspections by task and verdict (pass or fail)",
+                &["task", "verdict"],
+            )?,
+            inspection_latency: histogram(
+                "rovis_inspection_duration_seconds",
+                "Time to run an inspection task on an image, by task",
+                &["task"],
+            )?,
             cpu_jobs_queued: gauge("rovis_cpu_jobs_queued", "CPU jobs waiting for a worker")?,
             cpu_jobs_active: gauge("rovis_cpu_jobs_active", "CPU jobs running")?,
             registry,
@@ -117,6 +129,15 @@ impl Metrics {
             .inc();
         self.http_latency
             .with_label_values(&[route])
+            .observe(seconds);
+    }
+
+    /// One finished inspection (Inspect or MonitorInspections).
+    pub fn observe_inspection(&self, task: &str, passed: bool, seconds: f64) {
+        let verdict = if passed { "pass" } else { "fail" };
+        self.inspections.with_label_values(&[task, verdict]).inc();
+        self.inspection_latency
+            .with_label_values(&[task])
             .observe(seconds);
     }
 

@@ -504,13 +504,17 @@ async fn run_inspection(
             Ok::<_, ServiceError>((steps, result.passed, overlay))
         })
         .await??;
+    let seconds = started.elapsed().as_secs_f64();
+    state
+        .metrics
+        .observe_inspection(&prepared.stored.name, passed, seconds);
     Ok(pb::InspectResponse {
         task: prepared.stored.name.clone(),
         version: prepared.stored.version,
         passed,
         steps,
         overlay,
-        millis: started.elapsed().as_secs_f64() * 1e3,
+        millis: seconds * 1e3,
         frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
     })
 }

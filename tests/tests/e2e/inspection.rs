@@ -156,6 +156,17 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
         }
     }
 
+    // Per-task counters: six assemblies each, one of them failing where it is defective.
+    let metrics = server.get_text("/metrics").await;
+    for line in [
+        "rovis_inspections_total{task=\"housing\",verdict=\"fail\"} 1",
+        "rovis_inspections_total{task=\"housing\",verdict=\"pass\"} 5",
+        "rovis_inspections_total{task=\"lwr_drive\",verdict=\"fail\"} 2",
+        "rovis_inspection_duration_seconds_count{task=\"screw\"} 6",
+    ] {
+        assert!(metrics.contains(line), "{line} missing from {metrics}");
+    }
+
     // Offline testing with a parameter changed: the tall screw passes a wider range, and the
     // overlay shows the verdicts.
     let tall = folder.path().join("screw.jpg");
