@@ -156,19 +156,15 @@ pub async fn create(
         .cpu
         .run(move || {
             let image = source.mat()?;
+            let cut;
             let model = match region {
                 Some(region) => {
-                    rovis_vision::segment::check_roi(region, image.cols(), image.rows())
-                        .map_err(|error| ServiceError::invalid("region", error.to_string()))?;
-                    Mat::roi(image, region)
-                        .and_then(|view| view.try_clone())
-                        .map_err(|error| ServiceError::Internal(error.to_string()))?
+                    cut = sources::cut(image, region, "region")?;
+                    &cut
                 }
-                None => image
-                    .try_clone()
-                    .map_err(|error| ServiceError::Internal(error.to_string()))?,
+                None => image,
             };
-            ContainerEntry::new(name, description, Origin::Stored, geometry, &model, 0)
+            ContainerEntry::new(name, description, Origin::Stored, geometry, model, None, 0)
                 .map_err(|error| ServiceError::from_vision(error, "source"))
         })
         .await??;

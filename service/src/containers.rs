@@ -49,16 +49,22 @@ pub struct ContainerEntry {
 
 impl ContainerEntry {
     /// Computes the model's features (CPU work: seconds for a very large model image).
+    /// `model_png` is the image as stored, when it was read from the store; otherwise the
+    /// image is encoded once here.
     pub fn new(
         name: String,
         description: String,
         origin: Origin,
         geometry: ContainerGeometry,
         model_image: &Mat,
+        model_png: Option<Vec<u8>>,
         created_at_ms: i64,
     ) -> Result<Self, rovis_vision::VisionError> {
         let model = MarkerModel::new(model_image)?;
-        let model_png = encoding::encode(model_image, ImageFormat::Png)?;
+        let model_png = match model_png {
+            Some(png) => png,
+            None => encoding::encode(model_image, ImageFormat::Png)?,
+        };
         Ok(Self {
             name,
             description,
@@ -102,6 +108,7 @@ impl Containers {
                 Origin::BuiltIn,
                 rovis_vision::sim::fridge_geometry(),
                 &label,
+                None,
                 0,
             )
             .map_err(|error| error.to_string())?;
@@ -120,6 +127,7 @@ impl Containers {
                 Origin::Config,
                 container.geometry(),
                 &image,
+                None,
                 0,
             )
             .map_err(|error| format!("{key}: {error}"))?;
@@ -264,6 +272,7 @@ fn from_stored(row: &StoredContainer) -> Result<ContainerEntry, String> {
         Origin::Stored,
         geometry,
         &image,
+        Some(row.model_png.clone()),
         row.created_at_ms,
     )
     .map_err(|error| error.to_string())

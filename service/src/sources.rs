@@ -36,6 +36,16 @@ impl SourceImage {
     }
 }
 
+/// The part of a source image under `rect` (a copy), refused at `field` when it is not inside.
+pub fn cut(image: &Mat, rect: opencv::core::Rect, field: &str) -> Result<Mat, ServiceError> {
+    rovis_vision::inspect::checks::region(image, rect).map_err(|error| match error {
+        error @ rovis_vision::VisionError::RoiOutOfBounds { .. } => {
+            ServiceError::invalid(field, error.to_string())
+        }
+        other => ServiceError::from_vision(other, field),
+    })
+}
+
 /// The camera, eye and calibration of a request whose work needs the calibration (container
 /// ROIs): INVALID_ARGUMENT for an upload (`why` says what the calibration is for),
 /// FAILED_PRECONDITION for an uncalibrated camera.

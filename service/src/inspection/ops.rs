@@ -11,7 +11,7 @@ use rovis_vision::overlay::{VerdictBox, draw_verdicts};
 use sha2::{Digest, Sha256};
 
 use super::document::{TaskDocument, with_overrides};
-use super::{Inspection, TemplateEntry, decode};
+use super::{Inspection, TemplateEntry};
 use crate::convert;
 use crate::error::ServiceError;
 use crate::frames::image_message;
@@ -51,6 +51,16 @@ fn template_message(stored: &StoredTemplate) -> pb::InspectionTemplate {
 }
 
 impl Inspection {
+    /// Store work on the blocking pool, its failure mapped once.
+    async fn db<T: Send + 'static>(
+        &self,
+        work: impl FnOnce(&mut rusqlite::Connection) -> Result<T, crate::store::StoreError>
+        + Send
+        + 'static,
+    ) -> Result<T, ServiceError> {
+        self.store.run(work).await.map_err(ServiceError::from_store)
+    }
+
     fn template(&self, name: &str) -> Result<Arc<TemplateEntry>, ServiceError> {
         let snapshot = self.snapshot();
         snapshot.get(name).cloned().ok_or_else(|| {
@@ -86,15 +96,11 @@ pub async fn create_template(
     }
     let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
     let (name, description) = (request.name.clone(), request.description.clone());
-    let row = state
+    let (row, cut) = state
         .cpu
         .run(move || {
             let image = source.mat()?;
-            rovis_vision::segment::check_roi(rect, image.cols(), image.rows())
-                .map_err(|error| ServiceError::invalid("rect", error.to_string()))?;
-            let cut = Mat::roi(image, rect)
-                .and_then(|view| view.try_clone())
-                .map_err(|error| ServiceError::Internal(error.to_string()))?;
+            let cut = sources::cut(image, rect, "rect")?;
             let pixels = cut
                 .data_bytes()
                 .map_err(|error| ServiceError::Internal(error.to_string()))?;
@@ -104,7 +110,7 @@ pub async fn create_template(
                 .collect::<String>();
             let image_png = rovis_vision::encoding::encode(&cut, ImageFormat::Png)
                 .map_err(|error| ServiceError::from_vision(error, "source"))?;
-            Ok::<_, ServiceError>(StoredTemplate {
+            let row = StoredTemplate {
                 name,
                 description,
                 image_png,
@@ -112,20 +118,25 @@ pub async fn create_template(
                 source_size: [image.cols(), image.rows()],
                 sha256,
                 created_at_ms: 0,
-            })
+            };
+            Ok::<_, ServiceError>((row, cut))
         })
         .await??;
     let _write = inspection.writes.lock().await;
     let stored = inspection
-        .store
-        .run(move |connection| crate::store::inspection::add_template(connection, &row))
-        .await
-        .map_err(ServiceError::from_store)?
+        .db(move |connection| crate::store::inspection::add_template(connection, &row))
+        .await?
         .ok_or_else(|| ServiceError::TemplateExists {
             name: request.name.clone(),
         })?;
-    let entry = decode(&stored)
-        .ok_or_else(|| ServiceError::Internal("a template just encoded does not decode".into()))?;
+    // The template in memory is the cut itself, not its PNG decoded again.
+    let entry = TemplateEntry {
+        template: rovis_vision::inspect::Template {
+            image: cut,
+            source_rect: rect,
+        },
+        stored: stored.clone(),
+    };
     inspection.swap(|templates| {
         templates.insert(stored.name.clone(), Arc::new(entry));
     });
@@ -163,10 +174,8 @@ pub fn get_template(state: &AppState, name: &str) -> Result<pb::GetTemplateRespo
 async fn tasks_using(state: &AppState, template: &str) -> Result<Vec<String>, ServiceError> {
     let tasks = state
         .inspection
-        .store
-        .run(|connection| crate::store::inspection::latest_tasks(connection))
-        .await
-        .map_err(ServiceError::from_store)?;
+        .db(|connection| crate::store::inspection::latest_tasks(connection))
+        .await?;
     Ok(tasks
         .into_iter()
         .filter(|task| {
@@ -197,10 +206,8 @@ pub async fn delete_template(
     }
     let key = name.to_owned();
     let removed = inspection
-        .store
-        .run(move |connection| crate::store::inspection::remove_template(connection, &key))
-        .await
-        .map_err(ServiceError::from_store)?
+        .db(move |connection| crate::store::inspection::remove_template(connection, &key))
+        .await?
         .ok_or_else(|| ServiceError::UnknownTemplate {
             name: name.to_owned(),
             known: Vec::new(),
@@ -269,10 +276,8 @@ pub async fn put_task(
     let name = document.name.clone();
     let (stored, changed) = state
         .inspection
-        .store
-        .run(move |connection| crate::store::inspection::put_task(connection, &name, &canonical))
-        .await
-        .map_err(ServiceError::from_store)?;
+        .db(move |connection| crate::store::inspection::put_task(connection, &name, &canonical))
+        .await?;
     if changed {
         tracing::info!(task = %stored.name, version = stored.version, "inspection task stored");
     }
@@ -290,10 +295,8 @@ async fn stored_task(
     let key = name.to_owned();
     state
         .inspection
-        .store
-        .run(move |connection| crate::store::inspection::task(connection, &key, version))
-        .await
-        .map_err(ServiceError::from_store)?
+        .db(move |connection| crate::store::inspection::task(connection, &key, version))
+        .await?
         .ok_or_else(|| ServiceError::UnknownTask {
             name: name.to_owned(),
             version,
@@ -316,10 +319,8 @@ pub async fn get_task(
 pub async fn list_tasks(state: &AppState) -> Result<pb::ListTasksResponse, ServiceError> {
     let tasks = state
         .inspection
-        .store
-        .run(|connection| crate::store::inspection::latest_tasks(connection))
-        .await
-        .map_err(ServiceError::from_store)?;
+        .db(|connection| crate::store::inspection::latest_tasks(connection))
+        .await?;
     let tasks = tasks
         .iter()
         .map(|stored| Ok(task_info(stored, &parse_stored(stored)?)))
@@ -334,10 +335,8 @@ pub async fn delete_task(
     let key = name.to_owned();
     let removed = state
         .inspection
-        .store
-        .run(move |connection| crate::store::inspection::remove_task(connection, &key))
-        .await
-        .map_err(ServiceError::from_store)?
+        .db(move |connection| crate::store::inspection::remove_task(connection, &key))
+        .await?
         .ok_or_else(|| ServiceError::UnknownTask {
             name: name.to_owned(),
             version: 0,
