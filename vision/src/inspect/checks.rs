@@ -316,6 +316,32 @@ impl Default for CircleParams {
     }
 }
 
+/// One morphological operation with a `side` x `side` kernel of `shape`, zeros outside.
+fn morphology(
+    source: &Mat,
+    target: &mut Mat,
+    operation: i32,
+    shape: i32,
+    side: i32,
+) -> Result<(), VisionError> {
+    let kernel = imgproc::get_structuring_element(
+        shape,
+        opencv::core::Size::new(side, side),
+        Point::new(-1, -1),
+    )?;
+    imgproc::morphology_ex(
+        source,
+        target,
+        operation,
+        &kernel,
+        Point::new(-1, -1),
+        1,
+        opencv::core::BORDER_CONSTANT,
+        Scalar::default(),
+    )?;
+    Ok(())
+}
+
 /// The strongest circle of a grey image: centre, radius.
 fn strongest_circle(grey: &Mat, params: &CircleParams) -> Result<Option<Vec3f>, VisionError> {
     let mut smooth = Mat::default();
@@ -347,18 +373,12 @@ fn outline_share(grey: &Mat, circle: Vec3f, edge_threshold: f64) -> Result<f64, 
         false,
     )?;
     let mut near = Mat::default();
-    imgproc::dilate(
+    morphology(
         &edges,
         &mut near,
-        &imgproc::get_structuring_element(
-            imgproc::MORPH_ELLIPSE,
-            opencv::core::Size::new(5, 5),
-            Point::new(-1, -1),
-        )?,
-        Point::new(-1, -1),
-        1,
-        opencv::core::BORDER_CONSTANT,
-        Scalar::default(),
+        imgproc::MORPH_DILATE,
+        imgproc::MORPH_ELLIPSE,
+        5,
     )?;
     let mut hits = 0;
     for step in 0..360 {
@@ -483,19 +503,12 @@ pub fn color_diff(
         }
     }
     let mut opened = Mat::default();
-    imgproc::morphology_ex(
+    morphology(
         &mask,
         &mut opened,
         imgproc::MORPH_OPEN,
-        &imgproc::get_structuring_element(
-            imgproc::MORPH_RECT,
-            opencv::core::Size::new(3, 3),
-            Point::new(-1, -1),
-        )?,
-        Point::new(-1, -1),
-        1,
-        opencv::core::BORDER_CONSTANT,
-        Scalar::default(),
+        imgproc::MORPH_RECT,
+        3,
     )?;
     let count = opencv::core::count_non_zero(&opened)? as u64;
     let passed = count <= params.max_pixels;
