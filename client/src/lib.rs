@@ -415,6 +415,42 @@ impl RovisClient {
             .into_inner())
     }
 
+    /// A software trigger: the camera's monitors in trigger mode inspect its next frame.
+    pub async fn trigger(
+        &self,
+        request: pb::TriggerRequest,
+    ) -> Result<pb::TriggerResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .trigger(self.request(request))
+            .await?
+            .into_inner())
+    }
+
+    /// A task's kept results, newest first.
+    pub async fn list_inspection_results(
+        &self,
+        request: pb::ListInspectionResultsRequest,
+    ) -> Result<pb::ListInspectionResultsResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .list_inspection_results(self.request(request))
+            .await?
+            .into_inner())
+    }
+
+    /// One kept result with its thumbnail.
+    pub async fn get_inspection_result(
+        &self,
+        id: u64,
+    ) -> Result<pb::GetInspectionResultResponse, ClientError> {
+        Ok(self
+            .inspections()
+            .get_inspection_result(self.request(pb::GetInspectionResultRequest { id }))
+            .await?
+            .into_inner())
+    }
+
     /// Runs an inspection task on a frame or an uploaded image.
     pub async fn inspect(
         &self,

@@ -304,12 +304,14 @@ enum Command {
         /// The task version (default: the latest).
         #[arg(long, default_value_t = 0)]
         version: u32,
-        /// Write a PNG of the image with every step's region and verdict drawn.
+        /// Write the image with every step's region and verdict drawn (.png, or .jpg: a tenth
+        /// of the size).
         #[arg(long, value_name = "FILE")]
         overlay: Option<PathBuf>,
     },
     /// Online monitoring: inspect a camera's frames as they come, a line per inspected frame
-    /// (frames that arrive during an inspection are skipped).
+    /// (frames that arrive during an inspection are skipped), or with --on-trigger one per
+    /// `rovis trigger` of the camera (the first frame after it; triggers are never skipped).
     Monitor {
         task: String,
         #[arg(long)]
@@ -324,6 +326,17 @@ enum Command {
         count: u32,
         #[arg(long = "set", value_name = "STEP.PARAM=VALUE", value_parser = cli::inspection::parse_override)]
         overrides: Vec<pb::ParameterOverride>,
+        /// Inspect once per trigger instead of at a rate.
+        #[arg(long, conflicts_with = "rate")]
+        on_trigger: bool,
+    },
+    /// Software trigger ("part in place"): every `rovis monitor --on-trigger` of the camera
+    /// inspects its next frame. Prints the trigger's id and how many monitors took it.
+    Trigger {
+        camera: String,
+        /// Carried into the results, e.g. the part's serial number.
+        #[arg(long, default_value = "")]
+        label: String,
     },
     /// Turn a camera's pan-tilt head until a container is in the middle of the view, one line
     /// per step; when it is not in view the head searches its range (nearest poses first).
@@ -703,6 +716,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
             rate,
             count,
             overrides,
+            on_trigger,
         } => {
             if eye == EyeArgument::Both {
                 bail!("--eye both does not apply here; choose left or right");
@@ -717,8 +731,12 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
                 max_rate_hz: rate,
                 max_results: count,
                 overrides,
+                on_trigger,
             };
             cli::inspection::monitor(&client, request, json).await?;
+        }
+        Command::Trigger { camera, label } => {
+            cli::inspection::trigger(&client, camera, label, json).await?;
         }
         Command::Template { command } => cli::inspection::template(&client, command, json).await?,
         Command::Task { command } => {
@@ -739,6 +757,11 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
                 source: Some(frame_source(source)?),
                 overrides,
                 return_overlay: overlay.is_some(),
+                overlay_encoding: overlay
+                    .as_deref()
+                    .map(cli::files::encoding_for)
+                    .transpose()?
+                    .unwrap_or(pb::ImageEncoding::Png) as i32,
             };
             if !cli::inspection::inspect(&client, request, overlay.as_deref(), json).await? {
                 return Ok(Outcome::Failed);

@@ -73,6 +73,12 @@ pub enum ServiceError {
     TemplateInUse { name: String, task: String },
     #[error("{}", if *version == 0 { format!("unknown task '{name}'; ListTasks shows the tasks") } else { format!("task '{name}' has no version {version}") })]
     UnknownTask { name: String, version: u32 },
+    #[error("no kept inspection result has id {id}; ListInspectionResults shows a task's")]
+    UnknownResult { id: u64 },
+    #[error(
+        "the monitor of camera '{camera}' fell {missed} triggers behind (inspections take longer than parts come); those parts were not inspected: monitor again, and raise cpu_workers or trigger less often"
+    )]
+    TriggersMissed { camera: String, missed: u64 },
     #[error("no route {method} {path}; the README lists the HTTP API")]
     NoRoute { method: String, path: String },
     #[error("the server is at its limit of {limit} concurrent requests; retry with backoff")]
@@ -184,6 +190,8 @@ impl ServiceError {
             ServiceError::UnknownContainer { .. } => ErrorCode::NotFound,
             ServiceError::UnknownTemplate { .. } => ErrorCode::NotFound,
             ServiceError::UnknownTask { .. } => ErrorCode::NotFound,
+            ServiceError::UnknownResult { .. } => ErrorCode::NotFound,
+            ServiceError::TriggersMissed { .. } => ErrorCode::ResourceExhausted,
             ServiceError::TemplateExists { .. } => ErrorCode::AlreadyExists,
             ServiceError::TemplateInUse { .. } => ErrorCode::FailedPrecondition,
             ServiceError::ContainerNotSeen { .. } => ErrorCode::NotFound,

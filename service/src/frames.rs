@@ -143,6 +143,15 @@ impl FrameFeed {
         &self.camera
     }
 
+    /// Makes the next frame one captured from now on: frames published so far are passed
+    /// over, and no rate wait applies (a trigger sets the pace).
+    pub fn skip_to_now(&mut self) {
+        if let Some(frame) = self.frames.borrow_and_update().as_ref() {
+            self.last_sequence = self.last_sequence.max(frame.sequence);
+        }
+        self.last_sent = None;
+    }
+
     /// The next frame; `None` when the stream should end quietly (the client went away, or
     /// the server is stopping), an error when the camera stopped.
     pub async fn next<T>(

@@ -24,7 +24,7 @@ mod frames;
 pub mod gate;
 mod grpc;
 mod http;
-mod inspection;
+pub mod inspection;
 pub mod metrics;
 mod object_classes;
 mod reconstruction;

@@ -16,8 +16,10 @@ use rovis_service::{Listeners, serve, telemetry};
     name = "rovisd",
     version,
     about,
-    after_help = "With no config file rovisd starts one synthetic stereo camera named 'bumblebee', so it runs \
-with no hardware.\n\nConfig layers, later wins: built-in defaults, the --config file (TOML), environment variables \
+    after_help = "With no config file rovisd starts two synthetic cameras, so it runs with no hardware: \
+'bumblebee' (a stereo camera looking into the FRIEND fridge) and 'workcell' (14 MP over headlamp assemblies, \
+good and defective in turn, with the paper's four inspection tasks housing, screw, lwr_drive and bulb_holder \
+ready to run).\n\nConfig layers, later wins: built-in defaults, the --config file (TOML), environment variables \
 ROVIS_SECTION__KEY (for example ROVIS_SERVER__GRPC_ADDR=0.0.0.0:50051, ROVIS_AUTH__TOKEN=secret), then these flags. \
 deploy/rovis.toml documents every key.\n\nExamples:\n  rovisd\n  rovisd --config /etc/rovis/rovis.toml\n  \
 rovisd --grpc-addr 0.0.0.0:50051 --http-addr 0.0.0.0:8080 --log-format json\n  rovisd --print-config > rovis.toml"

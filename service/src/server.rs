@@ -96,7 +96,10 @@ pub async fn serve_with_drivers(
         )?;
         let containers = Containers::load(&world_config, store.clone())
             .map_err(|error| anyhow::anyhow!("cannot load the containers: {error}"))?;
-        let inspection = crate::inspection::Inspection::load(store.clone())?;
+        let inspection = crate::inspection::Inspection::load(
+            store.clone(),
+            world_config.inspection.history_per_task,
+        )?;
         Ok::<_, anyhow::Error>((store, classes, containers, inspection))
     })
     .await
@@ -129,6 +132,9 @@ pub async fn serve_with_drivers(
         config,
     });
     crate::calibrating::apply_stored(&state).context("reading the stored calibrations")?;
+    crate::inspection::apply_at_start(&state)
+        .await
+        .context("applying the inspection tasks")?;
     let (grpc_addr, http_addr) = listeners.addresses()?;
     let tls = &state.config.tls;
     let scheme = if tls.cert_path.is_some() {

@@ -16,14 +16,18 @@ use crate::state::AppState;
 /// The image a vision job works on.
 #[derive(Debug)]
 pub enum SourceImage {
-    Camera { frame: Arc<Frame>, eye: Eye },
+    Camera {
+        camera: Arc<str>,
+        frame: Arc<Frame>,
+        eye: Eye,
+    },
     Uploaded(Mat),
 }
 
 impl SourceImage {
     pub fn mat(&self) -> Result<&Mat, ServiceError> {
         match self {
-            SourceImage::Camera { frame, eye } => frame.eye(*eye),
+            SourceImage::Camera { frame, eye, .. } => frame.eye(*eye),
             SourceImage::Uploaded(image) => Ok(image),
         }
     }
@@ -32,6 +36,18 @@ impl SourceImage {
         match self {
             SourceImage::Camera { frame, .. } => Some(frame),
             SourceImage::Uploaded(_) => None,
+        }
+    }
+
+    /// Where the image came from, for people: "upload", or the camera and frame with what the
+    /// frame was replayed from ("workcell frame 12: assembly 11: LWR drive missing").
+    pub fn describe(&self) -> String {
+        match self {
+            SourceImage::Camera { camera, frame, .. } => match &frame.metadata.source {
+                Some(source) => format!("{camera} frame {}: {source}", frame.sequence),
+                None => format!("{camera} frame {}", frame.sequence),
+            },
+            SourceImage::Uploaded(_) => "upload".into(),
         }
     }
 }
@@ -109,7 +125,11 @@ pub async fn resolve(
         pb::frame_source::Source::Camera(camera_ref) => {
             let (camera, eye) = camera_eye(state, camera_ref, "source.camera.eye")?;
             let frame = camera.frame_after(0, state.frame_wait(None)).await?;
-            Ok(SourceImage::Camera { frame, eye })
+            Ok(SourceImage::Camera {
+                camera: Arc::from(camera.id()),
+                frame,
+                eye,
+            })
         }
         pb::frame_source::Source::Image(image) => {
             let image = image.clone();

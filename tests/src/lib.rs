@@ -32,7 +32,7 @@ pub struct TestServer {
 /// A synthetic camera config for tests: the real Bumblebee-like camera at 20 frames per second.
 pub fn synthetic_camera(id: &str) -> CameraConfig {
     CameraConfig {
-        frame_rate_hz: 20.0,
+        frame_rate_hz: Some(20.0),
         ..CameraConfig::synthetic(id)
     }
 }
@@ -333,6 +333,7 @@ pub fn mono_camera(folder: &std::path::Path) -> CameraConfig {
             path: folder.to_owned(),
         }),
         synthetic: None,
+        workcell: None,
         ..synthetic_camera("recorded")
     }
 }

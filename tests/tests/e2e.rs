@@ -20,4 +20,5 @@ mod e2e {
     mod segmentation;
     mod teaching;
     mod tracking;
+    mod workcell;
 }

@@ -155,7 +155,7 @@ const PASSED: Scalar = Scalar::new(40.0, 200.0, 40.0, 0.0);
 const FAILED: Scalar = Scalar::new(40.0, 40.0, 230.0, 0.0);
 
 /// `image` scaled down to at most `max_width` pixels across, with each step's region drawn in
-/// green (passed) or red (failed) and labelled.
+/// green (passed) or red (failed) and labelled (an empty label: the box alone, for thumbnails).
 pub fn draw_verdicts(
     image: &Mat,
     verdicts: &[VerdictBox],
@@ -185,6 +185,9 @@ pub fn draw_verdicts(
             scaled(verdict.region.height).max(1),
         );
         imgproc::rectangle(&mut canvas, rect, colour, 3, imgproc::LINE_AA, 0)?;
+        if verdict.label.is_empty() {
+            continue;
+        }
         imgproc::put_text(
             &mut canvas,
             &verdict.label,

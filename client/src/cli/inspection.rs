@@ -1,5 +1,6 @@
-//! `rovis template ...`, `rovis task ...` and `rovis inspect`: the paper's template selection
-//! and offline testing modes.
+//! `rovis template ...`, `rovis task ...`, `rovis inspect`, `rovis monitor` and `rovis trigger`:
+//! the paper's template selection, offline testing and online monitoring modes, and each
+//! task's kept results.
 
 use std::path::PathBuf;
 
@@ -9,7 +10,7 @@ use rovis_client::{RovisClient, proto as pb};
 
 use super::files::save_image;
 use super::parse::{SourceArguments, frame_source, parse_rect};
-use super::print::show;
+use super::print::{show, utc_time};
 
 #[derive(Debug, Subcommand)]
 pub enum TemplateCommand {
@@ -64,6 +65,21 @@ pub enum TaskCommand {
         images: PathBuf,
         #[arg(long, value_name = "FILE")]
         labels: Option<PathBuf>,
+    },
+    /// The task's kept results, newest first: when, verdict, time, what was inspected and why
+    /// it failed. --thumbnails writes each one's picture (ID.jpg) into a folder.
+    History {
+        name: String,
+        #[arg(long, default_value_t = 20)]
+        limit: u32,
+        /// Only failed inspections.
+        #[arg(long)]
+        failed: bool,
+        /// Older than this result id (the next page).
+        #[arg(long, value_name = "ID", default_value_t = 0)]
+        before: u64,
+        #[arg(long, value_name = "DIR")]
+        thumbnails: Option<PathBuf>,
     },
 }
 
@@ -199,8 +215,81 @@ pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> any
             images,
             labels,
         } => return verify(client, name, &images, labels, json).await,
+        TaskCommand::History {
+            name,
+            limit,
+            failed,
+            before,
+            thumbnails,
+        } => {
+            let request = pb::ListInspectionResultsRequest {
+                task: name.clone(),
+                limit,
+                failed_only: failed,
+                before_id: before,
+            };
+            history(client, request, thumbnails.as_deref(), json).await?;
+        }
     }
     Ok(true)
+}
+
+/// The failed steps of a result with their reasons, for one line.
+fn failures(result: &pb::InspectResponse) -> String {
+    result
+        .steps
+        .iter()
+        .filter(|step| !step.passed)
+        .map(|step| format!("{}: {}", step.name, step.reason))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+async fn history(
+    client: &RovisClient,
+    request: pb::ListInspectionResultsRequest,
+    thumbnails: Option<&std::path::Path>,
+    json: bool,
+) -> anyhow::Result<()> {
+    let response = client.list_inspection_results(request.clone()).await?;
+    if let Some(folder) = thumbnails {
+        std::fs::create_dir_all(folder)
+            .with_context(|| format!("cannot create {}", folder.display()))?;
+        for record in &response.results {
+            let mut kept = client.get_inspection_result(record.id).await?;
+            let path = folder.join(format!("{}.jpg", record.id));
+            save_image(kept.thumbnail.as_mut(), Some(&path))?;
+        }
+    }
+    show(json, &response, |response| {
+        println!(
+            "task '{}': {} results kept, {} passed, {} failed",
+            request.task,
+            response.kept,
+            response.passed,
+            response.kept - response.passed
+        );
+        println!(
+            "{:>7}  {:<19}  {:<4} {:>3} {:>7}  {:<44} FAILED STEPS",
+            "ID", "TIME (UTC)", "", "V", "MS", "SOURCE"
+        );
+        for record in &response.results {
+            let result = record.result.clone().unwrap_or_default();
+            println!(
+                "{:>7}  {:<19}  {:<4} {:>3} {:>7.0}  {:<44} {}",
+                record.id,
+                utc_time(record.inspected_at_ms),
+                if result.passed { "PASS" } else { "FAIL" },
+                result.version,
+                result.millis,
+                result.source,
+                failures(&result)
+            );
+        }
+        if let Some(folder) = thumbnails {
+            println!("thumbnails written to {}", folder.display());
+        }
+    })
 }
 
 /// `STEP.PARAM=VALUE`.
@@ -421,20 +510,46 @@ pub async fn monitor(
         if json {
             println!("{}", serde_json::to_string(&result)?);
         } else {
-            let failed: Vec<String> = result
-                .steps
-                .iter()
-                .filter(|step| !step.passed)
-                .map(|step| format!("{}: {}", step.name, step.reason))
-                .collect();
+            let trigger = if result.trigger_id > 0 {
+                format!("trigger {} {} ", result.trigger_id, result.trigger_label)
+            } else {
+                String::new()
+            };
             println!(
-                "frame {:>6} {} {:>6.0} ms  {}",
+                "{trigger}frame {:>6} {} {:>6.0} ms  {}  {}",
                 result.frame_sequence,
                 if result.passed { "PASS" } else { "FAIL" },
                 result.millis,
-                failed.join("; ")
+                result.source,
+                failures(&result)
             );
         }
     }
     Ok(())
+}
+
+pub async fn trigger(
+    client: &RovisClient,
+    camera: String,
+    label: String,
+    json: bool,
+) -> anyhow::Result<()> {
+    let response = client
+        .trigger(pb::TriggerRequest {
+            camera_id: camera.clone(),
+            label,
+        })
+        .await?;
+    show(json, &response, |response| {
+        println!(
+            "trigger {} on camera '{camera}': {} monitor(s) inspect it{}",
+            response.trigger_id,
+            response.monitors,
+            if response.monitors == 0 {
+                " (none: start `rovis monitor TASK --camera CAM --on-trigger`)"
+            } else {
+                ""
+            }
+        );
+    })
 }

@@ -40,7 +40,7 @@ pub(super) fn spawn(
     let id: Arc<str> = Arc::from(config.id.as_str());
     let handle = CameraHandle {
         id: id.clone(),
-        frame_rate_hz: config.frame_rate_hz,
+        frame_rate_hz: config.frame_rate_hz(),
         frames,
         shared: shared.clone(),
         commands: commands_sender,

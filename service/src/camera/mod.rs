@@ -7,6 +7,7 @@ pub mod driver;
 mod files;
 mod opencv_capture;
 mod synthetic;
+mod workcell;
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -339,7 +340,7 @@ impl CameraRegistry {
         let stop = Arc::new(AtomicBool::new(false));
         for (config, factory) in drivers {
             let timing = ActorTiming {
-                frame_period: Duration::from_secs_f64(1.0 / config.frame_rate_hz),
+                frame_period: Duration::from_secs_f64(1.0 / config.frame_rate_hz()),
                 reconnect_initial: Duration::from_millis(config.reconnect_initial_ms),
                 reconnect_max: Duration::from_millis(config.reconnect_max_ms),
             };
@@ -406,6 +407,15 @@ pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceErr
             Box::new(move || {
                 Ok(
                     Box::new(synthetic::SyntheticDriver::new(&synthetic, &description)?)
+                        as Box<dyn CameraDriver>,
+                )
+            })
+        }
+        Some(DriverConfig::Workcell(workcell)) => {
+            let workcell = workcell.clone();
+            Box::new(move || {
+                Ok(
+                    Box::new(workcell::WorkcellDriver::new(&workcell, &description))
                         as Box<dyn CameraDriver>,
                 )
             })

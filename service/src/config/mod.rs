@@ -26,7 +26,9 @@ pub struct Config {
     pub tls: TlsConfig,
     pub log: LogConfig,
     pub storage: StorageConfig,
-    /// With no config file, one synthetic stereo camera named `bumblebee`.
+    pub inspection: InspectionConfig,
+    /// With no config file, the synthetic stereo camera `bumblebee` (FRIEND fridge) and the
+    /// synthetic headlamp camera `workcell`.
     pub cameras: Vec<CameraConfig>,
     /// Containers of the World Model besides those created through the API.
     pub containers: Vec<ContainerConfig>,
@@ -40,7 +42,11 @@ impl Default for Config {
             tls: TlsConfig::default(),
             log: LogConfig::default(),
             storage: StorageConfig::default(),
-            cameras: vec![CameraConfig::synthetic("bumblebee")],
+            inspection: InspectionConfig::default(),
+            cameras: vec![
+                CameraConfig::synthetic("bumblebee"),
+                CameraConfig::workcell("workcell"),
+            ],
             containers: Vec::new(),
         }
     }
@@ -137,6 +143,31 @@ impl Default for StorageConfig {
     }
 }
 
+/// Largest `inspection.history_per_task`: results are small, but a history is for looking
+/// back over a shift, not an archive.
+pub const MAX_HISTORY_PER_TASK: u32 = 10_000;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InspectionConfig {
+    /// Task documents (`*.toml`) applied at start-up, in name order: configuration as code for
+    /// a fleet of cells. A changed file becomes the task's next version; an invalid one stops
+    /// rovisd with its violations.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tasks_dir: Option<PathBuf>,
+    /// Results kept per task (newest first), with a thumbnail each; 0 keeps none.
+    pub history_per_task: u32,
+}
+
+impl Default for InspectionConfig {
+    fn default() -> Self {
+        Self {
+            tasks_dir: None,
+            history_per_task: 200,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum LogFormat {
@@ -144,7 +175,8 @@ pub enum LogFormat {
     Json,
 }
 
-/// One camera. Exactly one of the driver tables (`synthetic`, `files`, `opencv`) is given.
+/// One camera. Exactly one of the driver tables (`synthetic`, `workcell`, `files`, `opencv`)
+/// is given.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraConfig {
@@ -152,8 +184,10 @@ pub struct CameraConfig {
     pub id: String,
     #[serde(default)]
     pub description: String,
-    #[serde(default = "default_frame_rate_hz")]
-    pub frame_rate_hz: f64,
+    /// Frames per second; unset: 10, or 1 for the workcell camera (a 14 MP frame takes about
+    /// 0.2 s to render).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame_rate_hz: Option<f64>,
     /// First wait before reopening a failed device; doubles per failure up to the maximum.
     #[serde(default = "default_reconnect_initial_ms")]
     pub reconnect_initial_ms: u64,
@@ -167,14 +201,13 @@ pub struct CameraConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub synthetic: Option<SyntheticCameraConfig>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub workcell: Option<WorkcellCameraConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub files: Option<FilesCameraConfig>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub opencv: Option<OpencvCameraConfig>,
 }
 
-fn default_frame_rate_hz() -> f64 {
-    10.0
-}
 fn default_reconnect_initial_ms() -> u64 {
     100
 }
@@ -189,22 +222,40 @@ impl CameraConfig {
             id: id.into(),
             description: "synthetic Bumblebee-like stereo camera looking into a FRIEND fridge"
                 .into(),
-            frame_rate_hz: default_frame_rate_hz(),
+            frame_rate_hz: None,
             reconnect_initial_ms: default_reconnect_initial_ms(),
             reconnect_max_ms: default_reconnect_max_ms(),
             calibration: None,
             synthetic: Some(SyntheticCameraConfig::default()),
+            workcell: None,
             files: None,
             opencv: None,
         }
     }
 
+    /// The synthetic workcell camera over headlamp assemblies, cycling good and defective ones.
+    pub fn workcell(id: &str) -> Self {
+        Self {
+            description: "synthetic 14 MP camera over the headlamp workcell: good and defective assemblies in turn".into(),
+            synthetic: None,
+            workcell: Some(WorkcellCameraConfig::default()),
+            ..Self::synthetic(id)
+        }
+    }
+
+    /// Frames per second in force.
+    pub fn frame_rate_hz(&self) -> f64 {
+        self.frame_rate_hz
+            .unwrap_or(if self.workcell.is_some() { 1.0 } else { 10.0 })
+    }
+
     /// The driver this camera uses, once validated.
     pub fn driver(&self) -> Option<DriverConfig<'_>> {
-        match (&self.synthetic, &self.files, &self.opencv) {
-            (Some(synthetic), None, None) => Some(DriverConfig::Synthetic(synthetic)),
-            (None, Some(files), None) => Some(DriverConfig::Files(files)),
-            (None, None, Some(opencv)) => Some(DriverConfig::Opencv(opencv)),
+        match (&self.synthetic, &self.workcell, &self.files, &self.opencv) {
+            (Some(synthetic), None, None, None) => Some(DriverConfig::Synthetic(synthetic)),
+            (None, Some(workcell), None, None) => Some(DriverConfig::Workcell(workcell)),
+            (None, None, Some(files), None) => Some(DriverConfig::Files(files)),
+            (None, None, None, Some(opencv)) => Some(DriverConfig::Opencv(opencv)),
             _ => None,
         }
     }
@@ -214,6 +265,7 @@ impl CameraConfig {
 #[derive(Debug, Clone, Copy)]
 pub enum DriverConfig<'a> {
     Synthetic(&'a SyntheticCameraConfig),
+    Workcell(&'a WorkcellCameraConfig),
     Files(&'a FilesCameraConfig),
     Opencv(&'a OpencvCameraConfig),
 }
@@ -245,6 +297,25 @@ impl Default for SyntheticCameraConfig {
             width: 1024,
             height: 768,
             supersampling: 2,
+        }
+    }
+}
+
+/// The headlamp workcell, synthetic: a 4608x3288 colour camera over one assembly per frame,
+/// `good_per_defect` good ones, then a defective one, through every defect the paper's four
+/// tasks look for; the housing's play and the light vary per frame (from the seed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorkcellCameraConfig {
+    pub seed: u64,
+    pub good_per_defect: u32,
+}
+
+impl Default for WorkcellCameraConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            good_per_defect: 1,
         }
     }
 }
@@ -457,10 +528,11 @@ impl Config {
                     format!("'{}' is used by two cameras", camera.id),
                 ));
             }
-            if !(camera.frame_rate_hz > 0.0 && camera.frame_rate_hz <= 240.0) {
+            let rate = camera.frame_rate_hz();
+            if !(rate > 0.0 && rate <= 240.0) {
                 return Err(invalid(
                     key("frame_rate_hz"),
-                    format!("{} must be in (0, 240]", camera.frame_rate_hz),
+                    format!("{rate} must be in (0, 240]"),
                 ));
             }
             if camera.reconnect_initial_ms == 0
@@ -475,7 +547,7 @@ impl Config {
                 None => {
                     return Err(invalid(
                         format!("cameras[{index}] ('{}')", camera.id),
-                        "give exactly one driver table: [cameras.synthetic], [cameras.files] or [cameras.opencv]",
+                        "give exactly one driver table: [cameras.synthetic], [cameras.workcell], [cameras.files] or [cameras.opencv]",
                     ));
                 }
                 Some(DriverConfig::Synthetic(synthetic)) => {
@@ -510,6 +582,14 @@ impl Config {
                         })
                         .map_err(|error| invalid(key("synthetic"), error.to_string()))?;
                 }
+                Some(DriverConfig::Workcell(_)) => {
+                    if camera.calibration.is_some() {
+                        return Err(invalid(
+                            key("calibration"),
+                            "the workcell camera is not calibrated (inspection works in pixels); remove the key",
+                        ));
+                    }
+                }
                 Some(DriverConfig::Files(files)) => {
                     if files.path.as_os_str().is_empty() {
                         return Err(invalid(key("files.path"), "is empty"));
@@ -525,6 +605,23 @@ impl Config {
                 crate::calibration_source::load(path)
                     .map_err(|reason| invalid(key("calibration"), reason))?;
             }
+        }
+        if self.inspection.history_per_task > MAX_HISTORY_PER_TASK {
+            return Err(invalid(
+                "inspection.history_per_task",
+                format!(
+                    "{} is more than {MAX_HISTORY_PER_TASK}",
+                    self.inspection.history_per_task
+                ),
+            ));
+        }
+        if let Some(folder) = &self.inspection.tasks_dir
+            && !folder.is_dir()
+        {
+            return Err(invalid(
+                "inspection.tasks_dir",
+                format!("{} is not a folder", folder.display()),
+            ));
         }
         let mut names = std::collections::BTreeSet::new();
         for (index, container) in self.containers.iter().enumerate() {
@@ -623,14 +720,26 @@ mod tests {
     }
 
     #[test]
-    fn no_file_gives_one_synthetic_bumblebee() {
+    fn no_file_gives_the_synthetic_bumblebee_and_workcell() {
         let config = Config::load(None, &BTreeMap::new(), &Overrides::default()).unwrap();
-        assert_eq!(config.cameras.len(), 1);
-        assert_eq!(config.cameras[0].id, "bumblebee");
+        let ids: Vec<&str> = config
+            .cameras
+            .iter()
+            .map(|camera| camera.id.as_str())
+            .collect();
+        assert_eq!(ids, ["bumblebee", "workcell"]);
         assert!(matches!(
             config.cameras[0].driver(),
             Some(DriverConfig::Synthetic(_))
         ));
+        assert!(matches!(
+            config.cameras[1].driver(),
+            Some(DriverConfig::Workcell(_))
+        ));
+        // Rendering 14 MP takes a while: the workcell's rate defaults lower.
+        assert_eq!(config.cameras[0].frame_rate_hz(), 10.0);
+        assert_eq!(config.cameras[1].frame_rate_hz(), 1.0);
+        assert_eq!(config.inspection.history_per_task, 200);
         assert_eq!(config.server.grpc_addr.to_string(), "127.0.0.1:50051");
         assert_eq!(config.server.http_addr.to_string(), "127.0.0.1:8080");
     }
@@ -728,6 +837,40 @@ mod tests {
         let small = environment(&[("ROVIS_SERVER__MAX_MESSAGE_BYTES", "1000")]);
         let error = Config::load(None, &small, &Overrides::default()).unwrap_err();
         assert!(error.to_string().contains("14 MP"), "{error}");
+
+        let calibrated_workcell = write(
+            "[[cameras]]\nid = \"w\"\ncalibration = \"/tmp\"\n[cameras.workcell]\nseed = 3\n",
+        );
+        let error = Config::load(
+            Some(calibrated_workcell.path()),
+            &BTreeMap::new(),
+            &Overrides::default(),
+        )
+        .unwrap_err();
+        assert!(
+            error.to_string().contains("cameras[0].calibration"),
+            "{error}"
+        );
+        for (variable, value, named) in [
+            (
+                "ROVIS_INSPECTION__TASKS_DIR",
+                "/no/such/folder",
+                "inspection.tasks_dir",
+            ),
+            (
+                "ROVIS_INSPECTION__HISTORY_PER_TASK",
+                "1000000",
+                "inspection.history_per_task",
+            ),
+        ] {
+            let error = Config::load(
+                None,
+                &environment(&[(variable, value)]),
+                &Overrides::default(),
+            )
+            .unwrap_err();
+            assert!(error.to_string().contains(named), "{error}");
+        }
     }
 
     #[test]
@@ -757,5 +900,11 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/rovis.toml");
         let config = Config::load(Some(&path), &BTreeMap::new(), &Overrides::default()).unwrap();
         assert!(config.cameras.iter().any(|camera| camera.id == "bumblebee"));
+        assert!(
+            config
+                .cameras
+                .iter()
+                .any(|camera| camera.id == "workcell" && camera.frame_rate_hz() == 1.0)
+        );
     }
 }

@@ -114,6 +114,37 @@ impl InspectionService for InspectionGrpc {
         )))
     }
 
+    #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
+    async fn trigger(
+        &self,
+        request: Request<pb::TriggerRequest>,
+    ) -> Result<Response<pb::TriggerResponse>, Status> {
+        Ok(Response::new(inspection::trigger(
+            &self.state,
+            request.get_ref(),
+        )?))
+    }
+
+    #[instrument(skip_all, fields(task = %request.get_ref().task))]
+    async fn list_inspection_results(
+        &self,
+        request: Request<pb::ListInspectionResultsRequest>,
+    ) -> Result<Response<pb::ListInspectionResultsResponse>, Status> {
+        Ok(Response::new(
+            inspection::list_results(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all, fields(result = request.get_ref().id))]
+    async fn get_inspection_result(
+        &self,
+        request: Request<pb::GetInspectionResultRequest>,
+    ) -> Result<Response<pb::GetInspectionResultResponse>, Status> {
+        Ok(Response::new(
+            inspection::get_result(&self.state, request.get_ref()).await?,
+        ))
+    }
+
     #[instrument(skip_all, fields(task = %request.get_ref().task))]
     async fn inspect(
         &self,

@@ -28,12 +28,7 @@ pub async fn forget(
     State(state): State<Arc<AppState>>,
     Path(id): Path<String>,
 ) -> Result<Json<pb::ForgetObjectExampleResponse>, ServiceError> {
-    let id = id.parse().map_err(|_| {
-        ServiceError::invalid(
-            "id",
-            format!("'{id}' is not an example id (a positive integer)"),
-        )
-    })?;
+    let id = super::extract::path_id(&id, "an example")?;
     Ok(Json(
         crate::teaching::forget(&state, &pb::ForgetObjectExampleRequest { id }).await?,
     ))

@@ -20,15 +20,20 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ProtoJson<T> {
         let body = Bytes::from_request(request, state)
             .await
             .map_err(|rejection| ServiceError::invalid("body", rejection.body_text()))?;
-        let mut deserializer = serde_json::Deserializer::from_slice(&body);
-        let value = serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
-            ServiceError::invalid(field_or(error.path(), "body"), error.inner().to_string())
-        })?;
-        deserializer
-            .end()
-            .map_err(|error| ServiceError::invalid("body", error.to_string()))?;
-        Ok(Self(value))
+        parse_json(&body).map(Self)
     }
+}
+
+/// A JSON body as [`ProtoJson`] reads it.
+pub fn parse_json<T: DeserializeOwned>(body: &[u8]) -> Result<T, ServiceError> {
+    let mut deserializer = serde_json::Deserializer::from_slice(body);
+    let value = serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
+        ServiceError::invalid(field_or(error.path(), "body"), error.inner().to_string())
+    })?;
+    deserializer
+        .end()
+        .map_err(|error| ServiceError::invalid("body", error.to_string()))?;
+    Ok(value)
 }
 
 /// Query parameters; an unknown or malformed one is refused by name.
@@ -62,4 +67,14 @@ fn field_or(path: &serde_path_to_error::Path, whole: &str) -> String {
 
 fn serde_urlencoded_deserializer(query: &str) -> serde_urlencoded::Deserializer<'_> {
     serde_urlencoded::Deserializer::new(form_urlencoded::parse(query.as_bytes()))
+}
+
+/// A numeric id from the path, refused by name when it is not one.
+pub fn path_id(text: &str, what: &str) -> Result<u64, ServiceError> {
+    text.parse().map_err(|_| {
+        ServiceError::invalid(
+            "id",
+            format!("'{text}' is not {what} id (a positive integer)"),
+        )
+    })
 }

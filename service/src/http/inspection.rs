@@ -1,15 +1,15 @@
 //! Inspection over HTTP: templates (list, create, one, its PNG, delete), tasks (list, put a
-//! document, get, delete) and inspections.
+//! document, get, delete), inspections, triggers and each task's kept results.
 
 use std::sync::Arc;
 
 use axum::Json;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Path, State};
 use axum::response::{IntoResponse, Response};
 use rovis_proto::rovis::v1 as pb;
 use serde::Deserialize;
 
-use super::extract::ProtoJson;
+use super::extract::{ProtoJson, Query, parse_json};
 use crate::error::ServiceError;
 use crate::inspection;
 use crate::inspection::document::TaskDocument;
@@ -139,4 +139,72 @@ pub async fn inspect(
     }
     request.task = task;
     Ok(Json(inspection::inspect(&state, &request).await?))
+}
+
+/// Body (optional): `{"label": "serial 4711"}`.
+pub async fn trigger(
+    State(state): State<Arc<AppState>>,
+    Path(camera_id): Path<String>,
+    body: bytes::Bytes,
+) -> Result<Json<pb::TriggerResponse>, ServiceError> {
+    let mut request: pb::TriggerRequest = if body.is_empty() {
+        pb::TriggerRequest::default()
+    } else {
+        parse_json(&body)?
+    };
+    if !request.camera_id.is_empty() && request.camera_id != camera_id {
+        return Err(ServiceError::invalid(
+            "camera_id",
+            format!(
+                "'{}' differs from the path's '{camera_id}'; leave it out",
+                request.camera_id
+            ),
+        ));
+    }
+    request.camera_id = camera_id;
+    Ok(Json(inspection::trigger(&state, &request)?))
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResultsQuery {
+    #[serde(default)]
+    limit: u32,
+    #[serde(default)]
+    failed_only: bool,
+    #[serde(default)]
+    before_id: u64,
+}
+
+pub async fn results(
+    State(state): State<Arc<AppState>>,
+    Path(task): Path<String>,
+    Query(query): Query<ResultsQuery>,
+) -> Result<Json<pb::ListInspectionResultsResponse>, ServiceError> {
+    let request = pb::ListInspectionResultsRequest {
+        task,
+        limit: query.limit,
+        failed_only: query.failed_only,
+        before_id: query.before_id,
+    };
+    Ok(Json(inspection::list_results(&state, &request).await?))
+}
+
+pub async fn result(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+) -> Result<Json<pb::InspectionRecord>, ServiceError> {
+    let id = super::extract::path_id(&id, "a result")?;
+    let answer = inspection::get_result(&state, &pb::GetInspectionResultRequest { id }).await?;
+    Ok(Json(answer.record.unwrap_or_default()))
+}
+
+pub async fn result_thumbnail(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+) -> Result<Response, ServiceError> {
+    let id = super::extract::path_id(&id, "a result")?;
+    let answer = inspection::get_result(&state, &pb::GetInspectionResultRequest { id }).await?;
+    let data = answer.thumbnail.map(|image| image.data).unwrap_or_default();
+    Ok(([(http::header::CONTENT_TYPE, "image/jpeg")], data).into_response())
 }

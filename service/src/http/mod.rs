@@ -81,6 +81,13 @@ pub fn router(state: Arc<AppState>) -> Router {
                 .put(inspection::put_task)
                 .delete(inspection::delete_task),
         )
+        .route("/v1/tasks/{name}/results", get(inspection::results))
+        .route("/v1/results/{id}", get(inspection::result))
+        .route(
+            "/v1/results/{id}/thumbnail.jpg",
+            get(inspection::result_thumbnail),
+        )
+        .route("/v1/cameras/{id}/trigger", post(inspection::trigger))
         .route("/v1/inspect/{task}", post(inspection::inspect));
     if state.config.server.debug_endpoints {
         router = router

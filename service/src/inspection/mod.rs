@@ -1,9 +1,12 @@
 //! Assembly inspection: templates (cut from frames, kept in the store and decoded once into
-//! memory), task documents with their versions, and Inspect, which runs a task's steps on the
-//! CPU pool.
+//! memory), task documents with their versions, Inspect, which runs a task's steps on the CPU
+//! pool, online monitoring (at a rate or on triggers), and each task's recent results.
 
 pub mod document;
+mod history;
+mod monitor;
 mod ops;
+mod startup;
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, RwLock};
@@ -15,10 +18,13 @@ use rovis_vision::inspect::Template;
 use crate::store::inspection::StoredTemplate;
 use crate::store::{self, Store, StoreError};
 
+pub use history::{get as get_result, list as list_results};
+pub use monitor::{monitor, trigger};
 pub use ops::{
     create_template, delete_task, delete_template, get_task, get_template, inspect, list_tasks,
-    list_templates, monitor, put_task,
+    list_templates, put_task,
 };
+pub use startup::{BUILT_IN_TASKS, apply_at_start};
 
 /// A template as inspections use it, with what the API shows of it.
 #[derive(Debug)]
@@ -36,12 +42,15 @@ pub struct Inspection {
     templates: RwLock<Snapshot>,
     /// Orders template creation and deletion (store write, then snapshot swap).
     writes: tokio::sync::Mutex<()>,
+    /// Results kept per task; 0: no history.
+    history_per_task: u32,
+    triggers: monitor::Triggers,
 }
 
 impl Inspection {
     /// Loads and decodes every stored template (blocking; at startup). One that no longer
     /// decodes is skipped with an error in the log.
-    pub fn load(store: Arc<Store>) -> Result<Self, StoreError> {
+    pub fn load(store: Arc<Store>, history_per_task: u32) -> Result<Self, StoreError> {
         let stored = store.with(|connection| store::inspection::templates(connection))?;
         let mut templates = HashMap::new();
         for row in stored {
@@ -58,6 +67,8 @@ impl Inspection {
             store,
             templates: RwLock::new(Arc::new(templates)),
             writes: tokio::sync::Mutex::new(()),
+            history_per_task,
+            triggers: monitor::Triggers::default(),
         })
     }
 

@@ -25,6 +25,10 @@ const MAX_DESCRIPTION_CHARS: usize = 200;
 const MAX_DOCUMENT_BYTES: usize = 256 * 1024;
 /// Overlays are drawn on the image scaled to at most this width.
 const OVERLAY_WIDTH_PX: i32 = 2304;
+const OVERLAY_JPEG_QUALITY: u8 = 90;
+/// The history's thumbnails: enough for a filmstrip, a few tens of kilobytes each.
+const THUMBNAIL_WIDTH_PX: i32 = 480;
+const THUMBNAIL_FORMAT: ImageFormat = ImageFormat::Jpeg { quality: 80 };
 
 fn check_name(name: &str, field: &str) -> Result<(), ServiceError> {
     if crate::config::is_safe_name(name) {
@@ -52,7 +56,7 @@ fn template_message(stored: &StoredTemplate) -> pb::InspectionTemplate {
 
 impl Inspection {
     /// Store work on the blocking pool, its failure mapped once.
-    async fn db<T: Send + 'static>(
+    pub(super) async fn db<T: Send + 'static>(
         &self,
         work: impl FnOnce(&mut rusqlite::Connection) -> Result<T, crate::store::StoreError>
         + Send
@@ -98,52 +102,72 @@ pub async fn create_template(
     let (name, description) = (request.name.clone(), request.description.clone());
     let (row, cut) = state
         .cpu
-        .run(move || {
-            let image = source.mat()?;
-            let cut = sources::cut(image, rect, "rect")?;
-            let pixels = cut
-                .data_bytes()
-                .map_err(|error| ServiceError::Internal(error.to_string()))?;
-            let sha256 = Sha256::digest(pixels)
-                .iter()
-                .map(|byte| format!("{byte:02x}"))
-                .collect::<String>();
-            let image_png = rovis_vision::encoding::encode(&cut, ImageFormat::Png)
-                .map_err(|error| ServiceError::from_vision(error, "source"))?;
-            let row = StoredTemplate {
-                name,
-                description,
-                image_png,
-                rect: [rect.x, rect.y, rect.width, rect.height],
-                source_size: [image.cols(), image.rows()],
-                sha256,
-                created_at_ms: 0,
-            };
-            Ok::<_, ServiceError>((row, cut))
-        })
+        .run(move || template_row(name, description, source.mat()?, rect))
         .await??;
-    let _write = inspection.writes.lock().await;
-    let stored = inspection
-        .db(move |connection| crate::store::inspection::add_template(connection, &row))
-        .await?
-        .ok_or_else(|| ServiceError::TemplateExists {
-            name: request.name.clone(),
-        })?;
-    // The template in memory is the cut itself, not its PNG decoded again.
-    let entry = TemplateEntry {
-        template: rovis_vision::inspect::Template {
-            image: cut,
-            source_rect: rect,
-        },
-        stored: stored.clone(),
-    };
-    inspection.swap(|templates| {
-        templates.insert(stored.name.clone(), Arc::new(entry));
-    });
+    let stored = inspection.insert_template(row, cut).await?;
     tracing::info!(template = %stored.name, "inspection template created");
     Ok(pb::CreateTemplateResponse {
         template: Some(template_message(&stored)),
     })
+}
+
+/// A new template's row (PNG, hash, where it was cut) and the cut itself (CPU work).
+pub(super) fn template_row(
+    name: String,
+    description: String,
+    image: &opencv::core::Mat,
+    rect: opencv::core::Rect,
+) -> Result<(StoredTemplate, opencv::core::Mat), ServiceError> {
+    let cut = sources::cut(image, rect, "rect")?;
+    let pixels = cut
+        .data_bytes()
+        .map_err(|error| ServiceError::Internal(error.to_string()))?;
+    let sha256 = Sha256::digest(pixels)
+        .iter()
+        .map(|byte| format!("{byte:02x}"))
+        .collect::<String>();
+    let image_png = rovis_vision::encoding::encode(&cut, ImageFormat::Png)
+        .map_err(|error| ServiceError::from_vision(error, "source"))?;
+    let row = StoredTemplate {
+        name,
+        description,
+        image_png,
+        rect: [rect.x, rect.y, rect.width, rect.height],
+        source_size: [image.cols(), image.rows()],
+        sha256,
+        created_at_ms: 0,
+    };
+    Ok((row, cut))
+}
+
+impl Inspection {
+    /// Stores a new template and makes it visible to inspections; ALREADY_EXISTS when the
+    /// name is taken (nothing changes then).
+    pub(super) async fn insert_template(
+        &self,
+        row: StoredTemplate,
+        cut: opencv::core::Mat,
+    ) -> Result<StoredTemplate, ServiceError> {
+        let _write = self.writes.lock().await;
+        let name = row.name.clone();
+        let stored = self
+            .db(move |connection| crate::store::inspection::add_template(connection, &row))
+            .await?
+            .ok_or(ServiceError::TemplateExists { name })?;
+        let [x, y, width, height] = stored.rect;
+        // The template in memory is the cut itself, not its PNG decoded again.
+        let entry = TemplateEntry {
+            template: rovis_vision::inspect::Template {
+                image: cut,
+                source_rect: opencv::core::Rect::new(x, y, width, height),
+            },
+            stored: stored.clone(),
+        };
+        self.swap(|templates| {
+            templates.insert(stored.name.clone(), Arc::new(entry));
+        });
+        Ok(stored)
+    }
 }
 
 pub fn list_templates(state: &AppState) -> pb::ListTemplatesResponse {
@@ -287,7 +311,7 @@ pub async fn put_task(
     })
 }
 
-async fn stored_task(
+pub(super) async fn stored_task(
     state: &AppState,
     name: &str,
     version: u32,
@@ -350,13 +374,13 @@ pub async fn delete_task(
 /// A task ready to run: the stored version, the typed task with overrides applied, and the
 /// templates it was checked against.
 #[derive(Debug)]
-struct Prepared {
+pub(super) struct Prepared {
     stored: StoredTask,
     task: rovis_vision::inspect::Task,
     templates: super::Snapshot,
 }
 
-async fn prepare(
+pub(super) async fn prepare(
     state: &AppState,
     name: &str,
     version: u32,
@@ -389,66 +413,79 @@ pub async fn inspect(
 ) -> Result<pb::InspectResponse, ServiceError> {
     let prepared =
         Arc::new(prepare(state, &request.task, request.version, &request.overrides).await?);
-    let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
-    run_inspection(state, prepared, source, request.return_overlay).await
-}
-
-/// MonitorInspections: validates the request, then inspects the camera's frames in a task of
-/// its own until the client goes, `max_results` are sent or the camera fails.
-pub async fn monitor(
-    state: Arc<AppState>,
-    request: &pb::MonitorInspectionsRequest,
-) -> Result<tokio::sync::mpsc::Receiver<Result<pb::InspectResponse, tonic::Status>>, ServiceError> {
-    let camera_ref = request
-        .camera
-        .as_ref()
-        .ok_or_else(|| ServiceError::invalid("camera", "is required: {cameraId, eye}"))?;
-    let (camera, eye) = sources::camera_eye(&state, camera_ref, "camera.eye")?;
-    let camera = camera.clone();
-    let min_interval = crate::frames::min_interval(request.max_rate_hz)?;
-    let prepared =
-        Arc::new(prepare(&state, &request.task, request.version, &request.overrides).await?);
-    let max_results = request.max_results;
-    let (sender, receiver) = tokio::sync::mpsc::channel(1);
-    tokio::spawn(async move {
-        let mut feed = crate::frames::FrameFeed::new(&state, camera, min_interval);
-        let mut sent = 0u32;
-        while let Some(next) = feed.next(&sender).await {
-            let item = match next {
-                Ok(frame) => {
-                    let source = Arc::new(sources::SourceImage::Camera { frame, eye });
-                    run_inspection(&state, prepared.clone(), source, false).await
+    let overlay = if request.return_overlay {
+        Some(
+            match pb::ImageEncoding::try_from(request.overlay_encoding) {
+                Ok(pb::ImageEncoding::Unspecified | pb::ImageEncoding::Png) => ImageFormat::Png,
+                Ok(pb::ImageEncoding::Jpeg) => ImageFormat::Jpeg {
+                    quality: OVERLAY_JPEG_QUALITY,
+                },
+                _ => {
+                    return Err(ServiceError::invalid(
+                        "overlay_encoding",
+                        "must be IMAGE_ENCODING_PNG or IMAGE_ENCODING_JPEG",
+                    ));
                 }
-                Err(error) => Err(error),
-            };
-            let failed = item.is_err();
-            if sender
-                .send(item.map_err(tonic::Status::from))
-                .await
-                .is_err()
-                || failed
-            {
-                return;
-            }
-            sent += 1;
-            if max_results > 0 && sent >= max_results {
-                return;
-            }
-        }
-    });
-    Ok(receiver)
+            },
+        )
+    } else {
+        None
+    };
+    let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
+    let options = RunOptions {
+        origin: pb::InspectionOrigin::Inspect,
+        overlay,
+        trigger: None,
+    };
+    run_inspection(state, prepared, source, options).await
 }
 
-async fn run_inspection(
+/// How one inspection runs and what it reports besides the verdicts.
+#[derive(Debug, Clone, Default)]
+pub(super) struct RunOptions {
+    pub origin: pb::InspectionOrigin,
+    /// Draw the overlay, encoded so.
+    pub overlay: Option<ImageFormat>,
+    /// The trigger a monitor in trigger mode answers.
+    pub trigger: Option<super::monitor::TriggerEvent>,
+}
+
+/// The steps' regions with their verdicts, to draw; labelled for the full overlay, bare for a
+/// thumbnail (labels would cover it).
+fn verdict_boxes(result: &rovis_vision::inspect::TaskResult, labelled: bool) -> Vec<VerdictBox> {
+    result
+        .steps
+        .iter()
+        // A fixture's region is its first template's, already drawn.
+        .filter(|step| step.kind != "fixture")
+        .filter_map(|step| {
+            step.region.map(|region| VerdictBox {
+                region,
+                label: if labelled {
+                    format!("{} {}", step.name, if step.passed { "ok" } else { "FAIL" })
+                } else {
+                    String::new()
+                },
+                passed: step.passed,
+            })
+        })
+        .collect()
+}
+
+/// Runs a prepared task on a source on the CPU pool, counts it in the metrics and keeps it in
+/// the task's history.
+pub(super) async fn run_inspection(
     state: &AppState,
     prepared: Arc<Prepared>,
     source: Arc<sources::SourceImage>,
-    return_overlay: bool,
+    options: RunOptions,
 ) -> Result<pb::InspectResponse, ServiceError> {
     let started = Instant::now();
     let job_source = source.clone();
     let job = prepared.clone();
-    let (steps, passed, overlay) = state
+    let keep_history = state.inspection.history_per_task > 0;
+    let overlay_format = options.overlay;
+    let (steps, passed, overlay, thumbnail) = state
         .cpu
         .run(move || {
             let image = job_source.mat()?;
@@ -459,30 +496,17 @@ async fn run_inspection(
                 .collect();
             let result = rovis_vision::inspect::run(&job.task, image, &lookup)
                 .map_err(|error| ServiceError::from_vision(error, "source"))?;
-            let overlay = if return_overlay {
-                let verdicts: Vec<VerdictBox> = result
-                    .steps
-                    .iter()
-                    // A fixture's region is its first template's, already drawn.
-                    .filter(|step| step.kind != "fixture")
-                    .filter_map(|step| {
-                        step.region.map(|region| VerdictBox {
-                            region,
-                            label: format!(
-                                "{} {}",
-                                step.name,
-                                if step.passed { "ok" } else { "FAIL" }
-                            ),
-                            passed: step.passed,
-                        })
-                    })
-                    .collect();
-                let picture = draw_verdicts(image, &verdicts, OVERLAY_WIDTH_PX)
+            let draw = |labelled: bool, width: i32, format: ImageFormat| {
+                let picture = draw_verdicts(image, &verdict_boxes(&result, labelled), width)
                     .map_err(|error| ServiceError::from_vision(error, ""))?;
-                Some(image_message(&picture, ImageFormat::Png)?)
-            } else {
-                None
+                image_message(&picture, format)
             };
+            let overlay = overlay_format
+                .map(|format| draw(true, OVERLAY_WIDTH_PX, format))
+                .transpose()?;
+            let thumbnail = keep_history
+                .then(|| draw(false, THUMBNAIL_WIDTH_PX, THUMBNAIL_FORMAT))
+                .transpose()?;
             let steps: Vec<pb::InspectionStepResult> = result
                 .steps
                 .iter()
@@ -500,20 +524,33 @@ async fn run_inspection(
                     }),
                 })
                 .collect();
-            Ok::<_, ServiceError>((steps, result.passed, overlay))
+            Ok::<_, ServiceError>((steps, result.passed, overlay, thumbnail))
         })
         .await??;
     let seconds = started.elapsed().as_secs_f64();
     state
         .metrics
         .observe_inspection(&prepared.stored.name, passed, seconds);
-    Ok(pb::InspectResponse {
+    let (trigger_id, trigger_label) = options
+        .trigger
+        .map_or((0, String::new()), |trigger| (trigger.id, trigger.label));
+    let mut response = pb::InspectResponse {
         task: prepared.stored.name.clone(),
         version: prepared.stored.version,
         passed,
         steps,
-        overlay,
+        overlay: None,
         millis: seconds * 1e3,
         frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
-    })
+        result_id: 0,
+        origin: options.origin as i32,
+        source: source.describe(),
+        trigger_id,
+        trigger_label,
+    };
+    if let Some(thumbnail) = thumbnail {
+        response.result_id = super::history::keep(state, &response, thumbnail).await?;
+    }
+    response.overlay = overlay;
+    Ok(response)
 }

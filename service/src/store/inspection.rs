@@ -199,6 +199,115 @@ pub fn remove_task(
     )
 }
 
+/// One kept inspection result: the answer as sent and a small JPEG of the verdicts, both as
+/// the protobuf messages the API sends (`InspectResponse` without the overlay, `Image`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredResult {
+    pub id: i64,
+    pub task: String,
+    pub passed: bool,
+    pub inspected_at_ms: i64,
+    pub response: Vec<u8>,
+    pub thumbnail: Vec<u8>,
+}
+
+/// Which kept results of a task to list.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ResultQuery {
+    /// At most this many, newest first.
+    pub limit: u32,
+    pub failed_only: bool,
+    /// Only results older than this id (paging); `None`: from the newest.
+    pub before_id: Option<i64>,
+}
+
+/// Keeps a result and drops the task's oldest beyond `keep`, in one transaction; returns the
+/// new result's id.
+pub fn add_result(
+    connection: &mut Connection,
+    result: &StoredResult,
+    keep: u32,
+) -> Result<i64, StoreError> {
+    let transaction = connection.transaction()?;
+    transaction.execute(
+        "INSERT INTO inspection_result (task, passed, inspected_at_ms, response, thumbnail)
+         VALUES (?1, ?2, ?3, ?4, ?5)",
+        params![
+            result.task,
+            result.passed,
+            result.inspected_at_ms,
+            result.response,
+            result.thumbnail
+        ],
+    )?;
+    let id = transaction.last_insert_rowid();
+    transaction.execute(
+        "DELETE FROM inspection_result WHERE task = ?1 AND id NOT IN
+         (SELECT id FROM inspection_result WHERE task = ?1 ORDER BY id DESC LIMIT ?2)",
+        params![result.task, keep],
+    )?;
+    transaction.commit()?;
+    Ok(id)
+}
+
+const RESULT_COLUMNS: &str = "id, task, passed, inspected_at_ms, response, thumbnail";
+
+fn result_from(row: &Row<'_>) -> rusqlite::Result<StoredResult> {
+    Ok(StoredResult {
+        id: row.get(0)?,
+        task: row.get(1)?,
+        passed: row.get(2)?,
+        inspected_at_ms: row.get(3)?,
+        response: row.get(4)?,
+        thumbnail: row.get(5)?,
+    })
+}
+
+/// A task's kept results, newest first, and how many are kept in all and how many of those
+/// passed.
+pub fn results(
+    connection: &Connection,
+    task: &str,
+    query: ResultQuery,
+) -> Result<(Vec<StoredResult>, u32, u32), StoreError> {
+    let mut statement = connection.prepare(&format!(
+        "SELECT {RESULT_COLUMNS} FROM inspection_result
+         WHERE task = ?1 AND id < ?2 AND (?3 = 0 OR passed = 0) ORDER BY id DESC LIMIT ?4"
+    ))?;
+    let rows = statement.query_map(
+        params![
+            task,
+            query.before_id.unwrap_or(i64::MAX),
+            query.failed_only,
+            query.limit
+        ],
+        result_from,
+    )?;
+    let results = rows.collect::<Result<_, _>>()?;
+    let (kept, passed): (u32, u32) = connection.query_row(
+        "SELECT COUNT(*), COALESCE(SUM(passed), 0) FROM inspection_result WHERE task = ?1",
+        [task],
+        |row| Ok((row.get(0)?, row.get(1)?)),
+    )?;
+    Ok((results, kept, passed))
+}
+
+/// One kept result by id.
+pub fn result(connection: &Connection, id: i64) -> Result<Option<StoredResult>, StoreError> {
+    Ok(connection
+        .query_row(
+            &format!("SELECT {RESULT_COLUMNS} FROM inspection_result WHERE id = ?1"),
+            [id],
+            result_from,
+        )
+        .optional()?)
+}
+
+/// Milliseconds since the Unix epoch, as the store writes them.
+pub fn timestamp_ms() -> i64 {
+    now_ms()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -240,5 +349,93 @@ mod tests {
             2
         );
         assert_eq!(store.with(|c| task(c, "screw", 0)).unwrap(), None);
+    }
+
+    #[test]
+    fn results_keep_the_newest_per_task_page_filter_and_go_with_their_task() {
+        let directory = tempfile::tempdir().unwrap();
+        let store = Store::open(directory.path()).unwrap();
+        store.with(|c| put_task(c, "screw", "a")).unwrap();
+        store.with(|c| put_task(c, "housing", "h")).unwrap();
+        let made = |task: &str, index: i64| StoredResult {
+            id: 0,
+            task: task.into(),
+            passed: index % 3 != 0,
+            inspected_at_ms: 1_000 + index,
+            response: vec![index as u8],
+            thumbnail: vec![0xff, 0xd8],
+        };
+        let mut ids = Vec::new();
+        for index in 0..10 {
+            ids.push(
+                store
+                    .with(|c| add_result(c, &made("screw", index), 4))
+                    .unwrap(),
+            );
+        }
+        store
+            .with(|c| add_result(c, &made("housing", 1), 4))
+            .unwrap();
+        let all = ResultQuery {
+            limit: 100,
+            failed_only: false,
+            before_id: None,
+        };
+        let (kept, count, passed) = store.with(|c| results(c, "screw", all)).unwrap();
+        // The four newest (6..=9), newest first; 6 and 9 failed.
+        let order: Vec<u8> = kept.iter().map(|kept| kept.response[0]).collect();
+        assert_eq!(order, [9, 8, 7, 6]);
+        assert_eq!((count, passed), (4, 2));
+        let (page, _, _) = store
+            .with(|c| {
+                results(
+                    c,
+                    "screw",
+                    ResultQuery {
+                        limit: 2,
+                        before_id: Some(ids[8]),
+                        ..all
+                    },
+                )
+            })
+            .unwrap();
+        assert_eq!(
+            page.iter().map(|kept| kept.response[0]).collect::<Vec<_>>(),
+            [7, 6]
+        );
+        let (failed, _, _) = store
+            .with(|c| {
+                results(
+                    c,
+                    "screw",
+                    ResultQuery {
+                        failed_only: true,
+                        ..all
+                    },
+                )
+            })
+            .unwrap();
+        assert_eq!(
+            failed
+                .iter()
+                .map(|kept| kept.response[0])
+                .collect::<Vec<_>>(),
+            [9, 6]
+        );
+        assert_eq!(
+            store
+                .with(|c| result(c, ids[9]))
+                .unwrap()
+                .unwrap()
+                .inspected_at_ms,
+            1_009
+        );
+        assert_eq!(store.with(|c| result(c, ids[0])).unwrap(), None);
+        // A new version keeps the history; deleting the task takes it along.
+        store.with(|c| put_task(c, "screw", "b")).unwrap();
+        assert_eq!(store.with(|c| results(c, "screw", all)).unwrap().1, 4);
+        store.with(|c| remove_task(c, "screw")).unwrap();
+        assert_eq!(store.with(|c| results(c, "screw", all)).unwrap().1, 0);
+        assert_eq!(store.with(|c| results(c, "housing", all)).unwrap().1, 1);
     }
 }

@@ -91,6 +91,18 @@ const MIGRATIONS: &[&str] = &[
         created_at_ms INTEGER NOT NULL,
         PRIMARY KEY (name, version)
     );",
+    "CREATE TABLE inspection_result (
+        id INTEGER PRIMARY KEY AUTOINCREMENT,
+        task TEXT NOT NULL,
+        passed INTEGER NOT NULL,
+        inspected_at_ms INTEGER NOT NULL,
+        response BLOB NOT NULL,
+        thumbnail BLOB NOT NULL
+    );
+    CREATE INDEX inspection_result_by_task ON inspection_result (task, id);
+    CREATE TRIGGER inspection_task_gone AFTER DELETE ON inspection_task
+    WHEN NOT EXISTS (SELECT 1 FROM inspection_task WHERE name = OLD.name)
+    BEGIN DELETE FROM inspection_result WHERE task = OLD.name; END;",
 ];
 
 #[derive(Debug)]

@@ -19,6 +19,7 @@ fn recorded_chessboards(folder: &std::path::Path) -> CameraConfig {
             path: folder.to_owned(),
         }),
         synthetic: None,
+        workcell: None,
         ..synthetic_camera("recorded")
     }
 }

@@ -215,6 +215,7 @@ async fn a_recorded_camera_serves_the_calibration_the_cli_wrote() {
             path: frames_dir.clone(),
         }),
         synthetic: None,
+        workcell: None,
         calibration: Some(calibration.to_owned()),
         ..synthetic_camera("recorded")
     };

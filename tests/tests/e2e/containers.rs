@@ -223,6 +223,7 @@ fn box_scene_camera(folder: &std::path::Path) -> rovis_service::config::CameraCo
             path: folder.to_owned(),
         }),
         synthetic: None,
+        workcell: None,
         ..synthetic_camera("shelfcam")
     }
 }

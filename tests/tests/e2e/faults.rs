@@ -139,6 +139,7 @@ async fn a_recording_that_vanishes_is_unavailable_and_recovers_when_it_returns()
             path: folder.clone(),
         }),
         synthetic: None,
+        workcell: None,
         ..synthetic_camera("recorded")
     };
     camera.reconnect_initial_ms = 20;
@@ -213,6 +214,7 @@ async fn a_camera_that_never_opens_answers_unavailable_and_deadlines_are_honoure
             height: None,
         }),
         synthetic: None,
+        workcell: None,
         ..synthetic_camera("gripper")
     };
     let mut config = config_with(vec![synthetic_camera("bumblebee"), broken]);
@@ -288,9 +290,10 @@ async fn an_opencv_video_source_streams_and_loops() {
             height: None,
         }),
         synthetic: None,
+        workcell: None,
         ..synthetic_camera("video")
     };
-    camera.frame_rate_hz = 30.0;
+    camera.frame_rate_hz = Some(30.0);
     let server = TestServer::start(config_with(vec![camera])).await;
     let client = server.client().await;
     server.wait_ready().await;

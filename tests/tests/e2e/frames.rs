@@ -185,7 +185,7 @@ async fn streams_are_rate_limited_skip_frames_and_stop_after_max_frames() {
 #[tokio::test]
 async fn a_14_megapixel_raw_frame_fits_the_message_limit() {
     let mut camera = synthetic_camera("bumblebee");
-    camera.frame_rate_hz = 2.0;
+    camera.frame_rate_hz = Some(2.0);
     if let Some(synthetic) = camera.synthetic.as_mut() {
         synthetic.width = 4608;
         synthetic.height = 3288;

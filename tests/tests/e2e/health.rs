@@ -36,6 +36,7 @@ async fn not_ready_while_a_camera_has_never_delivered() {
             height: None,
         }),
         synthetic: None,
+        workcell: None,
         ..synthetic_camera("gripper")
     };
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee"), broken])).await;

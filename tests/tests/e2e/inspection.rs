@@ -9,16 +9,9 @@ use opencv::core::Vector;
 use opencv::imgcodecs;
 use rovis_e2e::{TestServer, config_with, refusal, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp};
+use rovis_vision::sim::headlamp::{HeadlampAssembly, Placement, TEMPLATES, Variation, headlamp};
 use serde_json::Value;
 
-/// The templates of deploy/tasks and where they are cut from the nominal image.
-const TEMPLATES: [(&str, &str); 4] = [
-    ("ring", "1104,994,800,600"),
-    ("screw_base", "2894,1074,220,140"),
-    ("lwr", "1824,1964,460,320"),
-    ("bulb", "2994,1804,520,520"),
-];
 const TASKS: [&str; 4] = ["housing", "screw", "lwr_drive", "bulb_holder"];
 
 /// The task that must fail, and a word of its reason.
@@ -57,15 +50,18 @@ fn rovis(server: &TestServer, arguments: &[&str]) -> (i32, String, String) {
 fn set_up(server: &TestServer, folder: &Path) {
     let nominal = folder.join("nominal.png");
     write_scene(&HeadlampAssembly::GOOD, &Variation::NONE, 1, &nominal);
-    for (name, roi) in TEMPLATES {
+    // The templates of deploy/tasks, where they are cut from the nominal image.
+    for spec in TEMPLATES {
+        let rect = spec.rect;
+        let roi = format!("{},{},{},{}", rect.x, rect.y, rect.width, rect.height);
         server.rovis(&[
             "template",
             "create",
-            name,
+            spec.name,
             "--image",
             nominal.to_str().unwrap(),
             "--roi",
-            roi,
+            &roi,
         ]);
     }
     for task in TASKS {
@@ -446,11 +442,12 @@ async fn rovis_monitor_inspects_a_line_cameras_frames_as_they_come() {
         &frames.path().join("b-broken.jpg"),
     );
     let line = rovis_service::config::CameraConfig {
-        frame_rate_hz: 1.0,
+        frame_rate_hz: Some(1.0),
         files: Some(rovis_service::config::FilesCameraConfig {
             path: frames.path().to_owned(),
         }),
         synthetic: None,
+        workcell: None,
         ..synthetic_camera("line")
     };
     let server = TestServer::start(config_with(vec![line])).await;

@@ -7,40 +7,16 @@ use opencv::core::{Mat, Point, Rect};
 use super::checks::*;
 use super::locate::{LocateParams, RotationSearch, locate};
 use super::preprocess::{Clahe, Preprocess, preprocess};
-use crate::sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp};
+use crate::sim::headlamp::{
+    HeadlampAssembly, Placement, SCREW_AREA, TEMPLATES, Variation, headlamp,
+};
 
-/// Template rectangles in the nominal image (housing centred, not turned).
-const RING: Rect = Rect {
-    x: 1104,
-    y: 994,
-    width: 800,
-    height: 600,
-};
-const SCREW_BASE: Rect = Rect {
-    x: 2894,
-    y: 1074,
-    width: 220,
-    height: 140,
-};
-/// Above the screw base, in the nominal image: where the screw stands.
-const SCREW_AREA: Rect = Rect {
-    x: 2934,
-    y: 564,
-    width: 140,
-    height: 520,
-};
-const LWR: Rect = Rect {
-    x: 1824,
-    y: 1964,
-    width: 460,
-    height: 320,
-};
-const BULB: Rect = Rect {
-    x: 2994,
-    y: 1804,
-    width: 520,
-    height: 520,
-};
+/// Template rectangles in the nominal image (housing centred, not turned), as the workcell's
+/// tasks use them.
+const RING: Rect = TEMPLATES[0].rect;
+const SCREW_BASE: Rect = TEMPLATES[1].rect;
+const LWR: Rect = TEMPLATES[2].rect;
+const BULB: Rect = TEMPLATES[3].rect;
 
 struct Templates {
     ring: Mat,

@@ -12,7 +12,7 @@
 //! generated image is reproducible. [`HeadlampScene::truth`] tells exactly where everything is.
 
 use nalgebra::{Point2, Rotation2, Vector2};
-use opencv::core::{CV_8UC3, Mat, Point, Scalar, Size, Vector};
+use opencv::core::{CV_8UC3, Mat, Point, Rect, Scalar, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -114,6 +114,121 @@ impl Variation {
         max_gain_change: 0.0,
         noise_sigma: 0.0,
     };
+}
+
+/// A template of the paper's four inspection tasks: a rectangle of the nominal image
+/// ([`Variation::NONE`]); the tasks in `deploy/tasks` refer to these names.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TemplateSpec {
+    pub name: &'static str,
+    pub description: &'static str,
+    pub rect: Rect,
+}
+
+/// The workcell's templates, cut from the nominal image (housing centred, not turned).
+pub const TEMPLATES: [TemplateSpec; 4] = [
+    TemplateSpec {
+        name: "ring",
+        description: "the circular housing feature with the maker's mark beside it",
+        rect: Rect::new(1104, 994, 800, 600),
+    },
+    TemplateSpec {
+        name: "screw_base",
+        description: "the nut and flange the adjusting screw stands in",
+        rect: Rect::new(2894, 1074, 220, 140),
+    },
+    TemplateSpec {
+        name: "lwr",
+        description: "the LWR drive",
+        rect: Rect::new(1824, 1964, 460, 320),
+    },
+    TemplateSpec {
+        name: "bulb",
+        description: "the bulb holder",
+        rect: Rect::new(2994, 1804, 520, 520),
+    },
+];
+
+/// Above the screw base in the nominal image: where the screw stands (the screw task's region).
+pub const SCREW_AREA: Rect = Rect::new(2934, 564, 140, 520);
+
+/// The defects the workcell camera shows in turn, each with what an inspection should say.
+const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
+    (
+        "ring damaged",
+        HeadlampAssembly {
+            ring_damaged: true,
+            ..HeadlampAssembly::GOOD
+        },
+    ),
+    (
+        "screw too high (420 px)",
+        HeadlampAssembly {
+            screw_height_px: 420.0,
+            ..HeadlampAssembly::GOOD
+        },
+    ),
+    (
+        "screw too low (200 px)",
+        HeadlampAssembly {
+            screw_height_px: 200.0,
+            ..HeadlampAssembly::GOOD
+        },
+    ),
+    (
+        "LWR drive displaced (40, -25) px",
+        HeadlampAssembly {
+            lwr: Placement::Displaced(40.0, -25.0),
+            ..HeadlampAssembly::GOOD
+        },
+    ),
+    (
+        "LWR drive turned 8°",
+        HeadlampAssembly {
+            lwr: Placement::Rotated(8.0),
+            ..HeadlampAssembly::GOOD
+        },
+    ),
+    (
+        "LWR drive missing",
+        HeadlampAssembly {
+            lwr: Placement::Missing,
+            ..HeadlampAssembly::GOOD
+        },
+    ),
+    (
+        "bulb holder displaced (-30, 35) px",
+        HeadlampAssembly {
+            bulb_holder: Placement::Displaced(-30.0, 35.0),
+            ..HeadlampAssembly::GOOD
+        },
+    ),
+    (
+        "bulb holder turned -6°",
+        HeadlampAssembly {
+            bulb_holder: Placement::Rotated(-6.0),
+            ..HeadlampAssembly::GOOD
+        },
+    ),
+    (
+        "bulb holder missing",
+        HeadlampAssembly {
+            bulb_holder: Placement::Missing,
+            ..HeadlampAssembly::GOOD
+        },
+    ),
+];
+
+/// The `index`-th assembly the workcell camera shows (from 0): `good_per_defect` good ones, then
+/// the next defect, cycling through every defect; with what is wrong with it ("good" when
+/// nothing). A line that makes mostly good parts is `good_per_defect` > 1.
+pub fn workcell_assembly(index: u64, good_per_defect: u32) -> (HeadlampAssembly, &'static str) {
+    let period = u64::from(good_per_defect) + 1;
+    if index % period < u64::from(good_per_defect) {
+        return (HeadlampAssembly::GOOD, "good");
+    }
+    let (label, assembly) = WORKCELL_DEFECTS[(index / period) as usize % WORKCELL_DEFECTS.len()];
+    (assembly, label)
 }
 
 /// A housing pose: housing frame to image.
@@ -570,6 +685,51 @@ mod tests {
         // The ring keeps its place on the housing: its offset turns with the housing.
         let offset = truth.ring_center - truth.housing_center;
         assert!((offset.norm() - RING_CENTER.0.hypot(RING_CENTER.1)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_workcell_cycle_shows_every_defect_between_good_assemblies() {
+        let shown: Vec<_> = (0..18).map(|index| workcell_assembly(index, 1)).collect();
+        for (index, (assembly, label)) in shown.iter().enumerate() {
+            assert_eq!(index % 2 == 0, *label == "good", "{index}: {label}");
+            assert_eq!(*label == "good", *assembly == HeadlampAssembly::GOOD);
+        }
+        let defects: std::collections::BTreeSet<_> =
+            shown.iter().map(|(_, label)| *label).collect();
+        assert_eq!(defects.len(), WORKCELL_DEFECTS.len() + 1);
+        assert_eq!(workcell_assembly(18, 1), shown[0]);
+        // Three good ones per defect.
+        let labels: Vec<_> = (0..8).map(|index| workcell_assembly(index, 3).1).collect();
+        assert_eq!(labels[..3], ["good"; 3]);
+        assert_eq!(labels[3], WORKCELL_DEFECTS[0].0);
+        assert_eq!(labels[7], WORKCELL_DEFECTS[1].0);
+    }
+
+    #[test]
+    fn the_templates_frame_their_parts_in_the_nominal_image() {
+        let center = |rect: Rect| {
+            (
+                f64::from(rect.x) + f64::from(rect.width) / 2.0 - 2304.0,
+                f64::from(rect.y) + f64::from(rect.height) / 2.0 - 1644.0,
+            )
+        };
+        let parts = [SCREW_BASE_CENTER, LWR_CENTER, BULB_CENTER];
+        for (spec, part) in TEMPLATES[1..].iter().zip(parts) {
+            let (x, y) = center(spec.rect);
+            assert!(
+                (x - part.0).abs() <= 1.0 && (y - part.1).abs() <= 1.0,
+                "{}",
+                spec.name
+            );
+        }
+        // The ring's template also holds the maker's mark to its right.
+        let (x, y) = center(TEMPLATES[0].rect);
+        assert!(x > RING_CENTER.0 && (y - RING_CENTER.1).abs() <= 1.0);
+        // The screw stands inside its area, right above the base.
+        let area = SCREW_AREA;
+        let base = TEMPLATES[1].rect;
+        assert_eq!(area.y + area.height, base.y + 10);
+        assert!(area.x > base.x && area.x + area.width < base.x + base.width);
     }
 
     #[test]

@@ -1,0 +1,106 @@
+//! The recent results of each task, kept in the store (so a restart keeps them) with a small
+//! JPEG of the verdicts each: what an operator scrolls back through ("when did the screws
+//! start failing?") and what a filmstrip shows.
+
+use prost::Message;
+use rovis_proto::rovis::v1 as pb;
+
+use crate::error::ServiceError;
+use crate::state::AppState;
+use crate::store::inspection::{ResultQuery, StoredResult};
+
+/// Results per page when the request does not say.
+const DEFAULT_LIMIT: u32 = 50;
+/// Most results per page.
+const MAX_LIMIT: u32 = 1_000;
+
+/// Keeps a result (without its overlay) and its thumbnail (JPEG); returns its id.
+pub(super) async fn keep(
+    state: &AppState,
+    response: &pb::InspectResponse,
+    thumbnail: pb::Image,
+) -> Result<u64, ServiceError> {
+    let row = StoredResult {
+        id: 0,
+        task: response.task.clone(),
+        passed: response.passed,
+        inspected_at_ms: crate::store::inspection::timestamp_ms(),
+        response: response.encode_to_vec(),
+        thumbnail: thumbnail.encode_to_vec(),
+    };
+    let keep = state.inspection.history_per_task;
+    let id = state
+        .inspection
+        .db(move |connection| crate::store::inspection::add_result(connection, &row, keep))
+        .await?;
+    Ok(id as u64)
+}
+
+fn record(row: &StoredResult) -> Result<pb::InspectionRecord, ServiceError> {
+    let mut result = pb::InspectResponse::decode(row.response.as_slice()).map_err(|error| {
+        ServiceError::Internal(format!("kept result {} does not decode: {error}", row.id))
+    })?;
+    result.result_id = row.id as u64;
+    Ok(pb::InspectionRecord {
+        id: row.id as u64,
+        inspected_at_ms: row.inspected_at_ms,
+        result: Some(result),
+    })
+}
+
+pub async fn list(
+    state: &AppState,
+    request: &pb::ListInspectionResultsRequest,
+) -> Result<pb::ListInspectionResultsResponse, ServiceError> {
+    if request.limit > MAX_LIMIT {
+        return Err(ServiceError::invalid(
+            "limit",
+            format!(
+                "{} is more than {MAX_LIMIT}; page with before_id",
+                request.limit
+            ),
+        ));
+    }
+    // An unknown task is NOT_FOUND, not an empty history.
+    super::ops::stored_task(state, &request.task, 0).await?;
+    let query = ResultQuery {
+        limit: if request.limit == 0 {
+            DEFAULT_LIMIT
+        } else {
+            request.limit
+        },
+        failed_only: request.failed_only,
+        before_id: (request.before_id > 0).then(|| request.before_id.min(i64::MAX as u64) as i64),
+    };
+    let task = request.task.clone();
+    let (rows, kept, passed) = state
+        .inspection
+        .db(move |connection| crate::store::inspection::results(connection, &task, query))
+        .await?;
+    Ok(pb::ListInspectionResultsResponse {
+        results: rows.iter().map(record).collect::<Result<_, _>>()?,
+        kept,
+        passed,
+    })
+}
+
+pub async fn get(
+    state: &AppState,
+    request: &pb::GetInspectionResultRequest,
+) -> Result<pb::GetInspectionResultResponse, ServiceError> {
+    let id = request.id;
+    let row = state
+        .inspection
+        .db(move |connection| {
+            crate::store::inspection::result(connection, id.min(i64::MAX as u64) as i64)
+        })
+        .await?
+        .ok_or(ServiceError::UnknownResult { id })?;
+    let thumbnail = pb::Image::decode(row.thumbnail.as_slice()).map_err(|error| {
+        ServiceError::Internal(format!("kept thumbnail {id} does not decode: {error}"))
+    })?;
+    Ok(pb::GetInspectionResultResponse {
+        record: Some(record(&row)?),
+        thumbnail: Some(thumbnail),
+    })
+}

@@ -1,0 +1,211 @@
+//! Online monitoring: a camera's frames inspected as they come, at a bounded rate, or once per
+//! software trigger (the PLC's "part in place"). Rate mode skips frames that arrive while one
+//! is being inspected; trigger mode never skips a trigger (each is a part), it queues them up
+//! to a bound and ends the stream loudly when a monitor falls further behind.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use rovis_proto::rovis::v1 as pb;
+use tokio::sync::{broadcast, mpsc};
+
+use super::ops::{RunOptions, prepare, run_inspection};
+use crate::error::ServiceError;
+use crate::frames::FrameFeed;
+use crate::sources;
+use crate::state::AppState;
+
+/// Triggers a monitor may have waiting before it is considered lost.
+const TRIGGER_QUEUE: usize = 64;
+/// Longest trigger label, characters.
+const MAX_LABEL_CHARS: usize = 128;
+
+/// One software trigger of a camera.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TriggerEvent {
+    pub id: u64,
+    pub label: String,
+}
+
+#[derive(Debug)]
+struct Channel {
+    sender: broadcast::Sender<TriggerEvent>,
+    last_id: u64,
+}
+
+/// The trigger channels, one per camera that has been triggered or monitored on trigger.
+#[derive(Debug, Default)]
+pub struct Triggers {
+    channels: Mutex<HashMap<String, Channel>>,
+}
+
+impl Triggers {
+    fn with_channel<T>(&self, camera: &str, work: impl FnOnce(&mut Channel) -> T) -> T {
+        let mut channels = self
+            .channels
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let channel = channels
+            .entry(camera.to_owned())
+            .or_insert_with(|| Channel {
+                sender: broadcast::channel(TRIGGER_QUEUE).0,
+                last_id: 0,
+            });
+        work(channel)
+    }
+
+    fn subscribe(&self, camera: &str) -> broadcast::Receiver<TriggerEvent> {
+        self.with_channel(camera, |channel| channel.sender.subscribe())
+    }
+
+    /// Sends the next trigger; returns it and how many monitors took it.
+    fn fire(&self, camera: &str, label: String) -> (TriggerEvent, usize) {
+        self.with_channel(camera, |channel| {
+            channel.last_id += 1;
+            let event = TriggerEvent {
+                id: channel.last_id,
+                label,
+            };
+            let monitors = channel.sender.send(event.clone()).unwrap_or(0);
+            (event, monitors)
+        })
+    }
+}
+
+/// Trigger: checks the camera and label, then wakes the camera's monitors in trigger mode.
+pub fn trigger(
+    state: &AppState,
+    request: &pb::TriggerRequest,
+) -> Result<pb::TriggerResponse, ServiceError> {
+    let camera = state.cameras.get(&request.camera_id)?;
+    if request.label.chars().count() > MAX_LABEL_CHARS {
+        return Err(ServiceError::invalid(
+            "label",
+            format!("is longer than {MAX_LABEL_CHARS} characters"),
+        ));
+    }
+    let (event, monitors) = state
+        .inspection
+        .triggers
+        .fire(camera.id(), request.label.clone());
+    tracing::debug!(
+        camera = camera.id(),
+        trigger = event.id,
+        monitors,
+        "trigger"
+    );
+    Ok(pb::TriggerResponse {
+        trigger_id: event.id,
+        monitors: monitors as u32,
+    })
+}
+
+/// What a monitor waits for before each inspection.
+enum Pace {
+    Rate,
+    Trigger(broadcast::Receiver<TriggerEvent>),
+}
+
+/// MonitorInspections: validates the request, then inspects the camera's frames in a task of
+/// its own until the client goes, `max_results` are sent or the camera fails.
+pub async fn monitor(
+    state: Arc<AppState>,
+    request: &pb::MonitorInspectionsRequest,
+) -> Result<mpsc::Receiver<Result<pb::InspectResponse, tonic::Status>>, ServiceError> {
+    let camera_ref = request
+        .camera
+        .as_ref()
+        .ok_or_else(|| ServiceError::invalid("camera", "is required: {cameraId, eye}"))?;
+    let (camera, eye) = sources::camera_eye(&state, camera_ref, "camera.eye")?;
+    let camera = camera.clone();
+    let min_interval = crate::frames::min_interval(request.max_rate_hz)?;
+    if request.on_trigger && request.max_rate_hz > 0.0 {
+        return Err(ServiceError::invalid(
+            "max_rate_hz",
+            "must be 0 with on_trigger: triggers set the pace",
+        ));
+    }
+    let prepared =
+        Arc::new(prepare(&state, &request.task, request.version, &request.overrides).await?);
+    // Subscribed before the stream is answered, so no trigger sent after that is missed.
+    let mut pace = if request.on_trigger {
+        Pace::Trigger(state.inspection.triggers.subscribe(camera.id()))
+    } else {
+        Pace::Rate
+    };
+    let max_results = request.max_results;
+    let (sender, receiver) = mpsc::channel(1);
+    tokio::spawn(async move {
+        let camera_id: Arc<str> = Arc::from(camera.id());
+        let mut feed = FrameFeed::new(&state, camera, min_interval);
+        let mut shutting_down = state.shutting_down.clone();
+        let mut sent = 0u32;
+        loop {
+            let trigger = match &mut pace {
+                Pace::Rate => None,
+                Pace::Trigger(triggers) => {
+                    let next = tokio::select! {
+                        next = triggers.recv() => next,
+                        () = sender.closed() => return,
+                        _ = shutting_down.wait_for(|stopping| *stopping) => return,
+                    };
+                    match next {
+                        Ok(event) => {
+                            // The first frame captured after the trigger, not one from before.
+                            feed.skip_to_now();
+                            Some(event)
+                        }
+                        Err(broadcast::error::RecvError::Lagged(missed)) => {
+                            let error = ServiceError::TriggersMissed {
+                                camera: camera_id.to_string(),
+                                missed,
+                            };
+                            tracing::warn!(%error, "trigger monitor ended");
+                            let _ = sender.send(Err(error.into())).await;
+                            return;
+                        }
+                        Err(broadcast::error::RecvError::Closed) => return,
+                    }
+                }
+            };
+            let Some(next) = feed.next(&sender).await else {
+                return;
+            };
+            let origin = if trigger.is_some() {
+                pb::InspectionOrigin::Trigger
+            } else {
+                pb::InspectionOrigin::Monitor
+            };
+            let item = match next {
+                Ok(frame) => {
+                    let source = Arc::new(sources::SourceImage::Camera {
+                        camera: camera_id.clone(),
+                        frame,
+                        eye,
+                    });
+                    let options = RunOptions {
+                        origin,
+                        overlay: None,
+                        trigger,
+                    };
+                    run_inspection(&state, prepared.clone(), source, options).await
+                }
+                Err(error) => Err(error),
+            };
+            let failed = item.is_err();
+            if sender
+                .send(item.map_err(tonic::Status::from))
+                .await
+                .is_err()
+                || failed
+            {
+                return;
+            }
+            sent += 1;
+            if max_results > 0 && sent >= max_results {
+                return;
+            }
+        }
+    });
+    Ok(receiver)
+}

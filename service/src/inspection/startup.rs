@@ -1,0 +1,145 @@
+//! What rovisd applies to the inspection store at start-up, after the store is open and before
+//! it listens:
+//!
+//! - the workcell demo, while a `workcell` camera is configured: the templates of the paper's
+//!   four tasks (cut from the nominal synthetic assembly) and the tasks themselves
+//!   (`deploy/tasks/*.toml`, compiled in), each added only when absent: a user's new versions
+//!   of them stand (a deleted one comes back at the next start while the camera is configured);
+//! - every `*.toml` of `inspection.tasks_dir`, in name order: configuration as code for a fleet
+//!   of cells. The folder wins: a changed file becomes the task's next version. An invalid file
+//!   stops rovisd with its path and every violation, rather than running a cell with a task
+//!   missing.
+
+use std::path::Path;
+
+use anyhow::Context;
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::sim::headlamp::{HeadlampAssembly, TEMPLATES, Variation, headlamp};
+
+use super::ops::{put_task, template_row};
+use crate::error::ServiceError;
+use crate::state::AppState;
+
+/// The paper's four inspection tasks of the headlamp workcell: name and document.
+pub const BUILT_IN_TASKS: [(&str, &str); 4] = [
+    (
+        "housing",
+        include_str!("../../../deploy/tasks/housing.toml"),
+    ),
+    ("screw", include_str!("../../../deploy/tasks/screw.toml")),
+    (
+        "lwr_drive",
+        include_str!("../../../deploy/tasks/lwr_drive.toml"),
+    ),
+    (
+        "bulb_holder",
+        include_str!("../../../deploy/tasks/bulb_holder.toml"),
+    ),
+];
+
+/// The largest task file read from `inspection.tasks_dir`, bytes (PutTask's own limit applies
+/// too; this only keeps a stray large file from being read whole).
+const MAX_FILE_BYTES: u64 = 1024 * 1024;
+
+pub async fn apply_at_start(state: &AppState) -> anyhow::Result<()> {
+    if state
+        .config
+        .cameras
+        .iter()
+        .any(|camera| camera.workcell.is_some())
+    {
+        add_workcell_demo(state)
+            .await
+            .context("adding the workcell's templates and tasks")?;
+    }
+    if let Some(folder) = &state.config.inspection.tasks_dir {
+        apply_folder(state, folder).await?;
+    }
+    Ok(())
+}
+
+async fn add_workcell_demo(state: &AppState) -> Result<(), ServiceError> {
+    let inspection = &state.inspection;
+    let present = inspection.snapshot();
+    let missing: Vec<_> = TEMPLATES
+        .iter()
+        .filter(|spec| !present.contains_key(spec.name))
+        .copied()
+        .collect();
+    if !missing.is_empty() {
+        let rows = state
+            .cpu
+            .run(move || {
+                let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)
+                    .map_err(|error| ServiceError::from_vision(error, ""))?;
+                missing
+                    .iter()
+                    .map(|spec| {
+                        template_row(
+                            spec.name.to_owned(),
+                            spec.description.to_owned(),
+                            &nominal.image,
+                            spec.rect,
+                        )
+                    })
+                    .collect::<Result<Vec<_>, _>>()
+            })
+            .await??;
+        for (row, cut) in rows {
+            let stored = inspection.insert_template(row, cut).await?;
+            tracing::info!(template = %stored.name, "workcell template added");
+        }
+    }
+    for (name, document) in BUILT_IN_TASKS {
+        let exists = inspection
+            .db(move |connection| crate::store::inspection::task(connection, name, 0))
+            .await?
+            .is_some();
+        if !exists {
+            put_task(state, &toml_request(document)).await?;
+        }
+    }
+    Ok(())
+}
+
+fn toml_request(document: &str) -> pb::PutTaskRequest {
+    pb::PutTaskRequest {
+        document: document.to_owned(),
+        format: pb::TaskFormat::Toml as i32,
+    }
+}
+
+async fn apply_folder(state: &AppState, folder: &Path) -> anyhow::Result<()> {
+    let mut files: Vec<_> = std::fs::read_dir(folder)
+        .with_context(|| format!("inspection.tasks_dir: cannot read {}", folder.display()))?
+        .filter_map(Result::ok)
+        .map(|entry| entry.path())
+        .filter(|path| {
+            path.extension()
+                .is_some_and(|extension| extension == "toml")
+        })
+        .collect();
+    files.sort();
+    for path in files {
+        let size = std::fs::metadata(&path).map_or(0, |metadata| metadata.len());
+        anyhow::ensure!(
+            size <= MAX_FILE_BYTES,
+            "inspection.tasks_dir: {} is {size} bytes, more than a task document can be",
+            path.display()
+        );
+        let document = std::fs::read_to_string(&path)
+            .with_context(|| format!("inspection.tasks_dir: cannot read {}", path.display()))?;
+        let response = put_task(state, &toml_request(&document))
+            .await
+            .with_context(|| format!("inspection.tasks_dir: {}", path.display()))?;
+        let task = response.task.unwrap_or_default();
+        tracing::info!(
+            file = %path.display(),
+            task = %task.name,
+            version = task.version,
+            changed = response.changed,
+            "task applied from the tasks folder"
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,463 @@
+//! The headlamp workcell as it ships: the synthetic `workcell` camera with its templates and the
+//! paper's four tasks ready at start, inspections of its frames judged as the frames' labels
+//! say, each task's kept results (history with thumbnails, over restarts), trigger-mode
+//! monitoring, JPEG overlays and tasks applied from a folder at start-up.
+
+use std::process::{Command, Stdio};
+
+use futures::StreamExt;
+use opencv::prelude::*;
+use rovis_e2e::{TestServer, binary, config_with, decode, refusal};
+use rovis_proto::rovis::v1 as pb;
+use rovis_service::config::{CameraConfig, Config};
+use serde_json::Value;
+
+const TASKS: [&str; 4] = ["housing", "screw", "lwr_drive", "bulb_holder"];
+
+/// A workcell camera at 2 frames per second (rendering one takes about 0.2 s).
+fn workcell_config() -> Config {
+    let mut camera = CameraConfig::workcell("workcell");
+    camera.frame_rate_hz = Some(2.0);
+    config_with(vec![camera])
+}
+
+/// Whether `task` must fail on the assembly a workcell frame's source names
+/// ("workcell frame 12: assembly 11: LWR drive missing").
+fn must_fail(task: &str, source: &str) -> bool {
+    let label = source.rsplit(": ").next().unwrap_or_default();
+    match task {
+        "housing" => label == "ring damaged",
+        "screw" => label.starts_with("screw"),
+        "lwr_drive" => label.starts_with("LWR"),
+        "bulb_holder" => label.starts_with("bulb"),
+        other => panic!("unknown task {other}"),
+    }
+}
+
+/// Runs the CLI; its exit status and stdout.
+fn rovis_status(server: &TestServer, arguments: &[&str]) -> (i32, String) {
+    let output = Command::new(binary("rovis"))
+        .arg("--server")
+        .arg(&server.grpc_url)
+        .args(arguments)
+        .output()
+        .unwrap();
+    (
+        output.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&output.stdout).into_owned(),
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_workcell_ships_ready_judges_its_frames_by_their_labels_and_keeps_the_results() {
+    let data = tempfile::tempdir().unwrap();
+    let mut config = workcell_config();
+    config.storage.data_dir = data.path().to_owned();
+    config.inspection.history_per_task = 5;
+    let server = TestServer::start(config.clone()).await;
+
+    // Out of the box: the four templates and the four tasks.
+    let templates = server.rovis_json(&["template", "list"]);
+    let names: Vec<&str> = templates["templates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|template| template["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["bulb", "lwr", "ring", "screw_base"]);
+    let tasks = server.rovis_json(&["task", "list"]);
+    let tasks: Vec<(String, u64)> = tasks["tasks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|task| {
+            (
+                task["name"].as_str().unwrap().to_owned(),
+                task["version"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(tasks.len(), 4, "{tasks:?}");
+    assert!(tasks.iter().all(|(_, version)| *version == 1), "{tasks:?}");
+    server.wait_ready().await;
+
+    // Each task on the camera's frames, judged as each frame's label says.
+    let mut verdicts = Vec::new();
+    let mut sources = std::collections::BTreeMap::<&str, Vec<String>>::new();
+    for _round in 0..6 {
+        for task in TASKS {
+            let (status, stdout) = rovis_status(
+                &server,
+                &["--json", "inspect", task, "--camera", "workcell"],
+            );
+            let answer: Value = serde_json::from_str(&stdout).unwrap();
+            let source = answer["source"].as_str().unwrap().to_owned();
+            assert!(source.starts_with("workcell frame "), "{source}");
+            let expected_pass = !must_fail(task, &source);
+            assert_eq!(
+                answer["passed"], expected_pass,
+                "{task} on {source}: {answer}"
+            );
+            assert_eq!(status, if expected_pass { 0 } else { 2 });
+            assert_eq!(answer["origin"], "INSPECTION_ORIGIN_INSPECT");
+            assert!(answer["resultId"].as_str().unwrap().parse::<u64>().unwrap() > 0);
+            verdicts.push(expected_pass);
+            sources.entry(task).or_default().push(source);
+        }
+    }
+    assert!(
+        verdicts.contains(&true) && verdicts.contains(&false),
+        "{sources:?}"
+    );
+
+    // The history: the newest five of six, newest first, with thumbnails.
+    let thumbnails = tempfile::tempdir().unwrap();
+    let history = server.rovis_json(&[
+        "task",
+        "history",
+        "lwr_drive",
+        "--thumbnails",
+        thumbnails.path().to_str().unwrap(),
+    ]);
+    assert_eq!(history["kept"], 5, "{history}");
+    let kept: Vec<&Value> = history["results"].as_array().unwrap().iter().collect();
+    let kept_sources: Vec<&str> = kept
+        .iter()
+        .map(|record| record["result"]["source"].as_str().unwrap())
+        .collect();
+    let mut newest_first: Vec<&str> = sources["lwr_drive"].iter().map(String::as_str).collect();
+    newest_first.reverse();
+    assert_eq!(kept_sources, newest_first[..5], "{history}");
+    let ids: Vec<u64> = kept
+        .iter()
+        .map(|record| record["id"].as_str().unwrap().parse().unwrap())
+        .collect();
+    assert!(ids.windows(2).all(|pair| pair[0] > pair[1]), "{ids:?}");
+    for id in &ids {
+        let picture = decode(&std::fs::read(thumbnails.path().join(format!("{id}.jpg"))).unwrap());
+        assert_eq!(picture.cols(), 480);
+        assert!((342..=343).contains(&picture.rows()), "{}", picture.rows());
+    }
+    let human = server.rovis(&["task", "history", "lwr_drive", "--failed"]);
+    assert!(human.contains("5 results kept"), "{human}");
+
+    // The same over HTTP, and refusals.
+    let page = server.get_json("/v1/tasks/lwr_drive/results?limit=2").await;
+    assert_eq!(page["results"].as_array().unwrap().len(), 2, "{page}");
+    let next = server
+        .get_json(&format!(
+            "/v1/tasks/lwr_drive/results?limit=2&before_id={}",
+            ids[1]
+        ))
+        .await;
+    assert_eq!(next["results"][0]["id"], ids[2].to_string(), "{next}");
+    let thumbnail = reqwest::get(server.http(&format!("/v1/results/{}/thumbnail.jpg", ids[0])))
+        .await
+        .unwrap();
+    assert_eq!(thumbnail.headers()["content-type"], "image/jpeg");
+    assert_eq!(decode(&thumbnail.bytes().await.unwrap()).cols(), 480);
+    for (path, status, named) in [
+        ("/v1/results/987654", 404, "987654"),
+        ("/v1/results/first", 400, "id"),
+        ("/v1/tasks/headlight/results", 404, "headlight"),
+        ("/v1/tasks/lwr_drive/results?limit=lots", 400, "limit"),
+        ("/v1/tasks/lwr_drive/results?limit=5000", 400, "limit"),
+        ("/v1/tasks/lwr_drive/results?newest=1", 400, "newest"),
+    ] {
+        let response = reqwest::get(server.http(path)).await.unwrap();
+        assert_eq!(response.status(), status, "{path}");
+        let body = response.text().await.unwrap();
+        assert!(body.contains(named), "{path}: {body}");
+    }
+    let client = server.client().await;
+    let (code, _, _) = refusal(client.get_inspection_result(987_654).await.unwrap_err());
+    assert_eq!(code, tonic::Code::NotFound);
+
+    // A restart keeps the tasks at their versions and the history; a deleted task goes with
+    // its results.
+    server.stop().await;
+    let server = TestServer::start(config).await;
+    let tasks = server.rovis_json(&["task", "list"]);
+    assert!(
+        tasks["tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|task| task["version"] == 1),
+        "{tasks}"
+    );
+    let history = server.rovis_json(&["task", "history", "lwr_drive"]);
+    assert_eq!(history["kept"], 5, "{history}");
+    assert_eq!(history["results"][0]["id"], ids[0].to_string());
+    server.rovis(&["task", "delete", "lwr_drive"]);
+    let client = server.client().await;
+    let (code, _, _) = refusal(client.get_inspection_result(ids[0]).await.unwrap_err());
+    assert_eq!(code, tonic::Code::NotFound);
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn monitors_on_trigger_inspect_once_per_trigger_and_say_when_they_fall_behind() {
+    let server = TestServer::start(workcell_config()).await;
+    server.wait_ready().await;
+    let client = server.client().await;
+
+    // A monitor in trigger mode through the CLI: three parts, each with its serial.
+    let monitor = Command::new(binary("rovis"))
+        .arg("--server")
+        .arg(&server.grpc_url)
+        .args([
+            "--json",
+            "monitor",
+            "screw",
+            "--camera",
+            "workcell",
+            "--on-trigger",
+            "--count",
+            "3",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let trigger = |label: &str| pb::TriggerRequest {
+        camera_id: "workcell".into(),
+        label: label.into(),
+    };
+    // Until the monitor has subscribed, nobody takes a trigger.
+    let mut first = None;
+    for _ in 0..100 {
+        let answer = client.trigger(trigger("serial-1")).await.unwrap();
+        if answer.monitors == 1 {
+            first = Some(answer.trigger_id);
+            break;
+        }
+        assert_eq!(answer.monitors, 0);
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    let first = first.expect("the monitor subscribes");
+    for serial in ["serial-2", "serial-3"] {
+        let answer = client.trigger(trigger(serial)).await.unwrap();
+        assert_eq!(answer.monitors, 1);
+    }
+    let output = tokio::task::spawn_blocking(move || monitor.wait_with_output())
+        .await
+        .unwrap()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let results: Vec<Value> = String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap())
+        .collect();
+    let labels: Vec<&str> = results
+        .iter()
+        .map(|result| result["triggerLabel"].as_str().unwrap())
+        .collect();
+    assert_eq!(labels, ["serial-1", "serial-2", "serial-3"]);
+    let trigger_ids: Vec<u64> = results
+        .iter()
+        .map(|result| result["triggerId"].as_str().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(trigger_ids, [first, first + 1, first + 2]);
+    let frames: Vec<u64> = results
+        .iter()
+        .map(|result| result["frameSequence"].as_str().unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        frames.windows(2).all(|pair| pair[0] < pair[1]),
+        "{frames:?}"
+    );
+    for result in &results {
+        assert_eq!(result["origin"], "INSPECTION_ORIGIN_TRIGGER");
+        let source = result["source"].as_str().unwrap();
+        assert_eq!(result["passed"], !must_fail("screw", source), "{result}");
+    }
+    let text = server.rovis(&["trigger", "workcell", "--label", "nobody"]);
+    assert!(text.contains("0 monitor(s)"), "{text}");
+
+    // Far more triggers than a monitor can keep up with: it ends the stream and says so,
+    // rather than silently leaving parts uninspected.
+    let mut stream = client
+        .monitor_inspections(pb::MonitorInspectionsRequest {
+            task: "housing".into(),
+            camera: Some(pb::CameraRef {
+                camera_id: "workcell".into(),
+                eye: 0,
+            }),
+            on_trigger: true,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    for index in 0..200 {
+        client
+            .trigger(trigger(&format!("flood-{index}")))
+            .await
+            .unwrap();
+    }
+    let mut ended = None;
+    while let Some(item) = stream.next().await {
+        if let Err(status) = item {
+            ended = Some(status);
+            break;
+        }
+    }
+    let status = ended.expect("the stream ends with an error");
+    assert_eq!(status.code(), tonic::Code::ResourceExhausted);
+    assert!(status.message().contains("triggers behind"), "{status:?}");
+
+    // Refusals: a rate with on_trigger, an unknown camera, a label too long; HTTP with and
+    // without a body.
+    let (code, field, _) = refusal(
+        client
+            .monitor_inspections(pb::MonitorInspectionsRequest {
+                task: "housing".into(),
+                camera: Some(pb::CameraRef {
+                    camera_id: "workcell".into(),
+                    eye: 0,
+                }),
+                on_trigger: true,
+                max_rate_hz: 1.0,
+                ..Default::default()
+            })
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!(
+        (code, field.as_deref()),
+        (tonic::Code::InvalidArgument, Some("max_rate_hz"))
+    );
+    let (code, _, message) = refusal(
+        client
+            .trigger(pb::TriggerRequest {
+                camera_id: "line9".into(),
+                label: String::new(),
+            })
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!(code, tonic::Code::NotFound);
+    assert!(message.contains("workcell"), "{message}");
+    let (code, field, _) = refusal(client.trigger(trigger(&"x".repeat(200))).await.unwrap_err());
+    assert_eq!(
+        (code, field.as_deref()),
+        (tonic::Code::InvalidArgument, Some("label"))
+    );
+    let http = reqwest::Client::new();
+    let bare = http
+        .post(server.http("/v1/cameras/workcell/trigger"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(bare.status(), 200);
+    let bare: Value = bare.json().await.unwrap();
+    assert_eq!(bare["monitors"], 0, "{bare}");
+    let wrong = http
+        .post(server.http("/v1/cameras/workcell/trigger"))
+        .body(r#"{"label": 5}"#)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(wrong.status(), 400);
+    assert!(wrong.text().await.unwrap().contains("label"));
+
+    // The overlay as JPEG: the size a README or an HMI can take.
+    let folder = tempfile::tempdir().unwrap();
+    let jpeg = folder.path().join("housing.jpg");
+    let (status, _) = rovis_status(
+        &server,
+        &[
+            "inspect",
+            "housing",
+            "--camera",
+            "workcell",
+            "--overlay",
+            jpeg.to_str().unwrap(),
+        ],
+    );
+    assert!(status == 0 || status == 2);
+    let bytes = std::fs::read(&jpeg).unwrap();
+    assert_eq!(bytes[..2], [0xff, 0xd8]);
+    assert!(bytes.len() < 1_500_000, "{} bytes", bytes.len());
+    assert_eq!(decode(&bytes).cols(), 2304);
+    server.stop().await;
+}
+
+#[test]
+fn tasks_in_the_tasks_folder_are_applied_at_start_and_a_bad_one_stops_rovisd() {
+    let folder = tempfile::tempdir().unwrap();
+    let tasks = folder.path().join("tasks");
+    std::fs::create_dir(&tasks).unwrap();
+    let data = folder.path().join("data");
+    let screw = rovis_service::inspection::BUILT_IN_TASKS[1].1;
+    // A stricter screw task of this cell (it needs the workcell's templates).
+    std::fs::write(
+        tasks.join("screw_strict.toml"),
+        screw
+            .replace("name = \"screw\"", "name = \"screw_strict\"")
+            .replace("max = 320", "max = 305"),
+    )
+    .unwrap();
+    std::fs::write(tasks.join("notes.txt"), "not a task").unwrap();
+    let config = folder.path().join("rovis.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[server]\ngrpc_addr = \"127.0.0.1:0\"\nhttp_addr = \"127.0.0.1:0\"\n\
+             [storage]\ndata_dir = \"{}\"\n[inspection]\ntasks_dir = \"{}\"\n\
+             [[cameras]]\nid = \"workcell\"\n[cameras.workcell]\n",
+            data.display(),
+            tasks.display()
+        ),
+    )
+    .unwrap();
+    let started = |expect_running: bool| {
+        let mut child = Command::new(binary("rovisd"))
+            .arg("--config")
+            .arg(&config)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        if !expect_running {
+            let output = child.wait_with_output().unwrap();
+            return (None, String::from_utf8_lossy(&output.stderr).into_owned());
+        }
+        let stdout = child.stdout.take().unwrap();
+        let mut line = String::new();
+        std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut line).unwrap();
+        (Some(child), line)
+    };
+    let (child, line) = started(true);
+    let mut child = child.unwrap();
+    let grpc = line
+        .split_whitespace()
+        .find_map(|word| word.strip_prefix("grpc="))
+        .unwrap_or_else(|| panic!("no grpc= in {line}"))
+        .to_owned();
+    let list = Command::new(binary("rovis"))
+        .args(["--server", &grpc, "--json", "task", "show", "screw_strict"])
+        .output()
+        .unwrap();
+    let shown: Value = serde_json::from_slice(&list.stdout).unwrap();
+    assert_eq!(shown["task"]["version"], 1, "{shown}");
+    assert!(shown["document"].as_str().unwrap().contains("max = 305"));
+    let _ = child.kill();
+    let _ = child.wait();
+
+    // A broken file: rovisd does not start, and says which file and field.
+    std::fs::write(
+        tasks.join("z_broken.toml"),
+        "name = \"broken\"\n[[steps]]\nname = \"a\"\nkind = \"locate\"\ntemplate = \"nowhere\"\n",
+    )
+    .unwrap();
+    let (_, stderr) = started(false);
+    assert!(
+        stderr.contains("z_broken.toml") && stderr.contains("steps[0].template"),
+        "{stderr}"
+    );
+}
