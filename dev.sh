@@ -55,7 +55,7 @@ case "$command" in
     ;;
   bench)
     install_packages
-    cargo bench -p rovis-vision "$@"
+    cargo bench -p rovis-vision -p rovis-service "$@"
     ;;
   *)
     sed -n '2,6p' "$0" | sed 's/^# \{0,1\}//'

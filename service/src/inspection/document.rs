@@ -20,7 +20,8 @@
 
 use opencv::core::Rect;
 use rovis_vision::inspect::checks::{
-    BlobParams, CircleParams, ColorDiffParams, Comparison, HeightParams, PositionParams,
+    BlobParams, CircleParams, ColorDiffParams, Comparison, HeightParams, HueSegmentParams,
+    PositionParams,
 };
 use rovis_vision::inspect::{
     Clahe, LocateParams, MatchMethod, Preprocess, RotationSearch, Step, StepKind, Task,
@@ -123,6 +124,7 @@ pub enum StepDocument {
     HeightRange(HeightRangeStep),
     Position(PositionStep),
     BlobCount(BlobCountStep),
+    HueSegment(HueSegmentStep),
 }
 
 /// The kinds as documents name them, with a parser each: the step's table without its `kind`,
@@ -130,7 +132,7 @@ pub enum StepDocument {
 type StepParser =
     fn(serde_json::Value) -> Result<StepDocument, serde_path_to_error::Error<serde_json::Error>>;
 
-fn step_parsers() -> [(&'static str, StepParser); 7] {
+fn step_parsers() -> [(&'static str, StepParser); 8] {
     fn parse<T: serde::de::DeserializeOwned>(
         value: serde_json::Value,
         wrap: fn(T) -> StepDocument,
@@ -147,6 +149,9 @@ fn step_parsers() -> [(&'static str, StepParser); 7] {
         }),
         ("position", |value| parse(value, StepDocument::Position)),
         ("blob_count", |value| parse(value, StepDocument::BlobCount)),
+        ("hue_segment", |value| {
+            parse(value, StepDocument::HueSegment)
+        }),
     ]
 }
 
@@ -258,6 +263,40 @@ pub struct BlobCountStep {
     pub min_area_px: i32,
     pub min_count: u32,
     pub max_count: u32,
+}
+
+/// Uniformly coloured objects in a region, found by the closed loop; `hue` (OpenCV's 0..179)
+/// with `hue_tolerance` counts only objects of that colour.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HueSegmentStep {
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixture: Option<String>,
+    pub region: [i32; 4],
+    #[serde(default = "default_object_area")]
+    pub min_area_px: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hue: Option<u8>,
+    #[serde(default = "default_hue_tolerance")]
+    pub hue_tolerance: u8,
+    #[serde(default = "default_one")]
+    pub min_count: u32,
+    #[serde(default = "default_many")]
+    pub max_count: u32,
+}
+
+fn default_object_area() -> u32 {
+    200
+}
+fn default_hue_tolerance() -> u8 {
+    10
+}
+fn default_one() -> u32 {
+    1
+}
+fn default_many() -> u32 {
+    1000
 }
 
 /// Collects violations with their paths.
@@ -475,7 +514,8 @@ impl StepDocument {
             | StepDocument::ColorDiff(ColorDiffStep { name, .. })
             | StepDocument::HeightRange(HeightRangeStep { name, .. })
             | StepDocument::Position(PositionStep { name, .. })
-            | StepDocument::BlobCount(BlobCountStep { name, .. }) => name,
+            | StepDocument::BlobCount(BlobCountStep { name, .. })
+            | StepDocument::HueSegment(HueSegmentStep { name, .. }) => name,
         }
     }
 
@@ -489,6 +529,7 @@ impl StepDocument {
             StepDocument::HeightRange(HeightRangeStep { .. }) => "height_range",
             StepDocument::Position(PositionStep { .. }) => "position",
             StepDocument::BlobCount(BlobCountStep { .. }) => "blob_count",
+            StepDocument::HueSegment(HueSegmentStep { .. }) => "hue_segment",
         }
     }
 
@@ -669,6 +710,37 @@ impl StepDocument {
                     },
                 }
             }
+            StepDocument::HueSegment(HueSegmentStep {
+                fixture,
+                region: area,
+                min_area_px,
+                hue,
+                hue_tolerance,
+                min_count,
+                max_count,
+                ..
+            }) => {
+                checker.check(
+                    min_count <= max_count,
+                    at("max_count"),
+                    "needs min_count <= max_count",
+                );
+                if let Some(hue) = hue {
+                    checker.range(f64::from(hue), 0.0, 179.0, at("hue"));
+                }
+                checker.range(f64::from(hue_tolerance), 0.0, 90.0, at("hue_tolerance"));
+                checker.range(f64::from(min_area_px), 1.0, 1e8, at("min_area_px"));
+                StepKind::HueSegment {
+                    fixture,
+                    region: region(area, at("region"), checker),
+                    params: HueSegmentParams {
+                        min_area_px,
+                        hue: hue.map(|hue| (hue, hue_tolerance)),
+                        min_count,
+                        max_count,
+                    },
+                }
+            }
         };
         Step {
             name: self.name().to_owned(),
@@ -829,6 +901,53 @@ mod tests {
                 "steps[0].min_score",
                 "steps[1].max",
                 "steps[0].template"
+            ],
+            "{found:?}"
+        );
+    }
+
+    #[test]
+    fn a_hue_segment_step_takes_its_colour_and_counts_with_defaults_and_checks_them() {
+        let with_colour = format!(
+            "{SCREW}\n[[steps]]\nname = \"contact\"\nkind = \"hue_segment\"\nfixture = \"base\"\n\
+             region = [2934, 1804, 640, 640]\nhue = 13\nmax_count = 1\n"
+        );
+        let task = TaskDocument::from_toml(&with_colour)
+            .unwrap()
+            .to_task(|name| name == "screw_base")
+            .unwrap();
+        let StepKind::HueSegment {
+            params, fixture, ..
+        } = &task.steps[2].kind
+        else {
+            panic!("{:?}", task.steps[2].kind);
+        };
+        assert_eq!(fixture.as_deref(), Some("base"));
+        assert_eq!(
+            (
+                params.hue,
+                params.min_count,
+                params.max_count,
+                params.min_area_px
+            ),
+            (Some((13, 10)), 1, 1, 200)
+        );
+        let bad = with_colour
+            .replace("hue = 13", "hue = 200\nhue_tolerance = 95")
+            .replace("max_count = 1", "min_count = 3\nmax_count = 1");
+        let found = violations(
+            TaskDocument::from_toml(&bad)
+                .unwrap()
+                .to_task(|name| name == "screw_base")
+                .unwrap_err(),
+        );
+        let paths: Vec<&str> = found.iter().map(|(path, _)| path.as_str()).collect();
+        assert_eq!(
+            paths,
+            [
+                "steps[2].max_count",
+                "steps[2].hue",
+                "steps[2].hue_tolerance"
             ],
             "{found:?}"
         );

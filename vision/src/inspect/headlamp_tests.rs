@@ -7,6 +7,7 @@ use opencv::core::{Mat, Point, Rect};
 use super::checks::*;
 use super::locate::{LocateParams, RotationSearch, locate};
 use super::preprocess::{Clahe, Preprocess, preprocess};
+use crate::corners::grey;
 use crate::sim::headlamp::{
     HeadlampAssembly, Placement, SCREW_AREA, TEMPLATES, Variation, headlamp,
 };
@@ -196,6 +197,70 @@ fn the_position_checks_tell_good_displaced_rotated_and_missing_parts_apart() {
 }
 
 #[test]
+fn the_mean_difference_compares_a_part_as_found_turned_back_and_flags_another_part() {
+    let templates = templates();
+    let params = |max| PositionParams {
+        tolerance_deg: 5.0,
+        compare: Some(Comparison::MeanAbsDiff { max }),
+        ..position_params()
+    };
+    // Turned 4° (inside the 5° tolerance): compared turned back, it is the template.
+    let turned = scene(
+        HeadlampAssembly {
+            bulb_holder: Placement::Rotated(4.0),
+            ..HeadlampAssembly::GOOD
+        },
+        51,
+    );
+    let (fixture, _) = ring_fixture(&turned, &templates);
+    let outcome = position(&turned, &templates.bulb, BULB, &fixture, &params(12.0)).unwrap();
+    assert!(outcome.passed, "{}", outcome.reason);
+    // Cut upright instead, its rim and tabs sit up to 18 px off: far more difference.
+    let found = outcome.found.unwrap();
+    let upright = region(
+        &turned,
+        Rect::new(
+            found.top_left.x.round() as i32,
+            found.top_left.y.round() as i32,
+            BULB.width,
+            BULB.height,
+        ),
+    )
+    .unwrap();
+    let mut difference = Mat::default();
+    opencv::core::absdiff(
+        &grey(&upright).unwrap(),
+        &grey(&templates.bulb).unwrap(),
+        &mut difference,
+    )
+    .unwrap();
+    let upright_difference = opencv::core::mean(&difference, &opencv::core::no_array()).unwrap()[0];
+    let turned_back = outcome
+        .reason
+        .rsplit(' ')
+        .next()
+        .unwrap()
+        .parse::<f64>()
+        .unwrap();
+    assert!(
+        upright_difference > 2.0 * turned_back,
+        "upright {upright_difference:.2} vs turned back {turned_back:.2}"
+    );
+    // The LWR drive's template where the bulb holder should be: it differs.
+    let good = scene(HeadlampAssembly::GOOD, 52);
+    let (fixture, _) = ring_fixture(&good, &templates);
+    let wrong_part = PositionParams {
+        min_score: 0.0,
+        tolerance_px: 1e4,
+        tolerance_deg: 90.0,
+        ..params(12.0)
+    };
+    let outcome = position(&good, &templates.lwr, BULB, &fixture, &wrong_part).unwrap();
+    assert!(!outcome.passed, "{}", outcome.reason);
+    assert!(outcome.reason.starts_with("differs"), "{}", outcome.reason);
+}
+
+#[test]
 fn color_difference_flags_a_turned_bulb_holder_and_passes_a_good_one_under_other_light() {
     let templates = templates();
     let params = ColorDiffParams {
@@ -219,6 +284,70 @@ fn color_difference_flags_a_turned_bulb_holder_and_passes_a_good_one_under_other
         assert_eq!(outcome.passed, passes, "seed {seed}: {}", outcome.reason);
         assert!(outcome.mask.is_some());
     }
+}
+
+#[test]
+fn hue_segmentation_finds_the_bulb_holders_orange_contact_without_being_told_its_colour() {
+    let templates = templates();
+    // Around the bulb holder, in the nominal image (fixtured by the ring).
+    let area = Rect::new(
+        BULB.x - 60,
+        BULB.y - 60,
+        BULB.width + 120,
+        BULB.height + 120,
+    );
+    let any = HueSegmentParams {
+        min_area_px: 300,
+        hue: None,
+        min_count: 1,
+        max_count: 3,
+    };
+    let orange = HueSegmentParams {
+        hue: Some((13, 10)),
+        min_count: 1,
+        max_count: 1,
+        ..any
+    };
+    for (seed, placement, passes) in [
+        (61, Placement::Correct, true),
+        (62, Placement::Rotated(7.0), true),
+        (63, Placement::Missing, false),
+    ] {
+        let image = scene(
+            HeadlampAssembly {
+                bulb_holder: placement,
+                ..HeadlampAssembly::GOOD
+            },
+            seed,
+        );
+        let (fixture, _) = ring_fixture(&image, &templates);
+        let cut = region(&image, fixture.map_rect(area)).unwrap();
+        let coloured = hue_segment(&cut, &any).unwrap();
+        let contact = hue_segment(&cut, &orange).unwrap();
+        assert_eq!(contact.passed, passes, "{placement:?}: {}", contact.reason);
+        assert_eq!(
+            coloured.passed, passes,
+            "{placement:?}: {}",
+            coloured.reason
+        );
+        if passes {
+            assert!(contact.reason.contains("hue 1"), "{}", contact.reason);
+        }
+    }
+    // A colour that is not there.
+    let image = scene(HeadlampAssembly::GOOD, 64);
+    let (fixture, _) = ring_fixture(&image, &templates);
+    let cut = region(&image, fixture.map_rect(area)).unwrap();
+    let green = HueSegmentParams {
+        hue: Some((60, 10)),
+        ..orange
+    };
+    let outcome = hue_segment(&cut, &green).unwrap();
+    assert!(
+        !outcome.passed && outcome.value == Some(0.0),
+        "{}",
+        outcome.reason
+    );
 }
 
 #[test]

@@ -15,8 +15,9 @@ use opencv::core::{Mat, Point, Rect};
 use opencv::prelude::*;
 
 use super::checks::{
-    BlobParams, CheckOutcome, CircleParams, ColorDiffParams, Fixture, HeightParams, PositionParams,
-    blob_count, circle, color_diff, height_range, position, region,
+    BlobParams, CheckOutcome, CircleParams, ColorDiffParams, Fixture, HeightParams,
+    HueSegmentParams, PositionParams, blob_count, circle, color_diff, height_range, hue_segment,
+    position, region,
 };
 use super::locate::{LocateParams, Location, locate};
 use super::preprocess::{Preprocess, preprocess};
@@ -73,6 +74,13 @@ pub enum StepKind {
         region: Rect,
         params: BlobParams,
     },
+    /// Uniformly coloured objects in a region of the reference image (fixtured), by ROVIS's
+    /// closed-loop hue segmentation.
+    HueSegment {
+        fixture: Option<String>,
+        region: Rect,
+        params: HueSegmentParams,
+    },
 }
 
 impl StepKind {
@@ -85,6 +93,7 @@ impl StepKind {
             StepKind::HeightRange { .. } => "height_range",
             StepKind::Position { .. } => "position",
             StepKind::BlobCount { .. } => "blob_count",
+            StepKind::HueSegment { .. } => "hue_segment",
         }
     }
 
@@ -97,7 +106,8 @@ impl StepKind {
             StepKind::Locate { fixture, .. }
             | StepKind::ColorDiff { fixture, .. }
             | StepKind::Position { fixture, .. }
-            | StepKind::BlobCount { fixture, .. } => fixture
+            | StepKind::BlobCount { fixture, .. }
+            | StepKind::HueSegment { fixture, .. } => fixture
                 .as_deref()
                 .map(|fixture| ("fixture", fixture))
                 .into_iter()
@@ -457,6 +467,18 @@ fn run_step<'a, T: Borrow<Template>>(
         } => {
             let rect = fixture.map_rect(*area);
             (blob_count(&region(image, rect)?, params)?, Some(rect), None)
+        }
+        StepKind::HueSegment {
+            region: area,
+            params,
+            ..
+        } => {
+            let rect = fixture.map_rect(*area);
+            (
+                hue_segment(&region(image, rect)?, params)?,
+                Some(rect),
+                None,
+            )
         }
     })
 }
