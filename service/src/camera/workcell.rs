@@ -92,4 +92,65 @@ mod tests {
             first.eyes[0].data_bytes().unwrap()
         );
     }
+
+    /// Whether `task` must fail on an assembly with this label.
+    fn must_fail(task: &str, label: &str) -> bool {
+        match task {
+            "housing" => label == "ring damaged",
+            "screw" => label.starts_with("screw"),
+            "lwr_drive" => label.starts_with("LWR"),
+            "bulb_holder" => label.starts_with("bulb"),
+            other => panic!("unknown task {other}"),
+        }
+    }
+
+    #[test]
+    fn the_shipped_tasks_judge_a_whole_cycle_as_its_labels_say() {
+        use rovis_vision::sim::headlamp::{HeadlampAssembly, TEMPLATES};
+        let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)
+            .unwrap()
+            .image;
+        let templates: std::collections::HashMap<String, rovis_vision::inspect::Template> =
+            TEMPLATES
+                .iter()
+                .map(|spec| {
+                    let template = rovis_vision::inspect::Template {
+                        image: rovis_vision::inspect::checks::region(&nominal, spec.rect).unwrap(),
+                        source_rect: spec.rect,
+                    };
+                    (spec.name.to_owned(), template)
+                })
+                .collect();
+        let tasks: Vec<_> = crate::inspection::BUILT_IN_TASKS
+            .iter()
+            .map(|(name, document)| {
+                let task = crate::inspection::document::TaskDocument::from_toml(document)
+                    .unwrap()
+                    .to_task(|template| templates.contains_key(template))
+                    .unwrap();
+                (*name, task)
+            })
+            .collect();
+        // Two cycles' worth of play and light (every defect twice), seed 1 as shipped.
+        let mut driver = WorkcellDriver::new(&WorkcellCameraConfig::default(), "");
+        for _ in 0..36 {
+            let capture = driver.capture().unwrap();
+            let source = capture.metadata.source.unwrap();
+            let label = source.split(": ").nth(1).unwrap();
+            for (name, task) in &tasks {
+                let result =
+                    rovis_vision::inspect::run(task, &capture.eyes[0], &templates).unwrap();
+                let reasons: Vec<&str> = result
+                    .steps
+                    .iter()
+                    .map(|step| step.reason.as_str())
+                    .collect();
+                assert_eq!(
+                    result.passed,
+                    !must_fail(name, label),
+                    "{name} on {source}: {reasons:?}"
+                );
+            }
+        }
+    }
 }

@@ -370,7 +370,14 @@ fn strongest_circle(grey: &Mat, params: &CircleParams) -> Result<Option<Vec3f>, 
     Ok(circles.iter().next())
 }
 
-/// The share of 360 points on the circle with an edge within 2 px of them.
+/// How far off Hough's radius an outline may run, pixels: Hough's accumulator is coarse (its
+/// centre and radius are whole pixels and land between a ring's two edges), so a ring whose
+/// drawn circle misses its edge by 3 px is still whole. A chunk broken out takes the edge away
+/// over a whole sector, far beyond this band.
+const OUTLINE_BAND_PX: i32 = 4;
+
+/// The share of 360 directions from the circle's centre with an edge within 2 px of the
+/// circle, give or take [`OUTLINE_BAND_PX`] along the direction.
 fn outline_share(grey: &Mat, circle: Vec3f, edge_threshold: f64) -> Result<f64, VisionError> {
     let mut edges = Mat::default();
     imgproc::canny(
@@ -392,10 +399,15 @@ fn outline_share(grey: &Mat, circle: Vec3f, edge_threshold: f64) -> Result<f64, 
     let mut hits = 0;
     for step in 0..360 {
         let (sin, cos) = f64::from(step).to_radians().sin_cos();
-        let x = (f64::from(circle[0]) + f64::from(circle[2]) * cos).round() as i32;
-        let y = (f64::from(circle[1]) + f64::from(circle[2]) * sin).round() as i32;
-        if x >= 0 && y >= 0 && x < near.cols() && y < near.rows() && *near.at_2d::<u8>(y, x)? != 0 {
-            hits += 1;
+        for offset in -OUTLINE_BAND_PX..=OUTLINE_BAND_PX {
+            let radius = f64::from(circle[2]) + f64::from(offset);
+            let x = (f64::from(circle[0]) + radius * cos).round() as i32;
+            let y = (f64::from(circle[1]) + radius * sin).round() as i32;
+            let inside = x >= 0 && y >= 0 && x < near.cols() && y < near.rows();
+            if inside && *near.at_2d::<u8>(y, x)? != 0 {
+                hits += 1;
+                break;
+            }
         }
     }
     Ok(f64::from(hits) / 360.0)

@@ -78,7 +78,18 @@ fn the_ring_check_passes_intact_rings_and_fails_broken_ones() {
         ..CircleParams::default()
     };
     let template = preprocess(&templates.ring, &enhance).unwrap();
-    for (seed, damaged) in [(11, false), (12, true), (13, false), (14, true)] {
+    // 1_000_014, 1_000_031 and 1_000_046 once failed intact rings: Hough's radius ran 3 px
+    // off the edge, and the outline was sampled on that circle alone.
+    for (seed, damaged) in [
+        (11, false),
+        (12, true),
+        (13, false),
+        (14, true),
+        (1_000_014, false),
+        (1_000_031, false),
+        (1_000_046, false),
+        (1_000_015, true),
+    ] {
         let image = scene(
             HeadlampAssembly {
                 ring_damaged: damaged,
