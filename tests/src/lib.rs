@@ -132,18 +132,27 @@ impl TestServer {
     /// Runs the `rovis` CLI against this server and returns what it printed; fails the test
     /// (with its stderr) unless it succeeded.
     pub fn rovis<S: AsRef<std::ffi::OsStr>>(&self, arguments: &[S]) -> String {
+        let (status, stdout, stderr) = self.rovis_status(arguments);
+        assert_eq!(status, 0, "rovis failed: {stderr}");
+        stdout
+    }
+
+    /// Runs the `rovis` CLI against this server: its exit status, stdout and stderr.
+    pub fn rovis_status<S: AsRef<std::ffi::OsStr>>(
+        &self,
+        arguments: &[S],
+    ) -> (i32, String, String) {
         let output = std::process::Command::new(binary("rovis"))
             .arg("--server")
             .arg(&self.grpc_url)
             .args(arguments)
             .output()
             .expect("run rovis");
-        assert!(
-            output.status.success(),
-            "rovis failed: {}",
-            String::from_utf8_lossy(&output.stderr)
-        );
-        String::from_utf8(output.stdout).expect("UTF-8 output")
+        (
+            output.status.code().unwrap_or(-1),
+            String::from_utf8_lossy(&output.stdout).into_owned(),
+            String::from_utf8_lossy(&output.stderr).into_owned(),
+        )
     }
 
     /// `rovis --json ARGUMENTS`, parsed.

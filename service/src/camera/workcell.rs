@@ -93,17 +93,6 @@ mod tests {
         );
     }
 
-    /// Whether `task` must fail on an assembly with this label.
-    fn must_fail(task: &str, label: &str) -> bool {
-        match task {
-            "housing" => label == "ring damaged",
-            "screw" => label.starts_with("screw"),
-            "lwr_drive" => label.starts_with("LWR"),
-            "bulb_holder" => label.starts_with("bulb"),
-            other => panic!("unknown task {other}"),
-        }
-    }
-
     #[test]
     fn the_shipped_tasks_judge_a_whole_cycle_as_its_labels_say() {
         use rovis_vision::sim::headlamp::{HeadlampAssembly, TEMPLATES};
@@ -147,7 +136,7 @@ mod tests {
                     .collect();
                 assert_eq!(
                     result.passed,
-                    !must_fail(name, label),
+                    rovis_vision::sim::headlamp::rejected_by(label) != Some(*name),
                     "{name} on {source}: {reasons:?}"
                 );
             }

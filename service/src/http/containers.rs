@@ -60,15 +60,6 @@ pub async fn detect(
     Path(name): Path<String>,
     ProtoJson(mut request): ProtoJson<pb::DetectContainerRequest>,
 ) -> Result<Json<pb::DetectContainerResponse>, ServiceError> {
-    if !request.container.is_empty() && request.container != name {
-        return Err(ServiceError::invalid(
-            "container",
-            format!(
-                "'{}' differs from the path's '{name}'; leave it out",
-                request.container
-            ),
-        ));
-    }
-    request.container = name;
+    super::extract::from_path("container", &mut request.container, name)?;
     Ok(Json(container_ops::detect(&state, &request).await?))
 }

@@ -78,3 +78,16 @@ pub fn path_id(text: &str, what: &str) -> Result<u64, ServiceError> {
         )
     })
 }
+
+/// A body field the path also names (`POST /v1/inspect/{task}` with `task` in the body): empty
+/// takes the path's value; another value is refused, since which one was meant is unclear.
+pub fn from_path(field: &str, body: &mut String, path: String) -> Result<(), ServiceError> {
+    if !body.is_empty() && *body != path {
+        return Err(ServiceError::invalid(
+            field,
+            format!("'{body}' differs from the path's '{path}'; leave it out"),
+        ));
+    }
+    *body = path;
+    Ok(())
+}

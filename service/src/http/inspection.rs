@@ -9,7 +9,7 @@ use axum::response::{IntoResponse, Response};
 use rovis_proto::rovis::v1 as pb;
 use serde::Deserialize;
 
-use super::extract::{ProtoJson, Query, parse_json};
+use super::extract::{ProtoJson, Query, from_path, parse_json};
 use crate::error::ServiceError;
 use crate::inspection;
 use crate::inspection::document::TaskDocument;
@@ -128,16 +128,7 @@ pub async fn inspect(
     Path(task): Path<String>,
     ProtoJson(mut request): ProtoJson<pb::InspectRequest>,
 ) -> Result<Json<pb::InspectResponse>, ServiceError> {
-    if !request.task.is_empty() && request.task != task {
-        return Err(ServiceError::invalid(
-            "task",
-            format!(
-                "'{}' differs from the path's '{task}'; leave it out",
-                request.task
-            ),
-        ));
-    }
-    request.task = task;
+    from_path("task", &mut request.task, task)?;
     Ok(Json(inspection::inspect(&state, &request).await?))
 }
 
@@ -152,16 +143,7 @@ pub async fn trigger(
     } else {
         parse_json(&body)?
     };
-    if !request.camera_id.is_empty() && request.camera_id != camera_id {
-        return Err(ServiceError::invalid(
-            "camera_id",
-            format!(
-                "'{}' differs from the path's '{camera_id}'; leave it out",
-                request.camera_id
-            ),
-        ));
-    }
-    request.camera_id = camera_id;
+    from_path("camera_id", &mut request.camera_id, camera_id)?;
     Ok(Json(inspection::trigger(&state, &request)?))
 }
 

@@ -838,6 +838,19 @@ mod tests {
         }
     }
 
+    /// The paths of what `to_task` refuses in a document that parses (the screw's template
+    /// known).
+    fn semantic_problems(document: &str) -> Vec<String> {
+        let error = TaskDocument::from_toml(document)
+            .unwrap()
+            .to_task(|name| name == "screw_base")
+            .unwrap_err();
+        violations(error)
+            .into_iter()
+            .map(|(path, _)| path)
+            .collect()
+    }
+
     #[test]
     fn a_good_document_becomes_a_task_and_round_trips() {
         let document = TaskDocument::from_toml(SCREW).unwrap();
@@ -887,22 +900,14 @@ mod tests {
                 "template = \"screw_base\"",
                 "template = \"screw_bass\"\nmin_score = 1.5",
             );
-        let found = violations(
-            TaskDocument::from_toml(&bad)
-                .unwrap()
-                .to_task(|name| name == "screw_base")
-                .unwrap_err(),
-        );
-        let paths: Vec<&str> = found.iter().map(|(path, _)| path.as_str()).collect();
         assert_eq!(
-            paths,
+            semantic_problems(&bad),
             [
                 "name",
                 "steps[0].min_score",
                 "steps[1].max",
                 "steps[0].template"
-            ],
-            "{found:?}"
+            ]
         );
     }
 
@@ -935,21 +940,13 @@ mod tests {
         let bad = with_colour
             .replace("hue = 13", "hue = 200\nhue_tolerance = 95")
             .replace("max_count = 1", "min_count = 3\nmax_count = 1");
-        let found = violations(
-            TaskDocument::from_toml(&bad)
-                .unwrap()
-                .to_task(|name| name == "screw_base")
-                .unwrap_err(),
-        );
-        let paths: Vec<&str> = found.iter().map(|(path, _)| path.as_str()).collect();
         assert_eq!(
-            paths,
+            semantic_problems(&bad),
             [
                 "steps[2].max_count",
                 "steps[2].hue",
                 "steps[2].hue_tolerance"
-            ],
-            "{found:?}"
+            ]
         );
     }
 

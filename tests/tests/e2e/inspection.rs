@@ -31,21 +31,6 @@ fn write_scene(assembly: &HeadlampAssembly, variation: &Variation, seed: u64, pa
     assert!(imgcodecs::imwrite(&*path.to_string_lossy(), &scene.image, &parameters).unwrap());
 }
 
-/// Runs the CLI; returns its exit status and output.
-fn rovis(server: &TestServer, arguments: &[&str]) -> (i32, String, String) {
-    let output = std::process::Command::new(rovis_e2e::binary("rovis"))
-        .arg("--server")
-        .arg(&server.grpc_url)
-        .args(arguments)
-        .output()
-        .unwrap();
-    (
-        output.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&output.stdout).into_owned(),
-        String::from_utf8_lossy(&output.stderr).into_owned(),
-    )
-}
-
 /// Templates from the nominal image and the four tasks, through the CLI.
 fn set_up(server: &TestServer, folder: &Path) {
     let nominal = folder.join("nominal.png");
@@ -125,16 +110,13 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
         let image = folder.path().join(format!("{label}.jpg"));
         write_scene(assembly, &Variation::WORKCELL, 300 + seed as u64, &image);
         for task in TASKS {
-            let (status, stdout, stderr) = rovis(
-                &server,
-                &[
-                    "--json",
-                    "inspect",
-                    task,
-                    "--image",
-                    image.to_str().unwrap(),
-                ],
-            );
+            let (status, stdout, stderr) = server.rovis_status(&[
+                "--json",
+                "inspect",
+                task,
+                "--image",
+                image.to_str().unwrap(),
+            ]);
             let answer: Value = serde_json::from_str(&stdout)
                 .unwrap_or_else(|_| panic!("{label}/{task}: status {status}, {stdout} {stderr}"));
             let expect_fail = defect.is_some_and(|(name, _)| name == task);
@@ -167,19 +149,16 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
     // overlay shows the verdicts.
     let tall = folder.path().join("screw.jpg");
     let overlay = folder.path().join("verdict.png");
-    let (status, stdout, _) = rovis(
-        &server,
-        &[
-            "inspect",
-            "screw",
-            "--image",
-            tall.to_str().unwrap(),
-            "--set",
-            "height.max=400",
-            "--overlay",
-            overlay.to_str().unwrap(),
-        ],
-    );
+    let (status, stdout, _) = server.rovis_status(&[
+        "inspect",
+        "screw",
+        "--image",
+        tall.to_str().unwrap(),
+        "--set",
+        "height.max=400",
+        "--overlay",
+        overlay.to_str().unwrap(),
+    ]);
     assert_eq!(status, 0, "{stdout}");
     assert!(stdout.starts_with("PASS"), "{stdout}");
     let picture = rovis_e2e::decode(&std::fs::read(&overlay).unwrap());
@@ -232,7 +211,7 @@ async fn task_documents_are_versioned_validated_and_guard_their_templates() {
     );
     let file = folder.path().join("broken.toml");
     std::fs::write(&file, broken).unwrap();
-    let (status, _, stderr) = rovis(&server, &["task", "apply", file.to_str().unwrap()]);
+    let (status, _, stderr) = server.rovis_status(&["task", "apply", file.to_str().unwrap()]);
     assert_eq!(status, 1);
     assert!(stderr.contains("steps[0].template"), "{stderr}");
     assert_eq!(
@@ -400,18 +379,15 @@ async fn task_verify_judges_a_graded_set_of_forty_assemblies_without_a_mistake()
     // A mislabelled image is reported with why the task judged it so, and the CLI fails.
     let flipped = graded.join("flipped.csv");
     std::fs::write(&flipped, "assembly-00.jpg,pass\nassembly-01.jpg,pass\n").unwrap();
-    let (status, stdout, _) = rovis(
-        &server,
-        &[
-            "task",
-            "verify",
-            "lwr_drive",
-            "--images",
-            graded.to_str().unwrap(),
-            "--labels",
-            flipped.to_str().unwrap(),
-        ],
-    );
+    let (status, stdout, _) = server.rovis_status(&[
+        "task",
+        "verify",
+        "lwr_drive",
+        "--images",
+        graded.to_str().unwrap(),
+        "--labels",
+        flipped.to_str().unwrap(),
+    ]);
     assert_eq!(status, 2, "{stdout}");
     assert!(stdout.contains("accuracy 50.0 %"), "{stdout}");
     assert!(
@@ -453,12 +429,9 @@ async fn rovis_monitor_inspects_a_line_cameras_frames_as_they_come() {
     let server = TestServer::start(config_with(vec![line])).await;
     let folder = tempfile::tempdir().unwrap();
     set_up(&server, folder.path());
-    let (status, stdout, stderr) = rovis(
-        &server,
-        &[
-            "--json", "monitor", "housing", "--camera", "line", "--count", "4",
-        ],
-    );
+    let (status, stdout, stderr) = server.rovis_status(&[
+        "--json", "monitor", "housing", "--camera", "line", "--count", "4",
+    ]);
     assert_eq!(status, 0, "{stderr}");
     let results: Vec<Value> = stdout
         .lines()
@@ -485,10 +458,10 @@ async fn rovis_monitor_inspects_a_line_cameras_frames_as_they_come() {
         assert!(result.to_string().contains("damaged"), "{result}");
     }
     // Refused before the stream starts: an unknown task, a camera that is not there.
-    let (status, _, stderr) = rovis(&server, &["monitor", "headlight", "--camera", "line"]);
+    let (status, _, stderr) = server.rovis_status(&["monitor", "headlight", "--camera", "line"]);
     assert_eq!(status, 1);
     assert!(stderr.contains("unknown task"), "{stderr}");
-    let (status, _, stderr) = rovis(&server, &["monitor", "housing", "--camera", "nowhere"]);
+    let (status, _, stderr) = server.rovis_status(&["monitor", "housing", "--camera", "nowhere"]);
     assert_eq!(status, 1);
     assert!(stderr.contains("unknown camera"), "{stderr}");
 }

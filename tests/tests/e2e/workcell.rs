@@ -10,6 +10,7 @@ use opencv::prelude::*;
 use rovis_e2e::{TestServer, binary, config_with, decode, refusal};
 use rovis_proto::rovis::v1 as pb;
 use rovis_service::config::{CameraConfig, Config};
+use rovis_vision::sim::headlamp::rejected_by;
 use serde_json::Value;
 
 const TASKS: [&str; 4] = ["housing", "screw", "lwr_drive", "bulb_holder"];
@@ -25,27 +26,7 @@ fn workcell_config() -> Config {
 /// ("workcell frame 12: assembly 11: LWR drive missing").
 fn must_fail(task: &str, source: &str) -> bool {
     let label = source.rsplit(": ").next().unwrap_or_default();
-    match task {
-        "housing" => label == "ring damaged",
-        "screw" => label.starts_with("screw"),
-        "lwr_drive" => label.starts_with("LWR"),
-        "bulb_holder" => label.starts_with("bulb"),
-        other => panic!("unknown task {other}"),
-    }
-}
-
-/// Runs the CLI; its exit status and stdout.
-fn rovis_status(server: &TestServer, arguments: &[&str]) -> (i32, String) {
-    let output = Command::new(binary("rovis"))
-        .arg("--server")
-        .arg(&server.grpc_url)
-        .args(arguments)
-        .output()
-        .unwrap();
-    (
-        output.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&output.stdout).into_owned(),
-    )
+    rejected_by(label) == Some(task)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -86,10 +67,8 @@ async fn the_workcell_ships_ready_judges_its_frames_by_their_labels_and_keeps_th
     let mut sources = std::collections::BTreeMap::<&str, Vec<String>>::new();
     for _round in 0..6 {
         for task in TASKS {
-            let (status, stdout) = rovis_status(
-                &server,
-                &["--json", "inspect", task, "--camera", "workcell"],
-            );
+            let (status, stdout, _) =
+                server.rovis_status(&["--json", "inspect", task, "--camera", "workcell"]);
             let answer: Value = serde_json::from_str(&stdout).unwrap();
             let source = answer["source"].as_str().unwrap().to_owned();
             assert!(source.starts_with("workcell frame "), "{source}");
@@ -282,15 +261,7 @@ async fn monitors_on_trigger_inspect_once_per_trigger_and_say_when_they_fall_beh
     // Far more triggers than a monitor can keep up with: it ends the stream and says so,
     // rather than silently leaving parts uninspected.
     let mut stream = client
-        .monitor_inspections(pb::MonitorInspectionsRequest {
-            task: "housing".into(),
-            camera: Some(pb::CameraRef {
-                camera_id: "workcell".into(),
-                eye: 0,
-            }),
-            on_trigger: true,
-            ..Default::default()
-        })
+        .monitor_inspections(housing_on_trigger(0.0))
         .await
         .unwrap();
     for index in 0..200 {
@@ -314,16 +285,7 @@ async fn monitors_on_trigger_inspect_once_per_trigger_and_say_when_they_fall_beh
     // without a body.
     let (code, field, _) = refusal(
         client
-            .monitor_inspections(pb::MonitorInspectionsRequest {
-                task: "housing".into(),
-                camera: Some(pb::CameraRef {
-                    camera_id: "workcell".into(),
-                    eye: 0,
-                }),
-                on_trigger: true,
-                max_rate_hz: 1.0,
-                ..Default::default()
-            })
+            .monitor_inspections(housing_on_trigger(1.0))
             .await
             .unwrap_err(),
     );
@@ -368,23 +330,34 @@ async fn monitors_on_trigger_inspect_once_per_trigger_and_say_when_they_fall_beh
     // The overlay as JPEG: the size a README or an HMI can take.
     let folder = tempfile::tempdir().unwrap();
     let jpeg = folder.path().join("housing.jpg");
-    let (status, _) = rovis_status(
-        &server,
-        &[
-            "inspect",
-            "housing",
-            "--camera",
-            "workcell",
-            "--overlay",
-            jpeg.to_str().unwrap(),
-        ],
-    );
+    let (status, _, _) = server.rovis_status(&[
+        "inspect",
+        "housing",
+        "--camera",
+        "workcell",
+        "--overlay",
+        jpeg.to_str().unwrap(),
+    ]);
     assert!(status == 0 || status == 2);
     let bytes = std::fs::read(&jpeg).unwrap();
     assert_eq!(bytes[..2], [0xff, 0xd8]);
     assert!(bytes.len() < 1_500_000, "{} bytes", bytes.len());
     assert_eq!(decode(&bytes).cols(), 2304);
     server.stop().await;
+}
+
+/// Monitoring the workcell's housings on triggers (a rate besides is refused).
+fn housing_on_trigger(max_rate_hz: f64) -> pb::MonitorInspectionsRequest {
+    pb::MonitorInspectionsRequest {
+        task: "housing".into(),
+        camera: Some(pb::CameraRef {
+            camera_id: "workcell".into(),
+            eye: 0,
+        }),
+        on_trigger: true,
+        max_rate_hz,
+        ..Default::default()
+    }
 }
 
 #[test]

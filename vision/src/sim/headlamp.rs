@@ -152,7 +152,7 @@ pub const TEMPLATES: [TemplateSpec; 4] = [
 /// Above the screw base in the nominal image: where the screw stands (the screw task's region).
 pub const SCREW_AREA: Rect = Rect::new(2934, 564, 140, 520);
 
-/// The defects the workcell camera shows in turn, each with what an inspection should say.
+/// The defects the workcell camera shows in turn: what is wrong, and the assembly.
 const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
     (
         "ring damaged",
@@ -229,6 +229,23 @@ pub fn workcell_assembly(index: u64, good_per_defect: u32) -> (HeadlampAssembly,
     }
     let (label, assembly) = WORKCELL_DEFECTS[(index / period) as usize % WORKCELL_DEFECTS.len()];
     (assembly, label)
+}
+
+/// Which of the paper's four checks (the tasks of `deploy/tasks`) rejects a workcell assembly
+/// with this label (from [`workcell_assembly`]); `None` for a good one, which all pass. A
+/// defect fails exactly one check: the others look elsewhere on the housing.
+pub fn rejected_by(label: &str) -> Option<&'static str> {
+    if label == "good" {
+        None
+    } else if label.starts_with("ring") {
+        Some("housing")
+    } else if label.starts_with("screw") {
+        Some("screw")
+    } else if label.starts_with("LWR") {
+        Some("lwr_drive")
+    } else {
+        Some("bulb_holder")
+    }
 }
 
 /// A housing pose: housing frame to image.
@@ -698,6 +715,13 @@ mod tests {
             shown.iter().map(|(_, label)| *label).collect();
         assert_eq!(defects.len(), WORKCELL_DEFECTS.len() + 1);
         assert_eq!(workcell_assembly(18, 1), shown[0]);
+        // Each defect has the check that rejects it; the four checks all have one.
+        let checks: std::collections::BTreeSet<_> = WORKCELL_DEFECTS
+            .iter()
+            .map(|(label, _)| rejected_by(label).unwrap())
+            .collect();
+        assert_eq!(checks.len(), 4, "{checks:?}");
+        assert_eq!(rejected_by("good"), None);
         // Three good ones per defect.
         let labels: Vec<_> = (0..8).map(|index| workcell_assembly(index, 3).1).collect();
         assert_eq!(labels[..3], ["good"; 3]);
