@@ -239,7 +239,7 @@ fn failures(result: &pb::InspectResponse) -> String {
     result
         .steps
         .iter()
-        .filter(|step| !step.passed)
+        .filter(|step| !step.passed && step.decides)
         .map(|step| format!("{}: {}", step.name, step.reason))
         .collect::<Vec<_>>()
         .join("; ")
@@ -327,7 +327,7 @@ pub async fn inspect(
             response
                 .steps
                 .iter()
-                .filter(|step| !step.passed)
+                .filter(|step| !step.passed && step.decides)
                 .map(|step| step.name.as_str())
                 .collect::<Vec<_>>()
                 .join(", "),
@@ -337,14 +337,19 @@ pub async fn inspect(
         );
         for step in &response.steps {
             println!(
-                "  {} {:<18} {:<13} {:>10} {:>7.1} ms  {}",
-                if step.passed { "ok  " } else { "FAIL" },
+                "  {} {:<18} {:<13} {:>10} {:>7.1} ms  {}{}",
+                match (step.passed, step.decides) {
+                    (true, _) => "ok  ",
+                    (false, true) => "FAIL",
+                    (false, false) => "fail",
+                },
                 step.name,
                 step.kind,
                 step.value
                     .map_or("-".to_owned(), |value| format!("{value:.3}")),
                 step.millis,
-                step.reason
+                step.reason,
+                if step.decides { "" } else { " (not counted)" }
             );
         }
         if let Some(path) = overlay {
@@ -440,7 +445,7 @@ pub async fn verify(
             let reasons: Vec<String> = answer
                 .steps
                 .iter()
-                .filter(|step| !step.passed)
+                .filter(|step| !step.passed && step.decides)
                 .map(|step| format!("{}: {}", step.name, step.reason))
                 .collect();
             wrong.push(serde_json::json!({

@@ -24,7 +24,7 @@ use rovis_vision::inspect::checks::{
     PositionParams,
 };
 use rovis_vision::inspect::{
-    Clahe, LocateParams, MatchMethod, Preprocess, RotationSearch, Step, StepKind, Task,
+    Clahe, LocateParams, MatchMethod, PassRule, Preprocess, RotationSearch, Step, StepKind, Task,
 };
 use serde::{Deserialize, Serialize};
 
@@ -34,7 +34,28 @@ use crate::error::{FieldViolation, ServiceError};
 pub struct TaskDocument {
     pub name: String,
     pub description: String,
+    /// Which steps decide the verdict; absent: every step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pass: Option<PassDocument>,
     pub steps: Vec<StepDocument>,
+}
+
+/// `[pass]`: the steps whose verdicts make the task's (the others are measured and shown, and
+/// do not fail the part), and whether `all` of them must pass or `any` one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PassDocument {
+    pub steps: Vec<String>,
+    #[serde(default)]
+    pub rule: PassMode,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PassMode {
+    #[default]
+    All,
+    Any,
 }
 
 /// The document's top level as read, its steps still raw (each is parsed by its kind).
@@ -44,6 +65,8 @@ struct RawTask {
     name: String,
     #[serde(default)]
     description: String,
+    #[serde(default)]
+    pass: Option<PassDocument>,
     steps: Vec<serde_json::Value>,
 }
 
@@ -447,6 +470,7 @@ impl TaskDocument {
         Ok(Self {
             name: raw.name,
             description: raw.description,
+            pass: raw.pass,
             steps,
         })
     }
@@ -488,6 +512,17 @@ impl TaskDocument {
         let task = Task {
             name: self.name.clone(),
             steps,
+            pass: match &self.pass {
+                None => PassRule::All,
+                Some(PassDocument {
+                    steps,
+                    rule: PassMode::All,
+                }) => PassRule::AllOf(steps.clone()),
+                Some(PassDocument {
+                    steps,
+                    rule: PassMode::Any,
+                }) => PassRule::AnyOf(steps.clone()),
+            },
         };
         for violation in task.violations(known) {
             checker.violations.push(FieldViolation {
@@ -947,6 +982,30 @@ mod tests {
                 "steps[2].hue",
                 "steps[2].hue_tolerance"
             ]
+        );
+    }
+
+    #[test]
+    fn a_pass_rule_names_the_deciding_steps_and_round_trips() {
+        let ruled = SCREW.replace(
+            "[[steps]]\n        name = \"base\"",
+            "[pass]\n        steps = [\"height\"]\n        rule = \"any\"\n\n        [[steps]]\n        name = \"base\"",
+        );
+        let document = TaskDocument::from_toml(&ruled).unwrap();
+        let task = document.to_task(|name| name == "screw_base").unwrap();
+        assert_eq!(task.pass, PassRule::AnyOf(vec!["height".into()]));
+        let again = TaskDocument::from_toml(&document.to_toml().unwrap()).unwrap();
+        assert_eq!(again, document);
+        let typo = ruled.replace("rule = \"any\"", "rule = \"most\"");
+        let found = violations(TaskDocument::from_toml(&typo).unwrap_err());
+        assert_eq!(found[0].0, "pass.rule", "{found:?}");
+        let unknown = ruled.replace("steps = [\"height\"]", "steps = [\"height\", \"depth\"]");
+        assert_eq!(semantic_problems(&unknown), ["pass.steps[1]"]);
+        // Without `[pass]` every step decides.
+        let plain = TaskDocument::from_toml(SCREW).unwrap();
+        assert_eq!(
+            plain.to_task(|name| name == "screw_base").unwrap().pass,
+            PassRule::All
         );
     }
 

@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use rovis_proto::rovis::v1 as pb;
 use tokio::sync::{broadcast, mpsc};
 
-use super::ops::{RunOptions, prepare, run_inspection};
+use super::ops::{RunOptions, check_size, prepare, run_inspection};
 use crate::error::ServiceError;
 use crate::frames::FrameFeed;
 use crate::sources;
@@ -127,6 +127,10 @@ pub async fn monitor(
     }
     let prepared =
         Arc::new(prepare(&state, &request.task, request.version, &request.overrides).await?);
+    let size = camera.description();
+    if size.width > 0 {
+        check_size(&prepared, (size.width as i32, size.height as i32), "camera")?;
+    }
     // Subscribed before the stream is answered, so no trigger sent after that is missed.
     let mut pace = if request.on_trigger {
         Pace::Trigger(state.inspection.triggers.subscribe(camera.id()))

@@ -295,7 +295,13 @@ pub async fn put_task(
         }
     };
     let templates = state.inspection.snapshot();
-    document.to_task(|name| templates.contains_key(name))?;
+    let task = document.to_task(|name| templates.contains_key(name))?;
+    let outside = regions_outside(&task, &templates);
+    if !outside.is_empty() {
+        return Err(ServiceError::InvalidArgument {
+            violations: outside,
+        });
+    }
     let canonical = document.to_toml()?;
     let name = document.name.clone();
     let (stored, changed) = state
@@ -309,6 +315,71 @@ pub async fn put_task(
         task: Some(task_info(&stored, &document)),
         changed,
     })
+}
+
+/// The size of the image the task's templates were cut from (the first template's), with its
+/// name: the frame every place in the task is measured in.
+fn reference_size(
+    task: &rovis_vision::inspect::Task,
+    templates: &super::Snapshot,
+) -> Option<(String, [i32; 2])> {
+    task.steps
+        .iter()
+        .filter_map(|step| step.kind.template())
+        .find_map(|name| {
+            templates
+                .get(name)
+                .map(|entry| (name.to_owned(), entry.stored.source_size))
+        })
+}
+
+/// The steps whose region reaches outside the reference image (checked at PutTask: such a
+/// region could never be inspected).
+fn regions_outside(
+    task: &rovis_vision::inspect::Task,
+    templates: &super::Snapshot,
+) -> Vec<crate::error::FieldViolation> {
+    let Some((template, [width, height])) = reference_size(task, templates) else {
+        return Vec::new();
+    };
+    let image = opencv::core::Rect::new(0, 0, width, height);
+    task.steps
+        .iter()
+        .enumerate()
+        .filter_map(|(index, step)| {
+            let region = step.kind.region()?;
+            ((region & image) != region).then(|| crate::error::FieldViolation {
+                field: format!("steps[{index}].region"),
+                description: format!(
+                    "[{}, {}, {}, {}] reaches outside the {width}x{height} image template '{template}' was cut from",
+                    region.x, region.y, region.width, region.height
+                ),
+            })
+        })
+        .collect()
+}
+
+/// Refuses an image (`field`) of another size than the task's templates were cut from: its
+/// fixtures, regions and expected places are in that image's pixels.
+pub(super) fn check_size(
+    prepared: &Prepared,
+    (image_width, image_height): (i32, i32),
+    field: &str,
+) -> Result<(), ServiceError> {
+    let Some((template, [width, height])) = reference_size(&prepared.task, &prepared.templates)
+    else {
+        return Ok(());
+    };
+    if (image_width, image_height) == (width, height) {
+        return Ok(());
+    }
+    Err(ServiceError::invalid(
+        field,
+        format!(
+            "the image is {image_width}x{image_height}, but task '{}' works on {width}x{height} images (template '{template}' was cut from one): inspect images of that size",
+            prepared.stored.name
+        ),
+    ))
 }
 
 pub(super) async fn stored_task(
@@ -462,7 +533,12 @@ fn verdict_boxes(result: &rovis_vision::inspect::TaskResult, labelled: bool) -> 
             step.region.map(|region| VerdictBox {
                 region,
                 label: if labelled {
-                    format!("{} {}", step.name, if step.passed { "ok" } else { "FAIL" })
+                    format!(
+                        "{} {}{}",
+                        step.name,
+                        if step.passed { "ok" } else { "FAIL" },
+                        if step.decides { "" } else { " (not counted)" }
+                    )
                 } else {
                     String::new()
                 },
@@ -489,6 +565,7 @@ pub(super) async fn run_inspection(
         .cpu
         .run(move || {
             let image = job_source.mat()?;
+            check_size(&job, (image.cols(), image.rows()), "source")?;
             let lookup: HashMap<String, &rovis_vision::inspect::Template> = job
                 .templates
                 .iter()
@@ -517,6 +594,7 @@ pub(super) async fn run_inspection(
                     value: step.value.filter(|value| value.is_finite()),
                     reason: step.reason.clone(),
                     millis: step.millis,
+                    decides: step.decides,
                     region: step.region.map(|region| {
                         convert::rect(
                             region & opencv::core::Rect::new(0, 0, image.cols(), image.rows()),

@@ -163,6 +163,68 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
     assert!(stdout.starts_with("PASS"), "{stdout}");
     let picture = rovis_e2e::decode(&std::fs::read(&overlay).unwrap());
     assert_eq!(opencv::prelude::MatTraitConst::cols(&picture), 2304);
+
+    // A pass rule: only the base decides, the height is measured and shown but not counted.
+    let screw = std::fs::read_to_string(deploy_tasks().join("screw.toml")).unwrap();
+    let measured = folder.path().join("screw_measured.toml");
+    std::fs::write(
+        &measured,
+        screw
+            .replace("name = \"screw\"", "name = \"screw_measured\"")
+            .replace(
+                "\n[[steps]]\nname = \"base\"",
+                "\n[pass]\nsteps = [\"base\"]\n\n[[steps]]\nname = \"base\"",
+            ),
+    )
+    .unwrap();
+    server.rovis(&["task", "apply", measured.to_str().unwrap()]);
+    let (status, stdout, _) = server.rovis_status(&[
+        "--json",
+        "inspect",
+        "screw_measured",
+        "--image",
+        tall.to_str().unwrap(),
+    ]);
+    let answer: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        (status, answer["passed"].as_bool()),
+        (0, Some(true)),
+        "{answer}"
+    );
+    assert_eq!(answer["steps"][0]["decides"], true, "{answer}");
+    assert_eq!(answer["steps"][1]["passed"], false, "{answer}");
+    assert_eq!(answer["steps"][1]["decides"], false, "{answer}");
+    let human = server.rovis(&[
+        "inspect",
+        "screw_measured",
+        "--image",
+        tall.to_str().unwrap(),
+    ]);
+    assert!(human.contains("(not counted)"), "{human}");
+
+    // An image of another size than the templates' is refused, not judged.
+    let small = folder.path().join("small.png");
+    let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)
+        .unwrap()
+        .image;
+    let mut quarter = opencv::core::Mat::default();
+    opencv::imgproc::resize(
+        &nominal,
+        &mut quarter,
+        opencv::core::Size::new(1152, 822),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )
+    .unwrap();
+    assert!(imgcodecs::imwrite(&*small.to_string_lossy(), &quarter, &Vector::new()).unwrap());
+    let (status, _, stderr) =
+        server.rovis_status(&["inspect", "housing", "--image", small.to_str().unwrap()]);
+    assert_eq!(status, 1, "{stderr}");
+    assert!(
+        stderr.contains("1152x822") && stderr.contains("4608x3288"),
+        "{stderr}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -243,6 +305,26 @@ async fn task_documents_are_versioned_validated_and_guard_their_templates() {
     assert_eq!(
         (code, field.as_deref()),
         (tonic::Code::InvalidArgument, Some("overrides[0]"))
+    );
+    // The camera's 1024x768 frames are not what the screw task was made for.
+    let (code, field, message) = refusal(client.inspect(inspect("screw")).await.unwrap_err());
+    assert_eq!(
+        (code, field.as_deref()),
+        (tonic::Code::InvalidArgument, Some("source"))
+    );
+    assert!(message.contains("4608x3288"), "{message}");
+    // A region the reference image does not hold is refused when the task is stored.
+    let (code, field, _) = refusal(
+        client
+            .put_task(put(
+                screw.replace("[2934, 564, 140, 520]", "[4500, 564, 140, 520]")
+            ))
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!(
+        (code, field.as_deref()),
+        (tonic::Code::InvalidArgument, Some("steps[1].region"))
     );
     let outside = pb::CreateTemplateRequest {
         name: "outside".into(),

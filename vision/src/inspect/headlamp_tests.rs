@@ -384,7 +384,7 @@ fn blobs_are_counted() {
 
 use std::collections::HashMap;
 
-use super::task::{Step, StepKind, Task, Template, run};
+use super::task::{PassRule, Step, StepKind, Task, Template, run};
 
 fn template_set() -> HashMap<String, Template> {
     let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)
@@ -431,6 +431,7 @@ fn locate_ring() -> Step {
 fn paper_tasks() -> Vec<Task> {
     let housing = Task {
         name: "housing".into(),
+        pass: PassRule::All,
         steps: vec![
             locate_ring(),
             Step {
@@ -455,6 +456,7 @@ fn paper_tasks() -> Vec<Task> {
     };
     let screw = Task {
         name: "screw".into(),
+        pass: PassRule::All,
         steps: vec![
             Step {
                 name: "base".into(),
@@ -483,6 +485,7 @@ fn paper_tasks() -> Vec<Task> {
     // ring to the screw base (1600 px apart), which the nearly symmetric ring alone tells poorly.
     let part = |name: &str, template: &str| Task {
         name: name.into(),
+        pass: PassRule::All,
         steps: vec![
             locate_ring(),
             Step {
@@ -603,6 +606,7 @@ fn task_documents_are_checked_for_every_broken_reference_at_once() {
     let templates = template_set();
     let broken = Task {
         name: "broken".into(),
+        pass: PassRule::All,
         steps: vec![
             Step {
                 name: "height".into(),
@@ -644,6 +648,7 @@ fn task_documents_are_checked_for_every_broken_reference_at_once() {
     assert!(violations[2].message.contains("must be a locate step"));
     let empty = Task {
         name: "empty".into(),
+        pass: PassRule::All,
         steps: Vec::new(),
     };
     assert_eq!(empty.violations(|_| true)[0].path, "steps");
@@ -662,4 +667,43 @@ fn task_documents_are_checked_for_every_broken_reference_at_once() {
         "{}",
         result.steps[1].reason
     );
+}
+
+#[test]
+fn the_pass_rule_decides_with_the_steps_it_names_while_the_others_still_report() {
+    let templates = template_set();
+    // A screw too high: the height step fails, the base is found.
+    let image = scene(
+        HeadlampAssembly {
+            screw_height_px: 420.0,
+            ..HeadlampAssembly::GOOD
+        },
+        160,
+    );
+    let with_rule = |pass: PassRule| Task {
+        pass,
+        ..paper_tasks().remove(1)
+    };
+    let all = run(&with_rule(PassRule::All), &image, &templates).unwrap();
+    assert!(!all.passed && all.steps.iter().all(|step| step.decides));
+    let base_only = run(
+        &with_rule(PassRule::AllOf(vec!["base".into()])),
+        &image,
+        &templates,
+    )
+    .unwrap();
+    assert!(base_only.passed);
+    assert!(!base_only.steps[1].passed && !base_only.steps[1].decides);
+    assert!(base_only.steps[1].value.is_some(), "still measured");
+    let either = PassRule::AnyOf(vec!["base".into(), "height".into()]);
+    assert!(run(&with_rule(either), &image, &templates).unwrap().passed);
+    let height = PassRule::AnyOf(vec!["height".into()]);
+    assert!(!run(&with_rule(height), &image, &templates).unwrap().passed);
+    // The rule names steps of the task, and at least one.
+    let unknown = with_rule(PassRule::AllOf(vec!["base".into(), "heigth".into()]));
+    let violations = unknown.violations(|_| true);
+    assert_eq!(violations.len(), 1, "{violations:?}");
+    assert_eq!(violations[0].path, "pass.steps[1]");
+    let empty = with_rule(PassRule::AnyOf(Vec::new())).violations(|_| true);
+    assert_eq!(empty[0].path, "pass.steps");
 }

@@ -10,7 +10,7 @@ pub mod task;
 pub use checks::{CheckOutcome, Fixture};
 pub use locate::{LocateParams, Location, MatchMethod, RotationSearch, locate};
 pub use preprocess::{Clahe, Preprocess, preprocess};
-pub use task::{Step, StepKind, StepResult, Task, TaskResult, Template, Violation, run};
+pub use task::{PassRule, Step, StepKind, StepResult, Task, TaskResult, Template, Violation, run};
 
 #[cfg(test)]
 mod headlamp_tests;

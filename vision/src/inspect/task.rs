@@ -115,7 +115,18 @@ impl StepKind {
         }
     }
 
-    fn template(&self) -> Option<&str> {
+    /// The region of the reference image the step looks at, for the kinds that take one.
+    pub fn region(&self) -> Option<Rect> {
+        match self {
+            StepKind::HeightRange { region, .. }
+            | StepKind::BlobCount { region, .. }
+            | StepKind::HueSegment { region, .. } => Some(*region),
+            _ => None,
+        }
+    }
+
+    /// The template the step names, if it names one.
+    pub fn template(&self) -> Option<&str> {
         match self {
             StepKind::Locate { template, .. }
             | StepKind::ColorDiff { template, .. }
@@ -131,10 +142,47 @@ pub struct Step {
     pub kind: StepKind,
 }
 
+/// Which steps' verdicts make the task's. Steps outside the rule still run and report what
+/// they measured (a value to trend, a picture to look at), they just do not fail the part.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum PassRule {
+    /// Every step must pass.
+    #[default]
+    All,
+    /// Every one of these steps must pass.
+    AllOf(Vec<String>),
+    /// At least one of these must pass (alternatives, such as two variants of a part).
+    AnyOf(Vec<String>),
+}
+
+impl PassRule {
+    /// The steps the rule names (none for `All`).
+    fn named(&self) -> &[String] {
+        match self {
+            PassRule::All => &[],
+            PassRule::AllOf(steps) | PassRule::AnyOf(steps) => steps,
+        }
+    }
+
+    /// Whether the step's verdict counts.
+    pub fn decides(&self, step: &str) -> bool {
+        matches!(self, PassRule::All) || self.named().iter().any(|named| named == step)
+    }
+
+    fn passed(&self, steps: &[StepResult]) -> bool {
+        let mut deciding = steps.iter().filter(|step| step.decides);
+        match self {
+            PassRule::All | PassRule::AllOf(_) => deciding.all(|step| step.passed),
+            PassRule::AnyOf(_) => deciding.any(|step| step.passed),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Task {
     pub name: String,
     pub steps: Vec<Step>,
+    pub pass: PassRule,
 }
 
 /// One problem of a task, at the path of the offending field.
@@ -203,6 +251,20 @@ impl Task {
             }
             earlier.insert(step.name.as_str(), &step.kind);
         }
+        if !matches!(self.pass, PassRule::All) && self.pass.named().is_empty() {
+            violations.push(Violation {
+                path: "pass.steps".into(),
+                message: "name at least one step (or leave `pass` out: every step counts)".into(),
+            });
+        }
+        for (index, named) in self.pass.named().iter().enumerate() {
+            if !earlier.contains_key(named.as_str()) {
+                violations.push(Violation {
+                    path: format!("pass.steps[{index}]"),
+                    message: format!("no step is named '{named}'"),
+                });
+            }
+        }
         violations
     }
 }
@@ -220,11 +282,13 @@ pub struct StepResult {
     pub region: Option<Rect>,
     pub found: Option<Location>,
     pub mask: Option<Mat>,
+    /// Whether its verdict is part of the task's pass rule.
+    pub decides: bool,
 }
 
 #[derive(Debug)]
 pub struct TaskResult {
-    /// All steps passed.
+    /// The pass rule's verdict.
     pub passed: bool,
     pub steps: Vec<StepResult>,
 }
@@ -286,10 +350,11 @@ pub fn run<T: Borrow<Template>>(
             region: looked_at,
             found: outcome.found,
             mask: outcome.mask,
+            decides: task.pass.decides(&step.name),
         });
     }
     Ok(TaskResult {
-        passed: steps.iter().all(|step| step.passed),
+        passed: task.pass.passed(&steps),
         steps,
     })
 }
