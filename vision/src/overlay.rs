@@ -164,12 +164,31 @@ pub fn draw_verdicts(
     let scale = (f64::from(max_width) / f64::from(image.cols().max(1))).min(1.0);
     let mut canvas = Mat::default();
     if scale < 1.0 {
+        // Far down (a 480 px thumbnail of 14 MP): area averaging of the whole image costs tens
+        // of milliseconds, so pick every few pixels down to 4x the size first, then average.
+        let mut picked = Mat::default();
+        let source = if scale < 0.25 {
+            imgproc::resize(
+                image,
+                &mut picked,
+                opencv::core::Size::new(0, 0),
+                scale * 4.0,
+                scale * 4.0,
+                imgproc::INTER_NEAREST,
+            )?;
+            &picked
+        } else {
+            image
+        };
         imgproc::resize(
-            image,
+            source,
             &mut canvas,
-            opencv::core::Size::new(0, 0),
-            scale,
-            scale,
+            opencv::core::Size::new(
+                (f64::from(image.cols()) * scale).round() as i32,
+                (f64::from(image.rows()) * scale).round() as i32,
+            ),
+            0.0,
+            0.0,
             imgproc::INTER_AREA,
         )?;
     } else {
@@ -201,4 +220,46 @@ pub fn draw_verdicts(
         )?;
     }
     Ok(canvas)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use opencv::core::{CV_8UC3, Vec3b};
+
+    #[test]
+    fn verdicts_are_drawn_at_their_scaled_place_on_thumbnails_and_overlays() {
+        let image = Mat::new_rows_cols_with_default(3288, 4608, CV_8UC3, Scalar::all(128.0))
+            .expect("image");
+        let verdicts = [
+            VerdictBox {
+                region: Rect::new(960, 960, 960, 960),
+                label: String::new(),
+                passed: true,
+            },
+            VerdictBox {
+                region: Rect::new(2880, 1920, 960, 960),
+                label: "part FAIL".into(),
+                passed: false,
+            },
+        ];
+        for (width, height) in [(480, 343), (2304, 1644)] {
+            let picture = draw_verdicts(&image, &verdicts, width).expect("draw");
+            assert_eq!((picture.cols(), picture.rows()), (width, height));
+            let scale = f64::from(width) / 4608.0;
+            let at = |x: i32, y: i32| {
+                *picture
+                    .at_2d::<Vec3b>(
+                        (f64::from(y) * scale).round() as i32,
+                        (f64::from(x) * scale).round() as i32,
+                    )
+                    .expect("pixel")
+            };
+            // The boxes' left edges: green for the passed step, red for the failed one; the
+            // grey inside the boxes is untouched.
+            assert_eq!(at(960, 1400), Vec3b::from([40, 200, 40]), "{width}");
+            assert_eq!(at(2880, 2400), Vec3b::from([40, 40, 230]), "{width}");
+            assert_eq!(at(1400, 1400), Vec3b::from([128, 128, 128]), "{width}");
+        }
+    }
 }
