@@ -267,7 +267,13 @@ pub struct PositionStep {
     pub rotation: Option<RotationDocument>,
     #[serde(default = "default_min_score")]
     pub min_score: f64,
-    pub tolerance_px: f64,
+    /// Exactly one of `tolerance_px` and `tolerance_mm` (which needs `mm_per_px`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance_px: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mm_per_px: Option<f64>,
     #[serde(default = "default_tolerance_deg")]
     pub tolerance_deg: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -691,14 +697,52 @@ impl StepDocument {
                 rotation: turn,
                 min_score,
                 tolerance_px,
+                tolerance_mm,
+                mm_per_px,
                 tolerance_deg,
                 compare,
                 ..
             }) => {
                 checker.range(f64::from(radius_px), 0.0, 2000.0, at("radius_px"));
                 checker.range(min_score, 0.0, 1.0, at("min_score"));
-                checker.range(tolerance_px, 0.0, 10_000.0, at("tolerance_px"));
                 checker.range(tolerance_deg, 0.0, 180.0, at("tolerance_deg"));
+                if let Some(scale) = mm_per_px {
+                    checker.range(scale, 1e-6, 1000.0, at("mm_per_px"));
+                }
+                let tolerance_px = match (tolerance_px, tolerance_mm, mm_per_px) {
+                    (Some(pixels), None, _) => {
+                        checker.range(pixels, 0.0, 10_000.0, at("tolerance_px"));
+                        pixels
+                    }
+                    (None, Some(mm), Some(scale)) if scale > 0.0 => {
+                        checker.range(mm, 0.0, 10_000.0, at("tolerance_mm"));
+                        mm / scale
+                    }
+                    (None, Some(_), _) => {
+                        checker.check(
+                            false,
+                            at("mm_per_px"),
+                            "is required with tolerance_mm: the image's scale at the part",
+                        );
+                        0.0
+                    }
+                    (Some(_), Some(_), _) => {
+                        checker.check(
+                            false,
+                            at("tolerance_mm"),
+                            "give tolerance_px or tolerance_mm, not both",
+                        );
+                        0.0
+                    }
+                    (None, None, _) => {
+                        checker.check(
+                            false,
+                            at("tolerance_px"),
+                            "is required (or tolerance_mm with mm_per_px): how far the part may sit off its place",
+                        );
+                        0.0
+                    }
+                };
                 StepKind::Position {
                     template,
                     fixture,
@@ -711,6 +755,7 @@ impl StepDocument {
                         min_score,
                         tolerance_px,
                         tolerance_deg,
+                        mm_per_px,
                         compare: compare.map(|compare| match compare.metric {
                             Metric::MeanAbsDiff => Comparison::MeanAbsDiff { max: compare.max },
                             Metric::OneMinusCorrelation => {
@@ -1007,6 +1052,36 @@ mod tests {
             plain.to_task(|name| name == "screw_base").unwrap().pass,
             PassRule::All
         );
+    }
+
+    #[test]
+    fn a_position_tolerance_is_in_pixels_or_in_mm_with_a_scale() {
+        let part = |tolerance: &str| {
+            format!(
+                "name = \"lwr\"\n[[steps]]\nname = \"part\"\nkind = \"position\"\ntemplate = \"lwr\"\n{tolerance}\n"
+            )
+        };
+        let task = |tolerance: &str| {
+            TaskDocument::from_toml(&part(tolerance))
+                .unwrap()
+                .to_task(|name| name == "lwr")
+        };
+        let in_mm = task("tolerance_mm = 2.0\nmm_per_px = 0.1").unwrap();
+        let StepKind::Position { params, .. } = &in_mm.steps[0].kind else {
+            panic!("{:?}", in_mm.steps[0].kind);
+        };
+        assert_eq!((params.tolerance_px, params.mm_per_px), (20.0, Some(0.1)));
+        for (tolerance, path) in [
+            ("tolerance_mm = 2.0", "steps[0].mm_per_px"),
+            (
+                "tolerance_px = 5\ntolerance_mm = 2.0\nmm_per_px = 0.1",
+                "steps[0].tolerance_mm",
+            ),
+            ("", "steps[0].tolerance_px"),
+        ] {
+            let found = violations(task(tolerance).unwrap_err());
+            assert_eq!(found[0].0, path, "{tolerance}: {found:?}");
+        }
     }
 
     #[test]

@@ -173,12 +173,14 @@ pub struct PositionParams {
     /// Turned more than this against the fixture it is rotated, degrees.
     pub tolerance_deg: f64,
     pub compare: Option<Comparison>,
+    /// The image's scale at the part: with it the displacement is measured and reported in mm.
+    pub mm_per_px: Option<f64>,
 }
 
 /// The LWR drive and bulb-holder check: the part's template is located near its nominal place
 /// (`nominal`, where it was cut from the reference image, moved by the fixture); it fails as
 /// missing, displaced, rotated, or different from the template. The value is the displacement
-/// in pixels.
+/// in pixels (in mm with `mm_per_px`).
 pub fn position(
     image: &Mat,
     template: &Mat,
@@ -194,7 +196,9 @@ pub fn position(
         &params.locate,
     )?;
     let nominal_center = fixture.map(rect_center(nominal));
-    let displacement = (found.center - nominal_center).norm();
+    let (scale, unit) = params.mm_per_px.map_or((1.0, "px"), |scale| (scale, "mm"));
+    let displacement = (found.center - nominal_center).norm() * scale;
+    let tolerance = params.tolerance_px * scale;
     let turn = found.angle_deg - fixture.angle_deg;
     let mut outcome = if found.score < params.min_score {
         CheckOutcome::new(
@@ -205,13 +209,12 @@ pub fn position(
                 found.score, params.min_score
             ),
         )
-    } else if displacement > params.tolerance_px {
+    } else if displacement > tolerance {
         CheckOutcome::new(
             false,
             Some(displacement),
             format!(
-                "displaced: {displacement:.1} px from its place (tolerance {:.1} px)",
-                params.tolerance_px
+                "displaced: {displacement:.1} {unit} from its place (tolerance {tolerance:.1} {unit})"
             ),
         )
     } else if turn.abs() > params.tolerance_deg {
@@ -225,12 +228,12 @@ pub fn position(
         )
     } else {
         match params.compare {
-            Some(comparison) => compare(image, template, &found, comparison, displacement)?,
+            Some(comparison) => compare(image, template, &found, comparison, displacement, unit)?,
             None => CheckOutcome::new(
                 true,
                 Some(displacement),
                 format!(
-                    "in place: {displacement:.1} px off, turned {turn:.1}°, match {:.2}",
+                    "in place: {displacement:.1} {unit} off, turned {turn:.1}°, match {:.2}",
                     found.score
                 ),
             ),
@@ -246,6 +249,7 @@ fn compare(
     found: &Location,
     comparison: Comparison,
     displacement: f64,
+    unit: &str,
 ) -> Result<CheckOutcome, VisionError> {
     let (difference, max, what) = match comparison {
         Comparison::OneMinusCorrelation { max } => (1.0 - found.score, max, "1 - correlation"),
@@ -287,7 +291,7 @@ fn compare(
         passed,
         Some(displacement),
         if passed {
-            format!("in place: {displacement:.1} px off, {what} {difference:.3}")
+            format!("in place: {displacement:.1} {unit} off, {what} {difference:.3}")
         } else {
             format!("differs from the template: {what} {difference:.3} over {max:.3}")
         },

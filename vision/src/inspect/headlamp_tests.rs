@@ -162,6 +162,7 @@ fn position_params() -> PositionParams {
         tolerance_px: 10.0,
         tolerance_deg: 2.0,
         compare: Some(Comparison::OneMinusCorrelation { max: 0.3 }),
+        mm_per_px: None,
     }
 }
 
@@ -706,4 +707,32 @@ fn the_pass_rule_decides_with_the_steps_it_names_while_the_others_still_report()
     assert_eq!(violations[0].path, "pass.steps[1]");
     let empty = with_rule(PassRule::AnyOf(Vec::new())).violations(|_| true);
     assert_eq!(empty[0].path, "pass.steps");
+}
+
+#[test]
+fn a_position_with_a_scale_measures_and_reports_millimetres() {
+    let templates = templates();
+    let image = scene(
+        HeadlampAssembly {
+            lwr: Placement::Displaced(30.0, -40.0),
+            ..HeadlampAssembly::GOOD
+        },
+        71,
+    );
+    let (fixture, _) = ring_fixture(&image, &templates);
+    let params = PositionParams {
+        mm_per_px: Some(0.1),
+        ..position_params()
+    };
+    let outcome = position(&image, &templates.lwr, LWR, &fixture, &params).unwrap();
+    // 50 px off at 0.1 mm per pixel; the 10 px tolerance is 1 mm.
+    let value = outcome.value.unwrap();
+    assert!((value - 5.0).abs() < 0.3, "{value}");
+    assert!(
+        outcome
+            .reason
+            .contains("mm from its place (tolerance 1.0 mm)"),
+        "{}",
+        outcome.reason
+    );
 }
