@@ -25,6 +25,7 @@ pub mod gate;
 mod grpc;
 mod http;
 pub mod inspection;
+mod live_view;
 pub mod metrics;
 mod object_classes;
 mod reconstruction;

@@ -24,6 +24,8 @@ pub struct Metrics {
     shed: IntCounterVec,
     inspections: IntCounterVec,
     inspection_latency: HistogramVec,
+    pub live_view_frames: IntCounterVec,
+    pub live_view_viewers: IntGauge,
     pub cpu_jobs_queued: IntGauge,
     pub cpu_jobs_active: IntGauge,
 }
@@ -102,6 +104,12 @@ impl Metrics {
                 "Time to run an inspection task on an image, by task",
                 &["task"],
             )?,
+            live_view_frames: counter(
+                "rovis_live_view_frames_encoded_total",
+                "Live-view JPEG frames encoded, once per camera eye whatever the viewers",
+                &["camera"],
+            )?,
+            live_view_viewers: gauge("rovis_live_view_viewers", "Live-view streams open")?,
             cpu_jobs_queued: gauge("rovis_cpu_jobs_queued", "CPU jobs waiting for a worker")?,
             cpu_jobs_active: gauge("rovis_cpu_jobs_active", "CPU jobs running")?,
             registry,

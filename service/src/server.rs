@@ -128,6 +128,7 @@ pub async fn serve_with_drivers(
         containers,
         inspection,
         store,
+        live_views: crate::live_view::LiveViews::default(),
         shutting_down: shutting_down.clone(),
         config,
     });

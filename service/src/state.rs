@@ -30,6 +30,8 @@ pub struct AppState {
     pub inspection: crate::inspection::Inspection,
     /// The database of what users create.
     pub store: Arc<crate::store::Store>,
+    /// The live views' shared encoders.
+    pub live_views: crate::live_view::LiveViews,
     /// Turns true when the server starts shutting down; long-lived streams end on it.
     pub shutting_down: watch::Receiver<bool>,
 }

@@ -15,6 +15,7 @@ mod e2e {
     mod frames;
     mod health;
     mod inspection;
+    mod live_view;
     mod reconstruction;
     mod security;
     mod segmentation;

@@ -154,13 +154,9 @@ pub struct VerdictBox {
 const PASSED: Scalar = Scalar::new(40.0, 200.0, 40.0, 0.0);
 const FAILED: Scalar = Scalar::new(40.0, 40.0, 230.0, 0.0);
 
-/// `image` scaled down to at most `max_width` pixels across, with each step's region drawn in
-/// green (passed) or red (failed) and labelled (an empty label: the box alone, for thumbnails).
-pub fn draw_verdicts(
-    image: &Mat,
-    verdicts: &[VerdictBox],
-    max_width: i32,
-) -> Result<Mat, VisionError> {
+/// `image` scaled down to at most `max_width` pixels across (a copy, never enlarged), for
+/// pictures people look at: overlays, thumbnails, the live view.
+pub fn scaled_to_width(image: &Mat, max_width: i32) -> Result<Mat, VisionError> {
     let scale = (f64::from(max_width) / f64::from(image.cols().max(1))).min(1.0);
     let mut canvas = Mat::default();
     if scale < 1.0 {
@@ -194,6 +190,18 @@ pub fn draw_verdicts(
     } else {
         canvas = image.try_clone()?;
     }
+    Ok(canvas)
+}
+
+/// `image` scaled down to at most `max_width` pixels across, with each step's region drawn in
+/// green (passed) or red (failed) and labelled (an empty label: the box alone, for thumbnails).
+pub fn draw_verdicts(
+    image: &Mat,
+    verdicts: &[VerdictBox],
+    max_width: i32,
+) -> Result<Mat, VisionError> {
+    let scale = (f64::from(max_width) / f64::from(image.cols().max(1))).min(1.0);
+    let mut canvas = scaled_to_width(image, max_width)?;
     let scaled = |value: i32| (f64::from(value) * scale).round() as i32;
     for verdict in verdicts {
         let colour = if verdict.passed { PASSED } else { FAILED };

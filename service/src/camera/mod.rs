@@ -30,7 +30,7 @@ use crate::error::ServiceError;
 use crate::metrics::Metrics;
 
 /// An eye of a camera.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Eye {
     Left,
     Right,

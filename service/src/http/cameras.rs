@@ -144,3 +144,60 @@ pub async fn set_pan_tilt(
     };
     Ok(Json(camera_ops::set_pan_tilt(&state, &request).await?))
 }
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StreamQuery {
+    #[serde(default)]
+    eye: Option<EyeParameter>,
+}
+
+/// The part boundary of the live view's multipart stream.
+const BOUNDARY: &str = "rovisframe";
+
+/// The live view: `multipart/x-mixed-replace` JPEG frames (what a browser's `<img>` shows as
+/// video), from the camera eye's shared encoder; a viewer that falls behind skips frames.
+pub async fn stream_mjpg(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+    Query(query): Query<StreamQuery>,
+) -> Result<Response, ServiceError> {
+    let camera = state.cameras.get(&id)?.clone();
+    let eye = match query.eye {
+        None | Some(EyeParameter::Left) => Eye::Left,
+        Some(EyeParameter::Right) => Eye::Right,
+    };
+    frames::eyes_for(&camera, EyeSelection::One(eye))?;
+    let viewer = crate::live_view::LiveViews::watch(&state, &camera, eye)?;
+    let parts = futures::stream::unfold(viewer, |mut viewer| async move {
+        loop {
+            viewer.frames.changed().await.ok()?;
+            let newest = viewer.frames.borrow_and_update().clone();
+            if let Some(frame) = newest {
+                let mut part = format!(
+                    "--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {}\r\nX-Rovis-Sequence: {}\r\n\r\n",
+                    frame.jpeg.len(),
+                    frame.sequence
+                )
+                .into_bytes();
+                part.extend_from_slice(&frame.jpeg);
+                part.extend_from_slice(b"\r\n");
+                return Some((
+                    Ok::<_, std::convert::Infallible>(bytes::Bytes::from(part)),
+                    viewer,
+                ));
+            }
+        }
+    });
+    Ok((
+        [
+            (
+                http::header::CONTENT_TYPE,
+                format!("multipart/x-mixed-replace; boundary={BOUNDARY}"),
+            ),
+            (http::header::CACHE_CONTROL, "no-store".to_owned()),
+        ],
+        axum::body::Body::from_stream(parts),
+    )
+        .into_response())
+}

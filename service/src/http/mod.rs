@@ -36,6 +36,7 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/v1/cameras/{id}", get(cameras::one))
         .route("/v1/cameras/{id}/frame.png", get(cameras::frame_png))
         .route("/v1/cameras/{id}/frame.jpg", get(cameras::frame_jpg))
+        .route("/v1/cameras/{id}/stream.mjpg", get(cameras::stream_mjpg))
         .route("/v1/cameras/{id}/calibration", get(cameras::calibration))
         .route(
             "/v1/cameras/{id}/pan-tilt",
