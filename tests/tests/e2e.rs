@@ -16,6 +16,7 @@ mod e2e {
     mod health;
     mod inspection;
     mod live_view;
+    mod openapi;
     mod reconstruction;
     mod security;
     mod segmentation;

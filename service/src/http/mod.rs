@@ -8,6 +8,7 @@ mod examples;
 mod extract;
 mod inspection;
 mod operations;
+mod routes;
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -16,7 +17,6 @@ use axum::Router;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{delete, get, post, put};
 use http::HeaderValue;
 use tracing::Instrument;
 
@@ -28,80 +28,11 @@ use crate::state::AppState;
 const OPEN_ROUTES: &[&str] = &["/healthz", "/readyz"];
 
 pub fn router(state: Arc<AppState>) -> Router {
-    let mut router = Router::new()
-        .route("/healthz", get(operations::healthz))
-        .route("/readyz", get(operations::readyz))
-        .route("/metrics", get(operations::metrics))
-        .route("/v1/cameras", get(cameras::list))
-        .route("/v1/cameras/{id}", get(cameras::one))
-        .route("/v1/cameras/{id}/frame.png", get(cameras::frame_png))
-        .route("/v1/cameras/{id}/frame.jpg", get(cameras::frame_jpg))
-        .route("/v1/cameras/{id}/stream.mjpg", get(cameras::stream_mjpg))
-        .route("/v1/cameras/{id}/calibration", get(cameras::calibration))
-        .route(
-            "/v1/cameras/{id}/pan-tilt",
-            get(cameras::get_pan_tilt).put(cameras::set_pan_tilt),
-        )
-        .route("/v1/segment", post(operations::segment))
-        .route("/v1/roi", post(operations::define_roi))
-        .route("/v1/reconstruct", post(operations::reconstruct))
-        .route(
-            "/v1/object-examples",
-            get(examples::list).post(examples::teach),
-        )
-        .route("/v1/object-examples/{id}", delete(examples::forget))
-        .route(
-            "/v1/containers",
-            get(containers::list).post(containers::create),
-        )
-        .route(
-            "/v1/containers/{name}",
-            get(containers::one).delete(containers::delete),
-        )
-        .route(
-            "/v1/containers/{name}/model.png",
-            get(containers::model_png),
-        )
-        .route("/v1/containers/{name}/detect", post(containers::detect))
-        .route(
-            "/v1/templates",
-            get(inspection::list_templates).post(inspection::create_template),
-        )
-        .route(
-            "/v1/templates/{name}",
-            get(inspection::template).delete(inspection::delete_template),
-        )
-        .route(
-            "/v1/templates/{name}/image.png",
-            get(inspection::template_png),
-        )
-        .route("/v1/tasks", get(inspection::list_tasks))
-        .route(
-            "/v1/tasks/{name}",
-            get(inspection::task)
-                .put(inspection::put_task)
-                .delete(inspection::delete_task),
-        )
-        .route("/v1/tasks/{name}/results", get(inspection::results))
-        .route("/v1/results/{id}", get(inspection::result))
-        .route(
-            "/v1/results/{id}/thumbnail.jpg",
-            get(inspection::result_thumbnail),
-        )
-        .route("/v1/cameras/{id}/trigger", post(inspection::trigger))
-        .route("/v1/inspect/{task}", post(inspection::inspect));
-    if state.config.server.debug_endpoints {
-        router = router
-            .route("/v1/debug/segment.svg", get(operations::segment_svg))
-            .route("/v1/debug/segment.png", get(operations::segment_png))
-            .route(
-                "/v1/debug/cameras/{id}/ground-truth",
-                get(operations::ground_truth),
-            )
-            .route(
-                "/v1/debug/cameras/{id}/illumination",
-                put(operations::set_illumination),
-            );
+    let mut router = Router::new();
+    for operation in routes::operations() {
+        if !operation.debug || state.config.server.debug_endpoints {
+            router = router.route(operation.path, operation.route);
+        }
     }
     router
         .route_layer(middleware::from_fn_with_state(state.clone(), gate))

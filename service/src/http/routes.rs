@@ -1,0 +1,523 @@
+//! Every HTTP operation in one table: the router is built from it and the OpenAPI description
+//! (`GET /v1/openapi.json`) is written from it, so the two cannot drift apart.
+
+use std::sync::Arc;
+
+use axum::routing::{MethodRouter, delete, get, post, put};
+use serde_json::{Value, json};
+
+use super::{cameras, containers, examples, inspection, operations};
+use crate::state::AppState;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    Get,
+    Post,
+    Put,
+    Delete,
+}
+
+impl Method {
+    fn name(self) -> &'static str {
+        match self {
+            Method::Get => "get",
+            Method::Post => "post",
+            Method::Put => "put",
+            Method::Delete => "delete",
+        }
+    }
+}
+
+/// What travels in a body: a proto message in the proto3 JSON mapping, or a media type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Payload {
+    Message(&'static str),
+    Media(&'static str),
+}
+
+/// One HTTP operation, documented and routed from the same entry.
+pub struct Operation {
+    pub method: Method,
+    pub path: &'static str,
+    pub summary: &'static str,
+    pub body: Option<Payload>,
+    pub answer: Payload,
+    /// Served only with `server.debug_endpoints`.
+    pub debug: bool,
+    pub route: MethodRouter<Arc<AppState>>,
+}
+
+fn operation(
+    method: Method,
+    path: &'static str,
+    summary: &'static str,
+    body: Option<Payload>,
+    answer: Payload,
+    route: MethodRouter<Arc<AppState>>,
+) -> Operation {
+    Operation {
+        method,
+        path,
+        summary,
+        body,
+        answer,
+        debug: false,
+        route,
+    }
+}
+
+use Method::{Delete, Get, Post, Put};
+use Payload::{Media, Message};
+
+const JSON_TEXT: Payload = Media("application/json");
+const PNG: Payload = Media("image/png");
+const JPEG: Payload = Media("image/jpeg");
+
+/// Every operation rovisd serves over HTTP.
+pub fn operations() -> Vec<Operation> {
+    let mut all = vec![
+        operation(
+            Get,
+            "/healthz",
+            "Liveness: 200 while the process answers (no token needed)",
+            None,
+            JSON_TEXT,
+            get(operations::healthz),
+        ),
+        operation(
+            Get,
+            "/readyz",
+            "Readiness: 200 once every camera delivered a frame, else 503, with camera states (no token needed)",
+            None,
+            JSON_TEXT,
+            get(operations::readyz),
+        ),
+        operation(
+            Get,
+            "/metrics",
+            "Prometheus metrics",
+            None,
+            Media("text/plain"),
+            get(operations::metrics),
+        ),
+        operation(
+            Get,
+            "/v1/openapi.json",
+            "This description",
+            None,
+            JSON_TEXT,
+            get(openapi_json),
+        ),
+        operation(
+            Get,
+            "/v1/cameras",
+            "ListCameras",
+            None,
+            Message("ListCamerasResponse"),
+            get(cameras::list),
+        ),
+        operation(
+            Get,
+            "/v1/cameras/{id}",
+            "One camera",
+            None,
+            Message("CameraInfo"),
+            get(cameras::one),
+        ),
+        operation(
+            Get,
+            "/v1/cameras/{id}/frame.png",
+            "The newest frame as PNG; query eye=left|right, after_sequence=N; headers x-rovis-sequence, x-rovis-capture-time",
+            None,
+            PNG,
+            get(cameras::frame_png),
+        ),
+        operation(
+            Get,
+            "/v1/cameras/{id}/frame.jpg",
+            "The newest frame as JPEG; query eye, quality=1..100, after_sequence",
+            None,
+            JPEG,
+            get(cameras::frame_jpg),
+        ),
+        operation(
+            Get,
+            "/v1/cameras/{id}/stream.mjpg",
+            "Live view: multipart/x-mixed-replace JPEG frames from a shared encoder (at most 10 fps, 1280 px); query eye",
+            None,
+            Media("multipart/x-mixed-replace"),
+            get(cameras::stream_mjpg),
+        ),
+        operation(
+            Get,
+            "/v1/cameras/{id}/calibration",
+            "GetCalibration",
+            None,
+            Message("GetCalibrationResponse"),
+            get(cameras::calibration),
+        ),
+        operation(
+            Get,
+            "/v1/cameras/{id}/pan-tilt",
+            "GetPanTilt",
+            None,
+            Message("GetPanTiltResponse"),
+            get(cameras::get_pan_tilt),
+        ),
+        operation(
+            Put,
+            "/v1/cameras/{id}/pan-tilt",
+            "SetPanTilt",
+            Some(Message("PanTiltPose")),
+            Message("SetPanTiltResponse"),
+            put(cameras::set_pan_tilt),
+        ),
+        operation(
+            Post,
+            "/v1/cameras/{id}/trigger",
+            "Trigger: the camera's monitors in trigger mode inspect its next frame (body optional)",
+            Some(Message("TriggerRequest")),
+            Message("TriggerResponse"),
+            post(inspection::trigger),
+        ),
+        operation(
+            Post,
+            "/v1/segment",
+            "SegmentAndRecognize",
+            Some(Message("SegmentAndRecognizeRequest")),
+            Message("SegmentAndRecognizeResponse"),
+            post(operations::segment),
+        ),
+        operation(
+            Post,
+            "/v1/roi",
+            "DefineRoi: from a click, a container of the World Model or a 3D box",
+            Some(Message("DefineRoiRequest")),
+            Message("DefineRoiResponse"),
+            post(operations::define_roi),
+        ),
+        operation(
+            Post,
+            "/v1/reconstruct",
+            "Reconstruct: 3D positions from a stereo camera or an uploaded pair",
+            Some(Message("ReconstructRequest")),
+            Message("ReconstructResponse"),
+            post(operations::reconstruct),
+        ),
+        operation(
+            Get,
+            "/v1/object-examples",
+            "ListObjectExamples",
+            None,
+            Message("ListObjectExamplesResponse"),
+            get(examples::list),
+        ),
+        operation(
+            Post,
+            "/v1/object-examples",
+            "TeachObjectClass",
+            Some(Message("TeachObjectClassRequest")),
+            Message("TeachObjectClassResponse"),
+            post(examples::teach),
+        ),
+        operation(
+            Delete,
+            "/v1/object-examples/{id}",
+            "ForgetObjectExample",
+            None,
+            Message("ForgetObjectExampleResponse"),
+            delete(examples::forget),
+        ),
+        operation(
+            Get,
+            "/v1/containers",
+            "ListContainers",
+            None,
+            Message("ListContainersResponse"),
+            get(containers::list),
+        ),
+        operation(
+            Post,
+            "/v1/containers",
+            "CreateContainer",
+            Some(Message("CreateContainerRequest")),
+            Message("CreateContainerResponse"),
+            post(containers::create),
+        ),
+        operation(
+            Get,
+            "/v1/containers/{name}",
+            "One container",
+            None,
+            Message("Container"),
+            get(containers::one),
+        ),
+        operation(
+            Delete,
+            "/v1/containers/{name}",
+            "DeleteContainer (created ones only)",
+            None,
+            Message("DeleteContainerResponse"),
+            delete(containers::delete),
+        ),
+        operation(
+            Get,
+            "/v1/containers/{name}/model.png",
+            "The container's model image",
+            None,
+            PNG,
+            get(containers::model_png),
+        ),
+        operation(
+            Post,
+            "/v1/containers/{name}/detect",
+            "DetectContainer",
+            Some(Message("DetectContainerRequest")),
+            Message("DetectContainerResponse"),
+            post(containers::detect),
+        ),
+        operation(
+            Get,
+            "/v1/templates",
+            "ListTemplates",
+            None,
+            Message("ListTemplatesResponse"),
+            get(inspection::list_templates),
+        ),
+        operation(
+            Post,
+            "/v1/templates",
+            "CreateTemplate",
+            Some(Message("CreateTemplateRequest")),
+            Message("CreateTemplateResponse"),
+            post(inspection::create_template),
+        ),
+        operation(
+            Get,
+            "/v1/templates/{name}",
+            "One template",
+            None,
+            Message("InspectionTemplate"),
+            get(inspection::template),
+        ),
+        operation(
+            Delete,
+            "/v1/templates/{name}",
+            "DeleteTemplate (refused while a task uses it)",
+            None,
+            Message("DeleteTemplateResponse"),
+            delete(inspection::delete_template),
+        ),
+        operation(
+            Get,
+            "/v1/templates/{name}/image.png",
+            "The template's image",
+            None,
+            PNG,
+            get(inspection::template_png),
+        ),
+        operation(
+            Get,
+            "/v1/tasks",
+            "ListTasks",
+            None,
+            Message("ListTasksResponse"),
+            get(inspection::list_tasks),
+        ),
+        operation(
+            Get,
+            "/v1/tasks/{name}",
+            "GetTask; query version=N",
+            None,
+            Message("GetTaskResponse"),
+            get(inspection::task),
+        ),
+        operation(
+            Put,
+            "/v1/tasks/{name}",
+            "PutTask: the body is the task document, TOML or JSON (content-type application/json)",
+            Some(Media("application/toml")),
+            Message("PutTaskResponse"),
+            put(inspection::put_task),
+        ),
+        operation(
+            Delete,
+            "/v1/tasks/{name}",
+            "DeleteTask with all its versions and results",
+            None,
+            Message("DeleteTaskResponse"),
+            delete(inspection::delete_task),
+        ),
+        operation(
+            Get,
+            "/v1/tasks/{name}/results",
+            "ListInspectionResults; query limit, failed_only, before_id",
+            None,
+            Message("ListInspectionResultsResponse"),
+            get(inspection::results),
+        ),
+        operation(
+            Get,
+            "/v1/results/{id}",
+            "One kept inspection result",
+            None,
+            Message("InspectionRecord"),
+            get(inspection::result),
+        ),
+        operation(
+            Get,
+            "/v1/results/{id}/thumbnail.jpg",
+            "A kept result's picture",
+            None,
+            JPEG,
+            get(inspection::result_thumbnail),
+        ),
+        operation(
+            Post,
+            "/v1/inspect/{task}",
+            "Inspect: the task on a camera's frame or an uploaded image",
+            Some(Message("InspectRequest")),
+            Message("InspectResponse"),
+            post(inspection::inspect),
+        ),
+    ];
+    let debug = vec![
+        operation(
+            Get,
+            "/v1/debug/segment.svg",
+            "The uncertainty curve I(i) with its minima; query camera, roi=X,Y,W,H, eye, width",
+            None,
+            Media("image/svg+xml"),
+            get(operations::segment_svg),
+        ),
+        operation(
+            Get,
+            "/v1/debug/segment.png",
+            "The ROI with boxes, classes and feature points; query as segment.svg",
+            None,
+            PNG,
+            get(operations::segment_png),
+        ),
+        operation(
+            Get,
+            "/v1/debug/cameras/{id}/ground-truth",
+            "GetGroundTruth of a synthetic camera",
+            None,
+            Message("GetGroundTruthResponse"),
+            get(operations::ground_truth),
+        ),
+        operation(
+            Put,
+            "/v1/debug/cameras/{id}/illumination",
+            "SetIllumination of a synthetic camera",
+            Some(Message("Illumination")),
+            Message("SetIlluminationResponse"),
+            put(operations::set_illumination),
+        ),
+    ];
+    all.extend(debug.into_iter().map(|operation| Operation {
+        debug: true,
+        ..operation
+    }));
+    all
+}
+
+/// The schema reference or media type of a payload.
+fn content(payload: Payload) -> Value {
+    match payload {
+        Message(name) => json!({
+            "application/json": {"schema": {"$ref": format!("#/components/schemas/{name}")}}
+        }),
+        Media(media) => json!({ media: {} }),
+    }
+}
+
+/// The OpenAPI 3.1 description of the operations this server serves.
+pub fn openapi(debug_endpoints: bool) -> Value {
+    let mut paths = serde_json::Map::new();
+    let mut messages = std::collections::BTreeSet::new();
+    for operation in operations()
+        .into_iter()
+        .filter(|operation| debug_endpoints || !operation.debug)
+    {
+        let parameters: Vec<Value> = operation
+            .path
+            .split('/')
+            .filter_map(|segment| segment.strip_prefix('{')?.strip_suffix('}'))
+            .map(|name| json!({"name": name, "in": "path", "required": true, "schema": {"type": "string"}}))
+            .collect();
+        let mut entry = json!({
+            "summary": operation.summary,
+            "parameters": parameters,
+            "responses": {
+                "200": {"description": "OK", "content": content(operation.answer)},
+                "default": {
+                    "description": "An error: the gRPC code's name, a message saying what to do, and for invalid input every offending field",
+                    "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Error"}}}
+                }
+            }
+        });
+        if let Some(body) = operation.body {
+            entry["requestBody"] = json!({"content": content(body)});
+        }
+        for payload in [Some(operation.answer), operation.body]
+            .into_iter()
+            .flatten()
+        {
+            if let Message(name) = payload {
+                messages.insert(name);
+            }
+        }
+        paths
+            .entry(operation.path)
+            .or_insert_with(|| json!({}))
+            .as_object_mut()
+            .expect("a path entry is an object")
+            .insert(operation.method.name().to_owned(), entry);
+    }
+    let mut schemas = serde_json::Map::new();
+    for name in messages {
+        schemas.insert(
+            name.to_owned(),
+            json!({
+                "type": "object",
+                "description": format!("rovis.v1.{name} in the proto3 JSON mapping (lowerCamelCase names, enums as strings, 64-bit integers as strings); see proto/rovis/v1/*.proto"),
+            }),
+        );
+    }
+    schemas.insert(
+        "Error".into(),
+        json!({
+            "type": "object",
+            "required": ["code", "message"],
+            "properties": {
+                "code": {"type": "string", "description": "INVALID_ARGUMENT, NOT_FOUND, ALREADY_EXISTS, FAILED_PRECONDITION, UNAVAILABLE, RESOURCE_EXHAUSTED, DEADLINE_EXCEEDED, UNAUTHENTICATED or INTERNAL"},
+                "message": {"type": "string"},
+                "violations": {"type": "array", "items": {
+                    "type": "object",
+                    "properties": {"field": {"type": "string"}, "description": {"type": "string"}}
+                }}
+            }
+        }),
+    );
+    json!({
+        "openapi": "3.1.0",
+        "info": {
+            "title": "rovisd HTTP/JSON API",
+            "version": env!("CARGO_PKG_VERSION"),
+            "description": "The HTTP face of the rovis.v1 gRPC services: the same messages in the proto3 JSON mapping, the same errors."
+        },
+        "components": {
+            "schemas": schemas,
+            "securitySchemes": {"bearer": {"type": "http", "scheme": "bearer"}}
+        },
+        "security": [{"bearer": []}],
+        "paths": paths,
+    })
+}
+
+async fn openapi_json(
+    axum::extract::State(state): axum::extract::State<Arc<AppState>>,
+) -> axum::Json<Value> {
+    axum::Json(openapi(state.config.server.debug_endpoints))
+}
