@@ -434,7 +434,8 @@ fn content(payload: Payload) -> Value {
 
 /// The OpenAPI 3.1 description of the operations this server serves.
 pub fn openapi(debug_endpoints: bool) -> Value {
-    let mut paths = serde_json::Map::new();
+    let mut paths: std::collections::BTreeMap<&str, serde_json::Map<String, Value>> =
+        std::collections::BTreeMap::new();
     let mut messages = std::collections::BTreeSet::new();
     for operation in operations()
         .into_iter()
@@ -470,9 +471,7 @@ pub fn openapi(debug_endpoints: bool) -> Value {
         }
         paths
             .entry(operation.path)
-            .or_insert_with(|| json!({}))
-            .as_object_mut()
-            .expect("a path entry is an object")
+            .or_default()
             .insert(operation.method.name().to_owned(), entry);
     }
     let mut schemas = serde_json::Map::new();
