@@ -76,6 +76,62 @@ async fn the_openapi_description_lists_exactly_the_routes_the_server_answers() {
         assert!(paths[path][method].is_object(), "{method} {path} missing");
     }
     assert!(operations >= 40, "{operations}");
+
+    // Every JSON body is read the same way: not JSON, an unknown field and a wrong type are
+    // INVALID_ARGUMENT with the field's path, before anything is looked up or changed.
+    let mut bodies = 0;
+    for (path, methods) in paths {
+        for (method, operation) in methods.as_object().unwrap() {
+            if !operation["requestBody"]["content"]["application/json"].is_object() {
+                continue;
+            }
+            bodies += 1;
+            let concrete = path
+                .split('/')
+                .map(|segment| {
+                    if segment.starts_with('{') {
+                        "bumblebee"
+                    } else {
+                        segment
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join("/");
+            for (body, field) in [
+                ("this is not JSON", "body"),
+                (r#"{"surelyNoSuchField": 1}"#, "surelyNoSuchField"),
+                (
+                    r#"{"label": 5, "roi": 5, "source": 5, "panDeg": "left", "illuminanceLux": "dim", "name": 7, "objectClass": 7}"#,
+                    "",
+                ),
+            ] {
+                let request = if method == "put" {
+                    http.put(server.http(&concrete))
+                } else {
+                    http.post(server.http(&concrete))
+                };
+                let response = request
+                    .header("content-type", "application/json")
+                    .body(body)
+                    .send()
+                    .await
+                    .unwrap();
+                assert_eq!(response.status(), 400, "{method} {path} with {body}");
+                let error: Value = response.json().await.unwrap();
+                assert_eq!(
+                    error["code"], "INVALID_ARGUMENT",
+                    "{method} {path}: {error}"
+                );
+                let named = error["violations"][0]["field"].as_str().unwrap_or_default();
+                if field.is_empty() {
+                    assert!(!named.is_empty(), "{method} {path}: {error}");
+                } else {
+                    assert_eq!(named, field, "{method} {path}: {error}");
+                }
+            }
+        }
+    }
+    assert!(bodies >= 11, "{bodies}");
     // What is not described is not served.
     let unknown = http.get(server.http("/v1/nothing")).send().await.unwrap();
     assert_eq!(unknown.status(), 404);
