@@ -293,15 +293,25 @@ struct ErrorBody<'a> {
     violations: &'a [FieldViolation],
 }
 
-impl IntoResponse for ServiceError {
-    fn into_response(self) -> Response {
-        let code = self.code();
-        let body = ErrorBody {
-            code: code.name().to_owned(),
+impl ServiceError {
+    fn body(&self) -> ErrorBody<'_> {
+        ErrorBody {
+            code: self.code().name().to_owned(),
             message: self.public_message(),
             violations: self.violations(),
-        };
-        (code.http_status(), axum::Json(body)).into_response()
+        }
+    }
+
+    /// The HTTP error body as JSON text, for errors inside a stream (an SSE `error` event).
+    pub fn body_json(&self) -> String {
+        serde_json::to_string(&self.body())
+            .unwrap_or_else(|_| format!(r#"{{"code": "{}"}}"#, self.code().name()))
+    }
+}
+
+impl IntoResponse for ServiceError {
+    fn into_response(self) -> Response {
+        (self.code().http_status(), axum::Json(self.body())).into_response()
     }
 }
 

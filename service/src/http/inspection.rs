@@ -6,6 +6,7 @@ use std::sync::Arc;
 use axum::Json;
 use axum::extract::{Path, State};
 use axum::response::{IntoResponse, Response};
+use futures::StreamExt;
 use rovis_proto::rovis::v1 as pb;
 use serde::Deserialize;
 
@@ -189,4 +190,65 @@ pub async fn result_thumbnail(
     let answer = inspection::get_result(&state, &pb::GetInspectionResultRequest { id }).await?;
     let data = answer.thumbnail.map(|image| image.data).unwrap_or_default();
     Ok(([(http::header::CONTENT_TYPE, "image/jpeg")], data).into_response())
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MonitorQuery {
+    camera: String,
+    #[serde(default)]
+    eye: Option<String>,
+    #[serde(default)]
+    max_rate_hz: f64,
+    #[serde(default)]
+    max_results: u32,
+    #[serde(default)]
+    on_trigger: bool,
+}
+
+/// MonitorInspections as Server-Sent Events (what a web page's `EventSource` reads): an
+/// `result` event per inspection (an InspectResponse as proto3 JSON), an `error` event (the
+/// error body) when the stream ends on a failure. Refusals come before the stream, as errors.
+pub async fn monitor(
+    State(state): State<Arc<AppState>>,
+    Path(task): Path<String>,
+    Query(query): Query<MonitorQuery>,
+) -> Result<Response, ServiceError> {
+    let eye = match query.eye.as_deref() {
+        None | Some("left") => pb::Eye::Left,
+        Some("right") => pb::Eye::Right,
+        Some(other) => {
+            return Err(ServiceError::invalid(
+                "eye",
+                format!("'{other}' is not left or right"),
+            ));
+        }
+    };
+    let request = pb::MonitorInspectionsRequest {
+        task,
+        version: 0,
+        camera: Some(pb::CameraRef {
+            camera_id: query.camera,
+            eye: eye as i32,
+        }),
+        max_rate_hz: query.max_rate_hz,
+        max_results: query.max_results,
+        overrides: Vec::new(),
+        on_trigger: query.on_trigger,
+    };
+    let results = inspection::monitor(state.clone(), &request).await?;
+    let events = tokio_stream::wrappers::ReceiverStream::new(results).map(|item| {
+        let event = match item {
+            Ok(result) => axum::response::sse::Event::default()
+                .event("result")
+                .data(serde_json::to_string(&result).unwrap_or_default()),
+            Err(error) => axum::response::sse::Event::default()
+                .event("error")
+                .data(error.body_json()),
+        };
+        Ok::<_, std::convert::Infallible>(event)
+    });
+    Ok(axum::response::sse::Sse::new(events)
+        .keep_alive(axum::response::sse::KeepAlive::default())
+        .into_response())
 }

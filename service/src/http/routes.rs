@@ -358,6 +358,14 @@ pub fn operations() -> Vec<Operation> {
         ),
         operation(
             Get,
+            "/v1/tasks/{name}/monitor",
+            "MonitorInspections as Server-Sent Events (a `result` event per inspection, an `error` event on failure); query camera, eye, max_rate_hz, max_results, on_trigger",
+            None,
+            Media("text/event-stream"),
+            get(inspection::monitor),
+        ),
+        operation(
+            Get,
             "/v1/results/{id}",
             "One kept inspection result",
             None,

@@ -111,7 +111,7 @@ enum Pace {
 pub async fn monitor(
     state: Arc<AppState>,
     request: &pb::MonitorInspectionsRequest,
-) -> Result<mpsc::Receiver<Result<pb::InspectResponse, tonic::Status>>, ServiceError> {
+) -> Result<mpsc::Receiver<Result<pb::InspectResponse, ServiceError>>, ServiceError> {
     let camera_ref = request
         .camera
         .as_ref()
@@ -165,7 +165,7 @@ pub async fn monitor(
                                 missed,
                             };
                             tracing::warn!(%error, "trigger monitor ended");
-                            let _ = sender.send(Err(error.into())).await;
+                            let _ = sender.send(Err(error)).await;
                             return;
                         }
                         Err(broadcast::error::RecvError::Closed) => return,
@@ -197,12 +197,7 @@ pub async fn monitor(
                 Err(error) => Err(error),
             };
             let failed = item.is_err();
-            if sender
-                .send(item.map_err(tonic::Status::from))
-                .await
-                .is_err()
-                || failed
-            {
+            if sender.send(item).await.is_err() || failed {
                 return;
             }
             sent += 1;

@@ -343,6 +343,53 @@ async fn monitors_on_trigger_inspect_once_per_trigger_and_say_when_they_fall_beh
     assert_eq!(bytes[..2], [0xff, 0xd8]);
     assert!(bytes.len() < 1_500_000, "{} bytes", bytes.len());
     assert_eq!(decode(&bytes).cols(), 2304);
+
+    // The same monitoring as Server-Sent Events, for web pages.
+    let events =
+        reqwest::get(server.http("/v1/tasks/lwr_drive/monitor?camera=workcell&max_results=2"))
+            .await
+            .unwrap();
+    assert_eq!(events.status(), 200);
+    assert!(
+        events.headers()["content-type"]
+            .to_str()
+            .unwrap()
+            .starts_with("text/event-stream")
+    );
+    let text = events.text().await.unwrap();
+    let results: Vec<Value> = text
+        .lines()
+        .filter_map(|line| line.strip_prefix("data: "))
+        .map(|data| serde_json::from_str(data).unwrap())
+        .collect();
+    assert_eq!(text.matches("event: result").count(), 2, "{text}");
+    for result in &results {
+        assert_eq!(result["task"], "lwr_drive");
+        assert_eq!(result["origin"], "INSPECTION_ORIGIN_MONITOR");
+        let source = result["source"].as_str().unwrap();
+        assert_eq!(
+            result["passed"],
+            !must_fail("lwr_drive", source),
+            "{result}"
+        );
+    }
+    for (path, status, named) in [
+        (
+            "/v1/tasks/headlight/monitor?camera=workcell",
+            404,
+            "headlight",
+        ),
+        ("/v1/tasks/lwr_drive/monitor", 400, "camera"),
+        (
+            "/v1/tasks/lwr_drive/monitor?camera=workcell&eye=middle",
+            400,
+            "eye",
+        ),
+    ] {
+        let response = reqwest::get(server.http(path)).await.unwrap();
+        assert_eq!(response.status(), status, "{path}");
+        assert!(response.text().await.unwrap().contains(named), "{path}");
+    }
     server.stop().await;
 }
 
