@@ -9,8 +9,7 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::ImageFormat;
 use serde::Deserialize;
 
-use super::extract::{ProtoJson, Query};
-use crate::camera::Eye;
+use super::extract::{EyeParameter, ProtoJson, Query};
 use crate::camera_ops;
 use crate::convert::{self, EyeSelection};
 use crate::error::ServiceError;
@@ -29,17 +28,10 @@ pub async fn one(
 }
 
 #[derive(Debug, Deserialize)]
-#[serde(rename_all = "lowercase")]
-enum EyeParameter {
-    Left,
-    Right,
-}
-
-#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub struct FrameQuery {
     #[serde(default)]
-    eye: Option<EyeParameter>,
+    eye: EyeParameter,
     /// JPEG quality 1..100.
     #[serde(default)]
     quality: Option<u32>,
@@ -70,10 +62,7 @@ async fn frame(
     Query(query): Query<FrameQuery>,
     jpeg: bool,
 ) -> Result<Response, ServiceError> {
-    let eye = match query.eye {
-        None | Some(EyeParameter::Left) => Eye::Left,
-        Some(EyeParameter::Right) => Eye::Right,
-    };
+    let eye = query.eye.eye();
     let format = if jpeg {
         convert::image_format(pb::ImageEncoding::Jpeg as i32, query.quality.unwrap_or(0))?
     } else if query.quality.is_some() {
@@ -149,7 +138,7 @@ pub async fn set_pan_tilt(
 #[serde(deny_unknown_fields)]
 pub struct StreamQuery {
     #[serde(default)]
-    eye: Option<EyeParameter>,
+    eye: EyeParameter,
 }
 
 /// The part boundary of the live view's multipart stream.
@@ -163,10 +152,7 @@ pub async fn stream_mjpg(
     Query(query): Query<StreamQuery>,
 ) -> Result<Response, ServiceError> {
     let camera = state.cameras.get(&id)?.clone();
-    let eye = match query.eye {
-        None | Some(EyeParameter::Left) => Eye::Left,
-        Some(EyeParameter::Right) => Eye::Right,
-    };
+    let eye = query.eye.eye();
     frames::eyes_for(&camera, EyeSelection::One(eye))?;
     let viewer = crate::live_view::LiveViews::watch(&state, &camera, eye)?;
     let parts = futures::stream::unfold(viewer, |mut viewer| async move {

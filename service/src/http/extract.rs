@@ -91,3 +91,28 @@ pub fn from_path(field: &str, body: &mut String, path: String) -> Result<(), Ser
     *body = path;
     Ok(())
 }
+
+/// The `eye` query parameter of frame, stream, segment and monitor routes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EyeParameter {
+    #[default]
+    Left,
+    Right,
+}
+
+impl EyeParameter {
+    pub fn eye(self) -> crate::camera::Eye {
+        match self {
+            EyeParameter::Left => crate::camera::Eye::Left,
+            EyeParameter::Right => crate::camera::Eye::Right,
+        }
+    }
+
+    pub fn proto(self) -> rovis_proto::rovis::v1::Eye {
+        match self {
+            EyeParameter::Left => rovis_proto::rovis::v1::Eye::Left,
+            EyeParameter::Right => rovis_proto::rovis::v1::Eye::Right,
+        }
+    }
+}

@@ -10,7 +10,7 @@ use futures::StreamExt;
 use rovis_proto::rovis::v1 as pb;
 use serde::Deserialize;
 
-use super::extract::{ProtoJson, Query, from_path, parse_json};
+use super::extract::{EyeParameter, ProtoJson, Query, from_path, parse_json};
 use crate::error::ServiceError;
 use crate::inspection;
 use crate::inspection::document::TaskDocument;
@@ -197,7 +197,7 @@ pub async fn result_thumbnail(
 pub struct MonitorQuery {
     camera: String,
     #[serde(default)]
-    eye: Option<String>,
+    eye: EyeParameter,
     #[serde(default)]
     max_rate_hz: f64,
     #[serde(default)]
@@ -214,16 +214,7 @@ pub async fn monitor(
     Path(task): Path<String>,
     Query(query): Query<MonitorQuery>,
 ) -> Result<Response, ServiceError> {
-    let eye = match query.eye.as_deref() {
-        None | Some("left") => pb::Eye::Left,
-        Some("right") => pb::Eye::Right,
-        Some(other) => {
-            return Err(ServiceError::invalid(
-                "eye",
-                format!("'{other}' is not left or right"),
-            ));
-        }
-    };
+    let eye = query.eye.proto();
     let request = pb::MonitorInspectionsRequest {
         task,
         version: 0,

@@ -9,7 +9,7 @@ use http::StatusCode;
 use rovis_proto::rovis::v1 as pb;
 use serde::Serialize;
 
-use super::extract::{ProtoJson, Query};
+use super::extract::{EyeParameter, ProtoJson, Query};
 use crate::camera::CameraState;
 use crate::error::ServiceError;
 use crate::state::AppState;
@@ -120,7 +120,7 @@ pub async fn segment(
 pub struct SegmentQuery {
     camera: String,
     #[serde(default)]
-    eye: Option<String>,
+    eye: EyeParameter,
     roi: String,
     #[serde(default)]
     width: u32,
@@ -140,16 +140,7 @@ impl SegmentQuery {
         let [x, y, width, height] = numbers[..] else {
             return Err(ServiceError::invalid("roi", "expected x,y,w,h"));
         };
-        let eye = match self.eye.as_deref() {
-            None | Some("left") => pb::Eye::Left,
-            Some("right") => pb::Eye::Right,
-            Some(other) => {
-                return Err(ServiceError::invalid(
-                    "eye",
-                    format!("'{other}' is not left or right"),
-                ));
-            }
-        };
+        let eye = self.eye.proto();
         Ok(pb::SegmentAndRecognizeRequest {
             source: Some(pb::FrameSource {
                 source: Some(pb::frame_source::Source::Camera(pb::CameraRef {
