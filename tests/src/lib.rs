@@ -394,3 +394,32 @@ pub fn click_inside(bbox: &rovis_proto::rovis::v1::Rect) -> String {
         bbox.y + bbox.height * 2 / 3
     )
 }
+
+/// The real rovisd binary, started with `arguments` (which should ask for port 0), once it
+/// listens: the process (stdout consumed up to its listening line; stderr as given: piped only
+/// when the test reads it, since an unread pipe fills and blocks the logger) and the gRPC and
+/// HTTP URLs that line gives.
+pub fn spawn_rovisd<S: AsRef<std::ffi::OsStr>>(
+    arguments: &[S],
+    stderr: std::process::Stdio,
+) -> (std::process::Child, String, String) {
+    use std::io::BufRead;
+    let mut server = std::process::Command::new(binary("rovisd"))
+        .args(arguments)
+        .stdout(std::process::Stdio::piped())
+        .stderr(stderr)
+        .spawn()
+        .expect("start rovisd");
+    let mut line = String::new();
+    std::io::BufReader::new(server.stdout.take().expect("piped stdout"))
+        .read_line(&mut line)
+        .expect("rovisd's listening line");
+    let field = |name: &str| {
+        line.split_whitespace()
+            .find_map(|part| part.strip_prefix(name))
+            .unwrap_or_else(|| panic!("no {name} in {line:?}"))
+            .to_owned()
+    };
+    let (grpc, http) = (field("grpc="), field("http="));
+    (server, grpc, http)
+}

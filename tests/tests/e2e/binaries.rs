@@ -1,7 +1,6 @@
 //! The real `rovisd` and `rovis` binaries, as a user runs them.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 use opencv::prelude::*;
@@ -38,36 +37,23 @@ fn rovisd_help_explains_and_bad_config_names_the_key() {
 #[test]
 fn rovisd_and_the_cli_work_together_and_shut_down_on_sigterm() {
     let data = tempfile::tempdir().unwrap();
-    let mut server = Command::new(binary("rovisd"))
-        .arg("--data-dir")
-        .arg(data.path())
-        .args([
+    let data_dir = data.path().to_str().unwrap();
+    let (mut server, grpc, http) = rovis_e2e::spawn_rovisd(
+        &[
+            "--data-dir",
+            data_dir,
             "--grpc-addr",
             "127.0.0.1:0",
             "--http-addr",
             "127.0.0.1:0",
             "--log-format",
             "json",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut first_line = String::new();
-    BufReader::new(server.stdout.take().unwrap())
-        .read_line(&mut first_line)
-        .unwrap();
-    let field = |name: &str| {
-        first_line
-            .split_whitespace()
-            .find_map(|part| part.strip_prefix(name))
-            .unwrap()
-            .to_owned()
-    };
-    let (grpc, http) = (field("grpc="), field("http="));
+        ],
+        std::process::Stdio::piped(),
+    );
     assert!(
         grpc.starts_with("http://127.0.0.1:") && !grpc.ends_with(":0"),
-        "{first_line}"
+        "{grpc}"
     );
 
     let rovis = |arguments: &[&str]| {

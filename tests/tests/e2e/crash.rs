@@ -2,33 +2,25 @@
 //! client sends them: every version the server acknowledged is there after a restart, with its
 //! document, and the versions have no gaps.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_e2e::binary;
 use rovis_proto::rovis::v1 as pb;
 
 /// Starts the real rovisd on ephemeral ports with `data`; returns it and its gRPC URL.
 fn start(data: &std::path::Path) -> (Child, String) {
-    let mut server = Command::new(binary("rovisd"))
-        .arg("--data-dir")
-        .arg(data)
-        .args(["--grpc-addr", "127.0.0.1:0", "--http-addr", "127.0.0.1:0"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut first_line = String::new();
-    BufReader::new(server.stdout.take().unwrap())
-        .read_line(&mut first_line)
-        .unwrap();
-    let grpc = first_line
-        .split_whitespace()
-        .find_map(|part| part.strip_prefix("grpc="))
-        .unwrap_or_else(|| panic!("no address in {first_line:?}"))
-        .to_owned();
+    let (server, grpc, _) = rovis_e2e::spawn_rovisd(
+        &[
+            "--data-dir".as_ref(),
+            data.as_os_str(),
+            "--grpc-addr".as_ref(),
+            "127.0.0.1:0".as_ref(),
+            "--http-addr".as_ref(),
+            "127.0.0.1:0".as_ref(),
+        ],
+        std::process::Stdio::null(),
+    );
     (server, grpc)
 }
 

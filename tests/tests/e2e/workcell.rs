@@ -435,30 +435,8 @@ fn tasks_in_the_tasks_folder_are_applied_at_start_and_a_bad_one_stops_rovisd() {
         ),
     )
     .unwrap();
-    let started = |expect_running: bool| {
-        let mut child = Command::new(binary("rovisd"))
-            .arg("--config")
-            .arg(&config)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        if !expect_running {
-            let output = child.wait_with_output().unwrap();
-            return (None, String::from_utf8_lossy(&output.stderr).into_owned());
-        }
-        let stdout = child.stdout.take().unwrap();
-        let mut line = String::new();
-        std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut line).unwrap();
-        (Some(child), line)
-    };
-    let (child, line) = started(true);
-    let mut child = child.unwrap();
-    let grpc = line
-        .split_whitespace()
-        .find_map(|word| word.strip_prefix("grpc="))
-        .unwrap_or_else(|| panic!("no grpc= in {line}"))
-        .to_owned();
+    let (mut child, grpc, _) =
+        rovis_e2e::spawn_rovisd(&["--config".as_ref(), config.as_os_str()], Stdio::null());
     let list = Command::new(binary("rovis"))
         .args(["--server", &grpc, "--json", "task", "show", "screw_strict"])
         .output()
@@ -475,7 +453,13 @@ fn tasks_in_the_tasks_folder_are_applied_at_start_and_a_bad_one_stops_rovisd() {
         "name = \"broken\"\n[[steps]]\nname = \"a\"\nkind = \"locate\"\ntemplate = \"nowhere\"\n",
     )
     .unwrap();
-    let (_, stderr) = started(false);
+    let failed = Command::new(binary("rovisd"))
+        .arg("--config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    assert!(!failed.status.success());
+    let stderr = String::from_utf8_lossy(&failed.stderr);
     assert!(
         stderr.contains("z_broken.toml") && stderr.contains("steps[0].template"),
         "{stderr}"
