@@ -24,7 +24,7 @@ pub(super) async fn keep(
         id: 0,
         task: response.task.clone(),
         passed: response.passed,
-        inspected_at_ms: crate::store::inspection::timestamp_ms(),
+        inspected_at_ms: crate::store::inspection::now_ms(),
         response: response.encode_to_vec(),
         thumbnail: thumbnail.encode_to_vec(),
     };
@@ -34,6 +34,11 @@ pub(super) async fn keep(
         .db(move |connection| crate::store::inspection::add_result(connection, &row, keep))
         .await?;
     Ok(id as u64)
+}
+
+/// An API id as the store's row id (ids past SQLite's range match nothing).
+fn row_id(id: u64) -> i64 {
+    i64::try_from(id).unwrap_or(i64::MAX)
 }
 
 fn record(row: &StoredResult) -> Result<pb::InspectionRecord, ServiceError> {
@@ -70,7 +75,7 @@ pub async fn list(
             request.limit
         },
         failed_only: request.failed_only,
-        before_id: (request.before_id > 0).then(|| request.before_id.min(i64::MAX as u64) as i64),
+        before_id: (request.before_id > 0).then(|| row_id(request.before_id)),
     };
     let task = request.task.clone();
     let (rows, kept, passed) = state
@@ -91,9 +96,7 @@ pub async fn get(
     let id = request.id;
     let row = state
         .inspection
-        .db(move |connection| {
-            crate::store::inspection::result(connection, id.min(i64::MAX as u64) as i64)
-        })
+        .db(move |connection| crate::store::inspection::result(connection, row_id(id)))
         .await?
         .ok_or(ServiceError::UnknownResult { id })?;
     let thumbnail = pb::Image::decode(row.thumbnail.as_slice()).map_err(|error| {

@@ -27,7 +27,8 @@ pub struct StoredTask {
     pub created_at_ms: i64,
 }
 
-fn now_ms() -> i64 {
+/// Milliseconds since the Unix epoch, as the store writes them.
+pub(crate) fn now_ms() -> i64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |since| since.as_millis() as i64)
@@ -301,11 +302,6 @@ pub fn result(connection: &Connection, id: i64) -> Result<Option<StoredResult>, 
             result_from,
         )
         .optional()?)
-}
-
-/// Milliseconds since the Unix epoch, as the store writes them.
-pub fn timestamp_ms() -> i64 {
-    now_ms()
 }
 
 #[cfg(test)]

@@ -152,10 +152,12 @@ pub const TEMPLATES: [TemplateSpec; 4] = [
 /// Above the screw base in the nominal image: where the screw stands (the screw task's region).
 pub const SCREW_AREA: Rect = Rect::new(2934, 564, 140, 520);
 
-/// The defects the workcell camera shows in turn: what is wrong, and the assembly.
-const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
+/// The defects the workcell camera shows in turn: what is wrong, which of the paper's four
+/// checks rejects it (the tasks of `deploy/tasks`), and the assembly.
+const WORKCELL_DEFECTS: [(&str, &str, HeadlampAssembly); 9] = [
     (
         "ring damaged",
+        "housing",
         HeadlampAssembly {
             ring_damaged: true,
             ..HeadlampAssembly::GOOD
@@ -163,6 +165,7 @@ const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
     ),
     (
         "screw too high (420 px)",
+        "screw",
         HeadlampAssembly {
             screw_height_px: 420.0,
             ..HeadlampAssembly::GOOD
@@ -170,6 +173,7 @@ const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
     ),
     (
         "screw too low (200 px)",
+        "screw",
         HeadlampAssembly {
             screw_height_px: 200.0,
             ..HeadlampAssembly::GOOD
@@ -177,6 +181,7 @@ const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
     ),
     (
         "LWR drive displaced (40, -25) px",
+        "lwr_drive",
         HeadlampAssembly {
             lwr: Placement::Displaced(40.0, -25.0),
             ..HeadlampAssembly::GOOD
@@ -184,6 +189,7 @@ const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
     ),
     (
         "LWR drive turned 8°",
+        "lwr_drive",
         HeadlampAssembly {
             lwr: Placement::Rotated(8.0),
             ..HeadlampAssembly::GOOD
@@ -191,6 +197,7 @@ const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
     ),
     (
         "LWR drive missing",
+        "lwr_drive",
         HeadlampAssembly {
             lwr: Placement::Missing,
             ..HeadlampAssembly::GOOD
@@ -198,6 +205,7 @@ const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
     ),
     (
         "bulb holder displaced (-30, 35) px",
+        "bulb_holder",
         HeadlampAssembly {
             bulb_holder: Placement::Displaced(-30.0, 35.0),
             ..HeadlampAssembly::GOOD
@@ -205,6 +213,7 @@ const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
     ),
     (
         "bulb holder turned -6°",
+        "bulb_holder",
         HeadlampAssembly {
             bulb_holder: Placement::Rotated(-6.0),
             ..HeadlampAssembly::GOOD
@@ -212,6 +221,7 @@ const WORKCELL_DEFECTS: [(&str, HeadlampAssembly); 9] = [
     ),
     (
         "bulb holder missing",
+        "bulb_holder",
         HeadlampAssembly {
             bulb_holder: Placement::Missing,
             ..HeadlampAssembly::GOOD
@@ -227,7 +237,7 @@ pub fn workcell_assembly(index: u64, good_per_defect: u32) -> (HeadlampAssembly,
     if index % period < u64::from(good_per_defect) {
         return (HeadlampAssembly::GOOD, "good");
     }
-    let (label, assembly) = WORKCELL_DEFECTS[(index / period) as usize % WORKCELL_DEFECTS.len()];
+    let (label, _, assembly) = WORKCELL_DEFECTS[(index / period) as usize % WORKCELL_DEFECTS.len()];
     (assembly, label)
 }
 
@@ -235,17 +245,10 @@ pub fn workcell_assembly(index: u64, good_per_defect: u32) -> (HeadlampAssembly,
 /// with this label (from [`workcell_assembly`]); `None` for a good one, which all pass. A
 /// defect fails exactly one check: the others look elsewhere on the housing.
 pub fn rejected_by(label: &str) -> Option<&'static str> {
-    if label == "good" {
-        None
-    } else if label.starts_with("ring") {
-        Some("housing")
-    } else if label.starts_with("screw") {
-        Some("screw")
-    } else if label.starts_with("LWR") {
-        Some("lwr_drive")
-    } else {
-        Some("bulb_holder")
-    }
+    WORKCELL_DEFECTS
+        .iter()
+        .find(|(defect, _, _)| *defect == label)
+        .map(|(_, check, _)| *check)
 }
 
 /// A housing pose: housing frame to image.
@@ -718,7 +721,7 @@ mod tests {
         // Each defect has the check that rejects it; the four checks all have one.
         let checks: std::collections::BTreeSet<_> = WORKCELL_DEFECTS
             .iter()
-            .map(|(label, _)| rejected_by(label).unwrap())
+            .map(|(label, _, _)| rejected_by(label).unwrap())
             .collect();
         assert_eq!(checks.len(), 4, "{checks:?}");
         assert_eq!(rejected_by("good"), None);
