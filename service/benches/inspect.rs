@@ -16,10 +16,11 @@ mod common;
 
 use criterion::{Criterion, criterion_group};
 use opencv::core::Mat;
-use rovis_service::inspection::BUILT_IN_TASKS;
-use rovis_service::inspection::document::TaskDocument;
-use rovis_vision::inspect::{Task, Template, checks::region, run};
-use rovis_vision::sim::headlamp::{HeadlampAssembly, Placement, TEMPLATES, Variation, headlamp};
+use rovis_service::inspection::built_in_tasks;
+use rovis_vision::inspect::{Task, Template, run};
+use rovis_vision::sim::headlamp::{
+    HeadlampAssembly, Placement, Variation, headlamp, workcell_templates,
+};
 
 struct Workcell {
     templates: HashMap<String, Template>,
@@ -30,28 +31,8 @@ struct Workcell {
 }
 
 fn workcell() -> Workcell {
-    let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)
-        .expect("nominal")
-        .image;
-    let templates = TEMPLATES
-        .iter()
-        .map(|spec| {
-            let template = Template {
-                image: region(&nominal, spec.rect).expect("cut"),
-                source_rect: spec.rect,
-            };
-            (spec.name.to_owned(), template)
-        })
-        .collect();
-    let tasks = BUILT_IN_TASKS
-        .iter()
-        .map(|(name, document)| {
-            let task = TaskDocument::from_toml(document)
-                .and_then(|document| document.to_task(|_| true))
-                .expect("the shipped task is valid");
-            (*name, task)
-        })
-        .collect();
+    let templates = workcell_templates().expect("templates");
+    let tasks = built_in_tasks().expect("the shipped tasks are valid");
     let scene = |assembly: HeadlampAssembly, seed| {
         headlamp(&assembly, &Variation::WORKCELL, seed)
             .expect("scene")

@@ -95,31 +95,8 @@ mod tests {
 
     #[test]
     fn the_shipped_tasks_judge_a_whole_cycle_as_its_labels_say() {
-        use rovis_vision::sim::headlamp::{HeadlampAssembly, TEMPLATES};
-        let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)
-            .unwrap()
-            .image;
-        let templates: std::collections::HashMap<String, rovis_vision::inspect::Template> =
-            TEMPLATES
-                .iter()
-                .map(|spec| {
-                    let template = rovis_vision::inspect::Template {
-                        image: rovis_vision::inspect::checks::region(&nominal, spec.rect).unwrap(),
-                        source_rect: spec.rect,
-                    };
-                    (spec.name.to_owned(), template)
-                })
-                .collect();
-        let tasks: Vec<_> = crate::inspection::BUILT_IN_TASKS
-            .iter()
-            .map(|(name, document)| {
-                let task = crate::inspection::document::TaskDocument::from_toml(document)
-                    .unwrap()
-                    .to_task(|template| templates.contains_key(template))
-                    .unwrap();
-                (*name, task)
-            })
-            .collect();
+        let templates = rovis_vision::sim::headlamp::workcell_templates().unwrap();
+        let tasks = crate::inspection::built_in_tasks().unwrap();
         // Two cycles' worth of play and light (every defect twice), seed 1 as shipped.
         let mut driver = WorkcellDriver::new(&WorkcellCameraConfig::default(), "");
         for _ in 0..36 {

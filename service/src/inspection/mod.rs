@@ -24,7 +24,7 @@ pub use ops::{
     create_template, delete_task, delete_template, get_task, get_template, inspect, list_tasks,
     list_templates, put_task,
 };
-pub use startup::{BUILT_IN_TASKS, apply_at_start};
+pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};
 
 /// A template as inspections use it, with what the API shows of it.
 #[derive(Debug)]

@@ -37,6 +37,18 @@ pub const BUILT_IN_TASKS: [(&str, &str); 4] = [
     ),
 ];
 
+/// The built-in tasks as typed tasks (they are valid: a unit test of the workcell says so).
+pub fn built_in_tasks() -> Result<Vec<(&'static str, rovis_vision::inspect::Task)>, ServiceError> {
+    BUILT_IN_TASKS
+        .iter()
+        .map(|(name, document)| {
+            let task = super::document::TaskDocument::from_toml(document)?
+                .to_task(|template| TEMPLATES.iter().any(|spec| spec.name == template))?;
+            Ok((*name, task))
+        })
+        .collect()
+}
+
 /// The largest task file read from `inspection.tasks_dir`, bytes (PutTask's own limit applies
 /// too; this only keeps a stray large file from being read whole).
 const MAX_FILE_BYTES: u64 = 1024 * 1024;

@@ -388,26 +388,7 @@ use std::collections::HashMap;
 use super::task::{PassRule, Step, StepKind, Task, Template, run};
 
 fn template_set() -> HashMap<String, Template> {
-    let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)
-        .unwrap()
-        .image;
-    [
-        ("ring", RING),
-        ("screw_base", SCREW_BASE),
-        ("lwr", LWR),
-        ("bulb", BULB),
-    ]
-    .into_iter()
-    .map(|(name, rect)| {
-        (
-            name.to_owned(),
-            Template {
-                image: region(&nominal, rect).unwrap(),
-                source_rect: rect,
-            },
-        )
-    })
-    .collect()
+    crate::sim::headlamp::workcell_templates().unwrap()
 }
 
 fn locate_ring() -> Step {

@@ -149,6 +149,23 @@ pub const TEMPLATES: [TemplateSpec; 4] = [
     },
 ];
 
+/// The workcell's templates cut from the nominal image, by name: what template selection on
+/// the nominal assembly stores.
+pub fn workcell_templates()
+-> Result<std::collections::HashMap<String, crate::inspect::Template>, VisionError> {
+    let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)?.image;
+    TEMPLATES
+        .iter()
+        .map(|spec| {
+            let template = crate::inspect::Template {
+                image: crate::inspect::checks::region(&nominal, spec.rect)?,
+                source_rect: spec.rect,
+            };
+            Ok((spec.name.to_owned(), template))
+        })
+        .collect()
+}
+
 /// Above the screw base in the nominal image: where the screw stands (the screw task's region).
 pub const SCREW_AREA: Rect = Rect::new(2934, 564, 140, 520);
 
