@@ -165,10 +165,10 @@ async fn serve(
             .cpu
             .run(move || {
                 let image = frame.eye(eye)?;
-                let small = rovis_vision::overlay::scaled_to_width(image, LIVE_VIEW_WIDTH)
+                let smaller = rovis_vision::overlay::scaled_down(image, LIVE_VIEW_WIDTH)
                     .map_err(|error| ServiceError::from_vision(error, ""))?;
                 let jpeg = rovis_vision::encoding::encode(
-                    &small,
+                    smaller.as_ref().unwrap_or(image),
                     rovis_vision::encoding::ImageFormat::Jpeg {
                         quality: JPEG_QUALITY,
                     },

@@ -154,43 +154,43 @@ pub struct VerdictBox {
 const PASSED: Scalar = Scalar::new(40.0, 200.0, 40.0, 0.0);
 const FAILED: Scalar = Scalar::new(40.0, 40.0, 230.0, 0.0);
 
-/// `image` scaled down to at most `max_width` pixels across (a copy, never enlarged), for
-/// pictures people look at: overlays, thumbnails, the live view.
-pub fn scaled_to_width(image: &Mat, max_width: i32) -> Result<Mat, VisionError> {
-    let scale = (f64::from(max_width) / f64::from(image.cols().max(1))).min(1.0);
-    let mut canvas = Mat::default();
-    if scale < 1.0 {
-        // Far down (a 480 px thumbnail of 14 MP): area averaging of the whole image costs tens
-        // of milliseconds, so pick every few pixels down to 4x the size first, then average.
-        let mut picked = Mat::default();
-        let source = if scale < 0.25 {
-            imgproc::resize(
-                image,
-                &mut picked,
-                opencv::core::Size::new(0, 0),
-                scale * 4.0,
-                scale * 4.0,
-                imgproc::INTER_NEAREST,
-            )?;
-            &picked
-        } else {
-            image
-        };
-        imgproc::resize(
-            source,
-            &mut canvas,
-            opencv::core::Size::new(
-                (f64::from(image.cols()) * scale).round() as i32,
-                (f64::from(image.rows()) * scale).round() as i32,
-            ),
-            0.0,
-            0.0,
-            imgproc::INTER_AREA,
-        )?;
-    } else {
-        canvas = image.try_clone()?;
+/// `image` scaled down to at most `max_width` pixels across, for pictures people look at
+/// (overlays, thumbnails, the live view); `None` when it is no wider already, so a caller that
+/// only reads it need not copy it.
+pub fn scaled_down(image: &Mat, max_width: i32) -> Result<Option<Mat>, VisionError> {
+    let scale = f64::from(max_width) / f64::from(image.cols().max(1));
+    if scale >= 1.0 {
+        return Ok(None);
     }
-    Ok(canvas)
+    let mut canvas = Mat::default();
+    // Far down (a 480 px thumbnail of 14 MP): area averaging of the whole image costs tens
+    // of milliseconds, so pick every few pixels down to 4x the size first, then average.
+    let mut picked = Mat::default();
+    let source = if scale < 0.25 {
+        imgproc::resize(
+            image,
+            &mut picked,
+            opencv::core::Size::new(0, 0),
+            scale * 4.0,
+            scale * 4.0,
+            imgproc::INTER_NEAREST,
+        )?;
+        &picked
+    } else {
+        image
+    };
+    imgproc::resize(
+        source,
+        &mut canvas,
+        opencv::core::Size::new(
+            (f64::from(image.cols()) * scale).round() as i32,
+            (f64::from(image.rows()) * scale).round() as i32,
+        ),
+        0.0,
+        0.0,
+        imgproc::INTER_AREA,
+    )?;
+    Ok(Some(canvas))
 }
 
 /// `image` scaled down to at most `max_width` pixels across, with each step's region drawn in
@@ -201,7 +201,10 @@ pub fn draw_verdicts(
     max_width: i32,
 ) -> Result<Mat, VisionError> {
     let scale = (f64::from(max_width) / f64::from(image.cols().max(1))).min(1.0);
-    let mut canvas = scaled_to_width(image, max_width)?;
+    let mut canvas = match scaled_down(image, max_width)? {
+        Some(smaller) => smaller,
+        None => image.try_clone()?,
+    };
     let scaled = |value: i32| (f64::from(value) * scale).round() as i32;
     for verdict in verdicts {
         let colour = if verdict.passed { PASSED } else { FAILED };
