@@ -81,6 +81,8 @@ pub enum ServiceError {
     TriggersMissed { camera: String, missed: u64 },
     #[error("no route {method} {path}; the README lists the HTTP API")]
     NoRoute { method: String, path: String },
+    #[error("the web HMI has no file '{name}'; open / for the page")]
+    UnknownPageFile { name: String },
     #[error("the server is at its limit of {limit} concurrent requests; retry with backoff")]
     Overloaded { limit: u32 },
     #[error("the request's deadline passed: {0}")]
@@ -181,6 +183,7 @@ impl ServiceError {
             ServiceError::NoPanTilt { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NotSynthetic { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NoRoute { .. } => ErrorCode::NotFound,
+            ServiceError::UnknownPageFile { .. } => ErrorCode::NotFound,
             ServiceError::NothingAtClick { .. } => ErrorCode::NotFound,
             ServiceError::NothingToTeach { .. } => ErrorCode::NotFound,
             ServiceError::ExactCalibration { .. } => ErrorCode::FailedPrecondition,

@@ -6,6 +6,7 @@ mod cameras;
 mod containers;
 mod examples;
 mod extract;
+mod hmi;
 mod inspection;
 mod operations;
 mod routes;
@@ -24,8 +25,9 @@ use crate::error::ServiceError;
 use crate::gate::{REQUEST_ID_HEADER, request_id};
 use crate::state::AppState;
 
-/// Routes that are never refused and need no token: orchestrators probe them.
-const OPEN_ROUTES: &[&str] = &["/healthz", "/readyz"];
+/// Routes that are never refused and need no token: orchestrators probe the first two, and a
+/// browser must load the HMI's page before it can ask its user for a token.
+const OPEN_ROUTES: &[&str] = &["/healthz", "/readyz", "/", "/hmi/{file}"];
 
 pub fn router(state: Arc<AppState>) -> Router {
     let mut router = Router::new();

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use axum::routing::{MethodRouter, delete, get, post, put};
 use serde_json::{Value, json};
 
-use super::{cameras, containers, examples, inspection, operations};
+use super::{cameras, containers, examples, hmi, inspection, operations};
 use crate::state::AppState;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,6 +76,22 @@ const JPEG: Payload = Media("image/jpeg");
 /// Every operation rovisd serves over HTTP.
 pub fn operations() -> Vec<Operation> {
     let mut all = vec![
+        operation(
+            Get,
+            "/",
+            "The web HMI: live view, click-to-ROI segmentation, stereo reconstruction, inspection (no token needed; the page asks for one)",
+            None,
+            Media("text/html"),
+            get(hmi::page),
+        ),
+        operation(
+            Get,
+            "/hmi/{file}",
+            "The web HMI's stylesheet and JavaScript modules",
+            None,
+            Media("text/javascript"),
+            get(hmi::asset),
+        ),
         operation(
             Get,
             "/healthz",

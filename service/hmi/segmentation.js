@@ -1,0 +1,224 @@
+// "I want this drink": a click on the view becomes a DefineRoi, the ROI is segmented and
+// recognised (closed loop, or open loop with a fixed interval), and for a stereo camera the
+// objects are reconstructed in 3D. The light of a synthetic camera can be changed to watch the
+// closed loop hold where the open loop fails.
+
+import * as api from "./api.js";
+import * as draw from "./draw.js";
+
+const $ = (id) => document.getElementById(id);
+
+let app;
+let roi = null;
+let click = null;
+/** Responses of older requests are dropped: only the newest click's answers are drawn. */
+let generation = 0;
+
+export function setup(shell) {
+  app = shell;
+  app.handlers.camera.push(cameraChanged);
+  const illuminance = $("illuminance");
+  illuminance.addEventListener("input", () => ($("illuminance-value").textContent = illuminance.value));
+  illuminance.addEventListener("change", () => app.attempt(applyLight));
+  $("color-temperature").addEventListener("change", () => app.attempt(applyLight));
+  for (const radio of document.querySelectorAll("input[name=loop]")) {
+    radio.addEventListener("change", () => {
+      const open = openLoop() !== undefined;
+      $("open-lo").disabled = !open;
+      $("open-hi").disabled = !open;
+      if (roi) app.attempt(segment);
+    });
+  }
+  $("segment-again").addEventListener("click", () => app.attempt(segment));
+}
+
+export function activate() {
+  app.handlers.point = (point) => app.attempt(() => find(point));
+  app.handlers.drag = null;
+  $("view-hint").textContent =
+    "Click an object (or focus the view, move the crosshair with the arrow keys and press Enter) to find it.";
+}
+
+function openLoop() {
+  if (document.querySelector("input[name=loop]:checked").value !== "open") return undefined;
+  return { lo: Number($("open-lo").value), hi: Number($("open-hi").value) };
+}
+
+async function cameraChanged(camera) {
+  roi = null;
+  click = null;
+  $("segment-again").disabled = true;
+  $("objects").tBodies[0].replaceChildren();
+  draw.clear($("curve"));
+  $("stereo").hidden = true;
+  $("segment-info").textContent = "";
+  // The light controls exist for synthetic cameras while the debug routes are on.
+  $("light").hidden = true;
+  if (camera.driver !== "synthetic") return;
+  try {
+    const truth = await api.get(`/v1/debug/cameras/${encodeURIComponent(camera.id)}/ground-truth`);
+    const light = truth.illumination || {};
+    $("illuminance").value = String(Math.round(light.illuminanceLux || 570));
+    $("illuminance-value").textContent = $("illuminance").value;
+    const kelvin = light.colorTemperatureK || 4000;
+    const options = [...$("color-temperature").options];
+    const nearest = options.reduce((best, option) =>
+      Math.abs(option.value - kelvin) < Math.abs(best.value - kelvin) ? option : best,
+    );
+    $("color-temperature").value = nearest.value;
+    $("light").hidden = false;
+  } catch {
+    // No debug routes, or a camera without a scene to light: no controls.
+  }
+}
+
+async function applyLight() {
+  const camera = app.camera;
+  const answer = await api.put(`/v1/debug/cameras/${encodeURIComponent(camera.id)}/illumination`, {
+    illuminanceLux: Number($("illuminance").value),
+    colorTemperatureK: Number($("color-temperature").value),
+  });
+  app.clearError();
+  if (!roi) return;
+  // Segment a frame taken under the new light, not one from before.
+  await app.live.frameAtLeast(Number(answer.effectiveFromSequence || 0));
+  await segment();
+}
+
+async function find(point) {
+  if (app.mode !== "live") app.backToLive();
+  const mine = ++generation;
+  click = point;
+  draw.clear(app.overlay);
+  draw.cross(app.overlay, point, { className: "click" });
+  const answer = await api.post("/v1/roi", {
+    source: app.cameraSource(),
+    click: { x: point.x, y: point.y },
+  });
+  if (mine !== generation) return;
+  roi = answer.roi;
+  $("segment-again").disabled = false;
+  await segment(mine);
+}
+
+const pct = (value) => `${Math.round((value || 0) * 100)} %`;
+
+function row(cells, className) {
+  const tr = document.createElement("tr");
+  if (className) tr.className = className;
+  for (const cell of cells) {
+    const td = document.createElement("td");
+    td.textContent = cell;
+    tr.append(td);
+  }
+  return tr;
+}
+
+async function segment(mine = ++generation) {
+  if (!roi) return;
+  const started = performance.now();
+  const request = {
+    source: app.cameraSource(),
+    roi,
+    returnCurve: true,
+  };
+  const open = openLoop();
+  if (open) request.openLoop = open;
+  const answer = await api.post("/v1/segment", request);
+  if (mine !== generation) return;
+  app.clearError();
+  const objects = answer.objects || [];
+  draw.clear(app.overlay);
+  if (click) draw.cross(app.overlay, click, { className: "click" });
+  draw.box(app.overlay, roi, { className: "roi", label: "ROI", dash: true });
+  for (const object of objects) {
+    if (object.className === "noise") continue;
+    draw.box(app.overlay, object.bbox, {
+      className: `object ${object.className}`,
+      label: `${object.className} ${pct(object.confidence)}`,
+    });
+    for (const point of object.featurePoints || []) {
+      draw.cross(app.overlay, { x: point.u || 0, y: point.v || 0 }, { className: "feature", label: point.name });
+    }
+  }
+  $("objects").tBodies[0].replaceChildren(
+    ...objects.map((object) =>
+      row(
+        [
+          object.className,
+          pct(object.confidence),
+          `${object.hueInterval?.lo || 0}–${object.hueInterval?.hi || 0}`,
+          object.uncertainty === undefined ? "–" : object.uncertainty.toFixed(2),
+          String(object.areaPx || 0),
+        ],
+        object.className === "noise" ? "noise" : "",
+      ),
+    ),
+  );
+  const recognised = objects.filter((object) => object.className !== "noise").length;
+  if (!open && recognised > 0) {
+    // The open loop's interval starts as the one the closed loop chose under this light: switch
+    // to open loop, dim the light, and watch the fixed interval lose the object.
+    $("open-lo").value = objects[0].hueInterval?.lo || 0;
+    $("open-hi").value = objects[0].hueInterval?.hi || 0;
+  }
+  $("segment-info").textContent = `${recognised} recognised · ${open ? "open" : "closed"} loop · frame ${answer.frameSequence || 0} · ${Math.round(performance.now() - started)} ms`;
+  draw.uncertaintyCurve(
+    $("curve"),
+    answer.curve || [],
+    objects
+      .filter((object) => object.className !== "noise")
+      .map((object) => ({ increment: object.hueInterval?.lo || 0, label: object.className })),
+  );
+  if (app.isStereo() && app.eye === "left") await reconstruct(mine);
+  else $("stereo").hidden = true;
+}
+
+const mm = (metres) => (metres === undefined ? "–" : (metres * 1000).toFixed(0));
+
+async function reconstruct(mine) {
+  const request = { cameraId: app.camera.id, roi };
+  const open = openLoop();
+  if (open) request.openLoop = open;
+  const answer = await api.post("/v1/reconstruct", request);
+  if (mine !== generation) return;
+  const objects = answer.objects || [];
+  $("reconstructed").tBodies[0].replaceChildren(
+    ...objects.map((object) => {
+      const position = object.positionM || {};
+      const size = object.heightM ? `h ${mm(object.heightM)}` : object.widthM ? `w ${mm(object.widthM)}` : "–";
+      return row([
+        object.className,
+        mm(position.x || 0),
+        mm(position.y || 0),
+        mm(position.z || 0),
+        mm(object.depthSigmaM || 0),
+        size,
+        (object.reprojectionErrorPx || 0).toFixed(2),
+      ]);
+    }),
+  );
+  const unmatched = answer.unmatched || [];
+  $("unmatched").textContent = unmatched.length
+    ? `Not matched in the right view: ${unmatched.map((object) => `${object.className} (${object.reason})`).join("; ")}`
+    : "";
+  $("stereo-info").textContent = `frame ${answer.frameSequence || 0}, positions in the left eye's frame`;
+  $("stereo").hidden = false;
+  // The right eye with the matched boxes and points (rectified coordinates, drawn over the
+  // newest right frame: the synthetic scene holds still).
+  const right = $("right-eye");
+  const old = right.src;
+  right.src = await api.imageUrl(`/v1/cameras/${encodeURIComponent(app.camera.id)}/frame.jpg?eye=right`);
+  if (old.startsWith("blob:")) URL.revokeObjectURL(old);
+  const svg = $("right-overlay");
+  svg.setAttribute("viewBox", `0 0 ${app.camera.width} ${app.camera.height}`);
+  svg.setAttribute("preserveAspectRatio", "none");
+  draw.clear(svg);
+  for (const object of objects) {
+    if (object.rightBbox) draw.box(svg, object.rightBbox, { className: `object ${object.className}`, label: object.className });
+    for (const point of object.featurePoints || []) {
+      const at = point.right || {};
+      draw.cross(svg, { x: at.u || 0, y: at.v || 0 }, { className: "feature" });
+    }
+  }
+}

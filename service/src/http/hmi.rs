@@ -1,0 +1,122 @@
+//! The built-in web HMI: plain HTML, CSS and JavaScript modules compiled into the binary, so the
+//! page needs no network, no CDN and no files next to rovisd. The page talks to the same
+//! HTTP/JSON routes as curl users do (with the bearer token when auth is on), so these assets
+//! carry no secrets and are served without a token: a browser must load the page to ask for it.
+
+use axum::extract::Path;
+use axum::response::{IntoResponse, Response};
+use http::header;
+
+use crate::error::ServiceError;
+
+/// One embedded file: its name under `/hmi/`, media type and content.
+struct Asset {
+    name: &'static str,
+    media: &'static str,
+    content: &'static str,
+}
+
+const JAVASCRIPT: &str = "text/javascript; charset=utf-8";
+
+/// Everything `/hmi/{file}` serves; `index.html` is also served at `/`.
+const ASSETS: &[Asset] = &[
+    Asset {
+        name: "index.html",
+        media: "text/html; charset=utf-8",
+        content: include_str!("../../hmi/index.html"),
+    },
+    Asset {
+        name: "hmi.css",
+        media: "text/css; charset=utf-8",
+        content: include_str!("../../hmi/hmi.css"),
+    },
+    Asset {
+        name: "api.js",
+        media: JAVASCRIPT,
+        content: include_str!("../../hmi/api.js"),
+    },
+    Asset {
+        name: "live.js",
+        media: JAVASCRIPT,
+        content: include_str!("../../hmi/live.js"),
+    },
+    Asset {
+        name: "draw.js",
+        media: JAVASCRIPT,
+        content: include_str!("../../hmi/draw.js"),
+    },
+    Asset {
+        name: "segmentation.js",
+        media: JAVASCRIPT,
+        content: include_str!("../../hmi/segmentation.js"),
+    },
+    Asset {
+        name: "inspection.js",
+        media: JAVASCRIPT,
+        content: include_str!("../../hmi/inspection.js"),
+    },
+    Asset {
+        name: "main.js",
+        media: JAVASCRIPT,
+        content: include_str!("../../hmi/main.js"),
+    },
+];
+
+fn serve(asset: &Asset) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, asset.media),
+            // The page changes with the binary; revalidating costs nothing on a local link.
+            (header::CACHE_CONTROL, "no-cache"),
+            (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
+        ],
+        asset.content,
+    )
+        .into_response()
+}
+
+/// `GET /`: the HMI page.
+pub async fn page() -> Response {
+    serve(&ASSETS[0])
+}
+
+/// `GET /hmi/{file}`: the page's stylesheet and modules.
+pub async fn asset(Path(file): Path<String>) -> Result<Response, ServiceError> {
+    ASSETS
+        .iter()
+        .find(|asset| asset.name == file)
+        .map(serve)
+        .ok_or(ServiceError::UnknownPageFile { name: file })
+}
+
+/// The names of the embedded files, for the tests.
+#[cfg(test)]
+fn names() -> impl Iterator<Item = &'static str> {
+    ASSETS.iter().map(|asset| asset.name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every module the page imports is embedded: a missing one would break the page only in a
+    /// browser, at run time.
+    #[test]
+    fn every_imported_module_is_served() {
+        let names: Vec<&str> = names().collect();
+        for asset in ASSETS {
+            for reference in asset
+                .content
+                .split(['"', '\''])
+                .filter_map(|part| part.strip_prefix("./").or(part.strip_prefix("/hmi/")))
+                .filter(|part| part.ends_with(".js") || part.ends_with(".css"))
+            {
+                assert!(
+                    names.contains(&reference),
+                    "{} refers to {reference}, which is not embedded",
+                    asset.name
+                );
+            }
+        }
+    }
+}

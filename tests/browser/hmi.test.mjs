@@ -1,0 +1,264 @@
+// The web HMI in headless Chromium against the real rovisd: what an operator does with it.
+// Screenshots of each state are written to tests/artifacts/browser/.
+
+import { after, before, describe, test } from "node:test";
+import assert from "node:assert/strict";
+import { mkdirSync } from "node:fs";
+import { dirname, join, resolve } from "node:path";
+import { fileURLToPath } from "node:url";
+import { chromium } from "playwright-core";
+import { ready, startRovisd } from "./server.mjs";
+
+const artifacts = resolve(dirname(fileURLToPath(import.meta.url)), "../artifacts/browser");
+mkdirSync(artifacts, { recursive: true });
+
+const CHROMIUM = process.env.CHROMIUM || "/usr/bin/chromium";
+// Without the background-networking flags Chromium keeps dialling Google on a closed network.
+const ARGS = [
+  "--no-sandbox",
+  "--disable-gpu",
+  "--disable-quic",
+  "--no-first-run",
+  "--disable-background-networking",
+  "--disable-component-update",
+  "--disable-sync",
+];
+
+async function openPage(browser, base) {
+  const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
+  const problems = [];
+  page.on("pageerror", (error) => problems.push(`page error: ${error.message}`));
+  page.on("console", (message) => {
+    // Failed requests are logged too; the tests provoke some (a click on a wall) on purpose.
+    if (message.type() === "error" && !message.text().startsWith("Failed to load resource")) {
+      problems.push(`console: ${message.text()}`);
+    }
+  });
+  page.problems = problems;
+  // The live view never finishes loading, so wait for the DOM, then for the page's own signal.
+  await page.goto(`${base}/`, { waitUntil: "domcontentloaded" });
+  return page;
+}
+
+async function shot(page, name) {
+  await page.screenshot({ path: join(artifacts, `${name}.png`) });
+}
+
+async function json(base, path, init) {
+  const response = await fetch(`${base}${path}`, init);
+  assert.ok(response.ok, `${path}: ${response.status} ${await response.clone().text()}`);
+  return response.json();
+}
+
+/** Where a point of the camera image lies on the page. */
+async function pagePoint(page, camera, point) {
+  const box = await page.locator("#view").boundingBox();
+  return { x: box.x + (point.x * box.width) / camera.width, y: box.y + (point.y * box.height) / camera.height };
+}
+
+const centre = (rect) => ({ x: (rect.x || 0) + rect.width / 2, y: (rect.y || 0) + rect.height / 2 });
+
+describe("the web HMI", () => {
+  let server;
+  let browser;
+  let page;
+  let camera;
+  let bottles;
+
+  before(async () => {
+    server = await startRovisd();
+    await ready(server.base);
+    browser = await chromium.launch({ executablePath: CHROMIUM, args: ARGS });
+    camera = await json(server.base, "/v1/cameras/bumblebee");
+    const truth = await json(server.base, "/v1/debug/cameras/bumblebee/ground-truth");
+    bottles = truth.objects.filter((object) => object.objectClass === "OBJECT_CLASS_BOTTLE");
+    assert.ok(bottles.length >= 1, "the fridge scene has a bottle");
+    page = await openPage(browser, server.base);
+    await page.waitForSelector("body[data-ready=true]");
+    await page.waitForFunction(() => /frame \d+/.test(document.getElementById("frame-info").textContent));
+  });
+
+  after(async () => {
+    await browser?.close();
+    await server?.stop();
+  });
+
+  test("opens on the stereo camera's live view with its light controls", async () => {
+    assert.equal(await page.locator("#camera").inputValue(), "bumblebee");
+    assert.ok(await page.locator("#light").isVisible(), "light controls for the synthetic camera");
+    assert.equal(await page.locator("#illuminance").inputValue(), "570");
+    const first = Number(/frame (\d+)/.exec(await page.locator("#frame-info").textContent())[1]);
+    await page.waitForFunction(
+      (before) => Number(/frame (\d+)/.exec(document.getElementById("frame-info").textContent)?.[1]) > before,
+      first,
+    );
+    await shot(page, "01-live-view");
+  });
+
+  test("a click on a bottle draws its ROI and recognises it as a bottle, in 3D too", async () => {
+    const bottle = bottles[0];
+    const target = await pagePoint(page, camera, centre(bottle.leftBbox));
+    await page.mouse.click(target.x, target.y);
+    await page.waitForSelector("#overlay g.roi rect");
+    await page.waitForSelector("#overlay g.object.bottle text");
+    const labels = await page.locator("#overlay g.object text").allTextContents();
+    assert.ok(labels.some((label) => label.startsWith("bottle")), `labels ${labels}`);
+    // The ROI contains the clicked bottle.
+    const roi = await page.locator("#overlay g.roi rect").evaluate((rect) => ({
+      x: Number(rect.getAttribute("x")),
+      y: Number(rect.getAttribute("y")),
+      width: Number(rect.getAttribute("width")),
+      height: Number(rect.getAttribute("height")),
+    }));
+    const box = bottle.leftBbox;
+    assert.ok(roi.x <= (box.x || 0) && roi.y <= (box.y || 0), `ROI ${JSON.stringify(roi)} vs bottle ${JSON.stringify(box)}`);
+    assert.ok(roi.x + roi.width >= box.x + box.width && roi.y + roi.height >= box.y + box.height);
+    // Feature points and the curve with a marked minimum.
+    assert.ok((await page.locator("#overlay g.feature").count()) >= 1);
+    await page.waitForSelector("#curve g.minimum");
+    assert.match(await page.locator("#curve g.minimum text").first().textContent(), /bottle \(i=\d+\)/);
+    // Stereo: the bottle's 3D position, in front of the camera.
+    await page.waitForSelector("#stereo:not([hidden]) #reconstructed tbody tr");
+    const cells = await page.locator("#reconstructed tbody tr").first().locator("td").allTextContents();
+    assert.equal(cells[0], "bottle");
+    const depth = Number(cells[3]);
+    const truthDepth = bottle.positionM.z * 1000;
+    assert.ok(Math.abs(depth - truthDepth) < 0.05 * truthDepth, `depth ${depth} mm vs truth ${truthDepth} mm`);
+    assert.ok((await page.locator("#right-overlay g.object").count()) >= 1, "the match drawn on the right eye");
+    await shot(page, "02-bottle-found");
+  });
+
+  test("at 15 lx (candle light) the closed loop still finds the bottle", async () => {
+    const before = await page.locator("#segment-info").textContent();
+    await page.locator("#illuminance").fill("15");
+    const truth = await json(server.base, "/v1/debug/cameras/bumblebee/ground-truth");
+    assert.equal(truth.illumination.illuminanceLux, 15);
+    // The page segments again on a frame taken under the new light.
+    await page.waitForFunction((text) => document.getElementById("segment-info").textContent !== text, before);
+    await page.waitForSelector("#overlay g.object.bottle text");
+    assert.match(await page.locator("#objects tbody tr").first().textContent(), /^bottle/);
+    await shot(page, "03-bottle-at-15-lux");
+  });
+
+  test("the crosshair finds an object from the keyboard", async () => {
+    const bottle = bottles[bottles.length - 1];
+    await page.locator("#view").focus();
+    // The crosshair starts at the image's centre and moves 2 % of the width per arrow press.
+    const step = 0.02 * camera.width;
+    const goal = centre(bottle.leftBbox);
+    const here = { x: camera.width / 2, y: camera.height / 2 };
+    const presses = (delta) => Math.round(delta / step);
+    for (const [key, count] of [
+      [goal.x > here.x ? "ArrowRight" : "ArrowLeft", Math.abs(presses(goal.x - here.x))],
+      [goal.y > here.y ? "ArrowDown" : "ArrowUp", Math.abs(presses(goal.y - here.y))],
+    ]) {
+      for (let i = 0; i < count; i++) await page.keyboard.press(key);
+    }
+    const before = await page.locator("#segment-info").textContent();
+    await page.keyboard.press("Enter");
+    await page.waitForFunction((text) => document.getElementById("segment-info").textContent !== text, before);
+    await page.waitForSelector("#overlay g.object.bottle text");
+  });
+
+  test("a click on a bare wall shows the server's error", async () => {
+    await page.locator("#illuminance").fill("570");
+    const target = await pagePoint(page, camera, { x: 30, y: camera.height - 30 });
+    await page.mouse.click(target.x, target.y);
+    await page.waitForSelector("#error:not([hidden])");
+    assert.equal(await page.locator("#error-code").textContent(), "NOT_FOUND:");
+    assert.match(await page.locator("#error-message").textContent(), /click on the object itself/);
+    await shot(page, "04-error");
+    await page.locator("#error-close").click();
+    assert.ok(await page.locator("#error").isHidden());
+  });
+
+  test("an inspection run from the keyboard shows the server's verdict, steps and history", async () => {
+    await page.locator("#tab-inspection").click();
+    await page.waitForFunction(() => document.getElementById("camera").value === "workcell");
+    await page.waitForSelector("#task option[value=screw]", { state: "attached" });
+    await page.locator("#task").selectOption("screw");
+    await page.locator("#task").focus();
+    // Tab from the task to the Inspect button, then Enter.
+    for (let i = 0; i < 8; i++) {
+      if ((await page.evaluate(() => document.activeElement.id)) === "inspect-run") break;
+      await page.keyboard.press("Tab");
+    }
+    assert.equal(await page.evaluate(() => document.activeElement.id), "inspect-run");
+    await page.keyboard.press("Enter");
+    await page.waitForFunction(() => /^(PASS|FAIL)$/.test(document.getElementById("verdict").textContent), null, { timeout: 60000 });
+    const shown = await page.locator("#verdict").textContent();
+    const history = await json(server.base, "/v1/tasks/screw/results?limit=1");
+    const kept = history.results[0].result;
+    assert.equal(shown, kept.passed ? "PASS" : "FAIL", `kept ${JSON.stringify(kept.source)}`);
+    const steps = await page.locator("#steps tbody tr").count();
+    assert.equal(steps, kept.steps.length);
+    assert.match(await page.locator("#verdict-info").textContent(), /ms in rovisd/);
+    assert.ok(await page.locator("#still").isVisible(), "the overlay replaces the live view");
+    await page.waitForSelector("#filmstrip button img");
+    await shot(page, "05-inspection");
+  });
+
+  test("a template is cut by dragging a rectangle on a frozen frame", async () => {
+    await page.locator("#template-editor summary").click();
+    await page.locator("#template-freeze").click();
+    await page.waitForFunction(() => /frozen/.test(document.getElementById("frame-info").textContent), null, { timeout: 30000 });
+    const workcell = await json(server.base, "/v1/cameras/workcell");
+    const from = await pagePoint(page, workcell, { x: 1000, y: 800 });
+    const to = await pagePoint(page, workcell, { x: 1600, y: 1300 });
+    await page.mouse.move(from.x, from.y);
+    await page.mouse.down();
+    await page.mouse.move((from.x + to.x) / 2, (from.y + to.y) / 2);
+    await page.mouse.move(to.x, to.y);
+    await page.mouse.up();
+    await page.locator("#template-name").fill("browser_cut");
+    await page.locator("#template-create").click();
+    await page.waitForFunction(() => /Created browser_cut/.test(document.getElementById("template-result").textContent), null, { timeout: 60000 });
+    const template = await json(server.base, "/v1/templates/browser_cut");
+    // One screen pixel is about 6 image pixels of the 14 MP frame.
+    for (const [got, want] of [
+      [template.rect.x, 1000],
+      [template.rect.y, 800],
+      [template.rect.width, 600],
+      [template.rect.height, 500],
+    ]) {
+      assert.ok(Math.abs(got - want) <= 12, `template rect ${JSON.stringify(template.rect)}`);
+    }
+    assert.equal(template.sourceWidth, workcell.width);
+    await shot(page, "06-template");
+    assert.deepEqual(page.problems, []);
+  });
+});
+
+describe("the web HMI with auth on", () => {
+  let server;
+  let browser;
+
+  before(async () => {
+    server = await startRovisd({ env: { ROVIS_AUTH__TOKEN: "s3cret" } });
+    await ready(server.base);
+    browser = await chromium.launch({ executablePath: CHROMIUM, args: ARGS });
+  });
+
+  after(async () => {
+    await browser?.close();
+    await server?.stop();
+  });
+
+  test("asks for the token, says when it is wrong, and works with the right one", async () => {
+    const page = await openPage(browser, server.base);
+    await page.waitForSelector("#token-dialog[open]");
+    await page.locator("#token-input").fill("wrong");
+    await page.locator("#token-ok").click();
+    await page.waitForSelector("#error:not([hidden])");
+    assert.equal(await page.locator("#error-code").textContent(), "UNAUTHENTICATED:");
+    assert.match(await page.locator("#error-message").textContent(), /bearer token/);
+    await page.locator("#token-button").click();
+    await page.waitForSelector("#token-dialog[open]");
+    await page.locator("#token-input").fill("s3cret");
+    await page.locator("#token-input").press("Enter");
+    await page.waitForSelector("body[data-ready=true]");
+    await page.waitForFunction(() => /frame \d+/.test(document.getElementById("frame-info").textContent));
+    assert.ok(await page.locator("#error").isHidden());
+    await shot(page, "07-token");
+  });
+});
