@@ -10,10 +10,12 @@ cd "$(dirname "$0")"
 # Debian packages the build needs: OpenCV 4.6 headers and libraries, libclang for the opencv
 # crate's binding generator, protoc for the contract.
 PACKAGES=(libopencv-dev clang libclang-dev protobuf-compiler pkg-config)
+# The web HMI's browser tests: headless Chromium, a font for its text, Node.js for playwright-core.
+BROWSER_PACKAGES=(chromium fonts-dejavu-core nodejs)
 
 install_packages() {
   local missing=()
-  for package in "${PACKAGES[@]}"; do
+  for package in "$@"; do
     dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")
   done
   [ ${#missing[@]} -eq 0 ] && return 0
@@ -38,11 +40,11 @@ command="${1:-}"
 shift || true
 case "$command" in
   run)
-    install_packages
+    install_packages "${PACKAGES[@]}"
     exec cargo run --quiet -p rovis-service --bin rovisd -- "$@"
     ;;
   test)
-    install_packages
+    install_packages "${PACKAGES[@]}" "${BROWSER_PACKAGES[@]}"
     require_cargo_tool fmt rustfmt
     require_cargo_tool clippy clippy
     echo "== cargo fmt --check" >&2
@@ -52,9 +54,13 @@ case "$command" in
     echo "== cargo test" >&2
     cargo test --workspace --all-targets "$@"
     cargo test --workspace --doc
+    echo "== browser tests (tests/browser, headless Chromium; screenshots in tests/artifacts/browser)" >&2
+    # The browser tests start target/debug/rovisd (the end-to-end tests built it already).
+    cargo build --quiet -p rovis-service --bin rovisd
+    (cd tests/browser && npm ci --no-audit --no-fund --loglevel=error && npm test)
     ;;
   bench)
-    install_packages
+    install_packages "${PACKAGES[@]}"
     cargo bench -p rovis-vision -p rovis-service "$@"
     ;;
   *)

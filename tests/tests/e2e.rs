@@ -14,6 +14,7 @@ mod e2e {
     mod faults;
     mod frames;
     mod health;
+    mod hmi;
     mod inspection;
     mod live_view;
     mod openapi;
