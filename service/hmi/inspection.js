@@ -33,7 +33,7 @@ export function setup(shell) {
     event.preventDefault();
     app.attempt(createTemplate);
   });
-  for (const id of ["template-x", "template-y", "template-w", "template-h"]) {
+  for (const id of ["template-x", "template-y", "template-w", "template-h", "template-name"]) {
     $(id).addEventListener("input", drawTemplateRect);
   }
   $("template-editor").addEventListener("toggle", () => activate());

@@ -3,7 +3,7 @@
 
 import { after, before, describe, test } from "node:test";
 import assert from "node:assert/strict";
-import { mkdirSync } from "node:fs";
+import { mkdirSync, writeFileSync } from "node:fs";
 import { dirname, join, resolve } from "node:path";
 import { fileURLToPath } from "node:url";
 import { chromium } from "playwright-core";
@@ -128,16 +128,31 @@ describe("the web HMI", () => {
     await shot(page, "02-bottle-found");
   });
 
-  test("at 15 lx (candle light) the closed loop still finds the bottle", async () => {
-    const before = await page.locator("#segment-info").textContent();
-    await page.locator("#illuminance").fill("15");
+  test("at 15 lx (candle light) the interval fixed at 570 lx loses the bottle, the closed loop finds it", async () => {
+    const segmented = async (action) => {
+      const before = await page.locator("#segment-info").textContent();
+      await action();
+      await page.waitForFunction((text) => document.getElementById("segment-info").textContent !== text, before);
+      return page.locator("#segment-info").textContent();
+    };
+    const bottleRows = () => page.locator("#objects tbody tr", { hasText: "bottle" }).count();
+    // Open loop, with the interval the closed loop chose under office light.
+    const interval = [await page.locator("#open-lo").inputValue(), await page.locator("#open-hi").inputValue()];
+    assert.match(await segmented(() => page.locator("input[name=loop][value=open]").check()), /1 recognised · open loop/);
+    assert.equal(await bottleRows(), 1);
+    assert.deepEqual([await page.locator("#open-lo").inputValue(), await page.locator("#open-hi").inputValue()], interval);
+    // Candle light: the page segments a frame taken under the new light.
+    assert.match(await segmented(() => page.locator("#illuminance").fill("15")), /0 recognised · open loop/);
     const truth = await json(server.base, "/v1/debug/cameras/bumblebee/ground-truth");
     assert.equal(truth.illumination.illuminanceLux, 15);
-    // The page segments again on a frame taken under the new light.
-    await page.waitForFunction((text) => document.getElementById("segment-info").textContent !== text, before);
+    assert.equal(await bottleRows(), 0);
+    await shot(page, "03-open-loop-at-15-lux");
+    // The closed loop moves the interval and finds the bottle again.
+    assert.match(await segmented(() => page.locator("input[name=loop][value=closed]").check()), /closed loop/);
     await page.waitForSelector("#overlay g.object.bottle text");
     assert.match(await page.locator("#objects tbody tr").first().textContent(), /^bottle/);
-    await shot(page, "03-bottle-at-15-lux");
+    assert.notDeepEqual([await page.locator("#open-lo").inputValue(), await page.locator("#open-hi").inputValue()], interval);
+    await shot(page, "04-closed-loop-at-15-lux");
   });
 
   test("the crosshair finds an object from the keyboard", async () => {
@@ -167,7 +182,7 @@ describe("the web HMI", () => {
     await page.waitForSelector("#error:not([hidden])");
     assert.equal(await page.locator("#error-code").textContent(), "NOT_FOUND:");
     assert.match(await page.locator("#error-message").textContent(), /click on the object itself/);
-    await shot(page, "04-error");
+    await shot(page, "05-error");
     await page.locator("#error-close").click();
     assert.ok(await page.locator("#error").isHidden());
   });
@@ -195,7 +210,49 @@ describe("the web HMI", () => {
     assert.match(await page.locator("#verdict-info").textContent(), /ms in rovisd/);
     assert.ok(await page.locator("#still").isVisible(), "the overlay replaces the live view");
     await page.waitForSelector("#filmstrip button img");
-    await shot(page, "05-inspection");
+    await shot(page, "06-inspection");
+  });
+
+  test("an uploaded image is inspected", async () => {
+    const frame = await fetch(`${server.base}/v1/cameras/workcell/frame.jpg?quality=95`);
+    assert.ok(frame.ok);
+    const file = join(artifacts, "upload.jpg");
+    writeFileSync(file, Buffer.from(await frame.arrayBuffer()));
+    await page.locator("input[name=inspect-source][value=upload]").check();
+    await page.locator("#inspect-file").setInputFiles(file);
+    await page.locator("#task").selectOption("housing");
+    const before = await page.locator("#verdict-info").textContent();
+    await page.locator("#inspect-run").click();
+    await page.waitForFunction(
+      (text) => {
+        const info = document.getElementById("verdict-info").textContent;
+        return info !== text && /housing v\d+ .* upload/.test(info);
+      },
+      before,
+      { timeout: 60000 },
+    );
+    assert.match(await page.locator("#verdict").textContent(), /^(PASS|FAIL)$/);
+    const { task } = await json(server.base, "/v1/tasks/housing");
+    assert.equal(await page.locator("#steps tbody tr").count(), task.steps.length);
+    await shot(page, "07-upload");
+    await page.locator("input[name=inspect-source][value=camera]").check();
+  });
+
+  test("monitoring follows the camera's parts until it is stopped", async () => {
+    await page.locator("#task").selectOption("screw");
+    await page.locator("#monitor").click();
+    assert.equal(await page.locator("#monitor").getAttribute("aria-pressed"), "true");
+    const frameOf = () => page.evaluate(() => Number(/workcell frame (\d+)/.exec(document.getElementById("verdict-info").textContent)?.[1] ?? -1));
+    await page.waitForFunction(() => /workcell frame \d+/.test(document.getElementById("verdict-info").textContent), null, { timeout: 30000 });
+    const first = await frameOf();
+    await page.waitForFunction((seen) => Number(/workcell frame (\d+)/.exec(document.getElementById("verdict-info").textContent)?.[1]) > seen, first, { timeout: 30000 });
+    await shot(page, "08-monitor");
+    await page.locator("#monitor").click();
+    assert.equal(await page.locator("#monitor").getAttribute("aria-pressed"), "false");
+    // Stopped: no more results arrive.
+    const last = await frameOf();
+    await page.waitForTimeout(2500);
+    assert.equal(await frameOf(), last);
   });
 
   test("a template is cut by dragging a rectangle on a frozen frame", async () => {
@@ -224,7 +281,7 @@ describe("the web HMI", () => {
       assert.ok(Math.abs(got - want) <= 12, `template rect ${JSON.stringify(template.rect)}`);
     }
     assert.equal(template.sourceWidth, workcell.width);
-    await shot(page, "06-template");
+    await shot(page, "09-template");
     assert.deepEqual(page.problems, []);
   });
 });
@@ -259,6 +316,6 @@ describe("the web HMI with auth on", () => {
     await page.waitForSelector("body[data-ready=true]");
     await page.waitForFunction(() => /frame \d+/.test(document.getElementById("frame-info").textContent));
     assert.ok(await page.locator("#error").isHidden());
-    await shot(page, "07-token");
+    await shot(page, "10-token");
   });
 });
