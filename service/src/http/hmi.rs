@@ -16,50 +16,29 @@ struct Asset {
     content: &'static str,
 }
 
+/// One embedded file of `service/hmi/`, by name and media type.
+macro_rules! asset {
+    ($name:literal, $media:expr) => {
+        Asset {
+            name: $name,
+            media: $media,
+            content: include_str!(concat!("../../hmi/", $name)),
+        }
+    };
+}
+
 const JAVASCRIPT: &str = "text/javascript; charset=utf-8";
 
 /// Everything `/hmi/{file}` serves; `index.html` is also served at `/`.
 const ASSETS: &[Asset] = &[
-    Asset {
-        name: "index.html",
-        media: "text/html; charset=utf-8",
-        content: include_str!("../../hmi/index.html"),
-    },
-    Asset {
-        name: "hmi.css",
-        media: "text/css; charset=utf-8",
-        content: include_str!("../../hmi/hmi.css"),
-    },
-    Asset {
-        name: "api.js",
-        media: JAVASCRIPT,
-        content: include_str!("../../hmi/api.js"),
-    },
-    Asset {
-        name: "live.js",
-        media: JAVASCRIPT,
-        content: include_str!("../../hmi/live.js"),
-    },
-    Asset {
-        name: "draw.js",
-        media: JAVASCRIPT,
-        content: include_str!("../../hmi/draw.js"),
-    },
-    Asset {
-        name: "segmentation.js",
-        media: JAVASCRIPT,
-        content: include_str!("../../hmi/segmentation.js"),
-    },
-    Asset {
-        name: "inspection.js",
-        media: JAVASCRIPT,
-        content: include_str!("../../hmi/inspection.js"),
-    },
-    Asset {
-        name: "main.js",
-        media: JAVASCRIPT,
-        content: include_str!("../../hmi/main.js"),
-    },
+    asset!("index.html", "text/html; charset=utf-8"),
+    asset!("hmi.css", "text/css; charset=utf-8"),
+    asset!("api.js", JAVASCRIPT),
+    asset!("live.js", JAVASCRIPT),
+    asset!("draw.js", JAVASCRIPT),
+    asset!("segmentation.js", JAVASCRIPT),
+    asset!("inspection.js", JAVASCRIPT),
+    asset!("main.js", JAVASCRIPT),
 ];
 
 fn serve(asset: &Asset) -> Response {
