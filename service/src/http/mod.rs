@@ -10,6 +10,7 @@ mod hmi;
 mod inspection;
 mod operations;
 mod routes;
+mod schemas;
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};

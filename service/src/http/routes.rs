@@ -498,16 +498,7 @@ pub fn openapi(debug_endpoints: bool) -> Value {
             .or_default()
             .insert(operation.method.name().to_owned(), entry);
     }
-    let mut schemas = serde_json::Map::new();
-    for name in messages {
-        schemas.insert(
-            name.to_owned(),
-            json!({
-                "type": "object",
-                "description": format!("rovis.v1.{name} in the proto3 JSON mapping (lowerCamelCase names, enums as strings, 64-bit integers as strings); see proto/rovis/v1/*.proto"),
-            }),
-        );
-    }
+    let mut schemas = super::schemas::message_schemas(messages.iter().copied());
     schemas.insert(
         "Error".into(),
         json!({
@@ -543,4 +534,38 @@ async fn openapi_json(
     axum::extract::State(state): axum::extract::State<Arc<AppState>>,
 ) -> axum::Json<Value> {
     axum::Json(openapi(state.config.server.debug_endpoints))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A misspelt message name in the table would leave a dangling schema reference.
+    #[test]
+    fn every_message_of_the_table_is_a_message_of_the_contract() {
+        let document = openapi(true);
+        let schemas = document["components"]["schemas"].as_object().unwrap();
+        for operation in operations() {
+            for payload in [Some(operation.answer), operation.body]
+                .into_iter()
+                .flatten()
+            {
+                if let Message(name) = payload {
+                    assert_eq!(
+                        schemas[name]["type"],
+                        "object",
+                        "{} {}: {name}",
+                        operation.method.name(),
+                        operation.path
+                    );
+                }
+            }
+        }
+        // Every reference anywhere in the document resolves.
+        let text = document.to_string();
+        for reference in text.split("\"#/components/schemas/").skip(1) {
+            let name = &reference[..reference.find('"').unwrap()];
+            assert!(schemas.contains_key(name), "dangling reference to {name}");
+        }
+    }
 }

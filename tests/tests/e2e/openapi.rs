@@ -138,3 +138,144 @@ async fn the_openapi_description_lists_exactly_the_routes_the_server_answers() {
     assert!(unknown.text().await.unwrap().contains("no route"));
     server.stop().await;
 }
+
+/// Where `value` breaks `schema` (a subset of JSON Schema: $ref, object with properties and no
+/// others, array items, the primitive types and enums), as messages naming the JSON path.
+fn violations(
+    document: &Value,
+    schema: &Value,
+    value: &Value,
+    path: &str,
+    found: &mut Vec<String>,
+) {
+    if let Some(reference) = schema["$ref"].as_str() {
+        let name = reference.trim_start_matches("#/components/schemas/");
+        let target = &document["components"]["schemas"][name];
+        assert!(target.is_object(), "dangling {reference}");
+        return violations(document, target, value, path, found);
+    }
+    let types: Vec<&str> = match &schema["type"] {
+        Value::String(one) => vec![one.as_str()],
+        Value::Array(many) => many.iter().filter_map(Value::as_str).collect(),
+        _ => return,
+    };
+    let fits = types.iter().any(|kind| match *kind {
+        "object" => value.is_object(),
+        "array" => value.is_array(),
+        "string" => value.is_string(),
+        "integer" => value.is_u64() || value.is_i64(),
+        "number" => value.is_number(),
+        "boolean" => value.is_boolean(),
+        _ => false,
+    });
+    if !fits {
+        found.push(format!("{path}: {value} is not {types:?}"));
+        return;
+    }
+    if let (Some(allowed), Value::String(text)) = (schema["enum"].as_array(), value)
+        && !allowed.contains(&Value::String(text.clone()))
+    {
+        found.push(format!("{path}: {text} is not one of the enum's values"));
+    }
+    if let Value::Object(fields) = value {
+        for (name, field) in fields {
+            match schema["properties"].get(name) {
+                Some(property) => {
+                    violations(document, property, field, &format!("{path}.{name}"), found)
+                }
+                None if schema["additionalProperties"] == false => {
+                    found.push(format!("{path}.{name}: not in the schema"))
+                }
+                None => {}
+            }
+        }
+    }
+    if let (Value::Array(items), Some(item_schema)) = (value, schema.get("items")) {
+        for (index, item) in items.iter().enumerate() {
+            violations(
+                document,
+                item_schema,
+                item,
+                &format!("{path}[{index}]"),
+                found,
+            );
+        }
+    }
+}
+
+/// The schemas in the description are those of the answers: real answers of the main routes,
+/// field by field, have exactly the names and types the document gives.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_answers_match_the_described_schemas() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    server.wait_ready().await;
+    let document = server.get_json("/v1/openapi.json").await;
+    let http = reqwest::Client::new();
+    let source = serde_json::json!({"camera": {"cameraId": "bumblebee"}});
+    let roi = serde_json::json!({"x": 351, "y": 92, "width": 112, "height": 271});
+    let calls = [
+        ("get", "/v1/cameras", Value::Null),
+        ("get", "/v1/cameras/{id}/calibration", Value::Null),
+        ("get", "/v1/object-examples", Value::Null),
+        ("get", "/v1/containers", Value::Null),
+        ("get", "/v1/debug/cameras/{id}/ground-truth", Value::Null),
+        (
+            "post",
+            "/v1/roi",
+            serde_json::json!({"source": source, "click": {"x": 405, "y": 260}}),
+        ),
+        (
+            "post",
+            "/v1/segment",
+            serde_json::json!({"source": source, "roi": roi, "returnCurve": true, "returnMasks": true}),
+        ),
+        (
+            "post",
+            "/v1/reconstruct",
+            serde_json::json!({"cameraId": "bumblebee", "roi": roi}),
+        ),
+    ];
+    for (method, path, body) in calls {
+        let concrete = path.replace("{id}", "bumblebee");
+        let request = if method == "get" {
+            http.get(server.http(&concrete))
+        } else {
+            http.post(server.http(&concrete)).json(&body)
+        };
+        let response = request.send().await.unwrap();
+        assert_eq!(response.status(), 200, "{method} {path}");
+        let answer: Value = response.json().await.unwrap();
+        let schema = &document["paths"][path][method]["responses"]["200"]["content"]["application/json"]
+            ["schema"];
+        assert!(schema.is_object(), "{method} {path} has no answer schema");
+        let mut found = Vec::new();
+        violations(&document, schema, &answer, "answer", &mut found);
+        assert!(found.is_empty(), "{method} {path}: {found:#?}");
+        if let Some(reference) =
+            document["paths"][path][method]["requestBody"]["content"]["application/json"]["schema"]
+                .get("$ref")
+        {
+            let mut found = Vec::new();
+            violations(
+                &document,
+                &serde_json::json!({"$ref": reference}),
+                &body,
+                "body",
+                &mut found,
+            );
+            assert!(found.is_empty(), "{method} {path} body: {found:#?}");
+        }
+    }
+    // The checker itself tells a wrong answer from a right one.
+    let mut found = Vec::new();
+    let rect = serde_json::json!({"$ref": "#/components/schemas/Rect"});
+    violations(
+        &document,
+        &rect,
+        &serde_json::json!({"x": "left", "depth": 1}),
+        "rect",
+        &mut found,
+    );
+    assert_eq!(found.len(), 2, "{found:?}");
+    server.stop().await;
+}
