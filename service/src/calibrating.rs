@@ -12,7 +12,6 @@ use rovis_vision::stereo_calibration::{
     ChessboardPattern, MIN_PAIRS, PairCorners, calibrate_stereo, examine_pair,
 };
 use tokio::sync::mpsc;
-use tonic::Status;
 
 use crate::camera::CameraHandle;
 use crate::config::DriverConfig;
@@ -133,7 +132,7 @@ async fn uploaded(
 pub async fn start(
     state: Arc<AppState>,
     request: pb::CalibrateRequest,
-) -> Result<mpsc::Receiver<Result<pb::CalibrateResponse, Status>>, ServiceError> {
+) -> Result<mpsc::Receiver<Result<pb::CalibrateResponse, ServiceError>>, ServiceError> {
     let pattern = pattern(&request)?;
     let target = target_camera(&state, &request.camera_id)?;
     let pairs = match (request.pairs.is_empty(), request.capture_pairs) {
@@ -197,13 +196,13 @@ pub async fn start(
     let (sender, receiver) = mpsc::channel(4);
     tokio::spawn(async move {
         if let Err(error) = run(&state, pattern, pairs, target, &sender).await {
-            let _ = sender.send(Err(error.into())).await;
+            let _ = sender.send(Err(error)).await;
         }
     });
     Ok(receiver)
 }
 
-type Sender = mpsc::Sender<Result<pb::CalibrateResponse, Status>>;
+type Sender = mpsc::Sender<Result<pb::CalibrateResponse, ServiceError>>;
 
 /// The pairs one at a time: the next upload, or the camera's next frame after a pause.
 enum PairFeed {

@@ -10,7 +10,6 @@ use std::time::Instant;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::centering::{Centering, Step, pixel_error};
 use tokio::sync::mpsc;
-use tonic::Status;
 
 use crate::camera::{CameraHandle, Eye};
 use crate::container_ops::locate;
@@ -27,7 +26,7 @@ const MAX_STEPS: u32 = 100;
 pub fn start(
     state: Arc<AppState>,
     request: &pb::CenterContainerRequest,
-) -> Result<mpsc::Receiver<Result<pb::CenterContainerStep, Status>>, ServiceError> {
+) -> Result<mpsc::Receiver<Result<pb::CenterContainerStep, ServiceError>>, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?.clone();
     let start_pose = camera.pan_tilt()?;
     let calibration = crate::camera_ops::calibration_of(&camera)?;
@@ -69,7 +68,7 @@ pub fn start(
             intrinsics: &intrinsics,
         };
         if let Err(error) = run.steps(controller, max_steps, &sender).await {
-            let _ = sender.send(Err(Status::from(error))).await;
+            let _ = sender.send(Err(error)).await;
         }
     });
     Ok(receiver)
@@ -87,7 +86,7 @@ impl Run<'_> {
         &self,
         mut controller: Centering,
         max_steps: u32,
-        sender: &mpsc::Sender<Result<pb::CenterContainerStep, Status>>,
+        sender: &mpsc::Sender<Result<pb::CenterContainerStep, ServiceError>>,
     ) -> Result<(), ServiceError> {
         let wait = self.state.frame_wait(None);
         // The first frame must be newer than the request, so it shows the head where it is.

@@ -7,7 +7,6 @@ use std::time::Instant;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::segment::{Tracker, TrackerParams};
 use tokio::sync::mpsc;
-use tonic::Status;
 
 use crate::camera::Frame;
 use crate::convert;
@@ -25,7 +24,7 @@ const DEFAULT_RESWEEP_EVERY: u32 = 30;
 pub fn start(
     state: Arc<AppState>,
     request: &pb::TrackSegmentationRequest,
-) -> Result<mpsc::Receiver<Result<pb::TrackSegmentationResponse, Status>>, ServiceError> {
+) -> Result<mpsc::Receiver<Result<pb::TrackSegmentationResponse, ServiceError>>, ServiceError> {
     let mut segment = search_params(request.width, request.s_min, request.v_min)?;
     segment.refine_width = request.refine_width;
     let camera_ref = request
@@ -66,7 +65,7 @@ pub fn start(
                 Err(error) => Err(error),
             };
             let failed = item.is_err();
-            if sender.send(item.map_err(Status::from)).await.is_err() || failed {
+            if sender.send(item).await.is_err() || failed {
                 return;
             }
             sent += 1;

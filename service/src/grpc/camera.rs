@@ -95,7 +95,7 @@ impl CameraService for CameraGrpc {
         Ok(Response::new(ReceiverStream::new(receiver)))
     }
 
-    type CalibrateStream = ReceiverStream<Result<pb::CalibrateResponse, Status>>;
+    type CalibrateStream = super::StatusStream<pb::CalibrateResponse>;
 
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
     async fn calibrate(
@@ -103,7 +103,7 @@ impl CameraService for CameraGrpc {
         request: Request<pb::CalibrateRequest>,
     ) -> Result<Response<Self::CalibrateStream>, Status> {
         let receiver = crate::calibrating::start(self.state.clone(), request.into_inner()).await?;
-        Ok(Response::new(ReceiverStream::new(receiver)))
+        Ok(Response::new(super::status_stream(receiver)))
     }
 
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]

@@ -5,7 +5,6 @@ use std::sync::Arc;
 
 use rovis_proto::rovis::v1 as pb;
 use rovis_proto::rovis::v1::container_service_server::ContainerService;
-use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status};
 use tracing::instrument;
 
@@ -74,7 +73,7 @@ impl ContainerService for ContainerGrpc {
         ))
     }
 
-    type CenterContainerStream = ReceiverStream<Result<pb::CenterContainerStep, Status>>;
+    type CenterContainerStream = super::StatusStream<pb::CenterContainerStep>;
 
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id, container = %request.get_ref().container))]
     async fn center_container(
@@ -82,6 +81,6 @@ impl ContainerService for ContainerGrpc {
         request: Request<pb::CenterContainerRequest>,
     ) -> Result<Response<Self::CenterContainerStream>, Status> {
         let receiver = crate::centering::start(self.state.clone(), request.get_ref())?;
-        Ok(Response::new(ReceiverStream::new(receiver)))
+        Ok(Response::new(super::status_stream(receiver)))
     }
 }

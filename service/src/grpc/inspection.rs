@@ -2,13 +2,11 @@
 
 use std::sync::Arc;
 
-use futures::StreamExt;
 use rovis_proto::rovis::v1 as pb;
 use rovis_proto::rovis::v1::inspection_service_server::InspectionService;
 use tonic::{Request, Response, Status};
 use tracing::instrument;
 
-use crate::error::ServiceError;
 use crate::inspection;
 use crate::state::AppState;
 
@@ -102,10 +100,7 @@ impl InspectionService for InspectionGrpc {
         ))
     }
 
-    type MonitorInspectionsStream = futures::stream::Map<
-        tokio_stream::wrappers::ReceiverStream<Result<pb::InspectResponse, ServiceError>>,
-        fn(Result<pb::InspectResponse, ServiceError>) -> Result<pb::InspectResponse, Status>,
-    >;
+    type MonitorInspectionsStream = super::StatusStream<pb::InspectResponse>;
 
     #[instrument(skip_all, fields(task = %request.get_ref().task))]
     async fn monitor_inspections(
@@ -113,12 +108,7 @@ impl InspectionService for InspectionGrpc {
         request: Request<pb::MonitorInspectionsRequest>,
     ) -> Result<Response<Self::MonitorInspectionsStream>, Status> {
         let receiver = inspection::monitor(self.state.clone(), request.get_ref()).await?;
-        let to_status: fn(
-            Result<pb::InspectResponse, ServiceError>,
-        ) -> Result<pb::InspectResponse, Status> = |item| item.map_err(Status::from);
-        Ok(Response::new(
-            tokio_stream::wrappers::ReceiverStream::new(receiver).map(to_status),
-        ))
+        Ok(Response::new(super::status_stream(receiver)))
     }
 
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]

@@ -76,6 +76,22 @@ pub fn routes(
     Ok((builder.routes(), health_reporter))
 }
 
+/// A server stream of a service function as tonic sends it: every error through the one error
+/// table (the HTTP adapter sends the same items as Server-Sent Events).
+pub type StatusStream<M> = futures::stream::Map<
+    tokio_stream::wrappers::ReceiverStream<Result<M, ServiceError>>,
+    fn(Result<M, ServiceError>) -> Result<M, tonic::Status>,
+>;
+
+pub fn status_stream<M>(
+    receiver: tokio::sync::mpsc::Receiver<Result<M, ServiceError>>,
+) -> StatusStream<M> {
+    use futures::StreamExt;
+    let to_status: fn(Result<M, ServiceError>) -> Result<M, tonic::Status> =
+        |item| item.map_err(tonic::Status::from);
+    tokio_stream::wrappers::ReceiverStream::new(receiver).map(to_status)
+}
+
 /// The deadline a client sent in `grpc-timeout` ("<digits><unit>", unit H M S m u n).
 pub fn client_deadline(metadata: &MetadataMap) -> Option<Duration> {
     let value = metadata.get("grpc-timeout")?.to_str().ok()?;

@@ -4,7 +4,6 @@ use std::sync::Arc;
 
 use rovis_proto::rovis::v1 as pb;
 use rovis_proto::rovis::v1::vision_service_server::VisionService;
-use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Request, Response, Status};
 use tracing::instrument;
 
@@ -43,7 +42,7 @@ impl VisionService for VisionGrpc {
         ))
     }
 
-    type TrackSegmentationStream = ReceiverStream<Result<pb::TrackSegmentationResponse, Status>>;
+    type TrackSegmentationStream = super::StatusStream<pb::TrackSegmentationResponse>;
 
     #[instrument(skip_all)]
     async fn track_segmentation(
@@ -51,7 +50,7 @@ impl VisionService for VisionGrpc {
         request: Request<pb::TrackSegmentationRequest>,
     ) -> Result<Response<Self::TrackSegmentationStream>, Status> {
         let receiver = crate::tracking::start(self.state.clone(), request.get_ref())?;
-        Ok(Response::new(ReceiverStream::new(receiver)))
+        Ok(Response::new(super::status_stream(receiver)))
     }
 
     #[instrument(skip_all)]

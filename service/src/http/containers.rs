@@ -54,6 +54,18 @@ pub async fn delete(
     Ok(Json(container_ops::delete(&state, &name).await?))
 }
 
+/// Body: a CenterContainerRequest without `container` (the path names it), e.g.
+/// `{"cameraId": "bumblebee"}`; answers Server-Sent Events, a `step` per frame looked at.
+pub async fn center(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+    ProtoJson(mut request): ProtoJson<pb::CenterContainerRequest>,
+) -> Result<Response, ServiceError> {
+    super::extract::from_path("container", &mut request.container, name)?;
+    let steps = crate::centering::start(state, &request)?;
+    Ok(super::events::stream("step", steps))
+}
+
 /// Body: a DetectContainerRequest without `container` (the path names it).
 pub async fn detect(
     State(state): State<Arc<AppState>>,

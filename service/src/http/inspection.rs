@@ -6,7 +6,6 @@ use std::sync::Arc;
 use axum::Json;
 use axum::extract::{Path, State};
 use axum::response::{IntoResponse, Response};
-use futures::StreamExt;
 use rovis_proto::rovis::v1 as pb;
 use serde::Deserialize;
 
@@ -228,18 +227,5 @@ pub async fn monitor(
         on_trigger: query.on_trigger,
     };
     let results = inspection::monitor(state.clone(), &request).await?;
-    let events = tokio_stream::wrappers::ReceiverStream::new(results).map(|item| {
-        let event = match item {
-            Ok(result) => axum::response::sse::Event::default()
-                .event("result")
-                .data(serde_json::to_string(&result).unwrap_or_default()),
-            Err(error) => axum::response::sse::Event::default()
-                .event("error")
-                .data(error.body_json()),
-        };
-        Ok::<_, std::convert::Infallible>(event)
-    });
-    Ok(axum::response::sse::Sse::new(events)
-        .keep_alive(axum::response::sse::KeepAlive::default())
-        .into_response())
+    Ok(super::events::stream("result", results))
 }

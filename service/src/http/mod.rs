@@ -4,6 +4,7 @@
 
 mod cameras;
 mod containers;
+mod events;
 mod examples;
 mod extract;
 mod hmi;

@@ -194,6 +194,26 @@ pub async fn reconstruct(
     ))
 }
 
+/// Body: a TrackSegmentationRequest in proto3 JSON, e.g. `{"camera": {"cameraId": "bumblebee"},
+/// "roi": {...}, "maxRateHz": 5}`; answers Server-Sent Events, a `frame` per processed frame.
+pub async fn track(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::TrackSegmentationRequest>,
+) -> Result<Response, ServiceError> {
+    let frames = crate::tracking::start(state, &request)?;
+    Ok(super::events::stream("frame", frames))
+}
+
+/// Body: a CalibrateRequest in proto3 JSON (uploaded pairs, or `capturePairs` from `cameraId`);
+/// answers Server-Sent Events, a `progress` per pair and one with the result.
+pub async fn calibrate(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::CalibrateRequest>,
+) -> Result<Response, ServiceError> {
+    let progress = crate::calibrating::start(state, request).await?;
+    Ok(super::events::stream("progress", progress))
+}
+
 /// Body: a DefineRoiRequest in proto3 JSON, e.g.
 /// `{"source": {"camera": {"cameraId": "bumblebee"}}, "click": {"x": 405, "y": 260}}`.
 pub async fn define_roi(

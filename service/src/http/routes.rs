@@ -221,6 +221,22 @@ pub fn operations() -> Vec<Operation> {
             post(operations::reconstruct),
         ),
         operation(
+            Post,
+            "/v1/track",
+            "TrackSegmentation as Server-Sent Events: a `frame` event per processed frame (TrackSegmentationResponse), an `error` event on failure",
+            Some(Message("TrackSegmentationRequest")),
+            Media("text/event-stream"),
+            post(operations::track),
+        ),
+        operation(
+            Post,
+            "/v1/calibrate",
+            "Calibrate as Server-Sent Events: a `progress` event per pair and one with the result (CalibrateResponse), an `error` event on failure",
+            Some(Message("CalibrateRequest")),
+            Media("text/event-stream"),
+            post(operations::calibrate),
+        ),
+        operation(
             Get,
             "/v1/object-examples",
             "ListObjectExamples",
@@ -291,6 +307,14 @@ pub fn operations() -> Vec<Operation> {
             Some(Message("DetectContainerRequest")),
             Message("DetectContainerResponse"),
             post(containers::detect),
+        ),
+        operation(
+            Post,
+            "/v1/containers/{name}/center",
+            "CenterContainer as Server-Sent Events: a `step` event per frame looked at (CenterContainerStep), the last with `done`; an `error` event on failure",
+            Some(Message("CenterContainerRequest")),
+            Media("text/event-stream"),
+            post(containers::center),
         ),
         operation(
             Get,
