@@ -108,11 +108,12 @@ export async function imageMessage(blob) {
 }
 
 /**
- * Server-Sent Events over fetch (EventSource cannot send a token): calls onEvent(name, data)
- * for each event until the stream ends or `signal` aborts.
+ * Server-Sent Events over fetch (EventSource can neither send a token nor POST a request
+ * message): calls onEvent(name, data) for each event until the stream ends or `signal` aborts.
+ * With a `body` the request is a POST of it.
  */
-export async function events(path, onEvent, signal) {
-  const response = await send("GET", path, { signal });
+export async function events(path, onEvent, signal, body) {
+  const response = await send(body === undefined ? "GET" : "POST", path, { signal, body });
   const reader = response.body.pipeThrough(new TextDecoderStream()).getReader();
   let buffer = "";
   for (;;) {

@@ -11,6 +11,8 @@ const $ = (id) => document.getElementById(id);
 let app;
 let roi = null;
 let click = null;
+/** The running TrackSegmentation stream, while the Track button is pressed. */
+let tracking = null;
 /** Responses of older requests are dropped: only the newest click's answers are drawn. */
 let generation = 0;
 
@@ -30,6 +32,7 @@ export function setup(shell) {
     });
   }
   $("segment-again").addEventListener("click", () => app.attempt(segment));
+  $("track").addEventListener("click", () => (tracking ? stopTracking() : app.attempt(track)));
 }
 
 export function activate() {
@@ -45,9 +48,11 @@ function openLoop() {
 }
 
 async function cameraChanged(camera) {
+  stopTracking();
   roi = null;
   click = null;
   $("segment-again").disabled = true;
+  $("track").disabled = true;
   $("objects").tBodies[0].replaceChildren();
   draw.clear($("curve"));
   $("stereo").hidden = true;
@@ -79,13 +84,15 @@ async function applyLight() {
     colorTemperatureK: Number($("color-temperature").value),
   });
   app.clearError();
-  if (!roi) return;
+  // A running track follows the light by itself.
+  if (!roi || tracking) return;
   // Segment a frame taken under the new light, not one from before.
   await app.live.frameAtLeast(Number(answer.effectiveFromSequence || 0));
   await segment();
 }
 
 async function find(point) {
+  stopTracking();
   if (app.mode !== "live") app.backToLive();
   const mine = ++generation;
   click = point;
@@ -98,6 +105,7 @@ async function find(point) {
   if (mine !== generation) return;
   roi = answer.roi;
   $("segment-again").disabled = false;
+  $("track").disabled = false;
   await segment(mine);
 }
 
@@ -115,7 +123,7 @@ function row(cells, className) {
 }
 
 async function segment(mine = ++generation) {
-  if (!roi) return;
+  if (!roi || tracking) return;
   const started = performance.now();
   const request = {
     source: app.cameraSource(),
@@ -128,33 +136,7 @@ async function segment(mine = ++generation) {
   if (mine !== generation) return;
   app.clearError();
   const objects = answer.objects || [];
-  draw.clear(app.overlay);
-  if (click) draw.cross(app.overlay, click, { className: "click" });
-  draw.box(app.overlay, roi, { className: "roi", label: "ROI", dash: true });
-  for (const object of objects) {
-    if (object.className === "noise") continue;
-    draw.box(app.overlay, object.bbox, {
-      className: `object ${object.className}`,
-      label: `${object.className} ${pct(object.confidence)}`,
-    });
-    for (const point of object.featurePoints || []) {
-      draw.cross(app.overlay, { x: point.u || 0, y: point.v || 0 }, { className: "feature", label: point.name });
-    }
-  }
-  $("objects").tBodies[0].replaceChildren(
-    ...objects.map((object) =>
-      row(
-        [
-          object.className,
-          pct(object.confidence),
-          `${object.hueInterval?.lo || 0}–${object.hueInterval?.hi || 0}`,
-          object.uncertainty === undefined ? "–" : object.uncertainty.toFixed(2),
-          String(object.areaPx || 0),
-        ],
-        object.className === "noise" ? "noise" : "",
-      ),
-    ),
-  );
+  showObjects(objects);
   const recognised = objects.filter((object) => object.className !== "noise").length;
   if (!open && recognised > 0) {
     // The open loop's interval starts as the one the closed loop chose under this light: switch
@@ -172,6 +154,88 @@ async function segment(mine = ++generation) {
   );
   if (app.isStereo() && app.eye === "left") await reconstruct(mine);
   else $("stereo").hidden = true;
+}
+
+/** Draws the ROI and the objects over the view and lists them; `prefix(object, index)` labels. */
+function showObjects(objects, prefix = () => "") {
+  draw.clear(app.overlay);
+  if (click) draw.cross(app.overlay, click, { className: "click" });
+  draw.box(app.overlay, roi, { className: "roi", label: "ROI", dash: true });
+  objects.forEach((object, index) => {
+    if (object.className === "noise") return;
+    draw.box(app.overlay, object.bbox, {
+      className: `object ${object.className}`,
+      label: `${prefix(object, index)}${object.className} ${pct(object.confidence)}`,
+    });
+    for (const point of object.featurePoints || []) {
+      draw.cross(app.overlay, { x: point.u || 0, y: point.v || 0 }, { className: "feature", label: point.name });
+    }
+  });
+  $("objects").tBodies[0].replaceChildren(
+    ...objects.map((object, index) =>
+      row(
+        [
+          `${prefix(object, index)}${object.className}`,
+          pct(object.confidence),
+          `${object.hueInterval?.lo || 0}–${object.hueInterval?.hi || 0}`,
+          object.uncertainty === undefined ? "–" : object.uncertainty.toFixed(2),
+          String(object.areaPx || 0),
+        ],
+        object.className === "noise" ? "noise" : "",
+      ),
+    ),
+  );
+}
+
+/**
+ * The closed loop over time (TrackSegmentation): every processed frame redraws the objects with
+ * their track ids, so a change of light shows the intervals following it.
+ */
+async function track() {
+  if (!roi) return;
+  // Answers still on their way for an earlier click are dropped: the track owns the view now.
+  generation++;
+  const controller = new AbortController();
+  tracking = controller;
+  $("track").setAttribute("aria-pressed", "true");
+  $("track").textContent = "Stop tracking";
+  $("segment-again").disabled = true;
+  $("stereo").hidden = true;
+  const curve = $("curve");
+  draw.clear(curve);
+  curve.setAttribute("viewBox", "0 0 480 200");
+  curve.append(draw.element("text", { x: 240, y: 100, "text-anchor": "middle", class: "tick" }, "tracking searches I locally around each lock; stop to see the whole curve"));
+  const request = { camera: { cameraId: app.camera.id, eye: app.eyeProto() }, roi, maxRateHz: 5 };
+  try {
+    await api.events(
+      "/v1/track",
+      (name, data) => {
+        if (name === "error") {
+          app.showError(data);
+          return;
+        }
+        const tracked = (data.objects || []).filter((entry) => entry.object);
+        showObjects(
+          tracked.map((entry) => entry.object),
+          (_, index) => `#${tracked[index].id || 0} `,
+        );
+        const locked = tracked.filter((entry) => entry.locked).length;
+        $("segment-info").textContent = `tracking ${tracked.length} (${locked} locked${data.fullSweep ? ", full sweep" : ""}) · frame ${data.frameSequence || 0} · ${(data.processingMs || 0).toFixed(0)} ms`;
+      },
+      controller.signal,
+      request,
+    );
+  } finally {
+    if (tracking === controller) stopTracking();
+  }
+}
+
+function stopTracking() {
+  tracking?.abort();
+  tracking = null;
+  $("track").setAttribute("aria-pressed", "false");
+  $("track").textContent = "Track";
+  $("segment-again").disabled = !roi;
 }
 
 const mm = (metres) => (metres === undefined ? "–" : (metres * 1000).toFixed(0));

@@ -175,6 +175,39 @@ describe("the web HMI", () => {
     await page.waitForSelector("#overlay g.object.bottle text");
   });
 
+  test("tracking follows the bottle, with its track id, through a change of light", async () => {
+    const bottle = bottles[0];
+    const target = await pagePoint(page, camera, centre(bottle.leftBbox));
+    const before = await page.locator("#segment-info").textContent();
+    await page.mouse.click(target.x, target.y);
+    await page.waitForFunction((text) => document.getElementById("segment-info").textContent !== text, before);
+    await page.waitForSelector("#stereo:not([hidden]) #reconstructed tbody tr");
+    await page.locator("#track").click();
+    assert.equal(await page.locator("#track").getAttribute("aria-pressed"), "true");
+    await page.waitForFunction(() => /^tracking 1 /.test(document.getElementById("segment-info").textContent));
+    const first = await page.locator("#objects tbody tr").first().locator("td").allTextContents();
+    const id = /^#(\d+) bottle$/.exec(first[0])?.[1];
+    assert.ok(id, `tracked row ${first}`);
+    // From candle light back to office light: the interval moves with it.
+    await page.locator("#illuminance").fill("570");
+    await page.waitForFunction(
+      (interval) => {
+        const cells = [...document.querySelectorAll("#objects tbody tr:first-child td")].map((cell) => cell.textContent);
+        return /bottle$/.test(cells[0] || "") && cells[2] !== interval;
+      },
+      first[2],
+      { timeout: 30000 },
+    );
+    const now = await page.locator("#objects tbody tr").first().locator("td").allTextContents();
+    assert.equal(now[0], `#${id} bottle`, "the same track, its interval moved");
+    await shot(page, "05-tracking");
+    await page.locator("#track").click();
+    assert.equal(await page.locator("#track").getAttribute("aria-pressed"), "false");
+    const stopped = await page.locator("#segment-info").textContent();
+    await page.waitForTimeout(1000);
+    assert.equal(await page.locator("#segment-info").textContent(), stopped, "no updates after stopping");
+  });
+
   test("a click on a bare wall shows the server's error", async () => {
     await page.locator("#illuminance").fill("570");
     const target = await pagePoint(page, camera, { x: 30, y: camera.height - 30 });
@@ -182,7 +215,7 @@ describe("the web HMI", () => {
     await page.waitForSelector("#error:not([hidden])");
     assert.equal(await page.locator("#error-code").textContent(), "NOT_FOUND:");
     assert.match(await page.locator("#error-message").textContent(), /click on the object itself/);
-    await shot(page, "05-error");
+    await shot(page, "06-error");
     await page.locator("#error-close").click();
     assert.ok(await page.locator("#error").isHidden());
   });
@@ -210,7 +243,7 @@ describe("the web HMI", () => {
     assert.match(await page.locator("#verdict-info").textContent(), /ms in rovisd/);
     assert.ok(await page.locator("#still").isVisible(), "the overlay replaces the live view");
     await page.waitForSelector("#filmstrip button img");
-    await shot(page, "06-inspection");
+    await shot(page, "07-inspection");
   });
 
   test("an uploaded image is inspected", async () => {
@@ -234,7 +267,7 @@ describe("the web HMI", () => {
     assert.match(await page.locator("#verdict").textContent(), /^(PASS|FAIL)$/);
     const { task } = await json(server.base, "/v1/tasks/housing");
     assert.equal(await page.locator("#steps tbody tr").count(), task.steps.length);
-    await shot(page, "07-upload");
+    await shot(page, "08-upload");
     await page.locator("input[name=inspect-source][value=camera]").check();
   });
 
@@ -246,7 +279,7 @@ describe("the web HMI", () => {
     await page.waitForFunction(() => /workcell frame \d+/.test(document.getElementById("verdict-info").textContent), null, { timeout: 30000 });
     const first = await frameOf();
     await page.waitForFunction((seen) => Number(/workcell frame (\d+)/.exec(document.getElementById("verdict-info").textContent)?.[1]) > seen, first, { timeout: 30000 });
-    await shot(page, "08-monitor");
+    await shot(page, "09-monitor");
     await page.locator("#monitor").click();
     assert.equal(await page.locator("#monitor").getAttribute("aria-pressed"), "false");
     // Stopped: no more results arrive.
@@ -281,7 +314,7 @@ describe("the web HMI", () => {
       assert.ok(Math.abs(got - want) <= 12, `template rect ${JSON.stringify(template.rect)}`);
     }
     assert.equal(template.sourceWidth, workcell.width);
-    await shot(page, "09-template");
+    await shot(page, "10-template");
     assert.deepEqual(page.problems, []);
   });
 });
@@ -316,6 +349,6 @@ describe("the web HMI with auth on", () => {
     await page.waitForSelector("body[data-ready=true]");
     await page.waitForFunction(() => /frame \d+/.test(document.getElementById("frame-info").textContent));
     assert.ok(await page.locator("#error").isHidden());
-    await shot(page, "10-token");
+    await shot(page, "11-token");
   });
 });
