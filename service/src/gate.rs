@@ -37,6 +37,11 @@ impl Gate {
         }
     }
 
+    /// Whether requests need a bearer token (one is configured).
+    pub fn token_required(&self) -> bool {
+        self.token.is_some()
+    }
+
     /// Accepts `authorization: Bearer <token>` when a token is configured; compares in
     /// constant time so the token cannot be guessed byte by byte from response timing.
     pub fn authorize(&self, headers: &HeaderMap) -> Result<(), ServiceError> {

@@ -29,7 +29,7 @@ use crate::state::AppState;
 
 /// Routes that are never refused and need no token: orchestrators probe the first two, and a
 /// browser must load the HMI's page before it can ask its user for a token.
-const OPEN_ROUTES: &[&str] = &["/healthz", "/readyz", "/", "/hmi/{file}"];
+pub(super) const OPEN_ROUTES: &[&str] = &["/healthz", "/readyz", "/", "/hmi/{file}"];
 
 pub fn router(state: Arc<AppState>) -> Router {
     let mut router = Router::new();

@@ -480,8 +480,9 @@ fn content(payload: Payload) -> Value {
     }
 }
 
-/// The OpenAPI 3.1 description of the operations this server serves.
-pub fn openapi(debug_endpoints: bool) -> Value {
+/// The OpenAPI 3.1 description of the operations this server serves: the debug routes when
+/// they are on, the bearer scheme on every route but the open ones when a token is configured.
+pub fn openapi(debug_endpoints: bool, token_required: bool) -> Value {
     let mut paths: std::collections::BTreeMap<&str, serde_json::Map<String, Value>> =
         std::collections::BTreeMap::new();
     let mut messages = std::collections::BTreeSet::new();
@@ -508,6 +509,9 @@ pub fn openapi(debug_endpoints: bool) -> Value {
         });
         if let Some(body) = operation.body {
             entry["requestBody"] = json!({"content": content(body)});
+        }
+        if token_required && super::OPEN_ROUTES.contains(&operation.path) {
+            entry["security"] = json!([]);
         }
         for payload in [Some(operation.answer), operation.body]
             .into_iter()
@@ -549,7 +553,7 @@ pub fn openapi(debug_endpoints: bool) -> Value {
             "schemas": schemas,
             "securitySchemes": {"bearer": {"type": "http", "scheme": "bearer"}}
         },
-        "security": [{"bearer": []}],
+        "security": if token_required { json!([{"bearer": []}]) } else { json!([]) },
         "paths": paths,
     })
 }
@@ -557,17 +561,36 @@ pub fn openapi(debug_endpoints: bool) -> Value {
 async fn openapi_json(
     axum::extract::State(state): axum::extract::State<Arc<AppState>>,
 ) -> axum::Json<Value> {
-    axum::Json(openapi(state.config.server.debug_endpoints))
+    axum::Json(openapi(
+        state.config.server.debug_endpoints,
+        state.gate.token_required(),
+    ))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    #[test]
+    fn the_bearer_scheme_is_required_only_with_a_token_and_never_on_open_routes() {
+        let open = openapi(false, false);
+        assert_eq!(open["security"], json!([]));
+        let guarded = openapi(false, true);
+        assert_eq!(guarded["security"], json!([{"bearer": []}]));
+        assert_eq!(guarded["paths"]["/healthz"]["get"]["security"], json!([]));
+        assert_eq!(guarded["paths"]["/"]["get"]["security"], json!([]));
+        assert!(
+            guarded["paths"]["/v1/segment"]["post"]
+                .get("security")
+                .is_none()
+        );
+        assert!(guarded["paths"].get("/v1/debug/segment.svg").is_none());
+    }
+
     /// A misspelt message name in the table would leave a dangling schema reference.
     #[test]
     fn every_message_of_the_table_is_a_message_of_the_contract() {
-        let document = openapi(true);
+        let document = openapi(true, true);
         let schemas = document["components"]["schemas"].as_object().unwrap();
         for operation in operations() {
             for payload in [Some(operation.answer), operation.body]
