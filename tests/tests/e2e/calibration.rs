@@ -95,7 +95,9 @@ async fn a_camera_calibrated_from_its_own_frames_keeps_the_result_across_restart
         .calibration
         .unwrap();
     assert!(
-        calibration.rms_reprojection_error_px > 0.0 && calibration.rms_reprojection_error_px < 1.0
+        calibration.rms_reprojection_error_px > 0.0 && calibration.rms_reprojection_error_px < 1.0,
+        "rms {} px from: {text}",
+        calibration.rms_reprojection_error_px
     );
     assert!(
         calibration.source.contains("Calibrate RPC"),
