@@ -640,6 +640,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
                 open_loop,
                 s_min: thresholds.s_min,
                 v_min: thresholds.v_min,
+                return_right_view: false,
             };
             let response = client.reconstruct(request).await?;
             show(json, &response, cli::print::print_reconstruction)?;

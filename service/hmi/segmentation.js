@@ -241,7 +241,7 @@ function stopTracking() {
 const mm = (metres) => (metres === undefined ? "–" : (metres * 1000).toFixed(0));
 
 async function reconstruct(mine) {
-  const request = { cameraId: app.camera.id, roi };
+  const request = { cameraId: app.camera.id, roi, returnRightView: true };
   const open = openLoop();
   if (open) request.openLoop = open;
   const answer = await api.post("/v1/reconstruct", request);
@@ -268,14 +268,11 @@ async function reconstruct(mine) {
     : "";
   $("stereo-info").textContent = `frame ${answer.frameSequence || 0}, positions in the left eye's frame`;
   $("stereo").hidden = false;
-  // The right eye with the matched boxes and points (rectified coordinates, drawn over the
-  // newest right frame: the synthetic scene holds still).
-  const right = $("right-eye");
-  const old = right.src;
-  right.src = await api.imageUrl(`/v1/cameras/${encodeURIComponent(app.camera.id)}/frame.jpg?eye=right`);
-  if (old.startsWith("blob:")) URL.revokeObjectURL(old);
+  // The right eye of this very pair, rectified: the matched boxes and points are its pixels.
+  const view = answer.rightView || {};
+  $("right-eye").src = `data:image/jpeg;base64,${view.data || ""}`;
   const svg = $("right-overlay");
-  svg.setAttribute("viewBox", `0 0 ${app.camera.width} ${app.camera.height}`);
+  svg.setAttribute("viewBox", `0 0 ${view.width || app.camera.width} ${view.height || app.camera.height}`);
   svg.setAttribute("preserveAspectRatio", "none");
   draw.clear(svg);
   for (const object of objects) {

@@ -112,6 +112,7 @@ pub async fn reconstruct(
         ));
     }
     let (roi, click) = (request.roi, request.click);
+    let return_right_view = request.return_right_view;
     let pair = Arc::new(pair(state, request).await?);
     let classifier = state.classes.classifier();
     let job_pair = pair.clone();
@@ -149,6 +150,14 @@ pub async fn reconstruct(
                 &classifier,
             )
             .map_err(vision)?;
+            let right_view = if return_right_view {
+                Some(crate::frames::image_message(
+                    &result.rectified_right,
+                    rovis_vision::encoding::ImageFormat::Jpeg { quality: 85 },
+                )?)
+            } else {
+                None
+            };
             Ok::<_, ServiceError>(pb::ReconstructResponse {
                 objects: result
                     .objects
@@ -163,6 +172,7 @@ pub async fn reconstruct(
                 roi: Some(convert::rect(roi)),
                 frame_sequence: 0,
                 capture_time: None,
+                right_view,
             })
         })
         .await??;

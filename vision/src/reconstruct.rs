@@ -79,6 +79,9 @@ pub struct UnmatchedObject {
 pub struct Reconstruction {
     pub objects: Vec<ReconstructedObject>,
     pub unmatched: Vec<UnmatchedObject>,
+    /// The rectified right image the objects were matched in: the coordinates of their right
+    /// boxes and points.
+    pub rectified_right: Mat,
 }
 
 /// Reconstructs the recognised objects of `roi` (left image coordinates).
@@ -277,7 +280,11 @@ pub fn reconstruct(
             depth_sigma_m,
         });
     }
-    Ok(Reconstruction { objects, unmatched })
+    Ok(Reconstruction {
+        objects,
+        unmatched,
+        rectified_right: right,
+    })
 }
 
 /// A bottle is a solid of revolution standing straight: row by row, the middle of its

@@ -72,6 +72,29 @@ async fn the_scene_is_reconstructed_from_the_camera_and_from_uploaded_files() {
         !response["objects"].as_array().unwrap().is_empty(),
         "{response}"
     );
+    assert!(response.get("rightView").is_none(), "only when asked");
+    // With the rectified right image the right boxes and points belong to.
+    let response: serde_json::Value = reqwest::Client::new()
+        .post(server.http("/v1/reconstruct"))
+        .json(&serde_json::json!({"cameraId": "bumblebee", "roi": scene_roi(&truth, 30), "returnRightView": true}))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let view = &response["rightView"];
+    assert_eq!(view["encoding"], "IMAGE_ENCODING_JPEG");
+    assert_eq!(
+        (view["width"].as_u64(), view["height"].as_u64()),
+        (Some(1024), Some(768))
+    );
+    assert!(view["data"].as_str().unwrap().starts_with("/9j/"), "a JPEG");
+    for object in response["objects"].as_array().unwrap() {
+        let right = &object["rightBbox"];
+        assert!(right["x"].as_u64().unwrap_or(0) + right["width"].as_u64().unwrap() <= 1024);
+        assert!(right["y"].as_u64().unwrap_or(0) + right["height"].as_u64().unwrap() <= 768);
+    }
 
     // Uploaded: the pair as files and the calibration the CLI writes, with a click.
     let folder = tempfile::tempdir().unwrap();
