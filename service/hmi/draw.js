@@ -66,6 +66,18 @@ export function cross(svg, point, { className, label } = {}) {
   return group;
 }
 
+/** A closed polygon through `points` ({x, y}). */
+export function polygon(svg, points, { className } = {}) {
+  const scale = strokeFor(svg);
+  const node = element("polygon", {
+    class: className || "",
+    points: points.map((point) => `${point.x || 0},${point.y || 0}`).join(" "),
+    "stroke-width": 1.5 * scale,
+  });
+  svg.append(node);
+  return node;
+}
+
 /**
  * I(i) over the hue circle: one point per increment i (0..179) where the ROI holds an object,
  * the hue as a colour band under the axis, and a marker at each object's interval.
@@ -124,9 +136,12 @@ export function uncertaintyCurve(svg, curve, minima) {
     const at = curve.find((point) => (point.increment || 0) === minimum.increment);
     if (!at || at.uncertainty === undefined) continue;
     const group = element("g", { class: "minimum" });
-    group.append(element("circle", { cx: x(minimum.increment), cy: y(at.uncertainty), r: 5 }));
+    const cy = y(at.uncertainty);
+    group.append(element("circle", { cx: x(minimum.increment), cy, r: 5 }));
+    // Under the point, or above it when that would run into the hue band.
+    const labelY = cy + 18 > height - bottom ? cy - 10 : cy + 18;
     group.append(
-      element("text", { x: x(minimum.increment), y: y(at.uncertainty) + 18, "text-anchor": "middle" }, `${minimum.label} (i=${minimum.increment})`),
+      element("text", { x: x(minimum.increment), y: labelY, "text-anchor": "middle" }, `${minimum.label} (i=${minimum.increment})`),
     );
     svg.append(group);
   }

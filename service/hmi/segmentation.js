@@ -11,6 +11,8 @@ const $ = (id) => document.getElementById(id);
 let app;
 let roi = null;
 let click = null;
+/** A container ROI's projected box (eight corners), drawn with the objects. */
+let box = null;
 /** The running TrackSegmentation stream, while the Track button is pressed. */
 let tracking = null;
 /** Responses of older requests are dropped: only the newest click's answers are drawn. */
@@ -33,6 +35,7 @@ export function setup(shell) {
   }
   $("segment-again").addEventListener("click", () => app.attempt(segment));
   $("track").addEventListener("click", () => (tracking ? stopTracking() : app.attempt(track)));
+  $("container-find").addEventListener("click", () => app.attempt(findInContainer));
 }
 
 export function activate() {
@@ -57,6 +60,8 @@ async function cameraChanged(camera) {
   draw.clear($("curve"));
   $("stereo").hidden = true;
   $("segment-info").textContent = "";
+  box = null;
+  await app.attempt(loadContainers);
   // The light controls exist for synthetic cameras while the debug routes are on.
   $("light").hidden = true;
   if (camera.driver !== "synthetic") return;
@@ -91,8 +96,41 @@ async function applyLight() {
   await segment();
 }
 
+/** The World Model's containers, for a camera with a calibration. */
+async function loadContainers() {
+  $("container-roi").hidden = true;
+  if (!app.camera.hasCalibration) return;
+  const listed = await api.get("/v1/containers");
+  const containers = listed.containers || [];
+  $("container").replaceChildren(
+    ...containers.map((container) => {
+      const option = document.createElement("option");
+      option.value = container.name;
+      option.textContent = container.description ? `${container.name}: ${container.description}` : container.name;
+      return option;
+    }),
+  );
+  $("container-roi").hidden = containers.length === 0;
+}
+
+/** "Something in the fridge": the container's marker is detected and its box projected. */
+async function findInContainer() {
+  stopTracking();
+  if (app.mode !== "live") app.backToLive();
+  const mine = ++generation;
+  click = null;
+  const answer = await api.post("/v1/roi", { source: app.cameraSource(), containerName: $("container").value });
+  if (mine !== generation) return;
+  roi = answer.roi;
+  box = answer.boxCorners?.length === 8 ? answer.boxCorners : null;
+  $("segment-again").disabled = false;
+  $("track").disabled = false;
+  await segment(mine);
+}
+
 async function find(point) {
   stopTracking();
+  box = null;
   if (app.mode !== "live") app.backToLive();
   const mine = ++generation;
   click = point;
@@ -108,6 +146,9 @@ async function find(point) {
   $("track").disabled = false;
   await segment(mine);
 }
+
+/** Below this confidence an object is drawn faintly (it stays in the table). */
+const WEAK_CONFIDENCE = 0.5;
 
 const pct = (value) => `${Math.round((value || 0) * 100)} %`;
 
@@ -161,12 +202,22 @@ function showObjects(objects, prefix = () => "") {
   draw.clear(app.overlay);
   if (click) draw.cross(app.overlay, click, { className: "click" });
   draw.box(app.overlay, roi, { className: "roi", label: "ROI", dash: true });
+  if (box) {
+    // The box's far and near faces (corners 0-3 at -z, 4-7 at +z), then its four edges.
+    draw.polygon(app.overlay, box.slice(0, 4), { className: "container-box" });
+    draw.polygon(app.overlay, box.slice(4, 8), { className: "container-box" });
+    for (let i = 0; i < 4; i++) draw.polygon(app.overlay, [box[i], box[i + 4]], { className: "container-box" });
+  }
   objects.forEach((object, index) => {
     if (object.className === "noise") return;
+    // Doubtful recognitions (small coloured patches that look a little like a bottle) are shown
+    // faintly and unlabelled, so the confident ones stand out.
+    const weak = (object.confidence || 0) < WEAK_CONFIDENCE;
     draw.box(app.overlay, object.bbox, {
-      className: `object ${object.className}`,
-      label: `${prefix(object, index)}${object.className} ${pct(object.confidence)}`,
+      className: `object ${object.className}${weak ? " weak" : ""}`,
+      label: weak ? undefined : `${prefix(object, index)}${object.className} ${pct(object.confidence)}`,
     });
+    if (weak) return;
     for (const point of object.featurePoints || []) {
       draw.cross(app.overlay, { x: point.u || 0, y: point.v || 0 }, { className: "feature", label: point.name });
     }

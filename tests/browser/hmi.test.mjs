@@ -220,6 +220,24 @@ describe("the web HMI", () => {
     assert.ok(await page.locator("#error").isHidden());
   });
 
+  test("the ROI of a known container: the fridge's box is projected and what is in it found", async () => {
+    await page.waitForSelector("#container-roi:not([hidden])");
+    await page.locator("#container").selectOption("fridge");
+    const before = await page.locator("#segment-info").textContent();
+    await page.locator("#container-find").click();
+    await page.waitForFunction((text) => document.getElementById("segment-info").textContent !== text, before, { timeout: 30000 });
+    assert.equal(await page.locator("#overlay polygon.container-box").count(), 6, "two faces and four edges");
+    // Both bottles and the tray's handle, confidently; the marker's patches only faintly.
+    const rows = await page.locator("#objects tbody tr").evaluateAll((trs) =>
+      trs.map((tr) => [...tr.cells].map((cell) => cell.textContent)),
+    );
+    const confident = rows.filter((cells) => Number.parseInt(cells[1], 10) >= 90).map((cells) => cells[0]);
+    assert.deepEqual(confident.sort(), ["bottle", "bottle", "handle"], JSON.stringify(rows));
+    const labelled = await page.locator("#overlay g.object text").allTextContents();
+    assert.equal(labelled.length, 3, `labels ${labelled}`);
+    await shot(page, "06b-container-roi");
+  });
+
   test("an inspection run from the keyboard shows the server's verdict, steps and history", async () => {
     await page.locator("#tab-inspection").click();
     await page.waitForFunction(() => document.getElementById("camera").value === "workcell");
