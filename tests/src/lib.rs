@@ -129,6 +129,21 @@ impl TestServer {
             .expect("JSON body")
     }
 
+    /// POST `body` as JSON to `path` and the answer as JSON; fails the test (with the answer)
+    /// unless it succeeded.
+    pub async fn post_json(&self, path: &str, body: &serde_json::Value) -> serde_json::Value {
+        let response = reqwest::Client::new()
+            .post(self.http(path))
+            .json(body)
+            .send()
+            .await
+            .expect("HTTP POST");
+        let status = response.status();
+        let answer: serde_json::Value = response.json().await.expect("JSON body");
+        assert!(status.is_success(), "POST {path}: {status} {answer}");
+        answer
+    }
+
     /// Runs the `rovis` CLI against this server and returns what it printed; fails the test
     /// (with its stderr) unless it succeeded.
     pub fn rovis<S: AsRef<std::ffi::OsStr>>(&self, arguments: &[S]) -> String {

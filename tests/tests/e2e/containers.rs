@@ -567,34 +567,28 @@ async fn containers_over_http() {
     let image = rovis_e2e::decode(&model.bytes().await.unwrap());
     assert_eq!(opencv::prelude::MatTraitConst::cols(&image), 600);
 
-    let detected: Value = http
-        .post(server.http("/v1/containers/fridge/detect"))
-        .json(&serde_json::json!({
-            "source": {"camera": {"cameraId": "bumblebee"}},
-            "returnOverlay": true
-        }))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let detected: Value = server
+        .post_json(
+            "/v1/containers/fridge/detect",
+            &serde_json::json!({
+                "source": {"camera": {"cameraId": "bumblebee"}},
+                "returnOverlay": true
+            }),
+        )
+        .await;
     assert_eq!(detected["found"], true, "{detected}");
     assert_eq!(detected["detection"]["posed"], true);
     assert!(!detected["overlay"]["data"].as_str().unwrap().is_empty());
 
-    let roi: Value = http
-        .post(server.http("/v1/roi"))
-        .json(&serde_json::json!({
-            "source": {"camera": {"cameraId": "bumblebee"}},
-            "containerName": "fridge"
-        }))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let roi: Value = server
+        .post_json(
+            "/v1/roi",
+            &serde_json::json!({
+                "source": {"camera": {"cameraId": "bumblebee"}},
+                "containerName": "fridge"
+            }),
+        )
+        .await;
     assert_eq!(roi["containerDetection"]["container"], "fridge", "{roi}");
 
     let deleted = http

@@ -59,30 +59,19 @@ async fn the_scene_is_reconstructed_from_the_camera_and_from_uploaded_files() {
         }
     }
     // The same over HTTP.
-    let response: serde_json::Value = reqwest::Client::new()
-        .post(server.http("/v1/reconstruct"))
-        .json(&serde_json::json!({"cameraId": "bumblebee", "roi": scene_roi(&truth, 30)}))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let response: serde_json::Value = server
+        .post_json(
+            "/v1/reconstruct",
+            &serde_json::json!({"cameraId": "bumblebee", "roi": scene_roi(&truth, 30)}),
+        )
+        .await;
     assert!(
         !response["objects"].as_array().unwrap().is_empty(),
         "{response}"
     );
     assert!(response.get("rightView").is_none(), "only when asked");
     // With the rectified right image the right boxes and points belong to.
-    let response: serde_json::Value = reqwest::Client::new()
-        .post(server.http("/v1/reconstruct"))
-        .json(&serde_json::json!({"cameraId": "bumblebee", "roi": scene_roi(&truth, 30), "returnRightView": true}))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let response: serde_json::Value = server.post_json("/v1/reconstruct", &serde_json::json!({"cameraId": "bumblebee", "roi": scene_roi(&truth, 30), "returnRightView": true})).await;
     let view = &response["rightView"];
     assert_eq!(view["encoding"], "IMAGE_ENCODING_JPEG");
     assert_eq!(

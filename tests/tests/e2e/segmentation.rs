@@ -149,21 +149,12 @@ async fn uploads_curves_and_overlays_over_http_and_the_cli() {
         (541, 760)
     );
 
-    let http = reqwest::Client::new();
     let body = serde_json::json!({
         "source": {"camera": {"cameraId": "bumblebee", "eye": "EYE_RIGHT"}},
         "roi": {"x": 250, "y": 80, "width": 250, "height": 300},
         "returnCurve": true
     });
-    let response: serde_json::Value = http
-        .post(server.http("/v1/segment"))
-        .json(&body)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let response: serde_json::Value = server.post_json("/v1/segment", &body).await;
     assert_eq!(response["curve"].as_array().unwrap().len(), 180);
     assert!(
         response["objects"]
