@@ -110,9 +110,6 @@ impl EyeParameter {
     }
 
     pub fn proto(self) -> rovis_proto::rovis::v1::Eye {
-        match self {
-            EyeParameter::Left => rovis_proto::rovis::v1::Eye::Left,
-            EyeParameter::Right => rovis_proto::rovis::v1::Eye::Right,
-        }
+        crate::convert::eye(self.eye())
     }
 }

@@ -54,24 +54,24 @@ fn serve(asset: &Asset) -> Response {
         .into_response()
 }
 
+fn named(name: &str) -> Result<Response, ServiceError> {
+    ASSETS
+        .iter()
+        .find(|asset| asset.name == name)
+        .map(serve)
+        .ok_or_else(|| ServiceError::UnknownPageFile {
+            name: name.to_owned(),
+        })
+}
+
 /// `GET /`: the HMI page.
-pub async fn page() -> Response {
-    serve(&ASSETS[0])
+pub async fn page() -> Result<Response, ServiceError> {
+    named("index.html")
 }
 
 /// `GET /hmi/{file}`: the page's stylesheet and modules.
 pub async fn asset(Path(file): Path<String>) -> Result<Response, ServiceError> {
-    ASSETS
-        .iter()
-        .find(|asset| asset.name == file)
-        .map(serve)
-        .ok_or(ServiceError::UnknownPageFile { name: file })
-}
-
-/// The names of the embedded files, for the tests.
-#[cfg(test)]
-fn names() -> impl Iterator<Item = &'static str> {
-    ASSETS.iter().map(|asset| asset.name)
+    named(&file)
 }
 
 #[cfg(test)]
@@ -82,7 +82,7 @@ mod tests {
     /// browser, at run time.
     #[test]
     fn every_imported_module_is_served() {
-        let names: Vec<&str> = names().collect();
+        let names: Vec<&str> = ASSETS.iter().map(|asset| asset.name).collect();
         for asset in ASSETS {
             for reference in asset
                 .content

@@ -42,6 +42,14 @@ struct Contract<'a> {
     definitions: BTreeMap<String, Definition<'a>>,
 }
 
+/// A `map<K, V>` field's generated entry message, not a message of its own.
+fn is_map_entry(descriptor: &DescriptorProto) -> bool {
+    descriptor
+        .options
+        .as_ref()
+        .is_some_and(|options| options.map_entry())
+}
+
 fn comment_at(comments: &BTreeMap<Vec<i32>, String>, path: &[i32]) -> String {
     comments.get(path).cloned().unwrap_or_default()
 }
@@ -100,11 +108,7 @@ impl<'a> Contract<'a> {
                 comment,
                 field_comments,
             } => {
-                if descriptor
-                    .options
-                    .as_ref()
-                    .is_some_and(|options| options.map_entry())
-                {
+                if is_map_entry(descriptor) {
                     return None;
                 }
                 let mut properties = Map::new();
@@ -148,10 +152,7 @@ impl<'a> Contract<'a> {
     fn field_schema(&self, field: &FieldDescriptorProto, refer: &mut BTreeSet<String>) -> Value {
         let type_name = field.type_name().trim_start_matches('.');
         if let Some(Definition::Message { descriptor, .. }) = self.definitions.get(type_name)
-            && descriptor
-                .options
-                .as_ref()
-                .is_some_and(|options| options.map_entry())
+            && is_map_entry(descriptor)
         {
             // map<K, V>: an object whose values are V (keys are always strings in JSON).
             let value = descriptor
