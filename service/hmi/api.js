@@ -82,6 +82,41 @@ export async function imageUrl(path, options) {
   return URL.createObjectURL(await response.blob());
 }
 
+/**
+ * A button that runs a server stream while it is pressed: `start(run)` calls `run(signal)` and
+ * shows the button pressed until the stream ends; pressing again or `stop()` aborts it.
+ */
+export class StreamButton {
+  constructor(button, { idle, running, onStop = () => {} }) {
+    Object.assign(this, { button, idle, running, onStop, controller: null });
+  }
+
+  get active() {
+    return this.controller !== null;
+  }
+
+  async start(run) {
+    this.stop();
+    const controller = new AbortController();
+    this.controller = controller;
+    this.button.setAttribute("aria-pressed", "true");
+    this.button.textContent = this.running;
+    try {
+      await run(controller.signal);
+    } finally {
+      if (this.controller === controller) this.stop();
+    }
+  }
+
+  stop() {
+    this.controller?.abort();
+    this.controller = null;
+    this.button.setAttribute("aria-pressed", "false");
+    this.button.textContent = this.idle;
+    this.onStop();
+  }
+}
+
 /** A Blob or File as base64, for the `data` of an Image message. */
 export function base64(blob) {
   return new Promise((resolve, reject) => {
@@ -110,7 +145,8 @@ export async function imageMessage(blob) {
 /**
  * Server-Sent Events over fetch (EventSource can neither send a token nor POST a request
  * message): calls onEvent(name, data) for each event until the stream ends or `signal` aborts.
- * With a `body` the request is a POST of it.
+ * With a `body` the request is a POST of it. rovisd ends a failed stream with an `error` event
+ * carrying its error body: that rejects with the ApiError.
  */
 export async function events(path, onEvent, signal, body) {
   const response = await send(body === undefined ? "GET" : "POST", path, { signal, body });
@@ -130,7 +166,10 @@ export async function events(path, onEvent, signal, body) {
         if (line.startsWith("event:")) name = line.slice(6).trim();
         else if (line.startsWith("data:")) data.push(line.slice(5).replace(/^ /, ""));
       }
-      if (data.length) onEvent(name, JSON.parse(data.join("\n")));
+      if (!data.length) continue;
+      const parsed = JSON.parse(data.join("\n"));
+      if (name === "error") throw new ApiError(0, parsed);
+      onEvent(name, parsed);
     }
   }
 }

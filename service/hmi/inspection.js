@@ -9,13 +9,15 @@ const $ = (id) => document.getElementById(id);
 
 let app;
 let tasks = [];
-let monitor = null;
+/** The Monitor button and its MonitorInspections stream. */
+let monitor;
 let frozen = null;
 
 export function setup(shell) {
   app = shell;
+  monitor = new api.StreamButton($("monitor"), { idle: "Monitor", running: "Stop monitoring" });
   app.handlers.camera.push(() => {
-    stopMonitor();
+    monitor.stop();
     frozen = null;
     $("template-create").disabled = true;
   });
@@ -27,7 +29,7 @@ export function setup(shell) {
     event.preventDefault();
     app.attempt(run);
   });
-  $("monitor").addEventListener("click", () => (monitor ? stopMonitor() : app.attempt(startMonitor)));
+  $("monitor").addEventListener("click", () => (monitor.active ? monitor.stop() : app.attempt(startMonitor)));
   $("template-freeze").addEventListener("click", () => app.attempt(freeze));
   $("template-form").addEventListener("submit", (event) => {
     event.preventDefault();
@@ -79,7 +81,7 @@ async function taskChanged() {
   if (!task) return;
   const steps = (task.steps || []).map((step) => `${step.name} (${step.kind})`).join(", ");
   $("task-info").textContent = `${task.description || ""} Steps: ${steps}`;
-  stopMonitor();
+  monitor.stop();
   await history();
 }
 
@@ -192,40 +194,23 @@ async function startMonitor() {
   if (!task || uploading()) {
     throw new api.ApiError(400, { code: "INVALID_ARGUMENT", message: "monitoring needs a task and the camera as the image source" });
   }
-  const controller = new AbortController();
-  monitor = controller;
-  $("monitor").setAttribute("aria-pressed", "true");
-  $("monitor").textContent = "Stop monitoring";
   app.backToLive();
   const path = `/v1/tasks/${encodeURIComponent(task)}/monitor?camera=${encodeURIComponent(app.camera.id)}&eye=${app.eye}&max_rate_hz=1`;
   let refreshed = 0;
-  try {
-    await api.events(
+  await monitor.start((signal) =>
+    api.events(
       path,
-      (name, data) => {
-        if (name === "error") {
-          app.showError(data);
-          return;
-        }
-        showResult(data);
+      (_, result) => {
+        showResult(result);
         // The filmstrip follows, at most every few seconds.
         if (performance.now() - refreshed > 3000) {
           refreshed = performance.now();
           app.attempt(history);
         }
       },
-      controller.signal,
-    );
-  } finally {
-    if (monitor === controller) stopMonitor();
-  }
-}
-
-function stopMonitor() {
-  monitor?.abort();
-  monitor = null;
-  $("monitor").setAttribute("aria-pressed", "false");
-  $("monitor").textContent = "Monitor";
+      signal,
+    ),
+  );
 }
 
 // ---- templates --------------------------------------------------------------------------------
@@ -243,7 +228,7 @@ async function loadTemplates() {
 }
 
 async function freeze() {
-  stopMonitor();
+  monitor.stop();
   const path = `/v1/cameras/${encodeURIComponent(app.camera.id)}/frame.png?eye=${app.eye}`;
   const response = await api.send("GET", path);
   const blob = await response.blob();

@@ -13,13 +13,18 @@ let roi = null;
 let click = null;
 /** A container ROI's projected box (eight corners), drawn with the objects. */
 let box = null;
-/** The running TrackSegmentation stream, while the Track button is pressed. */
-let tracking = null;
+/** The Track button and its TrackSegmentation stream. */
+let tracking;
 /** Responses of older requests are dropped: only the newest click's answers are drawn. */
 let generation = 0;
 
 export function setup(shell) {
   app = shell;
+  tracking = new api.StreamButton($("track"), {
+    idle: "Track",
+    running: "Stop tracking",
+    onStop: () => ($("segment-again").disabled = !roi),
+  });
   app.handlers.camera.push(cameraChanged);
   const illuminance = $("illuminance");
   illuminance.addEventListener("input", () => ($("illuminance-value").textContent = illuminance.value));
@@ -34,7 +39,7 @@ export function setup(shell) {
     });
   }
   $("segment-again").addEventListener("click", () => app.attempt(segment));
-  $("track").addEventListener("click", () => (tracking ? stopTracking() : app.attempt(track)));
+  $("track").addEventListener("click", () => (tracking.active ? tracking.stop() : app.attempt(track)));
   $("container-find").addEventListener("click", () => app.attempt(findInContainer));
 }
 
@@ -51,7 +56,7 @@ function openLoop() {
 }
 
 async function cameraChanged(camera) {
-  stopTracking();
+  tracking.stop();
   roi = null;
   click = null;
   $("segment-again").disabled = true;
@@ -90,7 +95,7 @@ async function applyLight() {
   });
   app.clearError();
   // A running track follows the light by itself.
-  if (!roi || tracking) return;
+  if (!roi || tracking.active) return;
   // Segment a frame taken under the new light, not one from before.
   await app.live.frameAtLeast(Number(answer.effectiveFromSequence || 0));
   await segment();
@@ -115,7 +120,7 @@ async function loadContainers() {
 
 /** "Something in the fridge": the container's marker is detected and its box projected. */
 async function findInContainer() {
-  stopTracking();
+  tracking.stop();
   if (app.mode !== "live") app.backToLive();
   const mine = ++generation;
   click = null;
@@ -129,7 +134,7 @@ async function findInContainer() {
 }
 
 async function find(point) {
-  stopTracking();
+  tracking.stop();
   box = null;
   if (app.mode !== "live") app.backToLive();
   const mine = ++generation;
@@ -164,7 +169,7 @@ function row(cells, className) {
 }
 
 async function segment(mine = ++generation) {
-  if (!roi || tracking) return;
+  if (!roi || tracking.active) return;
   const started = performance.now();
   const request = {
     source: app.cameraSource(),
@@ -246,47 +251,29 @@ async function track() {
   if (!roi) return;
   // Answers still on their way for an earlier click are dropped: the track owns the view now.
   generation++;
-  const controller = new AbortController();
-  tracking = controller;
-  $("track").setAttribute("aria-pressed", "true");
-  $("track").textContent = "Stop tracking";
-  $("segment-again").disabled = true;
   $("stereo").hidden = true;
   const curve = $("curve");
   draw.clear(curve);
   curve.setAttribute("viewBox", "0 0 480 200");
   curve.append(draw.element("text", { x: 240, y: 100, "text-anchor": "middle", class: "tick" }, "tracking searches I locally around each lock; stop to see the whole curve"));
   const request = { camera: { cameraId: app.camera.id, eye: app.eyeProto() }, roi, maxRateHz: 5 };
-  try {
-    await api.events(
+  await tracking.start((signal) => {
+    $("segment-again").disabled = true;
+    return api.events(
       "/v1/track",
-      (name, data) => {
-        if (name === "error") {
-          app.showError(data);
-          return;
-        }
-        const tracked = (data.objects || []).filter((entry) => entry.object);
+      (_, frame) => {
+        const tracked = (frame.objects || []).filter((entry) => entry.object);
         showObjects(
           tracked.map((entry) => entry.object),
-          (_, index) => `#${tracked[index].id || 0} `,
+          (_object, index) => `#${tracked[index].id || 0} `,
         );
         const locked = tracked.filter((entry) => entry.locked).length;
-        $("segment-info").textContent = `tracking ${tracked.length} (${locked} locked${data.fullSweep ? ", full sweep" : ""}) · frame ${data.frameSequence || 0} · ${(data.processingMs || 0).toFixed(0)} ms`;
+        $("segment-info").textContent = `tracking ${tracked.length} (${locked} locked${frame.fullSweep ? ", full sweep" : ""}) · frame ${frame.frameSequence || 0} · ${(frame.processingMs || 0).toFixed(0)} ms`;
       },
-      controller.signal,
+      signal,
       request,
     );
-  } finally {
-    if (tracking === controller) stopTracking();
-  }
-}
-
-function stopTracking() {
-  tracking?.abort();
-  tracking = null;
-  $("track").setAttribute("aria-pressed", "false");
-  $("track").textContent = "Track";
-  $("segment-again").disabled = !roi;
+  });
 }
 
 const mm = (metres) => (metres === undefined ? "–" : (metres * 1000).toFixed(0));
