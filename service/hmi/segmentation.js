@@ -118,13 +118,19 @@ async function loadContainers() {
   $("container-roi").hidden = containers.length === 0;
 }
 
-/** "Something in the fridge": the container's marker is detected and its box projected. */
-async function findInContainer() {
+/**
+ * Asks DefineRoi for the ROI (`what`: a click or a container) and segments it; a container's
+ * projected box is kept to be drawn with the objects.
+ */
+async function defineRoi(what, clicked) {
   tracking.stop();
   if (app.mode !== "live") app.backToLive();
   const mine = ++generation;
-  click = null;
-  const answer = await api.post("/v1/roi", { source: app.cameraSource(), containerName: $("container").value });
+  click = clicked;
+  box = null;
+  draw.clear(app.overlay);
+  if (clicked) draw.cross(app.overlay, clicked, { className: "click" });
+  const answer = await api.post("/v1/roi", { source: app.cameraSource(), ...what });
   if (mine !== generation) return;
   roi = answer.roi;
   box = answer.boxCorners?.length === 8 ? answer.boxCorners : null;
@@ -133,24 +139,11 @@ async function findInContainer() {
   await segment(mine);
 }
 
-async function find(point) {
-  tracking.stop();
-  box = null;
-  if (app.mode !== "live") app.backToLive();
-  const mine = ++generation;
-  click = point;
-  draw.clear(app.overlay);
-  draw.cross(app.overlay, point, { className: "click" });
-  const answer = await api.post("/v1/roi", {
-    source: app.cameraSource(),
-    click: { x: point.x, y: point.y },
-  });
-  if (mine !== generation) return;
-  roi = answer.roi;
-  $("segment-again").disabled = false;
-  $("track").disabled = false;
-  await segment(mine);
-}
+/** "Something in the fridge": the container's marker is detected and its box projected. */
+const findInContainer = () => defineRoi({ containerName: $("container").value }, null);
+
+/** "I want this drink": the ROI around the object under the click. */
+const find = (point) => defineRoi({ click: { x: point.x, y: point.y } }, point);
 
 /** Below this confidence an object is drawn faintly (it stays in the table). */
 const WEAK_CONFIDENCE = 0.5;
