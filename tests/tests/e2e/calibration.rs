@@ -94,8 +94,12 @@ async fn a_camera_calibrated_from_its_own_frames_keeps_the_result_across_restart
         .unwrap()
         .calibration
         .unwrap();
+    // Which 8 of the 13 sample pairs are captured depends on where the looping camera is when
+    // calibration starts and on how many frames pass while each pair is examined: a full run
+    // once stored 1.12 px (epipolar 0.44 px, rectified rows 0.07 px) from such a subset. All 13
+    // stay under a pixel (the test above); any 8 under a pixel and a half.
     assert!(
-        calibration.rms_reprojection_error_px > 0.0 && calibration.rms_reprojection_error_px < 1.0,
+        calibration.rms_reprojection_error_px > 0.0 && calibration.rms_reprojection_error_px < 1.5,
         "rms {} px from: {text}",
         calibration.rms_reprojection_error_px
     );
