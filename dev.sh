@@ -8,10 +8,18 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 # Debian packages the build needs: OpenCV 4.6 headers and libraries, libclang for the opencv
-# crate's binding generator, protoc for the contract.
-PACKAGES=(libopencv-dev clang libclang-dev protobuf-compiler pkg-config)
+# crate's binding generator, protoc for the contract and libprotobuf-dev for the well-known
+# types it imports (google/protobuf/timestamp.proto; protobuf-compiler only recommends it, and
+# --no-install-recommends leaves it out). Debian's protoc was kept over a pure-Rust compiler
+# (protox): it is the reference implementation, and the two packages are all it takes.
+# tests/tests/e2e/setup.rs checks that every system file the build and tests read belongs to
+# one of these lists, so a package installed by hand cannot hide a missing line here.
+PACKAGES=(libopencv-dev clang libclang-dev protobuf-compiler libprotobuf-dev pkg-config)
 # The web HMI's browser tests: headless Chromium, a font for its text, Node.js for playwright-core.
 BROWSER_PACKAGES=(chromium fonts-dejavu-core nodejs)
+# Debian's nodejs ships npm separately; NodeSource's nodejs (as on the development machines)
+# includes it, and Debian's npm would conflict with it, so it is installed only when missing.
+NPM_PACKAGES=(npm)
 
 install_packages() {
   local missing=()
@@ -45,6 +53,7 @@ case "$command" in
     ;;
   test)
     install_packages "${PACKAGES[@]}" "${BROWSER_PACKAGES[@]}"
+    command -v npm >/dev/null || install_packages "${NPM_PACKAGES[@]}"
     require_cargo_tool fmt rustfmt
     require_cargo_tool clippy clippy
     echo "== cargo fmt --check" >&2

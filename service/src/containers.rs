@@ -287,7 +287,7 @@ mod tests {
 
     fn sample(name: &str) -> String {
         format!(
-            "{}/../../shared/data/opencv-samples/{name}",
+            "{}/../tests/data/opencv-samples/{name}",
             env!("CARGO_MANIFEST_DIR")
         )
     }

@@ -248,9 +248,9 @@ pub fn mean_brightness(image: &opencv::core::Mat) -> f64 {
     (mean[0] + mean[1] + mean[2]) / 3.0
 }
 
-/// The workspace's shared test data (OpenCV's sample images).
-pub fn shared_data() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/opencv-samples")
+/// OpenCV's sample images copied into the repository (tests/data/opencv-samples, see its README).
+pub fn sample_data() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/opencv-samples")
 }
 
 /// A path of one of the workspace's built binaries, building it first if needed.
@@ -349,7 +349,7 @@ pub fn scene_roi(
 /// A mono camera `recorded` replaying two real photos (no calibration, no head) from `folder`.
 pub fn mono_camera(folder: &std::path::Path) -> CameraConfig {
     for name in ["a.jpg", "b.jpg"] {
-        std::fs::copy(shared_data().join("left01.jpg"), folder.join(name))
+        std::fs::copy(sample_data().join("left01.jpg"), folder.join(name))
             .expect("copy a sample photo");
     }
     CameraConfig {

@@ -21,6 +21,7 @@ mod e2e {
     mod reconstruction;
     mod security;
     mod segmentation;
+    mod setup;
     mod streams;
     mod teaching;
     mod tracking;

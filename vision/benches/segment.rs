@@ -30,7 +30,7 @@ const ROI: Rect = Rect {
 fn fruits() -> Mat {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/opencv-samples/fruits.jpg"
+        "/../tests/data/opencv-samples/fruits.jpg"
     );
     let photo =
         opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_COLOR).expect("fruits.jpg");

@@ -25,7 +25,7 @@ mod subpixel;
 
 pub use error::VisionError;
 
-/// Loading OpenCV's sample images (../shared/data/opencv-samples) in unit tests.
+/// Loading OpenCV's sample images (tests/data/opencv-samples, copied from OpenCV) in unit tests.
 #[cfg(test)]
 pub(crate) mod test_images {
     use opencv::core::Mat;
@@ -34,7 +34,7 @@ pub(crate) mod test_images {
     /// The sample `name` read with imread `flags`; panics (failing the test) when it is missing.
     pub(crate) fn opencv_sample(name: &str, flags: i32) -> Mat {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../shared/data/opencv-samples")
+            .join("../tests/data/opencv-samples")
             .join(name);
         let image = opencv::imgcodecs::imread(&*path.to_string_lossy(), flags)
             .unwrap_or_else(|error| panic!("{}: {error}", path.display()));

@@ -2,7 +2,7 @@
 //! from a recorded camera), the result stored for the camera and kept across restarts.
 
 use futures::StreamExt;
-use rovis_e2e::{TestServer, config_with, refusal, shared_data, synthetic_camera};
+use rovis_e2e::{TestServer, config_with, refusal, sample_data, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 use rovis_service::config::{CameraConfig, FilesCameraConfig};
 
@@ -11,7 +11,7 @@ fn recorded_chessboards(folder: &std::path::Path) -> CameraConfig {
     for index in (1..=14).filter(|index| *index != 10) {
         for eye in ["left", "right"] {
             let name = format!("{eye}{index:02}.jpg");
-            std::fs::copy(shared_data().join(&name), folder.join(&name)).unwrap();
+            std::fs::copy(sample_data().join(&name), folder.join(&name)).unwrap();
         }
     }
     CameraConfig {
@@ -28,7 +28,7 @@ fn recorded_chessboards(folder: &std::path::Path) -> CameraConfig {
 async fn the_sample_pairs_calibrate_under_a_pixel_through_the_cli() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let output = tempfile::tempdir().unwrap();
-    let list = shared_data().join("stereo_calib.xml");
+    let list = sample_data().join("stereo_calib.xml");
     let answer = server.rovis_json(&[
         "calibrate".as_ref(),
         "--pattern=9x6".as_ref(),
@@ -59,7 +59,7 @@ async fn the_sample_pairs_calibrate_under_a_pixel_through_the_cli() {
         "--pattern=9x6".as_ref(),
         "--square=0.025".as_ref(),
         "--images".as_ref(),
-        shared_data().as_os_str(),
+        sample_data().as_os_str(),
     ]);
     assert!(text.contains("13 of 13 pairs used"), "{text}");
     server.stop().await;
@@ -137,7 +137,7 @@ async fn bad_calibration_requests_are_refused_precisely() {
         encoding: pb::ImageEncoding::Jpeg as i32,
         width: 0,
         height: 0,
-        data: std::fs::read(shared_data().join(name)).unwrap(),
+        data: std::fs::read(sample_data().join(name)).unwrap(),
     };
     let pair = |left: &str, right: &str| pb::StereoImagePair {
         name: left.into(),
@@ -180,7 +180,7 @@ async fn bad_calibration_requests_are_refused_precisely() {
                 encoding: pb::ImageEncoding::Png as i32,
                 width: 0,
                 height: 0,
-                data: std::fs::read(shared_data().join("detect_blob.png")).unwrap(),
+                data: std::fs::read(sample_data().join("detect_blob.png")).unwrap(),
             }),
         }],
         ..Default::default()

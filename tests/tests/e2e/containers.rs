@@ -3,7 +3,7 @@
 //! `rovis center` bringing it to the middle of the view, containers created from real images,
 //! and every refusal.
 
-use rovis_e2e::{TestServer, camera_source, config_with, refusal, shared_data, synthetic_camera};
+use rovis_e2e::{TestServer, camera_source, config_with, refusal, sample_data, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 use serde_json::Value;
 
@@ -216,7 +216,7 @@ async fn rovis_center_brings_an_off_centre_or_unseen_container_to_the_middle() {
 /// A files camera without calibration or head that replays OpenCV's cluttered box scene.
 fn box_scene_camera(folder: &std::path::Path) -> rovis_service::config::CameraConfig {
     for name in ["a.png", "b.png"] {
-        std::fs::copy(shared_data().join("box_in_scene.png"), folder.join(name)).unwrap();
+        std::fs::copy(sample_data().join("box_in_scene.png"), folder.join(name)).unwrap();
     }
     rovis_service::config::CameraConfig {
         files: Some(rovis_service::config::FilesCameraConfig {
@@ -239,8 +239,8 @@ async fn a_container_made_from_a_real_image_is_found_listed_kept_and_deleted() {
     config.storage.data_dir = data.path().to_owned();
     let server = TestServer::start(config.clone()).await;
     server.wait_ready().await;
-    let model = shared_data().join("box.png");
-    let scene = shared_data().join("box_in_scene.png");
+    let model = sample_data().join("box.png");
+    let scene = sample_data().join("box_in_scene.png");
     let created = server.rovis_json(&[
         "container",
         "create",
@@ -297,7 +297,7 @@ async fn a_container_made_from_a_real_image_is_found_listed_kept_and_deleted() {
     assert_eq!(code, tonic::Code::FailedPrecondition, "{message}");
 
     // A wrong model is not found in the scene; the CLI says why and fails.
-    let wrong = shared_data().join("pic1.png");
+    let wrong = sample_data().join("pic1.png");
     server.rovis(&[
         "container",
         "create",
@@ -419,7 +419,7 @@ fn uploaded(path: &str) -> pb::FrameSource {
     pb::FrameSource {
         source: Some(pb::frame_source::Source::Image(pb::Image {
             encoding: pb::ImageEncoding::Png as i32,
-            data: std::fs::read(shared_data().join(path)).unwrap(),
+            data: std::fs::read(sample_data().join(path)).unwrap(),
             ..Default::default()
         })),
     }

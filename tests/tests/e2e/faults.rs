@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use opencv::core::{CV_8UC3, Mat, Scalar};
 use rovis_client::ClientOptions;
-use rovis_e2e::{TestServer, config_with, shared_data, synthetic_camera, wait_until};
+use rovis_e2e::{TestServer, config_with, sample_data, synthetic_camera, wait_until};
 use rovis_proto::rovis::v1 as pb;
 use rovis_service::camera::{
     CameraDescription, CameraDriver, Capture, CaptureMetadata, DriverFactory,
@@ -130,7 +130,7 @@ async fn a_recording_that_vanishes_is_unavailable_and_recovers_when_it_returns()
     let restore = || {
         std::fs::create_dir_all(&folder).unwrap();
         for name in ["left01.jpg", "right01.jpg", "left02.jpg", "right02.jpg"] {
-            std::fs::copy(shared_data().join(name), folder.join(name)).unwrap();
+            std::fs::copy(sample_data().join(name), folder.join(name)).unwrap();
         }
     };
     restore();

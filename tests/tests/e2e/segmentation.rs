@@ -4,7 +4,7 @@
 use std::process::Command;
 
 use rovis_e2e::{
-    TestServer, binary, click_inside, config_with, object_named, shared_data, synthetic_camera,
+    TestServer, binary, click_inside, config_with, object_named, sample_data, synthetic_camera,
 };
 use rovis_proto::rovis::v1 as pb;
 
@@ -114,7 +114,7 @@ async fn uploads_curves_and_overlays_over_http_and_the_cli() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let folder = tempfile::tempdir().unwrap();
     let overlay = folder.path().join("overlay.png");
-    let image = shared_data().join("detect_blob.png");
+    let image = sample_data().join("detect_blob.png");
     let output = Command::new(binary("rovis"))
         .arg("--server")
         .arg(&server.grpc_url)
