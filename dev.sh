@@ -44,12 +44,23 @@ require_cargo_tool() {
   }
 }
 
+# Builds every target of the workspace, the binaries included. Cargo picks dependency features
+# by the packages it builds, so `cargo build -p rovis-service` would resolve other features than
+# the tests do and compile ~75 crates (the opencv crate among them) a second time. Building the
+# whole workspace gives rovisd and rovis the very feature set of `cargo test --workspace`, so
+# one build serves running, the end-to-end tests (which start these binaries) and the browser
+# tests.
+build_workspace() {
+  cargo build --quiet --workspace --all-targets
+}
+
 command="${1:-}"
 shift || true
 case "$command" in
   run)
     install_packages "${PACKAGES[@]}"
-    exec cargo run --quiet -p rovis-service --bin rovisd -- "$@"
+    build_workspace
+    exec "${CARGO_TARGET_DIR:-target}/debug/rovisd" "$@"
     ;;
   test)
     install_packages "${PACKAGES[@]}" "${BROWSER_PACKAGES[@]}"
@@ -60,12 +71,13 @@ case "$command" in
     cargo fmt --all -- --check
     echo "== cargo clippy" >&2
     cargo clippy --workspace --all-targets --quiet -- -D warnings
+    echo "== cargo build (rovisd and rovis, with the tests' feature set)" >&2
+    build_workspace
     echo "== cargo test" >&2
     cargo test --workspace --all-targets "$@"
     cargo test --workspace --doc
     echo "== browser tests (tests/browser, headless Chromium; screenshots in tests/artifacts/browser)" >&2
-    # The browser tests start target/debug/rovisd (the end-to-end tests built it already).
-    cargo build --quiet -p rovis-service --bin rovisd
+    # The browser tests start target/debug/rovisd, built above.
     (cd tests/browser && npm ci --no-audit --no-fund --loglevel=error && npm test)
     ;;
   bench)

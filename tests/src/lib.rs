@@ -253,31 +253,63 @@ pub fn sample_data() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/opencv-samples")
 }
 
-/// A path of one of the workspace's built binaries, building it first if needed.
+/// A path of one of the workspace's built binaries (`rovisd`, `rovis`).
+///
+/// `./dev.sh test` builds them with `cargo build --workspace --all-targets` before the tests,
+/// so they share the tests' dependency features and nothing is compiled twice. Run on their
+/// own (`cargo test -p rovis-e2e`), the tests build them the same way first when they are
+/// missing or older than any source they are built from, so a test never runs a stale binary.
 pub fn binary(name: &str) -> PathBuf {
     static BUILT: std::sync::Once = std::sync::Once::new();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let target = std::env::var("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| root.join("target"));
+    let path = target.join("debug").join(name);
     BUILT.call_once(|| {
+        let binaries = ["rovisd", "rovis"].map(|name| target.join("debug").join(name));
+        let oldest_binary = binaries.iter().map(|path| modified(path)).min().flatten();
+        let newest_source = ["proto", "vision", "service", "client"]
+            .iter()
+            .filter_map(|folder| newest_modification(&root.join(folder)))
+            .max();
+        let fresh = matches!((oldest_binary, newest_source), (Some(built), Some(source)) if built >= source);
+        if fresh {
+            return;
+        }
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let status = std::process::Command::new(cargo)
             .current_dir(&root)
-            .args([
-                "build",
-                "--quiet",
-                "-p",
-                "rovis-service",
-                "-p",
-                "rovis-client",
-                "--bins",
-            ])
+            .args(["build", "--quiet", "--workspace", "--all-targets"])
             .status()
             .expect("run cargo build for the binaries");
         assert!(status.success(), "building rovisd and rovis failed");
     });
-    let target = std::env::var("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| root.join("target"));
-    target.join("debug").join(name)
+    path
+}
+
+fn modified(path: &std::path::Path) -> Option<std::time::SystemTime> {
+    std::fs::metadata(path)
+        .and_then(|meta| meta.modified())
+        .ok()
+}
+
+/// The newest modification time of a file below `folder` (skipping `target`).
+fn newest_modification(folder: &std::path::Path) -> Option<std::time::SystemTime> {
+    let mut newest = modified(folder);
+    for entry in std::fs::read_dir(folder).ok()?.filter_map(Result::ok) {
+        let path = entry.path();
+        let time = if path.is_dir() {
+            if path.file_name().is_some_and(|name| name == "target") {
+                continue;
+            }
+            newest_modification(&path)
+        } else {
+            modified(&path)
+        };
+        newest = newest.max(time);
+    }
+    newest
 }
 
 /// The status code, first field violation (if any) and message of a failed call; panics on

@@ -112,7 +112,10 @@ fn system_files() -> Vec<(PathBuf, &'static str)> {
             PathBuf::from("/usr/include/google/protobuf/timestamp.proto"),
             "the contract imports protobuf's well-known types",
         ),
-        (program("pkg-config"), "the opencv crate finds OpenCV with it"),
+        (
+            program("pkg-config"),
+            "the opencv crate finds OpenCV with it",
+        ),
         (
             PathBuf::from(
                 output("pkg-config", &["--variable=pcfiledir", "opencv4"])
@@ -126,7 +129,7 @@ fn system_files() -> Vec<(PathBuf, &'static str)> {
                 output("pkg-config", &["--variable=includedir", "opencv4"])
                     .expect("pkg-config knows opencv4 (libopencv-dev)"),
             )
-            .join("opencv4/opencv2/core.hpp"),
+            .join("opencv2/core.hpp"),
             "the opencv crate's binding generator parses OpenCV's headers",
         ),
         (
@@ -136,7 +139,10 @@ fn system_files() -> Vec<(PathBuf, &'static str)> {
             "the browser tests drive headless Chromium",
         ),
         (program("node"), "the browser tests run on Node.js"),
-        (program("npm"), "the browser tests install playwright-core with npm ci"),
+        (
+            program("npm"),
+            "the browser tests install playwright-core with npm ci",
+        ),
         (
             PathBuf::from("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"),
             "the browser screenshots' text font",
@@ -145,7 +151,10 @@ fn system_files() -> Vec<(PathBuf, &'static str)> {
     // The opencv crate's binding generator loads libclang through clang-sys, which picks one
     // of these; each candidate must come from dev.sh so that whichever it picks does.
     let mut libclang = Vec::new();
-    for folder in glob_dirs("/usr/lib", "llvm-").into_iter().map(|dir| dir.join("lib")) {
+    for folder in glob_dirs("/usr/lib", "llvm-")
+        .into_iter()
+        .map(|dir| dir.join("lib"))
+    {
         libclang.extend(files_starting_with(&folder, "libclang"));
     }
     libclang.extend(files_starting_with(
@@ -154,7 +163,9 @@ fn system_files() -> Vec<(PathBuf, &'static str)> {
     ));
     libclang.retain(|path| {
         let name = path.file_name().unwrap_or_default().to_string_lossy();
-        name.contains(".so") && !name.starts_with("libclang_rt") && !name.starts_with("libclang-cpp")
+        name.contains(".so")
+            && !name.starts_with("libclang_rt")
+            && !name.starts_with("libclang-cpp")
     });
     assert!(
         !libclang.is_empty(),
@@ -277,7 +288,9 @@ fn no_path_in_the_project_leaves_the_repository() {
     let root = repository();
     let tracked = output("git", &["-C", &root.to_string_lossy(), "ls-files"])
         .expect("git ls-files in the repository");
-    let code = [".rs", ".mjs", ".js", ".sh", ".toml", ".md", ".html", ".service", ".yaml"];
+    let code = [
+        ".rs", ".mjs", ".js", ".sh", ".toml", ".md", ".html", ".service", ".yaml",
+    ];
     let mut escapes = Vec::new();
     for relative in tracked.lines() {
         let is_code = code.iter().any(|ending| relative.ends_with(ending))
