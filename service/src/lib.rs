@@ -1,42 +1,56 @@
 //! rovisd, the ROVIS robot-vision server, as a library: `serve` runs it on listeners the caller
 //! bound, which is how the end-to-end tests start it on ephemeral ports.
 //!
-//! Layout: `config` (typed, layered settings), `camera` (actors and drivers), `cpu` (the
-//! bounded pool all CPU work runs on), `frames`/`camera_ops`/`simulation` (operations shared
-//! by both protocols), `segmentation`/`tracking`/`teaching` (the vision operations),
-//! `containers`/`container_ops`/`centering` (the World Model's containers, their detection and
-//! the pan-tilt feedback), `inspection` (templates, task documents, Inspect), `store` (the SQLite database) and `object_classes` (the recogniser's
-//! references), `convert` (the only proto <-> domain conversions), `error` (the one
-//! error-to-status table), `gate` (auth, load shedding, metrics), `grpc` and `http` (adapters).
+//! # Where things live (the rule)
+//!
+//! The code of an RPC is found in one guess:
+//!
+//! - RPC `Foo` of `proto/rovis/v1/x.proto` is a function in its **domain folder** that takes
+//!   `&AppState` and the request and answers the response or a [`error::ServiceError`] (or a
+//!   stream of them): cameras (camera.proto), containers (container.proto), segmentation and
+//!   stereo (vision.proto), inspection (inspection.proto), simulation (simulation.proto). Each
+//!   domain owns its registry, its calls and its stream producers; its `mod.rs` lists which file
+//!   holds which call.
+//! - Proto ⇄ domain conversions are in `convert/` (one file per proto file, all reachable as
+//!   `convert::name`), and nowhere else.
+//! - gRPC is one short method per RPC in `grpc/<service>.rs`; HTTP is one entry of the route
+//!   table in `http/routes.rs` with a thin handler beside it. Adapters hold no logic.
+//! - Errors map to gRPC and HTTP codes in one table (`error.rs`).
+//!
+//! # Layers
+//!
+//! Top-level modules, from the bottom up; each may use only those before it (checked by the
+//! `architecture` test, which fails on any other dependency and so on any cycle):
+//!
+//! 1. `error`, `store`, `config`, `runtime` (CPU pool, admission gate, metrics, logging);
+//! 2. `model`: plain values the domains exchange (frames, eyes, camera health, container
+//!    entries), so that `convert` and the domains need not depend on each other;
+//! 3. `convert`;
+//! 4. the domains, in this order: `cameras`, `containers`, `segmentation`, `stereo`,
+//!    `inspection`, `simulation`;
+//! 5. `grpc` and `http` (adapters), then `server` (wiring: builds the state, serves both).
+//!
+//! `state` ([`state::AppState`]) is the composition root: it holds every registry, and every
+//! domain call takes it, so any module may name it; it is the one exception to the order.
 
-mod calibrating;
-pub mod calibration_source;
-pub mod camera;
-mod camera_ops;
-mod centering;
+pub mod cameras;
 pub mod config;
-mod container_ops;
-mod containers;
+pub mod containers;
 mod convert;
-pub mod cpu;
 pub mod error;
-mod frames;
-pub mod gate;
 mod grpc;
 mod http;
 pub mod inspection;
-mod live_view;
-pub mod metrics;
-mod object_classes;
-mod reconstruction;
+pub mod model;
+pub mod runtime;
 mod segmentation;
 pub mod server;
 mod simulation;
-mod sources;
 pub mod state;
+mod stereo;
 pub mod store;
-mod teaching;
-pub mod telemetry;
-mod tracking;
+
+#[cfg(test)]
+mod architecture;
 
 pub use server::{Listeners, serve, serve_with_drivers};

@@ -7,7 +7,8 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use rovis_service::config::{Config, LogFormat, Overrides};
-use rovis_service::{Listeners, serve, telemetry};
+use rovis_service::runtime::telemetry;
+use rovis_service::{Listeners, serve};
 
 /// rovisd owns the cameras of a robot cell and answers typed gRPC calls (rovis.v1) from robot
 /// controllers, task planners and HMIs, plus HTTP for health, metrics and debugging.

@@ -12,13 +12,13 @@ use tokio::sync::watch;
 use tokio_stream::wrappers::TcpListenerStream;
 use tracing::info;
 
-use crate::camera::{CameraRegistry, DriverFactory};
+use crate::cameras::{CameraRegistry, DriverFactory};
 use crate::config::{CameraConfig, Config};
 use crate::containers::Containers;
-use crate::cpu::CpuPool;
-use crate::gate::{Gate, GrpcGateLayer};
-use crate::metrics::Metrics;
-use crate::object_classes::ObjectClasses;
+use crate::runtime::cpu::CpuPool;
+use crate::runtime::gate::{Gate, GrpcGateLayer};
+use crate::runtime::metrics::Metrics;
+use crate::segmentation::object_classes::ObjectClasses;
 use crate::state::AppState;
 use crate::store::Store;
 
@@ -128,11 +128,11 @@ pub async fn serve_with_drivers(
         containers,
         inspection,
         store,
-        live_views: crate::live_view::LiveViews::default(),
+        live_views: crate::cameras::live_view::LiveViews::default(),
         shutting_down: shutting_down.clone(),
         config,
     });
-    crate::calibrating::apply_stored(&state).context("reading the stored calibrations")?;
+    crate::cameras::calibration::apply_stored(&state).context("reading the stored calibrations")?;
     crate::inspection::apply_at_start(&state)
         .await
         .context("applying the inspection tasks")?;

@@ -5,12 +5,12 @@ use std::time::Duration;
 
 use tokio::sync::watch;
 
-use crate::camera::CameraRegistry;
+use crate::cameras::CameraRegistry;
 use crate::config::Config;
-use crate::cpu::CpuPool;
-use crate::gate::Gate;
-use crate::metrics::Metrics;
-use crate::object_classes::ObjectClasses;
+use crate::runtime::cpu::CpuPool;
+use crate::runtime::gate::Gate;
+use crate::runtime::metrics::Metrics;
+use crate::segmentation::object_classes::ObjectClasses;
 
 /// Share of a client's deadline a wait may use; the rest carries the answer back.
 const DEADLINE_SHARE: f64 = 0.8;
@@ -31,7 +31,7 @@ pub struct AppState {
     /// The database of what users create.
     pub store: Arc<crate::store::Store>,
     /// The live views' shared encoders.
-    pub live_views: crate::live_view::LiveViews,
+    pub live_views: crate::cameras::live_view::LiveViews,
     /// Turns true when the server starts shutting down; long-lived streams end on it.
     pub shutting_down: watch::Receiver<bool>,
 }

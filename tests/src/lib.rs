@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_service::camera::DriverFactory;
+use rovis_service::cameras::DriverFactory;
 use rovis_service::config::{CameraConfig, Config, StorageConfig};
 use rovis_service::{Listeners, serve_with_drivers};
 use tokio::sync::oneshot;
@@ -66,7 +66,7 @@ impl TestServer {
             config.storage.data_dir = directory.path().to_owned();
             directory
         });
-        let _ = rovis_service::telemetry::init(&config.log);
+        let _ = rovis_service::runtime::telemetry::init(&config.log);
         let listeners = Listeners::bind(&config)
             .await
             .expect("bind ephemeral ports");

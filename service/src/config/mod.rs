@@ -2,6 +2,7 @@
 //! then `ROVIS_SECTION__KEY` environment variables, then command-line flags. Unknown keys are
 //! rejected and every value is validated at load, with messages that name the key.
 
+pub mod calibration_file;
 mod containers;
 
 pub use containers::ContainerConfig;
@@ -602,7 +603,7 @@ impl Config {
                 }
             }
             if let Some(path) = &camera.calibration {
-                crate::calibration_source::load(path)
+                crate::config::calibration_file::load(path)
                     .map_err(|reason| invalid(key("calibration"), reason))?;
             }
         }

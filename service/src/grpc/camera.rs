@@ -10,9 +10,10 @@ use tonic::{Request, Response, Status};
 use tracing::instrument;
 
 use super::client_deadline;
-use crate::frames::{self, FrameRequest};
+use crate::cameras::describe;
+use crate::cameras::frames::{self, FrameRequest};
+use crate::convert;
 use crate::state::AppState;
-use crate::{camera_ops, convert};
 
 #[derive(Debug, Clone)]
 pub struct CameraGrpc {
@@ -32,7 +33,7 @@ impl CameraService for CameraGrpc {
         &self,
         _request: Request<pb::ListCamerasRequest>,
     ) -> Result<Response<pb::ListCamerasResponse>, Status> {
-        Ok(Response::new(camera_ops::list(&self.state)))
+        Ok(Response::new(describe::list(&self.state)))
     }
 
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
@@ -102,7 +103,8 @@ impl CameraService for CameraGrpc {
         &self,
         request: Request<pb::CalibrateRequest>,
     ) -> Result<Response<Self::CalibrateStream>, Status> {
-        let receiver = crate::calibrating::start(self.state.clone(), request.into_inner()).await?;
+        let receiver =
+            crate::cameras::calibration::start(self.state.clone(), request.into_inner()).await?;
         Ok(Response::new(super::status_stream(receiver)))
     }
 
@@ -111,7 +113,7 @@ impl CameraService for CameraGrpc {
         &self,
         request: Request<pb::GetCalibrationRequest>,
     ) -> Result<Response<pb::GetCalibrationResponse>, Status> {
-        Ok(Response::new(camera_ops::calibration(
+        Ok(Response::new(describe::calibration(
             &self.state,
             &request.get_ref().camera_id,
         )?))
@@ -123,7 +125,7 @@ impl CameraService for CameraGrpc {
         request: Request<pb::SetPanTiltRequest>,
     ) -> Result<Response<pb::SetPanTiltResponse>, Status> {
         Ok(Response::new(
-            camera_ops::set_pan_tilt(&self.state, request.get_ref()).await?,
+            describe::set_pan_tilt(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -132,7 +134,7 @@ impl CameraService for CameraGrpc {
         &self,
         request: Request<pb::GetPanTiltRequest>,
     ) -> Result<Response<pb::GetPanTiltResponse>, Status> {
-        Ok(Response::new(camera_ops::get_pan_tilt(
+        Ok(Response::new(describe::get_pan_tilt(
             &self.state,
             &request.get_ref().camera_id,
         )?))

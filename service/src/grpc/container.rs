@@ -8,7 +8,7 @@ use rovis_proto::rovis::v1::container_service_server::ContainerService;
 use tonic::{Request, Response, Status};
 use tracing::instrument;
 
-use crate::container_ops;
+use crate::containers::{detect, manage};
 use crate::state::AppState;
 
 #[derive(Debug, Clone)]
@@ -30,7 +30,7 @@ impl ContainerService for ContainerGrpc {
         request: Request<pb::CreateContainerRequest>,
     ) -> Result<Response<pb::CreateContainerResponse>, Status> {
         Ok(Response::new(
-            container_ops::create(&self.state, request.get_ref()).await?,
+            manage::create(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -39,7 +39,7 @@ impl ContainerService for ContainerGrpc {
         &self,
         _request: Request<pb::ListContainersRequest>,
     ) -> Result<Response<pb::ListContainersResponse>, Status> {
-        Ok(Response::new(container_ops::list(&self.state)))
+        Ok(Response::new(manage::list(&self.state)))
     }
 
     #[instrument(skip_all, fields(container = %request.get_ref().name))]
@@ -47,7 +47,7 @@ impl ContainerService for ContainerGrpc {
         &self,
         request: Request<pb::GetContainerRequest>,
     ) -> Result<Response<pb::GetContainerResponse>, Status> {
-        Ok(Response::new(container_ops::get(
+        Ok(Response::new(manage::get(
             &self.state,
             &request.get_ref().name,
         )?))
@@ -59,7 +59,7 @@ impl ContainerService for ContainerGrpc {
         request: Request<pb::DeleteContainerRequest>,
     ) -> Result<Response<pb::DeleteContainerResponse>, Status> {
         Ok(Response::new(
-            container_ops::delete(&self.state, &request.get_ref().name).await?,
+            manage::delete(&self.state, &request.get_ref().name).await?,
         ))
     }
 
@@ -69,7 +69,7 @@ impl ContainerService for ContainerGrpc {
         request: Request<pb::DetectContainerRequest>,
     ) -> Result<Response<pb::DetectContainerResponse>, Status> {
         Ok(Response::new(
-            container_ops::detect(&self.state, request.get_ref()).await?,
+            detect::detect(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -80,7 +80,7 @@ impl ContainerService for ContainerGrpc {
         &self,
         request: Request<pb::CenterContainerRequest>,
     ) -> Result<Response<Self::CenterContainerStream>, Status> {
-        let receiver = crate::centering::start(self.state.clone(), request.get_ref())?;
+        let receiver = crate::containers::centering::start(self.state.clone(), request.get_ref())?;
         Ok(Response::new(super::status_stream(receiver)))
     }
 }

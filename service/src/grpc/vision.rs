@@ -28,7 +28,8 @@ impl VisionService for VisionGrpc {
         request: Request<pb::SegmentAndRecognizeRequest>,
     ) -> Result<Response<pb::SegmentAndRecognizeResponse>, Status> {
         Ok(Response::new(
-            crate::segmentation::segment_and_recognize(&self.state, request.get_ref()).await?,
+            crate::segmentation::segment::segment_and_recognize(&self.state, request.get_ref())
+                .await?,
         ))
     }
 
@@ -38,7 +39,7 @@ impl VisionService for VisionGrpc {
         request: Request<pb::ReconstructRequest>,
     ) -> Result<Response<pb::ReconstructResponse>, Status> {
         Ok(Response::new(
-            crate::reconstruction::reconstruct(&self.state, request.get_ref()).await?,
+            crate::stereo::reconstruct::reconstruct(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -49,7 +50,7 @@ impl VisionService for VisionGrpc {
         &self,
         request: Request<pb::TrackSegmentationRequest>,
     ) -> Result<Response<Self::TrackSegmentationStream>, Status> {
-        let receiver = crate::tracking::start(self.state.clone(), request.get_ref())?;
+        let receiver = crate::segmentation::tracking::start(self.state.clone(), request.get_ref())?;
         Ok(Response::new(super::status_stream(receiver)))
     }
 
@@ -59,7 +60,7 @@ impl VisionService for VisionGrpc {
         request: Request<pb::TeachObjectClassRequest>,
     ) -> Result<Response<pb::TeachObjectClassResponse>, Status> {
         Ok(Response::new(
-            crate::teaching::teach(&self.state, request.get_ref()).await?,
+            crate::segmentation::teaching::teach(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -68,7 +69,9 @@ impl VisionService for VisionGrpc {
         &self,
         _request: Request<pb::ListObjectExamplesRequest>,
     ) -> Result<Response<pb::ListObjectExamplesResponse>, Status> {
-        Ok(Response::new(crate::teaching::list(&self.state)))
+        Ok(Response::new(crate::segmentation::teaching::list(
+            &self.state,
+        )))
     }
 
     #[instrument(skip_all)]
@@ -77,7 +80,7 @@ impl VisionService for VisionGrpc {
         request: Request<pb::ForgetObjectExampleRequest>,
     ) -> Result<Response<pb::ForgetObjectExampleResponse>, Status> {
         Ok(Response::new(
-            crate::teaching::forget(&self.state, request.get_ref()).await?,
+            crate::segmentation::teaching::forget(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -87,7 +90,7 @@ impl VisionService for VisionGrpc {
         request: Request<pb::DefineRoiRequest>,
     ) -> Result<Response<pb::DefineRoiResponse>, Status> {
         Ok(Response::new(
-            crate::segmentation::define_roi(&self.state, request.get_ref()).await?,
+            crate::segmentation::roi::define_roi(&self.state, request.get_ref()).await?,
         ))
     }
 }

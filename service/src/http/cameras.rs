@@ -10,21 +10,22 @@ use rovis_vision::encoding::ImageFormat;
 use serde::Deserialize;
 
 use super::extract::{EyeParameter, ProtoJson, Query};
-use crate::camera_ops;
-use crate::convert::{self, EyeSelection};
+use crate::cameras::EyeSelection;
+use crate::cameras::describe;
+use crate::cameras::frames::{self, FrameRequest};
+use crate::convert;
 use crate::error::ServiceError;
-use crate::frames::{self, FrameRequest};
 use crate::state::AppState;
 
 pub async fn list(State(state): State<Arc<AppState>>) -> Json<pb::ListCamerasResponse> {
-    Json(camera_ops::list(&state))
+    Json(describe::list(&state))
 }
 
 pub async fn one(
     State(state): State<Arc<AppState>>,
     Path(id): Path<String>,
 ) -> Result<Json<pb::CameraInfo>, ServiceError> {
-    Ok(Json(convert::camera_info(state.cameras.get(&id)?)))
+    Ok(Json(describe::camera_info(state.cameras.get(&id)?)))
 }
 
 #[derive(Debug, Deserialize)]
@@ -111,14 +112,14 @@ pub async fn calibration(
     State(state): State<Arc<AppState>>,
     Path(id): Path<String>,
 ) -> Result<Json<pb::GetCalibrationResponse>, ServiceError> {
-    Ok(Json(camera_ops::calibration(&state, &id)?))
+    Ok(Json(describe::calibration(&state, &id)?))
 }
 
 pub async fn get_pan_tilt(
     State(state): State<Arc<AppState>>,
     Path(id): Path<String>,
 ) -> Result<Json<pb::GetPanTiltResponse>, ServiceError> {
-    Ok(Json(camera_ops::get_pan_tilt(&state, &id)?))
+    Ok(Json(describe::get_pan_tilt(&state, &id)?))
 }
 
 /// Body: `{"panDeg": 10, "tiltDeg": 15}`.
@@ -131,7 +132,7 @@ pub async fn set_pan_tilt(
         camera_id: id,
         pose: Some(pose),
     };
-    Ok(Json(camera_ops::set_pan_tilt(&state, &request).await?))
+    Ok(Json(describe::set_pan_tilt(&state, &request).await?))
 }
 
 #[derive(Debug, Deserialize)]
@@ -154,7 +155,7 @@ pub async fn stream_mjpg(
     let camera = state.cameras.get(&id)?.clone();
     let eye = query.eye.eye();
     frames::eyes_for(&camera, EyeSelection::One(eye))?;
-    let viewer = crate::live_view::LiveViews::watch(&state, &camera, eye)?;
+    let viewer = crate::cameras::live_view::LiveViews::watch(&state, &camera, eye)?;
     let parts = futures::stream::unfold(viewer, |mut viewer| async move {
         loop {
             viewer.frames.changed().await.ok()?;

@@ -9,12 +9,12 @@ use axum::response::{IntoResponse, Response};
 use rovis_proto::rovis::v1 as pb;
 
 use super::extract::ProtoJson;
-use crate::container_ops;
+use crate::containers::{detect, manage};
 use crate::error::ServiceError;
 use crate::state::AppState;
 
 pub async fn list(State(state): State<Arc<AppState>>) -> Json<pb::ListContainersResponse> {
-    Json(container_ops::list(&state))
+    Json(manage::list(&state))
 }
 
 /// Body: a CreateContainerRequest in proto3 JSON, e.g. `{"name": "shelf", "source": {"camera":
@@ -24,7 +24,7 @@ pub async fn create(
     State(state): State<Arc<AppState>>,
     ProtoJson(request): ProtoJson<pb::CreateContainerRequest>,
 ) -> Result<Json<pb::CreateContainerResponse>, ServiceError> {
-    Ok(Json(container_ops::create(&state, &request).await?))
+    Ok(Json(manage::create(&state, &request).await?))
 }
 
 /// The container without its model image (that is `model.png`).
@@ -32,7 +32,9 @@ pub async fn one(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
 ) -> Result<Json<pb::Container>, ServiceError> {
-    Ok(Json(state.containers.get(&name)?.message()))
+    Ok(Json(crate::convert::container(
+        &*state.containers.get(&name)?,
+    )))
 }
 
 pub async fn model_png(
@@ -51,7 +53,7 @@ pub async fn delete(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
 ) -> Result<Json<pb::DeleteContainerResponse>, ServiceError> {
-    Ok(Json(container_ops::delete(&state, &name).await?))
+    Ok(Json(manage::delete(&state, &name).await?))
 }
 
 /// Body: a CenterContainerRequest without `container` (the path names it), e.g.
@@ -62,7 +64,7 @@ pub async fn center(
     ProtoJson(mut request): ProtoJson<pb::CenterContainerRequest>,
 ) -> Result<Response, ServiceError> {
     super::extract::from_path("container", &mut request.container, name)?;
-    let steps = crate::centering::start(state, &request)?;
+    let steps = crate::containers::centering::start(state, &request)?;
     Ok(super::events::stream("step", steps))
 }
 
@@ -73,5 +75,5 @@ pub async fn detect(
     ProtoJson(mut request): ProtoJson<pb::DetectContainerRequest>,
 ) -> Result<Json<pb::DetectContainerResponse>, ServiceError> {
     super::extract::from_path("container", &mut request.container, name)?;
-    Ok(Json(container_ops::detect(&state, &request).await?))
+    Ok(Json(detect::detect(&state, &request).await?))
 }

@@ -12,7 +12,7 @@ use crate::error::ServiceError;
 use crate::state::AppState;
 
 pub async fn list(State(state): State<Arc<AppState>>) -> Json<pb::ListObjectExamplesResponse> {
-    Json(crate::teaching::list(&state))
+    Json(crate::segmentation::teaching::list(&state))
 }
 
 /// Body: a TeachObjectClassRequest in proto3 JSON, e.g. `{"source": {"camera": {"cameraId":
@@ -21,7 +21,9 @@ pub async fn teach(
     State(state): State<Arc<AppState>>,
     ProtoJson(request): ProtoJson<pb::TeachObjectClassRequest>,
 ) -> Result<Json<pb::TeachObjectClassResponse>, ServiceError> {
-    Ok(Json(crate::teaching::teach(&state, &request).await?))
+    Ok(Json(
+        crate::segmentation::teaching::teach(&state, &request).await?,
+    ))
 }
 
 pub async fn forget(
@@ -30,6 +32,7 @@ pub async fn forget(
 ) -> Result<Json<pb::ForgetObjectExampleResponse>, ServiceError> {
     let id = super::extract::path_id(&id, "an example")?;
     Ok(Json(
-        crate::teaching::forget(&state, &pb::ForgetObjectExampleRequest { id }).await?,
+        crate::segmentation::teaching::forget(&state, &pb::ForgetObjectExampleRequest { id })
+            .await?,
     ))
 }

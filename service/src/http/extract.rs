@@ -102,10 +102,10 @@ pub enum EyeParameter {
 }
 
 impl EyeParameter {
-    pub fn eye(self) -> crate::camera::Eye {
+    pub fn eye(self) -> crate::cameras::Eye {
         match self {
-            EyeParameter::Left => crate::camera::Eye::Left,
-            EyeParameter::Right => crate::camera::Eye::Right,
+            EyeParameter::Left => crate::cameras::Eye::Left,
+            EyeParameter::Right => crate::cameras::Eye::Right,
         }
     }
 

@@ -24,7 +24,7 @@ use http::HeaderValue;
 use tracing::Instrument;
 
 use crate::error::ServiceError;
-use crate::gate::{REQUEST_ID_HEADER, request_id};
+use crate::runtime::gate::{REQUEST_ID_HEADER, request_id};
 use crate::state::AppState;
 
 /// Routes that are never refused and need no token: orchestrators probe the first two, and a

@@ -10,7 +10,7 @@ use rovis_proto::rovis::v1 as pb;
 use serde::Serialize;
 
 use super::extract::{EyeParameter, ProtoJson, Query};
-use crate::camera::CameraState;
+use crate::cameras::CameraState;
 use crate::error::ServiceError;
 use crate::state::AppState;
 
@@ -110,7 +110,7 @@ pub async fn segment(
     ProtoJson(request): ProtoJson<pb::SegmentAndRecognizeRequest>,
 ) -> Result<Json<pb::SegmentAndRecognizeResponse>, ServiceError> {
     Ok(Json(
-        crate::segmentation::segment_and_recognize(&state, &request).await?,
+        crate::segmentation::segment::segment_and_recognize(&state, &request).await?,
     ))
 }
 
@@ -166,7 +166,8 @@ pub async fn segment_svg(
     State(state): State<Arc<AppState>>,
     Query(query): Query<SegmentQuery>,
 ) -> Result<Response, ServiceError> {
-    let svg = crate::segmentation::uncertainty_plot(&state, &query.request(false)?).await?;
+    let svg =
+        crate::segmentation::segment::uncertainty_plot(&state, &query.request(false)?).await?;
     Ok(([(http::header::CONTENT_TYPE, "image/svg+xml")], svg).into_response())
 }
 
@@ -176,7 +177,7 @@ pub async fn segment_png(
     Query(query): Query<SegmentQuery>,
 ) -> Result<Response, ServiceError> {
     let response =
-        crate::segmentation::segment_and_recognize(&state, &query.request(true)?).await?;
+        crate::segmentation::segment::segment_and_recognize(&state, &query.request(true)?).await?;
     let overlay = response
         .overlay
         .ok_or_else(|| ServiceError::Internal("no overlay drawn".into()))?;
@@ -190,7 +191,7 @@ pub async fn reconstruct(
     ProtoJson(request): ProtoJson<pb::ReconstructRequest>,
 ) -> Result<Json<pb::ReconstructResponse>, ServiceError> {
     Ok(Json(
-        crate::reconstruction::reconstruct(&state, &request).await?,
+        crate::stereo::reconstruct::reconstruct(&state, &request).await?,
     ))
 }
 
@@ -200,7 +201,7 @@ pub async fn track(
     State(state): State<Arc<AppState>>,
     ProtoJson(request): ProtoJson<pb::TrackSegmentationRequest>,
 ) -> Result<Response, ServiceError> {
-    let frames = crate::tracking::start(state, &request)?;
+    let frames = crate::segmentation::tracking::start(state, &request)?;
     Ok(super::events::stream("frame", frames))
 }
 
@@ -210,7 +211,7 @@ pub async fn calibrate(
     State(state): State<Arc<AppState>>,
     ProtoJson(request): ProtoJson<pb::CalibrateRequest>,
 ) -> Result<Response, ServiceError> {
-    let progress = crate::calibrating::start(state, request).await?;
+    let progress = crate::cameras::calibration::start(state, request).await?;
     Ok(super::events::stream("progress", progress))
 }
 
@@ -221,6 +222,6 @@ pub async fn define_roi(
     ProtoJson(request): ProtoJson<pb::DefineRoiRequest>,
 ) -> Result<Json<pb::DefineRoiResponse>, ServiceError> {
     Ok(Json(
-        crate::segmentation::define_roi(&state, &request).await?,
+        crate::segmentation::roi::define_roi(&state, &request).await?,
     ))
 }

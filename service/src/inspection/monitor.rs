@@ -10,9 +10,9 @@ use rovis_proto::rovis::v1 as pb;
 use tokio::sync::{broadcast, mpsc};
 
 use super::ops::{RunOptions, check_size, prepare, run_inspection};
+use crate::cameras::frames::FrameFeed;
+use crate::cameras::sources;
 use crate::error::ServiceError;
-use crate::frames::FrameFeed;
-use crate::sources;
 use crate::state::AppState;
 
 /// Triggers a monitor may have waiting before it is considered lost.
@@ -118,7 +118,7 @@ pub async fn monitor(
         .ok_or_else(|| ServiceError::invalid("camera", "is required: {cameraId, eye}"))?;
     let (camera, eye) = sources::camera_eye(&state, camera_ref, "camera.eye")?;
     let camera = camera.clone();
-    let min_interval = crate::frames::min_interval(request.max_rate_hz)?;
+    let min_interval = crate::cameras::frames::min_interval(request.max_rate_hz)?;
     if request.on_trigger && request.max_rate_hz > 0.0 {
         return Err(ServiceError::invalid(
             "max_rate_hz",

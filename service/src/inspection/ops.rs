@@ -12,10 +12,10 @@ use sha2::{Digest, Sha256};
 
 use super::document::{TaskDocument, with_overrides};
 use super::{Inspection, TemplateEntry};
+use crate::cameras::frames::image_message;
+use crate::cameras::sources;
 use crate::convert;
 use crate::error::ServiceError;
-use crate::frames::image_message;
-use crate::sources;
 use crate::state::AppState;
 use crate::store::inspection::{StoredTask, StoredTemplate};
 

@@ -8,7 +8,7 @@ use opencv::core::{CV_8UC3, Mat, Scalar};
 use rovis_client::ClientOptions;
 use rovis_e2e::{TestServer, config_with, sample_data, synthetic_camera, wait_until};
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::camera::{
+use rovis_service::cameras::{
     CameraDescription, CameraDriver, Capture, CaptureMetadata, DriverFactory,
 };
 use rovis_service::config::{CameraConfig, FilesCameraConfig, OpencvCameraConfig};
@@ -73,7 +73,7 @@ async fn a_panicking_driver_is_contained_and_the_camera_recovers() {
         }) as Box<dyn CameraDriver>)
     });
     let healthy = synthetic_camera("bumblebee");
-    let healthy_factory = rovis_service::camera::driver_factory(&healthy).unwrap();
+    let healthy_factory = rovis_service::cameras::driver_factory(&healthy).unwrap();
     let config = config_with(vec![flaky.clone(), healthy.clone()]);
     let server = TestServer::start_with_drivers(
         config,

@@ -1,0 +1,419 @@
+//! The Calibrate RPC: chessboard pairs (uploaded, or captured from a stereo camera) through the
+//! vision crate's stereo calibration, with a progress message per pair; the result can become
+//! a camera's calibration, kept in the database and applied again at start.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use opencv::prelude::*;
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::calibration_files;
+use rovis_vision::stereo_calibration::{
+    ChessboardPattern, MIN_PAIRS, PairCorners, calibrate_stereo, examine_pair,
+};
+use tokio::sync::mpsc;
+
+use crate::cameras::CameraHandle;
+use crate::cameras::sources::{StereoImages, decode_pair};
+use crate::config::DriverConfig;
+use crate::convert;
+use crate::error::ServiceError;
+use crate::state::AppState;
+use crate::store::calibrations::{self, StoredCalibration};
+
+/// Most pairs one request may carry or capture.
+const MAX_PAIRS: usize = 200;
+/// Pause between captured pairs when the request leaves it at 0: time to move the board.
+const DEFAULT_CAPTURE_INTERVAL_MS: u32 = 500;
+
+/// Where the pairs come from, once validated.
+enum Pairs {
+    Uploaded(Vec<(String, StereoImages)>),
+    Captured {
+        camera: CameraHandle,
+        count: usize,
+        interval: Duration,
+    },
+}
+
+fn pattern(request: &pb::CalibrateRequest) -> Result<ChessboardPattern, ServiceError> {
+    let pattern = request.pattern.ok_or_else(|| {
+        ServiceError::invalid(
+            "pattern",
+            "is required: {columns, rows} inner corners and squareM",
+        )
+    })?;
+    for (field, value) in [
+        ("pattern.columns", pattern.columns),
+        ("pattern.rows", pattern.rows),
+    ] {
+        if !(2..=100).contains(&value) {
+            return Err(ServiceError::invalid(
+                field,
+                format!(
+                    "{value} is not in 2..100 (count inner corners: a 10x7-square board has 9x6)"
+                ),
+            ));
+        }
+    }
+    if !(pattern.square_m > 0.0 && pattern.square_m <= 1.0) {
+        return Err(ServiceError::invalid(
+            "pattern.square_m",
+            format!("{} is not in (0, 1] metres", pattern.square_m),
+        ));
+    }
+    Ok(ChessboardPattern {
+        columns: pattern.columns,
+        rows: pattern.rows,
+        square_m: pattern.square_m,
+    })
+}
+
+/// The camera a result is stored for: it must exist and not be synthetic.
+fn target_camera(state: &AppState, camera_id: &str) -> Result<Option<CameraHandle>, ServiceError> {
+    if camera_id.is_empty() {
+        return Ok(None);
+    }
+    let camera = state.cameras.get(camera_id)?.clone();
+    let synthetic = state.config.cameras.iter().any(|config| {
+        config.id == camera_id && matches!(config.driver(), Some(DriverConfig::Synthetic(_)))
+    });
+    if synthetic {
+        return Err(ServiceError::ExactCalibration {
+            id: camera_id.to_owned(),
+        });
+    }
+    Ok(Some(camera))
+}
+
+/// Decodes uploaded pairs on the CPU pool and checks that they share one size.
+async fn uploaded(
+    state: &AppState,
+    pairs: Vec<pb::StereoImagePair>,
+) -> Result<Vec<(String, StereoImages)>, ServiceError> {
+    state
+        .cpu
+        .run(move || {
+            let mut decoded = Vec::with_capacity(pairs.len());
+            let mut size: Option<(i32, i32)> = None;
+            for (index, pair) in pairs.iter().enumerate() {
+                let images = decode_pair(
+                    pair.left.as_ref(),
+                    pair.right.as_ref(),
+                    &format!("pairs[{index}]"),
+                )?;
+                let left = images.left()?;
+                let left_size = (left.cols(), left.rows());
+                match size {
+                    Some(first) if first != left_size => {
+                        return Err(ServiceError::invalid(
+                            format!("pairs[{index}].left"),
+                            format!(
+                                "is {}x{} but the first pair is {}x{}; all pairs come from one camera",
+                                left_size.0, left_size.1, first.0, first.1
+                            ),
+                        ));
+                    }
+                    _ => size = Some(left_size),
+                }
+                let name = if pair.name.is_empty() {
+                    format!("{:02}", index + 1)
+                } else {
+                    pair.name.clone()
+                };
+                decoded.push((name, images));
+            }
+            Ok(decoded)
+        })
+        .await?
+}
+
+/// Validates the request and starts the stream.
+pub async fn start(
+    state: Arc<AppState>,
+    request: pb::CalibrateRequest,
+) -> Result<mpsc::Receiver<Result<pb::CalibrateResponse, ServiceError>>, ServiceError> {
+    let pattern = pattern(&request)?;
+    let target = target_camera(&state, &request.camera_id)?;
+    let pairs = match (request.pairs.is_empty(), request.capture_pairs) {
+        (false, 0) => {
+            if request.pairs.len() > MAX_PAIRS {
+                return Err(ServiceError::invalid(
+                    "pairs",
+                    format!("{} pairs is more than {MAX_PAIRS}", request.pairs.len()),
+                ));
+            }
+            Pairs::Uploaded(uploaded(&state, request.pairs).await?)
+        }
+        (true, count) if count > 0 => {
+            let camera = target.clone().ok_or_else(|| {
+                ServiceError::invalid("camera_id", "is required to capture pairs from a camera")
+            })?;
+            if camera.description().eyes < 2 {
+                return Err(ServiceError::invalid(
+                    "camera_id",
+                    format!(
+                        "camera '{}' is a mono camera; stereo calibration needs two eyes",
+                        camera.id()
+                    ),
+                ));
+            }
+            if count as usize > MAX_PAIRS {
+                return Err(ServiceError::invalid(
+                    "capture_pairs",
+                    format!("{count} is more than {MAX_PAIRS}"),
+                ));
+            }
+            let interval_ms = match request.capture_interval_ms {
+                0 => DEFAULT_CAPTURE_INTERVAL_MS,
+                ms if ms <= 60_000 => ms,
+                ms => {
+                    return Err(ServiceError::invalid(
+                        "capture_interval_ms",
+                        format!("{ms} is more than a minute"),
+                    ));
+                }
+            };
+            Pairs::Captured {
+                camera,
+                count: count as usize,
+                interval: Duration::from_millis(u64::from(interval_ms)),
+            }
+        }
+        (false, _) => {
+            return Err(ServiceError::invalid(
+                "capture_pairs",
+                "give uploaded pairs or capture_pairs, not both",
+            ));
+        }
+        (true, _) => {
+            return Err(ServiceError::invalid(
+                "pairs",
+                "is empty: upload chessboard pairs, or set capture_pairs and camera_id",
+            ));
+        }
+    };
+    let (sender, receiver) = mpsc::channel(4);
+    tokio::spawn(async move {
+        if let Err(error) = run(&state, pattern, pairs, target, &sender).await {
+            let _ = sender.send(Err(error)).await;
+        }
+    });
+    Ok(receiver)
+}
+
+type Sender = mpsc::Sender<Result<pb::CalibrateResponse, ServiceError>>;
+
+/// The pairs one at a time: the next upload, or the camera's next frame after a pause.
+enum PairFeed {
+    Uploaded(std::vec::IntoIter<(String, StereoImages)>),
+    Captured {
+        camera: CameraHandle,
+        interval: Duration,
+        last_sequence: u64,
+    },
+}
+
+impl PairFeed {
+    fn new(pairs: Pairs) -> Self {
+        match pairs {
+            Pairs::Uploaded(pairs) => PairFeed::Uploaded(pairs.into_iter()),
+            Pairs::Captured {
+                camera, interval, ..
+            } => PairFeed::Captured {
+                camera,
+                interval,
+                last_sequence: 0,
+            },
+        }
+    }
+
+    async fn next(
+        &mut self,
+        state: &AppState,
+        index: usize,
+    ) -> Result<Option<(String, StereoImages)>, ServiceError> {
+        match self {
+            PairFeed::Uploaded(pairs) => Ok(pairs.next()),
+            PairFeed::Captured {
+                camera,
+                interval,
+                last_sequence,
+            } => {
+                if index > 0 {
+                    tokio::time::sleep(*interval).await;
+                }
+                let frame = camera
+                    .frame_after(*last_sequence, state.frame_wait(None))
+                    .await?;
+                *last_sequence = frame.sequence;
+                Ok(Some((
+                    format!("frame {}", frame.sequence),
+                    StereoImages::Frame(frame),
+                )))
+            }
+        }
+    }
+}
+
+/// Examines every pair (sending a verdict each), calibrates, stores.
+async fn run(
+    state: &Arc<AppState>,
+    pattern: ChessboardPattern,
+    pairs: Pairs,
+    target: Option<CameraHandle>,
+    sender: &Sender,
+) -> Result<(), ServiceError> {
+    let total = match &pairs {
+        Pairs::Uploaded(pairs) => pairs.len(),
+        Pairs::Captured { count, .. } => *count,
+    };
+    let mut accepted: Vec<(String, PairCorners)> = Vec::new();
+    let mut size = (0u32, 0u32);
+    let mut feed = PairFeed::new(pairs);
+    for index in 0..total {
+        let Some((name, images)) = feed.next(state, index).await? else {
+            break;
+        };
+        let left = images.left()?;
+        size = (left.cols() as u32, left.rows() as u32);
+        let verdict = state
+            .cpu
+            .run(move || {
+                examine_pair(images.left()?, images.right()?, &pattern)
+                    .map_err(|error| ServiceError::from_vision(error, "pattern"))
+            })
+            .await??;
+        let (is_accepted, reason) = match verdict {
+            Ok(corners) => {
+                accepted.push((name.clone(), corners));
+                (true, String::new())
+            }
+            Err(reason) => (false, reason),
+        };
+        let message = pb::CalibrateResponse {
+            event: Some(pb::calibrate_response::Event::Pair(pb::PairVerdict {
+                index: index as u32 + 1,
+                total: total as u32,
+                name,
+                accepted: is_accepted,
+                reason,
+            })),
+        };
+        if sender.send(Ok(message)).await.is_err() {
+            return Ok(());
+        }
+    }
+    if accepted.len() < MIN_PAIRS {
+        return Err(ServiceError::TooFewPairs {
+            usable: accepted.len(),
+            total,
+        });
+    }
+    let source = match &target {
+        Some(camera) => format!(
+            "Calibrate RPC for '{}', {} pairs",
+            camera.id(),
+            accepted.len()
+        ),
+        None => format!("Calibrate RPC, {} pairs", accepted.len()),
+    };
+    let names: Vec<String> = accepted.iter().map(|(name, _)| name.clone()).collect();
+    let corners: Vec<PairCorners> = accepted.into_iter().map(|(_, corners)| corners).collect();
+    let result = state
+        .cpu
+        .run(move || {
+            calibrate_stereo(&corners, size.0, size.1, &pattern, &source)
+                .map_err(|error| ServiceError::from_vision(error, ""))
+        })
+        .await??;
+    let (intrinsics_yml, extrinsics_yml) =
+        calibration_files::to_opencv_yaml(&result.calibration)
+            .map_err(|error| ServiceError::Internal(format!("writing the calibration: {error}")))?;
+    let extrinsics_yml = extrinsics_yml.unwrap_or_default();
+    let stored = match &target {
+        Some(camera) => {
+            let row = StoredCalibration {
+                camera_id: camera.id().to_owned(),
+                intrinsics_yml: intrinsics_yml.clone(),
+                extrinsics_yml: extrinsics_yml.clone(),
+                rms_px: result.rms_px,
+            };
+            state
+                .store
+                .run(move |connection| calibrations::put(connection, &row))
+                .await
+                .map_err(ServiceError::from_store)?;
+            camera.set_calibration(result.calibration.clone());
+            tracing::info!(
+                camera = camera.id(),
+                rms_px = result.rms_px,
+                "camera calibrated"
+            );
+            true
+        }
+        None => false,
+    };
+    let message = pb::CalibrateResponse {
+        event: Some(pb::calibrate_response::Event::Result(
+            pb::CalibrationResult {
+                calibration: Some(convert::calibration(&result.calibration)),
+                rms_px: result.rms_px,
+                per_view: names
+                    .iter()
+                    .zip(&result.per_view_rms_px)
+                    .map(|(name, (left, right))| pb::ViewError {
+                        name: name.clone(),
+                        left_rms_px: *left,
+                        right_rms_px: *right,
+                    })
+                    .collect(),
+                epipolar_error_px: result.epipolar_error_px,
+                rectified_row_error_px: result.rectified_row_error_px,
+                pairs_used: names.len() as u32,
+                intrinsics_yml,
+                extrinsics_yml,
+                stored,
+            },
+        )),
+    };
+    let _ = sender.send(Ok(message)).await;
+    Ok(())
+}
+
+/// Applies the calibrations kept in the database to their cameras (at start). A stored
+/// calibration that no longer parses, or whose camera is gone or synthetic, is skipped with a
+/// warning: the camera keeps its configured one.
+pub fn apply_stored(state: &AppState) -> Result<(), crate::store::StoreError> {
+    let stored = state
+        .store
+        .with(|connection| calibrations::all(connection))?;
+    for row in stored {
+        let camera = match target_camera(state, &row.camera_id) {
+            Ok(Some(camera)) => camera,
+            _ => {
+                tracing::warn!(camera = %row.camera_id, "stored calibration for an unknown or synthetic camera ignored");
+                continue;
+            }
+        };
+        let mut texts = vec![row.intrinsics_yml.as_str()];
+        if !row.extrinsics_yml.is_empty() {
+            texts.push(row.extrinsics_yml.as_str());
+        }
+        match calibration_files::from_opencv_yaml(
+            &texts,
+            None,
+            &format!("Calibrate RPC (stored), RMS {:.3} px", row.rms_px),
+        ) {
+            Ok(mut calibration) => {
+                calibration.rms_reprojection_error_px = row.rms_px;
+                camera.set_calibration(calibration);
+                tracing::info!(camera = %row.camera_id, "stored calibration applied");
+            }
+            Err(error) => {
+                tracing::warn!(camera = %row.camera_id, %error, "stored calibration unreadable, ignored");
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,59 @@
+//! What a camera driver must do. Drivers are synchronous and run on their camera's own thread;
+//! the actor around them handles pacing, health, reconnection and panics.
+
+use std::time::SystemTime;
+
+use opencv::core::Mat;
+use rovis_vision::VisionError;
+use rovis_vision::sim::{Illumination, PanTilt};
+
+/// The values a driver reports, defined with the rest of a camera's plain values.
+pub use crate::model::camera::{CameraDescription, CaptureMetadata, SceneTruth};
+
+/// One capture from a driver: one image per eye (left first), 8-bit BGR.
+#[derive(Debug)]
+pub struct Capture {
+    pub eyes: Vec<Mat>,
+    pub metadata: CaptureMetadata,
+    /// When the device exposed the frame, if it knows better than "now".
+    pub captured_at: Option<SystemTime>,
+}
+
+/// Why a control request to a driver did not happen.
+#[derive(Debug, thiserror::Error)]
+pub enum ControlError {
+    #[error("not supported by this camera")]
+    NotSupported,
+    #[error(transparent)]
+    Rejected(#[from] VisionError),
+    /// The driver broke (panicked) while handling the request.
+    #[error("{0}")]
+    Failed(String),
+}
+
+/// A camera device. Errors are plain strings for the operator: the actor records them as the
+/// camera's last error and reopens the device with backoff.
+pub trait CameraDriver: Send {
+    fn describe(&self) -> CameraDescription;
+    /// Opens (or reopens) the device.
+    fn open(&mut self) -> Result<(), String>;
+    /// Captures the next frame; blocks at most about one frame period.
+    fn capture(&mut self) -> Result<Capture, String>;
+    /// Releases the device after a failure, before the next `open`.
+    fn close(&mut self) {}
+    fn set_pan_tilt(&mut self, _pose: PanTilt) -> Result<(), ControlError> {
+        Err(ControlError::NotSupported)
+    }
+    fn pan_tilt(&self) -> Option<PanTilt> {
+        None
+    }
+    fn set_illumination(&mut self, _illumination: Illumination) -> Result<(), ControlError> {
+        Err(ControlError::NotSupported)
+    }
+    fn scene_truth(&self) -> Result<SceneTruth, ControlError> {
+        Err(ControlError::NotSupported)
+    }
+}
+
+/// Makes a fresh driver: used at start and after a driver panicked, when its state is suspect.
+pub type DriverFactory = Box<dyn FnMut() -> Result<Box<dyn CameraDriver>, String> + Send>;

@@ -1,0 +1,193 @@
+//! Frames for clients: pick the eyes, wait for the frame, encode it on the CPU pool. Shared by
+//! the gRPC and HTTP handlers so both answer the same way.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use tokio::sync::{mpsc, watch};
+use tokio::time::Instant;
+
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::encoding::{self, ImageFormat};
+
+use crate::cameras::EyeSelection;
+use crate::cameras::{CameraHandle, Eye, Frame};
+use crate::convert;
+use crate::error::ServiceError;
+use crate::state::AppState;
+
+/// A validated request for one frame.
+#[derive(Debug, Clone)]
+pub struct FrameRequest {
+    pub camera_id: String,
+    pub eyes: EyeSelection,
+    pub format: ImageFormat,
+    pub after_sequence: u64,
+}
+
+/// The eyes to send, checked against what the camera has.
+pub fn eyes_for(camera: &CameraHandle, selection: EyeSelection) -> Result<Vec<Eye>, ServiceError> {
+    let available = camera.description().eyes;
+    match selection {
+        EyeSelection::All if available >= 2 => Ok(vec![Eye::Left, Eye::Right]),
+        EyeSelection::All => Ok(vec![Eye::Left]),
+        EyeSelection::One(Eye::Right) if available < 2 => Err(ServiceError::invalid(
+            "eye",
+            format!(
+                "camera '{}' is a mono camera; it has only EYE_LEFT",
+                camera.id()
+            ),
+        )),
+        EyeSelection::One(eye) => Ok(vec![eye]),
+    }
+}
+
+/// The newest frame after `request.after_sequence`, encoded.
+pub async fn encoded_frame(
+    state: &AppState,
+    request: &FrameRequest,
+    wait: Duration,
+) -> Result<pb::Frame, ServiceError> {
+    let camera = state.cameras.get(&request.camera_id)?;
+    let eyes = eyes_for(camera, request.eyes)?;
+    let frame = camera.frame_after(request.after_sequence, wait).await?;
+    encode(state, camera.id(), frame, eyes, request.format).await
+}
+
+/// An image encoded as `format`, as the contract's message. CPU work: call it on the pool.
+pub fn image_message(
+    image: &opencv::core::Mat,
+    format: ImageFormat,
+) -> Result<pb::Image, ServiceError> {
+    let data = encoding::encode(image, format)
+        .map_err(|error| ServiceError::from_vision(error, "encoding"))?;
+    Ok(pb::Image {
+        encoding: convert::image_encoding(format) as i32,
+        width: opencv::prelude::MatTraitConst::cols(image) as u32,
+        height: opencv::prelude::MatTraitConst::rows(image) as u32,
+        data,
+    })
+}
+
+/// Encodes the chosen eyes of a frame on the CPU pool.
+pub async fn encode(
+    state: &AppState,
+    camera_id: &str,
+    frame: Arc<Frame>,
+    eyes: Vec<Eye>,
+    format: ImageFormat,
+) -> Result<pb::Frame, ServiceError> {
+    let job_frame = frame.clone();
+    let images = state
+        .cpu
+        .run(move || {
+            eyes.iter()
+                .map(|eye| {
+                    Ok(pb::EyeImage {
+                        eye: convert::eye(*eye) as i32,
+                        image: Some(image_message(job_frame.eye(*eye)?, format)?),
+                    })
+                })
+                .collect::<Result<Vec<_>, ServiceError>>()
+        })
+        .await??;
+    Ok(pb::Frame {
+        camera_id: camera_id.to_owned(),
+        sequence: frame.sequence,
+        capture_time: Some(convert::timestamp(frame.captured_at)),
+        images,
+        metadata: Some(convert::capture_metadata(&frame.metadata)),
+    })
+}
+
+/// `max_rate_hz` of a stream request as the least time between two messages.
+pub fn min_interval(max_rate_hz: f64) -> Result<Duration, ServiceError> {
+    if !(max_rate_hz.is_finite() && max_rate_hz >= 0.0) {
+        return Err(ServiceError::invalid(
+            "max_rate_hz",
+            "must be 0 (the camera's rate) or a positive number of frames per second",
+        ));
+    }
+    Ok(if max_rate_hz > 0.0 {
+        Duration::from_secs_f64(1.0 / max_rate_hz)
+    } else {
+        Duration::ZERO
+    })
+}
+
+/// The frames a server stream sends: each newer than the last one handed out, no sooner than
+/// the rate allows. Frames that arrive while the consumer is busy are skipped: a slow client
+/// gets the newest frame, never a queue of old ones.
+#[derive(Debug)]
+pub struct FrameFeed {
+    camera: CameraHandle,
+    frames: watch::Receiver<Option<Arc<Frame>>>,
+    shutting_down: watch::Receiver<bool>,
+    min_interval: Duration,
+    last_sequence: u64,
+    last_sent: Option<Instant>,
+}
+
+impl FrameFeed {
+    pub fn new(state: &AppState, camera: CameraHandle, min_interval: Duration) -> Self {
+        Self {
+            frames: camera.subscribe(),
+            camera,
+            shutting_down: state.shutting_down.clone(),
+            min_interval,
+            last_sequence: 0,
+            last_sent: None,
+        }
+    }
+
+    pub fn camera(&self) -> &CameraHandle {
+        &self.camera
+    }
+
+    /// Makes the next frame one captured from now on: frames published so far are passed
+    /// over, and no rate wait applies (a trigger sets the pace).
+    pub fn skip_to_now(&mut self) {
+        if let Some(frame) = self.frames.borrow_and_update().as_ref() {
+            self.last_sequence = self.last_sequence.max(frame.sequence);
+        }
+        self.last_sent = None;
+    }
+
+    /// The next frame; `None` when the stream should end quietly (the client went away, or
+    /// the server is stopping), an error when the camera stopped.
+    pub async fn next<T>(
+        &mut self,
+        client: &mpsc::Sender<T>,
+    ) -> Option<Result<Arc<Frame>, ServiceError>> {
+        if let Some(previous) = self.last_sent {
+            tokio::select! {
+                () = tokio::time::sleep_until(previous + self.min_interval) => {}
+                () = client.closed() => return None,
+                _ = self.shutting_down.wait_for(|stopping| *stopping) => return None,
+            }
+        }
+        let last_sequence = self.last_sequence;
+        let newer = |frame: &Option<Arc<Frame>>| {
+            frame
+                .as_ref()
+                .is_some_and(|frame| frame.sequence > last_sequence)
+        };
+        let frame = tokio::select! {
+            result = self.frames.wait_for(newer) => match result {
+                Ok(frame) => frame.clone(),
+                Err(_) => None,
+            },
+            () = client.closed() => return None,
+            _ = self.shutting_down.wait_for(|stopping| *stopping) => return None,
+        };
+        let Some(frame) = frame else {
+            return Some(Err(ServiceError::CameraUnavailable {
+                id: self.camera.id().to_owned(),
+                reason: "the camera stopped".into(),
+            }));
+        };
+        self.last_sequence = frame.sequence;
+        self.last_sent = Some(Instant::now());
+        Some(Ok(frame))
+    }
+}

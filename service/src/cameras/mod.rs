@@ -1,0 +1,387 @@
+//! The camera domain: CameraService's calls and everything that reads frames.
+//!
+//! Cameras are actors. Each camera is a thread that owns its device, publishes its newest frame
+//! on a `watch` channel, counts frames and drops, reports health, and reopens the device with
+//! exponential backoff when it fails. Request handlers only ever hold a [`CameraHandle`]. This
+//! file is the registry and the handle; beside it:
+//!
+//! - `describe`: ListCameras, GetCalibration, GetPanTilt and SetPanTilt;
+//! - `frames`: GetFrame and StreamFrames, and the frame feed that streams of any domain use;
+//! - `calibration`: Calibrate, and the stored calibrations applied at start;
+//! - `sources`: the image a vision request names (a camera eye's frame or an upload);
+//! - `live_view`: the MJPEG live view's shared encoders;
+//! - `driver` and `drivers/`: what a device must do, and the synthetic, workcell, files and
+//!   OpenCV drivers.
+
+mod actor;
+pub mod calibration;
+pub mod describe;
+pub mod driver;
+mod drivers;
+pub mod frames;
+pub mod live_view;
+pub mod sources;
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, mpsc};
+use std::time::Duration;
+
+use tokio::sync::{oneshot, watch};
+
+use rovis_vision::camera_model::CameraCalibration;
+use rovis_vision::sim::{Illumination, PanTilt};
+
+pub use self::driver::{CameraDriver, Capture, ControlError, DriverFactory};
+use crate::config::{CameraConfig, DriverConfig};
+use crate::error::ServiceError;
+pub use crate::model::camera::{
+    CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, EyeSelection, Frame,
+    SceneTruth,
+};
+use crate::runtime::metrics::{CameraMetrics, Metrics};
+
+/// State the actor shares with handles; locked only for copies, never across I/O.
+#[derive(Debug)]
+struct Shared {
+    health: Mutex<CameraHealth>,
+    description: Mutex<CameraDescription>,
+    /// Where the head points, for cameras with one.
+    pan_tilt: Mutex<Option<PanTilt>>,
+    /// A calibration made by the Calibrate RPC (or kept from one), which wins over the
+    /// driver's (the configured file).
+    calibration: Mutex<Option<CameraCalibration>>,
+}
+
+/// Requests to the actor, answered on its thread between captures.
+#[derive(Debug)]
+enum Command {
+    SetPanTilt(PanTilt, oneshot::Sender<Result<u64, ControlError>>),
+    SetIllumination(Illumination, oneshot::Sender<Result<u64, ControlError>>),
+    SceneTruth(oneshot::Sender<Result<SceneTruth, ControlError>>),
+}
+
+/// Timing of one camera's actor.
+#[derive(Debug, Clone, Copy)]
+pub struct ActorTiming {
+    pub frame_period: Duration,
+    pub reconnect_initial: Duration,
+    pub reconnect_max: Duration,
+}
+
+/// What the rest of the service holds of a camera: cheap to clone, never blocks on the device.
+#[derive(Debug, Clone)]
+pub struct CameraHandle {
+    id: Arc<str>,
+    frame_rate_hz: f64,
+    frames: watch::Receiver<Option<Arc<Frame>>>,
+    shared: Arc<Shared>,
+    commands: mpsc::Sender<Command>,
+}
+
+/// How long a control request may wait for the actor: it answers between captures, so one
+/// slow capture plus margin.
+const CONTROL_TIMEOUT: Duration = Duration::from_secs(5);
+
+impl CameraHandle {
+    pub fn id(&self) -> &str {
+        &self.id
+    }
+
+    pub fn frame_rate_hz(&self) -> f64 {
+        self.frame_rate_hz
+    }
+
+    pub fn description(&self) -> CameraDescription {
+        let mut description = lock(&self.shared.description).clone();
+        if let Some(calibration) = lock(&self.shared.calibration).clone() {
+            description.calibration = Some(calibration);
+        }
+        description
+    }
+
+    /// Replaces the camera's calibration (with one from the Calibrate RPC) until restart.
+    pub fn set_calibration(&self, calibration: CameraCalibration) {
+        *lock(&self.shared.calibration) = Some(calibration);
+    }
+
+    pub fn health(&self) -> CameraHealth {
+        lock(&self.shared.health).clone()
+    }
+
+    /// The head's current pose, or FAILED_PRECONDITION for a camera without a head.
+    pub fn pan_tilt(&self) -> Result<PanTilt, ServiceError> {
+        (*lock(&self.shared.pan_tilt)).ok_or_else(|| ServiceError::NoPanTilt {
+            id: self.id.to_string(),
+        })
+    }
+
+    /// A receiver of the newest frame, for streaming.
+    pub fn subscribe(&self) -> watch::Receiver<Option<Arc<Frame>>> {
+        self.frames.clone()
+    }
+
+    /// The newest frame with a sequence above `after_sequence`, waiting at most `wait` for it.
+    /// A camera that is reconnecting answers at once with its last error rather than a stale frame.
+    pub async fn frame_after(
+        &self,
+        after_sequence: u64,
+        wait: Duration,
+    ) -> Result<Arc<Frame>, ServiceError> {
+        let health = self.health();
+        if health.state == CameraState::Reconnecting || health.state == CameraState::Stopped {
+            return Err(self.unavailable(&health));
+        }
+        let mut frames = self.frames.clone();
+        let wanted = |frame: &Option<Arc<Frame>>| {
+            frame
+                .as_ref()
+                .is_some_and(|frame| frame.sequence > after_sequence)
+        };
+        match tokio::time::timeout(wait, frames.wait_for(wanted)).await {
+            Ok(Ok(frame)) => frame
+                .clone()
+                .ok_or_else(|| ServiceError::Internal("watch yielded no frame".into())),
+            Ok(Err(_closed)) => Err(self.unavailable(&self.health())),
+            Err(_elapsed) => {
+                let health = self.health();
+                if health.state == CameraState::Streaming {
+                    Err(ServiceError::CameraUnavailable {
+                        id: self.id.to_string(),
+                        reason: format!(
+                            "no frame after sequence {after_sequence} within {} ms",
+                            wait.as_millis()
+                        ),
+                    })
+                } else {
+                    Err(self.unavailable(&health))
+                }
+            }
+        }
+    }
+
+    fn unavailable(&self, health: &CameraHealth) -> ServiceError {
+        let reason = match (&health.state, &health.last_error) {
+            (CameraState::Starting, None) => "it has not delivered a frame yet".to_owned(),
+            (CameraState::Stopped, _) => "the server is shutting down".to_owned(),
+            (_, Some(error)) => {
+                format!("{error} (reconnect attempt {})", health.reconnect_attempts)
+            }
+            (_, None) => "the device is not delivering frames".to_owned(),
+        };
+        ServiceError::CameraUnavailable {
+            id: self.id.to_string(),
+            reason,
+        }
+    }
+
+    async fn command<T>(
+        &self,
+        make: impl FnOnce(oneshot::Sender<Result<T, ControlError>>) -> Command,
+    ) -> Result<Result<T, ControlError>, ServiceError> {
+        let (reply, answer) = oneshot::channel();
+        self.commands
+            .send(make(reply))
+            .map_err(|_| self.unavailable(&self.health()))?;
+        match tokio::time::timeout(CONTROL_TIMEOUT, answer).await {
+            Ok(Ok(result)) => Ok(result),
+            Ok(Err(_dropped)) => Err(self.unavailable(&self.health())),
+            Err(_elapsed) => Err(ServiceError::CameraUnavailable {
+                id: self.id.to_string(),
+                reason: format!(
+                    "its thread did not answer within {} s",
+                    CONTROL_TIMEOUT.as_secs()
+                ),
+            }),
+        }
+    }
+
+    /// Turns the head; answers the first frame sequence captured with the new pose.
+    pub async fn set_pan_tilt(&self, pose: PanTilt) -> Result<u64, ServiceError> {
+        let result = self
+            .command(|reply| Command::SetPanTilt(pose, reply))
+            .await?;
+        result.map_err(|error| self.control_error(error, None, "pose"))
+    }
+
+    /// Changes a synthetic camera's illumination; answers the first sequence that shows it.
+    pub async fn set_illumination(&self, illumination: Illumination) -> Result<u64, ServiceError> {
+        let result = self
+            .command(|reply| Command::SetIllumination(illumination, reply))
+            .await?;
+        result.map_err(|error| {
+            self.control_error(error, Some("an adjustable illumination"), "illumination")
+        })
+    }
+
+    pub async fn scene_truth(&self) -> Result<SceneTruth, ServiceError> {
+        let result = self.command(Command::SceneTruth).await?;
+        result.map_err(|error| self.control_error(error, Some("ground truth"), ""))
+    }
+
+    /// Maps a driver's refusal: unsupported controls are a precondition (no head, or
+    /// `synthetic_only` for simulation controls), rejected values point at `field_prefix`.
+    fn control_error(
+        &self,
+        error: ControlError,
+        synthetic_only: Option<&'static str>,
+        field_prefix: &str,
+    ) -> ServiceError {
+        let id = self.id.to_string();
+        match (error, synthetic_only) {
+            (ControlError::NotSupported, None) => ServiceError::NoPanTilt { id },
+            (ControlError::NotSupported, Some(what)) => ServiceError::NotSynthetic { id, what },
+            (ControlError::Rejected(error), _) => ServiceError::from_vision(error, field_prefix),
+            (ControlError::Failed(reason), _) => ServiceError::CameraUnavailable { id, reason },
+        }
+    }
+}
+
+/// Poisoning only means another thread panicked while holding the lock; the data (plain
+/// counters and descriptions) is still meaningful, so use it.
+fn lock<T>(mutex: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    mutex
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Every configured camera, by id.
+#[derive(Debug)]
+pub struct CameraRegistry {
+    cameras: BTreeMap<String, CameraHandle>,
+    threads: Mutex<Vec<std::thread::JoinHandle<()>>>,
+    /// Set at shutdown; every actor checks it between captures.
+    stop: Arc<AtomicBool>,
+}
+
+impl CameraRegistry {
+    /// Starts one actor per configured camera.
+    pub fn start(configs: &[CameraConfig], metrics: &Metrics) -> Result<Self, ServiceError> {
+        let mut drivers = Vec::with_capacity(configs.len());
+        for config in configs {
+            drivers.push((config.clone(), driver_factory(config)?));
+        }
+        Self::start_with_drivers(drivers, metrics)
+    }
+
+    /// Starts actors over the given drivers: the seam tests use to inject a failing device.
+    pub fn start_with_drivers(
+        drivers: Vec<(CameraConfig, DriverFactory)>,
+        metrics: &Metrics,
+    ) -> Result<Self, ServiceError> {
+        let mut cameras = BTreeMap::new();
+        let mut threads = Vec::new();
+        let stop = Arc::new(AtomicBool::new(false));
+        for (config, factory) in drivers {
+            let timing = ActorTiming {
+                frame_period: Duration::from_secs_f64(1.0 / config.frame_rate_hz()),
+                reconnect_initial: Duration::from_millis(config.reconnect_initial_ms),
+                reconnect_max: Duration::from_millis(config.reconnect_max_ms),
+            };
+            let (handle, thread) = actor::spawn(
+                &config,
+                factory,
+                timing,
+                metrics.camera(&config.id),
+                stop.clone(),
+            )?;
+            cameras.insert(config.id.clone(), handle);
+            threads.push(thread);
+        }
+        Ok(Self {
+            cameras,
+            threads: Mutex::new(threads),
+            stop,
+        })
+    }
+
+    /// The camera called `id`, or NOT_FOUND naming the cameras there are.
+    pub fn get(&self, id: &str) -> Result<&CameraHandle, ServiceError> {
+        self.cameras
+            .get(id)
+            .ok_or_else(|| ServiceError::UnknownCamera {
+                id: id.to_owned(),
+                known: self.cameras.keys().cloned().collect(),
+            })
+    }
+
+    pub fn all(&self) -> impl Iterator<Item = &CameraHandle> {
+        self.cameras.values()
+    }
+
+    /// Ready when every camera has delivered at least one frame.
+    pub fn all_delivered(&self) -> bool {
+        self.cameras
+            .values()
+            .all(|camera| camera.health().frames_captured > 0)
+    }
+
+    /// Stops every actor and waits for their threads (each finishes its current capture).
+    pub fn shutdown(&self) {
+        self.stop.store(true, Ordering::SeqCst);
+        let threads = std::mem::take(&mut *lock(&self.threads));
+        for thread in threads {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// The driver a camera's config asks for.
+pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceError> {
+    let description = config.description.clone();
+    let calibration = match &config.calibration {
+        Some(path) => Some(
+            crate::config::calibration_file::load(path).map_err(|reason| {
+                ServiceError::Internal(format!("camera '{}': calibration {reason}", config.id))
+            })?,
+        ),
+        None => None,
+    };
+    let factory: DriverFactory = match config.driver() {
+        Some(DriverConfig::Synthetic(synthetic)) => {
+            let synthetic = synthetic.clone();
+            Box::new(move || {
+                Ok(Box::new(drivers::synthetic::SyntheticDriver::new(
+                    &synthetic,
+                    &description,
+                )?) as Box<dyn CameraDriver>)
+            })
+        }
+        Some(DriverConfig::Workcell(workcell)) => {
+            let workcell = workcell.clone();
+            Box::new(move || {
+                Ok(Box::new(drivers::workcell::WorkcellDriver::new(
+                    &workcell,
+                    &description,
+                )) as Box<dyn CameraDriver>)
+            })
+        }
+        Some(DriverConfig::Files(files)) => {
+            let path = files.path.clone();
+            Box::new(move || {
+                Ok(Box::new(drivers::files::FilesDriver::new(
+                    &path,
+                    &description,
+                    calibration.clone(),
+                )) as Box<dyn CameraDriver>)
+            })
+        }
+        Some(DriverConfig::Opencv(opencv)) => {
+            let opencv = opencv.clone();
+            Box::new(move || {
+                Ok(Box::new(drivers::opencv_capture::OpencvDriver::new(
+                    &opencv,
+                    &description,
+                    calibration.clone(),
+                )) as Box<dyn CameraDriver>)
+            })
+        }
+        None => {
+            return Err(ServiceError::Internal(format!(
+                "camera '{}' has no driver (config not validated)",
+                config.id
+            )));
+        }
+    };
+    Ok(factory)
+}

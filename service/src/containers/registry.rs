@@ -1,0 +1,279 @@
+//! The World Model's containers: the synthetic fridge (built in while a synthetic camera is
+//! configured), those of the config file's `[[containers]]`, and those created through the API
+//! (kept in the store). Each entry holds its model's SIFT features, computed once when it is
+//! loaded or created, so a detection costs only the frame's side.
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, RwLock};
+
+use opencv::imgcodecs;
+use rovis_vision::container::ContainerGeometry;
+
+use crate::config::Config;
+use crate::error::ServiceError;
+use crate::model::container::{ContainerEntry, Origin};
+use crate::store::containers::StoredContainer;
+use crate::store::{self, Store};
+
+#[derive(Debug)]
+pub struct Containers {
+    store: Arc<Store>,
+    entries: RwLock<BTreeMap<String, Arc<ContainerEntry>>>,
+    /// Orders concurrent creations and deletions (store write, then map update).
+    writes: tokio::sync::Mutex<()>,
+}
+
+impl Containers {
+    /// Loads every container (blocking; at startup). A configured model that cannot be read or
+    /// has too little texture stops the server with the key to fix; a stored one that no longer
+    /// decodes is skipped with an error in the log.
+    pub fn load(config: &Config, store: Arc<Store>) -> Result<Self, String> {
+        let mut entries = BTreeMap::new();
+        if config
+            .cameras
+            .iter()
+            .any(|camera| camera.synthetic.is_some())
+        {
+            let label = rovis_vision::sim::fridge_label().map_err(|error| error.to_string())?;
+            let fridge = ContainerEntry::new(
+                "fridge".into(),
+                "the FRIEND fridge of the synthetic cameras: a label on its back wall, the box its cavity".into(),
+                Origin::BuiltIn,
+                rovis_vision::sim::fridge_geometry(),
+                &label,
+                None,
+                0,
+            )
+            .map_err(|error| error.to_string())?;
+            entries.insert(fridge.name.clone(), Arc::new(fridge));
+        }
+        for (index, container) in config.containers.iter().enumerate() {
+            let key = format!("containers[{index}].model");
+            let path = container.model.to_string_lossy().into_owned();
+            let image = imgcodecs::imread(&path, imgcodecs::IMREAD_COLOR)
+                .ok()
+                .filter(|image| !opencv::prelude::MatTraitConst::empty(image))
+                .ok_or_else(|| format!("{key}: {path} is not a readable PNG or JPEG image"))?;
+            let entry = ContainerEntry::new(
+                container.name.clone(),
+                container.description.clone(),
+                Origin::Config,
+                container.geometry(),
+                &image,
+                None,
+                0,
+            )
+            .map_err(|error| format!("{key}: {error}"))?;
+            if entries.contains_key(&entry.name) {
+                return Err(format!(
+                    "containers[{index}].name: '{}' is built into rovisd; choose another name",
+                    entry.name
+                ));
+            }
+            entries.insert(entry.name.clone(), Arc::new(entry));
+        }
+        let stored = store
+            .with(|connection| store::containers::all(connection))
+            .map_err(|error| error.to_string())?;
+        for row in stored {
+            if entries.contains_key(&row.name) {
+                tracing::warn!(
+                    container = %row.name,
+                    "a stored container has the name of a configured one; the configured one wins"
+                );
+                continue;
+            }
+            match from_stored(&row) {
+                Ok(entry) => {
+                    entries.insert(entry.name.clone(), Arc::new(entry));
+                }
+                Err(error) => {
+                    tracing::error!(container = %row.name, %error, "stored container skipped");
+                }
+            }
+        }
+        Ok(Self {
+            store,
+            entries: RwLock::new(entries),
+            writes: tokio::sync::Mutex::new(()),
+        })
+    }
+
+    pub fn get(&self, name: &str) -> Result<Arc<ContainerEntry>, ServiceError> {
+        let entries = self.read();
+        entries
+            .get(name)
+            .cloned()
+            .ok_or_else(|| ServiceError::UnknownContainer {
+                name: name.to_owned(),
+                known: entries.keys().cloned().collect(),
+            })
+    }
+
+    pub fn all(&self) -> Vec<Arc<ContainerEntry>> {
+        self.read().values().cloned().collect()
+    }
+
+    /// Stores a new container and makes it available; ALREADY_EXISTS when the name is taken.
+    pub async fn add(&self, entry: ContainerEntry) -> Result<Arc<ContainerEntry>, ServiceError> {
+        let _write = self.writes.lock().await;
+        if self.read().contains_key(&entry.name) {
+            return Err(ServiceError::ContainerExists { name: entry.name });
+        }
+        let row = to_stored(&entry);
+        let stored = self
+            .store
+            .run(move |connection| store::containers::add(connection, &row))
+            .await
+            .map_err(ServiceError::from_store)?
+            .ok_or_else(|| ServiceError::ContainerExists {
+                name: entry.name.clone(),
+            })?;
+        let entry = Arc::new(ContainerEntry {
+            created_at_ms: stored.created_at_ms,
+            ..entry
+        });
+        self.write().insert(entry.name.clone(), entry.clone());
+        Ok(entry)
+    }
+
+    /// Deletes a stored container; built-in and configured ones are refused.
+    pub async fn remove(&self, name: &str) -> Result<Arc<ContainerEntry>, ServiceError> {
+        let _write = self.writes.lock().await;
+        let entry = self.get(name)?;
+        if entry.origin != Origin::Stored {
+            return Err(ServiceError::ContainerReadOnly {
+                name: name.to_owned(),
+                origin: entry.origin.describe(),
+            });
+        }
+        let key = name.to_owned();
+        self.store
+            .run(move |connection| store::containers::remove(connection, &key))
+            .await
+            .map_err(ServiceError::from_store)?;
+        self.write().remove(name);
+        Ok(entry)
+    }
+
+    fn read(&self) -> std::sync::RwLockReadGuard<'_, BTreeMap<String, Arc<ContainerEntry>>> {
+        self.entries
+            .read()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    fn write(&self) -> std::sync::RwLockWriteGuard<'_, BTreeMap<String, Arc<ContainerEntry>>> {
+        self.entries
+            .write()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
+fn to_stored(entry: &ContainerEntry) -> StoredContainer {
+    let local = &entry.geometry.box_in_marker;
+    StoredContainer {
+        name: entry.name.clone(),
+        description: entry.description.clone(),
+        model_png: entry.model_png.clone(),
+        marker_width_m: entry.geometry.marker_width_m,
+        marker_height_m: entry.geometry.marker_height_m,
+        box_center_m: local.center_m.into(),
+        box_rotation: local.rotation.into(),
+        box_size_m: local.size_m.into(),
+        created_at_ms: entry.created_at_ms,
+    }
+}
+
+fn from_stored(row: &StoredContainer) -> Result<ContainerEntry, String> {
+    let image = imgcodecs::imdecode(
+        &opencv::core::Vector::<u8>::from_slice(&row.model_png),
+        imgcodecs::IMREAD_COLOR,
+    )
+    .map_err(|error| format!("model image: {error}"))?;
+    let geometry = ContainerGeometry {
+        marker_width_m: row.marker_width_m,
+        marker_height_m: row.marker_height_m,
+        box_in_marker: rovis_vision::container_box::BoxPose {
+            center_m: row.box_center_m.into(),
+            rotation: row.box_rotation.into(),
+            size_m: row.box_size_m.into(),
+        },
+    };
+    ContainerEntry::new(
+        row.name.clone(),
+        row.description.clone(),
+        Origin::Stored,
+        geometry,
+        &image,
+        Some(row.model_png.clone()),
+        row.created_at_ms,
+    )
+    .map_err(|error| error.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+    use crate::config::Overrides;
+
+    fn sample(name: &str) -> String {
+        format!(
+            "{}/../tests/data/opencv-samples/{name}",
+            env!("CARGO_MANIFEST_DIR")
+        )
+    }
+
+    /// A config file with no cameras and one `[[containers]]` entry using `model`.
+    fn config_with_container(model: &str, name: &str) -> Result<Config, String> {
+        let directory = tempfile::tempdir().map_err(|error| error.to_string())?;
+        let path = directory.path().join("rovis.toml");
+        std::fs::write(
+            &path,
+            format!(
+                r#"
+                cameras = []
+                [[containers]]
+                name = "{name}"
+                model = "{model}"
+                marker_size_m = [0.12, 0.17]
+                box_center_m = [0.0, 0.0, 0.03]
+                box_size_m = [0.12, 0.17, 0.06]
+                "#
+            ),
+        )
+        .map_err(|error| error.to_string())?;
+        Config::load(Some(&path), &BTreeMap::new(), &Overrides::default())
+            .map_err(|error| error.to_string())
+    }
+
+    #[test]
+    fn configured_containers_load_with_their_features_and_no_fridge_without_a_synthetic_camera() {
+        let config = config_with_container(&sample("box.png"), "cereal").unwrap();
+        let store = Arc::new(Store::in_memory().unwrap());
+        let containers = Containers::load(&config, store).unwrap();
+        let names: Vec<String> = containers
+            .all()
+            .iter()
+            .map(|entry| entry.name.clone())
+            .collect();
+        assert_eq!(names, ["cereal"]);
+        let cereal = containers.get("cereal").unwrap();
+        assert_eq!(cereal.origin, Origin::Config);
+        assert!(cereal.model.feature_count() >= rovis_vision::container::MIN_MODEL_FEATURES);
+        assert_eq!(cereal.geometry.marker_height_m, 0.17);
+    }
+
+    #[test]
+    fn bad_configured_containers_are_named_by_key() {
+        let error = config_with_container("/nowhere/label.png", "cereal").unwrap_err();
+        assert!(error.contains("containers[0].model"), "{error}");
+        let error = config_with_container(&sample("box.png"), "../cereal").unwrap_err();
+        assert!(error.contains("containers[0].name"), "{error}");
+        // A file that exists but is not an image is caught when the server loads it.
+        let config = config_with_container(&sample("stereo_calib.xml"), "cereal").unwrap();
+        let error = Containers::load(&config, Arc::new(Store::in_memory().unwrap())).unwrap_err();
+        assert!(error.contains("containers[0].model"), "{error}");
+    }
+}

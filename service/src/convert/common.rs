@@ -1,0 +1,185 @@
+//! Conversions of common.proto's messages: eyes, image encodings, geometry, timestamps, object
+//! classes, pan-tilt poses and container boxes.
+
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::encoding::ImageFormat;
+use rovis_vision::sim::{ObjectClass, PanTilt};
+
+use crate::error::ServiceError;
+use crate::model::camera::{Eye, EyeSelection};
+
+pub fn eye_selection(value: i32, field: &str) -> Result<EyeSelection, ServiceError> {
+    match pb::Eye::try_from(value) {
+        Ok(pb::Eye::Unspecified) => Ok(EyeSelection::All),
+        Ok(pb::Eye::Left) => Ok(EyeSelection::One(Eye::Left)),
+        Ok(pb::Eye::Right) => Ok(EyeSelection::One(Eye::Right)),
+        Err(_) => Err(ServiceError::invalid(
+            field,
+            format!("unknown eye {value}; use EYE_LEFT, EYE_RIGHT or EYE_UNSPECIFIED"),
+        )),
+    }
+}
+
+/// JPEG quality when the request leaves it at 0.
+const DEFAULT_JPEG_QUALITY: u8 = 90;
+
+pub fn image_format(encoding: i32, jpeg_quality: u32) -> Result<ImageFormat, ServiceError> {
+    let quality = match jpeg_quality {
+        0 => DEFAULT_JPEG_QUALITY,
+        1..=100 => jpeg_quality as u8,
+        _ => {
+            return Err(ServiceError::invalid(
+                "jpeg_quality",
+                format!("{jpeg_quality} is not in 1..100 (0 means {DEFAULT_JPEG_QUALITY})"),
+            ));
+        }
+    };
+    match pb::ImageEncoding::try_from(encoding) {
+        Ok(pb::ImageEncoding::Unspecified | pb::ImageEncoding::Png) => Ok(ImageFormat::Png),
+        Ok(pb::ImageEncoding::Jpeg) => Ok(ImageFormat::Jpeg { quality }),
+        Ok(pb::ImageEncoding::RawBgr8) => Ok(ImageFormat::Raw),
+        Ok(pb::ImageEncoding::RawGray8) => Err(ServiceError::invalid(
+            "encoding",
+            "cameras deliver colour; use PNG, JPEG or RAW_BGR8",
+        )),
+        Err(_) => Err(ServiceError::invalid(
+            "encoding",
+            format!("unknown encoding {encoding}; use PNG, JPEG or RAW_BGR8"),
+        )),
+    }
+}
+
+pub fn image_encoding(format: ImageFormat) -> pb::ImageEncoding {
+    match format {
+        ImageFormat::Png => pb::ImageEncoding::Png,
+        ImageFormat::Jpeg { .. } => pb::ImageEncoding::Jpeg,
+        ImageFormat::Raw => pb::ImageEncoding::RawBgr8,
+    }
+}
+
+pub fn eye(eye: Eye) -> pb::Eye {
+    match eye {
+        Eye::Left => pb::Eye::Left,
+        Eye::Right => pb::Eye::Right,
+    }
+}
+
+pub fn timestamp(time: SystemTime) -> pbjson_types::Timestamp {
+    let since_epoch = time.duration_since(UNIX_EPOCH).unwrap_or_default();
+    pbjson_types::Timestamp {
+        seconds: since_epoch.as_secs() as i64,
+        nanos: since_epoch.subsec_nanos() as i32,
+    }
+}
+
+pub fn pan_tilt(pose: PanTilt) -> pb::PanTiltPose {
+    pb::PanTiltPose {
+        pan_deg: pose.pan_deg,
+        tilt_deg: pose.tilt_deg,
+    }
+}
+
+pub fn pan_tilt_from(pose: Option<&pb::PanTiltPose>) -> Result<PanTilt, ServiceError> {
+    let pose =
+        pose.ok_or_else(|| ServiceError::invalid("pose", "is required: {panDeg, tiltDeg}"))?;
+    for (field, value) in [
+        ("pose.pan_deg", pose.pan_deg),
+        ("pose.tilt_deg", pose.tilt_deg),
+    ] {
+        if !value.is_finite() {
+            return Err(ServiceError::invalid(
+                field,
+                "must be a finite number of degrees",
+            ));
+        }
+    }
+    Ok(PanTilt {
+        pan_deg: pose.pan_deg,
+        tilt_deg: pose.tilt_deg,
+    })
+}
+
+pub fn object_class(class: ObjectClass) -> pb::ObjectClass {
+    match class {
+        ObjectClass::Bottle => pb::ObjectClass::Bottle,
+        ObjectClass::Glass => pb::ObjectClass::Glass,
+        ObjectClass::Handle => pb::ObjectClass::Handle,
+    }
+}
+
+pub fn point3(point: &nalgebra::Vector3<f64>) -> pb::Point3 {
+    pb::Point3 {
+        x: point.x,
+        y: point.y,
+        z: point.z,
+    }
+}
+
+pub fn point2(point: &nalgebra::Point2<f64>) -> pb::Point2 {
+    pb::Point2 {
+        x: point.x,
+        y: point.y,
+    }
+}
+
+pub fn rect(rect: opencv::core::Rect) -> pb::Rect {
+    pb::Rect {
+        x: rect.x.max(0) as u32,
+        y: rect.y.max(0) as u32,
+        width: rect.width.max(0) as u32,
+        height: rect.height.max(0) as u32,
+    }
+}
+
+/// A request's rectangle; values beyond i32 become out-of-image rectangles that validation refuses.
+pub fn rect_from(rect: pb::Rect) -> opencv::core::Rect {
+    let clamp = |value: u32| value.min(i32::MAX as u32) as i32;
+    opencv::core::Rect::new(
+        clamp(rect.x),
+        clamp(rect.y),
+        clamp(rect.width),
+        clamp(rect.height),
+    )
+}
+
+/// A container box from a request (at `field`), checked for presence; the values are checked
+/// by the projection or the geometry's validation.
+pub fn box_pose(
+    message: &pb::ContainerBox,
+    field: &str,
+) -> Result<rovis_vision::container_box::BoxPose, ServiceError> {
+    let vector = |point: Option<pb::Point3>, name: &str, hint: &str| {
+        point
+            .map(|point| nalgebra::Vector3::new(point.x, point.y, point.z))
+            .ok_or_else(|| {
+                ServiceError::invalid(format!("{field}.{name}"), format!("is required: {hint}"))
+            })
+    };
+    Ok(rovis_vision::container_box::BoxPose {
+        center_m: vector(message.center_m, "center_m", "{x, y, z} in metres")?,
+        rotation: message
+            .rotation
+            .map_or_else(nalgebra::Vector3::zeros, |point| {
+                nalgebra::Vector3::new(point.x, point.y, point.z)
+            }),
+        size_m: vector(message.size_m, "size_m", "{x, y, z} edge lengths in metres")?,
+    })
+}
+
+pub fn container_box(pose: &rovis_vision::container_box::BoxPose) -> pb::ContainerBox {
+    pb::ContainerBox {
+        center_m: Some(point3(&pose.center_m)),
+        rotation: Some(point3(&pose.rotation)),
+        size_m: Some(point3(&pose.size_m)),
+    }
+}
+
+/// A class verdict in contract terms; `None` is noise.
+pub fn class_name(class: Option<ObjectClass>) -> (&'static str, pb::ObjectClass) {
+    match class {
+        Some(class) => (class.name(), object_class(class)),
+        None => ("noise", pb::ObjectClass::Noise),
+    }
+}

@@ -1,0 +1,127 @@
+//! A camera's plain values as the rest of the service sees them: eyes, frames, health and
+//! what a driver describes. They live below the conversions and the camera domain so that
+//! both can use them without depending on each other.
+
+use std::time::SystemTime;
+
+use opencv::core::Mat;
+use rovis_vision::camera_model::CameraCalibration;
+use rovis_vision::sim::{GroundTruthObject, Illumination, PanTilt, PanTiltLimits};
+
+use crate::error::ServiceError;
+
+/// An eye of a camera.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Eye {
+    Left,
+    Right,
+}
+
+impl Eye {
+    pub fn index(self) -> usize {
+        match self {
+            Eye::Left => 0,
+            Eye::Right => 1,
+        }
+    }
+}
+
+/// One published capture. Stereo eyes were exposed together and share the timestamp.
+#[derive(Debug)]
+pub struct Frame {
+    pub sequence: u64,
+    pub captured_at: SystemTime,
+    /// Left (or only) eye first; 8-bit BGR.
+    pub eyes: Vec<Mat>,
+    pub metadata: CaptureMetadata,
+}
+
+impl Frame {
+    /// The eye's image; a frame without it is a driver bug (INTERNAL), since requests are
+    /// checked against the camera's eyes before they wait for a frame.
+    pub fn eye(&self, eye: Eye) -> Result<&Mat, ServiceError> {
+        self.eyes.get(eye.index()).ok_or_else(|| {
+            ServiceError::Internal(format!("frame {} lacks eye {eye:?}", self.sequence))
+        })
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CameraState {
+    Starting,
+    Streaming,
+    Reconnecting,
+    Stopped,
+}
+
+/// How a camera is doing, as its actor last reported.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraHealth {
+    pub state: CameraState,
+    pub last_error: Option<String>,
+    pub frames_captured: u64,
+    pub frames_dropped: u64,
+    pub reconnect_attempts: u32,
+    pub last_frame_time: Option<SystemTime>,
+    pub last_sequence: u64,
+}
+
+impl Default for CameraHealth {
+    fn default() -> Self {
+        Self {
+            state: CameraState::Starting,
+            last_error: None,
+            frames_captured: 0,
+            frames_dropped: 0,
+            reconnect_attempts: 0,
+            last_frame_time: None,
+            last_sequence: 0,
+        }
+    }
+}
+
+/// Which eyes a frame request wants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EyeSelection {
+    /// Every eye the camera has.
+    All,
+    One(Eye),
+}
+
+/// What a driver knows about its camera; may change when the device is (re)opened.
+#[derive(Debug, Clone)]
+pub struct CameraDescription {
+    /// "synthetic", "files" or "opencv".
+    pub driver: &'static str,
+    pub description: String,
+    /// One eye's size; 0 while unknown (before a device has been opened).
+    pub width: u32,
+    pub height: u32,
+    /// 1 (mono) or 2 (stereo).
+    pub eyes: usize,
+    pub pan_tilt: Option<PanTiltLimits>,
+    pub calibration: Option<CameraCalibration>,
+}
+
+/// Capture conditions reported with a frame.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CaptureMetadata {
+    pub exposure_us: u32,
+    pub gain_db: f64,
+    /// Known only for the synthetic camera.
+    pub illumination: Option<Illumination>,
+    pub pan_tilt: Option<PanTilt>,
+    /// The file a frame was replayed from.
+    pub source: Option<String>,
+}
+
+/// Synthetic-scene state reported for debugging and tests.
+#[derive(Debug, Clone)]
+pub struct SceneTruth {
+    pub objects: Vec<GroundTruthObject>,
+    pub containers: Vec<rovis_vision::sim::ContainerTruth>,
+    /// The left eye's model, to project the containers' boxes with.
+    pub left_eye: rovis_vision::camera_model::PinholeIntrinsics,
+    pub pan_tilt: PanTilt,
+    pub illumination: Illumination,
+}

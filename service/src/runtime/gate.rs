@@ -1,0 +1,171 @@
+//! What every request passes before a handler, for gRPC and HTTP alike: a request id and
+//! tracing span, bearer-token authentication, the global concurrency limit with load
+//! shedding, and per-method metrics.
+
+use std::sync::Arc;
+use std::task::{Context, Poll};
+use std::time::Instant;
+
+use futures::future::BoxFuture;
+use http::{HeaderMap, HeaderValue};
+use subtle::ConstantTimeEq;
+use tokio::sync::{OwnedSemaphorePermit, Semaphore};
+use tracing::Instrument;
+
+use crate::error::ServiceError;
+use crate::runtime::metrics::Metrics;
+
+/// The header carrying a request's id; taken from the client when it sends one.
+pub const REQUEST_ID_HEADER: &str = "x-request-id";
+
+/// Shared by both protocols' gates.
+#[derive(Debug)]
+pub struct Gate {
+    token: Option<String>,
+    limit: u32,
+    permits: Arc<Semaphore>,
+    pub metrics: Metrics,
+}
+
+impl Gate {
+    pub fn new(token: Option<String>, limit: u32, metrics: Metrics) -> Self {
+        Self {
+            token,
+            limit,
+            permits: Arc::new(Semaphore::new(limit as usize)),
+            metrics,
+        }
+    }
+
+    /// Whether requests need a bearer token (one is configured).
+    pub fn token_required(&self) -> bool {
+        self.token.is_some()
+    }
+
+    /// Accepts `authorization: Bearer <token>` when a token is configured; compares in
+    /// constant time so the token cannot be guessed byte by byte from response timing.
+    pub fn authorize(&self, headers: &HeaderMap) -> Result<(), ServiceError> {
+        let Some(expected) = &self.token else {
+            return Ok(());
+        };
+        let presented = headers
+            .get(http::header::AUTHORIZATION)
+            .and_then(|value| value.to_str().ok())
+            .and_then(|value| value.strip_prefix("Bearer "))
+            .unwrap_or_default();
+        if bool::from(presented.as_bytes().ct_eq(expected.as_bytes())) {
+            Ok(())
+        } else {
+            Err(ServiceError::Unauthenticated)
+        }
+    }
+
+    /// A slot under the concurrency limit, or RESOURCE_EXHAUSTED at once: queuing would only
+    /// turn overload into timeouts.
+    pub fn admit(&self, protocol: &str) -> Result<OwnedSemaphorePermit, ServiceError> {
+        self.permits.clone().try_acquire_owned().map_err(|_| {
+            self.metrics.shed(protocol);
+            ServiceError::Overloaded { limit: self.limit }
+        })
+    }
+}
+
+/// The client's request id, or a new one.
+pub fn request_id(headers: &HeaderMap) -> String {
+    headers
+        .get(REQUEST_ID_HEADER)
+        .and_then(|value| value.to_str().ok())
+        .filter(|value| !value.is_empty() && value.len() <= 128)
+        .map_or_else(|| uuid::Uuid::new_v4().to_string(), str::to_owned)
+}
+
+/// gRPC methods that are never refused: orchestrators must always be able to probe health.
+fn is_health_method(path: &str) -> bool {
+    path.starts_with("/grpc.health.v1.Health/")
+}
+
+/// Tower layer putting the gate in front of the tonic router.
+#[derive(Debug, Clone)]
+pub struct GrpcGateLayer {
+    gate: Arc<Gate>,
+}
+
+impl GrpcGateLayer {
+    pub fn new(gate: Arc<Gate>) -> Self {
+        Self { gate }
+    }
+}
+
+impl<S> tower::Layer<S> for GrpcGateLayer {
+    type Service = GrpcGate<S>;
+
+    fn layer(&self, inner: S) -> Self::Service {
+        GrpcGate {
+            inner,
+            gate: self.gate.clone(),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct GrpcGate<S> {
+    inner: S,
+    gate: Arc<Gate>,
+}
+
+impl<S, RequestBody> tower::Service<http::Request<RequestBody>> for GrpcGate<S>
+where
+    S: tower::Service<http::Request<RequestBody>, Response = http::Response<tonic::body::Body>>
+        + Clone
+        + Send
+        + 'static,
+    S::Future: Send + 'static,
+    RequestBody: Send + 'static,
+{
+    type Response = http::Response<tonic::body::Body>;
+    type Error = S::Error;
+    type Future = BoxFuture<'static, Result<Self::Response, Self::Error>>;
+
+    fn poll_ready(&mut self, context: &mut Context<'_>) -> Poll<Result<(), Self::Error>> {
+        self.inner.poll_ready(context)
+    }
+
+    fn call(&mut self, request: http::Request<RequestBody>) -> Self::Future {
+        // The ready service is the one polled; leave a fresh clone in its place.
+        let clone = self.inner.clone();
+        let mut inner = std::mem::replace(&mut self.inner, clone);
+        let gate = self.gate.clone();
+        let method = request.uri().path().to_owned();
+        let id = request_id(request.headers());
+        let span = tracing::info_span!("grpc", method = %method, request_id = %id);
+        Box::pin(
+            async move {
+                let started = Instant::now();
+                let exempt = is_health_method(&method);
+                let admitted = if exempt {
+                    Ok(None)
+                } else {
+                    gate.authorize(request.headers()).and_then(|()| gate.admit("grpc").map(Some))
+                };
+                let mut response = match admitted {
+                    Ok(_permit) => inner.call(request).await?,
+                    Err(error) => error.to_status().into_http(),
+                };
+                // Errors travel in the headers (trailers-only); success codes come in trailers.
+                let code = response
+                    .headers()
+                    .get("grpc-status")
+                    .and_then(|value| value.to_str().ok())
+                    .and_then(|value| value.parse::<i32>().ok())
+                    .map_or(tonic::Code::Ok, tonic::Code::from);
+                gate.metrics.observe_grpc(&method, &format!("{code:?}"), started.elapsed().as_secs_f64());
+                if let Ok(value) = HeaderValue::from_str(&id) {
+                    response.headers_mut().insert(REQUEST_ID_HEADER, value);
+                }
+                tracing::debug!(code = ?code, elapsed_ms = started.elapsed().as_millis() as u64, "grpc request done");
+                Ok(response)
+            }
+            .instrument(span),
+        )
+    }
+}

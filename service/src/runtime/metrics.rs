@@ -1,0 +1,166 @@
+//! Prometheus metrics, named `rovis_<thing>_<unit>` with labels for RPC, route and camera.
+
+use prometheus::{
+    HistogramOpts, HistogramVec, IntCounter, IntCounterVec, IntGauge, Opts, Registry, TextEncoder,
+};
+
+/// Latency buckets from 1 ms (a cached frame) to 30 s (the default request timeout).
+const LATENCY_BUCKETS_SECONDS: &[f64] = &[
+    0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0,
+];
+
+#[derive(Debug, Clone)]
+pub struct Metrics {
+    registry: Registry,
+    grpc_requests: IntCounterVec,
+    grpc_latency: HistogramVec,
+    http_requests: IntCounterVec,
+    http_latency: HistogramVec,
+    frames_captured: IntCounterVec,
+    frames_dropped: IntCounterVec,
+    reconnects: IntCounterVec,
+    shed: IntCounterVec,
+    inspections: IntCounterVec,
+    inspection_latency: HistogramVec,
+    pub live_view_frames: IntCounterVec,
+    pub live_view_viewers: IntGauge,
+    pub cpu_jobs_queued: IntGauge,
+    pub cpu_jobs_active: IntGauge,
+}
+
+impl Metrics {
+    pub fn new() -> Result<Self, prometheus::Error> {
+        let registry = Registry::new();
+        let counter =
+            |name: &str, help: &str, labels: &[&str]| -> Result<IntCounterVec, prometheus::Error> {
+                let metric = IntCounterVec::new(Opts::new(name, help), labels)?;
+                registry.register(Box::new(metric.clone()))?;
+                Ok(metric)
+            };
+        let histogram =
+            |name: &str, help: &str, labels: &[&str]| -> Result<HistogramVec, prometheus::Error> {
+                let metric = HistogramVec::new(
+                    HistogramOpts::new(name, help).buckets(LATENCY_BUCKETS_SECONDS.to_vec()),
+                    labels,
+                )?;
+                registry.register(Box::new(metric.clone()))?;
+                Ok(metric)
+            };
+        let gauge = |name: &str, help: &str| -> Result<IntGauge, prometheus::Error> {
+            let metric = IntGauge::new(name, help)?;
+            registry.register(Box::new(metric.clone()))?;
+            Ok(metric)
+        };
+        Ok(Self {
+            grpc_requests: counter(
+                "rovis_grpc_requests_total",
+                "gRPC requests by method and status code",
+                &["method", "code"],
+            )?,
+            grpc_latency: histogram(
+                "rovis_grpc_request_duration_seconds",
+                "gRPC time to response headers",
+                &["method"],
+            )?,
+            http_requests: counter(
+                "rovis_http_requests_total",
+                "HTTP requests by route and status",
+                &["route", "status"],
+            )?,
+            http_latency: histogram(
+                "rovis_http_request_duration_seconds",
+                "HTTP request latency",
+                &["route"],
+            )?,
+            frames_captured: counter(
+                "rovis_camera_frames_captured_total",
+                "Frames delivered by each camera",
+                &["camera"],
+            )?,
+            frames_dropped: counter(
+                "rovis_camera_frames_dropped_total",
+                "Frame periods without a frame: failed captures and overruns",
+                &["camera"],
+            )?,
+            reconnects: counter(
+                "rovis_camera_reconnects_total",
+                "Failed attempts to (re)open a camera",
+                &["camera"],
+            )?,
+            shed: counter(
+                "rovis_requests_shed_total",
+                "Requests refused at the concurrency limit",
+                &["protocol"],
+            )?,
+            inspections: counter(
+                "rovis_inspections_total",
+                "Inspections by task and verdict (pass or fail)",
+                &["task", "verdict"],
+            )?,
+            inspection_latency: histogram(
+                "rovis_inspection_duration_seconds",
+                "Time to run an inspection task on an image, by task",
+                &["task"],
+            )?,
+            live_view_frames: counter(
+                "rovis_live_view_frames_encoded_total",
+                "Live-view JPEG frames encoded, once per camera eye whatever the viewers",
+                &["camera"],
+            )?,
+            live_view_viewers: gauge("rovis_live_view_viewers", "Live-view streams open")?,
+            cpu_jobs_queued: gauge("rovis_cpu_jobs_queued", "CPU jobs waiting for a worker")?,
+            cpu_jobs_active: gauge("rovis_cpu_jobs_active", "CPU jobs running")?,
+            registry,
+        })
+    }
+
+    pub fn camera(&self, camera: &str) -> CameraMetrics {
+        CameraMetrics {
+            frames_captured: self.frames_captured.with_label_values(&[camera]),
+            frames_dropped: self.frames_dropped.with_label_values(&[camera]),
+            reconnects: self.reconnects.with_label_values(&[camera]),
+        }
+    }
+
+    pub fn observe_grpc(&self, method: &str, code: &str, seconds: f64) {
+        self.grpc_requests.with_label_values(&[method, code]).inc();
+        self.grpc_latency
+            .with_label_values(&[method])
+            .observe(seconds);
+    }
+
+    pub fn observe_http(&self, route: &str, status: u16, seconds: f64) {
+        self.http_requests
+            .with_label_values(&[route, &status.to_string()])
+            .inc();
+        self.http_latency
+            .with_label_values(&[route])
+            .observe(seconds);
+    }
+
+    /// One finished inspection (Inspect or MonitorInspections).
+    pub fn observe_inspection(&self, task: &str, passed: bool, seconds: f64) {
+        let verdict = if passed { "pass" } else { "fail" };
+        self.inspections.with_label_values(&[task, verdict]).inc();
+        self.inspection_latency
+            .with_label_values(&[task])
+            .observe(seconds);
+    }
+
+    pub fn shed(&self, protocol: &str) {
+        self.shed.with_label_values(&[protocol]).inc();
+    }
+
+    /// The Prometheus text exposition of every metric.
+    pub fn render(&self) -> Result<String, prometheus::Error> {
+        TextEncoder::new().encode_to_string(&self.registry.gather())
+    }
+}
+
+/// Counters one camera's actor updates.
+#[derive(Debug, Clone)]
+pub struct CameraMetrics {
+    pub frames_captured: IntCounter,
+    pub frames_dropped: IntCounter,
+    pub reconnects: IntCounter,
+}

@@ -1,0 +1,129 @@
+//! TrackSegmentation: the closed loop over a camera stream. The tracker state lives in the
+//! stream's task; each frame's step runs on the CPU pool like every other vision job.
+
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::segment::{Tracker, TrackerParams};
+use tokio::sync::mpsc;
+
+use crate::cameras::Frame;
+use crate::cameras::frames::{self, FrameFeed};
+use crate::cameras::sources;
+use crate::convert;
+use crate::error::ServiceError;
+use crate::segmentation::segment::{recognize, search_params};
+use crate::state::AppState;
+
+/// Full sweep period when the request leaves it unset.
+const DEFAULT_RESWEEP_EVERY: u32 = 30;
+
+/// Validates the request and starts the stream; errors in the request come back before any
+/// message, errors of a frame end the stream with that status.
+pub fn start(
+    state: Arc<AppState>,
+    request: &pb::TrackSegmentationRequest,
+) -> Result<mpsc::Receiver<Result<pb::TrackSegmentationResponse, ServiceError>>, ServiceError> {
+    let mut segment = search_params(request.width, request.s_min, request.v_min)?;
+    segment.refine_width = request.refine_width;
+    let camera_ref = request
+        .camera
+        .as_ref()
+        .ok_or_else(|| ServiceError::invalid("camera", "is required: {cameraId, eye}"))?;
+    let (camera, eye) = sources::camera_eye(&state, camera_ref, "camera.eye")?;
+    let roi = request.roi.ok_or_else(|| {
+        ServiceError::invalid("roi", "is required: {x, y, width, height} in image pixels")
+    })?;
+    // Refused before the stream starts where the camera's size is known; otherwise the first
+    // frame refuses it.
+    let description = camera.description();
+    if description.width > 0 && description.height > 0 {
+        rovis_vision::segment::check_roi(
+            convert::rect_from(roi),
+            description.width as i32,
+            description.height as i32,
+        )
+        .map_err(|error| ServiceError::from_vision(error, ""))?;
+    }
+    let min_interval = frames::min_interval(request.max_rate_hz)?;
+    let params = TrackerParams {
+        segment,
+        resweep_every: request.resweep_every.unwrap_or(DEFAULT_RESWEEP_EVERY),
+        ..TrackerParams::default()
+    };
+    let tracker = Arc::new(Mutex::new(Tracker::new(convert::rect_from(roi), params)));
+    let max_frames = request.max_frames;
+    let camera = camera.clone();
+    let (sender, receiver) = mpsc::channel(1);
+    tokio::spawn(async move {
+        let mut feed = FrameFeed::new(&state, camera, min_interval);
+        let mut sent = 0u32;
+        while let Some(next) = feed.next(&sender).await {
+            let item = match next {
+                Ok(frame) => step(&state, &tracker, frame, eye).await,
+                Err(error) => Err(error),
+            };
+            let failed = item.is_err();
+            if sender.send(item).await.is_err() || failed {
+                return;
+            }
+            sent += 1;
+            if max_frames > 0 && sent >= max_frames {
+                return;
+            }
+        }
+    });
+    Ok(receiver)
+}
+
+/// One frame through the tracker, as the stream's message.
+async fn step(
+    state: &AppState,
+    tracker: &Arc<Mutex<Tracker>>,
+    frame: Arc<Frame>,
+    eye: crate::cameras::Eye,
+) -> Result<pb::TrackSegmentationResponse, ServiceError> {
+    let classifier = state.classes.classifier();
+    let tracker = tracker.clone();
+    let job_frame = frame.clone();
+    let mut response = state
+        .cpu
+        .run(move || {
+            let image = job_frame.eye(eye)?;
+            let started = Instant::now();
+            let mut tracker = tracker
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            let result = tracker
+                .step(image)
+                .map_err(|error| ServiceError::from_vision(error, ""))?;
+            let objects = result
+                .objects
+                .iter()
+                .map(|tracked| {
+                    let (object, _) = recognize(&tracked.candidate, &classifier, false)?;
+                    Ok(pb::TrackedObject {
+                        id: tracked.id,
+                        object: Some(object),
+                        iterations: tracked.iterations,
+                        locked: tracked.locked,
+                    })
+                })
+                .collect::<Result<Vec<_>, ServiceError>>()?;
+            Ok::<_, ServiceError>(pb::TrackSegmentationResponse {
+                frame_sequence: 0,
+                capture_time: None,
+                objects,
+                full_sweep: result.full_sweep,
+                retired_ids: result.retired,
+                roi: Some(convert::rect(tracker.roi())),
+                width: u32::from(tracker.width()),
+                processing_ms: started.elapsed().as_secs_f64() * 1e3,
+            })
+        })
+        .await??;
+    response.frame_sequence = frame.sequence;
+    response.capture_time = Some(convert::timestamp(frame.captured_at));
+    Ok(response)
+}

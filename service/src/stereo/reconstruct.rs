@@ -1,0 +1,184 @@
+//! Reconstruct, shared by gRPC and HTTP: a stereo pair (a camera's newest, or uploaded with
+//! its calibration files) through the vision crate's reconstruction on the CPU pool.
+
+use std::sync::Arc;
+
+use opencv::prelude::*;
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::calibration_files::from_named_texts;
+use rovis_vision::camera_model::CameraCalibration;
+use rovis_vision::reconstruct::reconstruct as reconstruct_pair;
+
+use crate::cameras::sources::{StereoImages, decode_pair};
+use crate::convert;
+use crate::error::ServiceError;
+use crate::segmentation::segment::mode_params;
+use crate::state::AppState;
+
+/// A pair ready for reconstruction.
+struct Pair {
+    images: StereoImages,
+    calibration: CameraCalibration,
+}
+
+async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair, ServiceError> {
+    match &request.source {
+        Some(pb::reconstruct_request::Source::CameraId(camera_id)) => {
+            let camera = state.cameras.get(camera_id)?;
+            if camera.description().eyes < 2 {
+                return Err(ServiceError::invalid(
+                    "camera_id",
+                    format!(
+                        "camera '{camera_id}' is a mono camera; reconstruction needs a stereo pair"
+                    ),
+                ));
+            }
+            let calibration = crate::cameras::describe::calibration_of(camera)?;
+            let frame = camera.frame_after(0, state.frame_wait(None)).await?;
+            Ok(Pair {
+                images: StereoImages::Frame(frame),
+                calibration,
+            })
+        }
+        Some(pb::reconstruct_request::Source::Uploaded(uploaded)) => {
+            let uploaded = uploaded.clone();
+            state
+                .cpu
+                .run(move || {
+                    let images = decode_pair(
+                        uploaded.left.as_ref(),
+                        uploaded.right.as_ref(),
+                        "uploaded",
+                    )?;
+                    let left = images.left()?;
+                    if uploaded.calibration.is_empty() {
+                        return Err(ServiceError::invalid(
+                            "uploaded.calibration",
+                            "is required: intrinsics.yml and extrinsics.yml (or ROS left.yaml and right.yaml)",
+                        ));
+                    }
+                    let files: Vec<(String, String)> = uploaded
+                        .calibration
+                        .iter()
+                        .map(|file| (file.name.clone(), file.text.clone()))
+                        .collect();
+                    let size = (left.cols() as u32, left.rows() as u32);
+                    let calibration = from_named_texts(&files, Some(size), "uploaded").map_err(|error| {
+                        ServiceError::invalid(format!("uploaded.calibration.{}", error.key), error.reason)
+                    })?;
+                    if (calibration.left.width, calibration.left.height) != size {
+                        return Err(ServiceError::invalid(
+                            "uploaded.calibration.image_width",
+                            format!(
+                                "the calibration is for {}x{} images but these are {}x{}",
+                                calibration.left.width, calibration.left.height, size.0, size.1
+                            ),
+                        ));
+                    }
+                    if calibration.stereo.is_none() {
+                        return Err(ServiceError::invalid(
+                            "uploaded.calibration",
+                            "is of a mono camera; give the stereo extrinsics (extrinsics.yml or right.yaml)",
+                        ));
+                    }
+                    Ok(Pair {
+                        images,
+                        calibration,
+                    })
+                })
+                .await?
+        }
+        None => Err(ServiceError::invalid(
+            "source",
+            "is required: a stereo camera (cameraId) or an uploaded pair with its calibration",
+        )),
+    }
+}
+
+pub async fn reconstruct(
+    state: &AppState,
+    request: &pb::ReconstructRequest,
+) -> Result<pb::ReconstructResponse, ServiceError> {
+    let params = mode_params(
+        request.width,
+        request.s_min,
+        request.v_min,
+        request.open_loop.as_ref(),
+    )?;
+    if request.roi.is_none() && request.click.is_none() {
+        return Err(ServiceError::invalid(
+            "roi",
+            "is required: {x, y, width, height} in the left image (or a click)",
+        ));
+    }
+    let (roi, click) = (request.roi, request.click);
+    let return_right_view = request.return_right_view;
+    let pair = Arc::new(pair(state, request).await?);
+    let classifier = state.classes.classifier();
+    let job_pair = pair.clone();
+    let mut response = state
+        .cpu
+        .run(move || {
+            let vision = |error| ServiceError::from_vision(error, "");
+            let roi = match (roi, click) {
+                (Some(roi), _) => convert::rect_from(roi),
+                (None, Some(click)) => {
+                    rovis_vision::segment::roi_from_click(
+                        job_pair.images.left()?,
+                        click.x,
+                        click.y,
+                        &params,
+                        rovis_vision::segment::DEFAULT_ROI_MARGIN_PX,
+                    )
+                    .map_err(vision)?
+                    .ok_or(ServiceError::NothingAtClick {
+                        u: click.x,
+                        v: click.y,
+                    })?
+                    .roi
+                }
+                (None, None) => {
+                    return Err(ServiceError::invalid("roi", "is required"));
+                }
+            };
+            let result = reconstruct_pair(
+                job_pair.images.left()?,
+                job_pair.images.right()?,
+                &job_pair.calibration,
+                roi,
+                &params,
+                &classifier,
+            )
+            .map_err(vision)?;
+            let right_view = if return_right_view {
+                Some(crate::cameras::frames::image_message(
+                    &result.rectified_right,
+                    rovis_vision::encoding::ImageFormat::Jpeg { quality: 85 },
+                )?)
+            } else {
+                None
+            };
+            Ok::<_, ServiceError>(pb::ReconstructResponse {
+                objects: result
+                    .objects
+                    .iter()
+                    .map(convert::reconstructed_object)
+                    .collect(),
+                unmatched: result
+                    .unmatched
+                    .iter()
+                    .map(convert::unmatched_object)
+                    .collect(),
+                roi: Some(convert::rect(roi)),
+                frame_sequence: 0,
+                capture_time: None,
+                right_view,
+            })
+        })
+        .await??;
+    if let Some(frame) = pair.images.frame() {
+        response.frame_sequence = frame.sequence;
+        response.capture_time = Some(convert::timestamp(frame.captured_at));
+    }
+    Ok(response)
+}
