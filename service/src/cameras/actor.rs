@@ -2,7 +2,7 @@
 //! health, reopens a failed device with exponential backoff, and contains driver panics.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -34,13 +34,16 @@ pub(super) fn spawn(
         description: Mutex::new(driver.describe()),
         pan_tilt: Mutex::new(driver.pan_tilt()),
         calibration: Mutex::new(None),
+        demand: AtomicUsize::new(0),
     });
+    let on_demand = driver.renders_on_demand();
     let (frames_sender, frames) = watch::channel(None);
     let (commands_sender, commands) = mpsc::channel();
     let id: Arc<str> = Arc::from(config.id.as_str());
     let handle = CameraHandle {
         id: id.clone(),
         frame_rate_hz: config.frame_rate_hz(),
+        on_demand,
         frames,
         shared: shared.clone(),
         commands: commands_sender,
@@ -57,6 +60,7 @@ pub(super) fn spawn(
         stop,
         sequence: 0,
         is_open: false,
+        on_demand,
     };
     let thread = std::thread::Builder::new()
         .name(format!("camera-{}", config.id))
@@ -77,6 +81,8 @@ struct Actor {
     stop: Arc<AtomicBool>,
     sequence: u64,
     is_open: bool,
+    /// Capture only while someone wants frames (after the first, which readiness needs).
+    on_demand: bool,
 }
 
 impl Actor {
@@ -102,6 +108,13 @@ impl Actor {
                         continue;
                     }
                 }
+            }
+            if self.on_demand && self.sequence > 0 && !self.wanted() {
+                if !self.wait_for_demand() {
+                    break;
+                }
+                // Idle time is not lateness: pace from the first capture after it.
+                next_tick = Instant::now();
             }
             let started = SystemTime::now();
             match self.guarded(|driver| driver.capture()) {
@@ -200,6 +213,27 @@ impl Actor {
         }
     }
 
+    fn wanted(&self) -> bool {
+        self.shared.demand.load(Ordering::SeqCst) > 0
+    }
+
+    /// Answers commands until someone wants frames; false when the actor should stop.
+    fn wait_for_demand(&mut self) -> bool {
+        loop {
+            if self.stop.load(Ordering::SeqCst) {
+                return false;
+            }
+            if self.wanted() {
+                return true;
+            }
+            match self.commands.recv_timeout(STOP_POLL) {
+                Ok(command) => self.handle(command),
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => return false,
+            }
+        }
+    }
+
     /// Answers commands until `deadline`; false when the actor should stop.
     fn wait_serving_commands(&mut self, deadline: Instant) -> bool {
         loop {
@@ -235,6 +269,8 @@ impl Actor {
                 let result = self.guarded_control(|driver| driver.scene_truth());
                 let _ = reply.send(result);
             }
+            // Only wakes the actor; the loop looks at the demand itself.
+            Command::Wake => {}
         }
     }
 

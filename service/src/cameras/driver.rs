@@ -53,6 +53,12 @@ pub trait CameraDriver: Send {
     fn scene_truth(&self) -> Result<SceneTruth, ControlError> {
         Err(ControlError::NotSupported)
     }
+    /// True for a camera that makes each frame when asked (a renderer): it then captures only
+    /// while someone wants frames. A real device answers false and keeps grabbing, so its
+    /// buffer never goes stale.
+    fn renders_on_demand(&self) -> bool {
+        false
+    }
 }
 
 /// Makes a fresh driver: used at start and after a driver panicked, when its state is suspect.

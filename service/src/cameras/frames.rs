@@ -11,7 +11,7 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::{self, ImageFormat};
 
 use crate::cameras::EyeSelection;
-use crate::cameras::{CameraHandle, Eye, Frame};
+use crate::cameras::{CameraHandle, Eye, Frame, FrameSubscription};
 use crate::convert;
 use crate::error::ServiceError;
 use crate::state::AppState;
@@ -121,7 +121,7 @@ pub fn min_interval(max_rate_hz: f64) -> Result<Duration, ServiceError> {
 #[derive(Debug)]
 pub struct FrameFeed {
     camera: CameraHandle,
-    frames: watch::Receiver<Option<Arc<Frame>>>,
+    frames: FrameSubscription,
     shutting_down: watch::Receiver<bool>,
     min_interval: Duration,
     last_sequence: u64,

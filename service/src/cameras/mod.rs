@@ -23,9 +23,9 @@ pub mod live_view;
 pub mod sources;
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
-use std::time::Duration;
+use std::time::{Duration, SystemTime};
 
 use tokio::sync::{oneshot, watch};
 
@@ -51,6 +51,9 @@ struct Shared {
     /// A calibration made by the Calibrate RPC (or kept from one), which wins over the
     /// driver's (the configured file).
     calibration: Mutex<Option<CameraCalibration>>,
+    /// How many readers want frames now: open subscriptions and requests waiting for a frame.
+    /// A camera that renders on demand captures only while this is above zero.
+    demand: AtomicUsize,
 }
 
 /// Requests to the actor, answered on its thread between captures.
@@ -59,6 +62,8 @@ enum Command {
     SetPanTilt(PanTilt, oneshot::Sender<Result<u64, ControlError>>),
     SetIllumination(Illumination, oneshot::Sender<Result<u64, ControlError>>),
     SceneTruth(oneshot::Sender<Result<SceneTruth, ControlError>>),
+    /// Someone started wanting frames: an idle on-demand camera captures again.
+    Wake,
 }
 
 /// Timing of one camera's actor.
@@ -74,6 +79,9 @@ pub struct ActorTiming {
 pub struct CameraHandle {
     id: Arc<str>,
     frame_rate_hz: f64,
+    /// The driver renders on demand (a synthetic camera): nothing is captured while nobody
+    /// wants a frame, and a request reuses the newest frame only while it is fresh.
+    on_demand: bool,
     frames: watch::Receiver<Option<Arc<Frame>>>,
     shared: Arc<Shared>,
     commands: mpsc::Sender<Command>,
@@ -116,9 +124,47 @@ impl CameraHandle {
         })
     }
 
-    /// A receiver of the newest frame, for streaming.
-    pub fn subscribe(&self) -> watch::Receiver<Option<Arc<Frame>>> {
-        self.frames.clone()
+    /// A receiver of the newest frame, for streaming. While it is alive the camera captures at
+    /// its frame rate; an on-demand camera stops again when the last one is dropped.
+    pub fn subscribe(&self) -> FrameSubscription {
+        FrameSubscription {
+            frames: self.frames.clone(),
+            _demand: self.want_frames(),
+        }
+    }
+
+    /// The sequence of the newest published frame (0 before the first), without asking for
+    /// a new one.
+    pub fn newest_sequence(&self) -> u64 {
+        self.frames
+            .borrow()
+            .as_ref()
+            .map_or(0, |frame| frame.sequence)
+    }
+
+    /// Registers a reader and wakes an idle on-demand camera.
+    fn want_frames(&self) -> Demand {
+        self.shared.demand.fetch_add(1, Ordering::SeqCst);
+        // The actor may be gone (shutting down); the frame wait reports that.
+        let _ = self.commands.send(Command::Wake);
+        Demand {
+            shared: self.shared.clone(),
+        }
+    }
+
+    /// The newest frame when it is recent enough to answer a request for "the newest frame":
+    /// always for a camera that captures continuously, within one frame period for one that
+    /// renders on demand (older, and the scene may have changed since).
+    fn fresh_newest(&self) -> Option<Arc<Frame>> {
+        let newest = self.frames.borrow().clone()?;
+        if !self.on_demand {
+            return Some(newest);
+        }
+        let period = Duration::from_secs_f64(1.0 / self.frame_rate_hz);
+        let age = SystemTime::now()
+            .duration_since(newest.captured_at)
+            .unwrap_or_default();
+        (age <= period).then_some(newest)
     }
 
     /// The newest frame with a sequence above `after_sequence`, waiting at most `wait` for it.
@@ -132,12 +178,17 @@ impl CameraHandle {
         if health.state == CameraState::Reconnecting || health.state == CameraState::Stopped {
             return Err(self.unavailable(&health));
         }
-        let mut frames = self.frames.clone();
-        let wanted = |frame: &Option<Arc<Frame>>| {
-            frame
-                .as_ref()
-                .is_some_and(|frame| frame.sequence > after_sequence)
+        // A frame newer than asked for that is still fresh answers at once; otherwise wait
+        // for one captured from now on (an on-demand camera captures it for this request).
+        let floor = match self.fresh_newest() {
+            Some(frame) if frame.sequence > after_sequence => return Ok(frame),
+            Some(_) => after_sequence,
+            None => after_sequence.max(self.newest_sequence()),
         };
+        let _demand = self.want_frames();
+        let mut frames = self.frames.clone();
+        let wanted =
+            |frame: &Option<Arc<Frame>>| frame.as_ref().is_some_and(|frame| frame.sequence > floor);
         match tokio::time::timeout(wait, frames.wait_for(wanted)).await {
             Ok(Ok(frame)) => frame
                 .clone()
@@ -234,6 +285,39 @@ impl CameraHandle {
             (ControlError::Rejected(error), _) => ServiceError::from_vision(error, field_prefix),
             (ControlError::Failed(reason), _) => ServiceError::CameraUnavailable { id, reason },
         }
+    }
+}
+
+/// A stream's view of a camera's newest frame; the camera keeps capturing while it lives.
+#[derive(Debug)]
+pub struct FrameSubscription {
+    frames: watch::Receiver<Option<Arc<Frame>>>,
+    _demand: Demand,
+}
+
+impl std::ops::Deref for FrameSubscription {
+    type Target = watch::Receiver<Option<Arc<Frame>>>;
+
+    fn deref(&self) -> &Self::Target {
+        &self.frames
+    }
+}
+
+impl std::ops::DerefMut for FrameSubscription {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.frames
+    }
+}
+
+/// One reader's want of frames, counted in the camera's demand until dropped.
+#[derive(Debug)]
+struct Demand {
+    shared: Arc<Shared>,
+}
+
+impl Drop for Demand {
+    fn drop(&mut self) {
+        self.shared.demand.fetch_sub(1, Ordering::SeqCst);
     }
 }
 

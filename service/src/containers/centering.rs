@@ -90,12 +90,7 @@ impl Run<'_> {
     ) -> Result<(), ServiceError> {
         let wait = self.state.frame_wait(None);
         // The first frame must be newer than the request, so it shows the head where it is.
-        let mut after = self
-            .camera
-            .subscribe()
-            .borrow()
-            .as_ref()
-            .map_or(0, |frame| frame.sequence);
+        let mut after = self.camera.newest_sequence();
         for step in 1..=max_steps {
             if *self.state.shutting_down.borrow() {
                 return Err(ServiceError::CameraUnavailable {

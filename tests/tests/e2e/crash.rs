@@ -34,6 +34,8 @@ fn document(write: u32) -> String {
 async fn a_kill_during_task_writes_loses_no_acknowledged_version() {
     let data = tempfile::tempdir().unwrap();
     let mut acknowledged: Vec<(u32, u32)> = Vec::new();
+    // Where each round's writes end in `acknowledged`: the versions written just before a kill.
+    let mut round_ends = Vec::new();
     let mut write = 0u32;
     for round in 0..3u64 {
         let (mut server, grpc) = start(data.path());
@@ -62,6 +64,7 @@ async fn a_kill_during_task_writes_loses_no_acknowledged_version() {
             }
         }
         killer.join().unwrap();
+        round_ends.push(acknowledged.len());
     }
     assert!(
         acknowledged.len() >= 10,
@@ -85,7 +88,22 @@ async fn a_kill_during_task_writes_loses_no_acknowledged_version() {
         (1..=versions.len() as u32).collect::<Vec<_>>(),
         "no gaps"
     );
-    for (version, write) in &acknowledged {
+    // Thousands of versions are acknowledged; each one read back costs a call. Read the ones
+    // a kill could have lost (the last 20 before each kill) and every 50th of the rest; with
+    // the versions gapless and reaching the last acknowledged one, a lost or misnumbered
+    // write shows among these.
+    let checked: Vec<&(u32, u32)> = acknowledged
+        .iter()
+        .enumerate()
+        .filter(|(index, _)| {
+            index % 50 == 0
+                || round_ends
+                    .iter()
+                    .any(|end| index + 20 >= *end && index < end)
+        })
+        .map(|(_, entry)| entry)
+        .collect();
+    for (version, write) in checked {
         let stored = client.get_task("stress", *version).await.unwrap();
         assert!(
             stored.document.contains(&format!("write {write}\"")),

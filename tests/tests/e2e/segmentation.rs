@@ -412,14 +412,35 @@ async fn a_click_defines_the_roi_of_the_object_under_it() {
         .unwrap_err();
     assert_eq!(outside.code(), Some(tonic::Code::InvalidArgument));
     assert!(outside.to_string().contains("1024x768"), "{outside}");
+    // The same click over HTTP: the same ROI around the same bottle, in the JSON mapping.
     let http = reqwest::Client::new();
-    let response = http
+    let http_response = http
         .post(server.http("/v1/roi"))
-        .json(&serde_json::json!({"source": {"camera": {"cameraId": "bumblebee"}}, "click": {"x": f64::from(bbox.x + bbox.width / 2), "y": f64::from(bbox.y + bbox.height / 2)}}))
+        .json(&serde_json::json!({"source": {"camera": {"cameraId": "bumblebee"}}, "click": {"x": f64::from(bbox.x + bbox.width / 2), "y": f64::from(bbox.y + bbox.height * 2 / 3)}}))
         .send()
         .await
         .unwrap();
-    assert_eq!(response.status(), 200);
+    assert_eq!(http_response.status(), 200);
+    let answer: serde_json::Value = http_response.json().await.unwrap();
+    let field = |object: &serde_json::Value, name: &str| object[name].as_i64().unwrap_or(-1);
+    for part in ["roi", "objectBbox"] {
+        for name in ["x", "y", "width", "height"] {
+            // Another frame of the same still scene: sensor noise may move an edge by a pixel.
+            let (over_http, over_grpc) = (field(&answer[part], name), field(&response[part], name));
+            assert!(
+                over_grpc >= 0 && (over_http - over_grpc).abs() <= 2,
+                "HTTP {part}.{name} {over_http} vs the CLI's {over_grpc}: {answer} vs {response}"
+            );
+        }
+    }
+    assert_eq!(
+        (
+            answer["imageWidth"].as_u64(),
+            answer["imageHeight"].as_u64()
+        ),
+        (Some(1024), Some(768))
+    );
+    assert!(answer["hueInterval"].is_object(), "{answer}");
     server.stop().await;
 }
 

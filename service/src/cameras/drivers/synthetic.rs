@@ -44,6 +44,11 @@ impl SyntheticDriver {
 }
 
 impl CameraDriver for SyntheticDriver {
+    /// Renders each frame: nothing to keep fresh while nobody looks.
+    fn renders_on_demand(&self) -> bool {
+        true
+    }
+
     fn describe(&self) -> CameraDescription {
         let rig = self.camera.rig();
         CameraDescription {

@@ -32,6 +32,11 @@ impl WorkcellDriver {
 }
 
 impl CameraDriver for WorkcellDriver {
+    /// Renders each frame: nothing to keep fresh while nobody looks.
+    fn renders_on_demand(&self) -> bool {
+        true
+    }
+
     fn describe(&self) -> CameraDescription {
         CameraDescription {
             driver: "workcell",
