@@ -363,22 +363,57 @@ fn hue_segmentation_finds_the_bulb_holders_orange_contact_without_being_told_its
 }
 
 #[test]
-fn blobs_are_counted() {
-    let templates = templates();
-    // The LWR drive's three dark holes and its motor: dark blobs on the block... counted on
-    // the template itself with a floor that ignores specks.
-    let outcome = blob_count(
-        &templates.bulb,
-        &BlobParams {
-            dark: false,
-            min_area_px: 500,
-            min_count: 1,
-            max_count: 10,
-        },
+fn blobs_are_counted_above_the_speck_floor_and_judged_by_the_bounds() {
+    // Three dark holes (discs of radius 16, about 800 px each) and two specks (radius 5, about
+    // 80 px) on a light plate, like the LWR drive's holes on its block.
+    let mut plate = Mat::new_rows_cols_with_default(
+        300,
+        440,
+        opencv::core::CV_8UC3,
+        opencv::core::Scalar::all(180.0),
     )
     .unwrap();
-    assert!(outcome.passed, "{}", outcome.reason);
-    assert!(outcome.value.unwrap() >= 1.0);
+    let dark = opencv::core::Scalar::all(20.0);
+    for (x, y, radius) in [
+        (60, 60, 16),
+        (200, 60, 16),
+        (380, 240, 16),
+        (120, 220, 5),
+        (300, 150, 5),
+    ] {
+        opencv::imgproc::circle(
+            &mut plate,
+            Point::new(x, y),
+            radius,
+            dark,
+            -1,
+            opencv::imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+    }
+    let count = |dark: bool, min_area_px: i32, min_count: u32, max_count: u32| {
+        blob_count(
+            &plate,
+            &BlobParams {
+                dark,
+                min_area_px,
+                min_count,
+                max_count,
+            },
+        )
+        .unwrap()
+    };
+    let holes = count(true, 500, 3, 3);
+    assert_eq!(holes.value, Some(3.0), "{}", holes.reason);
+    assert!(holes.passed, "{}", holes.reason);
+    // A lower floor counts the specks too; bounds that the count misses fail with the count.
+    assert_eq!(count(true, 50, 0, 10).value, Some(5.0));
+    let too_few = count(true, 500, 4, 10);
+    assert!(!too_few.passed);
+    assert_eq!(too_few.reason, "3 blobs (expected 4..10)");
+    // Bright blobs: the plate around the holes is one.
+    assert_eq!(count(false, 500, 1, 1).value, Some(1.0));
 }
 
 // --- the paper's four tasks as data ---------------------------------------------------------

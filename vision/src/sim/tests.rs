@@ -259,27 +259,55 @@ fn panning_moves_the_view_and_limits_are_enforced() {
 
 #[test]
 fn edges_are_anti_aliased() {
-    let mut camera = camera(Illumination {
-        illuminance_lux: 570.0,
-        color_temperature_k: 6500.0,
-    });
-    let frame = camera.render(1).unwrap().left;
+    // The noiseless reflectance the sensor exposes: a mixed pixel there is partial coverage,
+    // never noise. Along the red bottle's left edge, rows where the silhouette crosses a pixel
+    // take a blend of the bottle and the wall in quarters (2x2 supersampling); the bare wall
+    // beside it is uniform.
+    let mut camera = camera(NEUTRAL_OFFICE);
+    camera.refresh_cache().unwrap();
+    let reflectance = &camera.cache.as_ref().unwrap().left;
     let truth = camera.ground_truth().unwrap();
-    let bottle = &truth[0];
-    // Along a row through the bottle body, the green channel rises from background to bottle
-    // through intermediate values, not in a single step.
-    let bbox = bottle.left_bbox.unwrap();
-    let row = bbox.y + bbox.height * 3 / 4;
-    let mut intermediate = 0;
-    for column in (bbox.x - 3)..(bbox.x + 4) {
-        let pixel = frame.at_2d::<opencv::core::Vec3b>(row, column).unwrap();
-        // Red is low on the bottle and high on the white wall: mixed pixels fall between.
-        if (60..150).contains(&pixel[2]) {
-            intermediate += 1;
+    let bbox = truth[0].left_bbox.unwrap();
+    let red = |row: i32, column: i32| {
+        f64::from(
+            reflectance
+                .at_2d::<opencv::core::Vec3f>(row, column)
+                .unwrap()[2],
+        )
+    };
+    let mut blends = Vec::new();
+    for row in (bbox.y + bbox.height / 2)..(bbox.y + bbox.height * 9 / 10) {
+        let (wall, bottle) = (red(row, bbox.x - 4), red(row, bbox.x + 4));
+        let (low, high) = (wall.min(bottle), wall.max(bottle));
+        let margin = (high - low) * 0.1;
+        blends.extend(
+            ((bbox.x - 2)..=(bbox.x + 2))
+                .map(|column| red(row, column))
+                .filter(|value| (low + margin..high - margin).contains(value))
+                .map(|value| (row, (value - low) / (high - low))),
+        );
+    }
+    // The edge is nearly vertical, so its subpixel place changes slowly down the rows: about
+    // a quarter of the 88 rows here fall where it covers part of a pixel.
+    assert!(
+        blends.len() >= 10,
+        "only {} mixed pixels at the bottle's left edge",
+        blends.len()
+    );
+    for (row, blend) in &blends {
+        let quarters = blend * 4.0;
+        assert!(
+            (quarters - quarters.round()).abs() < 0.08,
+            "row {row}: a blend of {blend:.3} is no whole number of 2x2 samples"
+        );
+    }
+    let wall = red(bbox.y + bbox.height / 2, bbox.x - 40);
+    for row in (bbox.y + bbox.height / 2)..(bbox.y + bbox.height / 2 + 20) {
+        for column in (bbox.x - 60)..(bbox.x - 40) {
+            assert!(
+                (red(row, column) - wall).abs() < 1e-3,
+                "wall at ({column}, {row})"
+            );
         }
     }
-    assert!(
-        intermediate >= 1,
-        "no mixed pixel at the bottle's left edge"
-    );
 }
