@@ -42,6 +42,60 @@ pub fn eyes_for(camera: &CameraHandle, selection: EyeSelection) -> Result<Vec<Ey
     }
 }
 
+/// GetFrame: the newest frame after `after_sequence`, encoded, waiting at most `wait`.
+pub async fn get_frame(
+    state: &AppState,
+    request: pb::GetFrameRequest,
+    wait: Duration,
+) -> Result<pb::GetFrameResponse, ServiceError> {
+    let frame_request = FrameRequest {
+        eyes: convert::eye_selection(request.eye, "eye")?,
+        format: convert::image_format(request.encoding, request.jpeg_quality)?,
+        after_sequence: request.after_sequence,
+        camera_id: request.camera_id,
+    };
+    let frame = encoded_frame(state, &frame_request, wait).await?;
+    Ok(pb::GetFrameResponse { frame: Some(frame) })
+}
+
+/// StreamFrames: each newer frame, encoded, no faster than `max_rate_hz`, until `max_frames`
+/// (0: until the client goes away or the server stops). The request is checked before the
+/// stream starts.
+pub fn stream_frames(
+    state: Arc<AppState>,
+    request: pb::StreamFramesRequest,
+) -> Result<mpsc::Receiver<Result<pb::StreamFramesResponse, ServiceError>>, ServiceError> {
+    let camera = state.cameras.get(&request.camera_id)?.clone();
+    let eyes = eyes_for(&camera, convert::eye_selection(request.eye, "eye")?)?;
+    let format = convert::image_format(request.encoding, request.jpeg_quality)?;
+    let min_interval = min_interval(request.max_rate_hz)?;
+    let max_frames = request.max_frames;
+    // Capacity 1: a slow reader holds the producer back, which then sends the newest frame
+    // rather than a queue of old ones.
+    let (sender, receiver) = mpsc::channel(1);
+    tokio::spawn(async move {
+        let mut feed = FrameFeed::new(&state, camera, min_interval);
+        let mut sent = 0u32;
+        while let Some(next) = feed.next(&sender).await {
+            let item = match next {
+                Ok(frame) => encode(&state, feed.camera().id(), frame, eyes.clone(), format)
+                    .await
+                    .map(|frame| pb::StreamFramesResponse { frame: Some(frame) }),
+                Err(error) => Err(error),
+            };
+            let failed = item.is_err();
+            if sender.send(item).await.is_err() || failed {
+                return;
+            }
+            sent += 1;
+            if max_frames > 0 && sent >= max_frames {
+                return;
+            }
+        }
+    });
+    Ok(receiver)
+}
+
 /// The newest frame after `request.after_sequence`, encoded.
 pub async fn encoded_frame(
     state: &AppState,

@@ -10,7 +10,6 @@ use rovis_proto::rovis::v1 as pb;
 use serde::Serialize;
 
 use super::extract::{EyeParameter, ProtoJson, Query};
-use crate::cameras::CameraState;
 use crate::error::ServiceError;
 use crate::state::AppState;
 
@@ -44,13 +43,7 @@ pub async fn readyz(State(state): State<Arc<AppState>>) -> Response {
             let health = camera.health();
             CameraReadiness {
                 id: camera.id().to_owned(),
-                state: match health.state {
-                    CameraState::Starting => "starting",
-                    CameraState::Streaming => "streaming",
-                    CameraState::Reconnecting => "reconnecting",
-                    CameraState::Stopped => "stopped",
-                }
-                .to_owned(),
+                state: health.state.name().to_owned(),
                 frames_captured: health.frames_captured,
                 last_error: health.last_error,
             }

@@ -54,6 +54,18 @@ pub enum CameraState {
     Stopped,
 }
 
+impl CameraState {
+    /// The state's name in /readyz and logs (the gRPC contract has its own enum).
+    pub fn name(self) -> &'static str {
+        match self {
+            CameraState::Starting => "starting",
+            CameraState::Streaming => "streaming",
+            CameraState::Reconnecting => "reconnecting",
+            CameraState::Stopped => "stopped",
+        }
+    }
+}
+
 /// How a camera is doing, as its actor last reported.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraHealth {
