@@ -246,35 +246,48 @@ impl ServiceError {
         Self::Internal(error.to_string())
     }
 
-    /// A vision-layer refusal of a parameter, attributed to the request field that carried it.
-    pub fn from_vision(error: VisionError, field_prefix: &str) -> Self {
+    /// A vision-layer refusal of one request field's value (`field`, never empty): the
+    /// parameter names the vision layer reports are nested under it (`field.name`).
+    pub fn from_vision(error: VisionError, field: &str) -> Self {
+        Self::attribute_vision(error, field, field)
+    }
+
+    /// A vision-layer refusal of a pipeline call whose parameters are the request's top-level
+    /// fields (`width`, `s_min`, `roi`, `click`, ...): each parameter is named as it is, and a
+    /// refused image is attributed to `image_field`, the field that carried it.
+    pub fn from_vision_params(error: VisionError, image_field: &str) -> Self {
+        Self::attribute_vision(error, "", image_field)
+    }
+
+    /// A vision-layer failure on the server's own data (a camera frame, an overlay, a render):
+    /// not the client's doing, so INTERNAL with what was being done.
+    pub fn vision_failure(error: VisionError, doing: &str) -> Self {
+        Self::Internal(format!("{doing}: {error}"))
+    }
+
+    fn attribute_vision(error: VisionError, prefix: &str, image_field: &str) -> Self {
+        let nested = |name: &str| {
+            if prefix.is_empty() {
+                name.to_owned()
+            } else {
+                format!("{prefix}.{name}")
+            }
+        };
         match error {
             VisionError::ParameterOutOfRange {
                 name,
                 value,
                 allowed,
-            } => {
-                let field = if field_prefix.is_empty() {
-                    name.to_owned()
-                } else {
-                    format!("{field_prefix}.{name}")
-                };
-                Self::invalid(field, format!("{value} is out of range: {allowed}"))
-            }
+            } => Self::invalid(nested(name), format!("{value} is out of range: {allowed}")),
             error @ VisionError::ClickOutside { .. } => Self::invalid("click", error.to_string()),
             error @ VisionError::RoiOutOfBounds { .. } => {
-                let field = if field_prefix.is_empty() {
-                    "roi".to_owned()
-                } else {
-                    format!("{field_prefix}.roi")
-                };
-                Self::invalid(field, error.to_string())
+                Self::invalid(nested("roi"), error.to_string())
             }
-            VisionError::UnsupportedImage { reason } => Self::invalid(field_prefix, reason),
+            VisionError::UnsupportedImage { reason } => Self::invalid(image_field, reason),
             error @ (VisionError::TooFewModelFeatures { .. }
             | VisionError::TemplateTooLarge { .. }
             | VisionError::SearchOutsideImage { .. }) => {
-                Self::invalid(field_prefix, error.to_string())
+                Self::invalid(image_field, error.to_string())
             }
             VisionError::OpenCv(error) => Self::Internal(format!("opencv: {error}")),
         }
@@ -328,6 +341,47 @@ mod tests {
         assert_eq!(status.code(), tonic::Code::InvalidArgument);
         let bad_request = status.get_details_bad_request().unwrap();
         assert_eq!(bad_request.field_violations[0].field, "pose.pan_deg");
+    }
+
+    /// The first violation's field of an INVALID_ARGUMENT error.
+    fn violated_field(error: ServiceError) -> String {
+        let ServiceError::InvalidArgument { violations } = error else {
+            panic!("not an invalid argument: {error:?}")
+        };
+        violations[0].field.clone()
+    }
+
+    #[test]
+    fn vision_refusals_name_the_request_field_they_came_from() {
+        let out_of_range = || VisionError::ParameterOutOfRange {
+            name: "illuminance_lux",
+            value: 1e9,
+            allowed: "1..100000".into(),
+        };
+        let unsupported = || VisionError::UnsupportedImage {
+            reason: "16-bit images are not supported".into(),
+        };
+        // One field's value: parameters nest under it, and so does an image refusal.
+        assert_eq!(
+            violated_field(ServiceError::from_vision(out_of_range(), "illumination")),
+            "illumination.illuminance_lux"
+        );
+        assert_eq!(
+            violated_field(ServiceError::from_vision(unsupported(), "source")),
+            "source"
+        );
+        // A pipeline's top-level parameters keep their names; its image is named apart.
+        assert_eq!(
+            violated_field(ServiceError::from_vision_params(out_of_range(), "source")),
+            "illuminance_lux"
+        );
+        assert_eq!(
+            violated_field(ServiceError::from_vision_params(unsupported(), "uploaded")),
+            "uploaded"
+        );
+        // The server's own data failing is not the client's doing.
+        let failure = ServiceError::vision_failure(unsupported(), "drawing the overlay");
+        assert_eq!(failure.to_status().code(), tonic::Code::Internal);
     }
 
     #[test]

@@ -36,39 +36,6 @@ enum Pairs {
     },
 }
 
-fn pattern(request: &pb::CalibrateRequest) -> Result<ChessboardPattern, ServiceError> {
-    let pattern = request.pattern.ok_or_else(|| {
-        ServiceError::invalid(
-            "pattern",
-            "is required: {columns, rows} inner corners and squareM",
-        )
-    })?;
-    for (field, value) in [
-        ("pattern.columns", pattern.columns),
-        ("pattern.rows", pattern.rows),
-    ] {
-        if !(2..=100).contains(&value) {
-            return Err(ServiceError::invalid(
-                field,
-                format!(
-                    "{value} is not in 2..100 (count inner corners: a 10x7-square board has 9x6)"
-                ),
-            ));
-        }
-    }
-    if !(pattern.square_m > 0.0 && pattern.square_m <= 1.0) {
-        return Err(ServiceError::invalid(
-            "pattern.square_m",
-            format!("{} is not in (0, 1] metres", pattern.square_m),
-        ));
-    }
-    Ok(ChessboardPattern {
-        columns: pattern.columns,
-        rows: pattern.rows,
-        square_m: pattern.square_m,
-    })
-}
-
 /// The camera a result is stored for: it must exist and not be synthetic.
 fn target_camera(state: &AppState, camera_id: &str) -> Result<Option<CameraHandle>, ServiceError> {
     if camera_id.is_empty() {
@@ -133,7 +100,7 @@ pub async fn start(
     state: Arc<AppState>,
     request: pb::CalibrateRequest,
 ) -> Result<mpsc::Receiver<Result<pb::CalibrateResponse, ServiceError>>, ServiceError> {
-    let pattern = pattern(&request)?;
+    let pattern = convert::chessboard_pattern(request.pattern)?;
     let target = target_camera(&state, &request.camera_id)?;
     let pairs = match (request.pairs.is_empty(), request.capture_pairs) {
         (false, 0) => {
@@ -324,7 +291,7 @@ async fn run(
         .cpu
         .run(move || {
             calibrate_stereo(&corners, size.0, size.1, &pattern, &source)
-                .map_err(|error| ServiceError::from_vision(error, ""))
+                .map_err(|error| ServiceError::from_vision_params(error, "pairs"))
         })
         .await??;
     let (intrinsics_yml, extrinsics_yml) =

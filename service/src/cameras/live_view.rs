@@ -165,15 +165,16 @@ async fn serve(
             .cpu
             .run(move || {
                 let image = frame.eye(eye)?;
-                let smaller = rovis_vision::overlay::scaled_down(image, LIVE_VIEW_WIDTH)
-                    .map_err(|error| ServiceError::from_vision(error, ""))?;
+                let smaller = rovis_vision::overlay::scaled_down(image, LIVE_VIEW_WIDTH).map_err(
+                    |error| ServiceError::vision_failure(error, "encoding the live view"),
+                )?;
                 let jpeg = rovis_vision::encoding::encode(
                     smaller.as_ref().unwrap_or(image),
                     rovis_vision::encoding::ImageFormat::Jpeg {
                         quality: JPEG_QUALITY,
                     },
                 )
-                .map_err(|error| ServiceError::from_vision(error, ""))?;
+                .map_err(|error| ServiceError::vision_failure(error, "encoding the live view"))?;
                 Ok::<_, ServiceError>(LiveFrame {
                     sequence: frame.sequence,
                     jpeg: Bytes::from(jpeg),

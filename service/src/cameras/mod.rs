@@ -267,7 +267,7 @@ impl CameraHandle {
 
     pub async fn scene_truth(&self) -> Result<SceneTruth, ServiceError> {
         let result = self.command(Command::SceneTruth).await?;
-        result.map_err(|error| self.control_error(error, Some("ground truth"), ""))
+        result.map_err(|error| self.control_error(error, Some("ground truth"), "camera_id"))
     }
 
     /// Maps a driver's refusal: unsupported controls are a precondition (no head, or

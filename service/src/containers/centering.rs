@@ -150,7 +150,7 @@ impl Run<'_> {
                 Step::Turn(next) | Step::Search(next) if step < max_steps => Some(next),
                 _ => None,
             };
-            message.action = action(decision, step == max_steps) as i32;
+            message.action = convert::centering_action(decision, step == max_steps) as i32;
             message.done = next.is_none();
             message.next = next.map(convert::pan_tilt);
             if sender.send(Ok(message)).await.is_err() {
@@ -162,16 +162,5 @@ impl Run<'_> {
             after = self.camera.set_pan_tilt(next).await?.saturating_sub(1);
         }
         Ok(())
-    }
-}
-
-fn action(step: Step, last: bool) -> pb::CenteringAction {
-    match step {
-        Step::Centred => pb::CenteringAction::Centred,
-        Step::AtLimit => pb::CenteringAction::AtLimit,
-        Step::NotFound => pb::CenteringAction::NotFound,
-        Step::Turn(_) | Step::Search(_) if last => pb::CenteringAction::StepLimit,
-        Step::Turn(_) => pb::CenteringAction::Turn,
-        Step::Search(_) => pb::CenteringAction::Search,
     }
 }

@@ -213,7 +213,7 @@ pub fn box_roi(
         roi: Some(convert::rect(roi)),
         image_width: intrinsics.width,
         image_height: intrinsics.height,
-        box_corners: box_corners(projected),
+        box_corners: convert::box_corners(projected),
         clipped: projected.clipped,
         ..Default::default()
     })
@@ -229,20 +229,10 @@ fn describe(container: &str, located: &Located, response: &mut pb::DetectContain
             .map(|posed| (&posed.marker, &posed.box_pose)),
     ));
     if let Some(posed) = &located.posed {
-        response.box_corners = box_corners(&posed.projected);
+        response.box_corners = convert::box_corners(&posed.projected);
         response.roi = posed.projected.roi.map(convert::rect);
         response.clipped = posed.projected.clipped;
     }
-}
-
-/// The projected corners, or none when one is behind the camera.
-pub fn box_corners(projected: &ProjectedBox) -> Vec<pb::Point2> {
-    projected
-        .corners
-        .iter()
-        .map(|corner| corner.as_ref().map(convert::point2))
-        .collect::<Option<Vec<_>>>()
-        .unwrap_or_default()
 }
 
 fn overlay(image: &Mat, container: &str, located: &Located) -> Result<pb::Image, ServiceError> {
@@ -269,6 +259,6 @@ fn overlay(image: &Mat, container: &str, located: &Located) -> Result<pb::Image,
             label,
         },
     )
-    .map_err(|error| ServiceError::from_vision(error, ""))?;
+    .map_err(|error| ServiceError::vision_failure(error, "drawing the detection"))?;
     image_message(&picture, ImageFormat::Png)
 }

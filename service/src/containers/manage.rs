@@ -48,7 +48,7 @@ pub async fn create(
         box_in_marker,
     }
     .validated()
-    .map_err(|error| ServiceError::from_vision(error, ""))?;
+    .map_err(|error| ServiceError::from_vision_params(error, "model"))?;
     // Refused before a frame is waited for.
     if state.containers.get(&request.name).is_ok() {
         return Err(ServiceError::ContainerExists {

@@ -5,8 +5,10 @@ use nalgebra::{Dim, Matrix, RawStorage};
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::camera_model::{CameraCalibration, PinholeIntrinsics};
 use rovis_vision::sim::PanTiltLimits;
+use rovis_vision::stereo_calibration::ChessboardPattern;
 
 use super::common::*;
+use crate::error::ServiceError;
 use crate::model::camera::{CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye};
 
 pub fn camera_state(state: CameraState) -> pb::CameraState {
@@ -118,4 +120,40 @@ pub fn calibration(calibration: &CameraCalibration) -> pb::CameraCalibration {
         message.disparity_to_depth = row_major(&stereo.disparity_to_depth);
     }
     message
+}
+
+/// The chessboard of a Calibrate request, checked.
+pub fn chessboard_pattern(
+    pattern: Option<pb::ChessboardPattern>,
+) -> Result<ChessboardPattern, ServiceError> {
+    let pattern = pattern.ok_or_else(|| {
+        ServiceError::invalid(
+            "pattern",
+            "is required: {columns, rows} inner corners and squareM",
+        )
+    })?;
+    for (field, value) in [
+        ("pattern.columns", pattern.columns),
+        ("pattern.rows", pattern.rows),
+    ] {
+        if !(2..=100).contains(&value) {
+            return Err(ServiceError::invalid(
+                field,
+                format!(
+                    "{value} is not in 2..100 (count inner corners: a 10x7-square board has 9x6)"
+                ),
+            ));
+        }
+    }
+    if !(pattern.square_m > 0.0 && pattern.square_m <= 1.0) {
+        return Err(ServiceError::invalid(
+            "pattern.square_m",
+            format!("{} is not in (0, 1] metres", pattern.square_m),
+        ));
+    }
+    Ok(ChessboardPattern {
+        columns: pattern.columns,
+        rows: pattern.rows,
+        square_m: pattern.square_m,
+    })
 }

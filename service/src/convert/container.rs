@@ -1,6 +1,8 @@
 //! Conversions of container.proto's messages: containers and their detections.
 
 use rovis_proto::rovis::v1 as pb;
+use rovis_vision::centering::Step;
+use rovis_vision::container_box::ProjectedBox;
 
 use super::common::*;
 
@@ -52,4 +54,27 @@ pub fn container_detection(
         message.r#box = Some(container_box(box_pose));
     }
     message
+}
+
+/// A centring step as the contract's action; the last allowed step that still moves is the
+/// step limit.
+pub fn centering_action(step: Step, last: bool) -> pb::CenteringAction {
+    match step {
+        Step::Centred => pb::CenteringAction::Centred,
+        Step::AtLimit => pb::CenteringAction::AtLimit,
+        Step::NotFound => pb::CenteringAction::NotFound,
+        Step::Turn(_) | Step::Search(_) if last => pb::CenteringAction::StepLimit,
+        Step::Turn(_) => pb::CenteringAction::Turn,
+        Step::Search(_) => pb::CenteringAction::Search,
+    }
+}
+
+/// The projected corners, or none when one is behind the camera.
+pub fn box_corners(projected: &ProjectedBox) -> Vec<pb::Point2> {
+    projected
+        .corners
+        .iter()
+        .map(|corner| corner.as_ref().map(point2))
+        .collect::<Option<Vec<_>>>()
+        .unwrap_or_default()
 }

@@ -5,12 +5,14 @@
 mod camera;
 mod common;
 mod container;
+mod inspection;
 mod simulation;
 mod vision;
 
 pub use camera::*;
 pub use common::*;
 pub use container::*;
+pub use inspection::*;
 pub use simulation::*;
 pub use vision::*;
 

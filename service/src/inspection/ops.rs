@@ -41,19 +41,6 @@ fn check_name(name: &str, field: &str) -> Result<(), ServiceError> {
     }
 }
 
-fn template_message(stored: &StoredTemplate) -> pb::InspectionTemplate {
-    let [x, y, width, height] = stored.rect;
-    pb::InspectionTemplate {
-        name: stored.name.clone(),
-        description: stored.description.clone(),
-        rect: Some(convert::rect(opencv::core::Rect::new(x, y, width, height))),
-        source_width: stored.source_size[0] as u32,
-        source_height: stored.source_size[1] as u32,
-        created_at_ms: stored.created_at_ms,
-        sha256: stored.sha256.clone(),
-    }
-}
-
 impl Inspection {
     /// Store work on the blocking pool, its failure mapped once.
     pub(super) async fn db<T: Send + 'static>(
@@ -107,7 +94,7 @@ pub async fn create_template(
     let stored = inspection.insert_template(row, cut).await?;
     tracing::info!(template = %stored.name, "inspection template created");
     Ok(pb::CreateTemplateResponse {
-        template: Some(template_message(&stored)),
+        template: Some(convert::template_message(&stored)),
     })
 }
 
@@ -176,7 +163,7 @@ pub fn list_templates(state: &AppState) -> pb::ListTemplatesResponse {
             .inspection
             .listed()
             .values()
-            .map(|entry| template_message(&entry.stored))
+            .map(|entry| convert::template_message(&entry.stored))
             .collect(),
     }
 }
@@ -184,7 +171,7 @@ pub fn list_templates(state: &AppState) -> pb::ListTemplatesResponse {
 pub fn get_template(state: &AppState, name: &str) -> Result<pb::GetTemplateResponse, ServiceError> {
     let entry = state.inspection.template(name)?;
     Ok(pb::GetTemplateResponse {
-        template: Some(template_message(&entry.stored)),
+        template: Some(convert::template_message(&entry.stored)),
         image: Some(pb::Image {
             encoding: pb::ImageEncoding::Png as i32,
             width: entry.template.image.cols() as u32,
@@ -241,25 +228,17 @@ pub async fn delete_template(
     });
     tracing::info!(template = %name, "inspection template deleted");
     Ok(pb::DeleteTemplateResponse {
-        deleted: Some(template_message(&removed)),
+        deleted: Some(convert::template_message(&removed)),
     })
 }
 
+/// A stored task with its parsed document, as the contract describes it.
 fn task_info(stored: &StoredTask, document: &TaskDocument) -> pb::TaskInfo {
-    pb::TaskInfo {
-        name: stored.name.clone(),
-        version: stored.version,
-        description: document.description.clone(),
-        steps: document
-            .steps
-            .iter()
-            .map(|step| pb::TaskStepInfo {
-                name: step.name().to_owned(),
-                kind: step.kind().to_owned(),
-            })
-            .collect(),
-        created_at_ms: stored.created_at_ms,
-    }
+    convert::task_info(
+        stored,
+        &document.description,
+        document.steps.iter().map(|step| (step.name(), step.kind())),
+    )
 }
 
 /// A stored document, parsed (it was valid when stored).
@@ -575,7 +554,7 @@ pub(super) async fn run_inspection(
                 .map_err(|error| ServiceError::from_vision(error, "source"))?;
             let draw = |labelled: bool, width: i32, format: ImageFormat| {
                 let picture = draw_verdicts(image, &verdict_boxes(&result, labelled), width)
-                    .map_err(|error| ServiceError::from_vision(error, ""))?;
+                    .map_err(|error| ServiceError::vision_failure(error, "drawing the verdicts"))?;
                 image_message(&picture, format)
             };
             let overlay = overlay_format

@@ -82,8 +82,10 @@ async fn add_workcell_demo(state: &AppState) -> Result<(), ServiceError> {
         let rows = state
             .cpu
             .run(move || {
-                let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)
-                    .map_err(|error| ServiceError::from_vision(error, ""))?;
+                let nominal =
+                    headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1).map_err(|error| {
+                        ServiceError::vision_failure(error, "rendering the nominal assembly")
+                    })?;
                 missing
                     .iter()
                     .map(|spec| {

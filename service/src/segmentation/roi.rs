@@ -63,7 +63,7 @@ async fn roi_from_click(
             let image = job_source.mat()?;
             let found =
                 rovis_vision::segment::roi_from_click(image, click.x, click.y, &params, margin)
-                    .map_err(|error| ServiceError::from_vision(error, ""))?;
+                    .map_err(|error| ServiceError::from_vision_params(error, "source"))?;
             Ok::<_, ServiceError>((
                 found,
                 opencv::prelude::MatTraitConst::cols(image) as u32,

@@ -152,7 +152,7 @@ pub(crate) fn recognize(
     let verdict = classifier.classify(&ShapeFeatures::of(&candidate.object));
     let points = match verdict.class {
         Some(class) => feature_points(&candidate.object, class)
-            .map_err(|error| ServiceError::from_vision(error, ""))?,
+            .map_err(|error| ServiceError::vision_failure(error, "finding feature points"))?,
         None => Vec::new(),
     };
     let (name, class) = convert::class_name(verdict.class);
@@ -187,8 +187,8 @@ fn run(
     returns: Returns,
 ) -> Result<pb::SegmentAndRecognizeResponse, ServiceError> {
     let image = source.mat()?;
-    let segmentation =
-        segment(image, roi, params).map_err(|error| ServiceError::from_vision(error, ""))?;
+    let segmentation = segment(image, roi, params)
+        .map_err(|error| ServiceError::from_vision_params(error, "source"))?;
     let mut objects = Vec::new();
     let mut overlay_items = Vec::new();
     for candidate in &segmentation.candidates {
@@ -199,7 +199,7 @@ fn run(
     objects.sort_by(recognised_first);
     let overlay = if returns.overlay {
         let picture = draw_overlay(image, roi, &overlay_items)
-            .map_err(|error| ServiceError::from_vision(error, ""))?;
+            .map_err(|error| ServiceError::vision_failure(error, "drawing the overlay"))?;
         Some(image_message(&picture, ImageFormat::Png)?)
     } else {
         None
@@ -250,7 +250,7 @@ pub async fn uncertainty_plot(
         .cpu
         .run(move || {
             let image = source.mat()?;
-            let vision_error = |error| ServiceError::from_vision(error, "");
+            let vision_error = |error| ServiceError::from_vision_params(error, "camera");
             let statistics = rovis_vision::segment::HueStatistics::from_image(
                 image,
                 convert::rect_from(roi),

@@ -43,7 +43,7 @@ pub async fn teach(
                 check_point(image, point)?;
             }
             let segmentation = segment(image, convert::rect_from(roi), &params)
-                .map_err(|error| ServiceError::from_vision(error, ""))?;
+                .map_err(|error| ServiceError::from_vision_params(error, "source"))?;
             let chosen = choose(&segmentation.candidates, point)?;
             let (object, _) = recognize(chosen, &classifier, false)?;
             Ok::<_, ServiceError>((object, ShapeFeatures::of(&chosen.object)))

@@ -44,7 +44,7 @@ pub fn start(
             description.width as i32,
             description.height as i32,
         )
-        .map_err(|error| ServiceError::from_vision(error, ""))?;
+        .map_err(|error| ServiceError::from_vision_params(error, "source"))?;
     }
     let min_interval = frames::min_interval(request.max_rate_hz)?;
     let params = TrackerParams {
@@ -97,7 +97,7 @@ async fn step(
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
             let result = tracker
                 .step(image)
-                .map_err(|error| ServiceError::from_vision(error, ""))?;
+                .map_err(|error| ServiceError::vision_failure(error, "tracking a frame"))?;
             let objects = result
                 .objects
                 .iter()

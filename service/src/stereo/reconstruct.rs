@@ -113,13 +113,18 @@ pub async fn reconstruct(
     }
     let (roi, click) = (request.roi, request.click);
     let return_right_view = request.return_right_view;
+    // The field that carried the pair, for a refusal of its images.
+    let image_field = match request.source {
+        Some(pb::reconstruct_request::Source::Uploaded(_)) => "uploaded",
+        _ => "camera_id",
+    };
     let pair = Arc::new(pair(state, request).await?);
     let classifier = state.classes.classifier();
     let job_pair = pair.clone();
     let mut response = state
         .cpu
         .run(move || {
-            let vision = |error| ServiceError::from_vision(error, "");
+            let vision = |error| ServiceError::from_vision_params(error, image_field);
             let roi = match (roi, click) {
                 (Some(roi), _) => convert::rect_from(roi),
                 (None, Some(click)) => {
