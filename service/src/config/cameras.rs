@@ -1,0 +1,272 @@
+//! `[[cameras]]`: each camera with its one driver table (synthetic, workcell, files, opencv).
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use super::{ConfigError, invalid, is_safe_name};
+
+/// One camera. Exactly one of the driver tables (`synthetic`, `workcell`, `files`, `opencv`)
+/// is given.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraConfig {
+    /// Name used in every request: lowercase letters, digits, '-' and '_'.
+    pub id: String,
+    #[serde(default)]
+    pub description: String,
+    /// Frames per second; unset: 10, or 1 for the workcell camera (a 14 MP frame takes about
+    /// 0.2 s to render).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame_rate_hz: Option<f64>,
+    /// First wait before reopening a failed device; doubles per failure up to the maximum.
+    #[serde(default = "default_reconnect_initial_ms")]
+    pub reconnect_initial_ms: u64,
+    #[serde(default = "default_reconnect_max_ms")]
+    pub reconnect_max_ms: u64,
+    /// Calibration of a `files` or `opencv` camera: a folder with OpenCV's intrinsics.yml (and
+    /// extrinsics.yml for a stereo camera) or ROS camera_info left.yaml (and right.yaml), or one
+    /// YAML file with every key. Synthetic cameras know theirs exactly.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<PathBuf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub synthetic: Option<SyntheticCameraConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub workcell: Option<WorkcellCameraConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub files: Option<FilesCameraConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub opencv: Option<OpencvCameraConfig>,
+}
+
+fn default_reconnect_initial_ms() -> u64 {
+    100
+}
+fn default_reconnect_max_ms() -> u64 {
+    5_000
+}
+
+impl CameraConfig {
+    /// A synthetic stereo camera with default scene and illumination.
+    pub fn synthetic(id: &str) -> Self {
+        Self {
+            id: id.into(),
+            description: "synthetic Bumblebee-like stereo camera looking into a FRIEND fridge"
+                .into(),
+            frame_rate_hz: None,
+            reconnect_initial_ms: default_reconnect_initial_ms(),
+            reconnect_max_ms: default_reconnect_max_ms(),
+            calibration: None,
+            synthetic: Some(SyntheticCameraConfig::default()),
+            workcell: None,
+            files: None,
+            opencv: None,
+        }
+    }
+
+    /// The synthetic workcell camera over headlamp assemblies, cycling good and defective ones.
+    pub fn workcell(id: &str) -> Self {
+        Self {
+            description: "synthetic 14 MP camera over the headlamp workcell: good and defective assemblies in turn".into(),
+            synthetic: None,
+            workcell: Some(WorkcellCameraConfig::default()),
+            ..Self::synthetic(id)
+        }
+    }
+
+    /// Frames per second in force.
+    pub fn frame_rate_hz(&self) -> f64 {
+        self.frame_rate_hz
+            .unwrap_or(if self.workcell.is_some() { 1.0 } else { 10.0 })
+    }
+
+    /// The driver this camera uses, once validated.
+    pub fn driver(&self) -> Option<DriverConfig<'_>> {
+        match (&self.synthetic, &self.workcell, &self.files, &self.opencv) {
+            (Some(synthetic), None, None, None) => Some(DriverConfig::Synthetic(synthetic)),
+            (None, Some(workcell), None, None) => Some(DriverConfig::Workcell(workcell)),
+            (None, None, Some(files), None) => Some(DriverConfig::Files(files)),
+            (None, None, None, Some(opencv)) => Some(DriverConfig::Opencv(opencv)),
+            _ => None,
+        }
+    }
+}
+
+/// The driver section of a camera.
+#[derive(Debug, Clone, Copy)]
+pub enum DriverConfig<'a> {
+    Synthetic(&'a SyntheticCameraConfig),
+    Workcell(&'a WorkcellCameraConfig),
+    Files(&'a FilesCameraConfig),
+    Opencv(&'a OpencvCameraConfig),
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SyntheticCameraConfig {
+    pub illuminance_lux: f64,
+    pub color_temperature_k: f64,
+    /// Initial head pose; positive tilt looks down.
+    pub pan_deg: f64,
+    pub tilt_deg: f64,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+    pub width: u32,
+    pub height: u32,
+    /// Samples per pixel along each axis (anti-aliasing); 1..4.
+    pub supersampling: u32,
+}
+
+impl Default for SyntheticCameraConfig {
+    fn default() -> Self {
+        Self {
+            illuminance_lux: 570.0,
+            color_temperature_k: 4000.0,
+            pan_deg: 0.0,
+            tilt_deg: 15.0,
+            seed: 1,
+            width: 1024,
+            height: 768,
+            supersampling: 2,
+        }
+    }
+}
+
+/// The headlamp workcell, synthetic: a 4608x3288 colour camera over one assembly per frame,
+/// `good_per_defect` good ones, then a defective one, through every defect the paper's four
+/// tasks look for; the housing's play and the light vary per frame (from the seed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorkcellCameraConfig {
+    pub seed: u64,
+    pub good_per_defect: u32,
+}
+
+impl Default for WorkcellCameraConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            good_per_defect: 1,
+        }
+    }
+}
+
+/// Replays images from a folder in name order, looping. A folder with `left*` and `right*`
+/// files is a stereo camera (pairs matched by the rest of the name); otherwise every image is a frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilesCameraConfig {
+    pub path: PathBuf,
+}
+
+/// Anything OpenCV's VideoCapture opens: a device index ("0"), a file, an RTSP URL, or a GStreamer pipeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OpencvCameraConfig {
+    pub source: String,
+    /// Requested capture size; the device may choose another.
+    #[serde(default)]
+    pub width: Option<u32>,
+    #[serde(default)]
+    pub height: Option<u32>,
+}
+
+/// Every camera's keys, and ids unique among them.
+pub(super) fn validate(cameras: &[CameraConfig]) -> Result<(), ConfigError> {
+    let mut seen = std::collections::BTreeSet::new();
+    for (index, camera) in cameras.iter().enumerate() {
+        let key = |field: &str| format!("cameras[{index}].{field}");
+        if !is_safe_name(&camera.id) {
+            return Err(invalid(
+                key("id"),
+                format!(
+                    "'{}' must be 1..64 lowercase letters, digits, '-' or '_'",
+                    camera.id
+                ),
+            ));
+        }
+        if !seen.insert(camera.id.as_str()) {
+            return Err(invalid(
+                key("id"),
+                format!("'{}' is used by two cameras", camera.id),
+            ));
+        }
+        let rate = camera.frame_rate_hz();
+        if !(rate > 0.0 && rate <= 240.0) {
+            return Err(invalid(
+                key("frame_rate_hz"),
+                format!("{rate} must be in (0, 240]"),
+            ));
+        }
+        if camera.reconnect_initial_ms == 0 || camera.reconnect_max_ms < camera.reconnect_initial_ms
+        {
+            return Err(invalid(
+                key("reconnect_max_ms"),
+                "needs 0 < reconnect_initial_ms <= reconnect_max_ms",
+            ));
+        }
+        match camera.driver() {
+            None => {
+                return Err(invalid(
+                    format!("cameras[{index}] ('{}')", camera.id),
+                    "give exactly one driver table: [cameras.synthetic], [cameras.workcell], [cameras.files] or [cameras.opencv]",
+                ));
+            }
+            Some(DriverConfig::Synthetic(synthetic)) => {
+                if camera.calibration.is_some() {
+                    return Err(invalid(
+                        key("calibration"),
+                        "a synthetic camera knows its calibration exactly; remove the key",
+                    ));
+                }
+                let illumination = rovis_vision::sim::Illumination {
+                    illuminance_lux: synthetic.illuminance_lux,
+                    color_temperature_k: synthetic.color_temperature_k,
+                };
+                illumination
+                    .validated()
+                    .map_err(|error| invalid(key("synthetic"), error.to_string()))?;
+                if !(16..=8192).contains(&synthetic.width)
+                    || !(16..=8192).contains(&synthetic.height)
+                {
+                    return Err(invalid(
+                        key("synthetic.width/height"),
+                        "must be 16..8192 pixels",
+                    ));
+                }
+                if !(1..=4).contains(&synthetic.supersampling) {
+                    return Err(invalid(key("synthetic.supersampling"), "must be 1..4"));
+                }
+                rovis_vision::sim::PanTiltLimits::SIMULATED_HEAD
+                    .check(rovis_vision::sim::PanTilt {
+                        pan_deg: synthetic.pan_deg,
+                        tilt_deg: synthetic.tilt_deg,
+                    })
+                    .map_err(|error| invalid(key("synthetic"), error.to_string()))?;
+            }
+            Some(DriverConfig::Workcell(_)) => {
+                if camera.calibration.is_some() {
+                    return Err(invalid(
+                        key("calibration"),
+                        "the workcell camera is not calibrated (inspection works in pixels); remove the key",
+                    ));
+                }
+            }
+            Some(DriverConfig::Files(files)) => {
+                if files.path.as_os_str().is_empty() {
+                    return Err(invalid(key("files.path"), "is empty"));
+                }
+            }
+            Some(DriverConfig::Opencv(opencv)) => {
+                if opencv.source.trim().is_empty() {
+                    return Err(invalid(key("opencv.source"), "is empty"));
+                }
+            }
+        }
+        if let Some(path) = &camera.calibration {
+            crate::config::calibration_file::load(path)
+                .map_err(|reason| invalid(key("calibration"), reason))?;
+        }
+    }
+    Ok(())
+}

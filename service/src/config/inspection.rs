@@ -1,0 +1,56 @@
+//! `[inspection]`: task documents applied at start and the result history.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use super::{ConfigError, invalid};
+
+/// Largest `inspection.history_per_task`: results are small, but a history is for looking
+/// back over a shift, not an archive.
+pub const MAX_HISTORY_PER_TASK: u32 = 10_000;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InspectionConfig {
+    /// Task documents (`*.toml`) applied at start-up, in name order: configuration as code for
+    /// a fleet of cells. A changed file becomes the task's next version; an invalid one stops
+    /// rovisd with its violations.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tasks_dir: Option<PathBuf>,
+    /// Results kept per task (newest first), with a thumbnail each; 0 keeps none.
+    pub history_per_task: u32,
+}
+
+impl Default for InspectionConfig {
+    fn default() -> Self {
+        Self {
+            tasks_dir: None,
+            history_per_task: 200,
+        }
+    }
+}
+
+impl InspectionConfig {
+    /// A bounded history and an existing tasks folder.
+    pub(super) fn validate(&self) -> Result<(), ConfigError> {
+        if self.history_per_task > MAX_HISTORY_PER_TASK {
+            return Err(invalid(
+                "inspection.history_per_task",
+                format!(
+                    "{} is more than {MAX_HISTORY_PER_TASK}",
+                    self.history_per_task
+                ),
+            ));
+        }
+        if let Some(folder) = &self.tasks_dir
+            && !folder.is_dir()
+        {
+            return Err(invalid(
+                "inspection.tasks_dir",
+                format!("{} is not a folder", folder.display()),
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,143 @@
+//! `[server]`, `[auth]` and `[tls]`: where rovisd listens, its limits, who may call it.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use super::{ConfigError, invalid};
+
+/// A 14 MP frame (4608x3288, 3 bytes per pixel) is 45.5 MB; the default message limit fits it
+/// with room for encoding overhead and a second eye's metadata.
+pub const DEFAULT_MAX_MESSAGE_BYTES: u32 = 64 * 1024 * 1024;
+/// The smallest message limit that still carries a 14 MP raw frame.
+const MIN_MAX_MESSAGE_BYTES: u32 = 4608 * 3288 * 3 + 64 * 1024;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServerConfig {
+    /// gRPC listen address; port 0 picks a free port (the bound address is logged).
+    pub grpc_addr: SocketAddr,
+    /// HTTP listen address (health, metrics, JSON, debug).
+    pub http_addr: SocketAddr,
+    /// Requests in flight at once over gRPC and HTTP together; more are refused at once with
+    /// RESOURCE_EXHAUSTED / HTTP 503 rather than queued. Health checks are never refused.
+    pub max_concurrent_requests: u32,
+    /// Largest gRPC message accepted or sent, in bytes.
+    pub max_message_bytes: u32,
+    /// Upper bound on any request's duration; a client's shorter grpc-timeout wins.
+    pub request_timeout_ms: u64,
+    /// How long a frame request waits for a camera that has not delivered a frame yet.
+    pub frame_wait_ms: u64,
+    /// Threads for CPU-heavy work (encoding, vision); 0 means one per core.
+    pub cpu_workers: u32,
+    /// Serves the simulation controls and ground truth (SimulationService, /v1/debug/...).
+    pub debug_endpoints: bool,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        Self {
+            grpc_addr: SocketAddr::from(([127, 0, 0, 1], 50051)),
+            http_addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
+            max_concurrent_requests: 64,
+            max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
+            request_timeout_ms: 30_000,
+            frame_wait_ms: 2_000,
+            cpu_workers: 0,
+            debug_endpoints: true,
+        }
+    }
+}
+
+impl ServerConfig {
+    /// Limits that a server could not run with.
+    pub(super) fn validate(&self) -> Result<(), ConfigError> {
+        let server = self;
+        if server.max_concurrent_requests == 0 {
+            return Err(invalid(
+                "server.max_concurrent_requests",
+                "must be at least 1",
+            ));
+        }
+        if server.max_message_bytes < MIN_MAX_MESSAGE_BYTES {
+            return Err(invalid(
+                "server.max_message_bytes",
+                format!(
+                    "{} is too small for a 14 MP frame; use at least {MIN_MAX_MESSAGE_BYTES}",
+                    server.max_message_bytes
+                ),
+            ));
+        }
+        if server.request_timeout_ms == 0 || server.frame_wait_ms == 0 {
+            return Err(invalid(
+                "server.request_timeout_ms / frame_wait_ms",
+                "must be positive",
+            ));
+        }
+        if server.grpc_addr == server.http_addr && server.grpc_addr.port() != 0 {
+            return Err(invalid(
+                "server.http_addr",
+                "must differ from server.grpc_addr",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Optional bearer-token authentication for gRPC (`authorization` metadata) and HTTP (header).
+/// Health and readiness stay open so that orchestrators can probe without a secret.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AuthConfig {
+    pub token: Option<String>,
+    /// A file holding the token (trailing whitespace ignored); keeps secrets out of the config.
+    pub token_file: Option<PathBuf>,
+}
+
+/// TLS for both listeners, on when a certificate is configured.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TlsConfig {
+    /// PEM certificate chain.
+    pub cert_path: Option<PathBuf>,
+    /// PEM private key.
+    pub key_path: Option<PathBuf>,
+}
+
+impl AuthConfig {
+    /// A token that is set is not blank, and comes from one place.
+    pub(super) fn validate(&self) -> Result<(), ConfigError> {
+        if let Some(token) = &self.token
+            && token.trim().is_empty()
+        {
+            return Err(invalid(
+                "auth.token",
+                "is empty; remove it to turn authentication off",
+            ));
+        }
+        if self.token.is_some() && self.token_file.is_some() {
+            return Err(invalid(
+                "auth.token_file",
+                "give either auth.token or auth.token_file, not both",
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl TlsConfig {
+    /// A certificate comes with its key.
+    pub(super) fn validate(&self) -> Result<(), ConfigError> {
+        match (&self.cert_path, &self.key_path) {
+            (Some(_), None) => {
+                return Err(invalid("tls.key_path", "is required with tls.cert_path"));
+            }
+            (None, Some(_)) => {
+                return Err(invalid("tls.cert_path", "is required with tls.key_path"));
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,205 @@
+//! Loading and validating the configuration: layers, named errors, the shipped examples.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::*;
+
+fn environment(pairs: &[(&str, &str)]) -> BTreeMap<String, String> {
+    pairs
+        .iter()
+        .map(|(name, value)| (name.to_string(), value.to_string()))
+        .collect()
+}
+
+fn write(text: &str) -> tempfile::NamedTempFile {
+    let file = tempfile::NamedTempFile::new().unwrap();
+    std::fs::write(file.path(), text).unwrap();
+    file
+}
+
+#[test]
+fn no_file_gives_the_synthetic_bumblebee_and_workcell() {
+    let config = Config::load(None, &BTreeMap::new(), &Overrides::default()).unwrap();
+    let ids: Vec<&str> = config
+        .cameras
+        .iter()
+        .map(|camera| camera.id.as_str())
+        .collect();
+    assert_eq!(ids, ["bumblebee", "workcell"]);
+    assert!(matches!(
+        config.cameras[0].driver(),
+        Some(DriverConfig::Synthetic(_))
+    ));
+    assert!(matches!(
+        config.cameras[1].driver(),
+        Some(DriverConfig::Workcell(_))
+    ));
+    // Rendering 14 MP takes a while: the workcell's rate defaults lower.
+    assert_eq!(config.cameras[0].frame_rate_hz(), 10.0);
+    assert_eq!(config.cameras[1].frame_rate_hz(), 1.0);
+    assert_eq!(config.inspection.history_per_task, 200);
+    assert_eq!(config.server.grpc_addr.to_string(), "127.0.0.1:50051");
+    assert_eq!(config.server.http_addr.to_string(), "127.0.0.1:8080");
+}
+
+#[test]
+fn layers_apply_in_order_file_environment_flags() {
+    let file = write(
+        r#"
+        [server]
+        grpc_addr = "0.0.0.0:6000"
+        max_concurrent_requests = 8
+        [[cameras]]
+        id = "left-arm"
+        [cameras.files]
+        path = "/data/run1"
+        "#,
+    );
+    let env = environment(&[
+        ("ROVIS_SERVER__MAX_CONCURRENT_REQUESTS", "16"),
+        ("ROVIS_SERVER__HTTP_ADDR", "0.0.0.0:9000"),
+        ("ROVIS_SERVER", "http://ignored-client-variable"),
+        ("PATH", "/usr/bin"),
+    ]);
+    let overrides = Overrides {
+        grpc_addr: Some("127.0.0.1:0".parse().unwrap()),
+        ..Default::default()
+    };
+    let config = Config::load(Some(file.path()), &env, &overrides).unwrap();
+    assert_eq!(
+        config.server.grpc_addr.to_string(),
+        "127.0.0.1:0",
+        "flag beats file"
+    );
+    assert_eq!(
+        config.server.http_addr.to_string(),
+        "0.0.0.0:9000",
+        "environment beats default"
+    );
+    assert_eq!(
+        config.server.max_concurrent_requests, 16,
+        "environment beats file"
+    );
+    assert_eq!(
+        config.cameras.len(),
+        1,
+        "a file's cameras replace the default camera"
+    );
+    assert!(matches!(
+        config.cameras[0].driver(),
+        Some(DriverConfig::Files(_))
+    ));
+}
+
+#[test]
+fn unknown_keys_and_bad_values_are_named() {
+    let typo = write("[server]\ngrpc_adr = \"127.0.0.1:1\"\n");
+    let error =
+        Config::load(Some(typo.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
+    assert!(error.to_string().contains("grpc_adr"), "{error}");
+
+    let env = environment(&[("ROVIS_SERVER__MAX_CONCURRENT_REQUESTS", "0")]);
+    let error = Config::load(None, &env, &Overrides::default()).unwrap_err();
+    assert!(
+        error.to_string().contains("server.max_concurrent_requests"),
+        "{error}"
+    );
+
+    let two_drivers = write(
+        "[[cameras]]\nid = \"x\"\n[cameras.files]\npath = \"/tmp\"\n[cameras.opencv]\nsource = \"0\"\n",
+    );
+    let error = Config::load(
+        Some(two_drivers.path()),
+        &BTreeMap::new(),
+        &Overrides::default(),
+    )
+    .unwrap_err();
+    assert!(error.to_string().contains("exactly one driver"), "{error}");
+
+    let dark = write("[[cameras]]\nid = \"sim\"\n[cameras.synthetic]\nilluminance_lux = 0.0\n");
+    let error =
+        Config::load(Some(dark.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
+    assert!(error.to_string().contains("illuminance_lux"), "{error}");
+
+    let duplicate = write(
+        "[[cameras]]\nid = \"a\"\n[cameras.synthetic]\n[[cameras]]\nid = \"a\"\n[cameras.synthetic]\n",
+    );
+    let error = Config::load(
+        Some(duplicate.path()),
+        &BTreeMap::new(),
+        &Overrides::default(),
+    )
+    .unwrap_err();
+    assert!(error.to_string().contains("used by two cameras"), "{error}");
+
+    let small = environment(&[("ROVIS_SERVER__MAX_MESSAGE_BYTES", "1000")]);
+    let error = Config::load(None, &small, &Overrides::default()).unwrap_err();
+    assert!(error.to_string().contains("14 MP"), "{error}");
+
+    let calibrated_workcell =
+        write("[[cameras]]\nid = \"w\"\ncalibration = \"/tmp\"\n[cameras.workcell]\nseed = 3\n");
+    let error = Config::load(
+        Some(calibrated_workcell.path()),
+        &BTreeMap::new(),
+        &Overrides::default(),
+    )
+    .unwrap_err();
+    assert!(
+        error.to_string().contains("cameras[0].calibration"),
+        "{error}"
+    );
+    for (variable, value, named) in [
+        (
+            "ROVIS_INSPECTION__TASKS_DIR",
+            "/no/such/folder",
+            "inspection.tasks_dir",
+        ),
+        (
+            "ROVIS_INSPECTION__HISTORY_PER_TASK",
+            "1000000",
+            "inspection.history_per_task",
+        ),
+    ] {
+        let error = Config::load(
+            None,
+            &environment(&[(variable, value)]),
+            &Overrides::default(),
+        )
+        .unwrap_err();
+        assert!(error.to_string().contains(named), "{error}");
+    }
+}
+
+#[test]
+fn the_kubernetes_config_map_holds_a_valid_config() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/kubernetes/configmap.yaml");
+    let yaml = std::fs::read_to_string(path).unwrap();
+    let embedded: String = yaml
+        .lines()
+        .skip_while(|line| !line.trim_start().starts_with("rovis.toml: |"))
+        .skip(1)
+        .map(|line| format!("{}\n", line.strip_prefix("    ").unwrap_or(line)))
+        .collect();
+    let file = write(&embedded);
+    let config = Config::load(Some(file.path()), &BTreeMap::new(), &Overrides::default()).unwrap();
+    assert!(!config.server.debug_endpoints);
+    assert_eq!(
+        config.server.http_addr.to_string(),
+        "0.0.0.0:8080",
+        "probes reach it from outside the pod"
+    );
+}
+
+#[test]
+fn the_example_config_in_deploy_loads() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/rovis.toml");
+    let config = Config::load(Some(&path), &BTreeMap::new(), &Overrides::default()).unwrap();
+    assert!(config.cameras.iter().any(|camera| camera.id == "bumblebee"));
+    assert!(
+        config
+            .cameras
+            .iter()
+            .any(|camera| camera.id == "workcell" && camera.frame_rate_hz() == 1.0)
+    );
+}
