@@ -52,5 +52,7 @@ pub mod store;
 
 #[cfg(test)]
 mod architecture;
+#[cfg(test)]
+mod service_tests;
 
 pub use server::{Listeners, serve, serve_with_drivers};

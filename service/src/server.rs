@@ -77,6 +77,68 @@ pub async fn serve_with_drivers(
     shutdown: impl Future<Output = ()> + Send + 'static,
     drivers: Option<Vec<(CameraConfig, DriverFactory)>>,
 ) -> anyhow::Result<()> {
+    let Started {
+        state,
+        stop: stop_sender,
+    } = start(config, drivers).await?;
+    let shutting_down = state.shutting_down.clone();
+    let (grpc_addr, http_addr) = listeners.addresses()?;
+    let tls = &state.config.tls;
+    let scheme = if tls.cert_path.is_some() {
+        "https"
+    } else {
+        "http"
+    };
+    info!(grpc = %grpc_addr, http = %http_addr, tls = tls.cert_path.is_some(), "rovisd listening");
+    // Also on stdout, one line, for scripts and tests that start the binary with port 0.
+    println!("rovisd listening grpc={scheme}://{grpc_addr} http={scheme}://{http_addr}");
+
+    tokio::spawn(async move {
+        shutdown.await;
+        info!("shutting down");
+        let _ = stop_sender.send(true);
+    });
+    let stopped = |mut receiver: watch::Receiver<bool>| async move {
+        let _ = receiver.wait_for(|stopping| *stopping).await;
+    };
+
+    let grpc = run_grpc(
+        state.clone(),
+        listeners.grpc,
+        stopped(shutting_down.clone()),
+    );
+    let http = run_http(
+        state.clone(),
+        listeners.http,
+        stopped(shutting_down.clone()),
+    );
+    let (grpc_result, http_result) = tokio::join!(grpc, http);
+    let registry_state = state.clone();
+    tokio::task::spawn_blocking(move || registry_state.cameras.shutdown())
+        .await
+        .context("camera shutdown")?;
+    grpc_result.context("gRPC server")?;
+    http_result.context("HTTP server")?;
+    info!("rovisd stopped");
+    Ok(())
+}
+
+/// A state that is ready: what `serve` runs on, and what service-level tests call the domain
+/// functions and the HTTP router with (no listener needed).
+#[derive(Debug)]
+pub struct Started {
+    pub state: Arc<AppState>,
+    /// Sending `true` starts the shutdown: long-lived streams end on it.
+    pub stop: watch::Sender<bool>,
+}
+
+/// Builds the whole state from the config (the database in `storage.data_dir`, the World
+/// Model, the cameras, with `drivers` instead of the configured ones when given) and applies
+/// what is applied at start (stored calibrations, inspection tasks). Binds nothing.
+pub async fn start(
+    config: Config,
+    drivers: Option<Vec<(CameraConfig, DriverFactory)>>,
+) -> anyhow::Result<Started> {
     // ring rather than aws-lc-rs: it builds without cmake and a C toolchain setup on Debian.
     #[allow(deprecated)]
     let _ = rustls::crypto::ring::default_provider().install_default();
@@ -136,45 +198,10 @@ pub async fn serve_with_drivers(
     crate::inspection::apply_at_start(&state)
         .await
         .context("applying the inspection tasks")?;
-    let (grpc_addr, http_addr) = listeners.addresses()?;
-    let tls = &state.config.tls;
-    let scheme = if tls.cert_path.is_some() {
-        "https"
-    } else {
-        "http"
-    };
-    info!(grpc = %grpc_addr, http = %http_addr, tls = tls.cert_path.is_some(), "rovisd listening");
-    // Also on stdout, one line, for scripts and tests that start the binary with port 0.
-    println!("rovisd listening grpc={scheme}://{grpc_addr} http={scheme}://{http_addr}");
-
-    tokio::spawn(async move {
-        shutdown.await;
-        info!("shutting down");
-        let _ = stop_sender.send(true);
-    });
-    let stopped = |mut receiver: watch::Receiver<bool>| async move {
-        let _ = receiver.wait_for(|stopping| *stopping).await;
-    };
-
-    let grpc = run_grpc(
-        state.clone(),
-        listeners.grpc,
-        stopped(shutting_down.clone()),
-    );
-    let http = run_http(
-        state.clone(),
-        listeners.http,
-        stopped(shutting_down.clone()),
-    );
-    let (grpc_result, http_result) = tokio::join!(grpc, http);
-    let registry_state = state.clone();
-    tokio::task::spawn_blocking(move || registry_state.cameras.shutdown())
-        .await
-        .context("camera shutdown")?;
-    grpc_result.context("gRPC server")?;
-    http_result.context("HTTP server")?;
-    info!("rovisd stopped");
-    Ok(())
+    Ok(Started {
+        state,
+        stop: stop_sender,
+    })
 }
 
 async fn run_grpc(

@@ -1,0 +1,178 @@
+//! Service-level tests: the whole state built as `serve` builds it (a temporary database, real
+//! camera actors) but no listener. HTTP requests go through the real router with
+//! `Router::oneshot`, so refusals and validation are checked without sockets or a process; the
+//! end-to-end suite (tests/) keeps the wiring: real sockets, the real binaries, the browser.
+
+use axum::body::Body;
+use http::{Method, Request, StatusCode};
+use http_body_util::BodyExt;
+use tower::ServiceExt;
+
+use crate::config::{CameraConfig, Config};
+use crate::server::{Started, start};
+
+/// A started state over a temporary data directory, stopped (cameras joined) when dropped.
+pub(crate) struct TestState {
+    pub started: Started,
+    _data: tempfile::TempDir,
+}
+
+impl TestState {
+    /// The state with exactly these cameras (a synthetic one renders only when asked).
+    pub async fn with_cameras(cameras: Vec<CameraConfig>) -> Self {
+        let data = tempfile::tempdir().expect("a temporary data directory");
+        let mut config = Config {
+            cameras,
+            ..Config::default()
+        };
+        config.storage.data_dir = data.path().to_path_buf();
+        let started = start(config, None).await.expect("the state starts");
+        Self {
+            started,
+            _data: data,
+        }
+    }
+
+    /// One HTTP request through the router: the status and the body as JSON (Null when empty
+    /// or not JSON).
+    pub async fn http(
+        &self,
+        method: Method,
+        path: &str,
+        body: Option<&str>,
+    ) -> (StatusCode, serde_json::Value) {
+        let mut request = Request::builder().method(method).uri(path);
+        if body.is_some() {
+            request = request.header("content-type", "application/json");
+        }
+        let request = request
+            .body(body.map_or_else(Body::empty, |text| Body::from(text.to_owned())))
+            .expect("a well-formed request");
+        let response = crate::http::router(self.started.state.clone())
+            .oneshot(request)
+            .await
+            .expect("the router answers");
+        let status = response.status();
+        let bytes = response
+            .into_body()
+            .collect()
+            .await
+            .expect("the body arrives")
+            .to_bytes();
+        (
+            status,
+            serde_json::from_slice(&bytes).unwrap_or(serde_json::Value::Null),
+        )
+    }
+}
+
+impl Drop for TestState {
+    fn drop(&mut self) {
+        let _ = self.started.stop.send(true);
+        self.started.state.cameras.shutdown();
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn http_refuses_bad_json_unknown_fields_wrong_types_and_unknown_routes() {
+    let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
+    let check =
+        |(status, body): (StatusCode, serde_json::Value), expected: StatusCode, field: &str| {
+            assert_eq!(status, expected, "{body}");
+            let code = if expected == StatusCode::BAD_REQUEST {
+                "INVALID_ARGUMENT"
+            } else {
+                "NOT_FOUND"
+            };
+            assert_eq!(body["code"], code, "{body}");
+            if !field.is_empty() {
+                assert_eq!(body["violations"][0]["field"], field, "{body}");
+            }
+            body
+        };
+    let put =
+        |body: &'static str| test.http(Method::PUT, "/v1/cameras/bumblebee/pan-tilt", Some(body));
+    check(put("{").await, StatusCode::BAD_REQUEST, "body");
+    let unknown = check(
+        put(r#"{"panDeg": 1, "yaw": 2}"#).await,
+        StatusCode::BAD_REQUEST,
+        "",
+    );
+    assert!(unknown.to_string().contains("yaw"), "{unknown}");
+    check(
+        put(r#"{"panDeg": "left"}"#).await,
+        StatusCode::BAD_REQUEST,
+        "panDeg",
+    );
+    check(
+        put(r#"{"panDeg": 500, "tiltDeg": 0}"#).await,
+        StatusCode::BAD_REQUEST,
+        "pose.pan_deg",
+    );
+    for (path, status, field) in [
+        (
+            "/v1/cameras/bumblebee/frame.png?colour=red",
+            StatusCode::BAD_REQUEST,
+            "",
+        ),
+        (
+            "/v1/cameras/bumblebee/frame.jpg?quality=500",
+            StatusCode::BAD_REQUEST,
+            "jpeg_quality",
+        ),
+        ("/v1/cameras/nope/frame.png", StatusCode::NOT_FOUND, ""),
+        ("/v2/everything", StatusCode::NOT_FOUND, ""),
+    ] {
+        check(test.http(Method::GET, path, None).await, status, field);
+    }
+    let (status, pose) = test
+        .http(Method::GET, "/v1/cameras/bumblebee/pan-tilt", None)
+        .await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(pose["pose"]["panDeg"], 0.0, "nothing changed: {pose}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
+    let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
+    let camera = test
+        .started
+        .state
+        .cameras
+        .get("bumblebee")
+        .expect("configured")
+        .clone();
+    // The first frame (readiness needs it), then nothing while nobody asks.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while camera.health().frames_captured == 0 {
+        assert!(std::time::Instant::now() < deadline, "no first frame");
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+    let idle = camera.health().frames_captured;
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    assert_eq!(camera.health().frames_captured, idle, "rendered while idle");
+    // A request for a frame newer than the newest gets one, captured for it.
+    let newest = camera.newest_sequence();
+    let frame = camera
+        .frame_after(newest, std::time::Duration::from_secs(30))
+        .await
+        .expect("a fresh frame");
+    assert!(frame.sequence > newest);
+    // A subscription keeps it capturing; dropping it lets it idle again.
+    let mut subscription = camera.subscribe();
+    for _ in 0..3 {
+        subscription
+            .changed()
+            .await
+            .expect("frames while subscribed");
+    }
+    drop(subscription);
+    tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    let settled = camera.health().frames_captured;
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    assert_eq!(
+        camera.health().frames_captured,
+        settled,
+        "kept rendering after the last reader left"
+    );
+}
