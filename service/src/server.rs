@@ -147,8 +147,7 @@ pub async fn start(
     let data_dir = config.storage.data_dir.clone();
     let world_config = config.clone();
     let (store, classes, containers, inspection) = tokio::task::spawn_blocking(move || {
-        let references = rovis_vision::segment::synthetic_references()
-            .map_err(|error| anyhow::anyhow!("cannot build the shape references: {error}"))?;
+        let references = rovis_vision::segment::built_in_references();
         let store = Arc::new(Store::open(&data_dir)?);
         info!(database = %data_dir.join(crate::store::DATABASE_FILE).display(), "database open");
         let classes = ObjectClasses::load(

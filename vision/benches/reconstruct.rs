@@ -23,7 +23,7 @@ use rovis_vision::camera_model::CameraCalibration;
 use rovis_vision::reconstruct::reconstruct;
 use rovis_vision::segment::{
     ChromaThresholds, DEFAULT_NOISE_DISTANCE, DEFAULT_WIDTH, HueStatistics, SegmentParams,
-    ShapeClassifier, expand_within, synthetic_references,
+    ShapeClassifier, built_in_references, expand_within,
 };
 
 struct Scene {
@@ -49,10 +49,7 @@ fn scene() -> Scene {
         left: pair.left,
         right: pair.right,
         calibration: camera.calibration().clone(),
-        classifier: ShapeClassifier::new(
-            synthetic_references().expect("references"),
-            DEFAULT_NOISE_DISTANCE,
-        ),
+        classifier: ShapeClassifier::new(built_in_references(), DEFAULT_NOISE_DISTANCE),
     }
 }
 

@@ -558,7 +558,7 @@ mod tests {
 
     use super::*;
     use crate::camera_model::PinholeIntrinsics;
-    use crate::segment::{DEFAULT_NOISE_DISTANCE, synthetic_references};
+    use crate::segment::{DEFAULT_NOISE_DISTANCE, built_in_references};
     use crate::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
 
     fn bumblebee() -> CameraCalibration {
@@ -624,8 +624,7 @@ mod tests {
         .unwrap();
         let pair = camera.render(1).unwrap();
         let truth = camera.ground_truth().unwrap();
-        let classifier =
-            ShapeClassifier::new(synthetic_references().unwrap(), DEFAULT_NOISE_DISTANCE);
+        let classifier = ShapeClassifier::new(built_in_references(), DEFAULT_NOISE_DISTANCE);
         let union = truth
             .iter()
             .filter_map(|object| object.left_bbox)

@@ -120,9 +120,60 @@ impl ShapeClassifier {
     }
 }
 
-/// Reference examples of the FRIEND classes from the synthetic scene under neutral office
-/// light: the defaults until users teach their own. (The scene has no glass, so there is no
-/// default glass reference.)
+/// The built-in reference examples of the FRIEND classes: the defaults until users teach their
+/// own. They are the shapes [`synthetic_references`] measures on the synthetic scene under
+/// neutral office light (two bottles, the tray's handle; the scene has no glass, so there is
+/// no default glass reference), shipped as data so that no server start renders the scene;
+/// the test `the_shipped_references_are_what_the_scene_gives` regenerates and compares them.
+pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 3] = [
+    (
+        ObjectClass::Bottle,
+        ShapeFeatures {
+            hu: [
+                0.48773955971831096,
+                1.1089215399256274,
+                2.588222872178838,
+                2.8081586296790255,
+            ],
+            elongation: 1.8337062490045564,
+            fill: 0.7595971391037805,
+        },
+    ),
+    (
+        ObjectClass::Bottle,
+        ShapeFeatures {
+            hu: [
+                0.512772965848874,
+                1.1776190956836574,
+                2.680104142248294,
+                2.935760267438561,
+            ],
+            elongation: 1.7686744538935444,
+            fill: 0.7816022544283414,
+        },
+    ),
+    (
+        ObjectClass::Handle,
+        ShapeFeatures {
+            hu: [
+                0.1340431682876816,
+                0.29091441929485545,
+                5.746913072928571,
+                6.709263552607898,
+            ],
+            elongation: -3.1255308820838588,
+            fill: 0.9966856060606061,
+        },
+    ),
+];
+
+/// [`BUILT_IN_REFERENCES`] as the classifier takes them.
+pub fn built_in_references() -> Vec<(ObjectClass, ShapeFeatures)> {
+    BUILT_IN_REFERENCES.to_vec()
+}
+
+/// Measures the reference examples on the synthetic scene under neutral office light: how
+/// [`BUILT_IN_REFERENCES`] were made (renders and segments the scene; tens of milliseconds).
 pub fn synthetic_references() -> Result<Vec<(ObjectClass, ShapeFeatures)>, crate::VisionError> {
     use opencv::prelude::MatTraitConst;
 
@@ -161,3 +212,43 @@ pub fn synthetic_references() -> Result<Vec<(ObjectClass, ShapeFeatures)>, crate
 
 /// Margin around a reference object's box for its ROI.
 const REFERENCE_MARGIN_PX: i32 = 20;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_references_are_what_the_scene_gives() {
+        let measured = synthetic_references().unwrap();
+        let shipped = built_in_references();
+        let table = measured
+            .iter()
+            .map(|(class, features)| format!("{class:?} {features:?}"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert_eq!(
+            measured.len(),
+            shipped.len(),
+            "regenerate BUILT_IN_REFERENCES from:\n{table}"
+        );
+        for ((class, features), (shipped_class, reference)) in measured.iter().zip(&shipped) {
+            assert_eq!(
+                class, shipped_class,
+                "regenerate BUILT_IN_REFERENCES from:\n{table}"
+            );
+            // The render and segmentation are deterministic; the tolerance only allows for
+            // floating-point differences between machines' OpenCV builds.
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
+            assert!(
+                features
+                    .hu
+                    .iter()
+                    .zip(&reference.hu)
+                    .all(|(a, b)| close(*a, *b))
+                    && close(features.elongation, reference.elongation)
+                    && close(features.fill, reference.fill),
+                "the scene's {class:?} changed: regenerate BUILT_IN_REFERENCES from:\n{table}"
+            );
+        }
+    }
+}

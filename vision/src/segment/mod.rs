@@ -25,7 +25,8 @@ mod sweep;
 mod track;
 
 pub use classify::{
-    Classification, DEFAULT_NOISE_DISTANCE, ShapeClassifier, ShapeFeatures, synthetic_references,
+    BUILT_IN_REFERENCES, Classification, DEFAULT_NOISE_DISTANCE, ShapeClassifier, ShapeFeatures,
+    built_in_references, synthetic_references,
 };
 pub use descent::{DescentLimits, LocalOptimum, descend};
 pub use features::{FeaturePoint, feature_points};

@@ -394,7 +394,7 @@ fn feature_points_match_ground_truth_from_candle_to_office_light() {
 
 #[test]
 fn every_object_is_recognised_at_every_light_level() {
-    let classifier = ShapeClassifier::new(synthetic_references().unwrap(), DEFAULT_NOISE_DISTANCE);
+    let classifier = ShapeClassifier::new(built_in_references(), DEFAULT_NOISE_DISTANCE);
     assert_eq!(classifier.references().len(), 3);
     for (lux, kelvin) in [
         (15.0, 2800.0),
@@ -571,7 +571,7 @@ mod tracking;
 /// light, where the closed loop still finds every one.
 #[test]
 fn open_loop_with_the_200_lux_interval_loses_objects_in_candle_light() {
-    let classifier = ShapeClassifier::new(synthetic_references().unwrap(), DEFAULT_NOISE_DISTANCE);
+    let classifier = ShapeClassifier::new(built_in_references(), DEFAULT_NOISE_DISTANCE);
     // Whether the object is found and recognised in its ROI with `mode`.
     let recognised = |frame: &Mat, object: &crate::sim::GroundTruthObject, mode: ThresholdMode| {
         let bbox = object.left_bbox.unwrap();
