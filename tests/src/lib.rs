@@ -1,5 +1,11 @@
 //! The end-to-end test sandbox: starts rovisd's `serve` on listeners bound to 127.0.0.1:0,
 //! waits on readiness (never on time), and hands out clients for gRPC and HTTP.
+//!
+//! The runtime rule: the server runs on the test's own tokio runtime, so a test never blocks
+//! it. The CLI is awaited as a child process (`TestServer::rovis`, `rovis_json`,
+//! `rovis_status` use tokio::process), waits use [`wait_until`] rather than sleeps, and a test
+//! that does any blocking work beside the server (a std::process child, a thread join) runs on
+//! `#[tokio::test(flavor = "multi_thread", worker_threads = 2)]`.
 
 // A test harness: failing loudly at the broken step is its job.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
@@ -146,22 +152,25 @@ impl TestServer {
 
     /// Runs the `rovis` CLI against this server and returns what it printed; fails the test
     /// (with its stderr) unless it succeeded.
-    pub fn rovis<S: AsRef<std::ffi::OsStr>>(&self, arguments: &[S]) -> String {
-        let (status, stdout, stderr) = self.rovis_status(arguments);
+    pub async fn rovis<S: AsRef<std::ffi::OsStr>>(&self, arguments: &[S]) -> String {
+        let (status, stdout, stderr) = self.rovis_status(arguments).await;
         assert_eq!(status, 0, "rovis failed: {stderr}");
         stdout
     }
 
-    /// Runs the `rovis` CLI against this server: its exit status, stdout and stderr.
-    pub fn rovis_status<S: AsRef<std::ffi::OsStr>>(
+    /// Runs the `rovis` CLI against this server: its exit status, stdout and stderr. The
+    /// process is awaited (tokio::process), so the async test's worker stays free for the
+    /// in-process server while the CLI talks to it.
+    pub async fn rovis_status<S: AsRef<std::ffi::OsStr>>(
         &self,
         arguments: &[S],
     ) -> (i32, String, String) {
-        let output = std::process::Command::new(binary("rovis"))
+        let output = tokio::process::Command::new(binary("rovis"))
             .arg("--server")
             .arg(&self.grpc_url)
             .args(arguments)
             .output()
+            .await
             .expect("run rovis");
         (
             output.status.code().unwrap_or(-1),
@@ -171,14 +180,17 @@ impl TestServer {
     }
 
     /// `rovis --json ARGUMENTS`, parsed.
-    pub fn rovis_json<S: AsRef<std::ffi::OsStr>>(&self, arguments: &[S]) -> serde_json::Value {
+    pub async fn rovis_json<S: AsRef<std::ffi::OsStr>>(
+        &self,
+        arguments: &[S],
+    ) -> serde_json::Value {
         let mut all: Vec<std::ffi::OsString> = vec!["--json".into()];
         all.extend(
             arguments
                 .iter()
                 .map(|argument| argument.as_ref().to_owned()),
         );
-        serde_json::from_str(&self.rovis(&all)).expect("JSON output")
+        serde_json::from_str(&self.rovis(&all).await).expect("JSON output")
     }
 
     pub fn http(&self, path: &str) -> String {

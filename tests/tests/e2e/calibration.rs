@@ -29,15 +29,17 @@ async fn the_sample_pairs_calibrate_under_a_pixel_through_the_cli() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let output = tempfile::tempdir().unwrap();
     let list = sample_data().join("stereo_calib.xml");
-    let answer = server.rovis_json(&[
-        "calibrate".as_ref(),
-        "--pattern=9x6".as_ref(),
-        "--square=0.025".as_ref(),
-        "--list".as_ref(),
-        list.as_os_str(),
-        "-o".as_ref(),
-        output.path().as_os_str(),
-    ]);
+    let answer = server
+        .rovis_json(&[
+            "calibrate".as_ref(),
+            "--pattern=9x6".as_ref(),
+            "--square=0.025".as_ref(),
+            "--list".as_ref(),
+            list.as_os_str(),
+            "-o".as_ref(),
+            output.path().as_os_str(),
+        ])
+        .await;
     let verdicts = answer["pairs"].as_array().unwrap();
     assert_eq!(verdicts.len(), 13);
     assert!(
@@ -54,13 +56,15 @@ async fn the_sample_pairs_calibrate_under_a_pixel_through_the_cli() {
     let written = std::fs::read_to_string(output.path().join("extrinsics.yml")).unwrap();
     assert!(written.contains("P2: !!opencv-matrix"), "{written}");
     // Human-readable, from a folder paired by name.
-    let text = server.rovis(&[
-        "calibrate".as_ref(),
-        "--pattern=9x6".as_ref(),
-        "--square=0.025".as_ref(),
-        "--images".as_ref(),
-        sample_data().as_os_str(),
-    ]);
+    let text = server
+        .rovis(&[
+            "calibrate".as_ref(),
+            "--pattern=9x6".as_ref(),
+            "--square=0.025".as_ref(),
+            "--images".as_ref(),
+            sample_data().as_os_str(),
+        ])
+        .await;
     assert!(text.contains("13 of 13 pairs used"), "{text}");
     server.stop().await;
 }
@@ -76,14 +80,16 @@ async fn a_camera_calibrated_from_its_own_frames_keeps_the_result_across_restart
     server.wait_ready().await;
     let (code, _, _) = refusal(client.get_calibration("recorded").await.unwrap_err());
     assert_eq!(code, tonic::Code::FailedPrecondition);
-    let text = server.rovis(&[
-        "calibrate",
-        "--pattern=9x6",
-        "--square=0.025",
-        "--camera=recorded",
-        "--pairs=8",
-        "--interval-ms=1",
-    ]);
+    let text = server
+        .rovis(&[
+            "calibrate",
+            "--pattern=9x6",
+            "--square=0.025",
+            "--camera=recorded",
+            "--pairs=8",
+            "--interval-ms=1",
+        ])
+        .await;
     assert!(
         text.contains("stored as the camera's calibration"),
         "{text}"

@@ -189,12 +189,14 @@ async fn a_recorded_camera_serves_the_calibration_the_cli_wrote() {
     std::fs::create_dir_all(&frames_dir).unwrap();
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
-    let printed = server.rovis(&[
-        "calibration".as_ref(),
-        "bumblebee".as_ref(),
-        "-o".as_ref(),
-        calibration_dir.as_os_str(),
-    ]);
+    let printed = server
+        .rovis(&[
+            "calibration".as_ref(),
+            "bumblebee".as_ref(),
+            "-o".as_ref(),
+            calibration_dir.as_os_str(),
+        ])
+        .await;
     assert!(printed.contains("extrinsics.yml"), "{printed}");
     let intrinsics = std::fs::read_to_string(calibration_dir.join("intrinsics.yml")).unwrap();
     assert!(

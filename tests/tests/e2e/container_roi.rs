@@ -115,17 +115,19 @@ async fn a_container_box_gives_the_roi_the_object_is_found_in_in_both_eyes() {
     let center = container.center_m.unwrap();
     let size = container.size_m.unwrap();
     let rotation = container.rotation.unwrap();
-    let text = server.rovis(&[
-        "roi".to_owned(),
-        "--camera=bumblebee".to_owned(),
-        "--margin=10".to_owned(),
-        format!("--box-center={},{},{}", center.x, center.y, center.z),
-        format!("--box-size={},{},{}", size.x, size.y, size.z),
-        format!(
-            "--box-rotation={},{},{}",
-            rotation.x, rotation.y, rotation.z
-        ),
-    ]);
+    let text = server
+        .rovis(&[
+            "roi".to_owned(),
+            "--camera=bumblebee".to_owned(),
+            "--margin=10".to_owned(),
+            format!("--box-center={},{},{}", center.x, center.y, center.z),
+            format!("--box-size={},{},{}", size.x, size.y, size.z),
+            format!(
+                "--box-rotation={},{},{}",
+                rotation.x, rotation.y, rotation.z
+            ),
+        ])
+        .await;
     assert!(
         text.contains(&format!(
             "ROI {},{},{},{} (container box)",

@@ -76,15 +76,17 @@ async fn the_fridge_roi_matches_the_ground_truth_from_several_poses_and_lights()
         let expected = &truth.containers[0];
         assert_eq!(expected.name, "fridge");
 
-        let answer = server.rovis_json(&[
-            "roi",
-            "--camera",
-            "bumblebee",
-            "--container",
-            "fridge",
-            "--margin",
-            "0",
-        ]);
+        let answer = server
+            .rovis_json(&[
+                "roi",
+                "--camera",
+                "bumblebee",
+                "--container",
+                "fridge",
+                "--margin",
+                "0",
+            ])
+            .await;
         let detection = &answer["containerDetection"];
         assert_eq!(detection["posed"], true, "{context}: {answer}");
         for (corner, true_corner) in detection["markerCorners"]
@@ -146,11 +148,12 @@ async fn the_fridge_roi_matches_the_ground_truth_from_several_poses_and_lights()
 }
 
 /// The CLI's JSON lines of `rovis center`, one object per step.
-fn center_steps(server: &TestServer, extra: &[&str]) -> Vec<Value> {
+async fn center_steps(server: &TestServer, extra: &[&str]) -> Vec<Value> {
     let mut arguments = vec!["--json", "center", "bumblebee", "fridge"];
     arguments.extend_from_slice(extra);
     server
         .rovis(&arguments)
+        .await
         .lines()
         .map(|line| serde_json::from_str(line).expect("a JSON step per line"))
         .collect()
@@ -166,7 +169,7 @@ async fn rovis_center_brings_an_off_centre_or_unseen_container_to_the_middle() {
     turn_head(&client, -24.0, 18.0).await;
     let before = client.ground_truth("bumblebee").await.unwrap();
     assert!(true_centre_offset(&before) > 250.0);
-    let steps = center_steps(&server, &["--tolerance", "5"]);
+    let steps = center_steps(&server, &["--tolerance", "5"]).await;
     assert!(steps.len() <= 3, "{} steps: {steps:?}", steps.len());
     let last = steps.last().unwrap();
     assert_eq!(last["action"], "CENTERING_ACTION_CENTRED", "{last}");
@@ -183,7 +186,7 @@ async fn rovis_center_brings_an_off_centre_or_unseen_container_to_the_middle() {
 
     // Not in view at all: the search pattern finds it, then it is centred.
     turn_head(&client, 60.0, 40.0).await;
-    let steps = center_steps(&server, &[]);
+    let steps = center_steps(&server, &[]).await;
     assert!(!steps[0]["found"].as_bool().unwrap(), "{:?}", steps[0]);
     assert_eq!(steps[0]["action"], "CENTERING_ACTION_SEARCH");
     assert!(steps.len() <= 14, "{} steps", steps.len());
@@ -197,7 +200,7 @@ async fn rovis_center_brings_an_off_centre_or_unseen_container_to_the_middle() {
 
     // A step budget too small to get there ends the loop and the CLI fails.
     turn_head(&client, 60.0, 40.0).await;
-    let output = std::process::Command::new(rovis_e2e::binary("rovis"))
+    let output = tokio::process::Command::new(rovis_e2e::binary("rovis"))
         .args([
             "--server",
             &server.grpc_url,
@@ -207,6 +210,7 @@ async fn rovis_center_brings_an_off_centre_or_unseen_container_to_the_middle() {
         ])
         .args(["--max-steps", "1"])
         .output()
+        .await
         .unwrap();
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
@@ -241,32 +245,36 @@ async fn a_container_made_from_a_real_image_is_found_listed_kept_and_deleted() {
     server.wait_ready().await;
     let model = sample_data().join("box.png");
     let scene = sample_data().join("box_in_scene.png");
-    let created = server.rovis_json(&[
-        "container",
-        "create",
-        "cereal",
-        "--image",
-        model.to_str().unwrap(),
-        "--size-m",
-        "0.12,0.17",
-        "--box-center",
-        "0,0,0.03",
-        "--box-size",
-        "0.12,0.17,0.06",
-        "--description",
-        "the book on the shelf",
-    ]);
+    let created = server
+        .rovis_json(&[
+            "container",
+            "create",
+            "cereal",
+            "--image",
+            model.to_str().unwrap(),
+            "--size-m",
+            "0.12,0.17",
+            "--box-center",
+            "0,0,0.03",
+            "--box-size",
+            "0.12,0.17,0.06",
+            "--description",
+            "the book on the shelf",
+        ])
+        .await;
     assert_eq!(created["container"]["origin"], "CONTAINER_ORIGIN_STORED");
     assert!(created["container"]["modelFeatures"].as_u64().unwrap() >= 40);
 
     // In an uploaded image: found where the box is, without a pose (no calibration).
-    let found = server.rovis_json(&[
-        "container",
-        "detect",
-        "cereal",
-        "--image",
-        scene.to_str().unwrap(),
-    ]);
+    let found = server
+        .rovis_json(&[
+            "container",
+            "detect",
+            "cereal",
+            "--image",
+            scene.to_str().unwrap(),
+        ])
+        .await;
     assert_eq!(found["found"], true, "{found}");
     let corner = point(&found["detection"]["markerCorners"][0]);
     assert!(distance(corner, (119.0, 161.0)) < 4.0, "{corner:?}");
@@ -279,7 +287,9 @@ async fn a_container_made_from_a_real_image_is_found_listed_kept_and_deleted() {
     );
     // The same scene from an uncalibrated camera: detection says why there is no pose, and an
     // ROI (which needs the pose) is refused as a precondition.
-    let from_camera = server.rovis_json(&["container", "detect", "cereal", "--camera", "shelfcam"]);
+    let from_camera = server
+        .rovis_json(&["container", "detect", "cereal", "--camera", "shelfcam"])
+        .await;
     assert_eq!(from_camera["found"], true);
     assert!(
         from_camera["poseNote"]
@@ -298,20 +308,22 @@ async fn a_container_made_from_a_real_image_is_found_listed_kept_and_deleted() {
 
     // A wrong model is not found in the scene; the CLI says why and fails.
     let wrong = sample_data().join("pic1.png");
-    server.rovis(&[
-        "container",
-        "create",
-        "poster",
-        "--image",
-        wrong.to_str().unwrap(),
-        "--size-m",
-        "0.3,0.2",
-        "--box-center",
-        "0,0,-0.1",
-        "--box-size",
-        "0.3,0.2,0.2",
-    ]);
-    let output = std::process::Command::new(rovis_e2e::binary("rovis"))
+    server
+        .rovis(&[
+            "container",
+            "create",
+            "poster",
+            "--image",
+            wrong.to_str().unwrap(),
+            "--size-m",
+            "0.3,0.2",
+            "--box-center",
+            "0,0,-0.1",
+            "--box-size",
+            "0.3,0.2,0.2",
+        ])
+        .await;
+    let output = tokio::process::Command::new(rovis_e2e::binary("rovis"))
         .args([
             "--server",
             &server.grpc_url,
@@ -321,6 +333,7 @@ async fn a_container_made_from_a_real_image_is_found_listed_kept_and_deleted() {
         ])
         .args(["--image", scene.to_str().unwrap()])
         .output()
+        .await
         .unwrap();
     assert!(!output.status.success());
     assert!(String::from_utf8_lossy(&output.stderr).contains("matches"));
@@ -328,7 +341,7 @@ async fn a_container_made_from_a_real_image_is_found_listed_kept_and_deleted() {
     // Kept across a restart, with the built-in fridge; then deleted for good.
     server.stop().await;
     let server = TestServer::start(config.clone()).await;
-    let listed = server.rovis_json(&["container", "list"]);
+    let listed = server.rovis_json(&["container", "list"]).await;
     let names: Vec<&str> = listed["containers"]
         .as_array()
         .unwrap()
@@ -338,13 +351,15 @@ async fn a_container_made_from_a_real_image_is_found_listed_kept_and_deleted() {
     assert_eq!(names, ["cereal", "fridge", "poster"]);
     let shown = tempfile::tempdir().unwrap();
     let model_copy = shown.path().join("model.png");
-    server.rovis(&[
-        "container",
-        "show",
-        "cereal",
-        "-o",
-        model_copy.to_str().unwrap(),
-    ]);
+    server
+        .rovis(&[
+            "container",
+            "show",
+            "cereal",
+            "-o",
+            model_copy.to_str().unwrap(),
+        ])
+        .await;
     let decoded = rovis_e2e::decode(&std::fs::read(&model_copy).unwrap());
     assert_eq!(
         (
@@ -353,7 +368,7 @@ async fn a_container_made_from_a_real_image_is_found_listed_kept_and_deleted() {
         ),
         (324, 223)
     );
-    server.rovis(&["container", "delete", "cereal"]);
+    server.rovis(&["container", "delete", "cereal"]).await;
     server.stop().await;
     let server = TestServer::start(config).await;
     let client = server.client().await;

@@ -32,26 +32,30 @@ fn write_scene(assembly: &HeadlampAssembly, variation: &Variation, seed: u64, pa
 }
 
 /// Templates from the nominal image and the four tasks, through the CLI.
-fn set_up(server: &TestServer, folder: &Path) {
+async fn set_up(server: &TestServer, folder: &Path) {
     let nominal = folder.join("nominal.png");
     write_scene(&HeadlampAssembly::GOOD, &Variation::NONE, 1, &nominal);
     // The templates of deploy/tasks, where they are cut from the nominal image.
     for spec in TEMPLATES {
         let rect = spec.rect;
         let roi = format!("{},{},{},{}", rect.x, rect.y, rect.width, rect.height);
-        server.rovis(&[
-            "template",
-            "create",
-            spec.name,
-            "--image",
-            nominal.to_str().unwrap(),
-            "--roi",
-            &roi,
-        ]);
+        server
+            .rovis(&[
+                "template",
+                "create",
+                spec.name,
+                "--image",
+                nominal.to_str().unwrap(),
+                "--roi",
+                &roi,
+            ])
+            .await;
     }
     for task in TASKS {
         let file = deploy_tasks().join(format!("{task}.toml"));
-        let applied = server.rovis(&["task", "apply", file.to_str().unwrap()]);
+        let applied = server
+            .rovis(&["task", "apply", file.to_str().unwrap()])
+            .await;
         assert!(applied.contains("version 1"), "{applied}");
     }
 }
@@ -60,7 +64,7 @@ fn set_up(server: &TestServer, folder: &Path) {
 async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_reason() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let folder = tempfile::tempdir().unwrap();
-    set_up(&server, folder.path());
+    set_up(&server, folder.path()).await;
 
     let good = HeadlampAssembly::GOOD;
     let cases: Vec<(&str, HeadlampAssembly, Option<Defect>)> = vec![
@@ -110,13 +114,15 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
         let image = folder.path().join(format!("{label}.jpg"));
         write_scene(assembly, &Variation::WORKCELL, 300 + seed as u64, &image);
         for task in TASKS {
-            let (status, stdout, stderr) = server.rovis_status(&[
-                "--json",
-                "inspect",
-                task,
-                "--image",
-                image.to_str().unwrap(),
-            ]);
+            let (status, stdout, stderr) = server
+                .rovis_status(&[
+                    "--json",
+                    "inspect",
+                    task,
+                    "--image",
+                    image.to_str().unwrap(),
+                ])
+                .await;
             let answer: Value = serde_json::from_str(&stdout)
                 .unwrap_or_else(|_| panic!("{label}/{task}: status {status}, {stdout} {stderr}"));
             let expect_fail = defect.is_some_and(|(name, _)| name == task);
@@ -149,16 +155,18 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
     // overlay shows the verdicts.
     let tall = folder.path().join("screw.jpg");
     let overlay = folder.path().join("verdict.png");
-    let (status, stdout, _) = server.rovis_status(&[
-        "inspect",
-        "screw",
-        "--image",
-        tall.to_str().unwrap(),
-        "--set",
-        "height.max=400",
-        "--overlay",
-        overlay.to_str().unwrap(),
-    ]);
+    let (status, stdout, _) = server
+        .rovis_status(&[
+            "inspect",
+            "screw",
+            "--image",
+            tall.to_str().unwrap(),
+            "--set",
+            "height.max=400",
+            "--overlay",
+            overlay.to_str().unwrap(),
+        ])
+        .await;
     assert_eq!(status, 0, "{stdout}");
     assert!(stdout.starts_with("PASS"), "{stdout}");
     let picture = rovis_e2e::decode(&std::fs::read(&overlay).unwrap());
@@ -177,14 +185,18 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
             ),
     )
     .unwrap();
-    server.rovis(&["task", "apply", measured.to_str().unwrap()]);
-    let (status, stdout, _) = server.rovis_status(&[
-        "--json",
-        "inspect",
-        "screw_measured",
-        "--image",
-        tall.to_str().unwrap(),
-    ]);
+    server
+        .rovis(&["task", "apply", measured.to_str().unwrap()])
+        .await;
+    let (status, stdout, _) = server
+        .rovis_status(&[
+            "--json",
+            "inspect",
+            "screw_measured",
+            "--image",
+            tall.to_str().unwrap(),
+        ])
+        .await;
     let answer: Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(
         (status, answer["passed"].as_bool()),
@@ -194,12 +206,14 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
     assert_eq!(answer["steps"][0]["decides"], true, "{answer}");
     assert_eq!(answer["steps"][1]["passed"], false, "{answer}");
     assert_eq!(answer["steps"][1]["decides"], false, "{answer}");
-    let human = server.rovis(&[
-        "inspect",
-        "screw_measured",
-        "--image",
-        tall.to_str().unwrap(),
-    ]);
+    let human = server
+        .rovis(&[
+            "inspect",
+            "screw_measured",
+            "--image",
+            tall.to_str().unwrap(),
+        ])
+        .await;
     assert!(human.contains("(not counted)"), "{human}");
 
     // An image of another size than the templates' is refused, not judged.
@@ -218,8 +232,9 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
     )
     .unwrap();
     assert!(imgcodecs::imwrite(&*small.to_string_lossy(), &quarter, &Vector::new()).unwrap());
-    let (status, _, stderr) =
-        server.rovis_status(&["inspect", "housing", "--image", small.to_str().unwrap()]);
+    let (status, _, stderr) = server
+        .rovis_status(&["inspect", "housing", "--image", small.to_str().unwrap()])
+        .await;
     assert_eq!(status, 1, "{stderr}");
     assert!(
         stderr.contains("1152x822") && stderr.contains("4608x3288"),
@@ -231,7 +246,7 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
 async fn task_documents_are_versioned_validated_and_guard_their_templates() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let folder = tempfile::tempdir().unwrap();
-    set_up(&server, folder.path());
+    set_up(&server, folder.path()).await;
     let client = server.client().await;
 
     // A changed document is version 2; the same document again changes nothing.
@@ -273,7 +288,9 @@ async fn task_documents_are_versioned_validated_and_guard_their_templates() {
     );
     let file = folder.path().join("broken.toml");
     std::fs::write(&file, broken).unwrap();
-    let (status, _, stderr) = server.rovis_status(&["task", "apply", file.to_str().unwrap()]);
+    let (status, _, stderr) = server
+        .rovis_status(&["task", "apply", file.to_str().unwrap()])
+        .await;
     assert_eq!(status, 1);
     assert!(stderr.contains("steps[0].template"), "{stderr}");
     assert_eq!(
@@ -400,7 +417,7 @@ async fn task_documents_are_versioned_validated_and_guard_their_templates() {
 async fn task_verify_judges_a_graded_set_of_forty_assemblies_without_a_mistake() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let folder = tempfile::tempdir().unwrap();
-    set_up(&server, folder.path());
+    set_up(&server, folder.path()).await;
     let graded = folder.path().join("graded");
     std::fs::create_dir_all(&graded).unwrap();
     // 20 good and 20 defective LWR drives: displaced 15–60 px in any direction, turned 3–10°
@@ -440,13 +457,15 @@ async fn task_verify_judges_a_graded_set_of_forty_assemblies_without_a_mistake()
         labels.push_str(&format!("{name},{label}\n"));
     }
     std::fs::write(graded.join("labels.csv"), &labels).unwrap();
-    let report = server.rovis_json(&[
-        "task",
-        "verify",
-        "lwr_drive",
-        "--images",
-        graded.to_str().unwrap(),
-    ]);
+    let report = server
+        .rovis_json(&[
+            "task",
+            "verify",
+            "lwr_drive",
+            "--images",
+            graded.to_str().unwrap(),
+        ])
+        .await;
     assert_eq!(report["images"], 40);
     assert_eq!(report["accuracy"], 1.0, "{report}");
     assert_eq!(
@@ -461,15 +480,17 @@ async fn task_verify_judges_a_graded_set_of_forty_assemblies_without_a_mistake()
     // A mislabelled image is reported with why the task judged it so, and the CLI fails.
     let flipped = graded.join("flipped.csv");
     std::fs::write(&flipped, "assembly-00.jpg,pass\nassembly-01.jpg,pass\n").unwrap();
-    let (status, stdout, _) = server.rovis_status(&[
-        "task",
-        "verify",
-        "lwr_drive",
-        "--images",
-        graded.to_str().unwrap(),
-        "--labels",
-        flipped.to_str().unwrap(),
-    ]);
+    let (status, stdout, _) = server
+        .rovis_status(&[
+            "task",
+            "verify",
+            "lwr_drive",
+            "--images",
+            graded.to_str().unwrap(),
+            "--labels",
+            flipped.to_str().unwrap(),
+        ])
+        .await;
     assert_eq!(status, 2, "{stdout}");
     assert!(stdout.contains("accuracy 50.0 %"), "{stdout}");
     assert!(
@@ -510,10 +531,12 @@ async fn rovis_monitor_inspects_a_line_cameras_frames_as_they_come() {
     };
     let server = TestServer::start(config_with(vec![line])).await;
     let folder = tempfile::tempdir().unwrap();
-    set_up(&server, folder.path());
-    let (status, stdout, stderr) = server.rovis_status(&[
-        "--json", "monitor", "housing", "--camera", "line", "--count", "4",
-    ]);
+    set_up(&server, folder.path()).await;
+    let (status, stdout, stderr) = server
+        .rovis_status(&[
+            "--json", "monitor", "housing", "--camera", "line", "--count", "4",
+        ])
+        .await;
     assert_eq!(status, 0, "{stderr}");
     let results: Vec<Value> = stdout
         .lines()
@@ -540,10 +563,14 @@ async fn rovis_monitor_inspects_a_line_cameras_frames_as_they_come() {
         assert!(result.to_string().contains("damaged"), "{result}");
     }
     // Refused before the stream starts: an unknown task, a camera that is not there.
-    let (status, _, stderr) = server.rovis_status(&["monitor", "headlight", "--camera", "line"]);
+    let (status, _, stderr) = server
+        .rovis_status(&["monitor", "headlight", "--camera", "line"])
+        .await;
     assert_eq!(status, 1);
     assert!(stderr.contains("unknown task"), "{stderr}");
-    let (status, _, stderr) = server.rovis_status(&["monitor", "housing", "--camera", "nowhere"]);
+    let (status, _, stderr) = server
+        .rovis_status(&["monitor", "housing", "--camera", "nowhere"])
+        .await;
     assert_eq!(status, 1);
     assert!(stderr.contains("unknown camera"), "{stderr}");
 }

@@ -119,15 +119,23 @@ async fn viewers_share_one_encoder_skip_what_they_miss_and_leave_nothing_running
     // A viewer that joins late starts at the camera's newest frame, not at a backlog (the
     // viewers share a `watch` of the newest JPEG; what the kernel's socket buffers hold for a
     // reader that pauses is beyond the server's say).
-    tokio::time::sleep(Duration::from_millis(1000)).await;
-    let newest: u64 = reqwest::get(server.http("/v1/cameras/bumblebee/frame.jpg"))
-        .await
-        .unwrap()
-        .headers()["x-rovis-sequence"]
-        .to_str()
-        .unwrap()
-        .parse()
-        .unwrap();
+    let camera_sequence = || async {
+        reqwest::get(server.http("/v1/cameras/bumblebee/frame.jpg"))
+            .await
+            .unwrap()
+            .headers()["x-rovis-sequence"]
+            .to_str()
+            .unwrap()
+            .parse::<u64>()
+            .unwrap()
+    };
+    let last_seen = *seen[0].keys().last().unwrap();
+    wait_until(
+        "the camera to move on from what the viewers saw",
+        || async { camera_sequence().await > last_seen + 5 },
+    )
+    .await;
+    let newest = camera_sequence().await;
     let mut late = open(&server, "/v1/cameras/bumblebee/stream.mjpg").await;
     let (joined, _) = late.next().await;
     assert!(
@@ -154,6 +162,7 @@ async fn viewers_share_one_encoder_skip_what_they_miss_and_leave_nothing_running
         )
     };
     let settled = encoded(&server.get_text("/metrics").await);
+    // Asserting an absence takes a window of time: eight live-view frame periods.
     tokio::time::sleep(Duration::from_millis(800)).await;
     let later = encoded(&server.get_text("/metrics").await);
     assert!(later - settled <= 1.0, "{settled} -> {later}");

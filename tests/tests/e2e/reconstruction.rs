@@ -27,7 +27,9 @@ async fn the_scene_is_reconstructed_from_the_camera_and_from_uploaded_files() {
     server.wait_ready().await;
     let truth = client.ground_truth("bumblebee").await.unwrap();
     let roi = rect_text(&scene_roi(&truth, 30));
-    let answer = server.rovis_json(&["reconstruct", "--camera", "bumblebee", "--roi", &roi]);
+    let answer = server
+        .rovis_json(&["reconstruct", "--camera", "bumblebee", "--roi", &roi])
+        .await;
     let objects = answer["objects"].as_array().unwrap();
     assert_eq!(objects.len(), 3, "{answer}");
     assert!(
@@ -88,26 +90,30 @@ async fn the_scene_is_reconstructed_from_the_camera_and_from_uploaded_files() {
     // Uploaded: the pair as files and the calibration the CLI writes, with a click.
     let folder = tempfile::tempdir().unwrap();
     let calibration = folder.path().join("calibration");
-    server.rovis(&[
-        "calibration".as_ref(),
-        "bumblebee".as_ref(),
-        "-o".as_ref(),
-        calibration.as_os_str(),
-    ]);
+    server
+        .rovis(&[
+            "calibration".as_ref(),
+            "bumblebee".as_ref(),
+            "-o".as_ref(),
+            calibration.as_os_str(),
+        ])
+        .await;
     let (left, right) = save_pair(&client, "bumblebee", folder.path()).await;
     let bottle = object_named(&truth, "green_bottle");
     let click = click_inside(&bottle.left_bbox.unwrap());
-    let answer = server.rovis_json(&[
-        "reconstruct".as_ref(),
-        "--left".as_ref(),
-        left.as_os_str(),
-        "--right".as_ref(),
-        right.as_os_str(),
-        "--calibration".as_ref(),
-        calibration.as_os_str(),
-        "--click".as_ref(),
-        click.as_ref(),
-    ]);
+    let answer = server
+        .rovis_json(&[
+            "reconstruct".as_ref(),
+            "--left".as_ref(),
+            left.as_os_str(),
+            "--right".as_ref(),
+            right.as_os_str(),
+            "--calibration".as_ref(),
+            calibration.as_os_str(),
+            "--click".as_ref(),
+            click.as_ref(),
+        ])
+        .await;
     let found = &answer["objects"][0];
     assert_eq!(found["className"], "bottle", "{answer}");
     let error = distance(&found["positionM"], &bottle.position_m.unwrap());

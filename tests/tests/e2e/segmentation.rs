@@ -1,7 +1,6 @@
 //! ROVIS segmentation and recognition through the CLI, gRPC and HTTP against the synthetic
 //! camera's ground truth, and its bad input.
 
-use std::process::Command;
 
 use rovis_e2e::{
     TestServer, binary, click_inside, config_with, object_named, sample_data, synthetic_camera,
@@ -62,7 +61,9 @@ async fn the_cli_recognises_every_object_from_15_to_570_lux() {
         let changed = set_light(&client, f64::from(lux), f64::from(kelvin)).await;
         for object in &truth.objects {
             let roi = roi_around(object.left_bbox.as_ref().unwrap(), 25);
-            let response = server.rovis_json(&["segment", "--camera", "bumblebee", "--roi", &roi]);
+            let response = server
+                .rovis_json(&["segment", "--camera", "bumblebee", "--roi", &roi])
+                .await;
             let found = &response["objects"][0];
             let expected_class = match pb::ObjectClass::try_from(object.object_class).unwrap() {
                 pb::ObjectClass::Bottle => "bottle",
@@ -115,7 +116,7 @@ async fn uploads_curves_and_overlays_over_http_and_the_cli() {
     let folder = tempfile::tempdir().unwrap();
     let overlay = folder.path().join("overlay.png");
     let image = sample_data().join("detect_blob.png");
-    let output = Command::new(binary("rovis"))
+    let output = tokio::process::Command::new(binary("rovis"))
         .arg("--server")
         .arg(&server.grpc_url)
         .args([
@@ -129,6 +130,7 @@ async fn uploads_curves_and_overlays_over_http_and_the_cli() {
             overlay.to_str().unwrap(),
         ])
         .output()
+        .await
         .unwrap();
     assert!(
         output.status.success(),
@@ -356,7 +358,9 @@ async fn a_click_defines_the_roi_of_the_object_under_it() {
     let bottle = object_named(&truth, "red_bottle");
     let bbox = bottle.left_bbox.unwrap();
     let click = click_inside(&bbox);
-    let response = server.rovis_json(&["roi", "--camera", "bumblebee", "--click", &click]);
+    let response = server
+        .rovis_json(&["roi", "--camera", "bumblebee", "--click", &click])
+        .await;
     let roi = &response["roi"];
     let (x, y, width, height) = (
         roi["x"].as_u64().unwrap() as u32,
@@ -378,7 +382,9 @@ async fn a_click_defines_the_roi_of_the_object_under_it() {
 
     // The ROI it gave segments to a bottle.
     let roi_text = format!("{x},{y},{width},{height}");
-    let segmented = server.rovis_json(&["segment", "--camera", "bumblebee", "--roi", &roi_text]);
+    let segmented = server
+        .rovis_json(&["segment", "--camera", "bumblebee", "--roi", &roi_text])
+        .await;
     assert_eq!(segmented["objects"][0]["className"], "bottle");
 
     let camera = || {
@@ -453,11 +459,14 @@ async fn open_loop_with_the_200_lux_intervals_loses_objects_in_candle_light() {
     server.wait_ready().await;
     let truth = client.ground_truth("bumblebee").await.unwrap();
     let segment = |roi: &str, open_loop: Option<&str>| {
-        let mut arguments = vec!["segment", "--camera", "bumblebee", "--roi", roi];
+        let mut arguments: Vec<String> = ["segment", "--camera", "bumblebee", "--roi", roi]
+            .map(str::to_owned)
+            .to_vec();
         if let Some(interval) = open_loop {
-            arguments.extend(["--open-loop", interval]);
+            arguments.extend(["--open-loop".to_owned(), interval.to_owned()]);
         }
-        server.rovis_json(&arguments)
+        let server = &server;
+        async move { server.rovis_json(&arguments).await }
     };
     let recognised = |response: &serde_json::Value, object: &pb::GroundTruthObject| {
         let class = if object.object_class == pb::ObjectClass::Handle as i32 {
@@ -477,16 +486,14 @@ async fn open_loop_with_the_200_lux_intervals_loses_objects_in_candle_light() {
         .iter()
         .map(|object| roi_around(object.left_bbox.as_ref().unwrap(), 25))
         .collect();
-    let intervals: Vec<String> = rois
-        .iter()
-        .map(|roi| {
-            let interval = &segment(roi, None)["objects"][0]["hueInterval"];
-            format!("{},{}", interval["lo"], interval["hi"])
-        })
-        .collect();
+    let mut intervals: Vec<String> = Vec::new();
+    for roi in &rois {
+        let interval = &segment(roi, None).await["objects"][0]["hueInterval"];
+        intervals.push(format!("{},{}", interval["lo"], interval["hi"]));
+    }
     for (roi, (object, interval)) in rois.iter().zip(truth.objects.iter().zip(&intervals)) {
         assert!(
-            recognised(&segment(roi, Some(interval)), object),
+            recognised(&segment(roi, Some(interval)).await, object),
             "open loop must work where it was tuned: {}",
             object.name
         );
@@ -495,11 +502,11 @@ async fn open_loop_with_the_200_lux_intervals_loses_objects_in_candle_light() {
     let mut lost = Vec::new();
     for (roi, (object, interval)) in rois.iter().zip(truth.objects.iter().zip(&intervals)) {
         assert!(
-            recognised(&segment(roi, None), object),
+            recognised(&segment(roi, None).await, object),
             "closed loop lost {} in candle light",
             object.name
         );
-        if !recognised(&segment(roi, Some(interval)), object) {
+        if !recognised(&segment(roi, Some(interval)).await, object) {
             lost.push(object.name.clone());
         }
     }

@@ -86,17 +86,19 @@ async fn a_taught_glass_is_recognised_after_a_restart_until_it_is_forgotten() {
     // Teach through the CLI, from an image file.
     let file = data.path().join("tumbler.png");
     std::fs::write(&file, glass_png(1.0, 0)).unwrap();
-    let taught = server.rovis_json(&[
-        "teach".as_ref(),
-        "--class".as_ref(),
-        "glass".as_ref(),
-        "--roi".as_ref(),
-        "0,0,400,400".as_ref(),
-        "--note".as_ref(),
-        "tumbler on the tray".as_ref(),
-        "--image".as_ref(),
-        file.as_os_str(),
-    ]);
+    let taught = server
+        .rovis_json(&[
+            "teach".as_ref(),
+            "--class".as_ref(),
+            "glass".as_ref(),
+            "--roi".as_ref(),
+            "0,0,400,400".as_ref(),
+            "--note".as_ref(),
+            "tumbler on the tray".as_ref(),
+            "--image".as_ref(),
+            file.as_os_str(),
+        ])
+        .await;
     assert_eq!(taught["example"]["className"], "glass");
     assert_eq!(taught["example"]["note"], "tumbler on the tray");
     assert_eq!(taught["examplesOfClass"], 1);

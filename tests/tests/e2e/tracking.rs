@@ -104,15 +104,17 @@ async fn the_cli_prints_a_json_line_per_frame() {
     let truth = client.ground_truth("bumblebee").await.unwrap();
     let roi = scene_roi(&truth, 30);
     let roi = format!("{},{},{},{}", roi.x, roi.y, roi.width, roi.height);
-    let printed = server.rovis(&[
-        "--json",
-        "track",
-        "bumblebee",
-        "--frames",
-        "3",
-        "--roi",
-        &roi,
-    ]);
+    let printed = server
+        .rovis(&[
+            "--json",
+            "track",
+            "bumblebee",
+            "--frames",
+            "3",
+            "--roi",
+            &roi,
+        ])
+        .await;
     let lines: Vec<serde_json::Value> = printed
         .lines()
         .map(|line| serde_json::from_str(line).unwrap())
@@ -134,7 +136,9 @@ async fn the_cli_prints_a_json_line_per_frame() {
         );
     }
     // Human-readable: one line per frame, the first one a sweep.
-    let text = server.rovis(&["track", "bumblebee", "--frames", "2", "--roi", &roi]);
+    let text = server
+        .rovis(&["track", "bumblebee", "--frames", "2", "--roi", &roi])
+        .await;
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 2, "{text}");
     assert!(

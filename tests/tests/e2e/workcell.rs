@@ -38,7 +38,7 @@ async fn the_workcell_ships_ready_judges_its_frames_by_their_labels_and_keeps_th
     let server = TestServer::start(config.clone()).await;
 
     // Out of the box: the four templates and the four tasks.
-    let templates = server.rovis_json(&["template", "list"]);
+    let templates = server.rovis_json(&["template", "list"]).await;
     let names: Vec<&str> = templates["templates"]
         .as_array()
         .unwrap()
@@ -46,7 +46,7 @@ async fn the_workcell_ships_ready_judges_its_frames_by_their_labels_and_keeps_th
         .map(|template| template["name"].as_str().unwrap())
         .collect();
     assert_eq!(names, ["bulb", "lwr", "ring", "screw_base"]);
-    let tasks = server.rovis_json(&["task", "list"]);
+    let tasks = server.rovis_json(&["task", "list"]).await;
     let tasks: Vec<(String, u64)> = tasks["tasks"]
         .as_array()
         .unwrap()
@@ -67,8 +67,9 @@ async fn the_workcell_ships_ready_judges_its_frames_by_their_labels_and_keeps_th
     let mut sources = std::collections::BTreeMap::<&str, Vec<String>>::new();
     for _round in 0..6 {
         for task in TASKS {
-            let (status, stdout, _) =
-                server.rovis_status(&["--json", "inspect", task, "--camera", "workcell"]);
+            let (status, stdout, _) = server
+                .rovis_status(&["--json", "inspect", task, "--camera", "workcell"])
+                .await;
             let answer: Value = serde_json::from_str(&stdout).unwrap();
             let source = answer["source"].as_str().unwrap().to_owned();
             assert!(source.starts_with("workcell frame "), "{source}");
@@ -91,13 +92,15 @@ async fn the_workcell_ships_ready_judges_its_frames_by_their_labels_and_keeps_th
 
     // The history: the newest five of six, newest first, with thumbnails.
     let thumbnails = tempfile::tempdir().unwrap();
-    let history = server.rovis_json(&[
-        "task",
-        "history",
-        "lwr_drive",
-        "--thumbnails",
-        thumbnails.path().to_str().unwrap(),
-    ]);
+    let history = server
+        .rovis_json(&[
+            "task",
+            "history",
+            "lwr_drive",
+            "--thumbnails",
+            thumbnails.path().to_str().unwrap(),
+        ])
+        .await;
     assert_eq!(history["kept"], 5, "{history}");
     let kept: Vec<&Value> = history["results"].as_array().unwrap().iter().collect();
     let kept_sources: Vec<&str> = kept
@@ -117,7 +120,9 @@ async fn the_workcell_ships_ready_judges_its_frames_by_their_labels_and_keeps_th
         assert_eq!(picture.cols(), 480);
         assert!((342..=343).contains(&picture.rows()), "{}", picture.rows());
     }
-    let human = server.rovis(&["task", "history", "lwr_drive", "--failed"]);
+    let human = server
+        .rovis(&["task", "history", "lwr_drive", "--failed"])
+        .await;
     assert!(human.contains("5 results kept"), "{human}");
 
     // The same over HTTP, and refusals.
@@ -156,7 +161,7 @@ async fn the_workcell_ships_ready_judges_its_frames_by_their_labels_and_keeps_th
     // its results.
     server.stop().await;
     let server = TestServer::start(config).await;
-    let tasks = server.rovis_json(&["task", "list"]);
+    let tasks = server.rovis_json(&["task", "list"]).await;
     assert!(
         tasks["tasks"]
             .as_array()
@@ -165,10 +170,10 @@ async fn the_workcell_ships_ready_judges_its_frames_by_their_labels_and_keeps_th
             .all(|task| task["version"] == 1),
         "{tasks}"
     );
-    let history = server.rovis_json(&["task", "history", "lwr_drive"]);
+    let history = server.rovis_json(&["task", "history", "lwr_drive"]).await;
     assert_eq!(history["kept"], 5, "{history}");
     assert_eq!(history["results"][0]["id"], ids[0].to_string());
-    server.rovis(&["task", "delete", "lwr_drive"]);
+    server.rovis(&["task", "delete", "lwr_drive"]).await;
     let client = server.client().await;
     let (code, _, _) = refusal(client.get_inspection_result(ids[0]).await.unwrap_err());
     assert_eq!(code, tonic::Code::NotFound);
@@ -204,17 +209,17 @@ async fn monitors_on_trigger_inspect_once_per_trigger_and_say_when_they_fall_beh
         label: label.into(),
     };
     // Until the monitor has subscribed, nobody takes a trigger.
-    let mut first = None;
-    for _ in 0..100 {
+    let first = std::sync::Mutex::new(None);
+    rovis_e2e::wait_until("the monitor to take a trigger", || async {
         let answer = client.trigger(trigger("serial-1")).await.unwrap();
+        assert!(answer.monitors <= 1, "{answer:?}");
         if answer.monitors == 1 {
-            first = Some(answer.trigger_id);
-            break;
+            *first.lock().unwrap() = Some(answer.trigger_id);
         }
-        assert_eq!(answer.monitors, 0);
-        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
-    }
-    let first = first.expect("the monitor subscribes");
+        answer.monitors == 1
+    })
+    .await;
+    let first = first.lock().unwrap().expect("the monitor took a trigger");
     for serial in ["serial-2", "serial-3"] {
         let answer = client.trigger(trigger(serial)).await.unwrap();
         assert_eq!(answer.monitors, 1);
@@ -255,7 +260,9 @@ async fn monitors_on_trigger_inspect_once_per_trigger_and_say_when_they_fall_beh
         let source = result["source"].as_str().unwrap();
         assert_eq!(result["passed"], !must_fail("screw", source), "{result}");
     }
-    let text = server.rovis(&["trigger", "workcell", "--label", "nobody"]);
+    let text = server
+        .rovis(&["trigger", "workcell", "--label", "nobody"])
+        .await;
     assert!(text.contains("0 monitor(s)"), "{text}");
 
     // Far more triggers than a monitor can keep up with: it ends the stream and says so,
@@ -330,14 +337,16 @@ async fn monitors_on_trigger_inspect_once_per_trigger_and_say_when_they_fall_beh
     // The overlay as JPEG: the size a README or an HMI can take.
     let folder = tempfile::tempdir().unwrap();
     let jpeg = folder.path().join("housing.jpg");
-    let (status, _, _) = server.rovis_status(&[
-        "inspect",
-        "housing",
-        "--camera",
-        "workcell",
-        "--overlay",
-        jpeg.to_str().unwrap(),
-    ]);
+    let (status, _, _) = server
+        .rovis_status(&[
+            "inspect",
+            "housing",
+            "--camera",
+            "workcell",
+            "--overlay",
+            jpeg.to_str().unwrap(),
+        ])
+        .await;
     assert!(status == 0 || status == 2);
     let bytes = std::fs::read(&jpeg).unwrap();
     assert_eq!(bytes[..2], [0xff, 0xd8]);
