@@ -11,6 +11,11 @@ data:
     max_concurrent_requests = 64
     debug_endpoints = false
 
+    [auth]
+    # The Deployment mounts the rovisd-token Secret here; rovisd will not listen on 0.0.0.0
+    # without a token.
+    token_file = "/etc/rovis/secret/token"
+
     [log]
     format = "json"
 

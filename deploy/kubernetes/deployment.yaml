@@ -27,10 +27,9 @@ spec:
             - { name: grpc, containerPort: 50051 }
             - { name: http, containerPort: 8080 }
           env:
-            # Uncomment to require a bearer token (health and readiness stay open):
-            # - name: ROVIS_AUTH__TOKEN
-            #   valueFrom: { secretKeyRef: { name: rovisd-token, key: token } }
             - { name: RUST_LOG, value: info }
+            # OpenCV's own decode ceiling, behind rovisd's header check (the same 50 MP).
+            - { name: OPENCV_IO_MAX_IMAGE_PIXELS, value: "50000000" }
           livenessProbe:
             httpGet: { path: /healthz, port: http }
             periodSeconds: 10
@@ -45,10 +44,15 @@ spec:
             limits: { cpu: "2", memory: 2Gi }
           volumeMounts:
             - { name: config, mountPath: /etc/rovis }
+            - { name: token, mountPath: /etc/rovis/secret, readOnly: true }
             - { name: data, mountPath: /var/lib/rovis }
       volumes:
         - name: config
           configMap: { name: rovisd-config }
+        # The bearer token for gRPC and HTTP (health and readiness stay open). Create it first:
+        #   kubectl create secret generic rovisd-token --from-literal=token=$(openssl rand -hex 32)
+        - name: token
+          secret: { secretName: rovisd-token, defaultMode: 0400 }
         # Taught examples live here. emptyDir keeps them for the pod's life only; use a
         # PersistentVolumeClaim to keep them across rescheduling.
         - name: data

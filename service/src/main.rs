@@ -21,9 +21,12 @@ use rovis_service::{Listeners, serve};
 'bumblebee' (a stereo camera looking into the FRIEND fridge) and 'workcell' (14 MP over headlamp assemblies, \
 good and defective in turn, with the paper's four inspection tasks housing, screw, lwr_drive and bulb_holder \
 ready to run).\n\nConfig layers, later wins: built-in defaults, the --config file (TOML), environment variables \
-ROVIS_SECTION__KEY (for example ROVIS_SERVER__GRPC_ADDR=0.0.0.0:50051, ROVIS_AUTH__TOKEN=secret), then these flags. \
-deploy/rovis.toml documents every key.\n\nExamples:\n  rovisd\n  rovisd --config /etc/rovis/rovis.toml\n  \
-rovisd --grpc-addr 0.0.0.0:50051 --http-addr 0.0.0.0:8080 --log-format json\n  rovisd --print-config > rovis.toml"
+ROVIS_SECTION__KEY (for example ROVIS_SERVER__GRPC_ADDR=0.0.0.0:50051, ROVIS_AUTH__TOKEN_FILE=/etc/rovis/token), then these \
+flags. deploy/rovis.toml documents every key. A config file turns the debug endpoints off unless it sets \
+server.debug_endpoints; listening beyond loopback needs a token (auth.token_file or auth.token) or \
+auth.allow_unauthenticated = true.\n\nExamples:\n  rovisd\n  rovisd --config /etc/rovis/rovis.toml\n  \
+ROVIS_AUTH__TOKEN_FILE=/etc/rovis/token rovisd --grpc-addr 0.0.0.0:50051 --http-addr 0.0.0.0:8080 --log-format json\n  \
+rovisd --print-config > rovis.toml"
 )]
 struct Arguments {
     /// TOML config file.
@@ -41,7 +44,8 @@ struct Arguments {
     /// Directory of the database of taught examples (default ./rovis-data).
     #[arg(long, value_name = "DIR")]
     data_dir: Option<PathBuf>,
-    /// Print the effective configuration as TOML and exit.
+    /// Print the effective configuration as TOML and exit (the token and camera URL passwords
+    /// redacted).
     #[arg(long)]
     print_config: bool,
 }
@@ -63,7 +67,7 @@ fn main() -> ExitCode {
         }
     };
     if arguments.print_config {
-        return match toml::to_string_pretty(&config) {
+        return match toml::to_string_pretty(&config.redacted()) {
             Ok(text) => {
                 print!("{text}");
                 ExitCode::SUCCESS

@@ -176,3 +176,59 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
         "kept rendering after the last reader left"
     );
 }
+
+/// A tiny rate's reciprocal overflowed `Duration` and panicked the handler (the connection
+/// dropped with no answer); now it is a refusal naming the field, and the slowest accepted rate
+/// still streams.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn absurd_stream_rates_are_refused_by_name_not_panicked_on() {
+    let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
+    for rate in ["1e-30", "1e-19", "0.0009", "-1"] {
+        let body = format!(
+            r#"{{"camera": {{"cameraId": "bumblebee"}}, "roi": {{"x": 351, "y": 92, "width": 112, "height": 271}}, "maxRateHz": {rate}}}"#
+        );
+        let (status, answer) = test.http(Method::POST, "/v1/track", Some(&body)).await;
+        assert_eq!(status, StatusCode::BAD_REQUEST, "{rate}: {answer}");
+        assert_eq!(answer["violations"][0]["field"], "max_rate_hz", "{answer}");
+    }
+    assert_eq!(
+        crate::cameras::frames::min_interval(crate::cameras::frames::MIN_STREAM_RATE_HZ)
+            .expect("the slowest rate is accepted"),
+        std::time::Duration::from_secs(1000)
+    );
+    assert_eq!(
+        crate::cameras::frames::min_interval(0.0).expect("0 is the camera's rate"),
+        std::time::Duration::ZERO
+    );
+}
+
+/// Each route reads only as much body as its purpose needs: a task document or a pose is
+/// refused at the small limit before anything parses it (it used to be parsed whole, up to
+/// 64 MiB, on an async worker), and an image route refuses JSON that would inflate into
+/// millions of elements. Nothing is stored.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bodies_are_refused_at_their_route_limit_before_parsing() {
+    let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
+    let limit = crate::runtime::contract::SMALL_REQUEST_BYTES;
+    let huge_document = format!("[{}0]", "0,".repeat(limit));
+    for (method, path) in [
+        (Method::PUT, "/v1/tasks/flood"),
+        (Method::PUT, "/v1/cameras/bumblebee/pan-tilt"),
+        (Method::POST, "/v1/cameras/bumblebee/trigger"),
+    ] {
+        let (status, body) = test.http(method, path, Some(&huge_document)).await;
+        assert_eq!(status, StatusCode::BAD_REQUEST, "{path}: {body}");
+        assert_eq!(body["violations"][0]["field"], "body", "{body}");
+        let reason = body["violations"][0]["description"].to_string();
+        assert!(
+            reason.contains(&format!("limit of {limit} bytes")),
+            "{reason}"
+        );
+    }
+    let pairs = format!(r#"{{"pairs": [{}{{}}]}}"#, "{},".repeat(150_000));
+    let (status, body) = test.http(Method::POST, "/v1/calibrate", Some(&pairs)).await;
+    assert_eq!(status, StatusCode::BAD_REQUEST, "{body}");
+    assert!(body.to_string().contains("JSON values"), "{body}");
+    let (status, _) = test.http(Method::GET, "/v1/tasks/flood", None).await;
+    assert_eq!(status, StatusCode::NOT_FOUND, "nothing was stored");
+}

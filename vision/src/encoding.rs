@@ -151,35 +151,72 @@ fn check_pixels(width: u32, height: u32) -> Result<(), VisionError> {
 /// Width and height from a PNG's IHDR chunk or a JPEG's frame header.
 fn encoded_dimensions(bytes: &[u8]) -> Option<(u32, u32)> {
     const PNG_SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
-    let be16 = |at: usize| -> Option<u32> {
-        Some(u32::from(u16::from_be_bytes([
-            *bytes.get(at)?,
-            *bytes.get(at + 1)?,
-        ])))
-    };
     let be32 = |at: usize| -> Option<u32> {
         Some(u32::from_be_bytes(bytes.get(at..at + 4)?.try_into().ok()?))
     };
     if bytes.starts_with(PNG_SIGNATURE) && bytes.get(12..16) == Some(b"IHDR") {
         return Some((be32(16)?, be32(20)?));
     }
+    jpeg_dimensions(bytes)
+}
+
+/// The size in a JPEG's first frame header, found the way libjpeg finds it (jdmarker.c), so
+/// that no marker sequence can show this check one size and the decoder another: bytes before
+/// a marker are skipped, as are `FF` fill bytes; TEM and RSTn carry no length; every other
+/// marker before the frame header is skipped by its length. What libjpeg would refuse (a
+/// second SOI, a scan before the frame, an unknown marker, a length under 2) is refused here
+/// too, and so is a file that ends first.
+fn jpeg_dimensions(bytes: &[u8]) -> Option<(u32, u32)> {
+    let be16 = |at: usize| -> Option<usize> {
+        Some(usize::from(u16::from_be_bytes([
+            *bytes.get(at)?,
+            *bytes.get(at + 1)?,
+        ])))
+    };
     if !bytes.starts_with(&[0xFF, 0xD8]) {
         return None;
     }
     let mut at = 2;
-    while at + 4 <= bytes.len() {
-        if bytes[at] != 0xFF {
-            return None;
+    loop {
+        // next_marker(): discard anything up to an FF, then the FF fill bytes; FF 00 is a
+        // stuffed zero, not a marker.
+        let marker = loop {
+            while *bytes.get(at)? != 0xFF {
+                at += 1;
+            }
+            while *bytes.get(at)? == 0xFF {
+                at += 1;
+            }
+            let marker = bytes[at];
+            at += 1;
+            if marker != 0 {
+                break marker;
+            }
+        };
+        match marker {
+            // Start of frame: every SOFn (C0..CF but DHT C4, JPG C8, DAC CC).
+            0xC0..=0xCF if ![0xC4, 0xC8, 0xCC].contains(&marker) => {
+                // Where the decoder takes its size from; a file too short for it is refused.
+                let height = be16(at + 3)?;
+                let width = be16(at + 5)?;
+                return Some((width as u32, height as u32));
+            }
+            // TEM and RST0..7 stand alone.
+            0x01 | 0xD0..=0xD7 => {}
+            // A second SOI, end of image or a scan before any frame header: libjpeg stops.
+            0xD8..=0xDA => return None,
+            // DHT, DAC, DQT, DNL, DRI, APP0..15, COM: a length, then data.
+            0xC4 | 0xCC | 0xDB..=0xDD | 0xE0..=0xEF | 0xFE => {
+                let length = be16(at)?;
+                if length < 2 {
+                    return None;
+                }
+                at += length;
+            }
+            // JPG, DHP, EXP, JPGn and the reserved markers: libjpeg refuses them.
+            _ => return None,
         }
-        let marker = bytes[at + 1];
-        let length = be16(at + 2)? as usize;
-        // Start-of-frame markers C0..CF, except DHT (C4), JPG (C8) and DAC (CC).
-        if (0xC0..=0xCF).contains(&marker) && ![0xC4, 0xC8, 0xCC].contains(&marker) {
-            return Some((be16(at + 7)?, be16(at + 5)?));
-        }
-        at += 2 + length;
     }
-    None
 }
 
 #[cfg(test)]
@@ -245,5 +282,110 @@ mod tests {
             encode(&image, ImageFormat::Png),
             Err(VisionError::UnsupportedImage { .. })
         ));
+    }
+
+    /// The bypass that was reported: a TEM marker (which has no length) followed by a COM. A
+    /// walk that reads a length after every marker jumps 64 KiB ahead to a fake 16x16 frame
+    /// header, while libjpeg decodes the real frame; the check must see the real size.
+    #[test]
+    fn a_fake_frame_header_behind_a_lengthless_marker_does_not_hide_the_real_size() {
+        let image = Mat::new_rows_cols_with_default(48, 64, CV_8UC3, Scalar::all(90.0)).unwrap();
+        let real = encode(&image, ImageFormat::Jpeg { quality: 90 }).unwrap();
+        let mut crafted = vec![0xFF, 0xD8, 0xFF, 0x01, 0xFF, 0xFE, 0x00, 0x04, b'h', b'i'];
+        crafted.extend_from_slice(&real[2..]);
+        crafted.resize(2 + 2 + 0xFFFE, 0);
+        crafted.extend_from_slice(&fake_frame_header(16, 16));
+        let decoded =
+            imgcodecs::imdecode(&Vector::from_slice(&crafted), imgcodecs::IMREAD_COLOR).unwrap();
+        assert_eq!((decoded.cols(), decoded.rows()), (64, 48));
+        assert_eq!(encoded_dimensions(&crafted), Some((64, 48)));
+    }
+
+    /// A baseline frame header (SOF0) of one grey component.
+    fn fake_frame_header(width: u16, height: u16) -> Vec<u8> {
+        let mut header = vec![0xFF, 0xC0, 0x00, 0x0B, 0x08];
+        header.extend_from_slice(&height.to_be_bytes());
+        header.extend_from_slice(&width.to_be_bytes());
+        header.extend_from_slice(&[0x01, 0x01, 0x11, 0x00]);
+        header
+    }
+
+    /// What may stand between SOI and a real JPEG's own markers.
+    #[derive(Debug, Clone)]
+    enum Inserted {
+        Tem,
+        Restart(u8),
+        Fill(usize),
+        Garbage(Vec<u8>),
+        Comment(Vec<u8>),
+        App(u8, Vec<u8>),
+        FrameHeader(u16, u16),
+        Raw(Vec<u8>),
+    }
+
+    impl Inserted {
+        fn bytes(&self) -> Vec<u8> {
+            let segment = |marker: u8, data: &[u8]| {
+                let mut bytes = vec![0xFF, marker];
+                bytes.extend_from_slice(&((data.len() + 2) as u16).to_be_bytes());
+                bytes.extend_from_slice(data);
+                bytes
+            };
+            match self {
+                Inserted::Tem => vec![0xFF, 0x01],
+                Inserted::Restart(n) => vec![0xFF, 0xD0 + n % 8],
+                Inserted::Fill(count) => vec![0xFF; *count],
+                Inserted::Garbage(bytes) => bytes
+                    .iter()
+                    .map(|b| if *b == 0xFF { 0 } else { *b })
+                    .collect(),
+                Inserted::Comment(data) => segment(0xFE, data),
+                Inserted::App(n, data) => segment(0xE0 + n % 16, data),
+                Inserted::FrameHeader(width, height) => fake_frame_header(*width, *height),
+                Inserted::Raw(bytes) => bytes.clone(),
+            }
+        }
+    }
+
+    fn inserted() -> impl proptest::strategy::Strategy<Value = Inserted> {
+        use proptest::prelude::*;
+        let fake_sof_inside = (1u16..64, 1u16..64).prop_map(|(w, h)| fake_frame_header(w, h));
+        prop_oneof![
+            Just(Inserted::Tem),
+            any::<u8>().prop_map(Inserted::Restart),
+            (1usize..4).prop_map(Inserted::Fill),
+            proptest::collection::vec(any::<u8>(), 1..6).prop_map(Inserted::Garbage),
+            proptest::collection::vec(any::<u8>(), 0..12).prop_map(Inserted::Comment),
+            fake_sof_inside.clone().prop_map(Inserted::Comment),
+            (any::<u8>(), proptest::collection::vec(any::<u8>(), 0..12))
+                .prop_map(|(n, data)| Inserted::App(n, data)),
+            (1u16..64, 1u16..64).prop_map(|(w, h)| Inserted::FrameHeader(w, h)),
+            proptest::collection::vec(any::<u8>(), 1..8).prop_map(Inserted::Raw),
+        ]
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::test_runner::Config { cases: 300, ..Default::default() })]
+
+        /// For any marker sequence in front of a real JPEG's markers, the size the check reads
+        /// is the size OpenCV decodes to, or OpenCV refuses the file.
+        #[test]
+        fn the_checked_size_is_the_decoded_size(insertions in proptest::collection::vec(inserted(), 0..6)) {
+            let image = Mat::new_rows_cols_with_default(24, 40, CV_8UC3, Scalar::all(120.0)).unwrap();
+            let real = encode(&image, ImageFormat::Jpeg { quality: 80 }).unwrap();
+            let mut bytes = vec![0xFF, 0xD8];
+            for insertion in &insertions {
+                bytes.extend(insertion.bytes());
+            }
+            bytes.extend_from_slice(&real[2..]);
+            let decoded = imgcodecs::imdecode(&Vector::from_slice(&bytes), imgcodecs::IMREAD_COLOR);
+            if let Ok(decoded) = decoded && !decoded.empty() {
+                proptest::prop_assert_eq!(
+                    encoded_dimensions(&bytes),
+                    Some((decoded.cols() as u32, decoded.rows() as u32)),
+                    "{:?}", insertions
+                );
+            }
+        }
     }
 }

@@ -174,6 +174,9 @@ impl Actor {
     }
 
     fn record_failure(&mut self, reason: String, reopening: bool) {
+        // Drivers quote their source in errors; an RTSP URL's password must not reach the log,
+        // ListCameras or /readyz.
+        let reason = crate::config::redact::without_userinfo(&reason);
         let mut health = lock(&self.shared.health);
         if reopening {
             health.reconnect_attempts += 1;

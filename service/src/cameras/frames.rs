@@ -154,19 +154,27 @@ pub async fn encode(
     })
 }
 
+/// The slowest rate a stream may ask for: one message per 1000 s. A slower stream would only
+/// hold its resources without sending, and the reciprocal of a tiny rate overflows `Duration`
+/// (near 1e-19 Hz, `Instant` arithmetic too), which would panic the handler.
+pub const MIN_STREAM_RATE_HZ: f64 = 0.001;
+
 /// `max_rate_hz` of a stream request as the least time between two messages.
 pub fn min_interval(max_rate_hz: f64) -> Result<Duration, ServiceError> {
-    if !(max_rate_hz.is_finite() && max_rate_hz >= 0.0) {
+    if max_rate_hz == 0.0 {
+        return Ok(Duration::ZERO);
+    }
+    if !(max_rate_hz.is_finite() && max_rate_hz >= MIN_STREAM_RATE_HZ) {
         return Err(ServiceError::invalid(
             "max_rate_hz",
-            "must be 0 (the camera's rate) or a positive number of frames per second",
+            format!(
+                "{max_rate_hz} must be 0 (the camera's rate) or at least {MIN_STREAM_RATE_HZ} \
+                 messages per second"
+            ),
         ));
     }
-    Ok(if max_rate_hz > 0.0 {
-        Duration::from_secs_f64(1.0 / max_rate_hz)
-    } else {
-        Duration::ZERO
-    })
+    Duration::try_from_secs_f64(1.0 / max_rate_hz)
+        .map_err(|error| ServiceError::invalid("max_rate_hz", error.to_string()))
 }
 
 /// The frames a server stream sends: each newer than the last one handed out, no sooner than

@@ -6,6 +6,10 @@ use serde::{Deserialize, Serialize};
 
 use super::{ConfigError, invalid, is_safe_name};
 
+/// The slowest camera a configuration may describe: one frame per 1000 s. The frame period is
+/// the reciprocal, and a tiny rate's would overflow `Duration` at start.
+const MIN_FRAME_RATE_HZ: f64 = 0.001;
+
 /// One camera. Exactly one of the driver tables (`synthetic`, `workcell`, `files`, `opencv`)
 /// is given.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -192,10 +196,10 @@ pub(super) fn validate(cameras: &[CameraConfig]) -> Result<(), ConfigError> {
             ));
         }
         let rate = camera.frame_rate_hz();
-        if !(rate > 0.0 && rate <= 240.0) {
+        if !(MIN_FRAME_RATE_HZ..=240.0).contains(&rate) {
             return Err(invalid(
                 key("frame_rate_hz"),
-                format!("{rate} must be in (0, 240]"),
+                format!("{rate} must be in [{MIN_FRAME_RATE_HZ}, 240]"),
             ));
         }
         if camera.reconnect_initial_ms == 0 || camera.reconnect_max_ms < camera.reconnect_initial_ms

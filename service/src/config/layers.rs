@@ -31,6 +31,14 @@ impl Config {
                     path: path.into(),
                     source,
                 })?;
+            // The debug endpoints (SimulationService, ground truth) belong to the embedded
+            // synthetic demo; a deployment's file turns them on only by saying so.
+            set_path(
+                &mut merged,
+                &["server".to_owned(), "debug_endpoints".to_owned()],
+                toml::Value::Boolean(false),
+            )
+            .map_err(|reason| invalid("server.debug_endpoints", reason))?;
             merge(&mut merged, from_file);
         }
         for (name, raw) in environment {
@@ -47,11 +55,10 @@ impl Config {
                     reason: "empty section or key".into(),
                 });
             }
-            set_path(&mut merged, &keys, parse_env_value(raw)).map_err(|reason| {
-                ConfigError::Environment {
-                    name: name.clone(),
-                    reason,
-                }
+            let value = env_value(&merged, &keys, raw);
+            set_path(&mut merged, &keys, value).map_err(|reason| ConfigError::Environment {
+                name: name.clone(),
+                reason,
             })?;
         }
         let mut config: Config = merged.try_into().map_err(ConfigError::Schema)?;
@@ -89,8 +96,26 @@ fn merge(base: &mut toml::Value, overlay: toml::Value) {
     }
 }
 
-/// An environment value is read as a TOML value when it parses as one (numbers, booleans,
-/// arrays), and as a plain string otherwise, so `ROVIS_SERVER__GRPC_ADDR=0.0.0.0:50051` works unquoted.
+/// An environment value as the key's type wants it. A key that takes a string gets the text
+/// verbatim: `ROVIS_AUTH__TOKEN=123456` is the token "123456" and `'abc'` keeps its quotes
+/// (read as TOML, the first would be a number that aborts the start, and the second would
+/// silently lose them). Any other key (numbers, booleans, arrays) reads the text as a TOML
+/// value. Which kind a key is comes from trying: the config deserializes with the string in
+/// place, or it does not.
+fn env_value(merged: &toml::Value, keys: &[String], raw: &str) -> toml::Value {
+    let verbatim = toml::Value::String(raw.to_owned());
+    let mut trial = merged.clone();
+    let takes_string =
+        set_path(&mut trial, keys, verbatim.clone()).is_ok() && trial.try_into::<Config>().is_ok();
+    if takes_string {
+        verbatim
+    } else {
+        parse_env_value(raw)
+    }
+}
+
+/// The text as a TOML value when it parses as one, else as a plain string (the schema then
+/// names the key whose type it does not fit).
 fn parse_env_value(raw: &str) -> toml::Value {
     toml::from_str::<toml::Table>(&format!("value = {raw}"))
         .ok()

@@ -11,6 +11,7 @@ mod containers;
 mod inspection;
 mod layers;
 mod logging;
+pub mod redact;
 mod server;
 mod storage;
 
@@ -69,6 +70,7 @@ impl Config {
         self.server.validate()?;
         self.storage.validate()?;
         self.auth.validate()?;
+        self.auth.validate_exposure(&self.server)?;
         self.tls.validate()?;
         cameras::validate(&self.cameras)?;
         self.inspection.validate()?;

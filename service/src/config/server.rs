@@ -91,8 +91,12 @@ impl ServerConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct AuthConfig {
     pub token: Option<String>,
-    /// A file holding the token (trailing whitespace ignored); keeps secrets out of the config.
+    /// A file holding the token (trailing whitespace ignored); keeps secrets out of the config
+    /// (a Kubernetes Secret or a podman secret mounts as one).
     pub token_file: Option<PathBuf>,
+    /// Lets rovisd listen beyond loopback without a token. Off: anyone who reaches such a port
+    /// could turn the head, store calibrations and delete tasks, so rovisd refuses to start.
+    pub allow_unauthenticated: bool,
 }
 
 /// TLS for both listeners, on when a certificate is configured.
@@ -106,6 +110,34 @@ pub struct TlsConfig {
 }
 
 impl AuthConfig {
+    /// Whether a token is configured (inline or as a file).
+    pub fn has_token(&self) -> bool {
+        self.token.is_some() || self.token_file.is_some()
+    }
+
+    /// A listener other machines can reach needs a token, unless that is waived explicitly.
+    pub(super) fn validate_exposure(&self, server: &ServerConfig) -> Result<(), ConfigError> {
+        if self.has_token() || self.allow_unauthenticated {
+            return Ok(());
+        }
+        for (key, address) in [
+            ("server.grpc_addr", server.grpc_addr),
+            ("server.http_addr", server.http_addr),
+        ] {
+            if !address.ip().is_loopback() {
+                return Err(invalid(
+                    key,
+                    format!(
+                        "{address} is reachable from other machines but no token is set: set \
+                         auth.token_file (or auth.token), bind to 127.0.0.1, or set \
+                         auth.allow_unauthenticated = true to let anyone on the network call rovisd"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// A token that is set is not blank, and comes from one place.
     pub(super) fn validate(&self) -> Result<(), ConfigError> {
         if let Some(token) = &self.token

@@ -50,6 +50,8 @@ fn layers_apply_in_order_file_environment_flags() {
         [server]
         grpc_addr = "0.0.0.0:6000"
         max_concurrent_requests = 8
+        [auth]
+        token = "layered"
         [[cameras]]
         id = "left-arm"
         [cameras.files]
@@ -93,6 +95,36 @@ fn layers_apply_in_order_file_environment_flags() {
 }
 
 #[test]
+fn environment_strings_are_taken_verbatim_and_other_keys_as_toml() {
+    for (raw, expected) in [
+        ("123456", "123456"),
+        ("'abc'", "'abc'"),
+        ("\"q\"", "\"q\""),
+        ("true", "true"),
+    ] {
+        let env = environment(&[("ROVIS_AUTH__TOKEN", raw)]);
+        let config = Config::load(None, &env, &Overrides::default())
+            .unwrap_or_else(|error| panic!("{raw}: {error}"));
+        assert_eq!(config.auth.token.as_deref(), Some(expected), "{raw}");
+    }
+    let env = environment(&[
+        ("ROVIS_SERVER__MAX_CONCURRENT_REQUESTS", "12"),
+        ("ROVIS_SERVER__DEBUG_ENDPOINTS", "false"),
+        ("ROVIS_LOG__FORMAT", "json"),
+    ]);
+    let config = Config::load(None, &env, &Overrides::default()).unwrap();
+    assert_eq!(config.server.max_concurrent_requests, 12);
+    assert!(!config.server.debug_endpoints);
+    assert_eq!(config.log.format, LogFormat::Json);
+    let env = environment(&[("ROVIS_SERVER__MAX_CONCURRENT_REQUESTS", "many")]);
+    let error = Config::load(None, &env, &Overrides::default()).unwrap_err();
+    assert!(
+        error.to_string().contains("max_concurrent_requests"),
+        "{error}"
+    );
+}
+
+#[test]
 fn unknown_keys_and_bad_values_are_named() {
     let typo = write("[server]\ngrpc_adr = \"127.0.0.1:1\"\n");
     let error =
@@ -121,6 +153,19 @@ fn unknown_keys_and_bad_values_are_named() {
     let error =
         Config::load(Some(dark.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
     assert!(error.to_string().contains("illuminance_lux"), "{error}");
+
+    // Its reciprocal, the frame period, would overflow `Duration` and abort the start.
+    let glacial = write("[[cameras]]\nid = \"sim\"\nframe_rate_hz = 1e-30\n[cameras.synthetic]\n");
+    let error = Config::load(
+        Some(glacial.path()),
+        &BTreeMap::new(),
+        &Overrides::default(),
+    )
+    .unwrap_err();
+    assert!(
+        error.to_string().contains("cameras[0].frame_rate_hz"),
+        "{error}"
+    );
 
     let duplicate = write(
         "[[cameras]]\nid = \"a\"\n[cameras.synthetic]\n[[cameras]]\nid = \"a\"\n[cameras.synthetic]\n",
@@ -172,6 +217,54 @@ fn unknown_keys_and_bad_values_are_named() {
 }
 
 #[test]
+fn listening_beyond_loopback_needs_a_token_or_an_explicit_waiver() {
+    for (variable, key) in [
+        ("ROVIS_SERVER__GRPC_ADDR", "server.grpc_addr"),
+        ("ROVIS_SERVER__HTTP_ADDR", "server.http_addr"),
+    ] {
+        let open = environment(&[(variable, "0.0.0.0:0")]);
+        let error = Config::load(None, &open, &Overrides::default()).unwrap_err();
+        assert!(error.to_string().contains(key), "{error}");
+        assert!(error.to_string().contains("auth.token_file"), "{error}");
+    }
+    for allowed in [
+        vec![
+            ("ROVIS_SERVER__GRPC_ADDR", "0.0.0.0:0"),
+            ("ROVIS_AUTH__TOKEN", "t"),
+        ],
+        vec![
+            ("ROVIS_SERVER__GRPC_ADDR", "0.0.0.0:0"),
+            ("ROVIS_AUTH__TOKEN_FILE", "/run/t"),
+        ],
+        vec![
+            ("ROVIS_SERVER__GRPC_ADDR", "0.0.0.0:0"),
+            ("ROVIS_AUTH__ALLOW_UNAUTHENTICATED", "true"),
+        ],
+        vec![("ROVIS_SERVER__GRPC_ADDR", "[::1]:0")],
+    ] {
+        Config::load(None, &environment(&allowed), &Overrides::default())
+            .unwrap_or_else(|error| panic!("{allowed:?}: {error}"));
+    }
+}
+
+#[test]
+fn debug_endpoints_are_on_for_the_embedded_demo_and_off_in_a_file_unless_it_says_so() {
+    assert!(
+        Config::load(None, &BTreeMap::new(), &Overrides::default())
+            .unwrap()
+            .server
+            .debug_endpoints
+    );
+    let silent = write("[log]\nformat = \"json\"\n");
+    let config =
+        Config::load(Some(silent.path()), &BTreeMap::new(), &Overrides::default()).unwrap();
+    assert!(!config.server.debug_endpoints);
+    let asks = write("[server]\ndebug_endpoints = true\n");
+    let config = Config::load(Some(asks.path()), &BTreeMap::new(), &Overrides::default()).unwrap();
+    assert!(config.server.debug_endpoints);
+}
+
+#[test]
 fn the_kubernetes_config_map_holds_a_valid_config() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/kubernetes/configmap.yaml");
     let yaml = std::fs::read_to_string(path).unwrap();
@@ -188,6 +281,29 @@ fn the_kubernetes_config_map_holds_a_valid_config() {
         config.server.http_addr.to_string(),
         "0.0.0.0:8080",
         "probes reach it from outside the pod"
+    );
+    // The token comes from the Secret the Deployment mounts, never from the ConfigMap.
+    let token_file = config
+        .auth
+        .token_file
+        .expect("the ConfigMap names a token file");
+    assert!(config.auth.token.is_none() && !config.auth.allow_unauthenticated);
+    let deployment = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/kubernetes/deployment.yaml"),
+    )
+    .unwrap();
+    let mount = token_file.parent().unwrap().to_str().unwrap();
+    assert!(
+        deployment.contains(&format!("mountPath: {mount}")),
+        "{mount}"
+    );
+    assert!(
+        deployment.contains("secretName: rovisd-token"),
+        "{deployment}"
+    );
+    assert!(
+        deployment.contains("OPENCV_IO_MAX_IMAGE_PIXELS"),
+        "{deployment}"
     );
 }
 

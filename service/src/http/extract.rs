@@ -4,6 +4,7 @@
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
 use bytes::Bytes;
+use http::StatusCode;
 use serde::de::DeserializeOwned;
 
 use crate::error::ServiceError;
@@ -17,15 +18,55 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ProtoJson<T> {
     type Rejection = ServiceError;
 
     async fn from_request(request: Request, state: &S) -> Result<Self, Self::Rejection> {
-        let body = Bytes::from_request(request, state)
-            .await
-            .map_err(|rejection| ServiceError::invalid("body", rejection.body_text()))?;
+        let LimitedBody(body) = LimitedBody::from_request(request, state).await?;
         parse_json(&body).map(Self)
     }
 }
 
+/// The body limit of a route, set where the router is built (a request that can carry images
+/// gets the message limit, any other a small one) and quoted when a body is refused.
+#[derive(Debug, Clone, Copy)]
+pub struct BodyLimit(pub usize);
+
+/// The whole request body, read only up to its route's [`BodyLimit`]: a larger one is refused
+/// before it is buffered, and long before anything parses it.
+#[derive(Debug)]
+pub struct LimitedBody(pub Bytes);
+
+impl<S: Send + Sync> FromRequest<S> for LimitedBody {
+    type Rejection = ServiceError;
+
+    async fn from_request(request: Request, state: &S) -> Result<Self, Self::Rejection> {
+        let limit = request.extensions().get::<BodyLimit>().copied();
+        Bytes::from_request(request, state)
+            .await
+            .map(Self)
+            .map_err(|rejection| match limit {
+                Some(BodyLimit(bytes)) if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+                    ServiceError::invalid(
+                        "body",
+                        format!("is larger than this route's limit of {bytes} bytes"),
+                    )
+                }
+                _ => ServiceError::invalid("body", rejection.body_text()),
+            })
+    }
+}
+
+/// Most values (objects, arrays, their members) a JSON body may hold. Inside a route's byte
+/// limit, `[{},{},…]` still makes millions of elements, each a struct far larger than its
+/// three bytes: counted before parsing, so parsing cannot be made to inflate memory.
+pub const MAX_JSON_VALUES: usize = 100_000;
+
 /// A JSON body as [`ProtoJson`] reads it.
 pub fn parse_json<T: DeserializeOwned>(body: &[u8]) -> Result<T, ServiceError> {
+    let values = json_values(body);
+    if values > MAX_JSON_VALUES {
+        return Err(ServiceError::invalid(
+            "body",
+            format!("holds more than {MAX_JSON_VALUES} JSON values ({values})"),
+        ));
+    }
     let mut deserializer = serde_json::Deserializer::from_slice(body);
     let value = serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
         ServiceError::invalid(field_or(error.path(), "body"), error.inner().to_string())
@@ -34,6 +75,31 @@ pub fn parse_json<T: DeserializeOwned>(body: &[u8]) -> Result<T, ServiceError> {
         .end()
         .map_err(|error| ServiceError::invalid("body", error.to_string()))?;
     Ok(value)
+}
+
+/// An upper bound of the values in a JSON text: separators and openings outside strings (an
+/// image's base64 counts as one). Cheap, and exact enough to refuse inflation.
+fn json_values(body: &[u8]) -> usize {
+    let mut values = 0;
+    let mut in_string = false;
+    let mut escaped = false;
+    for &byte in body {
+        if in_string {
+            match (escaped, byte) {
+                (true, _) => escaped = false,
+                (false, b'\\') => escaped = true,
+                (false, b'"') => in_string = false,
+                _ => {}
+            }
+        } else {
+            match byte {
+                b'"' => in_string = true,
+                b',' | b'[' | b'{' | b':' => values += 1,
+                _ => {}
+            }
+        }
+    }
+    values
 }
 
 /// Query parameters; an unknown or malformed one is refused by name.

@@ -9,7 +9,7 @@ use axum::response::{IntoResponse, Response};
 use rovis_proto::rovis::v1 as pb;
 use serde::Deserialize;
 
-use super::extract::{EyeParameter, ProtoJson, Query, from_path, parse_json};
+use super::extract::{EyeParameter, LimitedBody, ProtoJson, Query, from_path, parse_json};
 use crate::error::ServiceError;
 use crate::inspection;
 use crate::inspection::document::TaskDocument;
@@ -83,8 +83,10 @@ pub async fn put_task(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
     headers: http::HeaderMap,
-    body: String,
+    LimitedBody(body): LimitedBody,
 ) -> Result<Json<pb::PutTaskResponse>, ServiceError> {
+    let body = String::from_utf8(body.to_vec())
+        .map_err(|_| ServiceError::invalid("body", "a task document must be UTF-8 text"))?;
     let json = headers
         .get(http::header::CONTENT_TYPE)
         .and_then(|value| value.to_str().ok())
@@ -136,7 +138,7 @@ pub async fn inspect(
 pub async fn trigger(
     State(state): State<Arc<AppState>>,
     Path(camera_id): Path<String>,
-    body: bytes::Bytes,
+    LimitedBody(body): LimitedBody,
 ) -> Result<Json<pb::TriggerResponse>, ServiceError> {
     let mut request: pb::TriggerRequest = if body.is_empty() {
         pb::TriggerRequest::default()

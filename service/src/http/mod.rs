@@ -16,14 +16,16 @@ mod schemas;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use axum::Router;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
+use axum::{Extension, Router};
 use http::HeaderValue;
 use tracing::Instrument;
 
+use self::extract::BodyLimit;
 use crate::error::ServiceError;
+use crate::runtime::contract::{SMALL_REQUEST_BYTES, contract};
 use crate::runtime::gate::{REQUEST_ID_HEADER, request_id};
 use crate::state::AppState;
 
@@ -33,18 +35,34 @@ pub(super) const OPEN_ROUTES: &[&str] = &["/healthz", "/readyz", "/", "/hmi/{fil
 
 pub fn router(state: Arc<AppState>) -> Router {
     let mut router = Router::new();
+    let max_message_bytes = state.config.server.max_message_bytes as usize;
     for operation in routes::operations() {
         if !operation.debug || state.config.server.debug_endpoints {
-            router = router.route(operation.path, operation.route);
+            let limit = body_limit(operation.body, max_message_bytes);
+            let route: axum::routing::MethodRouter<Arc<AppState>> = operation
+                .route
+                .layer::<_, std::convert::Infallible>(DefaultBodyLimit::max(limit))
+                .layer::<_, std::convert::Infallible>(Extension(BodyLimit(limit)));
+            router = router.route(operation.path, route);
         }
     }
     router
         .route_layer(middleware::from_fn_with_state(state.clone(), gate))
         .fallback(not_found)
-        .layer(DefaultBodyLimit::max(
-            state.config.server.max_message_bytes as usize,
-        ))
+        .layer(DefaultBodyLimit::max(SMALL_REQUEST_BYTES))
         .with_state(state)
+}
+
+/// Each route's body limit: the message limit for a request that can carry images, a small
+/// one for the rest (a task document, a pose, a name), so no route buffers 64 MiB it has no
+/// use for.
+fn body_limit(body: Option<routes::Payload>, max_message_bytes: usize) -> usize {
+    match body {
+        Some(routes::Payload::Message(name)) => {
+            contract().request_limit(&format!("rovis.v1.{name}"), max_message_bytes)
+        }
+        Some(routes::Payload::Media(_)) | None => SMALL_REQUEST_BYTES,
+    }
 }
 
 async fn not_found(request: Request) -> Response {

@@ -24,8 +24,6 @@ struct CameraReadiness {
     id: String,
     state: String,
     frames_captured: u64,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    last_error: Option<String>,
 }
 
 #[derive(Debug, Serialize)]
@@ -34,7 +32,9 @@ struct Readiness {
     cameras: Vec<CameraReadiness>,
 }
 
-/// Readiness: 200 once every configured camera has delivered a frame, 503 before.
+/// Readiness: 200 once every configured camera has delivered a frame, 503 before. An open
+/// route (no token), so it says each camera's state and nothing else: errors quote sources and
+/// paths, and are in ListCameras behind the token.
 pub async fn readyz(State(state): State<Arc<AppState>>) -> Response {
     let cameras: Vec<CameraReadiness> = state
         .cameras
@@ -45,7 +45,6 @@ pub async fn readyz(State(state): State<Arc<AppState>>) -> Response {
                 id: camera.id().to_owned(),
                 state: health.state.name().to_owned(),
                 frames_captured: health.frames_captured,
-                last_error: health.last_error,
             }
         })
         .collect();

@@ -21,8 +21,9 @@ use crate::store::inspection::{StoredTask, StoredTemplate};
 
 /// Longest template description, characters.
 const MAX_DESCRIPTION_CHARS: usize = 200;
-/// Largest task document, bytes.
-const MAX_DOCUMENT_BYTES: usize = 256 * 1024;
+/// Largest task document, bytes: what any request without images may be, so HTTP's route
+/// limit refuses a larger body before it is read, and gRPC's PutTask the same document.
+const MAX_DOCUMENT_BYTES: usize = crate::runtime::contract::SMALL_REQUEST_BYTES;
 /// Overlays are drawn on the image scaled to at most this width.
 const OVERLAY_WIDTH_PX: i32 = 2304;
 const OVERLAY_JPEG_QUALITY: u8 = 90;

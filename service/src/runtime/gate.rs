@@ -13,6 +13,7 @@ use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 use tracing::Instrument;
 
 use crate::error::ServiceError;
+use crate::runtime::contract::contract;
 use crate::runtime::metrics::Metrics;
 
 /// The header carrying a request's id; taken from the client when it sends one.
@@ -51,7 +52,7 @@ impl Gate {
         let presented = headers
             .get(http::header::AUTHORIZATION)
             .and_then(|value| value.to_str().ok())
-            .and_then(|value| value.strip_prefix("Bearer "))
+            .and_then(bearer_credentials)
             .unwrap_or_default();
         if bool::from(presented.as_bytes().ct_eq(expected.as_bytes())) {
             Ok(())
@@ -70,6 +71,15 @@ impl Gate {
     }
 }
 
+/// The credentials of an `Authorization: Bearer <token>` value. The scheme name is
+/// case-insensitive (RFC 7235 2.1), so `bearer` and `BEARER` work too.
+fn bearer_credentials(value: &str) -> Option<&str> {
+    let (scheme, credentials) = value.split_once(' ')?;
+    scheme
+        .eq_ignore_ascii_case("bearer")
+        .then(|| credentials.trim_start_matches(' '))
+}
+
 /// The client's request id, or a new one.
 pub fn request_id(headers: &HeaderMap) -> String {
     headers
@@ -82,6 +92,18 @@ pub fn request_id(headers: &HeaderMap) -> String {
 /// gRPC methods that are never refused: orchestrators must always be able to probe health.
 fn is_health_method(path: &str) -> bool {
     path.starts_with("/grpc.health.v1.Health/")
+}
+
+/// The metric label of a gRPC path: the path itself for a method rovisd serves, `unknown` for
+/// anything else. Every label is a counter and a histogram kept for the life of the process,
+/// so a client inventing paths must not be able to grow them; the contract's methods are a
+/// fixed set.
+fn method_label(path: &str) -> &str {
+    if contract().is_method(path) {
+        path
+    } else {
+        "unknown"
+    }
 }
 
 /// Tower layer putting the gate in front of the tonic router.
@@ -135,7 +157,7 @@ where
         let clone = self.inner.clone();
         let mut inner = std::mem::replace(&mut self.inner, clone);
         let gate = self.gate.clone();
-        let method = request.uri().path().to_owned();
+        let method = method_label(request.uri().path()).to_owned();
         let id = request_id(request.headers());
         let span = tracing::info_span!("grpc", method = %method, request_id = %id);
         Box::pin(
@@ -167,5 +189,92 @@ where
             }
             .instrument(span),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use tower::{Layer as _, Service as _, ServiceExt as _};
+
+    use super::*;
+
+    #[tokio::test]
+    async fn invented_grpc_paths_share_one_metric_label_and_known_methods_keep_theirs() {
+        let metrics = Metrics::new().expect("metrics");
+        let gate = Arc::new(Gate::new(Some("secret".into()), 4, metrics.clone()));
+        let inner = tower::service_fn(|_request: http::Request<()>| async {
+            Ok::<_, std::convert::Infallible>(http::Response::new(tonic::body::Body::empty()))
+        });
+        let mut service = GrpcGateLayer::new(gate).layer(inner);
+        let paths = (0..200)
+            .map(|i| format!("/attacker.Invented/Method{i}"))
+            .chain(["/rovis.v1.CameraService/ListCameras".to_owned()]);
+        for path in paths {
+            let request = http::Request::builder()
+                .uri(path)
+                .body(())
+                .expect("a request");
+            let ready = service.ready().await.expect("ready");
+            ready.call(request).await.expect("an answer");
+        }
+        let text = metrics.render().expect("the exposition");
+        assert!(
+            !text.contains("attacker"),
+            "an invented path became a label"
+        );
+        assert!(text.contains("method=\"/rovis.v1.CameraService/ListCameras\""));
+        let unknown = text
+            .lines()
+            .filter(|line| {
+                line.starts_with("rovis_grpc_requests_total") && line.contains("method=\"unknown\"")
+            })
+            .collect::<Vec<_>>();
+        assert_eq!(unknown.len(), 1, "{unknown:?}");
+        assert!(unknown[0].ends_with(" 200"), "{}", unknown[0]);
+    }
+
+    #[test]
+    fn the_bearer_scheme_is_matched_whatever_its_case() {
+        let gate = Gate::new(Some("t0k".into()), 1, Metrics::new().expect("metrics"));
+        let with = |value: &str| {
+            let mut headers = HeaderMap::new();
+            headers.insert(
+                http::header::AUTHORIZATION,
+                HeaderValue::from_str(value).expect("a header"),
+            );
+            gate.authorize(&headers).is_ok()
+        };
+        for accepted in ["Bearer t0k", "bearer t0k", "BEARER t0k", "Bearer  t0k"] {
+            assert!(with(accepted), "{accepted}");
+        }
+        for refused in [
+            "Bearer t0",
+            "Basic t0k",
+            "t0k",
+            "Bearert0k",
+            "Bearer T0K",
+            "",
+        ] {
+            assert!(!with(refused), "{refused}");
+        }
+        assert!(gate.authorize(&HeaderMap::new()).is_err());
+    }
+
+    #[test]
+    fn every_served_method_is_known_and_nothing_else() {
+        assert_eq!(
+            method_label("/grpc.health.v1.Health/Check"),
+            "/grpc.health.v1.Health/Check"
+        );
+        assert_eq!(
+            method_label("/grpc.reflection.v1.ServerReflection/ServerReflectionInfo"),
+            "/grpc.reflection.v1.ServerReflection/ServerReflectionInfo"
+        );
+        assert_eq!(
+            method_label("/rovis.v1.VisionService/SegmentAndRecognize"),
+            "/rovis.v1.VisionService/SegmentAndRecognize"
+        );
+        assert_eq!(method_label("/rovis.v1.VisionService/Nope"), "unknown");
+        assert_eq!(method_label(""), "unknown");
     }
 }

@@ -1,6 +1,7 @@
 //! What every domain runs on and nothing domain-specific: the bounded CPU pool, the admission
 //! gate (auth, load shedding, per-method metrics), the Prometheus registry and logging.
 
+pub mod contract;
 pub mod cpu;
 pub mod gate;
 pub mod metrics;

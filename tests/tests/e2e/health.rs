@@ -28,36 +28,72 @@ async fn health_is_serving_over_grpc_and_http_and_readiness_follows_cameras() {
 }
 
 #[tokio::test]
-async fn not_ready_while_a_camera_has_never_delivered() {
-    let broken = CameraConfig {
+async fn not_ready_while_a_camera_has_never_delivered_and_its_error_stays_behind_the_token() {
+    let broken = |id: &str, source: &str| CameraConfig {
         opencv: Some(OpencvCameraConfig {
-            source: "/nonexistent/camera.avi".into(),
+            source: source.into(),
             width: None,
             height: None,
         }),
         synthetic: None,
         workcell: None,
-        ..synthetic_camera("gripper")
+        ..synthetic_camera(id)
     };
-    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee"), broken])).await;
+    let mut config = config_with(vec![
+        synthetic_camera("bumblebee"),
+        broken("gripper", "/nonexistent/camera.avi"),
+        // Port 9 on loopback refuses at once; the URL's password must not come back.
+        broken("door", "rtsp://operator:hunter2@127.0.0.1:9/live"),
+    ]);
+    config.auth.token = Some("e2e-token".into());
+    let server = TestServer::start(config).await;
     let http = reqwest::Client::new();
-    rovis_e2e::wait_until("the broken camera to report its error", || async {
+    rovis_e2e::wait_until("the broken cameras to be reconnecting", || async {
         let body: serde_json::Value = server.get_json("/readyz").await;
         body["cameras"]
             .as_array()
             .unwrap()
             .iter()
-            .any(|camera| camera["id"] == "gripper" && camera["lastError"].is_string())
+            .filter(|camera| camera["state"] == "reconnecting")
+            .count()
+            == 2
     })
     .await;
     let response = http.get(server.http("/readyz")).send().await.unwrap();
     assert_eq!(response.status(), 503);
     let body: serde_json::Value = response.json().await.unwrap();
     assert_eq!(body["ready"], false);
+    let text = body.to_string();
+    for secret in ["nonexistent", "hunter2", "operator", "lastError"] {
+        assert!(
+            !text.contains(secret),
+            "the open route shows {secret}: {text}"
+        );
+    }
+
+    // With the token, ListCameras says why, the password stripped.
+    let mut cameras = pb::camera_service_client::CameraServiceClient::new(server.channel().await);
+    let mut request = tonic::Request::new(pb::ListCamerasRequest {});
+    request
+        .metadata_mut()
+        .insert("authorization", "Bearer e2e-token".parse().unwrap());
+    let listed = cameras.list_cameras(request).await.unwrap().into_inner();
+    let error_of = |id: &str| {
+        listed
+            .cameras
+            .iter()
+            .find(|camera| camera.id == id)
+            .and_then(|camera| camera.health.as_ref())
+            .map(|health| health.last_error.clone())
+            .unwrap_or_default()
+    };
+    assert!(error_of("gripper").contains("nonexistent"), "{listed:?}");
+    let door = error_of("door");
     assert!(
-        body["cameras"].to_string().contains("nonexistent"),
-        "{body}"
+        door.contains("rtsp://<redacted>@127.0.0.1:9/live"),
+        "{door}"
     );
+    assert!(!format!("{listed:?}").contains("hunter2"), "{listed:?}");
     server.stop().await;
 }
 

@@ -1,7 +1,6 @@
 //! ROVIS segmentation and recognition through the CLI, gRPC and HTTP against the synthetic
 //! camera's ground truth, and its bad input.
 
-
 use rovis_e2e::{
     TestServer, binary, click_inside, config_with, object_named, sample_data, synthetic_camera,
 };

@@ -8,6 +8,7 @@ use rovis_vision::camera_model::CameraCalibration;
 
 use crate::cameras::driver::{CameraDescription, CameraDriver, Capture, CaptureMetadata};
 use crate::config::OpencvCameraConfig;
+use crate::config::redact::without_userinfo;
 
 pub struct OpencvDriver {
     config: OpencvCameraConfig,
@@ -22,7 +23,7 @@ impl std::fmt::Debug for OpencvDriver {
     fn fmt(&self, formatter: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         formatter
             .debug_struct("OpencvDriver")
-            .field("source", &self.config.source)
+            .field("source", &without_userinfo(&self.config.source))
             .field("open", &self.capture.is_some())
             .finish()
     }
@@ -64,7 +65,7 @@ impl CameraDriver for OpencvDriver {
         CameraDescription {
             driver: "opencv",
             description: if self.description.is_empty() {
-                format!("VideoCapture({})", self.config.source)
+                format!("VideoCapture({})", without_userinfo(&self.config.source))
             } else {
                 self.description.clone()
             },
