@@ -232,3 +232,112 @@ async fn bodies_are_refused_at_their_route_limit_before_parsing() {
     let (status, _) = test.http(Method::GET, "/v1/tasks/flood", None).await;
     assert_eq!(status, StatusCode::NOT_FOUND, "nothing was stored");
 }
+
+/// A store that cannot be written (SQLite's own "database or disk is full", made real with
+/// `max_page_count`) used to turn Inspect into INTERNAL and end every monitor; the verdict is
+/// what the line waits for, so it is answered, flagged as not kept and counted.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_store_keeps_verdicts_coming_and_counts_what_it_could_not_keep() {
+    use rovis_proto::rovis::v1 as pb;
+    let test = TestState::with_cameras(vec![CameraConfig::workcell("workcell")]).await;
+    let state = &test.started.state;
+    let request = pb::InspectRequest {
+        task: "screw".into(),
+        source: Some(pb::FrameSource {
+            source: Some(pb::frame_source::Source::Camera(pb::CameraRef {
+                camera_id: "workcell".into(),
+                eye: 0,
+            })),
+        }),
+        ..Default::default()
+    };
+    let kept = crate::inspection::inspect(state, &request)
+        .await
+        .expect("an inspection");
+    assert!(kept.result_id > 0 && !kept.not_kept, "{kept:?}");
+
+    let fill = |pages: Option<i64>| {
+        state.store.with(move |connection| {
+            let used: i64 = connection.query_row("PRAGMA page_count", [], |row| row.get(0))?;
+            connection.pragma_update(None, "max_page_count", pages.unwrap_or(used))?;
+            Ok(())
+        })
+    };
+    fill(None).expect("the store is capped at its size");
+    for _ in 0..3 {
+        let answered = crate::inspection::inspect(state, &request)
+            .await
+            .expect("the verdict is answered although the store is full");
+        assert!(answered.not_kept && answered.result_id == 0, "{answered:?}");
+        assert!(!answered.steps.is_empty());
+    }
+    let metrics = state.metrics.render().expect("metrics");
+    assert!(
+        metrics.contains("rovis_history_write_failures_total 3"),
+        "{metrics}"
+    );
+
+    fill(Some(1 << 30)).expect("room again");
+    let again = crate::inspection::inspect(state, &request)
+        .await
+        .expect("an inspection");
+    assert!(
+        again.result_id > kept.result_id && !again.not_kept,
+        "{again:?}"
+    );
+}
+
+/// PutTask checks its templates and stores the task under the same lock DeleteTemplate takes,
+/// so of a task using a template and that template's deletion, racing, exactly one wins: never
+/// a stored task that refers to a deleted template.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn put_task_and_delete_template_racing_never_both_succeed() {
+    use rovis_proto::rovis::v1 as pb;
+    let test = TestState::with_cameras(vec![CameraConfig::workcell("workcell")]).await;
+    let state = &test.started.state;
+    let camera = pb::FrameSource {
+        source: Some(pb::frame_source::Source::Camera(pb::CameraRef {
+            camera_id: "workcell".into(),
+            eye: 0,
+        })),
+    };
+    for round in 0..12 {
+        let template = format!("raced_{round}");
+        crate::inspection::create_template(
+            state,
+            &pb::CreateTemplateRequest {
+                name: template.clone(),
+                description: String::new(),
+                source: Some(camera.clone()),
+                rect: Some(pb::Rect {
+                    x: 2894,
+                    y: 1074,
+                    width: 220,
+                    height: 140,
+                }),
+            },
+        )
+        .await
+        .expect("a template");
+        let task = pb::PutTaskRequest {
+            document: format!(
+                "name = \"race_{round}\"\n[[steps]]\nname = \"base\"\nkind = \"locate\"\n\
+                 template = \"{template}\"\nradius_px = 60\nmin_score = 0.6\n"
+            ),
+            format: pb::TaskFormat::Toml as i32,
+        };
+        // The deletion first: its check for tasks using the template runs while the put
+        // checks the template and stores (the interleaving that stored a dangling task).
+        let (deleted, put) = tokio::join!(
+            crate::inspection::delete_template(state, &template),
+            crate::inspection::put_task(state, &task),
+        );
+        assert!(
+            put.is_ok() != deleted.is_ok(),
+            "round {round}: put {put:?}, delete {deleted:?}"
+        );
+        if put.is_ok() {
+            assert!(crate::inspection::get_template(state, &template).is_ok());
+        }
+    }
+}

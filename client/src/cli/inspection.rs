@@ -355,6 +355,12 @@ pub async fn inspect(
         if let Some(path) = overlay {
             println!("overlay written to {}", path.display());
         }
+        if response.not_kept {
+            println!(
+                "warning: the server could not keep this result in its history (is its data \
+                 disk full?); the verdict stands"
+            );
+        }
     })?;
     if response.steps.is_empty() {
         bail!("the task has no steps");

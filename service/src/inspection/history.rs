@@ -2,10 +2,14 @@
 //! JPEG of the verdicts each: what an operator scrolls back through ("when did the screws
 //! start failing?") and what a filmstrip shows.
 
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
 use prost::Message;
 use rovis_proto::rovis::v1 as pb;
 
 use crate::error::ServiceError;
+use crate::runtime::metrics::Metrics;
 use crate::state::AppState;
 use crate::store::inspection::{ResultQuery, StoredResult};
 
@@ -13,6 +17,39 @@ use crate::store::inspection::{ResultQuery, StoredResult};
 const DEFAULT_LIMIT: u32 = 50;
 /// Most results per page.
 const MAX_LIMIT: u32 = 1_000;
+
+/// How long a burst of failed history writes is logged as one line.
+const FAILURE_LOG_EVERY: Duration = Duration::from_secs(10);
+
+/// Failed history writes: each counted in `rovis_history_write_failures_total`, logged once per
+/// burst (a full disk fails every inspection, and a log line per part would fill what is left).
+#[derive(Debug, Default)]
+pub(super) struct HistoryFailures {
+    /// When the last line was logged, and how many failures came since.
+    logged: Mutex<Option<(Instant, u64)>>,
+}
+
+impl HistoryFailures {
+    pub(super) fn record(&self, metrics: &Metrics, error: &ServiceError) {
+        metrics.history_write_failed();
+        let mut logged = self
+            .logged
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        match &mut *logged {
+            Some((at, since)) if at.elapsed() < FAILURE_LOG_EVERY => *since += 1,
+            _ => {
+                let since = logged.as_ref().map_or(0, |(_, since)| *since);
+                tracing::error!(
+                    %error,
+                    failures_since_last_line = since,
+                    "an inspection result could not be kept in the history; verdicts are still answered"
+                );
+                *logged = Some((Instant::now(), 0));
+            }
+        }
+    }
+}
 
 /// Keeps a result (without its overlay) and its thumbnail (JPEG); returns its id.
 pub(super) async fn keep(

@@ -44,6 +44,7 @@ pub struct Inspection {
     writes: tokio::sync::Mutex<()>,
     /// Results kept per task; 0: no history.
     history_per_task: u32,
+    history_failures: history::HistoryFailures,
     triggers: monitor::Triggers,
 }
 
@@ -68,6 +69,7 @@ impl Inspection {
             templates: RwLock::new(Arc::new(templates)),
             writes: tokio::sync::Mutex::new(()),
             history_per_task,
+            history_failures: history::HistoryFailures::default(),
             triggers: monitor::Triggers::default(),
         })
     }

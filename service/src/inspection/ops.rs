@@ -274,6 +274,9 @@ pub async fn put_task(
             ));
         }
     };
+    // Held from the template check to the store write, so a DeleteTemplate cannot remove a
+    // template between this task's check and its storing.
+    let _write = state.inspection.writes.lock().await;
     let templates = state.inspection.snapshot();
     let task = document.to_task(|name| templates.contains_key(name))?;
     let outside = regions_outside(&task, &templates);
@@ -449,6 +452,9 @@ pub(super) async fn prepare(
         })
         .collect();
     let document = with_overrides(&parse_stored(&stored)?, &overrides)?;
+    // Held from the template check to the store write, so a DeleteTemplate cannot remove a
+    // template between this task's check and its storing.
+    let _write = state.inspection.writes.lock().await;
     let templates = state.inspection.snapshot();
     let task = document.to_task(|name| templates.contains_key(name))?;
     Ok(Prepared {
@@ -605,9 +611,21 @@ pub(super) async fn run_inspection(
         source: source.describe(),
         trigger_id,
         trigger_label,
+        not_kept: false,
     };
     if let Some(thumbnail) = thumbnail {
-        response.result_id = super::history::keep(state, &response, thumbnail).await?;
+        // A verdict is what the line waits for; a history that cannot be written (disk full)
+        // must not take it away, nor end every monitor stream.
+        match super::history::keep(state, &response, thumbnail).await {
+            Ok(id) => response.result_id = id,
+            Err(error) => {
+                state
+                    .inspection
+                    .history_failures
+                    .record(&state.metrics, &error);
+                response.not_kept = true;
+            }
+        }
     }
     response.overlay = overlay;
     Ok(response)

@@ -22,6 +22,7 @@ pub struct Metrics {
     shed: IntCounterVec,
     inspections: IntCounterVec,
     inspection_latency: HistogramVec,
+    history_write_failures: IntCounter,
     pub live_view_frames: IntCounterVec,
     pub live_view_viewers: IntGauge,
     pub cpu_jobs_queued: IntGauge,
@@ -46,6 +47,11 @@ impl Metrics {
                 registry.register(Box::new(metric.clone()))?;
                 Ok(metric)
             };
+        let single = |name: &str, help: &str| -> Result<IntCounter, prometheus::Error> {
+            let metric = IntCounter::new(name, help)?;
+            registry.register(Box::new(metric.clone()))?;
+            Ok(metric)
+        };
         let gauge = |name: &str, help: &str| -> Result<IntGauge, prometheus::Error> {
             let metric = IntGauge::new(name, help)?;
             registry.register(Box::new(metric.clone()))?;
@@ -102,6 +108,10 @@ impl Metrics {
                 "Time to run an inspection task on an image, by task",
                 &["task"],
             )?,
+            history_write_failures: single(
+                "rovis_history_write_failures_total",
+                "Inspection results answered but not kept in the history (store write failed)",
+            )?,
             live_view_frames: counter(
                 "rovis_live_view_frames_encoded_total",
                 "Live-view JPEG frames encoded, once per camera eye whatever the viewers",
@@ -145,6 +155,11 @@ impl Metrics {
         self.inspection_latency
             .with_label_values(&[task])
             .observe(seconds);
+    }
+
+    /// An inspection whose result could not be kept (its verdict was answered all the same).
+    pub fn history_write_failed(&self) {
+        self.history_write_failures.inc();
     }
 
     pub fn shed(&self, protocol: &str) {
