@@ -341,3 +341,45 @@ async fn put_task_and_delete_template_racing_never_both_succeed() {
         }
     }
 }
+
+/// 200 pairs of small all-black 7000x7100 PNGs (under the message limit) used to be decoded
+/// all at once before any was examined, about 60 GB. The headers are now checked against the
+/// request's pixel budget first, and the refusal says where the budget ran out.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn calibration_uploads_are_held_to_a_pixel_budget_before_decoding() {
+    use opencv::core::{CV_8UC1, Mat, Scalar};
+    use rovis_proto::rovis::v1 as pb;
+    let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
+    let black = Mat::new_rows_cols_with_default(7100, 7000, CV_8UC1, Scalar::all(0.0))
+        .expect("a black image");
+    let png = rovis_vision::encoding::encode(&black, rovis_vision::encoding::ImageFormat::Png)
+        .expect("a PNG");
+    assert!(png.len() < 300_000, "{} bytes", png.len());
+    let image = pb::Image {
+        encoding: pb::ImageEncoding::Png as i32,
+        data: png,
+        ..Default::default()
+    };
+    let pair = pb::StereoImagePair {
+        name: String::new(),
+        left: Some(image.clone()),
+        right: Some(image),
+    };
+    let request = pb::CalibrateRequest {
+        pairs: vec![pair; 200],
+        pattern: Some(pb::ChessboardPattern {
+            columns: 9,
+            rows: 6,
+            square_m: 0.025,
+        }),
+        ..Default::default()
+    };
+    let refused = crate::cameras::calibration::start(test.started.state.clone(), request)
+        .await
+        .expect_err("over the budget");
+    let text = format!("{refused:?}");
+    assert!(
+        text.contains("pairs") && text.contains("pairs[10]"),
+        "{text}"
+    );
+}

@@ -86,13 +86,22 @@ pub enum RawLayout {
     Gray8,
 }
 
+/// The width and height a PNG or JPEG file claims, read from its header without decoding (the
+/// size [`decode`] checks and would allocate); refused like [`decode`] refuses it.
+pub fn claimed_size(bytes: &[u8]) -> Result<(u32, u32), VisionError> {
+    let (width, height) =
+        encoded_dimensions(bytes).ok_or_else(|| VisionError::UnsupportedImage {
+            reason: "not a PNG or JPEG file (or its header is damaged)".into(),
+        })?;
+    check_pixels(width, height)?;
+    Ok((width, height))
+}
+
 /// Decodes a PNG or JPEG file into 8-bit BGR (grey images are expanded), checking the size the
 /// file claims before decoding.
 pub fn decode(bytes: &[u8]) -> Result<Mat, VisionError> {
     let invalid = |reason: String| VisionError::UnsupportedImage { reason };
-    let (width, height) = encoded_dimensions(bytes)
-        .ok_or_else(|| invalid("not a PNG or JPEG file (or its header is damaged)".into()))?;
-    check_pixels(width, height)?;
+    claimed_size(bytes)?;
     let image = imgcodecs::imdecode(&Vector::from_slice(bytes), imgcodecs::IMREAD_COLOR)
         .map_err(|error| invalid(format!("cannot decode the image: {error}")))?;
     if image.empty() {

@@ -14,7 +14,7 @@ use rovis_vision::stereo_calibration::{
 use tokio::sync::mpsc;
 
 use crate::cameras::CameraHandle;
-use crate::cameras::sources::{StereoImages, decode_pair};
+use crate::cameras::sources::{StereoImages, claimed_size, decode_pair};
 use crate::config::DriverConfig;
 use crate::convert;
 use crate::error::ServiceError;
@@ -26,9 +26,15 @@ const MAX_PAIRS: usize = 200;
 /// Pause between captured pairs when the request leaves it at 0: time to move the board.
 const DEFAULT_CAPTURE_INTERVAL_MS: u32 = 500;
 
+/// Most pixels one request's uploaded images may decode to, all pairs together: 200 pairs of
+/// two 2.5 MP views. Checked from the headers before anything is decoded; the pairs are then
+/// decoded and examined one at a time and only their corners kept, so memory holds one pair.
+const MAX_REQUEST_PIXELS: u64 = 1_000_000_000;
+
 /// Where the pairs come from, once validated.
 enum Pairs {
-    Uploaded(Vec<(String, StereoImages)>),
+    /// Still encoded, named.
+    Uploaded(Vec<(String, pb::StereoImagePair)>),
     Captured {
         camera: CameraHandle,
         count: usize,
@@ -53,46 +59,56 @@ fn target_camera(state: &AppState, camera_id: &str) -> Result<Option<CameraHandl
     Ok(Some(camera))
 }
 
-/// Decodes uploaded pairs on the CPU pool and checks that they share one size.
-async fn uploaded(
-    state: &AppState,
+/// Checks uploaded pairs from their headers alone (both views present, one size for all, the
+/// request's pixel budget) and names them; nothing is decoded yet.
+fn uploaded(
     pairs: Vec<pb::StereoImagePair>,
-) -> Result<Vec<(String, StereoImages)>, ServiceError> {
-    state
-        .cpu
-        .run(move || {
-            let mut decoded = Vec::with_capacity(pairs.len());
-            let mut size: Option<(i32, i32)> = None;
-            for (index, pair) in pairs.iter().enumerate() {
-                let images = decode_pair(
-                    pair.left.as_ref(),
-                    pair.right.as_ref(),
-                    &format!("pairs[{index}]"),
-                )?;
-                let left = images.left()?;
-                let left_size = (left.cols(), left.rows());
-                match size {
-                    Some(first) if first != left_size => {
-                        return Err(ServiceError::invalid(
-                            format!("pairs[{index}].left"),
-                            format!(
-                                "is {}x{} but the first pair is {}x{}; all pairs come from one camera",
-                                left_size.0, left_size.1, first.0, first.1
-                            ),
-                        ));
-                    }
-                    _ => size = Some(left_size),
+) -> Result<Vec<(String, pb::StereoImagePair)>, ServiceError> {
+    let mut size: Option<(u32, u32)> = None;
+    let mut pixels = 0u64;
+    for (index, pair) in pairs.iter().enumerate() {
+        for (eye, image) in [("left", &pair.left), ("right", &pair.right)] {
+            let field = format!("pairs[{index}].{eye}");
+            let image = image
+                .as_ref()
+                .ok_or_else(|| ServiceError::invalid(&field, "is required"))?;
+            let claimed = claimed_size(image, &field)?;
+            match size {
+                Some(first) if first != claimed => {
+                    return Err(ServiceError::invalid(
+                        field,
+                        format!(
+                            "is {}x{} but the first pair is {}x{}; all pairs come from one camera",
+                            claimed.0, claimed.1, first.0, first.1
+                        ),
+                    ));
                 }
-                let name = if pair.name.is_empty() {
-                    format!("{:02}", index + 1)
-                } else {
-                    pair.name.clone()
-                };
-                decoded.push((name, images));
+                _ => size = Some(claimed),
             }
-            Ok(decoded)
+            pixels += u64::from(claimed.0) * u64::from(claimed.1);
+        }
+        if pixels > MAX_REQUEST_PIXELS {
+            return Err(ServiceError::invalid(
+                "pairs",
+                format!(
+                    "the images up to pairs[{index}] already hold {pixels} pixels; one request \
+                     may hold {MAX_REQUEST_PIXELS} (send fewer or smaller pairs)"
+                ),
+            ));
+        }
+    }
+    Ok(pairs
+        .into_iter()
+        .enumerate()
+        .map(|(index, pair)| {
+            let name = if pair.name.is_empty() {
+                format!("{:02}", index + 1)
+            } else {
+                pair.name.clone()
+            };
+            (name, pair)
         })
-        .await?
+        .collect())
 }
 
 /// Validates the request and starts the stream.
@@ -110,7 +126,7 @@ pub async fn start(
                     format!("{} pairs is more than {MAX_PAIRS}", request.pairs.len()),
                 ));
             }
-            Pairs::Uploaded(uploaded(&state, request.pairs).await?)
+            Pairs::Uploaded(uploaded(request.pairs)?)
         }
         (true, count) if count > 0 => {
             let camera = target.clone().ok_or_else(|| {
@@ -173,7 +189,7 @@ type Sender = mpsc::Sender<Result<pb::CalibrateResponse, ServiceError>>;
 
 /// The pairs one at a time: the next upload, or the camera's next frame after a pause.
 enum PairFeed {
-    Uploaded(std::vec::IntoIter<(String, StereoImages)>),
+    Uploaded(std::iter::Enumerate<std::vec::IntoIter<(String, pb::StereoImagePair)>>),
     Captured {
         camera: CameraHandle,
         interval: Duration,
@@ -184,7 +200,7 @@ enum PairFeed {
 impl PairFeed {
     fn new(pairs: Pairs) -> Self {
         match pairs {
-            Pairs::Uploaded(pairs) => PairFeed::Uploaded(pairs.into_iter()),
+            Pairs::Uploaded(pairs) => PairFeed::Uploaded(pairs.into_iter().enumerate()),
             Pairs::Captured {
                 camera, interval, ..
             } => PairFeed::Captured {
@@ -201,7 +217,23 @@ impl PairFeed {
         index: usize,
     ) -> Result<Option<(String, StereoImages)>, ServiceError> {
         match self {
-            PairFeed::Uploaded(pairs) => Ok(pairs.next()),
+            PairFeed::Uploaded(pairs) => {
+                let Some((index, (name, pair))) = pairs.next() else {
+                    return Ok(None);
+                };
+                // Decoded only now, on the CPU pool; the previous pair is gone by then.
+                let images = state
+                    .cpu
+                    .run(move || {
+                        decode_pair(
+                            pair.left.as_ref(),
+                            pair.right.as_ref(),
+                            &format!("pairs[{index}]"),
+                        )
+                    })
+                    .await??;
+                Ok(Some((name, images)))
+            }
             PairFeed::Captured {
                 camera,
                 interval,

@@ -143,6 +143,24 @@ pub async fn resolve(
     }
 }
 
+/// The size an uploaded image will decode to, from its header or its raw size fields, without
+/// decoding it: lets a request's whole pixel budget be checked before any pixel is allocated.
+pub fn claimed_size(image: &pb::Image, field: &str) -> Result<(u32, u32), ServiceError> {
+    match pb::ImageEncoding::try_from(image.encoding) {
+        Ok(pb::ImageEncoding::Png | pb::ImageEncoding::Jpeg | pb::ImageEncoding::Unspecified) => {
+            encoding::claimed_size(&image.data)
+                .map_err(|error| ServiceError::from_vision(error, field))
+        }
+        Ok(pb::ImageEncoding::RawBgr8 | pb::ImageEncoding::RawGray8) => {
+            Ok((image.width, image.height))
+        }
+        Err(_) => Err(ServiceError::invalid(
+            format!("{field}.encoding"),
+            format!("unknown encoding {}", image.encoding),
+        )),
+    }
+}
+
 /// Decodes an uploaded image; `field` is its path in the request, for error messages.
 pub fn decode_image(image: &pb::Image, field: &str) -> Result<Mat, ServiceError> {
     let raw = |layout| encoding::from_raw(&image.data, image.width, image.height, layout);
