@@ -89,6 +89,12 @@ pub enum ServiceError {
     DeadlineExceeded(String),
     #[error("missing or wrong bearer token; send 'authorization: Bearer <token>'")]
     Unauthenticated,
+    /// A browser request from a page rovisd does not serve (cross-site request forgery, DNS
+    /// rebinding): refused whatever it asks.
+    #[error(
+        "{header} '{value}' is not allowed: rovisd answers browsers on its own address only (add the name to server.allowed_hosts)"
+    )]
+    ForeignOrigin { header: &'static str, value: String },
     /// A bug or a broken dependency: clients get a generic message, the log gets this one.
     #[error("internal error: {0}")]
     Internal(String),
@@ -113,6 +119,7 @@ pub enum ErrorCode {
     ResourceExhausted,
     DeadlineExceeded,
     Unauthenticated,
+    PermissionDenied,
     Internal,
 }
 
@@ -127,6 +134,7 @@ impl ErrorCode {
             ErrorCode::ResourceExhausted => tonic::Code::ResourceExhausted,
             ErrorCode::DeadlineExceeded => tonic::Code::DeadlineExceeded,
             ErrorCode::Unauthenticated => tonic::Code::Unauthenticated,
+            ErrorCode::PermissionDenied => tonic::Code::PermissionDenied,
             ErrorCode::Internal => tonic::Code::Internal,
         }
     }
@@ -142,6 +150,7 @@ impl ErrorCode {
             ErrorCode::ResourceExhausted => "RESOURCE_EXHAUSTED",
             ErrorCode::DeadlineExceeded => "DEADLINE_EXCEEDED",
             ErrorCode::Unauthenticated => "UNAUTHENTICATED",
+            ErrorCode::PermissionDenied => "PERMISSION_DENIED",
             ErrorCode::Internal => "INTERNAL",
         }
     }
@@ -156,6 +165,7 @@ impl ErrorCode {
             ErrorCode::ResourceExhausted => StatusCode::SERVICE_UNAVAILABLE,
             ErrorCode::DeadlineExceeded => StatusCode::GATEWAY_TIMEOUT,
             ErrorCode::Unauthenticated => StatusCode::UNAUTHORIZED,
+            ErrorCode::PermissionDenied => StatusCode::FORBIDDEN,
             ErrorCode::Internal => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -203,6 +213,7 @@ impl ServiceError {
             ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
             ServiceError::Unauthenticated => ErrorCode::Unauthenticated,
+            ServiceError::ForeignOrigin { .. } => ErrorCode::PermissionDenied,
             ServiceError::Internal(_) => ErrorCode::Internal,
         }
     }
@@ -402,6 +413,7 @@ mod tests {
             (ErrorCode::ResourceExhausted, 503),
             (ErrorCode::DeadlineExceeded, 504),
             (ErrorCode::Unauthenticated, 401),
+            (ErrorCode::PermissionDenied, 403),
             (ErrorCode::Internal, 500),
         ];
         for (class, http) in classes {

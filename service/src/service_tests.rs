@@ -48,6 +48,12 @@ impl TestState {
         let request = request
             .body(body.map_or_else(Body::empty, |text| Body::from(text.to_owned())))
             .expect("a well-formed request");
+        self.send(request).await
+    }
+
+    /// A request built by the caller (its own headers) through the router, answered as
+    /// [`TestState::http`] answers.
+    pub async fn send(&self, request: Request<Body>) -> (StatusCode, serde_json::Value) {
         let response = crate::http::router(self.started.state.clone())
             .oneshot(request)
             .await
@@ -382,4 +388,51 @@ async fn calibration_uploads_are_held_to_a_pixel_budget_before_decoding() {
         text.contains("pairs") && text.contains("pairs[10]"),
         "{text}"
     );
+}
+
+/// Without a token, a page on another site must not drive the cell: a cross-site form (CSRF,
+/// text/plain), a foreign Origin, or a rebound DNS name (foreign Host) is refused, and the head
+/// stays where it was.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn foreign_pages_cannot_drive_the_cell_through_the_browser() {
+    let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
+    let pose = r#"{"panDeg": 20, "tiltDeg": 0}"#;
+    let attempt = |content_type: &'static str, host: &'static str, origin: Option<&'static str>| {
+        let mut request = Request::builder()
+            .method(Method::PUT)
+            .uri("/v1/cameras/bumblebee/pan-tilt")
+            .header("content-type", content_type)
+            .header("host", host);
+        if let Some(origin) = origin {
+            request = request.header("origin", origin);
+        }
+        request.body(Body::from(pose)).expect("a request")
+    };
+    let (status, body) = test
+        .send(attempt("text/plain", "127.0.0.1:8080", None))
+        .await;
+    assert_eq!(status, StatusCode::BAD_REQUEST, "{body}");
+    assert_eq!(body["violations"][0]["field"], "content-type", "{body}");
+    for (host, origin) in [
+        ("127.0.0.1:8080", Some("https://attacker.example")),
+        ("attacker.example:8080", None),
+        ("127.0.0.1:8080", Some("null")),
+    ] {
+        let (status, body) = test.send(attempt("application/json", host, origin)).await;
+        assert_eq!(status, StatusCode::FORBIDDEN, "{host} {origin:?}: {body}");
+        assert_eq!(body["code"], "PERMISSION_DENIED", "{body}");
+    }
+    let (_, now) = test
+        .http(Method::GET, "/v1/cameras/bumblebee/pan-tilt", None)
+        .await;
+    assert_eq!(now["pose"]["panDeg"], 0.0, "nothing moved: {now}");
+    // The HMI on rovisd's own address works.
+    let (status, body) = test
+        .send(attempt(
+            "application/json",
+            "localhost:8080",
+            Some("http://localhost:8080"),
+        ))
+        .await;
+    assert_eq!(status, StatusCode::OK, "{body}");
 }

@@ -33,6 +33,11 @@ pub struct ServerConfig {
     pub cpu_workers: u32,
     /// Serves the simulation controls and ground truth (SimulationService, /v1/debug/...).
     pub debug_endpoints: bool,
+    /// Host names (without port) browsers may reach the HTTP API by, besides the loopback
+    /// names and the listen address itself. Checked against `Host` and `Origin` while no token
+    /// is configured, and always once this list is not empty: a web page the operator visits
+    /// cannot drive the cell by DNS rebinding or a cross-site form.
+    pub allowed_hosts: Vec<String>,
 }
 
 impl Default for ServerConfig {
@@ -46,6 +51,7 @@ impl Default for ServerConfig {
             frame_wait_ms: 2_000,
             cpu_workers: 0,
             debug_endpoints: true,
+            allowed_hosts: Vec::new(),
         }
     }
 }

@@ -18,6 +18,7 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ProtoJson<T> {
     type Rejection = ServiceError;
 
     async fn from_request(request: Request, state: &S) -> Result<Self, Self::Rejection> {
+        super::origin::require_json(request.headers())?;
         let LimitedBody(body) = LimitedBody::from_request(request, state).await?;
         parse_json(&body).map(Self)
     }

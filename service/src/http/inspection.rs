@@ -138,11 +138,13 @@ pub async fn inspect(
 pub async fn trigger(
     State(state): State<Arc<AppState>>,
     Path(camera_id): Path<String>,
+    headers: http::HeaderMap,
     LimitedBody(body): LimitedBody,
 ) -> Result<Json<pb::TriggerResponse>, ServiceError> {
     let mut request: pb::TriggerRequest = if body.is_empty() {
         pb::TriggerRequest::default()
     } else {
+        super::origin::require_json(&headers)?;
         parse_json(&body)?
     };
     from_path("camera_id", &mut request.camera_id, camera_id)?;

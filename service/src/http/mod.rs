@@ -10,6 +10,7 @@ mod extract;
 mod hmi;
 mod inspection;
 mod operations;
+mod origin;
 mod routes;
 mod schemas;
 
@@ -88,10 +89,13 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
         let admitted = if open {
             Ok(None)
         } else {
-            state
-                .gate
-                .authorize(request.headers())
-                .and_then(|()| state.gate.admit("http").map(Some))
+            origin::check(
+                request.headers(),
+                &state.config.server,
+                state.gate.token_required(),
+            )
+            .and_then(|()| state.gate.authorize(request.headers()))
+            .and_then(|()| state.gate.admit("http").map(Some))
         };
         let mut response = match admitted {
             Ok(_permit) => {
@@ -107,13 +111,14 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
             }
             Err(error) => {
                 let unauthenticated = matches!(error, ServiceError::Unauthenticated);
+                let overloaded = matches!(error, ServiceError::Overloaded { .. });
                 let mut response = error.into_response();
                 if unauthenticated {
                     response.headers_mut().insert(
                         http::header::WWW_AUTHENTICATE,
                         HeaderValue::from_static("Bearer"),
                     );
-                } else {
+                } else if overloaded {
                     response
                         .headers_mut()
                         .insert(http::header::RETRY_AFTER, HeaderValue::from_static("1"));

@@ -327,12 +327,22 @@ async fn monitors_on_trigger_inspect_once_per_trigger_and_say_when_they_fall_beh
     assert_eq!(bare["monitors"], 0, "{bare}");
     let wrong = http
         .post(server.http("/v1/cameras/workcell/trigger"))
+        .header("content-type", "application/json")
         .body(r#"{"label": 5}"#)
         .send()
         .await
         .unwrap();
     assert_eq!(wrong.status(), 400);
     assert!(wrong.text().await.unwrap().contains("label"));
+    // A body that does not say it is JSON is what a cross-site form sends: refused.
+    let form = http
+        .post(server.http("/v1/cameras/workcell/trigger"))
+        .body(r#"{"label": "A-17"}"#)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(form.status(), 400);
+    assert!(form.text().await.unwrap().contains("content-type"));
 
     // The overlay as JPEG: the size a README or an HMI can take.
     let folder = tempfile::tempdir().unwrap();
