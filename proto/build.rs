@@ -21,13 +21,18 @@ fn main() -> Result<(), Box<dyn Error>> {
     let descriptor_path = out_dir.join("rovis_descriptor.bin");
     let build_server = env::var_os("CARGO_FEATURE_SERVER").is_some();
 
+    // Type names (prost::Name) let the codec look a request's shape up in the descriptor set;
+    // the codec checks requests on the wire before prost builds them (src/guard.rs).
+    let mut prost_config = tonic_prost_build::Config::new();
+    prost_config.enable_type_names();
     tonic_prost_build::configure()
         .build_server(build_server)
         .build_client(true)
+        .codec_path("crate::guard::GuardedCodec")
         .file_descriptor_set_path(&descriptor_path)
         .compile_well_known_types(true)
         .extern_path(".google.protobuf", "::pbjson_types")
-        .compile_protos(PROTOS, &["proto"])?;
+        .compile_with_config(prost_config, PROTOS, &["proto"])?;
 
     let descriptor_set = fs::read(&descriptor_path)?;
     // Emit fields with default values too (allowed by the proto3 JSON mapping): HMI and curl

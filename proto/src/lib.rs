@@ -27,6 +27,9 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 
 pub use pbjson_types::Timestamp;
 
+pub mod guard;
+pub mod shape;
+
 #[cfg(test)]
 mod tests {
     use super::rovis::v1::{Eye, EyeImage, Frame, Image, ImageEncoding};

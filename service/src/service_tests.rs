@@ -72,6 +72,66 @@ impl TestState {
     }
 }
 
+impl TestState {
+    /// One unary gRPC call through the real gate and tonic router, without sockets: the
+    /// encoded request in a gRPC frame; answers the grpc-status code and message.
+    pub async fn grpc(&self, path: &str, encoded: Vec<u8>) -> (tonic::Code, String) {
+        use tower::Layer as _;
+        let (routes, _health) =
+            crate::grpc::routes(self.started.state.clone()).expect("the gRPC routes");
+        let service =
+            crate::runtime::gate::GrpcGateLayer::new(self.started.state.gate.clone()).layer(routes);
+        let mut frame = vec![0u8];
+        frame.extend_from_slice(&(encoded.len() as u32).to_be_bytes());
+        frame.extend_from_slice(&encoded);
+        let request = Request::builder()
+            .method(Method::POST)
+            .uri(format!("http://rovisd{path}"))
+            .header("content-type", "application/grpc")
+            .header("te", "trailers")
+            .body(Body::from(frame))
+            .expect("a gRPC request");
+        let response = service.oneshot(request).await.expect("an answer");
+        let mut headers = response.headers().clone();
+        let collected = response.into_body().collect().await.expect("the body");
+        if let Some(trailers) = collected.trailers() {
+            headers.extend(trailers.clone());
+        }
+        let code = headers
+            .get("grpc-status")
+            .and_then(|value| value.to_str().ok())
+            .and_then(|value| value.parse::<i32>().ok())
+            .map_or(tonic::Code::Unknown, tonic::Code::from);
+        let message = headers
+            .get("grpc-message")
+            .and_then(|value| value.to_str().ok())
+            .map(percent_decode)
+            .unwrap_or_default();
+        (code, message)
+    }
+}
+
+/// grpc-message is percent-encoded.
+fn percent_decode(text: &str) -> String {
+    let bytes = text.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut index = 0;
+    while index < bytes.len() {
+        if bytes[index] == b'%'
+            && let Some(value) = text
+                .get(index + 1..index + 3)
+                .and_then(|hex| u8::from_str_radix(hex, 16).ok())
+        {
+            out.push(value);
+            index += 3;
+        } else {
+            out.push(bytes[index]);
+            index += 1;
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
 impl Drop for TestState {
     fn drop(&mut self) {
         let _ = self.started.stop.send(true);
@@ -435,4 +495,50 @@ async fn foreign_pages_cannot_drive_the_cell_through_the_browser() {
         ))
         .await;
     assert_eq!(status, StatusCode::OK, "{body}");
+}
+
+/// gRPC requests are checked on the wire before prost builds them: 33 million empty `pairs`
+/// (64 MiB, ~3.5 GB as structs) and a small request grown past its limit are refused with
+/// their own codes, and garbage is the client's fault (INVALID_ARGUMENT), not INTERNAL.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grpc_requests_cannot_inflate_and_garbage_is_invalid_argument() {
+    use prost::Message as _;
+    use rovis_proto::rovis::v1 as pb;
+    let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
+    // 200 000 empty pairs: 400 KB on the wire, refused by count (the same holds for 33 M).
+    let many = pb::CalibrateRequest {
+        pairs: vec![pb::StereoImagePair::default(); 200_000],
+        ..Default::default()
+    };
+    let (code, message) = test
+        .grpc("/rovis.v1.CameraService/Calibrate", many.encode_to_vec())
+        .await;
+    assert_eq!(code, tonic::Code::InvalidArgument, "{message}");
+    assert!(message.contains("100000 values"), "{message}");
+    // A request without images grown to 1 MiB (a huge label).
+    let big = pb::TriggerRequest {
+        camera_id: "bumblebee".into(),
+        label: "x".repeat(1 << 20),
+    };
+    let (code, message) = test
+        .grpc("/rovis.v1.InspectionService/Trigger", big.encode_to_vec())
+        .await;
+    assert_eq!(code, tonic::Code::ResourceExhausted, "{message}");
+    assert!(message.contains("carries no images"), "{message}");
+    // Bytes that are no protobuf at all.
+    let (code, message) = test
+        .grpc(
+            "/rovis.v1.CameraService/ListCameras",
+            vec![0x0A, 0xFF, 0xFF],
+        )
+        .await;
+    assert_eq!(code, tonic::Code::InvalidArgument, "{message}");
+    // And a good request still answers.
+    let (code, message) = test
+        .grpc(
+            "/rovis.v1.CameraService/ListCameras",
+            pb::ListCamerasRequest {}.encode_to_vec(),
+        )
+        .await;
+    assert_eq!(code, tonic::Code::Ok, "{message}");
 }

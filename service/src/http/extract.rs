@@ -54,10 +54,11 @@ impl<S: Send + Sync> FromRequest<S> for LimitedBody {
     }
 }
 
-/// Most values (objects, arrays, their members) a JSON body may hold. Inside a route's byte
-/// limit, `[{},{},…]` still makes millions of elements, each a struct far larger than its
-/// three bytes: counted before parsing, so parsing cannot be made to inflate memory.
-pub const MAX_JSON_VALUES: usize = 100_000;
+/// Most values (objects, arrays, their members) a JSON body may hold: as many as a gRPC request
+/// may. Inside a route's byte limit, `[{},{},…]` still makes millions of elements, each a
+/// struct far larger than its three bytes: counted before parsing, so parsing cannot be made
+/// to inflate memory.
+pub const MAX_JSON_VALUES: usize = rovis_proto::guard::MAX_REQUEST_VALUES;
 
 /// A JSON body as [`ProtoJson`] reads it.
 pub fn parse_json<T: DeserializeOwned>(body: &[u8]) -> Result<T, ServiceError> {

@@ -26,7 +26,7 @@ use tracing::Instrument;
 
 use self::extract::BodyLimit;
 use crate::error::ServiceError;
-use crate::runtime::contract::{SMALL_REQUEST_BYTES, contract};
+use crate::runtime::contract::{SMALL_REQUEST_BYTES, request_limit};
 use crate::runtime::gate::{REQUEST_ID_HEADER, request_id};
 use crate::state::AppState;
 
@@ -60,7 +60,7 @@ pub fn router(state: Arc<AppState>) -> Router {
 fn body_limit(body: Option<routes::Payload>, max_message_bytes: usize) -> usize {
     match body {
         Some(routes::Payload::Message(name)) => {
-            contract().request_limit(&format!("rovis.v1.{name}"), max_message_bytes)
+            request_limit(&format!("rovis.v1.{name}"), max_message_bytes)
         }
         Some(routes::Payload::Media(_)) | None => SMALL_REQUEST_BYTES,
     }

@@ -13,7 +13,7 @@ use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 use tracing::Instrument;
 
 use crate::error::ServiceError;
-use crate::runtime::contract::contract;
+use crate::runtime::contract;
 use crate::runtime::metrics::Metrics;
 
 /// The header carrying a request's id; taken from the client when it sends one.
@@ -99,7 +99,7 @@ fn is_health_method(path: &str) -> bool {
 /// so a client inventing paths must not be able to grow them; the contract's methods are a
 /// fixed set.
 fn method_label(path: &str) -> &str {
-    if contract().is_method(path) {
+    if contract::is_method(path) {
         path
     } else {
         "unknown"
