@@ -28,13 +28,34 @@ const RANSAC_THRESHOLD_PX: f64 = 4.0;
 /// a pose could be measured from.
 const MIN_QUAD_AREA_PX2: f64 = 400.0;
 const MIN_QUAD_SIDE_PX: f64 = 8.0;
-/// Frames (or search regions) larger than this are searched at half resolution first, which
-/// is about four times cheaper (SIFT's first octave doubles the image); the full resolution is
-/// tried when that finds nothing. Position accuracy comes from the correlation refinement at
-/// full resolution either way.
+/// Frames (or search regions) larger than this are searched at half resolution first (or one
+/// level coarser than [`MAX_SEARCH_PIXELS`] demands), which is about four times cheaper (SIFT's
+/// first octave doubles the image); the finest level within the budget is tried when that
+/// finds nothing. Position accuracy comes from the correlation refinement at full resolution
+/// either way.
 const COARSE_ABOVE_PX: i32 = 640;
 /// Most features kept per image: bounds the cost of a highly textured frame.
 const MAX_FEATURES: i32 = 4000;
+/// Most pixels SIFT is run on in one search. Its first octave doubles the image and keeps six
+/// blurred float copies and their differences, about 200 bytes per input pixel: 1.5 MP costs
+/// ~300 MB, a whole 14 MP frame ~3 GB. Larger regions are halved until they fit; the
+/// correlation refinement restores full-resolution accuracy.
+pub const MAX_SEARCH_PIXELS: i64 = 1_500_000;
+/// Largest model image accepted (its features are computed at full resolution, once, when the
+/// container is created and at every start).
+pub const MAX_MODEL_PIXELS: i64 = 2_000_000;
+
+/// How many times a search region is halved before SIFT runs on it: the fewest that bring it
+/// to [`MAX_SEARCH_PIXELS`].
+fn search_level(region: Rect) -> u32 {
+    let mut pixels = i64::from(region.width) * i64::from(region.height);
+    let mut level = 0;
+    while pixels > MAX_SEARCH_PIXELS {
+        pixels /= 4;
+        level += 1;
+    }
+    level
+}
 
 /// The model image's features, computed once.
 #[derive(Debug)]
@@ -101,6 +122,17 @@ impl MarkerModel {
                 reason: "the model image must be a non-empty 8-bit image".into(),
             });
         }
+        let pixels = i64::from(image.cols()) * i64::from(image.rows());
+        if pixels > MAX_MODEL_PIXELS {
+            return Err(VisionError::UnsupportedImage {
+                reason: format!(
+                    "the model image is {}x{} ({pixels} pixels); at most {MAX_MODEL_PIXELS} are \
+                     accepted: crop it to the marker or scale it down",
+                    image.cols(),
+                    image.rows()
+                ),
+            });
+        }
         let grey = grey(image)?;
         let (keypoints, descriptors) = features(&grey)?;
         if keypoints.len() < MIN_MODEL_FEATURES {
@@ -156,36 +188,41 @@ impl MarkerModel {
             None => Rect::new(0, 0, image.cols(), image.rows()),
         };
         let frame_grey = grey(image)?;
-        if region.width.max(region.height) > COARSE_ABOVE_PX {
-            let coarse = self.detect_in(&frame_grey, region, true)?;
-            if coarse.is_ok() {
-                return Ok(coarse);
+        let finest = search_level(region);
+        let coarse = if region.width.max(region.height) > COARSE_ABOVE_PX {
+            finest.max(1)
+        } else {
+            finest
+        };
+        if coarse > finest {
+            let found = self.detect_in(&frame_grey, region, coarse)?;
+            if found.is_ok() {
+                return Ok(found);
             }
         }
-        self.detect_in(&frame_grey, region, false)
+        self.detect_in(&frame_grey, region, finest)
     }
 
-    /// One detection attempt, on the region at full resolution or (`half`) halved.
+    /// One detection attempt, on the region halved `level` times.
     fn detect_in(
         &self,
         frame_grey: &Mat,
         region: Rect,
-        half: bool,
+        level: u32,
     ) -> Result<Result<Detection, Rejection>, VisionError> {
-        let view = Mat::roi(frame_grey, region)?.try_clone()?;
-        let (mut frame_points, frame_descriptors) = if half {
+        let mut view = Mat::roi(frame_grey, region)?.try_clone()?;
+        for _ in 0..level {
             let mut halved = Mat::default();
             opencv::imgproc::pyr_down_def(&view, &mut halved)?;
-            let (points, descriptors) = features(&halved)?;
-            // Pixel centres: half-resolution pixel i covers full-resolution pixels 2i, 2i+1.
-            let points = points
-                .into_iter()
-                .map(|point| Point2::new(2.0 * point.x + 0.5, 2.0 * point.y + 0.5))
-                .collect::<Vec<_>>();
-            (points, descriptors)
-        } else {
-            features(&view)?
-        };
+            view = halved;
+        }
+        let (mut frame_points, frame_descriptors) = features(&view)?;
+        // Pixel centres: at level k, pixel i covers full-resolution pixels 2^k i .. 2^k (i+1) - 1.
+        let factor = f64::from(1u32 << level);
+        for point in &mut frame_points {
+            point.x = factor * point.x + (factor - 1.0) / 2.0;
+            point.y = factor * point.y + (factor - 1.0) / 2.0;
+        }
         for point in &mut frame_points {
             point.x += f64::from(region.x);
             point.y += f64::from(region.y);

@@ -53,6 +53,48 @@ fn the_box_is_found_in_the_cluttered_scene_where_it_lies() {
     ));
 }
 
+/// A 14 MP frame is searched at a quarter of its size (SIFT on all of it took ~3.5 GB and
+/// 15 s); a marker four times the model's size is found there, its corners where it was put.
+#[test]
+fn a_marker_in_a_14_mp_frame_is_found_within_the_pixel_budget() {
+    use opencv::core::Size;
+    use opencv::prelude::*;
+    let label = opencv_sample("box.png", IMREAD_COLOR);
+    let model = MarkerModel::new(&label).unwrap();
+    let mut frame = Mat::new_rows_cols_with_default(3288, 4608, CV_8UC3, Scalar::all(0.0)).unwrap();
+    opencv::core::randu(&mut frame, &Scalar::all(60.0), &Scalar::all(200.0)).unwrap();
+    let mut big = Mat::default();
+    opencv::imgproc::resize(
+        &label,
+        &mut big,
+        Size::new(label.cols() * 4, label.rows() * 4),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_CUBIC,
+    )
+    .unwrap();
+    let (x, y) = (1800, 1100);
+    big.copy_to(&mut Mat::roi_mut(&mut frame, Rect::new(x, y, big.cols(), big.rows())).unwrap())
+        .unwrap();
+    let found = model.detect(&frame, None).unwrap().unwrap();
+    let expected_top_left = Point2::new(f64::from(x) - 0.5, f64::from(y) - 0.5);
+    assert!(
+        (found.corners[0] - expected_top_left).norm() < 4.0,
+        "{:?} vs {expected_top_left:?}",
+        found.corners[0]
+    );
+}
+
+#[test]
+fn a_model_image_over_the_size_limit_is_refused_with_its_size() {
+    let huge = Mat::new_rows_cols_with_default(1500, 1500, CV_8UC3, Scalar::all(90.0)).unwrap();
+    let error = MarkerModel::new(&huge).unwrap_err().to_string();
+    assert!(
+        error.contains("1500x1500") && error.contains("2000000"),
+        "{error}"
+    );
+}
+
 #[test]
 fn a_wrong_model_image_is_not_detected() {
     let model = MarkerModel::new(&opencv_sample("pic1.png", IMREAD_COLOR)).unwrap();
