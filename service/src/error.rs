@@ -85,6 +85,10 @@ pub enum ServiceError {
     UnknownPageFile { name: String },
     #[error("the server is at its limit of {limit} concurrent requests; retry with backoff")]
     Overloaded { limit: u32 },
+    #[error(
+        "the server has {limit} streams open, its limit (server.max_streams); close one or retry later"
+    )]
+    TooManyStreams { limit: u32 },
     #[error("the request's deadline passed: {0}")]
     DeadlineExceeded(String),
     #[error("missing or wrong bearer token; send 'authorization: Bearer <token>'")]
@@ -211,6 +215,7 @@ impl ServiceError {
             ServiceError::ContainerExists { .. } => ErrorCode::AlreadyExists,
             ServiceError::ContainerReadOnly { .. } => ErrorCode::FailedPrecondition,
             ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,
+            ServiceError::TooManyStreams { .. } => ErrorCode::ResourceExhausted,
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
             ServiceError::Unauthenticated => ErrorCode::Unauthenticated,
             ServiceError::ForeignOrigin { .. } => ErrorCode::PermissionDenied,
@@ -337,8 +342,18 @@ impl ServiceError {
 }
 
 impl IntoResponse for ServiceError {
+    /// The status and the JSON body; an answer of a server at a limit (503 RESOURCE_EXHAUSTED)
+    /// says when to come back, as HTTP clients and proxies expect.
     fn into_response(self) -> Response {
-        (self.code().http_status(), axum::Json(self.body())).into_response()
+        let code = self.code();
+        let mut response = (code.http_status(), axum::Json(self.body())).into_response();
+        if code == ErrorCode::ResourceExhausted {
+            response.headers_mut().insert(
+                http::header::RETRY_AFTER,
+                http::HeaderValue::from_static("1"),
+            );
+        }
+        response
     }
 }
 

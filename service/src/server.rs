@@ -174,6 +174,7 @@ pub async fn start(
     let gate = Arc::new(Gate::new(
         token,
         config.server.max_concurrent_requests,
+        config.server.max_streams,
         metrics.clone(),
     ));
     let state = Arc::new(AppState {

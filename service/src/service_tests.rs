@@ -20,11 +20,16 @@ pub(crate) struct TestState {
 impl TestState {
     /// The state with exactly these cameras (a synthetic one renders only when asked).
     pub async fn with_cameras(cameras: Vec<CameraConfig>) -> Self {
-        let data = tempfile::tempdir().expect("a temporary data directory");
-        let mut config = Config {
+        Self::with_config(Config {
             cameras,
             ..Config::default()
-        };
+        })
+        .await
+    }
+
+    /// The state of this configuration, over a temporary data directory.
+    pub async fn with_config(mut config: Config) -> Self {
+        let data = tempfile::tempdir().expect("a temporary data directory");
         config.storage.data_dir = data.path().to_path_buf();
         let started = start(config, None).await.expect("the state starts");
         Self {
@@ -541,4 +546,54 @@ async fn grpc_requests_cannot_inflate_and_garbage_is_invalid_argument() {
         )
         .await;
     assert_eq!(code, tonic::Code::Ok, "{message}");
+}
+
+/// A stream's producer holds a slot under server.max_streams for its whole life (the request's
+/// permit is gone once the handler returns): one more stream is refused at once, and a slot
+/// comes back when its client goes away.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn open_streams_are_capped_and_give_their_slot_back_when_the_client_goes() {
+    use rovis_proto::rovis::v1 as pb;
+    let mut config = Config {
+        cameras: vec![CameraConfig::synthetic("bumblebee")],
+        ..Config::default()
+    };
+    config.server.max_streams = 2;
+    let test = TestState::with_config(config).await;
+    let state = &test.started.state;
+    let request = || pb::StreamFramesRequest {
+        camera_id: "bumblebee".into(),
+        ..Default::default()
+    };
+    let open = |state| crate::cameras::frames::stream_frames(state, request());
+    let mut first = open(state.clone()).expect("a first stream");
+    let _second = open(state.clone()).expect("a second stream");
+    assert!(first.recv().await.expect("a frame").is_ok());
+    let refused = open(state.clone()).expect_err("over the limit");
+    assert_eq!(
+        refused.code(),
+        crate::error::ErrorCode::ResourceExhausted,
+        "{refused}"
+    );
+    assert_eq!(state.metrics.streams_open.get(), 2);
+    // Over HTTP the event-stream twin of tracking is refused the same way, before streaming.
+    let (status, body) = test
+        .http(
+            Method::POST,
+            "/v1/track",
+            Some(r#"{"camera": {"cameraId": "bumblebee"}, "roi": {"x": 351, "y": 92, "width": 112, "height": 271}}"#),
+        )
+        .await;
+    assert_eq!(status, StatusCode::SERVICE_UNAVAILABLE, "{body}");
+    assert!(body.to_string().contains("max_streams"), "{body}");
+    drop(first);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while state.metrics.streams_open.get() > 1 {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the slot never came back"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+    open(state.clone()).expect("a stream in the freed slot");
 }

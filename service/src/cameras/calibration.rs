@@ -11,13 +11,13 @@ use rovis_vision::calibration_files;
 use rovis_vision::stereo_calibration::{
     ChessboardPattern, MIN_PAIRS, PairCorners, calibrate_stereo, examine_pair,
 };
-use tokio::sync::mpsc;
 
 use crate::cameras::CameraHandle;
 use crate::cameras::sources::{StereoImages, claimed_size, decode_pair};
 use crate::config::DriverConfig;
 use crate::convert;
 use crate::error::ServiceError;
+use crate::runtime::streams::{self, StreamReceiver, StreamSender};
 use crate::state::AppState;
 use crate::store::calibrations::{self, StoredCalibration};
 
@@ -115,7 +115,7 @@ fn uploaded(
 pub async fn start(
     state: Arc<AppState>,
     request: pb::CalibrateRequest,
-) -> Result<mpsc::Receiver<Result<pb::CalibrateResponse, ServiceError>>, ServiceError> {
+) -> Result<StreamReceiver<pb::CalibrateResponse>, ServiceError> {
     let pattern = convert::chessboard_pattern(request.pattern)?;
     let target = target_camera(&state, &request.camera_id)?;
     let pairs = match (request.pairs.is_empty(), request.capture_pairs) {
@@ -176,16 +176,15 @@ pub async fn start(
             ));
         }
     };
-    let (sender, receiver) = mpsc::channel(4);
-    tokio::spawn(async move {
+    let permit = state.gate.open_stream()?;
+    Ok(streams::spawn(permit, 4, move |sender| async move {
         if let Err(error) = run(&state, pattern, pairs, target, &sender).await {
             let _ = sender.send(Err(error)).await;
         }
-    });
-    Ok(receiver)
+    }))
 }
 
-type Sender = mpsc::Sender<Result<pb::CalibrateResponse, ServiceError>>;
+type Sender = StreamSender<pb::CalibrateResponse>;
 
 /// The pairs one at a time: the next upload, or the camera's next frame after a pause.
 enum PairFeed {

@@ -4,6 +4,8 @@
 use std::sync::Arc;
 use std::time::Duration;
 
+use std::future::Future;
+
 use tokio::sync::{mpsc, watch};
 use tokio::time::Instant;
 
@@ -14,6 +16,7 @@ use crate::cameras::EyeSelection;
 use crate::cameras::{CameraHandle, Eye, Frame, FrameSubscription};
 use crate::convert;
 use crate::error::ServiceError;
+use crate::runtime::streams::{self, StreamReceiver, StreamSender};
 use crate::state::AppState;
 
 /// A validated request for one frame.
@@ -64,36 +67,28 @@ pub async fn get_frame(
 pub fn stream_frames(
     state: Arc<AppState>,
     request: pb::StreamFramesRequest,
-) -> Result<mpsc::Receiver<Result<pb::StreamFramesResponse, ServiceError>>, ServiceError> {
+) -> Result<StreamReceiver<pb::StreamFramesResponse>, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?.clone();
     let eyes = eyes_for(&camera, convert::eye_selection(request.eye, "eye")?)?;
     let format = convert::image_format(request.encoding, request.jpeg_quality)?;
     let min_interval = min_interval(request.max_rate_hz)?;
     let max_frames = request.max_frames;
+    let permit = state.gate.open_stream()?;
     // Capacity 1: a slow reader holds the producer back, which then sends the newest frame
     // rather than a queue of old ones.
-    let (sender, receiver) = mpsc::channel(1);
-    tokio::spawn(async move {
-        let mut feed = FrameFeed::new(&state, camera, min_interval);
-        let mut sent = 0u32;
-        while let Some(next) = feed.next(&sender).await {
-            let item = match next {
-                Ok(frame) => encode(&state, feed.camera().id(), frame, eyes.clone(), format)
+    Ok(streams::spawn(permit, 1, move |sender| async move {
+        let feed = FrameFeed::new(&state, camera, min_interval);
+        let camera_id = feed.camera().id().to_owned();
+        feed.pump(&sender, max_frames, |frame| {
+            let (state, camera_id, eyes) = (&state, &camera_id, eyes.clone());
+            async move {
+                encode(state, camera_id, frame, eyes, format)
                     .await
-                    .map(|frame| pb::StreamFramesResponse { frame: Some(frame) }),
-                Err(error) => Err(error),
-            };
-            let failed = item.is_err();
-            if sender.send(item).await.is_err() || failed {
-                return;
+                    .map(|frame| pb::StreamFramesResponse { frame: Some(frame) })
             }
-            sent += 1;
-            if max_frames > 0 && sent >= max_frames {
-                return;
-            }
-        }
-    });
-    Ok(receiver)
+        })
+        .await;
+    }))
 }
 
 /// The newest frame after `request.after_sequence`, encoded.
@@ -251,5 +246,33 @@ impl FrameFeed {
         self.last_sequence = frame.sequence;
         self.last_sent = Some(Instant::now());
         Some(Ok(frame))
+    }
+
+    /// Sends `step` of each frame the feed hands out, until the client goes, the server stops,
+    /// a step or the camera fails (the error is sent), or `max` messages are sent (0: no
+    /// limit). The loop of StreamFrames and of tracking.
+    pub async fn pump<T, Step>(
+        mut self,
+        sender: &StreamSender<T>,
+        max: u32,
+        mut step: impl FnMut(Arc<Frame>) -> Step,
+    ) where
+        Step: Future<Output = Result<T, ServiceError>>,
+    {
+        let mut sent = 0u32;
+        while let Some(next) = self.next(sender).await {
+            let item = match next {
+                Ok(frame) => step(frame).await,
+                Err(error) => Err(error),
+            };
+            let failed = item.is_err();
+            if sender.send(item).await.is_err() || failed {
+                return;
+            }
+            sent += 1;
+            if max > 0 && sent >= max {
+                return;
+            }
+        }
     }
 }

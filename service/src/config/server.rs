@@ -23,6 +23,10 @@ pub struct ServerConfig {
     /// Requests in flight at once over gRPC and HTTP together; more are refused at once with
     /// RESOURCE_EXHAUSTED / HTTP 503 rather than queued. Health checks are never refused.
     pub max_concurrent_requests: u32,
+    /// Server streams open at once (StreamFrames, tracking, monitors, centring, calibration,
+    /// and their HTTP event-stream twins); each holds its slot until it ends, and one more is
+    /// refused with RESOURCE_EXHAUSTED / HTTP 503. The live view has its own viewer limit.
+    pub max_streams: u32,
     /// Largest gRPC message accepted or sent, in bytes.
     pub max_message_bytes: u32,
     /// Upper bound on any request's duration; a client's shorter grpc-timeout wins.
@@ -46,6 +50,7 @@ impl Default for ServerConfig {
             grpc_addr: SocketAddr::from(([127, 0, 0, 1], 50051)),
             http_addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
             max_concurrent_requests: 64,
+            max_streams: 32,
             max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
             request_timeout_ms: 30_000,
             frame_wait_ms: 2_000,
@@ -65,6 +70,9 @@ impl ServerConfig {
                 "server.max_concurrent_requests",
                 "must be at least 1",
             ));
+        }
+        if server.max_streams == 0 {
+            return Err(invalid("server.max_streams", "must be at least 1"));
         }
         if server.max_message_bytes < MIN_MAX_MESSAGE_BYTES {
             return Err(invalid(

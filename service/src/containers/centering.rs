@@ -9,13 +9,13 @@ use std::time::Instant;
 
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::centering::{Centering, Step, pixel_error};
-use tokio::sync::mpsc;
 
 use crate::cameras::{CameraHandle, Eye};
 use crate::containers::detect::locate;
 use crate::convert;
 use crate::error::ServiceError;
 use crate::model::container::ContainerEntry;
+use crate::runtime::streams::{self, StreamReceiver, StreamSender};
 use crate::state::AppState;
 
 const DEFAULT_TOLERANCE_PX: f64 = 10.0;
@@ -26,7 +26,7 @@ const MAX_STEPS: u32 = 100;
 pub fn start(
     state: Arc<AppState>,
     request: &pb::CenterContainerRequest,
-) -> Result<mpsc::Receiver<Result<pb::CenterContainerStep, ServiceError>>, ServiceError> {
+) -> Result<StreamReceiver<pb::CenterContainerStep>, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?.clone();
     let start_pose = camera.pan_tilt()?;
     let calibration = crate::cameras::describe::calibration_of(&camera)?;
@@ -59,8 +59,8 @@ pub fn start(
         })?;
     let intrinsics = calibration.left.clone();
     let controller = Centering::new(limits, &intrinsics, start_pose, tolerance_px);
-    let (sender, receiver) = mpsc::channel(4);
-    tokio::spawn(async move {
+    let permit = state.gate.open_stream()?;
+    Ok(streams::spawn(permit, 4, move |sender| async move {
         let run = Run {
             state: &state,
             camera: &camera,
@@ -70,8 +70,7 @@ pub fn start(
         if let Err(error) = run.steps(controller, max_steps, &sender).await {
             let _ = sender.send(Err(error)).await;
         }
-    });
-    Ok(receiver)
+    }))
 }
 
 struct Run<'a> {
@@ -86,7 +85,7 @@ impl Run<'_> {
         &self,
         mut controller: Centering,
         max_steps: u32,
-        sender: &mpsc::Sender<Result<pb::CenterContainerStep, ServiceError>>,
+        sender: &StreamSender<pb::CenterContainerStep>,
     ) -> Result<(), ServiceError> {
         let wait = self.state.frame_wait(None);
         // The first frame must be newer than the request, so it shows the head where it is.

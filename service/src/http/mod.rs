@@ -111,17 +111,12 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
             }
             Err(error) => {
                 let unauthenticated = matches!(error, ServiceError::Unauthenticated);
-                let overloaded = matches!(error, ServiceError::Overloaded { .. });
                 let mut response = error.into_response();
                 if unauthenticated {
                     response.headers_mut().insert(
                         http::header::WWW_AUTHENTICATE,
                         HeaderValue::from_static("Bearer"),
                     );
-                } else if overloaded {
-                    response
-                        .headers_mut()
-                        .insert(http::header::RETRY_AFTER, HeaderValue::from_static("1"));
                 }
                 response
             }

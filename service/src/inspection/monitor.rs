@@ -7,12 +7,13 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
 use rovis_proto::rovis::v1 as pb;
-use tokio::sync::{broadcast, mpsc};
+use tokio::sync::broadcast;
 
 use super::ops::{RunOptions, check_size, prepare, run_inspection};
 use crate::cameras::frames::FrameFeed;
 use crate::cameras::sources;
 use crate::error::ServiceError;
+use crate::runtime::streams::{self, StreamReceiver};
 use crate::state::AppState;
 
 /// Triggers a monitor may have waiting before it is considered lost.
@@ -111,7 +112,7 @@ enum Pace {
 pub async fn monitor(
     state: Arc<AppState>,
     request: &pb::MonitorInspectionsRequest,
-) -> Result<mpsc::Receiver<Result<pb::InspectResponse, ServiceError>>, ServiceError> {
+) -> Result<StreamReceiver<pb::InspectResponse>, ServiceError> {
     let camera_ref = request
         .camera
         .as_ref()
@@ -138,8 +139,8 @@ pub async fn monitor(
         Pace::Rate
     };
     let max_results = request.max_results;
-    let (sender, receiver) = mpsc::channel(1);
-    tokio::spawn(async move {
+    let permit = state.gate.open_stream()?;
+    Ok(streams::spawn(permit, 1, move |sender| async move {
         let camera_id: Arc<str> = Arc::from(camera.id());
         let mut feed = FrameFeed::new(&state, camera, min_interval);
         let mut shutting_down = state.shutting_down.clone();
@@ -205,6 +206,5 @@ pub async fn monitor(
                 return;
             }
         }
-    });
-    Ok(receiver)
+    }))
 }

@@ -25,17 +25,55 @@ pub struct Gate {
     token: Option<String>,
     limit: u32,
     permits: Arc<Semaphore>,
+    stream_limit: u32,
+    streams: Arc<Semaphore>,
     pub metrics: Metrics,
 }
 
+/// A server stream's slot under `server.max_streams`, held by its producer until it ends (a
+/// request's permit is gone once its handler returns the stream; the producer is not).
+#[derive(Debug)]
+pub struct StreamPermit {
+    _slot: OwnedSemaphorePermit,
+    _open: GaugeSlot,
+}
+
+/// Counts one open stream in the gauge while it lives.
+#[derive(Debug)]
+struct GaugeSlot(prometheus::IntGauge);
+
+impl Drop for GaugeSlot {
+    fn drop(&mut self) {
+        self.0.dec();
+    }
+}
+
 impl Gate {
-    pub fn new(token: Option<String>, limit: u32, metrics: Metrics) -> Self {
+    pub fn new(token: Option<String>, limit: u32, stream_limit: u32, metrics: Metrics) -> Self {
         Self {
             token,
             limit,
             permits: Arc::new(Semaphore::new(limit as usize)),
+            stream_limit,
+            streams: Arc::new(Semaphore::new(stream_limit as usize)),
             metrics,
         }
+    }
+
+    /// A slot for a new server stream, or RESOURCE_EXHAUSTED at once. Taken once the request
+    /// is validated (a bad request hears what is wrong with it) and before its producer starts.
+    pub fn open_stream(&self) -> Result<StreamPermit, ServiceError> {
+        let slot = self.streams.clone().try_acquire_owned().map_err(|_| {
+            self.metrics.shed("stream");
+            ServiceError::TooManyStreams {
+                limit: self.stream_limit,
+            }
+        })?;
+        self.metrics.streams_open.inc();
+        Ok(StreamPermit {
+            _slot: slot,
+            _open: GaugeSlot(self.metrics.streams_open.clone()),
+        })
     }
 
     /// Whether requests need a bearer token (one is configured).
@@ -201,7 +239,7 @@ mod tests {
     #[tokio::test]
     async fn invented_grpc_paths_share_one_metric_label_and_known_methods_keep_theirs() {
         let metrics = Metrics::new().expect("metrics");
-        let gate = Arc::new(Gate::new(Some("secret".into()), 4, metrics.clone()));
+        let gate = Arc::new(Gate::new(Some("secret".into()), 4, 1, metrics.clone()));
         let inner = tower::service_fn(|_request: http::Request<()>| async {
             Ok::<_, std::convert::Infallible>(http::Response::new(tonic::body::Body::empty()))
         });
@@ -235,7 +273,7 @@ mod tests {
 
     #[test]
     fn the_bearer_scheme_is_matched_whatever_its_case() {
-        let gate = Gate::new(Some("t0k".into()), 1, Metrics::new().expect("metrics"));
+        let gate = Gate::new(Some("t0k".into()), 1, 1, Metrics::new().expect("metrics"));
         let with = |value: &str| {
             let mut headers = HeaderMap::new();
             headers.insert(

@@ -25,6 +25,7 @@ pub struct Metrics {
     history_write_failures: IntCounter,
     pub live_view_frames: IntCounterVec,
     pub live_view_viewers: IntGauge,
+    pub streams_open: IntGauge,
     pub cpu_jobs_queued: IntGauge,
     pub cpu_jobs_active: IntGauge,
 }
@@ -118,6 +119,10 @@ impl Metrics {
                 &["camera"],
             )?,
             live_view_viewers: gauge("rovis_live_view_viewers", "Live-view streams open")?,
+            streams_open: gauge(
+                "rovis_streams_open",
+                "Server streams open (frames, tracking, monitors, centring, calibration)",
+            )?,
             cpu_jobs_queued: gauge("rovis_cpu_jobs_queued", "CPU jobs waiting for a worker")?,
             cpu_jobs_active: gauge("rovis_cpu_jobs_active", "CPU jobs running")?,
             registry,

@@ -5,4 +5,5 @@ pub mod contract;
 pub mod cpu;
 pub mod gate;
 pub mod metrics;
+pub mod streams;
 pub mod telemetry;

@@ -6,13 +6,13 @@ use std::time::Instant;
 
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::segment::{Tracker, TrackerParams};
-use tokio::sync::mpsc;
 
 use crate::cameras::Frame;
 use crate::cameras::frames::{self, FrameFeed};
 use crate::cameras::sources;
 use crate::convert;
 use crate::error::ServiceError;
+use crate::runtime::streams::{self, StreamReceiver};
 use crate::segmentation::segment::{recognize, search_params};
 use crate::state::AppState;
 
@@ -24,7 +24,7 @@ const DEFAULT_RESWEEP_EVERY: u32 = 30;
 pub fn start(
     state: Arc<AppState>,
     request: &pb::TrackSegmentationRequest,
-) -> Result<mpsc::Receiver<Result<pb::TrackSegmentationResponse, ServiceError>>, ServiceError> {
+) -> Result<StreamReceiver<pb::TrackSegmentationResponse>, ServiceError> {
     let mut segment = search_params(request.width, request.s_min, request.v_min)?;
     segment.refine_width = request.refine_width;
     let camera_ref = request
@@ -55,26 +55,14 @@ pub fn start(
     let tracker = Arc::new(Mutex::new(Tracker::new(convert::rect_from(roi), params)));
     let max_frames = request.max_frames;
     let camera = camera.clone();
-    let (sender, receiver) = mpsc::channel(1);
-    tokio::spawn(async move {
-        let mut feed = FrameFeed::new(&state, camera, min_interval);
-        let mut sent = 0u32;
-        while let Some(next) = feed.next(&sender).await {
-            let item = match next {
-                Ok(frame) => step(&state, &tracker, frame, eye).await,
-                Err(error) => Err(error),
-            };
-            let failed = item.is_err();
-            if sender.send(item).await.is_err() || failed {
-                return;
-            }
-            sent += 1;
-            if max_frames > 0 && sent >= max_frames {
-                return;
-            }
-        }
-    });
-    Ok(receiver)
+    let permit = state.gate.open_stream()?;
+    Ok(streams::spawn(permit, 1, move |sender| async move {
+        FrameFeed::new(&state, camera, min_interval)
+            .pump(&sender, max_frames, |frame| {
+                step(&state, &tracker, frame, eye)
+            })
+            .await;
+    }))
 }
 
 /// One frame through the tracker, as the stream's message.
