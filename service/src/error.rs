@@ -86,6 +86,10 @@ pub enum ServiceError {
     #[error("the server is at its limit of {limit} concurrent requests; retry with backoff")]
     Overloaded { limit: u32 },
     #[error(
+        "camera '{camera}': its pan-tilt head is held by {holder}; wait until it ends or cancel it"
+    )]
+    HeadBusy { camera: String, holder: String },
+    #[error(
         "the server has {limit} streams open, its limit (server.max_streams); close one or retry later"
     )]
     TooManyStreams { limit: u32 },
@@ -216,6 +220,7 @@ impl ServiceError {
             ServiceError::ContainerReadOnly { .. } => ErrorCode::FailedPrecondition,
             ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,
             ServiceError::TooManyStreams { .. } => ErrorCode::ResourceExhausted,
+            ServiceError::HeadBusy { .. } => ErrorCode::FailedPrecondition,
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
             ServiceError::Unauthenticated => ErrorCode::Unauthenticated,
             ServiceError::ForeignOrigin { .. } => ErrorCode::PermissionDenied,

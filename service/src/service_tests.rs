@@ -597,3 +597,46 @@ async fn open_streams_are_capped_and_give_their_slot_back_when_the_client_goes()
     }
     open(state.clone()).expect("a stream in the freed slot");
 }
+
+/// A centring run holds the head: a SetPanTilt or a second run meanwhile is refused, naming
+/// the holder, and the head is free again once the run's client goes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_centring_run_holds_the_head_until_it_ends() {
+    use rovis_proto::rovis::v1 as pb;
+    let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
+    let state = &test.started.state;
+    let request = pb::CenterContainerRequest {
+        camera_id: "bumblebee".into(),
+        container: "fridge".into(),
+        ..Default::default()
+    };
+    let run = crate::containers::centering::start(state.clone(), &request).expect("a run");
+    let second = crate::containers::centering::start(state.clone(), &request).expect_err("busy");
+    assert!(
+        second
+            .to_string()
+            .contains("held by a CenterContainer of 'fridge'"),
+        "{second}"
+    );
+    let pose = Some(r#"{"panDeg": 5, "tiltDeg": 0}"#);
+    let (status, body) = test
+        .http(Method::PUT, "/v1/cameras/bumblebee/pan-tilt", pose)
+        .await;
+    assert_eq!(status, StatusCode::CONFLICT, "{body}");
+    assert_eq!(body["code"], "FAILED_PRECONDITION", "{body}");
+    drop(run);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    loop {
+        let (status, body) = test
+            .http(Method::PUT, "/v1/cameras/bumblebee/pan-tilt", pose)
+            .await;
+        if status == StatusCode::OK {
+            break;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the head stayed held: {body}"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+}

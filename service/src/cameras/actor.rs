@@ -33,6 +33,7 @@ pub(super) fn spawn(
         health: Mutex::new(CameraHealth::default()),
         description: Mutex::new(driver.describe()),
         pan_tilt: Mutex::new(driver.pan_tilt()),
+        head_holder: Mutex::new(None),
         calibration: Mutex::new(None),
         demand: AtomicUsize::new(0),
     });

@@ -48,6 +48,9 @@ struct Shared {
     description: Mutex<CameraDescription>,
     /// Where the head points, for cameras with one.
     pan_tilt: Mutex<Option<PanTilt>>,
+    /// Who holds the head (a centring run), while someone does: SetPanTilt and other runs are
+    /// refused meanwhile instead of fighting over it.
+    head_holder: Mutex<Option<String>>,
     /// A calibration made by the Calibrate RPC (or kept from one), which wins over the
     /// driver's (the configured file).
     calibration: Mutex<Option<CameraCalibration>>,
@@ -85,6 +88,25 @@ pub struct CameraHandle {
     frames: watch::Receiver<Option<Arc<Frame>>>,
     shared: Arc<Shared>,
     commands: mpsc::Sender<Command>,
+}
+
+/// The pan-tilt head of one camera, held by one run (CenterContainer) until dropped.
+#[derive(Debug)]
+pub struct HeadLease {
+    camera: CameraHandle,
+}
+
+impl HeadLease {
+    /// Turns the held head, as [`CameraHandle::set_pan_tilt`] does for everyone else.
+    pub async fn set_pan_tilt(&self, pose: PanTilt) -> Result<u64, ServiceError> {
+        self.camera.turn(pose).await
+    }
+}
+
+impl Drop for HeadLease {
+    fn drop(&mut self) {
+        *lock(&self.camera.shared.head_holder) = None;
+    }
 }
 
 /// How long a control request may wait for the actor: it answers between captures, so one
@@ -247,8 +269,35 @@ impl CameraHandle {
         }
     }
 
-    /// Turns the head; answers the first frame sequence captured with the new pose.
+    /// Turns the head; answers the first frame sequence captured with the new pose. Refused
+    /// with FAILED_PRECONDITION, naming the holder, while a [`HeadLease`] is held.
     pub async fn set_pan_tilt(&self, pose: PanTilt) -> Result<u64, ServiceError> {
+        if let Some(holder) = lock(&self.shared.head_holder).clone() {
+            return Err(ServiceError::HeadBusy {
+                camera: self.id().to_owned(),
+                holder,
+            });
+        }
+        self.turn(pose).await
+    }
+
+    /// Takes the head for `holder` (said to whoever is refused meanwhile) until the lease is
+    /// dropped.
+    pub fn lease_head(&self, holder: String) -> Result<HeadLease, ServiceError> {
+        let mut held = lock(&self.shared.head_holder);
+        if let Some(holder) = held.clone() {
+            return Err(ServiceError::HeadBusy {
+                camera: self.id().to_owned(),
+                holder,
+            });
+        }
+        *held = Some(holder);
+        Ok(HeadLease {
+            camera: self.clone(),
+        })
+    }
+
+    async fn turn(&self, pose: PanTilt) -> Result<u64, ServiceError> {
         let result = self
             .command(|reply| Command::SetPanTilt(pose, reply))
             .await?;

@@ -10,7 +10,7 @@ use std::time::Instant;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::centering::{Centering, Step, pixel_error};
 
-use crate::cameras::{CameraHandle, Eye};
+use crate::cameras::{CameraHandle, Eye, HeadLease};
 use crate::containers::detect::locate;
 use crate::convert;
 use crate::error::ServiceError;
@@ -59,11 +59,15 @@ pub fn start(
         })?;
     let intrinsics = calibration.left.clone();
     let controller = Centering::new(limits, &intrinsics, start_pose, tolerance_px);
+    // The head is this run's until it ends: a SetPanTilt or a second run meanwhile is refused
+    // with the holder's name instead of fighting over it.
+    let head = camera.lease_head(format!("a CenterContainer of '{}'", entry.name))?;
     let permit = state.gate.open_stream()?;
     Ok(streams::spawn(permit, 4, move |sender| async move {
         let run = Run {
             state: &state,
             camera: &camera,
+            head: &head,
             entry: &entry,
             intrinsics: &intrinsics,
         };
@@ -76,6 +80,7 @@ pub fn start(
 struct Run<'a> {
     state: &'a AppState,
     camera: &'a CameraHandle,
+    head: &'a HeadLease,
     entry: &'a Arc<ContainerEntry>,
     intrinsics: &'a rovis_vision::camera_model::PinholeIntrinsics,
 }
@@ -158,7 +163,7 @@ impl Run<'_> {
             let Some(next) = next else {
                 return Ok(());
             };
-            after = self.camera.set_pan_tilt(next).await?.saturating_sub(1);
+            after = self.head.set_pan_tilt(next).await?.saturating_sub(1);
         }
         Ok(())
     }
