@@ -157,10 +157,8 @@ pub async fn start(
         )?;
         let containers = Containers::load(&world_config, store.clone())
             .map_err(|error| anyhow::anyhow!("cannot load the containers: {error}"))?;
-        let inspection = crate::inspection::Inspection::load(
-            store.clone(),
-            world_config.inspection.history_per_task,
-        )?;
+        let inspection =
+            crate::inspection::Inspection::load(store.clone(), &world_config.inspection)?;
         Ok::<_, anyhow::Error>((store, classes, containers, inspection))
     })
     .await

@@ -10,6 +10,9 @@ use super::{ConfigError, invalid};
 /// back over a shift, not an archive.
 pub const MAX_HISTORY_PER_TASK: u32 = 10_000;
 
+/// Largest `inspection.task_versions_kept`.
+pub const MAX_TASK_VERSIONS_KEPT: u32 = 10_000;
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct InspectionConfig {
@@ -20,6 +23,9 @@ pub struct InspectionConfig {
     pub tasks_dir: Option<PathBuf>,
     /// Results kept per task (newest first), with a thumbnail each; 0 keeps none.
     pub history_per_task: u32,
+    /// Versions kept per task, the newest (the one inspections run) always among them; older
+    /// ones are deleted when a new version is stored.
+    pub task_versions_kept: u32,
 }
 
 impl Default for InspectionConfig {
@@ -27,6 +33,7 @@ impl Default for InspectionConfig {
         Self {
             tasks_dir: None,
             history_per_task: 200,
+            task_versions_kept: 50,
         }
     }
 }
@@ -40,6 +47,15 @@ impl InspectionConfig {
                 format!(
                     "{} is more than {MAX_HISTORY_PER_TASK}",
                     self.history_per_task
+                ),
+            ));
+        }
+        if !(1..=MAX_TASK_VERSIONS_KEPT).contains(&self.task_versions_kept) {
+            return Err(invalid(
+                "inspection.task_versions_kept",
+                format!(
+                    "{} is not in 1..{MAX_TASK_VERSIONS_KEPT}",
+                    self.task_versions_kept
                 ),
             ));
         }

@@ -205,6 +205,11 @@ fn unknown_keys_and_bad_values_are_named() {
             "1000000",
             "inspection.history_per_task",
         ),
+        (
+            "ROVIS_INSPECTION__TASK_VERSIONS_KEPT",
+            "0",
+            "inspection.task_versions_kept",
+        ),
     ] {
         let error = Config::load(
             None,

@@ -44,6 +44,8 @@ pub struct Inspection {
     writes: tokio::sync::Mutex<()>,
     /// Results kept per task; 0: no history.
     history_per_task: u32,
+    /// Versions kept per task (the newest always).
+    task_versions_kept: u32,
     history_failures: history::HistoryFailures,
     triggers: monitor::Triggers,
 }
@@ -51,7 +53,10 @@ pub struct Inspection {
 impl Inspection {
     /// Loads and decodes every stored template (blocking; at startup). One that no longer
     /// decodes is skipped with an error in the log.
-    pub fn load(store: Arc<Store>, history_per_task: u32) -> Result<Self, StoreError> {
+    pub fn load(
+        store: Arc<Store>,
+        config: &crate::config::InspectionConfig,
+    ) -> Result<Self, StoreError> {
         let stored = store.with(|connection| store::inspection::templates(connection))?;
         let mut templates = HashMap::new();
         for row in stored {
@@ -68,7 +73,8 @@ impl Inspection {
             store,
             templates: RwLock::new(Arc::new(templates)),
             writes: tokio::sync::Mutex::new(()),
-            history_per_task,
+            history_per_task: config.history_per_task,
+            task_versions_kept: config.task_versions_kept,
             history_failures: history::HistoryFailures::default(),
             triggers: monitor::Triggers::default(),
         })

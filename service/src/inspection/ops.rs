@@ -287,9 +287,12 @@ pub async fn put_task(
     }
     let canonical = document.to_toml()?;
     let name = document.name.clone();
+    let keep = state.inspection.task_versions_kept;
     let (stored, changed) = state
         .inspection
-        .db(move |connection| crate::store::inspection::put_task(connection, &name, &canonical))
+        .db(move |connection| {
+            crate::store::inspection::put_task(connection, &name, &canonical, keep)
+        })
         .await?;
     if changed {
         tracing::info!(task = %stored.name, version = stored.version, "inspection task stored");

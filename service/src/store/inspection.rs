@@ -122,10 +122,14 @@ fn task_from(row: &Row<'_>) -> rusqlite::Result<StoredTask> {
 
 /// Stores `document` as the task's next version, or returns the latest unchanged when it is
 /// the same document (`false`). One transaction: a version is there completely or not at all.
+/// Stores `document` as the task's next version unless it equals the latest; versions older
+/// than the newest `keep` are deleted in the same transaction (the latest, the one inspections
+/// run, is always kept).
 pub fn put_task(
     connection: &mut Connection,
     name: &str,
     document: &str,
+    keep: u32,
 ) -> Result<(StoredTask, bool), StoreError> {
     let transaction = connection.transaction()?;
     let latest = transaction
@@ -143,6 +147,11 @@ pub fn put_task(
     transaction.execute(
         "INSERT INTO inspection_task (name, version, document, created_at_ms) VALUES (?1, ?2, ?3, ?4)",
         params![stored.name, stored.version, stored.document, stored.created_at_ms],
+    )?;
+    let oldest_kept = stored.version.saturating_sub(keep.max(1)) + 1;
+    transaction.execute(
+        "DELETE FROM inspection_task WHERE name = ?1 AND version < ?2",
+        params![stored.name, oldest_kept],
     )?;
     transaction.commit()?;
     Ok((stored, true))
@@ -306,6 +315,27 @@ pub fn result(connection: &Connection, id: i64) -> Result<Option<StoredResult>, 
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn only_the_newest_versions_are_kept_and_the_latest_always() {
+        let store = Store::in_memory().unwrap();
+        for write in 1..=12 {
+            store
+                .with(|c| put_task(c, "screw", &format!("document {write}"), 5))
+                .unwrap();
+        }
+        let (latest, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
+        assert_eq!(latest.version, 12);
+        assert_eq!(versions, vec![8, 9, 10, 11, 12]);
+        assert!(store.with(|c| task(c, "screw", 3)).unwrap().is_none());
+        // Keeping one keeps the latest, whatever it is asked.
+        store
+            .with(|c| put_task(c, "screw", "document 13", 0))
+            .unwrap();
+        let (_, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
+        assert_eq!(versions, vec![13]);
+    }
+
     use super::*;
     use crate::store::Store;
 
@@ -315,13 +345,13 @@ mod tests {
         let directory = tempfile::tempdir().unwrap();
         {
             let store = Store::open(directory.path()).unwrap();
-            let (first, changed) = store.with(|c| put_task(c, "screw", "a")).unwrap();
+            let (first, changed) = store.with(|c| put_task(c, "screw", "a", 100)).unwrap();
             assert_eq!((first.version, changed), (1, true));
-            let (same, changed) = store.with(|c| put_task(c, "screw", "a")).unwrap();
+            let (same, changed) = store.with(|c| put_task(c, "screw", "a", 100)).unwrap();
             assert_eq!((same.version, changed), (1, false));
-            let (second, _) = store.with(|c| put_task(c, "screw", "b")).unwrap();
+            let (second, _) = store.with(|c| put_task(c, "screw", "b", 100)).unwrap();
             assert_eq!(second.version, 2);
-            store.with(|c| put_task(c, "housing", "h")).unwrap();
+            store.with(|c| put_task(c, "housing", "h", 100)).unwrap();
         }
         let store = Store::open(directory.path()).unwrap();
         let (latest, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
@@ -351,8 +381,8 @@ mod tests {
     fn results_keep_the_newest_per_task_page_filter_and_go_with_their_task() {
         let directory = tempfile::tempdir().unwrap();
         let store = Store::open(directory.path()).unwrap();
-        store.with(|c| put_task(c, "screw", "a")).unwrap();
-        store.with(|c| put_task(c, "housing", "h")).unwrap();
+        store.with(|c| put_task(c, "screw", "a", 100)).unwrap();
+        store.with(|c| put_task(c, "housing", "h", 100)).unwrap();
         let made = |task: &str, index: i64| StoredResult {
             id: 0,
             task: task.into(),
@@ -428,7 +458,7 @@ mod tests {
         );
         assert_eq!(store.with(|c| result(c, ids[0])).unwrap(), None);
         // A new version keeps the history; deleting the task takes it along.
-        store.with(|c| put_task(c, "screw", "b")).unwrap();
+        store.with(|c| put_task(c, "screw", "b", 100)).unwrap();
         assert_eq!(store.with(|c| results(c, "screw", all)).unwrap().1, 4);
         store.with(|c| remove_task(c, "screw")).unwrap();
         assert_eq!(store.with(|c| results(c, "screw", all)).unwrap().1, 0);

@@ -8,10 +8,15 @@ use std::time::{Duration, Instant};
 use rovis_client::{ClientOptions, RovisClient};
 use rovis_proto::rovis::v1 as pb;
 
-/// Starts the real rovisd on ephemeral ports with `data`; returns it and its gRPC URL.
+/// Starts the real rovisd on ephemeral ports with `data`; returns it and its gRPC URL. Every
+/// version is kept (retention would delete the old ones this test reads back).
 fn start(data: &std::path::Path) -> (Child, String) {
+    let config = data.join("keep-every-version.toml");
+    std::fs::write(&config, "[inspection]\ntask_versions_kept = 10000\n").unwrap();
     let (server, grpc, _) = rovis_e2e::spawn_rovisd(
         &[
+            "--config".as_ref(),
+            config.as_os_str(),
             "--data-dir".as_ref(),
             data.as_os_str(),
             "--grpc-addr".as_ref(),
