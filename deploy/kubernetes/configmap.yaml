@@ -8,7 +8,7 @@ data:
     [server]
     grpc_addr = "0.0.0.0:50051"
     http_addr = "0.0.0.0:8080"
-    max_concurrent_requests = 64
+    # max_concurrent_requests: 8 per core by default (the pod's CPU limit is 2)
     debug_endpoints = false
 
     [auth]

@@ -13,6 +13,14 @@ pub const DEFAULT_MAX_MESSAGE_BYTES: u32 = 64 * 1024 * 1024;
 /// The smallest message limit that still carries a 14 MP raw frame.
 const MIN_MAX_MESSAGE_BYTES: u32 = 4608 * 3288 * 3 + 64 * 1024;
 
+/// Default requests in flight per core.
+const REQUESTS_PER_CORE: u32 = 8;
+
+/// The cores this process may use.
+fn cores() -> u32 {
+    std::thread::available_parallelism().map_or(2, |count| count.get() as u32)
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServerConfig {
@@ -21,7 +29,9 @@ pub struct ServerConfig {
     /// HTTP listen address (health, metrics, JSON, debug).
     pub http_addr: SocketAddr,
     /// Requests in flight at once over gRPC and HTTP together; more are refused at once with
-    /// RESOURCE_EXHAUSTED / HTTP 503 rather than queued. Health checks are never refused.
+    /// RESOURCE_EXHAUSTED / HTTP 503 rather than queued. Health checks are never refused. The
+    /// default is 8 per core: enough to keep every CPU worker busy with requests waiting their
+    /// turn, few enough that an admitted request waits for a handful of others, not for 64.
     pub max_concurrent_requests: u32,
     /// Server streams open at once (StreamFrames, tracking, monitors, centring, calibration,
     /// and their HTTP event-stream twins); each holds its slot until it ends, and one more is
@@ -49,7 +59,7 @@ impl Default for ServerConfig {
         Self {
             grpc_addr: SocketAddr::from(([127, 0, 0, 1], 50051)),
             http_addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
-            max_concurrent_requests: 64,
+            max_concurrent_requests: REQUESTS_PER_CORE * cores(),
             max_streams: 32,
             max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
             request_timeout_ms: 30_000,
