@@ -188,6 +188,24 @@ mod tests {
     use super::*;
     use crate::rovis::v1 as pb;
 
+    /// The codec guards what is named `…Request` (what a server decodes); a method taking
+    /// another message would go unguarded, so the contract keeps the naming rule.
+    #[test]
+    fn every_method_takes_a_message_named_request_and_answers_none() {
+        let set = FileDescriptorSet::decode(crate::FILE_DESCRIPTOR_SET).unwrap();
+        let methods: Vec<_> = set
+            .file
+            .iter()
+            .flat_map(|file| &file.service)
+            .flat_map(|service| &service.method)
+            .collect();
+        assert!(methods.len() > 30, "{} methods", methods.len());
+        for method in methods {
+            assert!(method.input_type().ends_with("Request"), "{method:?}");
+            assert!(!method.output_type().ends_with("Request"), "{method:?}");
+        }
+    }
+
     #[test]
     fn image_carrying_messages_are_told_from_the_others() {
         for carries in [
