@@ -53,6 +53,8 @@ pub mod store;
 #[cfg(test)]
 mod architecture;
 #[cfg(test)]
+mod fuzz_tests;
+#[cfg(test)]
 mod service_tests;
 
 pub use server::{Listeners, serve, serve_with_drivers};
