@@ -331,9 +331,9 @@ fn the_path_check_catches_a_path_out_of_the_repository() {
     let root = repository();
     let vision = root.join("vision");
     assert_eq!(
-        relative_paths(r#"join("../../shared/data/x.png") and "/../tests/data""#),
-        vec!["../../shared/data/x.png", "../tests/data"]
+        relative_paths(r#"join("../../outside/data/x.png") and "/../tests/data""#),
+        vec!["../../outside/data/x.png", "../tests/data"]
     );
-    assert!(!lexically_joined(&vision, "../../shared/data").starts_with(&root));
+    assert!(!lexically_joined(&vision, "../../outside/data").starts_with(&root));
     assert!(lexically_joined(&vision, "../tests/data/opencv-samples").starts_with(&root));
 }
