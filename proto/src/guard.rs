@@ -90,9 +90,20 @@ impl<U: Message + Name + Default> Decoder for GuardedDecoder<U> {
     }
 }
 
-/// A request without images is small.
+/// The size limit of a request of this message (fully qualified): `max_message_bytes` when it
+/// can carry images, [`SMALL_REQUEST_BYTES`] otherwise. The one rule for gRPC (here) and for
+/// HTTP bodies (the service's route table).
+pub fn size_limit(message: &str, max_message_bytes: usize) -> usize {
+    if crate::shape::carries_bytes(message) {
+        max_message_bytes
+    } else {
+        SMALL_REQUEST_BYTES.min(max_message_bytes)
+    }
+}
+
+/// A request without images is small (the service's message limit bounds the others).
 fn check_size(name: &str, length: usize) -> Result<(), Status> {
-    if length > SMALL_REQUEST_BYTES && !crate::shape::carries_bytes(name) {
+    if length > size_limit(name, usize::MAX) {
         return Err(Status::resource_exhausted(format!(
             "a {name} carries no images and may be at most {SMALL_REQUEST_BYTES} bytes; this one is {length}"
         )));

@@ -54,26 +54,11 @@ fn random_message(random: &mut Xoshiro256PlusPlus) -> Vec<u8> {
     bytes
 }
 
-fn methods() -> Vec<String> {
-    let set = prost_types::FileDescriptorSet::decode(rovis_proto::FILE_DESCRIPTOR_SET)
-        .expect("the contract's descriptor");
-    set.file
-        .iter()
-        .flat_map(|file| {
-            file.service.iter().flat_map(move |service| {
-                service.method.iter().map(move |method| {
-                    format!("/{}.{}/{}", file.package(), service.name(), method.name())
-                })
-            })
-        })
-        .collect()
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn garbage_at_every_grpc_method_is_refused_never_internal() {
     let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
     let mut random = Xoshiro256PlusPlus::seed_from_u64(19);
-    let methods = methods();
+    let methods: Vec<&str> = crate::runtime::contract::contract_methods().collect();
     assert!(methods.len() > 30, "{methods:?}");
     let mut failures = Vec::new();
     for method in &methods {

@@ -102,39 +102,12 @@ impl TestState {
         if let Some(trailers) = collected.trailers() {
             headers.extend(trailers.clone());
         }
-        let code = headers
-            .get("grpc-status")
-            .and_then(|value| value.to_str().ok())
-            .and_then(|value| value.parse::<i32>().ok())
-            .map_or(tonic::Code::Unknown, tonic::Code::from);
-        let message = headers
-            .get("grpc-message")
-            .and_then(|value| value.to_str().ok())
-            .map(percent_decode)
-            .unwrap_or_default();
-        (code, message)
+        // tonic reads its own status headers (code, percent-encoded message).
+        tonic::Status::from_header_map(&headers).map_or_else(
+            || (tonic::Code::Unknown, "no grpc-status".to_owned()),
+            |status| (status.code(), status.message().to_owned()),
+        )
     }
-}
-
-/// grpc-message is percent-encoded.
-fn percent_decode(text: &str) -> String {
-    let bytes = text.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut index = 0;
-    while index < bytes.len() {
-        if bytes[index] == b'%'
-            && let Some(value) = text
-                .get(index + 1..index + 3)
-                .and_then(|hex| u8::from_str_radix(hex, 16).ok())
-        {
-            out.push(value);
-            index += 3;
-        } else {
-            out.push(bytes[index]);
-            index += 1;
-        }
-    }
-    String::from_utf8_lossy(&out).into_owned()
 }
 
 impl Drop for TestState {

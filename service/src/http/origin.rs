@@ -10,15 +10,12 @@ use http::HeaderMap;
 use crate::config::ServerConfig;
 use crate::error::ServiceError;
 
-/// Names that always mean this machine.
-const LOOPBACK_NAMES: &[&str] = &["localhost", "127.0.0.1", "::1"];
-
 /// Whether the host is one a browser may use to reach rovisd: loopback, the address it
 /// listens on, or one the configuration names.
 fn allowed_host(host: &str, server: &ServerConfig) -> bool {
     let host = host.trim_start_matches('[').trim_end_matches(']');
     let host = host.to_ascii_lowercase();
-    LOOPBACK_NAMES.contains(&host.as_str())
+    host == "localhost"
         || host
             .parse::<std::net::IpAddr>()
             .is_ok_and(|ip| ip.is_loopback())

@@ -1,7 +1,6 @@
 //! What the wire contract says about a request: which gRPC paths exist (only they get a metric
 //! label of their own, read once from the descriptor sets rovisd registers), and which bodies
-//! may be large (only a message that can carry images gets the message limit; the shapes come
-//! from `rovis_proto::shape`, which the gRPC codec uses for the same decision).
+//! may be large (the gRPC codec's rule, `rovis_proto::guard::size_limit`, used for HTTP too).
 
 use std::collections::HashSet;
 use std::sync::OnceLock;
@@ -45,14 +44,16 @@ pub fn is_method(path: &str) -> bool {
     methods().contains(path)
 }
 
-/// The body limit of a request of this message (fully qualified): the configured message
-/// limit when it can carry images, [`SMALL_REQUEST_BYTES`] otherwise.
-pub fn request_limit(message: &str, max_message_bytes: usize) -> usize {
-    if rovis_proto::shape::carries_bytes(message) {
-        max_message_bytes
-    } else {
-        SMALL_REQUEST_BYTES.min(max_message_bytes)
-    }
+/// The body limit of a request of this message, as the gRPC codec applies it.
+pub use rovis_proto::guard::size_limit as request_limit;
+
+/// The rovis.v1 methods served, for tests that call every one.
+#[cfg(test)]
+pub fn contract_methods() -> impl Iterator<Item = &'static str> {
+    methods()
+        .iter()
+        .map(String::as_str)
+        .filter(|path| path.starts_with("/rovis.v1."))
 }
 
 #[cfg(test)]
