@@ -93,6 +93,11 @@ pub enum ServiceError {
         "the server has {limit} streams open, its limit (server.max_streams); close one or retry later"
     )]
     TooManyStreams { limit: u32 },
+    #[error(
+        "the server is too busy to answer within this request's deadline: the queued work needs \
+         about {needed_ms} ms and {left_ms} ms are left; retry with backoff or a longer deadline"
+    )]
+    DeadlineUnreachable { needed_ms: u64, left_ms: u64 },
     #[error("the request's deadline passed: {0}")]
     DeadlineExceeded(String),
     #[error("missing or wrong bearer token; send 'authorization: Bearer <token>'")]
@@ -220,6 +225,7 @@ impl ServiceError {
             ServiceError::ContainerReadOnly { .. } => ErrorCode::FailedPrecondition,
             ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,
             ServiceError::TooManyStreams { .. } => ErrorCode::ResourceExhausted,
+            ServiceError::DeadlineUnreachable { .. } => ErrorCode::ResourceExhausted,
             ServiceError::HeadBusy { .. } => ErrorCode::FailedPrecondition,
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
             ServiceError::Unauthenticated => ErrorCode::Unauthenticated,

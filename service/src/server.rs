@@ -169,12 +169,7 @@ pub async fn start(
     }
     .map_err(|error| anyhow::anyhow!("{error}"))?;
     let (stop_sender, shutting_down) = watch::channel(false);
-    let gate = Arc::new(Gate::new(
-        token,
-        config.server.max_concurrent_requests,
-        config.server.max_streams,
-        metrics.clone(),
-    ));
+    let gate = Arc::new(Gate::new(token, &config.server, metrics.clone()));
     let state = Arc::new(AppState {
         cpu: CpuPool::new(
             config.server.cpu_workers,
@@ -244,10 +239,13 @@ async fn run_http(
 ) -> anyhow::Result<()> {
     let router = crate::http::router(state.clone());
     let (Some(cert), Some(key)) = (&state.config.tls.cert_path, &state.config.tls.key_path) else {
-        return axum::serve(listener, router)
-            .with_graceful_shutdown(stopped)
-            .await
-            .context("serving HTTP");
+        return axum::serve(
+            listener,
+            router.into_make_service_with_connect_info::<SocketAddr>(),
+        )
+        .with_graceful_shutdown(stopped)
+        .await
+        .context("serving HTTP");
     };
     let tls = axum_server::tls_rustls::RustlsConfig::from_pem_file(cert, key)
         .await
@@ -260,7 +258,7 @@ async fn run_http(
     });
     axum_server::from_tcp_rustls(listener.into_std()?, tls)
         .handle(handle)
-        .serve(router.into_make_service())
+        .serve(router.into_make_service_with_connect_info::<SocketAddr>())
         .await
         .context("serving HTTPS")
 }

@@ -178,7 +178,10 @@ async fn http_refuses_bad_json_unknown_fields_wrong_types_and_unknown_routes() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
-    let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
+    let keep_warm = std::time::Duration::from_millis(400);
+    let mut config = CameraConfig::synthetic("bumblebee");
+    config.keep_warm_ms = keep_warm.as_millis() as u64;
+    let test = TestState::with_cameras(vec![config]).await;
     let camera = test
         .started
         .state
@@ -186,22 +189,36 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
         .get("bumblebee")
         .expect("configured")
         .clone();
+    let captured = || camera.health().frames_captured;
     // The first frame (readiness needs it), then nothing while nobody asks.
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
-    while camera.health().frames_captured == 0 {
+    while captured() == 0 {
         assert!(std::time::Instant::now() < deadline, "no first frame");
         tokio::time::sleep(std::time::Duration::from_millis(20)).await;
     }
-    let idle = camera.health().frames_captured;
+    let idle = captured();
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
-    assert_eq!(camera.health().frames_captured, idle, "rendered while idle");
-    // A request for a frame newer than the newest gets one, captured for it.
+    assert_eq!(captured(), idle, "rendered while idle");
+    // A request for a frame newer than the newest gets one, captured for it…
     let newest = camera.newest_sequence();
     let frame = camera
         .frame_after(newest, std::time::Duration::from_secs(30))
         .await
         .expect("a fresh frame");
     assert!(frame.sequence > newest);
+    // …and the camera stays warm for the next request of a client calling in a loop, which
+    // then finds a fresh frame without waiting for a render…
+    let answered = captured();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while captured() == answered {
+        assert!(std::time::Instant::now() < deadline, "not kept warm");
+        tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+    }
+    // …until the keep-warm time has passed.
+    tokio::time::sleep(keep_warm + std::time::Duration::from_millis(300)).await;
+    let cooled = captured();
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    assert_eq!(captured(), cooled, "kept rendering past the keep-warm time");
     // A subscription keeps it capturing; dropping it lets it idle again.
     let mut subscription = camera.subscribe();
     for _ in 0..3 {
@@ -211,11 +228,11 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
             .expect("frames while subscribed");
     }
     drop(subscription);
-    tokio::time::sleep(std::time::Duration::from_millis(200)).await;
-    let settled = camera.health().frames_captured;
+    tokio::time::sleep(keep_warm + std::time::Duration::from_millis(300)).await;
+    let settled = captured();
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
     assert_eq!(
-        camera.health().frames_captured,
+        captured(),
         settled,
         "kept rendering after the last reader left"
     );

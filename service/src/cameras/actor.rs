@@ -36,6 +36,7 @@ pub(super) fn spawn(
         head_holder: Mutex::new(None),
         calibration: Mutex::new(None),
         demand: AtomicUsize::new(0),
+        last_wanted: Mutex::new(None),
     });
     let on_demand = driver.renders_on_demand();
     let (frames_sender, frames) = watch::channel(None);
@@ -217,8 +218,11 @@ impl Actor {
         }
     }
 
+    /// Someone reads frames now, or did within the keep-warm time.
     fn wanted(&self) -> bool {
         self.shared.demand.load(Ordering::SeqCst) > 0
+            || lock(&self.shared.last_wanted)
+                .is_some_and(|last| last.elapsed() < self.timing.keep_warm)
     }
 
     /// Answers commands until someone wants frames; false when the actor should stop.

@@ -14,6 +14,7 @@ use tokio::sync::watch;
 
 use crate::cameras::{CameraHandle, Eye};
 use crate::error::ServiceError;
+use crate::runtime::cpu::JobContext;
 use crate::state::AppState;
 
 /// Highest live-view frame rate; a slower camera sets its own.
@@ -86,7 +87,14 @@ impl LiveViews {
         let sender = Arc::new(watch::channel(None).0);
         let frames = sender.subscribe();
         encoders.insert(key.clone(), sender.clone());
-        tokio::spawn(encode(state.clone(), camera.clone(), eye, key, sender));
+        // One encoder serves every viewer: stream work, scheduled after requests.
+        tokio::spawn(JobContext::STREAM.scope(encode(
+            state.clone(),
+            camera.clone(),
+            eye,
+            key,
+            sender,
+        )));
         Ok(viewer(frames))
     }
 }

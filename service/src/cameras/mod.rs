@@ -25,7 +25,7 @@ pub mod sources;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
-use std::time::{Duration, SystemTime};
+use std::time::{Duration, Instant, SystemTime};
 
 use tokio::sync::{oneshot, watch};
 
@@ -55,8 +55,11 @@ struct Shared {
     /// driver's (the configured file).
     calibration: Mutex<Option<CameraCalibration>>,
     /// How many readers want frames now: open subscriptions and requests waiting for a frame.
-    /// A camera that renders on demand captures only while this is above zero.
+    /// A camera that renders on demand captures only while this is above zero, or for its
+    /// keep-warm time after `last_wanted`.
     demand: AtomicUsize,
+    /// When the last reader stopped wanting frames.
+    last_wanted: Mutex<Option<Instant>>,
 }
 
 /// Requests to the actor, answered on its thread between captures.
@@ -73,6 +76,8 @@ enum Command {
 #[derive(Debug, Clone, Copy)]
 pub struct ActorTiming {
     pub frame_period: Duration,
+    /// How long an on-demand camera keeps capturing after its last reader.
+    pub keep_warm: Duration,
     pub reconnect_initial: Duration,
     pub reconnect_max: Duration,
 }
@@ -175,18 +180,20 @@ impl CameraHandle {
     }
 
     /// The newest frame when it is recent enough to answer a request for "the newest frame":
-    /// always for a camera that captures continuously, within one frame period for one that
-    /// renders on demand (older, and the scene may have changed since).
+    /// always for a camera that captures continuously; for one that renders on demand, while
+    /// it is no older than a continuously capturing camera's newest frame can be (one period
+    /// since the next capture began, plus that capture's own time: two periods at most). An
+    /// older one was rendered before the camera idled, and the scene may have changed since.
     fn fresh_newest(&self) -> Option<Arc<Frame>> {
         let newest = self.frames.borrow().clone()?;
         if !self.on_demand {
             return Some(newest);
         }
-        let period = Duration::from_secs_f64(1.0 / self.frame_rate_hz);
+        let oldest = Duration::from_secs_f64(2.0 / self.frame_rate_hz);
         let age = SystemTime::now()
             .duration_since(newest.captured_at)
             .unwrap_or_default();
-        (age <= period).then_some(newest)
+        (age <= oldest).then_some(newest)
     }
 
     /// The newest frame with a sequence above `after_sequence`, waiting at most `wait` for it.
@@ -366,6 +373,7 @@ struct Demand {
 
 impl Drop for Demand {
     fn drop(&mut self) {
+        *lock(&self.shared.last_wanted) = Some(Instant::now());
         self.shared.demand.fetch_sub(1, Ordering::SeqCst);
     }
 }
@@ -408,6 +416,7 @@ impl CameraRegistry {
         for (config, factory) in drivers {
             let timing = ActorTiming {
                 frame_period: Duration::from_secs_f64(1.0 / config.frame_rate_hz()),
+                keep_warm: Duration::from_millis(config.keep_warm_ms),
                 reconnect_initial: Duration::from_millis(config.reconnect_initial_ms),
                 reconnect_max: Duration::from_millis(config.reconnect_max_ms),
             };

@@ -28,6 +28,12 @@ pub struct CameraConfig {
     pub reconnect_initial_ms: u64,
     #[serde(default = "default_reconnect_max_ms")]
     pub reconnect_max_ms: u64,
+    /// A camera that renders on demand (synthetic) keeps capturing at its frame rate this long
+    /// after its last reader, so that a client calling in a loop finds a fresh frame instead
+    /// of waiting for a render; 0 renders for each request only. Idle after that, it costs
+    /// nothing. Real capture devices always capture.
+    #[serde(default = "default_keep_warm_ms")]
+    pub keep_warm_ms: u64,
     /// Calibration of a `files` or `opencv` camera: a folder with OpenCV's intrinsics.yml (and
     /// extrinsics.yml for a stereo camera) or ROS camera_info left.yaml (and right.yaml), or one
     /// YAML file with every key. Synthetic cameras know theirs exactly.
@@ -49,6 +55,9 @@ fn default_reconnect_initial_ms() -> u64 {
 fn default_reconnect_max_ms() -> u64 {
     5_000
 }
+fn default_keep_warm_ms() -> u64 {
+    2_000
+}
 
 impl CameraConfig {
     /// A synthetic stereo camera with default scene and illumination.
@@ -60,6 +69,7 @@ impl CameraConfig {
             frame_rate_hz: None,
             reconnect_initial_ms: default_reconnect_initial_ms(),
             reconnect_max_ms: default_reconnect_max_ms(),
+            keep_warm_ms: default_keep_warm_ms(),
             calibration: None,
             synthetic: Some(SyntheticCameraConfig::default()),
             workcell: None,

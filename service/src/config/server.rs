@@ -1,6 +1,6 @@
 //! `[server]`, `[auth]` and `[tls]`: where rovisd listens, its limits, who may call it.
 
-use std::net::SocketAddr;
+use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
@@ -33,6 +33,13 @@ pub struct ServerConfig {
     /// default is 8 per core: enough to keep every CPU worker busy with requests waiting their
     /// turn, few enough that an admitted request waits for a handful of others, not for 64.
     pub max_concurrent_requests: u32,
+    /// Addresses of the clients whose calls come first, typically the robot controller and the
+    /// cell's PLC: they are admitted under `max_priority_requests` of their own (never taken by
+    /// other clients) and their CPU work is served before anyone else's, so HMIs and
+    /// dashboards saturating the server do not delay the robot. Empty: every client is equal.
+    pub priority_clients: Vec<IpAddr>,
+    /// Requests in flight at once from `priority_clients`.
+    pub max_priority_requests: u32,
     /// Server streams open at once (StreamFrames, tracking, monitors, centring, calibration,
     /// and their HTTP event-stream twins); each holds its slot until it ends, and one more is
     /// refused with RESOURCE_EXHAUSTED / HTTP 503. The live view has its own viewer limit.
@@ -60,6 +67,8 @@ impl Default for ServerConfig {
             grpc_addr: SocketAddr::from(([127, 0, 0, 1], 50051)),
             http_addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
             max_concurrent_requests: REQUESTS_PER_CORE * cores(),
+            priority_clients: Vec::new(),
+            max_priority_requests: 2 * cores(),
             max_streams: 32,
             max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
             request_timeout_ms: 30_000,
@@ -78,6 +87,12 @@ impl ServerConfig {
         if server.max_concurrent_requests == 0 {
             return Err(invalid(
                 "server.max_concurrent_requests",
+                "must be at least 1",
+            ));
+        }
+        if server.max_priority_requests == 0 {
+            return Err(invalid(
+                "server.max_priority_requests",
                 "must be at least 1",
             ));
         }

@@ -81,6 +81,10 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
         .get::<MatchedPath>()
         .map_or_else(|| "unmatched".to_owned(), |path| path.as_str().to_owned());
     let id = request_id(request.headers());
+    let peer = request
+        .extensions()
+        .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
+        .map(|info| info.0.ip());
     let span =
         tracing::info_span!("http", method = %request.method(), route = %route, request_id = %id);
     async move {
@@ -95,12 +99,19 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
                 state.gate.token_required(),
             )
             .and_then(|()| state.gate.authorize(request.headers()))
-            .and_then(|()| state.gate.admit("http").map(Some))
+            .and_then(|()| state.gate.admit("http", peer, None).map(Some))
         };
         let mut response = match admitted {
-            Ok(_permit) => {
+            Ok(admission) => {
                 let timeout = Duration::from_millis(state.config.server.request_timeout_ms);
-                match tokio::time::timeout(timeout, next.run(request)).await {
+                let handled = next.run(request);
+                let handled = async {
+                    match admission {
+                        Some(admission) => admission.context.scope(handled).await,
+                        None => handled.await,
+                    }
+                };
+                match tokio::time::timeout(timeout, handled).await {
                     Ok(response) => response,
                     Err(_) => ServiceError::DeadlineExceeded(format!(
                         "the request took longer than {} ms",

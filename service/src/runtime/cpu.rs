@@ -1,21 +1,111 @@
 //! The one way CPU-heavy work (image encoding, vision) runs: on tokio's blocking pool, at most
 //! `workers` jobs at a time, inside the caller's tracing span, with queue and activity gauges.
-//! A caller that goes away while its job waits for a worker takes the job with it.
+//! Waiting jobs are served by class (the robot's requests, other requests, streams' per-frame
+//! work), and a job that could not finish before its caller's deadline is refused before it
+//! queues. A caller that goes away while its job waits for a worker takes the job with it.
+//!
+//! The queue needs no bound of its own: every waiting job belongs to an admitted request or an
+//! open stream, each waits for one job at a time, and both are capped by the gate.
 
+use std::collections::VecDeque;
+use std::future::Future;
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Duration, Instant};
 
 use prometheus::IntGauge;
-use tokio::sync::Semaphore;
+use tokio::sync::oneshot;
 use tracing::Span;
 
 use crate::error::ServiceError;
 
+/// Whom a CPU job serves. A free worker takes the oldest job of the first class that has one:
+/// the robot's calls before everyone else's, requests before the per-frame work of streams
+/// (a dashboard watching a monitor must not delay the Inspect that releases a part).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Class {
+    /// Requests from `server.priority_clients`.
+    Priority = 0,
+    /// Every other request.
+    Request = 1,
+    /// Work a server stream's producer does for each message.
+    Stream = 2,
+}
+
+const CLASSES: usize = 3;
+
+/// What the CPU pool knows of the job it is asked to run: set once per request by the gate
+/// (class and deadline) and once per stream producer, and read wherever the request's code
+/// calls [`CpuPool::run`], without threading it through every signature.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct JobContext {
+    pub class: Class,
+    /// When the caller stops waiting (its grpc-timeout, or the server's request timeout).
+    pub deadline: Option<Instant>,
+}
+
+tokio::task_local! {
+    static CONTEXT: JobContext;
+}
+
+impl JobContext {
+    /// The context of a stream's producer: after every request, no deadline (each message is
+    /// as late as it is).
+    pub const STREAM: Self = Self {
+        class: Class::Stream,
+        deadline: None,
+    };
+
+    /// Runs `future` with this context.
+    pub async fn scope<F: Future>(self, future: F) -> F::Output {
+        CONTEXT.scope(self, future).await
+    }
+
+    /// The context of the running task; outside any scope (start-up work), a request with no
+    /// deadline.
+    pub fn current() -> Self {
+        CONTEXT.try_with(|context| *context).unwrap_or(Self {
+            class: Class::Request,
+            deadline: None,
+        })
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct CpuPool {
-    permits: Arc<Semaphore>,
+    shared: Arc<Shared>,
     queued: IntGauge,
     active: IntGauge,
+}
+
+#[derive(Debug)]
+struct Shared {
+    workers: usize,
+    queues: Mutex<Queues>,
+    /// Moving average of how long a job runs, in nanoseconds (f64 bits): what a waiting job's
+    /// wait is estimated from.
+    mean_job_nanos: AtomicU64,
+}
+
+#[derive(Debug)]
+struct Queues {
+    free: usize,
+    waiting: [VecDeque<oneshot::Sender<Slot>>; CLASSES],
+}
+
+/// A worker's turn; handing it back gives it to the next waiting job, or frees it.
+#[derive(Debug)]
+struct Slot {
+    shared: Option<Arc<Shared>>,
+}
+
+impl Drop for Slot {
+    fn drop(&mut self) {
+        if let Some(shared) = self.shared.take() {
+            shared.release();
+        }
+    }
 }
 
 /// Decrements a gauge when dropped, so cancelled waits are counted correctly.
@@ -34,6 +124,77 @@ impl Drop for GaugeGuard {
     }
 }
 
+/// Weight of the newest job in the moving average of job time.
+const MEAN_WEIGHT: f64 = 0.2;
+/// The job time assumed before any job has run.
+const FIRST_MEAN: Duration = Duration::from_millis(10);
+
+impl Shared {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Queues> {
+        self.queues.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Gives a returned turn to the oldest waiter of the first class that has one. A waiter
+    /// that went away meanwhile hands the turn straight back (its channel refuses it).
+    fn release(self: &Arc<Self>) {
+        let mut queues = self.lock();
+        for class in 0..CLASSES {
+            while let Some(waiter) = queues.waiting[class].pop_front() {
+                let turn = Slot {
+                    shared: Some(self.clone()),
+                };
+                match waiter.send(turn) {
+                    Ok(()) => return,
+                    Err(mut refused) => refused.shared = None,
+                }
+            }
+        }
+        queues.free += 1;
+    }
+
+    /// A turn now, or a place in `class`'s queue.
+    fn enqueue(self: &Arc<Self>, class: Class) -> Result<Slot, oneshot::Receiver<Slot>> {
+        let mut queues = self.lock();
+        if queues.free > 0 {
+            queues.free -= 1;
+            return Ok(Slot {
+                shared: Some(self.clone()),
+            });
+        }
+        let (sender, receiver) = oneshot::channel();
+        queues.waiting[class as usize].push_back(sender);
+        Err(receiver)
+    }
+
+    fn mean_job(&self) -> Duration {
+        let nanos = f64::from_bits(self.mean_job_nanos.load(Ordering::Relaxed));
+        Duration::from_nanos(nanos as u64)
+    }
+
+    fn record(&self, took: Duration) {
+        let sample = took.as_nanos() as f64;
+        // A lost update between two finishing jobs only skips one sample of an estimate.
+        let old = f64::from_bits(self.mean_job_nanos.load(Ordering::Relaxed));
+        let new = old + MEAN_WEIGHT * (sample - old);
+        self.mean_job_nanos.store(new.to_bits(), Ordering::Relaxed);
+    }
+
+    /// How long a job of `class` queued now would wait for a worker: the jobs ahead of it
+    /// (its own class and the ones served first) shared among the workers.
+    fn expected_wait(&self, class: Class) -> Duration {
+        let queues = self.lock();
+        if queues.free > 0 {
+            return Duration::ZERO;
+        }
+        let ahead: usize = queues.waiting[..=class as usize]
+            .iter()
+            .map(VecDeque::len)
+            .sum();
+        self.mean_job()
+            .mul_f64((ahead as f64 + 1.0) / self.workers as f64)
+    }
+}
+
 impl CpuPool {
     /// `workers` = 0 means one per core.
     pub fn new(workers: u32, queued: IntGauge, active: IntGauge) -> Self {
@@ -42,36 +203,67 @@ impl CpuPool {
             count => count as usize,
         };
         Self {
-            permits: Arc::new(Semaphore::new(workers)),
+            shared: Arc::new(Shared {
+                workers,
+                queues: Mutex::new(Queues {
+                    free: workers,
+                    waiting: Default::default(),
+                }),
+                mean_job_nanos: AtomicU64::new((FIRST_MEAN.as_nanos() as f64).to_bits()),
+            }),
             queued,
             active,
         }
     }
 
-    /// Runs `job` off the async threads. A panic in the job becomes an internal error.
+    /// Refuses at once a job that would not finish before its caller's deadline: the wait for
+    /// a worker as the queue stands plus a typical job. Waiting anyway would use a worker for
+    /// an answer nobody reads, and make every job behind it later too.
+    pub fn check_deadline(&self, context: &JobContext) -> Result<(), ServiceError> {
+        let Some(deadline) = context.deadline else {
+            return Ok(());
+        };
+        let left = deadline.saturating_duration_since(Instant::now());
+        let needed = self.shared.expected_wait(context.class) + self.shared.mean_job();
+        if needed > left {
+            return Err(ServiceError::DeadlineUnreachable {
+                needed_ms: needed.as_millis() as u64,
+                left_ms: left.as_millis() as u64,
+            });
+        }
+        Ok(())
+    }
+
+    /// Runs `job` off the async threads, in the turn of the caller's [`JobContext`]. A panic in
+    /// the job becomes an internal error.
     pub async fn run<T: Send + 'static>(
         &self,
         job: impl FnOnce() -> T + Send + 'static,
     ) -> Result<T, ServiceError> {
+        let context = JobContext::current();
+        self.check_deadline(&context)?;
         let waiting = GaugeGuard::new(&self.queued);
-        let permit = self
-            .permits
-            .clone()
-            .acquire_owned()
-            .await
-            .map_err(|_| ServiceError::Internal("cpu pool closed".into()))?;
+        let turn = match self.shared.enqueue(context.class) {
+            Ok(turn) => turn,
+            Err(queued) => queued
+                .await
+                .map_err(|_| ServiceError::Internal("cpu pool closed".into()))?,
+        };
         drop(waiting);
         let span = Span::current();
         let active = self.active.clone();
+        let shared = self.shared.clone();
         let result = tokio::task::spawn_blocking(move || {
             let _entered = span.enter();
+            let started = Instant::now();
             let outcome = {
                 let _running = GaugeGuard::new(&active);
                 catch_unwind(AssertUnwindSafe(job))
             };
-            // The job counts as finished before its slot is handed on, so the gauge never shows
+            shared.record(started.elapsed());
+            // The job counts as finished before its turn is handed on, so the gauge never shows
             // more active jobs than there are workers.
-            drop(permit);
+            drop(turn);
             outcome
         })
         .await
@@ -114,5 +306,138 @@ mod tests {
         }
         assert_eq!(peak.load(std::sync::atomic::Ordering::SeqCst), 2);
         assert_eq!(active.get(), 0);
+    }
+
+    fn pool(workers: u32) -> CpuPool {
+        CpuPool::new(
+            workers,
+            IntGauge::new("q", "q").unwrap(),
+            IntGauge::new("a", "a").unwrap(),
+        )
+    }
+
+    /// Fills the pool's only worker until the returned sender is dropped.
+    async fn occupy(pool: &CpuPool) -> (std::sync::mpsc::Sender<()>, tokio::task::JoinHandle<()>) {
+        let (release, hold) = std::sync::mpsc::channel::<()>();
+        let (started, running) = oneshot::channel();
+        let busy = pool.clone();
+        let handle = tokio::spawn(async move {
+            busy.run(move || {
+                started.send(()).unwrap();
+                let _ = hold.recv();
+            })
+            .await
+            .unwrap();
+        });
+        running.await.unwrap();
+        (release, handle)
+    }
+
+    async fn wait_for_queued(pool: &CpuPool, count: i64) {
+        while pool.queued.get() < count {
+            tokio::task::yield_now().await;
+        }
+    }
+
+    #[tokio::test]
+    async fn the_robot_goes_first_and_streams_last() {
+        let pool = pool(1);
+        let (release, busy) = occupy(&pool).await;
+        let order = Arc::new(Mutex::new(Vec::new()));
+        let mut waiting = Vec::new();
+        for (count, class) in [
+            Class::Stream,
+            Class::Request,
+            Class::Priority,
+            Class::Request,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let (job_pool, order) = (pool.clone(), order.clone());
+            let context = JobContext {
+                class,
+                deadline: None,
+            };
+            waiting.push(tokio::spawn(context.scope(async move {
+                job_pool
+                    .run(move || order.lock().unwrap().push((class, count)))
+                    .await
+                    .unwrap();
+            })));
+            wait_for_queued(&pool, count as i64 + 1).await;
+        }
+        drop(release);
+        busy.await.unwrap();
+        for job in waiting {
+            job.await.unwrap();
+        }
+        assert_eq!(
+            *order.lock().unwrap(),
+            [
+                (Class::Priority, 2),
+                (Class::Request, 1),
+                (Class::Request, 3),
+                (Class::Stream, 0)
+            ]
+        );
+    }
+
+    #[tokio::test]
+    async fn a_job_that_cannot_meet_its_deadline_is_refused_before_it_queues() {
+        let pool = pool(1);
+        pool.run(|| std::thread::sleep(Duration::from_millis(100)))
+            .await
+            .unwrap();
+        let (release, busy) = occupy(&pool).await;
+        let ran = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let context = JobContext {
+            class: Class::Request,
+            deadline: Some(Instant::now() + Duration::from_millis(30)),
+        };
+        let flag = ran.clone();
+        let refused = context
+            .scope(pool.run(move || flag.store(true, Ordering::SeqCst)))
+            .await
+            .unwrap_err();
+        assert!(
+            matches!(refused, ServiceError::DeadlineUnreachable { left_ms, needed_ms } if left_ms <= 30 && needed_ms > left_ms),
+            "{refused:?}"
+        );
+        assert_eq!(refused.code(), crate::error::ErrorCode::ResourceExhausted);
+        assert_eq!(pool.queued.get(), 0);
+        // With time enough the same job waits its turn and runs.
+        let patient = JobContext {
+            class: Class::Request,
+            deadline: Some(Instant::now() + Duration::from_secs(10)),
+        };
+        let flag = ran.clone();
+        let waiting = tokio::spawn(patient.scope({
+            let pool = pool.clone();
+            async move { pool.run(move || flag.store(true, Ordering::SeqCst)).await }
+        }));
+        wait_for_queued(&pool, 1).await;
+        drop(release);
+        busy.await.unwrap();
+        waiting.await.unwrap().unwrap();
+        assert!(ran.load(Ordering::SeqCst));
+    }
+
+    #[tokio::test]
+    async fn a_caller_that_leaves_the_queue_does_not_keep_its_worker() {
+        let pool = pool(1);
+        let (release, busy) = occupy(&pool).await;
+        let leaving = tokio::spawn({
+            let pool = pool.clone();
+            async move { pool.run(|| ()).await }
+        });
+        wait_for_queued(&pool, 1).await;
+        leaving.abort();
+        let _ = leaving.await;
+        assert_eq!(pool.queued.get(), 0);
+        drop(release);
+        busy.await.unwrap();
+        assert_eq!(pool.run(|| "served").await.unwrap(), "served");
+        assert_eq!(pool.run(|| "again").await.unwrap(), "again");
     }
 }

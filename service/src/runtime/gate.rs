@@ -2,9 +2,10 @@
 //! tracing span, bearer-token authentication, the global concurrency limit with load
 //! shedding, and per-method metrics.
 
+use std::net::IpAddr;
 use std::sync::Arc;
 use std::task::{Context, Poll};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use futures::future::BoxFuture;
 use http::{HeaderMap, HeaderValue};
@@ -12,8 +13,10 @@ use subtle::ConstantTimeEq;
 use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 use tracing::Instrument;
 
+use crate::config::ServerConfig;
 use crate::error::ServiceError;
 use crate::runtime::contract;
+use crate::runtime::cpu::{Class, JobContext};
 use crate::runtime::metrics::Metrics;
 
 /// The header carrying a request's id; taken from the client when it sends one.
@@ -25,9 +28,21 @@ pub struct Gate {
     token: Option<String>,
     limit: u32,
     permits: Arc<Semaphore>,
+    priority_clients: Vec<IpAddr>,
+    priority_limit: u32,
+    priority_permits: Arc<Semaphore>,
+    request_timeout: Duration,
     stream_limit: u32,
     streams: Arc<Semaphore>,
     pub metrics: Metrics,
+}
+
+/// An admitted request: its slot under the limit of its class, and what its CPU jobs are
+/// scheduled by.
+#[derive(Debug)]
+pub struct Admission {
+    _slot: OwnedSemaphorePermit,
+    pub context: JobContext,
 }
 
 /// A server stream's slot under `server.max_streams`, held by its producer until it ends (a
@@ -49,13 +64,18 @@ impl Drop for GaugeSlot {
 }
 
 impl Gate {
-    pub fn new(token: Option<String>, limit: u32, stream_limit: u32, metrics: Metrics) -> Self {
+    pub fn new(token: Option<String>, server: &ServerConfig, metrics: Metrics) -> Self {
+        let semaphore = |count: u32| Arc::new(Semaphore::new(count as usize));
         Self {
             token,
-            limit,
-            permits: Arc::new(Semaphore::new(limit as usize)),
-            stream_limit,
-            streams: Arc::new(Semaphore::new(stream_limit as usize)),
+            limit: server.max_concurrent_requests,
+            permits: semaphore(server.max_concurrent_requests),
+            priority_clients: server.priority_clients.clone(),
+            priority_limit: server.max_priority_requests,
+            priority_permits: semaphore(server.max_priority_requests),
+            request_timeout: Duration::from_millis(server.request_timeout_ms),
+            stream_limit: server.max_streams,
+            streams: semaphore(server.max_streams),
             metrics,
         }
     }
@@ -99,14 +119,73 @@ impl Gate {
         }
     }
 
-    /// A slot under the concurrency limit, or RESOURCE_EXHAUSTED at once: queuing would only
-    /// turn overload into timeouts.
-    pub fn admit(&self, protocol: &str) -> Result<OwnedSemaphorePermit, ServiceError> {
-        self.permits.clone().try_acquire_owned().map_err(|_| {
+    /// A slot under the concurrency limit of the caller's class, or RESOURCE_EXHAUSTED at
+    /// once: queuing would only turn overload into timeouts. A priority client (the robot, by
+    /// its address in `server.priority_clients`) has slots of its own, so a crowd of HMIs
+    /// cannot take them, and its CPU jobs are served first. `timeout` is the client's own
+    /// deadline if it sent one; the server's request timeout bounds it.
+    pub fn admit(
+        &self,
+        protocol: &str,
+        peer: Option<IpAddr>,
+        timeout: Option<Duration>,
+    ) -> Result<Admission, ServiceError> {
+        let priority = peer.is_some_and(|peer| self.priority_clients.contains(&peer));
+        let (class, permits, limit) = if priority {
+            (Class::Priority, &self.priority_permits, self.priority_limit)
+        } else {
+            (Class::Request, &self.permits, self.limit)
+        };
+        let slot = permits.clone().try_acquire_owned().map_err(|_| {
             self.metrics.shed(protocol);
-            ServiceError::Overloaded { limit: self.limit }
+            ServiceError::Overloaded { limit }
+        })?;
+        let timeout = timeout.map_or(self.request_timeout, |asked| {
+            asked.min(self.request_timeout)
+        });
+        Ok(Admission {
+            _slot: slot,
+            context: JobContext {
+                class,
+                deadline: Some(Instant::now() + timeout),
+            },
         })
     }
+}
+
+/// A gRPC client's deadline from its `grpc-timeout` header: an integer of at most 8 digits
+/// and a unit (H, M, S, m, u, n), as the gRPC wire protocol defines it.
+fn grpc_timeout(headers: &HeaderMap) -> Option<Duration> {
+    let value = headers.get("grpc-timeout")?.to_str().ok()?;
+    let (digits, unit) = value.split_at(value.len().checked_sub(1)?);
+    if digits.is_empty() || digits.len() > 8 {
+        return None;
+    }
+    let amount: u64 = digits.parse().ok()?;
+    Some(match unit {
+        "H" => Duration::from_secs(amount * 3600),
+        "M" => Duration::from_secs(amount * 60),
+        "S" => Duration::from_secs(amount),
+        "m" => Duration::from_millis(amount),
+        "u" => Duration::from_micros(amount),
+        "n" => Duration::from_nanos(amount),
+        _ => return None,
+    })
+}
+
+/// The address a gRPC request came from (plain TCP or TLS).
+fn grpc_peer<B>(request: &http::Request<B>) -> Option<IpAddr> {
+    use tonic::transport::server::{TcpConnectInfo, TlsConnectInfo};
+    let extensions = request.extensions();
+    extensions
+        .get::<TcpConnectInfo>()
+        .or_else(|| {
+            extensions
+                .get::<TlsConnectInfo<TcpConnectInfo>>()
+                .map(TlsConnectInfo::get_ref)
+        })
+        .and_then(TcpConnectInfo::remote_addr)
+        .map(|address| address.ip())
 }
 
 /// The credentials of an `Authorization: Bearer <token>` value. The scheme name is
@@ -205,10 +284,14 @@ where
                 let admitted = if exempt {
                     Ok(None)
                 } else {
-                    gate.authorize(request.headers()).and_then(|()| gate.admit("grpc").map(Some))
+                    gate.authorize(request.headers()).and_then(|()| {
+                        gate.admit("grpc", grpc_peer(&request), grpc_timeout(request.headers()))
+                            .map(Some)
+                    })
                 };
                 let mut response = match admitted {
-                    Ok(_permit) => inner.call(request).await?,
+                    Ok(Some(admission)) => admission.context.scope(inner.call(request)).await?,
+                    Ok(None) => inner.call(request).await?,
                     Err(error) => error.to_status().into_http(),
                 };
                 // Errors travel in the headers (trailers-only); success codes come in trailers.
@@ -236,10 +319,22 @@ mod tests {
 
     use super::*;
 
+    fn limits(requests: u32) -> ServerConfig {
+        ServerConfig {
+            max_concurrent_requests: requests,
+            max_streams: 1,
+            ..ServerConfig::default()
+        }
+    }
+
     #[tokio::test]
     async fn invented_grpc_paths_share_one_metric_label_and_known_methods_keep_theirs() {
         let metrics = Metrics::new().expect("metrics");
-        let gate = Arc::new(Gate::new(Some("secret".into()), 4, 1, metrics.clone()));
+        let gate = Arc::new(Gate::new(
+            Some("secret".into()),
+            &limits(4),
+            metrics.clone(),
+        ));
         let inner = tower::service_fn(|_request: http::Request<()>| async {
             Ok::<_, std::convert::Infallible>(http::Response::new(tonic::body::Body::empty()))
         });
@@ -273,7 +368,11 @@ mod tests {
 
     #[test]
     fn the_bearer_scheme_is_matched_whatever_its_case() {
-        let gate = Gate::new(Some("t0k".into()), 1, 1, Metrics::new().expect("metrics"));
+        let gate = Gate::new(
+            Some("t0k".into()),
+            &limits(1),
+            Metrics::new().expect("metrics"),
+        );
         let with = |value: &str| {
             let mut headers = HeaderMap::new();
             headers.insert(

@@ -8,6 +8,7 @@ use std::future::Future;
 use tokio::sync::mpsc;
 
 use crate::error::ServiceError;
+use crate::runtime::cpu::JobContext;
 use crate::runtime::gate::StreamPermit;
 
 /// What a stream's producer sends: messages, or the error that ends the stream.
@@ -16,7 +17,8 @@ pub type StreamSender<T> = mpsc::Sender<Result<T, ServiceError>>;
 pub type StreamReceiver<T> = mpsc::Receiver<Result<T, ServiceError>>;
 
 /// Spawns `produce` with its permit. `capacity` is how many messages may wait for a slow
-/// reader; 1 keeps a producer of frames at the newest one.
+/// reader; 1 keeps a producer of frames at the newest one. The producer's CPU jobs are
+/// scheduled after every request's ([`JobContext::STREAM`]).
 pub fn spawn<T, F>(
     permit: StreamPermit,
     capacity: usize,
@@ -28,9 +30,9 @@ where
 {
     let (sender, receiver) = mpsc::channel(capacity);
     let producer = produce(sender);
-    tokio::spawn(async move {
+    tokio::spawn(JobContext::STREAM.scope(async move {
         let _permit = permit;
         producer.await;
-    });
+    }));
     receiver
 }
