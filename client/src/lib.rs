@@ -44,6 +44,9 @@ pub struct ClientOptions {
     pub ca_certificate: Option<PathBuf>,
     /// Deadline of each call.
     pub timeout: Duration,
+    /// The local address to connect from; `None` lets the system choose. A server that gives
+    /// some clients priority (rovisd's `server.priority_clients`) knows them by this address.
+    pub local_address: Option<std::net::IpAddr>,
 }
 
 impl ClientOptions {
@@ -53,6 +56,7 @@ impl ClientOptions {
             token: None,
             ca_certificate: None,
             timeout: Duration::from_secs(30),
+            local_address: None,
         }
     }
 }
@@ -175,7 +179,8 @@ impl RovisClient {
         let mut endpoint = Endpoint::from_shared(options.server.clone())
             .map_err(|error| invalid(error.to_string()))?
             .connect_timeout(Duration::from_secs(5))
-            .timeout(options.timeout);
+            .timeout(options.timeout)
+            .local_address(options.local_address);
         if options.server.starts_with("https://") {
             let mut tls = ClientTlsConfig::new().with_webpki_roots();
             if let Some(path) = &options.ca_certificate {

@@ -410,6 +410,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
         token: arguments.token.clone(),
         ca_certificate: arguments.ca_cert.clone(),
         timeout: Duration::from_secs_f64(arguments.timeout),
+        local_address: None,
     };
     let client = RovisClient::connect(options).await?;
     let json = arguments.json;

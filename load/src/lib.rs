@@ -79,6 +79,30 @@ pub struct Level {
     /// without it the shed calls would only measure how fast the generator can spin, on the
     /// same cores as the server.
     pub shed_backoff: Duration,
+    /// Clients calling at a steady cadence from another address alongside the crowd, as a
+    /// robot controller does; the server under test names that address in
+    /// `server.priority_clients` to show that its calls keep their latency.
+    pub robot: Option<Robot>,
+}
+
+/// The robot's clients of a level.
+#[derive(Debug, Clone)]
+pub struct Robot {
+    pub clients: usize,
+    /// A loopback address other than the crowd's (127.0.0.2, say).
+    pub address: IpAddr,
+    /// Time between one client's calls.
+    pub interval: Duration,
+}
+
+/// What the robot's calls met.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotReport {
+    pub ok: usize,
+    pub refused: usize,
+    pub p50_ms: f64,
+    pub p99_ms: f64,
+    pub max_ms: f64,
 }
 
 /// What one level measured.
@@ -104,6 +128,8 @@ pub struct LevelReport {
     pub max_ms: f64,
     /// shed / every call made.
     pub shed_rate: f64,
+    /// The robot's calls during the level, when it had one.
+    pub robot: Option<RobotReport>,
 }
 
 /// Connects one client; the server must be on this machine.
@@ -156,10 +182,46 @@ pub async fn run_level(
         .into_iter()
         .collect::<anyhow::Result<Vec<_>>>()?;
     join_all(clients.iter().map(|client| operation.call(client))).await;
+    let robots = match &level.robot {
+        Some(robot) => {
+            let options = ClientOptions {
+                local_address: Some(robot.address),
+                ..options.clone()
+            };
+            join_all((0..robot.clients).map(|_| connect(&options)))
+                .await
+                .into_iter()
+                .collect::<anyhow::Result<Vec<_>>>()?
+        }
+        None => Vec::new(),
+    };
     let calls = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
     let started = Instant::now();
     let deadline = started + level.duration;
-    let tallies = join_all(clients.iter().map(|client| {
+    let robot_calls = join_all(robots.iter().map(|client| async move {
+        let interval = level
+            .robot
+            .as_ref()
+            .map_or(Duration::ZERO, |robot| robot.interval);
+        let mut ticks = tokio::time::interval(interval);
+        ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let mut tally = ClientTally::default();
+        loop {
+            ticks.tick().await;
+            if Instant::now() >= deadline {
+                break tally;
+            }
+            let sent = Instant::now();
+            match operation.call(client).await {
+                Ok(()) => tally.latencies.push(sent.elapsed()),
+                Err(error) => {
+                    tally.failed += 1;
+                    tally.first_failure.get_or_insert_with(|| error.to_string());
+                }
+            }
+        }
+    }));
+    let crowd = join_all(clients.iter().map(|client| {
         let calls = calls.clone();
         async move {
             let mut tally = ClientTally::default();
@@ -189,9 +251,23 @@ pub async fn run_level(
             }
             tally
         }
-    }))
-    .await;
+    }));
+    let (tallies, robot_tallies) = futures::join!(crowd, robot_calls);
     let seconds = started.elapsed().as_secs_f64();
+    let robot = level.robot.as_ref().map(|_| {
+        let mut latencies: Vec<Duration> = robot_tallies
+            .iter()
+            .flat_map(|tally| tally.latencies.iter().copied())
+            .collect();
+        latencies.sort_unstable();
+        RobotReport {
+            ok: latencies.len(),
+            refused: robot_tallies.iter().map(|tally| tally.failed).sum(),
+            p50_ms: percentile_ms(&latencies, 0.50),
+            p99_ms: percentile_ms(&latencies, 0.99),
+            max_ms: latencies.last().map_or(0.0, millis),
+        }
+    });
     let mut latencies = Vec::new();
     let mut total = ClientTally::default();
     for tally in tallies {
@@ -222,6 +298,7 @@ pub async fn run_level(
         } else {
             total.shed as f64 / made as f64
         },
+        robot,
     })
 }
 
@@ -365,6 +442,7 @@ mod tests {
             p99_ms,
             max_ms: p99_ms,
             shed_rate: 0.0,
+            robot: None,
         }
     }
 

@@ -6,7 +6,7 @@ use std::time::Duration;
 use anyhow::Context;
 use clap::{Parser, ValueEnum};
 use rovis_client::{ClientOptions, proto as pb};
-use rovis_load::{Goals, IdleStreams, Level, LevelReport, Operation, run_level};
+use rovis_load::{Goals, IdleStreams, Level, LevelReport, Operation, Robot, run_level};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum OperationName {
@@ -79,6 +79,16 @@ struct Args {
     /// Camera for Inspect.
     #[arg(long, default_value = "workcell")]
     inspect_camera: String,
+    /// Robot clients calling at a steady cadence from `--robot-address` during every level
+    /// (start rovisd with that address in server.priority_clients to see priority at work).
+    #[arg(long, default_value_t = 0)]
+    robot_clients: usize,
+    /// The robot clients' local address: a loopback address other than 127.0.0.1.
+    #[arg(long, default_value = "127.0.0.2")]
+    robot_address: std::net::IpAddr,
+    /// Time between one robot client's calls (milliseconds).
+    #[arg(long, default_value_t = 100)]
+    robot_interval_ms: u64,
     /// Also write the report as JSON to this file.
     #[arg(long)]
     json: Option<std::path::PathBuf>,
@@ -151,6 +161,11 @@ async fn main() -> anyhow::Result<()> {
                 duration: Duration::from_secs_f64(args.seconds),
                 max_calls: args.max_calls,
                 shed_backoff: Duration::from_millis(args.shed_backoff_ms),
+                robot: (args.robot_clients > 0).then(|| Robot {
+                    clients: args.robot_clients,
+                    address: args.robot_address,
+                    interval: Duration::from_millis(args.robot_interval_ms),
+                }),
             };
             let report = run_level(&options, &operation, &level)
                 .await
@@ -210,6 +225,12 @@ fn print_table(levels: &[LevelReport]) {
         );
         if let Some(failure) = &level.first_failure {
             println!("  first failure: {failure}");
+        }
+        if let Some(robot) = &level.robot {
+            println!(
+                "  robot: {} ok, {} refused, p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms",
+                robot.ok, robot.refused, robot.p50_ms, robot.p99_ms, robot.max_ms
+            );
         }
     }
 }

@@ -265,7 +265,7 @@ pub fn sample_data() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("data/opencv-samples")
 }
 
-/// A path of one of the workspace's built binaries (`rovisd`, `rovis`).
+/// A path of one of the workspace's built binaries (`rovisd`, `rovis`, `rovis-load`).
 ///
 /// `./dev.sh test` builds them with `cargo build --workspace --all-targets` before the tests,
 /// so they share the tests' dependency features and nothing is compiled twice. Run on their
@@ -279,9 +279,9 @@ pub fn binary(name: &str) -> PathBuf {
         .unwrap_or_else(|_| root.join("target"));
     let path = target.join("debug").join(name);
     BUILT.call_once(|| {
-        let binaries = ["rovisd", "rovis"].map(|name| target.join("debug").join(name));
+        let binaries = ["rovisd", "rovis", "rovis-load"].map(|name| target.join("debug").join(name));
         let oldest_binary = binaries.iter().map(|path| modified(path)).min().flatten();
-        let newest_source = ["proto", "vision", "service", "client"]
+        let newest_source = ["proto", "vision", "service", "client", "load"]
             .iter()
             .filter_map(|folder| newest_modification(&root.join(folder)))
             .max();
@@ -295,7 +295,7 @@ pub fn binary(name: &str) -> PathBuf {
             .args(["build", "--quiet", "--workspace", "--all-targets"])
             .status()
             .expect("run cargo build for the binaries");
-        assert!(status.success(), "building rovisd and rovis failed");
+        assert!(status.success(), "building rovisd, rovis and rovis-load failed");
     });
     path
 }

@@ -17,6 +17,7 @@ mod e2e {
     mod hmi;
     mod inspection;
     mod live_view;
+    mod load;
     mod openapi;
     mod reconstruction;
     mod security;

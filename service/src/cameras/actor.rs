@@ -95,8 +95,9 @@ impl Actor {
             if !self.is_open {
                 match self.guarded(|driver| driver.open()) {
                     Ok(()) => {
+                        // The backoff starts again only after a frame: a device that opens
+                        // and then fails every capture must not be reopened in a hot loop.
                         self.is_open = true;
-                        backoff = self.timing.reconnect_initial;
                         *lock(&self.shared.description) = self.driver.describe();
                         info!(camera = %self.id, "camera opened");
                     }
@@ -120,7 +121,10 @@ impl Actor {
             }
             let started = SystemTime::now();
             match self.guarded(|driver| driver.capture()) {
-                Ok(capture) => self.publish(capture, started),
+                Ok(capture) => {
+                    self.publish(capture, started);
+                    backoff = self.timing.reconnect_initial;
+                }
                 Err(reason) => {
                     self.metrics.frames_dropped.inc();
                     lock(&self.shared.health).frames_dropped += 1;
@@ -130,6 +134,15 @@ impl Actor {
                         Ok(())
                     });
                     self.is_open = false;
+                    // The first reopen after frames is at once (a glitch); a device that keeps
+                    // failing waits longer each time, serving commands and the stop flag.
+                    if backoff > self.timing.reconnect_initial
+                        && !self.wait_serving_commands(Instant::now() + backoff)
+                    {
+                        break;
+                    }
+                    backoff = (backoff * 2).min(self.timing.reconnect_max);
+                    next_tick = Instant::now();
                     continue;
                 }
             }

@@ -339,3 +339,73 @@ async fn an_opencv_video_source_streams_and_loops() {
     assert!(health.last_error.is_empty(), "{health:?}");
     server.stop().await;
 }
+
+/// A device that opens and then fails every capture (a camera whose cable carries power but
+/// no data) was reopened in a hot loop that never looked at the stop flag: one core spent and a
+/// server that could not shut down. Now each failure in a row waits longer.
+struct NeverDelivers {
+    captures: Arc<AtomicU32>,
+}
+
+impl CameraDriver for NeverDelivers {
+    fn describe(&self) -> CameraDescription {
+        CameraDescription {
+            driver: "never-delivers",
+            description: "opens, then fails every capture".into(),
+            width: 32,
+            height: 24,
+            eyes: 1,
+            pan_tilt: None,
+            calibration: None,
+        }
+    }
+
+    fn open(&mut self) -> Result<(), String> {
+        Ok(())
+    }
+
+    fn capture(&mut self) -> Result<Capture, String> {
+        self.captures.fetch_add(1, Ordering::SeqCst);
+        Err("no data on the link".into())
+    }
+}
+
+#[tokio::test]
+async fn a_device_that_opens_but_never_delivers_is_retried_with_backoff_and_stops() {
+    let mut dead = synthetic_camera("dead");
+    dead.reconnect_initial_ms = 50;
+    dead.reconnect_max_ms = 400;
+    let captures = Arc::new(AtomicU32::new(0));
+    let counter = captures.clone();
+    let factory: DriverFactory = Box::new(move || {
+        Ok(Box::new(NeverDelivers {
+            captures: counter.clone(),
+        }) as Box<dyn CameraDriver>)
+    });
+    let server = TestServer::start_with_drivers(
+        config_with(vec![dead.clone()]),
+        Some(vec![(dead, factory)]),
+    )
+    .await;
+    let client = server.client().await;
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    // Immediately, then after 100, 200, 400, 400 … ms: a handful, not thousands.
+    let attempts = captures.load(Ordering::SeqCst);
+    assert!((3..=10).contains(&attempts), "{attempts} captures in 1.5 s");
+    let error = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "dead".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    let (code, _, message) = rovis_e2e::refusal(error);
+    assert_eq!(code, tonic::Code::Unavailable, "{message}");
+    assert!(message.contains("no data on the link"), "{message}");
+    let stopping = Instant::now();
+    server.stop().await;
+    assert!(
+        stopping.elapsed() < Duration::from_secs(10),
+        "shutdown hung"
+    );
+}

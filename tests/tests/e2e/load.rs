@@ -1,0 +1,164 @@
+//! Admission by class on real sockets, and the load generator against a real server.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use rovis_client::ClientOptions;
+use rovis_e2e::{TestServer, binary, config_with, refusal, synthetic_camera};
+use rovis_proto::rovis::v1 as pb;
+use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, DriverFactory};
+use rovis_service::config::CameraConfig;
+
+/// The robot's address in these tests: loopback, but not the crowd's 127.0.0.1.
+const ROBOT: &str = "127.0.0.2";
+
+/// A device that never delivers a frame until released: a request for its frame holds its
+/// admission slot for as long as the test needs.
+struct StuckDriver {
+    released: Arc<AtomicBool>,
+}
+
+impl CameraDriver for StuckDriver {
+    fn describe(&self) -> CameraDescription {
+        CameraDescription {
+            driver: "stuck",
+            description: "never delivers".into(),
+            width: 32,
+            height: 24,
+            eyes: 1,
+            pan_tilt: None,
+            calibration: None,
+        }
+    }
+
+    fn open(&mut self) -> Result<(), String> {
+        Ok(())
+    }
+
+    fn capture(&mut self) -> Result<Capture, String> {
+        while !self.released.load(Ordering::SeqCst) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Err("released".into())
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_robots_address_is_admitted_while_every_other_client_is_shed() {
+    let released = Arc::new(AtomicBool::new(false));
+    let mut config = config_with(vec![]);
+    config.server.max_concurrent_requests = 1;
+    config.server.frame_wait_ms = 30_000;
+    config.server.priority_clients = vec![ROBOT.parse().unwrap()];
+    let stuck = CameraConfig {
+        frame_rate_hz: Some(10.0),
+        ..CameraConfig::synthetic("stuck")
+    };
+    let flag = released.clone();
+    let factory: DriverFactory = Box::new(move || {
+        Ok(Box::new(StuckDriver {
+            released: flag.clone(),
+        }) as Box<dyn CameraDriver>)
+    });
+    let server = TestServer::start_with_drivers(config, Some(vec![(stuck, factory)])).await;
+    let crowd = server.client().await;
+    let robot = server
+        .client_with(ClientOptions {
+            local_address: Some(ROBOT.parse().unwrap()),
+            ..ClientOptions::new(&server.grpc_url)
+        })
+        .await;
+    // The crowd's one slot is taken by a request waiting for a frame that does not come.
+    let holder = tokio::spawn({
+        let crowd = crowd.clone();
+        async move {
+            crowd
+                .get_frame(pb::GetFrameRequest {
+                    camera_id: "stuck".into(),
+                    ..Default::default()
+                })
+                .await
+        }
+    });
+    let mut shed = None;
+    for _ in 0..200 {
+        match crowd.list_cameras().await {
+            Ok(_) => tokio::time::sleep(Duration::from_millis(10)).await,
+            Err(error) => {
+                shed = Some(refusal(error));
+                break;
+            }
+        }
+    }
+    let (code, _, message) = shed.expect("the crowd's second request is shed");
+    assert_eq!(code, tonic::Code::ResourceExhausted, "{message}");
+    assert!(message.contains("limit of 1"), "{message}");
+    // The robot has slots of its own.
+    let cameras = robot.list_cameras().await.expect("the robot is admitted");
+    assert_eq!(cameras.cameras.len(), 1);
+    assert!(!holder.is_finished(), "the slot was held throughout");
+    released.store(true, Ordering::SeqCst);
+    holder.abort();
+    drop((crowd, robot));
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_load_generator_measures_a_real_server_and_refuses_a_remote_one() {
+    let mut config = config_with(vec![synthetic_camera("bumblebee")]);
+    config.server.priority_clients = vec![ROBOT.parse().unwrap()];
+    config.server.max_streams = 3;
+    let server = TestServer::start(config).await;
+    server.wait_ready().await;
+    let report_path = tempfile::NamedTempFile::new().unwrap();
+    let output = tokio::process::Command::new(binary("rovis-load"))
+        .args(["--server", &server.grpc_url, "--operations", "segment"])
+        .args(["--clients", "1,2", "--seconds", "1.5", "--max-calls", "200"])
+        .args(["--idle-streams", "5", "--robot-clients", "1"])
+        .args(["--robot-address", ROBOT, "--robot-interval-ms", "200"])
+        .arg("--json")
+        .arg(report_path.path())
+        .output()
+        .await
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(stdout.contains("SegmentAndRecognize"), "{stdout}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(report_path.path()).unwrap()).unwrap();
+    assert_eq!(report["idle_streams_opened"], 3, "{report}");
+    assert_eq!(report["idle_streams_refused"], 2, "{report}");
+    let levels = report["levels"].as_array().unwrap();
+    assert_eq!(levels.len(), 2);
+    for (level, clients) in levels.iter().zip([1, 2]) {
+        assert_eq!(level["clients"], clients);
+        assert!(level["ok"].as_u64().unwrap() > 0, "{level}");
+        assert_eq!(level["failed"], 0, "{level}");
+        assert!(level["p50_ms"].as_f64().unwrap() > 0.0, "{level}");
+        assert!(
+            level["p99_ms"].as_f64() >= level["p50_ms"].as_f64(),
+            "{level}"
+        );
+        let robot = &level["robot"];
+        assert!(robot["ok"].as_u64().unwrap() > 0, "{level}");
+        assert_eq!(robot["refused"], 0, "{level}");
+    }
+    // A measuring instrument, not a flood: only servers on this machine.
+    let refused = tokio::process::Command::new(binary("rovis-load"))
+        .args(["--server", "http://192.0.2.1:50051", "--seconds", "1"])
+        .output()
+        .await
+        .unwrap();
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains("only drives a rovisd on this machine"),
+        "{stderr}"
+    );
+    server.stop().await;
+}
