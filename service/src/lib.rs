@@ -43,7 +43,7 @@ mod http;
 pub mod inspection;
 pub mod model;
 pub mod runtime;
-mod segmentation;
+pub mod segmentation;
 pub mod server;
 mod simulation;
 pub mod state;

@@ -9,7 +9,6 @@ use std::time::Duration;
 use anyhow::Context;
 use tokio::net::TcpListener;
 use tokio::sync::watch;
-use tokio_stream::wrappers::TcpListenerStream;
 use tracing::info;
 
 use crate::cameras::{CameraRegistry, DriverFactory};
@@ -227,7 +226,12 @@ async fn run_grpc(
     builder
         .layer(GrpcGateLayer::new(state.gate.clone()))
         .add_routes(routes)
-        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), stopped)
+        // Without TCP_NODELAY a small answer waits for the client's delayed ACK (Nagle):
+        // 40 ms added to every call on loopback, more than the vision work itself.
+        .serve_with_incoming_shutdown(
+            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
+            stopped,
+        )
         .await
         .context("serving gRPC")
 }
@@ -239,6 +243,11 @@ async fn run_http(
 ) -> anyhow::Result<()> {
     let router = crate::http::router(state.clone());
     let (Some(cert), Some(key)) = (&state.config.tls.cert_path, &state.config.tls.key_path) else {
+        use axum::serve::ListenerExt as _;
+        // As for gRPC: small answers must not wait for the client's delayed ACK.
+        let listener = listener.tap_io(|stream| {
+            let _ = stream.set_nodelay(true);
+        });
         return axum::serve(
             listener,
             router.into_make_service_with_connect_info::<SocketAddr>(),

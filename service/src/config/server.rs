@@ -14,7 +14,7 @@ pub const DEFAULT_MAX_MESSAGE_BYTES: u32 = 64 * 1024 * 1024;
 const MIN_MAX_MESSAGE_BYTES: u32 = 4608 * 3288 * 3 + 64 * 1024;
 
 /// Default requests in flight per core.
-const REQUESTS_PER_CORE: u32 = 8;
+const REQUESTS_PER_CORE: u32 = 4;
 
 /// The cores this process may use.
 fn cores() -> u32 {
@@ -30,8 +30,10 @@ pub struct ServerConfig {
     pub http_addr: SocketAddr,
     /// Requests in flight at once over gRPC and HTTP together; more are refused at once with
     /// RESOURCE_EXHAUSTED / HTTP 503 rather than queued. Health checks are never refused. The
-    /// default is 8 per core: enough to keep every CPU worker busy with requests waiting their
-    /// turn, few enough that an admitted request waits for a handful of others, not for 64.
+    /// default is 4 per core: enough to keep every CPU worker busy with requests waiting their
+    /// turn, few enough that an admitted request waits for about three others per worker
+    /// (measured with rovis-load: 8 per core kept 16 clients' p99 above 1.5 x (16 / cores) x
+    /// the one-client p50; 4 per core brings it within).
     pub max_concurrent_requests: u32,
     /// Addresses of the clients whose calls come first, typically the robot controller and the
     /// cell's PLC: they are admitted under `max_priority_requests` of their own (never taken by
