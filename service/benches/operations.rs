@@ -83,7 +83,7 @@ fn fixture() -> Fixture {
     let upload_request = pb::SegmentAndRecognizeRequest {
         source: Some(pb::FrameSource {
             source: Some(pb::frame_source::Source::Image(pb::Image {
-                data: png.into(),
+                data: png,
                 ..Default::default()
             })),
         }),
