@@ -88,6 +88,10 @@ const OUTLIER_WIDTH_PX: f64 = 4.0;
 /// first row). The ellipse has semi-axes a (across, at most half the width further in, less
 /// where the end is chamfered) and b (along); its start may sit up to half a row inside the
 /// first row, which carries the partial coverage of anti-aliased edges.
+/// Marks a row past an end's rounded part in [`elliptic_end`]'s shape table (a factor is
+/// otherwise in 0..=1).
+const PAST_END: f64 = -1.0;
+
 fn elliptic_end(rows: &[RowSpan]) -> Option<(f64, f64)> {
     if rows.len() < 6 {
         return None;
@@ -104,41 +108,64 @@ fn elliptic_end(rows: &[RowSpan]) -> Option<(f64, f64)> {
         .iter()
         .map(|span| span.width())
         .collect();
-    let mut best = (f64::INFINITY, 0.0, 0.0);
-    for across_step in 0..=10 {
-        let semi_across = full / 2.0 * (0.88 + 0.012 * f64::from(across_step));
-        for along_step in 1..=(full * 5.0) as i32 {
-            let semi_along = 0.1 * f64::from(along_step);
-            for start_step in -5..=5 {
-                let start = 0.1 * f64::from(start_step);
+    // A grid search over (across, along, start). The half-ellipse's shape along the rows does
+    // not depend on the across semi-axis, so each (along, start) pair computes its square roots
+    // once and scores all across values with them; the winner is the first minimum in the
+    // order (across, along, start), exactly as a search with across outermost would find it.
+    let across_steps: [f64; 11] =
+        std::array::from_fn(|step| full / 2.0 * (0.88 + 0.012 * step as f64));
+    let mut shape = vec![0.0; observed.len()];
+    // (error, across step, along step, start step, centre, semi_along)
+    let mut best = (f64::INFINITY, usize::MAX, 0, 0, 0.0, 0.0);
+    for along_step in 1..=(full * 5.0) as i32 {
+        let semi_along = 0.1 * f64::from(along_step);
+        for start_step in -5..=5 {
+            let start = 0.1 * f64::from(start_step);
+            // Per row: 0 before the start, the ellipse's relative width on it, or PAST_END
+            // beyond the rounded end (where the side may keep widening, a chamfer).
+            for (index, factor) in shape.iter_mut().enumerate() {
+                let distance = index as f64 + 0.5 - start;
+                *factor = if distance <= 0.0 {
+                    0.0
+                } else if distance >= semi_along {
+                    PAST_END
+                } else {
+                    let u = (semi_along - distance) / semi_along;
+                    (1.0 - u * u).sqrt()
+                };
+            }
+            for (across_step, semi_across) in across_steps.iter().enumerate() {
                 let error: f64 = observed
                     .iter()
-                    .enumerate()
-                    .map(|(index, width)| {
-                        let distance = index as f64 + 0.5 - start;
-                        let model = if distance <= 0.0 {
-                            0.0
-                        } else if distance >= semi_along {
-                            // Past the rounded end the side may keep widening (a chamfer).
+                    .zip(&shape)
+                    .map(|(width, factor)| {
+                        let model = if *factor == PAST_END {
                             if *width > 2.0 * semi_across {
                                 *width
                             } else {
                                 2.0 * semi_across
                             }
                         } else {
-                            let u = (semi_along - distance) / semi_along;
-                            2.0 * semi_across * (1.0 - u * u).sqrt()
+                            2.0 * semi_across * factor
                         };
                         (width - model).abs().min(OUTLIER_WIDTH_PX).powi(2)
                     })
                     .sum();
-                if error < best.0 {
-                    best = (error, start + semi_along, semi_along);
+                let earlier = (across_step, along_step, start_step) < (best.1, best.2, best.3);
+                if error < best.0 || (error == best.0 && earlier) {
+                    best = (
+                        error,
+                        across_step,
+                        along_step,
+                        start_step,
+                        start + semi_along,
+                        semi_along,
+                    );
                 }
             }
         }
     }
-    let (_, centre, semi_along) = best;
+    let (.., centre, semi_along) = best;
     let from = (semi_along.ceil() as usize + 1).min(rows.len() - 1);
     let to = (from + 4).min(rows.len());
     let x =
@@ -222,4 +249,99 @@ fn handle_points(mask: &Mat) -> Result<Option<Vec<FeaturePoint>>, VisionError> {
             position: right_end,
         },
     ]))
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// The end fit as first written, across outermost and every square root taken in the
+    /// innermost loop: the definition the faster search must reproduce bit for bit.
+    fn reference_elliptic_end(rows: &[RowSpan]) -> Option<(f64, f64)> {
+        if rows.len() < 6 {
+            return None;
+        }
+        let look = rows.len().min(32);
+        let mut widths: Vec<f64> = rows[look / 3..look]
+            .iter()
+            .map(|span| span.width())
+            .collect();
+        widths.sort_by(f64::total_cmp);
+        let full = widths[widths.len() / 2];
+        let depth_limit = (full / 2.0).ceil() as usize + 3;
+        let observed: Vec<f64> = rows[..depth_limit.min(rows.len())]
+            .iter()
+            .map(|span| span.width())
+            .collect();
+        let mut best = (f64::INFINITY, 0.0, 0.0);
+        for across_step in 0..=10 {
+            let semi_across = full / 2.0 * (0.88 + 0.012 * f64::from(across_step));
+            for along_step in 1..=(full * 5.0) as i32 {
+                let semi_along = 0.1 * f64::from(along_step);
+                for start_step in -5..=5 {
+                    let start = 0.1 * f64::from(start_step);
+                    let error: f64 = observed
+                        .iter()
+                        .enumerate()
+                        .map(|(index, width)| {
+                            let distance = index as f64 + 0.5 - start;
+                            let model = if distance <= 0.0 {
+                                0.0
+                            } else if distance >= semi_along {
+                                // Past the rounded end the side may keep widening (a chamfer).
+                                if *width > 2.0 * semi_across {
+                                    *width
+                                } else {
+                                    2.0 * semi_across
+                                }
+                            } else {
+                                let u = (semi_along - distance) / semi_along;
+                                2.0 * semi_across * (1.0 - u * u).sqrt()
+                            };
+                            (width - model).abs().min(OUTLIER_WIDTH_PX).powi(2)
+                        })
+                        .sum();
+                    if error < best.0 {
+                        best = (error, start + semi_along, semi_along);
+                    }
+                }
+            }
+        }
+        let (_, centre, semi_along) = best;
+        let from = (semi_along.ceil() as usize + 1).min(rows.len() - 1);
+        let to = (from + 4).min(rows.len());
+        let x = rows[from..to].iter().map(|span| span.middle()).sum::<f64>()
+            / (to - from).max(1) as f64;
+        Some((x, centre))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        #[test]
+        fn the_end_fit_equals_its_definition(
+            full in 8usize..70,
+            rounding in proptest::collection::vec(0usize..40, 6..50),
+            offset in 0usize..6,
+        ) {
+            // A vertical end: rows widen from a point to `full`, with noise in the widths.
+            let rows: Vec<RowSpan> = rounding
+                .iter()
+                .enumerate()
+                .map(|(index, noise)| {
+                    let width = (2 + index * 6 + noise % 5).min(full + noise % 3);
+                    let first = 100 + offset + (full - width.min(full)) / 2;
+                    RowSpan { first, last: first + width - 1 }
+                })
+                .collect();
+            let fast = elliptic_end(&rows);
+            let reference = reference_elliptic_end(&rows);
+            prop_assert_eq!(
+                fast.map(|(x, centre)| (x.to_bits(), centre.to_bits())),
+                reference.map(|(x, centre)| (x.to_bits(), centre.to_bits()))
+            );
+        }
+    }
 }
