@@ -94,6 +94,11 @@ pub enum ServiceError {
     )]
     TooManyStreams { limit: u32 },
     #[error(
+        "this client has {limit} streams and live views open, its limit \
+         (server.max_streams_per_client); close one or retry later"
+    )]
+    TooManyClientStreams { limit: u32 },
+    #[error(
         "the server is too busy to answer within this request's deadline: the queued work needs \
          about {needed_ms} ms and {left_ms} ms are left; retry with backoff or a longer deadline"
     )]
@@ -225,6 +230,7 @@ impl ServiceError {
             ServiceError::ContainerReadOnly { .. } => ErrorCode::FailedPrecondition,
             ServiceError::Overloaded { .. } => ErrorCode::ResourceExhausted,
             ServiceError::TooManyStreams { .. } => ErrorCode::ResourceExhausted,
+            ServiceError::TooManyClientStreams { .. } => ErrorCode::ResourceExhausted,
             ServiceError::DeadlineUnreachable { .. } => ErrorCode::ResourceExhausted,
             ServiceError::HeadBusy { .. } => ErrorCode::FailedPrecondition,
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,

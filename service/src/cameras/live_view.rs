@@ -48,6 +48,7 @@ pub struct LiveViews {
 pub struct Viewer {
     pub frames: Feed,
     state: Arc<AppState>,
+    _client: crate::runtime::gate::ClientSlot,
 }
 
 impl Drop for Viewer {
@@ -64,6 +65,7 @@ impl LiveViews {
         camera: &CameraHandle,
         eye: Eye,
     ) -> Result<Viewer, ServiceError> {
+        let client = state.gate.client_slot()?;
         let views = &state.live_views;
         if views.viewers.fetch_add(1, Ordering::SeqCst) >= MAX_VIEWERS {
             views.viewers.fetch_sub(1, Ordering::SeqCst);
@@ -75,6 +77,7 @@ impl LiveViews {
         let viewer = |frames| Viewer {
             frames,
             state: state.clone(),
+            _client: client,
         };
         let mut encoders = views
             .encoders

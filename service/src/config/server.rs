@@ -46,6 +46,9 @@ pub struct ServerConfig {
     /// and their HTTP event-stream twins); each holds its slot until it ends, and one more is
     /// refused with RESOURCE_EXHAUSTED / HTTP 503. The live view has its own viewer limit.
     pub max_streams: u32,
+    /// Server streams and live-view viewers one client (by address) may hold at once, so that
+    /// one client cannot take every slot and lock the others (the operator's HMI) out.
+    pub max_streams_per_client: u32,
     /// Largest gRPC message accepted or sent, in bytes.
     pub max_message_bytes: u32,
     /// Upper bound on any request's duration; a client's shorter grpc-timeout wins.
@@ -72,6 +75,7 @@ impl Default for ServerConfig {
             priority_clients: Vec::new(),
             max_priority_requests: 2 * cores(),
             max_streams: 32,
+            max_streams_per_client: 16,
             max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
             request_timeout_ms: 30_000,
             frame_wait_ms: 2_000,
@@ -100,6 +104,12 @@ impl ServerConfig {
         }
         if server.max_streams == 0 {
             return Err(invalid("server.max_streams", "must be at least 1"));
+        }
+        if server.max_streams_per_client == 0 {
+            return Err(invalid(
+                "server.max_streams_per_client",
+                "must be at least 1",
+            ));
         }
         if server.max_message_bytes < MIN_MAX_MESSAGE_BYTES {
             return Err(invalid(

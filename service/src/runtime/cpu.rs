@@ -43,6 +43,8 @@ pub struct JobContext {
     pub class: Class,
     /// When the caller stops waiting (its grpc-timeout, or the server's request timeout).
     pub deadline: Option<Instant>,
+    /// The address the request came from, for the per-client limits.
+    pub client: Option<std::net::IpAddr>,
 }
 
 tokio::task_local! {
@@ -55,6 +57,7 @@ impl JobContext {
     pub const STREAM: Self = Self {
         class: Class::Stream,
         deadline: None,
+        client: None,
     };
 
     /// Runs `future` with this context.
@@ -68,6 +71,7 @@ impl JobContext {
         CONTEXT.try_with(|context| *context).unwrap_or(Self {
             class: Class::Request,
             deadline: None,
+            client: None,
         })
     }
 }
@@ -358,6 +362,7 @@ mod tests {
             let context = JobContext {
                 class,
                 deadline: None,
+                client: None,
             };
             waiting.push(tokio::spawn(context.scope(async move {
                 job_pool
@@ -394,6 +399,7 @@ mod tests {
         let context = JobContext {
             class: Class::Request,
             deadline: Some(Instant::now() + Duration::from_millis(30)),
+            client: None,
         };
         let flag = ran.clone();
         let refused = context
@@ -410,6 +416,7 @@ mod tests {
         let patient = JobContext {
             class: Class::Request,
             deadline: Some(Instant::now() + Duration::from_secs(10)),
+            client: None,
         };
         let flag = ran.clone();
         let waiting = tokio::spawn(patient.scope({

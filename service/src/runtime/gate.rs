@@ -2,8 +2,9 @@
 //! tracing span, bearer-token authentication, the global concurrency limit with load
 //! shedding, and per-method metrics.
 
+use std::collections::HashMap;
 use std::net::IpAddr;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 use std::task::{Context, Poll};
 use std::time::{Duration, Instant};
 
@@ -34,7 +35,33 @@ pub struct Gate {
     request_timeout: Duration,
     stream_limit: u32,
     streams: Arc<Semaphore>,
+    client_limit: u32,
+    clients: ClientCounts,
     pub metrics: Metrics,
+}
+
+/// How many long-lived slots each client holds.
+type ClientCounts = Arc<Mutex<HashMap<IpAddr, u32>>>;
+
+/// One client's share of the long-lived things (server streams, live-view viewers), given
+/// back when dropped. Requests without a known address (in-process callers) hold none.
+#[derive(Debug)]
+pub struct ClientSlot {
+    held: Option<(ClientCounts, IpAddr)>,
+}
+
+impl Drop for ClientSlot {
+    fn drop(&mut self) {
+        if let Some((clients, client)) = self.held.take() {
+            let mut clients = clients.lock().unwrap_or_else(PoisonError::into_inner);
+            if let Some(count) = clients.get_mut(&client) {
+                *count -= 1;
+                if *count == 0 {
+                    clients.remove(&client);
+                }
+            }
+        }
+    }
 }
 
 /// An admitted request: its slot under the limit of its class, and what its CPU jobs are
@@ -50,6 +77,7 @@ pub struct Admission {
 #[derive(Debug)]
 pub struct StreamPermit {
     _slot: OwnedSemaphorePermit,
+    _client: ClientSlot,
     _open: GaugeSlot,
 }
 
@@ -76,6 +104,8 @@ impl Gate {
             request_timeout: Duration::from_millis(server.request_timeout_ms),
             stream_limit: server.max_streams,
             streams: semaphore(server.max_streams),
+            client_limit: server.max_streams_per_client,
+            clients: Arc::default(),
             metrics,
         }
     }
@@ -83,6 +113,7 @@ impl Gate {
     /// A slot for a new server stream, or RESOURCE_EXHAUSTED at once. Taken once the request
     /// is validated (a bad request hears what is wrong with it) and before its producer starts.
     pub fn open_stream(&self) -> Result<StreamPermit, ServiceError> {
+        let client = self.client_slot()?;
         let slot = self.streams.clone().try_acquire_owned().map_err(|_| {
             self.metrics.shed("stream");
             ServiceError::TooManyStreams {
@@ -92,7 +123,30 @@ impl Gate {
         self.metrics.streams_open.inc();
         Ok(StreamPermit {
             _slot: slot,
+            _client: client,
             _open: GaugeSlot(self.metrics.streams_open.clone()),
+        })
+    }
+
+    /// A place under `server.max_streams_per_client` for the calling request's client, or
+    /// RESOURCE_EXHAUSTED naming the limit: one dashboard left open many times, or one hostile
+    /// client, cannot take every stream slot and lock the operator's HMI out.
+    pub fn client_slot(&self) -> Result<ClientSlot, ServiceError> {
+        let Some(client) = JobContext::current().client else {
+            return Ok(ClientSlot { held: None });
+        };
+        let mut clients = self.clients.lock().unwrap_or_else(PoisonError::into_inner);
+        let count = clients.entry(client).or_default();
+        if *count >= self.client_limit {
+            drop(clients);
+            self.metrics.shed("stream");
+            return Err(ServiceError::TooManyClientStreams {
+                limit: self.client_limit,
+            });
+        }
+        *count += 1;
+        Ok(ClientSlot {
+            held: Some((self.clients.clone(), client)),
         })
     }
 
@@ -148,6 +202,7 @@ impl Gate {
             context: JobContext {
                 class,
                 deadline: Some(Instant::now() + timeout),
+                client: peer,
             },
         })
     }
@@ -413,5 +468,48 @@ mod tests {
         );
         assert_eq!(method_label("/rovis.v1.VisionService/Nope"), "unknown");
         assert_eq!(method_label(""), "unknown");
+    }
+
+    #[tokio::test]
+    async fn one_client_cannot_take_every_stream_slot() {
+        let gate = Gate::new(
+            None,
+            &ServerConfig {
+                max_streams: 4,
+                max_streams_per_client: 2,
+                ..ServerConfig::default()
+            },
+            Metrics::new().expect("metrics"),
+        );
+        let from = |client: &str| JobContext {
+            class: Class::Request,
+            deadline: None,
+            client: Some(client.parse().expect("an address")),
+        };
+        let (first, second, refused) = from("10.0.0.7")
+            .scope(async { (gate.open_stream(), gate.open_stream(), gate.open_stream()) })
+            .await;
+        let (first, _second) = (first.expect("first"), second.expect("second"));
+        let refused = refused.expect_err("a third from the same client");
+        assert!(
+            matches!(refused, ServiceError::TooManyClientStreams { limit: 2 }),
+            "{refused:?}"
+        );
+        assert_eq!(refused.code(), crate::error::ErrorCode::ResourceExhausted);
+        // Another client still gets one, and the first gets a slot back when one ends.
+        let other = from("10.0.0.8").scope(async { gate.open_stream() }).await;
+        assert!(other.is_ok());
+        drop(first);
+        let again = from("10.0.0.7").scope(async { gate.open_stream() }).await;
+        assert!(again.is_ok());
+        // The global limit still holds over all clients: three are open, one more fits.
+        let (fourth, over) = from("10.0.0.9")
+            .scope(async { (gate.open_stream(), gate.open_stream()) })
+            .await;
+        assert!(fourth.is_ok());
+        assert!(
+            matches!(over, Err(ServiceError::TooManyStreams { limit: 4 })),
+            "{over:?}"
+        );
     }
 }

@@ -109,6 +109,7 @@ async fn the_load_generator_measures_a_real_server_and_refuses_a_remote_one() {
     let mut config = config_with(vec![synthetic_camera("bumblebee")]);
     config.server.priority_clients = vec![ROBOT.parse().unwrap()];
     config.server.max_streams = 3;
+    config.server.max_streams_per_client = 2;
     let server = TestServer::start(config).await;
     server.wait_ready().await;
     let report_path = tempfile::NamedTempFile::new().unwrap();
@@ -131,8 +132,9 @@ async fn the_load_generator_measures_a_real_server_and_refuses_a_remote_one() {
     assert!(stdout.contains("SegmentAndRecognize"), "{stdout}");
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(report_path.path()).unwrap()).unwrap();
-    assert_eq!(report["idle_streams_opened"], 3, "{report}");
-    assert_eq!(report["idle_streams_refused"], 2, "{report}");
+    // Two per client: the generator's 127.0.0.1 gets two of the three slots…
+    assert_eq!(report["idle_streams_opened"], 2, "{report}");
+    assert_eq!(report["idle_streams_refused"], 3, "{report}");
     let levels = report["levels"].as_array().unwrap();
     assert_eq!(levels.len(), 2);
     for (level, clients) in levels.iter().zip([1, 2]) {
@@ -148,6 +150,31 @@ async fn the_load_generator_measures_a_real_server_and_refuses_a_remote_one() {
         assert!(robot["ok"].as_u64().unwrap() > 0, "{level}");
         assert_eq!(robot["refused"], 0, "{level}");
     }
+    // …and another client (the robot's address) the third, while the first's are open.
+    let robot = server
+        .client_with(ClientOptions {
+            local_address: Some(ROBOT.parse().unwrap()),
+            ..ClientOptions::new(&server.grpc_url)
+        })
+        .await;
+    let crowd = server.client().await;
+    let frames = |camera: &str| pb::StreamFramesRequest {
+        camera_id: camera.into(),
+        max_rate_hz: 0.001,
+        ..Default::default()
+    };
+    let held = (
+        crowd.stream_frames(frames("bumblebee")).await.unwrap(),
+        crowd.stream_frames(frames("bumblebee")).await.unwrap(),
+    );
+    let (code, _, message) = refusal(crowd.stream_frames(frames("bumblebee")).await.unwrap_err());
+    assert_eq!(code, tonic::Code::ResourceExhausted, "{message}");
+    assert!(message.contains("max_streams_per_client"), "{message}");
+    robot
+        .stream_frames(frames("bumblebee"))
+        .await
+        .expect("another client's stream");
+    drop(held);
     // A measuring instrument, not a flood: only servers on this machine.
     let refused = tokio::process::Command::new(binary("rovis-load"))
         .args(["--server", "http://192.0.2.1:50051", "--seconds", "1"])
