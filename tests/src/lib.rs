@@ -43,6 +43,23 @@ pub fn synthetic_camera(id: &str) -> CameraConfig {
     }
 }
 
+/// What a fault-injecting test driver says of itself: a small mono camera with no head and no
+/// calibration (the fault is in its behaviour, not its description).
+pub fn fault_camera(
+    driver: &'static str,
+    description: &str,
+) -> rovis_service::cameras::CameraDescription {
+    rovis_service::cameras::CameraDescription {
+        driver,
+        description: description.into(),
+        width: 32,
+        height: 24,
+        eyes: 1,
+        pan_tilt: None,
+        calibration: None,
+    }
+}
+
 /// Config with the given cameras and ephemeral ports.
 pub fn config_with(cameras: Vec<CameraConfig>) -> Config {
     let mut config = Config {

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use opencv::core::{CV_8UC3, Mat, Scalar};
 use rovis_client::ClientOptions;
-use rovis_e2e::{TestServer, config_with, sample_data, synthetic_camera, wait_until};
+use rovis_e2e::{TestServer, config_with, fault_camera, sample_data, synthetic_camera, wait_until};
 use rovis_proto::rovis::v1 as pb;
 use rovis_service::cameras::{
     CameraDescription, CameraDriver, Capture, CaptureMetadata, DriverFactory,
@@ -22,15 +22,7 @@ struct FlakyDriver {
 
 impl CameraDriver for FlakyDriver {
     fn describe(&self) -> CameraDescription {
-        CameraDescription {
-            driver: "flaky",
-            description: "fault injection".into(),
-            width: 32,
-            height: 24,
-            eyes: 1,
-            pan_tilt: None,
-            calibration: None,
-        }
+        fault_camera("flaky", "fault injection")
     }
 
     fn open(&mut self) -> Result<(), String> {
@@ -349,15 +341,7 @@ struct NeverDelivers {
 
 impl CameraDriver for NeverDelivers {
     fn describe(&self) -> CameraDescription {
-        CameraDescription {
-            driver: "never-delivers",
-            description: "opens, then fails every capture".into(),
-            width: 32,
-            height: 24,
-            eyes: 1,
-            pan_tilt: None,
-            calibration: None,
-        }
+        fault_camera("never-delivers", "opens, then fails every capture")
     }
 
     fn open(&mut self) -> Result<(), String> {

@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use rovis_client::ClientOptions;
-use rovis_e2e::{TestServer, binary, config_with, refusal, synthetic_camera};
+use rovis_e2e::{TestServer, binary, config_with, fault_camera, refusal, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, DriverFactory};
 use rovis_service::config::CameraConfig;
@@ -21,15 +21,7 @@ struct StuckDriver {
 
 impl CameraDriver for StuckDriver {
     fn describe(&self) -> CameraDescription {
-        CameraDescription {
-            driver: "stuck",
-            description: "never delivers".into(),
-            width: 32,
-            height: 24,
-            eyes: 1,
-            pan_tilt: None,
-            calibration: None,
-        }
+        fault_camera("stuck", "never delivers")
     }
 
     fn open(&mut self) -> Result<(), String> {
@@ -81,8 +73,14 @@ async fn the_robots_address_is_admitted_while_every_other_client_is_shed() {
                 .await
         }
     });
+    // Until the holder is admitted (up to 10 s on a loaded machine), the crowd's calls pass.
     let mut shed = None;
-    for _ in 0..200 {
+    for _ in 0..1000 {
+        assert!(
+            !holder.is_finished(),
+            "the holder ended: {:?}",
+            holder.await
+        );
         match crowd.list_cameras().await {
             Ok(_) => tokio::time::sleep(Duration::from_millis(10)).await,
             Err(error) => {
