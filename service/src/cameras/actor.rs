@@ -45,7 +45,6 @@ pub(super) fn spawn(
     let handle = CameraHandle {
         id: id.clone(),
         frame_rate_hz: config.frame_rate_hz(),
-        on_demand,
         frames,
         shared: shared.clone(),
         commands: commands_sender,

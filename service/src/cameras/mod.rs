@@ -87,9 +87,6 @@ pub struct ActorTiming {
 pub struct CameraHandle {
     id: Arc<str>,
     frame_rate_hz: f64,
-    /// The driver renders on demand (a synthetic camera): nothing is captured while nobody
-    /// wants a frame, and a request reuses the newest frame only while it is fresh.
-    on_demand: bool,
     frames: watch::Receiver<Option<Arc<Frame>>>,
     shared: Arc<Shared>,
     commands: mpsc::Sender<Command>,
@@ -179,16 +176,14 @@ impl CameraHandle {
         }
     }
 
-    /// The newest frame when it is recent enough to answer a request for "the newest frame":
-    /// always for a camera that captures continuously; for one that renders on demand, while
-    /// it is no older than a continuously capturing camera's newest frame can be (one period
-    /// since the next capture began, plus that capture's own time: two periods at most). An
-    /// older one was rendered before the camera idled, and the scene may have changed since.
+    /// The newest frame when it is recent enough to answer a request for "the newest frame": no
+    /// older than a capturing camera's newest frame can be (one period since the next capture
+    /// began, plus that capture's own time: two periods at most). An older one was captured
+    /// before an on-demand camera idled (the scene may have changed since), or by a device that
+    /// has stalled without failing: a request then waits for a new frame and, if none comes
+    /// within its wait, answers UNAVAILABLE rather than let a robot act on an old image.
     fn fresh_newest(&self) -> Option<Arc<Frame>> {
         let newest = self.frames.borrow().clone()?;
-        if !self.on_demand {
-            return Some(newest);
-        }
         let oldest = Duration::from_secs_f64(2.0 / self.frame_rate_hz);
         let age = SystemTime::now()
             .duration_since(newest.captured_at)

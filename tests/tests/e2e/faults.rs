@@ -393,3 +393,88 @@ async fn a_device_that_opens_but_never_delivers_is_retried_with_backoff_and_stop
         "shutdown hung"
     );
 }
+
+/// A device that delivers, then hangs inside a capture (a USB camera whose driver stops
+/// answering) until told to go on.
+struct HangingDriver {
+    hang: Arc<std::sync::atomic::AtomicBool>,
+    captures: Arc<AtomicU32>,
+}
+
+impl CameraDriver for HangingDriver {
+    fn describe(&self) -> CameraDescription {
+        fault_camera("hanging", "hangs inside a capture on cue")
+    }
+
+    fn open(&mut self) -> Result<(), String> {
+        Ok(())
+    }
+
+    fn capture(&mut self) -> Result<Capture, String> {
+        while self.hang.load(Ordering::SeqCst) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let count = self.captures.fetch_add(1, Ordering::SeqCst) + 1;
+        let image =
+            Mat::new_rows_cols_with_default(24, 32, CV_8UC3, Scalar::all(f64::from(count % 255)))
+                .map_err(|error| error.to_string())?;
+        Ok(Capture {
+            eyes: vec![image],
+            metadata: CaptureMetadata::default(),
+            captured_at: None,
+        })
+    }
+}
+
+/// Before, a camera that stalled without failing kept answering "the newest frame" with the last
+/// one it delivered, however old: a robot would have acted on an image of the past. Now a
+/// request answers UNAVAILABLE within its frame wait, the rest of the server answers meanwhile,
+/// and the camera serves fresh frames again once the device does, without a restart.
+#[tokio::test]
+async fn a_camera_that_hangs_mid_stream_answers_unavailable_then_recovers() {
+    let mut hanging = synthetic_camera("hanging");
+    hanging.frame_rate_hz = Some(20.0);
+    let hang = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let captures = Arc::new(AtomicU32::new(0));
+    let shared = (hang.clone(), captures.clone());
+    let factory: DriverFactory = Box::new(move || {
+        Ok(Box::new(HangingDriver {
+            hang: shared.0.clone(),
+            captures: shared.1.clone(),
+        }) as Box<dyn CameraDriver>)
+    });
+    let mut config = config_with(vec![hanging.clone()]);
+    config.server.frame_wait_ms = 400;
+    let server = TestServer::start_with_drivers(config, Some(vec![(hanging, factory)])).await;
+    let client = server.client().await;
+    let newest = || {
+        client.get_frame(pb::GetFrameRequest {
+            camera_id: "hanging".into(),
+            ..Default::default()
+        })
+    };
+    let before = newest().await.expect("frames while the device works");
+    hang.store(true, Ordering::SeqCst);
+    // Past two frame periods (100 ms) the last frame is no longer "the newest frame".
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let asked = Instant::now();
+    let (code, _, message) = rovis_e2e::refusal(newest().await.unwrap_err());
+    assert_eq!(code, tonic::Code::Unavailable, "{message}");
+    assert!(message.contains("within 400 ms"), "{message}");
+    assert!(
+        asked.elapsed() < Duration::from_secs(5),
+        "answered within its wait"
+    );
+    assert_eq!(client.list_cameras().await.unwrap().cameras.len(), 1);
+    hang.store(false, Ordering::SeqCst);
+    let after = newest()
+        .await
+        .expect("fresh frames once the device answers");
+    assert!(
+        after.sequence > before.sequence,
+        "{} then {}",
+        before.sequence,
+        after.sequence
+    );
+    server.stop().await;
+}
