@@ -60,6 +60,20 @@ pub fn fault_camera(
     }
 }
 
+/// The frame such a driver delivers on its `count`th capture: uniform grey `count % 255`, so
+/// a test can tell frames apart.
+pub fn fault_frame(count: u32) -> Result<rovis_service::cameras::Capture, String> {
+    use opencv::core::{CV_8UC3, Mat, Scalar};
+    let image =
+        Mat::new_rows_cols_with_default(24, 32, CV_8UC3, Scalar::all(f64::from(count % 255)))
+            .map_err(|error| error.to_string())?;
+    Ok(rovis_service::cameras::Capture {
+        eyes: vec![image],
+        metadata: rovis_service::cameras::CaptureMetadata::default(),
+        captured_at: None,
+    })
+}
+
 /// Config with the given cameras and ephemeral ports.
 pub fn config_with(cameras: Vec<CameraConfig>) -> Config {
     let mut config = Config {

@@ -4,13 +4,13 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-use opencv::core::{CV_8UC3, Mat, Scalar};
+use opencv::core::{CV_8UC3, Scalar};
 use rovis_client::ClientOptions;
-use rovis_e2e::{TestServer, config_with, fault_camera, sample_data, synthetic_camera, wait_until};
-use rovis_proto::rovis::v1 as pb;
-use rovis_service::cameras::{
-    CameraDescription, CameraDriver, Capture, CaptureMetadata, DriverFactory,
+use rovis_e2e::{
+    TestServer, config_with, fault_camera, fault_frame, sample_data, synthetic_camera, wait_until,
 };
+use rovis_proto::rovis::v1 as pb;
+use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, DriverFactory};
 use rovis_service::config::{CameraConfig, FilesCameraConfig, OpencvCameraConfig};
 
 /// A device that panics on its third capture, then cannot be opened twice, then works:
@@ -40,14 +40,7 @@ impl CameraDriver for FlakyDriver {
         if count == 3 {
             panic!("driver bug on capture {count}");
         }
-        let image =
-            Mat::new_rows_cols_with_default(24, 32, CV_8UC3, Scalar::all(f64::from(count % 255)))
-                .map_err(|error| error.to_string())?;
-        Ok(Capture {
-            eyes: vec![image],
-            metadata: CaptureMetadata::default(),
-            captured_at: None,
-        })
+        fault_frame(count)
     }
 }
 
@@ -415,14 +408,7 @@ impl CameraDriver for HangingDriver {
             std::thread::sleep(Duration::from_millis(10));
         }
         let count = self.captures.fetch_add(1, Ordering::SeqCst) + 1;
-        let image =
-            Mat::new_rows_cols_with_default(24, 32, CV_8UC3, Scalar::all(f64::from(count % 255)))
-                .map_err(|error| error.to_string())?;
-        Ok(Capture {
-            eyes: vec![image],
-            metadata: CaptureMetadata::default(),
-            captured_at: None,
-        })
+        fault_frame(count)
     }
 }
 
