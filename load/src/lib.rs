@@ -255,30 +255,17 @@ pub async fn run_level(
     let (tallies, robot_tallies) = futures::join!(crowd, robot_calls);
     let seconds = started.elapsed().as_secs_f64();
     let robot = level.robot.as_ref().map(|_| {
-        let mut latencies: Vec<Duration> = robot_tallies
-            .iter()
-            .flat_map(|tally| tally.latencies.iter().copied())
-            .collect();
-        latencies.sort_unstable();
+        let (latencies, total) = merge(robot_tallies);
         RobotReport {
-            ok: latencies.len(),
-            refused: robot_tallies.iter().map(|tally| tally.failed).sum(),
-            p50_ms: percentile_ms(&latencies, 0.50),
-            p99_ms: percentile_ms(&latencies, 0.99),
-            max_ms: latencies.last().map_or(0.0, millis),
+            ok: latencies.count,
+            refused: total.failed,
+            p50_ms: latencies.p50_ms,
+            p99_ms: latencies.p99_ms,
+            max_ms: latencies.max_ms,
         }
     });
-    let mut latencies = Vec::new();
-    let mut total = ClientTally::default();
-    for tally in tallies {
-        latencies.extend(tally.latencies);
-        total.shed += tally.shed;
-        total.deadline_exceeded += tally.deadline_exceeded;
-        total.failed += tally.failed;
-        total.first_failure = total.first_failure.or(tally.first_failure);
-    }
-    latencies.sort_unstable();
-    let ok = latencies.len();
+    let (latencies, total) = merge(tallies);
+    let ok = latencies.count;
     let made = ok + total.shed + total.deadline_exceeded + total.failed;
     Ok(LevelReport {
         operation: operation.name(),
@@ -290,9 +277,9 @@ pub async fn run_level(
         failed: total.failed,
         first_failure: total.first_failure,
         throughput: ok as f64 / seconds,
-        p50_ms: percentile_ms(&latencies, 0.50),
-        p99_ms: percentile_ms(&latencies, 0.99),
-        max_ms: latencies.last().map_or(0.0, millis),
+        p50_ms: latencies.p50_ms,
+        p99_ms: latencies.p99_ms,
+        max_ms: latencies.max_ms,
         shed_rate: if made == 0 {
             0.0
         } else {
@@ -300,6 +287,37 @@ pub async fn run_level(
         },
         robot,
     })
+}
+
+/// The OK calls' latencies of several clients together.
+#[derive(Debug)]
+struct Latencies {
+    count: usize,
+    p50_ms: f64,
+    p99_ms: f64,
+    max_ms: f64,
+}
+
+/// Sums several clients' tallies: their latencies summarised, their failures counted (the
+/// returned tally's own latencies are empty).
+fn merge(tallies: Vec<ClientTally>) -> (Latencies, ClientTally) {
+    let mut latencies = Vec::new();
+    let mut total = ClientTally::default();
+    for tally in tallies {
+        latencies.extend(tally.latencies);
+        total.shed += tally.shed;
+        total.deadline_exceeded += tally.deadline_exceeded;
+        total.failed += tally.failed;
+        total.first_failure = total.first_failure.or(tally.first_failure);
+    }
+    latencies.sort_unstable();
+    let summary = Latencies {
+        count: latencies.len(),
+        p50_ms: percentile_ms(&latencies, 0.50),
+        p99_ms: percentile_ms(&latencies, 0.99),
+        max_ms: latencies.last().map_or(0.0, millis),
+    };
+    (summary, total)
 }
 
 fn millis(duration: &Duration) -> f64 {

@@ -112,7 +112,6 @@ async fn main() -> anyhow::Result<()> {
         timeout: Duration::from_millis(args.timeout_ms),
         ..ClientOptions::new(args.server.clone())
     };
-    rovis_load::ensure_loopback(&args.server)?;
     let cores = std::thread::available_parallelism().map_or(1, |count| count.get());
     let idle = if args.idle_streams > 0 {
         eprintln!(

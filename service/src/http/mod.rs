@@ -27,7 +27,7 @@ use tracing::Instrument;
 use self::extract::BodyLimit;
 use crate::error::ServiceError;
 use crate::runtime::contract::{SMALL_REQUEST_BYTES, request_limit};
-use crate::runtime::gate::{REQUEST_ID_HEADER, request_id};
+use crate::runtime::gate::{Admission, REQUEST_ID_HEADER, request_id};
 use crate::state::AppState;
 
 /// Routes that are never refused and need no token: orchestrators probe the first two, and a
@@ -104,13 +104,7 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
         let mut response = match admitted {
             Ok(admission) => {
                 let timeout = Duration::from_millis(state.config.server.request_timeout_ms);
-                let handled = next.run(request);
-                let handled = async {
-                    match admission {
-                        Some(admission) => admission.context.scope(handled).await,
-                        None => handled.await,
-                    }
-                };
+                let handled = Admission::context_of(admission.as_ref()).scope(next.run(request));
                 match tokio::time::timeout(timeout, handled).await {
                     Ok(response) => response,
                     Err(_) => ServiceError::DeadlineExceeded(format!(

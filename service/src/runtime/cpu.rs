@@ -19,6 +19,7 @@ use tokio::sync::oneshot;
 use tracing::Span;
 
 use crate::error::ServiceError;
+use crate::runtime::metrics::GaugeGuard;
 
 /// Whom a CPU job serves. A free worker takes the oldest job of the first class that has one:
 /// the robot's calls before everyone else's, requests before the per-frame work of streams
@@ -109,22 +110,6 @@ impl Drop for Slot {
         if let Some(shared) = self.shared.take() {
             shared.release();
         }
-    }
-}
-
-/// Decrements a gauge when dropped, so cancelled waits are counted correctly.
-struct GaugeGuard(IntGauge);
-
-impl GaugeGuard {
-    fn new(gauge: &IntGauge) -> Self {
-        gauge.inc();
-        Self(gauge.clone())
-    }
-}
-
-impl Drop for GaugeGuard {
-    fn drop(&mut self) {
-        self.0.dec();
     }
 }
 

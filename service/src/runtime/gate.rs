@@ -18,7 +18,7 @@ use crate::config::ServerConfig;
 use crate::error::ServiceError;
 use crate::runtime::contract;
 use crate::runtime::cpu::{Class, JobContext};
-use crate::runtime::metrics::Metrics;
+use crate::runtime::metrics::{GaugeGuard, Metrics};
 
 /// The header carrying a request's id; taken from the client when it sends one.
 pub const REQUEST_ID_HEADER: &str = "x-request-id";
@@ -72,23 +72,21 @@ pub struct Admission {
     pub context: JobContext,
 }
 
+impl Admission {
+    /// What a request's CPU jobs are scheduled by: its admission's, or for a request the gate
+    /// lets through unadmitted (health, open routes) an ordinary request's.
+    pub fn context_of(admission: Option<&Self>) -> JobContext {
+        admission.map_or_else(JobContext::current, |admission| admission.context)
+    }
+}
+
 /// A server stream's slot under `server.max_streams`, held by its producer until it ends (a
 /// request's permit is gone once its handler returns the stream; the producer is not).
 #[derive(Debug)]
 pub struct StreamPermit {
     _slot: OwnedSemaphorePermit,
     _client: ClientSlot,
-    _open: GaugeSlot,
-}
-
-/// Counts one open stream in the gauge while it lives.
-#[derive(Debug)]
-struct GaugeSlot(prometheus::IntGauge);
-
-impl Drop for GaugeSlot {
-    fn drop(&mut self) {
-        self.0.dec();
-    }
+    _open: GaugeGuard,
 }
 
 impl Gate {
@@ -120,11 +118,10 @@ impl Gate {
                 limit: self.stream_limit,
             }
         })?;
-        self.metrics.streams_open.inc();
         Ok(StreamPermit {
             _slot: slot,
             _client: client,
-            _open: GaugeSlot(self.metrics.streams_open.clone()),
+            _open: GaugeGuard::new(&self.metrics.streams_open),
         })
     }
 
@@ -345,8 +342,11 @@ where
                     })
                 };
                 let mut response = match admitted {
-                    Ok(Some(admission)) => admission.context.scope(inner.call(request)).await?,
-                    Ok(None) => inner.call(request).await?,
+                    Ok(admission) => {
+                        Admission::context_of(admission.as_ref())
+                            .scope(inner.call(request))
+                            .await?
+                    }
                     Err(error) => error.to_status().into_http(),
                 };
                 // Errors travel in the headers (trailers-only); success codes come in trailers.

@@ -184,3 +184,21 @@ pub struct CameraMetrics {
     pub frames_dropped: IntCounter,
     pub reconnects: IntCounter,
 }
+
+/// Counts one thing in a gauge while it lives (a waiting or running job, an open stream), so
+/// that a cancelled wait or a stream whose client went away is uncounted too.
+#[derive(Debug)]
+pub struct GaugeGuard(IntGauge);
+
+impl GaugeGuard {
+    pub fn new(gauge: &IntGauge) -> Self {
+        gauge.inc();
+        Self(gauge.clone())
+    }
+}
+
+impl Drop for GaugeGuard {
+    fn drop(&mut self) {
+        self.0.dec();
+    }
+}
