@@ -1,14 +1,19 @@
 //! The ROVIS paper's illumination experiment (Table I, Fig. 8) on the synthetic scene:
 //!
-//!     cargo run --release -p rovis-vision --example illumination_experiment -- [OUT_DIR] [LUX,LUX,...]
+//!     cargo run --release -p rovis-vision --example illumination_experiment -- [OUT_DIR] [LUX,LUX,...] [LAYOUTS]
 //!
 //! prints Table I as Markdown and writes OUT_DIR/table1.md and OUT_DIR/fig8.svg (default
-//! OUT_DIR: illumination-experiment). Levels default to the paper's 15..570 lx.
+//! OUT_DIR: illumination-experiment). Levels default to the paper's 15..570 lx. LAYOUTS is
+//! `evaluation` (the default: the layouts nothing is tuned on), `tuning`, `fixed` (the scene's
+//! first layout) or seeds like 7,8,9.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use rovis_vision::evaluation::{COLOUR_TEMPERATURES_K, PAPER_LEVELS_LUX, illumination_experiment};
+use rovis_vision::evaluation::{
+    COLOUR_TEMPERATURES_K, Method, PAPER_LEVELS_LUX, illumination_experiment,
+};
+use rovis_vision::sim::{EVALUATION_LAYOUTS, Layout, TUNING_LAYOUTS};
 
 fn main() -> ExitCode {
     let mut arguments = std::env::args().skip(1);
@@ -17,45 +22,84 @@ fn main() -> ExitCode {
             .next()
             .unwrap_or_else(|| "illumination-experiment".into()),
     );
-    let levels: Vec<f64> = match arguments.next() {
+    let levels: Vec<f64> = match arguments.next().filter(|list| list != "paper") {
         Some(list) => match list.split(',').map(str::parse).collect() {
             Ok(levels) => levels,
             Err(error) => {
                 eprintln!(
-                    "illumination_experiment: levels must be numbers like 15,200,570: {error}"
+                    "illumination_experiment: levels must be numbers like 15,200,570 (or `paper`): {error}"
                 );
                 return ExitCode::from(2);
             }
         },
         None => PAPER_LEVELS_LUX.to_vec(),
     };
-    let total = levels.len() * COLOUR_TEMPERATURES_K.len();
-    let mut done = 0;
-    let experiment = match illumination_experiment(&levels, &COLOUR_TEMPERATURES_K, 1, |step| {
-        done += 1;
-        eprintln!("[{done}/{total}] {step}");
-    }) {
-        Ok(experiment) => experiment,
-        Err(error) => {
-            eprintln!("illumination_experiment: {error}");
-            return ExitCode::FAILURE;
-        }
+    let layouts: Vec<Layout> = match arguments.next().as_deref() {
+        None | Some("evaluation") => EVALUATION_LAYOUTS.map(Layout::seeded).to_vec(),
+        Some("tuning") => TUNING_LAYOUTS.map(Layout::seeded).to_vec(),
+        Some("fixed") => vec![Layout::fixed()],
+        Some(list) => match list
+            .split(',')
+            .map(str::parse::<u64>)
+            .collect::<Result<Vec<_>, _>>()
+        {
+            Ok(seeds) => seeds.into_iter().map(Layout::seeded).collect(),
+            Err(error) => {
+                eprintln!(
+                    "illumination_experiment: layouts are `evaluation`, `tuning`, `fixed` or seeds like 7,8,9: {error}"
+                );
+                return ExitCode::from(2);
+            }
+        },
     };
+    let total = layouts.len() * levels.len() * COLOUR_TEMPERATURES_K.len();
+    let mut done = 0;
+    let experiment =
+        match illumination_experiment(&layouts, &levels, &COLOUR_TEMPERATURES_K, 1, |step| {
+            done += 1;
+            eprintln!("[{done}/{total}] {step}");
+        }) {
+            Ok(experiment) => experiment,
+            Err(error) => {
+                eprintln!("illumination_experiment: {error}");
+                return ExitCode::FAILURE;
+            }
+        };
     let table = experiment.table_markdown();
     println!("{table}");
+    println!("{}", experiment.depth_by_class_markdown());
     // Where the closed loop is worst in depth, for whoever improves it.
     let mut worst: Vec<_> = experiment
         .samples
         .iter()
-        .filter(|sample| sample.method == rovis_vision::evaluation::Method::ClosedLoop)
-        .filter_map(|sample| sample.errors.map(|errors| (errors[2], sample)))
+        .filter(|sample| sample.method == Method::ClosedLoop)
+        .filter_map(|sample| sample.depth.map(|depth| (depth, sample)))
         .collect();
-    worst.sort_by(|a, b| b.0.total_cmp(&a.0));
-    for (depth_error, sample) in worst.iter().take(3) {
+    worst.sort_by(|a, b| b.0.0.abs().total_cmp(&a.0.0.abs()));
+    for ((error, sigma), sample) in worst.iter().take(5) {
         println!(
-            "closed loop |Ze| {:.1} mm: {} at {} lx, {} K",
-            depth_error * 1e3,
+            "closed loop Ze {:+.1} mm (σ {:.1} mm): {} of layout {} at {} lx, {} K",
+            error * 1e3,
+            sigma * 1e3,
             sample.object,
+            sample
+                .layout
+                .map_or("fixed".into(), |seed| seed.to_string()),
+            sample.lux,
+            sample.kelvin
+        );
+    }
+    for sample in experiment
+        .samples
+        .iter()
+        .filter(|sample| sample.method == Method::ClosedLoop && sample.errors.is_none())
+    {
+        println!(
+            "closed loop lost {} of layout {} at {} lx, {} K",
+            sample.object,
+            sample
+                .layout
+                .map_or("fixed".into(), |seed| seed.to_string()),
             sample.lux,
             sample.kelvin
         );

@@ -1,7 +1,8 @@
 //! The ROVIS paper's illumination experiment (its Table I and Fig. 8) on the synthetic FRIEND
-//! scene: every object reconstructed at each light level and colour temperature, once with
-//! the open loop (each object's interval fixed from the 200 lx image, as in the paper) and once
-//! with the closed loop, and the 3D errors against the exact ground truth summarised.
+//! scene: every object of every layout reconstructed at each light level and colour
+//! temperature, once with the open loop (each object's interval fixed from the 200 lx image,
+//! as in the paper) and once with the closed loop, and the 3D errors against the exact ground
+//! truth summarised.
 
 use std::fmt::Write;
 
@@ -15,7 +16,7 @@ use crate::segment::{
     DEFAULT_NOISE_DISTANCE, SegmentParams, ShapeClassifier, ThresholdMode, built_in_references,
     expand_within, segment,
 };
-use crate::sim::{Illumination, ObjectClass, PanTilt, StereoRig, SyntheticStereoCamera};
+use crate::sim::{Illumination, Layout, ObjectClass, PanTilt, StereoRig, SyntheticStereoCamera};
 
 /// The paper's illuminance levels.
 pub const PAPER_LEVELS_LUX: [f64; 10] = [
@@ -46,13 +47,19 @@ impl Method {
 /// One object at one light with one method.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
+    /// The layout's seed; `None` for the fixed layout.
+    pub layout: Option<u64>,
     pub lux: f64,
     pub kelvin: f64,
     pub object: &'static str,
+    pub class: ObjectClass,
     pub method: Method,
     /// |X|, |Y|, |Z| error of the object's position and the |height or width| error, metres;
     /// `None` when the object was not reconstructed.
     pub errors: Option<[f64; 4]>,
+    /// The depth's signed error (found minus true) and the standard error the reconstruction
+    /// claimed for it, metres.
+    pub depth: Option<(f64, f64)>,
 }
 
 /// Table I's row for one method.
@@ -65,6 +72,8 @@ pub struct Summary {
     pub max: [f64; 4],
     pub mean: [f64; 4],
     pub std: [f64; 4],
+    /// Share of the detected samples whose depth error is within twice the claimed σ.
+    pub within_two_sigma: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -73,8 +82,10 @@ pub struct Experiment {
     pub summaries: [Summary; 2],
 }
 
-/// Runs the experiment over `levels` and `temperatures`; `progress` hears of each level.
+/// Runs the experiment on every layout over `levels` and `temperatures`; `progress` hears of
+/// each level.
 pub fn illumination_experiment(
+    layouts: &[Layout],
     levels: &[f64],
     temperatures: &[f64],
     seed: u64,
@@ -83,103 +94,119 @@ pub fn illumination_experiment(
     let classifier = ShapeClassifier::new(built_in_references(), DEFAULT_NOISE_DISTANCE);
     let mut samples = Vec::new();
     let mut frame = 1;
-    for &kelvin in temperatures {
-        let light = |lux: f64| Illumination {
-            illuminance_lux: lux,
-            color_temperature_k: kelvin,
-        };
-        let mut camera = SyntheticStereoCamera::new(
-            StereoRig::default(),
-            light(TUNING_LUX),
-            PanTilt {
-                pan_deg: 0.0,
-                tilt_deg: 15.0,
-            },
-            seed,
-        )?;
-        let truth = camera.ground_truth()?;
-        let tuned = camera.render(frame)?;
-        frame += 1;
-        // Each object's ROI, and the interval the closed loop chose for it at 200 lx.
-        let mut objects = Vec::new();
-        for object in &truth {
-            let Some(bbox) = object.left_bbox else {
-                continue;
+    for layout in layouts {
+        let place = layout.seed.map_or_else(
+            || "the fixed layout".to_owned(),
+            |seed| format!("layout {seed}"),
+        );
+        for &kelvin in temperatures {
+            let light = |lux: f64| Illumination {
+                illuminance_lux: lux,
+                color_temperature_k: kelvin,
             };
-            let roi = expand_within(bbox, ROI_MARGIN_PX, tuned.left.cols(), tuned.left.rows());
-            let found = segment(&tuned.left, roi, &SegmentParams::default())?;
-            let interval = found
-                .candidates
-                .iter()
-                .max_by_key(|candidate| (candidate.object.bbox & bbox).area())
-                .map(|candidate| (candidate.object.start, candidate.object.width));
-            objects.push((object, roi, interval));
-        }
-        for &lux in levels {
-            camera.set_illumination(light(lux))?;
-            let pair = camera.render(frame)?;
+            let mut camera = SyntheticStereoCamera::with_layout(
+                StereoRig::default(),
+                light(TUNING_LUX),
+                PanTilt {
+                    pan_deg: 0.0,
+                    tilt_deg: 15.0,
+                },
+                seed,
+                layout,
+            )?;
+            let truth = camera.ground_truth()?;
+            let tuned = camera.render(frame)?;
             frame += 1;
-            for (object, roi, interval) in &objects {
-                for method in [Method::OpenLoop, Method::ClosedLoop] {
-                    let mode = match (method, interval) {
-                        (Method::ClosedLoop, _) => ThresholdMode::ClosedLoop,
-                        (Method::OpenLoop, Some((start, width))) => ThresholdMode::OpenLoop {
-                            start: *start,
-                            width: *width,
-                        },
-                        (Method::OpenLoop, None) => {
-                            samples.push(Sample {
-                                lux,
-                                kelvin,
-                                object: object.name,
-                                method,
-                                errors: None,
-                            });
-                            continue;
-                        }
-                    };
-                    let params = SegmentParams {
-                        mode,
-                        ..SegmentParams::default()
-                    };
-                    let result = reconstruct(
-                        &pair.left,
-                        &pair.right,
-                        camera.calibration(),
-                        *roi,
-                        &params,
-                        &classifier,
-                    )?;
-                    let bbox = object.left_bbox.unwrap_or(Rect::default());
-                    let found = result.objects.iter().find(|found| {
-                        found.class == object.class
-                            && (found.left.object.bbox & bbox).area() * 2 > bbox.area()
-                    });
-                    let errors = found.map(|found| {
-                        let position: Vector3<f64> = (found.position_m - object.position_m).abs();
-                        let size = match object.class {
-                            ObjectClass::Handle => {
-                                found.width_m.map(|width| width - object.width_m)
-                            }
-                            _ => found.height_m.map(|height| height - object.height_m),
-                        };
-                        [
-                            position.x,
-                            position.y,
-                            position.z,
-                            size.map_or(f64::NAN, f64::abs),
-                        ]
-                    });
-                    samples.push(Sample {
-                        lux,
-                        kelvin,
-                        object: object.name,
-                        method,
-                        errors,
-                    });
-                }
+            // Each object's ROI, and the interval the closed loop chose for it at 200 lx.
+            let mut objects = Vec::new();
+            for object in &truth {
+                let Some(bbox) = object.left_bbox else {
+                    continue;
+                };
+                let roi = expand_within(bbox, ROI_MARGIN_PX, tuned.left.cols(), tuned.left.rows());
+                let found = segment(&tuned.left, roi, &SegmentParams::default())?;
+                let interval = found
+                    .candidates
+                    .iter()
+                    .max_by_key(|candidate| (candidate.object.bbox & bbox).area())
+                    .map(|candidate| (candidate.object.start, candidate.object.width));
+                objects.push((object, roi, interval));
             }
-            progress(&format!("{lux} lx at {kelvin} K done"));
+            for &lux in levels {
+                camera.set_illumination(light(lux))?;
+                let pair = camera.render(frame)?;
+                frame += 1;
+                for (object, roi, interval) in &objects {
+                    for method in [Method::OpenLoop, Method::ClosedLoop] {
+                        let mut sample = Sample {
+                            layout: layout.seed,
+                            lux,
+                            kelvin,
+                            object: object.name,
+                            class: object.class,
+                            method,
+                            errors: None,
+                            depth: None,
+                        };
+                        let mode = match (method, interval) {
+                            (Method::ClosedLoop, _) => ThresholdMode::ClosedLoop,
+                            (Method::OpenLoop, Some((start, width))) => ThresholdMode::OpenLoop {
+                                start: *start,
+                                width: *width,
+                            },
+                            (Method::OpenLoop, None) => {
+                                samples.push(sample);
+                                continue;
+                            }
+                        };
+                        let params = SegmentParams {
+                            mode,
+                            ..SegmentParams::default()
+                        };
+                        let result = reconstruct(
+                            &pair.left,
+                            &pair.right,
+                            camera.calibration(),
+                            *roi,
+                            &params,
+                            &classifier,
+                        )?;
+                        let bbox = object.left_bbox.unwrap_or(Rect::default());
+                        // The most overlapping object of the class: a neighbour in front may
+                        // overlap the truth's box too, but less.
+                        let found = result
+                            .objects
+                            .iter()
+                            .filter(|found| found.class == object.class)
+                            .map(|found| ((found.left.object.bbox & bbox).area(), found))
+                            .filter(|(overlap, _)| overlap * 2 > bbox.area())
+                            .max_by_key(|(overlap, _)| *overlap)
+                            .map(|(_, found)| found);
+                        if let Some(found) = found {
+                            let position: Vector3<f64> =
+                                (found.position_m - object.position_m).abs();
+                            let size = match object.class {
+                                ObjectClass::Handle => {
+                                    found.width_m.map(|width| width - object.width_m)
+                                }
+                                _ => found.height_m.map(|height| height - object.height_m),
+                            };
+                            sample.errors = Some([
+                                position.x,
+                                position.y,
+                                position.z,
+                                size.map_or(f64::NAN, f64::abs),
+                            ]);
+                            sample.depth = Some((
+                                found.position_m.z - object.position_m.z,
+                                found.depth_sigma_m,
+                            ));
+                        }
+                        samples.push(sample);
+                    }
+                }
+                progress(&format!("{place}: {lux} lx at {kelvin} K done"));
+            }
         }
     }
     let summaries = [
@@ -223,8 +250,15 @@ fn summarise(samples: &[Sample], method: Method) -> Summary {
             / count)
             .sqrt();
     }
+    let depths: Vec<(f64, f64)> = of_method.iter().filter_map(|sample| sample.depth).collect();
+    let within_two_sigma = depths
+        .iter()
+        .filter(|(error, sigma)| error.abs() <= 2.0 * sigma)
+        .count() as f64
+        / depths.len().max(1) as f64;
     Summary {
         method,
+        within_two_sigma,
         detected: errors.len(),
         total: of_method.len(),
         max,
@@ -241,10 +275,10 @@ type Series = (Method, f64, Vec<PlotPoint>);
 
 impl Experiment {
     /// Table I as Markdown: per method, max / mean / standard deviation of the errors in
-    /// metres, and the detection rate.
+    /// millimetres, the detection rate, and how often the depth error was within the claimed 2σ.
     pub fn table_markdown(&self) -> String {
         let mut table = String::from(
-            "| method | statistic | \\|Xe\\| (m) | \\|Ye\\| (m) | \\|Ze\\| (m) | \\|He/We\\| (m) | detected |\n| --- | --- | --- | --- | --- | --- | --- |\n",
+            "| method | statistic | \\|Xe\\| (mm) | \\|Ye\\| (mm) | \\|Ze\\| (mm) | \\|He/We\\| (mm) | detected | \\|Ze\\| ≤ 2σ |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
         );
         for summary in &self.summaries {
             for (name, values) in [
@@ -254,16 +288,53 @@ impl Experiment {
             ] {
                 let _ = writeln!(
                     table,
-                    "| {} | {name} | {:.4} | {:.4} | {:.4} | {:.4} | {}/{} |",
+                    "| {} | {name} | {:.2} | {:.2} | {:.2} | {:.2} | {}/{} | {:.0} % |",
                     summary.method.name(),
-                    values[0],
-                    values[1],
-                    values[2],
-                    values[3],
+                    values[0] * 1e3,
+                    values[1] * 1e3,
+                    values[2] * 1e3,
+                    values[3] * 1e3,
                     summary.detected,
-                    summary.total
+                    summary.total,
+                    summary.within_two_sigma * 1e2
                 );
             }
+        }
+        table
+    }
+
+    /// The closed loop's depth by object class as Markdown: where the error comes from.
+    pub fn depth_by_class_markdown(&self) -> String {
+        let mut table = String::from(
+            "| class | objects found | mean \\|Ze\\| (mm) | max \\|Ze\\| (mm) | mean Ze (mm) | mean σ (mm) |\n| --- | --- | --- | --- | --- | --- |\n",
+        );
+        for class in ObjectClass::ALL {
+            let of_class: Vec<&Sample> = self
+                .samples
+                .iter()
+                .filter(|sample| sample.method == Method::ClosedLoop && sample.class == class)
+                .collect();
+            let depths: Vec<(f64, f64)> =
+                of_class.iter().filter_map(|sample| sample.depth).collect();
+            if of_class.is_empty() {
+                continue;
+            }
+            let count = depths.len().max(1) as f64;
+            let _ = writeln!(
+                table,
+                "| {} | {}/{} | {:.2} | {:.2} | {:+.2} | {:.2} |",
+                class.name(),
+                depths.len(),
+                of_class.len(),
+                depths.iter().map(|(error, _)| error.abs()).sum::<f64>() / count * 1e3,
+                depths
+                    .iter()
+                    .map(|(error, _)| error.abs())
+                    .fold(0.0, f64::max)
+                    * 1e3,
+                depths.iter().map(|(error, _)| error).sum::<f64>() / count * 1e3,
+                depths.iter().map(|(_, sigma)| sigma).sum::<f64>() / count * 1e3,
+            );
         }
         table
     }
@@ -412,9 +483,14 @@ mod tests {
     /// candle light.
     #[test]
     fn closed_loop_reconstructs_everything_where_open_loop_loses_objects() {
-        let experiment =
-            illumination_experiment(&[15.0, 200.0, 570.0], &COLOUR_TEMPERATURES_K, 5, |_| {})
-                .unwrap();
+        let experiment = illumination_experiment(
+            &[Layout::fixed()],
+            &[15.0, 200.0, 570.0],
+            &COLOUR_TEMPERATURES_K,
+            5,
+            |_| {},
+        )
+        .unwrap();
         let [open, closed] = &experiment.summaries;
         assert_eq!(closed.detected, closed.total, "{closed:?}");
         assert!(open.detected < open.total, "{open:?}");

@@ -18,6 +18,7 @@ pub mod overlay;
 pub mod plot;
 pub mod reconstruct;
 pub mod segment;
+mod silhouette;
 pub mod sim;
 pub mod stereo_calibration;
 pub mod stereo_match;

@@ -19,6 +19,7 @@ use crate::segment::{
     Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, expand_within, feature_points,
     hue_distance, segment,
 };
+use crate::silhouette::{self, Standing, View};
 use crate::sim::ObjectClass;
 
 /// How far apart the rows of one object may lie in the two rectified views, in pixels.
@@ -33,6 +34,11 @@ const MAX_HUE_SHIFT: u8 = 12;
 const MIN_DISPARITY_PX: f64 = 1.0;
 /// Smallest assumed localisation error of a feature point, in pixels.
 const MIN_POINT_SIGMA_PX: f64 = 0.25;
+/// A silhouette fit that keeps fewer of the edges than this is not trusted.
+const MIN_FIT_INLIERS: f64 = 0.5;
+/// The depth error a silhouette fit's own statistics do not see (model and rendering
+/// mismatch), added in quadrature to its standard error; measured on the tuning layouts.
+const MODEL_DEPTH_SIGMA_M: f64 = 0.0005;
 
 /// One feature point seen in both views.
 #[derive(Debug, Clone, PartialEq)]
@@ -188,22 +194,77 @@ pub fn reconstruct(
                 ),
             });
         }
-        if matches!(class, ObjectClass::Bottle | ObjectClass::Glass) {
-            refine_by_axis_disparity(
+        let views = || {
+            [
+                View {
+                    image: &left,
+                    object: &candidate.object,
+                    projection: projections.0,
+                },
+                View {
+                    image: &right,
+                    object: &partner.object,
+                    projection: projections.1,
+                },
+            ]
+        };
+        let in_rectified = |name: &str| {
+            points
+                .iter()
+                .find(|point| point.name == name)
+                .map(|point| (stereo.rectification_left * point.position_m, point))
+        };
+        let fitted = match class {
+            ObjectClass::Bottle | ObjectClass::Glass => {
+                let kind = if class == ObjectClass::Glass {
+                    Standing::Glass
+                } else {
+                    Standing::Bottle
+                };
+                let initial: Vec<_> = ["top_neck", "bottom"]
+                    .into_iter()
+                    .filter_map(|name| {
+                        in_rectified(name).map(|(position, point)| {
+                            (point.name, position, [point.left, point.right])
+                        })
+                    })
+                    .collect();
+                silhouette::fit_standing(kind, views(), &initial)?
+            }
+            ObjectClass::Handle => match (in_rectified("left_end"), in_rectified("right_end")) {
+                (Some((a, _)), Some((b, _))) => {
+                    silhouette::fit_bar(views(), [a, b], bar_thickness(&candidate.object)?)?
+                }
+                _ => None,
+            },
+        };
+        let fitted = fitted.filter(|fit| fit.inliers >= MIN_FIT_INLIERS);
+        match &fitted {
+            Some(fit) => {
+                for (name, position) in &fit.points {
+                    let Some(point) = points.iter_mut().find(|point| point.name == *name) else {
+                        continue;
+                    };
+                    let projected = project(&projections.1, position);
+                    point.right = Point2::new(projected.x, point.right.y);
+                    point.reprojection_error_px =
+                        reprojection_rms(&projections, position, point.left, point.right);
+                    point.position_m = stereo.rectification_left.transpose() * position;
+                }
+            }
+            None if class == ObjectClass::Handle => correct_bar_ends(
+                &mut points,
+                &projections,
+                stereo,
+                f64::from(partner.object.bbox.height),
+            ),
+            None => refine_by_axis_disparity(
                 &candidate.object,
                 &partner.object,
                 &mut points,
                 &projections,
                 stereo,
-            )?;
-        }
-        if class == ObjectClass::Handle {
-            correct_bar_ends(
-                &mut points,
-                &projections,
-                stereo,
-                f64::from(partner.object.bbox.height),
-            );
+            )?,
         }
         let named = |name: &str| {
             points
@@ -265,8 +326,12 @@ pub fn reconstruct(
             .sqrt()
             .max(MIN_POINT_SIGMA_PX);
         // Z = f B / d: dZ = Z^2 / (f B) dd, with the disparity's error sqrt(2) times a point's.
-        let depth_sigma_m =
-            position_m.z.powi(2) / (focal * baseline) * std::f64::consts::SQRT_2 * row_sigma;
+        let depth_sigma_m = match &fitted {
+            Some(fit) => fit.depth_sigma_m.hypot(MODEL_DEPTH_SIGMA_M),
+            None => {
+                position_m.z.powi(2) / (focal * baseline) * std::f64::consts::SQRT_2 * row_sigma
+            }
+        };
         objects.push(ReconstructedObject {
             class,
             confidence: verdict.confidence,
@@ -406,6 +471,24 @@ fn correct_bar_ends(
     {
         middle.position_m = (left + right) / 2.0;
     }
+}
+
+/// A bar's thickness in pixels: the median height of its mask's columns over its middle half.
+fn bar_thickness(object: &crate::segment::SegmentedObject) -> Result<f64, VisionError> {
+    let (columns, rows) = (object.bbox.width as usize, object.bbox.height as usize);
+    let data = object.mask.data_bytes()?;
+    let mut heights: Vec<usize> = (columns / 4..columns * 3 / 4)
+        .map(|column| {
+            (0..rows)
+                .filter(|row| data[row * columns + column] != 0)
+                .count()
+        })
+        .filter(|height| *height > 0)
+        .collect();
+    heights.sort_unstable();
+    Ok(heights
+        .get(heights.len() / 2)
+        .map_or(f64::from(object.bbox.height), |height| *height as f64))
 }
 
 /// The pair in rectified coordinates (as it is when the calibration says it already is).

@@ -122,10 +122,10 @@ impl ShapeClassifier {
 
 /// The built-in reference examples of the FRIEND classes: the defaults until users teach their
 /// own. They are the shapes [`synthetic_references`] measures on the synthetic scene under
-/// neutral office light (two bottles, the tray's handle; the scene has no glass, so there is
-/// no default glass reference), shipped as data so that no server start renders the scene;
+/// neutral office light (two bottles and the tray's handle of the fixed layout, the glass of
+/// the first tuning layout), shipped as data so that no server start renders the scene;
 /// the test `the_shipped_references_are_what_the_scene_gives` regenerates and compares them.
-pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 3] = [
+pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 4] = [
     (
         ObjectClass::Bottle,
         ShapeFeatures {
@@ -165,6 +165,19 @@ pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 3] = [
             fill: 0.9966856060606061,
         },
     ),
+    (
+        ObjectClass::Glass,
+        ShapeFeatures {
+            hu: [
+                0.6678331849200093,
+                1.7302790374267094,
+                3.9602347742791206,
+                5.039128409578898,
+            ],
+            elongation: 0.9870609442925019,
+            fill: 0.9034749034749034,
+        },
+    ),
 ];
 
 /// [`BUILT_IN_REFERENCES`] as the classifier takes them.
@@ -174,43 +187,53 @@ pub fn built_in_references() -> Vec<(ObjectClass, ShapeFeatures)> {
 
 /// Measures the reference examples on the synthetic scene under neutral office light: how
 /// [`BUILT_IN_REFERENCES`] were made (renders and segments the scene; tens of milliseconds).
+/// The fixed layout gives the bottles and the handle, the first tuning layout the glass (the
+/// fixed layout has none).
 pub fn synthetic_references() -> Result<Vec<(ObjectClass, ShapeFeatures)>, crate::VisionError> {
     use opencv::prelude::MatTraitConst;
 
-    use crate::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
+    use crate::sim::{
+        Illumination, Layout, PanTilt, StereoRig, SyntheticStereoCamera, TUNING_LAYOUTS,
+    };
     let light = Illumination {
         illuminance_lux: 570.0,
         color_temperature_k: 6500.0,
     };
-    let mut camera = SyntheticStereoCamera::new(
-        StereoRig::default(),
-        light,
-        PanTilt {
-            pan_deg: 0.0,
-            tilt_deg: 15.0,
-        },
-        1,
-    )?;
-    let frame = camera.render(1)?.left;
     let mut references = Vec::new();
-    for object in camera.ground_truth()? {
-        let Some(bbox) = object.left_bbox else {
-            continue;
-        };
-        let roi = super::expand_within(bbox, REFERENCE_MARGIN_PX, frame.cols(), frame.rows());
-        let segmentation = super::segment(&frame, roi, &super::SegmentParams::default())?;
-        let best = segmentation
-            .candidates
-            .iter()
-            .max_by_key(|candidate| (candidate.object.bbox & bbox).area());
-        if let Some(candidate) = best {
-            references.push((object.class, ShapeFeatures::of(&candidate.object)));
+    let sources = [
+        (Layout::fixed(), &ObjectClass::ALL[..]),
+        (Layout::seeded(TUNING_LAYOUTS[0]), &[ObjectClass::Glass][..]),
+    ];
+    for (layout, classes) in sources {
+        let mut camera = SyntheticStereoCamera::with_layout(
+            StereoRig::default(),
+            light,
+            PanTilt {
+                pan_deg: 0.0,
+                tilt_deg: 15.0,
+            },
+            1,
+            &layout,
+        )?;
+        let frame = camera.render(1)?.left;
+        for object in camera.ground_truth()? {
+            let Some(bbox) = object.left_bbox.filter(|_| classes.contains(&object.class)) else {
+                continue;
+            };
+            let roi = super::expand_within(bbox, REFERENCE_MARGIN_PX, frame.cols(), frame.rows());
+            let segmentation = super::segment(&frame, roi, &super::SegmentParams::default())?;
+            let best = segmentation
+                .candidates
+                .iter()
+                .max_by_key(|candidate| (candidate.object.bbox & bbox).area());
+            if let Some(candidate) = best {
+                references.push((object.class, ShapeFeatures::of(&candidate.object)));
+            }
         }
     }
     Ok(references)
 }
 
-/// Margin around a reference object's box for its ROI.
 const REFERENCE_MARGIN_PX: i32 = 20;
 
 #[cfg(test)]

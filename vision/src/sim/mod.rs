@@ -8,6 +8,7 @@
 
 pub mod headlamp;
 mod label;
+mod layout;
 mod raster;
 mod scene;
 pub mod sensor;
@@ -19,6 +20,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 pub use label::{fridge_geometry, fridge_label};
+pub use layout::{EVALUATION_LAYOUTS, Layout, Standing, TUNING_LAYOUTS, Tray};
 pub use sensor::{FULL_SCALE_LUX, auto_white_balance, illuminant_gains};
 pub use texture::draw_random_shapes;
 
@@ -320,11 +322,23 @@ pub struct SyntheticStereoCamera {
 }
 
 impl SyntheticStereoCamera {
+    /// The camera looking at the fixed layout ([`Layout::fixed`]).
     pub fn new(
         rig: StereoRig,
         illumination: Illumination,
         pan_tilt: PanTilt,
         seed: u64,
+    ) -> Result<Self, VisionError> {
+        Self::with_layout(rig, illumination, pan_tilt, seed, &Layout::fixed())
+    }
+
+    /// The camera looking at the fridge as `layout` fills it.
+    pub fn with_layout(
+        rig: StereoRig,
+        illumination: Illumination,
+        pan_tilt: PanTilt,
+        seed: u64,
+        layout: &Layout,
     ) -> Result<Self, VisionError> {
         let rig = rig.validated()?;
         let limits = PanTiltLimits::SIMULATED_HEAD;
@@ -335,7 +349,7 @@ impl SyntheticStereoCamera {
                 "synthetic (exact)",
             ),
             rig,
-            scene: scene::friend_fridge()?,
+            scene: scene::friend_fridge(layout)?,
             sensor: Sensor::new(),
             illumination: illumination.validated()?,
             pan_tilt: limits.check(pan_tilt)?,

@@ -3,12 +3,13 @@
 //! Coordinates are metres in the head frame: the frame of the left eye when the pan-tilt head is
 //! at pan 0, tilt 0 (x right, y down, z forward). The head turns about the left eye's centre.
 
-use nalgebra::Vector3;
+use nalgebra::{Rotation3, Vector3};
 
 use std::sync::Arc;
 
 use opencv::core::Mat;
 
+use super::layout::{Layout, Standing, Tray};
 use super::{ObjectClass, Reflectance, label};
 use crate::VisionError;
 use crate::container::ContainerGeometry;
@@ -220,103 +221,115 @@ fn box_faces(
     ]
 }
 
-/// A bottle standing on the shelf: body, shoulder, neck. Returns the object with its
-/// top-neck point (centre of the top opening), bottom point (centre of the base) and height.
-fn bottle(
-    name: &'static str,
-    x: f64,
-    z: f64,
-    height: f64,
-    body_radius: f64,
-    reflectance: Reflectance,
-) -> SceneObject {
+/// A bottle standing on the shelf: body, shoulder, neck; or a glass (a tumbler widening
+/// upwards). Its points are the centre of its top opening (`top_neck`) and of its base.
+fn standing(item: &Standing) -> SceneObject {
     let neck_radius = 0.012;
-    let profile = vec![
-        (0.0, body_radius * 0.94),
-        (0.006, body_radius),
-        (height * 0.60, body_radius),
-        (height * 0.70, body_radius * 0.80),
-        (height * 0.78, neck_radius * 1.25),
-        (height * 0.82, neck_radius),
-        (height, neck_radius),
-    ];
-    let base = Vector3::new(x, SHELF_Y, z);
+    let (height, radius) = (item.height, item.radius);
+    let (class, profile, width) = match item.rim_radius {
+        None => (
+            ObjectClass::Bottle,
+            vec![
+                (0.0, radius * 0.94),
+                (0.006, radius),
+                (height * 0.60, radius),
+                (height * 0.70, radius * 0.80),
+                (height * 0.78, neck_radius * 1.25),
+                (height * 0.82, neck_radius),
+                (height, neck_radius),
+            ],
+            2.0 * radius,
+        ),
+        Some(rim) => (
+            ObjectClass::Glass,
+            vec![(0.0, radius * 0.95), (0.004, radius), (height, rim)],
+            2.0 * rim,
+        ),
+    };
+    let base = Vector3::new(item.x, SHELF_Y, item.z);
     let up = -Vector3::y();
     SceneObject {
-        name,
-        class: ObjectClass::Bottle,
+        name: item.name,
+        class,
         primitive: Primitive::Revolution {
             base,
             axis: up,
             profile,
-            reflectance,
+            reflectance: item.colour,
         },
         points: vec![("top_neck", base + up * height), ("bottom", base)],
         height_m: height,
-        width_m: 2.0 * body_radius,
+        width_m: width,
     }
 }
 
-/// A meal-tray handle: a horizontal bar along x standing above the tray's front edge.
-fn handle(
-    name: &'static str,
-    middle: Vector3<f64>,
-    length: f64,
-    reflectance: Reflectance,
-) -> SceneObject {
+/// The tray's turn about the vertical through the middle of its front edge.
+fn tray_turn(tray: &Tray) -> Rotation3<f64> {
+    Rotation3::from_axis_angle(&Vector3::y_axis(), -tray.yaw_deg.to_radians())
+}
+
+/// A meal-tray handle: a horizontal bar along the tray's front edge, standing above it.
+fn handle(tray: &Tray, tray_top_y: f64) -> SceneObject {
     let radius = 0.011;
-    let left_end = middle - Vector3::x() * (length / 2.0);
+    let turn = tray_turn(tray);
+    let front = Vector3::new(tray.front_x, tray_top_y, tray.front_z);
+    let along = turn * Vector3::x();
+    let middle = front + turn * Vector3::new(0.0, -0.035, 0.015);
+    let length = tray.handle_length;
+    let left_end = middle - along * (length / 2.0);
     SceneObject {
-        name,
+        name: "tray_handle",
         class: ObjectClass::Handle,
         primitive: Primitive::Revolution {
             base: left_end,
-            axis: Vector3::x(),
+            axis: along,
             profile: vec![(0.0, radius), (length, radius)],
-            reflectance,
+            reflectance: tray.handle_colour,
         },
         points: vec![
             ("middle", middle),
             ("left_end", left_end),
-            ("right_end", left_end + Vector3::x() * length),
+            ("right_end", left_end + along * length),
         ],
         height_m: 0.0,
         width_m: length,
     }
 }
 
-/// The FRIEND fridge: white cavity with a shelf, a green and a red bottle on the shelf, and a
-/// grey meal tray with a blue handle on the floor of the lower compartment.
-pub(crate) fn friend_fridge() -> Result<Scene, VisionError> {
+/// Faces turned by `turn` about `pivot`.
+fn turned(faces: Vec<Primitive>, pivot: Vector3<f64>, turn: Rotation3<f64>) -> Vec<Primitive> {
+    faces
+        .into_iter()
+        .map(|face| match face {
+            Primitive::Face {
+                corners,
+                normal,
+                reflectance,
+            } => Primitive::Face {
+                corners: corners
+                    .iter()
+                    .map(|corner| pivot + turn * (corner - pivot))
+                    .collect(),
+                normal: turn * normal,
+                reflectance,
+            },
+            other => other,
+        })
+        .collect()
+}
+
+/// The FRIEND fridge: white cavity with a shelf, bottles (and a glass) on the shelf, and a
+/// grey meal tray with a coloured handle on the floor of the lower compartment, placed as
+/// `layout` says.
+pub(crate) fn friend_fridge(layout: &Layout) -> Result<Scene, VisionError> {
     let white = Reflectance::new(0.72, 0.74, 0.74);
     let shelf_white = Reflectance::new(0.80, 0.82, 0.82);
     let room_wall = Reflectance::new(0.30, 0.36, 0.42);
     let tray_grey = Reflectance::new(0.42, 0.42, 0.40);
 
-    let green_bottle = bottle(
-        "green_bottle",
-        -0.13,
-        1.00,
-        0.26,
-        0.036,
-        Reflectance::new(0.08, 0.42, 0.10),
-    );
-    let red_bottle = bottle(
-        "red_bottle",
-        0.11,
-        1.06,
-        0.23,
-        0.034,
-        Reflectance::new(0.05, 0.08, 0.55),
-    );
-    let tray_front_z = 0.75;
     let tray_top_y = FLOOR_Y - 0.04;
-    let tray_handle = handle(
-        "tray_handle",
-        Vector3::new(0.0, tray_top_y - 0.035, tray_front_z + 0.015),
-        0.20,
-        Reflectance::new(0.55, 0.22, 0.04),
-    );
+    let tray_handle = handle(&layout.tray, tray_top_y);
+    let on_shelf: Vec<SceneObject> = layout.standing.iter().map(standing).collect();
 
     let outer_body = box_faces(
         Vector3::new(-0.45, -0.55, FRONT_Z),
@@ -334,11 +347,16 @@ pub(crate) fn friend_fridge() -> Result<Scene, VisionError> {
     // The cavity's front face is the opening itself: nothing to draw.
     .filter(|face| !matches!(face, Primitive::Face { normal, .. } if normal.z > 0.5))
     .collect();
-    let tray = box_faces(
-        Vector3::new(-0.17, tray_top_y, tray_front_z),
-        Vector3::new(0.17, FLOOR_Y, tray_front_z + 0.26),
-        tray_grey,
-        false,
+    let front = Vector3::new(layout.tray.front_x, tray_top_y, layout.tray.front_z);
+    let tray = turned(
+        box_faces(
+            front + Vector3::new(-0.17, 0.0, 0.0),
+            front + Vector3::new(0.17, FLOOR_Y - tray_top_y, 0.26),
+            tray_grey,
+            false,
+        ),
+        front,
+        tray_turn(&layout.tray),
     );
     let shelf = box_faces(
         Vector3::new(-HALF_WIDTH, SHELF_Y, FRONT_Z + 0.04),
@@ -361,17 +379,20 @@ pub(crate) fn friend_fridge() -> Result<Scene, VisionError> {
         geometry: label::fridge_geometry(),
     }];
 
-    let objects = vec![green_bottle, red_bottle, tray_handle];
     let layers = vec![
         outer_body,
         cavity,
         vec![label],
         tray.into_iter()
-            .chain([objects[2].primitive.clone()])
+            .chain([tray_handle.primitive.clone()])
             .collect(),
         shelf,
-        vec![objects[0].primitive.clone(), objects[1].primitive.clone()],
+        on_shelf
+            .iter()
+            .map(|object| object.primitive.clone())
+            .collect(),
     ];
+    let objects = on_shelf.into_iter().chain([tray_handle]).collect();
     Ok(Scene {
         background: room_wall,
         layers,

@@ -1,0 +1,219 @@
+//! Where the fridge's objects stand: the fixed layout every figure before seeded layouts was
+//! measured on, or one drawn from a seed within the ranges a real FRIEND fridge shows.
+//!
+//! Seeded layouts exist so that a method is judged on scenes it was not tuned on: the
+//! illumination experiment tunes on [`TUNING_LAYOUTS`] and reports on [`EVALUATION_LAYOUTS`],
+//! and nothing is ever tuned on the latter.
+
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use super::Reflectance;
+
+/// The layouts a method may be tuned on.
+pub const TUNING_LAYOUTS: [u64; 5] = [1, 2, 3, 4, 5];
+/// The layouts figures are reported on; never tuned on.
+pub const EVALUATION_LAYOUTS: [u64; 5] = [1001, 1002, 1003, 1004, 1005];
+
+/// A bottle or a glass standing on the shelf.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Standing {
+    pub name: &'static str,
+    /// Centre of its base on the shelf, head frame (metres).
+    pub x: f64,
+    pub z: f64,
+    pub height: f64,
+    /// A bottle's body radius; a glass's radius at its base.
+    pub radius: f64,
+    /// A glass's radius at its rim (a tumbler widens upwards); `None` for a bottle.
+    pub rim_radius: Option<f64>,
+    pub colour: Reflectance,
+}
+
+/// The meal tray on the lower compartment's floor, with its handle along the front edge.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tray {
+    /// Middle of the tray's front edge, head frame (metres).
+    pub front_x: f64,
+    pub front_z: f64,
+    /// Turn about the vertical, degrees (positive turns the right end away from the camera).
+    pub yaw_deg: f64,
+    pub handle_length: f64,
+    pub handle_colour: Reflectance,
+}
+
+/// Everything that moves between layouts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// `None` for the fixed layout.
+    pub seed: Option<u64>,
+    pub standing: Vec<Standing>,
+    pub tray: Tray,
+}
+
+/// Saturated colours a drink or a handle comes in, as linear reflectance (blue, green, red),
+/// with their OpenCV hue under neutral light for keeping neighbours apart.
+const PALETTE: [(Reflectance, i32); 7] = [
+    (Reflectance::new(0.08, 0.42, 0.10), 60),  // green
+    (Reflectance::new(0.05, 0.08, 0.55), 177), // red
+    (Reflectance::new(0.55, 0.22, 0.04), 106), // blue
+    (Reflectance::new(0.04, 0.40, 0.50), 27),  // yellow
+    (Reflectance::new(0.03, 0.18, 0.60), 12),  // orange
+    (Reflectance::new(0.42, 0.06, 0.36), 152), // purple
+    (Reflectance::new(0.40, 0.36, 0.04), 92),  // teal
+];
+
+/// Hue steps (of 180) that objects next to each other differ by at least, so that neither's
+/// interval takes the other in.
+const MIN_NEIGHBOUR_HUE_STEPS: i32 = 30;
+/// Where the left eye sees the shelf at the default pose: focal length and the eye's half
+/// width in pixels, and the margin kept from the image's edge.
+const FOCAL_PX: f64 = 800.0;
+const HALF_WIDTH_PX: f64 = 512.0;
+const BASELINE_M: f64 = 0.12;
+/// Image gap kept between objects that are not meant to overlap, pixels.
+const GAP_PX: f64 = 24.0;
+
+impl Layout {
+    /// The layout of the scene's first version: a green and a red bottle on the shelf and the
+    /// blue-handled tray straight in front.
+    pub fn fixed() -> Self {
+        Self {
+            seed: None,
+            standing: vec![
+                Standing {
+                    name: "green_bottle",
+                    x: -0.13,
+                    z: 1.00,
+                    height: 0.26,
+                    radius: 0.036,
+                    rim_radius: None,
+                    colour: PALETTE[0].0,
+                },
+                Standing {
+                    name: "red_bottle",
+                    x: 0.11,
+                    z: 1.06,
+                    height: 0.23,
+                    radius: 0.034,
+                    rim_radius: None,
+                    colour: PALETTE[1].0,
+                },
+            ],
+            tray: Tray {
+                front_x: 0.0,
+                front_z: 0.75,
+                yaw_deg: 0.0,
+                handle_length: 0.20,
+                handle_colour: PALETTE[2].0,
+            },
+        }
+    }
+
+    /// Two bottles and a glass on the shelf, the tray below, all placed, sized, turned and
+    /// coloured from `seed`. Every other seed (the odd ones) puts one bottle partly behind
+    /// another, hiding 15–30 % of its width in the left view but not its neck.
+    pub fn seeded(seed: u64) -> Self {
+        let mut random = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x6C61_796F_7574);
+        let occluded = seed % 2 == 1;
+        loop {
+            if let Some(layout) = Self::draw(&mut random, seed, occluded) {
+                return layout;
+            }
+        }
+    }
+
+    /// One attempt; `None` when the draw breaks a rule (objects too close in the image,
+    /// colours too alike), and the caller draws again.
+    fn draw(random: &mut Xoshiro256PlusPlus, seed: u64, occluded: bool) -> Option<Self> {
+        let mut colours: Vec<usize> = (0..PALETTE.len()).collect();
+        // A shuffle that needs nothing beyond `random_range`.
+        for index in (1..colours.len()).rev() {
+            colours.swap(index, random.random_range(0..=index));
+        }
+        let bottle = |random: &mut Xoshiro256PlusPlus, name, colour: usize| Standing {
+            name,
+            x: random.random_range(-0.22..0.22),
+            z: random.random_range(0.88..1.15),
+            height: random.random_range(0.20..0.28),
+            radius: random.random_range(0.030..0.040),
+            rim_radius: None,
+            colour: PALETTE[colour].0,
+        };
+        let first = bottle(random, "bottle_1", colours[0]);
+        let mut second = bottle(random, "bottle_2", colours[1]);
+        if occluded {
+            // Nearer and to one side, so that its silhouette covers a strip of the
+            // first's body below the neck: in the left image the first's half width h1 and the
+            // second's h2 overlap by a fraction q of the first's width when their centres lie
+            // h1 + h2 - 2 q h1 apart.
+            second.z = first.z - random.random_range(0.10..0.16);
+            let (h1, h2) = (first.radius / first.z, second.radius / second.z);
+            let q = random.random_range(0.15..0.30);
+            let side = if random.random_bool(0.5) { 1.0 } else { -1.0 };
+            second.x = (first.x / first.z + side * (h1 + h2 - 2.0 * q * h1)) * second.z;
+        }
+        let glass_radius = random.random_range(0.026..0.031);
+        let glass = Standing {
+            name: "glass",
+            x: random.random_range(-0.22..0.22),
+            z: random.random_range(0.80..1.10),
+            height: random.random_range(0.09..0.12),
+            radius: glass_radius,
+            rim_radius: Some(glass_radius * random.random_range(1.15..1.3)),
+            colour: PALETTE[colours[2]].0,
+        };
+        let tray = Tray {
+            front_x: random.random_range(-0.06..0.06),
+            front_z: random.random_range(0.70..0.80),
+            yaw_deg: random.random_range(-10.0..10.0),
+            handle_length: random.random_range(0.16..0.22),
+            handle_colour: PALETTE[colours[3]].0,
+        };
+        let standing = vec![first, second, glass];
+        // Image extents in both eyes at the default pose, and the occlusion's overlap.
+        let extent = |object: &Standing, eye_x: f64| {
+            let radius = object
+                .rim_radius
+                .unwrap_or(object.radius)
+                .max(object.radius);
+            let centre = (object.x - eye_x) / object.z * FOCAL_PX;
+            let half = radius / (object.z - radius) * FOCAL_PX;
+            (centre - half, centre + half)
+        };
+        for eye_x in [0.0, BASELINE_M] {
+            for (index, a) in standing.iter().enumerate() {
+                let (low, high) = extent(a, eye_x);
+                if low < -HALF_WIDTH_PX + 60.0 || high > HALF_WIDTH_PX - 60.0 {
+                    return None;
+                }
+                for b in &standing[index + 1..] {
+                    let (other_low, other_high) = extent(b, eye_x);
+                    let overlap = high.min(other_high) - low.max(other_low);
+                    let pair = [a.name, b.name];
+                    if occluded && pair == ["bottle_1", "bottle_2"] {
+                        let fraction = overlap / (high - low);
+                        if !(0.05..=0.45).contains(&fraction) {
+                            return None;
+                        }
+                    } else if overlap > -GAP_PX {
+                        return None;
+                    }
+                }
+            }
+        }
+        let hues: Vec<i32> = colours[..3].iter().map(|index| PALETTE[*index].1).collect();
+        let apart = |a: i32, b: i32| {
+            let difference = (a - b).rem_euclid(180);
+            difference.min(180 - difference) >= MIN_NEIGHBOUR_HUE_STEPS
+        };
+        if !(apart(hues[0], hues[1]) && apart(hues[0], hues[2]) && apart(hues[1], hues[2])) {
+            return None;
+        }
+        Some(Self {
+            seed: Some(seed),
+            standing,
+            tray,
+        })
+    }
+}
