@@ -371,13 +371,17 @@ impl Standing {
     }
 }
 
+/// A feature point from a first triangulation: its name, its position (rectified frame) and
+/// its pixels in the left and right views.
+pub(crate) type Seed = (&'static str, Vector3<f64>, [Point2<f64>; 2]);
+
 /// Fits the axis of a standing solid of revolution to both views' edges and places the named
 /// points (`initial`, from a first triangulation, rectified frame) on it: each where its left
 /// and right rays pass closest to the axis.
 pub(crate) fn fit_standing(
     kind: Standing,
     views: [View<'_>; 2],
-    initial: &[(&'static str, Vector3<f64>, [Point2<f64>; 2])],
+    initial: &[Seed],
 ) -> Result<Option<Fitted>, VisionError> {
     let cameras = [views[0].camera(), views[1].camera()];
     let focal = views[0].projection[(0, 0)];
