@@ -13,8 +13,8 @@ use opencv::prelude::*;
 use crate::VisionError;
 use crate::reconstruct::reconstruct;
 use crate::segment::{
-    DEFAULT_NOISE_DISTANCE, SegmentParams, ShapeClassifier, ThresholdMode, built_in_references,
-    expand_within, segment,
+    DEFAULT_NOISE_DISTANCE, SegmentParams, ShapeClassifier, ThresholdMode, expand_within,
+    references_with_tumbler, segment,
 };
 use crate::sim::{Illumination, Layout, ObjectClass, PanTilt, StereoRig, SyntheticStereoCamera};
 
@@ -91,7 +91,7 @@ pub fn illumination_experiment(
     seed: u64,
     mut progress: impl FnMut(&str),
 ) -> Result<Experiment, VisionError> {
-    let classifier = ShapeClassifier::new(built_in_references(), DEFAULT_NOISE_DISTANCE);
+    let classifier = ShapeClassifier::new(references_with_tumbler(), DEFAULT_NOISE_DISTANCE);
     let mut samples = Vec::new();
     let mut frame = 1;
     for layout in layouts {

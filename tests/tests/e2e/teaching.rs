@@ -7,9 +7,8 @@ use opencv::prelude::*;
 use rovis_e2e::{TestServer, config_with, refusal, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 
-/// A drinking glass as a camera sees it from the side: a saturated cocktail glass, its mouth
-/// almost three times its foot (unlike the tumbler the built-in examples know), on a grey
-/// table, `scale` times the size of the taught one and shifted by `offset` pixels.
+/// A drinking glass as a camera sees it from the side: a saturated tumbler, wider at the top,
+/// on a grey table, `scale` times the size of the taught one and shifted by `offset` pixels.
 fn glass_png(scale: f64, offset: i32) -> Vec<u8> {
     let mut image =
         Mat::new_rows_cols_with_default(400, 400, opencv::core::CV_8UC3, Scalar::all(120.0))
@@ -22,9 +21,9 @@ fn glass_png(scale: f64, offset: i32) -> Vec<u8> {
     };
     let outline = Vector::<Point>::from_iter([
         corner(0.0, 0.0),
-        corner(140.0, 0.0),
-        corner(95.0, 140.0),
-        corner(45.0, 140.0),
+        corner(120.0, 0.0),
+        corner(95.0, 200.0),
+        corner(25.0, 200.0),
     ]);
     imgproc::fill_convex_poly(
         &mut image,
@@ -80,13 +79,12 @@ async fn a_taught_glass_is_recognised_after_a_restart_until_it_is_forgotten() {
     let client = server.client().await;
     let built_in = client.list_object_examples().await.unwrap().examples;
     assert!(built_in.iter().all(|example| example.built_in));
-    // The built-in glass is a tumbler: this one is not like it.
-    assert!(built_in.iter().any(|example| example.class_name == "glass"));
+    assert!(built_in.iter().all(|example| example.class_name != "glass"));
     let (before, _) = class_of(&client, glass_png(1.2, 10)).await;
     assert_ne!(before, "glass");
 
     // Teach through the CLI, from an image file.
-    let file = data.path().join("cocktail.png");
+    let file = data.path().join("tumbler.png");
     std::fs::write(&file, glass_png(1.0, 0)).unwrap();
     let taught = server
         .rovis_json(&[
@@ -96,15 +94,14 @@ async fn a_taught_glass_is_recognised_after_a_restart_until_it_is_forgotten() {
             "--roi".as_ref(),
             "0,0,400,400".as_ref(),
             "--note".as_ref(),
-            "cocktail glass on the tray".as_ref(),
+            "tumbler on the tray".as_ref(),
             "--image".as_ref(),
             file.as_os_str(),
         ])
         .await;
     assert_eq!(taught["example"]["className"], "glass");
-    assert_eq!(taught["example"]["note"], "cocktail glass on the tray");
-    // The built-in tumbler and this one.
-    assert_eq!(taught["examplesOfClass"], 2);
+    assert_eq!(taught["example"]["note"], "tumbler on the tray");
+    assert_eq!(taught["examplesOfClass"], 1);
     let id = taught["example"]["id"]
         .as_str()
         .unwrap()

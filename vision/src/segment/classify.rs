@@ -122,10 +122,10 @@ impl ShapeClassifier {
 
 /// The built-in reference examples of the FRIEND classes: the defaults until users teach their
 /// own. They are the shapes [`synthetic_references`] measures on the synthetic scene under
-/// neutral office light (two bottles and the tray's handle of the fixed layout, the glass of
-/// the first tuning layout), shipped as data so that no server start renders the scene;
+/// neutral office light (two bottles and the tray's handle of the fixed layout), shipped as
+/// data so that no server start renders the scene;
 /// the test `the_shipped_references_are_what_the_scene_gives` regenerates and compares them.
-pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 4] = [
+pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 3] = [
     (
         ObjectClass::Bottle,
         ShapeFeatures {
@@ -165,20 +165,32 @@ pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 4] = [
             fill: 0.9966856060606061,
         },
     ),
-    (
-        ObjectClass::Glass,
-        ShapeFeatures {
-            hu: [
-                0.6678331849200093,
-                1.7302790374267094,
-                3.9602347742791206,
-                5.039128409578898,
-            ],
-            elongation: 0.9870609442925019,
-            fill: 0.9034749034749034,
-        },
-    ),
 ];
+
+/// A tumbler, as [`synthetic_references`] measures the glass of the first tuning layout. It is
+/// not among the service's defaults: with it, the square patches of a container's marker come
+/// out as glasses (52–70 % confident in the fridge's ROI). The illumination experiment adds it
+/// ([`references_with_tumbler`]); a cell with tumblers teaches its own.
+pub const TUMBLER_REFERENCE: (ObjectClass, ShapeFeatures) = (
+    ObjectClass::Glass,
+    ShapeFeatures {
+        hu: [
+            0.6678331849200093,
+            1.7302790374267094,
+            3.9602347742791206,
+            5.039128409578898,
+        ],
+        elongation: 0.9870609442925019,
+        fill: 0.9034749034749034,
+    },
+);
+
+/// The built-in references and the tumbler: what the illumination experiment recognises with.
+pub fn references_with_tumbler() -> Vec<(ObjectClass, ShapeFeatures)> {
+    let mut references = built_in_references();
+    references.push(TUMBLER_REFERENCE);
+    references
+}
 
 /// [`BUILT_IN_REFERENCES`] as the classifier takes them.
 pub fn built_in_references() -> Vec<(ObjectClass, ShapeFeatures)> {
@@ -186,7 +198,7 @@ pub fn built_in_references() -> Vec<(ObjectClass, ShapeFeatures)> {
 }
 
 /// Measures the reference examples on the synthetic scene under neutral office light: how
-/// [`BUILT_IN_REFERENCES`] were made (renders and segments the scene; tens of milliseconds).
+/// [`BUILT_IN_REFERENCES`] and [`TUMBLER_REFERENCE`] were made (renders and segments the scene; tens of milliseconds).
 /// The fixed layout gives the bottles and the handle, the first tuning layout the glass (the
 /// fixed layout has none).
 pub fn synthetic_references() -> Result<Vec<(ObjectClass, ShapeFeatures)>, crate::VisionError> {
@@ -243,7 +255,7 @@ mod tests {
     #[test]
     fn the_shipped_references_are_what_the_scene_gives() {
         let measured = synthetic_references().unwrap();
-        let shipped = built_in_references();
+        let shipped = references_with_tumbler();
         let table = measured
             .iter()
             .map(|(class, features)| format!("{class:?} {features:?}"))

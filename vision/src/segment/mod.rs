@@ -26,7 +26,7 @@ mod track;
 
 pub use classify::{
     BUILT_IN_REFERENCES, Classification, DEFAULT_NOISE_DISTANCE, ShapeClassifier, ShapeFeatures,
-    built_in_references, synthetic_references,
+    TUMBLER_REFERENCE, built_in_references, references_with_tumbler, synthetic_references,
 };
 pub use descent::{DescentLimits, LocalOptimum, descend};
 pub use features::{FeaturePoint, feature_points};

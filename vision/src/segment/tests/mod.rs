@@ -395,7 +395,7 @@ fn feature_points_match_ground_truth_from_candle_to_office_light() {
 #[test]
 fn every_object_is_recognised_at_every_light_level() {
     let classifier = ShapeClassifier::new(built_in_references(), DEFAULT_NOISE_DISTANCE);
-    assert_eq!(classifier.references().len(), 4);
+    assert_eq!(classifier.references().len(), 3);
     for (lux, kelvin) in [
         (15.0, 2800.0),
         (15.0, 6500.0),
