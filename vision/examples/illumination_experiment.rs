@@ -82,9 +82,7 @@ fn main() -> ExitCode {
             error * 1e3,
             sigma * 1e3,
             sample.object,
-            sample
-                .layout
-                .map_or("fixed".into(), |seed| seed.to_string()),
+            layout_name(sample),
             sample.lux,
             sample.kelvin
         );
@@ -97,9 +95,7 @@ fn main() -> ExitCode {
         println!(
             "closed loop lost {} of layout {} at {} lx, {} K",
             sample.object,
-            sample
-                .layout
-                .map_or("fixed".into(), |seed| seed.to_string()),
+            layout_name(sample),
             sample.lux,
             sample.kelvin
         );
@@ -116,4 +112,11 @@ fn main() -> ExitCode {
     }
     eprintln!("wrote {0}/table1.md and {0}/fig8.svg", out.display());
     ExitCode::SUCCESS
+}
+
+/// "fixed" or the layout's seed.
+fn layout_name(sample: &rovis_vision::evaluation::Sample) -> String {
+    sample
+        .layout
+        .map_or_else(|| "fixed".to_owned(), |seed| seed.to_string())
 }
