@@ -11,12 +11,16 @@ use opencv::core::Rect;
 use opencv::prelude::*;
 
 use crate::VisionError;
+use crate::camera_model::CameraCalibration;
 use crate::reconstruct::reconstruct;
 use crate::segment::{
     DEFAULT_NOISE_DISTANCE, SegmentParams, ShapeClassifier, ThresholdMode, expand_within,
     references_with_tumbler, segment,
 };
-use crate::sim::{Illumination, Layout, ObjectClass, PanTilt, StereoRig, SyntheticStereoCamera};
+use crate::sim::{
+    GroundTruthObject, Illumination, Layout, ObjectClass, PanTilt, StereoPair, StereoRig,
+    SyntheticStereoCamera,
+};
 
 /// The paper's illuminance levels.
 pub const PAPER_LEVELS_LUX: [f64; 10] = [
@@ -99,22 +103,25 @@ pub fn illumination_experiment(
             || "the fixed layout".to_owned(),
             |seed| format!("layout {seed}"),
         );
+        // One camera per layout: its clean render depends on the pose alone, so every light
+        // costs only the sensor.
+        let mut camera = SyntheticStereoCamera::with_layout(
+            StereoRig::default(),
+            Illumination::OFFICE,
+            PanTilt {
+                pan_deg: 0.0,
+                tilt_deg: 15.0,
+            },
+            seed,
+            layout,
+        )?;
+        let truth = camera.ground_truth()?;
         for &kelvin in temperatures {
             let light = |lux: f64| Illumination {
                 illuminance_lux: lux,
                 color_temperature_k: kelvin,
             };
-            let mut camera = SyntheticStereoCamera::with_layout(
-                StereoRig::default(),
-                light(TUNING_LUX),
-                PanTilt {
-                    pan_deg: 0.0,
-                    tilt_deg: 15.0,
-                },
-                seed,
-                layout,
-            )?;
-            let truth = camera.ground_truth()?;
+            camera.set_illumination(light(TUNING_LUX))?;
             let tuned = camera.render(frame)?;
             frame += 1;
             // Each object's ROI, and the interval the closed loop chose for it at 200 lx.
@@ -136,73 +143,37 @@ pub fn illumination_experiment(
                 camera.set_illumination(light(lux))?;
                 let pair = camera.render(frame)?;
                 frame += 1;
+                let measured = Measured {
+                    pair: &pair,
+                    calibration: camera.calibration(),
+                    classifier: &classifier,
+                };
                 for (object, roi, interval) in &objects {
                     for method in [Method::OpenLoop, Method::ClosedLoop] {
-                        let mut sample = Sample {
+                        let mode = match (method, interval) {
+                            (Method::ClosedLoop, _) => Some(ThresholdMode::ClosedLoop),
+                            (Method::OpenLoop, Some((start, width))) => {
+                                Some(ThresholdMode::OpenLoop {
+                                    start: *start,
+                                    width: *width,
+                                })
+                            }
+                            (Method::OpenLoop, None) => None,
+                        };
+                        let found = match mode {
+                            Some(mode) => measured.measure(object, *roi, mode)?,
+                            None => None,
+                        };
+                        samples.push(Sample {
                             layout: layout.seed,
                             lux,
                             kelvin,
                             object: object.name,
                             class: object.class,
                             method,
-                            errors: None,
-                            depth: None,
-                        };
-                        let mode = match (method, interval) {
-                            (Method::ClosedLoop, _) => ThresholdMode::ClosedLoop,
-                            (Method::OpenLoop, Some((start, width))) => ThresholdMode::OpenLoop {
-                                start: *start,
-                                width: *width,
-                            },
-                            (Method::OpenLoop, None) => {
-                                samples.push(sample);
-                                continue;
-                            }
-                        };
-                        let params = SegmentParams {
-                            mode,
-                            ..SegmentParams::default()
-                        };
-                        let result = reconstruct(
-                            &pair.left,
-                            &pair.right,
-                            camera.calibration(),
-                            *roi,
-                            &params,
-                            &classifier,
-                        )?;
-                        let bbox = object.left_bbox.unwrap_or(Rect::default());
-                        // The most overlapping object of the class: a neighbour in front may
-                        // overlap the truth's box too, but less.
-                        let found = result
-                            .objects
-                            .iter()
-                            .filter(|found| found.class == object.class)
-                            .map(|found| ((found.left.object.bbox & bbox).area(), found))
-                            .filter(|(overlap, _)| overlap * 2 > bbox.area())
-                            .max_by_key(|(overlap, _)| *overlap)
-                            .map(|(_, found)| found);
-                        if let Some(found) = found {
-                            let position: Vector3<f64> =
-                                (found.position_m - object.position_m).abs();
-                            let size = match object.class {
-                                ObjectClass::Handle => {
-                                    found.width_m.map(|width| width - object.width_m)
-                                }
-                                _ => found.height_m.map(|height| height - object.height_m),
-                            };
-                            sample.errors = Some([
-                                position.x,
-                                position.y,
-                                position.z,
-                                size.map_or(f64::NAN, f64::abs),
-                            ]);
-                            sample.depth = Some((
-                                found.position_m.z - object.position_m.z,
-                                found.depth_sigma_m,
-                            ));
-                        }
-                        samples.push(sample);
+                            errors: found.map(|(errors, _)| errors),
+                            depth: found.map(|(_, depth)| depth),
+                        });
                     }
                 }
                 progress(&format!("{place}: {lux} lx at {kelvin} K done"));
@@ -214,6 +185,71 @@ pub fn illumination_experiment(
         summarise(&samples, Method::ClosedLoop),
     ];
     Ok(Experiment { samples, summaries })
+}
+
+/// A found object's [`Sample::errors`] and [`Sample::depth`].
+type Found = ([f64; 4], (f64, f64));
+
+/// One stereo pair and what it is reconstructed with.
+struct Measured<'a> {
+    pair: &'a StereoPair,
+    calibration: &'a CameraCalibration,
+    classifier: &'a ShapeClassifier,
+}
+
+impl Measured<'_> {
+    /// Reconstructs `roi` in `mode` and compares the object found for `object` with its truth:
+    /// the |X|, |Y|, |Z| and size errors, and the signed depth error with the σ claimed for it;
+    /// `None` when the object was not found.
+    fn measure(
+        &self,
+        object: &GroundTruthObject,
+        roi: Rect,
+        mode: ThresholdMode,
+    ) -> Result<Option<Found>, VisionError> {
+        let params = SegmentParams {
+            mode,
+            ..SegmentParams::default()
+        };
+        let result = reconstruct(
+            &self.pair.left,
+            &self.pair.right,
+            self.calibration,
+            roi,
+            &params,
+            self.classifier,
+        )?;
+        let bbox = object.left_bbox.unwrap_or_default();
+        // The most overlapping object of the class: a neighbour in front may overlap the
+        // truth's box too, but less.
+        let found = result
+            .objects
+            .iter()
+            .filter(|found| found.class == object.class)
+            .map(|found| ((found.left.object.bbox & bbox).area(), found))
+            .filter(|(overlap, _)| overlap * 2 > bbox.area())
+            .max_by_key(|(overlap, _)| *overlap)
+            .map(|(_, found)| found);
+        Ok(found.map(|found| {
+            let position: Vector3<f64> = (found.position_m - object.position_m).abs();
+            let size = match object.class {
+                ObjectClass::Handle => found.width_m.map(|width| width - object.width_m),
+                _ => found.height_m.map(|height| height - object.height_m),
+            };
+            (
+                [
+                    position.x,
+                    position.y,
+                    position.z,
+                    size.map_or(f64::NAN, f64::abs),
+                ],
+                (
+                    found.position_m.z - object.position_m.z,
+                    found.depth_sigma_m,
+                ),
+            )
+        }))
+    }
 }
 
 fn summarise(samples: &[Sample], method: Method) -> Summary {

@@ -19,7 +19,7 @@ use crate::segment::{
     Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, expand_within, feature_points,
     hue_distance, segment,
 };
-use crate::silhouette::{self, Standing, View};
+use crate::silhouette::{self, Upright, View};
 use crate::sim::ObjectClass;
 
 /// How far apart the rows of one object may lie in the two rectified views, in pixels.
@@ -37,7 +37,8 @@ const MIN_POINT_SIGMA_PX: f64 = 0.25;
 /// A silhouette fit that keeps fewer of the edges than this is not trusted.
 const MIN_FIT_INLIERS: f64 = 0.5;
 /// The depth error a silhouette fit's own statistics do not see (model and rendering
-/// mismatch), added in quadrature to its standard error; measured on the tuning layouts.
+/// mismatch), added in quadrature to its standard error. Chosen on the tuning layouts, where
+/// every depth error then falls within 2σ (99 % on the evaluation layouts).
 const MODEL_DEPTH_SIGMA_M: f64 = 0.0005;
 
 /// One feature point seen in both views.
@@ -217,9 +218,9 @@ pub fn reconstruct(
         let fitted = match class {
             ObjectClass::Bottle | ObjectClass::Glass => {
                 let kind = if class == ObjectClass::Glass {
-                    Standing::Glass
+                    Upright::Glass
                 } else {
-                    Standing::Bottle
+                    Upright::Bottle
                 };
                 let initial: Vec<_> = ["top_neck", "bottom"]
                     .into_iter()
@@ -232,9 +233,7 @@ pub fn reconstruct(
                 silhouette::fit_standing(kind, views(), &initial)?
             }
             ObjectClass::Handle => match (in_rectified("left_end"), in_rectified("right_end")) {
-                (Some((a, _)), Some((b, _))) => {
-                    silhouette::fit_bar(views(), [a, b], bar_thickness(&candidate.object)?)?
-                }
+                (Some((a, _)), Some((b, _))) => silhouette::fit_bar(views(), [a, b])?,
                 _ => None,
             },
         };
@@ -471,24 +470,6 @@ fn correct_bar_ends(
     {
         middle.position_m = (left + right) / 2.0;
     }
-}
-
-/// A bar's thickness in pixels: the median height of its mask's columns over its middle half.
-fn bar_thickness(object: &crate::segment::SegmentedObject) -> Result<f64, VisionError> {
-    let (columns, rows) = (object.bbox.width as usize, object.bbox.height as usize);
-    let data = object.mask.data_bytes()?;
-    let mut heights: Vec<usize> = (columns / 4..columns * 3 / 4)
-        .map(|column| {
-            (0..rows)
-                .filter(|row| data[row * columns + column] != 0)
-                .count()
-        })
-        .filter(|height| *height > 0)
-        .collect();
-    heights.sort_unstable();
-    Ok(heights
-        .get(heights.len() / 2)
-        .map_or(f64::from(object.bbox.height), |height| *height as f64))
 }
 
 /// The pair in rectified coordinates (as it is when the calibration says it already is).

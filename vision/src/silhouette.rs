@@ -19,12 +19,14 @@
 //! Fits are robust (Tukey weights): an edge that belongs to an occluding object in front does
 //! not fit the model and is ignored. Each fit reports the standard error of its depth.
 
+use std::sync::LazyLock;
+
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Point2, Vector3};
-use opencv::core::Mat;
+use opencv::core::{Mat, Point, Rect};
 use opencv::prelude::*;
 
 use crate::VisionError;
-use crate::segment::SegmentedObject;
+use crate::segment::{SegmentedObject, row_spans};
 
 /// Pixels on each side of a mask's edge whose coverage is measured.
 const EDGE_HALF_WINDOW: i32 = 2;
@@ -41,12 +43,19 @@ const BACKGROUND_TO: i32 = 6;
 const MIN_CONTRAST: f64 = 0.1;
 /// Tukey's constant, in robust standard deviations.
 const TUKEY: f64 = 4.685;
-/// Gauss-Newton iterations of each robust pass, and robust passes.
+/// Gauss-Newton iterations of a robust fit (the weights are renewed at each).
 const ITERATIONS: usize = 12;
 /// The smallest residual scale assumed: edges are never located better than this.
 const MIN_SCALE_PX: f64 = 0.05;
 /// Points on each end disc of a bar's model.
 const DISC_POINTS: usize = 48;
+/// The encoding assumed of a camera's 8-bit values: gamma 2.2, as sRGB-like cameras (and the
+/// simulated one) deliver.
+const CAMERA_GAMMA: f64 = 2.2;
+
+/// Linear light of each 8-bit value under [`CAMERA_GAMMA`].
+static LINEAR: LazyLock<[f64; 256]> =
+    LazyLock::new(|| std::array::from_fn(|value| (value as f64 / 255.0).powf(CAMERA_GAMMA)));
 
 /// The views of one object: its rectified image, its mask and the view's projection.
 pub(crate) struct View<'a> {
@@ -99,19 +108,19 @@ pub(crate) struct RowEdges {
     pub right: Option<f64>,
 }
 
-/// The subpixel edges of `object`'s silhouette in `image` (8-bit BGR, gamma 2.2), row by row.
-/// A boundary pixel's colour is a mix of the object's and the background's in linear light;
-/// the share of the object's, summed over a few pixels across the edge, is how far the object
-/// reaches into them.
+/// The subpixel edges of a silhouette in `image` (8-bit BGR, [`CAMERA_GAMMA`]), row by row:
+/// `mask` (8-bit, non-zero inside) has its top-left pixel at `origin` of the image. A boundary
+/// pixel's colour is a mix of the object's and the background's in linear light; the share of
+/// the object's, summed over a few pixels across the edge, is how far the object reaches into
+/// them.
 pub(crate) fn row_edges(
     image: &Mat,
-    object: &SegmentedObject,
+    mask: &Mat,
+    origin: Point,
 ) -> Result<Vec<RowEdges>, VisionError> {
     let (columns, rows) = (image.cols(), image.rows());
     let data = image.data_bytes()?;
-    let table: Vec<f64> = (0..256)
-        .map(|value| (f64::from(value) / 255.0).powf(2.2))
-        .collect();
+    let table = &*LINEAR;
     let pixel = |x: i32, y: i32| -> Vector3<f64> {
         let index = ((y * columns + x) * 3) as usize;
         Vector3::new(
@@ -120,16 +129,11 @@ pub(crate) fn row_edges(
             table[usize::from(data[index + 2])],
         )
     };
-    let mask = object.mask.data_bytes()?;
-    let (width, bbox) = (object.bbox.width, object.bbox);
-    let spans: Vec<Option<(i32, i32)>> = mask
-        .chunks_exact(width.max(1) as usize)
-        .map(|row| {
-            let first = row.iter().position(|value| *value != 0)?;
-            let last = row.iter().rposition(|value| *value != 0)?;
-            Some((bbox.x + first as i32, bbox.x + last as i32))
-        })
+    let spans: Vec<Option<(i32, i32)>> = row_spans(mask)?
+        .into_iter()
+        .map(|span| span.map(|span| (origin.x + span.first as i32, origin.x + span.last as i32)))
         .collect();
+    let bbox = Rect::new(origin.x, origin.y, mask.cols(), mask.rows());
     // The object's own colour: the inside of its rows, clear of the edges.
     let (mut sum, mut count) = (Vector3::zeros(), 0.0);
     for (row, span) in spans.iter().enumerate() {
@@ -221,7 +225,8 @@ pub(crate) fn row_edges(
 pub(crate) struct Fitted {
     pub points: Vec<(&'static str, Vector3<f64>)>,
     pub depth_sigma_m: f64,
-    /// Share of the edges the fit kept (the rest were occluded or noise).
+    /// Share of the edges within three residual scales of the model (the rest were occluded
+    /// or noise).
     pub inliers: f64,
 }
 
@@ -349,24 +354,24 @@ fn closest_on_line(
     (t, distance)
 }
 
-/// The kinds of standing objects: which rows of the silhouette are the straight-sided part
-/// (fractions of its height from the top and the bottom), and whether it may taper.
+/// The upright solids of revolution fitted (a name of their own: `sim::Standing` is where the
+/// simulator places one).
 #[derive(Debug, Clone, Copy)]
-pub(crate) enum Standing {
+pub(crate) enum Upright {
     /// A bottle's body: below the shoulders, above the rounded base.
     Bottle,
     /// A glass: a cone, below the rim's ellipse, above the base's.
     Glass,
 }
 
-impl Standing {
+impl Upright {
     /// The bands of rows fitted, as fractions of the silhouette's height from its top: the
     /// first is the body (radius parameter 4, the glass's taper parameter 5), a bottle's
     /// second its neck (radius parameter 5), which pins the axis' tilt over the whole height.
     fn bands(self) -> &'static [(f64, f64)] {
         match self {
-            Standing::Bottle => &[(0.45, 0.94), (0.03, 0.15)],
-            Standing::Glass => &[(0.15, 0.88)],
+            Upright::Bottle => &[(0.45, 0.94), (0.03, 0.15)],
+            Upright::Glass => &[(0.15, 0.88)],
         }
     }
 }
@@ -375,11 +380,11 @@ impl Standing {
 /// its pixels in the left and right views.
 pub(crate) type Seed = (&'static str, Vector3<f64>, [Point2<f64>; 2]);
 
-/// Fits the axis of a standing solid of revolution to both views' edges and places the named
-/// points (`initial`, from a first triangulation, rectified frame) on it: each where its left
-/// and right rays pass closest to the axis.
+/// Fits the axis of an upright solid of revolution to both views' edges and places the
+/// `initial` points (top first, then bottom, from a first triangulation) on it: each where its
+/// left and right rays pass closest to the axis. The first point's depth σ is reported.
 pub(crate) fn fit_standing(
-    kind: Standing,
+    kind: Upright,
     views: [View<'_>; 2],
     initial: &[Seed],
 ) -> Result<Option<Fitted>, VisionError> {
@@ -389,7 +394,7 @@ pub(crate) fn fit_standing(
     let mut bands: Vec<Vec<Vec<RowEdges>>> = Vec::new();
     for view in &views {
         let bbox = view.object.bbox;
-        let all = row_edges(view.image, view.object)?;
+        let all = row_edges(view.image, &view.object.mask, view.object.bbox.tl())?;
         bands.push(
             kind.bands()
                 .iter()
@@ -459,7 +464,7 @@ pub(crate) fn fit_standing(
     let Some(radius_prior) = band_radius(0, 0.9) else {
         return Ok(None);
     };
-    let tapers = matches!(kind, Standing::Glass);
+    let tapers = matches!(kind, Upright::Glass);
     let second = if tapers {
         0.0
     } else {
@@ -586,19 +591,29 @@ fn hull_extent(hull: &[Point2<f64>], across: usize, at: f64) -> Option<(f64, f64
 }
 
 /// [`row_edges`] of the columns: the top (`left`) and bottom (`right`) edges of each column,
-/// `y` holding the column's x.
+/// `y` holding the column's x. Only the object's neighbourhood is transposed, not the frame.
 fn column_edges(image: &Mat, object: &SegmentedObject) -> Result<Vec<RowEdges>, VisionError> {
+    let reach = BACKGROUND_TO + EDGE_SEARCH + EDGE_HALF_WINDOW;
+    let bbox = object.bbox;
+    let near = Rect::new(
+        bbox.x - reach,
+        bbox.y - reach,
+        bbox.width + 2 * reach,
+        bbox.height + 2 * reach,
+    ) & Rect::new(0, 0, image.cols(), image.rows());
     let mut image_t = Mat::default();
-    opencv::core::transpose(image, &mut image_t)?;
+    opencv::core::transpose(&Mat::roi(image, near)?, &mut image_t)?;
     let mut mask_t = Mat::default();
     opencv::core::transpose(&object.mask, &mut mask_t)?;
-    let bbox = object.bbox;
-    let transposed = SegmentedObject {
-        bbox: opencv::core::Rect::new(bbox.y, bbox.x, bbox.height, bbox.width),
-        mask: mask_t,
-        ..object.clone()
-    };
-    row_edges(&image_t, &transposed)
+    let origin = Point::new(bbox.y - near.y, bbox.x - near.x);
+    Ok(row_edges(&image_t, &mask_t, origin)?
+        .into_iter()
+        .map(|column| RowEdges {
+            y: column.y + f64::from(near.x),
+            left: column.left.map(|top| top + f64::from(near.y)),
+            right: column.right.map(|bottom| bottom + f64::from(near.y)),
+        })
+        .collect())
 }
 
 /// Andrew's monotone chain.
@@ -651,13 +666,32 @@ fn bar_hull(camera: &Camera, a: &Vector3<f64>, b: &Vector3<f64>, radius: f64) ->
     convex_hull(points)
 }
 
-/// Fits a bar's ends to both views' silhouette ends: the end discs' projections must reach
-/// exactly where each view's silhouette ends, row by row. `ends` are the first triangulation's
-/// left and right end (rectified frame); the bar's height and radius stay as they give.
+/// A bar's thickness in pixels: the median height of its mask's columns over its middle half;
+/// where the radius starts from, and how far from the ends columns count as its long edges.
+fn mask_thickness(object: &SegmentedObject) -> Result<f64, VisionError> {
+    let (columns, rows) = (object.bbox.width as usize, object.bbox.height as usize);
+    let data = object.mask.data_bytes()?;
+    let mut heights: Vec<usize> = (columns / 4..columns * 3 / 4)
+        .map(|column| {
+            (0..rows)
+                .filter(|row| data[row * columns + column] != 0)
+                .count()
+        })
+        .filter(|height| *height > 0)
+        .collect();
+    heights.sort_unstable();
+    Ok(heights
+        .get(heights.len() / 2)
+        .map_or(f64::from(object.bbox.height), |height| *height as f64))
+}
+
+/// Fits a bar (its two end centres and its radius) to both views' silhouettes: the end discs'
+/// projections must reach exactly where each view's silhouette ends, row by row, and the hull's
+/// top and bottom where each column's edges are. `ends` are the first triangulation's left and
+/// right end (rectified frame), the fit's start.
 pub(crate) fn fit_bar(
     views: [View<'_>; 2],
     ends: [Vector3<f64>; 2],
-    thickness_px: f64,
 ) -> Result<Option<Fitted>, VisionError> {
     let cameras = [views[0].camera(), views[1].camera()];
     let focal = views[0].projection[(0, 0)];
@@ -665,13 +699,14 @@ pub(crate) fn fit_bar(
     if middle_depth <= f64::EPSILON {
         return Ok(None);
     }
+    let thickness_px = mask_thickness(views[0].object)?;
     let radius = thickness_px / 2.0 * middle_depth / focal;
     // Observations (view, across axis, at, high side?, observed): the rows where each side's
     // silhouette is an end disc (within a few pixels of the silhouette's extreme on that side)
     // fix the ends; the top and bottom edges of the columns between fix the bar's height.
     let mut observations: Vec<(usize, usize, f64, bool, f64)> = Vec::new();
     for (index, view) in views.iter().enumerate() {
-        let rows = row_edges(view.image, view.object)?;
+        let rows = row_edges(view.image, &view.object.mask, view.object.bbox.tl())?;
         let extreme_left = rows
             .iter()
             .filter_map(|row| row.left)

@@ -22,11 +22,11 @@ pub struct FeaturePoint {
     pub position: Point2<f64>,
 }
 
-/// Extent of the mask in one row.
+/// Extent of the mask in one row: its first and last set column.
 #[derive(Debug, Clone, Copy)]
-struct RowSpan {
-    first: usize,
-    last: usize,
+pub(crate) struct RowSpan {
+    pub first: usize,
+    pub last: usize,
 }
 
 impl RowSpan {
@@ -38,7 +38,8 @@ impl RowSpan {
     }
 }
 
-fn row_spans(mask: &Mat) -> Result<Vec<Option<RowSpan>>, VisionError> {
+/// Each row's span of an 8-bit mask; `None` for an empty row.
+pub(crate) fn row_spans(mask: &Mat) -> Result<Vec<Option<RowSpan>>, VisionError> {
     let columns = mask.cols() as usize;
     let data = mask.data_bytes()?;
     Ok(data
@@ -83,16 +84,14 @@ pub fn feature_points(
 /// row (noise, anti-aliasing) must not drag the fit.
 const OUTLIER_WIDTH_PX: f64 = 4.0;
 
-/// Fits a half ellipse to the end of a vertical silhouette. `rows` runs from the end inwards.
-/// Returns (x of the end's axis, distance of the ellipse centre from the outer edge of the
-/// first row). The ellipse has semi-axes a (across, at most half the width further in, less
-/// where the end is chamfered) and b (along); its start may sit up to half a row inside the
-/// first row, which carries the partial coverage of anti-aliased edges.
 /// Marks a row past an end's rounded part in [`elliptic_end`]'s shape table (a factor is
 /// otherwise in 0..=1).
 const PAST_END: f64 = -1.0;
 
-fn elliptic_end(rows: &[RowSpan]) -> Option<(f64, f64)> {
+/// What an end fit looks at: the silhouette's full width (the median of the rows a little
+/// way in) and the widths of the rows the end's rounding can reach; `None` for fewer than six
+/// rows.
+fn end_widths(rows: &[RowSpan]) -> Option<(f64, Vec<f64>)> {
     if rows.len() < 6 {
         return None;
     }
@@ -104,10 +103,27 @@ fn elliptic_end(rows: &[RowSpan]) -> Option<(f64, f64)> {
     widths.sort_by(f64::total_cmp);
     let full = widths[widths.len() / 2];
     let depth_limit = (full / 2.0).ceil() as usize + 3;
-    let observed: Vec<f64> = rows[..depth_limit.min(rows.len())]
+    let observed = rows[..depth_limit.min(rows.len())]
         .iter()
         .map(|span| span.width())
         .collect();
+    Some((full, observed))
+}
+
+/// The x of an end's axis: the middle of the four rows just past its rounding.
+fn end_axis_x(rows: &[RowSpan], semi_along: f64) -> f64 {
+    let from = (semi_along.ceil() as usize + 1).min(rows.len() - 1);
+    let to = (from + 4).min(rows.len());
+    rows[from..to].iter().map(|span| span.middle()).sum::<f64>() / (to - from).max(1) as f64
+}
+
+/// Fits a half ellipse to the end of a vertical silhouette. `rows` runs from the end inwards.
+/// Returns (x of the end's axis, distance of the ellipse centre from the outer edge of the
+/// first row). The ellipse has semi-axes a (across, at most half the width further in, less
+/// where the end is chamfered) and b (along); its start may sit up to half a row inside the
+/// first row, which carries the partial coverage of anti-aliased edges.
+fn elliptic_end(rows: &[RowSpan]) -> Option<(f64, f64)> {
+    let (full, observed) = end_widths(rows)?;
     // A grid search over (across, along, start). The half-ellipse's shape along the rows does
     // not depend on the across semi-axis, so each (along, start) pair computes its square roots
     // once and scores all across values with them; the winner is the first minimum in the
@@ -166,11 +182,7 @@ fn elliptic_end(rows: &[RowSpan]) -> Option<(f64, f64)> {
         }
     }
     let (.., centre, semi_along) = best;
-    let from = (semi_along.ceil() as usize + 1).min(rows.len() - 1);
-    let to = (from + 4).min(rows.len());
-    let x =
-        rows[from..to].iter().map(|span| span.middle()).sum::<f64>() / (to - from).max(1) as f64;
-    Some((x, centre))
+    Some((end_axis_x(rows, semi_along), centre))
 }
 
 fn bottle_points(spans: &[Option<RowSpan>]) -> Option<Vec<FeaturePoint>> {
@@ -259,22 +271,9 @@ mod tests {
 
     /// The end fit as first written, across outermost and every square root taken in the
     /// innermost loop: the definition the faster search must reproduce bit for bit.
+    /// (What it looks at and where it reads the axis are shared: only the search is compared.)
     fn reference_elliptic_end(rows: &[RowSpan]) -> Option<(f64, f64)> {
-        if rows.len() < 6 {
-            return None;
-        }
-        let look = rows.len().min(32);
-        let mut widths: Vec<f64> = rows[look / 3..look]
-            .iter()
-            .map(|span| span.width())
-            .collect();
-        widths.sort_by(f64::total_cmp);
-        let full = widths[widths.len() / 2];
-        let depth_limit = (full / 2.0).ceil() as usize + 3;
-        let observed: Vec<f64> = rows[..depth_limit.min(rows.len())]
-            .iter()
-            .map(|span| span.width())
-            .collect();
+        let (full, observed) = end_widths(rows)?;
         let mut best = (f64::INFINITY, 0.0, 0.0);
         for across_step in 0..=10 {
             let semi_across = full / 2.0 * (0.88 + 0.012 * f64::from(across_step));
@@ -310,11 +309,7 @@ mod tests {
             }
         }
         let (_, centre, semi_along) = best;
-        let from = (semi_along.ceil() as usize + 1).min(rows.len() - 1);
-        let to = (from + 4).min(rows.len());
-        let x = rows[from..to].iter().map(|span| span.middle()).sum::<f64>()
-            / (to - from).max(1) as f64;
-        Some((x, centre))
+        Some((end_axis_x(rows, semi_along), centre))
     }
 
     proptest! {

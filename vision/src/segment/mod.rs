@@ -29,6 +29,7 @@ pub use classify::{
     TUMBLER_REFERENCE, built_in_references, references_with_tumbler, synthetic_references,
 };
 pub use descent::{DescentLimits, LocalOptimum, descend};
+pub(crate) use features::row_spans;
 pub use features::{FeaturePoint, feature_points};
 pub use hue::{ChromaThresholds, HuePlane, check_roi, hue_plane};
 pub use minima::{MinimaParams, UncertaintyMinimum, find_minima, hue_distance};

@@ -9,6 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::Reflectance;
+use crate::segment::hue_distance;
 
 /// The layouts a method may be tuned on.
 pub const TUNING_LAYOUTS: [u64; 5] = [1, 2, 3, 4, 5];
@@ -52,8 +53,12 @@ pub struct Layout {
 }
 
 /// Saturated colours a drink or a handle comes in, as linear reflectance (blue, green, red),
-/// with their OpenCV hue under neutral light for keeping neighbours apart.
-const PALETTE: [(Reflectance, i32); 7] = [
+/// each with the hue the neighbour rule compares. Those hues are estimates written by hand: the
+/// exact OpenCV hues under neutral light (`hue_of`, as the ground truth reports them) differ by
+/// up to 6 steps (red is 4, not 177; purple 146, not 152). They stay, because they decide which
+/// draws pass and so define the published tuning and evaluation layouts; whoever regenerates
+/// the layouts (and the README's figures) should derive them instead.
+const PALETTE: [(Reflectance, u8); 7] = [
     (Reflectance::new(0.08, 0.42, 0.10), 60),  // green
     (Reflectance::new(0.05, 0.08, 0.55), 177), // red
     (Reflectance::new(0.55, 0.22, 0.04), 106), // blue
@@ -65,12 +70,9 @@ const PALETTE: [(Reflectance, i32); 7] = [
 
 /// Hue steps (of 180) that objects next to each other differ by at least, so that neither's
 /// interval takes the other in.
-const MIN_NEIGHBOUR_HUE_STEPS: i32 = 30;
-/// Where the left eye sees the shelf at the default pose: focal length and the eye's half
-/// width in pixels, and the margin kept from the image's edge.
-const FOCAL_PX: f64 = 800.0;
-const HALF_WIDTH_PX: f64 = 512.0;
-const BASELINE_M: f64 = 0.12;
+const MIN_NEIGHBOUR_HUE_STEPS: u8 = 30;
+/// Pixels kept between an object and the image's side edges.
+const EDGE_MARGIN_PX: f64 = 60.0;
 /// Image gap kept between objects that are not meant to overlap, pixels.
 const GAP_PX: f64 = 24.0;
 
@@ -127,7 +129,8 @@ impl Layout {
     /// colours too alike), and the caller draws again.
     fn draw(random: &mut Xoshiro256PlusPlus, seed: u64, occluded: bool) -> Option<Self> {
         let mut colours: Vec<usize> = (0..PALETTE.len()).collect();
-        // A shuffle that needs nothing beyond `random_range`.
+        // Fisher-Yates written out rather than `SliceRandom::shuffle`, whose draws may change
+        // with rand's version: the layouts of a seed must not.
         for index in (1..colours.len()).rev() {
             colours.swap(index, random.random_range(0..=index));
         }
@@ -171,20 +174,23 @@ impl Layout {
             handle_colour: PALETTE[colours[3]].0,
         };
         let standing = vec![first, second, glass];
-        // Image extents in both eyes at the default pose, and the occlusion's overlap.
+        // Image extents in both eyes of the default rig at the default pose (x only: rows are
+        // never the problem on the shelf), and the occlusion's overlap.
+        let rig = super::StereoRig::default();
+        let (focal_px, half_width_px) = (rig.focal_px, f64::from(rig.width) / 2.0);
         let extent = |object: &Standing, eye_x: f64| {
             let radius = object
                 .rim_radius
                 .unwrap_or(object.radius)
                 .max(object.radius);
-            let centre = (object.x - eye_x) / object.z * FOCAL_PX;
-            let half = radius / (object.z - radius) * FOCAL_PX;
+            let centre = (object.x - eye_x) / object.z * focal_px;
+            let half = radius / (object.z - radius) * focal_px;
             (centre - half, centre + half)
         };
-        for eye_x in [0.0, BASELINE_M] {
+        for eye_x in [0.0, rig.baseline_m] {
             for (index, a) in standing.iter().enumerate() {
                 let (low, high) = extent(a, eye_x);
-                if low < -HALF_WIDTH_PX + 60.0 || high > HALF_WIDTH_PX - 60.0 {
+                if low < -half_width_px + EDGE_MARGIN_PX || high > half_width_px - EDGE_MARGIN_PX {
                     return None;
                 }
                 for b in &standing[index + 1..] {
@@ -202,11 +208,8 @@ impl Layout {
                 }
             }
         }
-        let hues: Vec<i32> = colours[..3].iter().map(|index| PALETTE[*index].1).collect();
-        let apart = |a: i32, b: i32| {
-            let difference = (a - b).rem_euclid(180);
-            difference.min(180 - difference) >= MIN_NEIGHBOUR_HUE_STEPS
-        };
+        let hues: Vec<u8> = colours[..3].iter().map(|index| PALETTE[*index].1).collect();
+        let apart = |a: u8, b: u8| hue_distance(a, b) >= MIN_NEIGHBOUR_HUE_STEPS;
         if !(apart(hues[0], hues[1]) && apart(hues[0], hues[2]) && apart(hues[1], hues[2])) {
             return None;
         }
