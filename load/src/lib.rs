@@ -140,6 +140,14 @@ pub async fn connect(options: &ClientOptions) -> anyhow::Result<RovisClient> {
         .with_context(|| format!("connecting to {}", options.server))
 }
 
+/// Connects `count` clients at once, each on its own connection.
+async fn connect_many(options: &ClientOptions, count: usize) -> anyhow::Result<Vec<RovisClient>> {
+    join_all((0..count).map(|_| connect(options)))
+        .await
+        .into_iter()
+        .collect()
+}
+
 /// Refuses a server address whose host is not a loopback address or `localhost`.
 pub fn ensure_loopback(server: &str) -> anyhow::Result<()> {
     let uri: tonic::transport::Uri = server
@@ -177,10 +185,7 @@ pub async fn run_level(
     operation: &Operation,
     level: &Level,
 ) -> anyhow::Result<LevelReport> {
-    let clients = join_all((0..level.clients).map(|_| connect(options)))
-        .await
-        .into_iter()
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let clients = connect_many(options, level.clients).await?;
     join_all(clients.iter().map(|client| operation.call(client))).await;
     let robots = match &level.robot {
         Some(robot) => {
@@ -188,10 +193,7 @@ pub async fn run_level(
                 local_address: Some(robot.address),
                 ..options.clone()
             };
-            join_all((0..robot.clients).map(|_| connect(&options)))
-                .await
-                .into_iter()
-                .collect::<anyhow::Result<Vec<_>>>()?
+            connect_many(&options, robot.clients).await?
         }
         None => Vec::new(),
     };

@@ -43,6 +43,14 @@ pub fn synthetic_camera(id: &str) -> CameraConfig {
     }
 }
 
+/// A factory that makes a fresh test driver with `make` each time the camera (re)starts it.
+pub fn factory_of<D>(mut make: impl FnMut() -> D + Send + 'static) -> DriverFactory
+where
+    D: rovis_service::cameras::CameraDriver + 'static,
+{
+    Box::new(move || Ok(Box::new(make()) as Box<dyn rovis_service::cameras::CameraDriver>))
+}
+
 /// What a fault-injecting test driver says of itself: a small mono camera with no head and no
 /// calibration (the fault is in its behaviour, not its description).
 pub fn fault_camera(

@@ -90,26 +90,21 @@ impl ServerConfig {
     /// Limits that a server could not run with.
     pub(super) fn validate(&self) -> Result<(), ConfigError> {
         let server = self;
-        if server.max_concurrent_requests == 0 {
-            return Err(invalid(
+        for (name, limit) in [
+            (
                 "server.max_concurrent_requests",
-                "must be at least 1",
-            ));
-        }
-        if server.max_priority_requests == 0 {
-            return Err(invalid(
-                "server.max_priority_requests",
-                "must be at least 1",
-            ));
-        }
-        if server.max_streams == 0 {
-            return Err(invalid("server.max_streams", "must be at least 1"));
-        }
-        if server.max_streams_per_client == 0 {
-            return Err(invalid(
+                server.max_concurrent_requests,
+            ),
+            ("server.max_priority_requests", server.max_priority_requests),
+            ("server.max_streams", server.max_streams),
+            (
                 "server.max_streams_per_client",
-                "must be at least 1",
-            ));
+                server.max_streams_per_client,
+            ),
+        ] {
+            if limit == 0 {
+                return Err(invalid(name, "must be at least 1"));
+            }
         }
         if server.max_message_bytes < MIN_MAX_MESSAGE_BYTES {
             return Err(invalid(

@@ -61,6 +61,14 @@ impl JobContext {
         client: None,
     };
 
+    /// An ordinary request with no deadline and no known client: in-process callers and
+    /// start-up work.
+    pub const REQUEST: Self = Self {
+        class: Class::Request,
+        deadline: None,
+        client: None,
+    };
+
     /// Runs `future` with this context.
     pub async fn scope<F: Future>(self, future: F) -> F::Output {
         CONTEXT.scope(self, future).await
@@ -69,11 +77,9 @@ impl JobContext {
     /// The context of the running task; outside any scope (start-up work), a request with no
     /// deadline.
     pub fn current() -> Self {
-        CONTEXT.try_with(|context| *context).unwrap_or(Self {
-            class: Class::Request,
-            deadline: None,
-            client: None,
-        })
+        CONTEXT
+            .try_with(|context| *context)
+            .unwrap_or(Self::REQUEST)
     }
 }
 
@@ -175,10 +181,13 @@ impl Shared {
         if queues.free > 0 {
             return Duration::ZERO;
         }
-        let ahead: usize = queues.waiting[..=class as usize]
+        // A caller that went away leaves its place until the next release hands it on; it
+        // is not ahead of anyone.
+        let ahead = queues.waiting[..=class as usize]
             .iter()
-            .map(VecDeque::len)
-            .sum();
+            .flatten()
+            .filter(|waiter| !waiter.is_closed())
+            .count();
         self.mean_job()
             .mul_f64((ahead as f64 + 1.0) / self.workers as f64)
     }

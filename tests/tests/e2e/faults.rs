@@ -7,10 +7,11 @@ use std::time::{Duration, Instant};
 use opencv::core::{CV_8UC3, Scalar};
 use rovis_client::ClientOptions;
 use rovis_e2e::{
-    TestServer, config_with, fault_camera, fault_frame, sample_data, synthetic_camera, wait_until,
+    TestServer, config_with, factory_of, fault_camera, fault_frame, sample_data, synthetic_camera,
+    wait_until,
 };
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, DriverFactory};
+use rovis_service::cameras::{CameraDescription, CameraDriver, Capture};
 use rovis_service::config::{CameraConfig, FilesCameraConfig, OpencvCameraConfig};
 
 /// A device that panics on its third capture, then cannot be opened twice, then works:
@@ -51,11 +52,9 @@ async fn a_panicking_driver_is_contained_and_the_camera_recovers() {
     flaky.reconnect_max_ms = 40;
     let (captures, opens) = (Arc::new(AtomicU32::new(0)), Arc::new(AtomicU32::new(0)));
     let factory_counters = (captures.clone(), opens.clone());
-    let factory: DriverFactory = Box::new(move || {
-        Ok(Box::new(FlakyDriver {
-            captures: factory_counters.0.clone(),
-            opens: factory_counters.1.clone(),
-        }) as Box<dyn CameraDriver>)
+    let factory = factory_of(move || FlakyDriver {
+        captures: factory_counters.0.clone(),
+        opens: factory_counters.1.clone(),
     });
     let healthy = synthetic_camera("bumblebee");
     let healthy_factory = rovis_service::cameras::driver_factory(&healthy).unwrap();
@@ -354,10 +353,8 @@ async fn a_device_that_opens_but_never_delivers_is_retried_with_backoff_and_stop
     dead.reconnect_max_ms = 400;
     let captures = Arc::new(AtomicU32::new(0));
     let counter = captures.clone();
-    let factory: DriverFactory = Box::new(move || {
-        Ok(Box::new(NeverDelivers {
-            captures: counter.clone(),
-        }) as Box<dyn CameraDriver>)
+    let factory = factory_of(move || NeverDelivers {
+        captures: counter.clone(),
     });
     let server = TestServer::start_with_drivers(
         config_with(vec![dead.clone()]),
@@ -423,11 +420,9 @@ async fn a_camera_that_hangs_mid_stream_answers_unavailable_then_recovers() {
     let hang = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let captures = Arc::new(AtomicU32::new(0));
     let shared = (hang.clone(), captures.clone());
-    let factory: DriverFactory = Box::new(move || {
-        Ok(Box::new(HangingDriver {
-            hang: shared.0.clone(),
-            captures: shared.1.clone(),
-        }) as Box<dyn CameraDriver>)
+    let factory = factory_of(move || HangingDriver {
+        hang: shared.0.clone(),
+        captures: shared.1.clone(),
     });
     let mut config = config_with(vec![hanging.clone()]);
     config.server.frame_wait_ms = 400;

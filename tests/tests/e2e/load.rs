@@ -5,9 +5,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use rovis_client::ClientOptions;
-use rovis_e2e::{TestServer, binary, config_with, fault_camera, refusal, synthetic_camera};
+use rovis_e2e::{
+    TestServer, binary, config_with, factory_of, fault_camera, refusal, synthetic_camera,
+};
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, DriverFactory};
+use rovis_service::cameras::{CameraDescription, CameraDriver, Capture};
 use rovis_service::config::CameraConfig;
 
 /// The robot's address in these tests: loopback, but not the crowd's 127.0.0.1.
@@ -48,10 +50,8 @@ async fn the_robots_address_is_admitted_while_every_other_client_is_shed() {
         ..CameraConfig::synthetic("stuck")
     };
     let flag = released.clone();
-    let factory: DriverFactory = Box::new(move || {
-        Ok(Box::new(StuckDriver {
-            released: flag.clone(),
-        }) as Box<dyn CameraDriver>)
+    let factory = factory_of(move || StuckDriver {
+        released: flag.clone(),
     });
     let server = TestServer::start_with_drivers(config, Some(vec![(stuck, factory)])).await;
     let crowd = server.client().await;
