@@ -87,6 +87,24 @@ fn main() -> ExitCode {
             sample.kelvin
         );
     }
+    let mut sizes: Vec<_> = experiment
+        .samples
+        .iter()
+        .filter(|sample| sample.method == Method::ClosedLoop)
+        .filter_map(|sample| sample.errors.map(|errors| (errors[3], sample)))
+        .filter(|(size, _)| size.is_finite())
+        .collect();
+    sizes.sort_by(|a, b| b.0.total_cmp(&a.0));
+    for (size, sample) in sizes.iter().take(3) {
+        println!(
+            "closed loop |size error| {:.1} mm: {} of layout {} at {} lx, {} K",
+            size * 1e3,
+            sample.object,
+            layout_name(sample),
+            sample.lux,
+            sample.kelvin
+        );
+    }
     for sample in experiment
         .samples
         .iter()

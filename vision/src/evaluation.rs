@@ -543,4 +543,26 @@ mod tests {
             "the open loop's losses are marked"
         );
     }
+
+    /// The odd tuning layouts hide part of one bottle behind another: its depth comes from
+    /// its visible side (the hidden one shows the occluder's disparity) and stays within
+    /// millimetres, where taking both sides put it 5-10 mm off.
+    #[test]
+    fn partly_hidden_bottles_are_placed_from_their_visible_side() {
+        let layouts = [1, 3, 5].map(Layout::seeded);
+        let experiment =
+            illumination_experiment(&layouts, &[200.0], &COLOUR_TEMPERATURES_K, 5, |_| {}).unwrap();
+        let closed = &experiment.summaries[1];
+        assert_eq!(closed.detected, closed.total, "{closed:?}");
+        let depths: Vec<(f64, f64)> = experiment
+            .samples
+            .iter()
+            .filter(|sample| sample.method == Method::ClosedLoop)
+            .filter_map(|sample| sample.depth)
+            .collect();
+        for (error, sigma) in &depths {
+            assert!(error.abs() < 0.003, "{error} m off (σ {sigma})");
+        }
+        assert!(closed.mean[2] < 0.001, "mean |Ze| {}", closed.mean[2]);
+    }
 }

@@ -16,8 +16,8 @@ use opencv::prelude::*;
 use crate::VisionError;
 use crate::camera_model::{CameraCalibration, StereoExtrinsics, to_opencv};
 use crate::segment::{
-    Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, expand_within, feature_points,
-    hue_distance, segment,
+    Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, ThresholdMode, expand_within,
+    feature_points, interval_contains, segment,
 };
 use crate::silhouette::{self, Upright, View};
 use crate::sim::ObjectClass;
@@ -28,8 +28,6 @@ const ROW_TOLERANCE_PX: i32 = 6;
 const NEAREST_M: f64 = 0.3;
 /// Margin around the right-image search band, in pixels.
 const SEARCH_MARGIN_PX: i32 = 20;
-/// Hue steps by which an object's interval may differ between the views.
-const MAX_HUE_SHIFT: u8 = 12;
 /// Less disparity than this is a point at infinity (or the same image twice), not an object.
 const MIN_DISPARITY_PX: f64 = 1.0;
 /// Smallest assumed localisation error of a feature point, in pixels.
@@ -138,31 +136,20 @@ pub fn reconstruct(
             bbox.height + 2 * ROW_TOLERANCE_PX,
         );
         let search = expand_within(band, SEARCH_MARGIN_PX, right.cols(), right.rows());
-        // The same parameters in both views: open loop looks for the same fixed interval.
-        let partner = segment(&right, search, params)?
-            .candidates
-            .into_iter()
-            .filter(|other| {
-                classifier.classify(&ShapeFeatures::of(&other.object)).class == Some(class)
-            })
-            .filter(|other| {
-                let centre = |object: &crate::segment::SegmentedObject| {
-                    ((u16::from(object.start) + u16::from(object.width) / 2) % 180) as u8
-                };
-                hue_distance(centre(&other.object), centre(&candidate.object)) <= MAX_HUE_SHIFT
-            })
-            .filter(|other| {
-                let (a, b) = (other.object.bbox, bbox);
-                let ratio = f64::from(a.height) / f64::from(b.height.max(1));
-                (0.75..=1.33).contains(&ratio)
-                    && (a.y - b.y).abs() <= ROW_TOLERANCE_PX
-                    && ((a.y + a.height) - (b.y + b.height)).abs() <= ROW_TOLERANCE_PX
-                    && other.object.centroid.x < candidate.object.centroid.x - MIN_DISPARITY_PX
-            })
-            .min_by_key(|other| {
-                let (a, b) = (other.object.bbox, bbox);
-                (a.y - b.y).abs() + ((a.y + a.height) - (b.y + b.height)).abs()
-            });
+        // The same parameters in both views: open loop looks for the same fixed interval. The
+        // closed loop over the right band (other objects in it, another noise) may not find
+        // this object's minimum; then the interval that segmented it on the left is tried.
+        let mut partner = find_partner(&right, search, params, &candidate, class, classifier)?;
+        if partner.is_none() && params.mode == ThresholdMode::ClosedLoop {
+            let fixed = SegmentParams {
+                mode: ThresholdMode::OpenLoop {
+                    start: candidate.object.start,
+                    width: candidate.object.width,
+                },
+                ..*params
+            };
+            partner = find_partner(&right, search, &fixed, &candidate, class, classifier)?;
+        }
         let Some(partner) = partner else {
             unmatched.push(UnmatchedObject {
                 class,
@@ -349,6 +336,43 @@ pub fn reconstruct(
         unmatched,
         rectified_right: right,
     })
+}
+
+/// The object of `class` in the right image's `search` region that is `candidate` seen from
+/// the right: same hues, same rows and size, and to the left (positive disparity).
+fn find_partner(
+    right: &Mat,
+    search: Rect,
+    params: &SegmentParams,
+    candidate: &Candidate,
+    class: ObjectClass,
+    classifier: &ShapeClassifier,
+) -> Result<Option<Candidate>, VisionError> {
+    let bbox = candidate.object.bbox;
+    Ok(segment(right, search, params)?
+        .candidates
+        .into_iter()
+        .filter(|other| classifier.classify(&ShapeFeatures::of(&other.object)).class == Some(class))
+        .filter(|other| {
+            // Both views' intervals hold the object's hue, so they share steps; the closed
+            // loop may centre them differently (a partly hidden object's view with more of
+            // its occluder moves the minimum), so their centres are not compared.
+            let (a, b) = (&other.object, &candidate.object);
+            interval_contains(a.start, a.width, b.start)
+                || interval_contains(b.start, b.width, a.start)
+        })
+        .filter(|other| {
+            let (a, b) = (other.object.bbox, bbox);
+            let ratio = f64::from(a.height) / f64::from(b.height.max(1));
+            (0.75..=1.33).contains(&ratio)
+                && (a.y - b.y).abs() <= ROW_TOLERANCE_PX
+                && ((a.y + a.height) - (b.y + b.height)).abs() <= ROW_TOLERANCE_PX
+                && other.object.centroid.x < candidate.object.centroid.x - MIN_DISPARITY_PX
+        })
+        .min_by_key(|other| {
+            let (a, b) = (other.object.bbox, bbox);
+            (a.y - b.y).abs() + ((a.y + a.height) - (b.y + b.height)).abs()
+        }))
 }
 
 /// A bottle is a solid of revolution standing straight: row by row, the middle of its

@@ -35,12 +35,19 @@ const EDGE_SEARCH: i32 = 2;
 /// The most a background sample may differ from the background's mean, as a share of the
 /// object's contrast against it.
 const MAX_BACKGROUND_SPREAD: f64 = 0.5;
+/// The most the background's nearer and farther samples may differ on average, as a share of
+/// the contrast.
+const MAX_BACKGROUND_TREND: f64 = 0.1;
 /// Background is sampled this far out from the mask's edge (inclusive range, pixels).
 const BACKGROUND_FROM: i32 = 3;
 const BACKGROUND_TO: i32 = 6;
 /// Below this colour contrast (relative to the brighter side, in linear light) an edge cannot
 /// be located.
 const MIN_CONTRAST: f64 = 0.1;
+/// Pixels by which the median disparities of a body's two sides may differ before the larger
+/// is taken for a nearer object's edge. Perspective alone makes them differ by up to 2 px at
+/// the shelf's distances; an occluder near enough to hide a side is ten or more nearer.
+const OCCLUSION_DISPARITY_PX: f64 = 4.0;
 /// Tukey's constant, in robust standard deviations.
 const TUKEY: f64 = 4.685;
 /// Gauss-Newton iterations of a robust fit (the weights are renewed at each).
@@ -188,7 +195,16 @@ pub(crate) fn row_edges(
             .iter()
             .map(|sample| (sample - background).dot(&contrast).abs() / contrast.norm_squared())
             .fold(0.0, f64::max);
-        if spread > MAX_BACKGROUND_SPREAD {
+        // A slope across the samples (a wall's edge a few pixels off) is worse: the pixels next
+        // to the edge differ from the mean by about the slope, and every one of them counts
+        // in the coverage.
+        let half = samples.len() / 2;
+        let trend = ((samples[..half].iter().sum::<Vector3<f64>>() / half as f64
+            - samples[half..].iter().sum::<Vector3<f64>>() / (samples.len() - half) as f64)
+            .dot(&contrast)
+            / contrast.norm_squared())
+        .abs();
+        if spread > MAX_BACKGROUND_SPREAD || trend > MAX_BACKGROUND_TREND {
             return None;
         }
         let mut covered = 0.0;
@@ -427,6 +443,13 @@ pub(crate) fn fit_standing(
         return Ok(None);
     };
     let disparity = left.min(right);
+    // A side hidden behind a nearer object shows that object's edge, with its disparity: those
+    // edges are left out of the body's fit (a robust loss alone, from a start between the two,
+    // settles on a tilted axis that splits the difference). One side still pins the depth:
+    // shifting both views' tangent rays by a wrong radius moves the axis sideways, hardly in
+    // depth.
+    let hidden = (left - right).abs() > OCCLUSION_DISPARITY_PX;
+    let (keep_left, keep_right) = (!hidden || left < right, !hidden || right < left);
     let baseline = (cameras[1].centre - cameras[0].centre).norm();
     if disparity <= 0.0 || initial.len() < 2 {
         return Ok(None);
@@ -488,10 +511,14 @@ pub(crate) fn fit_standing(
             let camera = cameras[index];
             view.iter().enumerate().flat_map(move |(band, rows)| {
                 rows.iter().flat_map(move |row| {
-                    [row.left, row.right]
-                        .into_iter()
-                        .flatten()
-                        .map(move |x| (index, band, camera.ray(x, row.y)))
+                    let body = band == 0;
+                    [
+                        row.left.filter(|_| keep_left || !body),
+                        row.right.filter(|_| keep_right || !body),
+                    ]
+                    .into_iter()
+                    .flatten()
+                    .map(move |x| (index, band, camera.ray(x, row.y)))
                 })
             })
         })

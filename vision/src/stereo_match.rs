@@ -187,8 +187,11 @@ mod tests {
 
     use crate::test_images::opencv_sample as sample;
 
-    /// Middlebury's aloe pair against its ground-truth disparity: at least 95 % of the matched
-    /// corners (where the truth is known) within 1 px.
+    /// Middlebury's aloe pair against its ground-truth disparity, to a fraction of a pixel.
+    /// The truth is stored in whole pixels, so even exact disparities would differ from it by
+    /// up to 0.5 px (0.25 on average, half of them within 0.25): the figures below are near that
+    /// floor. Measured: 565 corners where the truth is known, mean |d - truth| 0.54 px, 95th
+    /// percentile 0.81 px, 48 % within 0.25 px, 98.8 % within 1 px.
     #[test]
     fn aloe_corners_match_the_ground_truth_disparity() {
         let left = sample("aloeL.jpg", opencv::imgcodecs::IMREAD_COLOR);
@@ -199,27 +202,33 @@ mod tests {
             ..MatchParams::default()
         };
         let matches = match_corners(&left, &right, &params).unwrap();
-        let mut checked = 0;
-        let mut within = 0;
-        for found in &matches {
-            let (x, y) = (found.left.x.round() as i32, found.left.y.round() as i32);
-            let expected = f64::from(*truth.at_2d::<u8>(y, x).unwrap());
-            if expected == 0.0 {
-                continue;
-            }
-            checked += 1;
-            if (found.disparity - expected).abs() <= 1.0 {
-                within += 1;
-            }
-        }
+        let mut errors: Vec<f64> = matches
+            .iter()
+            .filter_map(|found| {
+                let (x, y) = (found.left.x.round() as i32, found.left.y.round() as i32);
+                let expected = f64::from(*truth.at_2d::<u8>(y, x).unwrap());
+                (expected != 0.0).then(|| (found.disparity - expected).abs())
+            })
+            .collect();
+        errors.sort_by(f64::total_cmp);
+        let checked = errors.len();
         assert!(
             checked >= 200,
             "only {checked} corners matched where the truth is known"
         );
-        let share = f64::from(within) / f64::from(checked);
-        assert!(
-            share >= 0.95,
-            "{within} of {checked} within 1 px ({share:.3})"
+        let share = |limit: f64| {
+            errors.iter().filter(|error| **error <= limit).count() as f64 / checked as f64
+        };
+        let mean = errors.iter().sum::<f64>() / checked as f64;
+        let p95 = errors[checked * 95 / 100];
+        let summary = format!(
+            "{checked} corners: mean {mean:.3} px, p95 {p95:.3} px, {:.1} % within 0.25 px, {:.1} % within 1 px",
+            100.0 * share(0.25),
+            100.0 * share(1.0)
         );
+        assert!(share(1.0) >= 0.97, "{summary}");
+        assert!(mean <= 0.6, "{summary}");
+        assert!(p95 <= 0.9, "{summary}");
+        assert!(share(0.25) >= 0.45, "{summary}");
     }
 }

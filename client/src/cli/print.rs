@@ -203,13 +203,13 @@ pub fn print_taught(response: &pb::TeachObjectClassResponse) {
 
 pub fn print_examples(examples: &[pb::ObjectExample]) {
     println!(
-        "{:>5} {:<8} {:>7} {:>7} {:>6} {:>6}  NOTE",
-        "ID", "CLASS", "HU1", "HU2", "ELONG", "FILL"
+        "{:>5} {:<8} {:>7} {:>7} {:>6} {:>6} {:>6}  NOTE",
+        "ID", "CLASS", "HU1", "HU2", "ELONG", "FILL", "TAPER"
     );
     for example in examples {
         let hu = |index: usize| example.hu_moments.get(index).copied().unwrap_or(f64::NAN);
         println!(
-            "{:>5} {:<8} {:>7.3} {:>7.3} {:>6.2} {:>6.2}  {}",
+            "{:>5} {:<8} {:>7.3} {:>7.3} {:>6.2} {:>6.2} {:>6}  {}",
             if example.built_in {
                 "-".to_owned()
             } else {
@@ -220,6 +220,9 @@ pub fn print_examples(examples: &[pb::ObjectExample]) {
             hu(1),
             example.elongation,
             example.fill,
+            example
+                .taper
+                .map_or_else(|| "-".to_owned(), |taper| format!("{taper:.2}")),
             example.note
         );
     }

@@ -138,6 +138,7 @@ pub fn object_example(
         hu_moments: features.hu.to_vec(),
         elongation: features.elongation,
         fill: features.fill,
+        taper: features.taper,
         built_in: stored.is_none(),
         note: stored.map_or_else(
             || "built in: the synthetic FRIEND scene under office light".to_owned(),

@@ -18,7 +18,7 @@ pub struct StoredExample {
     pub created_at: SystemTime,
 }
 
-const COLUMNS: &str = "id, class, hu1, hu2, hu3, hu4, elongation, fill, note, created_at_ms";
+const COLUMNS: &str = "id, class, hu1, hu2, hu3, hu4, elongation, fill, note, created_at_ms, taper";
 
 fn from_row(row: &Row<'_>) -> rusqlite::Result<StoredExample> {
     let key: String = row.get(1)?;
@@ -37,6 +37,7 @@ fn from_row(row: &Row<'_>) -> rusqlite::Result<StoredExample> {
             hu: [row.get(2)?, row.get(3)?, row.get(4)?, row.get(5)?],
             elongation: row.get(6)?,
             fill: row.get(7)?,
+            taper: row.get(10)?,
         },
         note: row.get(8)?,
         created_at: UNIX_EPOCH + Duration::from_millis(created_at_ms.max(0) as u64),
@@ -55,8 +56,8 @@ pub fn add(
         .map_or(0, |since| since.as_millis() as i64);
     let transaction = connection.transaction()?;
     transaction.execute(
-        "INSERT INTO object_example (class, hu1, hu2, hu3, hu4, elongation, fill, note, created_at_ms)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+        "INSERT INTO object_example (class, hu1, hu2, hu3, hu4, elongation, fill, note, created_at_ms, taper)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
         params![
             class.name(),
             features.hu[0],
@@ -66,7 +67,8 @@ pub fn add(
             features.elongation,
             features.fill,
             note,
-            created_at_ms
+            created_at_ms,
+            features.taper
         ],
     )?;
     let id = transaction.last_insert_rowid();
@@ -114,6 +116,7 @@ mod tests {
             hu: [seed, seed + 1.0, seed + 2.0, seed + 3.0],
             elongation: -seed,
             fill: 0.5,
+            taper: Some(seed / 10.0),
         }
     }
 
@@ -148,6 +151,41 @@ mod tests {
             store.with(|connection| all(connection)).unwrap(),
             vec![second]
         );
+    }
+
+    #[test]
+    fn an_example_taught_before_tapers_were_compared_is_kept_without_one() {
+        let directory = tempfile::tempdir().unwrap();
+        let path = directory.path().join(crate::store::DATABASE_FILE);
+        {
+            // The schema as the rovisd before the taper column left it, with one example.
+            let before = crate::store::MIGRATIONS.len() - 1;
+            let connection = Connection::open(&path).unwrap();
+            for step in &crate::store::MIGRATIONS[..before] {
+                connection.execute_batch(step).unwrap();
+            }
+            connection
+                .pragma_update(None, "user_version", before as i64)
+                .unwrap();
+            connection
+                .execute(
+                    "INSERT INTO object_example (class, hu1, hu2, hu3, hu4, elongation, fill, note, created_at_ms)
+                     VALUES ('glass', 0.6, 1.7, 3.9, 5.0, 1.0, 0.9, 'old', 0)",
+                    [],
+                )
+                .unwrap();
+        }
+        let store = Store::open(directory.path()).unwrap();
+        let kept = store.with(|connection| all(connection)).unwrap();
+        assert_eq!(kept.len(), 1);
+        assert_eq!(kept[0].note, "old");
+        assert_eq!(kept[0].features.taper, None);
+        assert_eq!(kept[0].features.fill, 0.9);
+        // New examples next to it keep theirs.
+        let added = store
+            .with(|connection| add(connection, ObjectClass::Bottle, &features(2.0), "new"))
+            .unwrap();
+        assert_eq!(added.features.taper, Some(0.2));
     }
 
     #[test]

@@ -103,6 +103,8 @@ const MIGRATIONS: &[&str] = &[
     CREATE TRIGGER inspection_task_gone AFTER DELETE ON inspection_task
     WHEN NOT EXISTS (SELECT 1 FROM inspection_task WHERE name = OLD.name)
     BEGIN DELETE FROM inspection_result WHERE task = OLD.name; END;",
+    // NULL for examples taught before the classifier compared tapers: it leaves them out.
+    "ALTER TABLE object_example ADD COLUMN taper REAL;",
 ];
 
 #[derive(Debug)]

@@ -1,5 +1,5 @@
 //! Shape classification: nearest neighbour over scale- and rotation-tolerant features (the
-//! first four log-scaled Hu moments, elongation, fill) against reference examples.
+//! first four log-scaled Hu moments, elongation, fill, taper) against reference examples.
 
 use super::SegmentedObject;
 use crate::sim::ObjectClass;
@@ -14,6 +14,11 @@ pub struct ShapeFeatures {
     pub elongation: f64,
     /// Area over bounding-box area.
     pub fill: f64,
+    /// log2(mean width of the top fifth of rows / that of the bottom fifth): a bottle's neck
+    /// narrows its top, a tumbler widens upwards, a bar, turned or not, is the same at both
+    /// ends. Hu moments, elongation and fill alone take a short, stout bottle for a tumbler. `None` for examples taught
+    /// before the feature existed; the distance then leaves it out.
+    pub taper: Option<f64>,
 }
 
 /// Feature weights: elongation separates the FRIEND classes most reliably; the first two Hu
@@ -23,6 +28,10 @@ pub struct ShapeFeatures {
 const HU_WEIGHTS: [f64; 4] = [1.0, 1.0, 0.0, 0.0];
 const ELONGATION_WEIGHT: f64 = 1.5;
 const FILL_WEIGHT: f64 = 3.0;
+const TAPER_WEIGHT: f64 = 1.0;
+/// The share of the rows at the top and at the bottom whose widths [`ShapeFeatures::taper`]
+/// compares.
+const TAPER_BAND_SHARE: f64 = 0.2;
 
 impl ShapeFeatures {
     pub fn of(object: &SegmentedObject) -> Self {
@@ -39,6 +48,7 @@ impl ShapeFeatures {
             ],
             elongation: (height / width).log2(),
             fill: f64::from(object.silhouette_area_px) / (width * height),
+            taper: taper(&object.mask),
         }
     }
 
@@ -50,10 +60,32 @@ impl ShapeFeatures {
             .zip(HU_WEIGHTS)
             .map(|((a, b), weight)| weight * (a - b).powi(2))
             .sum();
+        let taper = match (self.taper, other.taper) {
+            (Some(a), Some(b)) => TAPER_WEIGHT * (a - b).powi(2),
+            _ => 0.0,
+        };
         (hu + ELONGATION_WEIGHT * (self.elongation - other.elongation).powi(2)
-            + FILL_WEIGHT * (self.fill - other.fill).powi(2))
-        .sqrt()
+            + FILL_WEIGHT * (self.fill - other.fill).powi(2)
+            + taper)
+            .sqrt()
     }
+}
+
+/// [`ShapeFeatures::taper`] of a silhouette mask; `None` for an empty or unreadable one.
+fn taper(mask: &opencv::core::Mat) -> Option<f64> {
+    use opencv::prelude::{MatTraitConst, MatTraitConstManual};
+    let widths: Vec<usize> = (0..mask.rows())
+        .map(|row| {
+            mask.at_row::<u8>(row)
+                .map(|pixels| pixels.iter().filter(|&&pixel| pixel > 0).count())
+        })
+        .collect::<Result<_, _>>()
+        .ok()?;
+    let mean = |rows: &[usize]| rows.iter().sum::<usize>() as f64 / rows.len().max(1) as f64;
+    let band = ((widths.len() as f64 * TAPER_BAND_SHARE).round() as usize).max(1);
+    let top = mean(widths.get(..band)?);
+    let bottom = mean(widths.get(widths.len().checked_sub(band)?..)?);
+    (top > 0.0 && bottom > 0.0).then(|| (top / bottom).log2())
 }
 
 /// The verdict for one object.
@@ -137,6 +169,7 @@ pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 3] = [
             ],
             elongation: 1.8337062490045564,
             fill: 0.7595971391037805,
+            taper: Some(-1.4458406985728385),
         },
     ),
     (
@@ -150,6 +183,7 @@ pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 3] = [
             ],
             elongation: 1.7686744538935444,
             fill: 0.7816022544283414,
+            taper: Some(-1.4084791870444253),
         },
     ),
     (
@@ -163,6 +197,7 @@ pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 3] = [
             ],
             elongation: -3.1255308820838588,
             fill: 0.9966856060606061,
+            taper: Some(-0.015146543753865462),
         },
     ),
 ];
@@ -182,6 +217,7 @@ pub const TUMBLER_REFERENCE: (ObjectClass, ShapeFeatures) = (
         ],
         elongation: 0.9870609442925019,
         fill: 0.9034749034749034,
+        taper: Some(0.29760484244903285),
     },
 );
 
@@ -252,6 +288,74 @@ const REFERENCE_MARGIN_PX: i32 = 20;
 mod tests {
     use super::*;
 
+    /// Short, stout bottles are the tumbler's nearest shape by moments, elongation and fill;
+    /// the taper (a neck at the top, not a rim) tells them apart. Tuning layout 4's first
+    /// bottle is one such.
+    #[test]
+    fn bottles_and_tumblers_of_the_tuning_layouts_are_told_apart() {
+        use opencv::prelude::MatTraitConst;
+
+        use crate::sim::{
+            Illumination, Layout, PanTilt, StereoRig, SyntheticStereoCamera, TUNING_LAYOUTS,
+        };
+        let classifier = ShapeClassifier::new(references_with_tumbler(), DEFAULT_NOISE_DISTANCE);
+        for seed in TUNING_LAYOUTS {
+            let mut camera = SyntheticStereoCamera::with_layout(
+                StereoRig::default(),
+                Illumination::OFFICE,
+                PanTilt {
+                    pan_deg: 0.0,
+                    tilt_deg: 15.0,
+                },
+                1,
+                &Layout::seeded(seed),
+            )
+            .unwrap();
+            let frame = camera.render(1).unwrap().left;
+            for object in camera.ground_truth().unwrap() {
+                if object.class == ObjectClass::Handle {
+                    continue;
+                }
+                let bbox = object.left_bbox.unwrap();
+                let roi = super::super::expand_within(bbox, 25, frame.cols(), frame.rows());
+                let segmentation =
+                    super::super::segment(&frame, roi, &super::super::SegmentParams::default())
+                        .unwrap();
+                let candidate = segmentation
+                    .candidates
+                    .iter()
+                    .max_by_key(|candidate| (candidate.object.bbox & bbox).area())
+                    .unwrap();
+                let features = ShapeFeatures::of(&candidate.object);
+                let verdict = classifier.classify(&features);
+                assert_eq!(
+                    verdict.class,
+                    Some(object.class),
+                    "{} of layout {seed}: {features:?} {verdict:?}",
+                    object.name
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn an_example_without_a_taper_is_compared_on_the_rest() {
+        let (bottle, tumbler) = (BUILT_IN_REFERENCES[0].1, TUMBLER_REFERENCE.1);
+        let without = ShapeFeatures {
+            taper: None,
+            ..tumbler
+        };
+        let no_tapers = |features: ShapeFeatures| ShapeFeatures {
+            taper: None,
+            ..features
+        };
+        assert_eq!(
+            bottle.distance(&without),
+            no_tapers(bottle).distance(&no_tapers(tumbler))
+        );
+        assert!(bottle.distance(&tumbler) > bottle.distance(&without));
+    }
+
     #[test]
     fn the_shipped_references_are_what_the_scene_gives() {
         let measured = synthetic_references().unwrap();
@@ -281,7 +385,11 @@ mod tests {
                     .zip(&reference.hu)
                     .all(|(a, b)| close(*a, *b))
                     && close(features.elongation, reference.elongation)
-                    && close(features.fill, reference.fill),
+                    && close(features.fill, reference.fill)
+                    && match (features.taper, reference.taper) {
+                        (Some(a), Some(b)) => close(a, b),
+                        (a, b) => a == b,
+                    },
                 "the scene's {class:?} changed: regenerate BUILT_IN_REFERENCES from:\n{table}"
             );
         }
