@@ -530,9 +530,10 @@ mod tests {
         let [open, closed] = &experiment.summaries;
         assert_eq!(closed.detected, closed.total, "{closed:?}");
         assert!(open.detected < open.total, "{open:?}");
+        // The targets (mean ≤ 1 mm, max ≤ 3 mm on every axis and the size).
         for axis in 0..4 {
-            assert!(closed.mean[axis] < 0.005, "closed mean {:?}", closed.mean);
-            assert!(closed.max[axis] < 0.012, "closed max {:?}", closed.max);
+            assert!(closed.mean[axis] < 0.001, "closed mean {:?}", closed.mean);
+            assert!(closed.max[axis] < 0.003, "closed max {:?}", closed.max);
         }
         let table = experiment.table_markdown();
         assert!(table.contains("| closed loop | mean |"), "{table}");

@@ -574,20 +574,61 @@ pub(crate) fn fit_standing(
             / 2.0;
         point + direction * along
     };
+    // The ends: each end circle's projection reaches the silhouette's measured top (bottom)
+    // edge, averaged over the views; where no view measures that edge, the point goes where
+    // its feature pixels' rays pass closest to the axis.
+    let mut end_edges: [Vec<(Camera, f64)>; 2] = [Vec::new(), Vec::new()];
+    for (view, camera) in views.iter().zip(&cameras) {
+        let columns = column_edges(view.image, view.object)?;
+        for (index, end) in [End::Top, End::Bottom].into_iter().enumerate() {
+            let start = place(&fitted, &initial[index].2);
+            end_edges[index].extend(end_edge(&columns, camera, &start, end));
+        }
+    }
+    let end_point = |p: &DVector<f64>, index: usize| -> Vector3<f64> {
+        let pixels = &initial[index].2;
+        let start = place(p, pixels);
+        let end = if index == 0 { End::Top } else { End::Bottom };
+        let (point, direction) = line(p);
+        let radius = |t: f64| match (kind, end) {
+            (Upright::Glass, _) => p[4] + p[5] * t,
+            (Upright::Bottle, End::Top) => p[5],
+            (Upright::Bottle, End::Bottom) => p[4],
+        };
+        let along: Vec<f64> = end_edges[index]
+            .iter()
+            .filter_map(|(camera, edge)| {
+                let t0 = (start - point).dot(&direction);
+                end_along(camera, &point, &direction, radius, end, *edge, t0)
+            })
+            .collect();
+        if along.is_empty() {
+            start
+        } else {
+            point + direction * (along.iter().sum::<f64>() / along.len() as f64)
+        }
+    };
     let points: Vec<(&'static str, Vector3<f64>)> = initial
         .iter()
-        .map(|(name, _, pixels)| (*name, place(&fitted, pixels)))
+        .enumerate()
+        .map(|(index, (name, _, pixels))| {
+            let position = if index < 2 {
+                end_point(&fitted, index)
+            } else {
+                place(&fitted, pixels)
+            };
+            (*name, position)
+        })
         .collect();
     // The first point's depth: its gradient over the parameters through the covariance.
-    let first_pixels = initial[0].2;
-    let base_depth = place(&fitted, &first_pixels).z;
+    let base_depth = end_point(&fitted, 0).z;
     let gradient = DVector::from_iterator(
         fitted.len(),
         (0..fitted.len()).map(|column| {
             let step = 1e-7 * (1.0 + fitted[column].abs());
             let mut moved = fitted.clone();
             moved[column] += step;
-            (place(&moved, &first_pixels).z - base_depth) / step
+            (end_point(&moved, 0).z - base_depth) / step
         }),
     );
     let variance = (gradient.transpose() * &inverse * &gradient)[(0, 0)] * scale * scale;
@@ -596,6 +637,116 @@ pub(crate) fn fit_standing(
         depth_sigma_m: variance.max(0.0).sqrt(),
         inliers,
     }))
+}
+
+/// An end of an upright solid: its top (seen from above, the far rim of the top face makes the
+/// silhouette's top edge) or its bottom (the near rim of the base makes the bottom edge).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum End {
+    Top,
+    Bottom,
+}
+
+/// Columns either side of an end's middle whose edges are measured: the end's outline is flat
+/// there to a twentieth of a pixel.
+const END_HALF_COLUMNS: f64 = 2.0;
+/// Angles at which an end circle is projected to find its extreme row (then refined between
+/// them).
+const END_CIRCLE_POINTS: usize = 48;
+
+/// The silhouette's subpixel edge at `end` among a view's `columns` (their edges: the median
+/// over the columns next to where `near`, a first estimate of the end's centre, projects), with
+/// the view's camera; `None` where no column's edge could be measured.
+fn end_edge(
+    columns: &[RowEdges],
+    camera: &Camera,
+    near: &Vector3<f64>,
+    end: End,
+) -> Option<(Camera, f64)> {
+    let middle = camera.project(near)?;
+    let mut edges: Vec<f64> = columns
+        .iter()
+        .filter(|column| (column.y - middle.x).abs() <= END_HALF_COLUMNS)
+        .filter_map(|column| match end {
+            End::Top => column.left,
+            End::Bottom => column.right,
+        })
+        .collect();
+    if edges.is_empty() {
+        return None;
+    }
+    edges.sort_by(f64::total_cmp);
+    Some((*camera, edges[edges.len() / 2]))
+}
+
+/// Where along the axis (point, direction) the circle of `radius(t)` around it, at `t`, projects
+/// with its extreme row (top: the least y, bottom: the greatest) on `edge`; Newton's method from
+/// `t0`. `None` when it does not settle (the circle behind the camera, a degenerate view).
+fn end_along(
+    camera: &Camera,
+    point: &Vector3<f64>,
+    direction: &Vector3<f64>,
+    radius: impl Fn(f64) -> f64,
+    end: End,
+    edge: f64,
+    t0: f64,
+) -> Option<f64> {
+    // Two directions across the axis.
+    let helper = if direction.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::z()
+    };
+    let u = direction.cross(&helper).normalize();
+    let v = direction.cross(&u);
+    // The extreme row over the circle: the best of a few angles, then the parabola through it
+    // and its neighbours (the row is smooth in the angle, near a quadratic at its extreme).
+    let sign = match end {
+        End::Top => 1.0,
+        End::Bottom => -1.0,
+    };
+    let extreme = |t: f64| -> Option<f64> {
+        let centre = point + direction * t;
+        let r = radius(t);
+        let row = |angle: f64| {
+            camera
+                .project(&(centre + (u * angle.cos() + v * angle.sin()) * r))
+                .map(|pixel| sign * pixel.y)
+        };
+        let step = std::f64::consts::TAU / END_CIRCLE_POINTS as f64;
+        let rows: Vec<f64> = (0..END_CIRCLE_POINTS)
+            .map(|index| row(step * index as f64))
+            .collect::<Option<_>>()?;
+        let best = (0..rows.len()).min_by(|a, b| rows[*a].total_cmp(&rows[*b]))?;
+        let (before, here, after) = (
+            rows[(best + rows.len() - 1) % rows.len()],
+            rows[best],
+            rows[(best + 1) % rows.len()],
+        );
+        let curvature = before - 2.0 * here + after;
+        let offset = if curvature > 1e-12 {
+            (0.5 * (before - after) / curvature).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        };
+        Some(sign * row(step * (best as f64 + offset))?)
+    };
+    let mut t = t0;
+    for _ in 0..8 {
+        let step = 1e-4;
+        let (here, ahead) = (extreme(t)?, extreme(t + step)?);
+        let slope = (ahead - here) / step;
+        if slope.abs() < 1e-9 {
+            return None;
+        }
+        let change = (here - edge) / slope;
+        t -= change;
+        if change.abs() < 1e-7 {
+            return Some(t);
+        }
+    }
+    // A last check that it has settled to a hundredth of a pixel.
+    ((extreme(t)? - edge).abs() < 0.01).then_some(t)
 }
 
 /// A convex polygon's extent along the line where coordinate `across` (0: x, 1: y) is `at`:
@@ -824,6 +975,47 @@ pub(crate) fn fit_bar(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A circle seen a little from above: its top row is its far rim's, above its centre's.
+    /// Placed from that row, the circle's centre comes back from a start 2 cm off.
+    #[test]
+    fn an_end_is_placed_where_its_circle_reaches_the_edge() {
+        let camera = Camera::of(&Matrix3x4::new(
+            800.0, 0.0, 512.0, 0.0, 0.0, 800.0, 384.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ));
+        // An axis tilted towards the camera, as the head's 15° tilt gives.
+        let point = Vector3::new(-0.1, -0.05, 1.0);
+        let direction = Vector3::new(0.0, -1.0, -0.27).normalize();
+        let radius = |_: f64| 0.03;
+        let truth = 0.12;
+        // The far rim's top row, from a fine sampling of the circle.
+        let centre = point + direction * truth;
+        let u = direction.cross(&Vector3::x()).normalize();
+        let v = direction.cross(&u);
+        let top = (0..100_000)
+            .map(|index| {
+                let angle = std::f64::consts::TAU * f64::from(index) / 100_000.0;
+                camera
+                    .project(&(centre + (u * angle.cos() + v * angle.sin()) * 0.03))
+                    .unwrap()
+                    .y
+            })
+            .fold(f64::INFINITY, f64::min);
+        let found = end_along(
+            &camera,
+            &point,
+            &direction,
+            radius,
+            End::Top,
+            top,
+            truth + 0.02,
+        )
+        .expect("settles");
+        assert!((found - truth).abs() < 1e-5, "{found} vs {truth}");
+        // The top row lies above the centre's projection by the rim's apparent half-height.
+        let middle = camera.project(&centre).unwrap();
+        assert!(middle.y - top > 1.5, "{} vs {top}", middle.y);
+    }
 
     #[test]
     fn the_hull_of_two_discs_spans_the_bar() {
