@@ -16,7 +16,8 @@ pub struct ShapeFeatures {
     pub fill: f64,
     /// log2(mean width of the top fifth of rows / that of the bottom fifth): a bottle's neck
     /// narrows its top, a tumbler widens upwards, a bar, turned or not, is the same at both
-    /// ends. Hu moments, elongation and fill alone take a short, stout bottle for a tumbler. `None` for examples taught
+    /// ends. Hu moments, elongation and fill alone take a short, stout bottle for a tumbler.
+    /// Compared only between upright shapes (taller than wide). `None` for examples taught
     /// before the feature existed; the distance then leaves it out.
     pub taper: Option<f64>,
 }
@@ -60,8 +61,11 @@ impl ShapeFeatures {
             .zip(HU_WEIGHTS)
             .map(|((a, b), weight)| weight * (a - b).powi(2))
             .sum();
+        // Only between upright shapes: a lying bar's top and bottom rows are a few noisy rows
+        // of its long edges, not a neck or a rim.
+        let upright = self.elongation > 0.0 && other.elongation > 0.0;
         let taper = match (self.taper, other.taper) {
-            (Some(a), Some(b)) => TAPER_WEIGHT * (a - b).powi(2),
+            (Some(a), Some(b)) if upright => TAPER_WEIGHT * (a - b).powi(2),
             _ => 0.0,
         };
         (hu + ELONGATION_WEIGHT * (self.elongation - other.elongation).powi(2)
@@ -354,6 +358,13 @@ mod tests {
             no_tapers(bottle).distance(&no_tapers(tumbler))
         );
         assert!(bottle.distance(&tumbler) > bottle.distance(&without));
+        // A lying bar's taper is not compared: its noisy end rows change nothing.
+        let handle = BUILT_IN_REFERENCES[2].1;
+        let ragged = ShapeFeatures {
+            taper: Some(1.3),
+            ..handle
+        };
+        assert_eq!(handle.distance(&ragged), 0.0);
     }
 
     #[test]

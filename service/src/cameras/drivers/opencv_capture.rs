@@ -52,6 +52,13 @@ impl OpencvDriver {
     }
 
     fn open_source(&self) -> opencv::Result<VideoCapture> {
+        // OpenCV 4.6's backends (GStreamer's initialisation above all) are not safe to open
+        // from two threads at once: two cameras reconnecting together crashed the process
+        // (SIGSEGV) in the end-to-end tests. Opens take turns; reads stay concurrent.
+        static OPENING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _turn = OPENING
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         // A bare number is a device index, as in OpenCV's own tools.
         match self.config.source.trim().parse::<i32>() {
             Ok(index) => VideoCapture::new(index, videoio::CAP_ANY),
