@@ -17,6 +17,9 @@ cd "$(dirname "$0")"
 PACKAGES=(libopencv-dev clang libclang-dev protobuf-compiler libprotobuf-dev pkg-config)
 # The web HMI's browser tests: headless Chromium, a font for its text, Node.js for playwright-core.
 BROWSER_PACKAGES=(chromium fonts-dejavu-core nodejs)
+# The cell's other systems, as the end-to-end tests meet them: a real MQTT broker (mosquitto)
+# and a foreign subscriber (mosquitto_sub from mosquitto-clients).
+INTEGRATION_PACKAGES=(mosquitto mosquitto-clients)
 # Debian's nodejs ships npm separately; NodeSource's nodejs (as on the development machines)
 # includes it, and Debian's npm would conflict with it, so it is installed only when missing.
 NPM_PACKAGES=(npm)
@@ -63,7 +66,7 @@ case "$command" in
     exec "${CARGO_TARGET_DIR:-target}/debug/rovisd" "$@"
     ;;
   test)
-    install_packages "${PACKAGES[@]}" "${BROWSER_PACKAGES[@]}"
+    install_packages "${PACKAGES[@]}" "${BROWSER_PACKAGES[@]}" "${INTEGRATION_PACKAGES[@]}"
     command -v npm >/dev/null || install_packages "${NPM_PACKAGES[@]}"
     require_cargo_tool fmt rustfmt
     require_cargo_tool clippy clippy

@@ -12,6 +12,7 @@ const LAYERS: &[&str] = &[
     "config",
     "runtime",
     "model",
+    "mqtt",
     "convert",
     "cameras",
     "containers",

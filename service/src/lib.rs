@@ -25,6 +25,7 @@
 //! 1. `error`, `store`, `config`, `runtime` (CPU pool, admission gate, metrics, logging);
 //! 2. `model`: plain values the domains exchange (frames, eyes, camera health, container
 //!    entries), so that `convert` and the domains need not depend on each other;
+//!    then `mqtt`: the publisher of results to an MQTT broker, below the domains that publish;
 //! 3. `convert`;
 //! 4. the domains, in this order: `cameras`, `containers`, `segmentation`, `stereo`,
 //!    `inspection`, `simulation`;
@@ -42,6 +43,7 @@ mod grpc;
 mod http;
 pub mod inspection;
 pub mod model;
+pub mod mqtt;
 pub mod runtime;
 pub mod segmentation;
 pub mod server;

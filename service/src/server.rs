@@ -112,6 +112,9 @@ pub async fn serve_with_drivers(
         stopped(shutting_down.clone()),
     );
     let (grpc_result, http_result) = tokio::join!(grpc, http);
+    if let Some(mqtt) = &state.mqtt {
+        mqtt.stop().await;
+    }
     let registry_state = state.clone();
     tokio::task::spawn_blocking(move || registry_state.cameras.shutdown())
         .await
@@ -169,6 +172,11 @@ pub async fn start(
     .map_err(|error| anyhow::anyhow!("{error}"))?;
     let (stop_sender, shutting_down) = watch::channel(false);
     let gate = Arc::new(Gate::new(token, &config.server, metrics.clone()));
+    let mqtt = config
+        .mqtt
+        .enabled
+        .then(|| crate::mqtt::Mqtt::start(&config.mqtt, metrics.clone()))
+        .transpose()?;
     let state = Arc::new(AppState {
         cpu: CpuPool::new(
             config.server.cpu_workers,
@@ -183,6 +191,7 @@ pub async fn start(
         inspection,
         store,
         live_views: crate::cameras::live_view::LiveViews::default(),
+        mqtt,
         shutting_down: shutting_down.clone(),
         config,
     });

@@ -32,6 +32,8 @@ pub struct AppState {
     pub store: Arc<crate::store::Store>,
     /// The live views' shared encoders.
     pub live_views: crate::cameras::live_view::LiveViews,
+    /// Inspection results to the MQTT broker; `None` when `[mqtt]` is off.
+    pub mqtt: Option<Arc<crate::mqtt::Mqtt>>,
     /// Turns true when the server starts shutting down; long-lived streams end on it.
     pub shutting_down: watch::Receiver<bool>,
 }

@@ -21,6 +21,9 @@ use rovis_service::{Listeners, serve_with_drivers};
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
 
+pub mod broker;
+pub use broker::MOSQUITTO;
+
 /// Upper bound for anything the tests wait for; reached only when something is broken.
 pub const PATIENCE: Duration = Duration::from_secs(60);
 
@@ -501,9 +504,19 @@ pub fn spawn_rovisd<S: AsRef<std::ffi::OsStr>>(
     arguments: &[S],
     stderr: std::process::Stdio,
 ) -> (std::process::Child, String, String) {
+    spawn_rovisd_with_env(arguments, &[], stderr)
+}
+
+/// [`spawn_rovisd`] with `environment` (`ROVIS_SECTION__KEY` settings) added to its own.
+pub fn spawn_rovisd_with_env<S: AsRef<std::ffi::OsStr>>(
+    arguments: &[S],
+    environment: &[(&str, &str)],
+    stderr: std::process::Stdio,
+) -> (std::process::Child, String, String) {
     use std::io::BufRead;
     let mut server = std::process::Command::new(binary("rovisd"))
         .args(arguments)
+        .envs(environment.iter().copied())
         .stdout(std::process::Stdio::piped())
         .stderr(stderr)
         .spawn()

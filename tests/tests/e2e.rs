@@ -18,6 +18,7 @@ mod e2e {
     mod inspection;
     mod live_view;
     mod load;
+    mod mqtt;
     mod openapi;
     mod reconstruction;
     mod security;

@@ -2,7 +2,7 @@
 //! TOML file, then `ROVIS_SECTION__KEY` environment variables, then command-line flags. Unknown
 //! keys are rejected and every value is validated at load, with messages that name the key.
 //! One file per section: `server` (with `[auth]` and `[tls]`), `logging`, `storage`,
-//! `inspection`, `cameras`, `containers`; `calibration_file` reads the calibration files a
+//! `inspection`, `mqtt`, `cameras`, `containers`; `calibration_file` reads the calibration files a
 //! camera names.
 
 pub mod calibration_file;
@@ -11,6 +11,7 @@ mod containers;
 mod inspection;
 mod layers;
 mod logging;
+mod mqtt;
 pub mod redact;
 mod server;
 mod storage;
@@ -27,6 +28,7 @@ pub use cameras::{
 pub use containers::ContainerConfig;
 pub use inspection::{InspectionConfig, MAX_HISTORY_PER_TASK};
 pub use logging::{LogConfig, LogFormat};
+pub use mqtt::{MAX_MQTT_BUFFER, MqttConfig};
 pub use server::{AuthConfig, DEFAULT_MAX_MESSAGE_BYTES, ServerConfig, TlsConfig};
 pub use storage::StorageConfig;
 
@@ -39,6 +41,8 @@ pub struct Config {
     pub log: LogConfig,
     pub storage: StorageConfig,
     pub inspection: InspectionConfig,
+    /// Inspection results to an MQTT broker; off by default.
+    pub mqtt: MqttConfig,
     /// With no config file, the synthetic stereo camera `bumblebee` (FRIEND fridge) and the
     /// synthetic headlamp camera `workcell`.
     pub cameras: Vec<CameraConfig>,
@@ -55,6 +59,7 @@ impl Default for Config {
             log: LogConfig::default(),
             storage: StorageConfig::default(),
             inspection: InspectionConfig::default(),
+            mqtt: MqttConfig::default(),
             cameras: vec![
                 CameraConfig::synthetic("bumblebee"),
                 CameraConfig::workcell("workcell"),
@@ -74,6 +79,7 @@ impl Config {
         self.tls.validate()?;
         cameras::validate(&self.cameras)?;
         self.inspection.validate()?;
+        self.mqtt.validate()?;
         validate_containers(&self.containers)
     }
 

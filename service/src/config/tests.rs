@@ -222,6 +222,71 @@ fn unknown_keys_and_bad_values_are_named() {
 }
 
 #[test]
+fn mqtt_is_off_by_default_and_a_bad_section_is_named_when_on() {
+    let config = Config::load(None, &BTreeMap::new(), &Overrides::default()).unwrap();
+    assert!(!config.mqtt.enabled);
+    // Off, nothing in the section is looked at.
+    let off = environment(&[("ROVIS_MQTT__BROKER", "not an address")]);
+    Config::load(None, &off, &Overrides::default()).unwrap();
+    for (key, value, named, says) in [
+        (
+            "ROVIS_MQTT__BROKER",
+            "broker.local",
+            "mqtt.broker",
+            "host:port",
+        ),
+        (
+            "ROVIS_MQTT__BROKER",
+            "broker.local:0",
+            "mqtt.broker",
+            "host:port",
+        ),
+        ("ROVIS_MQTT__CELL", "line/1", "mqtt.cell", "MQTT topic"),
+        (
+            "ROVIS_MQTT__TOPIC_PREFIX",
+            "plant/#",
+            "mqtt.topic_prefix",
+            "MQTT topic",
+        ),
+        ("ROVIS_MQTT__BUFFER", "0", "mqtt.buffer", "1.."),
+        (
+            "ROVIS_MQTT__KEEP_ALIVE_S",
+            "0",
+            "mqtt.keep_alive_s",
+            "1..3600",
+        ),
+        (
+            "ROVIS_MQTT__PASSWORD_FILE",
+            "/etc/rovis/mqtt-password",
+            "mqtt.password_file",
+            "mqtt.username",
+        ),
+    ] {
+        let env = environment(&[("ROVIS_MQTT__ENABLED", "true"), (key, value)]);
+        let error = Config::load(None, &env, &Overrides::default()).unwrap_err();
+        let text = error.to_string();
+        assert!(
+            text.contains(named) && text.contains(says),
+            "{key}={value}: {text}"
+        );
+    }
+    let on = environment(&[
+        ("ROVIS_MQTT__ENABLED", "true"),
+        ("ROVIS_MQTT__BROKER", "[::1]:1883"),
+        ("ROVIS_MQTT__CELL", "line-7"),
+        ("ROVIS_MQTT__TOPIC_PREFIX", "plant/vision"),
+    ]);
+    let config = Config::load(None, &on, &Overrides::default()).unwrap();
+    assert_eq!(config.mqtt.broker_address().unwrap(), ("::1".into(), 1883));
+    assert_eq!(
+        config.mqtt.results_topic("screw"),
+        "plant/vision/line-7/results/screw"
+    );
+    assert_eq!(config.mqtt.status_topic(), "plant/vision/line-7/status");
+    assert_eq!(config.mqtt.client_id(), "rovisd-line-7");
+}
+
+#[test]
 fn listening_beyond_loopback_needs_a_token_or_an_explicit_waiver() {
     for (variable, key) in [
         ("ROVIS_SERVER__GRPC_ADDR", "server.grpc_addr"),

@@ -30,6 +30,9 @@ struct CameraReadiness {
 struct Readiness {
     ready: bool,
     cameras: Vec<CameraReadiness>,
+    /// Present when `[mqtt]` is on: whether the broker is connected, and why not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mqtt: Option<crate::mqtt::MqttStatus>,
 }
 
 /// Readiness: 200 once every configured camera has delivered a frame, 503 before. An open
@@ -54,7 +57,18 @@ pub async fn readyz(State(state): State<Arc<AppState>>) -> Response {
     } else {
         StatusCode::SERVICE_UNAVAILABLE
     };
-    (status, Json(Readiness { ready, cameras })).into_response()
+    // The broker is reported, not required: inspection answers without it, and results wait
+    // (bounded) for it to come back.
+    let mqtt = state.mqtt.as_ref().map(|mqtt| mqtt.status());
+    (
+        status,
+        Json(Readiness {
+            ready,
+            cameras,
+            mqtt,
+        }),
+    )
+        .into_response()
 }
 
 /// Prometheus text exposition.

@@ -630,6 +630,9 @@ pub(super) async fn run_inspection(
             }
         }
     }
+    if let Some(mqtt) = &state.mqtt {
+        mqtt.publish_result(&response);
+    }
     response.overlay = overlay;
     Ok(response)
 }

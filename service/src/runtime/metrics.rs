@@ -23,6 +23,10 @@ pub struct Metrics {
     inspections: IntCounterVec,
     inspection_latency: HistogramVec,
     history_write_failures: IntCounter,
+    mqtt_published: IntCounter,
+    mqtt_dropped: IntCounter,
+    /// 1 while the MQTT broker is connected.
+    pub mqtt_connected: IntGauge,
     pub live_view_frames: IntCounterVec,
     pub live_view_viewers: IntGauge,
     pub streams_open: IntGauge,
@@ -113,6 +117,18 @@ impl Metrics {
                 "rovis_history_write_failures_total",
                 "Inspection results answered but not kept in the history (store write failed)",
             )?,
+            mqtt_published: single(
+                "rovis_mqtt_published_total",
+                "Inspection results handed to the MQTT broker connection",
+            )?,
+            mqtt_dropped: single(
+                "rovis_mqtt_dropped_total",
+                "Inspection results not published: the queue for an absent broker was full",
+            )?,
+            mqtt_connected: gauge(
+                "rovis_mqtt_connected",
+                "1 while the MQTT broker is connected (0 also when MQTT is off)",
+            )?,
             live_view_frames: counter(
                 "rovis_live_view_frames_encoded_total",
                 "Live-view JPEG frames encoded, once per camera eye whatever the viewers",
@@ -165,6 +181,14 @@ impl Metrics {
     /// An inspection whose result could not be kept (its verdict was answered all the same).
     pub fn history_write_failed(&self) {
         self.history_write_failures.inc();
+    }
+
+    pub fn mqtt_published(&self) {
+        self.mqtt_published.inc();
+    }
+
+    pub fn mqtt_dropped(&self) {
+        self.mqtt_dropped.inc();
     }
 
     pub fn shed(&self, protocol: &str) {

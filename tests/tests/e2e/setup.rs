@@ -147,6 +147,14 @@ fn system_files() -> Vec<(PathBuf, &'static str)> {
             PathBuf::from("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"),
             "the browser screenshots' text font",
         ),
+        (
+            PathBuf::from(rovis_e2e::MOSQUITTO),
+            "the MQTT tests run a real broker",
+        ),
+        (
+            program("mosquitto_sub"),
+            "the MQTT tests subscribe with a foreign client",
+        ),
     ];
     // The opencv crate's binding generator loads libclang through clang-sys, which picks one
     // of these; each candidate must come from dev.sh so that whichever it picks does.
