@@ -158,6 +158,11 @@ impl Mqtt {
                 let Some(message) = waiting.recv().await else {
                     return;
                 };
+                // The connection may have dropped while this waited for a result: the result
+                // then waits here, not in the client library's channel.
+                if connected.wait_for(|up| *up).await.is_err() {
+                    return;
+                }
                 match client
                     .publish(message.topic, QoS::AtLeastOnce, false, message.payload)
                     .await

@@ -108,10 +108,7 @@ pub fn illumination_experiment(
         let mut camera = SyntheticStereoCamera::with_layout(
             StereoRig::default(),
             Illumination::OFFICE,
-            PanTilt {
-                pan_deg: 0.0,
-                tilt_deg: 15.0,
-            },
+            PanTilt::FRIDGE_VIEW,
             seed,
             layout,
         )?;

@@ -703,10 +703,7 @@ mod tests {
         let mut camera = SyntheticStereoCamera::new(
             StereoRig::default(),
             Illumination::OFFICE,
-            PanTilt {
-                pan_deg: 0.0,
-                tilt_deg: 15.0,
-            },
+            PanTilt::FRIDGE_VIEW,
             3,
         )
         .unwrap();

@@ -691,14 +691,7 @@ fn end_along(
     edge: f64,
     t0: f64,
 ) -> Option<f64> {
-    // Two directions across the axis.
-    let helper = if direction.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::z()
-    };
-    let u = direction.cross(&helper).normalize();
-    let v = direction.cross(&u);
+    let (u, v) = across(direction);
     // The extreme row over the circle: the best of a few angles, then the parabola through it
     // and its neighbours (the row is smooth in the angle, near a quadratic at its extreme).
     let sign = match end {
@@ -821,17 +814,23 @@ fn convex_hull(mut points: Vec<Point2<f64>>) -> Vec<Point2<f64>> {
     hull
 }
 
-/// The silhouette of a bar of radius `radius` from `a` to `b` (the convex hull of its end
-/// discs) as `camera` sees it.
-fn bar_hull(camera: &Camera, a: &Vector3<f64>, b: &Vector3<f64>, radius: f64) -> Vec<Point2<f64>> {
-    let axis = (b - a).normalize();
+/// Two unit directions across `axis` (a unit vector), at right angles to it and each other:
+/// the plane of a circle around it.
+fn across(axis: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     let helper = if axis.y.abs() < 0.9 {
         Vector3::y()
     } else {
         Vector3::x()
     };
     let u = axis.cross(&helper).normalize();
-    let w = axis.cross(&u);
+    (u, axis.cross(&u))
+}
+
+/// The silhouette of a bar of radius `radius` from `a` to `b` (the convex hull of its end
+/// discs) as `camera` sees it.
+fn bar_hull(camera: &Camera, a: &Vector3<f64>, b: &Vector3<f64>, radius: f64) -> Vec<Point2<f64>> {
+    let axis = (b - a).normalize();
+    let (u, w) = across(&axis);
     let points = [a, b]
         .into_iter()
         .flat_map(|centre| {

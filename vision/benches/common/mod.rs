@@ -35,10 +35,7 @@ pub fn office_camera(seed: u64) -> rovis_vision::sim::SyntheticStereoCamera {
     SyntheticStereoCamera::new(
         StereoRig::default(),
         Illumination::OFFICE,
-        PanTilt {
-            pan_deg: 0.0,
-            tilt_deg: 15.0,
-        },
+        PanTilt::FRIDGE_VIEW,
         seed,
     )
     .expect("camera")

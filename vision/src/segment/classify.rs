@@ -260,10 +260,7 @@ pub fn synthetic_references() -> Result<Vec<(ObjectClass, ShapeFeatures)>, crate
         let mut camera = SyntheticStereoCamera::with_layout(
             StereoRig::default(),
             light,
-            PanTilt {
-                pan_deg: 0.0,
-                tilt_deg: 15.0,
-            },
+            PanTilt::FRIDGE_VIEW,
             1,
             &layout,
         )?;
@@ -307,10 +304,7 @@ mod tests {
             let mut camera = SyntheticStereoCamera::with_layout(
                 StereoRig::default(),
                 Illumination::OFFICE,
-                PanTilt {
-                    pan_deg: 0.0,
-                    tilt_deg: 15.0,
-                },
+                PanTilt::FRIDGE_VIEW,
                 1,
                 &Layout::seeded(seed),
             )

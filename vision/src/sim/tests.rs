@@ -5,16 +5,8 @@ use opencv::prelude::*;
 use super::*;
 
 fn camera(illumination: Illumination) -> SyntheticStereoCamera {
-    SyntheticStereoCamera::new(
-        StereoRig::default(),
-        illumination,
-        PanTilt {
-            pan_deg: 0.0,
-            tilt_deg: 15.0,
-        },
-        42,
-    )
-    .unwrap()
+    SyntheticStereoCamera::new(StereoRig::default(), illumination, PanTilt::FRIDGE_VIEW, 42)
+        .unwrap()
 }
 
 const NEUTRAL_OFFICE: Illumination = Illumination {

@@ -187,10 +187,7 @@ fn synthetic_frame_seeded(
     let mut camera = SyntheticStereoCamera::new(
         StereoRig::default(),
         illumination,
-        PanTilt {
-            pan_deg: 0.0,
-            tilt_deg: 15.0,
-        },
+        PanTilt::FRIDGE_VIEW,
         seed,
     )
     .unwrap();
