@@ -18,8 +18,9 @@ PACKAGES=(libopencv-dev clang libclang-dev protobuf-compiler libprotobuf-dev pkg
 # The web HMI's browser tests: headless Chromium, a font for its text, Node.js for playwright-core.
 BROWSER_PACKAGES=(chromium fonts-dejavu-core nodejs)
 # The cell's other systems, as the end-to-end tests meet them: a real MQTT broker (mosquitto)
-# and a foreign subscriber (mosquitto_sub from mosquitto-clients).
-INTEGRATION_PACKAGES=(mosquitto mosquitto-clients)
+# and a foreign subscriber (mosquitto_sub from mosquitto-clients); Debian's python3 with venv
+# for the Python client package (clients/python), whose own dependencies come from PyPI.
+INTEGRATION_PACKAGES=(mosquitto mosquitto-clients python3-venv)
 # Debian's nodejs ships npm separately; NodeSource's nodejs (as on the development machines)
 # includes it, and Debian's npm would conflict with it, so it is installed only when missing.
 NPM_PACKAGES=(npm)
@@ -57,6 +58,17 @@ build_workspace() {
   cargo build --quiet --workspace --all-targets
 }
 
+# Builds the Python client (its gRPC stubs generated from proto/ by grpcio-tools) into a venv
+# and runs its tests against target/debug/rovisd, built before.
+python_client_tests() {
+  local venv="${CARGO_TARGET_DIR:-target}/python-client"
+  [ -x "$venv/bin/python" ] || /usr/bin/python3 -m venv "$venv"
+  "$venv/bin/pip" install --quiet --disable-pip-version-check "./clients/python[test]"
+  # The same version again: reinstall so that the stubs follow a changed contract.
+  "$venv/bin/pip" install --quiet --disable-pip-version-check --force-reinstall --no-deps ./clients/python
+  ROVISD="$PWD/${CARGO_TARGET_DIR:-target}/debug/rovisd" "$venv/bin/python" -m pytest -q -p no:cacheprovider clients/python/tests
+}
+
 command="${1:-}"
 shift || true
 case "$command" in
@@ -79,6 +91,8 @@ case "$command" in
     echo "== cargo test" >&2
     cargo test --workspace --all-targets "$@"
     cargo test --workspace --doc
+    echo "== Python client (clients/python, in a venv, against target/debug/rovisd)" >&2
+    python_client_tests
     echo "== browser tests (tests/browser, headless Chromium; screenshots in tests/artifacts/browser)" >&2
     # The browser tests start target/debug/rovisd, built above.
     (cd tests/browser && npm ci --no-audit --no-fund --loglevel=error && npm test)

@@ -155,6 +155,20 @@ fn system_files() -> Vec<(PathBuf, &'static str)> {
             program("mosquitto_sub"),
             "the MQTT tests subscribe with a foreign client",
         ),
+        (
+            PathBuf::from("/usr/bin/python3"),
+            "dev.sh builds the Python client into a venv of Debian's python3",
+        ),
+        (
+            PathBuf::from(
+                output(
+                    "/usr/bin/python3",
+                    &["-c", "import venv, ensurepip; print(ensurepip.__file__)"],
+                )
+                .expect("python3-venv's ensurepip"),
+            ),
+            "the venv gets pip from ensurepip (python3-venv)",
+        ),
     ];
     // The opencv crate's binding generator loads libclang through clang-sys, which picks one
     // of these; each candidate must come from dev.sh so that whichever it picks does.

@@ -1,0 +1,251 @@
+"""The client: one gRPC channel to rovisd, typed calls, results as dataclasses."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterator, List, Optional, Sequence, Tuple, Union
+
+import grpc
+import numpy as np
+
+from .errors import RovisError
+from .results import (
+    Camera,
+    InspectionResult,
+    Object3D,
+    Roi,
+    Segmentation,
+    TrackedFrame,
+)
+from .v1 import (
+    camera_pb2,
+    camera_pb2_grpc,
+    common_pb2,
+    inspection_pb2,
+    inspection_pb2_grpc,
+    vision_pb2,
+    vision_pb2_grpc,
+)
+
+_EYES = {"left": common_pb2.EYE_LEFT, "right": common_pb2.EYE_RIGHT}
+# Room for a raw 14 MP frame, as the server allows by default.
+_MAX_MESSAGE_BYTES = 64 * 1024 * 1024
+
+
+def _rect(roi: Sequence[int], name: str = "roi") -> common_pb2.Rect:
+    if len(roi) != 4:
+        raise ValueError(f"{name} must be (x, y, width, height), got {roi!r}")
+    x, y, width, height = (int(value) for value in roi)
+    if min(x, y, width, height) < 0:
+        raise ValueError(f"{name} must not be negative, got {roi!r}")
+    return common_pb2.Rect(x=x, y=y, width=width, height=height)
+
+
+def _image(image: np.ndarray) -> common_pb2.Image:
+    """A numpy image (rows x columns x 3 BGR, or rows x columns grey; 8-bit) as a raw Image."""
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+        raise ValueError("image must be a numpy uint8 array (BGR or grey)")
+    if image.ndim == 3 and image.shape[2] == 3:
+        encoding = common_pb2.IMAGE_ENCODING_RAW_BGR8
+    elif image.ndim == 2:
+        encoding = common_pb2.IMAGE_ENCODING_RAW_GRAY8
+    else:
+        raise ValueError(f"image must be HxWx3 (BGR) or HxW (grey), got shape {image.shape}")
+    return common_pb2.Image(
+        encoding=encoding,
+        width=image.shape[1],
+        height=image.shape[0],
+        data=np.ascontiguousarray(image).tobytes(),
+    )
+
+
+def _source(camera: Optional[str], image: Optional[np.ndarray], eye: str) -> common_pb2.FrameSource:
+    if (camera is None) == (image is None):
+        raise ValueError("give either camera (an id) or image (a numpy array), not both")
+    if image is not None:
+        return common_pb2.FrameSource(image=_image(image))
+    return common_pb2.FrameSource(camera=_camera_ref(camera, eye))
+
+
+def _camera_ref(camera: str, eye: str) -> common_pb2.CameraRef:
+    if eye not in _EYES:
+        raise ValueError(f"eye must be 'left' or 'right', got {eye!r}")
+    return common_pb2.CameraRef(camera_id=camera, eye=_EYES[eye])
+
+
+class Rovis:
+    """A connection to rovisd at `address` (host:port).
+
+    `token` is the server's bearer token when it requires one; `ca_cert` the path of the CA
+    certificate (PEM) that signed the server's when it serves TLS. Calls wait at most
+    `timeout` seconds; a refusal raises RovisError.
+    """
+
+    def __init__(
+        self,
+        address: str = "127.0.0.1:50051",
+        token: Optional[str] = None,
+        ca_cert: Optional[Union[str, Path]] = None,
+        timeout: float = 30.0,
+    ) -> None:
+        if "://" in address:
+            raise ValueError(f"address is host:port, without a scheme (got {address!r})")
+        options = [
+            ("grpc.max_receive_message_length", _MAX_MESSAGE_BYTES),
+            ("grpc.max_send_message_length", _MAX_MESSAGE_BYTES),
+        ]
+        if ca_cert is not None:
+            credentials = grpc.ssl_channel_credentials(root_certificates=Path(ca_cert).read_bytes())
+            self._channel = grpc.secure_channel(address, credentials, options=options)
+        else:
+            self._channel = grpc.insecure_channel(address, options=options)
+        self._metadata = [("authorization", f"Bearer {token}")] if token else []
+        self._timeout = timeout
+        self._cameras = camera_pb2_grpc.CameraServiceStub(self._channel)
+        self._vision = vision_pb2_grpc.VisionServiceStub(self._channel)
+        self._inspection = inspection_pb2_grpc.InspectionServiceStub(self._channel)
+
+    def __enter__(self) -> "Rovis":
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._channel.close()
+
+    def _call(self, method, request):
+        try:
+            return method(request, timeout=self._timeout, metadata=self._metadata)
+        except grpc.RpcError as error:
+            raise RovisError.from_rpc(error) from None
+
+    def _stream(self, method, request) -> Iterator:
+        # Streams run until they end or the caller stops iterating (which cancels them).
+        responses = method(request, metadata=self._metadata)
+        try:
+            for response in responses:
+                yield response
+        except grpc.RpcError as error:
+            raise RovisError.from_rpc(error) from None
+        finally:
+            responses.cancel()
+
+    # Cameras
+
+    def cameras(self) -> List[Camera]:
+        response = self._call(self._cameras.ListCameras, camera_pb2.ListCamerasRequest())
+        return [Camera.of(info) for info in response.cameras]
+
+    def frame(self, camera: str, eye: str = "left") -> np.ndarray:
+        """The camera's newest frame of one eye, rows x columns x 3 (BGR, uint8)."""
+        request = camera_pb2.GetFrameRequest(
+            camera_id=camera,
+            eye=_camera_ref(camera, eye).eye,
+            encoding=common_pb2.IMAGE_ENCODING_RAW_BGR8,
+        )
+        image = self._call(self._cameras.GetFrame, request).frame.images[0].image
+        pixels = np.frombuffer(image.data, dtype=np.uint8)
+        return pixels.reshape(image.height, image.width, 3)
+
+    # ROVIS: segmentation, recognition, 3D
+
+    def segment(
+        self,
+        camera: Optional[str] = None,
+        image: Optional[np.ndarray] = None,
+        roi: Sequence[int] = (),
+        width: int = 0,
+        eye: str = "left",
+    ) -> Segmentation:
+        """The closed-loop segmentation of `roi` (x, y, width, height) with each object's class.
+
+        `width` is the hue interval's width (0: the server's, 20)."""
+        request = vision_pb2.SegmentAndRecognizeRequest(
+            source=_source(camera, image, eye), roi=_rect(roi), width=width
+        )
+        return Segmentation.of(self._call(self._vision.SegmentAndRecognize, request))
+
+    def roi_from_click(
+        self,
+        camera: Optional[str] = None,
+        image: Optional[np.ndarray] = None,
+        click: Tuple[float, float] = (0.0, 0.0),
+        margin_px: int = 0,
+        eye: str = "left",
+    ) -> Roi:
+        """The ROI around the object at `click` (x, y), as an HMI click gives it."""
+        request = vision_pb2.DefineRoiRequest(
+            source=_source(camera, image, eye),
+            click=common_pb2.Point2(x=float(click[0]), y=float(click[1])),
+            margin_px=margin_px,
+        )
+        roi = self._call(self._vision.DefineRoi, request).roi
+        return (roi.x, roi.y, roi.width, roi.height)
+
+    def reconstruct(
+        self,
+        camera: str,
+        roi: Optional[Sequence[int]] = None,
+        click: Optional[Tuple[float, float]] = None,
+    ) -> List[Object3D]:
+        """The recognised objects of `roi` (or around `click`) in 3D, from a stereo camera."""
+        if (roi is None) == (click is None):
+            raise ValueError("give either roi or click")
+        request = vision_pb2.ReconstructRequest(camera_id=camera)
+        if roi is not None:
+            request.roi.CopyFrom(_rect(roi))
+        else:
+            request.click.CopyFrom(common_pb2.Point2(x=float(click[0]), y=float(click[1])))
+        response = self._call(self._vision.Reconstruct, request)
+        return [Object3D.of(o) for o in response.objects]
+
+    def track(
+        self,
+        camera: str,
+        roi: Sequence[int],
+        max_frames: int = 0,
+        max_rate_hz: float = 0.0,
+        eye: str = "left",
+    ) -> Iterator[TrackedFrame]:
+        """The closed loop over time: one TrackedFrame per processed frame, with track ids."""
+        request = vision_pb2.TrackSegmentationRequest(
+            camera=_camera_ref(camera, eye),
+            roi=_rect(roi),
+            max_frames=max_frames,
+            max_rate_hz=max_rate_hz,
+        )
+        for response in self._stream(self._vision.TrackSegmentation, request):
+            yield TrackedFrame.of(response)
+
+    # Assembly inspection
+
+    def inspect(
+        self,
+        task: str,
+        camera: Optional[str] = None,
+        image: Optional[np.ndarray] = None,
+        eye: str = "left",
+    ) -> InspectionResult:
+        request = inspection_pb2.InspectRequest(task=task, source=_source(camera, image, eye))
+        return InspectionResult.of(self._call(self._inspection.Inspect, request))
+
+    def monitor(
+        self,
+        task: str,
+        camera: str,
+        max_results: int = 0,
+        max_rate_hz: float = 0.0,
+        on_trigger: bool = False,
+        eye: str = "left",
+    ) -> Iterator[InspectionResult]:
+        """Online monitoring: a result per inspected frame (or per Trigger) until stopped."""
+        request = inspection_pb2.MonitorInspectionsRequest(
+            task=task,
+            camera=_camera_ref(camera, eye),
+            max_results=max_results,
+            max_rate_hz=max_rate_hz,
+            on_trigger=on_trigger,
+        )
+        for response in self._stream(self._inspection.MonitorInspections, request):
+            yield InspectionResult.of(response)

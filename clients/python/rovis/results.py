@@ -1,0 +1,197 @@
+"""What calls answer, as plain dataclasses made from the contract's messages (each keeps the
+message it came from in `raw`, left out of its repr)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, List, Optional, Tuple
+
+Roi = Tuple[int, int, int, int]
+
+
+def _roi(rect: Any) -> Roi:
+    return (rect.x, rect.y, rect.width, rect.height)
+
+
+@dataclass(frozen=True)
+class Point3D:
+    """Metres in the left camera's optical frame: x right, y down, z forward."""
+
+    x: float
+    y: float
+    z: float
+
+
+@dataclass(frozen=True)
+class FeaturePoint:
+    name: str
+    u: float
+    v: float
+
+
+@dataclass
+class Camera:
+    id: str
+    driver: str
+    description: str
+    width: int
+    height: int
+    stereo: bool
+    state: str
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, info: Any) -> "Camera":
+        from .v1 import camera_pb2
+
+        return cls(
+            id=info.id,
+            driver=info.driver,
+            description=info.description,
+            width=info.width,
+            height=info.height,
+            stereo=len(info.eyes) == 2,
+            state=camera_pb2.CameraState.Name(info.health.state)
+            .removeprefix("CAMERA_STATE_")
+            .lower(),
+            raw=info,
+        )
+
+
+@dataclass
+class RecognizedObject:
+    class_name: str
+    confidence: float
+    bbox: Roi
+    hue_interval: Tuple[int, int]
+    uncertainty: Optional[float]
+    feature_points: List[FeaturePoint]
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, message: Any) -> "RecognizedObject":
+        return cls(
+            class_name=message.class_name,
+            confidence=message.confidence,
+            bbox=_roi(message.bbox),
+            hue_interval=(message.hue_interval.lo, message.hue_interval.hi),
+            uncertainty=message.uncertainty if message.HasField("uncertainty") else None,
+            feature_points=[FeaturePoint(p.name, p.u, p.v) for p in message.feature_points],
+            raw=message,
+        )
+
+
+@dataclass
+class Segmentation:
+    objects: List[RecognizedObject]
+    roi: Roi
+    frame_sequence: int
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, response: Any) -> "Segmentation":
+        return cls(
+            objects=[RecognizedObject.of(o) for o in response.objects],
+            roi=_roi(response.roi),
+            frame_sequence=response.frame_sequence,
+            raw=response,
+        )
+
+    def of_class(self, class_name: str) -> List[RecognizedObject]:
+        return [o for o in self.objects if o.class_name == class_name]
+
+
+@dataclass
+class Object3D:
+    class_name: str
+    confidence: float
+    position_m: Point3D
+    depth_sigma_m: float
+    height_m: Optional[float]
+    width_m: Optional[float]
+    points_m: dict
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, message: Any) -> "Object3D":
+        def point(p: Any) -> Point3D:
+            return Point3D(p.x, p.y, p.z)
+
+        return cls(
+            class_name=message.class_name,
+            confidence=message.confidence,
+            position_m=point(message.position_m),
+            depth_sigma_m=message.depth_sigma_m,
+            height_m=message.height_m or None,
+            width_m=message.width_m or None,
+            points_m={p.name: point(p.position_m) for p in message.feature_points},
+            raw=message,
+        )
+
+
+@dataclass
+class InspectionStep:
+    name: str
+    kind: str
+    passed: bool
+    value: Optional[float]
+    reason: str
+    decides: bool
+
+
+@dataclass
+class InspectionResult:
+    task: str
+    version: int
+    passed: bool
+    steps: List[InspectionStep]
+    source: str
+    result_id: int
+    trigger_label: str
+    millis: float
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, response: Any) -> "InspectionResult":
+        return cls(
+            task=response.task,
+            version=response.version,
+            passed=response.passed,
+            steps=[
+                InspectionStep(
+                    name=s.name,
+                    kind=s.kind,
+                    passed=s.passed,
+                    value=s.value if s.HasField("value") else None,
+                    reason=s.reason,
+                    decides=s.decides,
+                )
+                for s in response.steps
+            ],
+            source=response.source,
+            result_id=response.result_id,
+            trigger_label=response.trigger_label,
+            millis=response.millis,
+            raw=response,
+        )
+
+    @property
+    def failed_steps(self) -> List[InspectionStep]:
+        return [s for s in self.steps if s.decides and not s.passed]
+
+
+@dataclass
+class TrackedFrame:
+    frame_sequence: int
+    objects: List[Tuple[int, RecognizedObject]]
+    full_sweep: bool
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, response: Any) -> "TrackedFrame":
+        return cls(
+            frame_sequence=response.frame_sequence,
+            objects=[(t.id, RecognizedObject.of(t.object)) for t in response.objects],
+            full_sweep=response.full_sweep,
+            raw=response,
+        )

@@ -1,0 +1,136 @@
+"""The client against the real rovisd: what a task planner and an HMI prototype call."""
+
+import time
+
+import grpc
+import numpy as np
+import pytest
+
+from rovis import Rovis, RovisError
+
+TASKS = ("housing", "screw", "lwr_drive", "bulb_holder")
+
+
+def wait_ready(vision, camera):
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        states = {c.id: c.state for c in vision.cameras()}
+        if states.get(camera) == "streaming":
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"{camera} never streamed: {states}")
+
+
+def test_lists_the_cameras_and_serves_frames_as_numpy(vision):
+    cameras = {camera.id: camera for camera in vision.cameras()}
+    assert {"bumblebee", "workcell"} <= set(cameras)
+    assert cameras["bumblebee"].stereo
+    assert "bumblebee" in repr(cameras["bumblebee"])
+    wait_ready(vision, "bumblebee")
+    left = vision.frame("bumblebee")
+    right = vision.frame("bumblebee", eye="right")
+    assert left.shape == (768, 1024, 3) and left.dtype == np.uint8
+    assert right.shape == left.shape
+    assert not np.array_equal(left, right), "the eyes differ by parallax"
+
+
+def test_segments_the_bottle_in_candle_light(server, vision):
+    wait_ready(vision, "bumblebee")
+    server.put_json(
+        "/v1/debug/cameras/bumblebee/illumination",
+        {"illuminanceLux": 15, "colorTemperatureK": 2800},
+    )
+    try:
+        truth = server.get_json("/v1/debug/cameras/bumblebee/ground-truth")
+        bottle = next(o for o in truth["objects"] if o["objectClass"] == "OBJECT_CLASS_BOTTLE")
+        box = bottle["leftBbox"]
+        click = (box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+        time.sleep(0.3)  # a frame under the new light
+        roi = vision.roi_from_click("bumblebee", click=click)
+        found = vision.segment(camera="bumblebee", roi=roi)
+        bottles = found.of_class("bottle")
+        assert bottles, found
+        assert "bottle" in repr(found)
+        x, y, w, h = bottles[0].bbox
+        assert x <= click[0] <= x + w and y <= click[1] <= y + h
+    finally:
+        server.put_json(
+            "/v1/debug/cameras/bumblebee/illumination",
+            {"illuminanceLux": 570, "colorTemperatureK": 4000},
+        )
+
+
+def test_an_uploaded_image_is_segmented_like_the_camera_frame(vision):
+    wait_ready(vision, "bumblebee")
+    frame = vision.frame("bumblebee")
+    found = vision.segment(image=frame, roi=(345, 86, 309, 539))
+    assert {o.class_name for o in found.objects} >= {"bottle"}
+
+
+def test_reconstructs_the_bottle_within_millimetres(server, vision):
+    wait_ready(vision, "bumblebee")
+    truth = server.get_json("/v1/debug/cameras/bumblebee/ground-truth")
+    bottle = next(o for o in truth["objects"] if o["objectClass"] == "OBJECT_CLASS_BOTTLE")
+    box = bottle["leftBbox"]
+    objects = vision.reconstruct("bumblebee", click=(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2))
+    bottles = [o for o in objects if o.class_name == "bottle"]
+    assert bottles, objects
+    expected = bottle["positionM"]
+    found = bottles[0].position_m
+    error = max(abs(found.x - expected["x"]), abs(found.y - expected["y"]), abs(found.z - expected["z"]))
+    assert error < 0.008, (found, expected)
+    assert 0 < bottles[0].depth_sigma_m < 0.01
+    assert "top_neck" in bottles[0].points_m
+
+
+def test_inspection_verdicts_follow_the_assembly_on_the_workcell(vision):
+    wait_ready(vision, "workcell")
+    results = [vision.inspect(task, camera="workcell") for task in TASKS]
+    for result in results:
+        assert result.task in TASKS and result.steps, result
+        label = result.source.rsplit(": ", 1)[-1]
+        # A good assembly passes every task; a defective one fails the task that checks it.
+        if label == "good":
+            assert result.passed, result
+        elif not result.passed:
+            assert result.failed_steps, result
+    monitored = list(vision.monitor("housing", camera="workcell", max_results=2))
+    assert len(monitored) == 2
+    assert all(r.task == "housing" for r in monitored)
+    assert monitored[0].result_id != monitored[1].result_id
+
+
+def test_bad_requests_raise_with_the_code_and_the_field(vision):
+    with pytest.raises(RovisError) as refused:
+        vision.segment(camera="bumblebee", roi=(100, 100, 0, 50))
+    assert refused.value.code == grpc.StatusCode.INVALID_ARGUMENT
+    assert any(field.startswith("roi") for field in refused.value.fields), refused.value
+    assert "roi" in str(refused.value)
+
+    with pytest.raises(RovisError) as unknown:
+        vision.inspect("no-such-task", camera="workcell")
+    assert unknown.value.code == grpc.StatusCode.NOT_FOUND
+
+    with pytest.raises(RovisError) as missing:
+        vision.frame("no-such-camera")
+    assert missing.value.code == grpc.StatusCode.NOT_FOUND
+
+    with pytest.raises(ValueError):
+        vision.segment(camera="bumblebee", image=np.zeros((4, 4, 3), np.uint8), roi=(0, 0, 2, 2))
+
+
+def test_a_server_that_is_not_there_is_unavailable():
+    with Rovis("127.0.0.1:9", timeout=2) as absent:
+        with pytest.raises(RovisError) as refused:
+            absent.cameras()
+    assert refused.value.code in (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.DEADLINE_EXCEEDED)
+
+
+def test_tracking_keeps_its_ids_over_frames(vision):
+    wait_ready(vision, "bumblebee")
+    frames = list(vision.track("bumblebee", roi=(345, 86, 309, 539), max_frames=3))
+    assert len(frames) == 3
+    assert frames[0].full_sweep
+    ids = [sorted(track_id for track_id, _ in frame.objects) for frame in frames]
+    assert ids[0] and ids[0] == ids[-1], ids
+    assert [frame.frame_sequence for frame in frames] == sorted({f.frame_sequence for f in frames})
