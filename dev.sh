@@ -61,12 +61,14 @@ build_workspace() {
 # Builds the Python client (its gRPC stubs generated from proto/ by grpcio-tools) into a venv
 # and runs its tests against target/debug/rovisd, built before.
 python_client_tests() {
-  local venv="${CARGO_TARGET_DIR:-target}/python-client"
+  local target="${CARGO_TARGET_DIR:-target}"
+  case "$target" in /*) ;; *) target="$PWD/$target" ;; esac
+  local venv="$target/python-client"
   [ -x "$venv/bin/python" ] || /usr/bin/python3 -m venv "$venv"
   "$venv/bin/pip" install --quiet --disable-pip-version-check "./clients/python[test]"
   # The same version again: reinstall so that the stubs follow a changed contract.
   "$venv/bin/pip" install --quiet --disable-pip-version-check --force-reinstall --no-deps ./clients/python
-  ROVISD="$PWD/${CARGO_TARGET_DIR:-target}/debug/rovisd" "$venv/bin/python" -m pytest -q -p no:cacheprovider clients/python/tests
+  ROVISD="$target/debug/rovisd" "$venv/bin/python" -m pytest -q -p no:cacheprovider clients/python/tests
 }
 
 command="${1:-}"
