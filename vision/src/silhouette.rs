@@ -529,6 +529,12 @@ pub(crate) fn fit_standing(
             Vector3::new(p[2], -1.0, p[3]).normalize(),
         )
     };
+    // The model's radius in a band (0: the body, 1: a bottle's neck) at `t` along the axis.
+    let radius_at = |p: &DVector<f64>, band: usize, t: f64| match (band, tapers) {
+        (0, true) => p[4] + p[5] * t,
+        (0, false) => p[4],
+        _ => p[5],
+    };
     // Residuals in pixels at the object's depth, so that one scale suits every view; the
     // radius prior counts as a few rows, enough to settle a side hidden in both views.
     let to_px = focal / depth;
@@ -539,12 +545,7 @@ pub(crate) fn fit_standing(
             .map(|(index, band, ray)| {
                 let (t, distance) =
                     closest_on_line(&point, &direction, &cameras[*index].centre, ray);
-                let radius = match (band, tapers) {
-                    (0, true) => p[4] + p[5] * t,
-                    (0, false) => p[4],
-                    _ => p[5],
-                };
-                (distance - radius) * to_px
+                (distance - radius_at(p, *band, t)) * to_px
             })
             .collect();
         out.push((p[4] - radius_prior) * to_px * 0.3);
@@ -580,7 +581,7 @@ pub(crate) fn fit_standing(
     let mut end_edges: [Vec<(Camera, f64)>; 2] = [Vec::new(), Vec::new()];
     for (view, camera) in views.iter().zip(&cameras) {
         let columns = column_edges(view.image, view.object)?;
-        for (index, end) in [End::Top, End::Bottom].into_iter().enumerate() {
+        for (index, end) in End::BOTH.into_iter().enumerate() {
             let start = place(&fitted, &initial[index].2);
             end_edges[index].extend(end_edge(&columns, camera, &start, end));
         }
@@ -588,17 +589,15 @@ pub(crate) fn fit_standing(
     let end_point = |p: &DVector<f64>, index: usize| -> Vector3<f64> {
         let pixels = &initial[index].2;
         let start = place(p, pixels);
-        let end = if index == 0 { End::Top } else { End::Bottom };
+        let end = End::BOTH[index];
         let (point, direction) = line(p);
-        let radius = |t: f64| match (kind, end) {
-            (Upright::Glass, _) => p[4] + p[5] * t,
-            (Upright::Bottle, End::Top) => p[5],
-            (Upright::Bottle, End::Bottom) => p[4],
-        };
+        // A bottle's top is its neck's; every other end is the body's.
+        let band = usize::from(matches!((kind, end), (Upright::Bottle, End::Top)));
+        let radius = |t: f64| radius_at(p, band, t);
+        let t0 = (start - point).dot(&direction);
         let along: Vec<f64> = end_edges[index]
             .iter()
             .filter_map(|(camera, edge)| {
-                let t0 = (start - point).dot(&direction);
                 end_along(camera, &point, &direction, radius, end, *edge, t0)
             })
             .collect();
@@ -645,6 +644,11 @@ pub(crate) fn fit_standing(
 enum End {
     Top,
     Bottom,
+}
+
+impl End {
+    /// In the order of a fit's seed points: top first.
+    const BOTH: [End; 2] = [End::Top, End::Bottom];
 }
 
 /// Columns either side of an end's middle whose edges are measured: the end's outline is flat
