@@ -55,10 +55,11 @@ pub struct Mqtt {
     config: MqttConfig,
     queue: mpsc::Sender<Outgoing>,
     client: AsyncClient,
-    status: Arc<Mutex<MqttStatus>>,
     metrics: Metrics,
     /// Whether the broker is connected, as the connection task last said.
     connected: watch::Receiver<bool>,
+    /// Why the last attempt failed or the connection ended.
+    last_error: Arc<Mutex<String>>,
     /// Turns true at shutdown: the connection task ends, connected or not.
     stopping: watch::Sender<bool>,
 }
@@ -85,19 +86,17 @@ impl Mqtt {
             .network_options
             .set_connection_timeout(CONNECT_TIMEOUT_S);
         let (queue, mut waiting) = mpsc::channel::<Outgoing>(config.buffer);
-        let status = Arc::new(Mutex::new(MqttStatus {
-            connected: false,
-            last_error: String::new(),
-        }));
+        let last_error = Arc::new(Mutex::new(String::new()));
         let (connected_sender, mut connected) = watch::channel(false);
+        let up = connected.clone();
         let (stopping, mut stopped) = watch::channel(false);
         let mqtt = Arc::new(Self {
             config: config.clone(),
             queue,
             client: client.clone(),
-            status: status.clone(),
             metrics: metrics.clone(),
             connected: connected.clone(),
+            last_error: last_error.clone(),
             stopping,
         });
         // The connection: polled without pause (the library sends and reconnects from here).
@@ -105,6 +104,14 @@ impl Mqtt {
         let broker = config.broker.clone();
         let driver_client = client.clone();
         let driver_metrics = metrics.clone();
+        // The connection state, said once: to the drain, /readyz and the gauge.
+        let report = move |up: bool, error: Option<String>| {
+            if let Some(error) = error {
+                *last_error.lock().unwrap_or_else(PoisonError::into_inner) = error;
+            }
+            driver_metrics.mqtt_connected.set(i64::from(up));
+            let _ = connected_sender.send(up);
+        };
         tokio::spawn(async move {
             let mut backoff = FIRST_BACKOFF;
             loop {
@@ -116,8 +123,7 @@ impl Mqtt {
                     Ok(Event::Incoming(Packet::ConnAck(_))) => {
                         backoff = FIRST_BACKOFF;
                         info!(%broker, "MQTT broker connected");
-                        set_connected(&status, &driver_metrics, true, None);
-                        let _ = connected_sender.send(true);
+                        report(true, None);
                         // Retained, so a subscriber arriving later hears it too.
                         if let Err(error) =
                             driver_client.try_publish(&status_topic, QoS::AtLeastOnce, true, ONLINE)
@@ -126,18 +132,15 @@ impl Mqtt {
                         }
                     }
                     Ok(Event::Outgoing(rumqttc::Outgoing::Disconnect)) => {
-                        set_connected(&status, &driver_metrics, false, None);
-                        let _ = connected_sender.send(false);
+                        report(false, None);
                         return;
                     }
                     Ok(_) => {}
                     Err(error) => {
-                        let was_connected = *connected_sender.borrow();
-                        if was_connected {
+                        if *up.borrow() {
                             warn!(%broker, %error, "MQTT connection lost; retrying");
                         }
-                        set_connected(&status, &driver_metrics, false, Some(error.to_string()));
-                        let _ = connected_sender.send(false);
+                        report(false, Some(error.to_string()));
                         tokio::select! {
                             () = tokio::time::sleep(backoff) => {}
                             _ = stopped.wait_for(|stop| *stop) => return,
@@ -149,7 +152,6 @@ impl Mqtt {
         });
         // The queue's drain: hands results to the library only while connected, so that
         // while the broker is away they wait (bounded) here.
-        let publisher = mqtt.clone();
         tokio::spawn(async move {
             loop {
                 if connected.wait_for(|up| *up).await.is_err() {
@@ -167,10 +169,10 @@ impl Mqtt {
                     .publish(message.topic, QoS::AtLeastOnce, false, message.payload)
                     .await
                 {
-                    Ok(()) => publisher.metrics.mqtt_published(),
+                    Ok(()) => metrics.mqtt_published(),
                     Err(error) => {
                         warn!(%error, "MQTT publish refused by the client; dropped");
-                        publisher.metrics.mqtt_dropped();
+                        metrics.mqtt_dropped();
                     }
                 }
             }
@@ -198,16 +200,20 @@ impl Mqtt {
     }
 
     pub fn status(&self) -> MqttStatus {
-        self.status
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
-            .clone()
+        MqttStatus {
+            connected: *self.connected.borrow(),
+            last_error: self
+                .last_error
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .clone(),
+        }
     }
 
     /// Says `offline` (retained) and disconnects cleanly when connected (waiting at most
     /// [`GOODBYE_WAIT`]), then ends the connection task.
     pub async fn stop(&self) {
-        if self.status().connected {
+        if *self.connected.borrow() {
             let goodbye = async {
                 let _ = self
                     .client
@@ -221,18 +227,4 @@ impl Mqtt {
         }
         let _ = self.stopping.send(true);
     }
-}
-
-fn set_connected(
-    status: &Mutex<MqttStatus>,
-    metrics: &Metrics,
-    connected: bool,
-    error: Option<String>,
-) {
-    let mut status = status.lock().unwrap_or_else(PoisonError::into_inner);
-    status.connected = connected;
-    if let Some(error) = error {
-        status.last_error = error;
-    }
-    metrics.mqtt_connected.set(i64::from(connected));
 }
