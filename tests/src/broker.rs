@@ -118,12 +118,8 @@ impl Subscriber {
 
     /// The next message as (topic, payload), waiting at most [`crate::PATIENCE`].
     pub fn next(&self) -> (String, String) {
-        let line = self
-            .lines
-            .recv_timeout(crate::PATIENCE)
-            .expect("a message within the patience");
-        let (topic, payload) = line.split_once(' ').unwrap_or((line.as_str(), ""));
-        (topic.to_owned(), payload.to_owned())
+        self.next_within(crate::PATIENCE)
+            .expect("a message within the patience")
     }
 
     /// The next message on `topic`, skipping others.
@@ -136,8 +132,8 @@ impl Subscriber {
         }
     }
 
-    /// Whether a message arrives within `wait`.
-    pub fn quiet_for(&self, wait: Duration) -> Option<(String, String)> {
+    /// The next message, if one arrives within `wait`.
+    pub fn next_within(&self, wait: Duration) -> Option<(String, String)> {
         self.lines.recv_timeout(wait).ok().map(|line| {
             let (topic, payload) = line.split_once(' ').unwrap_or((line.as_str(), ""));
             (topic.to_owned(), payload.to_owned())

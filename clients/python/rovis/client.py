@@ -67,10 +67,14 @@ def _source(camera: Optional[str], image: Optional[np.ndarray], eye: str) -> com
     return common_pb2.FrameSource(camera=_camera_ref(camera, eye))
 
 
-def _camera_ref(camera: str, eye: str) -> common_pb2.CameraRef:
+def _eye(eye: str) -> int:
     if eye not in _EYES:
         raise ValueError(f"eye must be 'left' or 'right', got {eye!r}")
-    return common_pb2.CameraRef(camera_id=camera, eye=_EYES[eye])
+    return _EYES[eye]
+
+
+def _camera_ref(camera: str, eye: str) -> common_pb2.CameraRef:
+    return common_pb2.CameraRef(camera_id=camera, eye=_eye(eye))
 
 
 class Rovis:
@@ -141,7 +145,7 @@ class Rovis:
         """The camera's newest frame of one eye, rows x columns x 3 (BGR, uint8)."""
         request = camera_pb2.GetFrameRequest(
             camera_id=camera,
-            eye=_camera_ref(camera, eye).eye,
+            eye=_eye(eye),
             encoding=common_pb2.IMAGE_ENCODING_RAW_BGR8,
         )
         image = self._call(self._cameras.GetFrame, request).frame.images[0].image

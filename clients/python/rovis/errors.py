@@ -38,16 +38,16 @@ class RovisError(Exception):
 
     @classmethod
     def from_rpc(cls, error: grpc.RpcError) -> "RovisError":
+        # Every error grpcio raises for a call is also a grpc.Call; anything else is unexpected.
+        if not isinstance(error, grpc.Call):
+            return cls(code=grpc.StatusCode.UNKNOWN, message=str(error))
         violations: List[FieldViolation] = []
-        status = rpc_status.from_call(error) if isinstance(error, grpc.Call) else None
-        if status is not None:
-            for detail in status.details:
-                if detail.Is(error_details_pb2.BadRequest.DESCRIPTOR):
-                    request = error_details_pb2.BadRequest()
-                    detail.Unpack(request)
-                    violations.extend(
-                        FieldViolation(v.field, v.description) for v in request.field_violations
-                    )
-        code = error.code() if isinstance(error, grpc.Call) else grpc.StatusCode.UNKNOWN
-        message = error.details() if isinstance(error, grpc.Call) else str(error)
-        return cls(code=code, message=message or "", violations=violations)
+        status = rpc_status.from_call(error)
+        for detail in status.details if status is not None else []:
+            if detail.Is(error_details_pb2.BadRequest.DESCRIPTOR):
+                request = error_details_pb2.BadRequest()
+                detail.Unpack(request)
+                violations.extend(
+                    FieldViolation(v.field, v.description) for v in request.field_violations
+                )
+        return cls(code=error.code(), message=error.details() or "", violations=violations)

@@ -120,7 +120,7 @@ async fn results_wait_for_an_absent_broker_up_to_the_bound_and_the_rest_are_coun
                 .status()
                 .expect("run mosquitto_pub");
             assert!(probe.success());
-            if subscriber.quiet_for(Duration::from_millis(200)).is_some() {
+            if subscriber.next_within(Duration::from_millis(200)).is_some() {
                 break;
             }
             assert!(
@@ -173,7 +173,7 @@ async fn results_wait_for_an_absent_broker_up_to_the_bound_and_the_rest_are_coun
     }
     assert!(
         subscriber
-            .quiet_for(Duration::from_millis(500))
+            .next_within(Duration::from_millis(500))
             .is_none_or(|(topic, _)| topic != "rovis/line2/results/screw"),
         "the dropped results are not sent"
     );
