@@ -62,25 +62,32 @@ async fn the_robots_address_is_admitted_while_every_other_client_is_shed() {
         })
         .await;
     // The crowd's one slot is taken by a request waiting for a frame that does not come.
-    let holder = tokio::spawn({
+    let hold = || {
         let crowd = crowd.clone();
-        async move {
+        tokio::spawn(async move {
             crowd
                 .get_frame(pb::GetFrameRequest {
                     camera_id: "stuck".into(),
                     ..Default::default()
                 })
                 .await
-        }
-    });
+        })
+    };
+    let mut holder = hold();
     // Until the holder is admitted (up to 10 s on a loaded machine), the crowd's calls pass.
     let mut shed = None;
     for _ in 0..1000 {
-        assert!(
-            !holder.is_finished(),
-            "the holder ended: {:?}",
-            holder.await
-        );
+        if holder.is_finished() {
+            let ended = (&mut holder).await;
+            // A probe below may have held the one slot just as the holder arrived: it was shed
+            // like any crowd request, and tries again.
+            let probe_had_the_slot = matches!(
+                &ended,
+                Ok(Err(status)) if status.code() == Some(tonic::Code::ResourceExhausted)
+            );
+            assert!(probe_had_the_slot, "the holder ended: {ended:?}");
+            holder = hold();
+        }
         match crowd.list_cameras().await {
             Ok(_) => tokio::time::sleep(Duration::from_millis(10)).await,
             Err(error) => {
