@@ -59,16 +59,19 @@ build_workspace() {
 }
 
 # Builds the Python client (its gRPC stubs generated from proto/ by grpcio-tools) into a venv
-# and runs its tests against target/debug/rovisd, built before.
-python_client_tests() {
+# with asyncua, the foreign OPC UA client, and runs both suites against target/debug/rovisd,
+# built before: the client's own tests (clients/python/tests) and the OPC UA server's
+# (tests/opcua, which also uses the client to compare with gRPC).
+python_tests() {
   local target="${CARGO_TARGET_DIR:-target}"
   case "$target" in /*) ;; *) target="$PWD/$target" ;; esac
-  local venv="$target/python-client"
+  local venv="$target/python-tests"
   [ -x "$venv/bin/python" ] || /usr/bin/python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet --disable-pip-version-check "./clients/python[test]"
+  "$venv/bin/pip" install --quiet --disable-pip-version-check "./clients/python[test]" -r tests/opcua/requirements.txt
   # The same version again: reinstall so that the stubs follow a changed contract.
   "$venv/bin/pip" install --quiet --disable-pip-version-check --force-reinstall --no-deps ./clients/python
   ROVISD="$target/debug/rovisd" "$venv/bin/python" -m pytest -q -p no:cacheprovider clients/python/tests
+  ROVISD="$target/debug/rovisd" "$venv/bin/python" -m pytest -q -p no:cacheprovider tests/opcua
 }
 
 command="${1:-}"
@@ -93,8 +96,8 @@ case "$command" in
     echo "== cargo test" >&2
     cargo test --workspace --all-targets "$@"
     cargo test --workspace --doc
-    echo "== Python client (clients/python, in a venv, against target/debug/rovisd)" >&2
-    python_client_tests
+    echo "== Python client and OPC UA (clients/python, tests/opcua with asyncua; a venv, against target/debug/rovisd)" >&2
+    python_tests
     echo "== browser tests (tests/browser, headless Chromium; screenshots in tests/artifacts/browser)" >&2
     # The browser tests start target/debug/rovisd, built above.
     (cd tests/browser && npm ci --no-audit --no-fund --loglevel=error && npm test)

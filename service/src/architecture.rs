@@ -22,6 +22,7 @@ const LAYERS: &[&str] = &[
     "simulation",
     "grpc",
     "http",
+    "opcua",
     "server",
 ];
 

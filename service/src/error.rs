@@ -1,4 +1,4 @@
-//! The service's errors and their one mapping to gRPC and HTTP status codes.
+//! The service's errors and their one mapping to gRPC, HTTP and OPC UA status codes.
 //!
 //! Every error is classified once into an [`ErrorCode`]; `grpc_code` and `http_status` are
 //! derived from that class, so the two protocols can never disagree. The matches have no
@@ -173,6 +173,23 @@ impl ErrorCode {
         }
     }
 
+    /// The OPC UA status a refused method call answers with (OPC 10000-4 7.39).
+    pub fn opcua_status(self) -> opcua::types::StatusCode {
+        use opcua::types::StatusCode as Ua;
+        match self {
+            ErrorCode::InvalidArgument => Ua::BadInvalidArgument,
+            ErrorCode::NotFound => Ua::BadNotFound,
+            ErrorCode::AlreadyExists => Ua::BadEntryExists,
+            ErrorCode::FailedPrecondition => Ua::BadInvalidState,
+            ErrorCode::Unavailable => Ua::BadNoCommunication,
+            ErrorCode::ResourceExhausted => Ua::BadResourceUnavailable,
+            ErrorCode::DeadlineExceeded => Ua::BadTimeout,
+            ErrorCode::Unauthenticated => Ua::BadIdentityTokenRejected,
+            ErrorCode::PermissionDenied => Ua::BadUserAccessDenied,
+            ErrorCode::Internal => Ua::BadInternalError,
+        }
+    }
+
     pub fn http_status(self) -> StatusCode {
         match self {
             ErrorCode::InvalidArgument => StatusCode::BAD_REQUEST,
@@ -241,7 +258,7 @@ impl ServiceError {
     }
 
     /// The message a client may see.
-    fn public_message(&self) -> String {
+    pub fn public_message(&self) -> String {
         match self.code() {
             ErrorCode::Internal => {
                 tracing::error!(error = %self, "internal error");

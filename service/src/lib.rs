@@ -15,7 +15,10 @@
 //!   `convert::name`), and nowhere else.
 //! - gRPC is one short method per RPC in `grpc/<service>.rs`; HTTP is one entry of the route
 //!   table in `http/routes.rs` with a thin handler beside it. Adapters hold no logic.
-//! - Errors map to gRPC and HTTP codes in one table (`error.rs`).
+//! - OPC UA (`opcua/`, for PLCs) is a third adapter over the same domain calls: its address
+//!   space in `nodes.rs`, method arguments to request messages and responses to flat arrays in
+//!   `methods.rs`, results to nodes and events in `results.rs`.
+//! - Errors map to gRPC, HTTP and OPC UA codes in one table (`error.rs`).
 //!
 //! # Layers
 //!
@@ -29,7 +32,8 @@
 //! 3. `convert`;
 //! 4. the domains, in this order: `cameras`, `containers`, `segmentation`, `stereo`,
 //!    `inspection`, `simulation`;
-//! 5. `grpc` and `http` (adapters), then `server` (wiring: builds the state, serves both).
+//! 5. `grpc`, `http` and `opcua` (adapters), then `server` (wiring: builds the state, serves
+//!    them).
 //!
 //! `state` ([`state::AppState`]) is the composition root: it holds every registry, and every
 //! domain call takes it, so any module may name it; it is the one exception to the order.
@@ -44,6 +48,7 @@ mod http;
 pub mod inspection;
 pub mod model;
 pub mod mqtt;
+mod opcua;
 pub mod runtime;
 pub mod segmentation;
 pub mod server;

@@ -24,11 +24,13 @@ use crate::store::Store;
 /// How long in-flight requests get to finish after shutdown starts.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(10);
 
-/// The two bound listeners. Tests bind `127.0.0.1:0` and read the ports before serving.
+/// The bound listeners. Tests bind `127.0.0.1:0` and read the ports before serving.
 #[derive(Debug)]
 pub struct Listeners {
     pub grpc: TcpListener,
     pub http: TcpListener,
+    /// When `[opcua]` is on.
+    pub opcua: Option<TcpListener>,
 }
 
 impl Listeners {
@@ -50,11 +52,31 @@ impl Listeners {
                     config.server.http_addr
                 )
             })?;
-        Ok(Self { grpc, http })
+        let opcua = if config.opcua.enabled {
+            Some(
+                TcpListener::bind(config.opcua.listen)
+                    .await
+                    .with_context(|| {
+                        format!("cannot listen on opcua.listen {}", config.opcua.listen)
+                    })?,
+            )
+        } else {
+            None
+        };
+        Ok(Self { grpc, http, opcua })
     }
 
     pub fn addresses(&self) -> anyhow::Result<(SocketAddr, SocketAddr)> {
         Ok((self.grpc.local_addr()?, self.http.local_addr()?))
+    }
+
+    /// The OPC UA listener's address, when there is one.
+    pub fn opcua_address(&self) -> anyhow::Result<Option<SocketAddr>> {
+        Ok(self
+            .opcua
+            .as_ref()
+            .map(TcpListener::local_addr)
+            .transpose()?)
     }
 }
 
@@ -88,9 +110,16 @@ pub async fn serve_with_drivers(
     } else {
         "http"
     };
-    info!(grpc = %grpc_addr, http = %http_addr, tls = tls.cert_path.is_some(), "rovisd listening");
+    let opcua_addr = listeners.opcua_address()?;
+    let opcua_log = opcua_addr.map_or_else(|| "off".to_owned(), |address| address.to_string());
+    info!(grpc = %grpc_addr, http = %http_addr, opcua = %opcua_log, tls = tls.cert_path.is_some(), "rovisd listening");
     // Also on stdout, one line, for scripts and tests that start the binary with port 0.
-    println!("rovisd listening grpc={scheme}://{grpc_addr} http={scheme}://{http_addr}");
+    let opcua_field = opcua_addr.map_or_else(String::new, |address| {
+        format!(" opcua=opc.tcp://{address}/")
+    });
+    println!(
+        "rovisd listening grpc={scheme}://{grpc_addr} http={scheme}://{http_addr}{opcua_field}"
+    );
 
     tokio::spawn(async move {
         shutdown.await;
@@ -111,7 +140,15 @@ pub async fn serve_with_drivers(
         listeners.http,
         stopped(shutting_down.clone()),
     );
-    let (grpc_result, http_result) = tokio::join!(grpc, http);
+    let opcua = async {
+        match listeners.opcua {
+            Some(listener) => {
+                crate::opcua::serve(state.clone(), listener, stopped(shutting_down.clone())).await
+            }
+            None => Ok(()),
+        }
+    };
+    let (grpc_result, http_result, opcua_result) = tokio::join!(grpc, http, opcua);
     if let Some(mqtt) = &state.mqtt {
         mqtt.stop().await;
     }
@@ -121,6 +158,7 @@ pub async fn serve_with_drivers(
         .context("camera shutdown")?;
     grpc_result.context("gRPC server")?;
     http_result.context("HTTP server")?;
+    opcua_result.context("OPC UA server")?;
     info!("rovisd stopped");
     Ok(())
 }

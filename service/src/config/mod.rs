@@ -2,7 +2,7 @@
 //! TOML file, then `ROVIS_SECTION__KEY` environment variables, then command-line flags. Unknown
 //! keys are rejected and every value is validated at load, with messages that name the key.
 //! One file per section: `server` (with `[auth]` and `[tls]`), `logging`, `storage`,
-//! `inspection`, `mqtt`, `cameras`, `containers`; `calibration_file` reads the calibration files a
+//! `inspection`, `mqtt`, `opcua`, `cameras`, `containers`; `calibration_file` reads the calibration files a
 //! camera names.
 
 pub mod calibration_file;
@@ -12,6 +12,7 @@ mod inspection;
 mod layers;
 mod logging;
 mod mqtt;
+mod opcua;
 pub mod redact;
 mod server;
 mod storage;
@@ -29,6 +30,7 @@ pub use containers::ContainerConfig;
 pub use inspection::{InspectionConfig, MAX_HISTORY_PER_TASK};
 pub use logging::{LogConfig, LogFormat};
 pub use mqtt::{MAX_MQTT_BUFFER, MqttConfig};
+pub use opcua::{OpcuaConfig, OpcuaSecurity, OpcuaUser};
 pub use server::{AuthConfig, DEFAULT_MAX_MESSAGE_BYTES, ServerConfig, TlsConfig};
 pub use storage::StorageConfig;
 
@@ -43,6 +45,8 @@ pub struct Config {
     pub inspection: InspectionConfig,
     /// Inspection results to an MQTT broker; off by default.
     pub mqtt: MqttConfig,
+    /// An OPC UA server for PLCs (OPC 40100 shape); off by default.
+    pub opcua: OpcuaConfig,
     /// With no config file, the synthetic stereo camera `bumblebee` (FRIEND fridge) and the
     /// synthetic headlamp camera `workcell`.
     pub cameras: Vec<CameraConfig>,
@@ -60,6 +64,7 @@ impl Default for Config {
             storage: StorageConfig::default(),
             inspection: InspectionConfig::default(),
             mqtt: MqttConfig::default(),
+            opcua: OpcuaConfig::default(),
             cameras: vec![
                 CameraConfig::synthetic("bumblebee"),
                 CameraConfig::workcell("workcell"),
@@ -80,6 +85,7 @@ impl Config {
         cameras::validate(&self.cameras)?;
         self.inspection.validate()?;
         self.mqtt.validate()?;
+        self.opcua.validate()?;
         validate_containers(&self.containers)
     }
 

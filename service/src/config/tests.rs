@@ -389,3 +389,101 @@ fn the_example_config_in_deploy_loads() {
             .any(|camera| camera.id == "workcell" && camera.frame_rate_hz() == 1.0)
     );
 }
+
+#[test]
+fn opcua_is_off_by_default_and_needs_a_user_or_an_explicit_anonymous_waiver() {
+    let config = Config::load(None, &BTreeMap::new(), &Overrides::default()).unwrap();
+    assert!(!config.opcua.enabled);
+    // On with nobody to log in: refused, saying how to fix it.
+    let nobody = environment(&[("ROVIS_OPCUA__ENABLED", "true")]);
+    let text = Config::load(None, &nobody, &Overrides::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        text.contains("opcua.users") && text.contains("opcua.allow_anonymous"),
+        "{text}"
+    );
+    let anonymous = environment(&[
+        ("ROVIS_OPCUA__ENABLED", "true"),
+        ("ROVIS_OPCUA__ALLOW_ANONYMOUS", "true"),
+        ("ROVIS_OPCUA__LISTEN", "[::1]:4841"),
+    ]);
+    let config = Config::load(None, &anonymous, &Overrides::default()).unwrap();
+    assert_eq!(config.opcua.endpoint_host(), "[::1]");
+    assert_eq!(
+        config.opcua.pki_dir(Path::new("/var/lib/rovis")),
+        Path::new("/var/lib/rovis/opcua-pki")
+    );
+
+    let password = write("plc-secret\n");
+    let section =
+        |users: &str, extra: &str| write(&format!("[opcua]\nenabled = true\n{extra}\n{users}",));
+    let user = |name: &str, file: &Path| {
+        format!(
+            "[[opcua.users]]\nname = \"{name}\"\npassword_file = \"{}\"\n",
+            file.display()
+        )
+    };
+    let good = section(&user("plc", password.path()), "");
+    let config = Config::load(Some(good.path()), &BTreeMap::new(), &Overrides::default()).unwrap();
+    assert_eq!(config.opcua.users[0].password(0).unwrap(), "plc-secret");
+
+    let empty = write("\n");
+    for (file, named, says) in [
+        (
+            section(&user("plc", Path::new("/nonexistent/password")), ""),
+            "/nonexistent/password",
+            "cannot read",
+        ),
+        (
+            section(&user("plc", empty.path()), ""),
+            "opcua.users[0].password_file",
+            "1..256",
+        ),
+        (
+            section(
+                &format!(
+                    "{}{}",
+                    user("plc", password.path()),
+                    user("plc", password.path())
+                ),
+                "",
+            ),
+            "opcua.users[1].name",
+            "twice",
+        ),
+        (
+            section(&user("plc", password.path()), "security = [\"none\"]"),
+            "opcua.security",
+            "anonymous clients only",
+        ),
+        (
+            section(&user("plc", password.path()), "security = []"),
+            "opcua.security",
+            "basic256sha256-sign-encrypt",
+        ),
+        (
+            section(&user("plc", password.path()), "security = [\"basic128\"]"),
+            "security",
+            "unknown variant",
+        ),
+        (
+            section(&user("plc", password.path()), "host = \"plc.local:4840\""),
+            "opcua.host",
+            "no port",
+        ),
+        (
+            section(
+                &user("plc", password.path()),
+                "application_uri = \"rovisd\"",
+            ),
+            "opcua.application_uri",
+            "urn:",
+        ),
+    ] {
+        let text = Config::load(Some(file.path()), &BTreeMap::new(), &Overrides::default())
+            .unwrap_err()
+            .to_string();
+        assert!(text.contains(named) && text.contains(says), "{text}");
+    }
+}

@@ -3,6 +3,7 @@
 //! pool, online monitoring (at a rate or on triggers), and each task's recent results.
 
 pub mod document;
+mod feed;
 mod history;
 mod monitor;
 mod ops;
@@ -18,11 +19,12 @@ use rovis_vision::inspect::Template;
 use crate::store::inspection::StoredTemplate;
 use crate::store::{self, Store, StoreError};
 
+pub use feed::ResultFeed;
 pub use history::{get as get_result, list as list_results};
-pub use monitor::{monitor, trigger};
+pub use monitor::{check_label, monitor, trigger};
 pub use ops::{
     create_template, delete_task, delete_template, get_task, get_template, inspect, list_tasks,
-    list_templates, put_task,
+    list_templates, prepare_task, put_task,
 };
 pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};
 
@@ -48,6 +50,8 @@ pub struct Inspection {
     task_versions_kept: u32,
     history_failures: history::HistoryFailures,
     triggers: monitor::Triggers,
+    /// Every result, to in-process listeners (the OPC UA server).
+    pub results: ResultFeed,
 }
 
 impl Inspection {
@@ -77,6 +81,7 @@ impl Inspection {
             task_versions_kept: config.task_versions_kept,
             history_failures: history::HistoryFailures::default(),
             triggers: monitor::Triggers::default(),
+            results: ResultFeed::default(),
         })
     }
 

@@ -73,18 +73,24 @@ impl Triggers {
     }
 }
 
+/// A trigger's label fits in a result.
+pub fn check_label(label: &str) -> Result<(), ServiceError> {
+    if label.chars().count() > MAX_LABEL_CHARS {
+        return Err(ServiceError::invalid(
+            "label",
+            format!("is longer than {MAX_LABEL_CHARS} characters"),
+        ));
+    }
+    Ok(())
+}
+
 /// Trigger: checks the camera and label, then wakes the camera's monitors in trigger mode.
 pub fn trigger(
     state: &AppState,
     request: &pb::TriggerRequest,
 ) -> Result<pb::TriggerResponse, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?;
-    if request.label.chars().count() > MAX_LABEL_CHARS {
-        return Err(ServiceError::invalid(
-            "label",
-            format!("is longer than {MAX_LABEL_CHARS} characters"),
-        ));
-    }
+    check_label(&request.label)?;
     let (event, monitors) = state
         .inspection
         .triggers

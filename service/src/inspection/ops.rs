@@ -437,6 +437,12 @@ pub(super) struct Prepared {
     templates: super::Snapshot,
 }
 
+/// Checks that a task version exists and builds (its templates are known), as a PLC's
+/// PrepareRecipe asks: the version it found (the latest for 0).
+pub async fn prepare_task(state: &AppState, name: &str, version: u32) -> Result<u32, ServiceError> {
+    Ok(prepare(state, name, version, &[]).await?.stored.version)
+}
+
 pub(super) async fn prepare(
     state: &AppState,
     name: &str,
@@ -633,6 +639,7 @@ pub(super) async fn run_inspection(
     if let Some(mqtt) = &state.mqtt {
         mqtt.publish_result(&response);
     }
+    state.inspection.results.publish(&response);
     response.overlay = overlay;
     Ok(response)
 }

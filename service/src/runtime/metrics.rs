@@ -16,6 +16,8 @@ pub struct Metrics {
     grpc_latency: HistogramVec,
     http_requests: IntCounterVec,
     http_latency: HistogramVec,
+    opcua_calls: IntCounterVec,
+    opcua_latency: HistogramVec,
     frames_captured: IntCounterVec,
     frames_dropped: IntCounterVec,
     reconnects: IntCounterVec,
@@ -98,6 +100,16 @@ impl Metrics {
                 "Failed attempts to (re)open a camera",
                 &["camera"],
             )?,
+            opcua_calls: counter(
+                "rovis_opcua_calls_total",
+                "OPC UA method calls by method and status (Good, BadInvalidArgument, ...)",
+                &["method", "status"],
+            )?,
+            opcua_latency: histogram(
+                "rovis_opcua_call_duration_seconds",
+                "OPC UA method call latency by method",
+                &["method"],
+            )?,
             shed: counter(
                 "rovis_requests_shed_total",
                 "Requests refused at the concurrency limit",
@@ -166,6 +178,13 @@ impl Metrics {
             .inc();
         self.http_latency
             .with_label_values(&[route])
+            .observe(seconds);
+    }
+
+    pub fn observe_opcua(&self, method: &str, status: &str, seconds: f64) {
+        self.opcua_calls.with_label_values(&[method, status]).inc();
+        self.opcua_latency
+            .with_label_values(&[method])
             .observe(seconds);
     }
 

@@ -1,0 +1,615 @@
+//! The address space, in the shape of OPC 40100 (Machine Vision, part 1) as far as it fits: a
+//! `VisionSystem` object with its state machine, `RecipeManagement` (the inspection tasks),
+//! `ResultManagement` (the last result, overall and per task) and the methods a PLC calls.
+//!
+//! Every node of ours has a string id in [`NAMESPACE`], so that a PLC program can name it
+//! without browsing (`nsu=urn:rovis:opcua;s=VisionSystem.Inspect`); the README's table lists
+//! them. Results are flat arrays of primitives rather than structures: every PLC reads those,
+//! while custom structures need a type dictionary that many PLC clients cannot decode.
+
+use opcua::nodes::{
+    EventNotifier, MethodBuilder, ObjectBuilder, ObjectTypeBuilder, VariableBuilder,
+};
+use opcua::server::address_space::AddressSpace;
+use opcua::types::{
+    Argument, DataTypeId, LocalizedText, NodeId, ObjectId, ObjectTypeId, QualifiedName,
+    VariableTypeId, Variant, VariantScalarTypeId,
+};
+
+/// Our namespace's URI; its index is the server's to choose (2 in practice), so clients
+/// resolve it from the URI.
+pub const NAMESPACE: &str = "urn:rovis:opcua";
+
+pub const VISION_SYSTEM: &str = "VisionSystem";
+pub const STATE_MACHINE: &str = "VisionSystem.VisionStateMachine";
+pub const CURRENT_STATE: &str = "VisionSystem.VisionStateMachine.CurrentState";
+pub const STATE_REASON: &str = "VisionSystem.VisionStateMachine.Reason";
+pub const RECIPE_MANAGEMENT: &str = "VisionSystem.RecipeManagement";
+pub const RECIPES: &str = "VisionSystem.RecipeManagement.Recipes";
+pub const RECIPE_VERSIONS: &str = "VisionSystem.RecipeManagement.RecipeVersions";
+pub const ACTIVE_RECIPE: &str = "VisionSystem.RecipeManagement.ActiveRecipe";
+pub const ACTIVE_RECIPE_VERSION: &str = "VisionSystem.RecipeManagement.ActiveRecipeVersion";
+pub const PREPARE_RECIPE: &str = "VisionSystem.RecipeManagement.PrepareRecipe";
+pub const ACTIVATE_RECIPE: &str = "VisionSystem.RecipeManagement.ActivateRecipe";
+pub const RESULT_MANAGEMENT: &str = "VisionSystem.ResultManagement";
+pub const LAST_RESULT: &str = "VisionSystem.ResultManagement.LastResult";
+pub const RESULTS: &str = "VisionSystem.ResultManagement.Results";
+pub const TRIGGER: &str = "VisionSystem.Trigger";
+pub const INSPECT: &str = "VisionSystem.Inspect";
+pub const SEGMENT_AND_RECOGNIZE: &str = "VisionSystem.SegmentAndRecognize";
+pub const RECONSTRUCT: &str = "VisionSystem.Reconstruct";
+pub const RESULT_READY_EVENT_TYPE: &str = "ResultReadyEventType";
+
+/// The states of OPC 40100's VisionStateMachine that rovisd takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VisionState {
+    /// Starting: not every camera has delivered a frame yet.
+    Preoperational,
+    /// Shutting down.
+    Halted,
+    /// A camera is lost and reconnecting.
+    Error,
+    Operational,
+}
+
+impl VisionState {
+    pub fn name(self) -> &'static str {
+        match self {
+            VisionState::Preoperational => "Preoperational",
+            VisionState::Halted => "Halted",
+            VisionState::Error => "Error",
+            VisionState::Operational => "Operational",
+        }
+    }
+}
+
+/// A variable's name, type and description: of a result (LastResult, each task's result
+/// object, the ResultReady event's fields) or of the state machine and recipes.
+#[derive(Debug, Clone, Copy)]
+pub struct ResultField {
+    pub name: &'static str,
+    data_type: DataTypeId,
+    array: bool,
+    description: &'static str,
+}
+
+const fn field(
+    name: &'static str,
+    data_type: DataTypeId,
+    array: bool,
+    description: &'static str,
+) -> ResultField {
+    ResultField {
+        name,
+        data_type,
+        array,
+        description,
+    }
+}
+
+/// The variables of a result, in the order `results::values` gives them. The steps are
+/// parallel arrays: step i is `StepNames[i]`, `StepPassed[i]`, ...
+pub const RESULT_FIELDS: &[ResultField] = &[
+    field(
+        "Task",
+        DataTypeId::String,
+        false,
+        "The inspection task (recipe).",
+    ),
+    field("Version", DataTypeId::UInt32, false, "The task's version."),
+    field(
+        "Passed",
+        DataTypeId::Boolean,
+        false,
+        "The verdict: true when the part passed.",
+    ),
+    field(
+        "ResultId",
+        DataTypeId::UInt64,
+        false,
+        "The id the result is kept under (gRPC GetInspectionResult); 0 when not kept.",
+    ),
+    field(
+        "ProcessingTimeMs",
+        DataTypeId::Double,
+        false,
+        "How long the inspection took.",
+    ),
+    field(
+        "Label",
+        DataTypeId::String,
+        false,
+        "The trigger's label (a part serial), empty without a trigger.",
+    ),
+    field(
+        "TriggerId",
+        DataTypeId::UInt64,
+        false,
+        "The trigger's id, 0 without a trigger.",
+    ),
+    field(
+        "Origin",
+        DataTypeId::String,
+        false,
+        "What asked for the inspection: inspect, monitor or trigger.",
+    ),
+    field(
+        "Source",
+        DataTypeId::String,
+        false,
+        "The camera (and eye) or upload inspected.",
+    ),
+    field(
+        "FrameSequence",
+        DataTypeId::UInt64,
+        false,
+        "The camera frame inspected.",
+    ),
+    field(
+        "CreationTime",
+        DataTypeId::DateTime,
+        false,
+        "When the result was made.",
+    ),
+    field("StepNames", DataTypeId::String, true, "Each step's name."),
+    field(
+        "StepPassed",
+        DataTypeId::Boolean,
+        true,
+        "Each step's verdict.",
+    ),
+    field(
+        "StepValues",
+        DataTypeId::Double,
+        true,
+        "Each step's measured value (NaN where nothing could be measured).",
+    ),
+    field(
+        "StepReasons",
+        DataTypeId::String,
+        true,
+        "Why each step passed or failed.",
+    ),
+];
+
+/// A node id of ours.
+pub fn node(namespace: u16, id: &str) -> NodeId {
+    NodeId::new(namespace, id.to_owned())
+}
+
+/// A browse name in our namespace (event fields are selected by it).
+fn qualified(namespace: u16, name: &str) -> QualifiedName {
+    QualifiedName::new(namespace, name)
+}
+
+/// The id of a variable of a result object: `{object}.{field}`.
+pub fn result_variable(namespace: u16, object: &str, field: &str) -> NodeId {
+    node(namespace, &format!("{object}.{field}"))
+}
+
+/// The id of a task's result object.
+pub fn task_results(task: &str) -> String {
+    format!("{RESULTS}.{task}")
+}
+
+fn argument(name: &str, data_type: DataTypeId, array: bool, description: &str) -> Argument {
+    Argument {
+        name: name.into(),
+        data_type: data_type.into(),
+        value_rank: if array { 1 } else { -1 },
+        array_dimensions: None,
+        description: LocalizedText::new("en", description),
+    }
+}
+
+fn variable(
+    address_space: &mut AddressSpace,
+    namespace: u16,
+    parent: &NodeId,
+    id: &str,
+    field: ResultField,
+    value: Variant,
+) {
+    let name = field.name;
+    let mut builder = VariableBuilder::new(&node(namespace, id), qualified(namespace, name), name)
+        .description(LocalizedText::new("en", field.description))
+        .data_type(field.data_type)
+        .value(value)
+        .component_of(parent.clone())
+        .has_type_definition(VariableTypeId::BaseDataVariableType);
+    if field.array {
+        builder = builder.value_rank(1);
+    }
+    builder.insert(address_space);
+}
+
+fn empty_array(scalar: VariantScalarTypeId) -> Variant {
+    Variant::from((scalar, Vec::<Variant>::new()))
+}
+
+fn empty_value(field: &ResultField) -> Variant {
+    if field.array {
+        empty_array(match field.data_type {
+            DataTypeId::Boolean => VariantScalarTypeId::Boolean,
+            DataTypeId::Double => VariantScalarTypeId::Double,
+            _ => VariantScalarTypeId::String,
+        })
+    } else {
+        Variant::Empty
+    }
+}
+
+/// Adds an object holding one result's variables (empty until a result comes).
+pub fn add_result_object(
+    address_space: &mut AddressSpace,
+    namespace: u16,
+    id: &str,
+    name: &str,
+    parent: &NodeId,
+    description: &str,
+) {
+    let object = node(namespace, id);
+    ObjectBuilder::new(&object, qualified(namespace, name), name)
+        .description(LocalizedText::new("en", description))
+        .component_of(parent.clone())
+        .has_type_definition(ObjectTypeId::BaseObjectType)
+        .insert(address_space);
+    for field in RESULT_FIELDS {
+        variable(
+            address_space,
+            namespace,
+            &object,
+            &format!("{id}.{}", field.name),
+            *field,
+            empty_value(field),
+        );
+    }
+}
+
+/// A method of ours with its arguments.
+struct Method<'a> {
+    id: &'a str,
+    name: &'a str,
+    description: &'a str,
+    inputs: &'a [Argument],
+    outputs: &'a [Argument],
+}
+
+fn add_method(address_space: &mut AddressSpace, namespace: u16, parent: &NodeId, method: Method) {
+    let id = node(namespace, method.id);
+    MethodBuilder::new(&id, qualified(namespace, method.name), method.name)
+        .description(LocalizedText::new("en", method.description))
+        .component_of(parent.clone())
+        .executable(true)
+        .user_executable(true)
+        .input_args(
+            address_space,
+            &node(namespace, &format!("{}.InputArguments", method.id)),
+            method.inputs,
+        )
+        .output_args(
+            address_space,
+            &node(namespace, &format!("{}.OutputArguments", method.id)),
+            method.outputs,
+        )
+        .insert(address_space);
+}
+
+/// Builds the whole address space of ours (at server start, before any client).
+pub fn build(address_space: &mut AddressSpace, namespace: u16) {
+    use DataTypeId::{Boolean, Double, Int32, String, UInt32, UInt64};
+    let ns = namespace;
+    let vision_system = node(ns, VISION_SYSTEM);
+    ObjectBuilder::new(&vision_system, qualified(ns, VISION_SYSTEM), VISION_SYSTEM)
+        .description(LocalizedText::new(
+            "en",
+            "rovisd: ROVIS object recognition and headlamp assembly inspection (OPC 40100 shape)",
+        ))
+        .organized_by(ObjectId::ObjectsFolder)
+        .has_type_definition(ObjectTypeId::BaseObjectType)
+        .event_notifier(EventNotifier::SUBSCRIBE_TO_EVENTS)
+        .insert(address_space);
+
+    let state_machine = node(ns, STATE_MACHINE);
+    ObjectBuilder::new(
+        &state_machine,
+        qualified(ns, "VisionStateMachine"),
+        "VisionStateMachine",
+    )
+    .component_of(vision_system.clone())
+    .has_type_definition(ObjectTypeId::BaseObjectType)
+    .insert(address_space);
+    variable(
+        address_space,
+        ns,
+        &state_machine,
+        CURRENT_STATE,
+        field(
+            "CurrentState",
+            DataTypeId::LocalizedText,
+            false,
+            "Preoperational, Halted, Error or Operational",
+        ),
+        LocalizedText::new("en", VisionState::Preoperational.name()).into(),
+    );
+    variable(
+        address_space,
+        ns,
+        &state_machine,
+        STATE_REASON,
+        field(
+            "Reason",
+            String,
+            false,
+            "Why the state is not Operational (the camera and its state), empty when it is",
+        ),
+        Variant::from("starting"),
+    );
+
+    let recipes = node(ns, RECIPE_MANAGEMENT);
+    ObjectBuilder::new(
+        &recipes,
+        qualified(ns, "RecipeManagement"),
+        "RecipeManagement",
+    )
+    .component_of(vision_system.clone())
+    .has_type_definition(ObjectTypeId::BaseObjectType)
+    .insert(address_space);
+    for (id, info, value) in [
+        (
+            RECIPES,
+            field("Recipes", String, true, "The inspection tasks, by name"),
+            empty_array(VariantScalarTypeId::String),
+        ),
+        (
+            RECIPE_VERSIONS,
+            field(
+                "RecipeVersions",
+                UInt32,
+                true,
+                "Each task's latest version, in the order of Recipes",
+            ),
+            empty_array(VariantScalarTypeId::UInt32),
+        ),
+        (
+            ACTIVE_RECIPE,
+            field(
+                "ActiveRecipe",
+                String,
+                false,
+                "The task Trigger inspects with; empty until ActivateRecipe",
+            ),
+            Variant::from(""),
+        ),
+        (
+            ACTIVE_RECIPE_VERSION,
+            field(
+                "ActiveRecipeVersion",
+                UInt32,
+                false,
+                "The active task's version",
+            ),
+            Variant::from(0u32),
+        ),
+    ] {
+        variable(address_space, ns, &recipes, id, info, value);
+    }
+    let recipe_arguments = [
+        argument("Name", String, false, "The task's name"),
+        argument("Version", UInt32, false, "Its version; 0 for the latest"),
+    ];
+    add_method(
+        address_space,
+        ns,
+        &recipes,
+        Method {
+            id: PREPARE_RECIPE,
+            name: "PrepareRecipe",
+            description: "Checks that a task version exists and loads it, without activating it",
+            inputs: &recipe_arguments,
+            outputs: &[],
+        },
+    );
+    add_method(
+        address_space,
+        ns,
+        &recipes,
+        Method {
+            id: ACTIVATE_RECIPE,
+            name: "ActivateRecipe",
+            description: "Makes a task version the one Trigger inspects with",
+            inputs: &recipe_arguments,
+            outputs: &[],
+        },
+    );
+
+    let results = node(ns, RESULT_MANAGEMENT);
+    ObjectBuilder::new(
+        &results,
+        qualified(ns, "ResultManagement"),
+        "ResultManagement",
+    )
+    .component_of(vision_system.clone())
+    .has_type_definition(ObjectTypeId::BaseObjectType)
+    .insert(address_space);
+    add_result_object(
+        address_space,
+        ns,
+        LAST_RESULT,
+        "LastResult",
+        &results,
+        "The newest inspection result of any task",
+    );
+    ObjectBuilder::new(&node(ns, RESULTS), qualified(ns, "Results"), "Results")
+        .description(LocalizedText::new("en", "The newest result of each task"))
+        .component_of(results.clone())
+        .has_type_definition(ObjectTypeId::FolderType)
+        .insert(address_space);
+
+    let camera = |description| argument("Camera", String, false, description);
+    let roi = argument(
+        "Roi",
+        Int32,
+        true,
+        "The region of interest: [x, y, width, height] in pixels of the left image",
+    );
+    let steps = [
+        argument("StepNames", String, true, "Each step's name"),
+        argument("StepPassed", Boolean, true, "Each step's verdict"),
+        argument("StepValues", Double, true, "Each step's value (NaN: none)"),
+        argument(
+            "StepReasons",
+            String,
+            true,
+            "Why each step passed or failed",
+        ),
+    ];
+    let mut inspect_outputs = vec![
+        argument("Passed", Boolean, false, "The verdict"),
+        argument(
+            "ResultId",
+            UInt64,
+            false,
+            "The id the result is kept under; 0: not kept",
+        ),
+        argument(
+            "ProcessingTimeMs",
+            Double,
+            false,
+            "How long the inspection took",
+        ),
+    ];
+    inspect_outputs.extend(steps);
+    let methods = [
+        Method {
+            id: TRIGGER,
+            name: "Trigger",
+            description: "A part is in place: the active recipe inspects the camera's next frame; \
+                          the result comes as a ResultReady event and in ResultManagement",
+            inputs: &[
+                camera("The camera to inspect"),
+                argument(
+                    "Label",
+                    String,
+                    false,
+                    "The part's serial or any label, ≤128 characters",
+                ),
+            ],
+            outputs: &[
+                argument(
+                    "TriggerId",
+                    UInt64,
+                    false,
+                    "The trigger's id, in the result",
+                ),
+                argument("Monitors", UInt32, false, "How many monitors took it"),
+            ],
+        },
+        Method {
+            id: INSPECT,
+            name: "Inspect",
+            description: "Inspects the camera's newest frame with a task and returns the verdict",
+            inputs: &[
+                argument(
+                    "Task",
+                    String,
+                    false,
+                    "The task's name (its latest version)",
+                ),
+                camera("The camera to inspect"),
+            ],
+            outputs: &inspect_outputs,
+        },
+        Method {
+            id: SEGMENT_AND_RECOGNIZE,
+            name: "SegmentAndRecognize",
+            description: "Finds the uniformly coloured objects in the ROI (closed-loop hue \
+                          segmentation) and names their shapes",
+            inputs: &[
+                camera("The camera whose newest frame is segmented"),
+                roi.clone(),
+            ],
+            outputs: &[
+                argument(
+                    "ClassNames",
+                    String,
+                    true,
+                    "bottle, glass, handle or noise, most confident first",
+                ),
+                argument("Confidences", Double, true, "0..1 per object"),
+                argument(
+                    "BoundingBoxes",
+                    Int32,
+                    true,
+                    "[x, y, width, height] per object, flattened",
+                ),
+            ],
+        },
+        Method {
+            id: RECONSTRUCT,
+            name: "Reconstruct",
+            description: "Segments the ROI of a stereo camera's left image and places the objects \
+                          in 3D (the left camera's frame: x right, y down, z forward)",
+            inputs: &[camera("The stereo camera"), roi],
+            outputs: &[
+                argument(
+                    "ClassNames",
+                    String,
+                    true,
+                    "bottle, glass or handle per object",
+                ),
+                argument(
+                    "PositionsM",
+                    Double,
+                    true,
+                    "[x, y, z] in metres per object, flattened: a bottle's top neck, a handle's middle",
+                ),
+                argument(
+                    "HeightsM",
+                    Double,
+                    true,
+                    "Bottles: top neck to bottom; 0 otherwise",
+                ),
+                argument("WidthsM", Double, true, "Handles: end to end; 0 otherwise"),
+                argument(
+                    "DepthSigmasM",
+                    Double,
+                    true,
+                    "Standard error of each position's z",
+                ),
+            ],
+        },
+    ];
+    for method in methods {
+        add_method(address_space, ns, &vision_system, method);
+    }
+
+    let event_type = node(ns, RESULT_READY_EVENT_TYPE);
+    ObjectTypeBuilder::new(
+        &event_type,
+        qualified(ns, RESULT_READY_EVENT_TYPE),
+        RESULT_READY_EVENT_TYPE,
+    )
+    .description(LocalizedText::new(
+        "en",
+        "An inspection result is ready; its fields are those of LastResult",
+    ))
+    .subtype_of(ObjectTypeId::BaseEventType)
+    .insert(address_space);
+    for field in RESULT_FIELDS {
+        let mut builder = VariableBuilder::new(
+            &node(ns, &format!("{RESULT_READY_EVENT_TYPE}.{}", field.name)),
+            qualified(ns, field.name),
+            field.name,
+        )
+        .description(LocalizedText::new("en", field.description))
+        .data_type(field.data_type)
+        .property_of(event_type.clone())
+        .has_type_definition(VariableTypeId::PropertyType)
+        .has_modelling_rule(ObjectId::ModellingRule_Mandatory);
+        if field.array {
+            builder = builder.value_rank(1);
+        }
+        builder.insert(address_space);
+    }
+}

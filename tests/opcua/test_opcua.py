@@ -1,0 +1,275 @@
+"""rovisd's OPC UA server as a PLC and an MES see it, through asyncua: the address space,
+the log-in rules, the methods with their results and refusals, and the ResultReady event."""
+
+import asyncio
+
+import pytest
+from asyncua import ua
+from asyncua.common.events import get_filter_from_event_type
+
+from conftest import NAMESPACE, session, trust_rejected_certificates, wait_until
+from rovis import Rovis
+
+WORKCELL_TASKS = {"screw", "housing", "bulb_holder", "lwr_drive"}
+# The bottle in the synthetic fridge (the Python client's tests use the same).
+BOTTLE_ROI = [345, 86, 309, 539]
+
+
+def run(coroutine):
+    return asyncio.run(coroutine)
+
+
+async def vision_system(client):
+    ns = await client.get_namespace_index(NAMESPACE)
+    return ns, client.get_node(f"ns={ns};s=VisionSystem")
+
+
+async def read(client, ns, node_id):
+    return await client.get_node(f"ns={ns};s={node_id}").read_value()
+
+
+def roi(values):
+    return ua.Variant(values, ua.VariantType.Int32)
+
+
+class Events:
+    def __init__(self):
+        self.received = []
+
+    def event_notification(self, event):
+        self.received.append(event)
+
+
+async def subscribe_results(client, ns, system):
+    """ResultReady events with every field; the where clause is OfType (async-opcua 0.19 does not
+    compare NodeIds in InList, asyncua's default)."""
+    event_type = client.get_node(f"ns={ns};s=ResultReadyEventType")
+    event_filter = await get_filter_from_event_type([event_type])
+    event_filter.WhereClause = ua.ContentFilter(
+        Elements=[
+            ua.ContentFilterElement(
+                FilterOperator=ua.FilterOperator.OfType,
+                FilterOperands=[ua.LiteralOperand(Value=ua.Variant(event_type.nodeid))],
+            )
+        ]
+    )
+    events = Events()
+    subscription = await client.create_subscription(50, events)
+    await subscription.subscribe_events(system, event_type, evfilter=event_filter)
+    return events
+
+
+async def next_event(events, matching, patience=60.0):
+    for _ in range(int(patience / 0.05)):
+        found = [event for event in events.received if matching(event)]
+        if found:
+            return found[0]
+        await asyncio.sleep(0.05)
+    raise AssertionError("no matching ResultReady event")
+
+
+@pytest.fixture(scope="session")
+def trusted(server, client_certificate):
+    """The client's certificate, refused at first and trusted the way an engineer trusts it."""
+
+    async def attempt():
+        async with session(server, client_certificate):
+            pass
+
+    with pytest.raises(Exception):
+        run(attempt())
+    assert trust_rejected_certificates(server) == 1
+    run(attempt())
+    return client_certificate
+
+
+def test_the_address_space_has_the_vision_system_with_its_state_and_recipes(server):
+    async def check():
+        async with session(server) as client:
+            ns, system = await vision_system(client)
+            names = {(await child.read_browse_name()).Name for child in await system.get_children()}
+            assert {
+                "VisionStateMachine",
+                "RecipeManagement",
+                "ResultManagement",
+                "Trigger",
+                "Inspect",
+                "SegmentAndRecognize",
+                "Reconstruct",
+            } <= names, names
+            state = client.get_node(f"ns={ns};s=VisionSystem.VisionStateMachine.CurrentState")
+            for _ in range(600):
+                if (await state.read_value()).Text == "Operational":
+                    break
+                await asyncio.sleep(0.1)
+            assert (await state.read_value()).Text == "Operational"
+            assert await read(client, ns, "VisionSystem.VisionStateMachine.Reason") == ""
+            recipes = await read(client, ns, "VisionSystem.RecipeManagement.Recipes")
+            versions = await read(client, ns, "VisionSystem.RecipeManagement.RecipeVersions")
+            assert WORKCELL_TASKS <= set(recipes), recipes
+            assert len(versions) == len(recipes) and all(version >= 1 for version in versions)
+            assert await read(client, ns, "VisionSystem.RecipeManagement.ActiveRecipe") == ""
+
+    run(check())
+
+
+def test_a_user_needs_a_trusted_certificate_and_the_right_password(server, trusted, folder):
+    async def log_in(password):
+        async with session(server, trusted, password=password) as client:
+            return await client.get_namespace_index(NAMESPACE)
+
+    assert run(log_in("line-7-secret")) >= 1
+    with pytest.raises(Exception) as refused:
+        run(log_in("wrong"))
+    assert "BadUserAccessDenied" in repr(refused.value) or "BadIdentityTokenRejected" in repr(
+        refused.value
+    ), repr(refused.value)
+
+
+def test_inspect_answers_the_verdict_grpc_gives_and_publishes_it(server, trusted):
+    async def check():
+        async with session(server, trusted) as client:
+            ns, system = await vision_system(client)
+            events = await subscribe_results(client, ns, system)
+            passed, result_id, millis, names, steps_passed, values, reasons = (
+                await system.call_method(f"{ns}:Inspect", "screw", "workcell")
+            )
+            event = await next_event(events, lambda event: event.ResultId == result_id)
+            last = {
+                field: await read(client, ns, f"VisionSystem.ResultManagement.LastResult.{field}")
+                for field in ("Task", "Passed", "ResultId", "StepNames", "Origin", "Source")
+            }
+            task_passed = await read(client, ns, "VisionSystem.ResultManagement.Results.screw.Passed")
+            return passed, result_id, millis, names, steps_passed, values, reasons, event, last, task_passed
+
+    passed, result_id, millis, names, steps_passed, values, reasons, event, last, task_passed = run(check())
+    with Rovis(server.grpc) as vision:
+        grpc = vision.inspect("screw", camera="workcell")
+    assert passed == grpc.passed
+    assert names == [step.name for step in grpc.steps]
+    assert steps_passed == [step.passed for step in grpc.steps]
+    assert len(values) == len(names) == len(reasons) and all(reasons)
+    assert result_id > 0 and millis > 0
+    assert (event.Task, event.Passed, event.StepNames) == ("screw", passed, names)
+    assert event.Origin == "inspect" and event.SourceName == "VisionSystem"
+    assert last["ResultId"] >= result_id and last["Task"] == "screw"
+    assert task_passed == passed
+
+
+def test_trigger_runs_the_active_recipe_and_the_result_carries_the_label(server, trusted):
+    async def check():
+        async with session(server, trusted) as client:
+            ns, system = await vision_system(client)
+            recipes = client.get_node(f"ns={ns};s=VisionSystem.RecipeManagement")
+            with pytest.raises(ua.uaerrors.BadInvalidState):
+                await system.call_method(f"{ns}:Trigger", "workcell", "SN-0")
+            await recipes.call_method(f"{ns}:PrepareRecipe", "housing", ua.Variant(0, ua.VariantType.UInt32))
+            # Prepared, not active.
+            assert await read(client, ns, "VisionSystem.RecipeManagement.ActiveRecipe") == ""
+            await recipes.call_method(f"{ns}:ActivateRecipe", "housing", ua.Variant(0, ua.VariantType.UInt32))
+            for _ in range(100):
+                if await read(client, ns, "VisionSystem.RecipeManagement.ActiveRecipe") == "housing":
+                    break
+                await asyncio.sleep(0.05)
+            assert await read(client, ns, "VisionSystem.RecipeManagement.ActiveRecipe") == "housing"
+            assert await read(client, ns, "VisionSystem.RecipeManagement.ActiveRecipeVersion") >= 1
+            events = await subscribe_results(client, ns, system)
+            trigger_ids = []
+            for label in ("SN-41", "SN-42"):
+                trigger_id, monitors = await system.call_method(f"{ns}:Trigger", "workcell", label)
+                assert monitors == 1
+                trigger_ids.append(trigger_id)
+            results = [
+                await next_event(events, lambda event, id=id: event.TriggerId == id)
+                for id in trigger_ids
+            ]
+            label = await read(client, ns, "VisionSystem.ResultManagement.Results.housing.Label")
+            return trigger_ids, results, label
+
+    trigger_ids, results, label = run(check())
+    assert trigger_ids[1] == trigger_ids[0] + 1
+    assert [event.Label for event in results] == ["SN-41", "SN-42"]
+    assert all(event.Task == "housing" and event.Origin == "trigger" for event in results)
+    assert label == "SN-42"
+
+
+def test_segment_and_reconstruct_find_the_bottle(server, trusted):
+    async def check():
+        async with session(server, trusted) as client:
+            ns, system = await vision_system(client)
+            classes, confidences, boxes = await system.call_method(
+                f"{ns}:SegmentAndRecognize", "bumblebee", roi(BOTTLE_ROI)
+            )
+            placed = await system.call_method(f"{ns}:Reconstruct", "bumblebee", roi(BOTTLE_ROI))
+            return classes, confidences, boxes, placed
+
+    classes, confidences, boxes, (names, positions, heights, widths, sigmas) = run(check())
+    assert "bottle" in classes, classes
+    assert len(boxes) == 4 * len(classes) and len(confidences) == len(classes)
+    bottle = classes.index("bottle")
+    x, y, width, height = boxes[4 * bottle : 4 * bottle + 4]
+    assert BOTTLE_ROI[0] <= x and x + width <= BOTTLE_ROI[0] + BOTTLE_ROI[2] and height > width
+    assert "bottle" in names, names
+    index = names.index("bottle")
+    assert len(positions) == 3 * len(names)
+    z = positions[3 * index + 2]
+    assert 0.3 < z < 3.0, positions
+    assert 0.05 < heights[index] < 0.5 and sigmas[index] > 0
+
+
+def test_bad_arguments_get_an_opc_ua_status_and_change_nothing(server, trusted):
+    async def check():
+        async with session(server, trusted) as client:
+            ns, system = await vision_system(client)
+            recipes = client.get_node(f"ns={ns};s=VisionSystem.RecipeManagement")
+            method = lambda name: f"{ns}:{name}"  # noqa: E731
+            version = ua.Variant(0, ua.VariantType.UInt32)
+            before = await read(client, ns, "VisionSystem.RecipeManagement.ActiveRecipe")
+            with pytest.raises(ua.uaerrors.BadNotFound):
+                await system.call_method(method("Inspect"), "no_such_task", "workcell")
+            with pytest.raises(ua.uaerrors.BadNotFound):
+                await system.call_method(method("Inspect"), "screw", "no_such_camera")
+            with pytest.raises(ua.uaerrors.BadInvalidArgument):
+                await system.call_method(method("Inspect"), ua.Variant(7, ua.VariantType.Int32), "workcell")
+            with pytest.raises(ua.uaerrors.BadArgumentsMissing):
+                await system.call_method(method("Inspect"), "screw")
+            with pytest.raises(ua.uaerrors.BadNotFound):
+                await recipes.call_method(method("ActivateRecipe"), "no_such_task", version)
+            with pytest.raises(ua.uaerrors.BadInvalidArgument):
+                await recipes.call_method(method("ActivateRecipe"), "screw", "latest")
+            with pytest.raises(ua.uaerrors.BadInvalidArgument):
+                await system.call_method(method("SegmentAndRecognize"), "bumblebee", roi([1, 2, 3]))
+            with pytest.raises(ua.uaerrors.BadInvalidArgument):
+                await system.call_method(method("SegmentAndRecognize"), "bumblebee", roi([0, 0, 0, 50]))
+            with pytest.raises(ua.uaerrors.BadInvalidArgument):
+                await system.call_method(method("SegmentAndRecognize"), "bumblebee", roi([-5, 0, 10, 10]))
+            with pytest.raises(ua.uaerrors.BadInvalidArgument):
+                # The workcell camera is mono: no stereo pair (INVALID_ARGUMENT over gRPC too).
+                await system.call_method(method("Reconstruct"), "workcell", roi([0, 0, 100, 100]))
+            with pytest.raises(ua.uaerrors.BadInvalidArgument):
+                await system.call_method(method("Trigger"), "workcell", "x" * 129)
+            after = await read(client, ns, "VisionSystem.RecipeManagement.ActiveRecipe")
+            return before, after
+
+    before, after = run(check())
+    assert before == after
+
+
+def test_calls_beyond_the_servers_limit_are_shed_with_bad_resource_unavailable(server, trusted):
+    """The server admits 2 requests at a time (its config): of 8 Inspect calls at once some are
+    answered and the rest shed at once, not queued into timeouts."""
+
+    async def check():
+        async with session(server, trusted) as client:
+            ns, system = await vision_system(client)
+            calls = [system.call_method(f"{ns}:Inspect", "housing", "workcell") for _ in range(8)]
+            return await asyncio.gather(*calls, return_exceptions=True)
+
+    outcomes = run(check())
+    shed = [o for o in outcomes if isinstance(o, ua.uaerrors.BadResourceUnavailable)]
+    answered = [o for o in outcomes if isinstance(o, list)]
+    assert len(shed) + len(answered) == len(outcomes), outcomes
+    assert shed and answered, outcomes
+    metrics = server.metrics()
+    assert 'rovis_opcua_calls_total{method="Inspect",status="BadResourceUnavailable"}' in metrics
+    assert 'rovis_requests_shed_total{protocol="opcua"}' in metrics
