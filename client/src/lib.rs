@@ -24,7 +24,7 @@ use rovis_proto::rovis::v1::simulation_service_client::SimulationServiceClient;
 use rovis_proto::rovis::v1::vision_service_client::VisionServiceClient;
 use tonic::Request;
 use tonic::metadata::MetadataValue;
-use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
+use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint, Identity};
 use tonic_types::StatusExt;
 
 pub use rovis_proto::rovis::v1 as proto;
@@ -42,6 +42,9 @@ pub struct ClientOptions {
     pub token: Option<String>,
     /// PEM CA certificate to trust for `https` (the system's web roots are trusted too).
     pub ca_certificate: Option<PathBuf>,
+    /// This client's PEM certificate and key, for a server that requires client certificates
+    /// (rovisd's `tls.client_ca_path`).
+    pub client_certificate: Option<(PathBuf, PathBuf)>,
     /// Deadline of each call.
     pub timeout: Duration,
     /// The local address to connect from; `None` lets the system choose. A server that gives
@@ -55,6 +58,7 @@ impl ClientOptions {
             server: server.into(),
             token: None,
             ca_certificate: None,
+            client_certificate: None,
             timeout: Duration::from_secs(30),
             local_address: None,
         }
@@ -191,6 +195,20 @@ impl RovisClient {
                     ))
                 })?;
                 tls = tls.ca_certificate(Certificate::from_pem(pem));
+            }
+            if let Some((cert, key)) = &options.client_certificate {
+                let read = |path: &PathBuf, what: &str| {
+                    std::fs::read(path).map_err(|error| {
+                        ClientError::Local(format!(
+                            "cannot read the client {what} {}: {error}",
+                            path.display()
+                        ))
+                    })
+                };
+                tls = tls.identity(Identity::from_pem(
+                    read(cert, "certificate")?,
+                    read(key, "key")?,
+                ));
             }
             endpoint = endpoint
                 .tls_config(tls)

@@ -47,6 +47,12 @@ struct Arguments {
     /// PEM CA certificate to trust for an https server.
     #[arg(long, global = true, value_name = "FILE")]
     ca_cert: Option<PathBuf>,
+    /// This client's PEM certificate, for a server that requires one (mutual TLS); with --key.
+    #[arg(long, global = true, value_name = "FILE", requires = "key")]
+    cert: Option<PathBuf>,
+    /// The PEM private key of --cert.
+    #[arg(long, global = true, value_name = "FILE", requires = "cert")]
+    key: Option<PathBuf>,
     /// Deadline of each call, in seconds.
     #[arg(long, global = true, default_value_t = 30.0)]
     timeout: f64,
@@ -409,6 +415,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
         server: arguments.server.clone(),
         token: arguments.token.clone(),
         ca_certificate: arguments.ca_cert.clone(),
+        client_certificate: arguments.cert.clone().zip(arguments.key.clone()),
         timeout: Duration::from_secs_f64(arguments.timeout),
         local_address: None,
     };

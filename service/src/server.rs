@@ -17,12 +17,10 @@ use crate::containers::Containers;
 use crate::runtime::cpu::CpuPool;
 use crate::runtime::gate::{Gate, GrpcGateLayer};
 use crate::runtime::metrics::Metrics;
+use crate::runtime::tls::{Alpn, Tls};
 use crate::segmentation::object_classes::ObjectClasses;
 use crate::state::AppState;
 use crate::store::Store;
-
-/// How long in-flight requests get to finish after shutdown starts.
-const SHUTDOWN_GRACE: Duration = Duration::from_secs(10);
 
 /// The bound listeners. Tests bind `127.0.0.1:0` and read the ports before serving.
 #[derive(Debug)]
@@ -130,14 +128,20 @@ pub async fn serve_with_drivers(
         let _ = receiver.wait_for(|stopping| *stopping).await;
     };
 
+    let tls = Tls::load(&state.config.tls)?;
+    if let Some(tls) = &tls {
+        crate::runtime::tls::reload_on_hangup(tls.clone(), state.metrics.clone())?;
+    }
     let grpc = run_grpc(
         state.clone(),
         listeners.grpc,
+        tls.clone(),
         stopped(shutting_down.clone()),
     );
     let http = run_http(
         state.clone(),
         listeners.http,
+        tls,
         stopped(shutting_down.clone()),
     );
     let opcua = async {
@@ -246,6 +250,7 @@ pub async fn start(
 async fn run_grpc(
     state: Arc<AppState>,
     listener: TcpListener,
+    tls: Option<Arc<Tls>>,
     stopped: impl Future<Output = ()> + Send,
 ) -> anyhow::Result<()> {
     let (routes, health) =
@@ -258,63 +263,60 @@ async fn run_grpc(
             crate::grpc::CameraGrpcService,
         >>()
         .await;
-    let mut builder = tonic::transport::Server::builder().timeout(Duration::from_millis(
-        state.config.server.request_timeout_ms,
-    ));
-    if let (Some(cert), Some(key)) = (&state.config.tls.cert_path, &state.config.tls.key_path) {
-        let identity = tonic::transport::Identity::from_pem(
-            std::fs::read(cert).with_context(|| format!("tls.cert_path {}", cert.display()))?,
-            std::fs::read(key).with_context(|| format!("tls.key_path {}", key.display()))?,
-        );
-        builder = builder
-            .tls_config(tonic::transport::ServerTlsConfig::new().identity(identity))
-            .context("TLS for gRPC")?;
-    }
-    builder
+    let builder = tonic::transport::Server::builder()
+        .timeout(Duration::from_millis(
+            state.config.server.request_timeout_ms,
+        ))
         .layer(GrpcGateLayer::new(state.gate.clone()))
-        .add_routes(routes)
+        .add_routes(routes);
+    let served = match tls {
+        Some(tls) => {
+            let incoming = tls.accept(listener, Alpn::Grpc).into_stream();
+            builder
+                .serve_with_incoming_shutdown(incoming, stopped)
+                .await
+        }
         // Without TCP_NODELAY a small answer waits for the client's delayed ACK (Nagle):
         // 40 ms added to every call on loopback, more than the vision work itself.
-        .serve_with_incoming_shutdown(
-            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
-            stopped,
-        )
-        .await
-        .context("serving gRPC")
+        None => {
+            builder
+                .serve_with_incoming_shutdown(
+                    tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
+                    stopped,
+                )
+                .await
+        }
+    };
+    served.context("serving gRPC")
 }
 
 async fn run_http(
     state: Arc<AppState>,
     listener: TcpListener,
+    tls: Option<Arc<Tls>>,
     stopped: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
-    let router = crate::http::router(state.clone());
-    let (Some(cert), Some(key)) = (&state.config.tls.cert_path, &state.config.tls.key_path) else {
-        use axum::serve::ListenerExt as _;
-        // As for gRPC: small answers must not wait for the client's delayed ACK.
-        let listener = listener.tap_io(|stream| {
-            let _ = stream.set_nodelay(true);
-        });
-        return axum::serve(
-            listener,
-            router.into_make_service_with_connect_info::<SocketAddr>(),
-        )
-        .with_graceful_shutdown(stopped)
-        .await
-        .context("serving HTTP");
-    };
-    let tls = axum_server::tls_rustls::RustlsConfig::from_pem_file(cert, key)
-        .await
-        .context("TLS for HTTP (tls.cert_path, tls.key_path)")?;
-    let handle = axum_server::Handle::new();
-    let shutdown_handle = handle.clone();
-    tokio::spawn(async move {
-        stopped.await;
-        shutdown_handle.graceful_shutdown(Some(SHUTDOWN_GRACE));
-    });
-    axum_server::from_tcp_rustls(listener.into_std()?, tls)
-        .handle(handle)
-        .serve(router.into_make_service_with_connect_info::<SocketAddr>())
-        .await
-        .context("serving HTTPS")
+    let router =
+        crate::http::router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
+    use axum::serve::ListenerExt as _;
+    match tls {
+        Some(tls) => {
+            // The acceptor sets TCP_NODELAY; the tap only lends the connect info its address.
+            let listener = tls.accept(listener, Alpn::Http).tap_io(|_| {});
+            axum::serve(listener, router)
+                .with_graceful_shutdown(stopped)
+                .await
+                .context("serving HTTPS")
+        }
+        None => {
+            // As for gRPC: small answers must not wait for the client's delayed ACK.
+            let listener = listener.tap_io(|stream| {
+                let _ = stream.set_nodelay(true);
+            });
+            axum::serve(listener, router)
+                .with_graceful_shutdown(stopped)
+                .await
+                .context("serving HTTP")
+        }
+    }
 }

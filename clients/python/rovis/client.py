@@ -81,8 +81,9 @@ class Rovis:
     """A connection to rovisd at `address` (host:port).
 
     `token` is the server's bearer token when it requires one; `ca_cert` the path of the CA
-    certificate (PEM) that signed the server's when it serves TLS. Calls wait at most
-    `timeout` seconds; a refusal raises RovisError.
+    certificate (PEM) that signed the server's when it serves TLS; `client_cert` and
+    `client_key` this client's certificate and key (PEM) when the server requires one (its
+    `tls.client_ca_path`). Calls wait at most `timeout` seconds; a refusal raises RovisError.
     """
 
     def __init__(
@@ -91,6 +92,8 @@ class Rovis:
         token: Optional[str] = None,
         ca_cert: Optional[Union[str, Path]] = None,
         timeout: float = 30.0,
+        client_cert: Optional[Union[str, Path]] = None,
+        client_key: Optional[Union[str, Path]] = None,
     ) -> None:
         if "://" in address:
             raise ValueError(f"address is host:port, without a scheme (got {address!r})")
@@ -98,8 +101,16 @@ class Rovis:
             ("grpc.max_receive_message_length", _MAX_MESSAGE_BYTES),
             ("grpc.max_send_message_length", _MAX_MESSAGE_BYTES),
         ]
+        if (client_cert is None) != (client_key is None):
+            raise ValueError("client_cert and client_key go together")
+        if client_cert is not None and ca_cert is None:
+            raise ValueError("a client certificate needs TLS: give ca_cert too")
         if ca_cert is not None:
-            credentials = grpc.ssl_channel_credentials(root_certificates=Path(ca_cert).read_bytes())
+            credentials = grpc.ssl_channel_credentials(
+                root_certificates=Path(ca_cert).read_bytes(),
+                private_key=Path(client_key).read_bytes() if client_key else None,
+                certificate_chain=Path(client_cert).read_bytes() if client_cert else None,
+            )
             self._channel = grpc.secure_channel(address, credentials, options=options)
         else:
             self._channel = grpc.insecure_channel(address, options=options)

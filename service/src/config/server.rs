@@ -153,6 +153,9 @@ pub struct TlsConfig {
     pub cert_path: Option<PathBuf>,
     /// PEM private key.
     pub key_path: Option<PathBuf>,
+    /// PEM CA certificate(s): when set, clients must show a certificate one of them signed
+    /// (mutual TLS), on both listeners.
+    pub client_ca_path: Option<PathBuf>,
 }
 
 impl AuthConfig {
@@ -215,6 +218,12 @@ impl TlsConfig {
                 return Err(invalid("tls.cert_path", "is required with tls.key_path"));
             }
             _ => {}
+        }
+        if self.client_ca_path.is_some() && self.cert_path.is_none() {
+            return Err(invalid(
+                "tls.client_ca_path",
+                "needs TLS: set tls.cert_path and tls.key_path too",
+            ));
         }
         Ok(())
     }

@@ -487,3 +487,29 @@ fn opcua_is_off_by_default_and_needs_a_user_or_an_explicit_anonymous_waiver() {
         assert!(text.contains(named) && text.contains(says), "{text}");
     }
 }
+
+#[test]
+fn tls_files_come_together_and_a_client_ca_needs_a_certificate() {
+    for (pairs, named, says) in [
+        (
+            vec![("ROVIS_TLS__CERT_PATH", "/etc/rovis/tls/server.crt")],
+            "tls.key_path",
+            "tls.cert_path",
+        ),
+        (
+            vec![("ROVIS_TLS__KEY_PATH", "/etc/rovis/tls/server.key")],
+            "tls.cert_path",
+            "tls.key_path",
+        ),
+        (
+            vec![("ROVIS_TLS__CLIENT_CA_PATH", "/etc/rovis/tls/clients.crt")],
+            "tls.client_ca_path",
+            "tls.cert_path and tls.key_path",
+        ),
+    ] {
+        let text = Config::load(None, &environment(&pairs), &Overrides::default())
+            .unwrap_err()
+            .to_string();
+        assert!(text.contains(named) && text.contains(says), "{text}");
+    }
+}

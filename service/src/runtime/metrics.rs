@@ -25,6 +25,7 @@ pub struct Metrics {
     inspections: IntCounterVec,
     inspection_latency: HistogramVec,
     history_write_failures: IntCounter,
+    tls_reloads: IntCounterVec,
     mqtt_published: IntCounter,
     mqtt_dropped: IntCounter,
     /// 1 while the MQTT broker is connected.
@@ -129,6 +130,11 @@ impl Metrics {
                 "rovis_history_write_failures_total",
                 "Inspection results answered but not kept in the history (store write failed)",
             )?,
+            tls_reloads: counter(
+                "rovis_tls_reloads_total",
+                "TLS certificate reloads on SIGHUP, by result (ok, or failed: the old one stays)",
+                &["result"],
+            )?,
             mqtt_published: single(
                 "rovis_mqtt_published_total",
                 "Inspection results handed to the MQTT broker connection",
@@ -200,6 +206,12 @@ impl Metrics {
     /// An inspection whose result could not be kept (its verdict was answered all the same).
     pub fn history_write_failed(&self) {
         self.history_write_failures.inc();
+    }
+
+    pub fn tls_reloaded(&self, ok: bool) {
+        self.tls_reloads
+            .with_label_values(&[if ok { "ok" } else { "failed" }])
+            .inc();
     }
 
     pub fn mqtt_published(&self) {

@@ -1,5 +1,6 @@
 //! What every domain runs on and nothing domain-specific: the bounded CPU pool, the admission
-//! gate (auth, load shedding, per-method metrics), the Prometheus registry and logging.
+//! gate (auth, load shedding, per-method metrics), TLS for the listeners, the Prometheus
+//! registry and logging.
 
 pub mod contract;
 pub mod cpu;
@@ -7,3 +8,4 @@ pub mod gate;
 pub mod metrics;
 pub mod streams;
 pub mod telemetry;
+pub mod tls;

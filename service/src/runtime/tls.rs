@@ -1,0 +1,259 @@
+//! TLS for the gRPC and HTTP listeners, one acceptor for both: the certificate (and the client
+//! CA, when clients must show a certificate) read from files, reloaded on SIGHUP without
+//! dropping a connection (handshakes after the reload use the new files; connections made before
+//! keep theirs), handshakes done off the accept loop with a deadline so a slow or silent client
+//! holds up nobody, and TCP_NODELAY on every connection.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::{Arc, PoisonError, RwLock};
+use std::time::Duration;
+
+use rustls::pki_types::pem::PemObject;
+use rustls::pki_types::{CertificateDer, PrivateKeyDer};
+use rustls::server::WebPkiClientVerifier;
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::{Semaphore, mpsc};
+use tokio_rustls::server::TlsStream;
+
+use crate::config::TlsConfig;
+use crate::runtime::metrics::Metrics;
+
+/// How long a client has to finish its handshake.
+const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
+/// Handshakes in progress at once, per listener; more connections wait to be accepted.
+const MAX_HANDSHAKES: usize = 256;
+/// Connections handed over but not yet taken by the server.
+const READY_QUEUE: usize = 64;
+
+/// The files TLS is made of.
+#[derive(Debug, Clone)]
+struct Files {
+    cert: PathBuf,
+    key: PathBuf,
+    client_ca: Option<PathBuf>,
+}
+
+/// Which protocols a listener offers in ALPN.
+#[derive(Debug, Clone, Copy)]
+pub enum Alpn {
+    /// gRPC: HTTP/2 only.
+    Grpc,
+    /// The HTTP API: HTTP/2 and HTTP/1.1.
+    Http,
+}
+
+impl Alpn {
+    fn protocols(self) -> Vec<Vec<u8>> {
+        match self {
+            Alpn::Grpc => vec![b"h2".to_vec()],
+            Alpn::Http => vec![b"h2".to_vec(), b"http/1.1".to_vec()],
+        }
+    }
+}
+
+/// The TLS settings in force, shared by both listeners and replaced whole on reload.
+#[derive(Debug)]
+pub struct Tls {
+    files: Files,
+    grpc: RwLock<Arc<rustls::ServerConfig>>,
+    http: RwLock<Arc<rustls::ServerConfig>>,
+}
+
+fn read_error(what: &str, path: &std::path::Path, error: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!("{what} {}: {error}", path.display())
+}
+
+impl Files {
+    fn server_config(&self, alpn: Alpn) -> anyhow::Result<rustls::ServerConfig> {
+        let chain = CertificateDer::pem_file_iter(&self.cert)
+            .and_then(|certs| certs.collect::<Result<Vec<_>, _>>())
+            .map_err(|error| read_error("tls.cert_path", &self.cert, error))?;
+        if chain.is_empty() {
+            return Err(read_error(
+                "tls.cert_path",
+                &self.cert,
+                "holds no PEM certificate",
+            ));
+        }
+        let key = PrivateKeyDer::from_pem_file(&self.key)
+            .map_err(|error| read_error("tls.key_path", &self.key, error))?;
+        let builder = rustls::ServerConfig::builder();
+        let builder = match &self.client_ca {
+            Some(path) => {
+                let mut roots = rustls::RootCertStore::empty();
+                let certs = CertificateDer::pem_file_iter(path)
+                    .and_then(|certs| certs.collect::<Result<Vec<_>, _>>())
+                    .map_err(|error| read_error("tls.client_ca_path", path, error))?;
+                for cert in certs {
+                    roots
+                        .add(cert)
+                        .map_err(|error| read_error("tls.client_ca_path", path, error))?;
+                }
+                if roots.is_empty() {
+                    return Err(read_error(
+                        "tls.client_ca_path",
+                        path,
+                        "holds no PEM certificate",
+                    ));
+                }
+                let verifier = WebPkiClientVerifier::builder(Arc::new(roots))
+                    .build()
+                    .map_err(|error| read_error("tls.client_ca_path", path, error))?;
+                builder.with_client_cert_verifier(verifier)
+            }
+            None => builder.with_no_client_auth(),
+        };
+        let mut config = builder.with_single_cert(chain, key).map_err(|error| {
+            anyhow::anyhow!(
+                "tls.cert_path {} and tls.key_path {} do not make a certificate: {error}",
+                self.cert.display(),
+                self.key.display()
+            )
+        })?;
+        config.alpn_protocols = alpn.protocols();
+        Ok(config)
+    }
+}
+
+impl Tls {
+    /// TLS as configured, or `None` without a certificate.
+    pub fn load(config: &TlsConfig) -> anyhow::Result<Option<Arc<Self>>> {
+        let (Some(cert), Some(key)) = (&config.cert_path, &config.key_path) else {
+            return Ok(None);
+        };
+        let files = Files {
+            cert: cert.clone(),
+            key: key.clone(),
+            client_ca: config.client_ca_path.clone(),
+        };
+        Ok(Some(Arc::new(Self {
+            grpc: RwLock::new(Arc::new(files.server_config(Alpn::Grpc)?)),
+            http: RwLock::new(Arc::new(files.server_config(Alpn::Http)?)),
+            files,
+        })))
+    }
+
+    /// Reads the files again; on any problem the settings in force stay, and the error says why.
+    pub fn reload(&self) -> anyhow::Result<()> {
+        let grpc = Arc::new(self.files.server_config(Alpn::Grpc)?);
+        let http = Arc::new(self.files.server_config(Alpn::Http)?);
+        *self.grpc.write().unwrap_or_else(PoisonError::into_inner) = grpc;
+        *self.http.write().unwrap_or_else(PoisonError::into_inner) = http;
+        Ok(())
+    }
+
+    fn current(&self, alpn: Alpn) -> Arc<rustls::ServerConfig> {
+        let slot = match alpn {
+            Alpn::Grpc => &self.grpc,
+            Alpn::Http => &self.http,
+        };
+        slot.read().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+
+    /// Accepts on `listener` and hands over each connection once its handshake is done.
+    pub fn accept(self: &Arc<Self>, listener: TcpListener, alpn: Alpn) -> TlsListener {
+        let local = listener.local_addr().ok();
+        let (sender, receiver) = mpsc::channel(READY_QUEUE);
+        let tls = self.clone();
+        let handshakes = Arc::new(Semaphore::new(MAX_HANDSHAKES));
+        tokio::spawn(async move {
+            loop {
+                let Ok(permit) = handshakes.clone().acquire_owned().await else {
+                    return;
+                };
+                let (stream, peer) = tokio::select! {
+                    accepted = listener.accept() => match accepted {
+                        Ok(accepted) => accepted,
+                        Err(error) => {
+                            // Out of file descriptors and the like: wait, do not spin.
+                            tracing::warn!(%error, "accepting a TLS connection failed");
+                            tokio::time::sleep(Duration::from_millis(50)).await;
+                            continue;
+                        }
+                    },
+                    () = sender.closed() => return,
+                };
+                let _ = stream.set_nodelay(true);
+                let acceptor = tokio_rustls::TlsAcceptor::from(tls.current(alpn));
+                let sender = sender.clone();
+                tokio::spawn(async move {
+                    let _permit = permit;
+                    match tokio::time::timeout(HANDSHAKE_TIMEOUT, acceptor.accept(stream)).await {
+                        Ok(Ok(stream)) => {
+                            let _ = sender.send((stream, peer)).await;
+                        }
+                        Ok(Err(error)) => {
+                            tracing::debug!(%peer, %error, "TLS handshake refused");
+                        }
+                        Err(_) => tracing::debug!(%peer, "TLS handshake timed out"),
+                    }
+                });
+            }
+        });
+        TlsListener {
+            receiver,
+            local: local.unwrap_or_else(|| SocketAddr::from(([0, 0, 0, 0], 0))),
+        }
+    }
+}
+
+/// Connections whose TLS handshake is done, for `axum::serve` (a `Listener`) or tonic (as a
+/// stream).
+#[derive(Debug)]
+pub struct TlsListener {
+    receiver: mpsc::Receiver<(TlsStream<TcpStream>, SocketAddr)>,
+    local: SocketAddr,
+}
+
+impl TlsListener {
+    /// For tonic's `serve_with_incoming`: the connections, never an error (a failed handshake
+    /// is that client's problem, not the server's).
+    pub fn into_stream(
+        self,
+    ) -> impl futures::Stream<Item = Result<TlsStream<TcpStream>, std::io::Error>> {
+        futures::stream::unfold(self.receiver, |mut receiver| async move {
+            let (stream, _) = receiver.recv().await?;
+            Some((Ok(stream), receiver))
+        })
+    }
+}
+
+impl axum::serve::Listener for TlsListener {
+    type Io = TlsStream<TcpStream>;
+    type Addr = SocketAddr;
+
+    async fn accept(&mut self) -> (Self::Io, Self::Addr) {
+        match self.receiver.recv().await {
+            Some(connection) => connection,
+            // The acceptor only stops when this listener is dropped.
+            None => std::future::pending().await,
+        }
+    }
+
+    fn local_addr(&self) -> std::io::Result<Self::Addr> {
+        Ok(self.local)
+    }
+}
+
+/// Reloads `tls` on every SIGHUP until the process ends, logging and counting what happened.
+pub fn reload_on_hangup(tls: Arc<Tls>, metrics: Metrics) -> anyhow::Result<()> {
+    let mut hangups = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::hangup())?;
+    tokio::spawn(async move {
+        while hangups.recv().await.is_some() {
+            let outcome = tls.reload();
+            metrics.tls_reloaded(outcome.is_ok());
+            match outcome {
+                Ok(()) => tracing::info!(
+                    cert = %tls.files.cert.display(),
+                    "TLS certificate reloaded (SIGHUP); new connections use it"
+                ),
+                Err(error) => tracing::error!(
+                    %error,
+                    "TLS reload (SIGHUP) failed; the certificate in force stays"
+                ),
+            }
+        }
+    });
+    Ok(())
+}
