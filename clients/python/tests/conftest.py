@@ -17,10 +17,12 @@ REPOSITORY = Path(__file__).resolve().parents[3]
 
 
 class Server:
-    def __init__(self):
+    """rovisd on free ports; `settings` are ROVIS_SECTION__KEY variables for it."""
+
+    def __init__(self, **settings):
         binary = os.environ.get("ROVISD", str(REPOSITORY / "target" / "debug" / "rovisd"))
         self.data = tempfile.TemporaryDirectory()
-        environment = dict(os.environ, ROVIS_LOG__FILTER="warn")
+        environment = dict(os.environ, ROVIS_LOG__FILTER="warn", **settings)
         self.process = subprocess.Popen(
             [binary, "--grpc-addr", "127.0.0.1:0", "--http-addr", "127.0.0.1:0", "--data-dir", self.data.name],
             stdout=subprocess.PIPE,
@@ -33,7 +35,8 @@ class Server:
         if "grpc" not in fields:
             self.process.kill()
             raise RuntimeError(f"rovisd did not start: {line!r}")
-        self.address = fields["grpc"].removeprefix("http://")
+        self.grpc = fields["grpc"]
+        self.address = self.grpc.split("://", 1)[1]
         self.http = fields["http"]
 
     def get_json(self, path):

@@ -2,8 +2,6 @@
 tls.client_ca_path) answers a client with one its CA signed, and refuses one without."""
 
 import datetime
-import os
-import subprocess
 import tempfile
 from pathlib import Path
 
@@ -15,7 +13,7 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from rovis import Rovis, RovisError
 
-from conftest import REPOSITORY
+from conftest import Server
 
 
 def _name(common_name):
@@ -78,31 +76,14 @@ def pki():
 
 @pytest.fixture(scope="module")
 def mutual_tls_server(pki):
-    binary = os.environ.get("ROVISD", str(REPOSITORY / "target" / "debug" / "rovisd"))
-    data = tempfile.TemporaryDirectory()
-    environment = dict(
-        os.environ,
-        ROVIS_LOG__FILTER="warn",
+    running = Server(
         ROVIS_TLS__CERT_PATH=str(pki / "server.pem"),
         ROVIS_TLS__KEY_PATH=str(pki / "server.key"),
         ROVIS_TLS__CLIENT_CA_PATH=str(pki / "ca.pem"),
     )
-    process = subprocess.Popen(
-        [binary, "--grpc-addr", "127.0.0.1:0", "--http-addr", "127.0.0.1:0", "--data-dir", data.name],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        env=environment,
-        text=True,
-    )
-    line = process.stdout.readline()
-    fields = dict(part.split("=", 1) for part in line.split() if "=" in part)
-    if "grpc" not in fields:
-        process.kill()
-        raise RuntimeError(f"rovisd did not start: {line!r}")
-    yield "localhost:" + fields["grpc"].rsplit(":", 1)[1]
-    process.terminate()
-    process.wait(timeout=60)
-    data.cleanup()
+    # The server's certificate names localhost.
+    yield "localhost:" + running.address.rsplit(":", 1)[1]
+    running.stop()
 
 
 def test_a_client_certificate_from_the_servers_ca_gets_through(pki, mutual_tls_server):
