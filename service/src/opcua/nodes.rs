@@ -239,6 +239,24 @@ fn empty_value(field: &ResultField) -> Variant {
     }
 }
 
+/// Adds an object of `kind` (BaseObjectType, FolderType) as a component of `parent`.
+fn object(
+    address_space: &mut AddressSpace,
+    namespace: u16,
+    parent: &NodeId,
+    (id, name): (&str, &str),
+    kind: ObjectTypeId,
+    description: &str,
+) -> NodeId {
+    let object = node(namespace, id);
+    ObjectBuilder::new(&object, qualified(namespace, name), name)
+        .description(LocalizedText::new("en", description))
+        .component_of(parent.clone())
+        .has_type_definition(kind)
+        .insert(address_space);
+    object
+}
+
 /// Adds an object holding one result's variables (empty until a result comes).
 pub fn add_result_object(
     address_space: &mut AddressSpace,
@@ -248,12 +266,14 @@ pub fn add_result_object(
     parent: &NodeId,
     description: &str,
 ) {
-    let object = node(namespace, id);
-    ObjectBuilder::new(&object, qualified(namespace, name), name)
-        .description(LocalizedText::new("en", description))
-        .component_of(parent.clone())
-        .has_type_definition(ObjectTypeId::BaseObjectType)
-        .insert(address_space);
+    let object = object(
+        address_space,
+        namespace,
+        parent,
+        (id, name),
+        ObjectTypeId::BaseObjectType,
+        description,
+    );
     for field in RESULT_FIELDS {
         variable(
             address_space,
@@ -310,15 +330,14 @@ pub fn build(address_space: &mut AddressSpace, namespace: u16) {
         .event_notifier(EventNotifier::SUBSCRIBE_TO_EVENTS)
         .insert(address_space);
 
-    let state_machine = node(ns, STATE_MACHINE);
-    ObjectBuilder::new(
-        &state_machine,
-        qualified(ns, "VisionStateMachine"),
-        "VisionStateMachine",
-    )
-    .component_of(vision_system.clone())
-    .has_type_definition(ObjectTypeId::BaseObjectType)
-    .insert(address_space);
+    let state_machine = object(
+        address_space,
+        ns,
+        &vision_system,
+        (STATE_MACHINE, "VisionStateMachine"),
+        ObjectTypeId::BaseObjectType,
+        "The vision system's state (OPC 40100's VisionStateMachine, its states only)",
+    );
     variable(
         address_space,
         ns,
@@ -346,15 +365,14 @@ pub fn build(address_space: &mut AddressSpace, namespace: u16) {
         Variant::from("starting"),
     );
 
-    let recipes = node(ns, RECIPE_MANAGEMENT);
-    ObjectBuilder::new(
-        &recipes,
-        qualified(ns, "RecipeManagement"),
-        "RecipeManagement",
-    )
-    .component_of(vision_system.clone())
-    .has_type_definition(ObjectTypeId::BaseObjectType)
-    .insert(address_space);
+    let recipes = object(
+        address_space,
+        ns,
+        &vision_system,
+        (RECIPE_MANAGEMENT, "RecipeManagement"),
+        ObjectTypeId::BaseObjectType,
+        "The inspection tasks as recipes",
+    );
     for (id, info, value) in [
         (
             RECIPES,
@@ -423,15 +441,14 @@ pub fn build(address_space: &mut AddressSpace, namespace: u16) {
         },
     );
 
-    let results = node(ns, RESULT_MANAGEMENT);
-    ObjectBuilder::new(
-        &results,
-        qualified(ns, "ResultManagement"),
-        "ResultManagement",
-    )
-    .component_of(vision_system.clone())
-    .has_type_definition(ObjectTypeId::BaseObjectType)
-    .insert(address_space);
+    let results = object(
+        address_space,
+        ns,
+        &vision_system,
+        (RESULT_MANAGEMENT, "ResultManagement"),
+        ObjectTypeId::BaseObjectType,
+        "The inspection results",
+    );
     add_result_object(
         address_space,
         ns,
@@ -440,11 +457,14 @@ pub fn build(address_space: &mut AddressSpace, namespace: u16) {
         &results,
         "The newest inspection result of any task",
     );
-    ObjectBuilder::new(&node(ns, RESULTS), qualified(ns, "Results"), "Results")
-        .description(LocalizedText::new("en", "The newest result of each task"))
-        .component_of(results.clone())
-        .has_type_definition(ObjectTypeId::FolderType)
-        .insert(address_space);
+    object(
+        address_space,
+        ns,
+        &results,
+        (RESULTS, "Results"),
+        ObjectTypeId::FolderType,
+        "The newest result of each task",
+    );
 
     let camera = |description| argument("Camera", String, false, description);
     let roi = argument(
