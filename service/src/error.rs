@@ -69,6 +69,12 @@ pub enum ServiceError {
     UnknownTemplate { name: String, known: Vec<String> },
     #[error("a template named '{name}' exists already; delete it first or choose another name")]
     TemplateExists { name: String },
+    #[error("rovisd holds {limit} {what}, its limit ({key}); delete one first, or raise the limit")]
+    QuotaReached {
+        what: &'static str,
+        limit: usize,
+        key: &'static str,
+    },
     #[error("template '{name}' is used by task '{task}'; change or delete the task first")]
     TemplateInUse { name: String, task: String },
     #[error("{}", if *version == 0 { format!("unknown task '{name}'; ListTasks shows the tasks") } else { format!("task '{name}' has no version {version}") })]
@@ -242,6 +248,9 @@ impl ServiceError {
             ServiceError::TriggersMissed { .. } => ErrorCode::ResourceExhausted,
             ServiceError::TemplateExists { .. } => ErrorCode::AlreadyExists,
             ServiceError::TemplateInUse { .. } => ErrorCode::FailedPrecondition,
+            // Not RESOURCE_EXHAUSTED: that tells HTTP clients to retry (503), and waiting does
+            // not free a quota; deleting does.
+            ServiceError::QuotaReached { .. } => ErrorCode::FailedPrecondition,
             ServiceError::ContainerNotSeen { .. } => ErrorCode::NotFound,
             ServiceError::ContainerExists { .. } => ErrorCode::AlreadyExists,
             ServiceError::ContainerReadOnly { .. } => ErrorCode::FailedPrecondition,

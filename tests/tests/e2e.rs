@@ -20,6 +20,7 @@ mod e2e {
     mod load;
     mod mqtt;
     mod openapi;
+    mod quotas;
     mod reconstruction;
     mod security;
     mod segmentation;

@@ -1,4 +1,5 @@
-//! `[storage]`: where the database of what users create lives.
+//! `[storage]`: where the database of what users create lives, and how much of it they may
+//! create (everything stored is held in memory and loaded again at every start).
 
 use std::path::PathBuf;
 
@@ -13,12 +14,28 @@ pub struct StorageConfig {
     /// Directory of the SQLite database `rovis.sqlite`, created when missing; a relative path
     /// is relative to the working directory.
     pub data_dir: PathBuf,
+    /// Inspection templates at most (each is held decoded, and decoded again at start).
+    pub max_templates: usize,
+    /// Pixels of one template at most (a template is a part's feature, not a whole frame).
+    pub max_template_pixels: u64,
+    /// Containers created through the API at most (built-in and configured ones not
+    /// counted); each one's SIFT features are computed again at start.
+    pub max_containers: usize,
+    /// Taught object examples at most.
+    pub max_examples: usize,
 }
+
+/// The largest quota any of the counts may be given.
+const MAX_QUOTA: usize = 100_000;
 
 impl Default for StorageConfig {
     fn default() -> Self {
         Self {
             data_dir: PathBuf::from("rovis-data"),
+            max_templates: 64,
+            max_template_pixels: 4_000_000,
+            max_containers: 64,
+            max_examples: 1_000,
         }
     }
 }
@@ -30,6 +47,25 @@ impl StorageConfig {
             return Err(invalid(
                 "storage.data_dir",
                 "is empty; give a directory for the database",
+            ));
+        }
+        for (key, value) in [
+            ("storage.max_templates", self.max_templates),
+            ("storage.max_containers", self.max_containers),
+            ("storage.max_examples", self.max_examples),
+        ] {
+            if !(1..=MAX_QUOTA).contains(&value) {
+                return Err(invalid(key, format!("{value} is not in 1..{MAX_QUOTA}")));
+            }
+        }
+        if !(1..=rovis_vision::encoding::MAX_DECODED_PIXELS).contains(&self.max_template_pixels) {
+            return Err(invalid(
+                "storage.max_template_pixels",
+                format!(
+                    "{} is not in 1..{} (the largest image rovisd decodes)",
+                    self.max_template_pixels,
+                    rovis_vision::encoding::MAX_DECODED_PIXELS
+                ),
             ));
         }
         Ok(())

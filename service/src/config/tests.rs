@@ -513,3 +513,38 @@ fn tls_files_come_together_and_a_client_ca_needs_a_certificate() {
         assert!(text.contains(named) && text.contains(says), "{text}");
     }
 }
+
+#[test]
+fn storage_quotas_are_bounded() {
+    for (key, value, named) in [
+        ("ROVIS_STORAGE__MAX_TEMPLATES", "0", "storage.max_templates"),
+        (
+            "ROVIS_STORAGE__MAX_CONTAINERS",
+            "100001",
+            "storage.max_containers",
+        ),
+        ("ROVIS_STORAGE__MAX_EXAMPLES", "0", "storage.max_examples"),
+        (
+            "ROVIS_STORAGE__MAX_TEMPLATE_PIXELS",
+            "60000000",
+            "storage.max_template_pixels",
+        ),
+    ] {
+        let text = Config::load(None, &environment(&[(key, value)]), &Overrides::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            text.contains(named) && text.contains("is not in 1.."),
+            "{text}"
+        );
+    }
+    let config = Config::load(None, &BTreeMap::new(), &Overrides::default()).unwrap();
+    assert_eq!(
+        (
+            config.storage.max_templates,
+            config.storage.max_containers,
+            config.storage.max_examples
+        ),
+        (64, 64, 1_000)
+    );
+}

@@ -55,6 +55,8 @@ pub async fn create(
             name: request.name.clone(),
         });
     }
+    let max_stored = state.config.storage.max_containers;
+    state.containers.check_quota(max_stored)?;
     let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
     let region = request.region.map(convert::rect_from);
     let (name, description) = (request.name.clone(), request.description.clone());
@@ -74,7 +76,7 @@ pub async fn create(
                 .map_err(|error| ServiceError::from_vision(error, "source"))
         })
         .await??;
-    let entry = state.containers.add(entry).await?;
+    let entry = state.containers.add(entry, max_stored).await?;
     tracing::info!(
         container = %entry.name,
         features = entry.model.feature_count(),

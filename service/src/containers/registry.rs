@@ -115,11 +115,17 @@ impl Containers {
     }
 
     /// Stores a new container and makes it available; ALREADY_EXISTS when the name is taken.
-    pub async fn add(&self, entry: ContainerEntry) -> Result<Arc<ContainerEntry>, ServiceError> {
+    pub async fn add(
+        &self,
+        entry: ContainerEntry,
+        max_stored: usize,
+    ) -> Result<Arc<ContainerEntry>, ServiceError> {
         let _write = self.writes.lock().await;
         if self.read().contains_key(&entry.name) {
             return Err(ServiceError::ContainerExists { name: entry.name });
         }
+        // Again under the lock: two creations racing for the last place.
+        self.check_quota(max_stored)?;
         let row = to_stored(&entry);
         let stored = self
             .store
@@ -135,6 +141,24 @@ impl Containers {
         });
         self.write().insert(entry.name.clone(), entry.clone());
         Ok(entry)
+    }
+
+    /// QuotaReached when `max_stored` containers created through the API are held (built-in
+    /// and configured ones are not counted).
+    pub fn check_quota(&self, max_stored: usize) -> Result<(), ServiceError> {
+        let stored = self
+            .read()
+            .values()
+            .filter(|entry| entry.origin == Origin::Stored)
+            .count();
+        if stored >= max_stored {
+            return Err(ServiceError::QuotaReached {
+                what: "containers created through the API",
+                limit: max_stored,
+                key: "storage.max_containers",
+            });
+        }
+        Ok(())
     }
 
     /// Deletes a stored container; built-in and configured ones are refused.

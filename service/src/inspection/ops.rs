@@ -86,13 +86,28 @@ pub async fn create_template(
             name: request.name.clone(),
         });
     }
+    let quota = &state.config.storage;
+    inspection.check_template_count(quota.max_templates)?;
+    let pixels = u64::from(rect.width.unsigned_abs()) * u64::from(rect.height.unsigned_abs());
+    if pixels > quota.max_template_pixels {
+        return Err(ServiceError::invalid(
+            "rect",
+            format!(
+                "is {} x {} = {pixels} pixels, more than storage.max_template_pixels ({}): a \
+                 template is a part's feature; cut a smaller one",
+                rect.width, rect.height, quota.max_template_pixels
+            ),
+        ));
+    }
     let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
     let (name, description) = (request.name.clone(), request.description.clone());
     let (row, cut) = state
         .cpu
         .run(move || template_row(name, description, source.mat()?, rect))
         .await??;
-    let stored = inspection.insert_template(row, cut).await?;
+    let stored = inspection
+        .insert_template(row, cut, quota.max_templates)
+        .await?;
     tracing::info!(template = %stored.name, "inspection template created");
     Ok(pb::CreateTemplateResponse {
         template: Some(convert::template_message(&stored)),
@@ -129,14 +144,29 @@ pub(super) fn template_row(
 }
 
 impl Inspection {
+    /// QuotaReached when `max_templates` are stored.
+    fn check_template_count(&self, max_templates: usize) -> Result<(), ServiceError> {
+        if self.snapshot().len() >= max_templates {
+            return Err(ServiceError::QuotaReached {
+                what: "templates",
+                limit: max_templates,
+                key: "storage.max_templates",
+            });
+        }
+        Ok(())
+    }
+
     /// Stores a new template and makes it visible to inspections; ALREADY_EXISTS when the
     /// name is taken (nothing changes then).
     pub(super) async fn insert_template(
         &self,
         row: StoredTemplate,
         cut: opencv::core::Mat,
+        max_templates: usize,
     ) -> Result<StoredTemplate, ServiceError> {
         let _write = self.writes.lock().await;
+        // Again under the lock: two creations racing for the last place.
+        self.check_template_count(max_templates)?;
         let name = row.name.clone();
         let stored = self
             .db(move |connection| crate::store::inspection::add_template(connection, &row))

@@ -100,7 +100,8 @@ async fn add_workcell_demo(state: &AppState) -> Result<(), ServiceError> {
             })
             .await??;
         for (row, cut) in rows {
-            let stored = inspection.insert_template(row, cut).await?;
+            // The workcell's own templates are not held to the users' quota.
+            let stored = inspection.insert_template(row, cut, usize::MAX).await?;
             tracing::info!(template = %stored.name, "workcell template added");
         }
     }

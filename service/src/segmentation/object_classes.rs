@@ -53,6 +53,10 @@ impl ObjectClasses {
         self.lock_taught().clone()
     }
 
+    pub fn taught_count(&self) -> usize {
+        self.lock_taught().len()
+    }
+
     /// Stores an example and adds it to the classifier; returns it and how many examples of
     /// its class are now known.
     pub async fn teach(

@@ -29,6 +29,16 @@ pub async fn teach(
         ));
     }
     let params = search_params(request.width, request.s_min, request.v_min)?;
+    // Checked before the segmentation is run; concurrent teachers may pass it together, so
+    // the store can go over by at most the requests in flight.
+    let max_examples = state.config.storage.max_examples;
+    if state.classes.taught_count() >= max_examples {
+        return Err(ServiceError::QuotaReached {
+            what: "taught object examples",
+            limit: max_examples,
+            key: "storage.max_examples",
+        });
+    }
     let roi = request.roi.ok_or_else(|| {
         ServiceError::invalid("roi", "is required: {x, y, width, height} in image pixels")
     })?;
