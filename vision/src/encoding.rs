@@ -397,4 +397,157 @@ mod tests {
             }
         }
     }
+
+    /// CRC-32 (ISO 3309) of a PNG chunk's type and data, as its trailer holds it.
+    fn png_crc(bytes: &[u8]) -> u32 {
+        let mut crc = 0xFFFF_FFFFu32;
+        for byte in bytes {
+            crc ^= u32::from(*byte);
+            for _ in 0..8 {
+                crc = if crc & 1 == 1 {
+                    0xEDB8_8320 ^ (crc >> 1)
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+
+    fn png_chunk(kind: &[u8; 4], data: &[u8]) -> Vec<u8> {
+        let mut chunk = (data.len() as u32).to_be_bytes().to_vec();
+        chunk.extend_from_slice(kind);
+        chunk.extend_from_slice(data);
+        let mut covered = kind.to_vec();
+        covered.extend_from_slice(data);
+        chunk.extend_from_slice(&png_crc(&covered).to_be_bytes());
+        chunk
+    }
+
+    /// What is done to a real PNG's chunks.
+    #[derive(Debug, Clone)]
+    enum PngChange {
+        /// IHDR claims another size, with its CRC made right (or left wrong).
+        Size {
+            width: u32,
+            height: u32,
+            fix_crc: bool,
+        },
+        /// A chunk (a text, an unknown ancillary one, a second IHDR) before or after IHDR.
+        Chunk {
+            kind: [u8; 4],
+            data: Vec<u8>,
+            before_ihdr: bool,
+        },
+        /// The file cut short.
+        Truncate(usize),
+    }
+
+    fn png_change() -> impl proptest::strategy::Strategy<Value = PngChange> {
+        use proptest::prelude::*;
+        let kind = prop_oneof![
+            Just(*b"tEXt"),
+            Just(*b"zzZz"),
+            Just(*b"IHDR"),
+            Just(*b"IEND")
+        ];
+        prop_oneof![
+            (1u32..80, 1u32..80, any::<bool>()).prop_map(|(width, height, fix_crc)| {
+                PngChange::Size {
+                    width,
+                    height,
+                    fix_crc,
+                }
+            }),
+            (
+                kind,
+                proptest::collection::vec(any::<u8>(), 0..16),
+                any::<bool>()
+            )
+                .prop_map(|(kind, data, before_ihdr)| PngChange::Chunk {
+                    kind,
+                    data,
+                    before_ihdr
+                }),
+            (1usize..200).prop_map(PngChange::Truncate),
+        ]
+    }
+
+    /// A real 40x24 PNG with `changes` applied.
+    fn changed_png(changes: &[PngChange]) -> Vec<u8> {
+        let image = Mat::new_rows_cols_with_default(24, 40, CV_8UC3, Scalar::all(90.0)).unwrap();
+        let mut bytes = encode(&image, ImageFormat::Png).unwrap();
+        // Signature (8), then IHDR: length (4), type (4), 13 bytes of data, CRC (4).
+        const IHDR_END: usize = 8 + 4 + 4 + 13 + 4;
+        for change in changes {
+            match change {
+                PngChange::Size {
+                    width,
+                    height,
+                    fix_crc,
+                } if bytes.len() >= IHDR_END => {
+                    bytes[16..20].copy_from_slice(&width.to_be_bytes());
+                    bytes[20..24].copy_from_slice(&height.to_be_bytes());
+                    if *fix_crc {
+                        let crc = png_crc(&bytes[12..29]);
+                        bytes[29..33].copy_from_slice(&crc.to_be_bytes());
+                    }
+                }
+                PngChange::Chunk {
+                    kind,
+                    data,
+                    before_ihdr,
+                } => {
+                    let at = if *before_ihdr {
+                        8
+                    } else {
+                        IHDR_END.min(bytes.len())
+                    };
+                    bytes.splice(at..at, png_chunk(kind, data));
+                }
+                // A size change after a cut that took IHDR away has nothing to change.
+                PngChange::Size { .. } => {}
+                PngChange::Truncate(cut) => bytes.truncate(bytes.len().saturating_sub(*cut).max(8)),
+            }
+        }
+        bytes
+    }
+
+    /// The property below has teeth: a header that claims another size (with its CRC right)
+    /// is what libpng decodes by, so a check reading the wrong bytes would be caught.
+    #[test]
+    fn a_png_decodes_at_the_size_its_header_claims() {
+        let bytes = changed_png(&[PngChange::Size {
+            width: 20,
+            height: 12,
+            fix_crc: true,
+        }]);
+        let decoded =
+            imgcodecs::imdecode(&Vector::from_slice(&bytes), imgcodecs::IMREAD_COLOR).unwrap();
+        assert_eq!((decoded.cols(), decoded.rows()), (20, 12));
+        assert_eq!(encoded_dimensions(&bytes), Some((20, 12)));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::test_runner::Config { cases: 300, ..Default::default() })]
+
+        /// For any of these changes to a real PNG, a size the check reads is the size OpenCV
+        /// decodes to (or OpenCV refuses the file); the check may refuse what libpng would
+        /// take, never the other way round. Found so: libpng decodes a file with an unknown
+        /// ancillary chunk before IHDR, which the check refuses (IHDR must come first, as the
+        /// PNG specification says); refusing is the safe side.
+        #[test]
+        fn the_checked_png_size_is_the_decoded_size(changes in proptest::collection::vec(png_change(), 0..4)) {
+            let bytes = changed_png(&changes);
+            let decoded = imgcodecs::imdecode(&Vector::from_slice(&bytes), imgcodecs::IMREAD_COLOR);
+            let claimed = encoded_dimensions(&bytes);
+            if let Ok(decoded) = decoded && !decoded.empty() && claimed.is_some() {
+                proptest::prop_assert_eq!(
+                    claimed,
+                    Some((decoded.cols() as u32, decoded.rows() as u32)),
+                    "{:?}", changes
+                );
+            }
+        }
+    }
 }
