@@ -19,8 +19,8 @@ use opencv::calib3d;
 use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
-use rovis_vision::camera_model::CameraCalibration;
-use rovis_vision::reconstruct::reconstruct;
+use rovis_vision::stereo::camera_model::CameraCalibration;
+use rovis_vision::stereo::reconstruct::reconstruct;
 use rovis_vision::segment::{
     ChromaThresholds, DEFAULT_NOISE_DISTANCE, DEFAULT_WIDTH, HueStatistics, SegmentParams,
     ShapeClassifier, built_in_references, expand_within,

@@ -8,7 +8,7 @@
 use opencv::core::Vector;
 use opencv::imgcodecs;
 use rovis_vision::container::MarkerModel;
-use rovis_vision::container_box::project_box;
+use rovis_vision::container::box_roi::project_box;
 use rovis_vision::overlay::{ContainerOverlay, draw_container};
 use rovis_vision::sim::{
     Illumination, PanTilt, StereoRig, SyntheticStereoCamera, fridge_geometry, fridge_label,

@@ -11,8 +11,8 @@ use opencv::core::Rect;
 use opencv::prelude::*;
 
 use crate::VisionError;
-use crate::camera_model::CameraCalibration;
-use crate::reconstruct::reconstruct;
+use crate::stereo::camera_model::CameraCalibration;
+use crate::stereo::reconstruct::reconstruct;
 use crate::segment::{
     DEFAULT_NOISE_DISTANCE, SegmentParams, ShapeClassifier, ThresholdMode, expand_within,
     references_with_tumbler, segment,

@@ -4,11 +4,7 @@
 //! `Mat`s and plain parameters and return plain Rust types, so every algorithm can be tested and
 //! benchmarked on its own and called from any thread of the service's CPU pool.
 
-pub mod calibration_files;
-pub mod camera_model;
-pub mod centering;
 pub mod container;
-pub mod container_box;
 mod corners;
 pub mod encoding;
 pub mod error;
@@ -16,12 +12,9 @@ pub mod evaluation;
 pub mod inspect;
 pub mod overlay;
 pub mod plot;
-pub mod reconstruct;
 pub mod segment;
-mod silhouette;
 pub mod sim;
-pub mod stereo_calibration;
-pub mod stereo_match;
+pub mod stereo;
 mod subpixel;
 
 pub use error::VisionError;

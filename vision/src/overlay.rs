@@ -64,7 +64,7 @@ pub struct ContainerOverlay<'a> {
     pub marker: [Point2<f64>; 4],
     /// The inliers' frame positions.
     pub inliers: &'a [Point2<f64>],
-    /// The box's corners (see [`crate::container_box::ProjectedBox::corners`]), when posed.
+    /// The box's corners (see [`crate::container::box_roi::ProjectedBox::corners`]), when posed.
     pub box_corners: Option<&'a [Option<Point2<f64>>; 8]>,
     pub label: String,
 }
@@ -93,7 +93,7 @@ pub fn draw_container(image: &Mat, found: &ContainerOverlay<'_>) -> Result<Mat, 
         )?;
     }
     if let Some(corners) = found.box_corners {
-        for (from, to) in crate::container_box::EDGES {
+        for (from, to) in crate::container::box_roi::EDGES {
             if let (Some(from), Some(to)) = (&corners[from], &corners[to]) {
                 imgproc::line(
                     &mut canvas,

@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use opencv::prelude::*;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::calibration_files;
-use rovis_vision::stereo_calibration::{
+use rovis_vision::stereo::calibration_files;
+use rovis_vision::stereo::calibration::{
     ChessboardPattern, MIN_PAIRS, PairCorners, calibrate_stereo, examine_pair,
 };
 

@@ -27,7 +27,7 @@ pub fn camera_info(camera: &CameraHandle) -> pb::CameraInfo {
 /// A camera's calibration, or FAILED_PRECONDITION naming the camera.
 pub fn calibration_of(
     camera: &CameraHandle,
-) -> Result<rovis_vision::camera_model::CameraCalibration, ServiceError> {
+) -> Result<rovis_vision::stereo::camera_model::CameraCalibration, ServiceError> {
     camera
         .description()
         .calibration
@@ -42,7 +42,7 @@ pub fn calibration(
 ) -> Result<pb::GetCalibrationResponse, ServiceError> {
     let calibration = calibration_of(state.cameras.get(camera_id)?)?;
     let (intrinsics_yml, extrinsics_yml) =
-        rovis_vision::calibration_files::to_opencv_yaml(&calibration)
+        rovis_vision::stereo::calibration_files::to_opencv_yaml(&calibration)
             .map_err(|error| ServiceError::Internal(format!("writing the calibration: {error}")))?;
     Ok(pb::GetCalibrationResponse {
         calibration: Some(convert::calibration(&calibration)),

@@ -29,7 +29,7 @@ use std::time::{Duration, Instant, SystemTime};
 
 use tokio::sync::{oneshot, watch};
 
-use rovis_vision::camera_model::CameraCalibration;
+use rovis_vision::stereo::camera_model::CameraCalibration;
 use rovis_vision::sim::{Illumination, PanTilt};
 
 pub use self::driver::{CameraDriver, Capture, ControlError, DriverFactory};

@@ -4,7 +4,7 @@ use std::sync::Arc;
 
 use opencv::core::Mat;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::camera_model::CameraCalibration;
+use rovis_vision::stereo::camera_model::CameraCalibration;
 use rovis_vision::encoding::{self, RawLayout};
 
 use crate::cameras::EyeSelection;

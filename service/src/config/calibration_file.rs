@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use rovis_vision::calibration_files::from_named_texts;
-use rovis_vision::camera_model::CameraCalibration;
+use rovis_vision::stereo::calibration_files::from_named_texts;
+use rovis_vision::stereo::camera_model::CameraCalibration;
 
 /// Reads the calibration at `path`; the error names the file or key at fault.
 pub fn load(path: &Path) -> Result<CameraCalibration, String> {

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use nalgebra::Vector3;
 use rovis_vision::container::ContainerGeometry;
-use rovis_vision::container_box::BoxPose;
+use rovis_vision::container::box_roi::BoxPose;
 use serde::{Deserialize, Serialize};
 
 use super::{ConfigError, invalid, is_safe_name};

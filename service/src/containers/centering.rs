@@ -2,13 +2,13 @@
 //! paper's Fig. 3). Each step takes a frame captured at the head's current pose, looks for the
 //! container, and either ends (centred, at the head's limit, not found) or turns the head
 //! (towards the container, or to the next pose of the search pattern in
-//! [`rovis_vision::centering`]) and waits for the first frame taken at the new pose.
+//! [`rovis_vision::container::centering`]) and waits for the first frame taken at the new pose.
 
 use std::sync::Arc;
 use std::time::Instant;
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::centering::{Centering, Step, pixel_error};
+use rovis_vision::container::centering::{Centering, Step, pixel_error};
 
 use crate::cameras::{CameraHandle, Eye, HeadLease};
 use crate::containers::detect::locate;
@@ -82,7 +82,7 @@ struct Run<'a> {
     camera: &'a CameraHandle,
     head: &'a HeadLease,
     entry: &'a Arc<ContainerEntry>,
-    intrinsics: &'a rovis_vision::camera_model::PinholeIntrinsics,
+    intrinsics: &'a rovis_vision::stereo::camera_model::PinholeIntrinsics,
 }
 
 impl Run<'_> {

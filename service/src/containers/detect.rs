@@ -7,9 +7,9 @@ use std::time::Instant;
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::camera_model::PinholeIntrinsics;
+use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 use rovis_vision::container::{Detection, MarkerPose, Rejection};
-use rovis_vision::container_box::{BoxPose, ProjectedBox, project_box};
+use rovis_vision::container::box_roi::{BoxPose, ProjectedBox, project_box};
 use rovis_vision::encoding::ImageFormat;
 use rovis_vision::overlay::{ContainerOverlay, draw_container};
 
@@ -70,7 +70,7 @@ pub fn locate(
 
 /// The eye's model from a camera's calibration (the right eye's needs a stereo calibration).
 pub fn eye_intrinsics(
-    calibration: &rovis_vision::camera_model::CameraCalibration,
+    calibration: &rovis_vision::stereo::camera_model::CameraCalibration,
     eye: Eye,
 ) -> &PinholeIntrinsics {
     match (eye, &calibration.stereo) {

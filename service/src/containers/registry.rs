@@ -217,7 +217,7 @@ fn from_stored(row: &StoredContainer) -> Result<ContainerEntry, String> {
     let geometry = ContainerGeometry {
         marker_width_m: row.marker_width_m,
         marker_height_m: row.marker_height_m,
-        box_in_marker: rovis_vision::container_box::BoxPose {
+        box_in_marker: rovis_vision::container::box_roi::BoxPose {
             center_m: row.box_center_m.into(),
             rotation: row.box_rotation.into(),
             size_m: row.box_size_m.into(),

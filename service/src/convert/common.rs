@@ -149,7 +149,7 @@ pub fn rect_from(rect: pb::Rect) -> opencv::core::Rect {
 pub fn box_pose(
     message: &pb::ContainerBox,
     field: &str,
-) -> Result<rovis_vision::container_box::BoxPose, ServiceError> {
+) -> Result<rovis_vision::container::box_roi::BoxPose, ServiceError> {
     let vector = |point: Option<pb::Point3>, name: &str, hint: &str| {
         point
             .map(|point| nalgebra::Vector3::new(point.x, point.y, point.z))
@@ -157,7 +157,7 @@ pub fn box_pose(
                 ServiceError::invalid(format!("{field}.{name}"), format!("is required: {hint}"))
             })
     };
-    Ok(rovis_vision::container_box::BoxPose {
+    Ok(rovis_vision::container::box_roi::BoxPose {
         center_m: vector(message.center_m, "center_m", "{x, y, z} in metres")?,
         rotation: message
             .rotation
@@ -168,7 +168,7 @@ pub fn box_pose(
     })
 }
 
-pub fn container_box(pose: &rovis_vision::container_box::BoxPose) -> pb::ContainerBox {
+pub fn container_box(pose: &rovis_vision::container::box_roi::BoxPose) -> pb::ContainerBox {
     pb::ContainerBox {
         center_m: Some(point3(&pose.center_m)),
         rotation: Some(point3(&pose.rotation)),

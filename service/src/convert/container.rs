@@ -1,8 +1,8 @@
 //! Conversions of container.proto's messages: containers and their detections.
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::centering::Step;
-use rovis_vision::container_box::ProjectedBox;
+use rovis_vision::container::centering::Step;
+use rovis_vision::container::box_roi::ProjectedBox;
 
 use super::common::*;
 
@@ -33,7 +33,7 @@ pub fn container_detection(
     detection: &rovis_vision::container::Detection,
     posed: Option<(
         &rovis_vision::container::MarkerPose,
-        &rovis_vision::container_box::BoxPose,
+        &rovis_vision::container::box_roi::BoxPose,
     )>,
 ) -> pb::ContainerDetection {
     let mut message = pb::ContainerDetection {

@@ -19,7 +19,7 @@ pub use vision::*;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rovis_vision::camera_model::PinholeIntrinsics;
+    use rovis_vision::stereo::camera_model::PinholeIntrinsics;
     use rovis_vision::encoding::ImageFormat;
 
     use crate::error::ServiceError;

@@ -2,7 +2,7 @@
 //! truth.
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::camera_model::PinholeIntrinsics;
+use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 use rovis_vision::sim::{GroundTruthObject, Illumination};
 
 use super::common::*;
@@ -62,7 +62,7 @@ pub fn ground_truth_container(
     truth: &rovis_vision::sim::ContainerTruth,
     eye: &PinholeIntrinsics,
 ) -> pb::GroundTruthContainer {
-    let projected = rovis_vision::container_box::project_box(eye, &truth.box_pose).ok();
+    let projected = rovis_vision::container::box_roi::project_box(eye, &truth.box_pose).ok();
     pb::GroundTruthContainer {
         name: truth.name.to_owned(),
         marker_corners: truth

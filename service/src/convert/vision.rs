@@ -63,7 +63,7 @@ pub fn pixel_uv(point: &nalgebra::Point2<f64>) -> pb::Pixel {
 }
 
 pub fn reconstructed_object(
-    object: &rovis_vision::reconstruct::ReconstructedObject,
+    object: &rovis_vision::stereo::reconstruct::ReconstructedObject,
 ) -> pb::ReconstructedObject {
     let (name, class) = class_name(Some(object.class));
     let left = &object.left.object;
@@ -94,7 +94,7 @@ pub fn reconstructed_object(
 }
 
 pub fn unmatched_object(
-    object: &rovis_vision::reconstruct::UnmatchedObject,
+    object: &rovis_vision::stereo::reconstruct::UnmatchedObject,
 ) -> pb::UnmatchedObject {
     pb::UnmatchedObject {
         class_name: object.class.name().to_owned(),

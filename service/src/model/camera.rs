@@ -5,7 +5,7 @@
 use std::time::SystemTime;
 
 use opencv::core::Mat;
-use rovis_vision::camera_model::CameraCalibration;
+use rovis_vision::stereo::camera_model::CameraCalibration;
 use rovis_vision::sim::{GroundTruthObject, Illumination, PanTilt, PanTiltLimits};
 
 use crate::error::ServiceError;
@@ -133,7 +133,7 @@ pub struct SceneTruth {
     pub objects: Vec<GroundTruthObject>,
     pub containers: Vec<rovis_vision::sim::ContainerTruth>,
     /// The left eye's model, to project the containers' boxes with.
-    pub left_eye: rovis_vision::camera_model::PinholeIntrinsics,
+    pub left_eye: rovis_vision::stereo::camera_model::PinholeIntrinsics,
     pub pan_tilt: PanTilt,
     pub illumination: Illumination,
 }

@@ -104,7 +104,7 @@ fn roi_from_container(
         (crate::cameras::Eye::Right, Some(stereo)) => (&stereo.right, pose.in_right_eye(stereo)),
         _ => (&calibration.left, pose),
     };
-    let projected = rovis_vision::container_box::project_box(intrinsics, &pose)
+    let projected = rovis_vision::container::box_roi::project_box(intrinsics, &pose)
         .map_err(|error| ServiceError::from_vision(error, "container"))?;
     crate::containers::detect::box_roi(camera.id(), &projected, intrinsics, margin)
 }

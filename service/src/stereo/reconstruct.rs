@@ -5,9 +5,9 @@ use std::sync::Arc;
 
 use opencv::prelude::*;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::calibration_files::from_named_texts;
-use rovis_vision::camera_model::CameraCalibration;
-use rovis_vision::reconstruct::reconstruct as reconstruct_pair;
+use rovis_vision::stereo::calibration_files::from_named_texts;
+use rovis_vision::stereo::camera_model::CameraCalibration;
+use rovis_vision::stereo::reconstruct::reconstruct as reconstruct_pair;
 
 use crate::cameras::sources::{StereoImages, decode_pair};
 use crate::convert;

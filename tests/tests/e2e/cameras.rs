@@ -48,7 +48,7 @@ async fn serves_the_exact_stereo_calibration() {
         .await
         .unwrap();
     // The same as OpenCV YAML, which reads back to the same numbers.
-    let from_yaml = rovis_vision::calibration_files::from_opencv_yaml(
+    let from_yaml = rovis_vision::stereo::calibration_files::from_opencv_yaml(
         &[&response.intrinsics_yml, &response.extrinsics_yml],
         None,
         "yaml",

@@ -1,8 +1,11 @@
 //! Containers of the World Model ("the drink is in the fridge"): a planar, textured model
 //! image fixed on the container is recognised with SIFT ([`marker`]), its pose measured with the
 //! eye's calibration, and the container's 3D box placed in the eye frame from it ([`pose`]), so
-//! that the box's projection (see [`crate::container_box`]) gives the first region of interest.
+//! that the box's projection ([`box_roi`]) gives the first region of interest; [`centering`] turns
+//! a pan-tilt head until the container's marker is in the middle of the view.
 
+pub mod box_roi;
+pub mod centering;
 pub mod marker;
 pub mod pose;
 mod refine;

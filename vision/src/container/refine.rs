@@ -123,7 +123,7 @@ fn locate(
     imgproc::warp_perspective(
         model_grey,
         &mut patch,
-        &crate::camera_model::to_opencv(&patch_to_model)?,
+        &crate::stereo::camera_model::to_opencv(&patch_to_model)?,
         Size::new(PATCH_PX, PATCH_PX),
         imgproc::INTER_LINEAR | imgproc::WARP_INVERSE_MAP,
         BORDER_CONSTANT,

@@ -8,7 +8,7 @@ use opencv::imgcodecs::IMREAD_COLOR;
 use super::marker::check_homography;
 use super::*;
 use crate::VisionError;
-use crate::container_box::project_box;
+use crate::container::box_roi::project_box;
 use crate::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera, fridge_geometry};
 use crate::test_images::opencv_sample;
 

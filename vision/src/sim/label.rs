@@ -13,7 +13,7 @@ use opencv::prelude::*;
 use super::texture::draw_random_shapes;
 use crate::VisionError;
 use crate::container::ContainerGeometry;
-use crate::container_box::BoxPose;
+use crate::container::box_roi::BoxPose;
 
 /// The label image's size in pixels and its printed size in metres (about 1.4 px per mm).
 pub const LABEL_WIDTH_PX: i32 = 600;

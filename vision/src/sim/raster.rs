@@ -11,7 +11,7 @@ use opencv::prelude::*;
 use super::Reflectance;
 use super::scene::{Primitive, Scene};
 use crate::VisionError;
-use crate::camera_model::PinholeIntrinsics;
+use crate::stereo::camera_model::PinholeIntrinsics;
 
 /// Points closer than this to an eye are clipped away (metres).
 const NEAR_PLANE_M: f64 = 0.02;

@@ -1,6 +1,6 @@
 //! Replays recorded images from a folder, in name order, looping: offline work with real data.
 
-use rovis_vision::camera_model::CameraCalibration;
+use rovis_vision::stereo::camera_model::CameraCalibration;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

@@ -4,7 +4,7 @@
 use opencv::core::Mat;
 use opencv::prelude::*;
 use opencv::videoio::{self, VideoCapture};
-use rovis_vision::camera_model::CameraCalibration;
+use rovis_vision::stereo::camera_model::CameraCalibration;
 
 use crate::cameras::driver::{CameraDescription, CameraDriver, Capture, CaptureMetadata};
 use crate::config::OpencvCameraConfig;

@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, Matrix3, Matrix3x4, Matrix4, Vector3};
 use opencv::core::{FileStorage, FileStorage_MEMORY, FileStorage_READ, FileStorage_WRITE, Mat};
 use opencv::prelude::*;
 
-use crate::camera_model::{CameraCalibration, PinholeIntrinsics, StereoExtrinsics, to_opencv};
+use crate::stereo::camera_model::{CameraCalibration, PinholeIntrinsics, StereoExtrinsics, to_opencv};
 
 /// A calibration text that cannot be used, with the key at fault.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -445,7 +445,7 @@ fn distortion(key: &str, matrix: Option<DMatrix<f64>>) -> Result<Vec<f64>, Calib
     if values.iter().all(|value| *value == 0.0) {
         return Ok(Vec::new());
     }
-    crate::camera_model::supported_distortion(&values).map_err(|reason| fault(key, reason))
+    crate::stereo::camera_model::supported_distortion(&values).map_err(|reason| fault(key, reason))
 }
 
 fn required_vector(

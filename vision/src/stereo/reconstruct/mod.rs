@@ -14,12 +14,12 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use crate::VisionError;
-use crate::camera_model::{CameraCalibration, StereoExtrinsics, to_opencv};
+use crate::stereo::camera_model::{CameraCalibration, StereoExtrinsics, to_opencv};
 use crate::segment::{
     Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, ThresholdMode, expand_within,
     feature_points, interval_contains, segment,
 };
-use crate::silhouette::{self, Upright, View};
+use crate::stereo::silhouette::{self, Upright, View};
 use crate::sim::ObjectClass;
 
 /// How far apart the rows of one object may lie in the two rectified views, in pixels.
@@ -645,7 +645,7 @@ mod tests {
     use rand_distr::{Distribution, Normal};
 
     use super::*;
-    use crate::camera_model::PinholeIntrinsics;
+    use crate::stereo::camera_model::PinholeIntrinsics;
     use crate::segment::{DEFAULT_NOISE_DISTANCE, built_in_references};
     use crate::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
 

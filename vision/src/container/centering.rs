@@ -14,7 +14,7 @@
 
 use nalgebra::{Point2, Vector2, Vector3};
 
-use crate::camera_model::PinholeIntrinsics;
+use crate::stereo::camera_model::PinholeIntrinsics;
 use crate::sim::{PanTilt, PanTiltLimits};
 
 /// Fraction of the field of view between neighbouring search poses.

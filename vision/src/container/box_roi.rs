@@ -11,7 +11,7 @@ use nalgebra::{Point2, Rotation3, Vector3};
 use opencv::core::Rect;
 
 use crate::VisionError;
-use crate::camera_model::PinholeIntrinsics;
+use crate::stereo::camera_model::PinholeIntrinsics;
 
 /// A box in an eye's optical frame (OpenCV: x right, y down, z forward; metres).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -75,7 +75,7 @@ impl BoxPose {
     }
 
     /// The same box in the right eye's frame of a stereo rig, given in the left eye's.
-    pub fn in_right_eye(&self, stereo: &crate::camera_model::StereoExtrinsics) -> Self {
+    pub fn in_right_eye(&self, stereo: &crate::stereo::camera_model::StereoExtrinsics) -> Self {
         let rotation = Rotation3::from_matrix_unchecked(stereo.rotation);
         Self {
             center_m: stereo.rotation * self.center_m + stereo.translation,

@@ -9,7 +9,7 @@ use opencv::core::{Mat, Point2f, Point3f, Rect, Size, TermCriteria, TermCriteria
 use opencv::prelude::*;
 
 use crate::VisionError;
-use crate::camera_model::{CameraCalibration, PinholeIntrinsics, StereoExtrinsics};
+use crate::stereo::camera_model::{CameraCalibration, PinholeIntrinsics, StereoExtrinsics};
 
 /// A chessboard: inner corners per row and per column, and the side of a square.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -250,7 +250,7 @@ pub fn calibrate_stereo(
             fy: *camera.at_2d::<f64>(1, 1)?,
             cx: *camera.at_2d::<f64>(0, 2)?,
             cy: *camera.at_2d::<f64>(1, 2)?,
-            distortion: crate::camera_model::supported_distortion(distortion.data_typed::<f64>()?)
+            distortion: crate::stereo::camera_model::supported_distortion(distortion.data_typed::<f64>()?)
                 .map_err(|reason| VisionError::UnsupportedImage { reason })?,
         })
     };
@@ -428,8 +428,8 @@ mod tests {
         assert!(stereo.translation.x < 0.0);
         // What it writes is what it reads back.
         let (intrinsics, extrinsics) =
-            crate::calibration_files::to_opencv_yaml(&result.calibration).unwrap();
-        let read = crate::calibration_files::from_opencv_yaml(
+            crate::stereo::calibration_files::to_opencv_yaml(&result.calibration).unwrap();
+        let read = crate::stereo::calibration_files::from_opencv_yaml(
             &[&intrinsics, &extrinsics.unwrap()],
             None,
             "opencv samples",
