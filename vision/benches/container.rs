@@ -20,9 +20,9 @@ use opencv::calib3d;
 use opencv::core::{DMatch, KeyPoint, Mat, NORM_L2, Point2f, Vector, no_array};
 use opencv::features2d::{BFMatcher, SIFT};
 use opencv::prelude::*;
-use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 use rovis_vision::container::{ContainerGeometry, MarkerModel};
 use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
+use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 
 struct Scene {
     frame: Mat,

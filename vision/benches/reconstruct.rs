@@ -19,12 +19,12 @@ use opencv::calib3d;
 use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
-use rovis_vision::stereo::camera_model::CameraCalibration;
-use rovis_vision::stereo::reconstruct::reconstruct;
 use rovis_vision::segment::{
     ChromaThresholds, DEFAULT_NOISE_DISTANCE, DEFAULT_WIDTH, HueStatistics, SegmentParams,
     ShapeClassifier, built_in_references, expand_within,
 };
+use rovis_vision::stereo::camera_model::CameraCalibration;
+use rovis_vision::stereo::reconstruct::reconstruct;
 
 struct Scene {
     left: Mat,

@@ -11,8 +11,6 @@ use opencv::core::Rect;
 use opencv::prelude::*;
 
 use crate::VisionError;
-use crate::stereo::camera_model::CameraCalibration;
-use crate::stereo::reconstruct::reconstruct;
 use crate::segment::{
     DEFAULT_NOISE_DISTANCE, SegmentParams, ShapeClassifier, ThresholdMode, expand_within,
     references_with_tumbler, segment,
@@ -21,6 +19,8 @@ use crate::sim::{
     GroundTruthObject, Illumination, Layout, ObjectClass, PanTilt, StereoPair, StereoRig,
     SyntheticStereoCamera,
 };
+use crate::stereo::camera_model::CameraCalibration;
+use crate::stereo::reconstruct::reconstruct;
 
 /// The paper's illuminance levels.
 pub const PAPER_LEVELS_LUX: [f64; 10] = [

@@ -7,10 +7,10 @@ use std::time::Duration;
 
 use opencv::prelude::*;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::stereo::calibration_files;
 use rovis_vision::stereo::calibration::{
     ChessboardPattern, MIN_PAIRS, PairCorners, calibrate_stereo, examine_pair,
 };
+use rovis_vision::stereo::calibration_files;
 
 use crate::cameras::CameraHandle;
 use crate::cameras::sources::{StereoImages, claimed_size, decode_pair};

@@ -29,8 +29,8 @@ use std::time::{Duration, Instant, SystemTime};
 
 use tokio::sync::{oneshot, watch};
 
-use rovis_vision::stereo::camera_model::CameraCalibration;
 use rovis_vision::sim::{Illumination, PanTilt};
+use rovis_vision::stereo::camera_model::CameraCalibration;
 
 pub use self::driver::{CameraDriver, Capture, ControlError, DriverFactory};
 use crate::config::{CameraConfig, DriverConfig};

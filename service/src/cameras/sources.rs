@@ -4,8 +4,8 @@ use std::sync::Arc;
 
 use opencv::core::Mat;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::stereo::camera_model::CameraCalibration;
 use rovis_vision::encoding::{self, RawLayout};
+use rovis_vision::stereo::camera_model::CameraCalibration;
 
 use crate::cameras::EyeSelection;
 use crate::cameras::frames::eyes_for;

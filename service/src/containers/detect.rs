@@ -7,11 +7,11 @@ use std::time::Instant;
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::stereo::camera_model::PinholeIntrinsics;
-use rovis_vision::container::{Detection, MarkerPose, Rejection};
 use rovis_vision::container::box_roi::{BoxPose, ProjectedBox, project_box};
+use rovis_vision::container::{Detection, MarkerPose, Rejection};
 use rovis_vision::encoding::ImageFormat;
 use rovis_vision::overlay::{ContainerOverlay, draw_container};
+use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 
 use crate::cameras::Eye;
 use crate::cameras::frames::image_message;

@@ -1,8 +1,8 @@
 //! Conversions of container.proto's messages: containers and their detections.
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::container::centering::Step;
 use rovis_vision::container::box_roi::ProjectedBox;
+use rovis_vision::container::centering::Step;
 
 use super::common::*;
 

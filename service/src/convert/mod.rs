@@ -19,8 +19,8 @@ pub use vision::*;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rovis_vision::stereo::camera_model::PinholeIntrinsics;
     use rovis_vision::encoding::ImageFormat;
+    use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 
     use crate::error::ServiceError;
 

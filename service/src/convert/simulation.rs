@@ -2,8 +2,8 @@
 //! truth.
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 use rovis_vision::sim::{GroundTruthObject, Illumination};
+use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 
 use super::common::*;
 use crate::error::ServiceError;

@@ -5,8 +5,8 @@
 use std::time::SystemTime;
 
 use opencv::core::Mat;
-use rovis_vision::stereo::camera_model::CameraCalibration;
 use rovis_vision::sim::{GroundTruthObject, Illumination, PanTilt, PanTiltLimits};
+use rovis_vision::stereo::camera_model::CameraCalibration;
 
 use crate::error::ServiceError;
 

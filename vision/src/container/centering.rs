@@ -14,8 +14,8 @@
 
 use nalgebra::{Point2, Vector2, Vector3};
 
-use crate::stereo::camera_model::PinholeIntrinsics;
 use crate::sim::{PanTilt, PanTiltLimits};
+use crate::stereo::camera_model::PinholeIntrinsics;
 
 /// Fraction of the field of view between neighbouring search poses.
 const SEARCH_OVERLAP: f64 = 0.8;

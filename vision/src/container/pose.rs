@@ -11,8 +11,8 @@ use opencv::prelude::*;
 
 use super::marker::{Detection, MarkerModel};
 use crate::VisionError;
-use crate::stereo::camera_model::{PinholeIntrinsics, to_opencv};
 use crate::container::box_roi::{BoxPose, MAX_BOX_SIZE_M, rotation_from_rodrigues};
+use crate::stereo::camera_model::{PinholeIntrinsics, to_opencv};
 
 /// A container as the World Model knows it: its marker's physical size and its box in the
 /// marker's frame.

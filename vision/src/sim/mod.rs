@@ -28,9 +28,9 @@ use self::raster::EyePose;
 use self::scene::Scene;
 pub use self::sensor::Sensor;
 use crate::VisionError;
-use crate::stereo::camera_model::{CameraCalibration, PinholeIntrinsics};
 use crate::container::MarkerPose;
 use crate::container::box_roi::BoxPose;
+use crate::stereo::camera_model::{CameraCalibration, PinholeIntrinsics};
 
 /// Linear reflectance of a surface per channel, 0..1.
 #[derive(Debug, Clone, Copy, PartialEq)]

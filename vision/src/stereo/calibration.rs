@@ -250,8 +250,10 @@ pub fn calibrate_stereo(
             fy: *camera.at_2d::<f64>(1, 1)?,
             cx: *camera.at_2d::<f64>(0, 2)?,
             cy: *camera.at_2d::<f64>(1, 2)?,
-            distortion: crate::stereo::camera_model::supported_distortion(distortion.data_typed::<f64>()?)
-                .map_err(|reason| VisionError::UnsupportedImage { reason })?,
+            distortion: crate::stereo::camera_model::supported_distortion(
+                distortion.data_typed::<f64>()?,
+            )
+            .map_err(|reason| VisionError::UnsupportedImage { reason })?,
         })
     };
     let calibration = CameraCalibration {
