@@ -104,7 +104,7 @@ case "$command" in
     ;;
   bench)
     install_packages "${PACKAGES[@]}"
-    cargo bench -p rovis-vision -p rovis-service "$@"
+    cargo bench -p rovis-vision -p rovis-sim -p rovis-service "$@"
     ;;
   *)
     sed -n '2,6p' "$0" | sed 's/^# \{0,1\}//'

@@ -17,10 +17,8 @@ mod common;
 use criterion::{Criterion, criterion_group};
 use opencv::core::Mat;
 use rovis_service::inspection::built_in_tasks;
+use rovis_sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp, workcell_templates};
 use rovis_vision::inspect::{Task, Template, run};
-use rovis_vision::sim::headlamp::{
-    HeadlampAssembly, Placement, Variation, headlamp, workcell_templates,
-};
 
 struct Workcell {
     templates: HashMap<String, Template>,

@@ -20,8 +20,9 @@ use opencv::calib3d;
 use opencv::core::{DMatch, KeyPoint, Mat, NORM_L2, Point2f, Vector, no_array};
 use opencv::features2d::{BFMatcher, SIFT};
 use opencv::prelude::*;
+use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera};
 use rovis_vision::container::{ContainerGeometry, MarkerModel};
-use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
+use rovis_vision::pan_tilt::PanTilt;
 use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 
 struct Scene {
@@ -43,12 +44,12 @@ fn scene() -> Scene {
         4,
     )
     .expect("camera");
-    let label = rovis_vision::sim::fridge_label().expect("label");
+    let label = rovis_sim::fridge_label().expect("label");
     Scene {
         frame: camera.render(1).expect("render").left,
         model: MarkerModel::new(&label).expect("model"),
         label,
-        geometry: rovis_vision::sim::fridge_geometry(),
+        geometry: rovis_sim::fridge_geometry(),
         eye: camera.calibration().left.clone(),
     }
 }

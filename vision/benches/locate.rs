@@ -40,7 +40,7 @@ fn scene() -> Scene {
     let (width, height) = (4608, 3288);
     let mut original =
         Mat::new_rows_cols_with_default(height, width, CV_8UC3, Scalar::all(90.0)).expect("frame");
-    rovis_vision::sim::draw_random_shapes(&mut original, 3800, 8..120, 21).expect("shapes");
+    rovis_sim::draw_random_shapes(&mut original, 3800, 8..120, 21).expect("shapes");
     let template = Mat::roi(&original, PLACE)
         .expect("cut")
         .try_clone()

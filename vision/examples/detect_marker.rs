@@ -7,12 +7,11 @@
 
 use opencv::core::Vector;
 use opencv::imgcodecs;
+use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera, fridge_geometry, fridge_label};
 use rovis_vision::container::MarkerModel;
 use rovis_vision::container::box_roi::project_box;
 use rovis_vision::overlay::{ContainerOverlay, draw_container};
-use rovis_vision::sim::{
-    Illumination, PanTilt, StereoRig, SyntheticStereoCamera, fridge_geometry, fridge_label,
-};
+use rovis_vision::pan_tilt::PanTilt;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let arguments: Vec<String> = std::env::args().skip(1).collect();

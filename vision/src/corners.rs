@@ -8,7 +8,7 @@ use opencv::prelude::*;
 use crate::VisionError;
 
 /// The image as one 8-bit grey channel (a copy when it already is).
-pub(crate) fn grey(image: &Mat) -> Result<Mat, VisionError> {
+pub fn grey(image: &Mat) -> Result<Mat, VisionError> {
     if image.channels() == 1 {
         return Ok(image.try_clone()?);
     }
@@ -18,7 +18,7 @@ pub(crate) fn grey(image: &Mat) -> Result<Mat, VisionError> {
 }
 
 /// Moves each corner to its subpixel position within a (2 `half_window` + 1)² window.
-pub(crate) fn refine_to_subpixel(
+pub fn refine_to_subpixel(
     grey: &Mat,
     corners: &mut Vector<Point2f>,
     half_window: i32,

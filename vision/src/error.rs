@@ -67,7 +67,8 @@ pub enum VisionError {
 }
 
 impl VisionError {
-    pub(crate) fn out_of_range(name: &'static str, value: f64, allowed: impl Into<String>) -> Self {
+    /// A parameter outside its range (the simulator's and the vision crate's checks alike).
+    pub fn out_of_range(name: &'static str, value: f64, allowed: impl Into<String>) -> Self {
         Self::ParameterOutOfRange {
             name,
             value,

@@ -5,15 +5,14 @@
 //! benchmarked on its own and called from any thread of the service's CPU pool.
 
 pub mod container;
-mod corners;
+pub mod corners;
 pub mod encoding;
 pub mod error;
-pub mod evaluation;
 pub mod inspect;
 pub mod overlay;
+pub mod pan_tilt;
 pub mod plot;
 pub mod segment;
-pub mod sim;
 pub mod stereo;
 mod subpixel;
 

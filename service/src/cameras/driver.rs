@@ -4,8 +4,9 @@
 use std::time::SystemTime;
 
 use opencv::core::Mat;
+use rovis_sim::Illumination;
 use rovis_vision::VisionError;
-use rovis_vision::sim::{Illumination, PanTilt};
+use rovis_vision::pan_tilt::PanTilt;
 
 /// The values a driver reports, defined with the rest of a camera's plain values.
 pub use crate::model::camera::{CameraDescription, CaptureMetadata, SceneTruth};

@@ -29,7 +29,8 @@ use std::time::{Duration, Instant, SystemTime};
 
 use tokio::sync::{oneshot, watch};
 
-use rovis_vision::sim::{Illumination, PanTilt};
+use rovis_sim::Illumination;
+use rovis_vision::pan_tilt::PanTilt;
 use rovis_vision::stereo::camera_model::CameraCalibration;
 
 pub use self::driver::{CameraDriver, Capture, ControlError, DriverFactory};

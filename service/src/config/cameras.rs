@@ -233,7 +233,7 @@ pub(super) fn validate(cameras: &[CameraConfig]) -> Result<(), ConfigError> {
                         "a synthetic camera knows its calibration exactly; remove the key",
                     ));
                 }
-                let illumination = rovis_vision::sim::Illumination {
+                let illumination = rovis_sim::Illumination {
                     illuminance_lux: synthetic.illuminance_lux,
                     color_temperature_k: synthetic.color_temperature_k,
                 };
@@ -251,8 +251,8 @@ pub(super) fn validate(cameras: &[CameraConfig]) -> Result<(), ConfigError> {
                 if !(1..=4).contains(&synthetic.supersampling) {
                     return Err(invalid(key("synthetic.supersampling"), "must be 1..4"));
                 }
-                rovis_vision::sim::PanTiltLimits::SIMULATED_HEAD
-                    .check(rovis_vision::sim::PanTilt {
+                rovis_vision::pan_tilt::PanTiltLimits::SIMULATED_HEAD
+                    .check(rovis_vision::pan_tilt::PanTilt {
                         pan_deg: synthetic.pan_deg,
                         tilt_deg: synthetic.tilt_deg,
                     })

@@ -34,12 +34,12 @@ impl Containers {
             .iter()
             .any(|camera| camera.synthetic.is_some())
         {
-            let label = rovis_vision::sim::fridge_label().map_err(|error| error.to_string())?;
+            let label = rovis_sim::fridge_label().map_err(|error| error.to_string())?;
             let fridge = ContainerEntry::new(
                 "fridge".into(),
                 "the FRIEND fridge of the synthetic cameras: a label on its back wall, the box its cavity".into(),
                 Origin::BuiltIn,
-                rovis_vision::sim::fridge_geometry(),
+                rovis_sim::fridge_geometry(),
                 &label,
                 None,
                 0,

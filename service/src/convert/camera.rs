@@ -3,7 +3,7 @@
 
 use nalgebra::{Dim, Matrix, RawStorage};
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::sim::PanTiltLimits;
+use rovis_vision::pan_tilt::PanTiltLimits;
 use rovis_vision::stereo::calibration::ChessboardPattern;
 use rovis_vision::stereo::camera_model::{CameraCalibration, PinholeIntrinsics};
 

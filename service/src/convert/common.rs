@@ -5,7 +5,8 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::ImageFormat;
-use rovis_vision::sim::{ObjectClass, PanTilt};
+use rovis_vision::pan_tilt::PanTilt;
+use rovis_vision::segment::ObjectClass;
 
 use crate::error::ServiceError;
 use crate::model::camera::{Eye, EyeSelection};

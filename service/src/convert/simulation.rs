@@ -2,7 +2,7 @@
 //! truth.
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::sim::{GroundTruthObject, Illumination};
+use rovis_sim::{GroundTruthObject, Illumination};
 use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 
 use super::common::*;
@@ -59,7 +59,7 @@ pub fn ground_truth_object(object: &GroundTruthObject) -> pb::GroundTruthObject 
 }
 
 pub fn ground_truth_container(
-    truth: &rovis_vision::sim::ContainerTruth,
+    truth: &rovis_sim::ContainerTruth,
     eye: &PinholeIntrinsics,
 ) -> pb::GroundTruthContainer {
     let projected = rovis_vision::container::box_roi::project_box(eye, &truth.box_pose).ok();

@@ -2,7 +2,7 @@
 //! unmatched objects, the uncertainty curve and taught examples.
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::sim::ObjectClass;
+use rovis_vision::segment::ObjectClass;
 
 use super::common::*;
 use crate::error::ServiceError;

@@ -14,7 +14,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::sim::headlamp::{HeadlampAssembly, TEMPLATES, Variation, headlamp};
+use rovis_sim::headlamp::{HeadlampAssembly, TEMPLATES, Variation, headlamp};
 
 use super::ops::{put_task, template_row};
 use crate::error::ServiceError;

@@ -5,7 +5,8 @@
 use std::time::SystemTime;
 
 use opencv::core::Mat;
-use rovis_vision::sim::{GroundTruthObject, Illumination, PanTilt, PanTiltLimits};
+use rovis_sim::{GroundTruthObject, Illumination};
+use rovis_vision::pan_tilt::{PanTilt, PanTiltLimits};
 use rovis_vision::stereo::camera_model::CameraCalibration;
 
 use crate::error::ServiceError;
@@ -131,7 +132,7 @@ pub struct CaptureMetadata {
 #[derive(Debug, Clone)]
 pub struct SceneTruth {
     pub objects: Vec<GroundTruthObject>,
-    pub containers: Vec<rovis_vision::sim::ContainerTruth>,
+    pub containers: Vec<rovis_sim::ContainerTruth>,
     /// The left eye's model, to project the containers' boxes with.
     pub left_eye: rovis_vision::stereo::camera_model::PinholeIntrinsics,
     pub pan_tilt: PanTilt,

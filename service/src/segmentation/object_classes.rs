@@ -4,8 +4,8 @@
 
 use std::sync::{Arc, Mutex, RwLock};
 
+use rovis_vision::segment::ObjectClass;
 use rovis_vision::segment::{ShapeClassifier, ShapeFeatures};
-use rovis_vision::sim::ObjectClass;
 
 use crate::store::{self, Store, StoreError, StoredExample};
 

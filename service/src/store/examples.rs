@@ -2,8 +2,8 @@
 
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
+use rovis_vision::segment::ObjectClass;
 use rovis_vision::segment::ShapeFeatures;
-use rovis_vision::sim::ObjectClass;
 use rusqlite::{Connection, OptionalExtension, Row, params};
 
 use super::StoreError;

@@ -9,7 +9,7 @@ use opencv::core::Vector;
 use opencv::imgcodecs;
 use rovis_e2e::{TestServer, config_with, refusal, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::sim::headlamp::{HeadlampAssembly, Placement, TEMPLATES, Variation, headlamp};
+use rovis_sim::headlamp::{HeadlampAssembly, Placement, TEMPLATES, Variation, headlamp};
 use serde_json::Value;
 
 const TASKS: [&str; 4] = ["housing", "screw", "lwr_drive", "bulb_holder"];

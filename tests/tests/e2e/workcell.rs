@@ -10,7 +10,7 @@ use opencv::prelude::*;
 use rovis_e2e::{TestServer, binary, config_with, decode, refusal};
 use rovis_proto::rovis::v1 as pb;
 use rovis_service::config::{CameraConfig, Config};
-use rovis_vision::sim::headlamp::rejected_by;
+use rovis_sim::headlamp::rejected_by;
 use serde_json::Value;
 
 const TASKS: [&str; 4] = ["housing", "screw", "lwr_drive", "bulb_holder"];

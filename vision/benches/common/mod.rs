@@ -30,8 +30,9 @@ pub fn run(benches: fn(), summary: fn()) {
 
 /// The synthetic FRIEND camera under office light, head at rest, sensor noise seeded by `seed`.
 #[allow(dead_code, reason = "not every benchmark file renders the scene")]
-pub fn office_camera(seed: u64) -> rovis_vision::sim::SyntheticStereoCamera {
-    use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
+pub fn office_camera(seed: u64) -> rovis_sim::SyntheticStereoCamera {
+    use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera};
+    use rovis_vision::pan_tilt::PanTilt;
     SyntheticStereoCamera::new(
         StereoRig::default(),
         Illumination::OFFICE,

@@ -212,7 +212,6 @@ fn contains_point(pose: &BoxPose, point: &Vector3<f64>) -> bool {
 #[cfg(test)]
 mod tests {
     use opencv::core::{Mat, Point3d, Vector};
-    use opencv::prelude::*;
 
     use super::*;
 
@@ -332,70 +331,6 @@ mod tests {
                 }
             ),
             "{error}"
-        );
-    }
-
-    #[test]
-    fn a_box_around_a_bottle_of_the_synthetic_scene_bounds_it_and_segments_it() {
-        use crate::segment::{SegmentParams, segment};
-        use crate::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
-        let mut camera = SyntheticStereoCamera::new(
-            StereoRig::default(),
-            Illumination::OFFICE,
-            PanTilt {
-                pan_deg: 10.0,
-                tilt_deg: 20.0,
-            },
-            2,
-        )
-        .unwrap();
-        let frame = camera.render(1).unwrap().left;
-        let truth = camera.ground_truth().unwrap();
-        let bottle = truth
-            .iter()
-            .find(|object| object.name == "green_bottle")
-            .unwrap();
-        let point = |name: &str| {
-            bottle
-                .points
-                .iter()
-                .find(|point| point.name == name)
-                .unwrap()
-                .position_m
-        };
-        let (top, bottom) = (point("top_neck"), point("bottom"));
-        let axis = (bottom - top).normalize();
-        // The rotation taking the box's y axis onto the bottle's axis, as a Rodrigues vector.
-        let rotation = Rotation3::rotation_between(&Vector3::y(), &axis).unwrap();
-        let pose = BoxPose {
-            center_m: (top + bottom) / 2.0,
-            rotation: rotation.scaled_axis(),
-            size_m: Vector3::new(bottle.width_m, bottle.height_m, bottle.width_m),
-        };
-        let roi = project_box(&camera.calibration().left, &pose)
-            .unwrap()
-            .roi
-            .unwrap();
-        let bbox = bottle.left_bbox.unwrap();
-        assert_eq!(roi & bbox, bbox, "{roi:?} must hold {bbox:?}");
-        assert!(
-            roi.area() < 2 * bbox.area(),
-            "{roi:?} is loose around {bbox:?}"
-        );
-        // Grown by a margin, it is the ROI the closed loop finds the bottle in.
-        let roi = crate::segment::expand_within(roi, 15, frame.cols(), frame.rows());
-        let found = segment(&frame, roi, &SegmentParams::default()).unwrap();
-        assert!(
-            found
-                .candidates
-                .iter()
-                .any(|candidate| (candidate.object.bbox & bbox).area() * 10 > bbox.area() * 9),
-            "{:?}",
-            found
-                .candidates
-                .iter()
-                .map(|candidate| candidate.object.bbox)
-                .collect::<Vec<_>>()
         );
     }
 }

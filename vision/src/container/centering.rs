@@ -14,7 +14,7 @@
 
 use nalgebra::{Point2, Vector2, Vector3};
 
-use crate::sim::{PanTilt, PanTiltLimits};
+use crate::pan_tilt::{PanTilt, PanTiltLimits};
 use crate::stereo::camera_model::PinholeIntrinsics;
 
 /// Fraction of the field of view between neighbouring search poses.
@@ -161,7 +161,15 @@ mod tests {
 
     /// The synthetic Bumblebee's eye: 1024x768, f = 800 px.
     fn eye() -> PinholeIntrinsics {
-        crate::sim::StereoRig::default().eye()
+        PinholeIntrinsics {
+            width: 1024,
+            height: 768,
+            fx: 800.0,
+            fy: 800.0,
+            cx: 511.5,
+            cy: 383.5,
+            distortion: Vec::new(),
+        }
     }
 
     /// Where a fixed point of the head frame lies in the eye frame with the head at `pose`.

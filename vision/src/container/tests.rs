@@ -8,8 +8,6 @@ use opencv::imgcodecs::IMREAD_COLOR;
 use super::marker::check_homography;
 use super::*;
 use crate::VisionError;
-use crate::container::box_roi::project_box;
-use crate::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera, fridge_geometry};
 use crate::test_images::opencv_sample;
 
 /// Where box.png lies in box_in_scene.png: the four corners of the book cover, checked by eye
@@ -159,78 +157,4 @@ fn homographies_no_view_of_a_plane_produces_are_refused() {
         check_homography(&tiny, &corners),
         Err(Rejection::Degenerate(_))
     ));
-}
-
-/// The label on the synthetic fridge is found, posed and its container's box projected where the
-/// simulation's ground truth says, from several head poses and in dim, warm light.
-#[test]
-fn the_fridge_label_pose_and_box_match_the_ground_truth() {
-    let model = MarkerModel::new(&crate::sim::fridge_label().unwrap()).unwrap();
-    let geometry = fridge_geometry();
-    let cases = [
-        (0.0, 0.0, Illumination::OFFICE),
-        (18.0, -10.0, Illumination::OFFICE),
-        (-15.0, 12.0, Illumination::OFFICE),
-        (
-            8.0,
-            5.0,
-            Illumination {
-                illuminance_lux: 40.0,
-                color_temperature_k: 2800.0,
-            },
-        ),
-    ];
-    for (pan_deg, tilt_deg, illumination) in cases {
-        let pose = PanTilt { pan_deg, tilt_deg };
-        let mut camera =
-            SyntheticStereoCamera::new(StereoRig::default(), illumination, pose, 3).unwrap();
-        let frame = camera.render(1).unwrap();
-        let truth = camera.container_truth().remove(0);
-        let eye = &camera.calibration().left;
-        let context = format!("pan {pan_deg}, tilt {tilt_deg}, {illumination:?}");
-
-        let found = model.detect(&frame.left, None).unwrap().unwrap();
-        for (corner, true_corner) in found.corners.iter().zip(truth.marker_corners_px) {
-            let off = (corner - true_corner.unwrap()).norm();
-            assert!(off < 1.0, "{context}: marker corner {off:.2} px off");
-        }
-        let measured = geometry.marker_pose(&model, &found, eye).unwrap();
-        let position_error = (measured.translation - truth.marker.translation).norm();
-        let angle_error = measured
-            .rotation
-            .angle_to(&truth.marker.rotation)
-            .to_degrees();
-        assert!(
-            position_error < 0.006,
-            "{context}: marker {position_error:.4} m off"
-        );
-        assert!(
-            angle_error < 0.5,
-            "{context}: marker turned {angle_error:.2}°"
-        );
-        assert!(measured.reprojection_rms_px < 0.5, "{context}");
-
-        // The box's back face hangs on the marker's wall; its front face is 0.85 m nearer the
-        // camera, where the marker's angular error (measured 0.05-0.2°) moves it most.
-        let estimated = project_box(eye, &geometry.box_in_eye(&measured)).unwrap();
-        let expected = project_box(eye, &truth.box_pose).unwrap();
-        for (index, (corner, true_corner)) in
-            estimated.corners.iter().zip(&expected.corners).enumerate()
-        {
-            let off = (corner.unwrap() - true_corner.unwrap()).norm();
-            let allowed = if index < 4 { 12.0 } else { 1.0 };
-            assert!(
-                off < allowed,
-                "{context}: box corner {index} {off:.1} px off"
-            );
-        }
-        let (roi, true_roi) = (estimated.roi.unwrap(), expected.roi.unwrap());
-        let sides = |rect: Rect| [rect.x, rect.y, rect.x + rect.width, rect.y + rect.height];
-        for (side, true_side) in sides(roi).into_iter().zip(sides(true_roi)) {
-            assert!(
-                (side - true_side).abs() <= 4,
-                "{context}: roi {roi:?}, truth {true_roi:?}"
-            );
-        }
-    }
 }

@@ -11,8 +11,3 @@ pub use checks::{CheckOutcome, Fixture};
 pub use locate::{LocateParams, Location, MatchMethod, RotationSearch, locate};
 pub use preprocess::{Clahe, Preprocess, preprocess};
 pub use task::{PassRule, Step, StepKind, StepResult, Task, TaskResult, Template, Violation, run};
-
-#[cfg(test)]
-mod headlamp_tests;
-#[cfg(test)]
-mod tests;

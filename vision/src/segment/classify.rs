@@ -2,7 +2,7 @@
 //! first four log-scaled Hu moments, elongation, fill, taper) against reference examples.
 
 use super::SegmentedObject;
-use crate::sim::ObjectClass;
+use crate::segment::ObjectClass;
 
 /// What the classifier compares.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -157,7 +157,7 @@ impl ShapeClassifier {
 }
 
 /// The built-in reference examples of the FRIEND classes: the defaults until users teach their
-/// own. They are the shapes [`synthetic_references`] measures on the synthetic scene under
+/// own. They are the shapes `rovis_sim::references::synthetic_references` measures on the synthetic scene under
 /// neutral office light (two bottles and the tray's handle of the fixed layout), shipped as
 /// data so that no server start renders the scene;
 /// the test `the_shipped_references_are_what_the_scene_gives` regenerates and compares them.
@@ -206,7 +206,7 @@ pub const BUILT_IN_REFERENCES: [(ObjectClass, ShapeFeatures); 3] = [
     ),
 ];
 
-/// A tumbler, as [`synthetic_references`] measures the glass of the first tuning layout. It is
+/// A tumbler, as `rovis_sim::references::synthetic_references` measures the glass of the first tuning layout. It is
 /// not among the service's defaults: with it, the square patches of a container's marker come
 /// out as glasses (52–70 % confident in the fridge's ROI). The illumination experiment adds it
 /// ([`references_with_tumbler`]); a cell with tumblers teaches its own.
@@ -237,104 +237,9 @@ pub fn built_in_references() -> Vec<(ObjectClass, ShapeFeatures)> {
     BUILT_IN_REFERENCES.to_vec()
 }
 
-/// Measures the reference examples on the synthetic scene under neutral office light: how
-/// [`BUILT_IN_REFERENCES`] and [`TUMBLER_REFERENCE`] were made (renders and segments the scene; tens of milliseconds).
-/// The fixed layout gives the bottles and the handle, the first tuning layout the glass (the
-/// fixed layout has none).
-pub fn synthetic_references() -> Result<Vec<(ObjectClass, ShapeFeatures)>, crate::VisionError> {
-    use opencv::prelude::MatTraitConst;
-
-    use crate::sim::{
-        Illumination, Layout, PanTilt, StereoRig, SyntheticStereoCamera, TUNING_LAYOUTS,
-    };
-    let light = Illumination {
-        illuminance_lux: 570.0,
-        color_temperature_k: 6500.0,
-    };
-    let mut references = Vec::new();
-    let sources = [
-        (Layout::fixed(), &ObjectClass::ALL[..]),
-        (Layout::seeded(TUNING_LAYOUTS[0]), &[ObjectClass::Glass][..]),
-    ];
-    for (layout, classes) in sources {
-        let mut camera = SyntheticStereoCamera::with_layout(
-            StereoRig::default(),
-            light,
-            PanTilt::FRIDGE_VIEW,
-            1,
-            &layout,
-        )?;
-        let frame = camera.render(1)?.left;
-        for object in camera.ground_truth()? {
-            let Some(bbox) = object.left_bbox.filter(|_| classes.contains(&object.class)) else {
-                continue;
-            };
-            let roi = super::expand_within(bbox, REFERENCE_MARGIN_PX, frame.cols(), frame.rows());
-            let segmentation = super::segment(&frame, roi, &super::SegmentParams::default())?;
-            let best = segmentation
-                .candidates
-                .iter()
-                .max_by_key(|candidate| (candidate.object.bbox & bbox).area());
-            if let Some(candidate) = best {
-                references.push((object.class, ShapeFeatures::of(&candidate.object)));
-            }
-        }
-    }
-    Ok(references)
-}
-
-const REFERENCE_MARGIN_PX: i32 = 20;
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Short, stout bottles are the tumbler's nearest shape by moments, elongation and fill;
-    /// the taper (a neck at the top, not a rim) tells them apart. Tuning layout 4's first
-    /// bottle is one such.
-    #[test]
-    fn bottles_and_tumblers_of_the_tuning_layouts_are_told_apart() {
-        use opencv::prelude::MatTraitConst;
-
-        use crate::sim::{
-            Illumination, Layout, PanTilt, StereoRig, SyntheticStereoCamera, TUNING_LAYOUTS,
-        };
-        let classifier = ShapeClassifier::new(references_with_tumbler(), DEFAULT_NOISE_DISTANCE);
-        for seed in TUNING_LAYOUTS {
-            let mut camera = SyntheticStereoCamera::with_layout(
-                StereoRig::default(),
-                Illumination::OFFICE,
-                PanTilt::FRIDGE_VIEW,
-                1,
-                &Layout::seeded(seed),
-            )
-            .unwrap();
-            let frame = camera.render(1).unwrap().left;
-            for object in camera.ground_truth().unwrap() {
-                if object.class == ObjectClass::Handle {
-                    continue;
-                }
-                let bbox = object.left_bbox.unwrap();
-                let roi = super::super::expand_within(bbox, 25, frame.cols(), frame.rows());
-                let segmentation =
-                    super::super::segment(&frame, roi, &super::super::SegmentParams::default())
-                        .unwrap();
-                let candidate = segmentation
-                    .candidates
-                    .iter()
-                    .max_by_key(|candidate| (candidate.object.bbox & bbox).area())
-                    .unwrap();
-                let features = ShapeFeatures::of(&candidate.object);
-                let verdict = classifier.classify(&features);
-                assert_eq!(
-                    verdict.class,
-                    Some(object.class),
-                    "{} of layout {seed}: {features:?} {verdict:?}",
-                    object.name
-                );
-            }
-        }
-    }
 
     #[test]
     fn an_example_without_a_taper_is_compared_on_the_rest() {
@@ -359,44 +264,5 @@ mod tests {
             ..handle
         };
         assert_eq!(handle.distance(&ragged), 0.0);
-    }
-
-    #[test]
-    fn the_shipped_references_are_what_the_scene_gives() {
-        let measured = synthetic_references().unwrap();
-        let shipped = references_with_tumbler();
-        let table = measured
-            .iter()
-            .map(|(class, features)| format!("{class:?} {features:?}"))
-            .collect::<Vec<_>>()
-            .join("\n");
-        assert_eq!(
-            measured.len(),
-            shipped.len(),
-            "regenerate BUILT_IN_REFERENCES from:\n{table}"
-        );
-        for ((class, features), (shipped_class, reference)) in measured.iter().zip(&shipped) {
-            assert_eq!(
-                class, shipped_class,
-                "regenerate BUILT_IN_REFERENCES from:\n{table}"
-            );
-            // The render and segmentation are deterministic; the tolerance only allows for
-            // floating-point differences between machines' OpenCV builds.
-            let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
-            assert!(
-                features
-                    .hu
-                    .iter()
-                    .zip(&reference.hu)
-                    .all(|(a, b)| close(*a, *b))
-                    && close(features.elongation, reference.elongation)
-                    && close(features.fill, reference.fill)
-                    && match (features.taper, reference.taper) {
-                        (Some(a), Some(b)) => close(a, b),
-                        (a, b) => a == b,
-                    },
-                "the scene's {class:?} changed: regenerate BUILT_IN_REFERENCES from:\n{table}"
-            );
-        }
     }
 }

@@ -13,7 +13,7 @@ use opencv::prelude::*;
 
 use super::SegmentedObject;
 use crate::VisionError;
-use crate::sim::ObjectClass;
+use crate::segment::ObjectClass;
 
 /// A named point of an object in image coordinates (subpixel).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -18,6 +18,7 @@ mod features;
 mod hue;
 mod minima;
 pub mod naive;
+mod object_class;
 mod objects;
 mod pipeline;
 mod roi;
@@ -26,13 +27,14 @@ mod track;
 
 pub use classify::{
     BUILT_IN_REFERENCES, Classification, DEFAULT_NOISE_DISTANCE, ShapeClassifier, ShapeFeatures,
-    TUMBLER_REFERENCE, built_in_references, references_with_tumbler, synthetic_references,
+    TUMBLER_REFERENCE, built_in_references, references_with_tumbler,
 };
 pub use descent::{DescentLimits, LocalOptimum, descend};
 pub(crate) use features::row_spans;
 pub use features::{FeaturePoint, feature_points};
 pub use hue::{ChromaThresholds, HuePlane, check_roi, hue_plane};
 pub use minima::{MinimaParams, UncertaintyMinimum, find_minima, hue_distance};
+pub use object_class::ObjectClass;
 pub use objects::{
     DEFAULT_MIN_OBJECT_AREA_PX, SegmentedObject, interval_mask, objects_in_interval,
     objects_in_mask,

@@ -1,6 +1,7 @@
-//! The synthetic stereo camera driver over `rovis_vision::sim`.
+//! The synthetic stereo camera driver over `rovis_sim`.
 
-use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
+use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera};
+use rovis_vision::pan_tilt::PanTilt;
 
 use crate::cameras::driver::{
     CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, SceneTruth,

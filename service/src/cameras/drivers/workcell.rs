@@ -1,9 +1,9 @@
-//! The synthetic headlamp workcell camera over `rovis_vision::sim::headlamp`: one assembly per
+//! The synthetic headlamp workcell camera over `rovis_sim::headlamp`: one assembly per
 //! frame, good and defective ones in turn, so the inspection tasks have something to judge
 //! without a robot cell. Each frame's `source` says what the assembly is ("assembly 7: LWR
 //! drive missing"), which is what a test or a demo compares the verdict with.
 
-use rovis_vision::sim::headlamp::{
+use rovis_sim::headlamp::{
     HEADLAMP_HEIGHT, HEADLAMP_WIDTH, Variation, headlamp, workcell_assembly,
 };
 
@@ -100,7 +100,7 @@ mod tests {
 
     #[test]
     fn the_shipped_tasks_judge_a_whole_cycle_as_its_labels_say() {
-        let templates = rovis_vision::sim::headlamp::workcell_templates().unwrap();
+        let templates = rovis_sim::headlamp::workcell_templates().unwrap();
         let tasks = crate::inspection::built_in_tasks().unwrap();
         // Two cycles' worth of play and light (every defect twice), seed 1 as shipped.
         let mut driver = WorkcellDriver::new(&WorkcellCameraConfig::default(), "");
@@ -118,7 +118,7 @@ mod tests {
                     .collect();
                 assert_eq!(
                     result.passed,
-                    rovis_vision::sim::headlamp::rejected_by(label) != Some(*name),
+                    rovis_sim::headlamp::rejected_by(label) != Some(*name),
                     "{name} on {source}: {reasons:?}"
                 );
             }

@@ -4,9 +4,7 @@ use opencv::core::{CV_8UC3, Mat, Rect, Scalar, Vec3b};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::synthetic_frame_seeded;
 use crate::segment::*;
-use crate::sim::Illumination;
 
 /// A grey image with a saturated patch whose hue runs from `hue_left` to `hue_right` across
 /// its columns.
@@ -83,115 +81,5 @@ fn width_refinement_segments_an_object_whose_hues_spread_wider_than_the_width() 
     assert!(
         refined > 0.95 * area,
         "refined width found {refined} of {area}"
-    );
-}
-
-/// The ROI that holds all three objects of the synthetic scene.
-fn scene_roi(truth: &[crate::sim::GroundTruthObject], image: &Mat) -> Rect {
-    let union = truth
-        .iter()
-        .filter_map(|object| object.left_bbox)
-        .reduce(|a, b| a | b)
-        .unwrap();
-    expand_within(union, 30, image.cols(), image.rows())
-}
-
-#[test]
-fn objects_keep_their_ids_while_the_light_fades_from_office_to_candle() {
-    let office = Illumination {
-        illuminance_lux: 570.0,
-        color_temperature_k: 6500.0,
-    };
-    let (first, truth) = synthetic_frame_seeded(office, 11);
-    let roi = scene_roi(&truth, &first);
-    let mut tracker = Tracker::new(
-        roi,
-        TrackerParams {
-            resweep_every: 0,
-            ..TrackerParams::default()
-        },
-    );
-    let mut ids_of: std::collections::BTreeMap<&str, u32> = Default::default();
-    let steps: u32 = 8;
-    let mut locked_frames = 0;
-    for step in 0..=steps {
-        let fraction = f64::from(step) / f64::from(steps);
-        let light = Illumination {
-            // Geometric: equal ratios per frame, 570 lx down to 15 lx.
-            illuminance_lux: 570.0 * (15.0f64 / 570.0).powf(fraction),
-            color_temperature_k: 6500.0 + fraction * (2800.0 - 6500.0),
-        };
-        let (frame, _) = synthetic_frame_seeded(light, 11 + u64::from(step));
-        let result = tracker.step(&frame).unwrap();
-        assert_eq!(result.full_sweep, step == 0, "frame {step}: {result:?}");
-        for object in &truth {
-            let bbox = object.left_bbox.unwrap();
-            let found = result
-                .objects
-                .iter()
-                .find(|tracked| {
-                    (tracked.candidate.object.bbox & bbox).area() as f64 > 0.8 * bbox.area() as f64
-                })
-                .unwrap_or_else(|| panic!("frame {step} ({light:?}): {} lost", object.name));
-            let id = *ids_of.entry(object.name).or_insert(found.id);
-            assert_eq!(found.id, id, "frame {step}: {} changed its id", object.name);
-            if step > 0 {
-                assert!(found.locked);
-                locked_frames += 1;
-            }
-        }
-    }
-    assert_eq!(locked_frames, 3 * steps);
-    let distinct: std::collections::BTreeSet<_> = ids_of.values().collect();
-    assert_eq!(distinct.len(), 3, "{ids_of:?}");
-}
-
-#[test]
-fn an_object_that_leaves_is_retired_and_one_that_appears_is_acquired() {
-    let office = Illumination::OFFICE;
-    let (scene, truth) = synthetic_frame_seeded(office, 5);
-    let roi = scene_roi(&truth, &scene);
-    let mut tracker = Tracker::new(
-        roi,
-        TrackerParams {
-            max_misses: 1,
-            resweep_every: 0,
-            ..TrackerParams::default()
-        },
-    );
-    let first = tracker.step(&scene).unwrap();
-    let ids: Vec<u32> = first.objects.iter().map(|object| object.id).collect();
-    assert!(ids.len() >= 3, "{first:?}");
-    // The scene covered with a grey card: every lock is lost, and after max_misses frames the
-    // ids are retired.
-    let mut grey = Mat::default();
-    scene.copy_to(&mut grey).unwrap();
-    imgproc::rectangle(
-        &mut grey,
-        roi,
-        Scalar::all(128.0),
-        imgproc::FILLED,
-        imgproc::LINE_8,
-        0,
-    )
-    .unwrap();
-    let covered = tracker.step(&grey).unwrap();
-    assert!(
-        covered.full_sweep && covered.objects.is_empty(),
-        "{covered:?}"
-    );
-    assert!(covered.retired.is_empty());
-    let still = tracker.step(&grey).unwrap();
-    let mut retired = still.retired.clone();
-    retired.sort_unstable();
-    assert_eq!(retired, ids);
-    // The card removed: the objects come back under new ids.
-    let back = tracker.step(&scene).unwrap();
-    assert!(back.full_sweep);
-    assert_eq!(back.objects.len(), ids.len());
-    assert!(
-        back.objects
-            .iter()
-            .all(|object| !ids.contains(&object.id) && !object.locked)
     );
 }

@@ -117,10 +117,7 @@ fn intrinsics(
     })
 }
 
-fn distortion(
-    key: &str,
-    matrix: Option<DMatrix<f64>>,
-) -> Result<Vec<f64>, CalibrationFileError> {
+fn distortion(key: &str, matrix: Option<DMatrix<f64>>) -> Result<Vec<f64>, CalibrationFileError> {
     let Some(matrix) = matrix else {
         return Ok(Vec::new());
     };

@@ -12,11 +12,11 @@ use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
 use crate::VisionError;
+use crate::segment::ObjectClass;
 use crate::segment::{
     Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, ThresholdMode, expand_within,
     feature_points, segment,
 };
-use crate::sim::ObjectClass;
 use crate::stereo::camera_model::CameraCalibration;
 use crate::stereo::silhouette::{self, Upright, View};
 

@@ -5,10 +5,10 @@ use opencv::core::{Mat, Rect};
 
 use super::{MIN_DISPARITY_PX, ROW_TOLERANCE_PX};
 use crate::VisionError;
+use crate::segment::ObjectClass;
 use crate::segment::{
     Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, interval_contains, segment,
 };
-use crate::sim::ObjectClass;
 
 /// The object of `class` in the right image's `search` region that is `candidate` seen from
 /// the right: same hues, same rows and size, and to the left (positive disparity).

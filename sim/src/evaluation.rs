@@ -10,17 +10,17 @@ use nalgebra::Vector3;
 use opencv::core::Rect;
 use opencv::prelude::*;
 
-use crate::VisionError;
-use crate::segment::{
-    DEFAULT_NOISE_DISTANCE, SegmentParams, ShapeClassifier, ThresholdMode, expand_within,
-    references_with_tumbler, segment,
-};
-use crate::sim::{
+use crate::{
     GroundTruthObject, Illumination, Layout, ObjectClass, PanTilt, StereoPair, StereoRig,
     SyntheticStereoCamera,
 };
-use crate::stereo::camera_model::CameraCalibration;
-use crate::stereo::reconstruct::reconstruct;
+use rovis_vision::VisionError;
+use rovis_vision::segment::{
+    DEFAULT_NOISE_DISTANCE, SegmentParams, ShapeClassifier, ThresholdMode, expand_within,
+    references_with_tumbler, segment,
+};
+use rovis_vision::stereo::camera_model::CameraCalibration;
+use rovis_vision::stereo::reconstruct::reconstruct;
 
 /// The paper's illuminance levels.
 pub const PAPER_LEVELS_LUX: [f64; 10] = [

@@ -9,7 +9,7 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::VisionError;
+use rovis_vision::VisionError;
 
 /// Illuminance at which a perfectly white surface just reaches full scale with the fixed exposure.
 pub const FULL_SCALE_LUX: f64 = 800.0;

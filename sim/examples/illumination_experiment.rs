@@ -1,6 +1,6 @@
 //! The ROVIS paper's illumination experiment (Table I, Fig. 8) on the synthetic scene:
 //!
-//!     cargo run --release -p rovis-vision --example illumination_experiment -- [OUT_DIR] [LUX,LUX,...] [LAYOUTS]
+//!     cargo run --release -p rovis-sim --example illumination_experiment -- [OUT_DIR] [LUX,LUX,...] [LAYOUTS]
 //!
 //! prints Table I as Markdown and writes OUT_DIR/table1.md and OUT_DIR/fig8.svg (default
 //! OUT_DIR: illumination-experiment). Levels default to the paper's 15..570 lx. LAYOUTS is
@@ -10,10 +10,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use rovis_vision::evaluation::{
+use rovis_sim::evaluation::{
     COLOUR_TEMPERATURES_K, Method, PAPER_LEVELS_LUX, illumination_experiment,
 };
-use rovis_vision::sim::{EVALUATION_LAYOUTS, Layout, TUNING_LAYOUTS};
+use rovis_sim::{EVALUATION_LAYOUTS, Layout, TUNING_LAYOUTS};
 
 fn main() -> ExitCode {
     let mut arguments = std::env::args().skip(1);
@@ -133,7 +133,7 @@ fn main() -> ExitCode {
 }
 
 /// "fixed" or the layout's seed.
-fn layout_name(sample: &rovis_vision::evaluation::Sample) -> String {
+fn layout_name(sample: &rovis_sim::evaluation::Sample) -> String {
     sample
         .layout
         .map_or_else(|| "fixed".to_owned(), |seed| seed.to_string())

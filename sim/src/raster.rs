@@ -10,8 +10,8 @@ use opencv::prelude::*;
 
 use super::Reflectance;
 use super::scene::{Primitive, Scene};
-use crate::VisionError;
-use crate::stereo::camera_model::PinholeIntrinsics;
+use rovis_vision::VisionError;
+use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 
 /// Points closer than this to an eye are clipped away (metres).
 const NEAR_PLANE_M: f64 = 0.02;

@@ -4,13 +4,13 @@
 
 use opencv::core::{Mat, Point, Rect};
 
-use super::checks::*;
-use super::locate::{LocateParams, RotationSearch, locate};
-use super::preprocess::{Clahe, Preprocess, preprocess};
-use crate::corners::grey;
-use crate::sim::headlamp::{
+use rovis_sim::headlamp::{
     HeadlampAssembly, Placement, SCREW_AREA, TEMPLATES, Variation, headlamp,
 };
+use rovis_vision::corners::grey;
+use rovis_vision::inspect::checks::*;
+use rovis_vision::inspect::locate::{LocateParams, RotationSearch, locate};
+use rovis_vision::inspect::preprocess::{Clahe, Preprocess, preprocess};
 
 /// Template rectangles in the nominal image (housing centred, not turned), as the workcell's
 /// tasks use them.
@@ -420,10 +420,10 @@ fn blobs_are_counted_above_the_speck_floor_and_judged_by_the_bounds() {
 
 use std::collections::HashMap;
 
-use super::task::{PassRule, Step, StepKind, Task, Template, run};
+use rovis_vision::inspect::task::{PassRule, Step, StepKind, Task, Template, run};
 
 fn template_set() -> HashMap<String, Template> {
-    crate::sim::headlamp::workcell_templates().unwrap()
+    rovis_sim::headlamp::workcell_templates().unwrap()
 }
 
 fn locate_ring() -> Step {

@@ -1,4 +1,4 @@
-//! Writes synthetic headlamp assemblies: `cargo run -p rovis-vision --example render_headlamp --
+//! Writes synthetic headlamp assemblies: `cargo run -p rovis-sim --example render_headlamp --
 //! OUTDIR [full]` writes nominal.png (no play, no light change: cut templates from it), good.png
 //! and one image per defect (ring, screw, lwr-displaced, lwr-rotated, lwr-missing,
 //! bulb-missing), a quarter of the workcell camera's size to look at, or with `full` at its
@@ -8,7 +8,7 @@ use opencv::core::{Size, Vector};
 use opencv::imgcodecs;
 use opencv::imgproc;
 use opencv::prelude::*;
-use rovis_vision::sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp};
+use rovis_sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out_dir = std::env::args().nth(1).unwrap_or_else(|| ".".into());

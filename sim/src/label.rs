@@ -11,9 +11,9 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::texture::draw_random_shapes;
-use crate::VisionError;
-use crate::container::ContainerGeometry;
-use crate::container::box_roi::BoxPose;
+use rovis_vision::VisionError;
+use rovis_vision::container::ContainerGeometry;
+use rovis_vision::container::box_roi::BoxPose;
 
 /// The label image's size in pixels and its printed size in metres (about 1.4 px per mm).
 pub const LABEL_WIDTH_PX: i32 = 600;

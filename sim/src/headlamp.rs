@@ -19,7 +19,7 @@ use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::VisionError;
+use rovis_vision::VisionError;
 
 /// The workcell camera's frame.
 pub const HEADLAMP_WIDTH: i32 = 4608;
@@ -152,13 +152,13 @@ pub const TEMPLATES: [TemplateSpec; 4] = [
 /// The workcell's templates cut from the nominal image, by name: what template selection on
 /// the nominal assembly stores.
 pub fn workcell_templates()
--> Result<std::collections::HashMap<String, crate::inspect::Template>, VisionError> {
+-> Result<std::collections::HashMap<String, rovis_vision::inspect::Template>, VisionError> {
     let nominal = headlamp(&HeadlampAssembly::GOOD, &Variation::NONE, 1)?.image;
     TEMPLATES
         .iter()
         .map(|spec| {
-            let template = crate::inspect::Template {
-                image: crate::inspect::checks::region(&nominal, spec.rect)?,
+            let template = rovis_vision::inspect::Template {
+                image: rovis_vision::inspect::checks::region(&nominal, spec.rect)?,
                 source_rect: spec.rect,
             };
             Ok((spec.name.to_owned(), template))

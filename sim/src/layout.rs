@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::Reflectance;
-use crate::segment::hue_distance;
+use rovis_vision::segment::hue_distance;
 
 /// The layouts a method may be tuned on.
 pub const TUNING_LAYOUTS: [u64; 5] = [1, 2, 3, 4, 5];

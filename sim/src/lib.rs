@@ -6,10 +6,12 @@
 //! parameter, so the ROVIS claim "robust from 15 lx to 570 lx" can be checked against ground truth.
 //! Frames are deterministic for a given seed and frame index.
 
+pub mod evaluation;
 pub mod headlamp;
 mod label;
 mod layout;
 mod raster;
+pub mod references;
 mod scene;
 pub mod sensor;
 mod texture;
@@ -27,10 +29,12 @@ pub use texture::draw_random_shapes;
 use self::raster::EyePose;
 use self::scene::Scene;
 pub use self::sensor::Sensor;
-use crate::VisionError;
-use crate::container::MarkerPose;
-use crate::container::box_roi::BoxPose;
-use crate::stereo::camera_model::{CameraCalibration, PinholeIntrinsics};
+use rovis_vision::VisionError;
+use rovis_vision::container::MarkerPose;
+use rovis_vision::container::box_roi::BoxPose;
+use rovis_vision::pan_tilt::{PanTilt, PanTiltLimits};
+use rovis_vision::segment::ObjectClass;
+use rovis_vision::stereo::camera_model::{CameraCalibration, PinholeIntrinsics};
 
 /// Linear reflectance of a surface per channel, 0..1.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,31 +47,6 @@ pub struct Reflectance {
 impl Reflectance {
     pub const fn new(blue: f64, green: f64, red: f64) -> Self {
         Self { blue, green, red }
-    }
-}
-
-/// The kinds of objects in the scene (and that ROVIS recognises).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ObjectClass {
-    Bottle,
-    Glass,
-    Handle,
-}
-
-impl ObjectClass {
-    pub const ALL: [Self; 3] = [Self::Bottle, Self::Glass, Self::Handle];
-
-    /// The lowercase name used in messages, storage and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Bottle => "bottle",
-            Self::Glass => "glass",
-            Self::Handle => "handle",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|class| class.name() == name)
     }
 }
 
@@ -107,82 +86,6 @@ impl Illumination {
             ));
         }
         Ok(self)
-    }
-}
-
-/// Orientation of a pan-tilt head: positive pan turns right, positive tilt looks down.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PanTilt {
-    pub pan_deg: f64,
-    pub tilt_deg: f64,
-}
-
-impl PanTilt {
-    /// Straight ahead, looking 15° down into the fridge: the pose every figure of the
-    /// illumination experiment and the shipped references is rendered at.
-    pub const FRIDGE_VIEW: Self = Self {
-        pan_deg: 0.0,
-        tilt_deg: 15.0,
-    };
-
-    /// The head's rotation: eye frame to head frame (the eye's frame at pan 0, tilt 0). Pan
-    /// turns about the head's vertical axis, then tilt (downwards positive) about the panned
-    /// horizontal axis, both through the left eye's optical centre.
-    pub fn camera_to_head(self) -> Rotation3<f64> {
-        Rotation3::from_axis_angle(&Vector3::y_axis(), self.pan_deg.to_radians())
-            * Rotation3::from_axis_angle(&Vector3::x_axis(), -self.tilt_deg.to_radians())
-    }
-}
-
-/// How far a pan-tilt head can turn.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PanTiltLimits {
-    pub min_pan_deg: f64,
-    pub max_pan_deg: f64,
-    pub min_tilt_deg: f64,
-    pub max_tilt_deg: f64,
-}
-
-impl PanTiltLimits {
-    /// The simulated head: like the pan-tilt unit of FRIEND's Bumblebee camera.
-    pub const SIMULATED_HEAD: Self = Self {
-        min_pan_deg: -60.0,
-        max_pan_deg: 60.0,
-        min_tilt_deg: -30.0,
-        max_tilt_deg: 45.0,
-    };
-
-    /// The nearest pose within the range.
-    pub fn clamp(&self, pose: PanTilt) -> PanTilt {
-        PanTilt {
-            pan_deg: pose.pan_deg.clamp(self.min_pan_deg, self.max_pan_deg),
-            tilt_deg: pose.tilt_deg.clamp(self.min_tilt_deg, self.max_tilt_deg),
-        }
-    }
-
-    /// Refuses poses outside the head's range (NaN included).
-    pub fn check(&self, pose: PanTilt) -> Result<PanTilt, VisionError> {
-        if !(self.min_pan_deg..=self.max_pan_deg).contains(&pose.pan_deg) {
-            return Err(VisionError::out_of_range(
-                "pan_deg",
-                pose.pan_deg,
-                format!(
-                    "the head pans from {} to {} degrees",
-                    self.min_pan_deg, self.max_pan_deg
-                ),
-            ));
-        }
-        if !(self.min_tilt_deg..=self.max_tilt_deg).contains(&pose.tilt_deg) {
-            return Err(VisionError::out_of_range(
-                "tilt_deg",
-                pose.tilt_deg,
-                format!(
-                    "the head tilts from {} to {} degrees",
-                    self.min_tilt_deg, self.max_tilt_deg
-                ),
-            ));
-        }
-        Ok(pose)
     }
 }
 

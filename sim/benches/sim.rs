@@ -12,6 +12,7 @@
 
 use std::hint::black_box;
 
+#[path = "../../vision/benches/common/mod.rs"]
 mod common;
 
 use common::median;
@@ -20,11 +21,11 @@ use nalgebra::Vector3;
 use opencv::core::{self, CV_8UC3, CV_32FC3, Mat, Scalar};
 use opencv::prelude::*;
 use rand::{Rng, SeedableRng};
-use rovis_vision::sim::sensor::{FULL_WELL_ELECTRONS, GAMMA, READ_NOISE_ELECTRONS, Sensor};
-use rovis_vision::sim::{
-    FULL_SCALE_LUX, Illumination, PanTilt, SyntheticStereoCamera, auto_white_balance,
-    illuminant_gains,
+use rovis_sim::sensor::{FULL_WELL_ELECTRONS, GAMMA, READ_NOISE_ELECTRONS, Sensor};
+use rovis_sim::{
+    FULL_SCALE_LUX, Illumination, SyntheticStereoCamera, auto_white_balance, illuminant_gains,
 };
+use rovis_vision::pan_tilt::PanTilt;
 
 const WIDTH: i32 = 1024;
 const HEIGHT: i32 = 768;

@@ -11,8 +11,8 @@ use opencv::core::Mat;
 
 use super::layout::{Layout, Standing, Tray};
 use super::{ObjectClass, Reflectance, label};
-use crate::VisionError;
-use crate::container::ContainerGeometry;
+use rovis_vision::VisionError;
+use rovis_vision::container::ContainerGeometry;
 
 /// Number of points on each ring of a solid of revolution: enough that the polygonal silhouette
 /// of a 4 cm bottle at 1 m deviates from the true circle by far less than a pixel.

@@ -6,14 +6,14 @@ use opencv::core::{CV_8UC3, Mat, Point, Point2f, Rect, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::*;
-use crate::VisionError;
+use rovis_vision::VisionError;
+use rovis_vision::inspect::*;
 
 /// A grey-ish workpiece surface with parts of every size on it, seeded.
 fn workpiece(width: i32, height: i32, seed: u64) -> Mat {
     let mut image =
         Mat::new_rows_cols_with_default(height, width, CV_8UC3, Scalar::all(90.0)).unwrap();
-    crate::sim::draw_random_shapes(&mut image, (width * height / 4000) as usize, 8..90, seed)
+    rovis_sim::draw_random_shapes(&mut image, (width * height / 4000) as usize, 8..90, seed)
         .unwrap();
     image
 }

@@ -1,9 +1,10 @@
 //! Renders one synthetic stereo frame to PNG files and prints the ground truth, so a person can
-//! look at the scene: `cargo run -p rovis-vision --example render_scene -- LUX KELVIN PAN TILT OUTDIR`.
+//! look at the scene: `cargo run -p rovis-sim --example render_scene -- LUX KELVIN PAN TILT OUTDIR`.
 
 use opencv::core::Vector;
 use opencv::imgcodecs;
-use rovis_vision::sim::{Illumination, PanTilt, StereoRig, SyntheticStereoCamera};
+use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera};
+use rovis_vision::pan_tilt::PanTilt;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let arguments: Vec<String> = std::env::args().skip(1).collect();

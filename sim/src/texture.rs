@@ -9,7 +9,7 @@ use opencv::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::VisionError;
+use rovis_vision::VisionError;
 
 /// Draws `count` filled circles, rectangles and triangles of random colours, with sizes in
 /// `sizes` (pixels), at random places at least 20 px inside `canvas`'s border. The same seed
