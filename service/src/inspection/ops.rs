@@ -221,12 +221,13 @@ async fn tasks_using(state: &AppState, template: &str) -> Result<Vec<String>, Se
     Ok(tasks
         .into_iter()
         .filter(|task| {
-            TaskDocument::from_toml(&task.document).is_ok_and(|document| {
-                document
-                    .steps
-                    .iter()
-                    .any(|step| step.template() == Some(template))
-            })
+            TaskDocument::from_toml(&task.document)
+                .and_then(|document| document.to_task(|_| true))
+                .is_ok_and(|task| {
+                    task.steps
+                        .iter()
+                        .any(|step| step.kind.template() == Some(template))
+                })
         })
         .map(|task| task.name)
         .collect())
