@@ -1,0 +1,54 @@
+//! Blobs (holes, specks) counted in a fixtured region.
+
+use opencv::core::Mat;
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::CheckOutcome;
+use crate::VisionError;
+use crate::corners::grey;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlobParams {
+    /// Count dark blobs on a light ground (else light on dark); Otsu picks the threshold.
+    pub dark: bool,
+    pub min_area_px: i32,
+    pub min_count: u32,
+    pub max_count: u32,
+}
+
+/// Counts blobs of at least `min_area_px` in the region; passes inside [min_count, max_count].
+pub fn blob_count(region: &Mat, params: &BlobParams) -> Result<CheckOutcome, VisionError> {
+    let grey = grey(region)?;
+    let mut binary = Mat::default();
+    let mode = if params.dark {
+        imgproc::THRESH_BINARY_INV
+    } else {
+        imgproc::THRESH_BINARY
+    };
+    imgproc::threshold(&grey, &mut binary, 0.0, 255.0, mode | imgproc::THRESH_OTSU)?;
+    let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
+    let count = imgproc::connected_components_with_stats(
+        &binary,
+        &mut labels,
+        &mut stats,
+        &mut centroids,
+        8,
+        opencv::core::CV_32S,
+    )?;
+    let mut blobs = 0u32;
+    for label in 1..count {
+        if *stats.at_2d::<i32>(label, imgproc::CC_STAT_AREA)? >= params.min_area_px {
+            blobs += 1;
+        }
+    }
+    let passed = (params.min_count..=params.max_count).contains(&blobs);
+    Ok(CheckOutcome::new(
+        passed,
+        Some(f64::from(blobs)),
+        format!(
+            "{blobs} blobs (expected {}..{})",
+            params.min_count, params.max_count
+        ),
+    ))
+}

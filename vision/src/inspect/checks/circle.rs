@@ -1,0 +1,161 @@
+//! The housing's ring: Hough circles in a located region against the template's.
+
+use opencv::core::{Mat, Vec3f, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::{CheckOutcome, morphology};
+use crate::VisionError;
+use crate::corners::grey;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CircleParams {
+    pub min_radius_px: i32,
+    pub max_radius_px: i32,
+    /// Canny's upper threshold inside HoughCircles.
+    pub edge_threshold: f64,
+    /// Accumulator votes a circle needs.
+    pub votes: f64,
+    /// Damaged when the centres or radii differ by this much, pixels.
+    pub tolerance_px: f64,
+    /// Damaged when the share of the circle's outline with an edge under it drops below this
+    /// fraction of the template's (a chunk missing leaves the fit circle in place but breaks
+    /// its outline); 0 turns it off.
+    pub min_outline_share: f64,
+}
+
+impl Default for CircleParams {
+    fn default() -> Self {
+        Self {
+            min_radius_px: 10,
+            max_radius_px: 1000,
+            edge_threshold: 100.0,
+            votes: 40.0,
+            tolerance_px: 6.0,
+            min_outline_share: 0.9,
+        }
+    }
+}
+
+/// The strongest circle of a grey image: centre, radius.
+fn strongest_circle(grey: &Mat, params: &CircleParams) -> Result<Option<Vec3f>, VisionError> {
+    let mut smooth = Mat::default();
+    imgproc::median_blur(grey, &mut smooth, 5)?;
+    let mut circles = Vector::<Vec3f>::new();
+    imgproc::hough_circles(
+        &smooth,
+        &mut circles,
+        imgproc::HOUGH_GRADIENT,
+        1.0,
+        f64::from(params.min_radius_px.max(1)),
+        params.edge_threshold,
+        params.votes,
+        params.min_radius_px,
+        params.max_radius_px,
+    )?;
+    Ok(circles.iter().next())
+}
+
+/// How far off Hough's radius an outline may run, pixels: Hough's accumulator is coarse (its
+/// centre and radius are whole pixels and land between a ring's two edges), so a ring whose
+/// drawn circle misses its edge by 3 px is still whole. A chunk broken out takes the edge away
+/// over a whole sector, far beyond this band.
+const OUTLINE_BAND_PX: i32 = 4;
+
+/// The share of 360 directions from the circle's centre with an edge within 2 px of the
+/// circle, give or take [`OUTLINE_BAND_PX`] along the direction.
+fn outline_share(grey: &Mat, circle: Vec3f, edge_threshold: f64) -> Result<f64, VisionError> {
+    let mut edges = Mat::default();
+    imgproc::canny(
+        grey,
+        &mut edges,
+        edge_threshold / 2.0,
+        edge_threshold,
+        3,
+        false,
+    )?;
+    let mut near = Mat::default();
+    morphology(
+        &edges,
+        &mut near,
+        imgproc::MORPH_DILATE,
+        imgproc::MORPH_ELLIPSE,
+        5,
+    )?;
+    let mut hits = 0;
+    for step in 0..360 {
+        let (sin, cos) = f64::from(step).to_radians().sin_cos();
+        for offset in -OUTLINE_BAND_PX..=OUTLINE_BAND_PX {
+            let radius = f64::from(circle[2]) + f64::from(offset);
+            let x = (f64::from(circle[0]) + radius * cos).round() as i32;
+            let y = (f64::from(circle[1]) + radius * sin).round() as i32;
+            let inside = x >= 0 && y >= 0 && x < near.cols() && y < near.rows();
+            if inside && *near.at_2d::<u8>(y, x)? != 0 {
+                hits += 1;
+                break;
+            }
+        }
+    }
+    Ok(f64::from(hits) / 360.0)
+}
+
+/// The housing check: Hough circles in the template and in the located region (the same size);
+/// damaged when their centres or radii differ by `tolerance_px` or more, when the region has no
+/// circle, or when its outline is broken. The value is the larger of the centre distance and
+/// the radius difference.
+pub fn circle(
+    region: &Mat,
+    template: &Mat,
+    params: &CircleParams,
+) -> Result<CheckOutcome, VisionError> {
+    let (region_grey, template_grey) = (grey(region)?, grey(template)?);
+    let Some(reference) = strongest_circle(&template_grey, params)? else {
+        return Err(VisionError::UnsupportedImage {
+            reason: "the template shows no circle with these parameters: pick another template or lower `votes`".into(),
+        });
+    };
+    let Some(seen) = strongest_circle(&region_grey, params)? else {
+        return Ok(CheckOutcome::new(
+            false,
+            None,
+            "damaged: no circle found in the region".into(),
+        ));
+    };
+    let centre_distance =
+        f64::from(seen[0] - reference[0]).hypot(f64::from(seen[1] - reference[1]));
+    let radius_difference = f64::from((seen[2] - reference[2]).abs());
+    let value = centre_distance.max(radius_difference);
+    if value >= params.tolerance_px {
+        return Ok(CheckOutcome::new(
+            false,
+            Some(value),
+            format!(
+                "damaged: circle {centre_distance:.1} px off centre, radius {radius_difference:.1} px off (tolerance {:.1} px)",
+                params.tolerance_px
+            ),
+        ));
+    }
+    if params.min_outline_share > 0.0 {
+        let expected = outline_share(&template_grey, reference, params.edge_threshold)?;
+        let share = outline_share(&region_grey, seen, params.edge_threshold)?;
+        if share < params.min_outline_share * expected {
+            return Ok(CheckOutcome::new(
+                false,
+                Some(value),
+                format!(
+                    "damaged: only {:.0}% of the circle's outline is there (template {:.0}%)",
+                    share * 100.0,
+                    expected * 100.0
+                ),
+            ));
+        }
+    }
+    Ok(CheckOutcome::new(
+        true,
+        Some(value),
+        format!(
+            "intact: circle r {:.1} px, {centre_distance:.1} px off centre",
+            seen[2]
+        ),
+    ))
+}

@@ -1,0 +1,78 @@
+//! The screw's height above its base: Otsu and connected components in a fixtured region.
+
+use opencv::core::Mat;
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::CheckOutcome;
+use crate::VisionError;
+use crate::corners::grey;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeightParams {
+    pub min: f64,
+    pub max: f64,
+    /// Report millimetres at this scale instead of pixels.
+    pub mm_per_px: Option<f64>,
+}
+
+/// The screw check: in `region` (the part of the frame above the screw's base, fixtured by
+/// it), Otsu separates the dark screw from the housing; the two largest connected components
+/// (head and shaft) give the screw's total height, which must lie in [min, max].
+pub fn height_range(region: &Mat, params: &HeightParams) -> Result<CheckOutcome, VisionError> {
+    let grey = grey(region)?;
+    let mut dark = Mat::default();
+    imgproc::threshold(
+        &grey,
+        &mut dark,
+        0.0,
+        255.0,
+        imgproc::THRESH_BINARY_INV | imgproc::THRESH_OTSU,
+    )?;
+    let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
+    let count = imgproc::connected_components_with_stats(
+        &dark,
+        &mut labels,
+        &mut stats,
+        &mut centroids,
+        8,
+        opencv::core::CV_32S,
+    )?;
+    let mut components: Vec<(i32, i32)> = (1..count)
+        .map(|label| {
+            Ok((
+                *stats.at_2d::<i32>(label, imgproc::CC_STAT_AREA)?,
+                *stats.at_2d::<i32>(label, imgproc::CC_STAT_HEIGHT)?,
+            ))
+        })
+        .collect::<Result<_, VisionError>>()?;
+    components.sort_by_key(|(area, _)| std::cmp::Reverse(*area));
+    if components.is_empty() {
+        return Ok(CheckOutcome::new(
+            false,
+            None,
+            "no screw: nothing dark above the base".into(),
+        ));
+    }
+    let pixels: i32 = components.iter().take(2).map(|(_, height)| height).sum();
+    let (value, unit) = match params.mm_per_px {
+        Some(scale) => (f64::from(pixels) * scale, "mm"),
+        None => (f64::from(pixels), "px"),
+    };
+    let passed = (params.min..=params.max).contains(&value);
+    Ok(CheckOutcome::new(
+        passed,
+        Some(value),
+        if passed {
+            format!(
+                "height {value:.1} {unit} within {}..{}",
+                params.min, params.max
+            )
+        } else {
+            format!(
+                "height {value:.1} {unit} outside {}..{}",
+                params.min, params.max
+            )
+        },
+    ))
+}

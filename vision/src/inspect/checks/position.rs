@@ -1,0 +1,153 @@
+//! The LWR drive and bulb-holder check: a part located near its nominal place.
+
+use opencv::core::{Mat, Point, Rect, no_array};
+use opencv::prelude::*;
+
+use super::{CheckOutcome, Fixture, gain_matched, rect_center};
+use crate::VisionError;
+use crate::corners::grey;
+use crate::inspect::locate::{LocateParams, Location, locate};
+
+/// How a located part is compared with its template beyond its place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Comparison {
+    /// Mean absolute grey difference after matching the brightness, 0..255.
+    MeanAbsDiff { max: f64 },
+    /// 1 - the location's correlation score, 0..1.
+    OneMinusCorrelation { max: f64 },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionParams {
+    pub locate: LocateParams,
+    /// Below this score the part is missing.
+    pub min_score: f64,
+    /// Farther than this from its nominal place (fixtured) it is displaced, pixels.
+    pub tolerance_px: f64,
+    /// Turned more than this against the fixture it is rotated, degrees.
+    pub tolerance_deg: f64,
+    pub compare: Option<Comparison>,
+    /// The image's scale at the part: with it the displacement is measured and reported in mm.
+    pub mm_per_px: Option<f64>,
+}
+
+/// The LWR drive and bulb-holder check: the part's template is located near its nominal place
+/// (`nominal`, where it was cut from the reference image, moved by the fixture); it fails as
+/// missing, displaced, rotated, or different from the template. The value is the displacement
+/// in pixels (in mm with `mm_per_px`).
+pub fn position(
+    image: &Mat,
+    template: &Mat,
+    nominal: Rect,
+    fixture: &Fixture,
+    params: &PositionParams,
+) -> Result<CheckOutcome, VisionError> {
+    let expected = fixture.map_rect(nominal);
+    let found = locate(
+        image,
+        template,
+        Point::new(expected.x, expected.y),
+        &params.locate,
+    )?;
+    let nominal_center = fixture.map(rect_center(nominal));
+    let (scale, unit) = params.mm_per_px.map_or((1.0, "px"), |scale| (scale, "mm"));
+    let displacement = (found.center - nominal_center).norm() * scale;
+    let tolerance = params.tolerance_px * scale;
+    let turn = found.angle_deg - fixture.angle_deg;
+    let mut outcome = if found.score < params.min_score {
+        CheckOutcome::new(
+            false,
+            None,
+            format!(
+                "missing: best match {:.2} is under the minimum {:.2}",
+                found.score, params.min_score
+            ),
+        )
+    } else if displacement > tolerance {
+        CheckOutcome::new(
+            false,
+            Some(displacement),
+            format!(
+                "displaced: {displacement:.1} {unit} from its place (tolerance {tolerance:.1} {unit})"
+            ),
+        )
+    } else if turn.abs() > params.tolerance_deg {
+        CheckOutcome::new(
+            false,
+            Some(displacement),
+            format!(
+                "rotated: turned {turn:.1}° (tolerance {:.1}°)",
+                params.tolerance_deg
+            ),
+        )
+    } else {
+        match params.compare {
+            Some(comparison) => compare(image, template, &found, comparison, displacement, unit)?,
+            None => CheckOutcome::new(
+                true,
+                Some(displacement),
+                format!(
+                    "in place: {displacement:.1} {unit} off, turned {turn:.1}°, match {:.2}",
+                    found.score
+                ),
+            ),
+        }
+    };
+    outcome.found = Some(found);
+    Ok(outcome)
+}
+
+fn compare(
+    image: &Mat,
+    template: &Mat,
+    found: &Location,
+    comparison: Comparison,
+    displacement: f64,
+    unit: &str,
+) -> Result<CheckOutcome, VisionError> {
+    let (difference, max, what) = match comparison {
+        Comparison::OneMinusCorrelation { max } => (1.0 - found.score, max, "1 - correlation"),
+        Comparison::MeanAbsDiff { max } => {
+            let placed = Rect::new(
+                found.top_left.x.round() as i32,
+                found.top_left.y.round() as i32,
+                template.cols(),
+                template.rows(),
+            );
+            if placed & Rect::new(0, 0, image.cols(), image.rows()) != placed {
+                return Ok(CheckOutcome::new(
+                    false,
+                    Some(displacement),
+                    "the part reaches out of the image: cannot compare it".into(),
+                ));
+            }
+            // The part as found, turned back and resampled at its subpixel place: a part turned
+            // within tolerance compares like an upright one.
+            let own = Rect::new(0, 0, template.cols(), template.rows());
+            let part = Fixture {
+                reference: rect_center(own),
+                found: found.center,
+                angle_deg: found.angle_deg,
+            }
+            .warp(image, own)?;
+            let part = grey(&gain_matched(&part, template)?)?;
+            let mut difference = Mat::default();
+            opencv::core::absdiff(&part, &grey(template)?, &mut difference)?;
+            (
+                opencv::core::mean(&difference, &no_array())?[0],
+                max,
+                "mean difference",
+            )
+        }
+    };
+    let passed = difference <= max;
+    Ok(CheckOutcome::new(
+        passed,
+        Some(displacement),
+        if passed {
+            format!("in place: {displacement:.1} {unit} off, {what} {difference:.3}")
+        } else {
+            format!("differs from the template: {what} {difference:.3} over {max:.3}")
+        },
+    ))
+}
