@@ -104,19 +104,41 @@ fn image(path: &Path) -> anyhow::Result<pb::Image> {
     })
 }
 
-/// What `rovis calibrate` was asked.
+/// Stereo calibration from chessboard pairs: a folder (left*/right* pairs, or an OpenCV image
+/// list such as stereo_calib.xml) or N pairs captured from a stereo camera, with a progress
+/// bar; prints the RMS, epipolar and rectified-row errors.
+#[derive(Debug, clap::Args)]
 pub struct CalibrateArguments {
+    /// Inner corners per row and column, like 9x6.
+    #[arg(long, value_name = "COLUMNSxROWS", value_parser = parse_pattern)]
     pub pattern: (u32, u32),
+    /// Side of a square in metres.
+    #[arg(long = "square", value_name = "METRES")]
     pub square_m: f64,
+    /// Folder of left*/right* image pairs...
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["list", "camera"])]
     pub images: Option<PathBuf>,
+    /// ...or an OpenCV image list (XML) naming left and right images in turn...
+    #[arg(long, value_name = "FILE", conflicts_with = "camera")]
     pub list: Option<PathBuf>,
+    /// ...or capture pairs from this stereo camera (and store the result as its calibration).
+    #[arg(long, requires = "pairs")]
     pub camera: Option<String>,
+    /// Pairs to capture from --camera.
+    #[arg(long, default_value_t = 0)]
     pub pairs: u32,
+    /// Pause between captured pairs (time to move the board), in milliseconds.
+    #[arg(long, default_value_t = 500)]
     pub interval_ms: u32,
+    /// Store the result of uploaded pairs as this camera's calibration.
+    #[arg(long, value_name = "CAMERA", conflicts_with = "camera")]
     pub store: Option<String>,
+    /// Write the result as OpenCV YAML (intrinsics.yml, extrinsics.yml) into DIR.
+    #[arg(short, long, value_name = "DIR")]
     pub output: Option<PathBuf>,
 }
 
+/// `rovis calibrate`.
 pub async fn calibrate(
     client: &RovisClient,
     arguments: CalibrateArguments,

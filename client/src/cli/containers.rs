@@ -233,7 +233,7 @@ fn print_detection(response: &pb::DetectContainerResponse) {
 
 /// Streams the centring loop's steps: a line each (or a JSON object per line); fails unless the
 /// container ends up centred.
-pub async fn center(
+pub async fn follow_centring(
     client: &RovisClient,
     request: pb::CenterContainerRequest,
     json: bool,
@@ -290,4 +290,41 @@ fn print_step(step: &pb::CenterContainerStep) {
         "step {:>2}: pan {:>7.2}° tilt {:>7.2}°  {seen}  {action}{next}",
         step.step, pose.pan_deg, pose.tilt_deg
     );
+}
+
+/// Turn a camera's pan-tilt head until a container is in the middle of the view, one line
+/// per step; when it is not in view the head searches its range (nearest poses first).
+#[derive(Debug, clap::Args)]
+pub struct CenterArguments {
+    camera: String,
+    container: String,
+    /// How close to the image centre, in pixels.
+    #[arg(long, default_value_t = 10.0)]
+    tolerance: f64,
+    /// Most frames to look at (turns and search poses).
+    #[arg(long, default_value_t = 20)]
+    max_steps: u32,
+}
+
+/// `rovis center`.
+pub async fn center(
+    client: &RovisClient,
+    arguments: CenterArguments,
+    json: bool,
+) -> anyhow::Result<()> {
+    let CenterArguments {
+        camera,
+        container,
+        tolerance,
+        max_steps,
+    } = arguments;
+    let request = pb::CenterContainerRequest {
+        camera_id: camera,
+        container,
+        tolerance_px: tolerance,
+        max_steps,
+    };
+    follow_centring(client, request, json).await?;
+
+    Ok(())
 }

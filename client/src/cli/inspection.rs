@@ -9,7 +9,7 @@ use clap::Subcommand;
 use rovis_client::{RovisClient, proto as pb};
 
 use super::files::save_image;
-use super::parse::{SourceArguments, frame_source, parse_rect};
+use super::parse::{EyeArgument, SourceArguments, frame_source, parse_rect};
 use super::print::{show, utc_time};
 
 #[derive(Debug, Subcommand)]
@@ -312,7 +312,7 @@ pub fn parse_override(text: &str) -> Result<pb::ParameterOverride, String> {
 
 /// Prints the verdict (a line per step, or the JSON answer) and writes the overlay; returns
 /// whether the inspection passed.
-pub async fn inspect(
+pub async fn run_inspection(
     client: &RovisClient,
     request: pb::InspectRequest,
     overlay: Option<&std::path::Path>,
@@ -509,7 +509,7 @@ pub async fn verify(
 }
 
 /// Prints each monitored inspection as it comes: a line per frame, or a JSON object per line.
-pub async fn monitor(
+pub async fn follow_monitor(
     client: &RovisClient,
     request: pb::MonitorInspectionsRequest,
     json: bool,
@@ -539,7 +539,7 @@ pub async fn monitor(
     Ok(())
 }
 
-pub async fn trigger(
+pub async fn send_trigger(
     client: &RovisClient,
     camera: String,
     label: String,
@@ -563,4 +563,132 @@ pub async fn trigger(
             }
         );
     })
+}
+
+/// Run an inspection task on a camera's frame or an image file (offline testing): a line per
+/// step with its verdict, measured value, time and reason. Exits with status 2 when the
+/// inspection fails (1 is kept for errors).
+#[derive(Debug, clap::Args)]
+pub struct InspectArguments {
+    task: String,
+    #[command(flatten)]
+    source: SourceArguments,
+    /// Override a step's parameter for this run, like `ring_intact.tolerance_px=4`.
+    #[arg(long = "set", value_name = "STEP.PARAM=VALUE", value_parser = parse_override)]
+    overrides: Vec<pb::ParameterOverride>,
+    /// The task version (default: the latest).
+    #[arg(long, default_value_t = 0)]
+    version: u32,
+    /// Write the image with every step's region and verdict drawn (.png, or .jpg: a tenth
+    /// of the size).
+    #[arg(long, value_name = "FILE")]
+    overlay: Option<PathBuf>,
+}
+
+/// `rovis inspect`.
+pub async fn inspect(
+    client: &RovisClient,
+    arguments: InspectArguments,
+    json: bool,
+) -> anyhow::Result<bool> {
+    let InspectArguments {
+        task,
+        source,
+        overrides,
+        version,
+        overlay,
+    } = arguments;
+    let request = pb::InspectRequest {
+        task,
+        version,
+        source: Some(frame_source(source)?),
+        overrides,
+        return_overlay: overlay.is_some(),
+        overlay_encoding: overlay
+            .as_deref()
+            .map(super::files::encoding_for)
+            .transpose()?
+            .unwrap_or(pb::ImageEncoding::Png) as i32,
+    };
+    run_inspection(client, request, overlay.as_deref(), json).await
+}
+
+/// Online monitoring: inspect a camera's frames as they come, a line per inspected frame
+/// (frames that arrive during an inspection are skipped), or with --on-trigger one per
+/// `rovis trigger` of the camera (the first frame after it; triggers are never skipped).
+#[derive(Debug, clap::Args)]
+pub struct MonitorArguments {
+    task: String,
+    #[arg(long)]
+    camera: String,
+    #[arg(long, value_enum, default_value_t = EyeArgument::Left)]
+    eye: EyeArgument,
+    /// Upper bound on inspections per second (0: as fast as they run).
+    #[arg(long, default_value_t = 0.0)]
+    rate: f64,
+    /// Results to wait for (0: until interrupted).
+    #[arg(long, default_value_t = 0)]
+    count: u32,
+    #[arg(long = "set", value_name = "STEP.PARAM=VALUE", value_parser = parse_override)]
+    overrides: Vec<pb::ParameterOverride>,
+    /// Inspect once per trigger instead of at a rate.
+    #[arg(long, conflicts_with = "rate")]
+    on_trigger: bool,
+}
+
+/// `rovis monitor`.
+pub async fn monitor(
+    client: &RovisClient,
+    arguments: MonitorArguments,
+    json: bool,
+) -> anyhow::Result<()> {
+    let MonitorArguments {
+        task,
+        camera,
+        eye,
+        rate,
+        count,
+        overrides,
+        on_trigger,
+    } = arguments;
+    if eye == EyeArgument::Both {
+        bail!("--eye both does not apply here; choose left or right");
+    }
+    let request = pb::MonitorInspectionsRequest {
+        task,
+        version: 0,
+        camera: Some(pb::CameraRef {
+            camera_id: camera,
+            eye: eye.proto() as i32,
+        }),
+        max_rate_hz: rate,
+        max_results: count,
+        overrides,
+        on_trigger,
+    };
+    follow_monitor(client, request, json).await?;
+
+    Ok(())
+}
+
+/// Software trigger ("part in place"): every `rovis monitor --on-trigger` of the camera
+/// inspects its next frame. Prints the trigger's id and how many monitors took it.
+#[derive(Debug, clap::Args)]
+pub struct TriggerArguments {
+    camera: String,
+    /// Carried into the results, e.g. the part's serial number.
+    #[arg(long, default_value = "")]
+    label: String,
+}
+
+/// `rovis trigger`.
+pub async fn trigger(
+    client: &RovisClient,
+    arguments: TriggerArguments,
+    json: bool,
+) -> anyhow::Result<()> {
+    let TriggerArguments { camera, label } = arguments;
+    send_trigger(client, camera, label, json).await?;
+
+    Ok(())
 }

@@ -1,6 +1,7 @@
 //! The pieces of the `rovis` command: argument parsing, files, printing.
 
 pub mod calibrate;
+pub mod cameras;
 pub mod containers;
 pub mod files;
 pub mod inspection;
