@@ -86,12 +86,12 @@ enum Command {
     /// Inspection templates (template selection): rectangles of frames the checks look for.
     Template {
         #[command(subcommand)]
-        command: cli::inspection::TemplateCommand,
+        command: cli::templates::TemplateCommand,
     },
     /// Inspection tasks: documents of steps (TOML or JSON), kept with their versions.
     Task {
         #[command(subcommand)]
-        command: cli::inspection::TaskCommand,
+        command: cli::tasks::TaskCommand,
     },
     Inspect(cli::inspection::InspectArguments),
     Monitor(cli::inspection::MonitorArguments),
@@ -195,9 +195,9 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
         Command::Teach(arguments) => cli::vision::teach(&client, arguments, json).await?,
         Command::Examples => cli::vision::examples(&client, json).await?,
         Command::Container { command } => cli::containers::run(&client, command, json).await?,
-        Command::Template { command } => cli::inspection::template(&client, command, json).await?,
+        Command::Template { command } => cli::templates::template(&client, command, json).await?,
         Command::Task { command } => {
-            if !cli::inspection::task(&client, command, json).await? {
+            if !cli::tasks::task(&client, command, json).await? {
                 return Ok(Outcome::Failed);
             }
         }

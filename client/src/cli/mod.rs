@@ -7,4 +7,6 @@ pub mod files;
 pub mod inspection;
 pub mod parse;
 pub mod print;
+pub mod tasks;
+pub mod templates;
 pub mod vision;

@@ -331,6 +331,17 @@ pub fn utc_time(ms: i64) -> String {
     )
 }
 
+/// The failed steps of a result with their reasons, for one line.
+pub fn failures(result: &pb::InspectResponse) -> String {
+    result
+        .steps
+        .iter()
+        .filter(|step| !step.passed && step.decides)
+        .map(|step| format!("{}: {}", step.name, step.reason))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::utc_time;
