@@ -104,7 +104,7 @@ pub async fn list(
         ));
     }
     // An unknown task is NOT_FOUND, not an empty history.
-    super::ops::stored_task(state, &request.task, 0).await?;
+    super::tasks::stored_task(state, &request.task, 0).await?;
     let query = ResultQuery {
         limit: if request.limit == 0 {
             DEFAULT_LIMIT

@@ -5,9 +5,11 @@
 pub mod document;
 mod feed;
 mod history;
+mod inspect;
 mod monitor;
-mod ops;
 mod startup;
+mod tasks;
+mod templates;
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, RwLock};
@@ -21,12 +23,11 @@ use crate::store::{self, Store, StoreError};
 
 pub use feed::ResultFeed;
 pub use history::{get as get_result, list as list_results};
+pub use inspect::{inspect, prepare_task};
 pub use monitor::{check_label, monitor, trigger};
-pub use ops::{
-    create_template, delete_task, delete_template, get_task, get_template, inspect, list_tasks,
-    list_templates, prepare_task, put_task,
-};
 pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};
+pub use tasks::{delete_task, get_task, list_tasks, put_task};
+pub use templates::{create_template, delete_template, get_template, list_templates};
 
 /// A template as inspections use it, with what the API shows of it.
 #[derive(Debug)]

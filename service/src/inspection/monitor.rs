@@ -9,7 +9,8 @@ use std::sync::{Arc, Mutex};
 use rovis_proto::rovis::v1 as pb;
 use tokio::sync::broadcast;
 
-use super::ops::{RunOptions, check_size, prepare, run_inspection};
+use super::inspect::{RunOptions, prepare, run_inspection};
+use super::tasks::check_size;
 use crate::cameras::frames::FrameFeed;
 use crate::cameras::sources;
 use crate::error::ServiceError;

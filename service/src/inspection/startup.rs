@@ -16,7 +16,8 @@ use anyhow::Context;
 use rovis_proto::rovis::v1 as pb;
 use rovis_sim::headlamp::{HeadlampAssembly, TEMPLATES, Variation, headlamp};
 
-use super::ops::{put_task, template_row};
+use super::tasks::put_task;
+use super::templates::template_row;
 use crate::error::ServiceError;
 use crate::state::AppState;
 

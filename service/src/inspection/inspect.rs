@@ -1,0 +1,245 @@
+//! Inspect: a task prepared (its latest or a chosen version with its templates), run on the CPU
+//! pool on a frame or an upload, its result kept and published, its overlay drawn.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+use opencv::prelude::*;
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::encoding::ImageFormat;
+use rovis_vision::overlay::{VerdictBox, draw_verdicts};
+
+use super::document::with_overrides;
+use super::tasks::{check_size, parse_stored, stored_task};
+use crate::cameras::frames::image_message;
+use crate::cameras::sources;
+use crate::convert;
+use crate::error::ServiceError;
+use crate::state::AppState;
+use crate::store::inspection::StoredTask;
+
+/// The history's thumbnails: enough for a filmstrip, a few tens of kilobytes each.
+const THUMBNAIL_WIDTH_PX: i32 = 480;
+
+const THUMBNAIL_FORMAT: ImageFormat = ImageFormat::Jpeg { quality: 80 };
+
+/// Overlays are drawn on the image scaled to at most this width.
+const OVERLAY_WIDTH_PX: i32 = 2304;
+const OVERLAY_JPEG_QUALITY: u8 = 90;
+
+/// A task ready to run: the stored version, the typed task with overrides applied, and the
+/// templates it was checked against.
+#[derive(Debug)]
+pub(super) struct Prepared {
+    pub(super) stored: StoredTask,
+    pub(super) task: rovis_vision::inspect::Task,
+    pub(super) templates: super::Snapshot,
+}
+
+/// Checks that a task version exists and builds (its templates are known), as a PLC's
+/// PrepareRecipe asks: the version it found (the latest for 0).
+pub async fn prepare_task(state: &AppState, name: &str, version: u32) -> Result<u32, ServiceError> {
+    Ok(prepare(state, name, version, &[]).await?.stored.version)
+}
+
+pub(super) async fn prepare(
+    state: &AppState,
+    name: &str,
+    version: u32,
+    overrides: &[pb::ParameterOverride],
+) -> Result<Prepared, ServiceError> {
+    let (stored, _) = stored_task(state, name, version).await?;
+    let overrides: Vec<(String, String, String)> = overrides
+        .iter()
+        .map(|change| {
+            (
+                change.step.clone(),
+                change.parameter.clone(),
+                change.value.clone(),
+            )
+        })
+        .collect();
+    let document = with_overrides(&parse_stored(&stored)?, &overrides)?;
+    // Held from the template check to the store write, so a DeleteTemplate cannot remove a
+    // template between this task's check and its storing.
+    let _write = state.inspection.writes.lock().await;
+    let templates = state.inspection.snapshot();
+    let task = document.to_task(|name| templates.contains_key(name))?;
+    Ok(Prepared {
+        stored,
+        task,
+        templates,
+    })
+}
+
+pub async fn inspect(
+    state: &AppState,
+    request: &pb::InspectRequest,
+) -> Result<pb::InspectResponse, ServiceError> {
+    let prepared =
+        Arc::new(prepare(state, &request.task, request.version, &request.overrides).await?);
+    let overlay = if request.return_overlay {
+        Some(
+            match pb::ImageEncoding::try_from(request.overlay_encoding) {
+                Ok(pb::ImageEncoding::Unspecified | pb::ImageEncoding::Png) => ImageFormat::Png,
+                Ok(pb::ImageEncoding::Jpeg) => ImageFormat::Jpeg {
+                    quality: OVERLAY_JPEG_QUALITY,
+                },
+                _ => {
+                    return Err(ServiceError::invalid(
+                        "overlay_encoding",
+                        "must be IMAGE_ENCODING_PNG or IMAGE_ENCODING_JPEG",
+                    ));
+                }
+            },
+        )
+    } else {
+        None
+    };
+    let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
+    let options = RunOptions {
+        origin: pb::InspectionOrigin::Inspect,
+        overlay,
+        trigger: None,
+    };
+    run_inspection(state, prepared, source, options).await
+}
+
+/// How one inspection runs and what it reports besides the verdicts.
+#[derive(Debug, Clone, Default)]
+pub(super) struct RunOptions {
+    pub origin: pb::InspectionOrigin,
+    /// Draw the overlay, encoded so.
+    pub overlay: Option<ImageFormat>,
+    /// The trigger a monitor in trigger mode answers.
+    pub trigger: Option<super::monitor::TriggerEvent>,
+}
+
+/// The steps' regions with their verdicts, to draw; labelled for the full overlay, bare for a
+/// thumbnail (labels would cover it).
+fn verdict_boxes(result: &rovis_vision::inspect::TaskResult, labelled: bool) -> Vec<VerdictBox> {
+    result
+        .steps
+        .iter()
+        // A fixture's region is its first template's, already drawn.
+        .filter(|step| step.kind != "fixture")
+        .filter_map(|step| {
+            step.region.map(|region| VerdictBox {
+                region,
+                label: if labelled {
+                    format!(
+                        "{} {}{}",
+                        step.name,
+                        if step.passed { "ok" } else { "FAIL" },
+                        if step.decides { "" } else { " (not counted)" }
+                    )
+                } else {
+                    String::new()
+                },
+                passed: step.passed,
+            })
+        })
+        .collect()
+}
+
+/// Runs a prepared task on a source on the CPU pool, counts it in the metrics and keeps it in
+/// the task's history.
+pub(super) async fn run_inspection(
+    state: &AppState,
+    prepared: Arc<Prepared>,
+    source: Arc<sources::SourceImage>,
+    options: RunOptions,
+) -> Result<pb::InspectResponse, ServiceError> {
+    let started = Instant::now();
+    let job_source = source.clone();
+    let job = prepared.clone();
+    let keep_history = state.inspection.history_per_task > 0;
+    let overlay_format = options.overlay;
+    let (steps, passed, overlay, thumbnail) = state
+        .cpu
+        .run(move || {
+            let image = job_source.mat()?;
+            check_size(&job, (image.cols(), image.rows()), "source")?;
+            let lookup: HashMap<String, &rovis_vision::inspect::Template> = job
+                .templates
+                .iter()
+                .map(|(name, entry)| (name.clone(), &entry.template))
+                .collect();
+            let result = rovis_vision::inspect::run(&job.task, image, &lookup)
+                .map_err(|error| ServiceError::from_vision(error, "source"))?;
+            let draw = |labelled: bool, width: i32, format: ImageFormat| {
+                let picture = draw_verdicts(image, &verdict_boxes(&result, labelled), width)
+                    .map_err(|error| ServiceError::vision_failure(error, "drawing the verdicts"))?;
+                image_message(&picture, format)
+            };
+            let overlay = overlay_format
+                .map(|format| draw(true, OVERLAY_WIDTH_PX, format))
+                .transpose()?;
+            let thumbnail = keep_history
+                .then(|| draw(false, THUMBNAIL_WIDTH_PX, THUMBNAIL_FORMAT))
+                .transpose()?;
+            let steps: Vec<pb::InspectionStepResult> = result
+                .steps
+                .iter()
+                .map(|step| pb::InspectionStepResult {
+                    name: step.name.clone(),
+                    kind: step.kind.to_owned(),
+                    passed: step.passed,
+                    value: step.value.filter(|value| value.is_finite()),
+                    reason: step.reason.clone(),
+                    millis: step.millis,
+                    decides: step.decides,
+                    region: step.region.map(|region| {
+                        convert::rect(
+                            region & opencv::core::Rect::new(0, 0, image.cols(), image.rows()),
+                        )
+                    }),
+                })
+                .collect();
+            Ok::<_, ServiceError>((steps, result.passed, overlay, thumbnail))
+        })
+        .await??;
+    let seconds = started.elapsed().as_secs_f64();
+    state
+        .metrics
+        .observe_inspection(&prepared.stored.name, passed, seconds);
+    let (trigger_id, trigger_label) = options
+        .trigger
+        .map_or((0, String::new()), |trigger| (trigger.id, trigger.label));
+    let mut response = pb::InspectResponse {
+        task: prepared.stored.name.clone(),
+        version: prepared.stored.version,
+        passed,
+        steps,
+        overlay: None,
+        millis: seconds * 1e3,
+        frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
+        result_id: 0,
+        origin: options.origin as i32,
+        source: source.describe(),
+        trigger_id,
+        trigger_label,
+        not_kept: false,
+    };
+    if let Some(thumbnail) = thumbnail {
+        // A verdict is what the line waits for; a history that cannot be written (disk full)
+        // must not take it away, nor end every monitor stream.
+        match super::history::keep(state, &response, thumbnail).await {
+            Ok(id) => response.result_id = id,
+            Err(error) => {
+                state
+                    .inspection
+                    .history_failures
+                    .record(&state.metrics, &error);
+                response.not_kept = true;
+            }
+        }
+    }
+    if let Some(mqtt) = &state.mqtt {
+        mqtt.publish_result(&response);
+    }
+    state.inspection.results.publish(&response);
+    response.overlay = overlay;
+    Ok(response)
+}

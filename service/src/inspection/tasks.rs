@@ -1,0 +1,210 @@
+//! Task documents: PutTask, GetTask, ListTasks, DeleteTask, each version checked against the
+//! templates it names and the size of the image they were cut from.
+
+use rovis_proto::rovis::v1 as pb;
+
+use super::document::TaskDocument;
+use super::inspect::Prepared;
+use crate::convert;
+use crate::error::ServiceError;
+use crate::state::AppState;
+use crate::store::inspection::StoredTask;
+
+/// Largest task document, bytes: what any request without images may be, so HTTP's route
+/// limit refuses a larger body before it is read, and gRPC's PutTask the same document.
+const MAX_DOCUMENT_BYTES: usize = crate::runtime::contract::SMALL_REQUEST_BYTES;
+
+/// A stored task with its parsed document, as the contract describes it.
+fn task_info(stored: &StoredTask, document: &TaskDocument) -> pb::TaskInfo {
+    convert::task_info(
+        stored,
+        &document.description,
+        document.steps.iter().map(|step| (step.name(), step.kind())),
+    )
+}
+
+/// A stored document, parsed (it was valid when stored).
+pub(super) fn parse_stored(stored: &StoredTask) -> Result<TaskDocument, ServiceError> {
+    TaskDocument::from_toml(&stored.document).map_err(|error| {
+        ServiceError::Internal(format!(
+            "stored task '{}' does not parse: {error}",
+            stored.name
+        ))
+    })
+}
+
+pub async fn put_task(
+    state: &AppState,
+    request: &pb::PutTaskRequest,
+) -> Result<pb::PutTaskResponse, ServiceError> {
+    if request.document.len() > MAX_DOCUMENT_BYTES {
+        return Err(ServiceError::invalid(
+            "document",
+            format!("is larger than {MAX_DOCUMENT_BYTES} bytes"),
+        ));
+    }
+    let document = match pb::TaskFormat::try_from(request.format) {
+        Ok(pb::TaskFormat::Unspecified | pb::TaskFormat::Toml) => {
+            TaskDocument::from_toml(&request.document)?
+        }
+        Ok(pb::TaskFormat::Json) => TaskDocument::from_json(&request.document)?,
+        Err(_) => {
+            return Err(ServiceError::invalid(
+                "format",
+                format!("{} is not a TaskFormat", request.format),
+            ));
+        }
+    };
+    // Held from the template check to the store write, so a DeleteTemplate cannot remove a
+    // template between this task's check and its storing.
+    let _write = state.inspection.writes.lock().await;
+    let templates = state.inspection.snapshot();
+    let task = document.to_task(|name| templates.contains_key(name))?;
+    let outside = regions_outside(&task, &templates);
+    if !outside.is_empty() {
+        return Err(ServiceError::InvalidArgument {
+            violations: outside,
+        });
+    }
+    let canonical = document.to_toml()?;
+    let name = document.name.clone();
+    let keep = state.inspection.task_versions_kept;
+    let (stored, changed) = state
+        .inspection
+        .db(move |connection| {
+            crate::store::inspection::put_task(connection, &name, &canonical, keep)
+        })
+        .await?;
+    if changed {
+        tracing::info!(task = %stored.name, version = stored.version, "inspection task stored");
+    }
+    Ok(pb::PutTaskResponse {
+        task: Some(task_info(&stored, &document)),
+        changed,
+    })
+}
+
+/// The size of the image the task's templates were cut from (the first template's), with its
+/// name: the frame every place in the task is measured in.
+fn reference_size(
+    task: &rovis_vision::inspect::Task,
+    templates: &super::Snapshot,
+) -> Option<(String, [i32; 2])> {
+    task.steps
+        .iter()
+        .filter_map(|step| step.kind.template())
+        .find_map(|name| {
+            templates
+                .get(name)
+                .map(|entry| (name.to_owned(), entry.stored.source_size))
+        })
+}
+
+/// The steps whose region reaches outside the reference image (checked at PutTask: such a
+/// region could never be inspected).
+fn regions_outside(
+    task: &rovis_vision::inspect::Task,
+    templates: &super::Snapshot,
+) -> Vec<crate::error::FieldViolation> {
+    let Some((template, [width, height])) = reference_size(task, templates) else {
+        return Vec::new();
+    };
+    let image = opencv::core::Rect::new(0, 0, width, height);
+    task.steps
+        .iter()
+        .enumerate()
+        .filter_map(|(index, step)| {
+            let region = step.kind.region()?;
+            ((region & image) != region).then(|| crate::error::FieldViolation {
+                field: format!("steps[{index}].region"),
+                description: format!(
+                    "[{}, {}, {}, {}] reaches outside the {width}x{height} image template '{template}' was cut from",
+                    region.x, region.y, region.width, region.height
+                ),
+            })
+        })
+        .collect()
+}
+
+/// Refuses an image (`field`) of another size than the task's templates were cut from: its
+/// fixtures, regions and expected places are in that image's pixels.
+pub(super) fn check_size(
+    prepared: &Prepared,
+    (image_width, image_height): (i32, i32),
+    field: &str,
+) -> Result<(), ServiceError> {
+    let Some((template, [width, height])) = reference_size(&prepared.task, &prepared.templates)
+    else {
+        return Ok(());
+    };
+    if (image_width, image_height) == (width, height) {
+        return Ok(());
+    }
+    Err(ServiceError::invalid(
+        field,
+        format!(
+            "the image is {image_width}x{image_height}, but task '{}' works on {width}x{height} images (template '{template}' was cut from one): inspect images of that size",
+            prepared.stored.name
+        ),
+    ))
+}
+
+pub(super) async fn stored_task(
+    state: &AppState,
+    name: &str,
+    version: u32,
+) -> Result<(StoredTask, Vec<u32>), ServiceError> {
+    let key = name.to_owned();
+    state
+        .inspection
+        .db(move |connection| crate::store::inspection::task(connection, &key, version))
+        .await?
+        .ok_or_else(|| ServiceError::UnknownTask {
+            name: name.to_owned(),
+            version,
+        })
+}
+
+pub async fn get_task(
+    state: &AppState,
+    request: &pb::GetTaskRequest,
+) -> Result<pb::GetTaskResponse, ServiceError> {
+    let (stored, versions) = stored_task(state, &request.name, request.version).await?;
+    let document = parse_stored(&stored)?;
+    Ok(pb::GetTaskResponse {
+        task: Some(task_info(&stored, &document)),
+        document: stored.document,
+        versions,
+    })
+}
+
+pub async fn list_tasks(state: &AppState) -> Result<pb::ListTasksResponse, ServiceError> {
+    let tasks = state
+        .inspection
+        .db(|connection| crate::store::inspection::latest_tasks(connection))
+        .await?;
+    let tasks = tasks
+        .iter()
+        .map(|stored| Ok(task_info(stored, &parse_stored(stored)?)))
+        .collect::<Result<_, ServiceError>>()?;
+    Ok(pb::ListTasksResponse { tasks })
+}
+
+pub async fn delete_task(
+    state: &AppState,
+    name: &str,
+) -> Result<pb::DeleteTaskResponse, ServiceError> {
+    let key = name.to_owned();
+    let removed = state
+        .inspection
+        .db(move |connection| crate::store::inspection::remove_task(connection, &key))
+        .await?
+        .ok_or_else(|| ServiceError::UnknownTask {
+            name: name.to_owned(),
+            version: 0,
+        })?;
+    tracing::info!(task = %name, "inspection task deleted");
+    Ok(pb::DeleteTaskResponse {
+        deleted: Some(task_info(&removed, &parse_stored(&removed)?)),
+    })
+}
