@@ -18,11 +18,28 @@ mod subpixel;
 
 pub use error::VisionError;
 
-/// Loading OpenCV's sample images (tests/data/opencv-samples, copied from OpenCV) in unit tests.
+/// What unit tests share: OpenCV's sample images (tests/data/opencv-samples, copied from
+/// OpenCV) and the synthetic Bumblebee's eye.
 #[cfg(test)]
-pub(crate) mod test_images {
+pub(crate) mod test_support {
     use opencv::core::Mat;
     use opencv::prelude::*;
+
+    use crate::stereo::camera_model::PinholeIntrinsics;
+
+    /// The synthetic Bumblebee's eye (rovis-sim's default rig): 1024x768, f = 800 px, the
+    /// principal point in the middle, no distortion.
+    pub(crate) fn bumblebee_eye() -> PinholeIntrinsics {
+        PinholeIntrinsics {
+            width: 1024,
+            height: 768,
+            fx: 800.0,
+            fy: 800.0,
+            cx: 511.5,
+            cy: 383.5,
+            distortion: vec![],
+        }
+    }
 
     /// The sample `name` read with imread `flags`; panics (failing the test) when it is missing.
     pub(crate) fn opencv_sample(name: &str, flags: i32) -> Mat {

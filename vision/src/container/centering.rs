@@ -159,18 +159,7 @@ fn same_pose(a: PanTilt, b: PanTilt) -> bool {
 mod tests {
     use super::*;
 
-    /// The synthetic Bumblebee's eye: 1024x768, f = 800 px.
-    fn eye() -> PinholeIntrinsics {
-        PinholeIntrinsics {
-            width: 1024,
-            height: 768,
-            fx: 800.0,
-            fy: 800.0,
-            cx: 511.5,
-            cy: 383.5,
-            distortion: Vec::new(),
-        }
-    }
+    use crate::test_support::bumblebee_eye as eye;
 
     /// Where a fixed point of the head frame lies in the eye frame with the head at `pose`.
     fn in_eye(pose: PanTilt, head_point: &Vector3<f64>) -> Vector3<f64> {

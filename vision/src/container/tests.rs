@@ -8,7 +8,7 @@ use opencv::imgcodecs::IMREAD_COLOR;
 use super::marker::check_homography;
 use super::*;
 use crate::VisionError;
-use crate::test_images::opencv_sample;
+use crate::test_support::opencv_sample;
 
 /// Where box.png lies in box_in_scene.png: the four corners of the book cover, checked by eye
 /// on an overlay of the detection (top-left, top-right, bottom-right, bottom-left).

@@ -380,7 +380,7 @@ mod tests {
     use super::*;
 
     fn sample(name: &str) -> Mat {
-        crate::test_images::opencv_sample(name, opencv::imgcodecs::IMREAD_GRAYSCALE)
+        crate::test_support::opencv_sample(name, opencv::imgcodecs::IMREAD_GRAYSCALE)
     }
 
     const PATTERN: ChessboardPattern = ChessboardPattern {

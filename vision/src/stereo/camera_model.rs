@@ -172,18 +172,7 @@ mod tests {
     use opencv::prelude::*;
 
     use super::*;
-
-    fn bumblebee_eye() -> PinholeIntrinsics {
-        PinholeIntrinsics {
-            width: 1024,
-            height: 768,
-            fx: 800.0,
-            fy: 800.0,
-            cx: 511.5,
-            cy: 383.5,
-            distortion: vec![],
-        }
-    }
+    use crate::test_support::bumblebee_eye;
 
     fn to_mat(values: &[f64], rows: i32) -> Mat {
         Mat::from_slice(values)

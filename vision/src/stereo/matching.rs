@@ -185,7 +185,7 @@ pub fn match_corners(
 mod tests {
     use super::*;
 
-    use crate::test_images::opencv_sample as sample;
+    use crate::test_support::opencv_sample as sample;
 
     /// Middlebury's aloe pair against its ground-truth disparity, to a fraction of a pixel.
     /// The truth is stored in whole pixels, so even exact disparities would differ from it by

@@ -177,7 +177,7 @@ proptest! {
 #[test]
 fn the_opencv_loop_and_the_fast_sweep_agree_on_a_photo() {
     // OpenCV's fruits photo: nearly every pixel chromatic, hues of every kind.
-    let frame = crate::test_images::opencv_sample("fruits.jpg", opencv::imgcodecs::IMREAD_COLOR);
+    let frame = crate::test_support::opencv_sample("fruits.jpg", opencv::imgcodecs::IMREAD_COLOR);
     let plane = hue_plane(
         &frame,
         Rect::new(0, 0, frame.cols(), frame.rows()),
@@ -265,7 +265,7 @@ fn minima_are_found_separated_and_ordered() {
 #[test]
 fn detect_blob_shapes_come_out_as_separate_objects_with_their_boxes() {
     let image =
-        crate::test_images::opencv_sample("detect_blob.png", opencv::imgcodecs::IMREAD_COLOR);
+        crate::test_support::opencv_sample("detect_blob.png", opencv::imgcodecs::IMREAD_COLOR);
     let roi = Rect::new(0, 0, image.cols(), image.rows());
     let segmentation = segment(&image, roi, &SegmentParams::default()).unwrap();
     let boxes: Vec<Rect> = segmentation

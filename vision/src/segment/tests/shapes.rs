@@ -7,7 +7,7 @@ use opencv::prelude::*;
 
 use crate::segment::*;
 
-use crate::test_images::opencv_sample as picture;
+use crate::test_support::opencv_sample as picture;
 
 /// Dark shapes on a light ground, by Otsu's threshold.
 fn dark_shapes(grey: &Mat) -> Vec<SegmentedObject> {

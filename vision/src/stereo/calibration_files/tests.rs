@@ -1,17 +1,10 @@
 use nalgebra::{Matrix3, Matrix3x4};
 
 use super::*;
+use crate::test_support::bumblebee_eye;
 
 fn bumblebee() -> CameraCalibration {
-    let mut eye = PinholeIntrinsics {
-        width: 1024,
-        height: 768,
-        fx: 800.0,
-        fy: 800.0,
-        cx: 511.5,
-        cy: 383.5,
-        distortion: vec![],
-    };
+    let mut eye = bumblebee_eye();
     eye.distortion = vec![-0.1, 0.02, 0.0, 0.0, 0.0];
     CameraCalibration::ideal_stereo(eye, 0.12, "test")
 }

@@ -2,22 +2,10 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
 use super::*;
-use crate::stereo::camera_model::PinholeIntrinsics;
+use crate::test_support::bumblebee_eye;
 
 fn bumblebee() -> CameraCalibration {
-    CameraCalibration::ideal_stereo(
-        PinholeIntrinsics {
-            width: 1024,
-            height: 768,
-            fx: 800.0,
-            fy: 800.0,
-            cx: 511.5,
-            cy: 383.5,
-            distortion: vec![],
-        },
-        0.12,
-        "test",
-    )
+    CameraCalibration::ideal_stereo(bumblebee_eye(), 0.12, "test")
 }
 
 #[test]

@@ -1,0 +1,232 @@
+//! Image encoding for the wire: PNG, JPEG, or raw 8-bit pixels.
+
+use opencv::core::{ToInputArray, Vector};
+use opencv::imgcodecs;
+use opencv::prelude::*;
+
+use crate::VisionError;
+
+/// How to store pixels for a client.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImageFormat {
+    Png,
+    /// Lossy; quality 1..=100.
+    Jpeg {
+        quality: u8,
+    },
+    /// Raw rows of B,G,R bytes (or grey bytes for a 1-channel image), no padding.
+    Raw,
+}
+
+/// Encodes an 8-bit BGR or grey image. Raw output copies the pixels row by row so that a
+/// non-continuous `Mat` (a ROI view) still comes out without padding.
+pub fn encode(
+    image: &(impl MatTraitConst + ToInputArray),
+    format: ImageFormat,
+) -> Result<Vec<u8>, VisionError> {
+    if image.depth() != opencv::core::CV_8U || !(image.channels() == 1 || image.channels() == 3) {
+        return Err(VisionError::UnsupportedImage {
+            reason: format!(
+                "expected 8-bit grey or BGR, got depth {} with {} channels",
+                image.depth(),
+                image.channels()
+            ),
+        });
+    }
+    match format {
+        ImageFormat::Raw => raw_bytes(image),
+        ImageFormat::Png => encode_with(image, ".png", &[imgcodecs::IMWRITE_PNG_COMPRESSION, 1]),
+        ImageFormat::Jpeg { quality } => encode_with(
+            image,
+            ".jpg",
+            &[
+                imgcodecs::IMWRITE_JPEG_QUALITY,
+                i32::from(quality.clamp(1, 100)),
+            ],
+        ),
+    }
+}
+
+fn encode_with(
+    image: &impl ToInputArray,
+    extension: &str,
+    params: &[i32],
+) -> Result<Vec<u8>, VisionError> {
+    let mut buffer = Vector::<u8>::new();
+    imgcodecs::imencode(extension, image, &mut buffer, &Vector::from_slice(params))?;
+    Ok(buffer.to_vec())
+}
+
+fn raw_bytes(image: &impl MatTraitConst) -> Result<Vec<u8>, VisionError> {
+    if image.is_continuous() {
+        return Ok(image.data_bytes()?.to_vec());
+    }
+    let row_len = image.cols() as usize * image.elem_size()?;
+    let mut bytes = Vec::with_capacity(row_len * image.rows() as usize);
+    for row in 0..image.rows() {
+        let row_mat = image.row(row)?;
+        let row_bytes = row_mat.data_bytes().map_err(VisionError::from);
+        match row_bytes {
+            Ok(data) => bytes.extend_from_slice(&data[..row_len]),
+            // A single row of a non-continuous Mat is continuous; copy it if OpenCV disagrees.
+            Err(_) => bytes.extend_from_slice(&row_mat.try_clone()?.data_bytes()?[..row_len]),
+        }
+    }
+    Ok(bytes)
+}
+
+/// Largest image accepted for decoding: a 14 MP frame fits with room, a decompression bomb
+/// (a small PNG claiming gigapixels) is refused before any pixel is allocated.
+pub const MAX_DECODED_PIXELS: u64 = 50_000_000;
+
+/// Layout of raw uploaded pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RawLayout {
+    Bgr8,
+    Gray8,
+}
+
+/// The width and height a PNG or JPEG file claims, read from its header without decoding (the
+/// size [`decode`] checks and would allocate); refused like [`decode`] refuses it.
+pub fn claimed_size(bytes: &[u8]) -> Result<(u32, u32), VisionError> {
+    let (width, height) =
+        encoded_dimensions(bytes).ok_or_else(|| VisionError::UnsupportedImage {
+            reason: "not a PNG or JPEG file (or its header is damaged)".into(),
+        })?;
+    check_pixels(width, height)?;
+    Ok((width, height))
+}
+
+/// Decodes a PNG or JPEG file into 8-bit BGR (grey images are expanded), checking the size the
+/// file claims before decoding.
+pub fn decode(bytes: &[u8]) -> Result<Mat, VisionError> {
+    let invalid = |reason: String| VisionError::UnsupportedImage { reason };
+    claimed_size(bytes)?;
+    let image = imgcodecs::imdecode(&Vector::from_slice(bytes), imgcodecs::IMREAD_COLOR)
+        .map_err(|error| invalid(format!("cannot decode the image: {error}")))?;
+    if image.empty() {
+        return Err(invalid(
+            "the image decodes to nothing (truncated or corrupt file)".into(),
+        ));
+    }
+    Ok(image)
+}
+
+/// Wraps raw pixels (rows without padding) as 8-bit BGR, after checking their length.
+pub fn from_raw(
+    bytes: &[u8],
+    width: u32,
+    height: u32,
+    layout: RawLayout,
+) -> Result<Mat, VisionError> {
+    check_pixels(width, height)?;
+    let channels = match layout {
+        RawLayout::Bgr8 => 3,
+        RawLayout::Gray8 => 1,
+    };
+    let expected = u64::from(width) * u64::from(height) * channels;
+    if bytes.len() as u64 != expected {
+        return Err(VisionError::UnsupportedImage {
+            reason: format!(
+                "{width}x{height} with {channels} channel(s) needs {expected} bytes, got {}",
+                bytes.len()
+            ),
+        });
+    }
+    let flat = Mat::from_slice(bytes)?;
+    let shaped = flat.reshape(channels as i32, height as i32)?;
+    let mut image = Mat::default();
+    match layout {
+        RawLayout::Bgr8 => shaped.copy_to(&mut image)?,
+        RawLayout::Gray8 => {
+            opencv::imgproc::cvt_color(&shaped, &mut image, opencv::imgproc::COLOR_GRAY2BGR, 0)?
+        }
+    }
+    Ok(image)
+}
+
+fn check_pixels(width: u32, height: u32) -> Result<(), VisionError> {
+    let pixels = u64::from(width) * u64::from(height);
+    if width == 0 || height == 0 || pixels > MAX_DECODED_PIXELS {
+        return Err(VisionError::UnsupportedImage {
+            reason: format!(
+                "the image is {width}x{height}; allowed are 1 to {MAX_DECODED_PIXELS} pixels"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Width and height from a PNG's IHDR chunk or a JPEG's frame header.
+fn encoded_dimensions(bytes: &[u8]) -> Option<(u32, u32)> {
+    const PNG_SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
+    let be32 = |at: usize| -> Option<u32> {
+        Some(u32::from_be_bytes(bytes.get(at..at + 4)?.try_into().ok()?))
+    };
+    if bytes.starts_with(PNG_SIGNATURE) && bytes.get(12..16) == Some(b"IHDR") {
+        return Some((be32(16)?, be32(20)?));
+    }
+    jpeg_dimensions(bytes)
+}
+
+/// The size in a JPEG's first frame header, found the way libjpeg finds it (jdmarker.c), so
+/// that no marker sequence can show this check one size and the decoder another: bytes before
+/// a marker are skipped, as are `FF` fill bytes; TEM and RSTn carry no length; every other
+/// marker before the frame header is skipped by its length. What libjpeg would refuse (a
+/// second SOI, a scan before the frame, an unknown marker, a length under 2) is refused here
+/// too, and so is a file that ends first.
+fn jpeg_dimensions(bytes: &[u8]) -> Option<(u32, u32)> {
+    let be16 = |at: usize| -> Option<usize> {
+        Some(usize::from(u16::from_be_bytes([
+            *bytes.get(at)?,
+            *bytes.get(at + 1)?,
+        ])))
+    };
+    if !bytes.starts_with(&[0xFF, 0xD8]) {
+        return None;
+    }
+    let mut at = 2;
+    loop {
+        // next_marker(): discard anything up to an FF, then the FF fill bytes; FF 00 is a
+        // stuffed zero, not a marker.
+        let marker = loop {
+            while *bytes.get(at)? != 0xFF {
+                at += 1;
+            }
+            while *bytes.get(at)? == 0xFF {
+                at += 1;
+            }
+            let marker = bytes[at];
+            at += 1;
+            if marker != 0 {
+                break marker;
+            }
+        };
+        match marker {
+            // Start of frame: every SOFn (C0..CF but DHT C4, JPG C8, DAC CC).
+            0xC0..=0xCF if ![0xC4, 0xC8, 0xCC].contains(&marker) => {
+                // Where the decoder takes its size from; a file too short for it is refused.
+                let height = be16(at + 3)?;
+                let width = be16(at + 5)?;
+                return Some((width as u32, height as u32));
+            }
+            // TEM and RST0..7 stand alone.
+            0x01 | 0xD0..=0xD7 => {}
+            // A second SOI, end of image or a scan before any frame header: libjpeg stops.
+            0xD8..=0xDA => return None,
+            // DHT, DAC, DQT, DNL, DRI, APP0..15, COM: a length, then data.
+            0xC4 | 0xCC | 0xDB..=0xDD | 0xE0..=0xEF | 0xFE => {
+                let length = be16(at)?;
+                if length < 2 {
+                    return None;
+                }
+                at += length;
+            }
+            // JPG, DHP, EXP, JPGn and the reserved markers: libjpeg refuses them.
+            _ => return None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
