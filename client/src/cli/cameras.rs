@@ -3,6 +3,9 @@
 
 use std::path::PathBuf;
 
+use anyhow::{Context, bail};
+use futures::StreamExt;
+use indicatif::{ProgressBar, ProgressStyle};
 use rovis_client::{RovisClient, proto as pb};
 
 use super::files::{encoding_for, strip_image_data, write_frame};
@@ -12,9 +15,7 @@ use super::print::{print_calibration, print_cameras, print_ground_truth, print_j
 /// `rovis cameras`.
 pub async fn cameras(client: &RovisClient, json: bool) -> anyhow::Result<()> {
     let cameras = client.list_cameras().await?;
-    show(json, &cameras, |cameras| print_cameras(&cameras.cameras))?;
-
-    Ok(())
+    show(json, &cameras, |cameras| print_cameras(&cameras.cameras))
 }
 
 /// Save the newest frame of a camera to an image file.
@@ -68,7 +69,6 @@ pub async fn frame(
             );
         }
     }
-
     Ok(())
 }
 
@@ -89,7 +89,7 @@ pub struct StreamArguments {
     output: PathBuf,
 }
 
-/// `rovis stream`.
+/// `rovis stream`: the frames to files, with a progress bar.
 pub async fn stream(
     client: &RovisClient,
     arguments: StreamArguments,
@@ -102,7 +102,46 @@ pub async fn stream(
         rate,
         output,
     } = arguments;
-    super::files::stream(client, camera, eye, count, rate, &output, json).await?;
+    if count == 0 {
+        bail!("--count must be at least 1");
+    }
+    std::fs::create_dir_all(&output)
+        .with_context(|| format!("cannot create {}", output.display()))?;
+    let request = pb::StreamFramesRequest {
+        camera_id: camera,
+        eye: eye.proto() as i32,
+        encoding: pb::ImageEncoding::Png as i32,
+        jpeg_quality: 0,
+        max_rate_hz: rate,
+        max_frames: count,
+    };
+    let mut frames = client.stream_frames(request).await?;
+    let progress = if json {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(u64::from(count))
+    };
+    progress.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut sequences = Vec::new();
+    while let Some(item) = frames.next().await {
+        let frame = item
+            .map_err(rovis_client::ClientError::from)?
+            .frame
+            .context("the server sent an empty stream message")?;
+        let file = output.join(format!("frame-{:08}.png", frame.sequence));
+        write_frame(&frame, &file, eye == EyeArgument::Both)?;
+        sequences.push(frame.sequence);
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    if json {
+        print_json(&serde_json::json!({ "frames": sequences.len(), "sequences": sequences }))?;
+    } else {
+        println!("saved {} frames to {}", sequences.len(), output.display());
+    }
     Ok(())
 }
 
@@ -198,7 +237,6 @@ pub async fn calibration(
             println!("wrote {}", path.display());
         }
     }
-
     Ok(())
 }
 
@@ -237,7 +275,6 @@ pub async fn illumination(
             response.effective_from_sequence
         );
     }
-
     Ok(())
 }
 
@@ -255,7 +292,5 @@ pub async fn ground_truth(
 ) -> anyhow::Result<()> {
     let GroundTruthArguments { camera } = arguments;
     let truth = client.ground_truth(&camera).await?;
-    show(json, &truth, print_ground_truth)?;
-
-    Ok(())
+    show(json, &truth, print_ground_truth)
 }

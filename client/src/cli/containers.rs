@@ -233,7 +233,7 @@ fn print_detection(response: &pb::DetectContainerResponse) {
 
 /// Streams the centring loop's steps: a line each (or a JSON object per line); fails unless the
 /// container ends up centred.
-pub async fn follow_centring(
+async fn follow_centring(
     client: &RovisClient,
     request: pb::CenterContainerRequest,
     json: bool,
@@ -324,7 +324,5 @@ pub async fn center(
         tolerance_px: tolerance,
         max_steps,
     };
-    follow_centring(client, request, json).await?;
-
-    Ok(())
+    follow_centring(client, request, json).await
 }

@@ -1,14 +1,9 @@
-//! Frames to and from image files, and the frame stream with its progress bar.
+//! Frames, calibrations and uploads to and from files.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use futures::StreamExt;
-use indicatif::{ProgressBar, ProgressStyle};
-use rovis_client::{RovisClient, proto as pb};
-
-use super::parse::EyeArgument;
-use super::print::print_json;
+use rovis_client::proto as pb;
 
 /// Frames in JSON output leave out the pixels, which went to files.
 pub fn strip_image_data(frame: &mut pb::Frame) {
@@ -92,58 +87,6 @@ fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
         .and_then(|extension| extension.to_str())
         .unwrap_or("png");
     path.with_file_name(format!("{stem}-{suffix}.{extension}"))
-}
-
-pub async fn stream(
-    client: &RovisClient,
-    camera: String,
-    eye: EyeArgument,
-    count: u32,
-    rate: f64,
-    output: &Path,
-    json: bool,
-) -> anyhow::Result<()> {
-    if count == 0 {
-        bail!("--count must be at least 1");
-    }
-    std::fs::create_dir_all(output)
-        .with_context(|| format!("cannot create {}", output.display()))?;
-    let request = pb::StreamFramesRequest {
-        camera_id: camera,
-        eye: eye.proto() as i32,
-        encoding: pb::ImageEncoding::Png as i32,
-        jpeg_quality: 0,
-        max_rate_hz: rate,
-        max_frames: count,
-    };
-    let mut frames = client.stream_frames(request).await?;
-    let progress = if json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(u64::from(count))
-    };
-    progress.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let mut sequences = Vec::new();
-    while let Some(item) = frames.next().await {
-        let frame = item
-            .map_err(rovis_client::ClientError::from)?
-            .frame
-            .context("the server sent an empty stream message")?;
-        let file = output.join(format!("frame-{:08}.png", frame.sequence));
-        write_frame(&frame, &file, eye == EyeArgument::Both)?;
-        sequences.push(frame.sequence);
-        progress.inc(1);
-    }
-    progress.finish_and_clear();
-    if json {
-        print_json(&serde_json::json!({ "frames": sequences.len(), "sequences": sequences }))?;
-    } else {
-        println!("saved {} frames to {}", sequences.len(), output.display());
-    }
-    Ok(())
 }
 
 /// Writes a calibration's OpenCV YAML files into `directory` (created when missing).

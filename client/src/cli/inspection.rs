@@ -30,7 +30,7 @@ pub fn parse_override(text: &str) -> Result<pb::ParameterOverride, String> {
 
 /// Prints the verdict (a line per step, or the JSON answer) and writes the overlay; returns
 /// whether the inspection passed.
-pub async fn run_inspection(
+async fn run_inspection(
     client: &RovisClient,
     request: pb::InspectRequest,
     overlay: Option<&std::path::Path>,
@@ -87,7 +87,7 @@ pub async fn run_inspection(
 }
 
 /// Prints each monitored inspection as it comes: a line per frame, or a JSON object per line.
-pub async fn follow_monitor(
+async fn follow_monitor(
     client: &RovisClient,
     request: pb::MonitorInspectionsRequest,
     json: bool,
@@ -115,32 +115,6 @@ pub async fn follow_monitor(
         }
     }
     Ok(())
-}
-
-pub async fn send_trigger(
-    client: &RovisClient,
-    camera: String,
-    label: String,
-    json: bool,
-) -> anyhow::Result<()> {
-    let response = client
-        .trigger(pb::TriggerRequest {
-            camera_id: camera.clone(),
-            label,
-        })
-        .await?;
-    show(json, &response, |response| {
-        println!(
-            "trigger {} on camera '{camera}': {} monitor(s) inspect it{}",
-            response.trigger_id,
-            response.monitors,
-            if response.monitors == 0 {
-                " (none: start `rovis monitor TASK --camera CAM --on-trigger`)"
-            } else {
-                ""
-            }
-        );
-    })
 }
 
 /// Run an inspection task on a camera's frame or an image file (offline testing): a line per
@@ -244,9 +218,7 @@ pub async fn monitor(
         overrides,
         on_trigger,
     };
-    follow_monitor(client, request, json).await?;
-
-    Ok(())
+    follow_monitor(client, request, json).await
 }
 
 /// Software trigger ("part in place"): every `rovis monitor --on-trigger` of the camera
@@ -266,7 +238,22 @@ pub async fn trigger(
     json: bool,
 ) -> anyhow::Result<()> {
     let TriggerArguments { camera, label } = arguments;
-    send_trigger(client, camera, label, json).await?;
-
-    Ok(())
+    let response = client
+        .trigger(pb::TriggerRequest {
+            camera_id: camera.clone(),
+            label,
+        })
+        .await?;
+    show(json, &response, |response| {
+        println!(
+            "trigger {} on camera '{camera}': {} monitor(s) inspect it{}",
+            response.trigger_id,
+            response.monitors,
+            if response.monitors == 0 {
+                " (none: start `rovis monitor TASK --camera CAM --on-trigger`)"
+            } else {
+                ""
+            }
+        );
+    })
 }

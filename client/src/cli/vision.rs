@@ -15,7 +15,7 @@ use super::print::{print_json, print_segmentation, show};
 
 /// Writes the overlay and masks the response carries to files (and drops their bytes from
 /// the printed response), then prints it.
-pub fn show_segmentation(
+fn show_segmentation(
     mut response: pb::SegmentAndRecognizeResponse,
     overlay: Option<&Path>,
     masks: Option<&Path>,
@@ -49,7 +49,7 @@ pub fn show_segmentation(
 }
 
 /// Prints the tracking stream as it comes: a line per frame, or a JSON object per line.
-pub async fn follow_track(
+async fn follow_track(
     client: &RovisClient,
     request: pb::TrackSegmentationRequest,
     json: bool,
@@ -158,9 +158,7 @@ pub async fn roi(client: &RovisClient, arguments: RoiArguments, json: bool) -> a
         ..Default::default()
     };
     let response = client.define_roi(request).await?;
-    show(json, &response, super::print::print_roi)?;
-
-    Ok(())
+    show(json, &response, super::print::print_roi)
 }
 
 /// Find and recognise uniformly coloured objects in a region of interest (ROVIS closed loop).
@@ -220,9 +218,7 @@ pub async fn segment(
         return_masks: masks.is_some(),
     };
     let response = client.segment_and_recognize(request).await?;
-    show_segmentation(response, overlay.as_deref(), masks.as_deref(), json)?;
-
-    Ok(())
+    show_segmentation(response, overlay.as_deref(), masks.as_deref(), json)
 }
 
 /// Recognised objects in 3D from a stereo pair: a stereo camera's newest pair, or two image
@@ -293,9 +289,7 @@ pub async fn reconstruct(
         return_right_view: false,
     };
     let response = client.reconstruct(request).await?;
-    show(json, &response, super::print::print_reconstruction)?;
-
-    Ok(())
+    show(json, &response, super::print::print_reconstruction)
 }
 
 /// Follow the objects in a camera's ROI frame by frame (the closed loop over time): one line
@@ -357,9 +351,7 @@ pub async fn track(
         max_frames: frames,
         resweep_every: Some(resweep_every),
     };
-    follow_track(client, request, json).await?;
-
-    Ok(())
+    follow_track(client, request, json).await
 }
 
 /// Teach the recogniser an example of a class from the object segmented in a region of
@@ -409,9 +401,7 @@ pub async fn teach(
         note,
     };
     let response = client.teach_object_class(request).await?;
-    show(json, &response, super::print::print_taught)?;
-
-    Ok(())
+    show(json, &response, super::print::print_taught)
 }
 
 /// `rovis examples`.
@@ -419,9 +409,7 @@ pub async fn examples(client: &RovisClient, json: bool) -> anyhow::Result<()> {
     let response = client.list_object_examples().await?;
     show(json, &response, |response| {
         super::print::print_examples(&response.examples)
-    })?;
-
-    Ok(())
+    })
 }
 
 /// Remove a taught example by its id (see `rovis examples`).
@@ -443,6 +431,5 @@ pub async fn forget_example(
     } else {
         println!("forgot example {id}");
     }
-
     Ok(())
 }

@@ -37,10 +37,12 @@ impl Checker {
     }
 }
 
+/// The document's method; left out, the vision crate's default.
 fn method(method: Option<Method>) -> MatchMethod {
     match method {
+        Some(Method::CcoeffNormed) => MatchMethod::CcoeffNormed,
         Some(Method::CcorrNormed) => MatchMethod::CcorrNormed,
-        _ => MatchMethod::CcoeffNormed,
+        None => MatchMethod::default(),
     }
 }
 
