@@ -36,6 +36,13 @@ use rovis_vision::pan_tilt::{PanTilt, PanTiltLimits};
 use rovis_vision::segment::ObjectClass;
 use rovis_vision::stereo::camera_model::{CameraCalibration, PinholeIntrinsics};
 
+/// The head straight ahead, looking 15° down into the fridge: the pose every figure of the
+/// illumination experiment and the shipped references is rendered at.
+pub const FRIDGE_VIEW: PanTilt = PanTilt {
+    pan_deg: 0.0,
+    tilt_deg: 15.0,
+};
+
 /// Linear reflectance of a surface per channel, 0..1.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reflectance {

@@ -4,13 +4,13 @@
 
 use opencv::prelude::*;
 use rovis_vision::VisionError;
-use rovis_vision::pan_tilt::PanTilt;
 use rovis_vision::segment::{ObjectClass, SegmentParams, ShapeFeatures, expand_within, segment};
 
 use crate::{Illumination, Layout, StereoRig, SyntheticStereoCamera, TUNING_LAYOUTS};
 
 /// Measures the reference examples on the synthetic scene under neutral office light: how
-/// `rovis_vision::segment::BUILT_IN_REFERENCES` and `TUMBLER_REFERENCE` were made (renders and segments the scene; tens of milliseconds).
+/// `rovis_vision::segment::BUILT_IN_REFERENCES` and `TUMBLER_REFERENCE` were made (renders and
+/// segments the scene; tens of milliseconds).
 /// The fixed layout gives the bottles and the handle, the first tuning layout the glass (the
 /// fixed layout has none).
 pub fn synthetic_references() -> Result<Vec<(ObjectClass, ShapeFeatures)>, VisionError> {
@@ -27,7 +27,7 @@ pub fn synthetic_references() -> Result<Vec<(ObjectClass, ShapeFeatures)>, Visio
         let mut camera = SyntheticStereoCamera::with_layout(
             StereoRig::default(),
             light,
-            PanTilt::FRIDGE_VIEW,
+            crate::FRIDGE_VIEW,
             1,
             &layout,
         )?;

@@ -5,8 +5,7 @@ use opencv::prelude::*;
 use super::*;
 
 fn camera(illumination: Illumination) -> SyntheticStereoCamera {
-    SyntheticStereoCamera::new(StereoRig::default(), illumination, PanTilt::FRIDGE_VIEW, 42)
-        .unwrap()
+    SyntheticStereoCamera::new(StereoRig::default(), illumination, crate::FRIDGE_VIEW, 42).unwrap()
 }
 
 const NEUTRAL_OFFICE: Illumination = Illumination {

@@ -18,7 +18,7 @@ pub fn grey(image: &Mat) -> Result<Mat, VisionError> {
 }
 
 /// Moves each corner to its subpixel position within a (2 `half_window` + 1)² window.
-pub fn refine_to_subpixel(
+pub(crate) fn refine_to_subpixel(
     grey: &Mat,
     corners: &mut Vector<Point2f>,
     half_window: i32,

@@ -13,13 +13,6 @@ pub struct PanTilt {
 }
 
 impl PanTilt {
-    /// Straight ahead, looking 15° down into the fridge: the pose every figure of the
-    /// illumination experiment and the shipped references is rendered at.
-    pub const FRIDGE_VIEW: Self = Self {
-        pan_deg: 0.0,
-        tilt_deg: 15.0,
-    };
-
     /// The head's rotation: eye frame to head frame (the eye's frame at pan 0, tilt 0). Pan
     /// turns about the head's vertical axis, then tilt (downwards positive) about the panned
     /// horizontal axis, both through the left eye's optical centre.

@@ -11,7 +11,7 @@ use opencv::core::Rect;
 use opencv::prelude::*;
 
 use crate::{
-    GroundTruthObject, Illumination, Layout, ObjectClass, PanTilt, StereoPair, StereoRig,
+    GroundTruthObject, Illumination, Layout, ObjectClass, StereoPair, StereoRig,
     SyntheticStereoCamera,
 };
 use rovis_vision::VisionError;
@@ -108,7 +108,7 @@ pub fn illumination_experiment(
         let mut camera = SyntheticStereoCamera::with_layout(
             StereoRig::default(),
             Illumination::OFFICE,
-            PanTilt::FRIDGE_VIEW,
+            crate::FRIDGE_VIEW,
             seed,
             layout,
         )?;

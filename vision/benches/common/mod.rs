@@ -32,11 +32,10 @@ pub fn run(benches: fn(), summary: fn()) {
 #[allow(dead_code, reason = "not every benchmark file renders the scene")]
 pub fn office_camera(seed: u64) -> rovis_sim::SyntheticStereoCamera {
     use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera};
-    use rovis_vision::pan_tilt::PanTilt;
     SyntheticStereoCamera::new(
         StereoRig::default(),
         Illumination::OFFICE,
-        PanTilt::FRIDGE_VIEW,
+        rovis_sim::FRIDGE_VIEW,
         seed,
     )
     .expect("camera")

@@ -2,7 +2,6 @@
 
 use opencv::prelude::*;
 use rovis_sim::{Illumination, Layout, StereoRig, SyntheticStereoCamera, TUNING_LAYOUTS};
-use rovis_vision::pan_tilt::PanTilt;
 use rovis_vision::segment::{
     DEFAULT_NOISE_DISTANCE, ObjectClass, ShapeClassifier, ShapeFeatures, references_with_tumbler,
 };
@@ -16,7 +15,7 @@ fn bottles_and_tumblers_of_the_tuning_layouts_are_told_apart() {
         let mut camera = SyntheticStereoCamera::with_layout(
             StereoRig::default(),
             Illumination::OFFICE,
-            PanTilt::FRIDGE_VIEW,
+            rovis_sim::FRIDGE_VIEW,
             1,
             &Layout::seeded(seed),
         )

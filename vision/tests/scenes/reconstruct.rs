@@ -2,7 +2,6 @@
 
 use opencv::prelude::*;
 use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera};
-use rovis_vision::pan_tilt::PanTilt;
 use rovis_vision::segment::{
     DEFAULT_NOISE_DISTANCE, SegmentParams, ShapeClassifier, built_in_references, expand_within,
 };
@@ -13,7 +12,7 @@ fn the_synthetic_scene_is_reconstructed_within_millimetres() {
     let mut camera = SyntheticStereoCamera::new(
         StereoRig::default(),
         Illumination::OFFICE,
-        PanTilt::FRIDGE_VIEW,
+        rovis_sim::FRIDGE_VIEW,
         3,
     )
     .unwrap();

@@ -4,7 +4,6 @@
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 use rovis_sim::{GroundTruthObject, Illumination, StereoRig, SyntheticStereoCamera};
-use rovis_vision::pan_tilt::PanTilt;
 use rovis_vision::segment::*;
 
 /// Feature points must land within this of the ground truth's projection (issue 3).
@@ -22,7 +21,7 @@ pub(crate) fn synthetic_frame_seeded(
     let mut camera = SyntheticStereoCamera::new(
         StereoRig::default(),
         illumination,
-        PanTilt::FRIDGE_VIEW,
+        rovis_sim::FRIDGE_VIEW,
         seed,
     )
     .unwrap();
