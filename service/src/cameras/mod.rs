@@ -10,8 +10,8 @@
 //! - `calibration`: Calibrate, and the stored calibrations applied at start;
 //! - `sources`: the image a vision request names (a camera eye's frame or an upload);
 //! - `live_view`: the MJPEG live view's shared encoders;
-//! - `driver` and `drivers/`: what a device must do, and the synthetic, workcell, files and
-//!   OpenCV drivers.
+//! - `driver` and `drivers/`: what a device must do, the driver a config asks for, and the
+//!   synthetic, workcell, files and OpenCV drivers.
 
 mod actor;
 pub mod calibration;
@@ -34,7 +34,8 @@ use rovis_vision::pan_tilt::PanTilt;
 use rovis_vision::stereo::camera_model::CameraCalibration;
 
 pub use self::driver::{CameraDriver, Capture, ControlError, DriverFactory};
-use crate::config::{CameraConfig, DriverConfig};
+pub use self::drivers::driver_factory;
+use crate::config::CameraConfig;
 use crate::error::ServiceError;
 pub use crate::model::camera::{
     CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, EyeSelection, Frame,
@@ -462,64 +463,4 @@ impl CameraRegistry {
             let _ = thread.join();
         }
     }
-}
-
-/// The driver a camera's config asks for.
-pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceError> {
-    let description = config.description.clone();
-    let calibration = match &config.calibration {
-        Some(path) => Some(
-            crate::config::calibration_file::load(path).map_err(|reason| {
-                ServiceError::Internal(format!("camera '{}': calibration {reason}", config.id))
-            })?,
-        ),
-        None => None,
-    };
-    let factory: DriverFactory = match config.driver() {
-        Some(DriverConfig::Synthetic(synthetic)) => {
-            let synthetic = synthetic.clone();
-            Box::new(move || {
-                Ok(Box::new(drivers::synthetic::SyntheticDriver::new(
-                    &synthetic,
-                    &description,
-                )?) as Box<dyn CameraDriver>)
-            })
-        }
-        Some(DriverConfig::Workcell(workcell)) => {
-            let workcell = workcell.clone();
-            Box::new(move || {
-                Ok(Box::new(drivers::workcell::WorkcellDriver::new(
-                    &workcell,
-                    &description,
-                )) as Box<dyn CameraDriver>)
-            })
-        }
-        Some(DriverConfig::Files(files)) => {
-            let path = files.path.clone();
-            Box::new(move || {
-                Ok(Box::new(drivers::files::FilesDriver::new(
-                    &path,
-                    &description,
-                    calibration.clone(),
-                )) as Box<dyn CameraDriver>)
-            })
-        }
-        Some(DriverConfig::Opencv(opencv)) => {
-            let opencv = opencv.clone();
-            Box::new(move || {
-                Ok(Box::new(drivers::opencv_capture::OpencvDriver::new(
-                    &opencv,
-                    &description,
-                    calibration.clone(),
-                )) as Box<dyn CameraDriver>)
-            })
-        }
-        None => {
-            return Err(ServiceError::Internal(format!(
-                "camera '{}' has no driver (config not validated)",
-                config.id
-            )));
-        }
-    };
-    Ok(factory)
 }

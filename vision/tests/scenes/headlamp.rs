@@ -420,7 +420,8 @@ fn blobs_are_counted_above_the_speck_floor_and_judged_by_the_bounds() {
 
 use std::collections::HashMap;
 
-use rovis_vision::inspect::task::{PassRule, Step, StepKind, Task, Template, run};
+use rovis_vision::inspect::run;
+use rovis_vision::inspect::task::{PassRule, Step, StepKind, Task, Template};
 
 fn template_set() -> HashMap<String, Template> {
     rovis_sim::headlamp::workcell_templates().unwrap()

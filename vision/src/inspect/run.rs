@@ -1,0 +1,297 @@
+//! Running a task: its steps in order, each with the fixtures it names, every step's
+//! measured value, reason and time, and the pass rule's verdict.
+
+use std::borrow::Borrow;
+use std::collections::HashMap;
+use std::time::Instant;
+
+use opencv::core::{Mat, Point, Rect};
+use opencv::prelude::*;
+
+use super::checks::{
+    CheckOutcome, Fixture, blob_count, circle, color_diff, height_range, hue_segment, position,
+    region,
+};
+use super::locate::{Location, locate};
+use super::preprocess::preprocess;
+use super::task::{Step, StepKind, Task, Template};
+use crate::VisionError;
+
+/// What one step did.
+#[derive(Debug)]
+pub struct StepResult {
+    pub name: String,
+    pub kind: &'static str,
+    pub passed: bool,
+    pub value: Option<f64>,
+    pub reason: String,
+    pub millis: f64,
+    /// Where the step looked (in the image), for overlays.
+    pub region: Option<Rect>,
+    pub found: Option<Location>,
+    pub mask: Option<Mat>,
+    /// Whether its verdict is part of the task's pass rule.
+    pub decides: bool,
+}
+
+#[derive(Debug)]
+pub struct TaskResult {
+    /// The pass rule's verdict.
+    pub passed: bool,
+    pub steps: Vec<StepResult>,
+}
+
+/// A located template as later steps use it: the fixture, where it lies, the template.
+type Located<'a> = (Fixture, Rect, &'a Template);
+
+/// Runs `task` on `image`. A step that cannot measure (its region leaves the image, its
+/// template is unknown) fails with the reason; only OpenCV failures end the run with an error.
+pub fn run<T: Borrow<Template>>(
+    task: &Task,
+    image: &Mat,
+    templates: &HashMap<String, T>,
+) -> Result<TaskResult, VisionError> {
+    let mut fixtures: HashMap<&str, Option<Located<'_>>> = HashMap::new();
+    let mut steps = Vec::with_capacity(task.steps.len());
+    for step in &task.steps {
+        let started = Instant::now();
+        // The fixtures (or located templates) this step needs, or why it cannot run.
+        let needed: Result<Vec<Located<'_>>, String> = step
+            .kind
+            .needs()
+            .into_iter()
+            .map(|(_, name)| match fixtures.get(name) {
+                Some(Some(found)) => Ok(*found),
+                _ => Err(format!("not run: step '{name}' did not find its template")),
+            })
+            .collect();
+        let measured = match needed {
+            Ok(needed) => match run_step(step, image, templates, needed) {
+                Ok(measured) => Ok(measured),
+                Err(VisionError::OpenCv(error)) => return Err(VisionError::OpenCv(error)),
+                Err(error) => Err(error.to_string()),
+            },
+            Err(reason) => Err(reason),
+        };
+        let (outcome, looked_at, located) = match measured {
+            Ok(measured) => measured,
+            Err(reason) => (
+                CheckOutcome {
+                    passed: false,
+                    value: None,
+                    reason,
+                    found: None,
+                    mask: None,
+                },
+                None,
+                None,
+            ),
+        };
+        fixtures.insert(step.name.as_str(), located);
+        steps.push(StepResult {
+            name: step.name.clone(),
+            kind: step.kind.name(),
+            passed: outcome.passed,
+            value: outcome.value,
+            reason: outcome.reason,
+            millis: started.elapsed().as_secs_f64() * 1e3,
+            region: looked_at,
+            found: outcome.found,
+            mask: outcome.mask,
+            decides: task.pass.decides(&step.name),
+        });
+    }
+    Ok(TaskResult {
+        passed: task.pass.passed(&steps),
+        steps,
+    })
+}
+
+fn outcome(passed: bool, value: Option<f64>, reason: String) -> CheckOutcome {
+    CheckOutcome {
+        passed,
+        value,
+        reason,
+        found: None,
+        mask: None,
+    }
+}
+
+/// One step: its outcome, where it looked, and (for a successful locate) what later steps use.
+fn run_step<'a, T: Borrow<Template>>(
+    step: &Step,
+    image: &Mat,
+    templates: &'a HashMap<String, T>,
+    needed: Vec<Located<'a>>,
+) -> Result<(CheckOutcome, Option<Rect>, Option<Located<'a>>), VisionError> {
+    let template_of = |name: &str| {
+        templates
+            .get(name)
+            .map(Borrow::borrow)
+            .ok_or_else(|| VisionError::UnsupportedImage {
+                reason: format!("no template '{name}'"),
+            })
+    };
+    let fixture = needed
+        .first()
+        .map_or(Fixture::IDENTITY, |(fixture, _, _)| *fixture);
+    let placed = |found: &Location, template: &Template| {
+        Rect::new(
+            found.top_left.x.round() as i32,
+            found.top_left.y.round() as i32,
+            template.image.cols(),
+            template.image.rows(),
+        )
+    };
+    Ok(match &step.kind {
+        StepKind::Locate {
+            template,
+            params,
+            min_score,
+            ..
+        } => {
+            let template = template_of(template)?;
+            let expected = fixture.map_rect(template.source_rect);
+            let found = locate(
+                image,
+                &template.image,
+                Point::new(expected.x, expected.y),
+                params,
+            )?;
+            let at = placed(&found, template);
+            let passed = found.score >= *min_score;
+            let mut result = outcome(
+                passed,
+                Some(found.score),
+                if passed {
+                    format!(
+                        "found at ({:.1}, {:.1}), turned {:.2}°, match {:.3}",
+                        found.top_left.x, found.top_left.y, found.angle_deg, found.score
+                    )
+                } else {
+                    format!(
+                        "not found: best match {:.3} is under the minimum {min_score:.2}",
+                        found.score
+                    )
+                },
+            );
+            result.found = Some(found);
+            let located = passed.then(|| {
+                (
+                    Fixture::from_location(template.source_rect, &found),
+                    at,
+                    template,
+                )
+            });
+            (result, Some(at), located)
+        }
+        StepKind::Fixture { .. } => {
+            let [(first, at, template), (second, _, _)] = needed[..] else {
+                return Err(VisionError::UnsupportedImage {
+                    reason: "a fixture needs two located templates".into(),
+                });
+            };
+            let (seen, reference) = (
+                second.found - first.found,
+                second.reference - first.reference,
+            );
+            if reference.norm() < 1.0 {
+                return Err(VisionError::UnsupportedImage {
+                    reason: "the two templates of a fixture must be apart".into(),
+                });
+            }
+            // Counter-clockwise on screen (y down) is a negative mathematical angle.
+            let turn = -(seen.y.atan2(seen.x) - reference.y.atan2(reference.x)).to_degrees();
+            let turn = (turn + 180.0).rem_euclid(360.0) - 180.0;
+            let fixture = Fixture {
+                angle_deg: turn,
+                ..first
+            };
+            let result = outcome(
+                true,
+                Some(turn),
+                format!(
+                    "turned {turn:.2}°, {:.1} px between the templates (reference {:.1})",
+                    seen.norm(),
+                    reference.norm()
+                ),
+            );
+            (result, Some(at), Some((fixture, at, template)))
+        }
+        StepKind::Circle {
+            preprocess: before,
+            params,
+            ..
+        } => {
+            let Some(&(_, at, template)) = needed.first() else {
+                return Err(VisionError::UnsupportedImage {
+                    reason: "circle needs its located template".into(),
+                });
+            };
+            let seen = preprocess(&region(image, at)?, before)?;
+            let wanted = preprocess(&template.image, before)?;
+            (circle(&seen, &wanted, params)?, Some(at), None)
+        }
+        StepKind::ColorDiff {
+            template,
+            preprocess: before,
+            params,
+            ..
+        } => {
+            let template = template_of(template)?;
+            let seen = preprocess(&fixture.warp(image, template.source_rect)?, before)?;
+            let wanted = preprocess(&template.image, before)?;
+            (
+                color_diff(&seen, &wanted, params)?,
+                Some(fixture.map_rect(template.source_rect)),
+                None,
+            )
+        }
+        StepKind::HeightRange {
+            region: area,
+            params,
+            ..
+        } => {
+            let rect = fixture.map_rect(*area);
+            (
+                height_range(&region(image, rect)?, params)?,
+                Some(rect),
+                None,
+            )
+        }
+        StepKind::Position {
+            template, params, ..
+        } => {
+            let template = template_of(template)?;
+            let result = position(
+                image,
+                &template.image,
+                template.source_rect,
+                &fixture,
+                params,
+            )?;
+            let at = result.found.map(|found| placed(&found, template));
+            (result, at, None)
+        }
+        StepKind::BlobCount {
+            region: area,
+            params,
+            ..
+        } => {
+            let rect = fixture.map_rect(*area);
+            (blob_count(&region(image, rect)?, params)?, Some(rect), None)
+        }
+        StepKind::HueSegment {
+            region: area,
+            params,
+            ..
+        } => {
+            let rect = fixture.map_rect(*area);
+            (
+                hue_segment(&region(image, rect)?, params)?,
+                Some(rect),
+                None,
+            )
+        }
+    })
+}
