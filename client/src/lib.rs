@@ -23,6 +23,9 @@ use tonic_types::StatusExt;
 
 pub use rovis_proto::rovis::v1 as proto;
 
+#[macro_use]
+mod rpcs;
+
 mod cameras;
 mod containers;
 mod inspection;

@@ -291,6 +291,6 @@ pub async fn ground_truth(
     json: bool,
 ) -> anyhow::Result<()> {
     let GroundTruthArguments { camera } = arguments;
-    let truth = client.ground_truth(&camera).await?;
+    let truth = client.get_ground_truth(&camera).await?;
     show(json, &truth, print_ground_truth)
 }

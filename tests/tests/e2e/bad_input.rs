@@ -93,7 +93,7 @@ async fn grpc_refuses_bad_requests_with_codes_and_field_violations() {
             .set_illumination("recorded", 100.0, 5000.0)
             .await
             .unwrap_err(),
-        client.ground_truth("recorded").await.unwrap_err(),
+        client.get_ground_truth("recorded").await.unwrap_err(),
     ] {
         assert_eq!(
             error.code(),

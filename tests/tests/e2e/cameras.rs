@@ -74,7 +74,7 @@ async fn pan_tilt_moves_the_view_from_the_announced_frame() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
     server.wait_ready().await;
-    let before = client.ground_truth("bumblebee").await.unwrap();
+    let before = client.get_ground_truth("bumblebee").await.unwrap();
     let pose = client.get_pan_tilt("bumblebee").await.unwrap();
     assert_eq!(pose.pose.unwrap().tilt_deg, 15.0);
     assert_eq!(pose.limits.unwrap().max_pan_deg, 60.0);
@@ -95,7 +95,7 @@ async fn pan_tilt_moves_the_view_from_the_announced_frame() {
         10.0,
         "the frame shows the new pose"
     );
-    let after = client.ground_truth("bumblebee").await.unwrap();
+    let after = client.get_ground_truth("bumblebee").await.unwrap();
     let x = |truth: &pb::GetGroundTruthResponse| truth.objects[0].points[0].left_px.unwrap().x;
     assert!(
         x(&after) < x(&before) - 100.0,
@@ -128,7 +128,7 @@ async fn ground_truth_is_served_over_grpc_and_http() {
     let truth = server
         .client()
         .await
-        .ground_truth("bumblebee")
+        .get_ground_truth("bumblebee")
         .await
         .unwrap();
     let bottles: Vec<_> = truth
@@ -164,7 +164,7 @@ async fn debug_endpoints_can_be_switched_off() {
     config.server.debug_endpoints = false;
     let server = TestServer::start(config).await;
     let client = server.client().await;
-    let error = client.ground_truth("bumblebee").await.unwrap_err();
+    let error = client.get_ground_truth("bumblebee").await.unwrap_err();
     assert_eq!(error.code(), Some(tonic::Code::Unimplemented), "{error}");
     let error = client
         .set_illumination("bumblebee", 15.0, 2800.0)

@@ -58,7 +58,7 @@ async fn a_container_box_gives_the_roi_the_object_is_found_in_in_both_eyes() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
     server.wait_ready().await;
-    let truth = client.ground_truth("bumblebee").await.unwrap();
+    let truth = client.get_ground_truth("bumblebee").await.unwrap();
     let (container, bottle) = box_around_green_bottle(&truth);
     let request = |eye: pb::Eye| pb::DefineRoiRequest {
         source: Some(pb::FrameSource {

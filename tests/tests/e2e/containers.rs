@@ -72,7 +72,7 @@ async fn the_fridge_roi_matches_the_ground_truth_from_several_poses_and_lights()
         wait_for_frame(&client, lit.effective_from_sequence).await;
         turn_head(&client, pan, tilt).await;
         let context = format!("pan {pan}, tilt {tilt}, {lux} lx");
-        let truth = client.ground_truth("bumblebee").await.unwrap();
+        let truth = client.get_ground_truth("bumblebee").await.unwrap();
         let expected = &truth.containers[0];
         assert_eq!(expected.name, "fridge");
 
@@ -167,7 +167,7 @@ async fn rovis_center_brings_an_off_centre_or_unseen_container_to_the_middle() {
 
     // Off-centre, its label partly out of view at the top right.
     turn_head(&client, -24.0, 18.0).await;
-    let before = client.ground_truth("bumblebee").await.unwrap();
+    let before = client.get_ground_truth("bumblebee").await.unwrap();
     assert!(true_centre_offset(&before) > 250.0);
     let steps = center_steps(&server, &["--tolerance", "5"]).await;
     assert!(steps.len() <= 3, "{} steps: {steps:?}", steps.len());
@@ -175,7 +175,7 @@ async fn rovis_center_brings_an_off_centre_or_unseen_container_to_the_middle() {
     assert_eq!(last["action"], "CENTERING_ACTION_CENTRED", "{last}");
     assert_eq!(last["done"], true);
     assert!(last["errorNormPx"].as_f64().unwrap() <= 5.0);
-    let after = client.ground_truth("bumblebee").await.unwrap();
+    let after = client.get_ground_truth("bumblebee").await.unwrap();
     assert!(
         true_centre_offset(&after) < 8.0,
         "{} px from the centre",
@@ -195,7 +195,7 @@ async fn rovis_center_brings_an_off_centre_or_unseen_container_to_the_middle() {
         "CENTERING_ACTION_CENTRED",
         "{steps:?}"
     );
-    let after = client.ground_truth("bumblebee").await.unwrap();
+    let after = client.get_ground_truth("bumblebee").await.unwrap();
     assert!(true_centre_offset(&after) < 12.0);
 
     // A step budget too small to get there ends the loop and the CLI fails.

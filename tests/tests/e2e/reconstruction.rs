@@ -25,7 +25,7 @@ async fn the_scene_is_reconstructed_from_the_camera_and_from_uploaded_files() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
     server.wait_ready().await;
-    let truth = client.ground_truth("bumblebee").await.unwrap();
+    let truth = client.get_ground_truth("bumblebee").await.unwrap();
     let roi = rect_text(&scene_roi(&truth, 30));
     let answer = server
         .rovis_json(&["reconstruct", "--camera", "bumblebee", "--roi", &roi])
@@ -131,7 +131,7 @@ async fn objects_missing_on_the_right_are_reported_and_bad_requests_refused() {
     .await;
     let client = server.client().await;
     server.wait_ready().await;
-    let truth = client.ground_truth("bumblebee").await.unwrap();
+    let truth = client.get_ground_truth("bumblebee").await.unwrap();
     let roi = scene_roi(&truth, 30);
     let calibration = client.get_calibration("bumblebee").await.unwrap();
     let pair = client

@@ -46,7 +46,7 @@ async fn the_cli_recognises_every_object_from_15_to_570_lux() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
     server.wait_ready().await;
-    let truth = client.ground_truth("bumblebee").await.unwrap();
+    let truth = client.get_ground_truth("bumblebee").await.unwrap();
     for (lux, kelvin) in [
         (15, 2800),
         (15, 6500),
@@ -353,7 +353,7 @@ async fn a_click_defines_the_roi_of_the_object_under_it() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
     server.wait_ready().await;
-    let truth = client.ground_truth("bumblebee").await.unwrap();
+    let truth = client.get_ground_truth("bumblebee").await.unwrap();
     let bottle = object_named(&truth, "red_bottle");
     let bbox = bottle.left_bbox.unwrap();
     let click = click_inside(&bbox);
@@ -456,7 +456,7 @@ async fn open_loop_with_the_200_lux_intervals_loses_objects_in_candle_light() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
     server.wait_ready().await;
-    let truth = client.ground_truth("bumblebee").await.unwrap();
+    let truth = client.get_ground_truth("bumblebee").await.unwrap();
     let segment = |roi: &str, open_loop: Option<&str>| {
         let mut arguments: Vec<String> = ["segment", "--camera", "bumblebee", "--roi", roi]
             .map(str::to_owned)

@@ -36,7 +36,7 @@ async fn ids_and_classes_hold_while_the_light_drops_to_candle_light() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
     server.wait_ready().await;
-    let truth = client.ground_truth("bumblebee").await.unwrap();
+    let truth = client.get_ground_truth("bumblebee").await.unwrap();
     let roi = scene_roi(&truth, 30);
     let mut updates = client
         .track_segmentation(track_request(roi, 8))
@@ -45,7 +45,9 @@ async fn ids_and_classes_hold_while_the_light_drops_to_candle_light() {
     let mut ids: BTreeMap<String, u32> = BTreeMap::new();
     let mut last_sequence = 0;
     let mut messages = 0;
-    let mut sweeps = 0;
+    // Per object, the messages in which a full sweep (re)acquired it instead of the local
+    // search holding it.
+    let mut reacquired: BTreeMap<String, Vec<u32>> = BTreeMap::new();
     while let Some(update) = updates.next().await {
         let update = update.unwrap();
         messages += 1;
@@ -56,7 +58,6 @@ async fn ids_and_classes_hold_while_the_light_drops_to_candle_light() {
         if messages == 1 {
             assert!(update.full_sweep);
         }
-        sweeps += u32::from(update.full_sweep);
         for object in &truth.objects {
             let bbox = object.left_bbox.unwrap();
             let tracked = update
@@ -73,6 +74,12 @@ async fn ids_and_classes_hold_while_the_light_drops_to_candle_light() {
                 "message {messages}: {}",
                 object.name
             );
+            if !tracked.locked {
+                reacquired
+                    .entry(object.name.clone())
+                    .or_default()
+                    .push(messages);
+            }
             let id = *ids.entry(object.name.clone()).or_insert(tracked.id);
             assert_eq!(
                 tracked.id, id,
@@ -89,8 +96,16 @@ async fn ids_and_classes_hold_while_the_light_drops_to_candle_light() {
     }
     assert_eq!(messages, 8);
     // The first frame, and at most the frame where the light dropped: the hue jumps further
-    // than a local search goes, and the sweep re-acquires the objects under their ids.
-    assert!(sweeps <= 2, "{sweeps} full sweeps");
+    // than a local search goes, and the sweep re-acquires the objects under their ids. (Not
+    // a count of full sweeps: under candle light a sweep may also pick up a thin strip of
+    // noise that comes and goes, and while its track is lost every frame sweeps, with the
+    // objects still held by their local searches.)
+    for (name, messages) in &reacquired {
+        assert!(
+            messages.len() <= 2,
+            "{name} re-acquired in messages {messages:?}"
+        );
+    }
     assert_eq!(ids.len(), truth.objects.len());
     let distinct: std::collections::BTreeSet<_> = ids.values().collect();
     assert_eq!(distinct.len(), ids.len(), "{ids:?}");
@@ -101,7 +116,7 @@ async fn the_cli_prints_a_json_line_per_frame() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
     server.wait_ready().await;
-    let truth = client.ground_truth("bumblebee").await.unwrap();
+    let truth = client.get_ground_truth("bumblebee").await.unwrap();
     let roi = scene_roi(&truth, 30);
     let roi = format!("{},{},{},{}", roi.x, roi.y, roi.width, roi.height);
     let printed = server
