@@ -14,7 +14,7 @@
 //! - Proto ⇄ domain conversions are in `convert/` (one file per proto file, all reachable as
 //!   `convert::name`), and nowhere else.
 //! - gRPC is one short method per RPC in `grpc/<service>.rs`; HTTP is one entry of the route
-//!   table in `http/routes.rs` with a thin handler beside it. Adapters hold no logic.
+//!   table in `http/routes/mod.rs` with a thin handler beside it. Adapters hold no logic.
 //! - OPC UA (`opcua/`, for PLCs) is a third adapter over the same domain calls: its address
 //!   space in `nodes.rs`, method arguments to request messages and responses to flat arrays in
 //!   `methods.rs`, results to nodes and events in `results.rs`.
