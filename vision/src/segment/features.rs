@@ -151,22 +151,25 @@ fn elliptic_end(rows: &[RowSpan]) -> Option<(f64, f64)> {
                 };
             }
             for (across_step, semi_across) in across_steps.iter().enumerate() {
-                let error: f64 = observed
-                    .iter()
-                    .zip(&shape)
-                    .map(|(width, factor)| {
-                        let model = if *factor == PAST_END {
-                            if *width > 2.0 * semi_across {
-                                *width
-                            } else {
-                                2.0 * semi_across
-                            }
+                // The terms are never negative, so once the running sum passes the best error
+                // this candidate cannot win (nor tie): stop summing. The sum is taken in the
+                // same order either way, so the winner is the same as with full sums.
+                let mut error = 0.0;
+                for (width, factor) in observed.iter().zip(&shape) {
+                    let model = if *factor == PAST_END {
+                        if *width > 2.0 * semi_across {
+                            *width
                         } else {
-                            2.0 * semi_across * factor
-                        };
-                        (width - model).abs().min(OUTLIER_WIDTH_PX).powi(2)
-                    })
-                    .sum();
+                            2.0 * semi_across
+                        }
+                    } else {
+                        2.0 * semi_across * factor
+                    };
+                    error += (width - model).abs().min(OUTLIER_WIDTH_PX).powi(2);
+                    if error > best.0 {
+                        break;
+                    }
+                }
                 let earlier = (across_step, along_step, start_step) < (best.1, best.2, best.3);
                 if error < best.0 || (error == best.0 && earlier) {
                     best = (

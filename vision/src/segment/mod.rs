@@ -22,6 +22,7 @@ mod object_class;
 mod objects;
 mod pipeline;
 mod roi;
+mod runs;
 mod sweep;
 mod track;
 
@@ -36,11 +37,12 @@ pub use hue::{ChromaThresholds, HuePlane, check_roi, hue_plane};
 pub use minima::{MinimaParams, UncertaintyMinimum, find_minima, hue_distance};
 pub use object_class::ObjectClass;
 pub use objects::{
-    DEFAULT_MIN_OBJECT_AREA_PX, SegmentedObject, interval_mask, objects_in_interval,
-    objects_in_mask,
+    DEFAULT_MIN_OBJECT_AREA_PX, SegmentedObject, interval_components, interval_mask,
+    interval_object, objects_in_interval, objects_in_mask,
 };
 pub use pipeline::{Candidate, SegmentParams, Segmentation, ThresholdMode, segment};
 pub use roi::{ClickRoi, DEFAULT_ROI_MARGIN_PX, roi_from_click};
+pub use runs::{Component, mask_components};
 pub use sweep::{CurvePoint, HueStatistics, UncertaintyCurve, check_width};
 pub use track::{TrackStep, TrackedCandidate, Tracker, TrackerParams};
 

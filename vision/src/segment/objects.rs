@@ -2,10 +2,11 @@
 //! component's size, place and shape (log-scaled Hu moments).
 
 use nalgebra::Point2;
-use opencv::core::{self, CV_32S, Mat, Rect, Scalar};
+use opencv::core::{self, Mat, Rect, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::runs::{Component, components, mask_components};
 use super::{HuePlane, interval_contains};
 use crate::VisionError;
 
@@ -36,14 +37,9 @@ pub struct SegmentedObject {
 
 /// 255 where the plane's pixel is chromatic and its hue lies in [start, start + width].
 pub fn interval_mask(plane: &HuePlane, start: u8, width: u8) -> Result<Mat, VisionError> {
-    let table: Vec<u8> = (0..=255u16)
-        .map(|hue| {
-            if hue < 180 && interval_contains(start, width, hue as u8) {
-                255
-            } else {
-                0
-            }
-        })
+    let table: Vec<u8> = interval_table(start, width)
+        .iter()
+        .map(|&inside| if inside { 255 } else { 0 })
         .collect();
     let mut in_interval = Mat::default();
     core::lut(&plane.hue, &Mat::from_slice(&table)?, &mut in_interval)?;
@@ -60,71 +56,84 @@ pub fn objects_in_interval(
     width: u8,
     min_area_px: u32,
 ) -> Result<Vec<SegmentedObject>, VisionError> {
-    let mask = interval_mask(plane, start, width)?;
-    let mut objects = objects_in_mask(&mask, min_area_px)?;
-    for object in &mut objects {
-        object.start = start;
-        object.width = width;
-        object.bbox.x += plane.roi.x;
-        object.bbox.y += plane.roi.y;
-        object.centroid.x += f64::from(plane.roi.x);
-        object.centroid.y += f64::from(plane.roi.y);
-    }
-    Ok(objects)
+    interval_components(plane, start, width, min_area_px)?
+        .iter()
+        .map(|component| interval_object(plane, component, start, width))
+        .collect()
+}
+
+/// The components of the interval's mask (in the ROI's coordinates), without their shapes:
+/// what a caller needs to choose among them before paying for [`interval_object`].
+pub fn interval_components(
+    plane: &HuePlane,
+    start: u8,
+    width: u8,
+    min_area_px: u32,
+) -> Result<Vec<Component>, VisionError> {
+    let table = interval_table(start, width).map(|inside| if inside { 0xFF } else { 0u8 });
+    let (hue, chromatic) = (&plane.hue, &plane.chromatic);
+    // The chromatic mask is 0 or 255, so one AND says both.
+    components(hue.rows(), hue.cols(), min_area_px, |row, bytes| {
+        let (hues, chromas) = (hue.at_row::<u8>(row)?, chromatic.at_row::<u8>(row)?);
+        for ((byte, hue), chroma) in bytes.iter_mut().zip(hues).zip(chromas) {
+            *byte = table[usize::from(*hue)] & *chroma;
+        }
+        Ok(())
+    })
+}
+
+/// One of [`interval_components`] as an object in image coordinates, with its shape.
+pub fn interval_object(
+    plane: &HuePlane,
+    component: &Component,
+    start: u8,
+    width: u8,
+) -> Result<SegmentedObject, VisionError> {
+    let mut object = object_of(component)?;
+    object.start = start;
+    object.width = width;
+    object.bbox.x += plane.roi.x;
+    object.bbox.y += plane.roi.y;
+    object.centroid.x += f64::from(plane.roi.x);
+    object.centroid.y += f64::from(plane.roi.y);
+    Ok(object)
 }
 
 /// The 8-connected components of any 8-bit mask (non-zero is foreground) with at least
 /// `min_area_px` pixels, largest first, in the mask's coordinates; the interval is left at
 /// [0, 0]. For shapes that come from elsewhere than a hue interval (a threshold, a drawing).
 pub fn objects_in_mask(mask: &Mat, min_area_px: u32) -> Result<Vec<SegmentedObject>, VisionError> {
-    let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
-    let count = imgproc::connected_components_with_stats(
-        &mask,
-        &mut labels,
-        &mut stats,
-        &mut centroids,
-        8,
-        CV_32S,
-    )?;
-    let mut objects = Vec::new();
-    for label in 1..count {
-        let area = *stats.at_2d::<i32>(label, imgproc::CC_STAT_AREA)?;
-        if area < min_area_px as i32 {
-            continue;
-        }
-        let local = Rect::new(
-            *stats.at_2d::<i32>(label, imgproc::CC_STAT_LEFT)?,
-            *stats.at_2d::<i32>(label, imgproc::CC_STAT_TOP)?,
-            *stats.at_2d::<i32>(label, imgproc::CC_STAT_WIDTH)?,
-            *stats.at_2d::<i32>(label, imgproc::CC_STAT_HEIGHT)?,
-        );
-        let mut component = Mat::default();
-        core::compare(
-            &Mat::roi(&labels, local)?,
-            &Scalar::all(f64::from(label)),
-            &mut component,
-            core::CMP_EQ,
-        )?;
-        let silhouette = fill_holes(&component)?;
-        let moments = imgproc::moments(&silhouette, true)?;
-        let mut hu = [0.0; 7];
-        imgproc::hu_moments(moments, &mut hu)?;
-        objects.push(SegmentedObject {
-            start: 0,
-            width: 0,
-            area_px: area as u32,
-            bbox: local,
-            centroid: Point2::new(
-                *centroids.at_2d::<f64>(label, 0)?,
-                *centroids.at_2d::<f64>(label, 1)?,
-            ),
-            hu_moments: hu.map(log_scale),
-            silhouette_area_px: core::count_non_zero(&silhouette)? as u32,
-            mask: silhouette,
-        });
+    mask_components(mask, min_area_px)?
+        .iter()
+        .map(object_of)
+        .collect()
+}
+
+/// Whether each hue (0..255; OpenCV's hues end at 179) lies in [start, start + width].
+fn interval_table(start: u8, width: u8) -> [bool; 256] {
+    let mut table = [false; 256];
+    for (hue, inside) in table.iter_mut().enumerate().take(180) {
+        *inside = interval_contains(start, width, hue as u8);
     }
-    objects.sort_by_key(|object| std::cmp::Reverse(object.area_px));
-    Ok(objects)
+    table
+}
+
+/// A component's shape: its silhouette (holes filled), the silhouette's Hu moments and area.
+fn object_of(component: &Component) -> Result<SegmentedObject, VisionError> {
+    let silhouette = fill_holes(&component.mask()?)?;
+    let moments = imgproc::moments(&silhouette, true)?;
+    let mut hu = [0.0; 7];
+    imgproc::hu_moments(moments, &mut hu)?;
+    Ok(SegmentedObject {
+        start: 0,
+        width: 0,
+        area_px: component.area_px,
+        bbox: component.bbox,
+        centroid: Point2::new(component.centroid.0, component.centroid.1),
+        hu_moments: hu.map(log_scale),
+        silhouette_area_px: core::count_non_zero(&silhouette)? as u32,
+        mask: silhouette,
+    })
 }
 
 /// The component with its holes filled: everything inside its outer contours.

@@ -6,7 +6,7 @@ use opencv::core::{Mat, Rect};
 use super::{
     ChromaThresholds, DEFAULT_MIN_OBJECT_AREA_PX, DEFAULT_WIDTH, DescentLimits, HuePlane,
     HueStatistics, MinimaParams, SegmentedObject, UncertaintyCurve, descend, find_minima,
-    hue_plane, objects_in_interval, uncertainty,
+    hue_plane, interval_components, interval_object, uncertainty,
 };
 use crate::VisionError;
 
@@ -113,17 +113,19 @@ pub(super) fn segment_measured(
     };
     let mut candidates: Vec<Candidate> = Vec::new();
     for (start, width, interval_uncertainty) in intervals {
-        for object in objects_in_interval(plane, start, width, params.min_object_area_px)? {
-            if touches_border(object.bbox, roi) {
+        for component in interval_components(plane, start, width, params.min_object_area_px)? {
+            let bbox = component.bbox + roi.tl();
+            if touches_border(bbox, roi) {
                 continue;
             }
-            // Two nearby minima can find the same region; the more certain one keeps it.
+            // Two nearby minima can find the same region; the more certain one keeps it (and
+            // only kept regions are measured).
             let duplicate = candidates
                 .iter()
-                .any(|kept| overlap(kept.object.bbox, object.bbox) > 0.5);
+                .any(|kept| overlap(kept.object.bbox, bbox) > 0.5);
             if !duplicate {
                 candidates.push(Candidate {
-                    object,
+                    object: interval_object(plane, &component, start, width)?,
                     uncertainty: interval_uncertainty,
                 });
             }

@@ -14,7 +14,7 @@ use opencv::core::{Mat, Rect};
 use super::pipeline::{overlap, refinement_limit, segment_measured, statistics_width};
 use super::{
     Candidate, DescentLimits, HueStatistics, SegmentParams, ThresholdMode, descend, hue_distance,
-    hue_plane, objects_in_interval,
+    hue_plane, interval_components, interval_object,
 };
 use crate::VisionError;
 
@@ -127,17 +127,25 @@ impl Tracker {
             };
             let held = match descend(&statistics, track.start, track.width, &limits) {
                 Some(optimum) => {
-                    let found = objects_in_interval(
+                    let roi = self.roi;
+                    let found = interval_components(
                         &plane,
                         optimum.start,
                         optimum.width,
                         segment.min_object_area_px,
                     )?
                     .into_iter()
-                    .filter(|object| !super::pipeline::touches_border(object.bbox, self.roi))
-                    .max_by_key(|object| (object.bbox & track.bbox).area())
-                    .filter(|object| (object.bbox & track.bbox).area() > 0);
-                    found.map(|object| (optimum, object))
+                    .map(|component| (component.bbox + roi.tl(), component))
+                    .filter(|(bbox, _)| !super::pipeline::touches_border(*bbox, roi))
+                    .max_by_key(|(bbox, _)| (*bbox & track.bbox).area())
+                    .filter(|(bbox, _)| (*bbox & track.bbox).area() > 0);
+                    match found {
+                        Some((_, component)) => Some((
+                            optimum,
+                            interval_object(&plane, &component, optimum.start, optimum.width)?,
+                        )),
+                        None => None,
+                    }
                 }
                 None => None,
             };

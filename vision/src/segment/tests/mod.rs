@@ -316,5 +316,6 @@ fn detect_blob_shapes_come_out_as_separate_objects_with_their_boxes() {
     ));
 }
 
+mod components;
 mod shapes;
 mod tracking;
