@@ -122,9 +122,6 @@ fn decode(row: &StoredTemplate) -> Option<TemplateEntry> {
     let [x, y, width, height] = row.rect;
     Some(TemplateEntry {
         stored: row.clone(),
-        template: Template {
-            image,
-            source_rect: Rect::new(x, y, width, height),
-        },
+        template: Template::new(image, Rect::new(x, y, width, height)),
     })
 }

@@ -86,10 +86,10 @@ impl Inspection {
         let [x, y, width, height] = stored.rect;
         // The template in memory is the cut itself, not its PNG decoded again.
         let entry = TemplateEntry {
-            template: rovis_vision::inspect::Template {
-                image: cut,
-                source_rect: opencv::core::Rect::new(x, y, width, height),
-            },
+            template: rovis_vision::inspect::Template::new(
+                cut,
+                opencv::core::Rect::new(x, y, width, height),
+            ),
             stored: stored.clone(),
         };
         self.swap(|templates| {

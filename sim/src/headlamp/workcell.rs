@@ -47,10 +47,10 @@ pub fn workcell_templates()
     TEMPLATES
         .iter()
         .map(|spec| {
-            let template = rovis_vision::inspect::Template {
-                image: rovis_vision::inspect::checks::region(&nominal, spec.rect)?,
-                source_rect: spec.rect,
-            };
+            let template = rovis_vision::inspect::Template::new(
+                rovis_vision::inspect::checks::region(&nominal, spec.rect)?,
+                spec.rect,
+            );
             Ok((spec.name.to_owned(), template))
         })
         .collect()

@@ -11,10 +11,11 @@
 //! template at every angle of the range).
 
 use nalgebra::Point2;
-use opencv::core::{Mat, Point, Point2f, Rect, Scalar, no_array};
+use opencv::core::{CV_8U, CV_32F, Mat, Point, Point2f, Rect, Scalar, no_array};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::task::Template;
 use crate::VisionError;
 use crate::corners::grey;
 use crate::subpixel::parabola_vertex;
@@ -140,6 +141,32 @@ pub fn locate(
     params: &LocateParams,
 ) -> Result<Location, VisionError> {
     params.checked()?;
+    check_fits(image, template)?;
+    let prepared = Prepared::new(template, params)?;
+    search(image, &prepared, expected_top_left, params)
+}
+
+/// [`locate`] for a stored template, whose prepared forms (turned and reduced) are kept with
+/// it for the next search with the same range: turning and reducing a large template at 13
+/// angles costs more than the search itself.
+pub fn locate_template(
+    image: &Mat,
+    template: &Template,
+    expected_top_left: Point,
+    params: &LocateParams,
+) -> Result<Location, VisionError> {
+    params.checked()?;
+    check_fits(image, &template.image)?;
+    let prepared = template
+        .derived
+        .prepared
+        .get_or_make(Prepared::key(params), || {
+            Prepared::new(&template.image, params)
+        })?;
+    search(image, &prepared, expected_top_left, params)
+}
+
+fn check_fits(image: &Mat, template: &Mat) -> Result<(), VisionError> {
     let (template_width, template_height) = (template.cols(), template.rows());
     if template.empty() || template_width > image.cols() || template_height > image.rows() {
         return Err(VisionError::TemplateTooLarge {
@@ -149,27 +176,86 @@ pub fn locate(
             image_height: image.rows(),
         });
     }
-    let angles = params.angles();
-    let max_angle = angles
-        .iter()
-        .fold(0.0f64, |most, angle| most.max(angle.abs()));
-    // The central part of the template that stays inside it at every angle searched.
-    let margin = (f64::from(template_width.max(template_height)) / 2.0
-        * max_angle.to_radians().sin())
-    .ceil() as i32;
-    let core = Rect::new(
-        margin,
-        margin,
-        template_width - 2 * margin,
-        template_height - 2 * margin,
-    );
-    if core.width < 8 || core.height < 8 {
-        return Err(VisionError::out_of_range(
-            "rotation.max_deg",
-            max_angle,
-            "a smaller range: the template's part that stays inside it when turned is under 8 px",
-        ));
+    Ok(())
+}
+
+/// A template made ready for a search range: the central part that stays inside it at every
+/// angle searched, turned to each angle and reduced to each pyramid level, in grey.
+#[derive(Debug)]
+pub(crate) struct Prepared {
+    width: i32,
+    height: i32,
+    core: Rect,
+    angles: Vec<f64>,
+    levels: usize,
+    /// Per angle, the pyramid of the turned core (full resolution first).
+    pyramids: Vec<Vec<Mat>>,
+}
+
+impl Prepared {
+    pub(crate) fn new(template: &Mat, params: &LocateParams) -> Result<Self, VisionError> {
+        let (width, height) = (template.cols(), template.rows());
+        let angles = params.angles();
+        let max_angle = angles
+            .iter()
+            .fold(0.0f64, |most, angle| most.max(angle.abs()));
+        let margin =
+            (f64::from(width.max(height)) / 2.0 * max_angle.to_radians().sin()).ceil() as i32;
+        let core = Rect::new(margin, margin, width - 2 * margin, height - 2 * margin);
+        if core.width < 8 || core.height < 8 {
+            return Err(VisionError::out_of_range(
+                "rotation.max_deg",
+                max_angle,
+                "a smaller range: the template's part that stays inside it when turned is under 8 px",
+            ));
+        }
+        let levels = pyramid_levels(core.width.min(core.height), params.radius_px as i32);
+        let template_grey = grey(template)?;
+        let pyramids = angles
+            .iter()
+            .map(|angle| pyramid(&turned_core(&template_grey, *angle, core)?, levels))
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            width,
+            height,
+            core,
+            angles,
+            levels,
+            pyramids,
+        })
     }
+}
+
+/// A search range's identity: what [`Prepared`] depends on besides the template.
+pub(crate) type PreparedKey = (u32, Option<(u64, u64)>);
+
+impl Prepared {
+    pub(crate) fn key(params: &LocateParams) -> PreparedKey {
+        (
+            params.radius_px,
+            params
+                .rotation
+                .map(|rotation| (rotation.max_deg.to_bits(), rotation.step_deg.to_bits())),
+        )
+    }
+}
+
+/// The search itself: the window around the expected place reduced like the template, the
+/// top level searched everywhere, each finer level around the coarser peak.
+fn search(
+    image: &Mat,
+    prepared: &Prepared,
+    expected_top_left: Point,
+    params: &LocateParams,
+) -> Result<Location, VisionError> {
+    let Prepared {
+        width: template_width,
+        height: template_height,
+        core,
+        ref angles,
+        levels,
+        pyramids: ref templates,
+    } = *prepared;
     let radius = params.radius_px as i32;
     let wanted = Rect::new(
         expected_top_left.x - radius,
@@ -189,14 +275,7 @@ pub fn locate(
         });
     }
     let window_grey = grey(&Mat::roi(image, window)?.try_clone()?)?;
-    let template_grey = grey(template)?;
-    let levels = pyramid_levels(core.width.min(core.height), radius);
     let windows = pyramid(&window_grey, levels)?;
-    // One pyramid of the (rotated, cut) template per angle.
-    let templates: Vec<Vec<Mat>> = angles
-        .iter()
-        .map(|angle| pyramid(&turned_core(&template_grey, *angle, core)?, levels))
-        .collect::<Result<_, _>>()?;
 
     // Top level: every position of the window, every angle.
     let mut best = (0usize, Point::default(), f32::MIN);
@@ -350,19 +429,155 @@ fn refine(
     let top = (guess.y - REFINE_PX).clamp(0, max_y);
     let right = (guess.x + REFINE_PX).clamp(0, max_x);
     let bottom = (guess.y + REFINE_PX).clamp(0, max_y);
-    let area = Rect::new(
-        left,
-        top,
-        right - left + template.cols(),
-        bottom - top + template.rows(),
-    );
-    let (at, score, scores) = peak(&Mat::roi(image, area)?, template, method)?;
+    let scores = if image.typ() == CV_8U && template.typ() == CV_8U {
+        direct_scores(
+            image,
+            template,
+            Rect::new(left, top, right - left + 1, bottom - top + 1),
+            method,
+        )?
+    } else {
+        let area = Rect::new(
+            left,
+            top,
+            right - left + template.cols(),
+            bottom - top + template.rows(),
+        );
+        peak(&Mat::roi(image, area)?, template, method)?.2
+    };
+    let (mut best, mut at) = (0.0, Point::default());
+    opencv::core::min_max_loc(
+        &scores,
+        None,
+        Some(&mut best),
+        None,
+        Some(&mut at),
+        &no_array(),
+    )?;
     Ok(Refined {
         at: Point::new(left + at.x, top + at.y),
-        score,
+        score: best as f32,
         scores,
         origin: Point::new(left, top),
     })
+}
+
+/// matchTemplate's scores for the template's top-left at each position of `positions`, from
+/// exact integer sums rather than OpenCV's DFT: for a large template and a handful of
+/// positions (a finer level's ±2 px) the transform of the whole template is the cost, while
+/// the sums are a few million byte products.
+fn direct_scores(
+    image: &Mat,
+    template: &Mat,
+    positions: Rect,
+    method: MatchMethod,
+) -> Result<Mat, VisionError> {
+    let image = Rows::of(image)?;
+    let template = Rows::of(template)?;
+    let (width, height) = (template.width, template.height);
+    let count = (width * height) as f64;
+    let (mut template_sum, mut template_squares) = (0u64, 0u64);
+    for row in 0..height {
+        let (sum, squares) = sums(template.row(row));
+        template_sum += sum;
+        template_squares += squares;
+    }
+    let (template_sum, template_squares) = (template_sum as f64, template_squares as f64);
+    let mut scores = Mat::new_rows_cols_with_default(
+        positions.height,
+        positions.width,
+        CV_32F,
+        Scalar::all(0.0),
+    )?;
+    for dy in 0..positions.height {
+        for dx in 0..positions.width {
+            let (x, y) = ((positions.x + dx) as usize, (positions.y + dy) as usize);
+            let (mut products, mut sum, mut squares) = (0u64, 0u64, 0u64);
+            for row in 0..height {
+                let (row_products, row_sum, row_squares) =
+                    products_and_sums(&image.row(y + row)[x..x + width], template.row(row));
+                products += row_products;
+                sum += row_sum;
+                squares += row_squares;
+            }
+            let (products, sum, squares) = (products as f64, sum as f64, squares as f64);
+            let (numerator, denominator) = match method {
+                MatchMethod::CcoeffNormed => (
+                    products - template_sum * sum / count,
+                    ((template_squares - template_sum * template_sum / count).max(0.0)
+                        * (squares - sum * sum / count).max(0.0))
+                    .sqrt(),
+                ),
+                MatchMethod::CcorrNormed => (products, (template_squares * squares).sqrt()),
+            };
+            // A flat patch (or template) correlates with nothing: 0, as OpenCV answers.
+            let score = if denominator > 0.0 {
+                (numerator / denominator).clamp(-1.0, 1.0)
+            } else {
+                0.0
+            };
+            *scores.at_2d_mut::<f32>(dy, dx)? = score as f32;
+        }
+    }
+    Ok(scores)
+}
+
+/// An 8-bit single-channel image's rows as slices of one borrowed buffer (a copy when the
+/// image is a view with gaps), so the inner loops make no call into OpenCV per row.
+struct Rows<'a> {
+    bytes: std::borrow::Cow<'a, [u8]>,
+    width: usize,
+    height: usize,
+}
+
+impl<'a> Rows<'a> {
+    fn of(image: &'a Mat) -> Result<Self, VisionError> {
+        let (width, height) = (image.cols() as usize, image.rows() as usize);
+        let bytes = if image.is_continuous() {
+            std::borrow::Cow::Borrowed(image.data_bytes()?)
+        } else {
+            std::borrow::Cow::Owned(image.try_clone()?.data_bytes()?.to_vec())
+        };
+        Ok(Self {
+            bytes,
+            width,
+            height,
+        })
+    }
+
+    fn row(&self, row: usize) -> &[u8] {
+        &self.bytes[row * self.width..(row + 1) * self.width]
+    }
+}
+
+/// The sum and the sum of squares of a row of bytes.
+fn sums(row: &[u8]) -> (u64, u64) {
+    let (sum, squares) = row.iter().fold((0u32, 0u32), |(sum, squares), &value| {
+        let value = u32::from(value);
+        (sum + value, squares + value * value)
+    });
+    (u64::from(sum), u64::from(squares))
+}
+
+/// Σ patch·template, Σ patch and Σ patch² of two rows of bytes of the same length.
+fn products_and_sums(patch: &[u8], template: &[u8]) -> (u64, u64, u64) {
+    // Up to 32,768 products of bytes fit an i32; wrapping operations that cannot wrap let the
+    // loop vectorise in every build profile (no overflow checks) on plain SSE2.
+    const CHUNK: usize = 32_768;
+    let mut total = (0u64, 0u64, 0u64);
+    for (patch, template) in patch.chunks(CHUNK).zip(template.chunks(CHUNK)) {
+        let (mut products, mut sum, mut squares) = (0i32, 0i32, 0i32);
+        for (&value, &weight) in patch.iter().zip(template) {
+            let (value, weight) = (i32::from(value), i32::from(weight));
+            products = products.wrapping_add(value.wrapping_mul(weight));
+            sum = sum.wrapping_add(value);
+            squares = squares.wrapping_add(value.wrapping_mul(value));
+        }
+        total.0 += u64::from(products as u32);
+        total.1 += u64::from(sum as u32);
+        total.2 += u64::from(squares as u32);
+    }
+    total
 }
 
 /// The offset of the true peak from `at` by parabolas through its neighbours (0 where a
@@ -389,4 +604,58 @@ fn subpixel(scores: &Mat, at: Point) -> (f64, f64) {
         axis(score(at.x - 1, at.y), score(at.x + 1, at.y)),
         axis(score(at.x, at.y - 1), score(at.x, at.y + 1)),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use opencv::core::{CV_8U, Mat, Rect};
+    use opencv::prelude::*;
+    use proptest::prelude::*;
+
+    use super::{MatchMethod, direct_scores, peak};
+
+    fn grey_image(rows: i32, columns: i32, bytes: &[u8]) -> Mat {
+        let mut image = Mat::new_rows_cols_with_default(rows, columns, CV_8U, 0.0.into()).unwrap();
+        image.data_bytes_mut().unwrap().copy_from_slice(bytes);
+        image
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+        /// The direct sums give matchTemplate's scores (to its float precision), for both
+        /// methods, on templates with texture, flat ones and flat patches.
+        #[test]
+        fn direct_scores_are_match_templates_scores(
+            (rows, columns, image) in (6i32..24, 6i32..24).prop_flat_map(|(rows, columns)| {
+                (Just(rows), Just(columns), proptest::collection::vec(prop_oneof![Just(0u8), Just(200u8), any::<u8>()], (rows * columns) as usize))
+            }),
+            template_rows in 2i32..6,
+            template_columns in 2i32..6,
+            at in (0i32..4, 0i32..4),
+            coefficient in any::<bool>(),
+        ) {
+            let image = grey_image(rows, columns, &image);
+            let cut = Rect::new(
+                at.0 % (columns - template_columns + 1),
+                at.1 % (rows - template_rows + 1),
+                template_columns,
+                template_rows,
+            );
+            let template = Mat::roi(&image, cut).unwrap().try_clone().unwrap();
+            let method = if coefficient { MatchMethod::CcoeffNormed } else { MatchMethod::CcorrNormed };
+            let positions = Rect::new(0, 0, columns - template_columns + 1, rows - template_rows + 1);
+            let ours = direct_scores(&image, &template, positions, method).unwrap();
+            let (.., theirs) = peak(&image, &template, method).unwrap();
+            for y in 0..positions.height {
+                for x in 0..positions.width {
+                    let (a, b) = (*ours.at_2d::<f32>(y, x).unwrap(), *theirs.at_2d::<f32>(y, x).unwrap());
+                    // OpenCV answers 0 for a patch of (almost) no variance; past that
+                    // the two agree to its single precision.
+                    let flat = b == 0.0;
+                    prop_assert!((a - b).abs() < 2e-3 || flat, "at ({x}, {y}): ours {a}, OpenCV {b}");
+                }
+            }
+        }
+    }
 }

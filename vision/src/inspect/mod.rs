@@ -4,6 +4,7 @@
 
 pub mod checks;
 pub mod locate;
+mod memo;
 pub mod preprocess;
 mod run;
 pub mod task;

@@ -9,10 +9,10 @@ use opencv::core::{Mat, Point, Rect};
 use opencv::prelude::*;
 
 use super::checks::{
-    CheckOutcome, Fixture, blob_count, circle, color_diff, height_range, hue_segment, position,
-    region,
+    CheckOutcome, CircleReference, Fixture, blob_count, circle_against, color_diff, height_range,
+    hue_segment, position, region,
 };
-use super::locate::{Location, locate};
+use super::locate::{Location, locate_template};
 use super::preprocess::preprocess;
 use super::task::{Step, StepKind, Task, Template};
 use crate::VisionError;
@@ -152,12 +152,8 @@ fn run_step<'a, T: Borrow<Template>>(
         } => {
             let template = template_of(template)?;
             let expected = fixture.map_rect(template.source_rect);
-            let found = locate(
-                image,
-                &template.image,
-                Point::new(expected.x, expected.y),
-                params,
-            )?;
+            let found =
+                locate_template(image, template, Point::new(expected.x, expected.y), params)?;
             let at = placed(&found, template);
             let passed = found.score >= *min_score;
             let mut result = outcome(
@@ -229,8 +225,13 @@ fn run_step<'a, T: Borrow<Template>>(
                 });
             };
             let seen = preprocess(&region(image, at)?, before)?;
-            let wanted = preprocess(&template.image, before)?;
-            (circle(&seen, &wanted, params)?, Some(at), None)
+            let reference = template
+                .derived
+                .circles
+                .get_or_make((*before, *params), || {
+                    CircleReference::of(&preprocess(&template.image, before)?, params)
+                })?;
+            (circle_against(&seen, &reference, params)?, Some(at), None)
         }
         StepKind::ColorDiff {
             template,
@@ -263,13 +264,7 @@ fn run_step<'a, T: Borrow<Template>>(
             template, params, ..
         } => {
             let template = template_of(template)?;
-            let result = position(
-                image,
-                &template.image,
-                template.source_rect,
-                &fixture,
-                params,
-            )?;
+            let result = position(image, template, template.source_rect, &fixture, params)?;
             let at = result.found.map(|found| placed(&found, template));
             (result, at, None)
         }

@@ -11,10 +11,12 @@ use std::collections::HashMap;
 
 use opencv::core::{Mat, Rect};
 
+use super::checks::CircleReference;
 use super::checks::{
     BlobParams, CircleParams, ColorDiffParams, HeightParams, HueSegmentParams, PositionParams,
 };
-use super::locate::LocateParams;
+use super::locate::{LocateParams, Prepared, PreparedKey};
+use super::memo::Memo;
 use super::preprocess::Preprocess;
 use super::run::StepResult;
 
@@ -23,6 +25,26 @@ use super::run::StepResult;
 pub struct Template {
     pub image: Mat,
     pub source_rect: Rect,
+    /// What searches and checks derive from the image alone, kept for the next inspection.
+    pub(super) derived: Derived,
+}
+
+impl Template {
+    pub fn new(image: Mat, source_rect: Rect) -> Self {
+        Self {
+            image,
+            source_rect,
+            derived: Derived::default(),
+        }
+    }
+}
+
+#[derive(Debug, Default)]
+pub(super) struct Derived {
+    /// Turned and reduced for a search range (`locate_template`).
+    pub(super) prepared: Memo<PreparedKey, Prepared>,
+    /// Its own circle, for a circle check with this preprocessing and these parameters.
+    pub(super) circles: Memo<(Preprocess, CircleParams), CircleReference>,
 }
 
 #[derive(Debug, Clone, PartialEq)]

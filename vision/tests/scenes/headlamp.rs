@@ -39,6 +39,11 @@ fn templates() -> Templates {
     }
 }
 
+/// A template as an inspection keeps it: the cut and where it was cut.
+fn stored(template: &Mat, rect: Rect) -> Template {
+    Template::new(template.clone(), rect)
+}
+
 /// The housing's fixture: the ring's template (it carries the maker's mark, so it tells the
 /// angle too) located near its nominal place.
 fn ring_fixture(image: &Mat, templates: &Templates) -> (Fixture, Rect) {
@@ -196,8 +201,14 @@ fn the_position_checks_tell_good_displaced_rotated_and_missing_parts_apart() {
             };
             let image = scene(assembly, seed);
             let (fixture, _) = ring_fixture(&image, &templates);
-            let outcome =
-                position(&image, template, nominal, &fixture, &position_params()).unwrap();
+            let outcome = position(
+                &image,
+                &stored(template, nominal),
+                nominal,
+                &fixture,
+                &position_params(),
+            )
+            .unwrap();
             assert!(
                 outcome.reason.starts_with(expected),
                 "{name}, seed {seed}, {placement:?}: {}",
@@ -225,7 +236,14 @@ fn the_mean_difference_compares_a_part_as_found_turned_back_and_flags_another_pa
         51,
     );
     let (fixture, _) = ring_fixture(&turned, &templates);
-    let outcome = position(&turned, &templates.bulb, BULB, &fixture, &params(12.0)).unwrap();
+    let outcome = position(
+        &turned,
+        &stored(&templates.bulb, BULB),
+        BULB,
+        &fixture,
+        &params(12.0),
+    )
+    .unwrap();
     assert!(outcome.passed, "{}", outcome.reason);
     // Cut upright instead, its rim and tabs sit up to 18 px off: far more difference.
     let found = outcome.found.unwrap();
@@ -267,7 +285,14 @@ fn the_mean_difference_compares_a_part_as_found_turned_back_and_flags_another_pa
         tolerance_deg: 90.0,
         ..params(12.0)
     };
-    let outcome = position(&good, &templates.lwr, BULB, &fixture, &wrong_part).unwrap();
+    let outcome = position(
+        &good,
+        &stored(&templates.lwr, LWR),
+        BULB,
+        &fixture,
+        &wrong_part,
+    )
+    .unwrap();
     assert!(!outcome.passed, "{}", outcome.reason);
     assert!(outcome.reason.starts_with("differs"), "{}", outcome.reason);
 }
@@ -741,7 +766,7 @@ fn a_position_with_a_scale_measures_and_reports_millimetres() {
         mm_per_px: Some(0.1),
         ..position_params()
     };
-    let outcome = position(&image, &templates.lwr, LWR, &fixture, &params).unwrap();
+    let outcome = position(&image, &stored(&templates.lwr, LWR), LWR, &fixture, &params).unwrap();
     // 50 px off at 0.1 mm per pixel; the 10 px tolerance is 1 mm.
     let value = outcome.value.unwrap();
     assert!((value - 5.0).abs() < 0.3, "{value}");

@@ -99,6 +99,36 @@ fn outline_share(grey: &Mat, circle: Vec3f, edge_threshold: f64) -> Result<f64, 
     Ok(f64::from(hits) / 360.0)
 }
 
+/// What the circle check compares against: the template's strongest circle and the share of
+/// its outline with an edge under it. It depends on the template alone, so a stored template
+/// keeps it (see `Template`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CircleReference {
+    circle: Vec3f,
+    outline_share: f64,
+}
+
+impl CircleReference {
+    /// Refused: a template with no circle under these parameters.
+    pub fn of(template: &Mat, params: &CircleParams) -> Result<Self, VisionError> {
+        let template_grey = grey(template)?;
+        let Some(circle) = strongest_circle(&template_grey, params)? else {
+            return Err(VisionError::UnsupportedImage {
+                reason: "the template shows no circle with these parameters: pick another template or lower `votes`".into(),
+            });
+        };
+        let outline_share = if params.min_outline_share > 0.0 {
+            outline_share(&template_grey, circle, params.edge_threshold)?
+        } else {
+            0.0
+        };
+        Ok(Self {
+            circle,
+            outline_share,
+        })
+    }
+}
+
 /// The housing check: Hough circles in the template and in the located region (the same size);
 /// damaged when their centres or radii differ by `tolerance_px` or more, when the region has no
 /// circle, or when its outline is broken. The value is the larger of the centre distance and
@@ -108,12 +138,18 @@ pub fn circle(
     template: &Mat,
     params: &CircleParams,
 ) -> Result<CheckOutcome, VisionError> {
-    let (region_grey, template_grey) = (grey(region)?, grey(template)?);
-    let Some(reference) = strongest_circle(&template_grey, params)? else {
-        return Err(VisionError::UnsupportedImage {
-            reason: "the template shows no circle with these parameters: pick another template or lower `votes`".into(),
-        });
-    };
+    circle_against(region, &CircleReference::of(template, params)?, params)
+}
+
+/// [`circle`] with the template's reference already measured.
+pub fn circle_against(
+    region: &Mat,
+    reference: &CircleReference,
+    params: &CircleParams,
+) -> Result<CheckOutcome, VisionError> {
+    let region_grey = grey(region)?;
+    let expected = reference.outline_share;
+    let reference = reference.circle;
     let Some(seen) = strongest_circle(&region_grey, params)? else {
         return Ok(CheckOutcome::new(
             false,
@@ -136,7 +172,6 @@ pub fn circle(
         ));
     }
     if params.min_outline_share > 0.0 {
-        let expected = outline_share(&template_grey, reference, params.edge_threshold)?;
         let share = outline_share(&region_grey, seen, params.edge_threshold)?;
         if share < params.min_outline_share * expected {
             return Ok(CheckOutcome::new(

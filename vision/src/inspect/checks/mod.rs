@@ -22,7 +22,7 @@ mod hue_segment;
 mod position;
 
 pub use blob_count::{BlobParams, blob_count};
-pub use circle::{CircleParams, circle};
+pub use circle::{CircleParams, CircleReference, circle, circle_against};
 pub use color_diff::{ColorDiffParams, color_diff};
 pub use height_range::{HeightParams, height_range};
 pub use hue_segment::{HueSegmentParams, hue_segment};

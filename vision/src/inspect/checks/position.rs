@@ -6,7 +6,8 @@ use opencv::prelude::*;
 use super::{CheckOutcome, Fixture, gain_matched, rect_center};
 use crate::VisionError;
 use crate::corners::grey;
-use crate::inspect::locate::{LocateParams, Location, locate};
+use crate::inspect::locate::{LocateParams, Location, locate_template};
+use crate::inspect::task::Template;
 
 /// How a located part is compared with its template beyond its place.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,18 +38,19 @@ pub struct PositionParams {
 /// in pixels (in mm with `mm_per_px`).
 pub fn position(
     image: &Mat,
-    template: &Mat,
+    template: &Template,
     nominal: Rect,
     fixture: &Fixture,
     params: &PositionParams,
 ) -> Result<CheckOutcome, VisionError> {
     let expected = fixture.map_rect(nominal);
-    let found = locate(
+    let found = locate_template(
         image,
         template,
         Point::new(expected.x, expected.y),
         &params.locate,
     )?;
+    let template = &template.image;
     let nominal_center = fixture.map(rect_center(nominal));
     let (scale, unit) = params.mm_per_px.map_or((1.0, "px"), |scale| (scale, "mm"));
     let displacement = (found.center - nominal_center).norm() * scale;
