@@ -24,6 +24,8 @@ const app = {
   /** Per-tab camera choice: the vision tab prefers a stereo camera, inspection a mono one. */
   cameraOfTab: {},
   handlers: { point: null, drag: null, camera: [] },
+  /** When the error shown now was shown (performance.now()). */
+  errorShownAt: 0,
 
   isStereo(camera = app.camera) {
     return Boolean(camera && (camera.eyes || []).includes("EYE_RIGHT"));
@@ -50,9 +52,15 @@ const app = {
       }),
     );
     $("error").hidden = false;
+    app.errorShownAt = performance.now();
   },
 
-  clearError() {
+  /**
+   * Hides the error. With `since` (when the action that succeeded was started), only an error
+   * shown before it: a late answer to an earlier request must not hide a newer action's error.
+   */
+  clearError(since) {
+    if (since !== undefined && app.errorShownAt > since) return;
     $("error").hidden = true;
   },
 

@@ -88,12 +88,13 @@ async function cameraChanged(camera) {
 }
 
 async function applyLight() {
+  const asked = performance.now();
   const camera = app.camera;
   const answer = await api.put(`/v1/debug/cameras/${encodeURIComponent(camera.id)}/illumination`, {
     illuminanceLux: Number($("illuminance").value),
     colorTemperatureK: Number($("color-temperature").value),
   });
-  app.clearError();
+  app.clearError(asked);
   // A running track follows the light by itself.
   if (!roi || tracking.active) return;
   // Segment a frame taken under the new light, not one from before.
@@ -173,7 +174,7 @@ async function segment(mine = ++generation) {
   if (open) request.openLoop = open;
   const answer = await api.post("/v1/segment", request);
   if (mine !== generation) return;
-  app.clearError();
+  app.clearError(started);
   const objects = answer.objects || [];
   showObjects(objects);
   const recognised = objects.filter((object) => object.className !== "noise").length;
