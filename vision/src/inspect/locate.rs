@@ -11,10 +11,11 @@
 //! template at every angle of the range).
 
 use nalgebra::Point2;
-use opencv::core::{CV_8U, CV_32F, Mat, Point, Point2f, Rect, Scalar, no_array};
+use opencv::core::{CV_8U, Mat, Point, Point2f, Rect, Scalar, no_array};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::correlate::direct_scores;
 use super::task::Template;
 use crate::VisionError;
 use crate::corners::grey;
@@ -462,124 +463,6 @@ fn refine(
     })
 }
 
-/// matchTemplate's scores for the template's top-left at each position of `positions`, from
-/// exact integer sums rather than OpenCV's DFT: for a large template and a handful of
-/// positions (a finer level's ±2 px) the transform of the whole template is the cost, while
-/// the sums are a few million byte products.
-fn direct_scores(
-    image: &Mat,
-    template: &Mat,
-    positions: Rect,
-    method: MatchMethod,
-) -> Result<Mat, VisionError> {
-    let image = Rows::of(image)?;
-    let template = Rows::of(template)?;
-    let (width, height) = (template.width, template.height);
-    let count = (width * height) as f64;
-    let (mut template_sum, mut template_squares) = (0u64, 0u64);
-    for row in 0..height {
-        let (sum, squares) = sums(template.row(row));
-        template_sum += sum;
-        template_squares += squares;
-    }
-    let (template_sum, template_squares) = (template_sum as f64, template_squares as f64);
-    let mut scores = Mat::new_rows_cols_with_default(
-        positions.height,
-        positions.width,
-        CV_32F,
-        Scalar::all(0.0),
-    )?;
-    for dy in 0..positions.height {
-        for dx in 0..positions.width {
-            let (x, y) = ((positions.x + dx) as usize, (positions.y + dy) as usize);
-            let (mut products, mut sum, mut squares) = (0u64, 0u64, 0u64);
-            for row in 0..height {
-                let (row_products, row_sum, row_squares) =
-                    products_and_sums(&image.row(y + row)[x..x + width], template.row(row));
-                products += row_products;
-                sum += row_sum;
-                squares += row_squares;
-            }
-            let (products, sum, squares) = (products as f64, sum as f64, squares as f64);
-            let (numerator, denominator) = match method {
-                MatchMethod::CcoeffNormed => (
-                    products - template_sum * sum / count,
-                    ((template_squares - template_sum * template_sum / count).max(0.0)
-                        * (squares - sum * sum / count).max(0.0))
-                    .sqrt(),
-                ),
-                MatchMethod::CcorrNormed => (products, (template_squares * squares).sqrt()),
-            };
-            // A flat patch (or template) correlates with nothing: 0, as OpenCV answers.
-            let score = if denominator > 0.0 {
-                (numerator / denominator).clamp(-1.0, 1.0)
-            } else {
-                0.0
-            };
-            *scores.at_2d_mut::<f32>(dy, dx)? = score as f32;
-        }
-    }
-    Ok(scores)
-}
-
-/// An 8-bit single-channel image's rows as slices of one borrowed buffer (a copy when the
-/// image is a view with gaps), so the inner loops make no call into OpenCV per row.
-struct Rows<'a> {
-    bytes: std::borrow::Cow<'a, [u8]>,
-    width: usize,
-    height: usize,
-}
-
-impl<'a> Rows<'a> {
-    fn of(image: &'a Mat) -> Result<Self, VisionError> {
-        let (width, height) = (image.cols() as usize, image.rows() as usize);
-        let bytes = if image.is_continuous() {
-            std::borrow::Cow::Borrowed(image.data_bytes()?)
-        } else {
-            std::borrow::Cow::Owned(image.try_clone()?.data_bytes()?.to_vec())
-        };
-        Ok(Self {
-            bytes,
-            width,
-            height,
-        })
-    }
-
-    fn row(&self, row: usize) -> &[u8] {
-        &self.bytes[row * self.width..(row + 1) * self.width]
-    }
-}
-
-/// The sum and the sum of squares of a row of bytes.
-fn sums(row: &[u8]) -> (u64, u64) {
-    let (sum, squares) = row.iter().fold((0u32, 0u32), |(sum, squares), &value| {
-        let value = u32::from(value);
-        (sum + value, squares + value * value)
-    });
-    (u64::from(sum), u64::from(squares))
-}
-
-/// Σ patch·template, Σ patch and Σ patch² of two rows of bytes of the same length.
-fn products_and_sums(patch: &[u8], template: &[u8]) -> (u64, u64, u64) {
-    // Up to 32,768 products of bytes fit an i32; wrapping operations that cannot wrap let the
-    // loop vectorise in every build profile (no overflow checks) on plain SSE2.
-    const CHUNK: usize = 32_768;
-    let mut total = (0u64, 0u64, 0u64);
-    for (patch, template) in patch.chunks(CHUNK).zip(template.chunks(CHUNK)) {
-        let (mut products, mut sum, mut squares) = (0i32, 0i32, 0i32);
-        for (&value, &weight) in patch.iter().zip(template) {
-            let (value, weight) = (i32::from(value), i32::from(weight));
-            products = products.wrapping_add(value.wrapping_mul(weight));
-            sum = sum.wrapping_add(value);
-            squares = squares.wrapping_add(value.wrapping_mul(value));
-        }
-        total.0 += u64::from(products as u32);
-        total.1 += u64::from(sum as u32);
-        total.2 += u64::from(squares as u32);
-    }
-    total
-}
-
 /// The offset of the true peak from `at` by parabolas through its neighbours (0 where a
 /// neighbour is missing).
 fn subpixel(scores: &Mat, at: Point) -> (f64, f64) {
@@ -604,58 +487,4 @@ fn subpixel(scores: &Mat, at: Point) -> (f64, f64) {
         axis(score(at.x - 1, at.y), score(at.x + 1, at.y)),
         axis(score(at.x, at.y - 1), score(at.x, at.y + 1)),
     )
-}
-
-#[cfg(test)]
-mod tests {
-    use opencv::core::{CV_8U, Mat, Rect};
-    use opencv::prelude::*;
-    use proptest::prelude::*;
-
-    use super::{MatchMethod, direct_scores, peak};
-
-    fn grey_image(rows: i32, columns: i32, bytes: &[u8]) -> Mat {
-        let mut image = Mat::new_rows_cols_with_default(rows, columns, CV_8U, 0.0.into()).unwrap();
-        image.data_bytes_mut().unwrap().copy_from_slice(bytes);
-        image
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
-
-        /// The direct sums give matchTemplate's scores (to its float precision), for both
-        /// methods, on templates with texture, flat ones and flat patches.
-        #[test]
-        fn direct_scores_are_match_templates_scores(
-            (rows, columns, image) in (6i32..24, 6i32..24).prop_flat_map(|(rows, columns)| {
-                (Just(rows), Just(columns), proptest::collection::vec(prop_oneof![Just(0u8), Just(200u8), any::<u8>()], (rows * columns) as usize))
-            }),
-            template_rows in 2i32..6,
-            template_columns in 2i32..6,
-            at in (0i32..4, 0i32..4),
-            coefficient in any::<bool>(),
-        ) {
-            let image = grey_image(rows, columns, &image);
-            let cut = Rect::new(
-                at.0 % (columns - template_columns + 1),
-                at.1 % (rows - template_rows + 1),
-                template_columns,
-                template_rows,
-            );
-            let template = Mat::roi(&image, cut).unwrap().try_clone().unwrap();
-            let method = if coefficient { MatchMethod::CcoeffNormed } else { MatchMethod::CcorrNormed };
-            let positions = Rect::new(0, 0, columns - template_columns + 1, rows - template_rows + 1);
-            let ours = direct_scores(&image, &template, positions, method).unwrap();
-            let (.., theirs) = peak(&image, &template, method).unwrap();
-            for y in 0..positions.height {
-                for x in 0..positions.width {
-                    let (a, b) = (*ours.at_2d::<f32>(y, x).unwrap(), *theirs.at_2d::<f32>(y, x).unwrap());
-                    // OpenCV answers 0 for a patch of (almost) no variance; past that
-                    // the two agree to its single precision.
-                    let flat = b == 0.0;
-                    prop_assert!((a - b).abs() < 2e-3 || flat, "at ({x}, {y}): ours {a}, OpenCV {b}");
-                }
-            }
-        }
-    }
 }

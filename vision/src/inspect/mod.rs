@@ -3,6 +3,7 @@
 //! ([`checks`]), and tasks made of those steps ([`task`]) with their runner ([`run`]).
 
 pub mod checks;
+mod correlate;
 pub mod locate;
 mod memo;
 pub mod preprocess;
