@@ -18,6 +18,7 @@ use criterion::{Criterion, criterion_group};
 use opencv::core::Mat;
 use rovis_service::inspection::built_in_tasks;
 use rovis_sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp, workcell_templates};
+use rovis_vision::encoding::{ImageFormat, decode, encode};
 use rovis_vision::inspect::{Task, Template, run};
 
 struct Workcell {
@@ -136,6 +137,18 @@ fn summary() {
             "summary: inspect '{name}' on 4608x3288: {:.0} ms good (PASS), {:.0} ms defective (FAIL); steps: {steps}",
             good.as_secs_f64() * 1e3,
             bad.as_secs_f64() * 1e3,
+        );
+    }
+    // An upload costs its decode on top: the frame as a camera would send it.
+    for format in [ImageFormat::Jpeg { quality: 95 }, ImageFormat::Png] {
+        let bytes = encode(&workcell.good, format).expect("encode");
+        let decoding = common::median(7, || {
+            black_box(decode(&bytes).expect("decode"));
+        });
+        println!(
+            "summary: decoding the 4608x3288 frame uploaded as {format:?} ({:.1} MB): {:.0} ms",
+            bytes.len() as f64 / 1e6,
+            decoding.as_secs_f64() * 1e3,
         );
     }
 }

@@ -23,9 +23,7 @@ use rovis_service::config::Config;
 use rovis_service::segmentation::segment::segment_and_recognize;
 use rovis_service::server::{Started, start};
 use rovis_vision::encoding::{ImageFormat, encode};
-use rovis_vision::segment::{
-    SegmentParams, ShapeClassifier, ShapeFeatures, feature_points, segment,
-};
+use rovis_vision::segment::ShapeClassifier;
 
 /// The fridge's bottles in the embedded default camera's view.
 const FRIDGE_ROI: pb::Rect = pb::Rect {
@@ -118,19 +116,11 @@ impl Fixture {
             FRIDGE_ROI.width as i32,
             FRIDGE_ROI.height as i32,
         );
-        let segmentation = segment(&self.frame, roi, &SegmentParams::default()).expect("segment");
-        let mut points = 0;
-        for candidate in &segmentation.candidates {
-            let verdict = self
-                .classifier
-                .classify(&ShapeFeatures::of(&candidate.object));
-            if let Some(class) = verdict.class {
-                points += feature_points(&candidate.object, class)
-                    .expect("feature points")
-                    .len();
-            }
-        }
-        black_box(segmentation.candidates.len() + points)
+        black_box(common::segment_and_recognize_core(
+            &self.frame,
+            roi,
+            &self.classifier,
+        ))
     }
 }
 

@@ -20,9 +20,8 @@ use opencv::imgproc;
 use opencv::prelude::*;
 use rovis_vision::segment::{
     BUILT_IN_REFERENCES, ChromaThresholds, DEFAULT_MIN_OBJECT_AREA_PX, DEFAULT_NOISE_DISTANCE,
-    DEFAULT_WIDTH, HuePlane, HueStatistics, MinimaParams, SegmentParams, ShapeClassifier,
-    ShapeFeatures, feature_points, find_minima, hue_plane, interval_components, interval_mask,
-    segment,
+    DEFAULT_WIDTH, HuePlane, HueStatistics, MinimaParams, ShapeClassifier, find_minima, hue_plane,
+    interval_components, interval_mask,
 };
 
 /// The fridge's bottles and handle in the synthetic camera's view.
@@ -120,20 +119,7 @@ fn opencv(fixture: &Fixture) -> Found {
 
 /// The vision work of SegmentAndRecognize: the closed loop, each object's class and points.
 fn closed_loop(fixture: &Fixture) -> usize {
-    let segmentation =
-        segment(&fixture.frame, FRIDGE_ROI, &SegmentParams::default()).expect("segment");
-    let mut points = 0;
-    for candidate in &segmentation.candidates {
-        let verdict = fixture
-            .classifier
-            .classify(&ShapeFeatures::of(&candidate.object));
-        if let Some(class) = verdict.class {
-            points += feature_points(&candidate.object, class)
-                .expect("points")
-                .len();
-        }
-    }
-    segmentation.candidates.len() + points
+    common::segment_and_recognize_core(&fixture.frame, FRIDGE_ROI, &fixture.classifier)
 }
 
 fn benchmarks(criterion: &mut Criterion) {

@@ -40,3 +40,25 @@ pub fn office_camera(seed: u64) -> rovis_sim::SyntheticStereoCamera {
     )
     .expect("camera")
 }
+
+/// The vision work of SegmentAndRecognize, what no service can avoid: the closed loop in `roi`,
+/// each object's class and feature points. Answers how many objects and points it found.
+#[allow(dead_code, reason = "not every benchmark file segments")]
+pub fn segment_and_recognize_core(
+    frame: &opencv::core::Mat,
+    roi: opencv::core::Rect,
+    classifier: &rovis_vision::segment::ShapeClassifier,
+) -> usize {
+    use rovis_vision::segment::{SegmentParams, ShapeFeatures, feature_points, segment};
+    let segmentation = segment(frame, roi, &SegmentParams::default()).expect("segment");
+    let mut points = 0;
+    for candidate in &segmentation.candidates {
+        let verdict = classifier.classify(&ShapeFeatures::of(&candidate.object));
+        if let Some(class) = verdict.class {
+            points += feature_points(&candidate.object, class)
+                .expect("feature points")
+                .len();
+        }
+    }
+    segmentation.candidates.len() + points
+}

@@ -31,6 +31,9 @@ pub(crate) fn direct_scores(
         template_sum += sum;
         template_squares += squares;
     }
+    // OpenCV's rule: a flat template matches everywhere with the mean-free correlation.
+    let flat = u128::from(template_squares) * (width * height) as u128
+        == u128::from(template_sum) * u128::from(template_sum);
     let (template_sum, template_squares) = (template_sum as f64, template_squares as f64);
     let mut scores = Mat::new_rows_cols_with_default(
         positions.height,
@@ -59,8 +62,10 @@ pub(crate) fn direct_scores(
                 ),
                 MatchMethod::CcorrNormed => (products, (template_squares * squares).sqrt()),
             };
-            // A flat patch (or template) correlates with nothing: 0, as OpenCV answers.
-            let score = if denominator > 0.0 {
+            // Otherwise a flat patch (or template) correlates with nothing: 0, as OpenCV answers.
+            let score = if flat && method == MatchMethod::CcoeffNormed {
+                1.0
+            } else if denominator > 0.0 {
                 (numerator / denominator).clamp(-1.0, 1.0)
             } else {
                 0.0

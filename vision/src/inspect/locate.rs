@@ -394,16 +394,22 @@ pub(crate) fn peak(
 ) -> Result<(Point, f32, Mat), VisionError> {
     let mut scores = Mat::default();
     imgproc::match_template(image, template, &mut scores, method.opencv(), &no_array())?;
+    let (at, best) = best_score(&scores)?;
+    Ok((at, best, scores))
+}
+
+/// Where a score map is highest, and its score there.
+fn best_score(scores: &Mat) -> Result<(Point, f32), VisionError> {
     let (mut best, mut at) = (0.0, Point::default());
     opencv::core::min_max_loc(
-        &scores,
+        scores,
         None,
         Some(&mut best),
         None,
         Some(&mut at),
         &no_array(),
     )?;
-    Ok((at, best as f32, scores))
+    Ok((at, best as f32))
 }
 
 /// The best position within ±REFINE_PX of `guess` (clamped to the image).
@@ -446,18 +452,10 @@ fn refine(
         );
         peak(&Mat::roi(image, area)?, template, method)?.2
     };
-    let (mut best, mut at) = (0.0, Point::default());
-    opencv::core::min_max_loc(
-        &scores,
-        None,
-        Some(&mut best),
-        None,
-        Some(&mut at),
-        &no_array(),
-    )?;
+    let (at, score) = best_score(&scores)?;
     Ok(Refined {
         at: Point::new(left + at.x, top + at.y),
-        score: best as f32,
+        score,
         scores,
         origin: Point::new(left, top),
     })
