@@ -139,13 +139,12 @@ impl Tracker {
                     .filter(|(bbox, _)| !super::pipeline::touches_border(*bbox, roi))
                     .max_by_key(|(bbox, _)| (*bbox & track.bbox).area())
                     .filter(|(bbox, _)| (*bbox & track.bbox).area() > 0);
-                    match found {
-                        Some((_, component)) => Some((
-                            optimum,
-                            interval_object(&plane, &component, optimum.start, optimum.width)?,
-                        )),
-                        None => None,
-                    }
+                    found
+                        .map(|(_, component)| {
+                            interval_object(&plane, &component, optimum.start, optimum.width)
+                        })
+                        .transpose()?
+                        .map(|object| (optimum, object))
                 }
                 None => None,
             };
