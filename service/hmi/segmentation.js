@@ -127,6 +127,11 @@ async function defineRoi(what, clicked) {
   tracking.stop();
   if (app.mode !== "live") app.backToLive();
   const mine = ++generation;
+  // The old ROI is given up the moment a new one is asked for: if this one fails, nothing (a
+  // light change, "segment again") may go on segmenting the old one and hide this error.
+  roi = null;
+  $("segment-again").disabled = true;
+  $("track").disabled = true;
   click = clicked;
   box = null;
   draw.clear(app.overlay);
