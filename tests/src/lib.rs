@@ -513,10 +513,19 @@ pub fn spawn_rovisd_with_env<S: AsRef<std::ffi::OsStr>>(
     environment: &[(&str, &str)],
     stderr: std::process::Stdio,
 ) -> (std::process::Child, String, String) {
+    let mut command = std::process::Command::new(binary("rovisd"));
+    command.args(arguments).envs(environment.iter().copied());
+    spawn_listening(command, stderr)
+}
+
+/// Starts `command` (rovisd, or a wrapper that runs it, such as `prlimit`) and waits for
+/// rovisd's listening line, as [`spawn_rovisd`] does.
+pub fn spawn_listening(
+    mut command: std::process::Command,
+    stderr: std::process::Stdio,
+) -> (std::process::Child, String, String) {
     use std::io::BufRead;
-    let mut server = std::process::Command::new(binary("rovisd"))
-        .args(arguments)
-        .envs(environment.iter().copied())
+    let mut server = command
         .stdout(std::process::Stdio::piped())
         .stderr(stderr)
         .spawn()

@@ -8,6 +8,7 @@ mod e2e {
     mod binaries;
     mod calibration;
     mod cameras;
+    mod ceilings;
     mod container_roi;
     mod containers;
     mod crash;
