@@ -105,7 +105,7 @@ async function run() {
       returnOverlay: true,
       overlayEncoding: "IMAGE_ENCODING_JPEG",
     });
-    app.clearError();
+    app.clearError(started);
     showResult(result, performance.now() - started);
     const overlay = result.overlay;
     if (overlay?.data) {
@@ -273,13 +273,14 @@ function drawTemplateRect() {
 
 async function createTemplate() {
   if (!frozen) throw new api.ApiError(400, { code: "INVALID_ARGUMENT", message: "freeze a frame first" });
+  const started = performance.now();
   const answer = await api.post("/v1/templates", {
     name: $("template-name").value,
     description: $("template-description").value,
     source: { image: await api.imageMessage(frozen.blob) },
     rect: templateRect(),
   });
-  app.clearError();
+  app.clearError(started);
   const template = answer.template || {};
   $("template-result").textContent = `Created ${template.name} (${template.rect?.width}x${template.rect?.height}, sha256 ${String(template.sha256).slice(0, 12)}…). Refer to it in a task's locate step.`;
   await loadTemplates();
