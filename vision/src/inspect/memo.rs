@@ -1,6 +1,7 @@
 //! What a stored template gives the same way at every inspection, kept with it: its forms
-//! turned and reduced for a search range, its own circle for a circle check. Keyed by the
-//! parameters that make them, a few per template, the oldest dropped first.
+//! turned and reduced for a search range, its own circle for a circle check, itself
+//! preprocessed for a colour difference. Keyed by the parameters that make them, a few per
+//! template, the oldest dropped first.
 
 use std::sync::{Arc, Mutex};
 

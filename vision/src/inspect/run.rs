@@ -241,7 +241,10 @@ fn run_step<'a, T: Borrow<Template>>(
         } => {
             let template = template_of(template)?;
             let seen = preprocess(&fixture.warp(image, template.source_rect)?, before)?;
-            let wanted = preprocess(&template.image, before)?;
+            let wanted = template
+                .derived
+                .preprocessed
+                .get_or_make(*before, || preprocess(&template.image, before))?;
             (
                 color_diff(&seen, &wanted, params)?,
                 Some(fixture.map_rect(template.source_rect)),

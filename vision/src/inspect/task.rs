@@ -45,6 +45,8 @@ pub(super) struct Derived {
     pub(super) prepared: Memo<PreparedKey, Prepared>,
     /// Its own circle, for a circle check with this preprocessing and these parameters.
     pub(super) circles: Memo<(Preprocess, CircleParams), CircleReference>,
+    /// Itself preprocessed, for a colour difference against a region preprocessed alike.
+    pub(super) preprocessed: Memo<Preprocess, Mat>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
