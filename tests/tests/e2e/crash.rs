@@ -1,18 +1,28 @@
-//! Killing rovisd (SIGKILL, no chance to clean up) while it stores task versions as fast as a
-//! client sends them: every version the server acknowledged is there after a restart, with its
-//! document, and the versions have no gaps.
+//! Killing rovisd (SIGKILL, no chance to clean up) while it stores what clients send: task
+//! versions as fast as they come, and every other kind of write (templates, taught examples,
+//! containers, inspection history, a camera's calibration) interleaved. Everything the server
+//! acknowledged is there after a restart, and the store opens.
 
+use std::collections::HashSet;
 use std::process::Child;
 use std::time::{Duration, Instant};
 
+use futures::StreamExt;
 use rovis_client::{ClientOptions, RovisClient};
+use rovis_e2e::{camera_source, sample_data};
 use rovis_proto::rovis::v1 as pb;
 
 /// Starts the real rovisd on ephemeral ports with `data`; returns it and its gRPC URL. Every
 /// version is kept (retention would delete the old ones this test reads back).
 fn start(data: &std::path::Path) -> (Child, String) {
-    let config = data.join("keep-every-version.toml");
-    std::fs::write(&config, "[inspection]\ntask_versions_kept = 10000\n").unwrap();
+    start_with(data, "[inspection]\ntask_versions_kept = 10000\n")
+}
+
+/// [`start`] with `config` as its configuration file.
+fn start_with(data: &std::path::Path, config: &str) -> (Child, String) {
+    let path = data.join("crash-test.toml");
+    std::fs::write(&path, config).unwrap();
+    let config = path;
     let (server, grpc, _) = rovis_e2e::spawn_rovisd(
         &[
             "--config".as_ref(),
@@ -115,6 +125,328 @@ async fn a_kill_during_task_writes_loses_no_acknowledged_version() {
             "version {version}: {}",
             stored.document
         );
+    }
+    server.kill().unwrap();
+    server.wait().unwrap();
+}
+
+/// The default cameras (the synthetic stereo camera; no workcell, whose 14 MP frames this
+/// test does not need) and a recorded camera replaying OpenCV's chessboard pairs from
+/// `chessboards`, with retention off so that nothing acknowledged is pruned.
+fn every_kind_config(chessboards: &std::path::Path) -> String {
+    format!(
+        r#"[inspection]
+task_versions_kept = 10000
+history_per_task = 10000
+
+[storage]
+max_templates = 10000
+max_containers = 10000
+max_examples = 10000
+
+[[cameras]]
+id = "bumblebee"
+frame_rate_hz = 10
+[cameras.synthetic]
+seed = 1
+
+[[cameras]]
+id = "recorded"
+frame_rate_hz = 30
+[cameras.files]
+path = "{}"
+"#,
+        chessboards.display()
+    )
+}
+
+/// A small upload of `seed`'s own pixels, so that each template differs.
+fn upload(seed: u32) -> pb::FrameSource {
+    let mut pixels = vec![0u8; 64 * 64 * 3];
+    for (index, pixel) in pixels.iter_mut().enumerate() {
+        *pixel = (index as u32)
+            .wrapping_mul(2_654_435_761)
+            .wrapping_add(seed) as u8;
+    }
+    pb::FrameSource {
+        source: Some(pb::frame_source::Source::Image(pb::Image {
+            encoding: pb::ImageEncoding::RawBgr8 as i32,
+            width: 64,
+            height: 64,
+            data: pixels,
+        })),
+    }
+}
+
+/// What the server acknowledged.
+#[derive(Debug, Default)]
+struct Acknowledged {
+    /// Template names and their pixels' SHA-256.
+    templates: Vec<(String, String)>,
+    examples: Vec<u64>,
+    containers: Vec<String>,
+    /// History: result id and verdict.
+    results: Vec<(u64, bool)>,
+    /// Each calibration attempt in order: its right projection once acknowledged, None when
+    /// the kill came first.
+    calibrations: Vec<Option<Vec<f64>>>,
+}
+
+/// One write of kind `write % 4`; false once the server is gone.
+async fn write_one(client: &RovisClient, write: u32, acknowledged: &mut Acknowledged) -> bool {
+    match write % 4 {
+        0 => {
+            let name = format!("t{write}");
+            let created = client
+                .create_template(pb::CreateTemplateRequest {
+                    name: name.clone(),
+                    source: Some(upload(write)),
+                    rect: Some(pb::Rect {
+                        x: 8,
+                        y: 8,
+                        width: 32,
+                        height: 24,
+                    }),
+                    ..Default::default()
+                })
+                .await;
+            let Ok(created) = created else { return false };
+            acknowledged
+                .templates
+                .push((name, created.template.unwrap().sha256));
+        }
+        1 => {
+            let taught = client
+                .teach_object_class(pb::TeachObjectClassRequest {
+                    source: Some(camera_source("bumblebee")),
+                    roi: Some(pb::Rect {
+                        x: 345,
+                        y: 86,
+                        width: 309,
+                        height: 539,
+                    }),
+                    object_class: pb::ObjectClass::Bottle as i32,
+                    ..Default::default()
+                })
+                .await;
+            let Ok(taught) = taught else { return false };
+            acknowledged.examples.push(taught.example.unwrap().id);
+        }
+        2 => {
+            let name = format!("c{write}");
+            let created = client
+                .create_container(pb::CreateContainerRequest {
+                    name: name.clone(),
+                    source: Some(camera_source("bumblebee")),
+                    marker_width_m: 0.3,
+                    marker_height_m: 0.2,
+                    r#box: Some(pb::ContainerBox {
+                        center_m: Some(pb::Point3 {
+                            x: 0.0,
+                            y: 0.0,
+                            z: -0.2,
+                        }),
+                        rotation: None,
+                        size_m: Some(pb::Point3 {
+                            x: 0.3,
+                            y: 0.2,
+                            z: 0.4,
+                        }),
+                    }),
+                    ..Default::default()
+                })
+                .await;
+            if created.is_err() {
+                return false;
+            }
+            acknowledged.containers.push(name);
+        }
+        _ => {
+            let inspected = client
+                .inspect(pb::InspectRequest {
+                    task: "stress".into(),
+                    source: Some(upload(write)),
+                    ..Default::default()
+                })
+                .await;
+            let Ok(inspected) = inspected else {
+                return false;
+            };
+            assert_ne!(inspected.result_id, 0, "kept: {:?}", inspected.not_kept);
+            acknowledged
+                .results
+                .push((inspected.result_id, inspected.passed));
+        }
+    }
+    true
+}
+
+/// A calibration of the recorded camera from 8 captured pairs, stored as its calibration: its
+/// right projection once the server says it is stored, None if the stream broke first.
+async fn calibrate(client: RovisClient) -> Option<Vec<f64>> {
+    let mut events = client
+        .calibrate(pb::CalibrateRequest {
+            pattern: Some(pb::ChessboardPattern {
+                columns: 9,
+                rows: 6,
+                square_m: 0.025,
+            }),
+            capture_pairs: 8,
+            capture_interval_ms: 1,
+            camera_id: "recorded".into(),
+            ..Default::default()
+        })
+        .await
+        .ok()?;
+    while let Some(event) = events.next().await {
+        if let Some(pb::calibrate_response::Event::Result(result)) = event.ok()?.event {
+            return Some(result.calibration?.projection_right);
+        }
+    }
+    None
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_kill_during_every_other_kind_of_write_loses_nothing_acknowledged() {
+    let data = tempfile::tempdir().unwrap();
+    let chessboards = tempfile::tempdir().unwrap();
+    for index in (1..=14).filter(|index| *index != 10) {
+        for eye in ["left", "right"] {
+            let name = format!("{eye}{index:02}.jpg");
+            std::fs::copy(sample_data().join(&name), chessboards.path().join(&name)).unwrap();
+        }
+    }
+    let config = every_kind_config(chessboards.path());
+    let mut acknowledged = Acknowledged::default();
+    let mut write = 0u32;
+    for round in 0..3u64 {
+        let (mut server, grpc) = start_with(data.path(), &config);
+        let client = RovisClient::connect(ClientOptions::new(grpc))
+            .await
+            .unwrap();
+        if round == 0 {
+            // The task the history is kept for, before the first kill.
+            client
+                .put_task(pb::PutTaskRequest {
+                    document: document(0),
+                    format: pb::TaskFormat::Toml as i32,
+                })
+                .await
+                .unwrap();
+        }
+        // The kill lands at another point of the writes (and of the calibration) each round.
+        let kill_after = Duration::from_millis(2500 + 900 * round);
+        let started = Instant::now();
+        let killer = std::thread::spawn(move || {
+            std::thread::sleep(kill_after);
+            server.kill().unwrap();
+            server.wait().unwrap();
+        });
+        // A calibration takes about two seconds: it starts so that the kill cuts it off early,
+        // late, or not at all.
+        let calibrating = client.clone();
+        let calibration_starts =
+            kill_after.saturating_sub(Duration::from_millis(300 + 700 * round));
+        let calibration = tokio::spawn(async move {
+            tokio::time::sleep(calibration_starts).await;
+            calibrate(calibrating).await
+        });
+        while started.elapsed() < kill_after + Duration::from_secs(2) {
+            write += 1;
+            if !write_one(&client, write, &mut acknowledged).await {
+                break;
+            }
+        }
+        acknowledged.calibrations.push(calibration.await.unwrap());
+        killer.join().unwrap();
+    }
+    assert!(
+        acknowledged.templates.len() >= 2
+            && acknowledged.examples.len() >= 2
+            && acknowledged.containers.len() >= 2
+            && acknowledged.results.len() >= 2,
+        "too few writes to tell: {acknowledged:?}"
+    );
+    eprintln!(
+        "acknowledged before the kills: {} templates, {} examples, {} containers, {} results, calibrations {:?}",
+        acknowledged.templates.len(),
+        acknowledged.examples.len(),
+        acknowledged.containers.len(),
+        acknowledged.results.len(),
+        acknowledged
+            .calibrations
+            .iter()
+            .map(Option::is_some)
+            .collect::<Vec<_>>()
+    );
+
+    let (mut server, grpc) = start_with(data.path(), &config);
+    let client = RovisClient::connect(ClientOptions::new(grpc))
+        .await
+        .unwrap();
+    let templates: HashSet<(String, String)> = client
+        .list_templates()
+        .await
+        .unwrap()
+        .templates
+        .into_iter()
+        .map(|template| (template.name, template.sha256))
+        .collect();
+    for template in &acknowledged.templates {
+        assert!(templates.contains(template), "template {template:?} lost");
+    }
+    let examples: HashSet<u64> = client
+        .list_object_examples()
+        .await
+        .unwrap()
+        .examples
+        .into_iter()
+        .map(|example| example.id)
+        .collect();
+    for id in &acknowledged.examples {
+        assert!(examples.contains(id), "taught example {id} lost");
+    }
+    let containers: HashSet<String> = client
+        .list_containers()
+        .await
+        .unwrap()
+        .containers
+        .into_iter()
+        .map(|container| container.name)
+        .collect();
+    for name in &acknowledged.containers {
+        assert!(containers.contains(name), "container {name} lost");
+    }
+    for (id, passed) in &acknowledged.results {
+        let record = client
+            .get_inspection_result(*id)
+            .await
+            .unwrap_or_else(|error| panic!("result {id} lost: {error}"))
+            .record
+            .unwrap();
+        assert_eq!(record.result.unwrap().passed, *passed, "result {id}");
+    }
+    // The stored calibration is the last acknowledged one, unless an attempt the kill cut off
+    // came after it (that one may have been stored before its answer was sent).
+    let last_acknowledged = acknowledged.calibrations.iter().rposition(Option::is_some);
+    if let Some(last) = last_acknowledged {
+        let stored = client
+            .get_calibration("recorded")
+            .await
+            .unwrap()
+            .calibration
+            .unwrap();
+        let cut_off_later = acknowledged.calibrations[last + 1..]
+            .iter()
+            .any(Option::is_none);
+        if !cut_off_later {
+            assert_eq!(
+                Some(&stored.projection_right),
+                acknowledged.calibrations[last].as_ref(),
+                "the acknowledged calibration"
+            );
+        }
+        assert!(stored.source.contains("stored"), "{}", stored.source);
     }
     server.kill().unwrap();
     server.wait().unwrap();
