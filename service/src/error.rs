@@ -119,6 +119,10 @@ pub enum ServiceError {
         "{header} '{value}' is not allowed: rovisd answers browsers on its own address only (add the name to server.allowed_hosts)"
     )]
     ForeignOrigin { header: &'static str, value: String },
+    #[error(
+        "rovisd's data directory is full, so nothing was stored: free space on the disk that holds storage.data_dir, or delete stored results, templates or containers"
+    )]
+    StorageFull,
     /// A bug or a broken dependency: clients get a generic message, the log gets this one.
     #[error("internal error: {0}")]
     Internal(String),
@@ -141,6 +145,9 @@ pub enum ErrorCode {
     FailedPrecondition,
     Unavailable,
     ResourceExhausted,
+    /// The disk is full: RESOURCE_EXHAUSTED (gRPC names a full file system under it), but not
+    /// HTTP's 503 and its Retry-After, since waiting frees no space; 507 says what it is.
+    StorageFull,
     DeadlineExceeded,
     Unauthenticated,
     PermissionDenied,
@@ -155,7 +162,7 @@ impl ErrorCode {
             ErrorCode::AlreadyExists => tonic::Code::AlreadyExists,
             ErrorCode::FailedPrecondition => tonic::Code::FailedPrecondition,
             ErrorCode::Unavailable => tonic::Code::Unavailable,
-            ErrorCode::ResourceExhausted => tonic::Code::ResourceExhausted,
+            ErrorCode::ResourceExhausted | ErrorCode::StorageFull => tonic::Code::ResourceExhausted,
             ErrorCode::DeadlineExceeded => tonic::Code::DeadlineExceeded,
             ErrorCode::Unauthenticated => tonic::Code::Unauthenticated,
             ErrorCode::PermissionDenied => tonic::Code::PermissionDenied,
@@ -171,7 +178,7 @@ impl ErrorCode {
             ErrorCode::AlreadyExists => "ALREADY_EXISTS",
             ErrorCode::FailedPrecondition => "FAILED_PRECONDITION",
             ErrorCode::Unavailable => "UNAVAILABLE",
-            ErrorCode::ResourceExhausted => "RESOURCE_EXHAUSTED",
+            ErrorCode::ResourceExhausted | ErrorCode::StorageFull => "RESOURCE_EXHAUSTED",
             ErrorCode::DeadlineExceeded => "DEADLINE_EXCEEDED",
             ErrorCode::Unauthenticated => "UNAUTHENTICATED",
             ErrorCode::PermissionDenied => "PERMISSION_DENIED",
@@ -188,7 +195,7 @@ impl ErrorCode {
             ErrorCode::AlreadyExists => Ua::BadEntryExists,
             ErrorCode::FailedPrecondition => Ua::BadInvalidState,
             ErrorCode::Unavailable => Ua::BadNoCommunication,
-            ErrorCode::ResourceExhausted => Ua::BadResourceUnavailable,
+            ErrorCode::ResourceExhausted | ErrorCode::StorageFull => Ua::BadResourceUnavailable,
             ErrorCode::DeadlineExceeded => Ua::BadTimeout,
             ErrorCode::Unauthenticated => Ua::BadIdentityTokenRejected,
             ErrorCode::PermissionDenied => Ua::BadUserAccessDenied,
@@ -204,6 +211,7 @@ impl ErrorCode {
             ErrorCode::FailedPrecondition => StatusCode::CONFLICT,
             ErrorCode::Unavailable => StatusCode::SERVICE_UNAVAILABLE,
             ErrorCode::ResourceExhausted => StatusCode::SERVICE_UNAVAILABLE,
+            ErrorCode::StorageFull => StatusCode::INSUFFICIENT_STORAGE,
             ErrorCode::DeadlineExceeded => StatusCode::GATEWAY_TIMEOUT,
             ErrorCode::Unauthenticated => StatusCode::UNAUTHORIZED,
             ErrorCode::PermissionDenied => StatusCode::FORBIDDEN,
@@ -262,6 +270,7 @@ impl ServiceError {
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
             ServiceError::Unauthenticated => ErrorCode::Unauthenticated,
             ServiceError::ForeignOrigin { .. } => ErrorCode::PermissionDenied,
+            ServiceError::StorageFull => ErrorCode::StorageFull,
             ServiceError::Internal(_) => ErrorCode::Internal,
         }
     }
@@ -300,8 +309,13 @@ impl ServiceError {
         tonic::Status::with_error_details(code, message, details)
     }
 
-    /// A database failure: the client learns only that it happened; the log has the cause.
+    /// A database failure: a full disk is said as such (the operator can act on it); of any
+    /// other the client learns only that it happened, and the log has the cause.
     pub fn from_store(error: crate::store::StoreError) -> Self {
+        if error.is_full() {
+            tracing::warn!(%error, "the data directory is full");
+            return Self::StorageFull;
+        }
         Self::Internal(error.to_string())
     }
 

@@ -12,6 +12,7 @@ mod e2e {
     mod container_roi;
     mod containers;
     mod crash;
+    mod disk_full;
     mod faults;
     mod frames;
     mod health;

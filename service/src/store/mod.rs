@@ -46,6 +46,18 @@ pub enum StoreError {
     Task(String),
 }
 
+impl StoreError {
+    /// Whether the database could not grow: the disk (or the data directory's file system) is
+    /// full. SQLite reports that as SQLITE_FULL, and then has changed nothing.
+    pub fn is_full(&self) -> bool {
+        let sql = match self {
+            StoreError::Sql(error) | StoreError::Open { source: error, .. } => error,
+            _ => return false,
+        };
+        sql.sqlite_error_code() == Some(rusqlite::ErrorCode::DiskFull)
+    }
+}
+
 /// Schema steps in order; the database's `user_version` counts those applied. Append only.
 const MIGRATIONS: &[&str] = &[
     "CREATE TABLE object_example (
