@@ -543,3 +543,53 @@ pub fn spawn_listening(
     let (grpc, http) = (field("grpc="), field("http="));
     (server, grpc, http)
 }
+
+/// A CreateContainer request for a marker from `source`, 0.3 x 0.2 m, with a 0.3 x 0.2 x 0.4 m
+/// box behind it.
+pub fn container_request(
+    name: &str,
+    source: rovis_proto::rovis::v1::FrameSource,
+) -> rovis_proto::rovis::v1::CreateContainerRequest {
+    use rovis_proto::rovis::v1 as pb;
+    pb::CreateContainerRequest {
+        name: name.into(),
+        source: Some(source),
+        marker_width_m: 0.3,
+        marker_height_m: 0.2,
+        r#box: Some(pb::ContainerBox {
+            center_m: Some(pb::Point3 {
+                x: 0.0,
+                y: 0.0,
+                z: -0.2,
+            }),
+            rotation: None,
+            size_m: Some(pb::Point3 {
+                x: 0.3,
+                y: 0.2,
+                z: 0.4,
+            }),
+        }),
+        ..Default::default()
+    }
+}
+
+/// A 64x64 raw BGR upload of noise that differs with `seed` (it compresses badly, so each
+/// stored copy takes its room).
+pub fn noise_upload(seed: u32) -> rovis_proto::rovis::v1::FrameSource {
+    use rovis_proto::rovis::v1 as pb;
+    let pixels = (0..64 * 64 * 3u32)
+        .map(|index| {
+            index
+                .wrapping_mul(2_654_435_761)
+                .wrapping_add(seed.wrapping_mul(97)) as u8
+        })
+        .collect();
+    pb::FrameSource {
+        source: Some(pb::frame_source::Source::Image(pb::Image {
+            encoding: pb::ImageEncoding::RawBgr8 as i32,
+            width: 64,
+            height: 64,
+            data: pixels,
+        })),
+    }
+}

@@ -3,7 +3,10 @@
 //! `rovis center` bringing it to the middle of the view, containers created from real images,
 //! and every refusal.
 
-use rovis_e2e::{TestServer, camera_source, config_with, refusal, sample_data, synthetic_camera};
+use rovis_e2e::{
+    TestServer, camera_source, config_with, container_request, refusal, sample_data,
+    synthetic_camera,
+};
 use rovis_proto::rovis::v1 as pb;
 use serde_json::Value;
 
@@ -383,29 +386,6 @@ fn invalid_field<T: std::fmt::Debug>(result: Result<T, rovis_client::ClientError
     field.unwrap_or_default()
 }
 
-fn create_request(name: &str, source: pb::FrameSource) -> pb::CreateContainerRequest {
-    pb::CreateContainerRequest {
-        name: name.into(),
-        source: Some(source),
-        marker_width_m: 0.3,
-        marker_height_m: 0.2,
-        r#box: Some(pb::ContainerBox {
-            center_m: Some(pb::Point3 {
-                x: 0.0,
-                y: 0.0,
-                z: -0.2,
-            }),
-            rotation: None,
-            size_m: Some(pb::Point3 {
-                x: 0.3,
-                y: 0.2,
-                z: 0.4,
-            }),
-        }),
-        ..Default::default()
-    }
-}
-
 /// A grey card with one dark rectangle: four corners, nothing SIFT can recognise it by.
 fn plain_image() -> pb::FrameSource {
     use opencv::core::{CV_8UC3, Mat, Rect, Scalar, Vector};
@@ -514,13 +494,13 @@ async fn bad_container_requests_are_refused_precisely_and_change_nothing() {
         assert_eq!(
             invalid_field(
                 client
-                    .create_container(create_request(name, uploaded("box.png")))
+                    .create_container(container_request(name, uploaded("box.png")))
                     .await
             ),
             "name"
         );
     }
-    let plain = create_request("plain", plain_image());
+    let plain = container_request("plain", plain_image());
     let (code, field, message) = code_of(client.create_container(plain).await.unwrap_err());
     assert_eq!(code, tonic::Code::InvalidArgument, "{message}");
     assert_eq!(field.as_deref(), Some("source"));
@@ -532,7 +512,7 @@ async fn bad_container_requests_are_refused_precisely_and_change_nothing() {
             width: 100,
             height: 100,
         }),
-        ..create_request("outside", uploaded("box.png"))
+        ..container_request("outside", uploaded("box.png"))
     };
     assert_eq!(
         invalid_field(client.create_container(outside).await),
@@ -540,12 +520,12 @@ async fn bad_container_requests_are_refused_precisely_and_change_nothing() {
     );
     let no_box = pb::CreateContainerRequest {
         r#box: None,
-        ..create_request("nobox", uploaded("box.png"))
+        ..container_request("nobox", uploaded("box.png"))
     };
     assert_eq!(invalid_field(client.create_container(no_box).await), "box");
     let flat_marker = pb::CreateContainerRequest {
         marker_width_m: 0.0,
-        ..create_request("flat", uploaded("box.png"))
+        ..container_request("flat", uploaded("box.png"))
     };
     assert_eq!(
         invalid_field(client.create_container(flat_marker).await),
@@ -553,7 +533,7 @@ async fn bad_container_requests_are_refused_precisely_and_change_nothing() {
     );
     let (code, _, _) = code_of(
         client
-            .create_container(create_request("fridge", uploaded("box.png")))
+            .create_container(container_request("fridge", uploaded("box.png")))
             .await
             .unwrap_err(),
     );

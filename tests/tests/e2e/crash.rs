@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use futures::StreamExt;
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_e2e::{camera_source, sample_data};
+use rovis_e2e::{camera_source, container_request, noise_upload, sample_data};
 use rovis_proto::rovis::v1 as pb;
 
 /// Starts the real rovisd on ephemeral ports with `data`; returns it and its gRPC URL. Every
@@ -160,24 +160,6 @@ path = "{}"
     )
 }
 
-/// A small upload of `seed`'s own pixels, so that each template differs.
-fn upload(seed: u32) -> pb::FrameSource {
-    let mut pixels = vec![0u8; 64 * 64 * 3];
-    for (index, pixel) in pixels.iter_mut().enumerate() {
-        *pixel = (index as u32)
-            .wrapping_mul(2_654_435_761)
-            .wrapping_add(seed) as u8;
-    }
-    pb::FrameSource {
-        source: Some(pb::frame_source::Source::Image(pb::Image {
-            encoding: pb::ImageEncoding::RawBgr8 as i32,
-            width: 64,
-            height: 64,
-            data: pixels,
-        })),
-    }
-}
-
 /// What the server acknowledged.
 #[derive(Debug, Default)]
 struct Acknowledged {
@@ -200,7 +182,7 @@ async fn write_one(client: &RovisClient, write: u32, acknowledged: &mut Acknowle
             let created = client
                 .create_template(pb::CreateTemplateRequest {
                     name: name.clone(),
-                    source: Some(upload(write)),
+                    source: Some(noise_upload(write)),
                     rect: Some(pb::Rect {
                         x: 8,
                         y: 8,
@@ -235,26 +217,7 @@ async fn write_one(client: &RovisClient, write: u32, acknowledged: &mut Acknowle
         2 => {
             let name = format!("c{write}");
             let created = client
-                .create_container(pb::CreateContainerRequest {
-                    name: name.clone(),
-                    source: Some(camera_source("bumblebee")),
-                    marker_width_m: 0.3,
-                    marker_height_m: 0.2,
-                    r#box: Some(pb::ContainerBox {
-                        center_m: Some(pb::Point3 {
-                            x: 0.0,
-                            y: 0.0,
-                            z: -0.2,
-                        }),
-                        rotation: None,
-                        size_m: Some(pb::Point3 {
-                            x: 0.3,
-                            y: 0.2,
-                            z: 0.4,
-                        }),
-                    }),
-                    ..Default::default()
-                })
+                .create_container(container_request(&name, camera_source("bumblebee")))
                 .await;
             if created.is_err() {
                 return false;
@@ -265,7 +228,7 @@ async fn write_one(client: &RovisClient, write: u32, acknowledged: &mut Acknowle
             let inspected = client
                 .inspect(pb::InspectRequest {
                     task: "stress".into(),
-                    source: Some(upload(write)),
+                    source: Some(noise_upload(write)),
                     ..Default::default()
                 })
                 .await;

@@ -7,7 +7,7 @@
 use std::process::{Command, Stdio};
 
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_e2e::{binary, refusal, spawn_listening};
+use rovis_e2e::{binary, noise_upload, refusal, spawn_listening};
 use rovis_proto::rovis::v1 as pb;
 
 /// A task that passes on any 64x64 image: one blob count over the whole of it.
@@ -15,25 +15,6 @@ fn document(description: &str) -> String {
     format!(
         "name = \"line\"\ndescription = \"{description}\"\n[[steps]]\nname = \"blobs\"\nkind = \"blob_count\"\nregion = [0, 0, 64, 64]\nmin_area_px = 10\nmin_count = 0\nmax_count = 100000\n"
     )
-}
-
-/// A 64x64 upload of noise (which compresses badly, so each kept thumbnail takes its room).
-fn upload(seed: u32) -> pb::FrameSource {
-    let pixels = (0..64 * 64 * 3u32)
-        .map(|index| {
-            index
-                .wrapping_mul(2_654_435_761)
-                .wrapping_add(seed.wrapping_mul(97)) as u8
-        })
-        .collect();
-    pb::FrameSource {
-        source: Some(pb::frame_source::Source::Image(pb::Image {
-            encoding: pb::ImageEncoding::RawBgr8 as i32,
-            width: 64,
-            height: 64,
-            data: pixels,
-        })),
-    }
 }
 
 /// `unshare` runs `shell` as root of new user and mount namespaces; false where this machine
@@ -86,7 +67,7 @@ async fn a_full_disk_keeps_verdicts_coming_and_says_so_on_writes() {
     client.put_task(put("first")).await.unwrap();
     let inspect = |seed| pb::InspectRequest {
         task: "line".into(),
-        source: Some(upload(seed)),
+        source: Some(noise_upload(seed)),
         ..Default::default()
     };
 

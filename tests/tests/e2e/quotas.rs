@@ -2,7 +2,9 @@
 //! again at every start, so its count and size are bounded. A request past a quota is refused
 //! before any work, says which key to raise, and stores nothing.
 
-use rovis_e2e::{TestServer, camera_source, config_with, refusal, synthetic_camera};
+use rovis_e2e::{
+    TestServer, camera_source, config_with, container_request, refusal, synthetic_camera,
+};
 use rovis_proto::rovis::v1 as pb;
 
 fn rect(size: u32) -> Option<pb::Rect> {
@@ -75,26 +77,7 @@ async fn templates_containers_and_examples_are_held_to_their_quotas() {
     assert_eq!(names, ["first"]);
 
     // Containers created through the API: one (the built-in fridge is not counted).
-    let container = |name: &str| pb::CreateContainerRequest {
-        name: name.into(),
-        source: Some(camera_source("bumblebee")),
-        marker_width_m: 0.3,
-        marker_height_m: 0.2,
-        r#box: Some(pb::ContainerBox {
-            center_m: Some(pb::Point3 {
-                x: 0.0,
-                y: 0.0,
-                z: -0.2,
-            }),
-            rotation: None,
-            size_m: Some(pb::Point3 {
-                x: 0.3,
-                y: 0.2,
-                z: 0.4,
-            }),
-        }),
-        ..Default::default()
-    };
+    let container = |name: &str| container_request(name, camera_source("bumblebee"));
     client.create_container(container("shelf")).await.unwrap();
     quota_refusal(
         client
