@@ -24,7 +24,11 @@ pub fn routes(
     state: Arc<AppState>,
 ) -> Result<(Routes, tonic_health::server::HealthReporter), ServiceError> {
     let limit = state.config.server.max_message_bytes as usize;
+    // Health and reflection carry names, never images: tonic's own codec, held to the limit
+    // of the contract's requests without images.
+    let small = rovis_proto::guard::SMALL_REQUEST_BYTES.min(limit);
     let (health_reporter, health_service) = tonic_health::server::health_reporter();
+    let health_service = health_service.max_decoding_message_size(small);
     let reflection_error = |error: tonic_reflection::server::Error| {
         ServiceError::Internal(format!("reflection: {error}"))
     };
@@ -32,12 +36,14 @@ pub fn routes(
         .register_encoded_file_descriptor_set(rovis_proto::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()
-        .map_err(reflection_error)?;
+        .map_err(reflection_error)?
+        .max_decoding_message_size(small);
     let reflection_v1alpha = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(rovis_proto::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1alpha()
-        .map_err(reflection_error)?;
+        .map_err(reflection_error)?
+        .max_decoding_message_size(small);
     let camera =
         pb::camera_service_server::CameraServiceServer::new(camera::CameraGrpc::new(state.clone()))
             .max_decoding_message_size(limit)

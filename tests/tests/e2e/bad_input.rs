@@ -174,7 +174,29 @@ async fn oversized_requests_are_refused_by_the_message_limit() {
         "{}",
         status.message()
     );
+    // Health and reflection carry names only: held to the limit of requests without images.
+    let mut health = tonic_health::pb::health_client::HealthClient::new(server.channel().await);
+    let status = health
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: "x".repeat(rovis_proto::guard::SMALL_REQUEST_BYTES + 1),
+        })
+        .await
+        .unwrap_err();
+    assert!(
+        matches!(
+            status.code(),
+            tonic::Code::OutOfRange | tonic::Code::ResourceExhausted
+        ),
+        "{:?}: {}",
+        status.code(),
+        status.message()
+    );
     // And the server is fine afterwards.
-    server.client().await.list_cameras().await.unwrap();
+    let client = server.client().await;
+    client.list_cameras().await.unwrap();
+    assert_eq!(
+        client.health().await.unwrap(),
+        tonic_health::pb::health_check_response::ServingStatus::Serving
+    );
     server.stop().await;
 }
