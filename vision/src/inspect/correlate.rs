@@ -11,10 +11,7 @@ use opencv::prelude::*;
 use super::locate::MatchMethod;
 use crate::VisionError;
 
-/// matchTemplate's scores for the template's top-left at each position of `positions`, from
-/// exact integer sums rather than OpenCV's DFT: for a large template and a handful of
-/// positions (a finer level's ±2 px) the transform of the whole template is the cost, while
-/// the sums are a few million byte products.
+/// matchTemplate's scores for the template's top-left at each position of `positions`.
 pub(crate) fn direct_scores(
     image: &Mat,
     template: &Mat,
@@ -27,20 +24,26 @@ pub(crate) fn direct_scores(
     let count = (width * height) as f64;
     let (mut template_sum, mut template_squares) = (0u64, 0u64);
     for row in 0..height {
-        let (sum, squares) = sums(template.row(row));
+        let (squares, sum, _) = products_and_sums(template.row(row), template.row(row));
         template_sum += sum;
         template_squares += squares;
     }
     // OpenCV's rule: a flat template matches everywhere with the mean-free correlation.
     let flat = u128::from(template_squares) * (width * height) as u128
         == u128::from(template_sum) * u128::from(template_sum);
+    let everywhere = |score: f64| {
+        Mat::new_rows_cols_with_default(
+            positions.height,
+            positions.width,
+            CV_32F,
+            Scalar::all(score),
+        )
+    };
+    if flat && method == MatchMethod::CcoeffNormed {
+        return Ok(everywhere(1.0)?);
+    }
     let (template_sum, template_squares) = (template_sum as f64, template_squares as f64);
-    let mut scores = Mat::new_rows_cols_with_default(
-        positions.height,
-        positions.width,
-        CV_32F,
-        Scalar::all(0.0),
-    )?;
+    let mut scores = everywhere(0.0)?;
     for dy in 0..positions.height {
         for dx in 0..positions.width {
             let (x, y) = ((positions.x + dx) as usize, (positions.y + dy) as usize);
@@ -62,10 +65,8 @@ pub(crate) fn direct_scores(
                 ),
                 MatchMethod::CcorrNormed => (products, (template_squares * squares).sqrt()),
             };
-            // Otherwise a flat patch (or template) correlates with nothing: 0, as OpenCV answers.
-            let score = if flat && method == MatchMethod::CcoeffNormed {
-                1.0
-            } else if denominator > 0.0 {
+            // A flat patch (or template) correlates with nothing: 0, as OpenCV answers.
+            let score = if denominator > 0.0 {
                 (numerator / denominator).clamp(-1.0, 1.0)
             } else {
                 0.0
@@ -102,15 +103,6 @@ impl<'a> Rows<'a> {
     fn row(&self, row: usize) -> &[u8] {
         &self.bytes[row * self.width..(row + 1) * self.width]
     }
-}
-
-/// The sum and the sum of squares of a row of bytes.
-fn sums(row: &[u8]) -> (u64, u64) {
-    let (sum, squares) = row.iter().fold((0u32, 0u32), |(sum, squares), &value| {
-        let value = u32::from(value);
-        (sum + value, squares + value * value)
-    });
-    (u64::from(sum), u64::from(squares))
 }
 
 /// Σ patch·template, Σ patch and Σ patch² of two rows of bytes of the same length.
