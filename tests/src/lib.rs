@@ -584,12 +584,46 @@ pub fn noise_upload(seed: u32) -> rovis_proto::rovis::v1::FrameSource {
                 .wrapping_add(seed.wrapping_mul(97)) as u8
         })
         .collect();
+    image_source(pb::Image {
+        encoding: pb::ImageEncoding::RawBgr8 as i32,
+        width: 64,
+        height: 64,
+        data: pixels,
+    })
+}
+
+/// An uploaded image as a vision request's source.
+pub fn image_source(image: rovis_proto::rovis::v1::Image) -> rovis_proto::rovis::v1::FrameSource {
+    use rovis_proto::rovis::v1 as pb;
     pb::FrameSource {
-        source: Some(pb::frame_source::Source::Image(pb::Image {
-            encoding: pb::ImageEncoding::RawBgr8 as i32,
-            width: 64,
-            height: 64,
-            data: pixels,
-        })),
+        source: Some(pb::frame_source::Source::Image(image)),
     }
+}
+
+/// The fridge's region in the synthetic camera's left view: both bottles and the tray handle.
+pub const FRIDGE_ROI: rovis_proto::rovis::v1::Rect = rovis_proto::rovis::v1::Rect {
+    x: 345,
+    y: 86,
+    width: 309,
+    height: 539,
+};
+
+/// OpenCV's 13 usable stereo chessboard pairs (`left01.jpg`, `right01.jpg`, … without the
+/// 10th), copied into `folder` for a recorded camera to replay.
+pub fn copy_chessboard_pairs(folder: &std::path::Path) {
+    for index in (1..=14).filter(|index| *index != 10) {
+        for eye in ["left", "right"] {
+            let name = format!("{eye}{index:02}.jpg");
+            std::fs::copy(sample_data().join(&name), folder.join(&name))
+                .expect("copy a chessboard sample");
+        }
+    }
+}
+
+/// A task document named `name` of one blob count over the top-left 64x64 pixels that any
+/// image of at least that size passes.
+pub fn blob_task(name: &str, description: &str) -> String {
+    format!(
+        "name = \"{name}\"\ndescription = \"{description}\"\n[[steps]]\nname = \"blobs\"\nkind = \"blob_count\"\nregion = [0, 0, 64, 64]\nmin_area_px = 10\nmin_count = 0\nmax_count = 100000\n"
+    )
 }

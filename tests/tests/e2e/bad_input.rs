@@ -149,17 +149,8 @@ async fn grpc_refuses_bad_requests_with_codes_and_field_violations() {
     server.stop().await;
 }
 
-#[tokio::test]
-async fn oversized_requests_are_refused_by_the_message_limit() {
-    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
-    // A raw stub without the typed client's own limit, to get the oversized message onto the wire.
-    let channel = server.channel().await;
-    let mut raw = pb::camera_service_client::CameraServiceClient::new(channel);
-    let huge = pb::GetFrameRequest {
-        camera_id: "x".repeat(65 * 1024 * 1024),
-        ..Default::default()
-    };
-    let status = raw.get_frame(huge).await.unwrap_err();
+/// The refusal of a message over its size limit: tonic's own, before anything is decoded.
+fn assert_over_the_limit(status: &tonic::Status) {
     assert!(
         matches!(
             status.code(),
@@ -169,28 +160,34 @@ async fn oversized_requests_are_refused_by_the_message_limit() {
         status.code(),
         status.message()
     );
+}
+
+#[tokio::test]
+async fn oversized_requests_are_refused_by_the_message_limit() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    // A raw stub without the typed client's own limit, to get the oversized message onto the wire.
+    let channel = server.channel().await;
+    let mut raw = pb::camera_service_client::CameraServiceClient::new(channel.clone());
+    let huge = pb::GetFrameRequest {
+        camera_id: "x".repeat(65 * 1024 * 1024),
+        ..Default::default()
+    };
+    let status = raw.get_frame(huge).await.unwrap_err();
+    assert_over_the_limit(&status);
     assert!(
         status.message().contains("too large"),
         "{}",
         status.message()
     );
     // Health and reflection carry names only: held to the limit of requests without images.
-    let mut health = tonic_health::pb::health_client::HealthClient::new(server.channel().await);
+    let mut health = tonic_health::pb::health_client::HealthClient::new(channel);
     let status = health
         .check(tonic_health::pb::HealthCheckRequest {
             service: "x".repeat(rovis_proto::guard::SMALL_REQUEST_BYTES + 1),
         })
         .await
         .unwrap_err();
-    assert!(
-        matches!(
-            status.code(),
-            tonic::Code::OutOfRange | tonic::Code::ResourceExhausted
-        ),
-        "{:?}: {}",
-        status.code(),
-        status.message()
-    );
+    assert_over_the_limit(&status);
     // And the server is fine afterwards.
     let client = server.client().await;
     client.list_cameras().await.unwrap();

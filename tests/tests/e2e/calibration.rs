@@ -2,18 +2,15 @@
 //! from a recorded camera), the result stored for the camera and kept across restarts.
 
 use futures::StreamExt;
-use rovis_e2e::{TestServer, config_with, refusal, sample_data, synthetic_camera};
+use rovis_e2e::{
+    TestServer, config_with, copy_chessboard_pairs, refusal, sample_data, synthetic_camera,
+};
 use rovis_proto::rovis::v1 as pb;
 use rovis_service::config::{CameraConfig, FilesCameraConfig};
 
 /// The 13 sample pairs, copied into `folder` for a files camera.
 fn recorded_chessboards(folder: &std::path::Path) -> CameraConfig {
-    for index in (1..=14).filter(|index| *index != 10) {
-        for eye in ["left", "right"] {
-            let name = format!("{eye}{index:02}.jpg");
-            std::fs::copy(sample_data().join(&name), folder.join(&name)).unwrap();
-        }
-    }
+    copy_chessboard_pairs(folder);
     CameraConfig {
         files: Some(FilesCameraConfig {
             path: folder.to_owned(),

@@ -9,8 +9,9 @@ use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_e2e::{binary, camera_source, refusal, spawn_listening};
+use rovis_e2e::{FRIDGE_ROI, binary, camera_source, image_source, refusal, spawn_listening};
 use rovis_proto::rovis::v1 as pb;
+use rovis_vision::encoding::{ImageFormat, encode};
 use tonic::Code;
 
 /// The address space rovisd may map: its debug build maps about 1.2 GB under ordinary load
@@ -19,14 +20,6 @@ use tonic::Code;
 const ADDRESS_SPACE_BYTES: u64 = 3 << 30;
 /// Resident memory after each attack: idle is ~230 MB, after a 14 MP container search ~410 MB.
 const RSS_BOUND_KB: u64 = 1 << 20;
-
-/// The fridge's region of the synthetic camera's left view.
-const FRIDGE_ROI: pb::Rect = pb::Rect {
-    x: 345,
-    y: 86,
-    width: 309,
-    height: 539,
-};
 
 /// rovisd under the address-space limit, with a data folder of its own.
 struct Limited {
@@ -123,21 +116,19 @@ impl Limited {
         );
     }
 
-    /// An upload of `data` for SegmentAndRecognize.
-    async fn upload(
+    /// SegmentAndRecognize's refusal of an upload of `data`.
+    async fn refused_upload(
         &self,
         encoding: pb::ImageEncoding,
         data: Vec<u8>,
     ) -> rovis_client::ClientError {
         self.client
             .segment_and_recognize(pb::SegmentAndRecognizeRequest {
-                source: Some(pb::FrameSource {
-                    source: Some(pb::frame_source::Source::Image(pb::Image {
-                        encoding: encoding as i32,
-                        data,
-                        ..Default::default()
-                    })),
-                }),
+                source: Some(image_source(pb::Image {
+                    encoding: encoding as i32,
+                    data,
+                    ..Default::default()
+                })),
                 roi: Some(pb::Rect {
                     x: 0,
                     y: 0,
@@ -153,6 +144,15 @@ impl Limited {
     fn http(&self, path: &str) -> String {
         format!("{}{path}", self.http)
     }
+
+    async fn get_text(&self, path: &str) -> String {
+        reqwest::get(self.http(path))
+            .await
+            .unwrap()
+            .text()
+            .await
+            .unwrap()
+    }
 }
 
 impl Drop for Limited {
@@ -162,8 +162,8 @@ impl Drop for Limited {
     }
 }
 
-/// A small real image of `format`, as the test's OpenCV encodes it.
-fn small(extension: &str) -> Vec<u8> {
+/// A small real image in `format`.
+fn small(format: ImageFormat) -> Vec<u8> {
     let image = opencv::core::Mat::new_rows_cols_with_default(
         48,
         64,
@@ -171,16 +171,13 @@ fn small(extension: &str) -> Vec<u8> {
         opencv::core::Scalar::all(90.0),
     )
     .unwrap();
-    let mut bytes = opencv::core::Vector::<u8>::new();
-    opencv::imgcodecs::imencode(extension, &image, &mut bytes, &opencv::core::Vector::new())
-        .unwrap();
-    bytes.as_slice().to_vec()
+    encode(&image, format).unwrap()
 }
 
 /// A PNG whose header says 30000x30000 (2.7 GB as BGR, under OpenCV's own default ceiling of
 /// 2^30 pixels) in front of a tiny picture.
 fn png_bomb() -> Vec<u8> {
-    let mut png = small(".png");
+    let mut png = small(ImageFormat::Png);
     png[16..20].copy_from_slice(&30_000u32.to_be_bytes());
     png[20..24].copy_from_slice(&30_000u32.to_be_bytes());
     png
@@ -190,7 +187,7 @@ fn png_bomb() -> Vec<u8> {
 /// fake 16x16 frame header for a walk that reads a length after every marker, and the real
 /// frame header saying 30000x30000.
 fn jpeg_bomb() -> Vec<u8> {
-    let mut real = small(".jpg");
+    let mut real = small(ImageFormat::Jpeg { quality: 90 });
     let sof = real
         .windows(2)
         .position(|pair| pair == [0xFF, 0xC0])
@@ -227,29 +224,23 @@ async fn under_a_3_gib_limit_every_attack_is_refused_and_rovisd_stays_well() {
         .unwrap();
 
     // Decompression bombs: refused from their headers, before a pixel is allocated.
-    for (name, encoding, data, size) in [
-        (
-            "a PNG bomb",
-            pb::ImageEncoding::Png,
-            png_bomb(),
-            "30000x30000",
-        ),
+    for (name, encoding, data) in [
+        ("a PNG bomb", pb::ImageEncoding::Png, png_bomb()),
         (
             "a JPEG bomb behind a fake frame header",
             pb::ImageEncoding::Jpeg,
             jpeg_bomb(),
-            "30000x30000",
         ),
     ] {
-        let (code, _, message) = refusal(rovisd.upload(encoding, data).await);
+        let (code, _, message) = refusal(rovisd.refused_upload(encoding, data).await);
         assert_eq!(code, Code::InvalidArgument, "{name}: {message}");
-        assert!(message.contains(size), "{name}: {message}");
+        assert!(message.contains("30000x30000"), "{name}: {message}");
         rovisd.still_fine(name).await;
     }
 
     // 30 million empty calibration pairs: 60 MB on the wire (under the 64 MiB message limit),
     // ~3 GB as decoded structs; counted on the wire and refused.
-    let mut grpc = tonic::client::Grpc::new(channel.clone());
+    let mut grpc = tonic::client::Grpc::new(channel);
     grpc.ready().await.unwrap();
     let pairs = EmptyPairs {
         pairs: vec![(); 30_000_000],
@@ -303,18 +294,8 @@ async fn under_a_3_gib_limit_every_attack_is_refused_and_rovisd_stays_well() {
     rovisd.still_fine("a 64 MiB task document").await;
 
     // Random method names and routes: each is refused, and none becomes a metric of its own.
-    let metric_lines = |text: String| text.lines().count();
-    let before = metric_lines(
-        http.get(rovisd.http("/metrics"))
-            .send()
-            .await
-            .unwrap()
-            .text()
-            .await
-            .unwrap(),
-    );
+    let before = rovisd.get_text("/metrics").await.lines().count();
     for call in 0..2000 {
-        let mut grpc = tonic::client::Grpc::new(channel.clone());
         grpc.ready().await.unwrap();
         let path = format!("/rovis.v1.Random{call}/Method{call}");
         let status =
@@ -339,19 +320,12 @@ async fn under_a_3_gib_limit_every_attack_is_refused_and_rovisd_stays_well() {
             .unwrap();
         assert_eq!(answer.status(), 404);
     }
-    let metrics = http
-        .get(rovisd.http("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let metrics = rovisd.get_text("/metrics").await;
     assert!(
         !metrics.contains("Random17"),
         "a random method in the metrics"
     );
-    let after = metric_lines(metrics);
+    let after = metrics.lines().count();
     assert!(
         after < before + 100,
         "2,500 random calls added {} metric lines",

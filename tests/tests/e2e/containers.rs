@@ -4,7 +4,7 @@
 //! and every refusal.
 
 use rovis_e2e::{
-    TestServer, camera_source, config_with, container_request, refusal, sample_data,
+    TestServer, camera_source, config_with, container_request, image_source, refusal, sample_data,
     synthetic_camera,
 };
 use rovis_proto::rovis::v1 as pb;
@@ -401,23 +401,19 @@ fn plain_image() -> pb::FrameSource {
     .unwrap();
     let mut png = Vector::<u8>::new();
     opencv::imgcodecs::imencode(".png", &card, &mut png, &Vector::new()).unwrap();
-    pb::FrameSource {
-        source: Some(pb::frame_source::Source::Image(pb::Image {
-            encoding: pb::ImageEncoding::Png as i32,
-            data: png.iter().collect(),
-            ..Default::default()
-        })),
-    }
+    image_source(pb::Image {
+        encoding: pb::ImageEncoding::Png as i32,
+        data: png.iter().collect(),
+        ..Default::default()
+    })
 }
 
 fn uploaded(path: &str) -> pb::FrameSource {
-    pb::FrameSource {
-        source: Some(pb::frame_source::Source::Image(pb::Image {
-            encoding: pb::ImageEncoding::Png as i32,
-            data: std::fs::read(sample_data().join(path)).unwrap(),
-            ..Default::default()
-        })),
-    }
+    image_source(pb::Image {
+        encoding: pb::ImageEncoding::Png as i32,
+        data: std::fs::read(sample_data().join(path)).unwrap(),
+        ..Default::default()
+    })
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 
 use futures::StreamExt;
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_e2e::{camera_source, container_request, noise_upload, sample_data};
+use rovis_e2e::{
+    FRIDGE_ROI, blob_task, camera_source, container_request, copy_chessboard_pairs, noise_upload,
+};
 use rovis_proto::rovis::v1 as pb;
 
 /// Starts the real rovisd on ephemeral ports with `data`; returns it and its gRPC URL. Every
@@ -20,13 +22,12 @@ fn start(data: &std::path::Path) -> (Child, String) {
 
 /// [`start`] with `config` as its configuration file.
 fn start_with(data: &std::path::Path, config: &str) -> (Child, String) {
-    let path = data.join("crash-test.toml");
-    std::fs::write(&path, config).unwrap();
-    let config = path;
+    let config_path = data.join("crash-test.toml");
+    std::fs::write(&config_path, config).unwrap();
     let (server, grpc, _) = rovis_e2e::spawn_rovisd(
         &[
             "--config".as_ref(),
-            config.as_os_str(),
+            config_path.as_os_str(),
             "--data-dir".as_ref(),
             data.as_os_str(),
             "--grpc-addr".as_ref(),
@@ -40,9 +41,7 @@ fn start_with(data: &std::path::Path, config: &str) -> (Child, String) {
 }
 
 fn document(write: u32) -> String {
-    format!(
-        "name = \"stress\"\ndescription = \"write {write}\"\n[[steps]]\nname = \"blobs\"\nkind = \"blob_count\"\nregion = [0, 0, 64, 64]\nmin_area_px = 10\nmin_count = 0\nmax_count = 10\n"
-    )
+    blob_task("stress", &format!("write {write}"))
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -174,8 +173,13 @@ struct Acknowledged {
     calibrations: Vec<Option<Vec<f64>>>,
 }
 
-/// One write of kind `write % 4`; false once the server is gone.
-async fn write_one(client: &RovisClient, write: u32, acknowledged: &mut Acknowledged) -> bool {
+/// One write of kind `write % 4`, recorded in `acknowledged` once the server answers; the
+/// error once the server is gone.
+async fn write_one(
+    client: &RovisClient,
+    write: u32,
+    acknowledged: &mut Acknowledged,
+) -> Result<(), rovis_client::ClientError> {
     match write % 4 {
         0 => {
             let name = format!("t{write}");
@@ -191,8 +195,7 @@ async fn write_one(client: &RovisClient, write: u32, acknowledged: &mut Acknowle
                     }),
                     ..Default::default()
                 })
-                .await;
-            let Ok(created) = created else { return false };
+                .await?;
             acknowledged
                 .templates
                 .push((name, created.template.unwrap().sha256));
@@ -201,27 +204,18 @@ async fn write_one(client: &RovisClient, write: u32, acknowledged: &mut Acknowle
             let taught = client
                 .teach_object_class(pb::TeachObjectClassRequest {
                     source: Some(camera_source("bumblebee")),
-                    roi: Some(pb::Rect {
-                        x: 345,
-                        y: 86,
-                        width: 309,
-                        height: 539,
-                    }),
+                    roi: Some(FRIDGE_ROI),
                     object_class: pb::ObjectClass::Bottle as i32,
                     ..Default::default()
                 })
-                .await;
-            let Ok(taught) = taught else { return false };
+                .await?;
             acknowledged.examples.push(taught.example.unwrap().id);
         }
         2 => {
             let name = format!("c{write}");
-            let created = client
+            client
                 .create_container(container_request(&name, camera_source("bumblebee")))
-                .await;
-            if created.is_err() {
-                return false;
-            }
+                .await?;
             acknowledged.containers.push(name);
         }
         _ => {
@@ -231,17 +225,14 @@ async fn write_one(client: &RovisClient, write: u32, acknowledged: &mut Acknowle
                     source: Some(noise_upload(write)),
                     ..Default::default()
                 })
-                .await;
-            let Ok(inspected) = inspected else {
-                return false;
-            };
+                .await?;
             assert_ne!(inspected.result_id, 0, "kept: {:?}", inspected.not_kept);
             acknowledged
                 .results
                 .push((inspected.result_id, inspected.passed));
         }
     }
-    true
+    Ok(())
 }
 
 /// A calibration of the recorded camera from 8 captured pairs, stored as its calibration: its
@@ -273,12 +264,7 @@ async fn calibrate(client: RovisClient) -> Option<Vec<f64>> {
 async fn a_kill_during_every_other_kind_of_write_loses_nothing_acknowledged() {
     let data = tempfile::tempdir().unwrap();
     let chessboards = tempfile::tempdir().unwrap();
-    for index in (1..=14).filter(|index| *index != 10) {
-        for eye in ["left", "right"] {
-            let name = format!("{eye}{index:02}.jpg");
-            std::fs::copy(sample_data().join(&name), chessboards.path().join(&name)).unwrap();
-        }
-    }
+    copy_chessboard_pairs(chessboards.path());
     let config = every_kind_config(chessboards.path());
     let mut acknowledged = Acknowledged::default();
     let mut write = 0u32;
@@ -316,7 +302,7 @@ async fn a_kill_during_every_other_kind_of_write_loses_nothing_acknowledged() {
         });
         while started.elapsed() < kill_after + Duration::from_secs(2) {
             write += 1;
-            if !write_one(&client, write, &mut acknowledged).await {
+            if write_one(&client, write, &mut acknowledged).await.is_err() {
                 break;
             }
         }

@@ -7,21 +7,17 @@
 use std::process::{Command, Stdio};
 
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_e2e::{binary, noise_upload, refusal, spawn_listening};
+use rovis_e2e::{binary, blob_task, noise_upload, refusal, spawn_listening};
 use rovis_proto::rovis::v1 as pb;
 
-/// A task that passes on any 64x64 image: one blob count over the whole of it.
-fn document(description: &str) -> String {
-    format!(
-        "name = \"line\"\ndescription = \"{description}\"\n[[steps]]\nname = \"blobs\"\nkind = \"blob_count\"\nregion = [0, 0, 64, 64]\nmin_area_px = 10\nmin_count = 0\nmax_count = 100000\n"
-    )
-}
+/// `unshare` and its arguments for a shell run as root of new user and mount namespaces.
+const IN_NAMESPACES: [&str; 5] = ["--user", "--map-root-user", "--mount", "sh", "-c"];
 
-/// `unshare` runs `shell` as root of new user and mount namespaces; false where this machine
-/// does not allow them (the test then says so and does not run).
+/// Whether this machine lets a user mount a tmpfs in namespaces of its own (where it does
+/// not, the test says so and does not run).
 fn namespaces_allowed() -> bool {
     Command::new("unshare")
-        .args(["--user", "--map-root-user", "--mount", "sh", "-c"])
+        .args(IN_NAMESPACES)
         .arg("mount -t tmpfs -o size=64k tmpfs /mnt")
         .stderr(Stdio::null())
         .status()
@@ -47,7 +43,7 @@ async fn a_full_disk_keeps_verdicts_coming_and_says_so_on_writes() {
     .unwrap();
     let mut command = Command::new("unshare");
     command
-        .args(["--user", "--map-root-user", "--mount", "sh", "-c"])
+        .args(IN_NAMESPACES)
         .arg(r#"mount -t tmpfs -o size=1m tmpfs "$0" && exec "$@""#)
         .arg(data.path())
         .arg(binary("rovisd"))
@@ -61,7 +57,7 @@ async fn a_full_disk_keeps_verdicts_coming_and_says_so_on_writes() {
         .await
         .unwrap();
     let put = |description: &str| pb::PutTaskRequest {
-        document: document(description),
+        document: blob_task("line", description),
         format: pb::TaskFormat::Toml as i32,
     };
     client.put_task(put("first")).await.unwrap();
@@ -134,7 +130,7 @@ async fn a_full_disk_keeps_verdicts_coming_and_says_so_on_writes() {
     let refused = reqwest::Client::new()
         .put(format!("{http}/v1/tasks/line"))
         .header("content-type", "application/toml")
-        .body(document("over HTTP"))
+        .body(blob_task("line", "over HTTP"))
         .send()
         .await
         .unwrap();

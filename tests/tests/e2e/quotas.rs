@@ -3,7 +3,8 @@
 //! before any work, says which key to raise, and stores nothing.
 
 use rovis_e2e::{
-    TestServer, camera_source, config_with, container_request, refusal, synthetic_camera,
+    FRIDGE_ROI, TestServer, camera_source, config_with, container_request, refusal,
+    synthetic_camera,
 };
 use rovis_proto::rovis::v1 as pb;
 
@@ -100,12 +101,7 @@ async fn templates_containers_and_examples_are_held_to_their_quotas() {
     // Taught examples: one.
     let teach = || pb::TeachObjectClassRequest {
         source: Some(camera_source("bumblebee")),
-        roi: Some(pb::Rect {
-            x: 345,
-            y: 86,
-            width: 309,
-            height: 539,
-        }),
+        roi: Some(FRIDGE_ROI),
         object_class: pb::ObjectClass::Bottle as i32,
         ..Default::default()
     };

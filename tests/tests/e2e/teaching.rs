@@ -4,7 +4,7 @@
 use opencv::core::{Mat, Point, Scalar, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
-use rovis_e2e::{TestServer, config_with, refusal, synthetic_camera};
+use rovis_e2e::{TestServer, config_with, image_source, refusal, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 
 /// A drinking glass as a camera sees it from the side: a saturated tumbler, wider at the top,
@@ -39,14 +39,12 @@ fn glass_png(scale: f64, offset: i32) -> Vec<u8> {
 }
 
 fn upload(png: Vec<u8>) -> pb::FrameSource {
-    pb::FrameSource {
-        source: Some(pb::frame_source::Source::Image(pb::Image {
-            encoding: pb::ImageEncoding::Png as i32,
-            width: 0,
-            height: 0,
-            data: png,
-        })),
-    }
+    image_source(pb::Image {
+        encoding: pb::ImageEncoding::Png as i32,
+        width: 0,
+        height: 0,
+        data: png,
+    })
 }
 
 const WHOLE: pb::Rect = pb::Rect {
