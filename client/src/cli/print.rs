@@ -131,6 +131,12 @@ pub fn print_segmentation(response: &pb::SegmentAndRecognizeResponse, overlay: O
             String::new()
         }
     );
+    if response.dim_light {
+        println!(
+            "dim light: nothing was chromatic enough at the requested saturation floor, so the ROI's 5x5 mean was segmented at s_min {}",
+            response.s_min
+        );
+    }
     if response.objects.is_empty() {
         println!("no objects");
     }

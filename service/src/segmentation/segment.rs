@@ -223,6 +223,8 @@ fn run(
         frame_sequence: 0,
         capture_time: None,
         overlay,
+        s_min: u32::from(segmentation.params.chroma.s_min),
+        dim_light: segmentation.params.smooth,
     })
 }
 

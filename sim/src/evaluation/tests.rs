@@ -52,3 +52,20 @@ fn partly_hidden_bottles_are_placed_from_their_visible_side() {
     }
     assert!(closed.mean[2] < 0.001, "mean |Ze| {}", closed.mean[2]);
 }
+
+/// Candle light under a bulb on the evaluation layouts whose bottles fade below the saturation
+/// floor (1002, 1003): the dim-light retry finds them, and their depth stays within the
+/// paper's maximum.
+#[test]
+fn candle_light_under_a_bulb_loses_no_object_on_unseen_layouts() {
+    let layouts = [1002, 1003].map(Layout::seeded);
+    let experiment = illumination_experiment(&layouts, &[15.0], &[2800.0], 5, |_| {}).unwrap();
+    let closed = &experiment.summaries[1];
+    assert_eq!(closed.detected, closed.total, "{closed:?}");
+    assert!(
+        closed.max[2] < 0.0029,
+        "max |Ze| {}: {:?}",
+        closed.max[2],
+        experiment.samples
+    );
+}

@@ -512,3 +512,89 @@ async fn open_loop_with_the_200_lux_intervals_loses_objects_in_candle_light() {
     assert!(!lost.is_empty(), "open loop lost nothing at 15 lx");
     server.stop().await;
 }
+
+/// A bottle that candle light under a bulb fades below the saturation floor (tuning layout 1
+/// at 15 lx, 2800 K) is found by the dim-light retry, and the answer says it was (the
+/// saturation floor used, and the CLI's line); the same bottle in office light is found at
+/// the request's floor.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_bottle_faded_in_candle_light_is_found_and_the_answer_says_how() {
+    use opencv::prelude::*;
+    use rovis_sim::{Illumination, Layout, StereoRig, SyntheticStereoCamera};
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    let mut camera = SyntheticStereoCamera::with_layout(
+        StereoRig::default(),
+        Illumination::OFFICE,
+        rovis_sim::FRIDGE_VIEW,
+        1,
+        &Layout::seeded(1),
+    )
+    .unwrap();
+    let bottle = camera
+        .ground_truth()
+        .unwrap()
+        .into_iter()
+        .find(|object| object.name == "bottle_2")
+        .unwrap()
+        .left_bbox
+        .unwrap();
+    let roi = pb::Rect {
+        x: (bottle.x - 25) as u32,
+        y: (bottle.y - 25) as u32,
+        width: (bottle.width + 50) as u32,
+        height: (bottle.height + 50) as u32,
+    };
+    let folder = tempfile::tempdir().unwrap();
+    for (lux, dim) in [(15.0, true), (570.0, false)] {
+        camera
+            .set_illumination(Illumination {
+                illuminance_lux: lux,
+                color_temperature_k: 2800.0,
+            })
+            .unwrap();
+        let frame = camera.render(5).unwrap().left;
+        let response = client
+            .segment_and_recognize(pb::SegmentAndRecognizeRequest {
+                source: Some(rovis_e2e::image_source(pb::Image {
+                    encoding: pb::ImageEncoding::RawBgr8 as i32,
+                    width: frame.cols() as u32,
+                    height: frame.rows() as u32,
+                    data: frame.data_bytes().unwrap().to_vec(),
+                })),
+                roi: Some(roi),
+                ..Default::default()
+            })
+            .await
+            .unwrap();
+        assert!(
+            response
+                .objects
+                .iter()
+                .any(|object| object.class_name == "bottle"),
+            "{lux} lx: {:?}",
+            response.objects
+        );
+        assert_eq!(response.dim_light, dim, "{lux} lx");
+        assert_eq!(response.s_min, if dim { 36 } else { 60 }, "{lux} lx");
+        if dim {
+            let image = folder.path().join("candle.png");
+            opencv::imgcodecs::imwrite_def(image.to_str().unwrap(), &frame).unwrap();
+            let output = tokio::process::Command::new(binary("rovis"))
+                .arg("--server")
+                .arg(&server.grpc_url)
+                .args(["segment", "--image", image.to_str().unwrap(), "--roi"])
+                .arg(format!("{},{},{},{}", roi.x, roi.y, roi.width, roi.height))
+                .output()
+                .await
+                .unwrap();
+            let text = String::from_utf8_lossy(&output.stdout);
+            assert!(
+                output.status.success() && text.contains("dim light") && text.contains("bottle"),
+                "{text}{}",
+                String::from_utf8_lossy(&output.stderr)
+            );
+        }
+    }
+    server.stop().await;
+}

@@ -2,11 +2,13 @@
 //! intervals) or open loop (a fixed interval, the paper's baseline), then the objects.
 
 use opencv::core::{Mat, Rect};
+use opencv::prelude::*;
 
+use super::dim_light::{DimLight, is_dim, smoothed};
 use super::{
     ChromaThresholds, DEFAULT_MIN_OBJECT_AREA_PX, DEFAULT_WIDTH, DescentLimits, HuePlane,
-    HueStatistics, MinimaParams, SegmentedObject, UncertaintyCurve, descend, find_minima,
-    hue_plane, interval_components, interval_object, uncertainty,
+    HueStatistics, MinimaParams, SegmentedObject, UncertaintyCurve, check_roi, descend,
+    find_minima, hue_plane, interval_components, interval_object, uncertainty,
 };
 use crate::VisionError;
 
@@ -31,6 +33,11 @@ pub struct SegmentParams {
     /// together (widths from a quarter to twice the width) for the interval of lowest I, so an
     /// object whose hues spread wider or narrower than the width is segmented whole.
     pub refine_width: bool,
+    /// Segment the ROI's 5x5 mean instead of its pixels (see [`DimLight`]).
+    pub smooth: bool,
+    /// Closed loop: where a dim ROI gives no object, try again smoothed with a lower
+    /// saturation floor (`None`: never).
+    pub dim_light: Option<DimLight>,
 }
 
 impl Default for SegmentParams {
@@ -42,6 +49,8 @@ impl Default for SegmentParams {
             min_object_area_px: DEFAULT_MIN_OBJECT_AREA_PX,
             mode: ThresholdMode::ClosedLoop,
             refine_width: false,
+            smooth: false,
+            dim_light: Some(DimLight::default()),
         }
     }
 }
@@ -62,14 +71,64 @@ pub struct Segmentation {
     /// Objects, most certain interval first. Regions that run into the ROI's border are left
     /// out: the ROI bounds the object the user pointed at, so what leaves it is background.
     pub candidates: Vec<Candidate>,
+    /// What the candidates were found with: the request's parameters, or the dim-light
+    /// attempt's. Whoever looks for the same objects in another view uses these.
+    pub params: SegmentParams,
 }
 
-/// Segments the ROI of an 8-bit BGR image.
+/// Segments the ROI of an 8-bit BGR image; in closed loop, a dim ROI with no object is tried
+/// again as [`DimLight`] says.
 pub fn segment(
     image: &Mat,
     roi: Rect,
     params: &SegmentParams,
 ) -> Result<Segmentation, VisionError> {
+    let first = segment_once(image, roi, params)?;
+    let Some(dim_light) = params.dim_light else {
+        return Ok(first);
+    };
+    let retry = first.candidates.is_empty()
+        && params.mode == ThresholdMode::ClosedLoop
+        && dim_light.s_min < params.chroma.s_min
+        && is_dim(image, roi, dim_light.max_level)?;
+    if !retry {
+        return Ok(first);
+    }
+    let relaxed = SegmentParams {
+        chroma: ChromaThresholds {
+            s_min: dim_light.s_min,
+            ..params.chroma
+        },
+        smooth: true,
+        dim_light: None,
+        ..*params
+    };
+    let mut second = segment_once(image, roi, &relaxed)?;
+    second.candidates.retain(|candidate| {
+        candidate
+            .uncertainty
+            .is_some_and(|uncertainty| uncertainty <= dim_light.max_uncertainty)
+    });
+    Ok(if second.candidates.is_empty() {
+        first
+    } else {
+        second
+    })
+}
+
+fn segment_once(
+    image: &Mat,
+    roi: Rect,
+    params: &SegmentParams,
+) -> Result<Segmentation, VisionError> {
+    let smoothed_image;
+    let image = if params.smooth {
+        check_roi(roi, image.cols(), image.rows())?;
+        smoothed_image = smoothed(image, roi)?;
+        &smoothed_image
+    } else {
+        image
+    };
     let statistics =
         HueStatistics::from_image(image, roi, params.chroma, statistics_width(params))?;
     let plane = hue_plane(image, roi, params.chroma)?;
@@ -135,6 +194,7 @@ pub(super) fn segment_measured(
         roi,
         curve,
         candidates,
+        params: *params,
     })
 }
 

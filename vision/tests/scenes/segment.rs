@@ -180,27 +180,94 @@ fn every_object_is_recognised_at_every_light_level() {
     }
 }
 
+/// A bare wall is no object, in office light and in candle light (where the dim-light retry
+/// looks again with a lower saturation floor and must still find nothing).
 #[test]
 fn bare_wall_gives_no_object() {
-    let (frame, _) = synthetic_frame(Illumination {
-        illuminance_lux: 570.0,
-        color_temperature_k: 2800.0,
-    });
-    let segmentation = segment(
-        &frame,
-        Rect::new(470, 40, 60, 50),
-        &SegmentParams::default(),
+    for (lux, kelvin) in [(570.0, 2800.0), (15.0, 2800.0), (15.0, 6500.0)] {
+        let (frame, _) = synthetic_frame(Illumination {
+            illuminance_lux: lux,
+            color_temperature_k: kelvin,
+        });
+        // The fridge's back wall left of the bottles; in office light also above them (in
+        // candle light the first attempt finds two ragged blobs of the wall's noise there,
+        // which the classifier calls noise).
+        let walls = if lux > 100.0 {
+            vec![Rect::new(470, 40, 60, 50), Rect::new(150, 150, 100, 100)]
+        } else {
+            vec![Rect::new(150, 150, 100, 100)]
+        };
+        for wall in walls {
+            let segmentation = segment(&frame, wall, &SegmentParams::default()).unwrap();
+            assert!(
+                segmentation.candidates.is_empty(),
+                "{wall:?} at {lux} lx {kelvin} K: {:?}",
+                segmentation
+                    .candidates
+                    .iter()
+                    .map(|c| c.object.bbox)
+                    .collect::<Vec<_>>()
+            );
+            assert_eq!(segmentation.params, SegmentParams::default());
+        }
+    }
+}
+
+/// At 15 lx under a bulb a yellow bottle fades to a saturation of about 50, below the floor
+/// (60) that keeps white walls out: the first attempt finds nothing in its ROI. The dim-light
+/// retry (a 5x5 mean, floor 36) finds and recognises it, and says so in its parameters, which
+/// the right view is segmented with.
+#[test]
+fn a_bottle_faded_below_the_saturation_floor_in_candle_light_is_found_by_the_retry() {
+    let mut camera = SyntheticStereoCamera::with_layout(
+        StereoRig::default(),
+        Illumination {
+            illuminance_lux: 15.0,
+            color_temperature_k: 2800.0,
+        },
+        rovis_sim::FRIDGE_VIEW,
+        1,
+        &rovis_sim::Layout::seeded(1),
     )
     .unwrap();
-    assert!(
-        segmentation.candidates.is_empty(),
-        "{:?}",
+    let truth = camera.ground_truth().unwrap();
+    let frame = camera.render(5).unwrap().left;
+    let bottle = truth
+        .iter()
+        .find(|object| object.name == "bottle_2")
+        .unwrap();
+    let bbox = bottle.left_bbox.unwrap();
+    let roi = expand_within(bbox, 25, frame.cols(), frame.rows());
+    let classifier = ShapeClassifier::new(built_in_references(), DEFAULT_NOISE_DISTANCE);
+    let bottles = |segmentation: &Segmentation| {
         segmentation
             .candidates
             .iter()
-            .map(|c| c.object.bbox)
-            .collect::<Vec<_>>()
+            .filter(|candidate| {
+                (candidate.object.bbox & bbox).area() * 10 > bbox.area() * 8
+                    && classifier
+                        .classify(&ShapeFeatures::of(&candidate.object))
+                        .class
+                        == Some(ObjectClass::Bottle)
+            })
+            .count()
+    };
+    let without = SegmentParams {
+        dim_light: None,
+        ..SegmentParams::default()
+    };
+    let first = segment(&frame, roi, &without).unwrap();
+    assert_eq!(
+        bottles(&first),
+        0,
+        "the floor of 60 misses the faded bottle"
     );
+    assert!(!first.params.smooth);
+    let found = segment(&frame, roi, &SegmentParams::default()).unwrap();
+    assert_eq!(bottles(&found), 1, "the retry finds it");
+    assert!(found.params.smooth);
+    assert_eq!(found.params.chroma.s_min, DimLight::default().s_min);
+    assert_eq!(found.params.dim_light, None, "the retry is not retried");
 }
 
 #[test]

@@ -25,6 +25,8 @@ pub struct HueSegmentParams {
 pub fn hue_segment(region: &Mat, params: &HueSegmentParams) -> Result<CheckOutcome, VisionError> {
     let segment_params = crate::segment::SegmentParams {
         min_object_area_px: params.min_area_px,
+        // The cell's lighting is the inspection's to fix: a faded part is not there.
+        dim_light: None,
         ..crate::segment::SegmentParams::default()
     };
     let whole = Rect::new(0, 0, region.cols(), region.rows());

@@ -15,7 +15,7 @@ use crate::VisionError;
 use crate::segment::ObjectClass;
 use crate::segment::{
     Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, ThresholdMode, expand_within,
-    feature_points, segment,
+    feature_points, segment, smoothed,
 };
 use crate::stereo::camera_model::CameraCalibration;
 use crate::stereo::silhouette::{self, Upright, View};
@@ -130,6 +130,20 @@ pub fn reconstruct(
     let segmentation = segment(&left, roi, params)?;
     let mut objects = Vec::new();
     let mut unmatched = Vec::new();
+    // The right view is segmented as the left was (the dim-light attempt's parameters when the
+    // left needed them).
+    let params = &segmentation.params;
+    // Their silhouettes' edges too: a faded object's colour step is lost in the noise of the
+    // single pixels the mean was for.
+    let smoothed_views = if params.smooth {
+        let whole = Rect::new(0, 0, left.cols(), left.rows());
+        Some((smoothed(&left, whole)?, smoothed(&right, whole)?))
+    } else {
+        None
+    };
+    let (view_left, view_right) = smoothed_views
+        .as_ref()
+        .map_or((&left, &right), |(left, right)| (left, right));
     for candidate in segmentation.candidates {
         let verdict = classifier.classify(&ShapeFeatures::of(&candidate.object));
         let Some(class) = verdict.class else {
@@ -192,12 +206,12 @@ pub fn reconstruct(
         let views = || {
             [
                 View {
-                    image: &left,
+                    image: view_left,
                     object: &candidate.object,
                     projection: projections.0,
                 },
                 View {
-                    image: &right,
+                    image: view_right,
                     object: &partner.object,
                     projection: projections.1,
                 },
