@@ -32,8 +32,8 @@ pub use classify::{
     TUMBLER_REFERENCE, built_in_references, references_with_tumbler,
 };
 pub use descent::{DescentLimits, LocalOptimum, descend};
-pub use dim_light::DimLight;
 pub(crate) use dim_light::smoothed;
+pub use dim_light::{DimLight, SMOOTHING_KERNEL_PX};
 pub(crate) use features::row_spans;
 pub use features::{FeaturePoint, feature_points};
 pub use hue::{ChromaThresholds, HuePlane, check_roi, hue_plane};
