@@ -58,8 +58,15 @@ fn random_message(random: &mut Xoshiro256PlusPlus) -> Vec<u8> {
 async fn garbage_at_every_grpc_method_is_refused_never_internal() {
     let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
     let mut random = Xoshiro256PlusPlus::seed_from_u64(19);
-    let methods: Vec<&str> = crate::runtime::contract::contract_methods().collect();
+    let mut methods: Vec<&str> = crate::runtime::contract::contract_methods().collect();
     assert!(methods.len() > 30, "{methods:?}");
+    // And the standard services beside the contract (tonic's own codec).
+    methods.extend([
+        "/grpc.health.v1.Health/Check",
+        "/grpc.health.v1.Health/Watch",
+        "/grpc.reflection.v1.ServerReflection/ServerReflectionInfo",
+        "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo",
+    ]);
     let mut failures = Vec::new();
     for method in &methods {
         let inputs: Vec<Vec<u8>> = (0..CASES)

@@ -2,6 +2,7 @@
 
 mod camera;
 mod container;
+mod decode_refusal;
 mod inspection;
 
 pub use camera::CameraGrpc as CameraGrpcService;
@@ -17,6 +18,7 @@ use tonic::service::Routes;
 
 use crate::error::ServiceError;
 use crate::state::AppState;
+use decode_refusal::DecodeErrorsRefused;
 
 /// Every gRPC service rovisd serves: CameraService, VisionService, ContainerService, InspectionService, SimulationService (when debug endpoints
 /// are on), grpc.health.v1, and reflection (v1 and v1alpha, for grpcurl and grpcio tools).
@@ -25,7 +27,8 @@ pub fn routes(
 ) -> Result<(Routes, tonic_health::server::HealthReporter), ServiceError> {
     let limit = state.config.server.max_message_bytes as usize;
     // Health and reflection carry names, never images: tonic's own codec, held to the limit
-    // of the contract's requests without images.
+    // of the contract's requests without images, its decode failures refused as the guarded
+    // codec refuses them.
     let small = rovis_proto::guard::SMALL_REQUEST_BYTES.min(limit);
     let (health_reporter, health_service) = tonic_health::server::health_reporter();
     let health_service = health_service.max_decoding_message_size(small);
@@ -64,9 +67,9 @@ pub fn routes(
     .max_encoding_message_size(limit);
     let mut builder = Routes::builder();
     builder
-        .add_service(health_service)
-        .add_service(reflection_v1)
-        .add_service(reflection_v1alpha)
+        .add_service(DecodeErrorsRefused(health_service))
+        .add_service(DecodeErrorsRefused(reflection_v1))
+        .add_service(DecodeErrorsRefused(reflection_v1alpha))
         .add_service(camera)
         .add_service(containers)
         .add_service(inspections)
