@@ -201,8 +201,11 @@ pub async fn start(
         )?;
         let containers = Containers::load(&world_config, store.clone())
             .map_err(|error| anyhow::anyhow!("cannot load the containers: {error}"))?;
-        let inspection =
-            crate::inspection::Inspection::load(store.clone(), &world_config.inspection)?;
+        let inspection = crate::inspection::Inspection::load(
+            store.clone(),
+            &world_config.inspection,
+            world_config.storage.decoded_template_pixels,
+        )?;
         Ok::<_, anyhow::Error>((store, classes, containers, inspection))
     })
     .await

@@ -156,15 +156,24 @@ pub(super) async fn run_inspection(
     let job = prepared.clone();
     let keep_history = state.inspection.history_per_task > 0;
     let overlay_format = options.overlay;
+    let cache = state.inspection.cache.clone();
     let (steps, passed, overlay, thumbnail) = state
         .cpu
         .run(move || {
             let image = job_source.mat()?;
             check_size(&job, (image.cols(), image.rows()), "source")?;
-            let lookup: HashMap<String, &rovis_vision::inspect::Template> = job
-                .templates
+            // Only the templates this task's steps name are decoded.
+            let decoded = job
+                .task
+                .steps
                 .iter()
-                .map(|(name, entry)| (name.clone(), &entry.template))
+                .filter_map(|step| step.kind.template())
+                .filter_map(|name| job.templates.get(name))
+                .map(|entry| Ok((entry.stored.name.clone(), cache.get(&entry.stored)?)))
+                .collect::<Result<HashMap<String, _>, ServiceError>>()?;
+            let lookup: HashMap<String, &rovis_vision::inspect::Template> = decoded
+                .iter()
+                .map(|(name, template)| (name.clone(), template.as_ref()))
                 .collect();
             let result = rovis_vision::inspect::run(&job.task, image, &lookup)
                 .map_err(|error| ServiceError::from_vision(error, "source"))?;
@@ -201,6 +210,7 @@ pub(super) async fn run_inspection(
         })
         .await??;
     let seconds = started.elapsed().as_secs_f64();
+    state.inspection.count_decoded(&state.metrics);
     state
         .metrics
         .observe_inspection(&prepared.stored.name, passed, seconds);

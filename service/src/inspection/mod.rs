@@ -1,5 +1,5 @@
-//! Assembly inspection: templates (cut from frames, kept in the store and decoded once into
-//! memory), task documents with their versions, Inspect, which runs a task's steps on the CPU
+//! Assembly inspection: templates (cut from frames, kept in the store, decoded when first used
+//! and held within a pixel budget), task documents with their versions, Inspect, which runs a task's steps on the CPU
 //! pool, online monitoring (at a rate or on triggers), and each task's recent results.
 
 pub mod document;
@@ -9,14 +9,11 @@ mod inspect;
 mod monitor;
 mod startup;
 mod tasks;
+mod template_cache;
 mod templates;
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, RwLock};
-
-use opencv::core::{Rect, Vector};
-use opencv::imgcodecs;
-use rovis_vision::inspect::Template;
 
 use crate::store::inspection::StoredTemplate;
 use crate::store::{self, Store, StoreError};
@@ -29,11 +26,10 @@ pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};
 pub use tasks::{delete_task, get_task, list_tasks, put_task};
 pub use templates::{create_template, delete_template, get_template, list_templates};
 
-/// A template as inspections use it, with what the API shows of it.
+/// A stored template as the API shows it; inspections take it decoded from `Inspection::cache`.
 #[derive(Debug)]
 pub struct TemplateEntry {
     pub stored: StoredTemplate,
-    pub template: Template,
 }
 
 /// The templates, as a snapshot inspections take without blocking changes.
@@ -43,6 +39,8 @@ type Snapshot = Arc<HashMap<String, Arc<TemplateEntry>>>;
 pub struct Inspection {
     store: Arc<Store>,
     templates: RwLock<Snapshot>,
+    /// The templates inspections used lately, decoded.
+    cache: Arc<template_cache::TemplateCache>,
     /// Orders template creation and deletion (store write, then snapshot swap).
     writes: tokio::sync::Mutex<()>,
     /// Results kept per task; 0: no history.
@@ -56,27 +54,31 @@ pub struct Inspection {
 }
 
 impl Inspection {
-    /// Loads and decodes every stored template (blocking; at startup). One that no longer
-    /// decodes is skipped with an error in the log.
+    /// Loads the stored templates (blocking; at startup) without decoding them: one whose PNG
+    /// header no longer gives its size is skipped with an error in the log; one that fails
+    /// later, in its decoding, fails the inspections that use it.
     pub fn load(
         store: Arc<Store>,
         config: &crate::config::InspectionConfig,
+        decoded_template_pixels: u64,
     ) -> Result<Self, StoreError> {
         let stored = store.with(|connection| store::inspection::templates(connection))?;
         let mut templates = HashMap::new();
         for row in stored {
-            match decode(&row) {
-                Some(entry) => {
-                    templates.insert(row.name.clone(), Arc::new(entry));
+            let [_, _, width, height] = row.rect;
+            match rovis_vision::encoding::claimed_size(&row.image_png) {
+                Ok(size) if size == (width.unsigned_abs(), height.unsigned_abs()) => {
+                    templates.insert(row.name.clone(), Arc::new(TemplateEntry { stored: row }));
                 }
-                None => {
-                    tracing::error!(template = %row.name, "stored template does not decode; skipped")
+                _ => {
+                    tracing::error!(template = %row.name, "stored template is not its PNG any more; skipped")
                 }
             }
         }
         Ok(Self {
             store,
             templates: RwLock::new(Arc::new(templates)),
+            cache: Arc::new(template_cache::TemplateCache::new(decoded_template_pixels)),
             writes: tokio::sync::Mutex::new(()),
             history_per_task: config.history_per_task,
             task_versions_kept: config.task_versions_kept,
@@ -103,6 +105,12 @@ impl Inspection {
         *guard = Arc::new(next);
     }
 
+    /// Shows in the metrics how many template pixels are held decoded now.
+    pub(crate) fn count_decoded(&self, metrics: &crate::runtime::metrics::Metrics) {
+        let pixels = i64::try_from(self.cache.resident_pixels()).unwrap_or(i64::MAX);
+        metrics.templates_decoded_pixels.set(pixels);
+    }
+
     /// The templates in name order.
     pub fn listed(&self) -> BTreeMap<String, Arc<TemplateEntry>> {
         self.snapshot()
@@ -110,18 +118,4 @@ impl Inspection {
             .map(|(name, entry)| (name.clone(), entry.clone()))
             .collect()
     }
-}
-
-fn decode(row: &StoredTemplate) -> Option<TemplateEntry> {
-    let image = imgcodecs::imdecode(
-        &Vector::<u8>::from_slice(&row.image_png),
-        imgcodecs::IMREAD_COLOR,
-    )
-    .ok()
-    .filter(|image| !opencv::prelude::MatTraitConst::empty(image))?;
-    let [x, y, width, height] = row.rect;
-    Some(TemplateEntry {
-        stored: row.clone(),
-        template: Template::new(image, Rect::new(x, y, width, height)),
-    })
 }

@@ -84,12 +84,13 @@ impl Inspection {
             .await?
             .ok_or(ServiceError::TemplateExists { name })?;
         let [x, y, width, height] = stored.rect;
-        // The template in memory is the cut itself, not its PNG decoded again.
+        // Held decoded as the cut itself, not its PNG decoded again: the task being taught
+        // next is likely to use it at once.
+        self.cache.put(
+            &stored,
+            rovis_vision::inspect::Template::new(cut, opencv::core::Rect::new(x, y, width, height)),
+        );
         let entry = TemplateEntry {
-            template: rovis_vision::inspect::Template::new(
-                cut,
-                opencv::core::Rect::new(x, y, width, height),
-            ),
             stored: stored.clone(),
         };
         self.swap(|templates| {
@@ -141,6 +142,7 @@ pub async fn create_template(
     let stored = inspection
         .insert_template(row, cut, quota.max_templates)
         .await?;
+    inspection.count_decoded(&state.metrics);
     tracing::info!(template = %stored.name, "inspection template created");
     Ok(pb::CreateTemplateResponse {
         template: Some(convert::template_message(&stored)),
@@ -193,8 +195,8 @@ pub fn get_template(state: &AppState, name: &str) -> Result<pb::GetTemplateRespo
         template: Some(convert::template_message(&entry.stored)),
         image: Some(pb::Image {
             encoding: pb::ImageEncoding::Png as i32,
-            width: entry.template.image.cols() as u32,
-            height: entry.template.image.rows() as u32,
+            width: entry.stored.rect[2].unsigned_abs(),
+            height: entry.stored.rect[3].unsigned_abs(),
             data: entry.stored.image_png.clone(),
         }),
     })
@@ -246,6 +248,8 @@ pub async fn delete_template(
     inspection.swap(|templates| {
         templates.remove(name);
     });
+    inspection.cache.forget(name);
+    inspection.count_decoded(&state.metrics);
     tracing::info!(template = %name, "inspection template deleted");
     Ok(pb::DeleteTemplateResponse {
         deleted: Some(convert::template_message(&removed)),

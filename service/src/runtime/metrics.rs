@@ -35,6 +35,8 @@ pub struct Metrics {
     pub streams_open: IntGauge,
     pub cpu_jobs_queued: IntGauge,
     pub cpu_jobs_active: IntGauge,
+    /// Pixels of the inspection templates held decoded (`storage.decoded_template_pixels`).
+    pub templates_decoded_pixels: IntGauge,
 }
 
 impl Metrics {
@@ -159,6 +161,10 @@ impl Metrics {
             )?,
             cpu_jobs_queued: gauge("rovis_cpu_jobs_queued", "CPU jobs waiting for a worker")?,
             cpu_jobs_active: gauge("rovis_cpu_jobs_active", "CPU jobs running")?,
+            templates_decoded_pixels: gauge(
+                "rovis_templates_decoded_pixels",
+                "Pixels of the inspection templates held decoded, within storage.decoded_template_pixels",
+            )?,
             registry,
         })
     }

@@ -1,6 +1,7 @@
-//! Quotas on what users store (`[storage]`): everything stored is held in memory and loaded
-//! again at every start, so its count and size are bounded. A request past a quota is refused
-//! before any work, says which key to raise, and stores nothing.
+//! Quotas on what users store (`[storage]`): what is stored is loaded again at every start, so
+//! its count and size are bounded. A request past a quota is refused before any work, says
+//! which key to raise, and stores nothing. Templates are decoded only when an inspection uses
+//! them, and held decoded within a pixel budget.
 
 use rovis_e2e::{
     FRIDGE_ROI, TestServer, camera_source, config_with, container_request, refusal,
@@ -119,5 +120,116 @@ async fn templates_containers_and_examples_are_held_to_their_quotas() {
         .filter(|example| !example.built_in)
         .count();
     assert_eq!(taught, 1);
+    server.stop().await;
+}
+
+/// A 400 x 300 raw BGR upload of hashed noise: any 100 x 100 cut of it is found in it at
+/// its own place, and nowhere else.
+fn texture() -> pb::FrameSource {
+    let pixels = (0..400 * 300 * 3u64)
+        .map(|index| {
+            let mut value = index.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            value ^= value >> 29;
+            value = value.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            (value >> 56) as u8
+        })
+        .collect();
+    rovis_e2e::image_source(pb::Image {
+        encoding: pb::ImageEncoding::RawBgr8 as i32,
+        width: 400,
+        height: 300,
+        data: pixels,
+    })
+}
+
+/// The value of an unlabelled gauge in `/metrics`.
+async fn gauge(server: &TestServer, name: &str) -> f64 {
+    let metrics = server.get_text("/metrics").await;
+    metrics
+        .lines()
+        .find_map(|line| line.strip_prefix(name)?.strip_prefix(' '))
+        .and_then(|value| value.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no {name} in /metrics"))
+}
+
+#[tokio::test]
+async fn stored_templates_are_decoded_when_used_and_held_within_their_pixel_budget() {
+    // Three 100 x 100 templates, room for two of them decoded.
+    let data = tempfile::tempdir().unwrap();
+    let mut config = config_with(vec![synthetic_camera("bumblebee")]);
+    config.storage.data_dir = data.path().to_owned();
+    config.storage.max_template_pixels = 10_000;
+    config.storage.decoded_template_pixels = 25_000;
+    let corners: [(&str, u32, u32); 3] = [("a", 20, 20), ("b", 150, 100), ("c", 280, 180)];
+    let server = TestServer::start(config.clone()).await;
+    let client = server.client().await;
+    for (name, x, y) in corners {
+        client
+            .create_template(pb::CreateTemplateRequest {
+                name: name.into(),
+                source: Some(texture()),
+                rect: Some(pb::Rect {
+                    x,
+                    y,
+                    width: 100,
+                    height: 100,
+                }),
+                ..Default::default()
+            })
+            .await
+            .unwrap();
+        let document = format!(
+            "name = \"find_{name}\"\n[[steps]]\nname = \"{name}\"\nkind = \"locate\"\ntemplate = \"{name}\"\nradius_px = 20\nmin_score = 0.6\n"
+        );
+        client
+            .put_task(pb::PutTaskRequest {
+                document,
+                format: pb::TaskFormat::Toml as i32,
+            })
+            .await
+            .unwrap();
+    }
+    let budget = 25_000.0;
+    let decoded = "rovis_templates_decoded_pixels";
+    assert!(gauge(&server, decoded).await <= budget);
+
+    // Every template is found where it was cut, in any order, however often it was dropped.
+    let find = |name: &str| pb::InspectRequest {
+        task: format!("find_{name}"),
+        source: Some(texture()),
+        ..Default::default()
+    };
+    async fn found_at(client: &rovis_client::RovisClient, request: pb::InspectRequest) -> pb::Rect {
+        let answer = client.inspect(request).await.unwrap();
+        assert!(answer.passed, "{answer:?}");
+        answer.steps[0].region.unwrap()
+    }
+    for name in ["a", "b", "c", "a", "c", "b", "b", "a"] {
+        let (_, x, y) = corners.iter().find(|corner| corner.0 == name).unwrap();
+        let at = found_at(&client, find(name)).await;
+        assert!(
+            at.x.abs_diff(*x) <= 2 && at.y.abs_diff(*y) <= 2 && at.width == 100,
+            "{name} found at {at:?}"
+        );
+        assert!(gauge(&server, decoded).await <= budget, "after {name}");
+    }
+    server.stop().await;
+
+    // After a restart nothing is decoded until an inspection needs it; the templates are all
+    // listed and served as they were stored.
+    let server = TestServer::start(config).await;
+    let client = server.client().await;
+    assert_eq!(gauge(&server, decoded).await, 0.0);
+    assert_eq!(client.list_templates().await.unwrap().templates.len(), 3);
+    let stored = client.get_template("b").await.unwrap();
+    let image = stored.image.unwrap();
+    assert_eq!((image.width, image.height), (100, 100));
+    assert_eq!(
+        opencv::prelude::MatTraitConst::cols(&rovis_e2e::decode(&image.data)),
+        100
+    );
+    let at = found_at(&client, find("c")).await;
+    assert!(at.x.abs_diff(280) <= 2 && at.y.abs_diff(180) <= 2, "{at:?}");
+    assert_eq!(gauge(&server, decoded).await, 10_000.0);
     server.stop().await;
 }
