@@ -16,9 +16,12 @@ mod common;
 
 use criterion::{Criterion, criterion_group};
 use opencv::core::Mat;
+use opencv::prelude::*;
 use rovis_service::inspection::built_in_tasks;
 use rovis_sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp, workcell_templates};
-use rovis_vision::encoding::{ImageFormat, decode, encode};
+use rovis_vision::encoding::{
+    BayerPattern, ImageFormat, RawLayout, decode, encode, from_raw, to_bayer,
+};
 use rovis_vision::inspect::{Task, Template, run};
 
 struct Workcell {
@@ -140,17 +143,44 @@ fn summary() {
         );
     }
     // An upload costs its decode on top: the frame as a camera would send it.
+    let mut jpeg_ms = f64::NAN;
     for format in [ImageFormat::Jpeg { quality: 95 }, ImageFormat::Png] {
         let bytes = encode(&workcell.good, format).expect("encode");
         let decoding = common::median(7, || {
             black_box(decode(&bytes).expect("decode"));
         });
+        if matches!(format, ImageFormat::Jpeg { .. }) {
+            jpeg_ms = decoding.as_secs_f64() * 1e3;
+        }
         println!(
             "summary: decoding the 4608x3288 frame uploaded as {format:?} ({:.1} MB): {:.0} ms",
             bytes.len() as f64 / 1e6,
             decoding.as_secs_f64() * 1e3,
         );
     }
+    // Or as the sensor reads it out: an RGGB mosaic, demosaiced on arrival.
+    let mosaic = to_bayer(&workcell.good, BayerPattern::Rggb).expect("mosaic");
+    let (width, height) = (workcell.good.cols() as u32, workcell.good.rows() as u32);
+    let demosaicing = common::median(7, || {
+        black_box(
+            from_raw(&mosaic, width, height, RawLayout::Bayer(BayerPattern::Rggb))
+                .expect("demosaic"),
+        );
+    });
+    let demosaic_ms = demosaicing.as_secs_f64() * 1e3;
+    let demosaiced =
+        from_raw(&mosaic, width, height, RawLayout::Bayer(BayerPattern::Rggb)).expect("demosaic");
+    for (name, task) in &workcell.tasks {
+        assert!(
+            inspect(&workcell, task, &demosaiced),
+            "{name} passes the good frame demosaiced"
+        );
+    }
+    println!(
+        "summary: the same frame uploaded as a raw RGGB Bayer mosaic ({:.1} MB), demosaiced: {demosaic_ms:.0} ms ({:.1}x faster than the JPEG's decode); every task passes it as it passes the frame",
+        mosaic.len() as f64 / 1e6,
+        jpeg_ms / demosaic_ms,
+    );
 }
 
 criterion_group!(benches, benchmarks);

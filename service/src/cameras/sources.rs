@@ -4,7 +4,7 @@ use std::sync::Arc;
 
 use opencv::core::Mat;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::encoding::{self, RawLayout};
+use rovis_vision::encoding::{self, BayerPattern, RawLayout};
 use rovis_vision::stereo::camera_model::CameraCalibration;
 
 use crate::cameras::EyeSelection;
@@ -151,9 +151,14 @@ pub fn claimed_size(image: &pb::Image, field: &str) -> Result<(u32, u32), Servic
             encoding::claimed_size(&image.data)
                 .map_err(|error| ServiceError::from_vision(error, field))
         }
-        Ok(pb::ImageEncoding::RawBgr8 | pb::ImageEncoding::RawGray8) => {
-            Ok((image.width, image.height))
-        }
+        Ok(
+            pb::ImageEncoding::RawBgr8
+            | pb::ImageEncoding::RawGray8
+            | pb::ImageEncoding::RawBayerRggb8
+            | pb::ImageEncoding::RawBayerBggr8
+            | pb::ImageEncoding::RawBayerGrbg8
+            | pb::ImageEncoding::RawBayerGbrg8,
+        ) => Ok((image.width, image.height)),
         Err(_) => Err(ServiceError::invalid(
             format!("{field}.encoding"),
             format!("unknown encoding {}", image.encoding),
@@ -170,6 +175,10 @@ pub fn decode_image(image: &pb::Image, field: &str) -> Result<Mat, ServiceError>
         }
         Ok(pb::ImageEncoding::RawBgr8) => raw(RawLayout::Bgr8),
         Ok(pb::ImageEncoding::RawGray8) => raw(RawLayout::Gray8),
+        Ok(pb::ImageEncoding::RawBayerRggb8) => raw(RawLayout::Bayer(BayerPattern::Rggb)),
+        Ok(pb::ImageEncoding::RawBayerBggr8) => raw(RawLayout::Bayer(BayerPattern::Bggr)),
+        Ok(pb::ImageEncoding::RawBayerGrbg8) => raw(RawLayout::Bayer(BayerPattern::Grbg)),
+        Ok(pb::ImageEncoding::RawBayerGbrg8) => raw(RawLayout::Bayer(BayerPattern::Gbrg)),
         Err(_) => {
             return Err(ServiceError::invalid(
                 format!("{field}.encoding"),

@@ -41,9 +41,15 @@ pub fn image_format(encoding: i32, jpeg_quality: u32) -> Result<ImageFormat, Ser
         Ok(pb::ImageEncoding::Unspecified | pb::ImageEncoding::Png) => Ok(ImageFormat::Png),
         Ok(pb::ImageEncoding::Jpeg) => Ok(ImageFormat::Jpeg { quality }),
         Ok(pb::ImageEncoding::RawBgr8) => Ok(ImageFormat::Raw),
-        Ok(pb::ImageEncoding::RawGray8) => Err(ServiceError::invalid(
+        Ok(
+            pb::ImageEncoding::RawGray8
+            | pb::ImageEncoding::RawBayerRggb8
+            | pb::ImageEncoding::RawBayerBggr8
+            | pb::ImageEncoding::RawBayerGrbg8
+            | pb::ImageEncoding::RawBayerGbrg8,
+        ) => Err(ServiceError::invalid(
             "encoding",
-            "cameras deliver colour; use PNG, JPEG or RAW_BGR8",
+            "rovisd answers colour images; use PNG, JPEG or RAW_BGR8 (grey and Bayer are for uploads)",
         )),
         Err(_) => Err(ServiceError::invalid(
             "encoding",

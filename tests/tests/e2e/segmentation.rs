@@ -598,3 +598,104 @@ async fn a_bottle_faded_in_candle_light_is_found_and_the_answer_says_how() {
     }
     server.stop().await;
 }
+
+/// A colour sensor's raw mosaic is a source like any other: the fridge read out as an RGGB
+/// Bayer mosaic (a third of the bytes of RAW_BGR8) is demosaiced by the server, and the
+/// closed loop finds the same objects in it, in the same places, as in the colour upload.
+/// A mosaic of odd size, or of the wrong length, is refused naming the image.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_raw_bayer_upload_finds_what_the_colour_upload_finds() {
+    use opencv::prelude::*;
+    use rovis_sim::{Illumination, Layout, StereoRig, SyntheticStereoCamera};
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    let mut camera = SyntheticStereoCamera::with_layout(
+        StereoRig::default(),
+        Illumination::OFFICE,
+        rovis_sim::FRIDGE_VIEW,
+        1,
+        &Layout::seeded(1),
+    )
+    .unwrap();
+    let frame = camera.render(5).unwrap().left;
+    let (width, height) = (frame.cols() as u32, frame.rows() as u32);
+    let bgr = frame.data_bytes().unwrap();
+    let mosaic =
+        rovis_vision::encoding::to_bayer(&frame, rovis_vision::encoding::BayerPattern::Rggb)
+            .unwrap();
+    let segment = |image: pb::Image| pb::SegmentAndRecognizeRequest {
+        source: Some(rovis_e2e::image_source(image)),
+        roi: Some(rovis_e2e::FRIDGE_ROI),
+        ..Default::default()
+    };
+    let colour = client
+        .segment_and_recognize(segment(pb::Image {
+            encoding: pb::ImageEncoding::RawBgr8 as i32,
+            width,
+            height,
+            data: bgr.to_vec(),
+        }))
+        .await
+        .unwrap();
+    let bayer = pb::Image {
+        encoding: pb::ImageEncoding::RawBayerRggb8 as i32,
+        width,
+        height,
+        data: mosaic.clone(),
+    };
+    let raw = client
+        .segment_and_recognize(segment(bayer.clone()))
+        .await
+        .unwrap();
+    let found = |response: &pb::SegmentAndRecognizeResponse| {
+        let mut found: Vec<(String, pb::Rect)> = response
+            .objects
+            .iter()
+            .map(|object| (object.class_name.clone(), object.bbox.unwrap()))
+            .collect();
+        found.sort_by_key(|(_, bbox)| bbox.x);
+        found
+    };
+    let (colour, raw) = (found(&colour), found(&raw));
+    assert!(colour.len() >= 2, "{colour:?}");
+    assert_eq!(colour.len(), raw.len(), "colour {colour:?}, bayer {raw:?}");
+    for ((class, expected), (seen_class, seen)) in colour.iter().zip(&raw) {
+        assert_eq!(class, seen_class);
+        for (a, b) in [
+            (expected.x, seen.x),
+            (expected.y, seen.y),
+            (expected.width, seen.width),
+            (expected.height, seen.height),
+        ] {
+            assert!(a.abs_diff(b) <= 3, "{class}: {expected:?} against {seen:?}");
+        }
+    }
+
+    for (image, wanted) in [
+        (
+            pb::Image {
+                width: width - 1,
+                data: mosaic[..((width - 1) * height) as usize].to_vec(),
+                ..bayer.clone()
+            },
+            "must be even",
+        ),
+        (
+            pb::Image {
+                data: mosaic[1..].to_vec(),
+                ..bayer
+            },
+            "bytes",
+        ),
+    ] {
+        let error = client
+            .segment_and_recognize(segment(image))
+            .await
+            .unwrap_err();
+        let (code, field, message) = rovis_e2e::refusal(error);
+        assert_eq!(code, tonic::Code::InvalidArgument, "{message}");
+        assert_eq!(field.as_deref(), Some("source.image"), "{message}");
+        assert!(message.contains(wanted), "{message}");
+    }
+    server.stop().await;
+}

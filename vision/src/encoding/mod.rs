@@ -84,6 +84,44 @@ pub const MAX_DECODED_PIXELS: u64 = 50_000_000;
 pub enum RawLayout {
     Bgr8,
     Gray8,
+    /// A colour sensor's 8-bit mosaic, demosaiced on the way in.
+    Bayer(BayerPattern),
+}
+
+/// The 2x2 cell of a Bayer mosaic, read from its top-left pixel along the first row, then the
+/// second (RGGB: red at (0,0), green at (1,0) and (0,1), blue at (1,1)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BayerPattern {
+    Rggb,
+    Bggr,
+    Grbg,
+    Gbrg,
+}
+
+impl BayerPattern {
+    /// The channel (0 blue, 1 green, 2 red) this cell has at `row`, `column`.
+    fn channel_at(self, row: usize, column: usize) -> usize {
+        let cell: [[usize; 2]; 2] = match self {
+            BayerPattern::Rggb => [[2, 1], [1, 0]],
+            BayerPattern::Bggr => [[0, 1], [1, 2]],
+            BayerPattern::Grbg => [[1, 2], [0, 1]],
+            BayerPattern::Gbrg => [[1, 0], [2, 1]],
+        };
+        cell[row % 2][column % 2]
+    }
+
+    /// OpenCV's edge-aware demosaicing for this cell (OpenCV 4's names that say the cell as
+    /// sensors do; its older `BayerBG` ones name it from the second row). Edge-aware, not
+    /// bilinear: bilinear leaves colour fringes along sharp edges, which the closed loop
+    /// segments as thin objects of their own (a 254x2 one along the fridge's shelf edge).
+    fn demosaic_code(self) -> i32 {
+        match self {
+            BayerPattern::Rggb => opencv::imgproc::COLOR_BayerRGGB2BGR_EA,
+            BayerPattern::Bggr => opencv::imgproc::COLOR_BayerBGGR2BGR_EA,
+            BayerPattern::Grbg => opencv::imgproc::COLOR_BayerGRBG2BGR_EA,
+            BayerPattern::Gbrg => opencv::imgproc::COLOR_BayerGBRG2BGR_EA,
+        }
+    }
 }
 
 /// The width and height a PNG or JPEG file claims, read from its header without decoding (the
@@ -112,7 +150,8 @@ pub fn decode(bytes: &[u8]) -> Result<Mat, VisionError> {
     Ok(image)
 }
 
-/// Wraps raw pixels (rows without padding) as 8-bit BGR, after checking their length.
+/// Wraps raw pixels (rows without padding) as 8-bit BGR, after checking their length (and, for
+/// a Bayer mosaic, that it is whole cells).
 pub fn from_raw(
     bytes: &[u8],
     width: u32,
@@ -122,8 +161,17 @@ pub fn from_raw(
     check_pixels(width, height)?;
     let channels = match layout {
         RawLayout::Bgr8 => 3,
-        RawLayout::Gray8 => 1,
+        RawLayout::Gray8 | RawLayout::Bayer(_) => 1,
     };
+    if matches!(layout, RawLayout::Bayer(_))
+        && (!width.is_multiple_of(2) || !height.is_multiple_of(2))
+    {
+        return Err(VisionError::UnsupportedImage {
+            reason: format!(
+                "a Bayer mosaic is whole 2x2 cells: width and height must be even, got {width}x{height}"
+            ),
+        });
+    }
     let expected = u64::from(width) * u64::from(height) * channels;
     if bytes.len() as u64 != expected {
         return Err(VisionError::UnsupportedImage {
@@ -141,8 +189,33 @@ pub fn from_raw(
         RawLayout::Gray8 => {
             opencv::imgproc::cvt_color(&shaped, &mut image, opencv::imgproc::COLOR_GRAY2BGR, 0)?
         }
+        RawLayout::Bayer(pattern) => {
+            opencv::imgproc::cvt_color(&shaped, &mut image, pattern.demosaic_code(), 0)?
+        }
     }
     Ok(image)
+}
+
+/// What a colour sensor with this cell reads out of an 8-bit BGR image: one channel per pixel,
+/// row-major. For clients and tests that have a colour image and want to send it as a camera
+/// would (the inverse, up to interpolation, of [`from_raw`] with [`RawLayout::Bayer`]).
+pub fn to_bayer(image: &Mat, pattern: BayerPattern) -> Result<Vec<u8>, VisionError> {
+    if image.typ() != opencv::core::CV_8UC3 {
+        return Err(VisionError::UnsupportedImage {
+            reason: format!("expected 8-bit BGR (CV_8UC3), got type {}", image.typ()),
+        });
+    }
+    let mut mosaic = Vec::with_capacity(image.total());
+    for row in 0..image.rows() {
+        let pixels = image.at_row::<opencv::core::Vec3b>(row)?;
+        mosaic.extend(
+            pixels
+                .iter()
+                .enumerate()
+                .map(|(column, pixel)| pixel[pattern.channel_at(row as usize, column)]),
+        );
+    }
+    Ok(mosaic)
 }
 
 fn check_pixels(width: u32, height: u32) -> Result<(), VisionError> {

@@ -314,3 +314,64 @@ proptest::proptest! {
         }
     }
 }
+
+#[test]
+fn a_bayer_mosaic_of_each_cell_comes_back_in_its_colours() {
+    // Four flat quadrants: demosaicing reproduces a flat colour exactly away from the edges.
+    let colours = [
+        [30u8, 60, 200],
+        [40, 180, 50],
+        [210, 70, 20],
+        [120, 120, 120],
+    ];
+    let mut image = Mat::new_rows_cols_with_default(16, 20, CV_8UC3, Scalar::all(0.0)).unwrap();
+    let quadrant = |row: i32, column: i32| usize::from(row >= 8) * 2 + usize::from(column >= 10);
+    for row in 0..16 {
+        for column in 0..20 {
+            *image.at_2d_mut::<opencv::core::Vec3b>(row, column).unwrap() =
+                opencv::core::Vec3b::from(colours[quadrant(row, column)]);
+        }
+    }
+    for pattern in [
+        BayerPattern::Rggb,
+        BayerPattern::Bggr,
+        BayerPattern::Grbg,
+        BayerPattern::Gbrg,
+    ] {
+        let mosaic = to_bayer(&image, pattern).unwrap();
+        // The cell as its name says it, from the top-left pixel: (0,0), (1,0), (0,1), (1,1).
+        let first = colours[0];
+        let named: [u8; 4] = match pattern {
+            BayerPattern::Rggb => [first[2], first[1], first[1], first[0]],
+            BayerPattern::Bggr => [first[0], first[1], first[1], first[2]],
+            BayerPattern::Grbg => [first[1], first[2], first[0], first[1]],
+            BayerPattern::Gbrg => [first[1], first[0], first[2], first[1]],
+        };
+        assert_eq!(
+            [mosaic[0], mosaic[1], mosaic[20], mosaic[21]],
+            named,
+            "{pattern:?}"
+        );
+        let colour = from_raw(&mosaic, 20, 16, RawLayout::Bayer(pattern)).unwrap();
+        assert_eq!(
+            (colour.cols(), colour.rows(), colour.typ()),
+            (20, 16, CV_8UC3)
+        );
+        for (row, column) in [(3, 4), (3, 15), (12, 4), (12, 15)] {
+            let seen = *colour.at_2d::<opencv::core::Vec3b>(row, column).unwrap();
+            assert_eq!(
+                seen.0,
+                colours[quadrant(row, column)],
+                "{pattern:?} at ({column}, {row})"
+            );
+        }
+    }
+    let error = from_raw(&[0; 15], 5, 3, RawLayout::Bayer(BayerPattern::Rggb))
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("must be even"), "{error}");
+    let error = from_raw(&[0; 10], 4, 4, RawLayout::Bayer(BayerPattern::Rggb))
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("needs 16 bytes"), "{error}");
+}
