@@ -11,7 +11,7 @@ RovisError carrying the gRPC code and the offending fields. The message and gRPC
 (rovis.v1) are generated from the server's contract when the package is built.
 """
 
-from .client import Rovis
+from .client import Bayer, Rovis
 from .errors import FieldViolation, RovisError
 from .results import (
     Camera,
@@ -26,6 +26,7 @@ from .results import (
 )
 
 __all__ = [
+    "Bayer",
     "Camera",
     "FeaturePoint",
     "FieldViolation",

@@ -41,10 +41,45 @@ def _rect(roi: Sequence[int], name: str = "roi") -> common_pb2.Rect:
     return common_pb2.Rect(x=x, y=y, width=width, height=height)
 
 
-def _image(image: np.ndarray) -> common_pb2.Image:
-    """A numpy image (rows x columns x 3 BGR, or rows x columns grey; 8-bit) as a raw Image."""
+class Bayer:
+    """A colour sensor's raw 8-bit mosaic (rows x columns, one channel per pixel), to upload as
+    the camera reads it out: a third of the bytes of BGR, demosaiced by the server. `pattern`
+    is the 2x2 cell from the top-left pixel: "RGGB", "BGGR", "GRBG" or "GBRG".
+
+        vision.segment(image=Bayer(raw, "RGGB"), roi=(345, 86, 309, 539))
+    """
+
+    _ENCODINGS = {
+        "RGGB": common_pb2.IMAGE_ENCODING_RAW_BAYER_RGGB8,
+        "BGGR": common_pb2.IMAGE_ENCODING_RAW_BAYER_BGGR8,
+        "GRBG": common_pb2.IMAGE_ENCODING_RAW_BAYER_GRBG8,
+        "GBRG": common_pb2.IMAGE_ENCODING_RAW_BAYER_GBRG8,
+    }
+
+    def __init__(self, mosaic: np.ndarray, pattern: str):
+        if not isinstance(mosaic, np.ndarray) or mosaic.dtype != np.uint8 or mosaic.ndim != 2:
+            raise ValueError("a Bayer mosaic must be a 2-D numpy uint8 array (rows x columns)")
+        if pattern not in self._ENCODINGS:
+            raise ValueError(f"pattern must be one of {sorted(self._ENCODINGS)}, got {pattern!r}")
+        self.mosaic = mosaic
+        self.pattern = pattern
+
+    def message(self) -> common_pb2.Image:
+        return common_pb2.Image(
+            encoding=self._ENCODINGS[self.pattern],
+            width=self.mosaic.shape[1],
+            height=self.mosaic.shape[0],
+            data=np.ascontiguousarray(self.mosaic).tobytes(),
+        )
+
+
+def _image(image: Union[np.ndarray, Bayer]) -> common_pb2.Image:
+    """A numpy image (rows x columns x 3 BGR, or rows x columns grey; 8-bit) or a Bayer mosaic
+    as a raw Image."""
+    if isinstance(image, Bayer):
+        return image.message()
     if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
-        raise ValueError("image must be a numpy uint8 array (BGR or grey)")
+        raise ValueError("image must be a numpy uint8 array (BGR or grey) or a rovis.Bayer")
     if image.ndim == 3 and image.shape[2] == 3:
         encoding = common_pb2.IMAGE_ENCODING_RAW_BGR8
     elif image.ndim == 2:

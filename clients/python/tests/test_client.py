@@ -67,6 +67,33 @@ def test_an_uploaded_image_is_segmented_like_the_camera_frame(vision):
     assert {o.class_name for o in found.objects} >= {"bottle"}
 
 
+def test_a_raw_bayer_mosaic_is_segmented_like_the_colour_frame(vision):
+    from rovis import Bayer
+
+    wait_ready(vision, "bumblebee")
+    frame = vision.frame("bumblebee")
+    # What an RGGB sensor reads out: red on even rows' even columns, blue on odd rows' odd ones.
+    mosaic = frame[:, :, 1].copy()
+    mosaic[0::2, 0::2] = frame[0::2, 0::2, 2]
+    mosaic[1::2, 1::2] = frame[1::2, 1::2, 0]
+    roi = (345, 86, 309, 539)
+    # Demosaicing can leave a fringe a pixel high along the sharpest edges, which the closed
+    # loop reports as class "noise"; the objects are the same.
+    def objects(image):
+        found = vision.segment(image=image, roi=roi).objects
+        return sorted((o.bbox, o.class_name) for o in found if o.class_name != "noise")
+
+    colour = objects(frame)
+    raw = objects(Bayer(mosaic, "RGGB"))
+    assert [c for _, c in raw] == [c for _, c in colour] and len(colour) >= 2, (colour, raw)
+    # Within a few pixels: the tray handle is a thin object, whose box edges move with the
+    # light left by the earlier tests.
+    for (a, _), (b, _) in zip(colour, raw):
+        assert max(abs(p - q) for p, q in zip(a, b)) <= 5, (colour, raw)
+    with pytest.raises(ValueError):
+        Bayer(mosaic, "RGBG")
+
+
 def test_reconstructs_the_bottle_within_millimetres(server, vision):
     wait_ready(vision, "bumblebee")
     truth = server.get_json("/v1/debug/cameras/bumblebee/ground-truth")
