@@ -282,15 +282,21 @@ async fn under_a_3_gib_limit_every_attack_is_refused_and_rovisd_stays_well() {
     let mut task = String::from("[0");
     task.push_str(&",0".repeat(32 * 1024 * 1024 - 2));
     task.push(']');
-    let refused = http
+    match http
         .put(rovisd.http("/v1/tasks/huge"))
         .header("content-type", "application/json")
         .body(task)
         .send()
         .await
-        .unwrap();
-    assert_eq!(refused.status(), 400);
-    assert!(refused.text().await.unwrap().contains("limit"));
+    {
+        Ok(refused) => {
+            assert_eq!(refused.status(), 400);
+            assert!(refused.text().await.unwrap().contains("limit"));
+        }
+        // rovisd answers from the length alone and closes the connection; a client still
+        // writing the body may see that first (the answer is lost to it, not the refusal).
+        Err(error) => assert!(closed_while_writing(&error), "{error:?}"),
+    }
     rovisd.still_fine("a 64 MiB task document").await;
 
     // Random method names and routes: each is refused, and none becomes a metric of its own.
@@ -382,4 +388,20 @@ async fn under_a_3_gib_limit_every_attack_is_refused_and_rovisd_stays_well() {
     rovisd
         .still_fine("a container search on the 14 MP frame")
         .await;
+}
+
+/// Whether a request failed because the server closed the connection while the body was
+/// still being written (broken pipe or reset), as it does after refusing a body by its length.
+fn closed_while_writing(error: &reqwest::Error) -> bool {
+    let mut source: Option<&(dyn std::error::Error + 'static)> = Some(error);
+    while let Some(cause) = source {
+        if let Some(io) = cause.downcast_ref::<std::io::Error>() {
+            return matches!(
+                io.kind(),
+                std::io::ErrorKind::BrokenPipe | std::io::ErrorKind::ConnectionReset
+            );
+        }
+        source = cause.source();
+    }
+    false
 }
