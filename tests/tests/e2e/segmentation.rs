@@ -513,6 +513,19 @@ async fn open_loop_with_the_200_lux_intervals_loses_objects_in_candle_light() {
     server.stop().await;
 }
 
+/// The synthetic fridge of tuning layout 1 under office light, rendered here (not by the
+/// server) so that a test can upload frames it controls.
+fn tuning_layout_one() -> rovis_sim::SyntheticStereoCamera {
+    rovis_sim::SyntheticStereoCamera::with_layout(
+        rovis_sim::StereoRig::default(),
+        rovis_sim::Illumination::OFFICE,
+        rovis_sim::FRIDGE_VIEW,
+        1,
+        &rovis_sim::Layout::seeded(1),
+    )
+    .unwrap()
+}
+
 /// A bottle that candle light under a bulb fades below the saturation floor (tuning layout 1
 /// at 15 lx, 2800 K) is found by the dim-light retry, and the answer says it was (the
 /// saturation floor used, and the CLI's line); the same bottle in office light is found at
@@ -520,17 +533,9 @@ async fn open_loop_with_the_200_lux_intervals_loses_objects_in_candle_light() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_bottle_faded_in_candle_light_is_found_and_the_answer_says_how() {
     use opencv::prelude::*;
-    use rovis_sim::{Illumination, Layout, StereoRig, SyntheticStereoCamera};
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
-    let mut camera = SyntheticStereoCamera::with_layout(
-        StereoRig::default(),
-        Illumination::OFFICE,
-        rovis_sim::FRIDGE_VIEW,
-        1,
-        &Layout::seeded(1),
-    )
-    .unwrap();
+    let mut camera = tuning_layout_one();
     let bottle = camera
         .ground_truth()
         .unwrap()
@@ -548,7 +553,7 @@ async fn a_bottle_faded_in_candle_light_is_found_and_the_answer_says_how() {
     let folder = tempfile::tempdir().unwrap();
     for (lux, dim) in [(15.0, true), (570.0, false)] {
         camera
-            .set_illumination(Illumination {
+            .set_illumination(rovis_sim::Illumination {
                 illuminance_lux: lux,
                 color_temperature_k: 2800.0,
             })
@@ -607,17 +612,9 @@ async fn a_bottle_faded_in_candle_light_is_found_and_the_answer_says_how() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_raw_bayer_upload_finds_what_the_colour_upload_finds() {
     use opencv::prelude::*;
-    use rovis_sim::{Illumination, Layout, StereoRig, SyntheticStereoCamera};
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
-    let mut camera = SyntheticStereoCamera::with_layout(
-        StereoRig::default(),
-        Illumination::OFFICE,
-        rovis_sim::FRIDGE_VIEW,
-        1,
-        &Layout::seeded(1),
-    )
-    .unwrap();
+    let mut camera = tuning_layout_one();
     let frame = camera.render(5).unwrap().left;
     let (width, height) = (frame.cols() as u32, frame.rows() as u32);
     let bgr = frame.data_bytes().unwrap();
