@@ -4,13 +4,13 @@ use std::sync::Arc;
 
 use opencv::core::Mat;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::encoding::{self, BayerPattern, RawLayout};
+use rovis_vision::encoding;
 use rovis_vision::stereo::camera_model::CameraCalibration;
 
 use crate::cameras::EyeSelection;
 use crate::cameras::frames::eyes_for;
 use crate::cameras::{CameraHandle, Eye, Frame};
-use crate::convert;
+use crate::convert::{self, UploadEncoding};
 use crate::error::ServiceError;
 use crate::state::AppState;
 
@@ -146,44 +146,19 @@ pub async fn resolve(
 /// The size an uploaded image will decode to, from its header or its raw size fields, without
 /// decoding it: lets a request's whole pixel budget be checked before any pixel is allocated.
 pub fn claimed_size(image: &pb::Image, field: &str) -> Result<(u32, u32), ServiceError> {
-    match pb::ImageEncoding::try_from(image.encoding) {
-        Ok(pb::ImageEncoding::Png | pb::ImageEncoding::Jpeg | pb::ImageEncoding::Unspecified) => {
-            encoding::claimed_size(&image.data)
-                .map_err(|error| ServiceError::from_vision(error, field))
-        }
-        Ok(
-            pb::ImageEncoding::RawBgr8
-            | pb::ImageEncoding::RawGray8
-            | pb::ImageEncoding::RawBayerRggb8
-            | pb::ImageEncoding::RawBayerBggr8
-            | pb::ImageEncoding::RawBayerGrbg8
-            | pb::ImageEncoding::RawBayerGbrg8,
-        ) => Ok((image.width, image.height)),
-        Err(_) => Err(ServiceError::invalid(
-            format!("{field}.encoding"),
-            format!("unknown encoding {}", image.encoding),
-        )),
+    match convert::upload_encoding(image.encoding, field)? {
+        UploadEncoding::File => encoding::claimed_size(&image.data)
+            .map_err(|error| ServiceError::from_vision(error, field)),
+        UploadEncoding::Raw(_) => Ok((image.width, image.height)),
     }
 }
 
 /// Decodes an uploaded image; `field` is its path in the request, for error messages.
 pub fn decode_image(image: &pb::Image, field: &str) -> Result<Mat, ServiceError> {
-    let raw = |layout| encoding::from_raw(&image.data, image.width, image.height, layout);
-    let decoded = match pb::ImageEncoding::try_from(image.encoding) {
-        Ok(pb::ImageEncoding::Png | pb::ImageEncoding::Jpeg | pb::ImageEncoding::Unspecified) => {
-            encoding::decode(&image.data)
-        }
-        Ok(pb::ImageEncoding::RawBgr8) => raw(RawLayout::Bgr8),
-        Ok(pb::ImageEncoding::RawGray8) => raw(RawLayout::Gray8),
-        Ok(pb::ImageEncoding::RawBayerRggb8) => raw(RawLayout::Bayer(BayerPattern::Rggb)),
-        Ok(pb::ImageEncoding::RawBayerBggr8) => raw(RawLayout::Bayer(BayerPattern::Bggr)),
-        Ok(pb::ImageEncoding::RawBayerGrbg8) => raw(RawLayout::Bayer(BayerPattern::Grbg)),
-        Ok(pb::ImageEncoding::RawBayerGbrg8) => raw(RawLayout::Bayer(BayerPattern::Gbrg)),
-        Err(_) => {
-            return Err(ServiceError::invalid(
-                format!("{field}.encoding"),
-                format!("unknown encoding {}", image.encoding),
-            ));
+    let decoded = match convert::upload_encoding(image.encoding, field)? {
+        UploadEncoding::File => encoding::decode(&image.data),
+        UploadEncoding::Raw(layout) => {
+            encoding::from_raw(&image.data, image.width, image.height, layout)
         }
     };
     let decoded = decoded.map_err(|error| ServiceError::from_vision(error, field))?;

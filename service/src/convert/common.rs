@@ -4,7 +4,7 @@
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::encoding::ImageFormat;
+use rovis_vision::encoding::{BayerPattern, ImageFormat, RawLayout};
 use rovis_vision::pan_tilt::PanTilt;
 use rovis_vision::segment::ObjectClass;
 
@@ -19,6 +19,34 @@ pub fn eye_selection(value: i32, field: &str) -> Result<EyeSelection, ServiceErr
         Err(_) => Err(ServiceError::invalid(
             field,
             format!("unknown eye {value}; use EYE_LEFT, EYE_RIGHT or EYE_UNSPECIFIED"),
+        )),
+    }
+}
+
+/// What an uploaded `Image` holds: a PNG or JPEG file (its size in its header), or raw pixels
+/// of a layout (its size in the message).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UploadEncoding {
+    File,
+    Raw(RawLayout),
+}
+
+/// An uploaded image's encoding; INVALID_ARGUMENT naming `field` for an unknown one.
+pub fn upload_encoding(encoding: i32, field: &str) -> Result<UploadEncoding, ServiceError> {
+    let raw = |layout| Ok(UploadEncoding::Raw(layout));
+    match pb::ImageEncoding::try_from(encoding) {
+        Ok(pb::ImageEncoding::Png | pb::ImageEncoding::Jpeg | pb::ImageEncoding::Unspecified) => {
+            Ok(UploadEncoding::File)
+        }
+        Ok(pb::ImageEncoding::RawBgr8) => raw(RawLayout::Bgr8),
+        Ok(pb::ImageEncoding::RawGray8) => raw(RawLayout::Gray8),
+        Ok(pb::ImageEncoding::RawBayerRggb8) => raw(RawLayout::Bayer(BayerPattern::Rggb)),
+        Ok(pb::ImageEncoding::RawBayerBggr8) => raw(RawLayout::Bayer(BayerPattern::Bggr)),
+        Ok(pb::ImageEncoding::RawBayerGrbg8) => raw(RawLayout::Bayer(BayerPattern::Grbg)),
+        Ok(pb::ImageEncoding::RawBayerGbrg8) => raw(RawLayout::Bayer(BayerPattern::Gbrg)),
+        Err(_) => Err(ServiceError::invalid(
+            format!("{field}.encoding"),
+            format!("unknown encoding {encoding}"),
         )),
     }
 }
