@@ -190,6 +190,7 @@ pub async fn start(
     let token = config.auth_token()?;
     let data_dir = config.storage.data_dir.clone();
     let world_config = config.clone();
+    let decoded_gauge = metrics.templates_decoded_pixels.clone();
     let (store, classes, containers, inspection) = tokio::task::spawn_blocking(move || {
         let references = rovis_vision::segment::built_in_references();
         let store = Arc::new(Store::open(&data_dir)?);
@@ -205,6 +206,7 @@ pub async fn start(
             store.clone(),
             &world_config.inspection,
             world_config.storage.decoded_template_pixels,
+            decoded_gauge,
         )?;
         Ok::<_, anyhow::Error>((store, classes, containers, inspection))
     })

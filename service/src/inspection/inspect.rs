@@ -210,7 +210,6 @@ pub(super) async fn run_inspection(
         })
         .await??;
     let seconds = started.elapsed().as_secs_f64();
-    state.inspection.count_decoded(&state.metrics);
     state
         .metrics
         .observe_inspection(&prepared.stored.name, passed, seconds);

@@ -61,6 +61,7 @@ impl Inspection {
         store: Arc<Store>,
         config: &crate::config::InspectionConfig,
         decoded_template_pixels: u64,
+        decoded_gauge: prometheus::IntGauge,
     ) -> Result<Self, StoreError> {
         let stored = store.with(|connection| store::inspection::templates(connection))?;
         let mut templates = HashMap::new();
@@ -78,7 +79,10 @@ impl Inspection {
         Ok(Self {
             store,
             templates: RwLock::new(Arc::new(templates)),
-            cache: Arc::new(template_cache::TemplateCache::new(decoded_template_pixels)),
+            cache: Arc::new(template_cache::TemplateCache::new(
+                decoded_template_pixels,
+                decoded_gauge,
+            )),
             writes: tokio::sync::Mutex::new(()),
             history_per_task: config.history_per_task,
             task_versions_kept: config.task_versions_kept,
@@ -103,12 +107,6 @@ impl Inspection {
         let mut next = (**guard).clone();
         change(&mut next);
         *guard = Arc::new(next);
-    }
-
-    /// Shows in the metrics how many template pixels are held decoded now.
-    pub(crate) fn count_decoded(&self, metrics: &crate::runtime::metrics::Metrics) {
-        let pixels = i64::try_from(self.cache.resident_pixels()).unwrap_or(i64::MAX);
-        metrics.templates_decoded_pixels.set(pixels);
     }
 
     /// The templates in name order.

@@ -12,9 +12,9 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, PoisonError};
 
-use opencv::core::{Rect, Vector};
-use opencv::imgcodecs;
+use opencv::core::Rect;
 use opencv::prelude::*;
+use prometheus::IntGauge;
 use rovis_vision::inspect::Template;
 
 use crate::error::ServiceError;
@@ -26,6 +26,8 @@ pub struct TemplateCache {
     /// even when it alone is larger).
     budget: u64,
     state: Mutex<CacheState>,
+    /// `rovis_templates_decoded_pixels`, kept equal to the pixels held.
+    gauge: IntGauge,
 }
 
 #[derive(Debug, Default)]
@@ -52,11 +54,18 @@ fn pixels_of(image: &opencv::core::Mat) -> u64 {
 }
 
 impl TemplateCache {
-    pub fn new(budget: u64) -> Self {
+    pub fn new(budget: u64, gauge: IntGauge) -> Self {
+        gauge.set(0);
         Self {
             budget,
             state: Mutex::new(CacheState::default()),
+            gauge,
         }
+    }
+
+    fn show(&self, state: &CacheState) {
+        self.gauge
+            .set(i64::try_from(state.resident_pixels).unwrap_or(i64::MAX));
     }
 
     fn state(&self) -> std::sync::MutexGuard<'_, CacheState> {
@@ -81,15 +90,9 @@ impl TemplateCache {
         }
         // Decoded outside the lock: two inspections missing the same template at once both
         // decode it, and the second keeps its own copy, which costs time, not correctness.
-        let image = imgcodecs::imdecode(
-            &Vector::<u8>::from_slice(&stored.image_png),
-            imgcodecs::IMREAD_COLOR,
-        )
-        .ok()
-        .filter(|image| !image.empty())
-        .ok_or_else(|| {
+        let image = rovis_vision::encoding::decode(&stored.image_png).map_err(|error| {
             ServiceError::Internal(format!(
-                "stored template '{}' no longer decodes as a PNG; delete it and cut it again",
+                "stored template '{}' no longer decodes as a PNG ({error}); delete it and cut it again",
                 stored.name
             ))
         })?;
@@ -127,6 +130,7 @@ impl TemplateCache {
                 state.resident_pixels -= dropped.pixels;
             }
         }
+        self.show(&state);
         template
     }
 
@@ -136,9 +140,11 @@ impl TemplateCache {
         if let Some(dropped) = state.entries.remove(name) {
             state.resident_pixels -= dropped.pixels;
         }
+        self.show(&state);
     }
 
     /// Pixels of the templates held decoded now.
+    #[cfg(test)]
     pub fn resident_pixels(&self) -> u64 {
         self.state().resident_pixels
     }
@@ -176,7 +182,7 @@ mod tests {
     #[test]
     fn templates_are_decoded_once_while_they_fit_and_again_after_being_dropped() {
         // Room for two 10x10 templates, not three.
-        let cache = TemplateCache::new(250);
+        let cache = TemplateCache::new(250, IntGauge::new("pixels", "test").unwrap());
         let (a, b, c) = (
             stored("a", 10, 10.0),
             stored("b", 10, 20.0),
@@ -214,7 +220,7 @@ mod tests {
 
     #[test]
     fn a_template_larger_than_the_budget_is_still_served_and_a_recreated_one_is_not_confused() {
-        let cache = TemplateCache::new(50);
+        let cache = TemplateCache::new(50, IntGauge::new("pixels", "test").unwrap());
         let big = stored("big", 10, 40.0);
         cache.get(&big).unwrap();
         assert_eq!(cache.resident_pixels(), 100, "the newest one is kept");
@@ -231,7 +237,7 @@ mod tests {
 
     #[test]
     fn a_stored_png_that_no_longer_decodes_is_an_error_naming_the_template() {
-        let cache = TemplateCache::new(1_000);
+        let cache = TemplateCache::new(1_000, IntGauge::new("pixels", "test").unwrap());
         let mut broken = stored("ring", 10, 10.0);
         broken.image_png.truncate(20);
         let error = cache.get(&broken).unwrap_err().to_string();

@@ -142,7 +142,6 @@ pub async fn create_template(
     let stored = inspection
         .insert_template(row, cut, quota.max_templates)
         .await?;
-    inspection.count_decoded(&state.metrics);
     tracing::info!(template = %stored.name, "inspection template created");
     Ok(pb::CreateTemplateResponse {
         template: Some(convert::template_message(&stored)),
@@ -249,7 +248,6 @@ pub async fn delete_template(
         templates.remove(name);
     });
     inspection.cache.forget(name);
-    inspection.count_decoded(&state.metrics);
     tracing::info!(template = %name, "inspection template deleted");
     Ok(pb::DeleteTemplateResponse {
         deleted: Some(convert::template_message(&removed)),
