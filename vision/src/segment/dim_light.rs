@@ -54,13 +54,7 @@ pub fn is_dim(image: &Mat, roi: Rect, max_level: u8) -> Result<bool, VisionError
 /// A copy of `image` whose ROI is replaced by its [`SMOOTHING_KERNEL_PX`] mean. The mean reads
 /// beyond the ROI where the image has pixels, so the ROI's border is filtered like its inside.
 pub fn smoothed(image: &Mat, roi: Rect) -> Result<Mat, VisionError> {
-    let reach = SMOOTHING_KERNEL_PX / 2;
-    let around = Rect::new(
-        roi.x - reach,
-        roi.y - reach,
-        roi.width + 2 * reach,
-        roi.height + 2 * reach,
-    ) & Rect::new(0, 0, image.cols(), image.rows());
+    let around = super::expand_within(roi, SMOOTHING_KERNEL_PX / 2, image.cols(), image.rows());
     let mut filtered = Mat::default();
     imgproc::blur(
         &Mat::roi(image, around)?,

@@ -333,14 +333,16 @@ pub fn reconstruct(
             .sqrt()
             .max(MIN_POINT_SIGMA_PX);
         // Z = f B / d: dZ = Z^2 / (f B) dd, with the disparity's error sqrt(2) times a point's.
+        // The fit's standard error takes its rows' residuals as independent; after the
+        // dim-light mean each row shares its noise with its neighbours', so the fit has about
+        // a kernel's height fewer independent rows than it counts.
+        let shared_rows = if params.smooth {
+            f64::from(SMOOTHING_KERNEL_PX).sqrt()
+        } else {
+            1.0
+        };
         let depth_sigma_m = match &fitted {
-            // The fit's standard error takes its rows' residuals as independent; after the
-            // dim-light mean each row shares its noise with its neighbours', so the fit has
-            // about a kernel's height fewer independent rows than it counts.
-            Some(fit) if params.smooth => (fit.depth_sigma_m
-                * f64::from(SMOOTHING_KERNEL_PX).sqrt())
-            .hypot(MODEL_DEPTH_SIGMA_M),
-            Some(fit) => fit.depth_sigma_m.hypot(MODEL_DEPTH_SIGMA_M),
+            Some(fit) => (fit.depth_sigma_m * shared_rows).hypot(MODEL_DEPTH_SIGMA_M),
             None => {
                 position_m.z.powi(2) / (focal * baseline) * std::f64::consts::SQRT_2 * row_sigma
             }
