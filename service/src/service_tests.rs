@@ -8,6 +8,9 @@ use http::{Method, Request, StatusCode};
 use http_body_util::BodyExt;
 use tower::ServiceExt;
 
+use opencv::prelude::*;
+
+use crate::cameras::{Eye, EyesNeeded};
 use crate::config::{CameraConfig, Config};
 use crate::server::{Started, start};
 
@@ -202,7 +205,7 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
     // A request for a frame newer than the newest gets one, captured for it…
     let newest = camera.newest_sequence();
     let frame = camera
-        .frame_after(newest, std::time::Duration::from_secs(30))
+        .frame_after(newest, std::time::Duration::from_secs(30), EyesNeeded::Left)
         .await
         .expect("a fresh frame");
     assert!(frame.sequence > newest);
@@ -220,7 +223,7 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
     assert_eq!(captured(), cooled, "kept rendering past the keep-warm time");
     // A subscription keeps it capturing; dropping it lets it idle again.
-    let mut subscription = camera.subscribe();
+    let mut subscription = camera.subscribe(EyesNeeded::Left);
     for _ in 0..3 {
         subscription
             .changed()
@@ -235,6 +238,69 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
         captured(),
         settled,
         "kept rendering after the last reader left"
+    );
+}
+
+/// The right eye costs as much as the left: a synthetic camera exposes it only while someone
+/// reads it, and a reader of both eyes never gets a frame without it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_synthetic_camera_exposes_the_right_eye_only_for_its_readers() {
+    let keep_warm = std::time::Duration::from_millis(300);
+    let mut config = CameraConfig::synthetic("bumblebee");
+    config.keep_warm_ms = keep_warm.as_millis() as u64;
+    let test = TestState::with_cameras(vec![config]).await;
+    let camera = test
+        .started
+        .state
+        .cameras
+        .get("bumblebee")
+        .expect("configured");
+    let wait = std::time::Duration::from_secs(30);
+    let left = camera
+        .frame_after(camera.newest_sequence(), wait, EyesNeeded::Left)
+        .await
+        .expect("a left frame");
+    assert_eq!(
+        left.eyes.len(),
+        1,
+        "a left-eye reader made the camera expose both"
+    );
+    // Asked for both while the camera is warm with left-only frames: the next pair, never a
+    // fresh left-only frame.
+    let pair = camera
+        .frame_after(0, wait, EyesNeeded::Both)
+        .await
+        .expect("a pair");
+    assert!(pair.sequence > left.sequence);
+    assert_eq!(pair.eyes.len(), 2);
+    assert_eq!(
+        pair.eye(Eye::Right).expect("right").size().expect("size"),
+        pair.eye(Eye::Left).expect("left").size().expect("size")
+    );
+    let mut subscription = camera.subscribe(EyesNeeded::Both);
+    for _ in 0..3 {
+        let frame = subscription
+            .newer_than(pair.sequence)
+            .await
+            .expect("frames");
+        assert_eq!(
+            frame.eyes.len(),
+            2,
+            "a stereo subscription got a left-only frame"
+        );
+    }
+    drop(subscription);
+    // Once the pair's readers have gone (and the keep-warm time with them), a left-eye reader
+    // gets left-only frames again.
+    tokio::time::sleep(keep_warm + std::time::Duration::from_millis(200)).await;
+    let later = camera
+        .frame_after(camera.newest_sequence(), wait, EyesNeeded::Left)
+        .await
+        .expect("a left frame");
+    assert_eq!(
+        later.eyes.len(),
+        1,
+        "kept exposing the right eye after its readers left"
     );
 }
 

@@ -28,6 +28,34 @@ pub(crate) struct RenderCache {
     right: Mat,
 }
 
+#[derive(Debug, Clone, Copy)]
+enum Side {
+    Left,
+    Right,
+}
+
+/// One frame's sensor settings over the clean images: each eye is exposed from it alone.
+struct Exposure<'a> {
+    sensor: &'a Sensor,
+    cache: &'a RenderCache,
+    gains: Vector3<f64>,
+    white_balance: Vector3<f64>,
+    frame_seed: u64,
+}
+
+impl Exposure<'_> {
+    /// Each eye's noise has its own seed, so exposing one eye alone gives the same pixels as
+    /// exposing both.
+    fn eye(&self, side: Side) -> Result<Mat, VisionError> {
+        let (clean, seed) = match side {
+            Side::Left => (&self.cache.left, self.frame_seed),
+            Side::Right => (&self.cache.right, self.frame_seed ^ 0x5555),
+        };
+        self.sensor
+            .expose(clean, self.gains, self.white_balance, seed)
+    }
+}
+
 /// The synthetic stereo camera with its pan-tilt head and scene.
 #[derive(Debug)]
 pub struct SyntheticStereoCamera {
@@ -114,21 +142,10 @@ impl SyntheticStereoCamera {
     /// Renders frame `frame_index`: the noise of each frame (and eye) is seeded from the camera's
     /// seed and the index, so the same index always gives the same pixels.
     pub fn render(&mut self, frame_index: u64) -> Result<StereoPair, VisionError> {
-        self.refresh_cache()?;
-        let Some(cache) = self.cache.as_ref() else {
-            return Err(VisionError::UnsupportedImage {
-                reason: "render cache missing".into(),
-            });
-        };
-        let gains = illuminant_gains(self.illumination.color_temperature_k)
-            * (self.illumination.illuminance_lux / FULL_SCALE_LUX);
-        let white_balance = auto_white_balance(self.illumination.color_temperature_k);
-        let frame_seed = self.seed ^ frame_index.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        let sensor = &self.sensor;
+        let exposure = self.exposure(frame_index)?;
         let (left, right) = std::thread::scope(|scope| {
-            let right = scope
-                .spawn(|| sensor.expose(&cache.right, gains, white_balance, frame_seed ^ 0x5555));
-            let left = sensor.expose(&cache.left, gains, white_balance, frame_seed);
+            let right = scope.spawn(|| exposure.eye(Side::Right));
+            let left = exposure.eye(Side::Left);
             (left, right.join())
         });
         let right = right.map_err(|_| VisionError::UnsupportedImage {
@@ -137,6 +154,29 @@ impl SyntheticStereoCamera {
         Ok(StereoPair {
             left: left?,
             right: right?,
+        })
+    }
+
+    /// The left eye of frame `frame_index` alone, the same pixels as [`Self::render`]'s left:
+    /// half the cost, for readers of one eye.
+    pub fn render_left(&mut self, frame_index: u64) -> Result<Mat, VisionError> {
+        self.exposure(frame_index)?.eye(Side::Left)
+    }
+
+    fn exposure(&mut self, frame_index: u64) -> Result<Exposure<'_>, VisionError> {
+        self.refresh_cache()?;
+        let Some(cache) = self.cache.as_ref() else {
+            return Err(VisionError::UnsupportedImage {
+                reason: "render cache missing".into(),
+            });
+        };
+        Ok(Exposure {
+            sensor: &self.sensor,
+            cache,
+            gains: illuminant_gains(self.illumination.color_temperature_k)
+                * (self.illumination.illuminance_lux / FULL_SCALE_LUX),
+            white_balance: auto_white_balance(self.illumination.color_temperature_k),
+            frame_seed: self.seed ^ frame_index.wrapping_mul(0x9E37_79B9_7F4A_7C15),
         })
     }
 

@@ -162,6 +162,11 @@ fn dim_light_is_dark_and_noisy_and_frames_are_seeded() {
         again.data_bytes().unwrap(),
         "same index, same pixels"
     );
+    assert_eq!(
+        candle.render_left(5).unwrap().data_bytes().unwrap(),
+        dark.data_bytes().unwrap(),
+        "the left eye alone is the pair's left eye"
+    );
     let next = candle.render(6).unwrap().left;
     assert_ne!(
         dark.data_bytes().unwrap(),

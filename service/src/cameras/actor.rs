@@ -2,14 +2,14 @@
 //! health, reopens a failed device with exponential backoff, and contains driver panics.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
 use std::time::{Duration, Instant, SystemTime};
 
 use tokio::sync::watch;
 use tracing::{info, warn};
 
-use super::driver::{CameraDriver, DriverFactory};
+use super::driver::{CameraDriver, DriverFactory, EyesNeeded};
 use super::{
     ActorTiming, CameraHandle, CameraHealth, CameraMetrics, CameraState, Command, Frame, Shared,
     lock,
@@ -35,8 +35,7 @@ pub(super) fn spawn(
         pan_tilt: Mutex::new(driver.pan_tilt()),
         head_holder: Mutex::new(None),
         calibration: Mutex::new(None),
-        demand: AtomicUsize::new(0),
-        last_wanted: Mutex::new(None),
+        demand: Default::default(),
     });
     let on_demand = driver.renders_on_demand();
     let (frames_sender, frames) = watch::channel(None);
@@ -119,7 +118,8 @@ impl Actor {
                 next_tick = Instant::now();
             }
             let started = SystemTime::now();
-            match self.guarded(|driver| driver.capture()) {
+            let needed = self.eyes_needed();
+            match self.guarded(|driver| driver.capture(needed)) {
                 Ok(capture) => {
                     self.publish(capture, started);
                     backoff = self.timing.reconnect_initial;
@@ -232,9 +232,17 @@ impl Actor {
 
     /// Someone reads frames now, or did within the keep-warm time.
     fn wanted(&self) -> bool {
-        self.shared.demand.load(Ordering::SeqCst) > 0
-            || lock(&self.shared.last_wanted)
-                .is_some_and(|last| last.elapsed() < self.timing.keep_warm)
+        self.shared.demand[0].now_or_within(self.timing.keep_warm)
+    }
+
+    /// The eyes to capture: an on-demand camera exposes the right eye only while someone wants
+    /// it (or did within the keep-warm time); any other camera delivers what it has.
+    fn eyes_needed(&self) -> EyesNeeded {
+        if !self.on_demand || self.shared.demand[1].now_or_within(self.timing.keep_warm) {
+            EyesNeeded::Both
+        } else {
+            EyesNeeded::Left
+        }
     }
 
     /// Answers commands until someone wants frames; false when the actor should stop.

@@ -9,7 +9,7 @@ use rovis_vision::VisionError;
 use rovis_vision::pan_tilt::PanTilt;
 
 /// The values a driver reports, defined with the rest of a camera's plain values.
-pub use crate::model::camera::{CameraDescription, CaptureMetadata, SceneTruth};
+pub use crate::model::camera::{CameraDescription, CaptureMetadata, EyesNeeded, SceneTruth};
 
 /// One capture from a driver: one image per eye (left first), 8-bit BGR.
 #[derive(Debug)]
@@ -38,8 +38,10 @@ pub trait CameraDriver: Send {
     fn describe(&self) -> CameraDescription;
     /// Opens (or reopens) the device.
     fn open(&mut self) -> Result<(), String>;
-    /// Captures the next frame; blocks at most about one frame period.
-    fn capture(&mut self) -> Result<Capture, String>;
+    /// Captures the next frame; blocks at most about one frame period. It must hold at least
+    /// the eyes `needed` names; a device that exposes its eyes together returns all of them,
+    /// while a renderer can skip the ones nobody reads.
+    fn capture(&mut self, needed: EyesNeeded) -> Result<Capture, String>;
     /// Releases the device after a failure, before the next `open`.
     fn close(&mut self) {}
     fn set_pan_tilt(&mut self, _pose: PanTilt) -> Result<(), ControlError> {

@@ -13,7 +13,7 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::{self, ImageFormat};
 
 use crate::cameras::EyeSelection;
-use crate::cameras::{CameraHandle, Eye, Frame, FrameSubscription};
+use crate::cameras::{CameraHandle, Eye, EyesNeeded, Frame, FrameSubscription};
 use crate::convert;
 use crate::error::ServiceError;
 use crate::runtime::streams::{self, StreamReceiver, StreamSender};
@@ -77,7 +77,7 @@ pub fn stream_frames(
     // Capacity 1: a slow reader holds the producer back, which then sends the newest frame
     // rather than a queue of old ones.
     Ok(streams::spawn(permit, 1, move |sender| async move {
-        let feed = FrameFeed::new(&state, camera, min_interval);
+        let feed = FrameFeed::new(&state, camera, EyesNeeded::of(&eyes), min_interval);
         let camera_id = feed.camera().id().to_owned();
         feed.pump(&sender, max_frames, |frame| {
             let (state, camera_id, eyes) = (&state, &camera_id, eyes.clone());
@@ -99,7 +99,9 @@ pub async fn encoded_frame(
 ) -> Result<pb::Frame, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?;
     let eyes = eyes_for(camera, request.eyes)?;
-    let frame = camera.frame_after(request.after_sequence, wait).await?;
+    let frame = camera
+        .frame_after(request.after_sequence, wait, EyesNeeded::of(&eyes))
+        .await?;
     encode(state, camera.id(), frame, eyes, request.format).await
 }
 
@@ -186,9 +188,14 @@ pub struct FrameFeed {
 }
 
 impl FrameFeed {
-    pub fn new(state: &AppState, camera: CameraHandle, min_interval: Duration) -> Self {
+    pub fn new(
+        state: &AppState,
+        camera: CameraHandle,
+        needed: EyesNeeded,
+        min_interval: Duration,
+    ) -> Self {
         Self {
-            frames: camera.subscribe(),
+            frames: camera.subscribe(needed),
             camera,
             shutting_down: state.shutting_down.clone(),
             min_interval,
@@ -223,17 +230,8 @@ impl FrameFeed {
                 _ = self.shutting_down.wait_for(|stopping| *stopping) => return None,
             }
         }
-        let last_sequence = self.last_sequence;
-        let newer = |frame: &Option<Arc<Frame>>| {
-            frame
-                .as_ref()
-                .is_some_and(|frame| frame.sequence > last_sequence)
-        };
         let frame = tokio::select! {
-            result = self.frames.wait_for(newer) => match result {
-                Ok(frame) => frame.clone(),
-                Err(_) => None,
-            },
+            result = self.frames.newer_than(self.last_sequence) => result.ok(),
             () = client.closed() => return None,
             _ = self.shutting_down.wait_for(|stopping| *stopping) => return None,
         };

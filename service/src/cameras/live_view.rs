@@ -12,7 +12,7 @@ use std::time::Duration;
 use bytes::Bytes;
 use tokio::sync::watch;
 
-use crate::cameras::{CameraHandle, Eye};
+use crate::cameras::{CameraHandle, Eye, EyesNeeded};
 use crate::error::ServiceError;
 use crate::runtime::cpu::JobContext;
 use crate::state::AppState;
@@ -145,7 +145,7 @@ async fn serve(
     eye: Eye,
     sender: &watch::Sender<Option<Arc<LiveFrame>>>,
 ) -> Ended {
-    let mut frames = camera.subscribe();
+    let mut frames = camera.subscribe(EyesNeeded::for_eye(eye));
     let mut shutting_down = state.shutting_down.clone();
     let period = Duration::from_secs_f64(1.0 / LIVE_VIEW_FPS);
     let mut last_sequence = sender.borrow().as_ref().map_or(0, |frame| frame.sequence);
@@ -155,21 +155,13 @@ async fn serve(
         .with_label_values(&[camera.id()]);
     loop {
         let started = tokio::time::Instant::now();
-        let newer = |frame: &Option<Arc<crate::cameras::Frame>>| {
-            frame
-                .as_ref()
-                .is_some_and(|frame| frame.sequence > last_sequence)
-        };
         let frame = tokio::select! {
-            frame = frames.wait_for(newer) => match frame {
-                Ok(frame) => frame.clone(),
-                Err(_) => return Ended::Finished,
+            frame = frames.newer_than(last_sequence) => match frame {
+                Ok(frame) => frame,
+                Err(_stopped) => return Ended::Finished,
             },
             () = sender.closed() => return Ended::Unwatched,
             _ = shutting_down.wait_for(|stopping| *stopping) => return Ended::Finished,
-        };
-        let Some(frame) = frame else {
-            return Ended::Finished;
         };
         last_sequence = frame.sequence;
         let encoded = state

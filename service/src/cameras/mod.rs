@@ -38,8 +38,8 @@ pub use self::drivers::driver_factory;
 use crate::config::CameraConfig;
 use crate::error::ServiceError;
 pub use crate::model::camera::{
-    CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, EyeSelection, Frame,
-    SceneTruth,
+    CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, EyeSelection, EyesNeeded,
+    Frame, SceneTruth,
 };
 use crate::runtime::metrics::{CameraMetrics, Metrics};
 
@@ -56,12 +56,27 @@ struct Shared {
     /// A calibration made by the Calibrate RPC (or kept from one), which wins over the
     /// driver's (the configured file).
     calibration: Mutex<Option<CameraCalibration>>,
-    /// How many readers want frames now: open subscriptions and requests waiting for a frame.
-    /// A camera that renders on demand captures only while this is above zero, or for its
-    /// keep-warm time after `last_wanted`.
-    demand: AtomicUsize,
-    /// When the last reader stopped wanting frames.
-    last_wanted: Mutex<Option<Instant>>,
+    /// Readers that want frames now (open subscriptions and requests waiting for a frame):
+    /// `[0]` counts all of them, `[1]` those that need both eyes. A camera that renders on
+    /// demand captures only while someone wants frames, and exposes its right eye only while
+    /// someone wants it.
+    demand: [Wanted; 2],
+}
+
+/// How many readers want something of a camera, and when the last of them stopped.
+#[derive(Debug, Default)]
+struct Wanted {
+    readers: AtomicUsize,
+    last: Mutex<Option<Instant>>,
+}
+
+impl Wanted {
+    /// Someone wants it now, or did within `keep_warm`: a client calling in a loop then finds
+    /// a fresh frame without waiting for a render.
+    fn now_or_within(&self, keep_warm: Duration) -> bool {
+        self.readers.load(Ordering::SeqCst) > 0
+            || lock(&self.last).is_some_and(|last| last.elapsed() < keep_warm)
+    }
 }
 
 /// Requests to the actor, answered on its thread between captures.
@@ -150,12 +165,14 @@ impl CameraHandle {
         })
     }
 
-    /// A receiver of the newest frame, for streaming. While it is alive the camera captures at
-    /// its frame rate; an on-demand camera stops again when the last one is dropped.
-    pub fn subscribe(&self) -> FrameSubscription {
+    /// A receiver of the newest frames with the eyes `needed` names, for streaming. While it
+    /// is alive the camera captures at its frame rate; an on-demand camera stops again when the
+    /// last one is dropped.
+    pub fn subscribe(&self, needed: EyesNeeded) -> FrameSubscription {
         FrameSubscription {
             frames: self.frames.clone(),
-            _demand: self.want_frames(),
+            _demand: self.want_frames(needed),
+            needed,
         }
     }
 
@@ -169,12 +186,15 @@ impl CameraHandle {
     }
 
     /// Registers a reader and wakes an idle on-demand camera.
-    fn want_frames(&self) -> Demand {
-        self.shared.demand.fetch_add(1, Ordering::SeqCst);
+    fn want_frames(&self, needed: EyesNeeded) -> Demand {
+        for wanted in &self.shared.demand[..needed.count()] {
+            wanted.readers.fetch_add(1, Ordering::SeqCst);
+        }
         // The actor may be gone (shutting down); the frame wait reports that.
         let _ = self.commands.send(Command::Wake);
         Demand {
             shared: self.shared.clone(),
+            needed,
         }
     }
 
@@ -184,8 +204,12 @@ impl CameraHandle {
     /// before an on-demand camera idled (the scene may have changed since), or by a device that
     /// has stalled without failing: a request then waits for a new frame and, if none comes
     /// within its wait, answers UNAVAILABLE rather than let a robot act on an old image.
-    fn fresh_newest(&self) -> Option<Arc<Frame>> {
-        let newest = self.frames.borrow().clone()?;
+    fn fresh_newest(&self, needed: EyesNeeded) -> Option<Arc<Frame>> {
+        let newest = self
+            .frames
+            .borrow()
+            .clone()
+            .filter(|frame| frame.has(needed))?;
         let oldest = Duration::from_secs_f64(2.0 / self.frame_rate_hz);
         let age = SystemTime::now()
             .duration_since(newest.captured_at)
@@ -193,12 +217,14 @@ impl CameraHandle {
         (age <= oldest).then_some(newest)
     }
 
-    /// The newest frame with a sequence above `after_sequence`, waiting at most `wait` for it.
-    /// A camera that is reconnecting answers at once with its last error rather than a stale frame.
+    /// The newest frame with a sequence above `after_sequence` and the eyes `needed` names,
+    /// waiting at most `wait` for it. A camera that is reconnecting answers at once with its
+    /// last error rather than a stale frame.
     pub async fn frame_after(
         &self,
         after_sequence: u64,
         wait: Duration,
+        needed: EyesNeeded,
     ) -> Result<Arc<Frame>, ServiceError> {
         let health = self.health();
         if health.state == CameraState::Reconnecting || health.state == CameraState::Stopped {
@@ -206,19 +232,14 @@ impl CameraHandle {
         }
         // A frame newer than asked for that is still fresh answers at once; otherwise wait
         // for one captured from now on (an on-demand camera captures it for this request).
-        let floor = match self.fresh_newest() {
+        let floor = match self.fresh_newest(needed) {
             Some(frame) if frame.sequence > after_sequence => return Ok(frame),
             Some(_) => after_sequence,
             None => after_sequence.max(self.newest_sequence()),
         };
-        let _demand = self.want_frames();
-        let mut frames = self.frames.clone();
-        let wanted =
-            |frame: &Option<Arc<Frame>>| frame.as_ref().is_some_and(|frame| frame.sequence > floor);
-        match tokio::time::timeout(wait, frames.wait_for(wanted)).await {
-            Ok(Ok(frame)) => frame
-                .clone()
-                .ok_or_else(|| ServiceError::Internal("watch yielded no frame".into())),
+        let mut frames = self.subscribe(needed);
+        match tokio::time::timeout(wait, frames.newer_than(floor)).await {
+            Ok(Ok(frame)) => Ok(frame),
             Ok(Err(_closed)) => Err(self.unavailable(&self.health())),
             Err(_elapsed) => {
                 let health = self.health();
@@ -346,7 +367,30 @@ impl CameraHandle {
 pub struct FrameSubscription {
     frames: watch::Receiver<Option<Arc<Frame>>>,
     _demand: Demand,
+    needed: EyesNeeded,
 }
+
+impl FrameSubscription {
+    /// Waits for a frame newer than `sequence` with the eyes this subscription needs; an error
+    /// when the camera stopped. A frame exposed just before this reader's want reached the
+    /// camera may lack the right eye: it is passed over.
+    pub async fn newer_than(&mut self, sequence: u64) -> Result<Arc<Frame>, CameraStopped> {
+        let needed = self.needed;
+        let wanted = |frame: &Option<Arc<Frame>>| {
+            frame
+                .as_ref()
+                .is_some_and(|frame| frame.sequence > sequence && frame.has(needed))
+        };
+        match self.frames.wait_for(wanted).await {
+            Ok(frame) => frame.clone().ok_or(CameraStopped),
+            Err(_closed) => Err(CameraStopped),
+        }
+    }
+}
+
+/// The camera's actor has ended: no frame will come.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CameraStopped;
 
 impl std::ops::Deref for FrameSubscription {
     type Target = watch::Receiver<Option<Arc<Frame>>>;
@@ -366,12 +410,15 @@ impl std::ops::DerefMut for FrameSubscription {
 #[derive(Debug)]
 struct Demand {
     shared: Arc<Shared>,
+    needed: EyesNeeded,
 }
 
 impl Drop for Demand {
     fn drop(&mut self) {
-        *lock(&self.shared.last_wanted) = Some(Instant::now());
-        self.shared.demand.fetch_sub(1, Ordering::SeqCst);
+        for wanted in &self.shared.demand[..self.needed.count()] {
+            *lock(&wanted.last) = Some(Instant::now());
+            wanted.readers.fetch_sub(1, Ordering::SeqCst);
+        }
     }
 }
 

@@ -32,12 +32,53 @@ impl Eye {
 pub struct Frame {
     pub sequence: u64,
     pub captured_at: SystemTime,
-    /// Left (or only) eye first; 8-bit BGR.
+    /// Left (or only) eye first; 8-bit BGR. Only the left eye when the camera renders on
+    /// demand and nobody wanted the right one ([`EyesNeeded`]).
     pub eyes: Vec<Mat>,
     pub metadata: CaptureMetadata,
 }
 
+/// The eyes a reader needs, counted from the left: the left eye alone, or both (a stereo
+/// pair, or the right eye, which comes only with the left). A camera that renders its frames
+/// exposes only the eyes someone needs, since the right eye costs as much as the left; a real
+/// stereo device delivers both anyway.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum EyesNeeded {
+    Left,
+    Both,
+}
+
+impl EyesNeeded {
+    pub fn for_eye(eye: Eye) -> Self {
+        match eye {
+            Eye::Left => EyesNeeded::Left,
+            Eye::Right => EyesNeeded::Both,
+        }
+    }
+
+    pub fn of(eyes: &[Eye]) -> Self {
+        eyes.iter()
+            .map(|eye| Self::for_eye(*eye))
+            .max()
+            .unwrap_or(EyesNeeded::Left)
+    }
+
+    /// How many images, left first, a frame must hold.
+    pub fn count(self) -> usize {
+        match self {
+            EyesNeeded::Left => 1,
+            EyesNeeded::Both => 2,
+        }
+    }
+}
+
 impl Frame {
+    /// True when the frame holds every eye `needed` names. A frame a renderer exposed for
+    /// left-eye readers has no right eye, and a reader of both waits for the next one.
+    pub fn has(&self, needed: EyesNeeded) -> bool {
+        self.eyes.len() >= needed.count()
+    }
+
     /// The eye's image; a frame without it is a driver bug (INTERNAL), since requests are
     /// checked against the camera's eyes before they wait for a frame.
     pub fn eye(&self, eye: Eye) -> Result<&Mat, ServiceError> {

@@ -8,7 +8,9 @@ use opencv::core::Mat;
 use opencv::imgcodecs;
 use opencv::prelude::*;
 
-use crate::cameras::driver::{CameraDescription, CameraDriver, Capture, CaptureMetadata};
+use crate::cameras::driver::{
+    CameraDescription, CameraDriver, Capture, CaptureMetadata, EyesNeeded,
+};
 
 /// File endings read as images.
 const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff", "ppm", "pgm"];
@@ -128,7 +130,7 @@ impl CameraDriver for FilesDriver {
         Ok(())
     }
 
-    fn capture(&mut self) -> Result<Capture, String> {
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
         let paths = self
             .frames
             .get(self.next)

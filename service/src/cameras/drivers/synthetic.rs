@@ -4,7 +4,7 @@ use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera};
 use rovis_vision::pan_tilt::PanTilt;
 
 use crate::cameras::driver::{
-    CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, SceneTruth,
+    CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, EyesNeeded, SceneTruth,
 };
 use crate::config::SyntheticCameraConfig;
 
@@ -67,14 +67,23 @@ impl CameraDriver for SyntheticDriver {
         Ok(())
     }
 
-    fn capture(&mut self) -> Result<Capture, String> {
+    /// Exposes the right eye only when someone reads it: a left eye alone is half the work,
+    /// and the pixels are the same either way (each eye's noise has its own seed).
+    fn capture(&mut self, needed: EyesNeeded) -> Result<Capture, String> {
         self.frame_index += 1;
-        let pair = self
-            .camera
-            .render(self.frame_index)
-            .map_err(|error| error.to_string())?;
+        let eyes = match needed {
+            EyesNeeded::Left => self
+                .camera
+                .render_left(self.frame_index)
+                .map(|left| vec![left]),
+            EyesNeeded::Both => self
+                .camera
+                .render(self.frame_index)
+                .map(|pair| vec![pair.left, pair.right]),
+        }
+        .map_err(|error| error.to_string())?;
         Ok(Capture {
-            eyes: vec![pair.left, pair.right],
+            eyes,
             metadata: CaptureMetadata {
                 exposure_us: EXPOSURE_US,
                 gain_db: 0.0,

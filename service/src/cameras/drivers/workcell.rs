@@ -7,7 +7,9 @@ use rovis_sim::headlamp::{
     HEADLAMP_HEIGHT, HEADLAMP_WIDTH, Variation, headlamp, workcell_assembly,
 };
 
-use crate::cameras::driver::{CameraDescription, CameraDriver, Capture, CaptureMetadata};
+use crate::cameras::driver::{
+    CameraDescription, CameraDriver, Capture, CaptureMetadata, EyesNeeded,
+};
 use crate::config::WorkcellCameraConfig;
 
 /// The exposure reported in frame metadata (the simulation has no exposure control).
@@ -53,7 +55,7 @@ impl CameraDriver for WorkcellDriver {
         Ok(())
     }
 
-    fn capture(&mut self) -> Result<Capture, String> {
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
         let index = self.next;
         self.next += 1;
         let (assembly, label) = workcell_assembly(index, self.config.good_per_defect);
@@ -82,10 +84,10 @@ mod tests {
     fn frames_are_14_mp_assemblies_labelled_with_what_is_wrong() {
         let mut driver = WorkcellDriver::new(&WorkcellCameraConfig::default(), "line 1");
         assert_eq!(driver.describe().width, 4608);
-        let first = driver.capture().unwrap();
+        let first = driver.capture(EyesNeeded::Left).unwrap();
         assert_eq!((first.eyes[0].cols(), first.eyes[0].rows()), (4608, 3288));
         assert_eq!(first.metadata.source.as_deref(), Some("assembly 0: good"));
-        let second = driver.capture().unwrap();
+        let second = driver.capture(EyesNeeded::Left).unwrap();
         assert_eq!(
             second.metadata.source.as_deref(),
             Some("assembly 1: ring damaged")
@@ -93,7 +95,9 @@ mod tests {
         // The same config shows the same frames again.
         let mut again = WorkcellDriver::new(&WorkcellCameraConfig::default(), "line 1");
         assert_eq!(
-            again.capture().unwrap().eyes[0].data_bytes().unwrap(),
+            again.capture(EyesNeeded::Left).unwrap().eyes[0]
+                .data_bytes()
+                .unwrap(),
             first.eyes[0].data_bytes().unwrap()
         );
     }
@@ -105,7 +109,7 @@ mod tests {
         // Two cycles' worth of play and light (every defect twice), seed 1 as shipped.
         let mut driver = WorkcellDriver::new(&WorkcellCameraConfig::default(), "");
         for _ in 0..36 {
-            let capture = driver.capture().unwrap();
+            let capture = driver.capture(EyesNeeded::Left).unwrap();
             let source = capture.metadata.source.unwrap();
             let label = source.split(": ").nth(1).unwrap();
             for (name, task) in &tasks {
