@@ -1,5 +1,5 @@
-//! The one way CPU-heavy work (image encoding, vision) runs: on tokio's blocking pool, at most
-//! `workers` jobs at a time, inside the caller's tracing span, with queue and activity gauges.
+//! The one way CPU-heavy work (image encoding, vision) runs: on the pool's own `workers`
+//! threads, inside the caller's tracing span, with queue and activity gauges.
 //! Waiting jobs are served by class (the robot's requests, other requests, streams' per-frame
 //! work), and a job that could not finish before its caller's deadline is refused before it
 //! queues. A caller that goes away while its job waits for a worker takes the job with it.
@@ -11,7 +11,7 @@ use std::collections::VecDeque;
 use std::future::Future;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::{Arc, Condvar, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use prometheus::IntGauge;
@@ -86,36 +86,70 @@ impl JobContext {
 #[derive(Debug, Clone)]
 pub struct CpuPool {
     shared: Arc<Shared>,
-    queued: IntGauge,
-    active: IntGauge,
+    /// Stops the workers when the last handle of the pool is dropped.
+    _closer: Arc<Closer>,
 }
 
 #[derive(Debug)]
 struct Shared {
     workers: usize,
     queues: Mutex<Queues>,
+    /// Signalled when a job is queued or the pool closes.
+    ready: Condvar,
+    queued: IntGauge,
+    active: IntGauge,
     /// Moving average of how long a job runs, in nanoseconds (f64 bits): what a waiting job's
     /// wait is estimated from.
     mean_job_nanos: AtomicU64,
 }
 
-#[derive(Debug)]
+#[derive(Debug, Default)]
 struct Queues {
-    free: usize,
-    waiting: [VecDeque<oneshot::Sender<Slot>>; CLASSES],
+    /// Jobs running now.
+    running: usize,
+    waiting: [VecDeque<Job>; CLASSES],
+    next_id: u64,
+    closed: bool,
 }
 
-/// A worker's turn; handing it back gives it to the next waiting job, or frees it.
-#[derive(Debug)]
-struct Slot {
-    shared: Option<Arc<Shared>>,
+/// A queued job: its caller's closure, which sends the outcome back itself.
+struct Job {
+    id: u64,
+    work: Box<dyn FnOnce() + Send>,
 }
 
-impl Drop for Slot {
+impl std::fmt::Debug for Job {
+    fn fmt(&self, formatter: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        formatter.debug_struct("Job").field("id", &self.id).finish()
+    }
+}
+
+/// A caller's place in the queue. Dropped before a worker took the job (the caller went
+/// away), it takes the job out, with the images it holds.
+struct Ticket {
+    shared: Arc<Shared>,
+    class: Class,
+    id: u64,
+}
+
+impl Drop for Ticket {
     fn drop(&mut self) {
-        if let Some(shared) = self.shared.take() {
-            shared.release();
+        let mut queues = self.shared.lock();
+        let queue = &mut queues.waiting[self.class as usize];
+        if let Some(place) = queue.iter().position(|job| job.id == self.id) {
+            queue.remove(place);
+            self.shared.queued.dec();
         }
+    }
+}
+
+#[derive(Debug)]
+struct Closer(Arc<Shared>);
+
+impl Drop for Closer {
+    fn drop(&mut self) {
+        self.0.lock().closed = true;
+        self.0.ready.notify_all();
     }
 }
 
@@ -129,36 +163,52 @@ impl Shared {
         self.queues.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Gives a returned turn to the oldest waiter of the first class that has one. A waiter
-    /// that went away meanwhile hands the turn straight back (its channel refuses it).
-    fn release(self: &Arc<Self>) {
+    /// Queues `work` behind the jobs of its class.
+    fn push(self: &Arc<Self>, class: Class, work: Box<dyn FnOnce() + Send>) -> Ticket {
         let mut queues = self.lock();
-        for class in 0..CLASSES {
-            while let Some(waiter) = queues.waiting[class].pop_front() {
-                let turn = Slot {
-                    shared: Some(self.clone()),
-                };
-                match waiter.send(turn) {
-                    Ok(()) => return,
-                    Err(mut refused) => refused.shared = None,
-                }
-            }
+        queues.next_id += 1;
+        let id = queues.next_id;
+        queues.waiting[class as usize].push_back(Job { id, work });
+        self.queued.inc();
+        drop(queues);
+        self.ready.notify_one();
+        Ticket {
+            shared: self.clone(),
+            class,
+            id,
         }
-        queues.free += 1;
     }
 
-    /// A turn now, or a place in `class`'s queue.
-    fn enqueue(self: &Arc<Self>, class: Class) -> Result<Slot, oneshot::Receiver<Slot>> {
-        let mut queues = self.lock();
-        if queues.free > 0 {
-            queues.free -= 1;
-            return Ok(Slot {
-                shared: Some(self.clone()),
-            });
+    /// One worker: takes the oldest job of the first class that has one, as soon as it is
+    /// free. A worker takes the next job itself, so no core idles between two jobs while
+    /// another task is scheduled to start one.
+    fn work(&self) {
+        loop {
+            let job = {
+                let mut queues = self.lock();
+                loop {
+                    if let Some(job) = queues.waiting.iter_mut().find_map(VecDeque::pop_front) {
+                        queues.running += 1;
+                        self.queued.dec();
+                        break job;
+                    }
+                    if queues.closed {
+                        return;
+                    }
+                    queues = self
+                        .ready
+                        .wait(queues)
+                        .unwrap_or_else(PoisonError::into_inner);
+                }
+            };
+            let started = Instant::now();
+            {
+                let _running = GaugeGuard::new(&self.active);
+                (job.work)();
+            }
+            self.record(started.elapsed());
+            self.lock().running -= 1;
         }
-        let (sender, receiver) = oneshot::channel();
-        queues.waiting[class as usize].push_back(sender);
-        Err(receiver)
     }
 
     fn mean_job(&self) -> Duration {
@@ -178,39 +228,49 @@ impl Shared {
     /// (its own class and the ones served first) shared among the workers.
     fn expected_wait(&self, class: Class) -> Duration {
         let queues = self.lock();
-        if queues.free > 0 {
+        let ahead: usize = queues.waiting[..=class as usize]
+            .iter()
+            .map(VecDeque::len)
+            .sum();
+        if queues.running + ahead < self.workers {
             return Duration::ZERO;
         }
-        // A caller that went away leaves its place until the next release hands it on; it
-        // is not ahead of anyone.
-        let ahead = queues.waiting[..=class as usize]
-            .iter()
-            .flatten()
-            .filter(|waiter| !waiter.is_closed())
-            .count();
         self.mean_job()
             .mul_f64((ahead as f64 + 1.0) / self.workers as f64)
     }
 }
 
 impl CpuPool {
-    /// `workers` = 0 means one per core.
+    /// `workers` = 0 means one per core. The workers are threads of their own
+    /// (`rovisd-cpu-N`), started here and stopped when the last handle is dropped.
     pub fn new(workers: u32, queued: IntGauge, active: IntGauge) -> Self {
         let workers = match workers {
             0 => std::thread::available_parallelism().map_or(2, std::num::NonZeroUsize::get),
             count => count as usize,
         };
-        Self {
-            shared: Arc::new(Shared {
-                workers,
-                queues: Mutex::new(Queues {
-                    free: workers,
-                    waiting: Default::default(),
-                }),
-                mean_job_nanos: AtomicU64::new((FIRST_MEAN.as_nanos() as f64).to_bits()),
-            }),
+        let shared = Arc::new(Shared {
+            workers,
+            queues: Mutex::new(Queues::default()),
+            ready: Condvar::new(),
             queued,
             active,
+            mean_job_nanos: AtomicU64::new((FIRST_MEAN.as_nanos() as f64).to_bits()),
+        });
+        for index in 0..workers {
+            let worker = shared.clone();
+            let started = std::thread::Builder::new()
+                .name(format!("rovisd-cpu-{index}"))
+                .spawn(move || worker.work());
+            if let Err(error) = started {
+                // Fewer workers than asked for still serve; none at all would hang every
+                // request, so that is worth dying for at start-up.
+                assert!(index > 0, "cannot start a CPU worker: {error}");
+                tracing::warn!(%error, index, "cannot start another CPU worker");
+            }
+        }
+        Self {
+            _closer: Arc::new(Closer(shared.clone())),
+            shared,
         }
     }
 
@@ -240,33 +300,20 @@ impl CpuPool {
     ) -> Result<T, ServiceError> {
         let context = JobContext::current();
         self.check_deadline(&context)?;
-        let waiting = GaugeGuard::new(&self.queued);
-        let turn = match self.shared.enqueue(context.class) {
-            Ok(turn) => turn,
-            Err(queued) => queued
-                .await
-                .map_err(|_| ServiceError::Internal("cpu pool closed".into()))?,
-        };
-        drop(waiting);
+        let (sender, outcome) = oneshot::channel();
         let span = Span::current();
-        let active = self.active.clone();
-        let shared = self.shared.clone();
-        let result = tokio::task::spawn_blocking(move || {
-            let _entered = span.enter();
-            let started = Instant::now();
-            let outcome = {
-                let _running = GaugeGuard::new(&active);
-                catch_unwind(AssertUnwindSafe(job))
-            };
-            shared.record(started.elapsed());
-            // The job counts as finished before its turn is handed on, so the gauge never shows
-            // more active jobs than there are workers.
-            drop(turn);
-            outcome
-        })
-        .await
-        .map_err(|error| ServiceError::Internal(format!("cpu job failed: {error}")))?;
-        result.map_err(|_| ServiceError::Internal("cpu job panicked".into()))
+        let ticket = self.shared.push(
+            context.class,
+            Box::new(move || {
+                let _entered = span.enter();
+                let _ = sender.send(catch_unwind(AssertUnwindSafe(job)));
+            }),
+        );
+        let outcome = outcome.await;
+        drop(ticket);
+        outcome
+            .map_err(|_| ServiceError::Internal("cpu pool closed".into()))?
+            .map_err(|_| ServiceError::Internal("cpu job panicked".into()))
     }
 }
 
@@ -332,7 +379,7 @@ mod tests {
     }
 
     async fn wait_for_queued(pool: &CpuPool, count: i64) {
-        while pool.queued.get() < count {
+        while pool.shared.queued.get() < count {
             tokio::task::yield_now().await;
         }
     }
@@ -405,7 +452,7 @@ mod tests {
             "{refused:?}"
         );
         assert_eq!(refused.code(), crate::error::ErrorCode::ResourceExhausted);
-        assert_eq!(pool.queued.get(), 0);
+        assert_eq!(pool.shared.queued.get(), 0);
         // With time enough the same job waits its turn and runs.
         let patient = JobContext {
             class: Class::Request,
@@ -428,14 +475,21 @@ mod tests {
     async fn a_caller_that_leaves_the_queue_does_not_keep_its_worker() {
         let pool = pool(1);
         let (release, busy) = occupy(&pool).await;
+        // What the job holds (a request's images) goes with it, not when a worker gets to it.
+        let image = Arc::new(vec![0u8; 1024]);
         let leaving = tokio::spawn({
-            let pool = pool.clone();
-            async move { pool.run(|| ()).await }
+            let (pool, image) = (pool.clone(), image.clone());
+            async move { pool.run(move || image.len()).await }
         });
         wait_for_queued(&pool, 1).await;
         leaving.abort();
         let _ = leaving.await;
-        assert_eq!(pool.queued.get(), 0);
+        assert_eq!(pool.shared.queued.get(), 0);
+        assert_eq!(
+            Arc::strong_count(&image),
+            1,
+            "the abandoned job still holds its data"
+        );
         drop(release);
         busy.await.unwrap();
         assert_eq!(pool.run(|| "served").await.unwrap(), "served");
