@@ -224,6 +224,7 @@ pub async fn start(
         .enabled
         .then(|| crate::mqtt::Mqtt::start(&config.mqtt, metrics.clone()))
         .transpose()?;
+    crate::runtime::cpu::limit_opencv_threads(config.server.opencv_threads)?;
     let state = Arc::new(AppState {
         cpu: CpuPool::new(
             config.server.cpu_workers,

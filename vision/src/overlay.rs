@@ -162,34 +162,30 @@ pub fn scaled_down(image: &Mat, max_width: i32) -> Result<Option<Mat>, VisionErr
     if scale >= 1.0 {
         return Ok(None);
     }
-    let mut canvas = Mat::default();
-    // Far down (a 480 px thumbnail of 14 MP): area averaging of the whole image costs tens
-    // of milliseconds, so pick every few pixels down to 4x the size first, then average.
+    let size = opencv::core::Size::new(
+        ((f64::from(image.cols()) * scale).round() as i32).max(1),
+        ((f64::from(image.rows()) * scale).round() as i32).max(1),
+    );
+    // Far down (a 480 px thumbnail of 14 MP), area averaging of the whole image costs tens of
+    // milliseconds: pick pixels down to exactly twice the size first, so that the averaging
+    // is OpenCV's fast 2x2 case (1.3 ms against 12.7 ms for the thumbnail of a 14 MP frame;
+    // picking to any size that is not an exact multiple falls back to the slow general case).
     let mut picked = Mat::default();
-    let source = if scale < 0.25 {
+    let source = if scale < 0.5 {
         imgproc::resize(
             image,
             &mut picked,
-            opencv::core::Size::new(0, 0),
-            scale * 4.0,
-            scale * 4.0,
+            opencv::core::Size::new(size.width * 2, size.height * 2),
+            0.0,
+            0.0,
             imgproc::INTER_NEAREST,
         )?;
         &picked
     } else {
         image
     };
-    imgproc::resize(
-        source,
-        &mut canvas,
-        opencv::core::Size::new(
-            (f64::from(image.cols()) * scale).round() as i32,
-            (f64::from(image.rows()) * scale).round() as i32,
-        ),
-        0.0,
-        0.0,
-        imgproc::INTER_AREA,
-    )?;
+    let mut canvas = Mat::default();
+    imgproc::resize(source, &mut canvas, size, 0.0, 0.0, imgproc::INTER_AREA)?;
     Ok(Some(canvas))
 }
 
@@ -272,5 +268,25 @@ mod tests {
             assert_eq!(at(2880, 2400), Vec3b::from([40, 40, 230]), "{width}");
             assert_eq!(at(1400, 1400), Vec3b::from([128, 128, 128]), "{width}");
         }
+    }
+
+    /// A thumbnail keeps the picture's regions where they were, with their colours.
+    #[test]
+    fn thumbnails_of_14_mp_keep_regions_and_colours() {
+        let mut image =
+            Mat::new_rows_cols_with_default(3288, 4608, CV_8UC3, Scalar::all(0.0)).expect("image");
+        let red = Vec3b::from([0, 0, 200]);
+        let blue = Vec3b::from([200, 0, 0]);
+        for row in 0..image.rows() {
+            for col in 0..image.cols() {
+                *image.at_2d_mut::<Vec3b>(row, col).expect("pixel") =
+                    if col < 2304 { red } else { blue };
+            }
+        }
+        let thumbnail = scaled_down(&image, 480).expect("scale").expect("smaller");
+        assert_eq!((thumbnail.cols(), thumbnail.rows()), (480, 343));
+        let at = |col: i32| *thumbnail.at_2d::<Vec3b>(171, col).expect("pixel");
+        assert_eq!((at(0), at(238)), (red, red));
+        assert_eq!((at(241), at(479)), (blue, blue));
     }
 }

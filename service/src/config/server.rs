@@ -57,6 +57,11 @@ pub struct ServerConfig {
     pub frame_wait_ms: u64,
     /// Threads for CPU-heavy work (encoding, vision); 0 means one per core.
     pub cpu_workers: u32,
+    /// Threads OpenCV may use inside one CPU job. 1 (the default): each job's OpenCV calls run
+    /// on its worker alone, since the workers already keep every core busy under load and
+    /// OpenCV's own threads would only compete with them. 0: as many as OpenCV likes (all
+    /// cores), which shortens a lone client's 14 MP inspection but costs throughput under load.
+    pub opencv_threads: u32,
     /// Serves the simulation controls and ground truth (SimulationService, /v1/debug/...).
     pub debug_endpoints: bool,
     /// Host names (without port) browsers may reach the HTTP API by, besides the loopback
@@ -80,6 +85,7 @@ impl Default for ServerConfig {
             request_timeout_ms: 30_000,
             frame_wait_ms: 2_000,
             cpu_workers: 0,
+            opencv_threads: 1,
             debug_endpoints: true,
             allowed_hosts: Vec::new(),
         }

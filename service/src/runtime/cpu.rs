@@ -317,6 +317,19 @@ impl CpuPool {
     }
 }
 
+/// Sets how many threads OpenCV may use inside one job (`server.opencv_threads`; 0: its
+/// default). Process-wide, as OpenCV's setting is.
+pub fn limit_opencv_threads(threads: u32) -> Result<(), ServiceError> {
+    let threads = match threads {
+        0 => -1,
+        // OpenCV's 0 means "run sequentially", which is what one thread is.
+        1 => 0,
+        count => i32::try_from(count).unwrap_or(i32::MAX),
+    };
+    opencv::core::set_num_threads(threads)
+        .map_err(|error| ServiceError::Internal(format!("cannot set OpenCV's threads: {error}")))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
