@@ -178,15 +178,14 @@ struct ClientTally {
 }
 
 /// Runs one level: `level.clients` clients, each on its own connection, call `operation` in
-/// a closed loop until the time or the call budget is spent. Each client's first call warms its
-/// connection and is not counted.
+/// a closed loop until the time or the call budget is spent. Each client's first call (the
+/// robots' too) warms its connection and the camera, and is not counted.
 pub async fn run_level(
     options: &ClientOptions,
     operation: &Operation,
     level: &Level,
 ) -> anyhow::Result<LevelReport> {
     let clients = connect_many(options, level.clients).await?;
-    join_all(clients.iter().map(|client| operation.call(client))).await;
     let robots = match &level.robot {
         Some(robot) => {
             let options = ClientOptions {
@@ -197,6 +196,15 @@ pub async fn run_level(
         }
         None => Vec::new(),
     };
+    // After the pause between levels an on-demand camera has gone idle, and its first frame
+    // (a 14 MP render) is start-up, not the steady state this measures.
+    join_all(
+        clients
+            .iter()
+            .chain(&robots)
+            .map(|client| operation.call(client)),
+    )
+    .await;
     let calls = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
     let started = Instant::now();
     let deadline = started + level.duration;
