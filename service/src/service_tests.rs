@@ -179,9 +179,11 @@ async fn http_refuses_bad_json_unknown_fields_wrong_types_and_unknown_routes() {
     assert_eq!(pose["pose"]["panDeg"], 0.0, "nothing changed: {pose}");
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
-    let keep_warm = std::time::Duration::from_millis(400);
+/// A server with the one synthetic camera `bumblebee`, warm for `keep_warm` after its last
+/// reader, and that camera's handle (valid while the server lives).
+async fn synthetic_camera_keeping_warm(
+    keep_warm: std::time::Duration,
+) -> (TestState, crate::cameras::CameraHandle) {
     let mut config = CameraConfig::synthetic("bumblebee");
     config.keep_warm_ms = keep_warm.as_millis() as u64;
     let test = TestState::with_cameras(vec![config]).await;
@@ -192,6 +194,13 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
         .get("bumblebee")
         .expect("configured")
         .clone();
+    (test, camera)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
+    let keep_warm = std::time::Duration::from_millis(400);
+    let (_test, camera) = synthetic_camera_keeping_warm(keep_warm).await;
     let captured = || camera.health().frames_captured;
     // The first frame (readiness needs it), then nothing while nobody asks.
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
@@ -246,15 +255,7 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_synthetic_camera_exposes_the_right_eye_only_for_its_readers() {
     let keep_warm = std::time::Duration::from_millis(300);
-    let mut config = CameraConfig::synthetic("bumblebee");
-    config.keep_warm_ms = keep_warm.as_millis() as u64;
-    let test = TestState::with_cameras(vec![config]).await;
-    let camera = test
-        .started
-        .state
-        .cameras
-        .get("bumblebee")
-        .expect("configured");
+    let (_test, camera) = synthetic_camera_keeping_warm(keep_warm).await;
     let wait = std::time::Duration::from_secs(30);
     let left = camera
         .frame_after(camera.newest_sequence(), wait, EyesNeeded::Left)
