@@ -58,17 +58,21 @@ impl ObjectClasses {
     }
 
     /// Stores an example and adds it to the classifier; returns it and how many examples of
-    /// its class are now known.
+    /// its class are now known, or `None` when `limit` examples are taught already.
     pub async fn teach(
         &self,
         class: ObjectClass,
         features: ShapeFeatures,
         note: String,
-    ) -> Result<(StoredExample, usize), StoreError> {
-        let stored = self
+        limit: usize,
+    ) -> Result<Option<(StoredExample, usize)>, StoreError> {
+        let Some(stored) = self
             .store
-            .run(move |connection| store::examples::add(connection, class, &features, &note))
-            .await?;
+            .run(move |connection| store::examples::add(connection, class, &features, &note, limit))
+            .await?
+        else {
+            return Ok(None);
+        };
         let mut taught = self.lock_taught();
         taught.push(stored.clone());
         taught.sort_by_key(|example| example.id);
@@ -82,7 +86,7 @@ impl ObjectClasses {
                 .iter()
                 .filter(|example| example.class == class)
                 .count();
-        Ok((stored, count))
+        Ok(Some((stored, count)))
     }
 
     /// Removes a taught example; `None` when there is none with that id.

@@ -29,15 +29,16 @@ pub async fn teach(
         ));
     }
     let params = search_params(request.width, request.s_min, request.v_min)?;
-    // Checked before the segmentation is run; concurrent teachers may pass it together, so
-    // the store can go over by at most the requests in flight.
+    // Checked before the segmentation is run (a full store refuses at once), and again where
+    // the example is stored, so concurrent teachers cannot pass it together.
     let max_examples = state.config.storage.max_examples;
+    let quota_reached = || ServiceError::QuotaReached {
+        what: "taught object examples",
+        limit: max_examples,
+        key: "storage.max_examples",
+    };
     if state.classes.taught_count() >= max_examples {
-        return Err(ServiceError::QuotaReached {
-            what: "taught object examples",
-            limit: max_examples,
-            key: "storage.max_examples",
-        });
+        return Err(quota_reached());
     }
     let roi = request.roi.ok_or_else(|| {
         ServiceError::invalid("roi", "is required: {x, y, width, height} in image pixels")
@@ -61,9 +62,10 @@ pub async fn teach(
         .await??;
     let (stored, count) = state
         .classes
-        .teach(class, features, request.note.clone())
+        .teach(class, features, request.note.clone(), max_examples)
         .await
-        .map_err(ServiceError::from_store)?;
+        .map_err(ServiceError::from_store)?
+        .ok_or_else(quota_reached)?;
     tracing::info!(
         id = stored.id,
         class = class.name(),

@@ -44,17 +44,25 @@ fn from_row(row: &Row<'_>) -> rusqlite::Result<StoredExample> {
     })
 }
 
-/// Inserts an example and returns it as stored.
+/// Inserts an example and returns it as stored; `None`, storing nothing, when `limit`
+/// examples are stored already. Counted in the insert's transaction, so concurrent teachers
+/// cannot pass the limit together.
 pub fn add(
     connection: &mut Connection,
     class: ObjectClass,
     features: &ShapeFeatures,
     note: &str,
-) -> Result<StoredExample, StoreError> {
+    limit: usize,
+) -> Result<Option<StoredExample>, StoreError> {
     let created_at_ms = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |since| since.as_millis() as i64);
     let transaction = connection.transaction()?;
+    let stored: i64 =
+        transaction.query_row("SELECT COUNT(*) FROM object_example", [], |row| row.get(0))?;
+    if usize::try_from(stored).unwrap_or(usize::MAX) >= limit {
+        return Ok(None);
+    }
     transaction.execute(
         "INSERT INTO object_example (class, hu1, hu2, hu3, hu4, elongation, fill, note, created_at_ms, taper)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
@@ -78,7 +86,7 @@ pub fn add(
         from_row,
     )?;
     transaction.commit()?;
-    Ok(stored)
+    Ok(Some(stored))
 }
 
 /// Every taught example, oldest first.
@@ -127,9 +135,18 @@ mod tests {
             let store = Store::open(directory.path()).unwrap();
             store
                 .with(|connection| {
-                    let first = add(connection, ObjectClass::Glass, &features(0.25), "a glass")?;
-                    let second = add(connection, ObjectClass::Bottle, &features(1.5), "")?;
-                    Ok((first, second))
+                    let first = add(
+                        connection,
+                        ObjectClass::Glass,
+                        &features(0.25),
+                        "a glass",
+                        2,
+                    )?;
+                    let second = add(connection, ObjectClass::Bottle, &features(1.5), "", 2)?;
+                    // The store is full at its limit: nothing more is stored.
+                    let third = add(connection, ObjectClass::Bottle, &features(1.0), "", 2)?;
+                    assert_eq!(third, None);
+                    Ok((first.expect("room"), second.expect("room")))
                 })
                 .unwrap()
         };
@@ -183,8 +200,9 @@ mod tests {
         assert_eq!(kept[0].features.fill, 0.9);
         // New examples next to it keep theirs.
         let added = store
-            .with(|connection| add(connection, ObjectClass::Bottle, &features(2.0), "new"))
-            .unwrap();
+            .with(|connection| add(connection, ObjectClass::Bottle, &features(2.0), "new", 10))
+            .unwrap()
+            .expect("room");
         assert_eq!(added.features.taper, Some(0.2));
     }
 

@@ -99,18 +99,26 @@ async fn templates_containers_and_examples_are_held_to_their_quotas() {
     containers.sort();
     assert_eq!(containers, ["fridge", "shelf"]);
 
-    // Taught examples: one.
+    // Taught examples: one, also when several teachers ask at once (all of them pass the
+    // check made before the segmentation; the one made where the example is stored holds).
     let teach = || pb::TeachObjectClassRequest {
         source: Some(camera_source("bumblebee")),
         roi: Some(FRIDGE_ROI),
         object_class: pb::ObjectClass::Bottle as i32,
         ..Default::default()
     };
-    client.teach_object_class(teach()).await.unwrap();
-    quota_refusal(
-        client.teach_object_class(teach()).await.unwrap_err(),
-        "storage.max_examples",
+    let answers =
+        futures::future::join_all((0..6).map(|_| client.teach_object_class(teach()))).await;
+    let mut refusals = answers
+        .into_iter()
+        .filter_map(Result::err)
+        .collect::<Vec<_>>();
+    assert_eq!(
+        refusals.len(),
+        5,
+        "not exactly one of six teachers was served"
     );
+    quota_refusal(refusals.remove(0), "storage.max_examples");
     let taught = client
         .list_object_examples()
         .await
