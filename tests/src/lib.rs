@@ -275,6 +275,15 @@ impl Drop for TestServer {
 }
 
 /// Polls `condition` until it holds, failing the test after [`PATIENCE`].
+/// The value of one series (its name with labels, as `/metrics` prints it) in a Prometheus
+/// exposition; `None` when the series is not there (a labelled counter before its first count).
+pub fn metric(exposition: &str, series: &str) -> Option<f64> {
+    exposition
+        .lines()
+        .find_map(|line| line.strip_prefix(series)?.strip_prefix(' '))
+        .and_then(|value| value.trim().parse().ok())
+}
+
 pub async fn wait_until<F, Fut>(what: &str, mut condition: F)
 where
     F: FnMut() -> Fut,

@@ -7,7 +7,7 @@
 use std::process::{Command, Stdio};
 
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_e2e::{binary, blob_task, noise_upload, refusal, spawn_listening};
+use rovis_e2e::{binary, blob_task, metric, noise_upload, refusal, spawn_listening};
 use rovis_proto::rovis::v1 as pb;
 
 /// `unshare` and its arguments for a shell run as root of new user and mount namespaces.
@@ -99,10 +99,7 @@ async fn a_full_disk_keeps_verdicts_coming_and_says_so_on_writes() {
         .text()
         .await
         .unwrap();
-    let failures: f64 = metrics
-        .lines()
-        .find_map(|line| line.strip_prefix("rovis_history_write_failures_total "))
-        .and_then(|value| value.trim().parse().ok())
+    let failures = metric(&metrics, "rovis_history_write_failures_total")
         .unwrap_or_else(|| panic!("no history failure count in {metrics}"));
     assert!(failures >= 6.0, "{failures} failures counted");
 

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use opencv::prelude::*;
-use rovis_e2e::{TestServer, config_with, decode, synthetic_camera, wait_until};
+use rovis_e2e::{TestServer, config_with, decode, metric, synthetic_camera, wait_until};
 
 /// Reads a multipart/x-mixed-replace stream part by part.
 struct Parts {
@@ -66,12 +66,9 @@ async fn open(server: &TestServer, path: &str) -> Parts {
     }
 }
 
-fn metric(metrics: &str, name: &str) -> f64 {
-    metrics
-        .lines()
-        .find_map(|line| line.strip_prefix(name))
-        .and_then(|value| value.trim().parse().ok())
-        .unwrap_or(0.0)
+/// A series of the live view's metrics; 0 before it is first counted.
+fn live_metric(metrics: &str, series: &str) -> f64 {
+    metric(metrics, series).unwrap_or(0.0)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -105,7 +102,7 @@ async fn viewers_share_one_encoder_skip_what_they_miss_and_leave_nothing_running
     }
     let metrics = server.get_text("/metrics").await;
     assert_eq!(
-        metric(&metrics, "rovis_live_view_viewers"),
+        live_metric(&metrics, "rovis_live_view_viewers"),
         2.0,
         "{metrics}"
     );
@@ -149,14 +146,14 @@ async fn viewers_share_one_encoder_skip_what_they_miss_and_leave_nothing_running
     drop(first);
     drop(second);
     wait_until("the viewers to be counted out", || async {
-        metric(
+        live_metric(
             &server.get_text("/metrics").await,
             "rovis_live_view_viewers",
         ) == 0.0
     })
     .await;
     let encoded = |text: &str| {
-        metric(
+        live_metric(
             text,
             "rovis_live_view_frames_encoded_total{camera=\"bumblebee\"}",
         )

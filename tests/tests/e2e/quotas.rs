@@ -4,7 +4,7 @@
 //! them, and held decoded within a pixel budget.
 
 use rovis_e2e::{
-    FRIDGE_ROI, TestServer, camera_source, config_with, container_request, refusal,
+    FRIDGE_ROI, TestServer, camera_source, config_with, container_request, metric, refusal,
     synthetic_camera,
 };
 use rovis_proto::rovis::v1 as pb;
@@ -152,11 +152,7 @@ fn texture() -> pb::FrameSource {
 
 /// The value of an unlabelled gauge in `/metrics`.
 async fn gauge(server: &TestServer, name: &str) -> f64 {
-    let metrics = server.get_text("/metrics").await;
-    metrics
-        .lines()
-        .find_map(|line| line.strip_prefix(name)?.strip_prefix(' '))
-        .and_then(|value| value.trim().parse().ok())
+    metric(&server.get_text("/metrics").await, name)
         .unwrap_or_else(|| panic!("no {name} in /metrics"))
 }
 
