@@ -257,10 +257,13 @@ async fn a_synthetic_camera_exposes_the_right_eye_only_for_its_readers() {
     let keep_warm = std::time::Duration::from_millis(300);
     let (_test, camera) = synthetic_camera_keeping_warm(keep_warm).await;
     let wait = std::time::Duration::from_secs(30);
-    let left = camera
-        .frame_after(camera.newest_sequence(), wait, EyesNeeded::Left)
-        .await
-        .expect("a left frame");
+    let next_left = || async {
+        camera
+            .frame_after(camera.newest_sequence(), wait, EyesNeeded::Left)
+            .await
+            .expect("a left frame")
+    };
+    let left = next_left().await;
     assert_eq!(
         left.eyes.len(),
         1,
@@ -279,11 +282,10 @@ async fn a_synthetic_camera_exposes_the_right_eye_only_for_its_readers() {
         pair.eye(Eye::Left).expect("left").size().expect("size")
     );
     let mut subscription = camera.subscribe(EyesNeeded::Both);
+    let mut last = pair.sequence;
     for _ in 0..3 {
-        let frame = subscription
-            .newer_than(pair.sequence)
-            .await
-            .expect("frames");
+        let frame = subscription.newer_than(last).await.expect("frames");
+        last = frame.sequence;
         assert_eq!(
             frame.eyes.len(),
             2,
@@ -294,10 +296,7 @@ async fn a_synthetic_camera_exposes_the_right_eye_only_for_its_readers() {
     // Once the pair's readers have gone (and the keep-warm time with them), a left-eye reader
     // gets left-only frames again.
     tokio::time::sleep(keep_warm + std::time::Duration::from_millis(200)).await;
-    let later = camera
-        .frame_after(camera.newest_sequence(), wait, EyesNeeded::Left)
-        .await
-        .expect("a left frame");
+    let later = next_left().await;
     assert_eq!(
         later.eyes.len(),
         1,

@@ -80,6 +80,11 @@ impl Wanted {
         self.readers.load(Ordering::SeqCst) > 0
             || lock(&self.last).is_some_and(|last| last.elapsed() < keep_warm)
     }
+
+    /// Someone wanted it just now: the keep-warm time starts again.
+    fn touch(&self) {
+        *lock(&self.last) = Some(Instant::now());
+    }
 }
 
 /// Requests to the actor, answered on its thread between captures.
@@ -244,9 +249,9 @@ impl CameraHandle {
                 // A reader served at once still wants frames: without this, a client calling
                 // in a loop would let the camera idle after its keep-warm time, and one call
                 // in every few seconds would wait for a new capture.
-                for wanted in &self.shared.demand[..needed.count()] {
-                    *lock(&wanted.last) = Some(Instant::now());
-                }
+                self.shared.demand[..needed.count()]
+                    .iter()
+                    .for_each(Wanted::touch);
                 return Ok(frame);
             }
             Some(_) => after_sequence,
@@ -431,7 +436,7 @@ struct Demand {
 impl Drop for Demand {
     fn drop(&mut self) {
         for wanted in &self.shared.demand[..self.needed.count()] {
-            *lock(&wanted.last) = Some(Instant::now());
+            wanted.touch();
             wanted.readers.fetch_sub(1, Ordering::SeqCst);
         }
     }
