@@ -2,7 +2,7 @@
 //! health, reopens a failed device with exponential backoff, and contains driver panics.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -36,7 +36,6 @@ pub(super) fn spawn(
         head_holder: Mutex::new(None),
         calibration: Mutex::new(None),
         demand: Default::default(),
-        capture_nanos: AtomicU64::new(0),
     });
     let on_demand = driver.renders_on_demand();
     let (frames_sender, frames) = watch::channel(None);
@@ -119,12 +118,9 @@ impl Actor {
                 next_tick = Instant::now();
             }
             let started = SystemTime::now();
-            let timer = Instant::now();
             let needed = self.eyes_needed();
             match self.guarded(|driver| driver.capture(needed)) {
                 Ok(capture) => {
-                    let took = u64::try_from(timer.elapsed().as_nanos()).unwrap_or(u64::MAX);
-                    self.shared.capture_nanos.store(took, Ordering::Relaxed);
                     self.publish(capture, started);
                     backoff = self.timing.reconnect_initial;
                 }

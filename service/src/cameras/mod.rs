@@ -23,7 +23,7 @@ pub mod live_view;
 pub mod sources;
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -61,9 +61,6 @@ struct Shared {
     /// demand captures only while someone wants frames, and exposes its right eye only while
     /// someone wants it.
     demand: [Wanted; 2],
-    /// How long the last capture took, nanoseconds: how old a capturing camera's newest frame
-    /// can be depends on it when it is longer than the period.
-    capture_nanos: AtomicU64,
 }
 
 /// How many readers want something of a camera, and when the last of them stopped.
@@ -207,22 +204,18 @@ impl CameraHandle {
     }
 
     /// The newest frame when it is recent enough to answer a request for "the newest frame": no
-    /// older than a capturing camera's newest frame can be (one frame interval since the next
-    /// capture began, plus that capture's own time). The interval is the period, or the
-    /// capture's time when captures take longer (a 14 MP render under load); the capture's
-    /// time gets a quarter more for jitter. An older frame was captured before an on-demand
-    /// camera idled (the scene may have changed since), or by a device that has stalled without
-    /// failing: a request then waits for a new frame and, if none comes within its wait,
-    /// answers UNAVAILABLE rather than let a robot act on an old image.
+    /// older than a capturing camera's newest frame can be (one period since the next capture
+    /// began, plus that capture's own time: two periods at most). An older one was captured
+    /// before an on-demand camera idled (the scene may have changed since), or by a device that
+    /// has stalled without failing: a request then waits for a new frame and, if none comes
+    /// within its wait, answers UNAVAILABLE rather than let a robot act on an old image.
     fn fresh_newest(&self, needed: EyesNeeded) -> Option<Arc<Frame>> {
         let newest = self
             .frames
             .borrow()
             .clone()
             .filter(|frame| frame.has(needed))?;
-        let period = Duration::from_secs_f64(1.0 / self.frame_rate_hz);
-        let capture = Duration::from_nanos(self.shared.capture_nanos.load(Ordering::Relaxed));
-        let oldest = 2 * period.max(capture.mul_f64(1.25));
+        let oldest = Duration::from_secs_f64(2.0 / self.frame_rate_hz);
         let age = SystemTime::now()
             .duration_since(newest.captured_at)
             .unwrap_or_default();
