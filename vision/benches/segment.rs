@@ -11,7 +11,7 @@ use std::hint::black_box;
 
 mod common;
 
-use common::median;
+use common::{median, medians_alternated};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group};
 use opencv::core::{Mat, Rect};
 use opencv::imgproc;
@@ -107,29 +107,48 @@ fn benchmarks(criterion: &mut Criterion) {
     group.finish();
 }
 
+/// One line per image and OpenCV threading: the sweep's cost beside the 180-mask loop's and
+/// one cvtColor's. rovisd runs OpenCV on one thread per job (`server.opencv_threads = 1`), so
+/// the single-threaded line is the comparison that holds for it; OpenCV's default spreads one
+/// cvtColor over every core, which the sweep (one job, one thread) does not.
 fn summary() {
-    for (name, image) in [
+    let images = [
         ("synthetic FRIEND frame", frame()),
         ("fruits.jpg, nearly all chromatic", fruits()),
+    ];
+    let default_threads = opencv::core::get_num_threads().expect("threads");
+    for (threads, label) in [
+        (
+            default_threads,
+            format!("OpenCV on {default_threads} threads"),
+        ),
+        (0, "OpenCV single-threaded, as in rovisd".to_string()),
     ] {
-        let fast = median(31, || {
-            black_box(fast_sweep(&image));
-        });
-        let naive = median(7, || {
-            black_box(opencv_loop(&image));
-        });
-        let conversion = median(31, || {
-            black_box(colour_conversion(&image));
-        });
-        println!(
-            "summary: sweep 1024x768 w=20 on {name}: rovis {:.2} ms, naive OpenCV 180-mask loop {:.1} ms (ratio {:.0}x), cvtColor alone {:.2} ms (sweep = {:.1}x cvtColor)",
-            fast.as_secs_f64() * 1e3,
-            naive.as_secs_f64() * 1e3,
-            naive.as_secs_f64() / fast.as_secs_f64(),
-            conversion.as_secs_f64() * 1e3,
-            fast.as_secs_f64() / conversion.as_secs_f64()
-        );
+        opencv::core::set_num_threads(threads).expect("set threads");
+        for (name, image) in &images {
+            let (fast, conversion) = medians_alternated(
+                61,
+                || {
+                    black_box(fast_sweep(image));
+                },
+                || {
+                    black_box(colour_conversion(image));
+                },
+            );
+            let naive = median(7, || {
+                black_box(opencv_loop(image));
+            });
+            println!(
+                "summary: sweep 1024x768 w=20 on {name}, {label}: rovis {:.2} ms, naive OpenCV 180-mask loop {:.1} ms (ratio {:.0}x), cvtColor alone {:.2} ms (sweep = {:.1}x cvtColor)",
+                fast.as_secs_f64() * 1e3,
+                naive.as_secs_f64() * 1e3,
+                naive.as_secs_f64() / fast.as_secs_f64(),
+                conversion.as_secs_f64() * 1e3,
+                fast.as_secs_f64() / conversion.as_secs_f64()
+            );
+        }
     }
+    opencv::core::set_num_threads(default_threads).expect("set threads");
 }
 
 criterion_group!(benches, benchmarks);

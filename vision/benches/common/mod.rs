@@ -16,6 +16,31 @@ pub fn median(runs: usize, mut work: impl FnMut()) -> Duration {
     times[runs / 2]
 }
 
+/// Median wall times of `first` and `second`, called alternately `runs` times each, so that a
+/// slow spell of a shared machine weighs on both alike and their ratio stays meaningful.
+#[allow(
+    dead_code,
+    reason = "not every benchmark file compares two alternated costs"
+)]
+pub fn medians_alternated(
+    runs: usize,
+    mut first: impl FnMut(),
+    mut second: impl FnMut(),
+) -> (Duration, Duration) {
+    let (mut firsts, mut seconds): (Vec<Duration>, Vec<Duration>) = (0..runs)
+        .map(|_| {
+            let started = Instant::now();
+            first();
+            let between = Instant::now();
+            second();
+            (between - started, between.elapsed())
+        })
+        .unzip();
+    firsts.sort();
+    seconds.sort();
+    (firsts[runs / 2], seconds[runs / 2])
+}
+
 /// Runs the criterion groups, then — under `cargo bench` only, not the one-shot smoke run of
 /// `cargo test --benches` — the file's summary of ratios.
 pub fn run(benches: fn(), summary: fn()) {

@@ -61,21 +61,49 @@ pub fn check_roi(roi: Rect, width: i32, height: i32) -> Result<(), VisionError> 
     })
 }
 
+/// Refuses anything but an 8-bit BGR image with `roi` inside it.
+fn check_bgr_roi(image: &Mat, roi: Rect) -> Result<(), VisionError> {
+    if image.typ() != CV_8UC3 {
+        return Err(VisionError::UnsupportedImage {
+            reason: format!("expected 8-bit BGR (CV_8UC3), got type {}", image.typ()),
+        });
+    }
+    check_roi(roi, image.cols(), image.rows())
+}
+
+/// Rows per band of [`for_each_hsv_band`]: a band's HSV stays in the caches.
+const BAND_ROWS: i32 = 32;
+
+/// Calls `visit` with the ROI converted to 8-bit HSV, band by band from the top: each call
+/// gets whole rows of interleaved pixels, `3 * roi.width` bytes a row. One buffer serves
+/// every band, so the conversion neither allocates per call nor leaves the caches before the
+/// caller reads it (a whole 1024x768 ROI is 2.4 MB, and its fresh pages cost more in faults
+/// than the caller's pass over them).
+pub(crate) fn for_each_hsv_band(
+    image: &Mat,
+    roi: Rect,
+    mut visit: impl FnMut(&[u8]),
+) -> Result<(), VisionError> {
+    check_bgr_roi(image, roi)?;
+    let mut hsv = Mat::default();
+    for top in (roi.y..roi.y + roi.height).step_by(BAND_ROWS as usize) {
+        let rows = BAND_ROWS.min(roi.y + roi.height - top);
+        let band = Rect::new(roi.x, top, roi.width, rows);
+        imgproc::cvt_color(&Mat::roi(image, band)?, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
+        visit(hsv.data_bytes()?);
+    }
+    Ok(())
+}
+
 /// Converts the ROI of an 8-bit BGR image to hue and its chromatic mask.
 pub fn hue_plane(
     image: &Mat,
     roi: Rect,
     thresholds: ChromaThresholds,
 ) -> Result<HuePlane, VisionError> {
-    if image.typ() != CV_8UC3 {
-        return Err(VisionError::UnsupportedImage {
-            reason: format!("expected 8-bit BGR (CV_8UC3), got type {}", image.typ()),
-        });
-    }
-    check_roi(roi, image.cols(), image.rows())?;
-    let view = Mat::roi(image, roi)?;
+    check_bgr_roi(image, roi)?;
     let mut hsv = Mat::default();
-    imgproc::cvt_color(&view, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
+    imgproc::cvt_color(&Mat::roi(image, roi)?, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
     let mut chromatic = Mat::default();
     core::in_range(
         &hsv,

@@ -14,11 +14,13 @@
 //! taken once as is and once with hue shifted by 90 for neighbourhoods that straddle 0. Wider
 //! intervals enumerate each pixel's arcs directly.
 
-use opencv::core::{BORDER_CONSTANT, CV_8UC3, Mat, Point, Rect, Scalar, Size};
+use opencv::core::{BORDER_CONSTANT, Mat, Point, Rect, Scalar, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::{ChromaThresholds, HUE_STEPS, HuePlane, MAX_WIDTH, check_roi, hue_plane, uncertainty};
+use super::{
+    ChromaThresholds, HUE_STEPS, HuePlane, MAX_WIDTH, for_each_hsv_band, hue_plane, uncertainty,
+};
 use crate::VisionError;
 
 /// Below this maximum width the min/max shortcut is exact (see the module docs).
@@ -82,28 +84,13 @@ impl HueStatistics {
         if max_width >= SHORTCUT_WIDTH_LIMIT {
             return Self::from_plane(&hue_plane(image, roi, thresholds)?, max_width);
         }
-        if image.typ() != CV_8UC3 {
-            return Err(VisionError::UnsupportedImage {
-                reason: format!("expected 8-bit BGR (CV_8UC3), got type {}", image.typ()),
-            });
-        }
-        check_roi(roi, image.cols(), image.rows())?;
-        let mut hsv = Mat::default();
-        imgproc::cvt_color(&Mat::roi(image, roi)?, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
         let columns = roi.width as usize;
         let mut counter = ArcCounter::new(columns, max_width);
-        let (mut hue, mut valid) = (vec![0u8; columns], vec![0u8; columns]);
-        for row in hsv.data_bytes()?.chunks_exact(3 * columns) {
-            for ((pixel, hue), valid) in row
-                .chunks_exact(3)
-                .zip(hue.iter_mut())
-                .zip(valid.iter_mut())
-            {
-                *hue = pixel[0];
-                *valid = u8::from(pixel[1] >= thresholds.s_min && pixel[2] >= thresholds.v_min);
+        for_each_hsv_band(image, roi, |band| {
+            for pixels in band.chunks_exact(3 * columns) {
+                counter.push(Row::Hsv { pixels, thresholds });
             }
-            counter.push_row(&hue, &valid);
-        }
+        })?;
         Ok(counter.finish())
     }
 
@@ -115,15 +102,11 @@ impl HueStatistics {
         let chromatic = plane.chromatic.data_bytes()?;
         if max_width < SHORTCUT_WIDTH_LIMIT {
             let mut counter = ArcCounter::new(columns, max_width);
-            let mut valid = vec![0u8; columns];
-            for (hue_row, mask_row) in hue
+            for (hue, chromatic) in hue
                 .chunks_exact(columns.max(1))
                 .zip(chromatic.chunks_exact(columns.max(1)))
             {
-                for (valid, mask) in valid.iter_mut().zip(mask_row) {
-                    *valid = u8::from(*mask != 0);
-                }
-                counter.push_row(hue_row, &valid);
+                counter.push(Row::Plane { hue, chromatic });
             }
             return Ok(counter.finish());
         }
@@ -222,8 +205,16 @@ pub fn check_width(width: u8) -> Result<(), VisionError> {
     }
 }
 
+/// 0xFF when `value >= minimum`, else 0. Written as a max so that it vectorises (SSE2 has no
+/// unsigned byte comparison, and LLVM leaves `>=` on bytes scalar).
+#[inline(always)]
+fn at_least(value: u8, minimum: u8) -> u8 {
+    0u8.wrapping_sub(u8::from(value.max(minimum) == value))
+}
+
 /// Hue shifted by half a turn, so that neighbourhoods straddling 0 become contiguous.
 /// Branch-free so that the row loop vectorises.
+#[inline(always)]
 fn shift_half_turn(hue: u8) -> u8 {
     let wraps = u8::from(hue >= 90);
     hue.wrapping_add(90).wrapping_sub(wraps.wrapping_mul(180))
@@ -231,6 +222,7 @@ fn shift_half_turn(hue: u8) -> u8 {
 
 /// `output[k] = combine(input[k], input[k + 1], input[k + 2])`, written over equal-length
 /// slices so that the compiler drops bounds checks and vectorises.
+#[inline(always)]
 fn three_way(output: &mut [u8], input: &[u8], combine: impl Fn(u8, u8) -> u8) {
     let length = output.len();
     let (left, middle, right) = (
@@ -266,29 +258,96 @@ impl RowWindow {
     }
 }
 
+/// One ROI row as the sweep receives it.
+#[derive(Debug, Clone, Copy)]
+enum Row<'a> {
+    /// Interleaved 8-bit HSV pixels, and the thresholds that say which are chromatic.
+    Hsv {
+        pixels: &'a [u8],
+        thresholds: ChromaThresholds,
+    },
+    /// A hue plane's row and its chromatic mask (non-zero where chromatic).
+    Plane { hue: &'a [u8], chromatic: &'a [u8] },
+}
+
+/// Interleaved copies of each scatter histogram, summed at the end: consecutive pixels of
+/// equal value would otherwise wait on one counter's previous increment.
+const LANES: usize = 4;
+
+/// Pixels per block of `add_in_lanes`; a block holding only discards is skipped, which keeps
+/// mostly grey ROIs cheap.
+const BLOCK: usize = 16;
+
+/// `lanes[k % LANES][bins[k]] += 1` for every k, skipping blocks whose bins are all `discard`
+/// (the bin that collects what is not counted; it is never read).
+#[inline(always)]
+fn add_in_lanes(lanes: &mut [Vec<u32>; LANES], bins: &[u16], discard: u16) {
+    let mut blocks = bins.chunks_exact(BLOCK);
+    for block in blocks.by_ref() {
+        // An `|` fold vectorises; `all` stops early and so compares one bin at a time.
+        if block.iter().fold(0, |any, bin| any | (bin ^ discard)) == 0 {
+            continue;
+        }
+        for group in block.chunks_exact(LANES) {
+            for (lane, bin) in lanes.iter_mut().zip(group) {
+                lane[usize::from(*bin)] += 1;
+            }
+        }
+    }
+    for (index, bin) in blocks.remainder().iter().enumerate() {
+        lanes[index % LANES][usize::from(*bin)] += 1;
+    }
+}
+
+/// Sums the lanes into the first.
+fn merge_lanes(lanes: [Vec<u32>; LANES]) -> Vec<u32> {
+    let [mut total, others @ ..] = lanes;
+    for lane in others {
+        for (total, count) in total.iter_mut().zip(lane) {
+            *total += count;
+        }
+    }
+    total
+}
+
 /// The widths-below-90 sweep as a stream of rows, with three rows of state: the 3x3 minimum
 /// and maximum of hue (plain and shifted) are taken separably, and each pixel whose whole
 /// neighbourhood is chromatic and inside the ROI adds its shortest covering arc.
+///
+/// Every per-pixel step is a branch-free pass over a row, so that it vectorises; the only
+/// scattered writes are the two histogram increments per pixel, whose bins are computed first.
+/// (On a textured, all-chromatic photo a branch per pixel on "is the arc short enough" is
+/// mispredicted about as often as not.)
 #[derive(Debug)]
 struct ArcCounter {
     columns: usize,
     max_width: u8,
+    /// The row being added: its hue and chromatic mask (0xFF or 0).
+    row_hue: Vec<u8>,
+    row_chromatic: Vec<u8>,
     shifted: Vec<u8>,
     windows: [RowWindow; 3],
     /// The 3x3 results of the middle row.
     vertical: RowWindow,
+    /// Per column, the histogram bin its pixel adds to (hue, or the middle row's arc).
+    bins: Vec<u16>,
     rows_seen: usize,
-    /// Four lanes, summed at the end.
-    hue_histogram: [[u32; 256]; 4],
-    /// Arc histograms H[L][a], in four lanes like the hue histogram.
-    arcs: [Vec<[u32; HUE_STEPS]>; 4],
+    /// Chromatic pixels per hue value (0..=255), bin 256 the discard.
+    hue_histogram: [Vec<u32>; LANES],
+    /// Arc histograms H[L][a] at L * 180 + a; the row after the last length is the discard.
+    arcs: [Vec<u32>; LANES],
 }
 
 impl ArcCounter {
+    const HUE_DISCARD: u16 = 256;
+
     fn new(columns: usize, max_width: u8) -> Self {
+        let arc_bins = (usize::from(max_width) + 2) * HUE_STEPS;
         Self {
             columns,
             max_width,
+            row_hue: vec![0; columns],
+            row_chromatic: vec![0; columns],
             shifted: vec![0; columns],
             windows: [
                 RowWindow::new(columns),
@@ -296,28 +355,92 @@ impl ArcCounter {
                 RowWindow::new(columns),
             ],
             vertical: RowWindow::new(columns),
+            bins: vec![0; columns],
             rows_seen: 0,
-            hue_histogram: [[0; 256]; 4],
-            arcs: std::array::from_fn(|_| vec![[0; HUE_STEPS]; usize::from(max_width) + 1]),
+            hue_histogram: std::array::from_fn(|_| vec![0; usize::from(Self::HUE_DISCARD) + 1]),
+            arcs: std::array::from_fn(|_| vec![0; arc_bins]),
         }
     }
 
-    /// Adds one row: `hue` in 0..179, `valid` 1 for chromatic pixels, 0 otherwise.
-    fn push_row(&mut self, hue: &[u8], valid: &[u8]) {
+    fn arc_discard(&self) -> u16 {
+        (u16::from(self.max_width) + 1) * HUE_STEPS as u16
+    }
+
+    /// Adds one row.
+    ///
+    /// The row passes are the same code either way; on a CPU with AVX2 they are compiled for
+    /// it as well and chosen at run time, since the release build targets baseline x86-64
+    /// (SSE2) so that it runs on every machine. AVX2 matters most for taking interleaved HSV
+    /// apart, which SSE2 code does a byte at a time.
+    fn push(&mut self, row: Row<'_>) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[allow(
+                unsafe_code,
+                reason = "calling a function compiled for AVX2 needs unsafe; the CPU was checked"
+            )]
+            // SAFETY: `push_avx2` requires only AVX2, which this CPU has (checked above).
+            unsafe {
+                self.push_avx2(row);
+            }
+            return;
+        }
+        self.push_portable(row);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn push_avx2(&mut self, row: Row<'_>) {
+        self.push_portable(row);
+    }
+
+    /// Inlined into both of `push`'s versions, with everything it calls.
+    #[inline(always)]
+    fn push_portable(&mut self, row: Row<'_>) {
+        let (mut hue, mut chromatic) = (
+            std::mem::take(&mut self.row_hue),
+            std::mem::take(&mut self.row_chromatic),
+        );
+        match row {
+            Row::Hsv { pixels, thresholds } => {
+                for ((pixel, hue), chromatic) in
+                    pixels.chunks_exact(3).zip(&mut hue).zip(&mut chromatic)
+                {
+                    *hue = pixel[0];
+                    *chromatic =
+                        at_least(pixel[1], thresholds.s_min) & at_least(pixel[2], thresholds.v_min);
+                }
+            }
+            Row::Plane {
+                hue: plane_hue,
+                chromatic: mask,
+            } => {
+                hue.copy_from_slice(plane_hue);
+                for (chromatic, mask) in chromatic.iter_mut().zip(mask) {
+                    *chromatic = 0u8.wrapping_sub(u8::from(*mask != 0));
+                }
+            }
+        }
+        self.add_row(&hue, &chromatic);
+        (self.row_hue, self.row_chromatic) = (hue, chromatic);
+    }
+
+    /// Adds one row: `hue` in 0..179, `chromatic` 0xFF for chromatic pixels, 0 otherwise.
+    #[inline(always)]
+    fn add_row(&mut self, hue: &[u8], chromatic: &[u8]) {
         let columns = self.columns;
         // The oldest window becomes the newest row's.
         self.windows.rotate_left(1);
         self.rows_seen += 1;
         let window = &mut self.windows[2];
         window.valid.fill(0);
-        let any_chromatic = valid.iter().fold(0, |any, ok| any | ok) != 0;
+        let any_chromatic = chromatic.iter().fold(0, |any, mask| any | mask) != 0;
         if any_chromatic {
-            // Four interleaved histograms: runs of equal hue would otherwise serialise on one counter.
-            for (lane, (value, ok)) in hue.iter().zip(valid).enumerate() {
-                if *ok != 0 {
-                    self.hue_histogram[lane & 3][usize::from(*value)] += 1;
-                }
+            for ((bin, value), mask) in self.bins.iter_mut().zip(hue).zip(chromatic) {
+                // Branch-free `if chromatic { value } else { HUE_DISCARD }`.
+                *bin = u16::from(value & mask) | (u16::from(!mask & 1) << 8);
             }
+            add_in_lanes(&mut self.hue_histogram, &self.bins, Self::HUE_DISCARD);
             for (shifted, value) in self.shifted.iter_mut().zip(hue) {
                 *shifted = shift_half_turn(*value);
             }
@@ -336,7 +459,7 @@ impl ArcCounter {
                 &self.shifted,
                 u8::max,
             );
-            three_way(&mut window.valid[inner], valid, |a, b| a & b);
+            three_way(&mut window.valid[inner], chromatic, |a, b| a & b);
         }
         if self.rows_seen >= 3 {
             self.count_middle_row();
@@ -344,6 +467,7 @@ impl ArcCounter {
     }
 
     /// Counts the arcs of the middle one of the three rows held.
+    #[inline(always)]
     fn count_middle_row(&mut self) {
         let [above, middle, below] = &self.windows;
         let columns = self.columns;
@@ -358,6 +482,7 @@ impl ArcCounter {
                     *out = combine(combine(*a, *b), *c);
                 }
             };
+        let (max_width, discard) = (self.max_width, self.arc_discard());
         let buffers = &mut self.vertical;
         vertical(&mut buffers.valid, |window| &window.valid, |a, b| a & b);
         if buffers.valid.iter().fold(0, |any, ok| any | ok) == 0 {
@@ -375,52 +500,48 @@ impl ArcCounter {
             |window| &window.shifted_maximum,
             u8::max,
         );
-        let max_width = self.max_width;
-        // Eligible pixels are usually few: skip eight at a time.
-        for (chunk_index, chunk) in buffers.valid[..columns].chunks(8).enumerate() {
-            if chunk.iter().fold(0, |any, ok| any | ok) == 0 {
-                continue;
-            }
-            for (offset, ok) in chunk.iter().enumerate() {
-                if *ok == 0 {
-                    continue;
-                }
-                let column = chunk_index * 8 + offset;
-                let arcs = &mut self.arcs[offset & 3];
-                let (minimum, maximum) = (buffers.minimum[column], buffers.maximum[column]);
-                let length = maximum - minimum;
-                if length <= max_width {
-                    arcs[usize::from(length)][usize::from(minimum)] += 1;
-                    continue;
-                }
-                let (shifted_minimum, shifted_maximum) = (
-                    buffers.shifted_minimum[column],
-                    buffers.shifted_maximum[column],
-                );
-                let shifted_length = shifted_maximum - shifted_minimum;
-                if shifted_length <= max_width {
-                    let start = (usize::from(shifted_minimum) + 90) % HUE_STEPS;
-                    arcs[usize::from(shifted_length)][start] += 1;
-                }
-            }
+        fn columns_of(values: &[u8], columns: usize) -> &[u8] {
+            &values[..columns]
         }
+        for (((((bin, valid), minimum), maximum), shifted_minimum), shifted_maximum) in self.bins
+            [..columns]
+            .iter_mut()
+            .zip(columns_of(&buffers.valid, columns))
+            .zip(columns_of(&buffers.minimum, columns))
+            .zip(columns_of(&buffers.maximum, columns))
+            .zip(columns_of(&buffers.shifted_minimum, columns))
+            .zip(columns_of(&buffers.shifted_maximum, columns))
+        {
+            let plain_length = maximum - minimum;
+            let shifted_length = shifted_maximum - shifted_minimum;
+            let plain = plain_length <= max_width;
+            // Shifting by half a turn is its own inverse.
+            let (length, start) = if plain {
+                (plain_length, *minimum)
+            } else {
+                (shifted_length, shift_half_turn(*shifted_minimum))
+            };
+            let fits = *valid != 0 && (plain || shifted_length <= max_width);
+            *bin = if fits {
+                u16::from(length) * HUE_STEPS as u16 + u16::from(start)
+            } else {
+                discard
+            };
+        }
+        add_in_lanes(&mut self.arcs, &self.bins[..columns], discard);
     }
 
     fn finish(self) -> HueStatistics {
         let mut hue_histogram = [0u32; HUE_STEPS];
-        for lane in &self.hue_histogram {
-            for (value, count) in lane.iter().enumerate() {
-                hue_histogram[value % HUE_STEPS] += count;
-            }
+        let counts = merge_lanes(self.hue_histogram);
+        for (value, count) in counts[..usize::from(Self::HUE_DISCARD)].iter().enumerate() {
+            hue_histogram[value % HUE_STEPS] += count;
         }
-        let [mut arcs, others @ ..] = self.arcs;
-        for lane in others {
-            for (total, counts) in arcs.iter_mut().zip(lane) {
-                for (total, count) in total.iter_mut().zip(counts) {
-                    *total += count;
-                }
-            }
-        }
+        let arcs: Vec<[u32; HUE_STEPS]> = merge_lanes(self.arcs)
+            .chunks_exact(HUE_STEPS)
+            .take(usize::from(self.max_width) + 1)
+            .map(|row| std::array::from_fn(|start| row[start]))
+            .collect();
         HueStatistics::from_histograms(self.max_width, hue_histogram, &arcs)
     }
 }

@@ -136,7 +136,8 @@ fn widths_outside_1_to_179_are_refused() {
 fn clustered_plane() -> impl Strategy<Value = (usize, Vec<Option<u8>>)> {
     (
         1usize..10,
-        1usize..12,
+        // Past 16 columns, so that the sweep's blocks of pixels and their remainder both run.
+        1usize..40,
         proptest::collection::vec(0u8..180, 1..4),
     )
         .prop_flat_map(|(rows, columns, centres)| {
@@ -171,6 +172,69 @@ proptest! {
             .collect();
         let plane = plane(rows, &hues);
         prop_assert_eq!(fast_counts(&plane, width, width), sweep_by_definition(&plane, width).unwrap());
+    }
+}
+
+/// A BGR image of a few colours with noise (so that interiors happen), random thresholds and
+/// a random ROI inside it.
+fn clustered_image() -> impl Strategy<Value = (Mat, Rect, ChromaThresholds)> {
+    (
+        1i32..12,
+        1i32..40,
+        proptest::collection::vec(any::<[u8; 3]>(), 1..4),
+        any::<u64>(),
+        (0u8..120, 0u8..60),
+    )
+        .prop_flat_map(|(rows, columns, palette, seed, (s_min, v_min))| {
+            let roi = (0..columns, 0..rows).prop_flat_map(move |(x, y)| {
+                (1..=columns - x, 1..=rows - y)
+                    .prop_map(move |(width, height)| Rect::new(x, y, width, height))
+            });
+            let mut state = seed | 1;
+            let mut next = move || {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                state
+            };
+            let bytes: Vec<u8> = (0..rows * columns)
+                .flat_map(|_| {
+                    let colour = palette[(next() % palette.len() as u64) as usize];
+                    let noise = next();
+                    (0..3).map(move |channel| {
+                        let offset = ((noise >> (8 * channel)) % 9) as i32 - 4;
+                        (i32::from(colour[channel]) + offset).clamp(0, 255) as u8
+                    })
+                })
+                .collect();
+            let image = Mat::from_slice(&bytes)
+                .unwrap()
+                .reshape(3, rows)
+                .unwrap()
+                .try_clone()
+                .unwrap();
+            (Just(image), roi, Just(ChromaThresholds { s_min, v_min }))
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    /// `from_image` converts in bands and tells chromatic pixels itself, on a second code path
+    /// (with AVX2 where the CPU has it): it must count what the definition counts.
+    #[test]
+    fn statistics_straight_from_an_image_equal_the_definition((image, roi, thresholds) in clustered_image(), width in 1u8..=89, extra in 0u8..40) {
+        let max_width = width.saturating_add(extra).min(89);
+        let statistics = HueStatistics::from_image(&image, roi, thresholds, max_width).unwrap();
+        let counts: Vec<(u32, u32)> = statistics
+            .curve(width)
+            .unwrap()
+            .points
+            .iter()
+            .map(|point| (point.segmented, point.interior))
+            .collect();
+        let plane = hue_plane(&image, roi, thresholds).unwrap();
+        prop_assert_eq!(counts, sweep_by_definition(&plane, width).unwrap());
     }
 }
 
