@@ -25,7 +25,8 @@ pub struct StorageConfig {
     /// `max_template_pixels`.
     pub decoded_template_pixels: u64,
     /// Containers created through the API at most (built-in and configured ones not
-    /// counted); each one's SIFT features are computed again at start.
+    /// counted); each one's SIFT features are computed at its first detection after a start
+    /// and then held.
     pub max_containers: usize,
     /// Taught object examples at most.
     pub max_examples: usize,

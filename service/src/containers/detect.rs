@@ -45,7 +45,8 @@ pub fn locate(
     intrinsics: Option<&PinholeIntrinsics>,
 ) -> Result<Result<Located, Rejection>, ServiceError> {
     let vision_error = |error| ServiceError::from_vision(error, "search_region");
-    let detection = match entry.model.detect(image, region).map_err(vision_error)? {
+    let model = entry.model()?;
+    let detection = match model.detect(image, region).map_err(vision_error)? {
         Ok(detection) => detection,
         Err(rejection) => return Ok(Err(rejection)),
     };
@@ -54,7 +55,7 @@ pub fn locate(
         Some(intrinsics) => {
             let marker = entry
                 .geometry
-                .marker_pose(&entry.model, &detection, intrinsics)
+                .marker_pose(model, &detection, intrinsics)
                 .map_err(vision_error)?;
             let box_pose = entry.geometry.box_in_eye(&marker);
             let projected = project_box(intrinsics, &box_pose).map_err(vision_error)?;

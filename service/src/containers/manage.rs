@@ -72,14 +72,14 @@ pub async fn create(
                 }
                 None => image,
             };
-            ContainerEntry::new(name, description, Origin::Stored, geometry, model, None, 0)
+            ContainerEntry::new(name, description, Origin::Stored, geometry, model)
                 .map_err(|error| ServiceError::from_vision(error, "source"))
         })
         .await??;
     let entry = state.containers.add(entry, max_stored).await?;
     tracing::info!(
         container = %entry.name,
-        features = entry.model.feature_count(),
+        features = entry.model_features,
         "container created"
     );
     Ok(pb::CreateContainerResponse {
@@ -104,8 +104,8 @@ pub fn get(state: &AppState, name: &str) -> Result<pb::GetContainerResponse, Ser
         container: Some(convert::container(&entry)),
         model: Some(pb::Image {
             encoding: pb::ImageEncoding::Png as i32,
-            width: entry.model.width(),
-            height: entry.model.height(),
+            width: entry.model_size.0,
+            height: entry.model_size.1,
             data: entry.model_png.clone(),
         }),
     })

@@ -1,7 +1,8 @@
 //! The World Model's containers: the synthetic fridge (built in while a synthetic camera is
 //! configured), those of the config file's `[[containers]]`, and those created through the API
-//! (kept in the store). Each entry holds its model's SIFT features, computed once when it is
-//! loaded or created, so a detection costs only the frame's side.
+//! (kept in the store). Each entry holds its model's SIFT features, computed once (when it is
+//! configured or created, and for a stored one at its first detection), so a detection costs
+//! only the frame's side.
 
 use std::collections::BTreeMap;
 use std::sync::{Arc, RwLock};
@@ -41,8 +42,6 @@ impl Containers {
                 Origin::BuiltIn,
                 rovis_sim::fridge_geometry(),
                 &label,
-                None,
-                0,
             )
             .map_err(|error| error.to_string())?;
             entries.insert(fridge.name.clone(), Arc::new(fridge));
@@ -60,8 +59,6 @@ impl Containers {
                 Origin::Config,
                 container.geometry(),
                 &image,
-                None,
-                0,
             )
             .map_err(|error| format!("{key}: {error}"))?;
             if entries.contains_key(&entry.name) {
@@ -83,7 +80,7 @@ impl Containers {
                 );
                 continue;
             }
-            match from_stored(&row) {
+            match from_stored(&row, &store) {
                 Ok(entry) => {
                     entries.insert(entry.name.clone(), Arc::new(entry));
                 }
@@ -117,7 +114,7 @@ impl Containers {
     /// Stores a new container and makes it available; ALREADY_EXISTS when the name is taken.
     pub async fn add(
         &self,
-        entry: ContainerEntry,
+        mut entry: ContainerEntry,
         max_stored: usize,
     ) -> Result<Arc<ContainerEntry>, ServiceError> {
         let _write = self.writes.lock().await;
@@ -135,10 +132,8 @@ impl Containers {
             .ok_or_else(|| ServiceError::ContainerExists {
                 name: entry.name.clone(),
             })?;
-        let entry = Arc::new(ContainerEntry {
-            created_at_ms: stored.created_at_ms,
-            ..entry
-        });
+        entry.created_at_ms = stored.created_at_ms;
+        let entry = Arc::new(entry);
         self.write().insert(entry.name.clone(), entry.clone());
         Ok(entry)
     }
@@ -204,16 +199,14 @@ fn to_stored(entry: &ContainerEntry) -> StoredContainer {
         box_center_m: local.center_m.into(),
         box_rotation: local.rotation.into(),
         box_size_m: local.size_m.into(),
+        model_features: Some(entry.model_features as u32),
         created_at_ms: entry.created_at_ms,
     }
 }
 
-fn from_stored(row: &StoredContainer) -> Result<ContainerEntry, String> {
-    let image = imgcodecs::imdecode(
-        &opencv::core::Vector::<u8>::from_slice(&row.model_png),
-        imgcodecs::IMREAD_COLOR,
-    )
-    .map_err(|error| format!("model image: {error}"))?;
+/// A stored container, featured lazily. Rows stored before the feature count was kept are
+/// featured once here and their count written back, so the next start needs no SIFT either.
+fn from_stored(row: &StoredContainer, store: &Store) -> Result<ContainerEntry, String> {
     let geometry = ContainerGeometry {
         marker_width_m: row.marker_width_m,
         marker_height_m: row.marker_height_m,
@@ -223,16 +216,32 @@ fn from_stored(row: &StoredContainer) -> Result<ContainerEntry, String> {
             size_m: row.box_size_m.into(),
         },
     };
-    ContainerEntry::new(
-        row.name.clone(),
-        row.description.clone(),
-        Origin::Stored,
-        geometry,
-        &image,
-        Some(row.model_png.clone()),
-        row.created_at_ms,
-    )
-    .map_err(|error| error.to_string())
+    let stored = |features: usize| {
+        ContainerEntry::stored(
+            row.name.clone(),
+            row.description.clone(),
+            geometry,
+            row.model_png.clone(),
+            features,
+            row.created_at_ms,
+        )
+        .map_err(|error| format!("model image: {error}"))
+    };
+    if let Some(features) = row.model_features {
+        return stored(features as usize);
+    }
+    let mut entry = stored(0)?;
+    let features = entry
+        .model()
+        .map_err(|error| error.to_string())?
+        .feature_count();
+    entry.model_features = features;
+    if let Err(error) =
+        store.with(|connection| store::containers::set_features(connection, &row.name, features))
+    {
+        tracing::warn!(container = %row.name, %error, "feature count not kept; counted again at the next start");
+    }
+    Ok(entry)
 }
 
 #[cfg(test)]
@@ -285,8 +294,85 @@ mod tests {
         assert_eq!(names, ["cereal"]);
         let cereal = containers.get("cereal").unwrap();
         assert_eq!(cereal.origin, Origin::Config);
-        assert!(cereal.model.feature_count() >= rovis_vision::container::MIN_MODEL_FEATURES);
+        assert!(cereal.model_features >= rovis_vision::container::MIN_MODEL_FEATURES);
+        assert_eq!(
+            cereal.model().unwrap().feature_count(),
+            cereal.model_features
+        );
         assert_eq!(cereal.geometry.marker_height_m, 0.17);
+    }
+
+    /// No cameras, no configured containers: only what the store holds.
+    fn bare_config() -> Config {
+        let directory = tempfile::tempdir().unwrap();
+        let path = directory.path().join("rovis.toml");
+        std::fs::write(&path, "cameras = []\n").unwrap();
+        Config::load(Some(&path), &BTreeMap::new(), &Overrides::default()).unwrap()
+    }
+
+    fn cereal_box() -> ContainerEntry {
+        let image = imgcodecs::imread(sample("box.png").as_str(), imgcodecs::IMREAD_COLOR).unwrap();
+        let geometry = ContainerGeometry {
+            marker_width_m: 0.12,
+            marker_height_m: 0.17,
+            box_in_marker: rovis_vision::container::box_roi::BoxPose {
+                center_m: [0.0, 0.0, 0.03].into(),
+                rotation: [0.0, 0.0, 0.0].into(),
+                size_m: [0.12, 0.17, 0.06].into(),
+            },
+        };
+        ContainerEntry::new("cereal".into(), "".into(), Origin::Stored, geometry, &image).unwrap()
+    }
+
+    #[tokio::test]
+    async fn stored_containers_come_back_unfeatured_until_first_used() {
+        let directory = tempfile::tempdir().unwrap();
+        let created = {
+            let store = Arc::new(Store::open(directory.path()).unwrap());
+            let containers = Containers::load(&bare_config(), store).unwrap();
+            containers.add(cereal_box(), 4).await.unwrap()
+        };
+        let store = Arc::new(Store::open(directory.path()).unwrap());
+        let containers = Containers::load(&bare_config(), store).unwrap();
+        let cereal = containers.get("cereal").unwrap();
+        assert!(
+            !cereal.is_featured(),
+            "a start runs no SIFT for stored containers"
+        );
+        assert_eq!(cereal.model_features, created.model_features);
+        assert_eq!(cereal.model_size, created.model_size);
+        let model = cereal.model().unwrap();
+        assert_eq!(model.feature_count(), created.model_features);
+        assert_eq!((model.width(), model.height()), created.model_size);
+        assert!(cereal.is_featured());
+    }
+
+    #[tokio::test]
+    async fn containers_stored_before_the_count_was_kept_are_counted_once() {
+        let directory = tempfile::tempdir().unwrap();
+        let created = {
+            let store = Arc::new(Store::open(directory.path()).unwrap());
+            let containers = Containers::load(&bare_config(), store.clone()).unwrap();
+            let created = containers.add(cereal_box(), 4).await.unwrap();
+            store
+                .with(|connection| {
+                    connection
+                        .execute("UPDATE container SET model_features = NULL", [])
+                        .map(|_| ())
+                        .map_err(store::StoreError::from)
+                })
+                .unwrap();
+            created
+        };
+        let store = Arc::new(Store::open(directory.path()).unwrap());
+        let containers = Containers::load(&bare_config(), store.clone()).unwrap();
+        let cereal = containers.get("cereal").unwrap();
+        assert!(cereal.is_featured(), "featured at start, the old way");
+        assert_eq!(cereal.model_features, created.model_features);
+        let rows = store
+            .with(|connection| store::containers::all(connection))
+            .unwrap();
+        assert_eq!(rows[0].model_features, Some(created.model_features as u32));
     }
 
     #[test]

@@ -19,9 +19,9 @@ pub fn container(entry: &crate::model::container::ContainerEntry) -> pb::Contain
         marker_width_m: entry.geometry.marker_width_m,
         marker_height_m: entry.geometry.marker_height_m,
         r#box: Some(container_box(&entry.geometry.box_in_marker)),
-        model_width: entry.model.width(),
-        model_height: entry.model.height(),
-        model_features: entry.model.feature_count() as u32,
+        model_width: entry.model_size.0,
+        model_height: entry.model_size.1,
+        model_features: entry.model_features as u32,
         origin: origin as i32,
         created_at_ms: entry.created_at_ms,
     }

@@ -18,11 +18,14 @@ pub struct StoredContainer {
     pub box_center_m: [f64; 3],
     pub box_rotation: [f64; 3],
     pub box_size_m: [f64; 3],
+    /// SIFT features of the model when it was created; `None` in rows from before it was kept.
+    pub model_features: Option<u32>,
     pub created_at_ms: i64,
 }
 
 const COLUMNS: &str = "name, description, model_png, marker_width_m, marker_height_m,
-    box_cx, box_cy, box_cz, box_rx, box_ry, box_rz, box_sx, box_sy, box_sz, created_at_ms";
+    box_cx, box_cy, box_cz, box_rx, box_ry, box_rz, box_sx, box_sy, box_sz, created_at_ms,
+    model_features";
 
 fn from_row(row: &Row<'_>) -> rusqlite::Result<StoredContainer> {
     let triple = |first: usize| -> rusqlite::Result<[f64; 3]> {
@@ -38,6 +41,7 @@ fn from_row(row: &Row<'_>) -> rusqlite::Result<StoredContainer> {
         box_rotation: triple(8)?,
         box_size_m: triple(11)?,
         created_at_ms: row.get(14)?,
+        model_features: row.get(15)?,
     })
 }
 
@@ -56,7 +60,7 @@ pub fn add(
     let inserted = transaction.execute(
         &format!(
             "INSERT INTO container ({COLUMNS}) VALUES
-             (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)
+             (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)
              ON CONFLICT (name) DO NOTHING"
         ),
         params![
@@ -74,7 +78,8 @@ pub fn add(
             sx,
             sy,
             sz,
-            created_at_ms
+            created_at_ms,
+            container.model_features
         ],
     )?;
     if inserted == 0 {
@@ -85,6 +90,19 @@ pub fn add(
         created_at_ms,
         ..container.clone()
     }))
+}
+
+/// Keeps the feature count of a container stored before it was kept.
+pub fn set_features(
+    connection: &mut Connection,
+    name: &str,
+    features: usize,
+) -> Result<(), StoreError> {
+    connection.execute(
+        "UPDATE container SET model_features = ?2 WHERE name = ?1",
+        params![name, features as i64],
+    )?;
+    Ok(())
 }
 
 pub fn all(connection: &Connection) -> Result<Vec<StoredContainer>, StoreError> {
@@ -123,6 +141,7 @@ mod tests {
             box_center_m: [0.0, 0.3, -0.4],
             box_rotation: [0.0, 0.1, 0.0],
             box_size_m: [0.7, 0.9, 0.8],
+            model_features: Some(412),
             created_at_ms: 0,
         }
     }

@@ -117,6 +117,8 @@ const MIGRATIONS: &[&str] = &[
     BEGIN DELETE FROM inspection_result WHERE task = OLD.name; END;",
     // NULL for examples taught before the classifier compared tapers: it leaves them out.
     "ALTER TABLE object_example ADD COLUMN taper REAL;",
+    // NULL for containers stored before their feature count was kept: counted once at start.
+    "ALTER TABLE container ADD COLUMN model_features INTEGER;",
 ];
 
 #[derive(Debug)]
