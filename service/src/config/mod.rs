@@ -82,6 +82,7 @@ impl Config {
         self.auth.validate()?;
         self.auth.validate_exposure(&self.server)?;
         self.tls.validate()?;
+        self.tls.validate_identities(&self.server)?;
         cameras::validate(&self.cameras)?;
         self.inspection.validate()?;
         self.mqtt.validate()?;

@@ -40,7 +40,13 @@ pub struct ServerConfig {
     /// other clients) and their CPU work is served before anyone else's, so HMIs and
     /// dashboards saturating the server do not delay the robot. Empty: every client is equal.
     pub priority_clients: Vec<IpAddr>,
-    /// Requests in flight at once from `priority_clients`.
+    /// Names of clients that are priority clients like `priority_clients`, wherever they
+    /// connect from: a gRPC client whose certificate (verified against `tls.client_ca_path`)
+    /// carries one of them as a DNS name in its subjectAltName or as its subject's common
+    /// name. An address can be shared or spoofed on a cell network; a certificate cannot be
+    /// presented without its key.
+    pub priority_identities: Vec<String>,
+    /// Requests in flight at once from priority clients.
     pub max_priority_requests: u32,
     /// Server streams open at once (StreamFrames, tracking, monitors, centring, calibration,
     /// and their HTTP event-stream twins); each holds its slot until it ends, and one more is
@@ -78,6 +84,7 @@ impl Default for ServerConfig {
             http_addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
             max_concurrent_requests: REQUESTS_PER_CORE * cores(),
             priority_clients: Vec::new(),
+            priority_identities: Vec::new(),
             max_priority_requests: 2 * cores(),
             max_streams: 32,
             max_streams_per_client: 16,
@@ -229,6 +236,28 @@ impl TlsConfig {
             return Err(invalid(
                 "tls.client_ca_path",
                 "needs TLS: set tls.cert_path and tls.key_path too",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Identities are read from client certificates, which only a client CA makes clients show.
+    pub(super) fn validate_identities(&self, server: &ServerConfig) -> Result<(), ConfigError> {
+        if let Some(blank) = server
+            .priority_identities
+            .iter()
+            .find(|identity| identity.trim().is_empty())
+        {
+            return Err(invalid(
+                "server.priority_identities",
+                format!("{blank:?} is blank: give the name the robot's certificate carries"),
+            ));
+        }
+        if !server.priority_identities.is_empty() && self.client_ca_path.is_none() {
+            return Err(invalid(
+                "server.priority_identities",
+                "needs client certificates: set tls.client_ca_path (with tls.cert_path and \
+                 tls.key_path), or name the robot by address in server.priority_clients",
             ));
         }
         Ok(())

@@ -515,6 +515,60 @@ fn tls_files_come_together_and_a_client_ca_needs_a_certificate() {
 }
 
 #[test]
+fn priority_identities_need_client_certificates_and_real_names() {
+    let tls = [
+        ("ROVIS_TLS__CERT_PATH", "/etc/rovis/tls/server.crt"),
+        ("ROVIS_TLS__KEY_PATH", "/etc/rovis/tls/server.key"),
+    ];
+    for (pairs, says) in [
+        (
+            vec![("ROVIS_SERVER__PRIORITY_IDENTITIES", r#"["robot.cell"]"#)],
+            "tls.client_ca_path",
+        ),
+        (
+            [
+                &tls[..],
+                &[("ROVIS_SERVER__PRIORITY_IDENTITIES", r#"["robot.cell"]"#)],
+            ]
+            .concat(),
+            "tls.client_ca_path",
+        ),
+        (
+            [
+                &tls[..],
+                &[
+                    ("ROVIS_TLS__CLIENT_CA_PATH", "/etc/rovis/tls/clients.crt"),
+                    (
+                        "ROVIS_SERVER__PRIORITY_IDENTITIES",
+                        r#"["robot.cell", " "]"#,
+                    ),
+                ],
+            ]
+            .concat(),
+            "blank",
+        ),
+    ] {
+        let text = Config::load(None, &environment(&pairs), &Overrides::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            text.contains("server.priority_identities") && text.contains(says),
+            "{text}"
+        );
+    }
+    let pairs = [
+        &tls[..],
+        &[
+            ("ROVIS_TLS__CLIENT_CA_PATH", "/etc/rovis/tls/clients.crt"),
+            ("ROVIS_SERVER__PRIORITY_IDENTITIES", r#"["robot.cell"]"#),
+        ],
+    ]
+    .concat();
+    let config = Config::load(None, &environment(&pairs), &Overrides::default()).unwrap();
+    assert_eq!(config.server.priority_identities, ["robot.cell"]);
+}
+
+#[test]
 fn storage_quotas_are_bounded() {
     for (key, value, named) in [
         ("ROVIS_STORAGE__MAX_TEMPLATES", "0", "storage.max_templates"),

@@ -99,7 +99,7 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
                 state.gate.token_required(),
             )
             .and_then(|()| state.gate.authorize(request.headers()))
-            .and_then(|()| state.gate.admit("http", peer, None).map(Some))
+            .and_then(|()| state.gate.admit("http", peer, None, None).map(Some))
         };
         let mut response = match admitted {
             Ok(admission) => {

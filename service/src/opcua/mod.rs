@@ -81,7 +81,7 @@ impl InMemoryNodeManagerImpl for RovisNodes {
             let id = id.as_ref().to_owned();
             let started = std::time::Instant::now();
             // The same admission as a gRPC request's: shed at once when the server is full.
-            let outcome = match self.state.gate.admit("opcua", None, None) {
+            let outcome = match self.state.gate.admit("opcua", None, None, None) {
                 Ok(admission) => {
                     admission
                         .context

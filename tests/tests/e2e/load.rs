@@ -12,6 +12,8 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, EyesNeeded};
 use rovis_service::config::CameraConfig;
 
+use super::security::Pki;
+
 /// The robot's address in these tests: loopback, but not the crowd's 127.0.0.1.
 const ROBOT: &str = "127.0.0.2";
 
@@ -38,13 +40,16 @@ impl CameraDriver for StuckDriver {
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_robots_address_is_admitted_while_every_other_client_is_shed() {
+/// With one slot for everyone else taken by a request that does not end, the crowd's calls
+/// are shed while the robot's are admitted. `clients` makes the crowd's and the robot's client
+/// options from the server's gRPC port.
+async fn the_robot_is_admitted_while_the_crowd_is_shed(
+    mut config: rovis_service::config::Config,
+    clients: impl Fn(&str) -> (ClientOptions, ClientOptions),
+) {
     let released = Arc::new(AtomicBool::new(false));
-    let mut config = config_with(vec![]);
     config.server.max_concurrent_requests = 1;
     config.server.frame_wait_ms = 30_000;
-    config.server.priority_clients = vec![ROBOT.parse().unwrap()];
     let stuck = CameraConfig {
         frame_rate_hz: Some(10.0),
         ..CameraConfig::synthetic("stuck")
@@ -54,13 +59,9 @@ async fn the_robots_address_is_admitted_while_every_other_client_is_shed() {
         released: flag.clone(),
     });
     let server = TestServer::start_with_drivers(config, Some(vec![(stuck, factory)])).await;
-    let crowd = server.client().await;
-    let robot = server
-        .client_with(ClientOptions {
-            local_address: Some(ROBOT.parse().unwrap()),
-            ..ClientOptions::new(&server.grpc_url)
-        })
-        .await;
+    let (crowd, robot) = clients(server.grpc_url.rsplit(':').next().unwrap());
+    let crowd = server.client_with(crowd).await;
+    let robot = server.client_with(robot).await;
     // The crowd's one slot is taken by a request waiting for a frame that does not come.
     let hold = || {
         let crowd = crowd.clone();
@@ -107,6 +108,44 @@ async fn the_robots_address_is_admitted_while_every_other_client_is_shed() {
     holder.abort();
     drop((crowd, robot));
     server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_robots_address_is_admitted_while_every_other_client_is_shed() {
+    let mut config = config_with(vec![]);
+    config.server.priority_clients = vec![ROBOT.parse().unwrap()];
+    the_robot_is_admitted_while_the_crowd_is_shed(config, |port| {
+        let url = format!("http://127.0.0.1:{port}");
+        let robot = ClientOptions {
+            local_address: Some(ROBOT.parse().unwrap()),
+            ..ClientOptions::new(&url)
+        };
+        (ClientOptions::new(&url), robot)
+    })
+    .await;
+}
+
+/// The robot named by its certificate is a priority client from the crowd's own address,
+/// while another certificate of the same CA is not.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_robots_certificate_is_admitted_while_every_other_client_is_shed() {
+    let pki = Pki::new();
+    let (cert, key, _) = pki.server("server");
+    let (robot, hmi) = (pki.client("robot.cell"), pki.client("hmi"));
+    let mut config = config_with(vec![]);
+    config.tls.cert_path = Some(cert);
+    config.tls.key_path = Some(key);
+    config.tls.client_ca_path = Some(pki.ca_path());
+    config.server.priority_identities = vec!["robot.cell".into()];
+    the_robot_is_admitted_while_the_crowd_is_shed(config, |port| {
+        let options = |(cert, key): &(std::path::PathBuf, std::path::PathBuf)| ClientOptions {
+            ca_certificate: Some(pki.ca_path()),
+            client_certificate: Some((cert.clone(), key.clone())),
+            ..ClientOptions::new(&format!("https://localhost:{port}"))
+        };
+        (options(&hmi), options(&robot))
+    })
+    .await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

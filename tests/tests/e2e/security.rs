@@ -208,13 +208,13 @@ async fn tls_protects_both_listeners() {
 }
 
 /// A test CA and certificates it signs, as PEM files in a folder of their own.
-struct Pki {
+pub(super) struct Pki {
     folder: tempfile::TempDir,
     ca: rcgen::CertifiedIssuer<'static, rcgen::KeyPair>,
 }
 
 impl Pki {
-    fn new() -> Self {
+    pub(super) fn new() -> Self {
         let mut params = rcgen::CertificateParams::new(Vec::<String>::new()).unwrap();
         params.is_ca = rcgen::IsCa::Ca(rcgen::BasicConstraints::Unconstrained);
         params
@@ -227,7 +227,7 @@ impl Pki {
         Self { folder, ca }
     }
 
-    fn ca_path(&self) -> std::path::PathBuf {
+    pub(super) fn ca_path(&self) -> std::path::PathBuf {
         self.folder.path().join("ca.pem")
     }
 
@@ -255,7 +255,7 @@ impl Pki {
         (cert_path, key_path, cert.der().to_vec())
     }
 
-    fn server(&self, file: &str) -> (std::path::PathBuf, std::path::PathBuf, Vec<u8>) {
+    pub(super) fn server(&self, file: &str) -> (std::path::PathBuf, std::path::PathBuf, Vec<u8>) {
         self.issue(
             file,
             "localhost",
@@ -263,7 +263,7 @@ impl Pki {
         )
     }
 
-    fn client(&self, file: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    pub(super) fn client(&self, file: &str) -> (std::path::PathBuf, std::path::PathBuf) {
         let (cert, key, _) = self.issue(file, file, rcgen::ExtendedKeyUsagePurpose::ClientAuth);
         (cert, key)
     }

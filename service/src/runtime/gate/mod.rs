@@ -20,6 +20,8 @@ use crate::runtime::contract;
 use crate::runtime::cpu::{Class, JobContext};
 use crate::runtime::metrics::{GaugeGuard, Metrics};
 
+mod identity;
+
 /// The header carrying a request's id; taken from the client when it sends one.
 pub const REQUEST_ID_HEADER: &str = "x-request-id";
 
@@ -30,6 +32,7 @@ pub struct Gate {
     limit: u32,
     permits: Arc<Semaphore>,
     priority_clients: Vec<IpAddr>,
+    priority_identities: Vec<String>,
     priority_limit: u32,
     priority_permits: Arc<Semaphore>,
     request_timeout: Duration,
@@ -97,6 +100,7 @@ impl Gate {
             limit: server.max_concurrent_requests,
             permits: semaphore(server.max_concurrent_requests),
             priority_clients: server.priority_clients.clone(),
+            priority_identities: server.priority_identities.clone(),
             priority_limit: server.max_priority_requests,
             priority_permits: semaphore(server.max_priority_requests),
             request_timeout: Duration::from_millis(server.request_timeout_ms),
@@ -172,16 +176,19 @@ impl Gate {
 
     /// A slot under the concurrency limit of the caller's class, or RESOURCE_EXHAUSTED at
     /// once: queuing would only turn overload into timeouts. A priority client (the robot, by
-    /// its address in `server.priority_clients`) has slots of its own, so a crowd of HMIs
-    /// cannot take them, and its CPU jobs are served first. `timeout` is the client's own
-    /// deadline if it sent one; the server's request timeout bounds it.
+    /// its address in `server.priority_clients` or by the name its verified client
+    /// `certificate` carries, in `server.priority_identities`) has slots of its own, so a
+    /// crowd of HMIs cannot take them, and its CPU jobs are served first. `timeout` is the
+    /// client's own deadline if it sent one; the server's request timeout bounds it.
     pub fn admit(
         &self,
         protocol: &str,
         peer: Option<IpAddr>,
+        certificate: Option<&[u8]>,
         timeout: Option<Duration>,
     ) -> Result<Admission, ServiceError> {
-        let priority = peer.is_some_and(|peer| self.priority_clients.contains(&peer));
+        let priority = peer.is_some_and(|peer| self.priority_clients.contains(&peer))
+            || certificate.is_some_and(|certificate| self.names_a_priority_client(certificate));
         let (class, permits, limit) = if priority {
             (Class::Priority, &self.priority_permits, self.priority_limit)
         } else {
@@ -205,6 +212,16 @@ impl Gate {
     }
 }
 
+impl Gate {
+    /// Whether a verified client certificate carries one of `server.priority_identities`.
+    fn names_a_priority_client(&self, certificate: &[u8]) -> bool {
+        !self.priority_identities.is_empty()
+            && identity::names(certificate)
+                .iter()
+                .any(|name| self.priority_identities.contains(name))
+    }
+}
+
 /// A gRPC client's deadline from its `grpc-timeout` header: an integer of at most 8 digits
 /// and a unit (H, M, S, m, u, n), as the gRPC wire protocol defines it.
 fn grpc_timeout(headers: &HeaderMap) -> Option<Duration> {
@@ -223,6 +240,18 @@ fn grpc_timeout(headers: &HeaderMap) -> Option<Duration> {
         "n" => Duration::from_nanos(amount),
         _ => return None,
     })
+}
+
+/// The certificate a gRPC client showed over TLS (the first of its chain: its own), which the
+/// TLS layer verified against the client CA.
+fn grpc_certificate<B>(
+    request: &http::Request<B>,
+) -> Option<Arc<Vec<rustls::pki_types::CertificateDer<'static>>>> {
+    use tonic::transport::server::{TcpConnectInfo, TlsConnectInfo};
+    request
+        .extensions()
+        .get::<TlsConnectInfo<TcpConnectInfo>>()?
+        .peer_certs()
 }
 
 /// The address a gRPC request came from (plain TCP or TLS).
@@ -337,8 +366,15 @@ where
                     Ok(None)
                 } else {
                     gate.authorize(request.headers()).and_then(|()| {
-                        gate.admit("grpc", grpc_peer(&request), grpc_timeout(request.headers()))
-                            .map(Some)
+                        let chain = grpc_certificate(&request);
+                        let certificate = chain.as_ref().and_then(|chain| chain.first());
+                        gate.admit(
+                            "grpc",
+                            grpc_peer(&request),
+                            certificate.map(|certificate| certificate.as_ref()),
+                            grpc_timeout(request.headers()),
+                        )
+                        .map(Some)
                     })
                 };
                 let mut response = match admitted {
