@@ -141,7 +141,7 @@ async fn the_robots_certificate_is_admitted_while_every_other_client_is_shed() {
         let options = |(cert, key): &(std::path::PathBuf, std::path::PathBuf)| ClientOptions {
             ca_certificate: Some(pki.ca_path()),
             client_certificate: Some((cert.clone(), key.clone())),
-            ..ClientOptions::new(&format!("https://localhost:{port}"))
+            ..ClientOptions::new(format!("https://localhost:{port}"))
         };
         (options(&hmi), options(&robot))
     })
