@@ -169,6 +169,11 @@ pub struct TlsConfig {
     /// PEM CA certificate(s): when set, clients must show a certificate one of them signed
     /// (mutual TLS), on both listeners.
     pub client_ca_path: Option<PathBuf>,
+    /// PEM certificate revocation list(s) of the client CA(s): a client certificate one of
+    /// them revokes is refused in the handshake. Every CA in a client's chain needs its CRL
+    /// here, since a certificate whose status no CRL gives is refused too. Reloaded with the
+    /// certificate on SIGHUP, so a revocation takes effect without a restart.
+    pub client_crl_path: Option<PathBuf>,
 }
 
 impl AuthConfig {
@@ -236,6 +241,12 @@ impl TlsConfig {
             return Err(invalid(
                 "tls.client_ca_path",
                 "needs TLS: set tls.cert_path and tls.key_path too",
+            ));
+        }
+        if self.client_crl_path.is_some() && self.client_ca_path.is_none() {
+            return Err(invalid(
+                "tls.client_crl_path",
+                "revokes client certificates, which only tls.client_ca_path asks for: set it too",
             ));
         }
         Ok(())

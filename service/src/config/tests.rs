@@ -506,6 +506,15 @@ fn tls_files_come_together_and_a_client_ca_needs_a_certificate() {
             "tls.client_ca_path",
             "tls.cert_path and tls.key_path",
         ),
+        (
+            vec![
+                ("ROVIS_TLS__CERT_PATH", "/etc/rovis/tls/server.crt"),
+                ("ROVIS_TLS__KEY_PATH", "/etc/rovis/tls/server.key"),
+                ("ROVIS_TLS__CLIENT_CRL_PATH", "/etc/rovis/tls/clients.crl"),
+            ],
+            "tls.client_crl_path",
+            "tls.client_ca_path",
+        ),
     ] {
         let text = Config::load(None, &environment(&pairs), &Overrides::default())
             .unwrap_err()

@@ -1,5 +1,5 @@
 //! TLS for the gRPC and HTTP listeners, one acceptor for both: the certificate (and the client
-//! CA, when clients must show a certificate) read from files, reloaded on SIGHUP without
+//! CA with its revocation lists, when clients must show a certificate) read from files, reloaded on SIGHUP without
 //! dropping a connection (handshakes after the reload use the new files; connections made before
 //! keep theirs), handshakes done off the accept loop with a deadline so a slow or silent client
 //! holds up nobody, and TCP_NODELAY on every connection.
@@ -10,7 +10,7 @@ use std::sync::{Arc, PoisonError, RwLock};
 use std::time::Duration;
 
 use rustls::pki_types::pem::PemObject;
-use rustls::pki_types::{CertificateDer, PrivateKeyDer};
+use rustls::pki_types::{CertificateDer, CertificateRevocationListDer, PrivateKeyDer};
 use rustls::server::WebPkiClientVerifier;
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{Semaphore, mpsc};
@@ -32,6 +32,7 @@ struct Files {
     cert: PathBuf,
     key: PathBuf,
     client_ca: Option<PathBuf>,
+    client_crl: Option<PathBuf>,
 }
 
 /// Which protocols a listener offers in ALPN.
@@ -97,9 +98,27 @@ impl Files {
                         "holds no PEM certificate",
                     ));
                 }
-                let verifier = WebPkiClientVerifier::builder(Arc::new(roots))
-                    .build()
-                    .map_err(|error| read_error("tls.client_ca_path", path, error))?;
+                let mut verifier = WebPkiClientVerifier::builder(Arc::new(roots));
+                if let Some(crl_path) = &self.client_crl {
+                    let crls = CertificateRevocationListDer::pem_file_iter(crl_path)
+                        .and_then(|crls| crls.collect::<Result<Vec<_>, _>>())
+                        .map_err(|error| read_error("tls.client_crl_path", crl_path, error))?;
+                    if crls.is_empty() {
+                        return Err(read_error(
+                            "tls.client_crl_path",
+                            crl_path,
+                            "holds no PEM certificate revocation list",
+                        ));
+                    }
+                    verifier = verifier.with_crls(crls);
+                }
+                let verifier = verifier.build().map_err(|error| {
+                    let (key, path) = match &self.client_crl {
+                        Some(crl_path) => ("tls.client_ca_path / tls.client_crl_path", crl_path),
+                        None => ("tls.client_ca_path", path),
+                    };
+                    read_error(key, path, error)
+                })?;
                 builder.with_client_cert_verifier(verifier)
             }
             None => builder.with_no_client_auth(),
@@ -126,6 +145,7 @@ impl Tls {
             cert: cert.clone(),
             key: key.clone(),
             client_ca: config.client_ca_path.clone(),
+            client_crl: config.client_crl_path.clone(),
         };
         Ok(Some(Arc::new(Self {
             grpc: RwLock::new(Arc::new(files.server_config(Alpn::Grpc)?)),

@@ -211,6 +211,8 @@ async fn tls_protects_both_listeners() {
 pub(super) struct Pki {
     folder: tempfile::TempDir,
     ca: rcgen::CertifiedIssuer<'static, rcgen::KeyPair>,
+    /// The serial number of each certificate issued, by file name, so that it can be revoked.
+    serials: std::cell::RefCell<std::collections::BTreeMap<String, u64>>,
 }
 
 impl Pki {
@@ -224,7 +226,11 @@ impl Pki {
             .unwrap();
         let folder = tempfile::tempdir().unwrap();
         std::fs::write(folder.path().join("ca.pem"), ca.pem()).unwrap();
-        Self { folder, ca }
+        Self {
+            folder,
+            ca,
+            serials: Default::default(),
+        }
     }
 
     pub(super) fn ca_path(&self) -> std::path::PathBuf {
@@ -244,6 +250,13 @@ impl Pki {
             .distinguished_name
             .push(rcgen::DnType::CommonName, name);
         params.extended_key_usages = vec![usage];
+        let serial = {
+            let mut serials = self.serials.borrow_mut();
+            let serial = serials.len() as u64 + 1;
+            serials.insert(file.to_owned(), serial);
+            serial
+        };
+        params.serial_number = Some(rcgen::SerialNumber::from(serial));
         let key = rcgen::KeyPair::generate().unwrap();
         let cert = params.signed_by(&key, &self.ca).unwrap();
         let (cert_path, key_path) = (
@@ -261,6 +274,31 @@ impl Pki {
             "localhost",
             rcgen::ExtendedKeyUsagePurpose::ServerAuth,
         )
+    }
+
+    /// Writes the CA's revocation list, revoking the certificates issued as `revoked` (file
+    /// names), to `crl.pem`: its path.
+    fn revocation_list(&self, revoked: &[&str]) -> std::path::PathBuf {
+        let serials = self.serials.borrow();
+        let params = rcgen::CertificateRevocationListParams {
+            this_update: rcgen::date_time_ymd(2026, 1, 1),
+            next_update: rcgen::date_time_ymd(2099, 1, 1),
+            crl_number: rcgen::SerialNumber::from(serials.len() as u64),
+            issuing_distribution_point: None,
+            revoked_certs: revoked
+                .iter()
+                .map(|file| rcgen::RevokedCertParams {
+                    serial_number: rcgen::SerialNumber::from(serials[*file]),
+                    revocation_time: rcgen::date_time_ymd(2026, 1, 2),
+                    reason_code: Some(rcgen::RevocationReason::KeyCompromise),
+                    invalidity_date: None,
+                })
+                .collect(),
+            key_identifier_method: rcgen::KeyIdMethod::Sha256,
+        };
+        let path = self.folder.path().join("crl.pem");
+        std::fs::write(&path, params.signed_by(&self.ca).unwrap().pem().unwrap()).unwrap();
+        path
     }
 
     pub(super) fn client(&self, file: &str) -> (std::path::PathBuf, std::path::PathBuf) {
@@ -333,6 +371,74 @@ async fn with_a_client_ca_only_clients_with_its_certificates_get_through() {
     assert!(pki.https(None).get(&http).send().await.is_err());
     assert!(pki.https(Some(&stranger)).get(&http).send().await.is_err());
     server.stop().await;
+}
+
+/// A certificate on the CA's revocation list is refused in the handshake, on both listeners; a
+/// revocation added to the file takes effect at SIGHUP, without a restart.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn revoked_client_certificates_are_refused_and_a_new_revocation_needs_only_a_sighup() {
+    let pki = Pki::new();
+    let (cert, key, _) = pki.server("server");
+    let (robot, hmi, lost) = (pki.client("robot"), pki.client("hmi"), pki.client("lost"));
+    let crl = pki.revocation_list(&["lost"]);
+    let data = tempfile::tempdir().unwrap();
+    let paths = [&cert, &key, &pki.ca_path(), &crl].map(|path| path.display().to_string());
+    let (mut server, grpc, http) = rovis_e2e::spawn_rovisd_with_env(
+        &[
+            "--grpc-addr",
+            "127.0.0.1:0",
+            "--http-addr",
+            "127.0.0.1:0",
+            "--data-dir",
+            data.path().to_str().unwrap(),
+        ],
+        &[
+            ("ROVIS_TLS__CERT_PATH", paths[0].as_str()),
+            ("ROVIS_TLS__KEY_PATH", paths[1].as_str()),
+            ("ROVIS_TLS__CLIENT_CA_PATH", paths[2].as_str()),
+            ("ROVIS_TLS__CLIENT_CRL_PATH", paths[3].as_str()),
+            ("ROVIS_LOG__FILTER", "warn"),
+        ],
+        std::process::Stdio::null(),
+    );
+    let grpc = format!("https://localhost:{}", port(&grpc));
+    let healthz = format!("https://localhost:{}/healthz", port(&http));
+    let options = |(cert, key): &(std::path::PathBuf, std::path::PathBuf)| ClientOptions {
+        ca_certificate: Some(pki.ca_path()),
+        client_certificate: Some((cert.clone(), key.clone())),
+        ..ClientOptions::new(&grpc)
+    };
+    let https_answers = |identity| {
+        let request = pki.https(Some(identity)).get(&healthz).send();
+        async move { request.await.is_ok_and(|response| response.status() == 200) }
+    };
+    wait_until("rovisd to answer the robot", || {
+        grpc_answers(options(&robot))
+    })
+    .await;
+    assert!(grpc_answers(options(&hmi)).await);
+    assert!(https_answers(&hmi).await);
+    assert!(!grpc_answers(options(&lost)).await, "revoked: gRPC");
+    assert!(!https_answers(&lost).await, "revoked: HTTP");
+
+    pki.revocation_list(&["lost", "hmi"]);
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(server.id() as i32),
+        nix::sys::signal::Signal::SIGHUP,
+    )
+    .unwrap();
+    wait_until("the new revocation to take effect", || async {
+        !grpc_answers(options(&hmi)).await
+    })
+    .await;
+    assert!(!https_answers(&hmi).await);
+    assert!(
+        grpc_answers(options(&robot)).await,
+        "the robot is not revoked"
+    );
+    assert!(https_answers(&robot).await);
+    server.kill().unwrap();
+    server.wait().unwrap();
 }
 
 /// The certificate a fresh HTTPS connection is served.
