@@ -65,51 +65,45 @@ fn read_error(what: &str, path: &std::path::Path, error: impl std::fmt::Display)
     anyhow::anyhow!("{what} {}: {error}", path.display())
 }
 
+/// Every PEM object of one kind in the file `key` names (`what` says which kind, for the
+/// error); an error naming the key when the file does not read or holds none.
+fn pem_objects<T: PemObject>(
+    key: &str,
+    path: &std::path::Path,
+    what: &str,
+) -> anyhow::Result<Vec<T>> {
+    let objects = T::pem_file_iter(path)
+        .and_then(|objects| objects.collect::<Result<Vec<_>, _>>())
+        .map_err(|error| read_error(key, path, error))?;
+    if objects.is_empty() {
+        return Err(read_error(key, path, format!("holds no PEM {what}")));
+    }
+    Ok(objects)
+}
+
 impl Files {
     fn server_config(&self, alpn: Alpn) -> anyhow::Result<rustls::ServerConfig> {
-        let chain = CertificateDer::pem_file_iter(&self.cert)
-            .and_then(|certs| certs.collect::<Result<Vec<_>, _>>())
-            .map_err(|error| read_error("tls.cert_path", &self.cert, error))?;
-        if chain.is_empty() {
-            return Err(read_error(
-                "tls.cert_path",
-                &self.cert,
-                "holds no PEM certificate",
-            ));
-        }
+        let chain: Vec<CertificateDer> = pem_objects("tls.cert_path", &self.cert, "certificate")?;
         let key = PrivateKeyDer::from_pem_file(&self.key)
             .map_err(|error| read_error("tls.key_path", &self.key, error))?;
         let builder = rustls::ServerConfig::builder();
         let builder = match &self.client_ca {
             Some(path) => {
                 let mut roots = rustls::RootCertStore::empty();
-                let certs = CertificateDer::pem_file_iter(path)
-                    .and_then(|certs| certs.collect::<Result<Vec<_>, _>>())
-                    .map_err(|error| read_error("tls.client_ca_path", path, error))?;
+                let certs: Vec<CertificateDer> =
+                    pem_objects("tls.client_ca_path", path, "certificate")?;
                 for cert in certs {
                     roots
                         .add(cert)
                         .map_err(|error| read_error("tls.client_ca_path", path, error))?;
                 }
-                if roots.is_empty() {
-                    return Err(read_error(
-                        "tls.client_ca_path",
-                        path,
-                        "holds no PEM certificate",
-                    ));
-                }
                 let mut verifier = WebPkiClientVerifier::builder(Arc::new(roots));
                 if let Some(crl_path) = &self.client_crl {
-                    let crls = CertificateRevocationListDer::pem_file_iter(crl_path)
-                        .and_then(|crls| crls.collect::<Result<Vec<_>, _>>())
-                        .map_err(|error| read_error("tls.client_crl_path", crl_path, error))?;
-                    if crls.is_empty() {
-                        return Err(read_error(
-                            "tls.client_crl_path",
-                            crl_path,
-                            "holds no PEM certificate revocation list",
-                        ));
-                    }
+                    let crls: Vec<CertificateRevocationListDer> = pem_objects(
+                        "tls.client_crl_path",
+                        crl_path,
+                        "certificate revocation list",
+                    )?;
                     verifier = verifier.with_crls(crls);
                 }
                 let verifier = verifier.build().map_err(|error| {

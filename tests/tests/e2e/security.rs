@@ -373,6 +373,32 @@ async fn with_a_client_ca_only_clients_with_its_certificates_get_through() {
     server.stop().await;
 }
 
+/// The rovisd binary on free loopback ports with `data` as its data directory and the TLS
+/// files named in `tls` (environment pairs), so that a test can send it SIGHUP: the child and
+/// its gRPC and HTTP addresses.
+fn spawn_rovisd_with_tls(
+    data: &tempfile::TempDir,
+    tls: &[(&str, &str)],
+) -> (std::process::Child, String, String) {
+    let environment: Vec<(&str, &str)> = tls
+        .iter()
+        .copied()
+        .chain([("ROVIS_LOG__FILTER", "warn")])
+        .collect();
+    rovis_e2e::spawn_rovisd_with_env(
+        &[
+            "--grpc-addr",
+            "127.0.0.1:0",
+            "--http-addr",
+            "127.0.0.1:0",
+            "--data-dir",
+            data.path().to_str().unwrap(),
+        ],
+        &environment,
+        std::process::Stdio::null(),
+    )
+}
+
 /// A certificate on the CA's revocation list is refused in the handshake, on both listeners; a
 /// revocation added to the file takes effect at SIGHUP, without a restart.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -383,23 +409,14 @@ async fn revoked_client_certificates_are_refused_and_a_new_revocation_needs_only
     let crl = pki.revocation_list(&["lost"]);
     let data = tempfile::tempdir().unwrap();
     let paths = [&cert, &key, &pki.ca_path(), &crl].map(|path| path.display().to_string());
-    let (mut server, grpc, http) = rovis_e2e::spawn_rovisd_with_env(
-        &[
-            "--grpc-addr",
-            "127.0.0.1:0",
-            "--http-addr",
-            "127.0.0.1:0",
-            "--data-dir",
-            data.path().to_str().unwrap(),
-        ],
+    let (mut server, grpc, http) = spawn_rovisd_with_tls(
+        &data,
         &[
             ("ROVIS_TLS__CERT_PATH", paths[0].as_str()),
             ("ROVIS_TLS__KEY_PATH", paths[1].as_str()),
             ("ROVIS_TLS__CLIENT_CA_PATH", paths[2].as_str()),
             ("ROVIS_TLS__CLIENT_CRL_PATH", paths[3].as_str()),
-            ("ROVIS_LOG__FILTER", "warn"),
         ],
-        std::process::Stdio::null(),
     );
     let grpc = format!("https://localhost:{}", port(&grpc));
     let healthz = format!("https://localhost:{}/healthz", port(&http));
@@ -458,21 +475,12 @@ async fn sighup_reloads_the_certificate_without_dropping_connections() {
     let (cert, key, first) = pki.server("server");
     let data = tempfile::tempdir().unwrap();
     let (cert_text, key_text) = (cert.display().to_string(), key.display().to_string());
-    let (mut server, grpc, http) = rovis_e2e::spawn_rovisd_with_env(
-        &[
-            "--grpc-addr",
-            "127.0.0.1:0",
-            "--http-addr",
-            "127.0.0.1:0",
-            "--data-dir",
-            data.path().to_str().unwrap(),
-        ],
+    let (mut server, grpc, http) = spawn_rovisd_with_tls(
+        &data,
         &[
             ("ROVIS_TLS__CERT_PATH", cert_text.as_str()),
             ("ROVIS_TLS__KEY_PATH", key_text.as_str()),
-            ("ROVIS_LOG__FILTER", "warn"),
         ],
-        std::process::Stdio::null(),
     );
     let healthz = format!("https://localhost:{}/healthz", port(&http));
     assert_eq!(served_certificate(&pki, &healthz).await, first);
