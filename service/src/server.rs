@@ -17,7 +17,7 @@ use crate::containers::Containers;
 use crate::runtime::cpu::CpuPool;
 use crate::runtime::gate::{Gate, GrpcGateLayer};
 use crate::runtime::metrics::Metrics;
-use crate::runtime::tls::{Alpn, Tls};
+use crate::runtime::tls::{Alpn, Tls, TlsPeer};
 use crate::segmentation::object_classes::ObjectClasses;
 use crate::state::AppState;
 use crate::store::Store;
@@ -302,12 +302,13 @@ async fn run_http(
     tls: Option<Arc<Tls>>,
     stopped: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
-    let router =
-        crate::http::router(state.clone()).into_make_service_with_connect_info::<SocketAddr>();
+    let router = crate::http::router(state.clone());
     use axum::serve::ListenerExt as _;
     match tls {
         Some(tls) => {
-            // The acceptor sets TCP_NODELAY; the tap only lends the connect info its address.
+            // The acceptor sets TCP_NODELAY; the tap only lends the connect info its address
+            // and the client's certificate.
+            let router = router.into_make_service_with_connect_info::<TlsPeer>();
             let listener = tls.accept(listener, Alpn::Http).tap_io(|_| {});
             axum::serve(listener, router)
                 .with_graceful_shutdown(stopped)
@@ -315,6 +316,7 @@ async fn run_http(
                 .context("serving HTTPS")
         }
         None => {
+            let router = router.into_make_service_with_connect_info::<SocketAddr>();
             // As for gRPC: small answers must not wait for the client's delayed ACK.
             let listener = listener.tap_io(|stream| {
                 let _ = stream.set_nodelay(true);

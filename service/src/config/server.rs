@@ -41,9 +41,9 @@ pub struct ServerConfig {
     /// dashboards saturating the server do not delay the robot. Empty: every client is equal.
     pub priority_clients: Vec<IpAddr>,
     /// Names of clients that are priority clients like `priority_clients`, wherever they
-    /// connect from: a gRPC client whose certificate (verified against `tls.client_ca_path`)
-    /// carries one of them as a DNS name in its subjectAltName or as its subject's common
-    /// name. An address can be shared or spoofed on a cell network; a certificate cannot be
+    /// connect from: a client (gRPC or HTTP) whose certificate, verified against
+    /// `tls.client_ca_path`, carries one of them as a DNS name in its subjectAltName or as its
+    /// subject's common name. An address can be shared or spoofed on a cell network; a certificate cannot be
     /// presented without its key.
     pub priority_identities: Vec<String>,
     /// Requests in flight at once from priority clients.

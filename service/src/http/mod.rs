@@ -74,6 +74,21 @@ async fn not_found(request: Request) -> Response {
     .into_response()
 }
 
+/// The client's address and, over TLS with client certificates, the certificate it showed.
+fn client_of(request: &Request) -> (Option<std::net::IpAddr>, Option<Arc<[u8]>>) {
+    use axum::extract::ConnectInfo;
+    let extensions = request.extensions();
+    match extensions.get::<ConnectInfo<crate::runtime::tls::TlsPeer>>() {
+        Some(ConnectInfo(tls)) => (Some(tls.address.ip()), tls.certificate.clone()),
+        None => (
+            extensions
+                .get::<ConnectInfo<std::net::SocketAddr>>()
+                .map(|info| info.0.ip()),
+            None,
+        ),
+    }
+}
+
 /// Request id, span, authentication, load shedding, timeout and metrics for every route.
 async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) -> Response {
     let route = request
@@ -81,10 +96,7 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
         .get::<MatchedPath>()
         .map_or_else(|| "unmatched".to_owned(), |path| path.as_str().to_owned());
     let id = request_id(request.headers());
-    let peer = request
-        .extensions()
-        .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
-        .map(|info| info.0.ip());
+    let (peer, certificate) = client_of(&request);
     let span =
         tracing::info_span!("http", method = %request.method(), route = %route, request_id = %id);
     async move {
@@ -99,7 +111,12 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
                 state.gate.token_required(),
             )
             .and_then(|()| state.gate.authorize(request.headers()))
-            .and_then(|()| state.gate.admit("http", peer, None, None).map(Some))
+            .and_then(|()| {
+                state
+                    .gate
+                    .admit("http", peer, certificate.as_deref(), None)
+                    .map(Some)
+            })
         };
         let mut response = match admitted {
             Ok(admission) => {

@@ -212,6 +212,15 @@ impl Tls {
     }
 }
 
+/// Who is at the other end of a TLS connection to the HTTP API: its address, and the
+/// certificate it showed (the first of its chain, which the handshake verified against the
+/// client CA) when clients must show one. The HTTP gate reads it as axum's connect info.
+#[derive(Debug, Clone)]
+pub struct TlsPeer {
+    pub address: SocketAddr,
+    pub certificate: Option<Arc<[u8]>>,
+}
+
 /// Connections whose TLS handshake is done, for `axum::serve` (a `Listener`) or tonic (as a
 /// stream).
 #[derive(Debug)]
@@ -235,18 +244,35 @@ impl TlsListener {
 
 impl axum::serve::Listener for TlsListener {
     type Io = TlsStream<TcpStream>;
-    type Addr = SocketAddr;
+    type Addr = TlsPeer;
 
     async fn accept(&mut self) -> (Self::Io, Self::Addr) {
         match self.receiver.recv().await {
-            Some(connection) => connection,
+            Some((stream, address)) => {
+                let certificate = stream
+                    .get_ref()
+                    .1
+                    .peer_certificates()
+                    .and_then(|chain| chain.first())
+                    .map(|certificate| Arc::from(certificate.as_ref()));
+                (
+                    stream,
+                    TlsPeer {
+                        address,
+                        certificate,
+                    },
+                )
+            }
             // The acceptor only stops when this listener is dropped.
             None => std::future::pending().await,
         }
     }
 
     fn local_addr(&self) -> std::io::Result<Self::Addr> {
-        Ok(self.local)
+        Ok(TlsPeer {
+            address: self.local,
+            certificate: None,
+        })
     }
 }
 

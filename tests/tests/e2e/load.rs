@@ -40,12 +40,22 @@ impl CameraDriver for StuckDriver {
     }
 }
 
+/// How the crowd and the robot reach the server in one test, over both protocols.
+struct Clients {
+    crowd: ClientOptions,
+    robot: ClientOptions,
+    crowd_http: reqwest::Client,
+    robot_http: reqwest::Client,
+    /// The HTTP API's base URL.
+    http: String,
+}
+
 /// With one slot for everyone else taken by a request that does not end, the crowd's calls
-/// are shed while the robot's are admitted. `clients` makes the crowd's and the robot's client
-/// options from the server's gRPC port.
+/// are shed while the robot's are admitted, over gRPC and HTTP. `clients` makes the crowd's
+/// and the robot's clients from the server's gRPC and HTTP ports.
 async fn the_robot_is_admitted_while_the_crowd_is_shed(
     mut config: rovis_service::config::Config,
-    clients: impl Fn(&str) -> (ClientOptions, ClientOptions),
+    clients: impl Fn(&str, &str) -> Clients,
 ) {
     let released = Arc::new(AtomicBool::new(false));
     config.server.max_concurrent_requests = 1;
@@ -59,7 +69,14 @@ async fn the_robot_is_admitted_while_the_crowd_is_shed(
         released: flag.clone(),
     });
     let server = TestServer::start_with_drivers(config, Some(vec![(stuck, factory)])).await;
-    let (crowd, robot) = clients(server.grpc_url.rsplit(':').next().unwrap());
+    let port = |url: &str| url.rsplit(':').next().unwrap().to_owned();
+    let Clients {
+        crowd,
+        robot,
+        crowd_http,
+        robot_http,
+        http,
+    } = clients(&port(&server.grpc_url), &port(&server.http_url));
     let crowd = server.client_with(crowd).await;
     let robot = server.client_with(robot).await;
     // The crowd's one slot is taken by a request waiting for a frame that does not come.
@@ -103,6 +120,12 @@ async fn the_robot_is_admitted_while_the_crowd_is_shed(
     // The robot has slots of its own.
     let cameras = robot.list_cameras().await.expect("the robot is admitted");
     assert_eq!(cameras.cameras.len(), 1);
+    let cameras = format!("{http}/v1/cameras");
+    let shed = crowd_http.get(&cameras).send().await.unwrap();
+    assert_eq!(shed.status(), 503, "the crowd over HTTP");
+    assert!(shed.headers().contains_key("retry-after"));
+    let admitted = robot_http.get(&cameras).send().await.unwrap();
+    assert_eq!(admitted.status(), 200, "the robot over HTTP");
     assert!(!holder.is_finished(), "the slot was held throughout");
     released.store(true, Ordering::SeqCst);
     holder.abort();
@@ -114,13 +137,23 @@ async fn the_robot_is_admitted_while_the_crowd_is_shed(
 async fn the_robots_address_is_admitted_while_every_other_client_is_shed() {
     let mut config = config_with(vec![]);
     config.server.priority_clients = vec![ROBOT.parse().unwrap()];
-    the_robot_is_admitted_while_the_crowd_is_shed(config, |port| {
-        let url = format!("http://127.0.0.1:{port}");
+    the_robot_is_admitted_while_the_crowd_is_shed(config, |grpc, http| {
+        let url = format!("http://127.0.0.1:{grpc}");
         let robot = ClientOptions {
             local_address: Some(ROBOT.parse().unwrap()),
             ..ClientOptions::new(&url)
         };
-        (ClientOptions::new(&url), robot)
+        let robot_http = reqwest::Client::builder()
+            .local_address(Some(ROBOT.parse().unwrap()))
+            .build()
+            .unwrap();
+        Clients {
+            crowd: ClientOptions::new(&url),
+            robot,
+            crowd_http: reqwest::Client::new(),
+            robot_http,
+            http: format!("http://127.0.0.1:{http}"),
+        }
     })
     .await;
 }
@@ -137,13 +170,19 @@ async fn the_robots_certificate_is_admitted_while_every_other_client_is_shed() {
     config.tls.key_path = Some(key);
     config.tls.client_ca_path = Some(pki.ca_path());
     config.server.priority_identities = vec!["robot.cell".into()];
-    the_robot_is_admitted_while_the_crowd_is_shed(config, |port| {
+    the_robot_is_admitted_while_the_crowd_is_shed(config, |grpc, http| {
         let options = |(cert, key): &(std::path::PathBuf, std::path::PathBuf)| ClientOptions {
             ca_certificate: Some(pki.ca_path()),
             client_certificate: Some((cert.clone(), key.clone())),
-            ..ClientOptions::new(format!("https://localhost:{port}"))
+            ..ClientOptions::new(format!("https://localhost:{grpc}"))
         };
-        (options(&hmi), options(&robot))
+        Clients {
+            crowd: options(&hmi),
+            robot: options(&robot),
+            crowd_http: pki.https(Some(&hmi)),
+            robot_http: pki.https(Some(&robot)),
+            http: format!("https://localhost:{http}"),
+        }
     })
     .await;
 }

@@ -308,7 +308,7 @@ impl Pki {
 
     /// An HTTPS client trusting the CA, with `identity` (certificate, key) when given; it
     /// keeps each connection's TLS details so a test can see the server's certificate.
-    fn https(
+    pub(super) fn https(
         &self,
         identity: Option<&(std::path::PathBuf, std::path::PathBuf)>,
     ) -> reqwest::Client {
