@@ -363,6 +363,12 @@ mod tests {
             result.unwrap();
         }
         assert_eq!(peak.load(std::sync::atomic::Ordering::SeqCst), 2);
+        // A job's answer is sent from inside it, so its worker counts it finished a moment
+        // after the caller has the answer.
+        let settled = std::time::Instant::now();
+        while active.get() != 0 && settled.elapsed() < std::time::Duration::from_secs(5) {
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
         assert_eq!(active.get(), 0);
     }
 
