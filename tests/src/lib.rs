@@ -274,7 +274,6 @@ impl Drop for TestServer {
     }
 }
 
-/// Polls `condition` until it holds, failing the test after [`PATIENCE`].
 /// The value of one series (its name with labels, as `/metrics` prints it) in a Prometheus
 /// exposition; `None` when the series is not there (a labelled counter before its first count).
 pub fn metric(exposition: &str, series: &str) -> Option<f64> {
@@ -284,6 +283,7 @@ pub fn metric(exposition: &str, series: &str) -> Option<f64> {
         .and_then(|value| value.trim().parse().ok())
 }
 
+/// Polls `condition` until it holds, failing the test after [`PATIENCE`].
 pub async fn wait_until<F, Fut>(what: &str, mut condition: F)
 where
     F: FnMut() -> Fut,

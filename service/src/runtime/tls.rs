@@ -1,8 +1,8 @@
 //! TLS for the gRPC and HTTP listeners, one acceptor for both: the certificate (and the client
-//! CA with its revocation lists, when clients must show a certificate) read from files, reloaded on SIGHUP without
-//! dropping a connection (handshakes after the reload use the new files; connections made before
-//! keep theirs), handshakes done off the accept loop with a deadline so a slow or silent client
-//! holds up nobody, and TCP_NODELAY on every connection.
+//! CA with its revocation lists, when clients must show a certificate) read from files,
+//! reloaded on SIGHUP without dropping a connection (handshakes after the reload use the new
+//! files; connections made before keep theirs), handshakes done off the accept loop with a
+//! deadline so a slow or silent client holds up nobody, and TCP_NODELAY on every connection.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -106,12 +106,12 @@ impl Files {
                     )?;
                     verifier = verifier.with_crls(crls);
                 }
-                let verifier = verifier.build().map_err(|error| {
-                    let (key, path) = match &self.client_crl {
-                        Some(crl_path) => ("tls.client_ca_path / tls.client_crl_path", crl_path),
-                        None => ("tls.client_ca_path", path),
-                    };
-                    read_error(key, path, error)
+                // Building parses the CRLs as well as checking the roots.
+                let verifier = verifier.build().map_err(|error| match &self.client_crl {
+                    Some(crl_path) => {
+                        read_error("tls.client_ca_path / tls.client_crl_path", crl_path, error)
+                    }
+                    None => read_error("tls.client_ca_path", path, error),
                 })?;
                 builder.with_client_cert_verifier(verifier)
             }

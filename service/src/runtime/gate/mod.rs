@@ -174,6 +174,14 @@ impl Gate {
         }
     }
 
+    /// Whether a verified client certificate carries one of `server.priority_identities`.
+    fn names_a_priority_client(&self, certificate: &[u8]) -> bool {
+        !self.priority_identities.is_empty()
+            && identity::names(certificate)
+                .iter()
+                .any(|name| self.priority_identities.contains(name))
+    }
+
     /// A slot under the concurrency limit of the caller's class, or RESOURCE_EXHAUSTED at
     /// once: queuing would only turn overload into timeouts. A priority client (the robot, by
     /// its address in `server.priority_clients` or by the name its verified client
@@ -209,16 +217,6 @@ impl Gate {
                 client: peer,
             },
         })
-    }
-}
-
-impl Gate {
-    /// Whether a verified client certificate carries one of `server.priority_identities`.
-    fn names_a_priority_client(&self, certificate: &[u8]) -> bool {
-        !self.priority_identities.is_empty()
-            && identity::names(certificate)
-                .iter()
-                .any(|name| self.priority_identities.contains(name))
     }
 }
 
