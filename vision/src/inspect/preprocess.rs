@@ -2,7 +2,7 @@
 //! lightness (CLAHE, which leaves the colours alone) and a median filter against sensor noise
 //! and specks.
 
-use opencv::core::{Mat, Size, Vector};
+use opencv::core::{Mat, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
 
@@ -57,30 +57,35 @@ impl Preprocess {
 /// The region preprocessed (a copy; 8-bit BGR or grey in, the same layout out).
 pub fn preprocess(region: &Mat, params: &Preprocess) -> Result<Mat, VisionError> {
     params.checked()?;
-    let mut current = region.try_clone()?;
-    if let Some(clahe) = params.clahe {
-        let mut equaliser =
-            imgproc::create_clahe(clahe.clip_limit, Size::new(clahe.tiles, clahe.tiles))?;
-        if current.channels() == 1 {
-            let mut equalised = Mat::default();
-            equaliser.apply(&current, &mut equalised)?;
-            current = equalised;
-        } else {
-            let mut lab = Mat::default();
-            imgproc::cvt_color(&current, &mut lab, imgproc::COLOR_BGR2Lab, 0)?;
-            let mut channels = Vector::<Mat>::new();
-            opencv::core::split(&lab, &mut channels)?;
-            let mut lightness = Mat::default();
-            equaliser.apply(&channels.get(0)?, &mut lightness)?;
-            channels.set(0, lightness)?;
-            opencv::core::merge(&channels, &mut lab)?;
-            imgproc::cvt_color(&lab, &mut current, imgproc::COLOR_Lab2BGR, 0)?;
-        }
+    let equalised = params
+        .clahe
+        .map(|clahe| equalise(region, clahe))
+        .transpose()?;
+    let Some(size) = params.median else {
+        return Ok(equalised.map_or_else(|| region.try_clone(), Ok)?);
+    };
+    let mut filtered = Mat::default();
+    imgproc::median_blur(equalised.as_ref().unwrap_or(region), &mut filtered, size)?;
+    Ok(filtered)
+}
+
+/// CLAHE on a grey region, or on the lightness of a colour one (taken out of the L*a*b*
+/// image and put back in place, not split and merged with the colour planes).
+fn equalise(region: &Mat, clahe: Clahe) -> Result<Mat, VisionError> {
+    let mut equaliser =
+        imgproc::create_clahe(clahe.clip_limit, Size::new(clahe.tiles, clahe.tiles))?;
+    let mut equalised = Mat::default();
+    if region.channels() == 1 {
+        equaliser.apply(region, &mut equalised)?;
+        return Ok(equalised);
     }
-    if let Some(size) = params.median {
-        let mut filtered = Mat::default();
-        imgproc::median_blur(&current, &mut filtered, size)?;
-        current = filtered;
-    }
-    Ok(current)
+    let mut lab = Mat::default();
+    imgproc::cvt_color(region, &mut lab, imgproc::COLOR_BGR2Lab, 0)?;
+    let mut lightness = Mat::default();
+    opencv::core::extract_channel(&lab, &mut lightness, 0)?;
+    equaliser.apply(&lightness, &mut equalised)?;
+    opencv::core::insert_channel(&equalised, &mut lab, 0)?;
+    let mut bgr = Mat::default();
+    imgproc::cvt_color(&lab, &mut bgr, imgproc::COLOR_Lab2BGR, 0)?;
+    Ok(bgr)
 }
