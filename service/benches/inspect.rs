@@ -2,6 +2,10 @@
 //! PutTask parses them) on a 14 MP workcell frame: what one Inspect costs on the CPU pool,
 //! without the upload and decode around it. The summary gives each task's median on a good
 //! assembly and on the defect it looks for, with the steps' share.
+//!
+//! OpenCV runs single-threaded here, as rovisd runs it (`server.opencv_threads = 1`: each job
+//! on its worker alone); the summary adds a line with OpenCV's default threading, which is
+//! what `server.opencv_threads = 0` gives a lone client.
 
 #![allow(
     clippy::expect_used,
@@ -176,6 +180,23 @@ fn summary() {
             "{name} passes the good frame demosaiced"
         );
     }
+    opencv::core::set_num_threads(-1).expect("OpenCV's default threading");
+    let spread = workcell
+        .tasks
+        .iter()
+        .map(|(name, task)| {
+            let good = common::median(7, || {
+                inspect(&workcell, task, &workcell.good);
+            });
+            format!("{name} {:.0} ms", good.as_secs_f64() * 1e3)
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    opencv::core::set_num_threads(1).expect("single-threaded OpenCV");
+    println!(
+        "summary: with OpenCV on its default {} threads (server.opencv_threads = 0): {spread}",
+        opencv::core::get_number_of_cpus().expect("cores"),
+    );
     println!(
         "summary: the same frame uploaded as a raw RGGB Bayer mosaic ({:.1} MB), demosaiced: {demosaic_ms:.0} ms ({:.1}x faster than the JPEG's decode); every task passes it as it passes the frame",
         mosaic.len() as f64 / 1e6,
@@ -186,5 +207,6 @@ fn summary() {
 criterion_group!(benches, benchmarks);
 
 fn main() {
+    opencv::core::set_num_threads(1).expect("single-threaded OpenCV, as in rovisd");
     common::run(benches, summary);
 }
