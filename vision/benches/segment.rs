@@ -109,8 +109,8 @@ fn benchmarks(criterion: &mut Criterion) {
 
 /// One line per image and OpenCV threading: the sweep's cost beside the 180-mask loop's and
 /// one cvtColor's. rovisd runs OpenCV on one thread per job (`server.opencv_threads = 1`), so
-/// the single-threaded line is the comparison that holds for it; OpenCV's default spreads one
-/// cvtColor over every core, which the sweep (one job, one thread) does not.
+/// the single-threaded line is the comparison that holds for it; with OpenCV's default both
+/// the cvtColor and the sweep (in row bands) spread over every core.
 fn summary() {
     let images = [
         ("synthetic FRIEND frame", frame()),
@@ -122,7 +122,8 @@ fn summary() {
             default_threads,
             format!("OpenCV on {default_threads} threads"),
         ),
-        (0, "OpenCV single-threaded, as in rovisd".to_string()),
+        // 1, not OpenCV's 0: both run sequentially, but 0 reports the default count.
+        (1, "OpenCV single-threaded, as in rovisd".to_string()),
     ] {
         opencv::core::set_num_threads(threads).expect("set threads");
         for (name, image) in &images {

@@ -320,10 +320,10 @@ impl CpuPool {
 /// Sets how many threads OpenCV may use inside one job (`server.opencv_threads`; 0: its
 /// default). Process-wide, as OpenCV's setting is.
 pub fn limit_opencv_threads(threads: u32) -> Result<(), ServiceError> {
+    // OpenCV's own 0 also runs sequentially, but then reports its default count, by which
+    // code that spreads its own work (the banded sweep) would take more threads than asked.
     let threads = match threads {
         0 => -1,
-        // OpenCV's 0 means "run sequentially", which is what one thread is.
-        1 => 0,
         count => i32::try_from(count).unwrap_or(i32::MAX),
     };
     opencv::core::set_num_threads(threads)

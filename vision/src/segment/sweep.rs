@@ -26,6 +26,10 @@ use crate::VisionError;
 /// Below this maximum width the min/max shortcut is exact (see the module docs).
 const SHORTCUT_WIDTH_LIMIT: u8 = 90;
 
+/// A thread of the banded sweep gets at least this many rows: below it, starting the thread
+/// costs about what it saves.
+const MIN_BAND_ROWS: usize = 64;
+
 /// Counts at one increment of a sweep.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CurvePoint {
@@ -80,18 +84,54 @@ impl HueStatistics {
         thresholds: ChromaThresholds,
         max_width: u8,
     ) -> Result<Self, VisionError> {
+        // As many bands as OpenCV may use threads (one in rovisd, `server.opencv_threads`):
+        // a caller that lets one conversion spread over the cores gets the sweep spread too.
+        // (OpenCV's `setNumThreads(0)` runs it sequentially but reports its default count
+        // here; one thread is asked for with 1.)
+        let threads = opencv::core::get_num_threads()?.max(1) as usize;
+        let bands = threads.min((roi.height.max(0) as usize / MIN_BAND_ROWS).max(1));
+        Self::from_image_in_bands(image, roi, thresholds, max_width, bands)
+    }
+
+    /// [`Self::from_image`] with the ROI's rows cut into `bands` bands, each counted on a
+    /// thread of its own (one band: on the caller's thread). The counts add up: a band also
+    /// sees the row above and below it, for the 3x3 neighbourhoods of its own edge rows, but
+    /// counts neither their hues nor their arcs.
+    pub(crate) fn from_image_in_bands(
+        image: &Mat,
+        roi: Rect,
+        thresholds: ChromaThresholds,
+        max_width: u8,
+        bands: usize,
+    ) -> Result<Self, VisionError> {
         check_width(max_width)?;
         if max_width >= SHORTCUT_WIDTH_LIMIT {
             return Self::from_plane(&hue_plane(image, roi, thresholds)?, max_width);
         }
-        let columns = roi.width as usize;
-        let mut counter = ArcCounter::new(columns, max_width);
-        for_each_hsv_band(image, roi, |band| {
-            for pixels in band.chunks_exact(3 * columns) {
-                counter.push(Row::Hsv { pixels, thresholds });
-            }
+        let rows = roi.height.max(0) as usize;
+        let bands = bands.clamp(1, rows.max(1));
+        let band = |index: usize| {
+            let (first, end) = (rows * index / bands, rows * (index + 1) / bands);
+            count_band(image, roi, first..end, thresholds, max_width)
+        };
+        if bands == 1 {
+            return Ok(band(0)?.finish());
+        }
+        let counters = std::thread::scope(|scope| {
+            let counting: Vec<_> = (1..bands)
+                .map(|index| scope.spawn(move || band(index)))
+                .collect();
+            let mut counters = vec![band(0)];
+            counters.extend(counting.into_iter().map(|thread| {
+                thread.join().unwrap_or_else(|_| {
+                    Err(VisionError::UnsupportedImage {
+                        reason: "a sweep band's thread panicked".into(),
+                    })
+                })
+            }));
+            counters.into_iter().collect::<Result<Vec<_>, _>>()
         })?;
-        Ok(counter.finish())
+        Ok(ArcCounter::combined(max_width, counters))
     }
 
     /// The same from a hue plane (any width; widths from 90 on enumerate every arc).
@@ -106,7 +146,7 @@ impl HueStatistics {
                 .chunks_exact(columns.max(1))
                 .zip(chromatic.chunks_exact(columns.max(1)))
             {
-                counter.push(Row::Plane { hue, chromatic });
+                counter.push(Row::Plane { hue, chromatic }, true);
             }
             return Ok(counter.finish());
         }
@@ -372,7 +412,7 @@ impl ArcCounter {
     /// it as well and chosen at run time, since the release build targets baseline x86-64
     /// (SSE2) so that it runs on every machine. AVX2 matters most for taking interleaved HSV
     /// apart, which SSE2 code does a byte at a time.
-    fn push(&mut self, row: Row<'_>) {
+    fn push(&mut self, row: Row<'_>, count_hues: bool) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             #[allow(
@@ -381,22 +421,22 @@ impl ArcCounter {
             )]
             // SAFETY: `push_avx2` requires only AVX2, which this CPU has (checked above).
             unsafe {
-                self.push_avx2(row);
+                self.push_avx2(row, count_hues);
             }
             return;
         }
-        self.push_portable(row);
+        self.push_portable(row, count_hues);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn push_avx2(&mut self, row: Row<'_>) {
-        self.push_portable(row);
+    fn push_avx2(&mut self, row: Row<'_>, count_hues: bool) {
+        self.push_portable(row, count_hues);
     }
 
     /// Inlined into both of `push`'s versions, with everything it calls.
     #[inline(always)]
-    fn push_portable(&mut self, row: Row<'_>) {
+    fn push_portable(&mut self, row: Row<'_>, count_hues: bool) {
         let (mut hue, mut chromatic) = (
             std::mem::take(&mut self.row_hue),
             std::mem::take(&mut self.row_chromatic),
@@ -421,13 +461,14 @@ impl ArcCounter {
                 }
             }
         }
-        self.add_row(&hue, &chromatic);
+        self.add_row(&hue, &chromatic, count_hues);
         (self.row_hue, self.row_chromatic) = (hue, chromatic);
     }
 
     /// Adds one row: `hue` in 0..179, `chromatic` 0xFF for chromatic pixels, 0 otherwise.
+    /// Without `count_hues` the row only neighbours the rows counted (a band's edge).
     #[inline(always)]
-    fn add_row(&mut self, hue: &[u8], chromatic: &[u8]) {
+    fn add_row(&mut self, hue: &[u8], chromatic: &[u8], count_hues: bool) {
         let columns = self.columns;
         // The oldest window becomes the newest row's.
         self.windows.rotate_left(1);
@@ -440,7 +481,9 @@ impl ArcCounter {
                 // Branch-free `if chromatic { value } else { HUE_DISCARD }`.
                 *bin = u16::from(value & mask) | (u16::from(!mask & 1) << 8);
             }
-            add_in_lanes(&mut self.hue_histogram, &self.bins, Self::HUE_DISCARD);
+            if count_hues {
+                add_in_lanes(&mut self.hue_histogram, &self.bins, Self::HUE_DISCARD);
+            }
             for (shifted, value) in self.shifted.iter_mut().zip(hue) {
                 *shifted = shift_half_turn(*value);
             }
@@ -532,18 +575,61 @@ impl ArcCounter {
     }
 
     fn finish(self) -> HueStatistics {
+        Self::combined(self.max_width, [self])
+    }
+
+    /// The statistics of counters that each counted a band of one ROI.
+    fn combined(max_width: u8, counters: impl IntoIterator<Item = Self>) -> HueStatistics {
+        let mut counts = vec![0u32; usize::from(Self::HUE_DISCARD) + 1];
+        let mut arc_counts = vec![0u32; (usize::from(max_width) + 2) * HUE_STEPS];
+        for counter in counters {
+            let add = |total: &mut Vec<u32>, lanes| {
+                for (total, count) in total.iter_mut().zip(merge_lanes(lanes)) {
+                    *total += count;
+                }
+            };
+            add(&mut counts, counter.hue_histogram);
+            add(&mut arc_counts, counter.arcs);
+        }
         let mut hue_histogram = [0u32; HUE_STEPS];
-        let counts = merge_lanes(self.hue_histogram);
         for (value, count) in counts[..usize::from(Self::HUE_DISCARD)].iter().enumerate() {
             hue_histogram[value % HUE_STEPS] += count;
         }
-        let arcs: Vec<[u32; HUE_STEPS]> = merge_lanes(self.arcs)
+        let arcs: Vec<[u32; HUE_STEPS]> = arc_counts
             .chunks_exact(HUE_STEPS)
-            .take(usize::from(self.max_width) + 1)
+            .take(usize::from(max_width) + 1)
             .map(|row| std::array::from_fn(|start| row[start]))
             .collect();
-        HueStatistics::from_histograms(self.max_width, hue_histogram, &arcs)
+        HueStatistics::from_histograms(max_width, hue_histogram, &arcs)
     }
+}
+
+/// The counter of the ROI rows `rows` (relative to the ROI), fed the rows beside them too.
+fn count_band(
+    image: &Mat,
+    roi: Rect,
+    rows: std::ops::Range<usize>,
+    thresholds: ChromaThresholds,
+    max_width: u8,
+) -> Result<ArcCounter, VisionError> {
+    let columns = roi.width.max(0) as usize;
+    let mut counter = ArcCounter::new(columns, max_width);
+    let first_seen = rows.start.saturating_sub(1);
+    let end_seen = (rows.end + 1).min(roi.height.max(0) as usize);
+    let seen = Rect::new(
+        roi.x,
+        roi.y + first_seen as i32,
+        roi.width,
+        (end_seen - first_seen) as i32,
+    );
+    let mut row = first_seen;
+    for_each_hsv_band(image, seen, |band| {
+        for pixels in band.chunks_exact(3 * columns) {
+            counter.push(Row::Hsv { pixels, thresholds }, rows.contains(&row));
+            row += 1;
+        }
+    })?;
+    Ok(counter)
 }
 
 /// 3x3 erosion with everything outside the image counting as 0.

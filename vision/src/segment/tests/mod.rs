@@ -221,11 +221,12 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
 
     /// `from_image` converts in bands and tells chromatic pixels itself, on a second code path
-    /// (with AVX2 where the CPU has it): it must count what the definition counts.
+    /// (with AVX2 where the CPU has it), and may cut the ROI's rows among threads (down to
+    /// bands of one row): it must count what the definition counts.
     #[test]
-    fn statistics_straight_from_an_image_equal_the_definition((image, roi, thresholds) in clustered_image(), width in 1u8..=89, extra in 0u8..40) {
+    fn statistics_straight_from_an_image_equal_the_definition((image, roi, thresholds) in clustered_image(), width in 1u8..=89, extra in 0u8..40, bands in 1usize..6) {
         let max_width = width.saturating_add(extra).min(89);
-        let statistics = HueStatistics::from_image(&image, roi, thresholds, max_width).unwrap();
+        let statistics = HueStatistics::from_image_in_bands(&image, roi, thresholds, max_width, bands).unwrap();
         let counts: Vec<(u32, u32)> = statistics
             .curve(width)
             .unwrap()
