@@ -19,14 +19,16 @@ use std::hint::black_box;
 mod common;
 
 use criterion::{Criterion, criterion_group};
-use opencv::core::Mat;
+use opencv::core::{Mat, Point, Rect, no_array};
+use opencv::imgproc;
 use opencv::prelude::*;
 use rovis_service::inspection::built_in_tasks;
 use rovis_sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp, workcell_templates};
 use rovis_vision::encoding::{
     BayerPattern, ImageFormat, RawLayout, decode, encode, from_raw, to_bayer,
 };
-use rovis_vision::inspect::{Task, Template, run};
+use rovis_vision::inspect::checks::{circle, region};
+use rovis_vision::inspect::{StepKind, Task, Template, preprocess, run};
 
 struct Workcell {
     templates: HashMap<String, Template>,
@@ -103,6 +105,75 @@ fn inspect(workcell: &Workcell, task: &Task, image: &Mat) -> bool {
     )
 }
 
+fn task<'a>(workcell: &'a Workcell, name: &str) -> &'a Task {
+    workcell
+        .tasks
+        .iter()
+        .find(|(task, _)| *task == name)
+        .map(|(_, task)| task)
+        .expect("a shipped task")
+}
+
+/// The housing task as one writes it first with OpenCV: matchTemplate of the ring over the
+/// same neighbourhood at full resolution and minMaxLoc, then the same preprocessing and circle
+/// check, the template's circle measured at every call (`circle`, no stored reference).
+fn straightforward_housing(workcell: &Workcell, image: &Mat) -> bool {
+    let task = task(workcell, "housing");
+    let steps = match (&task.steps[0].kind, &task.steps[1].kind) {
+        (
+            StepKind::Locate {
+                template, params, ..
+            },
+            StepKind::Circle {
+                preprocess: before,
+                params: circle_params,
+                ..
+            },
+        ) => Some((template, params, before, circle_params)),
+        _ => None,
+    };
+    let (template, locate, before, circle_params) =
+        steps.expect("housing locates the ring, then checks its circle");
+    let template = &workcell.templates[template.as_str()];
+    let expected = template.source_rect;
+    let radius = locate.radius_px as i32;
+    let window = Rect::new(
+        expected.x - radius,
+        expected.y - radius,
+        expected.width + 2 * radius,
+        expected.height + 2 * radius,
+    );
+    let grey = |image: &Mat| {
+        let mut grey = Mat::default();
+        imgproc::cvt_color(image, &mut grey, imgproc::COLOR_BGR2GRAY, 0).expect("grey");
+        grey
+    };
+    let mut scores = Mat::default();
+    imgproc::match_template(
+        &grey(&region(image, window).expect("window")),
+        &grey(&template.image),
+        &mut scores,
+        imgproc::TM_CCOEFF_NORMED,
+        &no_array(),
+    )
+    .expect("match");
+    let mut at = Point::default();
+    opencv::core::min_max_loc(&scores, None, None, None, Some(&mut at), &no_array()).expect("peak");
+    let found = Rect::new(
+        window.x + at.x,
+        window.y + at.y,
+        expected.width,
+        expected.height,
+    );
+    let seen = preprocess(&region(image, found).expect("region"), before).expect("preprocess");
+    let wanted = preprocess(&template.image, before).expect("preprocess");
+    black_box(
+        circle(&seen, &wanted, circle_params)
+            .expect("circle")
+            .passed,
+    )
+}
+
 fn benchmarks(criterion: &mut Criterion) {
     let workcell = workcell();
     let mut group = criterion.benchmark_group("inspect_4608x3288");
@@ -146,6 +217,23 @@ fn summary() {
             bad.as_secs_f64() * 1e3,
         );
     }
+    // Against the straightforward way, in the same run.
+    assert!(
+        straightforward_housing(&workcell, &workcell.good),
+        "the straightforward housing check passes good"
+    );
+    let rovis = common::median(7, || {
+        inspect(&workcell, task(&workcell, "housing"), &workcell.good);
+    });
+    let straightforward = common::median(7, || {
+        straightforward_housing(&workcell, &workcell.good);
+    });
+    println!(
+        "summary: 'housing' the straightforward way (full-resolution matchTemplate over the same neighbourhood, the template's circle measured per call): {:.0} ms, rovis {:.0} ms ({:.1}x)",
+        straightforward.as_secs_f64() * 1e3,
+        rovis.as_secs_f64() * 1e3,
+        straightforward.as_secs_f64() / rovis.as_secs_f64(),
+    );
     // An upload costs its decode on top: the frame as a camera would send it.
     let mut jpeg_ms = f64::NAN;
     for format in [ImageFormat::Jpeg { quality: 95 }, ImageFormat::Png] {
