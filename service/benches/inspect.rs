@@ -148,17 +148,10 @@ fn straightforward_housing(workcell: &Workcell, image: &Mat) -> bool {
         imgproc::cvt_color(image, &mut grey, imgproc::COLOR_BGR2GRAY, 0).expect("grey");
         grey
     };
-    let mut scores = Mat::default();
-    imgproc::match_template(
+    let at = common::match_template_peak(
         &grey(&region(image, window).expect("window")),
         &grey(&template.image),
-        &mut scores,
-        imgproc::TM_CCOEFF_NORMED,
-        &no_array(),
-    )
-    .expect("match");
-    let mut at = Point::default();
-    opencv::core::min_max_loc(&scores, None, None, None, Some(&mut at), &no_array()).expect("peak");
+    );
     let found = Rect::new(
         window.x + at.x,
         window.y + at.y,

@@ -15,7 +15,7 @@ mod common;
 
 use common::median;
 use criterion::{Criterion, criterion_group};
-use opencv::core::{CV_8UC3, Mat, Point, Rect, Scalar, no_array};
+use opencv::core::{CV_8UC3, Mat, Point, Rect, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 use rovis_vision::inspect::{LocateParams, Location, RotationSearch, locate};
@@ -83,18 +83,10 @@ fn rovis(scene: &Scene, params: &LocateParams) -> Location {
 }
 
 fn opencv_full_frame(scene: &Scene) -> Point {
-    let mut scores = Mat::default();
-    imgproc::match_template(
+    black_box(common::match_template_peak(
         &scene.frame_grey,
         &scene.template_grey,
-        &mut scores,
-        imgproc::TM_CCOEFF_NORMED,
-        &no_array(),
-    )
-    .expect("match");
-    let mut at = Point::default();
-    opencv::core::min_max_loc(&scores, None, None, None, Some(&mut at), &no_array()).expect("peak");
-    black_box(at)
+    ))
 }
 
 fn rotation() -> LocateParams {

@@ -87,3 +87,25 @@ pub fn segment_and_recognize_core(
     }
     segmentation.candidates.len() + points
 }
+
+/// The straightforward template location: matchTemplate (TM_CCOEFF_NORMED) of the template
+/// at every position of `image`, and minMaxLoc's best position (both images grey).
+#[allow(dead_code, reason = "not every benchmark file locates a template")]
+pub fn match_template_peak(
+    image: &opencv::core::Mat,
+    template: &opencv::core::Mat,
+) -> opencv::core::Point {
+    use opencv::core::{Mat, Point, no_array};
+    let mut scores = Mat::default();
+    opencv::imgproc::match_template(
+        image,
+        template,
+        &mut scores,
+        opencv::imgproc::TM_CCOEFF_NORMED,
+        &no_array(),
+    )
+    .expect("match");
+    let mut at = Point::default();
+    opencv::core::min_max_loc(&scores, None, None, None, Some(&mut at), &no_array()).expect("peak");
+    at
+}
