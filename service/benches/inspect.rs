@@ -19,7 +19,7 @@ use std::hint::black_box;
 mod common;
 
 use criterion::{Criterion, criterion_group};
-use opencv::core::{Mat, Point, Rect, no_array};
+use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
 use rovis_service::inspection::built_in_tasks;

@@ -189,7 +189,10 @@ async function segment(mine = ++generation) {
     $("open-lo").value = objects[0].hueInterval?.lo || 0;
     $("open-hi").value = objects[0].hueInterval?.hi || 0;
   }
-  $("segment-info").textContent = `${recognised} recognised · ${open ? "open" : "closed"} loop · frame ${answer.frameSequence || 0} · ${Math.round(performance.now() - started)} ms`;
+  // The dim-light retry: nothing was chromatic enough at the usual saturation floor, so the ROI
+  // was segmented again, smoothed, with a lower one. The operator should know the light is poor.
+  const dim = answer.dimLight ? ` · dim light: saturation floor ${answer.sMin}` : "";
+  $("segment-info").textContent = `${recognised} recognised · ${open ? "open" : "closed"} loop${dim} · frame ${answer.frameSequence || 0} · ${Math.round(performance.now() - started)} ms`;
   draw.uncertaintyCurve(
     $("curve"),
     answer.curve || [],

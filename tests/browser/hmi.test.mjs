@@ -138,7 +138,8 @@ describe("the web HMI", () => {
     const bottleRows = () => page.locator("#objects tbody tr", { hasText: "bottle" }).count();
     // Open loop, with the interval the closed loop chose under office light.
     const interval = [await page.locator("#open-lo").inputValue(), await page.locator("#open-hi").inputValue()];
-    assert.match(await segmented(() => page.locator("input[name=loop][value=open]").check()), /1 recognised · open loop/);
+    // Office light: no dim-light retry to report.
+    assert.match(await segmented(() => page.locator("input[name=loop][value=open]").check()), /1 recognised · open loop · frame/);
     assert.equal(await bottleRows(), 1);
     assert.deepEqual([await page.locator("#open-lo").inputValue(), await page.locator("#open-hi").inputValue()], interval);
     // Candle light: the page segments a frame taken under the new light.

@@ -81,8 +81,29 @@ fn pem_objects<T: PemObject>(
     Ok(objects)
 }
 
+/// One reading of the files, as the settings of both listeners (gRPC, HTTP), which differ in
+/// their ALPN only: a certificate rotated while it is read cannot leave the two listeners
+/// with different certificates.
+struct Configs {
+    grpc: rustls::ServerConfig,
+    http: rustls::ServerConfig,
+}
+
 impl Files {
-    fn server_config(&self, alpn: Alpn) -> anyhow::Result<rustls::ServerConfig> {
+    fn configs(&self) -> anyhow::Result<Configs> {
+        let read = self.server_config()?;
+        let with = |alpn: Alpn| {
+            let mut config = read.clone();
+            config.alpn_protocols = alpn.protocols();
+            config
+        };
+        Ok(Configs {
+            grpc: with(Alpn::Grpc),
+            http: with(Alpn::Http),
+        })
+    }
+
+    fn server_config(&self) -> anyhow::Result<rustls::ServerConfig> {
         let chain: Vec<CertificateDer> = pem_objects("tls.cert_path", &self.cert, "certificate")?;
         let key = PrivateKeyDer::from_pem_file(&self.key)
             .map_err(|error| read_error("tls.key_path", &self.key, error))?;
@@ -117,15 +138,13 @@ impl Files {
             }
             None => builder.with_no_client_auth(),
         };
-        let mut config = builder.with_single_cert(chain, key).map_err(|error| {
+        builder.with_single_cert(chain, key).map_err(|error| {
             anyhow::anyhow!(
                 "tls.cert_path {} and tls.key_path {} do not make a certificate: {error}",
                 self.cert.display(),
                 self.key.display()
             )
-        })?;
-        config.alpn_protocols = alpn.protocols();
-        Ok(config)
+        })
     }
 }
 
@@ -141,19 +160,19 @@ impl Tls {
             client_ca: config.client_ca_path.clone(),
             client_crl: config.client_crl_path.clone(),
         };
+        let Configs { grpc, http } = files.configs()?;
         Ok(Some(Arc::new(Self {
-            grpc: RwLock::new(Arc::new(files.server_config(Alpn::Grpc)?)),
-            http: RwLock::new(Arc::new(files.server_config(Alpn::Http)?)),
+            grpc: RwLock::new(Arc::new(grpc)),
+            http: RwLock::new(Arc::new(http)),
             files,
         })))
     }
 
     /// Reads the files again; on any problem the settings in force stay, and the error says why.
     pub fn reload(&self) -> anyhow::Result<()> {
-        let grpc = Arc::new(self.files.server_config(Alpn::Grpc)?);
-        let http = Arc::new(self.files.server_config(Alpn::Http)?);
-        *self.grpc.write().unwrap_or_else(PoisonError::into_inner) = grpc;
-        *self.http.write().unwrap_or_else(PoisonError::into_inner) = http;
+        let Configs { grpc, http } = self.files.configs()?;
+        *self.grpc.write().unwrap_or_else(PoisonError::into_inner) = Arc::new(grpc);
+        *self.http.write().unwrap_or_else(PoisonError::into_inner) = Arc::new(http);
         Ok(())
     }
 
