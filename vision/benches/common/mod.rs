@@ -4,6 +4,10 @@
 use std::time::{Duration, Instant};
 
 /// Median wall time of `runs` calls.
+#[allow(
+    dead_code,
+    reason = "a benchmark that times two things alternately needs no other"
+)]
 pub fn median(runs: usize, mut work: impl FnMut()) -> Duration {
     let mut times: Vec<Duration> = (0..runs)
         .map(|_| {
