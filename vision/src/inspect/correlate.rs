@@ -114,38 +114,33 @@ impl<'a> Rows<'a> {
 fn patch_sums(image: &Rows<'_>, positions: Rect, width: usize, height: usize) -> Vec<(u64, u64)> {
     let (left, top) = (positions.x as usize, positions.y as usize);
     let (across, down) = (positions.width as usize, positions.height as usize);
-    // Per image row, the sums under each position's columns: the first span added up, the
-    // next ones by the column that enters and the one that leaves.
-    let spans: Vec<Vec<(u64, u64)>> = (top..top + down + height - 1)
-        .map(|row| {
-            let row = &image.row(row)[left..left + across + width - 1];
-            let mut span = sum_and_squares(&row[..width]);
-            let mut spans = Vec::with_capacity(across);
-            spans.push(span);
-            for dx in 1..across {
-                let (leaving, entering) = (u64::from(row[dx - 1]), u64::from(row[dx + width - 1]));
-                span = (
-                    span.0 + entering - leaving,
-                    span.1 + entering * entering - leaving * leaving,
-                );
-                spans.push(span);
-            }
-            spans
-        })
-        .collect();
-    let mut sums = Vec::with_capacity(across * down);
-    for dy in 0..down {
-        for dx in 0..across {
-            sums.push(
-                spans[dy..dy + height]
-                    .iter()
-                    .fold((0u64, 0u64), |(sum, squares), row| {
-                        (sum + row[dx].0, squares + row[dx].1)
-                    }),
+    // Per image row, the sums under each position's columns (`across` of them a row): the
+    // first span added up, the next ones by the column that enters and the one that leaves.
+    let mut spans = Vec::with_capacity(across * (down + height - 1));
+    for row in top..top + down + height - 1 {
+        let row = &image.row(row)[left..left + across + width - 1];
+        let mut span = sum_and_squares(&row[..width]);
+        spans.push(span);
+        for (&leaving, &entering) in row.iter().zip(&row[width..]) {
+            let (leaving, entering) = (u64::from(leaving), u64::from(entering));
+            span = (
+                span.0 + entering - leaving,
+                span.1 + entering * entering - leaving * leaving,
             );
+            spans.push(span);
         }
     }
-    sums
+    // A position's sums: its column span on each of its rows, added.
+    (0..down)
+        .flat_map(|dy| (0..across).map(move |dx| (dy, dx)))
+        .map(|(dy, dx)| {
+            (dy..dy + height)
+                .map(|row| spans[row * across + dx])
+                .fold((0, 0), |(sum, squares), span| {
+                    (sum + span.0, squares + span.1)
+                })
+        })
+        .collect()
 }
 
 /// Σ value and Σ value² of a row of bytes.

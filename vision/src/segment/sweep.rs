@@ -122,12 +122,11 @@ impl HueStatistics {
                 .map(|index| scope.spawn(move || band(index)))
                 .collect();
             let mut counters = vec![band(0)];
+            // A band that panicked panics the caller, as one band on its own thread would.
             counters.extend(counting.into_iter().map(|thread| {
-                thread.join().unwrap_or_else(|_| {
-                    Err(VisionError::UnsupportedImage {
-                        reason: "a sweep band's thread panicked".into(),
-                    })
-                })
+                thread
+                    .join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
             }));
             counters.into_iter().collect::<Result<Vec<_>, _>>()
         })?;
@@ -339,10 +338,11 @@ fn add_in_lanes(lanes: &mut [Vec<u32>; LANES], bins: &[u16], discard: u16) {
     }
 }
 
-/// Sums the lanes into the first.
-fn merge_lanes(lanes: [Vec<u32>; LANES]) -> Vec<u32> {
-    let [mut total, others @ ..] = lanes;
-    for lane in others {
+/// Copies of one histogram (the lanes of one counter or of several) added up.
+fn sum_lanes(lanes: impl IntoIterator<Item = Vec<u32>>) -> Vec<u32> {
+    let mut lanes = lanes.into_iter();
+    let mut total = lanes.next().unwrap_or_default();
+    for lane in lanes {
         for (total, count) in total.iter_mut().zip(lane) {
             *total += count;
         }
@@ -580,17 +580,13 @@ impl ArcCounter {
 
     /// The statistics of counters that each counted a band of one ROI.
     fn combined(max_width: u8, counters: impl IntoIterator<Item = Self>) -> HueStatistics {
-        let mut counts = vec![0u32; usize::from(Self::HUE_DISCARD) + 1];
-        let mut arc_counts = vec![0u32; (usize::from(max_width) + 2) * HUE_STEPS];
-        for counter in counters {
-            let add = |total: &mut Vec<u32>, lanes| {
-                for (total, count) in total.iter_mut().zip(merge_lanes(lanes)) {
-                    *total += count;
-                }
-            };
-            add(&mut counts, counter.hue_histogram);
-            add(&mut arc_counts, counter.arcs);
-        }
+        // Every lane of every band is one more copy of the histogram to add.
+        let (hue_lanes, arc_lanes): (Vec<_>, Vec<_>) = counters
+            .into_iter()
+            .map(|counter| (counter.hue_histogram, counter.arcs))
+            .unzip();
+        let counts = sum_lanes(hue_lanes.into_iter().flatten());
+        let arc_counts = sum_lanes(arc_lanes.into_iter().flatten());
         let mut hue_histogram = [0u32; HUE_STEPS];
         for (value, count) in counts[..usize::from(Self::HUE_DISCARD)].iter().enumerate() {
             hue_histogram[value % HUE_STEPS] += count;
