@@ -20,10 +20,10 @@ mod common;
 
 use criterion::{Criterion, criterion_group};
 use opencv::core::{Mat, Rect};
-use opencv::imgproc;
 use opencv::prelude::*;
 use rovis_service::inspection::built_in_tasks;
 use rovis_sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp, workcell_templates};
+use rovis_vision::corners::grey;
 use rovis_vision::encoding::{
     BayerPattern, ImageFormat, RawLayout, decode, encode, from_raw, to_bayer,
 };
@@ -105,20 +105,15 @@ fn inspect(workcell: &Workcell, task: &Task, image: &Mat) -> bool {
     )
 }
 
-fn task<'a>(workcell: &'a Workcell, name: &str) -> &'a Task {
-    workcell
-        .tasks
-        .iter()
-        .find(|(task, _)| *task == name)
-        .map(|(_, task)| task)
-        .expect("a shipped task")
-}
-
 /// The housing task as one writes it first with OpenCV: matchTemplate of the ring over the
 /// same neighbourhood at full resolution and minMaxLoc, then the same preprocessing and circle
 /// check, the template's circle measured at every call (`circle`, no stored reference).
 fn straightforward_housing(workcell: &Workcell, image: &Mat) -> bool {
-    let task = task(workcell, "housing");
+    let (_, task) = workcell
+        .tasks
+        .iter()
+        .find(|(name, _)| *name == "housing")
+        .expect("the shipped housing task");
     let steps = match (&task.steps[0].kind, &task.steps[1].kind) {
         (
             StepKind::Locate {
@@ -143,14 +138,9 @@ fn straightforward_housing(workcell: &Workcell, image: &Mat) -> bool {
         expected.width + 2 * radius,
         expected.height + 2 * radius,
     );
-    let grey = |image: &Mat| {
-        let mut grey = Mat::default();
-        imgproc::cvt_color(image, &mut grey, imgproc::COLOR_BGR2GRAY, 0).expect("grey");
-        grey
-    };
     let at = common::match_template_peak(
-        &grey(&region(image, window).expect("window")),
-        &grey(&template.image),
+        &grey(&region(image, window).expect("window")).expect("grey"),
+        &grey(&template.image).expect("grey"),
     );
     let found = Rect::new(
         window.x + at.x,
@@ -181,6 +171,7 @@ fn benchmarks(criterion: &mut Criterion) {
 
 fn summary() {
     let workcell = workcell();
+    let mut good_medians = HashMap::new();
     for (name, task) in &workcell.tasks {
         let defective = &workcell.defective[name];
         assert!(
@@ -209,15 +200,14 @@ fn summary() {
             good.as_secs_f64() * 1e3,
             bad.as_secs_f64() * 1e3,
         );
+        good_medians.insert(*name, good);
     }
     // Against the straightforward way, in the same run.
     assert!(
         straightforward_housing(&workcell, &workcell.good),
         "the straightforward housing check passes good"
     );
-    let rovis = common::median(7, || {
-        inspect(&workcell, task(&workcell, "housing"), &workcell.good);
-    });
+    let rovis = good_medians["housing"];
     let straightforward = common::median(7, || {
         straightforward_housing(&workcell, &workcell.good);
     });

@@ -15,9 +15,10 @@ mod common;
 
 use common::median;
 use criterion::{Criterion, criterion_group};
-use opencv::core::{CV_8UC3, Mat, Point, Rect, Scalar};
+use opencv::core::{Mat, Point, Rect, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
+use rovis_vision::corners::grey;
 use rovis_vision::inspect::{LocateParams, Location, RotationSearch, locate};
 
 /// Where the part was cut from, and how far the frame moves it.
@@ -37,10 +38,7 @@ struct Scene {
 }
 
 fn scene() -> Scene {
-    let (width, height) = (4608, 3288);
-    let mut original =
-        Mat::new_rows_cols_with_default(height, width, CV_8UC3, Scalar::all(90.0)).expect("frame");
-    rovis_sim::draw_random_shapes(&mut original, 3800, 8..120, 21).expect("shapes");
+    let original = common::textured_frame();
     let template = Mat::roi(&original, PLACE)
         .expect("cut")
         .try_clone()
@@ -57,14 +55,9 @@ fn scene() -> Scene {
         Scalar::default(),
     )
     .expect("move");
-    let grey = |image: &Mat| {
-        let mut grey = Mat::default();
-        imgproc::cvt_color(image, &mut grey, imgproc::COLOR_BGR2GRAY, 0).expect("grey");
-        grey
-    };
     Scene {
-        frame_grey: grey(&frame),
-        template_grey: grey(&template),
+        frame_grey: grey(&frame).expect("grey"),
+        template_grey: grey(&template).expect("grey"),
         frame,
         template,
     }

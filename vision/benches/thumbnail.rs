@@ -13,19 +13,12 @@ use std::hint::black_box;
 mod common;
 
 use criterion::{Criterion, criterion_group};
-use opencv::core::{CV_8UC3, Mat, Scalar, Size};
+use opencv::core::{Mat, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
 use rovis_vision::overlay::scaled_down;
 
 const WIDTH: i32 = 480;
-
-fn frame() -> Mat {
-    let mut frame =
-        Mat::new_rows_cols_with_default(3288, 4608, CV_8UC3, Scalar::all(90.0)).expect("frame");
-    rovis_sim::draw_random_shapes(&mut frame, 3800, 8..120, 21).expect("shapes");
-    frame
-}
 
 fn rovis(frame: &Mat) -> Mat {
     scaled_down(frame, WIDTH).expect("scale").expect("smaller")
@@ -38,7 +31,7 @@ fn straightforward(frame: &Mat, size: Size) -> Mat {
 }
 
 fn benchmarks(criterion: &mut Criterion) {
-    let frame = frame();
+    let frame = common::textured_frame();
     let size = rovis(&frame).size().expect("size");
     let mut group = criterion.benchmark_group("thumbnail_4608x3288_to_480");
     group.sample_size(20);
@@ -52,7 +45,7 @@ fn benchmarks(criterion: &mut Criterion) {
 }
 
 fn summary() {
-    let frame = frame();
+    let frame = common::textured_frame();
     let size = rovis(&frame).size().expect("size");
     let (ours, theirs) = common::medians_alternated(
         21,

@@ -113,3 +113,14 @@ pub fn match_template_peak(
     opencv::core::min_max_loc(&scores, None, None, None, Some(&mut at), &no_array()).expect("peak");
     at
 }
+
+/// A 14 MP frame (4608x3288, the workcell camera's size) full of random shapes: texture for
+/// any position, the same every run.
+#[allow(dead_code, reason = "not every benchmark file needs a 14 MP frame")]
+pub fn textured_frame() -> opencv::core::Mat {
+    use opencv::core::{CV_8UC3, Mat, Scalar};
+    let mut frame =
+        Mat::new_rows_cols_with_default(3288, 4608, CV_8UC3, Scalar::all(90.0)).expect("frame");
+    rovis_sim::draw_random_shapes(&mut frame, 3800, 8..120, 21).expect("shapes");
+    frame
+}
