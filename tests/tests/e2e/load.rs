@@ -12,7 +12,7 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, EyesNeeded};
 use rovis_service::config::CameraConfig;
 
-use super::security::Pki;
+use super::security::{Pki, port};
 
 /// The robot's address in these tests: loopback, but not the crowd's 127.0.0.1.
 const ROBOT: &str = "127.0.0.2";
@@ -69,14 +69,13 @@ async fn the_robot_is_admitted_while_the_crowd_is_shed(
         released: flag.clone(),
     });
     let server = TestServer::start_with_drivers(config, Some(vec![(stuck, factory)])).await;
-    let port = |url: &str| url.rsplit(':').next().unwrap().to_owned();
     let Clients {
         crowd,
         robot,
         crowd_http,
         robot_http,
         http,
-    } = clients(&port(&server.grpc_url), &port(&server.http_url));
+    } = clients(port(&server.grpc_url), port(&server.http_url));
     let crowd = server.client_with(crowd).await;
     let robot = server.client_with(robot).await;
     // The crowd's one slot is taken by a request waiting for a frame that does not come.
@@ -171,11 +170,8 @@ async fn the_robots_certificate_is_admitted_while_every_other_client_is_shed() {
     config.tls.client_ca_path = Some(pki.ca_path());
     config.server.priority_identities = vec!["robot.cell".into()];
     the_robot_is_admitted_while_the_crowd_is_shed(config, |grpc, http| {
-        let options = |(cert, key): &(std::path::PathBuf, std::path::PathBuf)| ClientOptions {
-            ca_certificate: Some(pki.ca_path()),
-            client_certificate: Some((cert.clone(), key.clone())),
-            ..ClientOptions::new(format!("https://localhost:{grpc}"))
-        };
+        let url = format!("https://localhost:{grpc}");
+        let options = |identity| pki.grpc(&url, Some(identity));
         Clients {
             crowd: options(&hmi),
             robot: options(&robot),

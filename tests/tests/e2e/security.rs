@@ -306,6 +306,20 @@ impl Pki {
         (cert, key)
     }
 
+    /// gRPC client options for `url` trusting the CA, with `identity` (certificate, key) when
+    /// given: the gRPC twin of [`Pki::https`].
+    pub(super) fn grpc(
+        &self,
+        url: &str,
+        identity: Option<&(std::path::PathBuf, std::path::PathBuf)>,
+    ) -> ClientOptions {
+        ClientOptions {
+            ca_certificate: Some(self.ca_path()),
+            client_certificate: identity.cloned(),
+            ..ClientOptions::new(url)
+        }
+    }
+
     /// An HTTPS client trusting the CA, with `identity` (certificate, key) when given; it
     /// keeps each connection's TLS details so a test can see the server's certificate.
     pub(super) fn https(
@@ -326,7 +340,8 @@ impl Pki {
     }
 }
 
-fn port(url: &str) -> &str {
+/// The port of a URL or `host:port` address.
+pub(super) fn port(url: &str) -> &str {
     url.rsplit(':').next().unwrap()
 }
 
@@ -353,11 +368,7 @@ async fn with_a_client_ca_only_clients_with_its_certificates_get_through() {
     let server = TestServer::start(config).await;
     let grpc = format!("https://localhost:{}", port(&server.grpc_url));
     let http = format!("https://localhost:{}/healthz", port(&server.http_url));
-    let options = |identity: Option<&(std::path::PathBuf, std::path::PathBuf)>| ClientOptions {
-        ca_certificate: Some(pki.ca_path()),
-        client_certificate: identity.map(|(cert, key)| (cert.clone(), key.clone())),
-        ..ClientOptions::new(&grpc)
-    };
+    let options = |identity| pki.grpc(&grpc, identity);
 
     assert!(grpc_answers(options(Some(&robot))).await);
     assert!(!grpc_answers(options(None)).await, "no client certificate");
@@ -399,6 +410,15 @@ fn spawn_rovisd_with_tls(
     )
 }
 
+/// Sends rovisd SIGHUP: reload the TLS files.
+fn hang_up(server: &std::process::Child) {
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(server.id() as i32),
+        nix::sys::signal::Signal::SIGHUP,
+    )
+    .unwrap();
+}
+
 /// A certificate on the CA's revocation list is refused in the handshake, on both listeners; a
 /// revocation added to the file takes effect at SIGHUP, without a restart.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -420,11 +440,7 @@ async fn revoked_client_certificates_are_refused_and_a_new_revocation_needs_only
     );
     let grpc = format!("https://localhost:{}", port(&grpc));
     let healthz = format!("https://localhost:{}/healthz", port(&http));
-    let options = |(cert, key): &(std::path::PathBuf, std::path::PathBuf)| ClientOptions {
-        ca_certificate: Some(pki.ca_path()),
-        client_certificate: Some((cert.clone(), key.clone())),
-        ..ClientOptions::new(&grpc)
-    };
+    let options = |identity| pki.grpc(&grpc, Some(identity));
     let https_answers = |identity| {
         let request = pki.https(Some(identity)).get(&healthz).send();
         async move { request.await.is_ok_and(|response| response.status() == 200) }
@@ -439,11 +455,7 @@ async fn revoked_client_certificates_are_refused_and_a_new_revocation_needs_only
     assert!(!https_answers(&lost).await, "revoked: HTTP");
 
     pki.revocation_list(&["lost", "hmi"]);
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(server.id() as i32),
-        nix::sys::signal::Signal::SIGHUP,
-    )
-    .unwrap();
+    hang_up(&server);
     wait_until("the new revocation to take effect", || async {
         !grpc_answers(options(&hmi)).await
     })
@@ -484,20 +496,12 @@ async fn sighup_reloads_the_certificate_without_dropping_connections() {
     );
     let healthz = format!("https://localhost:{}/healthz", port(&http));
     assert_eq!(served_certificate(&pki, &healthz).await, first);
-    let connected = rovis_client::RovisClient::connect(ClientOptions {
-        ca_certificate: Some(pki.ca_path()),
-        ..ClientOptions::new(format!("https://localhost:{}", port(&grpc)))
-    })
+    let connected = rovis_client::RovisClient::connect(
+        pki.grpc(&format!("https://localhost:{}", port(&grpc)), None),
+    )
     .await
     .unwrap();
     assert!(connected.list_cameras().await.is_ok());
-    let hangup = || {
-        nix::sys::signal::kill(
-            nix::unistd::Pid::from_raw(server.id() as i32),
-            nix::sys::signal::Signal::SIGHUP,
-        )
-        .unwrap();
-    };
 
     let metrics = format!("https://localhost:{}/metrics", port(&http));
     let reloads = |result: &'static str| {
@@ -518,7 +522,7 @@ async fn sighup_reloads_the_certificate_without_dropping_connections() {
 
     // A broken certificate file: the reload fails and the one in force stays.
     std::fs::write(&cert, "not a certificate").unwrap();
-    hangup();
+    hang_up(&server);
     wait_until("the failed reload to be counted", || reloads("failed")).await;
     assert_eq!(served_certificate(&pki, &healthz).await, first);
 
@@ -526,7 +530,7 @@ async fn sighup_reloads_the_certificate_without_dropping_connections() {
     let (renewed_cert, renewed_key, renewed) = pki.server("renewed");
     std::fs::copy(&renewed_cert, &cert).unwrap();
     std::fs::copy(&renewed_key, &key).unwrap();
-    hangup();
+    hang_up(&server);
     wait_until("the renewed certificate to be served", || async {
         served_certificate(&pki, &healthz).await == renewed
     })
