@@ -23,6 +23,7 @@ use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 use rovis_service::inspection::built_in_tasks;
 use rovis_sim::headlamp::{HeadlampAssembly, Placement, Variation, headlamp, workcell_templates};
+use rovis_vision::Cancel;
 use rovis_vision::corners::grey;
 use rovis_vision::encoding::{
     BayerPattern, ImageFormat, RawLayout, decode, encode, from_raw, to_bayer,
@@ -99,7 +100,7 @@ fn workcell() -> Workcell {
 
 fn inspect(workcell: &Workcell, task: &Task, image: &Mat) -> bool {
     black_box(
-        run(task, image, &workcell.templates)
+        run(task, image, &workcell.templates, &Cancel::never())
             .expect("inspect")
             .passed,
     )
@@ -188,7 +189,7 @@ fn summary() {
         let bad = common::median(7, || {
             inspect(&workcell, task, defective);
         });
-        let steps = run(task, &workcell.good, &workcell.templates)
+        let steps = run(task, &workcell.good, &workcell.templates, &Cancel::never())
             .expect("inspect")
             .steps
             .iter()

@@ -79,6 +79,8 @@ pub enum ServiceError {
     TemplateInUse { name: String, task: String },
     #[error("{}", if *version == 0 { format!("unknown task '{name}'; ListTasks shows the tasks") } else { format!("task '{name}' has no version {version}") })]
     UnknownTask { name: String, version: u32 },
+    #[error("task '{name}' was deleted, so its monitor ended; monitor another task")]
+    TaskDeleted { name: String },
     #[error("no kept inspection result has id {id}; ListInspectionResults shows a task's")]
     UnknownResult { id: u64 },
     #[error(
@@ -253,6 +255,7 @@ impl ServiceError {
             ServiceError::UnknownTemplate { .. } => ErrorCode::NotFound,
             ServiceError::UnknownTask { .. } => ErrorCode::NotFound,
             ServiceError::UnknownResult { .. } => ErrorCode::NotFound,
+            ServiceError::TaskDeleted { .. } => ErrorCode::NotFound,
             ServiceError::TriggersMissed { .. } => ErrorCode::ResourceExhausted,
             ServiceError::TemplateExists { .. } => ErrorCode::AlreadyExists,
             ServiceError::TemplateInUse { .. } => ErrorCode::FailedPrecondition,
@@ -361,6 +364,10 @@ impl ServiceError {
             | VisionError::TemplateTooLarge { .. }
             | VisionError::SearchOutsideImage { .. }) => {
                 Self::invalid(image_field, error.to_string())
+            }
+            // The caller is gone (or its deadline passed): the work was stopped for it.
+            VisionError::Cancelled => {
+                Self::DeadlineExceeded("the work was stopped: its caller no longer waits".into())
             }
             VisionError::OpenCv(error) => Self::Internal(format!("opencv: {error}")),
         }

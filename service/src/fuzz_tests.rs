@@ -15,8 +15,11 @@ use crate::service_tests::TestState;
 
 /// Inputs per method.
 const CASES: usize = 12;
-/// A call still running after this is a stream (or a wait) that started: fine, it is dropped.
-const PATIENCE: Duration = Duration::from_millis(1500);
+/// A call that has not answered after this hangs: a failure. (A server stream answers with
+/// its headers at once; a wait a request asks for is bounded far below this.)
+const PATIENCE: Duration = Duration::from_secs(20);
+/// A body still open this long after its headers is a stream that started: fine.
+const STREAM_STARTED: Duration = Duration::from_millis(500);
 
 /// A random message on the protobuf wire: fields 1..12 with any wire type and short payloads.
 fn random_message(random: &mut Xoshiro256PlusPlus) -> Vec<u8> {
@@ -83,15 +86,21 @@ async fn garbage_at_every_grpc_method_is_refused_never_internal() {
         let calls = inputs.iter().map(|input| {
             let test = &test;
             async move {
-                let answer = tokio::time::timeout(PATIENCE, test.grpc(method, input.clone())).await;
-                (input, answer)
+                let call = test.grpc_until(method, input.clone(), Some(STREAM_STARTED));
+                (input, tokio::time::timeout(PATIENCE, call).await)
             }
         });
         for (input, answer) in futures::future::join_all(calls).await {
-            if let Ok((code, message)) = answer
-                && matches!(code, tonic::Code::Internal | tonic::Code::Unknown)
-            {
-                failures.push(format!("{method} {input:02x?}: {code:?} {message}"));
+            match answer {
+                Err(_) => {
+                    failures.push(format!("{method} {input:02x?}: no answer in {PATIENCE:?}"))
+                }
+                Ok((code, message))
+                    if matches!(code, tonic::Code::Internal | tonic::Code::Unknown) =>
+                {
+                    failures.push(format!("{method} {input:02x?}: {code:?} {message}"));
+                }
+                Ok(_) => {}
             }
         }
     }
@@ -232,17 +241,22 @@ async fn mutated_json_at_every_route_is_refused_never_internal() {
                     .header("content-type", "application/json")
                     .body(Body::from(body.clone()))
                     .expect("a request");
-                (
-                    body,
-                    tokio::time::timeout(PATIENCE, test.send(request)).await,
-                )
+                let call = test.send_until(request, Some(STREAM_STARTED));
+                (body, tokio::time::timeout(PATIENCE, call).await)
             }
         });
         for (body, answer) in futures::future::join_all(calls).await {
-            if let Ok((status, answer)) = answer
-                && (status == StatusCode::INTERNAL_SERVER_ERROR || answer["code"] == "INTERNAL")
-            {
-                failures.push(format!("{method} {path} {body}: {status} {answer}"));
+            match answer {
+                Err(_) => {
+                    failures.push(format!("{method} {path} {body}: no answer in {PATIENCE:?}"))
+                }
+                Ok((status, answer))
+                    if status == StatusCode::INTERNAL_SERVER_ERROR
+                        || answer["code"] == "INTERNAL" =>
+                {
+                    failures.push(format!("{method} {path} {body}: {status} {answer}"));
+                }
+                Ok(_) => {}
             }
         }
     }

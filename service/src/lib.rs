@@ -62,6 +62,8 @@ mod architecture;
 #[cfg(test)]
 mod fuzz_tests;
 #[cfg(test)]
+mod hardening_tests;
+#[cfg(test)]
 mod service_tests;
 
 pub use server::{Listeners, serve, serve_with_drivers};

@@ -14,10 +14,11 @@ use tracing::info;
 use crate::cameras::{CameraRegistry, DriverFactory};
 use crate::config::{CameraConfig, Config};
 use crate::containers::Containers;
+use crate::runtime::connections::{CappedListener, ConnectionLimits};
 use crate::runtime::cpu::CpuPool;
 use crate::runtime::gate::{Gate, GrpcGateLayer};
 use crate::runtime::metrics::Metrics;
-use crate::runtime::tls::{Alpn, Tls, TlsPeer};
+use crate::runtime::tls::{Alpn, Tls};
 use crate::segmentation::object_classes::ObjectClasses;
 use crate::state::AppState;
 use crate::store::Store;
@@ -275,6 +276,7 @@ async fn run_grpc(
         ))
         .layer(GrpcGateLayer::new(state.gate.clone()))
         .add_routes(routes);
+    let listener = capped(&state, listener, "grpc");
     let served = match tls {
         Some(tls) => {
             let incoming = tls.accept(listener, Alpn::Grpc).into_stream();
@@ -282,18 +284,28 @@ async fn run_grpc(
                 .serve_with_incoming_shutdown(incoming, stopped)
                 .await
         }
-        // Without TCP_NODELAY a small answer waits for the client's delayed ACK (Nagle):
-        // 40 ms added to every call on loopback, more than the vision work itself.
+        // The accept sets TCP_NODELAY: without it a small answer waits for the client's
+        // delayed ACK (Nagle), 40 ms added to every call on loopback.
         None => {
             builder
-                .serve_with_incoming_shutdown(
-                    tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
-                    stopped,
-                )
+                .serve_with_incoming_shutdown(listener.into_stream(), stopped)
                 .await
         }
     };
     served.context("serving gRPC")
+}
+
+/// `listener` under the configured connection caps.
+fn capped(state: &AppState, listener: TcpListener, name: &str) -> CappedListener {
+    let server = &state.config.server;
+    CappedListener {
+        listener,
+        limits: ConnectionLimits::new(
+            server.max_connections,
+            server.max_connections_per_client,
+            state.metrics.connections_refused(name),
+        ),
+    }
 }
 
 async fn run_http(
@@ -303,28 +315,16 @@ async fn run_http(
     stopped: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
     let router = crate::http::router(state.clone());
-    use axum::serve::ListenerExt as _;
+    let header_read_timeout = Duration::from_millis(state.config.server.header_read_timeout_ms);
+    let listener = capped(&state, listener, "http");
+    // Requests carry the connection's peer: its address, and over TLS the client's
+    // certificate (TlsPeer).
     match tls {
         Some(tls) => {
-            // The acceptor sets TCP_NODELAY; the tap only lends the connect info its address
-            // and the client's certificate.
-            let router = router.into_make_service_with_connect_info::<TlsPeer>();
-            let listener = tls.accept(listener, Alpn::Http).tap_io(|_| {});
-            axum::serve(listener, router)
-                .with_graceful_shutdown(stopped)
-                .await
-                .context("serving HTTPS")
+            let listener = tls.accept(listener, Alpn::Http);
+            crate::http::serve::serve(listener, router, header_read_timeout, stopped).await;
         }
-        None => {
-            let router = router.into_make_service_with_connect_info::<SocketAddr>();
-            // As for gRPC: small answers must not wait for the client's delayed ACK.
-            let listener = listener.tap_io(|stream| {
-                let _ = stream.set_nodelay(true);
-            });
-            axum::serve(listener, router)
-                .with_graceful_shutdown(stopped)
-                .await
-                .context("serving HTTP")
-        }
+        None => crate::http::serve::serve(listener, router, header_read_timeout, stopped).await,
     }
+    Ok(())
 }

@@ -62,20 +62,27 @@ impl TestState {
     /// A request built by the caller (its own headers) through the router, answered as
     /// [`TestState::http`] answers.
     pub async fn send(&self, request: Request<Body>) -> (StatusCode, serde_json::Value) {
+        self.send_until(request, None).await
+    }
+
+    /// [`TestState::send`] that takes a body still open after `patience` for a stream that
+    /// started (MJPEG, SSE), answered with its status and Null.
+    pub async fn send_until(
+        &self,
+        request: Request<Body>,
+        patience: Option<std::time::Duration>,
+    ) -> (StatusCode, serde_json::Value) {
         let response = crate::http::router(self.started.state.clone())
             .oneshot(request)
             .await
             .expect("the router answers");
         let status = response.status();
-        let bytes = response
-            .into_body()
-            .collect()
-            .await
-            .expect("the body arrives")
-            .to_bytes();
+        let Some(bytes) = body_within(response.into_body(), patience).await else {
+            return (status, serde_json::Value::Null);
+        };
         (
             status,
-            serde_json::from_slice(&bytes).unwrap_or(serde_json::Value::Null),
+            serde_json::from_slice(&bytes.to_bytes()).unwrap_or(serde_json::Value::Null),
         )
     }
 }
@@ -84,6 +91,17 @@ impl TestState {
     /// One unary gRPC call through the real gate and tonic router, without sockets: the
     /// encoded request in a gRPC frame; answers the grpc-status code and message.
     pub async fn grpc(&self, path: &str, encoded: Vec<u8>) -> (tonic::Code, String) {
+        self.grpc_until(path, encoded, None).await
+    }
+
+    /// [`TestState::grpc`] that takes a body still open after `patience` for a server stream
+    /// that started: OK. (A unary answer's body and trailers follow its headers at once.)
+    pub async fn grpc_until(
+        &self,
+        path: &str,
+        encoded: Vec<u8>,
+        patience: Option<std::time::Duration>,
+    ) -> (tonic::Code, String) {
         use tower::Layer as _;
         let (routes, _health) =
             crate::grpc::routes(self.started.state.clone()).expect("the gRPC routes");
@@ -101,7 +119,12 @@ impl TestState {
             .expect("a gRPC request");
         let response = service.oneshot(request).await.expect("an answer");
         let mut headers = response.headers().clone();
-        let collected = response.into_body().collect().await.expect("the body");
+        if let Some(status) = tonic::Status::from_header_map(&headers) {
+            return (status.code(), status.message().to_owned());
+        }
+        let Some(collected) = body_within(response.into_body(), patience).await else {
+            return (tonic::Code::Ok, "a stream started".to_owned());
+        };
         if let Some(trailers) = collected.trailers() {
             headers.extend(trailers.clone());
         }
@@ -111,6 +134,23 @@ impl TestState {
             |status| (status.code(), status.message().to_owned()),
         )
     }
+}
+
+/// The whole body, or `None` when it is still open after `patience`.
+async fn body_within<B>(
+    body: B,
+    patience: Option<std::time::Duration>,
+) -> Option<http_body_util::Collected<bytes::Bytes>>
+where
+    B: axum::body::HttpBody<Data = bytes::Bytes>,
+    B::Error: std::fmt::Debug,
+{
+    let collect = body.collect();
+    let collected = match patience {
+        None => collect.await,
+        Some(patience) => tokio::time::timeout(patience, collect).await.ok()?,
+    };
+    Some(collected.expect("the body arrives"))
 }
 
 impl Drop for TestState {
@@ -556,6 +596,83 @@ async fn foreign_pages_cannot_drive_the_cell_through_the_browser() {
         ))
         .await;
     assert_eq!(status, StatusCode::OK, "{body}");
+}
+
+/// GETs that start work (a monitor that stores and publishes, a live view holding a stream
+/// slot) refuse what a page of another site can send without an Origin: an `<img>` and a
+/// `no-cors` or `cors` fetch; rovisd's own page and a typed address still work, and no page may
+/// frame the HMI.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cross_site_gets_start_nothing_and_the_hmi_cannot_be_framed() {
+    let test = TestState::with_cameras(vec![CameraConfig::synthetic("bumblebee")]).await;
+    let get = |path: &str, headers: &[(&'static str, &'static str)]| {
+        let mut request = Request::builder()
+            .method(Method::GET)
+            .uri(path)
+            .header("host", "127.0.0.1:8080");
+        for (name, value) in headers {
+            request = request.header(*name, *value);
+        }
+        request.body(Body::empty()).expect("a request")
+    };
+    let image = [
+        ("sec-fetch-site", "cross-site"),
+        ("sec-fetch-mode", "no-cors"),
+        ("sec-fetch-dest", "image"),
+    ];
+    let fetch = [
+        ("sec-fetch-site", "cross-site"),
+        ("sec-fetch-mode", "cors"),
+        ("sec-fetch-dest", "empty"),
+        ("origin", "https://attacker.example"),
+    ];
+    let other_port = [
+        ("sec-fetch-site", "same-site"),
+        ("sec-fetch-mode", "no-cors"),
+    ];
+    for headers in [&image[..], &fetch[..], &other_port[..]] {
+        let (status, body) = test
+            .send(get("/v1/cameras/bumblebee/stream.mjpg?fps=1", headers))
+            .await;
+        assert_eq!(status, StatusCode::FORBIDDEN, "{headers:?}: {body}");
+        assert_eq!(body["code"], "PERMISSION_DENIED", "{body}");
+    }
+    let metrics = crate::http::router(test.started.state.clone())
+        .oneshot(get("/metrics", &[]))
+        .await
+        .expect("metrics");
+    let text = metrics
+        .into_body()
+        .collect()
+        .await
+        .expect("body")
+        .to_bytes();
+    let text = String::from_utf8_lossy(&text);
+    assert!(
+        text.lines()
+            .any(|line| line.starts_with("rovis_streams_open ") && line.ends_with(" 0")),
+        "a refused live view holds no stream slot"
+    );
+    for allowed in [
+        &[
+            ("sec-fetch-site", "same-origin"),
+            ("sec-fetch-mode", "cors"),
+        ][..],
+        &[("sec-fetch-site", "none"), ("sec-fetch-mode", "navigate")][..],
+    ] {
+        let (status, body) = test.send(get("/v1/cameras", allowed)).await;
+        assert_eq!(status, StatusCode::OK, "{allowed:?}: {body}");
+    }
+    let page = crate::http::router(test.started.state.clone())
+        .oneshot(get("/", &[("sec-fetch-site", "none")]))
+        .await
+        .expect("the HMI");
+    assert_eq!(page.status(), StatusCode::OK);
+    assert_eq!(page.headers()["x-frame-options"], "DENY");
+    assert_eq!(
+        page.headers()["content-security-policy"],
+        "frame-ancestors 'none'"
+    );
 }
 
 /// gRPC requests are checked on the wire before prost builds them: 33 million empty `pairs`

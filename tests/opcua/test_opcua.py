@@ -2,6 +2,8 @@
 the log-in rules, the methods with their results and refusals, and the ResultReady event."""
 
 import asyncio
+import json
+import urllib.request
 
 import pytest
 from asyncua import ua
@@ -273,3 +275,37 @@ def test_calls_beyond_the_servers_limit_are_shed_with_bad_resource_unavailable(s
     metrics = server.metrics()
     assert 'rovis_opcua_calls_total{method="Inspect",status="BadResourceUnavailable"}' in metrics
     assert 'rovis_requests_shed_total{protocol="opcua"}' in metrics
+
+
+def test_a_deleted_tasks_result_object_leaves_the_address_space(server, trusted):
+    """A PLC browsing Results sees only the tasks there are: DeleteTask (here over HTTP, as the
+    HMI calls it) removes the task's result object with its variables."""
+    def http(method, path, body=None):
+        request = urllib.request.Request(server.http + path, data=body, method=method)
+        if body is not None:
+            request.add_header("content-type", "text/plain")
+        with urllib.request.urlopen(request, timeout=60) as response:
+            return response.status
+
+    screw = urllib.request.urlopen(server.http + "/v1/tasks/screw", timeout=60).read()
+    document = json.loads(screw)["document"].replace('name = "screw"', 'name = "short_lived"')
+    assert http("PUT", "/v1/tasks/short_lived", document.encode()) == 200
+
+    async def inspect_then_browse():
+        async with session(server, trusted) as client:
+            ns, system = await vision_system(client)
+            await system.call_method(f"{ns}:Inspect", "short_lived", "workcell")
+            return await read(client, ns, "VisionSystem.ResultManagement.Results.short_lived.Task")
+
+    assert run(inspect_then_browse()) == "short_lived"
+
+    async def browse():
+        async with session(server, trusted) as client:
+            ns, _ = await vision_system(client)
+            results = client.get_node(f"ns={ns};s=VisionSystem.ResultManagement.Results")
+            names = [(await child.read_browse_name()).Name for child in await results.get_children()]
+            return names
+
+    assert "short_lived" in run(browse())
+    assert http("DELETE", "/v1/tasks/short_lived") == 200
+    wait_until(lambda: "short_lived" not in run(browse()), "the deleted task's result object to go")

@@ -6,12 +6,15 @@
 mod e2e {
     mod bad_input;
     mod binaries;
+    mod browsers;
     mod calibration;
     mod cameras;
     mod ceilings;
+    mod connections;
     mod container_roi;
     mod containers;
     mod crash;
+    mod deploy;
     mod disk_full;
     mod faults;
     mod frames;

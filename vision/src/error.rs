@@ -61,6 +61,9 @@ pub enum VisionError {
         "the model image has {found} SIFT features, at least {minimum} are needed: use a larger or more textured image"
     )]
     TooFewModelFeatures { found: usize, minimum: usize },
+    /// The caller stopped waiting (see [`crate::cancel::Cancel`]); nothing was computed.
+    #[error("cancelled: the caller no longer waits for the answer")]
+    Cancelled,
     /// OpenCV raised an exception (a bug or resource exhaustion, not bad input).
     #[error("opencv: {0}")]
     OpenCv(#[from] opencv::Error),

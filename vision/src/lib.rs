@@ -4,6 +4,7 @@
 //! `Mat`s and plain parameters and return plain Rust types, so every algorithm can be tested and
 //! benchmarked on its own and called from any thread of the service's CPU pool.
 
+pub mod cancel;
 pub mod container;
 pub mod corners;
 pub mod encoding;
@@ -16,6 +17,7 @@ pub mod segment;
 pub mod stereo;
 mod subpixel;
 
+pub use cancel::Cancel;
 pub use error::VisionError;
 
 /// What unit tests share: OpenCV's sample images (tests/data/opencv-samples, copied from

@@ -10,6 +10,9 @@ use super::{ConfigError, invalid};
 /// back over a shift, not an archive.
 pub const MAX_HISTORY_PER_TASK: u32 = 10_000;
 
+/// Largest `inspection.max_tasks`.
+pub const MAX_TASKS: u32 = 100_000;
+
 /// Largest `inspection.task_versions_kept`.
 pub const MAX_TASK_VERSIONS_KEPT: u32 = 10_000;
 
@@ -26,6 +29,16 @@ pub struct InspectionConfig {
     /// Versions kept per task, the newest (the one inspections run) always among them; older
     /// ones are deleted when a new version is stored.
     pub task_versions_kept: u32,
+    /// Tasks stored at most (each keeps its versions and history); PutTask of a new name
+    /// beyond it is refused.
+    pub max_tasks: u32,
+    /// The most work one inspection may cost, in millions of pixel visits as estimated from
+    /// its parameters, templates and frame before it runs (`rovis_vision::inspect::cost`); the
+    /// shipped tasks cost 20 to 110 on 14 MP frames.
+    pub max_work_mpx: f64,
+    /// The most memory one inspection's step may allocate, megabytes, estimated likewise
+    /// (turned template copies of a rotation search included).
+    pub max_memory_mb: f64,
 }
 
 impl Default for InspectionConfig {
@@ -34,13 +47,38 @@ impl Default for InspectionConfig {
             tasks_dir: None,
             history_per_task: 200,
             task_versions_kept: 50,
+            max_tasks: 256,
+            max_work_mpx: 4000.0,
+            max_memory_mb: 768.0,
         }
     }
 }
 
 impl InspectionConfig {
-    /// A bounded history and an existing tasks folder.
+    /// What one inspection may cost.
+    pub fn budget(&self) -> rovis_vision::inspect::cost::Budget {
+        rovis_vision::inspect::cost::Budget {
+            work_mpx: self.max_work_mpx,
+            memory_mb: self.max_memory_mb,
+        }
+    }
+
+    /// A bounded history and budget, and an existing tasks folder.
     pub(super) fn validate(&self) -> Result<(), ConfigError> {
+        for (key, value, most) in [
+            ("inspection.max_work_mpx", self.max_work_mpx, 1e6),
+            ("inspection.max_memory_mb", self.max_memory_mb, 65_536.0),
+        ] {
+            if !(value.is_finite() && value > 0.0 && value <= most) {
+                return Err(invalid(key, format!("{value} is not in (0, {most}]")));
+            }
+        }
+        if !(1..=MAX_TASKS).contains(&self.max_tasks) {
+            return Err(invalid(
+                "inspection.max_tasks",
+                format!("{} is not in 1..{MAX_TASKS}", self.max_tasks),
+            ));
+        }
         if self.history_per_task > MAX_HISTORY_PER_TASK {
             return Err(invalid(
                 "inspection.history_per_task",

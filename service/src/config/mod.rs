@@ -80,7 +80,7 @@ impl Config {
         self.server.validate()?;
         self.storage.validate()?;
         self.auth.validate()?;
-        self.auth.validate_exposure(&self.server)?;
+        self.auth.validate_exposure(&self.server, &self.opcua)?;
         self.tls.validate()?;
         self.tls.validate_identities(&self.server)?;
         cameras::validate(&self.cameras)?;

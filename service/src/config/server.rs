@@ -59,6 +59,16 @@ pub struct ServerConfig {
     pub max_message_bytes: u32,
     /// Upper bound on any request's duration; a client's shorter grpc-timeout wins.
     pub request_timeout_ms: u64,
+    /// Connections each listener (gRPC, HTTP) holds open at most; more are closed as soon as
+    /// they are accepted.
+    pub max_connections: u32,
+    /// Connections one client address may hold open on each listener, below
+    /// `max_connections` so that one address cannot take every one (the robot and the health
+    /// checks still get in).
+    pub max_connections_per_client: u32,
+    /// How long an HTTP/1 connection may take to send a request's headers, and may stay idle
+    /// between requests, before it is closed.
+    pub header_read_timeout_ms: u64,
     /// How long a frame request waits for a camera that has not delivered a frame yet.
     pub frame_wait_ms: u64,
     /// Threads for CPU-heavy work (encoding, vision); 0 means one per core.
@@ -90,6 +100,9 @@ impl Default for ServerConfig {
             max_streams_per_client: 16,
             max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
             request_timeout_ms: 30_000,
+            max_connections: 1024,
+            max_connections_per_client: 256,
+            header_read_timeout_ms: 10_000,
             frame_wait_ms: 2_000,
             cpu_workers: 0,
             opencv_threads: 1,
@@ -114,10 +127,30 @@ impl ServerConfig {
                 "server.max_streams_per_client",
                 server.max_streams_per_client,
             ),
+            ("server.max_connections", server.max_connections),
+            (
+                "server.max_connections_per_client",
+                server.max_connections_per_client,
+            ),
         ] {
             if limit == 0 {
                 return Err(invalid(name, "must be at least 1"));
             }
+        }
+        if server.max_connections_per_client > server.max_connections {
+            return Err(invalid(
+                "server.max_connections_per_client",
+                format!(
+                    "{} is more than server.max_connections ({})",
+                    server.max_connections_per_client, server.max_connections
+                ),
+            ));
+        }
+        if !(100..=600_000).contains(&server.header_read_timeout_ms) {
+            return Err(invalid(
+                "server.header_read_timeout_ms",
+                format!("{} is not in 100..600000", server.header_read_timeout_ms),
+            ));
         }
         if server.max_message_bytes < MIN_MAX_MESSAGE_BYTES {
             return Err(invalid(
@@ -183,8 +216,29 @@ impl AuthConfig {
     }
 
     /// A listener other machines can reach needs a token, unless that is waived explicitly.
-    pub(super) fn validate_exposure(&self, server: &ServerConfig) -> Result<(), ConfigError> {
-        if self.has_token() || self.allow_unauthenticated {
+    pub(super) fn validate_exposure(
+        &self,
+        server: &ServerConfig,
+        opcua: &super::OpcuaConfig,
+    ) -> Result<(), ConfigError> {
+        if self.allow_unauthenticated {
+            return Ok(());
+        }
+        // OPC UA has no bearer token: its users are its credentials, and anonymous sessions
+        // reachable from other machines are what no token is for gRPC and HTTP.
+        if opcua.enabled && opcua.allow_anonymous && !opcua.listen.ip().is_loopback() {
+            return Err(invalid(
+                "opcua.listen",
+                format!(
+                    "{} is reachable from other machines and opcua.allow_anonymous is true, so \
+                     anyone on the network could start recipes: add [[opcua.users]] and set \
+                     allow_anonymous = false, bind to 127.0.0.1, or set \
+                     auth.allow_unauthenticated = true",
+                    opcua.listen
+                ),
+            ));
+        }
+        if self.has_token() {
             return Ok(());
         }
         for (key, address) in [

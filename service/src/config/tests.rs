@@ -318,6 +318,32 @@ fn listening_beyond_loopback_needs_a_token_or_an_explicit_waiver() {
 }
 
 #[test]
+fn anonymous_opc_ua_beyond_loopback_needs_an_explicit_waiver_even_with_a_token() {
+    let anonymous = |listen: &str, waiver: bool| {
+        write(&format!(
+            "[auth]\ntoken = \"t\"\nallow_unauthenticated = {waiver}\n\
+             [opcua]\nenabled = true\nlisten = \"{listen}\"\nallow_anonymous = true\n"
+        ))
+    };
+    let open = anonymous("0.0.0.0:4840", false);
+    let error =
+        Config::load(Some(open.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
+    assert!(error.to_string().contains("opcua.listen"), "{error}");
+    assert!(error.to_string().contains("opcua.users"), "{error}");
+    for allowed in [
+        anonymous("127.0.0.1:4840", false),
+        anonymous("0.0.0.0:4840", true),
+    ] {
+        Config::load(
+            Some(allowed.path()),
+            &BTreeMap::new(),
+            &Overrides::default(),
+        )
+        .unwrap_or_else(|error| panic!("{error}"));
+    }
+}
+
+#[test]
 fn debug_endpoints_are_on_for_the_embedded_demo_and_off_in_a_file_unless_it_says_so() {
     assert!(
         Config::load(None, &BTreeMap::new(), &Overrides::default())

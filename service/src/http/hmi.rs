@@ -47,7 +47,6 @@ fn serve(asset: &Asset) -> Response {
             (header::CONTENT_TYPE, asset.media),
             // The page changes with the binary; revalidating costs nothing on a local link.
             (header::CACHE_CONTROL, "no-cache"),
-            (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
         ],
         asset.content,
     )

@@ -13,6 +13,7 @@ mod operations;
 mod origin;
 mod routes;
 mod schemas;
+pub(crate) mod serve;
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -89,6 +90,23 @@ fn client_of(request: &Request) -> (Option<std::net::IpAddr>, Option<Arc<[u8]>>)
     }
 }
 
+/// No page of another site may frame rovisd's (clickjacking the HMI's buttons), nor sniff a
+/// response into another type: on every response, the HMI's and the API's alike.
+fn forbid_framing(headers: &mut http::HeaderMap) {
+    headers.insert(
+        http::header::X_FRAME_OPTIONS,
+        HeaderValue::from_static("DENY"),
+    );
+    headers.insert(
+        http::header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static("frame-ancestors 'none'"),
+    );
+    headers.insert(
+        http::header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+}
+
 /// Request id, span, authentication, load shedding, timeout and metrics for every route.
 async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) -> Response {
     let route = request
@@ -114,7 +132,7 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
             .and_then(|()| {
                 state
                     .gate
-                    .admit("http", peer, certificate.as_deref(), None)
+                    .admit("http", &route, peer, certificate.as_deref(), None)
                     .map(Some)
             })
         };
@@ -151,6 +169,7 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
         if let Ok(value) = HeaderValue::from_str(&id) {
             response.headers_mut().insert(REQUEST_ID_HEADER, value);
         }
+        forbid_framing(response.headers_mut());
         response
     }
     .instrument(span)

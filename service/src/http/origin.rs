@@ -4,6 +4,13 @@
 //! say where a request goes (`Host`) and, for cross-site ones, where it comes from (`Origin`);
 //! both must name rovisd itself. JSON routes also insist on `application/json`, which no
 //! cross-site form can send without a CORS preflight rovisd never grants.
+//!
+//! A cross-site GET sends no `Origin` (an `<img>`, a `no-cors` fetch), yet rovisd's GETs can
+//! start work: a monitor that stores and publishes results, a debug image over 14 MP, a live
+//! view holding a stream slot. Browsers say who asked in `Sec-Fetch-Site`; anything but
+//! rovisd's own pages (`same-origin`) and an address typed or bookmarked (`none`) is refused,
+//! token or not. `same-site` is refused too: another port of the same host is another site's
+//! server for rovisd's purposes.
 
 use http::HeaderMap;
 
@@ -42,15 +49,23 @@ pub fn check(
     server: &ServerConfig,
     token_required: bool,
 ) -> Result<(), ServiceError> {
+    let header = |name: &str| {
+        headers
+            .get(name)
+            .map(|value| value.to_str().unwrap_or("<not text>").to_owned())
+    };
+    if let Some(site) = header("sec-fetch-site")
+        && !(site.eq_ignore_ascii_case("same-origin") || site.eq_ignore_ascii_case("none"))
+    {
+        return Err(ServiceError::ForeignOrigin {
+            header: "Sec-Fetch-Site",
+            value: site,
+        });
+    }
     if token_required && server.allowed_hosts.is_empty() {
         return Ok(());
     }
-    let header = |name: http::HeaderName| {
-        headers
-            .get(&name)
-            .map(|value| value.to_str().unwrap_or("<not text>").to_owned())
-    };
-    if let Some(host) = header(http::header::HOST)
+    if let Some(host) = header(http::header::HOST.as_str())
         && !allowed_host(host_of_authority(&host), server)
     {
         return Err(ServiceError::ForeignOrigin {
@@ -58,7 +73,7 @@ pub fn check(
             value: host,
         });
     }
-    if let Some(origin) = header(http::header::ORIGIN) {
+    if let Some(origin) = header(http::header::ORIGIN.as_str()) {
         // `null` is a sandboxed frame or a file: page, never rovisd's own.
         let authority = origin
             .split_once("://")

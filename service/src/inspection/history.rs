@@ -56,7 +56,7 @@ pub(super) async fn keep(
     state: &AppState,
     response: &pb::InspectResponse,
     thumbnail: pb::Image,
-) -> Result<u64, ServiceError> {
+) -> Result<Option<u64>, ServiceError> {
     let row = StoredResult {
         id: 0,
         task: response.task.clone(),
@@ -70,7 +70,7 @@ pub(super) async fn keep(
         .inspection
         .db(move |connection| crate::store::inspection::add_result(connection, &row, keep))
         .await?;
-    Ok(id as u64)
+    Ok(id.map(|id| id as u64))
 }
 
 /// An API id as the store's row id (ids past SQLite's range match nothing).

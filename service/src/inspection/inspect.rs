@@ -11,7 +11,7 @@ use rovis_vision::encoding::ImageFormat;
 use rovis_vision::overlay::{VerdictBox, draw_verdicts};
 
 use super::document::with_overrides;
-use super::tasks::{check_size, parse_stored, stored_task};
+use super::tasks::{check_size, over_budget, parse_stored, stored_task};
 use crate::cameras::frames::image_message;
 use crate::cameras::sources;
 use crate::convert;
@@ -60,12 +60,23 @@ pub(super) async fn prepare(
             )
         })
         .collect();
-    let document = with_overrides(&parse_stored(&stored)?, &overrides)?;
-    // Held from the template check to the store write, so a DeleteTemplate cannot remove a
-    // template between this task's check and its storing.
-    let _write = state.inspection.writes.lock().await;
+    // One snapshot for the check and the run: a template deleted meanwhile stays in it.
     let templates = state.inspection.snapshot();
-    let task = document.to_task(|name| templates.contains_key(name))?;
+    let has_overrides = !overrides.is_empty();
+    let build = {
+        let (stored, templates) = (stored.clone(), templates.clone());
+        move || {
+            with_overrides(&parse_stored(&stored)?, &overrides)?
+                .to_task(|name| templates.contains_key(name))
+        }
+    };
+    // Overrides are the client's text: parsed on the CPU pool (within their size limits),
+    // not on an async thread; a stored document alone was valid when stored.
+    let task = if has_overrides {
+        state.cpu.run(build).await??
+    } else {
+        build()?
+    };
     Ok(Prepared {
         stored,
         task,
@@ -157,11 +168,21 @@ pub(super) async fn run_inspection(
     let keep_history = state.inspection.history_per_task > 0;
     let overlay_format = options.overlay;
     let cache = state.inspection.cache.clone();
+    let budget = state.config.inspection.budget();
     let (steps, passed, overlay, thumbnail) = state
         .cpu
-        .run(move || {
+        .run_cancellable(move |cancel| {
             let image = job_source.mat()?;
             check_size(&job, (image.cols(), image.rows()), "source")?;
+            // Overrides and a task stored before the budget was lowered are costed here, on
+            // the very image, before any of its work.
+            let frame = opencv::core::Size::new(image.cols(), image.rows());
+            let refused = over_budget(&budget, &job.task, &job.templates, frame);
+            if !refused.is_empty() {
+                return Err(ServiceError::InvalidArgument {
+                    violations: refused,
+                });
+            }
             // Only the templates this task's steps name are decoded.
             let decoded = job
                 .task
@@ -175,7 +196,7 @@ pub(super) async fn run_inspection(
                 .iter()
                 .map(|(name, template)| (name.clone(), template.as_ref()))
                 .collect();
-            let result = rovis_vision::inspect::run(&job.task, image, &lookup)
+            let result = rovis_vision::inspect::run(&job.task, image, &lookup, cancel)
                 .map_err(|error| ServiceError::from_vision(error, "source"))?;
             let draw = |labelled: bool, width: i32, format: ImageFormat| {
                 let picture = draw_verdicts(image, &verdict_boxes(&result, labelled), width)
@@ -200,9 +221,11 @@ pub(super) async fn run_inspection(
                     millis: step.millis,
                     decides: step.decides,
                     region: step.region.map(|region| {
-                        convert::rect(
-                            region & opencv::core::Rect::new(0, 0, image.cols(), image.rows()),
-                        )
+                        convert::rect(rovis_vision::segment::clip_to_image(
+                            region,
+                            image.cols(),
+                            image.rows(),
+                        ))
                     }),
                 })
                 .collect();
@@ -235,7 +258,9 @@ pub(super) async fn run_inspection(
         // A verdict is what the line waits for; a history that cannot be written (disk full)
         // must not take it away, nor end every monitor stream.
         match super::history::keep(state, &response, thumbnail).await {
-            Ok(id) => response.result_id = id,
+            Ok(Some(id)) => response.result_id = id,
+            // The task was deleted while this ran: its verdict is answered, not kept.
+            Ok(None) => response.not_kept = true,
             Err(error) => {
                 state
                     .inspection

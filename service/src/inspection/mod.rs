@@ -18,7 +18,7 @@ use std::sync::{Arc, RwLock};
 use crate::store::inspection::StoredTemplate;
 use crate::store::{self, Store, StoreError};
 
-pub use feed::ResultFeed;
+pub use feed::{FeedEvent, ResultFeed};
 pub use history::{get as get_result, list as list_results};
 pub use inspect::{inspect, prepare_task};
 pub use monitor::{check_label, monitor, trigger};
@@ -49,6 +49,8 @@ pub struct Inspection {
     task_versions_kept: u32,
     history_failures: history::HistoryFailures,
     triggers: monitor::Triggers,
+    /// Ends a deleted task's monitors.
+    deletions: monitor::Deletions,
     /// Every result, to in-process listeners (the OPC UA server).
     pub results: ResultFeed,
 }
@@ -88,6 +90,7 @@ impl Inspection {
             task_versions_kept: config.task_versions_kept,
             history_failures: history::HistoryFailures::default(),
             triggers: monitor::Triggers::default(),
+            deletions: monitor::Deletions::default(),
             results: ResultFeed::default(),
         })
     }

@@ -15,6 +15,7 @@ use crate::cameras::EyesNeeded;
 use crate::cameras::frames::FrameFeed;
 use crate::cameras::sources;
 use crate::error::ServiceError;
+use crate::runtime::cpu::JobContext;
 use crate::runtime::streams::{self, StreamReceiver};
 use crate::state::AppState;
 
@@ -86,6 +87,12 @@ pub fn check_label(label: &str) -> Result<(), ServiceError> {
     Ok(())
 }
 
+fn task_deleted(prepared: &super::inspect::Prepared) -> ServiceError {
+    ServiceError::TaskDeleted {
+        name: prepared.stored.name.clone(),
+    }
+}
+
 /// Trigger: checks the camera and label, then wakes the camera's monitors in trigger mode.
 pub fn trigger(
     state: &AppState,
@@ -107,6 +114,44 @@ pub fn trigger(
         trigger_id: event.id,
         monitors: monitors as u32,
     })
+}
+
+/// Tells a task's running monitors that it was deleted: each holds a receiver of its task's
+/// sender, and deleting the task drops the sender, which every receiver sees at once.
+#[derive(Debug, Default)]
+pub struct Deletions {
+    senders: Mutex<HashMap<String, tokio::sync::watch::Sender<()>>>,
+}
+
+impl Deletions {
+    fn senders(
+        &self,
+    ) -> std::sync::MutexGuard<'_, HashMap<String, tokio::sync::watch::Sender<()>>> {
+        self.senders
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// What a monitor of `task` waits on; its `changed()` fails once the task is deleted.
+    fn watch(&self, task: &str) -> tokio::sync::watch::Receiver<()> {
+        let mut senders = self.senders();
+        // Tasks whose monitors have all ended need no sender.
+        senders.retain(|_, sender| sender.receiver_count() > 0);
+        senders
+            .entry(task.to_owned())
+            .or_insert_with(|| tokio::sync::watch::channel(()).0)
+            .subscribe()
+    }
+
+    /// Ends the monitors of a deleted task.
+    pub fn deleted(&self, task: &str) {
+        self.senders().remove(task);
+    }
+}
+
+/// Waits until `task` is deleted (never returns while it is not).
+async fn deleted(gone: &mut tokio::sync::watch::Receiver<()>) {
+    while gone.changed().await.is_ok() {}
 }
 
 /// What a monitor waits for before each inspection.
@@ -147,6 +192,14 @@ pub async fn monitor(
         Pace::Rate
     };
     let max_results = request.max_results;
+    // A trigger is a part the PLC waits for: its inspection is served as the request that
+    // opened the monitor was (the robot's class for a priority client), not after every
+    // request as a dashboard's rate-mode frames are.
+    let trigger_context = JobContext {
+        class: JobContext::current().class,
+        ..JobContext::STREAM
+    };
+    let mut gone = state.inspection.deletions.watch(&prepared.stored.name);
     let permit = state.gate.open_stream()?;
     Ok(streams::spawn(permit, 1, move |sender| async move {
         let camera_id: Arc<str> = Arc::from(camera.id());
@@ -158,9 +211,14 @@ pub async fn monitor(
                 Pace::Rate => None,
                 Pace::Trigger(triggers) => {
                     let next = tokio::select! {
-                        next = triggers.recv() => next,
+                        next = triggers.recv() => Some(next),
                         () = sender.closed() => return,
                         _ = shutting_down.wait_for(|stopping| *stopping) => return,
+                        () = deleted(&mut gone) => None,
+                    };
+                    let Some(next) = next else {
+                        let _ = sender.send(Err(task_deleted(&prepared))).await;
+                        return;
                     };
                     match next {
                         Ok(event) => {
@@ -181,7 +239,15 @@ pub async fn monitor(
                     }
                 }
             };
-            let Some(next) = feed.next(&sender).await else {
+            let next = tokio::select! {
+                next = feed.next(&sender) => Some(next),
+                () = deleted(&mut gone) => None,
+            };
+            let Some(next) = next else {
+                let _ = sender.send(Err(task_deleted(&prepared))).await;
+                return;
+            };
+            let Some(next) = next else {
                 return;
             };
             let origin = if trigger.is_some() {
@@ -201,7 +267,12 @@ pub async fn monitor(
                         overlay: None,
                         trigger,
                     };
-                    run_inspection(&state, prepared.clone(), source, options).await
+                    let run = run_inspection(&state, prepared.clone(), source, options);
+                    if matches!(pace, Pace::Trigger(_)) {
+                        trigger_context.scope(run).await
+                    } else {
+                        run.await
+                    }
                 }
                 Err(error) => Err(error),
             };

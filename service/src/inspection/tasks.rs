@@ -60,21 +60,41 @@ pub async fn put_task(
     let _write = state.inspection.writes.lock().await;
     let templates = state.inspection.snapshot();
     let task = document.to_task(|name| templates.contains_key(name))?;
-    let outside = regions_outside(&task, &templates);
-    if !outside.is_empty() {
+    let mut refused = regions_outside(&task, &templates);
+    // Costed on the frame its templates were cut from, so a task that no inspection could
+    // afford is refused when it is written, not at every Inspect.
+    if let Some((_, [width, height])) = reference_size(&task, &templates) {
+        refused.extend(over_budget(
+            &state.config.inspection.budget(),
+            &task,
+            &templates,
+            opencv::core::Size::new(width, height),
+        ));
+    }
+    if !refused.is_empty() {
         return Err(ServiceError::InvalidArgument {
-            violations: outside,
+            violations: refused,
         });
     }
     let canonical = document.to_toml()?;
     let name = document.name.clone();
     let keep = state.inspection.task_versions_kept;
+    let most = state.config.inspection.max_tasks;
+    // Under the write lock taken above, so two new tasks cannot pass the quota together.
     let (stored, changed) = state
         .inspection
         .db(move |connection| {
-            crate::store::inspection::put_task(connection, &name, &canonical, keep)
+            if !crate::store::inspection::task_fits(connection, &name, most)? {
+                return Ok(None);
+            }
+            crate::store::inspection::put_task(connection, &name, &canonical, keep).map(Some)
         })
-        .await?;
+        .await?
+        .ok_or(ServiceError::QuotaReached {
+            what: "tasks",
+            limit: most as usize,
+            key: "inspection.max_tasks",
+        })?;
     if changed {
         tracing::info!(task = %stored.name, version = stored.version, "inspection task stored");
     }
@@ -109,13 +129,13 @@ fn regions_outside(
     let Some((template, [width, height])) = reference_size(task, templates) else {
         return Vec::new();
     };
-    let image = opencv::core::Rect::new(0, 0, width, height);
     task.steps
         .iter()
         .enumerate()
         .filter_map(|(index, step)| {
             let region = step.kind.region()?;
-            ((region & image) != region).then(|| crate::error::FieldViolation {
+            let outside = rovis_vision::segment::check_roi(region, width, height).is_err();
+            outside.then(|| crate::error::FieldViolation {
                 field: format!("steps[{index}].region"),
                 description: format!(
                     "[{}, {}, {}, {}] reaches outside the {width}x{height} image template '{template}' was cut from",
@@ -124,6 +144,32 @@ fn regions_outside(
             })
         })
         .collect()
+}
+
+/// What `task` would cost on a `frame`-sized image beyond the configured budget, or the
+/// parameters beyond what their regions allow, as field violations.
+pub(super) fn over_budget(
+    budget: &rovis_vision::inspect::cost::Budget,
+    task: &rovis_vision::inspect::Task,
+    templates: &super::Snapshot,
+    frame: opencv::core::Size,
+) -> Vec<crate::error::FieldViolation> {
+    task.over_budget(
+        frame,
+        |name| {
+            templates.get(name).map(|entry| {
+                let [_, _, width, height] = entry.stored.rect;
+                opencv::core::Size::new(width, height)
+            })
+        },
+        budget,
+    )
+    .into_iter()
+    .map(|violation| crate::error::FieldViolation {
+        field: violation.path,
+        description: violation.message,
+    })
+    .collect()
 }
 
 /// Refuses an image (`field`) of another size than the task's templates were cut from: its
@@ -203,6 +249,9 @@ pub async fn delete_task(
             name: name.to_owned(),
             version: 0,
         })?;
+    state.inspection.deletions.deleted(name);
+    state.inspection.results.task_deleted(name);
+    state.metrics.forget_task(name);
     tracing::info!(task = %name, "inspection task deleted");
     Ok(pb::DeleteTaskResponse {
         deleted: Some(task_info(&removed, &parse_stored(&removed)?)),

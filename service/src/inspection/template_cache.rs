@@ -85,7 +85,9 @@ impl TemplateCache {
                 .filter(|cached| cached.sha256 == stored.sha256)
             {
                 cached.last_used = now;
-                return Ok(cached.template.clone());
+                let template = cached.template.clone();
+                self.account(&mut state, &stored.name);
+                return Ok(template);
             }
         }
         // Decoded outside the lock: two inspections missing the same template at once both
@@ -118,11 +120,23 @@ impl TemplateCache {
             state.resident_pixels -= replaced.pixels;
         }
         state.resident_pixels += pixels;
+        self.account(&mut state, &stored.name);
+        template
+    }
+
+    /// Counts what every held template holds now (the copies the inspections since the last
+    /// count derived from it included), then drops the least recently used ones other than
+    /// `keep` while over the budget, and last `keep`'s own derived copies.
+    fn account(&self, state: &mut CacheState, keep: &str) {
+        for cached in state.entries.values_mut() {
+            cached.pixels = cached.template.resident_pixels();
+        }
+        state.resident_pixels = state.entries.values().map(|cached| cached.pixels).sum();
         while state.resident_pixels > self.budget {
             let oldest = state
                 .entries
                 .iter()
-                .filter(|(name, _)| **name != stored.name)
+                .filter(|(name, _)| **name != keep)
                 .min_by_key(|(_, cached)| cached.last_used)
                 .map(|(name, _)| name.clone());
             let Some(oldest) = oldest else { break };
@@ -130,8 +144,15 @@ impl TemplateCache {
                 state.resident_pixels -= dropped.pixels;
             }
         }
-        self.show(&state);
-        template
+        if state.resident_pixels > self.budget
+            && let Some(kept) = state.entries.get_mut(keep)
+        {
+            kept.template.forget_derived();
+            state.resident_pixels -= kept.pixels;
+            kept.pixels = kept.template.resident_pixels();
+            state.resident_pixels += kept.pixels;
+        }
+        self.show(state);
     }
 
     /// Drops a deleted template.
@@ -233,6 +254,52 @@ mod tests {
         assert_eq!(cache.resident_pixels(), 100, "it replaced its namesake");
         cache.forget("big");
         assert_eq!(cache.resident_pixels(), 0);
+    }
+
+    /// A rotation search keeps a turned pyramid per angle with its template: hundreds of times
+    /// the template for a fine range. Those copies count against the budget too.
+    #[test]
+    fn turned_copies_count_against_the_budget_and_are_dropped_beyond_it() {
+        use rovis_vision::inspect::{LocateParams, RotationSearch, locate::locate_template};
+        let cache = TemplateCache::new(200_000, IntGauge::new("pixels", "test").unwrap());
+        let template = stored("turned", 100, 50.0);
+        let frame = Mat::new_rows_cols_with_default(400, 400, CV_8UC3, Scalar::all(60.0)).unwrap();
+        for radius_px in [61, 62, 63] {
+            let held = cache.get(&template).unwrap();
+            let params = LocateParams {
+                radius_px,
+                rotation: Some(RotationSearch {
+                    max_deg: 20.0,
+                    step_deg: 0.1,
+                }),
+                ..LocateParams::default()
+            };
+            locate_template(
+                &frame,
+                &held,
+                opencv::core::Point::new(100, 100),
+                &params,
+                &rovis_vision::Cancel::never(),
+            )
+            .unwrap();
+            assert!(
+                held.resident_pixels() > 200_000,
+                "401 turned copies of a 100x100 template: {}",
+                held.resident_pixels()
+            );
+        }
+        // Counted at the next use: over the budget, the copies are dropped.
+        let held = cache.get(&template).unwrap();
+        assert!(
+            cache.resident_pixels() <= 200_000,
+            "{}",
+            cache.resident_pixels()
+        );
+        assert_eq!(
+            held.resident_pixels(),
+            10_000,
+            "only the template itself is left"
+        );
     }
 
     #[test]

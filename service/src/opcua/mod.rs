@@ -30,6 +30,7 @@ use tokio::net::TcpListener;
 pub use nodes::NAMESPACE;
 
 use crate::config::{OpcuaConfig, OpcuaSecurity};
+use crate::inspection::FeedEvent;
 use crate::model::camera::CameraState;
 use crate::state::AppState;
 
@@ -81,17 +82,26 @@ impl InMemoryNodeManagerImpl for RovisNodes {
             let id = id.as_ref().to_owned();
             let started = std::time::Instant::now();
             // The same admission as a gRPC request's: shed at once when the server is full.
-            let outcome = match self.state.gate.admit("opcua", None, None, None) {
+            let outcome = match self.state.gate.admit("opcua", &id, None, None, None) {
                 Ok(admission) => {
-                    admission
-                        .context
-                        .scope(methods::call(
-                            &self.state,
-                            &self.recipes,
-                            &id,
-                            method.arguments(),
+                    // Bounded like a gRPC or HTTP request: a PLC's call that hangs on a camera
+                    // must not hold its admission, nor the session, for ever.
+                    let timeout =
+                        Duration::from_millis(self.state.config.server.request_timeout_ms);
+                    let call = admission.context.scope(methods::call(
+                        &self.state,
+                        &self.recipes,
+                        &id,
+                        method.arguments(),
+                    ));
+                    match tokio::time::timeout(timeout, call).await {
+                        Ok(outcome) => outcome,
+                        Err(_) => Err(crate::error::ServiceError::DeadlineExceeded(format!(
+                            "the method took longer than {} ms",
+                            timeout.as_millis()
                         ))
-                        .await
+                        .into()),
+                    }
                 }
                 Err(error) => Err(error.into()),
             };
@@ -233,7 +243,13 @@ pub async fn serve(
     let publisher = tokio::spawn(async move {
         loop {
             match feed.recv().await {
-                Ok(result) => publish(&publish_nodes, &publish_subscriptions, namespace, &result),
+                Ok(FeedEvent::Result(result)) => {
+                    publish(&publish_nodes, &publish_subscriptions, namespace, &result);
+                }
+                Ok(FeedEvent::TaskDeleted(task)) => {
+                    let mut address_space = publish_nodes.address_space().write();
+                    results::remove_task_object(&mut address_space, namespace, &task);
+                }
                 Err(tokio::sync::broadcast::error::RecvError::Lagged(missed)) => {
                     tracing::warn!(
                         missed,

@@ -65,6 +65,19 @@ pub fn values(result: &pb::InspectResponse, time: DateTime) -> Vec<Variant> {
     values
 }
 
+/// Removes a deleted task's result object and its variables (a PLC browsing Results sees
+/// only the tasks there are).
+pub fn remove_task_object(address_space: &mut AddressSpace, namespace: u16, task: &str) {
+    let task_object = nodes::task_results(task);
+    for field in RESULT_FIELDS {
+        address_space.delete(
+            &nodes::result_variable(namespace, &task_object, field.name),
+            true,
+        );
+    }
+    address_space.delete(&nodes::node(namespace, &task_object), true);
+}
+
 /// The variable writes that publish `result`: LastResult's and the task's object's. Adds the
 /// task's object when it has none yet.
 pub fn writes(

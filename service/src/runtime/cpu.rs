@@ -2,19 +2,25 @@
 //! threads, inside the caller's tracing span, with queue and activity gauges.
 //! Waiting jobs are served by class (the robot's requests, other requests, streams' per-frame
 //! work), and a job that could not finish before its caller's deadline is refused before it
-//! queues. A caller that goes away while its job waits for a worker takes the job with it.
+//! queues. A caller that goes away while its job waits for a worker takes the job with it; one
+//! that goes while its job runs sets the job's cancel flag, which the vision code checks.
+//!
+//! How long a job will take is estimated per class and operation (the RPC or route) from the
+//! recent jobs of that kind: the median of the last few, forgotten after half a minute. One
+//! unusually long job therefore neither moves the estimate of the others nor, once it is over,
+//! keeps an idle server refusing short deadlines.
 //!
 //! The queue needs no bound of its own: every waiting job belongs to an admitted request or an
 //! open stream, each waits for one job at a time, and both are capped by the gate.
 
-use std::collections::VecDeque;
+use std::collections::{HashMap, HashSet, VecDeque};
 use std::future::Future;
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Condvar, Mutex, PoisonError};
+use std::sync::{Arc, Condvar, Mutex, OnceLock, PoisonError};
 use std::time::{Duration, Instant};
 
 use prometheus::IntGauge;
+use rovis_vision::Cancel;
 use tokio::sync::oneshot;
 use tracing::Span;
 
@@ -23,8 +29,10 @@ use crate::runtime::metrics::GaugeGuard;
 
 /// Whom a CPU job serves. A free worker takes the oldest job of the first class that has one:
 /// the robot's calls before everyone else's, requests before the per-frame work of streams
-/// (a dashboard watching a monitor must not delay the Inspect that releases a part).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+/// (a dashboard watching a monitor must not delay the Inspect that releases a part). A job
+/// that has waited longer than [`AGED`] goes first whatever its class, so that a steady flood
+/// of one class cannot starve the others.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Class {
     /// Requests from `server.priority_clients`.
     Priority = 0,
@@ -46,6 +54,25 @@ pub struct JobContext {
     pub deadline: Option<Instant>,
     /// The address the request came from, for the per-client limits.
     pub client: Option<std::net::IpAddr>,
+    /// The RPC or route, by which the job's time is estimated ("" for in-process work).
+    pub operation: &'static str,
+}
+
+/// `operation` as a `&'static str`, so that a context stays `Copy`. The names are the
+/// contract's methods and the route table's paths (the gate labels anything else `unknown`),
+/// a fixed set, so what is kept does not grow with requests.
+pub fn operation_name(operation: &str) -> &'static str {
+    static NAMES: OnceLock<Mutex<HashSet<&'static str>>> = OnceLock::new();
+    let mut names = NAMES
+        .get_or_init(Mutex::default)
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner);
+    if let Some(name) = names.get(operation) {
+        return name;
+    }
+    let name: &'static str = Box::leak(operation.to_owned().into_boxed_str());
+    names.insert(name);
+    name
 }
 
 tokio::task_local! {
@@ -59,6 +86,7 @@ impl JobContext {
         class: Class::Stream,
         deadline: None,
         client: None,
+        operation: "stream",
     };
 
     /// An ordinary request with no deadline and no known client: in-process callers and
@@ -67,6 +95,7 @@ impl JobContext {
         class: Class::Request,
         deadline: None,
         client: None,
+        operation: "",
     };
 
     /// Runs `future` with this context.
@@ -98,15 +127,17 @@ struct Shared {
     ready: Condvar,
     queued: IntGauge,
     active: IntGauge,
-    /// Moving average of how long a job runs, in nanoseconds (f64 bits): what a waiting job's
-    /// wait is estimated from.
-    mean_job_nanos: AtomicU64,
+    /// Recent job times per class and operation.
+    times: Mutex<JobTimes>,
 }
+
+/// Per class and operation, when each recent job ended and how long it ran.
+type JobTimes = HashMap<(Class, &'static str), VecDeque<(Instant, Duration)>>;
 
 #[derive(Debug, Default)]
 struct Queues {
-    /// Jobs running now.
-    running: usize,
+    /// Jobs running now: when each started and how long it was expected to take.
+    running: HashMap<u64, (Instant, Duration)>,
     waiting: [VecDeque<Job>; CLASSES],
     next_id: u64,
     closed: bool,
@@ -115,6 +146,9 @@ struct Queues {
 /// A queued job: its caller's closure, which sends the outcome back itself.
 struct Job {
     id: u64,
+    queued_at: Instant,
+    key: (Class, &'static str),
+    expected: Duration,
     work: Box<dyn FnOnce() + Send>,
 }
 
@@ -143,6 +177,16 @@ impl Drop for Ticket {
     }
 }
 
+/// Sets a running job's cancel flag when its caller's future goes (after the answer, too,
+/// when the job is over and no longer looks).
+struct CancelOnDrop(Cancel);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.cancel();
+    }
+}
+
 #[derive(Debug)]
 struct Closer(Arc<Shared>);
 
@@ -153,10 +197,39 @@ impl Drop for Closer {
     }
 }
 
-/// Weight of the newest job in the moving average of job time.
-const MEAN_WEIGHT: f64 = 0.2;
-/// The job time assumed before any job has run.
-const FIRST_MEAN: Duration = Duration::from_millis(10);
+/// How long a job waits before it is served ahead of the classes before its own.
+pub const AGED: Duration = Duration::from_millis(500);
+
+/// Job times kept per class and operation.
+const TIMES_KEPT: usize = 16;
+/// How long a job time counts for the estimate.
+const TIMES_FORGOTTEN: Duration = Duration::from_secs(30);
+/// Fewer recent times than this give no median; the shortest is taken instead (a server that
+/// knows little admits rather than refuses: a job admitted wrongly is cancelled at its
+/// deadline, one refused wrongly is a part not inspected).
+const TIMES_FOR_MEDIAN: usize = 3;
+/// The job time assumed for an operation with no recent job.
+const FIRST_ESTIMATE: Duration = Duration::from_millis(10);
+
+impl Queues {
+    /// The job to run next: the longest-waiting one past [`AGED`], else the oldest of the
+    /// first class that has one.
+    fn next(&mut self) -> Option<Job> {
+        let now = Instant::now();
+        let aged = self
+            .waiting
+            .iter()
+            .enumerate()
+            .filter_map(|(class, queue)| Some((class, queue.front()?.queued_at)))
+            .filter(|(_, queued_at)| now.duration_since(*queued_at) > AGED)
+            .min_by_key(|(_, queued_at)| *queued_at)
+            .map(|(class, _)| class);
+        match aged {
+            Some(class) => self.waiting[class].pop_front(),
+            None => self.waiting.iter_mut().find_map(VecDeque::pop_front),
+        }
+    }
+}
 
 impl Shared {
     fn lock(&self) -> std::sync::MutexGuard<'_, Queues> {
@@ -164,11 +237,20 @@ impl Shared {
     }
 
     /// Queues `work` behind the jobs of its class.
-    fn push(self: &Arc<Self>, class: Class, work: Box<dyn FnOnce() + Send>) -> Ticket {
+    fn push(self: &Arc<Self>, context: &JobContext, work: Box<dyn FnOnce() + Send>) -> Ticket {
+        let class = context.class;
+        let key = (class, context.operation);
+        let expected = self.estimate(key);
         let mut queues = self.lock();
         queues.next_id += 1;
         let id = queues.next_id;
-        queues.waiting[class as usize].push_back(Job { id, work });
+        queues.waiting[class as usize].push_back(Job {
+            id,
+            queued_at: Instant::now(),
+            key,
+            expected,
+            work,
+        });
         self.queued.inc();
         drop(queues);
         self.ready.notify_one();
@@ -187,8 +269,10 @@ impl Shared {
             let job = {
                 let mut queues = self.lock();
                 loop {
-                    if let Some(job) = queues.waiting.iter_mut().find_map(VecDeque::pop_front) {
-                        queues.running += 1;
+                    if let Some(job) = queues.next() {
+                        queues
+                            .running
+                            .insert(job.id, (Instant::now(), job.expected));
                         self.queued.dec();
                         break job;
                     }
@@ -206,37 +290,58 @@ impl Shared {
                 let _running = GaugeGuard::new(&self.active);
                 (job.work)();
             }
-            self.record(started.elapsed());
-            self.lock().running -= 1;
+            self.record(job.key, started.elapsed());
+            self.lock().running.remove(&job.id);
         }
     }
 
-    fn mean_job(&self) -> Duration {
-        let nanos = f64::from_bits(self.mean_job_nanos.load(Ordering::Relaxed));
-        Duration::from_nanos(nanos as u64)
+    fn times(&self) -> std::sync::MutexGuard<'_, JobTimes> {
+        self.times.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    fn record(&self, took: Duration) {
-        let sample = took.as_nanos() as f64;
-        // A lost update between two finishing jobs only skips one sample of an estimate.
-        let old = f64::from_bits(self.mean_job_nanos.load(Ordering::Relaxed));
-        let new = old + MEAN_WEIGHT * (sample - old);
-        self.mean_job_nanos.store(new.to_bits(), Ordering::Relaxed);
+    /// How long a job of this class and operation takes, from the recent ones.
+    fn estimate(&self, key: (Class, &'static str)) -> Duration {
+        let now = Instant::now();
+        let mut times = self.times();
+        let Some(kept) = times.get_mut(&key) else {
+            return FIRST_ESTIMATE;
+        };
+        kept.retain(|(when, _)| now.duration_since(*when) < TIMES_FORGOTTEN);
+        let mut recent: Vec<Duration> = kept.iter().map(|(_, took)| *took).collect();
+        recent.sort_unstable();
+        match recent.len() {
+            0 => FIRST_ESTIMATE,
+            count if count < TIMES_FOR_MEDIAN => recent[0],
+            count => recent[count / 2],
+        }
     }
 
-    /// How long a job of `class` queued now would wait for a worker: the jobs ahead of it
-    /// (its own class and the ones served first) shared among the workers.
+    fn record(&self, key: (Class, &'static str), took: Duration) {
+        let mut times = self.times();
+        let kept = times.entry(key).or_default();
+        if kept.len() == TIMES_KEPT {
+            kept.pop_front();
+        }
+        kept.push_back((Instant::now(), took));
+    }
+
+    /// How long a job of `class` queued now would wait for a worker: what is left of the
+    /// running jobs and the jobs ahead of it (its own class and the ones served first), shared
+    /// among the workers; nothing while a worker is free.
     fn expected_wait(&self, class: Class) -> Duration {
         let queues = self.lock();
-        let ahead: usize = queues.waiting[..=class as usize]
-            .iter()
-            .map(VecDeque::len)
-            .sum();
-        if queues.running + ahead < self.workers {
+        let ahead = queues.waiting[..=class as usize].iter().flatten();
+        if queues.running.len() + ahead.clone().count() < self.workers {
             return Duration::ZERO;
         }
-        self.mean_job()
-            .mul_f64((ahead as f64 + 1.0) / self.workers as f64)
+        let now = Instant::now();
+        let running: Duration = queues
+            .running
+            .values()
+            .map(|(started, expected)| expected.saturating_sub(now.duration_since(*started)))
+            .sum();
+        let queued: Duration = ahead.map(|job| job.expected).sum();
+        (running + queued).div_f64(self.workers as f64)
     }
 }
 
@@ -254,7 +359,7 @@ impl CpuPool {
             ready: Condvar::new(),
             queued,
             active,
-            mean_job_nanos: AtomicU64::new((FIRST_MEAN.as_nanos() as f64).to_bits()),
+            times: Mutex::default(),
         });
         for index in 0..workers {
             let worker = shared.clone();
@@ -275,14 +380,15 @@ impl CpuPool {
     }
 
     /// Refuses at once a job that would not finish before its caller's deadline: the wait for
-    /// a worker as the queue stands plus a typical job. Waiting anyway would use a worker for
-    /// an answer nobody reads, and make every job behind it later too.
+    /// a worker as the queue stands plus a typical job of its kind. Waiting anyway would use a
+    /// worker for an answer nobody reads, and make every job behind it later too.
     pub fn check_deadline(&self, context: &JobContext) -> Result<(), ServiceError> {
         let Some(deadline) = context.deadline else {
             return Ok(());
         };
         let left = deadline.saturating_duration_since(Instant::now());
-        let needed = self.shared.expected_wait(context.class) + self.shared.mean_job();
+        let needed = self.shared.expected_wait(context.class)
+            + self.shared.estimate((context.class, context.operation));
         if needed > left {
             return Err(ServiceError::DeadlineUnreachable {
                 needed_ms: needed.as_millis() as u64,
@@ -298,15 +404,27 @@ impl CpuPool {
         &self,
         job: impl FnOnce() -> T + Send + 'static,
     ) -> Result<T, ServiceError> {
+        self.run_cancellable(move |_| job()).await
+    }
+
+    /// [`CpuPool::run`] for a job that can stop early: its [`Cancel`] is set when the caller
+    /// stops waiting (this future is dropped: the request's deadline passed or its client went
+    /// away), and the job checks it between its units of work.
+    pub async fn run_cancellable<T: Send + 'static>(
+        &self,
+        job: impl FnOnce(&Cancel) -> T + Send + 'static,
+    ) -> Result<T, ServiceError> {
         let context = JobContext::current();
         self.check_deadline(&context)?;
         let (sender, outcome) = oneshot::channel();
         let span = Span::current();
+        let cancel = Cancel::new();
+        let _cancel_when_dropped = CancelOnDrop(cancel.clone());
         let ticket = self.shared.push(
-            context.class,
+            &context,
             Box::new(move || {
                 let _entered = span.enter();
-                let _ = sender.send(catch_unwind(AssertUnwindSafe(job)));
+                let _ = sender.send(catch_unwind(AssertUnwindSafe(|| job(&cancel))));
             }),
         );
         let outcome = outcome.await;
@@ -332,6 +450,8 @@ pub fn limit_opencv_threads(threads: u32) -> Result<(), ServiceError> {
 
 #[cfg(test)]
 mod tests {
+    use std::sync::atomic::Ordering;
+
     use super::*;
 
     #[tokio::test]
@@ -421,8 +541,7 @@ mod tests {
             let (job_pool, order) = (pool.clone(), order.clone());
             let context = JobContext {
                 class,
-                deadline: None,
-                client: None,
+                ..JobContext::REQUEST
             };
             waiting.push(tokio::spawn(context.scope(async move {
                 job_pool
@@ -449,6 +568,45 @@ mod tests {
     }
 
     #[tokio::test]
+    async fn a_stream_job_that_waited_past_its_age_goes_before_a_flood_of_requests() {
+        let pool = pool(1);
+        let (release, busy) = occupy(&pool).await;
+        let order = Arc::new(Mutex::new(Vec::new()));
+        let queue = |class: Class, label: &'static str| {
+            let (job_pool, order) = (pool.clone(), order.clone());
+            let context = JobContext {
+                class,
+                ..JobContext::REQUEST
+            };
+            tokio::spawn(context.scope(async move {
+                job_pool
+                    .run(move || order.lock().unwrap().push(label))
+                    .await
+                    .unwrap();
+            }))
+        };
+        let trigger = queue(Class::Stream, "trigger");
+        wait_for_queued(&pool, 1).await;
+        // The trigger ages while the worker is busy; then the flood arrives.
+        let aged_at = Instant::now() + AGED + Duration::from_millis(50);
+        tokio::time::sleep_until(aged_at.into()).await;
+        let flood: Vec<_> = (0..5).map(|_| queue(Class::Request, "request")).collect();
+        wait_for_queued(&pool, 6).await;
+        drop(release);
+        busy.await.unwrap();
+        trigger.await.unwrap();
+        for request in flood {
+            request.await.unwrap();
+        }
+        assert_eq!(
+            order.lock().unwrap()[0],
+            "trigger",
+            "{:?}",
+            order.lock().unwrap()
+        );
+    }
+
+    #[tokio::test]
     async fn a_job_that_cannot_meet_its_deadline_is_refused_before_it_queues() {
         let pool = pool(1);
         pool.run(|| std::thread::sleep(Duration::from_millis(100)))
@@ -457,9 +615,8 @@ mod tests {
         let (release, busy) = occupy(&pool).await;
         let ran = Arc::new(std::sync::atomic::AtomicBool::new(false));
         let context = JobContext {
-            class: Class::Request,
             deadline: Some(Instant::now() + Duration::from_millis(30)),
-            client: None,
+            ..JobContext::REQUEST
         };
         let flag = ran.clone();
         let refused = context
@@ -474,9 +631,8 @@ mod tests {
         assert_eq!(pool.shared.queued.get(), 0);
         // With time enough the same job waits its turn and runs.
         let patient = JobContext {
-            class: Class::Request,
             deadline: Some(Instant::now() + Duration::from_secs(10)),
-            client: None,
+            ..JobContext::REQUEST
         };
         let flag = ran.clone();
         let waiting = tokio::spawn(patient.scope({
@@ -488,6 +644,71 @@ mod tests {
         busy.await.unwrap();
         waiting.await.unwrap().unwrap();
         assert!(ran.load(Ordering::SeqCst));
+    }
+
+    /// What the gate gives an Inspect with a deadline `millis` from now.
+    fn inspect_within(millis: u64) -> JobContext {
+        JobContext {
+            deadline: Some(Instant::now() + Duration::from_millis(millis)),
+            operation: operation_name("/rovis.v1.InspectionService/Inspect"),
+            ..JobContext::REQUEST
+        }
+    }
+
+    #[tokio::test]
+    async fn one_long_job_does_not_lock_an_idle_server_out() {
+        let pool = pool(1);
+        let inspect = inspect_within(10_000);
+        for millis in [2, 2, 2, 2, 400] {
+            inspect
+                .scope(pool.run(move || std::thread::sleep(Duration::from_millis(millis))))
+                .await
+                .unwrap();
+        }
+        // A moving average would now expect about 80 ms of every Inspect; the median of
+        // the recent ones is still 2 ms, so a 50 ms deadline on the idle pool is admitted.
+        let served = inspect_within(50).scope(pool.run(|| "served")).await;
+        assert_eq!(served.unwrap(), "served");
+        // The robot's class and other operations have estimates of their own.
+        let robot = JobContext {
+            class: Class::Priority,
+            ..inspect_within(20)
+        };
+        assert_eq!(robot.scope(pool.run(|| "robot")).await.unwrap(), "robot");
+    }
+
+    #[tokio::test]
+    async fn a_running_job_stops_when_its_caller_leaves() {
+        let pool = pool(1);
+        let (started, running) = oneshot::channel();
+        let caller = tokio::spawn({
+            let pool = pool.clone();
+            async move {
+                pool.run_cancellable(move |cancel| {
+                    started.send(()).unwrap();
+                    // At most 100 s, far beyond the wait below, unless cancelled.
+                    let give_up = Instant::now() + Duration::from_secs(100);
+                    while !cancel.is_cancelled() && Instant::now() < give_up {
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                    cancel.is_cancelled()
+                })
+                .await
+            }
+        });
+        running.await.unwrap();
+        assert_eq!(pool.shared.active.get(), 1);
+        let left = Instant::now();
+        caller.abort();
+        let _ = caller.await;
+        while pool.shared.active.get() != 0 {
+            assert!(
+                left.elapsed() < Duration::from_secs(5),
+                "the job still runs 5 s after its caller left"
+            );
+            tokio::time::sleep(Duration::from_millis(1)).await;
+        }
+        assert_eq!(pool.run(|| "next").await.unwrap(), "next");
     }
 
     #[tokio::test]

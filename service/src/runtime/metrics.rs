@@ -22,6 +22,7 @@ pub struct Metrics {
     frames_dropped: IntCounterVec,
     reconnects: IntCounterVec,
     shed: IntCounterVec,
+    connections_refused: IntCounterVec,
     inspections: IntCounterVec,
     inspection_latency: HistogramVec,
     history_write_failures: IntCounter,
@@ -118,6 +119,11 @@ impl Metrics {
                 "Requests refused at the concurrency limit",
                 &["protocol"],
             )?,
+            connections_refused: counter(
+                "rovis_connections_refused_total",
+                "Connections closed at once: their listener or their client address was at its cap",
+                &["listener"],
+            )?,
             inspections: counter(
                 "rovis_inspections_total",
                 "Inspections by task and verdict (pass or fail)",
@@ -209,6 +215,15 @@ impl Metrics {
             .observe(seconds);
     }
 
+    /// Drops a deleted task's series: a cell that creates and deletes tasks (a new product a
+    /// week, test tasks) must not grow the exposition for ever.
+    pub fn forget_task(&self, task: &str) {
+        for verdict in ["pass", "fail"] {
+            let _ = self.inspections.remove_label_values(&[task, verdict]);
+        }
+        let _ = self.inspection_latency.remove_label_values(&[task]);
+    }
+
     /// An inspection whose result could not be kept (its verdict was answered all the same).
     pub fn history_write_failed(&self) {
         self.history_write_failures.inc();
@@ -230,6 +245,11 @@ impl Metrics {
 
     pub fn shed(&self, protocol: &str) {
         self.shed.with_label_values(&[protocol]).inc();
+    }
+
+    /// The counter of connections `listener` (grpc, http) refused at its caps.
+    pub fn connections_refused(&self, listener: &str) -> IntCounter {
+        self.connections_refused.with_label_values(&[listener])
     }
 
     /// The Prometheus text exposition of every metric.

@@ -1,7 +1,8 @@
 //! What every domain runs on and nothing domain-specific: the bounded CPU pool, the admission
-//! gate (auth, load shedding, per-method metrics), TLS for the listeners, the Prometheus
-//! registry and logging.
+//! gate (auth, load shedding, per-method metrics), the listeners' connection caps and TLS, the
+//! Prometheus registry and logging.
 
+pub mod connections;
 pub mod contract;
 pub mod cpu;
 pub mod gate;

@@ -12,11 +12,12 @@ use std::time::Duration;
 use rustls::pki_types::pem::PemObject;
 use rustls::pki_types::{CertificateDer, CertificateRevocationListDer, PrivateKeyDer};
 use rustls::server::WebPkiClientVerifier;
-use tokio::net::{TcpListener, TcpStream};
+use tokio::net::TcpStream;
 use tokio::sync::{Semaphore, mpsc};
 use tokio_rustls::server::TlsStream;
 
 use crate::config::TlsConfig;
+use crate::runtime::connections::{self, CappedListener, Held};
 use crate::runtime::metrics::Metrics;
 
 /// How long a client has to finish its handshake.
@@ -184,9 +185,10 @@ impl Tls {
         slot.read().unwrap_or_else(PoisonError::into_inner).clone()
     }
 
-    /// Accepts on `listener` and hands over each connection once its handshake is done.
-    pub fn accept(self: &Arc<Self>, listener: TcpListener, alpn: Alpn) -> TlsListener {
-        let local = listener.local_addr().ok();
+    /// Accepts on `listener` (within its connection caps, counted from before the handshake)
+    /// and hands over each connection once its handshake is done.
+    pub fn accept(self: &Arc<Self>, listener: CappedListener, alpn: Alpn) -> TlsListener {
+        let local = listener.listener.local_addr().ok();
         let (sender, receiver) = mpsc::channel(READY_QUEUE);
         let tls = self.clone();
         let handshakes = Arc::new(Semaphore::new(MAX_HANDSHAKES));
@@ -196,18 +198,9 @@ impl Tls {
                     return;
                 };
                 let (stream, peer) = tokio::select! {
-                    accepted = listener.accept() => match accepted {
-                        Ok(accepted) => accepted,
-                        Err(error) => {
-                            // Out of file descriptors and the like: wait, do not spin.
-                            tracing::warn!(%error, "accepting a TLS connection failed");
-                            tokio::time::sleep(Duration::from_millis(50)).await;
-                            continue;
-                        }
-                    },
+                    accepted = connections::accept(&listener.listener, &listener.limits) => accepted,
                     () = sender.closed() => return,
                 };
-                let _ = stream.set_nodelay(true);
                 let acceptor = tokio_rustls::TlsAcceptor::from(tls.current(alpn));
                 let sender = sender.clone();
                 tokio::spawn(async move {
@@ -244,7 +237,7 @@ pub struct TlsPeer {
 /// stream).
 #[derive(Debug)]
 pub struct TlsListener {
-    receiver: mpsc::Receiver<(TlsStream<TcpStream>, SocketAddr)>,
+    receiver: mpsc::Receiver<(TlsStream<Held<TcpStream>>, SocketAddr)>,
     local: SocketAddr,
 }
 
@@ -253,7 +246,7 @@ impl TlsListener {
     /// is that client's problem, not the server's).
     pub fn into_stream(
         self,
-    ) -> impl futures::Stream<Item = Result<TlsStream<TcpStream>, std::io::Error>> {
+    ) -> impl futures::Stream<Item = Result<TlsStream<Held<TcpStream>>, std::io::Error>> {
         futures::stream::unfold(self.receiver, |mut receiver| async move {
             let (stream, _) = receiver.recv().await?;
             Some((Ok(stream), receiver))
@@ -262,7 +255,7 @@ impl TlsListener {
 }
 
 impl axum::serve::Listener for TlsListener {
-    type Io = TlsStream<TcpStream>;
+    type Io = TlsStream<Held<TcpStream>>;
     type Addr = TlsPeer;
 
     async fn accept(&mut self) -> (Self::Io, Self::Addr) {

@@ -157,6 +157,18 @@ pub fn put_task(
     Ok((stored, true))
 }
 
+/// Whether a task of another name than `name` could be stored with at most `most` tasks: true
+/// when `name` is stored already or fewer than `most` are.
+pub fn task_fits(connection: &Connection, name: &str, most: u32) -> Result<bool, StoreError> {
+    let (known, count): (bool, u32) = connection.query_row(
+        "SELECT EXISTS(SELECT 1 FROM inspection_task WHERE name = ?1),
+                (SELECT COUNT(DISTINCT name) FROM inspection_task)",
+        [name],
+        |row| Ok((row.get(0)?, row.get(1)?)),
+    )?;
+    Ok(known || count < most)
+}
+
 /// One version (0: the latest) and every version number of the task, oldest first.
 pub fn task(
     connection: &Connection,
@@ -196,17 +208,22 @@ pub fn latest_tasks(connection: &Connection) -> Result<Vec<StoredTask>, StoreErr
 }
 
 /// Removes every version of a task; returns the latest, or `None` when there was none.
+/// Deletes every version of the task and its kept results, in one transaction: a task
+/// created again under the name starts with an empty history.
 pub fn remove_task(
     connection: &mut Connection,
     name: &str,
 ) -> Result<Option<StoredTask>, StoreError> {
-    super::take(
-        connection,
-        LATEST_TASK,
-        "DELETE FROM inspection_task WHERE name = ?1",
-        name,
-        task_from,
-    )
+    let transaction = connection.transaction()?;
+    let taken = transaction
+        .query_row(LATEST_TASK, [name], task_from)
+        .optional()?;
+    if taken.is_some() {
+        transaction.execute("DELETE FROM inspection_task WHERE name = ?1", [name])?;
+        transaction.execute("DELETE FROM inspection_result WHERE task = ?1", [name])?;
+        transaction.commit()?;
+    }
+    Ok(taken)
 }
 
 /// One kept inspection result: the answer as sent and a small JPEG of the verdicts, both as
@@ -232,16 +249,18 @@ pub struct ResultQuery {
 }
 
 /// Keeps a result and drops the task's oldest beyond `keep`, in one transaction; returns the
-/// new result's id.
+/// new result's id, or `None` when the task no longer exists (deleted while it ran: its
+/// result must not become the history of a task created again under the name).
 pub fn add_result(
     connection: &mut Connection,
     result: &StoredResult,
     keep: u32,
-) -> Result<i64, StoreError> {
+) -> Result<Option<i64>, StoreError> {
     let transaction = connection.transaction()?;
-    transaction.execute(
+    let inserted = transaction.execute(
         "INSERT INTO inspection_result (task, passed, inspected_at_ms, response, thumbnail)
-         VALUES (?1, ?2, ?3, ?4, ?5)",
+         SELECT ?1, ?2, ?3, ?4, ?5
+         WHERE EXISTS (SELECT 1 FROM inspection_task WHERE name = ?1)",
         params![
             result.task,
             result.passed,
@@ -250,6 +269,9 @@ pub fn add_result(
             result.thumbnail
         ],
     )?;
+    if inserted == 0 {
+        return Ok(None);
+    }
     let id = transaction.last_insert_rowid();
     transaction.execute(
         "DELETE FROM inspection_result WHERE task = ?1 AND id NOT IN
@@ -257,7 +279,7 @@ pub fn add_result(
         params![result.task, keep],
     )?;
     transaction.commit()?;
-    Ok(id)
+    Ok(Some(id))
 }
 
 const RESULT_COLUMNS: &str = "id, task, passed, inspected_at_ms, response, thumbnail";
@@ -396,7 +418,8 @@ mod tests {
             ids.push(
                 store
                     .with(|c| add_result(c, &made("screw", index), 4))
-                    .unwrap(),
+                    .unwrap()
+                    .expect("the task exists"),
             );
         }
         store

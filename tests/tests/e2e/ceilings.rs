@@ -405,3 +405,138 @@ fn closed_while_writing(error: &reqwest::Error) -> bool {
     }
     false
 }
+
+/// A seeded generator of the overrides a curious or hostile client sends: the shipped tasks'
+/// own steps and parameters, with values inside the contract's ranges and now and then far
+/// outside them (a radius range of millions, a region to the end of `i32`, hundreds of
+/// angles).
+struct Overrides(u64);
+
+impl Overrides {
+    fn next(&mut self) -> u64 {
+        // xorshift64*: enough to spread the cases; seeded, so a failure names its case.
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+
+    fn below(&mut self, bound: u64) -> u64 {
+        self.next() % bound.max(1)
+    }
+
+    fn number(&mut self, most: u64) -> String {
+        match self.below(8) {
+            0 => format!("{}", self.next() >> self.below(64)),
+            1 => format!("-{}", self.below(1000)),
+            _ => format!("{}", self.below(most + 1)),
+        }
+    }
+
+    fn case(&mut self) -> (&'static str, Vec<pb::ParameterOverride>) {
+        let (task, steps): (&str, &[(&str, &[&str])]) = match self.below(3) {
+            0 => (
+                "housing",
+                &[
+                    ("ring", &["radius_px", "rotation", "min_score"]),
+                    (
+                        "ring_intact",
+                        &[
+                            "min_radius_px",
+                            "max_radius_px",
+                            "votes",
+                            "edge_threshold",
+                            "median",
+                        ],
+                    ),
+                ],
+            ),
+            1 => (
+                "screw",
+                &[
+                    ("base", &["radius_px", "rotation"]),
+                    ("height", &["region", "min", "max"]),
+                ],
+            ),
+            _ => (
+                "lwr_drive",
+                &[
+                    ("ring", &["radius_px", "rotation"]),
+                    (
+                        "lwr_position",
+                        &["radius_px", "rotation", "tolerance_px", "tolerance_deg"],
+                    ),
+                ],
+            ),
+        };
+        let mut overrides = Vec::new();
+        for _ in 0..1 + self.below(4) {
+            let (step, parameters) = steps[self.below(steps.len() as u64) as usize];
+            let parameter = parameters[self.below(parameters.len() as u64) as usize];
+            let value = match parameter {
+                "rotation" => format!(
+                    "{{ max_deg = {}.0, step_deg = {} }}",
+                    self.below(31),
+                    ["0.1", "0.2", "0.5", "1.0", "2.0"][self.below(5) as usize]
+                ),
+                "region" => format!(
+                    "[{}, {}, {}, {}]",
+                    self.number(4608),
+                    self.number(3288),
+                    self.number(4608),
+                    self.number(3288)
+                ),
+                "min_score" => format!("0.{}", self.below(100)),
+                "radius_px" => self.number(2000),
+                _ => self.number(3000),
+            };
+            overrides.push(pb::ParameterOverride {
+                step: step.into(),
+                parameter: parameter.into(),
+                value,
+            });
+        }
+        (task, overrides)
+    }
+}
+
+/// Random overrides of the shipped tasks, within the contract's limits and beyond them: each
+/// is answered (a verdict, or INVALID_ARGUMENT naming what is too costly or out of range) well
+/// within the request's deadline, nothing fails inside, and rovisd, under its address-space
+/// limit, stays well with its memory back under the bound. Before the cost bound, one such
+/// request held a worker for minutes, another took gigabytes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn random_overrides_are_answered_within_the_budget_under_a_3_gib_limit() {
+    let mut rovisd = Limited::start().await;
+    let mut options = ClientOptions::new(&rovisd.grpc);
+    options.timeout = Duration::from_secs(60);
+    let client = RovisClient::connect(options).await.unwrap();
+    let mut random = Overrides(0x05ee_d0fc_0575);
+    let (mut answered, mut refused) = (0, 0);
+    for case in 0..40 {
+        let (task, overrides) = random.case();
+        let described = format!("case {case}: {task} {overrides:?}");
+        let outcome = client
+            .inspect(pb::InspectRequest {
+                task: task.into(),
+                source: Some(camera_source("workcell")),
+                overrides,
+                ..Default::default()
+            })
+            .await;
+        match outcome {
+            Ok(_) => answered += 1,
+            Err(error) => {
+                let (code, _, message) = refusal(error);
+                assert_eq!(code, Code::InvalidArgument, "{described}: {message}");
+                refused += 1;
+            }
+        }
+    }
+    eprintln!("random overrides: {answered} answered, {refused} refused");
+    assert!(
+        answered > 0 && refused > 0,
+        "{answered} answered, {refused} refused"
+    );
+    rovisd.still_fine("40 random override sets").await;
+}

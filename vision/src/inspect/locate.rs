@@ -17,9 +17,9 @@ use opencv::prelude::*;
 
 use super::correlate::direct_scores;
 use super::task::Template;
-use crate::VisionError;
 use crate::corners::grey;
 use crate::subpixel::parabola_vertex;
+use crate::{Cancel, VisionError};
 
 /// How template and image are compared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -119,7 +119,7 @@ impl LocateParams {
         Ok(())
     }
 
-    fn angles(&self) -> Vec<f64> {
+    pub(super) fn angles(&self) -> Vec<f64> {
         match self.rotation {
             Some(rotation) if rotation.max_deg > 0.0 => {
                 let steps = (rotation.max_deg / rotation.step_deg).floor() as i32;
@@ -143,18 +143,25 @@ pub fn locate(
 ) -> Result<Location, VisionError> {
     params.checked()?;
     check_fits(image, template)?;
-    let prepared = Prepared::new(template, params)?;
-    search(image, &prepared, expected_top_left, params)
+    let prepared = Prepared::new(template, params, &Cancel::never())?;
+    search(
+        image,
+        &prepared,
+        expected_top_left,
+        params,
+        &Cancel::never(),
+    )
 }
 
 /// [`locate`] for a stored template, whose prepared forms (turned and reduced) are kept with
 /// it for the next search with the same range: turning and reducing a large template at 13
-/// angles costs more than the search itself.
+/// angles costs more than the search itself. `cancel` is checked between angles and levels.
 pub fn locate_template(
     image: &Mat,
     template: &Template,
     expected_top_left: Point,
     params: &LocateParams,
+    cancel: &Cancel,
 ) -> Result<Location, VisionError> {
     params.checked()?;
     check_fits(image, &template.image)?;
@@ -162,9 +169,9 @@ pub fn locate_template(
         .derived
         .prepared
         .get_or_make(Prepared::key(params), || {
-            Prepared::new(&template.image, params)
+            Prepared::new(&template.image, params, cancel)
         })?;
-    search(image, &prepared, expected_top_left, params)
+    search(image, &prepared, expected_top_left, params, cancel)
 }
 
 fn check_fits(image: &Mat, template: &Mat) -> Result<(), VisionError> {
@@ -194,19 +201,19 @@ pub(crate) struct Prepared {
 }
 
 impl Prepared {
-    pub(crate) fn new(template: &Mat, params: &LocateParams) -> Result<Self, VisionError> {
+    pub(crate) fn new(
+        template: &Mat,
+        params: &LocateParams,
+        cancel: &Cancel,
+    ) -> Result<Self, VisionError> {
         let (width, height) = (template.cols(), template.rows());
         let angles = params.angles();
-        let max_angle = angles
-            .iter()
-            .fold(0.0f64, |most, angle| most.max(angle.abs()));
-        let margin =
-            (f64::from(width.max(height)) / 2.0 * max_angle.to_radians().sin()).ceil() as i32;
+        let margin = rotation_margin(opencv::core::Size::new(width, height), params);
         let core = Rect::new(margin, margin, width - 2 * margin, height - 2 * margin);
         if core.width < 8 || core.height < 8 {
             return Err(VisionError::out_of_range(
                 "rotation.max_deg",
-                max_angle,
+                params.rotation.map_or(0.0, |rotation| rotation.max_deg),
                 "a smaller range: the template's part that stays inside it when turned is under 8 px",
             ));
         }
@@ -214,7 +221,10 @@ impl Prepared {
         let template_grey = grey(template)?;
         let pyramids = angles
             .iter()
-            .map(|angle| pyramid(&turned_core(&template_grey, *angle, core)?, levels))
+            .map(|angle| {
+                cancel.check()?;
+                pyramid(&turned_core(&template_grey, *angle, core)?, levels)
+            })
             .collect::<Result<_, _>>()?;
         Ok(Self {
             width,
@@ -225,6 +235,30 @@ impl Prepared {
             pyramids,
         })
     }
+}
+
+impl Prepared {
+    /// Pixels of every turned and reduced copy.
+    pub(crate) fn pixels(&self) -> u64 {
+        self.pyramids
+            .iter()
+            .flatten()
+            .map(|level| {
+                u64::from(level.cols().unsigned_abs()) * u64::from(level.rows().unsigned_abs())
+            })
+            .sum()
+    }
+}
+
+/// How far in from each side the part of a template lies that stays inside it at every angle
+/// of the search range.
+pub(super) fn rotation_margin(template: opencv::core::Size, params: &LocateParams) -> i32 {
+    let max_angle = params
+        .angles()
+        .iter()
+        .fold(0.0f64, |most, angle| most.max(angle.abs()));
+    (f64::from(template.width.max(template.height)) / 2.0 * max_angle.to_radians().sin()).ceil()
+        as i32
 }
 
 /// A search range's identity: what [`Prepared`] depends on besides the template.
@@ -248,6 +282,7 @@ fn search(
     prepared: &Prepared,
     expected_top_left: Point,
     params: &LocateParams,
+    cancel: &Cancel,
 ) -> Result<Location, VisionError> {
     let Prepared {
         width: template_width,
@@ -281,6 +316,7 @@ fn search(
     // Top level: every position of the window, every angle.
     let mut best = (0usize, Point::default(), f32::MIN);
     for (index, pyramid) in templates.iter().enumerate() {
+        cancel.check()?;
         let (at, score, _) = peak(&windows[levels], &pyramid[levels], params.method)?;
         if score > best.2 {
             best = (index, at, score);
@@ -290,6 +326,7 @@ fn search(
     // Finer levels: ±REFINE_PX around twice the coarser peak, and the neighbouring angles, which
     // the finer detail may prefer (a nearly symmetric template tells its angle only there).
     for level in (0..levels).rev() {
+        cancel.check()?;
         let guess = Point::new(at.x * 2, at.y * 2);
         let mut best_here: Option<(usize, Point, f32)> = None;
         let first = angle_index.saturating_sub(1);
@@ -342,7 +379,7 @@ fn search(
 
 /// Levels above full resolution: as many as keep the template's shorter side at least
 /// MIN_TEMPLATE_SIDE_AT_TOP and the radius at least one pixel.
-fn pyramid_levels(shorter_side: i32, radius: i32) -> usize {
+pub(super) fn pyramid_levels(shorter_side: i32, radius: i32) -> usize {
     let mut levels = 0;
     while levels < MAX_LEVELS
         && shorter_side >> (levels + 1) >= MIN_TEMPLATE_SIDE_AT_TOP

@@ -25,22 +25,35 @@ impl<K, V> Default for Memo<K, V> {
 /// Keys a memo keeps: a template serves one or two steps, each with its own parameters.
 const KEPT: usize = 4;
 
+impl<K, V> Memo<K, V> {
+    fn entries(&self) -> std::sync::MutexGuard<'_, Vec<(K, Arc<V>)>> {
+        self.entries
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// What the kept values hold, by `size` of each.
+    pub fn total(&self, size: impl Fn(&V) -> u64) -> u64 {
+        self.entries().iter().map(|(_, value)| size(value)).sum()
+    }
+
+    /// Drops every kept value (a user still holding one keeps it until done).
+    pub fn clear(&self) {
+        self.entries().clear();
+    }
+}
+
 impl<K: PartialEq, V> Memo<K, V> {
     pub fn get_or_make(
         &self,
         key: K,
         make: impl FnOnce() -> Result<V, VisionError>,
     ) -> Result<Arc<V>, VisionError> {
-        let lock = || {
-            self.entries
-                .lock()
-                .unwrap_or_else(std::sync::PoisonError::into_inner)
-        };
-        if let Some((_, value)) = lock().iter().find(|(kept, _)| *kept == key) {
+        if let Some((_, value)) = self.entries().iter().find(|(kept, _)| *kept == key) {
             return Ok(value.clone());
         }
         let value = Arc::new(make()?);
-        let mut entries = lock();
+        let mut entries = self.entries();
         if entries.len() == KEPT {
             entries.remove(0);
         }

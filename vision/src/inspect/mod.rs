@@ -4,6 +4,7 @@
 
 pub mod checks;
 mod correlate;
+pub mod cost;
 pub mod locate;
 mod memo;
 pub mod preprocess;

@@ -15,7 +15,7 @@ use super::checks::{
 use super::locate::{Location, locate_template};
 use super::preprocess::preprocess;
 use super::task::{Step, StepKind, Task, Template};
-use crate::VisionError;
+use crate::{Cancel, VisionError};
 
 /// What one step did.
 #[derive(Debug)]
@@ -45,15 +45,18 @@ pub struct TaskResult {
 type Located<'a> = (Fixture, Rect, &'a Template);
 
 /// Runs `task` on `image`. A step that cannot measure (its region leaves the image, its
-/// template is unknown) fails with the reason; only OpenCV failures end the run with an error.
+/// template is unknown) fails with the reason; only OpenCV failures and a cancel (checked
+/// before every step, and inside the searches) end the run with an error.
 pub fn run<T: Borrow<Template>>(
     task: &Task,
     image: &Mat,
     templates: &HashMap<String, T>,
+    cancel: &Cancel,
 ) -> Result<TaskResult, VisionError> {
     let mut fixtures: HashMap<&str, Option<Located<'_>>> = HashMap::new();
     let mut steps = Vec::with_capacity(task.steps.len());
     for step in &task.steps {
+        cancel.check()?;
         let started = Instant::now();
         // The fixtures (or located templates) this step needs, or why it cannot run.
         let needed: Result<Vec<Located<'_>>, String> = step
@@ -66,9 +69,11 @@ pub fn run<T: Borrow<Template>>(
             })
             .collect();
         let measured = match needed {
-            Ok(needed) => match run_step(step, image, templates, needed) {
+            Ok(needed) => match run_step(step, image, templates, needed, cancel) {
                 Ok(measured) => Ok(measured),
-                Err(VisionError::OpenCv(error)) => return Err(VisionError::OpenCv(error)),
+                Err(error @ (VisionError::OpenCv(_) | VisionError::Cancelled)) => {
+                    return Err(error);
+                }
                 Err(error) => Err(error.to_string()),
             },
             Err(reason) => Err(reason),
@@ -123,6 +128,7 @@ fn run_step<'a, T: Borrow<Template>>(
     image: &Mat,
     templates: &'a HashMap<String, T>,
     needed: Vec<Located<'a>>,
+    cancel: &Cancel,
 ) -> Result<(CheckOutcome, Option<Rect>, Option<Located<'a>>), VisionError> {
     let template_of = |name: &str| {
         templates
@@ -152,8 +158,13 @@ fn run_step<'a, T: Borrow<Template>>(
         } => {
             let template = template_of(template)?;
             let expected = fixture.map_rect(template.source_rect);
-            let found =
-                locate_template(image, template, Point::new(expected.x, expected.y), params)?;
+            let found = locate_template(
+                image,
+                template,
+                Point::new(expected.x, expected.y),
+                params,
+                cancel,
+            )?;
             let at = placed(&found, template);
             let passed = found.score >= *min_score;
             let mut result = outcome(
@@ -267,7 +278,14 @@ fn run_step<'a, T: Borrow<Template>>(
             template, params, ..
         } => {
             let template = template_of(template)?;
-            let result = position(image, template, template.source_rect, &fixture, params)?;
+            let result = position(
+                image,
+                template,
+                template.source_rect,
+                &fixture,
+                params,
+                cancel,
+            )?;
             let at = result.found.map(|found| placed(&found, template));
             (result, at, None)
         }

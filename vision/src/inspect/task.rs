@@ -10,6 +10,7 @@
 use std::collections::HashMap;
 
 use opencv::core::{Mat, Rect};
+use opencv::prelude::*;
 
 use super::checks::CircleReference;
 use super::checks::{
@@ -36,6 +37,27 @@ impl Template {
             source_rect,
             derived: Derived::default(),
         }
+    }
+}
+
+impl Template {
+    /// Pixels the template holds: its image and the copies searches and checks derived from
+    /// it (a rotation search keeps a turned pyramid per angle, which can be hundreds of times
+    /// the template), so that whoever keeps templates can hold them to a budget.
+    pub fn resident_pixels(&self) -> u64 {
+        let pixels = |image: &Mat| {
+            u64::from(image.cols().unsigned_abs()) * u64::from(image.rows().unsigned_abs())
+        };
+        pixels(&self.image)
+            + self.derived.prepared.total(Prepared::pixels)
+            + self.derived.preprocessed.total(pixels)
+    }
+
+    /// Drops the derived copies (they are made again when next needed).
+    pub fn forget_derived(&self) {
+        self.derived.prepared.clear();
+        self.derived.circles.clear();
+        self.derived.preprocessed.clear();
     }
 }
 

@@ -61,6 +61,20 @@ pub fn check_roi(roi: Rect, width: i32, height: i32) -> Result<(), VisionError> 
     })
 }
 
+/// The part of `rect` inside a `width` x `height` image (empty when none is), computed in
+/// 64 bits: a client's rectangle may reach to `i32::MAX`, where `x + width` overflows.
+pub fn clip_to_image(rect: Rect, width: i32, height: i32) -> Rect {
+    let clip = |start: i32, length: i32, limit: i32| {
+        let from = i64::from(start).clamp(0, i64::from(limit));
+        let to = (i64::from(start) + i64::from(length.max(0))).clamp(from, i64::from(limit));
+        // Both within 0..=limit, so within i32.
+        (from as i32, (to - from) as i32)
+    };
+    let (x, clipped_width) = clip(rect.x, rect.width, width);
+    let (y, clipped_height) = clip(rect.y, rect.height, height);
+    Rect::new(x, y, clipped_width, clipped_height)
+}
+
 /// Refuses anything but an 8-bit BGR image with `roi` inside it.
 fn check_bgr_roi(image: &Mat, roi: Rect) -> Result<(), VisionError> {
     if image.typ() != CV_8UC3 {

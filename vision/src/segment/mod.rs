@@ -37,7 +37,7 @@ pub use dim_light::{DimLight, SMOOTHING_KERNEL_PX};
 pub(crate) use features::row_spans;
 pub use features::{FeaturePoint, feature_points};
 pub(crate) use hue::for_each_hsv_band;
-pub use hue::{ChromaThresholds, HuePlane, check_roi, hue_plane};
+pub use hue::{ChromaThresholds, HuePlane, check_roi, clip_to_image, hue_plane};
 pub use minima::{MinimaParams, UncertaintyMinimum, find_minima, hue_distance};
 pub use object_class::ObjectClass;
 pub use objects::{

@@ -7,6 +7,7 @@ use opencv::core::{Mat, Point, Rect};
 use rovis_sim::headlamp::{
     HeadlampAssembly, Placement, SCREW_AREA, TEMPLATES, Variation, headlamp,
 };
+use rovis_vision::Cancel;
 use rovis_vision::corners::grey;
 use rovis_vision::inspect::checks::*;
 use rovis_vision::inspect::locate::{LocateParams, RotationSearch, locate};
@@ -207,6 +208,7 @@ fn the_position_checks_tell_good_displaced_rotated_and_missing_parts_apart() {
                 nominal,
                 &fixture,
                 &position_params(),
+                &Cancel::never(),
             )
             .unwrap();
             assert!(
@@ -242,6 +244,7 @@ fn the_mean_difference_compares_a_part_as_found_turned_back_and_flags_another_pa
         BULB,
         &fixture,
         &params(12.0),
+        &Cancel::never(),
     )
     .unwrap();
     assert!(outcome.passed, "{}", outcome.reason);
@@ -291,6 +294,7 @@ fn the_mean_difference_compares_a_part_as_found_turned_back_and_flags_another_pa
         BULB,
         &fixture,
         &wrong_part,
+        &Cancel::never(),
     )
     .unwrap();
     assert!(!outcome.passed, "{}", outcome.reason);
@@ -618,7 +622,7 @@ fn the_four_tasks_pass_good_assemblies_and_reject_each_defect_with_its_reason() 
     for (seed, (assembly, defect)) in cases.iter().enumerate() {
         let image = scene(*assembly, 100 + seed as u64);
         for task in &tasks {
-            let result = run(task, &image, &templates).unwrap();
+            let result = run(task, &image, &templates, &Cancel::never()).unwrap();
             let expect_fail = defect.is_some_and(|(name, _)| name == task.name);
             let reasons: Vec<String> = result
                 .steps
@@ -702,7 +706,7 @@ fn task_documents_are_checked_for_every_broken_reference_at_once() {
     if let StepKind::Locate { min_score, .. } = &mut lost.steps[0].kind {
         *min_score = 1.1;
     }
-    let result = run(&lost, &image, &templates).unwrap();
+    let result = run(&lost, &image, &templates, &Cancel::never()).unwrap();
     assert!(!result.passed);
     assert!(result.steps[0].reason.starts_with("not found"));
     assert!(
@@ -727,21 +731,36 @@ fn the_pass_rule_decides_with_the_steps_it_names_while_the_others_still_report()
         pass,
         ..paper_tasks().remove(1)
     };
-    let all = run(&with_rule(PassRule::All), &image, &templates).unwrap();
+    let all = run(
+        &with_rule(PassRule::All),
+        &image,
+        &templates,
+        &Cancel::never(),
+    )
+    .unwrap();
     assert!(!all.passed && all.steps.iter().all(|step| step.decides));
     let base_only = run(
         &with_rule(PassRule::AllOf(vec!["base".into()])),
         &image,
         &templates,
+        &Cancel::never(),
     )
     .unwrap();
     assert!(base_only.passed);
     assert!(!base_only.steps[1].passed && !base_only.steps[1].decides);
     assert!(base_only.steps[1].value.is_some(), "still measured");
     let either = PassRule::AnyOf(vec!["base".into(), "height".into()]);
-    assert!(run(&with_rule(either), &image, &templates).unwrap().passed);
+    assert!(
+        run(&with_rule(either), &image, &templates, &Cancel::never())
+            .unwrap()
+            .passed
+    );
     let height = PassRule::AnyOf(vec!["height".into()]);
-    assert!(!run(&with_rule(height), &image, &templates).unwrap().passed);
+    assert!(
+        !run(&with_rule(height), &image, &templates, &Cancel::never())
+            .unwrap()
+            .passed
+    );
     // The rule names steps of the task, and at least one.
     let unknown = with_rule(PassRule::AllOf(vec!["base".into(), "heigth".into()]));
     let violations = unknown.violations(|_| true);
@@ -766,7 +785,15 @@ fn a_position_with_a_scale_measures_and_reports_millimetres() {
         mm_per_px: Some(0.1),
         ..position_params()
     };
-    let outcome = position(&image, &stored(&templates.lwr, LWR), LWR, &fixture, &params).unwrap();
+    let outcome = position(
+        &image,
+        &stored(&templates.lwr, LWR),
+        LWR,
+        &fixture,
+        &params,
+        &Cancel::never(),
+    )
+    .unwrap();
     // 50 px off at 0.1 mm per pixel; the 10 px tolerance is 1 mm.
     let value = outcome.value.unwrap();
     assert!((value - 5.0).abs() < 0.3, "{value}");

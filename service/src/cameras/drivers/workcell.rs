@@ -113,8 +113,13 @@ mod tests {
             let source = capture.metadata.source.unwrap();
             let label = source.split(": ").nth(1).unwrap();
             for (name, task) in &tasks {
-                let result =
-                    rovis_vision::inspect::run(task, &capture.eyes[0], &templates).unwrap();
+                let result = rovis_vision::inspect::run(
+                    task,
+                    &capture.eyes[0],
+                    &templates,
+                    &rovis_vision::Cancel::never(),
+                )
+                .unwrap();
                 let reasons: Vec<&str> = result
                     .steps
                     .iter()

@@ -3,14 +3,48 @@
 use super::TaskDocument;
 use crate::error::ServiceError;
 
+/// Overrides one request may carry: one per parameter of a few steps, far more than offline
+/// testing sets at once.
+pub const MAX_OVERRIDES: usize = 64;
+/// Longest override value, bytes: a number, a word, or a short list (a region, a hue range).
+/// The request's own limit is the image's (64 MiB), and a TOML value parses into many times
+/// its size, so a value is held to what a parameter can be before it is parsed.
+pub const MAX_OVERRIDE_VALUE_BYTES: usize = 256;
+/// Longest step or parameter name, bytes (step names are at most 64 characters).
+const MAX_NAME_BYTES: usize = 256;
+
 /// The document with `STEP.PARAM=VALUE` overrides applied (values in TOML syntax), each
-/// checked like the document itself; a bad override names `overrides[i]`.
+/// checked like the document itself; a bad override names `overrides[i]`. Sizes are checked
+/// before anything is parsed.
 pub fn with_overrides(
     document: &TaskDocument,
     overrides: &[(String, String, String)],
 ) -> Result<TaskDocument, ServiceError> {
     if overrides.is_empty() {
         return Ok(document.clone());
+    }
+    if overrides.len() > MAX_OVERRIDES {
+        return Err(ServiceError::invalid(
+            "overrides",
+            format!("{} overrides, at most {MAX_OVERRIDES}", overrides.len()),
+        ));
+    }
+    for (index, (step, parameter, raw)) in overrides.iter().enumerate() {
+        if raw.len() > MAX_OVERRIDE_VALUE_BYTES {
+            return Err(ServiceError::invalid(
+                format!("overrides[{index}].value"),
+                format!(
+                    "is {} bytes, at most {MAX_OVERRIDE_VALUE_BYTES}: an override sets one parameter",
+                    raw.len()
+                ),
+            ));
+        }
+        if step.len() > MAX_NAME_BYTES || parameter.len() > MAX_NAME_BYTES {
+            return Err(ServiceError::invalid(
+                format!("overrides[{index}]"),
+                format!("step and parameter names are at most {MAX_NAME_BYTES} bytes"),
+            ));
+        }
     }
     let mut value = serde_json::to_value(document)
         .map_err(|error| ServiceError::Internal(format!("task to JSON: {error}")))?;

@@ -191,6 +191,7 @@ impl Gate {
     pub fn admit(
         &self,
         protocol: &str,
+        operation: &str,
         peer: Option<IpAddr>,
         certificate: Option<&[u8]>,
         timeout: Option<Duration>,
@@ -215,6 +216,7 @@ impl Gate {
                 class,
                 deadline: Some(Instant::now() + timeout),
                 client: peer,
+                operation: crate::runtime::cpu::operation_name(operation),
             },
         })
     }
@@ -368,6 +370,7 @@ where
                         let certificate = chain.as_ref().and_then(|chain| chain.first());
                         gate.admit(
                             "grpc",
+                            &method,
                             grpc_peer(&request),
                             certificate.map(|certificate| certificate.as_ref()),
                             grpc_timeout(request.headers()),

@@ -110,9 +110,8 @@ async fn one_client_cannot_take_every_stream_slot() {
         Metrics::new().expect("metrics"),
     );
     let from = |client: &str| JobContext {
-        class: Class::Request,
-        deadline: None,
         client: Some(client.parse().expect("an address")),
+        ..JobContext::REQUEST
     };
     let (first, second, refused) = from("10.0.0.7")
         .scope(async { (gate.open_stream(), gate.open_stream(), gate.open_stream()) })

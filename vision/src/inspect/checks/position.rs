@@ -4,10 +4,10 @@ use opencv::core::{Mat, Point, Rect, no_array};
 use opencv::prelude::*;
 
 use super::{CheckOutcome, Fixture, gain_matched, rect_center};
-use crate::VisionError;
 use crate::corners::grey;
 use crate::inspect::locate::{LocateParams, Location, locate_template};
 use crate::inspect::task::Template;
+use crate::{Cancel, VisionError};
 
 /// How a located part is compared with its template beyond its place.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,6 +42,7 @@ pub fn position(
     nominal: Rect,
     fixture: &Fixture,
     params: &PositionParams,
+    cancel: &Cancel,
 ) -> Result<CheckOutcome, VisionError> {
     let expected = fixture.map_rect(nominal);
     let found = locate_template(
@@ -49,6 +50,7 @@ pub fn position(
         template,
         Point::new(expected.x, expected.y),
         &params.locate,
+        cancel,
     )?;
     let template = &template.image;
     let nominal_center = fixture.map(rect_center(nominal));
