@@ -296,3 +296,42 @@ async fn a_deleted_task_leaves_no_series_monitor_or_history_and_tasks_have_a_quo
     .expect("its history");
     assert!(history.results.is_empty(), "{history:?}");
 }
+
+/// The shipped tasks, on the 14 MP frame they were cut from, cost a small share of the
+/// default budget: the estimate's slack (it bounds the work's shape, not its time) must never
+/// refuse a task the paper runs.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_shipped_tasks_are_far_within_the_default_budget() {
+    use rovis_vision::inspect::cost::Budget;
+    let test = TestState::with_cameras(vec![CameraConfig::workcell("workcell")]).await;
+    let state = &test.started.state;
+    let templates = state.inspection.snapshot();
+    let budget = InspectionConfig::default().budget();
+    let tenth = Budget {
+        work_mpx: budget.work_mpx / 10.0,
+        memory_mb: budget.memory_mb / 10.0,
+    };
+    for (name, _) in crate::inspection::BUILT_IN_TASKS {
+        let stored = crate::inspection::get_task(
+            state,
+            &pb::GetTaskRequest {
+                name: name.into(),
+                version: 0,
+            },
+        )
+        .await
+        .expect("a shipped task");
+        let task = crate::inspection::document::TaskDocument::from_toml(&stored.document)
+            .and_then(|document| document.to_task(|name| templates.contains_key(name)))
+            .expect("it builds");
+        let size = |name: &str| {
+            templates.get(name).map(|entry| {
+                let [_, _, width, height] = entry.stored.rect;
+                opencv::core::Size::new(width, height)
+            })
+        };
+        let frame = opencv::core::Size::new(4608, 3288);
+        let over = task.over_budget(frame, size, &tenth);
+        assert!(over.is_empty(), "{name}: {over:?}");
+    }
+}
