@@ -43,8 +43,14 @@ struct Fixture {
 fn fixture() -> Fixture {
     let frame = common::office_camera(9).render(1).expect("render").left;
     let chroma = ChromaThresholds::default();
-    let statistics =
-        HueStatistics::from_image(&frame, FRIDGE_ROI, chroma, DEFAULT_WIDTH).expect("statistics");
+    let statistics = HueStatistics::from_image(
+        &frame,
+        FRIDGE_ROI,
+        chroma,
+        DEFAULT_WIDTH,
+        &rovis_vision::Cancel::never(),
+    )
+    .expect("statistics");
     let mut intervals = Vec::new();
     for width in [DEFAULT_WIDTH, DEFAULT_WIDTH / 2, DEFAULT_WIDTH / 4] {
         let curve = statistics.curve(width).expect("curve");

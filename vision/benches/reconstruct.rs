@@ -75,8 +75,14 @@ fn sweeps(scene: &Scene) {
     let band = Rect::new(band_x, roi.y, roi.x + roi.width - band_x, roi.height);
     for (image, rect) in [(&scene.left, roi), (&scene.right, band)] {
         black_box(
-            HueStatistics::from_image(image, rect, ChromaThresholds::default(), DEFAULT_WIDTH)
-                .expect("sweep"),
+            HueStatistics::from_image(
+                image,
+                rect,
+                ChromaThresholds::default(),
+                DEFAULT_WIDTH,
+                &rovis_vision::Cancel::never(),
+            )
+            .expect("sweep"),
         );
     }
 }

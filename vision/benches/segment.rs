@@ -54,9 +54,14 @@ fn frame() -> Mat {
 
 /// What ROVIS does per request: colour conversion, mask, one pass, the whole curve.
 fn fast_sweep(frame: &Mat) -> Vec<(u32, u32)> {
-    let statistics =
-        HueStatistics::from_image(frame, ROI, ChromaThresholds::default(), DEFAULT_WIDTH)
-            .expect("statistics");
+    let statistics = HueStatistics::from_image(
+        frame,
+        ROI,
+        ChromaThresholds::default(),
+        DEFAULT_WIDTH,
+        &rovis_vision::Cancel::never(),
+    )
+    .expect("statistics");
     statistics
         .curve(DEFAULT_WIDTH)
         .expect("curve")

@@ -8,7 +8,7 @@ use rovis_vision::encoding::ImageFormat;
 use rovis_vision::overlay::{OverlayItem, draw_overlay};
 use rovis_vision::segment::{
     Candidate, ChromaThresholds, DEFAULT_WIDTH, MAX_WIDTH, SegmentParams, ShapeClassifier,
-    ShapeFeatures, ThresholdMode, feature_points, segment,
+    ShapeFeatures, ThresholdMode, feature_points, segment_with_cancel,
 };
 
 use crate::cameras::frames::image_message;
@@ -117,13 +117,14 @@ pub async fn segment_and_recognize(
     let job_source = source.clone();
     let mut response = state
         .cpu
-        .run(move || {
+        .run_cancellable(move |cancel| {
             run(
                 &job_source,
                 convert::rect_from(roi),
                 &params,
                 &classifier,
                 returns,
+                cancel,
             )
         })
         .await??;
@@ -185,9 +186,10 @@ fn run(
     params: &SegmentParams,
     classifier: &ShapeClassifier,
     returns: Returns,
+    cancel: &rovis_vision::Cancel,
 ) -> Result<pb::SegmentAndRecognizeResponse, ServiceError> {
     let image = source.mat()?;
-    let segmentation = segment(image, roi, params)
+    let segmentation = segment_with_cancel(image, roi, params, cancel)
         .map_err(|error| ServiceError::from_vision_params(error, "source"))?;
     let mut objects = Vec::new();
     let mut overlay_items = Vec::new();
@@ -250,7 +252,7 @@ pub async fn uncertainty_plot(
     };
     state
         .cpu
-        .run(move || {
+        .run_cancellable(move |cancel| {
             let image = source.mat()?;
             let vision_error = |error| ServiceError::from_vision_params(error, "camera");
             let statistics = rovis_vision::segment::HueStatistics::from_image(
@@ -258,6 +260,7 @@ pub async fn uncertainty_plot(
                 convert::rect_from(roi),
                 params.chroma,
                 params.width,
+                cancel,
             )
             .map_err(vision_error)?;
             let curve = statistics.curve(params.width).map_err(vision_error)?;

@@ -304,7 +304,7 @@ fn run_step<'a, T: Borrow<Template>>(
         } => {
             let rect = fixture.map_rect(*area);
             (
-                hue_segment(&region(image, rect)?, params)?,
+                hue_segment(&region(image, rect)?, params, cancel)?,
                 Some(rect),
                 None,
             )

@@ -92,11 +92,11 @@ const BAND_ROWS: i32 = 32;
 /// gets whole rows of interleaved pixels, `3 * roi.width` bytes a row. One buffer serves
 /// every band, so the conversion neither allocates per call nor leaves the caches before the
 /// caller reads it (a whole 1024x768 ROI is 2.4 MB, and its fresh pages cost more in faults
-/// than the caller's pass over them).
+/// than the caller's pass over them). An error from `visit` stops the walk (a cancel).
 pub(crate) fn for_each_hsv_band(
     image: &Mat,
     roi: Rect,
-    mut visit: impl FnMut(&[u8]),
+    mut visit: impl FnMut(&[u8]) -> Result<(), VisionError>,
 ) -> Result<(), VisionError> {
     check_bgr_roi(image, roi)?;
     let mut hsv = Mat::default();
@@ -104,7 +104,7 @@ pub(crate) fn for_each_hsv_band(
         let rows = BAND_ROWS.min(roi.y + roi.height - top);
         let band = Rect::new(roi.x, top, roi.width, rows);
         imgproc::cvt_color(&Mat::roi(image, band)?, &mut hsv, imgproc::COLOR_BGR2HSV, 0)?;
-        visit(hsv.data_bytes()?);
+        visit(hsv.data_bytes()?)?;
     }
     Ok(())
 }

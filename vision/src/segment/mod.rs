@@ -44,7 +44,9 @@ pub use objects::{
     DEFAULT_MIN_OBJECT_AREA_PX, SegmentedObject, interval_components, interval_mask,
     interval_object, objects_in_interval, objects_in_mask,
 };
-pub use pipeline::{Candidate, SegmentParams, Segmentation, ThresholdMode, segment};
+pub use pipeline::{
+    Candidate, SegmentParams, Segmentation, ThresholdMode, segment, segment_with_cancel,
+};
 pub use roi::{ClickRoi, DEFAULT_ROI_MARGIN_PX, roi_from_click};
 pub use runs::{Component, mask_components};
 pub use sweep::{CurvePoint, HueStatistics, UncertaintyCurve, check_width};

@@ -10,7 +10,7 @@ use super::{
     HueStatistics, MinimaParams, SegmentedObject, UncertaintyCurve, check_roi, descend,
     find_minima, hue_plane, interval_components, interval_object, uncertainty,
 };
-use crate::VisionError;
+use crate::{Cancel, VisionError};
 
 /// How the hue threshold interval is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -83,7 +83,18 @@ pub fn segment(
     roi: Rect,
     params: &SegmentParams,
 ) -> Result<Segmentation, VisionError> {
-    let first = segment_once(image, roi, params)?;
+    segment_with_cancel(image, roi, params, &Cancel::never())
+}
+
+/// [`segment`] that stops with [`VisionError::Cancelled`] once `cancel` is set: checked
+/// between the sweep's bands of rows and between its phases.
+pub fn segment_with_cancel(
+    image: &Mat,
+    roi: Rect,
+    params: &SegmentParams,
+    cancel: &Cancel,
+) -> Result<Segmentation, VisionError> {
+    let first = segment_once(image, roi, params, cancel)?;
     let Some(dim_light) = params.dim_light else {
         return Ok(first);
     };
@@ -103,7 +114,7 @@ pub fn segment(
         dim_light: None,
         ..*params
     };
-    let mut second = segment_once(image, roi, &relaxed)?;
+    let mut second = segment_once(image, roi, &relaxed, cancel)?;
     second.candidates.retain(|candidate| {
         candidate
             .uncertainty
@@ -120,6 +131,7 @@ fn segment_once(
     image: &Mat,
     roi: Rect,
     params: &SegmentParams,
+    cancel: &Cancel,
 ) -> Result<Segmentation, VisionError> {
     let smoothed_image;
     let image = if params.smooth {
@@ -130,8 +142,10 @@ fn segment_once(
         image
     };
     let statistics =
-        HueStatistics::from_image(image, roi, params.chroma, statistics_width(params))?;
+        HueStatistics::from_image(image, roi, params.chroma, statistics_width(params), cancel)?;
+    cancel.check()?;
     let plane = hue_plane(image, roi, params.chroma)?;
+    cancel.check()?;
     segment_measured(&statistics, &plane, roi, params)
 }
 

@@ -8,7 +8,7 @@ use super::pipeline::refinement_widths;
 use super::{
     HueStatistics, SegmentParams, expand_within, find_minima, hue_plane, objects_in_interval,
 };
-use crate::VisionError;
+use crate::{Cancel, VisionError};
 
 /// Margin around the clicked object, so that the ROI holds the whole object and some background.
 pub const DEFAULT_ROI_MARGIN_PX: i32 = 25;
@@ -96,7 +96,8 @@ fn object_at(
     row: i32,
     params: &SegmentParams,
 ) -> Result<Option<(Rect, u8, u8)>, VisionError> {
-    let statistics = HueStatistics::from_image(image, window, params.chroma, params.width)?;
+    let statistics =
+        HueStatistics::from_image(image, window, params.chroma, params.width, &Cancel::never())?;
     let plane = hue_plane(image, window, params.chroma)?;
     for width in refinement_widths(params.width) {
         for minimum in find_minima(&statistics.curve(width)?, &params.minima) {

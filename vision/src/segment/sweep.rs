@@ -21,7 +21,7 @@ use opencv::prelude::*;
 use super::{
     ChromaThresholds, HUE_STEPS, HuePlane, MAX_WIDTH, for_each_hsv_band, hue_plane, uncertainty,
 };
-use crate::VisionError;
+use crate::{Cancel, VisionError};
 
 /// Below this maximum width the min/max shortcut is exact (see the module docs).
 const SHORTCUT_WIDTH_LIMIT: u8 = 90;
@@ -83,6 +83,7 @@ impl HueStatistics {
         roi: Rect,
         thresholds: ChromaThresholds,
         max_width: u8,
+        cancel: &Cancel,
     ) -> Result<Self, VisionError> {
         // As many bands as OpenCV may use threads (one in rovisd, `server.opencv_threads`):
         // a caller that lets one conversion spread over the cores gets the sweep spread too.
@@ -90,7 +91,7 @@ impl HueStatistics {
         // here; one thread is asked for with 1.)
         let threads = opencv::core::get_num_threads()?.max(1) as usize;
         let bands = threads.min((roi.height.max(0) as usize / MIN_BAND_ROWS).max(1));
-        Self::from_image_in_bands(image, roi, thresholds, max_width, bands)
+        Self::from_image_in_bands(image, roi, thresholds, max_width, bands, cancel)
     }
 
     /// [`Self::from_image`] with the ROI's rows cut into `bands` bands, each counted on a
@@ -103,6 +104,7 @@ impl HueStatistics {
         thresholds: ChromaThresholds,
         max_width: u8,
         bands: usize,
+        cancel: &Cancel,
     ) -> Result<Self, VisionError> {
         check_width(max_width)?;
         if max_width >= SHORTCUT_WIDTH_LIMIT {
@@ -112,7 +114,7 @@ impl HueStatistics {
         let bands = bands.clamp(1, rows.max(1));
         let band = |index: usize| {
             let (first, end) = (rows * index / bands, rows * (index + 1) / bands);
-            count_band(image, roi, first..end, thresholds, max_width)
+            count_band(image, roi, first..end, thresholds, max_width, cancel)
         };
         if bands == 1 {
             return Ok(band(0)?.finish());
@@ -607,6 +609,7 @@ fn count_band(
     rows: std::ops::Range<usize>,
     thresholds: ChromaThresholds,
     max_width: u8,
+    cancel: &Cancel,
 ) -> Result<ArcCounter, VisionError> {
     let columns = roi.width.max(0) as usize;
     let mut counter = ArcCounter::new(columns, max_width);
@@ -620,10 +623,12 @@ fn count_band(
     );
     let mut row = first_seen;
     for_each_hsv_band(image, seen, |band| {
+        cancel.check()?;
         for pixels in band.chunks_exact(3 * columns) {
             counter.push(Row::Hsv { pixels, thresholds }, rows.contains(&row));
             row += 1;
         }
+        Ok(())
     })?;
     Ok(counter)
 }

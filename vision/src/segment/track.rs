@@ -16,7 +16,7 @@ use super::{
     Candidate, DescentLimits, HueStatistics, SegmentParams, ThresholdMode, descend, hue_distance,
     hue_plane, interval_components, interval_object,
 };
-use crate::VisionError;
+use crate::{Cancel, VisionError};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerParams {
@@ -109,8 +109,13 @@ impl Tracker {
     /// Follows the objects into the next frame.
     pub fn step(&mut self, image: &Mat) -> Result<TrackStep, VisionError> {
         let segment = &self.params.segment;
-        let statistics =
-            HueStatistics::from_image(image, self.roi, segment.chroma, statistics_width(segment))?;
+        let statistics = HueStatistics::from_image(
+            image,
+            self.roi,
+            segment.chroma,
+            statistics_width(segment),
+            &Cancel::never(),
+        )?;
         let plane = hue_plane(image, self.roi, segment.chroma)?;
         let mut objects = Vec::new();
         let mut lost_lock = false;

@@ -363,8 +363,8 @@ fn hue_segmentation_finds_the_bulb_holders_orange_contact_without_being_told_its
         );
         let (fixture, _) = ring_fixture(&image, &templates);
         let cut = region(&image, fixture.map_rect(area)).unwrap();
-        let coloured = hue_segment(&cut, &any).unwrap();
-        let contact = hue_segment(&cut, &orange).unwrap();
+        let coloured = hue_segment(&cut, &any, &Cancel::never()).unwrap();
+        let contact = hue_segment(&cut, &orange, &Cancel::never()).unwrap();
         assert_eq!(contact.passed, passes, "{placement:?}: {}", contact.reason);
         assert_eq!(
             coloured.passed, passes,
@@ -383,7 +383,7 @@ fn hue_segmentation_finds_the_bulb_holders_orange_contact_without_being_told_its
         hue: Some((60, 10)),
         ..orange
     };
-    let outcome = hue_segment(&cut, &green).unwrap();
+    let outcome = hue_segment(&cut, &green, &Cancel::never()).unwrap();
     assert!(
         !outcome.passed && outcome.value == Some(0.0),
         "{}",

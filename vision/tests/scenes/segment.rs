@@ -62,9 +62,14 @@ fn feature_points_match_ground_truth_from_candle_to_office_light() {
         for object in &truth {
             let bbox = object.left_bbox.unwrap();
             let roi = Rect::new(bbox.x - 20, bbox.y - 20, bbox.width + 40, bbox.height + 40);
-            let statistics =
-                HueStatistics::from_image(&frame, roi, ChromaThresholds::default(), DEFAULT_WIDTH)
-                    .unwrap();
+            let statistics = HueStatistics::from_image(
+                &frame,
+                roi,
+                ChromaThresholds::default(),
+                DEFAULT_WIDTH,
+                &rovis_vision::Cancel::never(),
+            )
+            .unwrap();
             let minima = find_minima(
                 &statistics.curve(DEFAULT_WIDTH).unwrap(),
                 &MinimaParams::default(),

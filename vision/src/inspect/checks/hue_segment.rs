@@ -4,7 +4,7 @@ use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
 use super::CheckOutcome;
-use crate::VisionError;
+use crate::{Cancel, VisionError};
 
 /// What `hue_segment` counts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,8 +21,12 @@ pub struct HueSegmentParams {
 /// ROVIS's closed-loop segmentation in a region, no colour given: the uncertainty minima pick
 /// the hue intervals, the objects inside them (not touching the region's border) are counted;
 /// passes inside [min_count, max_count]. The general "is the coloured part there" tool: grey
-/// and dark pixels are never objects, whatever the light.
-pub fn hue_segment(region: &Mat, params: &HueSegmentParams) -> Result<CheckOutcome, VisionError> {
+/// and dark pixels are never objects, whatever the light. `cancel` is checked inside the sweep.
+pub fn hue_segment(
+    region: &Mat,
+    params: &HueSegmentParams,
+    cancel: &Cancel,
+) -> Result<CheckOutcome, VisionError> {
     let segment_params = crate::segment::SegmentParams {
         min_object_area_px: params.min_area_px,
         // The cell's lighting is the inspection's to fix: a faded part is not there.
@@ -30,7 +34,7 @@ pub fn hue_segment(region: &Mat, params: &HueSegmentParams) -> Result<CheckOutco
         ..crate::segment::SegmentParams::default()
     };
     let whole = Rect::new(0, 0, region.cols(), region.rows());
-    let segmentation = crate::segment::segment(region, whole, &segment_params)?;
+    let segmentation = crate::segment::segment_with_cancel(region, whole, &segment_params, cancel)?;
     let plane = crate::segment::hue_plane(region, whole, segment_params.chroma)?;
     let mut objects: Vec<(u8, u32)> = Vec::new();
     for candidate in &segmentation.candidates {

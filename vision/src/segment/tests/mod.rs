@@ -4,7 +4,7 @@ use proptest::prelude::*;
 
 use super::naive::{sweep_by_definition, sweep_opencv_loop};
 use super::*;
-use crate::VisionError;
+use crate::{Cancel, VisionError};
 
 /// A plane from literal hues; `None` marks an achromatic pixel.
 fn plane(rows: usize, hues: &[Option<u8>]) -> HuePlane {
@@ -226,7 +226,7 @@ proptest! {
     #[test]
     fn statistics_straight_from_an_image_equal_the_definition((image, roi, thresholds) in clustered_image(), width in 1u8..=89, extra in 0u8..40, bands in 1usize..6) {
         let max_width = width.saturating_add(extra).min(89);
-        let statistics = HueStatistics::from_image_in_bands(&image, roi, thresholds, max_width, bands).unwrap();
+        let statistics = HueStatistics::from_image_in_bands(&image, roi, thresholds, max_width, bands, &Cancel::never()).unwrap();
         let counts: Vec<(u32, u32)> = statistics
             .curve(width)
             .unwrap()
@@ -251,8 +251,14 @@ fn the_opencv_loop_and_the_fast_sweep_agree_on_a_photo() {
     .unwrap();
     let opencv = sweep_opencv_loop(&plane, 20).unwrap();
     assert_eq!(fast_counts(&plane, 20, 20), opencv);
-    let from_image =
-        HueStatistics::from_image(&frame, plane.roi, ChromaThresholds::default(), 40).unwrap();
+    let from_image = HueStatistics::from_image(
+        &frame,
+        plane.roi,
+        ChromaThresholds::default(),
+        40,
+        &Cancel::never(),
+    )
+    .unwrap();
     let counts: Vec<(u32, u32)> = from_image
         .curve(20)
         .unwrap()
@@ -384,3 +390,20 @@ fn detect_blob_shapes_come_out_as_separate_objects_with_their_boxes() {
 mod components;
 mod shapes;
 mod tracking;
+
+#[test]
+fn a_cancelled_segmentation_stops_with_cancelled_and_an_uncancelled_one_is_unchanged() {
+    let image =
+        crate::test_support::opencv_sample("detect_blob.png", opencv::imgcodecs::IMREAD_COLOR);
+    let roi = Rect::new(0, 0, image.cols(), image.rows());
+    let cancel = Cancel::new();
+    let kept = segment_with_cancel(&image, roi, &SegmentParams::default(), &cancel).unwrap();
+    let plain = segment(&image, roi, &SegmentParams::default()).unwrap();
+    assert_eq!(kept.candidates.len(), plain.candidates.len());
+    cancel.cancel();
+    let stopped = segment_with_cancel(&image, roi, &SegmentParams::default(), &cancel);
+    assert!(
+        matches!(stopped, Err(VisionError::Cancelled)),
+        "{stopped:?}"
+    );
+}

@@ -4,6 +4,7 @@ use opencv::core::{CV_8UC3, Mat, Rect, Scalar, Vec3b};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use crate::Cancel;
 use crate::segment::*;
 
 /// A grey image with a saturated patch whose hue runs from `hue_left` to `hue_right` across
@@ -33,8 +34,14 @@ fn full(image: &Mat) -> Rect {
 fn the_local_search_walks_onto_the_object_and_reports_an_empty_start() {
     let patch = Rect::new(40, 30, 60, 50);
     let image = hue_ramp(patch, 58.0, 62.0);
-    let statistics =
-        HueStatistics::from_image(&image, full(&image), ChromaThresholds::default(), 20).unwrap();
+    let statistics = HueStatistics::from_image(
+        &image,
+        full(&image),
+        ChromaThresholds::default(),
+        20,
+        &Cancel::never(),
+    )
+    .unwrap();
     let limits = DescentLimits {
         widths: 20..=20,
         min_area_px: 50,
