@@ -335,3 +335,45 @@ async fn the_shipped_tasks_are_far_within_the_default_budget() {
         assert!(over.is_empty(), "{name}: {over:?}");
     }
 }
+
+/// A region reaching to the end of `i32` is refused by name: its right edge is computed in 64
+/// bits (in 32 it overflowed, a panic in debug builds).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_region_at_the_end_of_i32_is_refused_not_overflowed() {
+    let test = TestState::with_cameras(vec![CameraConfig::workcell("workcell")]).await;
+    let state = &test.started.state;
+    let screw = crate::inspection::get_task(
+        state,
+        &pb::GetTaskRequest {
+            name: "screw".into(),
+            version: 0,
+        },
+    )
+    .await
+    .expect("the built-in screw task");
+    let far = screw
+        .document
+        .replace("name = \"screw\"", "name = \"far\"")
+        .replace("[2934, 564, 140, 520]", "[2147483000, 564, 1000, 520]");
+    assert_ne!(far, screw.document);
+    let refused = crate::inspection::put_task(
+        state,
+        &pb::PutTaskRequest {
+            document: far,
+            ..Default::default()
+        },
+    )
+    .await
+    .unwrap_err();
+    assert_eq!(fields(&refused), ["steps[1].region"], "{refused}");
+    let refused = inspect(
+        &test,
+        &from_workcell(
+            "screw",
+            &[("height", "region", "[2147483000, 2147483000, 1000, 1000]")],
+        ),
+    )
+    .await
+    .expect("a step whose region is off the image fails, the inspection answers");
+    assert!(!refused.passed);
+}

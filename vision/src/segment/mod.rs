@@ -71,18 +71,29 @@ pub fn uncertainty(segmented: u32, interior: u32) -> Option<f64> {
     Some(-(f64::from(interior) / f64::from(segmented)).log2())
 }
 
-/// `rect` grown by `margin` on every side, clipped to a `width` x `height` image.
+/// `rect` grown by `margin` on every side, clipped to a `width` x `height` image (in 64 bits:
+/// a client's rectangle may reach to `i32::MAX`).
 pub fn expand_within(
     rect: opencv::core::Rect,
     margin: i32,
     width: i32,
     height: i32,
 ) -> opencv::core::Rect {
-    let x = (rect.x - margin).max(0);
-    let y = (rect.y - margin).max(0);
-    let right = (rect.x + rect.width + margin).min(width);
-    let bottom = (rect.y + rect.height + margin).min(height);
-    opencv::core::Rect::new(x, y, (right - x).max(0), (bottom - y).max(0))
+    let margin = i64::from(margin);
+    let grown = opencv::core::Rect::new(
+        (i64::from(rect.x) - margin).clamp(0, i64::from(width)) as i32,
+        (i64::from(rect.y) - margin).clamp(0, i64::from(height)) as i32,
+        0,
+        0,
+    );
+    let right = (i64::from(rect.x) + i64::from(rect.width) + margin).min(i64::from(width));
+    let bottom = (i64::from(rect.y) + i64::from(rect.height) + margin).min(i64::from(height));
+    opencv::core::Rect::new(
+        grown.x,
+        grown.y,
+        (right - i64::from(grown.x)).max(0) as i32,
+        (bottom - i64::from(grown.y)).max(0) as i32,
+    )
 }
 
 /// The OpenCV hue increments of an interval [start, start+width], wrapping past 179.
