@@ -196,8 +196,10 @@ pub(super) async fn run_inspection(
                 .iter()
                 .map(|(name, template)| (name.clone(), template.as_ref()))
                 .collect();
-            let result = rovis_vision::inspect::run(&job.task, image, &lookup, cancel)
-                .map_err(|error| ServiceError::from_vision(error, "source"))?;
+            let result = rovis_vision::inspect::run(&job.task, image, &lookup, cancel);
+            // What the run derived from its templates counts against their budget now.
+            cache.settle();
+            let result = result.map_err(|error| ServiceError::from_vision(error, "source"))?;
             let draw = |labelled: bool, width: i32, format: ImageFormat| {
                 let picture = draw_verdicts(image, &verdict_boxes(&result, labelled), width)
                     .map_err(|error| ServiceError::vision_failure(error, "drawing the verdicts"))?;

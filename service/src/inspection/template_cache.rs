@@ -155,6 +155,25 @@ impl TemplateCache {
         self.show(state);
     }
 
+    /// Counts what the held templates hold after an inspection derived copies from them, and
+    /// brings the cache back within its budget: first by dropping derived copies (made again
+    /// when next needed), then templates, least recently used first. Called when an inspection
+    /// ends, so that what it left behind is never held beyond the budget, nor shown as less.
+    pub fn settle(&self) {
+        let mut state = self.state();
+        let counted: u64 = state
+            .entries
+            .values()
+            .map(|cached| cached.template.resident_pixels())
+            .sum();
+        if counted > self.budget {
+            for cached in state.entries.values() {
+                cached.template.forget_derived();
+            }
+        }
+        self.account(&mut state, "");
+    }
+
     /// Drops a deleted template.
     pub fn forget(&self, name: &str) {
         let mut state = self.state();
@@ -287,19 +306,19 @@ mod tests {
                 "401 turned copies of a 100x100 template: {}",
                 held.resident_pixels()
             );
+            // As an inspection ends: over the budget, the copies are dropped, the template kept.
+            cache.settle();
+            assert!(
+                cache.resident_pixels() <= 200_000,
+                "{}",
+                cache.resident_pixels()
+            );
+            assert_eq!(held.resident_pixels(), 10_000, "only the template is left");
         }
-        // Counted at the next use: over the budget, the copies are dropped.
+        assert_eq!(cache.decodes(), 1, "the template itself stayed decoded");
+        // Counted at the next use too.
         let held = cache.get(&template).unwrap();
-        assert!(
-            cache.resident_pixels() <= 200_000,
-            "{}",
-            cache.resident_pixels()
-        );
-        assert_eq!(
-            held.resident_pixels(),
-            10_000,
-            "only the template itself is left"
-        );
+        assert_eq!(held.resident_pixels(), 10_000);
     }
 
     #[test]
