@@ -60,6 +60,30 @@ fn fields(error: &ServiceError) -> Vec<String> {
     }
 }
 
+/// The workcell camera and its shipped tasks, with these inspection settings.
+async fn workcell_with(inspection: InspectionConfig) -> TestState {
+    TestState::with_config(Config {
+        cameras: vec![CameraConfig::workcell("workcell")],
+        inspection,
+        ..Config::default()
+    })
+    .await
+}
+
+/// The stored document of `task`'s newest version.
+async fn document_of(test: &TestState, task: &str) -> String {
+    crate::inspection::get_task(
+        &test.started.state,
+        &pb::GetTaskRequest {
+            name: task.into(),
+            version: 0,
+        },
+    )
+    .await
+    .expect("a stored task")
+    .document
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn small_requests_cannot_ask_for_gigabytes_or_minutes() {
     let test = TestState::with_cameras(vec![CameraConfig::workcell("workcell")]).await;
@@ -141,13 +165,9 @@ fn slow_task(steps: usize) -> String {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_inspection_stops_soon_after_its_caller_leaves() {
-    let test = TestState::with_config(Config {
-        cameras: vec![CameraConfig::workcell("workcell")],
-        inspection: InspectionConfig {
-            max_work_mpx: 1e6,
-            ..InspectionConfig::default()
-        },
-        ..Config::default()
+    let test = workcell_with(InspectionConfig {
+        max_work_mpx: 1e6,
+        ..InspectionConfig::default()
     })
     .await;
     let state = &test.started.state;
@@ -198,14 +218,10 @@ async fn an_inspection_stops_soon_after_its_caller_leaves() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_deleted_task_leaves_no_series_monitor_or_history_and_tasks_have_a_quota() {
-    let test = TestState::with_config(Config {
-        cameras: vec![CameraConfig::workcell("workcell")],
-        inspection: InspectionConfig {
-            // The four built-in tasks and one more.
-            max_tasks: 5,
-            ..InspectionConfig::default()
-        },
-        ..Config::default()
+    let test = workcell_with(InspectionConfig {
+        // The four built-in tasks and one more.
+        max_tasks: 5,
+        ..InspectionConfig::default()
     })
     .await;
     let state = &test.started.state;
@@ -303,7 +319,7 @@ async fn a_deleted_task_leaves_no_series_monitor_or_history_and_tasks_have_a_quo
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_shipped_tasks_are_far_within_the_default_budget() {
     use rovis_vision::inspect::cost::Budget;
-    let test = TestState::with_cameras(vec![CameraConfig::workcell("workcell")]).await;
+    let test = workcell_with(InspectionConfig::default()).await;
     let state = &test.started.state;
     let templates = state.inspection.snapshot();
     let budget = InspectionConfig::default().budget();
@@ -312,18 +328,10 @@ async fn the_shipped_tasks_are_far_within_the_default_budget() {
         memory_mb: budget.memory_mb / 10.0,
     };
     for (name, _) in crate::inspection::BUILT_IN_TASKS {
-        let stored = crate::inspection::get_task(
-            state,
-            &pb::GetTaskRequest {
-                name: name.into(),
-                version: 0,
-            },
-        )
-        .await
-        .expect("a shipped task");
-        let task = crate::inspection::document::TaskDocument::from_toml(&stored.document)
-            .and_then(|document| document.to_task(|name| templates.contains_key(name)))
-            .expect("it builds");
+        let task =
+            crate::inspection::document::TaskDocument::from_toml(&document_of(&test, name).await)
+                .and_then(|document| document.to_task(|name| templates.contains_key(name)))
+                .expect("it builds");
         let size = |name: &str| {
             templates.get(name).map(|entry| {
                 let [_, _, width, height] = entry.stored.rect;
@@ -342,20 +350,11 @@ async fn the_shipped_tasks_are_far_within_the_default_budget() {
 async fn a_region_at_the_end_of_i32_is_refused_not_overflowed() {
     let test = TestState::with_cameras(vec![CameraConfig::workcell("workcell")]).await;
     let state = &test.started.state;
-    let screw = crate::inspection::get_task(
-        state,
-        &pb::GetTaskRequest {
-            name: "screw".into(),
-            version: 0,
-        },
-    )
-    .await
-    .expect("the built-in screw task");
+    let screw = document_of(&test, "screw").await;
     let far = screw
-        .document
         .replace("name = \"screw\"", "name = \"far\"")
         .replace("[2934, 564, 140, 520]", "[2147483000, 564, 1000, 520]");
-    assert_ne!(far, screw.document);
+    assert_ne!(far, screw);
     let refused = crate::inspection::put_task(
         state,
         &pb::PutTaskRequest {

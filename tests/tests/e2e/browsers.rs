@@ -28,6 +28,13 @@ async fn cross_site_gets_start_no_work_and_the_hmi_cannot_be_framed() {
     config.server.debug_endpoints = true;
     let server = TestServer::start(config).await;
     let http = reqwest::Client::new();
+    let get = |path: &str, headers: &[(&str, &str)]| {
+        let mut request = http.get(server.http(path));
+        for (name, value) in headers {
+            request = request.header(*name, *value);
+        }
+        request.send()
+    };
     let paths = [
         "/v1/tasks/lwr_drive/monitor?camera=workcell",
         "/v1/debug/segment.png?camera=workcell&roi=0,0,4608,3288",
@@ -35,11 +42,7 @@ async fn cross_site_gets_start_no_work_and_the_hmi_cannot_be_framed() {
     ];
     for headers in [&CROSS_SITE_IMAGE[..], &CROSS_SITE_FETCH[..]] {
         for path in paths {
-            let mut request = http.get(server.http(path));
-            for (name, value) in headers {
-                request = request.header(*name, *value);
-            }
-            let response = request.send().await.expect("an answer");
+            let response = get(path, headers).await.expect("an answer");
             assert_eq!(response.status(), 403, "{path} {headers:?}");
             let body: serde_json::Value = response.json().await.expect("a JSON refusal");
             assert_eq!(body["code"], "PERMISSION_DENIED", "{body}");
@@ -61,21 +64,22 @@ async fn cross_site_gets_start_no_work_and_the_hmi_cannot_be_framed() {
     assert_eq!(metric(&metrics, "rovis_cpu_jobs_active"), Some(0.0));
 
     // rovisd's own page (same-origin) still gets its answers, and the page is unframeable.
-    let own = http
-        .get(server.http("/v1/tasks"))
-        .header("sec-fetch-site", "same-origin")
-        .header("sec-fetch-mode", "cors")
-        .send()
-        .await
-        .expect("an answer");
+    let own = get(
+        "/v1/tasks",
+        &[
+            ("sec-fetch-site", "same-origin"),
+            ("sec-fetch-mode", "cors"),
+        ],
+    )
+    .await
+    .expect("an answer");
     assert_eq!(own.status(), 200);
-    let page = http
-        .get(server.http("/"))
-        .header("sec-fetch-site", "none")
-        .header("sec-fetch-mode", "navigate")
-        .send()
-        .await
-        .expect("the HMI");
+    let page = get(
+        "/",
+        &[("sec-fetch-site", "none"), ("sec-fetch-mode", "navigate")],
+    )
+    .await
+    .expect("the HMI");
     assert_eq!(page.status(), 200);
     assert_eq!(page.headers()["x-frame-options"], "DENY");
     assert_eq!(
