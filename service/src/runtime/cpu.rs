@@ -204,8 +204,8 @@ pub const AGED: Duration = Duration::from_millis(500);
 const TIMES_KEPT: usize = 16;
 /// How long a job time counts for the estimate.
 const TIMES_FORGOTTEN: Duration = Duration::from_secs(30);
-/// Fewer recent times than this give no median; the shortest is taken instead (a server that
-/// knows little admits rather than refuses: a job admitted wrongly is cancelled at its
+/// Fewer recent times than this say too little: the first estimate is taken instead (a server
+/// that knows little admits rather than refuses: a job admitted wrongly is cancelled at its
 /// deadline, one refused wrongly is a part not inspected).
 const TIMES_FOR_MEDIAN: usize = 3;
 /// The job time assumed for an operation with no recent job.
@@ -310,8 +310,7 @@ impl Shared {
         let mut recent: Vec<Duration> = kept.iter().map(|(_, took)| *took).collect();
         recent.sort_unstable();
         match recent.len() {
-            0 => FIRST_ESTIMATE,
-            count if count < TIMES_FOR_MEDIAN => recent[0],
+            count if count < TIMES_FOR_MEDIAN => FIRST_ESTIMATE,
             count => recent[count / 2],
         }
     }
@@ -609,9 +608,12 @@ mod tests {
     #[tokio::test]
     async fn a_job_that_cannot_meet_its_deadline_is_refused_before_it_queues() {
         let pool = pool(1);
-        pool.run(|| std::thread::sleep(Duration::from_millis(100)))
-            .await
-            .unwrap();
+        // Enough jobs of 100 ms for an estimate (fewer say too little to refuse by).
+        for _ in 0..TIMES_FOR_MEDIAN {
+            pool.run(|| std::thread::sleep(Duration::from_millis(100)))
+                .await
+                .unwrap();
+        }
         let (release, busy) = occupy(&pool).await;
         let ran = Arc::new(std::sync::atomic::AtomicBool::new(false));
         let context = JobContext {
@@ -619,10 +621,14 @@ mod tests {
             ..JobContext::REQUEST
         };
         let flag = ran.clone();
-        let refused = context
-            .scope(pool.run(move || flag.store(true, Ordering::SeqCst)))
-            .await
-            .unwrap_err();
+        // Refused at once: a job that queued instead would wait for ever behind the held one.
+        let refused = tokio::time::timeout(
+            Duration::from_secs(10),
+            context.scope(pool.run(move || flag.store(true, Ordering::SeqCst))),
+        )
+        .await
+        .expect("refused at once, not queued behind the held worker")
+        .unwrap_err();
         assert!(
             matches!(refused, ServiceError::DeadlineUnreachable { left_ms, needed_ms } if left_ms <= 30 && needed_ms > left_ms),
             "{refused:?}"
@@ -659,6 +665,13 @@ mod tests {
     async fn one_long_job_does_not_lock_an_idle_server_out() {
         let pool = pool(1);
         let inspect = inspect_within(10_000);
+        // The first Inspect after a start is a long one: it says too little to refuse by.
+        inspect
+            .scope(pool.run(|| std::thread::sleep(Duration::from_millis(400))))
+            .await
+            .unwrap();
+        let served = inspect_within(50).scope(pool.run(|| "served")).await;
+        assert_eq!(served.unwrap(), "served");
         for millis in [2, 2, 2, 2, 400] {
             inspect
                 .scope(pool.run(move || std::thread::sleep(Duration::from_millis(millis))))
