@@ -34,6 +34,11 @@ struct Limited {
 
 impl Limited {
     async fn start() -> Self {
+        Self::start_with(&[]).await
+    }
+
+    /// Started with these `ROVIS_...` settings in its environment.
+    async fn start_with(settings: &[(&str, &str)]) -> Self {
         let data = tempfile::tempdir().unwrap();
         let mut command = Command::new("prlimit");
         command
@@ -42,7 +47,8 @@ impl Limited {
             .arg(binary("rovisd"))
             .arg("--data-dir")
             .arg(data.path())
-            .args(["--grpc-addr", "127.0.0.1:0", "--http-addr", "127.0.0.1:0"]);
+            .args(["--grpc-addr", "127.0.0.1:0", "--http-addr", "127.0.0.1:0"])
+            .envs(settings.iter().copied());
         let (server, grpc, http) = spawn_listening(command, Stdio::null());
         let client = RovisClient::connect(ClientOptions::new(&grpc))
             .await
@@ -500,20 +506,70 @@ impl Overrides {
     }
 }
 
-/// Random overrides of the shipped tasks, within the contract's limits and beyond them: each
-/// is answered (a verdict, or INVALID_ARGUMENT naming what is too costly or out of range) well
-/// within the request's deadline, nothing fails inside, and rovisd, under its address-space
-/// limit, stays well with its memory back under the bound. Before the cost bound, one such
-/// request held a worker for minutes, another took gigabytes.
+impl Overrides {
+    /// A random task document over the workcell's templates: a located ring, then up to three
+    /// steps of the kinds that take its region or a region of their own, with random
+    /// parameters.
+    fn document(&mut self, name: &str) -> String {
+        let mut document = format!(
+            "name = \"{name}\"\n[[steps]]\nname = \"ring\"\nkind = \"locate\"\ntemplate = \"ring\"\nradius_px = {}\n",
+            self.number(2000)
+        );
+        if self.below(2) == 0 {
+            document.push_str(&format!(
+                "rotation = {{ max_deg = {}.0, step_deg = {} }}\n",
+                self.below(31),
+                ["0.1", "0.5", "2.0"][self.below(3) as usize]
+            ));
+        }
+        for index in 0..self.below(4) {
+            let region = format!(
+                "[{}, {}, {}, {}]",
+                self.number(4608),
+                self.number(3288),
+                self.number(4608),
+                self.number(3288)
+            );
+            let step = match self.below(4) {
+                0 => format!(
+                    "kind = \"circle\"\nlocate = \"ring\"\nmin_radius_px = {}\nmax_radius_px = {}\n",
+                    1 + self.below(400),
+                    self.number(3000)
+                ),
+                1 => format!(
+                    "kind = \"height_range\"\nfixture = \"ring\"\nregion = {region}\nmin = 0\nmax = {}\n",
+                    self.number(3000)
+                ),
+                2 => format!(
+                    "kind = \"blob_count\"\nregion = {region}\nmin_count = 0\nmax_count = {}\n",
+                    self.number(100)
+                ),
+                _ => format!(
+                    "kind = \"hue_segment\"\nregion = {region}\nmin_count = 0\nmax_count = {}\n",
+                    self.number(100)
+                ),
+            };
+            document.push_str(&format!("[[steps]]\nname = \"step_{index}\"\n{step}"));
+        }
+        document
+    }
+}
+
+/// Random overrides of the shipped tasks and random task documents, within the contract's
+/// limits and beyond them: each is answered (a verdict, or INVALID_ARGUMENT naming what is too
+/// costly or out of range) within the request's deadline, nothing fails inside, and rovisd,
+/// under its address-space limit, stays well with its memory back under the bound. Before the
+/// cost bound, one such request held a worker for minutes, another took gigabytes. The budget
+/// is lowered to a tenth here, so that the accepted cases stay quick in a debug build.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn random_overrides_are_answered_within_the_budget_under_a_3_gib_limit() {
-    let mut rovisd = Limited::start().await;
+async fn random_overrides_and_documents_are_answered_within_the_budget_under_a_3_gib_limit() {
+    let mut rovisd = Limited::start_with(&[("ROVIS_INSPECTION__MAX_WORK_MPX", "400")]).await;
     let mut options = ClientOptions::new(&rovisd.grpc);
     options.timeout = Duration::from_secs(60);
     let client = RovisClient::connect(options).await.unwrap();
     let mut random = Overrides(0x05ee_d0fc_0575);
     let (mut answered, mut refused) = (0, 0);
-    for case in 0..40 {
+    for case in 0..30 {
         let (task, overrides) = random.case();
         let described = format!("case {case}: {task} {overrides:?}");
         let outcome = client
@@ -538,5 +594,52 @@ async fn random_overrides_are_answered_within_the_budget_under_a_3_gib_limit() {
         answered > 0 && refused > 0,
         "{answered} answered, {refused} refused"
     );
-    rovisd.still_fine("40 random override sets").await;
+    rovisd.still_fine("30 random override sets").await;
+
+    // Random task documents: stored or refused by field, and a stored one inspected or
+    // refused by its cost, never failed inside.
+    let (mut stored, mut inspected) = (0, 0);
+    for case in 0..12 {
+        let document = random.document(&format!("random_{case}"));
+        let put = client
+            .put_task(pb::PutTaskRequest {
+                document: document.clone(),
+                ..Default::default()
+            })
+            .await;
+        if let Err(error) = put {
+            let (code, _, message) = refusal(error);
+            assert_eq!(
+                code,
+                Code::InvalidArgument,
+                "case {case}: {document}\n{message}"
+            );
+            continue;
+        }
+        stored += 1;
+        let outcome = client
+            .inspect(pb::InspectRequest {
+                task: format!("random_{case}"),
+                source: Some(camera_source("workcell")),
+                ..Default::default()
+            })
+            .await;
+        match outcome {
+            Ok(_) => inspected += 1,
+            Err(error) => {
+                let (code, _, message) = refusal(error);
+                assert_eq!(
+                    code,
+                    Code::InvalidArgument,
+                    "case {case}: {document}\n{message}"
+                );
+            }
+        }
+    }
+    eprintln!("random documents: {stored} of 12 stored, {inspected} inspected");
+    assert!(
+        stored > 0 && inspected > 0,
+        "{stored} stored, {inspected} inspected"
+    );
+    rovisd.still_fine("12 random task documents").await;
 }
