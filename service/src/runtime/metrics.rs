@@ -169,7 +169,7 @@ impl Metrics {
             cpu_jobs_active: gauge("rovis_cpu_jobs_active", "CPU jobs running")?,
             templates_decoded_pixels: gauge(
                 "rovis_templates_decoded_pixels",
-                "Pixels of the inspection templates held decoded, within storage.decoded_template_pixels",
+                "Pixels of the inspection templates held decoded, with the copies searches derived from them, within storage.decoded_template_pixels",
             )?,
             registry,
         })

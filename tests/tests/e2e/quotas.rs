@@ -234,6 +234,8 @@ async fn stored_templates_are_decoded_when_used_and_held_within_their_pixel_budg
     );
     let at = found_at(&client, find("c")).await;
     assert!(at.x.abs_diff(280) <= 2 && at.y.abs_diff(180) <= 2, "{at:?}");
-    assert_eq!(gauge(&server, decoded).await, 10_000.0);
+    // The template, and the reduced copies its search derived from it, which count too.
+    let held = gauge(&server, decoded).await;
+    assert!(held > 10_000.0 && held <= budget, "{held}");
     server.stop().await;
 }
