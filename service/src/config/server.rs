@@ -67,7 +67,10 @@ pub struct ServerConfig {
     /// checks still get in).
     pub max_connections_per_client: u32,
     /// How long an HTTP/1 connection may take to send a request's headers, and may stay idle
-    /// between requests, before it is closed.
+    /// between requests, before it is closed. 60 s, as nginx's `client_header_timeout`: a
+    /// shorter idle time makes the server close keep-alive connections a browser is about to
+    /// reuse, and a request sent into that race fails (the per-client cap bounds what silent
+    /// connections can hold meanwhile).
     pub header_read_timeout_ms: u64,
     /// How long a frame request waits for a camera that has not delivered a frame yet.
     pub frame_wait_ms: u64,
@@ -102,7 +105,7 @@ impl Default for ServerConfig {
             request_timeout_ms: 30_000,
             max_connections: 1024,
             max_connections_per_client: 256,
-            header_read_timeout_ms: 10_000,
+            header_read_timeout_ms: 60_000,
             frame_wait_ms: 2_000,
             cpu_workers: 0,
             opencv_threads: 1,
