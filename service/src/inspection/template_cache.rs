@@ -6,8 +6,9 @@
 //! keeping it would make memory grow with the store (64 templates of 4 MP are about 0.8 GB
 //! before their derived copies) and slow every start. Instead a template is decoded when an
 //! inspection first needs it and kept while the templates decoded together stay within
-//! `storage.decoded_template_pixels`; past it, the least recently used one is dropped (an
-//! inspection running with it keeps its copy until it ends) and decoded again when next needed.
+//! `storage.decoded_template_pixels`, their derived copies counted with them; past it, the
+//! derived copies are dropped first, then the least recently used templates (an inspection
+//! running with one keeps its copy until it ends), each made again when next needed.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, PoisonError};
@@ -49,10 +50,6 @@ struct Cached {
     last_used: u64,
 }
 
-fn pixels_of(image: &opencv::core::Mat) -> u64 {
-    u64::from(image.cols().unsigned_abs()) * u64::from(image.rows().unsigned_abs())
-}
-
 impl TemplateCache {
     pub fn new(budget: u64, gauge: IntGauge) -> Self {
         gauge.set(0);
@@ -85,9 +82,7 @@ impl TemplateCache {
                 .filter(|cached| cached.sha256 == stored.sha256)
             {
                 cached.last_used = now;
-                let template = cached.template.clone();
-                self.account(&mut state, &stored.name);
-                return Ok(template);
+                return Ok(cached.template.clone());
             }
         }
         // Decoded outside the lock: two inspections missing the same template at once both
@@ -107,31 +102,38 @@ impl TemplateCache {
     /// Holds a template decoded elsewhere (a new template's cut) and gives it back shared.
     pub fn put(&self, stored: &StoredTemplate, template: Template) -> Arc<Template> {
         let template = Arc::new(template);
-        let pixels = pixels_of(&template.image);
         let mut state = self.state();
         state.clock += 1;
         let cached = Cached {
             template: template.clone(),
             sha256: stored.sha256.clone(),
-            pixels,
+            // Counted by `account` below.
+            pixels: 0,
             last_used: state.clock,
         };
-        if let Some(replaced) = state.entries.insert(stored.name.clone(), cached) {
-            state.resident_pixels -= replaced.pixels;
-        }
-        state.resident_pixels += pixels;
+        state.entries.insert(stored.name.clone(), cached);
         self.account(&mut state, &stored.name);
         template
     }
 
-    /// Counts what every held template holds now (the copies the inspections since the last
-    /// count derived from it included), then drops the least recently used ones other than
-    /// `keep` while over the budget, and last `keep`'s own derived copies.
+    /// Counts what every held template holds now (the copies inspections derived from it
+    /// since the last count included) and brings the cache back within its budget: first by
+    /// dropping the derived copies (made again when next needed), then the least recently used
+    /// templates other than `keep` (the one being handed out).
     fn account(&self, state: &mut CacheState, keep: &str) {
-        for cached in state.entries.values_mut() {
-            cached.pixels = cached.template.resident_pixels();
+        let recount = |state: &mut CacheState| {
+            for cached in state.entries.values_mut() {
+                cached.pixels = cached.template.resident_pixels();
+            }
+            state.resident_pixels = state.entries.values().map(|cached| cached.pixels).sum();
+        };
+        recount(state);
+        if state.resident_pixels > self.budget {
+            for cached in state.entries.values() {
+                cached.template.forget_derived();
+            }
+            recount(state);
         }
-        state.resident_pixels = state.entries.values().map(|cached| cached.pixels).sum();
         while state.resident_pixels > self.budget {
             let oldest = state
                 .entries
@@ -144,33 +146,13 @@ impl TemplateCache {
                 state.resident_pixels -= dropped.pixels;
             }
         }
-        if state.resident_pixels > self.budget
-            && let Some(kept) = state.entries.get_mut(keep)
-        {
-            kept.template.forget_derived();
-            state.resident_pixels -= kept.pixels;
-            kept.pixels = kept.template.resident_pixels();
-            state.resident_pixels += kept.pixels;
-        }
         self.show(state);
     }
 
-    /// Counts what the held templates hold after an inspection derived copies from them, and
-    /// brings the cache back within its budget: first by dropping derived copies (made again
-    /// when next needed), then templates, least recently used first. Called when an inspection
-    /// ends, so that what it left behind is never held beyond the budget, nor shown as less.
+    /// [`TemplateCache::account`] when an inspection ends, so that the copies it derived are
+    /// never held beyond the budget, nor shown as less.
     pub fn settle(&self) {
         let mut state = self.state();
-        let counted: u64 = state
-            .entries
-            .values()
-            .map(|cached| cached.template.resident_pixels())
-            .sum();
-        if counted > self.budget {
-            for cached in state.entries.values() {
-                cached.template.forget_derived();
-            }
-        }
         self.account(&mut state, "");
     }
 
