@@ -11,6 +11,16 @@ use tonic_types::{ErrorDetails, StatusExt};
 
 use rovis_vision::VisionError;
 
+/// A problem the vision crate found in a task, at its field's path.
+impl From<rovis_vision::inspect::Violation> for FieldViolation {
+    fn from(violation: rovis_vision::inspect::Violation) -> Self {
+        Self {
+            field: violation.path,
+            description: violation.message,
+        }
+    }
+}
+
 /// A problem with one field of a request, reported as a `google.rpc.BadRequest` field violation.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct FieldViolation {

@@ -332,12 +332,7 @@ async fn the_shipped_tasks_are_far_within_the_default_budget() {
             crate::inspection::document::TaskDocument::from_toml(&document_of(&test, name).await)
                 .and_then(|document| document.to_task(|name| templates.contains_key(name)))
                 .expect("it builds");
-        let size = |name: &str| {
-            templates.get(name).map(|entry| {
-                let [_, _, width, height] = entry.stored.rect;
-                opencv::core::Size::new(width, height)
-            })
-        };
+        let size = |name: &str| templates.get(name).map(|entry| entry.size());
         let frame = opencv::core::Size::new(4608, 3288);
         let over = task.over_budget(frame, size, &tenth);
         assert!(over.is_empty(), "{name}: {over:?}");

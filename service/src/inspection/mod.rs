@@ -32,6 +32,14 @@ pub struct TemplateEntry {
     pub stored: StoredTemplate,
 }
 
+impl TemplateEntry {
+    /// The template's size: what a step that works on it costs and may search.
+    pub fn size(&self) -> opencv::core::Size {
+        let [_, _, width, height] = self.stored.rect;
+        opencv::core::Size::new(width, height)
+    }
+}
+
 /// The templates, as a snapshot inspections take without blocking changes.
 type Snapshot = Arc<HashMap<String, Arc<TemplateEntry>>>;
 

@@ -156,19 +156,11 @@ pub(super) fn over_budget(
 ) -> Vec<crate::error::FieldViolation> {
     task.over_budget(
         frame,
-        |name| {
-            templates.get(name).map(|entry| {
-                let [_, _, width, height] = entry.stored.rect;
-                opencv::core::Size::new(width, height)
-            })
-        },
+        |name| templates.get(name).map(|entry| entry.size()),
         budget,
     )
     .into_iter()
-    .map(|violation| crate::error::FieldViolation {
-        field: violation.path,
-        description: violation.message,
-    })
+    .map(crate::error::FieldViolation::from)
     .collect()
 }
 

@@ -14,7 +14,6 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex, PoisonError};
 
 use opencv::core::Rect;
-use opencv::prelude::*;
 use prometheus::IntGauge;
 use rovis_vision::inspect::Template;
 
@@ -180,6 +179,8 @@ impl TemplateCache {
 
 #[cfg(test)]
 mod tests {
+    use opencv::prelude::*;
+
     use super::*;
     use opencv::core::{CV_8UC3, Scalar};
 

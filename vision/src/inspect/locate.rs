@@ -16,7 +16,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::correlate::direct_scores;
-use super::task::Template;
+use super::task::{Template, pixel_count};
 use crate::corners::grey;
 use crate::subpixel::parabola_vertex;
 use crate::{Cancel, VisionError};
@@ -240,13 +240,7 @@ impl Prepared {
 impl Prepared {
     /// Pixels of every turned and reduced copy.
     pub(crate) fn pixels(&self) -> u64 {
-        self.pyramids
-            .iter()
-            .flatten()
-            .map(|level| {
-                u64::from(level.cols().unsigned_abs()) * u64::from(level.rows().unsigned_abs())
-            })
-            .sum()
+        self.pyramids.iter().flatten().map(pixel_count).sum()
     }
 }
 

@@ -40,17 +40,19 @@ impl Template {
     }
 }
 
+/// Pixels of an image, of any type.
+pub(crate) fn pixel_count(image: &Mat) -> u64 {
+    u64::from(image.cols().unsigned_abs()) * u64::from(image.rows().unsigned_abs())
+}
+
 impl Template {
     /// Pixels the template holds: its image and the copies searches and checks derived from
     /// it (a rotation search keeps a turned pyramid per angle, which can be hundreds of times
     /// the template), so that whoever keeps templates can hold them to a budget.
     pub fn resident_pixels(&self) -> u64 {
-        let pixels = |image: &Mat| {
-            u64::from(image.cols().unsigned_abs()) * u64::from(image.rows().unsigned_abs())
-        };
-        pixels(&self.image)
+        pixel_count(&self.image)
             + self.derived.prepared.total(Prepared::pixels)
-            + self.derived.preprocessed.total(pixels)
+            + self.derived.preprocessed.total(pixel_count)
     }
 
     /// Drops the derived copies (they are made again when next needed).

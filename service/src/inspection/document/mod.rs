@@ -186,12 +186,9 @@ impl TaskDocument {
                 }) => PassRule::AnyOf(steps.clone()),
             },
         };
-        for violation in task.violations(known) {
-            checker.violations.push(FieldViolation {
-                field: violation.path,
-                description: violation.message,
-            });
-        }
+        checker
+            .violations
+            .extend(task.violations(known).into_iter().map(FieldViolation::from));
         if checker.violations.is_empty() {
             Ok(task)
         } else {
