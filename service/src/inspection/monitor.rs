@@ -195,9 +195,12 @@ pub async fn monitor(
     // A trigger is a part the PLC waits for: its inspection is served as the request that
     // opened the monitor was (the robot's class for a priority client), not after every
     // request as a dashboard's rate-mode frames are.
-    let trigger_context = JobContext {
-        class: JobContext::current().class,
-        ..JobContext::STREAM
+    let run_context = match pace {
+        Pace::Trigger(_) => JobContext {
+            class: JobContext::current().class,
+            ..JobContext::STREAM
+        },
+        Pace::Rate => JobContext::STREAM,
     };
     let mut gone = state.inspection.deletions.watch(&prepared.stored.name);
     let permit = state.gate.open_stream()?;
@@ -210,15 +213,20 @@ pub async fn monitor(
             let trigger = match &mut pace {
                 Pace::Rate => None,
                 Pace::Trigger(triggers) => {
+                    // Err(Some(error)): the monitor ends saying why; Err(None): it just ends.
                     let next = tokio::select! {
-                        next = triggers.recv() => Some(next),
+                        next = triggers.recv() => next.map_err(|error| match error {
+                            broadcast::error::RecvError::Lagged(missed) => {
+                                Some(ServiceError::TriggersMissed {
+                                    camera: camera_id.to_string(),
+                                    missed,
+                                })
+                            }
+                            broadcast::error::RecvError::Closed => None,
+                        }),
                         () = sender.closed() => return,
                         _ = shutting_down.wait_for(|stopping| *stopping) => return,
-                        () = deleted(&mut gone) => None,
-                    };
-                    let Some(next) = next else {
-                        let _ = sender.send(Err(task_deleted(&prepared))).await;
-                        return;
+                        () = deleted(&mut gone) => Err(Some(task_deleted(&prepared))),
                     };
                     match next {
                         Ok(event) => {
@@ -226,26 +234,19 @@ pub async fn monitor(
                             feed.skip_to_now();
                             Some(event)
                         }
-                        Err(broadcast::error::RecvError::Lagged(missed)) => {
-                            let error = ServiceError::TriggersMissed {
-                                camera: camera_id.to_string(),
-                                missed,
-                            };
+                        Err(Some(error)) => {
                             tracing::warn!(%error, "trigger monitor ended");
                             let _ = sender.send(Err(error)).await;
                             return;
                         }
-                        Err(broadcast::error::RecvError::Closed) => return,
+                        Err(None) => return,
                     }
                 }
             };
+            // A deleted task ends the stream as a failed frame would, with its reason.
             let next = tokio::select! {
-                next = feed.next(&sender) => Some(next),
-                () = deleted(&mut gone) => None,
-            };
-            let Some(next) = next else {
-                let _ = sender.send(Err(task_deleted(&prepared))).await;
-                return;
+                next = feed.next(&sender) => next,
+                () = deleted(&mut gone) => Some(Err(task_deleted(&prepared))),
             };
             let Some(next) = next else {
                 return;
@@ -267,12 +268,9 @@ pub async fn monitor(
                         overlay: None,
                         trigger,
                     };
-                    let run = run_inspection(&state, prepared.clone(), source, options);
-                    if matches!(pace, Pace::Trigger(_)) {
-                        trigger_context.scope(run).await
-                    } else {
-                        run.await
-                    }
+                    run_context
+                        .scope(run_inspection(&state, prepared.clone(), source, options))
+                        .await
                 }
                 Err(error) => Err(error),
             };

@@ -236,11 +236,15 @@ impl Shared {
         self.queues.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Queues `work` behind the jobs of its class.
-    fn push(self: &Arc<Self>, context: &JobContext, work: Box<dyn FnOnce() + Send>) -> Ticket {
+    /// Queues `work` behind the jobs of its class, `expected` to take that long.
+    fn push(
+        self: &Arc<Self>,
+        context: &JobContext,
+        expected: Duration,
+        work: Box<dyn FnOnce() + Send>,
+    ) -> Ticket {
         let class = context.class;
         let key = (class, context.operation);
-        let expected = self.estimate(key);
         let mut queues = self.lock();
         queues.next_id += 1;
         let id = queues.next_id;
@@ -378,23 +382,24 @@ impl CpuPool {
         }
     }
 
-    /// Refuses at once a job that would not finish before its caller's deadline: the wait for
-    /// a worker as the queue stands plus a typical job of its kind. Waiting anyway would use a
-    /// worker for an answer nobody reads, and make every job behind it later too.
-    pub fn check_deadline(&self, context: &JobContext) -> Result<(), ServiceError> {
+    /// How long a job of this context is expected to take, or a refusal at once of one that
+    /// would not finish before its caller's deadline: the wait for a worker as the queue
+    /// stands plus a typical job of its kind. Waiting anyway would use a worker for an answer
+    /// nobody reads, and make every job behind it later too.
+    fn admit(&self, context: &JobContext) -> Result<Duration, ServiceError> {
+        let expected = self.shared.estimate((context.class, context.operation));
         let Some(deadline) = context.deadline else {
-            return Ok(());
+            return Ok(expected);
         };
         let left = deadline.saturating_duration_since(Instant::now());
-        let needed = self.shared.expected_wait(context.class)
-            + self.shared.estimate((context.class, context.operation));
+        let needed = self.shared.expected_wait(context.class) + expected;
         if needed > left {
             return Err(ServiceError::DeadlineUnreachable {
                 needed_ms: needed.as_millis() as u64,
                 left_ms: left.as_millis() as u64,
             });
         }
-        Ok(())
+        Ok(expected)
     }
 
     /// Runs `job` off the async threads, in the turn of the caller's [`JobContext`]. A panic in
@@ -414,13 +419,14 @@ impl CpuPool {
         job: impl FnOnce(&Cancel) -> T + Send + 'static,
     ) -> Result<T, ServiceError> {
         let context = JobContext::current();
-        self.check_deadline(&context)?;
+        let expected = self.admit(&context)?;
         let (sender, outcome) = oneshot::channel();
         let span = Span::current();
         let cancel = Cancel::new();
         let _cancel_when_dropped = CancelOnDrop(cancel.clone());
         let ticket = self.shared.push(
             &context,
+            expected,
             Box::new(move || {
                 let _entered = span.enter();
                 let _ = sender.send(catch_unwind(AssertUnwindSafe(|| job(&cancel))));
