@@ -555,6 +555,19 @@ impl Overrides {
     }
 }
 
+/// Whether a call was answered; a refusal must be INVALID_ARGUMENT (a parameter out of range
+/// or too costly), never a failure inside, a timeout or a shed call.
+fn answered_call<T>(outcome: Result<T, rovis_client::ClientError>, case: &str) -> bool {
+    match outcome {
+        Ok(_) => true,
+        Err(error) => {
+            let (code, _, message) = refusal(error);
+            assert_eq!(code, Code::InvalidArgument, "{case}\n{message}");
+            false
+        }
+    }
+}
+
 /// Random overrides of the shipped tasks and random task documents, within the contract's
 /// limits and beyond them: each is answered (a verdict, or INVALID_ARGUMENT naming what is too
 /// costly or out of range) within the request's deadline, nothing fails inside, and rovisd,
@@ -580,13 +593,10 @@ async fn random_overrides_and_documents_are_answered_within_the_budget_under_a_3
                 ..Default::default()
             })
             .await;
-        match outcome {
-            Ok(_) => answered += 1,
-            Err(error) => {
-                let (code, _, message) = refusal(error);
-                assert_eq!(code, Code::InvalidArgument, "{described}: {message}");
-                refused += 1;
-            }
+        if answered_call(outcome, &described) {
+            answered += 1;
+        } else {
+            refused += 1;
         }
     }
     eprintln!("random overrides: {answered} answered, {refused} refused");
@@ -607,13 +617,8 @@ async fn random_overrides_and_documents_are_answered_within_the_budget_under_a_3
                 ..Default::default()
             })
             .await;
-        if let Err(error) = put {
-            let (code, _, message) = refusal(error);
-            assert_eq!(
-                code,
-                Code::InvalidArgument,
-                "case {case}: {document}\n{message}"
-            );
+        let described = format!("case {case}: {document}");
+        if !answered_call(put, &described) {
             continue;
         }
         stored += 1;
@@ -624,16 +629,8 @@ async fn random_overrides_and_documents_are_answered_within_the_budget_under_a_3
                 ..Default::default()
             })
             .await;
-        match outcome {
-            Ok(_) => inspected += 1,
-            Err(error) => {
-                let (code, _, message) = refusal(error);
-                assert_eq!(
-                    code,
-                    Code::InvalidArgument,
-                    "case {case}: {document}\n{message}"
-                );
-            }
+        if answered_call(outcome, &described) {
+            inspected += 1;
         }
     }
     eprintln!("random documents: {stored} of 12 stored, {inspected} inspected");
