@@ -115,21 +115,17 @@ fn straightforward_housing(workcell: &Workcell, image: &Mat) -> bool {
         .iter()
         .find(|(name, _)| *name == "housing")
         .expect("the shipped housing task");
-    let steps = match (&task.steps[0].kind, &task.steps[1].kind) {
-        (
-            StepKind::Locate {
-                template, params, ..
-            },
-            StepKind::Circle {
-                preprocess: before,
-                params: circle_params,
-                ..
-            },
-        ) => Some((template, params, before, circle_params)),
-        _ => None,
+    let (StepKind::Locate(locate), StepKind::Circle(ring)) =
+        (&task.steps[0].kind, &task.steps[1].kind)
+    else {
+        panic!("housing locates the ring, then checks its circle");
     };
-    let (template, locate, before, circle_params) =
-        steps.expect("housing locates the ring, then checks its circle");
+    let (template, locate, before, circle_params) = (
+        &locate.template,
+        locate.params(),
+        ring.preprocess(),
+        ring.params(),
+    );
     let template = &workcell.templates[template.as_str()];
     let expected = template.source_rect;
     let radius = locate.radius_px as i32;
@@ -149,10 +145,10 @@ fn straightforward_housing(workcell: &Workcell, image: &Mat) -> bool {
         expected.width,
         expected.height,
     );
-    let seen = preprocess(&region(image, found).expect("region"), before).expect("preprocess");
-    let wanted = preprocess(&template.image, before).expect("preprocess");
+    let seen = preprocess(&region(image, found).expect("region"), &before).expect("preprocess");
+    let wanted = preprocess(&template.image, &before).expect("preprocess");
     black_box(
-        circle(&seen, &wanted, circle_params)
+        circle(&seen, &wanted, &circle_params)
             .expect("circle")
             .passed,
     )

@@ -70,6 +70,18 @@ async fn workcell_with(inspection: InspectionConfig) -> TestState {
     .await
 }
 
+/// PutTask of a TOML document.
+async fn put(test: &TestState, document: String) -> Result<pb::PutTaskResponse, ServiceError> {
+    crate::inspection::put_task(
+        &test.started.state,
+        &pb::PutTaskRequest {
+            document,
+            ..Default::default()
+        },
+    )
+    .await
+}
+
 /// The stored document of `task`'s newest version.
 async fn document_of(test: &TestState, task: &str) -> String {
     crate::inspection::get_task(
@@ -86,7 +98,7 @@ async fn document_of(test: &TestState, task: &str) -> String {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn small_requests_cannot_ask_for_gigabytes_or_minutes() {
-    let test = TestState::with_cameras(vec![CameraConfig::workcell("workcell")]).await;
+    let test = workcell_with(InspectionConfig::default()).await;
     let active = || test.started.state.metrics.cpu_jobs_active.get();
     // A 2 MB TOML array as one value (it parsed into about 70x its size).
     let array = format!("[{}0]", "0,".repeat(1_000_000));
@@ -171,15 +183,9 @@ async fn an_inspection_stops_soon_after_its_caller_leaves() {
     })
     .await;
     let state = &test.started.state;
-    crate::inspection::put_task(
-        state,
-        &pb::PutTaskRequest {
-            document: slow_task(12),
-            ..Default::default()
-        },
-    )
-    .await
-    .expect("the slow task is stored");
+    put(&test, slow_task(12))
+        .await
+        .expect("the slow task is stored");
     // The caller waits 300 ms, then goes (as the gate's timeout drops a request).
     let request = from_workcell("slow", &[]);
     let left = tokio::time::timeout(
@@ -225,36 +231,17 @@ async fn a_deleted_task_leaves_no_series_monitor_or_history_and_tasks_have_a_quo
     })
     .await;
     let state = &test.started.state;
-    let screw = crate::inspection::get_task(
-        state,
-        &pb::GetTaskRequest {
-            name: "screw".into(),
-            version: 0,
-        },
-    )
-    .await
-    .expect("the built-in screw task");
-    let put = |name: &str| pb::PutTaskRequest {
-        document: screw
-            .document
-            .replace("name = \"screw\"", &format!("name = \"{name}\"")),
-        ..Default::default()
-    };
-    crate::inspection::put_task(state, &put("churn"))
-        .await
-        .expect("stored");
-    let refused = crate::inspection::put_task(state, &put("one_too_many"))
-        .await
-        .unwrap_err();
+    let screw = document_of(&test, "screw").await;
+    let named = |name: &str| screw.replace("name = \"screw\"", &format!("name = \"{name}\""));
+    put(&test, named("churn")).await.expect("stored");
+    let refused = put(&test, named("one_too_many")).await.unwrap_err();
     assert_eq!(refused.code(), ErrorCode::FailedPrecondition, "{refused}");
     assert!(
         refused.to_string().contains("inspection.max_tasks"),
         "{refused}"
     );
     // A new version of a stored task is no new task.
-    let mut changed = put("churn");
-    changed.document = changed.document.replace("max = 320", "max = 321");
-    crate::inspection::put_task(state, &changed)
+    put(&test, named("churn").replace("max = 320", "max = 321"))
         .await
         .expect("a new version");
 
@@ -298,9 +285,7 @@ async fn a_deleted_task_leaves_no_series_monitor_or_history_and_tasks_have_a_quo
     assert_eq!(series(), 0, "no series of the deleted task is left");
 
     // Created again under the name, it starts with an empty history.
-    crate::inspection::put_task(state, &put("churn"))
-        .await
-        .expect("stored again");
+    put(&test, named("churn")).await.expect("stored again");
     let history = crate::inspection::list_results(
         state,
         &pb::ListInspectionResultsRequest {
@@ -328,10 +313,11 @@ async fn the_shipped_tasks_are_far_within_the_default_budget() {
         memory_mb: budget.memory_mb / 10.0,
     };
     for (name, _) in crate::inspection::BUILT_IN_TASKS {
-        let task =
-            crate::inspection::document::TaskDocument::from_toml(&document_of(&test, name).await)
-                .and_then(|document| document.to_task(|name| templates.contains_key(name)))
-                .expect("it builds");
+        let task = crate::inspection::document::from_toml(&document_of(&test, name).await)
+            .and_then(|task| {
+                crate::inspection::document::validated(task, |name| templates.contains_key(name))
+            })
+            .expect("it builds");
         let size = |name: &str| templates.get(name).map(|entry| entry.size());
         let frame = opencv::core::Size::new(4608, 3288);
         let over = task.over_budget(frame, size, &tenth);
@@ -343,22 +329,13 @@ async fn the_shipped_tasks_are_far_within_the_default_budget() {
 /// bits (in 32 it overflowed, a panic in debug builds).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_region_at_the_end_of_i32_is_refused_not_overflowed() {
-    let test = TestState::with_cameras(vec![CameraConfig::workcell("workcell")]).await;
-    let state = &test.started.state;
+    let test = workcell_with(InspectionConfig::default()).await;
     let screw = document_of(&test, "screw").await;
     let far = screw
         .replace("name = \"screw\"", "name = \"far\"")
         .replace("[2934, 564, 140, 520]", "[2147483000, 564, 1000, 520]");
     assert_ne!(far, screw);
-    let refused = crate::inspection::put_task(
-        state,
-        &pb::PutTaskRequest {
-            document: far,
-            ..Default::default()
-        },
-    )
-    .await
-    .unwrap_err();
+    let refused = put(&test, far).await.unwrap_err();
     assert_eq!(fields(&refused), ["steps[1].region"], "{refused}");
     let refused = inspect(
         &test,

@@ -12,7 +12,6 @@ use serde::Deserialize;
 use super::extract::{EyeParameter, LimitedBody, ProtoJson, Query, from_path, parse_json};
 use crate::error::ServiceError;
 use crate::inspection;
-use crate::inspection::document::TaskDocument;
 use crate::state::AppState;
 
 pub async fn list_templates(State(state): State<Arc<AppState>>) -> Json<pb::ListTemplatesResponse> {
@@ -91,21 +90,6 @@ pub async fn put_task(
         .get(http::header::CONTENT_TYPE)
         .and_then(|value| value.to_str().ok())
         .is_some_and(|value| value.starts_with("application/json"));
-    // Checked before anything is stored.
-    let document = if json {
-        TaskDocument::from_json(&body)?
-    } else {
-        TaskDocument::from_toml(&body)?
-    };
-    if document.name != name {
-        return Err(ServiceError::invalid(
-            "name",
-            format!(
-                "the document's name '{}' differs from the path's '{name}'",
-                document.name
-            ),
-        ));
-    }
     let request = pb::PutTaskRequest {
         document: body,
         format: if json {
@@ -114,7 +98,9 @@ pub async fn put_task(
             pb::TaskFormat::Toml
         } as i32,
     };
-    Ok(Json(inspection::put_task(&state, &request).await?))
+    Ok(Json(
+        inspection::put_task_named(&state, &request, Some(&name)).await?,
+    ))
 }
 
 pub async fn delete_task(

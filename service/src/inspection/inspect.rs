@@ -66,8 +66,10 @@ pub(super) async fn prepare(
     let build = {
         let (stored, templates) = (stored.clone(), templates.clone());
         move || {
-            with_overrides(&parse_stored(&stored)?, &overrides)?
-                .to_task(|name| templates.contains_key(name))
+            super::document::validated(
+                with_overrides(&parse_stored(&stored)?, &overrides)?,
+                |name| templates.contains_key(name),
+            )
         }
     };
     // Overrides are the client's text: parsed on the CPU pool (within their size limits),

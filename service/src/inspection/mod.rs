@@ -23,7 +23,7 @@ pub use history::{get as get_result, list as list_results};
 pub use inspect::{inspect, prepare_task};
 pub use monitor::{check_label, monitor, trigger};
 pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};
-pub use tasks::{delete_task, get_task, list_tasks, put_task};
+pub use tasks::{delete_task, get_task, list_tasks, put_task, put_task_named};
 pub use templates::{create_template, delete_template, get_template, list_templates};
 
 /// A stored template as the API shows it; inspections take it decoded from `Inspection::cache`.

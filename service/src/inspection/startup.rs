@@ -43,8 +43,10 @@ pub fn built_in_tasks() -> Result<Vec<(&'static str, rovis_vision::inspect::Task
     BUILT_IN_TASKS
         .iter()
         .map(|(name, document)| {
-            let task = super::document::TaskDocument::from_toml(document)?
-                .to_task(|template| TEMPLATES.iter().any(|spec| spec.name == template))?;
+            let task =
+                super::document::validated(super::document::from_toml(document)?, |template| {
+                    TEMPLATES.iter().any(|spec| spec.name == template)
+                })?;
             Ok((*name, task))
         })
         .collect()

@@ -3,7 +3,9 @@
 
 use rovis_proto::rovis::v1 as pb;
 
-use super::document::TaskDocument;
+use rovis_vision::inspect::Task;
+
+use super::document;
 use super::inspect::Prepared;
 use crate::convert;
 use crate::error::ServiceError;
@@ -15,17 +17,19 @@ use crate::store::inspection::StoredTask;
 const MAX_DOCUMENT_BYTES: usize = crate::runtime::contract::SMALL_REQUEST_BYTES;
 
 /// A stored task with its parsed document, as the contract describes it.
-fn task_info(stored: &StoredTask, document: &TaskDocument) -> pb::TaskInfo {
+fn task_info(stored: &StoredTask, task: &Task) -> pb::TaskInfo {
     convert::task_info(
         stored,
-        &document.description,
-        document.steps.iter().map(|step| (step.name(), step.kind())),
+        &task.description,
+        task.steps
+            .iter()
+            .map(|step| (step.name.as_str(), step.kind.name())),
     )
 }
 
 /// A stored document, parsed (it was valid when stored).
-pub(super) fn parse_stored(stored: &StoredTask) -> Result<TaskDocument, ServiceError> {
-    TaskDocument::from_toml(&stored.document).map_err(|error| {
+pub(super) fn parse_stored(stored: &StoredTask) -> Result<Task, ServiceError> {
+    document::from_toml(&stored.document).map_err(|error| {
         ServiceError::Internal(format!(
             "stored task '{}' does not parse: {error}",
             stored.name
@@ -37,17 +41,27 @@ pub async fn put_task(
     state: &AppState,
     request: &pb::PutTaskRequest,
 ) -> Result<pb::PutTaskResponse, ServiceError> {
+    put_task_named(state, request, None).await
+}
+
+/// PutTask where the caller's address names the task too (HTTP's `PUT /v1/tasks/{name}`):
+/// a document named otherwise is refused.
+pub async fn put_task_named(
+    state: &AppState,
+    request: &pb::PutTaskRequest,
+    name: Option<&str>,
+) -> Result<pb::PutTaskResponse, ServiceError> {
     if request.document.len() > MAX_DOCUMENT_BYTES {
         return Err(ServiceError::invalid(
             "document",
             format!("is larger than {MAX_DOCUMENT_BYTES} bytes"),
         ));
     }
-    let document = match pb::TaskFormat::try_from(request.format) {
+    let parsed = match pb::TaskFormat::try_from(request.format) {
         Ok(pb::TaskFormat::Unspecified | pb::TaskFormat::Toml) => {
-            TaskDocument::from_toml(&request.document)?
+            document::from_toml(&request.document)?
         }
-        Ok(pb::TaskFormat::Json) => TaskDocument::from_json(&request.document)?,
+        Ok(pb::TaskFormat::Json) => document::from_json(&request.document)?,
         Err(_) => {
             return Err(ServiceError::invalid(
                 "format",
@@ -59,7 +73,18 @@ pub async fn put_task(
     // template between this task's check and its storing.
     let _write = state.inspection.writes.lock().await;
     let templates = state.inspection.snapshot();
-    let task = document.to_task(|name| templates.contains_key(name))?;
+    if let Some(name) = name
+        && parsed.name != name
+    {
+        return Err(ServiceError::invalid(
+            "name",
+            format!(
+                "the document's name '{}' differs from the path's '{name}'",
+                parsed.name
+            ),
+        ));
+    }
+    let task = document::validated(parsed, |name| templates.contains_key(name))?;
     let mut refused = regions_outside(&task, &templates);
     // Costed on the frame its templates were cut from, so a task that no inspection could
     // afford is refused when it is written, not at every Inspect.
@@ -76,8 +101,8 @@ pub async fn put_task(
             violations: refused,
         });
     }
-    let canonical = document.to_toml()?;
-    let name = document.name.clone();
+    let canonical = document::to_toml(&task)?;
+    let name = task.name.clone();
     let keep = state.inspection.task_versions_kept;
     let most = state.config.inspection.max_tasks;
     // Under the write lock taken above, so two new tasks cannot pass the quota together.
@@ -99,7 +124,7 @@ pub async fn put_task(
         tracing::info!(task = %stored.name, version = stored.version, "inspection task stored");
     }
     Ok(pb::PutTaskResponse {
-        task: Some(task_info(&stored, &document)),
+        task: Some(task_info(&stored, &task)),
         changed,
     })
 }

@@ -8,7 +8,6 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::ImageFormat;
 use sha2::{Digest, Sha256};
 
-use super::document::TaskDocument;
 use super::{Inspection, TemplateEntry};
 use crate::cameras::sources;
 use crate::convert;
@@ -210,13 +209,11 @@ async fn tasks_using(state: &AppState, template: &str) -> Result<Vec<String>, Se
     Ok(tasks
         .into_iter()
         .filter(|task| {
-            TaskDocument::from_toml(&task.document)
-                .and_then(|document| document.to_task(|_| true))
-                .is_ok_and(|task| {
-                    task.steps
-                        .iter()
-                        .any(|step| step.kind.template() == Some(template))
-                })
+            super::document::from_toml(&task.document).is_ok_and(|task| {
+                task.steps
+                    .iter()
+                    .any(|step| step.kind.template() == Some(template))
+            })
         })
         .map(|task| task.name)
         .collect())

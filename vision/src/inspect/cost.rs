@@ -13,6 +13,7 @@ use opencv::core::Size;
 
 use super::checks::CircleParams;
 use super::locate::{LocateParams, pyramid_levels, rotation_margin};
+use super::steps::{BlobCountStep, CircleStep, HeightRangeStep, HueSegmentStep};
 use super::task::{StepKind, Task, Violation};
 
 /// A step's estimated cost.
@@ -134,20 +135,22 @@ impl StepKind {
     pub fn cost(&self, frame: Size, template: Option<Size>) -> Cost {
         let template = template.map(|size| within(size, frame));
         match self {
-            StepKind::Locate { params, .. } => {
-                template.map_or_else(Cost::default, |size| locate(size, frame, params))
+            StepKind::Locate(step) => {
+                template.map_or_else(Cost::default, |size| locate(size, frame, &step.params()))
             }
-            StepKind::Position { params, .. } => template.map_or_else(Cost::default, |size| {
-                locate(size, frame, &params.locate) + passes(size)
+            StepKind::Position(step) => template.map_or_else(Cost::default, |size| {
+                locate(size, frame, &step.params().locate) + passes(size)
             }),
-            StepKind::Fixture { .. } => Cost::default(),
-            StepKind::Circle { params, .. } => {
-                template.map_or_else(Cost::default, |size| circle(size, params))
+            StepKind::Fixture(_) => Cost::default(),
+            StepKind::Circle(step) => {
+                template.map_or_else(Cost::default, |size| circle(size, &step.params()))
             }
-            StepKind::ColorDiff { .. } => template.map_or_else(Cost::default, passes),
-            StepKind::HeightRange { region, .. }
-            | StepKind::BlobCount { region, .. }
-            | StepKind::HueSegment { region, .. } => passes(within(region.size(), frame)),
+            StepKind::ColorDiff(_) => template.map_or_else(Cost::default, passes),
+            StepKind::HeightRange(HeightRangeStep { region, .. })
+            | StepKind::BlobCount(BlobCountStep { region, .. })
+            | StepKind::HueSegment(HueSegmentStep { region, .. }) => {
+                passes(within(region.size(), frame))
+            }
         }
     }
 }
@@ -156,7 +159,7 @@ impl Task {
     /// The template a step works on: the one it names, or for a circle its locate step's.
     fn worked_template<'a>(&'a self, kind: &'a StepKind) -> Option<&'a str> {
         match kind {
-            StepKind::Circle { locate, .. } => self
+            StepKind::Circle(CircleStep { locate, .. }) => self
                 .steps
                 .iter()
                 .find(|earlier| earlier.name == *locate)
@@ -179,7 +182,7 @@ impl Task {
         let mut total = Cost::default();
         for (index, step) in self.steps.iter().enumerate() {
             let size = self.worked_template(&step.kind).and_then(&template);
-            if let (StepKind::Circle { params, .. }, Some(size)) = (&step.kind, size) {
+            if let (StepKind::Circle(params), Some(size)) = (&step.kind, size) {
                 // No circle centred in the region and larger than its diagonal has a point in it.
                 let diagonal = f64::from(size.width).hypot(f64::from(size.height)).ceil();
                 if f64::from(params.max_radius_px) > diagonal {
@@ -239,13 +242,7 @@ fn beyond(cost: Cost, budget: &Budget) -> Option<String> {
 
 #[cfg(test)]
 mod tests {
-    use opencv::core::Rect;
-
     use super::*;
-    use crate::inspect::RotationSearch;
-    use crate::inspect::checks::BlobParams;
-    use crate::inspect::preprocess::Preprocess;
-    use crate::inspect::task::Step;
 
     const FRAME: Size = Size {
         width: 4608,
@@ -253,33 +250,32 @@ mod tests {
     };
 
     fn ring_task(min_radius_px: i32, max_radius_px: i32) -> Task {
-        Task {
-            name: "housing".into(),
-            steps: vec![
-                Step {
-                    name: "ring".into(),
-                    kind: StepKind::Locate {
-                        template: "ring".into(),
-                        fixture: None,
-                        params: LocateParams::default(),
-                        min_score: 0.5,
-                    },
-                },
-                Step {
-                    name: "intact".into(),
-                    kind: StepKind::Circle {
-                        locate: "ring".into(),
-                        preprocess: Preprocess::default(),
-                        params: CircleParams {
-                            min_radius_px,
-                            max_radius_px,
-                            ..CircleParams::default()
-                        },
-                    },
-                },
-            ],
-            pass: Default::default(),
-        }
+        Task::from_toml(&format!(
+            r#"
+            name = "housing"
+            [[steps]]
+            name = "ring"
+            kind = "locate"
+            template = "ring"
+            min_score = 0.5
+            [[steps]]
+            name = "intact"
+            kind = "circle"
+            locate = "ring"
+            min_radius_px = {min_radius_px}
+            max_radius_px = {max_radius_px}
+            "#
+        ))
+        .unwrap()
+    }
+
+    /// One step of `kind` with `parameters` (TOML).
+    fn step(kind: &str, parameters: &str) -> StepKind {
+        let task = Task::from_toml(&format!(
+            "name = \"one\"\n[[steps]]\nname = \"it\"\nkind = \"{kind}\"\n{parameters}"
+        ))
+        .unwrap();
+        task.steps[0].kind.clone()
     }
 
     fn ring_size(_: &str) -> Option<Size> {
@@ -323,18 +319,13 @@ mod tests {
 
     #[test]
     fn hundreds_of_angles_over_a_large_template_are_refused_for_their_memory() {
-        let search = |step_deg: f64| StepKind::Locate {
-            template: "big".into(),
-            fixture: None,
-            params: LocateParams {
-                radius_px: 61,
-                rotation: Some(RotationSearch {
-                    max_deg: 20.0,
-                    step_deg,
-                }),
-                ..LocateParams::default()
-            },
-            min_score: 0.5,
+        let search = |step_deg: f64| {
+            step(
+                "locate",
+                &format!(
+                    "template = \"big\"\nradius_px = 61\nrotation = {{ max_deg = 20, step_deg = {step_deg} }}"
+                ),
+            )
         };
         let big = Some(Size::new(2000, 2000));
         let fine = search(0.1).cost(FRAME, big);
@@ -349,25 +340,16 @@ mod tests {
         );
     }
 
-    const BLOBS: BlobParams = BlobParams {
-        dark: true,
-        min_area_px: 10,
-        min_count: 1,
-        max_count: 5,
-    };
-
     #[test]
     fn a_region_is_costed_only_where_it_lies_in_the_frame() {
-        let huge = StepKind::BlobCount {
-            fixture: None,
-            region: Rect::new(0, 0, i32::MAX, i32::MAX),
-            params: BLOBS,
+        let blobs = |region: String| {
+            step(
+                "blob_count",
+                &format!("region = {region}\nmin_area_px = 10\nmin_count = 1\nmax_count = 5"),
+            )
         };
-        let whole = StepKind::BlobCount {
-            fixture: None,
-            region: Rect::new(0, 0, FRAME.width, FRAME.height),
-            params: BLOBS,
-        };
+        let huge = blobs(format!("[0, 0, {}, {}]", i32::MAX, i32::MAX));
+        let whole = blobs(format!("[0, 0, {}, {}]", FRAME.width, FRAME.height));
         assert_eq!(huge.cost(FRAME, None), whole.cost(FRAME, None));
     }
 }

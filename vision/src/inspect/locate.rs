@@ -22,7 +22,8 @@ use crate::subpixel::parabola_vertex;
 use crate::{Cancel, VisionError};
 
 /// How template and image are compared.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum MatchMethod {
     /// Correlation of mean-free patches: invariant to gain and offset of the light.
     #[default]
@@ -41,7 +42,8 @@ impl MatchMethod {
 }
 
 /// A symmetric range of angles searched in steps: -max, -max + step, ..., max.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RotationSearch {
     pub max_deg: f64,
     pub step_deg: f64,
@@ -69,7 +71,7 @@ impl Default for LocateParams {
     fn default() -> Self {
         Self {
             method: MatchMethod::default(),
-            radius_px: 60,
+            radius_px: super::steps::defaults::locate_radius_px(),
             rotation: None,
         }
     }

@@ -8,7 +8,8 @@ use opencv::prelude::*;
 
 use crate::VisionError;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Clahe {
     /// Contrast limit per tile (OpenCV's clipLimit), 0.1..40.
     pub clip_limit: f64,

@@ -150,19 +150,15 @@ fn run_step<'a, T: Borrow<Template>>(
         )
     };
     Ok(match &step.kind {
-        StepKind::Locate {
-            template,
-            params,
-            min_score,
-            ..
-        } => {
-            let template = template_of(template)?;
+        StepKind::Locate(step) => {
+            let min_score = &step.min_score;
+            let template = template_of(&step.template)?;
             let expected = fixture.map_rect(template.source_rect);
             let found = locate_template(
                 image,
                 template,
                 Point::new(expected.x, expected.y),
-                params,
+                &step.params(),
                 cancel,
             )?;
             let at = placed(&found, template);
@@ -192,7 +188,7 @@ fn run_step<'a, T: Borrow<Template>>(
             });
             (result, Some(at), located)
         }
-        StepKind::Fixture { .. } => {
+        StepKind::Fixture(_) => {
             let [(first, at, template), (second, _, _)] = needed[..] else {
                 return Err(VisionError::UnsupportedImage {
                     reason: "a fixture needs two located templates".into(),
@@ -225,11 +221,8 @@ fn run_step<'a, T: Borrow<Template>>(
             );
             (result, Some(at), Some((fixture, at, template)))
         }
-        StepKind::Circle {
-            preprocess: before,
-            params,
-            ..
-        } => {
+        StepKind::Circle(step) => {
+            let (before, params) = (&step.preprocess(), &step.params());
             let Some(&(_, at, template)) = needed.first() else {
                 return Err(VisionError::UnsupportedImage {
                     reason: "circle needs its located template".into(),
@@ -244,13 +237,9 @@ fn run_step<'a, T: Borrow<Template>>(
                 })?;
             (circle_against(&seen, &reference, params)?, Some(at), None)
         }
-        StepKind::ColorDiff {
-            template,
-            preprocess: before,
-            params,
-            ..
-        } => {
-            let template = template_of(template)?;
+        StepKind::ColorDiff(step) => {
+            let (before, params) = (&step.preprocess(), &step.params());
+            let template = template_of(&step.template)?;
             let seen = preprocess(&fixture.warp(image, template.source_rect)?, before)?;
             let wanted = template
                 .derived
@@ -262,49 +251,39 @@ fn run_step<'a, T: Borrow<Template>>(
                 None,
             )
         }
-        StepKind::HeightRange {
-            region: area,
-            params,
-            ..
-        } => {
-            let rect = fixture.map_rect(*area);
+        StepKind::HeightRange(step) => {
+            let rect = fixture.map_rect(step.region);
             (
-                height_range(&region(image, rect)?, params)?,
+                height_range(&region(image, rect)?, &step.params())?,
                 Some(rect),
                 None,
             )
         }
-        StepKind::Position {
-            template, params, ..
-        } => {
-            let template = template_of(template)?;
+        StepKind::Position(step) => {
+            let template = template_of(&step.template)?;
             let result = position(
                 image,
                 template,
                 template.source_rect,
                 &fixture,
-                params,
+                &step.params(),
                 cancel,
             )?;
             let at = result.found.map(|found| placed(&found, template));
             (result, at, None)
         }
-        StepKind::BlobCount {
-            region: area,
-            params,
-            ..
-        } => {
-            let rect = fixture.map_rect(*area);
-            (blob_count(&region(image, rect)?, params)?, Some(rect), None)
-        }
-        StepKind::HueSegment {
-            region: area,
-            params,
-            ..
-        } => {
-            let rect = fixture.map_rect(*area);
+        StepKind::BlobCount(step) => {
+            let rect = fixture.map_rect(step.region);
             (
-                hue_segment(&region(image, rect)?, params, cancel)?,
+                blob_count(&region(image, rect)?, &step.params())?,
+                Some(rect),
+                None,
+            )
+        }
+        StepKind::HueSegment(step) => {
+            let rect = fixture.map_rect(step.region);
+            (
+                hue_segment(&region(image, rect)?, &step.params(), cancel)?,
                 Some(rect),
                 None,
             )

@@ -4,22 +4,23 @@
 //! Steps refer to each other by name: a `locate` step finds a template near where it was cut
 //! and becomes a fixture; later steps name it to have their regions follow it. A step whose
 //! fixture failed does not run and fails with that reason, so one missing housing gives one
-//! clear cause rather than a cascade of misleading ones. The document form (TOML or JSON) and
-//! its parsing live with the service; this is the typed, validated model (`run` runs it).
+//! clear cause rather than a cascade of misleading ones. This is the one task model: the
+//! kinds and their parameters are in [`super::steps`], documents (TOML or JSON) are read by
+//! [`super::document`] and written by serde, and [`Task::violations`] checks them.
 
 use std::collections::HashMap;
 
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
-use super::checks::CircleReference;
-use super::checks::{
-    BlobParams, CircleParams, ColorDiffParams, HeightParams, HueSegmentParams, PositionParams,
-};
-use super::locate::{LocateParams, Prepared, PreparedKey};
+use serde::{Deserialize, Serialize};
+
+use super::checks::{CircleParams, CircleReference};
+use super::locate::{Prepared, PreparedKey};
 use super::memo::Memo;
 use super::preprocess::Preprocess;
 use super::run::StepResult;
+pub use super::steps::*;
 
 /// A template and where it was cut in its source image (its expected place).
 #[derive(Debug)]
@@ -73,84 +74,18 @@ pub(super) struct Derived {
     pub(super) preprocessed: Memo<Preprocess, Mat>,
 }
 
-#[derive(Debug, Clone, PartialEq)]
-pub enum StepKind {
-    /// Find a template near its expected place (moved by `fixture` when given); fails below
-    /// `min_score`. Later steps may use it as their fixture.
-    Locate {
-        template: String,
-        fixture: Option<String>,
-        params: LocateParams,
-        min_score: f64,
-    },
-    /// A fixture from two located templates far apart: the first's place, and the turn of the
-    /// line between them, which a single template tells poorly (a ring is nearly symmetric).
-    Fixture { first: String, second: String },
-    /// Hough circles in a located template's region against the template.
-    Circle {
-        locate: String,
-        preprocess: Preprocess,
-        params: CircleParams,
-    },
-    /// Colour difference of the template's place (fixtured) against the template.
-    ColorDiff {
-        template: String,
-        fixture: Option<String>,
-        preprocess: Preprocess,
-        params: ColorDiffParams,
-    },
-    /// The screw's height in a region given in the reference image (fixtured).
-    HeightRange {
-        fixture: String,
-        region: Rect,
-        params: HeightParams,
-    },
-    /// A part located near its nominal place (fixtured): missing, displaced, rotated, differs.
-    Position {
-        template: String,
-        fixture: Option<String>,
-        params: PositionParams,
-    },
-    /// Blobs in a region of the reference image (fixtured).
-    BlobCount {
-        fixture: Option<String>,
-        region: Rect,
-        params: BlobParams,
-    },
-    /// Uniformly coloured objects in a region of the reference image (fixtured), by ROVIS's
-    /// closed-loop hue segmentation.
-    HueSegment {
-        fixture: Option<String>,
-        region: Rect,
-        params: HueSegmentParams,
-    },
-}
-
 impl StepKind {
-    pub fn name(&self) -> &'static str {
-        match self {
-            StepKind::Locate { .. } => "locate",
-            StepKind::Fixture { .. } => "fixture",
-            StepKind::Circle { .. } => "circle",
-            StepKind::ColorDiff { .. } => "color_diff",
-            StepKind::HeightRange { .. } => "height_range",
-            StepKind::Position { .. } => "position",
-            StepKind::BlobCount { .. } => "blob_count",
-            StepKind::HueSegment { .. } => "hue_segment",
-        }
-    }
-
     /// The earlier steps this one needs, with the field that names each.
     pub(super) fn needs(&self) -> Vec<(&'static str, &str)> {
         match self {
-            StepKind::Circle { locate, .. } => vec![("locate", locate)],
-            StepKind::HeightRange { fixture, .. } => vec![("fixture", fixture)],
-            StepKind::Fixture { first, second } => vec![("first", first), ("second", second)],
-            StepKind::Locate { fixture, .. }
-            | StepKind::ColorDiff { fixture, .. }
-            | StepKind::Position { fixture, .. }
-            | StepKind::BlobCount { fixture, .. }
-            | StepKind::HueSegment { fixture, .. } => fixture
+            StepKind::Circle(step) => vec![("locate", &step.locate)],
+            StepKind::HeightRange(step) => vec![("fixture", &step.fixture)],
+            StepKind::Fixture(step) => vec![("first", &step.first), ("second", &step.second)],
+            StepKind::Locate(LocateStep { fixture, .. })
+            | StepKind::ColorDiff(ColorDiffStep { fixture, .. })
+            | StepKind::Position(PositionStep { fixture, .. })
+            | StepKind::BlobCount(BlobCountStep { fixture, .. })
+            | StepKind::HueSegment(HueSegmentStep { fixture, .. }) => fixture
                 .as_deref()
                 .map(|fixture| ("fixture", fixture))
                 .into_iter()
@@ -161,9 +96,9 @@ impl StepKind {
     /// The region of the reference image the step looks at, for the kinds that take one.
     pub fn region(&self) -> Option<Rect> {
         match self {
-            StepKind::HeightRange { region, .. }
-            | StepKind::BlobCount { region, .. }
-            | StepKind::HueSegment { region, .. } => Some(*region),
+            StepKind::HeightRange(HeightRangeStep { region, .. })
+            | StepKind::BlobCount(BlobCountStep { region, .. })
+            | StepKind::HueSegment(HueSegmentStep { region, .. }) => Some(*region),
             _ => None,
         }
     }
@@ -171,9 +106,9 @@ impl StepKind {
     /// The template the step names, if it names one.
     pub fn template(&self) -> Option<&str> {
         match self {
-            StepKind::Locate { template, .. }
-            | StepKind::ColorDiff { template, .. }
-            | StepKind::Position { template, .. } => Some(template),
+            StepKind::Locate(LocateStep { template, .. })
+            | StepKind::ColorDiff(ColorDiffStep { template, .. })
+            | StepKind::Position(PositionStep { template, .. }) => Some(template),
             _ => None,
         }
     }
@@ -185,9 +120,27 @@ pub struct Step {
     pub kind: StepKind,
 }
 
+/// A step as documents write it: `name`, `kind`, then the kind's parameters in one table.
+impl Serialize for Step {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Flat<'a> {
+            name: &'a str,
+            #[serde(flatten)]
+            kind: &'a StepKind,
+        }
+        Flat {
+            name: &self.name,
+            kind: &self.kind,
+        }
+        .serialize(serializer)
+    }
+}
+
 /// Which steps' verdicts make the task's. Steps outside the rule still run and report what
 /// they measured (a value to trend, a picture to look at), they just do not fail the part.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(try_from = "PassTable", into = "PassTable")]
 pub enum PassRule {
     /// Every step must pass.
     #[default]
@@ -198,7 +151,57 @@ pub enum PassRule {
     AnyOf(Vec<String>),
 }
 
+/// `[pass]` as documents write it: the steps, and whether `all` of them must pass or `any`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PassTable {
+    steps: Vec<String>,
+    #[serde(default)]
+    rule: PassMode,
+}
+
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum PassMode {
+    #[default]
+    All,
+    Any,
+}
+
+impl From<PassTable> for PassRule {
+    fn from(table: PassTable) -> Self {
+        match table.rule {
+            PassMode::All => PassRule::AllOf(table.steps),
+            PassMode::Any => PassRule::AnyOf(table.steps),
+        }
+    }
+}
+
+impl From<PassRule> for PassTable {
+    fn from(rule: PassRule) -> Self {
+        match rule {
+            // Documents leave `pass` out for this (the task skips it when serialising).
+            PassRule::All => PassTable {
+                steps: Vec::new(),
+                rule: PassMode::All,
+            },
+            PassRule::AllOf(steps) => PassTable {
+                steps,
+                rule: PassMode::All,
+            },
+            PassRule::AnyOf(steps) => PassTable {
+                steps,
+                rule: PassMode::Any,
+            },
+        }
+    }
+}
+
 impl PassRule {
+    pub fn is_all(&self) -> bool {
+        matches!(self, PassRule::All)
+    }
+
     /// The steps the rule names (none for `All`).
     fn named(&self) -> &[String] {
         match self {
@@ -221,11 +224,15 @@ impl PassRule {
     }
 }
 
-#[derive(Debug, Clone, PartialEq)]
+/// A task as documents write it: name and description, which steps decide (`[pass]`,
+/// absent: every step), then the `[[steps]]`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Task {
     pub name: String,
-    pub steps: Vec<Step>,
+    pub description: String,
+    #[serde(skip_serializing_if = "PassRule::is_all")]
     pub pass: PassRule,
+    pub steps: Vec<Step>,
 }
 
 /// One problem of a task, at the path of the offending field.
@@ -236,8 +243,9 @@ pub struct Violation {
 }
 
 impl Task {
-    /// Every problem at once: empty or repeated step names, references to steps that do not
-    /// come earlier or are not `locate` steps, and templates `known` does not have.
+    /// Every problem at once: parameters out of their ranges, empty or repeated step names,
+    /// references to steps that do not come earlier or are not `locate` steps, and templates
+    /// `known` does not have.
     pub fn violations(&self, known: impl Fn(&str) -> bool) -> Vec<Violation> {
         let mut violations = Vec::new();
         if self.steps.is_empty() {
@@ -249,6 +257,7 @@ impl Task {
         let mut earlier: HashMap<&str, &StepKind> = HashMap::new();
         for (index, step) in self.steps.iter().enumerate() {
             let at = |field: &str| format!("steps[{index}].{field}");
+            violations.extend(step.kind.check_ranges(&at));
             if step.name.is_empty() {
                 violations.push(Violation {
                     path: at("name"),
@@ -265,8 +274,8 @@ impl Task {
                 // others (circle's `locate`, a fixture's `first`/`second`) a located template.
                 let problem = match (field, earlier.get(needed)) {
                     (_, None) => Some(format!("no earlier step is named '{needed}'")),
-                    ("fixture", Some(StepKind::Locate { .. } | StepKind::Fixture { .. })) => None,
-                    (_, Some(StepKind::Locate { .. })) => None,
+                    ("fixture", Some(StepKind::Locate(_) | StepKind::Fixture(_))) => None,
+                    (_, Some(StepKind::Locate(_))) => None,
                     (_, Some(other)) => Some(format!(
                         "'{needed}' is a {} step; it must be a locate step{}",
                         other.name(),

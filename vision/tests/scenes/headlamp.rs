@@ -450,123 +450,23 @@ fn blobs_are_counted_above_the_speck_floor_and_judged_by_the_bounds() {
 use std::collections::HashMap;
 
 use rovis_vision::inspect::run;
-use rovis_vision::inspect::task::{PassRule, Step, StepKind, Task, Template};
+use rovis_vision::inspect::task::{PassRule, StepKind, Task, Template};
 
 fn template_set() -> HashMap<String, Template> {
     rovis_sim::headlamp::workcell_templates().unwrap()
 }
 
-fn locate_ring() -> Step {
-    Step {
-        name: "ring".into(),
-        kind: StepKind::Locate {
-            template: "ring".into(),
-            fixture: None,
-            params: LocateParams {
-                radius_px: 60,
-                rotation: Some(RotationSearch {
-                    max_deg: 1.0,
-                    step_deg: 0.25,
-                }),
-                ..LocateParams::default()
-            },
-            min_score: 0.6,
-        },
-    }
-}
-
+/// The paper's four tasks as the workcell ships them (deploy/tasks), the one copy of them.
 fn paper_tasks() -> Vec<Task> {
-    let housing = Task {
-        name: "housing".into(),
-        pass: PassRule::All,
-        steps: vec![
-            locate_ring(),
-            Step {
-                name: "ring_intact".into(),
-                kind: StepKind::Circle {
-                    locate: "ring".into(),
-                    preprocess: Preprocess {
-                        clahe: Some(Clahe {
-                            clip_limit: 2.0,
-                            tiles: 8,
-                        }),
-                        median: Some(5),
-                    },
-                    params: CircleParams {
-                        min_radius_px: 240,
-                        max_radius_px: 280,
-                        ..CircleParams::default()
-                    },
-                },
-            },
-        ],
-    };
-    let screw = Task {
-        name: "screw".into(),
-        pass: PassRule::All,
-        steps: vec![
-            Step {
-                name: "base".into(),
-                kind: StepKind::Locate {
-                    template: "screw_base".into(),
-                    fixture: None,
-                    params: LocateParams::default(),
-                    min_score: 0.6,
-                },
-            },
-            Step {
-                name: "height".into(),
-                kind: StepKind::HeightRange {
-                    fixture: "base".into(),
-                    region: SCREW_AREA,
-                    params: HeightParams {
-                        min: 270.0,
-                        max: 320.0,
-                        mm_per_px: None,
-                    },
-                },
-            },
-        ],
-    };
-    // The parts are fixtured by the housing: the ring's place and the turn of the line from the
-    // ring to the screw base (1600 px apart), which the nearly symmetric ring alone tells poorly.
-    let part = |name: &str, template: &str| Task {
-        name: name.into(),
-        pass: PassRule::All,
-        steps: vec![
-            locate_ring(),
-            Step {
-                name: "base".into(),
-                kind: StepKind::Locate {
-                    template: "screw_base".into(),
-                    fixture: Some("ring".into()),
-                    params: LocateParams::default(),
-                    min_score: 0.6,
-                },
-            },
-            Step {
-                name: "housing".into(),
-                kind: StepKind::Fixture {
-                    first: "ring".into(),
-                    second: "base".into(),
-                },
-            },
-            Step {
-                name: format!("{template}_position"),
-                kind: StepKind::Position {
-                    template: template.into(),
-                    fixture: Some("housing".into()),
-                    params: position_params(),
-                },
-            },
-        ],
-    };
-    vec![
-        housing,
-        screw,
-        part("lwr_drive", "lwr"),
-        part("bulb_holder", "bulb"),
+    [
+        include_str!("../../../deploy/tasks/housing.toml"),
+        include_str!("../../../deploy/tasks/screw.toml"),
+        include_str!("../../../deploy/tasks/lwr_drive.toml"),
+        include_str!("../../../deploy/tasks/bulb_holder.toml"),
     ]
+    .into_iter()
+    .map(|document| Task::from_toml(document).expect("a shipped task reads"))
+    .collect()
 }
 
 #[test]
@@ -651,32 +551,26 @@ fn the_four_tasks_pass_good_assemblies_and_reject_each_defect_with_its_reason() 
 #[test]
 fn task_documents_are_checked_for_every_broken_reference_at_once() {
     let templates = template_set();
-    let broken = Task {
-        name: "broken".into(),
-        pass: PassRule::All,
-        steps: vec![
-            Step {
-                name: "height".into(),
-                kind: StepKind::HeightRange {
-                    fixture: "base".into(),
-                    region: SCREW_AREA,
-                    params: HeightParams {
-                        min: 1.0,
-                        max: 2.0,
-                        mm_per_px: None,
-                    },
-                },
-            },
-            Step {
-                name: "height".into(),
-                kind: StepKind::Position {
-                    template: "headlight".into(),
-                    fixture: Some("height".into()),
-                    params: position_params(),
-                },
-            },
-        ],
-    };
+    let broken = Task::from_toml(&format!(
+        r#"
+        name = "broken"
+        [[steps]]
+        name = "height"
+        kind = "height_range"
+        fixture = "base"
+        region = [{}, {}, {}, {}]
+        min = 1
+        max = 2
+        [[steps]]
+        name = "height"
+        kind = "position"
+        template = "headlight"
+        fixture = "height"
+        tolerance_px = 10
+        "#,
+        SCREW_AREA.x, SCREW_AREA.y, SCREW_AREA.width, SCREW_AREA.height
+    ))
+    .unwrap();
     let violations = broken.violations(|name| templates.contains_key(name));
     let paths: Vec<&str> = violations
         .iter()
@@ -693,18 +587,14 @@ fn task_documents_are_checked_for_every_broken_reference_at_once() {
         "{violations:?}"
     );
     assert!(violations[2].message.contains("must be a locate step"));
-    let empty = Task {
-        name: "empty".into(),
-        pass: PassRule::All,
-        steps: Vec::new(),
-    };
+    let empty = Task::from_toml("name = \"empty\"\nsteps = []").unwrap();
     assert_eq!(empty.violations(|_| true)[0].path, "steps");
 
     // A step whose fixture failed does not run and says why.
     let image = scene(HeadlampAssembly::GOOD, 150);
     let mut lost = paper_tasks().remove(1);
-    if let StepKind::Locate { min_score, .. } = &mut lost.steps[0].kind {
-        *min_score = 1.1;
+    if let StepKind::Locate(base) = &mut lost.steps[0].kind {
+        base.min_score = 1.1;
     }
     let result = run(&lost, &image, &templates, &Cancel::never()).unwrap();
     assert!(!result.passed);

@@ -1,6 +1,7 @@
 //! `STEP.PARAM=VALUE` overrides of a stored task (offline testing with other parameters).
 
-use super::TaskDocument;
+use rovis_vision::inspect::Task;
+
 use crate::error::ServiceError;
 
 /// Overrides one request may carry: one per parameter of a few steps, far more than offline
@@ -17,9 +18,9 @@ const MAX_NAME_BYTES: usize = 256;
 /// checked like the document itself; a bad override names `overrides[i]`. Sizes are checked
 /// before anything is parsed.
 pub fn with_overrides(
-    document: &TaskDocument,
+    document: &Task,
     overrides: &[(String, String, String)],
-) -> Result<TaskDocument, ServiceError> {
+) -> Result<Task, ServiceError> {
     if overrides.is_empty() {
         return Ok(document.clone());
     }
@@ -81,7 +82,7 @@ pub fn with_overrides(
             object.insert(parameter.clone(), json);
         }
     }
-    TaskDocument::from_value(value).map_err(|error| {
+    super::from_value(value).map_err(|error| {
         ServiceError::invalid(
             "overrides",
             format!("the overridden task is invalid: {error}"),

@@ -7,6 +7,7 @@ use opencv::prelude::*;
 use super::{CheckOutcome, morphology};
 use crate::VisionError;
 use crate::corners::grey;
+use crate::inspect::steps::defaults;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CircleParams {
@@ -29,10 +30,10 @@ impl Default for CircleParams {
         Self {
             min_radius_px: 10,
             max_radius_px: 1000,
-            edge_threshold: 100.0,
-            votes: 40.0,
-            tolerance_px: 6.0,
-            min_outline_share: 0.9,
+            edge_threshold: defaults::edge_threshold(),
+            votes: defaults::votes(),
+            tolerance_px: defaults::circle_tolerance_px(),
+            min_outline_share: defaults::min_outline_share(),
         }
     }
 }

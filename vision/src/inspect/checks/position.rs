@@ -9,8 +9,10 @@ use crate::inspect::locate::{LocateParams, Location, locate_template};
 use crate::inspect::task::Template;
 use crate::{Cancel, VisionError};
 
-/// How a located part is compared with its template beyond its place.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// How a located part is compared with its template beyond its place; documents write
+/// `compare = { metric = "mean_abs_diff", max = 12 }`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "metric", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Comparison {
     /// Mean absolute grey difference after matching the brightness, 0..255.
     MeanAbsDiff { max: f64 },

@@ -1,0 +1,252 @@
+use super::*;
+use crate::inspect::checks::CircleParams;
+use crate::inspect::{HueSegmentStep, LocateParams, PositionStep};
+
+const SCREW: &str = r#"
+        name = "screw"
+        [[steps]]
+        name = "base"
+        kind = "locate"
+        template = "screw_base"
+        [[steps]]
+        name = "height"
+        kind = "height_range"
+        fixture = "base"
+        region = [2934, 564, 140, 520]
+        min = 270
+        max = 320
+    "#;
+
+/// The paths of what [`Task::violations`] finds in a document that reads (the screw's
+/// template known).
+fn problems(document: &str) -> Vec<String> {
+    Task::from_toml(document)
+        .unwrap()
+        .violations(|name| name == "screw_base")
+        .into_iter()
+        .map(|violation| violation.path)
+        .collect()
+}
+
+fn refused(document: &str) -> Violation {
+    Task::from_toml(document).unwrap_err()
+}
+
+#[test]
+fn a_good_document_reads_with_defaults_and_round_trips_in_both_forms() {
+    let task = Task::from_toml(SCREW).unwrap();
+    assert!(task.violations(|name| name == "screw_base").is_empty());
+    assert_eq!(task.steps.len(), 2);
+    let StepKind::Locate(locate) = &task.steps[0].kind else {
+        panic!("{:?}", task.steps[0].kind);
+    };
+    assert_eq!((locate.min_score, locate.radius_px), (0.6, 60));
+    assert_eq!(locate.params(), LocateParams::default());
+    let again = Task::from_toml(&task.to_toml().unwrap()).unwrap();
+    assert_eq!(again, task);
+    let json = serde_json::to_string(&task).unwrap();
+    assert_eq!(Task::from_json(&json).unwrap(), task);
+}
+
+#[test]
+fn wrong_fields_are_named_by_path() {
+    let typo = refused(&SCREW.replace("min = 270", "minimum = 270"));
+    assert_eq!(typo.path, "steps[1].minimum", "{typo:?}");
+    assert!(typo.message.contains("expected one of"), "{typo:?}");
+    let wrong_type = refused(&SCREW.replace("min = 270", "min = \"low\""));
+    assert_eq!(wrong_type.path, "steps[1].min", "{wrong_type:?}");
+    let unknown_kind = refused(&SCREW.replace("kind = \"height_range\"", "kind = \"laser\""));
+    assert_eq!(unknown_kind.path, "steps[1].kind");
+    assert!(
+        unknown_kind.message.contains("height_range"),
+        "lists the kinds: {unknown_kind:?}"
+    );
+    let nameless = refused(&SCREW.replace("name = \"base\"", ""));
+    assert_eq!(nameless.path, "steps[0].name");
+    let nested = refused(&SCREW.replace(
+        "template = \"screw_base\"",
+        "template = \"screw_base\"\nrotation = { max_deg = 1, step = 0.5 }",
+    ));
+    assert_eq!(nested.path, "steps[0].rotation.step", "{nested:?}");
+    let json = Task::from_json(
+        r#"{"name": "x", "steps": [{"kind": "locate", "name": "a", "template": 5}]}"#,
+    )
+    .unwrap_err();
+    assert_eq!(json.path, "steps[0].template", "{json:?}");
+    let top = refused(&format!("colour = 3\n{SCREW}"));
+    assert_eq!(top.path, "colour", "{top:?}");
+    let syntax = refused("name = ");
+    assert_eq!(syntax.path, "document", "{syntax:?}");
+}
+
+#[test]
+fn every_problem_of_a_readable_document_comes_back_at_once_by_step() {
+    let bad = SCREW.replace("min = 270", "min = 400").replace(
+        "template = \"screw_base\"",
+        "template = \"screw_bass\"\nmin_score = 1.5",
+    );
+    assert_eq!(
+        problems(&bad),
+        ["steps[0].min_score", "steps[0].template", "steps[1].max"]
+    );
+}
+
+#[test]
+fn a_hue_segment_step_takes_its_colour_and_counts_with_defaults_and_checks_them() {
+    let with_colour = format!(
+        "{SCREW}\n[[steps]]\nname = \"contact\"\nkind = \"hue_segment\"\nfixture = \"base\"\n\
+             region = [2934, 1804, 640, 640]\nhue = 13\nmax_count = 1\n"
+    );
+    let task = Task::from_toml(&with_colour).unwrap();
+    let StepKind::HueSegment(step @ HueSegmentStep { fixture, .. }) = &task.steps[2].kind else {
+        panic!("{:?}", task.steps[2].kind);
+    };
+    assert_eq!(fixture.as_deref(), Some("base"));
+    let params = step.params();
+    assert_eq!(
+        (
+            params.hue,
+            params.min_count,
+            params.max_count,
+            params.min_area_px
+        ),
+        (Some((13, 10)), 1, 1, 200)
+    );
+    let bad = with_colour
+        .replace("hue = 13", "hue = 200\nhue_tolerance = 95")
+        .replace("max_count = 1", "min_count = 3\nmax_count = 1");
+    assert_eq!(
+        problems(&bad),
+        [
+            "steps[2].max_count",
+            "steps[2].hue",
+            "steps[2].hue_tolerance"
+        ]
+    );
+}
+
+#[test]
+fn a_pass_rule_names_the_deciding_steps_and_round_trips() {
+    let ruled = SCREW.replace(
+        "[[steps]]\n        name = \"base\"",
+        "[pass]\n        steps = [\"height\"]\n        rule = \"any\"\n\n        [[steps]]\n        name = \"base\"",
+    );
+    let task = Task::from_toml(&ruled).unwrap();
+    assert_eq!(task.pass, PassRule::AnyOf(vec!["height".into()]));
+    assert_eq!(Task::from_toml(&task.to_toml().unwrap()).unwrap(), task);
+    let typo = refused(&ruled.replace("rule = \"any\"", "rule = \"most\""));
+    assert_eq!(typo.path, "pass.rule", "{typo:?}");
+    let unknown = ruled.replace("steps = [\"height\"]", "steps = [\"height\", \"depth\"]");
+    assert_eq!(problems(&unknown), ["pass.steps[1]"]);
+    let empty = ruled.replace("steps = [\"height\"]", "steps = []");
+    assert_eq!(problems(&empty), ["pass.steps"]);
+    // Without `[pass]` every step decides, and the written form leaves it out.
+    let plain = Task::from_toml(SCREW).unwrap();
+    assert_eq!(plain.pass, PassRule::All);
+    assert!(!plain.to_toml().unwrap().contains("[pass]"));
+}
+
+#[test]
+fn a_position_tolerance_is_in_pixels_or_in_mm_with_a_scale() {
+    let part = |tolerance: &str| {
+        Task::from_toml(&format!(
+            "name = \"lwr\"\n[[steps]]\nname = \"part\"\nkind = \"position\"\ntemplate = \"lwr\"\n{tolerance}\n"
+        ))
+        .unwrap()
+    };
+    let in_mm = part("tolerance_mm = 2.0\nmm_per_px = 0.1");
+    assert!(in_mm.violations(|_| true).is_empty());
+    let StepKind::Position(step @ PositionStep { .. }) = &in_mm.steps[0].kind else {
+        panic!("{:?}", in_mm.steps[0].kind);
+    };
+    let params = step.params();
+    assert_eq!((params.tolerance_px, params.mm_per_px), (20.0, Some(0.1)));
+    for (tolerance, path) in [
+        ("tolerance_mm = 2.0", "steps[0].mm_per_px"),
+        (
+            "tolerance_px = 5\ntolerance_mm = 2.0\nmm_per_px = 0.1",
+            "steps[0].tolerance_mm",
+        ),
+        ("", "steps[0].tolerance_px"),
+    ] {
+        let found = part(tolerance).violations(|_| true);
+        assert_eq!(found[0].path, path, "{tolerance}: {found:?}");
+    }
+}
+
+/// One step of every kind, each with only its required parameters.
+const EVERY_KIND: &str = r#"
+    name = "every"
+    [[steps]]
+    name = "a"
+    kind = "locate"
+    template = "ring"
+    [[steps]]
+    name = "b"
+    kind = "locate"
+    template = "screw_base"
+    [[steps]]
+    name = "ab"
+    kind = "fixture"
+    first = "a"
+    second = "b"
+    [[steps]]
+    name = "ring"
+    kind = "circle"
+    locate = "a"
+    min_radius_px = 10
+    max_radius_px = 200
+    [[steps]]
+    name = "colour"
+    kind = "color_diff"
+    template = "ring"
+    max_pixels = 100
+    [[steps]]
+    name = "height"
+    kind = "height_range"
+    fixture = "b"
+    region = [0, 0, 10, 10]
+    min = 1
+    max = 2
+    [[steps]]
+    name = "part"
+    kind = "position"
+    template = "ring"
+    tolerance_px = 5
+    compare = { metric = "mean_abs_diff", max = 12 }
+    [[steps]]
+    name = "holes"
+    kind = "blob_count"
+    region = [0, 0, 10, 10]
+    min_area_px = 4
+    min_count = 1
+    max_count = 3
+    [[steps]]
+    name = "coloured"
+    kind = "hue_segment"
+    region = [0, 0, 10, 10]
+"#;
+
+/// Every kind reads, is valid with only its required parameters, writes back as it was read,
+/// and a left-out check parameter is the check's own default.
+#[test]
+fn every_kind_reads_and_writes_itself_with_the_checks_defaults() {
+    let task = Task::from_toml(EVERY_KIND).unwrap();
+    assert!(task.violations(|_| true).is_empty());
+    let mut kinds: Vec<&str> = task.steps.iter().map(|step| step.kind.name()).collect();
+    kinds.dedup();
+    assert_eq!(kinds, StepKind::KINDS, "one step of every kind, in order");
+    let written = task.to_toml().unwrap();
+    assert_eq!(Task::from_toml(&written).unwrap(), task, "{written}");
+    let StepKind::Circle(circle) = &task.steps[3].kind else {
+        panic!("{:?}", task.steps[3].kind);
+    };
+    assert_eq!(
+        circle.params(),
+        CircleParams {
+            min_radius_px: 10,
+            max_radius_px: 200,
+            ..CircleParams::default()
+        }
+    );
+}
