@@ -135,8 +135,7 @@ fn verdict_boxes(result: &rovis_vision::inspect::TaskResult, labelled: bool) -> 
     result
         .steps
         .iter()
-        // A fixture's region is its first template's, already drawn.
-        .filter(|step| step.kind != "fixture")
+        .filter(|step| !step.borrowed_region)
         .filter_map(|step| {
             step.region.map(|region| VerdictBox {
                 region,

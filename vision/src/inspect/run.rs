@@ -28,6 +28,9 @@ pub struct StepResult {
     pub millis: f64,
     /// Where the step looked (in the image), for overlays.
     pub region: Option<Rect>,
+    /// The region is another step's (a fixture's is its first template's), so an overlay
+    /// that draws every step's region draws it once.
+    pub borrowed_region: bool,
     pub found: Option<Location>,
     pub mask: Option<Mat>,
     /// Whether its verdict is part of the task's pass rule.
@@ -101,6 +104,7 @@ pub fn run<T: Borrow<Template>>(
             reason: outcome.reason,
             millis: started.elapsed().as_secs_f64() * 1e3,
             region: looked_at,
+            borrowed_region: matches!(step.kind, StepKind::Fixture(_)),
             found: outcome.found,
             mask: outcome.mask,
             decides: task.pass.decides(&step.name),

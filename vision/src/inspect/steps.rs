@@ -22,11 +22,12 @@ use super::task::Violation;
 macro_rules! step_kinds {
     ($($kind:literal => $variant:ident($step:ident),)+) => {
         /// What a step does, with its parameters. Documents write the kind as `kind = "..."`
-        /// beside the parameters.
+        /// beside the parameters; serialised alone, it is only its parameters (the step
+        /// writes the kind and its name before them).
         #[derive(Debug, Clone, PartialEq, Serialize)]
-        #[serde(tag = "kind")]
+        #[serde(untagged)]
         pub enum StepKind {
-            $(#[serde(rename = $kind)] $variant($step),)+
+            $($variant($step),)+
         }
 
         impl StepKind {

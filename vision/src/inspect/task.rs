@@ -120,18 +120,21 @@ pub struct Step {
     pub kind: StepKind,
 }
 
-/// A step as documents write it: `name`, `kind`, then the kind's parameters in one table.
+/// A step as documents write it: `kind`, `name`, then the kind's parameters in one table (the
+/// order stored documents have always had, so an unchanged task stays one version).
 impl Serialize for Step {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
         #[derive(Serialize)]
         struct Flat<'a> {
+            kind: &'static str,
             name: &'a str,
             #[serde(flatten)]
-            kind: &'a StepKind,
+            parameters: &'a StepKind,
         }
         Flat {
+            kind: self.kind.name(),
             name: &self.name,
-            kind: &self.kind,
+            parameters: &self.kind,
         }
         .serialize(serializer)
     }

@@ -250,3 +250,25 @@ fn every_kind_reads_and_writes_itself_with_the_checks_defaults() {
         }
     );
 }
+
+/// The written form is the one stored documents have (kind, name, then the parameters in
+/// their order; nested tables after), so an unchanged task written again is the same text and
+/// stays one version.
+#[test]
+fn the_written_form_is_the_stored_one() {
+    let task = Task::from_toml(include_str!("../../../../deploy/tasks/lwr_drive.toml")).unwrap();
+    let written = task.to_toml().unwrap();
+    let position = written.split("[[steps]]").nth(4).unwrap();
+    assert_eq!(
+        position.trim(),
+        "kind = \"position\"\nname = \"lwr_position\"\ntemplate = \"lwr\"\nfixture = \"housing\"\n\
+         radius_px = 100\nmin_score = 0.6\ntolerance_px = 10.0\ntolerance_deg = 2.0\n\n\
+         [steps.rotation]\nmax_deg = 12.0\nstep_deg = 2.0\n\n\
+         [steps.compare]\nmetric = \"one_minus_correlation\"\nmax = 0.3",
+        "{written}"
+    );
+    assert!(
+        written.starts_with("name = \"lwr_drive\"\ndescription = "),
+        "{written}"
+    );
+}
