@@ -5,12 +5,12 @@ use std::{env, error::Error, fs, path::PathBuf};
 
 /// Every contract file, listed explicitly so a new file is a deliberate change.
 const PROTOS: &[&str] = &[
-    "proto/rovis/v1/common.proto",
-    "proto/rovis/v1/camera.proto",
-    "proto/rovis/v1/container.proto",
-    "proto/rovis/v1/inspection.proto",
-    "proto/rovis/v1/simulation.proto",
-    "proto/rovis/v1/vision.proto",
+    "rovis/v1/common.proto",
+    "rovis/v1/camera.proto",
+    "rovis/v1/container.proto",
+    "rovis/v1/inspection.proto",
+    "rovis/v1/simulation.proto",
+    "rovis/v1/vision.proto",
 ];
 
 fn main() -> Result<(), Box<dyn Error>> {
@@ -32,7 +32,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         .file_descriptor_set_path(&descriptor_path)
         .compile_well_known_types(true)
         .extern_path(".google.protobuf", "::pbjson_types")
-        .compile_with_config(prost_config, PROTOS, &["proto"])?;
+        .compile_with_config(prost_config, PROTOS, &["."])?;
 
     let descriptor_set = fs::read(&descriptor_path)?;
     // Emit fields with default values too (allowed by the proto3 JSON mapping): HMI and curl

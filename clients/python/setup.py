@@ -7,7 +7,7 @@ from setuptools import setup
 from setuptools.command.build_py import build_py
 
 HERE = Path(__file__).resolve().parent
-PROTO_ROOT = HERE.parent.parent / "proto" / "proto"
+PROTO_ROOT = HERE.parent.parent / "proto"
 
 
 class BuildWithStubs(build_py):

@@ -97,7 +97,9 @@ pub enum ServiceError {
         "the monitor of camera '{camera}' fell {missed} triggers behind (inspections take longer than parts come); those parts were not inspected: monitor again, and raise cpu_workers or trigger less often"
     )]
     TriggersMissed { camera: String, missed: u64 },
-    #[error("no route {method} {path}; the README lists the HTTP API")]
+    #[error(
+        "no route {method} {path}; GET /v1/openapi.json lists the HTTP API (docs/reference/http.md)"
+    )]
     NoRoute { method: String, path: String },
     #[error("the web HMI has no file '{name}'; open / for the page")]
     UnknownPageFile { name: String },

@@ -16,8 +16,9 @@
 //! - gRPC is one short method per RPC in `grpc/<service>.rs`; HTTP is one entry of the route
 //!   table in `http/routes/mod.rs` with a thin handler beside it. Adapters hold no logic.
 //! - OPC UA (`opcua/`, for PLCs) is a third adapter over the same domain calls: its address
-//!   space in `nodes.rs`, method arguments to request messages and responses to flat arrays in
-//!   `methods.rs`, results to nodes and events in `results.rs`.
+//!   space in `nodes/` (its string node ids in `nodes/ids.rs`), method arguments to request
+//!   messages and responses to flat arrays in `methods.rs`, results to nodes and events in
+//!   `results.rs`.
 //! - Errors map to gRPC, HTTP and OPC UA codes in one table (`error.rs`).
 //!
 //! # Layers
@@ -25,7 +26,7 @@
 //! Top-level modules, from the bottom up; each may use only those before it (checked by the
 //! `architecture` test, which fails on any other dependency and so on any cycle):
 //!
-//! 1. `error`, `store`, `config`, `runtime` (CPU pool, admission gate, metrics, logging);
+//! 1. `store`, `error`, `config`, `runtime` (CPU pool, admission gate, metrics, logging);
 //! 2. `model`: plain values the domains exchange (frames, eyes, camera health, container
 //!    entries), so that `convert` and the domains need not depend on each other;
 //!    then `mqtt`: the publisher of results to an MQTT broker, below the domains that publish;

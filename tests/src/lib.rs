@@ -332,7 +332,7 @@ pub fn binary(name: &str) -> PathBuf {
     BUILT.call_once(|| {
         let binaries = ["rovisd", "rovis", "rovis-load"].map(|name| target.join("debug").join(name));
         let oldest_binary = binaries.iter().map(|path| modified(path)).min().flatten();
-        let newest_source = ["proto", "vision", "sim", "service", "client", "load"]
+        let newest_source = ["proto", "vision", "sim", "service", "clients/rust", "load"]
             .iter()
             .filter_map(|folder| newest_modification(&root.join(folder)))
             .max();

@@ -16,6 +16,7 @@ mod e2e {
     mod crash;
     mod deploy;
     mod disk_full;
+    mod docs;
     mod faults;
     mod frames;
     mod health;

@@ -145,7 +145,7 @@ pub enum EyeSelection {
 /// What a driver knows about its camera; may change when the device is (re)opened.
 #[derive(Debug, Clone)]
 pub struct CameraDescription {
-    /// "synthetic", "files" or "opencv".
+    /// "synthetic", "workcell", "files" or "opencv".
     pub driver: &'static str,
     pub description: String,
     /// One eye's size; 0 while unknown (before a device has been opened).

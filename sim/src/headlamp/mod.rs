@@ -23,7 +23,8 @@ mod workcell;
 
 use draw::{Pose, disc, expose, place, polygon, rectangle};
 pub use workcell::{
-    SCREW_AREA, TEMPLATES, TemplateSpec, rejected_by, workcell_assembly, workcell_templates,
+    SCREW_AREA, TEMPLATES, TemplateSpec, rejected_by, workcell_assembly, workcell_frame,
+    workcell_templates,
 };
 
 /// The workcell camera's frame.

@@ -148,6 +148,22 @@ pub fn workcell_assembly(index: u64, good_per_defect: u32) -> (HeadlampAssembly,
     (assembly, label)
 }
 
+/// Frame `index` of the synthetic workcell camera: its assembly (from
+/// [`workcell_assembly`]) with its own play on the fixture and light, reproducible from
+/// `seed`, and what is wrong with it.
+pub fn workcell_frame(
+    index: u64,
+    seed: u64,
+    good_per_defect: u32,
+) -> Result<(HeadlampScene, &'static str), VisionError> {
+    let (assembly, label) = workcell_assembly(index, good_per_defect);
+    let frame_seed = seed.wrapping_mul(1_000_003).wrapping_add(index);
+    Ok((
+        headlamp(&assembly, &Variation::WORKCELL, frame_seed)?,
+        label,
+    ))
+}
+
 /// Which of the paper's four checks (the tasks of `deploy/tasks`) rejects a workcell assembly
 /// with this label (from [`workcell_assembly`]); `None` for a good one, which all pass. A
 /// defect fails exactly one check: the others look elsewhere on the housing.

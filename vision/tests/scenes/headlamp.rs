@@ -548,6 +548,33 @@ fn the_four_tasks_pass_good_assemblies_and_reject_each_defect_with_its_reason() 
     }
 }
 
+/// The workcell camera's whole cycle as it ships (seed 1, one good assembly per defect), twice
+/// over (every defect with two plays and lights): each shipped task judges each frame as its
+/// label says. The one place the paper's tasks are judged on the camera's frames; the
+/// end-to-end smoke runs them through rovisd.
+#[test]
+fn the_shipped_tasks_judge_two_workcell_cycles_as_the_labels_say() {
+    let templates = template_set();
+    let tasks = paper_tasks();
+    for index in 0..36 {
+        let (scene, label) = rovis_sim::headlamp::workcell_frame(index, 1, 1).unwrap();
+        for task in &tasks {
+            let result = run(task, &scene.image, &templates, &Cancel::never()).unwrap();
+            let reasons: Vec<&str> = result
+                .steps
+                .iter()
+                .map(|step| step.reason.as_str())
+                .collect();
+            assert_eq!(
+                result.passed,
+                rovis_sim::headlamp::rejected_by(label) != Some(task.name.as_str()),
+                "{} on frame {index} ({label}): {reasons:?}",
+                task.name
+            );
+        }
+    }
+}
+
 #[test]
 fn task_documents_are_checked_for_every_broken_reference_at_once() {
     let templates = template_set();

@@ -3,9 +3,7 @@
 //! without a robot cell. Each frame's `source` says what the assembly is ("assembly 7: LWR
 //! drive missing"), which is what a test or a demo compares the verdict with.
 
-use rovis_sim::headlamp::{
-    HEADLAMP_HEIGHT, HEADLAMP_WIDTH, Variation, headlamp, workcell_assembly,
-};
+use rovis_sim::headlamp::{HEADLAMP_HEIGHT, HEADLAMP_WIDTH, workcell_frame};
 
 use crate::cameras::driver::{
     CameraDescription, CameraDriver, Capture, CaptureMetadata, EyesNeeded,
@@ -58,11 +56,8 @@ impl CameraDriver for WorkcellDriver {
     fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
         let index = self.next;
         self.next += 1;
-        let (assembly, label) = workcell_assembly(index, self.config.good_per_defect);
-        // Every frame its own play and light, reproducible from the seed.
-        let seed = self.config.seed.wrapping_mul(1_000_003).wrapping_add(index);
-        let scene =
-            headlamp(&assembly, &Variation::WORKCELL, seed).map_err(|error| error.to_string())?;
+        let (scene, label) = workcell_frame(index, self.config.seed, self.config.good_per_defect)
+            .map_err(|error| error.to_string())?;
         Ok(Capture {
             eyes: vec![scene.image],
             metadata: CaptureMetadata {
@@ -100,37 +95,5 @@ mod tests {
                 .unwrap(),
             first.eyes[0].data_bytes().unwrap()
         );
-    }
-
-    #[test]
-    fn the_shipped_tasks_judge_a_whole_cycle_as_its_labels_say() {
-        let templates = rovis_sim::headlamp::workcell_templates().unwrap();
-        let tasks = crate::inspection::built_in_tasks().unwrap();
-        // Two cycles' worth of play and light (every defect twice), seed 1 as shipped.
-        let mut driver = WorkcellDriver::new(&WorkcellCameraConfig::default(), "");
-        for _ in 0..36 {
-            let capture = driver.capture(EyesNeeded::Left).unwrap();
-            let source = capture.metadata.source.unwrap();
-            let label = source.split(": ").nth(1).unwrap();
-            for (name, task) in &tasks {
-                let result = rovis_vision::inspect::run(
-                    task,
-                    &capture.eyes[0],
-                    &templates,
-                    &rovis_vision::Cancel::never(),
-                )
-                .unwrap();
-                let reasons: Vec<&str> = result
-                    .steps
-                    .iter()
-                    .map(|step| step.reason.as_str())
-                    .collect();
-                assert_eq!(
-                    result.passed,
-                    rovis_sim::headlamp::rejected_by(label) != Some(*name),
-                    "{name} on {source}: {reasons:?}"
-                );
-            }
-        }
     }
 }

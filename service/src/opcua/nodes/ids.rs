@@ -1,4 +1,4 @@
-//! The string node ids of our namespace (the README's table), the vision system's states, and
+//! The string node ids of our namespace (docs/reference/opcua.md's table), the vision system's states, and
 //! the fields every result object carries.
 
 use opcua::types::DataTypeId;

@@ -3,7 +3,7 @@
 //! `ResultManagement` (the last result, overall and per task) and the methods a PLC calls.
 //!
 //! Every node of ours has a string id in [`NAMESPACE`], so that a PLC program can name it
-//! without browsing (`nsu=urn:rovis:opcua;s=VisionSystem.Inspect`); the README's table lists
+//! without browsing (`nsu=urn:rovis:opcua;s=VisionSystem.Inspect`); docs/reference/opcua.md's table lists
 //! them. Results are flat arrays of primitives rather than structures: every PLC reads those,
 //! while custom structures need a type dictionary that many PLC clients cannot decode.
 
