@@ -248,9 +248,8 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
         assert!(std::time::Instant::now() < deadline, "no first frame");
         tokio::time::sleep(std::time::Duration::from_millis(20)).await;
     }
-    let idle = captured();
-    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
-    assert_eq!(captured(), idle, "rendered while idle");
+    // Then it parks: it captures nothing while parked (not parking fails the test).
+    until_idle(&camera).await;
     // A request for a frame newer than the newest gets one, captured for it…
     let newest = camera.newest_sequence();
     let frame = camera
@@ -266,11 +265,8 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
         assert!(std::time::Instant::now() < deadline, "not kept warm");
         tokio::time::sleep(std::time::Duration::from_millis(10)).await;
     }
-    // …until the keep-warm time has passed.
-    tokio::time::sleep(keep_warm + std::time::Duration::from_millis(300)).await;
-    let cooled = captured();
-    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
-    assert_eq!(captured(), cooled, "kept rendering past the keep-warm time");
+    // …until the keep-warm time has passed: then it parks (not parking fails the test).
+    until_idle(&camera).await;
     // A subscription keeps it capturing; dropping it lets it idle again.
     let mut subscription = camera.subscribe(EyesNeeded::Left);
     for _ in 0..3 {
@@ -280,14 +276,19 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
             .expect("frames while subscribed");
     }
     drop(subscription);
-    tokio::time::sleep(keep_warm + std::time::Duration::from_millis(300)).await;
-    let settled = captured();
-    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
-    assert_eq!(
-        captured(),
-        settled,
-        "kept rendering after the last reader left"
-    );
+    until_idle(&camera).await;
+}
+
+/// Waits until the camera parks (it captures nothing while parked); fails after 30 s.
+async fn until_idle(camera: &crate::cameras::CameraHandle) {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while !camera.health().idle {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the camera kept capturing with nobody asking"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+    }
 }
 
 /// The right eye costs as much as the left: a synthetic camera exposes it only while someone
@@ -333,9 +334,9 @@ async fn a_synthetic_camera_exposes_the_right_eye_only_for_its_readers() {
         );
     }
     drop(subscription);
-    // Once the pair's readers have gone (and the keep-warm time with them), a left-eye reader
-    // gets left-only frames again.
-    tokio::time::sleep(keep_warm + std::time::Duration::from_millis(200)).await;
+    // Once the pair's readers have gone (and the keep-warm time with them: the camera parks),
+    // a left-eye reader gets left-only frames again.
+    until_idle(&camera).await;
     let later = next_left().await;
     assert_eq!(
         later.eyes.len(),

@@ -34,7 +34,16 @@ async function openPage(browser, base) {
       problems.push(`console: ${message.text()}`);
     }
   });
+  // Every file of the page (its modules, imported transitively, and the stylesheet), as the
+  // browser asked for it: a module the server lacks would leave the page dead.
+  const assets = new Map();
+  page.on("response", (response) => {
+    const path = new URL(response.url()).pathname;
+    if (path.startsWith("/hmi/")) assets.set(path, response.status());
+  });
+  page.on("requestfailed", (request) => problems.push(`request failed: ${request.url()}`));
   page.problems = problems;
+  page.assets = assets;
   // The live view never finishes loading, so wait for the DOM, then for the page's own signal.
   await page.goto(`${base}/`, { waitUntil: "domcontentloaded" });
   return page;
@@ -48,6 +57,24 @@ async function json(base, path, init) {
   const response = await fetch(`${base}${path}`, init);
   assert.ok(response.ok, `${path}: ${response.status} ${await response.clone().text()}`);
   return response.json();
+}
+
+/** The server's open streams (rovis_streams_open), from its metrics. */
+async function streamsOpen(base) {
+  const text = await (await fetch(`${base}/metrics`)).text();
+  return Number(/^rovis_streams_open (\S+)$/m.exec(text)?.[1] ?? NaN);
+}
+
+/**
+ * Waits until the server has fewer open streams than `while` (the page's stream closed: no
+ * more updates can come); fails after 30 s.
+ */
+async function streamClosed(base, whileOpen) {
+  const deadline = Date.now() + 30000;
+  while ((await streamsOpen(base)) >= whileOpen) {
+    assert.ok(Date.now() < deadline, `the page's stream stayed open (${whileOpen} open)`);
+    await new Promise((done) => setTimeout(done, 50));
+  }
 }
 
 /** Where a point of the camera image lies on the page. */
@@ -81,6 +108,14 @@ describe("the web HMI", () => {
   after(async () => {
     await browser?.close();
     await server?.stop();
+  });
+
+  test("loads every module and stylesheet it refers to, without errors", async () => {
+    const files = [...page.assets.keys()].sort();
+    assert.ok(files.includes("/hmi/main.js") && files.includes("/hmi/hmi.css"), files.join(" "));
+    assert.ok(files.length >= 7, `the page's modules: ${files.join(" ")}`);
+    for (const [path, status] of page.assets) assert.equal(status, 200, path);
+    assert.deepEqual(page.problems, []);
   });
 
   test("opens on the stereo camera's live view with its light controls", async () => {
@@ -202,10 +237,12 @@ describe("the web HMI", () => {
     const now = await page.locator("#objects tbody tr").first().locator("td").allTextContents();
     assert.equal(now[0], `#${id} bottle`, "the same track, its interval moved");
     await shot(page, "05-tracking");
+    const tracking = await streamsOpen(server.base);
     await page.locator("#track").click();
     assert.equal(await page.locator("#track").getAttribute("aria-pressed"), "false");
     const stopped = await page.locator("#segment-info").textContent();
-    await page.waitForTimeout(1000);
+    // Stopping closes the tracking stream: the server sees it go, so nothing more can come.
+    await streamClosed(server.base, tracking);
     assert.equal(await page.locator("#segment-info").textContent(), stopped, "no updates after stopping");
   });
 
@@ -299,11 +336,12 @@ describe("the web HMI", () => {
     const first = await frameOf();
     await page.waitForFunction((seen) => Number(/workcell frame (\d+)/.exec(document.getElementById("verdict-info").textContent)?.[1]) > seen, first, { timeout: 30000 });
     await shot(page, "09-monitor");
+    const monitoring = await streamsOpen(server.base);
     await page.locator("#monitor").click();
     assert.equal(await page.locator("#monitor").getAttribute("aria-pressed"), "false");
-    // Stopped: no more results arrive.
+    // Stopped: the monitor's stream closes on the server, so no more results can arrive.
     const last = await frameOf();
-    await page.waitForTimeout(2500);
+    await streamClosed(server.base, monitoring);
     assert.equal(await frameOf(), last);
   });
 

@@ -111,7 +111,10 @@ impl Actor {
                 }
             }
             if self.on_demand && self.sequence > 0 && !self.wanted() {
-                if !self.wait_for_demand() {
+                lock(&self.shared.health).idle = true;
+                let woken = self.wait_for_demand();
+                lock(&self.shared.health).idle = false;
+                if !woken {
                     break;
                 }
                 // Idle time is not lateness: pace from the first capture after it.

@@ -90,6 +90,7 @@ impl LiveViews {
         let sender = Arc::new(watch::channel(None).0);
         let frames = sender.subscribe();
         encoders.insert(key.clone(), sender.clone());
+        state.metrics.live_view_encoders.inc();
         // One encoder serves every viewer: stream work, scheduled after requests.
         tokio::spawn(JobContext::STREAM.scope(encode(
             state.clone(),
@@ -135,6 +136,7 @@ async fn encode(
         {
             encoders.remove(&key);
         }
+        state.metrics.live_view_encoders.dec();
         return;
     }
 }

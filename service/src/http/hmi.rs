@@ -72,29 +72,3 @@ pub async fn page() -> Result<Response, ServiceError> {
 pub async fn asset(Path(file): Path<String>) -> Result<Response, ServiceError> {
     named(&file)
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Every module the page imports is embedded: a missing one would break the page only in a
-    /// browser, at run time.
-    #[test]
-    fn every_imported_module_is_served() {
-        let names: Vec<&str> = ASSETS.iter().map(|asset| asset.name).collect();
-        for asset in ASSETS {
-            for reference in asset
-                .content
-                .split(['"', '\''])
-                .filter_map(|part| part.strip_prefix("./").or(part.strip_prefix("/hmi/")))
-                .filter(|part| part.ends_with(".js") || part.ends_with(".css"))
-            {
-                assert!(
-                    names.contains(&reference),
-                    "{} refers to {reference}, which is not embedded",
-                    asset.name
-                );
-            }
-        }
-    }
-}

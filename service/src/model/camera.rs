@@ -118,6 +118,9 @@ pub struct CameraHealth {
     pub reconnect_attempts: u32,
     pub last_frame_time: Option<SystemTime>,
     pub last_sequence: u64,
+    /// An on-demand camera parked until someone wants frames: it captures nothing while set
+    /// (tests wait on it instead of watching a counter stand still for a while).
+    pub idle: bool,
 }
 
 impl Default for CameraHealth {
@@ -130,6 +133,7 @@ impl Default for CameraHealth {
             reconnect_attempts: 0,
             last_frame_time: None,
             last_sequence: 0,
+            idle: false,
         }
     }
 }

@@ -33,6 +33,7 @@ pub struct Metrics {
     pub mqtt_connected: IntGauge,
     pub live_view_frames: IntCounterVec,
     pub live_view_viewers: IntGauge,
+    pub live_view_encoders: IntGauge,
     pub streams_open: IntGauge,
     pub cpu_jobs_queued: IntGauge,
     pub cpu_jobs_active: IntGauge,
@@ -161,6 +162,10 @@ impl Metrics {
                 &["camera"],
             )?,
             live_view_viewers: gauge("rovis_live_view_viewers", "Live-view streams open")?,
+            live_view_encoders: gauge(
+                "rovis_live_view_encoders",
+                "Live-view encoders running (one per camera eye watched)",
+            )?,
             streams_open: gauge(
                 "rovis_streams_open",
                 "Server streams open (frames, tracking, monitors, centring, calibration)",

@@ -356,16 +356,26 @@ async fn a_device_that_opens_but_never_delivers_is_retried_with_backoff_and_stop
     let factory = factory_of(move || NeverDelivers {
         captures: counter.clone(),
     });
+    // Before the first attempt, which the server's start makes.
+    let started = Instant::now();
     let server = TestServer::start_with_drivers(
         config_with(vec![dead.clone()]),
         Some(vec![(dead, factory)]),
     )
     .await;
     let client = server.client().await;
-    tokio::time::sleep(Duration::from_millis(1500)).await;
-    // Immediately, then after 100, 200, 400, 400 … ms: a handful, not thousands.
-    let attempts = captures.load(Ordering::SeqCst);
-    assert!((3..=10).contains(&attempts), "{attempts} captures in 1.5 s");
+    // Immediately, at once again (a glitch), then after 100, 200, 400 ms: the fifth attempt
+    // comes 700 ms after the first at the earliest (a hot loop would make it in microseconds;
+    // a slow machine only makes it later).
+    wait_until("five attempts to open the device", || async {
+        captures.load(Ordering::SeqCst) >= 5
+    })
+    .await;
+    assert!(
+        started.elapsed() >= Duration::from_millis(700),
+        "five attempts in {:?}: no backoff",
+        started.elapsed()
+    );
     let error = client
         .get_frame(pb::GetFrameRequest {
             camera_id: "dead".into(),

@@ -1,6 +1,7 @@
 //! The web HMI's files over plain HTTP: the page and every file it loads are served without a
-//! token (the page must load to ask for one) while the API behind them still needs it. What the
-//! page does in a browser is tested in tests/browser.
+//! token (the page must load to ask for one) while the API behind them still needs it. That the
+//! page loads every module it imports, and what it does, is tested in a browser
+//! (tests/browser).
 
 use rovis_e2e::{TestServer, config_with, synthetic_camera};
 
@@ -17,32 +18,15 @@ async fn the_page_and_its_modules_are_served_without_a_token_and_the_api_is_not(
     let html = page.text().await.unwrap();
     assert!(html.contains(r#"<script type="module" src="/hmi/main.js">"#));
 
-    // Every file the page and its modules refer to, transitively.
-    let mut pending = vec!["/hmi/main.js".to_owned(), "/hmi/hmi.css".to_owned()];
-    let mut served = Vec::new();
-    while let Some(path) = pending.pop() {
-        if served.contains(&path) {
-            continue;
-        }
-        let response = http.get(server.http(&path)).send().await.unwrap();
+    // The page's entry module and stylesheet, with their media types.
+    for (path, media) in [
+        ("/hmi/main.js", "text/javascript; charset=utf-8"),
+        ("/hmi/hmi.css", "text/css; charset=utf-8"),
+    ] {
+        let response = http.get(server.http(path)).send().await.unwrap();
         assert_eq!(response.status(), 200, "{path}");
-        let media = response.headers()["content-type"]
-            .to_str()
-            .unwrap()
-            .to_owned();
-        let text = response.text().await.unwrap();
-        if path.ends_with(".js") {
-            assert_eq!(media, "text/javascript; charset=utf-8", "{path}");
-            for line in text.lines().filter(|line| line.starts_with("import ")) {
-                let module = line.split('"').nth(1).unwrap();
-                pending.push(format!("/hmi/{}", module.trim_start_matches("./")));
-            }
-        } else {
-            assert_eq!(media, "text/css; charset=utf-8", "{path}");
-        }
-        served.push(path);
+        assert_eq!(response.headers()["content-type"], media, "{path}");
     }
-    assert!(served.len() >= 7, "{served:?}");
 
     let unknown = http
         .get(server.http("/hmi/nothing.js"))

@@ -152,17 +152,14 @@ async fn viewers_share_one_encoder_skip_what_they_miss_and_leave_nothing_running
         ) == 0.0
     })
     .await;
-    let encoded = |text: &str| {
+    // The encoders leave with their viewers (an encoder that kept running fails here).
+    wait_until("the encoders to stop", || async {
         live_metric(
-            text,
-            "rovis_live_view_frames_encoded_total{camera=\"bumblebee\"}",
-        )
-    };
-    let settled = encoded(&server.get_text("/metrics").await);
-    // Asserting an absence takes a window of time: eight live-view frame periods.
-    tokio::time::sleep(Duration::from_millis(800)).await;
-    let later = encoded(&server.get_text("/metrics").await);
-    assert!(later - settled <= 1.0, "{settled} -> {later}");
+            &server.get_text("/metrics").await,
+            "rovis_live_view_encoders",
+        ) == 0.0
+    })
+    .await;
 
     // Refusals, as JSON errors.
     for (path, status, named) in [

@@ -18,8 +18,5 @@ pub use checks::{CheckOutcome, Fixture};
 pub use locate::{LocateParams, Location, MatchMethod, RotationSearch, locate};
 pub use preprocess::{Clahe, Preprocess, preprocess};
 pub use run::{StepResult, TaskResult, run};
-pub use steps::{
-    BlobCountStep, CircleStep, ColorDiffStep, FixtureStep, HeightRangeStep, HueSegmentStep,
-    LocateStep, PositionStep,
-};
-pub use task::{PassRule, Step, StepKind, Task, Template, Violation};
+pub use steps::*;
+pub use task::{PassRule, Step, Task, Template, Violation};

@@ -2,19 +2,19 @@
 //! documents write them (TOML or JSON, read by [`super::document`]), with their defaults and
 //! their allowed ranges, and the check parameters it runs with.
 //!
-//! A new check kind is: its check in `checks/`, a line in the table below with its struct and
-//! `check`/`params` here, its arm in `run.rs`, and its cost in `cost.rs` (docs/ARCHITECTURE.md
-//! has the recipe).
+//! A check kind's step struct lives with its check (`checks/<kind>.rs`): its fields, serde
+//! defaults, ranges (`check`), references and the check parameters it runs with (`params`). This
+//! file has the table of kinds, what every kind shares, and the two kinds that are no checks
+//! (locate, fixture). docs/ARCHITECTURE.md has the recipe for a new kind.
 
 use opencv::core::Rect;
 use serde::{Deserialize, Deserializer, Serialize};
 
-use super::checks::{
-    BlobParams, CircleParams, ColorDiffParams, Comparison, HeightParams, HueSegmentParams,
-    PositionParams,
+pub use super::checks::{
+    BlobCountStep, CircleStep, ColorDiffStep, HeightRangeStep, HueSegmentStep, PositionStep,
 };
 use super::locate::{LocateParams, MAX_RADIUS_PX, MAX_ROTATION_DEG, MatchMethod, RotationSearch};
-use super::preprocess::{Clahe, Preprocess};
+use super::preprocess::Clahe;
 use super::task::Violation;
 
 /// The table of step kinds: each kind's name as documents write it, its variant, and the
@@ -54,6 +54,28 @@ macro_rules! step_kinds {
                 }
             }
 
+            /// The earlier steps this one needs, with the field that names each.
+            pub(super) fn needs(&self) -> Vec<(&'static str, &str)> {
+                match self {
+                    $(StepKind::$variant(step) => step.needs(),)+
+                }
+            }
+
+            /// The region of the reference image the step looks at, for the kinds that take
+            /// one.
+            pub fn region(&self) -> Option<Rect> {
+                match self {
+                    $(StepKind::$variant(step) => step.region(),)+
+                }
+            }
+
+            /// The template the step names, if it names one.
+            pub fn template(&self) -> Option<&str> {
+                match self {
+                    $(StepKind::$variant(step) => step.template(),)+
+                }
+            }
+
             /// Parameters out of their ranges, at `at(field)`.
             pub(super) fn check_ranges(&self, at: &dyn Fn(&str) -> String) -> Vec<Violation> {
                 let mut checker = Checker { at, violations: Vec::new() };
@@ -77,14 +99,41 @@ step_kinds! {
     "hue_segment" => HueSegment(HueSegmentStep),
 }
 
+/// What a kind's step refers to; a kind says only what it has.
+pub(super) trait References {
+    /// The earlier steps it needs, with the field that names each.
+    fn needs(&self) -> Vec<(&'static str, &str)> {
+        Vec::new()
+    }
+
+    /// The region of the reference image it looks at.
+    fn region(&self) -> Option<Rect> {
+        None
+    }
+
+    /// The template it names.
+    fn template(&self) -> Option<&str> {
+        None
+    }
+}
+
+/// An optional `fixture` field as a need.
+pub(super) fn fixture_need(fixture: &Option<String>) -> Vec<(&'static str, &str)> {
+    fixture
+        .as_deref()
+        .map(|fixture| ("fixture", fixture))
+        .into_iter()
+        .collect()
+}
+
 /// Collects the violations of one step, each at its field's path.
-struct Checker<'a> {
+pub(super) struct Checker<'a> {
     at: &'a dyn Fn(&str) -> String,
     violations: Vec<Violation>,
 }
 
 impl Checker<'_> {
-    fn check(&mut self, ok: bool, field: &str, message: impl Into<String>) {
+    pub(super) fn check(&mut self, ok: bool, field: &str, message: impl Into<String>) {
         if !ok {
             self.violations.push(Violation {
                 path: (self.at)(field),
@@ -93,7 +142,7 @@ impl Checker<'_> {
         }
     }
 
-    fn range(&mut self, value: f64, low: f64, high: f64, field: &str) {
+    pub(super) fn range(&mut self, value: f64, low: f64, high: f64, field: &str) {
         self.check(
             value.is_finite() && (low..=high).contains(&value),
             field,
@@ -101,7 +150,7 @@ impl Checker<'_> {
         );
     }
 
-    fn search(&mut self, radius_px: u32, rotation: Option<RotationSearch>) {
+    pub(super) fn search(&mut self, radius_px: u32, rotation: Option<RotationSearch>) {
         self.range(
             f64::from(radius_px),
             0.0,
@@ -119,7 +168,7 @@ impl Checker<'_> {
         }
     }
 
-    fn preprocess(&mut self, clahe: Option<Clahe>, median: Option<i32>) {
+    pub(super) fn preprocess(&mut self, clahe: Option<Clahe>, median: Option<i32>) {
         if let Some(clahe) = clahe {
             self.range(clahe.clip_limit, 0.1, 40.0, "clahe.clip_limit");
             self.range(f64::from(clahe.tiles), 1.0, 64.0, "clahe.tiles");
@@ -133,7 +182,7 @@ impl Checker<'_> {
         }
     }
 
-    fn region(&mut self, region: Rect) {
+    pub(super) fn region(&mut self, region: Rect) {
         self.check(
             region.x >= 0 && region.y >= 0 && region.width > 0 && region.height > 0,
             "region",
@@ -141,7 +190,7 @@ impl Checker<'_> {
         );
     }
 
-    fn counts(&mut self, min_count: u32, max_count: u32) {
+    pub(super) fn counts(&mut self, min_count: u32, max_count: u32) {
         self.check(
             min_count <= max_count,
             "max_count",
@@ -149,7 +198,7 @@ impl Checker<'_> {
         );
     }
 
-    fn scale(&mut self, mm_per_px: Option<f64>) {
+    pub(super) fn scale(&mut self, mm_per_px: Option<f64>) {
         if let Some(scale) = mm_per_px {
             self.range(scale, 1e-6, 1000.0, "mm_per_px");
         }
@@ -173,6 +222,16 @@ pub struct LocateStep {
     pub rotation: Option<RotationSearch>,
     #[serde(default = "defaults::min_score")]
     pub min_score: f64,
+}
+
+impl References for LocateStep {
+    fn needs(&self) -> Vec<(&'static str, &str)> {
+        fixture_need(&self.fixture)
+    }
+
+    fn template(&self) -> Option<&str> {
+        Some(&self.template)
+    }
 }
 
 impl LocateStep {
@@ -199,360 +258,48 @@ pub struct FixtureStep {
     pub second: String,
 }
 
+impl References for FixtureStep {
+    fn needs(&self) -> Vec<(&'static str, &str)> {
+        vec![("first", &self.first), ("second", &self.second)]
+    }
+}
+
 impl FixtureStep {
     fn check(&self, _: &mut Checker) {}
 }
 
-/// Hough circles in a located template's region against the template.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CircleStep {
-    /// The locate step whose region is searched and whose template is the reference.
-    pub locate: String,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub clahe: Option<Clahe>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub median: Option<i32>,
-    pub min_radius_px: i32,
-    pub max_radius_px: i32,
-    /// Canny's upper threshold inside HoughCircles.
-    #[serde(default = "defaults::edge_threshold")]
-    pub edge_threshold: f64,
-    /// Accumulator votes a circle needs.
-    #[serde(default = "defaults::votes")]
-    pub votes: f64,
-    /// Damaged when the centres or radii differ by this much, pixels.
-    #[serde(default = "defaults::circle_tolerance_px")]
-    pub tolerance_px: f64,
-    /// Damaged below this share of the template's outline with an edge under it.
-    #[serde(default = "defaults::min_outline_share")]
-    pub min_outline_share: f64,
-}
-
-impl CircleStep {
-    fn check(&self, checker: &mut Checker) {
-        checker.preprocess(self.clahe, self.median);
-        checker.check(
-            self.min_radius_px > 0 && self.max_radius_px >= self.min_radius_px,
-            "max_radius_px",
-            "needs 0 < min_radius_px <= max_radius_px",
-        );
-        checker.range(self.edge_threshold, 1.0, 1000.0, "edge_threshold");
-        checker.range(self.votes, 1.0, 10_000.0, "votes");
-        checker.range(self.tolerance_px, 0.1, 1000.0, "tolerance_px");
-        checker.range(self.min_outline_share, 0.0, 1.0, "min_outline_share");
-    }
-
-    pub fn preprocess(&self) -> Preprocess {
-        Preprocess {
-            clahe: self.clahe,
-            median: self.median,
-        }
-    }
-
-    pub fn params(&self) -> CircleParams {
-        CircleParams {
-            min_radius_px: self.min_radius_px,
-            max_radius_px: self.max_radius_px,
-            edge_threshold: self.edge_threshold,
-            votes: self.votes,
-            tolerance_px: self.tolerance_px,
-            min_outline_share: self.min_outline_share,
-        }
-    }
-}
-
-/// Colour difference of the template's place (fixtured) against the template.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ColorDiffStep {
-    pub template: String,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fixture: Option<String>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub clahe: Option<Clahe>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub median: Option<i32>,
-    /// A pixel differs when any HSV channel differs by more than this.
-    #[serde(default = "defaults::color_threshold")]
-    pub threshold: u8,
-    /// The check fails above this many differing pixels.
-    pub max_pixels: u64,
-}
-
-impl ColorDiffStep {
-    fn check(&self, checker: &mut Checker) {
-        checker.preprocess(self.clahe, self.median);
-    }
-
-    pub fn preprocess(&self) -> Preprocess {
-        Preprocess {
-            clahe: self.clahe,
-            median: self.median,
-        }
-    }
-
-    pub fn params(&self) -> ColorDiffParams {
-        ColorDiffParams {
-            threshold: self.threshold,
-            max_pixels: self.max_pixels,
-        }
-    }
-}
-
-/// The screw's height in a region given in the reference image (fixtured).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HeightRangeStep {
-    pub fixture: String,
-    #[serde(with = "rect_array")]
-    pub region: Rect,
-    pub min: f64,
-    pub max: f64,
-    /// Report millimetres at this scale instead of pixels.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mm_per_px: Option<f64>,
-}
-
-impl HeightRangeStep {
-    fn check(&self, checker: &mut Checker) {
-        checker.region(self.region);
-        checker.check(
-            self.min.is_finite() && self.max.is_finite() && self.min <= self.max,
-            "max",
-            "needs min <= max",
-        );
-        checker.scale(self.mm_per_px);
-    }
-
-    pub fn params(&self) -> HeightParams {
-        HeightParams {
-            min: self.min,
-            max: self.max,
-            mm_per_px: self.mm_per_px,
-        }
-    }
-}
-
-/// A part located near its nominal place (fixtured): missing, displaced, rotated, differs.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PositionStep {
-    pub template: String,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fixture: Option<String>,
-    #[serde(default = "defaults::position_radius_px")]
-    pub radius_px: u32,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub method: Option<MatchMethod>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rotation: Option<RotationSearch>,
-    /// Below this score the part is missing.
-    #[serde(default = "defaults::min_score")]
-    pub min_score: f64,
-    /// How far the part may sit off its place: exactly one of `tolerance_px` and
-    /// `tolerance_mm` (which needs `mm_per_px`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tolerance_px: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tolerance_mm: Option<f64>,
-    /// The image's scale at the part: with it the displacement is reported in mm.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mm_per_px: Option<f64>,
-    /// Turned more than this against the fixture it is rotated, degrees.
-    #[serde(default = "defaults::tolerance_deg")]
-    pub tolerance_deg: f64,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub compare: Option<Comparison>,
-}
-
-impl PositionStep {
-    fn check(&self, checker: &mut Checker) {
-        checker.search(self.radius_px, self.rotation);
-        checker.range(self.min_score, 0.0, 1.0, "min_score");
-        checker.range(self.tolerance_deg, 0.0, 180.0, "tolerance_deg");
-        checker.scale(self.mm_per_px);
-        match (self.tolerance_px, self.tolerance_mm, self.mm_per_px) {
-            (Some(pixels), None, _) => checker.range(pixels, 0.0, 10_000.0, "tolerance_px"),
-            (None, Some(mm), Some(_)) => checker.range(mm, 0.0, 10_000.0, "tolerance_mm"),
-            (None, Some(_), None) => checker.check(
-                false,
-                "mm_per_px",
-                "is required with tolerance_mm: the image's scale at the part",
-            ),
-            (Some(_), Some(_), _) => checker.check(
-                false,
-                "tolerance_mm",
-                "give tolerance_px or tolerance_mm, not both",
-            ),
-            (None, None, _) => checker.check(
-                false,
-                "tolerance_px",
-                "is required (or tolerance_mm with mm_per_px): how far the part may sit off its place",
-            ),
-        }
-    }
-
-    /// The check's parameters; the tolerance in pixels (from millimetres at `mm_per_px`).
-    pub fn params(&self) -> PositionParams {
-        let tolerance_px = match (self.tolerance_px, self.tolerance_mm, self.mm_per_px) {
-            (Some(pixels), _, _) => pixels,
-            (None, Some(mm), Some(scale)) if scale > 0.0 => mm / scale,
-            _ => 0.0,
-        };
-        PositionParams {
-            locate: LocateParams {
-                method: self.method.unwrap_or_default(),
-                radius_px: self.radius_px,
-                rotation: self.rotation,
-            },
-            min_score: self.min_score,
-            tolerance_px,
-            tolerance_deg: self.tolerance_deg,
-            compare: self.compare,
-            mm_per_px: self.mm_per_px,
-        }
-    }
-}
-
-/// Blobs in a region of the reference image (fixtured).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BlobCountStep {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fixture: Option<String>,
-    #[serde(with = "rect_array")]
-    pub region: Rect,
-    /// Count dark blobs on a light ground (else light on dark); Otsu picks the threshold.
-    #[serde(default = "defaults::dark")]
-    pub dark: bool,
-    pub min_area_px: i32,
-    pub min_count: u32,
-    pub max_count: u32,
-}
-
-impl BlobCountStep {
-    fn check(&self, checker: &mut Checker) {
-        checker.region(self.region);
-        checker.counts(self.min_count, self.max_count);
-    }
-
-    pub fn params(&self) -> BlobParams {
-        BlobParams {
-            dark: self.dark,
-            min_area_px: self.min_area_px,
-            min_count: self.min_count,
-            max_count: self.max_count,
-        }
-    }
-}
-
-/// Uniformly coloured objects in a region of the reference image (fixtured), by ROVIS's
-/// closed-loop hue segmentation; `hue` (OpenCV's 0..179) with `hue_tolerance` counts only
-/// objects of that colour.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HueSegmentStep {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fixture: Option<String>,
-    #[serde(with = "rect_array")]
-    pub region: Rect,
-    /// Smallest object, pixels.
-    #[serde(default = "defaults::object_area_px")]
-    pub min_area_px: u32,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub hue: Option<u8>,
-    #[serde(default = "defaults::hue_tolerance")]
-    pub hue_tolerance: u8,
-    #[serde(default = "defaults::min_count")]
-    pub min_count: u32,
-    #[serde(default = "defaults::max_count")]
-    pub max_count: u32,
-}
-
-impl HueSegmentStep {
-    fn check(&self, checker: &mut Checker) {
-        checker.region(self.region);
-        checker.counts(self.min_count, self.max_count);
-        if let Some(hue) = self.hue {
-            checker.range(f64::from(hue), 0.0, 179.0, "hue");
-        }
-        checker.range(f64::from(self.hue_tolerance), 0.0, 90.0, "hue_tolerance");
-        checker.range(f64::from(self.min_area_px), 1.0, 1e8, "min_area_px");
-    }
-
-    pub fn params(&self) -> HueSegmentParams {
-        HueSegmentParams {
-            min_area_px: self.min_area_px,
-            hue: self.hue.map(|hue| (hue, self.hue_tolerance)),
-            min_count: self.min_count,
-            max_count: self.max_count,
-        }
-    }
+/// Declares the defaults as the functions serde's `default = "..."` names.
+macro_rules! defaults {
+    ($($name:ident: $type:ty = $value:expr,)+) => {
+        $(pub fn $name() -> $type {
+            $value
+        })+
+    };
 }
 
 /// The defaults a document may leave out, the one place they are set (the check
 /// parameters' own `Default`s use them too).
 pub(crate) mod defaults {
-    pub fn locate_radius_px() -> u32 {
-        60
-    }
-
-    pub fn position_radius_px() -> u32 {
-        100
-    }
-
-    pub fn min_score() -> f64 {
-        0.6
-    }
-
-    pub fn edge_threshold() -> f64 {
-        100.0
-    }
-
-    pub fn votes() -> f64 {
-        40.0
-    }
-
-    pub fn circle_tolerance_px() -> f64 {
-        6.0
-    }
-
-    pub fn min_outline_share() -> f64 {
-        0.9
-    }
-
-    pub fn color_threshold() -> u8 {
-        40
-    }
-
-    pub fn tolerance_deg() -> f64 {
-        2.0
-    }
-
-    pub fn dark() -> bool {
-        true
-    }
-
-    pub fn object_area_px() -> u32 {
-        200
-    }
-
-    pub fn hue_tolerance() -> u8 {
-        10
-    }
-
-    pub fn min_count() -> u32 {
-        1
-    }
-
-    pub fn max_count() -> u32 {
-        1000
+    defaults! {
+        locate_radius_px: u32 = 60,
+        position_radius_px: u32 = 100,
+        min_score: f64 = 0.6,
+        edge_threshold: f64 = 100.0,
+        votes: f64 = 40.0,
+        circle_tolerance_px: f64 = 6.0,
+        min_outline_share: f64 = 0.9,
+        color_threshold: u8 = 40,
+        tolerance_deg: f64 = 2.0,
+        dark: bool = true,
+        object_area_px: u32 = 200,
+        hue_tolerance: u8 = 10,
+        min_count: u32 = 1,
+        max_count: u32 = 1000,
     }
 }
 
 /// A rectangle as documents write it: `[x, y, width, height]`.
-mod rect_array {
+pub(super) mod rect_array {
     use opencv::core::Rect;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 

@@ -20,7 +20,7 @@ use super::locate::{Prepared, PreparedKey};
 use super::memo::Memo;
 use super::preprocess::Preprocess;
 use super::run::StepResult;
-pub use super::steps::*;
+pub use super::steps::StepKind;
 
 /// A template and where it was cut in its source image (its expected place).
 #[derive(Debug)]
@@ -72,46 +72,6 @@ pub(super) struct Derived {
     pub(super) circles: Memo<(Preprocess, CircleParams), CircleReference>,
     /// Itself preprocessed, for a colour difference against a region preprocessed alike.
     pub(super) preprocessed: Memo<Preprocess, Mat>,
-}
-
-impl StepKind {
-    /// The earlier steps this one needs, with the field that names each.
-    pub(super) fn needs(&self) -> Vec<(&'static str, &str)> {
-        match self {
-            StepKind::Circle(step) => vec![("locate", &step.locate)],
-            StepKind::HeightRange(step) => vec![("fixture", &step.fixture)],
-            StepKind::Fixture(step) => vec![("first", &step.first), ("second", &step.second)],
-            StepKind::Locate(LocateStep { fixture, .. })
-            | StepKind::ColorDiff(ColorDiffStep { fixture, .. })
-            | StepKind::Position(PositionStep { fixture, .. })
-            | StepKind::BlobCount(BlobCountStep { fixture, .. })
-            | StepKind::HueSegment(HueSegmentStep { fixture, .. }) => fixture
-                .as_deref()
-                .map(|fixture| ("fixture", fixture))
-                .into_iter()
-                .collect(),
-        }
-    }
-
-    /// The region of the reference image the step looks at, for the kinds that take one.
-    pub fn region(&self) -> Option<Rect> {
-        match self {
-            StepKind::HeightRange(HeightRangeStep { region, .. })
-            | StepKind::BlobCount(BlobCountStep { region, .. })
-            | StepKind::HueSegment(HueSegmentStep { region, .. }) => Some(*region),
-            _ => None,
-        }
-    }
-
-    /// The template the step names, if it names one.
-    pub fn template(&self) -> Option<&str> {
-        match self {
-            StepKind::Locate(LocateStep { template, .. })
-            | StepKind::ColorDiff(ColorDiffStep { template, .. })
-            | StepKind::Position(PositionStep { template, .. }) => Some(template),
-            _ => None,
-        }
-    }
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -5,20 +5,8 @@ use rovis_vision::inspect::{HeightRangeStep, StepKind};
 
 use super::*;
 
-const SCREW: &str = r#"
-        name = "screw"
-        [[steps]]
-        name = "base"
-        kind = "locate"
-        template = "screw_base"
-        [[steps]]
-        name = "height"
-        kind = "height_range"
-        fixture = "base"
-        region = [2934, 564, 140, 520]
-        min = 270
-        max = 320
-    "#;
+/// The paper's screw task as it ships.
+const SCREW: &str = include_str!("../../../../deploy/tasks/screw.toml");
 
 fn violations(error: ServiceError) -> Vec<(String, String)> {
     match error {
@@ -35,10 +23,8 @@ fn the_services_rules_and_the_models_come_back_together() {
     let bad = SCREW
         .replace("name = \"screw\"", "name = \"../screw\"")
         .replace("min = 270", "min = 400")
-        .replace(
-            "template = \"screw_base\"",
-            "template = \"screw_bass\"\nmin_score = 1.5",
-        );
+        .replace("template = \"screw_base\"", "template = \"screw_bass\"")
+        .replace("min_score = 0.6", "min_score = 1.5");
     let error = validated(from_toml(&bad).unwrap(), |name| name == "screw_base").unwrap_err();
     let paths: Vec<String> = violations(error)
         .into_iter()

@@ -1,12 +1,14 @@
 //! Blobs (holes, specks) counted in a fixtured region.
 
-use opencv::core::Mat;
+use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::super::steps::{Checker, References, defaults, fixture_need, rect_array};
 use super::CheckOutcome;
 use crate::VisionError;
 use crate::corners::grey;
+use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BlobParams {
@@ -51,4 +53,46 @@ pub fn blob_count(region: &Mat, params: &BlobParams) -> Result<CheckOutcome, Vis
             params.min_count, params.max_count
         ),
     ))
+}
+
+/// Blobs in a region of the reference image (fixtured).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlobCountStep {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixture: Option<String>,
+    #[serde(with = "rect_array")]
+    pub region: Rect,
+    /// Count dark blobs on a light ground (else light on dark); Otsu picks the threshold.
+    #[serde(default = "defaults::dark")]
+    pub dark: bool,
+    pub min_area_px: i32,
+    pub min_count: u32,
+    pub max_count: u32,
+}
+
+impl References for BlobCountStep {
+    fn needs(&self) -> Vec<(&'static str, &str)> {
+        fixture_need(&self.fixture)
+    }
+
+    fn region(&self) -> Option<Rect> {
+        Some(self.region)
+    }
+}
+
+impl BlobCountStep {
+    pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
+        checker.region(self.region);
+        checker.counts(self.min_count, self.max_count);
+    }
+
+    pub fn params(&self) -> BlobParams {
+        BlobParams {
+            dark: self.dark,
+            min_area_px: self.min_area_px,
+            min_count: self.min_count,
+            max_count: self.max_count,
+        }
+    }
 }

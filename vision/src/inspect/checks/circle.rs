@@ -4,10 +4,13 @@ use opencv::core::{Mat, Vec3f, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::super::preprocess::{Clahe, Preprocess};
+use super::super::steps::{Checker, References};
 use super::{CheckOutcome, morphology};
 use crate::VisionError;
 use crate::corners::grey;
 use crate::inspect::steps::defaults;
+use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CircleParams {
@@ -194,4 +197,69 @@ pub fn circle_against(
             seen[2]
         ),
     ))
+}
+
+/// Hough circles in a located template's region against the template.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CircleStep {
+    /// The locate step whose region is searched and whose template is the reference.
+    pub locate: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clahe: Option<Clahe>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median: Option<i32>,
+    pub min_radius_px: i32,
+    pub max_radius_px: i32,
+    /// Canny's upper threshold inside HoughCircles.
+    #[serde(default = "defaults::edge_threshold")]
+    pub edge_threshold: f64,
+    /// Accumulator votes a circle needs.
+    #[serde(default = "defaults::votes")]
+    pub votes: f64,
+    /// Damaged when the centres or radii differ by this much, pixels.
+    #[serde(default = "defaults::circle_tolerance_px")]
+    pub tolerance_px: f64,
+    /// Damaged below this share of the template's outline with an edge under it.
+    #[serde(default = "defaults::min_outline_share")]
+    pub min_outline_share: f64,
+}
+
+impl References for CircleStep {
+    fn needs(&self) -> Vec<(&'static str, &str)> {
+        vec![("locate", &self.locate)]
+    }
+}
+
+impl CircleStep {
+    pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
+        checker.preprocess(self.clahe, self.median);
+        checker.check(
+            self.min_radius_px > 0 && self.max_radius_px >= self.min_radius_px,
+            "max_radius_px",
+            "needs 0 < min_radius_px <= max_radius_px",
+        );
+        checker.range(self.edge_threshold, 1.0, 1000.0, "edge_threshold");
+        checker.range(self.votes, 1.0, 10_000.0, "votes");
+        checker.range(self.tolerance_px, 0.1, 1000.0, "tolerance_px");
+        checker.range(self.min_outline_share, 0.0, 1.0, "min_outline_share");
+    }
+
+    pub fn preprocess(&self) -> Preprocess {
+        Preprocess {
+            clahe: self.clahe,
+            median: self.median,
+        }
+    }
+
+    pub fn params(&self) -> CircleParams {
+        CircleParams {
+            min_radius_px: self.min_radius_px,
+            max_radius_px: self.max_radius_px,
+            edge_threshold: self.edge_threshold,
+            votes: self.votes,
+            tolerance_px: self.tolerance_px,
+            min_outline_share: self.min_outline_share,
+        }
+    }
 }

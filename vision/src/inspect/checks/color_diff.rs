@@ -4,8 +4,11 @@ use opencv::core::{CV_8U, Mat, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::super::preprocess::{Clahe, Preprocess};
+use super::super::steps::{Checker, References, defaults, fixture_need};
 use super::{CheckOutcome, gain_matched, morphology};
 use crate::VisionError;
+use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ColorDiffParams {
@@ -78,4 +81,52 @@ pub fn color_diff(
     );
     outcome.mask = Some(opened);
     Ok(outcome)
+}
+
+/// Colour difference of the template's place (fixtured) against the template.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColorDiffStep {
+    pub template: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixture: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clahe: Option<Clahe>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median: Option<i32>,
+    /// A pixel differs when any HSV channel differs by more than this.
+    #[serde(default = "defaults::color_threshold")]
+    pub threshold: u8,
+    /// The check fails above this many differing pixels.
+    pub max_pixels: u64,
+}
+
+impl References for ColorDiffStep {
+    fn needs(&self) -> Vec<(&'static str, &str)> {
+        fixture_need(&self.fixture)
+    }
+
+    fn template(&self) -> Option<&str> {
+        Some(&self.template)
+    }
+}
+
+impl ColorDiffStep {
+    pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
+        checker.preprocess(self.clahe, self.median);
+    }
+
+    pub fn preprocess(&self) -> Preprocess {
+        Preprocess {
+            clahe: self.clahe,
+            median: self.median,
+        }
+    }
+
+    pub fn params(&self) -> ColorDiffParams {
+        ColorDiffParams {
+            threshold: self.threshold,
+            max_pixels: self.max_pixels,
+        }
+    }
 }

@@ -1,12 +1,14 @@
 //! The screw's height above its base: Otsu and connected components in a fixtured region.
 
-use opencv::core::Mat;
+use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::super::steps::{Checker, References, rect_array};
 use super::CheckOutcome;
 use crate::VisionError;
 use crate::corners::grey;
+use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HeightParams {
@@ -75,4 +77,48 @@ pub fn height_range(region: &Mat, params: &HeightParams) -> Result<CheckOutcome,
             )
         },
     ))
+}
+
+/// The screw's height in a region given in the reference image (fixtured).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeightRangeStep {
+    pub fixture: String,
+    #[serde(with = "rect_array")]
+    pub region: Rect,
+    pub min: f64,
+    pub max: f64,
+    /// Report millimetres at this scale instead of pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mm_per_px: Option<f64>,
+}
+
+impl References for HeightRangeStep {
+    fn needs(&self) -> Vec<(&'static str, &str)> {
+        vec![("fixture", &self.fixture)]
+    }
+
+    fn region(&self) -> Option<Rect> {
+        Some(self.region)
+    }
+}
+
+impl HeightRangeStep {
+    pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
+        checker.region(self.region);
+        checker.check(
+            self.min.is_finite() && self.max.is_finite() && self.min <= self.max,
+            "max",
+            "needs min <= max",
+        );
+        checker.scale(self.mm_per_px);
+    }
+
+    pub fn params(&self) -> HeightParams {
+        HeightParams {
+            min: self.min,
+            max: self.max,
+            mm_per_px: self.mm_per_px,
+        }
+    }
 }

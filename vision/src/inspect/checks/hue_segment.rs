@@ -3,8 +3,10 @@
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
+use super::super::steps::{Checker, References, defaults, fixture_need, rect_array};
 use super::CheckOutcome;
 use crate::{Cancel, VisionError};
+use serde::{Deserialize, Serialize};
 
 /// What `hue_segment` counts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -89,4 +91,58 @@ fn dominant_hue(
     Ok((0..180u8)
         .max_by_key(|hue| histogram[usize::from(*hue)])
         .unwrap_or(0))
+}
+
+/// Uniformly coloured objects in a region of the reference image (fixtured), by ROVIS's
+/// closed-loop hue segmentation; `hue` (OpenCV's 0..179) with `hue_tolerance` counts only
+/// objects of that colour.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HueSegmentStep {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixture: Option<String>,
+    #[serde(with = "rect_array")]
+    pub region: Rect,
+    /// Smallest object, pixels.
+    #[serde(default = "defaults::object_area_px")]
+    pub min_area_px: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hue: Option<u8>,
+    #[serde(default = "defaults::hue_tolerance")]
+    pub hue_tolerance: u8,
+    #[serde(default = "defaults::min_count")]
+    pub min_count: u32,
+    #[serde(default = "defaults::max_count")]
+    pub max_count: u32,
+}
+
+impl References for HueSegmentStep {
+    fn needs(&self) -> Vec<(&'static str, &str)> {
+        fixture_need(&self.fixture)
+    }
+
+    fn region(&self) -> Option<Rect> {
+        Some(self.region)
+    }
+}
+
+impl HueSegmentStep {
+    pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
+        checker.region(self.region);
+        checker.counts(self.min_count, self.max_count);
+        if let Some(hue) = self.hue {
+            checker.range(f64::from(hue), 0.0, 179.0, "hue");
+        }
+        checker.range(f64::from(self.hue_tolerance), 0.0, 90.0, "hue_tolerance");
+        checker.range(f64::from(self.min_area_px), 1.0, 1e8, "min_area_px");
+    }
+
+    pub fn params(&self) -> HueSegmentParams {
+        HueSegmentParams {
+            min_area_px: self.min_area_px,
+            hue: self.hue.map(|hue| (hue, self.hue_tolerance)),
+            min_count: self.min_count,
+            max_count: self.max_count,
+        }
+    }
 }

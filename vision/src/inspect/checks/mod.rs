@@ -21,12 +21,12 @@ mod height_range;
 mod hue_segment;
 mod position;
 
-pub use blob_count::{BlobParams, blob_count};
-pub use circle::{CircleParams, CircleReference, circle, circle_against};
-pub use color_diff::{ColorDiffParams, color_diff};
-pub use height_range::{HeightParams, height_range};
-pub use hue_segment::{HueSegmentParams, hue_segment};
-pub use position::{Comparison, PositionParams, position};
+pub use blob_count::{BlobCountStep, BlobParams, blob_count};
+pub use circle::{CircleParams, CircleReference, CircleStep, circle, circle_against};
+pub use color_diff::{ColorDiffParams, ColorDiffStep, color_diff};
+pub use height_range::{HeightParams, HeightRangeStep, height_range};
+pub use hue_segment::{HueSegmentParams, HueSegmentStep, hue_segment};
+pub use position::{Comparison, PositionParams, PositionStep, position};
 
 /// What a check measured.
 #[derive(Debug)]

@@ -3,11 +3,14 @@
 use opencv::core::{Mat, Point, Rect, no_array};
 use opencv::prelude::*;
 
+use super::super::locate::{MatchMethod, RotationSearch};
+use super::super::steps::{Checker, References, defaults, fixture_need};
 use super::{CheckOutcome, Fixture, gain_matched, rect_center};
 use crate::corners::grey;
 use crate::inspect::locate::{LocateParams, Location, locate_template};
 use crate::inspect::task::Template;
 use crate::{Cancel, VisionError};
+use serde::{Deserialize, Serialize};
 
 /// How a located part is compared with its template beyond its place; documents write
 /// `compare = { metric = "mean_abs_diff", max = 12 }`.
@@ -156,4 +159,95 @@ fn compare(
             format!("differs from the template: {what} {difference:.3} over {max:.3}")
         },
     ))
+}
+
+/// A part located near its nominal place (fixtured): missing, displaced, rotated, differs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PositionStep {
+    pub template: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixture: Option<String>,
+    #[serde(default = "defaults::position_radius_px")]
+    pub radius_px: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method: Option<MatchMethod>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation: Option<RotationSearch>,
+    /// Below this score the part is missing.
+    #[serde(default = "defaults::min_score")]
+    pub min_score: f64,
+    /// How far the part may sit off its place: exactly one of `tolerance_px` and
+    /// `tolerance_mm` (which needs `mm_per_px`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance_px: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance_mm: Option<f64>,
+    /// The image's scale at the part: with it the displacement is reported in mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mm_per_px: Option<f64>,
+    /// Turned more than this against the fixture it is rotated, degrees.
+    #[serde(default = "defaults::tolerance_deg")]
+    pub tolerance_deg: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compare: Option<Comparison>,
+}
+
+impl References for PositionStep {
+    fn needs(&self) -> Vec<(&'static str, &str)> {
+        fixture_need(&self.fixture)
+    }
+
+    fn template(&self) -> Option<&str> {
+        Some(&self.template)
+    }
+}
+
+impl PositionStep {
+    pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
+        checker.search(self.radius_px, self.rotation);
+        checker.range(self.min_score, 0.0, 1.0, "min_score");
+        checker.range(self.tolerance_deg, 0.0, 180.0, "tolerance_deg");
+        checker.scale(self.mm_per_px);
+        match (self.tolerance_px, self.tolerance_mm, self.mm_per_px) {
+            (Some(pixels), None, _) => checker.range(pixels, 0.0, 10_000.0, "tolerance_px"),
+            (None, Some(mm), Some(_)) => checker.range(mm, 0.0, 10_000.0, "tolerance_mm"),
+            (None, Some(_), None) => checker.check(
+                false,
+                "mm_per_px",
+                "is required with tolerance_mm: the image's scale at the part",
+            ),
+            (Some(_), Some(_), _) => checker.check(
+                false,
+                "tolerance_mm",
+                "give tolerance_px or tolerance_mm, not both",
+            ),
+            (None, None, _) => checker.check(
+                false,
+                "tolerance_px",
+                "is required (or tolerance_mm with mm_per_px): how far the part may sit off its place",
+            ),
+        }
+    }
+
+    /// The check's parameters; the tolerance in pixels (from millimetres at `mm_per_px`).
+    pub fn params(&self) -> PositionParams {
+        let tolerance_px = match (self.tolerance_px, self.tolerance_mm, self.mm_per_px) {
+            (Some(pixels), _, _) => pixels,
+            (None, Some(mm), Some(scale)) if scale > 0.0 => mm / scale,
+            _ => 0.0,
+        };
+        PositionParams {
+            locate: LocateParams {
+                method: self.method.unwrap_or_default(),
+                radius_px: self.radius_px,
+                rotation: self.rotation,
+            },
+            min_score: self.min_score,
+            tolerance_px,
+            tolerance_deg: self.tolerance_deg,
+            compare: self.compare,
+            mm_per_px: self.mm_per_px,
+        }
+    }
 }
