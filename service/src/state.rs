@@ -39,13 +39,17 @@ pub struct AppState {
 }
 
 impl AppState {
-    /// How long a frame request may wait: the configured wait, shortened to most of a client's
-    /// deadline so that the client hears why (UNAVAILABLE and the camera's state) rather than
-    /// only that its deadline passed.
-    pub fn frame_wait(&self, client_deadline: Option<Duration>) -> Duration {
+    /// How long the running request may wait for a frame: the configured wait, shortened to
+    /// most of what is left of its deadline (the gate's, from the client's grpc-timeout or the
+    /// server's request timeout) so that the client hears why (UNAVAILABLE and the camera's
+    /// state) rather than only that its deadline passed. Streams have no deadline.
+    pub fn frame_wait(&self) -> Duration {
         let configured = Duration::from_millis(self.config.server.frame_wait_ms);
-        client_deadline.map_or(configured, |deadline| {
-            configured.min(deadline.mul_f64(DEADLINE_SHARE))
-        })
+        crate::runtime::cpu::JobContext::current()
+            .deadline
+            .map_or(configured, |deadline| {
+                let left = deadline.saturating_duration_since(std::time::Instant::now());
+                configured.min(left.mul_f64(DEADLINE_SHARE))
+            })
     }
 }

@@ -242,7 +242,7 @@ impl PairFeed {
                     tokio::time::sleep(*interval).await;
                 }
                 let frame = camera
-                    .frame_after(*last_sequence, state.frame_wait(None), EyesNeeded::Both)
+                    .frame_after(*last_sequence, state.frame_wait(), EyesNeeded::Both)
                     .await?;
                 *last_sequence = frame.sequence;
                 Ok(Some((

@@ -45,11 +45,11 @@ pub fn eyes_for(camera: &CameraHandle, selection: EyeSelection) -> Result<Vec<Ey
     }
 }
 
-/// GetFrame: the newest frame after `after_sequence`, encoded, waiting at most `wait`.
+/// GetFrame: the newest frame after `after_sequence`, encoded, waiting at most
+/// [`AppState::frame_wait`].
 pub async fn get_frame(
     state: &AppState,
     request: pb::GetFrameRequest,
-    wait: Duration,
 ) -> Result<pb::GetFrameResponse, ServiceError> {
     let frame_request = FrameRequest {
         eyes: convert::eye_selection(request.eye, "eye")?,
@@ -57,7 +57,7 @@ pub async fn get_frame(
         after_sequence: request.after_sequence,
         camera_id: request.camera_id,
     };
-    let frame = encoded_frame(state, &frame_request, wait).await?;
+    let frame = encoded_frame(state, &frame_request).await?;
     Ok(pb::GetFrameResponse { frame: Some(frame) })
 }
 
@@ -91,16 +91,19 @@ pub fn stream_frames(
     }))
 }
 
-/// The newest frame after `request.after_sequence`, encoded.
+/// The newest frame after `request.after_sequence`, encoded (GetFrame, and HTTP's frame files).
 pub async fn encoded_frame(
     state: &AppState,
     request: &FrameRequest,
-    wait: Duration,
 ) -> Result<pb::Frame, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?;
     let eyes = eyes_for(camera, request.eyes)?;
     let frame = camera
-        .frame_after(request.after_sequence, wait, EyesNeeded::of(&eyes))
+        .frame_after(
+            request.after_sequence,
+            state.frame_wait(),
+            EyesNeeded::of(&eyes),
+        )
         .await?;
     encode(state, camera.id(), frame, eyes, request.format).await
 }

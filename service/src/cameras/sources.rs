@@ -126,7 +126,7 @@ pub async fn resolve(
         pb::frame_source::Source::Camera(camera_ref) => {
             let (camera, eye) = camera_eye(state, camera_ref, "source.camera.eye")?;
             let frame = camera
-                .frame_after(0, state.frame_wait(None), EyesNeeded::for_eye(eye))
+                .frame_after(0, state.frame_wait(), EyesNeeded::for_eye(eye))
                 .await?;
             Ok(SourceImage::Camera {
                 camera: Arc::from(camera.id()),

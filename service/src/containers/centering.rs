@@ -92,7 +92,7 @@ impl Run<'_> {
         max_steps: u32,
         sender: &StreamSender<pb::CenterContainerStep>,
     ) -> Result<(), ServiceError> {
-        let wait = self.state.frame_wait(None);
+        let wait = self.state.frame_wait();
         // The first frame must be newer than the request, so it shows the head where it is.
         let mut after = self.camera.newest_sequence();
         for step in 1..=max_steps {

@@ -7,7 +7,6 @@ use rovis_proto::rovis::v1::camera_service_server::CameraService;
 use tonic::{Request, Response, Status};
 use tracing::instrument;
 
-use super::client_deadline;
 use crate::cameras::describe;
 use crate::cameras::frames;
 use crate::state::AppState;
@@ -38,8 +37,7 @@ impl CameraService for CameraGrpc {
         &self,
         request: Request<pb::GetFrameRequest>,
     ) -> Result<Response<pb::GetFrameResponse>, Status> {
-        let wait = self.state.frame_wait(client_deadline(request.metadata()));
-        let response = frames::get_frame(&self.state, request.into_inner(), wait).await?;
+        let response = frames::get_frame(&self.state, request.into_inner()).await?;
         Ok(Response::new(response))
     }
 

@@ -10,10 +10,8 @@ mod simulation;
 mod vision;
 
 use std::sync::Arc;
-use std::time::Duration;
 
 use rovis_proto::rovis::v1 as pb;
-use tonic::metadata::MetadataMap;
 use tonic::service::Routes;
 
 use crate::error::ServiceError;
@@ -99,37 +97,4 @@ pub fn status_stream<M>(
     let to_status: fn(Result<M, ServiceError>) -> Result<M, tonic::Status> =
         |item| item.map_err(tonic::Status::from);
     tokio_stream::wrappers::ReceiverStream::new(receiver).map(to_status)
-}
-
-/// The deadline a client sent in `grpc-timeout` ("<digits><unit>", unit H M S m u n).
-pub fn client_deadline(metadata: &MetadataMap) -> Option<Duration> {
-    let value = metadata.get("grpc-timeout")?.to_str().ok()?;
-    let (digits, unit) = value.split_at(value.len().checked_sub(1)?);
-    let amount: u64 = digits.parse().ok()?;
-    Some(match unit {
-        "H" => Duration::from_secs(amount.saturating_mul(3600)),
-        "M" => Duration::from_secs(amount.saturating_mul(60)),
-        "S" => Duration::from_secs(amount),
-        "m" => Duration::from_millis(amount),
-        "u" => Duration::from_micros(amount),
-        "n" => Duration::from_nanos(amount),
-        _ => return None,
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn parses_grpc_timeouts() {
-        let mut metadata = MetadataMap::new();
-        assert_eq!(client_deadline(&metadata), None);
-        metadata.insert("grpc-timeout", "250m".parse().unwrap());
-        assert_eq!(client_deadline(&metadata), Some(Duration::from_millis(250)));
-        metadata.insert("grpc-timeout", "2S".parse().unwrap());
-        assert_eq!(client_deadline(&metadata), Some(Duration::from_secs(2)));
-        metadata.insert("grpc-timeout", "x".parse().unwrap());
-        assert_eq!(client_deadline(&metadata), None);
-    }
 }

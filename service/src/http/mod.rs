@@ -2,18 +2,19 @@
 //! debug controls of synthetic cameras. JSON bodies use the proto3 JSON mapping, so HTTP and
 //! gRPC users see the same names; errors use the same table as gRPC.
 
-mod cameras;
-mod containers;
+mod camera;
+mod container;
 mod events;
-mod examples;
 mod extract;
 mod hmi;
 mod inspection;
-mod operations;
 mod origin;
+mod probes;
 mod routes;
 mod schemas;
 pub(crate) mod serve;
+mod simulation;
+mod vision;
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};

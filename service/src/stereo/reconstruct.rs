@@ -36,7 +36,7 @@ async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair
             }
             let calibration = crate::cameras::describe::calibration_of(camera)?;
             let frame = camera
-                .frame_after(0, state.frame_wait(None), EyesNeeded::Both)
+                .frame_after(0, state.frame_wait(), EyesNeeded::Both)
                 .await?;
             Ok(Pair {
                 images: StereoImages::Frame(frame),

@@ -217,10 +217,16 @@ impl Task {
                 message: "a task needs at least one step".into(),
             });
         }
+        // Parameters first (each step's own), then how the steps refer to each other.
+        for (index, step) in self.steps.iter().enumerate() {
+            violations.extend(
+                step.kind
+                    .check_ranges(&|field: &str| format!("steps[{index}].{field}")),
+            );
+        }
         let mut earlier: HashMap<&str, &StepKind> = HashMap::new();
         for (index, step) in self.steps.iter().enumerate() {
             let at = |field: &str| format!("steps[{index}].{field}");
-            violations.extend(step.kind.check_ranges(&at));
             if step.name.is_empty() {
                 violations.push(Violation {
                     path: at("name"),

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use axum::routing::{MethodRouter, delete, get, post, put};
 
-use super::{cameras, containers, examples, hmi, inspection, operations};
+use super::{camera, container, hmi, inspection, probes, simulation, vision};
 use crate::state::AppState;
 
 mod openapi;
@@ -100,7 +100,7 @@ pub fn operations() -> Vec<Operation> {
             "Liveness: 200 while the process answers (no token needed)",
             None,
             JSON_TEXT,
-            get(operations::healthz),
+            get(probes::healthz),
         ),
         operation(
             Get,
@@ -108,7 +108,7 @@ pub fn operations() -> Vec<Operation> {
             "Readiness: 200 once every camera delivered a frame, else 503, with camera states (no token needed)",
             None,
             JSON_TEXT,
-            get(operations::readyz),
+            get(probes::readyz),
         ),
         operation(
             Get,
@@ -116,7 +116,7 @@ pub fn operations() -> Vec<Operation> {
             "Prometheus metrics",
             None,
             Media("text/plain"),
-            get(operations::metrics),
+            get(probes::metrics),
         ),
         operation(
             Get,
@@ -132,7 +132,7 @@ pub fn operations() -> Vec<Operation> {
             "ListCameras",
             None,
             Message("ListCamerasResponse"),
-            get(cameras::list),
+            get(camera::list),
         ),
         operation(
             Get,
@@ -140,7 +140,7 @@ pub fn operations() -> Vec<Operation> {
             "One camera",
             None,
             Message("CameraInfo"),
-            get(cameras::one),
+            get(camera::one),
         ),
         operation(
             Get,
@@ -148,7 +148,7 @@ pub fn operations() -> Vec<Operation> {
             "The newest frame as PNG; query eye=left|right, after_sequence=N; headers x-rovis-sequence, x-rovis-capture-time",
             None,
             PNG,
-            get(cameras::frame_png),
+            get(camera::frame_png),
         ),
         operation(
             Get,
@@ -156,7 +156,7 @@ pub fn operations() -> Vec<Operation> {
             "The newest frame as JPEG; query eye, quality=1..100, after_sequence",
             None,
             JPEG,
-            get(cameras::frame_jpg),
+            get(camera::frame_jpg),
         ),
         operation(
             Get,
@@ -164,7 +164,7 @@ pub fn operations() -> Vec<Operation> {
             "Live view: multipart/x-mixed-replace JPEG frames from a shared encoder (at most 10 fps, 1280 px); query eye",
             None,
             Media("multipart/x-mixed-replace"),
-            get(cameras::stream_mjpg),
+            get(camera::stream_mjpg),
         ),
         operation(
             Get,
@@ -172,7 +172,7 @@ pub fn operations() -> Vec<Operation> {
             "GetCalibration",
             None,
             Message("GetCalibrationResponse"),
-            get(cameras::calibration),
+            get(camera::calibration),
         ),
         operation(
             Get,
@@ -180,7 +180,7 @@ pub fn operations() -> Vec<Operation> {
             "GetPanTilt",
             None,
             Message("GetPanTiltResponse"),
-            get(cameras::get_pan_tilt),
+            get(camera::get_pan_tilt),
         ),
         operation(
             Put,
@@ -188,7 +188,7 @@ pub fn operations() -> Vec<Operation> {
             "SetPanTilt",
             Some(Message("PanTiltPose")),
             Message("SetPanTiltResponse"),
-            put(cameras::set_pan_tilt),
+            put(camera::set_pan_tilt),
         ),
         operation(
             Post,
@@ -204,7 +204,7 @@ pub fn operations() -> Vec<Operation> {
             "SegmentAndRecognize",
             Some(Message("SegmentAndRecognizeRequest")),
             Message("SegmentAndRecognizeResponse"),
-            post(operations::segment),
+            post(vision::segment),
         ),
         operation(
             Post,
@@ -212,7 +212,7 @@ pub fn operations() -> Vec<Operation> {
             "DefineRoi: from a click, a container of the World Model or a 3D box",
             Some(Message("DefineRoiRequest")),
             Message("DefineRoiResponse"),
-            post(operations::define_roi),
+            post(vision::define_roi),
         ),
         operation(
             Post,
@@ -220,7 +220,7 @@ pub fn operations() -> Vec<Operation> {
             "Reconstruct: 3D positions from a stereo camera or an uploaded pair",
             Some(Message("ReconstructRequest")),
             Message("ReconstructResponse"),
-            post(operations::reconstruct),
+            post(vision::reconstruct),
         ),
         operation(
             Post,
@@ -228,7 +228,7 @@ pub fn operations() -> Vec<Operation> {
             "TrackSegmentation as Server-Sent Events: a `frame` event per processed frame (TrackSegmentationResponse), an `error` event on failure",
             Some(Message("TrackSegmentationRequest")),
             Media("text/event-stream"),
-            post(operations::track),
+            post(vision::track),
         ),
         operation(
             Post,
@@ -236,7 +236,7 @@ pub fn operations() -> Vec<Operation> {
             "Calibrate as Server-Sent Events: a `progress` event per pair and one with the result (CalibrateResponse), an `error` event on failure",
             Some(Message("CalibrateRequest")),
             Media("text/event-stream"),
-            post(operations::calibrate),
+            post(camera::calibrate),
         ),
         operation(
             Get,
@@ -244,7 +244,7 @@ pub fn operations() -> Vec<Operation> {
             "ListObjectExamples",
             None,
             Message("ListObjectExamplesResponse"),
-            get(examples::list),
+            get(vision::list_examples),
         ),
         operation(
             Post,
@@ -252,7 +252,7 @@ pub fn operations() -> Vec<Operation> {
             "TeachObjectClass",
             Some(Message("TeachObjectClassRequest")),
             Message("TeachObjectClassResponse"),
-            post(examples::teach),
+            post(vision::teach),
         ),
         operation(
             Delete,
@@ -260,7 +260,7 @@ pub fn operations() -> Vec<Operation> {
             "ForgetObjectExample",
             None,
             Message("ForgetObjectExampleResponse"),
-            delete(examples::forget),
+            delete(vision::forget_example),
         ),
         operation(
             Get,
@@ -268,7 +268,7 @@ pub fn operations() -> Vec<Operation> {
             "ListContainers",
             None,
             Message("ListContainersResponse"),
-            get(containers::list),
+            get(container::list),
         ),
         operation(
             Post,
@@ -276,7 +276,7 @@ pub fn operations() -> Vec<Operation> {
             "CreateContainer",
             Some(Message("CreateContainerRequest")),
             Message("CreateContainerResponse"),
-            post(containers::create),
+            post(container::create),
         ),
         operation(
             Get,
@@ -284,7 +284,7 @@ pub fn operations() -> Vec<Operation> {
             "One container",
             None,
             Message("Container"),
-            get(containers::one),
+            get(container::one),
         ),
         operation(
             Delete,
@@ -292,7 +292,7 @@ pub fn operations() -> Vec<Operation> {
             "DeleteContainer (created ones only)",
             None,
             Message("DeleteContainerResponse"),
-            delete(containers::delete),
+            delete(container::delete),
         ),
         operation(
             Get,
@@ -300,7 +300,7 @@ pub fn operations() -> Vec<Operation> {
             "The container's model image",
             None,
             PNG,
-            get(containers::model_png),
+            get(container::model_png),
         ),
         operation(
             Post,
@@ -308,7 +308,7 @@ pub fn operations() -> Vec<Operation> {
             "DetectContainer",
             Some(Message("DetectContainerRequest")),
             Message("DetectContainerResponse"),
-            post(containers::detect),
+            post(container::detect),
         ),
         operation(
             Post,
@@ -316,7 +316,7 @@ pub fn operations() -> Vec<Operation> {
             "CenterContainer as Server-Sent Events: a `step` event per frame looked at (CenterContainerStep), the last with `done`; an `error` event on failure",
             Some(Message("CenterContainerRequest")),
             Media("text/event-stream"),
-            post(containers::center),
+            post(container::center),
         ),
         operation(
             Get,
@@ -438,7 +438,7 @@ pub fn operations() -> Vec<Operation> {
             "The uncertainty curve I(i) with its minima; query camera, roi=X,Y,W,H, eye, width",
             None,
             Media("image/svg+xml"),
-            get(operations::segment_svg),
+            get(vision::segment_svg),
         ),
         operation(
             Get,
@@ -446,7 +446,7 @@ pub fn operations() -> Vec<Operation> {
             "The ROI with boxes, classes and feature points; query as segment.svg",
             None,
             PNG,
-            get(operations::segment_png),
+            get(vision::segment_png),
         ),
         operation(
             Get,
@@ -454,7 +454,7 @@ pub fn operations() -> Vec<Operation> {
             "GetGroundTruth of a synthetic camera",
             None,
             Message("GetGroundTruthResponse"),
-            get(operations::ground_truth),
+            get(simulation::ground_truth),
         ),
         operation(
             Put,
@@ -462,7 +462,7 @@ pub fn operations() -> Vec<Operation> {
             "SetIllumination of a synthetic camera",
             Some(Message("Illumination")),
             Message("SetIlluminationResponse"),
-            put(operations::set_illumination),
+            put(simulation::set_illumination),
         ),
     ];
     all.extend(debug.into_iter().map(|operation| Operation {

@@ -35,8 +35,8 @@ fn the_services_rules_and_the_models_come_back_together() {
         [
             "name",
             "steps[0].min_score",
-            "steps[0].template",
-            "steps[1].max"
+            "steps[1].max",
+            "steps[0].template"
         ]
     );
     let typo = from_toml(&SCREW.replace("min = 270", "minimum = 270")).unwrap_err();

@@ -139,3 +139,19 @@ async fn one_client_cannot_take_every_stream_slot() {
         "{over:?}"
     );
 }
+
+#[test]
+fn a_grpc_timeout_header_is_read_by_its_unit_and_a_bad_one_is_none() {
+    let mut headers = HeaderMap::new();
+    assert_eq!(grpc_timeout(&headers), None);
+    for (value, expected) in [
+        ("250m", Some(Duration::from_millis(250))),
+        ("2S", Some(Duration::from_secs(2))),
+        ("1H", Some(Duration::from_secs(3600))),
+        ("x", None),
+        ("123456789S", None),
+    ] {
+        headers.insert("grpc-timeout", value.parse().unwrap());
+        assert_eq!(grpc_timeout(&headers), expected, "{value}");
+    }
+}

@@ -80,14 +80,14 @@ fn wrong_fields_are_named_by_path() {
 }
 
 #[test]
-fn every_problem_of_a_readable_document_comes_back_at_once_by_step() {
+fn every_problem_of_a_readable_document_comes_back_at_once_parameters_first() {
     let bad = SCREW.replace("min = 270", "min = 400").replace(
         "template = \"screw_base\"",
         "template = \"screw_bass\"\nmin_score = 1.5",
     );
     assert_eq!(
         problems(&bad),
-        ["steps[0].min_score", "steps[0].template", "steps[1].max"]
+        ["steps[0].min_score", "steps[1].max", "steps[0].template"]
     );
 }
 

@@ -1,4 +1,5 @@
-//! Camera routes: the list, one camera, frames as PNG/JPEG, calibration and the pan-tilt head.
+//! CameraService over HTTP (grpc/camera.rs's twin): the list, one camera, frames as PNG/JPEG
+//! and the live view, calibration (Server-Sent Events) and the pan-tilt head.
 
 use std::sync::Arc;
 
@@ -80,7 +81,7 @@ async fn frame(
         format,
         after_sequence: query.after_sequence,
     };
-    let frame = frames::encoded_frame(&state, &request, state.frame_wait(None)).await?;
+    let frame = frames::encoded_frame(&state, &request).await?;
     let sequence = frame.sequence.to_string();
     let capture_time = frame
         .capture_time
@@ -187,4 +188,14 @@ pub async fn stream_mjpg(
         axum::body::Body::from_stream(parts),
     )
         .into_response())
+}
+
+/// Body: a CalibrateRequest in proto3 JSON (uploaded pairs, or `capturePairs` from `cameraId`);
+/// answers Server-Sent Events, a `progress` per pair and one with the result.
+pub async fn calibrate(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::CalibrateRequest>,
+) -> Result<Response, ServiceError> {
+    let progress = crate::cameras::calibration::start(state, request).await?;
+    Ok(super::events::stream("progress", progress))
 }

@@ -1,113 +1,16 @@
-//! Health, readiness, metrics and the synthetic-camera debug routes.
+//! VisionService over HTTP (grpc/vision.rs's twin): segmentation and its debug pictures, the
+//! click ROI, reconstruction, tracking (Server-Sent Events), and the recogniser's examples.
 
 use std::sync::Arc;
 
 use axum::Json;
 use axum::extract::{Path, State};
 use axum::response::{IntoResponse, Response};
-use http::StatusCode;
 use rovis_proto::rovis::v1 as pb;
-use serde::Serialize;
 
 use super::extract::{EyeParameter, ProtoJson, Query};
 use crate::error::ServiceError;
 use crate::state::AppState;
-
-/// Liveness: the process answers.
-pub async fn healthz() -> Json<serde_json::Value> {
-    Json(serde_json::json!({ "status": "ok" }))
-}
-
-#[derive(Debug, Serialize)]
-#[serde(rename_all = "camelCase")]
-struct CameraReadiness {
-    id: String,
-    state: String,
-    frames_captured: u64,
-}
-
-#[derive(Debug, Serialize)]
-struct Readiness {
-    ready: bool,
-    cameras: Vec<CameraReadiness>,
-    /// Present when `[mqtt]` is on: whether the broker is connected, and why not.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    mqtt: Option<crate::mqtt::MqttStatus>,
-}
-
-/// Readiness: 200 once every configured camera has delivered a frame, 503 before. An open
-/// route (no token), so it says each camera's state and nothing else: errors quote sources and
-/// paths, and are in ListCameras behind the token.
-pub async fn readyz(State(state): State<Arc<AppState>>) -> Response {
-    let cameras: Vec<CameraReadiness> = state
-        .cameras
-        .all()
-        .map(|camera| {
-            let health = camera.health();
-            CameraReadiness {
-                id: camera.id().to_owned(),
-                state: health.state.name().to_owned(),
-                frames_captured: health.frames_captured,
-            }
-        })
-        .collect();
-    let ready = state.cameras.all_delivered();
-    let status = if ready {
-        StatusCode::OK
-    } else {
-        StatusCode::SERVICE_UNAVAILABLE
-    };
-    // The broker is reported, not required: inspection answers without it, and results wait
-    // (bounded) for it to come back.
-    let mqtt = state.mqtt.as_ref().map(|mqtt| mqtt.status());
-    (
-        status,
-        Json(Readiness {
-            ready,
-            cameras,
-            mqtt,
-        }),
-    )
-        .into_response()
-}
-
-/// Prometheus text exposition.
-pub async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, ServiceError> {
-    let text = state
-        .metrics
-        .render()
-        .map_err(|error| ServiceError::Internal(format!("metrics: {error}")))?;
-    Ok((
-        [(
-            http::header::CONTENT_TYPE,
-            "text/plain; version=0.0.4; charset=utf-8",
-        )],
-        text,
-    )
-        .into_response())
-}
-
-pub async fn ground_truth(
-    State(state): State<Arc<AppState>>,
-    Path(id): Path<String>,
-) -> Result<Json<pb::GetGroundTruthResponse>, ServiceError> {
-    Ok(Json(crate::simulation::ground_truth(&state, &id).await?))
-}
-
-/// Body: `{"illuminanceLux": 15, "colorTemperatureK": 2800}`.
-pub async fn set_illumination(
-    State(state): State<Arc<AppState>>,
-    Path(id): Path<String>,
-    ProtoJson(illumination): ProtoJson<pb::Illumination>,
-) -> Result<Json<pb::SetIlluminationResponse>, ServiceError> {
-    let request = pb::SetIlluminationRequest {
-        camera_id: id,
-        illumination: Some(illumination),
-    };
-    Ok(Json(
-        crate::simulation::set_illumination(&state, &request).await?,
-    ))
-}
 
 /// Body: a SegmentAndRecognizeRequest in proto3 JSON, e.g.
 /// `{"source": {"camera": {"cameraId": "bumblebee"}}, "roi": {"x": 360, "y": 100, "width": 100, "height": 260}}`.
@@ -211,16 +114,6 @@ pub async fn track(
     Ok(super::events::stream("frame", frames))
 }
 
-/// Body: a CalibrateRequest in proto3 JSON (uploaded pairs, or `capturePairs` from `cameraId`);
-/// answers Server-Sent Events, a `progress` per pair and one with the result.
-pub async fn calibrate(
-    State(state): State<Arc<AppState>>,
-    ProtoJson(request): ProtoJson<pb::CalibrateRequest>,
-) -> Result<Response, ServiceError> {
-    let progress = crate::cameras::calibration::start(state, request).await?;
-    Ok(super::events::stream("progress", progress))
-}
-
 /// Body: a DefineRoiRequest in proto3 JSON, e.g.
 /// `{"source": {"camera": {"cameraId": "bumblebee"}}, "click": {"x": 405, "y": 260}}`.
 pub async fn define_roi(
@@ -229,5 +122,34 @@ pub async fn define_roi(
 ) -> Result<Json<pb::DefineRoiResponse>, ServiceError> {
     Ok(Json(
         crate::segmentation::roi::define_roi(&state, &request).await?,
+    ))
+}
+
+/// The recogniser's reference examples, built in and taught.
+pub async fn list_examples(
+    State(state): State<Arc<AppState>>,
+) -> Json<pb::ListObjectExamplesResponse> {
+    Json(crate::segmentation::teaching::list(&state))
+}
+
+/// Body: a TeachObjectClassRequest in proto3 JSON, e.g. `{"source": {"camera": {"cameraId":
+/// "bumblebee"}}, "roi": {...}, "objectClass": "OBJECT_CLASS_GLASS", "note": "tumbler"}`.
+pub async fn teach(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::TeachObjectClassRequest>,
+) -> Result<Json<pb::TeachObjectClassResponse>, ServiceError> {
+    Ok(Json(
+        crate::segmentation::teaching::teach(&state, &request).await?,
+    ))
+}
+
+pub async fn forget_example(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+) -> Result<Json<pb::ForgetObjectExampleResponse>, ServiceError> {
+    let id = super::extract::path_id(&id, "an example")?;
+    Ok(Json(
+        crate::segmentation::teaching::forget(&state, &pb::ForgetObjectExampleRequest { id })
+            .await?,
     ))
 }
