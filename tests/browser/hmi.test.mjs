@@ -41,7 +41,10 @@ async function openPage(browser, base) {
     const path = new URL(response.url()).pathname;
     if (path.startsWith("/hmi/")) assets.set(path, response.status());
   });
-  page.on("requestfailed", (request) => problems.push(`request failed: ${request.url()}`));
+  // The page's own files only: it aborts its streams on purpose (stop tracking, stop a monitor).
+  page.on("requestfailed", (request) => {
+    if (new URL(request.url()).pathname.startsWith("/hmi/")) problems.push(`request failed: ${request.url()}`);
+  });
   page.problems = problems;
   page.assets = assets;
   // The live view never finishes loading, so wait for the DOM, then for the page's own signal.
