@@ -2,7 +2,11 @@
 
 use rovis_proto::rovis::v1 as pb;
 
+use rovis_vision::encoding::ImageFormat;
+use rovis_vision::inspect::{StepResult, Task};
+
 use super::common::*;
+use crate::error::ServiceError;
 use crate::store::inspection::{StoredTask, StoredTemplate};
 
 /// A stored template as the contract describes it (without its image).
@@ -21,21 +25,49 @@ pub fn template_message(stored: &StoredTemplate) -> pb::InspectionTemplate {
 
 /// A stored task as ListTasks describes it: its document's description and each step's name
 /// and kind.
-pub fn task_info<'a>(
-    stored: &StoredTask,
-    description: &str,
-    steps: impl Iterator<Item = (&'a str, &'a str)>,
-) -> pb::TaskInfo {
+pub fn task_info(stored: &StoredTask, task: &Task) -> pb::TaskInfo {
     pb::TaskInfo {
         name: stored.name.clone(),
         version: stored.version,
-        description: description.to_owned(),
-        steps: steps
-            .map(|(name, kind)| pb::TaskStepInfo {
-                name: name.to_owned(),
-                kind: kind.to_owned(),
+        description: task.description.clone(),
+        steps: task
+            .steps
+            .iter()
+            .map(|step| pb::TaskStepInfo {
+                name: step.name.clone(),
+                kind: step.kind.name().to_owned(),
             })
             .collect(),
         created_at_ms: stored.created_at_ms,
+    }
+}
+
+/// One step's result as the contract describes it, its region cut to the `width` x `height`
+/// image it was measured on (a fixtured region can reach past it) and a value only when it is
+/// a number.
+pub fn inspection_step(step: &StepResult, width: i32, height: i32) -> pb::InspectionStepResult {
+    pb::InspectionStepResult {
+        name: step.name.clone(),
+        kind: step.kind.to_owned(),
+        passed: step.passed,
+        value: step.value.filter(|value| value.is_finite()),
+        reason: step.reason.clone(),
+        millis: step.millis,
+        decides: step.decides,
+        region: step
+            .region
+            .map(|region| rect(rovis_vision::segment::clip_to_image(region, width, height))),
+    }
+}
+
+/// The picture format an Inspect asks its overlay in: PNG (the default) or JPEG at `quality`.
+pub fn overlay_format(encoding: i32, quality: u8) -> Result<ImageFormat, ServiceError> {
+    match pb::ImageEncoding::try_from(encoding) {
+        Ok(pb::ImageEncoding::Unspecified | pb::ImageEncoding::Png) => Ok(ImageFormat::Png),
+        Ok(pb::ImageEncoding::Jpeg) => Ok(ImageFormat::Jpeg { quality }),
+        _ => Err(ServiceError::invalid(
+            "overlay_encoding",
+            "must be IMAGE_ENCODING_PNG or IMAGE_ENCODING_JPEG",
+        )),
     }
 }

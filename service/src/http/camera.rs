@@ -10,7 +10,8 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::ImageFormat;
 use serde::Deserialize;
 
-use super::extract::{EyeParameter, ProtoJson, Query};
+use super::extract::{ProtoJson, Query};
+use crate::cameras::Eye;
 use crate::cameras::EyeSelection;
 use crate::cameras::describe;
 use crate::cameras::frames::{self, FrameRequest};
@@ -33,7 +34,7 @@ pub async fn one(
 #[serde(deny_unknown_fields, rename_all = "snake_case")]
 pub struct FrameQuery {
     #[serde(default)]
-    eye: EyeParameter,
+    eye: Eye,
     /// JPEG quality 1..100.
     #[serde(default)]
     quality: Option<u32>,
@@ -64,7 +65,7 @@ async fn frame(
     Query(query): Query<FrameQuery>,
     jpeg: bool,
 ) -> Result<Response, ServiceError> {
-    let eye = query.eye.eye();
+    let eye = query.eye;
     let format = if jpeg {
         convert::image_format(pb::ImageEncoding::Jpeg as i32, query.quality.unwrap_or(0))?
     } else if query.quality.is_some() {
@@ -140,7 +141,7 @@ pub async fn set_pan_tilt(
 #[serde(deny_unknown_fields)]
 pub struct StreamQuery {
     #[serde(default)]
-    eye: EyeParameter,
+    eye: Eye,
 }
 
 /// The part boundary of the live view's multipart stream.
@@ -154,7 +155,7 @@ pub async fn stream_mjpg(
     Query(query): Query<StreamQuery>,
 ) -> Result<Response, ServiceError> {
     let camera = state.cameras.get(&id)?.clone();
-    let eye = query.eye.eye();
+    let eye = query.eye;
     frames::eyes_for(&camera, EyeSelection::One(eye))?;
     let viewer = crate::cameras::live_view::LiveViews::watch(&state, &camera, eye)?;
     let parts = futures::stream::unfold(viewer, |mut viewer| async move {

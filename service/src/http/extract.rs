@@ -159,25 +159,3 @@ pub fn from_path(field: &str, body: &mut String, path: String) -> Result<(), Ser
     *body = path;
     Ok(())
 }
-
-/// The `eye` query parameter of frame, stream, segment and monitor routes.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum EyeParameter {
-    #[default]
-    Left,
-    Right,
-}
-
-impl EyeParameter {
-    pub fn eye(self) -> crate::cameras::Eye {
-        match self {
-            EyeParameter::Left => crate::cameras::Eye::Left,
-            EyeParameter::Right => crate::cameras::Eye::Right,
-        }
-    }
-
-    pub fn proto(self) -> rovis_proto::rovis::v1::Eye {
-        crate::convert::eye(self.eye())
-    }
-}

@@ -9,7 +9,8 @@ use axum::response::{IntoResponse, Response};
 use rovis_proto::rovis::v1 as pb;
 use serde::Deserialize;
 
-use super::extract::{EyeParameter, LimitedBody, ProtoJson, Query, from_path, parse_json};
+use super::extract::{LimitedBody, ProtoJson, Query, from_path, parse_json};
+use crate::cameras::Eye;
 use crate::error::ServiceError;
 use crate::inspection;
 use crate::state::AppState;
@@ -186,7 +187,7 @@ pub async fn result_thumbnail(
 pub struct MonitorQuery {
     camera: String,
     #[serde(default)]
-    eye: EyeParameter,
+    eye: Eye,
     #[serde(default)]
     max_rate_hz: f64,
     #[serde(default)]
@@ -203,7 +204,7 @@ pub async fn monitor(
     Path(task): Path<String>,
     Query(query): Query<MonitorQuery>,
 ) -> Result<Response, ServiceError> {
-    let eye = query.eye.proto();
+    let eye = crate::convert::eye(query.eye);
     let request = pb::MonitorInspectionsRequest {
         task,
         version: 0,

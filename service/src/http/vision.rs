@@ -8,7 +8,8 @@ use axum::extract::{Path, State};
 use axum::response::{IntoResponse, Response};
 use rovis_proto::rovis::v1 as pb;
 
-use super::extract::{EyeParameter, ProtoJson, Query};
+use super::extract::{ProtoJson, Query};
+use crate::cameras::Eye;
 use crate::error::ServiceError;
 use crate::state::AppState;
 
@@ -29,7 +30,7 @@ pub async fn segment(
 pub struct SegmentQuery {
     camera: String,
     #[serde(default)]
-    eye: EyeParameter,
+    eye: Eye,
     roi: String,
     #[serde(default)]
     width: u32,
@@ -49,7 +50,7 @@ impl SegmentQuery {
         let [x, y, width, height] = numbers[..] else {
             return Err(ServiceError::invalid("roi", "expected x,y,w,h"));
         };
-        let eye = self.eye.proto();
+        let eye = crate::convert::eye(self.eye);
         Ok(pb::SegmentAndRecognizeRequest {
             source: Some(pb::FrameSource {
                 source: Some(pb::frame_source::Source::Camera(pb::CameraRef {

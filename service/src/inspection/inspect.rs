@@ -92,24 +92,10 @@ pub async fn inspect(
 ) -> Result<pb::InspectResponse, ServiceError> {
     let prepared =
         Arc::new(prepare(state, &request.task, request.version, &request.overrides).await?);
-    let overlay = if request.return_overlay {
-        Some(
-            match pb::ImageEncoding::try_from(request.overlay_encoding) {
-                Ok(pb::ImageEncoding::Unspecified | pb::ImageEncoding::Png) => ImageFormat::Png,
-                Ok(pb::ImageEncoding::Jpeg) => ImageFormat::Jpeg {
-                    quality: OVERLAY_JPEG_QUALITY,
-                },
-                _ => {
-                    return Err(ServiceError::invalid(
-                        "overlay_encoding",
-                        "must be IMAGE_ENCODING_PNG or IMAGE_ENCODING_JPEG",
-                    ));
-                }
-            },
-        )
-    } else {
-        None
-    };
+    let overlay = request
+        .return_overlay
+        .then(|| convert::overlay_format(request.overlay_encoding, OVERLAY_JPEG_QUALITY))
+        .transpose()?;
     let source = Arc::new(sources::resolve(state, request.source.as_ref()).await?);
     let options = RunOptions {
         origin: pb::InspectionOrigin::Inspect,
@@ -215,22 +201,7 @@ pub(super) async fn run_inspection(
             let steps: Vec<pb::InspectionStepResult> = result
                 .steps
                 .iter()
-                .map(|step| pb::InspectionStepResult {
-                    name: step.name.clone(),
-                    kind: step.kind.to_owned(),
-                    passed: step.passed,
-                    value: step.value.filter(|value| value.is_finite()),
-                    reason: step.reason.clone(),
-                    millis: step.millis,
-                    decides: step.decides,
-                    region: step.region.map(|region| {
-                        convert::rect(rovis_vision::segment::clip_to_image(
-                            region,
-                            image.cols(),
-                            image.rows(),
-                        ))
-                    }),
-                })
+                .map(|step| convert::inspection_step(step, image.cols(), image.rows()))
                 .collect();
             Ok::<_, ServiceError>((steps, result.passed, overlay, thumbnail))
         })

@@ -16,17 +16,6 @@ use crate::store::inspection::StoredTask;
 /// limit refuses a larger body before it is read, and gRPC's PutTask the same document.
 const MAX_DOCUMENT_BYTES: usize = crate::runtime::contract::SMALL_REQUEST_BYTES;
 
-/// A stored task with its parsed document, as the contract describes it.
-fn task_info(stored: &StoredTask, task: &Task) -> pb::TaskInfo {
-    convert::task_info(
-        stored,
-        &task.description,
-        task.steps
-            .iter()
-            .map(|step| (step.name.as_str(), step.kind.name())),
-    )
-}
-
 /// A stored document, parsed (it was valid when stored).
 pub(super) fn parse_stored(stored: &StoredTask) -> Result<Task, ServiceError> {
     document::from_toml(&stored.document).map_err(|error| {
@@ -124,7 +113,7 @@ pub async fn put_task_named(
         tracing::info!(task = %stored.name, version = stored.version, "inspection task stored");
     }
     Ok(pb::PutTaskResponse {
-        task: Some(task_info(&stored, &task)),
+        task: Some(convert::task_info(&stored, &task)),
         changed,
     })
 }
@@ -235,7 +224,7 @@ pub async fn get_task(
     let (stored, versions) = stored_task(state, &request.name, request.version).await?;
     let document = parse_stored(&stored)?;
     Ok(pb::GetTaskResponse {
-        task: Some(task_info(&stored, &document)),
+        task: Some(convert::task_info(&stored, &document)),
         document: stored.document,
         versions,
     })
@@ -248,7 +237,7 @@ pub async fn list_tasks(state: &AppState) -> Result<pb::ListTasksResponse, Servi
         .await?;
     let tasks = tasks
         .iter()
-        .map(|stored| Ok(task_info(stored, &parse_stored(stored)?)))
+        .map(|stored| Ok(convert::task_info(stored, &parse_stored(stored)?)))
         .collect::<Result<_, ServiceError>>()?;
     Ok(pb::ListTasksResponse { tasks })
 }
@@ -271,6 +260,6 @@ pub async fn delete_task(
     state.metrics.forget_task(name);
     tracing::info!(task = %name, "inspection task deleted");
     Ok(pb::DeleteTaskResponse {
-        deleted: Some(task_info(&removed, &parse_stored(&removed)?)),
+        deleted: Some(convert::task_info(&removed, &parse_stored(&removed)?)),
     })
 }

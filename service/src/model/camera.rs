@@ -11,9 +11,12 @@ use rovis_vision::stereo::camera_model::CameraCalibration;
 
 use crate::error::ServiceError;
 
-/// An eye of a camera.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// An eye of a camera; HTTP queries write it `eye=left` or `eye=right` (left when left out,
+/// the only eye of a mono camera).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Eye {
+    #[default]
     Left,
     Right,
 }
