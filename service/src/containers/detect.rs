@@ -45,7 +45,7 @@ pub fn locate(
     intrinsics: Option<&PinholeIntrinsics>,
 ) -> Result<Result<Located, Rejection>, ServiceError> {
     let vision_error = |error| ServiceError::from_vision(error, "search_region");
-    let model = entry.model()?;
+    let model = crate::containers::entry::marker(entry)?;
     let detection = match model.detect(image, region).map_err(vision_error)? {
         Ok(detection) => detection,
         Err(rejection) => return Ok(Err(rejection)),

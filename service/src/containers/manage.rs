@@ -8,7 +8,7 @@ use rovis_proto::rovis::v1 as pb;
 use crate::cameras::sources;
 use crate::convert;
 use crate::error::ServiceError;
-use crate::model::container::{ContainerEntry, Origin};
+use crate::model::container::Origin;
 use crate::state::AppState;
 
 /// Longest description kept, in characters.
@@ -72,7 +72,7 @@ pub async fn create(
                 }
                 None => image,
             };
-            ContainerEntry::new(name, description, Origin::Stored, geometry, model)
+            crate::containers::entry::create(name, description, Origin::Stored, geometry, model)
                 .map_err(|error| ServiceError::from_vision(error, "source"))
         })
         .await??;

@@ -9,6 +9,7 @@
 
 pub mod centering;
 pub mod detect;
+pub mod entry;
 pub mod manage;
 pub mod registry;
 

@@ -36,7 +36,7 @@ impl Containers {
             .any(|camera| camera.synthetic.is_some())
         {
             let label = rovis_sim::fridge_label().map_err(|error| error.to_string())?;
-            let fridge = ContainerEntry::new(
+            let fridge = crate::containers::entry::create(
                 "fridge".into(),
                 "the FRIEND fridge of the synthetic cameras: a label on its back wall, the box its cavity".into(),
                 Origin::BuiltIn,
@@ -53,7 +53,7 @@ impl Containers {
                 .ok()
                 .filter(|image| !opencv::prelude::MatTraitConst::empty(image))
                 .ok_or_else(|| format!("{key}: {path} is not a readable PNG or JPEG image"))?;
-            let entry = ContainerEntry::new(
+            let entry = crate::containers::entry::create(
                 container.name.clone(),
                 container.description.clone(),
                 Origin::Config,
@@ -231,8 +231,7 @@ fn from_stored(row: &StoredContainer, store: &Store) -> Result<ContainerEntry, S
         return stored(features as usize);
     }
     let mut entry = stored(0)?;
-    let features = entry
-        .model()
+    let features = crate::containers::entry::marker(&entry)
         .map_err(|error| error.to_string())?
         .feature_count();
     entry.model_features = features;
@@ -296,7 +295,9 @@ mod tests {
         assert_eq!(cereal.origin, Origin::Config);
         assert!(cereal.model_features >= rovis_vision::container::MIN_MODEL_FEATURES);
         assert_eq!(
-            cereal.model().unwrap().feature_count(),
+            crate::containers::entry::marker(&cereal)
+                .unwrap()
+                .feature_count(),
             cereal.model_features
         );
         assert_eq!(cereal.geometry.marker_height_m, 0.17);
@@ -321,7 +322,14 @@ mod tests {
                 size_m: [0.12, 0.17, 0.06].into(),
             },
         };
-        ContainerEntry::new("cereal".into(), "".into(), Origin::Stored, geometry, &image).unwrap()
+        crate::containers::entry::create(
+            "cereal".into(),
+            "".into(),
+            Origin::Stored,
+            geometry,
+            &image,
+        )
+        .unwrap()
     }
 
     #[tokio::test]
@@ -336,15 +344,15 @@ mod tests {
         let containers = Containers::load(&bare_config(), store).unwrap();
         let cereal = containers.get("cereal").unwrap();
         assert!(
-            !cereal.is_featured(),
+            !crate::containers::entry::is_featured(&cereal),
             "a start runs no SIFT for stored containers"
         );
         assert_eq!(cereal.model_features, created.model_features);
         assert_eq!(cereal.model_size, created.model_size);
-        let model = cereal.model().unwrap();
+        let model = crate::containers::entry::marker(&cereal).unwrap();
         assert_eq!(model.feature_count(), created.model_features);
         assert_eq!((model.width(), model.height()), created.model_size);
-        assert!(cereal.is_featured());
+        assert!(crate::containers::entry::is_featured(&cereal));
     }
 
     #[tokio::test]
@@ -367,7 +375,10 @@ mod tests {
         let store = Arc::new(Store::open(directory.path()).unwrap());
         let containers = Containers::load(&bare_config(), store.clone()).unwrap();
         let cereal = containers.get("cereal").unwrap();
-        assert!(cereal.is_featured(), "featured at start, the old way");
+        assert!(
+            crate::containers::entry::is_featured(&cereal),
+            "featured at start, the old way"
+        );
         assert_eq!(cereal.model_features, created.model_features);
         let rows = store
             .with(|connection| store::containers::all(connection))
