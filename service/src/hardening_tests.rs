@@ -286,7 +286,7 @@ async fn a_deleted_task_leaves_no_series_monitor_or_history_and_tasks_have_a_quo
 
     // Created again under the name, it starts with an empty history.
     put(&test, named("churn")).await.expect("stored again");
-    let history = crate::inspection::list_results(
+    let history = crate::inspection::list_inspection_results(
         state,
         &pb::ListInspectionResultsRequest {
             task: "churn".into(),

@@ -8,7 +8,7 @@ use crate::convert;
 use crate::error::ServiceError;
 use crate::state::AppState;
 
-pub fn list(state: &AppState) -> pb::ListCamerasResponse {
+pub fn list_cameras(state: &AppState) -> pb::ListCamerasResponse {
     pb::ListCamerasResponse {
         cameras: state.cameras.all().map(camera_info).collect(),
     }
@@ -36,7 +36,7 @@ pub fn calibration_of(
         })
 }
 
-pub fn calibration(
+pub fn get_calibration(
     state: &AppState,
     camera_id: &str,
 ) -> Result<pb::GetCalibrationResponse, ServiceError> {

@@ -14,7 +14,7 @@ use crate::state::AppState;
 /// Longest description kept, in characters.
 const MAX_DESCRIPTION_CHARS: usize = 200;
 
-pub async fn create(
+pub async fn create_container(
     state: &AppState,
     request: &pb::CreateContainerRequest,
 ) -> Result<pb::CreateContainerResponse, ServiceError> {
@@ -87,7 +87,7 @@ pub async fn create(
     })
 }
 
-pub fn list(state: &AppState) -> pb::ListContainersResponse {
+pub fn list_containers(state: &AppState) -> pb::ListContainersResponse {
     pb::ListContainersResponse {
         containers: state
             .containers
@@ -98,7 +98,10 @@ pub fn list(state: &AppState) -> pb::ListContainersResponse {
     }
 }
 
-pub fn get(state: &AppState, name: &str) -> Result<pb::GetContainerResponse, ServiceError> {
+pub fn get_container(
+    state: &AppState,
+    name: &str,
+) -> Result<pb::GetContainerResponse, ServiceError> {
     let entry = state.containers.get(name)?;
     Ok(pb::GetContainerResponse {
         container: Some(convert::container(&entry)),
@@ -111,7 +114,7 @@ pub fn get(state: &AppState, name: &str) -> Result<pb::GetContainerResponse, Ser
     })
 }
 
-pub async fn delete(
+pub async fn delete_container(
     state: &AppState,
     name: &str,
 ) -> Result<pb::DeleteContainerResponse, ServiceError> {

@@ -29,7 +29,7 @@ impl CameraService for CameraGrpc {
         &self,
         _request: Request<pb::ListCamerasRequest>,
     ) -> Result<Response<pb::ListCamerasResponse>, Status> {
-        Ok(Response::new(describe::list(&self.state)))
+        Ok(Response::new(describe::list_cameras(&self.state)))
     }
 
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
@@ -69,7 +69,7 @@ impl CameraService for CameraGrpc {
         &self,
         request: Request<pb::GetCalibrationRequest>,
     ) -> Result<Response<pb::GetCalibrationResponse>, Status> {
-        Ok(Response::new(describe::calibration(
+        Ok(Response::new(describe::get_calibration(
             &self.state,
             &request.get_ref().camera_id,
         )?))

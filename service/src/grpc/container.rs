@@ -30,7 +30,7 @@ impl ContainerService for ContainerGrpc {
         request: Request<pb::CreateContainerRequest>,
     ) -> Result<Response<pb::CreateContainerResponse>, Status> {
         Ok(Response::new(
-            manage::create(&self.state, request.get_ref()).await?,
+            manage::create_container(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -39,7 +39,7 @@ impl ContainerService for ContainerGrpc {
         &self,
         _request: Request<pb::ListContainersRequest>,
     ) -> Result<Response<pb::ListContainersResponse>, Status> {
-        Ok(Response::new(manage::list(&self.state)))
+        Ok(Response::new(manage::list_containers(&self.state)))
     }
 
     #[instrument(skip_all, fields(container = %request.get_ref().name))]
@@ -47,7 +47,7 @@ impl ContainerService for ContainerGrpc {
         &self,
         request: Request<pb::GetContainerRequest>,
     ) -> Result<Response<pb::GetContainerResponse>, Status> {
-        Ok(Response::new(manage::get(
+        Ok(Response::new(manage::get_container(
             &self.state,
             &request.get_ref().name,
         )?))
@@ -59,7 +59,7 @@ impl ContainerService for ContainerGrpc {
         request: Request<pb::DeleteContainerRequest>,
     ) -> Result<Response<pb::DeleteContainerResponse>, Status> {
         Ok(Response::new(
-            manage::delete(&self.state, &request.get_ref().name).await?,
+            manage::delete_container(&self.state, &request.get_ref().name).await?,
         ))
     }
 

@@ -128,7 +128,7 @@ impl InspectionService for InspectionGrpc {
         request: Request<pb::ListInspectionResultsRequest>,
     ) -> Result<Response<pb::ListInspectionResultsResponse>, Status> {
         Ok(Response::new(
-            inspection::list_results(&self.state, request.get_ref()).await?,
+            inspection::list_inspection_results(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -138,7 +138,7 @@ impl InspectionService for InspectionGrpc {
         request: Request<pb::GetInspectionResultRequest>,
     ) -> Result<Response<pb::GetInspectionResultResponse>, Status> {
         Ok(Response::new(
-            inspection::get_result(&self.state, request.get_ref()).await?,
+            inspection::get_inspection_result(&self.state, request.get_ref()).await?,
         ))
     }
 

@@ -60,7 +60,8 @@ impl VisionService for VisionGrpc {
         request: Request<pb::TeachObjectClassRequest>,
     ) -> Result<Response<pb::TeachObjectClassResponse>, Status> {
         Ok(Response::new(
-            crate::segmentation::teaching::teach(&self.state, request.get_ref()).await?,
+            crate::segmentation::teaching::teach_object_class(&self.state, request.get_ref())
+                .await?,
         ))
     }
 
@@ -69,9 +70,9 @@ impl VisionService for VisionGrpc {
         &self,
         _request: Request<pb::ListObjectExamplesRequest>,
     ) -> Result<Response<pb::ListObjectExamplesResponse>, Status> {
-        Ok(Response::new(crate::segmentation::teaching::list(
-            &self.state,
-        )))
+        Ok(Response::new(
+            crate::segmentation::teaching::list_object_examples(&self.state),
+        ))
     }
 
     #[instrument(skip_all)]
@@ -80,7 +81,8 @@ impl VisionService for VisionGrpc {
         request: Request<pb::ForgetObjectExampleRequest>,
     ) -> Result<Response<pb::ForgetObjectExampleResponse>, Status> {
         Ok(Response::new(
-            crate::segmentation::teaching::forget(&self.state, request.get_ref()).await?,
+            crate::segmentation::teaching::forget_object_example(&self.state, request.get_ref())
+                .await?,
         ))
     }
 

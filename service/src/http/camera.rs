@@ -20,7 +20,7 @@ use crate::error::ServiceError;
 use crate::state::AppState;
 
 pub async fn list(State(state): State<Arc<AppState>>) -> Json<pb::ListCamerasResponse> {
-    Json(describe::list(&state))
+    Json(describe::list_cameras(&state))
 }
 
 pub async fn one(
@@ -114,7 +114,7 @@ pub async fn calibration(
     State(state): State<Arc<AppState>>,
     Path(id): Path<String>,
 ) -> Result<Json<pb::GetCalibrationResponse>, ServiceError> {
-    Ok(Json(describe::calibration(&state, &id)?))
+    Ok(Json(describe::get_calibration(&state, &id)?))
 }
 
 pub async fn get_pan_tilt(

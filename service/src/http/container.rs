@@ -14,7 +14,7 @@ use crate::error::ServiceError;
 use crate::state::AppState;
 
 pub async fn list(State(state): State<Arc<AppState>>) -> Json<pb::ListContainersResponse> {
-    Json(manage::list(&state))
+    Json(manage::list_containers(&state))
 }
 
 /// Body: a CreateContainerRequest in proto3 JSON, e.g. `{"name": "shelf", "source": {"camera":
@@ -24,7 +24,7 @@ pub async fn create(
     State(state): State<Arc<AppState>>,
     ProtoJson(request): ProtoJson<pb::CreateContainerRequest>,
 ) -> Result<Json<pb::CreateContainerResponse>, ServiceError> {
-    Ok(Json(manage::create(&state, &request).await?))
+    Ok(Json(manage::create_container(&state, &request).await?))
 }
 
 /// The container without its model image (that is `model.png`).
@@ -53,7 +53,7 @@ pub async fn delete(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
 ) -> Result<Json<pb::DeleteContainerResponse>, ServiceError> {
-    Ok(Json(manage::delete(&state, &name).await?))
+    Ok(Json(manage::delete_container(&state, &name).await?))
 }
 
 /// Body: a CenterContainerRequest without `container` (the path names it), e.g.

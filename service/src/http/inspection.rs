@@ -160,7 +160,9 @@ pub async fn results(
         failed_only: query.failed_only,
         before_id: query.before_id,
     };
-    Ok(Json(inspection::list_results(&state, &request).await?))
+    Ok(Json(
+        inspection::list_inspection_results(&state, &request).await?,
+    ))
 }
 
 pub async fn result(
@@ -168,7 +170,8 @@ pub async fn result(
     Path(id): Path<String>,
 ) -> Result<Json<pb::InspectionRecord>, ServiceError> {
     let id = super::extract::path_id(&id, "a result")?;
-    let answer = inspection::get_result(&state, &pb::GetInspectionResultRequest { id }).await?;
+    let answer =
+        inspection::get_inspection_result(&state, &pb::GetInspectionResultRequest { id }).await?;
     Ok(Json(answer.record.unwrap_or_default()))
 }
 
@@ -177,7 +180,8 @@ pub async fn result_thumbnail(
     Path(id): Path<String>,
 ) -> Result<Response, ServiceError> {
     let id = super::extract::path_id(&id, "a result")?;
-    let answer = inspection::get_result(&state, &pb::GetInspectionResultRequest { id }).await?;
+    let answer =
+        inspection::get_inspection_result(&state, &pb::GetInspectionResultRequest { id }).await?;
     let data = answer.thumbnail.map(|image| image.data).unwrap_or_default();
     Ok(([(http::header::CONTENT_TYPE, "image/jpeg")], data).into_response())
 }

@@ -130,7 +130,7 @@ pub async fn define_roi(
 pub async fn list_examples(
     State(state): State<Arc<AppState>>,
 ) -> Json<pb::ListObjectExamplesResponse> {
-    Json(crate::segmentation::teaching::list(&state))
+    Json(crate::segmentation::teaching::list_object_examples(&state))
 }
 
 /// Body: a TeachObjectClassRequest in proto3 JSON, e.g. `{"source": {"camera": {"cameraId":
@@ -140,7 +140,7 @@ pub async fn teach(
     ProtoJson(request): ProtoJson<pb::TeachObjectClassRequest>,
 ) -> Result<Json<pb::TeachObjectClassResponse>, ServiceError> {
     Ok(Json(
-        crate::segmentation::teaching::teach(&state, &request).await?,
+        crate::segmentation::teaching::teach_object_class(&state, &request).await?,
     ))
 }
 
@@ -150,7 +150,10 @@ pub async fn forget_example(
 ) -> Result<Json<pb::ForgetObjectExampleResponse>, ServiceError> {
     let id = super::extract::path_id(&id, "an example")?;
     Ok(Json(
-        crate::segmentation::teaching::forget(&state, &pb::ForgetObjectExampleRequest { id })
-            .await?,
+        crate::segmentation::teaching::forget_object_example(
+            &state,
+            &pb::ForgetObjectExampleRequest { id },
+        )
+        .await?,
     ))
 }

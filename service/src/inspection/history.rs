@@ -90,7 +90,7 @@ fn record(row: &StoredResult) -> Result<pb::InspectionRecord, ServiceError> {
     })
 }
 
-pub async fn list(
+pub async fn list_inspection_results(
     state: &AppState,
     request: &pb::ListInspectionResultsRequest,
 ) -> Result<pb::ListInspectionResultsResponse, ServiceError> {
@@ -126,7 +126,7 @@ pub async fn list(
     })
 }
 
-pub async fn get(
+pub async fn get_inspection_result(
     state: &AppState,
     request: &pb::GetInspectionResultRequest,
 ) -> Result<pb::GetInspectionResultResponse, ServiceError> {

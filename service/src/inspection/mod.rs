@@ -19,7 +19,7 @@ use crate::store::inspection::StoredTemplate;
 use crate::store::{self, Store, StoreError};
 
 pub use feed::{FeedEvent, ResultFeed};
-pub use history::{get as get_result, list as list_results};
+pub use history::{get_inspection_result, list_inspection_results};
 pub use inspect::{inspect, prepare_task};
 pub use monitor::{check_label, monitor, trigger};
 pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};

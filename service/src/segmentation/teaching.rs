@@ -17,7 +17,7 @@ use crate::state::AppState;
 /// Longest note kept with an example, in characters.
 const MAX_NOTE_CHARS: usize = 200;
 
-pub async fn teach(
+pub async fn teach_object_class(
     state: &AppState,
     request: &pb::TeachObjectClassRequest,
 ) -> Result<pb::TeachObjectClassResponse, ServiceError> {
@@ -143,7 +143,7 @@ fn silhouette_contains(candidate: &Candidate, point: pb::Point2) -> bool {
             .is_ok_and(|value| *value != 0)
 }
 
-pub fn list(state: &AppState) -> pb::ListObjectExamplesResponse {
+pub fn list_object_examples(state: &AppState) -> pb::ListObjectExamplesResponse {
     let built_in = state
         .classes
         .built_in()
@@ -158,7 +158,7 @@ pub fn list(state: &AppState) -> pb::ListObjectExamplesResponse {
     }
 }
 
-pub async fn forget(
+pub async fn forget_object_example(
     state: &AppState,
     request: &pb::ForgetObjectExampleRequest,
 ) -> Result<pb::ForgetObjectExampleResponse, ServiceError> {
