@@ -61,22 +61,18 @@ async fn set_up(server: &TestServer, folder: &Path) {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_reason() {
+async fn offline_testing_passes_a_good_assembly_and_fails_a_defect_by_its_task_and_exit_code() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let folder = tempfile::tempdir().unwrap();
     set_up(&server, folder.path()).await;
 
+    // Offline testing through the CLI on uploaded files: a good assembly passes every task
+    // (exit 0) and a defective one fails its task (exit 2) with the reason. Which defect each
+    // task rejects, under play and light, is the vision scene tests' to judge
+    // (vision/tests/scenes/headlamp.rs); the camera's whole cycle there too.
     let good = HeadlampAssembly::GOOD;
     let cases: Vec<(&str, HeadlampAssembly, Option<Defect>)> = vec![
         ("good", good, None),
-        (
-            "ring",
-            HeadlampAssembly {
-                ring_damaged: true,
-                ..good
-            },
-            Some(("housing", "damaged")),
-        ),
         (
             "screw",
             HeadlampAssembly {
@@ -86,28 +82,12 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
             Some(("screw", "outside 270..320")),
         ),
         (
-            "lwr-displaced",
-            HeadlampAssembly {
-                lwr: Placement::Displaced(30.0, 20.0),
-                ..good
-            },
-            Some(("lwr_drive", "displaced")),
-        ),
-        (
             "lwr-rotated",
             HeadlampAssembly {
                 lwr: Placement::Rotated(7.0),
                 ..good
             },
             Some(("lwr_drive", "rotated")),
-        ),
-        (
-            "bulb-missing",
-            HeadlampAssembly {
-                bulb_holder: Placement::Missing,
-                ..good
-            },
-            Some(("bulb_holder", "missing")),
         ),
     ];
     for (seed, (label, assembly, defect)) in cases.iter().enumerate() {
@@ -140,13 +120,13 @@ async fn the_four_tasks_pass_good_assemblies_and_reject_every_defect_with_its_re
         }
     }
 
-    // Per-task counters: six assemblies each, one of them failing where it is defective.
+    // Per-task counters: three assemblies each, failing where one is defective.
     let metrics = server.get_text("/metrics").await;
     for line in [
-        "rovis_inspections_total{task=\"housing\",verdict=\"fail\"} 1",
-        "rovis_inspections_total{task=\"housing\",verdict=\"pass\"} 5",
-        "rovis_inspections_total{task=\"lwr_drive\",verdict=\"fail\"} 2",
-        "rovis_inspection_duration_seconds_count{task=\"screw\"} 6",
+        "rovis_inspections_total{task=\"housing\",verdict=\"pass\"} 3",
+        "rovis_inspections_total{task=\"screw\",verdict=\"fail\"} 1",
+        "rovis_inspections_total{task=\"lwr_drive\",verdict=\"fail\"} 1",
+        "rovis_inspection_duration_seconds_count{task=\"screw\"} 3",
     ] {
         assert!(metrics.contains(line), "{line} missing from {metrics}");
     }
