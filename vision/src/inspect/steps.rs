@@ -241,11 +241,21 @@ impl LocateStep {
     }
 
     pub fn params(&self) -> LocateParams {
-        LocateParams {
-            method: self.method.unwrap_or_default(),
-            radius_px: self.radius_px,
-            rotation: self.rotation,
-        }
+        search_params(self.method, self.radius_px, self.rotation)
+    }
+}
+
+/// The template search a locate or position step writes: its method (the search's default
+/// when left out), neighbourhood and rotation range.
+pub(super) fn search_params(
+    method: Option<MatchMethod>,
+    radius_px: u32,
+    rotation: Option<RotationSearch>,
+) -> LocateParams {
+    LocateParams {
+        method: method.unwrap_or_default(),
+        radius_px,
+        rotation,
     }
 }
 

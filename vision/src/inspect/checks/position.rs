@@ -4,7 +4,7 @@ use opencv::core::{Mat, Point, Rect, no_array};
 use opencv::prelude::*;
 
 use super::super::locate::{MatchMethod, RotationSearch};
-use super::super::steps::{Checker, References, defaults, fixture_need};
+use super::super::steps::{Checker, References, defaults, fixture_need, search_params};
 use super::{CheckOutcome, Fixture, gain_matched, rect_center};
 use crate::corners::grey;
 use crate::inspect::locate::{LocateParams, Location, locate_template};
@@ -238,11 +238,7 @@ impl PositionStep {
             _ => 0.0,
         };
         PositionParams {
-            locate: LocateParams {
-                method: self.method.unwrap_or_default(),
-                radius_px: self.radius_px,
-                rotation: self.rotation,
-            },
+            locate: search_params(self.method, self.radius_px, self.rotation),
             min_score: self.min_score,
             tolerance_px,
             tolerance_deg: self.tolerance_deg,
