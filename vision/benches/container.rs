@@ -10,6 +10,7 @@
     reason = "a benchmark stops at the first broken step"
 )]
 
+use rovis_vision::Cancel;
 use std::hint::black_box;
 
 mod common;
@@ -57,7 +58,7 @@ fn scene() -> Scene {
 fn rovis_detect(scene: &Scene) -> usize {
     let found = scene
         .model
-        .detect(&scene.frame, None)
+        .detect(&scene.frame, None, &Cancel::never())
         .expect("detect")
         .expect("the label is in view");
     black_box(found.inliers.len())
@@ -66,7 +67,7 @@ fn rovis_detect(scene: &Scene) -> usize {
 fn rovis_detect_and_pose(scene: &Scene) {
     let found = scene
         .model
-        .detect(&scene.frame, None)
+        .detect(&scene.frame, None, &Cancel::never())
         .expect("detect")
         .expect("the label is in view");
     black_box(

@@ -9,6 +9,7 @@
     reason = "a benchmark stops at the first broken step"
 )]
 
+use rovis_vision::Cancel;
 use std::hint::black_box;
 
 mod common;
@@ -61,6 +62,7 @@ fn rovis(scene: &Scene) -> usize {
         scene.roi,
         &SegmentParams::default(),
         &scene.classifier,
+        &Cancel::never(),
     )
     .expect("reconstruct");
     assert_eq!(result.objects.len(), 3, "all three objects");

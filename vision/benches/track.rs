@@ -8,6 +8,7 @@
     reason = "a benchmark stops at the first broken step"
 )]
 
+use rovis_vision::Cancel;
 use std::hint::black_box;
 
 mod common;
@@ -46,13 +47,13 @@ fn warm_tracker(frame: &Mat, roi: Rect) -> Tracker {
             ..TrackerParams::default()
         },
     );
-    let first = tracker.step(frame).expect("first step");
+    let first = tracker.step(frame, &Cancel::never()).expect("first step");
     assert_eq!(first.objects.len(), 3, "three objects tracked");
     tracker
 }
 
 fn tracker_step(tracker: &mut Tracker, frame: &Mat) {
-    let step = tracker.step(frame).expect("step");
+    let step = tracker.step(frame, &Cancel::never()).expect("step");
     assert!(!step.full_sweep);
     black_box(step);
 }

@@ -8,6 +8,7 @@
 use opencv::core::Vector;
 use opencv::imgcodecs;
 use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera, fridge_geometry, fridge_label};
+use rovis_vision::Cancel;
 use rovis_vision::container::MarkerModel;
 use rovis_vision::container::box_roi::project_box;
 use rovis_vision::overlay::{ContainerOverlay, draw_container};
@@ -47,7 +48,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = MarkerModel::new(&model)?;
     println!("model: {} features", model.feature_count());
     let started = std::time::Instant::now();
-    match model.detect(&scene, None)? {
+    match model.detect(&scene, None, &Cancel::never())? {
         Ok(found) => {
             println!(
                 "found in {:.0} ms: {} matches, {} inliers, homography rms {:.2} px",

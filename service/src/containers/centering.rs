@@ -116,7 +116,10 @@ impl Run<'_> {
             let located = self
                 .state
                 .cpu
-                .run(move || locate(&entry, job_frame.eye(Eye::Left)?, None, Some(&intrinsics)))
+                .run_cancellable(move |cancel| {
+                    let image = job_frame.eye(Eye::Left)?;
+                    locate(&entry, image, None, Some(&intrinsics), cancel)
+                })
                 .await??;
             let mut message = pb::CenterContainerStep {
                 step,

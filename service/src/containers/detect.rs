@@ -7,6 +7,7 @@ use std::time::Instant;
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 use rovis_proto::rovis::v1 as pb;
+use rovis_vision::Cancel;
 use rovis_vision::container::box_roi::{BoxPose, ProjectedBox, project_box};
 use rovis_vision::container::{Detection, MarkerPose, Rejection};
 use rovis_vision::encoding::ImageFormat;
@@ -37,16 +38,18 @@ pub struct Posed {
 }
 
 /// Detects `entry` in `image` (inside `region` when given) and, with the eye's calibration,
-/// measures its pose and projects its box. CPU work: call it on the pool.
+/// measures its pose and projects its box. CPU work: call it on the pool, with the job's
+/// `cancel`.
 pub fn locate(
     entry: &ContainerEntry,
     image: &Mat,
     region: Option<Rect>,
     intrinsics: Option<&PinholeIntrinsics>,
+    cancel: &Cancel,
 ) -> Result<Result<Located, Rejection>, ServiceError> {
     let vision_error = |error| ServiceError::from_vision(error, "search_region");
     let model = crate::containers::entry::marker(entry)?;
-    let detection = match model.detect(image, region).map_err(vision_error)? {
+    let detection = match model.detect(image, region, cancel).map_err(vision_error)? {
         Ok(detection) => detection,
         Err(rejection) => return Ok(Err(rejection)),
     };
@@ -118,10 +121,10 @@ pub async fn detect(
     let job_source = source.clone();
     let mut response = state
         .cpu
-        .run(move || {
+        .run_cancellable(move |cancel| {
             let started = Instant::now();
             let image = job_source.mat()?;
-            let located = locate(&entry, image, region, intrinsics.as_ref().ok())?;
+            let located = locate(&entry, image, region, intrinsics.as_ref().ok(), cancel)?;
             let mut response = pb::DetectContainerResponse {
                 image_width: image.cols() as u32,
                 image_height: image.rows() as u32,
@@ -169,7 +172,15 @@ pub async fn roi_from_container_name(
     let job_intrinsics = intrinsics.clone();
     let located = state
         .cpu
-        .run(move || locate(&job_entry, job_source.mat()?, None, Some(&job_intrinsics)))
+        .run_cancellable(move |cancel| {
+            locate(
+                &job_entry,
+                job_source.mat()?,
+                None,
+                Some(&job_intrinsics),
+                cancel,
+            )
+        })
         .await??
         .map_err(|rejection| ServiceError::ContainerNotSeen {
             container: entry.name.clone(),

@@ -59,11 +59,12 @@ async fn roi_from_click(
     let job_source = source.clone();
     let (found, width, height) = state
         .cpu
-        .run(move || {
+        .run_cancellable(move |cancel| {
             let image = job_source.mat()?;
-            let found =
-                rovis_vision::segment::roi_from_click(image, click.x, click.y, &params, margin)
-                    .map_err(|error| ServiceError::from_vision_params(error, "source"))?;
+            let found = rovis_vision::segment::roi_from_click(
+                image, click.x, click.y, &params, margin, cancel,
+            )
+            .map_err(|error| ServiceError::from_vision_params(error, "source"))?;
             Ok::<_, ServiceError>((
                 found,
                 opencv::prelude::MatTraitConst::cols(image) as u32,

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use opencv::core::Mat;
 use opencv::prelude::*;
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::segment::{Candidate, ShapeFeatures, segment};
+use rovis_vision::segment::{Candidate, ShapeFeatures, segment_with_cancel};
 
 use crate::cameras::sources;
 use crate::convert;
@@ -48,12 +48,12 @@ pub async fn teach_object_class(
     let classifier = state.classes.classifier();
     let (object, features) = state
         .cpu
-        .run(move || {
+        .run_cancellable(move |cancel| {
             let image = source.mat()?;
             if let Some(point) = point {
                 check_point(image, point)?;
             }
-            let segmentation = segment(image, convert::rect_from(roi), &params)
+            let segmentation = segment_with_cancel(image, convert::rect_from(roi), &params, cancel)
                 .map_err(|error| ServiceError::from_vision_params(error, "source"))?;
             let chosen = choose(&segmentation.candidates, point)?;
             let (object, _) = recognize(chosen, &classifier, false)?;

@@ -77,14 +77,14 @@ async fn step(
     let job_frame = frame.clone();
     let mut response = state
         .cpu
-        .run(move || {
+        .run_cancellable(move |cancel| {
             let image = job_frame.eye(eye)?;
             let started = Instant::now();
             let mut tracker = tracker
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
             let result = tracker
-                .step(image)
+                .step(image, cancel)
                 .map_err(|error| ServiceError::vision_failure(error, "tracking a frame"))?;
             let objects = result
                 .objects

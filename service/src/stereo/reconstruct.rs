@@ -126,7 +126,7 @@ pub async fn reconstruct(
     let job_pair = pair.clone();
     let mut response = state
         .cpu
-        .run(move || {
+        .run_cancellable(move |cancel| {
             let vision = |error| ServiceError::from_vision_params(error, image_field);
             let roi = match (roi, click) {
                 (Some(roi), _) => convert::rect_from(roi),
@@ -137,6 +137,7 @@ pub async fn reconstruct(
                         click.y,
                         &params,
                         rovis_vision::segment::DEFAULT_ROI_MARGIN_PX,
+                        cancel,
                     )
                     .map_err(vision)?
                     .ok_or(ServiceError::NothingAtClick {
@@ -156,6 +157,7 @@ pub async fn reconstruct(
                 roi,
                 &params,
                 &classifier,
+                cancel,
             )
             .map_err(vision)?;
             let right_view = if return_right_view {

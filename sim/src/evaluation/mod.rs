@@ -9,6 +9,7 @@ mod report;
 use nalgebra::Vector3;
 use opencv::core::Rect;
 use opencv::prelude::*;
+use rovis_vision::Cancel;
 
 use crate::{
     GroundTruthObject, Illumination, Layout, ObjectClass, StereoPair, StereoRig,
@@ -215,6 +216,7 @@ impl Measured<'_> {
             roi,
             &params,
             self.classifier,
+            &Cancel::never(),
         )?;
         let bbox = object.left_bbox.unwrap_or_default();
         // The most overlapping object of the class: a neighbour in front may overlap the

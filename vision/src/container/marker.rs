@@ -13,8 +13,8 @@ use opencv::features2d::{BFMatcher, SIFT};
 use opencv::prelude::*;
 
 use super::refine;
-use crate::VisionError;
 use crate::corners::grey;
+use crate::{Cancel, VisionError};
 
 /// A model image with fewer features than this cannot be told apart from clutter reliably.
 pub const MIN_MODEL_FEATURES: usize = 40;
@@ -174,11 +174,13 @@ impl MarkerModel {
     }
 
     /// Looks for the marker in `image`, or only inside `region` of it. The outer error is a
-    /// failure to compute (a bad image); the inner one says why the marker was not accepted.
+    /// failure to compute (a bad image) or `Cancelled`, checked between the feature search,
+    /// the matching and the refinement; the inner one says why the marker was not accepted.
     pub fn detect(
         &self,
         image: &Mat,
         region: Option<Rect>,
+        cancel: &Cancel,
     ) -> Result<Result<Detection, Rejection>, VisionError> {
         let region = match region {
             Some(region) => {
@@ -195,12 +197,12 @@ impl MarkerModel {
             finest
         };
         if coarse > finest {
-            let found = self.detect_in(&frame_grey, region, coarse)?;
+            let found = self.detect_in(&frame_grey, region, coarse, cancel)?;
             if found.is_ok() {
                 return Ok(found);
             }
         }
-        self.detect_in(&frame_grey, region, finest)
+        self.detect_in(&frame_grey, region, finest, cancel)
     }
 
     /// One detection attempt, on the region halved `level` times.
@@ -209,7 +211,9 @@ impl MarkerModel {
         frame_grey: &Mat,
         region: Rect,
         level: u32,
+        cancel: &Cancel,
     ) -> Result<Result<Detection, Rejection>, VisionError> {
+        cancel.check()?;
         let mut view = Mat::roi(frame_grey, region)?.try_clone()?;
         for _ in 0..level {
             let mut halved = Mat::default();
@@ -233,7 +237,9 @@ impl MarkerModel {
                 needed: MIN_INLIERS,
             }));
         }
+        cancel.check()?;
         let pairs = mutual_ratio_matches(&self.descriptors, &frame_descriptors)?;
+        cancel.check()?;
         if pairs.len() < MIN_INLIERS {
             return Ok(Err(Rejection::TooFewMatches {
                 found: pairs.len(),
@@ -288,6 +294,7 @@ impl MarkerModel {
             Ok(corners) => corners,
             Err(rejection) => return Ok(Err(rejection)),
         };
+        cancel.check()?;
         let (homography, corners, refined) =
             match refine::refine(&self.blurred_for(&corners)?, frame_grey, &homography)? {
                 Some((refined_homography, pairs)) => {

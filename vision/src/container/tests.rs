@@ -1,6 +1,7 @@
 //! Marker detection on OpenCV's box sample and on the synthetic fridge, homography checks, and
 //! the marker's pose and container box against the simulation's ground truth.
 
+use crate::Cancel;
 use nalgebra::{Matrix3, Point2};
 use opencv::core::{CV_8UC3, Mat, Rect, Scalar};
 use opencv::imgcodecs::IMREAD_COLOR;
@@ -23,7 +24,10 @@ const BOX_CORNERS_IN_SCENE: [(f64, f64); 4] = [
 fn the_box_is_found_in_the_cluttered_scene_where_it_lies() {
     let model = MarkerModel::new(&opencv_sample("box.png", IMREAD_COLOR)).unwrap();
     let scene = opencv_sample("box_in_scene.png", IMREAD_COLOR);
-    let found = model.detect(&scene, None).unwrap().unwrap();
+    let found = model
+        .detect(&scene, None, &Cancel::never())
+        .unwrap()
+        .unwrap();
     assert!(found.inliers.len() >= 40, "{} inliers", found.inliers.len());
     assert!(found.homography_rms_px < 1.5, "{}", found.homography_rms_px);
     for (corner, (x, y)) in found.corners.iter().zip(BOX_CORNERS_IN_SCENE) {
@@ -35,18 +39,22 @@ fn the_box_is_found_in_the_cluttered_scene_where_it_lies() {
     }
     // Also when only a region around the box is searched; a region without it finds nothing.
     let near = model
-        .detect(&scene, Some(Rect::new(60, 120, 260, 220)))
+        .detect(&scene, Some(Rect::new(60, 120, 260, 220)), &Cancel::never())
         .unwrap()
         .unwrap();
     assert!((near.corners[0] - found.corners[0]).norm() < 2.0);
     assert!(
         model
-            .detect(&scene, Some(Rect::new(300, 0, 212, 150)))
+            .detect(&scene, Some(Rect::new(300, 0, 212, 150)), &Cancel::never())
             .unwrap()
             .is_err()
     );
     assert!(matches!(
-        model.detect(&scene, Some(Rect::new(400, 300, 200, 200))),
+        model.detect(
+            &scene,
+            Some(Rect::new(400, 300, 200, 200)),
+            &Cancel::never()
+        ),
         Err(VisionError::RoiOutOfBounds { .. })
     ));
 }
@@ -74,7 +82,10 @@ fn a_marker_in_a_14_mp_frame_is_found_within_the_pixel_budget() {
     let (x, y) = (1800, 1100);
     big.copy_to(&mut Mat::roi_mut(&mut frame, Rect::new(x, y, big.cols(), big.rows())).unwrap())
         .unwrap();
-    let found = model.detect(&frame, None).unwrap().unwrap();
+    let found = model
+        .detect(&frame, None, &Cancel::never())
+        .unwrap()
+        .unwrap();
     let expected_top_left = Point2::new(f64::from(x) - 0.5, f64::from(y) - 0.5);
     assert!(
         (found.corners[0] - expected_top_left).norm() < 4.0,
@@ -97,7 +108,10 @@ fn a_model_image_over_the_size_limit_is_refused_with_its_size() {
 fn a_wrong_model_image_is_not_detected() {
     let model = MarkerModel::new(&opencv_sample("pic1.png", IMREAD_COLOR)).unwrap();
     let scene = opencv_sample("box_in_scene.png", IMREAD_COLOR);
-    let rejection = model.detect(&scene, None).unwrap().unwrap_err();
+    let rejection = model
+        .detect(&scene, None, &Cancel::never())
+        .unwrap()
+        .unwrap_err();
     assert!(
         matches!(
             rejection,

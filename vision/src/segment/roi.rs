@@ -36,6 +36,7 @@ pub fn roi_from_click(
     v: f64,
     params: &SegmentParams,
     margin: i32,
+    cancel: &Cancel,
 ) -> Result<Option<ClickRoi>, VisionError> {
     let (image_width, image_height) = (image.cols(), image.rows());
     let inside = u.is_finite()
@@ -62,7 +63,7 @@ pub fn roi_from_click(
             image_height,
         );
         let whole_image = window.width == image_width && window.height == image_height;
-        match object_at(image, window, column, row, params)? {
+        match object_at(image, window, column, row, params, cancel)? {
             Some((bbox, start, width)) => {
                 let touches = bbox.x <= window.x
                     || bbox.y <= window.y
@@ -95,11 +96,12 @@ fn object_at(
     column: i32,
     row: i32,
     params: &SegmentParams,
+    cancel: &Cancel,
 ) -> Result<Option<(Rect, u8, u8)>, VisionError> {
-    let statistics =
-        HueStatistics::from_image(image, window, params.chroma, params.width, &Cancel::never())?;
+    let statistics = HueStatistics::from_image(image, window, params.chroma, params.width, cancel)?;
     let plane = hue_plane(image, window, params.chroma)?;
     for width in refinement_widths(params.width) {
+        cancel.check()?;
         for minimum in find_minima(&statistics.curve(width)?, &params.minima) {
             for object in objects_in_interval(
                 &plane,

@@ -106,20 +106,22 @@ impl Tracker {
         self.params.segment.width
     }
 
-    /// Follows the objects into the next frame.
-    pub fn step(&mut self, image: &Mat) -> Result<TrackStep, VisionError> {
+    /// Follows the objects into the next frame. A cancelled step may leave some tracks moved
+    /// and others not: its stream is over, so nobody steps this tracker again.
+    pub fn step(&mut self, image: &Mat, cancel: &Cancel) -> Result<TrackStep, VisionError> {
         let segment = &self.params.segment;
         let statistics = HueStatistics::from_image(
             image,
             self.roi,
             segment.chroma,
             statistics_width(segment),
-            &Cancel::never(),
+            cancel,
         )?;
         let plane = hue_plane(image, self.roi, segment.chroma)?;
         let mut objects = Vec::new();
         let mut lost_lock = false;
         for track in &mut self.tracks {
+            cancel.check()?;
             let limits = DescentLimits {
                 // Without refinement each track keeps the width it was found at.
                 widths: if segment.refine_width {
@@ -181,6 +183,7 @@ impl Tracker {
                 .is_multiple_of(u64::from(self.params.resweep_every));
         let full_sweep = self.tracks.is_empty() || lost_lock || due;
         if full_sweep {
+            cancel.check()?;
             let sweep = segment_measured(&statistics, &plane, self.roi, segment)?;
             self.acquire(sweep.candidates, &mut objects);
         }

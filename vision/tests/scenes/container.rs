@@ -5,6 +5,7 @@ use nalgebra::{Rotation3, Vector3};
 use opencv::core::Rect;
 use opencv::prelude::*;
 use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera, fridge_geometry};
+use rovis_vision::Cancel;
 use rovis_vision::container::MarkerModel;
 use rovis_vision::container::box_roi::{BoxPose, project_box};
 use rovis_vision::pan_tilt::PanTilt;
@@ -100,7 +101,10 @@ fn the_fridge_label_pose_and_box_match_the_ground_truth() {
         let eye = &camera.calibration().left;
         let context = format!("pan {pan_deg}, tilt {tilt_deg}, {illumination:?}");
 
-        let found = model.detect(&frame.left, None).unwrap().unwrap();
+        let found = model
+            .detect(&frame.left, None, &Cancel::never())
+            .unwrap()
+            .unwrap();
         for (corner, true_corner) in found.corners.iter().zip(truth.marker_corners_px) {
             let off = (corner - true_corner.unwrap()).norm();
             assert!(off < 1.0, "{context}: marker corner {off:.2} px off");

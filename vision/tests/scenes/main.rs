@@ -5,6 +5,7 @@
 // Test code: a failed step should stop the test right there.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod cancel;
 mod classify;
 mod container;
 mod headlamp;

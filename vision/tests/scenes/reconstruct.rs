@@ -2,6 +2,7 @@
 
 use opencv::prelude::*;
 use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera};
+use rovis_vision::Cancel;
 use rovis_vision::segment::{
     DEFAULT_NOISE_DISTANCE, SegmentParams, ShapeClassifier, built_in_references, expand_within,
 };
@@ -32,6 +33,7 @@ fn the_synthetic_scene_is_reconstructed_within_millimetres() {
         roi,
         &SegmentParams::default(),
         &classifier,
+        &Cancel::never(),
     )
     .unwrap();
     assert!(result.unmatched.is_empty(), "{:?}", result.unmatched);

@@ -4,6 +4,7 @@
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 use rovis_sim::{GroundTruthObject, Illumination, StereoRig, SyntheticStereoCamera};
+use rovis_vision::Cancel;
 use rovis_vision::segment::*;
 
 /// Feature points must land within this of the ground truth's projection (issue 3).
@@ -295,6 +296,7 @@ fn a_click_on_an_object_bounds_it_and_a_click_on_the_wall_finds_nothing() {
                 v,
                 &SegmentParams::default(),
                 DEFAULT_ROI_MARGIN_PX,
+                &Cancel::never(),
             )
             .unwrap()
             .unwrap_or_else(|| panic!("{} at {lux} lx: nothing under the click", object.name));
@@ -311,12 +313,21 @@ fn a_click_on_an_object_bounds_it_and_a_click_on_the_wall_finds_nothing() {
             200.0,
             &SegmentParams::default(),
             DEFAULT_ROI_MARGIN_PX,
+            &Cancel::never(),
         )
         .unwrap();
         assert_eq!(wall, None, "the white wall is not an object at {lux} lx");
     }
     let (frame, _) = synthetic_frame(Illumination::OFFICE);
-    let error = roi_from_click(&frame, 2000.0, 10.0, &SegmentParams::default(), 25).unwrap_err();
+    let error = roi_from_click(
+        &frame,
+        2000.0,
+        10.0,
+        &SegmentParams::default(),
+        25,
+        &Cancel::never(),
+    )
+    .unwrap_err();
     assert!(error.to_string().contains("1024x768"), "{error}");
 }
 

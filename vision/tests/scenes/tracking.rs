@@ -5,6 +5,7 @@ use opencv::core::{Mat, Rect, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 use rovis_sim::{GroundTruthObject, Illumination};
+use rovis_vision::Cancel;
 use rovis_vision::segment::*;
 
 use crate::segment::synthetic_frame_seeded;
@@ -45,7 +46,7 @@ fn objects_keep_their_ids_while_the_light_fades_from_office_to_candle() {
             color_temperature_k: 6500.0 + fraction * (2800.0 - 6500.0),
         };
         let (frame, _) = synthetic_frame_seeded(light, 11 + u64::from(step));
-        let result = tracker.step(&frame).unwrap();
+        let result = tracker.step(&frame, &Cancel::never()).unwrap();
         assert_eq!(result.full_sweep, step == 0, "frame {step}: {result:?}");
         for object in &truth {
             let bbox = object.left_bbox.unwrap();
@@ -82,7 +83,7 @@ fn an_object_that_leaves_is_retired_and_one_that_appears_is_acquired() {
             ..TrackerParams::default()
         },
     );
-    let first = tracker.step(&scene).unwrap();
+    let first = tracker.step(&scene, &Cancel::never()).unwrap();
     let ids: Vec<u32> = first.objects.iter().map(|object| object.id).collect();
     assert!(ids.len() >= 3, "{first:?}");
     // The scene covered with a grey card: every lock is lost, and after max_misses frames the
@@ -98,18 +99,18 @@ fn an_object_that_leaves_is_retired_and_one_that_appears_is_acquired() {
         0,
     )
     .unwrap();
-    let covered = tracker.step(&grey).unwrap();
+    let covered = tracker.step(&grey, &Cancel::never()).unwrap();
     assert!(
         covered.full_sweep && covered.objects.is_empty(),
         "{covered:?}"
     );
     assert!(covered.retired.is_empty());
-    let still = tracker.step(&grey).unwrap();
+    let still = tracker.step(&grey, &Cancel::never()).unwrap();
     let mut retired = still.retired.clone();
     retired.sort_unstable();
     assert_eq!(retired, ids);
     // The card removed: the objects come back under new ids.
-    let back = tracker.step(&scene).unwrap();
+    let back = tracker.step(&scene, &Cancel::never()).unwrap();
     assert!(back.full_sweep);
     assert_eq!(back.objects.len(), ids.len());
     assert!(

@@ -11,14 +11,14 @@ use nalgebra::{Point2, Vector3};
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
-use crate::VisionError;
 use crate::segment::ObjectClass;
 use crate::segment::{
     Candidate, SMOOTHING_KERNEL_PX, SegmentParams, ShapeClassifier, ShapeFeatures, ThresholdMode,
-    expand_within, feature_points, segment, smoothed,
+    expand_within, feature_points, segment_with_cancel, smoothed,
 };
 use crate::stereo::camera_model::CameraCalibration;
 use crate::stereo::silhouette::{self, Upright, View};
+use crate::{Cancel, VisionError};
 
 mod geometry;
 mod pairing;
@@ -96,7 +96,8 @@ pub struct Reconstruction {
     pub rectified_right: Mat,
 }
 
-/// Reconstructs the recognised objects of `roi` (left image coordinates).
+/// Reconstructs the recognised objects of `roi` (left image coordinates), checking `cancel`
+/// between the segmentations and the objects.
 pub fn reconstruct(
     left: &Mat,
     right: &Mat,
@@ -104,6 +105,7 @@ pub fn reconstruct(
     roi: Rect,
     params: &SegmentParams,
     classifier: &ShapeClassifier,
+    cancel: &Cancel,
 ) -> Result<Reconstruction, VisionError> {
     let stereo = calibration
         .stereo
@@ -127,7 +129,8 @@ pub fn reconstruct(
     let focal = stereo.projection_left[(0, 0)];
     let baseline = -stereo.projection_right[(0, 3)] / focal;
     let max_disparity = (focal * baseline / NEAREST_M).ceil() as i32;
-    let segmentation = segment(&left, roi, params)?;
+    cancel.check()?;
+    let segmentation = segment_with_cancel(&left, roi, params, cancel)?;
     let mut objects = Vec::new();
     let mut unmatched = Vec::new();
     // The right view is segmented as the left was (the dim-light attempt's parameters when the
@@ -145,6 +148,7 @@ pub fn reconstruct(
         .as_ref()
         .map_or((&left, &right), |(left, right)| (left, right));
     for candidate in segmentation.candidates {
+        cancel.check()?;
         let verdict = classifier.classify(&ShapeFeatures::of(&candidate.object));
         let Some(class) = verdict.class else {
             continue;
@@ -160,7 +164,9 @@ pub fn reconstruct(
         // The same parameters in both views: open loop looks for the same fixed interval. The
         // closed loop over the right band (other objects in it, another noise) may not find
         // this object's minimum; then the interval that segmented it on the left is tried.
-        let mut partner = find_partner(&right, search, params, &candidate, class, classifier)?;
+        let mut partner = find_partner(
+            &right, search, params, &candidate, class, classifier, cancel,
+        )?;
         if partner.is_none() && params.mode == ThresholdMode::ClosedLoop {
             let fixed = SegmentParams {
                 mode: ThresholdMode::OpenLoop {
@@ -169,7 +175,9 @@ pub fn reconstruct(
                 },
                 ..*params
             };
-            partner = find_partner(&right, search, &fixed, &candidate, class, classifier)?;
+            partner = find_partner(
+                &right, search, &fixed, &candidate, class, classifier, cancel,
+            )?;
         }
         let Some(partner) = partner else {
             unmatched.push(UnmatchedObject {

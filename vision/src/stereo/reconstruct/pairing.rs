@@ -4,11 +4,12 @@
 use opencv::core::{Mat, Rect};
 
 use super::{MIN_DISPARITY_PX, ROW_TOLERANCE_PX};
-use crate::VisionError;
 use crate::segment::ObjectClass;
 use crate::segment::{
-    Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, interval_contains, segment,
+    Candidate, SegmentParams, ShapeClassifier, ShapeFeatures, interval_contains,
+    segment_with_cancel,
 };
+use crate::{Cancel, VisionError};
 
 /// The object of `class` in the right image's `search` region that is `candidate` seen from
 /// the right: same hues, same rows and size, and to the left (positive disparity).
@@ -19,9 +20,10 @@ pub(super) fn find_partner(
     candidate: &Candidate,
     class: ObjectClass,
     classifier: &ShapeClassifier,
+    cancel: &Cancel,
 ) -> Result<Option<Candidate>, VisionError> {
     let bbox = candidate.object.bbox;
-    Ok(segment(right, search, params)?
+    Ok(segment_with_cancel(right, search, params, cancel)?
         .candidates
         .into_iter()
         .filter(|other| classifier.classify(&ShapeFeatures::of(&other.object)).class == Some(class))
