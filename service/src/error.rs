@@ -85,9 +85,16 @@ pub enum ServiceError {
         limit: usize,
         key: &'static str,
     },
-    #[error("template '{name}' is used by task '{task}'; change or delete the task first")]
-    TemplateInUse { name: String, task: String },
-    #[error("{}", if *version == 0 { format!("unknown task '{name}'; ListTasks shows the tasks") } else { format!("task '{name}' has no version {version}") })]
+    #[error(
+        "template '{name}' is used by task '{task}' (kept versions {}): each kept version keeps running as it was written, so delete the task, or store versions without the template and activate one until those are pruned (inspection.task_versions_kept)",
+        versions.iter().map(u32::to_string).collect::<Vec<_>>().join(", ")
+    )]
+    TemplateInUse {
+        name: String,
+        task: String,
+        versions: Vec<u32>,
+    },
+    #[error("{}", if *version == 0 { format!("unknown task '{name}'; ListTasks shows the tasks") } else { format!("task '{name}' has no version {version}; GetTask lists the versions it keeps") })]
     UnknownTask { name: String, version: u32 },
     #[error("task '{name}' was deleted, so its monitor ended; monitor another task")]
     TaskDeleted { name: String },

@@ -309,3 +309,43 @@ def test_a_deleted_tasks_result_object_leaves_the_address_space(server, trusted)
     assert "short_lived" in run(browse())
     assert http("DELETE", "/v1/tasks/short_lived") == 200
     wait_until(lambda: "short_lived" not in run(browse()), "the deleted task's result object to go")
+
+
+def test_activate_recipe_with_a_version_makes_it_the_tasks_active_version(server, trusted):
+    """A PLC that activates recipe version N makes N what every version-0 caller runs (gRPC
+    Inspect here), as ActivateTask does; a version the task does not keep is BadNotFound and
+    changes nothing."""
+    screw = json.loads(urllib.request.urlopen(server.http + "/v1/tasks/screw", timeout=60).read())
+    document = screw["document"].replace('name = "screw"', 'name = "screw_recipe"')
+    put = urllib.request.Request(
+        server.http + "/v1/tasks/screw_recipe", data=document.encode(), method="PUT"
+    )
+    with urllib.request.urlopen(put, timeout=60) as response:
+        assert json.loads(response.read())["task"]["version"] == 1
+    stricter = document.replace("max = 320", "max = 300")
+    put = urllib.request.Request(
+        server.http + "/v1/tasks/screw_recipe", data=stricter.encode(), method="PUT"
+    )
+    with urllib.request.urlopen(put, timeout=60) as response:
+        stored = json.loads(response.read())["task"]
+    assert (stored["version"], stored["activeVersion"]) == (2, 1)
+
+    def active_version():
+        with Rovis(server.grpc) as vision:
+            return vision.inspect("screw_recipe", camera="workcell").version
+
+    assert active_version() == 1
+
+    async def activate(version):
+        async with session(server, trusted) as client:
+            ns, _ = await vision_system(client)
+            recipes = client.get_node(f"ns={ns};s=VisionSystem.RecipeManagement")
+            await recipes.call_method(
+                f"{ns}:ActivateRecipe", "screw_recipe", ua.Variant(version, ua.VariantType.UInt32)
+            )
+
+    with pytest.raises(ua.uaerrors.BadNotFound):
+        run(activate(7))
+    assert active_version() == 1
+    run(activate(2))
+    assert active_version() == 2

@@ -18,6 +18,9 @@ rpcs! {
     unary get_task(name: &str, version: u32) -> pb::GetTaskResponse
         = pb::GetTaskRequest { name: name.into(), version };
     unary list_tasks() -> pb::ListTasksResponse = pb::ListTasksRequest {};
+    /// Makes a stored version the task's active one (what version 0 runs).
+    unary activate_task(name: &str, version: u32) -> pb::ActivateTaskResponse
+        = pb::ActivateTaskRequest { name: name.into(), version };
     unary delete_task(name: &str) -> pb::DeleteTaskResponse
         = pb::DeleteTaskRequest { name: name.into() };
     /// Online monitoring: an inspection result per inspected camera frame.

@@ -39,6 +39,8 @@ pub fn task_info(stored: &StoredTask, task: &Task) -> pb::TaskInfo {
             })
             .collect(),
         created_at_ms: stored.created_at_ms,
+        active_version: stored.active_version,
+        latest_version: stored.latest_version,
     }
 }
 

@@ -72,6 +72,16 @@ impl InspectionService for InspectionGrpc {
         ))
     }
 
+    #[instrument(skip_all, fields(task = %request.get_ref().name, version = request.get_ref().version))]
+    async fn activate_task(
+        &self,
+        request: Request<pb::ActivateTaskRequest>,
+    ) -> Result<Response<pb::ActivateTaskResponse>, Status> {
+        Ok(Response::new(
+            inspection::activate_task(&self.state, request.get_ref()).await?,
+        ))
+    }
+
     #[instrument(skip_all, fields(task = %request.get_ref().name))]
     async fn get_task(
         &self,

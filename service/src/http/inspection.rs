@@ -1,5 +1,5 @@
 //! Inspection over HTTP: templates (list, create, one, its PNG, delete), tasks (list, put a
-//! document, get, delete), inspections, triggers and each task's kept results.
+//! document, get, activate a version, delete), inspections, triggers and each task's kept results.
 
 use std::sync::Arc;
 
@@ -102,6 +102,16 @@ pub async fn put_task(
     Ok(Json(
         inspection::put_task_named(&state, &request, Some(&name)).await?,
     ))
+}
+
+/// Body: an ActivateTaskRequest without `name` (the path names it), e.g. `{"version": 3}`.
+pub async fn activate_task(
+    State(state): State<Arc<AppState>>,
+    Path(name): Path<String>,
+    ProtoJson(mut request): ProtoJson<pb::ActivateTaskRequest>,
+) -> Result<Json<pb::ActivateTaskResponse>, ServiceError> {
+    from_path("name", &mut request.name, name)?;
+    Ok(Json(inspection::activate_task(&state, &request).await?))
 }
 
 pub async fn delete_task(

@@ -23,7 +23,7 @@ pub use history::{get_inspection_result, list_inspection_results};
 pub use inspect::{inspect, prepare_task};
 pub use monitor::{check_label, monitor, trigger};
 pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};
-pub use tasks::{delete_task, get_task, list_tasks, put_task, put_task_named};
+pub use tasks::{activate_task, delete_task, get_task, list_tasks, put_task, put_task_named};
 pub use templates::{create_template, delete_template, get_template, list_templates};
 
 /// A stored template as the API shows it; inspections take it decoded from `Inspection::cache`.
@@ -57,8 +57,8 @@ pub struct Inspection {
     task_versions_kept: u32,
     history_failures: history::HistoryFailures,
     triggers: monitor::Triggers,
-    /// Ends a deleted task's monitors.
-    deletions: monitor::Deletions,
+    /// Tells a task's running monitors of its activations and its deletion.
+    changes: monitor::TaskChanges,
     /// Every result, to in-process listeners (the OPC UA server).
     pub results: ResultFeed,
 }
@@ -98,7 +98,7 @@ impl Inspection {
             task_versions_kept: config.task_versions_kept,
             history_failures: history::HistoryFailures::default(),
             triggers: monitor::Triggers::default(),
-            deletions: monitor::Deletions::default(),
+            changes: monitor::TaskChanges::default(),
             results: ResultFeed::default(),
         })
     }

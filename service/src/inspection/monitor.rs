@@ -116,31 +116,40 @@ pub fn trigger(
     })
 }
 
-/// Tells a task's running monitors that it was deleted: each holds a receiver of its task's
-/// sender, and deleting the task drops the sender, which every receiver sees at once.
+/// Tells a task's running monitors of its changes: each holds a receiver of its task's
+/// sender, which carries the task's active version; activating another version sends it, and
+/// deleting the task drops the sender, which every receiver sees at once.
 #[derive(Debug, Default)]
-pub struct Deletions {
-    senders: Mutex<HashMap<String, tokio::sync::watch::Sender<()>>>,
+pub struct TaskChanges {
+    senders: Mutex<HashMap<String, tokio::sync::watch::Sender<u32>>>,
 }
 
-impl Deletions {
+impl TaskChanges {
     fn senders(
         &self,
-    ) -> std::sync::MutexGuard<'_, HashMap<String, tokio::sync::watch::Sender<()>>> {
+    ) -> std::sync::MutexGuard<'_, HashMap<String, tokio::sync::watch::Sender<u32>>> {
         self.senders
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
-    /// What a monitor of `task` waits on; its `changed()` fails once the task is deleted.
-    fn watch(&self, task: &str) -> tokio::sync::watch::Receiver<()> {
+    /// What a monitor of `task` waits on: a change when another version is activated, and
+    /// `changed()` fails once the task is deleted.
+    fn watch(&self, task: &str, active: u32) -> tokio::sync::watch::Receiver<u32> {
         let mut senders = self.senders();
         // Tasks whose monitors have all ended need no sender.
         senders.retain(|_, sender| sender.receiver_count() > 0);
         senders
             .entry(task.to_owned())
-            .or_insert_with(|| tokio::sync::watch::channel(()).0)
+            .or_insert_with(|| tokio::sync::watch::channel(active).0)
             .subscribe()
+    }
+
+    /// Moves the monitors of `task` that run its active version to `version`.
+    pub fn activated(&self, task: &str, version: u32) {
+        if let Some(sender) = self.senders().get(task) {
+            sender.send_if_modified(|active| std::mem::replace(active, version) != version);
+        }
     }
 
     /// Ends the monitors of a deleted task.
@@ -150,7 +159,7 @@ impl Deletions {
 }
 
 /// Waits until `task` is deleted (never returns while it is not).
-async fn deleted(gone: &mut tokio::sync::watch::Receiver<()>) {
+async fn deleted(gone: &mut tokio::sync::watch::Receiver<u32>) {
     while gone.changed().await.is_ok() {}
 }
 
@@ -179,7 +188,7 @@ pub async fn monitor(
             "must be 0 with on_trigger: triggers set the pace",
         ));
     }
-    let prepared =
+    let mut prepared =
         Arc::new(prepare(&state, &request.task, request.version, &request.overrides).await?);
     let size = camera.description();
     if size.width > 0 {
@@ -202,7 +211,13 @@ pub async fn monitor(
         },
         Pace::Rate => JobContext::STREAM,
     };
-    let mut gone = state.inspection.deletions.watch(&prepared.stored.name);
+    let mut gone = state
+        .inspection
+        .changes
+        .watch(&prepared.stored.name, prepared.stored.active_version);
+    // A monitor of version 0 runs the active version, whichever that is at each part.
+    let mut activations = (request.version == 0).then(|| gone.clone());
+    let overrides = request.overrides.clone();
     let permit = state.gate.open_stream()?;
     Ok(streams::spawn(permit, 1, move |sender| async move {
         let camera_id: Arc<str> = Arc::from(camera.id());
@@ -256,6 +271,25 @@ pub async fn monitor(
             } else {
                 pb::InspectionOrigin::Monitor
             };
+            if let Some(activations) = activations.as_mut()
+                && activations.has_changed().unwrap_or(false)
+            {
+                activations.mark_unchanged();
+                match prepare(&state, &prepared.stored.name, 0, &overrides).await {
+                    Ok(next) => {
+                        tracing::info!(
+                            task = %next.stored.name,
+                            version = next.stored.version,
+                            "monitor follows the activated version"
+                        );
+                        prepared = Arc::new(next);
+                    }
+                    Err(error) => {
+                        let _ = sender.send(Err(error)).await;
+                        return;
+                    }
+                }
+            }
             let item = match next {
                 Ok(frame) => {
                     let source = Arc::new(sources::SourceImage::Camera {

@@ -6,7 +6,8 @@
 //!   (`deploy/tasks/*.toml`, compiled in), each added only when absent: a user's new versions
 //!   of them stand (a deleted one comes back at the next start while the camera is configured);
 //! - every `*.toml` of `inspection.tasks_dir`, in name order: configuration as code for a fleet
-//!   of cells. The folder wins: a changed file becomes the task's next version. An invalid file
+//!   of cells. The folder wins: a changed file becomes the task's next version and is activated
+//!   as ActivateTask would (a file equal to the latest draft activates it). An invalid file
 //!   stops rovisd with its path and every violation, rather than running a cell with a task
 //!   missing.
 
@@ -16,7 +17,7 @@ use anyhow::Context;
 use rovis_proto::rovis::v1 as pb;
 use rovis_sim::headlamp::{HeadlampAssembly, TEMPLATES, Variation, headlamp};
 
-use super::tasks::put_task;
+use super::tasks::{activate_task, put_task};
 use super::templates::template_row;
 use crate::error::ServiceError;
 use crate::state::AppState;
@@ -150,7 +151,19 @@ async fn apply_folder(state: &AppState, folder: &Path) -> anyhow::Result<()> {
         let response = put_task(state, &toml_request(&document))
             .await
             .with_context(|| format!("inspection.tasks_dir: {}", path.display()))?;
-        let task = response.task.unwrap_or_default();
+        let mut task = response.task.unwrap_or_default();
+        if task.version != task.active_version {
+            let activated = activate_task(
+                state,
+                &pb::ActivateTaskRequest {
+                    name: task.name.clone(),
+                    version: task.version,
+                },
+            )
+            .await
+            .with_context(|| format!("inspection.tasks_dir: activating {}", path.display()))?;
+            task = activated.task.unwrap_or_default();
+        }
         tracing::info!(
             file = %path.display(),
             task = %task.name,

@@ -233,13 +233,43 @@ pub async fn get_task(
 pub async fn list_tasks(state: &AppState) -> Result<pb::ListTasksResponse, ServiceError> {
     let tasks = state
         .inspection
-        .db(|connection| crate::store::inspection::latest_tasks(connection))
+        .db(|connection| crate::store::inspection::active_tasks(connection))
         .await?;
     let tasks = tasks
         .iter()
         .map(|stored| Ok(convert::task_info(stored, &parse_stored(stored)?)))
         .collect::<Result<_, ServiceError>>()?;
     Ok(pb::ListTasksResponse { tasks })
+}
+
+pub async fn activate_task(
+    state: &AppState,
+    request: &pb::ActivateTaskRequest,
+) -> Result<pb::ActivateTaskResponse, ServiceError> {
+    if request.version == 0 {
+        return Err(ServiceError::invalid(
+            "version",
+            "is required: a stored version of the task (GetTask lists them)",
+        ));
+    }
+    let (name, version) = (request.name.clone(), request.version);
+    let (stored, previous) = state
+        .inspection
+        .db(move |connection| crate::store::inspection::activate_task(connection, &name, version))
+        .await?
+        .ok_or_else(|| ServiceError::UnknownTask {
+            name: request.name.clone(),
+            version,
+        })?;
+    state
+        .inspection
+        .changes
+        .activated(&stored.name, stored.version);
+    tracing::info!(task = %stored.name, version, previous, "inspection task version activated");
+    Ok(pb::ActivateTaskResponse {
+        task: Some(convert::task_info(&stored, &parse_stored(&stored)?)),
+        previous_version: previous,
+    })
 }
 
 pub async fn delete_task(
@@ -255,7 +285,7 @@ pub async fn delete_task(
             name: name.to_owned(),
             version: 0,
         })?;
-    state.inspection.deletions.deleted(name);
+    state.inspection.changes.deleted(name);
     state.inspection.results.task_deleted(name);
     state.metrics.forget_task(name);
     tracing::info!(task = %name, "inspection task deleted");

@@ -200,23 +200,33 @@ pub fn get_template(state: &AppState, name: &str) -> Result<pb::GetTemplateRespo
     })
 }
 
-/// The task documents (latest versions) that name `template`.
-async fn tasks_using(state: &AppState, template: &str) -> Result<Vec<String>, ServiceError> {
-    let tasks = state
+/// The first task with kept versions that name `template`, and those versions: any of them
+/// may be activated again, and must then run as it did.
+async fn task_using(
+    state: &AppState,
+    template: &str,
+) -> Result<Option<(String, Vec<u32>)>, ServiceError> {
+    let versions = state
         .inspection
-        .db(|connection| crate::store::inspection::latest_tasks(connection))
+        .db(|connection| crate::store::inspection::task_versions(connection))
         .await?;
-    Ok(tasks
-        .into_iter()
-        .filter(|task| {
-            super::document::from_toml(&task.document).is_ok_and(|task| {
-                task.steps
-                    .iter()
-                    .any(|step| step.kind.template() == Some(template))
-            })
-        })
-        .map(|task| task.name)
-        .collect())
+    let mut using: Option<(String, Vec<u32>)> = None;
+    for stored in versions {
+        let names_it = super::document::from_toml(&stored.document).is_ok_and(|task| {
+            task.steps
+                .iter()
+                .any(|step| step.kind.template() == Some(template))
+        });
+        if !names_it {
+            continue;
+        }
+        match &mut using {
+            Some((task, versions)) if *task == stored.name => versions.push(stored.version),
+            Some(_) => break,
+            None => using = Some((stored.name, vec![stored.version])),
+        }
+    }
+    Ok(using)
 }
 
 pub async fn delete_template(
@@ -226,11 +236,11 @@ pub async fn delete_template(
     let inspection = &state.inspection;
     let _write = inspection.writes.lock().await;
     inspection.template(name)?;
-    let users = tasks_using(state, name).await?;
-    if let Some(task) = users.first() {
+    if let Some((task, versions)) = task_using(state, name).await? {
         return Err(ServiceError::TemplateInUse {
             name: name.to_owned(),
-            task: task.clone(),
+            task,
+            versions,
         });
     }
     let key = name.to_owned();

@@ -225,6 +225,15 @@ pub async fn call(
                 string(arguments, 0, "Name")?,
                 uint32(arguments, 1, "Version")?,
             );
+            // A version names what the line is to run from now on: it becomes the task's
+            // active one, as ActivateTask makes it; 0 selects the active one as it stands.
+            if version != 0 {
+                let request = pb::ActivateTaskRequest {
+                    name: name.clone(),
+                    version,
+                };
+                crate::inspection::activate_task(state, &request).await?;
+            }
             let version = crate::inspection::prepare_task(state, &name, version).await?;
             // The old recipe's monitors stop with it; the next Trigger starts the new one's.
             *recipes.lock() = Some(Active {

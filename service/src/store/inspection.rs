@@ -1,5 +1,6 @@
 //! Inspection templates (the PNG, where it was cut, its hash) and inspection tasks with their
-//! version history (each stored document is one row; versions count up per task).
+//! version history (each stored document is one row; versions count up per task) and the one
+//! active version per task that version 0 means.
 
 use std::time::{SystemTime, UNIX_EPOCH};
 
@@ -19,12 +20,17 @@ pub struct StoredTemplate {
     pub created_at_ms: i64,
 }
 
+/// One stored version of a task, with where its task stood when it was read.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StoredTask {
     pub name: String,
     pub version: u32,
     pub document: String,
     pub created_at_ms: i64,
+    /// The task's active version: what inspections of version 0 run.
+    pub active_version: u32,
+    /// The task's newest stored version.
+    pub latest_version: u32,
 }
 
 /// Milliseconds since the Unix epoch, as the store writes them.
@@ -107,9 +113,10 @@ pub fn remove_template(
     )
 }
 
-/// The latest version of one task.
-const LATEST_TASK: &str = "SELECT name, version, document, created_at_ms FROM inspection_task
-     WHERE name = ?1 ORDER BY version DESC LIMIT 1";
+/// A task version's columns with its task's active and newest version.
+const TASK_SELECT: &str = "SELECT t.name, t.version, t.document, t.created_at_ms, a.version,
+         (SELECT MAX(version) FROM inspection_task l WHERE l.name = t.name)
+     FROM inspection_task t JOIN inspection_task_active a ON a.name = t.name";
 
 fn task_from(row: &Row<'_>) -> rusqlite::Result<StoredTask> {
     Ok(StoredTask {
@@ -117,14 +124,40 @@ fn task_from(row: &Row<'_>) -> rusqlite::Result<StoredTask> {
         version: row.get(1)?,
         document: row.get(2)?,
         created_at_ms: row.get(3)?,
+        active_version: row.get(4)?,
+        latest_version: row.get(5)?,
     })
 }
 
-/// Stores `document` as the task's next version, or returns the latest unchanged when it is
-/// the same document (`false`). One transaction: a version is there completely or not at all.
-/// Stores `document` as the task's next version unless it equals the latest; versions older
-/// than the newest `keep` are deleted in the same transaction (the latest, the one inspections
-/// run, is always kept).
+fn version_of(
+    connection: &Connection,
+    name: &str,
+    version: u32,
+) -> Result<Option<StoredTask>, StoreError> {
+    Ok(connection
+        .query_row(
+            &format!("{TASK_SELECT} WHERE t.name = ?1 AND t.version = ?2"),
+            params![name, version],
+            task_from,
+        )
+        .optional()?)
+}
+
+fn latest_of(connection: &Connection, name: &str) -> Result<Option<StoredTask>, StoreError> {
+    Ok(connection
+        .query_row(
+            &format!("{TASK_SELECT} WHERE t.name = ?1 ORDER BY t.version DESC LIMIT 1"),
+            [name],
+            task_from,
+        )
+        .optional()?)
+}
+
+/// Stores `document` as the task's next version unless it equals the latest (then returns
+/// the latest and `false`). A new task's first version is its active one; a later version
+/// waits for [`activate_task`]. Versions older than the newest `keep` are deleted in the same
+/// transaction, except the active one: a version is there completely or not at all, and
+/// what the line runs is never pruned.
 pub fn put_task(
     connection: &mut Connection,
     name: &str,
@@ -132,29 +165,55 @@ pub fn put_task(
     keep: u32,
 ) -> Result<(StoredTask, bool), StoreError> {
     let transaction = connection.transaction()?;
-    let latest = transaction
-        .query_row(LATEST_TASK, [name], task_from)
-        .optional()?;
+    let latest = latest_of(&transaction, name)?;
     if let Some(latest) = latest.as_ref().filter(|latest| latest.document == document) {
         return Ok((latest.clone(), false));
     }
-    let stored = StoredTask {
-        name: name.to_owned(),
-        version: latest.map_or(1, |latest| latest.version + 1),
-        document: document.to_owned(),
-        created_at_ms: now_ms(),
-    };
+    let version = latest.as_ref().map_or(1, |latest| latest.version + 1);
+    let created_at_ms = now_ms();
     transaction.execute(
         "INSERT INTO inspection_task (name, version, document, created_at_ms) VALUES (?1, ?2, ?3, ?4)",
-        params![stored.name, stored.version, stored.document, stored.created_at_ms],
+        params![name, version, document, created_at_ms],
     )?;
-    let oldest_kept = stored.version.saturating_sub(keep.max(1)) + 1;
+    if latest.is_none() {
+        transaction.execute(
+            "INSERT INTO inspection_task_active (name, version, activated_at_ms) VALUES (?1, ?2, ?3)",
+            params![name, version, created_at_ms],
+        )?;
+    }
+    let oldest_kept = version.saturating_sub(keep.max(1)) + 1;
     transaction.execute(
-        "DELETE FROM inspection_task WHERE name = ?1 AND version < ?2",
-        params![stored.name, oldest_kept],
+        "DELETE FROM inspection_task WHERE name = ?1 AND version < ?2
+         AND version <> (SELECT version FROM inspection_task_active WHERE name = ?1)",
+        params![name, oldest_kept],
     )?;
+    let stored = version_of(&transaction, name, version)?.ok_or_else(|| {
+        StoreError::Task(format!("task '{name}' v{version} vanished while stored"))
+    })?;
     transaction.commit()?;
     Ok((stored, true))
+}
+
+/// Makes `version` the task's active one; the version as now stored and the version that was
+/// active before, or `None` when the task has no such version (nothing changes then).
+pub fn activate_task(
+    connection: &mut Connection,
+    name: &str,
+    version: u32,
+) -> Result<Option<(StoredTask, u32)>, StoreError> {
+    let transaction = connection.transaction()?;
+    let Some(before) = version_of(&transaction, name, version)? else {
+        return Ok(None);
+    };
+    transaction.execute(
+        "UPDATE inspection_task_active SET version = ?2, activated_at_ms = ?3 WHERE name = ?1",
+        params![name, version, now_ms()],
+    )?;
+    let after = version_of(&transaction, name, version)?.ok_or_else(|| {
+        StoreError::Task(format!("task '{name}' v{version} vanished while activated"))
+    })?;
+    transaction.commit()?;
+    Ok(Some((after, before.active_version)))
 }
 
 /// Whether a task of another name than `name` could be stored with at most `most` tasks: true
@@ -169,7 +228,7 @@ pub fn task_fits(connection: &Connection, name: &str, most: u32) -> Result<bool,
     Ok(known || count < most)
 }
 
-/// One version (0: the latest) and every version number of the task, oldest first.
+/// One version (0: the active one) and every version number of the task, oldest first.
 pub fn task(
     connection: &Connection,
     name: &str,
@@ -180,44 +239,48 @@ pub fn task(
     let versions: Vec<u32> = statement
         .query_map([name], |row| row.get(0))?
         .collect::<Result<_, _>>()?;
-    let wanted = match (version, versions.last()) {
-        (_, None) => return Ok(None),
-        (0, Some(latest)) => *latest,
-        (version, _) => version,
+    if versions.is_empty() {
+        return Ok(None);
+    }
+    let found = if version == 0 {
+        connection
+            .query_row(
+                &format!("{TASK_SELECT} WHERE t.name = ?1 AND t.version = a.version"),
+                [name],
+                task_from,
+            )
+            .optional()?
+    } else {
+        version_of(connection, name, version)?
     };
-    let found = connection
-        .query_row(
-            "SELECT name, version, document, created_at_ms FROM inspection_task
-             WHERE name = ?1 AND version = ?2",
-            params![name, wanted],
-            task_from,
-        )
-        .optional()?;
     Ok(found.map(|task| (task, versions)))
 }
 
-/// The latest version of every task, by name.
-pub fn latest_tasks(connection: &Connection) -> Result<Vec<StoredTask>, StoreError> {
-    let mut statement = connection.prepare(
-        "SELECT t.name, t.version, t.document, t.created_at_ms FROM inspection_task t
-         JOIN (SELECT name, MAX(version) AS version FROM inspection_task GROUP BY name) latest
-         ON t.name = latest.name AND t.version = latest.version ORDER BY t.name",
-    )?;
+/// The active version of every task, by name.
+pub fn active_tasks(connection: &Connection) -> Result<Vec<StoredTask>, StoreError> {
+    let mut statement = connection.prepare(&format!(
+        "{TASK_SELECT} WHERE t.version = a.version ORDER BY t.name"
+    ))?;
     let rows = statement.query_map([], task_from)?;
     Ok(rows.collect::<Result<_, _>>()?)
 }
 
-/// Removes every version of a task; returns the latest, or `None` when there was none.
-/// Deletes every version of the task and its kept results, in one transaction: a task
-/// created again under the name starts with an empty history.
+/// Every kept version of every task, by name and version.
+pub fn task_versions(connection: &Connection) -> Result<Vec<StoredTask>, StoreError> {
+    let mut statement = connection.prepare(&format!("{TASK_SELECT} ORDER BY t.name, t.version"))?;
+    let rows = statement.query_map([], task_from)?;
+    Ok(rows.collect::<Result<_, _>>()?)
+}
+
+/// Deletes every version of the task and its kept results, in one transaction (a task
+/// created again under the name starts with an empty history); returns the latest version as
+/// it was, or `None` when there was none.
 pub fn remove_task(
     connection: &mut Connection,
     name: &str,
 ) -> Result<Option<StoredTask>, StoreError> {
     let transaction = connection.transaction()?;
-    let taken = transaction
-        .query_row(LATEST_TASK, [name], task_from)
-        .optional()?;
+    let taken = latest_of(&transaction, name)?;
     if taken.is_some() {
         transaction.execute("DELETE FROM inspection_task WHERE name = ?1", [name])?;
         transaction.execute("DELETE FROM inspection_result WHERE task = ?1", [name])?;
@@ -339,23 +402,75 @@ pub fn result(connection: &Connection, id: i64) -> Result<Option<StoredResult>, 
 mod tests {
 
     #[test]
-    fn only_the_newest_versions_are_kept_and_the_latest_always() {
+    fn only_the_newest_versions_are_kept_and_the_active_one_always() {
         let store = Store::in_memory().unwrap();
         for write in 1..=12 {
             store
                 .with(|c| put_task(c, "screw", &format!("document {write}"), 5))
                 .unwrap();
         }
-        let (latest, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
-        assert_eq!(latest.version, 12);
-        assert_eq!(versions, vec![8, 9, 10, 11, 12]);
+        let (active, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
+        // The first version is active until another is activated, and is never pruned.
+        assert_eq!((active.version, active.latest_version), (1, 12));
+        assert_eq!(active.document, "document 1");
+        assert_eq!(versions, vec![1, 8, 9, 10, 11, 12]);
         assert!(store.with(|c| task(c, "screw", 3)).unwrap().is_none());
-        // Keeping one keeps the latest, whatever it is asked.
+        let (now, before) = store
+            .with(|c| activate_task(c, "screw", 10))
+            .unwrap()
+            .unwrap();
+        assert_eq!((now.version, now.active_version, before), (10, 10, 1));
+        // Keeping one keeps the latest and the active one, whatever it is asked.
         store
             .with(|c| put_task(c, "screw", "document 13", 0))
             .unwrap();
-        let (_, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
-        assert_eq!(versions, vec![13]);
+        let (active, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
+        assert_eq!((active.version, versions), (10, vec![10, 13]));
+    }
+
+    #[test]
+    fn activating_a_version_the_task_does_not_have_changes_nothing() {
+        let store = Store::in_memory().unwrap();
+        store.with(|c| put_task(c, "screw", "a", 10)).unwrap();
+        store.with(|c| put_task(c, "screw", "b", 10)).unwrap();
+        assert_eq!(store.with(|c| activate_task(c, "screw", 3)).unwrap(), None);
+        assert_eq!(
+            store.with(|c| activate_task(c, "housing", 1)).unwrap(),
+            None
+        );
+        let (active, _) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
+        assert_eq!((active.version, active.latest_version), (1, 2));
+    }
+
+    #[test]
+    fn a_database_from_before_active_versions_runs_each_tasks_latest() {
+        let directory = tempfile::tempdir().unwrap();
+        {
+            let store = Store::open(directory.path()).unwrap();
+            store.with(|c| put_task(c, "screw", "a", 10)).unwrap();
+            store.with(|c| put_task(c, "screw", "b", 10)).unwrap();
+            store.with(|c| put_task(c, "housing", "h", 10)).unwrap();
+            // Back to the schema before the active versions, as an older rovisd left it.
+            store
+                .with(|c| {
+                    c.execute_batch(
+                        "DROP TRIGGER inspection_task_active_gone;
+                         DROP TABLE inspection_task_active;",
+                    )?;
+                    let before = super::super::MIGRATIONS.len() as i64 - 1;
+                    c.pragma_update(None, "user_version", before)?;
+                    Ok(())
+                })
+                .unwrap();
+        }
+        let store = Store::open(directory.path()).unwrap();
+        let active: Vec<String> = store
+            .with(|c| active_tasks(c))
+            .unwrap()
+            .into_iter()
+            .map(|task| format!("{}@{}", task.name, task.version))
+            .collect();
+        assert_eq!(active, ["housing@1", "screw@2"]);
     }
 
     use super::*;
@@ -376,18 +491,18 @@ mod tests {
             store.with(|c| put_task(c, "housing", "h", 100)).unwrap();
         }
         let store = Store::open(directory.path()).unwrap();
-        let (latest, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
-        assert_eq!((latest.document.as_str(), versions), ("b", vec![1, 2]));
+        let (active, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
+        assert_eq!((active.document.as_str(), versions), ("a", vec![1, 2]));
         let (old, _) = store.with(|c| task(c, "screw", 1)).unwrap().unwrap();
         assert_eq!(old.document, "a");
         assert_eq!(store.with(|c| task(c, "screw", 7)).unwrap(), None);
         let names: Vec<String> = store
-            .with(|c| latest_tasks(c))
+            .with(|c| active_tasks(c))
             .unwrap()
             .into_iter()
-            .map(|task| format!("{}@{}", task.name, task.version))
+            .map(|task| format!("{}@{}/{}", task.name, task.version, task.latest_version))
             .collect();
-        assert_eq!(names, ["housing@1", "screw@2"]);
+        assert_eq!(names, ["housing@1/1", "screw@1/2"]);
         assert_eq!(
             store
                 .with(|c| remove_task(c, "screw"))

@@ -119,6 +119,19 @@ const MIGRATIONS: &[&str] = &[
     "ALTER TABLE object_example ADD COLUMN taper REAL;",
     // NULL for containers stored before their feature count was kept: counted once at start.
     "ALTER TABLE container ADD COLUMN model_features INTEGER;",
+    // One active version per task: what version 0 runs. A database from before takes each
+    // task's latest, which is what version 0 meant then.
+    "CREATE TABLE inspection_task_active (
+        name TEXT PRIMARY KEY,
+        version INTEGER NOT NULL,
+        activated_at_ms INTEGER NOT NULL
+    );
+    INSERT INTO inspection_task_active (name, version, activated_at_ms)
+        SELECT name, MAX(version), CAST(strftime('%s', 'now') AS INTEGER) * 1000
+        FROM inspection_task GROUP BY name;
+    CREATE TRIGGER inspection_task_active_gone AFTER DELETE ON inspection_task
+    WHEN NOT EXISTS (SELECT 1 FROM inspection_task WHERE name = OLD.name)
+    BEGIN DELETE FROM inspection_task_active WHERE name = OLD.name; END;",
 ];
 
 #[derive(Debug)]

@@ -442,6 +442,8 @@ fn tasks_in_the_tasks_folder_are_applied_at_start_and_a_bad_one_stops_rovisd() {
     )
     .unwrap();
     std::fs::write(tasks.join("notes.txt"), "not a task").unwrap();
+    // A changed built-in task: the folder wins, so its new version is the active one.
+    std::fs::write(tasks.join("screw.toml"), screw_with_max(310)).unwrap();
     let config = folder.path().join("rovis.toml");
     std::fs::write(
         &config,
@@ -463,6 +465,17 @@ fn tasks_in_the_tasks_folder_are_applied_at_start_and_a_bad_one_stops_rovisd() {
     let shown: Value = serde_json::from_slice(&list.stdout).unwrap();
     assert_eq!(shown["task"]["version"], 1, "{shown}");
     assert!(shown["document"].as_str().unwrap().contains("max = 305"));
+    let screw = Command::new(binary("rovis"))
+        .args(["--server", &grpc, "--json", "task", "show", "screw"])
+        .output()
+        .unwrap();
+    let shown: Value = serde_json::from_slice(&screw.stdout).unwrap();
+    assert_eq!(
+        (&shown["task"]["version"], &shown["task"]["activeVersion"]),
+        (&Value::from(2), &Value::from(2)),
+        "{shown}"
+    );
+    assert!(shown["document"].as_str().unwrap().contains("max = 310"));
     let _ = child.kill();
     let _ = child.wait();
 
@@ -483,4 +496,164 @@ fn tasks_in_the_tasks_folder_are_applied_at_start_and_a_bad_one_stops_rovisd() {
         stderr.contains("z_broken.toml") && stderr.contains("steps[0].template"),
         "{stderr}"
     );
+}
+
+/// The screw task with another height limit, as a quality engineer changes a tolerance.
+fn screw_with_max(max: u32) -> String {
+    rovis_service::inspection::BUILT_IN_TASKS[1]
+        .1
+        .replace("max = 320", &format!("max = {max}"))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_new_version_is_a_draft_until_activated_and_a_running_monitor_follows_the_activation() {
+    let server = TestServer::start(workcell_config()).await;
+    server.wait_ready().await;
+    let client = server.client().await;
+    let folder = tempfile::tempdir().unwrap();
+    let file = folder.path().join("screw.toml");
+    std::fs::write(&file, screw_with_max(330)).unwrap();
+
+    // Stored, not live: the CLI says so, and the line still runs version 1.
+    let applied = server
+        .rovis(&["task", "apply", file.to_str().unwrap()])
+        .await;
+    assert!(
+        applied.contains("version 2") && applied.contains("draft"),
+        "{applied}"
+    );
+    let listed = client.list_tasks().await.unwrap();
+    let screw = listed
+        .tasks
+        .iter()
+        .find(|task| task.name == "screw")
+        .unwrap();
+    assert_eq!(
+        (screw.version, screw.active_version, screw.latest_version),
+        (1, 1, 2)
+    );
+    let inspect = pb::InspectRequest {
+        task: "screw".into(),
+        source: Some(rovis_e2e::camera_source("workcell")),
+        ..Default::default()
+    };
+    assert_eq!(client.inspect(inspect.clone()).await.unwrap().version, 1);
+    let mut monitor = client
+        .monitor_inspections(pb::MonitorInspectionsRequest {
+            task: "screw".into(),
+            camera: Some(pb::CameraRef {
+                camera_id: "workcell".into(),
+                eye: 0,
+            }),
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    let first = monitor.next().await.unwrap().unwrap();
+    assert_eq!(first.version, 1);
+
+    // Refusals change nothing: no version 0, a version the task does not have, no such task.
+    let refused = |version: u32, task: &str| {
+        let client = client.clone();
+        let task = task.to_owned();
+        async move { refusal(client.activate_task(&task, version).await.unwrap_err()) }
+    };
+    let (code, field, _) = refused(0, "screw").await;
+    assert_eq!(
+        (code, field.as_deref()),
+        (tonic::Code::InvalidArgument, Some("version"))
+    );
+    let (code, _, message) = refused(9, "screw").await;
+    assert_eq!(code, tonic::Code::NotFound, "{message}");
+    assert!(message.contains("no version 9"), "{message}");
+    assert_eq!(refused(1, "headlight").await.0, tonic::Code::NotFound);
+    let http = reqwest::Client::new();
+    let missing = http
+        .post(server.http("/v1/tasks/screw/activate"))
+        .json(&serde_json::json!({"version": 7}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(missing.status(), 404);
+    assert_eq!(
+        client
+            .get_task("screw", 0)
+            .await
+            .unwrap()
+            .task
+            .unwrap()
+            .version,
+        1
+    );
+
+    // Activated over HTTP: inspections of version 0 and the running monitor run version 2.
+    let activated = server
+        .post_json(
+            "/v1/tasks/screw/activate",
+            &serde_json::json!({"version": 2}),
+        )
+        .await;
+    assert_eq!(activated["task"]["version"], 2, "{activated}");
+    assert_eq!(activated["previousVersion"], 1, "{activated}");
+    assert_eq!(client.inspect(inspect.clone()).await.unwrap().version, 2);
+    // A frame inspected while the activation came in may still be version 1; the next is not.
+    let mut versions = Vec::new();
+    while versions.last() != Some(&2) {
+        let next = monitor.next().await.unwrap().unwrap();
+        versions.push(next.version);
+        assert!(versions.len() <= 3, "the monitor still runs {versions:?}");
+    }
+    assert_eq!(monitor.next().await.unwrap().unwrap().version, 2);
+    drop(monitor);
+
+    // Back to version 1 from the CLI: it says what was active before.
+    let back = server.rovis(&["task", "activate", "screw", "1"]).await;
+    assert!(
+        back.contains("version 1 is active (was version 2)"),
+        "{back}"
+    );
+    let again = server.rovis(&["task", "activate", "screw", "1"]).await;
+    assert!(again.contains("already active"), "{again}");
+    let shown = server.rovis(&["task", "show", "screw"]).await;
+    assert!(
+        shown.contains("version 1 (versions [1, 2], active 1)") && shown.contains("max = 320"),
+        "{shown}"
+    );
+
+    // A template only a kept draft uses cannot go either: activating that draft again must
+    // run it as it was written.
+    server
+        .rovis(&[
+            "template",
+            "create",
+            "screw_base_recut",
+            "--camera",
+            "workcell",
+            "--roi",
+            "2894,1074,220,140",
+        ])
+        .await;
+    std::fs::write(
+        &file,
+        screw_with_max(331).replace(
+            "template = \"screw_base\"",
+            "template = \"screw_base_recut\"",
+        ),
+    )
+    .unwrap();
+    server
+        .rovis(&["task", "apply", "--activate", file.to_str().unwrap()])
+        .await;
+    std::fs::write(&file, screw_with_max(332)).unwrap();
+    server
+        .rovis(&["task", "apply", "--activate", file.to_str().unwrap()])
+        .await;
+    let (code, _, message) = refusal(
+        client
+            .delete_template("screw_base_recut")
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!(code, tonic::Code::FailedPrecondition, "{message}");
+    assert!(message.contains("kept versions 3"), "{message}");
 }

@@ -14,21 +14,27 @@ use super::print::{failures, show, utc_time};
 #[derive(Debug, Subcommand)]
 pub enum TaskCommand {
     /// Store a task document (.toml, or .json) as the task's next version; every problem of
-    /// the document is listed with the path of its field.
+    /// the document is listed with the path of its field. A new task's first version is
+    /// active at once; a later one is a draft until `rovis task activate` (or --activate).
     Apply {
         file: PathBuf,
+        /// Activate the stored version too: inspections of version 0 run it from now on.
+        #[arg(long)]
+        activate: bool,
     },
+    /// Every task's active version, with its newest stored one when that is a draft.
     List,
-    /// Print a task's document (the latest version, or --version N).
+    /// Make a stored version the task's active one: every inspection, monitor and trigger of
+    /// version 0 runs it from now on (running monitors switch at their next frame).
+    Activate { name: String, version: u32 },
+    /// Print a task's document (the active version, or --version N).
     Show {
         name: String,
         #[arg(long, default_value_t = 0)]
         version: u32,
     },
     /// Delete a task with all its versions.
-    Delete {
-        name: String,
-    },
+    Delete { name: String },
     /// Verification against graded images: inspect every image of DIR that the labels file
     /// (DIR/labels.csv: `FILE,pass` or `FILE,fail` per line) lists, with a progress bar, and
     /// print the confusion matrix and the images judged wrong. Exits with 2 when any is.
@@ -59,7 +65,7 @@ pub enum TaskCommand {
 /// Runs a task command; `false` when a verification judged some image wrong.
 pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> anyhow::Result<bool> {
     match command {
-        TaskCommand::Apply { file } => {
+        TaskCommand::Apply { file, activate } => {
             let document = std::fs::read_to_string(&file)
                 .with_context(|| format!("cannot read {}", file.display()))?;
             let format = match file.extension().and_then(|extension| extension.to_str()) {
@@ -72,22 +78,40 @@ pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> any
                     format: format as i32,
                 })
                 .await?;
+            let task = response.task.clone().unwrap_or_default();
+            if activate && task.version != task.active_version {
+                let activated = client.activate_task(&task.name, task.version).await?;
+                show(json, &activated, |activated| {
+                    print_activated(&task.name, activated)
+                })?;
+                return Ok(true);
+            }
             show(json, &response, |response| {
-                if let Some(task) = &response.task {
-                    println!(
-                        "task '{}' version {}{} ({} steps)",
-                        task.name,
-                        task.version,
-                        if response.changed { "" } else { " (unchanged)" },
-                        task.steps.len()
-                    );
-                }
+                let draft = if task.version == task.active_version {
+                    String::new()
+                } else {
+                    format!(
+                        ", a draft: version {} stays active until `rovis task activate {} {}`",
+                        task.active_version, task.name, task.version
+                    )
+                };
+                println!(
+                    "task '{}' version {}{} ({} steps{draft})",
+                    task.name,
+                    task.version,
+                    if response.changed { "" } else { " (unchanged)" },
+                    task.steps.len()
+                );
             })?;
+        }
+        TaskCommand::Activate { name, version } => {
+            let response = client.activate_task(&name, version).await?;
+            show(json, &response, |response| print_activated(&name, response))?;
         }
         TaskCommand::List => {
             let response = client.list_tasks().await?;
             show(json, &response, |response| {
-                println!("{:<16} {:>7}  STEPS", "NAME", "VERSION");
+                println!("{:<16} {:>7} {:>7}  STEPS", "NAME", "ACTIVE", "LATEST");
                 for task in &response.tasks {
                     let steps: Vec<String> = task
                         .steps
@@ -95,9 +119,10 @@ pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> any
                         .map(|step| format!("{} ({})", step.name, step.kind))
                         .collect();
                     println!(
-                        "{:<16} {:>7}  {}",
+                        "{:<16} {:>7} {:>7}  {}",
                         task.name,
                         task.version,
+                        task.latest_version,
                         steps.join(", ")
                     );
                 }
@@ -108,8 +133,8 @@ pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> any
             show(json, &response, |response| {
                 let task = response.task.clone().unwrap_or_default();
                 println!(
-                    "# task '{}' version {} (versions {:?})",
-                    task.name, task.version, response.versions
+                    "# task '{}' version {} (versions {:?}, active {})",
+                    task.name, task.version, response.versions, task.active_version
                 );
                 print!("{}", response.document);
             })?;
@@ -140,6 +165,18 @@ pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> any
         }
     }
     Ok(true)
+}
+
+fn print_activated(name: &str, response: &pb::ActivateTaskResponse) {
+    let version = response.task.as_ref().map_or(0, |task| task.version);
+    if version == response.previous_version {
+        println!("task '{name}' version {version} was already active");
+    } else {
+        println!(
+            "task '{name}' version {version} is active (was version {})",
+            response.previous_version
+        );
+    }
 }
 
 async fn history(

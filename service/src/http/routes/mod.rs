@@ -383,6 +383,14 @@ pub fn operations() -> Vec<Operation> {
             put(inspection::put_task),
         ),
         operation(
+            Post,
+            "/v1/tasks/{name}/activate",
+            "ActivateTask: the body is an ActivateTaskRequest without `name`, e.g. {\"version\": 3}",
+            Some(Message("ActivateTaskRequest")),
+            Message("ActivateTaskResponse"),
+            post(inspection::activate_task),
+        ),
+        operation(
             Delete,
             "/v1/tasks/{name}",
             "DeleteTask with all its versions and results",
