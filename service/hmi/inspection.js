@@ -136,7 +136,9 @@ function showResult(result, roundTripMs) {
   verdict.textContent = result.passed ? "PASS" : "FAIL";
   verdict.className = `verdict ${result.passed ? "pass" : "fail"}`;
   const timing = `${(result.millis || 0).toFixed(0)} ms in rovisd` + (roundTripMs ? `, ${roundTripMs.toFixed(0)} ms here` : "");
-  $("verdict-info").textContent = `${result.task} v${result.version} · ${timing} · ${result.source || ""}`;
+  // A trial (overrides, an upload, a draft version) is not the line's verdict: say so beside it.
+  const trial = result.trial ? ` · trial, not kept: ${result.trialReason || ""}` : "";
+  $("verdict-info").textContent = `${result.task} v${result.version} · ${timing} · ${result.source || ""}${trial}`;
   $("steps").tBodies[0].replaceChildren(
     ...(result.steps || []).map((step) => {
       const tr = document.createElement("tr");

@@ -324,6 +324,8 @@ describe("the web HMI", () => {
       { timeout: 60000 },
     );
     assert.match(await page.locator("#verdict").textContent(), /^(PASS|FAIL)$/);
+    // A file is offline testing: answered, and said not to be the line's verdict.
+    assert.match(await page.locator("#verdict-info").textContent(), /trial, not kept: an uploaded image/);
     const { task } = await json(server.base, "/v1/tasks/housing");
     assert.equal(await page.locator("#steps tbody tr").count(), task.steps.length);
     await shot(page, "08-upload");

@@ -349,3 +349,35 @@ def test_activate_recipe_with_a_version_makes_it_the_tasks_active_version(server
     assert active_version() == 1
     run(activate(2))
     assert active_version() == 2
+
+
+def test_a_trial_is_never_published_as_the_lines_result(server, trusted):
+    """An Inspect with overrides (here over HTTP, as an engineer tries a tolerance) is answered
+    as a trial and raises no ResultReady event: the first event after it is the production
+    inspection that follows, and LastResult is that one."""
+    trial_request = json.dumps(
+        {
+            "source": {"camera": {"cameraId": "workcell"}},
+            "overrides": [{"step": "height", "parameter": "max", "value": "10000"}],
+        }
+    ).encode()
+
+    async def check():
+        async with session(server, trusted) as client:
+            ns, system = await vision_system(client)
+            events = await subscribe_results(client, ns, system)
+            request = urllib.request.Request(
+                server.http + "/v1/inspect/screw", data=trial_request, method="POST"
+            )
+            request.add_header("content-type", "application/json")
+            with urllib.request.urlopen(request, timeout=60) as response:
+                trial = json.loads(response.read())
+            production = await system.call_method(f"{ns}:Inspect", "screw", "workcell")
+            first = await next_event(events, lambda event: True)
+            last = await read(client, ns, "VisionSystem.ResultManagement.LastResult.ResultId")
+            return trial, production[1], first, last
+
+    trial, result_id, first, last = run(check())
+    assert trial["trial"] is True and "height.max" in trial["trialReason"]
+    assert int(trial.get("resultId", 0)) == 0
+    assert first.ResultId == result_id and last == result_id

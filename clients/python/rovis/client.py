@@ -276,8 +276,13 @@ class Rovis:
         camera: Optional[str] = None,
         image: Optional[np.ndarray] = None,
         eye: str = "left",
+        production: bool = False,
     ) -> InspectionResult:
-        request = inspection_pb2.InspectRequest(task=task, source=_source(camera, image, eye))
+        """An image's result is a trial (answered, not kept) unless `production` asks for it to
+        be judged as the line's verdict."""
+        request = inspection_pb2.InspectRequest(
+            task=task, source=_source(camera, image, eye), production=production
+        )
         return InspectionResult.of(self._call(self._inspection.Inspect, request))
 
     def monitor(

@@ -149,6 +149,10 @@ class InspectionResult:
     result_id: int
     trigger_label: str
     millis: float
+    # A trial (overrides, an upload, a version that is not active) is answered only: not
+    # kept, published or counted as the line's verdict; trial_reason says why.
+    trial: bool = False
+    trial_reason: str = ""
     raw: Any = field(default=None, repr=False, compare=False)
 
     @classmethod
@@ -172,6 +176,8 @@ class InspectionResult:
             result_id=response.result_id,
             trigger_label=response.trigger_label,
             millis=response.millis,
+            trial=response.trial,
+            trial_reason=response.trial_reason,
             raw=response,
         )
 

@@ -127,6 +127,17 @@ def test_inspection_verdicts_follow_the_assembly_on_the_workcell(vision):
     assert monitored[0].result_id != monitored[1].result_id
 
 
+def test_an_image_from_a_file_is_a_trial_unless_asked_for_as_production(vision):
+    wait_ready(vision, "workcell")
+    image = vision.frame("workcell")
+    trial = vision.inspect("screw", image=image)
+    assert trial.trial and "uploaded image" in trial.trial_reason, trial
+    assert trial.result_id == 0
+    kept = vision.inspect("screw", image=image, production=True)
+    assert not kept.trial and kept.result_id > 0, kept
+    assert kept.passed == trial.passed
+
+
 def test_bad_requests_raise_with_the_code_and_the_field(vision):
     with pytest.raises(RovisError) as refused:
         vision.segment(camera="bumblebee", roi=(100, 100, 0, 50))

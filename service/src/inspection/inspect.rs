@@ -35,6 +35,8 @@ pub(super) struct Prepared {
     pub(super) stored: StoredTask,
     pub(super) task: rovis_vision::inspect::Task,
     pub(super) templates: super::Snapshot,
+    /// The overridden parameters, `step.parameter`: a run with any is a trial.
+    pub(super) overridden: Vec<String>,
 }
 
 /// Checks that a task version exists and builds (its templates are known), as a PLC's
@@ -63,6 +65,10 @@ pub(super) async fn prepare(
     // One snapshot for the check and the run: a template deleted meanwhile stays in it.
     let templates = state.inspection.snapshot();
     let has_overrides = !overrides.is_empty();
+    let overridden = overrides
+        .iter()
+        .map(|(step, parameter, _)| format!("{step}.{parameter}"))
+        .collect();
     let build = {
         let (stored, templates) = (stored.clone(), templates.clone());
         move || {
@@ -83,6 +89,7 @@ pub(super) async fn prepare(
         stored,
         task,
         templates,
+        overridden,
     })
 }
 
@@ -92,6 +99,7 @@ pub async fn inspect(
 ) -> Result<pb::InspectResponse, ServiceError> {
     let prepared =
         Arc::new(prepare(state, &request.task, request.version, &request.overrides).await?);
+    super::trial::check_production_request(request, &prepared)?;
     let overlay = request
         .return_overlay
         .then(|| convert::overlay_format(request.overlay_encoding, OVERLAY_JPEG_QUALITY))
@@ -101,6 +109,7 @@ pub async fn inspect(
         origin: pb::InspectionOrigin::Inspect,
         overlay,
         trigger: None,
+        production_upload: request.production,
     };
     run_inspection(state, prepared, source, options).await
 }
@@ -113,6 +122,8 @@ pub(super) struct RunOptions {
     pub overlay: Option<ImageFormat>,
     /// The trigger a monitor in trigger mode answers.
     pub trigger: Option<super::monitor::TriggerEvent>,
+    /// The caller asked for an uploaded image to be judged as production.
+    pub production_upload: bool,
 }
 
 /// The steps' regions with their verdicts, to draw; labelled for the full overlay, bare for a
@@ -141,8 +152,8 @@ fn verdict_boxes(result: &rovis_vision::inspect::TaskResult, labelled: bool) -> 
         .collect()
 }
 
-/// Runs a prepared task on a source on the CPU pool, counts it in the metrics and keeps it in
-/// the task's history.
+/// Runs a prepared task on a source on the CPU pool; a production result is counted in the
+/// metrics, kept in the task's history and published, a trial only answered (`trial.rs`).
 pub(super) async fn run_inspection(
     state: &AppState,
     prepared: Arc<Prepared>,
@@ -152,7 +163,9 @@ pub(super) async fn run_inspection(
     let started = Instant::now();
     let job_source = source.clone();
     let job = prepared.clone();
-    let keep_history = state.inspection.history_per_task > 0;
+    let trial_reason = super::trial::reason(&prepared, &source, options.production_upload);
+    let production = trial_reason.is_none();
+    let keep_history = production && state.inspection.history_per_task > 0;
     let overlay_format = options.overlay;
     let cache = state.inspection.cache.clone();
     let budget = state.config.inspection.budget();
@@ -207,11 +220,17 @@ pub(super) async fn run_inspection(
         })
         .await??;
     let seconds = started.elapsed().as_secs_f64();
-    state
-        .metrics
-        .observe_inspection(&prepared.stored.name, passed, seconds);
+    if production {
+        state
+            .metrics
+            .observe_inspection(&prepared.stored.name, passed, seconds);
+    } else {
+        state.metrics.trial_inspected();
+    }
+    // A trigger is a part of the line: a trial's answer never claims to be its verdict.
     let (trigger_id, trigger_label) = options
         .trigger
+        .filter(|_| production)
         .map_or((0, String::new()), |trigger| (trigger.id, trigger.label));
     let mut response = pb::InspectResponse {
         task: prepared.stored.name.clone(),
@@ -227,6 +246,8 @@ pub(super) async fn run_inspection(
         trigger_id,
         trigger_label,
         not_kept: false,
+        trial: !production,
+        trial_reason: trial_reason.unwrap_or_default(),
     };
     if let Some(thumbnail) = thumbnail {
         // A verdict is what the line waits for; a history that cannot be written (disk full)
@@ -244,10 +265,12 @@ pub(super) async fn run_inspection(
             }
         }
     }
-    if let Some(mqtt) = &state.mqtt {
-        mqtt.publish_result(&response);
+    if production {
+        if let Some(mqtt) = &state.mqtt {
+            mqtt.publish_result(&response);
+        }
+        state.inspection.results.publish(&response);
     }
-    state.inspection.results.publish(&response);
     response.overlay = overlay;
     Ok(response)
 }

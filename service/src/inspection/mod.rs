@@ -11,6 +11,7 @@ mod startup;
 mod tasks;
 mod template_cache;
 mod templates;
+mod trial;
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, RwLock};

@@ -301,6 +301,7 @@ pub async fn monitor(
                         origin,
                         overlay: None,
                         trigger,
+                        production_upload: false,
                     };
                     run_context
                         .scope(run_inspection(&state, prepared.clone(), source, options))

@@ -26,6 +26,7 @@ pub struct Metrics {
     inspections: IntCounterVec,
     inspection_latency: HistogramVec,
     history_write_failures: IntCounter,
+    trial_inspections: IntCounter,
     tls_reloads: IntCounterVec,
     mqtt_published: IntCounter,
     mqtt_dropped: IntCounter,
@@ -139,6 +140,10 @@ impl Metrics {
                 "rovis_history_write_failures_total",
                 "Inspection results answered but not kept in the history (store write failed)",
             )?,
+            trial_inspections: single(
+                "rovis_trial_inspections_total",
+                "Inspections answered as trials (overrides, an upload, a version not active): not in rovis_inspections_total",
+            )?,
             tls_reloads: counter(
                 "rovis_tls_reloads_total",
                 "TLS certificate reloads on SIGHUP, by result (ok, or failed: the old one stays)",
@@ -227,6 +232,12 @@ impl Metrics {
             let _ = self.inspections.remove_label_values(&[task, verdict]);
         }
         let _ = self.inspection_latency.remove_label_values(&[task]);
+    }
+
+    /// An inspection answered as a trial: not the line's verdict, so not counted by task and
+    /// verdict.
+    pub fn trial_inspected(&self) {
+        self.trial_inspections.inc();
     }
 
     /// An inspection whose result could not be kept (its verdict was answered all the same).

@@ -223,6 +223,8 @@ async fn write_one(
                 .inspect(pb::InspectRequest {
                     task: "stress".into(),
                     source: Some(noise_upload(write)),
+                    // Kept as the line's verdicts, as a camera frame's would be.
+                    production: true,
                     ..Default::default()
                 })
                 .await?;

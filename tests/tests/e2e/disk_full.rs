@@ -64,6 +64,8 @@ async fn a_full_disk_keeps_verdicts_coming_and_says_so_on_writes() {
     let inspect = |seed| pb::InspectRequest {
         task: "line".into(),
         source: Some(noise_upload(seed)),
+        // Kept as the line's verdicts, as a camera frame's would be.
+        production: true,
         ..Default::default()
     };
 

@@ -87,7 +87,23 @@ async fn a_subscriber_gets_each_result_as_proto_json_and_the_retained_status() {
     assert_eq!(subscriber.next_on("rovis/line1/status"), "online");
 
     let client = server.client().await;
-    for _ in 0..2 {
+    for round in 0..2 {
+        // A trial first (an override): answered, never published, so the next message on the
+        // topic is the production result that follows it.
+        if round == 1 {
+            let trial = client
+                .inspect(pb::InspectRequest {
+                    overrides: vec![pb::ParameterOverride {
+                        step: "height".into(),
+                        parameter: "max".into(),
+                        value: "10000".into(),
+                    }],
+                    ..inspect_screw()
+                })
+                .await
+                .unwrap();
+            assert!(trial.trial, "{trial:?}");
+        }
         let answer = client.inspect(inspect_screw()).await.unwrap();
         let payload = subscriber.next_on("rovis/line1/results/screw");
         let json: serde_json::Value = serde_json::from_str(&payload).expect("JSON payload");

@@ -657,3 +657,174 @@ async fn a_new_version_is_a_draft_until_activated_and_a_running_monitor_follows_
     assert_eq!(code, tonic::Code::FailedPrecondition, "{message}");
     assert!(message.contains("kept versions 3"), "{message}");
 }
+
+/// The case: the LWR drive task with its position check opened wide enough to pass
+/// anything.
+fn lwr_wide_open() -> Vec<pb::ParameterOverride> {
+    [
+        ("min_score", "0"),
+        ("tolerance_px", "10000"),
+        ("tolerance_deg", "180"),
+    ]
+    .into_iter()
+    .map(|(parameter, value)| pb::ParameterOverride {
+        step: "lwr_position".into(),
+        parameter: parameter.into(),
+        value: value.into(),
+    })
+    .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn overrides_uploads_and_drafts_are_trials_answered_but_never_kept_or_counted() {
+    let server = TestServer::start(workcell_config()).await;
+    server.wait_ready().await;
+    let client = server.client().await;
+    let on_camera = pb::InspectRequest {
+        task: "lwr_drive".into(),
+        source: Some(rovis_e2e::camera_source("workcell")),
+        ..Default::default()
+    };
+    let kept = |client: rovis_client::RovisClient| async move {
+        client
+            .list_inspection_results(pb::ListInspectionResultsRequest {
+                task: "lwr_drive".into(),
+                limit: 100,
+                ..Default::default()
+            })
+            .await
+            .unwrap()
+            .kept
+    };
+    let counted = |exposition: &str| {
+        ["pass", "fail"]
+            .iter()
+            .filter_map(|verdict| {
+                rovis_e2e::metric(
+                    exposition,
+                    &format!("rovis_inspections_total{{task=\"lwr_drive\",verdict=\"{verdict}\"}}"),
+                )
+            })
+            .sum::<f64>()
+    };
+
+    // A camera frame run as stored is the line's verdict: kept and counted.
+    let production = client.inspect(on_camera.clone()).await.unwrap();
+    assert!(!production.trial, "{production:?}");
+    assert!(production.result_id > 0);
+    let kept_before = kept(client.clone()).await;
+    let metrics_before = server.get_text("/metrics").await;
+
+    // Overrides: answered, marked, not kept.
+    let overridden = client
+        .inspect(pb::InspectRequest {
+            overrides: lwr_wide_open(),
+            ..on_camera.clone()
+        })
+        .await
+        .unwrap();
+    assert!(overridden.trial, "{overridden:?}");
+    assert!(
+        overridden.trial_reason.contains("lwr_position.min_score"),
+        "{}",
+        overridden.trial_reason
+    );
+    assert_eq!((overridden.result_id, overridden.not_kept), (0, false));
+
+    // An uploaded frame: a trial unless its caller asks for a production verdict.
+    let folder = tempfile::tempdir().unwrap();
+    let frame = folder.path().join("frame.png");
+    let png = reqwest::get(server.http("/v1/cameras/workcell/frame.png"))
+        .await
+        .unwrap()
+        .bytes()
+        .await
+        .unwrap();
+    std::fs::write(&frame, &png).unwrap();
+    let image = frame.to_str().unwrap();
+    let (_, stdout, _) = server
+        .rovis_status(&["inspect", "lwr_drive", "--image", image])
+        .await;
+    assert!(stdout.contains("trial: an uploaded image"), "{stdout}");
+    // (exit status 2 when the frame's assembly is a defective one: the verdict is all the same)
+    let (_, stdout, stderr) = server
+        .rovis_status(&[
+            "--json",
+            "inspect",
+            "lwr_drive",
+            "--image",
+            image,
+            "--production",
+        ])
+        .await;
+    let kept_upload: Value = serde_json::from_str(&stdout).unwrap_or_else(|_| panic!("{stderr}"));
+    assert!(
+        // 64-bit integers are strings in proto3 JSON.
+        kept_upload["resultId"]
+            .as_str()
+            .unwrap()
+            .parse::<u64>()
+            .unwrap()
+            > 0,
+        "{kept_upload}"
+    );
+    assert_eq!(kept_upload["trial"], false, "{kept_upload}");
+
+    // A draft version asked for by number.
+    let lwr = client.get_task("lwr_drive", 0).await.unwrap().document;
+    let tolerance = lwr
+        .lines()
+        .find(|line| line.starts_with("tolerance_px"))
+        .expect("the position step's tolerance")
+        .to_owned();
+    let stored = client
+        .put_task(pb::PutTaskRequest {
+            document: lwr.replacen(&tolerance, "tolerance_px = 9.0", 1),
+            format: pb::TaskFormat::Toml as i32,
+        })
+        .await
+        .unwrap()
+        .task
+        .unwrap();
+    assert_eq!((stored.version, stored.active_version), (2, 1));
+    let of_draft = client
+        .inspect(pb::InspectRequest {
+            version: 2,
+            ..on_camera.clone()
+        })
+        .await
+        .unwrap();
+    assert!(
+        of_draft.trial && of_draft.trial_reason.contains("not the active version 1"),
+        "{of_draft:?}"
+    );
+
+    // A production verdict cannot be asked for what is only ever a trial.
+    for request in [
+        pb::InspectRequest {
+            production: true,
+            overrides: lwr_wide_open(),
+            ..on_camera.clone()
+        },
+        pb::InspectRequest {
+            production: true,
+            version: 2,
+            ..on_camera.clone()
+        },
+    ] {
+        let (code, field, _) = refusal(client.inspect(request).await.unwrap_err());
+        assert_eq!(
+            (code, field.as_deref()),
+            (tonic::Code::InvalidArgument, Some("production"))
+        );
+    }
+
+    // Of all that, the history and the verdict metrics hold the one production upload.
+    assert_eq!(kept(client.clone()).await, kept_before + 1);
+    let metrics_after = server.get_text("/metrics").await;
+    assert_eq!(counted(&metrics_after), counted(&metrics_before) + 1.0);
+    let trials = |exposition: &str| {
+        rovis_e2e::metric(exposition, "rovis_trial_inspections_total").unwrap_or_default()
+    };
+    assert_eq!(trials(&metrics_after), trials(&metrics_before) + 3.0);
+}

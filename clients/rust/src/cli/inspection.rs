@@ -73,6 +73,12 @@ async fn run_inspection(
         if let Some(path) = overlay {
             println!("overlay written to {}", path.display());
         }
+        if response.trial {
+            println!(
+                "trial: {} (answered only: not kept, published or counted as the line's verdict)",
+                response.trial_reason
+            );
+        }
         if response.not_kept {
             println!(
                 "warning: the server could not keep this result in its history (is its data \
@@ -105,9 +111,10 @@ async fn follow_monitor(
                 String::new()
             };
             println!(
-                "{trigger}frame {:>6} {} {:>6.0} ms  {}  {}",
+                "{trigger}frame {:>6} {}{} {:>6.0} ms  {}  {}",
                 result.frame_sequence,
                 if result.passed { "PASS" } else { "FAIL" },
+                if result.trial { " (trial)" } else { "" },
                 result.millis,
                 result.source,
                 failures(&result)
@@ -128,9 +135,13 @@ pub struct InspectArguments {
     /// Override a step's parameter for this run, like `ring_intact.tolerance_px=4`.
     #[arg(long = "set", value_name = "STEP.PARAM=VALUE", value_parser = parse_override)]
     overrides: Vec<pb::ParameterOverride>,
-    /// The task version (default: the latest).
+    /// The task version (default: the active one; another is a trial).
     #[arg(long, default_value_t = 0)]
     version: u32,
+    /// Judge an image file as the line's verdict: kept in the history and published as a
+    /// camera frame's result is (without it, a file's result is a trial, answered only).
+    #[arg(long, requires = "image")]
+    production: bool,
     /// Write the image with every step's region and verdict drawn (.png, or .jpg: a tenth
     /// of the size).
     #[arg(long, value_name = "FILE")]
@@ -148,11 +159,13 @@ pub async fn inspect(
         source,
         overrides,
         version,
+        production,
         overlay,
     } = arguments;
     let request = pb::InspectRequest {
         task,
         version,
+        production,
         source: Some(frame_source(source)?),
         overrides,
         return_overlay: overlay.is_some(),
