@@ -108,6 +108,7 @@ async fn offline_testing_passes_a_good_assembly_and_fails_a_defect_by_its_task_a
             let expect_fail = defect.is_some_and(|(name, _)| name == task);
             assert_eq!(answer["passed"], !expect_fail, "{label}/{task}: {answer}");
             assert_eq!(status, if expect_fail { 2 } else { 0 }, "{label}/{task}");
+            assert_eq!(answer["trial"], true, "{label}/{task}: {answer}");
             let steps = answer["steps"].as_array().unwrap();
             assert!(steps.iter().all(|step| step["millis"].as_f64().is_some()));
             if let Some((_, reason)) = defect.filter(|_| expect_fail) {
@@ -120,16 +121,18 @@ async fn offline_testing_passes_a_good_assembly_and_fails_a_defect_by_its_task_a
         }
     }
 
-    // Per-task counters: three assemblies each, failing where one is defective.
+    // Offline testing is trials: answered, never the line's verdict, so counted apart from
+    // the per-task verdict series.
     let metrics = server.get_text("/metrics").await;
-    for line in [
-        "rovis_inspections_total{task=\"housing\",verdict=\"pass\"} 3",
-        "rovis_inspections_total{task=\"screw\",verdict=\"fail\"} 1",
-        "rovis_inspections_total{task=\"lwr_drive\",verdict=\"fail\"} 1",
-        "rovis_inspection_duration_seconds_count{task=\"screw\"} 3",
-    ] {
-        assert!(metrics.contains(line), "{line} missing from {metrics}");
-    }
+    assert_eq!(
+        rovis_e2e::metric(&metrics, "rovis_trial_inspections_total"),
+        Some(12.0),
+        "{metrics}"
+    );
+    assert!(
+        !metrics.contains("rovis_inspections_total{"),
+        "a trial was counted as a verdict: {metrics}"
+    );
 
     // Offline testing with a parameter changed: the tall screw passes a wider range, and the
     // overlay shows the verdicts.
