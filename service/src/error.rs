@@ -94,6 +94,17 @@ pub enum ServiceError {
         task: String,
         versions: Vec<u32>,
     },
+    #[error(
+        "task '{task}' version {version} was stored against template '{template}' with sha256 {pinned}, but {}: a version runs only with the templates it was checked with; restore that template, or store (and activate) a new version against the one there is",
+        now.as_ref().map_or("no template of that name is stored now".to_owned(), |now| format!("the stored one has sha256 {now}"))
+    )]
+    TemplateChanged {
+        task: String,
+        version: u32,
+        template: String,
+        pinned: String,
+        now: Option<String>,
+    },
     #[error("{}", if *version == 0 { format!("unknown task '{name}'; ListTasks shows the tasks") } else { format!("task '{name}' has no version {version}; GetTask lists the versions it keeps") })]
     UnknownTask { name: String, version: u32 },
     #[error("task '{name}' was deleted, so its monitor ended; monitor another task")]
@@ -278,6 +289,7 @@ impl ServiceError {
             ServiceError::TriggersMissed { .. } => ErrorCode::ResourceExhausted,
             ServiceError::TemplateExists { .. } => ErrorCode::AlreadyExists,
             ServiceError::TemplateInUse { .. } => ErrorCode::FailedPrecondition,
+            ServiceError::TemplateChanged { .. } => ErrorCode::FailedPrecondition,
             // Not RESOURCE_EXHAUSTED: that tells HTTP clients to retry (503), and waiting does
             // not free a quota; deleting does.
             ServiceError::QuotaReached { .. } => ErrorCode::FailedPrecondition,

@@ -814,3 +814,83 @@ async fn a_centring_run_holds_the_head_until_it_ends() {
         tokio::time::sleep(std::time::Duration::from_millis(50)).await;
     }
 }
+
+/// A version runs only with the template content it was stored against: a template replaced
+/// under its name behind rovisd's back (a hand edit of the database, an older tool) stops the
+/// versions that name it, with the task, version and template named, and no other task.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_version_runs_only_with_the_template_content_it_was_stored_against() {
+    use rovis_proto::rovis::v1 as pb;
+    let data = tempfile::tempdir().unwrap();
+    let config = || {
+        let mut config = Config {
+            cameras: vec![CameraConfig::workcell("workcell")],
+            ..Config::default()
+        };
+        config.storage.data_dir = data.path().to_path_buf();
+        config
+    };
+    let inspect = |task: &str| pb::InspectRequest {
+        task: task.into(),
+        source: Some(pb::FrameSource {
+            source: Some(pb::frame_source::Source::Camera(pb::CameraRef {
+                camera_id: "workcell".into(),
+                eye: 0,
+            })),
+        }),
+        ..Default::default()
+    };
+    let screw = pb::GetTaskRequest {
+        name: "screw".into(),
+        version: 0,
+    };
+    {
+        let started = start(config(), None).await.unwrap();
+        let state = &started.state;
+        let shown = crate::inspection::get_task(state, &screw).await.unwrap();
+        let pinned = &shown.task.unwrap().template_sha256;
+        let template = crate::inspection::get_template(state, "screw_base").unwrap();
+        assert_eq!(
+            pinned.get("screw_base"),
+            Some(&template.template.unwrap().sha256)
+        );
+        crate::inspection::inspect(state, &inspect("screw"))
+            .await
+            .expect("runs with the templates it was stored against");
+        let _ = started.stop.send(true);
+        state.cameras.shutdown();
+    }
+    crate::store::Store::open(data.path())
+        .unwrap()
+        .with(|connection| {
+            connection.execute(
+                "UPDATE inspection_template SET sha256 = 'beef' WHERE name = 'screw_base'",
+                [],
+            )?;
+            Ok(())
+        })
+        .unwrap();
+    let started = start(config(), None).await.unwrap();
+    let state = &started.state;
+    let refused = crate::inspection::inspect(state, &inspect("screw"))
+        .await
+        .unwrap_err();
+    assert_eq!(
+        refused.code(),
+        crate::error::ErrorCode::FailedPrecondition,
+        "{refused}"
+    );
+    let message = refused.to_string();
+    assert!(
+        message.contains("'screw' version 1")
+            && message.contains("'screw_base'")
+            && message.contains("beef"),
+        "{message}"
+    );
+    // The housing task names only the ring: it runs as before.
+    crate::inspection::inspect(state, &inspect("housing"))
+        .await
+        .expect("a task that does not name the template runs");
+    let _ = started.stop.send(true);
+    state.cameras.shutdown();
+}

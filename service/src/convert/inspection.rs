@@ -41,6 +41,11 @@ pub fn task_info(stored: &StoredTask, task: &Task) -> pb::TaskInfo {
         created_at_ms: stored.created_at_ms,
         active_version: stored.active_version,
         latest_version: stored.latest_version,
+        template_sha256: stored
+            .template_hashes
+            .iter()
+            .map(|(name, hash)| (name.clone(), hash.clone()))
+            .collect(),
     }
 }
 

@@ -64,6 +64,7 @@ pub(super) async fn prepare(
         .collect();
     // One snapshot for the check and the run: a template deleted meanwhile stays in it.
     let templates = state.inspection.snapshot();
+    super::tasks::check_pins(&stored, &templates)?;
     let has_overrides = !overrides.is_empty();
     let overridden = overrides
         .iter()

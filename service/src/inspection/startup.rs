@@ -58,6 +58,9 @@ pub fn built_in_tasks() -> Result<Vec<(&'static str, rovis_vision::inspect::Task
 const MAX_FILE_BYTES: u64 = 1024 * 1024;
 
 pub async fn apply_at_start(state: &AppState) -> anyhow::Result<()> {
+    pin_unpinned_versions(state)
+        .await
+        .context("pinning stored task versions to their templates")?;
     if state
         .config
         .cameras
@@ -70,6 +73,29 @@ pub async fn apply_at_start(state: &AppState) -> anyhow::Result<()> {
     }
     if let Some(folder) = &state.config.inspection.tasks_dir {
         apply_folder(state, folder).await?;
+    }
+    Ok(())
+}
+
+/// Versions stored before each version kept its templates' hashes are pinned to the templates
+/// they run with now (a template a version names could not be deleted or replaced since).
+async fn pin_unpinned_versions(state: &AppState) -> Result<(), ServiceError> {
+    let templates = state.inspection.snapshot();
+    let pinned = state
+        .inspection
+        .db(move |connection| {
+            crate::store::inspection::pin_unpinned(connection, |document| {
+                super::document::from_toml(document)
+                    .map(|task| super::tasks::template_hashes(&task, &templates))
+                    .unwrap_or_default()
+            })
+        })
+        .await?;
+    if pinned > 0 {
+        tracing::info!(
+            versions = pinned,
+            "task versions pinned to their templates' content"
+        );
     }
     Ok(())
 }

@@ -91,6 +91,7 @@ pub async fn put_task_named(
         });
     }
     let canonical = document::to_toml(&task)?;
+    let pins = template_hashes(&task, &templates);
     let name = task.name.clone();
     let keep = state.inspection.task_versions_kept;
     let most = state.config.inspection.max_tasks;
@@ -101,7 +102,7 @@ pub async fn put_task_named(
             if !crate::store::inspection::task_fits(connection, &name, most)? {
                 return Ok(None);
             }
-            crate::store::inspection::put_task(connection, &name, &canonical, keep).map(Some)
+            crate::store::inspection::put_task(connection, &name, &canonical, &pins, keep).map(Some)
         })
         .await?
         .ok_or(ServiceError::QuotaReached {
@@ -116,6 +117,46 @@ pub async fn put_task_named(
         task: Some(convert::task_info(&stored, &task)),
         changed,
     })
+}
+
+/// The content (sha256) of each template `task` names, as `templates` holds it: what a
+/// version stored now is pinned to.
+pub(super) fn template_hashes(
+    task: &Task,
+    templates: &super::Snapshot,
+) -> std::collections::BTreeMap<String, String> {
+    task.steps
+        .iter()
+        .filter_map(|step| step.kind.template())
+        .filter_map(|name| {
+            templates
+                .get(name)
+                .map(|entry| (name.to_owned(), entry.stored.sha256.clone()))
+        })
+        .collect()
+}
+
+/// Refuses to run a version with other template content than it was stored against: a
+/// version must do what it did when it was checked (and, later, what its golden set proved).
+pub(super) fn check_pins(
+    stored: &StoredTask,
+    templates: &super::Snapshot,
+) -> Result<(), ServiceError> {
+    for (template, pinned) in &stored.template_hashes {
+        let now = templates
+            .get(template)
+            .map(|entry| entry.stored.sha256.clone());
+        if now.as_ref() != Some(pinned) {
+            return Err(ServiceError::TemplateChanged {
+                task: stored.name.clone(),
+                version: stored.version,
+                template: template.clone(),
+                pinned: pinned.clone(),
+                now,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The size of the image the task's templates were cut from (the first template's), with its

@@ -2,6 +2,7 @@
 //! version history (each stored document is one row; versions count up per task) and the one
 //! active version per task that version 0 means.
 
+use std::collections::BTreeMap;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use rusqlite::{Connection, OptionalExtension, Row, params};
@@ -31,6 +32,9 @@ pub struct StoredTask {
     pub active_version: u32,
     /// The task's newest stored version.
     pub latest_version: u32,
+    /// The sha256 of each template this version names, as it was when the version was
+    /// stored: what it must run with, whatever is stored under those names later.
+    pub template_hashes: BTreeMap<String, String>,
 }
 
 /// Milliseconds since the Unix epoch, as the store writes them.
@@ -115,7 +119,7 @@ pub fn remove_template(
 
 /// A task version's columns with its task's active and newest version.
 const TASK_SELECT: &str = "SELECT t.name, t.version, t.document, t.created_at_ms, a.version,
-         (SELECT MAX(version) FROM inspection_task l WHERE l.name = t.name)
+         (SELECT MAX(version) FROM inspection_task l WHERE l.name = t.name), t.template_hashes
      FROM inspection_task t JOIN inspection_task_active a ON a.name = t.name";
 
 fn task_from(row: &Row<'_>) -> rusqlite::Result<StoredTask> {
@@ -126,7 +130,22 @@ fn task_from(row: &Row<'_>) -> rusqlite::Result<StoredTask> {
         created_at_ms: row.get(3)?,
         active_version: row.get(4)?,
         latest_version: row.get(5)?,
+        template_hashes: hashes_from(6, &row.get::<_, String>(6)?)?,
     })
+}
+
+fn hashes_from(column: usize, text: &str) -> rusqlite::Result<BTreeMap<String, String>> {
+    serde_json::from_str(text).map_err(|error| {
+        rusqlite::Error::FromSqlConversionFailure(
+            column,
+            rusqlite::types::Type::Text,
+            Box::new(error),
+        )
+    })
+}
+
+fn hashes_text(hashes: &BTreeMap<String, String>) -> Result<String, StoreError> {
+    serde_json::to_string(hashes).map_err(|error| StoreError::Task(error.to_string()))
 }
 
 fn version_of(
@@ -162,6 +181,7 @@ pub fn put_task(
     connection: &mut Connection,
     name: &str,
     document: &str,
+    template_hashes: &BTreeMap<String, String>,
     keep: u32,
 ) -> Result<(StoredTask, bool), StoreError> {
     let transaction = connection.transaction()?;
@@ -172,8 +192,15 @@ pub fn put_task(
     let version = latest.as_ref().map_or(1, |latest| latest.version + 1);
     let created_at_ms = now_ms();
     transaction.execute(
-        "INSERT INTO inspection_task (name, version, document, created_at_ms) VALUES (?1, ?2, ?3, ?4)",
-        params![name, version, document, created_at_ms],
+        "INSERT INTO inspection_task (name, version, document, created_at_ms, template_hashes)
+         VALUES (?1, ?2, ?3, ?4, ?5)",
+        params![
+            name,
+            version,
+            document,
+            created_at_ms,
+            hashes_text(template_hashes)?
+        ],
     )?;
     if latest.is_none() {
         transaction.execute(
@@ -263,6 +290,36 @@ pub fn active_tasks(connection: &Connection) -> Result<Vec<StoredTask>, StoreErr
     ))?;
     let rows = statement.query_map([], task_from)?;
     Ok(rows.collect::<Result<_, _>>()?)
+}
+
+/// Pins the versions stored before template hashes were kept ('{}') to `pins_of(document)`,
+/// the templates they run with now; how many were pinned. A version naming no template keeps
+/// its empty pins.
+pub fn pin_unpinned(
+    connection: &mut Connection,
+    pins_of: impl Fn(&str) -> BTreeMap<String, String>,
+) -> Result<usize, StoreError> {
+    let transaction = connection.transaction()?;
+    let unpinned: Vec<(String, u32, String)> = transaction
+        .prepare(
+            "SELECT name, version, document FROM inspection_task WHERE template_hashes = '{}'",
+        )?
+        .query_map([], |row| Ok((row.get(0)?, row.get(1)?, row.get(2)?)))?
+        .collect::<Result<_, _>>()?;
+    let mut pinned = 0;
+    for (name, version, document) in unpinned {
+        let pins = pins_of(&document);
+        if pins.is_empty() {
+            continue;
+        }
+        transaction.execute(
+            "UPDATE inspection_task SET template_hashes = ?3 WHERE name = ?1 AND version = ?2",
+            params![name, version, hashes_text(&pins)?],
+        )?;
+        pinned += 1;
+    }
+    transaction.commit()?;
+    Ok(pinned)
 }
 
 /// Every kept version of every task, by name and version.
@@ -406,7 +463,15 @@ mod tests {
         let store = Store::in_memory().unwrap();
         for write in 1..=12 {
             store
-                .with(|c| put_task(c, "screw", &format!("document {write}"), 5))
+                .with(|c| {
+                    put_task(
+                        c,
+                        "screw",
+                        &format!("document {write}"),
+                        &BTreeMap::new(),
+                        5,
+                    )
+                })
                 .unwrap();
         }
         let (active, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
@@ -422,7 +487,7 @@ mod tests {
         assert_eq!((now.version, now.active_version, before), (10, 10, 1));
         // Keeping one keeps the latest and the active one, whatever it is asked.
         store
-            .with(|c| put_task(c, "screw", "document 13", 0))
+            .with(|c| put_task(c, "screw", "document 13", &BTreeMap::new(), 0))
             .unwrap();
         let (active, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
         assert_eq!((active.version, versions), (10, vec![10, 13]));
@@ -431,8 +496,12 @@ mod tests {
     #[test]
     fn activating_a_version_the_task_does_not_have_changes_nothing() {
         let store = Store::in_memory().unwrap();
-        store.with(|c| put_task(c, "screw", "a", 10)).unwrap();
-        store.with(|c| put_task(c, "screw", "b", 10)).unwrap();
+        store
+            .with(|c| put_task(c, "screw", "a", &BTreeMap::new(), 10))
+            .unwrap();
+        store
+            .with(|c| put_task(c, "screw", "b", &BTreeMap::new(), 10))
+            .unwrap();
         assert_eq!(store.with(|c| activate_task(c, "screw", 3)).unwrap(), None);
         assert_eq!(
             store.with(|c| activate_task(c, "housing", 1)).unwrap(),
@@ -447,17 +516,27 @@ mod tests {
         let directory = tempfile::tempdir().unwrap();
         {
             let store = Store::open(directory.path()).unwrap();
-            store.with(|c| put_task(c, "screw", "a", 10)).unwrap();
-            store.with(|c| put_task(c, "screw", "b", 10)).unwrap();
-            store.with(|c| put_task(c, "housing", "h", 10)).unwrap();
+            store
+                .with(|c| put_task(c, "screw", "a", &BTreeMap::new(), 10))
+                .unwrap();
+            store
+                .with(|c| put_task(c, "screw", "b", &BTreeMap::new(), 10))
+                .unwrap();
+            store
+                .with(|c| put_task(c, "housing", "h", &BTreeMap::new(), 10))
+                .unwrap();
             // Back to the schema before the active versions, as an older rovisd left it.
             store
                 .with(|c| {
                     c.execute_batch(
                         "DROP TRIGGER inspection_task_active_gone;
-                         DROP TABLE inspection_task_active;",
+                         DROP TABLE inspection_task_active;
+                         ALTER TABLE inspection_task DROP COLUMN template_hashes;",
                     )?;
-                    let before = super::super::MIGRATIONS.len() as i64 - 1;
+                    let before = super::super::MIGRATIONS
+                        .iter()
+                        .position(|step| step.contains("CREATE TABLE inspection_task_active"))
+                        .unwrap() as i64;
                     c.pragma_update(None, "user_version", before)?;
                     Ok(())
                 })
@@ -477,18 +556,70 @@ mod tests {
     use crate::store::Store;
 
     #[test]
+    fn versions_stored_before_pins_are_pinned_once_to_what_they_run_with() {
+        let store = Store::in_memory().unwrap();
+        let pinned: BTreeMap<String, String> = [("ring".to_owned(), "abc".to_owned())].into();
+        store
+            .with(|c| put_task(c, "housing", "uses ring", &BTreeMap::new(), 10))
+            .unwrap();
+        store
+            .with(|c| put_task(c, "blank", "uses nothing", &BTreeMap::new(), 10))
+            .unwrap();
+        store
+            .with(|c| {
+                put_task(
+                    c,
+                    "screw",
+                    "uses base",
+                    &[("base".to_owned(), "d0".to_owned())].into(),
+                    10,
+                )
+            })
+            .unwrap();
+        let pins_of = |document: &str| {
+            if document.contains("ring") {
+                [("ring".to_owned(), "abc".to_owned())].into()
+            } else {
+                BTreeMap::new()
+            }
+        };
+        assert_eq!(store.with(|c| pin_unpinned(c, pins_of)).unwrap(), 1);
+        let pins = |name: &str| {
+            store
+                .with(|c| task(c, name, 0))
+                .unwrap()
+                .unwrap()
+                .0
+                .template_hashes
+        };
+        assert_eq!(pins("housing"), pinned);
+        assert!(pins("blank").is_empty());
+        // A version pinned when it was stored keeps its own pins.
+        assert_eq!(pins("screw"), [("base".to_owned(), "d0".to_owned())].into());
+        assert_eq!(store.with(|c| pin_unpinned(c, pins_of)).unwrap(), 0);
+    }
+
+    #[test]
     fn task_versions_count_up_an_unchanged_document_is_not_a_new_version_and_all_survive_reopening()
     {
         let directory = tempfile::tempdir().unwrap();
         {
             let store = Store::open(directory.path()).unwrap();
-            let (first, changed) = store.with(|c| put_task(c, "screw", "a", 100)).unwrap();
+            let (first, changed) = store
+                .with(|c| put_task(c, "screw", "a", &BTreeMap::new(), 100))
+                .unwrap();
             assert_eq!((first.version, changed), (1, true));
-            let (same, changed) = store.with(|c| put_task(c, "screw", "a", 100)).unwrap();
+            let (same, changed) = store
+                .with(|c| put_task(c, "screw", "a", &BTreeMap::new(), 100))
+                .unwrap();
             assert_eq!((same.version, changed), (1, false));
-            let (second, _) = store.with(|c| put_task(c, "screw", "b", 100)).unwrap();
+            let (second, _) = store
+                .with(|c| put_task(c, "screw", "b", &BTreeMap::new(), 100))
+                .unwrap();
             assert_eq!(second.version, 2);
-            store.with(|c| put_task(c, "housing", "h", 100)).unwrap();
+            store
+                .with(|c| put_task(c, "housing", "h", &BTreeMap::new(), 100))
+                .unwrap();
         }
         let store = Store::open(directory.path()).unwrap();
         let (active, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
@@ -518,8 +649,12 @@ mod tests {
     fn results_keep_the_newest_per_task_page_filter_and_go_with_their_task() {
         let directory = tempfile::tempdir().unwrap();
         let store = Store::open(directory.path()).unwrap();
-        store.with(|c| put_task(c, "screw", "a", 100)).unwrap();
-        store.with(|c| put_task(c, "housing", "h", 100)).unwrap();
+        store
+            .with(|c| put_task(c, "screw", "a", &BTreeMap::new(), 100))
+            .unwrap();
+        store
+            .with(|c| put_task(c, "housing", "h", &BTreeMap::new(), 100))
+            .unwrap();
         let made = |task: &str, index: i64| StoredResult {
             id: 0,
             task: task.into(),
@@ -596,7 +731,9 @@ mod tests {
         );
         assert_eq!(store.with(|c| result(c, ids[0])).unwrap(), None);
         // A new version keeps the history; deleting the task takes it along.
-        store.with(|c| put_task(c, "screw", "b", 100)).unwrap();
+        store
+            .with(|c| put_task(c, "screw", "b", &BTreeMap::new(), 100))
+            .unwrap();
         assert_eq!(store.with(|c| results(c, "screw", all)).unwrap().1, 4);
         store.with(|c| remove_task(c, "screw")).unwrap();
         assert_eq!(store.with(|c| results(c, "screw", all)).unwrap().1, 0);

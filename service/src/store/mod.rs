@@ -132,6 +132,9 @@ const MIGRATIONS: &[&str] = &[
     CREATE TRIGGER inspection_task_active_gone AFTER DELETE ON inspection_task
     WHEN NOT EXISTS (SELECT 1 FROM inspection_task WHERE name = OLD.name)
     BEGIN DELETE FROM inspection_task_active WHERE name = OLD.name; END;",
+    // The content (sha256) of each template a version names, as JSON {name: hash}; '{}' for
+    // versions stored before, pinned at the next start to the templates they run with.
+    "ALTER TABLE inspection_task ADD COLUMN template_hashes TEXT NOT NULL DEFAULT '{}';",
 ];
 
 #[derive(Debug)]
