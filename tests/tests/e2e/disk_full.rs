@@ -150,7 +150,11 @@ async fn a_full_disk_keeps_verdicts_coming_and_says_so_on_writes() {
     } else {
         format!("version {last}")
     };
-    assert!(task.document.contains(&expected), "{}", task.document);
+    // Version 0 is the active one (the first: the later ones are drafts); the newest is
+    // as acknowledged too.
+    assert!(task.document.contains("first"), "{}", task.document);
+    let newest = client.get_task("line", last as u32).await.unwrap();
+    assert!(newest.document.contains(&expected), "{}", newest.document);
     assert_eq!(
         client.health().await.unwrap(),
         tonic_health::pb::health_check_response::ServingStatus::Serving
