@@ -486,9 +486,7 @@ mod tests {
             .unwrap();
         assert_eq!((now.version, now.active_version, before), (10, 10, 1));
         // Keeping one keeps the latest and the active one, whatever it is asked.
-        store
-            .with(|c| put_task(c, "screw", "document 13", &BTreeMap::new(), 0))
-            .unwrap();
+        put(&store, "screw", "document 13", 0);
         let (active, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
         assert_eq!((active.version, versions), (10, vec![10, 13]));
     }
@@ -496,12 +494,8 @@ mod tests {
     #[test]
     fn activating_a_version_the_task_does_not_have_changes_nothing() {
         let store = Store::in_memory().unwrap();
-        store
-            .with(|c| put_task(c, "screw", "a", &BTreeMap::new(), 10))
-            .unwrap();
-        store
-            .with(|c| put_task(c, "screw", "b", &BTreeMap::new(), 10))
-            .unwrap();
+        put(&store, "screw", "a", 10);
+        put(&store, "screw", "b", 10);
         assert_eq!(store.with(|c| activate_task(c, "screw", 3)).unwrap(), None);
         assert_eq!(
             store.with(|c| activate_task(c, "housing", 1)).unwrap(),
@@ -516,15 +510,9 @@ mod tests {
         let directory = tempfile::tempdir().unwrap();
         {
             let store = Store::open(directory.path()).unwrap();
-            store
-                .with(|c| put_task(c, "screw", "a", &BTreeMap::new(), 10))
-                .unwrap();
-            store
-                .with(|c| put_task(c, "screw", "b", &BTreeMap::new(), 10))
-                .unwrap();
-            store
-                .with(|c| put_task(c, "housing", "h", &BTreeMap::new(), 10))
-                .unwrap();
+            put(&store, "screw", "a", 10);
+            put(&store, "screw", "b", 10);
+            put(&store, "housing", "h", 10);
             // Back to the schema before the active versions, as an older rovisd left it.
             store
                 .with(|c| {
@@ -555,16 +543,19 @@ mod tests {
     use super::*;
     use crate::store::Store;
 
+    /// Stores `document` with no template pins.
+    fn put(store: &Store, name: &str, document: &str, keep: u32) -> (StoredTask, bool) {
+        store
+            .with(|c| put_task(c, name, document, &BTreeMap::new(), keep))
+            .unwrap()
+    }
+
     #[test]
     fn versions_stored_before_pins_are_pinned_once_to_what_they_run_with() {
         let store = Store::in_memory().unwrap();
         let pinned: BTreeMap<String, String> = [("ring".to_owned(), "abc".to_owned())].into();
-        store
-            .with(|c| put_task(c, "housing", "uses ring", &BTreeMap::new(), 10))
-            .unwrap();
-        store
-            .with(|c| put_task(c, "blank", "uses nothing", &BTreeMap::new(), 10))
-            .unwrap();
+        put(&store, "housing", "uses ring", 10);
+        put(&store, "blank", "uses nothing", 10);
         store
             .with(|c| {
                 put_task(
@@ -605,21 +596,13 @@ mod tests {
         let directory = tempfile::tempdir().unwrap();
         {
             let store = Store::open(directory.path()).unwrap();
-            let (first, changed) = store
-                .with(|c| put_task(c, "screw", "a", &BTreeMap::new(), 100))
-                .unwrap();
+            let (first, changed) = put(&store, "screw", "a", 100);
             assert_eq!((first.version, changed), (1, true));
-            let (same, changed) = store
-                .with(|c| put_task(c, "screw", "a", &BTreeMap::new(), 100))
-                .unwrap();
+            let (same, changed) = put(&store, "screw", "a", 100);
             assert_eq!((same.version, changed), (1, false));
-            let (second, _) = store
-                .with(|c| put_task(c, "screw", "b", &BTreeMap::new(), 100))
-                .unwrap();
+            let (second, _) = put(&store, "screw", "b", 100);
             assert_eq!(second.version, 2);
-            store
-                .with(|c| put_task(c, "housing", "h", &BTreeMap::new(), 100))
-                .unwrap();
+            put(&store, "housing", "h", 100);
         }
         let store = Store::open(directory.path()).unwrap();
         let (active, versions) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
@@ -649,12 +632,8 @@ mod tests {
     fn results_keep_the_newest_per_task_page_filter_and_go_with_their_task() {
         let directory = tempfile::tempdir().unwrap();
         let store = Store::open(directory.path()).unwrap();
-        store
-            .with(|c| put_task(c, "screw", "a", &BTreeMap::new(), 100))
-            .unwrap();
-        store
-            .with(|c| put_task(c, "housing", "h", &BTreeMap::new(), 100))
-            .unwrap();
+        put(&store, "screw", "a", 100);
+        put(&store, "housing", "h", 100);
         let made = |task: &str, index: i64| StoredResult {
             id: 0,
             task: task.into(),
@@ -731,9 +710,7 @@ mod tests {
         );
         assert_eq!(store.with(|c| result(c, ids[0])).unwrap(), None);
         // A new version keeps the history; deleting the task takes it along.
-        store
-            .with(|c| put_task(c, "screw", "b", &BTreeMap::new(), 100))
-            .unwrap();
+        put(&store, "screw", "b", 100);
         assert_eq!(store.with(|c| results(c, "screw", all)).unwrap().1, 4);
         store.with(|c| remove_task(c, "screw")).unwrap();
         assert_eq!(store.with(|c| results(c, "screw", all)).unwrap().1, 0);

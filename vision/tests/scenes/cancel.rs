@@ -3,12 +3,11 @@
 //! where it would otherwise find its objects (so a check that is never reached fails).
 
 use opencv::core::Rect;
-use opencv::prelude::*;
-use rovis_sim::{Illumination, StereoPair, StereoRig, SyntheticStereoCamera};
+use rovis_sim::{StereoPair, SyntheticStereoCamera};
 use rovis_vision::container::MarkerModel;
 use rovis_vision::segment::{
     DEFAULT_NOISE_DISTANCE, DEFAULT_ROI_MARGIN_PX, SegmentParams, ShapeClassifier, Tracker,
-    TrackerParams, built_in_references, expand_within, roi_from_click,
+    TrackerParams, built_in_references, roi_from_click,
 };
 use rovis_vision::stereo::reconstruct::reconstruct;
 use rovis_vision::{Cancel, VisionError};
@@ -23,31 +22,16 @@ struct Scene {
 }
 
 fn scene() -> Scene {
-    let mut camera = SyntheticStereoCamera::new(
-        StereoRig::default(),
-        Illumination::OFFICE,
-        rovis_sim::FRIDGE_VIEW,
-        3,
-    )
-    .unwrap();
-    let pair = camera.render(1).unwrap();
-    let boxes: Vec<Rect> = camera
-        .ground_truth()
-        .unwrap()
-        .iter()
-        .filter_map(|object| object.left_bbox)
-        .collect();
-    let union = boxes.iter().copied().reduce(|a, b| a | b).unwrap();
-    let roi = expand_within(union, 30, pair.left.cols(), pair.left.rows());
-    let first = boxes[0];
+    let fridge = crate::reconstruct::fridge_scene();
+    let first = fridge.truth[0].left_bbox.unwrap();
     let click = (
         f64::from(first.x + first.width / 2),
         f64::from(first.y + first.height * 2 / 3),
     );
     Scene {
-        camera,
-        pair,
-        roi,
+        camera: fridge.camera,
+        pair: fridge.pair,
+        roi: fridge.roi,
         click,
     }
 }

@@ -8,8 +8,16 @@ use rovis_vision::segment::{
 };
 use rovis_vision::stereo::reconstruct::*;
 
-#[test]
-fn the_synthetic_scene_is_reconstructed_within_millimetres() {
+/// The synthetic fridge at office light with its ground truth and the ROI that holds all its
+/// objects (with a margin).
+pub(crate) struct FridgeScene {
+    pub camera: SyntheticStereoCamera,
+    pub pair: rovis_sim::StereoPair,
+    pub truth: Vec<rovis_sim::GroundTruthObject>,
+    pub roi: opencv::core::Rect,
+}
+
+pub(crate) fn fridge_scene() -> FridgeScene {
     let mut camera = SyntheticStereoCamera::new(
         StereoRig::default(),
         Illumination::OFFICE,
@@ -19,13 +27,29 @@ fn the_synthetic_scene_is_reconstructed_within_millimetres() {
     .unwrap();
     let pair = camera.render(1).unwrap();
     let truth = camera.ground_truth().unwrap();
-    let classifier = ShapeClassifier::new(built_in_references(), DEFAULT_NOISE_DISTANCE);
     let union = truth
         .iter()
         .filter_map(|object| object.left_bbox)
         .reduce(|a, b| a | b)
         .unwrap();
     let roi = expand_within(union, 30, pair.left.cols(), pair.left.rows());
+    FridgeScene {
+        camera,
+        pair,
+        truth,
+        roi,
+    }
+}
+
+#[test]
+fn the_synthetic_scene_is_reconstructed_within_millimetres() {
+    let FridgeScene {
+        camera,
+        pair,
+        truth,
+        roi,
+    } = fridge_scene();
+    let classifier = ShapeClassifier::new(built_in_references(), DEFAULT_NOISE_DISTANCE);
     let result = reconstruct(
         &pair.left,
         &pair.right,
