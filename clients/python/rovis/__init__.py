@@ -22,6 +22,7 @@ from .results import (
     Point3D,
     RecognizedObject,
     Segmentation,
+    TaskVersion,
     TrackedFrame,
 )
 
@@ -38,5 +39,6 @@ __all__ = [
     "Rovis",
     "RovisError",
     "Segmentation",
+    "TaskVersion",
     "TrackedFrame",
 ]

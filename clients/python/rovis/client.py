@@ -15,6 +15,7 @@ from .results import (
     Object3D,
     Roi,
     Segmentation,
+    TaskVersion,
     TrackedFrame,
 )
 from .v1 import (
@@ -269,6 +270,35 @@ class Rovis:
             yield TrackedFrame.of(response)
 
     # Assembly inspection
+
+    # Inspection tasks
+
+    def tasks(self) -> List[TaskVersion]:
+        """Every task at its active version."""
+        response = self._call(self._inspection.ListTasks, inspection_pb2.ListTasksRequest())
+        return [TaskVersion.of(info) for info in response.tasks]
+
+    def task_document(self, name: str, version: int = 0) -> str:
+        """A version's document as stored (TOML); 0: the active version."""
+        request = inspection_pb2.GetTaskRequest(name=name, version=version)
+        return self._call(self._inspection.GetTask, request).document
+
+    def put_task(self, document: str, json: bool = False) -> Tuple[TaskVersion, bool]:
+        """Stores a task document (TOML, or JSON) as the task's next version, and whether it
+        changed anything. A new task's first version is active; a later one is a draft until
+        `activate_task`. Every problem of the document raises RovisError with its fields."""
+        request = inspection_pb2.PutTaskRequest(
+            document=document,
+            format=inspection_pb2.TASK_FORMAT_JSON if json else inspection_pb2.TASK_FORMAT_TOML,
+        )
+        response = self._call(self._inspection.PutTask, request)
+        return TaskVersion.of(response.task), response.changed
+
+    def activate_task(self, name: str, version: int) -> TaskVersion:
+        """Makes a stored version the task's active one: what every inspection, monitor and
+        trigger of version 0 runs from now on."""
+        request = inspection_pb2.ActivateTaskRequest(name=name, version=version)
+        return TaskVersion.of(self._call(self._inspection.ActivateTask, request).task)
 
     def inspect(
         self,

@@ -139,6 +139,35 @@ class InspectionStep:
     decides: bool
 
 
+@dataclass(frozen=True)
+class TaskVersion:
+    """One stored version of an inspection task, with where its task stands: `active_version`
+    is what inspections of version 0 run, `latest_version` its newest (a draft while it is not
+    the active one)."""
+
+    name: str
+    version: int
+    active_version: int
+    latest_version: int
+    steps: List[str]
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, info: Any) -> "TaskVersion":
+        return cls(
+            name=info.name,
+            version=info.version,
+            active_version=info.active_version,
+            latest_version=info.latest_version,
+            steps=[step.name for step in info.steps],
+            raw=info,
+        )
+
+    @property
+    def is_draft(self) -> bool:
+        return self.version != self.active_version
+
+
 @dataclass
 class InspectionResult:
     task: str

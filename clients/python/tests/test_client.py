@@ -138,6 +138,25 @@ def test_an_image_from_a_file_is_a_trial_unless_asked_for_as_production(vision):
     assert kept.passed == trial.passed
 
 
+def test_a_new_task_version_is_a_draft_until_activated(vision):
+    wait_ready(vision, "workcell")
+    document = vision.task_document("screw").replace('name = "screw"', 'name = "screw_py"')
+    first, changed = vision.put_task(document)
+    assert changed and (first.version, first.active_version) == (1, 1) and not first.is_draft
+    draft, _ = vision.put_task(document.replace("max = 320", "max = 330"))
+    assert draft.is_draft and (draft.version, draft.active_version) == (2, 1)
+    assert vision.inspect("screw_py", camera="workcell").version == 1
+    active = vision.activate_task("screw_py", 2)
+    assert (active.version, active.active_version, active.latest_version) == (2, 2, 2)
+    assert vision.inspect("screw_py", camera="workcell").version == 2
+    assert "max = 330" in vision.task_document("screw_py")
+    listed = {task.name: task for task in vision.tasks()}
+    assert listed["screw_py"].active_version == 2
+    with pytest.raises(RovisError) as missing:
+        vision.activate_task("screw_py", 9)
+    assert missing.value.code == grpc.StatusCode.NOT_FOUND
+
+
 def test_bad_requests_raise_with_the_code_and_the_field(vision):
     with pytest.raises(RovisError) as refused:
         vision.segment(camera="bumblebee", roi=(100, 100, 0, 50))
