@@ -201,7 +201,8 @@ pub fn get_template(state: &AppState, name: &str) -> Result<pb::GetTemplateRespo
 }
 
 /// The first task with kept versions that name `template`, and those versions: any of them
-/// may be activated again, and must then run as it did.
+/// may be activated again, and must then run as it did. Each version's pins list the
+/// templates it names (versions from before pins are pinned at start).
 async fn task_using(
     state: &AppState,
     template: &str,
@@ -210,23 +211,19 @@ async fn task_using(
         .inspection
         .db(|connection| crate::store::inspection::task_versions(connection))
         .await?;
-    let mut using: Option<(String, Vec<u32>)> = None;
-    for stored in versions {
-        let names_it = super::document::from_toml(&stored.document).is_ok_and(|task| {
-            task.steps
-                .iter()
-                .any(|step| step.kind.template() == Some(template))
-        });
-        if !names_it {
-            continue;
-        }
-        match &mut using {
-            Some((task, versions)) if *task == stored.name => versions.push(stored.version),
-            Some(_) => break,
-            None => using = Some((stored.name, vec![stored.version])),
-        }
-    }
-    Ok(using)
+    let mut using = versions
+        .into_iter()
+        .filter(|stored| stored.template_hashes.contains_key(template));
+    let Some(first) = using.next() else {
+        return Ok(None);
+    };
+    let mut numbers = vec![first.version];
+    numbers.extend(
+        using
+            .take_while(|stored| stored.name == first.name)
+            .map(|stored| stored.version),
+    );
+    Ok(Some((first.name, numbers)))
 }
 
 pub async fn delete_template(

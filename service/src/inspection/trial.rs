@@ -11,12 +11,9 @@ use super::inspect::Prepared;
 use crate::cameras::sources::SourceImage;
 use crate::error::ServiceError;
 
-/// Why a run of `prepared` on `source` is a trial, or `None` for a production result.
-pub(super) fn reason(
-    prepared: &Prepared,
-    source: &SourceImage,
-    production_upload: bool,
-) -> Option<String> {
+/// What makes any run of `prepared` a trial, whatever its image: overrides, a version that
+/// is not the active one.
+fn task_reasons(prepared: &Prepared) -> Vec<String> {
     let mut reasons = Vec::new();
     if !prepared.overridden.is_empty() {
         reasons.push(format!(
@@ -31,36 +28,37 @@ pub(super) fn reason(
             stored.version, stored.active_version
         ));
     }
+    reasons
+}
+
+/// Why a run of `prepared` on `source` is a trial, or `None` for a production result.
+pub(super) fn reason(
+    prepared: &Prepared,
+    source: &SourceImage,
+    production_upload: bool,
+) -> Option<String> {
+    let mut reasons = task_reasons(prepared);
     if source.frame().is_none() && !production_upload {
         reasons.push("an uploaded image (ask for a production verdict with `production`)".into());
     }
     (!reasons.is_empty()).then(|| reasons.join("; "))
 }
 
-/// Refuses a request for a production verdict that could only be a trial: one with overrides
-/// or for another version than the active one.
+/// Refuses a request for a production verdict that could only be a trial (overrides, another
+/// version than the active one), saying why.
 pub(super) fn check_production_request(
     request: &pb::InspectRequest,
     prepared: &Prepared,
 ) -> Result<(), ServiceError> {
-    if !request.production {
+    let reasons = task_reasons(prepared);
+    if !request.production || reasons.is_empty() {
         return Ok(());
     }
-    if !request.overrides.is_empty() {
-        return Err(ServiceError::invalid(
-            "production",
-            "a production verdict runs the task as stored: drop the overrides, or leave production off for a trial",
-        ));
-    }
-    let stored = &prepared.stored;
-    if stored.version != stored.active_version {
-        return Err(ServiceError::invalid(
-            "production",
-            format!(
-                "version {} of task '{}' is not its active version {}: activate it first (ActivateTask), or leave production off for a trial",
-                stored.version, stored.name, stored.active_version
-            ),
-        ));
-    }
-    Ok(())
+    Err(ServiceError::invalid(
+        "production",
+        format!(
+            "a production verdict runs the task's active version as stored, but this run is a trial: {}; drop those (ActivateTask a version first), or leave production off",
+            reasons.join("; ")
+        ),
+    ))
 }

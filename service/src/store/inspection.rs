@@ -214,10 +214,16 @@ pub fn put_task(
          AND version <> (SELECT version FROM inspection_task_active WHERE name = ?1)",
         params![name, oldest_kept],
     )?;
-    let stored = version_of(&transaction, name, version)?.ok_or_else(|| {
-        StoreError::Task(format!("task '{name}' v{version} vanished while stored"))
-    })?;
     transaction.commit()?;
+    let stored = StoredTask {
+        name: name.to_owned(),
+        version,
+        document: document.to_owned(),
+        created_at_ms,
+        active_version: latest.map_or(version, |latest| latest.active_version),
+        latest_version: version,
+        template_hashes: template_hashes.clone(),
+    };
     Ok((stored, true))
 }
 
@@ -236,11 +242,15 @@ pub fn activate_task(
         "UPDATE inspection_task_active SET version = ?2, activated_at_ms = ?3 WHERE name = ?1",
         params![name, version, now_ms()],
     )?;
-    let after = version_of(&transaction, name, version)?.ok_or_else(|| {
-        StoreError::Task(format!("task '{name}' v{version} vanished while activated"))
-    })?;
     transaction.commit()?;
-    Ok(Some((after, before.active_version)))
+    let previous = before.active_version;
+    Ok(Some((
+        StoredTask {
+            active_version: version,
+            ..before
+        },
+        previous,
+    )))
 }
 
 /// Whether a task of another name than `name` could be stored with at most `most` tasks: true
