@@ -19,8 +19,9 @@ PACKAGES=(libopencv-dev clang libclang-dev protobuf-compiler libprotobuf-dev pkg
 BROWSER_PACKAGES=(chromium fonts-dejavu-core nodejs)
 # The cell's other systems, as the end-to-end tests meet them: a real MQTT broker (mosquitto)
 # and a foreign subscriber (mosquitto_sub from mosquitto-clients); Debian's python3 with venv
-# for the Python client package (clients/python), whose own dependencies come from PyPI.
-INTEGRATION_PACKAGES=(mosquitto mosquitto-clients python3-venv)
+# for the Python client package (clients/python), whose own dependencies come from PyPI; curl,
+# the HTTP client the role tests call rovisd with.
+INTEGRATION_PACKAGES=(mosquitto mosquitto-clients python3-venv curl)
 # Debian's nodejs ships npm separately; NodeSource's nodejs (as on the development machines)
 # includes it, and Debian's npm would conflict with it, so it is installed only when missing.
 NPM_PACKAGES=(npm)

@@ -6,6 +6,7 @@ use std::{env, error::Error, fs, path::PathBuf};
 /// Every contract file, listed explicitly so a new file is a deliberate change.
 const PROTOS: &[&str] = &[
     "rovis/v1/common.proto",
+    "rovis/v1/audit.proto",
     "rovis/v1/camera.proto",
     "rovis/v1/container.proto",
     "rovis/v1/inspection.proto",

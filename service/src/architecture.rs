@@ -20,6 +20,7 @@ const LAYERS: &[&str] = &[
     "stereo",
     "inspection",
     "simulation",
+    "audit",
     "grpc",
     "http",
     "opcua",

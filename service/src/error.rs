@@ -145,6 +145,16 @@ pub enum ServiceError {
     DeadlineExceeded(String),
     #[error("missing or wrong bearer token; send 'authorization: Bearer <token>'")]
     Unauthenticated,
+    /// The caller is known, but its role may not make this call.
+    #[error(
+        "{operation} needs the {needed} role and {who} has {role}: call with a token (or a certificate, or an OPC UA user) whose role is {needed} or above"
+    )]
+    PermissionDenied {
+        operation: String,
+        needed: &'static str,
+        who: String,
+        role: &'static str,
+    },
     /// A browser request from a page rovisd does not serve (cross-site request forgery, DNS
     /// rebinding): refused whatever it asks.
     #[error(
@@ -303,6 +313,7 @@ impl ServiceError {
             ServiceError::HeadBusy { .. } => ErrorCode::FailedPrecondition,
             ServiceError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
             ServiceError::Unauthenticated => ErrorCode::Unauthenticated,
+            ServiceError::PermissionDenied { .. } => ErrorCode::PermissionDenied,
             ServiceError::ForeignOrigin { .. } => ErrorCode::PermissionDenied,
             ServiceError::StorageFull => ErrorCode::StorageFull,
             ServiceError::Internal(_) => ErrorCode::Internal,

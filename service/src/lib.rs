@@ -32,13 +32,14 @@
 //!    then `mqtt`: the publisher of results to an MQTT broker, below the domains that publish;
 //! 3. `convert`;
 //! 4. the domains, in this order: `cameras`, `containers`, `segmentation`, `stereo`,
-//!    `inspection`, `simulation`;
+//!    `inspection`, `simulation`, `audit` (reading the trail every store write leaves);
 //! 5. `grpc`, `http` and `opcua` (adapters), then `server` (wiring: builds the state, serves
 //!    them).
 //!
 //! `state` ([`state::AppState`]) is the composition root: it holds every registry, and every
 //! domain call takes it, so any module may name it; it is the one exception to the order.
 
+mod audit;
 pub mod cameras;
 pub mod config;
 pub mod containers;

@@ -188,7 +188,7 @@ pub async fn start(
     #[allow(deprecated)]
     let _ = rustls::crypto::ring::default_provider().install_default();
     let metrics = Metrics::new().context("cannot register metrics")?;
-    let token = config.auth_token()?;
+    let credentials = crate::runtime::gate::Credentials::from_config(&config)?;
     let data_dir = config.storage.data_dir.clone();
     let world_config = config.clone();
     let decoded_gauge = metrics.templates_decoded_pixels.clone();
@@ -219,7 +219,7 @@ pub async fn start(
     }
     .map_err(|error| anyhow::anyhow!("{error}"))?;
     let (stop_sender, shutting_down) = watch::channel(false);
-    let gate = Arc::new(Gate::new(token, &config.server, metrics.clone()));
+    let gate = Arc::new(Gate::new(credentials, &config.server, metrics.clone()));
     let mqtt = config
         .mqtt
         .enabled

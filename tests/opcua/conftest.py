@@ -1,7 +1,7 @@
 """The real rovisd with its OPC UA server on, for asyncua (a foreign client nobody here
 wrote): the repository's debug build (./dev.sh test builds it first; ROVISD names another),
-started on free ports with the embedded demo cameras, a fresh database and PKI, one PLC user,
-and stopped after the session."""
+started on free ports with the embedded demo cameras, a fresh database and PKI, a PLC user
+(engineer), an operator and a viewer, and stopped after the session."""
 
 import asyncio
 import contextlib
@@ -22,6 +22,8 @@ from cryptography.x509.oid import ExtendedKeyUsageOID
 REPOSITORY = Path(__file__).resolve().parents[2]
 NAMESPACE = "urn:rovis:opcua"
 USER, PASSWORD = "plc", "line-7-secret"
+# Users with lesser roles than the PLC's (engineer: it activates recipe versions).
+OPERATOR, VIEWER = ("line", "line-secret"), ("board", "board-secret")
 CLIENT_URI = "urn:rovis:tests:asyncua"
 
 
@@ -30,7 +32,8 @@ class Server:
         binary = os.environ.get("ROVISD", str(REPOSITORY / "target" / "debug" / "rovisd"))
         self.folder = folder
         self.pki = folder / "pki"
-        (folder / "plc.password").write_text(PASSWORD + "\n")
+        for name, password in [(USER, PASSWORD), OPERATOR, VIEWER]:
+            (folder / f"{name}.password").write_text(password + "\n")
         config = folder / "rovis.toml"
         config.write_text(
             f"""
@@ -47,7 +50,15 @@ allow_anonymous = true
 pki_dir = "{self.pki}"
 [[opcua.users]]
 name = "{USER}"
+role = "engineer"
 password_file = "{folder / 'plc.password'}"
+[[opcua.users]]
+name = "{OPERATOR[0]}"
+password_file = "{folder / 'line.password'}"
+[[opcua.users]]
+name = "{VIEWER[0]}"
+role = "viewer"
+password_file = "{folder / 'board.password'}"
 """
         )
         self.process = subprocess.Popen(

@@ -9,7 +9,7 @@ import pytest
 from asyncua import ua
 from asyncua.common.events import get_filter_from_event_type
 
-from conftest import NAMESPACE, session, trust_rejected_certificates, wait_until
+from conftest import NAMESPACE, OPERATOR, VIEWER, session, trust_rejected_certificates, wait_until
 from rovis import Rovis
 
 WORKCELL_TASKS = {"screw", "housing", "bulb_holder", "lwr_drive"}
@@ -381,3 +381,41 @@ def test_a_trial_is_never_published_as_the_lines_result(server, trusted):
     assert trial["trial"] is True and "height.max" in trial["trialReason"]
     assert int(trial.get("resultId", 0)) == 0
     assert first.ResultId == result_id and last == result_id
+
+
+def test_each_user_may_call_what_its_role_allows_and_a_refusal_changes_nothing(server, trusted):
+    """The role table of gRPC and HTTP holds for OPC UA users: a viewer may read but not
+    inspect; an operator may inspect and select the active recipe (ActivateRecipe with version
+    0) but not make another version the active one, which stays as it was."""
+    document = json.loads(urllib.request.urlopen(server.http + "/v1/tasks/screw", timeout=60).read())[
+        "document"
+    ].replace('name = "screw"', 'name = "screw_roles"')
+    for text in [document, document.replace("max = 320", "max = 300")]:
+        put = urllib.request.Request(
+            server.http + "/v1/tasks/screw_roles", data=text.encode(), method="PUT"
+        )
+        urllib.request.urlopen(put, timeout=60).close()
+
+    async def call(user, method, *arguments):
+        async with session(server, trusted, user=user[0], password=user[1]) as client:
+            ns, system = await vision_system(client)
+            folder = "RecipeManagement" if "Recipe" in method else None
+            node = client.get_node(f"ns={ns};s=VisionSystem.{folder}") if folder else system
+            assert await read(client, ns, "VisionSystem.VisionStateMachine.CurrentState") is not None
+            return await node.call_method(f"{ns}:{method}", *arguments)
+
+    def active_version():
+        task = json.loads(
+            urllib.request.urlopen(server.http + "/v1/tasks/screw_roles", timeout=60).read()
+        )["task"]
+        return task["activeVersion"]
+
+    with pytest.raises(ua.uaerrors.BadUserAccessDenied):
+        run(call(VIEWER, "Inspect", "screw_roles", "workcell"))
+    run(call(OPERATOR, "Inspect", "screw_roles", "workcell"))
+    with pytest.raises(ua.uaerrors.BadUserAccessDenied):
+        run(call(OPERATOR, "ActivateRecipe", "screw_roles", ua.Variant(2, ua.VariantType.UInt32)))
+    assert active_version() == 1
+    run(call(OPERATOR, "ActivateRecipe", "screw_roles", ua.Variant(0, ua.VariantType.UInt32)))
+    assert active_version() == 1
+    assert 'rovis_permission_denied_total{operation="ActivateTask"} 1' in server.metrics()

@@ -4,6 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod e2e {
+    mod audit;
     mod bad_input;
     mod binaries;
     mod browsers;
@@ -28,6 +29,7 @@ mod e2e {
     mod openapi;
     mod quotas;
     mod reconstruction;
+    mod roles;
     mod security;
     mod segmentation;
     mod setup;

@@ -26,6 +26,7 @@ pub use rovis_proto::rovis::v1 as proto;
 #[macro_use]
 mod rpcs;
 
+mod audit;
 mod cameras;
 mod containers;
 mod inspection;
@@ -53,6 +54,9 @@ pub struct ClientOptions {
     /// The local address to connect from; `None` lets the system choose. A server that gives
     /// some clients priority (rovisd's `server.priority_clients`) knows them by this address.
     pub local_address: Option<std::net::IpAddr>,
+    /// Why the calls of this connection change what they change: sent as `x-rovis-reason`
+    /// and kept in the server's audit trail with each change.
+    pub reason: Option<String>,
 }
 
 impl ClientOptions {
@@ -64,6 +68,7 @@ impl ClientOptions {
             client_certificate: None,
             timeout: Duration::from_secs(30),
             local_address: None,
+            reason: None,
         }
     }
 }
@@ -163,6 +168,7 @@ impl ClientError {
 pub struct RovisClient {
     channel: Channel,
     token: Option<MetadataValue<tonic::metadata::Ascii>>,
+    reason: Option<MetadataValue<tonic::metadata::Ascii>>,
     timeout: Duration,
 }
 
@@ -232,9 +238,16 @@ impl RovisClient {
             .map_err(|_| {
                 ClientError::Local("the token has characters that cannot go in a header".into())
             })?;
+        let reason = options
+            .reason
+            .as_deref()
+            .map(|reason| percent_encoded(reason).parse())
+            .transpose()
+            .map_err(|_| ClientError::Local("the reason cannot go in a header".into()))?;
         Ok(Self {
             channel,
             token,
+            reason,
             timeout: options.timeout,
         })
     }
@@ -247,8 +260,28 @@ impl RovisClient {
                 .metadata_mut()
                 .insert("authorization", token.clone());
         }
+        if let Some(reason) = &self.reason {
+            request.metadata_mut().insert(REASON_KEY, reason.clone());
+        }
         request
     }
+}
+
+/// The metadata key of a change's reason.
+const REASON_KEY: &str = "x-rovis-reason";
+
+/// `text` with `%`, controls and every non-ASCII byte as `%XX`: what a header can carry and
+/// the server decodes back to the same UTF-8.
+fn percent_encoded(text: &str) -> String {
+    let mut encoded = String::with_capacity(text.len());
+    for byte in text.bytes() {
+        if byte.is_ascii_graphic() && byte != b'%' || byte == b' ' {
+            encoded.push(char::from(byte));
+        } else {
+            encoded.push_str(&format!("%{byte:02X}"));
+        }
+    }
+    encoded
 }
 
 /// An error and its causes on one line: transport errors hide the useful part in the source.

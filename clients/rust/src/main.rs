@@ -30,6 +30,8 @@ rovis container create shelf --image label.png --size-m 0.3,0.2 --box-center 0,0
 rovis template create ring --image nominal.png --roi 1104,994,800,600\n  \
 rovis task apply deploy/tasks/housing.toml\n  \
 rovis inspect housing --image assembly.jpg --set ring_intact.tolerance_px=4 --overlay verdict.png\n  \
+rovis task activate housing 3 --reason \"ring tolerance per ECR-118\"\n  \
+rovis audit --verify\n  \
 rovis --json cameras | jq .\n\nErrors print one line on stderr and exit with status 1; a failed inspection exits with 2."
 )]
 struct Arguments {
@@ -39,6 +41,10 @@ struct Arguments {
     /// Bearer token, when the server requires one.
     #[arg(long, global = true, env = "ROVIS_TOKEN", hide_env_values = true)]
     token: Option<String>,
+    /// Why this command changes what it changes: kept in the server's audit trail with the
+    /// change (at most 500 characters).
+    #[arg(long, global = true, env = "ROVIS_REASON")]
+    reason: Option<String>,
     /// PEM CA certificate to trust for an https server.
     #[arg(long, global = true, value_name = "FILE")]
     ca_cert: Option<PathBuf>,
@@ -98,6 +104,7 @@ enum Command {
     Trigger(cli::inspection::TriggerArguments),
     Center(cli::containers::CenterArguments),
     ForgetExample(cli::vision::ForgetExampleArguments),
+    Audit(cli::audit::AuditArguments),
 }
 
 fn main() -> ExitCode {
@@ -158,6 +165,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
         client_certificate: arguments.cert.clone().zip(arguments.key.clone()),
         timeout: Duration::from_secs_f64(arguments.timeout),
         local_address: None,
+        reason: arguments.reason.clone(),
     };
     let client = RovisClient::connect(options).await?;
     let json = arguments.json;
@@ -211,6 +219,11 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
         Command::Center(arguments) => cli::containers::center(&client, arguments, json).await?,
         Command::ForgetExample(arguments) => {
             cli::vision::forget_example(&client, arguments, json).await?
+        }
+        Command::Audit(arguments) => {
+            if !cli::audit::audit(&client, arguments, json).await? {
+                return Ok(Outcome::Failed);
+            }
         }
     }
     Ok(Outcome::Done)

@@ -337,9 +337,10 @@ async fn run(
                 extrinsics_yml: extrinsics_yml.clone(),
                 rms_px: result.rms_px,
             };
+            let actor = crate::runtime::gate::Caller::current().actor();
             state
                 .store
-                .run(move |connection| calibrations::put(connection, &row))
+                .run(move |connection| calibrations::put(connection, &row, &actor))
                 .await
                 .map_err(ServiceError::from_store)?;
             camera.set_calibration(result.calibration.clone());

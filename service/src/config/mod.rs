@@ -5,6 +5,7 @@
 //! `inspection`, `mqtt`, `opcua`, `cameras`, `containers`; `calibration_file` reads the calibration files a
 //! camera names.
 
+mod auth;
 pub mod calibration_file;
 mod cameras;
 mod containers;
@@ -22,6 +23,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
+pub use auth::{AuthConfig, DEFAULT_TOKEN_NAME, IdentityConfig, NamedToken, Role, TokenConfig};
 pub use cameras::{
     CameraConfig, DriverConfig, FilesCameraConfig, OpencvCameraConfig, SyntheticCameraConfig,
     WorkcellCameraConfig,
@@ -31,7 +33,7 @@ pub use inspection::{InspectionConfig, MAX_HISTORY_PER_TASK};
 pub use logging::{LogConfig, LogFormat};
 pub use mqtt::{MAX_MQTT_BUFFER, MqttConfig};
 pub use opcua::{OpcuaConfig, OpcuaSecurity, OpcuaUser};
-pub use server::{AuthConfig, DEFAULT_MAX_MESSAGE_BYTES, ServerConfig, TlsConfig};
+pub use server::{DEFAULT_MAX_MESSAGE_BYTES, ServerConfig, TlsConfig};
 pub use storage::StorageConfig;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -79,8 +81,10 @@ impl Config {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.server.validate()?;
         self.storage.validate()?;
-        self.auth.validate()?;
-        self.auth.validate_exposure(&self.server, &self.opcua)?;
+        self.auth.validate(self.tls.client_ca_path.is_some())?;
+        let anonymous_opcua =
+            (self.opcua.enabled && self.opcua.allow_anonymous).then_some(self.opcua.listen);
+        self.auth.validate_exposure(&self.server, anonymous_opcua)?;
         self.tls.validate()?;
         self.tls.validate_identities(&self.server)?;
         cameras::validate(&self.cameras)?;
@@ -88,25 +92,6 @@ impl Config {
         self.mqtt.validate()?;
         self.opcua.validate()?;
         validate_containers(&self.containers)
-    }
-
-    /// The bearer token in force, read from `auth.token_file` when given.
-    pub fn auth_token(&self) -> Result<Option<String>, ConfigError> {
-        if let Some(path) = &self.auth.token_file {
-            let token = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
-                path: path.clone(),
-                source,
-            })?;
-            let token = token.trim_end().to_owned();
-            if token.is_empty() {
-                return Err(invalid(
-                    "auth.token_file",
-                    format!("{} is empty", path.display()),
-                ));
-            }
-            return Ok(Some(token));
-        }
-        Ok(self.auth.token.clone())
     }
 }
 

@@ -42,6 +42,10 @@ pub struct OpcuaUser {
     pub name: String,
     /// The password, read from a file (a mounted secret), trailing whitespace ignored.
     pub password_file: PathBuf,
+    /// What the user may call (default operator: a PLC runs the line; activating another
+    /// version with ActivateRecipe needs engineer).
+    #[serde(default)]
+    pub role: super::Role,
 }
 
 /// Off unless `enabled`. Clients log in as one of `users`; anonymously only when

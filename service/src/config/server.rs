@@ -1,4 +1,4 @@
-//! `[server]`, `[auth]` and `[tls]`: where rovisd listens, its limits, who may call it.
+//! `[server]` and `[tls]`: where rovisd listens, its limits, how its connections are secured.
 
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
@@ -180,20 +180,6 @@ impl ServerConfig {
     }
 }
 
-/// Optional bearer-token authentication for gRPC (`authorization` metadata) and HTTP (header).
-/// Health and readiness stay open so that orchestrators can probe without a secret.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AuthConfig {
-    pub token: Option<String>,
-    /// A file holding the token (trailing whitespace ignored); keeps secrets out of the config
-    /// (a Kubernetes Secret or a podman secret mounts as one).
-    pub token_file: Option<PathBuf>,
-    /// Lets rovisd listen beyond loopback without a token. Off: anyone who reaches such a port
-    /// could turn the head, store calibrations and delete tasks, so rovisd refuses to start.
-    pub allow_unauthenticated: bool,
-}
-
 /// TLS for both listeners, on when a certificate is configured.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -210,76 +196,6 @@ pub struct TlsConfig {
     /// here, since a certificate whose status no CRL gives is refused too. Reloaded with the
     /// certificate on SIGHUP, so a revocation takes effect without a restart.
     pub client_crl_path: Option<PathBuf>,
-}
-
-impl AuthConfig {
-    /// Whether a token is configured (inline or as a file).
-    pub fn has_token(&self) -> bool {
-        self.token.is_some() || self.token_file.is_some()
-    }
-
-    /// A listener other machines can reach needs a token, unless that is waived explicitly.
-    pub(super) fn validate_exposure(
-        &self,
-        server: &ServerConfig,
-        opcua: &super::OpcuaConfig,
-    ) -> Result<(), ConfigError> {
-        if self.allow_unauthenticated {
-            return Ok(());
-        }
-        // OPC UA has no bearer token: its users are its credentials, and anonymous sessions
-        // reachable from other machines are what no token is for gRPC and HTTP.
-        if opcua.enabled && opcua.allow_anonymous && !opcua.listen.ip().is_loopback() {
-            return Err(invalid(
-                "opcua.listen",
-                format!(
-                    "{} is reachable from other machines and opcua.allow_anonymous is true, so \
-                     anyone on the network could start recipes: add [[opcua.users]] and set \
-                     allow_anonymous = false, bind to 127.0.0.1, or set \
-                     auth.allow_unauthenticated = true",
-                    opcua.listen
-                ),
-            ));
-        }
-        if self.has_token() {
-            return Ok(());
-        }
-        for (key, address) in [
-            ("server.grpc_addr", server.grpc_addr),
-            ("server.http_addr", server.http_addr),
-        ] {
-            if !address.ip().is_loopback() {
-                return Err(invalid(
-                    key,
-                    format!(
-                        "{address} is reachable from other machines but no token is set: set \
-                         auth.token_file (or auth.token), bind to 127.0.0.1, or set \
-                         auth.allow_unauthenticated = true to let anyone on the network call rovisd"
-                    ),
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// A token that is set is not blank, and comes from one place.
-    pub(super) fn validate(&self) -> Result<(), ConfigError> {
-        if let Some(token) = &self.token
-            && token.trim().is_empty()
-        {
-            return Err(invalid(
-                "auth.token",
-                "is empty; remove it to turn authentication off",
-            ));
-        }
-        if self.token.is_some() && self.token_file.is_some() {
-            return Err(invalid(
-                "auth.token_file",
-                "give either auth.token or auth.token_file, not both",
-            ));
-        }
-        Ok(())
-    }
 }
 
 impl TlsConfig {

@@ -637,3 +637,89 @@ fn storage_quotas_are_bounded() {
         (64, 64, 1_000)
     );
 }
+
+#[test]
+fn roles_tokens_and_identities_are_checked_and_named() {
+    let load = |text: &str| {
+        let file = write(text);
+        Config::load(Some(file.path()), &BTreeMap::new(), &Overrides::default())
+    };
+    let token = |name: &str, role: &str| {
+        format!("[[auth.tokens]]\nname = \"{name}\"\nrole = \"{role}\"\ntoken_file = \"/run/t\"\n")
+    };
+    let misspelt = load(&token("hmi", "enginer")).unwrap_err().to_string();
+    assert!(
+        misspelt.contains("enginer") && misspelt.contains("engineer"),
+        "{misspelt}"
+    );
+    let twice = load(&(token("hmi", "operator") + &token("hmi", "viewer")))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        twice.contains("auth.tokens[1].name") && twice.contains("already"),
+        "{twice}"
+    );
+    let spaced = load(&token("line hmi", "operator"))
+        .unwrap_err()
+        .to_string();
+    assert!(spaced.contains("auth.tokens[0].name"), "{spaced}");
+    let clash = load(&format!(
+        "[auth]\ntoken = \"t\"\n{}",
+        token("default", "viewer")
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(clash.contains("auth.tokens[0].name"), "{clash}");
+    let identity = load("[[auth.identities]]\nname = \"robot.cell\"\nrole = \"operator\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        identity.contains("auth.identities") && identity.contains("tls.client_ca_path"),
+        "{identity}"
+    );
+    let config = load(&format!(
+        "[auth]\nanonymous_role = \"viewer\"\n{}",
+        token("hmi", "operator")
+    ))
+    .expect("valid");
+    assert_eq!(config.auth.anonymous_role, Role::Viewer);
+    assert_eq!(config.auth.tokens[0].role, Role::Operator);
+}
+
+#[test]
+fn two_holders_with_one_token_are_refused_when_the_files_are_read() {
+    let folder = tempfile::tempdir().unwrap();
+    for name in ["a", "b", "empty"] {
+        let text = if name == "empty" { "\n" } else { "same" };
+        std::fs::write(folder.path().join(name), text).unwrap();
+    }
+    let tokens = |names: &[&str]| AuthConfig {
+        tokens: names
+            .iter()
+            .map(|name| TokenConfig {
+                name: (*name).into(),
+                role: Role::Viewer,
+                token_file: folder.path().join(name),
+            })
+            .collect(),
+        ..AuthConfig::default()
+    };
+    let twins = tokens(&["a", "b"])
+        .tokens_in_force()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        twins.contains("auth.tokens[1].token_file") && twins.contains("same token as 'a'"),
+        "{twins}"
+    );
+    let empty = tokens(&["empty"])
+        .tokens_in_force()
+        .unwrap_err()
+        .to_string();
+    assert!(empty.contains("is empty"), "{empty}");
+    let one = tokens(&["a"]).tokens_in_force().unwrap();
+    assert_eq!(
+        (one[0].name.as_str(), one[0].secret.as_str()),
+        ("a", "same")
+    );
+}

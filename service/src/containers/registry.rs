@@ -124,9 +124,10 @@ impl Containers {
         // Again under the lock: two creations racing for the last place.
         self.check_quota(max_stored)?;
         let row = to_stored(&entry);
+        let actor = crate::runtime::gate::Caller::current().actor();
         let stored = self
             .store
-            .run(move |connection| store::containers::add(connection, &row))
+            .run(move |connection| store::containers::add(connection, &row, &actor))
             .await
             .map_err(ServiceError::from_store)?
             .ok_or_else(|| ServiceError::ContainerExists {
@@ -167,8 +168,9 @@ impl Containers {
             });
         }
         let key = name.to_owned();
+        let actor = crate::runtime::gate::Caller::current().actor();
         self.store
-            .run(move |connection| store::containers::remove(connection, &key))
+            .run(move |connection| store::containers::remove(connection, &key, &actor))
             .await
             .map_err(ServiceError::from_store)?;
         self.write().remove(name);

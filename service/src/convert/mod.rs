@@ -2,6 +2,7 @@
 //! Inbound conversions validate and name the offending field; outbound ones never fail. Every
 //! conversion is reachable as `convert::name`, whichever file holds it.
 
+mod audit;
 mod camera;
 mod common;
 mod container;
@@ -9,6 +10,7 @@ mod inspection;
 mod simulation;
 mod vision;
 
+pub use audit::*;
 pub use camera::*;
 pub use common::*;
 pub use container::*;

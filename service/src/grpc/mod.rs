@@ -1,5 +1,6 @@
 //! gRPC adapters: translate protobuf requests, call the service, translate back.
 
+mod audit;
 mod camera;
 mod container;
 mod decode_refusal;
@@ -18,7 +19,7 @@ use crate::error::ServiceError;
 use crate::state::AppState;
 use decode_refusal::DecodeErrorsRefused;
 
-/// Every gRPC service rovisd serves: CameraService, VisionService, ContainerService, InspectionService, SimulationService (when debug endpoints
+/// Every gRPC service rovisd serves: AuditService, CameraService, VisionService, ContainerService, InspectionService, SimulationService (when debug endpoints
 /// are on), grpc.health.v1, and reflection (v1 and v1alpha, for grpcurl and grpcio tools).
 pub fn routes(
     state: Arc<AppState>,
@@ -63,8 +64,13 @@ pub fn routes(
     )
     .max_decoding_message_size(limit)
     .max_encoding_message_size(limit);
+    // Listings of a few hundred short records: the small limit both ways in.
+    let audit =
+        pb::audit_service_server::AuditServiceServer::new(audit::AuditGrpc::new(state.clone()))
+            .max_decoding_message_size(small);
     let mut builder = Routes::builder();
     builder
+        .add_service(audit)
         .add_service(DecodeErrorsRefused(health_service))
         .add_service(DecodeErrorsRefused(reflection_v1))
         .add_service(DecodeErrorsRefused(reflection_v1alpha))

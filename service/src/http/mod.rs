@@ -2,6 +2,7 @@
 //! debug controls of synthetic cameras. JSON bodies use the proto3 JSON mapping, so HTTP and
 //! gRPC users see the same names; errors use the same table as gRPC.
 
+mod audit;
 mod camera;
 mod container;
 mod events;
@@ -29,12 +30,20 @@ use tracing::Instrument;
 use self::extract::BodyLimit;
 use crate::error::ServiceError;
 use crate::runtime::contract::{SMALL_REQUEST_BYTES, request_limit};
-use crate::runtime::gate::{Admission, REQUEST_ID_HEADER, request_id};
+use crate::runtime::gate::{Admission, Caller, REQUEST_ID_HEADER, request_id};
 use crate::state::AppState;
 
-/// Routes that are never refused and need no token: orchestrators probe the first two, and a
-/// browser must load the HMI's page before it can ask its user for a token.
-pub(super) const OPEN_ROUTES: &[&str] = &["/healthz", "/readyz", "/", "/hmi/{file}"];
+#[cfg(test)]
+pub(crate) use routes::Access;
+
+/// Who may call each route, for the test that the role table covers them all.
+#[cfg(test)]
+pub(crate) fn route_accesses() -> Vec<Access> {
+    routes::operations()
+        .into_iter()
+        .map(|operation| operation.access)
+        .collect()
+}
 
 pub fn router(state: Arc<AppState>) -> Router {
     let mut router = Router::new();
@@ -42,15 +51,19 @@ pub fn router(state: Arc<AppState>) -> Router {
     for operation in routes::operations() {
         if !operation.debug || state.config.server.debug_endpoints {
             let limit = body_limit(operation.body, max_message_bytes);
+            let guard = Guard {
+                state: state.clone(),
+                access: operation.access,
+            };
             let route: axum::routing::MethodRouter<Arc<AppState>> = operation
                 .route
                 .layer::<_, std::convert::Infallible>(DefaultBodyLimit::max(limit))
-                .layer::<_, std::convert::Infallible>(Extension(BodyLimit(limit)));
+                .layer::<_, std::convert::Infallible>(Extension(BodyLimit(limit)))
+                .route_layer(middleware::from_fn_with_state(guard, gate));
             router = router.route(operation.path, route);
         }
     }
     router
-        .route_layer(middleware::from_fn_with_state(state.clone(), gate))
         .fallback(not_found)
         .layer(DefaultBodyLimit::max(SMALL_REQUEST_BYTES))
         .with_state(state)
@@ -108,8 +121,20 @@ fn forbid_framing(headers: &mut http::HeaderMap) {
     );
 }
 
-/// Request id, span, authentication, load shedding, timeout and metrics for every route.
-async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) -> Response {
+/// What a route's gate knows: the server, and who may call the route.
+#[derive(Clone)]
+struct Guard {
+    state: Arc<AppState>,
+    access: routes::Access,
+}
+
+/// Request id, span, who the caller is and whether its role may call the route, load
+/// shedding, timeout and metrics, for every route.
+async fn gate(
+    State(Guard { state, access }): State<Guard>,
+    request: Request,
+    next: Next,
+) -> Response {
     let route = request
         .extensions()
         .get::<MatchedPath>()
@@ -120,27 +145,31 @@ async fn gate(State(state): State<Arc<AppState>>, request: Request, next: Next) 
         tracing::info_span!("http", method = %request.method(), route = %route, request_id = %id);
     async move {
         let started = Instant::now();
-        let open = OPEN_ROUTES.contains(&route.as_str());
-        let admitted = if open {
-            Ok(None)
-        } else {
-            origin::check(
+        let admitted = match access {
+            routes::Access::Open => Ok((None, Caller::server())),
+            routes::Access::As(operation) => origin::check(
                 request.headers(),
                 &state.config.server,
-                state.gate.token_required(),
+                state.gate.credentials_required(),
             )
-            .and_then(|()| state.gate.authorize(request.headers()))
             .and_then(|()| {
-                state
-                    .gate
-                    .admit("http", &route, peer, certificate.as_deref(), None)
-                    .map(Some)
-            })
+                let caller =
+                    state
+                        .gate
+                        .identify(request.headers(), peer, certificate.as_deref())?;
+                state.gate.permit(&caller, operation)?;
+                let admission =
+                    state
+                        .gate
+                        .admit("http", &route, peer, certificate.as_deref(), None)?;
+                Ok((Some(admission), caller))
+            }),
         };
         let mut response = match admitted {
-            Ok(admission) => {
+            Ok((admission, caller)) => {
                 let timeout = Duration::from_millis(state.config.server.request_timeout_ms);
-                let handled = Admission::context_of(admission.as_ref()).scope(next.run(request));
+                let handled = Admission::context_of(admission.as_ref())
+                    .scope(caller.scope(next.run(request)));
                 match tokio::time::timeout(timeout, handled).await {
                     Ok(response) => response,
                     Err(_) => ServiceError::DeadlineExceeded(format!(

@@ -84,11 +84,15 @@ async fn pin_unpinned_versions(state: &AppState) -> Result<(), ServiceError> {
     let pinned = state
         .inspection
         .db(move |connection| {
-            crate::store::inspection::pin_unpinned(connection, |document| {
-                super::document::from_toml(document)
-                    .map(|task| super::tasks::template_hashes(&task, &templates))
-                    .unwrap_or_default()
-            })
+            crate::store::inspection::pin_unpinned(
+                connection,
+                |document| {
+                    super::document::from_toml(document)
+                        .map(|task| super::tasks::template_hashes(&task, &templates))
+                        .unwrap_or_default()
+                },
+                &crate::store::audit::Actor::server(),
+            )
         })
         .await?;
     if pinned > 0 {

@@ -95,6 +95,7 @@ pub async fn put_task_named(
     let name = task.name.clone();
     let keep = state.inspection.task_versions_kept;
     let most = state.config.inspection.max_tasks;
+    let actor = crate::runtime::gate::Caller::current().actor();
     // Under the write lock taken above, so two new tasks cannot pass the quota together.
     let (stored, changed) = state
         .inspection
@@ -102,7 +103,8 @@ pub async fn put_task_named(
             if !crate::store::inspection::task_fits(connection, &name, most)? {
                 return Ok(None);
             }
-            crate::store::inspection::put_task(connection, &name, &canonical, &pins, keep).map(Some)
+            crate::store::inspection::put_task(connection, &name, &canonical, &pins, keep, &actor)
+                .map(Some)
         })
         .await?
         .ok_or(ServiceError::QuotaReached {
@@ -294,9 +296,12 @@ pub async fn activate_task(
         ));
     }
     let (name, version) = (request.name.clone(), request.version);
+    let actor = crate::runtime::gate::Caller::current().actor();
     let (stored, previous) = state
         .inspection
-        .db(move |connection| crate::store::inspection::activate_task(connection, &name, version))
+        .db(move |connection| {
+            crate::store::inspection::activate_task(connection, &name, version, &actor)
+        })
         .await?
         .ok_or_else(|| ServiceError::UnknownTask {
             name: request.name.clone(),
@@ -318,9 +323,10 @@ pub async fn delete_task(
     name: &str,
 ) -> Result<pb::DeleteTaskResponse, ServiceError> {
     let key = name.to_owned();
+    let actor = crate::runtime::gate::Caller::current().actor();
     let removed = state
         .inspection
-        .db(move |connection| crate::store::inspection::remove_task(connection, &key))
+        .db(move |connection| crate::store::inspection::remove_task(connection, &key, &actor))
         .await?
         .ok_or_else(|| ServiceError::UnknownTask {
             name: name.to_owned(),

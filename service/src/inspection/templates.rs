@@ -78,8 +78,9 @@ impl Inspection {
         // Again under the lock: two creations racing for the last place.
         self.check_template_count(max_templates)?;
         let name = row.name.clone();
+        let actor = crate::runtime::gate::Caller::current().actor();
         let stored = self
-            .db(move |connection| crate::store::inspection::add_template(connection, &row))
+            .db(move |connection| crate::store::inspection::add_template(connection, &row, &actor))
             .await?
             .ok_or(ServiceError::TemplateExists { name })?;
         let [x, y, width, height] = stored.rect;
@@ -241,8 +242,9 @@ pub async fn delete_template(
         });
     }
     let key = name.to_owned();
+    let actor = crate::runtime::gate::Caller::current().actor();
     let removed = inspection
-        .db(move |connection| crate::store::inspection::remove_template(connection, &key))
+        .db(move |connection| crate::store::inspection::remove_template(connection, &key, &actor))
         .await?
         .ok_or_else(|| ServiceError::UnknownTemplate {
             name: name.to_owned(),

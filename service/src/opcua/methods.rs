@@ -188,20 +188,39 @@ fn int32s(items: impl Iterator<Item = i32>) -> Variant {
     ))
 }
 
+/// The node ids of the methods served.
+const METHODS: [&str; 6] = [
+    nodes::PREPARE_RECIPE,
+    nodes::ACTIVATE_RECIPE,
+    nodes::TRIGGER,
+    nodes::INSPECT,
+    nodes::SEGMENT_AND_RECOGNIZE,
+    nodes::RECONSTRUCT,
+];
+
 /// The method's name for metrics: its browse name, or "unknown" (the label set stays bounded).
 pub fn label(id: &str) -> &'static str {
-    [
-        nodes::PREPARE_RECIPE,
-        nodes::ACTIVATE_RECIPE,
-        nodes::TRIGGER,
-        nodes::INSPECT,
-        nodes::SEGMENT_AND_RECOGNIZE,
-        nodes::RECONSTRUCT,
-    ]
-    .into_iter()
-    .find(|known| *known == id)
-    .and_then(|known| known.rsplit('.').next())
-    .unwrap_or("unknown")
+    METHODS
+        .into_iter()
+        .find(|known| *known == id)
+        .and_then(|known| known.rsplit('.').next())
+        .unwrap_or("unknown")
+}
+
+/// The browse names of the methods served.
+#[cfg(test)]
+pub fn names() -> Vec<&'static str> {
+    METHODS.into_iter().map(label).collect()
+}
+
+/// The role table's name of a call: its browse name, but an ActivateRecipe that makes
+/// another version the active one is an ActivateTask, and needs what ActivateTask needs.
+pub fn operation(id: &str, arguments: &[Variant]) -> &'static str {
+    if id == nodes::ACTIVATE_RECIPE && uint32(arguments, 1, "Version").is_ok_and(|v| v != 0) {
+        "ActivateTask"
+    } else {
+        label(id)
+    }
 }
 
 /// Runs the method `id` (one of ours) with `arguments`: its output arguments.

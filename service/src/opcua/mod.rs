@@ -34,6 +34,14 @@ use crate::inspection::FeedEvent;
 use crate::model::camera::CameraState;
 use crate::state::AppState;
 
+/// The role table's names of every method served, for the test that the table covers them.
+#[cfg(test)]
+pub(crate) fn method_names() -> Vec<&'static str> {
+    let mut names = methods::names();
+    names.push("ActivateTask");
+    names
+}
+
 /// How often the state machine and the recipe list are brought up to date.
 const REFRESH: Duration = Duration::from_secs(1);
 /// Most sessions at once: a cell has a PLC, an MES, an engineer's UaExpert.
@@ -70,7 +78,7 @@ impl InMemoryNodeManagerImpl for RovisNodes {
 
     async fn call(
         &self,
-        _context: &RequestContext,
+        context: &RequestContext,
         _address_space: &RwLock<AddressSpace>,
         methods_to_call: &mut [&mut &mut MethodCall],
     ) -> Result<(), StatusCode> {
@@ -81,19 +89,26 @@ impl InMemoryNodeManagerImpl for RovisNodes {
             };
             let id = id.as_ref().to_owned();
             let started = std::time::Instant::now();
-            // The same admission as a gRPC request's: shed at once when the server is full.
-            let outcome = match self.state.gate.admit("opcua", &id, None, None, None) {
+            // The same role table and admission as a gRPC request's: refused when the user's
+            // role may not call it, shed at once when the server is full.
+            let caller = self.state.gate.opcua_caller(&context.token.0);
+            let admitted = self
+                .state
+                .gate
+                .permit(&caller, methods::operation(&id, method.arguments()))
+                .and_then(|()| self.state.gate.admit("opcua", &id, None, None, None));
+            let outcome = match admitted {
                 Ok(admission) => {
                     // Bounded like a gRPC or HTTP request: a PLC's call that hangs on a camera
                     // must not hold its admission, nor the session, for ever.
                     let timeout =
                         Duration::from_millis(self.state.config.server.request_timeout_ms);
-                    let call = admission.context.scope(methods::call(
+                    let call = admission.context.scope(caller.scope(methods::call(
                         &self.state,
                         &self.recipes,
                         &id,
                         method.arguments(),
-                    ));
+                    )));
                     match tokio::time::timeout(timeout, call).await {
                         Ok(outcome) => outcome,
                         Err(_) => Err(crate::error::ServiceError::DeadlineExceeded(format!(
@@ -187,7 +202,7 @@ fn builder(
         .diagnostics_enabled(false);
     let mut tokens = Vec::new();
     for (index, user) in config.users.iter().enumerate() {
-        let id = format!("user-{index}");
+        let id = crate::runtime::gate::opcua_user_token_id(index);
         builder = builder.add_user_token(
             id.clone(),
             ServerUserToken::user_pass(user.name.clone(), user.password(index)?),

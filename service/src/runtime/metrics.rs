@@ -22,6 +22,7 @@ pub struct Metrics {
     frames_dropped: IntCounterVec,
     reconnects: IntCounterVec,
     shed: IntCounterVec,
+    denied: IntCounterVec,
     connections_refused: IntCounterVec,
     inspections: IntCounterVec,
     inspection_latency: HistogramVec,
@@ -120,6 +121,11 @@ impl Metrics {
                 "rovis_requests_shed_total",
                 "Requests refused at the concurrency limit",
                 &["protocol"],
+            )?,
+            denied: counter(
+                "rovis_permission_denied_total",
+                "Calls refused because the caller's role may not make them, by operation",
+                &["operation"],
             )?,
             connections_refused: counter(
                 "rovis_connections_refused_total",
@@ -261,6 +267,11 @@ impl Metrics {
 
     pub fn shed(&self, protocol: &str) {
         self.shed.with_label_values(&[protocol]).inc();
+    }
+
+    /// One call refused by the role table.
+    pub fn denied(&self, operation: &str) {
+        self.denied.with_label_values(&[operation]).inc();
     }
 
     /// The counter of connections `listener` (grpc, http) refused at its caps.

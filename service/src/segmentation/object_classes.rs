@@ -66,9 +66,12 @@ impl ObjectClasses {
         note: String,
         limit: usize,
     ) -> Result<Option<(StoredExample, usize)>, StoreError> {
+        let actor = crate::runtime::gate::Caller::current().actor();
         let Some(stored) = self
             .store
-            .run(move |connection| store::examples::add(connection, class, &features, &note, limit))
+            .run(move |connection| {
+                store::examples::add(connection, class, &features, &note, limit, &actor)
+            })
             .await?
         else {
             return Ok(None);
@@ -91,9 +94,10 @@ impl ObjectClasses {
 
     /// Removes a taught example; `None` when there is none with that id.
     pub async fn forget(&self, id: u64) -> Result<Option<StoredExample>, StoreError> {
+        let actor = crate::runtime::gate::Caller::current().actor();
         let removed = self
             .store
-            .run(move |connection| store::examples::remove(connection, id))
+            .run(move |connection| store::examples::remove(connection, id, &actor))
             .await?;
         if removed.is_some() {
             let mut taught = self.lock_taught();

@@ -3,9 +3,10 @@
 
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use rusqlite::{Connection, params};
+use rusqlite::{Connection, OptionalExtension, params};
 
 use super::StoreError;
+use super::audit::{self, Actor, Change, sha256_hex};
 
 /// One camera's stored calibration.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,11 +19,22 @@ pub struct StoredCalibration {
 }
 
 /// Replaces the camera's stored calibration.
-pub fn put(connection: &mut Connection, calibration: &StoredCalibration) -> Result<(), StoreError> {
+pub fn put(
+    connection: &mut Connection,
+    calibration: &StoredCalibration,
+    actor: &Actor,
+) -> Result<(), StoreError> {
     let created_at_ms = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |since| since.as_millis() as i64);
     let transaction = connection.transaction()?;
+    let before: Option<String> = transaction
+        .query_row(
+            "SELECT intrinsics_yml || extrinsics_yml FROM camera_calibration WHERE camera_id = ?1",
+            [&calibration.camera_id],
+            |row| row.get(0),
+        )
+        .optional()?;
     transaction.execute(
         "INSERT INTO camera_calibration (camera_id, intrinsics_yml, extrinsics_yml, rms_px, created_at_ms)
          VALUES (?1, ?2, ?3, ?4, ?5)
@@ -36,6 +48,25 @@ pub fn put(connection: &mut Connection, calibration: &StoredCalibration) -> Resu
             calibration.rms_px,
             created_at_ms
         ],
+    )?;
+    audit::append(
+        &transaction,
+        actor,
+        &Change {
+            operation: "Calibrate",
+            subject: format!(
+                "calibration of camera {} (rms {:.3} px)",
+                calibration.camera_id, calibration.rms_px
+            ),
+            before: before.map_or_else(String::new, |text| sha256_hex(text.as_bytes())),
+            after: sha256_hex(
+                format!(
+                    "{}{}",
+                    calibration.intrinsics_yml, calibration.extrinsics_yml
+                )
+                .as_bytes(),
+            ),
+        },
     )?;
     transaction.commit()?;
     Ok(())
@@ -77,8 +108,12 @@ mod tests {
         };
         {
             let store = Store::open(directory.path()).unwrap();
-            store.with(|connection| put(connection, &first)).unwrap();
-            store.with(|connection| put(connection, &second)).unwrap();
+            store
+                .with(|connection| put(connection, &first, &Actor::server()))
+                .unwrap();
+            store
+                .with(|connection| put(connection, &second, &Actor::server()))
+                .unwrap();
         }
         let store = Store::open(directory.path()).unwrap();
         assert_eq!(

@@ -6,6 +6,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use rusqlite::{Connection, Row, params};
 
 use super::StoreError;
+use super::audit::{self, Actor, Change, sha256_hex};
 
 /// One row of `container`.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,6 +50,7 @@ fn from_row(row: &Row<'_>) -> rusqlite::Result<StoredContainer> {
 pub fn add(
     connection: &mut Connection,
     container: &StoredContainer,
+    actor: &Actor,
 ) -> Result<Option<StoredContainer>, StoreError> {
     let created_at_ms = SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -85,6 +87,16 @@ pub fn add(
     if inserted == 0 {
         return Ok(None);
     }
+    audit::append(
+        &transaction,
+        actor,
+        &Change {
+            operation: "CreateContainer",
+            subject: format!("container {}", container.name),
+            before: String::new(),
+            after: sha256_hex(&container.model_png),
+        },
+    )?;
     transaction.commit()?;
     Ok(Some(StoredContainer {
         created_at_ms,
@@ -116,6 +128,7 @@ pub fn all(connection: &Connection) -> Result<Vec<StoredContainer>, StoreError> 
 pub fn remove(
     connection: &mut Connection,
     name: &str,
+    actor: &Actor,
 ) -> Result<Option<StoredContainer>, StoreError> {
     super::take(
         connection,
@@ -123,6 +136,13 @@ pub fn remove(
         "DELETE FROM container WHERE name = ?1",
         name,
         from_row,
+        actor,
+        |container| Change {
+            operation: "DeleteContainer",
+            subject: format!("container {name}"),
+            before: sha256_hex(&container.model_png),
+            after: String::new(),
+        },
     )
 }
 
@@ -151,13 +171,19 @@ mod tests {
         let directory = tempfile::tempdir().unwrap();
         {
             let store = Store::open(directory.path()).unwrap();
-            let added = store.with(|c| add(c, &shelf())).unwrap().unwrap();
+            let added = store
+                .with(|c| add(c, &shelf(), &Actor::server()))
+                .unwrap()
+                .unwrap();
             assert!(added.created_at_ms > 0);
             let again = StoredContainer {
                 description: "other".into(),
                 ..shelf()
             };
-            assert_eq!(store.with(|c| add(c, &again)).unwrap(), None);
+            assert_eq!(
+                store.with(|c| add(c, &again, &Actor::server())).unwrap(),
+                None
+            );
         }
         let store = Store::open(directory.path()).unwrap();
         let all_now = store.with(|c| all(c)).unwrap();
@@ -165,10 +191,19 @@ mod tests {
         assert_eq!(all_now[0].description, "kitchen shelf");
         assert_eq!(all_now[0].box_rotation, [0.0, 0.1, 0.0]);
         assert_eq!(
-            store.with(|c| remove(c, "shelf")).unwrap().unwrap().name,
+            store
+                .with(|c| remove(c, "shelf", &Actor::server()))
+                .unwrap()
+                .unwrap()
+                .name,
             "shelf"
         );
-        assert_eq!(store.with(|c| remove(c, "shelf")).unwrap(), None);
+        assert_eq!(
+            store
+                .with(|c| remove(c, "shelf", &Actor::server()))
+                .unwrap(),
+            None
+        );
         drop(store);
         let store = Store::open(directory.path()).unwrap();
         assert!(store.with(|c| all(c)).unwrap().is_empty());

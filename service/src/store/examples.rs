@@ -7,6 +7,7 @@ use rovis_vision::segment::ShapeFeatures;
 use rusqlite::{Connection, OptionalExtension, Row, params};
 
 use super::StoreError;
+use super::audit::{self, Actor, Change, sha256_hex};
 
 /// One row of `object_example`.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,6 +54,7 @@ pub fn add(
     features: &ShapeFeatures,
     note: &str,
     limit: usize,
+    actor: &Actor,
 ) -> Result<Option<StoredExample>, StoreError> {
     let created_at_ms = SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -85,6 +87,16 @@ pub fn add(
         [id],
         from_row,
     )?;
+    audit::append(
+        &transaction,
+        actor,
+        &Change {
+            operation: "TeachObjectClass",
+            subject: format!("example {id} of class {}", class.name()),
+            before: String::new(),
+            after: digest(&stored),
+        },
+    )?;
     transaction.commit()?;
     Ok(Some(stored))
 }
@@ -98,7 +110,11 @@ pub fn all(connection: &Connection) -> Result<Vec<StoredExample>, StoreError> {
 }
 
 /// Deletes an example; `None` when there is no such id.
-pub fn remove(connection: &mut Connection, id: u64) -> Result<Option<StoredExample>, StoreError> {
+pub fn remove(
+    connection: &mut Connection,
+    id: u64,
+    actor: &Actor,
+) -> Result<Option<StoredExample>, StoreError> {
     let transaction = connection.transaction()?;
     let found = transaction
         .query_row(
@@ -107,11 +123,32 @@ pub fn remove(connection: &mut Connection, id: u64) -> Result<Option<StoredExamp
             from_row,
         )
         .optional()?;
-    if found.is_some() {
+    if let Some(example) = &found {
         transaction.execute("DELETE FROM object_example WHERE id = ?1", [id as i64])?;
+        audit::append(
+            &transaction,
+            actor,
+            &Change {
+                operation: "ForgetObjectExample",
+                subject: format!("example {id} of class {}", example.class.name()),
+                before: digest(example),
+                after: String::new(),
+            },
+        )?;
     }
     transaction.commit()?;
     Ok(found)
+}
+
+/// What the trail records of an example: its class, features and note.
+fn digest(example: &StoredExample) -> String {
+    sha256_hex(
+        format!(
+            "{:?} {:?} {}",
+            example.class, example.features, example.note
+        )
+        .as_bytes(),
+    )
 }
 
 #[cfg(test)]
@@ -141,10 +178,25 @@ mod tests {
                         &features(0.25),
                         "a glass",
                         2,
+                        &Actor::server(),
                     )?;
-                    let second = add(connection, ObjectClass::Bottle, &features(1.5), "", 2)?;
+                    let second = add(
+                        connection,
+                        ObjectClass::Bottle,
+                        &features(1.5),
+                        "",
+                        2,
+                        &Actor::server(),
+                    )?;
                     // The store is full at its limit: nothing more is stored.
-                    let third = add(connection, ObjectClass::Bottle, &features(1.0), "", 2)?;
+                    let third = add(
+                        connection,
+                        ObjectClass::Bottle,
+                        &features(1.0),
+                        "",
+                        2,
+                        &Actor::server(),
+                    )?;
                     assert_eq!(third, None);
                     Ok((first.expect("room"), second.expect("room")))
                 })
@@ -155,12 +207,12 @@ mod tests {
         let kept = store.with(|connection| all(connection)).unwrap();
         assert_eq!(kept, vec![first.clone(), second.clone()]);
         let removed = store
-            .with(|connection| remove(connection, first.id))
+            .with(|connection| remove(connection, first.id, &Actor::server()))
             .unwrap();
         assert_eq!(removed, Some(first.clone()));
         assert_eq!(
             store
-                .with(|connection| remove(connection, first.id))
+                .with(|connection| remove(connection, first.id, &Actor::server()))
                 .unwrap(),
             None
         );
@@ -200,7 +252,16 @@ mod tests {
         assert_eq!(kept[0].features.fill, 0.9);
         // New examples next to it keep theirs.
         let added = store
-            .with(|connection| add(connection, ObjectClass::Bottle, &features(2.0), "new", 10))
+            .with(|connection| {
+                add(
+                    connection,
+                    ObjectClass::Bottle,
+                    &features(2.0),
+                    "new",
+                    10,
+                    &Actor::server(),
+                )
+            })
             .unwrap()
             .expect("room");
         assert_eq!(added.features.taper, Some(0.2));

@@ -8,6 +8,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use rusqlite::{Connection, OptionalExtension, Row, params};
 
 use super::StoreError;
+use super::audit::{self, Actor, Change, sha256_hex};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct StoredTemplate {
@@ -62,6 +63,7 @@ fn template_from(row: &Row<'_>) -> rusqlite::Result<StoredTemplate> {
 pub fn add_template(
     connection: &mut Connection,
     template: &StoredTemplate,
+    actor: &Actor,
 ) -> Result<Option<StoredTemplate>, StoreError> {
     let created_at_ms = now_ms();
     let transaction = connection.transaction()?;
@@ -89,6 +91,16 @@ pub fn add_template(
     if inserted == 0 {
         return Ok(None);
     }
+    audit::append(
+        &transaction,
+        actor,
+        &Change {
+            operation: "CreateTemplate",
+            subject: format!("template {}", template.name),
+            before: String::new(),
+            after: template.sha256.clone(),
+        },
+    )?;
     transaction.commit()?;
     Ok(Some(StoredTemplate {
         created_at_ms,
@@ -107,6 +119,7 @@ pub fn templates(connection: &Connection) -> Result<Vec<StoredTemplate>, StoreEr
 pub fn remove_template(
     connection: &mut Connection,
     name: &str,
+    actor: &Actor,
 ) -> Result<Option<StoredTemplate>, StoreError> {
     super::take(
         connection,
@@ -114,6 +127,13 @@ pub fn remove_template(
         "DELETE FROM inspection_template WHERE name = ?1",
         name,
         template_from,
+        actor,
+        |template| Change {
+            operation: "DeleteTemplate",
+            subject: format!("template {name}"),
+            before: template.sha256.clone(),
+            after: String::new(),
+        },
     )
 }
 
@@ -183,6 +203,7 @@ pub fn put_task(
     document: &str,
     template_hashes: &BTreeMap<String, String>,
     keep: u32,
+    actor: &Actor,
 ) -> Result<(StoredTask, bool), StoreError> {
     let transaction = connection.transaction()?;
     let latest = latest_of(&transaction, name)?;
@@ -209,10 +230,29 @@ pub fn put_task(
         )?;
     }
     let oldest_kept = version.saturating_sub(keep.max(1)) + 1;
-    transaction.execute(
+    let pruned = transaction.execute(
         "DELETE FROM inspection_task WHERE name = ?1 AND version < ?2
          AND version <> (SELECT version FROM inspection_task_active WHERE name = ?1)",
         params![name, oldest_kept],
+    )?;
+    let mut subject = format!("task {name} version {version}");
+    if latest.is_none() {
+        subject.push_str(" (new task, active)");
+    }
+    if pruned > 0 {
+        subject.push_str(&format!(", {pruned} old version(s) pruned"));
+    }
+    audit::append(
+        &transaction,
+        actor,
+        &Change {
+            operation: "PutTask",
+            subject,
+            before: latest
+                .as_ref()
+                .map_or_else(String::new, |latest| sha256_hex(latest.document.as_bytes())),
+            after: sha256_hex(document.as_bytes()),
+        },
     )?;
     transaction.commit()?;
     let stored = StoredTask {
@@ -233,17 +273,30 @@ pub fn activate_task(
     connection: &mut Connection,
     name: &str,
     version: u32,
+    actor: &Actor,
 ) -> Result<Option<(StoredTask, u32)>, StoreError> {
     let transaction = connection.transaction()?;
     let Some(before) = version_of(&transaction, name, version)? else {
         return Ok(None);
     };
+    let previous = before.active_version;
+    let was_active = version_of(&transaction, name, previous)?;
     transaction.execute(
         "UPDATE inspection_task_active SET version = ?2, activated_at_ms = ?3 WHERE name = ?1",
         params![name, version, now_ms()],
     )?;
+    audit::append(
+        &transaction,
+        actor,
+        &Change {
+            operation: "ActivateTask",
+            subject: format!("task {name} active version {previous} -> {version}"),
+            before: was_active
+                .map_or_else(String::new, |task| sha256_hex(task.document.as_bytes())),
+            after: sha256_hex(before.document.as_bytes()),
+        },
+    )?;
     transaction.commit()?;
-    let previous = before.active_version;
     Ok(Some((
         StoredTask {
             active_version: version,
@@ -308,6 +361,7 @@ pub fn active_tasks(connection: &Connection) -> Result<Vec<StoredTask>, StoreErr
 pub fn pin_unpinned(
     connection: &mut Connection,
     pins_of: impl Fn(&str) -> BTreeMap<String, String>,
+    actor: &Actor,
 ) -> Result<usize, StoreError> {
     let transaction = connection.transaction()?;
     let unpinned: Vec<(String, u32, String)> = transaction
@@ -322,9 +376,20 @@ pub fn pin_unpinned(
         if pins.is_empty() {
             continue;
         }
+        let pins = hashes_text(&pins)?;
         transaction.execute(
             "UPDATE inspection_task SET template_hashes = ?3 WHERE name = ?1 AND version = ?2",
-            params![name, version, hashes_text(&pins)?],
+            params![name, version, pins],
+        )?;
+        audit::append(
+            &transaction,
+            actor,
+            &Change {
+                operation: "PinTemplates",
+                subject: format!("task {name} version {version} pinned to {pins}"),
+                before: sha256_hex(b"{}"),
+                after: sha256_hex(pins.as_bytes()),
+            },
         )?;
         pinned += 1;
     }
@@ -345,12 +410,28 @@ pub fn task_versions(connection: &Connection) -> Result<Vec<StoredTask>, StoreEr
 pub fn remove_task(
     connection: &mut Connection,
     name: &str,
+    actor: &Actor,
 ) -> Result<Option<StoredTask>, StoreError> {
     let transaction = connection.transaction()?;
     let taken = latest_of(&transaction, name)?;
-    if taken.is_some() {
-        transaction.execute("DELETE FROM inspection_task WHERE name = ?1", [name])?;
-        transaction.execute("DELETE FROM inspection_result WHERE task = ?1", [name])?;
+    if let Some(latest) = &taken {
+        let versions =
+            transaction.execute("DELETE FROM inspection_task WHERE name = ?1", [name])?;
+        let results =
+            transaction.execute("DELETE FROM inspection_result WHERE task = ?1", [name])?;
+        audit::append(
+            &transaction,
+            actor,
+            &Change {
+                operation: "DeleteTask",
+                subject: format!(
+                    "task {name}: {versions} version(s) up to {}, {results} result(s)",
+                    latest.version
+                ),
+                before: sha256_hex(latest.document.as_bytes()),
+                after: String::new(),
+            },
+        )?;
         transaction.commit()?;
     }
     Ok(taken)
@@ -480,6 +561,7 @@ mod tests {
                         &format!("document {write}"),
                         &BTreeMap::new(),
                         5,
+                        &Actor::server(),
                     )
                 })
                 .unwrap();
@@ -491,7 +573,7 @@ mod tests {
         assert_eq!(versions, vec![1, 8, 9, 10, 11, 12]);
         assert!(store.with(|c| task(c, "screw", 3)).unwrap().is_none());
         let (now, before) = store
-            .with(|c| activate_task(c, "screw", 10))
+            .with(|c| activate_task(c, "screw", 10, &Actor::server()))
             .unwrap()
             .unwrap();
         assert_eq!((now.version, now.active_version, before), (10, 10, 1));
@@ -506,9 +588,16 @@ mod tests {
         let store = Store::in_memory().unwrap();
         put(&store, "screw", "a", 10);
         put(&store, "screw", "b", 10);
-        assert_eq!(store.with(|c| activate_task(c, "screw", 3)).unwrap(), None);
         assert_eq!(
-            store.with(|c| activate_task(c, "housing", 1)).unwrap(),
+            store
+                .with(|c| activate_task(c, "screw", 3, &Actor::server()))
+                .unwrap(),
+            None
+        );
+        assert_eq!(
+            store
+                .with(|c| activate_task(c, "housing", 1, &Actor::server()))
+                .unwrap(),
             None
         );
         let (active, _) = store.with(|c| task(c, "screw", 0)).unwrap().unwrap();
@@ -529,7 +618,8 @@ mod tests {
                     c.execute_batch(
                         "DROP TRIGGER inspection_task_active_gone;
                          DROP TABLE inspection_task_active;
-                         ALTER TABLE inspection_task DROP COLUMN template_hashes;",
+                         ALTER TABLE inspection_task DROP COLUMN template_hashes;
+                         DROP TABLE audit;",
                     )?;
                     let before = super::super::MIGRATIONS
                         .iter()
@@ -556,7 +646,7 @@ mod tests {
     /// Stores `document` with no template pins.
     fn put(store: &Store, name: &str, document: &str, keep: u32) -> (StoredTask, bool) {
         store
-            .with(|c| put_task(c, name, document, &BTreeMap::new(), keep))
+            .with(|c| put_task(c, name, document, &BTreeMap::new(), keep, &Actor::server()))
             .unwrap()
     }
 
@@ -574,6 +664,7 @@ mod tests {
                     "uses base",
                     &[("base".to_owned(), "d0".to_owned())].into(),
                     10,
+                    &Actor::server(),
                 )
             })
             .unwrap();
@@ -584,7 +675,12 @@ mod tests {
                 BTreeMap::new()
             }
         };
-        assert_eq!(store.with(|c| pin_unpinned(c, pins_of)).unwrap(), 1);
+        assert_eq!(
+            store
+                .with(|c| pin_unpinned(c, pins_of, &Actor::server()))
+                .unwrap(),
+            1
+        );
         let pins = |name: &str| {
             store
                 .with(|c| task(c, name, 0))
@@ -597,7 +693,12 @@ mod tests {
         assert!(pins("blank").is_empty());
         // A version pinned when it was stored keeps its own pins.
         assert_eq!(pins("screw"), [("base".to_owned(), "d0".to_owned())].into());
-        assert_eq!(store.with(|c| pin_unpinned(c, pins_of)).unwrap(), 0);
+        assert_eq!(
+            store
+                .with(|c| pin_unpinned(c, pins_of, &Actor::server()))
+                .unwrap(),
+            0
+        );
     }
 
     #[test]
@@ -629,7 +730,7 @@ mod tests {
         assert_eq!(names, ["housing@1/1", "screw@1/2"]);
         assert_eq!(
             store
-                .with(|c| remove_task(c, "screw"))
+                .with(|c| remove_task(c, "screw", &Actor::server()))
                 .unwrap()
                 .unwrap()
                 .version,
@@ -722,7 +823,9 @@ mod tests {
         // A new version keeps the history; deleting the task takes it along.
         put(&store, "screw", "b", 100);
         assert_eq!(store.with(|c| results(c, "screw", all)).unwrap().1, 4);
-        store.with(|c| remove_task(c, "screw")).unwrap();
+        store
+            .with(|c| remove_task(c, "screw", &Actor::server()))
+            .unwrap();
         assert_eq!(store.with(|c| results(c, "screw", all)).unwrap().1, 0);
         assert_eq!(store.with(|c| results(c, "housing", all)).unwrap().1, 1);
     }

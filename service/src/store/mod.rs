@@ -5,6 +5,7 @@
 //! The connection is blocking: async callers go through [`Store::run`], which moves the work
 //! to tokio's blocking pool.
 
+pub mod audit;
 pub mod calibrations;
 pub mod containers;
 pub mod examples;
@@ -135,6 +136,22 @@ const MIGRATIONS: &[&str] = &[
     // The content (sha256) of each template a version names, as JSON {name: hash}; '{}' for
     // versions stored before, pinned at the next start to the templates they run with.
     "ALTER TABLE inspection_task ADD COLUMN template_hashes TEXT NOT NULL DEFAULT '{}';",
+    // The audit trail (audit.rs): append-only, hash-chained, never evicted.
+    "CREATE TABLE audit (
+        id INTEGER PRIMARY KEY,
+        at_ms INTEGER NOT NULL,
+        who TEXT NOT NULL,
+        operation TEXT NOT NULL,
+        subject TEXT NOT NULL,
+        before_sha256 TEXT NOT NULL,
+        after_sha256 TEXT NOT NULL,
+        reason TEXT NOT NULL,
+        hash TEXT NOT NULL
+    );
+    CREATE TRIGGER audit_no_update BEFORE UPDATE ON audit
+    BEGIN SELECT RAISE(ABORT, 'the audit trail is append-only'); END;
+    CREATE TRIGGER audit_no_delete BEFORE DELETE ON audit
+    BEGIN SELECT RAISE(ABORT, 'the audit trail is append-only'); END;",
 ];
 
 #[derive(Debug)]
@@ -209,20 +226,24 @@ impl Store {
     }
 }
 
-/// Deletes the rows `select` finds for `key` (by `delete`), in one transaction; returns the
-/// first of them as it was, or `None` when there was none (and nothing changed).
+/// Deletes the rows `select` finds for `key` (by `delete`), with the audit row `change`
+/// describes, in one transaction; returns the first of them as it was, or `None` when there
+/// was none (and nothing changed).
 pub(crate) fn take<T>(
     connection: &mut Connection,
     select: &str,
     delete: &str,
     key: &str,
     from_row: impl FnOnce(&rusqlite::Row<'_>) -> rusqlite::Result<T>,
+    actor: &audit::Actor,
+    change: impl FnOnce(&T) -> audit::Change,
 ) -> Result<Option<T>, StoreError> {
     use rusqlite::OptionalExtension;
     let transaction = connection.transaction()?;
     let taken = transaction.query_row(select, [key], from_row).optional()?;
-    if taken.is_some() {
+    if let Some(taken) = &taken {
         transaction.execute(delete, [key])?;
+        audit::append(&transaction, actor, &change(taken))?;
         transaction.commit()?;
     }
     Ok(taken)

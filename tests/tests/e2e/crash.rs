@@ -40,6 +40,28 @@ fn start_with(data: &std::path::Path, config: &str) -> (Child, String) {
     (server, grpc)
 }
 
+/// Every record of the audit trail, page by page.
+async fn audit_trail(client: &RovisClient) -> Vec<pb::AuditRecord> {
+    let (mut records, mut after) = (Vec::new(), 0);
+    loop {
+        let page = client.list_audit_records(after, 1000).await.unwrap();
+        if page.records.is_empty() {
+            return records;
+        }
+        after = page.next_after_id;
+        records.extend(page.records);
+    }
+}
+
+/// The subjects of the trail's records of `operation`.
+fn recorded(records: &[pb::AuditRecord], operation: &str) -> HashSet<String> {
+    records
+        .iter()
+        .filter(|record| record.operation == operation)
+        .map(|record| record.subject.clone())
+        .collect()
+}
+
 fn document(write: u32) -> String {
     blob_task("stress", &format!("write {write}"))
 }
@@ -101,6 +123,27 @@ async fn a_kill_during_task_writes_loses_no_acknowledged_version() {
         versions,
         (1..=versions.len() as u32).collect::<Vec<_>>(),
         "no gaps"
+    );
+    // A version and its audit record commit together: after three kills, one record per
+    // stored version and none for a version that is not there, the chain intact.
+    let records = audit_trail(&client).await;
+    let puts: Vec<&pb::AuditRecord> = records
+        .iter()
+        .filter(|record| record.operation == "PutTask")
+        .collect();
+    assert_eq!(puts.len(), versions.len(), "one record per version");
+    for (record, version) in puts.iter().zip(&versions) {
+        assert!(
+            record
+                .subject
+                .starts_with(&format!("task stress version {version}")),
+            "{record:?}"
+        );
+    }
+    let verified = client.verify_audit().await.unwrap();
+    assert!(
+        verified.intact && verified.checked == records.len() as u64,
+        "{verified:?}"
     );
     // Thousands of versions are acknowledged; each one read back costs a call. Read the ones
     // a kill could have lost (the last 20 before each kill) and every 50th of the rest; with
@@ -368,6 +411,42 @@ async fn a_kill_during_every_other_kind_of_write_loses_nothing_acknowledged() {
     for name in &acknowledged.containers {
         assert!(containers.contains(name), "container {name} lost");
     }
+    // Each stored template, example and created container has its record, and each record
+    // its change: the two commit together, whenever the kill came.
+    let records = audit_trail(&client).await;
+    assert_eq!(
+        recorded(&records, "CreateTemplate"),
+        templates
+            .iter()
+            .map(|(name, _)| format!("template {name}"))
+            .collect(),
+    );
+    let taught: HashSet<u64> = recorded(&records, "TeachObjectClass")
+        .iter()
+        .filter_map(|subject| {
+            subject
+                .strip_prefix("example ")?
+                .split(' ')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .collect();
+    assert_eq!(
+        taught,
+        examples.iter().copied().filter(|id| *id > 0).collect()
+    );
+    let created: HashSet<String> = client
+        .list_containers()
+        .await
+        .unwrap()
+        .containers
+        .into_iter()
+        .filter(|container| container.origin == pb::ContainerOrigin::Stored as i32)
+        .map(|container| format!("container {}", container.name))
+        .collect();
+    assert_eq!(recorded(&records, "CreateContainer"), created);
+    assert!(client.verify_audit().await.unwrap().intact);
     for (id, passed) in &acknowledged.results {
         let record = client
             .get_inspection_result(*id)

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use axum::routing::{MethodRouter, delete, get, post, put};
 
-use super::{camera, container, hmi, inspection, probes, simulation, vision};
+use super::{audit, camera, container, hmi, inspection, probes, simulation, vision};
 use crate::state::AppState;
 
 mod openapi;
@@ -37,10 +37,21 @@ pub enum Payload {
     Media(&'static str),
 }
 
+/// Who may call an operation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Access {
+    /// Anyone, without credentials: probes, and the HMI's page (which then asks for a token).
+    Open,
+    /// Callers whose role may call this entry of the role table (`runtime::gate::roles`):
+    /// the gRPC method the route mirrors.
+    As(&'static str),
+}
+
 /// One HTTP operation, documented and routed from the same entry.
 pub struct Operation {
     pub method: Method,
     pub path: &'static str,
+    pub access: Access,
     pub summary: &'static str,
     pub body: Option<Payload>,
     pub answer: Payload,
@@ -52,6 +63,7 @@ pub struct Operation {
 fn operation(
     method: Method,
     path: &'static str,
+    access: Access,
     summary: &'static str,
     body: Option<Payload>,
     answer: Payload,
@@ -60,6 +72,7 @@ fn operation(
     Operation {
         method,
         path,
+        access,
         summary,
         body,
         answer,
@@ -68,6 +81,7 @@ fn operation(
     }
 }
 
+use Access::{As, Open};
 use Method::{Delete, Get, Post, Put};
 use Payload::{Media, Message};
 
@@ -81,6 +95,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/",
+            Open,
             "The web HMI: live view, click-to-ROI segmentation, stereo reconstruction, inspection (no token needed; the page asks for one)",
             None,
             Media("text/html"),
@@ -89,6 +104,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/hmi/{file}",
+            Open,
             "The web HMI's stylesheet and JavaScript modules",
             None,
             Media("text/javascript"),
@@ -97,6 +113,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/healthz",
+            Open,
             "Liveness: 200 while the process answers (no token needed)",
             None,
             JSON_TEXT,
@@ -105,6 +122,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/readyz",
+            Open,
             "Readiness: 200 once every camera delivered a frame, else 503, with camera states (no token needed)",
             None,
             JSON_TEXT,
@@ -113,6 +131,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/metrics",
+            As("Metrics"),
             "Prometheus metrics",
             None,
             Media("text/plain"),
@@ -121,6 +140,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/openapi.json",
+            As("OpenApi"),
             "This description",
             None,
             JSON_TEXT,
@@ -129,6 +149,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/cameras",
+            As("ListCameras"),
             "ListCameras",
             None,
             Message("ListCamerasResponse"),
@@ -137,6 +158,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/cameras/{id}",
+            As("ListCameras"),
             "One camera",
             None,
             Message("CameraInfo"),
@@ -145,6 +167,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/cameras/{id}/frame.png",
+            As("GetFrame"),
             "The newest frame as PNG; query eye=left|right, after_sequence=N; headers x-rovis-sequence, x-rovis-capture-time",
             None,
             PNG,
@@ -153,6 +176,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/cameras/{id}/frame.jpg",
+            As("GetFrame"),
             "The newest frame as JPEG; query eye, quality=1..100, after_sequence",
             None,
             JPEG,
@@ -161,6 +185,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/cameras/{id}/stream.mjpg",
+            As("StreamFrames"),
             "Live view: multipart/x-mixed-replace JPEG frames from a shared encoder (at most 10 fps, 1280 px); query eye",
             None,
             Media("multipart/x-mixed-replace"),
@@ -169,6 +194,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/cameras/{id}/calibration",
+            As("GetCalibration"),
             "GetCalibration",
             None,
             Message("GetCalibrationResponse"),
@@ -177,6 +203,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/cameras/{id}/pan-tilt",
+            As("GetPanTilt"),
             "GetPanTilt",
             None,
             Message("GetPanTiltResponse"),
@@ -185,6 +212,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Put,
             "/v1/cameras/{id}/pan-tilt",
+            As("SetPanTilt"),
             "SetPanTilt",
             Some(Message("PanTiltPose")),
             Message("SetPanTiltResponse"),
@@ -193,6 +221,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/cameras/{id}/trigger",
+            As("Trigger"),
             "Trigger: the camera's monitors in trigger mode inspect its next frame (body optional)",
             Some(Message("TriggerRequest")),
             Message("TriggerResponse"),
@@ -201,6 +230,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/segment",
+            As("SegmentAndRecognize"),
             "SegmentAndRecognize",
             Some(Message("SegmentAndRecognizeRequest")),
             Message("SegmentAndRecognizeResponse"),
@@ -209,6 +239,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/roi",
+            As("DefineRoi"),
             "DefineRoi: from a click, a container of the World Model or a 3D box",
             Some(Message("DefineRoiRequest")),
             Message("DefineRoiResponse"),
@@ -217,6 +248,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/reconstruct",
+            As("Reconstruct"),
             "Reconstruct: 3D positions from a stereo camera or an uploaded pair",
             Some(Message("ReconstructRequest")),
             Message("ReconstructResponse"),
@@ -225,6 +257,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/track",
+            As("TrackSegmentation"),
             "TrackSegmentation as Server-Sent Events: a `frame` event per processed frame (TrackSegmentationResponse), an `error` event on failure",
             Some(Message("TrackSegmentationRequest")),
             Media("text/event-stream"),
@@ -233,6 +266,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/calibrate",
+            As("Calibrate"),
             "Calibrate as Server-Sent Events: a `progress` event per pair and one with the result (CalibrateResponse), an `error` event on failure",
             Some(Message("CalibrateRequest")),
             Media("text/event-stream"),
@@ -241,6 +275,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/object-examples",
+            As("ListObjectExamples"),
             "ListObjectExamples",
             None,
             Message("ListObjectExamplesResponse"),
@@ -249,6 +284,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/object-examples",
+            As("TeachObjectClass"),
             "TeachObjectClass",
             Some(Message("TeachObjectClassRequest")),
             Message("TeachObjectClassResponse"),
@@ -257,6 +293,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Delete,
             "/v1/object-examples/{id}",
+            As("ForgetObjectExample"),
             "ForgetObjectExample",
             None,
             Message("ForgetObjectExampleResponse"),
@@ -265,6 +302,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/containers",
+            As("ListContainers"),
             "ListContainers",
             None,
             Message("ListContainersResponse"),
@@ -273,6 +311,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/containers",
+            As("CreateContainer"),
             "CreateContainer",
             Some(Message("CreateContainerRequest")),
             Message("CreateContainerResponse"),
@@ -281,6 +320,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/containers/{name}",
+            As("GetContainer"),
             "One container",
             None,
             Message("Container"),
@@ -289,6 +329,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Delete,
             "/v1/containers/{name}",
+            As("DeleteContainer"),
             "DeleteContainer (created ones only)",
             None,
             Message("DeleteContainerResponse"),
@@ -297,6 +338,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/containers/{name}/model.png",
+            As("GetContainer"),
             "The container's model image",
             None,
             PNG,
@@ -305,6 +347,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/containers/{name}/detect",
+            As("DetectContainer"),
             "DetectContainer",
             Some(Message("DetectContainerRequest")),
             Message("DetectContainerResponse"),
@@ -313,6 +356,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/containers/{name}/center",
+            As("CenterContainer"),
             "CenterContainer as Server-Sent Events: a `step` event per frame looked at (CenterContainerStep), the last with `done`; an `error` event on failure",
             Some(Message("CenterContainerRequest")),
             Media("text/event-stream"),
@@ -321,6 +365,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/templates",
+            As("ListTemplates"),
             "ListTemplates",
             None,
             Message("ListTemplatesResponse"),
@@ -329,6 +374,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/templates",
+            As("CreateTemplate"),
             "CreateTemplate",
             Some(Message("CreateTemplateRequest")),
             Message("CreateTemplateResponse"),
@@ -337,6 +383,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/templates/{name}",
+            As("GetTemplate"),
             "One template",
             None,
             Message("InspectionTemplate"),
@@ -345,6 +392,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Delete,
             "/v1/templates/{name}",
+            As("DeleteTemplate"),
             "DeleteTemplate (refused while a task uses it)",
             None,
             Message("DeleteTemplateResponse"),
@@ -353,6 +401,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/templates/{name}/image.png",
+            As("GetTemplate"),
             "The template's image",
             None,
             PNG,
@@ -361,6 +410,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/tasks",
+            As("ListTasks"),
             "ListTasks",
             None,
             Message("ListTasksResponse"),
@@ -369,6 +419,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/tasks/{name}",
+            As("GetTask"),
             "GetTask; query version=N",
             None,
             Message("GetTaskResponse"),
@@ -377,6 +428,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Put,
             "/v1/tasks/{name}",
+            As("PutTask"),
             "PutTask: the body is the task document, TOML or JSON (content-type application/json)",
             Some(Media("application/toml")),
             Message("PutTaskResponse"),
@@ -385,6 +437,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Post,
             "/v1/tasks/{name}/activate",
+            As("ActivateTask"),
             "ActivateTask: the body is an ActivateTaskRequest without `name`, e.g. {\"version\": 3}",
             Some(Message("ActivateTaskRequest")),
             Message("ActivateTaskResponse"),
@@ -393,6 +446,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Delete,
             "/v1/tasks/{name}",
+            As("DeleteTask"),
             "DeleteTask with all its versions and results",
             None,
             Message("DeleteTaskResponse"),
@@ -401,6 +455,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/tasks/{name}/results",
+            As("ListInspectionResults"),
             "ListInspectionResults; query limit, failed_only, before_id",
             None,
             Message("ListInspectionResultsResponse"),
@@ -409,6 +464,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/tasks/{name}/monitor",
+            As("MonitorInspections"),
             "MonitorInspections as Server-Sent Events (a `result` event per inspection, an `error` event on failure); query camera, eye, max_rate_hz, max_results, on_trigger",
             None,
             Media("text/event-stream"),
@@ -417,6 +473,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/results/{id}",
+            As("GetInspectionResult"),
             "One kept inspection result",
             None,
             Message("InspectionRecord"),
@@ -425,14 +482,34 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/results/{id}/thumbnail.jpg",
+            As("GetInspectionResult"),
             "A kept result's picture",
             None,
             JPEG,
             get(inspection::result_thumbnail),
         ),
         operation(
+            Get,
+            "/v1/audit",
+            As("ListAuditRecords"),
+            "ListAuditRecords: the audit trail, oldest first; query after_id, limit (default 100, at most 1000)",
+            None,
+            Message("ListAuditRecordsResponse"),
+            get(audit::records),
+        ),
+        operation(
+            Get,
+            "/v1/audit/verify",
+            As("VerifyAudit"),
+            "VerifyAudit: whether the audit trail's hash chain holds, or its first broken record",
+            None,
+            Message("VerifyAuditResponse"),
+            get(audit::verify),
+        ),
+        operation(
             Post,
             "/v1/inspect/{task}",
+            As("Inspect"),
             "Inspect: the task on a camera's frame or an uploaded image",
             Some(Message("InspectRequest")),
             Message("InspectResponse"),
@@ -443,6 +520,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/debug/segment.svg",
+            As("SegmentAndRecognize"),
             "The uncertainty curve I(i) with its minima; query camera, roi=X,Y,W,H, eye, width",
             None,
             Media("image/svg+xml"),
@@ -451,6 +529,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/debug/segment.png",
+            As("SegmentAndRecognize"),
             "The ROI with boxes, classes and feature points; query as segment.svg",
             None,
             PNG,
@@ -459,6 +538,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Get,
             "/v1/debug/cameras/{id}/ground-truth",
+            As("GetGroundTruth"),
             "GetGroundTruth of a synthetic camera",
             None,
             Message("GetGroundTruthResponse"),
@@ -467,6 +547,7 @@ pub fn operations() -> Vec<Operation> {
         operation(
             Put,
             "/v1/debug/cameras/{id}/illumination",
+            As("SetIllumination"),
             "SetIllumination of a synthetic camera",
             Some(Message("Illumination")),
             Message("SetIlluminationResponse"),

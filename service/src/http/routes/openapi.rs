@@ -48,8 +48,18 @@ pub fn openapi(debug_endpoints: bool, token_required: bool) -> Value {
         if let Some(body) = operation.body {
             entry["requestBody"] = json!({"content": content(body)});
         }
-        if token_required && super::super::OPEN_ROUTES.contains(&operation.path) {
-            entry["security"] = json!([]);
+        match operation.access {
+            super::Access::Open => {
+                if token_required {
+                    entry["security"] = json!([]);
+                }
+            }
+            // The least role that may call it, so an HMI can hide what its user may not do.
+            super::Access::As(name) => {
+                if let Some(role) = crate::runtime::gate::roles::required(name) {
+                    entry["x-rovis-role"] = json!(role.name());
+                }
+            }
         }
         for payload in [Some(operation.answer), operation.body]
             .into_iter()
@@ -71,7 +81,7 @@ pub fn openapi(debug_endpoints: bool, token_required: bool) -> Value {
             "type": "object",
             "required": ["code", "message"],
             "properties": {
-                "code": {"type": "string", "description": "INVALID_ARGUMENT, NOT_FOUND, ALREADY_EXISTS, FAILED_PRECONDITION, UNAVAILABLE, RESOURCE_EXHAUSTED, DEADLINE_EXCEEDED, UNAUTHENTICATED or INTERNAL"},
+                "code": {"type": "string", "description": "INVALID_ARGUMENT, NOT_FOUND, ALREADY_EXISTS, FAILED_PRECONDITION, UNAVAILABLE, RESOURCE_EXHAUSTED, DEADLINE_EXCEEDED, UNAUTHENTICATED, PERMISSION_DENIED or INTERNAL"},
                 "message": {"type": "string"},
                 "violations": {"type": "array", "items": {
                     "type": "object",
@@ -101,6 +111,6 @@ pub(super) async fn openapi_json(
 ) -> axum::Json<Value> {
     axum::Json(openapi(
         state.config.server.debug_endpoints,
-        state.gate.token_required(),
+        state.gate.credentials_required(),
     ))
 }

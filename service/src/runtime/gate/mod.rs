@@ -1,6 +1,6 @@
-//! What every request passes before a handler, for gRPC and HTTP alike: a request id and
-//! tracing span, bearer-token authentication, the global concurrency limit with load
-//! shedding, and per-method metrics.
+//! What every request passes before a handler, for gRPC, HTTP and OPC UA alike: a request id
+//! and tracing span, who the caller is (`callers`) and whether its role may call the operation
+//! (`roles`), the global concurrency limit with load shedding, and per-method metrics.
 
 use std::collections::HashMap;
 use std::net::IpAddr;
@@ -10,7 +10,6 @@ use std::time::{Duration, Instant};
 
 use futures::future::BoxFuture;
 use http::{HeaderMap, HeaderValue};
-use subtle::ConstantTimeEq;
 use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 use tracing::Instrument;
 
@@ -20,7 +19,11 @@ use crate::runtime::contract;
 use crate::runtime::cpu::{Class, JobContext};
 use crate::runtime::metrics::{GaugeGuard, Metrics};
 
+mod callers;
 mod identity;
+pub mod roles;
+
+pub use callers::{Caller, Credentials, MAX_REASON_CHARS, REASON_HEADER, opcua_user_token_id};
 
 /// The header carrying a request's id; taken from the client when it sends one.
 pub const REQUEST_ID_HEADER: &str = "x-request-id";
@@ -28,7 +31,7 @@ pub const REQUEST_ID_HEADER: &str = "x-request-id";
 /// Shared by both protocols' gates.
 #[derive(Debug)]
 pub struct Gate {
-    token: Option<String>,
+    credentials: Credentials,
     limit: u32,
     permits: Arc<Semaphore>,
     priority_clients: Vec<IpAddr>,
@@ -93,10 +96,10 @@ pub struct StreamPermit {
 }
 
 impl Gate {
-    pub fn new(token: Option<String>, server: &ServerConfig, metrics: Metrics) -> Self {
+    pub fn new(credentials: Credentials, server: &ServerConfig, metrics: Metrics) -> Self {
         let semaphore = |count: u32| Arc::new(Semaphore::new(count as usize));
         Self {
-            token,
+            credentials,
             limit: server.max_concurrent_requests,
             permits: semaphore(server.max_concurrent_requests),
             priority_clients: server.priority_clients.clone(),
@@ -151,27 +154,36 @@ impl Gate {
         })
     }
 
-    /// Whether requests need a bearer token (one is configured).
-    pub fn token_required(&self) -> bool {
-        self.token.is_some()
+    /// Whether gRPC and HTTP requests need credentials (some are configured).
+    pub fn credentials_required(&self) -> bool {
+        self.credentials.required()
     }
 
-    /// Accepts `authorization: Bearer <token>` when a token is configured; compares in
-    /// constant time so the token cannot be guessed byte by byte from response timing.
-    pub fn authorize(&self, headers: &HeaderMap) -> Result<(), ServiceError> {
-        let Some(expected) = &self.token else {
-            return Ok(());
-        };
-        let presented = headers
-            .get(http::header::AUTHORIZATION)
-            .and_then(|value| value.to_str().ok())
-            .and_then(bearer_credentials)
-            .unwrap_or_default();
-        if bool::from(presented.as_bytes().ct_eq(expected.as_bytes())) {
-            Ok(())
-        } else {
-            Err(ServiceError::Unauthenticated)
-        }
+    /// Who sent a gRPC or HTTP request (see [`Credentials::identify`]), with the reason it
+    /// gives for its change.
+    pub fn identify(
+        &self,
+        headers: &HeaderMap,
+        peer: Option<IpAddr>,
+        certificate: Option<&[u8]>,
+    ) -> Result<Caller, ServiceError> {
+        self.credentials
+            .identify(headers, peer, certificate)?
+            .with_reason(headers)
+    }
+
+    /// The caller of an OPC UA session, by its user token's id.
+    pub fn opcua_caller(&self, token_id: &str) -> Caller {
+        self.credentials.opcua_caller(token_id)
+    }
+
+    /// PERMISSION_DENIED unless `caller` may call `operation` (by the role table). A name the
+    /// table does not know is a path no service serves: any caller hears UNIMPLEMENTED.
+    pub fn permit(&self, caller: &Caller, operation: &str) -> Result<(), ServiceError> {
+        let needed = roles::required(operation).unwrap_or(crate::config::Role::Viewer);
+        caller.may(operation, needed).inspect_err(|_| {
+            self.metrics.denied(operation);
+        })
     }
 
     /// Whether a verified client certificate carries one of `server.priority_identities`.
@@ -269,15 +281,6 @@ fn grpc_peer<B>(request: &http::Request<B>) -> Option<IpAddr> {
         .map(|address| address.ip())
 }
 
-/// The credentials of an `Authorization: Bearer <token>` value. The scheme name is
-/// case-insensitive (RFC 7235 2.1), so `bearer` and `BEARER` work too.
-fn bearer_credentials(value: &str) -> Option<&str> {
-    let (scheme, credentials) = value.split_once(' ')?;
-    scheme
-        .eq_ignore_ascii_case("bearer")
-        .then(|| credentials.trim_start_matches(' '))
-}
-
 /// The client's request id, or a new one.
 pub fn request_id(headers: &HeaderMap) -> String {
     headers
@@ -363,25 +366,31 @@ where
                 let started = Instant::now();
                 let exempt = is_health_method(&method);
                 let admitted = if exempt {
-                    Ok(None)
+                    Ok((None, Caller::server()))
                 } else {
-                    gate.authorize(request.headers()).and_then(|()| {
-                        let chain = grpc_certificate(&request);
-                        let certificate = chain.as_ref().and_then(|chain| chain.first());
-                        gate.admit(
-                            "grpc",
-                            &method,
-                            grpc_peer(&request),
-                            certificate.map(|certificate| certificate.as_ref()),
-                            grpc_timeout(request.headers()),
-                        )
-                        .map(Some)
-                    })
+                    let chain = grpc_certificate(&request);
+                    let certificate = chain
+                        .as_ref()
+                        .and_then(|chain| chain.first())
+                        .map(|certificate| certificate.as_ref());
+                    let peer = grpc_peer(&request);
+                    gate.identify(request.headers(), peer, certificate)
+                        .and_then(|caller| {
+                            gate.permit(&caller, roles::grpc_operation(&method))?;
+                            let admission = gate.admit(
+                                "grpc",
+                                &method,
+                                peer,
+                                certificate,
+                                grpc_timeout(request.headers()),
+                            )?;
+                            Ok((Some(admission), caller))
+                        })
                 };
                 let mut response = match admitted {
-                    Ok(admission) => {
+                    Ok((admission, caller)) => {
                         Admission::context_of(admission.as_ref())
-                            .scope(inner.call(request))
+                            .scope(caller.scope(inner.call(request)))
                             .await?
                     }
                     Err(error) => error.to_status().into_http(),
