@@ -14,6 +14,7 @@ RovisError carrying the gRPC code and the offending fields. The message and gRPC
 from .client import Bayer, Rovis
 from .errors import FieldViolation, RovisError
 from .results import (
+    AuditRecord,
     Camera,
     FeaturePoint,
     InspectionResult,
@@ -27,6 +28,7 @@ from .results import (
 )
 
 __all__ = [
+    "AuditRecord",
     "Bayer",
     "Camera",
     "FeaturePoint",

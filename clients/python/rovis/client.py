@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from urllib.parse import quote
 from typing import Iterator, List, Optional, Sequence, Tuple, Union
 
 import grpc
@@ -10,6 +11,7 @@ import numpy as np
 
 from .errors import RovisError
 from .results import (
+    AuditRecord,
     Camera,
     InspectionResult,
     Object3D,
@@ -19,6 +21,8 @@ from .results import (
     TrackedFrame,
 )
 from .v1 import (
+    audit_pb2,
+    audit_pb2_grpc,
     camera_pb2,
     camera_pb2_grpc,
     common_pb2,
@@ -119,7 +123,10 @@ class Rovis:
     `token` is the server's bearer token when it requires one; `ca_cert` the path of the CA
     certificate (PEM) that signed the server's when it serves TLS; `client_cert` and
     `client_key` this client's certificate and key (PEM) when the server requires one (its
-    `tls.client_ca_path`). Calls wait at most `timeout` seconds; a refusal raises RovisError.
+    `tls.client_ca_path`). `reason` says why this connection's calls change what they change:
+    the server's audit trail keeps it with each change. Calls wait at most `timeout` seconds;
+    a refusal raises RovisError (`code` PERMISSION_DENIED when the token's role may not make
+    the call).
     """
 
     def __init__(
@@ -130,6 +137,7 @@ class Rovis:
         timeout: float = 30.0,
         client_cert: Optional[Union[str, Path]] = None,
         client_key: Optional[Union[str, Path]] = None,
+        reason: Optional[str] = None,
     ) -> None:
         if "://" in address:
             raise ValueError(f"address is host:port, without a scheme (got {address!r})")
@@ -151,10 +159,14 @@ class Rovis:
         else:
             self._channel = grpc.insecure_channel(address, options=options)
         self._metadata = [("authorization", f"Bearer {token}")] if token else []
+        if reason:
+            # Percent-encoded: metadata is ASCII, the server decodes it back to the same text.
+            self._metadata.append(("x-rovis-reason", quote(reason, safe=" !\"#$&'()*+,-./:;<=>?@[]^_`{|}~")))
         self._timeout = timeout
         self._cameras = camera_pb2_grpc.CameraServiceStub(self._channel)
         self._vision = vision_pb2_grpc.VisionServiceStub(self._channel)
         self._inspection = inspection_pb2_grpc.InspectionServiceStub(self._channel)
+        self._audit = audit_pb2_grpc.AuditServiceStub(self._channel)
 
     def __enter__(self) -> "Rovis":
         return self
@@ -299,6 +311,24 @@ class Rovis:
         trigger of version 0 runs from now on."""
         request = inspection_pb2.ActivateTaskRequest(name=name, version=version)
         return TaskVersion.of(self._call(self._inspection.ActivateTask, request).task)
+
+    # The audit trail
+
+    def audit(self, after_id: int = 0) -> List[AuditRecord]:
+        """Every record of the audit trail after `after_id`, oldest first (engineer role)."""
+        records: List[AuditRecord] = []
+        while True:
+            request = audit_pb2.ListAuditRecordsRequest(after_id=after_id, limit=1000)
+            page = self._call(self._audit.ListAuditRecords, request)
+            if not page.records:
+                return records
+            records.extend(AuditRecord.of(record) for record in page.records)
+            after_id = page.next_after_id
+
+    def verify_audit(self) -> Optional[AuditRecord]:
+        """The first record whose hash chain breaks, or None when the whole trail holds."""
+        answer = self._call(self._audit.VerifyAudit, audit_pb2.VerifyAuditRequest())
+        return None if answer.intact else AuditRecord.of(answer.first_broken)
 
     def inspect(
         self,

@@ -230,3 +230,31 @@ class TrackedFrame:
             full_sweep=response.full_sweep,
             raw=response,
         )
+
+
+@dataclass
+class AuditRecord:
+    """One change in the server's audit trail: who made it and why, what it changed, the
+    sha256 of the content before and after (empty where there was none)."""
+
+    id: int
+    time: float
+    who: str
+    operation: str
+    subject: str
+    before_sha256: str
+    after_sha256: str
+    reason: str
+
+    @classmethod
+    def of(cls, record: Any) -> "AuditRecord":
+        return cls(
+            id=record.id,
+            time=record.time.seconds + record.time.nanos / 1e9,
+            who=record.who,
+            operation=record.operation,
+            subject=record.subject,
+            before_sha256=record.before_sha256,
+            after_sha256=record.after_sha256,
+            reason=record.reason,
+        )

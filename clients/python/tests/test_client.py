@@ -6,6 +6,7 @@ import grpc
 import numpy as np
 import pytest
 
+from conftest import Server
 from rovis import Rovis, RovisError
 
 TASKS = ("housing", "screw", "lwr_drive", "bulb_holder")
@@ -191,3 +192,38 @@ def test_tracking_keeps_its_ids_over_frames(vision):
     ids = [sorted(track_id for track_id, _ in frame.objects) for frame in frames]
     assert ids[0] and ids[0] == ids[-1], ids
     assert [frame.frame_sequence for frame in frames] == sorted({f.frame_sequence for f in frames})
+
+
+def test_roles_refuse_what_a_token_may_not_do_and_the_audit_keeps_who_and_why(tmp_path):
+    """grpcio through the Python client against a rovisd with named tokens: an operator may
+    not store a task (PERMISSION_DENIED, nothing stored); an engineer's change is in the audit
+    trail with its name and its reason, non-ASCII text intact, and the chain holds."""
+    for name in ("qe", "hmi"):
+        (tmp_path / name).write_text(f"{name}-secret\n")
+    tokens = (
+        f'[{{ name = "qe", role = "engineer", token_file = "{tmp_path / "qe"}" }},'
+        f' {{ name = "hmi", role = "operator", token_file = "{tmp_path / "hmi"}" }}]'
+    )
+    server = Server(ROVIS_AUTH__TOKENS=tokens)
+    try:
+        document = 'name = "py_roles"\n[[steps]]\nname = "blobs"\nkind = "blob_count"\n' \
+            'region = [0, 0, 64, 64]\nmin_area_px = 10\nmin_count = 0\nmax_count = 100000\n'
+        with Rovis(server.address, token="hmi-secret") as operator:
+            with pytest.raises(RovisError) as refused:
+                operator.put_task(document)
+            assert refused.value.code == grpc.StatusCode.PERMISSION_DENIED
+            assert "engineer" in refused.value.message
+        reason = "Prüfung für Linie 7"
+        with Rovis(server.address, token="qe-secret", reason=reason) as engineer:
+            # The server's own changes at start (the demo's tasks) come first, by "rovisd".
+            seen = engineer.audit()
+            assert all(record.who == "rovisd" for record in seen)
+            engineer.put_task(document)
+            records = engineer.audit(after_id=seen[-1].id if seen else 0)
+            assert [(r.operation, r.who, r.reason) for r in records] == [
+                ("PutTask", "token:qe", reason)
+            ]
+            assert records[0].subject.startswith("task py_roles version 1")
+            assert engineer.verify_audit() is None
+    finally:
+        server.stop()

@@ -129,7 +129,9 @@ async fn a_kill_during_task_writes_loses_no_acknowledged_version() {
     let records = audit_trail(&client).await;
     let puts: Vec<&pb::AuditRecord> = records
         .iter()
-        .filter(|record| record.operation == "PutTask")
+        .filter(|record| {
+            record.operation == "PutTask" && record.subject.starts_with("task stress ")
+        })
         .collect();
     assert_eq!(puts.len(), versions.len(), "one record per version");
     for (record, version) in puts.iter().zip(&versions) {
