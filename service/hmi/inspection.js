@@ -148,12 +148,22 @@ function showResult(result, roundTripMs) {
         cell(step.kind),
         cell(step.decides ? word : `${word} (not counted)`, word),
         cell(step.value === undefined ? "–" : Number(step.value).toFixed(2)),
+        margin(step),
         cell((step.millis || 0).toFixed(1)),
         cell(step.reason || ""),
       );
       return tr;
     }),
   );
+}
+
+/** A step's margin to its limits; a pass this close to one is marked: the next part's noise
+ * could flip it. */
+function margin(step) {
+  if (step.margin === undefined) return cell("–");
+  const value = Number(step.margin);
+  const close = step.passed && value < 0.1 && !["blob_count", "hue_segment"].includes(step.kind);
+  return cell(value.toFixed(2), close ? "near" : undefined);
 }
 
 async function history() {

@@ -58,6 +58,7 @@ pub fn inspection_step(step: &StepResult, width: i32, height: i32) -> pb::Inspec
         kind: step.kind.to_owned(),
         passed: step.passed,
         value: step.value.filter(|value| value.is_finite()),
+        margin: step.margin.filter(|margin| margin.is_finite()),
         reason: step.reason.clone(),
         millis: step.millis,
         decides: step.decides,

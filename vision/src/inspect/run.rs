@@ -10,7 +10,7 @@ use opencv::prelude::*;
 
 use super::checks::{
     CheckOutcome, CircleReference, Fixture, blob_count, circle_against, color_diff, height_range,
-    hue_segment, position, region,
+    hue_segment, margin, position, region,
 };
 use super::locate::{Location, locate_template};
 use super::preprocess::preprocess;
@@ -33,6 +33,10 @@ pub struct StepResult {
     pub borrowed_region: bool,
     pub found: Option<Location>,
     pub mask: Option<Mat>,
+    /// How far inside the limits that decided its verdict the step's measurements lie, as a
+    /// share of each limit's scale (`checks::margin`): at least 0 when it passed, at most 0
+    /// when it failed; `None` where no limit decided (not run, nothing measured).
+    pub margin: Option<f64>,
     /// Whether its verdict is part of the task's pass rule.
     pub decides: bool,
 }
@@ -83,17 +87,7 @@ pub fn run<T: Borrow<Template>>(
         };
         let (outcome, looked_at, located) = match measured {
             Ok(measured) => measured,
-            Err(reason) => (
-                CheckOutcome {
-                    passed: false,
-                    value: None,
-                    reason,
-                    found: None,
-                    mask: None,
-                },
-                None,
-                None,
-            ),
+            Err(reason) => (CheckOutcome::new(false, None, reason), None, None),
         };
         fixtures.insert(step.name.as_str(), located);
         steps.push(StepResult {
@@ -107,6 +101,7 @@ pub fn run<T: Borrow<Template>>(
             borrowed_region: matches!(step.kind, StepKind::Fixture(_)),
             found: outcome.found,
             mask: outcome.mask,
+            margin: outcome.margin,
             decides: task.pass.decides(&step.name),
         });
     }
@@ -114,16 +109,6 @@ pub fn run<T: Borrow<Template>>(
         passed: task.pass.passed(&steps),
         steps,
     })
-}
-
-fn outcome(passed: bool, value: Option<f64>, reason: String) -> CheckOutcome {
-    CheckOutcome {
-        passed,
-        value,
-        reason,
-        found: None,
-        mask: None,
-    }
 }
 
 /// One step: its outcome, where it looked, and (for a successful locate) what later steps use.
@@ -167,7 +152,7 @@ fn run_step<'a, T: Borrow<Template>>(
             )?;
             let at = placed(&found, template);
             let passed = found.score >= *min_score;
-            let mut result = outcome(
+            let mut result = CheckOutcome::new(
                 passed,
                 Some(found.score),
                 if passed {
@@ -181,7 +166,8 @@ fn run_step<'a, T: Borrow<Template>>(
                         found.score
                     )
                 },
-            );
+            )
+            .within([margin::at_least(found.score, *min_score)]);
             result.found = Some(found);
             let located = passed.then(|| {
                 (
@@ -214,7 +200,7 @@ fn run_step<'a, T: Borrow<Template>>(
                 angle_deg: turn,
                 ..first
             };
-            let result = outcome(
+            let result = CheckOutcome::new(
                 true,
                 Some(turn),
                 format!(

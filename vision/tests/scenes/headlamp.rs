@@ -436,11 +436,14 @@ fn blobs_are_counted_above_the_speck_floor_and_judged_by_the_bounds() {
     let holes = count(true, 500, 3, 3);
     assert_eq!(holes.value, Some(3.0), "{}", holes.reason);
     assert!(holes.passed, "{}", holes.reason);
+    // An exact count met is one object from failing either way.
+    assert_eq!(holes.margin, Some(1.0));
     // A lower floor counts the specks too; bounds that the count misses fail with the count.
     assert_eq!(count(true, 50, 0, 10).value, Some(5.0));
     let too_few = count(true, 500, 4, 10);
     assert!(!too_few.passed);
     assert_eq!(too_few.reason, "3 blobs (expected 4..10)");
+    assert_eq!(too_few.margin, Some(-1.0), "one blob short");
     // Bright blobs: the plate around the holes is one.
     assert_eq!(count(false, 500, 1, 1).value, Some(1.0));
 }
@@ -544,6 +547,38 @@ fn the_four_tasks_pass_good_assemblies_and_reject_each_defect_with_its_reason() 
                 );
             }
             assert!(result.steps.iter().all(|step| step.millis >= 0.0));
+            assert_margins_agree(&result, &task.name);
+            if expect_fail {
+                let failed = result.steps.iter().find(|step| !step.passed).unwrap();
+                assert!(
+                    failed.margin.is_some_and(|margin| margin < 0.0),
+                    "{}: the defect is outside a limit: {failed:?}",
+                    task.name
+                );
+            }
+        }
+    }
+}
+
+/// Every measured step's margin agrees with its verdict: at least 0 when it passed, at most 0
+/// when it failed; and every located or checked step that ran has one.
+fn assert_margins_agree(result: &rovis_vision::inspect::TaskResult, task: &str) {
+    for step in &result.steps {
+        if let Some(margin) = step.margin {
+            assert!(
+                margin.is_finite() && (margin >= 0.0) == step.passed || margin == 0.0,
+                "{task}/{}: margin {margin} but passed {} ({})",
+                step.name,
+                step.passed,
+                step.reason
+            );
+        } else {
+            assert!(
+                step.kind == "fixture" || !step.passed,
+                "{task}/{}: a passing {} step has no margin",
+                step.name,
+                step.kind
+            );
         }
     }
 }
@@ -571,6 +606,7 @@ fn the_shipped_tasks_judge_two_workcell_cycles_as_the_labels_say() {
                 "{} on frame {index} ({label}): {reasons:?}",
                 task.name
             );
+            assert_margins_agree(&result, &task.name);
         }
     }
 }

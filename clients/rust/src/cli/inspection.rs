@@ -55,7 +55,7 @@ async fn run_inspection(
         );
         for step in &response.steps {
             println!(
-                "  {} {:<18} {:<13} {:>10} {:>7.1} ms  {}{}",
+                "  {} {:<18} {:<13} {:>10} {:>7} {:>7.1} ms  {}{}",
                 match (step.passed, step.decides) {
                     (true, _) => "ok  ",
                     (false, true) => "FAIL",
@@ -65,6 +65,8 @@ async fn run_inspection(
                 step.kind,
                 step.value
                     .map_or("-".to_owned(), |value| format!("{value:.3}")),
+                step.margin
+                    .map_or("-".to_owned(), |margin| format!("{margin:+.2}")),
                 step.millis,
                 step.reason,
                 if step.decides { "" } else { " (not counted)" }

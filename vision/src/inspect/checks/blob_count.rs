@@ -52,7 +52,12 @@ pub fn blob_count(region: &Mat, params: &BlobParams) -> Result<CheckOutcome, Vis
             "{blobs} blobs (expected {}..{})",
             params.min_count, params.max_count
         ),
-    ))
+    )
+    .within([super::margin::count_within(
+        blobs,
+        params.min_count,
+        params.max_count,
+    )]))
 }
 
 /// Blobs in a region of the reference image (fixtured).

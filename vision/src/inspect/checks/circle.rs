@@ -165,6 +165,7 @@ pub fn circle_against(
         f64::from(seen[0] - reference[0]).hypot(f64::from(seen[1] - reference[1]));
     let radius_difference = f64::from((seen[2] - reference[2]).abs());
     let value = centre_distance.max(radius_difference);
+    let mut margins = vec![super::margin::at_most(value, params.tolerance_px)];
     if value >= params.tolerance_px {
         return Ok(CheckOutcome::new(
             false,
@@ -173,10 +174,15 @@ pub fn circle_against(
                 "damaged: circle {centre_distance:.1} px off centre, radius {radius_difference:.1} px off (tolerance {:.1} px)",
                 params.tolerance_px
             ),
-        ));
+        )
+        .within(margins));
     }
     if params.min_outline_share > 0.0 {
         let share = outline_share(&region_grey, seen, params.edge_threshold)?;
+        margins.push(super::margin::at_least(
+            share,
+            params.min_outline_share * expected,
+        ));
         if share < params.min_outline_share * expected {
             return Ok(CheckOutcome::new(
                 false,
@@ -186,7 +192,8 @@ pub fn circle_against(
                     share * 100.0,
                     expected * 100.0
                 ),
-            ));
+            )
+            .within(margins));
         }
     }
     Ok(CheckOutcome::new(
@@ -196,7 +203,8 @@ pub fn circle_against(
             "intact: circle r {:.1} px, {centre_distance:.1} px off centre",
             seen[2]
         ),
-    ))
+    )
+    .within(margins))
 }
 
 /// Hough circles in a located template's region against the template.

@@ -78,7 +78,11 @@ pub fn color_diff(
                 params.max_pixels
             )
         },
-    );
+    )
+    .within([super::margin::at_most(
+        count as f64,
+        params.max_pixels as f64,
+    )]);
     outcome.mask = Some(opened);
     Ok(outcome)
 }

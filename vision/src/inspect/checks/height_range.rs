@@ -76,7 +76,8 @@ pub fn height_range(region: &Mat, params: &HeightParams) -> Result<CheckOutcome,
                 params.min, params.max
             )
         },
-    ))
+    )
+    .within([super::margin::within(value, params.min, params.max)]))
 }
 
 /// The screw's height in a region given in the reference image (fixtured).

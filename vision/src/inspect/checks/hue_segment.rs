@@ -68,7 +68,12 @@ pub fn hue_segment(
             params.max_count,
             if listed.is_empty() { "" } else { ": " }
         ),
-    ))
+    )
+    .within([super::margin::count_within(
+        count,
+        params.min_count,
+        params.max_count,
+    )]))
 }
 
 /// The most frequent hue of an object's chromatic pixels (its interval only bounds it, and a

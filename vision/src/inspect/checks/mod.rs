@@ -40,17 +40,100 @@ pub struct CheckOutcome {
     pub found: Option<Location>,
     /// The pixels the check flagged (color_diff's difference mask), for overlays.
     pub mask: Option<Mat>,
+    /// How far inside the limits that decided the verdict its measurements lie ([`margin`]):
+    /// at least 0 when it passed, at most 0 when it failed; `None` when no limit decided it
+    /// (nothing measured, a part out of the image).
+    pub margin: Option<f64>,
 }
 
 impl CheckOutcome {
-    fn new(passed: bool, value: Option<f64>, reason: String) -> Self {
+    pub(crate) fn new(passed: bool, value: Option<f64>, reason: String) -> Self {
         Self {
             passed,
             value,
             reason,
             found: None,
             mask: None,
+            margin: None,
         }
+    }
+
+    /// With the closest of `margins`: the limit the verdict came nearest to deciding otherwise.
+    pub(crate) fn within(mut self, margins: impl IntoIterator<Item = f64>) -> Self {
+        self.margin = margins.into_iter().reduce(f64::min);
+        self
+    }
+}
+
+/// Margins: how far a measurement lies inside the limit it is judged by, as a share of that
+/// limit's scale, so that steps of every kind compare: 0 at the limit, negative outside; 1 in
+/// the middle of a range, or at zero under an upper bound. A gate or a person reads a small
+/// margin as "this verdict could flip with the next part's noise".
+pub mod margin {
+    /// Inside `min..=max`: the nearer end's distance over half the range.
+    pub fn within(value: f64, min: f64, max: f64) -> f64 {
+        let half = (max - min) / 2.0;
+        let inside = (value - min).min(max - value);
+        if half > 0.0 { inside / half } else { inside }
+    }
+
+    /// A count inside `min..=max`, in whole counts: how many more (or fewer) objects it takes
+    /// to fail, 1 for an exact count met; outside, how many too many (or few), negated. A
+    /// count is never "nearly" at its limit by noise smaller than one object.
+    pub fn count_within(count: u32, min: u32, max: u32) -> f64 {
+        let (count, min, max) = (f64::from(count), f64::from(min), f64::from(max));
+        if count < min {
+            count - min
+        } else if count > max {
+            max - count
+        } else {
+            (count - min).min(max - count) + 1.0
+        }
+    }
+
+    /// Under an upper bound (`value <= max` passes).
+    pub fn at_most(value: f64, max: f64) -> f64 {
+        (max - value) / scale(max)
+    }
+
+    /// Over a lower bound (`value >= min` passes).
+    pub fn at_least(value: f64, min: f64) -> f64 {
+        (value - min) / scale(min)
+    }
+
+    /// A limit's magnitude, or 1 for a limit of zero (a count that must stay 0).
+    fn scale(limit: f64) -> f64 {
+        if limit.abs() > f64::EPSILON {
+            limit.abs()
+        } else {
+            1.0
+        }
+    }
+}
+
+#[cfg(test)]
+mod margin_tests {
+    use super::margin::*;
+
+    fn near(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-12
+    }
+
+    #[test]
+    fn margins_are_shares_of_their_limits_and_counts_whole_objects() {
+        assert!(near(within(300.0, 270.0, 320.0), 0.8));
+        assert_eq!(within(270.0, 270.0, 320.0), 0.0);
+        assert!(near(within(330.0, 270.0, 320.0), -0.4));
+        assert_eq!(at_most(3.0, 4.0), 0.25);
+        assert_eq!(at_most(5.0, 4.0), -0.25);
+        assert_eq!(at_most(2.0, 0.0), -2.0, "a count that must stay 0");
+        assert!(near(at_least(0.9, 0.6), 0.5));
+        assert!(at_least(0.5, 0.6) < 0.0);
+        assert_eq!(count_within(2, 2, 2), 1.0);
+        assert_eq!(count_within(0, 0, 100), 1.0);
+        assert_eq!(count_within(5, 0, 10), 6.0);
+        assert_eq!(count_within(1, 2, 5), -1.0);
+        assert_eq!(count_within(8, 2, 5), -3.0);
     }
 }
 

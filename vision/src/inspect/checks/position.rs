@@ -63,6 +63,13 @@ pub fn position(
     let displacement = (found.center - nominal_center).norm() * scale;
     let tolerance = params.tolerance_px * scale;
     let turn = found.angle_deg - fixture.angle_deg;
+    // Judged in order (found, in place, upright, like the template): each limit reached adds its
+    // margin, and the verdict's is the closest of them.
+    let margins = [
+        super::margin::at_least(found.score, params.min_score),
+        super::margin::at_most(displacement, tolerance),
+        super::margin::at_most(turn.abs(), params.tolerance_deg),
+    ];
     let mut outcome = if found.score < params.min_score {
         CheckOutcome::new(
             false,
@@ -72,6 +79,7 @@ pub fn position(
                 found.score, params.min_score
             ),
         )
+        .within(margins[..1].iter().copied())
     } else if displacement > tolerance {
         CheckOutcome::new(
             false,
@@ -80,6 +88,7 @@ pub fn position(
                 "displaced: {displacement:.1} {unit} from its place (tolerance {tolerance:.1} {unit})"
             ),
         )
+        .within(margins[..2].iter().copied())
     } else if turn.abs() > params.tolerance_deg {
         CheckOutcome::new(
             false,
@@ -89,9 +98,20 @@ pub fn position(
                 params.tolerance_deg
             ),
         )
+        .within(margins)
     } else {
         match params.compare {
-            Some(comparison) => compare(image, template, &found, comparison, displacement, unit)?,
+            Some(comparison) => {
+                let compared = compare(image, template, &found, comparison, displacement, unit)?;
+                // No margin when the comparison could not be made (the part out of the image).
+                let closest = compared
+                    .margin
+                    .map(|margin| margins.into_iter().fold(margin, f64::min));
+                CheckOutcome {
+                    margin: closest,
+                    ..compared
+                }
+            }
             None => CheckOutcome::new(
                 true,
                 Some(displacement),
@@ -99,7 +119,8 @@ pub fn position(
                     "in place: {displacement:.1} {unit} off, turned {turn:.1}°, match {:.2}",
                     found.score
                 ),
-            ),
+            )
+            .within(margins),
         }
     };
     outcome.found = Some(found);
@@ -158,7 +179,8 @@ fn compare(
         } else {
             format!("differs from the template: {what} {difference:.3} over {max:.3}")
         },
-    ))
+    )
+    .within([super::margin::at_most(difference, max)]))
 }
 
 /// A part located near its nominal place (fixtured): missing, displaced, rotated, differs.
