@@ -107,6 +107,19 @@ pub enum ServiceError {
     },
     #[error("{}", if *version == 0 { format!("unknown task '{name}'; ListTasks shows the tasks") } else { format!("task '{name}' has no version {version}; GetTask lists the versions it keeps") })]
     UnknownTask { name: String, version: u32 },
+    #[error("task '{task}' has no golden image '{name}'; ListGoldenImages lists its golden set")]
+    UnknownGoldenImage { task: String, name: String },
+    /// The gate judged the version over its golden set and refuses it: each problem image as
+    /// a violation (`golden/NAME`), the report with ActivateTask's dry_run.
+    #[error(
+        "the gate refuses task '{task}' version {version}: {summary}; see each image below (ActivateTask with dry_run gives the whole report), fix the task or its golden set, or force it as admin with a reason"
+    )]
+    GateRefused {
+        task: String,
+        version: u32,
+        summary: String,
+        problems: Vec<FieldViolation>,
+    },
     #[error("task '{name}' was deleted, so its monitor ended; monitor another task")]
     TaskDeleted { name: String },
     #[error("no kept inspection result has id {id}; ListInspectionResults shows a task's")]
@@ -294,6 +307,8 @@ impl ServiceError {
             ServiceError::UnknownContainer { .. } => ErrorCode::NotFound,
             ServiceError::UnknownTemplate { .. } => ErrorCode::NotFound,
             ServiceError::UnknownTask { .. } => ErrorCode::NotFound,
+            ServiceError::UnknownGoldenImage { .. } => ErrorCode::NotFound,
+            ServiceError::GateRefused { .. } => ErrorCode::FailedPrecondition,
             ServiceError::UnknownResult { .. } => ErrorCode::NotFound,
             ServiceError::TaskDeleted { .. } => ErrorCode::NotFound,
             ServiceError::TriggersMissed { .. } => ErrorCode::ResourceExhausted,
@@ -333,12 +348,17 @@ impl ServiceError {
 
     fn violations(&self) -> &[FieldViolation] {
         match self {
-            ServiceError::InvalidArgument { violations } => violations,
+            ServiceError::InvalidArgument { violations }
+            | ServiceError::GateRefused {
+                problems: violations,
+                ..
+            } => violations,
             _ => &[],
         }
     }
 
-    /// The gRPC status, with `google.rpc.BadRequest` details for invalid arguments.
+    /// The gRPC status, with `google.rpc.BadRequest` details for invalid arguments and
+    /// `google.rpc.PreconditionFailure` details for a gate's refusal.
     pub fn to_status(&self) -> tonic::Status {
         let code = self.code().grpc_code();
         let message = self.public_message();
@@ -347,9 +367,20 @@ impl ServiceError {
             return tonic::Status::new(code, message);
         }
         let mut details = ErrorDetails::new();
+        let gate = matches!(self, ServiceError::GateRefused { .. });
         for violation in violations {
-            details
-                .add_bad_request_violation(violation.field.clone(), violation.description.clone());
+            if gate {
+                details.add_precondition_failure_violation(
+                    "GOLDEN_SET",
+                    violation.field.clone(),
+                    violation.description.clone(),
+                );
+            } else {
+                details.add_bad_request_violation(
+                    violation.field.clone(),
+                    violation.description.clone(),
+                );
+            }
         }
         tonic::Status::with_error_details(code, message, details)
     }

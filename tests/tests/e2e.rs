@@ -20,6 +20,7 @@ mod e2e {
     mod docs;
     mod faults;
     mod frames;
+    mod gate;
     mod health;
     mod hmi;
     mod inspection;

@@ -18,9 +18,15 @@ rpcs! {
     unary get_task(name: &str, version: u32) -> pb::GetTaskResponse
         = pb::GetTaskRequest { name: name.into(), version };
     unary list_tasks() -> pb::ListTasksResponse = pb::ListTasksRequest {};
-    /// Makes a stored version the task's active one (what version 0 runs).
-    unary activate_task(name: &str, version: u32) -> pb::ActivateTaskResponse
-        = pb::ActivateTaskRequest { name: name.into(), version };
+    /// Makes a stored version the task's active one (what version 0 runs), past the gate;
+    /// `dry_run` only judges it, `force` (admin, with a reason) overrules a refusal.
+    unary activate_task(request: pb::ActivateTaskRequest) -> pb::ActivateTaskResponse;
+    /// Stores a golden image of a task (replacing one of that name).
+    unary put_golden_image(request: pb::PutGoldenImageRequest) -> pb::PutGoldenImageResponse;
+    unary list_golden_images(task: &str) -> pb::ListGoldenImagesResponse
+        = pb::ListGoldenImagesRequest { task: task.into() };
+    unary delete_golden_image(task: &str, name: &str) -> pb::DeleteGoldenImageResponse
+        = pb::DeleteGoldenImageRequest { task: task.into(), name: name.into() };
     unary delete_task(name: &str) -> pb::DeleteTaskResponse
         = pb::DeleteTaskRequest { name: name.into() };
     /// Online monitoring: an inspection result per inspected camera frame.

@@ -30,6 +30,8 @@ rovis container create shelf --image label.png --size-m 0.3,0.2 --box-center 0,0
 rovis template create ring --image nominal.png --roi 1104,994,800,600\n  \
 rovis task apply deploy/tasks/housing.toml\n  \
 rovis inspect housing --image assembly.jpg --set ring_intact.tolerance_px=4 --overlay verdict.png\n  \
+rovis golden add housing --images graded/\n  \
+rovis task activate housing 3 --dry-run\n  \
 rovis task activate housing 3 --reason \"ring tolerance per ECR-118\"\n  \
 rovis audit --verify\n  \
 rovis --json cameras | jq .\n\nErrors print one line on stderr and exit with status 1; a failed inspection exits with 2."
@@ -98,6 +100,12 @@ enum Command {
     Task {
         #[command(subcommand)]
         command: cli::tasks::TaskCommand,
+    },
+    /// A task's golden set: images with the verdict each must get, which the gate judges
+    /// every version by before it may become active.
+    Golden {
+        #[command(subcommand)]
+        command: cli::golden::GoldenCommand,
     },
     Inspect(cli::inspection::InspectArguments),
     Monitor(cli::inspection::MonitorArguments),
@@ -209,6 +217,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
                 return Ok(Outcome::Failed);
             }
         }
+        Command::Golden { command } => cli::golden::golden(&client, command, json).await?,
         Command::Inspect(arguments) => {
             if !cli::inspection::inspect(&client, arguments, json).await? {
                 return Ok(Outcome::Failed);

@@ -32,6 +32,9 @@ pub struct InspectionConfig {
     /// Tasks stored at most (each keeps its versions and history); PutTask of a new name
     /// beyond it is refused.
     pub max_tasks: u32,
+    /// Golden images per task at most (each is a lossless frame in the database; 40 of 14 MP
+    /// are about 1 GB).
+    pub max_golden_images: u32,
     /// The most work one inspection may cost, in millions of pixel visits as estimated from
     /// its parameters, templates and frame before it runs (`rovis_vision::inspect::cost`); the
     /// shipped tasks cost 20 to 110 on 14 MP frames.
@@ -48,6 +51,7 @@ impl Default for InspectionConfig {
             history_per_task: 200,
             task_versions_kept: 50,
             max_tasks: 256,
+            max_golden_images: 100,
             max_work_mpx: 4000.0,
             max_memory_mb: 768.0,
         }
@@ -72,6 +76,12 @@ impl InspectionConfig {
             if !(value.is_finite() && value > 0.0 && value <= most) {
                 return Err(invalid(key, format!("{value} is not in (0, {most}]")));
             }
+        }
+        if !(1..=10_000).contains(&self.max_golden_images) {
+            return Err(invalid(
+                "inspection.max_golden_images",
+                format!("{} is not in 1..=10000", self.max_golden_images),
+            ));
         }
         if !(1..=MAX_TASKS).contains(&self.max_tasks) {
             return Err(invalid(

@@ -79,3 +79,18 @@ pub fn overlay_format(encoding: i32, quality: u8) -> Result<ImageFormat, Service
         )),
     }
 }
+
+pub fn golden_image(image: &crate::store::golden::GoldenImage) -> pb::GoldenImage {
+    pb::GoldenImage {
+        task: image.task.clone(),
+        name: image.name.clone(),
+        expected_passed: image.expected_passed,
+        width: image.width,
+        height: image.height,
+        sha256: image.sha256.clone(),
+        created_at: Some(super::timestamp(
+            std::time::UNIX_EPOCH
+                + std::time::Duration::from_millis(image.created_at_ms.max(0) as u64),
+        )),
+    }
+}

@@ -82,6 +82,36 @@ impl InspectionService for InspectionGrpc {
         ))
     }
 
+    #[instrument(skip_all, fields(task = %request.get_ref().task, image = %request.get_ref().name))]
+    async fn put_golden_image(
+        &self,
+        request: Request<pb::PutGoldenImageRequest>,
+    ) -> Result<Response<pb::PutGoldenImageResponse>, Status> {
+        Ok(Response::new(
+            inspection::put_golden_image(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all, fields(task = %request.get_ref().task))]
+    async fn list_golden_images(
+        &self,
+        request: Request<pb::ListGoldenImagesRequest>,
+    ) -> Result<Response<pb::ListGoldenImagesResponse>, Status> {
+        Ok(Response::new(
+            inspection::list_golden_images(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all, fields(task = %request.get_ref().task, image = %request.get_ref().name))]
+    async fn delete_golden_image(
+        &self,
+        request: Request<pb::DeleteGoldenImageRequest>,
+    ) -> Result<Response<pb::DeleteGoldenImageResponse>, Status> {
+        Ok(Response::new(
+            inspection::delete_golden_image(&self.state, request.get_ref()).await?,
+        ))
+    }
+
     #[instrument(skip_all, fields(task = %request.get_ref().name))]
     async fn get_task(
         &self,

@@ -114,6 +114,37 @@ pub async fn activate_task(
     Ok(Json(inspection::activate_task(&state, &request).await?))
 }
 
+/// Body: a PutGoldenImageRequest without `task` and `name` (the path names them).
+pub async fn put_golden_image(
+    State(state): State<Arc<AppState>>,
+    Path((task, name)): Path<(String, String)>,
+    ProtoJson(mut request): ProtoJson<pb::PutGoldenImageRequest>,
+) -> Result<Json<pb::PutGoldenImageResponse>, ServiceError> {
+    from_path("task", &mut request.task, task)?;
+    from_path("name", &mut request.name, name)?;
+    Ok(Json(inspection::put_golden_image(&state, &request).await?))
+}
+
+pub async fn golden_images(
+    State(state): State<Arc<AppState>>,
+    Path(task): Path<String>,
+) -> Result<Json<pb::ListGoldenImagesResponse>, ServiceError> {
+    let request = pb::ListGoldenImagesRequest { task };
+    Ok(Json(
+        inspection::list_golden_images(&state, &request).await?,
+    ))
+}
+
+pub async fn delete_golden_image(
+    State(state): State<Arc<AppState>>,
+    Path((task, name)): Path<(String, String)>,
+) -> Result<Json<pb::DeleteGoldenImageResponse>, ServiceError> {
+    let request = pb::DeleteGoldenImageRequest { task, name };
+    Ok(Json(
+        inspection::delete_golden_image(&state, &request).await?,
+    ))
+}
+
 pub async fn delete_task(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,

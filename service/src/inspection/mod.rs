@@ -4,6 +4,8 @@
 
 pub mod document;
 mod feed;
+mod gate;
+mod golden;
 mod history;
 mod inspect;
 mod monitor;
@@ -20,6 +22,7 @@ use crate::store::inspection::StoredTemplate;
 use crate::store::{self, Store, StoreError};
 
 pub use feed::{FeedEvent, ResultFeed};
+pub use golden::{delete_golden_image, list_golden_images, put_golden_image};
 pub use history::{get_inspection_result, list_inspection_results};
 pub use inspect::{inspect, prepare_task};
 pub use monitor::{check_label, monitor, trigger};

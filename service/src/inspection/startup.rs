@@ -183,16 +183,32 @@ async fn apply_folder(state: &AppState, folder: &Path) -> anyhow::Result<()> {
             .with_context(|| format!("inspection.tasks_dir: {}", path.display()))?;
         let mut task = response.task.unwrap_or_default();
         if task.version != task.active_version {
-            let activated = activate_task(
-                state,
-                &pb::ActivateTaskRequest {
-                    name: task.name.clone(),
-                    version: task.version,
-                },
-            )
-            .await
-            .with_context(|| format!("inspection.tasks_dir: activating {}", path.display()))?;
-            task = activated.task.unwrap_or_default();
+            let request = pb::ActivateTaskRequest {
+                name: task.name.clone(),
+                version: task.version,
+                ..Default::default()
+            };
+            match activate_task(state, &request).await {
+                Ok(activated) => task = activated.task.unwrap_or_default(),
+                // A file the gate refuses stays a draft: the line keeps running the version
+                // that passed, and the log says why the new one did not go live.
+                Err(ServiceError::GateRefused { summary, .. }) => {
+                    tracing::error!(
+                        file = %path.display(),
+                        task = %task.name,
+                        version = task.version,
+                        active = task.active_version,
+                        %summary,
+                        "the gate refuses the tasks folder's version; it stays a draft"
+                    );
+                }
+                Err(error) => {
+                    return Err(anyhow::Error::new(error).context(format!(
+                        "inspection.tasks_dir: activating {}",
+                        path.display()
+                    )));
+                }
+            }
         }
         tracing::info!(
             file = %path.display(),

@@ -295,12 +295,50 @@ pub async fn activate_task(
             "is required: a stored version of the task (GetTask lists them)",
         ));
     }
+    let caller = crate::runtime::gate::Caller::current();
+    if request.force {
+        // The role table gives ActivateTask to engineers; past the gate is the admin's.
+        caller.may("ActivateTask with force", crate::config::Role::Admin)?;
+        if caller.reason.is_empty() {
+            return Err(ServiceError::invalid(
+                crate::runtime::gate::REASON_HEADER,
+                "a forced activation needs a reason: say why the gate's refusal is overruled",
+            ));
+        }
+    }
+    let mut report = super::gate::judge(state, &request.name, request.version).await?;
+    let (stored, _) = stored_task(state, &request.name, request.version).await?;
+    if request.dry_run {
+        return Ok(pb::ActivateTaskResponse {
+            task: Some(convert::task_info(&stored, &parse_stored(&stored)?)),
+            previous_version: stored.active_version,
+            gate: Some(report),
+        });
+    }
+    if !report.passed {
+        if !request.force {
+            return Err(ServiceError::GateRefused {
+                task: request.name.clone(),
+                version: request.version,
+                summary: super::gate::summary(&report),
+                problems: super::gate::problems(&report),
+            });
+        }
+        report.forced = true;
+    }
+    let note = if report.forced {
+        format!("forced past the gate: {}", super::gate::summary(&report))
+    } else if report.images == 0 {
+        "no golden set to judge by".to_owned()
+    } else {
+        format!("gate passed: {}", super::gate::summary(&report))
+    };
     let (name, version) = (request.name.clone(), request.version);
-    let actor = crate::runtime::gate::Caller::current().actor();
+    let actor = caller.actor();
     let (stored, previous) = state
         .inspection
         .db(move |connection| {
-            crate::store::inspection::activate_task(connection, &name, version, &actor)
+            crate::store::inspection::activate_task(connection, &name, version, &note, &actor)
         })
         .await?
         .ok_or_else(|| ServiceError::UnknownTask {
@@ -311,10 +349,11 @@ pub async fn activate_task(
         .inspection
         .changes
         .activated(&stored.name, stored.version);
-    tracing::info!(task = %stored.name, version, previous, "inspection task version activated");
+    tracing::info!(task = %stored.name, version, previous, forced = report.forced, "inspection task version activated");
     Ok(pb::ActivateTaskResponse {
         task: Some(convert::task_info(&stored, &parse_stored(&stored)?)),
         previous_version: previous,
+        gate: Some(report),
     })
 }
 

@@ -250,6 +250,7 @@ pub async fn call(
                 let request = pb::ActivateTaskRequest {
                     name: name.clone(),
                     version,
+                    ..Default::default()
                 };
                 crate::inspection::activate_task(state, &request).await?;
             }

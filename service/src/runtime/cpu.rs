@@ -382,6 +382,11 @@ impl CpuPool {
         }
     }
 
+    /// How many jobs run at once.
+    pub fn workers(&self) -> usize {
+        self.shared.workers
+    }
+
     /// How long a job of this context is expected to take, or a refusal at once of one that
     /// would not finish before its caller's deadline: the wait for a worker as the queue
     /// stands plus a typical job of its kind. Waiting anyway would use a worker for an answer

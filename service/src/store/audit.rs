@@ -215,12 +215,12 @@ mod tests {
         assert!(!put("second").1);
         assert!(
             store
-                .with(|c| inspection::activate_task(c, "screw", 7, &engineer()))
+                .with(|c| inspection::activate_task(c, "screw", 7, "", &engineer()))
                 .unwrap()
                 .is_none()
         );
         store
-            .with(|c| inspection::activate_task(c, "screw", 2, &engineer()))
+            .with(|c| inspection::activate_task(c, "screw", 2, "", &engineer()))
             .unwrap()
             .unwrap();
         store

@@ -273,6 +273,7 @@ pub fn activate_task(
     connection: &mut Connection,
     name: &str,
     version: u32,
+    note: &str,
     actor: &Actor,
 ) -> Result<Option<(StoredTask, u32)>, StoreError> {
     let transaction = connection.transaction()?;
@@ -290,7 +291,11 @@ pub fn activate_task(
         actor,
         &Change {
             operation: "ActivateTask",
-            subject: format!("task {name} active version {previous} -> {version}"),
+            subject: if note.is_empty() {
+                format!("task {name} active version {previous} -> {version}")
+            } else {
+                format!("task {name} active version {previous} -> {version} ({note})")
+            },
             before: was_active
                 .map_or_else(String::new, |task| sha256_hex(task.document.as_bytes())),
             after: sha256_hex(before.document.as_bytes()),
@@ -419,13 +424,15 @@ pub fn remove_task(
             transaction.execute("DELETE FROM inspection_task WHERE name = ?1", [name])?;
         let results =
             transaction.execute("DELETE FROM inspection_result WHERE task = ?1", [name])?;
+        let golden = transaction.execute("DELETE FROM golden_image WHERE task = ?1", [name])?;
         audit::append(
             &transaction,
             actor,
             &Change {
                 operation: "DeleteTask",
                 subject: format!(
-                    "task {name}: {versions} version(s) up to {}, {results} result(s)",
+                    "task {name}: {versions} version(s) up to {}, {results} result(s), \
+                     {golden} golden image(s)",
                     latest.version
                 ),
                 before: sha256_hex(latest.document.as_bytes()),
@@ -573,7 +580,7 @@ mod tests {
         assert_eq!(versions, vec![1, 8, 9, 10, 11, 12]);
         assert!(store.with(|c| task(c, "screw", 3)).unwrap().is_none());
         let (now, before) = store
-            .with(|c| activate_task(c, "screw", 10, &Actor::server()))
+            .with(|c| activate_task(c, "screw", 10, "", &Actor::server()))
             .unwrap()
             .unwrap();
         assert_eq!((now.version, now.active_version, before), (10, 10, 1));
@@ -590,13 +597,13 @@ mod tests {
         put(&store, "screw", "b", 10);
         assert_eq!(
             store
-                .with(|c| activate_task(c, "screw", 3, &Actor::server()))
+                .with(|c| activate_task(c, "screw", 3, "", &Actor::server()))
                 .unwrap(),
             None
         );
         assert_eq!(
             store
-                .with(|c| activate_task(c, "housing", 1, &Actor::server()))
+                .with(|c| activate_task(c, "housing", 1, "", &Actor::server()))
                 .unwrap(),
             None
         );

@@ -9,6 +9,7 @@ pub mod audit;
 pub mod calibrations;
 pub mod containers;
 pub mod examples;
+pub mod golden;
 pub mod inspection;
 
 use std::path::{Path, PathBuf};
@@ -152,6 +153,18 @@ const MIGRATIONS: &[&str] = &[
     BEGIN SELECT RAISE(ABORT, 'the audit trail is append-only'); END;
     CREATE TRIGGER audit_no_delete BEFORE DELETE ON audit
     BEGIN SELECT RAISE(ABORT, 'the audit trail is append-only'); END;",
+    // Each task's golden set (golden.rs): lossless images with the verdict they must get.
+    "CREATE TABLE golden_image (
+        task TEXT NOT NULL,
+        name TEXT NOT NULL,
+        image_png BLOB NOT NULL,
+        width INTEGER NOT NULL,
+        height INTEGER NOT NULL,
+        expected_passed INTEGER NOT NULL,
+        sha256 TEXT NOT NULL,
+        created_at_ms INTEGER NOT NULL,
+        PRIMARY KEY (task, name)
+    );",
 ];
 
 #[derive(Debug)]

@@ -39,7 +39,14 @@ async fn every_change_is_recorded_with_who_and_why_and_a_tampered_record_is_name
     };
     engineer.put_task(put("first")).await.unwrap();
     engineer.put_task(put("second")).await.unwrap();
-    engineer.activate_task("line", 2).await.unwrap();
+    engineer
+        .activate_task(pb::ActivateTaskRequest {
+            name: "line".into(),
+            version: 2,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
 
     // A reason too long is refused before anything changes: no version, no record.
     let http = reqwest::Client::new();
@@ -79,7 +86,7 @@ async fn every_change_is_recorded_with_who_and_why_and_a_tampered_record_is_name
         ]
     );
     assert_eq!(
-        records[2]["subject"], "task line active version 1 -> 2",
+        records[2]["subject"], "task line active version 1 -> 2 (no golden set to judge by)",
         "{records:?}"
     );
     // Reading the trail is the engineer's; the operator hears why not.

@@ -556,7 +556,14 @@ async fn a_new_version_is_a_draft_until_activated_and_a_running_monitor_follows_
     let refused = |version: u32, task: &str| {
         let client = client.clone();
         let task = task.to_owned();
-        async move { refusal(client.activate_task(&task, version).await.unwrap_err()) }
+        async move {
+            let request = pb::ActivateTaskRequest {
+                name: task,
+                version,
+                ..Default::default()
+            };
+            refusal(client.activate_task(request).await.unwrap_err())
+        }
     };
     let (code, field, _) = refused(0, "screw").await;
     assert_eq!(

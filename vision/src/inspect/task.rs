@@ -187,14 +187,47 @@ impl PassRule {
     }
 }
 
+/// What a version of the task must show over its golden set before it becomes the active
+/// one (`[gate]`; absent: no false reject, margins of at least 0.05).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GatePolicy {
+    /// Golden images expected to pass that may fail, and the version still be activated.
+    pub false_reject_budget: u32,
+    /// A deciding step whose margin (`StepResult::margin`) lies closer than this to its limit,
+    /// either side, on any golden image refuses the activation: that verdict could flip with
+    /// the next part's noise.
+    pub min_margin: f64,
+}
+
+impl Default for GatePolicy {
+    fn default() -> Self {
+        Self {
+            false_reject_budget: 0,
+            min_margin: 0.05,
+        }
+    }
+}
+
+impl GatePolicy {
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// The most false rejects a gate may allow.
+const MAX_FALSE_REJECT_BUDGET: u32 = 10_000;
+
 /// A task as documents write it: name and description, which steps decide (`[pass]`,
-/// absent: every step), then the `[[steps]]`.
+/// absent: every step), what activation needs (`[gate]`), then the `[[steps]]`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Task {
     pub name: String,
     pub description: String,
     #[serde(skip_serializing_if = "PassRule::is_all")]
     pub pass: PassRule,
+    #[serde(skip_serializing_if = "GatePolicy::is_default")]
+    pub gate: GatePolicy,
     pub steps: Vec<Step>,
 }
 
@@ -211,6 +244,18 @@ impl Task {
     /// `known` does not have.
     pub fn violations(&self, known: impl Fn(&str) -> bool) -> Vec<Violation> {
         let mut violations = Vec::new();
+        if !(0.0..=1.0).contains(&self.gate.min_margin) {
+            violations.push(Violation {
+                path: "gate.min_margin".into(),
+                message: format!("{} is outside 0..1", self.gate.min_margin),
+            });
+        }
+        if self.gate.false_reject_budget > MAX_FALSE_REJECT_BUDGET {
+            violations.push(Violation {
+                path: "gate.false_reject_budget".into(),
+                message: format!("must be at most {MAX_FALSE_REJECT_BUDGET}"),
+            });
+        }
         if self.steps.is_empty() {
             violations.push(Violation {
                 path: "steps".into(),

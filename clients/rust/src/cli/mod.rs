@@ -5,6 +5,7 @@ pub mod calibrate;
 pub mod cameras;
 pub mod containers;
 pub mod files;
+pub mod golden;
 pub mod inspection;
 pub mod parse;
 pub mod print;

@@ -26,7 +26,20 @@ pub enum TaskCommand {
     List,
     /// Make a stored version the task's active one: every inspection, monitor and trigger of
     /// version 0 runs it from now on (running monitors switch at their next frame).
-    Activate { name: String, version: u32 },
+    ///
+    /// The gate judges the version over the task's golden set first (`rovis golden`) and
+    /// refuses on an escape, false rejects over the task's budget or a deciding margin under
+    /// its minimum, naming each image.
+    Activate {
+        name: String,
+        version: u32,
+        /// Judge the version over the golden set and print the report; activate nothing.
+        #[arg(long)]
+        dry_run: bool,
+        /// Activate past the gate's refusal (admin role, with --reason).
+        #[arg(long)]
+        force: bool,
+    },
     /// Print a task's document (the active version, or --version N).
     Show {
         name: String,
@@ -80,7 +93,13 @@ pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> any
                 .await?;
             let task = response.task.clone().unwrap_or_default();
             if activate && task.version != task.active_version {
-                let activated = client.activate_task(&task.name, task.version).await?;
+                let activated = client
+                    .activate_task(pb::ActivateTaskRequest {
+                        name: task.name.clone(),
+                        version: task.version,
+                        ..Default::default()
+                    })
+                    .await?;
                 show(json, &activated, |activated| {
                     print_activated(&task.name, activated)
                 })?;
@@ -104,9 +123,33 @@ pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> any
                 );
             })?;
         }
-        TaskCommand::Activate { name, version } => {
-            let response = client.activate_task(&name, version).await?;
-            show(json, &response, |response| print_activated(&name, response))?;
+        TaskCommand::Activate {
+            name,
+            version,
+            dry_run,
+            force,
+        } => {
+            let response = client
+                .activate_task(pb::ActivateTaskRequest {
+                    name: name.clone(),
+                    version,
+                    dry_run,
+                    force,
+                })
+                .await?;
+            show(json, &response, |response| {
+                if let Some(report) = &response.gate {
+                    print_gate(report);
+                }
+                if dry_run {
+                    println!("dry run: nothing activated");
+                } else {
+                    print_activated(&name, response);
+                }
+            })?;
+            if dry_run {
+                return Ok(response.gate.is_none_or(|report| report.passed));
+            }
         }
         TaskCommand::List => {
             let response = client.list_tasks().await?;
@@ -165,6 +208,50 @@ pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> any
         }
     }
     Ok(true)
+}
+
+/// The gate's report: a line per golden image, then the verdict.
+fn print_gate(report: &pb::GateReport) {
+    if report.images == 0 {
+        println!("gate: the task has no golden set, nothing to judge by (rovis golden add)");
+        return;
+    }
+    println!(
+        "{:<24} {:<8} {:<7} {:<7} {:<13} CLOSEST STEP",
+        "GOLDEN IMAGE", "EXPECTED", "JUDGED", "ACTIVE", "PROBLEM"
+    );
+    let word = |passed: bool| if passed { "pass" } else { "fail" };
+    for verdict in &report.verdicts {
+        println!(
+            "{:<24} {:<8} {:<7} {:<7} {:<13} {}{}",
+            verdict.image,
+            word(verdict.expected_passed),
+            word(verdict.passed),
+            word(verdict.active_passed),
+            if verdict.problem.is_empty() {
+                "-"
+            } else {
+                &verdict.problem
+            },
+            verdict.closest_step,
+            verdict
+                .closest_margin
+                .map_or(String::new(), |margin| format!(" (margin {margin:+.3})"))
+        );
+    }
+    println!(
+        "gate: {} for version {} over {} image(s): {} escape(s), {} false reject(s) (budget {}), {} under margin {}{} ({:.0} ms)",
+        if report.passed { "PASSED" } else { "REFUSED" },
+        report.version,
+        report.images,
+        report.escapes,
+        report.false_rejects,
+        report.false_reject_budget,
+        report.near_limit,
+        report.min_margin,
+        if report.forced { ", FORCED" } else { "" },
+        report.millis
+    );
 }
 
 fn print_activated(name: &str, response: &pb::ActivateTaskResponse) {
@@ -228,13 +315,13 @@ async fn history(
 
 /// One graded image of a verification set.
 #[derive(Debug)]
-struct Graded {
-    file: String,
-    should_pass: bool,
+pub(super) struct Graded {
+    pub(super) file: String,
+    pub(super) should_pass: bool,
 }
 
 /// `labels.csv`: `FILE,pass` or `FILE,fail` per line; `#` starts a comment.
-fn read_labels(path: &std::path::Path) -> anyhow::Result<Vec<Graded>> {
+pub(super) fn read_labels(path: &std::path::Path) -> anyhow::Result<Vec<Graded>> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read the labels file {}", path.display()))?;
     let mut graded = Vec::new();

@@ -21,7 +21,7 @@
 
 use serde::Deserialize;
 
-use super::task::{PassRule, Step, StepKind, Task, Violation};
+use super::task::{GatePolicy, PassRule, Step, StepKind, Task, Violation};
 
 /// The document's top level as read, its steps still raw (each is read by its kind).
 #[derive(Debug, Deserialize)]
@@ -32,6 +32,8 @@ struct RawTask {
     description: String,
     #[serde(default)]
     pass: PassRule,
+    #[serde(default)]
+    gate: GatePolicy,
     steps: Vec<serde_json::Value>,
 }
 
@@ -61,6 +63,7 @@ impl Task {
             name: raw.name,
             description: raw.description,
             pass: raw.pass,
+            gate: raw.gate,
             steps,
         })
     }

@@ -272,3 +272,26 @@ fn the_written_form_is_the_stored_one() {
         "{written}"
     );
 }
+
+#[test]
+fn a_gate_policy_is_read_checked_and_written_only_when_not_the_default() {
+    let gated = SCREW.replace(
+        "[[steps]]\n        name = \"base\"",
+        "[gate]\n        false_reject_budget = 2\n        min_margin = 0.1\n\n        [[steps]]\n        name = \"base\"",
+    );
+    let task = Task::from_toml(&gated).unwrap();
+    assert_eq!(
+        (task.gate.false_reject_budget, task.gate.min_margin),
+        (2, 0.1)
+    );
+    assert_eq!(Task::from_toml(&task.to_toml().unwrap()).unwrap(), task);
+    assert_eq!(
+        problems(&gated.replace("min_margin = 0.1", "min_margin = 1.5")),
+        ["gate.min_margin"]
+    );
+    let typo = refused(&gated.replace("min_margin", "min_margn"));
+    assert!(typo.path.starts_with("gate"), "{typo:?}");
+    let plain = Task::from_toml(SCREW).unwrap();
+    assert!(plain.gate.is_default());
+    assert!(!plain.to_toml().unwrap().contains("[gate]"));
+}

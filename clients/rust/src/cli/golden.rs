@@ -1,0 +1,130 @@
+//! `rovis golden`: a task's golden set, the images with the verdict each must get that the
+//! activation gate judges every new version by.
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+use clap::Subcommand;
+use rovis_client::{RovisClient, proto as pb};
+
+use super::parse::{SourceArguments, frame_source};
+use super::print::{show, utc_time};
+use super::tasks::read_labels;
+
+#[derive(Debug, Subcommand)]
+pub enum GoldenCommand {
+    /// Add images to a task's golden set (replacing any of the same name): a folder in `task
+    /// verify`'s layout (DIR/labels.csv: `FILE,pass` or `FILE,fail` per line) with a progress
+    /// bar, or one image with --expect. Each is named by its file name without extension.
+    Add {
+        task: String,
+        #[arg(long, value_name = "DIR", conflicts_with = "image")]
+        images: Option<PathBuf>,
+        /// The labels file; default DIR/labels.csv.
+        #[arg(long, value_name = "FILE", requires = "images")]
+        labels: Option<PathBuf>,
+        #[arg(long, value_name = "FILE", requires = "expect")]
+        image: Option<PathBuf>,
+        /// The verdict the image must get: pass or fail.
+        #[arg(long, value_parser = ["pass", "fail"])]
+        expect: Option<String>,
+    },
+    /// The task's golden set.
+    List { task: String },
+    /// Remove one image from the golden set.
+    Delete { task: String, name: String },
+}
+
+pub async fn golden(
+    client: &RovisClient,
+    command: GoldenCommand,
+    json: bool,
+) -> anyhow::Result<()> {
+    match command {
+        GoldenCommand::Add {
+            task,
+            images,
+            labels,
+            image,
+            expect,
+        } => {
+            let graded: Vec<(PathBuf, bool)> = match (images, image, expect) {
+                (Some(folder), _, _) => {
+                    let labels = labels.unwrap_or_else(|| folder.join("labels.csv"));
+                    read_labels(&labels)?
+                        .into_iter()
+                        .map(|graded| (folder.join(&graded.file), graded.should_pass))
+                        .collect()
+                }
+                (None, Some(file), Some(expect)) => vec![(file, expect == "pass")],
+                _ => bail!("give --images DIR, or --image FILE with --expect pass|fail"),
+            };
+            let progress = if json || graded.len() < 2 {
+                indicatif::ProgressBar::hidden()
+            } else {
+                indicatif::ProgressBar::new(graded.len() as u64)
+            };
+            let mut stored = Vec::new();
+            for (path, expected_passed) in graded {
+                let name = path
+                    .file_stem()
+                    .and_then(|stem| stem.to_str())
+                    .unwrap_or_default()
+                    .to_owned();
+                progress.set_message(name.clone());
+                let source = frame_source(SourceArguments::image(path))?;
+                let Some(pb::frame_source::Source::Image(image)) = source.source else {
+                    bail!("not an image file");
+                };
+                let answer = client
+                    .put_golden_image(pb::PutGoldenImageRequest {
+                        task: task.clone(),
+                        name,
+                        image: Some(image),
+                        expected_passed,
+                    })
+                    .await?;
+                stored.extend(answer.image);
+                progress.inc(1);
+            }
+            progress.finish_and_clear();
+            show(json, &stored, |stored| {
+                println!("{} golden image(s) stored for task '{task}'", stored.len());
+            })?;
+        }
+        GoldenCommand::List { task } => {
+            let response = client.list_golden_images(&task).await?;
+            show(json, &response, |response| {
+                println!(
+                    "{:<24} {:<8} {:>11} {:<19} SHA256",
+                    "NAME", "EXPECTED", "SIZE", "STORED (UTC)"
+                );
+                for image in &response.images {
+                    let ms = image
+                        .created_at
+                        .as_ref()
+                        .map_or(0, |time| time.seconds * 1000);
+                    println!(
+                        "{:<24} {:<8} {:>11} {:<19} {}",
+                        image.name,
+                        if image.expected_passed {
+                            "pass"
+                        } else {
+                            "fail"
+                        },
+                        format!("{}x{}", image.width, image.height),
+                        utc_time(ms),
+                        &image.sha256[..image.sha256.len().min(12)]
+                    );
+                }
+            })?;
+        }
+        GoldenCommand::Delete { task, name } => {
+            let response = client.delete_golden_image(&task, &name).await?;
+            show(json, &response, |_| {
+                println!("golden image '{name}' removed from task '{task}'");
+            })?;
+        }
+    }
+    Ok(())
+}

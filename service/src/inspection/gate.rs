@@ -1,0 +1,211 @@
+//! The activation gate: before a version becomes the one the line runs, it judges every image
+//! of the task's golden set, beside the version active now, and refuses on an escape (a part
+//! expected to fail passes), false rejects over the task's `[gate]` budget, or a deciding step
+//! whose margin to its limit is under the task's minimum. The same images, templates and
+//! version give the same report: runs are deterministic and reported in image order.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use futures::{StreamExt, TryStreamExt};
+use rovis_proto::rovis::v1 as pb;
+
+use super::inspect::{Prepared, RunOptions, prepare, run_inspection};
+use crate::cameras::sources::{SourceImage, decode_image};
+use crate::error::{FieldViolation, ServiceError};
+use crate::state::AppState;
+
+/// The gate's report on `version` of task `name` over its golden set.
+pub(super) async fn judge(
+    state: &AppState,
+    name: &str,
+    version: u32,
+) -> Result<pb::GateReport, ServiceError> {
+    let started = Instant::now();
+    let candidate = Arc::new(prepare(state, name, version, &[]).await?);
+    let active_version = candidate.stored.active_version;
+    let active = if active_version == version {
+        None
+    } else {
+        Some(Arc::new(prepare(state, name, active_version, &[]).await?))
+    };
+    let policy = candidate.task.gate.clone();
+    let task = name.to_owned();
+    let images = state
+        .store
+        .run(move |connection| crate::store::golden::list(connection, &task))
+        .await
+        .map_err(ServiceError::from_store)?;
+    // As many images at once as there are CPU workers (each holds one decoded frame), in the
+    // golden set's order whatever finishes first.
+    let verdicts: Vec<pb::GoldenVerdict> = futures::stream::iter(images)
+        .map(|image| {
+            judge_one(
+                state,
+                candidate.clone(),
+                active.clone(),
+                image,
+                policy.min_margin,
+            )
+        })
+        .buffered(state.cpu.workers().max(1))
+        .try_collect()
+        .await?;
+    let count = |problem: &str| verdicts.iter().filter(|v| v.problem == problem).count() as u32;
+    let (escapes, false_rejects, near_limit) = (
+        count("escape"),
+        count("false_reject"),
+        verdicts
+            .iter()
+            .filter(|verdict| {
+                verdict
+                    .closest_margin
+                    .is_some_and(|margin| margin.abs() < policy.min_margin)
+            })
+            .count() as u32,
+    );
+    Ok(pb::GateReport {
+        passed: escapes == 0 && false_rejects <= policy.false_reject_budget && near_limit == 0,
+        version,
+        active_version,
+        images: verdicts.len() as u32,
+        escapes,
+        false_rejects,
+        false_reject_budget: policy.false_reject_budget,
+        near_limit,
+        min_margin: policy.min_margin,
+        verdicts,
+        forced: false,
+        millis: started.elapsed().as_secs_f64() * 1e3,
+    })
+}
+
+/// One golden image judged by the candidate and, when it is another, the active version.
+async fn judge_one(
+    state: &AppState,
+    candidate: Arc<Prepared>,
+    active: Option<Arc<Prepared>>,
+    image: crate::store::golden::GoldenImage,
+    min_margin: f64,
+) -> Result<pb::GoldenVerdict, ServiceError> {
+    // Read and decoded on a CPU worker: a 14 MP PNG is a third of a second to inflate.
+    let (store, task, name) = (state.store.clone(), image.task.clone(), image.name.clone());
+    let decoded = state
+        .cpu
+        .run(move || {
+            let stored = store
+                .with(|connection| crate::store::golden::get(connection, &task, &name))
+                .map_err(ServiceError::from_store)?
+                .ok_or_else(|| ServiceError::UnknownGoldenImage {
+                    task: task.clone(),
+                    name: name.clone(),
+                })?;
+            decode_image(
+                &pb::Image {
+                    encoding: pb::ImageEncoding::Png as i32,
+                    data: stored.image_png,
+                    ..Default::default()
+                },
+                "golden image",
+            )
+        })
+        .await??;
+    let source = Arc::new(SourceImage::Uploaded(decoded));
+    let judged = run_inspection(state, candidate, source.clone(), RunOptions::default()).await?;
+    let active_passed = match active {
+        Some(active) => {
+            run_inspection(state, active, source, RunOptions::default())
+                .await?
+                .passed
+        }
+        None => judged.passed,
+    };
+    let closest = judged
+        .steps
+        .iter()
+        .filter(|step| step.decides)
+        .filter_map(|step| step.margin.map(|margin| (step.name.clone(), margin)))
+        .min_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+    let problem = match (image.expected_passed, judged.passed) {
+        (false, true) => "escape",
+        (true, false) => "false_reject",
+        _ if closest
+            .as_ref()
+            .is_some_and(|(_, margin)| margin.abs() < min_margin) =>
+        {
+            "near_limit"
+        }
+        _ => "",
+    };
+    Ok(pb::GoldenVerdict {
+        image: image.name,
+        expected_passed: image.expected_passed,
+        passed: judged.passed,
+        active_passed,
+        problem: problem.to_owned(),
+        steps: judged.steps,
+        closest_step: closest
+            .as_ref()
+            .map(|(name, _)| name.clone())
+            .unwrap_or_default(),
+        closest_margin: closest.map(|(_, margin)| margin),
+    })
+}
+
+/// The problems of a refused report, one per image, for the refusal's details.
+pub(super) fn problems(report: &pb::GateReport) -> Vec<FieldViolation> {
+    report
+        .verdicts
+        .iter()
+        .filter(|verdict| !verdict.problem.is_empty())
+        .map(|verdict| FieldViolation {
+            field: format!("golden/{}", verdict.image),
+            description: describe(verdict),
+        })
+        .collect()
+}
+
+fn describe(verdict: &pb::GoldenVerdict) -> String {
+    let expected = if verdict.expected_passed {
+        "pass"
+    } else {
+        "fail"
+    };
+    let got = if verdict.passed { "passed" } else { "failed" };
+    let closest = verdict.closest_margin.map_or(String::new(), |margin| {
+        format!(
+            "; closest step {} at margin {margin:+.3}",
+            verdict.closest_step
+        )
+    });
+    let was = if verdict.active_passed == verdict.passed {
+        String::new()
+    } else {
+        format!(
+            " (the active version {})",
+            if verdict.active_passed {
+                "passed it"
+            } else {
+                "failed it"
+            }
+        )
+    };
+    match verdict.problem.as_str() {
+        "escape" => format!("expected to {expected}, {got}{was}: an escape{closest}"),
+        "false_reject" => format!("expected to {expected}, {got}{was}: a false reject{closest}"),
+        _ => format!("{got} as expected, but too close to a limit{closest}"),
+    }
+}
+
+/// The report's one-line summary.
+pub(super) fn summary(report: &pb::GateReport) -> String {
+    format!(
+        "{} golden image(s): {} escape(s), {} false reject(s) (budget {}), {} too close to a limit (margin under {})",
+        report.images,
+        report.escapes,
+        report.false_rejects,
+        report.false_reject_budget,
+        report.near_limit,
+        report.min_margin
+    )
+}

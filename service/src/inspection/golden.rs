@@ -1,0 +1,116 @@
+//! A task's golden set over the API: images with the verdict each must get, stored lossless
+//! (an upload of any encoding is kept as the PNG of its decoded pixels), which the activation
+//! gate (`gate.rs`) judges every new version by.
+
+use opencv::prelude::*;
+use rovis_proto::rovis::v1 as pb;
+
+use crate::cameras::sources::decode_image;
+use crate::convert;
+use crate::error::ServiceError;
+use crate::state::AppState;
+use crate::store::golden::GoldenImage;
+
+/// Longest golden image name.
+const MAX_NAME_CHARS: usize = 64;
+
+pub async fn put_golden_image(
+    state: &AppState,
+    request: &pb::PutGoldenImageRequest,
+) -> Result<pb::PutGoldenImageResponse, ServiceError> {
+    check_name(&request.name)?;
+    // The task must exist: a golden set belongs to one, and goes when it is deleted.
+    super::tasks::stored_task(state, &request.task, 0).await?;
+    let image = request
+        .image
+        .clone()
+        .ok_or_else(|| ServiceError::invalid("image", "is required: the golden image"))?;
+    let (png, width, height) = state
+        .cpu
+        .run(move || {
+            let decoded = decode_image(&image, "image")?;
+            let png =
+                rovis_vision::encoding::encode(&decoded, rovis_vision::encoding::ImageFormat::Png)
+                    .map_err(|error| ServiceError::from_vision(error, "image"))?;
+            Ok::<_, ServiceError>((png, decoded.cols() as u32, decoded.rows() as u32))
+        })
+        .await??;
+    let row = GoldenImage {
+        task: request.task.clone(),
+        name: request.name.clone(),
+        sha256: crate::store::audit::sha256_hex(&png),
+        image_png: png,
+        width,
+        height,
+        expected_passed: request.expected_passed,
+        created_at_ms: 0,
+    };
+    let most = state.config.inspection.max_golden_images;
+    let actor = crate::runtime::gate::Caller::current().actor();
+    let stored = state
+        .store
+        .run(move |connection| crate::store::golden::put(connection, &row, most, &actor))
+        .await
+        .map_err(ServiceError::from_store)?
+        .ok_or(ServiceError::QuotaReached {
+            what: "golden images for this task",
+            limit: most as usize,
+            key: "inspection.max_golden_images",
+        })?;
+    tracing::info!(task = %stored.task, image = %stored.name, expected_passed = stored.expected_passed, "golden image stored");
+    Ok(pb::PutGoldenImageResponse {
+        image: Some(convert::golden_image(&stored)),
+    })
+}
+
+pub async fn list_golden_images(
+    state: &AppState,
+    request: &pb::ListGoldenImagesRequest,
+) -> Result<pb::ListGoldenImagesResponse, ServiceError> {
+    super::tasks::stored_task(state, &request.task, 0).await?;
+    let task = request.task.clone();
+    let images = state
+        .store
+        .run(move |connection| crate::store::golden::list(connection, &task))
+        .await
+        .map_err(ServiceError::from_store)?;
+    Ok(pb::ListGoldenImagesResponse {
+        images: images.iter().map(convert::golden_image).collect(),
+    })
+}
+
+pub async fn delete_golden_image(
+    state: &AppState,
+    request: &pb::DeleteGoldenImageRequest,
+) -> Result<pb::DeleteGoldenImageResponse, ServiceError> {
+    let (task, name) = (request.task.clone(), request.name.clone());
+    let actor = crate::runtime::gate::Caller::current().actor();
+    let removed = state
+        .store
+        .run(move |connection| crate::store::golden::remove(connection, &task, &name, &actor))
+        .await
+        .map_err(ServiceError::from_store)?
+        .ok_or_else(|| ServiceError::UnknownGoldenImage {
+            task: request.task.clone(),
+            name: request.name.clone(),
+        })?;
+    Ok(pb::DeleteGoldenImageResponse {
+        deleted: Some(convert::golden_image(&removed)),
+    })
+}
+
+fn check_name(name: &str) -> Result<(), ServiceError> {
+    let fine = !name.is_empty()
+        && name.chars().count() <= MAX_NAME_CHARS
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    if fine {
+        Ok(())
+    } else {
+        Err(ServiceError::invalid(
+            "name",
+            format!("must be 1..{MAX_NAME_CHARS} letters, digits, '-', '_' or '.'"),
+        ))
+    }
+}

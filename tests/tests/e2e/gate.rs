@@ -1,0 +1,246 @@
+//! The activation gate over a real rovisd: a golden set of plates with dark squares, a task
+//! that counts them, and versions that would ship a defect (refused, with the image named),
+//! reject a good part (refused unless the task's budget allows it), or judge every image as
+//! expected (activated). Forcing past a refusal takes the admin role and a reason, and the
+//! audit trail says so.
+
+use rovis_client::{ClientOptions, RovisClient};
+use rovis_e2e::{TestServer, config_with, refusal, synthetic_camera};
+use rovis_proto::rovis::v1 as pb;
+use rovis_service::config::{Role, TokenConfig};
+
+/// A light 128x128 plate with `squares` dark 12x12 squares on it, raw BGR.
+fn plate(squares: u32) -> pb::Image {
+    let (width, height) = (128u32, 128u32);
+    let mut pixels = vec![220u8; (width * height * 3) as usize];
+    for square in 0..squares {
+        let (left, top) = (8 + (square % 4) * 28, 8 + (square / 4) * 28);
+        for y in top..top + 12 {
+            for x in left..left + 12 {
+                let at = ((y * width + x) * 3) as usize;
+                pixels[at..at + 3].copy_from_slice(&[30, 30, 30]);
+            }
+        }
+    }
+    pb::Image {
+        encoding: pb::ImageEncoding::RawBgr8 as i32,
+        width,
+        height,
+        data: pixels,
+    }
+}
+
+/// The plate task: at most `max` squares pass; `gate` is the document's `[gate]` table.
+fn plate_task(max: u32, gate: &str) -> pb::PutTaskRequest {
+    pb::PutTaskRequest {
+        document: format!(
+            "name = \"plate\"\n{gate}\n[[steps]]\nname = \"squares\"\nkind = \"blob_count\"\n\
+             region = [0, 0, 128, 128]\nmin_area_px = 50\nmin_count = 1\nmax_count = {max}\n"
+        ),
+        format: pb::TaskFormat::Toml as i32,
+    }
+}
+
+async fn holder(server: &TestServer, name: &str, reason: Option<&str>) -> RovisClient {
+    server
+        .client_with(ClientOptions {
+            token: Some(format!("{name}-secret")),
+            reason: reason.map(str::to_owned),
+            ..ClientOptions::new(&server.grpc_url)
+        })
+        .await
+}
+
+fn activation(version: u32, dry_run: bool, force: bool) -> pb::ActivateTaskRequest {
+    pb::ActivateTaskRequest {
+        name: "plate".into(),
+        version,
+        dry_run,
+        force,
+    }
+}
+
+/// The active version, as inspections of version 0 run it.
+async fn active(client: &RovisClient) -> u32 {
+    client
+        .get_task("plate", 0)
+        .await
+        .unwrap()
+        .task
+        .unwrap()
+        .active_version
+}
+
+#[tokio::test]
+async fn the_gate_refuses_an_escape_and_a_false_reject_and_only_an_admin_forces_it() {
+    let folder = tempfile::tempdir().unwrap();
+    let mut config = config_with(vec![synthetic_camera("bumblebee")]);
+    config.auth.tokens = [("qe", Role::Engineer), ("boss", Role::Admin)]
+        .into_iter()
+        .map(|(name, role)| {
+            let token_file = folder.path().join(name);
+            std::fs::write(&token_file, format!("{name}-secret")).unwrap();
+            TokenConfig {
+                name: name.into(),
+                role,
+                token_file,
+            }
+        })
+        .collect();
+    let server = TestServer::start(config).await;
+    let qe = holder(&server, "qe", None).await;
+
+    // Version 1: up to 3 squares pass. Its golden set: 2 squares (good), 6 (a defect).
+    qe.put_task(plate_task(3, "")).await.unwrap();
+    for (name, squares, expected_passed) in [("two", 2, true), ("six", 6, false)] {
+        qe.put_golden_image(pb::PutGoldenImageRequest {
+            task: "plate".into(),
+            name: name.into(),
+            image: Some(plate(squares)),
+            expected_passed,
+        })
+        .await
+        .unwrap();
+    }
+    let listed = qe.list_golden_images("plate").await.unwrap().images;
+    assert_eq!(
+        listed
+            .iter()
+            .map(|image| (image.name.as_str(), image.expected_passed, image.width))
+            .collect::<Vec<_>>(),
+        [("six", false, 128), ("two", true, 128)]
+    );
+    // A golden image that does not decode is refused by field, and nothing is stored.
+    let (code, field, _) = refusal(
+        qe.put_golden_image(pb::PutGoldenImageRequest {
+            task: "plate".into(),
+            name: "broken".into(),
+            image: Some(pb::Image {
+                encoding: pb::ImageEncoding::Png as i32,
+                data: b"not a png".to_vec(),
+                ..Default::default()
+            }),
+            expected_passed: true,
+        })
+        .await
+        .unwrap_err(),
+    );
+    assert_eq!(code, tonic::Code::InvalidArgument);
+    assert!(field.unwrap().starts_with("image"));
+    assert_eq!(
+        qe.list_golden_images("plate").await.unwrap().images.len(),
+        2
+    );
+
+    // Version 2 lets 10 squares pass: the defect would ship. Refused, the image named.
+    qe.put_task(plate_task(10, "")).await.unwrap();
+    let error = qe
+        .activate_task(activation(2, false, false))
+        .await
+        .unwrap_err();
+    let (code, _, message) = refusal(error);
+    assert_eq!(code, tonic::Code::FailedPrecondition, "{message}");
+    assert!(message.contains("1 escape(s)"), "{message}");
+    assert_eq!(active(&qe).await, 1, "a refusal changes nothing");
+    // The dry run gives the whole report, the same twice, beside the active version's verdict.
+    let report = || async {
+        qe.activate_task(activation(2, true, false))
+            .await
+            .unwrap()
+            .gate
+            .unwrap()
+    };
+    // Timings aside, the same report twice.
+    let untimed = |mut report: pb::GateReport| {
+        report.millis = 0.0;
+        for verdict in &mut report.verdicts {
+            for step in &mut verdict.steps {
+                step.millis = 0.0;
+            }
+        }
+        report
+    };
+    let (first, second) = (untimed(report().await), untimed(report().await));
+    assert_eq!(
+        (
+            first.passed,
+            first.images,
+            first.escapes,
+            first.false_rejects
+        ),
+        (false, 2, 1, 0)
+    );
+    let six = first.verdicts.iter().find(|v| v.image == "six").unwrap();
+    assert_eq!(
+        (six.problem.as_str(), six.passed, six.active_passed),
+        ("escape", true, false)
+    );
+    assert_eq!(six.closest_step, "squares");
+    assert_eq!(first, second, "the gate is deterministic");
+
+    // Version 3 rejects the good plate: a false reject, refused with a budget of 0 ...
+    qe.put_task(plate_task(1, "")).await.unwrap();
+    let (code, _, message) = refusal(
+        qe.activate_task(activation(3, false, false))
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!(code, tonic::Code::FailedPrecondition);
+    assert!(
+        message.contains("1 false reject(s) (budget 0)"),
+        "{message}"
+    );
+    // ... and activated when the task allows one (version 4).
+    qe.put_task(plate_task(1, "[gate]\nfalse_reject_budget = 1\n"))
+        .await
+        .unwrap();
+    let activated = qe.activate_task(activation(4, false, false)).await.unwrap();
+    assert!(activated.gate.unwrap().passed);
+    assert_eq!(active(&qe).await, 4);
+
+    // Forcing version 2 past the gate: not an engineer's, not without a reason.
+    let (code, _, _) = refusal(
+        qe.activate_task(activation(2, false, true))
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!(code, tonic::Code::PermissionDenied);
+    let boss = holder(&server, "boss", None).await;
+    let (code, field, _) = refusal(
+        boss.activate_task(activation(2, false, true))
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!(
+        (code, field.as_deref()),
+        (tonic::Code::InvalidArgument, Some("x-rovis-reason"))
+    );
+    assert_eq!(active(&qe).await, 4);
+    let boss = holder(&server, "boss", Some("line stop: supplier part, ticket 7")).await;
+    let forced = boss
+        .activate_task(activation(2, false, true))
+        .await
+        .unwrap();
+    assert!(forced.gate.unwrap().forced);
+    assert_eq!(active(&qe).await, 2);
+    let trail = boss.list_audit_records(0, 1000).await.unwrap().records;
+    let last = trail.last().unwrap();
+    assert_eq!(
+        (
+            last.operation.as_str(),
+            last.who.as_str(),
+            last.reason.as_str()
+        ),
+        (
+            "ActivateTask",
+            "token:boss",
+            "line stop: supplier part, ticket 7"
+        )
+    );
+    assert!(
+        last.subject.contains("forced past the gate"),
+        "{}",
+        last.subject
+    );
+    server.stop().await;
+}
