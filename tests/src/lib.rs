@@ -636,3 +636,22 @@ pub fn blob_task(name: &str, description: &str) -> String {
         "name = \"{name}\"\ndescription = \"{description}\"\n[[steps]]\nname = \"blobs\"\nkind = \"blob_count\"\nregion = [0, 0, 64, 64]\nmin_area_px = 10\nmin_count = 0\nmax_count = 100000\n"
     )
 }
+
+/// Named bearer tokens for `[auth]`, each `{name}-secret` in a file of its own in `folder`.
+pub fn named_tokens(
+    folder: &std::path::Path,
+    holders: &[(&str, rovis_service::config::Role)],
+) -> Vec<rovis_service::config::TokenConfig> {
+    holders
+        .iter()
+        .map(|(name, role)| {
+            let token_file = folder.join(format!("{name}.token"));
+            std::fs::write(&token_file, format!("{name}-secret\n")).expect("a token file");
+            rovis_service::config::TokenConfig {
+                name: (*name).into(),
+                role: *role,
+                token_file,
+            }
+        })
+        .collect()
+}

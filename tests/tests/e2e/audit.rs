@@ -2,9 +2,9 @@
 //! rovisd's back found by `rovis audit --verify`.
 
 use rovis_client::ClientOptions;
-use rovis_e2e::{TestServer, blob_task, config_with, synthetic_camera};
+use rovis_e2e::{TestServer, blob_task, config_with, named_tokens, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::config::{Role, TokenConfig};
+use rovis_service::config::Role;
 
 #[tokio::test]
 async fn every_change_is_recorded_with_who_and_why_and_a_tampered_record_is_named() {
@@ -12,18 +12,10 @@ async fn every_change_is_recorded_with_who_and_why_and_a_tampered_record_is_name
     let data = tempfile::tempdir().unwrap();
     let mut config = config_with(vec![synthetic_camera("bumblebee")]);
     config.storage.data_dir = data.path().to_owned();
-    config.auth.tokens = [("qe", Role::Engineer), ("hmi", Role::Operator)]
-        .into_iter()
-        .map(|(name, role)| {
-            let token_file = folder.path().join(name);
-            std::fs::write(&token_file, format!("{name}-secret")).unwrap();
-            TokenConfig {
-                name: name.into(),
-                role,
-                token_file,
-            }
-        })
-        .collect();
+    config.auth.tokens = named_tokens(
+        folder.path(),
+        &[("qe", Role::Engineer), ("hmi", Role::Operator)],
+    );
     let server = TestServer::start(config).await;
     let reason = "Ringtoleranz geändert (ECR-118)";
     let engineer = server

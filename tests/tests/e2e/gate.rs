@@ -5,9 +5,9 @@
 //! audit trail says so.
 
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_e2e::{TestServer, config_with, refusal, synthetic_camera};
+use rovis_e2e::{TestServer, config_with, named_tokens, refusal, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::config::{Role, TokenConfig};
+use rovis_service::config::Role;
 
 /// A light 128x128 plate with `squares` dark 12x12 squares on it, raw BGR.
 fn plate(squares: u32) -> pb::Image {
@@ -75,18 +75,10 @@ async fn active(client: &RovisClient) -> u32 {
 async fn the_gate_refuses_an_escape_and_a_false_reject_and_only_an_admin_forces_it() {
     let folder = tempfile::tempdir().unwrap();
     let mut config = config_with(vec![synthetic_camera("bumblebee")]);
-    config.auth.tokens = [("qe", Role::Engineer), ("boss", Role::Admin)]
-        .into_iter()
-        .map(|(name, role)| {
-            let token_file = folder.path().join(name);
-            std::fs::write(&token_file, format!("{name}-secret")).unwrap();
-            TokenConfig {
-                name: name.into(),
-                role,
-                token_file,
-            }
-        })
-        .collect();
+    config.auth.tokens = named_tokens(
+        folder.path(),
+        &[("qe", Role::Engineer), ("boss", Role::Admin)],
+    );
     let server = TestServer::start(config).await;
     let qe = holder(&server, "qe", None).await;
 

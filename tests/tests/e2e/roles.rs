@@ -2,12 +2,12 @@
 //! client) and HTTP (curl, a foreign client); a refusal is PERMISSION_DENIED / 403 and changes
 //! nothing.
 
-use std::path::Path;
-
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_e2e::{TestServer, blob_task, config_with, noise_upload, refusal, synthetic_camera};
+use rovis_e2e::{
+    TestServer, blob_task, config_with, named_tokens, noise_upload, refusal, synthetic_camera,
+};
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::config::{Role, TokenConfig};
+use rovis_service::config::Role;
 
 /// Holders and their roles; each token is `{name}-secret`.
 const HOLDERS: [(&str, Role); 4] = [
@@ -16,21 +16,6 @@ const HOLDERS: [(&str, Role); 4] = [
     ("qe", Role::Engineer),
     ("boss", Role::Admin),
 ];
-
-fn tokens(folder: &Path) -> Vec<TokenConfig> {
-    HOLDERS
-        .iter()
-        .map(|(name, role)| {
-            let token_file = folder.join(format!("{name}.token"));
-            std::fs::write(&token_file, format!("{name}-secret\n")).unwrap();
-            TokenConfig {
-                name: (*name).into(),
-                role: *role,
-                token_file,
-            }
-        })
-        .collect()
-}
 
 async fn as_holder(server: &TestServer, name: &str) -> RovisClient {
     server
@@ -76,7 +61,7 @@ async fn curl(
 async fn each_role_may_call_what_the_table_gives_it_and_a_refusal_changes_nothing() {
     let folder = tempfile::tempdir().unwrap();
     let mut config = config_with(vec![synthetic_camera("bumblebee")]);
-    config.auth.tokens = tokens(folder.path());
+    config.auth.tokens = named_tokens(folder.path(), &HOLDERS);
     let server = TestServer::start(config).await;
     let (board, hmi, qe, boss) = (
         as_holder(&server, "board").await,
