@@ -626,7 +626,8 @@ mod tests {
                         "DROP TRIGGER inspection_task_active_gone;
                          DROP TABLE inspection_task_active;
                          ALTER TABLE inspection_task DROP COLUMN template_hashes;
-                         DROP TABLE audit;",
+                         DROP TABLE audit;
+                         DROP TABLE golden_image;",
                     )?;
                     let before = super::super::MIGRATIONS
                         .iter()

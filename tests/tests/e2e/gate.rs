@@ -236,3 +236,108 @@ async fn the_gate_refuses_an_escape_and_a_false_reject_and_only_an_admin_forces_
     );
     server.stop().await;
 }
+
+/// A light 256x256 plate with a 32x32 patch of noise (a part) whose top-left corner is at
+/// (100 + `shift`, 100).
+fn marked(shift: u32) -> pb::Image {
+    let (width, height) = (256u32, 256u32);
+    let mut pixels = vec![200u8; (width * height * 3) as usize];
+    for y in 0..32u32 {
+        for x in 0..32u32 {
+            let value = (y * 32 + x).wrapping_mul(2_654_435_761) >> 24;
+            let at = (((100 + y) * width + 100 + shift + x) * 3) as usize;
+            pixels[at..at + 3].fill(value as u8);
+        }
+    }
+    pb::Image {
+        encoding: pb::ImageEncoding::RawBgr8 as i32,
+        width,
+        height,
+        data: pixels,
+    }
+}
+
+fn position_task(gate: &str) -> pb::PutTaskRequest {
+    pb::PutTaskRequest {
+        document: format!(
+            "name = \"plate\"\n{gate}\n[[steps]]\nname = \"part\"\nkind = \"position\"\n\
+             template = \"part\"\nradius_px = 40\ntolerance_px = 10\n"
+        ),
+        format: pb::TaskFormat::Toml as i32,
+    }
+}
+
+#[tokio::test]
+async fn a_verdict_too_close_to_its_limit_refuses_the_activation_until_the_task_allows_it() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    client
+        .create_template(pb::CreateTemplateRequest {
+            name: "part".into(),
+            source: Some(rovis_e2e::image_source(marked(0))),
+            rect: Some(pb::Rect {
+                x: 100,
+                y: 100,
+                width: 32,
+                height: 32,
+            }),
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    client.put_task(position_task("")).await.unwrap();
+    // Both plates must pass: in place, and 9 px off with a tolerance of 10.
+    for (name, shift) in [("nominal", 0), ("shifted", 9)] {
+        client
+            .put_golden_image(pb::PutGoldenImageRequest {
+                task: "plate".into(),
+                name: name.into(),
+                image: Some(marked(shift)),
+                expected_passed: true,
+            })
+            .await
+            .unwrap();
+    }
+    // A version that wants a margin of 0.2: the shifted plate passes at about 0.1.
+    client
+        .put_task(position_task("[gate]\nmin_margin = 0.2\n"))
+        .await
+        .unwrap();
+    let (code, _, message) = refusal(
+        client
+            .activate_task(activation(2, false, false))
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!(code, tonic::Code::FailedPrecondition);
+    assert!(message.contains("1 too close to a limit"), "{message}");
+    let report = client
+        .activate_task(activation(2, true, false))
+        .await
+        .unwrap()
+        .gate
+        .unwrap();
+    let shifted = report
+        .verdicts
+        .iter()
+        .find(|v| v.image == "shifted")
+        .unwrap();
+    assert_eq!(
+        (shifted.problem.as_str(), shifted.passed),
+        ("near_limit", true)
+    );
+    assert_eq!(shifted.closest_step, "part");
+    let margin = shifted.closest_margin.unwrap();
+    assert!(
+        (margin - 0.1).abs() < 0.03,
+        "displaced 9 px of 10: {margin}"
+    );
+    // The default minimum (0.05) lets it through.
+    client.put_task(position_task("")).await.unwrap();
+    let activated = client
+        .activate_task(activation(3, false, false))
+        .await
+        .unwrap();
+    assert!(activated.gate.unwrap().passed);
+    server.stop().await;
+}
