@@ -131,12 +131,16 @@ class Object3D:
 
 @dataclass
 class InspectionStep:
+    """One step's verdict: its measured value, and its `margin`, how far inside the limits
+    that decided it (0 at a limit, negative outside; None where no limit decided)."""
+
     name: str
     kind: str
     passed: bool
     value: Optional[float]
     reason: str
     decides: bool
+    margin: Optional[float] = None
 
 
 @dataclass(frozen=True)
@@ -198,6 +202,7 @@ class InspectionResult:
                     value=s.value if s.HasField("value") else None,
                     reason=s.reason,
                     decides=s.decides,
+                    margin=s.margin if s.HasField("margin") else None,
                 )
                 for s in response.steps
             ],

@@ -116,6 +116,10 @@ def test_inspection_verdicts_follow_the_assembly_on_the_workcell(vision):
     results = [vision.inspect(task, camera="workcell") for task in TASKS]
     for result in results:
         assert result.task in TASKS and result.steps, result
+        # Each measured step says how far inside its limits it is, on the side its verdict says.
+        for step in result.steps:
+            if step.margin is not None:
+                assert (step.margin >= 0) == step.passed or step.margin == 0, step
         label = result.source.rsplit(": ", 1)[-1]
         # A good assembly passes every task; a defective one fails the task that checks it.
         if label == "good":
