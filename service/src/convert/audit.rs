@@ -1,7 +1,5 @@
 //! audit.proto: the trail's records as the API sends them.
 
-use std::time::{Duration, UNIX_EPOCH};
-
 use rovis_proto::rovis::v1 as pb;
 
 use crate::store::audit::Record;
@@ -9,9 +7,7 @@ use crate::store::audit::Record;
 pub fn audit_record(record: &Record) -> pb::AuditRecord {
     pb::AuditRecord {
         id: record.id.max(0) as u64,
-        time: Some(super::timestamp(
-            UNIX_EPOCH + Duration::from_millis(record.at_ms.max(0) as u64),
-        )),
+        time: Some(super::timestamp_ms(record.at_ms)),
         who: record.who.clone(),
         operation: record.operation.clone(),
         subject: record.subject.clone(),

@@ -109,6 +109,11 @@ pub fn timestamp(time: SystemTime) -> pbjson_types::Timestamp {
     }
 }
 
+/// A store's milliseconds since the Unix epoch (negative: the epoch) as a Timestamp.
+pub fn timestamp_ms(ms: i64) -> pbjson_types::Timestamp {
+    timestamp(UNIX_EPOCH + std::time::Duration::from_millis(ms.max(0) as u64))
+}
+
 pub fn pan_tilt(pose: PanTilt) -> pb::PanTiltPose {
     pb::PanTiltPose {
         pan_deg: pose.pan_deg,

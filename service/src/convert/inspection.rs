@@ -88,9 +88,6 @@ pub fn golden_image(image: &crate::store::golden::GoldenImage) -> pb::GoldenImag
         width: image.width,
         height: image.height,
         sha256: image.sha256.clone(),
-        created_at: Some(super::timestamp(
-            std::time::UNIX_EPOCH
-                + std::time::Duration::from_millis(image.created_at_ms.max(0) as u64),
-        )),
+        created_at: Some(super::timestamp_ms(image.created_at_ms)),
     }
 }

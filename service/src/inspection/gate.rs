@@ -11,7 +11,7 @@ use futures::{StreamExt, TryStreamExt};
 use rovis_proto::rovis::v1 as pb;
 
 use super::inspect::{Prepared, RunOptions, prepare, run_inspection};
-use crate::cameras::sources::{SourceImage, decode_image};
+use crate::cameras::sources::SourceImage;
 use crate::error::{FieldViolation, ServiceError};
 use crate::state::AppState;
 
@@ -100,14 +100,9 @@ async fn judge_one(
                     task: task.clone(),
                     name: name.clone(),
                 })?;
-            decode_image(
-                &pb::Image {
-                    encoding: pb::ImageEncoding::Png as i32,
-                    data: stored.image_png,
-                    ..Default::default()
-                },
-                "golden image",
-            )
+            // The store's own PNG: decoded as it is, not as a client's upload.
+            rovis_vision::encoding::decode(&stored.image_png)
+                .map_err(|error| ServiceError::vision_failure(error, "decoding a golden image"))
         })
         .await??;
     let source = Arc::new(SourceImage::Uploaded(decoded));
