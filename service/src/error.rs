@@ -125,6 +125,14 @@ pub enum ServiceError {
     #[error("no kept inspection result has id {id}; ListInspectionResults shows a task's")]
     UnknownResult { id: u64 },
     #[error(
+        "result {id} is not in the replay archive (its task's [archive] policy did not keep it, or the archive's quota evicted it); ListArchivedResults shows what is"
+    )]
+    UnknownArchivedResult { id: u64 },
+    #[error(
+        "the archived frame of result {id} is lost: {reason}; the record is listed but cannot be replayed (DeleteArchivedResults removes it)"
+    )]
+    ArchivedFrameLost { id: u64, reason: String },
+    #[error(
         "the monitor of camera '{camera}' fell {missed} triggers behind (inspections take longer than parts come); those parts were not inspected: monitor again, and raise cpu_workers or trigger less often"
     )]
     TriggersMissed { camera: String, missed: u64 },
@@ -206,6 +214,8 @@ pub enum ErrorCode {
     DeadlineExceeded,
     Unauthenticated,
     PermissionDenied,
+    /// Stored data is gone or damaged (an archived frame's file).
+    DataLoss,
     Internal,
 }
 
@@ -221,6 +231,7 @@ impl ErrorCode {
             ErrorCode::DeadlineExceeded => tonic::Code::DeadlineExceeded,
             ErrorCode::Unauthenticated => tonic::Code::Unauthenticated,
             ErrorCode::PermissionDenied => tonic::Code::PermissionDenied,
+            ErrorCode::DataLoss => tonic::Code::DataLoss,
             ErrorCode::Internal => tonic::Code::Internal,
         }
     }
@@ -237,6 +248,7 @@ impl ErrorCode {
             ErrorCode::DeadlineExceeded => "DEADLINE_EXCEEDED",
             ErrorCode::Unauthenticated => "UNAUTHENTICATED",
             ErrorCode::PermissionDenied => "PERMISSION_DENIED",
+            ErrorCode::DataLoss => "DATA_LOSS",
             ErrorCode::Internal => "INTERNAL",
         }
     }
@@ -254,6 +266,7 @@ impl ErrorCode {
             ErrorCode::DeadlineExceeded => Ua::BadTimeout,
             ErrorCode::Unauthenticated => Ua::BadIdentityTokenRejected,
             ErrorCode::PermissionDenied => Ua::BadUserAccessDenied,
+            ErrorCode::DataLoss => Ua::BadDataLost,
             ErrorCode::Internal => Ua::BadInternalError,
         }
     }
@@ -270,6 +283,8 @@ impl ErrorCode {
             ErrorCode::DeadlineExceeded => StatusCode::GATEWAY_TIMEOUT,
             ErrorCode::Unauthenticated => StatusCode::UNAUTHORIZED,
             ErrorCode::PermissionDenied => StatusCode::FORBIDDEN,
+            // Not the generic 500: the body says which record, and the server is fine.
+            ErrorCode::DataLoss => StatusCode::GONE,
             ErrorCode::Internal => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -310,6 +325,8 @@ impl ServiceError {
             ServiceError::UnknownGoldenImage { .. } => ErrorCode::NotFound,
             ServiceError::GateRefused { .. } => ErrorCode::FailedPrecondition,
             ServiceError::UnknownResult { .. } => ErrorCode::NotFound,
+            ServiceError::UnknownArchivedResult { .. } => ErrorCode::NotFound,
+            ServiceError::ArchivedFrameLost { .. } => ErrorCode::DataLoss,
             ServiceError::TaskDeleted { .. } => ErrorCode::NotFound,
             ServiceError::TriggersMissed { .. } => ErrorCode::ResourceExhausted,
             ServiceError::TemplateExists { .. } => ErrorCode::AlreadyExists,

@@ -192,6 +192,7 @@ pub async fn start(
     let data_dir = config.storage.data_dir.clone();
     let world_config = config.clone();
     let decoded_gauge = metrics.templates_decoded_pixels.clone();
+    let archive_metrics = metrics.archive.clone();
     let (store, classes, containers, inspection) = tokio::task::spawn_blocking(move || {
         let references = rovis_vision::segment::built_in_references();
         let store = Arc::new(Store::open(&data_dir)?);
@@ -208,6 +209,7 @@ pub async fn start(
             &world_config.inspection,
             world_config.storage.decoded_template_pixels,
             decoded_gauge,
+            archive_metrics,
         )?;
         Ok::<_, anyhow::Error>((store, classes, containers, inspection))
     })

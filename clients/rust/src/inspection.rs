@@ -41,4 +41,13 @@ rpcs! {
         = pb::GetInspectionResultRequest { id };
     /// Runs an inspection task on a frame or an uploaded image.
     unary inspect(request: pb::InspectRequest) -> pb::InspectResponse;
+    /// The replay archive, newest first.
+    unary list_archived_results(request: pb::ListArchivedResultsRequest)
+        -> pb::ListArchivedResultsResponse;
+    /// Runs an archived result again and compares it step by step.
+    unary replay_inspection(request: pb::ReplayInspectionRequest)
+        -> pb::ReplayInspectionResponse;
+    /// Deletes archived results (admin).
+    unary delete_archived_results(request: pb::DeleteArchivedResultsRequest)
+        -> pb::DeleteArchivedResultsResponse;
 }

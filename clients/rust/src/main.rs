@@ -107,6 +107,12 @@ enum Command {
         #[command(subcommand)]
         command: cli::golden::GoldenCommand,
     },
+    /// The replay archive: production results kept with their frames (each task's
+    /// `[archive]` policy), to replay exactly as they ran or with another version.
+    Archive {
+        #[command(subcommand)]
+        command: cli::archive::ArchiveCommand,
+    },
     Inspect(cli::inspection::InspectArguments),
     Monitor(cli::inspection::MonitorArguments),
     Trigger(cli::inspection::TriggerArguments),
@@ -218,6 +224,11 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
             }
         }
         Command::Golden { command } => cli::golden::golden(&client, command, json).await?,
+        Command::Archive { command } => {
+            if !cli::archive::archive(&client, command, json).await? {
+                return Ok(Outcome::Failed);
+            }
+        }
         Command::Inspect(arguments) => {
             if !cli::inspection::inspect(&client, arguments, json).await? {
                 return Ok(Outcome::Failed);

@@ -42,7 +42,22 @@ pub struct InspectionConfig {
     /// The most memory one inspection's step may allocate, megabytes, estimated likewise
     /// (turned template copies of a rotation search included).
     pub max_memory_mb: f64,
+    /// The replay archive's size at most, megabytes: production results each task's
+    /// `[archive]` policy keeps, with their frame lossless (a 14 MP frame is 10 to 30 MB as
+    /// PNG). Past it the oldest records go first; 0 archives nothing. The audit trail and the
+    /// history are not part of it.
+    pub archive_max_mb: u64,
+    /// Results waiting for the archive writer at most (each holds its frame in memory); one
+    /// more is not archived, counted in `rovis_archive_dropped_total`. The writer runs at a low
+    /// priority beside inspections and never delays a verdict.
+    pub archive_queue: u32,
 }
+
+/// The largest archive, megabytes.
+const MAX_ARCHIVE_MB: u64 = 1_000_000;
+
+/// The most results waiting to be archived (64 frames of 14 MP are 2.7 GB of memory).
+const MAX_ARCHIVE_QUEUE: u32 = 64;
 
 impl Default for InspectionConfig {
     fn default() -> Self {
@@ -54,6 +69,8 @@ impl Default for InspectionConfig {
             max_golden_images: 100,
             max_work_mpx: 4000.0,
             max_memory_mb: 768.0,
+            archive_max_mb: 2048,
+            archive_queue: 4,
         }
     }
 }
@@ -87,6 +104,21 @@ impl InspectionConfig {
             return Err(invalid(
                 "inspection.max_tasks",
                 format!("{} is not in 1..{MAX_TASKS}", self.max_tasks),
+            ));
+        }
+        if self.archive_max_mb > MAX_ARCHIVE_MB {
+            return Err(invalid(
+                "inspection.archive_max_mb",
+                format!(
+                    "{} is more than {MAX_ARCHIVE_MB} (1 TB)",
+                    self.archive_max_mb
+                ),
+            ));
+        }
+        if !(1..=MAX_ARCHIVE_QUEUE).contains(&self.archive_queue) {
+            return Err(invalid(
+                "inspection.archive_queue",
+                format!("{} is not in 1..{MAX_ARCHIVE_QUEUE}", self.archive_queue),
             ));
         }
         if self.history_per_task > MAX_HISTORY_PER_TASK {

@@ -80,6 +80,32 @@ pub fn overlay_format(encoding: i32, quality: u8) -> Result<ImageFormat, Service
     }
 }
 
+pub fn archived_result(
+    record: &crate::store::archive::ArchivedResult,
+    mut result: pb::InspectResponse,
+) -> pb::ArchivedResult {
+    result.result_id = record.result_id as u64;
+    pb::ArchivedResult {
+        result_id: record.result_id as u64,
+        task: record.task.clone(),
+        version: record.version,
+        passed: record.passed,
+        inspected_at: Some(super::timestamp_ms(record.inspected_at_ms)),
+        width: record.width,
+        height: record.height,
+        frame_bytes: record.frame_bytes,
+        document_sha256: record.document_sha256.clone(),
+        template_sha256: record
+            .template_hashes
+            .iter()
+            .map(|(name, sha)| (name.clone(), sha.clone()))
+            .collect(),
+        build: record.build.clone(),
+        settings: record.settings.clone(),
+        result: Some(result),
+    }
+}
+
 pub fn golden_image(image: &crate::store::golden::GoldenImage) -> pb::GoldenImage {
     pb::GoldenImage {
         task: image.task.clone(),

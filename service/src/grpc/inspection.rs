@@ -191,4 +191,34 @@ impl InspectionService for InspectionGrpc {
             inspection::inspect(&self.state, request.get_ref()).await?,
         ))
     }
+
+    #[instrument(skip_all, fields(task = %request.get_ref().task))]
+    async fn list_archived_results(
+        &self,
+        request: Request<pb::ListArchivedResultsRequest>,
+    ) -> Result<Response<pb::ListArchivedResultsResponse>, Status> {
+        Ok(Response::new(
+            inspection::list_archived_results(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all, fields(result_id = request.get_ref().result_id, version = request.get_ref().version))]
+    async fn replay_inspection(
+        &self,
+        request: Request<pb::ReplayInspectionRequest>,
+    ) -> Result<Response<pb::ReplayInspectionResponse>, Status> {
+        Ok(Response::new(
+            inspection::replay_inspection(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all, fields(task = %request.get_ref().task, up_to_id = request.get_ref().up_to_id))]
+    async fn delete_archived_results(
+        &self,
+        request: Request<pb::DeleteArchivedResultsRequest>,
+    ) -> Result<Response<pb::DeleteArchivedResultsResponse>, Status> {
+        Ok(Response::new(
+            inspection::delete_archived_results(&self.state, request.get_ref()).await?,
+        ))
+    }
 }

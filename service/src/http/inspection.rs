@@ -114,7 +114,8 @@ pub async fn activate_task(
     Ok(Json(inspection::activate_task(&state, &request).await?))
 }
 
-/// Body: a PutGoldenImageRequest without `task` and `name` (the path names them).
+/// Body: a PutGoldenImageRequest without `task` and `name` (the path names them): an image,
+/// or an archived result's frame (`archivedResult`).
 pub async fn put_golden_image(
     State(state): State<Arc<AppState>>,
     Path((task, name)): Path<(String, String)>,
@@ -225,6 +226,85 @@ pub async fn result_thumbnail(
         inspection::get_inspection_result(&state, &pb::GetInspectionResultRequest { id }).await?;
     let data = answer.thumbnail.map(|image| image.data).unwrap_or_default();
     Ok(([(http::header::CONTENT_TYPE, "image/jpeg")], data).into_response())
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArchiveQuery {
+    #[serde(default)]
+    task: String,
+    #[serde(default)]
+    limit: u32,
+    #[serde(default)]
+    failed_only: bool,
+    #[serde(default)]
+    before_id: u64,
+}
+
+pub async fn archived_results(
+    State(state): State<Arc<AppState>>,
+    Query(query): Query<ArchiveQuery>,
+) -> Result<Json<pb::ListArchivedResultsResponse>, ServiceError> {
+    let request = pb::ListArchivedResultsRequest {
+        task: query.task,
+        limit: query.limit,
+        failed_only: query.failed_only,
+        before_id: query.before_id,
+    };
+    Ok(Json(
+        inspection::list_archived_results(&state, &request).await?,
+    ))
+}
+
+pub async fn archived_frame(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+) -> Result<Response, ServiceError> {
+    let id = super::extract::path_id(&id, "an archived result")?;
+    let png = inspection::archived_frame_png(&state, id).await?;
+    Ok(([(http::header::CONTENT_TYPE, "image/png")], png).into_response())
+}
+
+/// Body: a ReplayInspectionRequest without `result_id` (the path names it).
+pub async fn replay(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+    ProtoJson(mut request): ProtoJson<pb::ReplayInspectionRequest>,
+) -> Result<Json<pb::ReplayInspectionResponse>, ServiceError> {
+    let id = super::extract::path_id(&id, "an archived result")?;
+    if request.result_id != 0 && request.result_id != id {
+        return Err(ServiceError::invalid(
+            "result_id",
+            format!(
+                "{} differs from the path's {id}; leave it out",
+                request.result_id
+            ),
+        ));
+    }
+    request.result_id = id;
+    Ok(Json(inspection::replay_inspection(&state, &request).await?))
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DeleteArchiveQuery {
+    #[serde(default)]
+    task: String,
+    #[serde(default)]
+    up_to_id: u64,
+}
+
+pub async fn delete_archived(
+    State(state): State<Arc<AppState>>,
+    Query(query): Query<DeleteArchiveQuery>,
+) -> Result<Json<pb::DeleteArchivedResultsResponse>, ServiceError> {
+    let request = pb::DeleteArchivedResultsRequest {
+        task: query.task,
+        up_to_id: query.up_to_id,
+    };
+    Ok(Json(
+        inspection::delete_archived_results(&state, &request).await?,
+    ))
 }
 
 #[derive(Debug, Deserialize)]

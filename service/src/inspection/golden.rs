@@ -21,20 +21,28 @@ pub async fn put_golden_image(
     check_name(&request.name)?;
     // The task must exist: a golden set belongs to one, and goes when it is deleted.
     super::tasks::stored_task(state, &request.task, 0).await?;
-    let image = request
-        .image
-        .clone()
-        .ok_or_else(|| ServiceError::invalid("image", "is required: the golden image"))?;
-    let (png, width, height) = state
-        .cpu
-        .run(move || {
-            let decoded = decode_image(&image, "image")?;
-            let png =
-                rovis_vision::encoding::encode(&decoded, rovis_vision::encoding::ImageFormat::Png)
-                    .map_err(|error| ServiceError::from_vision(error, "image"))?;
-            Ok::<_, ServiceError>((png, decoded.cols() as u32, decoded.rows() as u32))
-        })
-        .await??;
+    let (png, width, height) = if request.archived_result != 0 {
+        archived_frame(state, request).await?
+    } else {
+        let image = request.image.clone().ok_or_else(|| {
+            ServiceError::invalid(
+                "image",
+                "is required: the golden image (or archived_result, an archived result's frame)",
+            )
+        })?;
+        state
+            .cpu
+            .run(move || {
+                let decoded = decode_image(&image, "image")?;
+                let png = rovis_vision::encoding::encode(
+                    &decoded,
+                    rovis_vision::encoding::ImageFormat::Png,
+                )
+                .map_err(|error| ServiceError::from_vision(error, "image"))?;
+                Ok::<_, ServiceError>((png, decoded.cols() as u32, decoded.rows() as u32))
+            })
+            .await??
+    };
     let row = GoldenImage {
         task: request.task.clone(),
         name: request.name.clone(),
@@ -61,6 +69,40 @@ pub async fn put_golden_image(
     Ok(pb::PutGoldenImageResponse {
         image: Some(convert::golden_image(&stored)),
     })
+}
+
+/// The PNG of an archived result's frame (already lossless: stored as it is), checked to be
+/// the task's and intact.
+async fn archived_frame(
+    state: &AppState,
+    request: &pb::PutGoldenImageRequest,
+) -> Result<(Vec<u8>, u32, u32), ServiceError> {
+    if request.image.is_some() {
+        return Err(ServiceError::invalid(
+            "image",
+            "give either an image or archived_result, not both",
+        ));
+    }
+    let record = super::replay::record(state, request.archived_result).await?;
+    if record.task != request.task {
+        return Err(ServiceError::invalid(
+            "archived_result",
+            format!(
+                "result {} is task '{}''s, not '{}''s",
+                request.archived_result, record.task, request.task
+            ),
+        ));
+    }
+    // Decoded once to prove the file whole (and its hash checked) before it joins the set.
+    let image = super::replay::frame(state, &record).await?;
+    let png = state
+        .cpu
+        .run(move || {
+            rovis_vision::encoding::encode(&image, rovis_vision::encoding::ImageFormat::Png)
+                .map_err(|error| ServiceError::vision_failure(error, "encoding a golden image"))
+        })
+        .await??;
+    Ok((png, record.width, record.height))
 }
 
 pub async fn list_golden_images(

@@ -25,13 +25,27 @@ const FAILURE_LOG_EVERY: Duration = Duration::from_secs(10);
 /// burst (a full disk fails every inspection, and a log line per part would fill what is left).
 #[derive(Debug, Default)]
 pub(super) struct HistoryFailures {
-    /// When the last line was logged, and how many failures came since.
-    logged: Mutex<Option<(Instant, u64)>>,
+    log: BurstLog,
 }
 
 impl HistoryFailures {
     pub(super) fn record(&self, metrics: &Metrics, error: &ServiceError) {
         metrics.history_write_failed();
+        self.log.log(&format!(
+            "an inspection result could not be kept in the history ({error}); verdicts are still answered"
+        ));
+    }
+}
+
+/// An error that may repeat with every part, logged once per burst with how many came since.
+#[derive(Debug, Default)]
+pub(super) struct BurstLog {
+    /// When the last line was logged, and how many failures came since.
+    logged: Mutex<Option<(Instant, u64)>>,
+}
+
+impl BurstLog {
+    pub(super) fn log(&self, message: &str) {
         let mut logged = self
             .logged
             .lock()
@@ -40,11 +54,7 @@ impl HistoryFailures {
             Some((at, since)) if at.elapsed() < FAILURE_LOG_EVERY => *since += 1,
             _ => {
                 let since = logged.as_ref().map_or(0, |(_, since)| *since);
-                tracing::error!(
-                    %error,
-                    failures_since_last_line = since,
-                    "an inspection result could not be kept in the history; verdicts are still answered"
-                );
+                tracing::error!(failures_since_last_line = since, "{message}");
                 *logged = Some((Instant::now(), 0));
             }
         }

@@ -111,6 +111,7 @@ pub async fn inspect(
         overlay,
         trigger: None,
         production_upload: request.production,
+        replay_of: None,
     };
     run_inspection(state, prepared, source, options).await
 }
@@ -125,6 +126,8 @@ pub(super) struct RunOptions {
     pub trigger: Option<super::monitor::TriggerEvent>,
     /// The caller asked for an uploaded image to be judged as production.
     pub production_upload: bool,
+    /// The archived result this run replays: a trial whatever else holds.
+    pub replay_of: Option<u64>,
 }
 
 /// The steps' regions with their verdicts, to draw; labelled for the full overlay, bare for a
@@ -164,7 +167,10 @@ pub(super) async fn run_inspection(
     let started = Instant::now();
     let job_source = source.clone();
     let job = prepared.clone();
-    let trial_reason = super::trial::reason(&prepared, &source, options.production_upload);
+    let trial_reason = match options.replay_of {
+        Some(id) => Some(format!("a replay of archived result {id}")),
+        None => super::trial::reason(&prepared, &source, options.production_upload),
+    };
     let production = trial_reason.is_none();
     let keep_history = production && state.inspection.history_per_task > 0;
     let overlay_format = options.overlay;
@@ -267,6 +273,10 @@ pub(super) async fn run_inspection(
         }
     }
     if production {
+        state
+            .inspection
+            .archive
+            .offer(&prepared, &response, &source);
         if let Some(mqtt) = &state.mqtt {
             mqtt.publish_result(&response);
         }

@@ -2,6 +2,7 @@
 //! and held within a pixel budget), task documents with their versions, Inspect, which runs a task's steps on the CPU
 //! pool, online monitoring (at a rate or on triggers), and each task's recent results.
 
+mod archive;
 pub mod document;
 mod feed;
 mod gate;
@@ -9,6 +10,7 @@ mod golden;
 mod history;
 mod inspect;
 mod monitor;
+mod replay;
 mod startup;
 mod tasks;
 mod template_cache;
@@ -26,6 +28,9 @@ pub use golden::{delete_golden_image, list_golden_images, put_golden_image};
 pub use history::{get_inspection_result, list_inspection_results};
 pub use inspect::{inspect, prepare_task};
 pub use monitor::{check_label, monitor, trigger};
+pub use replay::{
+    archived_frame_png, delete_archived_results, list_archived_results, replay_inspection,
+};
 pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};
 pub use tasks::{activate_task, delete_task, get_task, list_tasks, put_task, put_task_named};
 pub use templates::{create_template, delete_template, get_template, list_templates};
@@ -65,6 +70,8 @@ pub struct Inspection {
     changes: monitor::TaskChanges,
     /// Every result, to in-process listeners (the OPC UA server).
     pub results: ResultFeed,
+    /// Production results kept with their frames, for replays.
+    archive: archive::Archive,
 }
 
 impl Inspection {
@@ -76,6 +83,7 @@ impl Inspection {
         config: &crate::config::InspectionConfig,
         decoded_template_pixels: u64,
         decoded_gauge: prometheus::IntGauge,
+        archive_metrics: crate::runtime::metrics::ArchiveMetrics,
     ) -> Result<Self, StoreError> {
         let stored = store.with(|connection| store::inspection::templates(connection))?;
         let mut templates = HashMap::new();
@@ -90,8 +98,15 @@ impl Inspection {
                 }
             }
         }
+        let archive = archive::Archive::start(
+            store.clone(),
+            config.archive_max_mb,
+            config.archive_queue,
+            archive_metrics,
+        )?;
         Ok(Self {
             store,
+            archive,
             templates: RwLock::new(Arc::new(templates)),
             cache: Arc::new(template_cache::TemplateCache::new(
                 decoded_template_pixels,

@@ -302,6 +302,7 @@ pub async fn monitor(
                         overlay: None,
                         trigger,
                         production_upload: false,
+                        replay_of: None,
                     };
                     run_context
                         .scope(run_inspection(&state, prepared.clone(), source, options))

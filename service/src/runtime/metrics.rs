@@ -41,6 +41,17 @@ pub struct Metrics {
     pub cpu_jobs_active: IntGauge,
     /// Pixels of the inspection templates held decoded (`storage.decoded_template_pixels`).
     pub templates_decoded_pixels: IntGauge,
+    pub archive: ArchiveMetrics,
+}
+
+/// The replay archive's writer: what it kept, what it could not, what it holds.
+#[derive(Debug, Clone)]
+pub struct ArchiveMetrics {
+    pub written: IntCounter,
+    /// Not archived: the writer's queue was full, or the write failed.
+    pub dropped: IntCounter,
+    pub evicted: IntCounter,
+    pub bytes: IntGauge,
 }
 
 impl Metrics {
@@ -187,6 +198,24 @@ impl Metrics {
                 "rovis_templates_decoded_pixels",
                 "Pixels of the inspection templates held decoded, with the copies searches derived from them, within storage.decoded_template_pixels",
             )?,
+            archive: ArchiveMetrics {
+                written: single(
+                    "rovis_archive_written_total",
+                    "Production results written to the replay archive with their frame",
+                )?,
+                dropped: single(
+                    "rovis_archive_dropped_total",
+                    "Results the archive policy keeps that were not archived (the writer's queue full, or the write failed)",
+                )?,
+                evicted: single(
+                    "rovis_archive_evicted_total",
+                    "Archived results removed, oldest first, to stay within inspection.archive_max_mb",
+                )?,
+                bytes: gauge(
+                    "rovis_archive_bytes",
+                    "Bytes the replay archive holds (frames and answers)",
+                )?,
+            },
             registry,
         })
     }

@@ -45,9 +45,9 @@ pub(crate) fn now_ms() -> i64 {
         .map_or(0, |since| since.as_millis() as i64)
 }
 
-const TEMPLATE_COLUMNS: &str = "name, description, image_png, x, y, width, height, source_width, source_height, sha256, created_at_ms";
+pub(crate) const TEMPLATE_COLUMNS: &str = "name, description, image_png, x, y, width, height, source_width, source_height, sha256, created_at_ms";
 
-fn template_from(row: &Row<'_>) -> rusqlite::Result<StoredTemplate> {
+pub(crate) fn template_from(row: &Row<'_>) -> rusqlite::Result<StoredTemplate> {
     Ok(StoredTemplate {
         name: row.get(0)?,
         description: row.get(1)?,
@@ -627,7 +627,10 @@ mod tests {
                          DROP TABLE inspection_task_active;
                          ALTER TABLE inspection_task DROP COLUMN template_hashes;
                          DROP TABLE audit;
-                         DROP TABLE golden_image;",
+                         DROP TABLE golden_image;
+                         DROP TABLE archive_record;
+                         DROP TABLE archive_document;
+                         DROP TABLE archive_template;",
                     )?;
                     let before = super::super::MIGRATIONS
                         .iter()

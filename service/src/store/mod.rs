@@ -5,6 +5,7 @@
 //! The connection is blocking: async callers go through [`Store::run`], which moves the work
 //! to tokio's blocking pool.
 
+pub mod archive;
 pub mod audit;
 pub mod calibrations;
 pub mod containers;
@@ -164,6 +165,37 @@ const MIGRATIONS: &[&str] = &[
         sha256 TEXT NOT NULL,
         created_at_ms INTEGER NOT NULL,
         PRIMARY KEY (task, name)
+    );",
+    // The replay archive (archive.rs): records of production results, their frames in files
+    // beside the database, the documents and templates they ran with kept by content.
+    "CREATE TABLE archive_record (
+        result_id INTEGER PRIMARY KEY,
+        task TEXT NOT NULL,
+        version INTEGER NOT NULL,
+        passed INTEGER NOT NULL,
+        inspected_at_ms INTEGER NOT NULL,
+        response BLOB NOT NULL,
+        document_sha256 TEXT NOT NULL,
+        template_hashes TEXT NOT NULL,
+        frame_file TEXT NOT NULL,
+        frame_bytes INTEGER NOT NULL,
+        frame_sha256 TEXT NOT NULL,
+        width INTEGER NOT NULL,
+        height INTEGER NOT NULL,
+        build TEXT NOT NULL,
+        settings TEXT NOT NULL,
+        archived_at_ms INTEGER NOT NULL
+    );
+    CREATE INDEX archive_record_by_task ON archive_record (task, result_id);
+    CREATE TABLE archive_document (sha256 TEXT PRIMARY KEY, document TEXT NOT NULL);
+    CREATE TABLE archive_template (
+        sha256 TEXT PRIMARY KEY,
+        name TEXT NOT NULL,
+        description TEXT NOT NULL,
+        image_png BLOB NOT NULL,
+        x INTEGER NOT NULL, y INTEGER NOT NULL, width INTEGER NOT NULL, height INTEGER NOT NULL,
+        source_width INTEGER NOT NULL, source_height INTEGER NOT NULL,
+        created_at_ms INTEGER NOT NULL
     );",
 ];
 

@@ -90,6 +90,7 @@ async fn the_gate_refuses_an_escape_and_a_false_reject_and_only_an_admin_forces_
             name: name.into(),
             image: Some(plate(squares)),
             expected_passed,
+            ..Default::default()
         })
         .await
         .unwrap();
@@ -113,6 +114,7 @@ async fn the_gate_refuses_an_escape_and_a_false_reject_and_only_an_admin_forces_
                 ..Default::default()
             }),
             expected_passed: true,
+            ..Default::default()
         })
         .await
         .unwrap_err(),
@@ -294,6 +296,7 @@ async fn a_verdict_too_close_to_its_limit_refuses_the_activation_until_the_task_
                 name: name.into(),
                 image: Some(marked(shift)),
                 expected_passed: true,
+                ..Default::default()
             })
             .await
             .unwrap();

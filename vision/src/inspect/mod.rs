@@ -19,4 +19,4 @@ pub use locate::{LocateParams, Location, MatchMethod, RotationSearch, locate};
 pub use preprocess::{Clahe, Preprocess, preprocess};
 pub use run::{StepResult, TaskResult, run};
 pub use steps::*;
-pub use task::{PassRule, Step, Task, Template, Violation};
+pub use task::{ArchiveKeep, ArchivePolicy, PassRule, Step, Task, Template, Violation};

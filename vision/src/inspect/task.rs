@@ -218,8 +218,70 @@ impl GatePolicy {
 /// The most false rejects a gate may allow.
 const MAX_FALSE_REJECT_BUDGET: u32 = 10_000;
 
+/// Which of the task's production results keep their frame, lossless, in the replay archive
+/// (`[archive]`; absent: the failed ones). What is kept can be re-run later exactly as it ran
+/// (ReplayInspection) and become golden images; the server's `archive.max_bytes` bounds the
+/// whole archive, the oldest records going first.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArchivePolicy {
+    pub keep: ArchiveKeep,
+    /// With `keep = "sample"`: the share of passed results kept, 0..1 (every failed one is).
+    pub share: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArchiveKeep {
+    /// Every result.
+    All,
+    /// Failed results: the ones a quality engineer goes back to.
+    Failed,
+    /// Every failed result and `share` of the passed ones (a spread over the shift, for
+    /// backtesting a tolerance on good parts too).
+    Sample,
+    /// None.
+    None,
+}
+
+impl Default for ArchivePolicy {
+    fn default() -> Self {
+        Self {
+            keep: ArchiveKeep::Failed,
+            share: 0.1,
+        }
+    }
+}
+
+impl ArchivePolicy {
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Whether result `id` (its verdict `passed`) is kept. A sample is drawn from the id's
+    /// hash, not a random generator: the same results are kept on every replay of a shift,
+    /// and a share of 0.1 keeps about every tenth passed part, spread over the ids.
+    pub fn keeps(&self, id: u64, passed: bool) -> bool {
+        match self.keep {
+            ArchiveKeep::All => true,
+            ArchiveKeep::Failed => !passed,
+            ArchiveKeep::None => false,
+            ArchiveKeep::Sample => !passed || (spread(id) as f64) < self.share * u64::MAX as f64,
+        }
+    }
+}
+
+/// SplitMix64's finaliser: consecutive ids spread evenly over the u64 range.
+fn spread(id: u64) -> u64 {
+    let mut z = id.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
 /// A task as documents write it: name and description, which steps decide (`[pass]`,
-/// absent: every step), what activation needs (`[gate]`), then the `[[steps]]`.
+/// absent: every step), what activation needs (`[gate]`), which results the replay archive
+/// keeps (`[archive]`), then the `[[steps]]`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Task {
     pub name: String,
@@ -228,6 +290,8 @@ pub struct Task {
     pub pass: PassRule,
     #[serde(skip_serializing_if = "GatePolicy::is_default")]
     pub gate: GatePolicy,
+    #[serde(skip_serializing_if = "ArchivePolicy::is_default")]
+    pub archive: ArchivePolicy,
     pub steps: Vec<Step>,
 }
 
@@ -254,6 +318,12 @@ impl Task {
             violations.push(Violation {
                 path: "gate.false_reject_budget".into(),
                 message: format!("must be at most {MAX_FALSE_REJECT_BUDGET}"),
+            });
+        }
+        if !(0.0..=1.0).contains(&self.archive.share) {
+            violations.push(Violation {
+                path: "archive.share".into(),
+                message: format!("{} is outside 0..1", self.archive.share),
             });
         }
         if self.steps.is_empty() {

@@ -15,16 +15,30 @@ use super::tasks::read_labels;
 pub enum GoldenCommand {
     /// Add images to a task's golden set (replacing any of the same name): a folder in `task
     /// verify`'s layout (DIR/labels.csv: `FILE,pass` or `FILE,fail` per line) with a progress
-    /// bar, or one image with --expect. Each is named by its file name without extension.
+    /// bar, one image with --expect, or archived results' frames with --expect (`rovis archive
+    /// list`). Each is named by its file name without extension, or `result-ID`.
     Add {
         task: String,
-        #[arg(long, value_name = "DIR", conflicts_with = "image")]
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["image", "from_results"])]
         images: Option<PathBuf>,
         /// The labels file; default DIR/labels.csv.
         #[arg(long, value_name = "FILE", requires = "images")]
         labels: Option<PathBuf>,
-        #[arg(long, value_name = "FILE", requires = "expect")]
+        #[arg(
+            long,
+            value_name = "FILE",
+            requires = "expect",
+            conflicts_with = "from_results"
+        )]
         image: Option<PathBuf>,
+        /// Archived results whose frames join the set, comma-separated.
+        #[arg(
+            long,
+            value_name = "ID,...",
+            value_delimiter = ',',
+            requires = "expect"
+        )]
+        from_results: Vec<u64>,
         /// The verdict the image must get: pass or fail.
         #[arg(long, value_parser = ["pass", "fail"])]
         expect: Option<String>,
@@ -46,8 +60,37 @@ pub async fn golden(
             images,
             labels,
             image,
+            from_results,
             expect,
         } => {
+            if !from_results.is_empty() {
+                let expected_passed = expect.as_deref() == Some("pass");
+                let progress = if json || from_results.len() < 2 {
+                    indicatif::ProgressBar::hidden()
+                } else {
+                    indicatif::ProgressBar::new(from_results.len() as u64)
+                };
+                let mut stored = Vec::new();
+                for result in from_results {
+                    progress.set_message(format!("result {result}"));
+                    let answer = client
+                        .put_golden_image(pb::PutGoldenImageRequest {
+                            task: task.clone(),
+                            name: format!("result-{result}"),
+                            image: None,
+                            expected_passed,
+                            archived_result: result,
+                        })
+                        .await?;
+                    stored.extend(answer.image);
+                    progress.inc(1);
+                }
+                progress.finish_and_clear();
+                show(json, &stored, |stored| {
+                    println!("{} golden image(s) stored for task '{task}'", stored.len());
+                })?;
+                return Ok(());
+            }
             let graded: Vec<(PathBuf, bool)> = match (images, image, expect) {
                 (Some(folder), _, _) => {
                     let labels = labels.unwrap_or_else(|| folder.join("labels.csv"));
@@ -82,6 +125,7 @@ pub async fn golden(
                         name,
                         image: Some(image),
                         expected_passed,
+                        archived_result: 0,
                     })
                     .await?;
                 stored.extend(answer.image);

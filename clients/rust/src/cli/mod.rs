@@ -1,5 +1,6 @@
 //! The pieces of the `rovis` command: argument parsing, files, printing.
 
+pub mod archive;
 pub mod audit;
 pub mod calibrate;
 pub mod cameras;

@@ -20,6 +20,7 @@ pub const TABLE: &[(&str, Role)] = &[
     ("ListInspectionResults", Viewer),
     ("ListGoldenImages", Viewer),
     ("GetInspectionResult", Viewer),
+    ("ListArchivedResults", Viewer),
     ("ListObjectExamples", Viewer),
     ("GetGroundTruth", Viewer),
     ("ServerReflectionInfo", Viewer),
@@ -47,6 +48,7 @@ pub const TABLE: &[(&str, Role)] = &[
     ("ActivateTask", Engineer),
     ("PutGoldenImage", Engineer),
     ("DeleteGoldenImage", Engineer),
+    ("ReplayInspection", Engineer),
     ("CreateContainer", Engineer),
     ("DeleteContainer", Engineer),
     ("Calibrate", Engineer),
@@ -55,8 +57,9 @@ pub const TABLE: &[(&str, Role)] = &[
     ("SetIllumination", Engineer),
     ("ListAuditRecords", Engineer),
     ("VerifyAudit", Engineer),
-    // What cannot be undone: a task's versions and every result kept for it.
+    // What cannot be undone: a task's versions and every result kept for it, the archive.
     ("DeleteTask", Admin),
+    ("DeleteArchivedResults", Admin),
 ];
 
 /// The least role `operation` needs; `None` for a name not in the table.

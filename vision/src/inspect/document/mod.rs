@@ -21,7 +21,7 @@
 
 use serde::Deserialize;
 
-use super::task::{GatePolicy, PassRule, Step, StepKind, Task, Violation};
+use super::task::{ArchivePolicy, GatePolicy, PassRule, Step, StepKind, Task, Violation};
 
 /// The document's top level as read, its steps still raw (each is read by its kind).
 #[derive(Debug, Deserialize)]
@@ -34,6 +34,8 @@ struct RawTask {
     pass: PassRule,
     #[serde(default)]
     gate: GatePolicy,
+    #[serde(default)]
+    archive: ArchivePolicy,
     steps: Vec<serde_json::Value>,
 }
 
@@ -64,6 +66,7 @@ impl Task {
             description: raw.description,
             pass: raw.pass,
             gate: raw.gate,
+            archive: raw.archive,
             steps,
         })
     }

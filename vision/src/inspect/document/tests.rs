@@ -295,3 +295,45 @@ fn a_gate_policy_is_read_checked_and_written_only_when_not_the_default() {
     assert!(plain.gate.is_default());
     assert!(!plain.to_toml().unwrap().contains("[gate]"));
 }
+
+#[test]
+fn an_archive_policy_is_read_checked_and_written_only_when_not_the_default() {
+    let sampled = SCREW.replace(
+        "[[steps]]\n        name = \"base\"",
+        "[archive]\n        keep = \"sample\"\n        share = 0.25\n\n        [[steps]]\n        name = \"base\"",
+    );
+    let task = Task::from_toml(&sampled).unwrap();
+    assert_eq!(task.archive.keep, crate::inspect::ArchiveKeep::Sample);
+    assert_eq!(Task::from_toml(&task.to_toml().unwrap()).unwrap(), task);
+    assert_eq!(
+        problems(&sampled.replace("share = 0.25", "share = 2")),
+        ["archive.share"]
+    );
+    let typo = refused(&sampled.replace("\"sample\"", "\"sampled\""));
+    assert!(typo.path.starts_with("archive"), "{typo:?}");
+    let plain = Task::from_toml(SCREW).unwrap();
+    assert_eq!(plain.archive.keep, crate::inspect::ArchiveKeep::Failed);
+    assert!(!plain.to_toml().unwrap().contains("[archive]"));
+}
+
+#[test]
+fn a_sampled_archive_keeps_every_failure_and_about_its_share_of_passes() {
+    use crate::inspect::{ArchiveKeep, ArchivePolicy};
+    let policy = ArchivePolicy {
+        keep: ArchiveKeep::Sample,
+        share: 0.1,
+    };
+    assert!((1..=1000).all(|id| policy.keeps(id, false)));
+    let kept = (1..=10_000).filter(|&id| policy.keeps(id, true)).count();
+    assert!((850..=1150).contains(&kept), "{kept} of 10000 passes kept");
+    // The same ids every time: a replayed shift keeps the same parts.
+    let again = (1..=10_000).filter(|&id| policy.keeps(id, true)).count();
+    assert_eq!(kept, again);
+    let none = ArchivePolicy {
+        keep: ArchiveKeep::None,
+        share: 1.0,
+    };
+    assert!(!none.keeps(7, false));
+    let failed = ArchivePolicy::default();
+    assert!(failed.keeps(7, false) && !failed.keeps(7, true));
+}

@@ -1,0 +1,335 @@
+//! The replay archive over the API: ListArchivedResults, ReplayInspection (an archived result
+//! run again on its frame, with what it ran with or another version, compared step by step),
+//! DeleteArchivedResults; and an archived frame for a golden image.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
+
+use prost::Message;
+use rovis_proto::rovis::v1 as pb;
+
+use super::TemplateEntry;
+use super::inspect::{Prepared, RunOptions, prepare, run_inspection};
+use crate::cameras::sources::SourceImage;
+use crate::convert;
+use crate::error::ServiceError;
+use crate::state::AppState;
+use crate::store::archive::{self as stored, ArchivedResult, Query};
+use crate::store::inspection::StoredTask;
+
+/// Records per page when the request does not say, and at most.
+const DEFAULT_LIMIT: u32 = 50;
+const MAX_LIMIT: u32 = 1_000;
+
+/// An API id as the store's row id (ids past SQLite's range match nothing).
+fn row_id(id: u64) -> i64 {
+    i64::try_from(id).unwrap_or(i64::MAX)
+}
+
+fn decoded_response(record: &ArchivedResult) -> Result<pb::InspectResponse, ServiceError> {
+    pb::InspectResponse::decode(record.response.as_slice()).map_err(|error| {
+        ServiceError::Internal(format!(
+            "archived result {} does not decode: {error}",
+            record.result_id
+        ))
+    })
+}
+
+pub async fn list_archived_results(
+    state: &AppState,
+    request: &pb::ListArchivedResultsRequest,
+) -> Result<pb::ListArchivedResultsResponse, ServiceError> {
+    if request.limit > MAX_LIMIT {
+        return Err(ServiceError::invalid(
+            "limit",
+            format!(
+                "{} is more than {MAX_LIMIT}; page with before_id",
+                request.limit
+            ),
+        ));
+    }
+    let query = Query {
+        task: request.task.clone(),
+        limit: if request.limit == 0 {
+            DEFAULT_LIMIT
+        } else {
+            request.limit
+        },
+        before_id: (request.before_id > 0).then(|| row_id(request.before_id)),
+        passed: request.failed_only.then_some(false),
+        offset: 0,
+    };
+    let (records, total, bytes) = state
+        .inspection
+        .db(move |connection| {
+            let (records, total) = stored::list(connection, &query)?;
+            Ok((records, total, stored::bytes(connection)?))
+        })
+        .await?;
+    Ok(pb::ListArchivedResultsResponse {
+        results: records
+            .iter()
+            .map(|record| Ok(convert::archived_result(record, decoded_response(record)?)))
+            .collect::<Result<_, ServiceError>>()?,
+        total,
+        bytes,
+        max_bytes: state.inspection.archive.max_bytes,
+    })
+}
+
+/// The archived record of `id`.
+pub(super) async fn record(state: &AppState, id: u64) -> Result<ArchivedResult, ServiceError> {
+    state
+        .inspection
+        .db(move |connection| stored::get(connection, row_id(id)))
+        .await?
+        .ok_or(ServiceError::UnknownArchivedResult { id })
+}
+
+/// An archived result's frame, read and checked against its hash on a CPU worker.
+pub(super) async fn frame(
+    state: &AppState,
+    record: &ArchivedResult,
+) -> Result<opencv::core::Mat, ServiceError> {
+    let id = record.result_id as u64;
+    let lost = move |reason: String| ServiceError::ArchivedFrameLost { id, reason };
+    let path = state
+        .inspection
+        .archive
+        .frame_path(record)
+        .ok_or_else(|| lost("this rovisd keeps no archive folder".into()))?;
+    let expected = record.frame_sha256.clone();
+    state
+        .cpu
+        .run(move || {
+            let png = read_checked(id, &path, &expected)?;
+            rovis_vision::encoding::decode(&png)
+                .map_err(|error| lost(format!("{} does not decode: {error}", path.display())))
+        })
+        .await?
+}
+
+/// An archived frame's PNG as it is stored (checked against its hash), for people to look at.
+pub async fn archived_frame_png(state: &AppState, id: u64) -> Result<Vec<u8>, ServiceError> {
+    let record = record(state, id).await?;
+    let path = state
+        .inspection
+        .archive
+        .frame_path(&record)
+        .ok_or_else(|| ServiceError::ArchivedFrameLost {
+            id,
+            reason: "this rovisd keeps no archive folder".into(),
+        })?;
+    let expected = record.frame_sha256;
+    state
+        .cpu
+        .run(move || read_checked(id, &path, &expected))
+        .await?
+}
+
+/// A frame file's bytes, refused as lost when missing or not the archived file.
+fn read_checked(id: u64, path: &Path, expected: &str) -> Result<Vec<u8>, ServiceError> {
+    let lost = |reason: String| ServiceError::ArchivedFrameLost { id, reason };
+    let png = std::fs::read(path).map_err(|error| lost(format!("{}: {error}", path.display())))?;
+    if crate::store::audit::sha256_hex(&png) != expected {
+        return Err(lost(format!(
+            "{} is not the file archived (its sha256 differs)",
+            path.display()
+        )));
+    }
+    Ok(png)
+}
+
+/// The task as the record ran it: its archived document and templates, whatever the store
+/// holds now under those names.
+async fn as_archived(state: &AppState, record: &ArchivedResult) -> Result<Prepared, ServiceError> {
+    let copy = record.clone();
+    let pinned = state
+        .inspection
+        .db(move |connection| stored::pinned(connection, &copy))
+        .await?;
+    let stored = StoredTask {
+        name: record.task.clone(),
+        version: record.version,
+        document: pinned.document,
+        created_at_ms: 0,
+        active_version: record.version,
+        latest_version: record.version,
+        template_hashes: record.template_hashes.clone(),
+    };
+    let templates: HashMap<String, Arc<TemplateEntry>> = pinned
+        .templates
+        .into_iter()
+        .map(|template| {
+            (
+                template.name.clone(),
+                Arc::new(TemplateEntry { stored: template }),
+            )
+        })
+        .collect();
+    let task = super::document::validated(super::tasks::parse_stored(&stored)?, |name| {
+        templates.contains_key(name)
+    })?;
+    Ok(Prepared {
+        stored,
+        task,
+        templates: Arc::new(templates),
+        overridden: Vec::new(),
+    })
+}
+
+pub async fn replay_inspection(
+    state: &AppState,
+    request: &pb::ReplayInspectionRequest,
+) -> Result<pb::ReplayInspectionResponse, ServiceError> {
+    let record = record(state, request.result_id).await?;
+    let archived = decoded_response(&record)?;
+    let prepared = if request.version == 0 {
+        as_archived(state, &record).await?
+    } else {
+        prepare(state, &record.task, request.version, &[]).await?
+    };
+    let overlay = request
+        .return_overlay
+        .then(|| convert::overlay_format(request.overlay_encoding, 90))
+        .transpose()?;
+    let image = frame(state, &record).await?;
+    let options = RunOptions {
+        origin: pb::InspectionOrigin::Inspect,
+        overlay,
+        replay_of: Some(request.result_id),
+        ..RunOptions::default()
+    };
+    let replayed = run_inspection(
+        state,
+        Arc::new(prepared),
+        Arc::new(SourceImage::Uploaded(image)),
+        options,
+    )
+    .await?;
+    let differences = differences(&archived, &replayed);
+    let mut environment_changes = Vec::new();
+    for (what, then, now) in [
+        ("build", &record.build, super::archive::build()),
+        ("settings", &record.settings, super::archive::settings()),
+    ] {
+        if *then != now {
+            environment_changes.push(format!(
+                "{what}: archived under '{then}', replayed under '{now}'"
+            ));
+        }
+    }
+    Ok(pb::ReplayInspectionResponse {
+        archived: Some(convert::archived_result(&record, archived)),
+        identical: differences.is_empty(),
+        differences,
+        replayed: Some(replayed),
+        environment_changes,
+    })
+}
+
+/// Every field of every step that came out otherwise, and the verdict; timings, ids and
+/// timestamps are not compared.
+pub(super) fn differences(
+    archived: &pb::InspectResponse,
+    replayed: &pb::InspectResponse,
+) -> Vec<pb::StepDifference> {
+    let mut found = Vec::new();
+    let mut differ = |step: &str, field: &str, then: String, now: String| {
+        if then != now {
+            found.push(pb::StepDifference {
+                step: step.to_owned(),
+                field: field.to_owned(),
+                archived: then,
+                replayed: now,
+            });
+        }
+    };
+    differ(
+        "",
+        "passed",
+        archived.passed.to_string(),
+        replayed.passed.to_string(),
+    );
+    let by_name =
+        |steps: &[pb::InspectionStepResult]| -> HashMap<String, pb::InspectionStepResult> {
+            steps
+                .iter()
+                .map(|step| (step.name.clone(), step.clone()))
+                .collect()
+        };
+    let (then, now) = (by_name(&archived.steps), by_name(&replayed.steps));
+    let names = archived
+        .steps
+        .iter()
+        .chain(&replayed.steps)
+        .map(|step| step.name.as_str());
+    let mut seen = std::collections::HashSet::new();
+    for name in names.filter(|name| seen.insert(*name)) {
+        match (then.get(name), now.get(name)) {
+            (Some(a), Some(b)) => {
+                differ(name, "kind", a.kind.clone(), b.kind.clone());
+                differ(name, "passed", a.passed.to_string(), b.passed.to_string());
+                differ(
+                    name,
+                    "decides",
+                    a.decides.to_string(),
+                    b.decides.to_string(),
+                );
+                // Exact: the same build on the same frame computes the same bits.
+                differ(
+                    name,
+                    "value",
+                    format!("{:?}", a.value),
+                    format!("{:?}", b.value),
+                );
+                differ(
+                    name,
+                    "margin",
+                    format!("{:?}", a.margin),
+                    format!("{:?}", b.margin),
+                );
+                differ(name, "reason", a.reason.clone(), b.reason.clone());
+                differ(
+                    name,
+                    "region",
+                    format!("{:?}", a.region),
+                    format!("{:?}", b.region),
+                );
+            }
+            (a, b) => differ(
+                name,
+                "present",
+                a.is_some().to_string(),
+                b.is_some().to_string(),
+            ),
+        }
+    }
+    found
+}
+
+pub async fn delete_archived_results(
+    state: &AppState,
+    request: &pb::DeleteArchivedResultsRequest,
+) -> Result<pb::DeleteArchivedResultsResponse, ServiceError> {
+    let (task, up_to) = (request.task.clone(), row_id(request.up_to_id));
+    let actor = crate::runtime::gate::Caller::current().actor();
+    let folder = state.inspection.archive.folder().map(Path::to_path_buf);
+    let (deleted, held) = state
+        .inspection
+        .db(move |connection| {
+            let files = stored::remove(connection, &task, up_to, &actor)?;
+            // After the records' commit: a crash between leaves files the next start sweeps.
+            if let Some(folder) = &folder {
+                super::archive::remove_files(folder, &files);
+            }
+            Ok((files.len(), stored::bytes(connection)?))
+        })
+        .await?;
+    state.inspection.archive.bytes_changed(held);
+    tracing::info!(task = %request.task, up_to_id = request.up_to_id, deleted, "archived results deleted");
+    Ok(pb::DeleteArchivedResultsResponse {
+        deleted: deleted as u32,
+    })
+}

@@ -1,0 +1,512 @@
+//! The replay archive's records: a production result as answered, the exact document and
+//! template contents its version ran with (kept by content hash, shared between records, so a
+//! template re-cut or deleted later changes no replay), the build and settings it ran under,
+//! and the name of its frame's file. The frames themselves are PNG files beside the database
+//! (`archive/<result id>.png`): tens of megabytes each, they stay out of the database's pages
+//! and its write lock. A record is written after its file and removed before it, so a crash
+//! leaves at most an orphan file, which [`orphans`] finds at the next start.
+//!
+//! The archive's size is bounded: [`add`] drops the oldest records until the new one fits.
+//! Deleting records on request is audited; eviction by the quota is the archive working as
+//! configured, and never touches the audit trail.
+
+use std::collections::BTreeMap;
+
+use rusqlite::{Connection, OptionalExtension, Row, params};
+
+use super::StoreError;
+use super::audit::{self, Actor, Change};
+use super::inspection::StoredTemplate;
+
+/// The archive's folder in the data directory.
+pub const FOLDER: &str = "archive";
+
+/// One archived result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArchivedResult {
+    /// The history's result id.
+    pub result_id: i64,
+    pub task: String,
+    pub version: u32,
+    pub passed: bool,
+    pub inspected_at_ms: i64,
+    /// `InspectResponse` as answered, without the overlay.
+    pub response: Vec<u8>,
+    /// sha256 of the task document the version ran.
+    pub document_sha256: String,
+    /// Each template the version named: name → sha256 of the content it ran with.
+    pub template_hashes: BTreeMap<String, String>,
+    /// The frame's file name in the archive folder.
+    pub frame_file: String,
+    pub frame_bytes: u64,
+    /// sha256 of the frame's PNG, checked before a replay.
+    pub frame_sha256: String,
+    pub width: u32,
+    pub height: u32,
+    /// rovisd's version and OpenCV's.
+    pub build: String,
+    /// What besides the inputs could change a result: OpenCV's threads, the CPU features its
+    /// kernels dispatch on.
+    pub settings: String,
+    pub archived_at_ms: i64,
+}
+
+/// What a new record brings along: the content its hashes name.
+#[derive(Debug, Clone)]
+pub struct Pinned {
+    pub document: String,
+    pub templates: Vec<StoredTemplate>,
+}
+
+const COLUMNS: &str = "result_id, task, version, passed, inspected_at_ms, response, document_sha256, template_hashes, frame_file, frame_bytes, frame_sha256, width, height, build, settings, archived_at_ms";
+
+fn from_row(row: &Row<'_>) -> rusqlite::Result<ArchivedResult> {
+    let hashes: String = row.get(7)?;
+    Ok(ArchivedResult {
+        result_id: row.get(0)?,
+        task: row.get(1)?,
+        version: row.get(2)?,
+        passed: row.get(3)?,
+        inspected_at_ms: row.get(4)?,
+        response: row.get(5)?,
+        document_sha256: row.get(6)?,
+        template_hashes: serde_json::from_str(&hashes).map_err(|error| {
+            rusqlite::Error::FromSqlConversionFailure(7, rusqlite::types::Type::Text, error.into())
+        })?,
+        frame_file: row.get(8)?,
+        frame_bytes: row.get::<_, i64>(9)? as u64,
+        frame_sha256: row.get(10)?,
+        width: row.get(11)?,
+        height: row.get(12)?,
+        build: row.get(13)?,
+        settings: row.get(14)?,
+        archived_at_ms: row.get(15)?,
+    })
+}
+
+/// What [`add`] did.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Added {
+    /// Whether the record was stored (not when it alone is larger than the quota).
+    pub stored: bool,
+    /// The frame files of the records evicted to make room: delete them after this returns.
+    pub evicted: Vec<String>,
+}
+
+/// The bytes a record counts against the quota: its frame and its answer.
+fn cost(record: &ArchivedResult) -> u64 {
+    record.frame_bytes + record.response.len() as u64
+}
+
+/// Stores a record with its pinned document and templates and evicts the oldest records
+/// until the archive holds at most `max_bytes`; one transaction.
+pub fn add(
+    connection: &mut Connection,
+    record: &ArchivedResult,
+    pinned: &Pinned,
+    max_bytes: u64,
+) -> Result<Added, StoreError> {
+    if cost(record) > max_bytes {
+        return Ok(Added::default());
+    }
+    let transaction = connection.transaction()?;
+    transaction.execute(
+        "INSERT OR IGNORE INTO archive_document (sha256, document) VALUES (?1, ?2)",
+        params![record.document_sha256, pinned.document],
+    )?;
+    for template in &pinned.templates {
+        let [x, y, width, height] = template.rect;
+        let [source_width, source_height] = template.source_size;
+        transaction.execute(
+            "INSERT OR IGNORE INTO archive_template (name, description, image_png, x, y, width, height, source_width, source_height, sha256, created_at_ms)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
+            params![
+                template.name,
+                template.description,
+                template.image_png,
+                x,
+                y,
+                width,
+                height,
+                source_width,
+                source_height,
+                template.sha256,
+                template.created_at_ms
+            ],
+        )?;
+    }
+    let hashes = serde_json::to_string(&record.template_hashes)
+        .map_err(|error| StoreError::Task(error.to_string()))?;
+    transaction.execute(
+        &format!(
+            "INSERT INTO archive_record ({COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)"
+        ),
+        params![
+            record.result_id,
+            record.task,
+            record.version,
+            record.passed,
+            record.inspected_at_ms,
+            record.response,
+            record.document_sha256,
+            hashes,
+            record.frame_file,
+            record.frame_bytes as i64,
+            record.frame_sha256,
+            record.width,
+            record.height,
+            record.build,
+            record.settings,
+            record.archived_at_ms
+        ],
+    )?;
+    let mut evicted = Vec::new();
+    let mut held = bytes(&transaction)?;
+    while held > max_bytes {
+        let Some((id, file, freed)) = transaction
+            .query_row(
+                "SELECT result_id, frame_file, frame_bytes + length(response) FROM archive_record
+                 WHERE result_id != ?1 ORDER BY result_id LIMIT 1",
+                [record.result_id],
+                |row| {
+                    Ok((
+                        row.get::<_, i64>(0)?,
+                        row.get::<_, String>(1)?,
+                        row.get::<_, i64>(2)?,
+                    ))
+                },
+            )
+            .optional()?
+        else {
+            break;
+        };
+        transaction.execute("DELETE FROM archive_record WHERE result_id = ?1", [id])?;
+        evicted.push(file);
+        held = held.saturating_sub(freed as u64);
+    }
+    drop_unreferenced(&transaction)?;
+    transaction.commit()?;
+    Ok(Added {
+        stored: true,
+        evicted,
+    })
+}
+
+/// The bytes the archive's records count.
+pub fn bytes(connection: &Connection) -> Result<u64, StoreError> {
+    let held: i64 = connection.query_row(
+        "SELECT COALESCE(SUM(frame_bytes + length(response)), 0) FROM archive_record",
+        [],
+        |row| row.get(0),
+    )?;
+    Ok(held as u64)
+}
+
+/// Documents and templates no record names any more.
+fn drop_unreferenced(connection: &Connection) -> Result<(), StoreError> {
+    connection.execute(
+        "DELETE FROM archive_document WHERE sha256 NOT IN (SELECT document_sha256 FROM archive_record)",
+        [],
+    )?;
+    connection.execute(
+        "DELETE FROM archive_template WHERE sha256 NOT IN
+         (SELECT value FROM archive_record, json_each(archive_record.template_hashes))",
+        [],
+    )?;
+    Ok(())
+}
+
+pub fn get(connection: &Connection, result_id: i64) -> Result<Option<ArchivedResult>, StoreError> {
+    Ok(connection
+        .query_row(
+            &format!("SELECT {COLUMNS} FROM archive_record WHERE result_id = ?1"),
+            [result_id],
+            from_row,
+        )
+        .optional()?)
+}
+
+/// The content a record pinned: its document and its templates by name.
+pub fn pinned(connection: &Connection, record: &ArchivedResult) -> Result<Pinned, StoreError> {
+    let document: String = connection.query_row(
+        "SELECT document FROM archive_document WHERE sha256 = ?1",
+        [&record.document_sha256],
+        |row| row.get(0),
+    )?;
+    let mut templates = Vec::new();
+    for (name, sha256) in &record.template_hashes {
+        let mut template = connection.query_row(
+            &format!(
+                "SELECT {} FROM archive_template WHERE sha256 = ?1",
+                super::inspection::TEMPLATE_COLUMNS
+            ),
+            [sha256],
+            super::inspection::template_from,
+        )?;
+        // One content may have been cut under two names; the record knows which it used.
+        template.name = name.clone();
+        templates.push(template);
+    }
+    Ok(Pinned {
+        document,
+        templates,
+    })
+}
+
+/// Which records to list.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Query {
+    /// Empty: every task's.
+    pub task: String,
+    pub limit: u32,
+    /// Only records older than this result id (paging); `None`: from the newest.
+    pub before_id: Option<i64>,
+    /// `Some(false)`: failed only; `Some(true)`: passed only.
+    pub passed: Option<bool>,
+    /// Skipped from the newest (OPC UA's StartIndex).
+    pub offset: u32,
+}
+
+/// Records newest first, without their answers' bytes counted; and how many match in all.
+pub fn list(
+    connection: &Connection,
+    query: &Query,
+) -> Result<(Vec<ArchivedResult>, u32), StoreError> {
+    let filter = "(?1 = '' OR task = ?1) AND result_id < ?2 AND (?3 IS NULL OR passed = ?3)";
+    let mut statement = connection.prepare(&format!(
+        "SELECT {COLUMNS} FROM archive_record WHERE {filter} ORDER BY result_id DESC LIMIT ?4 OFFSET ?5"
+    ))?;
+    let before = query.before_id.unwrap_or(i64::MAX);
+    let records = statement
+        .query_map(
+            params![query.task, before, query.passed, query.limit, query.offset],
+            from_row,
+        )?
+        .collect::<Result<_, _>>()?;
+    let total: u32 = connection.query_row(
+        &format!("SELECT COUNT(*) FROM archive_record WHERE {filter}"),
+        params![query.task, before, query.passed],
+        |row| row.get(0),
+    )?;
+    Ok((records, total))
+}
+
+/// Deletes a task's records (every task's for an empty name) up to `up_to_id` (0: all), with
+/// one audit row; returns the frame files to delete, none when nothing matched (and then
+/// nothing is written).
+pub fn remove(
+    connection: &mut Connection,
+    task: &str,
+    up_to_id: i64,
+    actor: &Actor,
+) -> Result<Vec<String>, StoreError> {
+    let transaction = connection.transaction()?;
+    let filter = "(?1 = '' OR task = ?1) AND (?2 = 0 OR result_id <= ?2)";
+    let (files, digest) = {
+        let mut statement = transaction.prepare(&format!(
+            "SELECT frame_file, frame_sha256 FROM archive_record WHERE {filter} ORDER BY result_id"
+        ))?;
+        let rows: Vec<(String, String)> = statement
+            .query_map(params![task, up_to_id], |row| {
+                Ok((row.get(0)?, row.get(1)?))
+            })?
+            .collect::<Result<_, _>>()?;
+        let digest = audit::sha256_hex(
+            rows.iter()
+                .map(|(_, sha)| sha.as_str())
+                .collect::<Vec<_>>()
+                .join("\n")
+                .as_bytes(),
+        );
+        (
+            rows.into_iter().map(|(file, _)| file).collect::<Vec<_>>(),
+            digest,
+        )
+    };
+    if files.is_empty() {
+        return Ok(files);
+    }
+    transaction.execute(
+        &format!("DELETE FROM archive_record WHERE {filter}"),
+        params![task, up_to_id],
+    )?;
+    drop_unreferenced(&transaction)?;
+    let whose = if task.is_empty() {
+        "every task".to_owned()
+    } else {
+        format!("task {task}")
+    };
+    let upto = if up_to_id == 0 {
+        String::new()
+    } else {
+        format!(" up to result {up_to_id}")
+    };
+    audit::append(
+        &transaction,
+        actor,
+        &Change {
+            operation: "DeleteArchivedResults",
+            subject: format!("{} archived result(s) of {whose}{upto}", files.len()),
+            before: digest,
+            after: String::new(),
+        },
+    )?;
+    transaction.commit()?;
+    Ok(files)
+}
+
+/// Of the files in the archive folder, those no record names: left by a crash between a
+/// file's write and its record's, or between a record's removal and its file's.
+pub fn orphans(connection: &Connection, files: &[String]) -> Result<Vec<String>, StoreError> {
+    let mut statement = connection.prepare("SELECT 1 FROM archive_record WHERE frame_file = ?1")?;
+    let mut orphans = Vec::new();
+    for file in files {
+        if !statement.exists([file])? {
+            orphans.push(file.clone());
+        }
+    }
+    Ok(orphans)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::Store;
+
+    fn template(name: &str, content: &[u8]) -> StoredTemplate {
+        StoredTemplate {
+            name: name.into(),
+            description: String::new(),
+            image_png: content.to_vec(),
+            rect: [1, 2, 3, 4],
+            source_size: [10, 10],
+            sha256: audit::sha256_hex(content),
+            created_at_ms: 1,
+        }
+    }
+
+    fn record(id: i64, frame_bytes: u64, template: &StoredTemplate) -> ArchivedResult {
+        ArchivedResult {
+            result_id: id,
+            task: if id % 2 == 0 { "even" } else { "odd" }.into(),
+            version: 1,
+            passed: id % 3 != 0,
+            inspected_at_ms: id,
+            response: vec![0; 10],
+            document_sha256: audit::sha256_hex(b"doc"),
+            template_hashes: BTreeMap::from([(template.name.clone(), template.sha256.clone())]),
+            frame_file: format!("{id}.png"),
+            frame_bytes,
+            frame_sha256: format!("sha{id}"),
+            width: 4,
+            height: 3,
+            build: "test".into(),
+            settings: "threads=1".into(),
+            archived_at_ms: id,
+        }
+    }
+
+    fn pinned(template: &StoredTemplate) -> Pinned {
+        Pinned {
+            document: "doc".into(),
+            templates: vec![template.clone()],
+        }
+    }
+
+    #[test]
+    fn the_oldest_records_make_room_and_their_pins_go_with_the_last_of_them() {
+        let store = Store::in_memory().unwrap();
+        let (old, new) = (template("t", b"old"), template("t", b"new"));
+        store
+            .with(|connection| {
+                for id in 1..=3 {
+                    let added = add(connection, &record(id, 90, &old), &pinned(&old), 300)?;
+                    assert!(added.stored && added.evicted.is_empty());
+                }
+                // 4 × 100 bytes into 300: the oldest goes.
+                let added = add(connection, &record(4, 90, &new), &pinned(&new), 300)?;
+                assert_eq!(added.evicted, ["1.png"]);
+                assert_eq!(bytes(connection)?, 300);
+                // The old content is still pinned by records 2 and 3.
+                let two = get(connection, 2)?.unwrap();
+                assert_eq!(pinned_of(connection, &two), b"old");
+                add(connection, &record(5, 90, &new), &pinned(&new), 300)?;
+                add(connection, &record(6, 90, &new), &pinned(&new), 300)?;
+                let left: u32 =
+                    connection.query_row("SELECT COUNT(*) FROM archive_template", [], |row| {
+                        row.get(0)
+                    })?;
+                assert_eq!(left, 1, "only the new content is still named");
+                // A record larger than the whole quota is not stored and evicts nothing.
+                let huge = add(connection, &record(7, 1000, &new), &pinned(&new), 300)?;
+                assert_eq!(huge, Added::default());
+                assert_eq!(bytes(connection)?, 300);
+                Ok(())
+            })
+            .unwrap();
+    }
+
+    fn pinned_of(connection: &Connection, record: &ArchivedResult) -> Vec<u8> {
+        super::pinned(connection, record).unwrap().templates[0]
+            .image_png
+            .clone()
+    }
+
+    #[test]
+    fn records_are_listed_newest_first_by_task_and_verdict_and_deleted_with_an_audit_row() {
+        let store = Store::in_memory().unwrap();
+        let t = template("t", b"t");
+        store
+            .with(|connection| {
+                for id in 1..=9 {
+                    add(connection, &record(id, 10, &t), &pinned(&t), 10_000)?;
+                }
+                let all = |query: Query| {
+                    list(connection, &query).map(|(records, total)| {
+                        (
+                            records.iter().map(|r| r.result_id).collect::<Vec<_>>(),
+                            total,
+                        )
+                    })
+                };
+                assert_eq!(
+                    all(Query {
+                        limit: 3,
+                        ..Query::default()
+                    })?,
+                    (vec![9, 8, 7], 9)
+                );
+                assert_eq!(
+                    all(Query {
+                        task: "odd".into(),
+                        limit: 10,
+                        passed: Some(false),
+                        ..Query::default()
+                    })?,
+                    (vec![9, 3], 2)
+                );
+                assert_eq!(
+                    all(Query {
+                        limit: 2,
+                        offset: 1,
+                        before_id: Some(8),
+                        ..Query::default()
+                    })?,
+                    (vec![6, 5], 7)
+                );
+                let before = audit::records(connection, 0, 100)?.len();
+                let files = remove(connection, "even", 6, &Actor::server())?;
+                assert_eq!(files, ["2.png", "4.png", "6.png"]);
+                assert_eq!(audit::records(connection, 0, 100)?.len(), before + 1);
+                // Nothing matched: nothing written.
+                assert!(remove(connection, "even", 6, &Actor::server())?.is_empty());
+                assert_eq!(audit::records(connection, 0, 100)?.len(), before + 1);
+                assert_eq!(
+                    orphans(connection, &["2.png".into(), "8.png".into()])?,
+                    ["2.png"]
+                );
+                Ok(())
+            })
+            .unwrap();
+    }
+}
