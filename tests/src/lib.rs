@@ -655,3 +655,44 @@ pub fn named_tokens(
         })
         .collect()
 }
+
+/// A light 128x128 plate with `squares` dark 12x12 squares on it, raw BGR. `variant` 0 is the
+/// plain plate; any other moves each square by up to 3 px, shades it and the plate, and adds
+/// noise, all drawn from the variant: parts of one kind as a line sees them.
+pub fn plate(squares: u32, variant: u64) -> rovis_proto::rovis::v1::Image {
+    let (width, height) = (128u32, 128u32);
+    // SplitMix64: a different, repeatable stream per variant.
+    let mut state = variant;
+    let mut next = move |below: u32| -> u32 {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) % u64::from(below.max(1))) as u32
+    };
+    let varied = variant != 0;
+    let light = if varied { 200 + next(40) as u8 } else { 220 };
+    let mut pixels = vec![light; (width * height * 3) as usize];
+    if varied {
+        for value in &mut pixels {
+            *value = value.saturating_sub(next(12) as u8);
+        }
+    }
+    for square in 0..squares {
+        let (dx, dy) = if varied { (next(7), next(7)) } else { (3, 3) };
+        let (left, top) = (5 + dx + (square % 4) * 28, 5 + dy + (square / 4) * 28);
+        let dark = if varied { 20 + next(30) as u8 } else { 30 };
+        for y in top..top + 12 {
+            for x in left..left + 12 {
+                let at = ((y * width + x) * 3) as usize;
+                pixels[at..at + 3].copy_from_slice(&[dark, dark, dark]);
+            }
+        }
+    }
+    rovis_proto::rovis::v1::Image {
+        encoding: rovis_proto::rovis::v1::ImageEncoding::RawBgr8 as i32,
+        width,
+        height,
+        data: pixels,
+    }
+}

@@ -5,30 +5,9 @@
 //! audit trail says so.
 
 use rovis_client::{ClientOptions, RovisClient};
-use rovis_e2e::{TestServer, config_with, named_tokens, refusal, synthetic_camera};
+use rovis_e2e::{TestServer, config_with, named_tokens, plate, refusal, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 use rovis_service::config::Role;
-
-/// A light 128x128 plate with `squares` dark 12x12 squares on it, raw BGR.
-fn plate(squares: u32) -> pb::Image {
-    let (width, height) = (128u32, 128u32);
-    let mut pixels = vec![220u8; (width * height * 3) as usize];
-    for square in 0..squares {
-        let (left, top) = (8 + (square % 4) * 28, 8 + (square / 4) * 28);
-        for y in top..top + 12 {
-            for x in left..left + 12 {
-                let at = ((y * width + x) * 3) as usize;
-                pixels[at..at + 3].copy_from_slice(&[30, 30, 30]);
-            }
-        }
-    }
-    pb::Image {
-        encoding: pb::ImageEncoding::RawBgr8 as i32,
-        width,
-        height,
-        data: pixels,
-    }
-}
 
 /// The plate task: at most `max` squares pass; `gate` is the document's `[gate]` table.
 fn plate_task(max: u32, gate: &str) -> pb::PutTaskRequest {
@@ -88,7 +67,7 @@ async fn the_gate_refuses_an_escape_and_a_false_reject_and_only_an_admin_forces_
         qe.put_golden_image(pb::PutGoldenImageRequest {
             task: "plate".into(),
             name: name.into(),
-            image: Some(plate(squares)),
+            image: Some(plate(squares, 0)),
             expected_passed,
             ..Default::default()
         })
