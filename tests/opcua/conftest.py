@@ -42,6 +42,9 @@ filter = "warn"
 [server]
 # Low, so that the shedding test can fill it with a handful of calls.
 max_concurrent_requests = 2
+[inspection]
+# Failed workcell parts (14 MP) are archived while the tests go on: room for all of them.
+archive_queue = 32
 [opcua]
 enabled = true
 listen = "127.0.0.1:0"

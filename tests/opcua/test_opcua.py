@@ -419,3 +419,77 @@ def test_each_user_may_call_what_its_role_allows_and_a_refusal_changes_nothing(s
     run(call(OPERATOR, "ActivateRecipe", "screw_roles", ua.Variant(0, ua.VariantType.UInt32)))
     assert active_version() == 1
     assert 'rovis_permission_denied_total{operation="ActivateTask"} 1' in server.metrics()
+
+
+ARCHIVED_TASK = """name = "archived"
+[archive]
+keep = "all"
+[[steps]]
+name = "blobs"
+kind = "blob_count"
+region = [0, 0, 64, 64]
+min_area_px = 10
+min_count = 0
+max_count = 100000
+"""
+
+
+def test_result_management_serves_archived_results_by_id_and_by_filter(server, trusted):
+    """OPC 40100's GetResultById and GetResultListFiltered over the replay archive: a task that
+    archives every result is inspected twice from the PLC, and both results come back by id
+    and by filter, newest first, with the paging and refusals a PLC program relies on."""
+    with Rovis(server.grpc) as vision:
+        vision.put_task(ARCHIVED_TASK)
+
+    async def check():
+        async with session(server, trusted) as client:
+            ns, system = await vision_system(client)
+            results = client.get_node(f"ns={ns};s=VisionSystem.ResultManagement")
+            inspected = [await system.call_method(f"{ns}:Inspect", "archived", "bumblebee") for _ in range(2)]
+            ids = [str(answer[1]) for answer in inspected]
+            any_state = ua.Variant(0, ua.VariantType.Int32)
+            timeout = ua.Variant(0, ua.VariantType.Int32)
+            unsigned = lambda number: ua.Variant(number, ua.VariantType.UInt32)  # noqa: E731
+
+            async def listed(state=any_state, part="", task="archived", most=0, start=0):
+                return await results.call_method(
+                    f"{ns}:GetResultListFiltered", state, part, task, unsigned(most), unsigned(start), timeout
+                )
+
+            # The writer archives off the inspection path: both are there soon after.
+            for _ in range(600):
+                if set(ids) <= set((await listed())[3]):
+                    break
+                await asyncio.sleep(0.1)
+            every = await listed()
+            first_page = await listed(most=1)
+            second_page = await listed(most=1, start=1)
+            failed = await listed(state=ua.Variant(2, ua.VariantType.Int32))
+            by_id = await results.call_method(f"{ns}:GetResultById", ids[0], timeout)
+            refusals = []
+            for arguments in (("abc", timeout), ("987654321", timeout)):
+                try:
+                    await results.call_method(f"{ns}:GetResultById", *arguments)
+                except ua.UaStatusCodeError as error:
+                    refusals.append(type(error).__name__)
+            try:
+                await listed(state=ua.Variant(7, ua.VariantType.Int32))
+            except ua.UaStatusCodeError as error:
+                refusals.append(type(error).__name__)
+            return inspected, ids, every, first_page, second_page, failed, by_id, refusals
+
+    inspected, ids, every, first_page, second_page, failed, by_id, refusals = run(check())
+    complete, count, handle, result_ids, tasks, versions, passed, times, error = every
+    archive_metrics = [line for line in server.metrics().splitlines() if line.startswith("rovis_archive")]
+    assert complete and count == 2 and handle == 0 and error == 0, (ids, every, archive_metrics)
+    assert result_ids == [ids[1], ids[0]], "newest first"
+    assert tasks == ["archived", "archived"] and versions == [1, 1] and passed == [True, True]
+    assert all(time.year >= 2026 for time in times)
+    assert (first_page[0], first_page[1], first_page[3]) == (False, 1, [ids[1]])
+    assert (second_page[0], second_page[1], second_page[3]) == (True, 1, [ids[0]])
+    assert failed[1] == 0 and failed[3] == []
+    task, version, verdict, part, millis, archived, names, steps_passed, values, reasons, error = by_id
+    assert (task, version, verdict, archived, error) == ("archived", 1, inspected[0][0], True, 0)
+    assert names == inspected[0][3] and steps_passed == inspected[0][4] and reasons == inspected[0][6]
+    assert millis == pytest.approx(inspected[0][2])
+    assert refusals == ["BadInvalidArgument", "BadNotFound", "BadInvalidArgument"]

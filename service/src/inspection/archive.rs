@@ -163,6 +163,7 @@ impl Archive {
                 build: build(),
                 settings: settings(),
                 archived_at_ms: 0,
+                label: response.trigger_label.clone(),
             },
             document: stored.document.clone(),
             templates,

@@ -23,13 +23,15 @@ use std::sync::{Arc, RwLock};
 use crate::store::inspection::StoredTemplate;
 use crate::store::{self, Store, StoreError};
 
+pub use crate::store::archive::Query as ArchiveFilter;
 pub use feed::{FeedEvent, ResultFeed};
 pub use golden::{delete_golden_image, list_golden_images, put_golden_image};
 pub use history::{get_inspection_result, list_inspection_results};
 pub use inspect::{inspect, prepare_task};
 pub use monitor::{check_label, monitor, trigger};
 pub use replay::{
-    archived_frame_png, delete_archived_results, list_archived_results, replay_inspection,
+    archived_frame_png, delete_archived_results, filter_archived_results, find_result,
+    list_archived_results, replay_inspection,
 };
 pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};
 pub use tasks::{activate_task, delete_task, get_task, list_tasks, put_task, put_task_named};

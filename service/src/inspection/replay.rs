@@ -58,7 +58,7 @@ pub async fn list_archived_results(
         },
         before_id: (request.before_id > 0).then(|| row_id(request.before_id)),
         passed: request.failed_only.then_some(false),
-        offset: 0,
+        ..Query::default()
     };
     let (records, total, bytes) = state
         .inspection
@@ -76,6 +76,53 @@ pub async fn list_archived_results(
         bytes,
         max_bytes: state.inspection.archive.max_bytes,
     })
+}
+
+/// Archived results matching `filter`, newest first, and how many match in all (OPC UA's
+/// GetResultListFiltered).
+pub async fn filter_archived_results(
+    state: &AppState,
+    mut filter: Query,
+) -> Result<(Vec<pb::ArchivedResult>, u32), ServiceError> {
+    filter.limit = match filter.limit {
+        0 => MAX_LIMIT,
+        limit => limit.min(MAX_LIMIT),
+    };
+    let (records, total) = state
+        .inspection
+        .db(move |connection| stored::list(connection, &filter))
+        .await?;
+    let results = records
+        .iter()
+        .map(|record| Ok(convert::archived_result(record, decoded_response(record)?)))
+        .collect::<Result<_, ServiceError>>()?;
+    Ok((results, total))
+}
+
+/// A production result by id, and whether its frame is archived: from the archive, else from
+/// the history (OPC UA's GetResultById).
+pub async fn find_result(
+    state: &AppState,
+    id: u64,
+) -> Result<(pb::InspectResponse, bool), ServiceError> {
+    match record(state, id).await {
+        Ok(record) => {
+            let mut result = decoded_response(&record)?;
+            result.result_id = id;
+            Ok((result, true))
+        }
+        Err(ServiceError::UnknownArchivedResult { .. }) => {
+            let kept =
+                super::get_inspection_result(state, &pb::GetInspectionResultRequest { id }).await?;
+            Ok((
+                kept.record
+                    .and_then(|record| record.result)
+                    .unwrap_or_default(),
+                false,
+            ))
+        }
+        Err(error) => Err(error),
+    }
 }
 
 /// The archived record of `id`.

@@ -49,6 +49,8 @@ pub struct ArchivedResult {
     /// kernels dispatch on.
     pub settings: String,
     pub archived_at_ms: i64,
+    /// The part's label its trigger gave (a serial number), empty when none.
+    pub label: String,
 }
 
 /// What a new record brings along: the content its hashes name.
@@ -58,7 +60,7 @@ pub struct Pinned {
     pub templates: Vec<StoredTemplate>,
 }
 
-const COLUMNS: &str = "result_id, task, version, passed, inspected_at_ms, response, document_sha256, template_hashes, frame_file, frame_bytes, frame_sha256, width, height, build, settings, archived_at_ms";
+const COLUMNS: &str = "result_id, task, version, passed, inspected_at_ms, response, document_sha256, template_hashes, frame_file, frame_bytes, frame_sha256, width, height, build, settings, archived_at_ms, label";
 
 fn from_row(row: &Row<'_>) -> rusqlite::Result<ArchivedResult> {
     let hashes: String = row.get(7)?;
@@ -81,6 +83,7 @@ fn from_row(row: &Row<'_>) -> rusqlite::Result<ArchivedResult> {
         build: row.get(13)?,
         settings: row.get(14)?,
         archived_at_ms: row.get(15)?,
+        label: row.get(16)?,
     })
 }
 
@@ -139,7 +142,7 @@ pub fn add(
         .map_err(|error| StoreError::Task(error.to_string()))?;
     transaction.execute(
         &format!(
-            "INSERT INTO archive_record ({COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)"
+            "INSERT INTO archive_record ({COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17)"
         ),
         params![
             record.result_id,
@@ -157,7 +160,8 @@ pub fn add(
             record.height,
             record.build,
             record.settings,
-            record.archived_at_ms
+            record.archived_at_ms,
+            record.label
         ],
     )?;
     let mut evicted = Vec::new();
@@ -265,27 +269,39 @@ pub struct Query {
     pub passed: Option<bool>,
     /// Skipped from the newest (OPC UA's StartIndex).
     pub offset: u32,
+    /// Only the part with this label (OPC UA's PartId); empty: any.
+    pub label: String,
 }
 
-/// Records newest first, without their answers' bytes counted; and how many match in all.
+/// Records newest first, and how many match in all.
 pub fn list(
     connection: &Connection,
     query: &Query,
 ) -> Result<(Vec<ArchivedResult>, u32), StoreError> {
-    let filter = "(?1 = '' OR task = ?1) AND result_id < ?2 AND (?3 IS NULL OR passed = ?3)";
-    let mut statement = connection.prepare(&format!(
-        "SELECT {COLUMNS} FROM archive_record WHERE {filter} ORDER BY result_id DESC LIMIT ?4 OFFSET ?5"
-    ))?;
+    let filter = "(:task = '' OR task = :task) AND result_id < :before
+        AND (:passed IS NULL OR passed = :passed) AND (:label = '' OR label = :label)";
     let before = query.before_id.unwrap_or(i64::MAX);
+    let matching = rusqlite::named_params! {
+        ":task": query.task,
+        ":before": before,
+        ":passed": query.passed,
+        ":label": query.label,
+    };
+    let mut statement = connection.prepare(&format!(
+        "SELECT {COLUMNS} FROM archive_record WHERE {filter}
+         ORDER BY result_id DESC LIMIT :limit OFFSET :offset"
+    ))?;
+    let mut paged = matching.to_vec();
+    paged.extend_from_slice(rusqlite::named_params! {
+        ":limit": query.limit,
+        ":offset": query.offset,
+    });
     let records = statement
-        .query_map(
-            params![query.task, before, query.passed, query.limit, query.offset],
-            from_row,
-        )?
+        .query_map(paged.as_slice(), from_row)?
         .collect::<Result<_, _>>()?;
     let total: u32 = connection.query_row(
         &format!("SELECT COUNT(*) FROM archive_record WHERE {filter}"),
-        params![query.task, before, query.passed],
+        matching,
         |row| row.get(0),
     )?;
     Ok((records, total))
@@ -403,6 +419,7 @@ mod tests {
             build: "test".into(),
             settings: "threads=1".into(),
             archived_at_ms: id,
+            label: format!("serial-{}", id % 4),
         }
     }
 
@@ -493,6 +510,14 @@ mod tests {
                         ..Query::default()
                     })?,
                     (vec![6, 5], 7)
+                );
+                assert_eq!(
+                    all(Query {
+                        limit: 10,
+                        label: "serial-1".into(),
+                        ..Query::default()
+                    })?,
+                    (vec![9, 5, 1], 3)
                 );
                 let before = audit::records(connection, 0, 100)?.len();
                 let files = remove(connection, "even", 6, &Actor::server())?;

@@ -184,7 +184,8 @@ const MIGRATIONS: &[&str] = &[
         height INTEGER NOT NULL,
         build TEXT NOT NULL,
         settings TEXT NOT NULL,
-        archived_at_ms INTEGER NOT NULL
+        archived_at_ms INTEGER NOT NULL,
+        label TEXT NOT NULL
     );
     CREATE INDEX archive_record_by_task ON archive_record (task, result_id);
     CREATE TABLE archive_document (sha256 TEXT PRIMARY KEY, document TEXT NOT NULL);

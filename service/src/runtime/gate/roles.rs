@@ -21,6 +21,8 @@ pub const TABLE: &[(&str, Role)] = &[
     ("ListGoldenImages", Viewer),
     ("GetInspectionResult", Viewer),
     ("ListArchivedResults", Viewer),
+    ("GetResultById", Viewer),
+    ("GetResultListFiltered", Viewer),
     ("ListObjectExamples", Viewer),
     ("GetGroundTruth", Viewer),
     ("ServerReflectionInfo", Viewer),
