@@ -45,11 +45,11 @@ fn server(runtime: &tokio::runtime::Runtime, archive_max_mb: u64) -> Server {
         .find(|(name, _)| *name == "housing")
         .expect("the housing task")
         .1;
-    let document = housing
-        .to_toml()
-        .expect("a document")
-        .replacen("name = \"housing\"", "name = \"archived\"", 1)
-        + "\n[archive]\nkeep = \"all\"\n";
+    let document = housing.to_toml().expect("a document").replacen(
+        "name = \"housing\"",
+        "name = \"archived\"",
+        1,
+    ) + "\n[archive]\nkeep = \"all\"\n";
     runtime
         .block_on(put_task(
             &started.state,
@@ -83,7 +83,10 @@ impl Server {
             .block_on(inspect(&self.started.state, &request))
             .expect("an inspection");
         let took = started.elapsed();
-        assert!(!answer.trial && answer.result_id != 0, "a production result");
+        assert!(
+            !answer.trial && answer.result_id != 0,
+            "a production result"
+        );
         black_box(answer);
         took
     }

@@ -72,7 +72,7 @@ fn fixture() -> Fixture {
                 ..Default::default()
             }),
             expected_passed: rovis_sim::headlamp::rejected_by(label) != Some("housing"),
-            archived_result: 0,
+            ..Default::default()
         };
         runtime
             .block_on(put_golden_image(&started.state, &request))

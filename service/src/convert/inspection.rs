@@ -115,5 +115,14 @@ pub fn golden_image(image: &crate::store::golden::GoldenImage) -> pb::GoldenImag
         height: image.height,
         sha256: image.sha256.clone(),
         created_at: Some(super::timestamp_ms(image.created_at_ms)),
+        expected_steps: image
+            .expected_steps
+            .iter()
+            .map(|expected| pb::ExpectedStep {
+                step: expected.step.clone(),
+                value: expected.value,
+                tolerance: expected.tolerance,
+            })
+            .collect(),
     }
 }

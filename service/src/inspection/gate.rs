@@ -52,6 +52,7 @@ pub(super) async fn judge(
         .try_collect()
         .await?;
     let count = |problem: &str| verdicts.iter().filter(|v| v.problem == problem).count() as u32;
+    let drifted = verdicts.iter().filter(|v| !v.drifts.is_empty()).count() as u32;
     let (escapes, false_rejects, near_limit) = (
         count("escape"),
         count("false_reject"),
@@ -65,7 +66,10 @@ pub(super) async fn judge(
             .count() as u32,
     );
     Ok(pb::GateReport {
-        passed: escapes == 0 && false_rejects <= policy.false_reject_budget && near_limit == 0,
+        passed: escapes == 0
+            && false_rejects <= policy.false_reject_budget
+            && drifted == 0
+            && near_limit == 0,
         version,
         active_version,
         images: verdicts.len() as u32,
@@ -73,6 +77,7 @@ pub(super) async fn judge(
         false_rejects,
         false_reject_budget: policy.false_reject_budget,
         near_limit,
+        drifted,
         min_margin: policy.min_margin,
         verdicts,
         forced: false,
@@ -121,9 +126,11 @@ async fn judge_one(
         .filter(|step| step.decides)
         .filter_map(|step| step.margin.map(|margin| (step.name.clone(), margin)))
         .min_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+    let drifts = drifts(&image.expected_steps, &judged.steps);
     let problem = match (image.expected_passed, judged.passed) {
         (false, true) => "escape",
         (true, false) => "false_reject",
+        _ if !drifts.is_empty() => "value_drift",
         _ if closest
             .as_ref()
             .is_some_and(|(_, margin)| margin.abs() < min_margin) =>
@@ -144,7 +151,32 @@ async fn judge_one(
             .map(|(name, _)| name.clone())
             .unwrap_or_default(),
         closest_margin: closest.map(|(_, margin)| margin),
+        drifts,
     })
+}
+
+/// The expected values the steps did not measure within their tolerance (or at all).
+fn drifts(
+    expected: &[crate::store::golden::ExpectedStep],
+    steps: &[pb::InspectionStepResult],
+) -> Vec<pb::ValueDrift> {
+    expected
+        .iter()
+        .filter_map(|expected| {
+            let value = steps
+                .iter()
+                .find(|step| step.name == expected.step)
+                .and_then(|step| step.value);
+            let within =
+                value.is_some_and(|value| (value - expected.value).abs() <= expected.tolerance);
+            (!within).then(|| pb::ValueDrift {
+                step: expected.step.clone(),
+                expected: expected.value,
+                tolerance: expected.tolerance,
+                value,
+            })
+        })
+        .collect()
 }
 
 /// The problems of a refused report, one per image, for the refusal's details.
@@ -188,6 +220,23 @@ fn describe(verdict: &pb::GoldenVerdict) -> String {
     match verdict.problem.as_str() {
         "escape" => format!("expected to {expected}, {got}{was}: an escape{closest}"),
         "false_reject" => format!("expected to {expected}, {got}{was}: a false reject{closest}"),
+        "value_drift" => format!(
+            "{got} as expected, but measured otherwise: {}",
+            verdict
+                .drifts
+                .iter()
+                .map(|drift| format!(
+                    "{} {} (expected {} ± {})",
+                    drift.step,
+                    drift
+                        .value
+                        .map_or_else(|| "nothing".to_owned(), |value| value.to_string()),
+                    drift.expected,
+                    drift.tolerance
+                ))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
         _ => format!("{got} as expected, but too close to a limit{closest}"),
     }
 }
@@ -195,11 +244,12 @@ fn describe(verdict: &pb::GoldenVerdict) -> String {
 /// The report's one-line summary.
 pub(super) fn summary(report: &pb::GateReport) -> String {
     format!(
-        "{} golden image(s): {} escape(s), {} false reject(s) (budget {}), {} too close to a limit (margin under {})",
+        "{} golden image(s): {} escape(s), {} false reject(s) (budget {}), {} measured off their expected values, {} too close to a limit (margin under {})",
         report.images,
         report.escapes,
         report.false_rejects,
         report.false_reject_budget,
+        report.drifted,
         report.near_limit,
         report.min_margin
     )

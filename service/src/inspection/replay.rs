@@ -27,7 +27,9 @@ fn row_id(id: u64) -> i64 {
     i64::try_from(id).unwrap_or(i64::MAX)
 }
 
-fn decoded_response(record: &ArchivedResult) -> Result<pb::InspectResponse, ServiceError> {
+pub(super) fn decoded_response(
+    record: &ArchivedResult,
+) -> Result<pb::InspectResponse, ServiceError> {
     pb::InspectResponse::decode(record.response.as_slice()).map_err(|error| {
         ServiceError::Internal(format!(
             "archived result {} does not decode: {error}",

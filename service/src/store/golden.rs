@@ -18,12 +18,23 @@ pub struct GoldenImage {
     /// sha256 of the PNG.
     pub sha256: String,
     pub created_at_ms: i64,
+    /// Values its steps must measure (any version the gate judges), each within a tolerance.
+    pub expected_steps: Vec<ExpectedStep>,
+}
+
+/// A value a step must measure on a golden image: `value` ± `tolerance`, in the step's unit.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ExpectedStep {
+    pub step: String,
+    pub value: f64,
+    pub tolerance: f64,
 }
 
 const COLUMNS: &str =
-    "task, name, image_png, width, height, expected_passed, sha256, created_at_ms";
+    "task, name, image_png, width, height, expected_passed, sha256, created_at_ms, expected_steps";
 /// Every column but the image, for listings.
-const LISTED: &str = "task, name, x'', width, height, expected_passed, sha256, created_at_ms";
+const LISTED: &str =
+    "task, name, x'', width, height, expected_passed, sha256, created_at_ms, expected_steps";
 
 fn from_row(row: &Row<'_>) -> rusqlite::Result<GoldenImage> {
     Ok(GoldenImage {
@@ -35,6 +46,9 @@ fn from_row(row: &Row<'_>) -> rusqlite::Result<GoldenImage> {
         expected_passed: row.get(5)?,
         sha256: row.get(6)?,
         created_at_ms: row.get(7)?,
+        expected_steps: serde_json::from_str(&row.get::<_, String>(8)?).map_err(|error| {
+            rusqlite::Error::FromSqlConversionFailure(8, rusqlite::types::Type::Text, error.into())
+        })?,
     })
 }
 
@@ -67,11 +81,12 @@ pub fn put(
     let created_at_ms = super::inspection::now_ms();
     transaction.execute(
         &format!(
-            "INSERT INTO golden_image ({COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)
+            "INSERT INTO golden_image ({COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)
              ON CONFLICT (task, name) DO UPDATE SET image_png = excluded.image_png,
                  width = excluded.width, height = excluded.height,
                  expected_passed = excluded.expected_passed, sha256 = excluded.sha256,
-                 created_at_ms = excluded.created_at_ms"
+                 created_at_ms = excluded.created_at_ms,
+                 expected_steps = excluded.expected_steps"
         ),
         params![
             image.task,
@@ -81,7 +96,9 @@ pub fn put(
             image.height,
             image.expected_passed,
             image.sha256,
-            created_at_ms
+            created_at_ms,
+            serde_json::to_string(&image.expected_steps)
+                .map_err(|error| StoreError::Task(error.to_string()))?
         ],
     )?;
     audit::append(
@@ -90,14 +107,22 @@ pub fn put(
         &Change {
             operation: "PutGoldenImage",
             subject: format!(
-                "golden image {} of task {} (expected to {})",
+                "golden image {} of task {} (expected to {}{})",
                 image.name,
                 image.task,
                 if image.expected_passed {
                     "pass"
                 } else {
                     "fail"
-                }
+                },
+                image
+                    .expected_steps
+                    .iter()
+                    .map(|expected| format!(
+                        ", {} {} ± {}",
+                        expected.step, expected.value, expected.tolerance
+                    ))
+                    .collect::<String>()
             ),
             before: before.unwrap_or_default(),
             after: image.sha256.clone(),

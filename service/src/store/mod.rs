@@ -198,6 +198,8 @@ const MIGRATIONS: &[&str] = &[
         source_width INTEGER NOT NULL, source_height INTEGER NOT NULL,
         created_at_ms INTEGER NOT NULL
     );",
+    // Values a golden image's steps must measure, as JSON [{step, value, tolerance}].
+    "ALTER TABLE golden_image ADD COLUMN expected_steps TEXT NOT NULL DEFAULT '[]';",
 ];
 
 #[derive(Debug)]

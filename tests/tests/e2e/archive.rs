@@ -398,6 +398,27 @@ async fn the_policy_the_quota_golden_images_deletion_and_a_damaged_frame() {
         .image
         .unwrap();
     assert_eq!((golden.width, golden.height), (512, 512));
+    // Its archived values become expectations on request: 4 squares, ±5 %.
+    let measured = client
+        .put_golden_image(pb::PutGoldenImageRequest {
+            task: "noisy".into(),
+            name: "four-squares-measured".into(),
+            archived_result: second.result_id,
+            archived_values_within: 0.05,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .image
+        .unwrap();
+    assert_eq!(
+        measured.expected_steps,
+        [pb::ExpectedStep {
+            step: "squares".into(),
+            value: 4.0,
+            tolerance: 0.2,
+        }]
+    );
     client.put_task(plate_task("other", "")).await.unwrap();
     let (code, field, _) = refusal(
         client

@@ -323,3 +323,98 @@ async fn a_verdict_too_close_to_its_limit_refuses_the_activation_until_the_task_
     assert!(activated.gate.unwrap().passed);
     server.stop().await;
 }
+
+#[tokio::test]
+async fn a_version_that_measures_a_golden_image_otherwise_is_refused_though_its_verdict_holds() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    client.put_task(plate_task(3, "")).await.unwrap();
+    let golden = |expected_steps: Vec<pb::ExpectedStep>| pb::PutGoldenImageRequest {
+        task: "plate".into(),
+        name: "two".into(),
+        image: Some(plate(2, 0)),
+        expected_passed: true,
+        expected_steps,
+        ..Default::default()
+    };
+    let expect = |step: &str, value: f64, tolerance: f64| pb::ExpectedStep {
+        step: step.into(),
+        value,
+        tolerance,
+    };
+    // Expectations of a step the task lacks, or with a negative tolerance: refused by field.
+    for (bad, field) in [
+        (expect("nope", 2.0, 0.0), "expected_steps[0].step"),
+        (expect("squares", 2.0, -1.0), "expected_steps[0].tolerance"),
+        (expect("squares", f64::NAN, 0.0), "expected_steps[0].value"),
+    ] {
+        let (code, got, _) = refusal(
+            client
+                .put_golden_image(golden(vec![bad]))
+                .await
+                .unwrap_err(),
+        );
+        assert_eq!(
+            (code, got.as_deref()),
+            (tonic::Code::InvalidArgument, Some(field))
+        );
+    }
+    assert!(
+        client
+            .list_golden_images("plate")
+            .await
+            .unwrap()
+            .images
+            .is_empty()
+    );
+    let stored = client
+        .put_golden_image(golden(vec![expect("squares", 2.0, 0.0)]))
+        .await
+        .unwrap()
+        .image
+        .unwrap();
+    assert_eq!(stored.expected_steps, [expect("squares", 2.0, 0.0)]);
+
+    // Version 2 looks at the left half only: one square, still a pass, but not the 2 expected.
+    let half = plate_task(3, "")
+        .document
+        .replace("region = [0, 0, 128, 128]", "region = [0, 0, 30, 128]");
+    client
+        .put_task(pb::PutTaskRequest {
+            document: half,
+            format: pb::TaskFormat::Toml as i32,
+        })
+        .await
+        .unwrap();
+    let report = client
+        .activate_task(activation(2, true, false))
+        .await
+        .unwrap()
+        .gate
+        .unwrap();
+    assert!(
+        !report.passed && report.drifted == 1 && report.escapes == 0,
+        "{report:?}"
+    );
+    let verdict = &report.verdicts[0];
+    assert!(
+        verdict.passed && verdict.problem == "value_drift",
+        "{verdict:?}"
+    );
+    assert_eq!(
+        (verdict.drifts[0].step.as_str(), verdict.drifts[0].value),
+        ("squares", Some(1.0))
+    );
+    let (code, _, message) = refusal(
+        client
+            .activate_task(activation(2, false, false))
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!(code, tonic::Code::FailedPrecondition, "{message}");
+    assert!(
+        message.contains("1 measured off their expected values"),
+        "{message}"
+    );
+    assert_eq!(active(&client).await, 1);
+}

@@ -42,11 +42,32 @@ pub enum GoldenCommand {
         /// The verdict the image must get: pass or fail.
         #[arg(long, value_parser = ["pass", "fail"])]
         expect: Option<String>,
+        /// A value a step must measure on each image, `STEP=VALUE:TOLERANCE` in the step's
+        /// unit (`ring_intact=3.2:0.5`); repeatable. The gate refuses a version measuring
+        /// otherwise.
+        #[arg(long = "value", value_name = "STEP=VALUE:TOLERANCE", value_parser = expected_step)]
+        values: Vec<pb::ExpectedStep>,
+        /// With --from-results: also expect every value the result measured again within
+        /// this share of it (0.05: ±5 %).
+        #[arg(long, value_name = "SHARE", requires = "from_results")]
+        archived_values_within: Option<f64>,
     },
     /// The task's golden set.
     List { task: String },
     /// Remove one image from the golden set.
     Delete { task: String, name: String },
+}
+
+/// `STEP=VALUE:TOLERANCE`.
+fn expected_step(text: &str) -> Result<pb::ExpectedStep, String> {
+    let malformed = || format!("'{text}' is not STEP=VALUE:TOLERANCE (ring_intact=3.2:0.5)");
+    let (step, rest) = text.split_once('=').ok_or_else(malformed)?;
+    let (value, tolerance) = rest.split_once(':').ok_or_else(malformed)?;
+    Ok(pb::ExpectedStep {
+        step: step.trim().to_owned(),
+        value: value.trim().parse().map_err(|_| malformed())?,
+        tolerance: tolerance.trim().parse().map_err(|_| malformed())?,
+    })
 }
 
 pub async fn golden(
@@ -62,6 +83,8 @@ pub async fn golden(
             image,
             from_results,
             expect,
+            values,
+            archived_values_within,
         } => {
             if !from_results.is_empty() {
                 let expected_passed = expect.as_deref() == Some("pass");
@@ -80,6 +103,8 @@ pub async fn golden(
                             image: None,
                             expected_passed,
                             archived_result: result,
+                            expected_steps: values.clone(),
+                            archived_values_within: archived_values_within.unwrap_or(0.0),
                         })
                         .await?;
                     stored.extend(answer.image);
@@ -125,7 +150,8 @@ pub async fn golden(
                         name,
                         image: Some(image),
                         expected_passed,
-                        archived_result: 0,
+                        expected_steps: values.clone(),
+                        ..Default::default()
                     })
                     .await?;
                 stored.extend(answer.image);
