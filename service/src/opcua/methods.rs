@@ -34,7 +34,7 @@ impl From<ServiceError> for Refusal {
 }
 
 impl Refusal {
-    fn argument(index: usize, name: &str, expected: &str) -> Self {
+    pub(super) fn argument(index: usize, name: &str, expected: &str) -> Self {
         Self {
             status: StatusCode::BadInvalidArgument,
             argument: Some((index, StatusCode::BadTypeMismatch)),
@@ -92,7 +92,7 @@ fn argument<'a>(
     })
 }
 
-fn string(arguments: &[Variant], index: usize, name: &str) -> Result<String, Refusal> {
+pub(super) fn string(arguments: &[Variant], index: usize, name: &str) -> Result<String, Refusal> {
     match argument(arguments, index, name)? {
         Variant::String(text) => Ok(text.as_ref().to_owned()),
         _ => Err(Refusal::argument(index, name, "a String")),
@@ -100,7 +100,7 @@ fn string(arguments: &[Variant], index: usize, name: &str) -> Result<String, Ref
 }
 
 /// An unsigned integer argument; any integer type a PLC sends is taken if it fits.
-fn uint32(arguments: &[Variant], index: usize, name: &str) -> Result<u32, Refusal> {
+pub(super) fn uint32(arguments: &[Variant], index: usize, name: &str) -> Result<u32, Refusal> {
     let refuse = || Refusal::argument(index, name, "a UInt32");
     let value = argument(arguments, index, name)?;
     if !is_integer(value) {
@@ -167,7 +167,7 @@ fn camera(id: String) -> pb::CameraRef {
     }
 }
 
-fn strings<'a>(items: impl Iterator<Item = &'a str>) -> Variant {
+pub(super) fn strings<'a>(items: impl Iterator<Item = &'a str>) -> Variant {
     Variant::from((
         VariantScalarTypeId::String,
         items.map(Variant::from).collect::<Vec<_>>(),
@@ -189,7 +189,7 @@ fn int32s(items: impl Iterator<Item = i32>) -> Variant {
 }
 
 /// A signed integer argument; any integer type a PLC sends is taken if it fits.
-fn int32(arguments: &[Variant], index: usize, name: &str) -> Result<i32, Refusal> {
+pub(super) fn int32(arguments: &[Variant], index: usize, name: &str) -> Result<i32, Refusal> {
     let refuse = || Refusal::argument(index, name, "an Int32");
     let value = argument(arguments, index, name)?;
     if !is_integer(value) {
@@ -201,7 +201,7 @@ fn int32(arguments: &[Variant], index: usize, name: &str) -> Result<i32, Refusal
     }
 }
 
-fn booleans(items: impl Iterator<Item = bool>) -> Variant {
+pub(super) fn booleans(items: impl Iterator<Item = bool>) -> Variant {
     Variant::from((
         VariantScalarTypeId::Boolean,
         items.map(Variant::from).collect::<Vec<_>>(),
@@ -209,7 +209,7 @@ fn booleans(items: impl Iterator<Item = bool>) -> Variant {
 }
 
 /// The step arrays of a result: names, verdicts, values (NaN for none), reasons.
-fn step_arrays(steps: &[pb::InspectionStepResult]) -> [Variant; 4] {
+pub(super) fn step_arrays(steps: &[pb::InspectionStepResult]) -> [Variant; 4] {
     [
         strings(steps.iter().map(|step| step.name.as_str())),
         booleans(steps.iter().map(|step| step.passed)),
@@ -219,7 +219,7 @@ fn step_arrays(steps: &[pb::InspectionStepResult]) -> [Variant; 4] {
 }
 
 /// OPC 40100's Error output of a call that succeeded.
-const NO_ERROR: i32 = 0;
+pub(super) const NO_ERROR: i32 = 0;
 
 /// The node ids of the methods served.
 const METHODS: [&str; 8] = [
@@ -326,87 +326,9 @@ pub async fn call(
             outputs.extend(step_arrays(&result.steps));
             Ok(outputs)
         }
-        nodes::GET_RESULT_BY_ID => {
-            let text = string(arguments, 0, "ResultId")?;
-            let id = text
-                .trim()
-                .parse::<u64>()
-                .map_err(|_| Refusal::argument(0, "ResultId", "a result id in decimal digits"))?;
-            // The timeout is a hint for what the server holds; it holds nothing.
-            int32(arguments, 1, "Timeout")?;
-            let (result, archived) = crate::inspection::find_result(state, id).await?;
-            let mut outputs = vec![
-                result.task.as_str().into(),
-                result.version.into(),
-                result.passed.into(),
-                result.trigger_label.as_str().into(),
-                result.millis.into(),
-                archived.into(),
-            ];
-            outputs.extend(step_arrays(&result.steps));
-            outputs.push(NO_ERROR.into());
-            Ok(outputs)
-        }
+        nodes::GET_RESULT_BY_ID => super::result_queries::get_result_by_id(state, arguments).await,
         nodes::GET_RESULT_LIST_FILTERED => {
-            let passed = match int32(arguments, 0, "ResultState")? {
-                0 => None,
-                1 => Some(true),
-                2 => Some(false),
-                _ => {
-                    return Err(Refusal {
-                        status: StatusCode::BadInvalidArgument,
-                        argument: Some((0, StatusCode::BadOutOfRange)),
-                        message: "argument ResultState must be 0 (any), 1 (passed) or 2 (failed)"
-                            .into(),
-                    });
-                }
-            };
-            let filter = crate::inspection::ArchiveFilter {
-                passed,
-                label: string(arguments, 1, "PartId")?,
-                task: string(arguments, 2, "InternalRecipeId")?,
-                limit: uint32(arguments, 3, "MaxResults")?,
-                offset: uint32(arguments, 4, "StartIndex")?,
-                before_id: None,
-            };
-            int32(arguments, 5, "Timeout")?;
-            let offset = filter.offset;
-            let (results, total) =
-                crate::inspection::filter_archived_results(state, filter).await?;
-            let count = results.len() as u32;
-            let complete = u64::from(offset) + u64::from(count) >= u64::from(total);
-            let ids: Vec<String> = results
-                .iter()
-                .map(|record| record.result_id.to_string())
-                .collect();
-            Ok(vec![
-                complete.into(),
-                count.into(),
-                0u32.into(),
-                strings(ids.iter().map(String::as_str)),
-                strings(results.iter().map(|record| record.task.as_str())),
-                Variant::from((
-                    VariantScalarTypeId::UInt32,
-                    results
-                        .iter()
-                        .map(|record| record.version.into())
-                        .collect::<Vec<Variant>>(),
-                )),
-                booleans(results.iter().map(|record| record.passed)),
-                Variant::from((
-                    VariantScalarTypeId::DateTime,
-                    results
-                        .iter()
-                        .map(|record| {
-                            let ms = record.inspected_at.as_ref().map_or(0, |at| {
-                                at.seconds * 1000 + i64::from(at.nanos) / 1_000_000
-                            });
-                            Variant::from(opcua_time(ms))
-                        })
-                        .collect::<Vec<Variant>>(),
-                )),
-                NO_ERROR.into(),
-            ])
+            super::result_queries::get_result_list_filtered(state, arguments).await
         }
         nodes::SEGMENT_AND_RECOGNIZE => {
             let (camera_id, roi) = (string(arguments, 0, "Camera")?, roi(arguments, 1)?);
@@ -455,20 +377,6 @@ pub async fn call(
             argument: None,
             message: format!("no method {id}"),
         }),
-    }
-}
-
-/// OPC UA's DateTime counts 100 ns ticks since 1601-01-01; the Unix epoch is this many.
-const UNIX_EPOCH_TICKS: i64 = 116_444_736_000_000_000;
-
-/// Milliseconds since the Unix epoch (the store's) as an OPC UA DateTime; the null time for
-/// one before the epoch or past the year 30000 (never written by rovisd).
-fn opcua_time(ms: i64) -> opcua::types::DateTime {
-    const MOST_MS: i64 = 900_000_000_000_000;
-    if (0..MOST_MS).contains(&ms) {
-        opcua::types::DateTime::from(UNIX_EPOCH_TICKS + ms * 10_000)
-    } else {
-        opcua::types::DateTime::null()
     }
 }
 

@@ -5,6 +5,7 @@
 
 mod methods;
 mod nodes;
+mod result_queries;
 mod results;
 
 use std::future::Future;
