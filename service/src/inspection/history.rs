@@ -8,15 +8,11 @@ use std::time::{Duration, Instant};
 use prost::Message;
 use rovis_proto::rovis::v1 as pb;
 
+use super::paging::row_id;
 use crate::error::ServiceError;
 use crate::runtime::metrics::Metrics;
 use crate::state::AppState;
 use crate::store::inspection::{ResultQuery, StoredResult};
-
-/// Results per page when the request does not say.
-const DEFAULT_LIMIT: u32 = 50;
-/// Most results per page.
-const MAX_LIMIT: u32 = 1_000;
 
 /// How long a burst of failed history writes is logged as one line.
 const FAILURE_LOG_EVERY: Duration = Duration::from_secs(10);
@@ -83,11 +79,6 @@ pub(super) async fn keep(
     Ok(id.map(|id| id as u64))
 }
 
-/// An API id as the store's row id (ids past SQLite's range match nothing).
-fn row_id(id: u64) -> i64 {
-    i64::try_from(id).unwrap_or(i64::MAX)
-}
-
 fn record(row: &StoredResult) -> Result<pb::InspectionRecord, ServiceError> {
     let mut result = pb::InspectResponse::decode(row.response.as_slice()).map_err(|error| {
         ServiceError::Internal(format!("kept result {} does not decode: {error}", row.id))
@@ -104,23 +95,11 @@ pub async fn list_inspection_results(
     state: &AppState,
     request: &pb::ListInspectionResultsRequest,
 ) -> Result<pb::ListInspectionResultsResponse, ServiceError> {
-    if request.limit > MAX_LIMIT {
-        return Err(ServiceError::invalid(
-            "limit",
-            format!(
-                "{} is more than {MAX_LIMIT}; page with before_id",
-                request.limit
-            ),
-        ));
-    }
+    let limit = super::paging::limit(request.limit)?;
     // An unknown task is NOT_FOUND, not an empty history.
     super::tasks::stored_task(state, &request.task, 0).await?;
     let query = ResultQuery {
-        limit: if request.limit == 0 {
-            DEFAULT_LIMIT
-        } else {
-            request.limit
-        },
+        limit,
         failed_only: request.failed_only,
         before_id: (request.before_id > 0).then(|| row_id(request.before_id)),
     };

@@ -10,6 +10,7 @@ mod golden;
 mod history;
 mod inspect;
 mod monitor;
+mod paging;
 mod replay;
 mod startup;
 mod tasks;

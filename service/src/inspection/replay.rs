@@ -11,21 +11,13 @@ use rovis_proto::rovis::v1 as pb;
 
 use super::TemplateEntry;
 use super::inspect::{Prepared, RunOptions, prepare, run_inspection};
+use super::paging::{MAX_LIMIT, row_id};
 use crate::cameras::sources::SourceImage;
 use crate::convert;
 use crate::error::ServiceError;
 use crate::state::AppState;
 use crate::store::archive::{self as stored, ArchivedResult, Query};
 use crate::store::inspection::StoredTask;
-
-/// Records per page when the request does not say, and at most.
-const DEFAULT_LIMIT: u32 = 50;
-const MAX_LIMIT: u32 = 1_000;
-
-/// An API id as the store's row id (ids past SQLite's range match nothing).
-fn row_id(id: u64) -> i64 {
-    i64::try_from(id).unwrap_or(i64::MAX)
-}
 
 pub(super) fn decoded_response(
     record: &ArchivedResult,
@@ -42,22 +34,9 @@ pub async fn list_archived_results(
     state: &AppState,
     request: &pb::ListArchivedResultsRequest,
 ) -> Result<pb::ListArchivedResultsResponse, ServiceError> {
-    if request.limit > MAX_LIMIT {
-        return Err(ServiceError::invalid(
-            "limit",
-            format!(
-                "{} is more than {MAX_LIMIT}; page with before_id",
-                request.limit
-            ),
-        ));
-    }
     let query = Query {
         task: request.task.clone(),
-        limit: if request.limit == 0 {
-            DEFAULT_LIMIT
-        } else {
-            request.limit
-        },
+        limit: super::paging::limit(request.limit)?,
         before_id: (request.before_id > 0).then(|| row_id(request.before_id)),
         passed: request.failed_only.then_some(false),
         ..Query::default()

@@ -59,20 +59,21 @@ pub(crate) fn template_from(row: &Row<'_>) -> rusqlite::Result<StoredTemplate> {
     })
 }
 
-/// Inserts a template; `Ok(None)` when the name is taken (nothing changes then).
-pub fn add_template(
-    connection: &mut Connection,
+/// Inserts a template's row into `table` (the store's templates, or the archive's copies of
+/// those results ran with, which share its columns), `conflict` saying what a clash does;
+/// how many rows were inserted.
+pub(crate) fn insert_template(
+    connection: &Connection,
+    table: &str,
+    conflict: &str,
     template: &StoredTemplate,
-    actor: &Actor,
-) -> Result<Option<StoredTemplate>, StoreError> {
-    let created_at_ms = now_ms();
-    let transaction = connection.transaction()?;
+) -> Result<usize, StoreError> {
     let [x, y, width, height] = template.rect;
     let [source_width, source_height] = template.source_size;
-    let inserted = transaction.execute(
+    Ok(connection.execute(
         &format!(
-            "INSERT INTO inspection_template ({TEMPLATE_COLUMNS})
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11) ON CONFLICT (name) DO NOTHING"
+            "INSERT INTO {table} ({TEMPLATE_COLUMNS})
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11) {conflict}"
         ),
         params![
             template.name,
@@ -85,8 +86,27 @@ pub fn add_template(
             source_width,
             source_height,
             template.sha256,
-            created_at_ms
+            template.created_at_ms
         ],
+    )?)
+}
+
+/// Inserts a template; `Ok(None)` when the name is taken (nothing changes then).
+pub fn add_template(
+    connection: &mut Connection,
+    template: &StoredTemplate,
+    actor: &Actor,
+) -> Result<Option<StoredTemplate>, StoreError> {
+    let created_at_ms = now_ms();
+    let transaction = connection.transaction()?;
+    let inserted = insert_template(
+        &transaction,
+        "inspection_template",
+        "ON CONFLICT (name) DO NOTHING",
+        &StoredTemplate {
+            created_at_ms,
+            ..template.clone()
+        },
     )?;
     if inserted == 0 {
         return Ok(None);

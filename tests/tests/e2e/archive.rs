@@ -238,6 +238,34 @@ async fn a_template_recut_after_archiving_changes_no_replay_and_another_version_
         "{:?}",
         other.differences
     );
+    // The same from the CLI: listed, identical as archived, exit status 2 with version 1, and
+    // the archived frame made a golden image with its measured values expected.
+    let id = answer.result_id.to_string();
+    let listed = server.rovis(&["archive", "list", "--task", "marked"]).await;
+    assert!(listed.contains(&format!("{id:>8} marked")), "{listed}");
+    let same = server.rovis(&["archive", "replay", &id]).await;
+    assert!(same.contains(&format!("result {id}: identical")), "{same}");
+    let (status, other_text, _) = server
+        .rovis_status(&["archive", "replay", &id, "--version", "1"])
+        .await;
+    assert_eq!(status, 2, "{other_text}");
+    assert!(other_text.contains("mark.region: archived"), "{other_text}");
+    let golden = server
+        .rovis_json(&[
+            "golden",
+            "add",
+            "marked",
+            "--from-results",
+            &id,
+            "--expect",
+            "pass",
+            "--archived-values-within",
+            "0.01",
+        ])
+        .await;
+    assert_eq!(golden[0]["name"], format!("result-{id}"), "{golden}");
+    assert_eq!(golden[0]["expectedSteps"][0]["step"], "mark", "{golden}");
+
     // A version the task does not have is NOT_FOUND; so is a result not archived.
     let (code, _, _) = refusal(
         client

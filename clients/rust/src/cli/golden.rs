@@ -58,6 +58,45 @@ pub enum GoldenCommand {
     Delete { task: String, name: String },
 }
 
+/// A golden image still to store: a file (named by its stem, read when its turn comes) or an
+/// archived result's frame.
+#[derive(Debug)]
+enum Pending {
+    File(PathBuf, pb::PutGoldenImageRequest),
+    Archived(pb::PutGoldenImageRequest),
+}
+
+impl Pending {
+    fn request(
+        self,
+        progress: &indicatif::ProgressBar,
+    ) -> anyhow::Result<pb::PutGoldenImageRequest> {
+        match self {
+            Pending::Archived(request) => {
+                progress.set_message(request.name.clone());
+                Ok(request)
+            }
+            Pending::File(path, request) => {
+                let name = path
+                    .file_stem()
+                    .and_then(|stem| stem.to_str())
+                    .unwrap_or_default()
+                    .to_owned();
+                progress.set_message(name.clone());
+                let source = frame_source(SourceArguments::image(path))?;
+                let Some(pb::frame_source::Source::Image(image)) = source.source else {
+                    bail!("not an image file");
+                };
+                Ok(pb::PutGoldenImageRequest {
+                    name,
+                    image: Some(image),
+                    ..request
+                })
+            }
+        }
+    }
+}
+
 /// `STEP=VALUE:TOLERANCE`.
 fn expected_step(text: &str) -> Result<pb::ExpectedStep, String> {
     let malformed = || format!("'{text}' is not STEP=VALUE:TOLERANCE (ring_intact=3.2:0.5)");
@@ -86,75 +125,58 @@ pub async fn golden(
             values,
             archived_values_within,
         } => {
+            // Each image's request, made when it is stored (a folder's frames are read one at
+            // a time, not all held at once).
+            let base = pb::PutGoldenImageRequest {
+                task: task.clone(),
+                expected_steps: values,
+                ..Default::default()
+            };
+            let mut pending: Vec<Pending> = Vec::new();
             if !from_results.is_empty() {
                 let expected_passed = expect.as_deref() == Some("pass");
-                let progress = if json || from_results.len() < 2 {
-                    indicatif::ProgressBar::hidden()
-                } else {
-                    indicatif::ProgressBar::new(from_results.len() as u64)
-                };
-                let mut stored = Vec::new();
                 for result in from_results {
-                    progress.set_message(format!("result {result}"));
-                    let answer = client
-                        .put_golden_image(pb::PutGoldenImageRequest {
-                            task: task.clone(),
-                            name: format!("result-{result}"),
-                            image: None,
+                    pending.push(Pending::Archived(pb::PutGoldenImageRequest {
+                        name: format!("result-{result}"),
+                        expected_passed,
+                        archived_result: result,
+                        archived_values_within: archived_values_within.unwrap_or(0.0),
+                        ..base.clone()
+                    }));
+                }
+            } else {
+                let graded: Vec<(PathBuf, bool)> = match (images, image, expect) {
+                    (Some(folder), _, _) => {
+                        let labels = labels.unwrap_or_else(|| folder.join("labels.csv"));
+                        read_labels(&labels)?
+                            .into_iter()
+                            .map(|graded| (folder.join(&graded.file), graded.should_pass))
+                            .collect()
+                    }
+                    (None, Some(file), Some(expect)) => vec![(file, expect == "pass")],
+                    _ => bail!(
+                        "give --images DIR, --image FILE with --expect pass|fail, or --from-results IDS with --expect"
+                    ),
+                };
+                pending.extend(graded.into_iter().map(|(path, expected_passed)| {
+                    Pending::File(
+                        path,
+                        pb::PutGoldenImageRequest {
                             expected_passed,
-                            archived_result: result,
-                            expected_steps: values.clone(),
-                            archived_values_within: archived_values_within.unwrap_or(0.0),
-                        })
-                        .await?;
-                    stored.extend(answer.image);
-                    progress.inc(1);
-                }
-                progress.finish_and_clear();
-                show(json, &stored, |stored| {
-                    println!("{} golden image(s) stored for task '{task}'", stored.len());
-                })?;
-                return Ok(());
+                            ..base.clone()
+                        },
+                    )
+                }));
             }
-            let graded: Vec<(PathBuf, bool)> = match (images, image, expect) {
-                (Some(folder), _, _) => {
-                    let labels = labels.unwrap_or_else(|| folder.join("labels.csv"));
-                    read_labels(&labels)?
-                        .into_iter()
-                        .map(|graded| (folder.join(&graded.file), graded.should_pass))
-                        .collect()
-                }
-                (None, Some(file), Some(expect)) => vec![(file, expect == "pass")],
-                _ => bail!("give --images DIR, or --image FILE with --expect pass|fail"),
-            };
-            let progress = if json || graded.len() < 2 {
+            let progress = if json || pending.len() < 2 {
                 indicatif::ProgressBar::hidden()
             } else {
-                indicatif::ProgressBar::new(graded.len() as u64)
+                indicatif::ProgressBar::new(pending.len() as u64)
             };
             let mut stored = Vec::new();
-            for (path, expected_passed) in graded {
-                let name = path
-                    .file_stem()
-                    .and_then(|stem| stem.to_str())
-                    .unwrap_or_default()
-                    .to_owned();
-                progress.set_message(name.clone());
-                let source = frame_source(SourceArguments::image(path))?;
-                let Some(pb::frame_source::Source::Image(image)) = source.source else {
-                    bail!("not an image file");
-                };
-                let answer = client
-                    .put_golden_image(pb::PutGoldenImageRequest {
-                        task: task.clone(),
-                        name,
-                        image: Some(image),
-                        expected_passed,
-                        expected_steps: values.clone(),
-                        ..Default::default()
-                    })
-                    .await?;
-                stored.extend(answer.image);
+            for item in pending {
+                let request = item.request(&progress)?;
+                stored.extend(client.put_golden_image(request).await?.image);
                 progress.inc(1);
             }
             progress.finish_and_clear();

@@ -118,24 +118,11 @@ pub fn add(
         params![record.document_sha256, pinned.document],
     )?;
     for template in &pinned.templates {
-        let [x, y, width, height] = template.rect;
-        let [source_width, source_height] = template.source_size;
-        transaction.execute(
-            "INSERT OR IGNORE INTO archive_template (name, description, image_png, x, y, width, height, source_width, source_height, sha256, created_at_ms)
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
-            params![
-                template.name,
-                template.description,
-                template.image_png,
-                x,
-                y,
-                width,
-                height,
-                source_width,
-                source_height,
-                template.sha256,
-                template.created_at_ms
-            ],
+        super::inspection::insert_template(
+            &transaction,
+            "archive_template",
+            "ON CONFLICT (sha256) DO NOTHING",
+            template,
         )?;
     }
     let hashes = serde_json::to_string(&record.template_hashes)
