@@ -22,7 +22,9 @@ from .results import (
     Object3D,
     Point3D,
     RecognizedObject,
+    Replay,
     Segmentation,
+    StepDifference,
     TaskVersion,
     TrackedFrame,
 )
@@ -38,6 +40,8 @@ __all__ = [
     "Object3D",
     "Point3D",
     "RecognizedObject",
+    "Replay",
+    "StepDifference",
     "Rovis",
     "RovisError",
     "Segmentation",

@@ -15,6 +15,7 @@ from .results import (
     Camera,
     InspectionResult,
     Object3D,
+    Replay,
     Roi,
     Segmentation,
     TaskVersion,
@@ -329,6 +330,28 @@ class Rovis:
         """The first record whose hash chain breaks, or None when the whole trail holds."""
         answer = self._call(self._audit.VerifyAudit, audit_pb2.VerifyAuditRequest())
         return None if answer.intact else AuditRecord.of(answer.first_broken)
+
+    # The replay archive
+
+    def archived_results(self, task: str = "", failed_only: bool = False) -> List[InspectionResult]:
+        """The archived results (every task's for ""), newest first, as they were answered."""
+        results: List[InspectionResult] = []
+        before_id = 0
+        while True:
+            request = inspection_pb2.ListArchivedResultsRequest(
+                task=task, limit=1000, before_id=before_id, failed_only=failed_only
+            )
+            page = self._call(self._inspection.ListArchivedResults, request)
+            results.extend(InspectionResult.of(record.result) for record in page.results)
+            if len(page.results) < 1000:
+                return results
+            before_id = page.results[-1].result_id
+
+    def replay(self, result_id: int, version: int = 0) -> Replay:
+        """Runs an archived result again on its frame: as it ran (version 0), or with another
+        stored version of its task (engineer role)."""
+        request = inspection_pb2.ReplayInspectionRequest(result_id=result_id, version=version)
+        return Replay.of(self._call(self._inspection.ReplayInspection, request))
 
     def inspect(
         self,

@@ -263,3 +263,39 @@ class AuditRecord:
             after_sha256=record.after_sha256,
             reason=record.reason,
         )
+
+
+@dataclass
+class StepDifference:
+    """One field of one step that a replay computed otherwise (step "" is the verdict)."""
+
+    step: str
+    field: str
+    archived: str
+    replayed: str
+
+
+@dataclass
+class Replay:
+    """An archived result run again: whether every step came out the same, and if not, what
+    differs; the replay itself (a trial) and what changed in the server's build or settings."""
+
+    result_id: int
+    identical: bool
+    differences: List[StepDifference]
+    archived: InspectionResult
+    replayed: InspectionResult
+    environment_changes: List[str]
+
+    @classmethod
+    def of(cls, response: Any) -> "Replay":
+        return cls(
+            result_id=response.archived.result_id,
+            identical=response.identical,
+            differences=[
+                StepDifference(d.step, d.field, d.archived, d.replayed) for d in response.differences
+            ],
+            archived=InspectionResult.of(response.archived.result),
+            replayed=InspectionResult.of(response.replayed),
+            environment_changes=list(response.environment_changes),
+        )

@@ -238,3 +238,31 @@ def test_roles_refuse_what_a_token_may_not_do_and_the_audit_keeps_who_and_why(tm
             assert engineer.verify_audit() is None
     finally:
         server.stop()
+
+
+def test_archived_results_replay_as_they_ran(vision):
+    """A task that archives every result: two camera inspections come back from the archive
+    as answered, and each replays identically (a trial, never kept)."""
+    wait_ready(vision, "bumblebee")
+    vision.put_task(
+        'name = "archived_py"\n[archive]\nkeep = "all"\n[[steps]]\nname = "blobs"\n'
+        'kind = "blob_count"\nregion = [0, 0, 64, 64]\nmin_area_px = 10\nmin_count = 0\n'
+        "max_count = 100000\n"
+    )
+    inspected = [vision.inspect("archived_py", camera="bumblebee") for _ in range(2)]
+    ids = [result.result_id for result in inspected]
+    deadline = time.monotonic() + 60
+    while {r.result_id for r in vision.archived_results("archived_py")} != set(ids):
+        assert time.monotonic() < deadline, "the results were not archived"
+        time.sleep(0.1)
+    archived = vision.archived_results("archived_py")
+    assert [r.result_id for r in archived] == ids[::-1], "newest first"
+    assert [r.steps for r in archived] == [r.steps for r in inspected[::-1]]
+    for result in inspected:
+        replay = vision.replay(result.result_id)
+        assert replay.identical and replay.differences == [], replay
+        assert replay.replayed.trial and replay.replayed.result_id == 0
+        assert replay.replayed.steps == result.steps
+    with pytest.raises(RovisError) as missing:
+        vision.replay(987654321)
+    assert missing.value.code == grpc.StatusCode.NOT_FOUND
