@@ -1,7 +1,8 @@
 //! Killing rovisd (SIGKILL, no chance to clean up) while it stores what clients send: task
 //! versions as fast as they come, and every other kind of write (templates, taught examples,
 //! containers, inspection history, a camera's calibration) interleaved. Everything the server
-//! acknowledged is there after a restart, and the store opens.
+//! acknowledged is there after a restart, and the store opens; and while archiving, after
+//! which every archived record has its frame and no frame is left without its record.
 
 use std::collections::HashSet;
 use std::process::Child;
@@ -480,6 +481,91 @@ async fn a_kill_during_every_other_kind_of_write_loses_nothing_acknowledged() {
         }
         assert!(stored.source.contains("stored"), "{}", stored.source);
     }
+    server.kill().unwrap();
+    server.wait().unwrap();
+}
+
+/// Killed while archiving: the writer's files and records land in either order of a crash,
+/// and after the restart every record listed replays (its frame is there and whole) and no
+/// file is left without its record.
+#[tokio::test]
+async fn a_kill_while_archiving_leaves_every_record_with_its_frame() {
+    let data = tempfile::tempdir().unwrap();
+    let config = "[inspection]\narchive_queue = 64\n";
+    let mut inspected = 0;
+    for round in 0..2u64 {
+        let (mut server, grpc) = start_with(data.path(), config);
+        let client = RovisClient::connect(ClientOptions::new(grpc))
+            .await
+            .unwrap();
+        let document = blob_task("archived", "every result archived")
+            .replace("[[steps]]", "[archive]\nkeep = \"all\"\n[[steps]]");
+        client
+            .put_task(pb::PutTaskRequest {
+                document,
+                format: pb::TaskFormat::Toml as i32,
+            })
+            .await
+            .unwrap();
+        let kill_after = Duration::from_millis(700 + 300 * round);
+        let started = Instant::now();
+        let killer = std::thread::spawn(move || {
+            std::thread::sleep(kill_after);
+            server.kill().unwrap();
+            server.wait().unwrap();
+        });
+        while started.elapsed() < kill_after + Duration::from_secs(2) {
+            let answer = client
+                .inspect(pb::InspectRequest {
+                    task: "archived".into(),
+                    source: Some(camera_source("bumblebee")),
+                    ..Default::default()
+                })
+                .await;
+            match answer {
+                Ok(answer) if answer.result_id != 0 => inspected += 1,
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+        killer.join().unwrap();
+    }
+    assert!(inspected >= 5, "only {inspected} inspections");
+
+    let (mut server, grpc) = start_with(data.path(), config);
+    let client = RovisClient::connect(ClientOptions::new(grpc))
+        .await
+        .unwrap();
+    let listed = client
+        .list_archived_results(pb::ListArchivedResultsRequest {
+            limit: 1000,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .results;
+    assert!(!listed.is_empty(), "nothing was archived before the kills");
+    for record in &listed {
+        let replay = client
+            .replay_inspection(pb::ReplayInspectionRequest {
+                result_id: record.result_id,
+                ..Default::default()
+            })
+            .await
+            .unwrap();
+        assert!(replay.identical, "{:?}", replay.differences);
+    }
+    let mut files: Vec<String> = std::fs::read_dir(data.path().join("archive"))
+        .unwrap()
+        .map(|entry| entry.unwrap().file_name().into_string().unwrap())
+        .collect();
+    files.sort();
+    let mut expected: Vec<String> = listed
+        .iter()
+        .map(|record| format!("{}.png", record.result_id))
+        .collect();
+    expected.sort();
+    assert_eq!(files, expected, "a file for every record and none besides");
     server.kill().unwrap();
     server.wait().unwrap();
 }
