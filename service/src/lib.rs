@@ -19,7 +19,7 @@
 //!   space in `nodes/` (its string node ids in `nodes/ids.rs`), method arguments to request
 //!   messages and responses to flat arrays in `methods.rs`, results to nodes and events in
 //!   `results.rs`.
-//! - Errors map to gRPC, HTTP and OPC UA codes in one table (`error.rs`).
+//! - Errors map to gRPC, HTTP and OPC UA codes in one table (`error/`).
 //!
 //! # Layers
 //!

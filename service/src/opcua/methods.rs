@@ -1,6 +1,6 @@
 //! The methods a PLC calls, over the same domain calls as gRPC (so the same validation and the
 //! same results): OPC UA arguments in, the request message built, the response's fields out as
-//! flat arrays. A refusal is an OPC UA status (the error's one mapping in `error.rs`), with
+//! flat arrays. A refusal is an OPC UA status (the error's one mapping in `error/`), with
 //! the offending argument marked, and changes nothing.
 
 use std::collections::HashMap;
