@@ -138,6 +138,22 @@ pub fn add_result_object(
 }
 
 /// A method of ours with its arguments.
+/// A result's steps as the methods answer them: parallel arrays.
+fn step_arguments() -> [Argument; 4] {
+    use DataTypeId::{Boolean, Double, String};
+    [
+        argument("StepNames", String, true, "Each step's name"),
+        argument("StepPassed", Boolean, true, "Each step's verdict"),
+        argument("StepValues", Double, true, "Each step's value (NaN: none)"),
+        argument(
+            "StepReasons",
+            String,
+            true,
+            "Why each step passed or failed",
+        ),
+    ]
+}
+
 struct Method<'a> {
     id: &'a str,
     name: &'a str,
@@ -326,17 +342,7 @@ pub fn build(address_space: &mut AddressSpace, namespace: u16) {
         true,
         "The region of interest: [x, y, width, height] in pixels of the left image",
     );
-    let steps = [
-        argument("StepNames", String, true, "Each step's name"),
-        argument("StepPassed", Boolean, true, "Each step's verdict"),
-        argument("StepValues", Double, true, "Each step's value (NaN: none)"),
-        argument(
-            "StepReasons",
-            String,
-            true,
-            "Why each step passed or failed",
-        ),
-    ];
+    let steps = step_arguments();
     let mut inspect_outputs = vec![
         argument("Passed", Boolean, false, "The verdict"),
         argument(

@@ -5,7 +5,9 @@
 use opcua::server::address_space::AddressSpace;
 use opcua::types::{DataTypeId, NodeId};
 
-use super::{GET_RESULT_BY_ID, GET_RESULT_LIST_FILTERED, Method, add_method, argument};
+use super::{
+    GET_RESULT_BY_ID, GET_RESULT_LIST_FILTERED, Method, add_method, argument, step_arguments,
+};
 
 /// Adds both methods under ResultManagement (`results`).
 pub(super) fn add(address_space: &mut AddressSpace, namespace: u16, results: &NodeId) {
@@ -17,6 +19,31 @@ pub(super) fn add(address_space: &mut AddressSpace, namespace: u16, results: &No
         "How long the client needs the result, ms: a hint; nothing is held for it",
     );
     let error = argument("Error", Int32, false, "0: OK");
+    let mut by_id_outputs = vec![
+        argument("Task", String, false, "The task (recipe) that judged it"),
+        argument("Version", UInt32, false, "The task's version"),
+        argument("Passed", Boolean, false, "The verdict"),
+        argument(
+            "PartId",
+            String,
+            false,
+            "The trigger's label, empty when none",
+        ),
+        argument(
+            "ProcessingTimeMs",
+            Double,
+            false,
+            "How long the inspection took",
+        ),
+        argument(
+            "Archived",
+            Boolean,
+            false,
+            "Its frame is in the replay archive (ReplayInspection can run it again)",
+        ),
+    ];
+    by_id_outputs.extend(step_arguments());
+    by_id_outputs.push(error.clone());
     let result_methods = [
         Method {
             id: GET_RESULT_BY_ID,
@@ -26,39 +53,7 @@ pub(super) fn add(address_space: &mut AddressSpace, namespace: u16, results: &No
                 argument("ResultId", String, false, "The result's id, in decimal"),
                 timeout.clone(),
             ],
-            outputs: &[
-                argument("Task", String, false, "The task (recipe) that judged it"),
-                argument("Version", UInt32, false, "The task's version"),
-                argument("Passed", Boolean, false, "The verdict"),
-                argument(
-                    "PartId",
-                    String,
-                    false,
-                    "The trigger's label, empty when none",
-                ),
-                argument(
-                    "ProcessingTimeMs",
-                    Double,
-                    false,
-                    "How long the inspection took",
-                ),
-                argument(
-                    "Archived",
-                    Boolean,
-                    false,
-                    "Its frame is in the replay archive (ReplayInspection can run it again)",
-                ),
-                argument("StepNames", String, true, "Each step's name"),
-                argument("StepPassed", Boolean, true, "Each step's verdict"),
-                argument("StepValues", Double, true, "Each step's value (NaN: none)"),
-                argument(
-                    "StepReasons",
-                    String,
-                    true,
-                    "Why each step passed or failed",
-                ),
-                error.clone(),
-            ],
+            outputs: &by_id_outputs,
         },
         Method {
             id: GET_RESULT_LIST_FILTERED,
