@@ -112,15 +112,9 @@ async fn archived_frame(
             ),
         ));
     }
-    // Decoded once to prove the file whole (and its hash checked) before it joins the set.
-    let image = super::replay::frame(state, &record).await?;
-    let png = state
-        .cpu
-        .run(move || {
-            rovis_vision::encoding::encode(&image, rovis_vision::encoding::ImageFormat::Png)
-                .map_err(|error| ServiceError::vision_failure(error, "encoding a golden image"))
-        })
-        .await??;
+    // The archived file is already the lossless PNG of the pixels inspected, its hash checked:
+    // stored as it is, not decoded and encoded again.
+    let png = super::replay::frame_png(state, &record).await?;
     let archived = super::replay::decoded_response(&record)?;
     Ok((png, record.width, record.height, archived))
 }

@@ -26,7 +26,7 @@ const THUMBNAIL_FORMAT: ImageFormat = ImageFormat::Jpeg { quality: 80 };
 
 /// Overlays are drawn on the image scaled to at most this width.
 const OVERLAY_WIDTH_PX: i32 = 2304;
-const OVERLAY_JPEG_QUALITY: u8 = 90;
+pub(super) const OVERLAY_JPEG_QUALITY: u8 = 90;
 
 /// A task ready to run: the stored version, the typed task with overrides applied, and the
 /// templates it was checked against.

@@ -34,25 +34,20 @@ pub async fn list_archived_results(
     state: &AppState,
     request: &pb::ListArchivedResultsRequest,
 ) -> Result<pb::ListArchivedResultsResponse, ServiceError> {
-    let query = Query {
+    let filter = Query {
         task: request.task.clone(),
         limit: super::paging::limit(request.limit)?,
         before_id: (request.before_id > 0).then(|| row_id(request.before_id)),
         passed: request.failed_only.then_some(false),
         ..Query::default()
     };
-    let (records, total, bytes) = state
+    let (results, total) = filter_archived_results(state, filter).await?;
+    let bytes = state
         .inspection
-        .db(move |connection| {
-            let (records, total) = stored::list(connection, &query)?;
-            Ok((records, total, stored::bytes(connection)?))
-        })
+        .db(|connection| stored::bytes(connection))
         .await?;
     Ok(pb::ListArchivedResultsResponse {
-        results: records
-            .iter()
-            .map(|record| Ok(convert::archived_result(record, decoded_response(record)?)))
-            .collect::<Result<_, ServiceError>>()?,
+        results,
         total,
         bytes,
         max_bytes: state.inspection.archive.max_bytes,
@@ -115,45 +110,47 @@ pub(super) async fn record(state: &AppState, id: u64) -> Result<ArchivedResult, 
         .ok_or(ServiceError::UnknownArchivedResult { id })
 }
 
-/// An archived result's frame, read and checked against its hash on a CPU worker.
-pub(super) async fn frame(
+/// An archived result's frame file as stored (the PNG of the pixels inspected), read and
+/// checked against its hash on a CPU worker.
+pub(super) async fn frame_png(
+    state: &AppState,
+    record: &ArchivedResult,
+) -> Result<Vec<u8>, ServiceError> {
+    let id = record.result_id as u64;
+    let path = state.inspection.archive.frame_path(record).ok_or_else(|| {
+        ServiceError::ArchivedFrameLost {
+            id,
+            reason: "this rovisd keeps no archive folder".into(),
+        }
+    })?;
+    let expected = record.frame_sha256.clone();
+    state
+        .cpu
+        .run(move || read_checked(id, &path, &expected))
+        .await?
+}
+
+/// An archived result's frame, decoded on a CPU worker.
+async fn frame(
     state: &AppState,
     record: &ArchivedResult,
 ) -> Result<opencv::core::Mat, ServiceError> {
     let id = record.result_id as u64;
-    let lost = move |reason: String| ServiceError::ArchivedFrameLost { id, reason };
-    let path = state
-        .inspection
-        .archive
-        .frame_path(record)
-        .ok_or_else(|| lost("this rovisd keeps no archive folder".into()))?;
-    let expected = record.frame_sha256.clone();
+    let png = frame_png(state, record).await?;
     state
         .cpu
         .run(move || {
-            let png = read_checked(id, &path, &expected)?;
-            rovis_vision::encoding::decode(&png)
-                .map_err(|error| lost(format!("{} does not decode: {error}", path.display())))
+            rovis_vision::encoding::decode(&png).map_err(|error| ServiceError::ArchivedFrameLost {
+                id,
+                reason: format!("the archived frame does not decode: {error}"),
+            })
         })
         .await?
 }
 
 /// An archived frame's PNG as it is stored (checked against its hash), for people to look at.
 pub async fn archived_frame_png(state: &AppState, id: u64) -> Result<Vec<u8>, ServiceError> {
-    let record = record(state, id).await?;
-    let path = state
-        .inspection
-        .archive
-        .frame_path(&record)
-        .ok_or_else(|| ServiceError::ArchivedFrameLost {
-            id,
-            reason: "this rovisd keeps no archive folder".into(),
-        })?;
-    let expected = record.frame_sha256;
-    state
-        .cpu
-        .run(move || read_checked(id, &path, &expected))
-        .await?
+    frame_png(state, &record(state, id).await?).await
 }
 
 /// A frame file's bytes, refused as lost when missing or not the archived file.
@@ -220,7 +217,12 @@ pub async fn replay_inspection(
     };
     let overlay = request
         .return_overlay
-        .then(|| convert::overlay_format(request.overlay_encoding, 90))
+        .then(|| {
+            convert::overlay_format(
+                request.overlay_encoding,
+                super::inspect::OVERLAY_JPEG_QUALITY,
+            )
+        })
         .transpose()?;
     let image = frame(state, &record).await?;
     let options = RunOptions {
