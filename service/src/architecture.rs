@@ -200,6 +200,84 @@ fn every_module_uses_only_the_layers_below_it() {
     assert!(problems.is_empty(), "{}", problems.join("\n"));
 }
 
+/// The folders (and files) that may build protobuf messages: the conversions and the adapters.
+const MESSAGE_BUILDERS: &[&str] = &["convert", "grpc", "http", "opcua", "mqtt"];
+
+/// The protobuf messages a piece of code builds: `pb::Name {` struct literals and
+/// `pb::Name::default()`, but not a function's return type (`-> pb::Name {`) nor an impl.
+fn message_literals(code: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    let mut rest = code;
+    let mut before = String::new();
+    while let Some(at) = rest.find("pb::") {
+        before.push_str(&rest[..at]);
+        rest = &rest[at + "pb::".len()..];
+        let name: String = rest
+            .chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect();
+        let after = rest[name.len()..].trim_start();
+        let starts_upper = name.chars().next().is_some_and(|c| c.is_ascii_uppercase());
+        let context = before.trim_end();
+        let in_signature = context.ends_with("->") || context.ends_with("for");
+        if starts_upper
+            && !in_signature
+            && (after.starts_with('{') || after.starts_with("::default()"))
+        {
+            found.push(name.clone());
+        }
+        before.push_str("pb::");
+        before.push_str(&name);
+        rest = &rest[name.len()..];
+    }
+    found
+}
+
+#[test]
+fn protobuf_messages_are_built_only_in_convert_and_the_adapters() {
+    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&source, &mut files);
+    let mut problems = Vec::new();
+    for file in files {
+        let relative = file.strip_prefix(&source).expect("below src");
+        let top = relative
+            .components()
+            .next()
+            .map(|first| {
+                first
+                    .as_os_str()
+                    .to_string_lossy()
+                    .trim_end_matches(".rs")
+                    .to_string()
+            })
+            .unwrap_or_default();
+        if MESSAGE_BUILDERS.contains(&top.as_str())
+            || top == "architecture"
+            || is_test_file(relative)
+        {
+            continue;
+        }
+        let text = std::fs::read_to_string(&file).expect("read a source file");
+        for name in message_literals(&production_code(&text)) {
+            problems.push(format!(
+                "{} builds pb::{name}: build messages in convert/ (a function named for what it \
+                 answers) and call it",
+                relative.display()
+            ));
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+#[test]
+fn the_literal_checker_tells_building_from_naming() {
+    let code = "fn a() -> pb::Frame {\n    pb::Frame { sequence: 1 }\n}\n\
+                impl From<X> for pb::Rect {}\nlet b = pb::Image::default();\n\
+                let c: pb::Eye = pb::Eye::Left;\nfn d(x: &pb::Point2) {}\n";
+    assert_eq!(message_literals(code), vec!["Frame", "Image"]);
+}
+
 #[test]
 fn the_checker_reads_paths_groups_and_skips_tests_and_comments() {
     let code = production_code(

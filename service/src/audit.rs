@@ -33,10 +33,7 @@ pub async fn list_audit_records(
         .run(move |connection| crate::store::audit::records(connection, after, limit))
         .await
         .map_err(ServiceError::from_store)?;
-    Ok(pb::ListAuditRecordsResponse {
-        next_after_id: records.last().map_or(0, |record| record.id as u64),
-        records: records.iter().map(convert::audit_record).collect(),
-    })
+    Ok(convert::audit_page(&records))
 }
 
 pub async fn verify_audit(state: &AppState) -> Result<pb::VerifyAuditResponse, ServiceError> {
@@ -51,9 +48,5 @@ pub async fn verify_audit(state: &AppState) -> Result<pb::VerifyAuditResponse, S
             "the audit trail's chain breaks at this record"
         );
     }
-    Ok(pb::VerifyAuditResponse {
-        checked,
-        intact: broken.is_none(),
-        first_broken: broken.as_ref().map(convert::audit_record),
-    })
+    Ok(convert::audit_verified(checked, broken.as_ref()))
 }

@@ -12,7 +12,8 @@
 //!   domain owns its registry, its calls and its stream producers; its `mod.rs` lists which file
 //!   holds which call.
 //! - Proto ⇄ domain conversions are in `convert/` (one file per proto file, all reachable as
-//!   `convert::name`), and nowhere else.
+//!   `convert::name`), and nowhere else: outside it and the adapters no protobuf message is
+//!   built, which `architecture.rs` checks.
 //! - gRPC is one short method per RPC in `grpc/<service>.rs`; HTTP is one entry of the route
 //!   table in `http/routes/mod.rs` with a thin handler beside it. Adapters hold no logic.
 //! - OPC UA (`opcua/`, for PLCs) is a third adapter over the same domain calls: its address

@@ -14,10 +14,10 @@ pub async fn set_illumination(
     let camera = state.cameras.get(&request.camera_id)?;
     let illumination = convert::illumination_from(request.illumination.as_ref())?;
     let effective_from_sequence = camera.set_illumination(illumination).await?;
-    Ok(pb::SetIlluminationResponse {
-        illumination: Some(convert::illumination(illumination)),
+    Ok(convert::illumination_set(
+        illumination,
         effective_from_sequence,
-    })
+    ))
 }
 
 /// The ground truth of a synthetic camera's scene at its current head pose.

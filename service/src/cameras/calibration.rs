@@ -282,22 +282,14 @@ async fn run(
                     .map_err(|error| ServiceError::from_vision(error, "pattern"))
             })
             .await??;
-        let (is_accepted, reason) = match verdict {
+        let refused = match verdict {
             Ok(corners) => {
                 accepted.push((name.clone(), corners));
-                (true, String::new())
+                None
             }
-            Err(reason) => (false, reason),
+            Err(reason) => Some(reason),
         };
-        let message = pb::CalibrateResponse {
-            event: Some(pb::calibrate_response::Event::Pair(pb::PairVerdict {
-                index: index as u32 + 1,
-                total: total as u32,
-                name,
-                accepted: is_accepted,
-                reason,
-            })),
-        };
+        let message = convert::calibration_pair(index, total, name, refused);
         if sender.send(Ok(message)).await.is_err() {
             return Ok(());
         }
@@ -353,29 +345,8 @@ async fn run(
         }
         None => false,
     };
-    let message = pb::CalibrateResponse {
-        event: Some(pb::calibrate_response::Event::Result(
-            pb::CalibrationResult {
-                calibration: Some(convert::calibration(&result.calibration)),
-                rms_px: result.rms_px,
-                per_view: names
-                    .iter()
-                    .zip(&result.per_view_rms_px)
-                    .map(|(name, (left, right))| pb::ViewError {
-                        name: name.clone(),
-                        left_rms_px: *left,
-                        right_rms_px: *right,
-                    })
-                    .collect(),
-                epipolar_error_px: result.epipolar_error_px,
-                rectified_row_error_px: result.rectified_row_error_px,
-                pairs_used: names.len() as u32,
-                intrinsics_yml,
-                extrinsics_yml,
-                stored,
-            },
-        )),
-    };
+    let message =
+        convert::calibration_result(&result, &names, (intrinsics_yml, extrinsics_yml), stored);
     let _ = sender.send(Ok(message)).await;
     Ok(())
 }

@@ -9,9 +9,7 @@ use crate::error::ServiceError;
 use crate::state::AppState;
 
 pub fn list_cameras(state: &AppState) -> pb::ListCamerasResponse {
-    pb::ListCamerasResponse {
-        cameras: state.cameras.all().map(camera_info).collect(),
-    }
+    convert::camera_list(state.cameras.all().map(camera_info).collect())
 }
 
 /// One camera as ListCameras describes it.
@@ -44,11 +42,11 @@ pub fn get_calibration(
     let (intrinsics_yml, extrinsics_yml) =
         rovis_vision::stereo::calibration_files::to_opencv_yaml(&calibration)
             .map_err(|error| ServiceError::Internal(format!("writing the calibration: {error}")))?;
-    Ok(pb::GetCalibrationResponse {
-        calibration: Some(convert::calibration(&calibration)),
+    Ok(convert::calibration_with_files(
+        &calibration,
         intrinsics_yml,
-        extrinsics_yml: extrinsics_yml.unwrap_or_default(),
-    })
+        extrinsics_yml,
+    ))
 }
 
 pub fn get_pan_tilt(
@@ -57,10 +55,10 @@ pub fn get_pan_tilt(
 ) -> Result<pb::GetPanTiltResponse, ServiceError> {
     let camera = state.cameras.get(camera_id)?;
     let pose = camera.pan_tilt()?;
-    Ok(pb::GetPanTiltResponse {
-        pose: Some(convert::pan_tilt(pose)),
-        limits: camera.description().pan_tilt.map(convert::pan_tilt_limits),
-    })
+    Ok(convert::pan_tilt_reading(
+        pose,
+        camera.description().pan_tilt,
+    ))
 }
 
 /// Turns a camera's head. A camera without a head is refused before the pose is looked at.
@@ -72,8 +70,8 @@ pub async fn set_pan_tilt(
     camera.pan_tilt()?;
     let pose = convert::pan_tilt_from(request.pose.as_ref())?;
     let effective_from_sequence = camera.set_pan_tilt(pose).await?;
-    Ok(pb::SetPanTiltResponse {
-        pose: Some(convert::pan_tilt(camera.pan_tilt()?)),
+    Ok(convert::pan_tilt_set(
+        camera.pan_tilt()?,
         effective_from_sequence,
-    })
+    ))
 }

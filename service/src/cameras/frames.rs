@@ -10,7 +10,7 @@ use tokio::sync::{mpsc, watch};
 use tokio::time::Instant;
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::encoding::{self, ImageFormat};
+use rovis_vision::encoding::ImageFormat;
 
 use crate::cameras::EyeSelection;
 use crate::cameras::{CameraHandle, Eye, EyesNeeded, Frame, FrameSubscription};
@@ -58,7 +58,7 @@ pub async fn get_frame(
         camera_id: request.camera_id,
     };
     let frame = encoded_frame(state, &frame_request).await?;
-    Ok(pb::GetFrameResponse { frame: Some(frame) })
+    Ok(convert::frame_answer(frame))
 }
 
 /// StreamFrames: each newer frame, encoded, no faster than `max_rate_hz`, until `max_frames`
@@ -84,7 +84,7 @@ pub fn stream_frames(
             async move {
                 encode(state, camera_id, frame, eyes, format)
                     .await
-                    .map(|frame| pb::StreamFramesResponse { frame: Some(frame) })
+                    .map(convert::frame_message)
             }
         })
         .await;
@@ -108,21 +108,6 @@ pub async fn encoded_frame(
     encode(state, camera.id(), frame, eyes, request.format).await
 }
 
-/// An image encoded as `format`, as the contract's message. CPU work: call it on the pool.
-pub fn image_message(
-    image: &opencv::core::Mat,
-    format: ImageFormat,
-) -> Result<pb::Image, ServiceError> {
-    let data = encoding::encode(image, format)
-        .map_err(|error| ServiceError::from_vision(error, "encoding"))?;
-    Ok(pb::Image {
-        encoding: convert::image_encoding(format) as i32,
-        width: opencv::prelude::MatTraitConst::cols(image) as u32,
-        height: opencv::prelude::MatTraitConst::rows(image) as u32,
-        data,
-    })
-}
-
 /// Encodes the chosen eyes of a frame on the CPU pool.
 pub async fn encode(
     state: &AppState,
@@ -136,22 +121,11 @@ pub async fn encode(
         .cpu
         .run(move || {
             eyes.iter()
-                .map(|eye| {
-                    Ok(pb::EyeImage {
-                        eye: convert::eye(*eye) as i32,
-                        image: Some(image_message(job_frame.eye(*eye)?, format)?),
-                    })
-                })
+                .map(|eye| Ok((*eye, convert::image(job_frame.eye(*eye)?, format)?)))
                 .collect::<Result<Vec<_>, ServiceError>>()
         })
         .await??;
-    Ok(pb::Frame {
-        camera_id: camera_id.to_owned(),
-        sequence: frame.sequence,
-        capture_time: Some(convert::timestamp(frame.captured_at)),
-        images,
-        metadata: Some(convert::capture_metadata(&frame.metadata)),
-    })
+    Ok(convert::frame(camera_id, &frame, images))
 }
 
 /// The slowest rate a stream may ask for: one message per 1000 s. A slower stream would only

@@ -121,12 +121,7 @@ impl Run<'_> {
                     locate(&entry, image, None, Some(&intrinsics), cancel)
                 })
                 .await??;
-            let mut message = pb::CenterContainerStep {
-                step,
-                pan_tilt: Some(convert::pan_tilt(pose)),
-                frame_sequence: frame.sequence,
-                ..Default::default()
-            };
+            let mut message = convert::centering_step(step, pose, frame.sequence);
             let decision = match located {
                 Ok(located) => {
                     let target = located
@@ -142,10 +137,7 @@ impl Run<'_> {
                         pixel_error(self.intrinsics, &target),
                     ) {
                         message.target_px = Some(convert::point2(&pixel));
-                        message.error_px = Some(pb::Point2 {
-                            x: error.x,
-                            y: error.y,
-                        });
+                        message.error_px = Some(convert::point2(&error.into()));
                         message.error_norm_px = error.norm();
                     }
                     controller.seen(pose, &target, self.intrinsics)

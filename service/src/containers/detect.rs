@@ -8,34 +8,18 @@ use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::Cancel;
-use rovis_vision::container::box_roi::{BoxPose, ProjectedBox, project_box};
-use rovis_vision::container::{Detection, MarkerPose, Rejection};
+use rovis_vision::container::Rejection;
+use rovis_vision::container::box_roi::{ProjectedBox, project_box};
 use rovis_vision::encoding::ImageFormat;
 use rovis_vision::overlay::{ContainerOverlay, draw_container};
 use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 
 use crate::cameras::Eye;
-use crate::cameras::frames::image_message;
 use crate::cameras::sources::{self, SourceImage};
 use crate::convert;
 use crate::error::ServiceError;
-use crate::model::container::ContainerEntry;
+use crate::model::container::{ContainerEntry, Located, Posed};
 use crate::state::AppState;
-
-/// A container found in one image, posed when the eye was calibrated.
-#[derive(Debug)]
-pub struct Located {
-    pub detection: Detection,
-    pub posed: Option<Posed>,
-}
-
-#[derive(Debug)]
-pub struct Posed {
-    pub marker: MarkerPose,
-    /// The container's box in the eye's optical frame.
-    pub box_pose: BoxPose,
-    pub projected: ProjectedBox,
-}
 
 /// Detects `entry` in `image` (inside `region` when given) and, with the eye's calibration,
 /// measures its pose and projects its box. CPU work: call it on the pool, with the job's
@@ -125,24 +109,21 @@ pub async fn detect(
             let started = Instant::now();
             let image = job_source.mat()?;
             let located = locate(&entry, image, region, intrinsics.as_ref().ok(), cancel)?;
-            let mut response = pb::DetectContainerResponse {
-                image_width: image.cols() as u32,
-                image_height: image.rows() as u32,
-                ..Default::default()
+            let found = match &located {
+                Ok(located) => Ok(located),
+                Err(rejection) => Err(rejection.to_string()),
             };
-            match located {
-                Err(rejection) => response.reason = rejection.to_string(),
-                Ok(located) => {
-                    response.found = true;
-                    describe(&entry.name, &located, &mut response);
-                    if let Err(note) = &intrinsics {
-                        response.pose_note = note.clone();
-                    }
-                    if return_overlay {
-                        response.overlay = Some(overlay(image, &entry.name, &located)?);
-                    }
-                }
-            }
+            let overlay = match &located {
+                Ok(located) if return_overlay => Some(overlay(image, &entry.name, located)?),
+                _ => None,
+            };
+            let mut response = convert::container_detected(
+                &entry.name,
+                (image.cols() as u32, image.rows() as u32),
+                found,
+                intrinsics.as_ref().err().cloned(),
+                overlay,
+            );
             response.processing_ms = started.elapsed().as_secs_f64() * 1e3;
             Ok::<_, ServiceError>(response)
         })
@@ -191,15 +172,14 @@ pub async fn roi_from_container_name(
         .posed
         .as_ref()
         .ok_or_else(|| ServiceError::Internal("a calibrated detection has no pose".into()))?;
-    Ok(pb::DefineRoiResponse {
-        frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
-        container_detection: Some(convert::container_detection(
-            &entry.name,
-            &located.detection,
-            Some((&posed.marker, &posed.box_pose)),
-        )),
-        ..box_roi(camera.id(), &posed.projected, &intrinsics, margin)?
-    })
+    let mut response = box_roi(camera.id(), &posed.projected, &intrinsics, margin)?;
+    response.frame_sequence = source.frame().map_or(0, |frame| frame.sequence);
+    response.container_detection = Some(convert::container_detection(
+        &entry.name,
+        &located.detection,
+        Some((&posed.marker, &posed.box_pose)),
+    ));
+    Ok(response)
 }
 
 /// DefineRoi's answer for a projected box: its bound with `margin` within the image, its
@@ -221,30 +201,7 @@ pub fn box_roi(
         intrinsics.width as i32,
         intrinsics.height as i32,
     );
-    Ok(pb::DefineRoiResponse {
-        roi: Some(convert::rect(roi)),
-        image_width: intrinsics.width,
-        image_height: intrinsics.height,
-        box_corners: convert::box_corners(projected),
-        clipped: projected.clipped,
-        ..Default::default()
-    })
-}
-
-fn describe(container: &str, located: &Located, response: &mut pb::DetectContainerResponse) {
-    response.detection = Some(convert::container_detection(
-        container,
-        &located.detection,
-        located
-            .posed
-            .as_ref()
-            .map(|posed| (&posed.marker, &posed.box_pose)),
-    ));
-    if let Some(posed) = &located.posed {
-        response.box_corners = convert::box_corners(&posed.projected);
-        response.roi = posed.projected.roi.map(convert::rect);
-        response.clipped = posed.projected.clipped;
-    }
+    Ok(convert::box_roi(roi, intrinsics, projected))
 }
 
 fn overlay(image: &Mat, container: &str, located: &Located) -> Result<pb::Image, ServiceError> {
@@ -272,5 +229,5 @@ fn overlay(image: &Mat, container: &str, located: &Located) -> Result<pb::Image,
         },
     )
     .map_err(|error| ServiceError::vision_failure(error, "drawing the detection"))?;
-    image_message(&picture, ImageFormat::Png)
+    convert::image(&picture, ImageFormat::Png)
 }

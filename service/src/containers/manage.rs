@@ -82,20 +82,11 @@ pub async fn create_container(
         features = entry.model_features,
         "container created"
     );
-    Ok(pb::CreateContainerResponse {
-        container: Some(convert::container(&entry)),
-    })
+    Ok(convert::container_created(&entry))
 }
 
 pub fn list_containers(state: &AppState) -> pb::ListContainersResponse {
-    pb::ListContainersResponse {
-        containers: state
-            .containers
-            .all()
-            .iter()
-            .map(|entry| convert::container(entry))
-            .collect(),
-    }
+    convert::container_list(state.containers.all().iter().map(|entry| entry.as_ref()))
 }
 
 pub fn get_container(
@@ -103,15 +94,7 @@ pub fn get_container(
     name: &str,
 ) -> Result<pb::GetContainerResponse, ServiceError> {
     let entry = state.containers.get(name)?;
-    Ok(pb::GetContainerResponse {
-        container: Some(convert::container(&entry)),
-        model: Some(pb::Image {
-            encoding: pb::ImageEncoding::Png as i32,
-            width: entry.model_size.0,
-            height: entry.model_size.1,
-            data: entry.model_png.clone(),
-        }),
-    })
+    Ok(convert::container_with_model(&entry))
 }
 
 pub async fn delete_container(
@@ -120,7 +103,5 @@ pub async fn delete_container(
 ) -> Result<pb::DeleteContainerResponse, ServiceError> {
     let removed = state.containers.remove(name).await?;
     tracing::info!(container = %removed.name, "container deleted");
-    Ok(pb::DeleteContainerResponse {
-        deleted: Some(convert::container(&removed)),
-    })
+    Ok(convert::container_deleted(&removed))
 }

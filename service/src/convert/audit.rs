@@ -17,3 +17,21 @@ pub fn audit_record(record: &Record) -> pb::AuditRecord {
         hash: record.hash.clone(),
     }
 }
+
+/// A page of the audit trail, with the id to page on after.
+pub fn audit_page(records: &[Record]) -> pb::ListAuditRecordsResponse {
+    pb::ListAuditRecordsResponse {
+        next_after_id: records.last().map_or(0, |record| record.id as u64),
+        records: records.iter().map(audit_record).collect(),
+    }
+}
+
+/// VerifyAudit's answer: how many records were checked and the first whose hash breaks the
+/// chain, if any.
+pub fn audit_verified(checked: u64, broken: Option<&Record>) -> pb::VerifyAuditResponse {
+    pb::VerifyAuditResponse {
+        checked,
+        intact: broken.is_none(),
+        first_broken: broken.map(audit_record),
+    }
+}

@@ -3,13 +3,15 @@
 
 use nalgebra::{Dim, Matrix, RawStorage};
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::pan_tilt::PanTiltLimits;
-use rovis_vision::stereo::calibration::ChessboardPattern;
+use rovis_vision::pan_tilt::{PanTilt, PanTiltLimits};
+use rovis_vision::stereo::calibration::{ChessboardPattern, StereoCalibrationResult};
 use rovis_vision::stereo::camera_model::{CameraCalibration, PinholeIntrinsics};
 
 use super::common::*;
 use crate::error::ServiceError;
-use crate::model::camera::{CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye};
+use crate::model::camera::{
+    CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, Frame,
+};
 
 pub fn camera_state(state: CameraState) -> pb::CameraState {
     match state {
@@ -120,6 +122,115 @@ pub fn calibration(calibration: &CameraCalibration) -> pb::CameraCalibration {
         message.disparity_to_depth = row_major(&stereo.disparity_to_depth);
     }
     message
+}
+
+pub fn camera_list(cameras: Vec<pb::CameraInfo>) -> pb::ListCamerasResponse {
+    pb::ListCamerasResponse { cameras }
+}
+
+/// GetCalibration's answer: the calibration and the same as OpenCV's YAML files (no
+/// extrinsics file for a single camera).
+pub fn calibration_with_files(
+    value: &CameraCalibration,
+    intrinsics_yml: String,
+    extrinsics_yml: Option<String>,
+) -> pb::GetCalibrationResponse {
+    pb::GetCalibrationResponse {
+        calibration: Some(calibration(value)),
+        intrinsics_yml,
+        extrinsics_yml: extrinsics_yml.unwrap_or_default(),
+    }
+}
+
+pub fn pan_tilt_reading(pose: PanTilt, limits: Option<PanTiltLimits>) -> pb::GetPanTiltResponse {
+    pb::GetPanTiltResponse {
+        pose: Some(pan_tilt(pose)),
+        limits: limits.map(pan_tilt_limits),
+    }
+}
+
+/// SetPanTilt's answer: the pose the head reached and the first frame taken there.
+pub fn pan_tilt_set(pose: PanTilt, effective_from_sequence: u64) -> pb::SetPanTiltResponse {
+    pb::SetPanTiltResponse {
+        pose: Some(pan_tilt(pose)),
+        effective_from_sequence,
+    }
+}
+
+/// A frame's chosen eyes, already encoded, as the contract's frame.
+pub fn frame(camera_id: &str, frame: &Frame, images: Vec<(Eye, pb::Image)>) -> pb::Frame {
+    pb::Frame {
+        camera_id: camera_id.to_owned(),
+        sequence: frame.sequence,
+        capture_time: Some(timestamp(frame.captured_at)),
+        images: images
+            .into_iter()
+            .map(|(which, image)| pb::EyeImage {
+                eye: eye(which) as i32,
+                image: Some(image),
+            })
+            .collect(),
+        metadata: Some(capture_metadata(&frame.metadata)),
+    }
+}
+
+pub fn frame_answer(frame: pb::Frame) -> pb::GetFrameResponse {
+    pb::GetFrameResponse { frame: Some(frame) }
+}
+
+pub fn frame_message(frame: pb::Frame) -> pb::StreamFramesResponse {
+    pb::StreamFramesResponse { frame: Some(frame) }
+}
+
+/// Calibrate's event for one pair: accepted, or refused with why (`reason`).
+pub fn calibration_pair(
+    index: usize,
+    total: usize,
+    name: String,
+    refused: Option<String>,
+) -> pb::CalibrateResponse {
+    pb::CalibrateResponse {
+        event: Some(pb::calibrate_response::Event::Pair(pb::PairVerdict {
+            index: index as u32 + 1,
+            total: total as u32,
+            name,
+            accepted: refused.is_none(),
+            reason: refused.unwrap_or_default(),
+        })),
+    }
+}
+
+/// Calibrate's last event: the calibration of the pairs `names`, their errors, its files and
+/// whether it was stored for a camera.
+pub fn calibration_result(
+    result: &StereoCalibrationResult,
+    names: &[String],
+    (intrinsics_yml, extrinsics_yml): (String, String),
+    stored: bool,
+) -> pb::CalibrateResponse {
+    pb::CalibrateResponse {
+        event: Some(pb::calibrate_response::Event::Result(
+            pb::CalibrationResult {
+                calibration: Some(calibration(&result.calibration)),
+                rms_px: result.rms_px,
+                per_view: names
+                    .iter()
+                    .zip(&result.per_view_rms_px)
+                    .map(|(name, (left, right))| pb::ViewError {
+                        name: name.clone(),
+                        left_rms_px: *left,
+                        right_rms_px: *right,
+                    })
+                    .collect(),
+                epipolar_error_px: result.epipolar_error_px,
+                rectified_row_error_px: result.rectified_row_error_px,
+                pairs_used: names.len() as u32,
+                intrinsics_yml,
+                extrinsics_yml,
+                stored,
+            },
+        )),
+    }
 }
 
 /// The chessboard of a Calibrate request, checked.

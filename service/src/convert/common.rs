@@ -94,6 +94,28 @@ pub fn image_encoding(format: ImageFormat) -> pb::ImageEncoding {
     }
 }
 
+/// An image encoded as `format`, as the contract's message. CPU work: call it on the pool.
+pub fn image(image: &opencv::core::Mat, format: ImageFormat) -> Result<pb::Image, ServiceError> {
+    let data = rovis_vision::encoding::encode(image, format)
+        .map_err(|error| ServiceError::from_vision(error, "encoding"))?;
+    Ok(pb::Image {
+        encoding: image_encoding(format) as i32,
+        width: opencv::prelude::MatTraitConst::cols(image) as u32,
+        height: opencv::prelude::MatTraitConst::rows(image) as u32,
+        data,
+    })
+}
+
+/// A stored PNG as the contract's image.
+pub fn png_image(width: u32, height: u32, data: Vec<u8>) -> pb::Image {
+    pb::Image {
+        encoding: pb::ImageEncoding::Png as i32,
+        width,
+        height,
+        data,
+    }
+}
+
 pub fn eye(eye: Eye) -> pb::Eye {
     match eye {
         Eye::Left => pb::Eye::Left,

@@ -5,8 +5,9 @@ use rovis_vision::container::box_roi::ProjectedBox;
 use rovis_vision::container::centering::Step;
 
 use super::common::*;
+use crate::model::container::{ContainerEntry, Located};
 
-pub fn container(entry: &crate::model::container::ContainerEntry) -> pb::Container {
+pub fn container(entry: &ContainerEntry) -> pb::Container {
     use crate::model::container::Origin;
     let origin = match entry.origin {
         Origin::BuiltIn => pb::ContainerOrigin::BuiltIn,
@@ -24,6 +25,38 @@ pub fn container(entry: &crate::model::container::ContainerEntry) -> pb::Contain
         model_features: entry.model_features as u32,
         origin: origin as i32,
         created_at_ms: entry.created_at_ms,
+    }
+}
+
+pub fn container_created(entry: &ContainerEntry) -> pb::CreateContainerResponse {
+    pb::CreateContainerResponse {
+        container: Some(container(entry)),
+    }
+}
+
+pub fn container_list<'a>(
+    entries: impl Iterator<Item = &'a ContainerEntry>,
+) -> pb::ListContainersResponse {
+    pb::ListContainersResponse {
+        containers: entries.map(container).collect(),
+    }
+}
+
+/// GetContainer's answer: the container and its marker's model image.
+pub fn container_with_model(entry: &ContainerEntry) -> pb::GetContainerResponse {
+    pb::GetContainerResponse {
+        container: Some(container(entry)),
+        model: Some(png_image(
+            entry.model_size.0,
+            entry.model_size.1,
+            entry.model_png.clone(),
+        )),
+    }
+}
+
+pub fn container_deleted(entry: &ContainerEntry) -> pb::DeleteContainerResponse {
+    pb::DeleteContainerResponse {
+        deleted: Some(container(entry)),
     }
 }
 
@@ -77,4 +110,73 @@ pub fn box_corners(projected: &ProjectedBox) -> Vec<pb::Point2> {
         .map(|corner| corner.as_ref().map(point2))
         .collect::<Option<Vec<_>>>()
         .unwrap_or_default()
+}
+
+/// DetectContainer's answer on a `width` x `height` image: the container found (with its pose,
+/// box and ROI when posed) or why not; `pose_note` says why an unposed find has no pose.
+pub fn container_detected(
+    container: &str,
+    (width, height): (u32, u32),
+    found: Result<&Located, String>,
+    pose_note: Option<String>,
+    overlay: Option<pb::Image>,
+) -> pb::DetectContainerResponse {
+    let mut response = pb::DetectContainerResponse {
+        image_width: width,
+        image_height: height,
+        overlay,
+        ..Default::default()
+    };
+    match found {
+        Err(reason) => response.reason = reason,
+        Ok(located) => {
+            response.found = true;
+            response.pose_note = pose_note.unwrap_or_default();
+            response.detection = Some(container_detection(
+                container,
+                &located.detection,
+                located
+                    .posed
+                    .as_ref()
+                    .map(|posed| (&posed.marker, &posed.box_pose)),
+            ));
+            if let Some(posed) = &located.posed {
+                response.box_corners = box_corners(&posed.projected);
+                response.roi = posed.projected.roi.map(rect);
+                response.clipped = posed.projected.clipped;
+            }
+        }
+    }
+    response
+}
+
+/// DefineRoi's answer for a projected box bounded by `roi` in the eye's image.
+pub fn box_roi(
+    roi: opencv::core::Rect,
+    intrinsics: &rovis_vision::stereo::camera_model::PinholeIntrinsics,
+    projected: &ProjectedBox,
+) -> pb::DefineRoiResponse {
+    pb::DefineRoiResponse {
+        roi: Some(rect(roi)),
+        image_width: intrinsics.width,
+        image_height: intrinsics.height,
+        box_corners: box_corners(projected),
+        clipped: projected.clipped,
+        ..Default::default()
+    }
+}
+
+/// One CenterContainer step's message as far as the frame goes (the head's pose, the frame);
+/// what was seen and decided is filled in by the step.
+pub fn centering_step(
+    step: u32,
+    pose: rovis_vision::pan_tilt::PanTilt,
+    frame_sequence: u64,
+) -> pb::CenterContainerStep {
+    pb::CenterContainerStep {
+        step,
+        pan_tilt: Some(pan_tilt(pose)),
+        frame_sequence,
+        ..Default::default()
+    }
 }

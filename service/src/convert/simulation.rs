@@ -100,3 +100,14 @@ pub fn ground_truth(truth: &SceneTruth) -> pb::GetGroundTruthResponse {
         illumination: Some(illumination(truth.illumination)),
     }
 }
+
+/// SetIllumination's answer: the light now set and the first frame taken under it.
+pub fn illumination_set(
+    value: Illumination,
+    effective_from_sequence: u64,
+) -> pb::SetIlluminationResponse {
+    pb::SetIlluminationResponse {
+        illumination: Some(illumination(value)),
+        effective_from_sequence,
+    }
+}

@@ -2,10 +2,11 @@
 //! unmatched objects, the uncertainty curve and taught examples.
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::segment::ObjectClass;
+use rovis_vision::segment::{ObjectClass, ShapeFeatures};
 
 use super::common::*;
 use crate::error::ServiceError;
+use crate::store::StoredExample;
 
 /// The interval [start, start + width] as the wire's {lo, hi}, hi wrapping past 179.
 pub fn hue_interval(start: u8, width: u8) -> pb::HueInterval {
@@ -127,8 +128,8 @@ pub fn teachable_class(value: i32, field: &str) -> Result<ObjectClass, ServiceEr
 /// A reference example: built in (`stored` is `None`) or taught.
 pub fn object_example(
     class: ObjectClass,
-    features: &rovis_vision::segment::ShapeFeatures,
-    stored: Option<&crate::store::StoredExample>,
+    features: &ShapeFeatures,
+    stored: Option<&StoredExample>,
 ) -> pb::ObjectExample {
     let (name, object_class) = class_name(Some(class));
     pb::ObjectExample {
@@ -145,5 +146,137 @@ pub fn object_example(
             |example| example.note.clone(),
         ),
         created_at: stored.map(|example| timestamp(example.created_at)),
+    }
+}
+
+/// TeachObjectClass' answer: the example stored, the object it was measured on and how many
+/// examples its class has now.
+pub fn example_taught(
+    stored: &StoredExample,
+    object: pb::RecognizedObject,
+    examples_of_class: usize,
+) -> pb::TeachObjectClassResponse {
+    pb::TeachObjectClassResponse {
+        example: Some(object_example(stored.class, &stored.features, Some(stored))),
+        object: Some(object),
+        examples_of_class: examples_of_class as u32,
+    }
+}
+
+/// ListObjectExamples' answer: the built-in examples, then the taught ones.
+pub fn example_list(
+    built_in: &[(ObjectClass, ShapeFeatures)],
+    taught: &[StoredExample],
+) -> pb::ListObjectExamplesResponse {
+    let built_in = built_in
+        .iter()
+        .map(|(class, features)| object_example(*class, features, None));
+    let taught = taught
+        .iter()
+        .map(|example| object_example(example.class, &example.features, Some(example)));
+    pb::ListObjectExamplesResponse {
+        examples: built_in.chain(taught).collect(),
+    }
+}
+
+pub fn example_forgotten(removed: &StoredExample) -> pb::ForgetObjectExampleResponse {
+    pb::ForgetObjectExampleResponse {
+        forgotten: Some(object_example(
+            removed.class,
+            &removed.features,
+            Some(removed),
+        )),
+    }
+}
+
+/// SegmentAndRecognize's answer for `roi` of a `width` x `height` image; the curve only when
+/// asked for (`with_curve`). The frame's sequence and time are the caller's to fill in.
+pub fn segmentation(
+    segmentation: &rovis_vision::segment::Segmentation,
+    objects: Vec<pb::RecognizedObject>,
+    with_curve: bool,
+    (roi, (width, height)): (opencv::core::Rect, (u32, u32)),
+    overlay: Option<pb::Image>,
+) -> pb::SegmentAndRecognizeResponse {
+    pb::SegmentAndRecognizeResponse {
+        objects,
+        curve: if with_curve {
+            segmentation.curve.points.iter().map(curve_point).collect()
+        } else {
+            Vec::new()
+        },
+        roi: Some(rect(roi)),
+        width: u32::from(segmentation.curve.width),
+        image_width: width,
+        image_height: height,
+        frame_sequence: 0,
+        capture_time: None,
+        overlay,
+        s_min: u32::from(segmentation.params.chroma.s_min),
+        dim_light: segmentation.params.smooth,
+    }
+}
+
+/// One frame of TrackSegmentation: the tracked objects (each recognised, in the tracker's
+/// order), the tracker's window and width. The frame's sequence and time are the caller's.
+pub fn tracking_step(
+    step: &rovis_vision::segment::TrackStep,
+    objects: Vec<pb::RecognizedObject>,
+    (roi, width): (opencv::core::Rect, u8),
+    processing_ms: f64,
+) -> pb::TrackSegmentationResponse {
+    pb::TrackSegmentationResponse {
+        frame_sequence: 0,
+        capture_time: None,
+        objects: step
+            .objects
+            .iter()
+            .zip(objects)
+            .map(|(tracked, object)| pb::TrackedObject {
+                id: tracked.id,
+                object: Some(object),
+                iterations: tracked.iterations,
+                locked: tracked.locked,
+            })
+            .collect(),
+        full_sweep: step.full_sweep,
+        retired_ids: step.retired.clone(),
+        roi: Some(rect(roi)),
+        width: u32::from(width),
+        processing_ms,
+    }
+}
+
+/// Reconstruct's answer for `roi`. The frame's sequence and time are the caller's.
+pub fn reconstruction(
+    result: &rovis_vision::stereo::reconstruct::Reconstruction,
+    roi: opencv::core::Rect,
+    right_view: Option<pb::Image>,
+) -> pb::ReconstructResponse {
+    pb::ReconstructResponse {
+        objects: result.objects.iter().map(reconstructed_object).collect(),
+        unmatched: result.unmatched.iter().map(unmatched_object).collect(),
+        roi: Some(rect(roi)),
+        frame_sequence: 0,
+        capture_time: None,
+        right_view,
+    }
+}
+
+/// DefineRoi's answer for a click: the ROI around the object found there, its box and the
+/// hue interval that segmented it, on a `width` x `height` image.
+pub fn click_roi(
+    found: &rovis_vision::segment::ClickRoi,
+    (width, height): (u32, u32),
+    frame_sequence: u64,
+) -> pb::DefineRoiResponse {
+    pb::DefineRoiResponse {
+        roi: Some(rect(found.roi)),
+        object_bbox: Some(rect(found.object_bbox)),
+        hue_interval: Some(hue_interval(found.start, found.width)),
+        image_width: width,
+        image_height: height,
+        frame_sequence,
+        ..Default::default()
     }
 }

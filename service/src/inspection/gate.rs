@@ -12,6 +12,7 @@ use rovis_proto::rovis::v1 as pb;
 
 use super::inspect::{Prepared, RunOptions, prepare, run_inspection};
 use crate::cameras::sources::SourceImage;
+use crate::convert;
 use crate::error::{FieldViolation, ServiceError};
 use crate::state::AppState;
 
@@ -53,10 +54,10 @@ pub(super) async fn judge(
         .await?;
     let count = |problem: &str| verdicts.iter().filter(|v| v.problem == problem).count() as u32;
     let drifted = verdicts.iter().filter(|v| !v.drifts.is_empty()).count() as u32;
-    let (escapes, false_rejects, near_limit) = (
-        count("escape"),
-        count("false_reject"),
-        verdicts
+    let tally = convert::GateTally {
+        escapes: count("escape"),
+        false_rejects: count("false_reject"),
+        near_limit: verdicts
             .iter()
             .filter(|verdict| {
                 verdict
@@ -64,25 +65,20 @@ pub(super) async fn judge(
                     .is_some_and(|margin| margin.abs() < policy.min_margin)
             })
             .count() as u32,
-    );
-    Ok(pb::GateReport {
-        passed: escapes == 0
-            && false_rejects <= policy.false_reject_budget
-            && drifted == 0
-            && near_limit == 0,
-        version,
-        active_version,
-        images: verdicts.len() as u32,
-        escapes,
-        false_rejects,
-        false_reject_budget: policy.false_reject_budget,
-        near_limit,
         drifted,
-        min_margin: policy.min_margin,
+    };
+    let passed = tally.escapes == 0
+        && tally.false_rejects <= policy.false_reject_budget
+        && tally.drifted == 0
+        && tally.near_limit == 0;
+    Ok(convert::gate_report(
+        passed,
+        tally,
+        &policy,
+        (version, active_version),
         verdicts,
-        forced: false,
-        millis: started.elapsed().as_secs_f64() * 1e3,
-    })
+        started.elapsed().as_secs_f64() * 1e3,
+    ))
 }
 
 /// One golden image judged by the candidate and, when it is another, the active version.
@@ -139,20 +135,14 @@ async fn judge_one(
         }
         _ => "",
     };
-    Ok(pb::GoldenVerdict {
-        image: image.name,
-        expected_passed: image.expected_passed,
-        passed: judged.passed,
+    Ok(convert::golden_verdict(
+        image,
+        judged,
         active_passed,
-        problem: problem.to_owned(),
-        steps: judged.steps,
-        closest_step: closest
-            .as_ref()
-            .map(|(name, _)| name.clone())
-            .unwrap_or_default(),
-        closest_margin: closest.map(|(_, margin)| margin),
+        problem,
+        closest,
         drifts,
-    })
+    ))
 }
 
 /// The expected values the steps did not measure within their tolerance (or at all).
@@ -169,12 +159,7 @@ fn drifts(
                 .and_then(|step| step.value);
             let within =
                 value.is_some_and(|value| (value - expected.value).abs() <= expected.tolerance);
-            (!within).then(|| pb::ValueDrift {
-                step: expected.step.clone(),
-                expected: expected.value,
-                tolerance: expected.tolerance,
-                value,
-            })
+            (!within).then(|| convert::value_drift(expected, value))
         })
         .collect()
 }

@@ -85,9 +85,7 @@ pub async fn put_golden_image(
             key: "inspection.max_golden_images",
         })?;
     tracing::info!(task = %stored.task, image = %stored.name, expected_passed = stored.expected_passed, "golden image stored");
-    Ok(pb::PutGoldenImageResponse {
-        image: Some(convert::golden_image(&stored)),
-    })
+    Ok(convert::golden_stored(&stored))
 }
 
 /// The PNG of an archived result's frame (already lossless: stored as it is), checked to be
@@ -220,9 +218,7 @@ pub async fn list_golden_images(
         .run(move |connection| crate::store::golden::list(connection, &task))
         .await
         .map_err(ServiceError::from_store)?;
-    Ok(pb::ListGoldenImagesResponse {
-        images: images.iter().map(convert::golden_image).collect(),
-    })
+    Ok(convert::golden_list(&images))
 }
 
 pub async fn delete_golden_image(
@@ -240,9 +236,7 @@ pub async fn delete_golden_image(
             task: request.task.clone(),
             name: request.name.clone(),
         })?;
-    Ok(pb::DeleteGoldenImageResponse {
-        deleted: Some(convert::golden_image(&removed)),
-    })
+    Ok(convert::golden_deleted(&removed))
 }
 
 fn check_name(name: &str) -> Result<(), ServiceError> {

@@ -9,6 +9,7 @@ use prost::Message;
 use rovis_proto::rovis::v1 as pb;
 
 use super::paging::row_id;
+use crate::convert;
 use crate::error::ServiceError;
 use crate::runtime::metrics::Metrics;
 use crate::state::AppState;
@@ -79,18 +80,6 @@ pub(super) async fn keep(
     Ok(id.map(|id| id as u64))
 }
 
-fn record(row: &StoredResult) -> Result<pb::InspectionRecord, ServiceError> {
-    let mut result = pb::InspectResponse::decode(row.response.as_slice()).map_err(|error| {
-        ServiceError::Internal(format!("kept result {} does not decode: {error}", row.id))
-    })?;
-    result.result_id = row.id as u64;
-    Ok(pb::InspectionRecord {
-        id: row.id as u64,
-        inspected_at_ms: row.inspected_at_ms,
-        result: Some(result),
-    })
-}
-
 pub async fn list_inspection_results(
     state: &AppState,
     request: &pb::ListInspectionResultsRequest,
@@ -108,28 +97,21 @@ pub async fn list_inspection_results(
         .inspection
         .db(move |connection| crate::store::inspection::results(connection, &task, query))
         .await?;
-    Ok(pb::ListInspectionResultsResponse {
-        results: rows.iter().map(record).collect::<Result<_, _>>()?,
-        kept,
-        passed,
-    })
+    convert::kept_page(&rows, kept, passed)
 }
 
 pub async fn get_inspection_result(
     state: &AppState,
     request: &pb::GetInspectionResultRequest,
 ) -> Result<pb::GetInspectionResultResponse, ServiceError> {
-    let id = request.id;
-    let row = state
+    convert::kept_with_thumbnail(&kept_row(state, request.id).await?)
+}
+
+/// The kept result `id`, or NOT_FOUND.
+pub(super) async fn kept_row(state: &AppState, id: u64) -> Result<StoredResult, ServiceError> {
+    state
         .inspection
         .db(move |connection| crate::store::inspection::result(connection, row_id(id)))
         .await?
-        .ok_or(ServiceError::UnknownResult { id })?;
-    let thumbnail = pb::Image::decode(row.thumbnail.as_slice()).map_err(|error| {
-        ServiceError::Internal(format!("kept thumbnail {id} does not decode: {error}"))
-    })?;
-    Ok(pb::GetInspectionResultResponse {
-        record: Some(record(&row)?),
-        thumbnail: Some(thumbnail),
-    })
+        .ok_or(ServiceError::UnknownResult { id })
 }

@@ -12,7 +12,6 @@ use rovis_vision::overlay::{VerdictBox, draw_verdicts};
 
 use super::document::with_overrides;
 use super::tasks::{check_size, over_budget, parse_stored, stored_task};
-use crate::cameras::frames::image_message;
 use crate::cameras::sources;
 use crate::convert;
 use crate::error::ServiceError;
@@ -210,7 +209,7 @@ pub(super) async fn run_inspection(
             let draw = |labelled: bool, width: i32, format: ImageFormat| {
                 let picture = draw_verdicts(image, &verdict_boxes(&result, labelled), width)
                     .map_err(|error| ServiceError::vision_failure(error, "drawing the verdicts"))?;
-                image_message(&picture, format)
+                convert::image(&picture, format)
             };
             let overlay = overlay_format
                 .map(|format| draw(true, OVERLAY_WIDTH_PX, format))
@@ -235,27 +234,18 @@ pub(super) async fn run_inspection(
         state.metrics.trial_inspected();
     }
     // A trigger is a part of the line: a trial's answer never claims to be its verdict.
-    let (trigger_id, trigger_label) = options
-        .trigger
-        .filter(|_| production)
-        .map_or((0, String::new()), |trigger| (trigger.id, trigger.label));
-    let mut response = pb::InspectResponse {
-        task: prepared.stored.name.clone(),
-        version: prepared.stored.version,
-        passed,
-        steps,
-        overlay: None,
-        millis: seconds * 1e3,
-        frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
-        result_id: 0,
-        origin: options.origin as i32,
+    let provenance = convert::Provenance {
+        origin: options.origin,
         source: source.describe(),
-        trigger_id,
-        trigger_label,
-        not_kept: false,
-        trial: !production,
-        trial_reason: trial_reason.unwrap_or_default(),
+        frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
+        trigger: options
+            .trigger
+            .filter(|_| production)
+            .map(|trigger| (trigger.id, trigger.label)),
+        trial_reason,
     };
+    let mut response =
+        convert::inspect_answer(&prepared.stored, (passed, steps), seconds * 1e3, provenance);
     if let Some(thumbnail) = thumbnail {
         // A verdict is what the line waits for; a history that cannot be written (disk full)
         // must not take it away, nor end every monitor stream.

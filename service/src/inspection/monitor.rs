@@ -14,6 +14,7 @@ use super::tasks::check_size;
 use crate::cameras::EyesNeeded;
 use crate::cameras::frames::FrameFeed;
 use crate::cameras::sources;
+use crate::convert;
 use crate::error::ServiceError;
 use crate::runtime::cpu::JobContext;
 use crate::runtime::streams::{self, StreamReceiver};
@@ -110,10 +111,7 @@ pub fn trigger(
         monitors,
         "trigger"
     );
-    Ok(pb::TriggerResponse {
-        trigger_id: event.id,
-        monitors: monitors as u32,
-    })
+    Ok(convert::trigger_fired(event.id, monitors))
 }
 
 /// Tells a task's running monitors of its changes: each holds a receiver of its task's

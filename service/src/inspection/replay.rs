@@ -46,12 +46,12 @@ pub async fn list_archived_results(
         .inspection
         .db(|connection| stored::bytes(connection))
         .await?;
-    Ok(pb::ListArchivedResultsResponse {
+    Ok(convert::archived_page(
         results,
         total,
         bytes,
-        max_bytes: state.inspection.archive.max_bytes,
-    })
+        state.inspection.archive.max_bytes,
+    ))
 }
 
 /// Archived results matching `filter`, newest first, and how many match in all (OPC UA's
@@ -88,14 +88,8 @@ pub async fn find_result(
             Ok((result, true))
         }
         Err(ServiceError::UnknownArchivedResult { .. }) => {
-            let kept =
-                super::get_inspection_result(state, &pb::GetInspectionResultRequest { id }).await?;
-            Ok((
-                kept.record
-                    .and_then(|record| record.result)
-                    .unwrap_or_default(),
-                false,
-            ))
+            let kept = convert::kept_record(&super::history::kept_row(state, id).await?)?;
+            Ok((kept.result.unwrap_or_default(), false))
         }
         Err(error) => Err(error),
     }
@@ -250,13 +244,12 @@ pub async fn replay_inspection(
             ));
         }
     }
-    Ok(pb::ReplayInspectionResponse {
-        archived: Some(convert::archived_result(&record, archived)),
-        identical: differences.is_empty(),
+    Ok(convert::replay_answer(
+        convert::archived_result(&record, archived),
+        replayed,
         differences,
-        replayed: Some(replayed),
         environment_changes,
-    })
+    ))
 }
 
 /// Every field of every step that came out otherwise, and the verdict; timings, ids and
@@ -268,12 +261,7 @@ pub(super) fn differences(
     let mut found = Vec::new();
     let mut differ = |step: &str, field: &str, then: String, now: String| {
         if then != now {
-            found.push(pb::StepDifference {
-                step: step.to_owned(),
-                field: field.to_owned(),
-                archived: then,
-                replayed: now,
-            });
+            found.push(convert::step_difference(step, field, then, now));
         }
     };
     differ(
@@ -359,7 +347,5 @@ pub async fn delete_archived_results(
         .await?;
     state.inspection.archive.bytes_changed(held);
     tracing::info!(task = %request.task, up_to_id = request.up_to_id, deleted, "archived results deleted");
-    Ok(pb::DeleteArchivedResultsResponse {
-        deleted: deleted as u32,
-    })
+    Ok(convert::archived_deleted(deleted))
 }

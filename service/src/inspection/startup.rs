@@ -14,11 +14,11 @@
 use std::path::Path;
 
 use anyhow::Context;
-use rovis_proto::rovis::v1 as pb;
 use rovis_sim::headlamp::{HeadlampAssembly, TEMPLATES, Variation, headlamp};
 
 use super::tasks::{activate_task, put_task};
 use super::templates::template_row;
+use crate::convert;
 use crate::error::ServiceError;
 use crate::state::AppState;
 
@@ -145,17 +145,10 @@ async fn add_workcell_demo(state: &AppState) -> Result<(), ServiceError> {
             .await?
             .is_some();
         if !exists {
-            put_task(state, &toml_request(document)).await?;
+            put_task(state, &convert::toml_task_request(document)).await?;
         }
     }
     Ok(())
-}
-
-fn toml_request(document: &str) -> pb::PutTaskRequest {
-    pb::PutTaskRequest {
-        document: document.to_owned(),
-        format: pb::TaskFormat::Toml as i32,
-    }
 }
 
 async fn apply_folder(state: &AppState, folder: &Path) -> anyhow::Result<()> {
@@ -178,16 +171,12 @@ async fn apply_folder(state: &AppState, folder: &Path) -> anyhow::Result<()> {
         );
         let document = std::fs::read_to_string(&path)
             .with_context(|| format!("inspection.tasks_dir: cannot read {}", path.display()))?;
-        let response = put_task(state, &toml_request(&document))
+        let response = put_task(state, &convert::toml_task_request(&document))
             .await
             .with_context(|| format!("inspection.tasks_dir: {}", path.display()))?;
         let mut task = response.task.unwrap_or_default();
         if task.version != task.active_version {
-            let request = pb::ActivateTaskRequest {
-                name: task.name.clone(),
-                version: task.version,
-                ..Default::default()
-            };
+            let request = convert::activation_request(&task.name, task.version);
             match activate_task(state, &request).await {
                 Ok(activated) => task = activated.task.unwrap_or_default(),
                 // A file the gate refuses stays a draft: the line keeps running the version

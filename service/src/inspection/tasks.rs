@@ -115,10 +115,7 @@ pub async fn put_task_named(
     if changed {
         tracing::info!(task = %stored.name, version = stored.version, "inspection task stored");
     }
-    Ok(pb::PutTaskResponse {
-        task: Some(convert::task_info(&stored, &task)),
-        changed,
-    })
+    Ok(convert::task_put(&stored, &task, changed))
 }
 
 /// The content (sha256) of each template `task` names, as `templates` holds it: what a
@@ -266,11 +263,7 @@ pub async fn get_task(
 ) -> Result<pb::GetTaskResponse, ServiceError> {
     let (stored, versions) = stored_task(state, &request.name, request.version).await?;
     let document = parse_stored(&stored)?;
-    Ok(pb::GetTaskResponse {
-        task: Some(convert::task_info(&stored, &document)),
-        document: stored.document,
-        versions,
-    })
+    Ok(convert::task_with_document(stored, &document, versions))
 }
 
 pub async fn list_tasks(state: &AppState) -> Result<pb::ListTasksResponse, ServiceError> {
@@ -282,7 +275,7 @@ pub async fn list_tasks(state: &AppState) -> Result<pb::ListTasksResponse, Servi
         .iter()
         .map(|stored| Ok(convert::task_info(stored, &parse_stored(stored)?)))
         .collect::<Result<_, ServiceError>>()?;
-    Ok(pb::ListTasksResponse { tasks })
+    Ok(convert::task_list(tasks))
 }
 
 pub async fn activate_task(
@@ -309,11 +302,13 @@ pub async fn activate_task(
     let mut report = super::gate::judge(state, &request.name, request.version).await?;
     let (stored, _) = stored_task(state, &request.name, request.version).await?;
     if request.dry_run {
-        return Ok(pb::ActivateTaskResponse {
-            task: Some(convert::task_info(&stored, &parse_stored(&stored)?)),
-            previous_version: stored.active_version,
-            gate: Some(report),
-        });
+        let previous = stored.active_version;
+        return Ok(convert::task_activated(
+            &stored,
+            &parse_stored(&stored)?,
+            previous,
+            report,
+        ));
     }
     if !report.passed {
         if !request.force {
@@ -350,11 +345,12 @@ pub async fn activate_task(
         .changes
         .activated(&stored.name, stored.version);
     tracing::info!(task = %stored.name, version, previous, forced = report.forced, "inspection task version activated");
-    Ok(pb::ActivateTaskResponse {
-        task: Some(convert::task_info(&stored, &parse_stored(&stored)?)),
-        previous_version: previous,
-        gate: Some(report),
-    })
+    Ok(convert::task_activated(
+        &stored,
+        &parse_stored(&stored)?,
+        previous,
+        report,
+    ))
 }
 
 pub async fn delete_task(
@@ -375,7 +371,5 @@ pub async fn delete_task(
     state.inspection.results.task_deleted(name);
     state.metrics.forget_task(name);
     tracing::info!(task = %name, "inspection task deleted");
-    Ok(pb::DeleteTaskResponse {
-        deleted: Some(convert::task_info(&removed, &parse_stored(&removed)?)),
-    })
+    Ok(convert::task_deleted(&removed, &parse_stored(&removed)?))
 }

@@ -143,9 +143,7 @@ pub async fn create_template(
         .insert_template(row, cut, quota.max_templates)
         .await?;
     tracing::info!(template = %stored.name, "inspection template created");
-    Ok(pb::CreateTemplateResponse {
-        template: Some(convert::template_message(&stored)),
-    })
+    Ok(convert::template_created(&stored))
 }
 
 /// A new template's row (PNG, hash, where it was cut) and the cut itself (CPU work).
@@ -178,27 +176,18 @@ pub(super) fn template_row(
 }
 
 pub fn list_templates(state: &AppState) -> pb::ListTemplatesResponse {
-    pb::ListTemplatesResponse {
-        templates: state
+    convert::template_list(
+        state
             .inspection
             .listed()
             .values()
-            .map(|entry| convert::template_message(&entry.stored))
-            .collect(),
-    }
+            .map(|entry| &entry.stored),
+    )
 }
 
 pub fn get_template(state: &AppState, name: &str) -> Result<pb::GetTemplateResponse, ServiceError> {
     let entry = state.inspection.template(name)?;
-    Ok(pb::GetTemplateResponse {
-        template: Some(convert::template_message(&entry.stored)),
-        image: Some(pb::Image {
-            encoding: pb::ImageEncoding::Png as i32,
-            width: entry.stored.rect[2].unsigned_abs(),
-            height: entry.stored.rect[3].unsigned_abs(),
-            data: entry.stored.image_png.clone(),
-        }),
-    })
+    Ok(convert::template_with_image(&entry.stored))
 }
 
 /// The first task with kept versions that name `template`, and those versions: any of them
@@ -255,7 +244,5 @@ pub async fn delete_template(
     });
     inspection.cache.forget(name);
     tracing::info!(template = %name, "inspection template deleted");
-    Ok(pb::DeleteTemplateResponse {
-        deleted: Some(convert::template_message(&removed)),
-    })
+    Ok(convert::template_deleted(&removed))
 }

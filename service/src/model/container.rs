@@ -4,7 +4,8 @@
 
 use std::sync::OnceLock;
 
-use rovis_vision::container::{ContainerGeometry, MarkerModel};
+use rovis_vision::container::box_roi::{BoxPose, ProjectedBox};
+use rovis_vision::container::{ContainerGeometry, Detection, MarkerModel, MarkerPose};
 use rovis_vision::encoding;
 
 /// Where an entry comes from; only stored ones can be deleted through the API.
@@ -70,4 +71,19 @@ impl ContainerEntry {
             created_at_ms,
         })
     }
+}
+
+/// A container found in one image, posed when the eye was calibrated.
+#[derive(Debug)]
+pub struct Located {
+    pub detection: Detection,
+    pub posed: Option<Posed>,
+}
+
+#[derive(Debug)]
+pub struct Posed {
+    pub marker: MarkerPose,
+    /// The container's box in the eye's optical frame.
+    pub box_pose: BoxPose,
+    pub projected: ProjectedBox,
 }

@@ -76,15 +76,11 @@ async fn roi_from_click(
         u: click.x,
         v: click.y,
     })?;
-    Ok(pb::DefineRoiResponse {
-        roi: Some(convert::rect(found.roi)),
-        object_bbox: Some(convert::rect(found.object_bbox)),
-        hue_interval: Some(convert::hue_interval(found.start, found.width)),
-        image_width: width,
-        image_height: height,
-        frame_sequence: source.frame().map_or(0, |frame| frame.sequence),
-        ..Default::default()
-    })
+    Ok(convert::click_roi(
+        &found,
+        (width, height),
+        source.frame().map_or(0, |frame| frame.sequence),
+    ))
 }
 
 /// Projects the box into the requested eye of the source camera: geometry only, no frame.

@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use opencv::prelude::MatTraitConst;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::ImageFormat;
 use rovis_vision::overlay::{OverlayItem, draw_overlay};
@@ -11,7 +12,6 @@ use rovis_vision::segment::{
     ShapeFeatures, ThresholdMode, feature_points, segment_with_cancel,
 };
 
-use crate::cameras::frames::image_message;
 use crate::cameras::sources::{self, SourceImage};
 use crate::convert;
 use crate::error::ServiceError;
@@ -166,7 +166,7 @@ pub(crate) fn recognize(
     let mut object =
         convert::recognized_object(candidate, name, class, verdict.confidence, &points);
     if with_mask {
-        object.mask = Some(image_message(&candidate.object.mask, ImageFormat::Png)?);
+        object.mask = Some(convert::image(&candidate.object.mask, ImageFormat::Png)?);
     }
     Ok((object, overlay_item))
 }
@@ -202,32 +202,18 @@ fn run(
     let overlay = if returns.overlay {
         let picture = draw_overlay(image, roi, &overlay_items)
             .map_err(|error| ServiceError::vision_failure(error, "drawing the overlay"))?;
-        Some(image_message(&picture, ImageFormat::Png)?)
+        Some(convert::image(&picture, ImageFormat::Png)?)
     } else {
         None
     };
-    Ok(pb::SegmentAndRecognizeResponse {
+    let size = (image.cols() as u32, image.rows() as u32);
+    Ok(convert::segmentation(
+        &segmentation,
         objects,
-        curve: if returns.curve {
-            segmentation
-                .curve
-                .points
-                .iter()
-                .map(convert::curve_point)
-                .collect()
-        } else {
-            Vec::new()
-        },
-        roi: Some(convert::rect(roi)),
-        width: u32::from(segmentation.curve.width),
-        image_width: opencv::prelude::MatTraitConst::cols(image) as u32,
-        image_height: opencv::prelude::MatTraitConst::rows(image) as u32,
-        frame_sequence: 0,
-        capture_time: None,
+        returns.curve,
+        (roi, size),
         overlay,
-        s_min: u32::from(segmentation.params.chroma.s_min),
-        dim_light: segmentation.params.smooth,
-    })
+    ))
 }
 
 /// The uncertainty curve with its minima as an SVG (the paper's Fig. 5), for the same request.

@@ -71,15 +71,7 @@ pub async fn teach_object_class(
         class = class.name(),
         "object example taught"
     );
-    Ok(pb::TeachObjectClassResponse {
-        example: Some(convert::object_example(
-            stored.class,
-            &stored.features,
-            Some(&stored),
-        )),
-        object: Some(object),
-        examples_of_class: count as u32,
-    })
+    Ok(convert::example_taught(&stored, object, count))
 }
 
 fn check_point(image: &Mat, point: pb::Point2) -> Result<(), ServiceError> {
@@ -144,18 +136,7 @@ fn silhouette_contains(candidate: &Candidate, point: pb::Point2) -> bool {
 }
 
 pub fn list_object_examples(state: &AppState) -> pb::ListObjectExamplesResponse {
-    let built_in = state
-        .classes
-        .built_in()
-        .iter()
-        .map(|(class, features)| convert::object_example(*class, features, None));
-    let taught = state.classes.taught();
-    let taught = taught
-        .iter()
-        .map(|example| convert::object_example(example.class, &example.features, Some(example)));
-    pb::ListObjectExamplesResponse {
-        examples: built_in.chain(taught).collect(),
-    }
+    convert::example_list(state.classes.built_in(), &state.classes.taught())
 }
 
 pub async fn forget_object_example(
@@ -175,11 +156,5 @@ pub async fn forget_object_example(
         .map_err(ServiceError::from_store)?
         .ok_or(ServiceError::UnknownExample { id: request.id })?;
     tracing::info!(id = removed.id, "object example forgotten");
-    Ok(pb::ForgetObjectExampleResponse {
-        forgotten: Some(convert::object_example(
-            removed.class,
-            &removed.features,
-            Some(&removed),
-        )),
-    })
+    Ok(convert::example_forgotten(&removed))
 }

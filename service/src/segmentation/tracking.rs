@@ -89,26 +89,14 @@ async fn step(
             let objects = result
                 .objects
                 .iter()
-                .map(|tracked| {
-                    let (object, _) = recognize(&tracked.candidate, &classifier, false)?;
-                    Ok(pb::TrackedObject {
-                        id: tracked.id,
-                        object: Some(object),
-                        iterations: tracked.iterations,
-                        locked: tracked.locked,
-                    })
-                })
+                .map(|tracked| Ok(recognize(&tracked.candidate, &classifier, false)?.0))
                 .collect::<Result<Vec<_>, ServiceError>>()?;
-            Ok::<_, ServiceError>(pb::TrackSegmentationResponse {
-                frame_sequence: 0,
-                capture_time: None,
+            Ok::<_, ServiceError>(convert::tracking_step(
+                &result,
                 objects,
-                full_sweep: result.full_sweep,
-                retired_ids: result.retired,
-                roi: Some(convert::rect(tracker.roi())),
-                width: u32::from(tracker.width()),
-                processing_ms: started.elapsed().as_secs_f64() * 1e3,
-            })
+                (tracker.roi(), tracker.width()),
+                started.elapsed().as_secs_f64() * 1e3,
+            ))
         })
         .await??;
     response.frame_sequence = frame.sequence;

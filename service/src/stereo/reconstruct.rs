@@ -161,29 +161,14 @@ pub async fn reconstruct(
             )
             .map_err(vision)?;
             let right_view = if return_right_view {
-                Some(crate::cameras::frames::image_message(
+                Some(convert::image(
                     &result.rectified_right,
                     rovis_vision::encoding::ImageFormat::Jpeg { quality: 85 },
                 )?)
             } else {
                 None
             };
-            Ok::<_, ServiceError>(pb::ReconstructResponse {
-                objects: result
-                    .objects
-                    .iter()
-                    .map(convert::reconstructed_object)
-                    .collect(),
-                unmatched: result
-                    .unmatched
-                    .iter()
-                    .map(convert::unmatched_object)
-                    .collect(),
-                roi: Some(convert::rect(roi)),
-                frame_sequence: 0,
-                capture_time: None,
-                right_view,
-            })
+            Ok::<_, ServiceError>(convert::reconstruction(&result, roi, right_view))
         })
         .await??;
     if let Some(frame) = pair.images.frame() {
