@@ -15,13 +15,13 @@ use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use prost::Message;
 use rovis_proto::rovis::v1 as pb;
 
-use super::TemplateEntry;
 use super::inspect::Prepared;
 use crate::cameras::sources::SourceImage;
 use crate::error::ServiceError;
 use crate::runtime::metrics::ArchiveMetrics;
 use crate::store::Store;
 use crate::store::archive::{self as stored, ArchivedResult, Pinned};
+use crate::store::inspection::StoredTemplate;
 
 /// The niceness of the writer thread: inspections come first.
 const WRITER_NICENESS: i32 = 10;
@@ -30,7 +30,7 @@ const WRITER_NICENESS: i32 = 10;
 struct Job {
     record: ArchivedResult,
     document: String,
-    templates: Vec<Arc<TemplateEntry>>,
+    templates: Vec<Arc<StoredTemplate>>,
     source: Arc<SourceImage>,
 }
 
@@ -270,7 +270,7 @@ impl Writer {
             templates: job
                 .templates
                 .iter()
-                .map(|entry| entry.stored.clone())
+                .map(|entry| entry.as_ref().clone())
                 .collect(),
         };
         let max_bytes = self.max_bytes;

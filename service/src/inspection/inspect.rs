@@ -196,7 +196,7 @@ pub(super) async fn run_inspection(
                 .iter()
                 .filter_map(|step| step.kind.template())
                 .filter_map(|name| job.templates.get(name))
-                .map(|entry| Ok((entry.stored.name.clone(), cache.get(&entry.stored)?)))
+                .map(|entry| Ok((entry.name.clone(), cache.get(entry.as_ref())?)))
                 .collect::<Result<HashMap<String, _>, ServiceError>>()?;
             let lookup: HashMap<String, &rovis_vision::inspect::Template> = decoded
                 .iter()

@@ -38,22 +38,7 @@ pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};
 pub use tasks::{activate_task, delete_task, get_task, list_tasks, put_task, put_task_named};
 pub use templates::{create_template, delete_template, get_template, list_templates};
 
-/// A stored template as the API shows it; inspections take it decoded from `Inspection::cache`.
-#[derive(Debug)]
-pub struct TemplateEntry {
-    pub stored: StoredTemplate,
-}
-
-impl TemplateEntry {
-    /// The template's size: what a step that works on it costs and may search.
-    pub fn size(&self) -> opencv::core::Size {
-        let [_, _, width, height] = self.stored.rect;
-        opencv::core::Size::new(width, height)
-    }
-}
-
-/// The templates, as a snapshot inspections take without blocking changes.
-type Snapshot = Arc<HashMap<String, Arc<TemplateEntry>>>;
+type Snapshot = Arc<HashMap<String, Arc<StoredTemplate>>>;
 
 #[derive(Debug)]
 pub struct Inspection {
@@ -94,7 +79,7 @@ impl Inspection {
             let [_, _, width, height] = row.rect;
             match rovis_vision::encoding::claimed_size(&row.image_png) {
                 Ok(size) if size == (width.unsigned_abs(), height.unsigned_abs()) => {
-                    templates.insert(row.name.clone(), Arc::new(TemplateEntry { stored: row }));
+                    templates.insert(row.name.clone(), Arc::new(row));
                 }
                 _ => {
                     tracing::error!(template = %row.name, "stored template is not its PNG any more; skipped")
@@ -132,7 +117,7 @@ impl Inspection {
             .clone()
     }
 
-    fn swap(&self, change: impl FnOnce(&mut HashMap<String, Arc<TemplateEntry>>)) {
+    fn swap(&self, change: impl FnOnce(&mut HashMap<String, Arc<StoredTemplate>>)) {
         let mut guard = self
             .templates
             .write()
@@ -143,7 +128,7 @@ impl Inspection {
     }
 
     /// The templates in name order.
-    pub fn listed(&self) -> BTreeMap<String, Arc<TemplateEntry>> {
+    pub fn listed(&self) -> BTreeMap<String, Arc<StoredTemplate>> {
         self.snapshot()
             .iter()
             .map(|(name, entry)| (name.clone(), entry.clone()))

@@ -9,7 +9,6 @@ use std::sync::Arc;
 use prost::Message;
 use rovis_proto::rovis::v1 as pb;
 
-use super::TemplateEntry;
 use super::inspect::{Prepared, RunOptions, prepare, run_inspection};
 use super::paging::{MAX_LIMIT, row_id};
 use crate::cameras::sources::SourceImage;
@@ -17,7 +16,7 @@ use crate::convert;
 use crate::error::ServiceError;
 use crate::state::AppState;
 use crate::store::archive::{self as stored, ArchivedResult, Query};
-use crate::store::inspection::StoredTask;
+use crate::store::inspection::{StoredTask, StoredTemplate};
 
 pub(super) fn decoded_response(
     record: &ArchivedResult,
@@ -177,15 +176,10 @@ async fn as_archived(state: &AppState, record: &ArchivedResult) -> Result<Prepar
         latest_version: record.version,
         template_hashes: record.template_hashes.clone(),
     };
-    let templates: HashMap<String, Arc<TemplateEntry>> = pinned
+    let templates: HashMap<String, Arc<StoredTemplate>> = pinned
         .templates
         .into_iter()
-        .map(|template| {
-            (
-                template.name.clone(),
-                Arc::new(TemplateEntry { stored: template }),
-            )
-        })
+        .map(|template| (template.name.clone(), Arc::new(template)))
         .collect();
     let task = super::document::validated(super::tasks::parse_stored(&stored)?, |name| {
         templates.contains_key(name)

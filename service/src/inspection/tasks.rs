@@ -130,7 +130,7 @@ pub(super) fn template_hashes(
         .filter_map(|name| {
             templates
                 .get(name)
-                .map(|entry| (name.to_owned(), entry.stored.sha256.clone()))
+                .map(|entry| (name.to_owned(), entry.sha256.clone()))
         })
         .collect()
 }
@@ -142,9 +142,7 @@ pub(super) fn check_pins(
     templates: &super::Snapshot,
 ) -> Result<(), ServiceError> {
     for (template, pinned) in &stored.template_hashes {
-        let now = templates
-            .get(template)
-            .map(|entry| entry.stored.sha256.clone());
+        let now = templates.get(template).map(|entry| entry.sha256.clone());
         if now.as_ref() != Some(pinned) {
             return Err(ServiceError::TemplateChanged {
                 task: stored.name.clone(),
@@ -170,7 +168,7 @@ fn reference_size(
         .find_map(|name| {
             templates
                 .get(name)
-                .map(|entry| (name.to_owned(), entry.stored.source_size))
+                .map(|entry| (name.to_owned(), entry.source_size))
         })
 }
 
@@ -210,7 +208,7 @@ pub(super) fn over_budget(
 ) -> Vec<crate::error::FieldViolation> {
     task.over_budget(
         frame,
-        |name| templates.get(name).map(|entry| entry.size()),
+        |name| templates.get(name).map(|stored| stored.size()),
         budget,
     )
     .into_iter()

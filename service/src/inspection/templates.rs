@@ -8,7 +8,7 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::ImageFormat;
 use sha2::{Digest, Sha256};
 
-use super::{Inspection, TemplateEntry};
+use super::Inspection;
 use crate::cameras::sources;
 use crate::convert;
 use crate::error::ServiceError;
@@ -40,7 +40,7 @@ impl Inspection {
         self.store.run(work).await.map_err(ServiceError::from_store)
     }
 
-    fn template(&self, name: &str) -> Result<Arc<TemplateEntry>, ServiceError> {
+    fn template(&self, name: &str) -> Result<Arc<StoredTemplate>, ServiceError> {
         let snapshot = self.snapshot();
         snapshot.get(name).cloned().ok_or_else(|| {
             let mut known: Vec<String> = snapshot.keys().cloned().collect();
@@ -90,11 +90,8 @@ impl Inspection {
             &stored,
             rovis_vision::inspect::Template::new(cut, opencv::core::Rect::new(x, y, width, height)),
         );
-        let entry = TemplateEntry {
-            stored: stored.clone(),
-        };
         self.swap(|templates| {
-            templates.insert(stored.name.clone(), Arc::new(entry));
+            templates.insert(stored.name.clone(), Arc::new(stored.clone()));
         });
         Ok(stored)
     }
@@ -181,13 +178,13 @@ pub fn list_templates(state: &AppState) -> pb::ListTemplatesResponse {
             .inspection
             .listed()
             .values()
-            .map(|entry| &entry.stored),
+            .map(|entry| entry.as_ref()),
     )
 }
 
 pub fn get_template(state: &AppState, name: &str) -> Result<pb::GetTemplateResponse, ServiceError> {
     let entry = state.inspection.template(name)?;
-    Ok(convert::template_with_image(&entry.stored))
+    Ok(convert::template_with_image(entry.as_ref()))
 }
 
 /// The first task with kept versions that name `template`, and those versions: any of them

@@ -399,6 +399,8 @@ async fn a_device_that_opens_but_never_delivers_is_retried_with_backoff_and_stop
 struct HangingDriver {
     hang: Arc<std::sync::atomic::AtomicBool>,
     captures: Arc<AtomicU32>,
+    /// When the capture under way began to hang (`None`: it has not).
+    hung_since: Arc<std::sync::Mutex<Option<Instant>>>,
 }
 
 impl CameraDriver for HangingDriver {
@@ -412,8 +414,13 @@ impl CameraDriver for HangingDriver {
 
     fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
         while self.hang.load(Ordering::SeqCst) {
+            self.hung_since
+                .lock()
+                .unwrap()
+                .get_or_insert_with(Instant::now);
             std::thread::sleep(Duration::from_millis(10));
         }
+        *self.hung_since.lock().unwrap() = None;
         let count = self.captures.fetch_add(1, Ordering::SeqCst) + 1;
         fault_frame(count)
     }
@@ -429,10 +436,12 @@ async fn a_camera_that_hangs_mid_stream_answers_unavailable_then_recovers() {
     hanging.frame_rate_hz = Some(20.0);
     let hang = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let captures = Arc::new(AtomicU32::new(0));
-    let shared = (hang.clone(), captures.clone());
+    let hung_since = Arc::new(std::sync::Mutex::new(None));
+    let shared = (hang.clone(), captures.clone(), hung_since.clone());
     let factory = factory_of(move || HangingDriver {
         hang: shared.0.clone(),
         captures: shared.1.clone(),
+        hung_since: shared.2.clone(),
     });
     let mut config = config_with(vec![hanging.clone()]);
     config.server.frame_wait_ms = 400;
@@ -446,8 +455,17 @@ async fn a_camera_that_hangs_mid_stream_answers_unavailable_then_recovers() {
     };
     let before = newest().await.expect("frames while the device works");
     hang.store(true, Ordering::SeqCst);
-    // Past two frame periods (100 ms) the last frame is no longer "the newest frame".
-    tokio::time::sleep(Duration::from_millis(300)).await;
+    // Past two frame periods (100 ms) the last frame is no longer "the newest frame": wait
+    // until the device is inside a hung capture and has been for longer than that (the frame
+    // before it is older still).
+    rovis_e2e::wait_until("the device to hang for three frame periods", || {
+        let hung = hung_since
+            .lock()
+            .unwrap()
+            .is_some_and(|since| since.elapsed() > Duration::from_millis(150));
+        async move { hung }
+    })
+    .await;
     let asked = Instant::now();
     let (code, _, message) = rovis_e2e::refusal(newest().await.unwrap_err());
     assert_eq!(code, tonic::Code::Unavailable, "{message}");

@@ -22,6 +22,14 @@ pub struct StoredTemplate {
     pub created_at_ms: i64,
 }
 
+impl StoredTemplate {
+    /// The template's size: what a step that works on it costs and may search.
+    pub fn size(&self) -> opencv::core::Size {
+        let [_, _, width, height] = self.rect;
+        opencv::core::Size::new(width, height)
+    }
+}
+
 /// One stored version of a task, with where its task stood when it was read.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StoredTask {
