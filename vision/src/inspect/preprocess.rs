@@ -25,33 +25,31 @@ pub struct Preprocess {
 }
 
 impl Preprocess {
-    fn checked(&self) -> Result<(), VisionError> {
+    /// Each parameter outside its limits, as (field, value, what is allowed): the one place
+    /// these limits are written, for the task document's check and the run's alike.
+    pub fn out_of_range(&self) -> Vec<(&'static str, f64, &'static str)> {
+        let mut found = Vec::new();
         if let Some(clahe) = self.clahe {
-            if !(0.1..=40.0).contains(&clahe.clip_limit) {
-                return Err(VisionError::out_of_range(
-                    "clahe.clip_limit",
-                    clahe.clip_limit,
-                    "0.1 to 40",
-                ));
+            if !(clahe.clip_limit.is_finite() && (0.1..=40.0).contains(&clahe.clip_limit)) {
+                found.push(("clahe.clip_limit", clahe.clip_limit, "0.1 to 40"));
             }
             if !(1..=64).contains(&clahe.tiles) {
-                return Err(VisionError::out_of_range(
-                    "clahe.tiles",
-                    f64::from(clahe.tiles),
-                    "1 to 64",
-                ));
+                found.push(("clahe.tiles", f64::from(clahe.tiles), "1 to 64"));
             }
         }
         if let Some(size) = self.median
             && !((3..=15).contains(&size) && size % 2 == 1)
         {
-            return Err(VisionError::out_of_range(
-                "median",
-                f64::from(size),
-                "an odd aperture from 3 to 15",
-            ));
+            found.push(("median", f64::from(size), "an odd aperture from 3 to 15"));
         }
-        Ok(())
+        found
+    }
+
+    fn checked(&self) -> Result<(), VisionError> {
+        match self.out_of_range().first() {
+            Some(&(field, value, allowed)) => Err(VisionError::out_of_range(field, value, allowed)),
+            None => Ok(()),
+        }
     }
 }
 

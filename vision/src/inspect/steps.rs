@@ -14,7 +14,7 @@ pub use super::checks::{
     BlobCountStep, CircleStep, ColorDiffStep, HeightRangeStep, HueSegmentStep, PositionStep,
 };
 use super::locate::{LocateParams, MAX_RADIUS_PX, MAX_ROTATION_DEG, MatchMethod, RotationSearch};
-use super::preprocess::Clahe;
+use super::preprocess::Preprocess;
 use super::task::Violation;
 
 /// The table of step kinds: each kind's name as documents write it, its variant, and the
@@ -168,17 +168,9 @@ impl Checker<'_> {
         }
     }
 
-    pub(super) fn preprocess(&mut self, clahe: Option<Clahe>, median: Option<i32>) {
-        if let Some(clahe) = clahe {
-            self.range(clahe.clip_limit, 0.1, 40.0, "clahe.clip_limit");
-            self.range(f64::from(clahe.tiles), 1.0, 64.0, "clahe.tiles");
-        }
-        if let Some(size) = median {
-            self.check(
-                (3..=15).contains(&size) && size % 2 == 1,
-                "median",
-                format!("{size} is not an odd aperture from 3 to 15"),
-            );
+    pub(super) fn preprocess(&mut self, preprocess: &Preprocess) {
+        for (field, value, allowed) in preprocess.out_of_range() {
+            self.check(false, field, format!("{value} is out of range: {allowed}"));
         }
     }
 

@@ -241,7 +241,7 @@ impl References for CircleStep {
 
 impl CircleStep {
     pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
-        checker.preprocess(self.clahe, self.median);
+        checker.preprocess(&self.preprocess());
         checker.check(
             self.min_radius_px > 0 && self.max_radius_px >= self.min_radius_px,
             "max_radius_px",

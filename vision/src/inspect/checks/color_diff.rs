@@ -117,7 +117,7 @@ impl References for ColorDiffStep {
 
 impl ColorDiffStep {
     pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
-        checker.preprocess(self.clahe, self.median);
+        checker.preprocess(&self.preprocess());
     }
 
     pub fn preprocess(&self) -> Preprocess {

@@ -337,3 +337,41 @@ fn a_sampled_archive_keeps_every_failure_and_about_its_share_of_passes() {
     let failed = ArchivePolicy::default();
     assert!(failed.keeps(7, false) && !failed.keeps(7, true));
 }
+
+/// The preprocessing's limits are written once (`Preprocess::out_of_range`): the document's
+/// check names each parameter outside them by path, and a run refuses the same values.
+#[test]
+fn preprocessing_limits_are_one_rule_for_the_document_and_the_run() {
+    let document = format!(
+        "{SCREW}
+        [[steps]]
+        name = \"scratches\"
+        kind = \"color_diff\"
+        template = \"screw_base\"
+        fixture = \"base\"
+        median = 4
+        clahe = {{ clip_limit = 50.0, tiles = 8 }}
+        max_pixels = 10
+        "
+    );
+    assert_eq!(
+        problems(&document),
+        ["steps[2].clahe.clip_limit", "steps[2].median"]
+    );
+    let task = Task::from_toml(&document).unwrap();
+    let StepKind::ColorDiff(step) = &task.steps[2].kind else {
+        panic!("{:?}", task.steps[2].kind);
+    };
+    let region = opencv::core::Mat::new_rows_cols_with_default(
+        8,
+        8,
+        opencv::core::CV_8UC3,
+        opencv::core::Scalar::all(0.0),
+    )
+    .unwrap();
+    let refused = crate::inspect::preprocess(&region, &step.preprocess()).unwrap_err();
+    assert!(
+        refused.to_string().starts_with("clahe.clip_limit = 50"),
+        "{refused}"
+    );
+}
