@@ -10,6 +10,7 @@
 //! - `calibration`: Calibrate, and the stored calibrations applied at start;
 //! - `sources`: the image a vision request names (a camera eye's frame or an upload);
 //! - `live_view`: the MJPEG live view's shared encoders;
+//! - `registry`: every configured camera by id, started and stopped together;
 //! - `driver` and `drivers/`: what a device must do, the driver a config asks for, and the
 //!   synthetic, workcell, files and OpenCV drivers.
 
@@ -20,10 +21,10 @@ pub mod driver;
 mod drivers;
 pub mod frames;
 pub mod live_view;
+mod registry;
 pub mod sources;
 
-use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -35,13 +36,13 @@ use rovis_vision::stereo::camera_model::CameraCalibration;
 
 pub use self::driver::{CameraDriver, Capture, ControlError, DriverFactory};
 pub use self::drivers::driver_factory;
-use crate::config::CameraConfig;
+pub use self::registry::CameraRegistry;
 use crate::error::ServiceError;
 pub use crate::model::camera::{
     CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, EyeSelection, EyesNeeded,
     Frame, SceneTruth,
 };
-use crate::runtime::metrics::{CameraMetrics, Metrics};
+use crate::runtime::metrics::CameraMetrics;
 
 /// State the actor shares with handles; locked only for copies, never across I/O.
 #[derive(Debug)]
@@ -441,86 +442,4 @@ fn lock<T>(mutex: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     mutex
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
-/// Every configured camera, by id.
-#[derive(Debug)]
-pub struct CameraRegistry {
-    cameras: BTreeMap<String, CameraHandle>,
-    threads: Mutex<Vec<std::thread::JoinHandle<()>>>,
-    /// Set at shutdown; every actor checks it between captures.
-    stop: Arc<AtomicBool>,
-}
-
-impl CameraRegistry {
-    /// Starts one actor per configured camera.
-    pub fn start(configs: &[CameraConfig], metrics: &Metrics) -> Result<Self, ServiceError> {
-        let mut drivers = Vec::with_capacity(configs.len());
-        for config in configs {
-            drivers.push((config.clone(), driver_factory(config)?));
-        }
-        Self::start_with_drivers(drivers, metrics)
-    }
-
-    /// Starts actors over the given drivers: the seam tests use to inject a failing device.
-    pub fn start_with_drivers(
-        drivers: Vec<(CameraConfig, DriverFactory)>,
-        metrics: &Metrics,
-    ) -> Result<Self, ServiceError> {
-        let mut cameras = BTreeMap::new();
-        let mut threads = Vec::new();
-        let stop = Arc::new(AtomicBool::new(false));
-        for (config, factory) in drivers {
-            let timing = ActorTiming {
-                frame_period: Duration::from_secs_f64(1.0 / config.frame_rate_hz()),
-                keep_warm: Duration::from_millis(config.keep_warm_ms),
-                reconnect_initial: Duration::from_millis(config.reconnect_initial_ms),
-                reconnect_max: Duration::from_millis(config.reconnect_max_ms),
-            };
-            let (handle, thread) = actor::spawn(
-                &config,
-                factory,
-                timing,
-                metrics.camera(&config.id),
-                stop.clone(),
-            )?;
-            cameras.insert(config.id.clone(), handle);
-            threads.push(thread);
-        }
-        Ok(Self {
-            cameras,
-            threads: Mutex::new(threads),
-            stop,
-        })
-    }
-
-    /// The camera called `id`, or NOT_FOUND naming the cameras there are.
-    pub fn get(&self, id: &str) -> Result<&CameraHandle, ServiceError> {
-        self.cameras
-            .get(id)
-            .ok_or_else(|| ServiceError::UnknownCamera {
-                id: id.to_owned(),
-                known: self.cameras.keys().cloned().collect(),
-            })
-    }
-
-    pub fn all(&self) -> impl Iterator<Item = &CameraHandle> {
-        self.cameras.values()
-    }
-
-    /// Ready when every camera has delivered at least one frame.
-    pub fn all_delivered(&self) -> bool {
-        self.cameras
-            .values()
-            .all(|camera| camera.health().frames_captured > 0)
-    }
-
-    /// Stops every actor and waits for their threads (each finishes its current capture).
-    pub fn shutdown(&self) {
-        self.stop.store(true, Ordering::SeqCst);
-        let threads = std::mem::take(&mut *lock(&self.threads));
-        for thread in threads {
-            let _ = thread.join();
-        }
-    }
 }

@@ -15,7 +15,8 @@ use opencv::prelude::*;
 
 use super::marker::{Correspondences, apply};
 use crate::VisionError;
-use crate::inspect::locate::{MatchMethod, peak};
+use crate::inspect::locate::MatchMethod;
+use crate::inspect::peak::peak;
 
 /// Grid of patch centres over the model's interior.
 const GRID_COLUMNS: usize = 12;

@@ -263,7 +263,8 @@ mod tests {
     use opencv::prelude::*;
     use proptest::prelude::*;
 
-    use super::super::locate::{MatchMethod, peak};
+    use super::super::locate::MatchMethod;
+    use super::super::peak::peak;
     use super::{direct_scores, dot};
 
     fn grey_image(rows: i32, columns: i32, bytes: &[u8]) -> Mat {

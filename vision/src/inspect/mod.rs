@@ -1,5 +1,5 @@
 //! Assembly inspection (the headlamp workcell): finding a part's template near its expected
-//! place ([`locate`]), preprocessing the located region ([`preprocess`]) and the checks on it
+//! place ([`locate`], its score peaks in `peak`), preprocessing the located region ([`preprocess`]) and the checks on it
 //! ([`checks`]), and tasks made of those steps ([`task`], the kinds in `steps`, documents read in
 //! `document`) with their runner ([`run`]).
 
@@ -9,6 +9,7 @@ pub mod cost;
 mod document;
 pub mod locate;
 mod memo;
+pub(crate) mod peak;
 pub mod preprocess;
 mod run;
 mod steps;
