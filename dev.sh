@@ -92,6 +92,8 @@ case "$command" in
     cargo fmt --all -- --check
     echo "== cargo clippy" >&2
     cargo clippy --workspace --all-targets --quiet -- -D warnings
+    echo "== cargo clippy without the simulator (a rovisd for real cameras only: --no-default-features)" >&2
+    cargo clippy -p rovis-service --no-default-features --all-targets --quiet -- -D warnings
     echo "== cargo build (rovisd and rovis, with the tests' feature set)" >&2
     build_workspace
     echo "== cargo test" >&2

@@ -55,6 +55,7 @@ mod opcua;
 pub mod runtime;
 pub mod segmentation;
 pub mod server;
+#[cfg(feature = "sim")]
 mod simulation;
 pub mod state;
 mod stereo;
@@ -62,11 +63,15 @@ pub mod store;
 
 #[cfg(test)]
 mod architecture;
+// The service-level tests run on the simulator's cameras.
 #[cfg(test)]
+#[cfg(feature = "sim")]
 mod fuzz_tests;
 #[cfg(test)]
+#[cfg(feature = "sim")]
 mod hardening_tests;
 #[cfg(test)]
+#[cfg(feature = "sim")]
 mod service_tests;
 
 pub use server::{Listeners, serve, serve_with_drivers};

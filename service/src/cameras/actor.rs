@@ -292,10 +292,12 @@ impl Actor {
                 *lock(&self.shared.pan_tilt) = self.driver.pan_tilt();
                 let _ = reply.send(result.map(|()| effective_from));
             }
+            #[cfg(feature = "sim")]
             Command::SetIllumination(illumination, reply) => {
                 let result = self.guarded_control(|driver| driver.set_illumination(illumination));
                 let _ = reply.send(result.map(|()| effective_from));
             }
+            #[cfg(feature = "sim")]
             Command::SceneTruth(reply) => {
                 let result = self.guarded_control(|driver| driver.scene_truth());
                 let _ = reply.send(result);

@@ -4,12 +4,15 @@
 use std::time::SystemTime;
 
 use opencv::core::Mat;
+#[cfg(feature = "sim")]
 use rovis_sim::Illumination;
 use rovis_vision::VisionError;
 use rovis_vision::pan_tilt::PanTilt;
 
 /// The values a driver reports, defined with the rest of a camera's plain values.
-pub use crate::model::camera::{CameraDescription, CaptureMetadata, EyesNeeded, SceneTruth};
+#[cfg(feature = "sim")]
+pub use crate::model::camera::SceneTruth;
+pub use crate::model::camera::{CameraDescription, CaptureMetadata, EyesNeeded};
 
 /// One capture from a driver: one image per eye (left first), 8-bit BGR.
 #[derive(Debug)]
@@ -50,9 +53,11 @@ pub trait CameraDriver: Send {
     fn pan_tilt(&self) -> Option<PanTilt> {
         None
     }
+    #[cfg(feature = "sim")]
     fn set_illumination(&mut self, _illumination: Illumination) -> Result<(), ControlError> {
         Err(ControlError::NotSupported)
     }
+    #[cfg(feature = "sim")]
     fn scene_truth(&self) -> Result<SceneTruth, ControlError> {
         Err(ControlError::NotSupported)
     }

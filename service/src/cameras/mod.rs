@@ -30,6 +30,7 @@ use std::time::{Duration, Instant, SystemTime};
 
 use tokio::sync::{oneshot, watch};
 
+#[cfg(feature = "sim")]
 use rovis_sim::Illumination;
 use rovis_vision::pan_tilt::PanTilt;
 use rovis_vision::stereo::camera_model::CameraCalibration;
@@ -38,9 +39,11 @@ pub use self::driver::{CameraDriver, Capture, ControlError, DriverFactory};
 pub use self::drivers::driver_factory;
 pub use self::registry::CameraRegistry;
 use crate::error::ServiceError;
+#[cfg(feature = "sim")]
+pub use crate::model::camera::SceneTruth;
 pub use crate::model::camera::{
     CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, EyeSelection, EyesNeeded,
-    Frame, SceneTruth,
+    Frame,
 };
 use crate::runtime::metrics::CameraMetrics;
 
@@ -89,7 +92,9 @@ impl Wanted {
 #[derive(Debug)]
 enum Command {
     SetPanTilt(PanTilt, oneshot::Sender<Result<u64, ControlError>>),
+    #[cfg(feature = "sim")]
     SetIllumination(Illumination, oneshot::Sender<Result<u64, ControlError>>),
+    #[cfg(feature = "sim")]
     SceneTruth(oneshot::Sender<Result<SceneTruth, ControlError>>),
     /// Someone started wanting frames: an idle on-demand camera captures again.
     Wake,
@@ -344,6 +349,7 @@ impl CameraHandle {
     }
 
     /// Changes a synthetic camera's illumination; answers the first sequence that shows it.
+    #[cfg(feature = "sim")]
     pub async fn set_illumination(&self, illumination: Illumination) -> Result<u64, ServiceError> {
         let result = self
             .command(|reply| Command::SetIllumination(illumination, reply))
@@ -353,6 +359,7 @@ impl CameraHandle {
         })
     }
 
+    #[cfg(feature = "sim")]
     pub async fn scene_truth(&self) -> Result<SceneTruth, ServiceError> {
         let result = self.command(Command::SceneTruth).await?;
         result.map_err(|error| self.control_error(error, Some("ground truth"), "camera_id"))

@@ -185,8 +185,17 @@ pub struct OpencvCameraConfig {
     pub height: Option<u32>,
 }
 
-/// Every camera's keys, and ids unique among them.
-pub(super) fn validate(cameras: &[CameraConfig]) -> Result<(), ConfigError> {
+fn needs_simulator(index: usize, camera: &CameraConfig) -> ConfigError {
+    invalid(
+        format!("cameras[{index}] ('{}')", camera.id),
+        "the synthetic and workcell drivers are the simulator's, and this rovisd is built without \
+         it (cargo feature `sim`): use [cameras.files] or [cameras.opencv], or a default build",
+    )
+}
+
+/// Every camera's keys, and ids unique among them; a `simulator` of false (a build without the
+/// `sim` feature) refuses the simulator's drivers.
+pub(super) fn validate(cameras: &[CameraConfig], simulator: bool) -> Result<(), ConfigError> {
     let mut seen = std::collections::BTreeSet::new();
     for (index, camera) in cameras.iter().enumerate() {
         let key = |field: &str| format!("cameras[{index}].{field}");
@@ -226,6 +235,14 @@ pub(super) fn validate(cameras: &[CameraConfig]) -> Result<(), ConfigError> {
                     "give exactly one driver table: [cameras.synthetic], [cameras.workcell], [cameras.files] or [cameras.opencv]",
                 ));
             }
+            Some(DriverConfig::Synthetic(_) | DriverConfig::Workcell(_)) if !simulator => {
+                return Err(needs_simulator(index, camera));
+            }
+            #[cfg(not(feature = "sim"))]
+            Some(DriverConfig::Synthetic(_) | DriverConfig::Workcell(_)) => {
+                return Err(needs_simulator(index, camera));
+            }
+            #[cfg(feature = "sim")]
             Some(DriverConfig::Synthetic(synthetic)) => {
                 if camera.calibration.is_some() {
                     return Err(invalid(
@@ -258,6 +275,7 @@ pub(super) fn validate(cameras: &[CameraConfig]) -> Result<(), ConfigError> {
                     })
                     .map_err(|error| invalid(key("synthetic"), error.to_string()))?;
             }
+            #[cfg(feature = "sim")]
             Some(DriverConfig::Workcell(_)) => {
                 if camera.calibration.is_some() {
                     return Err(invalid(

@@ -67,12 +67,26 @@ impl Default for Config {
             inspection: InspectionConfig::default(),
             mqtt: MqttConfig::default(),
             opcua: OpcuaConfig::default(),
-            cameras: vec![
-                CameraConfig::synthetic("bumblebee"),
-                CameraConfig::workcell("workcell"),
-            ],
+            cameras: default_cameras(),
             containers: Vec::new(),
         }
+    }
+}
+
+/// With the simulator, the FRIEND stereo camera and the headlamp workcell, so a bare rovisd
+/// shows both papers' cells; without it, none (a real cell configures its own).
+fn default_cameras() -> Vec<CameraConfig> {
+    cameras_by_default(cfg!(feature = "sim"))
+}
+
+fn cameras_by_default(simulator: bool) -> Vec<CameraConfig> {
+    if simulator {
+        vec![
+            CameraConfig::synthetic("bumblebee"),
+            CameraConfig::workcell("workcell"),
+        ]
+    } else {
+        Vec::new()
     }
 }
 
@@ -87,7 +101,7 @@ impl Config {
         self.auth.validate_exposure(&self.server, anonymous_opcua)?;
         self.tls.validate()?;
         self.tls.validate_identities(&self.server)?;
-        cameras::validate(&self.cameras)?;
+        cameras::validate(&self.cameras, cfg!(feature = "sim"))?;
         self.inspection.validate()?;
         self.mqtt.validate()?;
         self.opcua.validate()?;

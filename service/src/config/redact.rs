@@ -79,6 +79,10 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(
+        not(feature = "sim"),
+        ignore = "the config names the simulator's cameras"
+    )]
     fn the_printed_config_holds_no_token_or_camera_password() {
         let mut config = Config::default();
         config.auth.token = Some("s3cret-token".into());

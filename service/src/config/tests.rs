@@ -19,6 +19,10 @@ fn write(text: &str) -> tempfile::NamedTempFile {
 }
 
 #[test]
+#[cfg_attr(
+    not(feature = "sim"),
+    ignore = "the config names the simulator's cameras"
+)]
 fn no_file_gives_the_synthetic_bumblebee_and_workcell() {
     let config = Config::load(None, &BTreeMap::new(), &Overrides::default()).unwrap();
     let ids: Vec<&str> = config
@@ -125,6 +129,10 @@ fn environment_strings_are_taken_verbatim_and_other_keys_as_toml() {
 }
 
 #[test]
+#[cfg_attr(
+    not(feature = "sim"),
+    ignore = "the config names the simulator's cameras"
+)]
 fn unknown_keys_and_bad_values_are_named() {
     let typo = write("[server]\ngrpc_adr = \"127.0.0.1:1\"\n");
     let error =
@@ -361,6 +369,10 @@ fn debug_endpoints_are_on_for_the_embedded_demo_and_off_in_a_file_unless_it_says
 }
 
 #[test]
+#[cfg_attr(
+    not(feature = "sim"),
+    ignore = "the config names the simulator's cameras"
+)]
 fn the_kubernetes_config_map_holds_a_valid_config() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/kubernetes/configmap.yaml");
     let yaml = std::fs::read_to_string(path).unwrap();
@@ -404,6 +416,10 @@ fn the_kubernetes_config_map_holds_a_valid_config() {
 }
 
 #[test]
+#[cfg_attr(
+    not(feature = "sim"),
+    ignore = "the config names the simulator's cameras"
+)]
 fn the_example_config_in_deploy_loads() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/rovis.toml");
     let config = Config::load(Some(&path), &BTreeMap::new(), &Overrides::default()).unwrap();
@@ -722,4 +738,31 @@ fn two_holders_with_one_token_are_refused_when_the_files_are_read() {
         (one[0].name.as_str(), one[0].secret.as_str()),
         ("a", "same")
     );
+}
+
+/// A rovisd built without the simulator (`--no-default-features`) starts with no cameras and
+/// refuses a config that names the simulator's drivers, saying which build to use instead.
+#[test]
+fn without_the_simulator_there_are_no_default_cameras_and_its_drivers_are_refused() {
+    assert!(cameras_by_default(false).is_empty());
+    for camera in [
+        CameraConfig::synthetic("bumblebee"),
+        CameraConfig::workcell("workcell"),
+    ] {
+        let error = cameras::validate(std::slice::from_ref(&camera), false).unwrap_err();
+        let text = error.to_string();
+        assert!(
+            text.contains(&format!("cameras[0] ('{}')", camera.id)),
+            "{text}"
+        );
+        assert!(text.contains("feature `sim`"), "{text}");
+    }
+    let files = CameraConfig {
+        synthetic: None,
+        files: Some(FilesCameraConfig {
+            path: "recordings".into(),
+        }),
+        ..CameraConfig::synthetic("replay")
+    };
+    cameras::validate(&[files], false).expect("a files camera needs no simulator");
 }

@@ -30,6 +30,7 @@ impl Containers {
     /// decodes is skipped with an error in the log.
     pub fn load(config: &Config, store: Arc<Store>) -> Result<Self, String> {
         let mut entries = BTreeMap::new();
+        #[cfg(feature = "sim")]
         if config
             .cameras
             .iter()

@@ -71,15 +71,19 @@ pub fn camera_info(
 }
 
 pub fn capture_metadata(metadata: &CaptureMetadata) -> pb::CaptureMetadata {
+    // Only a simulated scene knows its light; a real camera's frames say 0 (unknown).
+    #[cfg(feature = "sim")]
+    let (illuminance_lux, color_temperature_k) =
+        metadata.illumination.map_or((0.0, 0.0), |value| {
+            (value.illuminance_lux, value.color_temperature_k)
+        });
+    #[cfg(not(feature = "sim"))]
+    let (illuminance_lux, color_temperature_k) = (0.0, 0.0);
     pb::CaptureMetadata {
         exposure_us: metadata.exposure_us,
         gain_db: metadata.gain_db,
-        illuminance_lux: metadata
-            .illumination
-            .map_or(0.0, |value| value.illuminance_lux),
-        color_temperature_k: metadata
-            .illumination
-            .map_or(0.0, |value| value.color_temperature_k),
+        illuminance_lux,
+        color_temperature_k,
         pan_tilt: metadata.pan_tilt.map(pan_tilt),
         source: metadata.source.clone().unwrap_or_default(),
     }

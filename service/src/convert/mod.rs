@@ -7,6 +7,7 @@ mod camera;
 mod common;
 mod container;
 mod inspection;
+#[cfg(feature = "sim")]
 mod simulation;
 mod vision;
 
@@ -15,6 +16,7 @@ pub use camera::*;
 pub use common::*;
 pub use container::*;
 pub use inspection::*;
+#[cfg(feature = "sim")]
 pub use simulation::*;
 pub use vision::*;
 

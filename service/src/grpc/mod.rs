@@ -7,6 +7,7 @@ mod decode_refusal;
 mod inspection;
 
 pub use camera::CameraGrpc as CameraGrpcService;
+#[cfg(feature = "sim")]
 mod simulation;
 mod vision;
 
@@ -78,6 +79,7 @@ pub fn routes(
         .add_service(containers)
         .add_service(inspections)
         .add_service(vision);
+    #[cfg(feature = "sim")]
     if state.config.server.debug_endpoints {
         let simulation = pb::simulation_service_server::SimulationServiceServer::new(
             simulation::SimulationGrpc::new(state.clone()),

@@ -14,6 +14,7 @@ mod probes;
 mod routes;
 mod schemas;
 pub(crate) mod serve;
+#[cfg(feature = "sim")]
 mod simulation;
 mod vision;
 

@@ -17,6 +17,8 @@ mod tasks;
 mod template_cache;
 mod templates;
 mod trial;
+#[cfg(feature = "sim")]
+mod workcell_demo;
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, RwLock};
@@ -34,9 +36,11 @@ pub use replay::{
     archived_frame_png, delete_archived_results, filter_archived_results, find_result,
     list_archived_results, replay_inspection,
 };
-pub use startup::{BUILT_IN_TASKS, apply_at_start, built_in_tasks};
+pub use startup::apply_at_start;
 pub use tasks::{activate_task, delete_task, get_task, list_tasks, put_task, put_task_named};
 pub use templates::{create_template, delete_template, get_template, list_templates};
+#[cfg(feature = "sim")]
+pub use workcell_demo::{BUILT_IN_TASKS, built_in_tasks};
 
 type Snapshot = Arc<HashMap<String, Arc<StoredTemplate>>>;
 

@@ -5,6 +5,7 @@
 use std::time::SystemTime;
 
 use opencv::core::Mat;
+#[cfg(feature = "sim")]
 use rovis_sim::{GroundTruthObject, Illumination};
 use rovis_vision::pan_tilt::{PanTilt, PanTiltLimits};
 use rovis_vision::stereo::camera_model::CameraCalibration;
@@ -170,6 +171,7 @@ pub struct CaptureMetadata {
     pub exposure_us: u32,
     pub gain_db: f64,
     /// Known only for the synthetic camera.
+    #[cfg(feature = "sim")]
     pub illumination: Option<Illumination>,
     pub pan_tilt: Option<PanTilt>,
     /// The file a frame was replayed from.
@@ -177,6 +179,7 @@ pub struct CaptureMetadata {
 }
 
 /// Synthetic-scene state reported for debugging and tests.
+#[cfg(feature = "sim")]
 #[derive(Debug, Clone)]
 pub struct SceneTruth {
     pub objects: Vec<GroundTruthObject>,

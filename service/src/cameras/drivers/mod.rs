@@ -3,7 +3,9 @@
 
 pub mod files;
 pub mod opencv_capture;
+#[cfg(feature = "sim")]
 pub mod synthetic;
+#[cfg(feature = "sim")]
 pub mod workcell;
 
 use super::{CameraDriver, DriverFactory};
@@ -22,6 +24,7 @@ pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceErr
         None => None,
     };
     let factory: DriverFactory = match config.driver() {
+        #[cfg(feature = "sim")]
         Some(DriverConfig::Synthetic(synthetic)) => {
             let synthetic = synthetic.clone();
             Box::new(move || {
@@ -31,6 +34,7 @@ pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceErr
                 )
             })
         }
+        #[cfg(feature = "sim")]
         Some(DriverConfig::Workcell(workcell)) => {
             let workcell = workcell.clone();
             Box::new(move || {
@@ -59,6 +63,13 @@ pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceErr
                     calibration.clone(),
                 )) as Box<dyn CameraDriver>)
             })
+        }
+        #[cfg(not(feature = "sim"))]
+        Some(DriverConfig::Synthetic(_) | DriverConfig::Workcell(_)) => {
+            return Err(ServiceError::Internal(format!(
+                "camera '{}' needs the simulator, which this rovisd is built without (config not validated)",
+                config.id
+            )));
         }
         None => {
             return Err(ServiceError::Internal(format!(

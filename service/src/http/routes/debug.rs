@@ -2,10 +2,13 @@
 //! simulator's controls (`mod.rs` joins every table).
 
 use super::*;
-use crate::http::{simulation, vision};
+#[cfg(feature = "sim")]
+use crate::http::simulation;
+use crate::http::vision;
 
 pub(super) fn operations() -> Vec<Operation> {
-    vec![
+    #[cfg_attr(not(feature = "sim"), allow(unused_mut))]
+    let mut operations = vec![
         operation(
             Get,
             "/v1/debug/segment.svg",
@@ -24,6 +27,9 @@ pub(super) fn operations() -> Vec<Operation> {
             PNG,
             get(vision::segment_png),
         ),
+    ];
+    #[cfg(feature = "sim")]
+    operations.extend([
         operation(
             Get,
             "/v1/debug/cameras/{id}/ground-truth",
@@ -42,5 +48,6 @@ pub(super) fn operations() -> Vec<Operation> {
             Message("SetIlluminationResponse"),
             put(simulation::set_illumination),
         ),
-    ]
+    ]);
+    operations
 }
