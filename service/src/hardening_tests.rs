@@ -273,9 +273,14 @@ async fn a_deleted_task_leaves_no_series_monitor_or_history_and_tasks_have_a_quo
     .await
     .expect("a trigger monitor");
 
-    crate::inspection::delete_task(state, "churn")
-        .await
-        .expect("deleted");
+    crate::inspection::delete_task(
+        state,
+        &pb::DeleteTaskRequest {
+            name: "churn".into(),
+        },
+    )
+    .await
+    .expect("deleted");
     let ended = tokio::time::timeout(PATIENCE, monitor.recv())
         .await
         .expect("the monitor ends when its task is deleted");

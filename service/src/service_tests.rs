@@ -496,8 +496,11 @@ async fn put_task_and_delete_template_racing_never_both_succeed() {
         };
         // The deletion first: its check for tasks using the template runs while the put
         // checks the template and stores (the interleaving that stored a dangling task).
+        let deletion = pb::DeleteTemplateRequest {
+            name: template.clone(),
+        };
         let (deleted, put) = tokio::join!(
-            crate::inspection::delete_template(state, &template),
+            crate::inspection::delete_template(state, &deletion),
             crate::inspection::put_task(state, &task),
         );
         assert!(
@@ -505,7 +508,15 @@ async fn put_task_and_delete_template_racing_never_both_succeed() {
             "round {round}: put {put:?}, delete {deleted:?}"
         );
         if put.is_ok() {
-            assert!(crate::inspection::get_template(state, &template).is_ok());
+            assert!(
+                crate::inspection::get_template(
+                    state,
+                    &pb::GetTemplateRequest {
+                        name: template.clone(),
+                    },
+                )
+                .is_ok()
+            );
         }
     }
 }
@@ -542,7 +553,7 @@ async fn calibration_uploads_are_held_to_a_pixel_budget_before_decoding() {
         }),
         ..Default::default()
     };
-    let refused = crate::cameras::calibration::start(test.started.state.clone(), request)
+    let refused = crate::cameras::calibration::calibrate(test.started.state.clone(), request)
         .await
         .expect_err("over the budget");
     let text = format!("{refused:?}");
@@ -784,8 +795,10 @@ async fn a_centring_run_holds_the_head_until_it_ends() {
         container: "fridge".into(),
         ..Default::default()
     };
-    let run = crate::containers::centering::start(state.clone(), &request).expect("a run");
-    let second = crate::containers::centering::start(state.clone(), &request).expect_err("busy");
+    let run =
+        crate::containers::centering::center_container(state.clone(), &request).expect("a run");
+    let second =
+        crate::containers::centering::center_container(state.clone(), &request).expect_err("busy");
     assert!(
         second
             .to_string()
@@ -849,7 +862,13 @@ async fn a_version_runs_only_with_the_template_content_it_was_stored_against() {
         let state = &started.state;
         let shown = crate::inspection::get_task(state, &screw).await.unwrap();
         let pinned = &shown.task.unwrap().template_sha256;
-        let template = crate::inspection::get_template(state, "screw_base").unwrap();
+        let template = crate::inspection::get_template(
+            state,
+            &pb::GetTemplateRequest {
+                name: "screw_base".into(),
+            },
+        )
+        .unwrap();
         assert_eq!(
             pinned.get("screw_base"),
             Some(&template.template.unwrap().sha256)

@@ -21,10 +21,11 @@ pub async fn set_illumination(
 }
 
 /// The ground truth of a synthetic camera's scene at its current head pose.
-pub async fn ground_truth(
+pub async fn get_ground_truth(
     state: &AppState,
-    camera_id: &str,
+    request: &pb::GetGroundTruthRequest,
 ) -> Result<pb::GetGroundTruthResponse, ServiceError> {
+    let camera_id = request.camera_id.as_str();
     let camera = state.cameras.get(camera_id)?;
     Ok(convert::ground_truth(&camera.scene_truth().await?))
 }

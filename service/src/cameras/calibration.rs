@@ -112,7 +112,7 @@ fn uploaded(
 }
 
 /// Validates the request and starts the stream.
-pub async fn start(
+pub async fn calibrate(
     state: Arc<AppState>,
     request: pb::CalibrateRequest,
 ) -> Result<StreamReceiver<pb::CalibrateResponse>, ServiceError> {

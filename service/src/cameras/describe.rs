@@ -36,8 +36,9 @@ pub fn calibration_of(
 
 pub fn get_calibration(
     state: &AppState,
-    camera_id: &str,
+    request: &pb::GetCalibrationRequest,
 ) -> Result<pb::GetCalibrationResponse, ServiceError> {
+    let camera_id = request.camera_id.as_str();
     let calibration = calibration_of(state.cameras.get(camera_id)?)?;
     let (intrinsics_yml, extrinsics_yml) =
         rovis_vision::stereo::calibration_files::to_opencv_yaml(&calibration)
@@ -51,8 +52,9 @@ pub fn get_calibration(
 
 pub fn get_pan_tilt(
     state: &AppState,
-    camera_id: &str,
+    request: &pb::GetPanTiltRequest,
 ) -> Result<pb::GetPanTiltResponse, ServiceError> {
+    let camera_id = request.camera_id.as_str();
     let camera = state.cameras.get(camera_id)?;
     let pose = camera.pan_tilt()?;
     Ok(convert::pan_tilt_reading(

@@ -23,7 +23,7 @@ const DEFAULT_MAX_STEPS: u32 = 20;
 const MAX_STEPS: u32 = 100;
 
 /// Validates the request and starts the loop; bad requests are refused before any message.
-pub fn start(
+pub fn center_container(
     state: Arc<AppState>,
     request: &pb::CenterContainerRequest,
 ) -> Result<StreamReceiver<pb::CenterContainerStep>, ServiceError> {

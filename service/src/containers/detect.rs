@@ -93,7 +93,7 @@ fn source_intrinsics(
     }
 }
 
-pub async fn detect(
+pub async fn detect_container(
     state: &AppState,
     request: &pb::DetectContainerRequest,
 ) -> Result<pb::DetectContainerResponse, ServiceError> {

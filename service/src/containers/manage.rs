@@ -91,16 +91,18 @@ pub fn list_containers(state: &AppState) -> pb::ListContainersResponse {
 
 pub fn get_container(
     state: &AppState,
-    name: &str,
+    request: &pb::GetContainerRequest,
 ) -> Result<pb::GetContainerResponse, ServiceError> {
+    let name = request.name.as_str();
     let entry = state.containers.get(name)?;
     Ok(convert::container_with_model(&entry))
 }
 
 pub async fn delete_container(
     state: &AppState,
-    name: &str,
+    request: &pb::DeleteContainerRequest,
 ) -> Result<pb::DeleteContainerResponse, ServiceError> {
+    let name = request.name.as_str();
     let removed = state.containers.remove(name).await?;
     tracing::info!(container = %removed.name, "container deleted");
     Ok(convert::container_deleted(&removed))

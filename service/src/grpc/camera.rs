@@ -60,7 +60,8 @@ impl CameraService for CameraGrpc {
         request: Request<pb::CalibrateRequest>,
     ) -> Result<Response<Self::CalibrateStream>, Status> {
         let receiver =
-            crate::cameras::calibration::start(self.state.clone(), request.into_inner()).await?;
+            crate::cameras::calibration::calibrate(self.state.clone(), request.into_inner())
+                .await?;
         Ok(Response::new(super::status_stream(receiver)))
     }
 
@@ -71,7 +72,7 @@ impl CameraService for CameraGrpc {
     ) -> Result<Response<pb::GetCalibrationResponse>, Status> {
         Ok(Response::new(describe::get_calibration(
             &self.state,
-            &request.get_ref().camera_id,
+            request.get_ref(),
         )?))
     }
 
@@ -92,7 +93,7 @@ impl CameraService for CameraGrpc {
     ) -> Result<Response<pb::GetPanTiltResponse>, Status> {
         Ok(Response::new(describe::get_pan_tilt(
             &self.state,
-            &request.get_ref().camera_id,
+            request.get_ref(),
         )?))
     }
 }

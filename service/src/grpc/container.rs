@@ -49,7 +49,7 @@ impl ContainerService for ContainerGrpc {
     ) -> Result<Response<pb::GetContainerResponse>, Status> {
         Ok(Response::new(manage::get_container(
             &self.state,
-            &request.get_ref().name,
+            request.get_ref(),
         )?))
     }
 
@@ -59,7 +59,7 @@ impl ContainerService for ContainerGrpc {
         request: Request<pb::DeleteContainerRequest>,
     ) -> Result<Response<pb::DeleteContainerResponse>, Status> {
         Ok(Response::new(
-            manage::delete_container(&self.state, &request.get_ref().name).await?,
+            manage::delete_container(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -69,7 +69,7 @@ impl ContainerService for ContainerGrpc {
         request: Request<pb::DetectContainerRequest>,
     ) -> Result<Response<pb::DetectContainerResponse>, Status> {
         Ok(Response::new(
-            detect::detect(&self.state, request.get_ref()).await?,
+            detect::detect_container(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -80,7 +80,8 @@ impl ContainerService for ContainerGrpc {
         &self,
         request: Request<pb::CenterContainerRequest>,
     ) -> Result<Response<Self::CenterContainerStream>, Status> {
-        let receiver = crate::containers::centering::start(self.state.clone(), request.get_ref())?;
+        let receiver =
+            crate::containers::centering::center_container(self.state.clone(), request.get_ref())?;
         Ok(Response::new(super::status_stream(receiver)))
     }
 }

@@ -48,7 +48,7 @@ impl InspectionService for InspectionGrpc {
     ) -> Result<Response<pb::GetTemplateResponse>, Status> {
         Ok(Response::new(inspection::get_template(
             &self.state,
-            &request.get_ref().name,
+            request.get_ref(),
         )?))
     }
 
@@ -58,7 +58,7 @@ impl InspectionService for InspectionGrpc {
         request: Request<pb::DeleteTemplateRequest>,
     ) -> Result<Response<pb::DeleteTemplateResponse>, Status> {
         Ok(Response::new(
-            inspection::delete_template(&self.state, &request.get_ref().name).await?,
+            inspection::delete_template(&self.state, request.get_ref()).await?,
         ))
     }
 
@@ -136,7 +136,7 @@ impl InspectionService for InspectionGrpc {
         request: Request<pb::DeleteTaskRequest>,
     ) -> Result<Response<pb::DeleteTaskResponse>, Status> {
         Ok(Response::new(
-            inspection::delete_task(&self.state, &request.get_ref().name).await?,
+            inspection::delete_task(&self.state, request.get_ref()).await?,
         ))
     }
 

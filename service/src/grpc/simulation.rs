@@ -38,7 +38,7 @@ impl SimulationService for SimulationGrpc {
         request: Request<pb::GetGroundTruthRequest>,
     ) -> Result<Response<pb::GetGroundTruthResponse>, Status> {
         Ok(Response::new(
-            crate::simulation::ground_truth(&self.state, &request.get_ref().camera_id).await?,
+            crate::simulation::get_ground_truth(&self.state, request.get_ref()).await?,
         ))
     }
 }

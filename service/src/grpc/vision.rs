@@ -50,7 +50,10 @@ impl VisionService for VisionGrpc {
         &self,
         request: Request<pb::TrackSegmentationRequest>,
     ) -> Result<Response<Self::TrackSegmentationStream>, Status> {
-        let receiver = crate::segmentation::tracking::start(self.state.clone(), request.get_ref())?;
+        let receiver = crate::segmentation::tracking::track_segmentation(
+            self.state.clone(),
+            request.get_ref(),
+        )?;
         Ok(Response::new(super::status_stream(receiver)))
     }
 

@@ -114,14 +114,16 @@ pub async fn calibration(
     State(state): State<Arc<AppState>>,
     Path(id): Path<String>,
 ) -> Result<Json<pb::GetCalibrationResponse>, ServiceError> {
-    Ok(Json(describe::get_calibration(&state, &id)?))
+    let request = pb::GetCalibrationRequest { camera_id: id };
+    Ok(Json(describe::get_calibration(&state, &request)?))
 }
 
 pub async fn get_pan_tilt(
     State(state): State<Arc<AppState>>,
     Path(id): Path<String>,
 ) -> Result<Json<pb::GetPanTiltResponse>, ServiceError> {
-    Ok(Json(describe::get_pan_tilt(&state, &id)?))
+    let request = pb::GetPanTiltRequest { camera_id: id };
+    Ok(Json(describe::get_pan_tilt(&state, &request)?))
 }
 
 /// Body: `{"panDeg": 10, "tiltDeg": 15}`.
@@ -197,6 +199,6 @@ pub async fn calibrate(
     State(state): State<Arc<AppState>>,
     ProtoJson(request): ProtoJson<pb::CalibrateRequest>,
 ) -> Result<Response, ServiceError> {
-    let progress = crate::cameras::calibration::start(state, request).await?;
+    let progress = crate::cameras::calibration::calibrate(state, request).await?;
     Ok(super::events::stream("progress", progress))
 }

@@ -41,19 +41,18 @@ pub async fn model_png(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
 ) -> Result<Response, ServiceError> {
-    let entry = state.containers.get(&name)?;
-    Ok((
-        [(http::header::CONTENT_TYPE, "image/png")],
-        entry.model_png.clone(),
-    )
-        .into_response())
+    let answer = manage::get_container(&state, &pb::GetContainerRequest { name })?;
+    let data = answer.model.map(|image| image.data).unwrap_or_default();
+    Ok(([(http::header::CONTENT_TYPE, "image/png")], data).into_response())
 }
 
 pub async fn delete(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
 ) -> Result<Json<pb::DeleteContainerResponse>, ServiceError> {
-    Ok(Json(manage::delete_container(&state, &name).await?))
+    Ok(Json(
+        manage::delete_container(&state, &pb::DeleteContainerRequest { name }).await?,
+    ))
 }
 
 /// Body: a CenterContainerRequest without `container` (the path names it), e.g.
@@ -64,7 +63,7 @@ pub async fn center(
     ProtoJson(mut request): ProtoJson<pb::CenterContainerRequest>,
 ) -> Result<Response, ServiceError> {
     super::extract::from_path("container", &mut request.container, name)?;
-    let steps = crate::containers::centering::start(state, &request)?;
+    let steps = crate::containers::centering::center_container(state, &request)?;
     Ok(super::events::stream("step", steps))
 }
 
@@ -75,5 +74,5 @@ pub async fn detect(
     ProtoJson(mut request): ProtoJson<pb::DetectContainerRequest>,
 ) -> Result<Json<pb::DetectContainerResponse>, ServiceError> {
     super::extract::from_path("container", &mut request.container, name)?;
-    Ok(Json(detect::detect(&state, &request).await?))
+    Ok(Json(detect::detect_container(&state, &request).await?))
 }

@@ -32,7 +32,7 @@ pub async fn template(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
 ) -> Result<Json<pb::InspectionTemplate>, ServiceError> {
-    let mut answer = inspection::get_template(&state, &name)?;
+    let mut answer = inspection::get_template(&state, &pb::GetTemplateRequest { name })?;
     Ok(Json(answer.template.take().unwrap_or_default()))
 }
 
@@ -40,7 +40,7 @@ pub async fn template_png(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
 ) -> Result<Response, ServiceError> {
-    let answer = inspection::get_template(&state, &name)?;
+    let answer = inspection::get_template(&state, &pb::GetTemplateRequest { name })?;
     let data = answer.image.map(|image| image.data).unwrap_or_default();
     Ok(([(http::header::CONTENT_TYPE, "image/png")], data).into_response())
 }
@@ -49,7 +49,9 @@ pub async fn delete_template(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
 ) -> Result<Json<pb::DeleteTemplateResponse>, ServiceError> {
-    Ok(Json(inspection::delete_template(&state, &name).await?))
+    Ok(Json(
+        inspection::delete_template(&state, &pb::DeleteTemplateRequest { name }).await?,
+    ))
 }
 
 pub async fn list_tasks(
@@ -150,7 +152,9 @@ pub async fn delete_task(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
 ) -> Result<Json<pb::DeleteTaskResponse>, ServiceError> {
-    Ok(Json(inspection::delete_task(&state, &name).await?))
+    Ok(Json(
+        inspection::delete_task(&state, &pb::DeleteTaskRequest { name }).await?,
+    ))
 }
 
 /// Body: an InspectRequest without `task` (the path names it).

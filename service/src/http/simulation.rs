@@ -15,7 +15,10 @@ pub async fn ground_truth(
     State(state): State<Arc<AppState>>,
     Path(id): Path<String>,
 ) -> Result<Json<pb::GetGroundTruthResponse>, ServiceError> {
-    Ok(Json(crate::simulation::ground_truth(&state, &id).await?))
+    let request = pb::GetGroundTruthRequest { camera_id: id };
+    Ok(Json(
+        crate::simulation::get_ground_truth(&state, &request).await?,
+    ))
 }
 
 /// Body: `{"illuminanceLux": 15, "colorTemperatureK": 2800}`.

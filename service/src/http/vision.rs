@@ -111,7 +111,7 @@ pub async fn track(
     State(state): State<Arc<AppState>>,
     ProtoJson(request): ProtoJson<pb::TrackSegmentationRequest>,
 ) -> Result<Response, ServiceError> {
-    let frames = crate::segmentation::tracking::start(state, &request)?;
+    let frames = crate::segmentation::tracking::track_segmentation(state, &request)?;
     Ok(super::events::stream("frame", frames))
 }
 

@@ -353,8 +353,9 @@ pub async fn activate_task(
 
 pub async fn delete_task(
     state: &AppState,
-    name: &str,
+    request: &pb::DeleteTaskRequest,
 ) -> Result<pb::DeleteTaskResponse, ServiceError> {
+    let name = request.name.as_str();
     let key = name.to_owned();
     let actor = crate::runtime::gate::Caller::current().actor();
     let removed = state

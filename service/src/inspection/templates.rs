@@ -182,8 +182,11 @@ pub fn list_templates(state: &AppState) -> pb::ListTemplatesResponse {
     )
 }
 
-pub fn get_template(state: &AppState, name: &str) -> Result<pb::GetTemplateResponse, ServiceError> {
-    let entry = state.inspection.template(name)?;
+pub fn get_template(
+    state: &AppState,
+    request: &pb::GetTemplateRequest,
+) -> Result<pb::GetTemplateResponse, ServiceError> {
+    let entry = state.inspection.template(&request.name)?;
     Ok(convert::template_with_image(entry.as_ref()))
 }
 
@@ -215,8 +218,9 @@ async fn task_using(
 
 pub async fn delete_template(
     state: &AppState,
-    name: &str,
+    request: &pb::DeleteTemplateRequest,
 ) -> Result<pb::DeleteTemplateResponse, ServiceError> {
+    let name = request.name.as_str();
     let inspection = &state.inspection;
     let _write = inspection.writes.lock().await;
     inspection.template(name)?;

@@ -21,7 +21,7 @@ const DEFAULT_RESWEEP_EVERY: u32 = 30;
 
 /// Validates the request and starts the stream; errors in the request come back before any
 /// message, errors of a frame end the stream with that status.
-pub fn start(
+pub fn track_segmentation(
     state: Arc<AppState>,
     request: &pb::TrackSegmentationRequest,
 ) -> Result<StreamReceiver<pb::TrackSegmentationResponse>, ServiceError> {
