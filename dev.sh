@@ -12,7 +12,7 @@ cd "$(dirname "$0")"
 # types it imports (google/protobuf/timestamp.proto; protobuf-compiler only recommends it, and
 # --no-install-recommends leaves it out). Debian's protoc was kept over a pure-Rust compiler
 # (protox): it is the reference implementation, and the two packages are all it takes.
-# tests/tests/e2e/setup.rs checks that every system file the build and tests read belongs to
+# tests/e2e/setup.rs checks that every system file the build and tests read belongs to
 # one of these lists, so a package installed by hand cannot hide a missing line here.
 PACKAGES=(libopencv-dev clang libclang-dev protobuf-compiler libprotobuf-dev pkg-config)
 # The web HMI's browser tests: headless Chromium, a font for its text, Node.js for playwright-core.
