@@ -133,6 +133,21 @@ fn named_modules(code: &str) -> Vec<String> {
     names
 }
 
+/// The top-level module a file below `src/` belongs to (`cameras` for `cameras/mod.rs`).
+fn top_module(relative: &Path) -> String {
+    relative
+        .components()
+        .next()
+        .map(|first| {
+            first
+                .as_os_str()
+                .to_string_lossy()
+                .trim_end_matches(".rs")
+                .to_string()
+        })
+        .unwrap_or_default()
+}
+
 /// For each top-level module, the modules it names and one file that names each.
 fn dependencies() -> BTreeMap<String, BTreeMap<String, PathBuf>> {
     let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
@@ -141,17 +156,7 @@ fn dependencies() -> BTreeMap<String, BTreeMap<String, PathBuf>> {
     let mut graph: BTreeMap<String, BTreeMap<String, PathBuf>> = BTreeMap::new();
     for file in files {
         let relative = file.strip_prefix(&source).expect("below src").to_path_buf();
-        let top = relative
-            .components()
-            .next()
-            .map(|first| {
-                first
-                    .as_os_str()
-                    .to_string_lossy()
-                    .trim_end_matches(".rs")
-                    .to_string()
-            })
-            .unwrap_or_default();
+        let top = top_module(&relative);
         if matches!(top.as_str(), "lib" | "main" | "architecture") || is_test_file(&relative) {
             continue;
         }
@@ -241,17 +246,7 @@ fn protobuf_messages_are_built_only_in_convert_and_the_adapters() {
     let mut problems = Vec::new();
     for file in files {
         let relative = file.strip_prefix(&source).expect("below src");
-        let top = relative
-            .components()
-            .next()
-            .map(|first| {
-                first
-                    .as_os_str()
-                    .to_string_lossy()
-                    .trim_end_matches(".rs")
-                    .to_string()
-            })
-            .unwrap_or_default();
+        let top = top_module(relative);
         if MESSAGE_BUILDERS.contains(&top.as_str())
             || top == "architecture"
             || is_test_file(relative)
