@@ -18,6 +18,7 @@ mod crash;
 mod deploy;
 mod disk_full;
 mod docs;
+mod drafts;
 mod faults;
 mod frames;
 mod gate;

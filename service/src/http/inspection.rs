@@ -167,6 +167,20 @@ pub async fn inspect(
     Ok(Json(inspection::inspect(&state, &request).await?))
 }
 
+/// Body: an InspectRequest with `draftDocument` (no task: the draft names itself).
+pub async fn inspect_draft(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::InspectRequest>,
+) -> Result<Json<pb::InspectResponse>, ServiceError> {
+    if request.draft_document.is_empty() {
+        return Err(ServiceError::invalid(
+            "draft_document",
+            "is required here: the task document to try (POST /v1/inspect/{task} runs a stored task)",
+        ));
+    }
+    Ok(Json(inspection::inspect(&state, &request).await?))
+}
+
 /// Body (optional): `{"label": "serial 4711"}`.
 pub async fn trigger(
     State(state): State<Arc<AppState>>,

@@ -36,6 +36,8 @@ pub(super) struct Prepared {
     pub(super) templates: super::Snapshot,
     /// The overridden parameters, `step.parameter`: a run with any is a trial.
     pub(super) overridden: Vec<String>,
+    /// A draft document an Inspect brought (not stored; `stored.version` is 0): a trial.
+    pub(super) draft: bool,
 }
 
 /// Checks that a task version exists and builds (its templates are known), as a PLC's
@@ -90,6 +92,56 @@ pub(super) async fn prepare(
         task,
         templates,
         overridden,
+        draft: false,
+    })
+}
+
+/// An Inspect's draft document (a task editor's live preview) ready to run: parsed and checked
+/// on the CPU pool as PutTask checks a document, against the templates stored now. Nothing is
+/// stored, and the run is a trial.
+async fn prepare_draft(
+    state: &AppState,
+    request: &pb::InspectRequest,
+) -> Result<Prepared, ServiceError> {
+    let alongside = [
+        ("task", !request.task.is_empty()),
+        ("version", request.version != 0),
+        ("overrides", !request.overrides.is_empty()),
+        ("production", request.production),
+    ];
+    if let Some((field, _)) = alongside.iter().find(|(_, given)| *given) {
+        return Err(ServiceError::invalid(
+            *field,
+            "must be left empty with draft_document: a draft runs as written, and only as a \
+             trial (store it with PutTask to run it by name)",
+        ));
+    }
+    let templates = state.inspection.snapshot();
+    let (text, format) = (request.draft_document.clone(), request.draft_format);
+    let job = (state.config.inspection.budget(), templates.clone());
+    let task = state
+        .cpu
+        .run(move || {
+            let parsed =
+                super::tasks::parse_document(&text, format, ("draft_document", "draft_format"))?;
+            super::tasks::checked(&job.0, parsed, &job.1)
+        })
+        .await??;
+    let stored = StoredTask {
+        name: task.name.clone(),
+        version: 0,
+        document: request.draft_document.clone(),
+        created_at_ms: 0,
+        active_version: 0,
+        latest_version: 0,
+        template_hashes: super::tasks::template_hashes(&task, &templates),
+    };
+    Ok(Prepared {
+        stored,
+        task,
+        templates,
+        overridden: Vec::new(),
+        draft: true,
     })
 }
 
@@ -97,8 +149,12 @@ pub async fn inspect(
     state: &AppState,
     request: &pb::InspectRequest,
 ) -> Result<pb::InspectResponse, ServiceError> {
-    let prepared =
-        Arc::new(prepare(state, &request.task, request.version, &request.overrides).await?);
+    let prepared = if request.draft_document.is_empty() {
+        prepare(state, &request.task, request.version, &request.overrides).await?
+    } else {
+        prepare_draft(state, request).await?
+    };
+    let prepared = Arc::new(prepared);
     super::trial::check_production_request(request, &prepared)?;
     let overlay = request
         .return_overlay

@@ -189,6 +189,7 @@ async fn as_archived(state: &AppState, record: &ArchivedResult) -> Result<Prepar
         task,
         templates: Arc::new(templates),
         overridden: Vec::new(),
+        draft: false,
     })
 }
 

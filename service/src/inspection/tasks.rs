@@ -26,6 +26,58 @@ pub(super) fn parse_stored(stored: &StoredTask) -> Result<Task, ServiceError> {
     })
 }
 
+/// A client's document in `format` (a TaskFormat), parsed; `fields` name the request's
+/// document and format fields in refusals.
+pub(super) fn parse_document(
+    text: &str,
+    format: i32,
+    (document_field, format_field): (&str, &str),
+) -> Result<Task, ServiceError> {
+    if text.len() > MAX_DOCUMENT_BYTES {
+        return Err(ServiceError::invalid(
+            document_field,
+            format!("is larger than {MAX_DOCUMENT_BYTES} bytes"),
+        ));
+    }
+    match pb::TaskFormat::try_from(format) {
+        Ok(pb::TaskFormat::Unspecified | pb::TaskFormat::Toml) => document::from_toml(text),
+        Ok(pb::TaskFormat::Json) => document::from_json(text),
+        Err(_) => Err(ServiceError::invalid(
+            format_field,
+            format!("{format} is not a TaskFormat"),
+        )),
+    }
+}
+
+/// A parsed document checked as every stored version is: its parameters and references
+/// (`document::validated`), its regions within the frame its templates were cut from, and its
+/// cost on that frame; every problem at once.
+pub(super) fn checked(
+    budget: &rovis_vision::inspect::cost::Budget,
+    parsed: Task,
+    templates: &super::Snapshot,
+) -> Result<Task, ServiceError> {
+    let task = document::validated(parsed, |name| templates.contains_key(name))?;
+    let mut refused = regions_outside(&task, templates);
+    // Costed on the frame its templates were cut from, so a task that no inspection could
+    // afford is refused when it is written, not at every Inspect.
+    if let Some((_, [width, height])) = reference_size(&task, templates) {
+        refused.extend(over_budget(
+            budget,
+            &task,
+            templates,
+            opencv::core::Size::new(width, height),
+        ));
+    }
+    if refused.is_empty() {
+        Ok(task)
+    } else {
+        Err(ServiceError::InvalidArgument {
+            violations: refused,
+        })
+    }
+}
+
 pub async fn put_task(
     state: &AppState,
     request: &pb::PutTaskRequest,
@@ -40,24 +92,7 @@ pub async fn put_task_named(
     request: &pb::PutTaskRequest,
     name: Option<&str>,
 ) -> Result<pb::PutTaskResponse, ServiceError> {
-    if request.document.len() > MAX_DOCUMENT_BYTES {
-        return Err(ServiceError::invalid(
-            "document",
-            format!("is larger than {MAX_DOCUMENT_BYTES} bytes"),
-        ));
-    }
-    let parsed = match pb::TaskFormat::try_from(request.format) {
-        Ok(pb::TaskFormat::Unspecified | pb::TaskFormat::Toml) => {
-            document::from_toml(&request.document)?
-        }
-        Ok(pb::TaskFormat::Json) => document::from_json(&request.document)?,
-        Err(_) => {
-            return Err(ServiceError::invalid(
-                "format",
-                format!("{} is not a TaskFormat", request.format),
-            ));
-        }
-    };
+    let parsed = parse_document(&request.document, request.format, ("document", "format"))?;
     // Held from the template check to the store write, so a DeleteTemplate cannot remove a
     // template between this task's check and its storing.
     let _write = state.inspection.writes.lock().await;
@@ -73,23 +108,7 @@ pub async fn put_task_named(
             ),
         ));
     }
-    let task = document::validated(parsed, |name| templates.contains_key(name))?;
-    let mut refused = regions_outside(&task, &templates);
-    // Costed on the frame its templates were cut from, so a task that no inspection could
-    // afford is refused when it is written, not at every Inspect.
-    if let Some((_, [width, height])) = reference_size(&task, &templates) {
-        refused.extend(over_budget(
-            &state.config.inspection.budget(),
-            &task,
-            &templates,
-            opencv::core::Size::new(width, height),
-        ));
-    }
-    if !refused.is_empty() {
-        return Err(ServiceError::InvalidArgument {
-            violations: refused,
-        });
-    }
+    let task = checked(&state.config.inspection.budget(), parsed, &templates)?;
     let canonical = document::to_toml(&task)?;
     let pins = template_hashes(&task, &templates);
     let name = task.name.clone();

@@ -22,7 +22,9 @@ fn task_reasons(prepared: &Prepared) -> Vec<String> {
         ));
     }
     let stored = &prepared.stored;
-    if stored.version != stored.active_version {
+    if prepared.draft {
+        reasons.push("a draft document (not stored)".into());
+    } else if stored.version != stored.active_version {
         reasons.push(format!(
             "version {} is not the active version {}",
             stored.version, stored.active_version

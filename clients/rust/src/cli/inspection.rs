@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 use rovis_client::{RovisClient, proto as pb};
 
 use super::files::save_image;
@@ -131,7 +131,13 @@ async fn follow_monitor(
 /// inspection fails (1 is kept for errors).
 #[derive(Debug, clap::Args)]
 pub struct InspectArguments {
-    task: String,
+    /// The stored task to run.
+    #[arg(required_unless_present = "draft", conflicts_with = "draft")]
+    task: Option<String>,
+    /// Or run a task document (TOML, or JSON by its .json name) as written, without storing
+    /// it: what a change would answer before `rovis task apply` (always a trial).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["version", "overrides", "production"])]
+    draft: Option<PathBuf>,
     #[command(flatten)]
     source: SourceArguments,
     /// Override a step's parameter for this run, like `ring_intact.tolerance_px=4`.
@@ -158,14 +164,32 @@ pub async fn inspect(
 ) -> anyhow::Result<bool> {
     let InspectArguments {
         task,
+        draft,
         source,
         overrides,
         version,
         production,
         overlay,
     } = arguments;
+    let (draft_document, draft_format) = match &draft {
+        Some(path) => (
+            std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read the draft {}", path.display()))?,
+            if path
+                .extension()
+                .is_some_and(|extension| extension == "json")
+            {
+                pb::TaskFormat::Json
+            } else {
+                pb::TaskFormat::Toml
+            } as i32,
+        ),
+        None => (String::new(), 0),
+    };
     let request = pb::InspectRequest {
-        task,
+        task: task.unwrap_or_default(),
+        draft_document,
+        draft_format,
         version,
         production,
         source: Some(frame_source(source)?),

@@ -213,5 +213,15 @@ pub(super) fn operations() -> Vec<Operation> {
             Message("InspectResponse"),
             post(inspection::inspect),
         ),
+        operation(
+            Post,
+            "/v1/inspect-draft",
+            As("Inspect"),
+            "Inspect a draft task document without storing it (a task editor's live preview): \
+             body an InspectRequest with draftDocument (and draftFormat) and a source; always a trial",
+            Some(Message("InspectRequest")),
+            Message("InspectResponse"),
+            post(inspection::inspect_draft),
+        ),
     ]
 }
