@@ -368,6 +368,24 @@ class Rovis:
         )
         return InspectionResult.of(self._call(self._inspection.Inspect, request))
 
+    def inspect_draft(
+        self,
+        document: str,
+        camera: Optional[str] = None,
+        image: Optional[np.ndarray] = None,
+        eye: str = "left",
+        json: bool = False,
+    ) -> InspectionResult:
+        """Runs a task document (TOML, or JSON) as written without storing it: what a change
+        would answer before `put_task`. Checked as put_task checks it (every problem raises
+        RovisError with its fields); the result is always a trial, never kept or counted."""
+        request = inspection_pb2.InspectRequest(
+            draft_document=document,
+            draft_format=inspection_pb2.TASK_FORMAT_JSON if json else inspection_pb2.TASK_FORMAT_TOML,
+            source=_source(camera, image, eye),
+        )
+        return InspectionResult.of(self._call(self._inspection.Inspect, request))
+
     def monitor(
         self,
         task: str,

@@ -150,6 +150,23 @@ def test_an_image_from_a_file_is_a_trial_unless_asked_for_as_production(vision):
     assert kept.passed == trial.passed
 
 
+def test_a_draft_document_is_tried_without_storing_it(vision):
+    wait_ready(vision, "workcell")
+    image = vision.frame("workcell")
+    document = vision.task_document("screw")
+    stored = vision.inspect("screw", image=image)
+    draft = vision.inspect_draft(document, image=image)
+    assert draft.trial and "draft document" in draft.trial_reason and draft.version == 0, draft
+    assert [(s.name, s.passed, s.value) for s in draft.steps] == [
+        (s.name, s.passed, s.value) for s in stored.steps
+    ]
+    versions = {task.name: task.latest_version for task in vision.tasks()}
+    with pytest.raises(RovisError) as refused:
+        vision.inspect_draft(document.replace("max = 320", "max = 200"), camera="workcell")
+    assert refused.value.code == grpc.StatusCode.INVALID_ARGUMENT
+    assert {task.name: task.latest_version for task in vision.tasks()} == versions
+
+
 def test_a_new_task_version_is_a_draft_until_activated(vision):
     wait_ready(vision, "workcell")
     document = vision.task_document("screw").replace('name = "screw"', 'name = "screw_py"')
