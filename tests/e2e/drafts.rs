@@ -2,7 +2,7 @@
 //! checks a document, judges a frame exactly as the same document stored does, and stores,
 //! keeps, counts and publishes nothing; over gRPC, HTTP and the CLI.
 
-use rovis_e2e::{TestServer, config_with, image_source, metric, refusal};
+use rovis_e2e::{TestServer, config_with, image_source, kept_results, refusal, verdicts_counted};
 use rovis_proto::rovis::v1 as pb;
 use rovis_service::config::CameraConfig;
 use serde_json::json;
@@ -79,29 +79,10 @@ async fn a_draft_judges_as_its_stored_twin_and_stores_keeps_and_counts_nothing()
     assert_eq!(over_http["resultId"], json!("0"), "{over_http}");
 
     // On a camera frame a draft is still only answered: not kept, not counted as a verdict.
-    let kept = || async {
-        client
-            .list_inspection_results(pb::ListInspectionResultsRequest {
-                task: "screw".into(),
-                limit: 100,
-                ..Default::default()
-            })
-            .await
-            .unwrap()
-            .kept
-    };
-    let verdicts_counted = |exposition: &str| {
-        ["pass", "fail"]
-            .iter()
-            .filter_map(|verdict| {
-                metric(
-                    exposition,
-                    &format!("rovis_inspections_total{{task=\"screw\",verdict=\"{verdict}\"}}"),
-                )
-            })
-            .sum::<f64>()
-    };
-    let (kept_before, metrics_before) = (kept().await, server.get_text("/metrics").await);
+    let (kept_before, metrics_before) = (
+        kept_results(&client, "screw").await,
+        server.get_text("/metrics").await,
+    );
     let on_camera = client
         .inspect(pb::InspectRequest {
             source: Some(rovis_e2e::camera_source("workcell")),
@@ -111,11 +92,11 @@ async fn a_draft_judges_as_its_stored_twin_and_stores_keeps_and_counts_nothing()
         .unwrap();
     assert!(on_camera.trial, "{on_camera:?}");
     assert_eq!((on_camera.result_id, on_camera.trigger_id), (0, 0));
-    assert_eq!(kept().await, kept_before);
+    assert_eq!(kept_results(&client, "screw").await, kept_before);
     let metrics_after = server.get_text("/metrics").await;
     assert_eq!(
-        verdicts_counted(&metrics_after),
-        verdicts_counted(&metrics_before)
+        verdicts_counted(&metrics_after, "screw"),
+        verdicts_counted(&metrics_before, "screw")
     );
 
     // A bad draft: every problem by its field path, as PutTask would answer; nothing stored.

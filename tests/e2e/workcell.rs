@@ -7,7 +7,7 @@ use std::process::{Command, Stdio};
 
 use futures::StreamExt;
 use opencv::prelude::*;
-use rovis_e2e::{TestServer, binary, config_with, decode, refusal};
+use rovis_e2e::{TestServer, binary, config_with, decode, kept_results, refusal, verdicts_counted};
 use rovis_proto::rovis::v1 as pb;
 use rovis_service::config::{CameraConfig, Config};
 use rovis_sim::headlamp::rejected_by;
@@ -692,34 +692,11 @@ async fn overrides_uploads_and_drafts_are_trials_answered_but_never_kept_or_coun
         source: Some(rovis_e2e::camera_source("workcell")),
         ..Default::default()
     };
-    let kept = |client: rovis_client::RovisClient| async move {
-        client
-            .list_inspection_results(pb::ListInspectionResultsRequest {
-                task: "lwr_drive".into(),
-                limit: 100,
-                ..Default::default()
-            })
-            .await
-            .unwrap()
-            .kept
-    };
-    let counted = |exposition: &str| {
-        ["pass", "fail"]
-            .iter()
-            .filter_map(|verdict| {
-                rovis_e2e::metric(
-                    exposition,
-                    &format!("rovis_inspections_total{{task=\"lwr_drive\",verdict=\"{verdict}\"}}"),
-                )
-            })
-            .sum::<f64>()
-    };
-
     // A camera frame run as stored is the line's verdict: kept and counted.
     let production = client.inspect(on_camera.clone()).await.unwrap();
     assert!(!production.trial, "{production:?}");
     assert!(production.result_id > 0);
-    let kept_before = kept(client.clone()).await;
+    let kept_before = kept_results(&client, "lwr_drive").await;
     let metrics_before = server.get_text("/metrics").await;
 
     // Overrides: answered, marked, not kept.
@@ -827,9 +804,12 @@ async fn overrides_uploads_and_drafts_are_trials_answered_but_never_kept_or_coun
     }
 
     // Of all that, the history and the verdict metrics hold the one production upload.
-    assert_eq!(kept(client.clone()).await, kept_before + 1);
+    assert_eq!(kept_results(&client, "lwr_drive").await, kept_before + 1);
     let metrics_after = server.get_text("/metrics").await;
-    assert_eq!(counted(&metrics_after), counted(&metrics_before) + 1.0);
+    assert_eq!(
+        verdicts_counted(&metrics_after, "lwr_drive"),
+        verdicts_counted(&metrics_before, "lwr_drive") + 1.0
+    );
     let trials = |exposition: &str| {
         rovis_e2e::metric(exposition, "rovis_trial_inspections_total").unwrap_or_default()
     };

@@ -283,6 +283,32 @@ pub fn metric(exposition: &str, series: &str) -> Option<f64> {
         .and_then(|value| value.trim().parse().ok())
 }
 
+/// How many results of `task` its history keeps.
+pub async fn kept_results(client: &rovis_client::RovisClient, task: &str) -> u32 {
+    client
+        .list_inspection_results(rovis_proto::rovis::v1::ListInspectionResultsRequest {
+            task: task.into(),
+            limit: 100,
+            ..Default::default()
+        })
+        .await
+        .expect("the task's history")
+        .kept
+}
+
+/// The production verdicts of `task` counted in a `/metrics` exposition, pass and fail.
+pub fn verdicts_counted(exposition: &str, task: &str) -> f64 {
+    ["pass", "fail"]
+        .iter()
+        .filter_map(|verdict| {
+            metric(
+                exposition,
+                &format!("rovis_inspections_total{{task=\"{task}\",verdict=\"{verdict}\"}}"),
+            )
+        })
+        .sum()
+}
+
 /// Polls `condition` until it holds, failing the test after [`PATIENCE`].
 pub async fn wait_until<F, Fut>(what: &str, mut condition: F)
 where

@@ -36,8 +36,14 @@ pub(super) struct Prepared {
     pub(super) templates: super::Snapshot,
     /// The overridden parameters, `step.parameter`: a run with any is a trial.
     pub(super) overridden: Vec<String>,
-    /// A draft document an Inspect brought (not stored; `stored.version` is 0): a trial.
-    pub(super) draft: bool,
+}
+
+impl Prepared {
+    /// A draft document an Inspect brought: never stored, so version 0 (stored versions
+    /// count from 1).
+    pub(super) fn is_draft(&self) -> bool {
+        self.stored.version == 0
+    }
 }
 
 /// Checks that a task version exists and builds (its templates are known), as a PLC's
@@ -92,7 +98,6 @@ pub(super) async fn prepare(
         task,
         templates,
         overridden,
-        draft: false,
     })
 }
 
@@ -141,7 +146,6 @@ async fn prepare_draft(
         task,
         templates,
         overridden: Vec::new(),
-        draft: true,
     })
 }
 

@@ -189,7 +189,6 @@ async fn as_archived(state: &AppState, record: &ArchivedResult) -> Result<Prepar
         task,
         templates: Arc::new(templates),
         overridden: Vec::new(),
-        draft: false,
     })
 }
 

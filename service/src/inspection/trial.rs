@@ -22,7 +22,7 @@ fn task_reasons(prepared: &Prepared) -> Vec<String> {
         ));
     }
     let stored = &prepared.stored;
-    if prepared.draft {
+    if prepared.is_draft() {
         reasons.push("a draft document (not stored)".into());
     } else if stored.version != stored.active_version {
         reasons.push(format!(
