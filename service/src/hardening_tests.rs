@@ -123,6 +123,15 @@ async fn small_requests_cannot_ask_for_gigabytes_or_minutes() {
     .await
     .unwrap_err();
     assert_eq!(fields(&refused), ["steps[1].max_radius_px"], "{refused}");
+    assert!(refused.to_string().contains("is not in"), "{refused}");
+    // Inside the kind's range but beyond what the region can hold.
+    let refused = inspect(
+        &test,
+        &from_workcell("housing", &[("ring_intact", "max_radius_px", "9000")]),
+    )
+    .await
+    .unwrap_err();
+    assert_eq!(fields(&refused), ["steps[1].max_radius_px"], "{refused}");
     assert!(refused.to_string().contains("diagonal"), "{refused}");
     // Within the region but far over the work budget: refused with the estimate and the key.
     let refused = inspect(

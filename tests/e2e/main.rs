@@ -35,6 +35,7 @@ mod roles;
 mod security;
 mod segmentation;
 mod setup;
+mod step_kinds;
 mod streams;
 mod teaching;
 mod tracking;

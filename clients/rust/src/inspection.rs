@@ -18,6 +18,8 @@ rpcs! {
     unary get_task(name: &str, version: u32) -> pb::GetTaskResponse
         = pb::GetTaskRequest { name: name.into(), version };
     unary list_tasks() -> pb::ListTasksResponse = pb::ListTasksRequest {};
+    /// The step kinds and their parameters (type, range, default, unit, help).
+    unary list_step_kinds() -> pb::ListStepKindsResponse = pb::ListStepKindsRequest {};
     /// Makes a stored version the task's active one (what version 0 runs), past the gate;
     /// `dry_run` only judges it, `force` (admin, with a reason) overrules a refusal.
     unary activate_task(request: pb::ActivateTaskRequest) -> pb::ActivateTaskResponse;

@@ -4,7 +4,7 @@ use prost::Message;
 use rovis_proto::rovis::v1 as pb;
 
 use rovis_vision::encoding::ImageFormat;
-use rovis_vision::inspect::{StepResult, Task};
+use rovis_vision::inspect::{KindDescription, Param, ParamType, StepResult, Task};
 
 use super::common::*;
 use crate::error::ServiceError;
@@ -117,6 +117,50 @@ pub fn task_with_document(
         task: Some(task_info(&stored, task)),
         document: stored.document,
         versions,
+    }
+}
+
+/// The step kinds' parameter tables as ListStepKinds answers them.
+pub fn step_kinds(kinds: &[KindDescription]) -> pb::ListStepKindsResponse {
+    pb::ListStepKindsResponse {
+        kinds: kinds
+            .iter()
+            .map(|kind| pb::StepKindInfo {
+                name: kind.name.into(),
+                help: kind.help.into(),
+                parameters: kind.params.iter().map(step_parameter).collect(),
+            })
+            .collect(),
+    }
+}
+
+fn step_parameter(param: &Param) -> pb::StepParameter {
+    let (ty, choices, step_kinds, fields): (_, &[&str], &[&str], &[Param]) = match param.ty {
+        ParamType::Number { .. } => (pb::ParameterType::Number, &[], &[], &[]),
+        ParamType::Integer { .. } => (pb::ParameterType::Integer, &[], &[], &[]),
+        ParamType::Boolean => (pb::ParameterType::Boolean, &[], &[], &[]),
+        ParamType::Step(kinds) => (pb::ParameterType::Step, &[], kinds, &[]),
+        ParamType::Template => (pb::ParameterType::Template, &[], &[], &[]),
+        ParamType::Region => (pb::ParameterType::Region, &[], &[], &[]),
+        ParamType::Choice(choices) => (pb::ParameterType::Choice, choices, &[], &[]),
+        ParamType::Table(fields) => (pb::ParameterType::Table, &[], &[], fields),
+    };
+    let owned = |names: &[&str]| names.iter().map(|name| (*name).to_owned()).collect();
+    pb::StepParameter {
+        name: param.name.into(),
+        r#type: ty.into(),
+        required: param.required(),
+        default_json: param
+            .default_value()
+            .map(|value| value.to_string())
+            .unwrap_or_default(),
+        minimum: param.range().map(|(min, _)| min),
+        maximum: param.range().map(|(_, max)| max),
+        unit: param.unit.into(),
+        help: param.help.into(),
+        choices: owned(choices),
+        step_kinds: owned(step_kinds),
+        fields: fields.iter().map(step_parameter).collect(),
     }
 }
 

@@ -123,6 +123,13 @@ impl InspectionService for InspectionGrpc {
     }
 
     #[instrument(skip_all)]
+    async fn list_step_kinds(
+        &self,
+        _request: Request<pb::ListStepKindsRequest>,
+    ) -> Result<Response<pb::ListStepKindsResponse>, Status> {
+        Ok(Response::new(inspection::list_step_kinds()))
+    }
+
     async fn list_tasks(
         &self,
         _request: Request<pb::ListTasksRequest>,

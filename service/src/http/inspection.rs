@@ -54,6 +54,10 @@ pub async fn delete_template(
     ))
 }
 
+pub async fn list_step_kinds() -> Json<pb::ListStepKindsResponse> {
+    Json(inspection::list_step_kinds())
+}
+
 pub async fn list_tasks(
     State(state): State<Arc<AppState>>,
 ) -> Result<Json<pb::ListTasksResponse>, ServiceError> {

@@ -37,7 +37,9 @@ pub use replay::{
     list_archived_results, replay_inspection,
 };
 pub use startup::apply_at_start;
-pub use tasks::{activate_task, delete_task, get_task, list_tasks, put_task, put_task_named};
+pub use tasks::{
+    activate_task, delete_task, get_task, list_step_kinds, list_tasks, put_task, put_task_named,
+};
 pub use templates::{create_template, delete_template, get_template, list_templates};
 #[cfg(feature = "sim")]
 pub use workcell_demo::{BUILT_IN_TASKS, built_in_tasks};

@@ -283,6 +283,11 @@ pub async fn get_task(
     Ok(convert::task_with_document(stored, &document, versions))
 }
 
+/// The step kinds and their parameter tables, as PutTask checks documents against them.
+pub fn list_step_kinds() -> pb::ListStepKindsResponse {
+    convert::step_kinds(&rovis_vision::inspect::StepKind::described())
+}
+
 pub async fn list_tasks(state: &AppState) -> Result<pb::ListTasksResponse, ServiceError> {
     let tasks = state
         .inspection

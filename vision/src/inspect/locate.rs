@@ -51,6 +51,8 @@ pub struct RotationSearch {
 
 /// Largest rotation searched: beyond it the template's central part gets too small.
 pub const MAX_ROTATION_DEG: f64 = 30.0;
+/// Finest rotation step: finer ones only multiply the work.
+pub const MIN_ROTATION_STEP_DEG: f64 = 0.1;
 /// Largest neighbourhood radius, pixels.
 pub const MAX_RADIUS_PX: u32 = 2000;
 /// The pyramid stops when the template's shorter side would drop below this.
@@ -108,11 +110,13 @@ impl LocateParams {
                     format!("0 to {MAX_ROTATION_DEG} degrees"),
                 ));
             }
-            if !(rotation.step_deg >= 0.1 && rotation.step_deg <= MAX_ROTATION_DEG) {
+            if !(rotation.step_deg >= MIN_ROTATION_STEP_DEG
+                && rotation.step_deg <= MAX_ROTATION_DEG)
+            {
                 return Err(VisionError::out_of_range(
                     "rotation.step_deg",
                     rotation.step_deg,
-                    format!("0.1 to {MAX_ROTATION_DEG} degrees"),
+                    format!("{MIN_ROTATION_STEP_DEG} to {MAX_ROTATION_DEG} degrees"),
                 ));
             }
         }

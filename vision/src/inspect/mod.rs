@@ -9,6 +9,7 @@ pub mod cost;
 mod document;
 pub mod locate;
 mod memo;
+pub mod params;
 pub(crate) mod peak;
 pub mod preprocess;
 mod run;
@@ -17,6 +18,7 @@ pub mod task;
 
 pub use checks::{CheckOutcome, Fixture};
 pub use locate::{LocateParams, Location, MatchMethod, RotationSearch, locate};
+pub use params::{KindDescription, Param, ParamType, Presence};
 pub use preprocess::{Clahe, Preprocess, preprocess};
 pub use run::{StepResult, TaskResult, run};
 pub use steps::*;

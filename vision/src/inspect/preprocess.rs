@@ -8,48 +8,64 @@ use opencv::prelude::*;
 
 use crate::VisionError;
 
+/// CLAHE's contrast limit per tile, tiles per side, and the median aperture (odd): the
+/// limits the run holds to and the task documents' parameter tables publish.
+pub const CLIP_LIMIT: (f64, f64) = (0.1, 40.0);
+pub const TILES: (i32, i32) = (1, 64);
+pub const MEDIAN_APERTURE: (i32, i32) = (3, 15);
+
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Clahe {
-    /// Contrast limit per tile (OpenCV's clipLimit), 0.1..40.
+    /// Contrast limit per tile (OpenCV's clipLimit), [`CLIP_LIMIT`].
     pub clip_limit: f64,
-    /// Tiles per side, 1..64.
+    /// Tiles per side, [`TILES`].
     pub tiles: i32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Preprocess {
     pub clahe: Option<Clahe>,
-    /// Median filter aperture: odd, 3..15.
+    /// Median filter aperture: odd, [`MEDIAN_APERTURE`].
     pub median: Option<i32>,
 }
 
 impl Preprocess {
-    /// Each parameter outside its limits, as (field, value, what is allowed): the one place
-    /// these limits are written, for the task document's check and the run's alike.
-    pub fn out_of_range(&self) -> Vec<(&'static str, f64, &'static str)> {
-        let mut found = Vec::new();
+    /// The first parameter outside its limits (the constants above, which the document
+    /// check reads from the step kinds' tables).
+    fn checked(&self) -> Result<(), VisionError> {
+        let (low, high) = CLIP_LIMIT;
+        let (fewest, most) = TILES;
+        let (smallest, largest) = MEDIAN_APERTURE;
         if let Some(clahe) = self.clahe {
-            if !(clahe.clip_limit.is_finite() && (0.1..=40.0).contains(&clahe.clip_limit)) {
-                found.push(("clahe.clip_limit", clahe.clip_limit, "0.1 to 40"));
+            if !(clahe.clip_limit.is_finite() && (low..=high).contains(&clahe.clip_limit)) {
+                let allowed = format!("{low} to {high}");
+                return Err(VisionError::out_of_range(
+                    "clahe.clip_limit",
+                    clahe.clip_limit,
+                    allowed,
+                ));
             }
-            if !(1..=64).contains(&clahe.tiles) {
-                found.push(("clahe.tiles", f64::from(clahe.tiles), "1 to 64"));
+            if !(fewest..=most).contains(&clahe.tiles) {
+                let allowed = format!("{fewest} to {most}");
+                return Err(VisionError::out_of_range(
+                    "clahe.tiles",
+                    f64::from(clahe.tiles),
+                    allowed,
+                ));
             }
         }
         if let Some(size) = self.median
-            && !((3..=15).contains(&size) && size % 2 == 1)
+            && !((smallest..=largest).contains(&size) && size % 2 == 1)
         {
-            found.push(("median", f64::from(size), "an odd aperture from 3 to 15"));
+            let allowed = format!("an odd aperture from {smallest} to {largest}");
+            return Err(VisionError::out_of_range(
+                "median",
+                f64::from(size),
+                allowed,
+            ));
         }
-        found
-    }
-
-    fn checked(&self) -> Result<(), VisionError> {
-        match self.out_of_range().first() {
-            Some(&(field, value, allowed)) => Err(VisionError::out_of_range(field, value, allowed)),
-            None => Ok(()),
-        }
+        Ok(())
     }
 }
 

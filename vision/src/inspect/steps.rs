@@ -13,7 +13,8 @@ use serde::{Deserialize, Deserializer, Serialize};
 pub use super::checks::{
     BlobCountStep, CircleStep, ColorDiffStep, HeightRangeStep, HueSegmentStep, PositionStep,
 };
-use super::locate::{LocateParams, MAX_RADIUS_PX, MAX_ROTATION_DEG, MatchMethod, RotationSearch};
+use super::locate::{LocateParams, MatchMethod, RotationSearch};
+use super::params::{Described, KindDescription, Param, ParamType, shared};
 use super::preprocess::Preprocess;
 use super::task::Violation;
 
@@ -76,9 +77,31 @@ macro_rules! step_kinds {
                 }
             }
 
-            /// Parameters out of their ranges, at `at(field)`.
+            /// Every kind with its parameters, for editors (the table each check reads).
+            pub fn described() -> Vec<KindDescription> {
+                vec![$(KindDescription {
+                    name: $kind,
+                    help: <$step as Described>::HELP,
+                    params: <$step as Described>::PARAMS,
+                },)+]
+            }
+
+            /// The kind's parameter table.
+            pub fn params(&self) -> &'static [Param] {
+                match self {
+                    $(StepKind::$variant(_) => <$step as Described>::PARAMS,)+
+                }
+            }
+
+            /// Parameters out of their ranges (the kind's table) or breaking a rule between
+            /// them (the kind's `check`), at `at(field)`.
             pub(super) fn check_ranges(&self, at: &dyn Fn(&str) -> String) -> Vec<Violation> {
                 let mut checker = Checker { at, violations: Vec::new() };
+                // Serialising plain data to a JSON value cannot fail; non-finite numbers
+                // become null, which the table check reports.
+                if let Ok(written) = serde_json::to_value(self) {
+                    checker.params("", self.params(), &written);
+                }
                 match self {
                     $(StepKind::$variant(step) => step.check(&mut checker),)+
                 }
@@ -142,44 +165,54 @@ impl Checker<'_> {
         }
     }
 
-    pub(super) fn range(&mut self, value: f64, low: f64, high: f64, field: &str) {
-        self.check(
-            value.is_finite() && (low..=high).contains(&value),
-            field,
-            format!("{value} is not in {low}..{high}"),
-        );
+    /// Every parameter of `params` present in `written` (a step's JSON form) inside its
+    /// range; a region with a positive size.
+    pub(super) fn params(&mut self, within: &str, params: &[Param], written: &serde_json::Value) {
+        for param in params {
+            let Some(value) = written.get(param.name) else {
+                continue;
+            };
+            let field = format!("{within}{}", param.name);
+            match param.ty {
+                ParamType::Number { min, max } | ParamType::Integer { min, max } => {
+                    match value.as_f64() {
+                        Some(number) => self.check(
+                            (min..=max).contains(&number),
+                            &field,
+                            format!("{number} is not in {min}..{max}"),
+                        ),
+                        None => self.check(false, &field, "must be a finite number"),
+                    }
+                }
+                ParamType::Region => {
+                    let ok = matches!(
+                        serde_json::from_value::<[i64; 4]>(value.clone()),
+                        Ok([x, y, width, height]) if x >= 0 && y >= 0 && width > 0 && height > 0
+                    );
+                    self.check(
+                        ok,
+                        &field,
+                        "must be [x, y, width, height] with x, y >= 0 and a positive size",
+                    );
+                }
+                ParamType::Table(inner) => self.params(&format!("{field}."), inner, value),
+                ParamType::Boolean
+                | ParamType::Step(_)
+                | ParamType::Template
+                | ParamType::Choice(_) => {}
+            }
+        }
     }
 
-    pub(super) fn search(&mut self, radius_px: u32, rotation: Option<RotationSearch>) {
-        self.range(
-            f64::from(radius_px),
-            0.0,
-            f64::from(MAX_RADIUS_PX),
-            "radius_px",
-        );
-        if let Some(rotation) = rotation {
-            self.range(rotation.max_deg, 0.0, MAX_ROTATION_DEG, "rotation.max_deg");
-            self.range(
-                rotation.step_deg,
-                0.1,
-                MAX_ROTATION_DEG,
-                "rotation.step_deg",
+    /// The preprocessing's rules beyond its ranges.
+    pub(super) fn preprocess(&mut self, preprocess: &Preprocess) {
+        if let Some(size) = preprocess.median {
+            self.check(
+                size % 2 == 1,
+                "median",
+                format!("{size} is even: the aperture must be odd"),
             );
         }
-    }
-
-    pub(super) fn preprocess(&mut self, preprocess: &Preprocess) {
-        for (field, value, allowed) in preprocess.out_of_range() {
-            self.check(false, field, format!("{value} is out of range: {allowed}"));
-        }
-    }
-
-    pub(super) fn region(&mut self, region: Rect) {
-        self.check(
-            region.x >= 0 && region.y >= 0 && region.width > 0 && region.height > 0,
-            "region",
-            "must be [x, y, width, height] with x, y >= 0 and a positive size",
-        );
     }
 
     pub(super) fn counts(&mut self, min_count: u32, max_count: u32) {
@@ -188,12 +221,6 @@ impl Checker<'_> {
             "max_count",
             "needs min_count <= max_count",
         );
-    }
-
-    pub(super) fn scale(&mut self, mm_per_px: Option<f64>) {
-        if let Some(scale) = mm_per_px {
-            self.range(scale, 1e-6, 1000.0, "mm_per_px");
-        }
     }
 }
 
@@ -226,11 +253,21 @@ impl References for LocateStep {
     }
 }
 
+impl Described for LocateStep {
+    const HELP: &'static str = "Find a template near its expected place (moved by `fixture` when given); fails below `min_score`. Later steps may use it as their fixture.";
+    const PARAMS: &'static [Param] = &[
+        shared::TEMPLATE,
+        shared::OPTIONAL_FIXTURE,
+        shared::RADIUS_PX,
+        shared::METHOD,
+        shared::ROTATION,
+        shared::MIN_SCORE,
+    ];
+}
+
 impl LocateStep {
-    fn check(&self, checker: &mut Checker) {
-        checker.search(self.radius_px, self.rotation);
-        checker.range(self.min_score, 0.0, 1.0, "min_score");
-    }
+    /// Its ranges are all in its table.
+    fn check(&self, _: &mut Checker) {}
 
     pub fn params(&self) -> LocateParams {
         search_params(self.method, self.radius_px, self.rotation)
@@ -266,7 +303,28 @@ impl References for FixtureStep {
     }
 }
 
+const FIXTURE_FIRST: Param = Param {
+    name: "first",
+    ty: ParamType::Step(&["locate"]),
+    presence: super::params::Presence::Required,
+    unit: "",
+    help: "The earlier locate step whose place the fixture takes.",
+};
+
+impl Described for FixtureStep {
+    const HELP: &'static str = "A fixture from two located templates far apart: the first's place, and the turn of the line between them, which a single template tells poorly (a ring is nearly symmetric).";
+    const PARAMS: &'static [Param] = &[
+        FIXTURE_FIRST,
+        Param {
+            name: "second",
+            help: "The earlier locate step, far from the first, that gives the turn.",
+            ..FIXTURE_FIRST
+        },
+    ];
+}
+
 impl FixtureStep {
+    /// Its references are checked with every step's.
     fn check(&self, _: &mut Checker) {}
 }
 

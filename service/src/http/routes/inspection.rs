@@ -62,6 +62,15 @@ pub(super) fn operations() -> Vec<Operation> {
         ),
         operation(
             Get,
+            "/v1/step-kinds",
+            As("ListStepKinds"),
+            "ListStepKinds: each step kind's parameters with type, range, default, unit, help",
+            None,
+            Message("ListStepKindsResponse"),
+            get(inspection::list_step_kinds),
+        ),
+        operation(
+            Get,
             "/v1/tasks",
             As("ListTasks"),
             "ListTasks",

@@ -16,6 +16,7 @@ pub const TABLE: &[(&str, Role)] = &[
     ("ListTemplates", Viewer),
     ("GetTemplate", Viewer),
     ("ListTasks", Viewer),
+    ("ListStepKinds", Viewer),
     ("GetTask", Viewer),
     ("ListInspectionResults", Viewer),
     ("ListGoldenImages", Viewer),

@@ -4,6 +4,7 @@ use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::super::params::{Described, Param, ParamType, Presence, shared};
 use super::super::steps::{Checker, References, defaults, fixture_need, rect_array};
 use super::CheckOutcome;
 use crate::VisionError;
@@ -86,9 +87,32 @@ impl References for BlobCountStep {
     }
 }
 
+impl Described for BlobCountStep {
+    const HELP: &'static str = "Count blobs (holes, specks) in a region: Otsu's threshold, then connected components of at least min_area_px; passes with min_count to max_count of them.";
+    const PARAMS: &'static [Param] = &[
+        shared::OPTIONAL_FIXTURE,
+        shared::REGION,
+        Param {
+            name: "dark",
+            ty: ParamType::Boolean,
+            presence: Presence::Default(|| serde_json::json!(defaults::dark())),
+            unit: "",
+            help: "Count dark blobs on a light ground (off: light blobs on a dark one).",
+        },
+        Param {
+            name: "min_area_px",
+            ty: ParamType::Integer { min: 0.0, max: 1e8 },
+            presence: Presence::Required,
+            unit: "px",
+            help: "Smallest blob counted, pixels; smaller ones are noise.",
+        },
+        shared::MIN_COUNT,
+        shared::MAX_COUNT,
+    ];
+}
+
 impl BlobCountStep {
     pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
-        checker.region(self.region);
         checker.counts(self.min_count, self.max_count);
     }
 

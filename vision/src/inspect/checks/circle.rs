@@ -4,6 +4,7 @@ use opencv::core::{Mat, Vec3f, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::super::params::{Described, Param, ParamType, Presence, shared};
 use super::super::preprocess::{Clahe, Preprocess};
 use super::super::steps::{Checker, References};
 use super::{CheckOutcome, morphology};
@@ -239,18 +240,83 @@ impl References for CircleStep {
     }
 }
 
+const RADIUS: Param = Param {
+    name: "min_radius_px",
+    ty: ParamType::Integer {
+        min: 1.0,
+        max: 10_000.0,
+    },
+    presence: Presence::Required,
+    unit: "px",
+    help: "Smallest circle radius searched.",
+};
+
+impl Described for CircleStep {
+    const HELP: &'static str = "Hough circles in a located template's region against the template's own circle: damaged when the centre or radius is off by more than tolerance_px, or too little of the template's outline has an edge under it.";
+    const PARAMS: &'static [Param] = &[
+        Param {
+            name: "locate",
+            ty: ParamType::Step(&["locate"]),
+            presence: Presence::Required,
+            unit: "",
+            help: "The earlier locate step whose region is searched and whose template is the reference.",
+        },
+        shared::CLAHE,
+        shared::MEDIAN,
+        RADIUS,
+        Param {
+            name: "max_radius_px",
+            help: "Largest circle radius searched.",
+            ..RADIUS
+        },
+        Param {
+            name: "edge_threshold",
+            ty: ParamType::Number {
+                min: 1.0,
+                max: 1000.0,
+            },
+            presence: Presence::Default(|| serde_json::json!(defaults::edge_threshold())),
+            unit: "",
+            help: "Canny's upper threshold inside HoughCircles: higher finds only crisper edges.",
+        },
+        Param {
+            name: "votes",
+            ty: ParamType::Number {
+                min: 1.0,
+                max: 10_000.0,
+            },
+            presence: Presence::Default(|| serde_json::json!(defaults::votes())),
+            unit: "",
+            help: "Accumulator votes a circle needs: lower finds fainter circles, and more false ones.",
+        },
+        Param {
+            name: "tolerance_px",
+            ty: ParamType::Number {
+                min: 0.1,
+                max: 1000.0,
+            },
+            presence: Presence::Default(|| serde_json::json!(defaults::circle_tolerance_px())),
+            unit: "px",
+            help: "Damaged when the centres or radii differ by more than this.",
+        },
+        Param {
+            name: "min_outline_share",
+            ty: ParamType::Number { min: 0.0, max: 1.0 },
+            presence: Presence::Default(|| serde_json::json!(defaults::min_outline_share())),
+            unit: "",
+            help: "Damaged below this share of the template's outline with an edge under it.",
+        },
+    ];
+}
+
 impl CircleStep {
     pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
         checker.preprocess(&self.preprocess());
         checker.check(
-            self.min_radius_px > 0 && self.max_radius_px >= self.min_radius_px,
+            self.max_radius_px >= self.min_radius_px,
             "max_radius_px",
-            "needs 0 < min_radius_px <= max_radius_px",
+            "needs min_radius_px <= max_radius_px",
         );
-        checker.range(self.edge_threshold, 1.0, 1000.0, "edge_threshold");
-        checker.range(self.votes, 1.0, 10_000.0, "votes");
-        checker.range(self.tolerance_px, 0.1, 1000.0, "tolerance_px");
-        checker.range(self.min_outline_share, 0.0, 1.0, "min_outline_share");
     }
 
     pub fn preprocess(&self) -> Preprocess {

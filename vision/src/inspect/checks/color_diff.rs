@@ -4,6 +4,7 @@ use opencv::core::{CV_8U, Mat, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::super::params::{Described, Param, ParamType, Presence, shared};
 use super::super::preprocess::{Clahe, Preprocess};
 use super::super::steps::{Checker, References, defaults, fixture_need};
 use super::{CheckOutcome, gain_matched, morphology};
@@ -113,6 +114,36 @@ impl References for ColorDiffStep {
     fn template(&self) -> Option<&str> {
         Some(&self.template)
     }
+}
+
+impl Described for ColorDiffStep {
+    const HELP: &'static str = "Colour difference of the template's place (fixtured) against the template: pixels differing in any HSV channel by more than threshold, opened against noise; fails above max_pixels of them.";
+    const PARAMS: &'static [Param] = &[
+        shared::TEMPLATE,
+        shared::OPTIONAL_FIXTURE,
+        shared::CLAHE,
+        shared::MEDIAN,
+        Param {
+            name: "threshold",
+            ty: ParamType::Integer {
+                min: 0.0,
+                max: 255.0,
+            },
+            presence: Presence::Default(|| serde_json::json!(defaults::color_threshold())),
+            unit: "",
+            help: "A pixel differs when any HSV channel differs by more than this.",
+        },
+        Param {
+            name: "max_pixels",
+            ty: ParamType::Integer {
+                min: 0.0,
+                max: 1e12,
+            },
+            presence: Presence::Required,
+            unit: "px",
+            help: "The check fails above this many differing pixels.",
+        },
+    ];
 }
 
 impl ColorDiffStep {

@@ -4,6 +4,7 @@ use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::super::params::{Described, Param, ParamType, Presence, shared};
 use super::super::steps::{Checker, References, rect_array};
 use super::CheckOutcome;
 use crate::VisionError;
@@ -104,15 +105,35 @@ impl References for HeightRangeStep {
     }
 }
 
+const MIN_HEIGHT: Param = Param {
+    name: "min",
+    ty: ParamType::Number {
+        min: -1e6,
+        max: 1e6,
+    },
+    presence: Presence::Required,
+    unit: "px or mm",
+    help: "Lowest height that passes (mm with mm_per_px, else pixels).",
+};
+
+impl Described for HeightRangeStep {
+    const HELP: &'static str = "The height of an object (the adjusting screw) in a fixtured region: Otsu's threshold and the largest connected component; passes from min to max.";
+    const PARAMS: &'static [Param] = &[
+        shared::FIXTURE,
+        shared::REGION,
+        MIN_HEIGHT,
+        Param {
+            name: "max",
+            help: "Highest height that passes (mm with mm_per_px, else pixels).",
+            ..MIN_HEIGHT
+        },
+        shared::MM_PER_PX,
+    ];
+}
+
 impl HeightRangeStep {
     pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
-        checker.region(self.region);
-        checker.check(
-            self.min.is_finite() && self.max.is_finite() && self.min <= self.max,
-            "max",
-            "needs min <= max",
-        );
-        checker.scale(self.mm_per_px);
+        checker.check(self.min <= self.max, "max", "needs min <= max");
     }
 
     pub fn params(&self) -> HeightParams {

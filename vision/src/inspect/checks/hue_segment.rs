@@ -3,6 +3,7 @@
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
+use super::super::params::{Described, Param, ParamType, Presence, shared};
 use super::super::steps::{Checker, References, defaults, fixture_need, rect_array};
 use super::CheckOutcome;
 use crate::{Cancel, VisionError};
@@ -131,15 +132,52 @@ impl References for HueSegmentStep {
     }
 }
 
+impl Described for HueSegmentStep {
+    const HELP: &'static str = "Uniformly coloured objects in a region (fixtured), by ROVIS's closed-loop hue segmentation: no colour needs to be known; with hue, only objects of that colour count. Passes with min_count to max_count objects.";
+    const PARAMS: &'static [Param] = &[
+        shared::OPTIONAL_FIXTURE,
+        shared::REGION,
+        Param {
+            name: "min_area_px",
+            ty: ParamType::Integer { min: 1.0, max: 1e8 },
+            presence: Presence::Default(|| serde_json::json!(defaults::object_area_px())),
+            unit: "px",
+            help: "Smallest object, pixels.",
+        },
+        Param {
+            name: "hue",
+            ty: ParamType::Integer {
+                min: 0.0,
+                max: 179.0,
+            },
+            presence: Presence::Optional,
+            unit: "",
+            help: "Count only objects of this hue (OpenCV's 0..179); left out, objects of any colour.",
+        },
+        Param {
+            name: "hue_tolerance",
+            ty: ParamType::Integer {
+                min: 0.0,
+                max: 90.0,
+            },
+            presence: Presence::Default(|| serde_json::json!(defaults::hue_tolerance())),
+            unit: "",
+            help: "How far an object's hue may lie from hue.",
+        },
+        Param {
+            presence: Presence::Default(|| serde_json::json!(defaults::min_count())),
+            ..shared::MIN_COUNT
+        },
+        Param {
+            presence: Presence::Default(|| serde_json::json!(defaults::max_count())),
+            ..shared::MAX_COUNT
+        },
+    ];
+}
+
 impl HueSegmentStep {
     pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
-        checker.region(self.region);
         checker.counts(self.min_count, self.max_count);
-        if let Some(hue) = self.hue {
-            checker.range(f64::from(hue), 0.0, 179.0, "hue");
-        }
-        checker.range(f64::from(self.hue_tolerance), 0.0, 90.0, "hue_tolerance");
-        checker.range(f64::from(self.min_area_px), 1.0, 1e8, "min_area_px");
     }
 
     pub fn params(&self) -> HueSegmentParams {

@@ -4,6 +4,7 @@ use opencv::core::{Mat, Point, Rect, no_array};
 use opencv::prelude::*;
 
 use super::super::locate::{MatchMethod, RotationSearch};
+use super::super::params::{Described, Param, ParamType, Presence, shared};
 use super::super::steps::{Checker, References, defaults, fixture_need, search_params};
 use super::{CheckOutcome, Fixture, gain_matched, rect_center};
 use crate::corners::grey;
@@ -225,15 +226,82 @@ impl References for PositionStep {
     }
 }
 
+const TOLERANCE_PX: Param = Param {
+    name: "tolerance_px",
+    ty: ParamType::Number {
+        min: 0.0,
+        max: 10_000.0,
+    },
+    presence: Presence::Optional,
+    unit: "px",
+    help: "How far the part may sit off its place, pixels (give this or tolerance_mm).",
+};
+
+impl Described for PositionStep {
+    const HELP: &'static str = "A part located near its nominal place (fixtured): missing below min_score, displaced beyond its tolerance, rotated beyond tolerance_deg, or different from its template by compare.";
+    const PARAMS: &'static [Param] = &[
+        shared::TEMPLATE,
+        shared::OPTIONAL_FIXTURE,
+        Param {
+            presence: Presence::Default(|| serde_json::json!(defaults::position_radius_px())),
+            ..shared::RADIUS_PX
+        },
+        shared::METHOD,
+        shared::ROTATION,
+        Param {
+            help: "Correlation the best match needs; below it the part is missing.",
+            ..shared::MIN_SCORE
+        },
+        TOLERANCE_PX,
+        Param {
+            name: "tolerance_mm",
+            unit: "mm",
+            help: "How far the part may sit off its place, millimetres (needs mm_per_px; give this or tolerance_px).",
+            ..TOLERANCE_PX
+        },
+        shared::MM_PER_PX,
+        Param {
+            name: "tolerance_deg",
+            ty: ParamType::Number {
+                min: 0.0,
+                max: 180.0,
+            },
+            presence: Presence::Default(|| serde_json::json!(defaults::tolerance_deg())),
+            unit: "deg",
+            help: "Turned more than this against the fixture it is rotated.",
+        },
+        Param {
+            name: "compare",
+            ty: ParamType::Table(&[
+                Param {
+                    name: "metric",
+                    ty: ParamType::Choice(&["mean_abs_diff", "one_minus_correlation"]),
+                    presence: Presence::Required,
+                    unit: "",
+                    help: "mean_abs_diff: mean absolute grey difference after matching the brightness (0..255); one_minus_correlation: 1 - the match's score (0..1).",
+                },
+                Param {
+                    name: "max",
+                    ty: ParamType::Number {
+                        min: 0.0,
+                        max: 255.0,
+                    },
+                    presence: Presence::Required,
+                    unit: "",
+                    help: "The part differs above this.",
+                },
+            ]),
+            presence: Presence::Optional,
+            unit: "",
+            help: "Compare the located part with its template beyond its place; left out, only place and turn count.",
+        },
+    ];
+}
+
 impl PositionStep {
     pub(in crate::inspect) fn check(&self, checker: &mut Checker) {
-        checker.search(self.radius_px, self.rotation);
-        checker.range(self.min_score, 0.0, 1.0, "min_score");
-        checker.range(self.tolerance_deg, 0.0, 180.0, "tolerance_deg");
-        checker.scale(self.mm_per_px);
         match (self.tolerance_px, self.tolerance_mm, self.mm_per_px) {
-            (Some(pixels), None, _) => checker.range(pixels, 0.0, 10_000.0, "tolerance_px"),
-            (None, Some(mm), Some(_)) => checker.range(mm, 0.0, 10_000.0, "tolerance_mm"),
+            (Some(_), None, _) | (None, Some(_), Some(_)) => {}
             (None, Some(_), None) => checker.check(
                 false,
                 "mm_per_px",

@@ -1,6 +1,6 @@
 use super::*;
 use crate::inspect::checks::CircleParams;
-use crate::inspect::{HueSegmentStep, LocateParams, PositionStep};
+use crate::inspect::{HueSegmentStep, LocateParams, Param, ParamType, PositionStep, Presence};
 
 const SCREW: &str = r#"
         name = "screw"
@@ -118,9 +118,9 @@ fn a_hue_segment_step_takes_its_colour_and_counts_with_defaults_and_checks_them(
     assert_eq!(
         problems(&bad),
         [
-            "steps[2].max_count",
             "steps[2].hue",
-            "steps[2].hue_tolerance"
+            "steps[2].hue_tolerance",
+            "steps[2].max_count"
         ]
     );
 }
@@ -374,4 +374,115 @@ fn preprocessing_limits_are_one_rule_for_the_document_and_the_run() {
         refused.to_string().starts_with("clahe.clip_limit = 50"),
         "{refused}"
     );
+}
+
+/// A value of the parameter's type inside its range, every optional part given.
+fn sample(param: &Param) -> serde_json::Value {
+    use serde_json::json;
+    match param.ty {
+        ParamType::Number { min, .. } => json!(min),
+        ParamType::Integer { min, .. } => json!(min as i64),
+        ParamType::Boolean => json!(true),
+        ParamType::Step(_) => json!("earlier"),
+        ParamType::Template => json!("part"),
+        ParamType::Region => json!([0, 0, 1, 1]),
+        ParamType::Choice(choices) => json!(choices[0]),
+        ParamType::Table(inner) => sampled(inner),
+    }
+}
+
+fn sampled(params: &[Param]) -> serde_json::Value {
+    params
+        .iter()
+        .map(|param| (param.name.to_owned(), sample(param)))
+        .collect::<serde_json::Map<_, _>>()
+        .into()
+}
+
+fn read(kind: &str, parameters: serde_json::Value) -> Result<StepKind, serde_json::Error> {
+    StepKind::deserialize_kind(kind, parameters).unwrap()
+}
+
+#[test]
+fn each_kinds_parameter_table_is_its_documents_form() {
+    for kind in StepKind::described() {
+        let full = sampled(kind.params);
+        // Every name of the table is a field (unknown ones are refused), with the table's type.
+        let step =
+            read(kind.name, full.clone()).unwrap_or_else(|error| panic!("{}: {error}", kind.name));
+        // Every field is in the table: written back, the step has exactly the table's names.
+        let written = serde_json::to_value(&step).unwrap();
+        let names = |value: &serde_json::Value| {
+            let mut names: Vec<String> = value.as_object().unwrap().keys().cloned().collect();
+            names.sort();
+            names
+        };
+        assert_eq!(names(&written), names(&full), "{}", kind.name);
+        // The sample lies inside every range (once position's two tolerances, which exclude
+        // each other, are one).
+        let mut valid = full.clone();
+        valid.as_object_mut().unwrap().remove("tolerance_mm");
+        assert_eq!(
+            read(kind.name, valid).unwrap().check_ranges(&str::to_owned),
+            [],
+            "{}",
+            kind.name
+        );
+        for param in kind.params {
+            let mut without = full.clone();
+            without.as_object_mut().unwrap().remove(param.name);
+            let read = read(kind.name, without);
+            match param.presence {
+                Presence::Required => {
+                    assert!(read.is_err(), "{}.{} is required", kind.name, param.name)
+                }
+                Presence::Optional => {
+                    let written = serde_json::to_value(read.unwrap()).unwrap();
+                    assert!(
+                        written.get(param.name).is_none(),
+                        "{}.{} left out stays out",
+                        kind.name,
+                        param.name
+                    );
+                }
+                Presence::Default(default) => {
+                    let written = serde_json::to_value(read.unwrap()).unwrap();
+                    assert_eq!(
+                        written.get(param.name),
+                        Some(&default()),
+                        "{}.{}'s default",
+                        kind.name,
+                        param.name
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_number_outside_its_tables_range_is_refused_at_its_path() {
+    for kind in StepKind::described() {
+        for param in kind.params.iter().filter(|param| param.range().is_some()) {
+            let (_, max) = param.range().unwrap();
+            let mut beyond = sampled(kind.params);
+            // Past the largest value the field's type can hold the document does not read at
+            // all; inside it, the table's range refuses it.
+            beyond[param.name] = serde_json::json!(max + 1.0);
+            let Ok(step) = read(kind.name, beyond) else {
+                continue;
+            };
+            let paths: Vec<String> = step
+                .check_ranges(&str::to_owned)
+                .into_iter()
+                .map(|violation| violation.path)
+                .collect();
+            assert!(
+                paths.contains(&param.name.to_owned()),
+                "{}.{}: {paths:?}",
+                kind.name,
+                param.name
+            );
+        }
+    }
 }
