@@ -89,6 +89,7 @@ async fn document_of(test: &TestState, task: &str) -> String {
         &pb::GetTaskRequest {
             name: task.into(),
             version: 0,
+            ..Default::default()
         },
     )
     .await

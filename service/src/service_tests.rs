@@ -856,6 +856,7 @@ async fn a_version_runs_only_with_the_template_content_it_was_stored_against() {
     let screw = pb::GetTaskRequest {
         name: "screw".into(),
         version: 0,
+        ..Default::default()
     };
     {
         let started = start(config(), None).await.unwrap();

@@ -96,3 +96,34 @@ async fn the_published_ranges_are_the_ones_put_task_refuses_at() {
     assert_eq!(published["maximum"], max, "{published}");
     assert_eq!(published["defaultJson"], "0.6", "{published}");
 }
+
+/// What an editor reads (the task as JSON) and saves back unchanged is the same version: the
+/// editor's documents are the CLI's.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_task_read_as_json_and_put_back_is_the_same_version() {
+    let server = TestServer::start(config_with(vec![CameraConfig::workcell("workcell")])).await;
+    let client = server.client().await;
+    for (name, _) in rovis_service::inspection::BUILT_IN_TASKS {
+        let toml = client.get_task(name, 0).await.unwrap();
+        let json = server
+            .get_json(&format!("/v1/tasks/{name}?format=json"))
+            .await;
+        let document = json["document"].as_str().unwrap();
+        let parsed: serde_json::Value = serde_json::from_str(document).unwrap();
+        assert_eq!(parsed["name"], *name, "{document}");
+        let put = client
+            .put_task(pb::PutTaskRequest {
+                document: document.into(),
+                format: pb::TaskFormat::Json as i32,
+            })
+            .await
+            .unwrap();
+        assert!(!put.changed, "{name}: {document}");
+        let version = put.task.unwrap().version;
+        assert_eq!(version, toml.task.unwrap().version, "{name}");
+    }
+    let refused = reqwest::get(server.http("/v1/tasks/screw?format=yaml"))
+        .await
+        .unwrap();
+    assert_eq!(refused.status(), 400);
+}

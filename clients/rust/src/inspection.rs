@@ -16,7 +16,7 @@ rpcs! {
     /// Stores a task document (TOML or JSON) as the task's next version.
     unary put_task(request: pb::PutTaskRequest) -> pb::PutTaskResponse;
     unary get_task(name: &str, version: u32) -> pb::GetTaskResponse
-        = pb::GetTaskRequest { name: name.into(), version };
+        = pb::GetTaskRequest { name: name.into(), version, ..Default::default() };
     unary list_tasks() -> pb::ListTasksResponse = pb::ListTasksRequest {};
     /// The step kinds and their parameters (type, range, default, unit, help).
     unary list_step_kinds() -> pb::ListStepKindsResponse = pb::ListStepKindsRequest {};

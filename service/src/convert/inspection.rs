@@ -108,16 +108,24 @@ pub fn task_put(stored: &StoredTask, task: &Task, changed: bool) -> pb::PutTaskR
 }
 
 /// GetTask's answer: the version's summary, its document as stored and the kept versions.
+/// A stored version with its document in `format`: the stored TOML, or the task as JSON.
 pub fn task_with_document(
     stored: StoredTask,
     task: &Task,
     versions: Vec<u32>,
-) -> pb::GetTaskResponse {
-    pb::GetTaskResponse {
-        task: Some(task_info(&stored, task)),
-        document: stored.document,
+    format: pb::TaskFormat,
+) -> Result<pb::GetTaskResponse, ServiceError> {
+    let info = task_info(&stored, task);
+    let document = match format {
+        pb::TaskFormat::Json => serde_json::to_string_pretty(task)
+            .map_err(|error| ServiceError::Internal(format!("task as JSON: {error}")))?,
+        pb::TaskFormat::Toml | pb::TaskFormat::Unspecified => stored.document,
+    };
+    Ok(pb::GetTaskResponse {
+        task: Some(info),
+        document,
         versions,
-    }
+    })
 }
 
 /// The step kinds' parameter tables as ListStepKinds answers them.

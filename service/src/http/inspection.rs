@@ -66,19 +66,35 @@ pub async fn list_tasks(
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct VersionQuery {
+pub struct TaskQuery {
     #[serde(default)]
     version: u32,
+    /// `json` for the document as JSON (an editor's form); TOML as stored otherwise.
+    #[serde(default)]
+    format: DocumentForm,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum DocumentForm {
+    #[default]
+    Toml,
+    Json,
 }
 
 pub async fn task(
     State(state): State<Arc<AppState>>,
     Path(name): Path<String>,
-    Query(query): Query<VersionQuery>,
+    Query(query): Query<TaskQuery>,
 ) -> Result<Json<pb::GetTaskResponse>, ServiceError> {
+    let format = match query.format {
+        DocumentForm::Toml => pb::TaskFormat::Toml,
+        DocumentForm::Json => pb::TaskFormat::Json,
+    };
     let request = pb::GetTaskRequest {
         name,
         version: query.version,
+        format: format.into(),
     };
     Ok(Json(inspection::get_task(&state, &request).await?))
 }

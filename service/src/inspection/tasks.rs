@@ -280,7 +280,7 @@ pub async fn get_task(
 ) -> Result<pb::GetTaskResponse, ServiceError> {
     let (stored, versions) = stored_task(state, &request.name, request.version).await?;
     let document = parse_stored(&stored)?;
-    Ok(convert::task_with_document(stored, &document, versions))
+    convert::task_with_document(stored, &document, versions, request.format())
 }
 
 /// The step kinds and their parameter tables, as PutTask checks documents against them.
