@@ -4,6 +4,7 @@
 
 import * as api from "./api.js";
 import * as draw from "./draw.js";
+import * as results from "./results.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -124,13 +125,6 @@ async function run() {
   }
 }
 
-function cell(text, className) {
-  const td = document.createElement("td");
-  td.textContent = text;
-  if (className) td.className = className;
-  return td;
-}
-
 function showResult(result, roundTripMs) {
   const verdict = $("verdict");
   verdict.textContent = result.passed ? "PASS" : "FAIL";
@@ -139,31 +133,7 @@ function showResult(result, roundTripMs) {
   // A trial (overrides, an upload, a draft version) is not the line's verdict: say so beside it.
   const trial = result.trial ? ` · trial, not kept: ${result.trialReason || ""}` : "";
   $("verdict-info").textContent = `${result.task} v${result.version} · ${timing} · ${result.source || ""}${trial}`;
-  $("steps").tBodies[0].replaceChildren(
-    ...(result.steps || []).map((step) => {
-      const tr = document.createElement("tr");
-      const word = step.passed ? "pass" : "fail";
-      tr.append(
-        cell(step.name),
-        cell(step.kind),
-        cell(step.decides ? word : `${word} (not counted)`, word),
-        cell(step.value === undefined ? "–" : Number(step.value).toFixed(2)),
-        margin(step),
-        cell((step.millis || 0).toFixed(1)),
-        cell(step.reason || ""),
-      );
-      return tr;
-    }),
-  );
-}
-
-/** A step's margin to its limits; a pass this close to one is marked: the next part's noise
- * could flip it. */
-function margin(step) {
-  if (step.margin === undefined) return cell("–");
-  const value = Number(step.margin);
-  const close = step.passed && value < 0.1 && !["blob_count", "hue_segment"].includes(step.kind);
-  return cell(value.toFixed(2), close ? "near" : undefined);
+  results.fillSteps($("steps").tBodies[0], result.steps);
 }
 
 async function history() {

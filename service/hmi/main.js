@@ -1,12 +1,13 @@
 // The HMI's shell: cameras, eye, tabs, the shared camera view (live or a still image, with an
 // SVG overlay in image pixels), errors and the token prompt. The two workspaces live in
-// segmentation.js and inspection.js.
+// segmentation.js, inspection.js and editor.js.
 
 import * as api from "./api.js";
 import { LiveView } from "./live.js";
 import * as draw from "./draw.js";
 import * as segmentation from "./segmentation.js";
 import * as inspection from "./inspection.js";
+import * as editor from "./editor.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -248,6 +249,7 @@ for (const radio of document.querySelectorAll("input[name=eye]")) {
 const tabs = [
   { name: "vision", tab: $("tab-vision"), panel: $("panel-vision"), module: segmentation },
   { name: "inspection", tab: $("tab-inspection"), panel: $("panel-inspection"), module: inspection },
+  { name: "editor", tab: $("tab-editor"), panel: $("panel-editor"), module: editor },
 ];
 
 async function selectTab(name) {
@@ -303,6 +305,7 @@ async function start() {
   if (!app.setUp) {
     segmentation.setup(app);
     inspection.setup(app);
+    editor.setup(app);
     app.setUp = true;
   }
   await app.attempt(() => selectTab(app.tab));

@@ -3,64 +3,11 @@
 
 import { after, before, describe, test } from "node:test";
 import assert from "node:assert/strict";
-import { mkdirSync, writeFileSync } from "node:fs";
-import { dirname, join, resolve } from "node:path";
-import { fileURLToPath } from "node:url";
+import { writeFileSync } from "node:fs";
+import { join } from "node:path";
 import { chromium } from "playwright-core";
+import { ARGS, CHROMIUM, artifacts, json, openPage, pagePoint, shot } from "./page.mjs";
 import { ready, startRovisd } from "./server.mjs";
-
-const artifacts = resolve(dirname(fileURLToPath(import.meta.url)), "../artifacts/browser");
-mkdirSync(artifacts, { recursive: true });
-
-const CHROMIUM = process.env.CHROMIUM || "/usr/bin/chromium";
-// Without the background-networking flags Chromium keeps dialling Google on a closed network.
-const ARGS = [
-  "--no-sandbox",
-  "--disable-gpu",
-  "--disable-quic",
-  "--no-first-run",
-  "--disable-background-networking",
-  "--disable-component-update",
-  "--disable-sync",
-];
-
-async function openPage(browser, base) {
-  const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
-  const problems = [];
-  page.on("pageerror", (error) => problems.push(`page error: ${error.message}`));
-  page.on("console", (message) => {
-    // Failed requests are logged too; the tests provoke some (a click on a wall) on purpose.
-    if (message.type() === "error" && !message.text().startsWith("Failed to load resource")) {
-      problems.push(`console: ${message.text()}`);
-    }
-  });
-  // Every file of the page (its modules, imported transitively, and the stylesheet), as the
-  // browser asked for it: a module the server lacks would leave the page dead.
-  const assets = new Map();
-  page.on("response", (response) => {
-    const path = new URL(response.url()).pathname;
-    if (path.startsWith("/hmi/")) assets.set(path, response.status());
-  });
-  // The page's own files only: it aborts its streams on purpose (stop tracking, stop a monitor).
-  page.on("requestfailed", (request) => {
-    if (new URL(request.url()).pathname.startsWith("/hmi/")) problems.push(`request failed: ${request.url()}`);
-  });
-  page.problems = problems;
-  page.assets = assets;
-  // The live view never finishes loading, so wait for the DOM, then for the page's own signal.
-  await page.goto(`${base}/`, { waitUntil: "domcontentloaded" });
-  return page;
-}
-
-async function shot(page, name) {
-  await page.screenshot({ path: join(artifacts, `${name}.png`) });
-}
-
-async function json(base, path, init) {
-  const response = await fetch(`${base}${path}`, init);
-  assert.ok(response.ok, `${path}: ${response.status} ${await response.clone().text()}`);
-  return response.json();
-}
 
 /** The server's open streams (rovis_streams_open), from its metrics. */
 async function streamsOpen(base) {
@@ -78,12 +25,6 @@ async function streamClosed(base, whileOpen) {
     assert.ok(Date.now() < deadline, `the page's stream stayed open (${whileOpen} open)`);
     await new Promise((done) => setTimeout(done, 50));
   }
-}
-
-/** Where a point of the camera image lies on the page. */
-async function pagePoint(page, camera, point) {
-  const box = await page.locator("#view").boundingBox();
-  return { x: box.x + (point.x * box.width) / camera.width, y: box.y + (point.y * box.height) / camera.height };
 }
 
 const centre = (rect) => ({ x: (rect.x || 0) + rect.width / 2, y: (rect.y || 0) + rect.height / 2 });

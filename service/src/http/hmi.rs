@@ -37,7 +37,10 @@ const ASSETS: &[Asset] = &[
     asset!("live.js", JAVASCRIPT),
     asset!("draw.js", JAVASCRIPT),
     asset!("segmentation.js", JAVASCRIPT),
+    asset!("results.js", JAVASCRIPT),
     asset!("inspection.js", JAVASCRIPT),
+    asset!("forms.js", JAVASCRIPT),
+    asset!("editor.js", JAVASCRIPT),
     asset!("main.js", JAVASCRIPT),
 ];
 
