@@ -21,11 +21,14 @@ let task = { name: "", description: "", steps: [] };
 /** The frame the preview judges: { image (the Image message), url, width, height, info }. */
 let frame = null;
 let previewTimer = null;
+/** When the last change the next preview answers was made (performance.now()). */
+let editedAt = 0;
 let previewController = null;
 /** The version Save stored last, for the difference and Activate. */
 let saved = null;
 
-/** Each preview's round trip and rovisd's own time, for whoever measures the editor. */
+/** Each preview's time from the edit to its verdict on screen, its request's round trip and
+ * rovisd's own time, for whoever measures the editor. */
 window.rovisPreviewTimings = [];
 
 export function setup(shell) {
@@ -304,10 +307,11 @@ function edited() {
   schedulePreview();
 }
 
-/** Judges the draft shortly after the last edit; an edit during a preview aborts it. */
+/** Judges the draft shortly after the last change; a change during a preview aborts it. */
 function schedulePreview() {
+  editedAt = performance.now();
   clearTimeout(previewTimer);
-  previewTimer = setTimeout(() => app.attempt(preview), 120);
+  previewTimer = setTimeout(() => app.attempt(preview), 50);
 }
 
 async function preview() {
@@ -321,6 +325,7 @@ async function preview() {
   const controller = new AbortController();
   previewController = controller;
   const started = performance.now();
+  const edit = editedAt || started;
   let result;
   try {
     result = await api.post(
@@ -341,13 +346,13 @@ async function preview() {
     if (previewController === controller) previewController = null;
   }
   const roundTrip = performance.now() - started;
-  window.rovisPreviewTimings.push({ ms: roundTrip, rovisdMs: result.millis || 0 });
   showProblems([]);
   $("editor-verdict").textContent = result.passed ? "PASS" : "FAIL";
   $("editor-verdict").className = `verdict ${result.passed ? "pass" : "fail"}`;
   $("editor-preview-info").textContent = `preview of the draft, not stored: ${roundTrip.toFixed(0)} ms (${(result.millis || 0).toFixed(0)} ms in rovisd) · ${result.source || ""}`;
   results.fillSteps($("editor-results").tBodies[0], result.steps);
   drawResults(result.steps || []);
+  window.rovisPreviewTimings.push({ ms: performance.now() - edit, requestMs: roundTrip, rovisdMs: result.millis || 0 });
 }
 
 /** Each step's region on the image, green or red. */

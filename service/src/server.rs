@@ -241,6 +241,7 @@ pub async fn start(
         containers,
         inspection,
         store,
+        uploads: Arc::default(),
         live_views: crate::cameras::live_view::LiveViews::default(),
         mqtt,
         shutting_down: shutting_down.clone(),

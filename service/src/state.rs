@@ -30,6 +30,8 @@ pub struct AppState {
     pub inspection: crate::inspection::Inspection,
     /// The database of what users create.
     pub store: Arc<crate::store::Store>,
+    /// Uploads decoded lately, by their bytes' hash (an editor sends one frame per edit).
+    pub uploads: Arc<crate::cameras::uploads::DecodedUploads>,
     /// The live views' shared encoders.
     pub live_views: crate::cameras::live_view::LiveViews,
     /// Inspection results to the MQTT broker; `None` when `[mqtt]` is off.

@@ -1,7 +1,8 @@
 // The HMI's task editor in headless Chromium against the real rovisd: a task built from
 // nothing judges frames as the shipped document does, problems land on their fields, a
-// preview stores nothing, and the editor works from the keyboard. Each preview's latency is
-// written to tests/artifacts/browser/preview-timings.json (a measurement, not a check).
+// preview stores nothing, and the editor works from the keyboard. Each preview's latency (from
+// the edit to its verdict on screen) is written to tests/artifacts/browser/preview-timings.json
+// (a measurement, not a check).
 
 import { after, before, describe, test } from "node:test";
 import assert from "node:assert/strict";

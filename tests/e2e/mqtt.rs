@@ -88,8 +88,8 @@ async fn a_subscriber_gets_each_result_as_proto_json_and_the_retained_status() {
 
     let client = server.client().await;
     for round in 0..2 {
-        // A trial first (an override): answered, never published, so the next message on the
-        // topic is the production result that follows it.
+        // A trial first (an override, a draft): answered, never published, so the next message
+        // on the topic is the production result that follows it.
         if round == 1 {
             let trial = client
                 .inspect(pb::InspectRequest {
@@ -103,6 +103,18 @@ async fn a_subscriber_gets_each_result_as_proto_json_and_the_retained_status() {
                 .await
                 .unwrap();
             assert!(trial.trial, "{trial:?}");
+            // A draft document (the editor's live preview) on the same camera: not published
+            // either.
+            let draft = client
+                .inspect(pb::InspectRequest {
+                    task: String::new(),
+                    draft_document: rovis_service::inspection::BUILT_IN_TASKS[1].1.into(),
+                    draft_format: pb::TaskFormat::Toml as i32,
+                    ..inspect_screw()
+                })
+                .await
+                .unwrap();
+            assert!(draft.trial, "{draft:?}");
         }
         let answer = client.inspect(inspect_screw()).await.unwrap();
         let payload = subscriber.next_on("rovis/line1/results/screw");

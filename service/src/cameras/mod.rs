@@ -23,6 +23,7 @@ pub mod frames;
 pub mod live_view;
 mod registry;
 pub mod sources;
+pub mod uploads;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, mpsc};

@@ -22,7 +22,8 @@ pub enum SourceImage {
         frame: Arc<Frame>,
         eye: Eye,
     },
-    Uploaded(Mat),
+    /// Decoded once, shared with the recent-uploads cache.
+    Uploaded(Arc<Mat>),
 }
 
 impl SourceImage {
@@ -136,9 +137,10 @@ pub async fn resolve(
         }
         pb::frame_source::Source::Image(image) => {
             let image = image.clone();
+            let uploads = Arc::clone(&state.uploads);
             let decoded = state
                 .cpu
-                .run(move || decode_image(&image, "source.image"))
+                .run(move || uploads.get_or_decode(&image, || decode_image(&image, "source.image")))
                 .await??;
             Ok(SourceImage::Uploaded(decoded))
         }

@@ -106,7 +106,7 @@ async fn judge_one(
                 .map_err(|error| ServiceError::vision_failure(error, "decoding a golden image"))
         })
         .await??;
-    let source = Arc::new(SourceImage::Uploaded(decoded));
+    let source = Arc::new(SourceImage::Uploaded(Arc::new(decoded)));
     let judged = run_inspection(state, candidate, source.clone(), RunOptions::default()).await?;
     let active_passed = match active {
         Some(active) => {

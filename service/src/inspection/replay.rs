@@ -222,7 +222,7 @@ pub async fn replay_inspection(
     let replayed = run_inspection(
         state,
         Arc::new(prepared),
-        Arc::new(SourceImage::Uploaded(image)),
+        Arc::new(SourceImage::Uploaded(Arc::new(image))),
         options,
     )
     .await?;
