@@ -57,8 +57,11 @@ impl DecodedUploads {
         let key = key(image);
         {
             let mut entries = self.entries.lock().unwrap_or_else(PoisonError::into_inner);
-            if let Some(index) = entries.iter().position(|(cached, _)| *cached == key) {
-                let entry = entries.remove(index).expect("the index was just found");
+            if let Some(entry) = entries
+                .iter()
+                .position(|(cached, _)| *cached == key)
+                .and_then(|index| entries.remove(index))
+            {
                 let decoded = Arc::clone(&entry.1);
                 entries.push_back(entry);
                 return Ok(decoded);
