@@ -36,6 +36,7 @@ fn activation(version: u32, dry_run: bool, force: bool) -> pb::ActivateTaskReque
         version,
         dry_run,
         force,
+        ..Default::default()
     }
 }
 
@@ -417,4 +418,96 @@ async fn a_version_that_measures_a_golden_image_otherwise_is_refused_though_its_
         "{message}"
     );
     assert_eq!(active(&client).await, 1);
+}
+
+/// A draft document judged over the golden set before it is saved (the editor's view): the
+/// same report a stored version gets, nothing stored or activated, and only as a dry run.
+#[tokio::test]
+async fn a_draft_is_judged_over_the_golden_set_without_being_stored() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    client.put_task(plate_task(3, "")).await.unwrap();
+    for (name, squares, expected_passed) in [("two", 2, true), ("six", 6, false)] {
+        client
+            .put_golden_image(pb::PutGoldenImageRequest {
+                task: "plate".into(),
+                name: name.into(),
+                image: Some(plate(squares, 0)),
+                expected_passed,
+                ..Default::default()
+            })
+            .await
+            .unwrap();
+    }
+    let draft = |max: u32| pb::ActivateTaskRequest {
+        name: "plate".into(),
+        dry_run: true,
+        draft_document: plate_task(max, "").document,
+        draft_format: pb::TaskFormat::Toml as i32,
+        ..Default::default()
+    };
+    // Ten squares would let the defect through: an escape on `six`, each image's steps given.
+    let answer = client.activate_task(draft(10)).await.unwrap();
+    let report = answer.gate.unwrap();
+    assert!(!report.passed, "{report:?}");
+    assert_eq!((report.version, report.active_version), (0, 1));
+    assert_eq!(
+        (report.images, report.escapes, report.false_rejects),
+        (2, 1, 0)
+    );
+    let six = report.verdicts.iter().find(|v| v.image == "six").unwrap();
+    assert_eq!(
+        (six.problem.as_str(), six.passed, six.active_passed),
+        ("escape", true, false)
+    );
+    assert_eq!(six.steps[0].value, Some(6.0));
+    // Five keeps both right; nothing was stored or activated by either.
+    assert!(
+        client
+            .activate_task(draft(5))
+            .await
+            .unwrap()
+            .gate
+            .unwrap()
+            .passed
+    );
+    let shown = client.get_task("plate", 0).await.unwrap();
+    assert_eq!(
+        (shown.versions.clone(), active(&client).await),
+        (vec![1], 1)
+    );
+    // Only as a dry run, by the request's task, and checked as PutTask checks it.
+    for (request, field) in [
+        (
+            pb::ActivateTaskRequest {
+                dry_run: false,
+                ..draft(5)
+            },
+            "dry_run",
+        ),
+        (
+            pb::ActivateTaskRequest {
+                name: "other".into(),
+                ..draft(5)
+            },
+            "draft_document",
+        ),
+        (
+            pb::ActivateTaskRequest {
+                draft_document: plate_task(5, "")
+                    .document
+                    .replace("min_count = 1", "min_count = 9"),
+                ..draft(5)
+            },
+            "steps[0].max_count",
+        ),
+    ] {
+        let (code, got, message) = refusal(client.activate_task(request).await.unwrap_err());
+        assert_eq!(
+            (code, got.as_deref()),
+            (tonic::Code::InvalidArgument, Some(field)),
+            "{message}"
+        );
+    }
+    assert_eq!(client.get_task("plate", 0).await.unwrap().versions, vec![1]);
 }

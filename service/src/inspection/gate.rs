@@ -22,7 +22,6 @@ pub(super) async fn judge(
     name: &str,
     version: u32,
 ) -> Result<pb::GateReport, ServiceError> {
-    let started = Instant::now();
     let candidate = Arc::new(prepare(state, name, version, &[]).await?);
     let active_version = candidate.stored.active_version;
     let active = if active_version == version {
@@ -30,6 +29,39 @@ pub(super) async fn judge(
     } else {
         Some(Arc::new(prepare(state, name, active_version, &[]).await?))
     };
+    judge_prepared(state, name, candidate, active).await
+}
+
+/// The gate's report on a draft document (not stored) over the golden set of task `name`,
+/// beside its active version when the task exists: what an editor shows before saving.
+pub(super) async fn judge_draft(
+    state: &AppState,
+    name: &str,
+    draft: Arc<Prepared>,
+) -> Result<pb::GateReport, ServiceError> {
+    let active = match prepare(state, name, 0, &[]).await {
+        Ok(active) => Some(Arc::new(active)),
+        Err(ServiceError::UnknownTask { .. }) => None,
+        Err(other) => return Err(other),
+    };
+    judge_prepared(state, name, draft, active).await
+}
+
+/// `candidate` judged over task `name`'s golden set, beside `active` (none: the candidate is
+/// the active version, or the task has none yet).
+async fn judge_prepared(
+    state: &AppState,
+    name: &str,
+    candidate: Arc<Prepared>,
+    active: Option<Arc<Prepared>>,
+) -> Result<pb::GateReport, ServiceError> {
+    let started = Instant::now();
+    let version = candidate.stored.version;
+    let active_version = active
+        .as_ref()
+        .map_or(candidate.stored.active_version, |active| {
+            active.stored.version
+        });
     let policy = candidate.task.gate.clone();
     let task = name.to_owned();
     let images = state

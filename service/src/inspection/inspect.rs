@@ -121,8 +121,19 @@ async fn prepare_draft(
              trial (store it with PutTask to run it by name)",
         ));
     }
+    prepare_document(state, &request.draft_document, request.draft_format).await
+}
+
+/// A draft document (request fields `draft_document` and `draft_format`) parsed and checked
+/// on the CPU pool as PutTask checks a document, against the templates stored now: ready to
+/// run as version 0, never stored.
+pub(super) async fn prepare_document(
+    state: &AppState,
+    document: &str,
+    format: i32,
+) -> Result<Prepared, ServiceError> {
     let templates = state.inspection.snapshot();
-    let (text, format) = (request.draft_document.clone(), request.draft_format);
+    let text = document.to_owned();
     let job = (state.config.inspection.budget(), templates.clone());
     let task = state
         .cpu
@@ -135,7 +146,7 @@ async fn prepare_draft(
     let stored = StoredTask {
         name: task.name.clone(),
         version: 0,
-        document: request.draft_document.clone(),
+        document: document.to_owned(),
         created_at_ms: 0,
         active_version: 0,
         latest_version: 0,

@@ -300,10 +300,53 @@ pub async fn list_tasks(state: &AppState) -> Result<pb::ListTasksResponse, Servi
     Ok(convert::task_list(tasks))
 }
 
+/// ActivateTask with a draft document: only the gate's report on it (dry run), nothing stored
+/// or activated.
+async fn judge_draft(
+    state: &AppState,
+    request: &pb::ActivateTaskRequest,
+) -> Result<pb::ActivateTaskResponse, ServiceError> {
+    let beside = [
+        ("dry_run", !request.dry_run),
+        ("version", request.version != 0),
+        ("force", request.force),
+    ];
+    if let Some((field, _)) = beside.iter().find(|(_, wrong)| *wrong) {
+        return Err(ServiceError::invalid(
+            *field,
+            "a draft_document is only judged: send it with dry_run, no version and no force \
+             (store it with PutTask to activate it)",
+        ));
+    }
+    let draft =
+        super::inspect::prepare_document(state, &request.draft_document, request.draft_format)
+            .await?;
+    if draft.task.name != request.name {
+        return Err(ServiceError::invalid(
+            "draft_document",
+            format!(
+                "the draft names task '{}' but the request is for '{}'",
+                draft.task.name, request.name
+            ),
+        ));
+    }
+    let draft = std::sync::Arc::new(draft);
+    let report = super::gate::judge_draft(state, &request.name, draft.clone()).await?;
+    Ok(convert::task_activated(
+        &draft.stored,
+        &draft.task,
+        report.active_version,
+        report,
+    ))
+}
+
 pub async fn activate_task(
     state: &AppState,
     request: &pb::ActivateTaskRequest,
 ) -> Result<pb::ActivateTaskResponse, ServiceError> {
+    if !request.draft_document.is_empty() {
+        return judge_draft(state, request).await;
+    }
     if request.version == 0 {
         return Err(ServiceError::invalid(
             "version",

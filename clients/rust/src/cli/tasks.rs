@@ -135,6 +135,7 @@ pub async fn task(client: &RovisClient, command: TaskCommand, json: bool) -> any
                     version,
                     dry_run,
                     force,
+                    ..Default::default()
                 })
                 .await?;
             show(json, &response, |response| {
