@@ -116,6 +116,7 @@ impl Fixture {
             version: 2,
             dry_run: true,
             force: false,
+            ..Default::default()
         };
         let answer = self
             .runtime

@@ -64,6 +64,17 @@ async fn the_published_ranges_are_the_ones_put_task_refuses_at() {
     assert_eq!(step.unit, "deg");
     let fixture = parameter(&kinds, "height_range", "fixture");
     assert_eq!(fixture.step_kinds, ["locate", "fixture"]);
+    // The thresholds on a step's value are marked, for an editor's "what keeps every graded
+    // image right".
+    assert_eq!(min_score.limit(), pb::ValueLimit::Lower);
+    assert_eq!(
+        parameter(&kinds, "height_range", "max").limit(),
+        pb::ValueLimit::Upper
+    );
+    assert_eq!(
+        parameter(&kinds, "height_range", "region").limit(),
+        pb::ValueLimit::None
+    );
 
     // The table's ends are PutTask's: the maximum is stored, just past it refused there.
     let max = min_score.maximum.unwrap();

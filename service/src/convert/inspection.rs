@@ -4,7 +4,7 @@ use prost::Message;
 use rovis_proto::rovis::v1 as pb;
 
 use rovis_vision::encoding::ImageFormat;
-use rovis_vision::inspect::{KindDescription, Param, ParamType, StepResult, Task};
+use rovis_vision::inspect::{KindDescription, Limit, Param, ParamType, StepResult, Task};
 
 use super::common::*;
 use crate::error::ServiceError;
@@ -136,7 +136,19 @@ pub fn step_kinds(kinds: &[KindDescription]) -> pb::ListStepKindsResponse {
             .map(|kind| pb::StepKindInfo {
                 name: kind.name.into(),
                 help: kind.help.into(),
-                parameters: kind.params.iter().map(step_parameter).collect(),
+                parameters: kind
+                    .params
+                    .iter()
+                    .map(|param| pb::StepParameter {
+                        limit: match kind.limit(param.name) {
+                            None => pb::ValueLimit::None,
+                            Some(Limit::Lower) => pb::ValueLimit::Lower,
+                            Some(Limit::Upper) => pb::ValueLimit::Upper,
+                        }
+                        .into(),
+                        ..step_parameter(param)
+                    })
+                    .collect(),
             })
             .collect(),
     }
@@ -169,6 +181,7 @@ fn step_parameter(param: &Param) -> pb::StepParameter {
         choices: owned(choices),
         step_kinds: owned(step_kinds),
         fields: fields.iter().map(step_parameter).collect(),
+        limit: pb::ValueLimit::None.into(),
     }
 }
 

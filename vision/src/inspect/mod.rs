@@ -18,7 +18,7 @@ pub mod task;
 
 pub use checks::{CheckOutcome, Fixture};
 pub use locate::{LocateParams, Location, MatchMethod, RotationSearch, locate};
-pub use params::{KindDescription, Param, ParamType, Presence};
+pub use params::{KindDescription, Limit, Param, ParamType, Presence};
 pub use preprocess::{Clahe, Preprocess, preprocess};
 pub use run::{StepResult, TaskResult, run};
 pub use steps::*;

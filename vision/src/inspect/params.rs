@@ -82,18 +82,41 @@ impl Param {
     }
 }
 
+/// How a parameter bounds the step's measured value (`StepResult::value`): the step passes
+/// while the value is at least (`Lower`) or at most (`Upper`) the parameter. An editor shows
+/// from it which values keep every graded image right.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Limit {
+    Lower,
+    Upper,
+}
+
 /// A step kind as an editor shows it.
 #[derive(Debug, Clone, Copy)]
 pub struct KindDescription {
     pub name: &'static str,
     pub help: &'static str,
     pub params: &'static [Param],
+    /// The parameters that are limits on the step's value.
+    pub limits: &'static [(&'static str, Limit)],
+}
+
+impl KindDescription {
+    pub fn limit(&self, param: &str) -> Option<Limit> {
+        self.limits
+            .iter()
+            .find(|(name, _)| *name == param)
+            .map(|(_, limit)| *limit)
+    }
 }
 
 /// What a step kind tells about itself; the table of kinds (`steps.rs`) collects them.
 pub(super) trait Described {
     const HELP: &'static str;
     const PARAMS: &'static [Param];
+    /// Its parameters that bound its value; none for kinds whose verdict is not one value
+    /// against thresholds.
+    const LIMITS: &'static [(&'static str, Limit)] = &[];
 }
 
 const FIXTURE_KINDS: &[&str] = &["locate", "fixture"];

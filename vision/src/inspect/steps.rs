@@ -14,7 +14,7 @@ pub use super::checks::{
     BlobCountStep, CircleStep, ColorDiffStep, HeightRangeStep, HueSegmentStep, PositionStep,
 };
 use super::locate::{LocateParams, MatchMethod, RotationSearch};
-use super::params::{Described, KindDescription, Param, ParamType, shared};
+use super::params::{Described, KindDescription, Limit, Param, ParamType, shared};
 use super::preprocess::Preprocess;
 use super::task::Violation;
 
@@ -83,6 +83,7 @@ macro_rules! step_kinds {
                     name: $kind,
                     help: <$step as Described>::HELP,
                     params: <$step as Described>::PARAMS,
+                    limits: <$step as Described>::LIMITS,
                 },)+]
             }
 
@@ -263,6 +264,8 @@ impl Described for LocateStep {
         shared::ROTATION,
         shared::MIN_SCORE,
     ];
+    /// Its value is the match's score.
+    const LIMITS: &'static [(&'static str, Limit)] = &[("min_score", Limit::Lower)];
 }
 
 impl LocateStep {

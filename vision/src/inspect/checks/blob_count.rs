@@ -4,7 +4,7 @@ use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::super::params::{Described, Param, ParamType, Presence, shared};
+use super::super::params::{Described, Limit, Param, ParamType, Presence, shared};
 use super::super::steps::{Checker, References, defaults, fixture_need, rect_array};
 use super::CheckOutcome;
 use crate::VisionError;
@@ -109,6 +109,8 @@ impl Described for BlobCountStep {
         shared::MIN_COUNT,
         shared::MAX_COUNT,
     ];
+    const LIMITS: &'static [(&'static str, Limit)] =
+        &[("min_count", Limit::Lower), ("max_count", Limit::Upper)];
 }
 
 impl BlobCountStep {

@@ -4,7 +4,7 @@ use opencv::core::{CV_8U, Mat, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::super::params::{Described, Param, ParamType, Presence, shared};
+use super::super::params::{Described, Limit, Param, ParamType, Presence, shared};
 use super::super::preprocess::{Clahe, Preprocess};
 use super::super::steps::{Checker, References, defaults, fixture_need};
 use super::{CheckOutcome, gain_matched, morphology};
@@ -144,6 +144,7 @@ impl Described for ColorDiffStep {
             help: "The check fails above this many differing pixels.",
         },
     ];
+    const LIMITS: &'static [(&'static str, Limit)] = &[("max_pixels", Limit::Upper)];
 }
 
 impl ColorDiffStep {

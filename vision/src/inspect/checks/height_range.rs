@@ -4,7 +4,7 @@ use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::super::params::{Described, Param, ParamType, Presence, shared};
+use super::super::params::{Described, Limit, Param, ParamType, Presence, shared};
 use super::super::steps::{Checker, References, rect_array};
 use super::CheckOutcome;
 use crate::VisionError;
@@ -129,6 +129,8 @@ impl Described for HeightRangeStep {
         },
         shared::MM_PER_PX,
     ];
+    const LIMITS: &'static [(&'static str, Limit)] =
+        &[("min", Limit::Lower), ("max", Limit::Upper)];
 }
 
 impl HeightRangeStep {

@@ -3,7 +3,7 @@
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
-use super::super::params::{Described, Param, ParamType, Presence, shared};
+use super::super::params::{Described, Limit, Param, ParamType, Presence, shared};
 use super::super::steps::{Checker, References, defaults, fixture_need, rect_array};
 use super::CheckOutcome;
 use crate::{Cancel, VisionError};
@@ -173,6 +173,8 @@ impl Described for HueSegmentStep {
             ..shared::MAX_COUNT
         },
     ];
+    const LIMITS: &'static [(&'static str, Limit)] =
+        &[("min_count", Limit::Lower), ("max_count", Limit::Upper)];
 }
 
 impl HueSegmentStep {

@@ -461,6 +461,20 @@ fn each_kinds_parameter_table_is_its_documents_form() {
 }
 
 #[test]
+fn a_kinds_value_limits_are_numbers_of_its_table() {
+    for kind in StepKind::described() {
+        for (name, _) in kind.limits {
+            let param = kind.params.iter().find(|param| param.name == *name);
+            assert!(
+                param.and_then(Param::range).is_some(),
+                "{}.{name}",
+                kind.name
+            );
+        }
+    }
+}
+
+#[test]
 fn a_number_outside_its_tables_range_is_refused_at_its_path() {
     for kind in StepKind::described() {
         for param in kind.params.iter().filter(|param| param.range().is_some()) {
