@@ -8,6 +8,7 @@
 import * as api from "./api.js";
 import * as draw from "./draw.js";
 import * as forms from "./forms.js";
+import * as golden from "./golden.js";
 import * as results from "./results.js";
 
 const $ = (id) => document.getElementById(id);
@@ -57,6 +58,15 @@ export function setup(shell) {
   }
   $("editor-save").addEventListener("click", () => app.attempt(save));
   $("editor-activate").addEventListener("click", () => app.attempt(activateSaved));
+  $("editor-golden").addEventListener("click", () => app.attempt(() => golden.judge(task, kinds)));
+  $("editor-golden-add").addEventListener("submit", (event) => {
+    event.preventDefault();
+    app.attempt(async () => {
+      const name = await golden.addImage(saved?.name || $("editor-task").value, $("editor-golden-file").files[0], $("editor-golden-pass").checked);
+      $("editor-golden-info").textContent = `Added ${name} to the golden set.`;
+      await golden.judge(task, kinds);
+    });
+  });
   app.handlers.camera.push(() => {
     frame = null;
   });
@@ -133,6 +143,7 @@ async function open() {
     task = JSON.parse(shown.document);
   }
   saved = null;
+  golden.clear();
   $("editor-saved").textContent = "";
   $("editor-diff").hidden = true;
   $("editor-activate").disabled = true;
@@ -250,6 +261,7 @@ function render(focus) {
     }),
   );
   $("editor-empty").hidden = task.steps.length > 0;
+  golden.showLimits(task, kinds);
   if (focus) document.getElementById(focus)?.focus();
 }
 

@@ -178,6 +178,45 @@ describe("the task editor", () => {
     await page.locator("input[name=editor-source][value=frozen]").check();
   });
 
+  test("judges the draft over graded images: the table marks an escape, the fields show the limits that keep them right", async () => {
+    // A frame the shipped screw task passes, graded twice: rightly as good, wrongly as bad.
+    let png;
+    for (let attempt = 0; attempt < 20 && !png; attempt++) {
+      const frame = Buffer.from(await (await fetch(`${server.base}/v1/cameras/workcell/frame.png`)).arrayBuffer());
+      if ((await judged(server.base, "screw", frame)).passed) png = frame;
+      else await new Promise((done) => setTimeout(done, 500)); // the cell's next part
+    }
+    assert.ok(png, "a workcell frame the screw task passes");
+    const height = (await judged(server.base, "screw", png)).steps.find((step) => step.name === "height").value;
+    const good = join(artifacts, "good.png");
+    const bad = join(artifacts, "bad.png");
+    writeFileSync(good, png);
+    writeFileSync(bad, png);
+    await page.locator("#editor-task").selectOption("screw_editor");
+    await page.locator("#editor-open-button").click();
+    await page.waitForFunction(() => document.getElementById("editor-name").value === "screw_editor");
+    const versions = (await json(server.base, "/v1/tasks/screw_editor")).versions;
+    for (const [file, expectedPass] of [[good, true], [bad, false]]) {
+      await page.locator("#editor-golden-file").setInputFiles(file);
+      await page.locator("#editor-golden-pass").setChecked(expectedPass);
+      await page.locator("#editor-golden-put").click();
+      await page.waitForFunction(() => /image\(s\)/.test(document.getElementById("editor-golden-info").textContent), null, { timeout: 60000 });
+      await page.waitForFunction((name) => document.querySelector(`#editor-golden-table tr[data-image=${name}]`), file.endsWith("good.png") ? "good" : "bad");
+    }
+    assert.equal(await page.locator("#editor-golden-table tbody tr").count(), 2);
+    assert.equal(await page.locator("#editor-golden-table tr[data-image=bad]").getAttribute("class"), "escape");
+    assert.equal(await page.locator("#editor-golden-table tr[data-image=good]").getAttribute("class"), "");
+    assert.match(await page.locator("#editor-golden-info").textContent(), /1 escape/);
+    // The good image's height bounds both limits of the height step.
+    const keeps = (path) => page.locator(`[data-path="${path}"] .keeps`).textContent();
+    assert.equal(await keeps("steps[1].max"), `Keeps every graded image right: ${Number(height.toFixed(3))} ≤ max`);
+    assert.equal(await keeps("steps[1].min"), `Keeps every graded image right: min ≤ ${Number(height.toFixed(3))}`);
+    await page.locator("#editor-golden-table").scrollIntoViewIfNeeded();
+    await shot(page, "16-editor-golden");
+    // Judging a draft stores no version.
+    assert.deepEqual((await json(server.base, "/v1/tasks/screw_editor")).versions, versions);
+  });
+
   test("is usable from the keyboard: add, rename, reorder and remove steps", async () => {
     await page.locator("#editor-task").selectOption("");
     await page.locator("#editor-open-button").focus();

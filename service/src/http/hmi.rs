@@ -40,6 +40,7 @@ const ASSETS: &[Asset] = &[
     asset!("results.js", JAVASCRIPT),
     asset!("inspection.js", JAVASCRIPT),
     asset!("forms.js", JAVASCRIPT),
+    asset!("golden.js", JAVASCRIPT),
     asset!("editor.js", JAVASCRIPT),
     asset!("main.js", JAVASCRIPT),
 ];
