@@ -40,6 +40,22 @@ fn activation(version: u32, dry_run: bool, force: bool) -> pb::ActivateTaskReque
     }
 }
 
+/// The plate's golden set: 2 squares (good), 6 (a defect).
+async fn grade_two_and_six(client: &RovisClient) {
+    for (name, squares, expected_passed) in [("two", 2, true), ("six", 6, false)] {
+        client
+            .put_golden_image(pb::PutGoldenImageRequest {
+                task: "plate".into(),
+                name: name.into(),
+                image: Some(plate(squares, 0)),
+                expected_passed,
+                ..Default::default()
+            })
+            .await
+            .unwrap();
+    }
+}
+
 /// The active version, as inspections of version 0 run it.
 async fn active(client: &RovisClient) -> u32 {
     client
@@ -64,17 +80,7 @@ async fn the_gate_refuses_an_escape_and_a_false_reject_and_only_an_admin_forces_
 
     // Version 1: up to 3 squares pass. Its golden set: 2 squares (good), 6 (a defect).
     qe.put_task(plate_task(3, "")).await.unwrap();
-    for (name, squares, expected_passed) in [("two", 2, true), ("six", 6, false)] {
-        qe.put_golden_image(pb::PutGoldenImageRequest {
-            task: "plate".into(),
-            name: name.into(),
-            image: Some(plate(squares, 0)),
-            expected_passed,
-            ..Default::default()
-        })
-        .await
-        .unwrap();
-    }
+    grade_two_and_six(&qe).await;
     let listed = qe.list_golden_images("plate").await.unwrap().images;
     assert_eq!(
         listed
@@ -427,18 +433,7 @@ async fn a_draft_is_judged_over_the_golden_set_without_being_stored() {
     let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
     let client = server.client().await;
     client.put_task(plate_task(3, "")).await.unwrap();
-    for (name, squares, expected_passed) in [("two", 2, true), ("six", 6, false)] {
-        client
-            .put_golden_image(pb::PutGoldenImageRequest {
-                task: "plate".into(),
-                name: name.into(),
-                image: Some(plate(squares, 0)),
-                expected_passed,
-                ..Default::default()
-            })
-            .await
-            .unwrap();
-    }
+    grade_two_and_six(&client).await;
     let draft = |max: u32| pb::ActivateTaskRequest {
         name: "plate".into(),
         dry_run: true,
