@@ -233,6 +233,7 @@ function render(focus) {
     earlier: task.steps.slice(0, index).map((step) => ({ name: step.name, kind: step.kind })),
     edited,
     draw: drawRegion,
+    cut: cutTemplate,
   });
   $("editor-steps").replaceChildren(
     ...task.steps.map((step, index) => {
@@ -280,6 +281,28 @@ function drawRegion(path, set) {
     set(rect);
     document.getElementById(`${forms.fieldId(path)}-draw`)?.focus();
   };
+}
+
+/**
+ * A template cut on the spot: a rectangle dragged on the frozen frame (or image file) becomes a
+ * stored template (POST /v1/templates) named after the step, and the step takes it.
+ */
+function cutTemplate(path, set) {
+  if (!frame) throw new api.ApiError(400, { code: "INVALID_ARGUMENT", message: "freeze a frame (or choose an image) to cut a template from" });
+  app.showStill(frame.url, frame);
+  const index = Number(/steps\[(\d+)\]/.exec(path)?.[1] ?? 0);
+  const base = (task.steps[index]?.name || "part").toLowerCase().replace(/[^a-z0-9_-]+/g, "_");
+  drawRegion(path, (rect) =>
+    app.attempt(async () => {
+      let name = base;
+      for (let n = 2; templates.includes(name); n++) name = `${base}_${n}`;
+      const [x, y, width, height] = rect;
+      await api.post("/v1/templates", { name, description: `cut in the task editor for ${path}`, source: { image: frame.image }, rect: { x, y, width, height } });
+      templates.push(name);
+      set(name);
+      render(`${forms.fieldId(path)}-cut`);
+    }),
+  );
 }
 
 // ---- the frame and the live preview -----------------------------------------------------------

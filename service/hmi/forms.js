@@ -62,7 +62,8 @@ function select(id, options, value, describedBy) {
 
 /**
  * One parameter's field in `holder` (the object that has it), at document path `path`.
- * `context`: { templates: names, earlier: [{name, kind}], edited(), draw(path, set) }.
+ * `context`: { templates: names, earlier: [{name, kind}], edited(), draw(path, set),
+ * cut(path, set) }.
  */
 function field(param, holder, path, context) {
   const id = fieldId(path);
@@ -118,8 +119,12 @@ function field(param, holder, path, context) {
       if (current && !names.includes(current)) names.push(current);
       const options = names.map((name) => [name, name]);
       if (!current) options.unshift(["", "choose a template"]);
-      control = select(id, options, current, describedBy);
-      control.addEventListener("change", () => set(control.value || undefined));
+      const chooser = select(`${id}`, options, current, describedBy);
+      chooser.addEventListener("change", () => set(chooser.value || undefined));
+      const cut = element("button", { type: "button", id: `${id}-cut`, title: "Drag a rectangle on the frame to cut a new template" }, "Cut");
+      cut.addEventListener("click", () => context.cut(path, (name) => set(name)));
+      control = element("span", { class: "template-choice" });
+      control.append(chooser, cut);
       break;
     }
     case "CHOICE": {

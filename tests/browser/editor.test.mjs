@@ -1,5 +1,6 @@
 // The HMI's task editor in headless Chromium against the real rovisd: a task built from
-// nothing judges frames as the shipped document does, problems land on their fields, a
+// nothing judges frames as the shipped document does, a template is cut on the spot, problems
+// land on their fields, a
 // preview stores nothing, and the editor works from the keyboard. Each preview's latency (from
 // the edit to its verdict on screen) is written to tests/artifacts/browser/preview-timings.json
 // (a measurement, not a check).
@@ -215,6 +216,32 @@ describe("the task editor", () => {
     await shot(page, "16-editor-golden");
     // Judging a draft stores no version.
     assert.deepEqual((await json(server.base, "/v1/tasks/screw_editor")).versions, versions);
+  });
+
+  test("cuts a template on the spot from the frozen frame, and the step finds it", async () => {
+    await page.locator("#editor-task").selectOption("");
+    await page.locator("#editor-open-button").click();
+    await page.locator("#editor-name").fill("cut_here");
+    await page.locator("#editor-kind").selectOption("locate");
+    await page.locator("#editor-add").click();
+    await page.locator(`${field("steps[0].template")}-cut`).click();
+    const workcell = await json(server.base, "/v1/cameras/workcell");
+    const from = await pagePoint(page, workcell, { x: 2894, y: 1074 });
+    const to = await pagePoint(page, workcell, { x: 3114, y: 1214 });
+    await page.mouse.move(from.x, from.y);
+    await page.mouse.down();
+    await page.mouse.move(to.x, to.y);
+    await page.mouse.up();
+    await page.waitForFunction((id) => document.getElementById(id)?.value === "locate", field("steps[0].template").slice(1), { timeout: 60000 });
+    const template = await json(server.base, "/v1/templates/locate");
+    for (const [got, want] of [[template.rect.x || 0, 2894], [template.rect.y || 0, 1074], [template.rect.width, 220], [template.rect.height, 140]]) {
+      assert.ok(Math.abs(got - want) <= 12, `cut ${JSON.stringify(template.rect)}`);
+    }
+    // Cut from this very frame, the template is found where it was cut.
+    const count = await previews(page);
+    await page.locator(field("steps[0].min_score")).fill("0.9");
+    assert.equal(await nextPreview(page, count), "PASS");
+    await shot(page, "17-editor-cut");
   });
 
   test("is usable from the keyboard: add, rename, reorder and remove steps", async () => {
