@@ -42,11 +42,11 @@ export function setup(shell) {
   $("editor-add").addEventListener("click", () => addStep($("editor-kind").value));
   $("editor-name").addEventListener("input", () => {
     task.name = $("editor-name").value;
-    edited();
+    schedulePreview();
   });
   $("editor-description").addEventListener("input", () => {
     task.description = $("editor-description").value;
-    edited();
+    schedulePreview();
   });
   $("editor-freeze").addEventListener("click", () => app.attempt(freeze));
   $("editor-file").addEventListener("change", () => app.attempt(upload));
@@ -148,7 +148,7 @@ async function open() {
   $("editor-diff").hidden = true;
   $("editor-activate").disabled = true;
   render();
-  edited();
+  schedulePreview();
 }
 
 function addStep(kindName) {
@@ -168,7 +168,7 @@ function addStep(kindName) {
   if (step.template === "" && templates.length) step.template = templates[0];
   task.steps.push(step);
   render(forms.fieldId(`steps[${task.steps.length - 1}].name`));
-  edited();
+  schedulePreview();
 }
 
 function move(index, by) {
@@ -176,13 +176,13 @@ function move(index, by) {
   if (to < 0 || to >= task.steps.length) return;
   [task.steps[index], task.steps[to]] = [task.steps[to], task.steps[index]];
   render(`step-${to}-${by < 0 ? "up" : "down"}`);
-  edited();
+  schedulePreview();
 }
 
 function remove(index) {
   task.steps.splice(index, 1);
   render(task.steps.length ? `step-${Math.min(index, task.steps.length - 1)}-remove` : "editor-kind");
-  edited();
+  schedulePreview();
 }
 
 function button(id, text, label, action) {
@@ -212,7 +212,7 @@ function nameField(step, index) {
   input.setAttribute("aria-describedby", `${id}-error`);
   input.addEventListener("input", () => {
     step.name = input.value;
-    edited();
+    schedulePreview();
   });
   // Later steps refer to it by name: their choices follow once the name is typed.
   input.addEventListener("change", () => render(id));
@@ -231,7 +231,7 @@ function render(focus) {
   const context = (index) => ({
     templates,
     earlier: task.steps.slice(0, index).map((step) => ({ name: step.name, kind: step.kind })),
-    edited,
+    edited: schedulePreview,
     draw: drawRegion,
     cut: cutTemplate,
   });
@@ -336,10 +336,6 @@ function previewSource() {
   if (source() === "camera") return app.cameraSource();
   if (!frame) return null;
   return { image: frame.image };
-}
-
-function edited() {
-  schedulePreview();
 }
 
 /** Judges the draft shortly after the last change; a change during a preview aborts it. */

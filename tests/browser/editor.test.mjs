@@ -10,7 +10,7 @@ import assert from "node:assert/strict";
 import { writeFileSync } from "node:fs";
 import { join } from "node:path";
 import { chromium } from "playwright-core";
-import { ARGS, CHROMIUM, artifacts, json, openPage, pagePoint, shot } from "./page.mjs";
+import { ARGS, CHROMIUM, artifacts, dragOnImage, json, openPage, shot } from "./page.mjs";
 import { ready, startRovisd } from "./server.mjs";
 
 /** A field's input by its document path (the editor's ids follow the paths). */
@@ -84,12 +84,7 @@ describe("the task editor", () => {
     // The region drawn on the frame, then set exactly.
     const workcell = await json(server.base, "/v1/cameras/workcell");
     await page.locator(`${field("steps[1].region")}-draw`).click();
-    const from = await pagePoint(page, workcell, { x: 2934, y: 564 });
-    const to = await pagePoint(page, workcell, { x: 3074, y: 1084 });
-    await page.mouse.move(from.x, from.y);
-    await page.mouse.down();
-    await page.mouse.move(to.x, to.y);
-    await page.mouse.up();
+    await dragOnImage(page, workcell, { x: 2934, y: 564 }, { x: 3074, y: 1084 });
     const drawn = await Promise.all(["x", "y", "w", "h"].map((axis) => page.locator(`${field("steps[1].region")}-${axis}`).inputValue()));
     for (const [got, want] of drawn.map(Number).map((value, index) => [value, [2934, 564, 140, 520][index]])) {
       assert.ok(Math.abs(got - want) <= 12, `drawn region ${drawn}`);
@@ -226,12 +221,7 @@ describe("the task editor", () => {
     await page.locator("#editor-add").click();
     await page.locator(`${field("steps[0].template")}-cut`).click();
     const workcell = await json(server.base, "/v1/cameras/workcell");
-    const from = await pagePoint(page, workcell, { x: 2894, y: 1074 });
-    const to = await pagePoint(page, workcell, { x: 3114, y: 1214 });
-    await page.mouse.move(from.x, from.y);
-    await page.mouse.down();
-    await page.mouse.move(to.x, to.y);
-    await page.mouse.up();
+    await dragOnImage(page, workcell, { x: 2894, y: 1074 }, { x: 3114, y: 1214 });
     await page.waitForFunction((id) => document.getElementById(id)?.value === "locate", field("steps[0].template").slice(1), { timeout: 60000 });
     const template = await json(server.base, "/v1/templates/locate");
     for (const [got, want] of [[template.rect.x || 0, 2894], [template.rect.y || 0, 1074], [template.rect.width, 220], [template.rect.height, 140]]) {

@@ -6,7 +6,7 @@ import assert from "node:assert/strict";
 import { writeFileSync } from "node:fs";
 import { join } from "node:path";
 import { chromium } from "playwright-core";
-import { ARGS, CHROMIUM, artifacts, json, openPage, pagePoint, shot } from "./page.mjs";
+import { ARGS, CHROMIUM, artifacts, dragOnImage, json, openPage, pagePoint, shot } from "./page.mjs";
 import { ready, startRovisd } from "./server.mjs";
 
 /** The server's open streams (rovis_streams_open), from its metrics. */
@@ -296,13 +296,7 @@ describe("the web HMI", () => {
     await page.locator("#template-freeze").click();
     await page.waitForFunction(() => /frozen/.test(document.getElementById("frame-info").textContent), null, { timeout: 30000 });
     const workcell = await json(server.base, "/v1/cameras/workcell");
-    const from = await pagePoint(page, workcell, { x: 1000, y: 800 });
-    const to = await pagePoint(page, workcell, { x: 1600, y: 1300 });
-    await page.mouse.move(from.x, from.y);
-    await page.mouse.down();
-    await page.mouse.move((from.x + to.x) / 2, (from.y + to.y) / 2);
-    await page.mouse.move(to.x, to.y);
-    await page.mouse.up();
+    await dragOnImage(page, workcell, { x: 1000, y: 800 }, { x: 1600, y: 1300 });
     await page.locator("#template-name").fill("browser_cut");
     await page.locator("#template-create").click();
     await page.waitForFunction(() => /Created browser_cut/.test(document.getElementById("template-result").textContent), null, { timeout: 60000 });

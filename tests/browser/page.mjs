@@ -65,3 +65,14 @@ export async function pagePoint(page, camera, point) {
   const box = await page.locator("#view").boundingBox();
   return { x: box.x + (point.x * box.width) / camera.width, y: box.y + (point.y * box.height) / camera.height };
 }
+
+/** Drags the mouse over the view from one image point to another (through their middle). */
+export async function dragOnImage(page, camera, fromPoint, toPoint) {
+  const from = await pagePoint(page, camera, fromPoint);
+  const to = await pagePoint(page, camera, toPoint);
+  await page.mouse.move(from.x, from.y);
+  await page.mouse.down();
+  await page.mouse.move((from.x + to.x) / 2, (from.y + to.y) / 2);
+  await page.mouse.move(to.x, to.y);
+  await page.mouse.up();
+}

@@ -139,22 +139,15 @@ pub fn step_kinds(kinds: &[KindDescription]) -> pb::ListStepKindsResponse {
                 parameters: kind
                     .params
                     .iter()
-                    .map(|param| pb::StepParameter {
-                        limit: match kind.limit(param.name) {
-                            None => pb::ValueLimit::None,
-                            Some(Limit::Lower) => pb::ValueLimit::Lower,
-                            Some(Limit::Upper) => pb::ValueLimit::Upper,
-                        }
-                        .into(),
-                        ..step_parameter(param)
-                    })
+                    .map(|param| step_parameter(param, kind.limit(param.name)))
                     .collect(),
             })
             .collect(),
     }
 }
 
-fn step_parameter(param: &Param) -> pb::StepParameter {
+/// A parameter; `limit`: how it bounds its step's value (a table's fields bound none).
+fn step_parameter(param: &Param, limit: Option<Limit>) -> pb::StepParameter {
     let (ty, choices, step_kinds, fields): (_, &[&str], &[&str], &[Param]) = match param.ty {
         ParamType::Number { .. } => (pb::ParameterType::Number, &[], &[], &[]),
         ParamType::Integer { .. } => (pb::ParameterType::Integer, &[], &[], &[]),
@@ -180,8 +173,16 @@ fn step_parameter(param: &Param) -> pb::StepParameter {
         help: param.help.into(),
         choices: owned(choices),
         step_kinds: owned(step_kinds),
-        fields: fields.iter().map(step_parameter).collect(),
-        limit: pb::ValueLimit::None.into(),
+        fields: fields
+            .iter()
+            .map(|field| step_parameter(field, None))
+            .collect(),
+        limit: match limit {
+            None => pb::ValueLimit::None,
+            Some(Limit::Lower) => pb::ValueLimit::Lower,
+            Some(Limit::Upper) => pb::ValueLimit::Upper,
+        }
+        .into(),
     }
 }
 
