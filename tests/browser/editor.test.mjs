@@ -139,7 +139,12 @@ describe("the task editor", () => {
     await page.locator(field("steps[0].min_score")).fill("1.5");
     await page.locator(field("steps[1].max")).fill("100");
     const error = (path) => page.locator(`${field(path)}-error`);
-    await page.waitForFunction(() => /fix the marked fields/.test(document.getElementById("editor-verdict").textContent));
+    // Both edits judged: each preview answers for the draft as it stood, so the first may come
+    // back before the second edit (a slow machine) with only the first field marked.
+    await page.waitForFunction(
+      (ids) => /fix the marked fields/.test(document.getElementById("editor-verdict").textContent) && ids.every((id) => document.querySelector(id)?.textContent),
+      [`${field("steps[0].min_score")}-error`, `${field("steps[1].max")}-error`],
+    );
     assert.match(await error("steps[0].min_score").textContent(), /1.5 is not in 0..1/);
     assert.match(await error("steps[1].max").textContent(), /min <= max/);
     assert.equal(await page.locator(field("steps[0].min_score")).getAttribute("aria-invalid"), "true");
