@@ -14,14 +14,17 @@ cd "$(dirname "$0")"
 # (protox): it is the reference implementation, and the two packages are all it takes.
 # tests/e2e/setup.rs checks that every system file the build and tests read belongs to
 # one of these lists, so a package installed by hand cannot hide a missing line here.
-PACKAGES=(libopencv-dev clang libclang-dev protobuf-compiler libprotobuf-dev pkg-config)
+# libaravis-dev: Aravis 0.8, through which rovisd reads GenICam (GigE Vision, USB3 Vision) cameras.
+PACKAGES=(libopencv-dev clang libclang-dev protobuf-compiler libprotobuf-dev pkg-config libaravis-dev)
 # The web HMI's browser tests: headless Chromium, a font for its text, Node.js for playwright-core.
 BROWSER_PACKAGES=(chromium fonts-dejavu-core nodejs)
 # The cell's other systems, as the end-to-end tests meet them: a real MQTT broker (mosquitto)
 # and a foreign subscriber (mosquitto_sub from mosquitto-clients); Debian's python3 with venv
 # for the Python client package (clients/python), whose own dependencies come from PyPI; curl,
 # the HTTP client the role tests call rovisd with.
-INTEGRATION_PACKAGES=(mosquitto mosquitto-clients python3-venv curl)
+# the cell's camera as the tests meet it: Aravis's GigE Vision emulator (arv-fake-gv-camera-0.8,
+# real GVCP/GVSP on a UDP socket) and its receiver arv-camera-test-0.8, from aravis-tools.
+INTEGRATION_PACKAGES=(mosquitto mosquitto-clients python3-venv curl aravis-tools)
 # Debian's nodejs ships npm separately; NodeSource's nodejs (as on the development machines)
 # includes it, and Debian's npm would conflict with it, so it is installed only when missing.
 NPM_PACKAGES=(npm)

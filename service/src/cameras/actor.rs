@@ -9,7 +9,7 @@ use std::time::{Duration, Instant, SystemTime};
 use tokio::sync::watch;
 use tracing::{info, warn};
 
-use super::driver::{CameraDriver, DriverFactory, EyesNeeded};
+use super::driver::{CameraDriver, DriverFactory, EyesNeeded, TransportCounters};
 use super::{
     ActorTiming, CameraHandle, CameraHealth, CameraMetrics, CameraState, Command, Frame, Shared,
     lock,
@@ -61,6 +61,7 @@ pub(super) fn spawn(
         sequence: 0,
         is_open: false,
         on_demand,
+        transport: TransportCounters::default(),
     };
     let thread = std::thread::Builder::new()
         .name(format!("camera-{}", config.id))
@@ -83,6 +84,8 @@ struct Actor {
     is_open: bool,
     /// Capture only while someone wants frames (after the first, which readiness needs).
     on_demand: bool,
+    /// The driver's transport counters as last published to the metrics.
+    transport: TransportCounters,
 }
 
 impl Actor {
@@ -122,7 +125,9 @@ impl Actor {
             }
             let started = SystemTime::now();
             let needed = self.eyes_needed();
-            match self.guarded(|driver| driver.capture(needed)) {
+            let captured = self.guarded(|driver| driver.capture(needed));
+            self.count_transport();
+            match captured {
                 Ok(capture) => {
                     self.publish(capture, started);
                     backoff = self.timing.reconnect_initial;
@@ -188,6 +193,29 @@ impl Actor {
         health.reconnect_attempts = 0;
         health.last_frame_time = Some(captured_at);
         health.last_sequence = self.sequence;
+    }
+
+    /// Adds what the driver's transport counted since the last look to the metrics and health
+    /// (a driver replaced after a panic starts from zero: its counts are taken whole).
+    fn count_transport(&mut self) {
+        let Some(now) = self.driver.transport() else {
+            return;
+        };
+        let delta = |now: u64, before: u64| if now >= before { now - before } else { now };
+        let before = self.transport;
+        let incomplete = delta(now.incomplete_frames, before.incomplete_frames);
+        self.metrics.incomplete_frames.inc_by(incomplete);
+        self.metrics
+            .missing_packets
+            .inc_by(delta(now.missing_packets, before.missing_packets));
+        self.metrics
+            .resend_requests
+            .inc_by(delta(now.resend_requests, before.resend_requests));
+        self.metrics
+            .resent_packets
+            .inc_by(delta(now.resent_packets, before.resent_packets));
+        lock(&self.shared.health).frames_incomplete += incomplete;
+        self.transport = now;
     }
 
     fn record_failure(&mut self, reason: String, reopening: bool) {
@@ -300,6 +328,12 @@ impl Actor {
             #[cfg(feature = "sim")]
             Command::SceneTruth(reply) => {
                 let result = self.guarded_control(|driver| driver.scene_truth());
+                let _ = reply.send(result);
+            }
+            Command::Features(request, reply) => {
+                let result = self.guarded_control(|driver| driver.features(&request));
+                // A changed size shows in the camera's description at once.
+                *lock(&self.shared.description) = self.driver.describe();
                 let _ = reply.send(result);
             }
             // Only wakes the actor; the loop looks at the demand itself.

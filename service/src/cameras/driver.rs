@@ -12,7 +12,9 @@ use rovis_vision::pan_tilt::PanTilt;
 /// The values a driver reports, defined with the rest of a camera's plain values.
 #[cfg(feature = "sim")]
 pub use crate::model::camera::SceneTruth;
-pub use crate::model::camera::{CameraDescription, CaptureMetadata, EyesNeeded};
+pub use crate::model::camera::{
+    CameraDescription, CaptureMetadata, EyesNeeded, FeatureRequest, TransportCounters,
+};
 
 /// One capture from a driver: one image per eye (left first), 8-bit BGR.
 #[derive(Debug)]
@@ -30,6 +32,9 @@ pub enum ControlError {
     NotSupported,
     #[error(transparent)]
     Rejected(#[from] VisionError),
+    /// The device's declaration does not allow the request; `field` is the request's.
+    #[error("{reason}")]
+    Refused { field: &'static str, reason: String },
     /// The driver broke (panicked) while handling the request.
     #[error("{0}")]
     Failed(String),
@@ -59,6 +64,18 @@ pub trait CameraDriver: Send {
     }
     #[cfg(feature = "sim")]
     fn scene_truth(&self) -> Result<SceneTruth, ControlError> {
+        Err(ControlError::NotSupported)
+    }
+    /// A network camera's transport counters over the driver's life (lost and resent
+    /// packets, incomplete frames), for metrics and health; None for other cameras.
+    fn transport(&self) -> Option<TransportCounters> {
+        None
+    }
+    /// Lists, reads, writes or executes GenICam features.
+    fn features(
+        &mut self,
+        _request: &FeatureRequest,
+    ) -> Result<Vec<rovis_genicam::Feature>, ControlError> {
         Err(ControlError::NotSupported)
     }
     /// True for a camera that makes each frame when asked (a renderer): it then captures only

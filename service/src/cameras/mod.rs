@@ -6,19 +6,21 @@
 //! file is the registry and the handle; beside it:
 //!
 //! - `describe`: ListCameras, GetCalibration, GetPanTilt and SetPanTilt;
+//! - `features`: DiscoverDevices and a GenICam camera's features;
 //! - `frames`: GetFrame and StreamFrames, and the frame feed that streams of any domain use;
 //! - `calibration`: Calibrate, and the stored calibrations applied at start;
 //! - `sources`: the image a vision request names (a camera eye's frame or an upload);
 //! - `live_view`: the MJPEG live view's shared encoders;
 //! - `registry`: every configured camera by id, started and stopped together;
 //! - `driver` and `drivers/`: what a device must do, the driver a config asks for, and the
-//!   synthetic, workcell, files and OpenCV drivers.
+//!   synthetic, workcell, files, OpenCV and GenICam drivers.
 
 mod actor;
 pub mod calibration;
 pub mod describe;
 pub mod driver;
 mod drivers;
+pub mod features;
 pub mod frames;
 pub mod live_view;
 mod registry;
@@ -44,7 +46,7 @@ use crate::error::ServiceError;
 pub use crate::model::camera::SceneTruth;
 pub use crate::model::camera::{
     CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, EyeSelection, EyesNeeded,
-    Frame,
+    FeatureRequest, Frame,
 };
 use crate::runtime::metrics::CameraMetrics;
 
@@ -97,6 +99,10 @@ enum Command {
     SetIllumination(Illumination, oneshot::Sender<Result<u64, ControlError>>),
     #[cfg(feature = "sim")]
     SceneTruth(oneshot::Sender<Result<SceneTruth, ControlError>>),
+    Features(
+        FeatureRequest,
+        oneshot::Sender<Result<Vec<rovis_genicam::Feature>, ControlError>>,
+    ),
     /// Someone started wanting frames: an idle on-demand camera captures again.
     Wake,
 }
@@ -366,6 +372,22 @@ impl CameraHandle {
         result.map_err(|error| self.control_error(error, Some("ground truth"), "camera_id"))
     }
 
+    /// Lists, reads, writes or executes the camera's GenICam features on its thread.
+    pub async fn features(
+        &self,
+        request: FeatureRequest,
+    ) -> Result<Vec<rovis_genicam::Feature>, ServiceError> {
+        let result = self
+            .command(|reply| Command::Features(request, reply))
+            .await?;
+        result.map_err(|error| match error {
+            ControlError::NotSupported => ServiceError::NoFeatures {
+                id: self.id.to_string(),
+            },
+            other => self.control_error(other, None, "value"),
+        })
+    }
+
     /// Maps a driver's refusal: unsupported controls are a precondition (no head, or
     /// `synthetic_only` for simulation controls), rejected values point at `field_prefix`.
     fn control_error(
@@ -379,6 +401,7 @@ impl CameraHandle {
             (ControlError::NotSupported, None) => ServiceError::NoPanTilt { id },
             (ControlError::NotSupported, Some(what)) => ServiceError::NotSynthetic { id, what },
             (ControlError::Rejected(error), _) => ServiceError::from_vision(error, field_prefix),
+            (ControlError::Refused { field, reason }, _) => ServiceError::invalid(field, reason),
             (ControlError::Failed(reason), _) => ServiceError::CameraUnavailable { id, reason },
         }
     }

@@ -47,6 +47,8 @@ pub struct CameraConfig {
     pub files: Option<FilesCameraConfig>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub opencv: Option<OpencvCameraConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub genicam: Option<GenicamCameraConfig>,
 }
 
 fn default_reconnect_initial_ms() -> u64 {
@@ -75,6 +77,7 @@ impl CameraConfig {
             workcell: None,
             files: None,
             opencv: None,
+            genicam: None,
         }
     }
 
@@ -96,11 +99,16 @@ impl CameraConfig {
 
     /// The driver this camera uses, once validated.
     pub fn driver(&self) -> Option<DriverConfig<'_>> {
-        match (&self.synthetic, &self.workcell, &self.files, &self.opencv) {
-            (Some(synthetic), None, None, None) => Some(DriverConfig::Synthetic(synthetic)),
-            (None, Some(workcell), None, None) => Some(DriverConfig::Workcell(workcell)),
-            (None, None, Some(files), None) => Some(DriverConfig::Files(files)),
-            (None, None, None, Some(opencv)) => Some(DriverConfig::Opencv(opencv)),
+        let drivers = [
+            self.synthetic.as_ref().map(DriverConfig::Synthetic),
+            self.workcell.as_ref().map(DriverConfig::Workcell),
+            self.files.as_ref().map(DriverConfig::Files),
+            self.opencv.as_ref().map(DriverConfig::Opencv),
+            self.genicam.as_ref().map(DriverConfig::Genicam),
+        ];
+        let mut given = drivers.into_iter().flatten();
+        match (given.next(), given.next()) {
+            (Some(driver), None) => Some(driver),
             _ => None,
         }
     }
@@ -113,6 +121,7 @@ pub enum DriverConfig<'a> {
     Workcell(&'a WorkcellCameraConfig),
     Files(&'a FilesCameraConfig),
     Opencv(&'a OpencvCameraConfig),
+    Genicam(&'a GenicamCameraConfig),
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -185,12 +194,109 @@ pub struct OpencvCameraConfig {
     pub height: Option<u32>,
 }
 
+/// A GenICam camera (GigE Vision, USB3 Vision) through Aravis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenicamCameraConfig {
+    /// The device: its Aravis id ("Basler-21234567"), serial number, IP address or MAC address
+    /// (`rovis cameras --discover` lists them).
+    pub device: String,
+    /// Features written at every open, in this order (PixelFormat before Width, a selector
+    /// before what it selects): `[{ name = "ExposureTime", value = 5000.0 }]`. Each is checked
+    /// against the device's declared range, as a request's would be.
+    #[serde(default)]
+    pub features: Vec<FeatureSetting>,
+    /// Frame buffers Aravis fills; more absorb a slow reader, each costs one payload.
+    #[serde(default = "default_buffers")]
+    pub buffers: u32,
+    /// GigE Vision: ask the camera to resend lost packets.
+    #[serde(default = "default_true")]
+    pub packet_resend: bool,
+    /// GigE Vision: wait after a resend request before asking again.
+    #[serde(default = "default_packet_timeout_ms")]
+    pub packet_timeout_ms: u64,
+    /// GigE Vision: how long a frame missing packets is kept open after its last packet.
+    #[serde(default = "default_frame_retention_ms")]
+    pub frame_retention_ms: u64,
+    /// GigE Vision: the receive socket's buffer (unset: Aravis's automatic size).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub socket_buffer_bytes: Option<u32>,
+    /// With no complete frame for this long, the camera counts as gone: it is closed and
+    /// reopened (with the camera's backoff), its health showing the outage.
+    #[serde(default = "default_frame_timeout_ms")]
+    pub frame_timeout_ms: u64,
+}
+
+fn default_buffers() -> u32 {
+    8
+}
+fn default_true() -> bool {
+    true
+}
+fn default_packet_timeout_ms() -> u64 {
+    20
+}
+fn default_frame_retention_ms() -> u64 {
+    100
+}
+fn default_frame_timeout_ms() -> u64 {
+    2_000
+}
+
+/// One feature written at open.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeatureSetting {
+    pub name: String,
+    pub value: FeatureSettingValue,
+}
+
+/// A feature's value as TOML gives it; the device's declaration decides whether it fits.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FeatureSettingValue {
+    Boolean(bool),
+    Integer(i64),
+    Float(f64),
+    Text(String),
+}
+
 fn needs_simulator(index: usize, camera: &CameraConfig) -> ConfigError {
     invalid(
         format!("cameras[{index}] ('{}')", camera.id),
         "the synthetic and workcell drivers are the simulator's, and this rovisd is built without \
          it (cargo feature `sim`): use [cameras.files] or [cameras.opencv], or a default build",
     )
+}
+
+fn validate_genicam(
+    genicam: &GenicamCameraConfig,
+    key: &dyn Fn(&str) -> String,
+) -> Result<(), ConfigError> {
+    if genicam.device.trim().is_empty() {
+        return Err(invalid(
+            key("genicam.device"),
+            "is empty: give the device's id, serial number or address (`rovis cameras --discover` lists them)",
+        ));
+    }
+    if !(2..=64).contains(&genicam.buffers) {
+        return Err(invalid(key("genicam.buffers"), "must be 2..64"));
+    }
+    if !(100..=60_000).contains(&genicam.frame_timeout_ms) {
+        return Err(invalid(key("genicam.frame_timeout_ms"), "must be 100..60000"));
+    }
+    if genicam.packet_timeout_ms > 10_000 || genicam.frame_retention_ms > 10_000 {
+        return Err(invalid(
+            key("genicam.packet_timeout_ms/frame_retention_ms"),
+            "must be at most 10000",
+        ));
+    }
+    for (index, feature) in genicam.features.iter().enumerate() {
+        if feature.name.trim().is_empty() {
+            return Err(invalid(key(&format!("genicam.features[{index}].name")), "is empty"));
+        }
+    }
+    Ok(())
 }
 
 /// Every camera's keys, and ids unique among them; a `simulator` of false (a build without the
@@ -232,7 +338,7 @@ pub(super) fn validate(cameras: &[CameraConfig], simulator: bool) -> Result<(), 
             None => {
                 return Err(invalid(
                     format!("cameras[{index}] ('{}')", camera.id),
-                    "give exactly one driver table: [cameras.synthetic], [cameras.workcell], [cameras.files] or [cameras.opencv]",
+                    "give exactly one driver table: [cameras.synthetic], [cameras.workcell], [cameras.files], [cameras.opencv] or [cameras.genicam]",
                 ));
             }
             Some(DriverConfig::Synthetic(_) | DriverConfig::Workcell(_)) if !simulator => {
@@ -294,6 +400,7 @@ pub(super) fn validate(cameras: &[CameraConfig], simulator: bool) -> Result<(), 
                     return Err(invalid(key("opencv.source"), "is empty"));
                 }
             }
+            Some(DriverConfig::Genicam(genicam)) => validate_genicam(genicam, &key)?,
         }
         if let Some(path) = &camera.calibration {
             crate::config::calibration_file::load(path)

@@ -25,7 +25,8 @@ use serde::{Deserialize, Serialize};
 
 pub use auth::{AuthConfig, DEFAULT_TOKEN_NAME, IdentityConfig, NamedToken, Role, TokenConfig};
 pub use cameras::{
-    CameraConfig, DriverConfig, FilesCameraConfig, OpencvCameraConfig, SyntheticCameraConfig,
+    CameraConfig, DriverConfig, FeatureSetting, FeatureSettingValue, FilesCameraConfig,
+    GenicamCameraConfig, OpencvCameraConfig, SyntheticCameraConfig,
     WorkcellCameraConfig,
 };
 pub use containers::ContainerConfig;

@@ -28,6 +28,7 @@ pub fn camera_health(health: &CameraHealth) -> pb::CameraHealth {
         last_error: health.last_error.clone().unwrap_or_default(),
         frames_captured: health.frames_captured,
         frames_dropped: health.frames_dropped,
+        frames_incomplete: health.frames_incomplete,
         reconnect_attempts: health.reconnect_attempts,
         last_frame_time: health.last_frame_time.map(timestamp),
         last_sequence: health.last_sequence,
@@ -86,6 +87,13 @@ pub fn capture_metadata(metadata: &CaptureMetadata) -> pb::CaptureMetadata {
         color_temperature_k,
         pan_tilt: metadata.pan_tilt.map(pan_tilt),
         source: metadata.source.clone().unwrap_or_default(),
+        device: metadata.device.as_ref().map(|device| pb::DeviceFrame {
+            frame_id: device.frame_id,
+            timestamp_ns: device.timestamp_ns,
+            pixel_format: device.pixel_format.clone(),
+            offset_x: device.offset_x,
+            offset_y: device.offset_y,
+        }),
     }
 }
 
@@ -271,4 +279,91 @@ pub fn chessboard_pattern(
         rows: pattern.rows,
         square_m: pattern.square_m,
     })
+}
+
+/// A discovered GenICam device.
+pub fn genicam_device(device: rovis_genicam::DeviceInfo) -> pb::GenicamDevice {
+    pb::GenicamDevice {
+        id: device.id,
+        vendor: device.vendor,
+        model: device.model,
+        serial: device.serial,
+        address: device.address,
+        physical_id: device.physical_id,
+        protocol: device.protocol,
+    }
+}
+
+pub fn feature_value(value: &rovis_genicam::FeatureValue) -> pb::FeatureValue {
+    use pb::feature_value::Value;
+    use rovis_genicam::FeatureValue as Given;
+    pb::FeatureValue {
+        value: Some(match value {
+            Given::Integer(number) => Value::Integer(*number),
+            Given::Float(number) => Value::Float(*number),
+            Given::Boolean(flag) => Value::Boolean(*flag),
+            Given::Text(text) => Value::Text(text.clone()),
+        }),
+    }
+}
+
+/// A request's value to write, or INVALID_ARGUMENT when it has none.
+pub fn feature_value_from(
+    value: Option<&pb::FeatureValue>,
+) -> Result<rovis_genicam::FeatureValue, ServiceError> {
+    use pb::feature_value::Value;
+    use rovis_genicam::FeatureValue as Wanted;
+    match value.and_then(|value| value.value.as_ref()) {
+        Some(Value::Integer(number)) => Ok(Wanted::Integer(*number)),
+        Some(Value::Float(number)) => Ok(Wanted::Float(*number)),
+        Some(Value::Boolean(flag)) => Ok(Wanted::Boolean(*flag)),
+        Some(Value::Text(text)) => Ok(Wanted::Text(text.clone())),
+        None => Err(ServiceError::invalid(
+            "value",
+            "is missing: give integer, float, boolean or text (or execute for a command)",
+        )),
+    }
+}
+
+pub fn camera_feature(feature: rovis_genicam::Feature) -> pb::CameraFeature {
+    use rovis_genicam::{Access, FeatureKind, Range};
+    let kind = match feature.kind {
+        FeatureKind::Integer => pb::FeatureType::Integer,
+        FeatureKind::Float => pb::FeatureType::Float,
+        FeatureKind::Boolean => pb::FeatureType::Boolean,
+        FeatureKind::Enumeration => pb::FeatureType::Enumeration,
+        FeatureKind::String => pb::FeatureType::String,
+        FeatureKind::Command => pb::FeatureType::Command,
+        FeatureKind::Category | FeatureKind::Other => pb::FeatureType::Other,
+    };
+    let access = match feature.access {
+        Access::ReadOnly => pb::FeatureAccess::ReadOnly,
+        Access::WriteOnly => pb::FeatureAccess::WriteOnly,
+        Access::ReadWrite => pb::FeatureAccess::ReadWrite,
+        Access::NotAvailable => pb::FeatureAccess::NotAvailable,
+    };
+    pb::CameraFeature {
+        name: feature.name,
+        display_name: feature.display_name,
+        description: feature.description,
+        r#type: kind as i32,
+        access: access as i32,
+        value: feature.value.as_ref().map(feature_value),
+        range: feature.range.map(|range| match range {
+            Range::Integer {
+                min,
+                max,
+                increment,
+            } => pb::camera_feature::Range::IntegerRange(pb::IntegerRange {
+                min,
+                max,
+                increment,
+            }),
+            Range::Float { min, max } => {
+                pb::camera_feature::Range::FloatRange(pb::FloatRange { min, max })
+            }
+        }),
+        unit: feature.unit,
+        entries: feature.entries,
+    }
 }

@@ -46,6 +46,10 @@ pub enum ServiceError {
     #[error("camera '{id}' is not a synthetic camera; only synthetic cameras have {what}")]
     NotSynthetic { id: String, what: &'static str },
     #[error(
+        "camera '{id}' is not a GenICam camera; only [cameras.genicam] cameras have features"
+    )]
+    NoFeatures { id: String },
+    #[error(
         "nothing object-like at ({u:.1}, {v:.1}): the pixel is grey or dark, or its region runs off the image; click on the object itself"
     )]
     NothingAtClick { u: f64, v: f64 },
@@ -222,6 +226,7 @@ impl ServiceError {
             ServiceError::NoCalibration { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NoPanTilt { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NotSynthetic { .. } => ErrorCode::FailedPrecondition,
+            ServiceError::NoFeatures { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NoRoute { .. } => ErrorCode::NotFound,
             ServiceError::UnknownPageFile { .. } => ErrorCode::NotFound,
             ServiceError::NothingAtClick { .. } => ErrorCode::NotFound,

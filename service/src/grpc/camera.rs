@@ -8,6 +8,7 @@ use tonic::{Request, Response, Status};
 use tracing::instrument;
 
 use crate::cameras::describe;
+use crate::cameras::features;
 use crate::cameras::frames;
 use crate::state::AppState;
 
@@ -95,5 +96,43 @@ impl CameraService for CameraGrpc {
             &self.state,
             request.get_ref(),
         )?))
+    }
+
+    #[instrument(skip_all)]
+    async fn discover_devices(
+        &self,
+        _request: Request<pb::DiscoverDevicesRequest>,
+    ) -> Result<Response<pb::DiscoverDevicesResponse>, Status> {
+        Ok(Response::new(features::discover_devices().await?))
+    }
+
+    #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
+    async fn list_features(
+        &self,
+        request: Request<pb::ListFeaturesRequest>,
+    ) -> Result<Response<pb::ListFeaturesResponse>, Status> {
+        Ok(Response::new(
+            features::list_features(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all, fields(camera = %request.get_ref().camera_id, feature = %request.get_ref().name))]
+    async fn get_feature(
+        &self,
+        request: Request<pb::GetFeatureRequest>,
+    ) -> Result<Response<pb::CameraFeature>, Status> {
+        Ok(Response::new(
+            features::get_feature(&self.state, request.get_ref()).await?,
+        ))
+    }
+
+    #[instrument(skip_all, fields(camera = %request.get_ref().camera_id, feature = %request.get_ref().name))]
+    async fn set_feature(
+        &self,
+        request: Request<pb::SetFeatureRequest>,
+    ) -> Result<Response<pb::CameraFeature>, Status> {
+        Ok(Response::new(
+            features::set_feature(&self.state, request.get_ref()).await?,
+        ))
     }
 }

@@ -14,6 +14,7 @@ use super::extract::{ProtoJson, Query};
 use crate::cameras::Eye;
 use crate::cameras::EyeSelection;
 use crate::cameras::describe;
+use crate::cameras::features;
 use crate::cameras::frames::{self, FrameRequest};
 use crate::convert;
 use crate::error::ServiceError;
@@ -201,4 +202,55 @@ pub async fn calibrate(
 ) -> Result<Response, ServiceError> {
     let progress = crate::cameras::calibration::calibrate(state, request).await?;
     Ok(super::events::stream("progress", progress))
+}
+
+pub async fn discover_devices() -> Result<Json<pb::DiscoverDevicesResponse>, ServiceError> {
+    Ok(Json(features::discover_devices().await?))
+}
+
+pub async fn list_features(
+    State(state): State<Arc<AppState>>,
+    Path(id): Path<String>,
+) -> Result<Json<pb::ListFeaturesResponse>, ServiceError> {
+    let request = pb::ListFeaturesRequest { camera_id: id };
+    Ok(Json(features::list_features(&state, &request).await?))
+}
+
+pub async fn get_feature(
+    State(state): State<Arc<AppState>>,
+    Path((id, name)): Path<(String, String)>,
+) -> Result<Json<pb::CameraFeature>, ServiceError> {
+    let request = pb::GetFeatureRequest {
+        camera_id: id,
+        name,
+    };
+    Ok(Json(features::get_feature(&state, &request).await?))
+}
+
+/// Body: a FeatureValue, `{"float": 5000}`, `{"text": "BayerRG8"}`.
+pub async fn set_feature(
+    State(state): State<Arc<AppState>>,
+    Path((id, name)): Path<(String, String)>,
+    ProtoJson(value): ProtoJson<pb::FeatureValue>,
+) -> Result<Json<pb::CameraFeature>, ServiceError> {
+    let request = pb::SetFeatureRequest {
+        camera_id: id,
+        name,
+        value: Some(value),
+        execute: false,
+    };
+    Ok(Json(features::set_feature(&state, &request).await?))
+}
+
+pub async fn execute_feature(
+    State(state): State<Arc<AppState>>,
+    Path((id, name)): Path<(String, String)>,
+) -> Result<Json<pb::CameraFeature>, ServiceError> {
+    let request = pb::SetFeatureRequest {
+        camera_id: id,
+        name,
+        value: None,
+        execute: true,
+    };
+    Ok(Json(features::set_feature(&state, &request).await?))
 }

@@ -119,6 +119,8 @@ pub struct CameraHealth {
     pub last_error: Option<String>,
     pub frames_captured: u64,
     pub frames_dropped: u64,
+    /// Frames the device delivered incomplete (lost packets), skipped: never inspected.
+    pub frames_incomplete: u64,
     pub reconnect_attempts: u32,
     pub last_frame_time: Option<SystemTime>,
     pub last_sequence: u64,
@@ -134,6 +136,7 @@ impl Default for CameraHealth {
             last_error: None,
             frames_captured: 0,
             frames_dropped: 0,
+            frames_incomplete: 0,
             reconnect_attempts: 0,
             last_frame_time: None,
             last_sequence: 0,
@@ -176,6 +179,43 @@ pub struct CaptureMetadata {
     pub pan_tilt: Option<PanTilt>,
     /// The file a frame was replayed from.
     pub source: Option<String>,
+    /// What a GenICam device says of the frame.
+    pub device: Option<DeviceFrame>,
+}
+
+/// A GenICam frame's own identity, beside the host's sequence and time.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DeviceFrame {
+    /// The device's frame (block) id.
+    pub frame_id: u64,
+    /// The device clock's nanoseconds at exposure (its own epoch, not the host's).
+    pub timestamp_ns: u64,
+    /// As the PixelFormat feature names it ("BayerRG8").
+    pub pixel_format: String,
+    /// Where the frame's region starts on the sensor.
+    pub offset_x: u32,
+    pub offset_y: u32,
+}
+
+/// A request about a GenICam camera's features, answered on its camera's thread.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FeatureRequest {
+    /// Every feature under the device's Root category.
+    List,
+    Get(String),
+    /// Checked against the device's declaration, then written.
+    Set(String, rovis_genicam::FeatureValue),
+    /// A command feature (TriggerSoftware).
+    Execute(String),
+}
+
+/// What a network camera's transport has counted over the driver's life.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TransportCounters {
+    pub incomplete_frames: u64,
+    pub missing_packets: u64,
+    pub resend_requests: u64,
+    pub resent_packets: u64,
 }
 
 /// Synthetic-scene state reported for debugging and tests.

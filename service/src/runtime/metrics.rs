@@ -21,6 +21,8 @@ pub struct Metrics {
     frames_captured: IntCounterVec,
     frames_dropped: IntCounterVec,
     reconnects: IntCounterVec,
+    incomplete_frames: IntCounterVec,
+    packets: IntCounterVec,
     shed: IntCounterVec,
     denied: IntCounterVec,
     connections_refused: IntCounterVec,
@@ -117,6 +119,16 @@ impl Metrics {
                 "rovis_camera_reconnects_total",
                 "Failed attempts to (re)open a camera",
                 &["camera"],
+            )?,
+            incomplete_frames: counter(
+                "rovis_camera_incomplete_frames_total",
+                "Frames a GenICam camera delivered incomplete (packets missing after resends, timed out), skipped and never inspected",
+                &["camera"],
+            )?,
+            packets: counter(
+                "rovis_camera_packets_total",
+                "GigE Vision stream packets by event: missing (seen lost), resend_requested, resent (recovered)",
+                &["camera", "event"],
             )?,
             opcua_calls: counter(
                 "rovis_opcua_calls_total",
@@ -225,6 +237,10 @@ impl Metrics {
             frames_captured: self.frames_captured.with_label_values(&[camera]),
             frames_dropped: self.frames_dropped.with_label_values(&[camera]),
             reconnects: self.reconnects.with_label_values(&[camera]),
+            incomplete_frames: self.incomplete_frames.with_label_values(&[camera]),
+            missing_packets: self.packets.with_label_values(&[camera, "missing"]),
+            resend_requests: self.packets.with_label_values(&[camera, "resend_requested"]),
+            resent_packets: self.packets.with_label_values(&[camera, "resent"]),
         }
     }
 
@@ -320,6 +336,10 @@ pub struct CameraMetrics {
     pub frames_captured: IntCounter,
     pub frames_dropped: IntCounter,
     pub reconnects: IntCounter,
+    pub incomplete_frames: IntCounter,
+    pub missing_packets: IntCounter,
+    pub resend_requests: IntCounter,
+    pub resent_packets: IntCounter,
 }
 
 /// Counts one thing in a gauge while it lives (a waiting or running job, an open stream), so

@@ -83,9 +83,17 @@ pub const MAX_DECODED_PIXELS: u64 = 50_000_000;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RawLayout {
     Bgr8,
+    /// Packed RGB, as GenICam cameras send colour (RGB8).
+    Rgb8,
     Gray8,
     /// A colour sensor's 8-bit mosaic, demosaiced on the way in.
     Bayer(BayerPattern),
+    /// One little-endian 16-bit word per pixel with `bits` (9..=16) significant bits (Mono10,
+    /// Mono12, Mono16), scaled to 8 bits by dropping the low `bits - 8`: the sensor's full range
+    /// becomes 0..255, whatever its depth.
+    Gray16 { bits: u8 },
+    /// A mosaic in 16-bit words (BayerRG12), scaled as [`RawLayout::Gray16`], then demosaiced.
+    Bayer16 { pattern: BayerPattern, bits: u8 },
 }
 
 /// The 2x2 cell of a Bayer mosaic, read from its top-left pixel along the first row, then the
@@ -151,7 +159,8 @@ pub fn decode(bytes: &[u8]) -> Result<Mat, VisionError> {
 }
 
 /// Wraps raw pixels (rows without padding) as 8-bit BGR, after checking their length (and, for
-/// a Bayer mosaic, that it is whole cells).
+/// a Bayer mosaic, that it is whole cells). The 8-bit layouts are read in place and written
+/// once, into the answered image; the 16-bit ones are first scaled to 8 bits.
 pub fn from_raw(
     bytes: &[u8],
     width: u32,
@@ -159,11 +168,19 @@ pub fn from_raw(
     layout: RawLayout,
 ) -> Result<Mat, VisionError> {
     check_pixels(width, height)?;
-    let channels = match layout {
-        RawLayout::Bgr8 => 3,
-        RawLayout::Gray8 | RawLayout::Bayer(_) => 1,
+    let (channels, bytes_per_sample) = match layout {
+        RawLayout::Bgr8 | RawLayout::Rgb8 => (3, 1),
+        RawLayout::Gray8 | RawLayout::Bayer(_) => (1, 1),
+        RawLayout::Gray16 { bits } | RawLayout::Bayer16 { bits, .. } => {
+            if !(9..=16).contains(&bits) {
+                return Err(VisionError::UnsupportedImage {
+                    reason: format!("16-bit pixels have 9..16 significant bits, not {bits}"),
+                });
+            }
+            (1, 2)
+        }
     };
-    if matches!(layout, RawLayout::Bayer(_))
+    if matches!(layout, RawLayout::Bayer(_) | RawLayout::Bayer16 { .. })
         && (!width.is_multiple_of(2) || !height.is_multiple_of(2))
     {
         return Err(VisionError::UnsupportedImage {
@@ -172,28 +189,48 @@ pub fn from_raw(
             ),
         });
     }
-    let expected = u64::from(width) * u64::from(height) * channels;
+    let expected = u64::from(width) * u64::from(height) * channels * bytes_per_sample;
     if bytes.len() as u64 != expected {
         return Err(VisionError::UnsupportedImage {
             reason: format!(
-                "{width}x{height} with {channels} channel(s) needs {expected} bytes, got {}",
+                "{width}x{height} with {channels} channel(s) of {bytes_per_sample} byte(s) needs {expected} bytes, got {}",
                 bytes.len()
             ),
         });
     }
+    let scaled: Vec<u8>;
+    let (bytes, layout) = match layout {
+        RawLayout::Gray16 { bits } => {
+            scaled = to_8_bits(bytes, bits);
+            (scaled.as_slice(), RawLayout::Gray8)
+        }
+        RawLayout::Bayer16 { pattern, bits } => {
+            scaled = to_8_bits(bytes, bits);
+            (scaled.as_slice(), RawLayout::Bayer(pattern))
+        }
+        _ => (bytes, layout),
+    };
     let flat = Mat::from_slice(bytes)?;
     let shaped = flat.reshape(channels as i32, height as i32)?;
     let mut image = Mat::default();
+    let convert = |code: i32, image: &mut Mat| opencv::imgproc::cvt_color(&shaped, image, code, 0);
     match layout {
         RawLayout::Bgr8 => shaped.copy_to(&mut image)?,
-        RawLayout::Gray8 => {
-            opencv::imgproc::cvt_color(&shaped, &mut image, opencv::imgproc::COLOR_GRAY2BGR, 0)?
-        }
-        RawLayout::Bayer(pattern) => {
-            opencv::imgproc::cvt_color(&shaped, &mut image, pattern.demosaic_code(), 0)?
-        }
+        RawLayout::Rgb8 => convert(opencv::imgproc::COLOR_RGB2BGR, &mut image)?,
+        RawLayout::Gray8 => convert(opencv::imgproc::COLOR_GRAY2BGR, &mut image)?,
+        RawLayout::Bayer(pattern) => convert(pattern.demosaic_code(), &mut image)?,
+        RawLayout::Gray16 { .. } | RawLayout::Bayer16 { .. } => unreachable!("scaled above"),
     }
     Ok(image)
+}
+
+/// Little-endian 16-bit samples with `bits` significant bits, as their top 8.
+fn to_8_bits(bytes: &[u8], bits: u8) -> Vec<u8> {
+    let shift = u32::from(bits) - 8;
+    bytes
+        .chunks_exact(2)
+        .map(|word| (u16::from_le_bytes([word[0], word[1]]) >> shift).min(255) as u8)
+        .collect()
 }
 
 /// What a colour sensor with this cell reads out of an 8-bit BGR image: one channel per pixel,

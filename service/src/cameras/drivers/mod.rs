@@ -1,7 +1,9 @@
 //! The camera drivers: a synthetic stereo camera over the FRIEND scene, the workcell's 14 MP
-//! headlamp camera, recordings replayed from files, and real devices through OpenCV.
+//! headlamp camera, recordings replayed from files, real devices through OpenCV, and GenICam
+//! industrial cameras through Aravis.
 
 pub mod files;
+pub mod genicam;
 pub mod opencv_capture;
 #[cfg(feature = "sim")]
 pub mod synthetic;
@@ -62,6 +64,15 @@ pub fn driver_factory(config: &CameraConfig) -> Result<DriverFactory, ServiceErr
                     &description,
                     calibration.clone(),
                 )) as Box<dyn CameraDriver>)
+            })
+        }
+        Some(DriverConfig::Genicam(genicam)) => {
+            let genicam = genicam.clone();
+            Box::new(move || {
+                Ok(
+                    Box::new(genicam::GenicamDriver::new(&genicam, &description))
+                        as Box<dyn CameraDriver>,
+                )
             })
         }
         #[cfg(not(feature = "sim"))]

@@ -90,6 +90,7 @@ impl CameraDriver for SyntheticDriver {
                 illumination: Some(self.camera.illumination()),
                 pan_tilt: Some(self.camera.pan_tilt()),
                 source: None,
+                device: None,
             },
             captured_at: None,
         })

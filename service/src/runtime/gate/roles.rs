@@ -11,6 +11,9 @@ pub const TABLE: &[(&str, Role)] = &[
     ("ListCameras", Viewer),
     ("GetCalibration", Viewer),
     ("GetPanTilt", Viewer),
+    ("DiscoverDevices", Viewer),
+    ("ListFeatures", Viewer),
+    ("GetFeature", Viewer),
     ("ListContainers", Viewer),
     ("GetContainer", Viewer),
     ("ListTemplates", Viewer),
@@ -58,6 +61,7 @@ pub const TABLE: &[(&str, Role)] = &[
     ("TeachObjectClass", Engineer),
     ("ForgetObjectExample", Engineer),
     ("SetIllumination", Engineer),
+    ("SetFeature", Engineer),
     ("ListAuditRecords", Engineer),
     ("VerifyAudit", Engineer),
     // What cannot be undone: a task's versions and every result kept for it, the archive.

@@ -1,0 +1,382 @@
+//! GenICam cameras (GigE Vision, USB3 Vision) through Aravis: the cell's industrial camera.
+//!
+//! The device paces itself; each capture takes the newest complete frame Aravis has received
+//! and gives every older buffer back, so a reader slower than the camera never sees a stale
+//! frame. A frame that arrived incomplete (packets lost after resends) is counted and skipped:
+//! it is never published, so never inspected. Silence longer than `frame_timeout_ms` is a
+//! failure: the actor closes the device and reopens it with backoff, and health shows it.
+
+use std::time::{Duration, SystemTime};
+
+use opencv::core::Mat;
+use opencv::prelude::*;
+use rovis_genicam::{
+    BayerCell, Buffer, BufferStatus, Camera, Error, Feature, FeatureError, FeatureValue,
+    PixelFormat, Stream, StreamTuning,
+};
+use rovis_vision::encoding::{BayerPattern, RawLayout, from_raw};
+
+use crate::cameras::driver::{
+    CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, EyesNeeded,
+};
+use crate::config::{FeatureSettingValue, GenicamCameraConfig};
+use crate::model::camera::{DeviceFrame, FeatureRequest, TransportCounters};
+
+pub struct GenicamDriver {
+    config: GenicamCameraConfig,
+    description: String,
+    open: Option<Open>,
+    size: (u32, u32),
+    /// Incomplete frames over the driver's life; packet counters of streams already closed.
+    incomplete_frames: u64,
+    closed_streams: TransportCounters,
+}
+
+/// An open device and its running stream.
+struct Open {
+    camera: Camera,
+    stream: Stream,
+    payload: usize,
+    exposure_us: u32,
+    gain_db: f64,
+}
+
+impl GenicamDriver {
+    pub fn new(config: &GenicamCameraConfig, description: &str) -> Self {
+        Self {
+            config: config.clone(),
+            description: description.to_owned(),
+            open: None,
+            size: (0, 0),
+            incomplete_frames: 0,
+            closed_streams: TransportCounters::default(),
+        }
+    }
+
+    fn tuning(&self) -> StreamTuning {
+        StreamTuning {
+            packet_resend: self.config.packet_resend,
+            packet_timeout: Duration::from_millis(self.config.packet_timeout_ms),
+            frame_retention: Duration::from_millis(self.config.frame_retention_ms),
+            socket_buffer_bytes: self.config.socket_buffer_bytes,
+            ..StreamTuning::default()
+        }
+    }
+
+    /// Stops acquisition, replaces the stream with one sized for the present payload, and
+    /// starts again: after a feature changed the frame's size or format.
+    fn restart_stream(&mut self) -> Result<(), Error> {
+        let tuning = self.tuning();
+        let buffers = self.config.buffers as usize;
+        let open = self.open.as_mut().ok_or_else(not_open)?;
+        let _ = open.camera.stop_acquisition();
+        self.closed_streams = add(self.closed_streams, stream_counters(&open.stream));
+        open.stream = open.camera.stream(buffers, &tuning)?;
+        open.payload = open.camera.payload()?;
+        open.camera.start_acquisition()
+    }
+
+    fn set_feature(&mut self, name: &str, value: &FeatureValue) -> Result<Feature, Error> {
+        let open = self.open.as_mut().ok_or_else(not_open)?;
+        let feature = match open.camera.set(name, value) {
+            // Size and format are locked while acquiring on most devices: stop, set, restart.
+            Err(Error::Feature(FeatureError::Unavailable { .. })) => {
+                open.camera.stop_acquisition()?;
+                let result = open.camera.set(name, value);
+                let started = open.camera.start_acquisition();
+                let feature = result?;
+                started?;
+                feature
+            }
+            other => other?,
+        };
+        let open = self.open.as_mut().ok_or_else(not_open)?;
+        (open.exposure_us, open.gain_db) = exposure_and_gain(&open.camera);
+        if open.camera.payload()? != open.payload {
+            self.restart_stream()?;
+        }
+        Ok(feature)
+    }
+
+    /// The newest complete buffer of those received, counting and giving back the others;
+    /// waits up to `timeout` for one.
+    fn newest_complete<'a>(
+        stream: &'a Stream,
+        timeout: Duration,
+        incomplete: &mut u64,
+    ) -> Option<Buffer<'a>> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            let first = stream.pop(left)?;
+            let mut newest = None;
+            for buffer in std::iter::once(first).chain(std::iter::from_fn(|| stream.try_pop())) {
+                if buffer.status() == BufferStatus::Complete {
+                    newest = Some(buffer);
+                } else {
+                    *incomplete += 1;
+                }
+            }
+            if newest.is_some() {
+                return newest;
+            }
+        }
+    }
+}
+
+fn not_open() -> Error {
+    Error::Device("the camera is not open (it is reconnecting)".into())
+}
+
+fn add(a: TransportCounters, b: TransportCounters) -> TransportCounters {
+    TransportCounters {
+        incomplete_frames: a.incomplete_frames + b.incomplete_frames,
+        missing_packets: a.missing_packets + b.missing_packets,
+        resend_requests: a.resend_requests + b.resend_requests,
+        resent_packets: a.resent_packets + b.resent_packets,
+    }
+}
+
+fn stream_counters(stream: &Stream) -> TransportCounters {
+    let statistics = stream.statistics();
+    TransportCounters {
+        incomplete_frames: 0,
+        missing_packets: statistics.get("n_missing_packets"),
+        resend_requests: statistics.get("n_resend_requests"),
+        resent_packets: statistics.get("n_resent_packets"),
+    }
+}
+
+/// The exposure and gain in force, for each frame's metadata (read once per change, not per
+/// frame: each read is a round trip to the device).
+fn exposure_and_gain(camera: &Camera) -> (u32, f64) {
+    let number = |name: &str| match camera.feature(name).ok()?.value? {
+        FeatureValue::Float(value) => Some(value),
+        FeatureValue::Integer(value) => Some(value as f64),
+        _ => None,
+    };
+    let exposure = number("ExposureTime").or_else(|| number("ExposureTimeAbs"));
+    let gain = number("Gain").or_else(|| number("GainRaw"));
+    (
+        exposure.map_or(0, |us| us.clamp(0.0, u32::MAX as f64) as u32),
+        gain.unwrap_or(0.0),
+    )
+}
+
+fn feature_value(value: &FeatureSettingValue) -> FeatureValue {
+    match value {
+        FeatureSettingValue::Boolean(flag) => FeatureValue::Boolean(*flag),
+        FeatureSettingValue::Integer(number) => FeatureValue::Integer(*number),
+        FeatureSettingValue::Float(number) => FeatureValue::Float(*number),
+        FeatureSettingValue::Text(text) => FeatureValue::Text(text.clone()),
+    }
+}
+
+/// How a frame's pixel format is read into an image.
+fn layout(format: PixelFormat) -> Option<RawLayout> {
+    let pattern = |cell| match cell {
+        BayerCell::Rggb => BayerPattern::Rggb,
+        BayerCell::Bggr => BayerPattern::Bggr,
+        BayerCell::Grbg => BayerPattern::Grbg,
+        BayerCell::Gbrg => BayerPattern::Gbrg,
+    };
+    Some(match format {
+        PixelFormat::Mono8 => RawLayout::Gray8,
+        PixelFormat::Mono16 { bits } => RawLayout::Gray16 { bits },
+        PixelFormat::Bayer8 { cell } => RawLayout::Bayer(pattern(cell)),
+        PixelFormat::Bayer16 { cell, bits } => RawLayout::Bayer16 {
+            pattern: pattern(cell),
+            bits,
+        },
+        PixelFormat::Rgb8 => RawLayout::Rgb8,
+        PixelFormat::Bgr8 => RawLayout::Bgr8,
+        PixelFormat::Other(_) => return None,
+    })
+}
+
+/// The buffer's image in the vision crate's 8-bit BGR: the one copy between the receive buffer
+/// and the vision input (the conversion writes the new image; the buffer is read in place).
+fn image(buffer: &Buffer<'_>) -> Result<(Mat, PixelFormat), String> {
+    let format = buffer.pixel_format();
+    let layout = layout(format).ok_or_else(|| {
+        format!(
+            "the camera sends {}, which rovisd does not read: set PixelFormat to Mono8, a Bayer \
+             8/10/12/16-bit format, Mono10/12/16, RGB8 or BGR8",
+            format.name()
+        )
+    })?;
+    let (width, height) = (buffer.width(), buffer.height());
+    let bytes_per_pixel = match layout {
+        RawLayout::Bgr8 | RawLayout::Rgb8 => 3,
+        RawLayout::Gray16 { .. } | RawLayout::Bayer16 { .. } => 2,
+        RawLayout::Gray8 | RawLayout::Bayer(_) => 1,
+    };
+    let needed = width as usize * height as usize * bytes_per_pixel;
+    let data = buffer.data();
+    let pixels = data.get(..needed).ok_or_else(|| {
+        format!(
+            "a {width}x{height} {} frame needs {needed} bytes, the buffer holds {}",
+            format.name(),
+            data.len()
+        )
+    })?;
+    let image = from_raw(pixels, width, height, layout).map_err(|error| error.to_string())?;
+    Ok((image, format))
+}
+
+fn control_error(error: Error) -> ControlError {
+    match error {
+        Error::Feature(error) => {
+            let field = if matches!(error, FeatureError::Unknown { .. }) {
+                "name"
+            } else {
+                "value"
+            };
+            ControlError::Refused {
+                field,
+                reason: error.to_string(),
+            }
+        }
+        Error::Device(reason) => ControlError::Failed(reason),
+    }
+}
+
+impl CameraDriver for GenicamDriver {
+    fn describe(&self) -> CameraDescription {
+        CameraDescription {
+            driver: "genicam",
+            description: self.description.clone(),
+            width: self.size.0,
+            height: self.size.1,
+            eyes: 1,
+            pan_tilt: None,
+            calibration: None,
+        }
+    }
+
+    fn open(&mut self) -> Result<(), String> {
+        let device = &self.config.device;
+        let camera = Camera::open(device).map_err(|error| error.to_string())?;
+        for setting in &self.config.features {
+            camera
+                .set(&setting.name, &feature_value(&setting.value))
+                .map_err(|error| {
+                    format!("the config's feature {} was refused: {error}", setting.name)
+                })?;
+        }
+        let stream = camera
+            .stream(self.config.buffers as usize, &self.tuning())
+            .map_err(|error| error.to_string())?;
+        let payload = camera.payload().map_err(|error| error.to_string())?;
+        camera
+            .start_acquisition()
+            .map_err(|error| error.to_string())?;
+        let (exposure_us, gain_db) = exposure_and_gain(&camera);
+        let width = camera.feature("Width").ok().and_then(|feature| feature.value);
+        let height = camera.feature("Height").ok().and_then(|feature| feature.value);
+        if let (Some(FeatureValue::Integer(width)), Some(FeatureValue::Integer(height))) =
+            (width, height)
+        {
+            self.size = (width.max(0) as u32, height.max(0) as u32);
+        }
+        self.open = Some(Open {
+            camera,
+            stream,
+            payload,
+            exposure_us,
+            gain_db,
+        });
+        Ok(())
+    }
+
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
+        let timeout = Duration::from_millis(self.config.frame_timeout_ms);
+        let open = self.open.as_ref().ok_or("the camera is not open")?;
+        let buffer = Self::newest_complete(&open.stream, timeout, &mut self.incomplete_frames)
+            .ok_or_else(|| {
+                format!(
+                    "no complete frame for {} ms: the camera stopped sending (check its power, \
+                     cable and address; `rovis cameras --discover` lists what answers)",
+                    self.config.frame_timeout_ms
+                )
+            })?;
+        let (image, format) = image(&buffer)?;
+        let (offset_x, offset_y) = buffer.offset();
+        let received = buffer.system_timestamp_ns();
+        let device = DeviceFrame {
+            frame_id: buffer.frame_id(),
+            timestamp_ns: buffer.device_timestamp_ns(),
+            pixel_format: format.name(),
+            offset_x,
+            offset_y,
+        };
+        drop(buffer);
+        self.size = (image.cols() as u32, image.rows() as u32);
+        Ok(Capture {
+            eyes: vec![image],
+            metadata: CaptureMetadata {
+                exposure_us: open.exposure_us,
+                gain_db: open.gain_db,
+                device: Some(device),
+                ..CaptureMetadata::default()
+            },
+            captured_at: (received > 0)
+                .then(|| SystemTime::UNIX_EPOCH + Duration::from_nanos(received)),
+        })
+    }
+
+    fn close(&mut self) {
+        if let Some(open) = self.open.take() {
+            let _ = open.camera.stop_acquisition();
+            self.closed_streams = add(self.closed_streams, stream_counters(&open.stream));
+        }
+    }
+
+    fn transport(&self) -> Option<TransportCounters> {
+        let open = self
+            .open
+            .as_ref()
+            .map(|open| stream_counters(&open.stream))
+            .unwrap_or_default();
+        Some(TransportCounters {
+            incomplete_frames: self.incomplete_frames,
+            ..add(self.closed_streams, open)
+        })
+    }
+
+    fn features(&mut self, request: &FeatureRequest) -> Result<Vec<Feature>, ControlError> {
+        fn camera(driver: &GenicamDriver) -> Result<&Camera, ControlError> {
+            driver
+                .open
+                .as_ref()
+                .map(|open| &open.camera)
+                .ok_or_else(|| control_error(not_open()))
+        }
+        match request {
+            FeatureRequest::List => {
+                let camera = camera(self)?;
+                Ok(camera
+                    .feature_names()
+                    .iter()
+                    .filter_map(|name| camera.feature(name).ok())
+                    .collect())
+            }
+            FeatureRequest::Get(name) => camera(self)?
+                .feature(name)
+                .map(|feature| vec![feature])
+                .map_err(control_error),
+            FeatureRequest::Set(name, value) => self
+                .set_feature(name, value)
+                .map(|feature| vec![feature])
+                .map_err(control_error),
+            FeatureRequest::Execute(name) => {
+                let camera = camera(self)?;
+                camera.execute(name).map_err(control_error)?;
+                camera
+                    .feature(name)
+                    .map(|feature| vec![feature])
+                    .map_err(control_error)
+            }
+        }
+    }
+}
