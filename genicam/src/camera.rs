@@ -39,12 +39,16 @@ impl Camera {
     fn open_exact(name: &str) -> Result<Camera, Error> {
         let c_name = CString::new(name)
             .map_err(|_| Error::Device(format!("'{name}': a device name has no NUL byte")))?;
-        let _system = SYSTEM.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let _system = SYSTEM
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
         // SAFETY: the name outlives the call; a camera answered is ours (one reference).
         let raw = checked(|error| unsafe { ffi::arv_camera_new(c_name.as_ptr(), error) })
             .map_err(|message| Error::Device(format!("cannot open '{name}': {message}")))?;
         if raw.is_null() {
-            return Err(Error::Device(format!("cannot open '{name}': no such device")));
+            return Err(Error::Device(format!(
+                "cannot open '{name}': no such device"
+            )));
         }
         // SAFETY: a live camera; its device is borrowed for the camera's life.
         let (device, gige) = unsafe {
@@ -93,7 +97,13 @@ impl Camera {
 
     /// # Safety
     /// `genicam` is the live tree of this camera's device.
-    unsafe fn walk(&self, genicam: *mut ffi::ArvGc, category: &str, depth: u8, into: &mut Vec<String>) {
+    unsafe fn walk(
+        &self,
+        genicam: *mut ffi::ArvGc,
+        category: &str,
+        depth: u8,
+        into: &mut Vec<String>,
+    ) {
         // A malformed XML could make categories contain each other.
         if depth > 16 {
             return;
@@ -148,7 +158,8 @@ impl Camera {
         if self.gige {
             // The largest packet the path carries: jumbo frames where the network has them.
             // SAFETY: a live GV camera.
-            let _ = checked(|error| unsafe { ffi::arv_camera_gv_auto_packet_size(self.raw, error) });
+            let _ =
+                checked(|error| unsafe { ffi::arv_camera_gv_auto_packet_size(self.raw, error) });
         }
         let payload = self.payload()?;
         // SAFETY: no callback; a stream answered is ours (one reference).

@@ -39,7 +39,9 @@ impl DeviceInfo {
 /// Sends discovery on every interface and lists what answered. Blocks for Aravis's discovery
 /// timeout (about a second on GigE Vision).
 pub fn discover() -> Vec<DeviceInfo> {
-    let _system = SYSTEM.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    let _system = SYSTEM
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
     // SAFETY: the system list is only touched under SYSTEM; each getter answers a string Aravis
     // keeps until the next update, copied before the lock is released.
     unsafe {

@@ -58,7 +58,9 @@ pub(crate) unsafe fn take(error: *mut ffi::GError) -> Option<String> {
         let message = if (*error).message.is_null() {
             "unknown Aravis error".to_owned()
         } else {
-            CStr::from_ptr((*error).message).to_string_lossy().into_owned()
+            CStr::from_ptr((*error).message)
+                .to_string_lossy()
+                .into_owned()
         };
         ffi::g_error_free(error);
         Some(message)
@@ -85,6 +87,10 @@ pub(crate) unsafe fn string(text: *const std::ffi::c_char) -> Option<String> {
         None
     } else {
         // SAFETY: the caller's contract.
-        Some(unsafe { CStr::from_ptr(text) }.to_string_lossy().into_owned())
+        Some(
+            unsafe { CStr::from_ptr(text) }
+                .to_string_lossy()
+                .into_owned(),
+        )
     }
 }

@@ -326,8 +326,13 @@ impl Node {
                         }
                         _ => return Err(wrong_type().into()),
                     };
-                    let Some(range @ Range::Integer { min, max, increment }) =
-                        self.range(kind)?
+                    let Some(
+                        range @ Range::Integer {
+                            min,
+                            max,
+                            increment,
+                        },
+                    ) = self.range(kind)?
                     else {
                         unreachable!("an integer feature has an integer range")
                     };

@@ -83,8 +83,10 @@ unsafe extern "C" {
     pub fn arv_camera_start_acquisition(camera: *mut ArvCamera, error: *mut *mut GError);
     pub fn arv_camera_stop_acquisition(camera: *mut ArvCamera, error: *mut *mut GError);
     pub fn arv_camera_is_gv_device(camera: *mut ArvCamera) -> gboolean;
-    pub fn arv_camera_gv_auto_packet_size(camera: *mut ArvCamera, error: *mut *mut GError)
-    -> c_uint;
+    pub fn arv_camera_gv_auto_packet_size(
+        camera: *mut ArvCamera,
+        error: *mut *mut GError,
+    ) -> c_uint;
 
     // The device's feature tree (arvdevice.h, arvgc*.h).
     pub fn arv_device_get_feature(device: *mut ArvDevice, feature: *const c_char)
@@ -95,8 +97,10 @@ unsafe extern "C" {
     pub fn arv_gc_get_node(genicam: *mut ArvGc, name: *const c_char) -> *mut ArvGcNode;
     pub fn arv_gc_category_get_features(category: *mut ArvGcNode) -> *const GSList;
     pub fn arv_gc_feature_node_get_actual_access_mode(node: *mut ArvGcNode) -> c_int;
-    pub fn arv_gc_feature_node_is_available(node: *mut ArvGcNode, error: *mut *mut GError)
-    -> gboolean;
+    pub fn arv_gc_feature_node_is_available(
+        node: *mut ArvGcNode,
+        error: *mut *mut GError,
+    ) -> gboolean;
     pub fn arv_gc_feature_node_is_implemented(
         node: *mut ArvGcNode,
         error: *mut *mut GError,
@@ -140,8 +144,7 @@ unsafe extern "C" {
         n_values: *mut c_uint,
         error: *mut *mut GError,
     ) -> *mut *const c_char;
-    pub fn arv_gc_string_get_value(node: *mut ArvGcNode, error: *mut *mut GError)
-    -> *const c_char;
+    pub fn arv_gc_string_get_value(node: *mut ArvGcNode, error: *mut *mut GError) -> *const c_char;
     pub fn arv_gc_string_set_value(
         node: *mut ArvGcNode,
         value: *const c_char,
@@ -155,8 +158,7 @@ unsafe extern "C" {
     pub fn arv_stream_timeout_pop_buffer(stream: *mut ArvStream, timeout_us: u64)
     -> *mut ArvBuffer;
     pub fn arv_stream_try_pop_buffer(stream: *mut ArvStream) -> *mut ArvBuffer;
-    pub fn arv_stream_get_info_uint64_by_name(stream: *mut ArvStream, name: *const c_char)
-    -> u64;
+    pub fn arv_stream_get_info_uint64_by_name(stream: *mut ArvStream, name: *const c_char) -> u64;
     pub fn arv_stream_get_n_infos(stream: *mut ArvStream) -> c_uint;
     pub fn arv_stream_get_info_name(stream: *mut ArvStream, id: c_uint) -> *const c_char;
     pub fn arv_buffer_get_status(buffer: *mut ArvBuffer) -> c_int;

@@ -6,12 +6,19 @@
 pub enum PixelFormat {
     Mono8,
     /// 10, 12 or 16 significant bits, one little-endian 16-bit word per pixel.
-    Mono16 { bits: u8 },
+    Mono16 {
+        bits: u8,
+    },
     /// An 8-bit Bayer mosaic; the cell as PFNC names it, from the top-left pixel ("RG": red
     /// at (0,0), green beside it).
-    Bayer8 { cell: BayerCell },
+    Bayer8 {
+        cell: BayerCell,
+    },
     /// A 10, 12 or 16-bit Bayer mosaic, one little-endian 16-bit word per pixel.
-    Bayer16 { cell: BayerCell, bits: u8 },
+    Bayer16 {
+        cell: BayerCell,
+        bits: u8,
+    },
     Rgb8,
     Bgr8,
     /// Any other code: delivered frames are refused with its number.
@@ -40,18 +47,54 @@ impl PixelFormat {
             0x0108_0009 => PixelFormat::Bayer8 { cell: Rggb },
             0x0108_000a => PixelFormat::Bayer8 { cell: Gbrg },
             0x0108_000b => PixelFormat::Bayer8 { cell: Bggr },
-            0x0110_000c => PixelFormat::Bayer16 { cell: Grbg, bits: 10 },
-            0x0110_000d => PixelFormat::Bayer16 { cell: Rggb, bits: 10 },
-            0x0110_000e => PixelFormat::Bayer16 { cell: Gbrg, bits: 10 },
-            0x0110_000f => PixelFormat::Bayer16 { cell: Bggr, bits: 10 },
-            0x0110_0010 => PixelFormat::Bayer16 { cell: Grbg, bits: 12 },
-            0x0110_0011 => PixelFormat::Bayer16 { cell: Rggb, bits: 12 },
-            0x0110_0012 => PixelFormat::Bayer16 { cell: Gbrg, bits: 12 },
-            0x0110_0013 => PixelFormat::Bayer16 { cell: Bggr, bits: 12 },
-            0x0110_002e => PixelFormat::Bayer16 { cell: Grbg, bits: 16 },
-            0x0110_002f => PixelFormat::Bayer16 { cell: Rggb, bits: 16 },
-            0x0110_0030 => PixelFormat::Bayer16 { cell: Gbrg, bits: 16 },
-            0x0110_0031 => PixelFormat::Bayer16 { cell: Bggr, bits: 16 },
+            0x0110_000c => PixelFormat::Bayer16 {
+                cell: Grbg,
+                bits: 10,
+            },
+            0x0110_000d => PixelFormat::Bayer16 {
+                cell: Rggb,
+                bits: 10,
+            },
+            0x0110_000e => PixelFormat::Bayer16 {
+                cell: Gbrg,
+                bits: 10,
+            },
+            0x0110_000f => PixelFormat::Bayer16 {
+                cell: Bggr,
+                bits: 10,
+            },
+            0x0110_0010 => PixelFormat::Bayer16 {
+                cell: Grbg,
+                bits: 12,
+            },
+            0x0110_0011 => PixelFormat::Bayer16 {
+                cell: Rggb,
+                bits: 12,
+            },
+            0x0110_0012 => PixelFormat::Bayer16 {
+                cell: Gbrg,
+                bits: 12,
+            },
+            0x0110_0013 => PixelFormat::Bayer16 {
+                cell: Bggr,
+                bits: 12,
+            },
+            0x0110_002e => PixelFormat::Bayer16 {
+                cell: Grbg,
+                bits: 16,
+            },
+            0x0110_002f => PixelFormat::Bayer16 {
+                cell: Rggb,
+                bits: 16,
+            },
+            0x0110_0030 => PixelFormat::Bayer16 {
+                cell: Gbrg,
+                bits: 16,
+            },
+            0x0110_0031 => PixelFormat::Bayer16 {
+                cell: Bggr,
+                bits: 16,
+            },
             0x0218_0014 => PixelFormat::Rgb8,
             0x0218_0015 => PixelFormat::Bgr8,
             other => PixelFormat::Other(other),

@@ -115,7 +115,10 @@ impl Stream {
                 std::ptr::null::<c_void>(),
             )
         };
-        set_uint("initial-packet-timeout", micros(tuning.initial_packet_timeout));
+        set_uint(
+            "initial-packet-timeout",
+            micros(tuning.initial_packet_timeout),
+        );
         set_uint("packet-timeout", micros(tuning.packet_timeout));
         set_uint("frame-retention", micros(tuning.frame_retention));
         if let Some(bytes) = tuning.socket_buffer_bytes {
@@ -141,14 +144,16 @@ impl Stream {
         // SAFETY: a live stream (its queues are Aravis's thread-safe async queues); a popped
         // buffer is ours until pushed back.
         let raw = unsafe { ffi::arv_stream_timeout_pop_buffer(self.raw, micros) };
-        (!raw.is_null()).then_some(Buffer { stream: self, raw })
+        // `then`, not `then_some`: a Buffer made of a null pointer would be pushed back on drop.
+        (!raw.is_null()).then(|| Buffer { stream: self, raw })
     }
 
     /// A buffer already filled, without waiting.
     pub fn try_pop(&self) -> Option<Buffer<'_>> {
         // SAFETY: as in `pop`.
         let raw = unsafe { ffi::arv_stream_try_pop_buffer(self.raw) };
-        (!raw.is_null()).then_some(Buffer { stream: self, raw })
+        // `then`, not `then_some`: a Buffer made of a null pointer would be pushed back on drop.
+        (!raw.is_null()).then(|| Buffer { stream: self, raw })
     }
 
     pub fn statistics(&self) -> StreamStatistics {

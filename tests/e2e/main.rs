@@ -22,6 +22,7 @@ mod drafts;
 mod faults;
 mod frames;
 mod gate;
+mod genicam;
 mod health;
 mod hmi;
 mod inspection;

@@ -22,6 +22,7 @@ use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
 
 pub mod broker;
+pub mod gige;
 pub use broker::MOSQUITTO;
 
 /// Upper bound for anything the tests wait for; reached only when something is broken.

@@ -21,6 +21,20 @@ rpcs! {
             camera_id: camera_id.into(),
             pose: Some(pb::PanTiltPose { pan_deg, tilt_deg }),
         };
+    /// The GenICam devices the server's host sees (about a second).
+    unary discover_devices() -> pb::DiscoverDevicesResponse = pb::DiscoverDevicesRequest {};
+    unary list_features(camera_id: &str) -> pb::ListFeaturesResponse
+        = pb::ListFeaturesRequest { camera_id: camera_id.into() };
+    unary get_feature(camera_id: &str, name: &str) -> pb::CameraFeature
+        = pb::GetFeatureRequest { camera_id: camera_id.into(), name: name.into() };
+    /// Writes a feature (checked by the server against the device's declaration).
+    unary set_feature(camera_id: &str, name: &str, value: pb::feature_value::Value) -> pb::CameraFeature
+        = pb::SetFeatureRequest {
+            camera_id: camera_id.into(),
+            name: name.into(),
+            value: Some(pb::FeatureValue { value: Some(value) }),
+            execute: false,
+        };
 }
 
 /// The calls whose answer is checked or unwrapped: a missing field is the client's error
@@ -48,6 +62,25 @@ impl RovisClient {
         response
             .frame
             .ok_or_else(|| ClientError::Local("the server sent no frame".into()))
+    }
+
+    /// Executes a command feature (TriggerSoftware): SetFeature with `execute`.
+    pub async fn execute_feature(
+        &self,
+        camera_id: &str,
+        name: &str,
+    ) -> Result<pb::CameraFeature, ClientError> {
+        let request = pb::SetFeatureRequest {
+            camera_id: camera_id.into(),
+            name: name.into(),
+            value: None,
+            execute: true,
+        };
+        Ok(self
+            .cameras()
+            .set_feature(self.request(request))
+            .await?
+            .into_inner())
     }
 
     /// The camera's calibration in protobuf terms and as OpenCV YAML files.

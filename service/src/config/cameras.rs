@@ -283,7 +283,10 @@ fn validate_genicam(
         return Err(invalid(key("genicam.buffers"), "must be 2..64"));
     }
     if !(100..=60_000).contains(&genicam.frame_timeout_ms) {
-        return Err(invalid(key("genicam.frame_timeout_ms"), "must be 100..60000"));
+        return Err(invalid(
+            key("genicam.frame_timeout_ms"),
+            "must be 100..60000",
+        ));
     }
     if genicam.packet_timeout_ms > 10_000 || genicam.frame_retention_ms > 10_000 {
         return Err(invalid(
@@ -293,7 +296,10 @@ fn validate_genicam(
     }
     for (index, feature) in genicam.features.iter().enumerate() {
         if feature.name.trim().is_empty() {
-            return Err(invalid(key(&format!("genicam.features[{index}].name")), "is empty"));
+            return Err(invalid(
+                key(&format!("genicam.features[{index}].name")),
+                "is empty",
+            ));
         }
     }
     Ok(())

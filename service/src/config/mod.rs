@@ -26,8 +26,7 @@ use serde::{Deserialize, Serialize};
 pub use auth::{AuthConfig, DEFAULT_TOKEN_NAME, IdentityConfig, NamedToken, Role, TokenConfig};
 pub use cameras::{
     CameraConfig, DriverConfig, FeatureSetting, FeatureSettingValue, FilesCameraConfig,
-    GenicamCameraConfig, OpencvCameraConfig, SyntheticCameraConfig,
-    WorkcellCameraConfig,
+    GenicamCameraConfig, OpencvCameraConfig, SyntheticCameraConfig, WorkcellCameraConfig,
 };
 pub use containers::ContainerConfig;
 pub use inspection::{InspectionConfig, MAX_HISTORY_PER_TASK};

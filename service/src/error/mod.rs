@@ -45,9 +45,7 @@ pub enum ServiceError {
     NoPanTilt { id: String },
     #[error("camera '{id}' is not a synthetic camera; only synthetic cameras have {what}")]
     NotSynthetic { id: String, what: &'static str },
-    #[error(
-        "camera '{id}' is not a GenICam camera; only [cameras.genicam] cameras have features"
-    )]
+    #[error("camera '{id}' is not a GenICam camera; only [cameras.genicam] cameras have features")]
     NoFeatures { id: String },
     #[error(
         "nothing object-like at ({u:.1}, {v:.1}): the pixel is grey or dark, or its region runs off the image; click on the object itself"

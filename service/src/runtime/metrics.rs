@@ -239,7 +239,9 @@ impl Metrics {
             reconnects: self.reconnects.with_label_values(&[camera]),
             incomplete_frames: self.incomplete_frames.with_label_values(&[camera]),
             missing_packets: self.packets.with_label_values(&[camera, "missing"]),
-            resend_requests: self.packets.with_label_values(&[camera, "resend_requested"]),
+            resend_requests: self
+                .packets
+                .with_label_values(&[camera, "resend_requested"]),
             resent_packets: self.packets.with_label_values(&[camera, "resent"]),
         }
     }

@@ -91,9 +91,14 @@ pub enum RawLayout {
     /// One little-endian 16-bit word per pixel with `bits` (9..=16) significant bits (Mono10,
     /// Mono12, Mono16), scaled to 8 bits by dropping the low `bits - 8`: the sensor's full range
     /// becomes 0..255, whatever its depth.
-    Gray16 { bits: u8 },
+    Gray16 {
+        bits: u8,
+    },
     /// A mosaic in 16-bit words (BayerRG12), scaled as [`RawLayout::Gray16`], then demosaiced.
-    Bayer16 { pattern: BayerPattern, bits: u8 },
+    Bayer16 {
+        pattern: BayerPattern,
+        bits: u8,
+    },
 }
 
 /// The 2x2 cell of a Bayer mosaic, read from its top-left pixel along the first row, then the

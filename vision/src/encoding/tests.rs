@@ -379,7 +379,10 @@ fn a_bayer_mosaic_of_each_cell_comes_back_in_its_colours() {
 #[test]
 fn sixteen_bit_pixels_keep_their_top_eight_significant_bits_and_rgb_is_swapped() {
     // Mono12 4095 (full scale) and 16 (1/256 of it); Mono16 0xABCD.
-    let mono12: Vec<u8> = [4095u16, 16].iter().flat_map(|word| word.to_le_bytes()).collect();
+    let mono12: Vec<u8> = [4095u16, 16]
+        .iter()
+        .flat_map(|word| word.to_le_bytes())
+        .collect();
     let image = from_raw(&mono12, 2, 1, RawLayout::Gray16 { bits: 12 }).unwrap();
     let pixels = image.data_bytes().unwrap();
     assert_eq!((pixels[0], pixels[3]), (255, 1));
@@ -387,7 +390,10 @@ fn sixteen_bit_pixels_keep_their_top_eight_significant_bits_and_rgb_is_swapped()
     let image = from_raw(&mono16, 1, 1, RawLayout::Gray16 { bits: 16 }).unwrap();
     assert_eq!(image.data_bytes().unwrap()[0], 0xAB);
     let error = from_raw(&mono16, 1, 1, RawLayout::Gray16 { bits: 8 }).unwrap_err();
-    assert!(error.to_string().contains("9..16 significant bits"), "{error}");
+    assert!(
+        error.to_string().contains("9..16 significant bits"),
+        "{error}"
+    );
     let error = from_raw(&[0; 3], 1, 1, RawLayout::Gray16 { bits: 10 }).unwrap_err();
     assert!(error.to_string().contains("needs 2 bytes"), "{error}");
     let rgb = from_raw(&[10, 20, 30], 1, 1, RawLayout::Rgb8).unwrap();

@@ -64,16 +64,32 @@ impl GenicamDriver {
     }
 
     /// Stops acquisition, replaces the stream with one sized for the present payload, and
-    /// starts again: after a feature changed the frame's size or format.
+    /// starts again: after a feature changed the frame's size or format. The old stream goes
+    /// first: the device sends to one stream channel, which the new stream then takes.
     fn restart_stream(&mut self) -> Result<(), Error> {
         let tuning = self.tuning();
         let buffers = self.config.buffers as usize;
-        let open = self.open.as_mut().ok_or_else(not_open)?;
-        let _ = open.camera.stop_acquisition();
-        self.closed_streams = add(self.closed_streams, stream_counters(&open.stream));
-        open.stream = open.camera.stream(buffers, &tuning)?;
-        open.payload = open.camera.payload()?;
-        open.camera.start_acquisition()
+        let Open {
+            camera,
+            stream,
+            exposure_us,
+            gain_db,
+            ..
+        } = self.open.take().ok_or_else(not_open)?;
+        let _ = camera.stop_acquisition();
+        self.closed_streams = add(self.closed_streams, stream_counters(&stream));
+        drop(stream);
+        let stream = camera.stream(buffers, &tuning)?;
+        let payload = camera.payload()?;
+        camera.start_acquisition()?;
+        self.open = Some(Open {
+            camera,
+            stream,
+            payload,
+            exposure_us,
+            gain_db,
+        });
+        Ok(())
     }
 
     fn set_feature(&mut self, name: &str, value: &FeatureValue) -> Result<Feature, Error> {
@@ -92,6 +108,7 @@ impl GenicamDriver {
         };
         let open = self.open.as_mut().ok_or_else(not_open)?;
         (open.exposure_us, open.gain_db) = exposure_and_gain(&open.camera);
+        self.size = frame_size(&open.camera).unwrap_or(self.size);
         if open.camera.payload()? != open.payload {
             self.restart_stream()?;
         }
@@ -161,6 +178,15 @@ fn exposure_and_gain(camera: &Camera) -> (u32, f64) {
         exposure.map_or(0, |us| us.clamp(0.0, u32::MAX as f64) as u32),
         gain.unwrap_or(0.0),
     )
+}
+
+/// The frame size the device is set to (ListCameras shows it before the next frame).
+fn frame_size(camera: &Camera) -> Option<(u32, u32)> {
+    let integer = |name: &str| match camera.feature(name).ok()?.value? {
+        FeatureValue::Integer(value) => u32::try_from(value).ok(),
+        _ => None,
+    };
+    Some((integer("Width")?, integer("Height")?))
 }
 
 fn feature_value(value: &FeatureSettingValue) -> FeatureValue {
@@ -272,8 +298,14 @@ impl CameraDriver for GenicamDriver {
             .start_acquisition()
             .map_err(|error| error.to_string())?;
         let (exposure_us, gain_db) = exposure_and_gain(&camera);
-        let width = camera.feature("Width").ok().and_then(|feature| feature.value);
-        let height = camera.feature("Height").ok().and_then(|feature| feature.value);
+        let width = camera
+            .feature("Width")
+            .ok()
+            .and_then(|feature| feature.value);
+        let height = camera
+            .feature("Height")
+            .ok()
+            .and_then(|feature| feature.value);
         if let (Some(FeatureValue::Integer(width)), Some(FeatureValue::Integer(height))) =
             (width, height)
         {
