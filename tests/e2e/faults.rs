@@ -36,12 +36,12 @@ impl CameraDriver for FlakyDriver {
         }
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
         let count = self.captures.fetch_add(1, Ordering::SeqCst) + 1;
         if count == 3 {
             panic!("driver bug on capture {count}");
         }
-        fault_frame(count)
+        fault_frame(count).map(Some)
     }
 }
 
@@ -340,7 +340,7 @@ impl CameraDriver for NeverDelivers {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
         self.captures.fetch_add(1, Ordering::SeqCst);
         Err("no data on the link".into())
     }
@@ -412,7 +412,7 @@ impl CameraDriver for HangingDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
         while self.hang.load(Ordering::SeqCst) {
             self.hung_since
                 .lock()
@@ -422,7 +422,7 @@ impl CameraDriver for HangingDriver {
         }
         *self.hung_since.lock().unwrap() = None;
         let count = self.captures.fetch_add(1, Ordering::SeqCst) + 1;
-        fault_frame(count)
+        fault_frame(count).map(Some)
     }
 }
 

@@ -410,3 +410,70 @@ async fn a_camera_killed_and_restarted_comes_back_without_restarting_rovisd() {
     let (image, _, after) = frame_after(&client, before).await;
     assert!(after > before && image.cols() == 512);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_software_trigger_gives_one_inspection_of_exactly_the_exposure_it_fired() {
+    let _emulator = Emulator::start("E2ETRIG", 0).await;
+    let server = TestServer::start(config_with(vec![gige_camera(
+        ADDRESS,
+        "trigger = \"software\"",
+    )]))
+    .await;
+    // Armed and answering is ready, though no frame comes before a trigger.
+    server.wait_ready().await;
+    let client = server.client().await;
+    let mode = client.get_feature("line", "TriggerMode").await.unwrap();
+    assert_eq!(mode.value.unwrap().value, Some(text("On")));
+    let source = client.get_feature("line", "TriggerSource").await.unwrap();
+    assert_eq!(source.value.unwrap().value, Some(text("Software")));
+    client
+        .put_task(pb::PutTaskRequest {
+            document: rovis_e2e::blob_task("ramp", "any frame of the emulator passes"),
+            format: pb::TaskFormat::Toml as i32,
+        })
+        .await
+        .unwrap();
+    let mut results = client
+        .monitor_inspections(pb::MonitorInspectionsRequest {
+            task: "ramp".into(),
+            camera: Some(pb::CameraRef {
+                camera_id: "line".into(),
+                eye: 0,
+            }),
+            on_trigger: true,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    for part in 1..=3u64 {
+        let label = format!("part-{part}");
+        let fired = client
+            .trigger(pb::TriggerRequest {
+                camera_id: "line".into(),
+                label: label.clone(),
+            })
+            .await
+            .unwrap();
+        assert_eq!((fired.trigger_id, fired.monitors), (part, 1));
+        // One exposure per trigger: the camera published exactly that frame.
+        assert_eq!(fired.frame_sequence, part, "{fired:?}");
+        let result = futures::StreamExt::next(&mut results)
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(
+            (
+                result.trigger_id,
+                result.trigger_label.as_str(),
+                result.frame_sequence
+            ),
+            (part, label.as_str(), fired.frame_sequence)
+        );
+        assert!(result.passed, "{result:?}");
+    }
+    let health = client.list_cameras().await.unwrap().cameras[0]
+        .health
+        .clone()
+        .unwrap();
+    assert_eq!(health.frames_captured, 3);
+}

@@ -32,7 +32,7 @@ impl CameraDriver for StuckDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
         while !self.released.load(Ordering::SeqCst) {
             std::thread::sleep(Duration::from_millis(20));
         }

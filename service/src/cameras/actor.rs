@@ -128,8 +128,13 @@ impl Actor {
             let captured = self.guarded(|driver| driver.capture(needed));
             self.count_transport();
             match captured {
-                Ok(capture) => {
+                Ok(Some(capture)) => {
                     self.publish(capture, started);
+                    backoff = self.timing.reconnect_initial;
+                }
+                Ok(None) => {
+                    // Armed and answering, waiting for its trigger: as healthy as streaming.
+                    self.armed();
                     backoff = self.timing.reconnect_initial;
                 }
                 Err(reason) => {
@@ -171,6 +176,15 @@ impl Actor {
         self.driver.close();
         lock(&self.shared.health).state = CameraState::Stopped;
         info!(camera = %self.id, "camera stopped");
+    }
+
+    fn armed(&mut self) {
+        let mut health = lock(&self.shared.health);
+        if health.state != CameraState::Streaming {
+            info!(camera = %self.id, "camera armed, waiting for triggers");
+        }
+        health.state = CameraState::Streaming;
+        health.reconnect_attempts = 0;
     }
 
     fn publish(&mut self, capture: super::Capture, started: SystemTime) {
@@ -329,6 +343,18 @@ impl Actor {
             Command::SceneTruth(reply) => {
                 let result = self.guarded_control(|driver| driver.scene_truth());
                 let _ = reply.send(result);
+            }
+            Command::SoftwareTrigger(reply) => {
+                let started = SystemTime::now();
+                let result = self.guarded_control(|driver| driver.software_trigger());
+                self.count_transport();
+                let answer = result.map(|capture| {
+                    capture.map(|capture| {
+                        self.publish(capture, started);
+                        self.sequence
+                    })
+                });
+                let _ = reply.send(answer);
             }
             Command::Features(request, reply) => {
                 let result = self.guarded_control(|driver| driver.features(&request));

@@ -48,8 +48,9 @@ pub trait CameraDriver: Send {
     fn open(&mut self) -> Result<(), String>;
     /// Captures the next frame; blocks at most about one frame period. It must hold at least
     /// the eyes `needed` names; a device that exposes its eyes together returns all of them,
-    /// while a renderer can skip the ones nobody reads.
-    fn capture(&mut self, needed: EyesNeeded) -> Result<Capture, String>;
+    /// while a renderer can skip the ones nobody reads. `None`: no frame this period, and
+    /// nothing wrong (a triggered camera waiting for its trigger).
+    fn capture(&mut self, needed: EyesNeeded) -> Result<Option<Capture>, String>;
     /// Releases the device after a failure, before the next `open`.
     fn close(&mut self) {}
     fn set_pan_tilt(&mut self, _pose: PanTilt) -> Result<(), ControlError> {
@@ -77,6 +78,12 @@ pub trait CameraDriver: Send {
         _request: &FeatureRequest,
     ) -> Result<Vec<rovis_genicam::Feature>, ControlError> {
         Err(ControlError::NotSupported)
+    }
+    /// Fires the camera's software trigger and answers exactly the frame it exposed; None for
+    /// a camera that is not in software-trigger mode (a trigger then only tells the monitors,
+    /// which take the next frame).
+    fn software_trigger(&mut self) -> Result<Option<Capture>, ControlError> {
+        Ok(None)
     }
     /// True for a camera that makes each frame when asked (a renderer): it then captures only
     /// while someone wants frames. A real device answers false and keeps grabbing, so its

@@ -99,6 +99,9 @@ enum Command {
     SetIllumination(Illumination, oneshot::Sender<Result<u64, ControlError>>),
     #[cfg(feature = "sim")]
     SceneTruth(oneshot::Sender<Result<SceneTruth, ControlError>>),
+    /// Answers the sequence of the frame the trigger exposed, or None when the camera has no
+    /// software trigger.
+    SoftwareTrigger(oneshot::Sender<Result<Option<u64>, ControlError>>),
     Features(
         FeatureRequest,
         oneshot::Sender<Result<Vec<rovis_genicam::Feature>, ControlError>>,
@@ -370,6 +373,13 @@ impl CameraHandle {
     pub async fn scene_truth(&self) -> Result<SceneTruth, ServiceError> {
         let result = self.command(Command::SceneTruth).await?;
         result.map_err(|error| self.control_error(error, Some("ground truth"), "camera_id"))
+    }
+
+    /// Fires the camera's software trigger, when it is in software-trigger mode, and answers
+    /// the sequence of the frame that exposure was published as; None for other cameras.
+    pub async fn software_trigger(&self) -> Result<Option<u64>, ServiceError> {
+        let result = self.command(Command::SoftwareTrigger).await?;
+        result.map_err(|error| self.control_error(error, None, "camera_id"))
     }
 
     /// Lists, reads, writes or executes the camera's GenICam features on its thread.

@@ -77,9 +77,11 @@ impl CameraRegistry {
 
     /// Ready when every camera has delivered at least one frame.
     pub fn all_delivered(&self) -> bool {
-        self.cameras
-            .values()
-            .all(|camera| camera.health().frames_captured > 0)
+        self.cameras.values().all(|camera| {
+            let health = camera.health();
+            // A triggered camera delivers on triggers only: armed and answering counts.
+            health.frames_captured > 0 || health.state == crate::cameras::CameraState::Streaming
+        })
     }
 
     /// Stops every actor and waits for their threads (each finishes its current capture).

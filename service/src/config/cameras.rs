@@ -222,9 +222,22 @@ pub struct GenicamCameraConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub socket_buffer_bytes: Option<u32>,
     /// With no complete frame for this long, the camera counts as gone: it is closed and
-    /// reopened (with the camera's backoff), its health showing the outage.
+    /// reopened (with the camera's backoff), its health showing the outage. A triggered camera
+    /// is instead asked a feature this often, and the wait for a triggered frame is this long.
     #[serde(default = "default_frame_timeout_ms")]
     pub frame_timeout_ms: u64,
+    /// How frames are started: "continuous" (the device streams at its own rate), "software"
+    /// (one exposure per Trigger call, the one inspected) or a line ("Line0") for a hardware
+    /// trigger.
+    #[serde(default = "default_trigger")]
+    pub trigger: String,
+    /// A hardware trigger's edge or level (TriggerActivation: "RisingEdge", "FallingEdge").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trigger_activation: Option<String>,
+}
+
+fn default_trigger() -> String {
+    "continuous".into()
 }
 
 fn default_buffers() -> u32 {
@@ -292,6 +305,24 @@ fn validate_genicam(
         return Err(invalid(
             key("genicam.packet_timeout_ms/frame_retention_ms"),
             "must be at most 10000",
+        ));
+    }
+    let is_name = |text: &str| !text.is_empty() && text.chars().all(|c| c.is_ascii_alphanumeric());
+    if !is_name(&genicam.trigger) {
+        return Err(invalid(
+            key("genicam.trigger"),
+            format!(
+                "'{}' is not a trigger: \"continuous\", \"software\" or a line name like \"Line0\"",
+                genicam.trigger
+            ),
+        ));
+    }
+    if let Some(activation) = &genicam.trigger_activation
+        && !is_name(activation)
+    {
+        return Err(invalid(
+            key("genicam.trigger_activation"),
+            format!("'{activation}' is not a TriggerActivation entry like \"RisingEdge\""),
         ));
     }
     for (index, feature) in genicam.features.iter().enumerate() {

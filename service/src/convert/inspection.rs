@@ -476,10 +476,11 @@ pub fn value_drift(
     }
 }
 
-pub fn trigger_fired(trigger_id: u64, monitors: usize) -> pb::TriggerResponse {
+pub fn trigger_fired(trigger_id: u64, monitors: usize, frame: Option<u64>) -> pb::TriggerResponse {
     pb::TriggerResponse {
         trigger_id,
         monitors: monitors as u32,
+        frame_sequence: frame.unwrap_or(0),
     }
 }
 

@@ -163,10 +163,9 @@ impl InspectionService for InspectionGrpc {
         &self,
         request: Request<pb::TriggerRequest>,
     ) -> Result<Response<pb::TriggerResponse>, Status> {
-        Ok(Response::new(inspection::trigger(
-            &self.state,
-            request.get_ref(),
-        )?))
+        Ok(Response::new(
+            inspection::trigger(&self.state, request.get_ref()).await?,
+        ))
     }
 
     #[instrument(skip_all, fields(task = %request.get_ref().task))]

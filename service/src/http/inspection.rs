@@ -215,7 +215,7 @@ pub async fn trigger(
         parse_json(&body)?
     };
     from_path("camera_id", &mut request.camera_id, camera_id)?;
-    Ok(Json(inspection::trigger(&state, &request)?))
+    Ok(Json(inspection::trigger(&state, &request).await?))
 }
 
 #[derive(Debug, Deserialize)]

@@ -30,6 +30,9 @@ const MAX_LABEL_CHARS: usize = 128;
 pub struct TriggerEvent {
     pub id: u64,
     pub label: String,
+    /// The frame the camera's software trigger exposed, for a camera that has one: the one
+    /// frame inspected for this trigger. None: the first frame captured after it.
+    pub frame: Option<u64>,
 }
 
 #[derive(Debug)]
@@ -64,12 +67,13 @@ impl Triggers {
     }
 
     /// Sends the next trigger; returns it and how many monitors took it.
-    fn fire(&self, camera: &str, label: String) -> (TriggerEvent, usize) {
+    fn fire(&self, camera: &str, label: String, frame: Option<u64>) -> (TriggerEvent, usize) {
         self.with_channel(camera, |channel| {
             channel.last_id += 1;
             let event = TriggerEvent {
                 id: channel.last_id,
                 label,
+                frame,
             };
             let monitors = channel.sender.send(event.clone()).unwrap_or(0);
             (event, monitors)
@@ -94,24 +98,29 @@ fn task_deleted(prepared: &super::inspect::Prepared) -> ServiceError {
     }
 }
 
-/// Trigger: checks the camera and label, then wakes the camera's monitors in trigger mode.
-pub fn trigger(
+/// Trigger: checks the camera and label, fires the camera's software trigger when it has one
+/// (a GenICam camera with `trigger = "software"`: the call answers once that exposure is
+/// received), then wakes the camera's monitors in trigger mode, each to inspect that frame.
+pub async fn trigger(
     state: &AppState,
     request: &pb::TriggerRequest,
 ) -> Result<pb::TriggerResponse, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?;
     check_label(&request.label)?;
-    let (event, monitors) = state
-        .inspection
-        .triggers
-        .fire(camera.id(), request.label.clone());
+    let frame = camera.software_trigger().await?;
+    let (event, monitors) =
+        state
+            .inspection
+            .triggers
+            .fire(camera.id(), request.label.clone(), frame);
     tracing::debug!(
         camera = camera.id(),
         trigger = event.id,
         monitors,
+        ?frame,
         "trigger"
     );
-    Ok(convert::trigger_fired(event.id, monitors))
+    Ok(convert::trigger_fired(event.id, monitors, frame))
 }
 
 /// Tells a task's running monitors of its changes: each holds a receiver of its task's
@@ -243,8 +252,13 @@ pub async fn monitor(
                     };
                     match next {
                         Ok(event) => {
-                            // The first frame captured after the trigger, not one from before.
-                            feed.skip_to_now();
+                            match event.frame {
+                                // Exactly the exposure the camera's trigger made.
+                                Some(sequence) => feed.skip_to(sequence.saturating_sub(1)),
+                                // The first frame captured after the trigger, not one from
+                                // before.
+                                None => feed.skip_to_now(),
+                            }
                             Some(event)
                         }
                         Err(Some(error)) => {

@@ -442,6 +442,7 @@ async fn trigger(
             }
         }
     }
-    let response = crate::inspection::trigger(state, &pb::TriggerRequest { camera_id, label })?;
+    let response =
+        crate::inspection::trigger(state, &pb::TriggerRequest { camera_id, label }).await?;
     Ok(vec![response.trigger_id.into(), response.monitors.into()])
 }

@@ -130,7 +130,7 @@ impl CameraDriver for FilesDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
         let paths = self
             .frames
             .get(self.next)
@@ -158,14 +158,14 @@ impl CameraDriver for FilesDriver {
             .filter_map(|path| path.file_name()?.to_str())
             .collect::<Vec<_>>()
             .join(",");
-        Ok(Capture {
+        Ok(Some(Capture {
             eyes,
             metadata: CaptureMetadata {
                 source: Some(source),
                 ..CaptureMetadata::default()
             },
             captured_at: None,
-        })
+        }))
     }
 
     fn close(&mut self) {

@@ -6,7 +6,7 @@
 //! it is never published, so never inspected. Silence longer than `frame_timeout_ms` is a
 //! failure: the actor closes the device and reopens it with backoff, and health shows it.
 
-use std::time::{Duration, SystemTime};
+use std::time::{Duration, Instant, SystemTime};
 
 use opencv::core::Mat;
 use opencv::prelude::*;
@@ -30,7 +30,12 @@ pub struct GenicamDriver {
     /// Incomplete frames over the driver's life; packet counters of streams already closed.
     incomplete_frames: u64,
     closed_streams: TransportCounters,
+    /// When a triggered camera last showed it is there (a frame, or an answered feature).
+    alive_at: Instant,
 }
+
+/// How long a triggered camera's capture looks for a (hardware-triggered) frame.
+const TRIGGERED_POLL: Duration = Duration::from_millis(20);
 
 /// An open device and its running stream.
 struct Open {
@@ -50,7 +55,38 @@ impl GenicamDriver {
             size: (0, 0),
             incomplete_frames: 0,
             closed_streams: TransportCounters::default(),
+            alive_at: Instant::now(),
         }
+    }
+
+    fn triggered(&self) -> bool {
+        !self.config.trigger.eq_ignore_ascii_case("continuous")
+    }
+
+    /// Puts the device in the configured acquisition mode: free running, or each frame
+    /// started by the software trigger or a line. Selector and activation are set where the
+    /// device has them.
+    fn arm(&self, camera: &Camera) -> Result<(), Error> {
+        let text = |value: &str| FeatureValue::Text(value.into());
+        let optional = |name: &str, value: FeatureValue| match camera.set(name, &value) {
+            Err(Error::Feature(FeatureError::Unknown { .. })) => Ok(()),
+            other => other.map(|_| ()),
+        };
+        if !self.triggered() {
+            return optional("TriggerMode", text("Off"));
+        }
+        optional("TriggerSelector", text("FrameStart"))?;
+        camera.set("TriggerMode", &text("On"))?;
+        let source = if self.config.trigger.eq_ignore_ascii_case("software") {
+            "Software"
+        } else {
+            &self.config.trigger
+        };
+        camera.set("TriggerSource", &text(source))?;
+        if let Some(activation) = &self.config.trigger_activation {
+            camera.set("TriggerActivation", &text(activation))?;
+        }
+        Ok(())
     }
 
     fn tuning(&self) -> StreamTuning {
@@ -250,6 +286,31 @@ fn image(buffer: &Buffer<'_>) -> Result<(Mat, PixelFormat), String> {
     Ok((image, format))
 }
 
+/// A received buffer as a capture, with what the device says of it.
+fn capture_of(buffer: &Buffer<'_>, open: &Open) -> Result<Capture, String> {
+    let (image, format) = image(buffer)?;
+    let (offset_x, offset_y) = buffer.offset();
+    let received = buffer.system_timestamp_ns();
+    let device = DeviceFrame {
+        frame_id: buffer.frame_id(),
+        timestamp_ns: buffer.device_timestamp_ns(),
+        pixel_format: format.name(),
+        offset_x,
+        offset_y,
+    };
+    Ok(Capture {
+        eyes: vec![image],
+        metadata: CaptureMetadata {
+            exposure_us: open.exposure_us,
+            gain_db: open.gain_db,
+            device: Some(device),
+            ..CaptureMetadata::default()
+        },
+        captured_at: (received > 0)
+            .then(|| SystemTime::UNIX_EPOCH + Duration::from_nanos(received)),
+    })
+}
+
 fn control_error(error: Error) -> ControlError {
     match error {
         Error::Feature(error) => {
@@ -283,6 +344,9 @@ impl CameraDriver for GenicamDriver {
     fn open(&mut self) -> Result<(), String> {
         let device = &self.config.device;
         let camera = Camera::open(device).map_err(|error| error.to_string())?;
+        self.arm(&camera).map_err(|error| {
+            format!("cannot set the trigger '{}': {error}", self.config.trigger)
+        })?;
         for setting in &self.config.features {
             camera
                 .set(&setting.name, &feature_value(&setting.value))
@@ -321,9 +385,28 @@ impl CameraDriver for GenicamDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
         let timeout = Duration::from_millis(self.config.frame_timeout_ms);
         let open = self.open.as_ref().ok_or("the camera is not open")?;
+        if self.triggered() {
+            // Frames come when the trigger fires: look briefly (the actor serves Trigger
+            // calls between captures), and ask the device a feature now and then to know it
+            // is still there.
+            if let Some(buffer) =
+                Self::newest_complete(&open.stream, TRIGGERED_POLL, &mut self.incomplete_frames)
+            {
+                let capture = capture_of(&buffer, open)?;
+                self.alive_at = Instant::now();
+                return Ok(Some(capture));
+            }
+            if self.alive_at.elapsed() >= timeout {
+                open.camera
+                    .feature("Width")
+                    .map_err(|error| format!("the triggered camera stopped answering: {error}"))?;
+                self.alive_at = Instant::now();
+            }
+            return Ok(None);
+        }
         let buffer = Self::newest_complete(&open.stream, timeout, &mut self.incomplete_frames)
             .ok_or_else(|| {
                 format!(
@@ -332,29 +415,41 @@ impl CameraDriver for GenicamDriver {
                     self.config.frame_timeout_ms
                 )
             })?;
-        let (image, format) = image(&buffer)?;
-        let (offset_x, offset_y) = buffer.offset();
-        let received = buffer.system_timestamp_ns();
-        let device = DeviceFrame {
-            frame_id: buffer.frame_id(),
-            timestamp_ns: buffer.device_timestamp_ns(),
-            pixel_format: format.name(),
-            offset_x,
-            offset_y,
-        };
+        let capture = capture_of(&buffer, open)?;
         drop(buffer);
-        self.size = (image.cols() as u32, image.rows() as u32);
-        Ok(Capture {
-            eyes: vec![image],
-            metadata: CaptureMetadata {
-                exposure_us: open.exposure_us,
-                gain_db: open.gain_db,
-                device: Some(device),
-                ..CaptureMetadata::default()
-            },
-            captured_at: (received > 0)
-                .then(|| SystemTime::UNIX_EPOCH + Duration::from_nanos(received)),
-        })
+        self.size = (capture.eyes[0].cols() as u32, capture.eyes[0].rows() as u32);
+        Ok(Some(capture))
+    }
+
+    fn software_trigger(&mut self) -> Result<Option<Capture>, ControlError> {
+        if !self.config.trigger.eq_ignore_ascii_case("software") {
+            return Ok(None);
+        }
+        let timeout = Duration::from_millis(self.config.frame_timeout_ms);
+        let open = self
+            .open
+            .as_ref()
+            .ok_or_else(|| control_error(not_open()))?;
+        // Frames already received are from earlier exposures: given back unread, so the one
+        // answered is this trigger's, never an older buffered frame.
+        while let Some(stale) = open.stream.try_pop() {
+            if stale.status() != BufferStatus::Complete {
+                self.incomplete_frames += 1;
+            }
+        }
+        open.camera
+            .execute("TriggerSoftware")
+            .map_err(control_error)?;
+        let buffer = Self::newest_complete(&open.stream, timeout, &mut self.incomplete_frames)
+            .ok_or_else(|| {
+                ControlError::Failed(format!(
+                    "the software trigger gave no complete frame within {} ms",
+                    self.config.frame_timeout_ms
+                ))
+            })?;
+        let capture = capture_of(&buffer, open).map_err(ControlError::Failed)?;
+        self.alive_at = Instant::now();
+        Ok(Some(capture))
     }
 
     fn close(&mut self) {

@@ -109,7 +109,7 @@ impl CameraDriver for OpencvDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
         let mut frame = Mat::default();
         let mut got_frame = self.read_into(&mut frame)?;
         // A recorded video file loops, like the files driver: reopen it at its end (seeking
@@ -135,7 +135,7 @@ impl CameraDriver for OpencvDriver {
         let exposure = capture.get(videoio::CAP_PROP_EXPOSURE).unwrap_or(0.0);
         let gain = capture.get(videoio::CAP_PROP_GAIN).unwrap_or(0.0);
         self.size = (frame.cols() as u32, frame.rows() as u32);
-        Ok(Capture {
+        Ok(Some(Capture {
             eyes: vec![frame],
             metadata: CaptureMetadata {
                 exposure_us: if exposure > 0.0 { exposure as u32 } else { 0 },
@@ -143,7 +143,7 @@ impl CameraDriver for OpencvDriver {
                 ..CaptureMetadata::default()
             },
             captured_at: None,
-        })
+        }))
     }
 
     fn close(&mut self) {

@@ -69,7 +69,7 @@ impl CameraDriver for SyntheticDriver {
 
     /// Exposes the right eye only when someone reads it: a left eye alone is half the work,
     /// and the pixels are the same either way (each eye's noise has its own seed).
-    fn capture(&mut self, needed: EyesNeeded) -> Result<Capture, String> {
+    fn capture(&mut self, needed: EyesNeeded) -> Result<Option<Capture>, String> {
         self.frame_index += 1;
         let eyes = match needed {
             EyesNeeded::Left => self
@@ -82,7 +82,7 @@ impl CameraDriver for SyntheticDriver {
                 .map(|pair| vec![pair.left, pair.right]),
         }
         .map_err(|error| error.to_string())?;
-        Ok(Capture {
+        Ok(Some(Capture {
             eyes,
             metadata: CaptureMetadata {
                 exposure_us: EXPOSURE_US,
@@ -93,7 +93,7 @@ impl CameraDriver for SyntheticDriver {
                 device: None,
             },
             captured_at: None,
-        })
+        }))
     }
 
     fn set_pan_tilt(&mut self, pose: PanTilt) -> Result<(), ControlError> {

@@ -53,12 +53,12 @@ impl CameraDriver for WorkcellDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Capture, String> {
+    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
         let index = self.next;
         self.next += 1;
         let (scene, label) = workcell_frame(index, self.config.seed, self.config.good_per_defect)
             .map_err(|error| error.to_string())?;
-        Ok(Capture {
+        Ok(Some(Capture {
             eyes: vec![scene.image],
             metadata: CaptureMetadata {
                 exposure_us: EXPOSURE_US,
@@ -66,7 +66,7 @@ impl CameraDriver for WorkcellDriver {
                 ..CaptureMetadata::default()
             },
             captured_at: None,
-        })
+        }))
     }
 }
 
