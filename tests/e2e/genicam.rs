@@ -243,6 +243,31 @@ async fn features_change_the_next_frames_and_bad_values_are_refused_changing_not
         .unwrap();
     assert_eq!(response.status(), 400);
 
+    // The CLI: discovery, one feature set (typed from the feature's declaration), a refusal.
+    let discovered = server.rovis(&["cameras", "--discover"]).await;
+    assert!(
+        discovered.contains("E2EFEAT") && discovered.contains(ADDRESS),
+        "{discovered}"
+    );
+    let set = server
+        .rovis_json(&["feature", "line", "ExposureTimeAbs", "20000"])
+        .await;
+    assert_eq!(set["value"]["float"], 20000.0, "{set}");
+    let listed = server.rovis(&["feature", "line"]).await;
+    assert!(
+        listed.contains("PixelFormat") && listed.contains("Mono8"),
+        "{listed}"
+    );
+    let (status, _, stderr) = server
+        .rovis_status(&["feature", "line", "Width", "wide"])
+        .await;
+    assert_ne!(status, 0);
+    assert!(stderr.contains("'Width' is an integer"), "{stderr}");
+    client
+        .set_feature("line", "ExposureTimeAbs", Value::Float(10_000.0))
+        .await
+        .unwrap();
+
     // A new width reaches the next frames (the stream is rebuilt for the smaller payload).
     let (_, _, sequence) = frame_after(&client, 0).await;
     let set = client

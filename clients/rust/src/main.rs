@@ -70,8 +70,12 @@ struct Arguments {
 enum Command {
     /// Is the server serving? (grpc.health.v1)
     Health,
-    /// List cameras with their properties and health.
-    Cameras,
+    /// List cameras with their properties and health (--discover: the GenICam devices the
+    /// server's host sees, configured or not).
+    Cameras(cli::cameras::CamerasArguments),
+    /// A GenICam camera's features: all of them, one, or one set to a value (checked by the
+    /// server against the device's declared range).
+    Feature(cli::cameras::FeatureArguments),
     Frame(cli::cameras::FrameArguments),
     Stream(cli::cameras::StreamArguments),
     PanTilt(cli::cameras::PanTiltArguments),
@@ -192,7 +196,8 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
                 println!("{}", status.as_str_name());
             }
         }
-        Command::Cameras => cli::cameras::cameras(&client, json).await?,
+        Command::Cameras(arguments) => cli::cameras::cameras(&client, arguments, json).await?,
+        Command::Feature(arguments) => cli::cameras::feature(&client, arguments, json).await?,
         Command::Frame(arguments) => cli::cameras::frame(&client, arguments, json).await?,
         Command::Stream(arguments) => cli::cameras::stream(&client, arguments, json).await?,
         Command::PanTilt(arguments) => cli::cameras::pan_tilt(&client, arguments, json).await?,

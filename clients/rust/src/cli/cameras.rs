@@ -10,12 +10,93 @@ use rovis_client::{RovisClient, proto as pb};
 
 use super::files::{encoding_for, strip_image_data, write_frame};
 use super::parse::EyeArgument;
-use super::print::{print_calibration, print_cameras, print_ground_truth, print_json, show};
+use super::print::{
+    print_calibration, print_cameras, print_devices, print_features, print_ground_truth,
+    print_json, show,
+};
 
-/// `rovis cameras`.
-pub async fn cameras(client: &RovisClient, json: bool) -> anyhow::Result<()> {
+#[derive(Debug, clap::Args)]
+pub struct CamerasArguments {
+    /// List the GenICam devices (GigE Vision, USB3 Vision) the server's host sees instead:
+    /// what a [cameras.genicam] `device` may name. Takes about a second.
+    #[arg(long)]
+    discover: bool,
+}
+
+/// `rovis cameras [--discover]`.
+pub async fn cameras(
+    client: &RovisClient,
+    arguments: CamerasArguments,
+    json: bool,
+) -> anyhow::Result<()> {
+    if arguments.discover {
+        let devices = client.discover_devices().await?;
+        return show(json, &devices, |devices| print_devices(&devices.devices));
+    }
     let cameras = client.list_cameras().await?;
     show(json, &cameras, |cameras| print_cameras(&cameras.cameras))
+}
+
+/// Read or set a GenICam camera's features.
+#[derive(Debug, clap::Args)]
+pub struct FeatureArguments {
+    camera: String,
+    /// The feature (ExposureTime, PixelFormat, Width, ...); none lists every feature.
+    name: Option<String>,
+    /// The value to write, read as the feature's type (a number, true/false, an entry).
+    value: Option<String>,
+    /// Execute the command feature NAME (TriggerSoftware) instead of setting a value.
+    #[arg(long, conflicts_with = "value")]
+    execute: bool,
+}
+
+/// `rovis feature CAMERA [NAME [VALUE]]`.
+pub async fn feature(
+    client: &RovisClient,
+    arguments: FeatureArguments,
+    json: bool,
+) -> anyhow::Result<()> {
+    let FeatureArguments {
+        camera,
+        name,
+        value,
+        execute,
+    } = arguments;
+    let Some(name) = name else {
+        if execute {
+            bail!("--execute needs the command feature's NAME");
+        }
+        let features = client.list_features(&camera).await?;
+        return show(json, &features, |features| {
+            print_features(&features.features)
+        });
+    };
+    let feature = match (value, execute) {
+        (_, true) => client.execute_feature(&camera, &name).await?,
+        (Some(value), false) => {
+            let declared = client.get_feature(&camera, &name).await?;
+            client
+                .set_feature(&camera, &name, typed_value(&declared, &value))
+                .await?
+        }
+        (None, false) => client.get_feature(&camera, &name).await?,
+    };
+    show(json, &feature, |feature| {
+        print_features(std::slice::from_ref(feature))
+    })
+}
+
+/// `text` as the feature's type wants it. Text that does not parse goes as text, so the
+/// server's refusal names the feature and the type it takes.
+fn typed_value(feature: &pb::CameraFeature, text: &str) -> pb::feature_value::Value {
+    use pb::feature_value::Value;
+    let parsed = match feature.r#type() {
+        pb::FeatureType::Integer => text.parse().ok().map(Value::Integer),
+        pb::FeatureType::Float => text.parse().ok().map(Value::Float),
+        pb::FeatureType::Boolean => text.parse().ok().map(Value::Boolean),
+        _ => None,
+    };
+    parsed.unwrap_or_else(|| Value::Text(text.to_owned()))
 }
 
 /// Save the newest frame of a camera to an image file.

@@ -20,6 +20,68 @@ pub fn print_json(value: &impl Serialize) -> anyhow::Result<()> {
     Ok(())
 }
 
+pub fn print_devices(devices: &[pb::GenicamDevice]) {
+    if devices.is_empty() {
+        println!(
+            "no GenICam device answered (check the network interface, MTU and firewall: GigE Vision discovery is UDP port 3956)"
+        );
+        return;
+    }
+    println!(
+        "{:<26} {:<14} {:<18} {:<14} {:<16} {:<10}",
+        "ID", "VENDOR", "MODEL", "SERIAL", "ADDRESS", "PROTOCOL"
+    );
+    for device in devices {
+        println!(
+            "{:<26} {:<14} {:<18} {:<14} {:<16} {:<10}",
+            device.id, device.vendor, device.model, device.serial, device.address, device.protocol
+        );
+    }
+}
+
+pub fn print_features(features: &[pb::CameraFeature]) {
+    println!(
+        "{:<28} {:<11} {:<10} {:<20} {}",
+        "NAME", "TYPE", "ACCESS", "VALUE", "ALLOWED"
+    );
+    let name = |text: &str, prefix: &str| text.trim_start_matches(prefix).to_lowercase();
+    for feature in features {
+        use pb::feature_value::Value;
+        let value = match feature
+            .value
+            .as_ref()
+            .and_then(|value| value.value.as_ref())
+        {
+            Some(Value::Integer(number)) => number.to_string(),
+            Some(Value::Float(number)) => number.to_string(),
+            Some(Value::Boolean(flag)) => flag.to_string(),
+            Some(Value::Text(text)) => text.clone(),
+            None => "-".into(),
+        };
+        let allowed = match &feature.range {
+            Some(pb::camera_feature::Range::IntegerRange(range)) if range.increment > 1 => {
+                format!("{}..={} step {}", range.min, range.max, range.increment)
+            }
+            Some(pb::camera_feature::Range::IntegerRange(range)) => {
+                format!("{}..={}", range.min, range.max)
+            }
+            Some(pb::camera_feature::Range::FloatRange(range)) => {
+                format!("{}..={}", range.min, range.max)
+            }
+            None => feature.entries.join(" | "),
+        };
+        println!(
+            "{:<28} {:<11} {:<10} {:<20} {} {}",
+            feature.name,
+            name(feature.r#type().as_str_name(), "FEATURE_TYPE_"),
+            name(feature.access().as_str_name(), "FEATURE_ACCESS_"),
+            value,
+            allowed,
+            feature.unit
+        );
+    }
+}
+
 pub fn print_cameras(cameras: &[pb::CameraInfo]) {
     println!(
         "{:<14} {:<10} {:>9} {:<6} {:>6} {:<9} {:<6} {:<13} {:>9} {:>7}",

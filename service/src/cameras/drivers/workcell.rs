@@ -79,10 +79,10 @@ mod tests {
     fn frames_are_14_mp_assemblies_labelled_with_what_is_wrong() {
         let mut driver = WorkcellDriver::new(&WorkcellCameraConfig::default(), "line 1");
         assert_eq!(driver.describe().width, 4608);
-        let first = driver.capture(EyesNeeded::Left).unwrap();
+        let first = driver.capture(EyesNeeded::Left).unwrap().unwrap();
         assert_eq!((first.eyes[0].cols(), first.eyes[0].rows()), (4608, 3288));
         assert_eq!(first.metadata.source.as_deref(), Some("assembly 0: good"));
-        let second = driver.capture(EyesNeeded::Left).unwrap();
+        let second = driver.capture(EyesNeeded::Left).unwrap().unwrap();
         assert_eq!(
             second.metadata.source.as_deref(),
             Some("assembly 1: ring damaged")
@@ -90,7 +90,7 @@ mod tests {
         // The same config shows the same frames again.
         let mut again = WorkcellDriver::new(&WorkcellCameraConfig::default(), "line 1");
         assert_eq!(
-            again.capture(EyesNeeded::Left).unwrap().eyes[0]
+            again.capture(EyesNeeded::Left).unwrap().unwrap().eyes[0]
                 .data_bytes()
                 .unwrap(),
             first.eyes[0].data_bytes().unwrap()
