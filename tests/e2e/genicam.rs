@@ -502,3 +502,37 @@ async fn one_software_trigger_gives_one_inspection_of_exactly_the_exposure_it_fi
         .unwrap();
     assert_eq!(health.frames_captured, 3);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_config_feature_the_device_refuses_keeps_the_camera_closed_saying_why() {
+    let _emulator = Emulator::start("E2ECONF", 0).await;
+    let server = TestServer::start(config_with(vec![gige_camera(
+        ADDRESS,
+        "features = [{ name = \"Width\", value = 100000 }]",
+    )]))
+    .await;
+    let client = server.client().await;
+    wait_until("the refused feature shows in the camera's health", || {
+        let client = client.clone();
+        async move {
+            let health = client.list_cameras().await.unwrap().cameras[0]
+                .health
+                .clone()
+                .unwrap();
+            health
+                .last_error
+                .contains("the config's feature Width was refused")
+        }
+    })
+    .await;
+    let health = client.list_cameras().await.unwrap().cameras[0]
+        .health
+        .clone()
+        .unwrap();
+    assert!(
+        health.last_error.contains("100000 is outside"),
+        "{}",
+        health.last_error
+    );
+    assert_eq!(health.frames_captured, 0);
+}

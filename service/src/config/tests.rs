@@ -766,3 +766,50 @@ fn without_the_simulator_there_are_no_default_cameras_and_its_drivers_are_refuse
     };
     cameras::validate(&[files], false).expect("a files camera needs no simulator");
 }
+
+#[test]
+fn a_genicam_camera_reads_its_features_in_order_and_bad_keys_are_named() {
+    let good = write(
+        "[[cameras]]\nid = \"line\"\n[cameras.genicam]\ndevice = \"21234567\"\ntrigger = \"software\"\n\
+         features = [{ name = \"PixelFormat\", value = \"BayerRG8\" }, { name = \"ExposureTime\", value = 8000.0 }, \
+         { name = \"Width\", value = 2048 }, { name = \"ReverseX\", value = true }]\n",
+    );
+    let config = Config::load(Some(good.path()), &BTreeMap::new(), &Overrides::default()).unwrap();
+    let genicam = config.cameras[0].genicam.clone().unwrap();
+    use super::FeatureSettingValue::{Boolean, Float, Integer, Text};
+    let features: Vec<_> = genicam
+        .features
+        .iter()
+        .map(|feature| (feature.name.as_str(), feature.value.clone()))
+        .collect();
+    assert_eq!(
+        features,
+        [
+            ("PixelFormat", Text("BayerRG8".into())),
+            ("ExposureTime", Float(8000.0)),
+            ("Width", Integer(2048)),
+            ("ReverseX", Boolean(true)),
+        ]
+    );
+    assert_eq!((genicam.buffers, genicam.trigger.as_str()), (8, "software"));
+    for (table, named) in [
+        ("device = \"\"", "genicam.device"),
+        ("device = \"x\"\nbuffers = 1", "genicam.buffers"),
+        (
+            "device = \"x\"\ntrigger = \"when ready\"",
+            "genicam.trigger",
+        ),
+        (
+            "device = \"x\"\nframe_timeout_ms = 5",
+            "genicam.frame_timeout_ms",
+        ),
+        ("device = \"x\"\nexposure = 5", "exposure"),
+    ] {
+        let bad = write(&format!(
+            "[[cameras]]\nid = \"line\"\n[cameras.genicam]\n{table}\n"
+        ));
+        let error =
+            Config::load(Some(bad.path()), &BTreeMap::new(), &Overrides::default()).unwrap_err();
+        assert!(error.to_string().contains(named), "{table}: {error}");
+    }
+}

@@ -41,8 +41,8 @@ pub fn print_devices(devices: &[pb::GenicamDevice]) {
 
 pub fn print_features(features: &[pb::CameraFeature]) {
     println!(
-        "{:<28} {:<11} {:<10} {:<20} {}",
-        "NAME", "TYPE", "ACCESS", "VALUE", "ALLOWED"
+        "{:<28} {:<11} {:<10} {:<20} ALLOWED",
+        "NAME", "TYPE", "ACCESS", "VALUE"
     );
     let name = |text: &str, prefix: &str| text.trim_start_matches(prefix).to_lowercase();
     for feature in features {
