@@ -109,8 +109,9 @@ case "$command" in
     (cd tests/browser && npm ci --no-audit --no-fund --loglevel=error && npm test)
     ;;
   bench)
-    install_packages "${PACKAGES[@]}"
-    cargo bench -p rovis-vision -p rovis-sim -p rovis-service "$@"
+    # aravis-tools: the GenICam benchmark streams from Aravis's emulator to arv-camera-test-0.8.
+    install_packages "${PACKAGES[@]}" aravis-tools
+    cargo bench -p rovis-vision -p rovis-sim -p rovis-service -p rovis-e2e "$@"
     ;;
   *)
     sed -n '2,6p' "$0" | sed 's/^# \{0,1\}//'
