@@ -99,25 +99,14 @@ impl GenicamDriver {
         }
     }
 
-    /// Stops acquisition, replaces the stream with one sized for the present payload, and
-    /// starts again: after a feature changed the frame's size or format. The old stream goes
-    /// first: the device sends to one stream channel, which the new stream then takes.
-    fn restart_stream(&mut self) -> Result<(), Error> {
-        let tuning = self.tuning();
-        let buffers = self.config.buffers as usize;
-        let Open {
-            camera,
-            stream,
-            exposure_us,
-            gain_db,
-            ..
-        } = self.open.take().ok_or_else(not_open)?;
-        let _ = camera.stop_acquisition();
-        self.closed_streams = add(self.closed_streams, stream_counters(&stream));
-        drop(stream);
-        let stream = camera.stream(buffers, &tuning)?;
+    /// Creates the stream for the present payload, starts acquisition, and keeps the camera
+    /// open with the size, exposure and gain now in force.
+    fn start(&mut self, camera: Camera) -> Result<(), Error> {
+        let stream = camera.stream(self.config.buffers as usize, &self.tuning())?;
         let payload = camera.payload()?;
         camera.start_acquisition()?;
+        let (exposure_us, gain_db) = exposure_and_gain(&camera);
+        self.size = frame_size(&camera).unwrap_or(self.size);
         self.open = Some(Open {
             camera,
             stream,
@@ -126,6 +115,17 @@ impl GenicamDriver {
             gain_db,
         });
         Ok(())
+    }
+
+    /// Stops acquisition and starts again with a new stream, after a feature changed the
+    /// frame's size or format. The old stream goes first: the device sends to one stream
+    /// channel, which the new stream then takes.
+    fn restart_stream(&mut self) -> Result<(), Error> {
+        let Open { camera, stream, .. } = self.open.take().ok_or_else(not_open)?;
+        let _ = camera.stop_acquisition();
+        self.closed_streams = add(self.closed_streams, stream_counters(&stream));
+        drop(stream);
+        self.start(camera)
     }
 
     fn set_feature(&mut self, name: &str, value: &FeatureValue) -> Result<Feature, Error> {
@@ -143,10 +143,11 @@ impl GenicamDriver {
             other => other?,
         };
         let open = self.open.as_mut().ok_or_else(not_open)?;
-        (open.exposure_us, open.gain_db) = exposure_and_gain(&open.camera);
-        self.size = frame_size(&open.camera).unwrap_or(self.size);
         if open.camera.payload()? != open.payload {
             self.restart_stream()?;
+        } else {
+            (open.exposure_us, open.gain_db) = exposure_and_gain(&open.camera);
+            self.size = frame_size(&open.camera).unwrap_or(self.size);
         }
         Ok(feature)
     }
@@ -158,9 +159,9 @@ impl GenicamDriver {
         timeout: Duration,
         incomplete: &mut u64,
     ) -> Option<Buffer<'a>> {
-        let deadline = std::time::Instant::now() + timeout;
+        let deadline = Instant::now() + timeout;
         loop {
-            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            let left = deadline.saturating_duration_since(Instant::now());
             let first = stream.pop(left)?;
             let mut newest = None;
             for buffer in std::iter::once(first).chain(std::iter::from_fn(|| stream.try_pop())) {
@@ -354,35 +355,7 @@ impl CameraDriver for GenicamDriver {
                     format!("the config's feature {} was refused: {error}", setting.name)
                 })?;
         }
-        let stream = camera
-            .stream(self.config.buffers as usize, &self.tuning())
-            .map_err(|error| error.to_string())?;
-        let payload = camera.payload().map_err(|error| error.to_string())?;
-        camera
-            .start_acquisition()
-            .map_err(|error| error.to_string())?;
-        let (exposure_us, gain_db) = exposure_and_gain(&camera);
-        let width = camera
-            .feature("Width")
-            .ok()
-            .and_then(|feature| feature.value);
-        let height = camera
-            .feature("Height")
-            .ok()
-            .and_then(|feature| feature.value);
-        if let (Some(FeatureValue::Integer(width)), Some(FeatureValue::Integer(height))) =
-            (width, height)
-        {
-            self.size = (width.max(0) as u32, height.max(0) as u32);
-        }
-        self.open = Some(Open {
-            camera,
-            stream,
-            payload,
-            exposure_us,
-            gain_db,
-        });
-        Ok(())
+        self.start(camera).map_err(|error| error.to_string())
     }
 
     fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
