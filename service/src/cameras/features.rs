@@ -15,9 +15,7 @@ pub async fn discover_devices() -> Result<pb::DiscoverDevicesResponse, ServiceEr
     let devices = tokio::task::spawn_blocking(rovis_genicam::discover)
         .await
         .map_err(|error| ServiceError::Internal(format!("discovery failed: {error}")))?;
-    Ok(pb::DiscoverDevicesResponse {
-        devices: devices.into_iter().map(convert::genicam_device).collect(),
-    })
+    Ok(convert::discovered_devices(devices))
 }
 
 pub async fn list_features(
@@ -26,10 +24,7 @@ pub async fn list_features(
 ) -> Result<pb::ListFeaturesResponse, ServiceError> {
     let camera = state.cameras.get(&request.camera_id)?;
     let features = camera.features(FeatureRequest::List).await?;
-    Ok(pb::ListFeaturesResponse {
-        camera_id: request.camera_id.clone(),
-        features: features.into_iter().map(convert::camera_feature).collect(),
-    })
+    Ok(convert::camera_features(&request.camera_id, features))
 }
 
 pub async fn get_feature(

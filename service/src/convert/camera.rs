@@ -281,6 +281,24 @@ pub fn chessboard_pattern(
     })
 }
 
+/// DiscoverDevices' answer.
+pub fn discovered_devices(devices: Vec<rovis_genicam::DeviceInfo>) -> pb::DiscoverDevicesResponse {
+    pb::DiscoverDevicesResponse {
+        devices: devices.into_iter().map(genicam_device).collect(),
+    }
+}
+
+/// ListFeatures' answer.
+pub fn camera_features(
+    camera_id: &str,
+    features: Vec<rovis_genicam::Feature>,
+) -> pb::ListFeaturesResponse {
+    pb::ListFeaturesResponse {
+        camera_id: camera_id.to_owned(),
+        features: features.into_iter().map(camera_feature).collect(),
+    }
+}
+
 /// A discovered GenICam device.
 pub fn genicam_device(device: rovis_genicam::DeviceInfo) -> pb::GenicamDevice {
     pb::GenicamDevice {
