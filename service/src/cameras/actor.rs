@@ -129,7 +129,7 @@ impl Actor {
             self.count_transport();
             match captured {
                 Ok(Some(capture)) => {
-                    self.publish(capture, started);
+                    let _ = self.publish(capture, started);
                     backoff = self.timing.reconnect_initial;
                 }
                 Ok(None) => {
@@ -187,7 +187,8 @@ impl Actor {
         health.reconnect_attempts = 0;
     }
 
-    fn publish(&mut self, capture: super::Capture, started: SystemTime) {
+    /// Publishes a capture as the camera's newest frame; answers the frame.
+    fn publish(&mut self, capture: super::Capture, started: SystemTime) -> Arc<Frame> {
         self.sequence += 1;
         let frame = Frame {
             sequence: self.sequence,
@@ -196,7 +197,8 @@ impl Actor {
             metadata: capture.metadata,
         };
         let captured_at = frame.captured_at;
-        self.frames.send_replace(Some(Arc::new(frame)));
+        let frame = Arc::new(frame);
+        self.frames.send_replace(Some(frame.clone()));
         self.metrics.frames_captured.inc();
         let mut health = lock(&self.shared.health);
         if health.state != CameraState::Streaming {
@@ -207,6 +209,7 @@ impl Actor {
         health.reconnect_attempts = 0;
         health.last_frame_time = Some(captured_at);
         health.last_sequence = self.sequence;
+        frame
     }
 
     /// Adds what the driver's transport counted since the last look to the metrics and health
@@ -348,12 +351,8 @@ impl Actor {
                 let started = SystemTime::now();
                 let result = self.guarded_control(|driver| driver.software_trigger());
                 self.count_transport();
-                let answer = result.map(|capture| {
-                    capture.map(|capture| {
-                        self.publish(capture, started);
-                        self.sequence
-                    })
-                });
+                let answer =
+                    result.map(|capture| capture.map(|capture| self.publish(capture, started)));
                 let _ = reply.send(answer);
             }
             Command::Features(request, reply) => {

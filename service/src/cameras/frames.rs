@@ -194,13 +194,6 @@ impl FrameFeed {
         self.last_sent = None;
     }
 
-    /// Makes the next frame the first published after `sequence` (a triggered exposure's
-    /// predecessor), with no rate wait.
-    pub fn skip_to(&mut self, sequence: u64) {
-        self.last_sequence = sequence;
-        self.last_sent = None;
-    }
-
     /// The next frame; `None` when the stream should end quietly (the client went away, or
     /// the server is stopping), an error when the camera stopped.
     pub async fn next<T>(

@@ -99,9 +99,9 @@ enum Command {
     SetIllumination(Illumination, oneshot::Sender<Result<u64, ControlError>>),
     #[cfg(feature = "sim")]
     SceneTruth(oneshot::Sender<Result<SceneTruth, ControlError>>),
-    /// Answers the sequence of the frame the trigger exposed, or None when the camera has no
+    /// Answers the frame the trigger exposed, as published, or None when the camera has no
     /// software trigger.
-    SoftwareTrigger(oneshot::Sender<Result<Option<u64>, ControlError>>),
+    SoftwareTrigger(oneshot::Sender<Result<Option<Arc<Frame>>, ControlError>>),
     Features(
         FeatureRequest,
         oneshot::Sender<Result<Vec<rovis_genicam::Feature>, ControlError>>,
@@ -376,8 +376,8 @@ impl CameraHandle {
     }
 
     /// Fires the camera's software trigger, when it is in software-trigger mode, and answers
-    /// the sequence of the frame that exposure was published as; None for other cameras.
-    pub async fn software_trigger(&self) -> Result<Option<u64>, ServiceError> {
+    /// the frame that exposure was published as; None for other cameras.
+    pub async fn software_trigger(&self) -> Result<Option<Arc<Frame>>, ServiceError> {
         let result = self.command(Command::SoftwareTrigger).await?;
         result.map_err(|error| self.control_error(error, None, "camera_id"))
     }

@@ -26,13 +26,14 @@ const TRIGGER_QUEUE: usize = 64;
 const MAX_LABEL_CHARS: usize = 128;
 
 /// One software trigger of a camera.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone)]
 pub struct TriggerEvent {
     pub id: u64,
     pub label: String,
     /// The frame the camera's software trigger exposed, for a camera that has one: the one
-    /// frame inspected for this trigger. None: the first frame captured after it.
-    pub frame: Option<u64>,
+    /// frame inspected for this trigger, handed over itself (a later frame published before
+    /// a monitor looks cannot take its place). None: the first frame captured after it.
+    pub frame: Option<Arc<crate::cameras::Frame>>,
 }
 
 #[derive(Debug)]
@@ -67,7 +68,12 @@ impl Triggers {
     }
 
     /// Sends the next trigger; returns it and how many monitors took it.
-    fn fire(&self, camera: &str, label: String, frame: Option<u64>) -> (TriggerEvent, usize) {
+    fn fire(
+        &self,
+        camera: &str,
+        label: String,
+        frame: Option<Arc<crate::cameras::Frame>>,
+    ) -> (TriggerEvent, usize) {
         self.with_channel(camera, |channel| {
             channel.last_id += 1;
             let event = TriggerEvent {
@@ -108,6 +114,7 @@ pub async fn trigger(
     let camera = state.cameras.get(&request.camera_id)?;
     check_label(&request.label)?;
     let frame = camera.software_trigger().await?;
+    let sequence = frame.as_ref().map(|frame| frame.sequence);
     let (event, monitors) =
         state
             .inspection
@@ -117,10 +124,10 @@ pub async fn trigger(
         camera = camera.id(),
         trigger = event.id,
         monitors,
-        ?frame,
+        ?sequence,
         "trigger"
     );
-    Ok(convert::trigger_fired(event.id, monitors, frame))
+    Ok(convert::trigger_fired(event.id, monitors, sequence))
 }
 
 /// Tells a task's running monitors of its changes: each holds a receiver of its task's
@@ -252,12 +259,10 @@ pub async fn monitor(
                     };
                     match next {
                         Ok(event) => {
-                            match event.frame {
-                                // Exactly the exposure the camera's trigger made.
-                                Some(sequence) => feed.skip_to(sequence.saturating_sub(1)),
-                                // The first frame captured after the trigger, not one from
-                                // before.
-                                None => feed.skip_to_now(),
+                            // The first frame captured after the trigger, not one from before
+                            // (unless the trigger brings its own exposure, taken below).
+                            if event.frame.is_none() {
+                                feed.skip_to_now();
                             }
                             Some(event)
                         }
@@ -271,9 +276,14 @@ pub async fn monitor(
                 }
             };
             // A deleted task ends the stream as a failed frame would, with its reason.
-            let next = tokio::select! {
-                next = feed.next(&sender) => next,
-                () = deleted(&mut gone) => Some(Err(task_deleted(&prepared))),
+            let exposed = trigger.as_ref().and_then(|trigger| trigger.frame.clone());
+            let next = match exposed {
+                // Exactly the exposure the camera's software trigger made.
+                Some(frame) => Some(Ok(frame)),
+                None => tokio::select! {
+                    next = feed.next(&sender) => next,
+                    () = deleted(&mut gone) => Some(Err(task_deleted(&prepared))),
+                },
             };
             let Some(next) = next else {
                 return;
