@@ -101,6 +101,17 @@ pub enum RawLayout {
     },
 }
 
+impl RawLayout {
+    /// Bytes one pixel takes in this layout (rows have no padding).
+    pub fn bytes_per_pixel(self) -> usize {
+        match self {
+            RawLayout::Bgr8 | RawLayout::Rgb8 => 3,
+            RawLayout::Gray8 | RawLayout::Bayer(_) => 1,
+            RawLayout::Gray16 { .. } | RawLayout::Bayer16 { .. } => 2,
+        }
+    }
+}
+
 /// The 2x2 cell of a Bayer mosaic, read from its top-left pixel along the first row, then the
 /// second (RGGB: red at (0,0), green at (1,0) and (0,1), blue at (1,1)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -173,18 +184,19 @@ pub fn from_raw(
     layout: RawLayout,
 ) -> Result<Mat, VisionError> {
     check_pixels(width, height)?;
-    let (channels, bytes_per_sample) = match layout {
-        RawLayout::Bgr8 | RawLayout::Rgb8 => (3, 1),
-        RawLayout::Gray8 | RawLayout::Bayer(_) => (1, 1),
-        RawLayout::Gray16 { bits } | RawLayout::Bayer16 { bits, .. } => {
-            if !(9..=16).contains(&bits) {
-                return Err(VisionError::UnsupportedImage {
-                    reason: format!("16-bit pixels have 9..16 significant bits, not {bits}"),
-                });
-            }
-            (1, 2)
-        }
+    if let RawLayout::Gray16 { bits } | RawLayout::Bayer16 { bits, .. } = layout
+        && !(9..=16).contains(&bits)
+    {
+        return Err(VisionError::UnsupportedImage {
+            reason: format!("16-bit pixels have 9..16 significant bits, not {bits}"),
+        });
+    }
+    let channels: u64 = if matches!(layout, RawLayout::Bgr8 | RawLayout::Rgb8) {
+        3
+    } else {
+        1
     };
+    let bytes_per_sample = layout.bytes_per_pixel() as u64 / channels;
     if matches!(layout, RawLayout::Bayer(_) | RawLayout::Bayer16 { .. })
         && (!width.is_multiple_of(2) || !height.is_multiple_of(2))
     {

@@ -204,11 +204,7 @@ fn stream_counters(stream: &Stream) -> TransportCounters {
 /// The exposure and gain in force, for each frame's metadata (read once per change, not per
 /// frame: each read is a round trip to the device).
 fn exposure_and_gain(camera: &Camera) -> (u32, f64) {
-    let number = |name: &str| match camera.feature(name).ok()?.value? {
-        FeatureValue::Float(value) => Some(value),
-        FeatureValue::Integer(value) => Some(value as f64),
-        _ => None,
-    };
+    let number = |name: &str| number(camera, name);
     let exposure = number("ExposureTime").or_else(|| number("ExposureTimeAbs"));
     let gain = number("Gain").or_else(|| number("GainRaw"));
     (
@@ -219,11 +215,17 @@ fn exposure_and_gain(camera: &Camera) -> (u32, f64) {
 
 /// The frame size the device is set to (ListCameras shows it before the next frame).
 fn frame_size(camera: &Camera) -> Option<(u32, u32)> {
-    let integer = |name: &str| match camera.feature(name).ok()?.value? {
-        FeatureValue::Integer(value) => u32::try_from(value).ok(),
-        _ => None,
-    };
+    let integer = |name: &str| u32::try_from(number(camera, name)? as i64).ok();
     Some((integer("Width")?, integer("Height")?))
+}
+
+/// A numeric feature's present value; None when the device lacks it or cannot say.
+fn number(camera: &Camera, name: &str) -> Option<f64> {
+    match camera.feature(name).ok()?.value? {
+        FeatureValue::Float(value) => Some(value),
+        FeatureValue::Integer(value) => Some(value as f64),
+        _ => None,
+    }
 }
 
 fn feature_value(value: &FeatureSettingValue) -> FeatureValue {
@@ -269,12 +271,7 @@ fn image(buffer: &Buffer<'_>) -> Result<(Mat, PixelFormat), String> {
         )
     })?;
     let (width, height) = (buffer.width(), buffer.height());
-    let bytes_per_pixel = match layout {
-        RawLayout::Bgr8 | RawLayout::Rgb8 => 3,
-        RawLayout::Gray16 { .. } | RawLayout::Bayer16 { .. } => 2,
-        RawLayout::Gray8 | RawLayout::Bayer(_) => 1,
-    };
-    let needed = width as usize * height as usize * bytes_per_pixel;
+    let needed = width as usize * height as usize * layout.bytes_per_pixel();
     let data = buffer.data();
     let pixels = data.get(..needed).ok_or_else(|| {
         format!(
