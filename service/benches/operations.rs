@@ -18,7 +18,7 @@ mod common;
 use criterion::{Criterion, criterion_group};
 use opencv::core::{Mat, Rect};
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::cameras::{Eye, EyesNeeded};
+use rovis_service::cameras::Eye;
 use rovis_service::config::Config;
 use rovis_service::segmentation::segment::segment_and_recognize;
 use rovis_service::server::{Started, start};
@@ -62,7 +62,7 @@ fn fixture() -> Fixture {
         .expect("the default camera")
         .clone();
     let frame = runtime
-        .block_on(camera.frame_after(0, Duration::from_secs(30), EyesNeeded::Left))
+        .block_on(camera.frame_after(0, Duration::from_secs(30), Eye::Left))
         .expect("a frame")
         .eye(Eye::Left)
         .expect("left eye")

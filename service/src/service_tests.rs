@@ -10,7 +10,7 @@ use tower::ServiceExt;
 
 use opencv::prelude::*;
 
-use crate::cameras::{Eye, EyesNeeded};
+use crate::cameras::Eye;
 use crate::config::{CameraConfig, Config};
 use crate::server::{Started, start};
 
@@ -253,7 +253,7 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
     // A request for a frame newer than the newest gets one, captured for it…
     let newest = camera.newest_sequence();
     let frame = camera
-        .frame_after(newest, std::time::Duration::from_secs(30), EyesNeeded::Left)
+        .frame_after(newest, std::time::Duration::from_secs(30), Eye::Left)
         .await
         .expect("a fresh frame");
     assert!(frame.sequence > newest);
@@ -268,7 +268,7 @@ async fn an_idle_synthetic_camera_renders_nothing_until_a_frame_is_asked_for() {
     // …until the keep-warm time has passed: then it parks (not parking fails the test).
     until_idle(&camera).await;
     // A subscription keeps it capturing; dropping it lets it idle again.
-    let mut subscription = camera.subscribe(EyesNeeded::Left);
+    let mut subscription = camera.subscribe(Eye::Left);
     for _ in 0..3 {
         subscription
             .changed()
@@ -300,7 +300,7 @@ async fn a_synthetic_camera_exposes_the_right_eye_only_for_its_readers() {
     let wait = std::time::Duration::from_secs(30);
     let next_left = || async {
         camera
-            .frame_after(camera.newest_sequence(), wait, EyesNeeded::Left)
+            .frame_after(camera.newest_sequence(), wait, Eye::Left)
             .await
             .expect("a left frame")
     };
@@ -313,7 +313,7 @@ async fn a_synthetic_camera_exposes_the_right_eye_only_for_its_readers() {
     // Asked for both while the camera is warm with left-only frames: the next pair, never a
     // fresh left-only frame.
     let pair = camera
-        .frame_after(0, wait, EyesNeeded::Both)
+        .frame_after(0, wait, Eye::Right)
         .await
         .expect("a pair");
     assert!(pair.sequence > left.sequence);
@@ -322,7 +322,7 @@ async fn a_synthetic_camera_exposes_the_right_eye_only_for_its_readers() {
         pair.eye(Eye::Right).expect("right").size().expect("size"),
         pair.eye(Eye::Left).expect("left").size().expect("size")
     );
-    let mut subscription = camera.subscribe(EyesNeeded::Both);
+    let mut subscription = camera.subscribe(Eye::Right);
     let mut last = pair.sequence;
     for _ in 0..3 {
         let frame = subscription.newer_than(last).await.expect("frames");

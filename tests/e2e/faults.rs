@@ -11,7 +11,7 @@ use rovis_e2e::{
     wait_until,
 };
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, EyesNeeded};
+use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, Eye};
 use rovis_service::config::{CameraConfig, FilesCameraConfig, OpencvCameraConfig};
 
 /// A device that panics on its third capture, then cannot be opened twice, then works:
@@ -36,7 +36,7 @@ impl CameraDriver for FlakyDriver {
         }
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
+    fn capture(&mut self, _needed: Eye) -> Result<Option<Capture>, String> {
         let count = self.captures.fetch_add(1, Ordering::SeqCst) + 1;
         if count == 3 {
             panic!("driver bug on capture {count}");
@@ -340,7 +340,7 @@ impl CameraDriver for NeverDelivers {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
+    fn capture(&mut self, _needed: Eye) -> Result<Option<Capture>, String> {
         self.captures.fetch_add(1, Ordering::SeqCst);
         Err("no data on the link".into())
     }
@@ -412,7 +412,7 @@ impl CameraDriver for HangingDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
+    fn capture(&mut self, _needed: Eye) -> Result<Option<Capture>, String> {
         while self.hang.load(Ordering::SeqCst) {
             self.hung_since
                 .lock()

@@ -9,7 +9,7 @@ use rovis_e2e::{
     TestServer, binary, config_with, factory_of, fault_camera, refusal, synthetic_camera,
 };
 use rovis_proto::rovis::v1 as pb;
-use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, EyesNeeded};
+use rovis_service::cameras::{CameraDescription, CameraDriver, Capture, Eye};
 use rovis_service::config::CameraConfig;
 
 use super::security::{Pki, port};
@@ -32,7 +32,7 @@ impl CameraDriver for StuckDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
+    fn capture(&mut self, _needed: Eye) -> Result<Option<Capture>, String> {
         while !self.released.load(Ordering::SeqCst) {
             std::thread::sleep(Duration::from_millis(20));
         }

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant, SystemTime};
 use tokio::sync::watch;
 use tracing::{info, warn};
 
-use super::driver::{CameraDriver, DriverFactory, EyesNeeded, TransportCounters};
+use super::driver::{CameraDriver, DriverFactory, Eye, TransportCounters};
 use super::{
     ActorTiming, CameraHandle, CameraHealth, CameraMetrics, CameraState, Command, Frame, Shared,
     lock,
@@ -285,11 +285,11 @@ impl Actor {
 
     /// The eyes to capture: an on-demand camera exposes the right eye only while someone wants
     /// it (or did within the keep-warm time); any other camera delivers what it has.
-    fn eyes_needed(&self) -> EyesNeeded {
+    fn eyes_needed(&self) -> Eye {
         if !self.on_demand || self.shared.demand[1].now_or_within(self.timing.keep_warm) {
-            EyesNeeded::Both
+            Eye::Right
         } else {
-            EyesNeeded::Left
+            Eye::Left
         }
     }
 

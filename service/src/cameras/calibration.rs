@@ -13,7 +13,7 @@ use rovis_vision::stereo::calibration::{
 use rovis_vision::stereo::calibration_files;
 
 use crate::cameras::sources::{StereoImages, claimed_size, decode_pair};
-use crate::cameras::{CameraHandle, EyesNeeded};
+use crate::cameras::{CameraHandle, Eye};
 use crate::config::DriverConfig;
 use crate::convert;
 use crate::error::ServiceError;
@@ -242,7 +242,7 @@ impl PairFeed {
                     tokio::time::sleep(*interval).await;
                 }
                 let frame = camera
-                    .frame_after(*last_sequence, state.frame_wait(), EyesNeeded::Both)
+                    .frame_after(*last_sequence, state.frame_wait(), Eye::Right)
                     .await?;
                 *last_sequence = frame.sequence;
                 Ok(Some((

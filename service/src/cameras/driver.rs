@@ -13,7 +13,7 @@ use rovis_vision::pan_tilt::PanTilt;
 #[cfg(feature = "sim")]
 pub use crate::model::camera::SceneTruth;
 pub use crate::model::camera::{
-    CameraDescription, CaptureMetadata, EyesNeeded, FeatureRequest, TransportCounters,
+    CameraDescription, CaptureMetadata, Eye, FeatureRequest, TransportCounters,
 };
 
 /// One capture from a driver: one image per eye (left first), 8-bit BGR.
@@ -47,10 +47,10 @@ pub trait CameraDriver: Send {
     /// Opens (or reopens) the device.
     fn open(&mut self) -> Result<(), String>;
     /// Captures the next frame; blocks at most about one frame period. It must hold at least
-    /// the eyes `needed` names; a device that exposes its eyes together returns all of them,
+    /// the eye `needed` and those left of it; a device that exposes its eyes together returns all of them,
     /// while a renderer can skip the ones nobody reads. `None`: no frame this period, and
     /// nothing wrong (a triggered camera waiting for its trigger).
-    fn capture(&mut self, needed: EyesNeeded) -> Result<Option<Capture>, String>;
+    fn capture(&mut self, needed: Eye) -> Result<Option<Capture>, String>;
     /// Releases the device after a failure, before the next `open`.
     fn close(&mut self) {}
     fn set_pan_tilt(&mut self, _pose: PanTilt) -> Result<(), ControlError> {

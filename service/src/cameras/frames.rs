@@ -13,7 +13,7 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding::ImageFormat;
 
 use crate::cameras::EyeSelection;
-use crate::cameras::{CameraHandle, Eye, EyesNeeded, Frame, FrameSubscription};
+use crate::cameras::{CameraHandle, Eye, Frame, FrameSubscription};
 use crate::convert;
 use crate::error::ServiceError;
 use crate::runtime::streams::{self, StreamReceiver, StreamSender};
@@ -77,7 +77,7 @@ pub fn stream_frames(
     // Capacity 1: a slow reader holds the producer back, which then sends the newest frame
     // rather than a queue of old ones.
     Ok(streams::spawn(permit, 1, move |sender| async move {
-        let feed = FrameFeed::new(&state, camera, EyesNeeded::of(&eyes), min_interval);
+        let feed = FrameFeed::new(&state, camera, Eye::rightmost(&eyes), min_interval);
         let camera_id = feed.camera().id().to_owned();
         feed.pump(&sender, max_frames, |frame| {
             let (state, camera_id, eyes) = (&state, &camera_id, eyes.clone());
@@ -102,7 +102,7 @@ pub async fn encoded_frame(
         .frame_after(
             request.after_sequence,
             state.frame_wait(),
-            EyesNeeded::of(&eyes),
+            Eye::rightmost(&eyes),
         )
         .await?;
     encode(state, camera.id(), frame, eyes, request.format).await
@@ -168,7 +168,7 @@ impl FrameFeed {
     pub fn new(
         state: &AppState,
         camera: CameraHandle,
-        needed: EyesNeeded,
+        needed: Eye,
         min_interval: Duration,
     ) -> Self {
         Self {

@@ -12,7 +12,7 @@ use std::time::Duration;
 use bytes::Bytes;
 use tokio::sync::watch;
 
-use crate::cameras::{CameraHandle, Eye, EyesNeeded};
+use crate::cameras::{CameraHandle, Eye};
 use crate::error::ServiceError;
 use crate::runtime::cpu::JobContext;
 use crate::state::AppState;
@@ -147,7 +147,7 @@ async fn serve(
     eye: Eye,
     sender: &watch::Sender<Option<Arc<LiveFrame>>>,
 ) -> Ended {
-    let mut frames = camera.subscribe(EyesNeeded::for_eye(eye));
+    let mut frames = camera.subscribe(eye);
     let mut shutting_down = state.shutting_down.clone();
     let period = Duration::from_secs_f64(1.0 / LIVE_VIEW_FPS);
     let mut last_sequence = sender.borrow().as_ref().map_or(0, |frame| frame.sequence);

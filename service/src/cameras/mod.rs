@@ -45,7 +45,7 @@ use crate::error::ServiceError;
 #[cfg(feature = "sim")]
 pub use crate::model::camera::SceneTruth;
 pub use crate::model::camera::{
-    CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, EyeSelection, EyesNeeded,
+    CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, EyeSelection,
     FeatureRequest, Frame,
 };
 use crate::runtime::metrics::CameraMetrics;
@@ -186,10 +186,10 @@ impl CameraHandle {
         })
     }
 
-    /// A receiver of the newest frames with the eyes `needed` names, for streaming. While it
+    /// A receiver of the newest frames holding the eye `needed` and those left of it, for streaming. While it
     /// is alive the camera captures at its frame rate; an on-demand camera stops again when the
     /// last one is dropped.
-    pub fn subscribe(&self, needed: EyesNeeded) -> FrameSubscription {
+    pub fn subscribe(&self, needed: Eye) -> FrameSubscription {
         FrameSubscription {
             frames: self.frames.clone(),
             _demand: self.want_frames(needed),
@@ -207,8 +207,8 @@ impl CameraHandle {
     }
 
     /// Registers a reader and wakes an idle on-demand camera.
-    fn want_frames(&self, needed: EyesNeeded) -> Demand {
-        for wanted in &self.shared.demand[..needed.count()] {
+    fn want_frames(&self, needed: Eye) -> Demand {
+        for wanted in &self.shared.demand[..=needed.index()] {
             wanted.readers.fetch_add(1, Ordering::SeqCst);
         }
         // The actor may be gone (shutting down); the frame wait reports that.
@@ -225,7 +225,7 @@ impl CameraHandle {
     /// before an on-demand camera idled (the scene may have changed since), or by a device that
     /// has stalled without failing: a request then waits for a new frame and, if none comes
     /// within its wait, answers UNAVAILABLE rather than let a robot act on an old image.
-    fn fresh_newest(&self, needed: EyesNeeded) -> Option<Arc<Frame>> {
+    fn fresh_newest(&self, needed: Eye) -> Option<Arc<Frame>> {
         let newest = self
             .frames
             .borrow()
@@ -245,7 +245,7 @@ impl CameraHandle {
         &self,
         after_sequence: u64,
         wait: Duration,
-        needed: EyesNeeded,
+        needed: Eye,
     ) -> Result<Arc<Frame>, ServiceError> {
         let health = self.health();
         if health.state == CameraState::Reconnecting || health.state == CameraState::Stopped {
@@ -258,7 +258,7 @@ impl CameraHandle {
                 // A reader served at once still wants frames: without this, a client calling
                 // in a loop would let the camera idle after its keep-warm time, and one call
                 // in every few seconds would wait for a new capture.
-                self.shared.demand[..needed.count()]
+                self.shared.demand[..=needed.index()]
                     .iter()
                     .for_each(Wanted::touch);
                 return Ok(frame);
@@ -422,7 +422,7 @@ impl CameraHandle {
 pub struct FrameSubscription {
     frames: watch::Receiver<Option<Arc<Frame>>>,
     _demand: Demand,
-    needed: EyesNeeded,
+    needed: Eye,
 }
 
 impl FrameSubscription {
@@ -465,12 +465,12 @@ impl std::ops::DerefMut for FrameSubscription {
 #[derive(Debug)]
 struct Demand {
     shared: Arc<Shared>,
-    needed: EyesNeeded,
+    needed: Eye,
 }
 
 impl Drop for Demand {
     fn drop(&mut self) {
-        for wanted in &self.shared.demand[..self.needed.count()] {
+        for wanted in &self.shared.demand[..=self.needed.index()] {
             wanted.touch();
             wanted.readers.fetch_sub(1, Ordering::SeqCst);
         }

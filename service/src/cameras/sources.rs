@@ -7,9 +7,9 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_vision::encoding;
 use rovis_vision::stereo::camera_model::CameraCalibration;
 
+use crate::cameras::EyeSelection;
 use crate::cameras::frames::eyes_for;
 use crate::cameras::{CameraHandle, Eye, Frame};
-use crate::cameras::{EyeSelection, EyesNeeded};
 use crate::convert::{self, UploadEncoding};
 use crate::error::ServiceError;
 use crate::state::AppState;
@@ -126,9 +126,7 @@ pub async fn resolve(
     match source {
         pb::frame_source::Source::Camera(camera_ref) => {
             let (camera, eye) = camera_eye(state, camera_ref, "source.camera.eye")?;
-            let frame = camera
-                .frame_after(0, state.frame_wait(), EyesNeeded::for_eye(eye))
-                .await?;
+            let frame = camera.frame_after(0, state.frame_wait(), eye).await?;
             Ok(SourceImage::Camera {
                 camera: Arc::from(camera.id()),
                 frame,

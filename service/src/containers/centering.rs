@@ -10,7 +10,7 @@ use std::time::Instant;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::container::centering::{Centering, Step, pixel_error};
 
-use crate::cameras::{CameraHandle, Eye, EyesNeeded, HeadLease};
+use crate::cameras::{CameraHandle, Eye, HeadLease};
 use crate::containers::detect::locate;
 use crate::convert;
 use crate::error::ServiceError;
@@ -102,10 +102,7 @@ impl Run<'_> {
                     reason: "the server is shutting down".into(),
                 });
             }
-            let frame = self
-                .camera
-                .frame_after(after, wait, EyesNeeded::Left)
-                .await?;
+            let frame = self.camera.frame_after(after, wait, Eye::Left).await?;
             let pose = frame
                 .metadata
                 .pan_tilt

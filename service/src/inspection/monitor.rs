@@ -11,7 +11,6 @@ use tokio::sync::broadcast;
 
 use super::inspect::{RunOptions, prepare, run_inspection};
 use super::tasks::check_size;
-use crate::cameras::EyesNeeded;
 use crate::cameras::frames::FrameFeed;
 use crate::cameras::sources;
 use crate::convert;
@@ -235,7 +234,7 @@ pub async fn monitor(
     let permit = state.gate.open_stream()?;
     Ok(streams::spawn(permit, 1, move |sender| async move {
         let camera_id: Arc<str> = Arc::from(camera.id());
-        let mut feed = FrameFeed::new(&state, camera, EyesNeeded::for_eye(eye), min_interval);
+        let mut feed = FrameFeed::new(&state, camera, eye, min_interval);
         let mut shutting_down = state.shutting_down.clone();
         let mut sent = 0u32;
         loop {

@@ -14,7 +14,13 @@ use crate::error::ServiceError;
 
 /// An eye of a camera; HTTP queries write it `eye=left` or `eye=right` (left when left out,
 /// the only eye of a mono camera).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, serde::Deserialize)]
+///
+/// Eyes are ordered from the left, and a frame holds them from the left: the left eye alone,
+/// or both. So one eye also says which eyes a reader needs a frame to hold ("through the
+/// right eye" is the stereo pair). A camera that renders its frames exposes the right eye only
+/// while someone needs it, since it costs as much as the left; a real stereo device delivers
+/// both anyway.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Eye {
     #[default]
@@ -29,6 +35,11 @@ impl Eye {
             Eye::Right => 1,
         }
     }
+
+    /// The eye a frame must hold for every one of `eyes`: the rightmost (left when none).
+    pub fn rightmost(eyes: &[Eye]) -> Eye {
+        eyes.iter().copied().max().unwrap_or_default()
+    }
 }
 
 /// One published capture. Stereo eyes were exposed together and share the timestamp.
@@ -37,50 +48,16 @@ pub struct Frame {
     pub sequence: u64,
     pub captured_at: SystemTime,
     /// Left (or only) eye first; 8-bit BGR. Only the left eye when the camera renders on
-    /// demand and nobody wanted the right one ([`EyesNeeded`]).
+    /// demand and nobody wanted the right one (see [`Eye`]).
     pub eyes: Vec<Mat>,
     pub metadata: CaptureMetadata,
 }
 
-/// The eyes a reader needs, counted from the left: the left eye alone, or both (a stereo
-/// pair, or the right eye, which comes only with the left). A camera that renders its frames
-/// exposes only the eyes someone needs, since the right eye costs as much as the left; a real
-/// stereo device delivers both anyway.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum EyesNeeded {
-    Left,
-    Both,
-}
-
-impl EyesNeeded {
-    pub fn for_eye(eye: Eye) -> Self {
-        match eye {
-            Eye::Left => EyesNeeded::Left,
-            Eye::Right => EyesNeeded::Both,
-        }
-    }
-
-    pub fn of(eyes: &[Eye]) -> Self {
-        eyes.iter()
-            .map(|eye| Self::for_eye(*eye))
-            .max()
-            .unwrap_or(EyesNeeded::Left)
-    }
-
-    /// How many images, left first, a frame must hold.
-    pub fn count(self) -> usize {
-        match self {
-            EyesNeeded::Left => 1,
-            EyesNeeded::Both => 2,
-        }
-    }
-}
-
 impl Frame {
-    /// True when the frame holds every eye `needed` names. A frame a renderer exposed for
-    /// left-eye readers has no right eye, and a reader of both waits for the next one.
-    pub fn has(&self, needed: EyesNeeded) -> bool {
-        self.eyes.len() >= needed.count()
+    /// True when the frame holds the eye `through` and those left of it. A frame a renderer
+    /// exposed for left-eye readers has no right eye, and a reader of both waits for the next.
+    pub fn has(&self, through: Eye) -> bool {
+        self.eyes.len() > through.index()
     }
 
     /// The eye's image; a frame without it is a driver bug (INTERNAL), since requests are

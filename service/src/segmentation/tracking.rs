@@ -7,9 +7,9 @@ use std::time::Instant;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::segment::{Tracker, TrackerParams};
 
+use crate::cameras::Frame;
 use crate::cameras::frames::{self, FrameFeed};
 use crate::cameras::sources;
-use crate::cameras::{EyesNeeded, Frame};
 use crate::convert;
 use crate::error::ServiceError;
 use crate::runtime::streams::{self, StreamReceiver};
@@ -57,7 +57,7 @@ pub fn track_segmentation(
     let camera = camera.clone();
     let permit = state.gate.open_stream()?;
     Ok(streams::spawn(permit, 1, move |sender| async move {
-        FrameFeed::new(&state, camera, EyesNeeded::for_eye(eye), min_interval)
+        FrameFeed::new(&state, camera, eye, min_interval)
             .pump(&sender, max_frames, |frame| {
                 step(&state, &tracker, frame, eye)
             })

@@ -9,7 +9,7 @@ use rovis_vision::stereo::calibration_files::from_named_texts;
 use rovis_vision::stereo::camera_model::CameraCalibration;
 use rovis_vision::stereo::reconstruct::reconstruct as reconstruct_pair;
 
-use crate::cameras::EyesNeeded;
+use crate::cameras::Eye;
 use crate::cameras::sources::{StereoImages, decode_pair};
 use crate::convert;
 use crate::error::ServiceError;
@@ -36,7 +36,7 @@ async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair
             }
             let calibration = crate::cameras::describe::calibration_of(camera)?;
             let frame = camera
-                .frame_after(0, state.frame_wait(), EyesNeeded::Both)
+                .frame_after(0, state.frame_wait(), Eye::Right)
                 .await?;
             Ok(Pair {
                 images: StereoImages::Frame(frame),

@@ -8,9 +8,7 @@ use opencv::core::Mat;
 use opencv::imgcodecs;
 use opencv::prelude::*;
 
-use crate::cameras::driver::{
-    CameraDescription, CameraDriver, Capture, CaptureMetadata, EyesNeeded,
-};
+use crate::cameras::driver::{CameraDescription, CameraDriver, Capture, CaptureMetadata, Eye};
 
 /// File endings read as images.
 const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff", "ppm", "pgm"];
@@ -130,7 +128,7 @@ impl CameraDriver for FilesDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
+    fn capture(&mut self, _needed: Eye) -> Result<Option<Capture>, String> {
         let paths = self
             .frames
             .get(self.next)

@@ -17,7 +17,7 @@ use rovis_genicam::{
 use rovis_vision::encoding::{BayerPattern, RawLayout, from_raw};
 
 use crate::cameras::driver::{
-    CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, EyesNeeded,
+    CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, Eye,
 };
 use crate::config::{FeatureSettingValue, GenicamCameraConfig};
 use crate::model::camera::{DeviceFrame, FeatureRequest, TransportCounters};
@@ -355,7 +355,7 @@ impl CameraDriver for GenicamDriver {
         self.start(camera).map_err(|error| error.to_string())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
+    fn capture(&mut self, _needed: Eye) -> Result<Option<Capture>, String> {
         let timeout = Duration::from_millis(self.config.frame_timeout_ms);
         let open = self.open.as_ref().ok_or("the camera is not open")?;
         if self.triggered() {

@@ -6,9 +6,7 @@ use opencv::prelude::*;
 use opencv::videoio::{self, VideoCapture};
 use rovis_vision::stereo::camera_model::CameraCalibration;
 
-use crate::cameras::driver::{
-    CameraDescription, CameraDriver, Capture, CaptureMetadata, EyesNeeded,
-};
+use crate::cameras::driver::{CameraDescription, CameraDriver, Capture, CaptureMetadata, Eye};
 use crate::config::OpencvCameraConfig;
 use crate::config::redact::without_userinfo;
 
@@ -109,7 +107,7 @@ impl CameraDriver for OpencvDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
+    fn capture(&mut self, _needed: Eye) -> Result<Option<Capture>, String> {
         let mut frame = Mat::default();
         let mut got_frame = self.read_into(&mut frame)?;
         // A recorded video file loops, like the files driver: reopen it at its end (seeking

@@ -4,7 +4,7 @@ use rovis_sim::{Illumination, StereoRig, SyntheticStereoCamera};
 use rovis_vision::pan_tilt::PanTilt;
 
 use crate::cameras::driver::{
-    CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, EyesNeeded, SceneTruth,
+    CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, Eye, SceneTruth,
 };
 use crate::config::SyntheticCameraConfig;
 
@@ -69,14 +69,14 @@ impl CameraDriver for SyntheticDriver {
 
     /// Exposes the right eye only when someone reads it: a left eye alone is half the work,
     /// and the pixels are the same either way (each eye's noise has its own seed).
-    fn capture(&mut self, needed: EyesNeeded) -> Result<Option<Capture>, String> {
+    fn capture(&mut self, needed: Eye) -> Result<Option<Capture>, String> {
         self.frame_index += 1;
         let eyes = match needed {
-            EyesNeeded::Left => self
+            Eye::Left => self
                 .camera
                 .render_left(self.frame_index)
                 .map(|left| vec![left]),
-            EyesNeeded::Both => self
+            Eye::Right => self
                 .camera
                 .render(self.frame_index)
                 .map(|pair| vec![pair.left, pair.right]),

@@ -5,9 +5,7 @@
 
 use rovis_sim::headlamp::{HEADLAMP_HEIGHT, HEADLAMP_WIDTH, workcell_frame};
 
-use crate::cameras::driver::{
-    CameraDescription, CameraDriver, Capture, CaptureMetadata, EyesNeeded,
-};
+use crate::cameras::driver::{CameraDescription, CameraDriver, Capture, CaptureMetadata, Eye};
 use crate::config::WorkcellCameraConfig;
 
 /// The exposure reported in frame metadata (the simulation has no exposure control).
@@ -53,7 +51,7 @@ impl CameraDriver for WorkcellDriver {
         Ok(())
     }
 
-    fn capture(&mut self, _needed: EyesNeeded) -> Result<Option<Capture>, String> {
+    fn capture(&mut self, _needed: Eye) -> Result<Option<Capture>, String> {
         let index = self.next;
         self.next += 1;
         let (scene, label) = workcell_frame(index, self.config.seed, self.config.good_per_defect)
@@ -79,10 +77,10 @@ mod tests {
     fn frames_are_14_mp_assemblies_labelled_with_what_is_wrong() {
         let mut driver = WorkcellDriver::new(&WorkcellCameraConfig::default(), "line 1");
         assert_eq!(driver.describe().width, 4608);
-        let first = driver.capture(EyesNeeded::Left).unwrap().unwrap();
+        let first = driver.capture(Eye::Left).unwrap().unwrap();
         assert_eq!((first.eyes[0].cols(), first.eyes[0].rows()), (4608, 3288));
         assert_eq!(first.metadata.source.as_deref(), Some("assembly 0: good"));
-        let second = driver.capture(EyesNeeded::Left).unwrap().unwrap();
+        let second = driver.capture(Eye::Left).unwrap().unwrap();
         assert_eq!(
             second.metadata.source.as_deref(),
             Some("assembly 1: ring damaged")
@@ -90,7 +88,7 @@ mod tests {
         // The same config shows the same frames again.
         let mut again = WorkcellDriver::new(&WorkcellCameraConfig::default(), "line 1");
         assert_eq!(
-            again.capture(EyesNeeded::Left).unwrap().unwrap().eyes[0]
+            again.capture(Eye::Left).unwrap().unwrap().eyes[0]
                 .data_bytes()
                 .unwrap(),
             first.eyes[0].data_bytes().unwrap()
