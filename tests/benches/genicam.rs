@@ -8,7 +8,11 @@
 //! Summary (`cargo bench` only): Aravis's GigE Vision emulator at its largest size (2048x2048,
 //! BayerRG8) streamed to `arv-camera-test-0.8` and then to rovis's receiver, each for a few
 //! seconds: CPU per complete frame of each process (user + system, from /proc, which counts
-//! Aravis's receive thread too), and rovis's split into receiving and demosaicing.
+//! Aravis's receive thread too), and rovis's split into receiving and demosaicing. Then
+//! trigger to verdict: rovisd with the emulator in software-trigger mode at that size, a
+//! monitor in trigger mode running a whole-frame task, and the latency of each part split
+//! into the Trigger call (the camera thread, TriggerSoftware, exposure and transfer, the
+//! conversion), the inspection (`millis` of the result) and delivery to the monitor.
 #![allow(
     clippy::expect_used,
     clippy::unwrap_used,
@@ -26,7 +30,10 @@ use criterion::{Criterion, criterion_group};
 use opencv::core::Mat;
 use opencv::prelude::*;
 use rovis_e2e::gige::{ADDRESS, Emulator};
+use rovis_e2e::{TestServer, config_with};
 use rovis_genicam::{BufferStatus, Camera, FeatureValue, StreamTuning};
+use rovis_proto::rovis::v1 as pb;
+use rovis_service::config::CameraConfig;
 use rovis_vision::encoding::{BayerPattern, RawLayout, from_raw};
 
 const SIDE: u32 = 2048;
@@ -175,6 +182,87 @@ fn summary() {
         ms(convert),
         ms(receive) / ms(aravis).max(0.001)
     );
+    let (call, verdict, inspection) = runtime.block_on(trigger_to_verdict());
+    println!(
+        "summary: genicam trigger to verdict, 2048x2048 BayerRG8, whole-frame blob_count, median of {TRIGGERS}: {:.1} ms = \
+         Trigger call {:.1} ms (of which demosaic {:.1} ms; the rest camera thread, TriggerSoftware, exposure and transfer) \
+         + inspection {:.1} ms + delivery {:.1} ms",
+        ms(verdict),
+        ms(call),
+        ms(rovis),
+        ms(inspection),
+        ms(verdict.saturating_sub(call + inspection))
+    );
+}
+
+/// Triggers fired for the latency figures.
+const TRIGGERS: usize = 15;
+
+/// A whole-frame check, as a presence check on a part would be: dark blobs by Otsu.
+const WHOLE_FRAME_TASK: &str = "name = \"frame\"\ndescription = \"dark blobs over the whole frame\"\n\
+    [[steps]]\nname = \"blobs\"\nkind = \"blob_count\"\nregion = [0, 0, 2048, 2048]\n\
+    min_area_px = 50\nmin_count = 0\nmax_count = 1000000\n";
+
+/// Median trigger-call, verdict and inspection times over [`TRIGGERS`] triggers.
+async fn trigger_to_verdict() -> (Duration, Duration, Duration) {
+    let genicam = toml::from_str(&format!(
+        "device = \"{ADDRESS}\"\ntrigger = \"software\"\nfeatures = [\
+         {{ name = \"Width\", value = {SIDE} }}, {{ name = \"Height\", value = {SIDE} }}, \
+         {{ name = \"PixelFormat\", value = \"BayerRG8\" }}]"
+    ))
+    .unwrap();
+    let camera = CameraConfig {
+        frame_rate_hz: Some(25.0),
+        synthetic: None,
+        genicam: Some(genicam),
+        ..CameraConfig::synthetic("line")
+    };
+    let server = TestServer::start(config_with(vec![camera])).await;
+    server.wait_ready().await;
+    let client = server.client().await;
+    client
+        .put_task(pb::PutTaskRequest {
+            document: WHOLE_FRAME_TASK.into(),
+            format: pb::TaskFormat::Toml as i32,
+        })
+        .await
+        .unwrap();
+    let mut results = client
+        .monitor_inspections(pb::MonitorInspectionsRequest {
+            task: "frame".into(),
+            camera: Some(pb::CameraRef {
+                camera_id: "line".into(),
+                eye: 0,
+            }),
+            on_trigger: true,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    let (mut calls, mut verdicts, mut inspections) = (Vec::new(), Vec::new(), Vec::new());
+    for part in 0..TRIGGERS {
+        let fired_at = Instant::now();
+        client
+            .trigger(pb::TriggerRequest {
+                camera_id: "line".into(),
+                label: format!("part-{part}"),
+            })
+            .await
+            .unwrap();
+        calls.push(fired_at.elapsed());
+        let result = futures::StreamExt::next(&mut results)
+            .await
+            .unwrap()
+            .unwrap();
+        verdicts.push(fired_at.elapsed());
+        inspections.push(Duration::from_secs_f64(result.millis / 1e3));
+    }
+    server.stop().await;
+    let median = |mut values: Vec<Duration>| {
+        values.sort();
+        values[values.len() / 2]
+    };
+    (median(calls), median(verdicts), median(inspections))
 }
 
 criterion_group!(benches, benchmarks);

@@ -1,18 +1,27 @@
 //! GenICam cameras against Aravis's GigE Vision emulator on real sockets: discovery, frames
 //! that are the emulator's test pattern to the pixel (Mono8, RGB8, a Bayer format after
-//! demosaicing), features changed and refused, frames missing packets skipped, and the
-//! camera killed and brought back.
+//! demosaicing), features changed and refused, frames missing packets skipped, the camera
+//! killed and brought back, and software and line triggers reaching the trigger-mode monitors.
 //!
 //! The emulator's pattern (aravis 0.8.26, src/arvfakecamera.c, `diagonal_ramp`): pixel (x, y)
 //! of frame `id` has the value `(x + y + id) % 255` (times a gain/exposure scale that is 1 at
 //! the emulator's defaults), grey for Mono8 and through a jet colour map for colour formats.
 
-use opencv::core::{Mat, Vec3b};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use opencv::core::{CV_8UC3, Mat, Scalar, Vec3b};
 use opencv::prelude::*;
 use rovis_e2e::gige::{ADDRESS, Emulator};
-use rovis_e2e::{TestServer, config_with, metric, refusal, wait_until};
+use rovis_e2e::{
+    TestServer, config_with, factory_of, fault_camera, metric, next_of, refusal, synthetic_camera,
+    wait_until,
+};
 use rovis_proto::rovis::v1 as pb;
 use rovis_proto::rovis::v1::feature_value::Value;
+use rovis_service::cameras::{
+    CameraDescription, CameraDriver, Capture, CaptureMetadata, DeviceFrame, Eye,
+};
 use rovis_service::config::CameraConfig;
 use rovis_vision::encoding::{BayerPattern, RawLayout, decode, from_raw};
 
@@ -535,4 +544,150 @@ async fn a_config_feature_the_device_refuses_keeps_the_camera_closed_saying_why(
         health.last_error
     );
     assert_eq!(health.frames_captured, 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_line_triggered_camera_is_armed_on_its_line_and_refuses_a_software_trigger() {
+    let _emulator = Emulator::start("E2ELINE", 0).await;
+    let server = TestServer::start(config_with(vec![gige_camera(
+        ADDRESS,
+        "trigger = \"Line0\"\ntrigger_activation = \"RisingEdge\"",
+    )]))
+    .await;
+    server.wait_ready().await;
+    let client = server.client().await;
+    let source = client.get_feature("line", "TriggerSource").await.unwrap();
+    assert_eq!(source.value.unwrap().value, Some(text("Line0")));
+    let mode = client.get_feature("line", "TriggerMode").await.unwrap();
+    assert_eq!(mode.value.unwrap().value, Some(text("On")));
+    let error = client
+        .trigger(pb::TriggerRequest {
+            camera_id: "line".into(),
+            label: "part".into(),
+        })
+        .await
+        .unwrap_err();
+    let (code, _, message) = refusal(error);
+    assert_eq!(code, tonic::Code::FailedPrecondition, "{message}");
+    assert!(message.contains("input line Line0"), "{message}");
+    let health = client.list_cameras().await.unwrap().cameras[0]
+        .health
+        .clone()
+        .unwrap();
+    assert_eq!(health.frames_captured, 0, "{health:?}");
+}
+
+/// A camera whose input line the test pulses: one frame per pulse, marked as the GenICam driver
+/// marks a hardware-triggered frame. The emulator has no input line to pulse (with
+/// TriggerSource Line0 it sends nothing), so the pulse is what this driver stands in for.
+struct PulsedLine {
+    pulses: Arc<AtomicU64>,
+    sent: u64,
+}
+
+impl CameraDriver for PulsedLine {
+    fn describe(&self) -> CameraDescription {
+        CameraDescription {
+            width: 128,
+            height: 96,
+            ..fault_camera("pulsed", "a camera triggered by its Line1")
+        }
+    }
+
+    fn open(&mut self) -> Result<(), String> {
+        Ok(())
+    }
+
+    fn capture(&mut self, _needed: Eye) -> Result<Option<Capture>, String> {
+        if self.sent >= self.pulses.load(Ordering::SeqCst) {
+            return Ok(None);
+        }
+        self.sent += 1;
+        let grey = Scalar::all((self.sent * 40 % 255) as f64);
+        let image = Mat::new_rows_cols_with_default(96, 128, CV_8UC3, grey)
+            .map_err(|error| error.to_string())?;
+        Ok(Some(Capture {
+            eyes: vec![image],
+            metadata: CaptureMetadata {
+                device: Some(DeviceFrame {
+                    frame_id: self.sent,
+                    trigger_line: Some("Line1".into()),
+                    ..DeviceFrame::default()
+                }),
+                ..CaptureMetadata::default()
+            },
+            captured_at: None,
+        }))
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_frame_a_line_triggers_is_one_trigger_mode_inspection_none_skipped() {
+    let pulses = Arc::new(AtomicU64::new(0));
+    let driver_pulses = pulses.clone();
+    let camera = synthetic_camera("line");
+    let factory = factory_of(move || PulsedLine {
+        pulses: driver_pulses.clone(),
+        sent: 0,
+    });
+    let server = TestServer::start_with_drivers(
+        config_with(vec![camera.clone()]),
+        Some(vec![(camera, factory)]),
+    )
+    .await;
+    let client = server.client().await;
+    client
+        .put_task(pb::PutTaskRequest {
+            document: rovis_e2e::blob_task("part", "any frame passes"),
+            format: pb::TaskFormat::Toml as i32,
+        })
+        .await
+        .unwrap();
+    let monitor = || {
+        client.monitor_inspections(pb::MonitorInspectionsRequest {
+            task: "part".into(),
+            camera: Some(pb::CameraRef {
+                camera_id: "line".into(),
+                eye: 0,
+            }),
+            on_trigger: true,
+            ..Default::default()
+        })
+    };
+    // Two monitors: each sees every part. Both are subscribed once their streams are answered.
+    let (mut first, mut second) = (monitor().await.unwrap(), monitor().await.unwrap());
+    // Five parts at once: faster than a monitor inspects, so they queue and none is lost.
+    pulses.fetch_add(5, Ordering::SeqCst);
+    for results in [&mut first, &mut second] {
+        for part in 1..=5u64 {
+            let result = next_of(results, &format!("part {part}")).await.unwrap();
+            assert_eq!(
+                (
+                    result.trigger_id,
+                    result.trigger_label.as_str(),
+                    result.frame_sequence,
+                    result.origin
+                ),
+                (part, "Line1", part, pb::InspectionOrigin::Trigger as i32),
+                "{result:?}"
+            );
+        }
+    }
+    // The next part is the sixth frame, not a repeat of one already inspected.
+    pulses.fetch_add(1, Ordering::SeqCst);
+    let result = next_of(&mut first, "part 6").await.unwrap();
+    assert_eq!((result.trigger_id, result.frame_sequence), (6, 6));
+    let frame = client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "line".into(),
+            after_sequence: 5,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    let device = frame.metadata.unwrap().device.unwrap();
+    assert_eq!(
+        (device.frame_id, device.trigger_line.as_str()),
+        (6, "Line1")
+    );
 }

@@ -323,6 +323,18 @@ where
     }
 }
 
+/// The next item of a stream, failing the test (naming `what`) when none comes within the
+/// patience a real server is given: a stream that goes quiet is a failure, not a hang.
+pub async fn next_of<S>(stream: &mut S, what: &str) -> S::Item
+where
+    S: futures::Stream + Unpin,
+{
+    tokio::time::timeout(PATIENCE, futures::StreamExt::next(stream))
+        .await
+        .unwrap_or_else(|_| panic!("gave up waiting for {what}"))
+        .unwrap_or_else(|| panic!("the stream ended before {what}"))
+}
+
 /// Decodes PNG or JPEG bytes with OpenCV.
 pub fn decode(bytes: &[u8]) -> opencv::core::Mat {
     opencv::imgcodecs::imdecode(

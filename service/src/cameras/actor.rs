@@ -35,6 +35,7 @@ pub(super) fn spawn(
         pan_tilt: Mutex::new(driver.pan_tilt()),
         head_holder: Mutex::new(None),
         calibration: Mutex::new(None),
+        line_frames: tokio::sync::broadcast::channel(super::LINE_FRAME_QUEUE).0,
         demand: Default::default(),
     });
     let on_demand = driver.renders_on_demand();
@@ -199,6 +200,12 @@ impl Actor {
         let captured_at = frame.captured_at;
         let frame = Arc::new(frame);
         self.frames.send_replace(Some(frame.clone()));
+        let line_triggered =
+            (frame.metadata.device.as_ref()).is_some_and(|device| device.trigger_line.is_some());
+        if line_triggered {
+            // Nobody listening (no trigger-mode monitor) is not an error.
+            let _ = self.shared.line_frames.send(frame.clone());
+        }
         self.metrics.frames_captured.inc();
         let mut health = lock(&self.shared.health);
         if health.state != CameraState::Streaming {

@@ -38,6 +38,9 @@ pub enum ControlError {
     /// The driver broke (panicked) while handling the request.
     #[error("{0}")]
     Failed(String),
+    /// The camera's frames are triggered by this input line, not by software.
+    #[error("triggered by its input line {0}")]
+    LineTriggered(String),
 }
 
 /// A camera device. Errors are plain strings for the operator: the actor records them as the

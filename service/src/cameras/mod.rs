@@ -31,7 +31,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
 use std::time::{Duration, Instant, SystemTime};
 
-use tokio::sync::{oneshot, watch};
+use tokio::sync::{broadcast, oneshot, watch};
 
 #[cfg(feature = "sim")]
 use rovis_sim::Illumination;
@@ -45,10 +45,13 @@ use crate::error::ServiceError;
 #[cfg(feature = "sim")]
 pub use crate::model::camera::SceneTruth;
 pub use crate::model::camera::{
-    CameraDescription, CameraHealth, CameraState, CaptureMetadata, Eye, EyeSelection,
+    CameraDescription, CameraHealth, CameraState, CaptureMetadata, DeviceFrame, Eye, EyeSelection,
     FeatureRequest, Frame,
 };
 use crate::runtime::metrics::CameraMetrics;
+
+/// Line-triggered frames a reader may fall behind by before it loses one.
+pub const LINE_FRAME_QUEUE: usize = 64;
 
 /// State the actor shares with handles; locked only for copies, never across I/O.
 #[derive(Debug)]
@@ -63,6 +66,9 @@ struct Shared {
     /// A calibration made by the Calibrate RPC (or kept from one), which wins over the
     /// driver's (the configured file).
     calibration: Mutex<Option<CameraCalibration>>,
+    /// Every frame an input line triggered, in order: unlike the newest-frame channel, none
+    /// is passed over for a newer one, since each is a part.
+    line_frames: broadcast::Sender<Arc<Frame>>,
     /// Readers that want frames now (open subscriptions and requests waiting for a frame):
     /// `[0]` counts all of them, `[1]` those that need both eyes. A camera that renders on
     /// demand captures only while someone wants frames, and exposes its right eye only while
@@ -195,6 +201,13 @@ impl CameraHandle {
             _demand: self.want_frames(needed),
             needed,
         }
+    }
+
+    /// Each frame an input line triggers from now on (a GenICam camera with a hardware
+    /// trigger), none passed over: the trigger-mode monitors' parts. A receiver that falls
+    /// [`LINE_FRAME_QUEUE`] frames behind is told how many it lost.
+    pub fn line_triggered_frames(&self) -> broadcast::Receiver<Arc<Frame>> {
+        self.shared.line_frames.subscribe()
     }
 
     /// The sequence of the newest published frame (0 before the first), without asking for
@@ -413,6 +426,7 @@ impl CameraHandle {
             (ControlError::Rejected(error), _) => ServiceError::from_vision(error, field_prefix),
             (ControlError::Refused { field, reason }, _) => ServiceError::invalid(field, reason),
             (ControlError::Failed(reason), _) => ServiceError::CameraUnavailable { id, reason },
+            (ControlError::LineTriggered(line), _) => ServiceError::LineTriggered { id, line },
         }
     }
 }

@@ -93,6 +93,7 @@ pub fn capture_metadata(metadata: &CaptureMetadata) -> pb::CaptureMetadata {
             pixel_format: device.pixel_format.clone(),
             offset_x: device.offset_x,
             offset_y: device.offset_y,
+            trigger_line: device.trigger_line.clone().unwrap_or_default(),
         }),
     }
 }

@@ -48,6 +48,10 @@ pub enum ServiceError {
     #[error("camera '{id}' is not a GenICam camera; only [cameras.genicam] cameras have features")]
     NoFeatures { id: String },
     #[error(
+        "camera '{id}' is triggered by its input line {line}: each frame the line exposes is a part for the trigger-mode monitors, so there is nothing to fire; Trigger fires cameras with trigger = \"software\" (or none)"
+    )]
+    LineTriggered { id: String, line: String },
+    #[error(
         "nothing object-like at ({u:.1}, {v:.1}): the pixel is grey or dark, or its region runs off the image; click on the object itself"
     )]
     NothingAtClick { u: f64, v: f64 },
@@ -225,6 +229,7 @@ impl ServiceError {
             ServiceError::NoPanTilt { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NotSynthetic { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NoFeatures { .. } => ErrorCode::FailedPrecondition,
+            ServiceError::LineTriggered { .. } => ErrorCode::FailedPrecondition,
             ServiceError::NoRoute { .. } => ErrorCode::NotFound,
             ServiceError::UnknownPageFile { .. } => ErrorCode::NotFound,
             ServiceError::NothingAtClick { .. } => ErrorCode::NotFound,

@@ -1,16 +1,18 @@
 //! Online monitoring: a camera's frames inspected as they come, at a bounded rate, or once per
-//! software trigger (the PLC's "part in place"). Rate mode skips frames that arrive while one
-//! is being inspected; trigger mode never skips a trigger (each is a part), it queues them up
-//! to a bound and ends the stream loudly when a monitor falls further behind.
+//! trigger (the PLC's "part in place": a Trigger call, or a camera's input line). Rate mode
+//! skips frames that arrive while one is being inspected; trigger mode never skips a trigger
+//! (each is a part), it queues them up to a bound and ends the stream loudly when a monitor
+//! falls further behind.
 
 use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, Weak};
 
 use rovis_proto::rovis::v1 as pb;
 use tokio::sync::broadcast;
 
 use super::inspect::{RunOptions, prepare, run_inspection};
 use super::tasks::check_size;
+use crate::cameras::CameraHandle;
 use crate::cameras::frames::FrameFeed;
 use crate::cameras::sources;
 use crate::convert;
@@ -39,6 +41,8 @@ pub struct TriggerEvent {
 struct Channel {
     sender: broadcast::Sender<TriggerEvent>,
     last_id: u64,
+    /// The camera's line-triggered frames are sent as triggers (see [`follow_lines`]).
+    follows_lines: bool,
 }
 
 /// The trigger channels, one per camera that has been triggered or monitored on trigger.
@@ -58,6 +62,7 @@ impl Triggers {
             .or_insert_with(|| Channel {
                 sender: broadcast::channel(TRIGGER_QUEUE).0,
                 last_id: 0,
+                follows_lines: false,
             });
         work(channel)
     }
@@ -86,6 +91,65 @@ impl Triggers {
     }
 }
 
+/// Makes each frame `camera`'s input line triggers a trigger of its own, labelled with the
+/// line's name and carrying that frame, so a hardware-triggered part reaches the trigger-mode
+/// monitors as a Trigger call's does. Started by the camera's first trigger-mode monitor, it
+/// runs until the service shuts down; a line frame with no monitor running is not inspected,
+/// as a Trigger with none is not.
+fn follow_lines(state: &Arc<AppState>, camera: &CameraHandle) {
+    let first = state
+        .inspection
+        .triggers
+        .with_channel(camera.id(), |channel| {
+            !std::mem::replace(&mut channel.follows_lines, true)
+        });
+    if !first {
+        return;
+    }
+    let mut frames = camera.line_triggered_frames();
+    let camera_id = camera.id().to_owned();
+    // Weak: the service's state is not kept alive by a camera that never triggers again.
+    let weak: Weak<AppState> = Arc::downgrade(state);
+    let mut shutting_down = state.shutting_down.clone();
+    tokio::spawn(async move {
+        loop {
+            let next = tokio::select! {
+                next = frames.recv() => next,
+                _ = shutting_down.wait_for(|stopping| *stopping) => return,
+            };
+            let Some(state) = weak.upgrade() else {
+                return;
+            };
+            match next {
+                Ok(frame) => {
+                    let line = (frame.metadata.device.as_ref())
+                        .and_then(|device| device.trigger_line.clone())
+                        .unwrap_or_default();
+                    let sequence = frame.sequence;
+                    let (event, monitors) =
+                        state
+                            .inspection
+                            .triggers
+                            .fire(&camera_id, line, Some(frame));
+                    tracing::debug!(
+                        camera = camera_id,
+                        trigger = event.id,
+                        monitors,
+                        sequence,
+                        "line trigger"
+                    );
+                }
+                Err(broadcast::error::RecvError::Lagged(missed)) => {
+                    // Each monitor's own queue is the bound that ends its stream; this one
+                    // only forwards, and falling behind here means the runtime is starved.
+                    tracing::error!(camera = camera_id, missed, "line triggers lost");
+                }
+                Err(broadcast::error::RecvError::Closed) => return,
+            }
+        }
+    });
+}
+
 /// A trigger's label fits in a result.
 pub fn check_label(label: &str) -> Result<(), ServiceError> {
     if label.chars().count() > MAX_LABEL_CHARS {
@@ -106,6 +170,8 @@ fn task_deleted(prepared: &super::inspect::Prepared) -> ServiceError {
 /// Trigger: checks the camera and label, fires the camera's software trigger when it has one
 /// (a GenICam camera with `trigger = "software"`: the call answers once that exposure is
 /// received), then wakes the camera's monitors in trigger mode, each to inspect that frame.
+/// A camera triggered by an input line refuses (FAILED_PRECONDITION): its line's frames are
+/// the triggers.
 pub async fn trigger(
     state: &AppState,
     request: &pb::TriggerRequest,
@@ -209,7 +275,9 @@ pub async fn monitor(
     }
     // Subscribed before the stream is answered, so no trigger sent after that is missed.
     let mut pace = if request.on_trigger {
-        Pace::Trigger(state.inspection.triggers.subscribe(camera.id()))
+        let triggers = state.inspection.triggers.subscribe(camera.id());
+        follow_lines(&state, &camera);
+        Pace::Trigger(triggers)
     } else {
         Pace::Rate
     };

@@ -172,6 +172,9 @@ pub struct DeviceFrame {
     /// Where the frame's region starts on the sensor.
     pub offset_x: u32,
     pub offset_y: u32,
+    /// The input line whose signal exposed the frame (a hardware trigger, `trigger = "Line0"`):
+    /// each such frame is a part, inspected by the camera's trigger-mode monitors.
+    pub trigger_line: Option<String>,
 }
 
 /// A request about a GenICam camera's features, answered on its camera's thread.

@@ -34,7 +34,7 @@ pub struct GenicamDriver {
     alive_at: Instant,
 }
 
-/// How long a triggered camera's capture looks for a (hardware-triggered) frame.
+/// How long a line-triggered camera's capture looks for a frame.
 const TRIGGERED_POLL: Duration = Duration::from_millis(20);
 
 /// An open device and its running stream.
@@ -63,6 +63,12 @@ impl GenicamDriver {
         !self.config.trigger.eq_ignore_ascii_case("continuous")
     }
 
+    /// The input line that triggers each frame (a hardware trigger), if one does.
+    fn trigger_line(&self) -> Option<&str> {
+        let software = self.config.trigger.eq_ignore_ascii_case("software");
+        (self.triggered() && !software).then_some(self.config.trigger.as_str())
+    }
+
     /// Puts the device in the configured acquisition mode: free running, or each frame
     /// started by the software trigger or a line. Selector and activation are set where the
     /// device has them.
@@ -77,11 +83,7 @@ impl GenicamDriver {
         }
         optional("TriggerSelector", text("FrameStart"))?;
         camera.set("TriggerMode", &text("On"))?;
-        let source = if self.config.trigger.eq_ignore_ascii_case("software") {
-            "Software"
-        } else {
-            &self.config.trigger
-        };
+        let source = self.trigger_line().unwrap_or("Software");
         camera.set("TriggerSource", &text(source))?;
         if let Some(activation) = &self.config.trigger_activation {
             camera.set("TriggerActivation", &text(activation))?;
@@ -285,7 +287,11 @@ fn image(buffer: &Buffer<'_>) -> Result<(Mat, PixelFormat), String> {
 }
 
 /// A received buffer as a capture, with what the device says of it.
-fn capture_of(buffer: &Buffer<'_>, open: &Open) -> Result<Capture, String> {
+fn capture_of(
+    buffer: &Buffer<'_>,
+    open: &Open,
+    trigger_line: Option<&str>,
+) -> Result<Capture, String> {
     let (image, format) = image(buffer)?;
     let (offset_x, offset_y) = buffer.offset();
     let received = buffer.system_timestamp_ns();
@@ -295,6 +301,7 @@ fn capture_of(buffer: &Buffer<'_>, open: &Open) -> Result<Capture, String> {
         pixel_format: format.name(),
         offset_x,
         offset_y,
+        trigger_line: trigger_line.map(str::to_owned),
     };
     Ok(Capture {
         eyes: vec![image],
@@ -359,13 +366,22 @@ impl CameraDriver for GenicamDriver {
         let timeout = Duration::from_millis(self.config.frame_timeout_ms);
         let open = self.open.as_ref().ok_or("the camera is not open")?;
         if self.triggered() {
-            // Frames come when the trigger fires: look briefly (the actor serves Trigger
-            // calls between captures), and ask the device a feature now and then to know it
-            // is still there.
+            // Frames come when the trigger fires. A line's may come any time: look briefly
+            // (the actor serves commands between captures). A software trigger's is taken by
+            // the Trigger command itself, so only a hand-fired TriggerSoftware's is looked for,
+            // without waiting: the actor is then free for the next Trigger at once. And ask the
+            // device a feature now and then to know it is still there.
+            let poll = if self.trigger_line().is_some() {
+                TRIGGERED_POLL
+            } else {
+                Duration::ZERO
+            };
             if let Some(buffer) =
-                Self::newest_complete(&open.stream, TRIGGERED_POLL, &mut self.incomplete_frames)
+                Self::newest_complete(&open.stream, poll, &mut self.incomplete_frames)
             {
-                let capture = capture_of(&buffer, open)?;
+                // A line's frame is its part; a software trigger's frame came through
+                // software_trigger unless someone executed TriggerSoftware by hand.
+                let capture = capture_of(&buffer, open, self.trigger_line())?;
                 self.alive_at = Instant::now();
                 return Ok(Some(capture));
             }
@@ -385,14 +401,17 @@ impl CameraDriver for GenicamDriver {
                     self.config.frame_timeout_ms
                 )
             })?;
-        let capture = capture_of(&buffer, open)?;
+        let capture = capture_of(&buffer, open, None)?;
         drop(buffer);
         self.size = (capture.eyes[0].cols() as u32, capture.eyes[0].rows() as u32);
         Ok(Some(capture))
     }
 
     fn software_trigger(&mut self) -> Result<Option<Capture>, ControlError> {
-        if !self.config.trigger.eq_ignore_ascii_case("software") {
+        if let Some(line) = self.trigger_line() {
+            return Err(ControlError::LineTriggered(line.to_owned()));
+        }
+        if !self.triggered() {
             return Ok(None);
         }
         let timeout = Duration::from_millis(self.config.frame_timeout_ms);
@@ -417,7 +436,7 @@ impl CameraDriver for GenicamDriver {
                     self.config.frame_timeout_ms
                 ))
             })?;
-        let capture = capture_of(&buffer, open).map_err(ControlError::Failed)?;
+        let capture = capture_of(&buffer, open, None).map_err(ControlError::Failed)?;
         self.alive_at = Instant::now();
         Ok(Some(capture))
     }
