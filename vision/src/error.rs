@@ -61,6 +61,12 @@ pub enum VisionError {
         "the model image has {found} SIFT features, at least {minimum} are needed: use a larger or more textured image"
     )]
     TooFewModelFeatures { found: usize, minimum: usize },
+    /// One sample of a calibration is unusable (counted from 0, as the request lists them).
+    #[error("sample {index}: {reason}")]
+    InvalidSample { index: usize, reason: String },
+    /// A calibration's samples cannot determine the answer (too few, too alike).
+    #[error("the samples cannot determine a calibration: {reason}")]
+    DegenerateSamples { reason: String },
     /// The caller stopped waiting (see [`crate::cancel::Cancel`]); nothing was computed.
     #[error("cancelled: the caller no longer waits for the answer")]
     Cancelled,

@@ -9,6 +9,7 @@ pub mod container;
 pub mod corners;
 pub mod encoding;
 pub mod error;
+pub mod hand_eye;
 pub mod inspect;
 pub mod overlay;
 pub mod pan_tilt;

@@ -374,6 +374,12 @@ impl ServiceError {
             | VisionError::SearchOutsideImage { .. }) => {
                 Self::invalid(image_field, error.to_string())
             }
+            VisionError::InvalidSample { index, reason } => {
+                Self::invalid(nested(&format!("samples[{index}]")), reason)
+            }
+            error @ VisionError::DegenerateSamples { .. } => {
+                Self::invalid(nested("samples"), error.to_string())
+            }
             // The caller is gone (or its deadline passed): the work was stopped for it.
             VisionError::Cancelled => {
                 Self::DeadlineExceeded("the work was stopped: its caller no longer waits".into())
