@@ -8,6 +8,7 @@
 
 mod camera;
 pub mod evaluation;
+pub mod hand_eye;
 pub mod headlamp;
 mod label;
 mod layout;

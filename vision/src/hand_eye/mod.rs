@@ -19,8 +19,6 @@
 pub mod diversity;
 pub mod poses;
 mod refine;
-#[cfg(test)]
-mod tests;
 
 use nalgebra::{Isometry3, Matrix6, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use opencv::calib3d;

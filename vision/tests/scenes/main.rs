@@ -8,6 +8,7 @@
 mod cancel;
 mod classify;
 mod container;
+mod hand_eye;
 mod headlamp;
 mod locate;
 mod reconstruct;
