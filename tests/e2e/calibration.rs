@@ -2,6 +2,7 @@
 //! from a recorded camera), the result stored for the camera and kept across restarts.
 
 use futures::StreamExt;
+use opencv::core::VectorToVec;
 use rovis_e2e::{
     TestServer, config_with, copy_chessboard_pairs, refusal, sample_data, synthetic_camera,
 };
@@ -247,5 +248,210 @@ async fn bad_calibration_requests_are_refused_precisely() {
         failure.message().contains("at least 3"),
         "{}",
         failure.message()
+    );
+}
+
+/// The simulator's views of a board from an arm-carried Bumblebee eye (the synthetic camera's
+/// own intrinsics), rendered and PNG-encoded, each with the robot's pose as reported.
+fn hand_eye_samples(rig: &rovis_sim::hand_eye::HandEyeRig, seed: u64) -> Vec<pb::HandEyeSample> {
+    rig.views(15, seed)
+        .unwrap()
+        .iter()
+        .enumerate()
+        .map(|(index, view)| {
+            let image = rig
+                .render(&view.camera_t_board, 2.0, seed + index as u64)
+                .unwrap();
+            let mut png = opencv::core::Vector::<u8>::new();
+            opencv::imgcodecs::imencode(".png", &image, &mut png, &opencv::core::Vector::new())
+                .unwrap();
+            let pose = view.sample.base_t_flange;
+            let (t, q) = (pose.translation.vector, pose.rotation.quaternion());
+            pb::HandEyeSample {
+                base_t_flange: Some(pb::Transform {
+                    translation: Some(pb::Point3 {
+                        x: t.x,
+                        y: t.y,
+                        z: t.z,
+                    }),
+                    rotation: Some(pb::Quaternion {
+                        w: q.w,
+                        x: q.i,
+                        y: q.j,
+                        z: q.k,
+                    }),
+                }),
+                image: Some(pb::Image {
+                    data: png.to_vec(),
+                    encoding: pb::ImageEncoding::Png as i32,
+                    ..Default::default()
+                }),
+                name: format!("pose {}", index + 1),
+            }
+        })
+        .collect()
+}
+
+fn hand_eye_request(samples: Vec<pb::HandEyeSample>) -> pb::CalibrateHandEyeRequest {
+    pb::CalibrateHandEyeRequest {
+        camera_id: "bumblebee".into(),
+        mount: pb::HandEyeMount::EyeInHand as i32,
+        pattern: Some(pb::ChessboardPattern {
+            columns: 9,
+            rows: 6,
+            square_m: 0.025,
+        }),
+        samples,
+        ..Default::default()
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn hand_eye_from_uploaded_views_finds_an_arm_carried_camera_within_a_millimetre() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    let rig = rovis_sim::hand_eye::HandEyeRig::standard(
+        rovis_vision::hand_eye::Mount::EyeInHand,
+        Vec::new(),
+    );
+    let events: Vec<pb::CalibrateHandEyeResponse> = client
+        .calibrate_hand_eye(hand_eye_request(hand_eye_samples(&rig, 31)))
+        .await
+        .unwrap()
+        .map(|event| event.unwrap())
+        .collect()
+        .await;
+    assert_eq!(events.len(), 16);
+    for (index, event) in events[..15].iter().enumerate() {
+        let Some(pb::calibrate_hand_eye_response::Event::Sample(sample)) = &event.event else {
+            panic!("{event:?}");
+        };
+        assert_eq!(
+            (sample.index, sample.total, sample.found),
+            (index as u32 + 1, 15, true)
+        );
+        assert_eq!(sample.name, format!("pose {}", index + 1));
+    }
+    let Some(pb::calibrate_hand_eye_response::Event::Result(result)) = &events[15].event else {
+        panic!("{:?}", events[15]);
+    };
+    assert_eq!(
+        (result.parent_frame.as_str(), result.child_frame.as_str()),
+        ("flange", "bumblebee_optical")
+    );
+    let transform = result.transform.unwrap();
+    let (t, q) = (transform.translation.unwrap(), transform.rotation.unwrap());
+    let estimate = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(t.x, t.y, t.z),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z)),
+    );
+    let error = rig.truth.inverse() * estimate;
+    let (mm, deg) = (
+        error.translation.vector.norm() * 1e3,
+        error.rotation.angle().to_degrees(),
+    );
+    assert!(mm < 1.0 && deg < 0.1, "{mm} mm, {deg}°: {result:?}");
+    assert!(
+        result.sigma_translation_mm > 0.0 && result.sigma_translation_mm < 1.0,
+        "{result:?}"
+    );
+    assert_eq!(result.covariance.len(), 36);
+    assert_eq!(result.sample_rms_px.len(), 15);
+    assert!(result.rms_px < 0.6, "{result:?}");
+    // The ROS form carries the same numbers: x y z qx qy qz qw parent child.
+    let ros: Vec<&str> = result.ros_static_transform.split(' ').collect();
+    let numbers: Vec<f64> = ros[..7]
+        .iter()
+        .map(|value| value.parse().unwrap())
+        .collect();
+    for (got, want) in numbers.iter().zip([t.x, t.y, t.z, q.x, q.y, q.z, q.w]) {
+        assert!((got - want).abs() < 1e-8, "{ros:?}");
+    }
+    assert_eq!(&ros[7..], &["flange", "bumblebee_optical"]);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_hand_eye_requests_are_refused_naming_the_sample() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    let rig = rovis_sim::hand_eye::HandEyeRig::standard(
+        rovis_vision::hand_eye::Mount::EyeInHand,
+        Vec::new(),
+    );
+    let samples = hand_eye_samples(&rig, 41);
+    let refused = |request: pb::CalibrateHandEyeRequest| {
+        let client = client.clone();
+        async move {
+            match client.calibrate_hand_eye(request).await {
+                Err(error) => refusal(error),
+                Ok(stream) => {
+                    let last = stream.collect::<Vec<_>>().await.pop().unwrap();
+                    refusal(rovis_client::ClientError::from(last.unwrap_err()))
+                }
+            }
+        }
+    };
+    // A quaternion that is not a rotation.
+    let mut bad = samples.clone();
+    bad[4]
+        .base_t_flange
+        .as_mut()
+        .unwrap()
+        .rotation
+        .as_mut()
+        .unwrap()
+        .w *= 1.01;
+    let (code, field, message) = refused(hand_eye_request(bad)).await;
+    assert_eq!(code, tonic::Code::InvalidArgument, "{message}");
+    assert_eq!(
+        field.as_deref(),
+        Some("samples[4].base_t_flange.rotation"),
+        "{message}"
+    );
+    // Millimetres for metres.
+    let mut bad = samples.clone();
+    let translation = bad[2]
+        .base_t_flange
+        .as_mut()
+        .unwrap()
+        .translation
+        .as_mut()
+        .unwrap();
+    translation.x *= 1000.0;
+    translation.y *= 1000.0;
+    translation.z *= 1000.0;
+    let (_, field, message) = refused(hand_eye_request(bad)).await;
+    assert_eq!(
+        field.as_deref(),
+        Some("samples[2].base_t_flange"),
+        "{message}"
+    );
+    assert!(message.contains("millimetres"), "{message}");
+    // A view without the board: named after its verdict.
+    let mut bad = samples.clone();
+    let blank = opencv::core::Mat::new_rows_cols_with_default(
+        768,
+        1024,
+        opencv::core::CV_8UC1,
+        opencv::core::Scalar::all(128.0),
+    )
+    .unwrap();
+    let mut png = opencv::core::Vector::<u8>::new();
+    opencv::imgcodecs::imencode(".png", &blank, &mut png, &opencv::core::Vector::new()).unwrap();
+    bad[6].image.as_mut().unwrap().data = png.to_vec();
+    let (_, field, message) = refused(hand_eye_request(bad)).await;
+    assert_eq!(field.as_deref(), Some("samples[6].image"), "{message}");
+    assert!(message.contains("no 9x6 chessboard found"), "{message}");
+    // Too few: refused before any solve.
+    let (_, field, message) = refused(hand_eye_request(samples[..4].to_vec())).await;
+    assert_eq!(field.as_deref(), Some("samples"), "{message}");
+    assert!(message.contains("4 samples, at least 5"), "{message}");
+    // No mount.
+    let mut request = hand_eye_request(samples.clone());
+    request.mount = 0;
+    let (code, field, _) = refused(request).await;
+    assert_eq!(
+        (code, field.as_deref()),
+        (tonic::Code::InvalidArgument, Some("mount"))
     );
 }

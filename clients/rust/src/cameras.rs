@@ -14,6 +14,9 @@ rpcs! {
     /// Stereo calibration from chessboard pairs: a verdict per pair, then the result
     /// (capturing takes as long as the pairs take).
     stream calibrate(request: pb::CalibrateRequest) -> pb::CalibrateResponse;
+    /// Hand-eye calibration from uploaded views and robot poses: a verdict per sample, then
+    /// the mount with its covariance.
+    stream calibrate_hand_eye(request: pb::CalibrateHandEyeRequest) -> pb::CalibrateHandEyeResponse;
     unary get_pan_tilt(camera_id: &str) -> pb::GetPanTiltResponse
         = pb::GetPanTiltRequest { camera_id: camera_id.into() };
     unary set_pan_tilt(camera_id: &str, pan_deg: f64, tilt_deg: f64) -> pb::SetPanTiltResponse

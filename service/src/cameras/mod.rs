@@ -22,6 +22,7 @@ pub mod driver;
 mod drivers;
 pub mod features;
 pub mod frames;
+pub mod hand_eye;
 pub mod live_view;
 mod registry;
 pub mod sources;

@@ -1,5 +1,5 @@
-//! Conversions of common.proto's messages: eyes, image encodings, geometry, timestamps, object
-//! classes, pan-tilt poses and container boxes.
+//! Conversions of common.proto's messages: eyes, image encodings, geometry (rigid transforms
+//! too), timestamps, object classes, pan-tilt poses and container boxes.
 
 use std::time::{SystemTime, UNIX_EPOCH};
 
@@ -243,5 +243,62 @@ pub fn class_name(class: Option<ObjectClass>) -> (&'static str, pb::ObjectClass)
     match class {
         Some(class) => (class.name(), object_class(class)),
         None => ("noise", pb::ObjectClass::Noise),
+    }
+}
+
+/// A rigid transform from a request, refused (naming `field`) when it is missing, not finite,
+/// its quaternion not of unit norm (within 1e-6: not a rotation), or its translation farther
+/// than a cell is (a pose in millimetres).
+pub fn transform(
+    message: Option<&pb::Transform>,
+    field: &str,
+) -> Result<nalgebra::Isometry3<f64>, ServiceError> {
+    let message = message.ok_or_else(|| {
+        ServiceError::invalid(
+            field,
+            "is required: {translation: {x, y, z} metres, rotation: {w, x, y, z}}",
+        )
+    })?;
+    let translation = message.translation.unwrap_or_default();
+    let rotation = message.rotation.ok_or_else(|| {
+        ServiceError::invalid(
+            format!("{field}.rotation"),
+            "is required: a unit quaternion {w, x, y, z}",
+        )
+    })?;
+    let quaternion = nalgebra::Quaternion::new(rotation.w, rotation.x, rotation.y, rotation.z);
+    let norm = quaternion.norm();
+    if !(norm.is_finite() && (norm - 1.0).abs() <= 1e-6) {
+        return Err(ServiceError::invalid(
+            format!("{field}.rotation"),
+            format!(
+                "has norm {norm}, not 1: a rotation is a unit quaternion (give the controller's at full precision)"
+            ),
+        ));
+    }
+    let pose = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(translation.x, translation.y, translation.z),
+        nalgebra::UnitQuaternion::new_unchecked(quaternion),
+    );
+    rovis_vision::hand_eye::poses::check(&pose)
+        .map_err(|reason| ServiceError::invalid(field, reason))?;
+    Ok(pose)
+}
+
+/// A rigid transform as the API writes it.
+pub fn transform_message(pose: &nalgebra::Isometry3<f64>) -> pb::Transform {
+    let (t, q) = (pose.translation.vector, pose.rotation.quaternion());
+    pb::Transform {
+        translation: Some(pb::Point3 {
+            x: t.x,
+            y: t.y,
+            z: t.z,
+        }),
+        rotation: Some(pb::Quaternion {
+            w: q.w,
+            x: q.i,
+            y: q.j,
+            z: q.k,
+        }),
     }
 }

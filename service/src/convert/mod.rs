@@ -1,4 +1,5 @@
-//! The one place where protobuf messages and domain types meet, one file per proto file.
+//! The one place where protobuf messages and domain types meet, one file per proto file
+//! (camera.proto's hand-eye messages in `hand_eye.rs`).
 //! Inbound conversions validate and name the offending field; outbound ones never fail. Every
 //! conversion is reachable as `convert::name`, whichever file holds it.
 
@@ -6,6 +7,7 @@ mod audit;
 mod camera;
 mod common;
 mod container;
+mod hand_eye;
 mod inspection;
 #[cfg(feature = "sim")]
 mod simulation;
@@ -15,6 +17,7 @@ pub use audit::*;
 pub use camera::*;
 pub use common::*;
 pub use container::*;
+pub use hand_eye::*;
 pub use inspection::*;
 #[cfg(feature = "sim")]
 pub use simulation::*;

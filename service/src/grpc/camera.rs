@@ -66,6 +66,19 @@ impl CameraService for CameraGrpc {
         Ok(Response::new(super::status_stream(receiver)))
     }
 
+    type CalibrateHandEyeStream = super::StatusStream<pb::CalibrateHandEyeResponse>;
+
+    #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
+    async fn calibrate_hand_eye(
+        &self,
+        request: Request<pb::CalibrateHandEyeRequest>,
+    ) -> Result<Response<Self::CalibrateHandEyeStream>, Status> {
+        let receiver =
+            crate::cameras::hand_eye::calibrate_hand_eye(self.state.clone(), request.into_inner())
+                .await?;
+        Ok(Response::new(super::status_stream(receiver)))
+    }
+
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
     async fn get_calibration(
         &self,

@@ -204,6 +204,16 @@ pub async fn calibrate(
     Ok(super::events::stream("progress", progress))
 }
 
+/// Body: a CalibrateHandEyeRequest in proto3 JSON (`samples`, each `baseTFlange` and an
+/// image); answers Server-Sent Events, a `progress` per sample and one with the result.
+pub async fn calibrate_hand_eye(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::CalibrateHandEyeRequest>,
+) -> Result<Response, ServiceError> {
+    let progress = crate::cameras::hand_eye::calibrate_hand_eye(state, request).await?;
+    Ok(super::events::stream("progress", progress))
+}
+
 pub async fn discover_devices() -> Result<Json<pb::DiscoverDevicesResponse>, ServiceError> {
     Ok(Json(features::discover_devices().await?))
 }

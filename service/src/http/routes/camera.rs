@@ -131,5 +131,14 @@ pub(super) fn operations() -> Vec<Operation> {
             Media("text/event-stream"),
             post(camera::calibrate),
         ),
+        operation(
+            Post,
+            "/v1/calibrate-hand-eye",
+            As("CalibrateHandEye"),
+            "CalibrateHandEye as Server-Sent Events: a `progress` event per sample and one with the result (CalibrateHandEyeResponse), an `error` event on failure",
+            Some(Message("CalibrateHandEyeRequest")),
+            Media("text/event-stream"),
+            post(camera::calibrate_hand_eye),
+        ),
     ]
 }

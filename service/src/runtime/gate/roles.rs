@@ -58,6 +58,7 @@ pub const TABLE: &[(&str, Role)] = &[
     ("CreateContainer", Engineer),
     ("DeleteContainer", Engineer),
     ("Calibrate", Engineer),
+    ("CalibrateHandEye", Engineer),
     ("TeachObjectClass", Engineer),
     ("ForgetObjectExample", Engineer),
     ("SetIllumination", Engineer),

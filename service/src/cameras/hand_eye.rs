@@ -1,0 +1,255 @@
+//! The CalibrateHandEye RPC: chessboard views uploaded with the robot's pose at each, the board
+//! found in each (a progress message per sample), then the vision crate's hand-eye solver. The
+//! camera's own calibration gives the intrinsics.
+
+use std::sync::Arc;
+
+use nalgebra::{Point2, Point3};
+use rovis_proto::rovis::v1 as pb;
+use rovis_vision::hand_eye::{self, HandEyeSample, HandEyeSetup};
+use rovis_vision::stereo::calibration::{ChessboardPattern, find_corners};
+
+use crate::cameras::describe::calibration_of;
+use crate::cameras::sources::{claimed_size, decode_image};
+use crate::convert;
+use crate::error::ServiceError;
+use crate::runtime::streams::{self, StreamReceiver, StreamSender};
+use crate::state::AppState;
+
+/// Most samples one request may carry.
+const MAX_SAMPLES: usize = 200;
+/// Most pixels all of a request's images may decode to (checked from their headers); they
+/// are decoded one at a time and only their corners kept.
+const MAX_REQUEST_PIXELS: u64 = 1_000_000_000;
+/// Defaults of the stated accuracies: a chessboard corner refined to subpixel, a good arm.
+const DEFAULT_CORNER_SIGMA_PX: f64 = 0.3;
+const DEFAULT_ROBOT_SIGMA_MM: f64 = 0.1;
+const DEFAULT_ROBOT_SIGMA_DEG: f64 = 0.02;
+
+/// A stated accuracy: 0 takes the default; otherwise finite and inside `range`.
+fn sigma(
+    value: f64,
+    default: f64,
+    field: &str,
+    range: std::ops::RangeInclusive<f64>,
+) -> Result<f64, ServiceError> {
+    if value == 0.0 {
+        return Ok(default);
+    }
+    if !(value.is_finite() && range.contains(&value)) {
+        return Err(ServiceError::invalid(
+            field,
+            format!(
+                "{value} is not in {}..{} (0 for the default, {default})",
+                range.start(),
+                range.end()
+            ),
+        ));
+    }
+    Ok(value)
+}
+
+/// A checked sample, its image still encoded.
+struct Upload {
+    name: String,
+    base_t_flange: nalgebra::Isometry3<f64>,
+    image: pb::Image,
+}
+
+/// Validates the request and starts the stream.
+pub async fn calibrate_hand_eye(
+    state: Arc<AppState>,
+    request: pb::CalibrateHandEyeRequest,
+) -> Result<StreamReceiver<pb::CalibrateHandEyeResponse>, ServiceError> {
+    if request.camera_id.is_empty() {
+        return Err(ServiceError::invalid(
+            "camera_id",
+            "is required: the camera whose calibration gives the intrinsics",
+        ));
+    }
+    let camera = state.cameras.get(&request.camera_id)?;
+    let intrinsics = calibration_of(camera)?.left;
+    let camera_id = camera.id().to_owned();
+    let mount = convert::hand_eye_mount(request.mount)?;
+    let pattern = convert::chessboard_pattern(request.pattern)?;
+    let setup = HandEyeSetup {
+        mount,
+        board_points: board_points(&pattern),
+        corner_sigma_px: sigma(
+            request.corner_sigma_px,
+            DEFAULT_CORNER_SIGMA_PX,
+            "corner_sigma_px",
+            0.01..=10.0,
+        )?,
+        robot_sigma_m: sigma(
+            request.robot_sigma_mm,
+            DEFAULT_ROBOT_SIGMA_MM,
+            "robot_sigma_mm",
+            0.001..=10.0,
+        )? / 1e3,
+        robot_sigma_rad: sigma(
+            request.robot_sigma_deg,
+            DEFAULT_ROBOT_SIGMA_DEG,
+            "robot_sigma_deg",
+            0.0001..=5.0,
+        )?
+        .to_radians(),
+        intrinsics,
+    };
+    let uploads = uploads(
+        request.samples,
+        (setup.intrinsics.width, setup.intrinsics.height),
+    )?;
+    let permit = state.gate.open_stream()?;
+    Ok(streams::spawn(permit, 4, move |sender| async move {
+        if let Err(error) = run(&state, &camera_id, setup, pattern, uploads, &sender).await {
+            let _ = sender.send(Err(error)).await;
+        }
+    }))
+}
+
+/// The board's inner corners on the board, row by row as OpenCV finds them (metres, z = 0).
+fn board_points(pattern: &ChessboardPattern) -> Vec<Point3<f64>> {
+    (0..pattern.rows)
+        .flat_map(|row| {
+            (0..pattern.columns).map(move |column| {
+                Point3::new(
+                    f64::from(column) * pattern.square_m,
+                    f64::from(row) * pattern.square_m,
+                    0.0,
+                )
+            })
+        })
+        .collect()
+}
+
+/// Checks every sample from its pose and its image's header alone (the camera's size, the
+/// request's pixel budget); nothing is decoded yet.
+fn uploads(samples: Vec<pb::HandEyeSample>, size: (u32, u32)) -> Result<Vec<Upload>, ServiceError> {
+    if samples.is_empty() {
+        return Err(ServiceError::invalid(
+            "samples",
+            "is empty: upload the board's views, each with the robot's base_t_flange when it was taken",
+        ));
+    }
+    if samples.len() > MAX_SAMPLES {
+        return Err(ServiceError::invalid(
+            "samples",
+            format!("{} samples is more than {MAX_SAMPLES}", samples.len()),
+        ));
+    }
+    let mut pixels = 0u64;
+    samples
+        .into_iter()
+        .enumerate()
+        .map(|(index, sample)| {
+            let field = format!("samples[{index}]");
+            let base_t_flange =
+                convert::transform(sample.base_t_flange.as_ref(), &format!("{field}.base_t_flange"))?;
+            let image = sample
+                .image
+                .ok_or_else(|| ServiceError::invalid(format!("{field}.image"), "is required"))?;
+            let claimed = claimed_size(&image, &format!("{field}.image"))?;
+            if claimed != size {
+                return Err(ServiceError::invalid(
+                    format!("{field}.image"),
+                    format!(
+                        "is {}x{} but the camera's calibration is for {}x{}: the views must be the camera's own",
+                        claimed.0, claimed.1, size.0, size.1
+                    ),
+                ));
+            }
+            pixels += u64::from(claimed.0) * u64::from(claimed.1);
+            if pixels > MAX_REQUEST_PIXELS {
+                return Err(ServiceError::invalid(
+                    "samples",
+                    format!(
+                        "the images up to samples[{index}] already hold {pixels} pixels; one request may hold {MAX_REQUEST_PIXELS}"
+                    ),
+                ));
+            }
+            let name = if sample.name.is_empty() {
+                format!("{:02}", index + 1)
+            } else {
+                sample.name
+            };
+            Ok(Upload {
+                name,
+                base_t_flange,
+                image,
+            })
+        })
+        .collect()
+}
+
+type Sender = StreamSender<pb::CalibrateHandEyeResponse>;
+
+/// Finds the board in every sample (a verdict each), then solves.
+async fn run(
+    state: &Arc<AppState>,
+    camera_id: &str,
+    setup: HandEyeSetup,
+    pattern: ChessboardPattern,
+    uploads: Vec<Upload>,
+    sender: &Sender,
+) -> Result<(), ServiceError> {
+    let total = uploads.len();
+    let mut samples = Vec::with_capacity(total);
+    for (index, upload) in uploads.into_iter().enumerate() {
+        let Upload {
+            name,
+            base_t_flange,
+            image,
+        } = upload;
+        // Decoded only now, on the CPU pool; only the corners are kept.
+        let corners = state
+            .cpu
+            .run(move || {
+                let decoded = decode_image(&image, &format!("samples[{index}].image"))?;
+                find_corners(&decoded, &pattern)
+                    .map_err(|error| ServiceError::from_vision(error, "pattern"))
+            })
+            .await??;
+        let missing = corners.is_none().then(|| {
+            format!(
+                "no {}x{} chessboard found (the whole board must be in view, sharp and lit)",
+                pattern.columns, pattern.rows
+            )
+        });
+        let message = convert::hand_eye_sample(index, total, name, missing.clone());
+        if sender.send(Ok(message)).await.is_err() {
+            return Ok(());
+        }
+        if let Some(reason) = missing {
+            return Err(ServiceError::invalid(
+                format!("samples[{index}].image"),
+                reason,
+            ));
+        }
+        samples.push(HandEyeSample {
+            base_t_flange,
+            corners: corners.map(|found| {
+                found
+                    .iter()
+                    .map(|corner| Point2::new(f64::from(corner.x), f64::from(corner.y)))
+                    .collect()
+            }),
+        });
+    }
+    let result = state
+        .cpu
+        .run(move || {
+            hand_eye::calibrate(&setup, &samples)
+                .map_err(|error| ServiceError::from_vision(error, ""))
+        })
+        .await??;
+    tracing::info!(
+        camera = camera_id,
+        rms_px = result.rms_px,
+        "hand-eye calibrated"
+    );
+    let _ = sender
+        .send(Ok(convert::hand_eye_result(&result, camera_id)))
+        .await;
+    Ok(())
+}
