@@ -455,3 +455,68 @@ async fn bad_hand_eye_requests_are_refused_naming_the_sample() {
         (tonic::Code::InvalidArgument, Some("mount"))
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rovis_hand_eye_reads_a_folder_of_views_and_poses_and_writes_the_ros_transform() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let rig = rovis_sim::hand_eye::HandEyeRig::standard(
+        rovis_vision::hand_eye::Mount::EyeInHand,
+        Vec::new(),
+    );
+    let folder = tempfile::tempdir().unwrap();
+    // Columns in another order than the documented one: the header names them.
+    let mut csv = String::from("qw,qx,qy,qz,x,y,z,image\n");
+    for (index, sample) in hand_eye_samples(&rig, 51).iter().enumerate() {
+        let name = format!("view{index:02}.png");
+        std::fs::write(
+            folder.path().join(&name),
+            &sample.image.as_ref().unwrap().data,
+        )
+        .unwrap();
+        let pose = sample.base_t_flange.unwrap();
+        let (t, q) = (pose.translation.unwrap(), pose.rotation.unwrap());
+        csv += &format!(
+            "{},{},{},{},{},{},{},{name}\n",
+            q.w, q.x, q.y, q.z, t.x, t.y, t.z
+        );
+    }
+    std::fs::write(folder.path().join("poses.csv"), csv).unwrap();
+    let yaml = folder.path().join("hand_eye.yaml");
+    let arguments = || {
+        let mut arguments: Vec<std::ffi::OsString> = [
+            "hand-eye",
+            "--camera=bumblebee",
+            "--mount=eye-in-hand",
+            "--pattern=9x6",
+            "--square=0.025",
+            "--samples",
+        ]
+        .iter()
+        .map(Into::into)
+        .collect();
+        arguments.push(folder.path().into());
+        arguments.extend(["-o".into(), yaml.clone().into_os_string()]);
+        arguments
+    };
+    let answer = server.rovis_json(&arguments()).await;
+    assert_eq!(answer["samples"].as_array().unwrap().len(), 15, "{answer}");
+    let translation = &answer["result"]["transform"]["translation"];
+    let estimate = nalgebra::Vector3::new(
+        translation["x"].as_f64().unwrap(),
+        translation["y"].as_f64().unwrap(),
+        translation["z"].as_f64().unwrap(),
+    );
+    let mm = (estimate - rig.truth.translation.vector).norm() * 1e3;
+    assert!(mm < 1.0, "{mm} mm: {answer}");
+    let written = std::fs::read_to_string(&yaml).unwrap();
+    assert!(
+        written.contains("parent_frame: flange\nchild_frame: bumblebee_optical\n"),
+        "{written}"
+    );
+    let text = server.rovis(&arguments()).await;
+    assert!(
+        text.contains("flange_T_bumblebee_optical: translation ("),
+        "{text}"
+    );
+    assert!(text.contains("ROS: static_transform_publisher "), "{text}");
+}

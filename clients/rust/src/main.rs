@@ -81,6 +81,7 @@ enum Command {
     PanTilt(cli::cameras::PanTiltArguments),
     Calibration(cli::cameras::CalibrationArguments),
     Calibrate(cli::calibrate::CalibrateArguments),
+    HandEye(cli::hand_eye::HandEyeArguments),
     Illumination(cli::cameras::IlluminationArguments),
     GroundTruth(cli::cameras::GroundTruthArguments),
     Roi(cli::vision::RoiArguments),
@@ -207,6 +208,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
         Command::Calibrate(arguments) => {
             cli::calibrate::calibrate(&client, arguments, json).await?
         }
+        Command::HandEye(arguments) => cli::hand_eye::hand_eye(&client, arguments, json).await?,
         Command::Illumination(arguments) => {
             cli::cameras::illumination(&client, arguments, json).await?
         }

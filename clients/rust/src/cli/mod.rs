@@ -7,6 +7,7 @@ pub mod cameras;
 pub mod containers;
 pub mod files;
 pub mod golden;
+pub mod hand_eye;
 pub mod inspection;
 pub mod parse;
 pub mod print;
