@@ -248,6 +248,7 @@ pub async fn start(
         config,
     });
     crate::cameras::calibration::apply_stored(&state).context("reading the stored calibrations")?;
+    crate::cameras::hand_eye::apply_stored(&state).context("reading the stored camera mounts")?;
     crate::inspection::apply_at_start(&state)
         .await
         .context("applying the inspection tasks")?;

@@ -457,8 +457,21 @@ async fn bad_hand_eye_requests_are_refused_naming_the_sample() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn rovis_hand_eye_reads_a_folder_of_views_and_poses_and_writes_the_ros_transform() {
-    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+async fn rovis_hand_eye_reads_a_folder_of_views_and_poses_and_keeps_the_mount_across_restarts() {
+    let data = tempfile::tempdir().unwrap();
+    let mut config = config_with(vec![synthetic_camera("bumblebee")]);
+    config.storage.data_dir = data.path().to_owned();
+    let server = TestServer::start(config.clone()).await;
+    let client = server.client().await;
+    // No mount before a calibration stores one.
+    assert!(
+        client
+            .get_calibration("bumblebee")
+            .await
+            .unwrap()
+            .hand_eye
+            .is_none()
+    );
     let rig = rovis_sim::hand_eye::HandEyeRig::standard(
         rovis_vision::hand_eye::Mount::EyeInHand,
         Vec::new(),
@@ -513,10 +526,49 @@ async fn rovis_hand_eye_reads_a_folder_of_views_and_poses_and_writes_the_ros_tra
         written.contains("parent_frame: flange\nchild_frame: bumblebee_optical\n"),
         "{written}"
     );
-    let text = server.rovis(&arguments()).await;
+    assert_eq!(answer["result"]["stored"], false, "{answer}");
+    let mut storing = arguments();
+    storing.push("--store".into());
+    let text = server.rovis(&storing).await;
     assert!(
         text.contains("flange_T_bumblebee_optical: translation ("),
         "{text}"
     );
     assert!(text.contains("ROS: static_transform_publisher "), "{text}");
+    assert!(text.contains("stored as the camera's mount"), "{text}");
+    let stored = client
+        .get_calibration("bumblebee")
+        .await
+        .unwrap()
+        .hand_eye
+        .unwrap();
+    assert_eq!(stored.ros_yaml, std::fs::read_to_string(&yaml).unwrap());
+    let audit = client.list_audit_records(0, 100).await.unwrap();
+    assert!(
+        audit
+            .records
+            .iter()
+            .any(|record| record.operation == "CalibrateHandEye"),
+        "{audit:?}"
+    );
+    server.stop().await;
+    // Read back from the database's YAML at start: the same transform to the digit.
+    let server = TestServer::start(config).await;
+    let kept = server
+        .client()
+        .await
+        .get_calibration("bumblebee")
+        .await
+        .unwrap()
+        .hand_eye
+        .unwrap();
+    assert_eq!(kept.ros_static_transform, stored.ros_static_transform);
+    assert_eq!((kept.parent_frame.as_str(), kept.stored), ("flange", true));
+    for (kept, stored) in kept.covariance.iter().zip(&stored.covariance) {
+        assert!(
+            (kept - stored).abs() <= 1e-12 * stored.abs().max(1e-30),
+            "{kept} {stored}"
+        );
+    }
+    server.stop().await;
 }

@@ -35,6 +35,7 @@ pub(super) fn spawn(
         pan_tilt: Mutex::new(driver.pan_tilt()),
         head_holder: Mutex::new(None),
         calibration: Mutex::new(None),
+        mount: Mutex::new(None),
         line_frames: tokio::sync::broadcast::channel(super::LINE_FRAME_QUEUE).0,
         demand: Default::default(),
     });

@@ -39,7 +39,8 @@ pub fn get_calibration(
     request: &pb::GetCalibrationRequest,
 ) -> Result<pb::GetCalibrationResponse, ServiceError> {
     let camera_id = request.camera_id.as_str();
-    let calibration = calibration_of(state.cameras.get(camera_id)?)?;
+    let camera = state.cameras.get(camera_id)?;
+    let calibration = calibration_of(camera)?;
     let (intrinsics_yml, extrinsics_yml) =
         rovis_vision::stereo::calibration_files::to_opencv_yaml(&calibration)
             .map_err(|error| ServiceError::Internal(format!("writing the calibration: {error}")))?;
@@ -47,6 +48,7 @@ pub fn get_calibration(
         &calibration,
         intrinsics_yml,
         extrinsics_yml,
+        camera.mount().as_ref(),
     ))
 }
 

@@ -1,6 +1,7 @@
 //! The CalibrateHandEye RPC: chessboard views uploaded with the robot's pose at each, the board
 //! found in each (a progress message per sample), then the vision crate's hand-eye solver. The
-//! camera's own calibration gives the intrinsics.
+//! camera's own calibration gives the intrinsics; the result can become the camera's mount,
+//! kept in the database as a ROS static transform and read back at start.
 
 use std::sync::Arc;
 
@@ -9,12 +10,15 @@ use rovis_proto::rovis::v1 as pb;
 use rovis_vision::hand_eye::{self, HandEyeSample, HandEyeSetup};
 use rovis_vision::stereo::calibration::{ChessboardPattern, find_corners};
 
+use crate::cameras::CameraHandle;
 use crate::cameras::describe::calibration_of;
 use crate::cameras::sources::{claimed_size, decode_image};
 use crate::convert;
 use crate::error::ServiceError;
+use crate::model::camera::CameraMount;
 use crate::runtime::streams::{self, StreamReceiver, StreamSender};
 use crate::state::AppState;
+use crate::store::mounts::{self, StoredMount};
 
 /// Most samples one request may carry.
 const MAX_SAMPLES: usize = 200;
@@ -67,9 +71,9 @@ pub async fn calibrate_hand_eye(
             "is required: the camera whose calibration gives the intrinsics",
         ));
     }
-    let camera = state.cameras.get(&request.camera_id)?;
-    let intrinsics = calibration_of(camera)?.left;
-    let camera_id = camera.id().to_owned();
+    let camera = state.cameras.get(&request.camera_id)?.clone();
+    let intrinsics = calibration_of(&camera)?.left;
+    let store = request.store;
     let mount = convert::hand_eye_mount(request.mount)?;
     let pattern = convert::chessboard_pattern(request.pattern)?;
     let setup = HandEyeSetup {
@@ -102,7 +106,8 @@ pub async fn calibrate_hand_eye(
     )?;
     let permit = state.gate.open_stream()?;
     Ok(streams::spawn(permit, 4, move |sender| async move {
-        if let Err(error) = run(&state, &camera_id, setup, pattern, uploads, &sender).await {
+        let target = Target { camera, store };
+        if let Err(error) = run(&state, &target, setup, pattern, uploads, &sender).await {
             let _ = sender.send(Err(error)).await;
         }
     }))
@@ -184,10 +189,16 @@ fn uploads(samples: Vec<pb::HandEyeSample>, size: (u32, u32)) -> Result<Vec<Uplo
 
 type Sender = StreamSender<pb::CalibrateHandEyeResponse>;
 
+/// The camera calibrated, and whether its result is kept as the camera's mount.
+struct Target {
+    camera: CameraHandle,
+    store: bool,
+}
+
 /// Finds the board in every sample (a verdict each), then solves.
 async fn run(
     state: &Arc<AppState>,
-    camera_id: &str,
+    target: &Target,
     setup: HandEyeSetup,
     pattern: ChessboardPattern,
     uploads: Vec<Upload>,
@@ -243,13 +254,91 @@ async fn run(
                 .map_err(|error| ServiceError::from_vision(error, ""))
         })
         .await??;
+    let camera = &target.camera;
+    let mount = convert::camera_mount(&result, camera.id());
+    if target.store {
+        let row = StoredMount {
+            camera_id: camera.id().to_owned(),
+            mount: mount_name(mount.mount).to_owned(),
+            ros_yaml: mount.yaml(),
+            covariance: convert::row_major(&mount.covariance)
+                .iter()
+                .map(|value| format!("{value:e}"))
+                .collect::<Vec<_>>()
+                .join(" "),
+            rms_px: mount.rms_px,
+        };
+        let actor = crate::runtime::gate::Caller::current().actor();
+        state
+            .store
+            .run(move |connection| mounts::put(connection, &row, &actor))
+            .await
+            .map_err(ServiceError::from_store)?;
+        camera.set_mount(mount.clone());
+    }
     tracing::info!(
-        camera = camera_id,
+        camera = camera.id(),
         rms_px = result.rms_px,
+        stored = target.store,
         "hand-eye calibrated"
     );
-    let _ = sender
-        .send(Ok(convert::hand_eye_result(&result, camera_id)))
-        .await;
+    let message = convert::hand_eye_result(&result, &mount, target.store);
+    let _ = sender.send(Ok(message)).await;
+    Ok(())
+}
+
+fn mount_name(mount: hand_eye::Mount) -> &'static str {
+    match mount {
+        hand_eye::Mount::EyeInHand => "eye_in_hand",
+        hand_eye::Mount::EyeToHand => "eye_to_hand",
+    }
+}
+
+/// A stored mount as the camera keeps it, or why it cannot be read back.
+fn read_back(row: &StoredMount) -> Result<CameraMount, String> {
+    let mount = match row.mount.as_str() {
+        "eye_in_hand" => hand_eye::Mount::EyeInHand,
+        "eye_to_hand" => hand_eye::Mount::EyeToHand,
+        other => return Err(format!("unknown mount '{other}'")),
+    };
+    let values: Vec<f64> = row
+        .covariance
+        .split_whitespace()
+        .map(str::parse)
+        .collect::<Result<_, _>>()
+        .map_err(|error| format!("the covariance: {error}"))?;
+    if values.len() != 36 {
+        return Err(format!(
+            "the covariance has {} numbers, not 36",
+            values.len()
+        ));
+    }
+    Ok(CameraMount {
+        mount,
+        transform: hand_eye::ros::StaticTransform::from_yaml(&row.ros_yaml)?,
+        covariance: nalgebra::Matrix6::from_row_slice(&values),
+        rms_px: row.rms_px,
+    })
+}
+
+/// Gives the mounts kept in the database back to their cameras (at start). One that does not
+/// read back, or whose camera is gone, is skipped with a warning.
+pub fn apply_stored(state: &AppState) -> Result<(), crate::store::StoreError> {
+    let stored = state.store.with(|connection| mounts::all(connection))?;
+    for row in stored {
+        let Ok(camera) = state.cameras.get(&row.camera_id) else {
+            tracing::warn!(camera = %row.camera_id, "stored mount of an unknown camera ignored");
+            continue;
+        };
+        match read_back(&row) {
+            Ok(mount) => {
+                camera.set_mount(mount);
+                tracing::info!(camera = %row.camera_id, "stored mount applied");
+            }
+            Err(error) => {
+                tracing::warn!(camera = %row.camera_id, %error, "stored mount unreadable, ignored");
+            }
+        }
+    }
     Ok(())
 }

@@ -46,8 +46,8 @@ use crate::error::ServiceError;
 #[cfg(feature = "sim")]
 pub use crate::model::camera::SceneTruth;
 pub use crate::model::camera::{
-    CameraDescription, CameraHealth, CameraState, CaptureMetadata, DeviceFrame, Eye, EyeSelection,
-    FeatureRequest, Frame,
+    CameraDescription, CameraHealth, CameraMount, CameraState, CaptureMetadata, DeviceFrame, Eye,
+    EyeSelection, FeatureRequest, Frame,
 };
 use crate::runtime::metrics::CameraMetrics;
 
@@ -67,6 +67,8 @@ struct Shared {
     /// A calibration made by the Calibrate RPC (or kept from one), which wins over the
     /// driver's (the configured file).
     calibration: Mutex<Option<CameraCalibration>>,
+    /// Where the camera is on or beside the robot (CalibrateHandEye), when known.
+    mount: Mutex<Option<CameraMount>>,
     /// Every frame an input line triggered, in order: unlike the newest-frame channel, none
     /// is passed over for a newer one, since each is a part.
     line_frames: broadcast::Sender<Arc<Frame>>,
@@ -180,6 +182,16 @@ impl CameraHandle {
     /// Replaces the camera's calibration (with one from the Calibrate RPC) until restart.
     pub fn set_calibration(&self, calibration: CameraCalibration) {
         *lock(&self.shared.calibration) = Some(calibration);
+    }
+
+    /// Where the camera is on or beside the robot, when it has been hand-eye calibrated.
+    pub fn mount(&self) -> Option<CameraMount> {
+        lock(&self.shared.mount).clone()
+    }
+
+    /// Replaces the camera's mount (with one from CalibrateHandEye, or kept from one).
+    pub fn set_mount(&self, mount: CameraMount) {
+        *lock(&self.shared.mount) = Some(mount);
     }
 
     pub fn health(&self) -> CameraHealth {

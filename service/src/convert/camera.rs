@@ -142,16 +142,18 @@ pub fn camera_list(cameras: Vec<pb::CameraInfo>) -> pb::ListCamerasResponse {
 }
 
 /// GetCalibration's answer: the calibration and the same as OpenCV's YAML files (no
-/// extrinsics file for a single camera).
+/// extrinsics file for a single camera), and the camera's mount when it has one.
 pub fn calibration_with_files(
     value: &CameraCalibration,
     intrinsics_yml: String,
     extrinsics_yml: Option<String>,
+    mount: Option<&crate::model::camera::CameraMount>,
 ) -> pb::GetCalibrationResponse {
     pb::GetCalibrationResponse {
         calibration: Some(calibration(value)),
         intrinsics_yml,
         extrinsics_yml: extrinsics_yml.unwrap_or_default(),
+        hand_eye: mount.map(super::stored_mount),
     }
 }
 

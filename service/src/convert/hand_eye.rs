@@ -1,12 +1,14 @@
 //! Conversions of camera.proto's hand-eye messages (CalibrateHandEye): the mount, a sample's
-//! verdict and the result with its covariance and its ROS form.
+//! verdict, and the result with its covariance and its ROS forms.
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::hand_eye::{HandEyeCalibration, Mount};
+use rovis_vision::hand_eye::ros::StaticTransform;
+use rovis_vision::hand_eye::{HandEyeCalibration, Mount, sigma};
 
 use super::common::transform_message;
 use super::row_major;
 use crate::error::ServiceError;
+use crate::model::camera::CameraMount;
 
 pub fn hand_eye_mount(value: i32) -> Result<Mount, ServiceError> {
     match pb::HandEyeMount::try_from(value) {
@@ -21,13 +23,51 @@ pub fn hand_eye_mount(value: i32) -> Result<Mount, ServiceError> {
     }
 }
 
-/// The frames a result's transform goes between: the parent and the camera's optical frame.
-pub fn hand_eye_frames(mount: Mount, camera_id: &str) -> (&'static str, String) {
-    let parent = match mount {
+/// A result as the camera keeps it: the transform between its frames (the parent, "flange" or
+/// "base", and the camera's optical frame), its covariance and fit.
+pub fn camera_mount(result: &HandEyeCalibration, camera_id: &str) -> CameraMount {
+    let parent = match result.mount {
         Mount::EyeInHand => "flange",
         Mount::EyeToHand => "base",
     };
-    (parent, format!("{camera_id}_optical"))
+    CameraMount {
+        mount: result.mount,
+        transform: StaticTransform {
+            parent: parent.to_owned(),
+            child: format!("{camera_id}_optical"),
+            transform: result.transform,
+        },
+        covariance: result.covariance,
+        rms_px: result.rms_px,
+    }
+}
+
+fn result_message(mount: &CameraMount, stored: bool) -> pb::HandEyeResult {
+    let (sigma_rad, sigma_m) = sigma(&mount.covariance);
+    let kind = match mount.mount {
+        Mount::EyeInHand => pb::HandEyeMount::EyeInHand,
+        Mount::EyeToHand => pb::HandEyeMount::EyeToHand,
+    };
+    pb::HandEyeResult {
+        mount: kind as i32,
+        parent_frame: mount.transform.parent.clone(),
+        child_frame: mount.transform.child.clone(),
+        transform: Some(transform_message(&mount.transform.transform)),
+        board: None,
+        covariance: row_major(&mount.covariance),
+        sigma_rotation_deg: sigma_rad.to_degrees(),
+        sigma_translation_mm: sigma_m * 1e3,
+        sample_rms_px: Vec::new(),
+        rms_px: mount.rms_px,
+        ros_static_transform: mount.transform.arguments(),
+        ros_yaml: mount.yaml(),
+        stored,
+    }
+}
+
+/// A camera's kept mount, as GetCalibration answers it.
+pub fn stored_mount(mount: &CameraMount) -> pb::HandEyeResult {
+    result_message(mount, true)
 }
 
 /// CalibrateHandEye's event for one sample: its board found, or not and why.
@@ -50,43 +90,18 @@ pub fn hand_eye_sample(
     }
 }
 
-/// CalibrateHandEye's last event.
+/// CalibrateHandEye's last event: the result, with the board and each sample's fit.
 pub fn hand_eye_result(
     result: &HandEyeCalibration,
-    camera_id: &str,
+    mount: &CameraMount,
+    stored: bool,
 ) -> pb::CalibrateHandEyeResponse {
-    let (parent, child) = hand_eye_frames(result.mount, camera_id);
-    let (sigma_rad, sigma_m) = result.sigma();
-    let mount = match result.mount {
-        Mount::EyeInHand => pb::HandEyeMount::EyeInHand,
-        Mount::EyeToHand => pb::HandEyeMount::EyeToHand,
+    let message = pb::HandEyeResult {
+        board: Some(transform_message(&result.board)),
+        sample_rms_px: result.sample_rms_px.clone(),
+        ..result_message(mount, stored)
     };
     pb::CalibrateHandEyeResponse {
-        event: Some(pb::calibrate_hand_eye_response::Event::Result(
-            pb::HandEyeResult {
-                mount: mount as i32,
-                parent_frame: parent.to_owned(),
-                child_frame: child.clone(),
-                transform: Some(transform_message(&result.transform)),
-                board: Some(transform_message(&result.board)),
-                covariance: row_major(&result.covariance),
-                sigma_rotation_deg: sigma_rad.to_degrees(),
-                sigma_translation_mm: sigma_m * 1e3,
-                sample_rms_px: result.sample_rms_px.clone(),
-                rms_px: result.rms_px,
-                ros_static_transform: ros_static_transform(&result.transform, parent, &child),
-            },
-        )),
+        event: Some(pb::calibrate_hand_eye_response::Event::Result(message)),
     }
-}
-
-/// `x y z qx qy qz qw parent child`: the arguments of ROS's `static_transform_publisher` (ROS 2:
-/// `ros2 run tf2_ros static_transform_publisher --x … --frame-id parent --child-frame-id
-/// child` takes the same numbers), metres and a unit quaternion.
-pub fn ros_static_transform(pose: &nalgebra::Isometry3<f64>, parent: &str, child: &str) -> String {
-    let (t, q) = (pose.translation.vector, pose.rotation.quaternion());
-    format!(
-        "{:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {parent} {child}",
-        t.x, t.y, t.z, q.i, q.j, q.k, q.w
-    )
 }

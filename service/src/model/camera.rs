@@ -130,6 +130,33 @@ pub enum EyeSelection {
     One(Eye),
 }
 
+/// Where a camera is on or beside the robot, from CalibrateHandEye: kept with the camera.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraMount {
+    pub mount: rovis_vision::hand_eye::Mount,
+    /// `flange_T_CAMERA_optical` or `base_T_CAMERA_optical`, with its frames.
+    pub transform: rovis_vision::hand_eye::ros::StaticTransform,
+    /// Of a perturbation on the transform's right: rotation vector (rad), translation (m).
+    pub covariance: nalgebra::Matrix6<f64>,
+    pub rms_px: f64,
+}
+
+impl CameraMount {
+    /// The ROS static transform's YAML, with a comment naming it and its fit: what
+    /// `rovis hand-eye -o` writes and the database keeps.
+    pub fn yaml(&self) -> String {
+        let (sigma_rad, sigma_m) = rovis_vision::hand_eye::sigma(&self.covariance);
+        self.transform.to_yaml(&format!(
+            "{}_T_{} from rovis CalibrateHandEye (RMS {:.3} px; 1σ {:.4}°, {:.3} mm)",
+            self.transform.parent,
+            self.transform.child,
+            self.rms_px,
+            sigma_rad.to_degrees(),
+            sigma_m * 1e3
+        ))
+    }
+}
+
 /// What a driver knows about its camera; may change when the device is (re)opened.
 #[derive(Debug, Clone)]
 pub struct CameraDescription {

@@ -12,6 +12,7 @@ pub mod containers;
 pub mod examples;
 pub mod golden;
 pub mod inspection;
+pub mod mounts;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -200,6 +201,16 @@ const MIGRATIONS: &[&str] = &[
     );",
     // Values a golden image's steps must measure, as JSON [{step, value, tolerance}].
     "ALTER TABLE golden_image ADD COLUMN expected_steps TEXT NOT NULL DEFAULT '[]';",
+    // A camera's place on or beside the robot (CalibrateHandEye): the ROS static transform's
+    // YAML and the covariance of the transform (36 numbers, row-major).
+    "CREATE TABLE camera_mount (
+        camera_id TEXT PRIMARY KEY,
+        mount TEXT NOT NULL CHECK (mount IN ('eye_in_hand', 'eye_to_hand')),
+        ros_yaml TEXT NOT NULL,
+        covariance TEXT NOT NULL,
+        rms_px REAL NOT NULL,
+        created_at_ms INTEGER NOT NULL
+    );",
 ];
 
 #[derive(Debug)]

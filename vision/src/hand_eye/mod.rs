@@ -19,6 +19,7 @@
 pub mod diversity;
 pub mod poses;
 mod refine;
+pub mod ros;
 
 use nalgebra::{Isometry3, Matrix6, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use opencv::calib3d;
@@ -99,13 +100,19 @@ impl HandEyeCalibration {
     /// One standard deviation of the transform's rotation (rad, the largest axis) and
     /// translation (m, the largest axis).
     pub fn sigma(&self) -> (f64, f64) {
-        let largest = |from: usize| {
-            (from..from + 3)
-                .map(|axis| self.covariance[(axis, axis)].max(0.0).sqrt())
-                .fold(0.0, f64::max)
-        };
-        (largest(0), largest(3))
+        sigma(&self.covariance)
     }
+}
+
+/// One standard deviation of a transform's rotation (rad) and translation (m), the largest
+/// axis of each, from its covariance (rotation vector, then translation).
+pub fn sigma(covariance: &Matrix6<f64>) -> (f64, f64) {
+    let largest = |from: usize| {
+        (from..from + 3)
+            .map(|axis| covariance[(axis, axis)].max(0.0).sqrt())
+            .fold(0.0, f64::max)
+    };
+    (largest(0), largest(3))
 }
 
 /// What the views are of: the camera's intrinsics, the board's corners on the board (metres,

@@ -219,6 +219,7 @@ pub async fn calibrate(
                 calibration: None,
                 intrinsics_yml: result.intrinsics_yml.clone(),
                 extrinsics_yml: result.extrinsics_yml.clone(),
+                hand_eye: None,
             },
             directory,
         )?;

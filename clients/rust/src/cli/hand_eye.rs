@@ -50,6 +50,9 @@ pub struct HandEyeArguments {
     pub robot_sigma_mm: f64,
     #[arg(long, default_value_t = 0.0, value_name = "DEGREES")]
     pub robot_sigma_deg: f64,
+    /// Keep the result as the camera's mount (in the server's database, across restarts).
+    #[arg(long)]
+    pub store: bool,
     /// Write the result as a ROS static transform (YAML) to FILE.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
@@ -132,36 +135,6 @@ fn samples(folder: &Path) -> anyhow::Result<Vec<pb::HandEyeSample>> {
         .collect()
 }
 
-/// The result as a ROS static transform in YAML: the frames, the numbers, and the line
-/// `static_transform_publisher` takes.
-fn ros_yaml(result: &pb::HandEyeResult) -> String {
-    let transform = result.transform.unwrap_or_default();
-    let (t, q) = (
-        transform.translation.unwrap_or_default(),
-        transform.rotation.unwrap_or_default(),
-    );
-    format!(
-        "# {parent}_T_{child} from rovis hand-eye (RMS {rms:.3} px; 1σ {sr:.4}°, {st:.3} mm)\n\
-         # ros2 run tf2_ros static_transform_publisher {line}\n\
-         parent_frame: {parent}\nchild_frame: {child}\n\
-         translation: {{x: {x:.9}, y: {y:.9}, z: {z:.9}}}\n\
-         rotation: {{x: {qx:.9}, y: {qy:.9}, z: {qz:.9}, w: {qw:.9}}}\n",
-        parent = result.parent_frame,
-        child = result.child_frame,
-        rms = result.rms_px,
-        sr = result.sigma_rotation_deg,
-        st = result.sigma_translation_mm,
-        line = result.ros_static_transform,
-        x = t.x,
-        y = t.y,
-        z = t.z,
-        qx = q.x,
-        qy = q.y,
-        qz = q.z,
-        qw = q.w,
-    )
-}
-
 /// `rovis hand-eye`.
 pub async fn hand_eye(
     client: &RovisClient,
@@ -188,6 +161,7 @@ pub async fn hand_eye(
         corner_sigma_px: 0.0,
         robot_sigma_mm: arguments.robot_sigma_mm,
         robot_sigma_deg: arguments.robot_sigma_deg,
+        store: arguments.store,
     };
     let mut events = client.calibrate_hand_eye(request).await?;
     let progress = if json {
@@ -215,7 +189,7 @@ pub async fn hand_eye(
     progress.finish_and_clear();
     let result = result.context("the server ended the stream without a result")?;
     if let Some(path) = &arguments.output {
-        std::fs::write(path, ros_yaml(&result))
+        std::fs::write(path, &result.ros_yaml)
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     if json {
@@ -261,6 +235,9 @@ pub async fn hand_eye(
         "ROS: static_transform_publisher {}",
         result.ros_static_transform
     );
+    if result.stored {
+        println!("stored as the camera's mount");
+    }
     if let Some(path) = &arguments.output {
         println!("wrote {}", path.display());
     }

@@ -1,0 +1,86 @@
+//! Camera mounts made by CalibrateHandEye, kept per camera as the ROS static transform's YAML
+//! (the text `rovis hand-eye -o` writes) beside its covariance, read back at start.
+
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use rusqlite::{Connection, OptionalExtension, params};
+
+use super::StoreError;
+use super::audit::{self, Actor, Change, sha256_hex};
+
+/// One camera's stored mount.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredMount {
+    pub camera_id: String,
+    /// "eye_in_hand" or "eye_to_hand".
+    pub mount: String,
+    pub ros_yaml: String,
+    /// 36 numbers, row-major, separated by spaces.
+    pub covariance: String,
+    pub rms_px: f64,
+}
+
+/// Replaces the camera's stored mount, with its audit record.
+pub fn put(
+    connection: &mut Connection,
+    row: &StoredMount,
+    actor: &Actor,
+) -> Result<(), StoreError> {
+    let created_at_ms = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |since| since.as_millis() as i64);
+    let transaction = connection.transaction()?;
+    let before: Option<String> = transaction
+        .query_row(
+            "SELECT ros_yaml FROM camera_mount WHERE camera_id = ?1",
+            [&row.camera_id],
+            |found| found.get(0),
+        )
+        .optional()?;
+    transaction.execute(
+        "INSERT INTO camera_mount (camera_id, mount, ros_yaml, covariance, rms_px, created_at_ms)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6)
+         ON CONFLICT (camera_id) DO UPDATE SET mount = excluded.mount,
+             ros_yaml = excluded.ros_yaml, covariance = excluded.covariance,
+             rms_px = excluded.rms_px, created_at_ms = excluded.created_at_ms",
+        params![
+            row.camera_id,
+            row.mount,
+            row.ros_yaml,
+            row.covariance,
+            row.rms_px,
+            created_at_ms
+        ],
+    )?;
+    audit::append(
+        &transaction,
+        actor,
+        &Change {
+            operation: "CalibrateHandEye",
+            subject: format!(
+                "mount of camera {} ({}, rms {:.3} px)",
+                row.camera_id, row.mount, row.rms_px
+            ),
+            before: before.map_or_else(String::new, |text| sha256_hex(text.as_bytes())),
+            after: sha256_hex(row.ros_yaml.as_bytes()),
+        },
+    )?;
+    transaction.commit()?;
+    Ok(())
+}
+
+pub fn all(connection: &Connection) -> Result<Vec<StoredMount>, StoreError> {
+    let mut statement = connection.prepare(
+        "SELECT camera_id, mount, ros_yaml, covariance, rms_px FROM camera_mount ORDER BY camera_id",
+    )?;
+    let rows = statement.query_map([], |row| {
+        Ok(StoredMount {
+            camera_id: row.get(0)?,
+            mount: row.get(1)?,
+            ros_yaml: row.get(2)?,
+            covariance: row.get(3)?,
+            rms_px: row.get(4)?,
+        })
+    })?;
+    Ok(rows.collect::<Result<_, _>>()?)
+}
