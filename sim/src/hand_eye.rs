@@ -15,6 +15,7 @@ use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rovis_vision::VisionError;
 use rovis_vision::hand_eye::{HandEyeSample, HandEyeSetup, Mount};
+use rovis_vision::stereo::calibration::ChessboardPattern;
 use rovis_vision::stereo::camera_model::PinholeIntrinsics;
 
 /// How wrong the measurements are (one standard deviation).
@@ -98,19 +99,18 @@ impl HandEyeRig {
         }
     }
 
+    /// The board as the corner finder knows it.
+    pub fn pattern(&self) -> ChessboardPattern {
+        ChessboardPattern {
+            columns: self.columns,
+            rows: self.rows,
+            square_m: self.square_m,
+        }
+    }
+
     /// The inner corners on the board, row by row (OpenCV's order), metres.
     pub fn board_points(&self) -> Vec<Point3<f64>> {
-        (0..self.rows)
-            .flat_map(|row| {
-                (0..self.columns).map(move |column| {
-                    Point3::new(
-                        f64::from(column) * self.square_m,
-                        f64::from(row) * self.square_m,
-                        0.0,
-                    )
-                })
-            })
-            .collect()
+        self.pattern().corner_positions()
     }
 
     /// What the calibration is told: the intrinsics, the board and the stated accuracies.

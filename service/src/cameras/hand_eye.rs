@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use nalgebra::{Point2, Point3};
+use nalgebra::Point2;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::hand_eye::{self, HandEyeSample, HandEyeSetup};
 use rovis_vision::stereo::calibration::{ChessboardPattern, find_corners};
@@ -78,7 +78,7 @@ pub async fn calibrate_hand_eye(
     let pattern = convert::chessboard_pattern(request.pattern)?;
     let setup = HandEyeSetup {
         mount,
-        board_points: board_points(&pattern),
+        board_points: pattern.corner_positions(),
         corner_sigma_px: sigma(
             request.corner_sigma_px,
             DEFAULT_CORNER_SIGMA_PX,
@@ -111,21 +111,6 @@ pub async fn calibrate_hand_eye(
             let _ = sender.send(Err(error)).await;
         }
     }))
-}
-
-/// The board's inner corners on the board, row by row as OpenCV finds them (metres, z = 0).
-fn board_points(pattern: &ChessboardPattern) -> Vec<Point3<f64>> {
-    (0..pattern.rows)
-        .flat_map(|row| {
-            (0..pattern.columns).map(move |column| {
-                Point3::new(
-                    f64::from(column) * pattern.square_m,
-                    f64::from(row) * pattern.square_m,
-                    0.0,
-                )
-            })
-        })
-        .collect()
 }
 
 /// Checks every sample from its pose and its image's header alone (the camera's size, the

@@ -44,12 +44,21 @@ impl ChessboardPattern {
 
     /// The corners on the board, row by row, in metres (z = 0).
     fn board_points(&self) -> Vector<Point3f> {
+        self.corner_positions()
+            .iter()
+            .map(|point| Point3f::new(point.x as f32, point.y as f32, 0.0))
+            .collect()
+    }
+
+    /// The inner corners on the board, row by row as OpenCV finds them, in metres (z = 0):
+    /// what a view's corners are matched to.
+    pub fn corner_positions(&self) -> Vec<nalgebra::Point3<f64>> {
         (0..self.rows)
             .flat_map(|row| {
                 (0..self.columns).map(move |column| {
-                    Point3f::new(
-                        (f64::from(column) * self.square_m) as f32,
-                        (f64::from(row) * self.square_m) as f32,
+                    nalgebra::Point3::new(
+                        f64::from(column) * self.square_m,
+                        f64::from(row) * self.square_m,
                         0.0,
                     )
                 })

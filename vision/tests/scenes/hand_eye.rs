@@ -6,7 +6,7 @@
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use rovis_sim::hand_eye::{HandEyeRig, ViewNoise};
 use rovis_vision::hand_eye::{ClosedForm, HandEyeSample, Mount, calibrate, closed_form, poses};
-use rovis_vision::stereo::calibration::{ChessboardPattern, find_corners};
+use rovis_vision::stereo::calibration::find_corners;
 
 /// Seeds of these tests; the accuracy experiment uses others.
 const SEEDS: std::ops::Range<u64> = 100..106;
@@ -90,11 +90,7 @@ fn rendered_views_through_the_corner_finder_calibrate_within_a_millimetre() {
         corner_px: 0.3,
         ..ViewNoise::TYPICAL
     };
-    let pattern = ChessboardPattern {
-        columns: rig.columns,
-        rows: rig.rows,
-        square_m: rig.square_m,
-    };
+    let pattern = rig.pattern();
     let samples: Vec<HandEyeSample> = rig
         .views(15, 7)
         .unwrap()

@@ -23,6 +23,20 @@ pub fn parse_pattern(text: &str) -> Result<(u32, u32), String> {
     }
 }
 
+/// A bar counting `total` `items` (hidden when the output is JSON).
+pub fn progress_bar(total: u64, items: &str, json: bool) -> ProgressBar {
+    let progress = if json {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(total)
+    };
+    progress.set_style(
+        ProgressStyle::with_template(&format!("{{bar:40}} {{pos}}/{{len}} {items} {{msg}}"))
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    progress
+}
+
 /// Pairs of a folder: `left*` and `right*` files with the same rest of the name.
 fn pairs_by_name(folder: &Path) -> anyhow::Result<Vec<(String, PathBuf, PathBuf)>> {
     let mut lefts = Vec::new();
@@ -185,15 +199,7 @@ pub async fn calibrate(
         camera_id: arguments.camera.or(arguments.store).unwrap_or_default(),
     };
     let mut events = client.calibrate(request).await?;
-    let progress = if json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(u64::from(total))
-    };
-    progress.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} pairs {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let progress = progress_bar(u64::from(total), "pairs", json);
     let mut verdicts = Vec::new();
     let mut result = None;
     while let Some(event) = events.next().await {

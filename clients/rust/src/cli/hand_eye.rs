@@ -6,10 +6,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use futures::StreamExt;
-use indicatif::{ProgressBar, ProgressStyle};
 use rovis_client::{RovisClient, proto as pb};
 
-use super::calibrate::parse_pattern;
+use super::calibrate::{parse_pattern, progress_bar};
 use super::files::encoding_for;
 use super::print::print_json;
 
@@ -164,15 +163,7 @@ pub async fn hand_eye(
         store: arguments.store,
     };
     let mut events = client.calibrate_hand_eye(request).await?;
-    let progress = if json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(total)
-    };
-    progress.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} views {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let progress = progress_bar(total, "views", json);
     let mut verdicts = Vec::new();
     let mut result = None;
     while let Some(event) = events.next().await {
