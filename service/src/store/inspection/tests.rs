@@ -75,7 +75,8 @@ fn a_database_from_before_active_versions_runs_each_tasks_latest() {
                      DROP TABLE golden_image;
                      DROP TABLE archive_record;
                      DROP TABLE archive_document;
-                     DROP TABLE archive_template;",
+                     DROP TABLE archive_template;
+                     DROP TABLE camera_mount;",
                 )?;
                 let before = super::super::MIGRATIONS
                     .iter()
