@@ -19,5 +19,5 @@ pub use camera::Camera;
 pub use discovery::{DeviceInfo, discover};
 pub use error::{Error, FeatureError};
 pub use feature::{Access, Feature, FeatureKind, FeatureValue, Range};
-pub use pixel::{BayerCell, PixelFormat};
+pub use pixel::{BayerCell, Packing, PixelFormat};
 pub use stream::{Buffer, BufferStatus, Stream, StreamStatistics, StreamTuning};

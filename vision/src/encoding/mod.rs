@@ -99,15 +99,79 @@ pub enum RawLayout {
         pattern: BayerPattern,
         bits: u8,
     },
+    /// 10 or 12-bit samples packed without padding (Mono12Packed, Mono10p), scaled as
+    /// [`RawLayout::Gray16`].
+    GrayPacked {
+        packing: Packing,
+    },
+    /// A packed mosaic (BayerRG12p), scaled, then demosaiced.
+    BayerPacked {
+        pattern: BayerPattern,
+        packing: Packing,
+    },
+}
+
+/// How 10 or 12-bit samples are packed: one after another, rows following rows, no padding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Packing {
+    /// GigE Vision's "Packed" formats: two pixels in three bytes, each pixel's 8 high bits in a
+    /// byte of its own and the low bits of both in the middle byte (the first's in its low
+    /// nibble).
+    GigE { bits: u8 },
+    /// PFNC's "p" formats: the samples' bits in one stream, least significant bit first.
+    Lsb { bits: u8 },
+}
+
+impl Packing {
+    fn bits(self) -> u8 {
+        match self {
+            Packing::GigE { bits } | Packing::Lsb { bits } => bits,
+        }
+    }
+
+    /// Bytes `pixels` samples take.
+    fn bytes_for(self, pixels: u64) -> u64 {
+        match self {
+            Packing::GigE { .. } => pixels.div_ceil(2) * 3,
+            Packing::Lsb { bits } => (pixels * u64::from(bits)).div_ceil(8),
+        }
+    }
+
+    /// The first `pixels` samples as their top 8 bits.
+    fn to_8_bits(self, bytes: &[u8], pixels: usize) -> Vec<u8> {
+        match self {
+            // The high 8 bits are whole bytes: the first and last of each three.
+            Packing::GigE { .. } => (0..pixels)
+                .map(|pixel| bytes[pixel / 2 * 3 + (pixel % 2) * 2])
+                .collect(),
+            Packing::Lsb { bits } => {
+                let bits = usize::from(bits);
+                (0..pixels)
+                    .map(|pixel| {
+                        let offset = pixel * bits;
+                        let byte = offset / 8;
+                        let word = u32::from(bytes[byte])
+                            | u32::from(bytes.get(byte + 1).copied().unwrap_or(0)) << 8
+                            | u32::from(bytes.get(byte + 2).copied().unwrap_or(0)) << 16;
+                        let sample = (word >> (offset % 8)) & ((1 << bits) - 1);
+                        (sample >> (bits - 8)) as u8
+                    })
+                    .collect()
+            }
+        }
+    }
 }
 
 impl RawLayout {
-    /// Bytes one pixel takes in this layout (rows have no padding).
-    pub fn bytes_per_pixel(self) -> usize {
+    /// Bytes `pixels` pixels take in this layout (rows follow each other without padding).
+    pub fn bytes_for(self, pixels: u64) -> u64 {
         match self {
-            RawLayout::Bgr8 | RawLayout::Rgb8 => 3,
-            RawLayout::Gray8 | RawLayout::Bayer(_) => 1,
-            RawLayout::Gray16 { .. } | RawLayout::Bayer16 { .. } => 2,
+            RawLayout::Bgr8 | RawLayout::Rgb8 => pixels * 3,
+            RawLayout::Gray8 | RawLayout::Bayer(_) => pixels,
+            RawLayout::Gray16 { .. } | RawLayout::Bayer16 { .. } => pixels * 2,
+            RawLayout::GrayPacked { packing } | RawLayout::BayerPacked { packing, .. } => {
+                packing.bytes_for(pixels)
+            }
         }
     }
 }
@@ -191,14 +255,22 @@ pub fn from_raw(
             reason: format!("16-bit pixels have 9..16 significant bits, not {bits}"),
         });
     }
+    if let RawLayout::GrayPacked { packing } | RawLayout::BayerPacked { packing, .. } = layout
+        && !matches!(packing.bits(), 10 | 12)
+    {
+        return Err(VisionError::UnsupportedImage {
+            reason: format!("packed pixels have 10 or 12 bits, not {}", packing.bits()),
+        });
+    }
     let channels: u64 = if matches!(layout, RawLayout::Bgr8 | RawLayout::Rgb8) {
         3
     } else {
         1
     };
-    let bytes_per_sample = layout.bytes_per_pixel() as u64 / channels;
-    if matches!(layout, RawLayout::Bayer(_) | RawLayout::Bayer16 { .. })
-        && (!width.is_multiple_of(2) || !height.is_multiple_of(2))
+    if matches!(
+        layout,
+        RawLayout::Bayer(_) | RawLayout::Bayer16 { .. } | RawLayout::BayerPacked { .. }
+    ) && (!width.is_multiple_of(2) || !height.is_multiple_of(2))
     {
         return Err(VisionError::UnsupportedImage {
             reason: format!(
@@ -206,11 +278,12 @@ pub fn from_raw(
             ),
         });
     }
-    let expected = u64::from(width) * u64::from(height) * channels * bytes_per_sample;
+    let pixels = u64::from(width) * u64::from(height);
+    let expected = layout.bytes_for(pixels);
     if bytes.len() as u64 != expected {
         return Err(VisionError::UnsupportedImage {
             reason: format!(
-                "{width}x{height} with {channels} channel(s) of {bytes_per_sample} byte(s) needs {expected} bytes, got {}",
+                "{width}x{height} as {layout:?} needs {expected} bytes, got {}",
                 bytes.len()
             ),
         });
@@ -225,6 +298,14 @@ pub fn from_raw(
             scaled = to_8_bits(bytes, bits);
             (scaled.as_slice(), RawLayout::Bayer(pattern))
         }
+        RawLayout::GrayPacked { packing } => {
+            scaled = packing.to_8_bits(bytes, pixels as usize);
+            (scaled.as_slice(), RawLayout::Gray8)
+        }
+        RawLayout::BayerPacked { pattern, packing } => {
+            scaled = packing.to_8_bits(bytes, pixels as usize);
+            (scaled.as_slice(), RawLayout::Bayer(pattern))
+        }
         _ => (bytes, layout),
     };
     let flat = Mat::from_slice(bytes)?;
@@ -236,7 +317,10 @@ pub fn from_raw(
         RawLayout::Rgb8 => convert(opencv::imgproc::COLOR_RGB2BGR, &mut image)?,
         RawLayout::Gray8 => convert(opencv::imgproc::COLOR_GRAY2BGR, &mut image)?,
         RawLayout::Bayer(pattern) => convert(pattern.demosaic_code(), &mut image)?,
-        RawLayout::Gray16 { .. } | RawLayout::Bayer16 { .. } => unreachable!("scaled above"),
+        RawLayout::Gray16 { .. }
+        | RawLayout::Bayer16 { .. }
+        | RawLayout::GrayPacked { .. }
+        | RawLayout::BayerPacked { .. } => unreachable!("scaled above"),
     }
     Ok(image)
 }

@@ -399,3 +399,99 @@ fn sixteen_bit_pixels_keep_their_top_eight_significant_bits_and_rgb_is_swapped()
     let rgb = from_raw(&[10, 20, 30], 1, 1, RawLayout::Rgb8).unwrap();
     assert_eq!(rgb.data_bytes().unwrap(), &[30, 20, 10]);
 }
+
+/// Packs samples as the GenICam formats do (written from the standards' definitions, apart
+/// from the unpacking under test).
+fn pack(samples: &[u16], packing: Packing) -> Vec<u8> {
+    match packing {
+        Packing::GigE { bits } => {
+            let low = bits - 8;
+            samples
+                .chunks(2)
+                .flat_map(|pair| {
+                    let (first, second) = (pair[0], pair.get(1).copied().unwrap_or(0));
+                    let mask = (1u16 << low) - 1;
+                    [
+                        (first >> low) as u8,
+                        ((first & mask) | (second & mask) << 4) as u8,
+                        (second >> low) as u8,
+                    ]
+                })
+                .collect()
+        }
+        Packing::Lsb { bits } => {
+            let mut out = vec![0u8; (samples.len() * usize::from(bits)).div_ceil(8)];
+            for (index, sample) in samples.iter().enumerate() {
+                for bit in 0..usize::from(bits) {
+                    if sample >> bit & 1 == 1 {
+                        let at = index * usize::from(bits) + bit;
+                        out[at / 8] |= 1 << (at % 8);
+                    }
+                }
+            }
+            out
+        }
+    }
+}
+
+#[test]
+fn packed_ten_and_twelve_bit_pixels_read_as_their_unpacked_words_do() {
+    // A 6x4 mosaic of varied samples: every packing gives the image its 16-bit words give.
+    for packing in [
+        Packing::GigE { bits: 12 },
+        Packing::GigE { bits: 10 },
+        Packing::Lsb { bits: 12 },
+        Packing::Lsb { bits: 10 },
+    ] {
+        let bits = match packing {
+            Packing::GigE { bits } | Packing::Lsb { bits } => bits,
+        };
+        let samples: Vec<u16> = (0..24u16)
+            .map(|index| (index * 977 + 13) % (1 << bits))
+            .collect();
+        let words: Vec<u8> = samples.iter().flat_map(|word| word.to_le_bytes()).collect();
+        let packed = pack(&samples, packing);
+        for (packed_layout, words_layout) in [
+            (
+                RawLayout::GrayPacked { packing },
+                RawLayout::Gray16 { bits },
+            ),
+            (
+                RawLayout::BayerPacked {
+                    pattern: BayerPattern::Rggb,
+                    packing,
+                },
+                RawLayout::Bayer16 {
+                    pattern: BayerPattern::Rggb,
+                    bits,
+                },
+            ),
+        ] {
+            let from_packed = from_raw(&packed, 6, 4, packed_layout).unwrap();
+            let from_words = from_raw(&words, 6, 4, words_layout).unwrap();
+            assert_eq!(
+                from_packed.data_bytes().unwrap(),
+                from_words.data_bytes().unwrap(),
+                "{packed_layout:?}"
+            );
+        }
+        // The first pixel's top 8 bits, exactly.
+        let grey = from_raw(&packed, 6, 4, RawLayout::GrayPacked { packing }).unwrap();
+        assert_eq!(
+            u16::from(grey.data_bytes().unwrap()[0]),
+            samples[0] >> (bits - 8)
+        );
+        let error = from_raw(&packed[1..], 6, 4, RawLayout::GrayPacked { packing }).unwrap_err();
+        assert!(error.to_string().contains("needs"), "{error}");
+    }
+    let error = from_raw(
+        &[0; 3],
+        2,
+        1,
+        RawLayout::GrayPacked {
+            packing: Packing::GigE { bits: 14 },
+        },
+    )
+    .unwrap_err();
+    assert!(error.to_string().contains("10 or 12 bits"), "{error}");
+}

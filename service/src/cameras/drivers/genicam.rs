@@ -14,7 +14,7 @@ use rovis_genicam::{
     BayerCell, Buffer, BufferStatus, Camera, Error, Feature, FeatureError, FeatureValue,
     PixelFormat, Stream, StreamTuning,
 };
-use rovis_vision::encoding::{BayerPattern, RawLayout, from_raw};
+use rovis_vision::encoding::{BayerPattern, Packing, RawLayout, from_raw};
 
 use crate::cameras::driver::{
     CameraDescription, CameraDriver, Capture, CaptureMetadata, ControlError, Eye,
@@ -239,6 +239,13 @@ fn feature_value(value: &FeatureSettingValue) -> FeatureValue {
     }
 }
 
+fn packed(packing: rovis_genicam::Packing) -> Packing {
+    match packing {
+        rovis_genicam::Packing::GigE { bits } => Packing::GigE { bits },
+        rovis_genicam::Packing::Lsb { bits } => Packing::Lsb { bits },
+    }
+}
+
 /// How a frame's pixel format is read into an image.
 fn layout(format: PixelFormat) -> Option<RawLayout> {
     let pattern = |cell| match cell {
@@ -255,6 +262,13 @@ fn layout(format: PixelFormat) -> Option<RawLayout> {
             pattern: pattern(cell),
             bits,
         },
+        PixelFormat::MonoPacked { packing } => RawLayout::GrayPacked {
+            packing: packed(packing),
+        },
+        PixelFormat::BayerPacked { cell, packing } => RawLayout::BayerPacked {
+            pattern: pattern(cell),
+            packing: packed(packing),
+        },
         PixelFormat::Rgb8 => RawLayout::Rgb8,
         PixelFormat::Bgr8 => RawLayout::Bgr8,
         PixelFormat::Other(_) => return None,
@@ -268,12 +282,12 @@ fn image(buffer: &Buffer<'_>) -> Result<(Mat, PixelFormat), String> {
     let layout = layout(format).ok_or_else(|| {
         format!(
             "the camera sends {}, which rovisd does not read: set PixelFormat to Mono8, a Bayer \
-             8/10/12/16-bit format, Mono10/12/16, RGB8 or BGR8",
+             8/10/12/16-bit format (packed or not), Mono10/12/16 (packed or not), RGB8 or BGR8",
             format.name()
         )
     })?;
     let (width, height) = (buffer.width(), buffer.height());
-    let needed = width as usize * height as usize * layout.bytes_per_pixel();
+    let needed = layout.bytes_for(u64::from(width) * u64::from(height)) as usize;
     let data = buffer.data();
     let pixels = data.get(..needed).ok_or_else(|| {
         format!(
