@@ -20,8 +20,8 @@ use crate::runtime::streams::{self, StreamReceiver, StreamSender};
 use crate::state::AppState;
 use crate::store::mounts::{self, StoredMount};
 
-/// Most samples one request may carry.
-const MAX_SAMPLES: usize = 200;
+/// Most samples one request may carry: as many as the solver takes.
+const MAX_SAMPLES: usize = hand_eye::MAX_VIEWS;
 /// Most pixels all of a request's images may decode to (checked from their headers); they
 /// are decoded one at a time and only their corners kept.
 const MAX_REQUEST_PIXELS: u64 = 1_000_000_000;

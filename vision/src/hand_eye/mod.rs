@@ -176,7 +176,31 @@ pub fn closed_form(
     closed_form_views(&prepare(setup, samples)?, method)
 }
 
+/// Most views one calibration takes: the refinement's Jacobian is dense, its size views times
+/// corners times (12 + 6 per view); these bounds keep it under about 60 MB.
+pub const MAX_VIEWS: usize = 60;
+/// Most corners of all views together.
+pub const MAX_CORNERS: usize = 10_000;
+
 fn prepare(setup: &HandEyeSetup, samples: &[HandEyeSample]) -> Result<Vec<View>, VisionError> {
+    if samples.len() > MAX_VIEWS {
+        return Err(VisionError::out_of_range(
+            "samples",
+            samples.len() as f64,
+            format!("at most {MAX_VIEWS} views (15 to 30 well spread ones are plenty)"),
+        ));
+    }
+    let corners = samples.len() * setup.board_points.len();
+    if corners > MAX_CORNERS {
+        return Err(VisionError::out_of_range(
+            "samples",
+            corners as f64,
+            format!(
+                "at most {MAX_CORNERS} corners over all views ({} per view here): use fewer views or a board with fewer corners",
+                setup.board_points.len()
+            ),
+        ));
+    }
     if setup.board_points.len() < 4 {
         return Err(VisionError::out_of_range(
             "board_points",

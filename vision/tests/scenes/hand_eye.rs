@@ -171,6 +171,9 @@ fn poses_in_millimetres_and_too_few_samples_are_refused() {
     );
     let message = refusal(&samples(4, 9));
     assert!(message.contains("4 samples, at least 5"), "{message}");
+    // The refinement's cost is bounded before it starts.
+    let message = refusal(&samples(61, 9));
+    assert!(message.contains("at most 60 views"), "{message}");
 }
 
 #[test]
