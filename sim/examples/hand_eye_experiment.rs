@@ -12,18 +12,8 @@
 
 use std::process::ExitCode;
 
-use nalgebra::Isometry3;
 use rovis_sim::hand_eye::HandEyeRig;
 use rovis_vision::hand_eye::{ClosedForm, HandEyeSample, Mount, calibrate, closed_form};
-
-/// Translation (mm) and rotation (degrees) error.
-fn error(estimate: &Isometry3<f64>, truth: &Isometry3<f64>) -> (f64, f64) {
-    let difference = truth.inverse() * estimate;
-    (
-        difference.translation.vector.norm() * 1e3,
-        difference.rotation.angle().to_degrees(),
-    )
-}
 
 #[derive(Default)]
 struct Errors {
@@ -89,7 +79,7 @@ fn main() -> ExitCode {
                     return ExitCode::FAILURE;
                 }
             };
-            let (mm, deg) = error(&calibration.transform, &rig.truth);
+            let (mm, deg) = rig.error_of(&calibration.transform);
             ours.push((mm, deg));
             // The 2σ ball around the largest axis' σ (three axes: √3 of it).
             let (sigma_rad, sigma_m) = calibration.sigma();
@@ -97,7 +87,7 @@ fn main() -> ExitCode {
             inside_translation += usize::from(mm / 1e3 <= 2.0 * 3f64.sqrt() * sigma_m);
             for (method, errors) in ClosedForm::ALL.into_iter().zip(&mut theirs) {
                 match closed_form(&setup, &samples, method) {
-                    Ok(estimate) => errors.push(error(&estimate, &rig.truth)),
+                    Ok(estimate) => errors.push(rig.error_of(&estimate)),
                     Err(error) => {
                         eprintln!("hand_eye_experiment: {method:?}, seed {seed}: {error}")
                     }

@@ -70,19 +70,14 @@ pub struct SimulatedView {
 }
 
 impl HandEyeRig {
-    /// The Bumblebee's eye (with `distortion`) on a UR-10-like flange 12 cm out and turned, or
+    /// The synthetic Bumblebee's eye (with `distortion`) on a UR-10-like flange 12 cm out and turned, or
     /// fixed 0.6 m from the base; a 9x6 board of 25 mm squares.
     pub fn standard(mount: Mount, distortion: Vec<f64>) -> Self {
         HandEyeRig {
             mount,
             intrinsics: PinholeIntrinsics {
-                width: 1024,
-                height: 768,
-                fx: 800.0,
-                fy: 800.0,
-                cx: 511.5,
-                cy: 383.5,
                 distortion,
+                ..crate::StereoRig::default().eye()
             },
             columns: 9,
             rows: 6,
@@ -111,6 +106,16 @@ impl HandEyeRig {
     /// The inner corners on the board, row by row (OpenCV's order), metres.
     pub fn board_points(&self) -> Vec<Point3<f64>> {
         self.pattern().corner_positions()
+    }
+
+    /// How far `estimate` of the mount is from the truth: translation (mm) and rotation
+    /// (degrees) of `truth⁻¹ · estimate`.
+    pub fn error_of(&self, estimate: &Isometry3<f64>) -> (f64, f64) {
+        let difference = self.truth.inverse() * estimate;
+        (
+            difference.translation.vector.norm() * 1e3,
+            difference.rotation.angle().to_degrees(),
+        )
     }
 
     /// What the calibration is told: the intrinsics, the board and the stated accuracies.

@@ -345,11 +345,7 @@ async fn hand_eye_from_uploaded_views_finds_an_arm_carried_camera_within_a_milli
         nalgebra::Translation3::new(t.x, t.y, t.z),
         nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z)),
     );
-    let error = rig.truth.inverse() * estimate;
-    let (mm, deg) = (
-        error.translation.vector.norm() * 1e3,
-        error.rotation.angle().to_degrees(),
-    );
+    let (mm, deg) = rig.error_of(&estimate);
     assert!(mm < 1.0 && deg < 0.1, "{mm} mm, {deg}°: {result:?}");
     assert!(
         result.sigma_translation_mm > 0.0 && result.sigma_translation_mm < 1.0,

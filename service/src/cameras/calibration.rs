@@ -12,7 +12,7 @@ use rovis_vision::stereo::calibration::{
 };
 use rovis_vision::stereo::calibration_files;
 
-use crate::cameras::sources::{StereoImages, claimed_size, decode_pair};
+use crate::cameras::sources::{PixelBudget, StereoImages, claimed_size, decode_pair};
 use crate::cameras::{CameraHandle, Eye};
 use crate::config::DriverConfig;
 use crate::convert;
@@ -25,11 +25,6 @@ use crate::store::calibrations::{self, StoredCalibration};
 const MAX_PAIRS: usize = 200;
 /// Pause between captured pairs when the request leaves it at 0: time to move the board.
 const DEFAULT_CAPTURE_INTERVAL_MS: u32 = 500;
-
-/// Most pixels one request's uploaded images may decode to, all pairs together: 200 pairs of
-/// two 2.5 MP views. Checked from the headers before anything is decoded; the pairs are then
-/// decoded and examined one at a time and only their corners kept, so memory holds one pair.
-const MAX_REQUEST_PIXELS: u64 = 1_000_000_000;
 
 /// Where the pairs come from, once validated.
 enum Pairs {
@@ -65,8 +60,9 @@ fn uploaded(
     pairs: Vec<pb::StereoImagePair>,
 ) -> Result<Vec<(String, pb::StereoImagePair)>, ServiceError> {
     let mut size: Option<(u32, u32)> = None;
-    let mut pixels = 0u64;
+    let mut budget = PixelBudget::default();
     for (index, pair) in pairs.iter().enumerate() {
+        let mut pixels = 0u64;
         for (eye, image) in [("left", &pair.left), ("right", &pair.right)] {
             let field = format!("pairs[{index}].{eye}");
             let image = image
@@ -87,15 +83,7 @@ fn uploaded(
             }
             pixels += u64::from(claimed.0) * u64::from(claimed.1);
         }
-        if pixels > MAX_REQUEST_PIXELS {
-            return Err(ServiceError::invalid(
-                "pairs",
-                format!(
-                    "the images up to pairs[{index}] already hold {pixels} pixels; one request \
-                     may hold {MAX_REQUEST_PIXELS} (send fewer or smaller pairs)"
-                ),
-            ));
-        }
+        budget.spend(pixels, "pairs", index)?;
     }
     Ok(pairs
         .into_iter()

@@ -5,14 +5,13 @@
 
 use std::sync::Arc;
 
-use nalgebra::Point2;
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::hand_eye::{self, HandEyeSample, HandEyeSetup};
-use rovis_vision::stereo::calibration::{ChessboardPattern, find_corners};
+use rovis_vision::stereo::calibration::ChessboardPattern;
 
 use crate::cameras::CameraHandle;
 use crate::cameras::describe::calibration_of;
-use crate::cameras::sources::{claimed_size, decode_image};
+use crate::cameras::sources::{PixelBudget, claimed_size, decode_image};
 use crate::convert;
 use crate::error::ServiceError;
 use crate::model::camera::CameraMount;
@@ -22,9 +21,6 @@ use crate::store::mounts::{self, StoredMount};
 
 /// Most samples one request may carry: as many as the solver takes.
 const MAX_SAMPLES: usize = hand_eye::MAX_VIEWS;
-/// Most pixels all of a request's images may decode to (checked from their headers); they
-/// are decoded one at a time and only their corners kept.
-const MAX_REQUEST_PIXELS: u64 = 1_000_000_000;
 /// Defaults of the stated accuracies: a chessboard corner refined to subpixel, a good arm.
 const DEFAULT_CORNER_SIGMA_PX: f64 = 0.3;
 const DEFAULT_ROBOT_SIGMA_MM: f64 = 0.1;
@@ -128,7 +124,7 @@ fn uploads(samples: Vec<pb::HandEyeSample>, size: (u32, u32)) -> Result<Vec<Uplo
             format!("{} samples is more than {MAX_SAMPLES}", samples.len()),
         ));
     }
-    let mut pixels = 0u64;
+    let mut budget = PixelBudget::default();
     samples
         .into_iter()
         .enumerate()
@@ -149,15 +145,7 @@ fn uploads(samples: Vec<pb::HandEyeSample>, size: (u32, u32)) -> Result<Vec<Uplo
                     ),
                 ));
             }
-            pixels += u64::from(claimed.0) * u64::from(claimed.1);
-            if pixels > MAX_REQUEST_PIXELS {
-                return Err(ServiceError::invalid(
-                    "samples",
-                    format!(
-                        "the images up to samples[{index}] already hold {pixels} pixels; one request may hold {MAX_REQUEST_PIXELS}"
-                    ),
-                ));
-            }
+            budget.spend(u64::from(claimed.0) * u64::from(claimed.1), "samples", index)?;
             let name = if sample.name.is_empty() {
                 format!("{:02}", index + 1)
             } else {
@@ -202,7 +190,7 @@ async fn run(
             .cpu
             .run(move || {
                 let decoded = decode_image(&image, &format!("samples[{index}].image"))?;
-                find_corners(&decoded, &pattern)
+                hand_eye::board_corners(&decoded, &pattern)
                     .map_err(|error| ServiceError::from_vision(error, "pattern"))
             })
             .await??;
@@ -224,12 +212,7 @@ async fn run(
         }
         samples.push(HandEyeSample {
             base_t_flange,
-            corners: corners.map(|found| {
-                found
-                    .iter()
-                    .map(|corner| Point2::new(f64::from(corner.x), f64::from(corner.y)))
-                    .collect()
-            }),
+            corners,
         });
     }
     let result = state
@@ -240,7 +223,7 @@ async fn run(
         })
         .await??;
     let camera = &target.camera;
-    let mount = convert::camera_mount(&result, camera.id());
+    let mount = CameraMount::of(&result, camera.id());
     if target.store {
         let row = StoredMount {
             camera_id: camera.id().to_owned(),

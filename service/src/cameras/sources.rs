@@ -145,6 +145,37 @@ pub async fn resolve(
     }
 }
 
+/// Most pixels one request's uploaded images may decode to, all together: 200 stereo pairs of
+/// two 2.5 MP views. Checked from the headers before anything is decoded; a calibration then
+/// decodes and examines its images one at a time and keeps only their corners, so memory holds
+/// one image (or pair) at a time.
+pub const MAX_REQUEST_PIXELS: u64 = 1_000_000_000;
+
+/// A request's uploads counted against [`MAX_REQUEST_PIXELS`] from their headers.
+#[derive(Debug, Default)]
+pub struct PixelBudget {
+    spent: u64,
+}
+
+impl PixelBudget {
+    /// Counts `pixels` more of the request's list `list` (its field, "pairs"), up to and
+    /// including item `index`; refused once the budget is exceeded.
+    pub fn spend(&mut self, pixels: u64, list: &str, index: usize) -> Result<(), ServiceError> {
+        self.spent += pixels;
+        if self.spent > MAX_REQUEST_PIXELS {
+            return Err(ServiceError::invalid(
+                list,
+                format!(
+                    "the images up to {list}[{index}] already hold {} pixels; one request may \
+                     hold {MAX_REQUEST_PIXELS} (send fewer or smaller {list})",
+                    self.spent
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The size an uploaded image will decode to, from its header or its raw size fields, without
 /// decoding it: lets a request's whole pixel budget be checked before any pixel is allocated.
 pub fn claimed_size(image: &pb::Image, field: &str) -> Result<(u32, u32), ServiceError> {

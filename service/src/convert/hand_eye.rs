@@ -2,7 +2,6 @@
 //! verdict, and the result with its covariance and its ROS forms.
 
 use rovis_proto::rovis::v1 as pb;
-use rovis_vision::hand_eye::ros::StaticTransform;
 use rovis_vision::hand_eye::{HandEyeCalibration, Mount, sigma};
 
 use super::common::transform_message;
@@ -20,25 +19,6 @@ pub fn hand_eye_mount(value: i32) -> Result<Mount, ServiceError> {
                 "{value} is not a mount: HAND_EYE_MOUNT_EYE_IN_HAND (the camera on the flange) or HAND_EYE_MOUNT_EYE_TO_HAND (the camera beside the robot, the board on the flange)"
             ),
         )),
-    }
-}
-
-/// A result as the camera keeps it: the transform between its frames (the parent, "flange" or
-/// "base", and the camera's optical frame), its covariance and fit.
-pub fn camera_mount(result: &HandEyeCalibration, camera_id: &str) -> CameraMount {
-    let parent = match result.mount {
-        Mount::EyeInHand => "flange",
-        Mount::EyeToHand => "base",
-    };
-    CameraMount {
-        mount: result.mount,
-        transform: StaticTransform {
-            parent: parent.to_owned(),
-            child: format!("{camera_id}_optical"),
-            transform: result.transform,
-        },
-        covariance: result.covariance,
-        rms_px: result.rms_px,
     }
 }
 

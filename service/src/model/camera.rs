@@ -142,6 +142,26 @@ pub struct CameraMount {
 }
 
 impl CameraMount {
+    /// A calibration's result as camera `camera_id` keeps it: the transform between its
+    /// frames (the parent, "flange" or "base", and the camera's optical frame), its covariance
+    /// and fit (the board and each view's fit are the call's alone).
+    pub fn of(result: &rovis_vision::hand_eye::HandEyeCalibration, camera_id: &str) -> Self {
+        let parent = match result.mount {
+            rovis_vision::hand_eye::Mount::EyeInHand => "flange",
+            rovis_vision::hand_eye::Mount::EyeToHand => "base",
+        };
+        CameraMount {
+            mount: result.mount,
+            transform: rovis_vision::hand_eye::ros::StaticTransform {
+                parent: parent.to_owned(),
+                child: format!("{camera_id}_optical"),
+                transform: result.transform,
+            },
+            covariance: result.covariance,
+            rms_px: result.rms_px,
+        }
+    }
+
     /// The ROS static transform's YAML, with a comment naming it and its fit: what
     /// `rovis hand-eye -o` writes and the database keeps.
     pub fn yaml(&self) -> String {

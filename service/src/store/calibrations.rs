@@ -1,8 +1,6 @@
 //! Calibrations made by the Calibrate RPC, kept per camera as OpenCV YAML (the same text the
 //! CLI writes), so that a camera keeps its calibration across restarts.
 
-use std::time::{SystemTime, UNIX_EPOCH};
-
 use rusqlite::{Connection, OptionalExtension, params};
 
 use super::StoreError;
@@ -24,9 +22,7 @@ pub fn put(
     calibration: &StoredCalibration,
     actor: &Actor,
 ) -> Result<(), StoreError> {
-    let created_at_ms = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |since| since.as_millis() as i64);
+    let created_at_ms = super::inspection::now_ms();
     let transaction = connection.transaction()?;
     let before: Option<String> = transaction
         .query_row(

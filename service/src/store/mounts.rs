@@ -1,8 +1,6 @@
 //! Camera mounts made by CalibrateHandEye, kept per camera as the ROS static transform's YAML
 //! (the text `rovis hand-eye -o` writes) beside its covariance, read back at start.
 
-use std::time::{SystemTime, UNIX_EPOCH};
-
 use rusqlite::{Connection, OptionalExtension, params};
 
 use super::StoreError;
@@ -26,9 +24,7 @@ pub fn put(
     row: &StoredMount,
     actor: &Actor,
 ) -> Result<(), StoreError> {
-    let created_at_ms = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |since| since.as_millis() as i64);
+    let created_at_ms = super::inspection::now_ms();
     let transaction = connection.transaction()?;
     let before: Option<String> = transaction
         .query_row(

@@ -7,12 +7,11 @@
 use nalgebra::{Point2, Rotation3, Vector3};
 use opencv::calib3d;
 use opencv::core::{Mat, Point2d, Point3d, Vector};
-use opencv::prelude::*;
 
 use super::marker::{Detection, MarkerModel};
 use crate::VisionError;
 use crate::container::box_roi::{BoxPose, MAX_BOX_SIZE_M, rotation_from_rodrigues};
-use crate::stereo::camera_model::{PinholeIntrinsics, to_opencv};
+use crate::stereo::camera_model::{PinholeIntrinsics, from_opencv, to_opencv};
 
 /// A container as the World Model knows it: its marker's physical size and its box in the
 /// marker's frame.
@@ -116,15 +115,8 @@ impl ContainerGeometry {
             &mut rvec,
             &mut tvec,
         )?;
-        let vector = |mat: &Mat| -> Result<Vector3<f64>, VisionError> {
-            Ok(Vector3::new(
-                *mat.at::<f64>(0)?,
-                *mat.at::<f64>(1)?,
-                *mat.at::<f64>(2)?,
-            ))
-        };
-        let rotation = rotation_from_rodrigues(&vector(&rvec)?);
-        let translation = vector(&tvec)?;
+        let rotation = rotation_from_rodrigues(&from_opencv::<3, 1>(&rvec)?);
+        let translation = from_opencv::<3, 1>(&tvec)?;
         let squared: f64 = correspondences
             .iter()
             .map(|(model_pixel, frame_pixel)| {

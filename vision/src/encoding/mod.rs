@@ -283,7 +283,7 @@ pub fn from_raw(
     if bytes.len() as u64 != expected {
         return Err(VisionError::UnsupportedImage {
             reason: format!(
-                "{width}x{height} as {layout:?} needs {expected} bytes, got {}",
+                "a {width}x{height} image in this layout needs {expected} bytes, got {}",
                 bytes.len()
             ),
         });

@@ -27,7 +27,8 @@ use opencv::core::{Mat, Point2d, Point3d, Vector};
 use opencv::prelude::*;
 
 use crate::VisionError;
-use crate::stereo::camera_model::{PinholeIntrinsics, to_opencv};
+use crate::stereo::calibration::{ChessboardPattern, find_corners};
+use crate::stereo::camera_model::{PinholeIntrinsics, from_opencv, to_opencv};
 
 /// Where the camera is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -265,6 +266,20 @@ fn prepare(setup: &HandEyeSetup, samples: &[HandEyeSample]) -> Result<Vec<View>,
         .collect()
 }
 
+/// The board's inner corners in one view (pixels, refined to subpixel, OpenCV's order) as a
+/// sample takes them; `None` when the whole board is not found.
+pub fn board_corners(
+    image: &Mat,
+    pattern: &ChessboardPattern,
+) -> Result<Option<Vec<Point2<f64>>>, VisionError> {
+    Ok(find_corners(image, pattern)?.map(|found| {
+        found
+            .iter()
+            .map(|corner| Point2::new(f64::from(corner.x), f64::from(corner.y)))
+            .collect()
+    }))
+}
+
 /// The board's pose in the camera from one view's corners (OpenCV's iterative PnP).
 fn board_in_camera(
     setup: &HandEyeSetup,
@@ -292,19 +307,9 @@ fn board_in_camera(
         false,
         calib3d::SOLVEPNP_ITERATIVE,
     )?;
-    let rotation = Vector3::new(
-        *rvec.at::<f64>(0)?,
-        *rvec.at::<f64>(1)?,
-        *rvec.at::<f64>(2)?,
-    );
-    let translation = Vector3::new(
-        *tvec.at::<f64>(0)?,
-        *tvec.at::<f64>(1)?,
-        *tvec.at::<f64>(2)?,
-    );
     Ok(Isometry3::from_parts(
-        Translation3::from(translation),
-        UnitQuaternion::from_scaled_axis(rotation),
+        Translation3::from(from_opencv::<3, 1>(&tvec)?),
+        UnitQuaternion::from_scaled_axis(from_opencv::<3, 1>(&rvec)?),
     ))
 }
 
@@ -334,13 +339,8 @@ fn closed_form_views(views: &[View], method: ClosedForm) -> Result<Isometry3<f64
         &mut t,
         method.opencv(),
     )?;
-    let mut matrix = nalgebra::Matrix3::zeros();
-    for row in 0..3 {
-        for column in 0..3 {
-            matrix[(row, column)] = *r.at_2d::<f64>(row as i32, column as i32)?;
-        }
-    }
-    let translation = Vector3::new(*t.at::<f64>(0)?, *t.at::<f64>(1)?, *t.at::<f64>(2)?);
+    let matrix = from_opencv::<3, 3>(&r)?;
+    let translation = from_opencv::<3, 1>(&t)?;
     if !(matrix.iter().all(|value| value.is_finite())
         && translation.iter().all(|value| value.is_finite()))
     {

@@ -28,6 +28,33 @@ pub fn to_opencv<const R: usize, const C: usize>(
     opencv::core::Mat::from_slice_2d(&rows)
 }
 
+/// An OpenCV matrix of doubles as a nalgebra one (the inverse of [`to_opencv`]); a column
+/// vector may also come as a row, as OpenCV's rotation and translation vectors do.
+pub fn from_opencv<const R: usize, const C: usize>(
+    mat: &opencv::core::Mat,
+) -> Result<nalgebra::SMatrix<f64, R, C>, opencv::Error> {
+    use opencv::prelude::MatTraitConst;
+    let (rows, columns) = (mat.rows() as usize, mat.cols() as usize);
+    let mut matrix = nalgebra::SMatrix::<f64, R, C>::zeros();
+    if (rows, columns) == (R, C) {
+        for row in 0..R {
+            for column in 0..C {
+                matrix[(row, column)] = *mat.at_2d::<f64>(row as i32, column as i32)?;
+            }
+        }
+    } else if C == 1 && rows * columns == R {
+        for row in 0..R {
+            matrix[(row, 0)] = *mat.at::<f64>(row as i32)?;
+        }
+    } else {
+        return Err(opencv::Error::new(
+            opencv::core::StsBadSize,
+            format!("expected a {R}x{C} matrix, got {rows}x{columns}"),
+        ));
+    }
+    Ok(matrix)
+}
+
 /// The distortion models projection understands: k1 k2 p1 p2 [k3 [k4 k5 k6]] (OpenCV's
 /// plumb-bob and rational models). OpenCV also writes 12 or 14 coefficients (thin prism, tilt);
 /// those are accepted while the extra terms are zero, and cut to 8.

@@ -3,25 +3,17 @@
 //! (0.1 mm, 0.02° per axis), against OpenCV's five closed forms on the same views; and from
 //! rendered images through the corner finder.
 
-use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 use rovis_sim::hand_eye::{HandEyeRig, ViewNoise};
-use rovis_vision::hand_eye::{ClosedForm, HandEyeSample, Mount, calibrate, closed_form, poses};
-use rovis_vision::stereo::calibration::find_corners;
+use rovis_vision::hand_eye::{
+    ClosedForm, HandEyeSample, Mount, board_corners, calibrate, closed_form,
+};
 
 /// Seeds of these tests; the accuracy experiment uses others.
 const SEEDS: std::ops::Range<u64> = 100..106;
 
 fn distorting(mount: Mount) -> HandEyeRig {
     HandEyeRig::standard(mount, vec![-0.12, 0.05, 0.0005, -0.0003, 0.0])
-}
-
-/// Translation error (mm) and rotation error (degrees) of an estimate.
-fn error(estimate: &Isometry3<f64>, truth: &Isometry3<f64>) -> (f64, f64) {
-    let difference = truth.inverse() * estimate;
-    (
-        difference.translation.vector.norm() * 1e3,
-        difference.rotation.angle().to_degrees(),
-    )
 }
 
 fn compare_with_opencv(mount: Mount) {
@@ -38,14 +30,14 @@ fn compare_with_opencv(mount: Mount) {
             .map(|view| view.sample)
             .collect();
         let calibration = calibrate(&setup, &samples).unwrap();
-        let (mm, deg) = error(&calibration.transform, &rig.truth);
+        let (mm, deg) = rig.error_of(&calibration.transform);
         ours = (ours.0 + mm, ours.1 + deg);
         let (_, sigma_m) = calibration.sigma();
         inside += usize::from(mm <= 2.0 * 3f64.sqrt() * sigma_m * 1e3);
         assert!(calibration.rms_px < 1.0, "{}", calibration.rms_px);
         for (index, method) in ClosedForm::ALL.into_iter().enumerate() {
             let estimate = closed_form(&setup, &samples, method).unwrap();
-            let (mm, deg) = error(&estimate, &rig.truth);
+            let (mm, deg) = rig.error_of(&estimate);
             theirs[index] = (theirs[index].0 + mm, theirs[index].1 + deg);
         }
     }
@@ -98,12 +90,7 @@ fn rendered_views_through_the_corner_finder_calibrate_within_a_millimetre() {
         .enumerate()
         .map(|(index, view)| {
             let image = rig.render(&view.camera_t_board, 2.0, index as u64).unwrap();
-            let corners = find_corners(&image, &pattern).unwrap().map(|found| {
-                found
-                    .iter()
-                    .map(|corner| nalgebra::Point2::new(f64::from(corner.x), f64::from(corner.y)))
-                    .collect()
-            });
+            let corners = board_corners(&image, &pattern).unwrap();
             HandEyeSample {
                 base_t_flange: view.sample.base_t_flange,
                 corners,
@@ -111,15 +98,10 @@ fn rendered_views_through_the_corner_finder_calibrate_within_a_millimetre() {
         })
         .collect();
     let calibration = calibrate(&rig.setup(), &samples).unwrap();
-    let (mm, deg) = error(&calibration.transform, &rig.truth);
+    let (mm, deg) = rig.error_of(&calibration.transform);
     let opencv: Vec<(f64, f64)> = ClosedForm::ALL
         .into_iter()
-        .map(|method| {
-            error(
-                &closed_form(&rig.setup(), &samples, method).unwrap(),
-                &rig.truth,
-            )
-        })
+        .map(|method| rig.error_of(&closed_form(&rig.setup(), &samples, method).unwrap()))
         .collect();
     println!(
         "rendered: {mm:.3} mm {deg:.4}°, rms {:.3} px, sigma {:?}; OpenCV {opencv:?}",
@@ -192,28 +174,4 @@ fn turns_about_one_axis_or_barely_any_are_refused_before_solving() {
     assert!(message.contains("about nearly one axis"), "{message}");
     let message = refusal(&turned(Vector3::new(1.0, 1.0, 0.0).normalize(), 1.0));
     assert!(message.contains("hardly changes"), "{message}");
-}
-
-#[test]
-fn a_matrix_that_is_not_a_rigid_transform_is_refused() {
-    let mut rows = [
-        1.0, 0.0, 0.0, 0.1, 0.0, 1.0, 0.0, 0.2, 0.0, 0.0, 1.0, 0.3, 0.0, 0.0, 0.0, 1.0,
-    ];
-    assert!(poses::from_matrix(&rows).is_ok());
-    rows[0] = 1.01;
-    let message = poses::from_matrix(&rows).unwrap_err();
-    assert!(message.contains("not orthonormal"), "{message}");
-    rows[0] = -1.0;
-    let message = poses::from_matrix(&rows).unwrap_err();
-    assert!(message.contains("determinant"), "{message}");
-    rows[0] = 1.0;
-    rows[12] = 0.5;
-    assert!(poses::from_matrix(&rows).unwrap_err().contains("last row"));
-    rows[12] = 0.0;
-    rows[3] = f64::NAN;
-    assert!(
-        poses::from_matrix(&rows)
-            .unwrap_err()
-            .contains("non-finite")
-    );
 }

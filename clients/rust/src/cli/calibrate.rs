@@ -109,7 +109,8 @@ fn pairs_from_list(list: &Path) -> anyhow::Result<Vec<(String, PathBuf, PathBuf)
         .collect())
 }
 
-fn image(path: &Path) -> anyhow::Result<pb::Image> {
+/// An image file as an upload, its encoding from its name.
+pub fn image(path: &Path) -> anyhow::Result<pb::Image> {
     Ok(pb::Image {
         encoding: encoding_for(path)? as i32,
         width: 0,

@@ -8,8 +8,7 @@ use anyhow::{Context, bail};
 use futures::StreamExt;
 use rovis_client::{RovisClient, proto as pb};
 
-use super::calibrate::{parse_pattern, progress_bar};
-use super::files::encoding_for;
+use super::calibrate::{image, parse_pattern, progress_bar};
 use super::print::print_json;
 
 /// Where the camera is.
@@ -121,13 +120,7 @@ fn samples(folder: &Path) -> anyhow::Result<Vec<pb::HandEyeSample>> {
                         z: qz?,
                     }),
                 }),
-                image: Some(pb::Image {
-                    encoding: encoding_for(&path)? as i32,
-                    width: 0,
-                    height: 0,
-                    data: std::fs::read(&path)
-                        .with_context(|| format!("cannot read {}", path.display()))?,
-                }),
+                image: Some(image(&path)?),
                 name,
             })
         })

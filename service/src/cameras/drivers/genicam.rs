@@ -22,8 +22,37 @@ use crate::cameras::driver::{
 use crate::config::{FeatureSettingValue, GenicamCameraConfig};
 use crate::model::camera::{DeviceFrame, FeatureRequest, TransportCounters};
 
+/// How the camera's frames start, read once from the config's `trigger`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Acquisition {
+    Continuous,
+    Software,
+    /// Each frame started by this input line (a hardware trigger).
+    Line(String),
+}
+
+impl Acquisition {
+    fn of(trigger: &str) -> Self {
+        if trigger.eq_ignore_ascii_case("continuous") {
+            Acquisition::Continuous
+        } else if trigger.eq_ignore_ascii_case("software") {
+            Acquisition::Software
+        } else {
+            Acquisition::Line(trigger.to_owned())
+        }
+    }
+
+    fn line(&self) -> Option<&str> {
+        match self {
+            Acquisition::Line(line) => Some(line),
+            _ => None,
+        }
+    }
+}
+
 pub struct GenicamDriver {
     config: GenicamCameraConfig,
+    acquisition: Acquisition,
     description: String,
     open: Option<Open>,
     size: (u32, u32),
@@ -50,6 +79,7 @@ impl GenicamDriver {
     pub fn new(config: &GenicamCameraConfig, description: &str) -> Self {
         Self {
             config: config.clone(),
+            acquisition: Acquisition::of(&config.trigger),
             description: description.to_owned(),
             open: None,
             size: (0, 0),
@@ -57,16 +87,6 @@ impl GenicamDriver {
             closed_streams: TransportCounters::default(),
             alive_at: Instant::now(),
         }
-    }
-
-    fn triggered(&self) -> bool {
-        !self.config.trigger.eq_ignore_ascii_case("continuous")
-    }
-
-    /// The input line that triggers each frame (a hardware trigger), if one does.
-    fn trigger_line(&self) -> Option<&str> {
-        let software = self.config.trigger.eq_ignore_ascii_case("software");
-        (self.triggered() && !software).then_some(self.config.trigger.as_str())
     }
 
     /// Puts the device in the configured acquisition mode: free running, or each frame
@@ -78,12 +98,13 @@ impl GenicamDriver {
             Err(Error::Feature(FeatureError::Unknown { .. })) => Ok(()),
             other => other.map(|_| ()),
         };
-        if !self.triggered() {
-            return optional("TriggerMode", text("Off"));
-        }
+        let source = match &self.acquisition {
+            Acquisition::Continuous => return optional("TriggerMode", text("Off")),
+            Acquisition::Software => "Software",
+            Acquisition::Line(line) => line,
+        };
         optional("TriggerSelector", text("FrameStart"))?;
         camera.set("TriggerMode", &text("On"))?;
-        let source = self.trigger_line().unwrap_or("Software");
         camera.set("TriggerSource", &text(source))?;
         if let Some(activation) = &self.config.trigger_activation {
             camera.set("TriggerActivation", &text(activation))?;
@@ -379,23 +400,22 @@ impl CameraDriver for GenicamDriver {
     fn capture(&mut self, _needed: Eye) -> Result<Option<Capture>, String> {
         let timeout = Duration::from_millis(self.config.frame_timeout_ms);
         let open = self.open.as_ref().ok_or("the camera is not open")?;
-        if self.triggered() {
+        if self.acquisition != Acquisition::Continuous {
             // Frames come when the trigger fires. A line's may come any time: look briefly
             // (the actor serves commands between captures). A software trigger's is taken by
             // the Trigger command itself, so only a hand-fired TriggerSoftware's is looked for,
             // without waiting: the actor is then free for the next Trigger at once. And ask the
             // device a feature now and then to know it is still there.
-            let poll = if self.trigger_line().is_some() {
-                TRIGGERED_POLL
-            } else {
-                Duration::ZERO
+            let poll = match self.acquisition {
+                Acquisition::Line(_) => TRIGGERED_POLL,
+                _ => Duration::ZERO,
             };
             if let Some(buffer) =
                 Self::newest_complete(&open.stream, poll, &mut self.incomplete_frames)
             {
                 // A line's frame is its part; a software trigger's frame came through
                 // software_trigger unless someone executed TriggerSoftware by hand.
-                let capture = capture_of(&buffer, open, self.trigger_line())?;
+                let capture = capture_of(&buffer, open, self.acquisition.line())?;
                 self.alive_at = Instant::now();
                 return Ok(Some(capture));
             }
@@ -422,11 +442,10 @@ impl CameraDriver for GenicamDriver {
     }
 
     fn software_trigger(&mut self) -> Result<Option<Capture>, ControlError> {
-        if let Some(line) = self.trigger_line() {
-            return Err(ControlError::LineTriggered(line.to_owned()));
-        }
-        if !self.triggered() {
-            return Ok(None);
+        match &self.acquisition {
+            Acquisition::Line(line) => return Err(ControlError::LineTriggered(line.clone())),
+            Acquisition::Continuous => return Ok(None),
+            Acquisition::Software => {}
         }
         let timeout = Duration::from_millis(self.config.frame_timeout_ms);
         let open = self
