@@ -205,7 +205,8 @@ def test_segment_and_reconstruct_find_the_bottle(server, trusted):
             placed = await system.call_method(f"{ns}:Reconstruct", "bumblebee", roi(BOTTLE_ROI))
             return classes, confidences, boxes, placed
 
-    classes, confidences, boxes, (names, positions, heights, widths, sigmas) = run(check())
+    classes, confidences, boxes, placed = run(check())
+    names, positions, heights, widths, sigmas, covariances, frame, base, base_covariances, why = placed
     assert "bottle" in classes, classes
     assert len(boxes) == 4 * len(classes) and len(confidences) == len(classes)
     bottle = classes.index("bottle")
@@ -217,6 +218,13 @@ def test_segment_and_reconstruct_find_the_bottle(server, trusted):
     z = positions[3 * index + 2]
     assert 0.3 < z < 3.0, positions
     assert 0.05 < heights[index] < 0.5 and sigmas[index] > 0
+    # Each position's covariance: 3x3, its z variance the depth's σ squared.
+    assert len(covariances) == 9 * len(names)
+    assert abs(covariances[9 * index + 8] - sigmas[index] ** 2) < 1e-12
+    assert frame == "bumblebee_optical"
+    # The camera has no hand-eye mount: no base-frame positions, and the reason says what to do.
+    assert not base and not base_covariances, base
+    assert "hand-eye" in why, why
 
 
 def test_bad_arguments_get_an_opc_ua_status_and_change_nothing(server, trusted):

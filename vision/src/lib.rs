@@ -9,6 +9,7 @@ pub mod container;
 pub mod corners;
 pub mod encoding;
 pub mod error;
+pub mod frames;
 pub mod hand_eye;
 pub mod inspect;
 pub mod overlay;

@@ -23,31 +23,6 @@ use crate::store::mounts::{self, StoredMount};
 const MAX_SAMPLES: usize = hand_eye::MAX_VIEWS;
 /// Defaults of the stated accuracies: a chessboard corner refined to subpixel, a good arm.
 const DEFAULT_CORNER_SIGMA_PX: f64 = 0.3;
-const DEFAULT_ROBOT_SIGMA_MM: f64 = 0.1;
-const DEFAULT_ROBOT_SIGMA_DEG: f64 = 0.02;
-
-/// A stated accuracy: 0 takes the default; otherwise finite and inside `range`.
-fn sigma(
-    value: f64,
-    default: f64,
-    field: &str,
-    range: std::ops::RangeInclusive<f64>,
-) -> Result<f64, ServiceError> {
-    if value == 0.0 {
-        return Ok(default);
-    }
-    if !(value.is_finite() && range.contains(&value)) {
-        return Err(ServiceError::invalid(
-            field,
-            format!(
-                "{value} is not in {}..{} (0 for the default, {default})",
-                range.start(),
-                range.end()
-            ),
-        ));
-    }
-    Ok(value)
-}
 
 /// A checked sample, its image still encoded.
 struct Upload {
@@ -72,28 +47,19 @@ pub async fn calibrate_hand_eye(
     let store = request.store;
     let mount = convert::hand_eye_mount(request.mount)?;
     let pattern = convert::chessboard_pattern(request.pattern)?;
+    let (robot_sigma_m, robot_sigma_rad) =
+        convert::robot_accuracy(request.robot_sigma_mm, request.robot_sigma_deg, "robot_")?;
     let setup = HandEyeSetup {
         mount,
         board_points: pattern.corner_positions(),
-        corner_sigma_px: sigma(
+        corner_sigma_px: convert::stated_sigma(
             request.corner_sigma_px,
             DEFAULT_CORNER_SIGMA_PX,
             "corner_sigma_px",
             0.01..=10.0,
         )?,
-        robot_sigma_m: sigma(
-            request.robot_sigma_mm,
-            DEFAULT_ROBOT_SIGMA_MM,
-            "robot_sigma_mm",
-            0.001..=10.0,
-        )? / 1e3,
-        robot_sigma_rad: sigma(
-            request.robot_sigma_deg,
-            DEFAULT_ROBOT_SIGMA_DEG,
-            "robot_sigma_deg",
-            0.0001..=5.0,
-        )?
-        .to_radians(),
+        robot_sigma_m,
+        robot_sigma_rad,
         intrinsics,
     };
     let uploads = uploads(

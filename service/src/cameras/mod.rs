@@ -24,6 +24,7 @@ pub mod features;
 pub mod frames;
 pub mod hand_eye;
 pub mod live_view;
+pub mod placement;
 mod registry;
 pub mod sources;
 pub mod uploads;

@@ -4,7 +4,9 @@
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::hand_eye::{HandEyeCalibration, Mount, sigma};
 
-use super::common::transform_message;
+use rovis_vision::frames::UncertainTransform;
+
+use super::common::{transform, transform_message};
 use super::row_major;
 use crate::error::ServiceError;
 use crate::model::camera::CameraMount;
@@ -19,6 +21,88 @@ pub fn hand_eye_mount(value: i32) -> Result<Mount, ServiceError> {
                 "{value} is not a mount: HAND_EYE_MOUNT_EYE_IN_HAND (the camera on the flange) or HAND_EYE_MOUNT_EYE_TO_HAND (the camera beside the robot, the board on the flange)"
             ),
         )),
+    }
+}
+
+/// A robot controller's accuracy when none is stated: about a UR-10's.
+const DEFAULT_ROBOT_SIGMA_MM: f64 = 0.1;
+const DEFAULT_ROBOT_SIGMA_DEG: f64 = 0.02;
+
+/// A stated accuracy: 0 takes the default; otherwise finite and inside `range`.
+pub fn stated_sigma(
+    value: f64,
+    default: f64,
+    field: &str,
+    range: std::ops::RangeInclusive<f64>,
+) -> Result<f64, ServiceError> {
+    if value == 0.0 {
+        return Ok(default);
+    }
+    if !(value.is_finite() && range.contains(&value)) {
+        return Err(ServiceError::invalid(
+            field,
+            format!(
+                "{value} is not in {}..{} (0 for the default, {default})",
+                range.start(),
+                range.end()
+            ),
+        ));
+    }
+    Ok(value)
+}
+
+/// A robot's stated accuracy per axis, `{prefix}sigma_mm` and `{prefix}sigma_deg` (0: the
+/// defaults), as metres and radians.
+pub fn robot_accuracy(
+    sigma_mm: f64,
+    sigma_deg: f64,
+    prefix: &str,
+) -> Result<(f64, f64), ServiceError> {
+    let metres = stated_sigma(
+        sigma_mm,
+        DEFAULT_ROBOT_SIGMA_MM,
+        &format!("{prefix}sigma_mm"),
+        0.001..=10.0,
+    )? / 1e3;
+    let radians = stated_sigma(
+        sigma_deg,
+        DEFAULT_ROBOT_SIGMA_DEG,
+        &format!("{prefix}sigma_deg"),
+        0.0001..=5.0,
+    )?
+    .to_radians();
+    Ok((metres, radians))
+}
+
+/// The flange's pose at capture with its stated accuracy (`field` names it in a refusal).
+pub fn robot_pose(
+    message: &pb::RobotPose,
+    field: &str,
+) -> Result<UncertainTransform, ServiceError> {
+    let base_t_flange = transform(
+        message.base_t_flange.as_ref(),
+        &format!("{field}.base_t_flange"),
+    )?;
+    let (sigma_m, sigma_rad) =
+        robot_accuracy(message.sigma_mm, message.sigma_deg, &format!("{field}."))?;
+    Ok(UncertainTransform::isotropic(
+        base_t_flange,
+        sigma_rad,
+        sigma_m,
+    ))
+}
+
+/// `parent_T_child` with its covariance, as the API writes it.
+pub fn frame_transform(
+    parent: &str,
+    child: &str,
+    transform: &UncertainTransform,
+) -> pb::FrameTransform {
+    pb::FrameTransform {
+        parent_frame: parent.to_owned(),
+        child_frame: child.to_owned(),
+        transform: Some(transform_message(&transform.transform)),
+        covariance: row_major(&transform.covariance),
     }
 }
 

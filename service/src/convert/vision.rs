@@ -2,10 +2,13 @@
 //! unmatched objects, the uncertainty curve and taught examples.
 
 use rovis_proto::rovis::v1 as pb;
+use rovis_vision::frames::UncertainTransform;
 use rovis_vision::segment::{ObjectClass, ShapeFeatures};
 
 use super::common::*;
+use super::{frame_transform, row_major};
 use crate::error::ServiceError;
+use crate::model::camera::{BASE_FRAME, Frames};
 use crate::store::StoredExample;
 
 /// The interval [start, start + width] as the wire's {lo, hi}, hi wrapping past 179.
@@ -65,9 +68,11 @@ pub fn pixel_uv(point: &nalgebra::Point2<f64>) -> pb::Pixel {
 
 pub fn reconstructed_object(
     object: &rovis_vision::stereo::reconstruct::ReconstructedObject,
+    base: Option<&UncertainTransform>,
 ) -> pb::ReconstructedObject {
     let (name, class) = class_name(Some(object.class));
     let left = &object.left.object;
+    let (base_position_m, base_covariance) = in_base(base, &object.position_m, &object.covariance);
     pb::ReconstructedObject {
         class_name: name.to_owned(),
         object_class: class as i32,
@@ -78,12 +83,19 @@ pub fn reconstructed_object(
         feature_points: object
             .points
             .iter()
-            .map(|point| pb::StereoFeaturePoint {
-                name: point.name.to_owned(),
-                left: Some(pixel_uv(&point.left)),
-                right: Some(pixel_uv(&point.right)),
-                position_m: Some(point3(&point.position_m)),
-                reprojection_error_px: point.reprojection_error_px,
+            .map(|point| {
+                let (base_position_m, base_covariance) =
+                    in_base(base, &point.position_m, &point.covariance);
+                pb::StereoFeaturePoint {
+                    name: point.name.to_owned(),
+                    left: Some(pixel_uv(&point.left)),
+                    right: Some(pixel_uv(&point.right)),
+                    position_m: Some(point3(&point.position_m)),
+                    reprojection_error_px: point.reprojection_error_px,
+                    covariance: row_major(&point.covariance),
+                    base_position_m,
+                    base_covariance,
+                }
             })
             .collect(),
         position_m: Some(point3(&object.position_m)),
@@ -91,6 +103,9 @@ pub fn reconstructed_object(
         width_m: object.width_m.unwrap_or(0.0),
         reprojection_error_px: object.reprojection_error_px,
         depth_sigma_m: object.depth_sigma_m,
+        covariance: row_major(&object.covariance),
+        base_position_m,
+        base_covariance,
     }
 }
 
@@ -248,18 +263,53 @@ pub fn tracking_step(
 }
 
 /// Reconstruct's answer for `roi`. The frame's sequence and time are the caller's.
+/// Reconstruct's answer: every position in the camera's frame, and in the base frame too when
+/// `frames` knows base_T_camera.
 pub fn reconstruction(
     result: &rovis_vision::stereo::reconstruct::Reconstruction,
     roi: opencv::core::Rect,
     right_view: Option<pb::Image>,
+    frames: &Frames,
 ) -> pb::ReconstructResponse {
+    let base = frames.base_t_camera.as_ref().ok();
     pb::ReconstructResponse {
-        objects: result.objects.iter().map(reconstructed_object).collect(),
+        objects: result
+            .objects
+            .iter()
+            .map(|object| reconstructed_object(object, base))
+            .collect(),
         unmatched: result.unmatched.iter().map(unmatched_object).collect(),
         roi: Some(rect(roi)),
         frame_sequence: 0,
         capture_time: None,
         right_view,
+        camera_frame: frames.camera_frame.clone(),
+        base_t_camera: base
+            .map(|transform| frame_transform(BASE_FRAME, &frames.camera_frame, transform)),
+        base_frame_unavailable: frames
+            .base_t_camera
+            .as_ref()
+            .err()
+            .cloned()
+            .unwrap_or_default(),
+    }
+}
+
+/// A point's position and covariance in the base frame, when `base` (base_T_camera) is known.
+fn in_base(
+    base: Option<&UncertainTransform>,
+    position: &nalgebra::Vector3<f64>,
+    covariance: &nalgebra::Matrix3<f64>,
+) -> (Option<pb::Point3>, Vec<f64>) {
+    match base {
+        Some(base) => {
+            let placed = base.point(position, covariance);
+            (
+                Some(point3(&placed.position)),
+                row_major(&placed.covariance),
+            )
+        }
+        None => (None, Vec::new()),
     }
 }
 

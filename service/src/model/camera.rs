@@ -130,6 +130,17 @@ pub enum EyeSelection {
     One(Eye),
 }
 
+/// The robot's base frame's name in every answer.
+pub const BASE_FRAME: &str = "base";
+
+/// The frames of a 3D answer: the camera's optical frame, and `base_T_camera` at capture or
+/// why it is not known (`cameras::placement` finds them).
+#[derive(Debug, Clone)]
+pub struct Frames {
+    pub camera_frame: String,
+    pub base_t_camera: Result<rovis_vision::frames::UncertainTransform, String>,
+}
+
 /// Where a camera is on or beside the robot, from CalibrateHandEye: kept with the camera.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraMount {
@@ -159,6 +170,14 @@ impl CameraMount {
             },
             covariance: result.covariance,
             rms_px: result.rms_px,
+        }
+    }
+
+    /// The transform with its covariance: what places the camera's points.
+    pub fn uncertain(&self) -> rovis_vision::frames::UncertainTransform {
+        rovis_vision::frames::UncertainTransform {
+            transform: self.transform.transform,
+            covariance: self.covariance,
         }
     }
 

@@ -370,6 +370,24 @@ pub async fn call(
                 doubles(objects.iter().map(|object| object.height_m)),
                 doubles(objects.iter().map(|object| object.width_m)),
                 doubles(objects.iter().map(|object| object.depth_sigma_m)),
+                doubles(objects.iter().flat_map(|object| object.covariance.clone())),
+                Variant::from(response.camera_frame.as_str()),
+                // Empty when the base frame is not known (BaseFrameUnavailable says why).
+                doubles(
+                    objects
+                        .iter()
+                        .filter(|_| response.base_t_camera.is_some())
+                        .flat_map(|object| {
+                            let p = object.base_position_m.unwrap_or_default();
+                            [p.x, p.y, p.z]
+                        }),
+                ),
+                doubles(
+                    objects
+                        .iter()
+                        .flat_map(|object| object.base_covariance.clone()),
+                ),
+                Variant::from(response.base_frame_unavailable.as_str()),
             ])
         }
         _ => Err(Refusal {

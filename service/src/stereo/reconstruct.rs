@@ -10,19 +10,27 @@ use rovis_vision::stereo::camera_model::CameraCalibration;
 use rovis_vision::stereo::reconstruct::reconstruct as reconstruct_pair;
 
 use crate::cameras::Eye;
+use crate::cameras::placement;
 use crate::cameras::sources::{StereoImages, decode_pair};
 use crate::convert;
 use crate::error::ServiceError;
+use crate::model::camera::Frames;
 use crate::segmentation::segment::mode_params;
 use crate::state::AppState;
 
-/// A pair ready for reconstruction.
+/// A pair ready for reconstruction, and the frames its answer is in.
 struct Pair {
     images: StereoImages,
     calibration: CameraCalibration,
+    frames: Frames,
 }
 
 async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair, ServiceError> {
+    let robot = request
+        .robot_pose
+        .as_ref()
+        .map(|pose| convert::robot_pose(pose, "robot_pose"))
+        .transpose()?;
     match &request.source {
         Some(pb::reconstruct_request::Source::CameraId(camera_id)) => {
             let camera = state.cameras.get(camera_id)?;
@@ -35,16 +43,19 @@ async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair
                 ));
             }
             let calibration = crate::cameras::describe::calibration_of(camera)?;
+            let frames = placement::of_camera(camera, robot.as_ref())?;
             let frame = camera
                 .frame_after(0, state.frame_wait(), Eye::Right)
                 .await?;
             Ok(Pair {
                 images: StereoImages::Frame(frame),
                 calibration,
+                frames,
             })
         }
         Some(pb::reconstruct_request::Source::Uploaded(uploaded)) => {
             let uploaded = uploaded.clone();
+            let frames = placement::uploaded(robot.as_ref())?;
             state
                 .cpu
                 .run(move || {
@@ -87,6 +98,7 @@ async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair
                     Ok(Pair {
                         images,
                         calibration,
+                        frames,
                     })
                 })
                 .await?
@@ -168,7 +180,12 @@ pub async fn reconstruct(
             } else {
                 None
             };
-            Ok::<_, ServiceError>(convert::reconstruction(&result, roi, right_view))
+            Ok::<_, ServiceError>(convert::reconstruction(
+                &result,
+                roi,
+                right_view,
+                &job_pair.frames,
+            ))
         })
         .await??;
     if let Some(frame) = pair.images.frame() {

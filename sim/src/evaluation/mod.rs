@@ -10,6 +10,8 @@ use nalgebra::Vector3;
 use opencv::core::Rect;
 use opencv::prelude::*;
 use rovis_vision::Cancel;
+pub use rovis_vision::frames::CHI_SQUARED_3_95;
+use rovis_vision::frames::UncertainPoint;
 
 use crate::{
     GroundTruthObject, Illumination, Layout, ObjectClass, StereoPair, StereoRig,
@@ -65,6 +67,9 @@ pub struct Sample {
     /// The depth's signed error (found minus true) and the standard error the reconstruction
     /// claimed for it, metres.
     pub depth: Option<(f64, f64)>,
+    /// The true position's squared Mahalanobis distance under the position's claimed 3x3
+    /// covariance: honest when 95 % stay within [`CHI_SQUARED_3_95`].
+    pub mahalanobis_squared: Option<f64>,
 }
 
 /// Table I's row for one method.
@@ -169,8 +174,9 @@ pub fn illumination_experiment(
                             object: object.name,
                             class: object.class,
                             method,
-                            errors: found.map(|(errors, _)| errors),
-                            depth: found.map(|(_, depth)| depth),
+                            errors: found.map(|(errors, _, _)| errors),
+                            depth: found.map(|(_, depth, _)| depth),
+                            mahalanobis_squared: found.map(|(_, _, distance)| distance),
                         });
                     }
                 }
@@ -185,8 +191,9 @@ pub fn illumination_experiment(
     Ok(Experiment { samples, summaries })
 }
 
-/// A found object's [`Sample::errors`] and [`Sample::depth`].
-type Found = ([f64; 4], (f64, f64));
+/// A found object's [`Sample::errors`], [`Sample::depth`] and
+/// [`Sample::mahalanobis_squared`].
+type Found = ([f64; 4], (f64, f64), f64);
 
 /// One stereo pair and what it is reconstructed with.
 struct Measured<'a> {
@@ -246,6 +253,11 @@ impl Measured<'_> {
                     found.position_m.z - object.position_m.z,
                     found.depth_sigma_m,
                 ),
+                UncertainPoint {
+                    position: found.position_m,
+                    covariance: found.covariance,
+                }
+                .mahalanobis_squared(&object.position_m),
             )
         }))
     }

@@ -41,10 +41,28 @@ impl Experiment {
         table
     }
 
+    /// The share of the closed loop's `class` objects whose true position lies inside the 95 %
+    /// ellipsoid of the covariance claimed for it: 0.95 or more when the covariance is honest.
+    /// `None` takes every class.
+    pub fn inside_ellipsoid(&self, class: Option<ObjectClass>) -> f64 {
+        let distances: Vec<f64> = self
+            .samples
+            .iter()
+            .filter(|sample| sample.method == Method::ClosedLoop)
+            .filter(|sample| class.is_none_or(|class| sample.class == class))
+            .filter_map(|sample| sample.mahalanobis_squared)
+            .collect();
+        distances
+            .iter()
+            .filter(|distance| **distance <= super::CHI_SQUARED_3_95)
+            .count() as f64
+            / distances.len().max(1) as f64
+    }
+
     /// The closed loop's depth by object class as Markdown: where the error comes from.
     pub fn depth_by_class_markdown(&self) -> String {
         let mut table = String::from(
-            "| class | objects found | mean \\|Ze\\| (mm) | max \\|Ze\\| (mm) | mean Ze (mm) | mean σ (mm) |\n| --- | --- | --- | --- | --- | --- |\n",
+            "| class | objects found | mean \\|Ze\\| (mm) | max \\|Ze\\| (mm) | mean Ze (mm) | mean σ (mm) | \\|Ze\\| ≤ 2σ | inside the 95 % ellipsoid |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
         );
         for class in ObjectClass::ALL {
             let of_class: Vec<&Sample> = self
@@ -58,9 +76,15 @@ impl Experiment {
                 continue;
             }
             let count = depths.len().max(1) as f64;
+            let inside = self.inside_ellipsoid(Some(class));
+            let within = depths
+                .iter()
+                .filter(|(error, sigma)| error.abs() <= 2.0 * sigma)
+                .count() as f64
+                / count;
             let _ = writeln!(
                 table,
-                "| {} | {}/{} | {:.2} | {:.2} | {:+.2} | {:.2} |",
+                "| {} | {}/{} | {:.2} | {:.2} | {:+.2} | {:.2} | {:.0} % | {:.0} % |",
                 class.name(),
                 depths.len(),
                 of_class.len(),
@@ -72,6 +96,8 @@ impl Experiment {
                     * 1e3,
                 depths.iter().map(|(error, _)| error).sum::<f64>() / count * 1e3,
                 depths.iter().map(|(_, sigma)| sigma).sum::<f64>() / count * 1e3,
+                within * 1e2,
+                inside * 1e2,
             );
         }
         table

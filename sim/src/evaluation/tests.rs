@@ -69,3 +69,34 @@ fn candle_light_under_a_bulb_loses_no_object_on_unseen_layouts() {
         experiment.samples
     );
 }
+
+/// The 3x3 covariance each position comes with is honest on the layouts nothing is tuned on:
+/// 95 % of the true positions inside its 95 % ellipsoid over all classes, in candle light, dim
+/// light and office light under both colour temperatures. Per class it is as honest as the
+/// depth's σ it holds: a glass's depth misses its 2σ a little more often than 5 % at some noise
+/// seeds (93 % here), which the depth issue's per-class σ work is for; 90 % is the floor a
+/// class must keep meanwhile.
+#[test]
+fn the_claimed_covariance_holds_the_true_position() {
+    let layouts = crate::EVALUATION_LAYOUTS.map(Layout::seeded);
+    let experiment = illumination_experiment(
+        &layouts,
+        &[15.0, 100.0, 570.0],
+        &COLOUR_TEMPERATURES_K,
+        5,
+        |_| {},
+    )
+    .unwrap();
+    let table = experiment.depth_by_class_markdown();
+    let overall = experiment.inside_ellipsoid(None);
+    assert!(overall >= 0.95, "{:.0} % inside\n{table}", overall * 1e2);
+    for class in ObjectClass::ALL {
+        let inside = experiment.inside_ellipsoid(Some(class));
+        assert!(
+            inside >= 0.9,
+            "{}: {:.0} % inside\n{table}",
+            class.name(),
+            inside * 1e2,
+        );
+    }
+}

@@ -103,23 +103,14 @@ fn samples(folder: &Path) -> anyhow::Result<Vec<pb::HandEyeSample>> {
                     )
                 })
             };
-            let [x, y, z, qw, qx, qy, qz] = [0, 1, 2, 3, 4, 5, 6].map(|i| value(numbers[i]));
+            let mut values = [0.0; 7];
+            for (value_of, &position) in values.iter_mut().zip(&numbers) {
+                *value_of = value(position)?;
+            }
             let name = at(image_column)?.to_owned();
             let path = folder.join(&name);
             Ok(pb::HandEyeSample {
-                base_t_flange: Some(pb::Transform {
-                    translation: Some(pb::Point3 {
-                        x: x?,
-                        y: y?,
-                        z: z?,
-                    }),
-                    rotation: Some(pb::Quaternion {
-                        w: qw?,
-                        x: qx?,
-                        y: qy?,
-                        z: qz?,
-                    }),
-                }),
+                base_t_flange: Some(super::parse::pose(values)),
                 image: Some(image(&path)?),
                 name,
             })

@@ -65,6 +65,26 @@ pub fn parse_point3(text: &str) -> Result<pb::Point3, String> {
     })
 }
 
+/// A pose as a controller reports it: `x,y,z` in metres, then the unit quaternion
+/// `qw,qx,qy,qz` (the order `poses.csv` names its columns in).
+pub fn pose(values: [f64; 7]) -> pb::Transform {
+    let [x, y, z, w, qx, qy, qz] = values;
+    pb::Transform {
+        translation: Some(pb::Point3 { x, y, z }),
+        rotation: Some(pb::Quaternion {
+            w,
+            x: qx,
+            y: qy,
+            z: qz,
+        }),
+    }
+}
+
+pub fn parse_pose(text: &str) -> Result<pb::Transform, String> {
+    let values = parse_floats(text, 7, "X,Y,Z,QW,QX,QY,QZ")?;
+    Ok(pose(std::array::from_fn(|i| values[i])))
+}
+
 /// A width and height in metres.
 pub fn parse_size2(text: &str) -> Result<(f64, f64), String> {
     let values = parse_floats(text, 2, "W,H")?;

@@ -363,6 +363,34 @@ pub fn print_reconstruction(response: &pb::ReconstructResponse) {
     if response.objects.is_empty() {
         println!("no objects");
     }
+    match &response.base_t_camera {
+        Some(base) => {
+            println!(
+                "in the {} frame (base_T_camera from {}):",
+                base.parent_frame, base.child_frame
+            );
+            for object in &response.objects {
+                // The largest axis of the covariance's diagonal: a reader's "± so much".
+                let sigma = (0..3)
+                    .map(|axis| object.base_covariance.get(axis * 4).copied().unwrap_or(0.0))
+                    .fold(0.0, f64::max)
+                    .sqrt();
+                println!(
+                    "{:<8} {:>34} ± {:.1}mm (1σ)",
+                    object.class_name,
+                    millimetres(&object.base_position_m),
+                    sigma * 1e3
+                );
+            }
+        }
+        None if !response.base_frame_unavailable.is_empty() => {
+            println!(
+                "positions are in {}; no base frame: {}",
+                response.camera_frame, response.base_frame_unavailable
+            );
+        }
+        None => {}
+    }
     for object in &response.unmatched {
         let bbox = object.left_bbox.unwrap_or_default();
         println!(

@@ -249,6 +249,25 @@ pub struct ReconstructArguments {
     /// Open loop: segment with this fixed hue interval instead.
     #[arg(long, value_name = "LO,HI", value_parser = parse_interval)]
     open_loop: Option<pb::HueInterval>,
+    /// For a camera on the robot's arm: the flange's pose (base_T_flange) when the pair was
+    /// taken, metres and a unit quaternion; the answer then has base-frame positions too.
+    #[arg(long, value_name = "X,Y,Z,QW,QX,QY,QZ", value_parser = super::parse::parse_pose, allow_hyphen_values = true)]
+    robot_pose: Option<pb::Transform>,
+    /// How well the robot knows that pose, per axis (0: the server's 0.1 mm, 0.02°).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "MM",
+        requires = "robot_pose"
+    )]
+    robot_sigma_mm: f64,
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "DEGREES",
+        requires = "robot_pose"
+    )]
+    robot_sigma_deg: f64,
 }
 
 /// `rovis reconstruct`.
@@ -266,6 +285,9 @@ pub async fn reconstruct(
         click,
         thresholds,
         open_loop,
+        robot_pose,
+        robot_sigma_mm,
+        robot_sigma_deg,
     } = arguments;
     let source = match (camera, left, right, calibration) {
         (Some(camera), ..) => pb::reconstruct_request::Source::CameraId(camera),
@@ -287,6 +309,11 @@ pub async fn reconstruct(
         s_min: thresholds.s_min,
         v_min: thresholds.v_min,
         return_right_view: false,
+        robot_pose: robot_pose.map(|base_t_flange| pb::RobotPose {
+            base_t_flange: Some(base_t_flange),
+            sigma_mm: robot_sigma_mm,
+            sigma_deg: robot_sigma_deg,
+        }),
     };
     let response = client.reconstruct(request).await?;
     show(json, &response, super::print::print_reconstruction)

@@ -456,6 +456,36 @@ pub fn build(address_space: &mut AddressSpace, namespace: u16) {
                     true,
                     "Standard error of each position's z",
                 ),
+                argument(
+                    "CovariancesM2",
+                    Double,
+                    true,
+                    "Each position's 3x3 covariance (m², row-major), flattened",
+                ),
+                argument(
+                    "CameraFrame",
+                    String,
+                    false,
+                    "The frame of PositionsM: the left eye's optical frame, CAMERA_optical",
+                ),
+                argument(
+                    "BasePositionsM",
+                    Double,
+                    true,
+                    "[x, y, z] in the robot's base frame per object, flattened; empty when the camera's base_T_camera is not known",
+                ),
+                argument(
+                    "BaseCovariancesM2",
+                    Double,
+                    true,
+                    "Each base position's 3x3 covariance with the hand-eye calibration's uncertainty, flattened",
+                ),
+                argument(
+                    "BaseFrameUnavailable",
+                    String,
+                    false,
+                    "Why BasePositionsM is empty (no hand-eye mount, an arm camera, ...); empty when it is given",
+                ),
             ],
         },
     ];

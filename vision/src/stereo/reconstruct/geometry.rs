@@ -1,6 +1,6 @@
 //! Rectification of a pair and triangulation of a point seen in both rectified views.
 
-use nalgebra::{Matrix3x4, Matrix4, Point2, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix3x4, Matrix4, Point2, Vector3, Vector4};
 use opencv::calib3d;
 use opencv::core::{Mat, Size};
 use opencv::imgproc;
@@ -150,4 +150,37 @@ pub fn triangulate(
         }
     }
     point
+}
+
+/// The covariance (m²) of a point triangulated in a rectified pair, in the left eye's optical
+/// frame, its image position known to `sigma_px` per coordinate and its depth to `sigma_z_m`.
+/// In the rectified frame `X = (u - cx) Z / f`: an error in u or v moves the point sideways by
+/// `Z / f` per pixel, one in Z moves it along its line of sight, so X and Y share Z's error.
+pub(super) fn stereo_covariance(
+    position_m: &Vector3<f64>,
+    rectification: &Matrix3<f64>,
+    focal_px: f64,
+    sigma_px: f64,
+    sigma_z_m: f64,
+) -> Matrix3<f64> {
+    let rectified = rectification * position_m;
+    let (x, y, z) = (rectified.x, rectified.y, rectified.z);
+    let jacobian = Matrix3::new(
+        z / focal_px,
+        0.0,
+        x / z,
+        0.0,
+        z / focal_px,
+        y / z,
+        0.0,
+        0.0,
+        1.0,
+    );
+    let measured = Matrix3::from_diagonal(&Vector3::new(
+        sigma_px * sigma_px,
+        sigma_px * sigma_px,
+        sigma_z_m * sigma_z_m,
+    ));
+    let in_rectified = jacobian * measured * jacobian.transpose();
+    rectification.transpose() * in_rectified * rectification
 }

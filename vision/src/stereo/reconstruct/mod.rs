@@ -7,7 +7,7 @@
 //! free of distortion (the synthetic one) is used as it is; any other pair is rectified first,
 //! and the pixel coordinates reported are then those of the rectified images.
 
-use nalgebra::{Point2, Vector3};
+use nalgebra::{Matrix3, Point2, Vector3};
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
@@ -25,7 +25,7 @@ mod pairing;
 mod refine;
 
 pub use geometry::triangulate;
-use geometry::{project, rectified, reprojection_rms};
+use geometry::{project, rectified, reprojection_rms, stereo_covariance};
 use pairing::find_partner;
 use refine::{correct_bar_ends, refine_by_axis_disparity};
 
@@ -57,6 +57,9 @@ pub struct ReconstructedPoint {
     pub position_m: Vector3<f64>,
     /// RMS over both views of the refined point's reprojection, pixels.
     pub reprojection_error_px: f64,
+    /// Of `position_m` (m², the same frame): its pixels' localisation sideways, its depth's
+    /// standard error along the line of sight.
+    pub covariance: Matrix3<f64>,
 }
 
 #[derive(Debug, Clone)]
@@ -77,6 +80,9 @@ pub struct ReconstructedObject {
     /// Standard error of `position_m`'s depth, from the disparity's: the points' row mismatch
     /// between the views estimates how well they are located.
     pub depth_sigma_m: f64,
+    /// Of `position_m` (m², the left eye's optical frame): `depth_sigma_m` along the line of
+    /// sight, the points' localisation across it.
+    pub covariance: Matrix3<f64>,
 }
 
 /// A recognised left object without a partner in the right view.
@@ -209,6 +215,8 @@ pub fn reconstruct(
                     point.position,
                     other.position,
                 ),
+                // Set once the object's localisation and depth error are known.
+                covariance: Matrix3::zeros(),
             });
         }
         let views = || {
@@ -349,12 +357,27 @@ pub fn reconstruct(
         } else {
             1.0
         };
-        let depth_sigma_m = match &fitted {
-            Some(fit) => (fit.depth_sigma_m * shared_rows).hypot(MODEL_DEPTH_SIGMA_M),
-            None => {
-                position_m.z.powi(2) / (focal * baseline) * std::f64::consts::SQRT_2 * row_sigma
-            }
+        let fitted_sigma = fitted
+            .as_ref()
+            .map(|fit| (fit.depth_sigma_m * shared_rows).hypot(MODEL_DEPTH_SIGMA_M));
+        let depth_sigma = |position: &Vector3<f64>| {
+            fitted_sigma.unwrap_or_else(|| {
+                position.z.powi(2) / (focal * baseline) * std::f64::consts::SQRT_2 * row_sigma
+            })
         };
+        let covariance = |position: &Vector3<f64>| {
+            stereo_covariance(
+                position,
+                &stereo.rectification_left,
+                focal,
+                row_sigma,
+                depth_sigma(position),
+            )
+        };
+        for point in &mut points {
+            point.covariance = covariance(&point.position_m);
+        }
+        let depth_sigma_m = depth_sigma(&position_m);
         objects.push(ReconstructedObject {
             class,
             confidence: verdict.confidence,
@@ -366,6 +389,7 @@ pub fn reconstruct(
             width_m,
             reprojection_error_px,
             depth_sigma_m,
+            covariance: covariance(&position_m),
         });
     }
     Ok(Reconstruction {
