@@ -265,22 +265,8 @@ fn hand_eye_samples(rig: &rovis_sim::hand_eye::HandEyeRig, seed: u64) -> Vec<pb:
             let mut png = opencv::core::Vector::<u8>::new();
             opencv::imgcodecs::imencode(".png", &image, &mut png, &opencv::core::Vector::new())
                 .unwrap();
-            let pose = view.sample.base_t_flange;
-            let (t, q) = (pose.translation.vector, pose.rotation.quaternion());
             pb::HandEyeSample {
-                base_t_flange: Some(pb::Transform {
-                    translation: Some(pb::Point3 {
-                        x: t.x,
-                        y: t.y,
-                        z: t.z,
-                    }),
-                    rotation: Some(pb::Quaternion {
-                        w: q.w,
-                        x: q.i,
-                        y: q.j,
-                        z: q.k,
-                    }),
-                }),
+                base_t_flange: Some(transform_message(&view.sample.base_t_flange)),
                 image: Some(pb::Image {
                     data: png.to_vec(),
                     encoding: pb::ImageEncoding::Png as i32,
@@ -290,6 +276,31 @@ fn hand_eye_samples(rig: &rovis_sim::hand_eye::HandEyeRig, seed: u64) -> Vec<pb:
             }
         })
         .collect()
+}
+
+fn transform_message(pose: &nalgebra::Isometry3<f64>) -> pb::Transform {
+    let (t, q) = (pose.translation.vector, pose.rotation.quaternion());
+    pb::Transform {
+        translation: Some(pb::Point3 {
+            x: t.x,
+            y: t.y,
+            z: t.z,
+        }),
+        rotation: Some(pb::Quaternion {
+            w: q.w,
+            x: q.i,
+            y: q.j,
+            z: q.k,
+        }),
+    }
+}
+
+fn isometry(transform: &pb::Transform) -> nalgebra::Isometry3<f64> {
+    let (t, q) = (transform.translation.unwrap(), transform.rotation.unwrap());
+    nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(t.x, t.y, t.z),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z)),
+    )
 }
 
 fn hand_eye_request(samples: Vec<pb::HandEyeSample>) -> pb::CalibrateHandEyeRequest {
@@ -341,11 +352,7 @@ async fn hand_eye_from_uploaded_views_finds_an_arm_carried_camera_within_a_milli
     );
     let transform = result.transform.unwrap();
     let (t, q) = (transform.translation.unwrap(), transform.rotation.unwrap());
-    let estimate = nalgebra::Isometry3::from_parts(
-        nalgebra::Translation3::new(t.x, t.y, t.z),
-        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z)),
-    );
-    let (mm, deg) = rig.error_of(&estimate);
+    let (mm, deg) = rig.error_of(&isometry(&transform));
     assert!(mm < 1.0 && deg < 0.1, "{mm} mm, {deg}°: {result:?}");
     assert!(
         result.sigma_translation_mm > 0.0 && result.sigma_translation_mm < 1.0,
@@ -567,4 +574,211 @@ async fn rovis_hand_eye_reads_a_folder_of_views_and_poses_and_keeps_the_mount_ac
         );
     }
     server.stop().await;
+}
+
+/// Runs a hand-eye calibration of the Bumblebee from `rig`'s views and keeps it as its mount.
+async fn store_mount(
+    client: &rovis_client::RovisClient,
+    rig: &rovis_sim::hand_eye::HandEyeRig,
+    seed: u64,
+) {
+    let mut request = hand_eye_request(hand_eye_samples(rig, seed));
+    request.mount = match rig.mount {
+        rovis_vision::hand_eye::Mount::EyeInHand => pb::HandEyeMount::EyeInHand,
+        rovis_vision::hand_eye::Mount::EyeToHand => pb::HandEyeMount::EyeToHand,
+    } as i32;
+    request.store = true;
+    let events: Vec<pb::CalibrateHandEyeResponse> = client
+        .calibrate_hand_eye(request)
+        .await
+        .unwrap()
+        .map(|event| event.unwrap())
+        .collect()
+        .await;
+    let Some(pb::calibrate_hand_eye_response::Event::Result(result)) =
+        &events.last().unwrap().event
+    else {
+        panic!("{events:?}");
+    };
+    assert!(result.stored, "{result:?}");
+}
+
+fn matrix3(values: &[f64]) -> nalgebra::Matrix3<f64> {
+    assert_eq!(values.len(), 9, "a 3x3 covariance");
+    nalgebra::Matrix3::from_row_slice(values)
+}
+
+/// An arm camera's 3D answer in the robot's base frame: its stored mount times the robot's
+/// pose at capture places each of the scene's objects where the true mount times the same pose
+/// puts its true position, within millimetres; the covariance there holds the mount's and the
+/// robot's uncertainty on top of the stereo's. Without the pose the answer says it is needed;
+/// a camera beside the robot on a pan-tilt head says why it has no base frame, and refuses a
+/// robot pose it would not use.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_arm_camera_with_a_stored_mount_answers_in_the_base_frame() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    server.wait_ready().await;
+    let truth = client.get_ground_truth("bumblebee").await.unwrap();
+    let roi = rovis_e2e::scene_roi(&truth, 30);
+    let request = |robot_pose: Option<pb::RobotPose>| pb::ReconstructRequest {
+        source: Some(pb::reconstruct_request::Source::CameraId(
+            "bumblebee".into(),
+        )),
+        roi: Some(roi),
+        robot_pose,
+        ..Default::default()
+    };
+    let unmounted = client.reconstruct(request(None)).await.unwrap();
+    assert_eq!(unmounted.camera_frame, "bumblebee_optical");
+    assert!(unmounted.base_t_camera.is_none());
+    assert!(
+        unmounted
+            .base_frame_unavailable
+            .contains("no hand-eye mount"),
+        "{unmounted:?}"
+    );
+
+    let rig = rovis_sim::hand_eye::HandEyeRig::standard(
+        rovis_vision::hand_eye::Mount::EyeInHand,
+        Vec::new(),
+    );
+    store_mount(&client, &rig, 41).await;
+    let without_pose = client.reconstruct(request(None)).await.unwrap();
+    assert!(without_pose.base_t_camera.is_none());
+    assert!(
+        without_pose
+            .base_frame_unavailable
+            .contains("give robot_pose"),
+        "{without_pose:?}"
+    );
+
+    let base_t_flange = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(0.42, -0.31, 0.88),
+        nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1),
+    );
+    let pose = pb::RobotPose {
+        base_t_flange: Some(transform_message(&base_t_flange)),
+        ..Default::default()
+    };
+    let answer = client
+        .reconstruct(request(Some(pose.clone())))
+        .await
+        .unwrap();
+    let used = answer.base_t_camera.clone().expect("base_t_camera");
+    assert_eq!(
+        (used.parent_frame.as_str(), used.child_frame.as_str()),
+        ("base", "bumblebee_optical")
+    );
+    assert_eq!(used.covariance.len(), 36);
+    let base_t_camera = isometry(used.transform.as_ref().unwrap());
+    assert_eq!(answer.objects.len(), truth.objects.len(), "{answer:?}");
+    for object in &truth.objects {
+        let true_camera = object.position_m.unwrap();
+        let true_camera = nalgebra::Point3::new(true_camera.x, true_camera.y, true_camera.z);
+        let point = |p: &pb::Point3| nalgebra::Point3::new(p.x, p.y, p.z);
+        let found = answer
+            .objects
+            .iter()
+            .min_by(|a, b| {
+                let distance = |o: &pb::ReconstructedObject| {
+                    (point(o.position_m.as_ref().unwrap()) - true_camera).norm()
+                };
+                distance(a).total_cmp(&distance(b))
+            })
+            .unwrap();
+        let base = point(found.base_position_m.as_ref().expect("base_position_m"));
+        let expected = base_t_flange * rig.truth * true_camera;
+        let error = (base - expected).norm();
+        assert!(
+            error < 0.005,
+            "{}: {:.2} mm off in the base frame",
+            object.name,
+            error * 1e3
+        );
+        // The answer's own transform maps the camera-frame position to the base one.
+        let mapped = base_t_camera * point(found.position_m.as_ref().unwrap());
+        assert!((mapped - base).norm() < 1e-9);
+        let camera = matrix3(&found.covariance);
+        assert!((camera[(2, 2)] - found.depth_sigma_m.powi(2)).abs() < 1e-15);
+        let base_covariance = matrix3(&found.base_covariance);
+        let rotation = base_t_camera.rotation.to_rotation_matrix().into_inner();
+        let added = base_covariance - rotation * camera * rotation.transpose();
+        let eigenvalues = added.symmetric_eigen().eigenvalues;
+        assert!(
+            eigenvalues.iter().all(|value| *value > 0.0),
+            "the mount and the robot add uncertainty in every direction: {eigenvalues}"
+        );
+        for feature in &found.feature_points {
+            assert_eq!(feature.covariance.len(), 9);
+            let mapped = base_t_camera * point(feature.position_m.as_ref().unwrap());
+            assert!((mapped - point(feature.base_position_m.as_ref().unwrap())).norm() < 1e-9);
+        }
+    }
+
+    // Bad poses change nothing and name their field.
+    let invalid = |field: &str| (tonic::Code::InvalidArgument, Some(field.to_owned()));
+    let mut unnormalised = pose.clone();
+    unnormalised
+        .base_t_flange
+        .as_mut()
+        .unwrap()
+        .rotation
+        .as_mut()
+        .unwrap()
+        .w *= 2.0;
+    let (code, field, _) = refusal(
+        client
+            .reconstruct(request(Some(unnormalised)))
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!((code, field), invalid("robot_pose.base_t_flange.rotation"));
+    let mut millimetres = pose.clone();
+    millimetres
+        .base_t_flange
+        .as_mut()
+        .unwrap()
+        .translation
+        .as_mut()
+        .unwrap()
+        .x = 420.0;
+    let (code, field, message) = refusal(
+        client
+            .reconstruct(request(Some(millimetres)))
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!(
+        (code, field),
+        invalid("robot_pose.base_t_flange"),
+        "{message}"
+    );
+    let (code, field, _) = refusal(
+        client
+            .reconstruct(request(Some(pb::RobotPose {
+                sigma_mm: -1.0,
+                ..pose.clone()
+            })))
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!((code, field), invalid("robot_pose.sigma_mm"));
+
+    // Beside the robot on a pan-tilt head: the stored transform holds at the head's pose during
+    // calibration only, so no base frame; a robot pose it would not use is refused.
+    let beside = rovis_sim::hand_eye::HandEyeRig::standard(
+        rovis_vision::hand_eye::Mount::EyeToHand,
+        Vec::new(),
+    );
+    store_mount(&client, &beside, 43).await;
+    let on_head = client.reconstruct(request(None)).await.unwrap();
+    assert!(on_head.base_t_camera.is_none());
+    assert!(
+        on_head.base_frame_unavailable.contains("pan-tilt head"),
+        "{on_head:?}"
+    );
+    let (code, field, message) =
+        refusal(client.reconstruct(request(Some(pose))).await.unwrap_err());
+    assert_eq!((code, field), invalid("robot_pose"), "{message}");
 }

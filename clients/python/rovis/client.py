@@ -15,6 +15,7 @@ from .results import (
     Camera,
     InspectionResult,
     Object3D,
+    Reconstruction,
     Replay,
     Roi,
     Segmentation,
@@ -252,8 +253,24 @@ class Rovis:
         camera: str,
         roi: Optional[Sequence[int]] = None,
         click: Optional[Tuple[float, float]] = None,
+        robot_pose: Optional[Sequence[float]] = None,
     ) -> List[Object3D]:
-        """The recognised objects of `roi` (or around `click`) in 3D, from a stereo camera."""
+        """The recognised objects of `roi` (or around `click`) in 3D, from a stereo camera:
+        `reconstruction(...)`'s objects."""
+        return self.reconstruction(camera, roi=roi, click=click, robot_pose=robot_pose).objects
+
+    def reconstruction(
+        self,
+        camera: str,
+        roi: Optional[Sequence[int]] = None,
+        click: Optional[Tuple[float, float]] = None,
+        robot_pose: Optional[Sequence[float]] = None,
+        robot_sigma_mm: float = 0.0,
+        robot_sigma_deg: float = 0.0,
+    ) -> Reconstruction:
+        """The objects in 3D with the frames they are in. For a camera on the robot's arm give
+        `robot_pose`, base_T_flange when the pair was taken, as (x, y, z, qw, qx, qy, qz) in
+        metres and a unit quaternion; the objects then have base-frame positions too."""
         if (roi is None) == (click is None):
             raise ValueError("give either roi or click")
         request = vision_pb2.ReconstructRequest(camera_id=camera)
@@ -261,8 +278,21 @@ class Rovis:
             request.roi.CopyFrom(_rect(roi))
         else:
             request.click.CopyFrom(common_pb2.Point2(x=float(click[0]), y=float(click[1])))
-        response = self._call(self._vision.Reconstruct, request)
-        return [Object3D.of(o) for o in response.objects]
+        if robot_pose is not None:
+            if len(robot_pose) != 7:
+                raise ValueError("robot_pose is (x, y, z, qw, qx, qy, qz)")
+            x, y, z, qw, qx, qy, qz = (float(value) for value in robot_pose)
+            request.robot_pose.CopyFrom(
+                common_pb2.RobotPose(
+                    base_t_flange=common_pb2.Transform(
+                        translation=common_pb2.Point3(x=x, y=y, z=z),
+                        rotation=common_pb2.Quaternion(w=qw, x=qx, y=qy, z=qz),
+                    ),
+                    sigma_mm=robot_sigma_mm,
+                    sigma_deg=robot_sigma_deg,
+                )
+            )
+        return Reconstruction.of(self._call(self._vision.Reconstruct, request))
 
     def track(
         self,

@@ -15,11 +15,22 @@ def _roi(rect: Any) -> Roi:
 
 @dataclass(frozen=True)
 class Point3D:
-    """Metres in the left camera's optical frame: x right, y down, z forward."""
+    """Metres; in the left camera's optical frame (x right, y down, z forward) unless the
+    field holding it says base."""
 
     x: float
     y: float
     z: float
+
+
+Covariance = Tuple[Tuple[float, float, float], Tuple[float, float, float], Tuple[float, float, float]]
+
+
+def _covariance(values: Any) -> Optional[Covariance]:
+    """A 3x3 covariance (m²) from the contract's row-major list; None when absent."""
+    if len(values) != 9:
+        return None
+    return tuple(tuple(values[row * 3 : row * 3 + 3]) for row in range(3))  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)
@@ -110,6 +121,13 @@ class Object3D:
     height_m: Optional[float]
     width_m: Optional[float]
     points_m: dict
+    # position_m's 3x3 covariance in the camera's frame (m²).
+    covariance: Optional[Covariance] = None
+    # The same point in the robot's base frame, with a covariance that holds the hand-eye
+    # calibration's and the robot pose's uncertainty; None when the base frame is not known
+    # (Reconstruction.base_frame_unavailable says why).
+    base_position_m: Optional[Point3D] = None
+    base_covariance: Optional[Covariance] = None
     raw: Any = field(default=None, repr=False, compare=False)
 
     @classmethod
@@ -117,6 +135,7 @@ class Object3D:
         def point(p: Any) -> Point3D:
             return Point3D(p.x, p.y, p.z)
 
+        base = message.base_position_m if message.HasField("base_position_m") else None
         return cls(
             class_name=message.class_name,
             confidence=message.confidence,
@@ -125,6 +144,36 @@ class Object3D:
             height_m=message.height_m or None,
             width_m=message.width_m or None,
             points_m={p.name: point(p.position_m) for p in message.feature_points},
+            covariance=_covariance(message.covariance),
+            base_position_m=point(base) if base is not None else None,
+            base_covariance=_covariance(message.base_covariance),
+            raw=message,
+        )
+
+
+@dataclass
+class Reconstruction:
+    """Reconstruct's whole answer: the objects, the frame their positions are in, and
+    base_T_camera (x, y, z, qw, qx, qy, qz) when the camera's mount placed them in the base
+    frame, or why not."""
+
+    objects: List[Object3D]
+    camera_frame: str
+    base_t_camera: Optional[Tuple[float, float, float, float, float, float, float]]
+    base_frame_unavailable: str
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, message: Any) -> "Reconstruction":
+        base = None
+        if message.HasField("base_t_camera"):
+            t, q = message.base_t_camera.transform.translation, message.base_t_camera.transform.rotation
+            base = (t.x, t.y, t.z, q.w, q.x, q.y, q.z)
+        return cls(
+            objects=[Object3D.of(o) for o in message.objects],
+            camera_frame=message.camera_frame,
+            base_t_camera=base,
+            base_frame_unavailable=message.base_frame_unavailable,
             raw=message,
         )
 

@@ -116,6 +116,21 @@ def test_reconstructs_the_bottle_within_millimetres(server, vision):
     assert error < 0.008, (found, expected)
     assert 0 < bottles[0].depth_sigma_m < 0.01
     assert "top_neck" in bottles[0].points_m
+    # Its covariance: 3x3 in the camera's frame, depth's variance on the diagonal's end.
+    covariance = bottles[0].covariance
+    assert len(covariance) == 3 and all(len(row) == 3 for row in covariance)
+    assert abs(covariance[2][2] - bottles[0].depth_sigma_m**2) < 1e-15
+    assert covariance[0][1] == covariance[1][0]
+    # This camera has no hand-eye mount: no base frame, the answer says why; a robot pose it
+    # could not use is refused naming the field.
+    answer = vision.reconstruction("bumblebee", roi=(box["x"] - 20, box["y"] - 20, box["width"] + 40, box["height"] + 40))
+    assert answer.camera_frame == "bumblebee_optical"
+    assert answer.base_t_camera is None and "hand-eye" in answer.base_frame_unavailable
+    assert all(o.base_position_m is None for o in answer.objects)
+    with pytest.raises(RovisError) as refused:
+        vision.reconstruction("bumblebee", click=(box["x"] + box["width"] / 2, box["y"] + 5), robot_pose=(0.4, 0, 0.9, 1, 0, 0, 0))
+    assert refused.value.code == grpc.StatusCode.INVALID_ARGUMENT
+    assert "robot_pose" in [violation.field for violation in refused.value.violations], refused.value
 
 
 def test_inspection_verdicts_follow_the_assembly_on_the_workcell(vision):
