@@ -12,6 +12,7 @@ pub mod error;
 pub mod frames;
 pub mod hand_eye;
 pub mod inspect;
+pub mod least_squares;
 pub mod overlay;
 pub mod pan_tilt;
 pub mod plot;

@@ -10,7 +10,9 @@
 //! view's pose gets a correction of its own, held to the robot's stated accuracy by a prior:
 //! errors in variables, as a bundle adjustment with pose priors does it.
 
-use nalgebra::{DMatrix, DVector, Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
+
+use crate::least_squares::{self, Problem, Solution, levenberg_marquardt};
 
 use super::{HandEyeCalibration, HandEyeSetup, Mount, View};
 use crate::VisionError;
@@ -20,8 +22,6 @@ const GLOBAL: usize = 12;
 /// Each view's robot-pose correction.
 const PER_VIEW: usize = 6;
 const MAX_ITERATIONS: usize = 100;
-/// Finite-difference step (radians or metres).
-const STEP: f64 = 1e-7;
 /// A corner behind the camera at some trial pose costs this much per coordinate (pixels).
 const BEHIND: f64 = 1e4;
 
@@ -134,49 +134,74 @@ pub(super) fn cost(
     out.iter().map(|r| r * r).sum()
 }
 
-/// The Jacobian: the mount's and board's columns over every corner, each correction's over its
-/// own view's corners and its prior (it touches nothing else).
-fn jacobian(setup: &HandEyeSetup, views: &[View], state: &State, weights: Weights) -> DMatrix<f64> {
-    let per_view_rows = setup.board_points.len() * 2;
-    let corner_rows = views.len() * per_view_rows;
-    let parameters = GLOBAL + views.len() * PER_VIEW;
-    let rows = corner_rows + views.len() * PER_VIEW;
-    let mut jacobian = DMatrix::zeros(rows, parameters);
-    let mut step = vec![0.0; parameters];
-    let mut plus = Vec::new();
-    let mut minus = Vec::new();
-    for parameter in 0..parameters {
-        step[parameter] = STEP;
-        let up = state.moved(&step);
-        step[parameter] = -STEP;
-        let down = state.moved(&step);
-        step[parameter] = 0.0;
-        let range = if parameter < GLOBAL {
-            0..views.len()
-        } else {
-            let k = (parameter - GLOBAL) / PER_VIEW;
-            k..k + 1
-        };
-        for k in range {
-            plus.clear();
-            minus.clear();
-            view_residuals(setup, &up, &views[k], k, &mut plus);
-            view_residuals(setup, &down, &views[k], k, &mut minus);
-            for (i, (p, m)) in plus.iter().zip(&minus).enumerate() {
-                jacobian[(k * per_view_rows + i, parameter)] = (p - m) / (2.0 * STEP);
+/// The refinement as a least-squares problem.
+struct Refinement<'a> {
+    setup: &'a HandEyeSetup,
+    views: &'a [View],
+    weights: Weights,
+}
+
+impl Problem for Refinement<'_> {
+    type State = State;
+
+    fn parameters(&self) -> usize {
+        GLOBAL + self.views.len() * PER_VIEW
+    }
+
+    fn residuals(&self, state: &State) -> Vec<f64> {
+        residuals(self.setup, self.views, state, self.weights)
+    }
+
+    fn moved(&self, state: &State, step: &[f64]) -> State {
+        state.moved(step)
+    }
+
+    /// The mount's and board's columns over every corner, each correction's over its own
+    /// view's corners and its prior (it touches nothing else).
+    fn jacobian(&self, state: &State) -> DMatrix<f64> {
+        let (setup, views, weights) = (self.setup, self.views, self.weights);
+        let per_view_rows = setup.board_points.len() * 2;
+        let corner_rows = views.len() * per_view_rows;
+        let parameters = GLOBAL + views.len() * PER_VIEW;
+        let rows = corner_rows + views.len() * PER_VIEW;
+        let mut jacobian = DMatrix::zeros(rows, parameters);
+        let mut step = vec![0.0; parameters];
+        let mut plus = Vec::new();
+        let mut minus = Vec::new();
+        for parameter in 0..parameters {
+            step[parameter] = least_squares::STEP;
+            let up = state.moved(&step);
+            step[parameter] = -least_squares::STEP;
+            let down = state.moved(&step);
+            step[parameter] = 0.0;
+            let range = if parameter < GLOBAL {
+                0..views.len()
+            } else {
+                let k = (parameter - GLOBAL) / PER_VIEW;
+                k..k + 1
+            };
+            for k in range {
+                plus.clear();
+                minus.clear();
+                view_residuals(setup, &up, &views[k], k, &mut plus);
+                view_residuals(setup, &down, &views[k], k, &mut minus);
+                for (i, (p, m)) in plus.iter().zip(&minus).enumerate() {
+                    jacobian[(k * per_view_rows + i, parameter)] =
+                        (p - m) / (2.0 * least_squares::STEP);
+                }
+            }
+            if parameter >= GLOBAL {
+                let index = parameter - GLOBAL;
+                let weight = if index % PER_VIEW < 3 {
+                    weights.rotation
+                } else {
+                    weights.translation
+                };
+                jacobian[(corner_rows + index, parameter)] = weight;
             }
         }
-        if parameter >= GLOBAL {
-            let index = parameter - GLOBAL;
-            let weight = if index % PER_VIEW < 3 {
-                weights.rotation
-            } else {
-                weights.translation
-            };
-            jacobian[(corner_rows + index, parameter)] = weight;
-        }
+        jacobian
     }
-    jacobian
 }
 
 pub(super) fn refine(
@@ -185,47 +210,21 @@ pub(super) fn refine(
     transform: Isometry3<f64>,
     board: Isometry3<f64>,
 ) -> Result<HandEyeCalibration, VisionError> {
-    let weights = weights(setup);
-    let mut state = State {
+    let problem = Refinement {
+        setup,
+        views,
+        weights: weights(setup),
+    };
+    let initial = State {
         transform,
         board,
         corrections: vec![[0.0; PER_VIEW]; views.len()],
     };
-    let parameters = GLOBAL + views.len() * PER_VIEW;
-    let mut current = DVector::from_vec(residuals(setup, views, &state, weights));
-    let mut cost = current.norm_squared();
-    let mut damping = 1e-3;
-    for _ in 0..MAX_ITERATIONS {
-        let jacobian = jacobian(setup, views, &state, weights);
-        let normal = jacobian.transpose() * &jacobian;
-        let gradient = jacobian.transpose() * &current;
-        let mut improved = false;
-        while damping < 1e12 {
-            let mut damped = normal.clone();
-            for i in 0..parameters {
-                damped[(i, i)] += damping * normal[(i, i)].max(1e-12);
-            }
-            let Some(step) = damped.cholesky().map(|c| c.solve(&(-&gradient))) else {
-                damping *= 10.0;
-                continue;
-            };
-            let trial_state = state.moved(step.as_slice());
-            let trial = DVector::from_vec(residuals(setup, views, &trial_state, weights));
-            let trial_cost = trial.norm_squared();
-            if trial_cost < cost {
-                let relative = (cost - trial_cost) / cost.max(f64::MIN_POSITIVE);
-                (state, current, cost) = (trial_state, trial, trial_cost);
-                damping = (damping / 10.0).max(1e-12);
-                improved = relative > 1e-12;
-                break;
-            }
-            damping *= 10.0;
-        }
-        if !improved {
-            break;
-        }
-    }
-    let jacobian = jacobian(setup, views, &state, weights);
+    let Solution {
+        state,
+        residuals: current,
+        jacobian,
+    } = levenberg_marquardt(&problem, initial, MAX_ITERATIONS);
     let inverse = (jacobian.transpose() * &jacobian)
         .try_inverse()
         .ok_or_else(|| VisionError::DegenerateSamples {
