@@ -38,7 +38,7 @@ impl ViewNoise {
 }
 
 /// A noise distribution; a negative or non-finite sigma is refused by name.
-fn normal(name: &'static str, sigma: f64) -> Result<Normal<f64>, VisionError> {
+pub(crate) fn normal(name: &'static str, sigma: f64) -> Result<Normal<f64>, VisionError> {
     Normal::new(0.0, sigma)
         .map_err(|_| VisionError::out_of_range(name, sigma, "a finite standard deviation >= 0"))
 }
@@ -200,19 +200,13 @@ impl HandEyeRig {
                     Translation3::from(draw(&metres)),
                     UnitQuaternion::from_scaled_axis(draw(&radians)),
                 );
-                let corners = points
-                    .iter()
-                    .map(|point| {
-                        let pixel = self
-                            .intrinsics
-                            .project(&(camera_t_board * point).coords)
-                            .unwrap_or(Point2::new(f64::NAN, f64::NAN));
-                        Point2::new(
-                            pixel.x + corner.sample(&mut rng),
-                            pixel.y + corner.sample(&mut rng),
-                        )
-                    })
-                    .collect();
+                let corners = seen_corners(
+                    &self.intrinsics,
+                    &points,
+                    &camera_t_board,
+                    &corner,
+                    &mut rng,
+                );
                 SimulatedView {
                     sample: HandEyeSample {
                         base_t_flange: true_base_t_flange * error,
@@ -225,108 +219,145 @@ impl HandEyeRig {
             .collect())
     }
 
-    /// The view as the camera would capture it (grey, 8-bit): the board with a one-square
-    /// white margin on a darker background, rendered at twice the resolution and averaged down
-    /// (no aliasing on the squares' edges), with sensor noise of `noise_grey` levels. The lens
-    /// is taken as distortion-free here (a projective warp renders it).
+    /// The view as the camera would capture it: [`render_board`] with this rig's eye and board.
     pub fn render(
         &self,
         camera_t_board: &Isometry3<f64>,
         noise_grey: f64,
         seed: u64,
     ) -> Result<Mat, VisionError> {
-        const TEXTURE_PX_PER_M: f64 = 4000.0;
-        let margin = self.square_m * 2.0;
-        let width_m = f64::from(self.columns - 1) * self.square_m + 2.0 * margin;
-        let height_m = f64::from(self.rows - 1) * self.square_m + 2.0 * margin;
-        let (texture_width, texture_height) = (
-            (width_m * TEXTURE_PX_PER_M) as i32,
-            (height_m * TEXTURE_PX_PER_M) as i32,
-        );
-        // Texture pixel (a, b) is the board's point (a / ppm - margin, b / ppm - margin).
-        let mut texture = Mat::new_rows_cols_with_default(
-            texture_height,
-            texture_width,
-            CV_8UC1,
-            Scalar::all(235.0),
-        )?;
-        for b in 0..texture_height {
-            let y = f64::from(b) / TEXTURE_PX_PER_M - margin;
-            let row = texture.at_row_mut::<u8>(b)?;
-            for (a, value) in row.iter_mut().enumerate() {
-                let x = a as f64 / TEXTURE_PX_PER_M - margin;
-                // Squares span one side beyond the outer inner corners.
-                let (i, j) = (
-                    (x / self.square_m + 1.0).floor(),
-                    (y / self.square_m + 1.0).floor(),
-                );
-                let inside = (0.0..=f64::from(self.columns)).contains(&i)
-                    && (0.0..=f64::from(self.rows)).contains(&j);
-                if inside && (i + j) as i64 % 2 == 0 {
-                    *value = 25;
-                }
-            }
-        }
-        let k = &self.intrinsics;
-        // Twice the resolution: pixel u there is at 2u + 0.5 of the image.
-        let camera = nalgebra::Matrix3::new(
-            2.0 * k.fx,
-            0.0,
-            2.0 * k.cx + 0.5,
-            0.0,
-            2.0 * k.fy,
-            2.0 * k.cy + 0.5,
-            0.0,
-            0.0,
-            1.0,
-        );
-        let rotation = camera_t_board.rotation.to_rotation_matrix();
-        let t = camera_t_board.translation.vector;
-        let plane = nalgebra::Matrix3::from_columns(&[
-            rotation.matrix().column(0).into_owned(),
-            rotation.matrix().column(1).into_owned(),
-            t,
-        ]);
-        let scale = nalgebra::Matrix3::new(
-            1.0 / TEXTURE_PX_PER_M,
-            0.0,
-            -margin,
-            0.0,
-            1.0 / TEXTURE_PX_PER_M,
-            -margin,
-            0.0,
-            0.0,
-            1.0,
-        );
-        let homography = camera * plane * scale;
-        let mut large = Mat::default();
-        opencv::imgproc::warp_perspective(
-            &texture,
-            &mut large,
-            &rovis_vision::stereo::camera_model::to_opencv(&homography)?,
-            Size::new(2 * k.width as i32, 2 * k.height as i32),
-            opencv::imgproc::INTER_LINEAR,
-            opencv::core::BORDER_CONSTANT,
-            Scalar::all(90.0),
-        )?;
-        let mut image = Mat::default();
-        opencv::imgproc::resize(
-            &large,
-            &mut image,
-            Size::new(k.width as i32, k.height as i32),
-            0.0,
-            0.0,
-            opencv::imgproc::INTER_AREA,
-        )?;
-        if noise_grey > 0.0 {
-            let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-            let normal = normal("noise_grey", noise_grey)?;
-            for row in 0..image.rows() {
-                for value in image.at_row_mut::<u8>(row)? {
-                    *value = (f64::from(*value) + normal.sample(&mut rng)).clamp(0.0, 255.0) as u8;
-                }
-            }
-        }
-        Ok(image)
+        render_board(
+            &self.intrinsics,
+            &self.pattern(),
+            camera_t_board,
+            noise_grey,
+            seed,
+        )
     }
+}
+
+/// The board's corners as a camera finds them: projected through its lens, with `noise` per
+/// coordinate (NaN for a corner behind the camera).
+pub(crate) fn seen_corners(
+    intrinsics: &PinholeIntrinsics,
+    points: &[Point3<f64>],
+    camera_t_board: &Isometry3<f64>,
+    noise: &Normal<f64>,
+    rng: &mut Xoshiro256PlusPlus,
+) -> Vec<Point2<f64>> {
+    points
+        .iter()
+        .map(|point| {
+            let pixel = intrinsics
+                .project(&(camera_t_board * point).coords)
+                .unwrap_or(Point2::new(f64::NAN, f64::NAN));
+            Point2::new(pixel.x + noise.sample(rng), pixel.y + noise.sample(rng))
+        })
+        .collect()
+}
+
+/// The view as the camera would capture it (grey, 8-bit): the board with a one-square
+/// white margin on a darker background, rendered at twice the resolution and averaged down
+/// (no aliasing on the squares' edges), with sensor noise of `noise_grey` levels. The lens
+/// is taken as distortion-free here (a projective warp renders it).
+pub fn render_board(
+    intrinsics: &PinholeIntrinsics,
+    pattern: &ChessboardPattern,
+    camera_t_board: &Isometry3<f64>,
+    noise_grey: f64,
+    seed: u64,
+) -> Result<Mat, VisionError> {
+    const TEXTURE_PX_PER_M: f64 = 4000.0;
+    let margin = pattern.square_m * 2.0;
+    let width_m = f64::from(pattern.columns - 1) * pattern.square_m + 2.0 * margin;
+    let height_m = f64::from(pattern.rows - 1) * pattern.square_m + 2.0 * margin;
+    let (texture_width, texture_height) = (
+        (width_m * TEXTURE_PX_PER_M) as i32,
+        (height_m * TEXTURE_PX_PER_M) as i32,
+    );
+    // Texture pixel (a, b) is the board's point (a / ppm - margin, b / ppm - margin).
+    let mut texture = Mat::new_rows_cols_with_default(
+        texture_height,
+        texture_width,
+        CV_8UC1,
+        Scalar::all(235.0),
+    )?;
+    for b in 0..texture_height {
+        let y = f64::from(b) / TEXTURE_PX_PER_M - margin;
+        let row = texture.at_row_mut::<u8>(b)?;
+        for (a, value) in row.iter_mut().enumerate() {
+            let x = a as f64 / TEXTURE_PX_PER_M - margin;
+            // Squares span one side beyond the outer inner corners.
+            let (i, j) = (
+                (x / pattern.square_m + 1.0).floor(),
+                (y / pattern.square_m + 1.0).floor(),
+            );
+            let inside = (0.0..=f64::from(pattern.columns)).contains(&i)
+                && (0.0..=f64::from(pattern.rows)).contains(&j);
+            if inside && (i + j) as i64 % 2 == 0 {
+                *value = 25;
+            }
+        }
+    }
+    let k = intrinsics;
+    // Twice the resolution: pixel u there is at 2u + 0.5 of the image.
+    let camera = nalgebra::Matrix3::new(
+        2.0 * k.fx,
+        0.0,
+        2.0 * k.cx + 0.5,
+        0.0,
+        2.0 * k.fy,
+        2.0 * k.cy + 0.5,
+        0.0,
+        0.0,
+        1.0,
+    );
+    let rotation = camera_t_board.rotation.to_rotation_matrix();
+    let t = camera_t_board.translation.vector;
+    let plane = nalgebra::Matrix3::from_columns(&[
+        rotation.matrix().column(0).into_owned(),
+        rotation.matrix().column(1).into_owned(),
+        t,
+    ]);
+    let scale = nalgebra::Matrix3::new(
+        1.0 / TEXTURE_PX_PER_M,
+        0.0,
+        -margin,
+        0.0,
+        1.0 / TEXTURE_PX_PER_M,
+        -margin,
+        0.0,
+        0.0,
+        1.0,
+    );
+    let homography = camera * plane * scale;
+    let mut large = Mat::default();
+    opencv::imgproc::warp_perspective(
+        &texture,
+        &mut large,
+        &rovis_vision::stereo::camera_model::to_opencv(&homography)?,
+        Size::new(2 * k.width as i32, 2 * k.height as i32),
+        opencv::imgproc::INTER_LINEAR,
+        opencv::core::BORDER_CONSTANT,
+        Scalar::all(90.0),
+    )?;
+    let mut image = Mat::default();
+    opencv::imgproc::resize(
+        &large,
+        &mut image,
+        Size::new(k.width as i32, k.height as i32),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )?;
+    if noise_grey > 0.0 {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let normal = normal("noise_grey", noise_grey)?;
+        for row in 0..image.rows() {
+            for value in image.at_row_mut::<u8>(row)? {
+                *value = (f64::from(*value) + normal.sample(&mut rng)).clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+    Ok(image)
 }

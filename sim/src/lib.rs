@@ -12,6 +12,7 @@ pub mod hand_eye;
 pub mod headlamp;
 mod label;
 mod layout;
+pub mod pan_tilt;
 mod raster;
 pub mod references;
 mod scene;

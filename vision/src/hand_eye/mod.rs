@@ -184,65 +184,13 @@ pub const MAX_VIEWS: usize = 60;
 pub const MAX_CORNERS: usize = 10_000;
 
 fn prepare(setup: &HandEyeSetup, samples: &[HandEyeSample]) -> Result<Vec<View>, VisionError> {
-    if samples.len() > MAX_VIEWS {
-        return Err(VisionError::out_of_range(
-            "samples",
-            samples.len() as f64,
-            format!("at most {MAX_VIEWS} views (15 to 30 well spread ones are plenty)"),
-        ));
-    }
-    let corners = samples.len() * setup.board_points.len();
-    if corners > MAX_CORNERS {
-        return Err(VisionError::out_of_range(
-            "samples",
-            corners as f64,
-            format!(
-                "at most {MAX_CORNERS} corners over all views ({} per view here): use fewer views or a board with fewer corners",
-                setup.board_points.len()
-            ),
-        ));
-    }
-    if setup.board_points.len() < 4 {
-        return Err(VisionError::out_of_range(
-            "board_points",
-            setup.board_points.len() as f64,
-            "at least 4 corners",
-        ));
-    }
+    check_size(samples.len(), &setup.board_points)?;
     for (index, sample) in samples.iter().enumerate() {
         poses::check(&sample.base_t_flange).map_err(|reason| VisionError::InvalidSample {
             index,
             reason: format!("base_T_flange {reason}"),
         })?;
-        match &sample.corners {
-            None => {
-                return Err(VisionError::InvalidSample {
-                    index,
-                    reason: "the board was not found in this view".into(),
-                });
-            }
-            Some(corners) if corners.len() != setup.board_points.len() => {
-                return Err(VisionError::InvalidSample {
-                    index,
-                    reason: format!(
-                        "{} corners, the board has {}",
-                        corners.len(),
-                        setup.board_points.len()
-                    ),
-                });
-            }
-            Some(corners)
-                if corners
-                    .iter()
-                    .any(|c| !(c.x.is_finite() && c.y.is_finite())) =>
-            {
-                return Err(VisionError::InvalidSample {
-                    index,
-                    reason: "a corner is not a finite pixel position".into(),
-                });
-            }
-            Some(_) => {}
-        }
+        checked_corners(index, sample.corners.as_deref(), &setup.board_points)?;
     }
     let robots: Vec<Isometry3<f64>> = samples
         .iter()
@@ -259,11 +207,76 @@ fn prepare(setup: &HandEyeSetup, samples: &[HandEyeSample]) -> Result<Vec<View>,
             let corners = sample.corners.as_deref().unwrap_or_default();
             Ok(View {
                 robot,
-                camera_t_board: board_in_camera(setup, corners)?,
+                camera_t_board: board_in_camera(&setup.intrinsics, &setup.board_points, corners)?,
                 corners: corners.to_vec(),
             })
         })
         .collect()
+}
+
+/// A calibration's size within what its refinement's dense Jacobian can afford: at most
+/// [`MAX_VIEWS`] views and [`MAX_CORNERS`] corners; a board of at least 4 corners.
+pub(crate) fn check_size(views: usize, board_points: &[Point3<f64>]) -> Result<(), VisionError> {
+    if views > MAX_VIEWS {
+        return Err(VisionError::out_of_range(
+            "samples",
+            views as f64,
+            format!("at most {MAX_VIEWS} views (15 to 30 well spread ones are plenty)"),
+        ));
+    }
+    let corners = views * board_points.len();
+    if corners > MAX_CORNERS {
+        return Err(VisionError::out_of_range(
+            "samples",
+            corners as f64,
+            format!(
+                "at most {MAX_CORNERS} corners over all views ({} per view here): use fewer views or a board with fewer corners",
+                board_points.len()
+            ),
+        ));
+    }
+    if board_points.len() < 4 {
+        return Err(VisionError::out_of_range(
+            "board_points",
+            board_points.len() as f64,
+            "at least 4 corners",
+        ));
+    }
+    Ok(())
+}
+
+/// Sample `index`'s corners when they are all of the board's, each a finite pixel; else why
+/// not, naming the sample.
+pub(crate) fn checked_corners<'a>(
+    index: usize,
+    corners: Option<&'a [Point2<f64>]>,
+    board_points: &[Point3<f64>],
+) -> Result<&'a [Point2<f64>], VisionError> {
+    match corners {
+        None => Err(VisionError::InvalidSample {
+            index,
+            reason: "the board was not found in this view".into(),
+        }),
+        Some(corners) if corners.len() != board_points.len() => Err(VisionError::InvalidSample {
+            index,
+            reason: format!(
+                "{} corners, the board has {}",
+                corners.len(),
+                board_points.len()
+            ),
+        }),
+        Some(corners)
+            if corners
+                .iter()
+                .any(|c| !(c.x.is_finite() && c.y.is_finite())) =>
+        {
+            Err(VisionError::InvalidSample {
+                index,
+                reason: "a corner is not a finite pixel position".into(),
+            })
+        }
+        Some(corners) => Ok(corners),
+    }
 }
 
 /// The board's inner corners in one view (pixels, refined to subpixel, OpenCV's order) as a
@@ -281,12 +294,12 @@ pub fn board_corners(
 }
 
 /// The board's pose in the camera from one view's corners (OpenCV's iterative PnP).
-fn board_in_camera(
-    setup: &HandEyeSetup,
+pub(crate) fn board_in_camera(
+    intrinsics: &PinholeIntrinsics,
+    board_points: &[Point3<f64>],
     corners: &[Point2<f64>],
 ) -> Result<Isometry3<f64>, VisionError> {
-    let object: Vector<Point3d> = setup
-        .board_points
+    let object: Vector<Point3d> = board_points
         .iter()
         .map(|point| Point3d::new(point.x, point.y, point.z))
         .collect();
@@ -294,8 +307,8 @@ fn board_in_camera(
         .iter()
         .map(|corner| Point2d::new(corner.x, corner.y))
         .collect();
-    let camera_matrix = to_opencv(&setup.intrinsics.camera_matrix())?;
-    let distortion = Mat::from_slice(&setup.intrinsics.distortion)?.try_clone()?;
+    let camera_matrix = to_opencv(&intrinsics.camera_matrix())?;
+    let distortion = Mat::from_slice(&intrinsics.distortion)?.try_clone()?;
     let (mut rvec, mut tvec) = (Mat::default(), Mat::default());
     calib3d::solve_pnp(
         &object,

@@ -1,6 +1,9 @@
 //! A pan-tilt head's pose and range: where the stereo camera looks, in the simulator, the
 //! centring loop and the camera drivers alike.
 
+pub mod calibrate;
+pub mod chain;
+
 use nalgebra::{Rotation3, Vector3};
 
 use crate::VisionError;

@@ -11,6 +11,7 @@ mod container;
 mod hand_eye;
 mod headlamp;
 mod locate;
+mod pan_tilt;
 mod reconstruct;
 mod segment;
 mod tracking;
