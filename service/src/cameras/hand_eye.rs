@@ -10,8 +10,8 @@ use rovis_vision::hand_eye::{self, HandEyeSample, HandEyeSetup};
 use rovis_vision::stereo::calibration::ChessboardPattern;
 
 use crate::cameras::CameraHandle;
+use crate::cameras::board_views::{self, BoardView};
 use crate::cameras::describe::calibration_of;
-use crate::cameras::sources::{PixelBudget, claimed_size, decode_image};
 use crate::convert;
 use crate::error::ServiceError;
 use crate::model::camera::CameraMount;
@@ -21,15 +21,8 @@ use crate::store::mounts::{self, StoredMount};
 
 /// Most samples one request may carry: as many as the solver takes.
 const MAX_SAMPLES: usize = hand_eye::MAX_VIEWS;
-/// Defaults of the stated accuracies: a chessboard corner refined to subpixel, a good arm.
-const DEFAULT_CORNER_SIGMA_PX: f64 = 0.3;
-
-/// A checked sample, its image still encoded.
-struct Upload {
-    name: String,
-    base_t_flange: nalgebra::Isometry3<f64>,
-    image: pb::Image,
-}
+/// A chessboard corner refined to subpixel in a sharp view.
+pub(crate) const DEFAULT_CORNER_SIGMA_PX: f64 = 0.3;
 
 /// Validates the request and starts the stream.
 pub async fn calibrate_hand_eye(
@@ -75,55 +68,24 @@ pub async fn calibrate_hand_eye(
     }))
 }
 
-/// Checks every sample from its pose and its image's header alone (the camera's size, the
-/// request's pixel budget); nothing is decoded yet.
-fn uploads(samples: Vec<pb::HandEyeSample>, size: (u32, u32)) -> Result<Vec<Upload>, ServiceError> {
-    if samples.is_empty() {
-        return Err(ServiceError::invalid(
-            "samples",
-            "is empty: upload the board's views, each with the robot's base_t_flange when it was taken",
-        ));
-    }
-    if samples.len() > MAX_SAMPLES {
-        return Err(ServiceError::invalid(
-            "samples",
-            format!("{} samples is more than {MAX_SAMPLES}", samples.len()),
-        ));
-    }
-    let mut budget = PixelBudget::default();
-    samples
-        .into_iter()
-        .enumerate()
-        .map(|(index, sample)| {
-            let field = format!("samples[{index}]");
-            let base_t_flange =
-                convert::transform(sample.base_t_flange.as_ref(), &format!("{field}.base_t_flange"))?;
-            let image = sample
-                .image
-                .ok_or_else(|| ServiceError::invalid(format!("{field}.image"), "is required"))?;
-            let claimed = claimed_size(&image, &format!("{field}.image"))?;
-            if claimed != size {
-                return Err(ServiceError::invalid(
-                    format!("{field}.image"),
-                    format!(
-                        "is {}x{} but the camera's calibration is for {}x{}: the views must be the camera's own",
-                        claimed.0, claimed.1, size.0, size.1
-                    ),
-                ));
-            }
-            budget.spend(u64::from(claimed.0) * u64::from(claimed.1), "samples", index)?;
-            let name = if sample.name.is_empty() {
-                format!("{:02}", index + 1)
-            } else {
-                sample.name
-            };
-            Ok(Upload {
-                name,
-                base_t_flange,
-                image,
-            })
-        })
-        .collect()
+/// Checks every sample from its pose and its image's header alone; nothing is decoded yet.
+fn uploads(
+    samples: Vec<pb::HandEyeSample>,
+    size: (u32, u32),
+) -> Result<Vec<BoardView<nalgebra::Isometry3<f64>>>, ServiceError> {
+    board_views::checked(
+        samples,
+        size,
+        MAX_SAMPLES,
+        "the robot's base_t_flange when it was taken",
+        |index, sample| {
+            let base_t_flange = convert::transform(
+                sample.base_t_flange.as_ref(),
+                &format!("samples[{index}].base_t_flange"),
+            )?;
+            Ok((sample.name, base_t_flange, sample.image))
+        },
+    )
 }
 
 type Sender = StreamSender<pb::CalibrateHandEyeResponse>;
@@ -140,47 +102,21 @@ async fn run(
     target: &Target,
     setup: HandEyeSetup,
     pattern: ChessboardPattern,
-    uploads: Vec<Upload>,
+    uploads: Vec<BoardView<nalgebra::Isometry3<f64>>>,
     sender: &Sender,
 ) -> Result<(), ServiceError> {
-    let total = uploads.len();
-    let mut samples = Vec::with_capacity(total);
-    for (index, upload) in uploads.into_iter().enumerate() {
-        let Upload {
-            name,
+    let Some(found) =
+        board_views::find_boards(state, pattern, uploads, sender, convert::hand_eye_sample).await?
+    else {
+        return Ok(());
+    };
+    let samples: Vec<HandEyeSample> = found
+        .into_iter()
+        .map(|(base_t_flange, corners)| HandEyeSample {
             base_t_flange,
-            image,
-        } = upload;
-        // Decoded only now, on the CPU pool; only the corners are kept.
-        let corners = state
-            .cpu
-            .run(move || {
-                let decoded = decode_image(&image, &format!("samples[{index}].image"))?;
-                hand_eye::board_corners(&decoded, &pattern)
-                    .map_err(|error| ServiceError::from_vision(error, "pattern"))
-            })
-            .await??;
-        let missing = corners.is_none().then(|| {
-            format!(
-                "no {}x{} chessboard found (the whole board must be in view, sharp and lit)",
-                pattern.columns, pattern.rows
-            )
-        });
-        let message = convert::hand_eye_sample(index, total, name, missing.clone());
-        if sender.send(Ok(message)).await.is_err() {
-            return Ok(());
-        }
-        if let Some(reason) = missing {
-            return Err(ServiceError::invalid(
-                format!("samples[{index}].image"),
-                reason,
-            ));
-        }
-        samples.push(HandEyeSample {
-            base_t_flange,
-            corners,
-        });
-    }
+            corners: Some(corners),
+        })
+        .collect();
     let result = state
         .cpu
         .run(move || {

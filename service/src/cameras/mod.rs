@@ -16,6 +16,7 @@
 //!   synthetic, workcell, files, OpenCV and GenICam drivers.
 
 mod actor;
+pub mod board_views;
 pub mod calibration;
 pub mod describe;
 pub mod driver;
