@@ -249,6 +249,7 @@ pub async fn start(
     });
     crate::cameras::calibration::apply_stored(&state).context("reading the stored calibrations")?;
     crate::cameras::hand_eye::apply_stored(&state).context("reading the stored camera mounts")?;
+    crate::cameras::head::apply_stored(&state).context("reading the stored pan-tilt heads")?;
     crate::inspection::apply_at_start(&state)
         .await
         .context("applying the inspection tasks")?;

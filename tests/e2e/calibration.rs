@@ -581,8 +581,10 @@ async fn store_mount(
     client: &rovis_client::RovisClient,
     rig: &rovis_sim::hand_eye::HandEyeRig,
     seed: u64,
+    head_pose: Option<pb::PanTiltPose>,
 ) {
     let mut request = hand_eye_request(hand_eye_samples(rig, seed));
+    request.head_pose = head_pose;
     request.mount = match rig.mount {
         rovis_vision::hand_eye::Mount::EyeInHand => pb::HandEyeMount::EyeInHand,
         rovis_vision::hand_eye::Mount::EyeToHand => pb::HandEyeMount::EyeToHand,
@@ -643,7 +645,7 @@ async fn an_arm_camera_with_a_stored_mount_answers_in_the_base_frame() {
         rovis_vision::hand_eye::Mount::EyeInHand,
         Vec::new(),
     );
-    store_mount(&client, &rig, 41).await;
+    store_mount(&client, &rig, 41, None).await;
     let without_pose = client.reconstruct(request(None)).await.unwrap();
     assert!(without_pose.base_t_camera.is_none());
     assert!(
@@ -661,10 +663,7 @@ async fn an_arm_camera_with_a_stored_mount_answers_in_the_base_frame() {
         base_t_flange: Some(transform_message(&base_t_flange)),
         ..Default::default()
     };
-    let answer = client
-        .reconstruct(request(Some(pose.clone())))
-        .await
-        .unwrap();
+    let answer = client.reconstruct(request(Some(pose))).await.unwrap();
     let used = answer.base_t_camera.clone().expect("base_t_camera");
     assert_eq!(
         (used.parent_frame.as_str(), used.child_frame.as_str()),
@@ -718,7 +717,7 @@ async fn an_arm_camera_with_a_stored_mount_answers_in_the_base_frame() {
 
     // Bad poses change nothing and name their field.
     let invalid = |field: &str| (tonic::Code::InvalidArgument, Some(field.to_owned()));
-    let mut unnormalised = pose.clone();
+    let mut unnormalised = pose;
     unnormalised
         .base_t_flange
         .as_mut()
@@ -734,7 +733,7 @@ async fn an_arm_camera_with_a_stored_mount_answers_in_the_base_frame() {
             .unwrap_err(),
     );
     assert_eq!((code, field), invalid("robot_pose.base_t_flange.rotation"));
-    let mut millimetres = pose.clone();
+    let mut millimetres = pose;
     millimetres
         .base_t_flange
         .as_mut()
@@ -758,7 +757,7 @@ async fn an_arm_camera_with_a_stored_mount_answers_in_the_base_frame() {
         client
             .reconstruct(request(Some(pb::RobotPose {
                 sigma_mm: -1.0,
-                ..pose.clone()
+                ..pose
             })))
             .await
             .unwrap_err(),
@@ -766,19 +765,286 @@ async fn an_arm_camera_with_a_stored_mount_answers_in_the_base_frame() {
     assert_eq!((code, field), invalid("robot_pose.sigma_mm"));
 
     // Beside the robot on a pan-tilt head: the stored transform holds at the head's pose during
-    // calibration only, so no base frame; a robot pose it would not use is refused.
+    // calibration; without the head's chain there is no base frame. A robot pose it would not
+    // use is refused.
     let beside = rovis_sim::hand_eye::HandEyeRig::standard(
         rovis_vision::hand_eye::Mount::EyeToHand,
         Vec::new(),
     );
-    store_mount(&client, &beside, 43).await;
+    store_mount(&client, &beside, 43, Some(pb::PanTiltPose::default())).await;
     let on_head = client.reconstruct(request(None)).await.unwrap();
     assert!(on_head.base_t_camera.is_none());
     assert!(
-        on_head.base_frame_unavailable.contains("pan-tilt head"),
+        on_head
+            .base_frame_unavailable
+            .contains("axes are not calibrated"),
         "{on_head:?}"
     );
     let (code, field, message) =
         refusal(client.reconstruct(request(Some(pose))).await.unwrap_err());
     assert_eq!((code, field), invalid("robot_pose"), "{message}");
+}
+
+/// The rig's rendered views of its board for CalibratePanTilt, each at its head pose.
+fn pan_tilt_samples(
+    rig: &rovis_sim::pan_tilt::PanTiltRig,
+    count: usize,
+    seed: u64,
+) -> Vec<pb::PanTiltSample> {
+    rig.views(count, seed)
+        .unwrap()
+        .iter()
+        .enumerate()
+        .map(|(index, view)| {
+            let image = rig.render(view, 2.0, seed + index as u64).unwrap();
+            let mut png = opencv::core::Vector::<u8>::new();
+            opencv::imgcodecs::imencode(".png", &image, &mut png, &opencv::core::Vector::new())
+                .unwrap();
+            pb::PanTiltSample {
+                pose: Some(pb::PanTiltPose {
+                    pan_deg: view.sample.pose.pan_deg,
+                    tilt_deg: view.sample.pose.tilt_deg,
+                }),
+                image: Some(pb::Image {
+                    data: png.to_vec(),
+                    encoding: pb::ImageEncoding::Png as i32,
+                    ..Default::default()
+                }),
+                name: format!("view {}", index + 1),
+            }
+        })
+        .collect()
+}
+
+/// The chain a result's axes describe.
+fn chain_of(result: &pb::PanTiltResult) -> rovis_vision::pan_tilt::chain::PanTiltChain {
+    let axis = |axis: &pb::HeadAxis| {
+        let (d, p) = (axis.direction.unwrap(), axis.point_m.unwrap());
+        rovis_vision::pan_tilt::chain::Axis::new(
+            nalgebra::Vector3::new(d.x, d.y, d.z),
+            nalgebra::Vector3::new(p.x, p.y, p.z),
+        )
+    };
+    rovis_vision::pan_tilt::chain::PanTiltChain {
+        pan: axis(result.pan_axis.as_ref().unwrap()),
+        tilt: axis(result.tilt_axis.as_ref().unwrap()),
+    }
+}
+
+fn pan_tilt_request(samples: Vec<pb::PanTiltSample>) -> pb::CalibratePanTiltRequest {
+    pb::CalibratePanTiltRequest {
+        camera_id: "bumblebee".into(),
+        pattern: Some(pb::ChessboardPattern {
+            columns: 9,
+            rows: 6,
+            square_m: 0.025,
+        }),
+        samples,
+        ..Default::default()
+    }
+}
+
+/// CalibratePanTilt from views of a board at head poses finds the simulated FRIEND head's
+/// off-centre axes within millimetres over its whole range and keeps them across a restart;
+/// a camera beside the robot calibrated at one head pose then answers in the base frame at
+/// any other, its base_T_camera carried there by the chain.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_calibrated_head_carries_the_base_frame_to_every_head_pose() {
+    let data = tempfile::tempdir().unwrap();
+    let mut config = config_with(vec![synthetic_camera("bumblebee")]);
+    config.storage.data_dir = data.path().to_owned();
+    let server = TestServer::start(config.clone()).await;
+    let client = server.client().await;
+    let rig = rovis_sim::pan_tilt::PanTiltRig::standard();
+    let events: Vec<pb::CalibratePanTiltResponse> = client
+        .calibrate_pan_tilt(pb::CalibratePanTiltRequest {
+            store: true,
+            ..pan_tilt_request(pan_tilt_samples(&rig, 12, 21))
+        })
+        .await
+        .unwrap()
+        .map(|event| event.unwrap())
+        .collect()
+        .await;
+    assert_eq!(events.len(), 13);
+    let Some(pb::calibrate_pan_tilt_response::Event::Result(result)) = &events[12].event else {
+        panic!("{:?}", events[12]);
+    };
+    assert!(result.stored);
+    let (mm, deg) = rig.error_of(&chain_of(result));
+    assert!(
+        mm < 2.0 && deg < 0.1,
+        "{mm} mm, {deg}° over the range: {result:?}"
+    );
+    let (pan_offset, tilt_offset) = rig.truth.offsets_m();
+    assert!(
+        (result.pan_offset_mm - pan_offset * 1e3).abs() < 2.0,
+        "{result:?}"
+    );
+    assert!(
+        (result.tilt_offset_mm - tilt_offset * 1e3).abs() < 2.0,
+        "{result:?}"
+    );
+    assert_eq!(result.covariance.len(), 64);
+    assert_eq!(result.sample_rms_px.len(), 12);
+    assert!(
+        result.worst_sigma_translation_mm > 0.0 && result.worst_sigma_translation_mm < 2.0,
+        "{result:?}"
+    );
+
+    // Kept across a restart.
+    server.stop().await;
+    let server = TestServer::start(config).await;
+    let client = server.client().await;
+    let kept = client
+        .get_calibration("bumblebee")
+        .await
+        .unwrap()
+        .head
+        .expect("the head");
+    let (kept_chain, chain) = (chain_of(&kept), chain_of(result));
+    assert!((kept_chain.pan.point - chain.pan.point).norm() < 1e-12);
+    assert!(kept_chain.tilt.direction.angle(&chain.tilt.direction) < 1e-12);
+
+    // A mount beside the robot, its views taken at the head's present pose.
+    let at = client
+        .get_pan_tilt("bumblebee")
+        .await
+        .unwrap()
+        .pose
+        .unwrap();
+    let beside = rovis_sim::hand_eye::HandEyeRig::standard(
+        rovis_vision::hand_eye::Mount::EyeToHand,
+        Vec::new(),
+    );
+    store_mount(&client, &beside, 47, Some(at)).await;
+    let mount = client
+        .get_calibration("bumblebee")
+        .await
+        .unwrap()
+        .hand_eye
+        .unwrap();
+    assert_eq!(mount.head_pose, Some(at));
+    let mount = isometry(mount.transform.as_ref().unwrap());
+    server.wait_ready().await;
+    let truth = client.get_ground_truth("bumblebee").await.unwrap();
+    let request = pb::ReconstructRequest {
+        source: Some(pb::reconstruct_request::Source::CameraId(
+            "bumblebee".into(),
+        )),
+        roi: Some(rovis_e2e::scene_roi(&truth, 30)),
+        ..Default::default()
+    };
+    let base_t_camera = |response: &pb::ReconstructResponse| {
+        isometry(
+            response
+                .base_t_camera
+                .as_ref()
+                .expect("base_t_camera")
+                .transform
+                .as_ref()
+                .unwrap(),
+        )
+    };
+    // At the calibration's own pose the chain moves nothing.
+    let here = client.reconstruct(request.clone()).await.unwrap();
+    assert!((base_t_camera(&here).translation.vector - mount.translation.vector).norm() < 1e-9);
+    // At another pose: the mount carried there by the chain.
+    let set = client
+        .set_pan_tilt("bumblebee", at.pan_deg + 10.0, at.tilt_deg - 5.0)
+        .await
+        .unwrap();
+    // The newest pair is then one taken at the new pose.
+    client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "bumblebee".into(),
+            eye: pb::Eye::Right as i32,
+            after_sequence: set.effective_from_sequence - 1,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    let there = client.reconstruct(request).await.unwrap();
+    assert!(there.frame_sequence >= set.effective_from_sequence);
+    let pose = |p: &pb::PanTiltPose| rovis_vision::pan_tilt::PanTilt {
+        pan_deg: p.pan_deg,
+        tilt_deg: p.tilt_deg,
+    };
+    let expected = mount
+        * chain.head_t_camera(pose(&at)).inverse()
+        * chain.head_t_camera(pose(set.pose.as_ref().unwrap()));
+    let used = base_t_camera(&there);
+    assert!(
+        (used.translation.vector - expected.translation.vector).norm() < 1e-6,
+        "{used} vs {expected}"
+    );
+    assert!(used.rotation.angle_to(&expected.rotation) < 1e-6);
+    assert!(!there.objects.is_empty());
+    for object in &there.objects {
+        assert_eq!(object.base_covariance.len(), 9, "{object:?}");
+    }
+}
+
+/// CalibratePanTilt and the head pose of a hand-eye calibration refuse what they cannot use,
+/// naming the field, and keep nothing.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_pan_tilt_requests_are_refused_naming_the_field() {
+    let server = TestServer::start(config_with(vec![synthetic_camera("bumblebee")])).await;
+    let client = server.client().await;
+    let rig = rovis_sim::pan_tilt::PanTiltRig::standard();
+    let refused = |request: pb::CalibratePanTiltRequest| {
+        let client = client.clone();
+        async move {
+            let stream = match client.calibrate_pan_tilt(request).await {
+                Err(status) => return refusal(status),
+                Ok(stream) => stream,
+            };
+            let last = stream.collect::<Vec<_>>().await.pop().unwrap();
+            refusal(rovis_client::ClientError::from(last.unwrap_err()))
+        }
+    };
+    let samples = pan_tilt_samples(&rig, 8, 23);
+    let invalid = |field: &str| (tonic::Code::InvalidArgument, Some(field.to_owned()));
+    let (code, field, message) = refused(pan_tilt_request(samples[..4].to_vec())).await;
+    assert_eq!((code, field), invalid("samples"), "{message}");
+    let mut flat = samples.clone();
+    for sample in &mut flat {
+        sample.pose.as_mut().unwrap().tilt_deg = 5.0;
+    }
+    let (code, field, message) = refused(pan_tilt_request(flat)).await;
+    assert_eq!((code, field), invalid("samples"));
+    assert!(message.contains("tilt"), "{message}");
+    let mut nan = samples.clone();
+    nan[2].pose.as_mut().unwrap().pan_deg = f64::NAN;
+    let (code, field, _) = refused(pan_tilt_request(nan)).await;
+    assert_eq!((code, field), invalid("samples[2].pose.pan_deg"));
+    let (code, field, _) = refused(pan_tilt_request(Vec::new())).await;
+    assert_eq!((code, field), invalid("samples"));
+    assert!(
+        client
+            .get_calibration("bumblebee")
+            .await
+            .unwrap()
+            .head
+            .is_none()
+    );
+
+    // A mount beside the robot on this head needs the head's pose; an arm camera takes none.
+    let beside = rovis_sim::hand_eye::HandEyeRig::standard(
+        rovis_vision::hand_eye::Mount::EyeToHand,
+        Vec::new(),
+    );
+    let mut hand_eye = hand_eye_request(hand_eye_samples(&beside, 49));
+    hand_eye.mount = pb::HandEyeMount::EyeToHand as i32;
+    let (code, field, message) = refusal(
+        client
+            .calibrate_hand_eye(hand_eye.clone())
+            .await
+            .unwrap_err(),
+    );
+    assert_eq!((code, field), invalid("head_pose"), "{message}");
+    hand_eye.mount = pb::HandEyeMount::EyeInHand as i32;
+    hand_eye.head_pose = Some(pb::PanTiltPose::default());
+    let (code, field, _) = refusal(client.calibrate_hand_eye(hand_eye).await.unwrap_err());
+    assert_eq!((code, field), invalid("head_pose"));
 }

@@ -17,6 +17,9 @@ rpcs! {
     /// Hand-eye calibration from uploaded views and robot poses: a verdict per sample, then
     /// the mount with its covariance.
     stream calibrate_hand_eye(request: pb::CalibrateHandEyeRequest) -> pb::CalibrateHandEyeResponse;
+    /// The pan-tilt head's chain from uploaded views at head poses: a verdict per sample, then
+    /// the two axes with their covariance.
+    stream calibrate_pan_tilt(request: pb::CalibratePanTiltRequest) -> pb::CalibratePanTiltResponse;
     unary get_pan_tilt(camera_id: &str) -> pb::GetPanTiltResponse
         = pb::GetPanTiltRequest { camera_id: camera_id.into() };
     unary set_pan_tilt(camera_id: &str, pan_deg: f64, tilt_deg: f64) -> pb::SetPanTiltResponse

@@ -82,6 +82,7 @@ enum Command {
     Calibration(cli::cameras::CalibrationArguments),
     Calibrate(cli::calibrate::CalibrateArguments),
     HandEye(cli::hand_eye::HandEyeArguments),
+    CalibrateHead(cli::hand_eye::HeadArguments),
     Illumination(cli::cameras::IlluminationArguments),
     GroundTruth(cli::cameras::GroundTruthArguments),
     Roi(cli::vision::RoiArguments),
@@ -209,6 +210,9 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
             cli::calibrate::calibrate(&client, arguments, json).await?
         }
         Command::HandEye(arguments) => cli::hand_eye::hand_eye(&client, arguments, json).await?,
+        Command::CalibrateHead(arguments) => {
+            cli::hand_eye::calibrate_head(&client, arguments, json).await?
+        }
         Command::Illumination(arguments) => {
             cli::cameras::illumination(&client, arguments, json).await?
         }

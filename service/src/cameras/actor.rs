@@ -36,6 +36,7 @@ pub(super) fn spawn(
         head_holder: Mutex::new(None),
         calibration: Mutex::new(None),
         mount: Mutex::new(None),
+        head: Mutex::new(None),
         line_frames: tokio::sync::broadcast::channel(super::LINE_FRAME_QUEUE).0,
         demand: Default::default(),
     });

@@ -49,6 +49,9 @@ pub fn get_calibration(
         intrinsics_yml,
         extrinsics_yml,
         camera.mount().as_ref(),
+        camera
+            .head()
+            .map(|head| convert::head_result(&head, camera.description().pan_tilt, &[], true)),
     ))
 }
 

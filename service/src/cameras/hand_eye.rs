@@ -39,6 +39,28 @@ pub async fn calibrate_hand_eye(
     let intrinsics = calibration_of(&camera)?.left;
     let store = request.store;
     let mount = convert::hand_eye_mount(request.mount)?;
+    let on_head = camera.description().pan_tilt.is_some();
+    let head_pose = match (mount, on_head, request.head_pose.as_ref()) {
+        (hand_eye::Mount::EyeToHand, true, pose) => Some(
+            convert::pan_tilt_at(pose, "head_pose").map_err(|error| match pose {
+                None => ServiceError::invalid(
+                    "head_pose",
+                    format!(
+                        "is required: camera '{}' is on a pan-tilt head, so its base_T_camera holds only at the head's pose while the views were taken; give that pose",
+                        request.camera_id
+                    ),
+                ),
+                Some(_) => error,
+            })?,
+        ),
+        (_, _, None) => None,
+        (_, _, Some(_)) => {
+            return Err(ServiceError::invalid(
+                "head_pose",
+                "is only for a camera on a pan-tilt head standing beside the robot (eye to hand); leave it out",
+            ));
+        }
+    };
     let pattern = convert::chessboard_pattern(request.pattern)?;
     let (robot_sigma_m, robot_sigma_rad) =
         convert::robot_accuracy(request.robot_sigma_mm, request.robot_sigma_deg, "robot_")?;
@@ -61,7 +83,11 @@ pub async fn calibrate_hand_eye(
     )?;
     let permit = state.gate.open_stream()?;
     Ok(streams::spawn(permit, 4, move |sender| async move {
-        let target = Target { camera, store };
+        let target = Target {
+            camera,
+            store,
+            head_pose,
+        };
         if let Err(error) = run(&state, &target, setup, pattern, uploads, &sender).await {
             let _ = sender.send(Err(error)).await;
         }
@@ -94,6 +120,7 @@ type Sender = StreamSender<pb::CalibrateHandEyeResponse>;
 struct Target {
     camera: CameraHandle,
     store: bool,
+    head_pose: Option<rovis_vision::pan_tilt::PanTilt>,
 }
 
 /// Finds the board in every sample (a verdict each), then solves.
@@ -125,7 +152,7 @@ async fn run(
         })
         .await??;
     let camera = &target.camera;
-    let mount = CameraMount::of(&result, camera.id());
+    let mount = CameraMount::of(&result, camera.id(), target.head_pose);
     if target.store {
         let row = StoredMount {
             camera_id: camera.id().to_owned(),
@@ -137,6 +164,7 @@ async fn run(
                 .collect::<Vec<_>>()
                 .join(" "),
             rms_px: mount.rms_px,
+            head_pose: mount.head_pose.map(|pose| (pose.pan_deg, pose.tilt_deg)),
         };
         let actor = crate::runtime::gate::Caller::current().actor();
         state
@@ -188,6 +216,9 @@ fn read_back(row: &StoredMount) -> Result<CameraMount, String> {
         transform: hand_eye::ros::StaticTransform::from_yaml(&row.ros_yaml)?,
         covariance: nalgebra::Matrix6::from_row_slice(&values),
         rms_px: row.rms_px,
+        head_pose: row
+            .head_pose
+            .map(|(pan_deg, tilt_deg)| rovis_vision::pan_tilt::PanTilt { pan_deg, tilt_deg }),
     })
 }
 

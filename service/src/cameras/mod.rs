@@ -24,6 +24,7 @@ mod drivers;
 pub mod features;
 pub mod frames;
 pub mod hand_eye;
+pub mod head;
 pub mod live_view;
 pub mod placement;
 mod registry;
@@ -49,7 +50,7 @@ use crate::error::ServiceError;
 pub use crate::model::camera::SceneTruth;
 pub use crate::model::camera::{
     CameraDescription, CameraHealth, CameraMount, CameraState, CaptureMetadata, DeviceFrame, Eye,
-    EyeSelection, FeatureRequest, Frame,
+    EyeSelection, FeatureRequest, Frame, HeadChain,
 };
 use crate::runtime::metrics::CameraMetrics;
 
@@ -71,6 +72,8 @@ struct Shared {
     calibration: Mutex<Option<CameraCalibration>>,
     /// Where the camera is on or beside the robot (CalibrateHandEye), when known.
     mount: Mutex<Option<CameraMount>>,
+    /// The pan-tilt head's chain (CalibratePanTilt), when calibrated.
+    head: Mutex<Option<HeadChain>>,
     /// Every frame an input line triggered, in order: unlike the newest-frame channel, none
     /// is passed over for a newer one, since each is a part.
     line_frames: broadcast::Sender<Arc<Frame>>,
@@ -194,6 +197,16 @@ impl CameraHandle {
     /// Replaces the camera's mount (with one from CalibrateHandEye, or kept from one).
     pub fn set_mount(&self, mount: CameraMount) {
         *lock(&self.shared.mount) = Some(mount);
+    }
+
+    /// The pan-tilt head's chain, when it has been calibrated.
+    pub fn head(&self) -> Option<HeadChain> {
+        lock(&self.shared.head).clone()
+    }
+
+    /// Replaces the head's chain (with one from CalibratePanTilt, or kept from one).
+    pub fn set_head(&self, head: HeadChain) {
+        *lock(&self.shared.head) = Some(head);
     }
 
     pub fn health(&self) -> CameraHealth {

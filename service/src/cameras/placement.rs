@@ -4,6 +4,7 @@
 
 use rovis_vision::frames::UncertainTransform;
 use rovis_vision::hand_eye::Mount;
+use rovis_vision::pan_tilt::PanTilt;
 
 use super::CameraHandle;
 use crate::error::ServiceError;
@@ -25,12 +26,14 @@ pub fn uploaded(robot: Option<&UncertainTransform>) -> Result<Frames, ServiceErr
     })
 }
 
-/// `camera`'s frames for a frame taken now, with the flange's pose `robot` when the caller
-/// gave one. A pose the camera's placement does not depend on is refused rather than ignored:
-/// the caller believes it is used.
+/// `camera`'s frames for a frame taken at head pose `head` (the frame's own, for a camera on
+/// a pan-tilt head), with the flange's pose `robot` when the caller gave one. A pose the
+/// camera's placement does not depend on is refused rather than ignored: the caller believes
+/// it is used.
 pub fn of_camera(
     camera: &CameraHandle,
     robot: Option<&UncertainTransform>,
+    head: Option<PanTilt>,
 ) -> Result<Frames, ServiceError> {
     let id = camera.id();
     let camera_frame = format!("{id}_optical");
@@ -60,11 +63,24 @@ pub fn of_camera(
                     ),
                 ));
             }
-            // The stored transform holds for the head's pose at calibration only, which the
-            // calibration's uploaded views do not record.
-            (Mount::EyeToHand, None) if camera.description().pan_tilt.is_some() => Err(format!(
-                "camera '{id}' is on a pan-tilt head whose axes are not calibrated: its stored base_T_camera holds only at the head's pose during calibration, so no base-frame positions are given"
-            )),
+            // The stored transform holds at the head's pose during calibration; the head's
+            // chain carries it to the frame's pose.
+            (Mount::EyeToHand, None) if camera.description().pan_tilt.is_some() => {
+                match (mount.head_pose, camera.head(), head) {
+                    (Some(calibrated_at), Some(chain), Some(now)) => {
+                        Ok(mount.uncertain().then(&chain.motion(calibrated_at, now)))
+                    }
+                    (None, ..) => Err(format!(
+                        "camera '{id}' is on a pan-tilt head but its mount was stored without the head's pose: calibrate it again with head_pose"
+                    )),
+                    (_, None, _) => Err(format!(
+                        "camera '{id}' is on a pan-tilt head whose axes are not calibrated: calibrate the head (CalibratePanTilt, `rovis calibrate-head --camera {id} ... --store`) for base-frame positions"
+                    )),
+                    (_, _, None) => Err(format!(
+                        "camera '{id}''s frame carries no head pose to place it by"
+                    )),
+                }
+            }
             (Mount::EyeToHand, None) => Ok(mount.uncertain()),
         },
     };

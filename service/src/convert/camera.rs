@@ -148,12 +148,14 @@ pub fn calibration_with_files(
     intrinsics_yml: String,
     extrinsics_yml: Option<String>,
     mount: Option<&crate::model::camera::CameraMount>,
+    head: Option<pb::PanTiltResult>,
 ) -> pb::GetCalibrationResponse {
     pb::GetCalibrationResponse {
         calibration: Some(calibration(value)),
         intrinsics_yml,
         extrinsics_yml: extrinsics_yml.unwrap_or_default(),
         hand_eye: mount.map(super::stored_mount),
+        head,
     }
 }
 

@@ -144,11 +144,16 @@ pub fn pan_tilt(pose: PanTilt) -> pb::PanTiltPose {
 }
 
 pub fn pan_tilt_from(pose: Option<&pb::PanTiltPose>) -> Result<PanTilt, ServiceError> {
+    pan_tilt_at(pose, "pose")
+}
+
+/// A head pose the request carries in `field`.
+pub fn pan_tilt_at(pose: Option<&pb::PanTiltPose>, field: &str) -> Result<PanTilt, ServiceError> {
     let pose =
-        pose.ok_or_else(|| ServiceError::invalid("pose", "is required: {panDeg, tiltDeg}"))?;
+        pose.ok_or_else(|| ServiceError::invalid(field, "is required: {panDeg, tiltDeg}"))?;
     for (field, value) in [
-        ("pose.pan_deg", pose.pan_deg),
-        ("pose.tilt_deg", pose.tilt_deg),
+        (format!("{field}.pan_deg"), pose.pan_deg),
+        (format!("{field}.tilt_deg"), pose.tilt_deg),
     ] {
         if !value.is_finite() {
             return Err(ServiceError::invalid(

@@ -6,10 +6,10 @@ use rovis_vision::hand_eye::{HandEyeCalibration, Mount, sigma};
 
 use rovis_vision::frames::UncertainTransform;
 
-use super::common::{transform, transform_message};
+use super::common::{pan_tilt, point3, transform, transform_message};
 use super::row_major;
 use crate::error::ServiceError;
-use crate::model::camera::CameraMount;
+use crate::model::camera::{CameraMount, HeadChain};
 
 pub fn hand_eye_mount(value: i32) -> Result<Mount, ServiceError> {
     match pb::HandEyeMount::try_from(value) {
@@ -126,6 +126,7 @@ fn result_message(mount: &CameraMount, stored: bool) -> pb::HandEyeResult {
         ros_static_transform: mount.transform.arguments(),
         ros_yaml: mount.yaml(),
         stored,
+        head_pose: mount.head_pose.map(pan_tilt),
     }
 }
 
@@ -134,7 +135,23 @@ pub fn stored_mount(mount: &CameraMount) -> pb::HandEyeResult {
     result_message(mount, true)
 }
 
-/// CalibrateHandEye's event for one sample: its board found, or not and why.
+/// One sample's board found, or not and why (both calibrations' progress).
+fn sample_verdict(
+    index: usize,
+    total: usize,
+    name: String,
+    missing: Option<String>,
+) -> pb::HandEyeSampleVerdict {
+    pb::HandEyeSampleVerdict {
+        index: index as u32 + 1,
+        total: total as u32,
+        name,
+        found: missing.is_none(),
+        reason: missing.unwrap_or_default(),
+    }
+}
+
+/// CalibrateHandEye's event for one sample.
 pub fn hand_eye_sample(
     index: usize,
     total: usize,
@@ -143,14 +160,58 @@ pub fn hand_eye_sample(
 ) -> pb::CalibrateHandEyeResponse {
     pb::CalibrateHandEyeResponse {
         event: Some(pb::calibrate_hand_eye_response::Event::Sample(
-            pb::HandEyeSampleVerdict {
-                index: index as u32 + 1,
-                total: total as u32,
-                name,
-                found: missing.is_none(),
-                reason: missing.unwrap_or_default(),
-            },
+            sample_verdict(index, total, name, missing),
         )),
+    }
+}
+
+/// CalibratePanTilt's event for one sample.
+pub fn pan_tilt_sample(
+    index: usize,
+    total: usize,
+    name: String,
+    missing: Option<String>,
+) -> pb::CalibratePanTiltResponse {
+    pb::CalibratePanTiltResponse {
+        event: Some(pb::calibrate_pan_tilt_response::Event::Sample(
+            sample_verdict(index, total, name, missing),
+        )),
+    }
+}
+
+/// A head's chain as the API writes it: its axes, their offsets and covariance, each sample's
+/// fit (empty for a kept one) and the camera's pose's σ at the worst pose of `limits`.
+pub fn head_result(
+    head: &HeadChain,
+    limits: Option<rovis_vision::pan_tilt::PanTiltLimits>,
+    sample_rms_px: &[f64],
+    stored: bool,
+) -> pb::PanTiltResult {
+    let axis = |axis: &rovis_vision::pan_tilt::chain::Axis| pb::HeadAxis {
+        direction: Some(point3(&axis.direction.into_inner())),
+        point_m: Some(point3(&axis.point)),
+    };
+    let (pan_offset, tilt_offset) = head.chain.offsets_m();
+    let (sigma_rad, sigma_m) =
+        head.worst_sigma(limits.unwrap_or(rovis_vision::pan_tilt::PanTiltLimits::SIMULATED_HEAD));
+    pb::PanTiltResult {
+        pan_axis: Some(axis(&head.chain.pan)),
+        tilt_axis: Some(axis(&head.chain.tilt)),
+        pan_offset_mm: pan_offset * 1e3,
+        tilt_offset_mm: tilt_offset * 1e3,
+        covariance: row_major(&head.covariance),
+        sample_rms_px: sample_rms_px.to_vec(),
+        rms_px: head.rms_px,
+        worst_sigma_rotation_deg: sigma_rad.to_degrees(),
+        worst_sigma_translation_mm: sigma_m * 1e3,
+        stored,
+    }
+}
+
+/// CalibratePanTilt's last event.
+pub fn pan_tilt_calibrated(result: pb::PanTiltResult) -> pb::CalibratePanTiltResponse {
+    pb::CalibratePanTiltResponse {
+        event: Some(pb::calibrate_pan_tilt_response::Event::Result(result)),
     }
 }
 

@@ -79,6 +79,19 @@ impl CameraService for CameraGrpc {
         Ok(Response::new(super::status_stream(receiver)))
     }
 
+    type CalibratePanTiltStream = super::StatusStream<pb::CalibratePanTiltResponse>;
+
+    #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
+    async fn calibrate_pan_tilt(
+        &self,
+        request: Request<pb::CalibratePanTiltRequest>,
+    ) -> Result<Response<Self::CalibratePanTiltStream>, Status> {
+        let receiver =
+            crate::cameras::head::calibrate_pan_tilt(self.state.clone(), request.into_inner())
+                .await?;
+        Ok(Response::new(super::status_stream(receiver)))
+    }
+
     #[instrument(skip_all, fields(camera = %request.get_ref().camera_id))]
     async fn get_calibration(
         &self,

@@ -214,6 +214,16 @@ pub async fn calibrate_hand_eye(
     Ok(super::events::stream("progress", progress))
 }
 
+/// Body: a CalibratePanTiltRequest in proto3 JSON (`samples`, each `pose` {panDeg, tiltDeg}
+/// and an image); answers Server-Sent Events, a `progress` per sample and one with the result.
+pub async fn calibrate_pan_tilt(
+    State(state): State<Arc<AppState>>,
+    ProtoJson(request): ProtoJson<pb::CalibratePanTiltRequest>,
+) -> Result<Response, ServiceError> {
+    let progress = crate::cameras::head::calibrate_pan_tilt(state, request).await?;
+    Ok(super::events::stream("progress", progress))
+}
+
 pub async fn discover_devices() -> Result<Json<pb::DiscoverDevicesResponse>, ServiceError> {
     Ok(Json(features::discover_devices().await?))
 }

@@ -150,13 +150,55 @@ pub struct CameraMount {
     /// Of a perturbation on the transform's right: rotation vector (rad), translation (m).
     pub covariance: nalgebra::Matrix6<f64>,
     pub rms_px: f64,
+    /// For an eye-to-hand camera on a pan-tilt head: the head's pose the transform holds at.
+    pub head_pose: Option<PanTilt>,
+}
+
+/// A pan-tilt camera's head from CalibratePanTilt: its two axes and their covariance, kept
+/// with the camera.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeadChain {
+    pub chain: rovis_vision::pan_tilt::chain::PanTiltChain,
+    pub covariance: nalgebra::SMatrix<f64, 8, 8>,
+    pub rms_px: f64,
+}
+
+impl HeadChain {
+    /// How the camera moves when the head turns from `from` to `to`, with its covariance.
+    pub fn motion(&self, from: PanTilt, to: PanTilt) -> rovis_vision::frames::UncertainTransform {
+        rovis_vision::pan_tilt::calibrate::camera_motion(&self.chain, &self.covariance, from, to)
+    }
+
+    /// The camera's pose's one σ (rotation rad, translation m; the largest axis of each) at
+    /// the worst pose of `limits`, every 10°: how well the chain places the camera anywhere.
+    pub fn worst_sigma(&self, limits: PanTiltLimits) -> (f64, f64) {
+        let steps = |from: f64, to: f64| {
+            (0..)
+                .map(move |step| from + 10.0 * f64::from(step))
+                .take_while(move |angle| *angle <= to)
+                .chain([to])
+        };
+        let mut worst: (f64, f64) = (0.0, 0.0);
+        for pan_deg in steps(limits.min_pan_deg, limits.max_pan_deg) {
+            for tilt_deg in steps(limits.min_tilt_deg, limits.max_tilt_deg) {
+                let motion = self.motion(PanTilt::default(), PanTilt { pan_deg, tilt_deg });
+                let (rad, m) = rovis_vision::hand_eye::sigma(&motion.covariance);
+                worst = (worst.0.max(rad), worst.1.max(m));
+            }
+        }
+        worst
+    }
 }
 
 impl CameraMount {
     /// A calibration's result as camera `camera_id` keeps it: the transform between its
     /// frames (the parent, "flange" or "base", and the camera's optical frame), its covariance
     /// and fit (the board and each view's fit are the call's alone).
-    pub fn of(result: &rovis_vision::hand_eye::HandEyeCalibration, camera_id: &str) -> Self {
+    pub fn of(
+        result: &rovis_vision::hand_eye::HandEyeCalibration,
+        camera_id: &str,
+        head_pose: Option<PanTilt>,
+    ) -> Self {
         let parent = match result.mount {
             rovis_vision::hand_eye::Mount::EyeInHand => "flange",
             rovis_vision::hand_eye::Mount::EyeToHand => "base",
@@ -170,6 +212,7 @@ impl CameraMount {
             },
             covariance: result.covariance,
             rms_px: result.rms_px,
+            head_pose,
         }
     }
 

@@ -43,10 +43,12 @@ async fn pair(state: &AppState, request: &pb::ReconstructRequest) -> Result<Pair
                 ));
             }
             let calibration = crate::cameras::describe::calibration_of(camera)?;
-            let frames = placement::of_camera(camera, robot.as_ref())?;
+            // Refusals of the robot pose come before any wait for a frame.
+            placement::of_camera(camera, robot.as_ref(), None)?;
             let frame = camera
                 .frame_after(0, state.frame_wait(), Eye::Right)
                 .await?;
+            let frames = placement::of_camera(camera, robot.as_ref(), frame.metadata.pan_tilt)?;
             Ok(Pair {
                 images: StereoImages::Frame(frame),
                 calibration,

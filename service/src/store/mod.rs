@@ -11,6 +11,7 @@ pub mod calibrations;
 pub mod containers;
 pub mod examples;
 pub mod golden;
+pub mod heads;
 pub mod inspection;
 pub mod mounts;
 
@@ -211,6 +212,18 @@ const MIGRATIONS: &[&str] = &[
         rms_px REAL NOT NULL,
         created_at_ms INTEGER NOT NULL
     );",
+    // A pan-tilt camera's head chain (CalibratePanTilt): the two axes (12 numbers: the pan
+    // axis's direction and point, then the tilt axis's) and their covariance (64); and the head
+    // pose an eye-to-hand mount of such a camera holds at.
+    "CREATE TABLE camera_head (
+        camera_id TEXT PRIMARY KEY,
+        axes TEXT NOT NULL,
+        covariance TEXT NOT NULL,
+        rms_px REAL NOT NULL,
+        created_at_ms INTEGER NOT NULL
+    );
+    ALTER TABLE camera_mount ADD COLUMN head_pan_deg REAL;
+    ALTER TABLE camera_mount ADD COLUMN head_tilt_deg REAL;",
 ];
 
 #[derive(Debug)]

@@ -16,6 +16,8 @@ pub struct StoredMount {
     /// 36 numbers, row-major, separated by spaces.
     pub covariance: String,
     pub rms_px: f64,
+    /// The head's pose an eye-to-hand mount of a pan-tilt camera holds at.
+    pub head_pose: Option<(f64, f64)>,
 }
 
 /// Replaces the camera's stored mount, with its audit record.
@@ -34,18 +36,22 @@ pub fn put(
         )
         .optional()?;
     transaction.execute(
-        "INSERT INTO camera_mount (camera_id, mount, ros_yaml, covariance, rms_px, created_at_ms)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6)
+        "INSERT INTO camera_mount (camera_id, mount, ros_yaml, covariance, rms_px, created_at_ms,
+             head_pan_deg, head_tilt_deg)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)
          ON CONFLICT (camera_id) DO UPDATE SET mount = excluded.mount,
              ros_yaml = excluded.ros_yaml, covariance = excluded.covariance,
-             rms_px = excluded.rms_px, created_at_ms = excluded.created_at_ms",
+             rms_px = excluded.rms_px, created_at_ms = excluded.created_at_ms,
+             head_pan_deg = excluded.head_pan_deg, head_tilt_deg = excluded.head_tilt_deg",
         params![
             row.camera_id,
             row.mount,
             row.ros_yaml,
             row.covariance,
             row.rms_px,
-            created_at_ms
+            created_at_ms,
+            row.head_pose.map(|pose| pose.0),
+            row.head_pose.map(|pose| pose.1),
         ],
     )?;
     audit::append(
@@ -67,7 +73,8 @@ pub fn put(
 
 pub fn all(connection: &Connection) -> Result<Vec<StoredMount>, StoreError> {
     let mut statement = connection.prepare(
-        "SELECT camera_id, mount, ros_yaml, covariance, rms_px FROM camera_mount ORDER BY camera_id",
+        "SELECT camera_id, mount, ros_yaml, covariance, rms_px, head_pan_deg, head_tilt_deg
+         FROM camera_mount ORDER BY camera_id",
     )?;
     let rows = statement.query_map([], |row| {
         Ok(StoredMount {
@@ -76,6 +83,10 @@ pub fn all(connection: &Connection) -> Result<Vec<StoredMount>, StoreError> {
             ros_yaml: row.get(2)?,
             covariance: row.get(3)?,
             rms_px: row.get(4)?,
+            head_pose: match (row.get::<_, Option<f64>>(5)?, row.get::<_, Option<f64>>(6)?) {
+                (Some(pan), Some(tilt)) => Some((pan, tilt)),
+                _ => None,
+            },
         })
     })?;
     Ok(rows.collect::<Result<_, _>>()?)

@@ -60,26 +60,32 @@ impl PanTiltCalibration {
     /// `head_T_camera` at `pose` with its covariance (a perturbation on its right), from the
     /// chain's: what places a point seen at that pose.
     pub fn head_t_camera(&self, pose: PanTilt) -> UncertainTransform {
-        head_t_camera(&self.chain, &self.covariance, pose)
+        camera_motion(&self.chain, &self.covariance, PanTilt::default(), pose)
     }
 }
 
-/// `head_T_camera` at `pose` for a chain known to `covariance`: the chain's parameters'
-/// uncertainty carried to the camera's pose by central differences.
-pub fn head_t_camera(
+/// How the camera moves when the head turns from `from` to `to`: `camera(from)_T_camera(to)
+/// = head_T_camera(from)⁻¹ · head_T_camera(to)`, for a chain known to `covariance`, whose
+/// parameters' uncertainty is carried to it by central differences (both poses' errors come
+/// from the same eight numbers, so they are not independent). From the zero pose it is
+/// `head_T_camera(to)`.
+pub fn camera_motion(
     chain: &PanTiltChain,
     covariance: &SMatrix<f64, 8, 8>,
-    pose: PanTilt,
+    from: PanTilt,
+    to: PanTilt,
 ) -> UncertainTransform {
     const STEP: f64 = 1e-7;
-    let transform = chain.head_t_camera(pose);
+    let motion =
+        |chain: &PanTiltChain| chain.head_t_camera(from).inverse() * chain.head_t_camera(to);
+    let transform = motion(chain);
     let inverse = transform.inverse();
     let mut jacobian = SMatrix::<f64, 6, 8>::zeros();
     let mut step = [0.0; PanTiltChain::PARAMETERS];
     for parameter in 0..PanTiltChain::PARAMETERS {
         let mut side = |sign: f64| {
             step[parameter] = sign * STEP;
-            let moved = inverse * chain.moved(&step).head_t_camera(pose);
+            let moved = inverse * motion(&chain.moved(&step));
             step[parameter] = 0.0;
             let rotation = moved.rotation.scaled_axis();
             let translation = moved.translation.vector;

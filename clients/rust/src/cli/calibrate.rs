@@ -227,6 +227,7 @@ pub async fn calibrate(
                 intrinsics_yml: result.intrinsics_yml.clone(),
                 extrinsics_yml: result.extrinsics_yml.clone(),
                 hand_eye: None,
+                head: None,
             },
             directory,
         )?;

@@ -85,6 +85,15 @@ pub fn parse_pose(text: &str) -> Result<pb::Transform, String> {
     Ok(pose(std::array::from_fn(|i| values[i])))
 }
 
+/// A head's pan and tilt in degrees.
+pub fn parse_pan_tilt(text: &str) -> Result<pb::PanTiltPose, String> {
+    let values = parse_floats(text, 2, "PAN,TILT")?;
+    Ok(pb::PanTiltPose {
+        pan_deg: values[0],
+        tilt_deg: values[1],
+    })
+}
+
 /// A width and height in metres.
 pub fn parse_size2(text: &str) -> Result<(f64, f64), String> {
     let values = parse_floats(text, 2, "W,H")?;

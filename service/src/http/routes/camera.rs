@@ -140,5 +140,14 @@ pub(super) fn operations() -> Vec<Operation> {
             Media("text/event-stream"),
             post(camera::calibrate_hand_eye),
         ),
+        operation(
+            Post,
+            "/v1/calibrate-pan-tilt",
+            As("CalibratePanTilt"),
+            "CalibratePanTilt as Server-Sent Events: a `progress` event per sample and one with the result (CalibratePanTiltResponse), an `error` event on failure",
+            Some(Message("CalibratePanTiltRequest")),
+            Media("text/event-stream"),
+            post(camera::calibrate_pan_tilt),
+        ),
     ]
 }

@@ -59,6 +59,7 @@ pub const TABLE: &[(&str, Role)] = &[
     ("DeleteContainer", Engineer),
     ("Calibrate", Engineer),
     ("CalibrateHandEye", Engineer),
+    ("CalibratePanTilt", Engineer),
     ("TeachObjectClass", Engineer),
     ("ForgetObjectExample", Engineer),
     ("SetIllumination", Engineer),

@@ -76,7 +76,8 @@ fn a_database_from_before_active_versions_runs_each_tasks_latest() {
                      DROP TABLE archive_record;
                      DROP TABLE archive_document;
                      DROP TABLE archive_template;
-                     DROP TABLE camera_mount;",
+                     DROP TABLE camera_mount;
+                     DROP TABLE camera_head;",
                 )?;
                 let before = super::super::MIGRATIONS
                     .iter()
