@@ -1029,6 +1029,58 @@ async fn bad_pan_tilt_requests_are_refused_naming_the_field() {
             .is_none()
     );
 
+    // Through the CLI: a folder of the views and poses.csv (image,pan,tilt), a missing column
+    // named before anything is sent.
+    let folder = tempfile::tempdir().unwrap();
+    let mut csv = String::from("tilt,image,pan\n");
+    for (index, sample) in samples.iter().enumerate() {
+        let name = format!("view{index:02}.png");
+        std::fs::write(
+            folder.path().join(&name),
+            &sample.image.as_ref().unwrap().data,
+        )
+        .unwrap();
+        let pose = sample.pose.unwrap();
+        csv.push_str(&format!("{},{name},{}\n", pose.tilt_deg, pose.pan_deg));
+    }
+    std::fs::write(folder.path().join("poses.csv"), &csv).unwrap();
+    let folder_text = folder.path().to_str().unwrap();
+    let answer = server
+        .rovis_json(&[
+            "calibrate-head",
+            "--camera=bumblebee",
+            "--pattern=9x6",
+            "--square=0.025",
+            "--samples",
+            folder_text,
+        ])
+        .await;
+    assert_eq!(answer["samples"].as_array().unwrap().len(), 8, "{answer}");
+    let result: pb::PanTiltResult = serde_json::from_value(answer["result"].clone()).unwrap();
+    let (mm, deg) = rig.error_of(&chain_of(&result));
+    assert!(
+        mm < 3.0 && deg < 0.15,
+        "{mm} mm, {deg}° from 8 views: {answer}"
+    );
+    assert!(!result.stored);
+    std::fs::write(
+        folder.path().join("poses.csv"),
+        "image,pan\nview00.png,1.0\n",
+    )
+    .unwrap();
+    let (status, _, stderr) = server
+        .rovis_status(&[
+            "calibrate-head",
+            "--camera=bumblebee",
+            "--pattern=9x6",
+            "--square=0.025",
+            "--samples",
+            folder_text,
+        ])
+        .await;
+    assert_ne!(status, 0);
+    assert!(stderr.contains("no column 'tilt'"), "{stderr}");
+
     // A mount beside the robot on this head needs the head's pose; an arm camera takes none.
     let beside = rovis_sim::hand_eye::HandEyeRig::standard(
         rovis_vision::hand_eye::Mount::EyeToHand,
