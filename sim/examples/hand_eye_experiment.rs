@@ -12,33 +12,8 @@
 
 use std::process::ExitCode;
 
-use rovis_sim::hand_eye::HandEyeRig;
+use rovis_sim::hand_eye::{HandEyeRig, PoseErrors};
 use rovis_vision::hand_eye::{ClosedForm, HandEyeSample, Mount, calibrate, closed_form};
-
-#[derive(Default)]
-struct Errors {
-    millimetres: Vec<f64>,
-    degrees: Vec<f64>,
-}
-
-impl Errors {
-    fn push(&mut self, (mm, deg): (f64, f64)) {
-        self.millimetres.push(mm);
-        self.degrees.push(deg);
-    }
-
-    fn row(&self, name: &str) -> String {
-        let mean = |values: &[f64]| values.iter().sum::<f64>() / values.len().max(1) as f64;
-        let max = |values: &[f64]| values.iter().copied().fold(0.0, f64::max);
-        format!(
-            "| {name} | {:.3} | {:.3} | {:.4} | {:.4} |",
-            mean(&self.millimetres),
-            max(&self.millimetres),
-            mean(&self.degrees),
-            max(&self.degrees)
-        )
-    }
-}
 
 fn main() -> ExitCode {
     let mut arguments = std::env::args().skip(1);
@@ -61,8 +36,11 @@ fn main() -> ExitCode {
     for mount in [Mount::EyeInHand, Mount::EyeToHand] {
         let rig = HandEyeRig::standard(mount, vec![-0.12, 0.05, 0.0005, -0.0003, 0.0]);
         let setup = rig.setup();
-        let mut ours = Errors::default();
-        let mut theirs: Vec<Errors> = ClosedForm::ALL.iter().map(|_| Errors::default()).collect();
+        let mut ours = PoseErrors::default();
+        let mut theirs: Vec<PoseErrors> = ClosedForm::ALL
+            .iter()
+            .map(|_| PoseErrors::default())
+            .collect();
         let (mut inside_rotation, mut inside_translation) = (0, 0);
         for seed in 1000..1000 + seeds as u64 {
             let samples: Vec<HandEyeSample> = match rig.views(poses, seed) {

@@ -15,38 +15,11 @@
 use std::process::ExitCode;
 
 use nalgebra::{Isometry3, UnitQuaternion};
+use rovis_sim::hand_eye::PoseErrors;
 use rovis_sim::pan_tilt::PanTiltRig;
 use rovis_vision::hand_eye::{ClosedForm, HandEyeSample, HandEyeSetup, Mount, closed_form, sigma};
 use rovis_vision::pan_tilt::calibrate::{PanTiltSample, calibrate};
 use rovis_vision::pan_tilt::chain::{Axis, PanTiltChain};
-
-#[derive(Default)]
-struct Errors {
-    millimetres: Vec<f64>,
-    degrees: Vec<f64>,
-}
-
-impl Errors {
-    fn push(&mut self, (mm, deg): (f64, f64)) {
-        self.millimetres.push(mm);
-        self.degrees.push(deg);
-    }
-
-    fn row(&self, name: &str) -> String {
-        if self.millimetres.is_empty() {
-            return format!("| {name} | failed on every seed | | | |");
-        }
-        let mean = |values: &[f64]| values.iter().sum::<f64>() / values.len().max(1) as f64;
-        let max = |values: &[f64]| values.iter().copied().fold(0.0, f64::max);
-        format!(
-            "| {name} | {:.3} | {:.3} | {:.4} | {:.4} |",
-            mean(&self.millimetres),
-            max(&self.millimetres),
-            mean(&self.degrees),
-            max(&self.degrees)
-        )
-    }
-}
 
 /// The chain OpenCV's hand-eye answer implies: `head_T_camera(p) = X⁻¹ · R(p) · X`, both axes
 /// through the pivot `X⁻¹ · 0`, along the ideal head's axes turned by `X⁻¹`.
@@ -80,9 +53,12 @@ fn main() -> ExitCode {
     };
     let rig = PanTiltRig::standard();
     let setup = rig.setup();
-    let mut ours = Errors::default();
-    let mut ideal = Errors::default();
-    let mut theirs: Vec<Errors> = ClosedForm::ALL.iter().map(|_| Errors::default()).collect();
+    let mut ours = PoseErrors::default();
+    let mut ideal = PoseErrors::default();
+    let mut theirs: Vec<PoseErrors> = ClosedForm::ALL
+        .iter()
+        .map(|_| PoseErrors::default())
+        .collect();
     let (mut inside_rotation, mut inside_translation, mut judged) = (0, 0, 0);
     for seed in 1000..1000 + seeds as u64 {
         let samples: Vec<PanTiltSample> = match rig.views(poses, seed) {

@@ -37,6 +37,38 @@ impl ViewNoise {
     };
 }
 
+/// The experiments' tally of a method's pose errors over seeds: translation (mm) and
+/// rotation (degrees), printed as a Markdown row of means and maxima.
+#[derive(Debug, Default)]
+pub struct PoseErrors {
+    millimetres: Vec<f64>,
+    degrees: Vec<f64>,
+}
+
+impl PoseErrors {
+    pub fn push(&mut self, (mm, deg): (f64, f64)) {
+        self.millimetres.push(mm);
+        self.degrees.push(deg);
+    }
+
+    /// `| name | mean mm | max mm | mean ° | max ° |`, or that the method failed on every
+    /// seed.
+    pub fn row(&self, name: &str) -> String {
+        if self.millimetres.is_empty() {
+            return format!("| {name} | failed on every seed | | | |");
+        }
+        let mean = |values: &[f64]| values.iter().sum::<f64>() / values.len() as f64;
+        let max = |values: &[f64]| values.iter().copied().fold(0.0, f64::max);
+        format!(
+            "| {name} | {:.3} | {:.3} | {:.4} | {:.4} |",
+            mean(&self.millimetres),
+            max(&self.millimetres),
+            mean(&self.degrees),
+            max(&self.degrees)
+        )
+    }
+}
+
 /// A noise distribution; a negative or non-finite sigma is refused by name.
 pub(crate) fn normal(name: &'static str, sigma: f64) -> Result<Normal<f64>, VisionError> {
     Normal::new(0.0, sigma)

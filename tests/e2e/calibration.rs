@@ -251,6 +251,17 @@ async fn bad_calibration_requests_are_refused_precisely() {
     );
 }
 
+/// A rendered view as an upload.
+fn png(image: &opencv::core::Mat) -> pb::Image {
+    let mut png = opencv::core::Vector::<u8>::new();
+    opencv::imgcodecs::imencode(".png", image, &mut png, &opencv::core::Vector::new()).unwrap();
+    pb::Image {
+        data: png.to_vec(),
+        encoding: pb::ImageEncoding::Png as i32,
+        ..Default::default()
+    }
+}
+
 /// The simulator's views of a board from an arm-carried Bumblebee eye (the synthetic camera's
 /// own intrinsics), rendered and PNG-encoded, each with the robot's pose as reported.
 fn hand_eye_samples(rig: &rovis_sim::hand_eye::HandEyeRig, seed: u64) -> Vec<pb::HandEyeSample> {
@@ -262,16 +273,9 @@ fn hand_eye_samples(rig: &rovis_sim::hand_eye::HandEyeRig, seed: u64) -> Vec<pb:
             let image = rig
                 .render(&view.camera_t_board, 2.0, seed + index as u64)
                 .unwrap();
-            let mut png = opencv::core::Vector::<u8>::new();
-            opencv::imgcodecs::imencode(".png", &image, &mut png, &opencv::core::Vector::new())
-                .unwrap();
             pb::HandEyeSample {
                 base_t_flange: Some(transform_message(&view.sample.base_t_flange)),
-                image: Some(pb::Image {
-                    data: png.to_vec(),
-                    encoding: pb::ImageEncoding::Png as i32,
-                    ..Default::default()
-                }),
+                image: Some(png(&image)),
                 name: format!("pose {}", index + 1),
             }
         })
@@ -797,19 +801,12 @@ fn pan_tilt_samples(
         .enumerate()
         .map(|(index, view)| {
             let image = rig.render(view, 2.0, seed + index as u64).unwrap();
-            let mut png = opencv::core::Vector::<u8>::new();
-            opencv::imgcodecs::imencode(".png", &image, &mut png, &opencv::core::Vector::new())
-                .unwrap();
             pb::PanTiltSample {
                 pose: Some(pb::PanTiltPose {
                     pan_deg: view.sample.pose.pan_deg,
                     tilt_deg: view.sample.pose.tilt_deg,
                 }),
-                image: Some(pb::Image {
-                    data: png.to_vec(),
-                    encoding: pb::ImageEncoding::Png as i32,
-                    ..Default::default()
-                }),
+                image: Some(png(&image)),
                 name: format!("view {}", index + 1),
             }
         })
