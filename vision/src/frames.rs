@@ -47,7 +47,7 @@ impl UncertainTransform {
         let moved = adjoint(&next.transform.inverse());
         UncertainTransform {
             transform: self.transform * next.transform,
-            covariance: moved * self.covariance * moved.transpose() + next.covariance,
+            covariance: symmetric(moved * self.covariance * moved.transpose() + next.covariance),
         }
     }
 
@@ -63,8 +63,10 @@ impl UncertainTransform {
         jacobian.fixed_view_mut::<3, 3>(0, 3).copy_from(&rotation);
         UncertainPoint {
             position: self.transform.transform_point(&(*point).into()).coords,
-            covariance: rotation * covariance * rotation.transpose()
-                + jacobian * self.covariance * jacobian.transpose(),
+            covariance: symmetric(
+                rotation * covariance * rotation.transpose()
+                    + jacobian * self.covariance * jacobian.transpose(),
+            ),
         }
     }
 }
@@ -86,6 +88,12 @@ impl UncertainPoint {
             None => f64::INFINITY,
         }
     }
+}
+
+/// `m` made exactly symmetric: products like `J Σ Jᵀ` are symmetric only to rounding, and a
+/// consumer's Cholesky (or an equality check) should not see the difference.
+pub fn symmetric<const N: usize>(m: nalgebra::SMatrix<f64, N, N>) -> nalgebra::SMatrix<f64, N, N> {
+    (m + m.transpose()) * 0.5
 }
 
 /// The χ² quantile with three degrees of freedom that 95 % of honest errors stay below.

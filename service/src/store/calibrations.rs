@@ -1,10 +1,11 @@
 //! Calibrations made by the Calibrate RPC, kept per camera as OpenCV YAML (the same text the
 //! CLI writes), so that a camera keeps its calibration across restarts.
 
-use rusqlite::{Connection, OptionalExtension, params};
+use rusqlite::{Connection, params};
 
 use super::StoreError;
-use super::audit::{self, Actor, Change, sha256_hex};
+use super::audit::Actor;
+use super::camera_records::{self, Replacement};
 
 /// One camera's stored calibration.
 #[derive(Debug, Clone, PartialEq)]
@@ -16,56 +17,47 @@ pub struct StoredCalibration {
     pub rms_px: f64,
 }
 
-/// Replaces the camera's stored calibration.
+/// Replaces the camera's stored calibration, with its audit record.
 pub fn put(
     connection: &mut Connection,
     calibration: &StoredCalibration,
     actor: &Actor,
 ) -> Result<(), StoreError> {
-    let created_at_ms = super::inspection::now_ms();
-    let transaction = connection.transaction()?;
-    let before: Option<String> = transaction
-        .query_row(
-            "SELECT intrinsics_yml || extrinsics_yml FROM camera_calibration WHERE camera_id = ?1",
-            [&calibration.camera_id],
-            |row| row.get(0),
-        )
-        .optional()?;
-    transaction.execute(
-        "INSERT INTO camera_calibration (camera_id, intrinsics_yml, extrinsics_yml, rms_px, created_at_ms)
-         VALUES (?1, ?2, ?3, ?4, ?5)
-         ON CONFLICT (camera_id) DO UPDATE SET intrinsics_yml = excluded.intrinsics_yml,
-             extrinsics_yml = excluded.extrinsics_yml, rms_px = excluded.rms_px,
-             created_at_ms = excluded.created_at_ms",
-        params![
-            calibration.camera_id,
-            calibration.intrinsics_yml,
-            calibration.extrinsics_yml,
-            calibration.rms_px,
-            created_at_ms
-        ],
-    )?;
-    audit::append(
-        &transaction,
+    let after = format!(
+        "{}{}",
+        calibration.intrinsics_yml, calibration.extrinsics_yml
+    );
+    let replacement = Replacement {
+        operation: "Calibrate",
+        subject: format!(
+            "calibration of camera {} (rms {:.3} px)",
+            calibration.camera_id, calibration.rms_px
+        ),
+        audited_text_sql: "SELECT intrinsics_yml || extrinsics_yml FROM camera_calibration WHERE camera_id = ?1",
+        camera_id: &calibration.camera_id,
+        after: &after,
+    };
+    camera_records::replace(
+        connection,
         actor,
-        &Change {
-            operation: "Calibrate",
-            subject: format!(
-                "calibration of camera {} (rms {:.3} px)",
-                calibration.camera_id, calibration.rms_px
-            ),
-            before: before.map_or_else(String::new, |text| sha256_hex(text.as_bytes())),
-            after: sha256_hex(
-                format!(
-                    "{}{}",
-                    calibration.intrinsics_yml, calibration.extrinsics_yml
-                )
-                .as_bytes(),
-            ),
+        replacement,
+        |transaction, created_at_ms| {
+            transaction.execute(
+            "INSERT INTO camera_calibration (camera_id, intrinsics_yml, extrinsics_yml, rms_px, created_at_ms)
+             VALUES (?1, ?2, ?3, ?4, ?5)
+             ON CONFLICT (camera_id) DO UPDATE SET intrinsics_yml = excluded.intrinsics_yml,
+                 extrinsics_yml = excluded.extrinsics_yml, rms_px = excluded.rms_px,
+                 created_at_ms = excluded.created_at_ms",
+            params![
+                calibration.camera_id,
+                calibration.intrinsics_yml,
+                calibration.extrinsics_yml,
+                calibration.rms_px,
+                created_at_ms
+            ],
+        )
         },
-    )?;
-    transaction.commit()?;
-    Ok(())
+    )
 }
 
 pub fn all(connection: &Connection) -> Result<Vec<StoredCalibration>, StoreError> {

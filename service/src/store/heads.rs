@@ -1,10 +1,11 @@
 //! Pan-tilt heads calibrated by CalibratePanTilt, kept per camera as their two axes beside the
 //! chain's covariance, read back at start.
 
-use rusqlite::{Connection, OptionalExtension, params};
+use rusqlite::{Connection, params};
 
 use super::StoreError;
-use super::audit::{self, Actor, Change, sha256_hex};
+use super::audit::Actor;
+use super::camera_records::{self, Replacement};
 
 /// One camera's stored head chain.
 #[derive(Debug, Clone, PartialEq)]
@@ -19,44 +20,37 @@ pub struct StoredHead {
 
 /// Replaces the camera's stored head, with its audit record.
 pub fn put(connection: &mut Connection, row: &StoredHead, actor: &Actor) -> Result<(), StoreError> {
-    let created_at_ms = super::inspection::now_ms();
-    let transaction = connection.transaction()?;
-    let before: Option<String> = transaction
-        .query_row(
-            "SELECT axes FROM camera_head WHERE camera_id = ?1",
-            [&row.camera_id],
-            |found| found.get(0),
-        )
-        .optional()?;
-    transaction.execute(
-        "INSERT INTO camera_head (camera_id, axes, covariance, rms_px, created_at_ms)
-         VALUES (?1, ?2, ?3, ?4, ?5)
-         ON CONFLICT (camera_id) DO UPDATE SET axes = excluded.axes,
-             covariance = excluded.covariance, rms_px = excluded.rms_px,
-             created_at_ms = excluded.created_at_ms",
-        params![
-            row.camera_id,
-            row.axes,
-            row.covariance,
-            row.rms_px,
-            created_at_ms
-        ],
-    )?;
-    audit::append(
-        &transaction,
+    let replacement = Replacement {
+        operation: "CalibratePanTilt",
+        subject: format!(
+            "head of camera {} (rms {:.3} px)",
+            row.camera_id, row.rms_px
+        ),
+        audited_text_sql: "SELECT axes FROM camera_head WHERE camera_id = ?1",
+        camera_id: &row.camera_id,
+        after: &row.axes,
+    };
+    camera_records::replace(
+        connection,
         actor,
-        &Change {
-            operation: "CalibratePanTilt",
-            subject: format!(
-                "head of camera {} (rms {:.3} px)",
-                row.camera_id, row.rms_px
-            ),
-            before: before.map_or_else(String::new, |text| sha256_hex(text.as_bytes())),
-            after: sha256_hex(row.axes.as_bytes()),
+        replacement,
+        |transaction, created_at_ms| {
+            transaction.execute(
+                "INSERT INTO camera_head (camera_id, axes, covariance, rms_px, created_at_ms)
+             VALUES (?1, ?2, ?3, ?4, ?5)
+             ON CONFLICT (camera_id) DO UPDATE SET axes = excluded.axes,
+                 covariance = excluded.covariance, rms_px = excluded.rms_px,
+                 created_at_ms = excluded.created_at_ms",
+                params![
+                    row.camera_id,
+                    row.axes,
+                    row.covariance,
+                    row.rms_px,
+                    created_at_ms
+                ],
+            )
         },
-    )?;
-    transaction.commit()?;
-    Ok(())
+    )
 }
 
 pub fn all(connection: &Connection) -> Result<Vec<StoredHead>, StoreError> {

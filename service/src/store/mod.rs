@@ -8,6 +8,7 @@
 pub mod archive;
 pub mod audit;
 pub mod calibrations;
+mod camera_records;
 pub mod containers;
 pub mod examples;
 pub mod golden;

@@ -1,10 +1,11 @@
 //! Camera mounts made by CalibrateHandEye, kept per camera as the ROS static transform's YAML
 //! (the text `rovis hand-eye -o` writes) beside its covariance, read back at start.
 
-use rusqlite::{Connection, OptionalExtension, params};
+use rusqlite::{Connection, params};
 
 use super::StoreError;
-use super::audit::{self, Actor, Change, sha256_hex};
+use super::audit::Actor;
+use super::camera_records::{self, Replacement};
 
 /// One camera's stored mount.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,49 +27,42 @@ pub fn put(
     row: &StoredMount,
     actor: &Actor,
 ) -> Result<(), StoreError> {
-    let created_at_ms = super::inspection::now_ms();
-    let transaction = connection.transaction()?;
-    let before: Option<String> = transaction
-        .query_row(
-            "SELECT ros_yaml FROM camera_mount WHERE camera_id = ?1",
-            [&row.camera_id],
-            |found| found.get(0),
-        )
-        .optional()?;
-    transaction.execute(
-        "INSERT INTO camera_mount (camera_id, mount, ros_yaml, covariance, rms_px, created_at_ms,
-             head_pan_deg, head_tilt_deg)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)
-         ON CONFLICT (camera_id) DO UPDATE SET mount = excluded.mount,
-             ros_yaml = excluded.ros_yaml, covariance = excluded.covariance,
-             rms_px = excluded.rms_px, created_at_ms = excluded.created_at_ms,
-             head_pan_deg = excluded.head_pan_deg, head_tilt_deg = excluded.head_tilt_deg",
-        params![
-            row.camera_id,
-            row.mount,
-            row.ros_yaml,
-            row.covariance,
-            row.rms_px,
-            created_at_ms,
-            row.head_pose.map(|pose| pose.0),
-            row.head_pose.map(|pose| pose.1),
-        ],
-    )?;
-    audit::append(
-        &transaction,
+    let replacement = Replacement {
+        operation: "CalibrateHandEye",
+        subject: format!(
+            "mount of camera {} ({}, rms {:.3} px)",
+            row.camera_id, row.mount, row.rms_px
+        ),
+        audited_text_sql: "SELECT ros_yaml FROM camera_mount WHERE camera_id = ?1",
+        camera_id: &row.camera_id,
+        after: &row.ros_yaml,
+    };
+    camera_records::replace(
+        connection,
         actor,
-        &Change {
-            operation: "CalibrateHandEye",
-            subject: format!(
-                "mount of camera {} ({}, rms {:.3} px)",
-                row.camera_id, row.mount, row.rms_px
-            ),
-            before: before.map_or_else(String::new, |text| sha256_hex(text.as_bytes())),
-            after: sha256_hex(row.ros_yaml.as_bytes()),
+        replacement,
+        |transaction, created_at_ms| {
+            transaction.execute(
+            "INSERT INTO camera_mount (camera_id, mount, ros_yaml, covariance, rms_px, created_at_ms,
+                 head_pan_deg, head_tilt_deg)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)
+             ON CONFLICT (camera_id) DO UPDATE SET mount = excluded.mount,
+                 ros_yaml = excluded.ros_yaml, covariance = excluded.covariance,
+                 rms_px = excluded.rms_px, created_at_ms = excluded.created_at_ms,
+                 head_pan_deg = excluded.head_pan_deg, head_tilt_deg = excluded.head_tilt_deg",
+            params![
+                row.camera_id,
+                row.mount,
+                row.ros_yaml,
+                row.covariance,
+                row.rms_px,
+                created_at_ms,
+                row.head_pose.map(|pose| pose.0),
+                row.head_pose.map(|pose| pose.1),
+            ],
+        )
         },
-    )?;
-    transaction.commit()?;
-    Ok(())
+    )
 }
 
 pub fn all(connection: &Connection) -> Result<Vec<StoredMount>, StoreError> {

@@ -103,7 +103,8 @@ pub fn camera_motion(
             jacobian[(row, parameter)] = (up[row] - down[row]) / (2.0 * STEP);
         }
     }
-    let covariance: Matrix6<f64> = jacobian * covariance * jacobian.transpose();
+    let covariance: Matrix6<f64> =
+        crate::frames::symmetric(jacobian * covariance * jacobian.transpose());
     UncertainTransform {
         transform,
         covariance,

@@ -182,5 +182,5 @@ pub(super) fn stereo_covariance(
         sigma_z_m * sigma_z_m,
     ));
     let in_rectified = jacobian * measured * jacobian.transpose();
-    rectification.transpose() * in_rectified * rectification
+    crate::frames::symmetric(rectification.transpose() * in_rectified * rectification)
 }
