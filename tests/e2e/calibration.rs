@@ -963,6 +963,7 @@ async fn a_calibrated_head_carries_the_base_frame_to_every_head_pose() {
         .unwrap();
     let there = client.reconstruct(request).await.unwrap();
     assert!(there.frame_sequence >= set.effective_from_sequence);
+    assert_eq!(there.head_pose, set.pose, "the pose base_t_camera holds at");
     let pose = |p: &pb::PanTiltPose| rovis_vision::pan_tilt::PanTilt {
         pan_deg: p.pan_deg,
         tilt_deg: p.tilt_deg,

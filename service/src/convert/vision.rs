@@ -292,6 +292,8 @@ pub fn reconstruction(
             .err()
             .cloned()
             .unwrap_or_default(),
+        // A camera's frame sets it with the sequence and time.
+        head_pose: None,
     }
 }
 

@@ -193,6 +193,7 @@ pub async fn reconstruct(
     if let Some(frame) = pair.images.frame() {
         response.frame_sequence = frame.sequence;
         response.capture_time = Some(convert::timestamp(frame.captured_at));
+        response.head_pose = frame.metadata.pan_tilt.map(convert::pan_tilt);
     }
     Ok(response)
 }
