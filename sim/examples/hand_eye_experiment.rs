@@ -13,6 +13,7 @@
 use std::process::ExitCode;
 
 use rovis_sim::hand_eye::{HandEyeRig, PoseErrors};
+use rovis_vision::frames::{CHI_SQUARED_6_95, UncertainTransform};
 use rovis_vision::hand_eye::{ClosedForm, HandEyeSample, Mount, calibrate, closed_form};
 
 fn main() -> ExitCode {
@@ -41,7 +42,7 @@ fn main() -> ExitCode {
             .iter()
             .map(|_| PoseErrors::default())
             .collect();
-        let (mut inside_rotation, mut inside_translation) = (0, 0);
+        let (mut inside_rotation, mut inside_translation, mut inside_ellipsoid) = (0, 0, 0);
         for seed in 1000..1000 + seeds as u64 {
             let samples: Vec<HandEyeSample> = match rig.views(poses, seed) {
                 Ok(views) => views.into_iter().map(|view| view.sample).collect(),
@@ -63,6 +64,13 @@ fn main() -> ExitCode {
             let (sigma_rad, sigma_m) = calibration.sigma();
             inside_rotation += usize::from(deg.to_radians() <= 2.0 * 3f64.sqrt() * sigma_rad);
             inside_translation += usize::from(mm / 1e3 <= 2.0 * 3f64.sqrt() * sigma_m);
+            // All six axes with their correlations.
+            let estimate = UncertainTransform {
+                transform: calibration.transform,
+                covariance: calibration.covariance,
+            };
+            inside_ellipsoid +=
+                usize::from(estimate.mahalanobis_squared(&rig.truth) <= CHI_SQUARED_6_95);
             for (method, errors) in ClosedForm::ALL.into_iter().zip(&mut theirs) {
                 match closed_form(&setup, &samples, method) {
                     Ok(estimate) => errors.push(rig.error_of(&estimate)),
@@ -80,7 +88,7 @@ fn main() -> ExitCode {
             println!("{}", errors.row(&format!("OpenCV {method:?}")));
         }
         println!(
-            "\ntrue error inside the reported 2σ: rotation {inside_rotation}/{seeds}, translation {inside_translation}/{seeds}"
+            "\ntrue error inside the reported 2σ: rotation {inside_rotation}/{seeds}, translation {inside_translation}/{seeds}; inside the covariance's 95 % ellipsoid (six axes): {inside_ellipsoid}/{seeds}"
         );
     }
     ExitCode::SUCCESS

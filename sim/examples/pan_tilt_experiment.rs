@@ -17,6 +17,7 @@ use std::process::ExitCode;
 use nalgebra::{Isometry3, UnitQuaternion};
 use rovis_sim::hand_eye::PoseErrors;
 use rovis_sim::pan_tilt::PanTiltRig;
+use rovis_vision::frames::CHI_SQUARED_6_95;
 use rovis_vision::hand_eye::{ClosedForm, HandEyeSample, HandEyeSetup, Mount, closed_form, sigma};
 use rovis_vision::pan_tilt::calibrate::{PanTiltSample, calibrate};
 use rovis_vision::pan_tilt::chain::{Axis, PanTiltChain};
@@ -59,7 +60,8 @@ fn main() -> ExitCode {
         .iter()
         .map(|_| PoseErrors::default())
         .collect();
-    let (mut inside_rotation, mut inside_translation, mut judged) = (0, 0, 0);
+    let (mut inside_rotation, mut inside_translation, mut inside_ellipsoid, mut judged) =
+        (0, 0, 0, 0);
     for seed in 1000..1000 + seeds as u64 {
         let samples: Vec<PanTiltSample> = match rig.views(poses, seed) {
             Ok(views) => views.into_iter().map(|view| view.sample).collect(),
@@ -79,7 +81,11 @@ fn main() -> ExitCode {
         ideal.push(rig.error_of(&PanTiltChain::ideal()));
         // The 2σ ball around the largest axis' σ at each pose (three axes: √3 of it).
         for (pose, mm, deg) in rig.errors_over_range(&calibration.chain) {
-            let (sigma_rad, sigma_m) = sigma(&calibration.head_t_camera(pose).covariance);
+            let placed = calibration.head_t_camera(pose);
+            let (sigma_rad, sigma_m) = sigma(&placed.covariance);
+            inside_ellipsoid += usize::from(
+                placed.mahalanobis_squared(&rig.truth.head_t_camera(pose)) <= CHI_SQUARED_6_95,
+            );
             inside_rotation += usize::from(deg.to_radians() <= 2.0 * 3f64.sqrt() * sigma_rad);
             inside_translation += usize::from(mm / 1e3 <= 2.0 * 3f64.sqrt() * sigma_m);
             judged += 1;
@@ -131,7 +137,7 @@ fn main() -> ExitCode {
         ideal.row("ideal head (axes through the optical centre)")
     );
     println!(
-        "\ntrue error inside the reported 2σ: rotation {inside_rotation}/{judged}, translation {inside_translation}/{judged} (every pose of every seed)"
+        "\ntrue error inside the reported 2σ: rotation {inside_rotation}/{judged}, translation {inside_translation}/{judged}; inside the covariance's 95 % ellipsoid (six axes): {inside_ellipsoid}/{judged} (every pose of every seed)"
     );
     ExitCode::SUCCESS
 }

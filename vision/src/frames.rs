@@ -51,6 +51,27 @@ impl UncertainTransform {
         }
     }
 
+    /// The squared Mahalanobis distance of `truth` from this estimate, all six axes at once
+    /// (`truth = T̂ · exp(δ)`): below [`CHI_SQUARED_6_95`] for 95 % of true poses when the
+    /// covariance is honest, axis by axis and in their correlations.
+    pub fn mahalanobis_squared(&self, truth: &Isometry3<f64>) -> f64 {
+        let difference = self.transform.inverse() * truth;
+        let rotation = difference.rotation.scaled_axis();
+        let translation = difference.translation.vector;
+        let delta = nalgebra::Vector6::new(
+            rotation.x,
+            rotation.y,
+            rotation.z,
+            translation.x,
+            translation.y,
+            translation.z,
+        );
+        match self.covariance.try_inverse() {
+            Some(inverse) => (delta.transpose() * inverse * delta)[(0, 0)],
+            None => f64::INFINITY,
+        }
+    }
+
     /// A point in the child frame with its covariance, in the parent frame with its covariance:
     /// the point's own, turned, plus what the transform's error moves it by.
     pub fn point(&self, point: &Vector3<f64>, covariance: &Matrix3<f64>) -> UncertainPoint {
@@ -98,6 +119,8 @@ pub fn symmetric<const N: usize>(m: nalgebra::SMatrix<f64, N, N>) -> nalgebra::S
 
 /// The χ² quantile with three degrees of freedom that 95 % of honest errors stay below.
 pub const CHI_SQUARED_3_95: f64 = 7.815;
+/// With six (a pose's).
+pub const CHI_SQUARED_6_95: f64 = 12.592;
 
 /// How a transform's adjoint moves a right perturbation (ω, v) through it:
 /// `T exp(δ) T⁻¹ = exp(Ad(T) δ)`, `Ad(T) = [R 0; [t]×R R]`.
@@ -208,6 +231,28 @@ mod tests {
             .filter(|sample| predicted.mahalanobis_squared(sample) <= CHI_SQUARED_3_95)
             .count() as f64
             / count as f64;
+        assert!((0.94..0.96).contains(&inside), "{inside}");
+    }
+
+    /// Poses drawn from a covariance land inside its 95 % ellipsoid 95 % of the time.
+    #[test]
+    fn sampled_poses_lie_inside_the_six_axis_ellipsoid_as_often_as_stated() {
+        let estimate = UncertainTransform {
+            transform: pose(0.4, -1.1, 2.0, 0.5, -0.2, 0.9),
+            covariance: covariance(2e-3, 1e-3),
+        };
+        let factor = estimate.covariance.cholesky().unwrap().l();
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
+        let standard = Normal::new(0.0, 1.0).unwrap();
+        let count = 20_000;
+        let inside = (0..count)
+            .filter(|_| {
+                let delta = factor * nalgebra::Vector6::from_fn(|_, _| standard.sample(&mut rng));
+                let truth = estimate.transform * exp(&std::array::from_fn(|i| delta[i]));
+                estimate.mahalanobis_squared(&truth) <= CHI_SQUARED_6_95
+            })
+            .count() as f64
+            / f64::from(count);
         assert!((0.94..0.96).contains(&inside), "{inside}");
     }
 
