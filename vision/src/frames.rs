@@ -9,7 +9,32 @@
 //! mount's covariance is used as it comes. Propagation is first order: the rotations' errors
 //! here are hundredths of a degree, where it is exact to far below a micrometre.
 
-use nalgebra::{Isometry3, Matrix3, Matrix3x6, Matrix6, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Matrix3x6, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6,
+};
+
+/// The right perturbation of six numbers, rotation vector (rad) then translation (m):
+/// `exp(δ) x = R(δ_ω) x + δ_v`, the convention of every covariance here.
+pub fn exp(delta: &[f64]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(delta[3], delta[4], delta[5]),
+        UnitQuaternion::from_scaled_axis(Vector3::new(delta[0], delta[1], delta[2])),
+    )
+}
+
+/// The six numbers of a perturbation: [`exp`]'s inverse.
+pub fn log(perturbation: &Isometry3<f64>) -> Vector6<f64> {
+    let rotation = perturbation.rotation.scaled_axis();
+    let translation = perturbation.translation.vector;
+    Vector6::new(
+        rotation.x,
+        rotation.y,
+        rotation.z,
+        translation.x,
+        translation.y,
+        translation.z,
+    )
+}
 
 /// `parent_T_child` with the covariance of its right perturbation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,17 +80,7 @@ impl UncertainTransform {
     /// (`truth = T̂ · exp(δ)`): below [`CHI_SQUARED_6_95`] for 95 % of true poses when the
     /// covariance is honest, axis by axis and in their correlations.
     pub fn mahalanobis_squared(&self, truth: &Isometry3<f64>) -> f64 {
-        let difference = self.transform.inverse() * truth;
-        let rotation = difference.rotation.scaled_axis();
-        let translation = difference.translation.vector;
-        let delta = nalgebra::Vector6::new(
-            rotation.x,
-            rotation.y,
-            rotation.z,
-            translation.x,
-            translation.y,
-            translation.z,
-        );
+        let delta = log(&(self.transform.inverse() * truth));
         match self.covariance.try_inverse() {
             Some(inverse) => (delta.transpose() * inverse * delta)[(0, 0)],
             None => f64::INFINITY,
@@ -144,13 +159,6 @@ mod tests {
 
     use super::*;
 
-    fn exp(delta: &[f64; 6]) -> Isometry3<f64> {
-        Isometry3::from_parts(
-            Translation3::new(delta[3], delta[4], delta[5]),
-            UnitQuaternion::from_scaled_axis(Vector3::new(delta[0], delta[1], delta[2])),
-        )
-    }
-
     fn pose(roll: f64, pitch: f64, yaw: f64, x: f64, y: f64, z: f64) -> Isometry3<f64> {
         Isometry3::from_parts(
             Translation3::new(x, y, z),
@@ -196,7 +204,7 @@ mod tests {
             let factor = covariance.cholesky().unwrap().l();
             let unit = nalgebra::Vector6::from_fn(|_, _| standard.sample(rng));
             let delta = factor * unit;
-            exp(&std::array::from_fn(|i| delta[i]))
+            exp(delta.as_slice())
         };
         let point_factor = point_covariance.cholesky().unwrap().l();
         let count = 40_000;
@@ -248,7 +256,7 @@ mod tests {
         let inside = (0..count)
             .filter(|_| {
                 let delta = factor * nalgebra::Vector6::from_fn(|_, _| standard.sample(&mut rng));
-                let truth = estimate.transform * exp(&std::array::from_fn(|i| delta[i]));
+                let truth = estimate.transform * exp(delta.as_slice());
                 estimate.mahalanobis_squared(&truth) <= CHI_SQUARED_6_95
             })
             .count() as f64

@@ -10,8 +10,9 @@
 //! view's pose gets a correction of its own, held to the robot's stated accuracy by a prior:
 //! errors in variables, as a bundle adjustment with pose priors does it.
 
-use nalgebra::{DMatrix, Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, Isometry3, Matrix6};
 
+use crate::frames::exp;
 use crate::least_squares::{self, Problem, Solution, levenberg_marquardt};
 
 use super::{HandEyeCalibration, HandEyeSetup, Mount, View};
@@ -24,14 +25,6 @@ const PER_VIEW: usize = 6;
 const MAX_ITERATIONS: usize = 100;
 /// A corner behind the camera at some trial pose costs this much per coordinate (pixels).
 const BEHIND: f64 = 1e4;
-
-/// A pose and a perturbation as six numbers: rotation vector, then translation.
-fn exp(delta: &[f64]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(delta[3], delta[4], delta[5]),
-        UnitQuaternion::from_scaled_axis(Vector3::new(delta[0], delta[1], delta[2])),
-    )
-}
 
 /// The current estimate: the mount, the board and each view's robot-pose correction.
 #[derive(Debug, Clone)]

@@ -7,14 +7,12 @@
 //! the poses are taken as given; the unknowns are the axes, which the ideal model puts through
 //! the optical centre.
 
-use nalgebra::{
-    Isometry3, Matrix6, Point2, Point3, SMatrix, Translation3, UnitQuaternion, Vector3,
-};
+use nalgebra::{Isometry3, Matrix6, Point2, Point3, SMatrix};
 
 use super::PanTilt;
 use super::chain::PanTiltChain;
 use crate::VisionError;
-use crate::frames::UncertainTransform;
+use crate::frames::{UncertainTransform, exp, log};
 use crate::hand_eye::{board_in_camera, check_size, checked_corners};
 use crate::least_squares::{Problem, levenberg_marquardt};
 use crate::stereo::camera_model::PinholeIntrinsics;
@@ -85,18 +83,9 @@ pub fn camera_motion(
     for parameter in 0..PanTiltChain::PARAMETERS {
         let mut side = |sign: f64| {
             step[parameter] = sign * STEP;
-            let moved = inverse * motion(&chain.moved(&step));
+            let moved = log(&(inverse * motion(&chain.moved(&step))));
             step[parameter] = 0.0;
-            let rotation = moved.rotation.scaled_axis();
-            let translation = moved.translation.vector;
-            [
-                rotation.x,
-                rotation.y,
-                rotation.z,
-                translation.x,
-                translation.y,
-                translation.z,
-            ]
+            moved
         };
         let (up, down) = (side(1.0), side(-1.0));
         for row in 0..6 {
@@ -210,7 +199,8 @@ fn check_diversity(samples: &[PanTiltSample]) -> Result<(), VisionError> {
 }
 
 /// The fit as a least-squares problem: the chain's eight numbers, then the board's pose (its
-/// right perturbation: rotation vector, translation).
+/// right perturbation: rotation vector, translation). Fourteen columns over every corner: the
+/// numerical Jacobian is cheap enough.
 struct ChainFit<'a> {
     setup: &'a PanTiltSetup,
     views: &'a [(PanTilt, Vec<Point2<f64>>)],
@@ -243,11 +233,6 @@ impl Problem for ChainFit<'_> {
 
     fn moved(&self, (chain, board): &Self::State, step: &[f64]) -> Self::State {
         let at = PanTiltChain::PARAMETERS;
-        let perturbation = Isometry3::from_parts(
-            Translation3::new(step[at + 3], step[at + 4], step[at + 5]),
-            UnitQuaternion::from_scaled_axis(Vector3::new(step[at], step[at + 1], step[at + 2])),
-        );
-        (chain.moved(&step[..at]), board * perturbation)
+        (chain.moved(&step[..at]), board * exp(&step[at..]))
     }
-    // Fourteen columns over every corner: the numerical Jacobian is cheap enough.
 }
