@@ -12,24 +12,14 @@
 
 use std::process::ExitCode;
 
-use rovis_sim::hand_eye::{HandEyeRig, PoseErrors};
+use rovis_sim::hand_eye::{HandEyeRig, PoseErrors, seeds_and_poses};
 use rovis_vision::frames::{CHI_SQUARED_6_95, UncertainTransform};
 use rovis_vision::hand_eye::{ClosedForm, HandEyeSample, Mount, calibrate, closed_form};
 
 fn main() -> ExitCode {
-    let mut arguments = std::env::args().skip(1);
-    let parse = |value: Option<String>, default: usize, what: &str| match value {
-        None => Ok(default),
-        Some(text) => text.parse::<usize>().map_err(|error| {
-            format!("hand_eye_experiment: {what} must be a whole number: {error}")
-        }),
-    };
-    let (seeds, poses) = match (
-        parse(arguments.next(), 50, "SEEDS"),
-        parse(arguments.next(), 15, "POSES"),
-    ) {
-        (Ok(seeds), Ok(poses)) => (seeds, poses),
-        (Err(message), _) | (_, Err(message)) => {
+    let (seeds, poses) = match seeds_and_poses("hand_eye_experiment") {
+        Ok(counts) => counts,
+        Err(message) => {
             eprintln!("{message}");
             return ExitCode::from(2);
         }

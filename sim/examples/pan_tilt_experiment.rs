@@ -15,7 +15,7 @@
 use std::process::ExitCode;
 
 use nalgebra::{Isometry3, UnitQuaternion};
-use rovis_sim::hand_eye::PoseErrors;
+use rovis_sim::hand_eye::{PoseErrors, seeds_and_poses};
 use rovis_sim::pan_tilt::PanTiltRig;
 use rovis_vision::frames::CHI_SQUARED_6_95;
 use rovis_vision::hand_eye::{ClosedForm, HandEyeSample, HandEyeSetup, Mount, closed_form, sigma};
@@ -35,19 +35,9 @@ fn pivot_chain(flange_t_camera: &Isometry3<f64>) -> PanTiltChain {
 }
 
 fn main() -> ExitCode {
-    let mut arguments = std::env::args().skip(1);
-    let parse = |value: Option<String>, default: usize, what: &str| match value {
-        None => Ok(default),
-        Some(text) => text.parse::<usize>().map_err(|error| {
-            format!("pan_tilt_experiment: {what} must be a whole number: {error}")
-        }),
-    };
-    let (seeds, poses) = match (
-        parse(arguments.next(), 50, "SEEDS"),
-        parse(arguments.next(), 15, "POSES"),
-    ) {
-        (Ok(seeds), Ok(poses)) => (seeds, poses),
-        (Err(message), _) | (_, Err(message)) => {
+    let (seeds, poses) = match seeds_and_poses("pan_tilt_experiment") {
+        Ok(counts) => counts,
+        Err(message) => {
             eprintln!("{message}");
             return ExitCode::from(2);
         }

@@ -37,6 +37,19 @@ impl ViewNoise {
     };
 }
 
+/// The calibration experiments' arguments `[SEEDS] [POSES]` (defaults 50 and 15), or the
+/// message naming the one that is not a whole number.
+pub fn seeds_and_poses(program: &str) -> Result<(usize, usize), String> {
+    let mut arguments = std::env::args().skip(1);
+    let mut parse = |default: usize, what: &str| match arguments.next() {
+        None => Ok(default),
+        Some(text) => text
+            .parse::<usize>()
+            .map_err(|error| format!("{program}: {what} must be a whole number: {error}")),
+    };
+    Ok((parse(50, "SEEDS")?, parse(15, "POSES")?))
+}
+
 /// The experiments' tally of a method's pose errors over seeds: translation (mm) and
 /// rotation (degrees), printed as a Markdown row of means and maxima.
 #[derive(Debug, Default)]
