@@ -10,6 +10,7 @@ const PROTOS: &[&str] = &[
     "rovis/v1/camera.proto",
     "rovis/v1/container.proto",
     "rovis/v1/inspection.proto",
+    "rovis/v1/scene.proto",
     "rovis/v1/simulation.proto",
     "rovis/v1/vision.proto",
 ];

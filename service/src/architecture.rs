@@ -17,6 +17,7 @@ const LAYERS: &[&str] = &[
     "cameras",
     "containers",
     "segmentation",
+    "scene",
     "stereo",
     "inspection",
     "simulation",

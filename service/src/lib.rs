@@ -8,7 +8,8 @@
 //! - RPC `Foo` of `proto/rovis/v1/x.proto` is a function in its **domain folder** that takes
 //!   `&AppState` and the request and answers the response or a [`error::ServiceError`] (or a
 //!   stream of them): cameras (camera.proto), containers (container.proto), segmentation and
-//!   stereo (vision.proto), inspection (inspection.proto), simulation (simulation.proto). Each
+//!   stereo (vision.proto), scene (scene.proto), inspection (inspection.proto), simulation
+//!   (simulation.proto). Each
 //!   domain owns its registry, its calls and its stream producers; its `mod.rs` lists which file
 //!   holds which call.
 //! - Proto ⇄ domain conversions are in `convert/` (one file per proto file, all reachable as
@@ -32,7 +33,8 @@
 //!    entries), so that `convert` and the domains need not depend on each other;
 //!    then `mqtt`: the publisher of results to an MQTT broker, below the domains that publish;
 //! 3. `convert`;
-//! 4. the domains, in this order: `cameras`, `containers`, `segmentation`, `stereo`,
+//! 4. the domains, in this order: `cameras`, `containers`, `segmentation`, `scene` (the World
+//!    Model's objects, which Reconstruct in `stereo` feeds), `stereo`,
 //!    `inspection`, `simulation`, `audit` (reading the trail every store write leaves);
 //! 5. `grpc`, `http` and `opcua` (adapters), then `server` (wiring: builds the state, serves
 //!    them).
@@ -53,6 +55,7 @@ pub mod model;
 pub mod mqtt;
 mod opcua;
 pub mod runtime;
+pub mod scene;
 pub mod segmentation;
 pub mod server;
 #[cfg(feature = "sim")]

@@ -193,7 +193,7 @@ pub async fn start(
     let world_config = config.clone();
     let decoded_gauge = metrics.templates_decoded_pixels.clone();
     let archive_metrics = metrics.archive.clone();
-    let (store, classes, containers, inspection) = tokio::task::spawn_blocking(move || {
+    let (store, classes, containers, inspection, scene) = tokio::task::spawn_blocking(move || {
         let references = rovis_vision::segment::built_in_references();
         let store = Arc::new(Store::open(&data_dir)?);
         info!(database = %data_dir.join(crate::store::DATABASE_FILE).display(), "database open");
@@ -211,7 +211,8 @@ pub async fn start(
             decoded_gauge,
             archive_metrics,
         )?;
-        Ok::<_, anyhow::Error>((store, classes, containers, inspection))
+        let scene = crate::scene::SceneKeeper::load(store.clone())?;
+        Ok::<_, anyhow::Error>((store, classes, containers, inspection, scene))
     })
     .await
     .context("loading the World Model")??;
@@ -240,6 +241,7 @@ pub async fn start(
         classes,
         containers,
         inspection,
+        scene,
         store,
         uploads: Arc::default(),
         live_views: crate::cameras::live_view::LiveViews::default(),

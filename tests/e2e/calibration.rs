@@ -299,7 +299,7 @@ fn transform_message(pose: &nalgebra::Isometry3<f64>) -> pb::Transform {
     }
 }
 
-fn isometry(transform: &pb::Transform) -> nalgebra::Isometry3<f64> {
+pub(crate) fn isometry(transform: &pb::Transform) -> nalgebra::Isometry3<f64> {
     let (t, q) = (transform.translation.unwrap(), transform.rotation.unwrap());
     nalgebra::Isometry3::from_parts(
         nalgebra::Translation3::new(t.x, t.y, t.z),
@@ -581,7 +581,7 @@ async fn rovis_hand_eye_reads_a_folder_of_views_and_poses_and_keeps_the_mount_ac
 }
 
 /// Runs a hand-eye calibration of the Bumblebee from `rig`'s views and keeps it as its mount.
-async fn store_mount(
+pub(crate) async fn store_mount(
     client: &rovis_client::RovisClient,
     rig: &rovis_sim::hand_eye::HandEyeRig,
     seed: u64,
@@ -609,7 +609,7 @@ async fn store_mount(
     assert!(result.stored, "{result:?}");
 }
 
-fn matrix3(values: &[f64]) -> nalgebra::Matrix3<f64> {
+pub(crate) fn matrix3(values: &[f64]) -> nalgebra::Matrix3<f64> {
     assert_eq!(values.len(), 9, "a 3x3 covariance");
     nalgebra::Matrix3::from_row_slice(values)
 }
@@ -790,7 +790,7 @@ async fn an_arm_camera_with_a_stored_mount_answers_in_the_base_frame() {
 }
 
 /// The rig's rendered views of its board for CalibratePanTilt, each at its head pose.
-fn pan_tilt_samples(
+pub(crate) fn pan_tilt_samples(
     rig: &rovis_sim::pan_tilt::PanTiltRig,
     count: usize,
     seed: u64,
@@ -828,7 +828,7 @@ fn chain_of(result: &pb::PanTiltResult) -> rovis_vision::pan_tilt::chain::PanTil
     }
 }
 
-fn pan_tilt_request(samples: Vec<pb::PanTiltSample>) -> pb::CalibratePanTiltRequest {
+pub(crate) fn pan_tilt_request(samples: Vec<pb::PanTiltSample>) -> pb::CalibratePanTiltRequest {
     pb::CalibratePanTiltRequest {
         camera_id: "bumblebee".into(),
         pattern: Some(pb::ChessboardPattern {

@@ -33,6 +33,7 @@ mod openapi;
 mod quotas;
 mod reconstruction;
 mod roles;
+mod scene;
 mod security;
 mod segmentation;
 mod setup;

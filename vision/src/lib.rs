@@ -16,6 +16,7 @@ pub mod least_squares;
 pub mod overlay;
 pub mod pan_tilt;
 pub mod plot;
+pub mod scene;
 pub mod segment;
 pub mod stereo;
 mod subpixel;

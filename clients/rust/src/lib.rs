@@ -30,6 +30,7 @@ mod audit;
 mod cameras;
 mod containers;
 mod inspection;
+mod scene;
 mod simulation;
 mod vision;
 

@@ -125,6 +125,12 @@ enum Command {
     Center(cli::containers::CenterArguments),
     ForgetExample(cli::vision::ForgetExampleArguments),
     Audit(cli::audit::AuditArguments),
+    /// The World Model's scene: the objects Reconstruct found, in the robot's base frame, each
+    /// once however many views saw it.
+    Scene {
+        #[command(subcommand)]
+        command: cli::scene::SceneCommand,
+    },
 }
 
 fn main() -> ExitCode {
@@ -251,6 +257,7 @@ async fn run(arguments: Arguments) -> anyhow::Result<Outcome> {
         Command::ForgetExample(arguments) => {
             cli::vision::forget_example(&client, arguments, json).await?
         }
+        Command::Scene { command } => cli::scene::scene(&client, command, json).await?,
         Command::Audit(arguments) => {
             if !cli::audit::audit(&client, arguments, json).await? {
                 return Ok(Outcome::Failed);

@@ -18,6 +18,7 @@ use crate::model::camera::CameraMount;
 use crate::runtime::streams::{self, StreamReceiver, StreamSender};
 use crate::state::AppState;
 use crate::store::mounts::{self, StoredMount};
+use crate::store::numbers;
 
 /// Most samples one request may carry: as many as the solver takes.
 const MAX_SAMPLES: usize = hand_eye::MAX_VIEWS;
@@ -158,11 +159,7 @@ async fn run(
             camera_id: camera.id().to_owned(),
             mount: mount_name(mount.mount).to_owned(),
             ros_yaml: mount.yaml(),
-            covariance: convert::row_major(&mount.covariance)
-                .iter()
-                .map(|value| format!("{value:e}"))
-                .collect::<Vec<_>>()
-                .join(" "),
+            covariance: numbers::format(&convert::row_major(&mount.covariance)),
             rms_px: mount.rms_px,
             head_pose: mount.head_pose.map(|pose| (pose.pan_deg, pose.tilt_deg)),
         };
@@ -199,18 +196,7 @@ fn read_back(row: &StoredMount) -> Result<CameraMount, String> {
         "eye_to_hand" => hand_eye::Mount::EyeToHand,
         other => return Err(format!("unknown mount '{other}'")),
     };
-    let values: Vec<f64> = row
-        .covariance
-        .split_whitespace()
-        .map(str::parse)
-        .collect::<Result<_, _>>()
-        .map_err(|error| format!("the covariance: {error}"))?;
-    if values.len() != 36 {
-        return Err(format!(
-            "the covariance has {} numbers, not 36",
-            values.len()
-        ));
-    }
+    let values = numbers::parse(&row.covariance, 36, "covariance")?;
     Ok(CameraMount {
         mount,
         transform: hand_eye::ros::StaticTransform::from_yaml(&row.ros_yaml)?,

@@ -21,6 +21,7 @@ use crate::model::camera::HeadChain;
 use crate::runtime::streams::{self, StreamReceiver, StreamSender};
 use crate::state::AppState;
 use crate::store::heads::{self, StoredHead};
+use crate::store::numbers;
 
 /// Most samples one request may carry: as many as the solver takes.
 const MAX_SAMPLES: usize = rovis_vision::hand_eye::MAX_VIEWS;
@@ -111,8 +112,8 @@ async fn run(
     if store {
         let row = StoredHead {
             camera_id: camera.id().to_owned(),
-            axes: numbers(&axes(&head.chain)),
-            covariance: numbers(&convert::row_major(&head.covariance)),
+            axes: numbers::format(&axes(&head.chain)),
+            covariance: numbers::format(&convert::row_major(&head.covariance)),
             rms_px: head.rms_px,
         };
         let actor = crate::runtime::gate::Caller::current().actor();
@@ -156,29 +157,10 @@ fn axes(chain: &PanTiltChain) -> Vec<f64> {
         .collect()
 }
 
-fn numbers(values: &[f64]) -> String {
-    values
-        .iter()
-        .map(|value| format!("{value:e}"))
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
 /// A stored head as the camera keeps it, or why it cannot be read back.
 fn read_back(row: &StoredHead) -> Result<HeadChain, String> {
-    let parse = |text: &str, count: usize, what: &str| -> Result<Vec<f64>, String> {
-        let values: Vec<f64> = text
-            .split_whitespace()
-            .map(str::parse)
-            .collect::<Result<_, _>>()
-            .map_err(|error| format!("the {what}: {error}"))?;
-        if values.len() != count || values.iter().any(|value| !value.is_finite()) {
-            return Err(format!("the {what} is not {count} finite numbers"));
-        }
-        Ok(values)
-    };
-    let axes = parse(&row.axes, 12, "axes")?;
-    let covariance = parse(&row.covariance, 64, "covariance")?;
+    let axes = numbers::parse(&row.axes, 12, "axes")?;
+    let covariance = numbers::parse(&row.covariance, 64, "covariance")?;
     let axis = |at: usize| {
         Axis::new(
             nalgebra::Vector3::new(axes[at], axes[at + 1], axes[at + 2]),

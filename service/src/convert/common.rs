@@ -131,6 +131,12 @@ pub fn timestamp(time: SystemTime) -> pbjson_types::Timestamp {
     }
 }
 
+/// Milliseconds since the Unix epoch, as the store keeps times (0 before it).
+pub fn unix_ms(time: SystemTime) -> i64 {
+    time.duration_since(UNIX_EPOCH)
+        .map_or(0, |since| since.as_millis() as i64)
+}
+
 /// A store's milliseconds since the Unix epoch (negative: the epoch) as a Timestamp.
 pub fn timestamp_ms(ms: i64) -> pbjson_types::Timestamp {
     timestamp(UNIX_EPOCH + std::time::Duration::from_millis(ms.max(0) as u64))

@@ -9,6 +9,7 @@ mod common;
 mod container;
 mod hand_eye;
 mod inspection;
+mod scene;
 #[cfg(feature = "sim")]
 mod simulation;
 mod vision;
@@ -19,6 +20,7 @@ pub use common::*;
 pub use container::*;
 pub use hand_eye::*;
 pub use inspection::*;
+pub use scene::*;
 #[cfg(feature = "sim")]
 pub use simulation::*;
 pub use vision::*;

@@ -106,6 +106,8 @@ pub fn reconstructed_object(
         covariance: row_major(&object.covariance),
         base_position_m,
         base_covariance,
+        // Reconstruct sets it once the scene has taken the view in.
+        scene_object_id: String::new(),
     }
 }
 

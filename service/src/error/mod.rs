@@ -133,6 +133,10 @@ pub enum ServiceError {
     #[error("no kept inspection result has id {id}; ListInspectionResults shows a task's")]
     UnknownResult { id: u64 },
     #[error(
+        "the scene has no object '{id}' (it was removed, or never seen); GetScene lists the objects it has"
+    )]
+    UnknownSceneObject { id: String },
+    #[error(
         "result {id} is not in the replay archive (its task's [archive] policy did not keep it, or the archive's quota evicted it); ListArchivedResults shows what is"
     )]
     UnknownArchivedResult { id: u64 },
@@ -244,6 +248,7 @@ impl ServiceError {
             ServiceError::UnknownGoldenImage { .. } => ErrorCode::NotFound,
             ServiceError::GateRefused { .. } => ErrorCode::FailedPrecondition,
             ServiceError::UnknownResult { .. } => ErrorCode::NotFound,
+            ServiceError::UnknownSceneObject { .. } => ErrorCode::NotFound,
             ServiceError::UnknownArchivedResult { .. } => ErrorCode::NotFound,
             ServiceError::ArchivedFrameLost { .. } => ErrorCode::DataLoss,
             ServiceError::TaskDeleted { .. } => ErrorCode::NotFound,

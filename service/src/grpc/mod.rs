@@ -5,6 +5,7 @@ mod camera;
 mod container;
 mod decode_refusal;
 mod inspection;
+mod scene;
 
 pub use camera::CameraGrpc as CameraGrpcService;
 #[cfg(feature = "sim")]
@@ -20,7 +21,7 @@ use crate::error::ServiceError;
 use crate::state::AppState;
 use decode_refusal::DecodeErrorsRefused;
 
-/// Every gRPC service rovisd serves: AuditService, CameraService, VisionService, ContainerService, InspectionService, SimulationService (when debug endpoints
+/// Every gRPC service rovisd serves: AuditService, CameraService, VisionService, ContainerService, InspectionService, SceneService, SimulationService (when debug endpoints
 /// are on), grpc.health.v1, and reflection (v1 and v1alpha, for grpcurl and grpcio tools).
 pub fn routes(
     state: Arc<AppState>,
@@ -69,6 +70,10 @@ pub fn routes(
     let audit =
         pb::audit_service_server::AuditServiceServer::new(audit::AuditGrpc::new(state.clone()))
             .max_decoding_message_size(small);
+    let scene =
+        pb::scene_service_server::SceneServiceServer::new(scene::SceneGrpc::new(state.clone()))
+            .max_decoding_message_size(small)
+            .max_encoding_message_size(limit);
     let mut builder = Routes::builder();
     builder
         .add_service(audit)
@@ -78,6 +83,7 @@ pub fn routes(
         .add_service(camera)
         .add_service(containers)
         .add_service(inspections)
+        .add_service(scene)
         .add_service(vision);
     #[cfg(feature = "sim")]
     if state.config.server.debug_endpoints {

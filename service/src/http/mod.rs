@@ -12,6 +12,7 @@ mod inspection;
 mod origin;
 mod probes;
 mod routes;
+mod scene;
 mod schemas;
 pub(crate) mod serve;
 #[cfg(feature = "sim")]

@@ -4,3 +4,4 @@
 
 pub mod camera;
 pub mod container;
+pub mod scene;

@@ -130,6 +130,7 @@ pub async fn reconstruct(
     }
     let (roi, click) = (request.roi, request.click);
     let return_right_view = request.return_right_view;
+    let feeds_scene = !request.leave_scene;
     // The field that carried the pair, for a refusal of its images.
     let image_field = match request.source {
         Some(pb::reconstruct_request::Source::Uploaded(_)) => "uploaded",
@@ -138,7 +139,7 @@ pub async fn reconstruct(
     let pair = Arc::new(pair(state, request).await?);
     let classifier = state.classes.classifier();
     let job_pair = pair.clone();
-    let mut response = state
+    let response = state
         .cpu
         .run_cancellable(move |cancel| {
             let vision = |error| ServiceError::from_vision_params(error, image_field);
@@ -182,18 +183,60 @@ pub async fn reconstruct(
             } else {
                 None
             };
-            Ok::<_, ServiceError>(convert::reconstruction(
-                &result,
-                roi,
-                right_view,
-                &job_pair.frames,
-            ))
+            let response = convert::reconstruction(&result, roi, right_view, &job_pair.frames);
+            let seen = match (&job_pair.frames.base_t_camera, feeds_scene) {
+                (Ok(base_t_camera), true) => Some(Seen {
+                    roi,
+                    observations: rovis_vision::scene::observations(
+                        &result,
+                        &job_pair.calibration.left,
+                        base_t_camera,
+                    ),
+                }),
+                _ => None,
+            };
+            Ok::<_, ServiceError>((response, seen))
         })
         .await??;
+    let (mut response, seen) = response;
     if let Some(frame) = pair.images.frame() {
         response.frame_sequence = frame.sequence;
         response.capture_time = Some(convert::timestamp(frame.captured_at));
         response.head_pose = frame.metadata.pan_tilt.map(convert::pan_tilt);
+        if let (Some(seen), Ok(base_t_camera)) = (seen, &pair.frames.base_t_camera) {
+            let view = rovis_vision::scene::View {
+                camera_id: camera_id(request).to_owned(),
+                base_t_camera: base_t_camera.transform,
+                intrinsics: pair.calibration.left.clone(),
+                searched: seen.roi,
+                time_ms: convert::unix_ms(frame.captured_at),
+            };
+            let (indices, observations): (Vec<usize>, Vec<_>) =
+                seen.observations.into_iter().unzip();
+            // The answer stands without the scene: a store that cannot take the change (a
+            // full disk) leaves the scene as it was and is logged, not the caller's failure.
+            match state.scene.observe(view, observations).await {
+                Ok(ids) => {
+                    for (index, id) in indices.into_iter().zip(ids) {
+                        response.objects[index].scene_object_id = id;
+                    }
+                }
+                Err(error) => tracing::warn!(%error, "the scene was not updated"),
+            }
+        }
     }
     Ok(response)
+}
+
+/// What a camera's reconstruction saw, for the scene: the ROI searched and the observations.
+struct Seen {
+    roi: opencv::core::Rect,
+    observations: Vec<(usize, rovis_vision::scene::Observation)>,
+}
+
+fn camera_id(request: &pb::ReconstructRequest) -> &str {
+    match &request.source {
+        Some(pb::reconstruct_request::Source::CameraId(id)) => id,
+        _ => "uploaded",
+    }
 }

@@ -15,6 +15,8 @@ pub mod golden;
 pub mod heads;
 pub mod inspection;
 pub mod mounts;
+pub mod numbers;
+pub mod scene;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -225,6 +227,28 @@ const MIGRATIONS: &[&str] = &[
     );
     ALTER TABLE camera_mount ADD COLUMN head_pan_deg REAL;
     ALTER TABLE camera_mount ADD COLUMN head_tilt_deg REAL;",
+    // The World Model's scene (SceneService): its objects in the base frame (position 3 and
+    // covariance 9 numbers, row-major; a cylinder's radius and height or a box's edges; the
+    // primitive's pose x y z qw qx qy qz), and the id counter and revision.
+    "CREATE TABLE scene_object (
+        id TEXT PRIMARY KEY,
+        class TEXT NOT NULL CHECK (class IN ('bottle', 'glass', 'handle')),
+        position TEXT NOT NULL,
+        covariance TEXT NOT NULL,
+        shape TEXT NOT NULL CHECK (shape IN ('cylinder', 'box')),
+        dimensions TEXT NOT NULL,
+        pose TEXT NOT NULL,
+        observations INTEGER NOT NULL,
+        misses INTEGER NOT NULL,
+        source_camera TEXT NOT NULL,
+        first_seen_ms INTEGER NOT NULL,
+        last_seen_ms INTEGER NOT NULL
+    );
+    CREATE TABLE scene_state (
+        id INTEGER PRIMARY KEY CHECK (id = 0),
+        next_id INTEGER NOT NULL,
+        revision INTEGER NOT NULL
+    );",
 ];
 
 #[derive(Debug)]

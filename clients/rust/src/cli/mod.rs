@@ -11,6 +11,7 @@ pub mod hand_eye;
 pub mod inspection;
 pub mod parse;
 pub mod print;
+pub mod scene;
 pub mod tasks;
 pub mod templates;
 pub mod vision;

@@ -375,8 +375,13 @@ pub fn print_reconstruction(response: &pb::ReconstructResponse) {
                     .map(|axis| object.base_covariance.get(axis * 4).copied().unwrap_or(0.0))
                     .fold(0.0, f64::max)
                     .sqrt();
+                let scene = if object.scene_object_id.is_empty() {
+                    String::new()
+                } else {
+                    format!("  scene object {}", object.scene_object_id)
+                };
                 println!(
-                    "{:<8} {:>34} ± {:.1}mm (1σ)",
+                    "{:<8} {:>34} ± {:.1}mm (1σ){scene}",
                     object.class_name,
                     millimetres(&object.base_position_m),
                     sigma * 1e3

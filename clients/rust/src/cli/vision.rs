@@ -268,6 +268,10 @@ pub struct ReconstructArguments {
         requires = "robot_pose"
     )]
     robot_sigma_deg: f64,
+    /// Leave the World Model's scene as it is (`rovis scene`): a look that neither merges into
+    /// it nor counts as a view that missed what it did not find.
+    #[arg(long)]
+    leave_scene: bool,
 }
 
 /// `rovis reconstruct`.
@@ -288,6 +292,7 @@ pub async fn reconstruct(
         robot_pose,
         robot_sigma_mm,
         robot_sigma_deg,
+        leave_scene,
     } = arguments;
     let source = match (camera, left, right, calibration) {
         (Some(camera), ..) => pb::reconstruct_request::Source::CameraId(camera),
@@ -314,6 +319,7 @@ pub async fn reconstruct(
             sigma_mm: robot_sigma_mm,
             sigma_deg: robot_sigma_deg,
         }),
+        leave_scene,
     };
     let response = client.reconstruct(request).await?;
     show(json, &response, super::print::print_reconstruction)

@@ -15,6 +15,7 @@ mod debug;
 mod inspection;
 mod openapi;
 mod probes;
+mod scene;
 mod vision;
 
 use openapi::openapi_json;
@@ -106,6 +107,7 @@ pub fn operations() -> Vec<Operation> {
         container::operations(),
         inspection::operations(),
         audit::operations(),
+        scene::operations(),
     ]
     .into_iter()
     .flatten()

@@ -29,6 +29,8 @@ pub const TABLE: &[(&str, Role)] = &[
     ("GetResultListFiltered", Viewer),
     ("ListObjectExamples", Viewer),
     ("GetGroundTruth", Viewer),
+    ("GetScene", Viewer),
+    ("WatchScene", Viewer),
     ("ServerReflectionInfo", Viewer),
     ("Metrics", Viewer),
     ("OpenApi", Viewer),
@@ -47,6 +49,8 @@ pub const TABLE: &[(&str, Role)] = &[
     ("DetectContainer", Operator),
     ("CenterContainer", Operator),
     ("SetPanTilt", Operator),
+    ("ForgetObject", Operator),
+    ("ClearScene", Operator),
     // Changing what the line does.
     ("CreateTemplate", Engineer),
     ("DeleteTemplate", Engineer),

@@ -77,7 +77,9 @@ fn a_database_from_before_active_versions_runs_each_tasks_latest() {
                      DROP TABLE archive_document;
                      DROP TABLE archive_template;
                      DROP TABLE camera_mount;
-                     DROP TABLE camera_head;",
+                     DROP TABLE camera_head;
+                     DROP TABLE scene_object;
+                     DROP TABLE scene_state;",
                 )?;
                 let before = super::super::MIGRATIONS
                     .iter()
