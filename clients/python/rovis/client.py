@@ -18,6 +18,7 @@ from .results import (
     Reconstruction,
     Replay,
     Roi,
+    SceneObject,
     Segmentation,
     TaskVersion,
     TrackedFrame,
@@ -30,6 +31,8 @@ from .v1 import (
     common_pb2,
     inspection_pb2,
     inspection_pb2_grpc,
+    scene_pb2,
+    scene_pb2_grpc,
     vision_pb2,
     vision_pb2_grpc,
 )
@@ -169,6 +172,7 @@ class Rovis:
         self._vision = vision_pb2_grpc.VisionServiceStub(self._channel)
         self._inspection = inspection_pb2_grpc.InspectionServiceStub(self._channel)
         self._audit = audit_pb2_grpc.AuditServiceStub(self._channel)
+        self._scene = scene_pb2_grpc.SceneServiceStub(self._channel)
 
     def __enter__(self) -> "Rovis":
         return self
@@ -293,6 +297,29 @@ class Rovis:
                 )
             )
         return Reconstruction.of(self._call(self._vision.Reconstruct, request))
+
+    # The World Model's scene
+
+    def scene(self) -> List[SceneObject]:
+        """The objects Reconstruct has found, each once however many views saw it, in the
+        robot's base frame."""
+        answer = self._call(self._scene.GetScene, scene_pb2.GetSceneRequest())
+        return [SceneObject.of(object) for object in answer.objects]
+
+    def watch_scene(self) -> Iterator:
+        """The scene's changes as SceneChange messages (`change` is "snapshot", "added",
+        "updated" or "removed"), a snapshot first; runs until the caller stops iterating."""
+        return self._stream(self._scene.WatchScene, scene_pb2.WatchSceneRequest())
+
+    def forget_object(self, id: str) -> SceneObject:
+        """Removes one object from the scene (the robot took it); RovisError NOT_FOUND for an
+        id the scene has not."""
+        answer = self._call(self._scene.ForgetObject, scene_pb2.ForgetObjectRequest(id=id))
+        return SceneObject.of(answer.forgotten)
+
+    def clear_scene(self) -> int:
+        """Removes every object; how many there were."""
+        return self._call(self._scene.ClearScene, scene_pb2.ClearSceneRequest()).removed
 
     def track(
         self,

@@ -128,6 +128,9 @@ class Object3D:
     # (Reconstruction.base_frame_unavailable says why).
     base_position_m: Optional[Point3D] = None
     base_covariance: Optional[Covariance] = None
+    # The World Model's scene object this view of it went into (Rovis.scene()); "" when the
+    # scene was left alone (no base frame, an uploaded pair).
+    scene_object_id: str = ""
     raw: Any = field(default=None, repr=False, compare=False)
 
     @classmethod
@@ -147,6 +150,7 @@ class Object3D:
             covariance=_covariance(message.covariance),
             base_position_m=point(base) if base is not None else None,
             base_covariance=_covariance(message.base_covariance),
+            scene_object_id=message.scene_object_id,
             raw=message,
         )
 
@@ -283,6 +287,48 @@ class TrackedFrame:
             objects=[(t.id, RecognizedObject.of(t.object)) for t in response.objects],
             full_sweep=response.full_sweep,
             raw=response,
+        )
+
+
+@dataclass
+class SceneObject:
+    """One object of the World Model's scene, in the robot's base frame: its reference point
+    (a bottle's top neck, a handle's middle) fused over every view that found it, with its 3x3
+    covariance (m²), and its collision primitive in MoveIt's conventions (`kind` "cylinder"
+    with `dimensions` (height, radius), or "box" with (x, y, z); `pose` base_T_primitive as
+    (x, y, z, qw, qx, qy, qz) at the shape's centre)."""
+
+    id: str
+    class_name: str
+    position_m: Point3D
+    covariance: Optional[Covariance]
+    kind: str
+    dimensions: Tuple[float, ...]
+    pose: Tuple[float, float, float, float, float, float, float]
+    observations: int
+    stale: bool
+    source_camera: str
+    last_seen: float
+    raw: Any = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, message: Any) -> "SceneObject":
+        primitive = message.primitive
+        t, q = primitive.pose.translation, primitive.pose.rotation
+        kinds = {1: "cylinder", 2: "box"}
+        return cls(
+            id=message.id,
+            class_name=message.class_name,
+            position_m=Point3D(message.position_m.x, message.position_m.y, message.position_m.z),
+            covariance=_covariance(message.covariance),
+            kind=kinds.get(primitive.kind, "unknown"),
+            dimensions=tuple(primitive.dimensions),
+            pose=(t.x, t.y, t.z, q.w, q.x, q.y, q.z),
+            observations=message.observations,
+            stale=message.stale,
+            source_camera=message.source_camera,
+            last_seen=message.last_seen.seconds + message.last_seen.nanos / 1e9,
+            raw=message,
         )
 
 

@@ -131,6 +131,15 @@ def test_reconstructs_the_bottle_within_millimetres(server, vision):
         vision.reconstruction("bumblebee", click=(box["x"] + box["width"] / 2, box["y"] + 5), robot_pose=(0.4, 0, 0.9, 1, 0, 0, 0))
     assert refused.value.code == grpc.StatusCode.INVALID_ARGUMENT
     assert "robot_pose" in [violation.field for violation in refused.value.violations], refused.value
+    # Without a base frame nothing enters the World Model's scene.
+    assert all(o.scene_object_id == "" for o in answer.objects)
+    assert vision.scene() == []
+    first = next(iter(vision.watch_scene()))
+    assert first.WhichOneof("change") == "snapshot" and first.snapshot.frame_id == "base"
+    with pytest.raises(RovisError) as unknown:
+        vision.forget_object("bottle-999")
+    assert unknown.value.code == grpc.StatusCode.NOT_FOUND and "GetScene" in str(unknown.value)
+    assert vision.clear_scene() == 0
 
 
 def test_inspection_verdicts_follow_the_assembly_on_the_workcell(vision):

@@ -69,3 +69,15 @@ pub fn scene_change(event: &Event) -> pb::SceneChange {
         revision: event.revision,
     }
 }
+
+pub fn scene_forgotten(object: &SceneObject) -> pb::ForgetObjectResponse {
+    pb::ForgetObjectResponse {
+        forgotten: Some(scene_object(object)),
+    }
+}
+
+pub fn scene_cleared(removed: usize) -> pb::ClearSceneResponse {
+    pb::ClearSceneResponse {
+        removed: removed as u32,
+    }
+}

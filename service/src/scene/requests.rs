@@ -65,16 +65,12 @@ pub async fn forget_object(
     let actor = crate::runtime::gate::Caller::current().actor();
     let forgotten = state.scene.forget(&request.id, actor).await?;
     tracing::info!(object = %forgotten.id, "scene object forgotten");
-    Ok(pb::ForgetObjectResponse {
-        forgotten: Some(convert::scene_object(&forgotten)),
-    })
+    Ok(convert::scene_forgotten(&forgotten))
 }
 
 pub async fn clear_scene(state: &AppState) -> Result<pb::ClearSceneResponse, ServiceError> {
     let actor = crate::runtime::gate::Caller::current().actor();
     let removed = state.scene.clear(actor).await?;
     tracing::info!(removed, "scene cleared");
-    Ok(pb::ClearSceneResponse {
-        removed: removed as u32,
-    })
+    Ok(convert::scene_cleared(removed))
 }

@@ -265,3 +265,80 @@ fn unit(quaternion: Quaternion<f64>) -> Result<UnitQuaternion<f64>, String> {
     }
     Ok(UnitQuaternion::new_unchecked(quaternion))
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Isometry3, Matrix3, Vector3};
+    use rovis_vision::frames::UncertainPoint;
+    use rovis_vision::scene::{Change, Primitive, SceneObject, Shape};
+    use rovis_vision::segment::ObjectClass;
+
+    use crate::store::Store;
+    use crate::store::audit::Actor;
+
+    fn glass(id: &str) -> SceneObject {
+        SceneObject {
+            id: id.into(),
+            class: ObjectClass::Glass,
+            position: UncertainPoint {
+                position: Vector3::new(0.1, -0.2, 0.9),
+                covariance: Matrix3::new(4e-6, 1e-7, 0.0, 1e-7, 5e-6, 2e-7, 0.0, 2e-7, 9e-6),
+            },
+            primitive: Primitive {
+                shape: Shape::Cylinder {
+                    radius_m: 0.035,
+                    height_m: 0.11,
+                },
+                pose: Isometry3::new(Vector3::new(0.1, -0.15, 0.9), Vector3::new(0.1, 0.2, 0.3)),
+            },
+            observations: 3,
+            misses: 1,
+            source_camera: "bumblebee".into(),
+            first_seen_ms: 1_000,
+            last_seen_ms: 2_000,
+        }
+    }
+
+    #[test]
+    fn objects_read_back_exactly_and_a_damaged_row_is_skipped_with_why() {
+        let store = Store::in_memory().unwrap();
+        let changes = [
+            Change::Added(glass("glass-0")),
+            Change::Added(glass("glass-1")),
+        ];
+        store.with(|c| super::apply(c, &changes, 2, 2)).unwrap();
+        store
+            .with(|c| {
+                c.execute(
+                    "UPDATE scene_object SET pose = '1 2 3 2 0 0 0' WHERE id = 'glass-1'",
+                    [],
+                )?;
+                Ok(())
+            })
+            .unwrap();
+        let stored = store.with(|c| super::load(c)).unwrap();
+        assert_eq!(stored.objects, [glass("glass-0")]);
+        assert_eq!((stored.next_id, stored.revision), (2, 2));
+        let [(id, reason)] = &stored.unreadable[..] else {
+            panic!("{:?}", stored.unreadable);
+        };
+        assert_eq!(id, "glass-1");
+        assert!(reason.contains("norm 2"), "{reason}");
+        // Forgetting is audited; an id not kept changes nothing.
+        assert!(
+            store
+                .with(|c| super::forget(c, "glass-0", 3, &Actor::server()))
+                .unwrap()
+        );
+        assert!(
+            !store
+                .with(|c| super::forget(c, "glass-0", 4, &Actor::server()))
+                .unwrap()
+        );
+        let trail = store
+            .with(|c| crate::store::audit::records(c, 0, 10))
+            .unwrap();
+        assert_eq!(trail.last().unwrap().operation, "ForgetObject");
+        assert_eq!(store.with(|c| super::load(c)).unwrap().revision, 3);
+    }
+}

@@ -54,8 +54,8 @@ fn print_scene(scene: &pb::GetSceneResponse) {
         return;
     }
     println!(
-        "{:<12} {:<7} {:>28} {:>20} {:>5}  {}",
-        "id", "class", "position in base (mm)", "±1σ (mm)", "views", "shape"
+        "{:<12} {:<7} {:>28} {:>20} {:>5}  shape",
+        "id", "class", "position in base (mm)", "±1σ (mm)", "views"
     );
     for object in &scene.objects {
         print_object(object);
