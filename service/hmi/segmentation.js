@@ -308,6 +308,15 @@ async function reconstruct(mine) {
     : "";
   $("stereo-info").textContent = `frame ${answer.frameSequence || 0}, positions in the left eye's frame`;
   $("stereo").hidden = false;
+  // A camera placed on or beside the robot feeds the World Model's scene: show it.
+  if (answer.baseTCamera) {
+    const ids = objects.map((object) => object.sceneObjectId).filter(Boolean);
+    $("scene-info").textContent = ids.length ? `this view: ${ids.join(", ")}` : "";
+    const previous = $("scene-picture").src;
+    $("scene-picture").src = await api.imageUrl("/v1/scene/picture.svg");
+    if (previous.startsWith("blob:")) URL.revokeObjectURL(previous);
+    $("scene").hidden = false;
+  }
   // The right eye of this very pair, rectified: the matched boxes and points are its pixels.
   const view = answer.rightView || {};
   $("right-eye").src = `data:image/jpeg;base64,${view.data || ""}`;

@@ -37,7 +37,14 @@ async fn the_openapi_description_lists_exactly_the_routes_the_server_answers() {
             };
             let response = request.send().await.unwrap();
             let status = response.status();
-            let body = if concrete.ends_with(".mjpg") {
+            // Streams that run until the client leaves (a live view, a scene watch): the
+            // status says the route exists; their body never ends.
+            let endless = concrete.ends_with(".mjpg")
+                || response
+                    .headers()
+                    .get(reqwest::header::CONTENT_TYPE)
+                    .is_some_and(|value| value.as_bytes().starts_with(b"text/event-stream"));
+            let body = if endless {
                 String::new()
             } else {
                 response.text().await.unwrap_or_default()
@@ -218,6 +225,7 @@ async fn real_answers_match_the_described_schemas() {
         ("get", "/v1/cameras/{id}/calibration", Value::Null),
         ("get", "/v1/object-examples", Value::Null),
         ("get", "/v1/containers", Value::Null),
+        ("get", "/v1/scene", Value::Null),
         ("get", "/v1/debug/cameras/{id}/ground-truth", Value::Null),
         (
             "post",

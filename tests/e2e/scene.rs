@@ -189,6 +189,21 @@ async fn a_head_scanning_the_fridge_leaves_each_object_once_within_3_mm_in_the_b
         println!("{name}: {:.2} mm from the truth over 5 views", error * 1e3);
     }
 
+    // The picture an HMI shows: every object in both views (written for a person to look at).
+    let picture = server.get_text("/v1/scene/picture.svg").await;
+    assert!(picture.starts_with("<svg"), "{picture}");
+    assert_eq!(picture.matches("<polygon").count(), 2 * truths.len());
+    for object in &scene.objects {
+        assert!(
+            picture.contains(&format!(">{}<", object.id)),
+            "{}",
+            object.id
+        );
+    }
+    let artifacts = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("artifacts");
+    std::fs::create_dir_all(&artifacts).unwrap();
+    std::fs::write(artifacts.join("scene.svg"), &picture).unwrap();
+
     // The watcher saw each object added once, then merged four times.
     let mut added = 0;
     let mut updated = 0;

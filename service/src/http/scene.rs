@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use axum::Json;
 use axum::extract::{Path, State};
-use axum::response::Response;
+use axum::response::{IntoResponse, Response};
 use rovis_proto::rovis::v1 as pb;
 
 use crate::error::ServiceError;
@@ -14,6 +14,18 @@ use crate::state::AppState;
 
 pub async fn scene(State(state): State<Arc<AppState>>) -> Json<pb::GetSceneResponse> {
     Json(requests::get_scene(&state).await)
+}
+
+/// The scene as a picture: a top and a side view of the primitives (SVG).
+pub async fn picture(State(state): State<Arc<AppState>>) -> Response {
+    let snapshot = state.scene.snapshot().await;
+    let title = format!(
+        "the scene in the base frame: {} object(s), revision {}",
+        snapshot.objects.len(),
+        snapshot.revision
+    );
+    let svg = rovis_vision::scene::scene_svg(&snapshot.objects, &title);
+    ([(http::header::CONTENT_TYPE, "image/svg+xml")], svg).into_response()
 }
 
 /// WatchScene as Server-Sent Events: a `change` event per SceneChange (the first a snapshot).

@@ -14,6 +14,7 @@
 //! Occlusion is not modelled: an object hidden behind another from one head pose counts as a
 //! miss from it.
 
+mod picture;
 mod primitive;
 
 #[cfg(test)]
@@ -22,6 +23,7 @@ mod tests;
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use opencv::core::Rect;
 
+pub use picture::scene_svg;
 pub use primitive::{Primitive, Shape, of_reconstructed};
 
 use crate::frames::UncertainTransform;

@@ -193,3 +193,37 @@ fn ids_are_never_reused() {
     let restored = Scene::restored(scene.objects().to_vec(), scene.next_id());
     assert_eq!(restored, scene);
 }
+
+#[test]
+fn the_picture_shows_every_object_in_both_views_and_marks_the_stale() {
+    let mut scene = Scene::default();
+    let (a, b) = (Vector3::new(0.0, 0.0, 0.8), Vector3::new(0.2, 0.0, 0.8));
+    scene.observe(&view(0), vec![bottle(a, 0.002), bottle(b, 0.002)]);
+    scene.observe(&view(1), vec![bottle(a, 0.002)]);
+    let svg = scene_svg(scene.objects(), "scene <test>");
+    assert!(svg.starts_with("<svg") && svg.ends_with("</svg>"));
+    assert!(svg.contains("scene &lt;test&gt;"));
+    assert_eq!(svg.matches("<polygon").count(), 4, "two objects, two views");
+    assert_eq!(
+        svg.matches("stroke-dasharray").count(),
+        2,
+        "bottle-1 stale in both"
+    );
+    assert!(svg.contains(">bottle-0<") && svg.contains(">bottle-1 (stale)<"));
+    let empty = scene_svg(&[], "nothing");
+    assert!(empty.contains("the scene is empty") && !empty.contains("<polygon"));
+}
+
+#[test]
+fn the_hull_of_a_square_with_inner_points_is_its_corners() {
+    let hull = picture::convex_hull(vec![
+        (0.0, 0.0),
+        (1.0, 0.0),
+        (0.5, 0.5),
+        (1.0, 1.0),
+        (0.0, 1.0),
+        (0.2, 0.7),
+        (1.0, 0.5),
+    ]);
+    assert_eq!(hull, [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]);
+}

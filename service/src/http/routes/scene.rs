@@ -16,6 +16,15 @@ pub(super) fn operations() -> Vec<Operation> {
         ),
         operation(
             Get,
+            "/v1/scene/picture.svg",
+            As("GetScene"),
+            "The scene as a picture: a top and a side view of every object's primitive over a millimetre grid, stale ones dashed",
+            None,
+            Media("image/svg+xml"),
+            get(scene::picture),
+        ),
+        operation(
+            Get,
             "/v1/scene/watch",
             As("WatchScene"),
             "WatchScene as Server-Sent Events: a `change` event per SceneChange, a snapshot first",
