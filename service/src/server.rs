@@ -211,7 +211,7 @@ pub async fn start(
             decoded_gauge,
             archive_metrics,
         )?;
-        let scene = crate::scene::SceneKeeper::load(store.clone())?;
+        let scene = Arc::new(crate::scene::SceneKeeper::load(store.clone())?);
         Ok::<_, anyhow::Error>((store, classes, containers, inspection, scene))
     })
     .await

@@ -29,7 +29,7 @@ pub struct AppState {
     /// Inspection templates (decoded) over the store's tasks.
     pub inspection: crate::inspection::Inspection,
     /// The World Model's scene: the objects Reconstruct found, in the base frame.
-    pub scene: crate::scene::SceneKeeper,
+    pub scene: Arc<crate::scene::SceneKeeper>,
     /// The database of what users create.
     pub store: Arc<crate::store::Store>,
     /// Uploads decoded lately, by their bytes' hash (an editor sends one frame per edit).

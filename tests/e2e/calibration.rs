@@ -581,7 +581,7 @@ async fn rovis_hand_eye_reads_a_folder_of_views_and_poses_and_keeps_the_mount_ac
 }
 
 /// Runs a hand-eye calibration of the Bumblebee from `rig`'s views and keeps it as its mount.
-pub(crate) async fn store_mount(
+async fn store_mount(
     client: &rovis_client::RovisClient,
     rig: &rovis_sim::hand_eye::HandEyeRig,
     seed: u64,
@@ -813,6 +813,49 @@ pub(crate) fn pan_tilt_samples(
         .collect()
 }
 
+/// The synthetic camera's mount beside the robot, calibrated and stored from rendered views
+/// at the head's present pose (the rig's truth is the mount there): that pose and the rig.
+pub(crate) async fn mount_beside_the_robot(
+    client: &rovis_client::RovisClient,
+    seed: u64,
+) -> (pb::PanTiltPose, rovis_sim::hand_eye::HandEyeRig) {
+    let at = client
+        .get_pan_tilt("bumblebee")
+        .await
+        .unwrap()
+        .pose
+        .unwrap();
+    let beside = rovis_sim::hand_eye::HandEyeRig::standard(
+        rovis_vision::hand_eye::Mount::EyeToHand,
+        Vec::new(),
+    );
+    store_mount(client, &beside, seed, Some(at)).await;
+    (at, beside)
+}
+
+/// Turns the synthetic camera's head, and waits until its newest pair is one taken at the
+/// new pose.
+pub(crate) async fn turn_head(
+    client: &rovis_client::RovisClient,
+    pan_deg: f64,
+    tilt_deg: f64,
+) -> pb::SetPanTiltResponse {
+    let set = client
+        .set_pan_tilt("bumblebee", pan_deg, tilt_deg)
+        .await
+        .unwrap();
+    client
+        .get_frame(pb::GetFrameRequest {
+            camera_id: "bumblebee".into(),
+            eye: pb::Eye::Right as i32,
+            after_sequence: set.effective_from_sequence - 1,
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+    set
+}
+
 /// The chain a result's axes describe.
 fn chain_of(result: &pb::PanTiltResult) -> rovis_vision::pan_tilt::chain::PanTiltChain {
     let axis = |axis: &pb::HeadAxis| {
@@ -904,17 +947,7 @@ async fn a_calibrated_head_carries_the_base_frame_to_every_head_pose() {
     assert!(kept_chain.tilt.direction.angle(&chain.tilt.direction) < 1e-12);
 
     // A mount beside the robot, its views taken at the head's present pose.
-    let at = client
-        .get_pan_tilt("bumblebee")
-        .await
-        .unwrap()
-        .pose
-        .unwrap();
-    let beside = rovis_sim::hand_eye::HandEyeRig::standard(
-        rovis_vision::hand_eye::Mount::EyeToHand,
-        Vec::new(),
-    );
-    store_mount(&client, &beside, 47, Some(at)).await;
+    let (at, _) = mount_beside_the_robot(&client, 47).await;
     let mount = client
         .get_calibration("bumblebee")
         .await
@@ -947,20 +980,7 @@ async fn a_calibrated_head_carries_the_base_frame_to_every_head_pose() {
     let here = client.reconstruct(request.clone()).await.unwrap();
     assert!((base_t_camera(&here).translation.vector - mount.translation.vector).norm() < 1e-9);
     // At another pose: the mount carried there by the chain.
-    let set = client
-        .set_pan_tilt("bumblebee", at.pan_deg + 10.0, at.tilt_deg - 5.0)
-        .await
-        .unwrap();
-    // The newest pair is then one taken at the new pose.
-    client
-        .get_frame(pb::GetFrameRequest {
-            camera_id: "bumblebee".into(),
-            eye: pb::Eye::Right as i32,
-            after_sequence: set.effective_from_sequence - 1,
-            ..Default::default()
-        })
-        .await
-        .unwrap();
+    let set = turn_head(&client, at.pan_deg + 10.0, at.tilt_deg - 5.0).await;
     let there = client.reconstruct(request).await.unwrap();
     assert!(there.frame_sequence >= set.effective_from_sequence);
     assert_eq!(there.head_pose, set.pose, "the pose base_t_camera holds at");

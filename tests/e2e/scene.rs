@@ -8,7 +8,9 @@ use rovis_e2e::{TestServer, config_with, refusal, synthetic_camera};
 use rovis_proto::rovis::v1 as pb;
 use rovis_vision::pan_tilt::PanTilt;
 
-use crate::calibration::{isometry, pan_tilt_request, pan_tilt_samples, store_mount};
+use crate::calibration::{
+    isometry, mount_beside_the_robot, pan_tilt_request, pan_tilt_samples, turn_head,
+};
 
 /// The synthetic head turns the camera about its left eye's optical centre, so the chain it
 /// is calibrated as is the ideal one; beside the robot at `at`, the camera is where the rig's
@@ -64,17 +66,7 @@ async fn a_head_scanning_the_fridge_leaves_each_object_once_within_3_mm_in_the_b
         ),
         "{events:?}"
     );
-    let at = client
-        .get_pan_tilt("bumblebee")
-        .await
-        .unwrap()
-        .pose
-        .unwrap();
-    let beside = rovis_sim::hand_eye::HandEyeRig::standard(
-        rovis_vision::hand_eye::Mount::EyeToHand,
-        Vec::new(),
-    );
-    store_mount(&client, &beside, 53, Some(at)).await;
+    let (at, beside) = mount_beside_the_robot(&client, 53).await;
     server.wait_ready().await;
 
     let mut watch = client.watch_scene().await.unwrap();
@@ -96,19 +88,7 @@ async fn a_head_scanning_the_fridge_leaves_each_object_once_within_3_mm_in_the_b
         (3.0, -3.0),
         (-3.0, 3.0),
     ] {
-        let set = client
-            .set_pan_tilt("bumblebee", at.pan_deg + pan, at.tilt_deg + tilt)
-            .await
-            .unwrap();
-        client
-            .get_frame(pb::GetFrameRequest {
-                camera_id: "bumblebee".into(),
-                eye: pb::Eye::Right as i32,
-                after_sequence: set.effective_from_sequence - 1,
-                ..Default::default()
-            })
-            .await
-            .unwrap();
+        let set = turn_head(&client, at.pan_deg + pan, at.tilt_deg + tilt).await;
         let truth = client.get_ground_truth("bumblebee").await.unwrap();
         let pose = pan_tilt(set.pose.as_ref().unwrap());
         let base_t_camera = true_base_t_camera(&beside.truth, pan_tilt(&at), pose);

@@ -24,17 +24,7 @@ pub fn uncertainty_svg(
     let top = finite.iter().copied().fold(0.0_f64, f64::max).max(0.5);
     let x = |increment: f64| MARGIN + increment / (HUE_STEPS as f64 - 1.0) * (WIDTH - 2.0 * MARGIN);
     let y = |value: f64| HEIGHT - MARGIN - value / top * (HEIGHT - 2.0 * MARGIN);
-    let mut svg = String::new();
-    let _ = write!(
-        svg,
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{WIDTH}" height="{HEIGHT}" viewBox="0 0 {WIDTH} {HEIGHT}" font-family="sans-serif" font-size="11">"##
-    );
-    let _ = write!(svg, r##"<rect width="100%" height="100%" fill="white"/>"##);
-    let _ = write!(
-        svg,
-        r##"<text x="{MARGIN}" y="18" font-size="13">{}</text>"##,
-        escape(title)
-    );
+    let mut svg = svg_start(WIDTH, HEIGHT, MARGIN, title);
     // Axes with hue ticks every 30 steps and the top value.
     let _ = write!(
         svg,
@@ -108,6 +98,23 @@ pub fn uncertainty_svg(
         );
     }
     svg.push_str("</svg>");
+    svg
+}
+
+/// An SVG document's start, as every picture here begins: its size, a white page, the title
+/// at the top left `left` from the edge. The caller closes it with `</svg>`.
+pub(crate) fn svg_start(width: f64, height: f64, left: f64, title: &str) -> String {
+    let mut svg = String::new();
+    let _ = write!(
+        svg,
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="11">"##
+    );
+    let _ = write!(svg, r##"<rect width="100%" height="100%" fill="white"/>"##);
+    let _ = write!(
+        svg,
+        r##"<text x="{left}" y="18" font-size="13">{}</text>"##,
+        escape(title)
+    );
     svg
 }
 

@@ -53,6 +53,15 @@ impl SceneKeeper {
 
     /// Takes in one view: the ids the observations were merged into or created as, in order.
     pub async fn observe(
+        self: &Arc<Self>,
+        view: View,
+        observations: Vec<Observation>,
+    ) -> Result<Vec<String>, ServiceError> {
+        let keeper = self.clone();
+        uninterrupted(async move { keeper.observe_now(view, observations).await }).await
+    }
+
+    async fn observe_now(
         &self,
         view: View,
         observations: Vec<Observation>,
@@ -92,7 +101,16 @@ impl SceneKeeper {
         (snapshot, receiver)
     }
 
-    pub async fn forget(&self, id: &str, actor: Actor) -> Result<SceneObject, ServiceError> {
+    pub async fn forget(
+        self: &Arc<Self>,
+        id: &str,
+        actor: Actor,
+    ) -> Result<SceneObject, ServiceError> {
+        let (keeper, id) = (self.clone(), id.to_owned());
+        uninterrupted(async move { keeper.forget_now(&id, actor).await }).await
+    }
+
+    async fn forget_now(&self, id: &str, actor: Actor) -> Result<SceneObject, ServiceError> {
         let mut kept = self.kept.lock().await;
         let mut scene = kept.scene.clone();
         let forgotten = scene
@@ -113,7 +131,12 @@ impl SceneKeeper {
     }
 
     /// Removes every object; how many there were.
-    pub async fn clear(&self, actor: Actor) -> Result<usize, ServiceError> {
+    pub async fn clear(self: &Arc<Self>, actor: Actor) -> Result<usize, ServiceError> {
+        let keeper = self.clone();
+        uninterrupted(async move { keeper.clear_now(actor).await }).await
+    }
+
+    async fn clear_now(&self, actor: Actor) -> Result<usize, ServiceError> {
         let mut kept = self.kept.lock().await;
         let mut scene = kept.scene.clone();
         let removed = scene.clear();
@@ -145,4 +168,15 @@ impl SceneKeeper {
             });
         }
     }
+}
+
+/// Runs a change of the scene to its end even when its caller goes away (a client that hangs
+/// up mid-Reconstruct): a write committed to the store whose publication was dropped would part
+/// the kept scene from the stored one until the next restart.
+async fn uninterrupted<T: Send + 'static>(
+    change: impl Future<Output = Result<T, ServiceError>> + Send + 'static,
+) -> Result<T, ServiceError> {
+    tokio::spawn(change)
+        .await
+        .map_err(|error| ServiceError::Internal(format!("a scene change failed: {error}")))?
 }

@@ -7,7 +7,7 @@ use std::fmt::Write;
 use nalgebra::{Point3, Vector3};
 
 use super::{SceneObject, Shape};
-use crate::plot::escape;
+use crate::plot::{escape, svg_start};
 use crate::segment::ObjectClass;
 
 const PANEL: f64 = 360.0;
@@ -42,17 +42,7 @@ pub fn scene_svg(objects: &[SceneObject], title: &str) -> String {
         .fold(MIN_SPAN_M, f64::max);
     let width = 2.0 * PANEL + 3.0 * MARGIN;
     let height = PANEL + 2.0 * MARGIN + 20.0;
-    let mut svg = String::new();
-    let _ = write!(
-        svg,
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="11">"##
-    );
-    let _ = write!(svg, r##"<rect width="100%" height="100%" fill="white"/>"##);
-    let _ = write!(
-        svg,
-        r##"<text x="{MARGIN}" y="18" font-size="13">{}</text>"##,
-        escape(title)
-    );
+    let mut svg = svg_start(width, height, MARGIN, title);
     for (panel, (vertical, name)) in [
         (1, "top view: x → right, y ↑"),
         (2, "side view: x → right, z ↑"),
