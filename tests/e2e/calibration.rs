@@ -307,15 +307,18 @@ pub(crate) fn isometry(transform: &pb::Transform) -> nalgebra::Isometry3<f64> {
     )
 }
 
+/// The 9x6 board of 25 mm squares the simulator's calibration rigs render.
+const BOARD: pb::ChessboardPattern = pb::ChessboardPattern {
+    columns: 9,
+    rows: 6,
+    square_m: 0.025,
+};
+
 fn hand_eye_request(samples: Vec<pb::HandEyeSample>) -> pb::CalibrateHandEyeRequest {
     pb::CalibrateHandEyeRequest {
         camera_id: "bumblebee".into(),
         mount: pb::HandEyeMount::EyeInHand as i32,
-        pattern: Some(pb::ChessboardPattern {
-            columns: 9,
-            rows: 6,
-            square_m: 0.025,
-        }),
+        pattern: Some(BOARD),
         samples,
         ..Default::default()
     }
@@ -874,11 +877,7 @@ fn chain_of(result: &pb::PanTiltResult) -> rovis_vision::pan_tilt::chain::PanTil
 pub(crate) fn pan_tilt_request(samples: Vec<pb::PanTiltSample>) -> pb::CalibratePanTiltRequest {
     pb::CalibratePanTiltRequest {
         camera_id: "bumblebee".into(),
-        pattern: Some(pb::ChessboardPattern {
-            columns: 9,
-            rows: 6,
-            square_m: 0.025,
-        }),
+        pattern: Some(BOARD),
         samples,
         ..Default::default()
     }

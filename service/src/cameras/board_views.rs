@@ -124,3 +124,30 @@ pub async fn find_boards<P, T>(
     }
     Ok(Some(found))
 }
+
+/// The board found in every view ([`find_boards`], a verdict each), then `fit` run on the CPU
+/// pool over each view's pose and corners: what every board calibration does. `None` when the
+/// caller left before the fit.
+pub async fn find_and_fit<P, T, R>(
+    state: &AppState,
+    pattern: ChessboardPattern,
+    views: Vec<BoardView<P>>,
+    sender: &StreamSender<T>,
+    verdict: impl Fn(usize, usize, String, Option<String>) -> T,
+    fit: impl FnOnce(Vec<(P, Vec<nalgebra::Point2<f64>>)>) -> Result<R, rovis_vision::VisionError>
+    + Send
+    + 'static,
+) -> Result<Option<R>, ServiceError>
+where
+    P: Send + 'static,
+    R: Send + 'static,
+{
+    let Some(found) = find_boards(state, pattern, views, sender, verdict).await? else {
+        return Ok(None);
+    };
+    let fitted = state
+        .cpu
+        .run(move || fit(found).map_err(|error| ServiceError::from_vision(error, "")))
+        .await??;
+    Ok(Some(fitted))
+}

@@ -133,25 +133,27 @@ async fn run(
     uploads: Vec<BoardView<nalgebra::Isometry3<f64>>>,
     sender: &Sender,
 ) -> Result<(), ServiceError> {
-    let Some(found) =
-        board_views::find_boards(state, pattern, uploads, sender, convert::hand_eye_sample).await?
-    else {
+    let fit = move |found: Vec<(nalgebra::Isometry3<f64>, _)>| {
+        let samples: Vec<HandEyeSample> = found
+            .into_iter()
+            .map(|(base_t_flange, corners)| HandEyeSample {
+                base_t_flange,
+                corners: Some(corners),
+            })
+            .collect();
+        hand_eye::calibrate(&setup, &samples)
+    };
+    let found = board_views::find_and_fit(
+        state,
+        pattern,
+        uploads,
+        sender,
+        convert::hand_eye_sample,
+        fit,
+    );
+    let Some(result) = found.await? else {
         return Ok(());
     };
-    let samples: Vec<HandEyeSample> = found
-        .into_iter()
-        .map(|(base_t_flange, corners)| HandEyeSample {
-            base_t_flange,
-            corners: Some(corners),
-        })
-        .collect();
-    let result = state
-        .cpu
-        .run(move || {
-            hand_eye::calibrate(&setup, &samples)
-                .map_err(|error| ServiceError::from_vision(error, ""))
-        })
-        .await??;
     let camera = &target.camera;
     let mount = CameraMount::of(&result, camera.id(), target.head_pose);
     if target.store {

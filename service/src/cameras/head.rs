@@ -85,25 +85,21 @@ async fn run(
     views: Vec<BoardView<PanTilt>>,
     sender: &StreamSender<pb::CalibratePanTiltResponse>,
 ) -> Result<(), ServiceError> {
-    let Some(found) =
-        board_views::find_boards(state, pattern, views, sender, convert::pan_tilt_sample).await?
-    else {
+    let fit = move |found: Vec<(PanTilt, _)>| {
+        let samples: Vec<PanTiltSample> = found
+            .into_iter()
+            .map(|(pose, corners)| PanTiltSample {
+                pose,
+                corners: Some(corners),
+            })
+            .collect();
+        calibrate::calibrate(&setup, &samples)
+    };
+    let found =
+        board_views::find_and_fit(state, pattern, views, sender, convert::pan_tilt_sample, fit);
+    let Some(result) = found.await? else {
         return Ok(());
     };
-    let samples: Vec<PanTiltSample> = found
-        .into_iter()
-        .map(|(pose, corners)| PanTiltSample {
-            pose,
-            corners: Some(corners),
-        })
-        .collect();
-    let result = state
-        .cpu
-        .run(move || {
-            calibrate::calibrate(&setup, &samples)
-                .map_err(|error| ServiceError::from_vision(error, ""))
-        })
-        .await??;
     let head = HeadChain {
         chain: result.chain,
         covariance: result.covariance,

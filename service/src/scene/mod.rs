@@ -24,6 +24,15 @@ struct Kept {
     revision: u64,
 }
 
+impl Kept {
+    fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            revision: self.revision,
+            objects: self.scene.objects().to_vec(),
+        }
+    }
+}
+
 #[derive(Debug)]
 pub struct SceneKeeper {
     kept: Mutex<Kept>,
@@ -82,23 +91,14 @@ impl SceneKeeper {
     }
 
     pub async fn snapshot(&self) -> Snapshot {
-        let kept = self.kept.lock().await;
-        Snapshot {
-            revision: kept.revision,
-            objects: kept.scene.objects().to_vec(),
-        }
+        self.kept.lock().await.snapshot()
     }
 
     /// The scene now and every change after it: taken under the lock, so none is missed or
     /// seen twice.
     pub async fn watch(&self) -> (Snapshot, broadcast::Receiver<Event>) {
         let kept = self.kept.lock().await;
-        let receiver = self.events.subscribe();
-        let snapshot = Snapshot {
-            revision: kept.revision,
-            objects: kept.scene.objects().to_vec(),
-        };
-        (snapshot, receiver)
+        (kept.snapshot(), self.events.subscribe())
     }
 
     pub async fn forget(

@@ -13,6 +13,15 @@ use super::files::encoding_for;
 use super::print::print_json;
 
 /// `9x6` as inner corners per row and per column.
+/// The board of `pattern` (inner corners per row and column) and `square_m` squares.
+pub fn chessboard(pattern: (u32, u32), square_m: f64) -> pb::ChessboardPattern {
+    pb::ChessboardPattern {
+        columns: pattern.0,
+        rows: pattern.1,
+        square_m,
+    }
+}
+
 pub fn parse_pattern(text: &str) -> Result<(u32, u32), String> {
     let (columns, rows) = text
         .split_once(['x', 'X'])
@@ -185,11 +194,7 @@ pub async fn calibrate(
         pairs.len() as u32
     };
     let request = pb::CalibrateRequest {
-        pattern: Some(pb::ChessboardPattern {
-            columns: arguments.pattern.0,
-            rows: arguments.pattern.1,
-            square_m: arguments.square_m,
-        }),
+        pattern: Some(chessboard(arguments.pattern, arguments.square_m)),
         pairs,
         capture_pairs: if arguments.camera.is_some() {
             arguments.pairs

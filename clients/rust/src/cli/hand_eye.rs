@@ -9,7 +9,7 @@ use anyhow::{Context, bail};
 use futures::StreamExt;
 use rovis_client::{RovisClient, proto as pb};
 
-use super::calibrate::{image, parse_pattern, progress_bar};
+use super::calibrate::{chessboard, image, parse_pattern, progress_bar};
 use super::print::print_json;
 
 /// Where the camera is.
@@ -191,11 +191,7 @@ pub async fn hand_eye(
             MountArgument::EyeInHand => pb::HandEyeMount::EyeInHand,
             MountArgument::EyeToHand => pb::HandEyeMount::EyeToHand,
         } as i32,
-        pattern: Some(pb::ChessboardPattern {
-            columns: arguments.pattern.0,
-            rows: arguments.pattern.1,
-            square_m: arguments.square_m,
-        }),
+        pattern: Some(chessboard(arguments.pattern, arguments.square_m)),
         samples,
         corner_sigma_px: 0.0,
         robot_sigma_mm: arguments.robot_sigma_mm,
@@ -302,11 +298,7 @@ pub async fn calibrate_head(
     let total = samples.len() as u64;
     let request = pb::CalibratePanTiltRequest {
         camera_id: arguments.camera,
-        pattern: Some(pb::ChessboardPattern {
-            columns: arguments.pattern.0,
-            rows: arguments.pattern.1,
-            square_m: arguments.square_m,
-        }),
+        pattern: Some(chessboard(arguments.pattern, arguments.square_m)),
         samples,
         corner_sigma_px: 0.0,
         store: arguments.store,
