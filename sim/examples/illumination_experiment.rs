@@ -5,7 +5,9 @@
 //! prints Table I as Markdown and writes OUT_DIR/table1.md and OUT_DIR/fig8.svg (default
 //! OUT_DIR: illumination-experiment). Levels default to the paper's 15..570 lx. LAYOUTS is
 //! `evaluation` (the default: the layouts nothing is tuned on), `tuning`, `fixed` (the scene's
-//! first layout) or seeds like 7,8,9.
+//! first layout), seeds like 7,8,9, or the varied trays and lit objects of
+//! `rovis_sim::Layout::varied` as `varied` (its evaluation seeds), `varied-tuning` or
+//! `varied:7,8,9`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,7 +15,9 @@ use std::process::ExitCode;
 use rovis_sim::evaluation::{
     COLOUR_TEMPERATURES_K, Method, PAPER_LEVELS_LUX, illumination_experiment,
 };
-use rovis_sim::{EVALUATION_LAYOUTS, Layout, TUNING_LAYOUTS};
+use rovis_sim::{
+    EVALUATION_LAYOUTS, Layout, TUNING_LAYOUTS, VARIED_EVALUATION_LAYOUTS, VARIED_TUNING_LAYOUTS,
+};
 
 fn main() -> ExitCode {
     let mut arguments = std::env::args().skip(1);
@@ -38,18 +42,15 @@ fn main() -> ExitCode {
         None | Some("evaluation") => EVALUATION_LAYOUTS.map(Layout::seeded).to_vec(),
         Some("tuning") => TUNING_LAYOUTS.map(Layout::seeded).to_vec(),
         Some("fixed") => vec![Layout::fixed()],
-        Some(list) => match list
-            .split(',')
-            .map(str::parse::<u64>)
-            .collect::<Result<Vec<_>, _>>()
-        {
+        Some("varied") => VARIED_EVALUATION_LAYOUTS.map(Layout::varied).collect(),
+        Some("varied-tuning") => VARIED_TUNING_LAYOUTS.map(Layout::varied).collect(),
+        Some(list) if list.starts_with("varied:") => match seeds(&list["varied:".len()..]) {
+            Ok(seeds) => seeds.into_iter().map(Layout::varied).collect(),
+            Err(error) => return bad_layouts(&error),
+        },
+        Some(list) => match seeds(list) {
             Ok(seeds) => seeds.into_iter().map(Layout::seeded).collect(),
-            Err(error) => {
-                eprintln!(
-                    "illumination_experiment: layouts are `evaluation`, `tuning`, `fixed` or seeds like 7,8,9: {error}"
-                );
-                return ExitCode::from(2);
-            }
+            Err(error) => return bad_layouts(&error),
         },
     };
     let total = layouts.len() * levels.len() * COLOUR_TEMPERATURES_K.len();
@@ -137,4 +138,15 @@ fn layout_name(sample: &rovis_sim::evaluation::Sample) -> String {
     sample
         .layout
         .map_or_else(|| "fixed".to_owned(), |seed| seed.to_string())
+}
+
+fn seeds(list: &str) -> Result<Vec<u64>, std::num::ParseIntError> {
+    list.split(',').map(str::parse).collect()
+}
+
+fn bad_layouts(error: &std::num::ParseIntError) -> ExitCode {
+    eprintln!(
+        "illumination_experiment: layouts are `evaluation`, `tuning`, `fixed`, `varied`, `varied-tuning`, seeds like 7,8,9 or varied:7,8,9: {error}"
+    );
+    ExitCode::from(2)
 }

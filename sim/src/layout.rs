@@ -15,6 +15,10 @@ use rovis_vision::segment::hue_distance;
 pub const TUNING_LAYOUTS: [u64; 5] = [1, 2, 3, 4, 5];
 /// The layouts figures are reported on; never tuned on.
 pub const EVALUATION_LAYOUTS: [u64; 5] = [1001, 1002, 1003, 1004, 1005];
+/// The varied layouts ([`Layout::varied`]) a method may be tuned on.
+pub const VARIED_TUNING_LAYOUTS: std::ops::RangeInclusive<u64> = 1..=30;
+/// The varied layouts figures are reported on; never tuned on.
+pub const VARIED_EVALUATION_LAYOUTS: std::ops::RangeInclusive<u64> = 1001..=1030;
 
 /// A bottle or a glass standing on the shelf.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,8 +43,28 @@ pub struct Tray {
     pub front_z: f64,
     /// Turn about the vertical, degrees (positive turns the right end away from the camera).
     pub yaw_deg: f64,
+    /// From the floor to the tray's top (metres).
+    pub height: f64,
+    /// The tray's top, back and sides.
+    pub body_colour: Reflectance,
+    /// The front face the handle is mounted on: often a bright moulding on a darker tray.
+    pub face_colour: Reflectance,
     pub handle_length: f64,
+    /// The bar's radius (metres).
+    pub handle_radius: f64,
     pub handle_colour: Reflectance,
+    pub mount: Mount,
+}
+
+/// Where a tray's handle is, relative to the tray: what it is seen against depends on it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mount {
+    /// Above the tray's top, `clearance` between the bar and the top, `setback` behind the
+    /// front edge (metres): seen against the tray's top and what lies beyond.
+    Above { clearance: f64, setback: f64 },
+    /// In front of the tray's front face, `gap` between the bar and the face (0: touching),
+    /// its axis `height` above the floor (metres): seen against that face.
+    Front { gap: f64, height: f64 },
 }
 
 /// Everything that moves between layouts.
@@ -50,6 +74,18 @@ pub struct Layout {
     pub seed: Option<u64>,
     pub standing: Vec<Standing>,
     pub tray: Tray,
+    pub shading: Shading,
+}
+
+/// How the round objects (bottles, glasses, the handle's bar) are lit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shading {
+    /// One colour all over: the idealisation every figure before the varied layouts was
+    /// measured on.
+    Uniform,
+    /// By the surface's normal, as a real light does: a bar brighter on top than below, its
+    /// end faces darker than its side, a bottle darker at its rims than in front.
+    ByNormal,
 }
 
 /// Saturated colours a drink or a handle comes in, as linear reflectance (blue, green, red),
@@ -75,6 +111,62 @@ const MIN_NEIGHBOUR_HUE_STEPS: u8 = 30;
 const EDGE_MARGIN_PX: f64 = 60.0;
 /// Image gap kept between objects that are not meant to overlap, pixels.
 const GAP_PX: f64 = 24.0;
+
+/// The tray of the scene's first version, and a neutral a seeded tray may come in.
+const TRAY_GREY: Reflectance = Reflectance::new(0.42, 0.42, 0.40);
+
+/// Neutral colours a tray's body or face comes in (no hue for the handle's interval to take
+/// in): white, light and dark grey, beige, near black.
+const TRAY_NEUTRALS: [Reflectance; 5] = [
+    Reflectance::new(0.74, 0.76, 0.76),
+    TRAY_GREY,
+    Reflectance::new(0.12, 0.12, 0.12),
+    Reflectance::new(0.52, 0.62, 0.68),
+    Reflectance::new(0.05, 0.05, 0.05),
+];
+
+impl Tray {
+    /// This tray with its handle's radius and mounting and the tray's height and colours
+    /// drawn from `seed`, on a stream of their own so that nothing else of the layout moves.
+    fn varied(&self, seed: u64) -> Self {
+        let mut random = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x7472_6179_6861_6e64);
+        let handle_radius = random.random_range(0.005..0.012);
+        let in_front = random.random_bool(2.0 / 3.0);
+        // A handle in front of the face needs a face behind all of it.
+        let lowest: f64 = if in_front {
+            2.0 * handle_radius + 0.02
+        } else {
+            0.03
+        };
+        let height = random.random_range(lowest..0.08);
+        let mount = if in_front {
+            let margin = 0.003 + handle_radius;
+            Mount::Front {
+                gap: random.random_range(0.0..0.02),
+                height: random.random_range(margin..height - margin),
+            }
+        } else {
+            Mount::Above {
+                clearance: random.random_range(0.0..0.02),
+                setback: random.random_range(0.005..0.03),
+            }
+        };
+        let body_colour = TRAY_NEUTRALS[random.random_range(0..TRAY_NEUTRALS.len())];
+        let face_colour = if random.random_bool(0.5) {
+            TRAY_NEUTRALS[0]
+        } else {
+            body_colour
+        };
+        Self {
+            height,
+            body_colour,
+            face_colour,
+            handle_radius,
+            mount,
+            ..self.clone()
+        }
+    }
+}
 
 impl Layout {
     /// The layout of the scene's first version: a green and a red bottle on the shelf and the
@@ -106,9 +198,18 @@ impl Layout {
                 front_x: 0.0,
                 front_z: 0.75,
                 yaw_deg: 0.0,
+                height: 0.04,
+                body_colour: TRAY_GREY,
+                face_colour: TRAY_GREY,
                 handle_length: 0.20,
+                handle_radius: 0.011,
                 handle_colour: PALETTE[2].0,
+                mount: Mount::Above {
+                    clearance: 0.024,
+                    setback: 0.015,
+                },
             },
+            shading: Shading::Uniform,
         }
     }
 
@@ -123,6 +224,20 @@ impl Layout {
                 return layout;
             }
         }
+    }
+
+    /// [`Layout::seeded`]'s objects where they stand there, but the tray varied as real
+    /// trays vary (the handle's radius 5–12 mm, above the tray or in front of its face with a
+    /// 0–20 mm gap, the tray 3–8 cm high, its body and face in neutral colours from white to
+    /// near black, often a bright face on a darker tray) and every round object lit by its
+    /// surface's normal. Made to find out where the bar's model generalises and where not:
+    /// handles unlike the seeded layouts' came out millimetres too near on scenes from another
+    /// renderer (issue 37).
+    pub fn varied(seed: u64) -> Self {
+        let mut layout = Self::seeded(seed);
+        layout.tray = layout.tray.varied(seed);
+        layout.shading = Shading::ByNormal;
+        layout
     }
 
     /// One attempt; `None` when the draw breaks a rule (objects too close in the image,
@@ -170,8 +285,16 @@ impl Layout {
             front_x: random.random_range(-0.06..0.06),
             front_z: random.random_range(0.70..0.80),
             yaw_deg: random.random_range(-10.0..10.0),
+            height: 0.04,
+            body_colour: TRAY_GREY,
+            face_colour: TRAY_GREY,
             handle_length: random.random_range(0.16..0.22),
+            handle_radius: 0.011,
             handle_colour: PALETTE[colours[3]].0,
+            mount: Mount::Above {
+                clearance: 0.024,
+                setback: 0.015,
+            },
         };
         let standing = vec![first, second, glass];
         // Image extents in both eyes of the default rig at the default pose (x only: rows are
@@ -217,6 +340,7 @@ impl Layout {
             seed: Some(seed),
             standing,
             tray,
+            shading: Shading::Uniform,
         })
     }
 }

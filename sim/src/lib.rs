@@ -24,7 +24,10 @@ use opencv::core::{Mat, Rect};
 
 pub use camera::SyntheticStereoCamera;
 pub use label::{fridge_geometry, fridge_label};
-pub use layout::{EVALUATION_LAYOUTS, Layout, Standing, TUNING_LAYOUTS, Tray};
+pub use layout::{
+    EVALUATION_LAYOUTS, Layout, Mount, Shading, Standing, TUNING_LAYOUTS, Tray,
+    VARIED_EVALUATION_LAYOUTS, VARIED_TUNING_LAYOUTS,
+};
 pub use sensor::{FULL_SCALE_LUX, auto_white_balance, illuminant_gains};
 pub use texture::draw_random_shapes;
 

@@ -9,6 +9,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::Reflectance;
+use super::layout::Shading;
 use super::scene::{Primitive, Scene};
 use rovis_vision::VisionError;
 use rovis_vision::stereo::camera_model::PinholeIntrinsics;
@@ -20,8 +21,8 @@ const SUBPIXEL_BITS: i32 = 8;
 /// Diffuse shading of flat faces: light from above and in front, plus ambient light.
 const AMBIENT: f64 = 0.55;
 const DIFFUSE: f64 = 0.45;
-/// Solids of revolution are drawn uniformly coloured, as ROVIS's objects are assumed to be.
-const REVOLUTION_SHADE: f64 = 0.92;
+/// The one shade of a round object under [`Shading::Uniform`].
+const UNIFORM_SHADE: f64 = 0.92;
 
 /// Where an eye is: points p of the head frame are `rotation * (p - centre)` in the eye's frame.
 #[derive(Debug, Clone, Copy)]
@@ -55,6 +56,7 @@ pub(crate) fn render_reflectance(
     let rasteriser = Rasteriser {
         eye,
         pose,
+        shading: scene.shading,
         scale: f64::from(scale),
     };
     for layer in &scene.layers {
@@ -92,6 +94,7 @@ fn color(reflectance: Reflectance, shade: f64) -> Scalar {
 struct Rasteriser<'a> {
     eye: &'a PinholeIntrinsics,
     pose: &'a EyePose,
+    shading: Shading,
     scale: f64,
 }
 
@@ -138,43 +141,115 @@ impl Rasteriser<'_> {
                 normal,
                 image,
             } => self.draw_texture(canvas, corners, normal, image)?,
-            Primitive::Revolution { reflectance, .. } => {
-                let rings = primitive.rings();
-                let projected: Option<Vec<Vec<Point>>> = rings
-                    .iter()
-                    .map(|ring| {
-                        ring.iter()
-                            .map(|point| {
-                                let in_eye = self.pose.to_eye(point);
-                                if in_eye.z < NEAR_PLANE_M {
-                                    None
-                                } else {
-                                    self.to_fixed_point(&in_eye)
-                                }
-                            })
-                            .collect()
-                    })
-                    .collect();
-                // A solid that reaches behind the eye is not drawn: the scene never puts one there.
-                let Some(projected) = projected else {
-                    return Ok(());
-                };
-                for pair in projected.windows(2) {
-                    let points: Vector<Point> =
-                        pair[0].iter().chain(pair[1].iter()).copied().collect();
-                    let mut hull = Vector::<Point>::new();
-                    imgproc::convex_hull(&points, &mut hull, false, true)?;
-                    imgproc::fill_convex_poly(
-                        canvas,
-                        &hull,
-                        color(*reflectance, REVOLUTION_SHADE),
-                        imgproc::LINE_8,
-                        SUBPIXEL_BITS,
-                    )?;
-                }
-            }
+            Primitive::Revolution {
+                base,
+                axis,
+                profile,
+                reflectance,
+            } => self.draw_revolution(canvas, primitive, base, axis, profile, *reflectance)?,
         }
         Ok(())
+    }
+
+    /// A solid of revolution. Its silhouette (the union of the hulls of consecutive rings) is
+    /// filled with one shade; lit [`Shading::ByNormal`], that is the shade of the end facing the
+    /// eye, and each facet of its side that faces the eye is then painted over it, far ones
+    /// first: what the side does not cover is an end.
+    fn draw_revolution(
+        &self,
+        canvas: &mut Mat,
+        primitive: &Primitive,
+        base: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        profile: &[(f64, f64)],
+        reflectance: Reflectance,
+    ) -> Result<(), VisionError> {
+        let rings = primitive.rings();
+        let projected: Option<Vec<Vec<Point>>> = rings
+            .iter()
+            .map(|ring| ring.iter().map(|point| self.fine_point(point)).collect())
+            .collect();
+        // A solid that reaches behind the eye is not drawn: the scene never puts one there.
+        let Some(projected) = projected else {
+            return Ok(());
+        };
+        let Some(last) = profile.last() else {
+            return Ok(());
+        };
+        let facing = |point: &Vector3<f64>, normal: &Vector3<f64>| {
+            (self.pose.centre - point).dot(normal) > 0.0
+        };
+        let top = base + axis * last.0;
+        let end_shade = match self.shading {
+            Shading::Uniform => UNIFORM_SHADE,
+            Shading::ByNormal if facing(&top, axis) => face_shade(axis),
+            Shading::ByNormal => face_shade(&-axis),
+        };
+        for pair in projected.windows(2) {
+            let points: Vector<Point> = pair[0].iter().chain(pair[1].iter()).copied().collect();
+            let mut hull = Vector::<Point>::new();
+            imgproc::convex_hull(&points, &mut hull, false, true)?;
+            imgproc::fill_convex_poly(
+                canvas,
+                &hull,
+                color(reflectance, end_shade),
+                imgproc::LINE_8,
+                SUBPIXEL_BITS,
+            )?;
+        }
+        if self.shading == Shading::Uniform {
+            return Ok(());
+        }
+        let mut facets: Vec<(f64, [Point; 4], f64)> = Vec::new();
+        for (ring, segment) in profile.windows(2).enumerate() {
+            let (along, outward) = (segment[1].0 - segment[0].0, segment[1].1 - segment[0].1);
+            let count = rings[ring].len();
+            for k in 0..count {
+                let next = (k + 1) % count;
+                let corners = [
+                    rings[ring][k],
+                    rings[ring][next],
+                    rings[ring + 1][next],
+                    rings[ring + 1][k],
+                ];
+                let centre = corners.iter().sum::<Vector3<f64>>() / 4.0;
+                let on_axis = base + axis * axis.dot(&(centre - base));
+                let radial = (centre - on_axis).normalize();
+                let normal = (radial * along - axis * outward).normalize();
+                if !facing(&centre, &normal) {
+                    continue;
+                }
+                let fine = [
+                    projected[ring][k],
+                    projected[ring][next],
+                    projected[ring + 1][next],
+                    projected[ring + 1][k],
+                ];
+                facets.push((self.pose.to_eye(&centre).norm(), fine, face_shade(&normal)));
+            }
+        }
+        facets.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for (_, corners, shade) in facets {
+            let polygon: Vector<Point> = corners.into_iter().collect();
+            imgproc::fill_convex_poly(
+                canvas,
+                &polygon,
+                color(reflectance, shade),
+                imgproc::LINE_8,
+                SUBPIXEL_BITS,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// A point of the head frame on the supersampled canvas; `None` behind the near plane.
+    fn fine_point(&self, point: &Vector3<f64>) -> Option<Point> {
+        let in_eye = self.pose.to_eye(point);
+        if in_eye.z < NEAR_PLANE_M {
+            None
+        } else {
+            self.to_fixed_point(&in_eye)
+        }
     }
 
     /// Warps a texture onto the canvas through the homography its corners' projections define

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use opencv::core::Mat;
 
-use super::layout::{Layout, Standing, Tray};
+use super::layout::{Layout, Mount, Shading, Standing, Tray};
 use super::{ObjectClass, Reflectance, label};
 use rovis_vision::VisionError;
 use rovis_vision::container::ContainerGeometry;
@@ -124,6 +124,7 @@ pub(crate) struct SceneMarker {
 #[derive(Debug, Clone)]
 pub(crate) struct Scene {
     pub background: Reflectance,
+    pub shading: Shading,
     pub layers: Vec<Vec<Primitive>>,
     pub objects: Vec<SceneObject>,
     pub markers: Vec<SceneMarker>,
@@ -268,13 +269,21 @@ fn tray_turn(tray: &Tray) -> Rotation3<f64> {
     Rotation3::from_axis_angle(&Vector3::y_axis(), -tray.yaw_deg.to_radians())
 }
 
-/// A meal-tray handle: a horizontal bar along the tray's front edge, standing above it.
-fn handle(tray: &Tray, tray_top_y: f64) -> SceneObject {
-    let radius = 0.011;
+/// A meal-tray handle: a horizontal bar along the tray's front edge, above the tray or in
+/// front of its face as `tray.mount` says.
+fn handle(tray: &Tray) -> SceneObject {
+    let radius = tray.handle_radius;
     let turn = tray_turn(tray);
+    let tray_top_y = FLOOR_Y - tray.height;
     let front = Vector3::new(tray.front_x, tray_top_y, tray.front_z);
     let along = turn * Vector3::x();
-    let middle = front + turn * Vector3::new(0.0, -0.035, 0.015);
+    // In the tray's own frame: x along its front edge, y down, z back, from the front edge's
+    // middle on its top.
+    let offset = match tray.mount {
+        Mount::Above { clearance, setback } => Vector3::new(0.0, -(clearance + radius), setback),
+        Mount::Front { gap, height } => Vector3::new(0.0, tray.height - height, -(gap + radius)),
+    };
+    let middle = front + turn * offset;
     let length = tray.handle_length;
     let left_end = middle - along * (length / 2.0);
     SceneObject {
@@ -325,10 +334,9 @@ pub(crate) fn friend_fridge(layout: &Layout) -> Result<Scene, VisionError> {
     let white = Reflectance::new(0.72, 0.74, 0.74);
     let shelf_white = Reflectance::new(0.80, 0.82, 0.82);
     let room_wall = Reflectance::new(0.30, 0.36, 0.42);
-    let tray_grey = Reflectance::new(0.42, 0.42, 0.40);
 
-    let tray_top_y = FLOOR_Y - 0.04;
-    let tray_handle = handle(&layout.tray, tray_top_y);
+    let tray_top_y = FLOOR_Y - layout.tray.height;
+    let tray_handle = handle(&layout.tray);
     let on_shelf: Vec<SceneObject> = layout.standing.iter().map(standing).collect();
 
     let outer_body = box_faces(
@@ -348,16 +356,25 @@ pub(crate) fn friend_fridge(layout: &Layout) -> Result<Scene, VisionError> {
     .filter(|face| !matches!(face, Primitive::Face { normal, .. } if normal.z > 0.5))
     .collect();
     let front = Vector3::new(layout.tray.front_x, tray_top_y, layout.tray.front_z);
-    let tray = turned(
-        box_faces(
-            front + Vector3::new(-0.17, 0.0, 0.0),
-            front + Vector3::new(0.17, FLOOR_Y - tray_top_y, 0.26),
-            tray_grey,
-            false,
-        ),
-        front,
-        tray_turn(&layout.tray),
-    );
+    let tray_faces = box_faces(
+        front + Vector3::new(-0.17, 0.0, 0.0),
+        front + Vector3::new(0.17, FLOOR_Y - tray_top_y, 0.26),
+        layout.tray.body_colour,
+        false,
+    )
+    .into_iter()
+    .map(|face| match face {
+        Primitive::Face {
+            corners, normal, ..
+        } if normal.z < -0.5 => Primitive::Face {
+            corners,
+            normal,
+            reflectance: layout.tray.face_colour,
+        },
+        other => other,
+    })
+    .collect();
+    let tray = turned(tray_faces, front, tray_turn(&layout.tray));
     let shelf = box_faces(
         Vector3::new(-HALF_WIDTH, SHELF_Y, FRONT_Z + 0.04),
         Vector3::new(HALF_WIDTH, SHELF_Y + 0.012, BACK_Z),
@@ -395,6 +412,7 @@ pub(crate) fn friend_fridge(layout: &Layout) -> Result<Scene, VisionError> {
     let objects = on_shelf.into_iter().chain([tray_handle]).collect();
     Ok(Scene {
         background: room_wall,
+        shading: layout.shading,
         layers,
         objects,
         markers,

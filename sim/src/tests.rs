@@ -307,3 +307,103 @@ fn edges_are_anti_aliased() {
         }
     }
 }
+
+/// The varied layouts vary the tray as real ones do (the handle's radius over 5–12 mm, both
+/// mountings, gaps up to 2 cm, bright faces on dark trays) and move nothing else of the
+/// seeded layout they start from.
+#[test]
+fn varied_layouts_vary_the_tray_and_keep_the_rest() {
+    let layouts: Vec<Layout> = VARIED_EVALUATION_LAYOUTS.map(Layout::varied).collect();
+    let radii: Vec<f64> = layouts
+        .iter()
+        .map(|layout| layout.tray.handle_radius)
+        .collect();
+    let (thinnest, thickest) = radii
+        .iter()
+        .fold((f64::INFINITY, 0.0_f64), |(low, high), r| {
+            (low.min(*r), high.max(*r))
+        });
+    assert!(thinnest < 0.006 && thickest > 0.011, "radii {radii:?}");
+    let in_front: Vec<f64> = layouts
+        .iter()
+        .filter_map(|layout| match layout.tray.mount {
+            Mount::Front { gap, .. } => Some(gap),
+            Mount::Above { .. } => None,
+        })
+        .collect();
+    assert!(in_front.len() >= 10 && in_front.len() <= 25, "{in_front:?}");
+    assert!(in_front.iter().any(|gap| *gap < 0.003) && in_front.iter().any(|gap| *gap > 0.015));
+    assert!(layouts.iter().any(|layout| {
+        layout.tray.face_colour.green > 0.7 && layout.tray.body_colour.green < 0.2
+    }));
+    for layout in &layouts {
+        let seed = layout.seed.unwrap();
+        let seeded = Layout::seeded(seed);
+        assert_eq!(layout.standing, seeded.standing, "layout {seed}");
+        assert_eq!(
+            (
+                layout.tray.front_x,
+                layout.tray.front_z,
+                layout.tray.yaw_deg
+            ),
+            (
+                seeded.tray.front_x,
+                seeded.tray.front_z,
+                seeded.tray.yaw_deg
+            )
+        );
+        assert_eq!(layout.shading, Shading::ByNormal);
+        if let Mount::Front { height, .. } = layout.tray.mount {
+            let radius = layout.tray.handle_radius;
+            assert!(height - radius > 0.0 && height + radius < layout.tray.height);
+        }
+    }
+}
+
+/// Lit by the normal, a bar is brighter on top than below and its side's shade changes
+/// across it; uniformly shaded, it is one colour from top to bottom.
+#[test]
+fn lit_objects_are_shaded_by_their_normal() {
+    let across_the_bar = |shading: Shading| {
+        let mut layout = Layout::fixed();
+        layout.shading = shading;
+        let mut camera = SyntheticStereoCamera::with_layout(
+            StereoRig::default(),
+            NEUTRAL_OFFICE,
+            crate::FRIDGE_VIEW,
+            42,
+            &layout,
+        )
+        .unwrap();
+        camera.refresh_cache().unwrap();
+        let truth = camera.ground_truth().unwrap();
+        let handle = truth
+            .iter()
+            .find(|object| object.class == ObjectClass::Handle)
+            .unwrap();
+        let bbox = handle.left_bbox.unwrap();
+        let reflectance = &camera.cache.as_ref().unwrap().left;
+        let column = bbox.x + bbox.width / 2;
+        ((bbox.y + 3)..(bbox.y + bbox.height - 3))
+            .map(|row| {
+                let pixel = reflectance
+                    .at_2d::<opencv::core::Vec3f>(row, column)
+                    .unwrap();
+                f64::from(pixel[0] + pixel[1] + pixel[2])
+            })
+            .collect::<Vec<f64>>()
+    };
+    let uniform = across_the_bar(Shading::Uniform);
+    let spread = |values: &[f64]| {
+        let high = values.iter().copied().fold(0.0, f64::max);
+        let low = values.iter().copied().fold(f64::INFINITY, f64::min);
+        (high - low) / high
+    };
+    assert!(spread(&uniform) < 1e-3, "{uniform:?}");
+    let lit = across_the_bar(Shading::ByNormal);
+    assert!(
+        lit.first().unwrap() > &(lit.last().unwrap() * 1.2),
+        "the top is lit, the bottom is not: {lit:?}"
+    );
+    assert!(spread(&lit) > 0.2, "{lit:?}");
+}
