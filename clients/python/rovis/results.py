@@ -278,6 +278,8 @@ class TrackedFrame:
     frame_sequence: int
     objects: List[Tuple[int, RecognizedObject]]
     full_sweep: bool
+    # The objects are followed as candle light needs (the ROI's 5x5 mean at the lower floor).
+    dim_light: bool = False
     raw: Any = field(default=None, repr=False, compare=False)
 
     @classmethod
@@ -286,6 +288,7 @@ class TrackedFrame:
             frame_sequence=response.frame_sequence,
             objects=[(t.id, RecognizedObject.of(t.object)) for t in response.objects],
             full_sweep=response.full_sweep,
+            dim_light=response.dim_light,
             raw=response,
         )
 

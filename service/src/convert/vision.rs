@@ -261,6 +261,8 @@ pub fn tracking_step(
         roi: Some(rect(roi)),
         width: u32::from(width),
         processing_ms,
+        s_min: u32::from(step.segment.chroma.s_min),
+        dim_light: step.dim_light,
     }
 }
 

@@ -240,18 +240,34 @@ pub async fn uncertainty_plot(
         .cpu
         .run_cancellable(move |cancel| {
             let image = source.mat()?;
-            let vision_error = |error| ServiceError::from_vision_params(error, "camera");
-            let statistics = rovis_vision::segment::HueStatistics::from_image(
+            // The closed loop's curve at the request's width, as the objects are found on it:
+            // in candle light, the dim-light attempt's.
+            let closed_loop = SegmentParams {
+                mode: ThresholdMode::ClosedLoop,
+                ..params
+            };
+            let segmentation = rovis_vision::segment::segment_with_cancel(
                 image,
                 convert::rect_from(roi),
-                params.chroma,
-                params.width,
+                &closed_loop,
                 cancel,
             )
-            .map_err(vision_error)?;
-            let curve = statistics.curve(params.width).map_err(vision_error)?;
-            let minima = rovis_vision::segment::find_minima(&curve, &params.minima);
-            Ok(rovis_vision::plot::uncertainty_svg(&curve, &minima, &title))
+            .map_err(|error| ServiceError::from_vision_params(error, "camera"))?;
+            let found = &segmentation.params;
+            let minima = rovis_vision::segment::find_minima(&segmentation.curve, &found.minima);
+            let title = if found.smooth {
+                format!(
+                    "{title}, dim light: 5x5 mean at s_min {}",
+                    found.chroma.s_min
+                )
+            } else {
+                title
+            };
+            Ok(rovis_vision::plot::uncertainty_svg(
+                &segmentation.curve,
+                &minima,
+                &title,
+            ))
         })
         .await?
 }

@@ -40,6 +40,15 @@ impl Default for DimLight {
     }
 }
 
+impl DimLight {
+    /// Whether the attempt keeps `candidate`: its interval is as certain as objects' are.
+    pub fn holds(&self, candidate: &super::Candidate) -> bool {
+        candidate
+            .uncertainty
+            .is_some_and(|uncertainty| uncertainty <= self.max_uncertainty)
+    }
+}
+
 /// The side of the mean's window: a 3x3 mean left the faded bottles' intervals at I = 1.0-1.1,
 /// as ragged as a wall's noise.
 pub const SMOOTHING_KERNEL_PX: i32 = 5;

@@ -95,17 +95,43 @@ pub fn segment_with_cancel(
     cancel: &Cancel,
 ) -> Result<Segmentation, VisionError> {
     let first = segment_once(image, roi, params, cancel)?;
-    let Some(dim_light) = params.dim_light else {
-        return Ok(first);
-    };
-    let retry = first.candidates.is_empty()
-        && params.mode == ThresholdMode::ClosedLoop
-        && dim_light.s_min < params.chroma.s_min
-        && is_dim(image, roi, dim_light.max_level)?;
-    if !retry {
+    if !first.candidates.is_empty() {
         return Ok(first);
     }
-    let relaxed = SegmentParams {
+    let Some(dim_light) = dim_light_due(image, roi, params)? else {
+        return Ok(first);
+    };
+    let mut second = segment_once(image, roi, &dim_light_params(params, &dim_light), cancel)?;
+    second
+        .candidates
+        .retain(|candidate| dim_light.holds(candidate));
+    Ok(if second.candidates.is_empty() {
+        first
+    } else {
+        second
+    })
+}
+
+/// The dim-light attempt `params` allow in `roi` of `image` (closed loop, a lower floor to go
+/// to, and the ROI dim), for a segmentation that found nothing; `None` when there is none.
+pub(super) fn dim_light_due(
+    image: &Mat,
+    roi: Rect,
+    params: &SegmentParams,
+) -> Result<Option<DimLight>, VisionError> {
+    let Some(dim_light) = params.dim_light else {
+        return Ok(None);
+    };
+    let due = params.mode == ThresholdMode::ClosedLoop
+        && dim_light.s_min < params.chroma.s_min
+        && is_dim(image, roi, dim_light.max_level)?;
+    Ok(due.then_some(dim_light))
+}
+
+/// `params` as the dim-light attempt runs them: the ROI's mean, the lower floor, no further
+/// attempt.
+pub(super) fn dim_light_params(params: &SegmentParams, dim_light: &DimLight) -> SegmentParams {
+    SegmentParams {
         chroma: ChromaThresholds {
             s_min: dim_light.s_min,
             ..params.chroma
@@ -113,18 +139,7 @@ pub fn segment_with_cancel(
         smooth: true,
         dim_light: None,
         ..*params
-    };
-    let mut second = segment_once(image, roi, &relaxed, cancel)?;
-    second.candidates.retain(|candidate| {
-        candidate
-            .uncertainty
-            .is_some_and(|uncertainty| uncertainty <= dim_light.max_uncertainty)
-    });
-    Ok(if second.candidates.is_empty() {
-        first
-    } else {
-        second
-    })
+    }
 }
 
 fn segment_once(

@@ -8,13 +8,20 @@
 //! objects are picked up), the full sweep runs and its objects are matched to the tracks that
 //! were not found, by box overlap (not by hue: a sudden change of light moves the hue); whatever
 //! stays unmatched gets a new id.
+//!
+//! In candle light the tracker finds what a single [`super::segment`] finds: where a dim ROI's
+//! full sweep gives nothing, it sweeps again as the dim-light attempt does ([`DimLight`]), and
+//! once that holds objects it follows them on the ROI's mean at the lower floor until the ROI
+//! is no longer dim.
 
 use opencv::core::{Mat, Rect};
 
-use super::pipeline::{overlap, refinement_limit, segment_measured, statistics_width};
+use super::pipeline::{
+    dim_light_due, dim_light_params, overlap, refinement_limit, segment_measured, statistics_width,
+};
 use super::{
-    Candidate, DescentLimits, HueStatistics, SegmentParams, ThresholdMode, descend, hue_distance,
-    hue_plane, interval_components, interval_object,
+    Candidate, DescentLimits, DimLight, HuePlane, HueStatistics, SegmentParams, ThresholdMode,
+    descend, hue_distance, hue_plane, interval_components, interval_object, smoothed,
 };
 use crate::{Cancel, VisionError};
 
@@ -62,6 +69,11 @@ pub struct TrackStep {
     pub full_sweep: bool,
     /// Ids retired this frame (unseen for more than `max_misses` frames).
     pub retired: Vec<u32>,
+    /// The objects were followed as the dim-light attempt segments: on the ROI's mean, at
+    /// `segment.chroma.s_min`.
+    pub dim_light: bool,
+    /// What this frame was segmented with.
+    pub segment: SegmentParams,
 }
 
 #[derive(Debug, Clone)]
@@ -81,6 +93,34 @@ pub struct Tracker {
     tracks: Vec<Track>,
     next_id: u32,
     frames: u64,
+    /// The dim-light attempt that holds the objects, while the ROI stays dim.
+    dim_light: Option<DimLight>,
+}
+
+/// The statistics and hue plane of `roi` that `segment` asks for (on the ROI's mean when it
+/// smooths).
+fn measure(
+    frame: &Mat,
+    roi: Rect,
+    segment: &SegmentParams,
+    cancel: &Cancel,
+) -> Result<(HueStatistics, HuePlane), VisionError> {
+    let smoothed_frame;
+    let image = if segment.smooth {
+        smoothed_frame = smoothed(frame, roi)?;
+        &smoothed_frame
+    } else {
+        frame
+    };
+    let statistics = HueStatistics::from_image(
+        image,
+        roi,
+        segment.chroma,
+        statistics_width(segment),
+        cancel,
+    )?;
+    let plane = hue_plane(image, roi, segment.chroma)?;
+    Ok((statistics, plane))
 }
 
 impl Tracker {
@@ -94,6 +134,7 @@ impl Tracker {
             tracks: Vec::new(),
             next_id: 1,
             frames: 0,
+            dim_light: None,
         }
     }
 
@@ -108,16 +149,14 @@ impl Tracker {
 
     /// Follows the objects into the next frame. A cancelled step may leave some tracks moved
     /// and others not: its stream is over, so nobody steps this tracker again.
-    pub fn step(&mut self, image: &Mat, cancel: &Cancel) -> Result<TrackStep, VisionError> {
-        let segment = &self.params.segment;
-        let statistics = HueStatistics::from_image(
-            image,
-            self.roi,
-            segment.chroma,
-            statistics_width(segment),
-            cancel,
-        )?;
-        let plane = hue_plane(image, self.roi, segment.chroma)?;
+    pub fn step(&mut self, frame: &Mat, cancel: &Cancel) -> Result<TrackStep, VisionError> {
+        if self.dim_light.is_some()
+            && dim_light_due(frame, self.roi, &self.params.segment)?.is_none()
+        {
+            self.dim_light = None;
+        }
+        let segment = self.segment_params();
+        let (statistics, plane) = measure(frame, self.roi, &segment, cancel)?;
         let mut objects = Vec::new();
         let mut lost_lock = false;
         for track in &mut self.tracks {
@@ -184,8 +223,15 @@ impl Tracker {
         let full_sweep = self.tracks.is_empty() || lost_lock || due;
         if full_sweep {
             cancel.check()?;
-            let sweep = segment_measured(&statistics, &plane, self.roi, segment)?;
-            self.acquire(sweep.candidates, &mut objects);
+            let mut found = segment_measured(&statistics, &plane, self.roi, &segment)?.candidates;
+            match &self.dim_light {
+                Some(dim_light) => found.retain(|candidate| dim_light.holds(candidate)),
+                None if found.is_empty() && objects.is_empty() => {
+                    found = self.dim_light_sweep(frame, cancel)?;
+                }
+                None => {}
+            }
+            self.acquire(found, &mut objects);
         }
         let max_misses = self.params.max_misses;
         let mut retired = Vec::new();
@@ -202,7 +248,39 @@ impl Tracker {
             objects,
             full_sweep,
             retired,
+            dim_light: self.dim_light.is_some(),
+            segment: self.segment_params(),
         })
+    }
+
+    /// What the tracker segments with now: the request's parameters, or the dim-light
+    /// attempt's while it holds the objects.
+    fn segment_params(&self) -> SegmentParams {
+        match &self.dim_light {
+            Some(dim_light) => dim_light_params(&self.params.segment, dim_light),
+            None => self.params.segment,
+        }
+    }
+
+    /// The dim-light attempt's sweep of a frame whose full sweep found nothing: what it holds,
+    /// and the tracker follows the objects that way from now on; nothing when the ROI is not
+    /// dim or the attempt finds nothing either.
+    fn dim_light_sweep(
+        &mut self,
+        frame: &Mat,
+        cancel: &Cancel,
+    ) -> Result<Vec<Candidate>, VisionError> {
+        let Some(dim_light) = dim_light_due(frame, self.roi, &self.params.segment)? else {
+            return Ok(Vec::new());
+        };
+        let relaxed = dim_light_params(&self.params.segment, &dim_light);
+        let (statistics, plane) = measure(frame, self.roi, &relaxed, cancel)?;
+        let mut found = segment_measured(&statistics, &plane, self.roi, &relaxed)?.candidates;
+        found.retain(|candidate| dim_light.holds(candidate));
+        if !found.is_empty() {
+            self.dim_light = Some(dim_light);
+        }
+        Ok(found)
     }
 
     /// Matches a full sweep's objects to the tracks not seen this frame; new ids for the rest.

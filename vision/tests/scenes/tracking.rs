@@ -119,3 +119,73 @@ fn an_object_that_leaves_is_retired_and_one_that_appears_is_acquired() {
             .all(|object| !ids.contains(&object.id) && !object.locked)
     );
 }
+
+/// Candle light under a bulb on the layouts whose bottles fade below the saturation floor
+/// (tuning layouts 1 and 5, evaluation layouts 1002 and 1003): the tracker keeps every object
+/// the single-frame segmentation finds in its ROI, frame after frame under one id, following
+/// the faded ones as the dim-light attempt segments them.
+#[test]
+fn tracking_in_candle_light_keeps_every_object_a_single_frame_finds() {
+    let candle_bulb = Illumination {
+        illuminance_lux: 15.0,
+        color_temperature_k: 2800.0,
+    };
+    let mut faded = 0;
+    for seed in [1, 5, 1002, 1003] {
+        let mut camera = rovis_sim::SyntheticStereoCamera::with_layout(
+            rovis_sim::StereoRig::default(),
+            candle_bulb,
+            rovis_sim::FRIDGE_VIEW,
+            7,
+            &rovis_sim::Layout::seeded(seed),
+        )
+        .unwrap();
+        let truth = camera.ground_truth().unwrap();
+        let frames: Vec<Mat> = (1..=4)
+            .map(|index| camera.render_left(index).unwrap())
+            .collect();
+        for object in &truth {
+            let bbox = object.left_bbox.unwrap();
+            let roi = expand_within(bbox, 25, frames[0].cols(), frames[0].rows());
+            let on = |found: Rect| (found & bbox).area() as f64 > 0.5 * bbox.area() as f64;
+            let single = segment(&frames[0], roi, &SegmentParams::default()).unwrap();
+            if !single
+                .candidates
+                .iter()
+                .any(|candidate| on(candidate.object.bbox))
+            {
+                continue;
+            }
+            let mut tracker = Tracker::new(roi, TrackerParams::default());
+            let mut id = None;
+            for (index, frame) in frames.iter().enumerate() {
+                let step = tracker.step(frame, &Cancel::never()).unwrap();
+                let found = step
+                    .objects
+                    .iter()
+                    .find(|tracked| on(tracked.candidate.object.bbox))
+                    .unwrap_or_else(|| {
+                        panic!("layout {seed}, frame {index}: {} lost", object.name)
+                    });
+                assert_eq!(*id.get_or_insert(found.id), found.id, "{}", object.name);
+                assert_eq!(
+                    step.dim_light, single.params.smooth,
+                    "layout {seed}, frame {index}: {} followed as the single frame found it",
+                    object.name
+                );
+                if index > 0 {
+                    assert!(
+                        found.locked,
+                        "layout {seed}, frame {index}: {}",
+                        object.name
+                    );
+                }
+            }
+            faded += usize::from(single.params.smooth);
+        }
+    }
+    assert!(
+        faded >= 3,
+        "only {faded} objects needed the dim-light attempt"
+    );
+}

@@ -88,10 +88,11 @@ async fn follow_track(
             "frame {:>6} {:>6.1} ms{} {}{}",
             update.frame_sequence,
             update.processing_ms,
-            if update.full_sweep {
-                " sweep"
-            } else {
-                "      "
+            match (update.full_sweep, update.dim_light) {
+                (true, true) => " sweep, dim light",
+                (true, false) => " sweep",
+                (false, true) => " dim light",
+                (false, false) => "      ",
             },
             if objects.is_empty() {
                 "no objects".to_owned()
