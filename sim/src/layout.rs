@@ -32,6 +32,11 @@ pub struct Standing {
     pub radius: f64,
     /// A glass's radius at its rim (a tumbler widens upwards); `None` for a bottle.
     pub rim_radius: Option<f64>,
+    /// A bottle's neck radius (metres).
+    pub neck_radius: f64,
+    /// Where a bottle's shoulder begins, as a share of its height (the neck follows at 0.22
+    /// more).
+    pub shoulder: f64,
     pub colour: Reflectance,
 }
 
@@ -112,6 +117,10 @@ const EDGE_MARGIN_PX: f64 = 60.0;
 /// Image gap kept between objects that are not meant to overlap, pixels.
 const GAP_PX: f64 = 24.0;
 
+/// The neck and shoulder of every bottle before the varied layouts.
+const NECK_RADIUS: f64 = 0.012;
+const SHOULDER: f64 = 0.60;
+
 /// The tray of the scene's first version, and a neutral a seeded tray may come in.
 const TRAY_GREY: Reflectance = Reflectance::new(0.42, 0.42, 0.40);
 
@@ -182,6 +191,8 @@ impl Layout {
                     height: 0.26,
                     radius: 0.036,
                     rim_radius: None,
+                    neck_radius: NECK_RADIUS,
+                    shoulder: SHOULDER,
                     colour: PALETTE[0].0,
                 },
                 Standing {
@@ -191,6 +202,8 @@ impl Layout {
                     height: 0.23,
                     radius: 0.034,
                     rim_radius: None,
+                    neck_radius: NECK_RADIUS,
+                    shoulder: SHOULDER,
                     colour: PALETTE[1].0,
                 },
             ],
@@ -226,8 +239,9 @@ impl Layout {
         }
     }
 
-    /// [`Layout::seeded`]'s objects where they stand there, but the tray varied as real
-    /// trays vary (the handle's radius 5–12 mm, above the tray or in front of its face with a
+    /// [`Layout::seeded`]'s objects where they stand there, the bottles' necks (8–14 mm
+    /// radius) and shoulders (from 55 to 70 % of the height) varied and half of them in tinted
+    /// glass, the tray varied as real trays vary (the handle's radius 5–12 mm, above the tray or in front of its face with a
     /// 0–20 mm gap, the tray 3–8 cm high, its body and face in neutral colours from white to
     /// near black, often a bright face on a darker tray) and every round object lit by its
     /// surface's normal. Made to find out where the bar's model generalises and where not:
@@ -235,6 +249,18 @@ impl Layout {
     /// renderer (issue 37).
     pub fn varied(seed: u64) -> Self {
         let mut layout = Self::seeded(seed);
+        let mut random = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x626f_7474_6c65);
+        for bottle in layout
+            .standing
+            .iter_mut()
+            .filter(|standing| standing.rim_radius.is_none())
+        {
+            bottle.neck_radius = random.random_range(0.008..0.014);
+            bottle.shoulder = random.random_range(0.55..0.70);
+            if random.random_bool(0.5) {
+                bottle.colour = tinted_glass(bottle.colour);
+            }
+        }
         layout.tray = layout.tray.varied(seed);
         layout.shading = Shading::ByNormal;
         layout
@@ -256,6 +282,8 @@ impl Layout {
             height: random.random_range(0.20..0.28),
             radius: random.random_range(0.030..0.040),
             rim_radius: None,
+            neck_radius: NECK_RADIUS,
+            shoulder: SHOULDER,
             colour: PALETTE[colour].0,
         };
         let first = bottle(random, "bottle_1", colours[0]);
@@ -279,6 +307,8 @@ impl Layout {
             height: random.random_range(0.09..0.12),
             radius: glass_radius,
             rim_radius: Some(glass_radius * random.random_range(1.15..1.3)),
+            neck_radius: NECK_RADIUS,
+            shoulder: SHOULDER,
             colour: PALETTE[colours[2]].0,
         };
         let tray = Tray {
@@ -343,4 +373,11 @@ impl Layout {
             shading: Shading::Uniform,
         })
     }
+}
+
+/// A bottle of tinted glass in `colour`'s hue: darker and duller than a painted one (half the
+/// reflectance, with a little grey).
+fn tinted_glass(colour: Reflectance) -> Reflectance {
+    let tint = |channel: f64| channel * 0.5 + 0.03;
+    Reflectance::new(tint(colour.blue), tint(colour.green), tint(colour.red))
 }

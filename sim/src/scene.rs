@@ -225,7 +225,7 @@ fn box_faces(
 /// A bottle standing on the shelf: body, shoulder, neck; or a glass (a tumbler widening
 /// upwards). Its points are the centre of its top opening (`top_neck`) and of its base.
 fn standing(item: &Standing) -> SceneObject {
-    let neck_radius = 0.012;
+    let (neck_radius, shoulder) = (item.neck_radius, item.shoulder);
     let (height, radius) = (item.height, item.radius);
     let (class, profile, width) = match item.rim_radius {
         None => (
@@ -233,10 +233,10 @@ fn standing(item: &Standing) -> SceneObject {
             vec![
                 (0.0, radius * 0.94),
                 (0.006, radius),
-                (height * 0.60, radius),
-                (height * 0.70, radius * 0.80),
-                (height * 0.78, neck_radius * 1.25),
-                (height * 0.82, neck_radius),
+                (height * shoulder, radius),
+                (height * (shoulder + 0.10), radius * 0.80),
+                (height * (shoulder + 0.18), neck_radius * 1.25),
+                (height * (shoulder + 0.22), neck_radius),
                 (height, neck_radius),
             ],
             2.0 * radius,

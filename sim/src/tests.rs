@@ -336,10 +336,49 @@ fn varied_layouts_vary_the_tray_and_keep_the_rest() {
     assert!(layouts.iter().any(|layout| {
         layout.tray.face_colour.green > 0.7 && layout.tray.body_colour.green < 0.2
     }));
+    let bottles: Vec<&Standing> = layouts
+        .iter()
+        .flat_map(|layout| &layout.standing)
+        .filter(|standing| standing.rim_radius.is_none())
+        .collect();
+    assert!(bottles.iter().any(|bottle| bottle.neck_radius < 0.009));
+    assert!(bottles.iter().any(|bottle| bottle.shoulder > 0.68));
+    let seeded_colours: Vec<Reflectance> = VARIED_EVALUATION_LAYOUTS
+        .flat_map(|seed| Layout::seeded(seed).standing)
+        .map(|standing| standing.colour)
+        .collect();
+    let tinted = bottles
+        .iter()
+        .filter(|bottle| !seeded_colours.contains(&bottle.colour))
+        .count();
+    assert!(
+        (bottles.len() / 4..=bottles.len() * 3 / 4).contains(&tinted),
+        "{tinted} of {} bottles in tinted glass",
+        bottles.len()
+    );
     for layout in &layouts {
         let seed = layout.seed.unwrap();
         let seeded = Layout::seeded(seed);
-        assert_eq!(layout.standing, seeded.standing, "layout {seed}");
+        for (varied, standing) in layout.standing.iter().zip(&seeded.standing) {
+            assert_eq!(
+                (
+                    varied.x,
+                    varied.z,
+                    varied.height,
+                    varied.radius,
+                    varied.rim_radius
+                ),
+                (
+                    standing.x,
+                    standing.z,
+                    standing.height,
+                    standing.radius,
+                    standing.rim_radius
+                ),
+                "layout {seed}: {}",
+                standing.name
+            );
+        }
         assert_eq!(
             (
                 layout.tray.front_x,
