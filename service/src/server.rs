@@ -211,7 +211,10 @@ pub async fn start(
             decoded_gauge,
             archive_metrics,
         )?;
-        let scene = Arc::new(crate::scene::SceneKeeper::load(store.clone())?);
+        let scene = Arc::new(crate::scene::SceneKeeper::load(
+            store.clone(),
+            world_config.storage.max_scene_objects,
+        )?);
         Ok::<_, anyhow::Error>((store, classes, containers, inspection, scene))
     })
     .await

@@ -30,6 +30,10 @@ pub struct StorageConfig {
     pub max_containers: usize,
     /// Taught object examples at most.
     pub max_examples: usize,
+    /// Objects of the World Model's scene at most: past it, the ones seen least recently are
+    /// removed (watchers are told why), since a scene nobody looks at again where it holds
+    /// objects would otherwise grow for as long as rovisd runs.
+    pub max_scene_objects: usize,
 }
 
 /// The largest quota any of the counts may be given.
@@ -47,6 +51,7 @@ impl Default for StorageConfig {
             decoded_template_pixels: 16_000_000,
             max_containers: 64,
             max_examples: 1_000,
+            max_scene_objects: 1_000,
         }
     }
 }
@@ -64,6 +69,7 @@ impl StorageConfig {
             ("storage.max_templates", self.max_templates),
             ("storage.max_containers", self.max_containers),
             ("storage.max_examples", self.max_examples),
+            ("storage.max_scene_objects", self.max_scene_objects),
         ] {
             if !(1..=MAX_QUOTA).contains(&value) {
                 return Err(invalid(key, format!("{value} is not in 1..{MAX_QUOTA}")));

@@ -630,6 +630,11 @@ fn storage_quotas_are_bounded() {
         ),
         ("ROVIS_STORAGE__MAX_EXAMPLES", "0", "storage.max_examples"),
         (
+            "ROVIS_STORAGE__MAX_SCENE_OBJECTS",
+            "0",
+            "storage.max_scene_objects",
+        ),
+        (
             "ROVIS_STORAGE__MAX_TEMPLATE_PIXELS",
             "60000000",
             "storage.max_template_pixels",
@@ -648,9 +653,10 @@ fn storage_quotas_are_bounded() {
         (
             config.storage.max_templates,
             config.storage.max_containers,
-            config.storage.max_examples
+            config.storage.max_examples,
+            config.storage.max_scene_objects
         ),
-        (64, 64, 1_000)
+        (64, 64, 1_000, 1_000)
     );
 }
 

@@ -38,11 +38,15 @@ pub struct SceneKeeper {
     kept: Mutex<Kept>,
     store: Arc<Store>,
     events: broadcast::Sender<Event>,
+    /// `storage.max_scene_objects`.
+    max_objects: usize,
 }
 
 impl SceneKeeper {
-    /// The scene as stored; rows that do not read back are skipped with a warning.
-    pub fn load(store: Arc<Store>) -> Result<Self, store::StoreError> {
+    /// The scene as stored; rows that do not read back are skipped with a warning. A scene
+    /// stored with more than `max_objects` (the limit was lowered) is trimmed at its next
+    /// change.
+    pub fn load(store: Arc<Store>, max_objects: usize) -> Result<Self, store::StoreError> {
         let stored = store.with(|connection| store::scene::load(connection))?;
         for (id, reason) in &stored.unreadable {
             tracing::warn!(object = %id, %reason, "stored scene object unreadable, ignored");
@@ -57,6 +61,7 @@ impl SceneKeeper {
             }),
             store,
             events: broadcast::channel(WATCH_BUFFER).0,
+            max_objects,
         })
     }
 
@@ -78,15 +83,17 @@ impl SceneKeeper {
         let mut kept = self.kept.lock().await;
         let mut scene = kept.scene.clone();
         let observed = scene.observe(&view, observations);
-        let revision = kept.revision + observed.changes.len() as u64;
-        if !observed.changes.is_empty() {
-            let (changes, next_id) = (observed.changes.clone(), scene.next_id());
+        let mut changes = observed.changes;
+        changes.extend(scene.evict_beyond(self.max_objects));
+        let revision = kept.revision + changes.len() as u64;
+        if !changes.is_empty() {
+            let (stored, next_id) = (changes.clone(), scene.next_id());
             self.store
-                .run(move |connection| store::scene::apply(connection, &changes, next_id, revision))
+                .run(move |connection| store::scene::apply(connection, &stored, next_id, revision))
                 .await
                 .map_err(ServiceError::from_store)?;
         }
-        self.publish(&mut kept, scene, observed.changes);
+        self.publish(&mut kept, scene, changes);
         Ok(observed.ids)
     }
 
@@ -179,4 +186,88 @@ async fn uninterrupted<T: Send + 'static>(
     tokio::spawn(change)
         .await
         .map_err(|error| ServiceError::Internal(format!("a scene change failed: {error}")))?
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Isometry3, Matrix3, Vector3};
+    use opencv::core::Rect;
+    use rovis_vision::frames::UncertainPoint;
+    use rovis_vision::scene::{Primitive, Shape};
+    use rovis_vision::segment::ObjectClass;
+    use rovis_vision::stereo::camera_model::PinholeIntrinsics;
+
+    use super::*;
+
+    /// A view at `time_ms` that searched nowhere, so nothing is missed: only new objects.
+    fn view(time_ms: i64) -> View {
+        View {
+            camera_id: "bumblebee".into(),
+            base_t_camera: Isometry3::identity(),
+            intrinsics: PinholeIntrinsics {
+                width: 640,
+                height: 480,
+                fx: 500.0,
+                fy: 500.0,
+                cx: 320.0,
+                cy: 240.0,
+                distortion: Vec::new(),
+            },
+            searched: Rect::new(0, 0, 1, 1),
+            time_ms,
+        }
+    }
+
+    fn glass(x: f64) -> Observation {
+        let at = Vector3::new(x, 0.0, 0.8);
+        Observation {
+            class: ObjectClass::Glass,
+            position: UncertainPoint {
+                position: at,
+                covariance: Matrix3::identity() * 4e-6,
+            },
+            primitive: Primitive {
+                shape: Shape::Cylinder {
+                    radius_m: 0.03,
+                    height_m: 0.1,
+                },
+                pose: Isometry3::translation(at.x, at.y + 0.05, at.z),
+            },
+        }
+    }
+
+    /// At its limit the scene drops what it saw least recently, tells the watchers why, and a
+    /// restart finds the same objects.
+    #[tokio::test]
+    async fn a_full_scene_drops_the_least_recently_seen_and_keeps_that_across_a_restart() {
+        let directory = tempfile::tempdir().unwrap();
+        let keeper = Arc::new(
+            SceneKeeper::load(Arc::new(Store::open(directory.path()).unwrap()), 2).unwrap(),
+        );
+        let (_, mut events) = keeper.watch().await;
+        for (time, x) in [(1, -0.2), (2, 0.0), (3, 0.2)] {
+            keeper.observe(view(time), vec![glass(x)]).await.unwrap();
+        }
+        let ids = |snapshot: Snapshot| -> Vec<String> {
+            snapshot
+                .objects
+                .into_iter()
+                .map(|object| object.id)
+                .collect()
+        };
+        assert_eq!(ids(keeper.snapshot().await), ["glass-1", "glass-2"]);
+        let mut removed = Vec::new();
+        while let Ok(event) = events.try_recv() {
+            if let Change::Removed { id, reason } = event.change {
+                removed.push((id, reason));
+            }
+        }
+        assert_eq!(removed.len(), 1, "{removed:?}");
+        assert_eq!(removed[0].0, "glass-0");
+        assert!(removed[0].1.contains("at most 2 objects"), "{removed:?}");
+        drop(keeper);
+        let restarted =
+            SceneKeeper::load(Arc::new(Store::open(directory.path()).unwrap()), 2).unwrap();
+        assert_eq!(ids(restarted.snapshot().await), ["glass-1", "glass-2"]);
+    }
 }

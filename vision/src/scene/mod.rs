@@ -209,6 +209,40 @@ impl Scene {
         Observed { changes, ids }
     }
 
+    /// Removes the objects seen least recently (the longest unseen first, then the fewest
+    /// times seen) until at most `limit` remain: a scene that is never looked at again where
+    /// it holds objects would otherwise grow with every new object for as long as rovisd runs.
+    pub fn evict_beyond(&mut self, limit: usize) -> Vec<Change> {
+        if self.objects.len() <= limit {
+            return Vec::new();
+        }
+        let mut order: Vec<usize> = (0..self.objects.len()).collect();
+        order.sort_by_key(|index| {
+            let object = &self.objects[*index];
+            (object.last_seen_ms, object.observations)
+        });
+        let evicted: std::collections::BTreeSet<usize> = order[..self.objects.len() - limit]
+            .iter()
+            .copied()
+            .collect();
+        let mut index = 0;
+        let mut changes = Vec::new();
+        self.objects.retain(|object| {
+            let keep = !evicted.contains(&index);
+            index += 1;
+            if !keep {
+                changes.push(Change::Removed {
+                    id: object.id.clone(),
+                    reason: format!(
+                        "the scene holds at most {limit} objects and this one was seen least recently"
+                    ),
+                });
+            }
+            keep
+        });
+        changes
+    }
+
     /// Removes one object; `None` when there is none of that id.
     pub fn forget(&mut self, id: &str) -> Option<SceneObject> {
         let index = self.objects.iter().position(|object| object.id == id)?;

@@ -175,6 +175,38 @@ fn only_the_searched_region_counts_as_seen() {
 }
 
 #[test]
+fn beyond_its_limit_the_scene_drops_what_it_saw_least_recently() {
+    let mut scene = Scene::default();
+    let at = |x: f64| Vector3::new(x, 0.0, 0.8);
+    // Three bottles 20 cm apart, each seen once at its own time; the first seen again last.
+    for (time, x) in [(0, -0.2), (1, 0.0), (2, 0.2)] {
+        let mut looking = view(time);
+        // Each view searches only where its bottle is, so the others are not missed.
+        looking.searched = Rect::new(0, 0, 1, 1);
+        scene.observe(&looking, vec![bottle(at(x), 0.002)]);
+    }
+    let mut again = view(3);
+    again.searched = Rect::new(0, 0, 1, 1);
+    scene.observe(&again, vec![bottle(at(-0.2), 0.002)]);
+    assert!(scene.evict_beyond(3).is_empty());
+    let changes = scene.evict_beyond(2);
+    assert_eq!(changes.len(), 1, "{changes:?}");
+    let Change::Removed { id, reason } = &changes[0] else {
+        panic!("{changes:?}");
+    };
+    assert_eq!(id, "bottle-1", "the one seen at time 1 and not since");
+    assert!(reason.contains("at most 2 objects"), "{reason}");
+    let left: Vec<&str> = scene
+        .objects()
+        .iter()
+        .map(|object| object.id.as_str())
+        .collect();
+    assert_eq!(left, ["bottle-0", "bottle-2"]);
+    assert_eq!(scene.evict_beyond(0).len(), 2);
+    assert!(scene.objects().is_empty());
+}
+
+#[test]
 fn ids_are_never_reused() {
     let mut scene = Scene::default();
     let at = Vector3::new(0.0, 0.0, 0.8);
