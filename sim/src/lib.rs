@@ -158,15 +158,7 @@ impl StereoRig {
 
     /// One eye's exact pinhole model (both eyes are alike).
     pub fn eye(&self) -> PinholeIntrinsics {
-        PinholeIntrinsics {
-            width: self.width,
-            height: self.height,
-            fx: self.focal_px,
-            fy: self.focal_px,
-            cx: (f64::from(self.width) - 1.0) / 2.0,
-            cy: (f64::from(self.height) - 1.0) / 2.0,
-            distortion: Vec::new(),
-        }
+        PinholeIntrinsics::centred(self.width, self.height, self.focal_px)
     }
 }
 

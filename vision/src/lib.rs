@@ -36,15 +36,7 @@ pub(crate) mod test_support {
     /// The synthetic Bumblebee's eye (rovis-sim's default rig): 1024x768, f = 800 px, the
     /// principal point in the middle, no distortion.
     pub(crate) fn bumblebee_eye() -> PinholeIntrinsics {
-        PinholeIntrinsics {
-            width: 1024,
-            height: 768,
-            fx: 800.0,
-            fy: 800.0,
-            cx: 511.5,
-            cy: 383.5,
-            distortion: vec![],
-        }
+        PinholeIntrinsics::centred(1024, 768, 800.0)
     }
 
     /// The sample `name` read with imread `flags`; panics (failing the test) when it is missing.

@@ -199,25 +199,6 @@ mod tests {
 
     use super::*;
 
-    /// A view at `time_ms` that searched nowhere, so nothing is missed: only new objects.
-    fn view(time_ms: i64) -> View {
-        View {
-            camera_id: "bumblebee".into(),
-            base_t_camera: Isometry3::identity(),
-            intrinsics: PinholeIntrinsics {
-                width: 640,
-                height: 480,
-                fx: 500.0,
-                fy: 500.0,
-                cx: 320.0,
-                cy: 240.0,
-                distortion: Vec::new(),
-            },
-            searched: Rect::new(0, 0, 1, 1),
-            time_ms,
-        }
-    }
-
     fn glass(x: f64) -> Observation {
         let at = Vector3::new(x, 0.0, 0.8);
         Observation {
@@ -245,8 +226,20 @@ mod tests {
             SceneKeeper::load(Arc::new(Store::open(directory.path()).unwrap()), 2).unwrap(),
         );
         let (_, mut events) = keeper.watch().await;
-        for (time, x) in [(1, -0.2), (2, 0.0), (3, 0.2)] {
-            keeper.observe(view(time), vec![glass(x)]).await.unwrap();
+        // Views that searched nowhere, so that nothing is missed: only new objects.
+        let nowhere = View {
+            camera_id: "bumblebee".into(),
+            base_t_camera: Isometry3::identity(),
+            intrinsics: PinholeIntrinsics::centred(640, 480, 500.0),
+            searched: Rect::new(0, 0, 1, 1),
+            time_ms: 0,
+        };
+        for (time_ms, x) in [(1, -0.2), (2, 0.0), (3, 0.2)] {
+            let view = View {
+                time_ms,
+                ..nowhere.clone()
+            };
+            keeper.observe(view, vec![glass(x)]).await.unwrap();
         }
         let ids = |snapshot: Snapshot| -> Vec<String> {
             snapshot

@@ -11,15 +11,7 @@ fn view(time_ms: i64) -> View {
     View {
         camera_id: "bumblebee".into(),
         base_t_camera: Isometry3::identity(),
-        intrinsics: PinholeIntrinsics {
-            width: 640,
-            height: 480,
-            fx: 500.0,
-            fy: 500.0,
-            cx: 320.0,
-            cy: 240.0,
-            distortion: Vec::new(),
-        },
+        intrinsics: PinholeIntrinsics::centred(640, 480, 500.0),
         searched: Rect::new(0, 0, 640, 480),
         time_ms,
     }

@@ -70,6 +70,20 @@ pub fn supported_distortion(values: &[f64]) -> Result<Vec<f64>, String> {
 }
 
 impl PinholeIntrinsics {
+    /// An ideal eye: square pixels of focal length `focal_px`, the principal point in the
+    /// image's middle (pixel centres on whole numbers), no distortion.
+    pub fn centred(width: u32, height: u32, focal_px: f64) -> Self {
+        Self {
+            width,
+            height,
+            fx: focal_px,
+            fy: focal_px,
+            cx: (f64::from(width) - 1.0) / 2.0,
+            cy: (f64::from(height) - 1.0) / 2.0,
+            distortion: Vec::new(),
+        }
+    }
+
     /// The 3x3 camera matrix K.
     pub fn camera_matrix(&self) -> Matrix3<f64> {
         Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
