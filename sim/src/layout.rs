@@ -135,6 +135,32 @@ const TRAY_NEUTRALS: [Reflectance; 5] = [
 ];
 
 impl Tray {
+    /// The grey tray of the layouts before the varied ones, 4 cm high, with an 11 mm bar 24 mm
+    /// above its top and 15 mm behind its front edge.
+    fn plain(
+        front_x: f64,
+        front_z: f64,
+        yaw_deg: f64,
+        handle_length: f64,
+        handle_colour: Reflectance,
+    ) -> Self {
+        Self {
+            front_x,
+            front_z,
+            yaw_deg,
+            height: 0.04,
+            body_colour: TRAY_GREY,
+            face_colour: TRAY_GREY,
+            handle_length,
+            handle_radius: 0.011,
+            handle_colour,
+            mount: Mount::Above {
+                clearance: 0.024,
+                setback: 0.015,
+            },
+        }
+    }
+
     /// This tray with its handle's radius and mounting and the tray's height and colours
     /// drawn from `seed`, on a stream of their own so that nothing else of the layout moves.
     fn varied(&self, seed: u64) -> Self {
@@ -207,21 +233,7 @@ impl Layout {
                     colour: PALETTE[1].0,
                 },
             ],
-            tray: Tray {
-                front_x: 0.0,
-                front_z: 0.75,
-                yaw_deg: 0.0,
-                height: 0.04,
-                body_colour: TRAY_GREY,
-                face_colour: TRAY_GREY,
-                handle_length: 0.20,
-                handle_radius: 0.011,
-                handle_colour: PALETTE[2].0,
-                mount: Mount::Above {
-                    clearance: 0.024,
-                    setback: 0.015,
-                },
-            },
+            tray: Tray::plain(0.0, 0.75, 0.0, 0.20, PALETTE[2].0),
             shading: Shading::Uniform,
         }
     }
@@ -311,21 +323,18 @@ impl Layout {
             shoulder: SHOULDER,
             colour: PALETTE[colours[2]].0,
         };
-        let tray = Tray {
-            front_x: random.random_range(-0.06..0.06),
-            front_z: random.random_range(0.70..0.80),
-            yaw_deg: random.random_range(-10.0..10.0),
-            height: 0.04,
-            body_colour: TRAY_GREY,
-            face_colour: TRAY_GREY,
-            handle_length: random.random_range(0.16..0.22),
-            handle_radius: 0.011,
-            handle_colour: PALETTE[colours[3]].0,
-            mount: Mount::Above {
-                clearance: 0.024,
-                setback: 0.015,
-            },
-        };
+        // Drawn in this order: the layouts of a seed must not move.
+        let front_x = random.random_range(-0.06..0.06);
+        let front_z = random.random_range(0.70..0.80);
+        let yaw_deg = random.random_range(-10.0..10.0);
+        let handle_length = random.random_range(0.16..0.22);
+        let tray = Tray::plain(
+            front_x,
+            front_z,
+            yaw_deg,
+            handle_length,
+            PALETTE[colours[3]].0,
+        );
         let standing = vec![first, second, glass];
         // Image extents in both eyes of the default rig at the default pose (x only: rows are
         // never the problem on the shelf), and the occlusion's overlap.

@@ -148,6 +148,19 @@ fn segment_once(
     params: &SegmentParams,
     cancel: &Cancel,
 ) -> Result<Segmentation, VisionError> {
+    let (statistics, plane) = measure(image, roi, params, cancel)?;
+    cancel.check()?;
+    segment_measured(&statistics, &plane, roi, params)
+}
+
+/// The statistics and hue plane of `roi` that `params` ask for (of the ROI's mean when they
+/// smooth): what a segmentation, or a tracker's step, measures before it looks for objects.
+pub(super) fn measure(
+    image: &Mat,
+    roi: Rect,
+    params: &SegmentParams,
+    cancel: &Cancel,
+) -> Result<(HueStatistics, HuePlane), VisionError> {
     let smoothed_image;
     let image = if params.smooth {
         check_roi(roi, image.cols(), image.rows())?;
@@ -160,8 +173,7 @@ fn segment_once(
         HueStatistics::from_image(image, roi, params.chroma, statistics_width(params), cancel)?;
     cancel.check()?;
     let plane = hue_plane(image, roi, params.chroma)?;
-    cancel.check()?;
-    segment_measured(&statistics, &plane, roi, params)
+    Ok((statistics, plane))
 }
 
 /// The widest interval the statistics must cover for these parameters.

@@ -17,11 +17,11 @@
 use opencv::core::{Mat, Rect};
 
 use super::pipeline::{
-    dim_light_due, dim_light_params, overlap, refinement_limit, segment_measured, statistics_width,
+    dim_light_due, dim_light_params, measure, overlap, refinement_limit, segment_measured,
 };
 use super::{
-    Candidate, DescentLimits, DimLight, HuePlane, HueStatistics, SegmentParams, ThresholdMode,
-    descend, hue_distance, hue_plane, interval_components, interval_object, smoothed,
+    Candidate, DescentLimits, DimLight, SegmentParams, ThresholdMode, descend, hue_distance,
+    interval_components, interval_object,
 };
 use crate::{Cancel, VisionError};
 
@@ -95,32 +95,6 @@ pub struct Tracker {
     frames: u64,
     /// The dim-light attempt that holds the objects, while the ROI stays dim.
     dim_light: Option<DimLight>,
-}
-
-/// The statistics and hue plane of `roi` that `segment` asks for (on the ROI's mean when it
-/// smooths).
-fn measure(
-    frame: &Mat,
-    roi: Rect,
-    segment: &SegmentParams,
-    cancel: &Cancel,
-) -> Result<(HueStatistics, HuePlane), VisionError> {
-    let smoothed_frame;
-    let image = if segment.smooth {
-        smoothed_frame = smoothed(frame, roi)?;
-        &smoothed_frame
-    } else {
-        frame
-    };
-    let statistics = HueStatistics::from_image(
-        image,
-        roi,
-        segment.chroma,
-        statistics_width(segment),
-        cancel,
-    )?;
-    let plane = hue_plane(image, roi, segment.chroma)?;
-    Ok((statistics, plane))
 }
 
 impl Tracker {
